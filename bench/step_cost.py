@@ -1,0 +1,61 @@
+#!/usr/bin/env python3
+"""Controller step cost and offline simulation speed, as JSON.
+
+For each shipped example: the mean and p99 wall time of one SampledController.step (µs) measured over a
+closed-loop run, its ratio to the 100 ms control period, and the offline closed loop's speed in
+simulated seconds per wall second (plant RK4 included). Run from the repository root:
+
+    python bench/step_cost.py [--duration 60]
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from marine_adaptive_control.examples import make_controller, make_plant, make_schedule  # noqa: E402
+from marine_adaptive_control.reproduce import config_dir  # noqa: E402
+from marine_adaptive_control.settings import load_yaml  # noqa: E402
+
+
+def measure(example, duration):
+    s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=duration)
+    plant, ctrl, sched = make_plant(s), make_controller(s), make_schedule(s)
+    h = ctrl.h
+    x = plant.initial_state()
+    steps = int(round(duration / h))
+    step_ns = np.empty(steps)
+    t_start = time.perf_counter()
+    for k in range(steps):
+        eta, v, v_dot, u = plant.measure(x)
+        sp = sched(k * h)
+        t0 = time.perf_counter_ns()
+        out = ctrl.step(eta, v, v_dot, u, sp)
+        step_ns[k] = time.perf_counter_ns() - t0
+        x = plant.propagate(x, out.u_c, h)
+    wall = time.perf_counter() - t_start
+    us = step_ns / 1e3
+    return {"example": example, "vehicle": s.vehicle, "mode": s.mode, "steps": steps,
+            "step_us_mean": float(us.mean()), "step_us_p50": float(np.percentile(us, 50)),
+            "step_us_p99": float(np.percentile(us, 99)), "step_us_max": float(us.max()),
+            "step_over_period_p99": float(np.percentile(us, 99) * 1e-6 / h),
+            "plant_substeps": s.substeps,
+            "simulated_s_per_wall_s": duration / wall}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per example (default 60)")
+    args = ap.parse_args(argv)
+    rows = [measure(ex, args.duration) for ex in ("rov_speed", "ship_heading", "vessel_velocity", "vessel_position")]
+    print(json.dumps({"benchmark": "step_cost", "python": sys.version.split()[0], "numpy": np.__version__,
+                      "results": rows}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+# Example 1 of Fossen & Fjellstad: adaptive speed control of an ROV, (39)-(41), Theorem 1.
+# A ROS 2 parameter file: `reproduce --config` reads it, and so do the ROS nodes (--params-file).
+# Units are the paper's normalised ones: speed in m/s, u = n|n| (normalised thrust).
+/**:
+  ros__parameters:
+    example: rov_speed
+    vehicle: rov_surge
+    mode: velocity              # Theorem 1
+    law: theorem
+    sample_rate_hz: 10.0        # the paper's 10 Hz
+    hold_compensation: true     # zero-order-hold correction, see docs/sampled_hold.md
+    duration_s: 150.0
+    substeps: 20                # RK4 steps of the plant per sample (5 ms)
+    seed: 0
+    true_values: {m: 4.0, d0: 1.0, T: 1.0}          # the paper's plant
+    initial_estimates: {m: 2.0, d0: 0.5, T: 0.4}    # half the truth; T at 40 %
+    gains:
+      k: [2.0]                  # K_v, (19)
+      k_u: [3.0]                # K_u, (20); K_u > K_v as (14) advises
+      gamma: [40.0, 2.0]        # Γ = diag(γ_m, γ_d0), (21)
+      alpha: [8.0]              # α, (22)
+    reference:
+      omega: 1.0                # rad/s
+      zeta: 1.0
+      rate_limit: [0.5]         # |v̇_d| ≤ 0.5 m/s², |v̈_d| ≤ 0.27 m/s³
+      lower: [0.0]              # speed set-points clamped to [0, 2] m/s
+      upper: [2.0]
+      # surge speed set-points [m/s]: 0.3 -> 1.2 -> 0.6 -> 1.5, 5 s each, repeating every 20 s
+      schedule_times: [0.0, 5.0, 10.0, 15.0]
+      schedule_values: [0.3, 1.2, 0.6, 1.5]
+      repeat_period: 20.0

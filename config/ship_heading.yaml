@@ -1,0 +1,34 @@
+# Example 2 of Fossen & Fjellstad: adaptive autopilot for ship steering, Nomoto model (42)-(45), Theorem 2.
+# A ROS 2 parameter file: `reproduce --config` reads it, and so do the ROS nodes (--params-file).
+# Normalised ship: m = T1/K = 4, d = 1/K = 1 (T1 = 4 s, K = 1 1/s), rudder lag T = 1 s. Angles in rad.
+/**:
+  ros__parameters:
+    example: ship_heading
+    vehicle: nomoto_ship
+    mode: position              # Theorem 2 (heading ψ is η, yaw rate r is v)
+    law: theorem
+    sample_rate_hz: 10.0        # the paper's 10 Hz
+    hold_compensation: true     # zero-order-hold correction, see docs/sampled_hold.md
+    duration_s: 150.0
+    substeps: 20
+    seed: 0
+    true_values: {m: 4.0, d: 1.0, T: 1.0}           # the paper's plant
+    initial_estimates: {m: 2.0, d: 0.5, T: 0.4}     # half the truth; T at 40 %
+    gains:
+      k: [1.6]                  # K_η, (33)
+      k_u: [1.0]                # K_u, (34)
+      # Γ, α are large because heading signals are small in rad (|r| ≤ 0.087 rad/s, |δ| ≈ 0.1 rad):
+      # the adaptation speed scales with Γ·|Φ|² and α·|u̇_d|².
+      gamma: [8000.0, 1000.0]   # Γ = diag(γ_m, γ_d), (35)
+      alpha: [3200.0]           # α, (36)
+      lam: 0.24                 # λ of s = η̃̇ + λη̃, (28), 1/s
+    reference:
+      omega: 0.5                # rad/s
+      zeta: 1.0
+      rate_limit: [0.0872665]   # |ψ̇_d| ≤ 5 deg/s, |ψ̈_d| ≤ 0.024 rad/s² (1.35 deg/s²)
+      lower: [-.inf]
+      upper: [.inf]
+      # heading set-points [rad]: 0 -> +20 deg -> 0 -> -20 deg, 10 s each, repeating every 40 s
+      schedule_times: [0.0, 10.0, 20.0, 30.0]
+      schedule_values: [0.0, 0.3490659, 0.0, -0.3490659]
+      repeat_period: 40.0

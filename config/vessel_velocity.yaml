@@ -1,0 +1,36 @@
+# 3-DOF surface vessel (surge, sway, yaw) with four thrusters (p = 4 > n = 3), velocity mode (Theorem 1).
+# θ = (m11, m22, m23, m33, d11, d22, d33). Gains from a seeded random search (see docs/tuning.md).
+# Exercises B⁺ = Bᵀ(BBᵀ)⁻¹, the Bᵀṽ coupling and one T̂ per thruster. SI units: m/s, rad/s, N / N·m.
+/**:
+  ros__parameters:
+    example: vessel_velocity
+    vehicle: vessel_3dof
+    mode: velocity
+    law: theorem
+    sample_rate_hz: 10.0
+    hold_compensation: true
+    duration_s: 300.0
+    substeps: 10
+    seed: 0
+    true_values: {m11: 30.0, m22: 40.0, m23: 2.0, m33: 8.0, d11: 10.0, d22: 20.0, d33: 5.0,
+                  T_main_port: 0.5, T_main_starboard: 0.5, T_tunnel_bow: 0.3, T_tunnel_stern: 0.3}
+    initial_estimates: {m11: 15.0, m22: 20.0, m23: 1.0, m33: 4.0, d11: 5.0, d22: 10.0, d33: 2.5,
+                        T_main_port: 0.2, T_main_starboard: 0.2, T_tunnel_bow: 0.12, T_tunnel_stern: 0.12}
+    gains:
+      k: [28.0, 30.0, 1.4]                                  # K_v (surge, sway, yaw)
+      k_u: [0.44, 0.44, 0.44, 0.44]                         # K_u per thruster
+      gamma: [120.0, 1400.0, 160.0, 870.0, 47.0, 184.0, 316.0]   # Γ in the order of θ
+      alpha: [0.03, 0.03, 0.12, 0.12]                       # α per thruster
+    reference:
+      omega: 1.0
+      zeta: 1.0
+      rate_limit: [0.3, 0.2, 0.1]         # m/s², m/s², rad/s²
+      lower: [-0.5, -0.5, -0.3]
+      upper: [1.5, 0.5, 0.3]
+      schedule_times: [0.0, 6.0, 12.0, 18.0, 24.0]
+      schedule_values: [1.0, 0.0, 0.0,
+                        0.5, 0.3, 0.1,
+                        1.2, -0.2, -0.15,
+                        0.3, 0.2, -0.2,
+                        0.8, -0.3, 0.2]
+      repeat_period: 30.0

@@ -1,0 +1,69 @@
+"""The sampled adaptive controller: reference model + law + estimate integration at a fixed rate.
+
+One :meth:`SampledController.step` per sample k (t_k = k h):
+
+1. the reference model gives (x_d, ẋ_d, ẍ_d, x⃛_d) at t_k;
+2. the law (:class:`~.laws.CascadedLaw`) gives u_c(t_k) from the estimates at t_k;
+3. the estimates advance over the hold interval, θ̂_{k+1} = θ̂_k + h θ̂̇_k, T̂_{k+1} = T̂_k + h T̂̇_k
+   (forward Euler of (21)–(22) or (35)–(36));
+4. the reference model advances toward the set-point.
+
+u_c(t_k) is then held by the caller for one sample (zero-order hold).
+"""
+
+from __future__ import annotations
+
+from . import validation
+from .laws import CascadedLaw, LawOutput
+from .reference import ReferenceModel
+
+
+class SampledController:
+    """Args:
+        law: the control law; its ``sample_time`` must equal the reference model's.
+        reference: reference model with one channel per DOF.
+        theta0: initial θ̂ (q,).
+        T0: initial T̂ (p,), each > 0.
+    """
+
+    def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0):
+        veh = law.vehicle
+        if reference.n != veh.n:
+            raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
+        if law.h is not None and abs(law.h - reference.h) > 1e-12:
+            raise validation.ShapeError("law and reference model must share one sample time")
+        self.law = law
+        self.reference = reference
+        self.h = reference.h
+        self.theta_hat = validation.vector(theta0, veh.regressor.q, "initial theta_hat")
+        self.T_hat = validation.positive_vector(T0, veh.p, "initial T_hat")
+        self._started = False
+        self._drive_prev = None
+        self.last_reference = None
+
+    def reset_reference(self, x0):
+        """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
+        self.reference.reset(x0)
+        self._started = True
+        self._drive_prev = None
+
+    def step(self, eta, v, v_dot, u, setpoint) -> LawOutput:
+        """One sample: returns the law's output; u_c is to be held until the next call."""
+        law = self.law
+        n, p = law.vehicle.n, law.vehicle.p
+        eta = validation.vector(eta, n, "eta")
+        v = validation.vector(v, n, "v")
+        v_dot = validation.vector(v_dot, n, "v_dot")
+        u = validation.vector(u, p, "u")
+        setpoint = validation.vector(setpoint, n, "setpoint")
+        if not self._started:
+            self.reset_reference(v if law.mode == "velocity" else eta)
+        ref = self.reference.outputs()
+        self.last_reference = ref
+        out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, drive_prev=self._drive_prev,
+                           checked=True)
+        self._drive_prev = out.drive
+        self.theta_hat = self.theta_hat + self.h * out.theta_dot   # Euler step of (21) / (35)
+        self.T_hat = self.T_hat + self.h * out.T_dot               # Euler step of (22) / (36)
+        self.reference.advance(setpoint)
+        return out

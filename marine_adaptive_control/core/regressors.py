@@ -1,0 +1,92 @@
+"""Regressors Φ of the linear parameterisations (7) and (30):
+
+    M a + C(v) b + D(v) b + g(η) = Φ(a, b, v, η) θ
+
+with (a, b) = (v̇_d, v_d) in Theorem 1 and (v̇_r, v_r) in Theorem 2. Each regressor also gives the total
+time derivative Φ̇ along a trajectory, needed for u̇_d (the derivative of (19) or (33)).
+
+Shapes: ``a, b, v, a_dot, b_dot, v_dot``: (n,); ``eta, eta_dot``: (n,) in the vehicle's kinematic
+coordinates; returned Φ and Φ̇: (n, q).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Regressor:
+    """Interface of a regressor: ``n`` DOF, ``q`` parameters named ``names``."""
+
+    n: int
+    names: tuple
+
+    @property
+    def q(self) -> int:
+        return len(self.names)
+
+    def phi(self, a, b, v, eta) -> np.ndarray:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+
+class RovSurgeRegressor(Regressor):
+    """Example 1, (40): m v̇ + d₀|v|v = u, θ = (m, d₀); Φ(a, b, v) = [a, |v| b]."""
+
+    n = 1
+    names = ("m", "d0")
+
+    def phi(self, a, b, v, eta):
+        return np.array([[a[0], abs(v[0]) * b[0]]])
+
+    def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
+        # d/dt |v| b = sign(v) v̇ b + |v| ḃ
+        return np.array([[a_dot[0], np.sign(v[0]) * v_dot[0] * b[0] + abs(v[0]) * b_dot[0]]])
+
+
+class NomotoRegressor(Regressor):
+    """Example 2, (44): m η̈ + d η̇ = u with η = ψ, v = r; θ = (m, d); Φ(a, b) = [a, b]."""
+
+    n = 1
+    names = ("m", "d")
+
+    def phi(self, a, b, v, eta):
+        return np.array([[a[0], b[0]]])
+
+    def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
+        return np.array([[a_dot[0], b_dot[0]]])
+
+
+class Vessel3DOFRegressor(Regressor):
+    """Horizontal-plane vessel, v = (u, v, r):
+
+    M = [[m11, 0, 0], [0, m22, m23], [0, m23, m33]],  D = diag(d11, d22, d33),
+    C(v) = [[0, 0, −(m22 v + m23 r)], [0, 0, m11 u], [m22 v + m23 r, −m11 u, 0]]  (skew, Property 2),
+    θ = (m11, m22, m23, m33, d11, d22, d33).
+    """
+
+    n = 3
+    names = ("m11", "m22", "m23", "m33", "d11", "d22", "d33")
+
+    def phi(self, a, b, v, eta):
+        u_, v_, r_ = v
+        a1, a2, a3 = a
+        b1, b2, b3 = b
+        return np.array([
+            [a1, -v_ * b3, -r_ * b3, 0.0, b1, 0.0, 0.0],
+            [u_ * b3, a2, a3, 0.0, 0.0, b2, 0.0],
+            [-u_ * b2, v_ * b1, a2 + r_ * b1, a3, 0.0, 0.0, b3],
+        ])
+
+    def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
+        u_, v_, r_ = v
+        ud, vd, rd = v_dot
+        b1, b2, b3 = b
+        a1d, a2d, a3d = a_dot
+        b1d, b2d, b3d = b_dot
+        return np.array([
+            [a1d, -(vd * b3 + v_ * b3d), -(rd * b3 + r_ * b3d), 0.0, b1d, 0.0, 0.0],
+            [ud * b3 + u_ * b3d, a2d, a3d, 0.0, 0.0, b2d, 0.0],
+            [-(ud * b2 + u_ * b2d), vd * b1 + v_ * b1d, a2d + rd * b1 + r_ * b1d, a3d, 0.0, 0.0, b3d],
+        ])

@@ -1,0 +1,195 @@
+"""Continuous-time plant models: vehicle dynamics (1), kinematics (2) and actuator lag (3).
+
+    M v̇ + C(v) v + D(v) v + g(η) = B u,    η̇ = J(η) v,    T u̇ + u = u_c
+
+State layout ``x = [η (n), v (n), u (p)]``. Between samples u_c is held (zero-order hold) and the state
+is integrated with classical RK4 on ``substeps`` equal sub-intervals of the sample (default 20 per
+0.1 s, i.e. 5 ms; the integration error is below 1e-10 of the state for the shipped examples, see the
+tests).
+
+Numpy only (no ROS). The vehicles here write M, C, D, g out explicitly, independently of the
+controller's regressors.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from marine_adaptive_control.core import validation
+from marine_adaptive_control.core.kinematics import Identity, Planar3DOF
+from marine_adaptive_control.core.vehicles import vessel_3dof_input_matrix, VESSEL_3DOF_GEOMETRY
+
+DEFAULT_SUBSTEPS = 20
+
+
+class VehiclePlant:
+    """A vehicle (1)–(3) with per-actuator time constants.
+
+    Subclasses define :meth:`forces`, returning C(v)v + D(v)v + g(η) (shape (n,)).
+
+    Args:
+        M: inertia matrix (n, n), symmetric positive definite.
+        B: input matrix (n, p).
+        T: actuator time constants (p,), > 0.
+        kinematics: J(η).
+        true_parameters: name → value, for reports.
+    """
+
+    def __init__(self, M, B, T, kinematics, true_parameters, substeps=DEFAULT_SUBSTEPS):
+        self.n = kinematics.n
+        self.M = validation.gain_matrix(M, self.n, "M", strict=True)
+        self.B = validation.matrix(B, (self.n, np.shape(B)[1]), "B")
+        self.p = self.B.shape[1]
+        self.T = validation.positive_vector(T, self.p, "T")
+        self.kinematics = kinematics
+        self.true_parameters = dict(true_parameters)
+        self.substeps = int(substeps)
+        if self.substeps < 1:
+            raise validation.GainError("substeps must be ≥ 1")
+        self._M_inv = np.linalg.inv(self.M)
+        self._T_inv = 1.0 / self.T
+        self.state_size = 2 * self.n + self.p
+
+    # -- model ----------------------------------------------------------------------------------
+    def forces(self, eta, v):  # pragma: no cover - interface
+        """C(v)v + D(v)v + g(η)."""
+        raise NotImplementedError
+
+    def split(self, x):
+        n = self.n
+        return x[:n], x[n:2 * n], x[2 * n:]
+
+    def acceleration(self, eta, v, u):
+        """v̇ = M⁻¹ (B u − C(v)v − D(v)v − g(η))  (1)."""
+        return self._M_inv @ (self.B @ u - self.forces(eta, v))
+
+    def derivatives(self, x, u_c):
+        """ẋ for the held command u_c: (2), (1), (3)."""
+        eta, v, u = self.split(x)
+        return np.concatenate((self.kinematics.J(eta) @ v,       # η̇ = J(η) v   (2)
+                               self.acceleration(eta, v, u),    # (1)
+                               (u_c - u) * self._T_inv))        # u̇ = (u_c − u)/T   (3)
+
+    def measure(self, x):
+        """(η, v, v̇, u) at state x: the measurements the controller needs."""
+        eta, v, u = self.split(x)
+        return eta.copy(), v.copy(), self.acceleration(eta, v, u), u.copy()
+
+    def initial_state(self, eta0=None, v0=None, u0=None):
+        n, p = self.n, self.p
+        return np.concatenate((np.zeros(n) if eta0 is None else validation.vector(eta0, n, "eta0"),
+                               np.zeros(n) if v0 is None else validation.vector(v0, n, "v0"),
+                               np.zeros(p) if u0 is None else validation.vector(u0, p, "u0")))
+
+    # -- integration ----------------------------------------------------------------------------
+    def propagate(self, x, u_c, h):
+        """Integrate over one hold interval of length h with u_c held (RK4, ``substeps`` steps)."""
+        u_c = np.asarray(u_c, float)
+        dt = h / self.substeps
+        f = self.derivatives
+        for _ in range(self.substeps):
+            k1 = f(x, u_c)
+            k2 = f(x + 0.5 * dt * k1, u_c)
+            k3 = f(x + 0.5 * dt * k2, u_c)
+            k4 = f(x + dt * k3, u_c)
+            x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return x
+
+
+class ScalarPlant(VehiclePlant):
+    """A 1-DOF, 1-actuator plant integrated on Python floats (the same RK4, ~30x less overhead).
+
+    Subclasses define :meth:`accel_scalar` (v̇ from η, v, u as floats).
+    """
+
+    def accel_scalar(self, eta, v, u):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def propagate(self, x, u_c, h):
+        """RK4 over ``substeps`` sub-intervals with u_c held, on floats (same scheme as the base class)."""
+        e, v, u = float(x[0]), float(x[1]), float(x[2])
+        uc = float(np.asarray(u_c).reshape(-1)[0])
+        ti = float(self._T_inv[0])
+        acc = self.accel_scalar
+        dt = h / self.substeps
+        for _ in range(self.substeps):
+            k1e, k1v, k1u = v, acc(e, v, u), (uc - u) * ti
+            e2, v2, u2 = e + 0.5 * dt * k1e, v + 0.5 * dt * k1v, u + 0.5 * dt * k1u
+            k2e, k2v, k2u = v2, acc(e2, v2, u2), (uc - u2) * ti
+            e3, v3, u3 = e + 0.5 * dt * k2e, v + 0.5 * dt * k2v, u + 0.5 * dt * k2u
+            k3e, k3v, k3u = v3, acc(e3, v3, u3), (uc - u3) * ti
+            e4, v4, u4 = e + dt * k3e, v + dt * k3v, u + dt * k3u
+            k4e, k4v, k4u = v4, acc(e4, v4, u4), (uc - u4) * ti
+            e += dt / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
+            v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            u += dt / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+        return np.array([e, v, u])
+
+
+class RovSurgePlant(ScalarPlant):
+    """Example 1, (40)–(41): m v̇ + d₀|v|v = u, T u̇ + u = u_c; η = x (surge position)."""
+
+    def __init__(self, m=4.0, d0=1.0, T=1.0, **kw):
+        super().__init__([[m]], [[1.0]], [T], Identity(1), {"m": m, "d0": d0, "T": T}, **kw)
+        self.d0 = float(d0)
+        self._m_inv = 1.0 / float(m)
+
+    def forces(self, eta, v):
+        return self.d0 * np.abs(v) * v                  # D(v)v = d₀|v|v
+
+    def accel_scalar(self, eta, v, u):
+        return (u - self.d0 * abs(v) * v) * self._m_inv  # (40)
+
+
+class NomotoShipPlant(ScalarPlant):
+    """Example 2, (44)–(45): m ψ̈ + d ψ̇ = δ, T δ̇ + δ = δ_c; η = ψ, v = r.
+
+    From Nomoto's model (42)–(43) with m = T₁/K and d = 1/K.
+    """
+
+    def __init__(self, m=4.0, d=1.0, T=1.0, **kw):
+        super().__init__([[m]], [[1.0]], [T], Identity(1, angular=[True]), {"m": m, "d": d, "T": T}, **kw)
+        self.d = float(d)
+        self._m_inv = 1.0 / float(m)
+
+    def forces(self, eta, v):
+        return self.d * v                               # D v = d r
+
+    def accel_scalar(self, eta, v, u):
+        return (u - self.d * v) * self._m_inv           # (44)
+
+
+#: Default true parameters of the 3-DOF vessel (a ~2 m, 30 kg survey boat; SI units).
+VESSEL_3DOF_DEFAULTS = {"m11": 30.0, "m22": 40.0, "m23": 2.0, "m33": 8.0,
+                        "d11": 10.0, "d22": 20.0, "d33": 5.0,
+                        "T_main_port": 0.5, "T_main_starboard": 0.5, "T_tunnel_bow": 0.3, "T_tunnel_stern": 0.3}
+
+
+class Vessel3DOFPlant(VehiclePlant):
+    """Horizontal-plane vessel with four thrusters (see :func:`~marine_adaptive_control.core.vehicles.vessel_3dof`).
+
+    M = [[m11, 0, 0], [0, m22, m23], [0, m23, m33]], D = diag(d11, d22, d33),
+    C(v) = [[0, 0, −(m22 v + m23 r)], [0, 0, m11 u], [m22 v + m23 r, −m11 u, 0]].
+    """
+
+    ACTUATORS = ("T_main_port", "T_main_starboard", "T_tunnel_bow", "T_tunnel_stern")
+
+    def __init__(self, geometry=None, **params):
+        unknown = set(params) - set(VESSEL_3DOF_DEFAULTS) - {"substeps"}
+        if unknown:
+            raise ValueError(f"unknown vessel_3dof parameters {sorted(unknown)}")
+        kw = {"substeps": params.pop("substeps")} if "substeps" in params else {}
+        p = dict(VESSEL_3DOF_DEFAULTS, **params)
+        M = [[p["m11"], 0.0, 0.0], [0.0, p["m22"], p["m23"]], [0.0, p["m23"], p["m33"]]]
+        B = vessel_3dof_input_matrix(**dict(VESSEL_3DOF_GEOMETRY, **(geometry or {})))
+        super().__init__(M, B, [p[k] for k in self.ACTUATORS], Planar3DOF(), p, **kw)
+        self.p_ = p
+        self.D = np.diag([p["d11"], p["d22"], p["d33"]])
+
+    def coriolis(self, v):
+        p = self.p_
+        c = p["m22"] * v[1] + p["m23"] * v[2]
+        return np.array([[0.0, 0.0, -c], [0.0, 0.0, p["m11"] * v[0]], [c, -p["m11"] * v[0], 0.0]])
+
+    def forces(self, eta, v):
+        return self.coriolis(v) @ v + self.D @ v        # C(v)v + D v  (g = 0 at the surface)

@@ -1,0 +1,83 @@
+"""ament_python packaging for marine_adaptive_control (built by colcon; see scripts/dev.sh)."""
+
+import os
+import re
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = 'marine_adaptive_control'
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+# One entry per line: 'command = module:function'. `ros2 run marine_adaptive_control <command>`
+# runs <prefix>/lib/marine_adaptive_control/<command> (see setup.cfg).
+CONSOLE_SCRIPTS = [
+    'reproduce = marine_adaptive_control.reproduce:main',
+]
+
+
+def read_version():
+    """Return ``__version__`` from the package's ``__init__.py`` without importing it."""
+    path = os.path.join(HERE, PACKAGE_NAME, '__init__.py')
+    with open(path, encoding='utf-8') as f:
+        text = f.read()
+    match = re.search(r'^__version__\s*=\s*[\'"]([^\'"]+)[\'"]', text, re.MULTILINE)
+    if match is None:
+        raise RuntimeError(f'no __version__ = "..." line in {path}')
+    return match.group(1)
+
+
+def tree_data_files(source_dir, target_dir):
+    """Map every file under ``source_dir`` (recursively) to the same relative place under ``target_dir``.
+
+    Returns a list of ``(install_dir, [files])`` pairs for ``data_files``; empty when ``source_dir``
+    is missing or holds no files. Hidden files and folders (``.gitkeep``, ``.cache``) are skipped.
+    """
+    pairs = []
+    for dirpath, dirnames, filenames in os.walk(source_dir):
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith('.'))
+        files = sorted(
+            os.path.join(dirpath, name) for name in filenames if not name.startswith('.')
+        )
+        if files:
+            rel = os.path.relpath(dirpath, source_dir)
+            dest = target_dir if rel == '.' else os.path.join(target_dir, rel)
+            pairs.append((dest, files))
+    return pairs
+
+
+SHARE = os.path.join('share', PACKAGE_NAME)
+
+data_files = [
+    ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
+    (SHARE, ['package.xml']),
+]
+for source_dir, pattern in (('config', '*.yaml'), ('launch', '*.py')):
+    files = sorted(glob(os.path.join(source_dir, pattern)))
+    if files:
+        data_files.append((os.path.join(SHARE, source_dir), files))
+data_files += tree_data_files('msg_defs', os.path.join(SHARE, 'msg_defs'))
+
+setup(
+    name=PACKAGE_NAME,
+    version=read_version(),
+    packages=find_packages(
+        include=[
+            'marine_adaptive_control',
+            'marine_adaptive_control.*',
+            'marine_sim',
+            'marine_sim.*',
+        ],
+        exclude=['test', 'test.*'],
+    ),
+    data_files=data_files,
+    install_requires=['setuptools'],
+    maintainer='marine_adaptive_control maintainers',
+    maintainer_email='maintainer@example.com',
+    description='Cascaded adaptive control of ocean vehicles with significant actuator dynamics.',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    entry_points={
+        'console_scripts': CONSOLE_SCRIPTS,
+    },
+)

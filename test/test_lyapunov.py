@@ -1,0 +1,82 @@
+"""Continuous-time claims of the paper: the Lyapunov functions (4), (17) and (27) never increase.
+
+The closed loop is integrated finely (RK4, 2 ms) with the law evaluated at every stage, as in the proofs.
+"""
+
+import numpy as np
+import pytest
+
+from marine_adaptive_control.core.laws import CascadedLaw, Gains
+from marine_adaptive_control.core.runner import simulate_continuous
+from marine_adaptive_control.core.vehicles import make_vehicle
+from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
+
+
+def speed_ref(n, amp=0.5, w=0.4, base=1.0):
+    phase = np.arange(n) * 0.7
+
+    def ref(t):
+        s, c = np.sin(w * t + phase), np.cos(w * t + phase)
+        return (base + amp * s, amp * w * c, -amp * w * w * s)
+    return ref
+
+
+def pos_ref(n, amp=0.5, w=0.3):
+    phase = np.arange(n) * 0.9
+
+    def ref(t):
+        a = w * t + phase
+        return (amp * np.sin(a), amp * w * np.cos(a), -amp * w ** 2 * np.sin(a), -amp * w ** 3 * np.cos(a))
+    return ref
+
+
+def case(name):
+    if name == "rov":
+        return make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0), "velocity"
+    if name == "ship":
+        return make_vehicle("nomoto_ship"), NomotoShipPlant(4.0, 1.0, 1.0), "position"
+    if name == "vessel_velocity":
+        return make_vehicle("vessel_3dof"), Vessel3DOFPlant(), "velocity"
+    return make_vehicle("vessel_3dof"), Vessel3DOFPlant(), "position"
+
+
+def lyapunov(veh, plant, law, run, ref, theta_true, gains):
+    """V of (4)/(17) (velocity) or (27) (position) along the recorded trajectory."""
+    V = []
+    T = plant.T
+    for t, x, th, Th in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"]):
+        eta, v, v_dot, u = plant.measure(x)
+        out = law.evaluate(th, Th, eta, v, v_dot, u, ref(t), checked=True)
+        if law.mode == "velocity":
+            e = out.error                                    # ṽ
+        else:
+            e = veh.kinematics.J_inv(eta) @ out.error        # J⁻¹ s, so sᵀ M_η s = (J⁻¹s)ᵀ M (J⁻¹s)
+        val = e @ plant.M @ e + out.u_tilde @ (T * out.u_tilde)
+        if law.adaptive:
+            th_t = th - theta_true
+            val += th_t @ np.linalg.solve(gains.Gamma, th_t) + np.sum((Th - T) ** 2 / gains.alpha)
+        V.append(0.5 * val)
+    return np.array(V)
+
+
+@pytest.mark.parametrize("name", ["rov", "ship", "vessel_velocity", "vessel_position"])
+@pytest.mark.parametrize("adaptive", [False, True], ids=["known", "adaptive"])
+def test_lyapunov_function_does_not_increase(name, adaptive):
+    veh, plant, mode = case(name)
+    n, p, q = veh.n, veh.p, veh.regressor.q
+    gains = Gains.make(n, p, q, K=1.0, K_u=2.0, Gamma=np.eye(q) * (5.0 if n == 1 else 20.0), alpha=1.0, lam=0.8)
+    law = CascadedLaw(veh, gains, mode=mode, adaptive=adaptive, actuator_model=True, sample_time=None)
+    theta_true = np.array([plant.true_parameters[k] for k in veh.parameter_names])
+    if adaptive:
+        theta0, T0 = 0.5 * theta_true, 0.5 * plant.T
+    else:
+        theta0, T0 = theta_true, plant.T
+    ref = speed_ref(n) if mode == "velocity" else pos_ref(n)
+    x0 = plant.initial_state(eta0=np.full(n, 0.3), v0=np.full(n, 0.2), u0=np.full(p, 0.1))
+    run = simulate_continuous(plant, law, ref, theta0, T0, duration=12.0, dt=0.004, x0=x0, record_every=5)
+    V = lyapunov(veh, plant, law, run, ref, theta_true, gains)
+    assert np.all(np.isfinite(V)) and V[0] > 1e-3
+    dV = np.diff(V)
+    # never increases, up to the integration error (relative 1e-9 of V(0))
+    assert dV.max() <= 1e-9 * V[0], f"V increased by {dV.max():.3g} (V0 = {V[0]:.3g})"
+    assert V[-1] < V[0]
