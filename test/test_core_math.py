@@ -153,3 +153,43 @@ def test_expm_matches_series_and_inverse():
     assert np.allclose(E @ expm(-A), np.eye(5), atol=1e-9)
     D = np.diag([0.1, -2.0, 3.0])
     assert np.allclose(expm(D), np.diag(np.exp([0.1, -2.0, 3.0])), rtol=1e-13)
+
+
+def test_plant_integration_is_exact_for_the_linear_ship():
+    """Nomoto ship + rudder lag is linear: RK4 over one held sample matches the matrix exponential."""
+    m, d, T, h = 4.0, 1.0, 1.0, 0.1
+    plant = NomotoShipPlant(m, d, T)  # default 20 RK4 steps per sample
+    # x = [ψ, r, δ, δ_c]; δ_c constant over the hold
+    A = np.array([[0, 1, 0, 0], [0, -d / m, 1 / m, 0], [0, 0, -1 / T, 1 / T], [0, 0, 0, 0]], float)
+    E = expm(A * h)
+    x = np.array([0.3, -0.05, 0.02])
+    for uc in (0.1, -0.3, 0.0):
+        exact = (E @ np.append(x, uc))[:3]
+        x_rk4 = plant.propagate(x, [uc], h)
+        assert np.allclose(x_rk4, exact, rtol=0, atol=1e-12)
+        x = exact
+
+
+@pytest.mark.parametrize("plant_cls,substeps,tol", [
+    (lambda s: RovSurgePlant(4.0, 1.0, 1.0, substeps=s), 20, 1e-10),   # as in config/rov_speed.yaml
+    (lambda s: Vessel3DOFPlant(substeps=s), 10, 1e-8),                 # as in config/vessel_*.yaml
+], ids=["rov", "vessel3dof"])
+def test_plant_integration_converged(plant_cls, substeps, tol):
+    """The shipped RK4 step counts agree with 2000 steps per 0.1 s (nonlinear plants)."""
+    coarse, fine = plant_cls(substeps), plant_cls(2000)
+    x = coarse.initial_state(v0=np.full(coarse.n, 1.2), u0=np.linspace(0.5, 2.0, coarse.p))
+    for k in range(10):
+        uc = np.full(coarse.p, 3.0 * np.sin(k))
+        a, b = coarse.propagate(x, uc, 0.1), fine.propagate(x, uc, 0.1)
+        assert np.abs(a - b).max() < tol
+        x = b
+
+
+def test_scalar_fast_path_equals_vector_rk4():
+    """The float-only RK4 of the 1-DOF plants is the same scheme as the generic vector RK4."""
+    from marine_sim.models.plants import VehiclePlant
+    p = RovSurgePlant(4.0, 1.0, 1.0)
+    x = np.array([0.0, 0.7, 0.4])
+    a = p.propagate(x, [1.3], 0.1)
+    b = VehiclePlant.propagate(p, x, np.array([1.3]), 0.1)
+    assert np.allclose(a, b, rtol=0, atol=1e-15)

@@ -4,8 +4,9 @@
 
 State layout ``x = [η (n), v (n), u (p)]``. Between samples u_c is held (zero-order hold) and the state
 is integrated with classical RK4 on ``substeps`` equal sub-intervals of the sample (default 20 per
-0.1 s, i.e. 5 ms; the integration error is below 1e-10 of the state for the shipped examples, see the
-tests).
+0.1 s, i.e. 5 ms). Against 2000 steps per sample, the error per 0.1 s is below 1e-10 for the 1-DOF
+examples at 20 steps and below 1e-8 for the 3-DOF vessel at its 10 steps; the linear ship matches the
+matrix exponential to 1e-12 (``test/test_core_math.py``).
 
 Numpy only (no ROS). The vehicles here write M, C, D, g out explicitly, independently of the
 controller's regressors.
