@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
+from marine_sim.models import ROV_6DOF_DEFAULTS, VESSEL_3DOF_DEFAULTS, NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 from .core.controller import SampledController
 from .core.laws import CascadedLaw, Gains
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -22,15 +22,15 @@ from .settings import RunSettings, SettingsError
 PLANT_DEFAULTS = {
     "rov_surge": {"m": 4.0, "d0": 1.0, "T": 1.0},
     "nomoto_ship": {"m": 4.0, "d": 1.0, "T": 1.0},
+    "vessel_3dof": VESSEL_3DOF_DEFAULTS,
+    "rov_6dof": ROV_6DOF_DEFAULTS,
 }
 TOLERANCES = (("5%", 0.05), ("2%", 0.02), ("1%", 0.01))
 
 
 def true_values(settings: RunSettings) -> dict:
     """True plant parameters: the paper's (or the vessel's) defaults overridden by the settings."""
-    from marine_sim.models import VESSEL_3DOF_DEFAULTS
-
-    base = dict(VESSEL_3DOF_DEFAULTS) if settings.vehicle == "vessel_3dof" else dict(PLANT_DEFAULTS[settings.vehicle])
+    base = dict(PLANT_DEFAULTS[settings.vehicle])
     base.update(settings.true_values)
     return base
 
@@ -41,7 +41,9 @@ def make_plant(settings: RunSettings, values=None):
         return RovSurgePlant(values["m"], values["d0"], values["T"], substeps=settings.substeps)
     if settings.vehicle == "nomoto_ship":
         return NomotoShipPlant(values["m"], values["d"], values["T"], substeps=settings.substeps)
-    return Vessel3DOFPlant(substeps=settings.substeps, **values)
+    if settings.vehicle == "vessel_3dof":
+        return Vessel3DOFPlant(substeps=settings.substeps, **values)
+    return Rov6DOFPlant(substeps=settings.substeps, **values)
 
 
 def _per(values, k, name):

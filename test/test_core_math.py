@@ -7,35 +7,36 @@ import pytest
 
 from marine_adaptive_control.core import kinematics as kin
 from marine_adaptive_control.core.linalg import expm, right_pinv, right_pinv_dot
-from marine_adaptive_control.core.regressors import NomotoRegressor, RovSurgeRegressor, Vessel3DOFRegressor
+from marine_adaptive_control.core.regressors import (NomotoRegressor, Rov6DOFRegressor, RovSurgeRegressor,
+                                                     Vessel3DOFRegressor)
 from marine_adaptive_control.core.vehicles import make_vehicle, vessel_3dof
-from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
+from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 
 RNG = np.random.default_rng(20261213)
 
 
 def plants():
-    return [RovSurgePlant(4.0, 1.0, 1.0), NomotoShipPlant(4.0, 1.0, 1.0), Vessel3DOFPlant()]
+    return [RovSurgePlant(4.0, 1.0, 1.0), NomotoShipPlant(4.0, 1.0, 1.0), Vessel3DOFPlant(), Rov6DOFPlant()]
 
 
-@pytest.mark.parametrize("plant", plants(), ids=["rov", "ship", "vessel3dof"])
+@pytest.mark.parametrize("plant", plants(), ids=["rov", "ship", "vessel3dof", "rov6dof"])
 def test_inertia_symmetric_positive_definite(plant):
     # Property 1: M = Mᵀ > 0
     assert np.array_equal(plant.M, plant.M.T)
     assert np.linalg.eigvalsh(plant.M).min() > 0.0
 
 
-def test_coriolis_skew_symmetric():
+@pytest.mark.parametrize("plant", [Vessel3DOFPlant(), Rov6DOFPlant()], ids=["vessel3dof", "rov6dof"])
+def test_coriolis_skew_symmetric(plant):
     # Property 2: xᵀ C(v) x = 0 for all v, x
-    plant = Vessel3DOFPlant()
     for _ in range(200):
-        v, x = RNG.normal(size=3) * 3, RNG.normal(size=3) * 3
+        v, x = RNG.normal(size=plant.n) * 3, RNG.normal(size=plant.n) * 3
         C = plant.coriolis(v)
         assert abs(x @ C @ x) < 1e-12 * (1 + np.abs(C).max() * x @ x)
         assert np.allclose(C, -C.T)
 
 
-@pytest.mark.parametrize("name", ["rov_surge", "nomoto_ship", "vessel_3dof"])
+@pytest.mark.parametrize("name", ["rov_surge", "nomoto_ship", "vessel_3dof", "rov_6dof"])
 def test_right_pseudo_inverse(name):
     B = make_vehicle(name).B
     Bp = right_pinv(B)
@@ -119,7 +120,8 @@ def test_euler_singularity_raises(theta_deg):
     (RovSurgePlant(4.0, 1.0, 1.0), RovSurgeRegressor()),
     (NomotoShipPlant(4.0, 1.0, 1.0), NomotoRegressor()),
     (Vessel3DOFPlant(), Vessel3DOFRegressor()),
-], ids=["rov", "ship", "vessel3dof"])
+    (Rov6DOFPlant(), Rov6DOFRegressor()),
+], ids=["rov", "ship", "vessel3dof", "rov6dof"])
 def test_regressor_reproduces_plant_dynamics(plant, reg):
     """Φ(v̇, v, v, η) θ = M v̇ + C(v)v + D(v)v + g(η), with the plant's own, separately written M, C, D."""
     veh_names = reg.names
@@ -131,8 +133,8 @@ def test_regressor_reproduces_plant_dynamics(plant, reg):
         assert np.allclose(lhs, rhs, atol=1e-12)
 
 
-@pytest.mark.parametrize("reg", [RovSurgeRegressor(), NomotoRegressor(), Vessel3DOFRegressor()],
-                         ids=["rov", "ship", "vessel3dof"])
+@pytest.mark.parametrize("reg", [RovSurgeRegressor(), NomotoRegressor(), Vessel3DOFRegressor(), Rov6DOFRegressor()],
+                         ids=["rov", "ship", "vessel3dof", "rov6dof"])
 def test_regressor_time_derivative(reg):
     n = reg.n
     for _ in range(50):

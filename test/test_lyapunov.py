@@ -9,7 +9,7 @@ import pytest
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.runner import simulate_continuous
 from marine_adaptive_control.core.vehicles import make_vehicle
-from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
+from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 
 
 def speed_ref(n, amp=0.5, w=0.4, base=1.0):
@@ -37,6 +37,8 @@ def case(name):
         return make_vehicle("nomoto_ship"), NomotoShipPlant(4.0, 1.0, 1.0), "position"
     if name == "vessel_velocity":
         return make_vehicle("vessel_3dof"), Vessel3DOFPlant(), "velocity"
+    if name.startswith("rov6dof"):
+        return make_vehicle("rov_6dof"), Rov6DOFPlant(), name.split("_")[1]
     return make_vehicle("vessel_3dof"), Vessel3DOFPlant(), "position"
 
 
@@ -59,12 +61,14 @@ def lyapunov(veh, plant, law, run, ref, theta_true, gains):
     return np.array(V)
 
 
-@pytest.mark.parametrize("name", ["rov", "ship", "vessel_velocity", "vessel_position"])
+@pytest.mark.parametrize("name", ["rov", "ship", "vessel_velocity", "vessel_position", "rov6dof_velocity",
+                                  "rov6dof_position"])
 @pytest.mark.parametrize("adaptive", [False, True], ids=["known", "adaptive"])
 def test_lyapunov_function_does_not_increase(name, adaptive):
     veh, plant, mode = case(name)
     n, p, q = veh.n, veh.p, veh.regressor.q
-    gains = Gains.make(n, p, q, K=1.0, K_u=2.0, Gamma=np.eye(q) * (5.0 if n == 1 else 20.0), alpha=1.0, lam=0.8)
+    gamma = {1: 5.0, 3: 20.0, 6: 1.0}[n]  # the 6-DOF ROV's light roll/pitch inertia makes large Γ stiff for RK4
+    gains = Gains.make(n, p, q, K=1.0, K_u=2.0, Gamma=np.eye(q) * gamma, alpha=1.0, lam=0.8)
     law = CascadedLaw(veh, gains, mode=mode, adaptive=adaptive, actuator_model=True, sample_time=None)
     theta_true = np.array([plant.true_parameters[k] for k in veh.parameter_names])
     if adaptive:

@@ -90,3 +90,54 @@ class Vessel3DOFRegressor(Regressor):
             [ud * b3 + u_ * b3d, a2d, a3d, 0.0, 0.0, b2d, 0.0],
             [-(ud * b2 + u_ * b2d), vd * b1 + v_ * b1d, a2d + rd * b1 + r_ * b1d, a3d, 0.0, 0.0, b3d],
         ])
+
+
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+_E3 = np.eye(3)
+
+
+class Rov6DOFRegressor(Regressor):
+    """6-DOF ROV with diagonal inertia, linear damping and a righting moment (Fossen's ROV form):
+
+    M = diag(m1 … m6), D = diag(d1 … d6),
+    C(v) = [[0, −S(M₁v₁)], [−S(M₁v₁), −S(M₂v₂)]]  (skew-symmetric, Property 2),
+    g(η) = [0, 0, 0, W·BG cosθ sinφ, W·BG sinθ, 0]  (neutrally buoyant, CG below CB),
+    θ = (m1 … m6, d1 … d6, w_bg).  With −S(x) y = y × x, C(v) b = [b₂ × M₁v₁; b₁ × M₁v₁ + b₂ × M₂v₂].
+    """
+
+    n = 6
+    names = ("m1", "m2", "m3", "m4", "m5", "m6", "d1", "d2", "d3", "d4", "d5", "d6", "w_bg")
+
+    def phi(self, a, b, v, eta):
+        P = np.zeros((6, 13))
+        b1, b2 = b[:3], b[3:]
+        for i in range(3):
+            P[i, i] = a[i]
+            P[:3, i] += v[i] * _cross(b2, _E3[i])          # b₂ × (m_i v_i e_i)
+            P[3:, i] += v[i] * _cross(b1, _E3[i])          # b₁ × (m_i v_i e_i)
+            P[i + 3, i + 3] = a[i + 3]
+            P[3:, i + 3] += v[i + 3] * _cross(b2, _E3[i])  # b₂ × (m_{i+3} v_{i+3} e_i)
+        P[np.arange(6), 6 + np.arange(6)] = b                # D b
+        phi_, theta_ = eta[3], eta[4]
+        P[3, 12] = np.cos(theta_) * np.sin(phi_)            # g(η)
+        P[4, 12] = np.sin(theta_)
+        return P
+
+    def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
+        P = np.zeros((6, 13))
+        b1, b2, b1d, b2d = b[:3], b[3:], b_dot[:3], b_dot[3:]
+        for i in range(3):
+            P[i, i] = a_dot[i]
+            P[:3, i] += v_dot[i] * _cross(b2, _E3[i]) + v[i] * _cross(b2d, _E3[i])
+            P[3:, i] += v_dot[i] * _cross(b1, _E3[i]) + v[i] * _cross(b1d, _E3[i])
+            P[i + 3, i + 3] = a_dot[i + 3]
+            P[3:, i + 3] += v_dot[i + 3] * _cross(b2, _E3[i]) + v[i + 3] * _cross(b2d, _E3[i])
+        P[np.arange(6), 6 + np.arange(6)] = b_dot
+        phi_, theta_ = eta[3], eta[4]
+        phid, thetad = eta_dot[3], eta_dot[4]
+        P[3, 12] = -np.sin(theta_) * thetad * np.sin(phi_) + np.cos(theta_) * np.cos(phi_) * phid
+        P[4, 12] = np.cos(theta_) * thetad
+        return P

@@ -12,9 +12,9 @@ import numpy as np
 
 from . import validation
 from .errors import ShapeError
-from .kinematics import Identity, Kinematics, Planar3DOF
+from .kinematics import Euler6DOF, Identity, Kinematics, Planar3DOF
 from .linalg import right_pinv
-from .regressors import NomotoRegressor, Regressor, RovSurgeRegressor, Vessel3DOFRegressor
+from .regressors import NomotoRegressor, Regressor, Rov6DOFRegressor, RovSurgeRegressor, Vessel3DOFRegressor
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,37 @@ def vessel_3dof(geometry=None) -> VehicleSpec:
                        ("T_main_port", "T_main_starboard", "T_tunnel_bow", "T_tunnel_stern"))
 
 
-VEHICLES = {"rov_surge": rov_surge, "nomoto_ship": nomoto_ship, "vessel_3dof": vessel_3dof}
+#: Eight-thruster ROV layout (body FRD, metres): four horizontal thrusters at (±0.2, ±0.15, 0) angled
+#: 45° (vectored), four vertical ones at (±0.12, ±0.22, 0), all pushing +z for positive command.
+ROV_6DOF_GEOMETRY = {"h_x": 0.2, "h_y": 0.15, "v_x": 0.12, "v_y": 0.22, "angle_deg": 45.0}
+
+
+def rov_6dof_input_matrix(h_x=0.2, h_y=0.15, v_x=0.12, v_y=0.22, angle_deg=45.0) -> np.ndarray:
+    """B (6 x 8): each column [f; r × f] for a unit force f applied at r."""
+    a = np.radians(angle_deg)
+    cols = []
+    for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):             # horizontal, vectored
+        r = np.array([sx * h_x, sy * h_y, 0.0])
+        f = np.array([np.cos(a), -sx * sy * np.sin(a), 0.0])
+        cols.append(np.concatenate((f, np.cross(r, f))))
+    for sx, sy in ((1, 1), (1, -1), (-1, 1), (-1, -1)):             # vertical
+        r = np.array([sx * v_x, sy * v_y, 0.0])
+        f = np.array([0.0, 0.0, 1.0])
+        cols.append(np.concatenate((f, np.cross(r, f))))
+    return np.array(cols).T
+
+
+def rov_6dof(geometry=None) -> VehicleSpec:
+    """A 6-DOF ROV with eight thrusters (p = 8 > n = 6) and Euler-angle kinematics."""
+    g = dict(ROV_6DOF_GEOMETRY, **(geometry or {}))
+    names = ("h_fs", "h_fp", "h_as", "h_ap", "v_fs", "v_fp", "v_as", "v_ap")
+    return VehicleSpec("rov_6dof", Rov6DOFRegressor(), Euler6DOF(), rov_6dof_input_matrix(**g),
+                       ("surge", "sway", "heave", "roll", "pitch", "yaw"), names,
+                       tuple("T_" + k for k in names))
+
+
+VEHICLES = {"rov_surge": rov_surge, "nomoto_ship": nomoto_ship, "vessel_3dof": vessel_3dof,
+            "rov_6dof": rov_6dof}
 
 
 def make_vehicle(name: str) -> VehicleSpec:

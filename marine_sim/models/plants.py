@@ -17,8 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from marine_adaptive_control.core import validation
-from marine_adaptive_control.core.kinematics import Identity, Planar3DOF
-from marine_adaptive_control.core.vehicles import vessel_3dof_input_matrix, VESSEL_3DOF_GEOMETRY
+from marine_adaptive_control.core.kinematics import Euler6DOF, Identity, Planar3DOF
+from marine_adaptive_control.core.vehicles import (ROV_6DOF_GEOMETRY, VESSEL_3DOF_GEOMETRY, rov_6dof,
+                                                   rov_6dof_input_matrix, vessel_3dof_input_matrix)
 
 DEFAULT_SUBSTEPS = 20
 
@@ -194,3 +195,51 @@ class Vessel3DOFPlant(VehiclePlant):
 
     def forces(self, eta, v):
         return self.coriolis(v) @ v + self.D @ v        # C(v)v + D v  (g = 0 at the surface)
+
+
+#: Default true parameters of the 6-DOF ROV (a ~12 kg observation-class ROV; SI units).
+ROV_6DOF_DEFAULTS = dict({"m1": 17.0, "m2": 22.0, "m3": 27.0, "m4": 0.3, "m5": 0.4, "m6": 0.35,
+                          "d1": 14.0, "d2": 16.0, "d3": 25.0, "d4": 1.5, "d5": 1.5, "d6": 1.2,
+                          "w_bg": 2.2},
+                         **{name: 0.15 for name in rov_6dof().time_constant_names})
+
+
+def _skew(x):
+    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
+
+
+class Rov6DOFPlant(VehiclePlant):
+    """6-DOF ROV (see :class:`~marine_adaptive_control.core.regressors.Rov6DOFRegressor` for the model).
+
+    M = diag(m1 … m6), C(v) = [[0, −S(M₁v₁)], [−S(M₁v₁), −S(M₂v₂)]], D = diag(d1 … d6),
+    g(η) = [0, 0, 0, W·BG cosθ sinφ, W·BG sinθ, 0]; Euler-angle kinematics J(η) (2).
+    """
+
+    def __init__(self, geometry=None, **params):
+        kw = {"substeps": params.pop("substeps")} if "substeps" in params else {}
+        unknown = set(params) - set(ROV_6DOF_DEFAULTS)
+        if unknown:
+            raise ValueError(f"unknown rov_6dof parameters {sorted(unknown)}")
+        p = dict(ROV_6DOF_DEFAULTS, **params)
+        spec = rov_6dof()
+        B = rov_6dof_input_matrix(**dict(ROV_6DOF_GEOMETRY, **(geometry or {})))
+        M = np.diag([p[f"m{i}"] for i in range(1, 7)])
+        super().__init__(M, B, [p[k] for k in spec.time_constant_names], Euler6DOF(), p, **kw)
+        self.D = np.diag([p[f"d{i}"] for i in range(1, 7)])
+        self.w_bg = p["w_bg"]
+
+    def coriolis(self, v):
+        m = np.diag(self.M)
+        C = np.zeros((6, 6))
+        S1 = _skew(m[:3] * v[:3])
+        C[:3, 3:] = -S1
+        C[3:, :3] = -S1
+        C[3:, 3:] = -_skew(m[3:] * v[3:])
+        return C
+
+    def restoring(self, eta):
+        phi, theta = eta[3], eta[4]
+        return np.array([0.0, 0.0, 0.0, self.w_bg * np.cos(theta) * np.sin(phi), self.w_bg * np.sin(theta), 0.0])
+
+    def forces(self, eta, v):
+        return self.coriolis(v) @ v + self.D @ v + self.restoring(eta)   # C(v)v + D v + g(η)
