@@ -19,6 +19,16 @@
       k_u: [3.0]                # K_u, (20); K_u > K_v as (14) advises
       gamma: [40.0, 2.0]        # Γ = diag(γ_m, γ_d0), (21)
       alpha: [8.0]              # α, (22)
+    limits:                     # propeller, u = n|n| (normalised)
+      u_min: [-10.0]            # the default plant needs |u| ≤ 2.3, the heavier test plants ≤ 7.5
+      u_max: [10.0]
+      rate_max: [10.0]          # per second
+    adaptation:                 # projection box of the estimates, anti-windup
+      theta_min: [0.1, 0.01]    # m, d0 > 0
+      theta_max: [100.0, 100.0]
+      T_min: [0.05]
+      T_max: [10.0]
+      freeze_on_saturation: true
     reference:
       omega: 1.0                # rad/s
       zeta: 1.0

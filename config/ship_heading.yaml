@@ -22,6 +22,16 @@
       gamma: [8000.0, 1000.0]   # Γ = diag(γ_m, γ_d), (35)
       alpha: [3200.0]           # α, (36)
       lam: 0.24                 # λ of s = η̃̇ + λη̃, (28), 1/s
+    limits:                     # rudder: ±35 deg, 5 deg/s
+      u_min: [-0.6108652]
+      u_max: [0.6108652]
+      rate_max: [0.0872665]
+    adaptation:                 # projection box of the estimates, anti-windup
+      theta_min: [0.1, 0.01]    # m, d > 0
+      theta_max: [100.0, 100.0]
+      T_min: [0.05]
+      T_max: [10.0]
+      freeze_on_saturation: true
     reference:
       omega: 0.5                # rad/s
       zeta: 1.0

@@ -22,6 +22,16 @@
       gamma: [780.0, 574.0, 123.0, 2060.0, 24.0, 96.0, 863.0]   # Γ in the order of θ
       alpha: [0.33, 0.33, 0.27, 0.27]                       # α per thruster
       lam: 1.5                                              # λ, 1/s
+    limits:                     # thrusters: ±20 N, 40 N/s
+      u_min: [-20.0]
+      u_max: [20.0]
+      rate_max: [40.0]
+    adaptation:                 # projection box; m23 may be negative
+      theta_min: [0.1, 0.1, -100.0, 0.01, 0.01, 0.01, 0.01]
+      theta_max: [1000.0, 1000.0, 100.0, 1000.0, 1000.0, 1000.0, 1000.0]
+      T_min: [0.02]
+      T_max: [5.0]
+      freeze_on_saturation: true
     reference:
       omega: 1.0
       zeta: 1.0

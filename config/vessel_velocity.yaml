@@ -21,6 +21,16 @@
       k_u: [0.44, 0.44, 0.44, 0.44]                         # K_u per thruster
       gamma: [120.0, 1400.0, 160.0, 870.0, 47.0, 184.0, 316.0]   # Γ in the order of θ
       alpha: [0.03, 0.03, 0.12, 0.12]                       # α per thruster
+    limits:                     # thrusters: ±20 N, 40 N/s
+      u_min: [-20.0]
+      u_max: [20.0]
+      rate_max: [40.0]
+    adaptation:                 # projection box; m23 may be negative
+      theta_min: [0.1, 0.1, -100.0, 0.01, 0.01, 0.01, 0.01]
+      theta_max: [1000.0, 1000.0, 100.0, 1000.0, 1000.0, 1000.0, 1000.0]
+      T_min: [0.02]
+      T_max: [5.0]
+      freeze_on_saturation: true
     reference:
       omega: 1.0
       zeta: 1.0

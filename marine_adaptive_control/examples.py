@@ -13,6 +13,7 @@ import numpy as np
 from marine_sim.models import ROV_6DOF_DEFAULTS, VESSEL_3DOF_DEFAULTS, NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 from .core.controller import SampledController
 from .core.laws import CascadedLaw, Gains
+from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
 from .core.vehicles import make_vehicle
@@ -35,15 +36,24 @@ def true_values(settings: RunSettings) -> dict:
     return base
 
 
+def actuator_limits(settings: RunSettings) -> ActuatorLimits:
+    p = make_vehicle(settings.vehicle).p
+    lim = settings.limits
+    return ActuatorLimits.make(p, _per(lim.u_min, p, "limits.u_min"), _per(lim.u_max, p, "limits.u_max"),
+                               _per(lim.rate_max, p, "limits.rate_max"))
+
+
 def make_plant(settings: RunSettings, values=None):
+    """The simulated vehicle with its true parameters and physical actuator limits."""
     values = true_values(settings) if values is None else values
+    kw = {"substeps": settings.substeps, "limits": actuator_limits(settings)}
     if settings.vehicle == "rov_surge":
-        return RovSurgePlant(values["m"], values["d0"], values["T"], substeps=settings.substeps)
+        return RovSurgePlant(values["m"], values["d0"], values["T"], **kw)
     if settings.vehicle == "nomoto_ship":
-        return NomotoShipPlant(values["m"], values["d"], values["T"], substeps=settings.substeps)
+        return NomotoShipPlant(values["m"], values["d"], values["T"], **kw)
     if settings.vehicle == "vessel_3dof":
-        return Vessel3DOFPlant(substeps=settings.substeps, **values)
-    return Rov6DOFPlant(substeps=settings.substeps, **values)
+        return Vessel3DOFPlant(**kw, **values)
+    return Rov6DOFPlant(**kw, **values)
 
 
 def _per(values, k, name):
@@ -78,7 +88,12 @@ def make_controller(settings: RunSettings, law_name=None) -> SampledController:
         init = initial_estimates(settings)
         theta0 = [init[k] for k in veh.parameter_names]
         T0 = [init[k] for k in veh.time_constant_names]
-    return SampledController(law, ref, theta0, T0)
+    a = settings.adaptation
+    bounds = ParameterBounds.make(q, p, _per(a.theta_min, q, "adaptation.theta_min"),
+                                  _per(a.theta_max, q, "adaptation.theta_max"),
+                                  _per(a.T_min, p, "adaptation.T_min"), _per(a.T_max, p, "adaptation.T_max"))
+    return SampledController(law, ref, theta0, T0, limits=actuator_limits(settings), bounds=bounds,
+                             freeze_on_saturation=a.freeze_on_saturation)
 
 
 def initial_estimates(settings: RunSettings) -> dict:

@@ -61,6 +61,27 @@ class ReferenceSettings:
 
 
 @dataclass(frozen=True)
+class LimitSettings:
+    """Actuator magnitude and rate limits (one value, or one per actuator); the simulator enforces them
+    physically and the controller clips its command to them (``core/protection.py``)."""
+
+    u_min: tuple = _l([-math.inf], "actuator command lower limit", "actuator units")
+    u_max: tuple = _l([math.inf], "actuator command upper limit", "actuator units")
+    rate_max: tuple = _l([math.inf], "actuator rate limit |u̇|", "actuator units/s", 1e-12, None)
+
+
+@dataclass(frozen=True)
+class AdaptationSettings:
+    """Projection box of the estimates and anti-windup (``core/protection.py``)."""
+
+    theta_min: tuple = _l([-math.inf], "lower bounds of θ̂ (one value, or one per parameter)", "")
+    theta_max: tuple = _l([math.inf], "upper bounds of θ̂", "")
+    T_min: tuple = _l([1e-3], "lower bound of each T̂ (> 0)", "s", 1e-9, None)
+    T_max: tuple = _l([math.inf], "upper bound of each T̂", "s", 1e-9, None)
+    freeze_on_saturation: bool = _f(True, "freeze adaptation while an actuator saturates (anti-windup)", "")
+
+
+@dataclass(frozen=True)
 class NoiseSettings:
     """White measurement noise (standard deviations; 0 = off), drawn with ``seed``."""
 
@@ -89,6 +110,8 @@ class RunSettings:
                                     metadata={"description": "initial θ̂ and T̂", "unit": ""})
     gains: GainSettings = field(default_factory=GainSettings)
     reference: ReferenceSettings = field(default_factory=ReferenceSettings)
+    limits: LimitSettings = field(default_factory=LimitSettings)
+    adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
     noise: NoiseSettings = field(default_factory=NoiseSettings)
 
     def __post_init__(self):

@@ -9,12 +9,20 @@ One :meth:`SampledController.step` per sample k (t_k = k h):
 4. the reference model advances toward the set-point.
 
 u_c(t_k) is then held by the caller for one sample (zero-order hold).
+
+Optional protections (:mod:`.protection`): the command is clipped to the actuator limits, adaptation is
+frozen while an actuator saturates, and the estimates are projected onto a box. With the defaults
+(no limits, unbounded θ̂, T̂ ≥ 1e-3) the controller is exactly the paper's sampled law.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 from . import validation
+from .errors import GainError
 from .laws import CascadedLaw, LawOutput
+from .protection import ActuatorLimits, ParameterBounds, projected_step
 from .reference import ReferenceModel
 
 
@@ -24,9 +32,15 @@ class SampledController:
         reference: reference model with one channel per DOF.
         theta0: initial θ̂ (q,).
         T0: initial T̂ (p,), each > 0.
+        limits: :class:`~.protection.ActuatorLimits` the command is clipped to (default: none).
+        bounds: :class:`~.protection.ParameterBounds` for projection (default: T̂ ≥ 1e-3 only).
+        freeze_on_saturation: stop adaptation in samples where an actuator saturates (anti-windup).
+
+    After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     """
 
-    def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0):
+    def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
+                 freeze_on_saturation=True):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
@@ -37,6 +51,13 @@ class SampledController:
         self.h = reference.h
         self.theta_hat = validation.vector(theta0, veh.regressor.q, "initial theta_hat")
         self.T_hat = validation.positive_vector(T0, veh.p, "initial T_hat")
+        self.limits = ActuatorLimits.make(veh.p) if limits is None else limits
+        self.bounds = ParameterBounds.make(veh.regressor.q, veh.p) if bounds is None else bounds
+        if not self.bounds.contains(self.theta_hat, self.T_hat):
+            raise GainError("initial estimates lie outside the projection bounds")
+        self.freeze_on_saturation = bool(freeze_on_saturation)
+        self.saturated = np.zeros(veh.p, bool)
+        self.adaptation_frozen = False
         self._started = False
         self._drive_prev = None
         self.last_reference = None
@@ -63,7 +84,15 @@ class SampledController:
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, drive_prev=self._drive_prev,
                            checked=True)
         self._drive_prev = out.drive
-        self.theta_hat = self.theta_hat + self.h * out.theta_dot   # Euler step of (21) / (35)
-        self.T_hat = self.T_hat + self.h * out.T_dot               # Euler step of (22) / (36)
+        out.u_c, self.saturated = self.limits.apply(out.u_c, u, self.T_hat)
+        self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
+        if self.adaptation_frozen:                                  # anti-windup: no learning while saturated
+            out.theta_dot = np.zeros_like(out.theta_dot)
+            out.T_dot = np.zeros_like(out.T_dot)
+        b = self.bounds
+        # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
+        self.theta_hat, out.theta_dot = projected_step(self.theta_hat, out.theta_dot, self.h, b.theta_lower,
+                                                       b.theta_upper)
+        self.T_hat, out.T_dot = projected_step(self.T_hat, out.T_dot, self.h, b.T_lower, b.T_upper)
         self.reference.advance(setpoint)
         return out

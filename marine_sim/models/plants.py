@@ -35,9 +35,12 @@ class VehiclePlant:
         T: actuator time constants (p,), > 0.
         kinematics: J(η).
         true_parameters: name → value, for reports.
+        limits: optional :class:`~marine_adaptive_control.core.protection.ActuatorLimits`: the actuator
+            clips its command to [lower, upper] and moves no faster than ``rate`` (a rate-limited servo):
+            u̇ = clip((clip(u_c) − u)/T, −rate, rate).
     """
 
-    def __init__(self, M, B, T, kinematics, true_parameters, substeps=DEFAULT_SUBSTEPS):
+    def __init__(self, M, B, T, kinematics, true_parameters, substeps=DEFAULT_SUBSTEPS, limits=None):
         self.n = kinematics.n
         self.M = validation.gain_matrix(M, self.n, "M", strict=True)
         self.B = validation.matrix(B, (self.n, np.shape(B)[1]), "B")
@@ -51,6 +54,20 @@ class VehiclePlant:
         self._M_inv = np.linalg.inv(self.M)
         self._T_inv = 1.0 / self.T
         self.state_size = 2 * self.n + self.p
+        self.set_limits(limits)
+
+    def set_limits(self, limits):
+        """Install actuator limits (None: an ideal first-order lag (3))."""
+        self.limits = None if limits is None or limits.unlimited else limits
+        if self.limits is not None:
+            self._lim = (self.limits.lower, self.limits.upper, self.limits.rate)
+
+    def actuator_rate(self, u, u_c):
+        """u̇ of (3), with the magnitude and rate limits if any."""
+        if self.limits is None:
+            return (u_c - u) * self._T_inv                        # (3)
+        lo, hi, rate = self._lim
+        return np.clip((np.clip(u_c, lo, hi) - u) * self._T_inv, -rate, rate)
 
     # -- model ----------------------------------------------------------------------------------
     def forces(self, eta, v):  # pragma: no cover - interface
@@ -70,7 +87,7 @@ class VehiclePlant:
         eta, v, u = self.split(x)
         return np.concatenate((self.kinematics.J(eta) @ v,       # η̇ = J(η) v   (2)
                                self.acceleration(eta, v, u),    # (1)
-                               (u_c - u) * self._T_inv))        # u̇ = (u_c − u)/T   (3)
+                               self.actuator_rate(u, u_c)))     # u̇ = (u_c − u)/T   (3)
 
     def measure(self, x):
         """(η, v, v̇, u) at state x: the measurements the controller needs."""
@@ -109,6 +126,8 @@ class ScalarPlant(VehiclePlant):
 
     def propagate(self, x, u_c, h):
         """RK4 over ``substeps`` sub-intervals with u_c held, on floats (same scheme as the base class)."""
+        if self.limits is not None:
+            return VehiclePlant.propagate(self, x, u_c, h)         # limits: the generic (vector) path
         e, v, u = float(x[0]), float(x[1]), float(x[2])
         uc = float(np.asarray(u_c).reshape(-1)[0])
         ti = float(self._T_inv[0])
@@ -131,7 +150,7 @@ class ScalarPlant(VehiclePlant):
 class RovSurgePlant(ScalarPlant):
     """Example 1, (40)–(41): m v̇ + d₀|v|v = u, T u̇ + u = u_c; η = x (surge position)."""
 
-    def __init__(self, m=4.0, d0=1.0, T=1.0, **kw):
+    def __init__(self, m=4.0, d0=1.0, T=1.0, **kw):  # kw: substeps, limits
         super().__init__([[m]], [[1.0]], [T], Identity(1), {"m": m, "d0": d0, "T": T}, **kw)
         self.d0 = float(d0)
         self._m_inv = 1.0 / float(m)
@@ -177,10 +196,10 @@ class Vessel3DOFPlant(VehiclePlant):
     ACTUATORS = ("T_main_port", "T_main_starboard", "T_tunnel_bow", "T_tunnel_stern")
 
     def __init__(self, geometry=None, **params):
-        unknown = set(params) - set(VESSEL_3DOF_DEFAULTS) - {"substeps"}
+        kw = {k: params.pop(k) for k in ("substeps", "limits") if k in params}
+        unknown = set(params) - set(VESSEL_3DOF_DEFAULTS)
         if unknown:
             raise ValueError(f"unknown vessel_3dof parameters {sorted(unknown)}")
-        kw = {"substeps": params.pop("substeps")} if "substeps" in params else {}
         p = dict(VESSEL_3DOF_DEFAULTS, **params)
         M = [[p["m11"], 0.0, 0.0], [0.0, p["m22"], p["m23"]], [0.0, p["m23"], p["m33"]]]
         B = vessel_3dof_input_matrix(**dict(VESSEL_3DOF_GEOMETRY, **(geometry or {})))
@@ -216,7 +235,7 @@ class Rov6DOFPlant(VehiclePlant):
     """
 
     def __init__(self, geometry=None, **params):
-        kw = {"substeps": params.pop("substeps")} if "substeps" in params else {}
+        kw = {k: params.pop(k) for k in ("substeps", "limits") if k in params}
         unknown = set(params) - set(ROV_6DOF_DEFAULTS)
         if unknown:
             raise ValueError(f"unknown rov_6dof parameters {sorted(unknown)}")

@@ -1,0 +1,101 @@
+"""Robust-adaptation protections around the paper's laws: actuator limits, projection, anti-windup.
+
+The paper's laws assume unlimited actuators and say nothing of parameter drift. A controller on a
+vessel needs both (Ioannou & Sun, *Robust Adaptive Control*; see docs):
+
+* :class:`ActuatorLimits`: magnitude [lower, upper] and rate limits of each actuator. The command u_c is
+  clipped to the magnitude limits; an actuator counts as *saturated* in a sample when the unclipped
+  command is outside them, or when reaching it would need |u̇| = |u_c − u|/T̂ above the rate limit.
+* :class:`ParameterBounds`: a box for θ̂ and for each T̂ (T_min > 0). Projection: a rate pushing an
+  estimate out through an active bound is zeroed, and the Euler step is clipped into the box. For a
+  diagonal Γ and diagonal α this keeps θ̃ᵀΓ⁻¹θ̃ + Σ t̃ᵢ²/αᵢ from growing when the truth lies in the box
+  (the Lyapunov argument of Theorems 1–2 is preserved).
+* Anti-windup: while any actuator saturates, adaptation is frozen — the saturated actuator does not
+  deliver the drive the law assumes, so the tracking errors stop carrying information about θ and T.
+
+Shapes: (p,) for actuator quantities, (q,) for θ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import GainError, NonFiniteError, ShapeError
+
+
+def _vec(x, n, name, allow_inf=True):
+    a = np.array(x, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    a = a.reshape(-1)
+    if a.shape != (n,):
+        raise ShapeError(f"{name}: expected {n} values, got {a.size}")
+    if np.any(np.isnan(a)) or (not allow_inf and not np.all(np.isfinite(a))):
+        raise NonFiniteError(f"{name}: NaN{'' if allow_inf else ' or infinity'} in {a.tolist()}")
+    return a
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Magnitude and rate limits of p actuators (±inf for none)."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+    rate: np.ndarray
+
+    @classmethod
+    def make(cls, p, lower=-np.inf, upper=np.inf, rate=np.inf):
+        lo, hi, r = _vec(lower, p, "limits.u_min"), _vec(upper, p, "limits.u_max"), _vec(rate, p, "limits.rate_max")
+        if np.any(lo >= hi):
+            raise GainError(f"limits: need u_min < u_max, got {lo.tolist()} and {hi.tolist()}")
+        if np.any(r <= 0):
+            raise GainError(f"limits.rate_max must be > 0, got {r.tolist()}")
+        return cls(lo, hi, r)
+
+    @property
+    def unlimited(self) -> bool:
+        return bool(np.all(np.isinf(self.lower)) and np.all(np.isinf(self.upper)) and np.all(np.isinf(self.rate)))
+
+    def apply(self, u_c, u, T_hat):
+        """(clipped command, saturated mask) for the unclipped command ``u_c``, actuator state ``u``."""
+        clipped = np.minimum(np.maximum(u_c, self.lower), self.upper)
+        saturated = (u_c != clipped) | (np.abs(clipped - u) > self.rate * T_hat)
+        return clipped, saturated
+
+
+@dataclass(frozen=True)
+class ParameterBounds:
+    """Box of admissible estimates: θ̂ ∈ [theta_lower, theta_upper], T̂ ∈ [T_lower, T_upper]."""
+
+    theta_lower: np.ndarray
+    theta_upper: np.ndarray
+    T_lower: np.ndarray
+    T_upper: np.ndarray
+
+    @classmethod
+    def make(cls, q, p, theta_lower=-np.inf, theta_upper=np.inf, T_lower=1e-3, T_upper=np.inf):
+        tl, tu = _vec(theta_lower, q, "projection.theta_min"), _vec(theta_upper, q, "projection.theta_max")
+        Tl, Tu = _vec(T_lower, p, "projection.T_min"), _vec(T_upper, p, "projection.T_max")
+        if np.any(tl >= tu) or np.any(Tl >= Tu):
+            raise GainError("projection: every lower bound must be below its upper bound")
+        if np.any(Tl <= 0) or not np.all(np.isfinite(Tl)):
+            raise GainError(f"projection.T_min must be finite and > 0 (a time constant), got {Tl.tolist()}")
+        return cls(tl, tu, Tl, Tu)
+
+    def contains(self, theta, T) -> bool:
+        return bool(np.all(theta >= self.theta_lower) and np.all(theta <= self.theta_upper)
+                    and np.all(T >= self.T_lower) and np.all(T <= self.T_upper))
+
+
+def project_rate(x, rate, lower, upper):
+    """Zero the components of ``rate`` that push ``x`` outward through an active bound."""
+    out = (x <= lower) & (rate < 0) | (x >= upper) & (rate > 0)
+    return np.where(out, 0.0, rate)
+
+
+def projected_step(x, rate, h, lower, upper):
+    """Euler step x + h·rate with projection onto [lower, upper] (returns the new x and the used rate)."""
+    r = project_rate(x, rate, lower, upper)
+    return np.minimum(np.maximum(x + h * r, lower), upper), r

@@ -1,0 +1,78 @@
+"""Actuator limits, projection and anti-windup (core/protection.py) and the plant's physical limits."""
+
+import numpy as np
+import pytest
+
+from marine_adaptive_control.core.errors import GainError
+from marine_adaptive_control.core.protection import ActuatorLimits, ParameterBounds, project_rate, projected_step
+from marine_adaptive_control.examples import make_controller, make_plant, run
+from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import load_yaml
+from marine_sim.models import NomotoShipPlant
+
+
+def test_projection_zeroes_only_outward_rates():
+    x = np.array([0.0, 1.0, 0.5, 0.0])
+    lo, hi = np.zeros(4), np.ones(4)
+    r = project_rate(x, np.array([-1.0, 1.0, -1.0, 1.0]), lo, hi)
+    assert r.tolist() == [0.0, 0.0, -1.0, 1.0]
+    x2, used = projected_step(x, np.array([-1.0, 1.0, -10.0, 0.3]), 0.1, lo, hi)
+    assert np.all((x2 >= lo) & (x2 <= hi)) and x2[2] == 0.0 and abs(x2[3] - 0.03) < 1e-15
+
+
+def test_limits_clip_and_flag_saturation():
+    lim = ActuatorLimits.make(2, lower=[-1, -1], upper=[1, 1], rate=[0.5, 10.0])
+    uc, sat = lim.apply(np.array([2.0, 0.2]), np.array([0.0, 0.0]), np.array([1.0, 1.0]))
+    assert uc.tolist() == [1.0, 0.2] and sat.tolist() == [True, False]
+    uc, sat = lim.apply(np.array([0.9, 0.2]), np.array([0.0, 0.0]), np.array([1.0, 1.0]))
+    assert sat.tolist() == [True, False]     # |u_c − u|/T = 0.9 > rate 0.5
+    with pytest.raises(GainError):
+        ActuatorLimits.make(1, lower=1.0, upper=-1.0)
+    with pytest.raises(GainError):
+        ParameterBounds.make(2, 1, T_lower=0.0)
+
+
+def test_plant_obeys_rudder_magnitude_and_rate_limits():
+    lim = ActuatorLimits.make(1, lower=-0.61, upper=0.61, rate=0.0873)
+    plant = NomotoShipPlant(4.0, 1.0, 1.0, limits=lim)
+    x = plant.initial_state()
+    us = []
+    for k in range(300):
+        x = plant.propagate(x, [5.0 if k < 150 else -5.0], 0.1)  # far beyond the limits
+        us.append(x[2])
+    us = np.array(us)
+    assert us.max() <= 0.61 + 1e-12 and us.min() >= -0.61 - 1e-12
+    assert np.abs(np.diff(us)).max() <= 0.0873 * 0.1 + 1e-12
+    assert us.max() > 0.6  # and it does get there
+
+
+def test_saturation_freezes_adaptation_and_projection_holds_bounds():
+    s = load_yaml(config_dir() / "ship_heading.yaml")
+    # a set-point far away: the rudder saturates in the turn
+    s = s.replace(duration_s=60.0, reference=s.reference.__class__(
+        **{**s.reference.__dict__, "rate_limit": (1.0,), "schedule_values": (0.0, 2.5, 0.0, -2.5)}))
+    ctrl = make_controller(s)
+    plant = make_plant(s)
+    x = plant.initial_state()
+    frozen = 0
+    for k in range(600):
+        eta, v, v_dot, u = plant.measure(x)
+        th, Th = ctrl.theta_hat.copy(), ctrl.T_hat.copy()
+        out = ctrl.step(eta, v, v_dot, u, [2.5])
+        assert abs(out.u_c[0]) <= 0.6108652 + 1e-12
+        if ctrl.adaptation_frozen:
+            frozen += 1
+            assert np.array_equal(th, ctrl.theta_hat) and np.array_equal(Th, ctrl.T_hat)
+        assert ctrl.bounds.contains(ctrl.theta_hat, ctrl.T_hat)
+        x = plant.propagate(x, out.u_c, 0.1)
+    assert frozen > 10
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_protections_do_not_slow_the_paper_examples(example):
+    """With the shipped limits and bounds the result is bit-identical to the unprotected law."""
+    s = load_yaml(config_dir() / f"{example}.yaml")
+    a = run(s)
+    unprotected = s.replace(limits=s.limits.__class__(), adaptation=s.adaptation.__class__())
+    b = run(unprotected)
+    assert np.array_equal(a["theta_hat"], b["theta_hat"]) and np.array_equal(a["T_hat"], b["T_hat"])
