@@ -65,7 +65,7 @@ def log_shapes(n: int, p: int, q: int) -> dict:
 
 
 def simulate(plant, controller: SampledController, schedule, duration: float, x0=None, *,
-             noise_std=None, rng=None, progress=None, diverge_at: float = 1e6) -> SampleLog:
+             noise_std=None, rng=None, progress=None, diverge_at: float = 1e6, disturbance=None) -> SampleLog:
     """Run the sampled closed loop for ``duration`` seconds.
 
     Args:
@@ -78,6 +78,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         rng: ``numpy.random.Generator`` for the noise.
         progress: optional callable ``(fraction_done)`` called about 20 times.
         diverge_at: stop early (the log ends there) when |state| exceeds this: the loop went unstable.
+        disturbance: optional t → τ_ext (n,), held over each sample (``plant.set_disturbance``).
     """
     h = controller.h
     steps = int(round(duration / h))
@@ -109,6 +110,8 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
             progress(k / steps if steps else 1.0)
         if k == steps:
             break
+        if disturbance is not None:
+            plant.set_disturbance(disturbance(t))
         x = plant.propagate(x, out.u_c, h)
         if not np.all(np.isfinite(x)) or np.abs(x).max() > diverge_at:
             break

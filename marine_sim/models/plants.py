@@ -54,7 +54,16 @@ class VehiclePlant:
         self._M_inv = np.linalg.inv(self.M)
         self._T_inv = 1.0 / self.T
         self.state_size = 2 * self.n + self.p
+        self.tau_ext = np.zeros(self.n)
         self.set_limits(limits)
+
+    def set_disturbance(self, tau):
+        """External generalised force τ_ext (n,) (current, wind, waves) added to (1) until changed.
+
+        The caller holds it over each sample (``marine_adaptive_control.core.runner.simulate`` does);
+        the controller is not told of it.
+        """
+        self.tau_ext = validation.vector(tau, self.n, "disturbance")
 
     def set_limits(self, limits):
         """Install actuator limits (None: an ideal first-order lag (3))."""
@@ -79,8 +88,8 @@ class VehiclePlant:
         return x[:n], x[n:2 * n], x[2 * n:]
 
     def acceleration(self, eta, v, u):
-        """v̇ = M⁻¹ (B u − C(v)v − D(v)v − g(η))  (1)."""
-        return self._M_inv @ (self.B @ u - self.forces(eta, v))
+        """v̇ = M⁻¹ (B u + τ_ext − C(v)v − D(v)v − g(η))  (1), τ_ext the disturbance (zero by default)."""
+        return self._M_inv @ (self.B @ u + self.tau_ext - self.forces(eta, v))
 
     def derivatives(self, x, u_c):
         """ẋ for the held command u_c: (2), (1), (3)."""
@@ -126,8 +135,8 @@ class ScalarPlant(VehiclePlant):
 
     def propagate(self, x, u_c, h):
         """RK4 over ``substeps`` sub-intervals with u_c held, on floats (same scheme as the base class)."""
-        if self.limits is not None:
-            return VehiclePlant.propagate(self, x, u_c, h)         # limits: the generic (vector) path
+        if self.limits is not None or self.tau_ext.any():
+            return VehiclePlant.propagate(self, x, u_c, h)         # limits, disturbance: the generic path
         e, v, u = float(x[0]), float(x[1]), float(x[2])
         uc = float(np.asarray(u_c).reshape(-1)[0])
         ti = float(self._T_inv[0])
