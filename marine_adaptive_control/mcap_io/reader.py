@@ -1,0 +1,269 @@
+"""Reading recorded MCAP files back: messages, summary, and CDR decoding for reports."""
+
+from __future__ import annotations
+
+import os
+import threading
+from dataclasses import dataclass, field
+from typing import Any, Dict, Generator, Iterable, List, Optional, Tuple, Union
+
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Metadata, Schema
+
+from .errors import McapDecodeError, McapReadError, MsgDefinitionError
+from .msgdefs import full_name, schema_text
+from .report import ReadReport
+from .scan import Scanner
+
+PathLike = Union[str, 'os.PathLike[str]']
+#: One message: ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)``.
+MessageTuple = Tuple[str, str, int, int, bytes]
+
+
+@dataclass(frozen=True)
+class ChannelSummary:
+    """One channel: MCAP id, topic, type (schema name, ``pkg/msg/Type``), encodings, the raw
+    ``offered_qos_profiles`` YAML text ('' if absent), all metadata, and its message count."""
+
+    id: int
+    topic: str
+    type_name: str
+    schema_encoding: str
+    message_encoding: str
+    offered_qos_profiles: str
+    metadata: Dict[str, str]
+    message_count: int
+
+    def qos_profiles(self) -> List[Dict[str, Any]]:
+        """``offered_qos_profiles`` parsed with ``yaml.safe_load`` (PyYAML needed)."""
+        import yaml
+        return yaml.safe_load(self.offered_qos_profiles) if self.offered_qos_profiles else []
+
+
+@dataclass
+class McapSummary:
+    """What a file holds. Times in nanoseconds.
+
+    ``from_index`` is True when this came from the file's own summary section, False when it
+    was rebuilt by a tolerant scan of a damaged file (then ``report`` says what was wrong).
+    """
+
+    path: str
+    profile: str
+    library: str
+    channels: Dict[str, ChannelSummary]
+    message_count: int
+    message_start_time: int
+    message_end_time: int
+    chunk_count: int
+    metadata: List[Tuple[str, Dict[str, str]]] = field(default_factory=list)
+    from_index: bool = True
+    report: Optional[ReadReport] = None
+
+    def metadata_dict(self, name: str) -> Optional[Dict[str, str]]:
+        """The first metadata record called ``name``, or None."""
+        return next((data for n, data in self.metadata if n == name), None)
+
+
+def _channel_summary(channel: Channel, schema: Optional[Schema], count: int) -> ChannelSummary:
+    return ChannelSummary(
+        id=channel.id, topic=channel.topic,
+        type_name=schema.name if schema is not None else '',
+        schema_encoding=schema.encoding if schema is not None else '',
+        message_encoding=channel.message_encoding,
+        offered_qos_profiles=channel.metadata.get('offered_qos_profiles', ''),
+        metadata=dict(channel.metadata), message_count=count)
+
+
+def read_summary(path: PathLike, *, tolerant: bool = False) -> McapSummary:
+    """Channels (type, QoS, counts), statistics and metadata records of an MCAP file.
+
+    Strict mode reads the summary section and raises :class:`McapReadError` if the file has
+    none (unfinished ``.part`` file) or is damaged. ``tolerant=True`` falls back to a linear
+    scan in that case (``from_index`` False, ``report`` set); it raises only
+    :class:`McapRecoverError` (a McapReadError) when nothing is readable.
+    """
+    try:
+        return _read_indexed_summary(path)
+    except McapReadError:
+        if not tolerant:
+            raise
+    return _scan_summary(path)
+
+
+def _read_indexed_summary(path: PathLike) -> McapSummary:
+    try:
+        with open(path, 'rb') as f:
+            reader = make_reader(f)
+            header = reader.get_header()
+            summary = reader.get_summary()
+            if summary is None:
+                raise McapReadError(f'{path} has no summary section')
+            metadata = [(m.name, dict(m.metadata)) for m in reader.iter_metadata()]
+    except McapReadError:
+        raise
+    except Exception as exc:  # any failure of the mcap reader on a damaged file
+        raise McapReadError(f'{path}: cannot read the summary ({exc!r})') from exc
+    stats = summary.statistics
+    counts = dict(stats.channel_message_counts) if stats is not None else {}
+    channels = {
+        ch.topic: _channel_summary(ch, summary.schemas.get(ch.schema_id), counts.get(ch.id, 0))
+        for ch in summary.channels.values()
+    }
+    return McapSummary(
+        path=os.fspath(path), profile=header.profile, library=header.library, channels=channels,
+        message_count=stats.message_count if stats is not None else sum(counts.values()),
+        message_start_time=stats.message_start_time if stats is not None else 0,
+        message_end_time=stats.message_end_time if stats is not None else 0,
+        chunk_count=stats.chunk_count if stats is not None else len(summary.chunk_indexes),
+        metadata=metadata, from_index=True)
+
+
+def _scan_summary(path: PathLike) -> McapSummary:
+    scanner = Scanner(path)
+    metadata = []
+    for rec in scanner.records():
+        if isinstance(rec, Metadata):
+            metadata.append((rec.name, dict(rec.metadata)))
+    r = scanner.report
+    channels = {
+        ch.topic: _channel_summary(ch, scanner.schemas.get(ch.schema_id),
+                                   r.messages_per_topic.get(ch.topic, 0))
+        for ch in scanner.channels.values()
+    }
+    return McapSummary(
+        path=os.fspath(path), profile=r.profile or '', library=r.library or '',
+        channels=channels, message_count=r.messages_total,
+        message_start_time=r.log_time_start or 0, message_end_time=r.log_time_end or 0,
+        chunk_count=0, metadata=metadata, from_index=False, report=r)
+
+
+def _topic_filter(topics: Union[None, str, Iterable[str]]) -> Optional[frozenset]:
+    if topics is None:
+        return None
+    return frozenset([topics] if isinstance(topics, str) else topics)
+
+
+def read_messages(
+    path: PathLike,
+    topics: Union[None, str, Iterable[str]] = None,
+    *,
+    tolerant: bool = False,
+    report: Optional[ReadReport] = None,
+) -> Generator[MessageTuple, None, ReadReport]:
+    """Yield ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)`` in log-time order.
+
+    Parameters
+    ----------
+    path : path
+        An MCAP file.
+    topics : str or iterable of str, optional
+        Only these topics (default all).
+    tolerant : bool
+        False: the file must be a finished MCAP file (read through its index, chunk CRCs
+        checked); any damage raises :class:`McapReadError`, possibly after some messages
+        were yielded. True: the file is
+        scanned linearly (it may be a crashed ``.part`` file or damaged), every intact message
+        is yielded and what was lost is recorded in the report; only
+        :class:`McapRecoverError` is raised, when nothing is readable. Tolerant mode holds the
+        selected messages in memory to sort them.
+    report : ReadReport, optional
+        Filled in while reading (counts, problems); the generator also returns it
+        (``StopIteration.value``).
+    """
+    wanted = _topic_filter(topics)
+    report = report if report is not None else ReadReport()
+    if not report.path:
+        report.path = os.fspath(path)
+    if tolerant:
+        scanner = Scanner(path, report=report)
+        selected = []
+        for rec in scanner.records():
+            if isinstance(rec, Message):
+                channel = scanner.channels[rec.channel_id]
+                if wanted is None or channel.topic in wanted:
+                    schema = scanner.schemas.get(channel.schema_id)
+                    selected.append((channel.topic, schema.name if schema else '',
+                                     rec.log_time, rec.publish_time, rec.data))
+        selected.sort(key=lambda m: m[2])  # stable: file order among equal log times
+        yield from selected
+        return report
+
+    try:
+        with open(path, 'rb') as f:
+            reader = make_reader(f, validate_crcs=True)
+            header = reader.get_header()
+            report.profile, report.library = header.profile, header.library
+            report.file_size = os.fstat(f.fileno()).st_size
+            for schema, channel, message in reader.iter_messages(
+                    topics=None if wanted is None else list(wanted), log_time_order=True):
+                topic = channel.topic
+                report.messages_per_topic[topic] = report.messages_per_topic.get(topic, 0) + 1
+                yield (topic, schema.name if schema is not None else '', message.log_time,
+                       message.publish_time, message.data)
+    except McapReadError:
+        raise
+    except Exception as exc:  # any failure of the mcap reader on a damaged file
+        report.problems.append(repr(exc))
+        raise McapReadError(f'{path}: {exc!r} (try tolerant=True or recover())') from exc
+    report.complete = True
+    report.reason = 'read through the summary index'
+    return report
+
+
+# --- decoding -----------------------------------------------------------------------------
+_decoders: Dict[Tuple[str, Optional[str], Optional[str]], Any] = {}
+_decoders_lock = threading.Lock()
+
+
+def decoder_for(type_name: str, *, schema: Union[None, str, bytes] = None,
+                defs_dir: Optional[PathLike] = None):
+    """A function ``cdr_bytes -> message object`` for ``type_name`` (cached).
+
+    Built by ``mcap_ros2``'s :class:`~mcap_ros2.decoder.DecoderFactory` from ``schema`` (the
+    ``ros2msg`` text stored in a file) or, by default, from :func:`schema_text` of the
+    package's ``msg_defs``. Independent of rclpy. The objects have the message's fields as
+    attributes (arrays as lists, nested messages as objects).
+    """
+    from mcap_ros2.decoder import DecoderFactory  # only needed for decoding
+
+    name = full_name(type_name)
+    if isinstance(schema, bytes):
+        schema = schema.decode('utf-8')
+    key = (name, schema, None if defs_dir is None else os.fspath(defs_dir))
+    with _decoders_lock:
+        decoder = _decoders.get(key)
+        if decoder is None:
+            text = schema if schema is not None else schema_text(name, defs_dir)
+            record = Schema(id=1, name=name, encoding='ros2msg', data=text.encode('utf-8'))
+            try:
+                decoder = DecoderFactory().decoder_for('cdr', record)
+            except MsgDefinitionError:
+                raise
+            except Exception as exc:
+                raise McapDecodeError(f'cannot build a decoder for {name}: {exc!r}') from exc
+            _decoders[key] = decoder
+    return decoder
+
+
+def decode(type_name: str, cdr_bytes: bytes, *, schema: Union[None, str, bytes] = None,
+           defs_dir: Optional[PathLike] = None) -> Any:
+    """Decode CDR bytes (with the 4-byte encapsulation header) of ``type_name``.
+
+    See :func:`decoder_for`; raises :class:`McapDecodeError` if the bytes do not decode.
+    """
+    decoder = decoder_for(type_name, schema=schema, defs_dir=defs_dir)
+    try:
+        return decoder(bytes(cdr_bytes))
+    except Exception as exc:
+        raise McapDecodeError(f'{type_name}: {exc!r}') from exc
+
+
+def to_dict(message: Any) -> Any:
+    """A decoded message as plain dicts and lists (for JSON/YAML reports)."""
+    slots = getattr(type(message), '__slots__', None)
+    if slots:
+        return {name: to_dict(getattr(message, name)) for name in slots}
+    if isinstance(message, (list, tuple)):
+        return [to_dict(v) for v in message]
+    return message
