@@ -13,6 +13,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # runs <prefix>/lib/marine_adaptive_control/<command> (see setup.cfg).
 CONSOLE_SCRIPTS = [
     'reproduce = marine_adaptive_control.reproduce:main',
+    'simulator = marine_adaptive_control.nodes.simulator:main',
+    'controller = marine_adaptive_control.nodes.controller:main',
 ]
 
 

@@ -1,0 +1,208 @@
+"""Frame conventions: the core's marine NED/FRD ↔ the ROS topics' REP-103 ENU/FLU.
+
+The numerical core (Fossen) uses
+
+* world frame **NED**: x north, y east, z down; heading ψ measured from north, positive clockwise
+  seen from above (toward east);
+* body frame **FRD**: x forward, y starboard, z down; yaw rate r > 0 turns the bow to starboard.
+
+ROS topics follow REP-103:
+
+* world frame **ENU** (``odom``, ``map``): x east, y north, z up; yaw measured from east, positive
+  counter-clockwise seen from above;
+* body frame **FLU** (``base_link``): x forward, y port (left), z up.
+
+Both pairs are related by constant rotations of π about an axis, so every conversion is its own
+inverse up to the choice of branch for angles:
+
+=====================  =================================  ======================================
+quantity               NED/FRD (core)                      ENU/FLU (ROS)
+=====================  =================================  ======================================
+position               (x_N, y_E, z_D)                     (x, y, z) = (y_E, x_N, −z_D)
+heading / yaw          ψ (from north, clockwise)           yaw = π/2 − ψ (from east, anticlockwise)
+body velocity          (u, v, w), (p, q, r)                (u, −v, −w), (p, −q, −r)
+body acceleration      (u̇, v̇, ẇ), (ṗ, q̇, ṙ)                (u̇, −v̇, −ẇ), (ṗ, −q̇, −ṙ)
+=====================  =================================  ======================================
+
+So a vessel heading north (ψ = 0) has ENU yaw π/2; heading east (ψ = π/2) has ENU yaw 0; a
+starboard turn (r > 0 in FRD) is a negative angular velocity about the FLU z axis.
+
+Compass headings (degrees from north, clockwise) are ψ in degrees: ``yaw = π/2 − radians(compass)``.
+
+The 1-DOF examples embed in the plane as follows (see :class:`VehicleFrames`):
+
+* ``rov_surge``: η = distance travelled along the body x axis, v = u. The ROV keeps a constant
+  heading ψ = π/2 (east), so its track is the ENU x axis of ``odom``: pose x = η, yaw = 0,
+  twist.linear.x = u — the usual ROS picture of a robot starting at the origin facing +x.
+* ``nomoto_ship``: η = ψ, v = r, no translation: orientation = yaw(π/2 − ψ), twist.angular.z = −r.
+* ``vessel_3dof``: η = (x_N, y_E, ψ), v = (u, v, r) map as in the table (planar, z = 0).
+
+Numpy only (no ROS import), so the conversions are tested without a ROS installation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HALF_PI = 0.5 * math.pi
+
+#: Heading of the surge-only ROV in NED: east, so that its track is the ENU x axis.
+ROV_SURGE_HEADING_NED = HALF_PI
+
+
+def wrap_to_pi(a):
+    """Angle(s) mapped to [−π, π)."""
+    return (np.asarray(a, float) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+# -- world frame ----------------------------------------------------------------------------------
+
+def heading_ned_to_yaw_enu(psi):
+    """ENU yaw (from east, anticlockwise) of an NED heading ψ (from north, clockwise), in [−π, π)."""
+    return wrap_to_pi(HALF_PI - np.asarray(psi, float))
+
+
+def yaw_enu_to_heading_ned(yaw):
+    """NED heading ψ of an ENU yaw, in [−π, π). Inverse of :func:`heading_ned_to_yaw_enu`."""
+    return wrap_to_pi(HALF_PI - np.asarray(yaw, float))
+
+
+def compass_deg_to_yaw_enu(compass_deg):
+    """ENU yaw [rad] of a compass heading [deg, from north, clockwise]."""
+    return heading_ned_to_yaw_enu(np.radians(compass_deg))
+
+
+def yaw_enu_to_compass_deg(yaw):
+    """Compass heading in [0, 360) degrees of an ENU yaw [rad]."""
+    return np.degrees(yaw_enu_to_heading_ned(yaw)) % 360.0
+
+
+def position_ned_to_enu(p):
+    """(x_N, y_E[, z_D]) → (x_E, y_N[, z_U]); arrays shape (2,) or (3,)."""
+    p = np.asarray(p, float)
+    if p.shape == (2,):
+        return np.array([p[1], p[0]])
+    if p.shape == (3,):
+        return np.array([p[1], p[0], -p[2]])
+    raise ValueError(f"position: expected shape (2,) or (3,), got {p.shape}")
+
+
+def position_enu_to_ned(p):
+    """Inverse of :func:`position_ned_to_enu` (the same swap)."""
+    return position_ned_to_enu(p)
+
+
+def pose_ned_to_enu(eta):
+    """Planar pose η = (x_N, y_E, ψ) → (x_E, y_N, yaw_ENU)."""
+    eta = np.asarray(eta, float).reshape(3)
+    return np.array([eta[1], eta[0], float(heading_ned_to_yaw_enu(eta[2]))])
+
+
+def pose_enu_to_ned(pose):
+    """(x_E, y_N, yaw_ENU) → η = (x_N, y_E, ψ), ψ in [−π, π)."""
+    pose = np.asarray(pose, float).reshape(3)
+    return np.array([pose[1], pose[0], float(yaw_enu_to_heading_ned(pose[2]))])
+
+
+# -- body frame -----------------------------------------------------------------------------------
+
+_FRD_FLU_PLANAR = np.array([1.0, -1.0, -1.0])           # (u, v, r) and (u̇, v̇, ṙ)
+_FRD_FLU_6 = np.array([1.0, -1.0, -1.0, 1.0, -1.0, -1.0])  # (u, v, w, p, q, r)
+
+
+def body_frd_to_flu(nu):
+    """Body velocity or acceleration FRD → FLU: planar (u, v, r) shape (3,) or 6-DOF shape (6,).
+
+    Self-inverse: the same function converts FLU → FRD.
+    """
+    nu = np.asarray(nu, float)
+    if nu.shape == (3,):
+        return nu * _FRD_FLU_PLANAR
+    if nu.shape == (6,):
+        return nu * _FRD_FLU_6
+    raise ValueError(f"body vector: expected shape (3,) or (6,), got {nu.shape}")
+
+
+body_flu_to_frd = body_frd_to_flu
+
+
+# -- quaternions (x, y, z, w), rotation about the ENU z axis -----------------------------------
+
+def yaw_to_quaternion(yaw):
+    """Quaternion (x, y, z, w) of a pure rotation by ``yaw`` about z (ENU, REP-103)."""
+    h = 0.5 * float(yaw)
+    return np.array([0.0, 0.0, math.sin(h), math.cos(h)])
+
+
+def quaternion_to_yaw(q):
+    """Yaw in [−π, π) of a quaternion (x, y, z, w) (the z-y-x Euler yaw; exact for pure yaw)."""
+    x, y, z, w = (float(c) for c in q)
+    return float(wrap_to_pi(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
+
+
+# -- per-vehicle embedding ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PlanarState:
+    """A vehicle's planar state in ROS frames (ENU world, FLU body).
+
+    Attributes:
+        pose: (x, y, yaw) in ``odom`` [m, m, rad].
+        twist: (v_x, v_y, ω_z) in ``base_link`` [m/s, m/s, rad/s].
+        accel: (a_x, a_y, α_z) in ``base_link`` [m/s², m/s², rad/s²].
+    """
+
+    pose: np.ndarray
+    twist: np.ndarray
+    accel: np.ndarray
+
+
+class VehicleFrames:
+    """Converts a core vehicle's (η, v, v̇) (NED/FRD) to and from :class:`PlanarState` (ENU/FLU).
+
+    Args:
+        vehicle: ``rov_surge``, ``nomoto_ship`` or ``vessel_3dof`` (see the module docstring).
+    """
+
+    VEHICLES = ("rov_surge", "nomoto_ship", "vessel_3dof")
+
+    def __init__(self, vehicle: str):
+        if vehicle not in self.VEHICLES:
+            raise ValueError(f"no frame embedding for vehicle {vehicle!r}; known: {list(self.VEHICLES)}")
+        self.vehicle = vehicle
+
+    def _planar_ned(self, eta, v, v_dot):
+        """The core vectors embedded as planar NED/FRD (η3, ν3, ν̇3)."""
+        eta, v, v_dot = (np.asarray(a, float).reshape(-1) for a in (eta, v, v_dot))
+        if self.vehicle == "rov_surge":
+            psi = ROV_SURGE_HEADING_NED
+            eta3 = np.array([eta[0] * math.cos(psi), eta[0] * math.sin(psi), psi])
+            return eta3, np.array([v[0], 0.0, 0.0]), np.array([v_dot[0], 0.0, 0.0])
+        if self.vehicle == "nomoto_ship":
+            return np.array([0.0, 0.0, eta[0]]), np.array([0.0, 0.0, v[0]]), np.array([0.0, 0.0, v_dot[0]])
+        return eta.reshape(3), v.reshape(3), v_dot.reshape(3)
+
+    def to_ros(self, eta, v, v_dot) -> PlanarState:
+        """Core (η, v, v̇) → ROS planar state."""
+        eta3, nu3, nu3_dot = self._planar_ned(eta, v, v_dot)
+        return PlanarState(pose_ned_to_enu(eta3), body_frd_to_flu(nu3), body_frd_to_flu(nu3_dot))
+
+    def from_ros(self, pose, twist, accel):
+        """ROS planar pose (x, y, yaw), twist (v_x, v_y, ω_z), accel (a_x, a_y, α_z) → core (η, v, v̇).
+
+        Headings come back in [−π, π) (the quaternion has no turn count); the core wraps heading
+        errors, so this is what the controller needs.
+        """
+        eta3 = pose_enu_to_ned(pose)
+        nu3 = body_flu_to_frd(np.asarray(twist, float).reshape(3))
+        nu3_dot = body_flu_to_frd(np.asarray(accel, float).reshape(3))
+        if self.vehicle == "rov_surge":
+            psi = ROV_SURGE_HEADING_NED
+            along = eta3[0] * math.cos(psi) + eta3[1] * math.sin(psi)   # projection on the track
+            return np.array([along]), nu3[:1].copy(), nu3_dot[:1].copy()
+        if self.vehicle == "nomoto_ship":
+            return eta3[2:].copy(), nu3[2:].copy(), nu3_dot[2:].copy()
+        return eta3, nu3, nu3_dot

@@ -1,0 +1,104 @@
+"""Pieces the nodes share: the Jazzy ``main`` shape, QoS profiles, message checks, reject counters."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import Counter
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ..settings import SettingsError
+
+#: Measurements (odom, accel, joint_states) and commands: reliable, volatile, a short queue. The
+#: controller subscribes to measurements best-effort (see :data:`MEASUREMENT_SUB_QOS`).
+STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE)
+
+#: Measurement subscriptions: best effort matches both reliable and best-effort publishers (a real
+#: vehicle's drivers often publish best effort); only the newest sample is used anyway.
+MEASUREMENT_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
+                                 reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+
+#: Lockstep measurements: reliable, and deep enough that nothing is ever dropped (one sample in flight).
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+
+#: Set-point subscriptions come in pairs (see controller.py): a reliable *volatile* one, compatible with
+#: every reliable publisher (volatile, like ``ros2 topic pub``'s default, or transient-local), and a
+#: reliable *transient-local* one, which alone receives the latched sample of a transient-local
+#: publisher that published before the controller started (a volatile reader never gets history;
+#: a transient-local reader does not match a volatile writer). Depth 1: only the newest set-point counts.
+REFERENCE_SUB_QOS_VOLATILE = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                        reliability=ReliabilityPolicy.RELIABLE,
+                                        durability=DurabilityPolicy.VOLATILE)
+REFERENCE_SUB_QOS_LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                                       reliability=ReliabilityPolicy.RELIABLE,
+                                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Seconds between repeated warnings about rejected messages (per topic and reason).
+WARN_THROTTLE_S = 2.0
+
+#: Largest accepted deviation of a quaternion's norm from 1.
+QUATERNION_NORM_TOL = 1e-3
+
+
+def all_finite(values) -> bool:
+    return all(math.isfinite(x) for x in values)
+
+
+class RejectCounter:
+    """Counts rejected messages by ``topic: reason`` and warns at most every :data:`WARN_THROTTLE_S` per key.
+
+    (rclpy's own ``throttle_duration_sec`` throttles per call site, which would let one reason hide
+    another.)
+    """
+
+    def __init__(self, logger):
+        self.logger = logger
+        self.counts: Counter = Counter()
+        self._last_warned: dict = {}
+
+    def reject(self, topic: str, reason: str, detail: str = "") -> None:
+        key = f"{topic}: {reason}"
+        self.counts[key] += 1
+        now = time.monotonic()
+        if now - self._last_warned.get(key, -math.inf) >= WARN_THROTTLE_S:
+            self._last_warned[key] = now
+            self.logger.warning(f"rejected on {key} ({self.counts[key]} so far){': ' + detail if detail else ''}")
+
+    def summary(self) -> str:
+        return ", ".join(f"{k} ×{n}" for k, n in sorted(self.counts.items())) or "none"
+
+
+def run_node(factory, args=None) -> int:
+    """Jazzy's node ``main``: init with ``args``, spin, shut down cleanly on Ctrl-C or external shutdown.
+
+    Returns the process exit code: 0, or 2 when the parameters are invalid (the reason is logged).
+    """
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SettingsError as exc:
+        rclpy.logging.get_logger(getattr(factory, "NODE_NAME", "marine_adaptive_control")).fatal(
+            f"invalid parameters: {exc}")
+        code = 2
+    finally:
+        if node is not None:
+            summary = node.summary() if hasattr(node, "summary") else ""
+            if summary:
+                if rclpy.ok():
+                    node.get_logger().info(summary)
+                else:   # the context is shut down (Ctrl-C): rosout is gone, write to stderr
+                    print(f"[{node.get_name()}] {summary}", file=sys.stderr, flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

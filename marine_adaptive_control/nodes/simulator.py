@@ -1,0 +1,288 @@
+"""``simulator`` node: integrates a vehicle with its actuator lag and publishes what sensors would see.
+
+Topics (relative names; REP-103 frames, see :mod:`marine_adaptive_control.frames`):
+
+==================  ===============================  ==========================================================
+topic               type                             content
+==================  ===============================  ==========================================================
+``odom`` (pub)      nav_msgs/Odometry                pose in ``frame_id`` (ENU, m, rad as a quaternion), twist
+                                                     in ``child_frame_id`` (FLU body, m/s, rad/s); covariances 0
+``accel`` (pub)     geometry_msgs/AccelStamped       body acceleration v̇ in ``child_frame_id`` (FLU, m/s², rad/s²)
+``joint_states``    sensor_msgs/JointState           one joint per actuator, named as the vehicle's actuators
+(pub)                                                (``propeller``, ``rudder``, ...): position = actuator state u,
+                                                     velocity = u̇, in the model's units and sign (u = n|n| for the
+                                                     propeller, δ [rad] for the rudder, positive = turn to starboard)
+``u_c`` (sub)       std_msgs/Float64MultiArray       commanded actuator inputs, one per actuator in the vehicle's
+                                                     order (``layout.dim[0].label``, if set, must name them)
+==================  ===============================  ==========================================================
+
+All three publications carry the same stamp (the node clock, so ``use_sim_time`` works) and come from
+the same plant state. The latest valid command is held (zero-order hold, as the actuator model (3)
+assumes); commands of the wrong size, with other actuator names or non-finite values are rejected
+with a throttled warning and counted by reason, and the last good command stays.
+
+Integration: on every tick of a ``publish_rate_hz`` timer (default 50 Hz, faster than the 10 Hz
+controller) the plant is advanced over the clock time elapsed since the previous tick with RK4, using
+as many sub-steps as keep the step at most ``1 / (sample_rate_hz · substeps)`` (the offline step). A
+gap longer than :data:`MAX_STEP_S` (a paused process) is integrated as :data:`MAX_STEP_S` only.
+
+Simulated-time lockstep (``lockstep: true``; start the controller with ``lockstep: true`` and
+``use_sim_time: true``): the simulator is the clock. It waits until the controller's subscriptions
+and command publisher are matched, then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it
+publishes ``/clock`` = t_k = k h and the state at t_k (stamped t_k), waits for the one command the
+controller answers with, and integrates the plant over exactly h with ``substeps`` RK4 steps — the
+offline loop of :func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. The loop
+runs as fast as the two processes exchange messages, and the same settings give the same result
+every run. If no answer comes within :data:`LOCKSTEP_RESEND_S`, the state is published again with
+the same stamp (the controller answers each stamp once, so a resend can never shift the sequence).
+
+Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
+and ``noise.*`` can be changed while running), plus ``publish_rate_hz``, ``frame_id``,
+``child_frame_id`` and ``lockstep``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock import ClockType
+from rclpy.node import Node
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from .. import examples
+from ..core.vehicles import make_vehicle
+from ..frames import VehicleFrames, yaw_to_quaternion
+from ..ros_params import SettingsParameters, declare_extra
+from ._common import STREAM_QOS, RejectCounter, all_finite, run_node
+
+#: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
+MAX_STEP_S = 0.5
+#: Lockstep: wall time without an answer after which the current state is published again [s].
+LOCKSTEP_RESEND_S = 1.0
+#: Lockstep: wall time to wait, once everything is matched, before the first state [s] (lets the
+#: controller's side of the discovery finish too).
+LOCKSTEP_SETTLE_S = 0.5
+
+
+class SimulatorNode(Node):
+    NODE_NAME = "simulator"
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.params = SettingsParameters(self, live=("true_values.", "noise."), check=examples.make_plant,
+                                         on_change=self._on_settings_change)
+        self.publish_rate_hz = float(declare_extra(
+            self, "publish_rate_hz", 50.0, "rate of the odom, accel and joint_states publications (the plant "
+            "is integrated between them); keep it above the controller's sample_rate_hz", "Hz", 1.0, 1000.0))
+        self.frame_id = declare_extra(self, "frame_id", "odom", "world frame of the odom pose (ENU, REP-103)")
+        self.child_frame_id = declare_extra(self, "child_frame_id", "base_link",
+                                            "body frame of twist and acceleration (FLU, REP-103)")
+        self.lockstep = bool(declare_extra(
+            self, "lockstep", False, "simulated time: publish /clock and step the plant once per controller "
+            "command, as fast as possible, for duration_s (the controller needs lockstep: true too)"))
+        unknown = self.params.unknown_overrides()
+        if unknown:
+            self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
+        s = self.params.settings
+        self.vehicle = make_vehicle(s.vehicle)
+        self.frames = VehicleFrames(s.vehicle)
+        self.plant = examples.make_plant(s)
+        self.x = self.plant.initial_state()
+        self.u_c = np.zeros(self.vehicle.p)
+        self.max_rk4_step = s.sample_time / s.substeps
+        self.rng = np.random.default_rng(s.seed)
+        self.rejects = RejectCounter(self.get_logger())
+        self.commands_received = 0
+        self._last_time = None
+        self._frozen = False
+
+        self.pub_odom = self.create_publisher(Odometry, "odom", STREAM_QOS)
+        self.pub_accel = self.create_publisher(AccelStamped, "accel", STREAM_QOS)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
+        self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
+        if self.lockstep:
+            self.pub_clock = self.create_publisher(Clock, "/clock", STREAM_QOS)
+            self.h_ns = int(round(1e9 / s.sample_rate_hz))
+            self.k = 0
+            self.steps = int(round(s.duration_s / s.sample_time))
+            self._state = "discovery"         # discovery → settle → waiting (for u_c of step k) → done
+            self._since = time.monotonic()
+            self.timer = self.create_timer(0.01, self._lockstep_watch, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+            rate = f"lockstep, {self.steps + 1} samples of {s.sample_time:g} s"
+        else:
+            self.timer = self.create_timer(1.0 / self.publish_rate_hz, self._tick)
+            rate = f"{self.publish_rate_hz:g} Hz"
+        self.get_logger().info(
+            f"simulating {s.vehicle} (true values {examples.true_values(s)}) at {rate}; "
+            f"actuators {list(self.vehicle.actuator_names)}")
+
+    # -- parameters ---------------------------------------------------------------------------
+    def _on_settings_change(self, settings, names):
+        self.plant = examples.make_plant(settings)   # same state layout: x carries over
+        self.get_logger().info(f"applied {', '.join(names)}: true values now {examples.true_values(settings)}")
+
+    # -- command --------------------------------------------------------------------------------
+    def _on_command(self, msg: Float64MultiArray):
+        p = self.vehicle.p
+        data = list(msg.data)
+        if len(data) != p:
+            self.rejects.reject("u_c", "wrong_size", f"expected {p} values, got {len(data)}")
+            return
+        if not all_finite(data):
+            self.rejects.reject("u_c", "non_finite")
+            return
+        if msg.layout.dim and msg.layout.dim[0].label:
+            names = tuple(x.strip() for x in msg.layout.dim[0].label.split(","))
+            if names != tuple(self.vehicle.actuator_names):
+                self.rejects.reject("u_c", "wrong_names",
+                                    f"expected {','.join(self.vehicle.actuator_names)}, got {msg.layout.dim[0].label}")
+                return
+        self.u_c = np.array(data, float)
+        self.commands_received += 1
+        if self.lockstep:
+            self._lockstep_command()
+
+    # -- integration and publication ------------------------------------------------------------
+    def _advance(self, dt: float):
+        if self._frozen or dt <= 0.0:
+            return
+        self.plant.substeps = max(1, int(math.ceil(dt / self.max_rk4_step - 1e-9)))
+        x = self.plant.propagate(self.x, self.u_c, dt)
+        if not np.all(np.isfinite(x)):
+            self._frozen = True
+            self.get_logger().error("the plant state became non-finite; integration stopped (restart the node)")
+            return
+        self.x = x
+
+    def _tick(self):
+        now = self.get_clock().now()
+        if self._last_time is not None:
+            dt = (now - self._last_time).nanoseconds * 1e-9
+            if dt > MAX_STEP_S:
+                self.get_logger().warning(f"{dt:.3f} s since the last tick; integrating {MAX_STEP_S} s only",
+                                          throttle_duration_sec=5.0)
+                dt = MAX_STEP_S
+            self._advance(dt)
+        self._last_time = now
+        self.publish_state(now.to_msg())
+
+    # -- lockstep ---------------------------------------------------------------------------------
+    def _controller_matched(self) -> bool:
+        return (self.pub_odom.get_subscription_count() >= 1 and self.pub_accel.get_subscription_count() >= 1
+                and self.pub_joints.get_subscription_count() >= 1 and self.sub_cmd.get_publisher_count() >= 1)
+
+    def _lockstep_publish(self):
+        stamp = Time(nanoseconds=self.k * self.h_ns).to_msg()
+        self.pub_clock.publish(Clock(clock=stamp))
+        self.publish_state(stamp)
+        self._since = time.monotonic()
+
+    def _lockstep_watch(self):
+        now = time.monotonic()
+        if self._state == "discovery" and self._controller_matched():
+            self._state, self._since = "settle", now
+        elif self._state == "settle" and now - self._since >= LOCKSTEP_SETTLE_S:
+            self._state, self._wall_start = "waiting", now
+            self._lockstep_publish()
+        elif self._state == "waiting" and now - self._since >= LOCKSTEP_RESEND_S:
+            self.get_logger().warning(f"lockstep: no command for step {self.k} within {LOCKSTEP_RESEND_S:g} s; "
+                                      "publishing the state again", throttle_duration_sec=5.0)
+            self.publish_state_again()
+
+    def publish_state_again(self):
+        # The same state and noise as before (the controller ignores a stamp it has answered already).
+        self.publish_state(Time(nanoseconds=self.k * self.h_ns).to_msg(), reuse=True)
+        self._since = time.monotonic()
+
+    def _lockstep_command(self):
+        if self._state != "waiting":
+            self.rejects.reject("u_c", "unexpected_in_lockstep", f"no step is waiting (state {self._state})")
+            return
+        if self.k == 0:
+            self._wall_start = time.monotonic()   # the speed-up counts from the first answer
+        if self.k >= self.steps:
+            self._state = "done"
+            wall = time.monotonic() - self._wall_start
+            sim = self.k * self.h_ns * 1e-9
+            self.get_logger().info(f"lockstep run finished: {self.k + 1} samples, {sim:g} s simulated in "
+                                   f"{wall:.2f} s wall time ({sim / wall if wall > 0 else math.inf:.1f}x real time)")
+            return
+        self._advance_exact(self.params.settings.sample_time)
+        self.k += 1
+        self._lockstep_publish()
+
+    def _advance_exact(self, h):
+        """One hold interval with the configured substeps, as the offline runner does."""
+        self.plant.substeps = self.params.settings.substeps
+        x = self.plant.propagate(self.x, self.u_c, h)
+        if not np.all(np.isfinite(x)):
+            self._state = "done"
+            self.get_logger().error("the plant state became non-finite; lockstep run stopped")
+            return
+        self.x = x
+
+    def measurements(self, reuse=False):
+        """(η, v, v̇, u) of the current state, with the configured measurement noise.
+
+        The noise is drawn in the offline runner's order (v, v̇, η, u); ``reuse`` returns the previous
+        draw again (a lockstep resend).
+        """
+        if reuse and getattr(self, "_last_measurements", None) is not None:
+            return self._last_measurements
+        eta, v, v_dot, u = self.plant.measure(self.x)
+        noise = self.params.settings.noise
+        meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
+        for key in ("v", "v_dot", "eta", "u"):
+            sigma = getattr(noise, key)
+            if sigma > 0:
+                meas[key] = meas[key] + self.rng.normal(0.0, sigma, meas[key].shape)
+        self._last_measurements = (meas["eta"], meas["v"], meas["v_dot"], meas["u"])
+        return self._last_measurements
+
+    def publish_state(self, stamp, reuse=False):
+        eta, v, v_dot, u = self.measurements(reuse)
+        ros = self.frames.to_ros(eta, v, v_dot)
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = self.frame_id
+        odom.child_frame_id = self.child_frame_id
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(ros.pose[0]), float(ros.pose[1])
+        q = yaw_to_quaternion(ros.pose[2])
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(c) for c in q)
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(ros.twist[0]), float(ros.twist[1])
+        odom.twist.twist.angular.z = float(ros.twist[2])
+        self.pub_odom.publish(odom)
+
+        acc = AccelStamped()
+        acc.header.stamp = stamp
+        acc.header.frame_id = self.child_frame_id
+        acc.accel.linear.x, acc.accel.linear.y = float(ros.accel[0]), float(ros.accel[1])
+        acc.accel.angular.z = float(ros.accel[2])
+        self.pub_accel.publish(acc)
+
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = list(self.vehicle.actuator_names)
+        js.position = [float(x) for x in u]
+        js.velocity = [float(x) for x in (self.u_c - self.plant.split(self.x)[2]) / self.plant.T]   # u̇ (3)
+        self.pub_joints.publish(js)
+
+    def summary(self) -> str:
+        return f"commands received: {self.commands_received}; rejected: {self.rejects.summary()}"
+
+
+def main(args=None):
+    return run_node(SimulatorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
