@@ -29,6 +29,7 @@
       T_min: [0.05]
       T_max: [10.0]
       freeze_on_saturation: true
+      excitation_threshold: 0.01  # adapt only while the reference moves (no drift on a constant set-point)
     reference:
       omega: 1.0                # rad/s
       zeta: 1.0

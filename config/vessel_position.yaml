@@ -32,6 +32,7 @@
       T_min: [0.02]
       T_max: [5.0]
       freeze_on_saturation: true
+      excitation_threshold: 0.01  # adapt only while the reference moves (no drift on a constant set-point)
     reference:
       omega: 1.0
       zeta: 1.0

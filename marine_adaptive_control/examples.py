@@ -93,7 +93,8 @@ def make_controller(settings: RunSettings, law_name=None) -> SampledController:
                                   _per(a.theta_max, q, "adaptation.theta_max"),
                                   _per(a.T_min, p, "adaptation.T_min"), _per(a.T_max, p, "adaptation.T_max"))
     return SampledController(law, ref, theta0, T0, limits=actuator_limits(settings), bounds=bounds,
-                             freeze_on_saturation=a.freeze_on_saturation)
+                             freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
+                             excitation_threshold=a.excitation_threshold)
 
 
 def initial_estimates(settings: RunSettings) -> dict:

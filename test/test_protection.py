@@ -70,9 +70,15 @@ def test_saturation_freezes_adaptation_and_projection_holds_bounds():
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_protections_do_not_slow_the_paper_examples(example):
-    """With the shipped limits and bounds the result is bit-identical to the unprotected law."""
+    """The shipped limits, projection, anti-windup and excitation gate cost no convergence time."""
+    from marine_adaptive_control.examples import summarize_log
+
     s = load_yaml(config_dir() / f"{example}.yaml")
-    a = run(s)
-    unprotected = s.replace(limits=s.limits.__class__(), adaptation=s.adaptation.__class__())
-    b = run(unprotected)
-    assert np.array_equal(a["theta_hat"], b["theta_hat"]) and np.array_equal(a["T_hat"], b["T_hat"])
+    protected = summarize_log(s, run(s))
+    bare = s.replace(limits=s.limits.__class__(), adaptation=s.adaptation.__class__())
+    unprotected = summarize_log(bare, run(bare))
+    for tol in ("5%", "2%", "1%"):
+        assert protected["settling_time_s"][tol] is not None
+        assert protected["settling_time_s"][tol] <= unprotected["settling_time_s"][tol] + 1e-9, tol
+    for name, val in protected["final_estimates"].items():
+        assert abs(val / unprotected["final_estimates"][name] - 1.0) < 1e-3

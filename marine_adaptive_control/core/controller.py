@@ -35,12 +35,19 @@ class SampledController:
         limits: :class:`~.protection.ActuatorLimits` the command is clipped to (default: none).
         bounds: :class:`~.protection.ParameterBounds` for projection (default: T̂ ≥ 1e-3 only).
         freeze_on_saturation: stop adaptation in samples where an actuator saturates (anti-windup).
+        dead_zone: ε ≥ 0 of a (continuous) dead zone on the error that drives adaptation: the rates
+            θ̂̇, T̂̇ are scaled by max(0, 1 − ε/‖e‖), e = ṽ (velocity mode) or J⁻¹(η)s (position mode), so
+            errors a bounded disturbance can sustain (‖e‖ ≤ ε) do not make the estimates drift.
+        excitation_threshold: κ ≥ 0: adapt only while the desired trajectory moves, i.e. while
+            max_i max(|ẋ_d,i| / ρ_i, |ẍ_d,i| / a_i) > κ with ρ, a the reference model's rate and
+            second-derivative bounds. A vehicle holding a constant set-point learns nothing from it but
+            disturbances, so its estimates are frozen there instead of drifting (0: off).
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     """
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
-                 freeze_on_saturation=True):
+                 freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
@@ -56,6 +63,15 @@ class SampledController:
         if not self.bounds.contains(self.theta_hat, self.T_hat):
             raise GainError("initial estimates lie outside the projection bounds")
         self.freeze_on_saturation = bool(freeze_on_saturation)
+        self.dead_zone = float(dead_zone)
+        if not self.dead_zone >= 0.0:
+            raise GainError(f"dead_zone must be ≥ 0, got {dead_zone!r}")
+        self.excitation_threshold = float(excitation_threshold)
+        if not self.excitation_threshold >= 0.0:
+            raise GainError(f"excitation_threshold must be ≥ 0, got {excitation_threshold!r}")
+        self._ref_bounds = reference.bounds()
+        self.adaptation_scale = 1.0
+        self.excited = True
         self.saturated = np.zeros(veh.p, bool)
         self.adaptation_frozen = False
         self._started = False
@@ -89,6 +105,19 @@ class SampledController:
         if self.adaptation_frozen:                                  # anti-windup: no learning while saturated
             out.theta_dot = np.zeros_like(out.theta_dot)
             out.T_dot = np.zeros_like(out.T_dot)
+        if self.excitation_threshold > 0.0:                         # adapt only on an exciting reference
+            rate_b, acc_b = self._ref_bounds
+            level = max(float(np.max(np.abs(ref[1]) / rate_b)), float(np.max(np.abs(ref[2]) / acc_b)))
+            self.excited = level > self.excitation_threshold
+            if not self.excited:
+                out.theta_dot = np.zeros_like(out.theta_dot)
+                out.T_dot = np.zeros_like(out.T_dot)
+        if self.dead_zone > 0.0:                                    # dead zone on the adaptation error
+            e = out.error if law.mode == "velocity" else law.vehicle.kinematics.J_inv(eta) @ out.error
+            norm = float(np.sqrt(e @ e))
+            self.adaptation_scale = max(0.0, 1.0 - self.dead_zone / norm) if norm > 0.0 else 0.0
+            out.theta_dot = self.adaptation_scale * out.theta_dot
+            out.T_dot = self.adaptation_scale * out.T_dot
         b = self.bounds
         # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
         self.theta_hat, out.theta_dot = projected_step(self.theta_hat, out.theta_dot, self.h, b.theta_lower,
