@@ -187,11 +187,18 @@ def test_plant_integration_converged(plant_cls, substeps, tol):
         x = b
 
 
-def test_scalar_fast_path_equals_vector_rk4():
+@pytest.mark.parametrize("limits,tau", [(None, 0.0), ((-1.0, 1.0, 0.5), 0.0), ((-1.0, 1.0, 0.5), 0.3)],
+                         ids=["plain", "limits", "limits+disturbance"])
+def test_scalar_fast_path_equals_vector_rk4(limits, tau):
     """The float-only RK4 of the 1-DOF plants is the same scheme as the generic vector RK4."""
+    from marine_adaptive_control.core.protection import ActuatorLimits
     from marine_sim.models.plants import VehiclePlant
-    p = RovSurgePlant(4.0, 1.0, 1.0)
+    lim = None if limits is None else ActuatorLimits.make(1, *limits)
+    p = RovSurgePlant(4.0, 1.0, 1.0, limits=lim)
+    p.set_disturbance([tau])
     x = np.array([0.0, 0.7, 0.4])
-    a = p.propagate(x, [1.3], 0.1)
-    b = VehiclePlant.propagate(p, x, np.array([1.3]), 0.1)
-    assert np.allclose(a, b, rtol=0, atol=1e-15)
+    for uc in (1.3, -2.0, 0.6):
+        a = p.propagate(x, [uc], 0.1)
+        b = VehiclePlant.propagate(p, x, np.array([uc]), 0.1)
+        assert np.allclose(a, b, rtol=0, atol=1e-14)
+        x = b

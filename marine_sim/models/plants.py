@@ -135,21 +135,29 @@ class ScalarPlant(VehiclePlant):
 
     def propagate(self, x, u_c, h):
         """RK4 over ``substeps`` sub-intervals with u_c held, on floats (same scheme as the base class)."""
-        if self.limits is not None or self.tau_ext.any():
-            return VehiclePlant.propagate(self, x, u_c, h)         # limits, disturbance: the generic path
         e, v, u = float(x[0]), float(x[1]), float(x[2])
         uc = float(np.asarray(u_c).reshape(-1)[0])
         ti = float(self._T_inv[0])
+        tau = float(self.tau_ext[0]) * float(self._M_inv[0, 0])
         acc = self.accel_scalar
+        if self.limits is None:
+            def act(u_):
+                return (uc - u_) * ti                            # (3)
+        else:
+            lo, hi, rate = float(self._lim[0][0]), float(self._lim[1][0]), float(self._lim[2][0])
+            ucl = min(max(uc, lo), hi)
+
+            def act(u_):
+                return min(max((ucl - u_) * ti, -rate), rate)   # (3) with magnitude and rate limits
         dt = h / self.substeps
         for _ in range(self.substeps):
-            k1e, k1v, k1u = v, acc(e, v, u), (uc - u) * ti
+            k1e, k1v, k1u = v, acc(e, v, u) + tau, act(u)
             e2, v2, u2 = e + 0.5 * dt * k1e, v + 0.5 * dt * k1v, u + 0.5 * dt * k1u
-            k2e, k2v, k2u = v2, acc(e2, v2, u2), (uc - u2) * ti
+            k2e, k2v, k2u = v2, acc(e2, v2, u2) + tau, act(u2)
             e3, v3, u3 = e + 0.5 * dt * k2e, v + 0.5 * dt * k2v, u + 0.5 * dt * k2u
-            k3e, k3v, k3u = v3, acc(e3, v3, u3), (uc - u3) * ti
+            k3e, k3v, k3u = v3, acc(e3, v3, u3) + tau, act(u3)
             e4, v4, u4 = e + dt * k3e, v + dt * k3v, u + dt * k3u
-            k4e, k4v, k4u = v4, acc(e4, v4, u4), (uc - u4) * ti
+            k4e, k4v, k4u = v4, acc(e4, v4, u4) + tau, act(u4)
             e += dt / 6.0 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
             v += dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
             u += dt / 6.0 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
