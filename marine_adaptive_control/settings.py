@@ -153,12 +153,20 @@ def _check_fields(obj, prefix):
         name = prefix + f.name
         val = getattr(obj, f.name)
         meta = f.metadata
-        if dataclasses.is_dataclass(val):
+        factory = f.default_factory if f.default_factory is not dataclasses.MISSING else None
+        expected = factory() if factory is not None else f.default
+        if dataclasses.is_dataclass(expected):
+            if not dataclasses.is_dataclass(val):
+                raise SettingsError(f"{name}: expected a group of settings, got {val!r}")
             _check_fields(val, name + ".")
             continue
-        if isinstance(val, dict):
+        if isinstance(expected, dict):
+            if not isinstance(val, dict):
+                raise SettingsError(f"{name}: expected a mapping of name: value, got {val!r}")
             continue
-        ftype = type(f.default) if f.default is not dataclasses.MISSING else tuple
+        if isinstance(val, dict) or dataclasses.is_dataclass(val):
+            raise SettingsError(f"{name}: expected a single value, got a mapping")
+        ftype = type(expected)
         if ftype is tuple:
             if isinstance(val, (int, float)) and not isinstance(val, bool):
                 val = (val,)

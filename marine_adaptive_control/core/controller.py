@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import validation
-from .errors import GainError
+from .errors import GainError, NonFiniteError
 from .laws import CascadedLaw, LawOutput
 from .protection import ActuatorLimits, ParameterBounds, projected_step
 from .reference import ReferenceModel
@@ -85,7 +85,16 @@ class SampledController:
         self._drive_prev = None
 
     def step(self, eta, v, v_dot, u, setpoint) -> LawOutput:
-        """One sample: returns the law's output; u_c is to be held until the next call."""
+        """One sample: returns the law's output; u_c is to be held until the next call.
+
+        Raises a :class:`~.errors.CoreError` (and changes no state) for non-finite or wrongly shaped
+        input, or when finite but extreme input would make the command or the estimates non-finite: a
+        returned u_c is always finite and within the actuator limits.
+        """
+        with np.errstate(all="ignore"):   # overflow is detected explicitly below
+            return self._step(eta, v, v_dot, u, setpoint)
+
+    def _step(self, eta, v, v_dot, u, setpoint) -> LawOutput:
         law = self.law
         n, p = law.vehicle.n, law.vehicle.p
         eta = validation.vector(eta, n, "eta")
@@ -96,6 +105,7 @@ class SampledController:
         if not self._started:
             self.reset_reference(v if law.mode == "velocity" else eta)
         ref = self.reference.outputs()
+        ref_state, drive_prev = self.reference.z.copy(), self._drive_prev
         self.last_reference = ref
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, drive_prev=self._drive_prev,
                            checked=True)
@@ -120,8 +130,15 @@ class SampledController:
             out.T_dot = self.adaptation_scale * out.T_dot
         b = self.bounds
         # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
-        self.theta_hat, out.theta_dot = projected_step(self.theta_hat, out.theta_dot, self.h, b.theta_lower,
-                                                       b.theta_upper)
-        self.T_hat, out.T_dot = projected_step(self.T_hat, out.T_dot, self.h, b.T_lower, b.T_upper)
+        theta_next, out.theta_dot = projected_step(self.theta_hat, out.theta_dot, self.h, b.theta_lower,
+                                                   b.theta_upper)
+        T_next, out.T_dot = projected_step(self.T_hat, out.T_dot, self.h, b.T_lower, b.T_upper)
+        if not (np.all(np.isfinite(out.u_c)) and np.all(np.isfinite(theta_next)) and np.all(np.isfinite(T_next))):
+            # finite inputs so large that the law overflowed: refuse the sample, keep the state
+            self.reference.z[:] = ref_state
+            self._drive_prev = drive_prev
+            raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
+                                 "sample refused, state kept")
+        self.theta_hat, self.T_hat = theta_next, T_next
         self.reference.advance(setpoint)
         return out
