@@ -1,0 +1,98 @@
+"""Property-based tests of the controller node's message callbacks (Hypothesis, 10,000 cases, fixed seed).
+
+The node runs in-process on a private ROS domain; random (often malformed) odom, accel, joint_states and
+set-point messages go through its callbacks, then a control tick. Nothing may escape a callback, and
+every command it publishes is finite and within the actuator limits.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import strategies as st
+
+rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import AccelStamped  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
+
+from marine_adaptive_control.reproduce import config_dir  # noqa: E402
+
+CASES = 10_000
+fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True, allow_infinity=True),
+               st.sampled_from([0.0, 1e300, -1e300, 1e-300]))
+
+
+@pytest.fixture(scope="module")
+def node():
+    os.environ["ROS_DOMAIN_ID"] = str(90 + os.getpid() % 10)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    from marine_adaptive_control.nodes.controller import ControllerNode
+
+    ctx = rclpy.context.Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "ship_heading.yaml")], context=ctx)
+    n = ControllerNode(context=ctx)
+    sent = []
+    n.pub_cmd.publish = lambda msg: sent.append(list(msg.data))
+    n.pub_est.publish = lambda msg: None
+    yield n, sent
+    n.destroy_node()
+    rclpy.shutdown(context=ctx)
+
+
+@st.composite
+def odom(draw):
+    m = Odometry()
+    p, q, t = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
+    p.x, p.y, p.z = draw(fl), draw(fl), draw(fl)
+    if draw(st.booleans()):
+        yaw = draw(st.floats(-10, 10))
+        q.z, q.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    else:
+        q.x, q.y, q.z, q.w = draw(fl), draw(fl), draw(fl), draw(fl)
+    t.linear.x, t.linear.y, t.angular.z = draw(fl), draw(fl), draw(fl)
+    return m
+
+
+@st.composite
+def accel(draw):
+    m = AccelStamped()
+    m.accel.linear.x, m.accel.linear.y, m.accel.angular.z = draw(fl), draw(fl), draw(fl)
+    return m
+
+
+@st.composite
+def joints(draw):
+    m = JointState()
+    names = draw(st.one_of(st.just(["rudder"]), st.lists(st.sampled_from(["rudder", "x", ""]), max_size=3)))
+    m.name = names
+    m.position = draw(st.lists(fl, min_size=0, max_size=4))
+    return m
+
+
+def test_controller_callbacks_never_escape_and_commands_stay_finite(node):
+    n, sent = node
+    lo, hi = n.ctrl.limits.lower, n.ctrl.limits.upper
+
+    @seed(20261213)
+    @settings(max_examples=CASES, deadline=None, derandomize=True, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(o=odom(), a=accel(), j=joints(), ref=st.one_of(st.none(), fl))
+    def check(o, a, j, ref):
+        sent.clear()
+        n._on_odom(o)
+        n._on_accel(a)
+        n._on_joints(j)
+        if ref is not None:
+            n._reference_callback("reference/heading")(Float64(data=ref), {})
+        n._tick()
+        for cmd in sent:
+            assert len(cmd) == 1 and math.isfinite(cmd[0]) and lo[0] <= cmd[0] <= hi[0]
+        assert np.all(np.isfinite(n.ctrl.theta_hat)) and np.all(np.isfinite(n.ctrl.T_hat))
+
+    check()
+    assert n.steps > 100                     # the law did run on the valid cases
+    assert sum(n.rejects.counts.values()) > 100   # and malformed ones were rejected and counted
