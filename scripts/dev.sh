@@ -35,7 +35,8 @@ commands:
   run [-- ARGS]   setup, then run the installed 'reproduce' executable, found the way
                   'ros2 run $PKG reproduce' finds it, for --example rov_speed and
                   --example ship_heading (with --out out); ARGS are appended to each call
-  test [ARGS]     setup, then 'python -m pytest test ARGS' (e.g. 'test -x -k packaging');
+  test [ARGS]     setup, then 'python -m pytest test ARGS' (e.g. 'test -x -k packaging'); when ARGS name
+                  test files or folders, only those run (e.g. 'test test/test_frames.py')
                   the exit code is pytest's
   -h, --help      this text
 
@@ -293,7 +294,11 @@ cmd_run() {
 cmd_test() {
     prepare
     do_setup
-    local args=(test)
+    local args=(test) a
+    # Paths given (test/test_x.py, test/test_x.py::name): run those instead of the whole test/ folder.
+    for a in "$@"; do
+        [[ "$a" != -* && -e "${a%%::*}" ]] && { args=(); break; }
+    done
     # CI runs on a fresh clone: no point writing .pytest_cache there.
     [[ "${CI:-}" == true ]] && args+=(-p no:cacheprovider)
     args+=("$@")

@@ -43,8 +43,11 @@ joint_states (each validated on arrival: finite values, unit quaternion, every a
 through :meth:`SampledController.step`; its u_c is published. Until the first full set of measurements
 has arrived nothing is published. If any measurement is older than ``measurement_timeout_s``, the
 controller publishes a neutral command (zeros), stops adapting, and restarts its reference model from
-the measured state once measurements are fresh again. Messages with non-finite values or the wrong
-size are rejected and counted by reason, so no NaN reaches the law or the command.
+the measured state once measurements are fresh again. Messages with non-finite values, values beyond
+``measurement_limit``, the wrong size, a malformed stamp (nanosec ≥ 1e9) or a stamp more than
+``measurement_timeout_s`` away from the node clock (wall-clock mode; an all-zero stamp counts as
+unstamped and is accepted) are rejected and counted by reason; a rejected message never refreshes
+the timeout, so no NaN reaches the law or the command and garbage cannot keep a stale loop alive.
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -110,6 +113,9 @@ class ControllerNode(Node):
         self.lockstep = bool(declare_extra(
             self, "lockstep", False, "simulated time: step once per new measurement stamp instead of on a "
             "timer (the simulator needs lockstep: true too)"))
+        self.measurement_limit = float(declare_extra(
+            self, "measurement_limit", 1e4, "largest plausible magnitude of any measured position, velocity, "
+            "acceleration or actuator value; larger ones are rejected as out of range", "", 1e-6, 1e12))
         self.lockstep_wait_subscribers = int(declare_extra(
             self, "lockstep_wait_subscribers", 0, "lockstep: number of subscribers of estimates to wait "
             "for before the first step", "", 0, 1000))
@@ -168,13 +174,35 @@ class ControllerNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
+    def _bad(self, topic, header, values) -> bool:
+        """Reject (and count) a measurement that is non-finite, out of range or badly stamped.
+
+        A rejected message never reaches the law and never refreshes the measurement timeout.
+        """
+        if not all_finite(values):
+            self.rejects.reject(topic, "non_finite")
+            return True
+        if any(abs(x) > self.measurement_limit for x in values):
+            self.rejects.reject(topic, "out_of_range", f"a value exceeds measurement_limit {self.measurement_limit:g}")
+            return True
+        st = header.stamp
+        if st.nanosec >= 1_000_000_000 or st.sec < 0:
+            self.rejects.reject(topic, "bad_stamp", "nanosec ≥ 1e9 or negative seconds")
+            return True
+        if not self.lockstep and (st.sec or st.nanosec):
+            age = (self._now_ns() - _stamp_ns(st)) * 1e-9
+            if age > self.measurement_timeout_s or age < -self.measurement_timeout_s:
+                self.rejects.reject(topic, "bad_stamp", f"stamp {age:+.3f} s from now (timeout "
+                                    f"{self.measurement_timeout_s:g} s)")
+                return True
+        return False
+
     def _on_odom(self, msg: Odometry):
         p, q = msg.pose.pose.position, msg.pose.pose.orientation
         t = msg.twist.twist
         values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.linear.z,
                   t.angular.x, t.angular.y, t.angular.z)
-        if not all_finite(values):
-            self.rejects.reject("odom", "non_finite")
+        if self._bad("odom", msg.header, values):
             return
         if abs(math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w) - 1.0) > QUATERNION_NORM_TOL:
             self.rejects.reject("odom", "bad_quaternion", "orientation is not a unit quaternion")
@@ -187,8 +215,7 @@ class ControllerNode(Node):
     def _on_accel(self, msg: AccelStamped):
         a = msg.accel
         values = (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z)
-        if not all_finite(values):
-            self.rejects.reject("accel", "non_finite")
+        if self._bad("accel", msg.header, values):
             return
         self._accel = (self._now_ns(), (a.linear.x, a.linear.y, a.angular.z), _stamp_ns(msg.header.stamp))
         self._lockstep_try()
@@ -204,8 +231,7 @@ class ControllerNode(Node):
             self.rejects.reject("joint_states", "missing_joint", f"no joint named {', '.join(missing)}")
             return
         u = [msg.position[index[a]] for a in self.vehicle.actuator_names]
-        if not all_finite(u):
-            self.rejects.reject("joint_states", "non_finite")
+        if self._bad("joint_states", msg.header, u):
             return
         self._joints = (self._now_ns(), np.array(u, float), _stamp_ns(msg.header.stamp))
         self._lockstep_try()
