@@ -15,6 +15,11 @@ CONSOLE_SCRIPTS = [
     'reproduce = marine_adaptive_control.reproduce:main',
     'simulator = marine_adaptive_control.nodes.simulator:main',
     'controller = marine_adaptive_control.nodes.controller:main',
+    'reference_publisher = marine_adaptive_control.nodes.reference_publisher:main',
+    'run_examples = marine_adaptive_control.run_examples:main',
+    'recorder = marine_adaptive_control.nodes.recorder:main',
+    'replay = marine_adaptive_control.nodes.replay:main',
+    'recover = marine_adaptive_control.nodes.recover:main',
 ]
 
 

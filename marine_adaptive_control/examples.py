@@ -193,3 +193,31 @@ def summarize(settings: RunSettings, progress=None) -> tuple:
         },
     }
     return summary, log, base_log
+
+
+def drift_run(settings: RunSettings, *, protected: bool = True, duration_s: float = 3600.0,
+              setpoint=None, disturbance_amplitude=None, disturbance_period_s: float = 25.0):
+    """Parameter-drift experiment: a constant (not exciting) set-point and a bounded disturbance.
+
+    τ_ext(t) = A (0.5 + sin(2πt/P) + 0.5 sin(2πt/(0.292 P))) on every DOF, |τ_ext| ≤ 2A. With
+    ``protected=False`` the limits, projection and excitation gate are removed (the paper's plain
+    law), the control case. Returns the :class:`~.core.runner.SampleLog`.
+    """
+    from .core.reference import SetpointSchedule
+
+    s = settings.replace(duration_s=duration_s)
+    if not protected:
+        s = s.replace(limits=type(s.limits)(), adaptation=type(s.adaptation)())
+    n = make_vehicle(s.vehicle).n
+    if setpoint is None:
+        setpoint = np.array(s.reference.schedule_values, float).reshape(-1, n).max(axis=0) * 0.75
+    if disturbance_amplitude is None:   # a tenth of the force that holds the set-point, roughly
+        disturbance_amplitude = 0.1 * float(np.max(np.abs(make_controller(s).law.vehicle.B).sum(axis=1)))
+    amp = float(disturbance_amplitude)
+    w1, w2 = 2 * math.pi / disturbance_period_s, 2 * math.pi / (0.292 * disturbance_period_s)
+
+    def tau(t):
+        return np.full(n, amp * (0.5 + math.sin(w1 * t) + 0.5 * math.sin(w2 * t)))
+
+    return simulate(make_plant(s), make_controller(s), SetpointSchedule([0.0], [np.asarray(setpoint, float)]),
+                    duration_s, disturbance=tau)

@@ -32,9 +32,10 @@ commands:
                   any of its files changed since the last build
   build           colcon build now (build/, install/, log/ at the repo top) and check that colcon
                   sees an ament_python package
-  run [-- ARGS]   setup, then run the installed 'reproduce' executable, found the way
-                  'ros2 run $PKG reproduce' finds it, for --example rov_speed and
-                  --example ship_heading (with --out out); ARGS are appended to each call
+  run [-- ARGS]   setup, then the main job: the installed 'run_examples' (found the way
+                  'ros2 run $PKG run_examples' finds it) runs both paper examples over DDS
+                  into out/<example>/ (MCAP, summary.json, PNGs; ARGS are passed to it), then
+                  'reproduce' runs them offline into out/offline/ for comparison
   test [ARGS]     setup, then 'python -m pytest test ARGS' (e.g. 'test -x -k packaging'); when ARGS name
                   test files or folders, only those run (e.g. 'test test/test_frames.py')
                   the exit code is pytest's
@@ -281,14 +282,21 @@ cmd_run() {
     # Exactly how `ros2 run PKG EXE` finds the executable: <package prefix>/lib/PKG/EXE.
     prefix="$(python -c "from ament_index_python.packages import get_package_prefix as g; print(g('$PKG'))")" ||
         die "the ament index does not know $PKG (is install/setup.bash sourced?)"
-    exe="$prefix/lib/$PKG/reproduce"
-    [[ -x "$exe" ]] || die "$exe is missing or not executable"
-    mkdir -p "$ROOT/out"
-    for example in rov_speed ship_heading; do
-        log "run: reproduce --example $example --out out $*"
-        "$exe" --example "$example" --out out "$@" || die "reproduce --example $example failed"
+    for exe in run_examples reproduce; do
+        [[ -x "$prefix/lib/$PKG/$exe" ]] || die "$prefix/lib/$PKG/$exe is missing or not executable"
     done
-    log "run: done; results in out/"
+    mkdir -p "$ROOT/out"
+    # The main job: both paper examples end to end over DDS (simulator, controller, reference
+    # publisher, recorder as separate processes), one MCAP each, summary and figures from the MCAP.
+    log "run: run_examples --out out $*"
+    "$prefix/lib/$PKG/run_examples" --out out "$@" || die "run_examples failed"
+    # The same examples offline (no ROS), for comparison.
+    for example in rov_speed ship_heading; do
+        log "run: reproduce --example $example --out out/offline"
+        "$prefix/lib/$PKG/reproduce" --example "$example" --out out/offline --quiet >/dev/null ||
+            die "reproduce --example $example failed"
+    done
+    log "run: done; ROS results in out/<example>/ (MCAP, summary.json, figures), offline ones in out/offline/"
 }
 
 cmd_test() {

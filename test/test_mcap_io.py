@@ -840,3 +840,22 @@ def test_command_line_info_and_recover(tmp_path, capsys):
     assert main(['recover', str(tmp_path / 'cut.mcap'), str(tmp_path / 'fixed.mcap')]) == 0
     assert 'INCOMPLETE' in capsys.readouterr().out
     assert_valid_ros2_mcap(tmp_path / 'fixed.mcap')
+
+
+def test_recover_part_file_onto_its_final_name(tmp_path):
+    """recover(X.mcap.part, X.mcap), the usual repair of a crashed recording, keeps the input intact."""
+    from marine_adaptive_control.mcap_io import Ros2McapWriter, recover
+    from mcap.reader import make_reader
+
+    final = tmp_path / "run.mcap"
+    w = Ros2McapWriter(final, flush_period_s=0.0)
+    ch = w.add_channel("/x", "std_msgs/msg/Float64", [{}])
+    for i in range(50):
+        w.write(ch, b"\x00\x01\x00\x00" + struct.pack("<d", float(i)), i * 1000)
+    w.flush()
+    part = final.with_name("run.mcap.part")
+    assert part.exists() and not final.exists()       # a crash now: no close()
+    rep = recover(part, final)
+    assert sum(rep.messages_per_topic.values()) == 50
+    with open(final, "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) == 50

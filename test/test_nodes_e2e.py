@@ -139,6 +139,9 @@ class Probe:
         self.node.create_subscription(JointState, 'estimates',
                                       lambda m: self.estimates.append((time.monotonic(), m)), 50)
         self.node.create_subscription(Odometry, 'odom', self._on_odom, 50)
+        self.joints = []
+        self.node.create_subscription(JointState, 'joint_states',
+                                      lambda m: self.joints.append((time.monotonic(), m)), 50)
 
     def _on_odom(self, m):
         now = time.monotonic()
@@ -389,3 +392,123 @@ def test_invalid_parameter_stops_the_node_with_the_reason(processes, launcher, e
     assert proc.wait(timeout=30) == 2
     out = processes.output(exe)
     assert 'invalid parameters: ' + reason in out and 'Traceback' not in out, out
+
+
+def test_simulator_watchdog_neutralises_actuators_when_the_controller_dies(processes, launcher, probe):
+    """SIGKILL the controller: within 0.5 s the simulator commands neutral (u relaxes toward 0)."""
+    _, ctl = start_pair(processes, launcher)
+    wait_for_commands(probe, processes)
+    probe.publish_once_default_qos('reference/speed', 1.0)
+    assert_follows(probe, 1.0)
+    os.killpg(ctl.pid, signal.SIGKILL)
+    ctl.wait()
+    last_cmd = probe.commands[-1][0]
+    probe.spin_for(1.5)
+    # T u̇ + u = u_c: with u_c = 0 the actuator rate is −u/T (T = 1 s); before the trip it is ≈ 0
+    after = [(t, m.position[0], m.velocity[0]) for t, m in probe.joints if t > last_cmd + 0.5]
+    assert after, 'no joint states after the kill'
+    t0, u0, du0 = after[0]
+    assert u0 > 0.5 and abs(du0 + u0 / 1.0) < 0.1 * u0, (u0, du0)
+    assert 'actuator watchdog' in processes.output('simulator')
+
+
+def test_restarted_controller_resumes_from_saved_estimates(processes, launcher, probe, tmp_path):
+    command, config_dir = launcher
+    state = tmp_path / 'estimates.json'
+    args = ['--ros-args', '--params-file', str(config_dir / 'rov_speed.yaml'), '-p', f'state_file:={state}',
+            '-p', 'resume:=true']
+    processes.start('simulator', command('simulator') + args[:3])
+    ctl = processes.start('controller', command('controller') + args)
+    wait_for_commands(probe, processes)
+    probe.publish_once_default_qos('reference/speed', 1.2)
+    assert probe.spin_until(lambda: state.exists(), 10.0)
+    probe.spin_for(8.0)
+    processes.stop(ctl)
+    import json
+    saved = json.loads(state.read_text())['estimates']
+    assert saved['m'] != 2.0                       # it learnt something
+    n = len(probe.estimates)
+    processes.start('controller2', command('controller') + args)
+    assert probe.spin_until(lambda: len(probe.estimates) > n, STARTUP_TIMEOUT_S)
+    first = dict(zip(probe.estimates[n][1].name, probe.estimates[n][1].position))
+    assert first == pytest.approx(saved, rel=1e-12, abs=1e-12)
+    assert 'resume: estimates from' in processes.output('controller2')
+
+
+def test_stale_measurements_then_resume_without_command_jump(processes, launcher, probe):
+    """Stop the simulator: zeros within one period; restart it: the command ramps at the rate limit."""
+    command, config_dir = launcher
+    sim, _ = start_pair(processes, launcher, config='ship_heading.yaml')
+    wait_for_commands(probe, processes)
+    probe.publish_once_default_qos('reference/heading', compass_deg_to_yaw_enu(20.0))
+    probe.spin_for(6.0)
+    assert max(abs(m.data[0]) for _, m in probe.commands[-20:]) > 0.01
+    processes.stop(sim)
+    probe.spin_for(1.5)
+    assert all(m.data[0] == 0.0 for _, m in probe.commands[-5:]), 'not neutral while stale'
+    n = len(probe.commands)
+    processes.start('simulator2', command('simulator') + ['--ros-args', '--params-file',
+                                                          str(config_dir / 'ship_heading.yaml')])
+    assert probe.spin_until(lambda: any(m.data[0] != 0.0 for _, m in probe.commands[n:]), STARTUP_TIMEOUT_S)
+    probe.spin_for(3.0)
+    rate_step = 0.0872665 * 0.1 + 1e-12          # limits.rate_max of ship_heading.yaml times h
+    values = [m.data[0] for _, m in probe.commands[n - 1:]]
+    assert max(abs(b - a) for a, b in zip(values, values[1:])) <= rate_step
+
+
+def test_flood_of_malformed_messages_keeps_10hz_and_finite_commands(processes, launcher, probe):
+    """Garbage at ~200 Hz on every topic the controller subscribes to, for 5 s, over DDS."""
+    from geometry_msgs.msg import AccelStamped
+
+    start_pair(processes, launcher)
+    wait_for_commands(probe, processes)
+    probe.publish_once_default_qos('reference/speed', 1.0)
+    assert_follows(probe, 1.0)
+    node = probe.node
+    pubs = {
+        'odom': node.create_publisher(Odometry, 'odom', 10),
+        'accel': node.create_publisher(AccelStamped, 'accel', 10),
+        'joint_states': node.create_publisher(JointState, 'joint_states', 10),
+        'reference/speed': node.create_publisher(Float64, 'reference/speed', 10),
+        'reference/heading': node.create_publisher(Float64, 'reference/heading', 10),
+    }
+    probe.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 5.0)
+    nan, inf = float('nan'), float('inf')
+    bad_odom = Odometry()
+    bad_odom.twist.twist.linear.x = nan
+    huge_odom = Odometry()
+    huge_odom.pose.pose.orientation.w = 1.0
+    huge_odom.twist.twist.linear.x = 1e9
+    skew_odom = Odometry()
+    skew_odom.pose.pose.orientation.w = 0.3          # not a unit quaternion
+    bad_accel = AccelStamped()
+    bad_accel.accel.linear.x = inf
+    bad_joints = [JointState(name=['propeller'], position=[nan]), JointState(name=['propeller'], position=[]),
+                  JointState(name=['x'], position=[1.0])]
+    garbage = [(pubs['odom'], bad_odom), (pubs['odom'], huge_odom), (pubs['odom'], skew_odom),
+               (pubs['accel'], bad_accel)] + [(pubs['joint_states'], j) for j in bad_joints] + \
+              [(pubs['reference/speed'], Float64(data=nan)), (pubs['reference/heading'], Float64(data=inf))]
+    first = len(probe.commands)
+    end = time.monotonic() + 5.0
+    i = 0
+    while time.monotonic() < end:
+        pub, msg = garbage[i % len(garbage)]
+        pub.publish(msg)
+        i += 1
+        probe.executor.spin_once(timeout_sec=0.0005)
+    flood_end = time.monotonic()
+    probe.spin_for(1.5)      # the probe hears its own garbage on odom too: judge the speed after the flood
+    stamps = [t for t, _ in probe.commands[first:] if t <= flood_end + 0.05]
+    assert i > 500, f'only {i} malformed messages sent'
+    intervals = [b - a for a, b in zip(stamps, stamps[1:])]
+    mean_ms = 1000.0 * sum(intervals) / len(intervals)
+    assert 95.0 <= mean_ms <= 105.0, f'u_c interval {mean_ms:.1f} ms under the flood'
+    assert all(math.isfinite(x) for _, m in probe.commands for x in m.data)
+    assert abs(recent_speed(probe) - 1.0) <= SPEED_TOL, 'the flood disturbed the loop'
+    ctl = processes.procs[1][1]
+    assert processes.stop(ctl) == 0
+    out = processes.output('controller')
+    for reason in ('odom: non_finite', 'odom: out_of_range', 'odom: bad_quaternion', 'accel: non_finite',
+                   'joint_states: non_finite', 'joint_states: wrong_size', 'joint_states: missing_joint',
+                   'reference/speed: non_finite'):
+        assert reason in out, (reason, out[-1500:])

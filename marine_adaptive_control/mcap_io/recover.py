@@ -57,8 +57,9 @@ def recover(
     Parameters
     ----------
     src, dst : path
-        Damaged input and repaired output (written to ``<dst>.part``, then renamed; an
-        existing ``dst`` is replaced). They must differ.
+        Damaged input and repaired output (written to ``<dst>.part`` — or ``<dst>.recovering``
+        when ``<dst>.part`` is the input — then renamed; an existing ``dst`` is replaced). They
+        must differ.
     keep_unverified : bool
         Keep messages from chunks whose integrity could not be confirmed.
     fallback_profile : str
@@ -96,6 +97,9 @@ def recover(
         raise
 
     tmp_path = dst_path.with_name(dst_path.name + PART_SUFFIX)
+    if tmp_path.resolve() == src_path.resolve():
+        # recover(X.mcap.part, X.mcap): the usual temporary name is the input itself
+        tmp_path = dst_path.with_name(dst_path.name + '.recovering')
     f: IO[bytes] = open(tmp_path, 'wb')
     try:
         writer = Writer(f, chunk_size=chunk_size, compression=_COMPRESSION[comp_key],

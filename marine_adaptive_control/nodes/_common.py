@@ -87,6 +87,8 @@ def run_node(factory, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SystemExit as exc:   # a node ending its own run (e.g. the simulator's exit_when_done)
+        code = exc.code if isinstance(exc.code, int) else 0
     except SettingsError as exc:
         rclpy.logging.get_logger(getattr(factory, "NODE_NAME", "marine_adaptive_control")).fatal(
             f"invalid parameters: {exc}")

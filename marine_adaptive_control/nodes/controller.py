@@ -22,6 +22,11 @@ topic                    type                          content
 ``estimates`` (pub)      sensor_msgs/JointState        θ̂ and T̂: ``name`` = parameter names (``m``, ``d0``, ``T``),
                                                        ``position`` = their values used for this sample's u_c,
                                                        ``header.stamp`` = the control time
+``controller_state``     sensor_msgs/JointState        what the law computed at that sample, by name, in the
+(pub)                                                  core's NED/FRD convention: ``setpoint/<dof>``,
+                                                       ``x_d/<dof>``, ``x_d_dot/<dof>`` (desired trajectory),
+                                                       ``error/<dof>`` (ṽ or s), ``eta_tilde/<dof>``,
+                                                       ``u_d/<actuator>``, ``u_tilde/<actuator>``
 =======================  ============================  =====================================================
 
 Why JointState for the estimates: it is the common_interfaces type that carries *named* values with a
@@ -68,6 +73,7 @@ Parameters: every RunSettings field (``gains.*`` can be changed while running), 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped
@@ -113,6 +119,11 @@ class ControllerNode(Node):
         self.lockstep = bool(declare_extra(
             self, "lockstep", False, "simulated time: step once per new measurement stamp instead of on a "
             "timer (the simulator needs lockstep: true too)"))
+        self.state_file = declare_extra(
+            self, "state_file", "", "if set: θ̂ and T̂ are saved there (JSON, atomically) every second, and a "
+            "restarted controller with resume: true starts from them")
+        self.resume = bool(declare_extra(
+            self, "resume", False, "start from the estimates in state_file (if it exists and fits this vehicle)"))
         self.measurement_limit = float(declare_extra(
             self, "measurement_limit", 1e4, "largest plausible magnitude of any measured position, velocity, "
             "acceleration or actuator value; larger ones are rejected as out of range", "", 1e-6, 1e12))
@@ -126,8 +137,13 @@ class ControllerNode(Node):
         self.settings = s
         self.ctrl = examples.make_controller(s)
         self.vehicle = self.ctrl.law.vehicle
+        self._last_cmd = None                                   # last published u_c
+        self._ramping = False                                   # leaving the neutral command after a stale spell
+        self._last_saved = None
         self.frames = VehicleFrames(s.vehicle)
         self.estimate_names = list(self.vehicle.parameter_names) + list(self.vehicle.time_constant_names)
+        if self.resume and self.state_file:
+            self._load_state()
         self.actuator_label = ",".join(self.vehicle.actuator_names)
         self.rejects = RejectCounter(self.get_logger())
         self._odom = self._accel = self._joints = None          # (receive time [ns], value(s)..., stamp [ns])
@@ -154,6 +170,10 @@ class ControllerNode(Node):
         out_qos = LOCKSTEP_QOS if self.lockstep else STREAM_QOS
         self.pub_cmd = self.create_publisher(Float64MultiArray, "u_c", out_qos)
         self.pub_est = self.create_publisher(JointState, "estimates", out_qos)
+        self.pub_state = self.create_publisher(JointState, "controller_state", out_qos)
+        dofs, acts = self.vehicle.dof_names, self.vehicle.actuator_names
+        self.state_names = ([f"{k}/{d}" for k in ("setpoint", "x_d", "x_d_dot", "error", "eta_tilde") for d in dofs]
+                            + [f"{k}/{a}" for k in ("u_d", "u_tilde") for a in acts])
         self._gate_open = self.lockstep_wait_subscribers == 0
         self.timer = None if self.lockstep else self.create_timer(s.sample_time, self._tick)
         served = [t for t, (mode, dof, _) in REFERENCE_TOPICS.items()
@@ -279,11 +299,56 @@ class ControllerNode(Node):
         limit = self.measurement_timeout_s * 1e9
         return all(now_ns - m[0] <= limit for m in (self._odom, self._accel, self._joints))
 
+    # -- saved estimates ---------------------------------------------------------------------------
+    def _load_state(self):
+        import json
+
+        try:
+            with open(self.state_file) as f:
+                data = json.load(f)
+            names = self.estimate_names
+            values = [float(data["estimates"][k]) for k in names]
+            if data.get("vehicle") != self.settings.vehicle:
+                raise ValueError(f"saved for vehicle {data.get('vehicle')!r}")
+            q = self.vehicle.regressor.q
+            theta, T = np.array(values[:q]), np.array(values[q:])
+            if not (np.all(np.isfinite(values)) and self.ctrl.bounds.contains(theta, T)):
+                raise ValueError("non-finite or outside the projection bounds")
+        except FileNotFoundError:
+            self.get_logger().info(f"resume: {self.state_file} does not exist yet; starting from initial_estimates")
+            return
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            self.get_logger().warning(f"resume: ignoring {self.state_file}: {exc}")
+            return
+        self.ctrl.theta_hat, self.ctrl.T_hat = theta, T
+        self.get_logger().info(f"resume: estimates from {self.state_file}: {dict(zip(names, values))}")
+
+    def _save_state(self):
+        import json
+        import os
+
+        now = time.monotonic()
+        if not self.state_file or (self._last_saved is not None and now - self._last_saved < 1.0):
+            return
+        self._last_saved = now
+        values = list(self.ctrl.theta_hat) + list(self.ctrl.T_hat)
+        data = {"vehicle": self.settings.vehicle, "estimates": dict(zip(self.estimate_names, map(float, values))),
+                "steps": self.steps}
+        tmp = f"{self.state_file}.tmp"
+        try:
+            with open(tmp, "w") as f:
+                json.dump(data, f)
+            os.replace(tmp, self.state_file)
+        except OSError as exc:
+            self.get_logger().warning(f"cannot save the estimates to {self.state_file}: {exc}",
+                                      throttle_duration_sec=10.0)
+
     def _publish_command(self, u_c):
         msg = Float64MultiArray()
         p = len(u_c)
         msg.layout.dim = [MultiArrayDimension(label=self.actuator_label, size=p, stride=p)]
         msg.data = [float(x) for x in u_c]
+        self._last_cmd = np.array(msg.data)
         self.pub_cmd.publish(msg)
 
     def _publish_estimates(self, stamp, theta_hat, T_hat):
@@ -330,10 +395,12 @@ class ControllerNode(Node):
             self._setpoint_base = (v if self.settings.mode == "velocity" else eta).copy()
         if not self._running:
             self.ctrl.reset_reference(v if self.settings.mode == "velocity" else eta)
+            self._ramping = self._last_cmd is not None and bool(np.all(np.isfinite(self.ctrl.limits.rate)))
             self._running = True
         theta_hat, T_hat = self.ctrl.theta_hat.copy(), self.ctrl.T_hat.copy()
+        sp = self.setpoint()
         try:
-            out = self.ctrl.step(eta, v, v_dot, u, self.setpoint())
+            out = self.ctrl.step(eta, v, v_dot, u, sp)
         except (ValueError, ArithmeticError) as exc:
             self.rejects.reject("control", type(exc).__name__, str(exc))
             self._publish_command(np.zeros(self.vehicle.p))
@@ -343,8 +410,22 @@ class ControllerNode(Node):
             self._publish_command(np.zeros(self.vehicle.p))
             return
         self.steps += 1
-        self._publish_command(out.u_c)
+        u_c = out.u_c
+        if self._ramping and self._last_cmd is not None:
+            # after a stale spell: from the neutral command to the law's, no faster than the rate limit
+            step = self.ctrl.limits.rate * self.ctrl.h
+            u_c = self._last_cmd + np.clip(u_c - self._last_cmd, -step, step)
+            self._ramping = bool(np.any(np.abs(out.u_c - u_c) > 0))
+        self._publish_command(u_c)
         self._publish_estimates(stamp, theta_hat, T_hat)
+        ref = self.ctrl.last_reference
+        state = JointState()
+        state.header.stamp = stamp
+        state.name = self.state_names
+        state.position = [float(x) for x in np.concatenate((sp, ref[0], ref[1], out.error, out.eta_tilde,
+                                                            out.u_d, out.u_tilde))]
+        self.pub_state.publish(state)
+        self._save_state()
 
     def summary(self) -> str:
         return f"control steps: {self.steps}; rejected: {self.rejects.summary()}"

@@ -88,6 +88,12 @@ class SimulatorNode(Node):
         self.lockstep = bool(declare_extra(
             self, "lockstep", False, "simulated time: publish /clock and step the plant once per controller "
             "command, as fast as possible, for duration_s (the controller needs lockstep: true too)"))
+        self.command_timeout_s = float(declare_extra(
+            self, "command_timeout_s", 0.3, "actuator watchdog (wall-clock mode): with no valid u_c for this "
+            "long the actuators are commanded to neutral (zero) until commands come again", "s", 0.01, 60.0))
+        self.exit_when_done = bool(declare_extra(
+            self, "exit_when_done", False, "lockstep: shut the node down (exit code 0) once duration_s is "
+            "simulated, so a script can wait for the run to end"))
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
@@ -101,6 +107,9 @@ class SimulatorNode(Node):
         self.rng = np.random.default_rng(s.seed)
         self.rejects = RejectCounter(self.get_logger())
         self.commands_received = 0
+        self._last_command_time = None       # node-clock time of the last valid u_c
+        self.watchdog_trips = 0
+        self._watchdog_tripped = False
         self._last_time = None
         self._frozen = False
 
@@ -147,6 +156,10 @@ class SimulatorNode(Node):
                 return
         self.u_c = np.array(data, float)
         self.commands_received += 1
+        self._last_command_time = self.get_clock().now()
+        if self._watchdog_tripped:
+            self._watchdog_tripped = False
+            self.get_logger().info("actuator watchdog: commands are back")
         if self.lockstep:
             self._lockstep_command()
 
@@ -162,8 +175,20 @@ class SimulatorNode(Node):
             return
         self.x = x
 
+    def _watchdog(self, now):
+        """Neutral actuators when the controller has gone quiet (it died, or its link did)."""
+        if self._last_command_time is None or self._watchdog_tripped:
+            return
+        if (now - self._last_command_time).nanoseconds * 1e-9 > self.command_timeout_s:
+            self.u_c = np.zeros(self.vehicle.p)
+            self._watchdog_tripped = True
+            self.watchdog_trips += 1
+            self.get_logger().warning(f"actuator watchdog: no u_c for {self.command_timeout_s:g} s; "
+                                      "actuators commanded to neutral")
+
     def _tick(self):
         now = self.get_clock().now()
+        self._watchdog(now)
         if self._last_time is not None:
             dt = (now - self._last_time).nanoseconds * 1e-9
             if dt > MAX_STEP_S:
@@ -214,6 +239,8 @@ class SimulatorNode(Node):
             sim = self.k * self.h_ns * 1e-9
             self.get_logger().info(f"lockstep run finished: {self.k + 1} samples, {sim:g} s simulated in "
                                    f"{wall:.2f} s wall time ({sim / wall if wall > 0 else math.inf:.1f}x real time)")
+            if self.exit_when_done:
+                raise SystemExit(0)
             return
         self._advance_exact(self.params.settings.sample_time)
         self.k += 1

@@ -1,0 +1,67 @@
+"""``recover``: repair a truncated or damaged MCAP log (e.g. the ``.part`` file of a killed recorder).
+
+    ros2 run marine_adaptive_control recover run.mcap.part            # -> run.mcap
+    ros2 run marine_adaptive_control recover damaged.mcap -o fixed.mcap
+
+Every intact schema, channel (with its QoS metadata), message and metadata record is copied into a
+valid, indexed MCAP file (:func:`marine_adaptive_control.mcap_io.recover`), and what was found and
+lost is printed. Exit status: 0 when something was recovered, 2 when nothing is readable (missing or
+empty file, no MCAP magic, no record intact), 1 when the output cannot be written. No rclpy needed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+from ..mcap_io import McapIoError, recover
+from ..mcap_io.writer import PART_SUFFIX
+
+
+def default_output(src: Path) -> Path:
+    """``x.mcap.part`` → ``x.mcap``; anything else → ``<stem>.recovered.mcap``."""
+    if src.name.endswith(PART_SUFFIX) and len(src.name) > len(PART_SUFFIX):
+        return src.with_name(src.name[: -len(PART_SUFFIX)])
+    stem = src.name[:-5] if src.name.endswith(".mcap") else src.name
+    return src.with_name(stem + ".recovered.mcap")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="recover", description=__doc__.splitlines()[0])
+    parser.add_argument("input", help="damaged MCAP file (.mcap or .mcap.part)")
+    parser.add_argument("-o", "--output", help="repaired file (default: IN.mcap for IN.mcap.part, "
+                        "else IN.recovered.mcap); replaced if it exists")
+    parser.add_argument("--drop-unverified", action="store_true",
+                        help="drop the messages of chunks whose CRC failed instead of keeping what parses")
+    args = parser.parse_args(argv)
+    src = Path(args.input)
+    dst = Path(args.output) if args.output else default_output(src)
+    if src.exists() and dst.exists() and src.resolve() == dst.resolve():
+        print(f"recover: output {dst} is the input; give another with -o", file=sys.stderr)
+        return 1
+    # mcap_io.recover writes <dst>.part and renames it: for IN.mcap.part -> IN.mcap that is the input
+    # itself, so recover into a side file first and rename it afterwards.
+    final, tmp = dst, dst
+    if src.resolve() == dst.resolve().with_name(dst.name + PART_SUFFIX):
+        tmp = dst.with_name(dst.name + ".recovering")
+    try:
+        report = recover(src, tmp, keep_unverified=not args.drop_unverified)
+        if tmp != final:
+            os.replace(tmp, final)
+            report.dst = str(final)
+    except McapIoError as exc:
+        print(f"recover: nothing readable in {src}: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"recover: cannot write {dst}: {exc}", file=sys.stderr)
+        return 1
+    print(report.describe())
+    nothing = report.messages_total == 0 and report.channels == 0 and report.metadata == 0
+    print(f"recover: {'NOTHING recovered' if nothing else 'recovered'} -> {dst} ({report.bytes_written} bytes)")
+    return 2 if nothing else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

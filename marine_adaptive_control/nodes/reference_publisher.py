@@ -1,0 +1,87 @@
+"""``reference_publisher`` node: publishes the settings' set-point schedule on the reference topics.
+
+What a person would do with ``ros2 topic pub`` during a run, scripted: at each switch time of
+``reference.schedule_times`` (repeating every ``reference.repeat_period`` if set) it publishes the new
+set-point on the topic the controller listens to for that DOF (``reference/speed`` for surge speed,
+``reference/heading`` for heading, ``reference/yaw_rate`` for yaw rate; see the controller's docs), in
+the topic's ROS convention (heading as a REP-103 ENU yaw, yaw rate about FLU z). Schedule values are in
+the core's convention (NED heading ψ, FRD yaw rate r), as in the config files.
+
+The publishers are reliable and transient-local (depth 1), so a controller started later still gets
+the current set-point. Time is the node clock: with ``use_sim_time`` it follows the simulator's
+``/clock`` and the schedule runs in simulated time. Every publication is logged.
+
+Parameters: the RunSettings (for ``vehicle``, ``mode`` and ``reference.*``), plus ``check_rate_hz``.
+"""
+
+from __future__ import annotations
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64
+
+from .. import examples
+from ..core.vehicles import make_vehicle
+from ..frames import heading_ned_to_yaw_enu
+from ..ros_params import SettingsParameters, declare_extra
+from ._common import run_node
+from .controller import REFERENCE_TOPICS
+
+LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+#: Core value → ROS value, per topic (inverse of the controller's conversions).
+TO_ROS = {
+    "reference/speed": float,
+    "reference/yaw_rate": lambda r: -float(r),                               # FRD r → FLU z
+    "reference/heading": lambda psi: float(heading_ned_to_yaw_enu(psi)),     # NED ψ → ENU yaw
+}
+
+
+class ReferencePublisherNode(Node):
+    NODE_NAME = "reference_publisher"
+
+    def __init__(self, **kwargs):
+        super().__init__(self.NODE_NAME, **kwargs)
+        self.params = SettingsParameters(self)
+        rate = float(declare_extra(self, "check_rate_hz", 20.0, "how often the schedule is checked", "Hz",
+                                   1.0, 1000.0))
+        s = self.params.settings
+        veh = make_vehicle(s.vehicle)
+        self.schedule = examples.make_schedule(s)
+        self.channels = []     # (index of the DOF, topic, publisher)
+        for topic, (mode, dof, _) in REFERENCE_TOPICS.items():
+            if mode == s.mode and dof in veh.dof_names:
+                self.channels.append((veh.dof_names.index(dof), topic,
+                                      self.create_publisher(Float64, topic, LATCHED_QOS)))
+        if not self.channels:
+            self.get_logger().warning(f"no reference topic serves {s.vehicle} in {s.mode} mode; nothing to publish")
+        self.last = {}
+        self.start = None
+        self.published = 0
+        self.timer = self.create_timer(1.0 / rate, self._tick)
+        self.get_logger().info(f"publishing the schedule of {s.example} on {[c[1] for c in self.channels]}")
+
+    def _tick(self):
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if self.start is None:
+            # sim time: the schedule is in simulated time from t = 0; wall time: from the node's start
+            self.start = 0.0 if self.get_parameter("use_sim_time").value else now
+        value = self.schedule(now - self.start)
+        for i, topic, pub in self.channels:
+            if self.last.get(topic) != value[i]:
+                self.last[topic] = value[i]
+                pub.publish(Float64(data=TO_ROS[topic](value[i])))
+                self.published += 1
+                self.get_logger().info(f"t = {now - self.start:.1f} s: {topic} := {TO_ROS[topic](value[i]):.6g}")
+
+    def summary(self) -> str:
+        return f"published {self.published} set-points"
+
+
+def main(args=None):
+    return run_node(ReferencePublisherNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,152 @@
+"""``run_examples``: the main job — both paper examples end to end, as separate ROS 2 processes over DDS.
+
+For each example it starts, the way ``ros2 run`` would (``<prefix>/lib/marine_adaptive_control/<exe>``
+found through the ament index), in a namespace of its own and on its own ``ROS_DOMAIN_ID`` with
+localhost-only discovery:
+
+* ``recorder``: every topic of the run into ``<out>/<example>/<example>.mcap``;
+* ``controller``: the cascaded adaptive law at 10 Hz (simulated time, lockstep);
+* ``reference_publisher``: the config's set-point schedule, published on ``reference/speed`` or
+  ``reference/heading`` as the run goes (the set-point changes several times during the run);
+* ``simulator``: the vehicle with its actuator lag, driving ``/clock`` (lockstep: one plant step per
+  command, as fast as the two processes exchange messages), exiting when ``duration_s`` is simulated.
+
+Then it stops the others with SIGINT (the recorder finishes and indexes its file), reads the MCAP file
+back, and writes the convergence summary and figures made from it (``summary.json``, PNGs) next to it.
+
+    ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading] [--out out]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .reproduce import EXAMPLES, config_dir
+
+PKG = "marine_adaptive_control"
+NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel"}
+
+
+def executable(name: str) -> list:
+    """The command ``ros2 run marine_adaptive_control <name>`` runs."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        exe = Path(get_package_prefix(PKG)) / "lib" / PKG / name
+    except PackageNotFoundError:
+        raise SystemExit(f"run_examples: package {PKG} is not on AMENT_PREFIX_PATH; source install/setup.bash "
+                         "(bash scripts/dev.sh run does)") from None
+    if not exe.is_file():
+        raise SystemExit(f"run_examples: {exe} is missing; rebuild with bash scripts/dev.sh build")
+    return [str(exe)]
+
+
+class Process:
+    def __init__(self, name, argv, env, log_path):
+        self.name = name
+        self.log = open(log_path, "w")
+        self.proc = subprocess.Popen(argv, env=env, stdout=self.log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL, start_new_session=True)
+
+    def stop(self, timeout=10.0):
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+        return self.proc.returncode
+
+
+def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) -> dict:
+    cfg = config_dir() / f"{example}.yaml"
+    ex_dir = out / example
+    ex_dir.mkdir(parents=True, exist_ok=True)
+    mcap = ex_dir / f"{example}.mcap"
+    for stale in (mcap, mcap.with_name(mcap.name + ".part")):
+        if stale.exists():
+            stale.unlink()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    ns = NAMESPACES.get(example, "/" + example)
+    common = ["--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}"]
+    sim_time = ["-p", "use_sim_time:=true"]
+    procs = []
+
+    def start(name, extra):
+        p = Process(name, executable(name) + common + extra, env, ex_dir / f"{name}.log")
+        procs.append(p)
+        return p
+
+    t0 = time.monotonic()
+    try:
+        start("recorder", sim_time + ["-p", f"output:={mcap}", "-p", f"config_file:={cfg}", "-p", "lockstep:=true",
+                                      "-p", "setpoint_source:=topics"])
+        start("controller", sim_time + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
+                                        "-p", "lockstep_wait_subscribers:=1"])
+        start("reference_publisher", sim_time)
+        sim = start("simulator", ["-p", "lockstep:=true", "-p", "exit_when_done:=true"])
+        say(f"[run_examples] {example}: simulator, controller, reference_publisher, recorder started in {ns} "
+            f"(ROS_DOMAIN_ID={domain_id}); logs in {ex_dir}")
+        while sim.proc.poll() is None:
+            if time.monotonic() - t0 > timeout_s:
+                raise SystemExit(f"run_examples: {example} did not finish within {timeout_s:g} s; see {ex_dir}/*.log")
+            dead = [p.name for p in procs if p.proc.poll() not in (None, 0)]
+            if dead:
+                raise SystemExit(f"run_examples: {', '.join(dead)} exited early; see {ex_dir}/*.log")
+            time.sleep(0.2)
+        if sim.proc.returncode != 0:
+            raise SystemExit(f"run_examples: the simulator failed (exit {sim.proc.returncode}); see {ex_dir}/simulator.log")
+    finally:
+        codes = {p.name: p.stop() for p in reversed(procs)}
+    wall = time.monotonic() - t0
+    if codes.get("recorder") not in (0, None) or not mcap.exists():
+        raise SystemExit(f"run_examples: the recorder did not finish {mcap} (exit {codes.get('recorder')})")
+    from .log_report import write_report
+    from .settings import load_yaml
+
+    summary = write_report(mcap, ex_dir, settings=load_yaml(cfg), namespace=ns)
+    summary["ros_run"] = {"wall_time_s": wall, "domain_id": domain_id, "namespace": ns, "mcap": str(mcap),
+                          "exit_codes": codes}
+    (ex_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    return summary
+
+
+def _fmt(x):
+    return "never" if x is None else f"{x:.1f} s"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="run_examples", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--examples", nargs="*", default=["rov_speed", "ship_heading"], choices=sorted(EXAMPLES),
+                    help="examples to run (default: rov_speed ship_heading)")
+    ap.add_argument("--out", default="out", help="output folder (default: ./out)")
+    ap.add_argument("--domain-id", type=int, default=None,
+                    help="first ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID or 42); one per example")
+    ap.add_argument("--timeout", type=float, default=900.0, help="longest wall time per example [s]")
+    args = ap.parse_args(argv)
+    base = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "42") or 42)
+    out = Path(args.out)
+    results = {}
+    for i, example in enumerate(args.examples):
+        s = run_example(example, out, (base + i) % 102, args.timeout, print)
+        st = s["settling_time_s"]
+        print(f"[run_examples] {example}: final {', '.join(f'{k}={v:.4f}' for k, v in s['final_estimates'].items())}; "
+              f"every estimate within 5 %: {_fmt(st['5%'])}, 2 %: {_fmt(st['2%'])}, 1 %: {_fmt(st['1%'])}; "
+              f"{s['ros_run']['wall_time_s']:.1f} s wall", flush=True)
+        results[example] = s
+    (out / "ros_summary.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
+    print(out / "ros_summary.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
