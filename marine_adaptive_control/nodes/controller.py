@@ -26,7 +26,8 @@ topic                    type                          content
 (pub)                                                  core's NED/FRD convention: ``setpoint/<dof>``,
                                                        ``x_d/<dof>``, ``x_d_dot/<dof>`` (desired trajectory),
                                                        ``error/<dof>`` (ṽ or s), ``eta_tilde/<dof>``,
-                                                       ``u_d/<actuator>``, ``u_tilde/<actuator>``
+                                                       ``u_d/<actuator>``, ``u_tilde/<actuator>``, and
+                                                       ``state_age_s`` (control time − stamp of the odom used)
 =======================  ============================  =====================================================
 
 Why JointState for the estimates: it is the common_interfaces type that carries *named* values with a
@@ -173,7 +174,7 @@ class ControllerNode(Node):
         self.pub_state = self.create_publisher(JointState, "controller_state", out_qos)
         dofs, acts = self.vehicle.dof_names, self.vehicle.actuator_names
         self.state_names = ([f"{k}/{d}" for k in ("setpoint", "x_d", "x_d_dot", "error", "eta_tilde") for d in dofs]
-                            + [f"{k}/{a}" for k in ("u_d", "u_tilde") for a in acts])
+                            + [f"{k}/{a}" for k in ("u_d", "u_tilde") for a in acts] + ["state_age_s"])
         self._gate_open = self.lockstep_wait_subscribers == 0
         self.timer = None if self.lockstep else self.create_timer(s.sample_time, self._tick)
         served = [t for t, (mode, dof, _) in REFERENCE_TOPICS.items()
@@ -424,6 +425,7 @@ class ControllerNode(Node):
         state.name = self.state_names
         state.position = [float(x) for x in np.concatenate((sp, ref[0], ref[1], out.error, out.eta_tilde,
                                                             out.u_d, out.u_tilde))]
+        state.position.append((_stamp_ns(stamp) - self._odom[3]) * 1e-9)   # age of the state used
         self.pub_state.publish(state)
         self._save_state()
 
