@@ -89,12 +89,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0, help="length of each phase [s]")
     ap.add_argument("--domain-id", type=int, default=97)
+    ap.add_argument("--controller-nice", type=int, default=0,
+                    help="run the controller with this niceness (e.g. -10: above the competing processes; root)")
     args = ap.parse_args(argv)
     os.environ.update(ROS_DOMAIN_ID=str(args.domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     cfg = config_dir() / "rov_speed.yaml"
     common = ["--ros-args", "--params-file", str(cfg), "-r", "__ns:=/rov"]
     tmp = tempfile.mkdtemp()
-    procs = [subprocess.Popen(executable(n) + common + extra, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    def cmd(n):
+        if n == "controller" and args.controller_nice:
+            return ["nice", "-n", str(args.controller_nice)] + executable(n)
+        return executable(n)
+
+    procs = [subprocess.Popen(cmd(n) + common + extra, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                               start_new_session=True)
              for n, extra in (("simulator", []), ("controller", []),
                               ("recorder", ["-p", f"output:={tmp}/loop.mcap"]))]
@@ -116,6 +123,7 @@ def main(argv=None):
     res["meets_target"] = {ph: abs(res[ph]["period"]["p99_ms"] - 100) <= 5 and res[ph]["period"]["p50_ms"] > 95
                            for ph in ("quiet", "two_busy_processes")}
     print(json.dumps({"benchmark": "dds_loop", "cpus": os.cpu_count(), "seconds_per_phase": args.seconds,
+                      "controller_nice": args.controller_nice,
                       "results": res}, indent=2))
 
 
