@@ -96,3 +96,32 @@ def test_controller_callbacks_never_escape_and_commands_stay_finite(node):
     check()
     assert n.steps > 100                     # the law did run on the valid cases
     assert sum(n.rejects.counts.values()) > 100   # and malformed ones were rejected and counted
+
+
+def test_badly_stamped_or_out_of_range_messages_are_rejected_and_never_refresh_the_timeout(node):
+    n, sent = node
+    good = Odometry()
+    good.pose.pose.orientation.w = 1.0
+    good.header.stamp = n.get_clock().now().to_msg()
+    n._on_odom(good)
+    assert n._odom is not None
+    kept = n._odom
+    before = dict(n.rejects.counts)
+
+    def count(key):
+        return n.rejects.counts.get(key, 0) - before.get(key, 0)
+
+    bad_ns = Odometry()
+    bad_ns.pose.pose.orientation.w = 1.0
+    bad_ns.header.stamp.sec, bad_ns.header.stamp.nanosec = 5, 1_500_000_000
+    old = Odometry()
+    old.pose.pose.orientation.w = 1.0
+    t = n.get_clock().now().nanoseconds - 10 * 10 ** 9
+    old.header.stamp.sec, old.header.stamp.nanosec = t // 10 ** 9, t % 10 ** 9
+    huge = Odometry()
+    huge.pose.pose.orientation.w = 1.0
+    huge.twist.twist.linear.x = 1e6
+    for msg in (bad_ns, old, huge):
+        n._on_odom(msg)
+    assert n._odom is kept                                    # the timeout clock was not refreshed
+    assert count("odom: bad_stamp") == 2 and count("odom: out_of_range") == 1
