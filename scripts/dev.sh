@@ -3,7 +3,7 @@
 #
 #   bash scripts/dev.sh setup            venv + pinned deps (requirements.txt) + colcon build if stale
 #   bash scripts/dev.sh build            force a colcon build (build/ install/ log/ at the repo top)
-#   bash scripts/dev.sh run  [-- ARGS]   setup, then the reproduce examples (ARGS passed through)
+#   bash scripts/dev.sh run  [-- ARGS]   setup, then the main job: both paper examples over ROS 2 (ARGS to run_examples)
 #   bash scripts/dev.sh test [ARGS]      setup, then `python -m pytest test ARGS`; exits with pytest's code
 #
 # Run `bash scripts/dev.sh --help` for the environment variables.

@@ -14,7 +14,6 @@ import itertools
 import math
 import os
 import signal
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -78,46 +77,14 @@ def domain_id():
     return 1 + (os.getpid() * 7 + next(_test_index)) % 101
 
 
-class Processes:
-    """Node processes of one test, each in its own session so a signal reaches all its children."""
-
-    def __init__(self, env, logdir):
-        self.env, self.logdir = env, logdir
-        self.procs = []
-
-    def start(self, name, cmd):
-        log = open(self.logdir / f'{name}.log', 'wb')
-        proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-        self.procs.append((name, proc, log))
-        return proc
-
-    def stop(self, proc):
-        """SIGINT, then SIGKILL after STOP_TIMEOUT_S; returns the exit code."""
-        if proc.poll() is None:
-            try:
-                os.killpg(proc.pid, signal.SIGINT)
-                proc.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-            except ProcessLookupError:
-                pass
-        return proc.returncode
-
-    def output(self, name):
-        return (self.logdir / f'{name}.log').read_text(errors='replace')
-
-    def stop_all(self):
-        for name, proc, log in self.procs:
-            self.stop(proc)
-            log.close()
+from ros_processes import Processes  # noqa: E402
 
 
 @pytest.fixture
 def processes(domain_id, tmp_path):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONUNBUFFERED='1')
-    procs = Processes(env, tmp_path)
+    procs = Processes(env, tmp_path, stop_timeout=STOP_TIMEOUT_S)
     yield procs
     procs.stop_all()
     for name, _, _ in procs.procs:   # shown by pytest when the test failed

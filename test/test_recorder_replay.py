@@ -20,7 +20,6 @@ import os
 import random
 import signal
 import subprocess
-import sys
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -84,39 +83,7 @@ def config_file(name='rov_speed.yaml'):
     from ament_index_python.packages import get_package_share_directory
     return Path(get_package_share_directory(PKG)) / 'config' / name
 
-
-class Processes:
-    """Processes of one test group, each in its own session; all stopped at teardown."""
-
-    def __init__(self, env, logdir):
-        self.env, self.logdir, self.procs = env, Path(logdir), []
-
-    def start(self, name, cmd, **popen_kwargs):
-        log = open(self.logdir / f'{name}.log', 'wb')
-        proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
-                                **popen_kwargs)
-        self.procs.append((name, proc, log))
-        return proc
-
-    def stop(self, proc, sig=signal.SIGINT, timeout=STOP_TIMEOUT_S):
-        if proc.poll() is None:
-            try:
-                os.killpg(proc.pid, sig)
-                proc.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
-            except ProcessLookupError:
-                pass
-        return proc.returncode
-
-    def output(self, name):
-        return (self.logdir / f'{name}.log').read_text(errors='replace')
-
-    def stop_all(self):
-        for name, proc, log in self.procs:
-            self.stop(proc, timeout=5.0)
-            log.close()
+from ros_processes import Processes  # noqa: E402
 
 
 def ros_env(domain_id):
@@ -190,7 +157,7 @@ def recorded_run(tmp_path_factory):
     """Record one simulated-time run of the ROV example; everything the tests of (i), (iii), (iv) need."""
     tmp = tmp_path_factory.mktemp('recorded_run')
     domain = new_domain_id()
-    procs = Processes(ros_env(domain), tmp)
+    procs = Processes(ros_env(domain), tmp, stop_timeout=STOP_TIMEOUT_S)
     probe = Probe(domain, ALL_TOPICS)
     try:
         cfg = config_file()
@@ -286,7 +253,7 @@ def test_replay_reproduces_count_order_and_content(recorded_run, tmp_path):
     domain = new_domain_id()
     while domain == recorded_run['domain']:
         domain = new_domain_id()
-    procs = Processes(ros_env(domain), tmp_path)
+    procs = Processes(ros_env(domain), tmp_path, stop_timeout=STOP_TIMEOUT_S)
     probe = Probe(domain, ALL_TOPICS)
     try:
         t0 = time.monotonic()
@@ -339,7 +306,7 @@ def wall_clock_loop(tmp_path_factory):
     """simulator + controller in wall-clock mode, and a probe recording what they publish."""
     tmp = tmp_path_factory.mktemp('wall_clock_loop')
     domain = new_domain_id()
-    procs = Processes(ros_env(domain), tmp)
+    procs = Processes(ros_env(domain), tmp, stop_timeout=STOP_TIMEOUT_S)
     probe = Probe(domain, STREAMS)
     try:
         cfg = config_file()
@@ -434,7 +401,7 @@ def test_replay_topic_filter_start_offset_rate_and_clock(recorded_run, tmp_path)
     domain = new_domain_id()
     while domain == recorded_run['domain']:
         domain = new_domain_id()
-    procs = Processes(ros_env(domain), tmp_path)
+    procs = Processes(ros_env(domain), tmp_path, stop_timeout=STOP_TIMEOUT_S)
     probe = Probe(domain, {'/u_c': Float64MultiArray, '/clock': Clock, '/odom': Odometry})
     try:
         t0 = time.monotonic()
