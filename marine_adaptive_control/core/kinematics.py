@@ -107,7 +107,8 @@ class Planar3DOF(Kinematics):
         return eta_ddot[2] * self._rot(eta[2], 1) + eta_dot[2] ** 2 * self._rot(eta[2], 2)
 
 
-def _skew(w):
+def skew(w):
+    """S(w), the skew-symmetric matrix with S(w) x = w × x."""
     return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
 
 
@@ -188,7 +189,7 @@ class Euler6DOF(Kinematics):
         # Ṙ = R S(ω), Ṫ = ∂T/∂φ φ̇ + ∂T/∂θ θ̇
         T_dot, omega = self._rates(eta, eta_dot)
         R = self.rotation(eta[3], eta[4], eta[5])
-        return self._block(R @ _skew(omega), T_dot)
+        return self._block(R @ skew(omega), T_dot)
 
     def J_ddot(self, eta, eta_dot, eta_ddot):
         # R̈ = R S(ω)² + R S(ω̇) with ω̇ = T⁻¹(Θ̈ − Ṫ ω); T̈ from the second partial derivatives of T.
@@ -200,5 +201,5 @@ class Euler6DOF(Kinematics):
         omega = T_inv @ eta_dot[3:]
         omega_dot = T_inv @ (eta_ddot[3:] - T_dot @ omega)
         R = self.rotation(eta[3], eta[4], eta[5])
-        S = _skew(omega)
-        return self._block(R @ (S @ S + _skew(omega_dot)), T_ddot)
+        S = skew(omega)
+        return self._block(R @ (S @ S + skew(omega_dot)), T_ddot)

@@ -73,7 +73,9 @@ Parameters: every RunSettings field (``gains.*`` can be changed while running), 
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import time
 
 import numpy as np
@@ -302,8 +304,6 @@ class ControllerNode(Node):
 
     # -- saved estimates ---------------------------------------------------------------------------
     def _load_state(self):
-        import json
-
         try:
             with open(self.state_file) as f:
                 data = json.load(f)
@@ -325,9 +325,6 @@ class ControllerNode(Node):
         self.get_logger().info(f"resume: estimates from {self.state_file}: {dict(zip(names, values))}")
 
     def _save_state(self):
-        import json
-        import os
-
         now = time.monotonic()
         if not self.state_file or (self._last_saved is not None and now - self._last_saved < 1.0):
             return

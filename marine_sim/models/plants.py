@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from marine_adaptive_control.core import validation
-from marine_adaptive_control.core.kinematics import Euler6DOF, Identity, Planar3DOF
+from marine_adaptive_control.core.kinematics import Euler6DOF, Identity, Planar3DOF, skew
 from marine_adaptive_control.core.vehicles import (ROV_6DOF_GEOMETRY, VESSEL_3DOF_GEOMETRY, rov_6dof,
                                                    rov_6dof_input_matrix, vessel_3dof_input_matrix)
 
@@ -203,6 +203,15 @@ VESSEL_3DOF_DEFAULTS = {"m11": 30.0, "m22": 40.0, "m23": 2.0, "m33": 8.0,
                         "T_main_port": 0.5, "T_main_starboard": 0.5, "T_tunnel_bow": 0.3, "T_tunnel_stern": 0.3}
 
 
+def _split_params(params, defaults, vehicle):
+    """(plant keyword arguments, full parameter map) from a constructor's ``**params``."""
+    kw = {k: params.pop(k) for k in ("substeps", "limits") if k in params}
+    unknown = set(params) - set(defaults)
+    if unknown:
+        raise ValueError(f"unknown {vehicle} parameters {sorted(unknown)}")
+    return kw, dict(defaults, **params)
+
+
 class Vessel3DOFPlant(VehiclePlant):
     """Horizontal-plane vessel with four thrusters (see :func:`~marine_adaptive_control.core.vehicles.vessel_3dof`).
 
@@ -213,11 +222,7 @@ class Vessel3DOFPlant(VehiclePlant):
     ACTUATORS = ("T_main_port", "T_main_starboard", "T_tunnel_bow", "T_tunnel_stern")
 
     def __init__(self, geometry=None, **params):
-        kw = {k: params.pop(k) for k in ("substeps", "limits") if k in params}
-        unknown = set(params) - set(VESSEL_3DOF_DEFAULTS)
-        if unknown:
-            raise ValueError(f"unknown vessel_3dof parameters {sorted(unknown)}")
-        p = dict(VESSEL_3DOF_DEFAULTS, **params)
+        kw, p = _split_params(params, VESSEL_3DOF_DEFAULTS, "vessel_3dof")
         M = [[p["m11"], 0.0, 0.0], [0.0, p["m22"], p["m23"]], [0.0, p["m23"], p["m33"]]]
         B = vessel_3dof_input_matrix(**dict(VESSEL_3DOF_GEOMETRY, **(geometry or {})))
         super().__init__(M, B, [p[k] for k in self.ACTUATORS], Planar3DOF(), p, **kw)
@@ -240,10 +245,6 @@ ROV_6DOF_DEFAULTS = dict({"m1": 17.0, "m2": 22.0, "m3": 27.0, "m4": 0.3, "m5": 0
                          **{name: 0.15 for name in rov_6dof().time_constant_names})
 
 
-def _skew(x):
-    return np.array([[0.0, -x[2], x[1]], [x[2], 0.0, -x[0]], [-x[1], x[0], 0.0]])
-
-
 class Rov6DOFPlant(VehiclePlant):
     """6-DOF ROV (see :class:`~marine_adaptive_control.core.regressors.Rov6DOFRegressor` for the model).
 
@@ -252,11 +253,7 @@ class Rov6DOFPlant(VehiclePlant):
     """
 
     def __init__(self, geometry=None, **params):
-        kw = {k: params.pop(k) for k in ("substeps", "limits") if k in params}
-        unknown = set(params) - set(ROV_6DOF_DEFAULTS)
-        if unknown:
-            raise ValueError(f"unknown rov_6dof parameters {sorted(unknown)}")
-        p = dict(ROV_6DOF_DEFAULTS, **params)
+        kw, p = _split_params(params, ROV_6DOF_DEFAULTS, "rov_6dof")
         spec = rov_6dof()
         B = rov_6dof_input_matrix(**dict(ROV_6DOF_GEOMETRY, **(geometry or {})))
         M = np.diag([p[f"m{i}"] for i in range(1, 7)])
@@ -267,10 +264,10 @@ class Rov6DOFPlant(VehiclePlant):
     def coriolis(self, v):
         m = np.diag(self.M)
         C = np.zeros((6, 6))
-        S1 = _skew(m[:3] * v[:3])
+        S1 = skew(m[:3] * v[:3])
         C[:3, 3:] = -S1
         C[3:, :3] = -S1
-        C[3:, 3:] = -_skew(m[3:] * v[3:])
+        C[3:, 3:] = -skew(m[3:] * v[3:])
         return C
 
     def restoring(self, eta):
