@@ -65,6 +65,11 @@ for source_dir, pattern in (('config', '*.yaml'), ('launch', '*.py')):
         data_files.append((os.path.join(SHARE, source_dir), files))
 data_files += tree_data_files('msg_defs', os.path.join(SHARE, 'msg_defs'))
 
+# The same folders again as package data (marine_adaptive_control/config, .../msg_defs), so that a plain
+# `pip install` (no colcon, no ament index) finds them too; see marine_adaptive_control/package_data.py.
+# Data-only subpackages mapped onto the top-level folders: the files stay where ROS users expect them.
+DATA_PACKAGES = {f'{PACKAGE_NAME}.{name}': name for name in ('config', 'msg_defs')}
+
 setup(
     name=PACKAGE_NAME,
     version=read_version(),
@@ -76,7 +81,9 @@ setup(
             'marine_sim.*',
         ],
         exclude=['test', 'test.*'],
-    ),
+    ) + sorted(DATA_PACKAGES),
+    package_dir=DATA_PACKAGES,
+    package_data={pkg: ['*.yaml', '*.md', '**/*.msg'] for pkg in DATA_PACKAGES},
     data_files=data_files,
     install_requires=['setuptools'],
     maintainer='marine_adaptive_control maintainers',

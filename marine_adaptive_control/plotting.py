@@ -11,7 +11,25 @@ import math
 import numpy as np
 
 
+class PlotsUnavailable(RuntimeError):
+    """matplotlib cannot be imported; the message tells the user what to do."""
+
+
+def require_matplotlib() -> None:
+    """Raise :class:`PlotsUnavailable` ("install matplotlib or use --no-plots") if matplotlib is missing.
+
+    The command-line tools call this before any work, so a missing matplotlib is a one-line error,
+    not a traceback after the run.
+    """
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        raise PlotsUnavailable(f"the figures need matplotlib, which cannot be imported ({exc}); "
+                               "install matplotlib or use --no-plots") from None
+
+
 def _plt():
+    require_matplotlib()
     import matplotlib
 
     matplotlib.use("Agg")

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from . import __version__
+from .package_data import data_dir
 from .settings import SettingsError, from_mapping, load_yaml, to_mapping
 
 EXAMPLES = {
@@ -24,16 +25,8 @@ EXAMPLES = {
 
 
 def config_dir() -> Path:
-    """The package's ``config/``: the installed share directory, else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        d = Path(get_package_share_directory("marine_adaptive_control")) / "config"
-        if d.is_dir():
-            return d
-    except Exception:  # noqa: BLE001 - not installed through ament, or no ament_index_python
-        pass
-    return Path(__file__).resolve().parents[1] / "config"
+    """The package's ``config/`` (colcon share, else pip-installed package data, else source tree)."""
+    return data_dir("config")
 
 
 def _pairs(items, flag):
@@ -115,6 +108,14 @@ def main(argv=None):
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
+    if not args.no_plots:
+        from .plotting import PlotsUnavailable, require_matplotlib
+
+        try:
+            require_matplotlib()
+        except PlotsUnavailable as exc:
+            print(f"reproduce: error: {exc}", file=sys.stderr)
+            return 2
 
     from .core.vehicles import make_vehicle
     from .examples import summarize, true_values

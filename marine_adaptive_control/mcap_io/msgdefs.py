@@ -26,6 +26,7 @@ import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple, Union
 
+from ..package_data import data_dir
 from .errors import MsgDefinitionError, MsgDefinitionNotFoundError
 
 PathLike = Union[str, 'os.PathLike[str]']
@@ -93,23 +94,11 @@ def default_defs_dir() -> Path:
     """The package's ``msg_defs`` directory.
 
     ``<share of marine_adaptive_control>/msg_defs`` when the package is installed and found
-    through the ament index (``AMENT_PREFIX_PATH``), else ``msg_defs/`` of the source tree next
-    to the package directory. ``ament_index_python`` is imported only here, and only if present.
+    through the ament index (``AMENT_PREFIX_PATH``), else the copy shipped inside a pip-installed
+    package, else ``msg_defs/`` of the source tree next to the package directory
+    (:func:`marine_adaptive_control.package_data.data_dir`).
     """
-    try:
-        from ament_index_python.packages import get_package_share_directory
-    except ImportError:
-        share = None
-    else:
-        try:
-            share = get_package_share_directory(PACKAGE_NAME)
-        except (LookupError, OSError, ValueError):  # not installed, or AMENT_PREFIX_PATH unset
-            share = None
-    if share is not None:
-        candidate = Path(share) / 'msg_defs'
-        if candidate.is_dir():
-            return candidate
-    return SOURCE_DEFS_DIR
+    return data_dir('msg_defs')
 
 
 def msg_file(type_name: str, defs_dir: Optional[PathLike] = None) -> Path:

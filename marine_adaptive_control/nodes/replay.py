@@ -210,6 +210,14 @@ def report(args) -> int:
     if not Path(args.log).is_file():
         _say(f"nothing readable: {args.log} does not exist")
         return 2
+    if not args.no_plots:
+        from ..plotting import PlotsUnavailable, require_matplotlib
+
+        try:
+            require_matplotlib()
+        except PlotsUnavailable as exc:
+            _say(f"error: {exc}")
+            return 2
     try:
         summary = write_report(args.log, args.report, settings=settings, plots=not args.no_plots,
                                namespace=args.namespace)
