@@ -1,13 +1,61 @@
-"""Shared pytest fixtures for marine_adaptive_control."""
+"""Shared pytest fixtures for marine_adaptive_control, and how the suite is spread over pytest-xdist workers.
 
+``bash scripts/dev.sh test`` runs ``pytest -n N --dist loadgroup --no-loadscope-reorder`` (N = the CPU count,
+at most 4). Under xdist, every test gets an ``xdist_group`` here:
+
+* the tests that run ROS nodes over DDS (:data:`DDS_MODULES`, and any module using ``ros_processes.Processes``)
+  share one group, so they run one after another on one worker: their 10 Hz rate, latency and
+  loss-window checks never compete with another DDS test, and their ROS_DOMAIN_IDs
+  (``ros_processes.new_domain_id``) are disjoint from the other workers' anyway;
+* the tests of :data:`SPREAD_MODULES` (slow, independent, no costly module fixture) get no group, so the
+  workers share them out test by test;
+* every other module is one group, so its module-scoped fixtures are built once, not once per worker.
+
+The work is queued longest first (the DDS group, then :data:`SPREAD_MODULES` in their order, then the
+rest), so no long test starts last. Without xdist nothing is changed: same tests, same order.
+"""
+
+import os
 from pathlib import Path
 
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
+DDS_GROUP = 'ros_dds'
+#: Modules that start ROS node processes (besides those using ``ros_processes.Processes``).
+DDS_MODULES = frozenset({'test_nodes_e2e', 'test_recorder_replay', 'test_main_job', 'test_launch'})
+#: Slow modules of independent tests, slowest first (Hypothesis 10,000-case properties, long closed loops).
+SPREAD_MODULES = ('test_properties', 'test_node_properties', 'test_drift', 'test_lyapunov', 'test_closed_loop',
+                  'test_reproduce_cli')
+
 
 @pytest.fixture(scope='session')
 def repo_root() -> Path:
     """The repository root, which is also the ament_python package's source directory."""
     return REPO_ROOT
+
+
+def _uses_dds(module) -> bool:
+    name = module.__name__.rpartition('.')[2]
+    processes = getattr(module, 'Processes', None)
+    return name in DDS_MODULES or getattr(processes, '__module__', None) == 'ros_processes'
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist: group the tests (see the module docstring) and queue the longest work first."""
+    if not os.environ.get('PYTEST_XDIST_WORKER'):
+        return
+    rank = {}
+    for item in items:
+        module = getattr(item, 'module', None)
+        name = module.__name__.rpartition('.')[2] if module is not None else item.nodeid.partition('::')[0]
+        if module is not None and _uses_dds(module):
+            group, rank[item.nodeid] = DDS_GROUP, 0
+        elif name in SPREAD_MODULES:
+            group, rank[item.nodeid] = None, 1 + SPREAD_MODULES.index(name)   # no group: one test, one unit
+        else:
+            group, rank[item.nodeid] = name, 1 + len(SPREAD_MODULES)
+        if group is not None and item.get_closest_marker('xdist_group') is None:
+            item.add_marker(pytest.mark.xdist_group(group))
+    items.sort(key=lambda item: rank[item.nodeid])   # stable: each module keeps its own order

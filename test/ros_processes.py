@@ -1,9 +1,39 @@
-"""Node processes for the end-to-end tests: each in its own session, always stopped at teardown."""
+"""Node processes for the end-to-end tests: each in its own session, always stopped at teardown.
 
+Also the one source of ROS_DOMAIN_IDs for every DDS test (:func:`new_domain_id`), so that tests never share
+a domain, even when pytest-xdist runs them in parallel worker processes.
+"""
+
+import hashlib
+import itertools
 import os
 import signal
 import subprocess
 from pathlib import Path
+
+#: Largest ROS_DOMAIN_ID used (ids above 101 clash with the ephemeral port range on Linux).
+MAX_DOMAIN_ID = 101
+_WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')          # 'gw0', 'gw1', ... under pytest-xdist
+_WORKER_INDEX = int(_WORKER[2:]) if _WORKER.startswith('gw') and _WORKER[2:].isdigit() else 0
+_WORKER_COUNT = max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1') or 1))
+# The same for all workers of one run (xdist's run id), different from run to run (or from process to
+# process without xdist): other test runs on the same machine most likely use other domains.
+_RUN_SALT = int(hashlib.sha256((os.environ.get('PYTEST_XDIST_TESTRUNUID') or str(os.getpid())).encode())
+                .hexdigest(), 16)
+_domain_counter = itertools.count()
+
+
+def new_domain_id():
+    """A ROS_DOMAIN_ID in 1..101 that no other test of this run is using.
+
+    Worker k of N (pytest-xdist) gets the ids ``1 + k + N*j``, so workers never share one; within a worker
+    the ids go round the worker's ``101 // N`` ids from a per-run offset, so a domain is reused only after
+    that many later tests (its processes are long stopped by then).
+    """
+    slots = MAX_DOMAIN_ID // _WORKER_COUNT
+    if slots < 1:
+        raise RuntimeError(f'{_WORKER_COUNT} xdist workers: more than {MAX_DOMAIN_ID}, too many for ROS domains')
+    return 1 + _WORKER_INDEX + _WORKER_COUNT * ((_RUN_SALT + next(_domain_counter)) % slots)
 
 
 class Processes:

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from ros_processes import new_domain_id
 
 PKG = "marine_adaptive_control"
 
@@ -36,7 +37,7 @@ def test_example_end_to_end_over_dds(tmp_path, example, ref_topic):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    domain = 40 + (os.getpid() + (0 if example == "rov_speed" else 1)) % 50
+    domain = new_domain_id()
     r = subprocess.run([installed("run_examples"), "--examples", example, "--out", str(tmp_path),
                         "--domain-id", str(domain)], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]

@@ -20,6 +20,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from marine_adaptive_control.reproduce import config_dir  # noqa: E402
+from ros_processes import new_domain_id  # noqa: E402
 
 CASES = 10_000
 fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True, allow_infinity=True),
@@ -28,7 +29,7 @@ fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True,
 
 @pytest.fixture(scope="module")
 def node():
-    os.environ["ROS_DOMAIN_ID"] = str(90 + os.getpid() % 10)
+    os.environ["ROS_DOMAIN_ID"] = str(new_domain_id())
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     from marine_adaptive_control.nodes.controller import ControllerNode
 

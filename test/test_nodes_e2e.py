@@ -10,7 +10,6 @@ Each test has its own ROS_DOMAIN_ID and localhost-only discovery; every process 
 then SIGKILL) in the fixture's teardown, whatever the outcome.
 """
 
-import itertools
 import math
 import os
 import signal
@@ -43,8 +42,6 @@ STARTUP_TIMEOUT_S = 20.0
 FOLLOW_TIMEOUT_S = 15.0
 SPEED_TOL = 0.15           # relative
 
-_test_index = itertools.count()
-
 
 def _unavailable(reason):
     if UNDER_DEV_SH:
@@ -73,11 +70,11 @@ def launcher():
 
 @pytest.fixture
 def domain_id():
-    """A ROS_DOMAIN_ID in 1..101 of this test alone (from the pid and the test's index)."""
-    return 1 + (os.getpid() * 7 + next(_test_index)) % 101
+    """A ROS_DOMAIN_ID in 1..101 of this test alone (also under pytest-xdist; see ros_processes)."""
+    return new_domain_id()
 
 
-from ros_processes import Processes  # noqa: E402
+from ros_processes import Processes, new_domain_id  # noqa: E402
 
 
 @pytest.fixture

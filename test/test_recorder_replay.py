@@ -10,11 +10,10 @@
       same count, order and bytes;
 (iv)  ``replay --report`` of the log of (i): summary.json and PNGs, equal to the offline closed loop.
 
-Each test group has its own ROS_DOMAIN_ID (1..101, from the pid and a counter) and localhost-only
+Each test group has its own ROS_DOMAIN_ID (1..101, from ``ros_processes.new_domain_id``) and localhost-only
 discovery; every process is stopped (SIGINT, then SIGKILL) in the fixtures' teardown.
 """
 
-import itertools
 import json
 import os
 import random
@@ -54,12 +53,6 @@ STREAMS = {'/odom': Odometry, '/accel': AccelStamped, '/joint_states': JointStat
            '/u_c': Float64MultiArray, '/estimates': JointState, '/controller_state': JointState}
 ALL_TOPICS = dict(STREAMS, **{'/clock': Clock, '/reference/speed': Float64})
 
-_index = itertools.count()
-
-
-def new_domain_id():
-    return 1 + (os.getpid() * 7 + 31 * next(_index) + 50) % 101
-
 
 def _unavailable(reason):
     if UNDER_DEV_SH:
@@ -83,7 +76,7 @@ def config_file(name='rov_speed.yaml'):
     from ament_index_python.packages import get_package_share_directory
     return Path(get_package_share_directory(PKG)) / 'config' / name
 
-from ros_processes import Processes  # noqa: E402
+from ros_processes import Processes, new_domain_id  # noqa: E402
 
 
 def ros_env(domain_id):
