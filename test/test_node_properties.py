@@ -25,6 +25,11 @@ from ros_processes import new_domain_id  # noqa: E402
 CASES = 10_000
 fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True, allow_infinity=True),
                st.sampled_from([0.0, 1e300, -1e300, 1e-300]))
+# Built once, not per case (a strategy made inside a composite is re-validated at every draw); same draws.
+coin = st.booleans()
+yaw_angle = st.floats(-10, 10)
+joint_names = st.one_of(st.just(["rudder"]), st.lists(st.sampled_from(["rudder", "x", ""]), max_size=3))
+joint_positions = st.lists(fl, min_size=0, max_size=4)
 
 
 @pytest.fixture(scope="module")
@@ -49,8 +54,8 @@ def odom(draw):
     m = Odometry()
     p, q, t = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
     p.x, p.y, p.z = draw(fl), draw(fl), draw(fl)
-    if draw(st.booleans()):
-        yaw = draw(st.floats(-10, 10))
+    if draw(coin):
+        yaw = draw(yaw_angle)
         q.z, q.w = math.sin(yaw / 2), math.cos(yaw / 2)
     else:
         q.x, q.y, q.z, q.w = draw(fl), draw(fl), draw(fl), draw(fl)
@@ -68,9 +73,8 @@ def accel(draw):
 @st.composite
 def joints(draw):
     m = JointState()
-    names = draw(st.one_of(st.just(["rudder"]), st.lists(st.sampled_from(["rudder", "x", ""]), max_size=3)))
-    m.name = names
-    m.position = draw(st.lists(fl, min_size=0, max_size=4))
+    m.name = draw(joint_names)
+    m.position = draw(joint_positions)
     return m
 
 
