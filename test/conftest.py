@@ -12,7 +12,10 @@ at most 4). Under xdist, every test gets an ``xdist_group`` here:
 * every other module is one group, so its module-scoped fixtures are built once, not once per worker.
 
 The work is queued longest first (the DDS group, then :data:`SPREAD_MODULES` in their order, then the
-rest), so no long test starts last. Without xdist nothing is changed: same tests, same order.
+rest), so no long test starts last. A worker lowers its CPU priority (by :data:`CPU_WORKER_NICENESS`)
+before its first test outside the DDS group, so the node processes of the DDS tests, which start at the
+normal priority, are not starved by the CPU-bound tests beside them. Without xdist nothing is changed:
+same tests, same order, same priority.
 """
 
 import os
@@ -28,6 +31,9 @@ DDS_MODULES = frozenset({'test_nodes_e2e', 'test_recorder_replay', 'test_main_jo
 #: Slow modules of independent tests, slowest first (Hypothesis 10,000-case properties, long closed loops).
 SPREAD_MODULES = ('test_properties', 'test_node_properties', 'test_drift', 'test_lyapunov', 'test_closed_loop',
                   'test_reproduce_cli')
+#: How much a worker lowers its priority (``os.nice``) once it runs CPU-bound (non-DDS) tests.
+CPU_WORKER_NICENESS = 5
+_niced = False
 
 
 @pytest.fixture(scope='session')
@@ -59,3 +65,23 @@ def pytest_collection_modifyitems(config, items):
         if group is not None and item.get_closest_marker('xdist_group') is None:
             item.add_marker(pytest.mark.xdist_group(group))
     items.sort(key=lambda item: rank[item.nodeid])   # stable: each module keeps its own order
+
+
+@pytest.fixture(autouse=True)
+def _cpu_bound_tests_yield_to_dds(request):
+    """Under pytest-xdist, lower this worker's priority once before its first test outside the DDS group.
+
+    The DDS group is the first work a worker can get, so its node processes inherit the normal
+    priority; the lowered priority carries over to what a worker starts later (one way: only root could
+    raise it again).
+    """
+    global _niced
+    marker = request.node.get_closest_marker('xdist_group')
+    in_dds = marker is not None and (marker.args[:1] == (DDS_GROUP,) or marker.kwargs.get('name') == DDS_GROUP)
+    if os.environ.get('PYTEST_XDIST_WORKER') and not in_dds and not _niced:
+        _niced = True
+        try:
+            os.nice(CPU_WORKER_NICENESS)
+        except OSError:   # not permitted here: run at the normal priority
+            pass
+    yield
