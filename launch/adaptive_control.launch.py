@@ -1,36 +1,107 @@
-"""Simulator + adaptive controller for one example, in one namespace.
+"""One vehicle: simulator + adaptive controller for one example, in one namespace.
 
-    ros2 launch marine_adaptive_control adaptive_control.launch.py example:=rov_speed namespace:=rov
-    ros2 topic pub --once /rov/reference/speed std_msgs/msg/Float64 "{data: 1.0}"
+    ros2 launch marine_adaptive_control adaptive_control.launch.py example:=rov_speed
+    ros2 topic pub --once /rov_speed/reference/speed std_msgs/msg/Float64 "{data: 1.0}"
 
-Arguments: ``example`` (a file ``config/<example>.yaml`` of this package: rov_speed, ship_heading,
-vessel_velocity, vessel_position), ``namespace`` (the vehicle's topics go under it), ``use_sim_time``.
-A thin wrapper over the ``simulator`` and ``controller`` executables (``ros2 run`` starts the same).
+Arguments (``ros2 launch marine_adaptive_control adaptive_control.launch.py --show-args``):
+
+* ``example``: one of the parameter files ``config/<example>.yaml`` installed with this package
+  (rov_speed, ship_heading, vessel_velocity, vessel_position); default rov_speed.
+* ``params_file``: the ROS 2 parameters file the nodes read; default the example's file in the
+  package share, ``share/marine_adaptive_control/config/<example>.yaml``.
+* ``namespace``: the vehicle's topics go under it; default the example's name.
+* ``use_sim_time``: ``false`` (default) runs in wall-clock time (simulator at 50 Hz, controller at
+  10 Hz); ``true`` runs in simulated time: the simulator steps in lockstep with the controller and
+  publishes ``/clock``, every node follows it, the run goes as fast as the processes exchange
+  messages and the launch shuts down when ``duration_s`` has been simulated. ``/clock`` is global:
+  one simulated-time vehicle per ROS domain.
+* ``reference``: ``true`` also starts ``reference_publisher``, which plays the config's set-point
+  schedule on the reference topics; default false (publish set-points yourself).
+* ``controller_wait_subscribers``: simulated time only; the controller holds its first command until
+  this many subscribers of ``estimates`` are matched (``record_example.launch.py`` sets 1 for its
+  recorder, so the log starts at t = 0); default 0.
+
+A thin wrapper over the ``simulator``, ``controller`` and ``reference_publisher`` executables: ``ros2 run``
+with ``--params-file`` and ``-r __ns:=`` starts the same processes. Written for the Jazzy releases of
+``launch`` / ``launch_ros`` (``test/test_launch.py`` walks and runs it).
 """
 
+import os
+
+from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
+from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
-from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.parameter_descriptions import ParameterFile, ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 PACKAGE = 'marine_adaptive_control'
+BOOL_CHOICES = ['true', 'false']
+
+
+def shipped_examples():
+    """The names of the parameters files in the package share's config/ (``rov_speed``, ...)."""
+    config = os.path.join(get_package_share_directory(PACKAGE), 'config')
+    return sorted(name[:-len('.yaml')] for name in os.listdir(config) if name.endswith('.yaml'))
+
+
+def check_params_file(context):
+    """Stop the launch with a clear message when ``params_file`` is not a file.
+
+    (Node only warns about a missing parameters file and would start the node without it.)
+    """
+    path = LaunchConfiguration('params_file').perform(context)
+    if not os.path.isfile(path):
+        raise RuntimeError(f'params_file {path!r} is not a file (example:={LaunchConfiguration("example").perform(context)})')
+    return []
 
 
 def generate_launch_description():
+    examples = shipped_examples()
     example = LaunchConfiguration('example')
+    use_sim_time = LaunchConfiguration('use_sim_time')
+    sim_time = ParameterValue(use_sim_time, value_type=bool)
+    # Jazzy's PathJoinSubstitution takes only strings and substitutions (no nested lists), so the
+    # '.yaml' suffix is concatenated outside it: a list of substitutions is one string.
+    default_params = [PathJoinSubstitution([FindPackageShare(PACKAGE), 'config', example]), '.yaml']
+    params_file = ParameterFile(LaunchConfiguration('params_file'))
     namespace = LaunchConfiguration('namespace')
-    use_sim_time = ParameterValue(LaunchConfiguration('use_sim_time'), value_type=bool)
-    params_file = PathJoinSubstitution([FindPackageShare(PACKAGE), 'config', [example, '.yaml']])
+
+    simulator = Node(
+        package=PACKAGE, executable='simulator', namespace=namespace, output='screen',
+        parameters=[params_file, {'lockstep': sim_time, 'exit_when_done': sim_time}])
     return LaunchDescription([
-        DeclareLaunchArgument('example', default_value='rov_speed',
-                              description='config/<example>.yaml: rov_speed, ship_heading, vessel_velocity, '
-                                          'vessel_position'),
-        DeclareLaunchArgument('namespace', default_value='rov', description='namespace of the vehicle'),
-        DeclareLaunchArgument('use_sim_time', default_value='false', description='follow /clock'),
-        Node(package=PACKAGE, executable='simulator', namespace=namespace, output='screen',
-             parameters=[params_file, {'use_sim_time': use_sim_time}]),
+        DeclareLaunchArgument('example', default_value='rov_speed', choices=examples,
+                              description='the example: config/<example>.yaml of this package'),
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='ROS 2 parameters file for the nodes; default: the example\'s '
+                                          'config/<example>.yaml in the package share'),
+        DeclareLaunchArgument('namespace', default_value=example,
+                              description='namespace of the vehicle\'s nodes and topics; default: the example\'s name'),
+        DeclareLaunchArgument('use_sim_time', default_value='false', choices=BOOL_CHOICES,
+                              description='true: simulated time (the simulator steps in lockstep with the '
+                                          'controller and publishes /clock; the launch ends after duration_s)'),
+        DeclareLaunchArgument('reference', default_value='false', choices=BOOL_CHOICES,
+                              description='true: also start reference_publisher (the config\'s set-point schedule)'),
+        DeclareLaunchArgument('controller_wait_subscribers', default_value='0',
+                              description='simulated time: the controller holds its first command until this '
+                                          'many subscribers of estimates are matched'),
+        OpaqueFunction(function=check_params_file),
+        simulator,
         Node(package=PACKAGE, executable='controller', namespace=namespace, output='screen',
-             parameters=[params_file, {'use_sim_time': use_sim_time}]),
+             parameters=[params_file, {
+                 'use_sim_time': sim_time, 'lockstep': sim_time,
+                 'lockstep_wait_subscribers': ParameterValue(LaunchConfiguration('controller_wait_subscribers'),
+                                                             value_type=int)}]),
+        Node(package=PACKAGE, executable='reference_publisher', namespace=namespace, output='screen',
+             parameters=[params_file, {'use_sim_time': sim_time}],
+             condition=IfCondition(LaunchConfiguration('reference'))),
+        # Simulated time: the simulator exits once duration_s is simulated; end the run with it.
+        RegisterEventHandler(
+            OnProcessExit(target_action=simulator,
+                          on_exit=[Shutdown(reason='the simulated run is complete (duration_s)')]),
+            condition=IfCondition(use_sim_time)),
     ])
