@@ -17,6 +17,9 @@ Arguments (``ros2 launch marine_adaptive_control adaptive_control.launch.py --sh
   one simulated-time vehicle per ROS domain.
 * ``reference``: ``true`` also starts ``reference_publisher``, which plays the config's set-point
   schedule on the reference topics; default false (publish set-points yourself).
+* ``setpoint_source``: ``topics`` (default): the controller takes its set-points from the reference
+  topics; ``schedule``: it runs the config's set-point schedule itself, on every DOF (the only way to
+  give vessel_position its north/east set-points: they have no topic).
 * ``controller_wait_subscribers``: simulated time only; the controller holds its first command until
   this many subscribers of ``estimates`` are matched (``record_example.launch.py`` sets 1 for its
   recorder, so the log starts at t = 0); default 0.
@@ -86,6 +89,9 @@ def generate_launch_description():
                                           'controller and publishes /clock; the launch ends after duration_s)'),
         DeclareLaunchArgument('reference', default_value='false', choices=BOOL_CHOICES,
                               description='true: also start reference_publisher (the config\'s set-point schedule)'),
+        DeclareLaunchArgument('setpoint_source', default_value='topics', choices=['topics', 'schedule'],
+                              description='topics: set-points from the reference topics; schedule: the '
+                                          'controller runs the config\'s schedule itself (all DOFs)'),
         DeclareLaunchArgument('controller_wait_subscribers', default_value='0',
                               description='simulated time: the controller holds its first command until this '
                                           'many subscribers of estimates are matched'),
@@ -94,6 +100,7 @@ def generate_launch_description():
         Node(package=PACKAGE, executable='controller', namespace=namespace, output='screen',
              parameters=[params_file, {
                  'use_sim_time': sim_time, 'lockstep': sim_time,
+                 'setpoint_source': LaunchConfiguration('setpoint_source'),
                  'lockstep_wait_subscribers': ParameterValue(LaunchConfiguration('controller_wait_subscribers'),
                                                              value_type=int)}]),
         Node(package=PACKAGE, executable='reference_publisher', namespace=namespace, output='screen',
