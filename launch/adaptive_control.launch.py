@@ -58,7 +58,8 @@ def check_params_file(context):
     """
     path = LaunchConfiguration('params_file').perform(context)
     if not os.path.isfile(path):
-        raise RuntimeError(f'params_file {path!r} is not a file (example:={LaunchConfiguration("example").perform(context)})')
+        example = LaunchConfiguration('example').perform(context)
+        raise RuntimeError(f'params_file {path!r} is not a file (example:={example})')
     return []
 
 

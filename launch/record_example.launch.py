@@ -1,21 +1,23 @@
 """One vehicle with its recorder: simulator + controller (+ reference schedule) and an MCAP log of the run.
 
     ros2 launch marine_adaptive_control record_example.launch.py example:=rov_speed output:=rov.mcap
-    ros2 launch marine_adaptive_control record_example.launch.py example:=ship_heading use_sim_time:=true
+    ros2 launch marine_adaptive_control record_example.launch.py use_sim_time:=true
 
 ``adaptive_control.launch.py`` (same ``example``, ``params_file``, ``namespace``, ``use_sim_time``,
-``reference``, ``setpoint_source`` arguments; here ``reference`` defaults to true, so the log holds the config's set-point
-changes) plus the ``recorder`` node in the same namespace, writing every topic of the run into one
-ROS 2 MCAP file, ``output`` (default ``<example>_<UTC time>.mcap`` in the directory ``ros2 launch``
-was started from; written as ``<output>.part`` until the recorder stops; an existing file is not
-overwritten). Stop with Ctrl-C: the recorder finishes and indexes the file. With
-``use_sim_time:=true`` the run is the main job's (``run_examples``) for one example: lockstep
+``reference``, ``setpoint_source`` arguments; here ``reference`` defaults to true, so the log holds
+the config's set-point changes) plus the ``recorder`` node in the same namespace, writing every topic
+of the run into one ROS 2 MCAP file, ``output`` (default ``<example>_<UTC time>.mcap`` in the
+directory ``ros2 launch`` was started from; written as ``<output>.part`` until the recorder stops;
+an existing file is not overwritten). Stop with Ctrl-C: the recorder finishes and indexes the file.
+With ``use_sim_time:=true`` the run is the main job's (``run_examples``) for one example: lockstep
 simulated time, the controller waits for the recorder, and the launch ends by itself after
 ``duration_s``, leaving a finished file.
 """
 
 import datetime
+import os
 
+from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, GroupAction, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
@@ -29,6 +31,12 @@ PACKAGE = 'marine_adaptive_control'
 VEHICLE_ARGUMENTS = ('example', 'params_file', 'namespace', 'use_sim_time', 'setpoint_source')
 
 
+def shipped_examples():
+    """The names of the parameters files in the package share's config/ (``rov_speed``, ...)."""
+    config = os.path.join(get_package_share_directory(PACKAGE), 'config')
+    return sorted(name[:-len('.yaml')] for name in os.listdir(config) if name.endswith('.yaml'))
+
+
 def generate_launch_description():
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d_%H%M%S')
     share = FindPackageShare(PACKAGE)
@@ -37,7 +45,7 @@ def generate_launch_description():
     # Declared here too, so that --show-args lists them and the recorder can use them; the include
     # declares them again with the same defaults (the values set here win).
     arguments = [
-        DeclareLaunchArgument('example', default_value='rov_speed',
+        DeclareLaunchArgument('example', default_value='rov_speed', choices=shipped_examples(),
                               description='the example: config/<example>.yaml of this package'),
         DeclareLaunchArgument('params_file', default_value=[PathJoinSubstitution([share, 'config', example]), '.yaml'],
                               description='ROS 2 parameters file for the nodes; default: the example\'s '
