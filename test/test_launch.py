@@ -282,8 +282,11 @@ _test_index = itertools.count()
 
 @pytest.fixture
 def domain_id():
-    """A ROS_DOMAIN_ID in 102..201 of this test alone (test_nodes_e2e uses 1..101)."""
-    return 102 + (os.getpid() * 7 + next(_test_index)) % 100
+    """A ROS_DOMAIN_ID in 1..101 (the range safe on Linux) of this test alone, from the pid and the test's index.
+
+    Offset by 50 from test_nodes_e2e's choice for the same pid, so the two files do not pick one id together.
+    """
+    return 1 + (os.getpid() * 7 + next(_test_index) + 50) % 101
 
 
 class Launch:
