@@ -74,6 +74,8 @@ setup(
             'marine_adaptive_control.*',
             'marine_sim',
             'marine_sim.*',
+            'marine_vehicle_data',
+            'marine_vehicle_data.*',
         ],
         exclude=['test', 'test.*'],
     ),

@@ -160,34 +160,89 @@ class PlanarState:
     accel: np.ndarray
 
 
+class PlanarEmbedding:
+    """How a vehicle's core vectors (η, v, v̇) (NED/FRD) sit in the horizontal plane.
+
+    Subclasses map them to and from planar NED/FRD triples (η3 = (x_N, y_E, ψ), ν3 = (u, v, r),
+    ν̇3); :class:`VehicleFrames` adds the NED/FRD ↔ ENU/FLU conversion. Each registered vehicle names
+    its embedding (:mod:`marine_adaptive_control.vehicles`).
+    """
+
+    n: int
+
+    def to_planar(self, eta, v, v_dot):  # pragma: no cover - interface
+        """Core (η, v, v̇) → planar NED/FRD (η3, ν3, ν̇3)."""
+        raise NotImplementedError
+
+    def from_planar(self, eta3, nu3, nu3_dot):  # pragma: no cover - interface
+        """Planar NED/FRD (η3, ν3, ν̇3) → core (η, v, v̇)."""
+        raise NotImplementedError
+
+
+class SurgeTrack(PlanarEmbedding):
+    """1 DOF along a straight track at the fixed NED heading ``heading``: η = distance, v = u."""
+
+    n = 1
+
+    def __init__(self, heading=ROV_SURGE_HEADING_NED):
+        self.heading = float(heading)
+
+    def to_planar(self, eta, v, v_dot):
+        psi = self.heading
+        eta3 = np.array([eta[0] * math.cos(psi), eta[0] * math.sin(psi), psi])
+        return eta3, np.array([v[0], 0.0, 0.0]), np.array([v_dot[0], 0.0, 0.0])
+
+    def from_planar(self, eta3, nu3, nu3_dot):
+        psi = self.heading
+        along = eta3[0] * math.cos(psi) + eta3[1] * math.sin(psi)   # projection on the track
+        return np.array([along]), nu3[:1].copy(), nu3_dot[:1].copy()
+
+
+class YawOnly(PlanarEmbedding):
+    """1 DOF heading at the origin: η = ψ, v = r, no translation."""
+
+    n = 1
+
+    def to_planar(self, eta, v, v_dot):
+        return np.array([0.0, 0.0, eta[0]]), np.array([0.0, 0.0, v[0]]), np.array([0.0, 0.0, v_dot[0]])
+
+    def from_planar(self, eta3, nu3, nu3_dot):
+        return eta3[2:].copy(), nu3[2:].copy(), nu3_dot[2:].copy()
+
+
+class Planar3(PlanarEmbedding):
+    """3 DOF in the plane: η = (x_N, y_E, ψ), v = (u, v, r) as they are."""
+
+    n = 3
+
+    def to_planar(self, eta, v, v_dot):
+        return eta.reshape(3), v.reshape(3), v_dot.reshape(3)
+
+    def from_planar(self, eta3, nu3, nu3_dot):
+        return eta3, nu3, nu3_dot
+
+
 class VehicleFrames:
     """Converts a core vehicle's (η, v, v̇) (NED/FRD) to and from :class:`PlanarState` (ENU/FLU).
 
     Args:
-        vehicle: ``rov_surge``, ``nomoto_ship`` or ``vessel_3dof`` (see the module docstring).
+        vehicle: a registered vehicle key (``rov_surge``, ``nomoto_ship``, ``vessel_3dof``; see the
+            module docstring), whose registry entry names the embedding.
+
+    Raises:
+        ValueError: the vehicle is not registered (the message lists the registered ones).
     """
 
-    VEHICLES = ("rov_surge", "nomoto_ship", "vessel_3dof")
-
     def __init__(self, vehicle: str):
-        if vehicle not in self.VEHICLES:
-            raise ValueError(f"no frame embedding for vehicle {vehicle!r}; known: {list(self.VEHICLES)}")
-        self.vehicle = vehicle
+        from .vehicles import get   # the registry imports this module for the embeddings
 
-    def _planar_ned(self, eta, v, v_dot):
-        """The core vectors embedded as planar NED/FRD (η3, ν3, ν̇3)."""
-        eta, v, v_dot = (np.asarray(a, float).reshape(-1) for a in (eta, v, v_dot))
-        if self.vehicle == "rov_surge":
-            psi = ROV_SURGE_HEADING_NED
-            eta3 = np.array([eta[0] * math.cos(psi), eta[0] * math.sin(psi), psi])
-            return eta3, np.array([v[0], 0.0, 0.0]), np.array([v_dot[0], 0.0, 0.0])
-        if self.vehicle == "nomoto_ship":
-            return np.array([0.0, 0.0, eta[0]]), np.array([0.0, 0.0, v[0]]), np.array([0.0, 0.0, v_dot[0]])
-        return eta.reshape(3), v.reshape(3), v_dot.reshape(3)
+        self.vehicle = vehicle
+        self.embedding = get(vehicle).embedding
 
     def to_ros(self, eta, v, v_dot) -> PlanarState:
         """Core (η, v, v̇) → ROS planar state."""
-        eta3, nu3, nu3_dot = self._planar_ned(eta, v, v_dot)
+        eta, v, v_dot = (np.asarray(a, float).reshape(-1) for a in (eta, v, v_dot))
+        eta3, nu3, nu3_dot = self.embedding.to_planar(eta, v, v_dot)
         return PlanarState(pose_ned_to_enu(eta3), body_frd_to_flu(nu3), body_frd_to_flu(nu3_dot))
 
     def from_ros(self, pose, twist, accel):
@@ -199,10 +254,4 @@ class VehicleFrames:
         eta3 = pose_enu_to_ned(pose)
         nu3 = body_flu_to_frd(np.asarray(twist, float).reshape(3))
         nu3_dot = body_flu_to_frd(np.asarray(accel, float).reshape(3))
-        if self.vehicle == "rov_surge":
-            psi = ROV_SURGE_HEADING_NED
-            along = eta3[0] * math.cos(psi) + eta3[1] * math.sin(psi)   # projection on the track
-            return np.array([along]), nu3[:1].copy(), nu3_dot[:1].copy()
-        if self.vehicle == "nomoto_ship":
-            return eta3[2:].copy(), nu3[2:].copy(), nu3_dot[2:].copy()
-        return eta3, nu3, nu3_dot
+        return self.embedding.from_planar(eta3, nu3, nu3_dot)

@@ -42,7 +42,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from . import examples
-from .core.vehicles import make_vehicle
+from .vehicles import make_vehicle
 from .frames import VehicleFrames, quaternion_to_yaw, yaw_enu_to_heading_ned
 from .mcap_io import McapIoError, ReadReport, decode, read_messages
 from .settings import RunSettings, SettingsError, from_mapping

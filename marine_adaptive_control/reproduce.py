@@ -116,7 +116,7 @@ def main(argv=None):
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
 
-    from .core.vehicles import make_vehicle
+    from .vehicles import make_vehicle
     from .examples import summarize, true_values
 
     out_dir = Path(args.out) / args.example

@@ -37,9 +37,9 @@ from typing import Callable, Iterable, Optional
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
-from . import examples
-from .core.vehicles import make_vehicle
-from .settings import ReferenceSettings, RunSettings, SettingsError, from_mapping, parameter_table
+from .settings import RunSettings, SettingsError, from_mapping, parameter_table
+from .vehicle_settings import default_settings, length_rule, resolve
+from .vehicles import get as get_vehicle
 
 #: The per-vehicle maps, declared name by name from the chosen vehicle.
 PER_VEHICLE_MAPS = ("true_values", "initial_estimates")
@@ -76,27 +76,6 @@ def describe(name, value, description, unit="", rng=(None, None), choices=None, 
     return d
 
 
-#: List-length rules (checked by the settings and examples.make_controller), for the descriptors.
-LENGTH_RULES = {
-    "gains.k": "1 value or one per DOF",
-    "gains.k_u": "1 value or one per actuator",
-    "gains.alpha": "1 value or one per actuator",
-    "gains.gamma": "1 value or one per parameter of θ",
-    "reference.rate_limit": "1 value or one per DOF",
-    "reference.lower": "1 value or one per DOF",
-    "reference.upper": "1 value or one per DOF",
-    "reference.schedule_values": "one per switch time and DOF, row-major",
-}
-
-
-def default_settings(vehicle: str) -> RunSettings:
-    """RunSettings defaults valid for ``vehicle`` (the default schedule repeated for every DOF)."""
-    n = make_vehicle(vehicle).n
-    ref = dataclasses.replace(ReferenceSettings(),
-                              schedule_values=tuple(ReferenceSettings().schedule_values) * n)
-    return RunSettings(vehicle=vehicle, reference=ref)
-
-
 def unflatten(flat: dict) -> dict:
     """``{"gains.k": [1.0], "vehicle": "x"}`` → ``{"gains": {"k": [1.0]}, "vehicle": "x"}``."""
     out: dict = {}
@@ -131,7 +110,9 @@ class SettingsParameters:
         node: the rclpy node (created with ``automatically_declare_parameters_from_overrides=False``).
         live: names or prefixes (ending in ``.``) that may change at run time; all others are read-only.
         check: optional ``check(settings)`` raising ``ValueError`` for settings this node cannot use
-            (e.g. ``examples.make_controller``); called at start-up and on every set.
+            (e.g. ``assembly.make_controller``); called at start-up and on every set, after the
+            settings have been resolved for their vehicle (:func:`~.vehicle_settings.resolve`: list
+            lengths, gains, limits, bounds), which every node gets without asking.
         on_change: optional ``on_change(settings, changed_names)`` called after a successful set.
 
     Raises:
@@ -146,21 +127,23 @@ class SettingsParameters:
         self.on_change = on_change
         self.names: list = []
         self._pending = None
+        self.vehicle = None     # the registry entry, once the vehicle parameter is read
         vehicle = self._declare("vehicle", "rov_surge", *self._meta("vehicle"))
         try:
-            base = default_settings(vehicle)
+            veh = get_vehicle(vehicle)
         except ValueError as exc:
             raise SettingsError(f"vehicle: {exc}") from None
+        self.vehicle = veh
+        base = default_settings(vehicle)
         # The true values first: the initial estimates default to half of them.
-        truth = examples.true_values(base)
-        veh = make_vehicle(vehicle)
+        truth = dict(veh.true_values)
         unit = {k: "s" for k in veh.time_constant_names}   # θ is in the example's (normalised) units
         declared_truth = {k: self._declare(f"true_values.{k}", float(v), f"{_map_description('true_values')}: {k}",
                                            unit.get(k, ""), (None, None), None) for k, v in truth.items()}
         for k in veh.time_constant_names:
             if declared_truth[k] <= 0:
                 raise SettingsError(f"true_values.{k}: a time constant must be > 0")
-        init_defaults = {k: 0.5 * declared_truth[k] for k in veh.parameter_names + veh.time_constant_names}
+        init_defaults = {k: 0.5 * declared_truth[k] for k in veh.estimate_names}
         for k, v in init_defaults.items():
             self._declare(f"initial_estimates.{k}", float(v), f"{_map_description('initial_estimates')}: {k}",
                           unit.get(k, ""), (None, None), None)
@@ -182,7 +165,8 @@ class SettingsParameters:
 
     def _declare(self, name, default, description, unit, rng, choices):
         desc = describe(name, default, description, unit, rng, choices,
-                        read_only=not _is_live(name, self.live), extra_constraints=LENGTH_RULES.get(name, ""))
+                        read_only=not _is_live(name, self.live),
+                        extra_constraints=length_rule(self.vehicle, name) if self.vehicle else "")
         try:
             param = self.node.declare_parameter(name, default, desc)
         except InvalidParameterTypeException as exc:
@@ -206,6 +190,7 @@ class SettingsParameters:
     # -- validation -----------------------------------------------------------------------------
     def _build(self, flat: dict) -> RunSettings:
         settings = from_mapping(unflatten(flat))
+        resolve(settings)       # list lengths against the vehicle's names, gains, limits, bounds
         if self.check is not None:
             try:
                 self.check(settings)

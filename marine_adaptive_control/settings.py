@@ -6,7 +6,12 @@ parameter names (``gains.k_u``). :func:`parameter_table` lists them with their d
 ROS nodes declare their parameters.
 
 Per-vehicle values (true parameters, initial estimates) are maps keyed by the paper's names (``m``,
-``d0``, ``T`` for the ROV; ``m``, ``d``, ``T`` for the ship; see :mod:`.core.vehicles`).
+``d0``, ``T`` for the ROV; ``m``, ``d``, ``T`` for the ship), which the vehicle registry
+(:mod:`.vehicles`) defines. :func:`~.vehicle_settings.resolve` turns the settings into one frozen,
+per-vehicle object (lists broadcast and length-checked against the registry's names).
+
+Time: the settings give the controller rate ``sample_rate_hz`` [Hz]; the one name of its period is
+``sample_time`` [s] (= 1 / sample_rate_hz), here and in the resolved settings.
 """
 
 from __future__ import annotations
@@ -16,7 +21,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .core.vehicles import VEHICLES, make_vehicle
+from .vehicles import NAMES as VEHICLES
+from .vehicles import get as get_vehicle
 
 LAWS = ("theorem", "known", "negligible_actuator")
 MODES = ("velocity", "position")
@@ -119,7 +125,7 @@ class RunSettings:
 
     def __post_init__(self):
         _check_fields(self, "")
-        veh = make_vehicle(self.vehicle)
+        veh = get_vehicle(self.vehicle)
         names = set(veh.parameter_names) | set(veh.time_constant_names)
         for key in ("true_values", "initial_estimates"):
             given = getattr(self, key)
@@ -142,6 +148,7 @@ class RunSettings:
 
     @property
     def sample_time(self) -> float:
+        """The controller's sample period h = 1 / sample_rate_hz [s]."""
         return 1.0 / self.sample_rate_hz
 
     def replace(self, **changes) -> "RunSettings":

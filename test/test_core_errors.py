@@ -11,9 +11,10 @@ from marine_adaptive_control.core.kinematics import Planar3DOF
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.reference import ReferenceModel, SetpointSchedule
 from marine_adaptive_control.core.regressors import Vessel3DOFRegressor
-from marine_adaptive_control.core.vehicles import VehicleSpec, make_vehicle
+from marine_adaptive_control.core.vehicles import VehicleSpec
 from marine_adaptive_control.settings import SettingsError, from_mapping
-from marine_sim.models import RovSurgePlant
+from marine_adaptive_control.vehicles import make_vehicle
+from marine_sim.models import PlantParameterError, RovSurgePlant
 
 
 def rov_law(**kw):
@@ -89,7 +90,7 @@ def test_zero_outer_gain_is_allowed():
 
 
 def test_bad_time_constants_and_sample_time():
-    with pytest.raises(GainError, match="T"):
+    with pytest.raises(PlantParameterError, match="T"):
         RovSurgePlant(4.0, 1.0, 0.0)
     with pytest.raises(GainError, match="sample_time"):
         rov_law(sample_time=0.0)

@@ -9,7 +9,7 @@ from marine_adaptive_control.core import kinematics as kin
 from marine_adaptive_control.core.linalg import expm, right_pinv, right_pinv_dot
 from marine_adaptive_control.core.regressors import (NomotoRegressor, Rov6DOFRegressor, RovSurgeRegressor,
                                                      Vessel3DOFRegressor)
-from marine_adaptive_control.core.vehicles import make_vehicle, vessel_3dof
+from marine_adaptive_control.vehicles import make_vehicle, rov_6dof, vessel_3dof
 from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 
 RNG = np.random.default_rng(20261213)
@@ -38,11 +38,11 @@ def test_coriolis_skew_symmetric(plant):
 
 @pytest.mark.parametrize("name", ["rov_surge", "nomoto_ship", "vessel_3dof", "rov_6dof"])
 def test_right_pseudo_inverse(name):
-    B = make_vehicle(name).B
+    B = rov_6dof.spec().B if name == "rov_6dof" else make_vehicle(name).B   # rov_6dof: a model, unregistered
     Bp = right_pinv(B)
     assert np.allclose(B @ Bp, np.eye(B.shape[0]), atol=1e-12)            # B B⁺ = I
     assert np.allclose(Bp, np.linalg.pinv(B), atol=1e-12)                 # equals Moore–Penrose
-    assert vessel_3dof().p == 4 and vessel_3dof().n == 3
+    assert vessel_3dof.spec().p == 4 and vessel_3dof.spec().n == 3
 
 
 def test_right_pinv_derivative_matches_finite_difference():

@@ -144,7 +144,7 @@ def test_vehicle_frames_vessel_round_trip():
 
 
 def test_unknown_vehicle():
-    with pytest.raises(ValueError, match='no frame embedding'):
+    with pytest.raises(ValueError, match='unknown vehicle'):
         fr.VehicleFrames('submarine')
 
 

@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from marine_adaptive_control import __version__, examples, log_report  # noqa: E402
-from marine_adaptive_control.core.vehicles import make_vehicle  # noqa: E402
+from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 from marine_adaptive_control.frames import VehicleFrames, yaw_to_quaternion  # noqa: E402
 from marine_adaptive_control.mcap_io import Ros2McapWriter  # noqa: E402
 from marine_adaptive_control.settings import load_yaml, to_mapping  # noqa: E402

@@ -8,7 +8,7 @@ import pytest
 
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.runner import simulate_continuous
-from marine_adaptive_control.core.vehicles import make_vehicle
+from marine_adaptive_control.vehicles import make_vehicle, rov_6dof
 from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 
 
@@ -38,7 +38,7 @@ def case(name):
     if name == "vessel_velocity":
         return make_vehicle("vessel_3dof"), Vessel3DOFPlant(), "velocity"
     if name.startswith("rov6dof"):
-        return make_vehicle("rov_6dof"), Rov6DOFPlant(), name.split("_")[1]
+        return rov_6dof.spec(), Rov6DOFPlant(), name.split("_")[1]
     return make_vehicle("vessel_3dof"), Vessel3DOFPlant(), "position"
 
 

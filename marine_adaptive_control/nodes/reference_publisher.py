@@ -21,7 +21,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64
 
 from .. import examples
-from ..core.vehicles import make_vehicle
+from ..vehicles import make_vehicle
 from ..frames import heading_ned_to_yaw_enu
 from ..ros_params import SettingsParameters, declare_extra
 from ._common import run_node

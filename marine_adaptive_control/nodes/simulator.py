@@ -58,7 +58,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .. import examples
-from ..core.vehicles import make_vehicle
+from ..vehicles import make_vehicle
 from ..frames import VehicleFrames, yaw_to_quaternion
 from ..ros_params import SettingsParameters, declare_extra
 from ._common import STREAM_QOS, RejectCounter, all_finite, run_node

@@ -8,20 +8,60 @@ is integrated with classical RK4 on ``substeps`` equal sub-intervals of the samp
 examples at 20 steps and below 1e-8 for the 3-DOF vessel at its 10 steps; the linear ship matches the
 matrix exponential to 1e-12 (``test/test_core_math.py``).
 
-Numpy only (no ROS). The vehicles here write M, C, D, g out explicitly, independently of the
-controller's regressors.
+Numpy only (no ROS), and nothing of :mod:`marine_adaptive_control`: the vehicles here write M, C, D, g
+and the thrust mapping out explicitly from the shared data in :mod:`marine_vehicle_data`, independently
+of the controller's regressors and input matrices (``test/test_vehicle_data_agreement.py``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from marine_adaptive_control.core import validation
-from marine_adaptive_control.core.kinematics import Euler6DOF, Identity, Planar3DOF, skew
-from marine_adaptive_control.core.vehicles import (ROV_6DOF_GEOMETRY, VESSEL_3DOF_GEOMETRY, rov_6dof,
-                                                   rov_6dof_input_matrix, vessel_3dof_input_matrix)
+from marine_vehicle_data import nomoto_ship as nomoto_ship_data
+from marine_vehicle_data import rov_6dof as rov_6dof_data
+from marine_vehicle_data import rov_surge as rov_surge_data
+from marine_vehicle_data import vessel_3dof as vessel_3dof_data
+
+from .kinematics import EulerJ, IdentityJ, PlanarJ, skew
+from .thrust import thrust_matrix
 
 DEFAULT_SUBSTEPS = 20
+
+
+class PlantParameterError(ValueError):
+    """A plant parameter is non-finite, of the wrong shape or out of range; the message names it."""
+
+
+def _matrix(x, shape, name):
+    a = np.array(x, dtype=float)
+    if a.shape != tuple(shape):
+        raise PlantParameterError(f"{name}: expected shape {tuple(shape)}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise PlantParameterError(f"{name}: non-finite entry")
+    return a
+
+
+def _vector(x, n, name):
+    a = np.array(x, dtype=float)
+    if a.ndim == 0:
+        a = np.full(n, float(a))
+    return _matrix(a.reshape(-1) if a.ndim <= 1 else a, (n,), name)
+
+
+def _positive(x, n, name):
+    a = _vector(x, n, name)
+    if np.any(a <= 0.0):
+        raise PlantParameterError(f"{name}: every entry must be > 0, got {a.tolist()}")
+    return a
+
+
+def _inertia(M, n):
+    a = _matrix(M, (n, n), "M")
+    if not np.allclose(a, a.T, rtol=0.0, atol=1e-12 * max(1.0, np.abs(a).max())):
+        raise PlantParameterError("M: must be symmetric")
+    if np.linalg.eigvalsh(a).min() <= 0.0:
+        raise PlantParameterError("M: must be positive definite")
+    return a
 
 
 class VehiclePlant:
@@ -35,22 +75,22 @@ class VehiclePlant:
         T: actuator time constants (p,), > 0.
         kinematics: J(η).
         true_parameters: name → value, for reports.
-        limits: optional :class:`~marine_adaptive_control.core.protection.ActuatorLimits`: the actuator
-            clips its command to [lower, upper] and moves no faster than ``rate`` (a rate-limited servo):
-            u̇ = clip((clip(u_c) − u)/T, −rate, rate).
+        limits: optional actuator limits, any object with arrays ``lower``, ``upper`` and ``rate`` (p,)
+            (±inf for none): the actuator clips its command to [lower, upper] and moves no faster than
+            ``rate`` (a rate-limited servo): u̇ = clip((clip(u_c) − u)/T, −rate, rate).
     """
 
     def __init__(self, M, B, T, kinematics, true_parameters, substeps=DEFAULT_SUBSTEPS, limits=None):
         self.n = kinematics.n
-        self.M = validation.gain_matrix(M, self.n, "M", strict=True)
-        self.B = validation.matrix(B, (self.n, np.shape(B)[1]), "B")
+        self.M = _inertia(M, self.n)
+        self.B = _matrix(B, (self.n, np.shape(B)[1]), "B")
         self.p = self.B.shape[1]
-        self.T = validation.positive_vector(T, self.p, "T")
+        self.T = _positive(T, self.p, "T")
         self.kinematics = kinematics
         self.true_parameters = dict(true_parameters)
         self.substeps = int(substeps)
         if self.substeps < 1:
-            raise validation.GainError("substeps must be ≥ 1")
+            raise PlantParameterError("substeps must be ≥ 1")
         self._M_inv = np.linalg.inv(self.M)
         self._T_inv = 1.0 / self.T
         self.state_size = 2 * self.n + self.p
@@ -63,13 +103,20 @@ class VehiclePlant:
         The caller holds it over each sample (``marine_adaptive_control.core.runner.simulate`` does);
         the controller is not told of it.
         """
-        self.tau_ext = validation.vector(tau, self.n, "disturbance")
+        self.tau_ext = _vector(tau, self.n, "disturbance")
 
     def set_limits(self, limits):
-        """Install actuator limits (None: an ideal first-order lag (3))."""
-        self.limits = None if limits is None or limits.unlimited else limits
-        if self.limits is not None:
-            self._lim = (self.limits.lower, self.limits.upper, self.limits.rate)
+        """Install actuator limits (None, or all ±inf: an ideal first-order lag (3))."""
+        lim = None
+        if limits is not None:
+            lim = tuple(np.broadcast_to(np.asarray(getattr(limits, k), float), (self.p,)).copy()
+                        for k in ("lower", "upper", "rate"))
+            if any(np.any(np.isnan(a)) for a in lim):
+                raise PlantParameterError("limits: NaN bound")
+            if all(np.all(np.isinf(a)) for a in lim):
+                lim = None
+        self.limits = None if lim is None else limits
+        self._lim = lim
 
     def actuator_rate(self, u, u_c):
         """u̇ of (3), with the magnitude and rate limits if any."""
@@ -105,9 +152,9 @@ class VehiclePlant:
 
     def initial_state(self, eta0=None, v0=None, u0=None):
         n, p = self.n, self.p
-        return np.concatenate((np.zeros(n) if eta0 is None else validation.vector(eta0, n, "eta0"),
-                               np.zeros(n) if v0 is None else validation.vector(v0, n, "v0"),
-                               np.zeros(p) if u0 is None else validation.vector(u0, p, "u0")))
+        return np.concatenate((np.zeros(n) if eta0 is None else _vector(eta0, n, "eta0"),
+                               np.zeros(n) if v0 is None else _vector(v0, n, "v0"),
+                               np.zeros(p) if u0 is None else _vector(u0, p, "u0")))
 
     # -- integration ----------------------------------------------------------------------------
     def propagate(self, x, u_c, h):
@@ -167,8 +214,10 @@ class ScalarPlant(VehiclePlant):
 class RovSurgePlant(ScalarPlant):
     """Example 1, (40)–(41): m v̇ + d₀|v|v = u, T u̇ + u = u_c; η = x (surge position)."""
 
-    def __init__(self, m=4.0, d0=1.0, T=1.0, **kw):  # kw: substeps, limits
-        super().__init__([[m]], [[1.0]], [T], Identity(1), {"m": m, "d0": d0, "T": T}, **kw)
+    DEFAULTS = rov_surge_data.DATA.true_values
+
+    def __init__(self, m=DEFAULTS["m"], d0=DEFAULTS["d0"], T=DEFAULTS["T"], **kw):  # kw: substeps, limits
+        super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d0": d0, "T": T}, **kw)
         self.d0 = float(d0)
         self._m_inv = 1.0 / float(m)
 
@@ -185,8 +234,10 @@ class NomotoShipPlant(ScalarPlant):
     From Nomoto's model (42)–(43) with m = T₁/K and d = 1/K.
     """
 
-    def __init__(self, m=4.0, d=1.0, T=1.0, **kw):
-        super().__init__([[m]], [[1.0]], [T], Identity(1, angular=[True]), {"m": m, "d": d, "T": T}, **kw)
+    DEFAULTS = nomoto_ship_data.DATA.true_values
+
+    def __init__(self, m=DEFAULTS["m"], d=DEFAULTS["d"], T=DEFAULTS["T"], **kw):
+        super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d": d, "T": T}, **kw)
         self.d = float(d)
         self._m_inv = 1.0 / float(m)
 
@@ -197,10 +248,8 @@ class NomotoShipPlant(ScalarPlant):
         return (u - self.d * v) * self._m_inv           # (44)
 
 
-#: Default true parameters of the 3-DOF vessel (a ~2 m, 30 kg survey boat; SI units).
-VESSEL_3DOF_DEFAULTS = {"m11": 30.0, "m22": 40.0, "m23": 2.0, "m33": 8.0,
-                        "d11": 10.0, "d22": 20.0, "d33": 5.0,
-                        "T_main_port": 0.5, "T_main_starboard": 0.5, "T_tunnel_bow": 0.3, "T_tunnel_stern": 0.3}
+#: Default true parameters of the 3-DOF vessel (see :mod:`marine_vehicle_data.vessel_3dof`).
+VESSEL_3DOF_DEFAULTS = dict(vessel_3dof_data.DATA.true_values)
 
 
 def _split_params(params, defaults, vehicle):
@@ -213,19 +262,20 @@ def _split_params(params, defaults, vehicle):
 
 
 class Vessel3DOFPlant(VehiclePlant):
-    """Horizontal-plane vessel with four thrusters (see :func:`~marine_adaptive_control.core.vehicles.vessel_3dof`).
+    """Horizontal-plane vessel with four thrusters (:mod:`marine_vehicle_data.vessel_3dof`).
 
     M = [[m11, 0, 0], [0, m22, m23], [0, m23, m33]], D = diag(d11, d22, d33),
     C(v) = [[0, 0, −(m22 v + m23 r)], [0, 0, m11 u], [m22 v + m23 r, −m11 u, 0]].
     """
 
-    ACTUATORS = ("T_main_port", "T_main_starboard", "T_tunnel_bow", "T_tunnel_stern")
+    ACTUATORS = vessel_3dof_data.DATA.time_constant_names
 
     def __init__(self, geometry=None, **params):
         kw, p = _split_params(params, VESSEL_3DOF_DEFAULTS, "vessel_3dof")
         M = [[p["m11"], 0.0, 0.0], [0.0, p["m22"], p["m23"]], [0.0, p["m23"], p["m33"]]]
-        B = vessel_3dof_input_matrix(**dict(VESSEL_3DOF_GEOMETRY, **(geometry or {})))
-        super().__init__(M, B, [p[k] for k in self.ACTUATORS], Planar3DOF(), p, **kw)
+        thrusters = vessel_3dof_data.thrusters(**dict(vessel_3dof_data.GEOMETRY, **(geometry or {})))
+        B = thrust_matrix(thrusters, vessel_3dof_data.DATA.dof_names)     # (X, Y, N) per thruster
+        super().__init__(M, B, [p[k] for k in self.ACTUATORS], PlanarJ(), p, **kw)
         self.p_ = p
         self.D = np.diag([p["d11"], p["d22"], p["d33"]])
 
@@ -238,15 +288,12 @@ class Vessel3DOFPlant(VehiclePlant):
         return self.coriolis(v) @ v + self.D @ v        # C(v)v + D v  (g = 0 at the surface)
 
 
-#: Default true parameters of the 6-DOF ROV (a ~12 kg observation-class ROV; SI units).
-ROV_6DOF_DEFAULTS = dict({"m1": 17.0, "m2": 22.0, "m3": 27.0, "m4": 0.3, "m5": 0.4, "m6": 0.35,
-                          "d1": 14.0, "d2": 16.0, "d3": 25.0, "d4": 1.5, "d5": 1.5, "d6": 1.2,
-                          "w_bg": 2.2},
-                         **{name: 0.15 for name in rov_6dof().time_constant_names})
+#: Default true parameters of the 6-DOF ROV (see :mod:`marine_vehicle_data.rov_6dof`).
+ROV_6DOF_DEFAULTS = dict(rov_6dof_data.DATA.true_values)
 
 
 class Rov6DOFPlant(VehiclePlant):
-    """6-DOF ROV (see :class:`~marine_adaptive_control.core.regressors.Rov6DOFRegressor` for the model).
+    """6-DOF ROV with eight thrusters (:mod:`marine_vehicle_data.rov_6dof`).
 
     M = diag(m1 … m6), C(v) = [[0, −S(M₁v₁)], [−S(M₁v₁), −S(M₂v₂)]], D = diag(d1 … d6),
     g(η) = [0, 0, 0, W·BG cosθ sinφ, W·BG sinθ, 0]; Euler-angle kinematics J(η) (2).
@@ -254,10 +301,11 @@ class Rov6DOFPlant(VehiclePlant):
 
     def __init__(self, geometry=None, **params):
         kw, p = _split_params(params, ROV_6DOF_DEFAULTS, "rov_6dof")
-        spec = rov_6dof()
-        B = rov_6dof_input_matrix(**dict(ROV_6DOF_GEOMETRY, **(geometry or {})))
+        data = rov_6dof_data.DATA
+        thrusters = rov_6dof_data.thrusters(**dict(rov_6dof_data.GEOMETRY, **(geometry or {})))
+        B = thrust_matrix(thrusters, data.dof_names)                      # (X, Y, Z, K, M, N) per thruster
         M = np.diag([p[f"m{i}"] for i in range(1, 7)])
-        super().__init__(M, B, [p[k] for k in spec.time_constant_names], Euler6DOF(), p, **kw)
+        super().__init__(M, B, [p[k] for k in data.time_constant_names], EulerJ(), p, **kw)
         self.D = np.diag([p[f"d{i}"] for i in range(1, 7)])
         self.w_bg = p["w_bg"]
 

@@ -1,0 +1,80 @@
+"""Assembly: the plant, the controller and the set-point schedule of a run, from its settings.
+
+Every function takes :class:`~.settings.RunSettings` or the already resolved
+:class:`~.vehicle_settings.VehicleSettings` (resolving once, then reusing, saves the work); the
+vehicle-specific parts come from the registry (:mod:`.vehicles`). :func:`run` runs one closed loop.
+Numpy only (no ROS).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core.controller import SampledController
+from .core.laws import CascadedLaw
+from .core.protection import ActuatorLimits
+from .core.reference import ReferenceModel, SetpointSchedule
+from .core.runner import simulate
+from .vehicle_settings import VehicleSettings, resolve
+
+
+def true_values(settings) -> dict:
+    """True plant parameters: the vehicle's defaults overridden by the settings."""
+    return dict(resolve(settings).true_values)
+
+
+def initial_estimates(settings) -> dict:
+    """Initial θ̂, T̂: the settings' values; a missing one defaults to half the true value."""
+    return dict(resolve(settings).initial_estimates)
+
+
+def actuator_limits(settings) -> ActuatorLimits:
+    """The actuator magnitude and rate limits (enforced by the plant, respected by the controller)."""
+    return resolve(settings).limits
+
+
+def make_plant(settings, values=None):
+    """The simulated vehicle with its true parameters (or ``values``) and physical actuator limits."""
+    r = resolve(settings)
+    values = dict(r.true_values) if values is None else values
+    return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits)
+
+
+def make_controller(settings, law_name=None) -> SampledController:
+    """The sampled controller for ``settings`` (``law_name`` overrides ``settings.law``)."""
+    r = resolve(settings)
+    s = r.settings
+    veh = r.vehicle.spec()
+    law_name = law_name or s.law
+    law = CascadedLaw(veh, r.gains, mode=s.mode, adaptive=(law_name != "known"),
+                      actuator_model=(law_name != "negligible_actuator"),
+                      sample_time=r.sample_time if s.hold_compensation else None)
+    ref = ReferenceModel(veh.n, s.reference.omega, s.reference.zeta, list(r.per["reference.rate_limit"]),
+                         list(r.per["reference.lower"]), list(r.per["reference.upper"]), r.sample_time,
+                         angular=veh.kinematics.angular if s.mode == "position" else None)
+    theta0, T0 = r.truth_vectors() if law_name == "known" else r.initial_vectors()
+    theta0, T0 = [float(x) for x in theta0], [float(x) for x in T0]
+    a = s.adaptation
+    return SampledController(law, ref, theta0, T0, limits=r.limits, bounds=r.bounds,
+                             freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
+                             excitation_threshold=a.excitation_threshold)
+
+
+def make_schedule(settings) -> SetpointSchedule:
+    """The offline set-point schedule (also what ``reference_publisher`` publishes)."""
+    r = resolve(settings)
+    return SetpointSchedule(r.schedule_times, r.schedule_values, r.settings.reference.repeat_period or None)
+
+
+def run(settings, law_name=None, progress=None):
+    """Run one closed loop; returns the :class:`~.core.runner.SampleLog`."""
+    r = resolve(settings)
+    s = r.settings
+    noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
+    rng = np.random.default_rng(s.seed)
+    return simulate(make_plant(r), make_controller(r, law_name), make_schedule(r), s.duration_s,
+                    noise_std=noise, rng=rng, progress=progress)
+
+
+__all__ = ["VehicleSettings", "actuator_limits", "initial_estimates", "make_controller", "make_plant",
+           "make_schedule", "resolve", "run", "true_values"]

@@ -1,0 +1,27 @@
+"""Example 2 (42)–(45): Nomoto ship, one rudder, η = ψ, Theorem 2 (``config/ship_heading.yaml``)."""
+
+import numpy as np
+
+from marine_sim.models import NomotoShipPlant
+from marine_vehicle_data.nomoto_ship import DATA
+
+from ..core.kinematics import Identity
+from ..core.regressors import NomotoRegressor
+from ..core.vehicles import VehicleSpec
+from ..frames import YawOnly
+from . import Vehicle
+
+
+def spec() -> VehicleSpec:
+    """Φ of (45), J = 1 on an angle (η = ψ is wrapped), B = 1 (the rudder moment)."""
+    return VehicleSpec(DATA.name, NomotoRegressor(), Identity(1, angular=[True]), np.eye(1),
+                       DATA.dof_names, DATA.actuator_names, DATA.time_constant_names)
+
+
+def plant(values, **kw):
+    """The lagged plant (44)–(45); ``kw``: ``substeps``, ``limits``."""
+    return NomotoShipPlant(values["m"], values["d"], values["T"], **kw)
+
+
+VEHICLE = Vehicle(DATA, spec, plant, YawOnly(), default_setpoint=(1.0,),
+                  description="Nomoto ship heading, one rudder (Example 2)")

@@ -1,0 +1,30 @@
+"""A 6-DOF ROV with eight thrusters and Euler-angle kinematics: a model, not (yet) a registered vehicle.
+
+The controller's spec and the plant exist and are tested offline (regressor against plant, Lyapunov
+function, B against the plant's thrust mapping). It is not in :data:`~marine_adaptive_control.vehicles.
+REGISTRY` because the ROS side has no 6-DOF frame embedding yet: the topics carry a planar state
+(:class:`~marine_adaptive_control.frames.PlanarState`), and roll, pitch and heave need the full pose
+and twist. Registering it needs that embedding; ``docs/adding_a_vehicle.md`` lists the steps.
+"""
+
+from marine_sim.models import Rov6DOFPlant
+from marine_vehicle_data import rov_6dof as data
+
+from ..core.kinematics import Euler6DOF
+from ..core.regressors import Rov6DOFRegressor
+from ..core.vehicles import VehicleSpec, thruster_input_matrix
+
+DATA = data.DATA
+
+
+def spec(geometry=None) -> VehicleSpec:
+    """Φ of the 6-DOF ROV, J(η) with zyx Euler angles, and B (6 x 8) from the thruster layout."""
+    thrusters = data.thrusters(**dict(data.GEOMETRY, **(geometry or {})))
+    B = thruster_input_matrix([t.position for t in thrusters], [t.direction for t in thrusters], DATA.dof_names)
+    return VehicleSpec(DATA.name, Rov6DOFRegressor(), Euler6DOF(), B,
+                       DATA.dof_names, DATA.actuator_names, DATA.time_constant_names)
+
+
+def plant(values, **kw):
+    """The 6-DOF plant; ``kw``: ``substeps``, ``limits``, ``geometry``."""
+    return Rov6DOFPlant(**kw, **values)

@@ -1,0 +1,27 @@
+"""Example 1 (39)–(41): ROV surge speed, one propeller (u = n|n|), Theorem 1 (``config/rov_speed.yaml``)."""
+
+import numpy as np
+
+from marine_sim.models import RovSurgePlant
+from marine_vehicle_data.rov_surge import DATA
+
+from ..core.kinematics import Identity
+from ..core.regressors import RovSurgeRegressor
+from ..core.vehicles import VehicleSpec
+from ..frames import SurgeTrack
+from . import Vehicle
+
+
+def spec() -> VehicleSpec:
+    """Φ of (41), J = 1, B = 1 (the propeller drives surge directly)."""
+    return VehicleSpec(DATA.name, RovSurgeRegressor(), Identity(1), np.eye(1),
+                       DATA.dof_names, DATA.actuator_names, DATA.time_constant_names)
+
+
+def plant(values, **kw):
+    """The lagged plant (40)–(41); ``kw``: ``substeps``, ``limits``."""
+    return RovSurgePlant(values["m"], values["d0"], values["T"], **kw)
+
+
+VEHICLE = Vehicle(DATA, spec, plant, SurgeTrack(), default_setpoint=(1.0,),
+                  description="ROV surge speed, one propeller (Example 1)")
