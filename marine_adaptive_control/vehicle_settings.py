@@ -76,7 +76,8 @@ def broadcast(values, names, dotted) -> Tuple[float, ...]:
     if len(vals) == 1:
         return vals * len(names)
     if len(vals) != len(names):
-        raise SettingsError(f"{dotted}: expected 1 or {len(names)} values ({', '.join(names)}), got {len(vals)}")
+        raise SettingsError(f"{dotted}: expected 1 or {len(names)} values, got {len(vals)} "
+                            f"(one per {', '.join(names)})")
     return vals
 
 
