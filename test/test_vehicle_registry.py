@@ -193,3 +193,24 @@ def test_reproduce_refuses_an_unregistered_vehicle(tmp_path):
     cfg.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'vehicle': 'rov_6dof'}}}))
     r = run(executable('reproduce') + ['--config', str(cfg), '--no-plots', '--out', str(tmp_path)], timeout=60)
     assert r.returncode == 2 and 'Traceback' not in r.stderr and "'rov_6dof' is not one of" in r.stderr, r.stderr
+
+
+def test_colcon_install_space_holds_the_three_top_level_packages():
+    """The installed executables import the installed packages: core/nodes, the plant and the data package."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+
+        prefix = Path(get_package_prefix(PKG))
+    except Exception:  # noqa: BLE001 - not installed through colcon
+        if UNDER_DEV_SH:
+            pytest.fail('no colcon install space')
+        pytest.skip('not installed; run `bash scripts/dev.sh test`')
+    site = sorted(prefix.glob('lib/python3*/site-packages'))
+    assert site, prefix
+    for top in ('marine_adaptive_control', 'marine_sim', 'marine_vehicle_data'):
+        assert (site[0] / top / '__init__.py').is_file(), f'{top} not installed under {site[0]}'
+    code = ('import marine_vehicle_data, marine_sim.models, marine_adaptive_control.vehicles as v; '
+            'print(marine_vehicle_data.__file__); print(sorted(v.REGISTRY))')
+    r = run([sys.executable, '-c', code], cwd='/', env=dict(os.environ, PYTHONPATH=str(site[0])))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[0].startswith(str(site[0])), r.stdout
