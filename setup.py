@@ -12,11 +12,11 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # One entry per line: 'command = module:function'. `ros2 run marine_adaptive_control <command>`
 # runs <prefix>/lib/marine_adaptive_control/<command> (see setup.cfg).
 CONSOLE_SCRIPTS = [
-    'reproduce = marine_adaptive_control.reproduce:main',
+    'reproduce = marine_adaptive_control.cli.reproduce:main',
     'simulator = marine_adaptive_control.nodes.simulator:main',
     'controller = marine_adaptive_control.nodes.controller:main',
     'reference_publisher = marine_adaptive_control.nodes.reference_publisher:main',
-    'run_examples = marine_adaptive_control.run_examples:main',
+    'run_examples = marine_adaptive_control.cli.run_examples:main',
     'recorder = marine_adaptive_control.nodes.recorder:main',
     'replay = marine_adaptive_control.nodes.replay:main',
     'recover = marine_adaptive_control.nodes.recover:main',

@@ -264,6 +264,20 @@ def to_mapping(settings) -> dict:
     return out
 
 
+def config_dir() -> Path:
+    """The package's ``config/`` (the shipped parameter files): the installed share directory, else the
+    source tree's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        d = Path(get_package_share_directory("marine_adaptive_control")) / "config"
+        if d.is_dir():
+            return d
+    except Exception:  # noqa: BLE001 - not installed through ament, or no ament_index_python
+        pass
+    return Path(__file__).resolve().parents[1] / "config"
+
+
 def load_yaml(path) -> RunSettings:
     """Read a ROS 2 parameter file (``<node or /**>: ros__parameters: {...}``) or a plain mapping."""
     import yaml

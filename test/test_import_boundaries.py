@@ -120,7 +120,7 @@ def test_offline_run_needs_no_ros():
             "for m in ('rclpy', 'std_msgs', 'nav_msgs', 'rcl_interfaces'): sys.modules[m] = None\n"
             "from marine_adaptive_control.assembly import run\n"
             "from marine_adaptive_control.settings import load_yaml\n"
-            "from marine_adaptive_control.reproduce import config_dir\n"
+            "from marine_adaptive_control.settings import config_dir\n"
             "log = run(load_yaml(config_dir() / 'rov_speed.yaml').replace(duration_s=5.0))\n"
             "assert len(log) == 51\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

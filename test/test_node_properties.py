@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
-from marine_adaptive_control.reproduce import config_dir  # noqa: E402
+from marine_adaptive_control.settings import config_dir  # noqa: E402
 
 CASES = 10_000
 fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True, allow_infinity=True),

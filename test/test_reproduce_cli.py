@@ -2,7 +2,7 @@
 
 Runs the installed executable found through the ament index exactly as `ros2 run` does (first prefix on
 AMENT_PREFIX_PATH that has the package, then `<prefix>/lib/<pkg>/<exe>`); falls back to
-`python -m marine_adaptive_control.reproduce` outside the dev.sh environment.
+`python -m marine_adaptive_control.cli.reproduce` outside the dev.sh environment.
 """
 
 import json
@@ -27,7 +27,7 @@ def reproduce_cmd():
         pass
     if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
         pytest.fail("reproduce is not installed in the colcon install space")
-    return [sys.executable, "-m", "marine_adaptive_control.reproduce"]
+    return [sys.executable, "-m", "marine_adaptive_control.cli.reproduce"]
 
 
 def run(*args, timeout=300):

@@ -110,8 +110,8 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) 
     wall = time.monotonic() - t0
     if codes.get("recorder") not in (0, None) or not mcap.exists():
         raise SystemExit(f"run_examples: the recorder did not finish {mcap} (exit {codes.get('recorder')})")
-    from .log_report import write_report
-    from .settings import load_yaml
+    from ..log_report import write_report
+    from ..settings import load_yaml
 
     summary = write_report(mcap, ex_dir, settings=load_yaml(cfg), namespace=ns)
     summary["ros_run"] = {"wall_time_s": wall, "domain_id": domain_id, "namespace": ns, "mcap": str(mcap),

@@ -12,8 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .settings import SettingsError, from_mapping, load_yaml, to_mapping
+from .. import __version__
+from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
 
 EXAMPLES = {
     "rov_speed": "Example 1: ROV surge speed, Theorem 1",
@@ -21,19 +21,6 @@ EXAMPLES = {
     "vessel_velocity": "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)",
     "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
 }
-
-
-def config_dir() -> Path:
-    """The package's ``config/``: the installed share directory, else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        d = Path(get_package_share_directory("marine_adaptive_control")) / "config"
-        if d.is_dir():
-            return d
-    except Exception:  # noqa: BLE001 - not installed through ament, or no ament_index_python
-        pass
-    return Path(__file__).resolve().parents[1] / "config"
 
 
 def _pairs(items, flag):
@@ -116,8 +103,9 @@ def main(argv=None):
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
 
-    from .vehicles import make_vehicle
-    from .examples import summarize, true_values
+    from ..analysis import summarize
+    from ..assembly import true_values
+    from ..vehicles import make_vehicle
 
     out_dir = Path(args.out) / args.example
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -147,7 +135,7 @@ def main(argv=None):
 
     veh = make_vehicle(settings.vehicle)
     if not args.no_plots:
-        from .plotting import plot_baseline, plot_estimates, plot_states
+        from ..plotting import plot_baseline, plot_estimates, plot_states
 
         names = list(veh.parameter_names) + list(veh.time_constant_names)
         figs = {
