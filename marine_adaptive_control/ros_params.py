@@ -128,6 +128,7 @@ class SettingsParameters:
         self.names: list = []
         self._pending = None
         self.vehicle = None     # the registry entry, once the vehicle parameter is read
+        self._resolved_candidate = None
         vehicle = self._declare("vehicle", "rov_surge", *self._meta("vehicle"))
         try:
             veh = get_vehicle(vehicle)
@@ -152,6 +153,9 @@ class SettingsParameters:
                 continue
             self._declare(name, value, desc, unit, rng, choices)
         self.settings = self._build(self.current_flat())
+        #: The settings resolved for the vehicle (:class:`~.vehicle_settings.VehicleSettings`), kept in
+        #: step with :attr:`settings`.
+        self.resolved = self._resolved_candidate
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._on_post_set)
 
@@ -190,7 +194,7 @@ class SettingsParameters:
     # -- validation -----------------------------------------------------------------------------
     def _build(self, flat: dict) -> RunSettings:
         settings = from_mapping(unflatten(flat))
-        resolve(settings)       # list lengths against the vehicle's names, gains, limits, bounds
+        resolved = resolve(settings)    # list lengths against the vehicle's names, gains, limits, bounds
         if self.check is not None:
             try:
                 self.check(settings)
@@ -198,6 +202,7 @@ class SettingsParameters:
                 raise
             except ValueError as exc:
                 raise SettingsError(str(exc)) from None
+        self._resolved_candidate = resolved
         return settings
 
     def _on_set(self, params) -> SetParametersResult:
@@ -211,15 +216,15 @@ class SettingsParameters:
             settings = self._build(flat)
         except (SettingsError, ValueError, TypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
-        self._pending = (settings, [p.name for p in ours])
+        self._pending = (settings, self._resolved_candidate, [p.name for p in ours])
         return SetParametersResult(successful=True)
 
     def _on_post_set(self, params):
         if self._pending is None:
             return
-        settings, names = self._pending
+        settings, resolved, names = self._pending
         self._pending = None
-        self.settings = settings
+        self.settings, self.resolved = settings, resolved
         if self.on_change is not None:
             self.on_change(settings, names)
 
