@@ -21,7 +21,11 @@ def _plt():
 
 
 def _angle_scale(mode, vehicle):
-    return (180.0 / math.pi, "deg") if (mode == "position" and vehicle == "nomoto_ship") else (1.0, "")
+    """Degrees for a position-mode run whose every DOF is an angle (the ship's heading), else as is."""
+    from .vehicles import get
+
+    angular = get(vehicle).spec().kinematics.angular
+    return (180.0 / math.pi, "deg") if (mode == "position" and bool(angular.all())) else (1.0, "")
 
 
 def plot_states(log, *, vehicle, mode, dof_names, actuator_names, path, title=""):

@@ -271,7 +271,7 @@ class Vessel3DOFPlant(VehiclePlant):
     ACTUATORS = vessel_3dof_data.DATA.time_constant_names
 
     def __init__(self, geometry=None, **params):
-        kw, p = _split_params(params, VESSEL_3DOF_DEFAULTS, "vessel_3dof")
+        kw, p = _split_params(params, VESSEL_3DOF_DEFAULTS, vessel_3dof_data.DATA.name)
         M = [[p["m11"], 0.0, 0.0], [0.0, p["m22"], p["m23"]], [0.0, p["m23"], p["m33"]]]
         thrusters = vessel_3dof_data.thrusters(**dict(vessel_3dof_data.GEOMETRY, **(geometry or {})))
         B = thrust_matrix(thrusters, vessel_3dof_data.DATA.dof_names)     # (X, Y, N) per thruster
@@ -300,7 +300,7 @@ class Rov6DOFPlant(VehiclePlant):
     """
 
     def __init__(self, geometry=None, **params):
-        kw, p = _split_params(params, ROV_6DOF_DEFAULTS, "rov_6dof")
+        kw, p = _split_params(params, ROV_6DOF_DEFAULTS, rov_6dof_data.DATA.name)
         data = rov_6dof_data.DATA
         thrusters = rov_6dof_data.thrusters(**dict(rov_6dof_data.GEOMETRY, **(geometry or {})))
         B = thrust_matrix(thrusters, data.dof_names)                      # (X, Y, Z, K, M, N) per thruster
