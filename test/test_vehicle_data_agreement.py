@@ -64,6 +64,15 @@ def test_dynamics_agree_with_the_regressor(name):
     assert agree(spec, plant, theta)
 
 
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_kinematics_agree(name):
+    """The plant's own J(η) (marine_sim) equals the controller's (core), away from pitch ±90°."""
+    spec, plant, _ = build(name)
+    for _ in range(50):
+        eta = RNG.uniform(-1.2, 1.2, size=spec.n)
+        assert np.allclose(plant.kinematics.J(eta), spec.kinematics.J(eta), rtol=0.0, atol=1e-14)
+
+
 def test_the_check_catches_a_wrong_input_matrix():
     spec, plant, data = build("vessel_3dof")
     theta = np.array([data.true_values[k] for k in data.parameter_names])
