@@ -131,3 +131,21 @@ def test_declare_extra(make_node):
 
 def test_unflatten():
     assert unflatten({'a.b': 1, 'a.c': 2, 'd': 3}) == {'a': {'b': 1, 'c': 2}, 'd': 3}
+
+
+def test_length_rules_name_the_vehicles_actuators_and_a_change_is_checked_without_a_controller(make_node):
+    """Descriptors state each list's length rule with the registry's names; a bad length is refused by
+    the resolution alone (no ``check`` callback, so no controller is built)."""
+    node = make_node('--params-file', str(CONFIG / 'vessel_velocity.yaml'))
+    sp = SettingsParameters(node, live=('gains.',))
+    assert sp.resolved.vehicle.name == 'vessel_3dof' and sp.resolved.per['gains.k_u'] == (0.44,) * 4
+    desc = node.describe_parameter('gains.k_u')
+    assert '1 value or 4 (main_port, main_starboard, tunnel_bow, tunnel_stern)' in desc.additional_constraints
+    assert '7 (m11, m22, m23, m33, d11, d22, d33)' in node.describe_parameter('gains.gamma').additional_constraints
+    result = node.set_parameters([Parameter('gains.k_u', value=[1.0, 2.0])])[0]
+    assert not result.successful
+    assert 'gains.k_u: expected 1 or 4 values, got 2 (one per main_port' in result.reason
+    before = sp.resolved
+    assert node.set_parameters([Parameter('gains.k_u', value=[4.0, 4.0, 5.0, 5.0])])[0].successful
+    assert sp.resolved is not before and sp.resolved.per['gains.k_u'] == (4.0, 4.0, 5.0, 5.0)
+    assert sp.settings.gains.k_u == (4.0, 4.0, 5.0, 5.0)
