@@ -169,6 +169,11 @@ def resolve(settings) -> VehicleSettings:
                                       list(per["adaptation.T_min"]), list(per["adaptation.T_max"]))
     except ValueError as exc:
         raise SettingsError(str(exc)) from None
+    start = truth if settings.law == "known" else init          # θ̂(0), T̂(0) of the controller
+    if not bounds.contains(np.array([start[k] for k in veh.parameter_names]),
+                           np.array([start[k] for k in veh.time_constant_names])):
+        which = "true values (law: known)" if settings.law == "known" else "initial estimates"
+        raise SettingsError(f"{which} lie outside the projection bounds adaptation.theta_min/max, T_min/max")
     if any(lo > hi for lo, hi in zip(per["reference.lower"], per["reference.upper"])):
         raise SettingsError("reference: every lower clamp must be ≤ its upper clamp")
     times = np.array(r.schedule_times, float)

@@ -214,3 +214,13 @@ def test_colcon_install_space_holds_the_three_top_level_packages():
     r = run([sys.executable, '-c', code], cwd='/', env=dict(os.environ, PYTHONPATH=str(site[0])))
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[0].startswith(str(site[0])), r.stdout
+
+
+def test_initial_estimates_outside_the_projection_box_are_refused_by_resolution():
+    s = from_mapping({'vehicle': 'rov_surge', 'initial_estimates': {'m': 50.0},
+                      'adaptation': {'theta_max': [10.0, 10.0]}})
+    with pytest.raises(SettingsError, match='initial estimates lie outside the projection bounds'):
+        resolve(s)
+    with pytest.raises(SettingsError, match=r'true values \(law: known\)'):
+        resolve(s.replace(law='known', initial_estimates={}, true_values={'m': 20.0}))
+    resolve(s.replace(initial_estimates={'m': 5.0}))

@@ -110,8 +110,7 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        self.params = SettingsParameters(self, live=("gains.",), check=examples.make_controller,
-                                         on_change=self._on_settings_change)
+        self.params = SettingsParameters(self, live=("gains.",), on_change=self._on_settings_change)
         self.measurement_timeout_s = float(declare_extra(
             self, "measurement_timeout_s", 0.5, "largest age of the newest odom, accel and joint_states; older "
             "measurements make the controller command zeros and stop adapting", "s", 0.01, 60.0))
@@ -189,7 +188,7 @@ class ControllerNode(Node):
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_settings_change(self, settings, names):
-        self.ctrl.law.gains = examples.make_controller(settings).law.gains   # only gains.* are live
+        self.ctrl.law.gains = self.params.resolved.gains   # only gains.* are live; validated by resolve
         self.settings = settings
         self.get_logger().info(f"applied {', '.join(names)}")
 
