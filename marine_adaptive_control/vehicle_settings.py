@@ -76,8 +76,8 @@ def broadcast(values, names, dotted) -> Tuple[float, ...]:
     if len(vals) == 1:
         return vals * len(names)
     if len(vals) != len(names):
-        raise SettingsError(f"{dotted}: expected 1 or {len(names)} values, got {len(vals)} "
-                            f"(one per {', '.join(names)})")
+        expected = "1 value" if len(names) == 1 else f"1 or {len(names)} values"
+        raise SettingsError(f"{dotted}: expected {expected}, got {len(vals)} (one per {', '.join(names)})")
     return vals
 
 
