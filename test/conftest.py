@@ -3,10 +3,10 @@
 ``bash scripts/dev.sh test`` runs ``pytest -n N --dist loadgroup --no-loadscope-reorder`` (N = the CPU count,
 at most 4). Under xdist, every test gets an ``xdist_group`` here:
 
-* the tests that run ROS nodes over DDS (:data:`DDS_MODULES`, and any module using ``ros_processes.Processes``)
-  share one group, so they run one after another on one worker: their 10 Hz rate, latency and
-  loss-window checks never compete with another DDS test, and their ROS_DOMAIN_IDs
-  (``ros_processes.new_domain_id``) are disjoint from the other workers' anyway;
+* the tests that run ROS nodes over DDS in wall-clock time (:data:`DDS_MODULES`, and any module using
+  ``ros_processes.Processes``) share one group, so they run one after another on one worker: their
+  10 Hz rate, latency and loss-window checks never compete with another such test. Every DDS test takes
+  its ROS_DOMAIN_ID from ``ros_processes.new_domain_id``, disjoint across workers;
 * the tests of :data:`SPREAD_MODULES` (slow, independent, no costly module fixture) get no group, so the
   workers share them out test by test;
 * every other module is one group, so its module-scoped fixtures are built once, not once per worker.
@@ -26,8 +26,10 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 DDS_GROUP = 'ros_dds'
-#: Modules that start ROS node processes (besides those using ``ros_processes.Processes``).
-DDS_MODULES = frozenset({'test_nodes_e2e', 'test_recorder_replay', 'test_main_job', 'test_launch'})
+#: Modules whose ROS node processes run in wall-clock time and are checked for rates, latencies or loss windows
+#: (besides those using ``ros_processes.Processes``). Lockstep-only DDS tests (test_main_job,
+#: test_vehicle_registry) are not timing-sensitive: they run beside the others, at the lowered priority.
+DDS_MODULES = frozenset({'test_nodes_e2e', 'test_recorder_replay', 'test_launch'})
 #: Slow modules of independent tests, slowest first (Hypothesis 10,000-case properties, long closed loops).
 SPREAD_MODULES = ('test_properties', 'test_node_properties', 'test_drift', 'test_lyapunov', 'test_closed_loop',
                   'test_reproduce_cli')

@@ -20,7 +20,7 @@ import pytest
 
 from marine_adaptive_control import package_data
 from marine_adaptive_control.mcap_io import msgdefs
-from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import config_dir
 
 PKG = 'marine_adaptive_control'
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -59,7 +59,7 @@ def _assert_advice(result, out_dir):
 
 
 def test_reproduce_without_matplotlib_says_what_to_do(no_matplotlib_env, tmp_path):
-    cmd = installed_or_module('reproduce', f'{PKG}.reproduce')
+    cmd = installed_or_module('reproduce', f'{PKG}.cli.reproduce')
     args = ['--example', 'rov_speed', '--duration', '2', '--quiet', '--out', str(tmp_path)]
     r = subprocess.run(cmd + args, env=no_matplotlib_env, capture_output=True, text=True, timeout=120)
     _assert_advice(r, tmp_path / 'rov_speed')
@@ -132,7 +132,7 @@ def test_pip_installed_package_finds_its_data_from_any_directory(pip_target, tmp
     env['PYTHONPATH'] = str(pip_target)
     elsewhere = tmp_path / 'elsewhere'
     elsewhere.mkdir()
-    code = ('import json, marine_adaptive_control as m; from marine_adaptive_control.reproduce import config_dir; '
+    code = ('import json, marine_adaptive_control as m; from marine_adaptive_control.settings import config_dir; '
             'from marine_adaptive_control.mcap_io.msgdefs import default_defs_dir; '
             'print(json.dumps([m.__file__, str(config_dir()), str(default_defs_dir())]))')
     r = subprocess.run([sys.executable, '-c', code], cwd=elsewhere, env=env, capture_output=True, text=True,
@@ -146,7 +146,7 @@ def test_pip_installed_package_finds_its_data_from_any_directory(pip_target, tmp
     assert (defs / 'nav_msgs' / 'msg' / 'Odometry.msg').read_bytes() == \
         (REPO_ROOT / 'msg_defs' / 'nav_msgs' / 'msg' / 'Odometry.msg').read_bytes()
     # and the command runs with its default config from there
-    r = subprocess.run([sys.executable, '-m', f'{PKG}.reproduce', '--example', 'ship_heading', '--duration', '2',
+    r = subprocess.run([sys.executable, '-m', f'{PKG}.cli.reproduce', '--example', 'ship_heading', '--duration', '2',
                         '--no-plots', '--quiet', '--out', 'out'], cwd=elsewhere, env=env, capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr

@@ -12,9 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .package_data import data_dir
-from .settings import SettingsError, from_mapping, load_yaml, to_mapping
+from .. import __version__
+from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
 
 EXAMPLES = {
     "rov_speed": "Example 1: ROV surge speed, Theorem 1",
@@ -22,11 +21,6 @@ EXAMPLES = {
     "vessel_velocity": "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)",
     "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
 }
-
-
-def config_dir() -> Path:
-    """The package's ``config/`` (colcon share, else pip-installed package data, else source tree)."""
-    return data_dir("config")
 
 
 def _pairs(items, flag):
@@ -109,7 +103,7 @@ def main(argv=None):
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
     if not args.no_plots:
-        from .plotting import PlotsUnavailable, require_matplotlib
+        from ..plotting import PlotsUnavailable, require_matplotlib
 
         try:
             require_matplotlib()
@@ -117,8 +111,9 @@ def main(argv=None):
             print(f"reproduce: error: {exc}", file=sys.stderr)
             return 2
 
-    from .core.vehicles import make_vehicle
-    from .examples import summarize, true_values
+    from ..analysis import summarize
+    from ..assembly import true_values
+    from ..vehicles import make_vehicle
 
     out_dir = Path(args.out) / args.example
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -148,7 +143,7 @@ def main(argv=None):
 
     veh = make_vehicle(settings.vehicle)
     if not args.no_plots:
-        from .plotting import plot_baseline, plot_estimates, plot_states
+        from ..plotting import plot_baseline, plot_estimates, plot_states
 
         names = list(veh.parameter_names) + list(veh.time_constant_names)
         figs = {
