@@ -279,6 +279,14 @@ def _console_script_names():
     raise AssertionError('no CONSOLE_SCRIPTS in setup.py')
 
 
+def _is_config(name):
+    """``config/<name>.yaml`` exists (False for a string that cannot be a file name, e.g. a docstring)."""
+    try:
+        return (REPO_ROOT / 'config' / f'{name}.yaml').is_file()
+    except OSError:   # ENAMETOOLONG: Path.is_file() raises it on Python < 3.14
+        return False
+
+
 @pytest.mark.parametrize('path', sorted((REPO_ROOT / 'launch').glob('*.launch.py')), ids=lambda p: p.name)
 def test_launch_file_uses_installed_entry_points(path):
     """launch/ files do not run here (no launch_ros from PyPI): check what can be checked statically."""
@@ -289,7 +297,7 @@ def test_launch_file_uses_installed_entry_points(path):
     executables = [kw.value.value for n in ast.walk(tree) if isinstance(n, ast.Call)
                    for kw in n.keywords if kw.arg == 'executable']
     assert set(executables) <= _console_script_names()
-    examples = {c for c in consts if (REPO_ROOT / 'config' / f'{c}.yaml').is_file()}
+    examples = {c for c in consts if _is_config(c)}
     includes = [c for c in consts if c.endswith('.launch.py')]
     assert executables or includes, 'starts nothing'
     assert examples, 'names no config/<example>.yaml'
