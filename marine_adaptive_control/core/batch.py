@@ -1,0 +1,300 @@
+"""The batch core: N sampled closed loops of one scalar vehicle kind, stepped together in numpy.
+
+Leading dimension N everywhere: run i has its own true plant, initial estimates θ̂₀, T̂₀, gains,
+protections and reference-model parameters. One :meth:`BatchController.step` does for all N runs what
+:meth:`~.controller.SampledController.step` does for one, and :func:`simulate_batch` is
+:func:`~.runner.simulate` for N runs, so **run i of a batch produces the same floating-point numbers as
+run i alone** (``test/test_batch.py`` checks it bit for bit against ``examples.run``). To that end every
+line below performs the single-run law's operations in the same order; where the single-run law multiplies
+by an exact 1 or adds an exact 0 (J = I, B = 1 for the scalar examples), the batch skips it, which changes
+at most the sign of a zero. Two-term dot products Φθ̂ go through ``np.vecdot``, the same BLAS dot the
+single-run ``Φ @ θ̂`` uses (it may fuse multiply-adds, so ``a*c + b*d`` would differ in the last bit).
+
+Scope: the scalar examples (n = p = 1, q = 2): ROV surge (40) and the Nomoto ship (44), both modes
+(Theorem 1 / Remark 2 in velocity mode, Theorem 2 / Remark 3 in position mode), with the zero-order-hold
+correction, actuator limits, projection, anti-windup, dead zone and excitation gate of the single-run
+controller. Shapes: (N,) per run, (N, 2) for θ̂.
+
+Numpy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .controller import SampledController
+from .kinematics import wrap_angle
+from .laws import held_command
+from .protection import ActuatorLimits, projected_step
+from .reference import ReferenceModel
+
+#: Scalar vehicles the batch core implements, with their regressor (40) / (44).
+BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
+
+
+def batch_held_command(u, w, w_prev, T_hat, h):
+    """The zero-order-hold correction for N runs: the single-run :func:`~.laws.held_command`.
+
+    That function is elementwise (u_c = u + w_mid / φ(T̂), w_mid extrapolated from w_k, w_{k−1}), so it is
+    applied to the (N,) arrays as it is. Kept as its own function so that a change of the single-run
+    discretisation that adds state or per-sample branching is mirrored here in one place;
+    ``test/test_batch.py`` fails if the two ever differ.
+    """
+    return held_command(u, w, w_prev, T_hat, h)
+
+
+def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
+    """(Φ, Φ̇), each (N, 2), of (40) Φ = [a, |v| b] or (44) Φ = [a, b] (see :mod:`.regressors`)."""
+    if kind == "rov_surge":
+        av = np.abs(v)
+        Phi = np.stack((a, av * b), axis=-1)
+        Phi_dot = np.stack((a_dot, np.sign(v) * v_dot * b + av * b_dot), axis=-1)  # d/dt |v| b
+    else:
+        Phi = np.stack((a, b), axis=-1)
+        Phi_dot = np.stack((a_dot, b_dot), axis=-1)
+    return Phi, Phi_dot
+
+
+class BatchController:
+    """N sampled adaptive controllers of one scalar vehicle kind (see the module docstring).
+
+    Build it with :meth:`from_controllers` from N single-run :class:`~.controller.SampledController`
+    objects, which validates each run's settings exactly as the single-run path does.
+
+    After each :meth:`step`, ``failed`` (N,) marks runs whose law produced a non-finite command or
+    estimate in that sample (the single-run controller raises ``NonFiniteError`` there); their state is
+    kept, and the caller ends those runs.
+    """
+
+    def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
+                 k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
+                 freeze_on_saturation, dead_zone, excitation_threshold, angular):
+        if kind not in BATCH_VEHICLES:
+            raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
+        if mode not in ("velocity", "position"):
+            raise ValueError(f"mode must be velocity or position, got {mode!r}")
+        self.kind, self.mode = kind, mode
+        self.adaptive, self.actuator_model = bool(adaptive), bool(actuator_model)
+        self.hold_time = hold_time
+        self.reference = reference
+        self.h = reference.h
+        self.N = N = reference.n
+        self.k, self.k_u, self.alpha, self.lam = (np.asarray(x, float).reshape(N) for x in (k, k_u, alpha, lam))
+        self.neg_gamma = -np.asarray(gamma, float).reshape(N, 2)      # diagonal of −Γ
+        self.theta_hat = np.array(theta0, float).reshape(N, 2)
+        self.T_hat = np.array(T0, float).reshape(N)
+        self.limits = limits
+        self.theta_lower, self.theta_upper = (np.asarray(b, float).reshape(N, 2) for b in theta_bounds)
+        self.T_lower, self.T_upper = (np.asarray(b, float).reshape(N) for b in T_bounds)
+        self.freeze = np.asarray(freeze_on_saturation, bool).reshape(N)
+        self.dead_zone = np.asarray(dead_zone, float).reshape(N)
+        self.excitation_threshold = np.asarray(excitation_threshold, float).reshape(N)
+        self.angular = bool(angular)
+        self._ref_bounds = reference.bounds()
+        self._zeros = np.zeros(N)
+        self._zeros2 = np.zeros((N, 2))
+        self._started = False
+        self._drive_prev = None
+        self.failed = np.zeros(N, bool)
+        self.last_reference = None
+
+    @classmethod
+    def from_controllers(cls, controllers):
+        """Stack N single-run controllers (same vehicle kind, mode, law variant and sample time)."""
+        ctrls = list(controllers)
+        if not ctrls:
+            raise ValueError("a batch needs at least one controller")
+        c0 = ctrls[0]
+        law0 = c0.law
+        kind = law0.vehicle.name
+        if kind not in BATCH_VEHICLES:
+            raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
+        key = (kind, law0.mode, law0.adaptive, law0.actuator_model, law0.h, c0.h)
+        for c in ctrls:
+            if not isinstance(c, SampledController):
+                raise TypeError("from_controllers takes SampledController objects")
+            if (c.law.vehicle.name, c.law.mode, c.law.adaptive, c.law.actuator_model, c.law.h, c.h) != key:
+                raise ValueError("every run of a batch needs the same vehicle, mode, law variant and sample time")
+            if np.count_nonzero(c.law.gains.Gamma - np.diag(np.diag(c.law.gains.Gamma))):
+                raise ValueError("the batch core takes a diagonal Γ")
+
+        def col(f):
+            return np.array([f(c) for c in ctrls], float)
+
+        refs = [c.reference for c in ctrls]
+        reference = ReferenceModel(len(ctrls), [r.omega[0] for r in refs], [r.zeta[0] for r in refs],
+                                   [r.rate_limit[0] for r in refs], [r.lower[0] for r in refs],
+                                   [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
+        limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
+                                col(lambda c: c.limits.rate[0]))
+        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model, hold_time=law0.h,
+                   reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
+                   gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
+                   alpha=col(lambda c: c.law.gains.alpha[0]), lam=col(lambda c: c.law.gains.lam),
+                   theta0=np.array([c.theta_hat for c in ctrls]), T0=col(lambda c: c.T_hat[0]), limits=limits,
+                   theta_bounds=(np.array([c.bounds.theta_lower for c in ctrls]),
+                                 np.array([c.bounds.theta_upper for c in ctrls])),
+                   T_bounds=(col(lambda c: c.bounds.T_lower[0]), col(lambda c: c.bounds.T_upper[0])),
+                   freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
+                   dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
+                   angular=bool(law0.vehicle.kinematics.angular[0]))
+
+    # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
+    def _law(self, eta, v, v_dot, u, ref):
+        """(u_c, drive w, error, η̃, θ̂̇ (N, 2), T̂̇) of Theorem 1/2 (or Remark 2/3) for every run."""
+        th, T_hat = self.theta_hat, self.T_hat
+        if self.mode == "velocity":
+            v_d, v_d_dot, v_d_ddot = ref[0], ref[1], ref[2]
+            v_t = v - v_d                                            # ṽ = v − v_d
+            v_t_dot = v_dot - v_d_dot
+            Phi, Phi_dot = _regressor(self.kind, v_d_dot, v_d, v, v_d_ddot, v_d_dot, v_dot)   # Φ(v̇_d, v_d, v)  (7)
+            theta_dot = self.neg_gamma * (Phi * v_t[:, None]) if self.adaptive else self._zeros2   # (21)
+            tau = np.vecdot(Phi, th) - self.k * v_t                  # Φθ̂ − K_v ṽ  (19)
+            tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * v_t_dot
+            coupling, error, eta_t = v_t, v_t, self._zeros           # Bᵀṽ with B = 1  (20)
+        else:
+            eta_d, eta_d_dot, eta_d_ddot, eta_d_dddot = ref[0], ref[1], ref[2], ref[3]
+            eta_dot, eta_ddot = v, v_dot                             # (2) with J = I, J̇ = 0
+            e = eta - eta_d                                          # η̃ = η − η_d
+            if self.angular:
+                e = wrap_angle(e)
+            e_dot = eta_dot - eta_d_dot
+            e_ddot = eta_ddot - eta_d_ddot
+            eta_r_dot = eta_d_dot - self.lam * e                     # η̇_r = η̇_d − λη̃  (29)
+            eta_r_ddot = eta_d_ddot - self.lam * e_dot
+            eta_r_dddot = eta_d_dddot - self.lam * e_ddot
+            s = eta_dot - eta_r_dot                                  # s = η̇ − η̇_r  (28)–(29)
+            s_dot = eta_ddot - eta_r_ddot
+            # v_r = J⁻¹η̇_r (31), v̇_r (32) and v̈_r with J = I
+            Phi, Phi_dot = _regressor(self.kind, eta_r_ddot, eta_r_dot, v, eta_r_dddot, eta_r_ddot, v_dot)  # (30)
+            theta_dot = self.neg_gamma * (Phi * s[:, None]) if self.adaptive else self._zeros2   # (35)
+            tau = np.vecdot(Phi, th) - self.k * s                    # Φθ̂ − Jᵀ K_η s  (33)
+            tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * s_dot
+            coupling, error, eta_t = s, s, e                         # Bᵀ J⁻¹ s  (34)
+        u_d, u_d_dot = tau, tau_dot                                  # B⁺ = 1: (19) / (33)
+        u_tilde = u - u_d                                            # ũ = u − u_d
+        if not self.actuator_model:
+            return u_d, self._zeros, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
+        T_dot = -self.alpha * u_tilde * u_d_dot if self.adaptive else self._zeros   # (22) / (36)
+        w = T_hat * u_d_dot - coupling - self.k_u * u_tilde          # drive of (20) / (34)
+        if self.hold_time is None:
+            u_c = u + w                                              # continuous law
+        else:
+            u_c = batch_held_command(u, w, self._drive_prev, T_hat, self.hold_time)   # zero-order hold
+        return u_c, w, error, eta_t, theta_dot, T_dot
+
+    # -- one sample (controller.SampledController.step) -----------------------------------------
+    def step(self, eta, v, v_dot, u, setpoint):
+        """One sample for every run; returns (u_c, error, η̃), each (N,). u_c is held until the next call."""
+        with np.errstate(all="ignore"):
+            return self._step(eta, v, v_dot, u, setpoint)
+
+    def _step(self, eta, v, v_dot, u, setpoint):
+        if not self._started:
+            self.reference.reset(v if self.mode == "velocity" else eta)
+            self._started = True
+            self._drive_prev = None
+        ref = self.reference.outputs()
+        self.last_reference = ref
+        u_c, w, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        self._drive_prev = w
+        u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
+        stop = self.freeze & saturated                               # anti-windup
+        thr = self.excitation_threshold
+        if np.any(thr > 0.0):                                        # adapt only on an exciting reference
+            rate_b, acc_b = self._ref_bounds
+            level = np.maximum(np.abs(ref[1]) / rate_b, np.abs(ref[2]) / acc_b)
+            stop |= (thr > 0.0) & ~(level > thr)
+        if stop.any():
+            theta_dot = np.where(stop[:, None], 0.0, theta_dot)
+            T_dot = np.where(stop, 0.0, T_dot)
+        dz = self.dead_zone
+        if np.any(dz > 0.0):                                         # dead zone on the adaptation error
+            norm = np.sqrt(error * error)
+            scale = np.where(norm > 0.0, np.maximum(0.0, 1.0 - dz / norm), 0.0)
+            on = dz > 0.0
+            theta_dot = np.where(on[:, None], scale[:, None] * theta_dot, theta_dot)
+            T_dot = np.where(on, scale * T_dot, T_dot)
+        # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
+        theta_next, _ = projected_step(self.theta_hat, theta_dot, self.h, self.theta_lower, self.theta_upper)
+        T_next, _ = projected_step(self.T_hat, T_dot, self.h, self.T_lower, self.T_upper)
+        ok = np.isfinite(u_c) & np.isfinite(theta_next).all(axis=1) & np.isfinite(T_next)
+        self.failed = ~ok
+        self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)
+        self.T_hat = np.where(ok, T_next, self.T_hat)
+        self.reference.advance(setpoint)
+        return u_c, error, eta_t
+
+
+def simulate_batch(plant, controller: BatchController, schedule, duration: float, truth, *,
+                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6) -> dict:
+    """Run N sampled closed loops for ``duration`` seconds: :func:`~.runner.simulate` for a batch.
+
+    Args:
+        plant: a batch plant with ``measure() -> (η, v, v̇, u)`` and ``propagate(u_c, h)`` on (N,) arrays
+            and ``reset_runs(mask)`` (``marine_sim.models.batch_plants.BatchScalarPlant``).
+        controller: the :class:`BatchController`.
+        schedule: t → set-point (1,) shared by every run (e.g. :class:`~.reference.SetpointSchedule`).
+        duration: run length [s]; ``round(duration / h) + 1`` samples, as the single-run loop.
+        truth: true values (N, 3) of (θ₁, θ₂, T), for the settling times.
+        tolerances: relative tolerances of the settling times.
+        diverge_at: a run ends (unstable) when |state| exceeds this, as in the single-run loop.
+
+    Returns a dict of per-run arrays: ``final`` (N, 3) the estimates at the last sample (for a run that
+    ended early, at its last sample); ``settled`` (N, len(tolerances)) the earliest time after which every
+    estimate stays within the tolerance (:func:`~.runner.settling_time` of the worst estimate; NaN for
+    never or unstable); ``rms_tracking_error`` (N,) the RMS of ṽ = v − v_d (velocity mode) or
+    η̃ = η − η_d (position mode) of the **true** plant state over the second half (NaN if unstable);
+    ``stable`` (N,) bool; ``samples`` (N,) samples run.
+    """
+    h = controller.h
+    N = controller.N
+    steps = int(round(duration / h))
+    truth = np.asarray(truth, float).reshape(N, 3)
+    thresholds = [tol * np.abs(truth) for tol in tolerances]
+    last_bad = np.full((len(tolerances), N), -1, dtype=np.int64)
+    t_end = steps * h
+    k_half = next(k for k in range(steps + 1) if k * h >= t_end / 2.0)   # the single loop's t ≥ t[-1]/2
+    err = np.empty((N, steps + 1 - k_half))
+    final = np.full((N, 3), np.nan)
+    samples = np.full(N, steps + 1, dtype=np.int64)
+    alive = np.ones(N, bool)
+    velocity = controller.mode == "velocity"
+    angular = controller.angular
+    sp_prev, sp_arr = None, None
+    with np.errstate(all="ignore"):
+        for k in range(steps + 1):
+            eta, v, v_dot, u = plant.measure()
+            sp = np.asarray(schedule(k * h), float).reshape(-1)
+            if sp_prev is None or not np.array_equal(sp, sp_prev):
+                sp_prev, sp_arr = sp, np.full(N, sp[0])
+            est = np.concatenate((controller.theta_hat, controller.T_hat[:, None]), axis=1)   # θ̂_k, T̂_k
+            u_c, _, _ = controller.step(eta, v, v_dot, u, sp_arr)
+            dev = np.abs(est - truth)
+            for j, thr in enumerate(thresholds):
+                last_bad[j][(dev > thr).any(axis=1)] = k
+            if k >= k_half:
+                x_d = controller.last_reference[0]
+                e = v - x_d if velocity else (wrap_angle(eta - x_d) if angular else eta - x_d)
+                err[:, k - k_half] = e
+            ended = controller.failed & alive                  # the single-run controller raises here
+            if ended.any():
+                final[ended], samples[ended] = est[ended], k
+                alive &= ~ended
+            if k == steps:
+                final[alive] = est[alive]
+                break
+            plant.propagate(u_c, h)
+            bad = ~((np.abs(plant.eta) <= diverge_at) & (np.abs(plant.v) <= diverge_at)
+                    & (np.abs(plant.u) <= diverge_at))       # non-finite or beyond diverge_at
+            if bad.any():
+                ended = bad & alive
+                final[ended], samples[ended] = est[ended], k + 1
+                alive &= ~bad
+                plant.reset_runs(bad)                          # park it (its numbers are no longer used)
+    settled = np.where(last_bad == steps, np.nan, (last_bad + 1) * h).T
+    settled[~alive] = np.nan
+    rms = np.sqrt(np.mean(err * err, axis=1))
+    rms[~alive] = np.nan
+    return {"final": final, "settled": settled, "rms_tracking_error": rms, "stable": alive.copy(),
+            "samples": samples}

@@ -1,0 +1,125 @@
+"""N one-DOF vehicles with actuator lag, integrated together: the batch form of the scalar plants.
+
+Each of the N runs is one of the paper's scalar examples, (40)–(41) or (44)–(45),
+
+    m v̇ + D(v) v = u,    η̇ = v,    T u̇ + u = u_c,     D(v) v = d₀|v|v (ROV surge) or d v (Nomoto ship),
+
+with its own m, d, T and actuator limits (arrays of shape (N,)). The state is held as three (N,) arrays
+η, v, u. Between samples u_c is held and the state is integrated with classical RK4 on ``substeps``
+sub-intervals, **operation for operation the scheme of** ``marine_sim.models.plants.ScalarPlant.propagate``
+(same products, same association order), so run i of a batch produces the same floating-point numbers as
+the single-run plant with run i's parameters: numpy's elementwise ``+ − × ÷ |·| min max`` are exact IEEE
+operations whatever the array length. ``test/test_batch.py`` checks this bit for bit.
+
+The actuator with limits moves as u̇ = clip((clip(u_c, u_min, u_max) − u)/T, −rate, rate), the
+rate-limited servo of the single-run plant.
+
+Numpy only; imports nothing of the controller package.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Damping laws of the scalar vehicles: ``rov_surge`` d₀|v|v (40), ``nomoto_ship`` d v (44).
+KINDS = ("rov_surge", "nomoto_ship")
+DEFAULT_SUBSTEPS = 20
+
+
+def _per_run(x, n, name, positive=False):
+    a = np.array(np.broadcast_to(np.asarray(x, float), (n,)))
+    if np.any(np.isnan(a)):
+        raise ValueError(f"{name}: NaN")
+    if positive and not np.all((a > 0) & np.isfinite(a)):
+        raise ValueError(f"{name}: every value must be finite and > 0, got {a[~((a > 0) & np.isfinite(a))][:3]}")
+    return a
+
+
+class BatchScalarPlant:
+    """N scalar vehicles (40)–(41) or (44)–(45), stepped together.
+
+    Args:
+        kind: ``"rov_surge"`` or ``"nomoto_ship"``.
+        m, d, T: inertia, damping (d₀ or d) and actuator time constant, each scalar or (N,).
+        n_runs: N.
+        substeps: RK4 steps per hold interval (as the single-run plant).
+        u_min, u_max, rate_max: actuator magnitude and rate limits, scalar or (N,) (±inf for none).
+    """
+
+    def __init__(self, kind, m, d, T, n_runs, substeps=DEFAULT_SUBSTEPS, u_min=-np.inf, u_max=np.inf,
+                 rate_max=np.inf):
+        if kind not in KINDS:
+            raise ValueError(f"batch plant kind must be one of {KINDS}, got {kind!r}")
+        self.kind = kind
+        self.N = N = int(n_runs)
+        if N < 1:
+            raise ValueError("a batch needs at least one run")
+        self.m = _per_run(m, N, "m", positive=True)
+        self.d = _per_run(d, N, "d")
+        self.T = _per_run(T, N, "T", positive=True)
+        self.substeps = int(substeps)
+        if self.substeps < 1:
+            raise ValueError("substeps must be ≥ 1")
+        self.u_min, self.u_max = _per_run(u_min, N, "u_min"), _per_run(u_max, N, "u_max")
+        self.rate_max = _per_run(rate_max, N, "rate_max")
+        if np.any(self.u_min >= self.u_max) or np.any(self.rate_max <= 0):
+            raise ValueError("limits: need u_min < u_max and rate_max > 0")
+        self._any_limited = not bool(np.all(np.isinf(self.u_min) & np.isinf(self.u_max) & np.isinf(self.rate_max)))
+        self._m_inv = 1.0 / self.m                       # ScalarPlant: 1.0 / float(m)
+        self._T_inv = 1.0 / self.T                       # VehiclePlant: 1.0 / T
+        self.eta = np.zeros(N)
+        self.v = np.zeros(N)
+        self.u = np.zeros(N)
+
+    # -- model ----------------------------------------------------------------------------------
+    def _damping(self, v):
+        """D(v)v: d₀|v|v (40) or d v (44), as the single-run plant's ``forces`` computes it."""
+        if self.kind == "rov_surge":
+            return self.d * np.abs(v) * v
+        return self.d * v
+
+    def measure(self):
+        """(η, v, v̇, u), each (N,): the measurements the controller needs (v̇ = M⁻¹(u − D(v)v), (1))."""
+        v_dot = self._m_inv * (self.u - self._damping(self.v))
+        return self.eta.copy(), self.v.copy(), v_dot, self.u.copy()
+
+    def _accel(self, v, u):
+        """v̇ of (40)/(44): ``ScalarPlant.accel_scalar`` elementwise."""
+        return (u - self._damping(v)) * self._m_inv
+
+    def reset_runs(self, mask):
+        """Set the state of the runs in ``mask`` to rest (used to park runs that diverged)."""
+        self.eta[mask] = 0.0
+        self.v[mask] = 0.0
+        self.u[mask] = 0.0
+
+    # -- integration ----------------------------------------------------------------------------
+    def propagate(self, u_c, h):
+        """Integrate every run over one hold interval h with its u_c (N,) held (RK4, ``substeps`` steps)."""
+        uc = np.asarray(u_c, float)
+        ti = self._T_inv
+        if self._any_limited:       # clipping at ±inf is the identity, so unlimited runs are unchanged
+            ucl = np.minimum(np.maximum(uc, self.u_min), self.u_max)
+            lo_r, hi_r = -self.rate_max, self.rate_max
+
+            def act(u_):
+                return np.minimum(np.maximum((ucl - u_) * ti, lo_r), hi_r)   # (3) with the limits
+        else:
+            def act(u_):
+                return (uc - u_) * ti                                       # (3)
+        acc = self._accel
+        dt = h / self.substeps
+        c2, c6 = 0.5 * dt, dt / 6.0
+        e, v, u = self.eta, self.v, self.u
+        for _ in range(self.substeps):
+            k1e, k1v, k1u = v, acc(v, u), act(u)
+            e2, v2, u2 = e + c2 * k1e, v + c2 * k1v, u + c2 * k1u
+            k2e, k2v, k2u = v2, acc(v2, u2), act(u2)
+            e3, v3, u3 = e + c2 * k2e, v + c2 * k2v, u + c2 * k2u
+            k3e, k3v, k3u = v3, acc(v3, u3), act(u3)
+            e4, v4, u4 = e + dt * k3e, v + dt * k3v, u + dt * k3u
+            k4e, k4v, k4u = v4, acc(v4, u4), act(u4)
+            e = e + c6 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
+            v = v + c6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            u = u + c6 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+        self.eta, self.v, self.u = e, v, u
