@@ -20,6 +20,7 @@ CONSOLE_SCRIPTS = [
     'recorder = marine_adaptive_control.nodes.recorder:main',
     'replay = marine_adaptive_control.nodes.replay:main',
     'recover = marine_adaptive_control.nodes.recover:main',
+    'campaign = marine_adaptive_control.campaign:main',
 ]
 
 

@@ -9,13 +9,24 @@ does (so every setting is validated the same way) and stacks them into a
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from marine_sim.models.batch_plants import BatchScalarPlant
+
 from .core.batch import BATCH_VEHICLES, BatchController, simulate_batch
+from .core.errors import GainError
 from .core.vehicles import make_vehicle
-from .examples import TOLERANCES, make_controller, make_plant, make_schedule, true_values
-from .settings import SettingsError, to_mapping
+from .examples import (
+    TOLERANCES,
+    initial_estimates,
+    make_controller,
+    make_plant,
+    make_schedule,
+    true_values,
+)
+from .settings import SettingsError
 
 
 def check_batchable(settings) -> None:
@@ -28,33 +39,54 @@ def check_batchable(settings) -> None:
                             "(--sensors ideal)")
 
 
-def _shared(settings_list):
-    """The settings every run of a batch must share (all but true values, initial estimates and seed)."""
-    keys = []
-    for s in settings_list:
-        m = to_mapping(s)
-        for k in ("true_values", "initial_estimates", "seed", "gains", "limits", "adaptation"):
-            m.pop(k)
-        keys.append(m)
-    if any(k != keys[0] for k in keys[1:]):
-        raise SettingsError("every run of a batch needs the same vehicle, mode, law, rate, duration, "
-                            "reference and schedule")
+_PER_RUN = ("true_values", "initial_estimates", "seed")
+_MAY_DIFFER = _PER_RUN + ("gains", "limits", "adaptation")
+
+
+def _key(settings, skip):
+    """The settings' fields except ``skip``, as a hashable tuple (the groups are frozen dataclasses)."""
+    return tuple(getattr(settings, f.name) for f in dataclasses.fields(settings) if f.name not in skip)
 
 
 def build_batch(settings_list, law_name=None):
-    """(batch plant, batch controller, schedule, truth (N, 3)) for N runs of one scalar vehicle."""
+    """(batch plant, batch controller, schedule, truth (N, 3)) for N runs of one scalar vehicle.
+
+    Runs that differ only in true values, initial estimates and seed (a campaign) share one single-run
+    controller and plant built by :func:`.examples.make_controller` / :func:`.examples.make_plant` (so
+    their settings are validated as a single run's are); each run's θ̂₀, T̂₀ are checked against the
+    projection box as :class:`~.core.controller.SampledController` checks them.
+    """
     settings_list = list(settings_list)
     if not settings_list:
         raise SettingsError("a batch needs at least one run")
     for s in settings_list:
         check_batchable(s)
-    _shared(settings_list)
     s0 = settings_list[0]
+    shared = _key(s0, _MAY_DIFFER)
+    templates, keys = {}, []
+    for s in settings_list:
+        key = _key(s, _PER_RUN)
+        keys.append(key)
+        if key not in templates:
+            if _key(s, _MAY_DIFFER) != shared:
+                raise SettingsError("every run of a batch needs the same vehicle, mode, law, rate, duration, "
+                                    "reference and schedule")
+            templates[key] = (make_controller(s, law_name), make_plant(s))
     veh = make_vehicle(s0.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
+    q = veh.regressor.q
     truths = [true_values(s) for s in settings_list]
-    plants = [make_plant(s) for s in settings_list]
-    ctrls = [make_controller(s, law_name) for s in settings_list]
+    ctrls, plants, theta0, T0 = [], [], [], []
+    for s, truth, key in zip(settings_list, truths, keys):
+        ctrl, plant = templates[key]
+        start = truth if law_name == "known" else initial_estimates(s)
+        th, T = np.array([start[k] for k in names[:q]]), np.array([start[k] for k in names[q:]])
+        if not ctrl.bounds.contains(th, T):
+            raise GainError(f"initial estimates {start} lie outside the projection bounds")
+        ctrls.append(ctrl)
+        plants.append(plant)
+        theta0.append(th)
+        T0.append(T[0])
 
     def lim(attr, default):
         return np.array([default if p.limits is None else getattr(p.limits, attr)[0] for p in plants])
@@ -63,7 +95,7 @@ def build_batch(settings_list, law_name=None):
     plant = BatchScalarPlant(s0.vehicle, [t["m"] for t in truths], [t[damping] for t in truths],
                              [t["T"] for t in truths], len(settings_list), substeps=s0.substeps,
                              u_min=lim("lower", -np.inf), u_max=lim("upper", np.inf), rate_max=lim("rate", np.inf))
-    controller = BatchController.from_controllers(ctrls)
+    controller = BatchController.from_controllers(ctrls, theta0=np.array(theta0), T0=np.array(T0))
     truth = np.array([[t[k] for k in names] for t in truths])
     return plant, controller, make_schedule(s0), truth
 

@@ -99,8 +99,13 @@ class BatchController:
         self.last_reference = None
 
     @classmethod
-    def from_controllers(cls, controllers):
-        """Stack N single-run controllers (same vehicle kind, mode, law variant and sample time)."""
+    def from_controllers(cls, controllers, theta0=None, T0=None):
+        """Stack N single-run controllers (same vehicle kind, mode, law variant and sample time).
+
+        ``theta0`` (N, 2) and ``T0`` (N,) replace the controllers' initial estimates (runs that share
+        one controller object but start from their own estimates); the caller checks them against the
+        projection box.
+        """
         ctrls = list(controllers)
         if not ctrls:
             raise ValueError("a batch needs at least one controller")
@@ -131,7 +136,8 @@ class BatchController:
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
                    gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
                    alpha=col(lambda c: c.law.gains.alpha[0]), lam=col(lambda c: c.law.gains.lam),
-                   theta0=np.array([c.theta_hat for c in ctrls]), T0=col(lambda c: c.T_hat[0]), limits=limits,
+                   theta0=np.array([c.theta_hat for c in ctrls]) if theta0 is None else theta0,
+                   T0=col(lambda c: c.T_hat[0]) if T0 is None else T0, limits=limits,
                    theta_bounds=(np.array([c.bounds.theta_lower for c in ctrls]),
                                  np.array([c.bounds.theta_upper for c in ctrls])),
                    T_bounds=(col(lambda c: c.bounds.T_lower[0]), col(lambda c: c.bounds.T_upper[0])),

@@ -65,6 +65,7 @@ class BatchScalarPlant:
         if np.any(self.u_min >= self.u_max) or np.any(self.rate_max <= 0):
             raise ValueError("limits: need u_min < u_max and rate_max > 0")
         self._any_limited = not bool(np.all(np.isinf(self.u_min) & np.isinf(self.u_max) & np.isinf(self.rate_max)))
+        self._neg_rate = -self.rate_max
         self._m_inv = 1.0 / self.m                       # ScalarPlant: 1.0 / float(m)
         self._T_inv = 1.0 / self.T                       # VehiclePlant: 1.0 / T
         self.eta = np.zeros(N)
@@ -94,32 +95,58 @@ class BatchScalarPlant:
         self.u[mask] = 0.0
 
     # -- integration ----------------------------------------------------------------------------
-    def propagate(self, u_c, h):
-        """Integrate every run over one hold interval h with its u_c (N,) held (RK4, ``substeps`` steps)."""
-        uc = np.asarray(u_c, float)
-        ti = self._T_inv
-        if self._any_limited:       # clipping at ±inf is the identity, so unlimited runs are unchanged
-            ucl = np.minimum(np.maximum(uc, self.u_min), self.u_max)
-            lo_r, hi_r = -self.rate_max, self.rate_max
-
-            def act(u_):
-                return np.minimum(np.maximum((ucl - u_) * ti, lo_r), hi_r)   # (3) with the limits
+    def _derivatives(self, Y, K, tmp, ucl):
+        """K ← ẋ at the stacked state Y = [η; v; u] (3, N): (2), (40)/(44), (3) (writes into K, no allocation)."""
+        v, u = Y[1], Y[2]
+        np.copyto(K[0], v)                                        # η̇ = v   (2)
+        if self.kind == "rov_surge":                              # (u − d₀|v|v)/m   (40)
+            np.abs(v, out=tmp)
+            np.multiply(self.d, tmp, out=tmp)
+            np.multiply(tmp, v, out=tmp)
+        else:                                                     # (u − d v)/m   (44)
+            np.multiply(self.d, v, out=tmp)
+        np.subtract(u, tmp, out=tmp)
+        np.multiply(tmp, self._m_inv, out=K[1])
+        np.subtract(ucl, u, out=tmp)                              # u̇ = (u_c − u)/T   (3)
+        if self._any_limited:                                     # ... rate-limited
+            np.multiply(tmp, self._T_inv, out=tmp)
+            np.maximum(tmp, self._neg_rate, out=tmp)
+            np.minimum(tmp, self.rate_max, out=K[2])
         else:
-            def act(u_):
-                return (uc - u_) * ti                                       # (3)
-        acc = self._accel
+            np.multiply(tmp, self._T_inv, out=K[2])
+
+    def propagate(self, u_c, h):
+        """Integrate every run over one hold interval h with its u_c (N,) held (RK4, ``substeps`` steps).
+
+        The stacked form of ``ScalarPlant.propagate``: for each component, x + (h/2)k, x + h k and
+        x + (h/6)(k₁ + 2k₂ + 2k₃ + k₄) in the same association order, so the same numbers.
+        """
+        uc = np.asarray(u_c, float)
+        if self._any_limited:       # clipping at ±inf is the identity, so unlimited runs are unchanged
+            uc = np.minimum(np.maximum(uc, self.u_min), self.u_max)
+        N = self.N
+        X = np.stack((self.eta, self.v, self.u))
+        K1, K2, K3, K4, Y, A, B = (np.empty((3, N)) for _ in range(7))
+        tmp = np.empty(N)
         dt = h / self.substeps
         c2, c6 = 0.5 * dt, dt / 6.0
-        e, v, u = self.eta, self.v, self.u
+        f = self._derivatives
         for _ in range(self.substeps):
-            k1e, k1v, k1u = v, acc(v, u), act(u)
-            e2, v2, u2 = e + c2 * k1e, v + c2 * k1v, u + c2 * k1u
-            k2e, k2v, k2u = v2, acc(v2, u2), act(u2)
-            e3, v3, u3 = e + c2 * k2e, v + c2 * k2v, u + c2 * k2u
-            k3e, k3v, k3u = v3, acc(v3, u3), act(u3)
-            e4, v4, u4 = e + dt * k3e, v + dt * k3v, u + dt * k3u
-            k4e, k4v, k4u = v4, acc(v4, u4), act(u4)
-            e = e + c6 * (k1e + 2.0 * k2e + 2.0 * k3e + k4e)
-            v = v + c6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
-            u = u + c6 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
-        self.eta, self.v, self.u = e, v, u
+            f(X, K1, tmp, uc)
+            np.multiply(K1, c2, out=A)
+            np.add(X, A, out=Y)
+            f(Y, K2, tmp, uc)
+            np.multiply(K2, c2, out=A)
+            np.add(X, A, out=Y)
+            f(Y, K3, tmp, uc)
+            np.multiply(K3, dt, out=A)
+            np.add(X, A, out=Y)
+            f(Y, K4, tmp, uc)
+            np.multiply(K2, 2.0, out=A)                           # k₁ + 2k₂ + 2k₃ + k₄, left to right
+            np.add(K1, A, out=A)
+            np.multiply(K3, 2.0, out=B)
+            np.add(A, B, out=A)
+            np.add(A, K4, out=A)
+            np.multiply(A, c6, out=A)
+            np.add(X, A, out=X)
+        self.eta, self.v, self.u = X[0].copy(), X[1].copy(), X[2].copy()

@@ -1,0 +1,333 @@
+"""``campaign``: Monte-Carlo closed loops over plant uncertainty and starting estimates, on Dask.
+
+    ros2 run marine_adaptive_control campaign --example rov_speed --runs 1000 --true-range 0.5:2 \\
+        --initial-range 0.25:4 --duration 300 --seed 0 --out DIR [--sensors ideal] [--set DOTTED=VALUE ...] \\
+        [--scheduler tcp://HOST:8786] [--workers N]
+
+Runs are split into batches of the batch core (:mod:`.core.batch`) and sent to Dask (``dask.distributed``):
+a local cluster of ``--workers`` processes by default, or the cluster of ``--scheduler``. Each finished batch
+is written at once to ``DIR/parts/batch-NNNNN.parquet`` and recorded in ``DIR/manifest.json``, so a campaign
+that is interrupted resumes (same command) without redoing finished batches. At the end: ``DIR/runs.parquet``
+(one row per run, see :mod:`.campaign_report`), ``DIR/campaign.json`` and the figures. Run K alone:
+``reproduce --from-campaign DIR --run K``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+from . import __version__
+from .campaign_report import SETTLED
+from .campaign_space import (
+    CAMPAIGN_EXAMPLES,
+    SENSOR_PROFILES,
+    definition_hash,
+    make_definition,
+    read_definition,
+    run_settings,
+    settings_hash,
+    write_definition,
+)
+from .settings import SettingsError, from_mapping, load_yaml, to_mapping
+
+MANIFEST = "manifest.json"
+MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
+CONNECT_TIMEOUT_S = 15.0
+
+
+class CampaignError(Exception):
+    """A campaign cannot start or continue; the message says why."""
+
+
+# -- the task a worker runs ---------------------------------------------------------------------
+
+def run_campaign_batch(definition: dict, runs: list) -> dict:
+    """Run the given run indices of a campaign as one batch; returns the table columns (name → list)."""
+    from .batch_runs import run_batch
+
+    settings = [run_settings(definition, k) for k in runs]
+    res = run_batch(settings)
+    names = definition["parameters"]
+    cols = {"run": list(runs), "seed": [s.seed for s in settings]}
+    for n in names:
+        cols[f"true.{n}"] = [s.true_values[n] for s in settings]
+    for n in names:
+        cols[f"initial.{n}"] = [s.initial_estimates[n] for s in settings]
+    for j, n in enumerate(names):
+        cols[f"final.{n}"] = res["final"][:, j].tolist()
+    for j, (col, _, _) in enumerate(SETTLED):
+        cols[col] = [None if math.isnan(x) else x for x in res["settled"][:, j].tolist()]
+    cols["rms_tracking_error"] = [None if math.isnan(x) else x for x in res["rms_tracking_error"].tolist()]
+    cols["stable"] = res["stable"].tolist()
+    cols["settings_hash"] = [settings_hash(s) for s in settings]
+    return cols
+
+
+# -- arguments ----------------------------------------------------------------------------------
+
+def build_parser():
+    from .reproduce import EXAMPLES
+
+    p = argparse.ArgumentParser(
+        prog="campaign",
+        description="Monte-Carlo campaign of the cascaded adaptive controller: --runs closed loops, each on a "
+                    "plant whose parameters (actuator time constants included) are the example's values times "
+                    "log-uniform factors from --true-range, starting from estimates that are the true values "
+                    "times factors from --initial-range. Runs go in batches to Dask; writes DIR/runs.parquet, "
+                    "DIR/campaign.json and figures. An interrupted campaign resumes when rerun.",
+        epilog="Ranges: LO:HI for every parameter, then optional NAME=LO:HI items (e.g. --true-range 0.5:2 "
+               "T=0.1:3). Re-run one run alone: reproduce --from-campaign DIR --run K.")
+    p.add_argument("--example", choices=CAMPAIGN_EXAMPLES, default="rov_speed",
+                   help="example (default rov_speed): " + "; ".join(f"{k}: {EXAMPLES[k]}" for k in CAMPAIGN_EXAMPLES))
+    p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml")
+    p.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
+    p.add_argument("--true-range", nargs="+", default=["0.5:2"], metavar="RANGE",
+                   help="factor range of the true parameters (default 0.5:2)")
+    p.add_argument("--initial-range", nargs="+", default=["0.25:4"], metavar="RANGE",
+                   help="factor range of the initial estimates relative to the true values (default 0.25:4)")
+    p.add_argument("--duration", type=float, default=300.0, help="run length [s] (default 300)")
+    p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    p.add_argument("--out", required=True, help="output folder (resumed if it holds this campaign's parts)")
+    p.add_argument("--sensors", default="ideal", help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} "
+                                                      "(default ideal)")
+    p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
+                   help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
+                                                          "of a local one")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local cluster (default: the number of CPUs)")
+    p.add_argument("--batch-size", type=int, default=None,
+                   help=f"runs per batch (default: runs / workers, at most {MAX_DEFAULT_BATCH})")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="print only the path of campaign.json")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    return p
+
+
+def resolve(args):
+    """(definition, base settings) from the arguments; :class:`SettingsError` for anything wrong."""
+    from .batch_runs import check_batchable
+    from .reproduce import _set_dotted, config_dir
+
+    path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
+    data = to_mapping(load_yaml(path))
+    for item in args.set:
+        key, sep, val = item.partition("=")
+        if not sep or not key.strip():
+            raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
+        _set_dotted(data, key.strip(), val)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
+    data["duration_s"] = args.duration
+    base = from_mapping(data)
+    if base.example != args.example:
+        raise SettingsError(f"{path}: holds example {base.example!r}, not {args.example!r}")
+    check_batchable(base)
+    definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
+                                 initial_range=args.initial_range, seed=args.seed, sensors=args.sensors)
+    return definition, base
+
+
+def check_args(args):
+    if args.workers is not None and args.workers < 1:
+        raise SettingsError(f"--workers: need at least 1, got {args.workers}")
+    if args.batch_size is not None and args.batch_size < 1:
+        raise SettingsError(f"--batch-size: need at least 1, got {args.batch_size}")
+    if args.scheduler is not None and args.workers is not None:
+        raise SettingsError("--workers sets the size of the local cluster; with --scheduler the cluster's own "
+                            "workers are used")
+    if args.scheduler is not None:
+        addr = args.scheduler
+        host, sep, port = addr.split("://", 1)[-1].rpartition(":")
+        if not sep or not host or not port.isdigit():
+            raise SettingsError(f"--scheduler: expected tcp://HOST:PORT, got {addr!r}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise SettingsError(f"--out {out}: exists and is not a folder")
+
+
+# -- resume bookkeeping -------------------------------------------------------------------------
+
+def _write_json(path, obj):
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(obj, indent=2, default=float) + "\n")
+    tmp.replace(path)
+
+
+def open_campaign(out, definition, batch_size):
+    """(manifest, finished batch numbers): a new manifest, or the folder's own when it holds this campaign."""
+    digest = definition_hash(definition)
+    path = out / MANIFEST
+    if path.exists():
+        try:
+            manifest = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{path}: unreadable manifest ({exc}); use a new --out") from None
+        if manifest.get("definition_hash") != digest:
+            raise CampaignError(f"{out} holds a different campaign (definition {manifest.get('definition_hash')}, "
+                                f"this one {digest}); use a new --out or remove the folder")
+        if batch_size is not None and batch_size != manifest["batch_size"]:
+            raise CampaignError(f"{out}: this campaign was started with --batch-size {manifest['batch_size']}; "
+                                "resume it with the same size (or leave --batch-size out)")
+        done = sorted(b for b in manifest["done"] if _part(out, b).is_file())
+        return manifest, done
+    (out / "parts").mkdir(parents=True, exist_ok=True)
+    write_definition(out, definition)
+    manifest = {"definition_hash": digest, "runs": definition["runs"], "batch_size": batch_size,
+                "batches": math.ceil(definition["runs"] / batch_size), "done": []}
+    _write_json(path, manifest)
+    return manifest, []
+
+
+def _part(out, b):
+    return out / "parts" / f"batch-{b:05d}.parquet"
+
+
+def _batch_runs(manifest, b):
+    lo = b * manifest["batch_size"]
+    return list(range(lo, min(lo + manifest["batch_size"], manifest["runs"])))
+
+
+def write_part(out, b, cols):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = _part(out, b)
+    tmp = path.with_name(path.name + ".tmp")
+    pq.write_table(pa.table(cols), tmp)
+    tmp.replace(path)
+
+
+# -- the cluster --------------------------------------------------------------------------------
+
+def connect(args):
+    """(client, cluster or None, worker count)."""
+    from dask.distributed import Client, LocalCluster
+
+    if args.scheduler:
+        try:
+            client = Client(args.scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError) as exc:
+            raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
+        workers = len(client.scheduler_info().get("workers", {})) or 1
+        return client, None, workers
+    workers = args.workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
+    return Client(cluster), cluster, workers
+
+
+def execute(args, definition, say):
+    """Run the campaign's missing batches; returns (manifest, workers, batches run now)."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    client, cluster, workers = None, None, 1
+    manifest_path = out / MANIFEST
+    resumed = manifest_path.exists()
+    if resumed:
+        manifest, done = open_campaign(out, definition, args.batch_size)
+        if len(done) == manifest["batches"]:
+            say(f"[campaign] all {manifest['batches']} batches already done in {out}")
+            return manifest, 0, 0
+    try:
+        client, cluster, workers = connect(args)
+        if not resumed:
+            size = args.batch_size or min(MAX_DEFAULT_BATCH, math.ceil(definition["runs"] / workers))
+            manifest, done = open_campaign(out, definition, size)
+        todo = [b for b in range(manifest["batches"]) if b not in set(done)]
+        total = manifest["batches"]
+        say(f"[campaign] {definition['runs']} runs in {total} batches of {manifest['batch_size']} on {workers} "
+            f"worker(s){' (resuming: %d batches already done)' % len(done) if resumed else ''}")
+        from dask.distributed import as_completed
+
+        futures = [client.submit(run_campaign_batch, definition, _batch_runs(manifest, b), pure=False,
+                                 key=f"campaign-{manifest['definition_hash']}-batch-{b}") for b in todo]
+        index = {f.key: b for f, b in zip(futures, todo)}
+        finished = set(done)
+        t0 = time.perf_counter()
+        for fut in as_completed(futures):
+            b = index[fut.key]
+            write_part(out, b, fut.result())
+            finished.add(b)
+            manifest["done"] = sorted(finished)
+            _write_json(manifest_path, manifest)
+            runs_done = sum(len(_batch_runs(manifest, x)) for x in finished)
+            say(f"[campaign]   {len(finished)}/{total} batches, {runs_done}/{definition['runs']} runs "
+                f"({100.0 * runs_done / definition['runs']:.0f} %), {time.perf_counter() - t0:.1f} s")
+        return manifest, workers, len(todo)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def collect(out, manifest):
+    """Concatenate the parts into ``runs.parquet`` (rows in run order); returns the columns."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.concat_tables([pq.read_table(_part(out, b)) for b in range(manifest["batches"])])
+    table = table.sort_by("run")
+    pq.write_table(table, out / "runs.parquet")
+    return table.to_pydict()
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        check_args(args)
+        definition, base = resolve(args)
+        if Path(args.out, MANIFEST).exists():   # refuse a folder of another campaign before starting a cluster
+            open_campaign(Path(args.out), definition, args.batch_size)
+    except (SettingsError, CampaignError, ValueError) as exc:
+        parser.error(str(exc))
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    t0 = time.perf_counter()
+    try:
+        manifest, workers, ran = execute(args, definition, say)
+    except CampaignError as exc:
+        print(f"campaign: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"campaign: interrupted; finished batches are kept in {args.out}, rerun the same command to resume",
+              file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - t0
+    from .campaign_report import plot, summarize
+
+    out = Path(args.out)
+    cols = collect(out, manifest)
+    summary = summarize(cols, definition, base.duration_s)
+    summary.update({"base_settings_hash": settings_hash(base), "definition_hash": manifest["definition_hash"],
+                    "batches": manifest["batches"], "batch_size": manifest["batch_size"], "workers": workers,
+                    "batches_run_now": ran, "wall_time_s": wall, "package_version": __version__,
+                    "runs_file": str(out / "runs.parquet")})
+    if ran == manifest["batches"] and wall > 0:
+        summary["simulated_seconds_per_wall_second"] = definition["runs"] * base.duration_s / wall
+    if not args.no_plots:
+        summary["figures"] = {k: str(v) for k, v in plot(cols, definition, base.duration_s, out).items()}
+    _write_json(out / "campaign.json", summary)
+    st = summary["settling_time"]
+    say(f"[campaign] {summary['stable_runs']}/{summary['runs']} stable; median settling 5 % / 2 %: "
+        f"{st['5%']['median_s']} / {st['2%']['median_s']} s; p95: {st['5%']['p95_s']} / {st['2%']['p95_s']} s; "
+        f"{wall:.1f} s wall")
+    print(out / "campaign.json")
+    return 0
+
+
+def reproduce_settings(out_dir, run):
+    """The settings of run ``run`` of the campaign in ``out_dir`` (for ``reproduce --from-campaign``)."""
+    return run_settings(read_definition(out_dir), run)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,107 @@
+"""A campaign's results: the per-run table's columns, ``campaign.json`` and the figures.
+
+Columns of ``runs.parquet`` (one row per run): ``run``, ``seed``, ``true.<name>``, ``initial.<name>``,
+``final.<name>``, ``settled_5``, ``settled_2``, ``settled_1`` (seconds after which every estimate stays
+within 5 / 2 / 1 % of its true value; null if never or unstable), ``rms_tracking_error`` (RMS of ṽ or η̃ of
+the true plant state over the second half; null if unstable), ``stable`` and ``settings_hash``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+#: (column, label, tolerance) of the settling times.
+SETTLED = (("settled_5", "5%", 0.05), ("settled_2", "2%", 0.02), ("settled_1", "1%", 0.01))
+#: "within tolerance from t on" is reported for these t [s] (when the runs last that long).
+WITHIN_FROM_S = (50.0, 100.0, 300.0)
+WORST_RUNS = 10
+
+
+def _float_or_none(x):
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def summarize(table: dict, definition: dict, duration_s: float) -> dict:
+    """``campaign.json``'s content from the columns (``table``: name → list, rows in run order)."""
+    n = len(table["run"])
+    stable = np.array(table["stable"], bool)
+    out = {"example": definition["example"], "runs": n, "stable_runs": int(stable.sum()),
+           "duration_s": duration_s, "seed": definition["seed"], "sensors": definition["sensors"],
+           "true_range": definition["true_range"], "initial_range": definition["initial_range"],
+           "base_values": definition["base_values"]}
+    within, settling = {}, {}
+    for col, label, _ in SETTLED:
+        st = np.array([np.inf if x is None else x for x in table[col]], float)   # never / unstable = ∞
+        if label in ("5%", "2%"):
+            within[label] = {f"{t0:g}": (float(np.mean(st <= t0)) if t0 <= duration_s else None)
+                             for t0 in WITHIN_FROM_S}
+        settling[label] = {"median_s": _float_or_none(float(np.median(st))),
+                           "p95_s": _float_or_none(float(np.percentile(st, 95, method="higher"))),
+                           "never_or_unstable": int(np.sum(~np.isfinite(st)))}
+    out["fraction_every_estimate_within_from"] = within
+    out["settling_time"] = settling
+    out["worst_runs"] = worst_runs(table, definition["parameters"])
+    return out
+
+
+def worst_runs(table, names, k=WORST_RUNS):
+    """Indices of the k worst runs: unstable first, then by largest final relative error, then slowest."""
+    score = []
+    for i in range(len(table["run"])):
+        err = max(abs(table[f"final.{n}"][i] / table[f"true.{n}"][i] - 1.0) for n in names)
+        st = table["settled_2"][i]
+        score.append((0 if not table["stable"][i] else 1, -err if math.isfinite(err) else -math.inf,
+                      -(st if st is not None else math.inf), table["run"][i]))
+    return [s[3] for s in sorted(score)[:k]]
+
+
+def plot(table, definition, duration_s, out_dir) -> dict:
+    """Write ``settling_cdf.png`` and ``final_over_true.png``; returns name → path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(table["run"])
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for col, label, _ in SETTLED:
+        st = np.sort([x for x in table[col] if x is not None])
+        if st.size:
+            ax.step(np.concatenate(([0.0], st)), np.arange(st.size + 1) / n, where="post", label=f"within {label}")
+    ax.set_xlim(0.0, duration_s)
+    ax.set_ylim(0.0, 1.0)
+    ax.set_xlabel("settling time of every estimate [s]")
+    ax.set_ylabel("fraction of runs")
+    ax.set_title(f"{definition['example']}: {n} runs (never-settled and unstable runs stay below 1)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    paths = {"settling_cdf": out_dir / "settling_cdf.png"}
+    fig.savefig(paths["settling_cdf"], dpi=120)
+    plt.close(fig)
+
+    names = definition["parameters"]
+    fig, axes = plt.subplots(1, len(names), figsize=(4.0 * len(names), 3.6), squeeze=False)
+    stable = np.array(table["stable"], bool)
+    for ax, name in zip(axes[0], names):
+        true = np.array(table[f"true.{name}"], float)
+        ratio = np.array(table[f"final.{name}"], float) / true
+        ax.scatter(true[stable], ratio[stable], s=6, label="stable")
+        if (~stable).any():
+            ax.scatter(true[~stable], ratio[~stable], s=12, marker="x", color="red", label="unstable")
+        ax.axhline(1.0, color="k", lw=0.8)
+        for tol in (0.05,):
+            ax.axhspan(1 - tol, 1 + tol, color="green", alpha=0.1)
+        ax.set_xscale("log")
+        ax.set_xlabel(f"true {name}")
+        ax.set_ylabel(f"final {name} / true")
+        ax.grid(True, alpha=0.3)
+    axes[0][0].legend(loc="best")
+    fig.suptitle(f"{definition['example']}: final estimate / true value at t = {duration_s:g} s (band: ±5 %)")
+    fig.tight_layout()
+    paths["final_over_true"] = out_dir / "final_over_true.png"
+    fig.savefig(paths["final_over_true"], dpi=120)
+    plt.close(fig)
+    return paths

@@ -1,0 +1,165 @@
+"""The run space of a campaign: which plant, which starting estimates and which seed run K gets.
+
+A campaign is defined by a JSON-ready *definition* (:func:`make_definition`): the example, its fully
+resolved base settings, the run count, the factor ranges and the campaign seed. Run K's values follow
+from (campaign seed, K) alone (:func:`draw_run`), through ``numpy.random.SeedSequence(seed,
+spawn_key=(K,))``, so any run can be re-run by itself (``reproduce --from-campaign DIR --run K``) and the
+results do not depend on how runs are batched or scheduled.
+
+* true value of parameter p = base value × exp(U(log lo_p, log hi_p))  (``--true-range``; log-uniform);
+* initial estimate of p = true value × exp(U(log lo'_p, log hi'_p))  (``--initial-range``);
+* the run's noise seed (``settings.seed``) is drawn from the same stream.
+
+A range is ``LO:HI`` for every parameter, optionally followed by ``NAME=LO:HI`` items for single ones,
+e.g. ``--true-range 0.5:2 T=0.1:3``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .core.vehicles import make_vehicle
+from .examples import true_values
+from .settings import SettingsError, from_mapping, to_mapping
+
+#: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.
+SENSOR_PROFILES = {"ideal": "noise-free measurements of η, v, v̇ and u at the controller rate (the paper)"}
+#: Examples the batch core runs.
+CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
+DEFINITION_FILE = "campaign_definition.json"
+SEED_MAX = 2 ** 31 - 1
+
+
+def parameter_names(vehicle) -> list:
+    veh = make_vehicle(vehicle)
+    return list(veh.parameter_names) + list(veh.time_constant_names)
+
+
+def parse_range(text, flag):
+    """``"LO:HI"`` → (lo, hi) with 0 < lo ≤ hi < inf; a clear :class:`SettingsError` otherwise."""
+    lo_s, sep, hi_s = str(text).partition(":")
+    try:
+        lo, hi = float(lo_s), float(hi_s)
+    except ValueError:
+        lo = hi = None
+    if not sep or lo is None:
+        raise SettingsError(f"{flag}: expected LO:HI (two positive numbers), got {text!r}")
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise SettingsError(f"{flag}: need 0 < LO <= HI (finite factors), got {text!r}")
+    return lo, hi
+
+
+def parse_ranges(items, names, flag):
+    """``["LO:HI", "NAME=LO:HI", ...]`` → {name: [lo, hi]} for every parameter name."""
+    items = [items] if isinstance(items, str) else list(items or [])
+    default, per = None, {}
+    for item in items:
+        key, sep, rest = item.partition("=")
+        if sep:
+            if key not in names:
+                raise SettingsError(f"{flag} {item}: unknown parameter {key!r}; this example has {names}")
+            per[key] = parse_range(rest, f"{flag} {key}")
+        elif default is None:
+            default = parse_range(item, flag)
+        else:
+            raise SettingsError(f"{flag}: give one LO:HI for all parameters, then NAME=LO:HI items; got {items}")
+    if default is None and set(per) != set(names):
+        raise SettingsError(f"{flag}: give LO:HI for all parameters (or NAME=LO:HI for each of {names})")
+    return {n: list(per.get(n, default)) for n in names}
+
+
+def settings_hash(settings) -> str:
+    """SHA-256 (16 hex digits) of the settings' canonical JSON."""
+    text = json.dumps(to_mapping(settings), sort_keys=True, default=float, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal"):
+    """The campaign's definition (JSON-ready), after checking it: a :class:`SettingsError` for bad input."""
+    if example not in CAMPAIGN_EXAMPLES:
+        raise SettingsError(f"--example {example}: campaigns run {list(CAMPAIGN_EXAMPLES)} (the batch core's "
+                            "scalar vehicles)")
+    if sensors not in SENSOR_PROFILES:
+        raise SettingsError(f"--sensors {sensors}: unknown sensor profile; available: {sorted(SENSOR_PROFILES)}")
+    if not isinstance(runs, int) or runs < 1:
+        raise SettingsError(f"--runs: need a positive integer, got {runs!r}")
+    if not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise SettingsError(f"--seed: need an integer in [0, {SEED_MAX}], got {seed!r}")
+    names = parameter_names(base.vehicle)
+    tr = parse_ranges(true_range, names, "--true-range")
+    ir = parse_ranges(initial_range, names, "--initial-range")
+    defaults = true_values(base)
+    a = base.adaptation
+    q = len(make_vehicle(base.vehicle).parameter_names)
+    lower = _per(a.theta_min, q) + _per(a.T_min, len(names) - q)
+    upper = _per(a.theta_max, q) + _per(a.T_max, len(names) - q)
+    for j, n in enumerate(names):   # every initial estimate the ranges allow must lie in the projection box
+        lo, hi = defaults[n] * tr[n][0] * ir[n][0], defaults[n] * tr[n][1] * ir[n][1]
+        if lo < lower[j] or hi > upper[j]:
+            raise SettingsError(
+                f"initial estimates of {n} range over [{lo:g}, {hi:g}] (base {defaults[n]:g} x --true-range x "
+                f"--initial-range), outside the projection box [{lower[j]:g}, {upper[j]:g}] "
+                f"(adaptation.theta_min/theta_max/T_min/T_max); narrow the ranges or widen the box with --set")
+    return {"example": example, "base_settings": to_mapping(base), "runs": runs, "seed": seed, "sensors": sensors,
+            "parameters": names, "base_values": {n: defaults[n] for n in names},
+            "true_range": tr, "initial_range": ir}
+
+
+def _per(values, k):
+    vals = list(values)
+    return vals * k if len(vals) == 1 else vals
+
+
+def definition_hash(definition) -> str:
+    text = json.dumps(definition, sort_keys=True, default=float)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _log_uniform(u, lo_hi):
+    lo, hi = lo_hi
+    return math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
+
+
+def draw_run(definition, k):
+    """(true values, initial estimates, noise seed) of run ``k``, from (campaign seed, k) alone."""
+    if not 0 <= k < definition["runs"]:
+        raise SettingsError(f"run {k}: this campaign has runs 0 to {definition['runs'] - 1}")
+    rng = np.random.default_rng(np.random.SeedSequence(definition["seed"], spawn_key=(int(k),)))
+    names = definition["parameters"]
+    u_true, u_init = rng.random(len(names)), rng.random(len(names))
+    seed = int(rng.integers(0, SEED_MAX))
+    truth = {n: definition["base_values"][n] * _log_uniform(u, definition["true_range"][n])
+             for n, u in zip(names, u_true)}
+    init = {n: truth[n] * _log_uniform(u, definition["initial_range"][n]) for n, u in zip(names, u_init)}
+    return truth, init, seed
+
+
+def run_settings(definition, k):
+    """The :class:`~.settings.RunSettings` of run ``k``: the base settings with its draws."""
+    truth, init, seed = draw_run(definition, k)
+    data = json.loads(json.dumps(definition["base_settings"]))
+    data["true_values"], data["initial_estimates"], data["seed"] = truth, init, seed
+    return from_mapping(data)
+
+
+def write_definition(out_dir, definition):
+    path = Path(out_dir) / DEFINITION_FILE
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(definition, indent=2, default=float) + "\n")
+    tmp.replace(path)
+
+
+def read_definition(out_dir):
+    """The definition stored in a campaign folder; a :class:`SettingsError` naming what is wrong."""
+    path = Path(out_dir) / DEFINITION_FILE
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SettingsError(f"{out_dir}: not a campaign folder (no {DEFINITION_FILE})") from None
+    except (OSError, ValueError) as exc:
+        raise SettingsError(f"{path}: unreadable campaign definition: {exc}") from None
