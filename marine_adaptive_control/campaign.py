@@ -19,6 +19,7 @@ import json
 import logging
 import math
 import os
+import socket
 import sys
 import time
 from pathlib import Path
@@ -49,7 +50,10 @@ class CampaignError(Exception):
 # -- the task a worker runs ---------------------------------------------------------------------
 
 def run_campaign_batch(definition: dict, runs: list) -> dict:
-    """Run the given run indices of a campaign as one batch; returns the table columns (name → list)."""
+    """Run the given run indices of a campaign as one batch.
+
+    Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid"}``.
+    """
     from .batch_runs import run_batch
 
     settings = [run_settings(definition, k) for k in runs]
@@ -67,7 +71,7 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     cols["rms_tracking_error"] = [None if math.isnan(x) else x for x in res["rms_tracking_error"].tolist()]
     cols["stable"] = res["stable"].tolist()
     cols["settings_hash"] = [settings_hash(s) for s in settings]
-    return cols
+    return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}"}
 
 
 # -- arguments ----------------------------------------------------------------------------------
@@ -243,8 +247,9 @@ def execute(args, definition, say):
             manifest, done = open_campaign(out, definition, size)
         todo = [b for b in range(manifest["batches"]) if b not in set(done)]
         total = manifest["batches"]
+        note = f" (resuming: {len(done)} batches already done)" if resumed else ""
         say(f"[campaign] {definition['runs']} runs in {total} batches of {manifest['batch_size']} on {workers} "
-            f"worker(s){' (resuming: %d batches already done)' % len(done) if resumed else ''}")
+            f"worker(s){note}")
         from dask.distributed import as_completed
 
         futures = [client.submit(run_campaign_batch, definition, _batch_runs(manifest, b), pure=False,
@@ -254,9 +259,11 @@ def execute(args, definition, say):
         t0 = time.perf_counter()
         for fut in as_completed(futures):
             b = index[fut.key]
-            write_part(out, b, fut.result())
+            result = fut.result()
+            write_part(out, b, result["columns"])
             finished.add(b)
             manifest["done"] = sorted(finished)
+            manifest.setdefault("batch_workers", {})[str(b)] = result["worker"]
             _write_json(manifest_path, manifest)
             runs_done = sum(len(_batch_runs(manifest, x)) for x in finished)
             say(f"[campaign]   {len(finished)}/{total} batches, {runs_done}/{definition['runs']} runs "

@@ -62,6 +62,10 @@ def _set_dotted(mapping, dotted, raw):
 
 
 def build_settings(args):
+    if getattr(args, "from_campaign", None) is not None:   # run K of a campaign, alone
+        from .campaign import reproduce_settings
+
+        return reproduce_settings(args.from_campaign, args.run), Path(args.from_campaign)
     path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
     settings = load_yaml(path)
     data = to_mapping(settings)
@@ -108,13 +112,25 @@ def main(argv=None):
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="print only the summary path")
+    parser.add_argument("--from-campaign", metavar="DIR",
+                        help="re-run one run of the campaign in DIR alone (with --run K; its own settings)")
+    parser.add_argument("--run", type=int, metavar="K", help="run index for --from-campaign")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     args = parser.parse_args(argv)
+    if (args.from_campaign is None) != (args.run is None):
+        parser.error("--from-campaign DIR and --run K go together")
+    if args.from_campaign is not None:
+        given = [f for f, v in (("--config", args.config), ("--true", args.true), ("--initial", args.initial),
+                                ("--set", args.set), ("--duration", args.duration), ("--seed", args.seed),
+                                ("--rate", args.rate), ("--no-hold-compensation", args.no_hold_compensation)) if v]
+        if given:
+            parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
     try:
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
+    args.example = settings.example if args.from_campaign is not None else args.example
 
     from .core.vehicles import make_vehicle
     from .examples import summarize, true_values
