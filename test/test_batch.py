@@ -1,0 +1,151 @@
+"""The batch core equals the single-run path, run by run, bit for bit.
+
+Every run of a batch (own true plant, initial estimates, gains and protections) is compared with
+``examples.run`` of the same settings alone: the final estimates, the settling times (which depend on the
+whole estimate trajectory), the RMS tracking error over the second half (the whole error trajectory) and the
+stability verdict must be *equal*, not close. A batch of one equals the single-run path too. These
+comparisons are the guard for the batch hold (``core.batch.batch_held_command``): a change of
+``core.laws.held_command`` (or of any other line of the law) that the batch does not mirror fails here.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from marine_adaptive_control.batch_runs import build_batch, run_batch
+from marine_adaptive_control.core.errors import GainError
+from marine_adaptive_control.examples import make_plant, run, summarize_log
+from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import SettingsError, load_yaml
+from marine_sim.models.batch_plants import BatchScalarPlant
+
+NAMES = {"rov_speed": ["m", "d0", "T"], "ship_heading": ["m", "d", "T"]}
+DEFAULTS = {"m": 4.0, "d0": 1.0, "d": 1.0, "T": 1.0}
+
+
+def base(example, duration):
+    return load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=duration)
+
+
+def random_runs(example, n, duration, seed, vary_gains=False):
+    """n settings with log-uniform true values in [0.5, 2] x default and starts in [0.25, 4] x truth."""
+    rng = np.random.default_rng(seed)
+    b = base(example, duration)
+    out = []
+    for i in range(n):
+        tv = {k: DEFAULTS[k] * float(np.exp(rng.uniform(math.log(0.5), math.log(2.0)))) for k in NAMES[example]}
+        iv = {k: tv[k] * float(np.exp(rng.uniform(math.log(0.25), math.log(4.0)))) for k in NAMES[example]}
+        s = b.replace(true_values=tv, initial_estimates=iv, seed=i)
+        if vary_gains:   # each run its own gains and protections
+            g = s.gains
+            s = s.replace(gains=type(g)(k=(g.k[0] * rng.uniform(0.5, 2),), k_u=(g.k_u[0] * rng.uniform(0.5, 2),),
+                                        gamma=tuple(x * rng.uniform(0.5, 2) for x in g.gamma),
+                                        alpha=(g.alpha[0] * rng.uniform(0.5, 2),), lam=g.lam * rng.uniform(0.7, 1.4)),
+                          adaptation=s.adaptation.__class__(**{**s.adaptation.__dict__,
+                                                               "dead_zone": [0.0, 1e-4][i % 2]}))
+        out.append(s)
+    return out
+
+
+def single(s, law_name=None):
+    sm = summarize_log(s, run(s, law_name))
+    names = list(sm["final_estimates"])
+    return {"final": np.array([sm["final_estimates"][k] for k in names]),
+            "settled": [sm["settling_time_s"][k] for k in ("5%", "2%", "1%")],
+            "rms": sm["rms_tracking_error"], "stable": sm["stable"]}
+
+
+def assert_equal_runs(settings, res, law_name=None):
+    for i, s in enumerate(settings):
+        one = single(s, law_name)
+        assert bool(res["stable"][i]) == one["stable"], i
+        assert np.array_equal(res["final"][i], one["final"]), (i, res["final"][i] - one["final"])
+        if one["stable"]:
+            got = [None if math.isnan(x) else float(x) for x in res["settled"][i]]
+            assert got == one["settled"], i
+            assert res["rms_tracking_error"][i] == one["rms"], i
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_every_run_of_a_batch_equals_the_run_alone(example):
+    settings = random_runs(example, 5, 60.0, seed={"rov_speed": 1, "ship_heading": 2}[example])
+    res = run_batch(settings)
+    assert_equal_runs(settings, res)
+    assert res["stable"].all()
+    # the runs really differ (no run accidentally shares another's numbers)
+    assert len({tuple(f) for f in res["final"]}) == len(settings)
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_runs_with_their_own_gains_and_dead_zone(example):
+    settings = random_runs(example, 4, 40.0, seed=7, vary_gains=True)
+    assert_equal_runs(settings, run_batch(settings))
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_batch_of_one_equals_the_single_run_path(example):
+    s = base(example, 60.0)
+    res = run_batch([s])
+    one = single(s)
+    assert np.array_equal(res["final"][0], one["final"])
+    assert [float(x) for x in res["settled"][0]] == one["settled"]
+    assert res["rms_tracking_error"][0] == one["rms"]
+
+
+@pytest.mark.parametrize("example,variant", [("rov_speed", "plain_hold"), ("ship_heading", "plain_hold"),
+                                             ("rov_speed", "negligible_actuator"),
+                                             ("ship_heading", "negligible_actuator"), ("rov_speed", "known")])
+def test_law_variants(example, variant):
+    settings = random_runs(example, 2, 30.0, seed=3)
+    law_name = None
+    if variant == "plain_hold":
+        settings = [s.replace(hold_compensation=False) for s in settings]
+    else:
+        law_name = variant
+    assert_equal_runs(settings, run_batch(settings, law_name), law_name)
+
+
+def test_saturating_runs_freeze_adaptation_as_alone():
+    """Tight actuator limits: the command is clipped and adaptation frozen in the same samples."""
+    settings = [s.replace(limits=type(s.limits)(u_min=(-1.5,), u_max=(1.5,), rate_max=(1.0,)))
+                for s in random_runs("rov_speed", 3, 40.0, seed=11)]
+    assert_equal_runs(settings, run_batch(settings))
+
+
+def test_batch_plant_is_the_scalar_plant():
+    """One hold interval of the batch RK4 == ScalarPlant.propagate, with and without limits."""
+    rng = np.random.default_rng(5)
+    for limited in (False, True):
+        s = base("rov_speed", 10.0)
+        if not limited:
+            s = s.replace(limits=type(s.limits)())
+        for kind, example in (("rov_surge", "rov_speed"), ("nomoto_ship", "ship_heading")):
+            N = 6
+            m, d, T = rng.uniform(1, 8, N), rng.uniform(0.5, 2, N), rng.uniform(0.1, 3, N)
+            lim = s.limits
+            bp = BatchScalarPlant(kind, m, d, T, N, u_min=lim.u_min[0], u_max=lim.u_max[0], rate_max=lim.rate_max[0])
+            x0 = rng.normal(size=(N, 3)) * [1.0, 1.0, 3.0]
+            bp.eta, bp.v, bp.u = x0[:, 0].copy(), x0[:, 1].copy(), x0[:, 2].copy()
+            u_c = rng.normal(size=N) * 12.0          # beyond the ±10 limits for some runs
+            bp.propagate(u_c, 0.1)
+            damping = "d0" if kind == "rov_surge" else "d"
+            for i in range(N):
+                sp = s.replace(vehicle=kind, example=example, mode="velocity",
+                               true_values={"m": m[i], damping: d[i], "T": T[i]}, initial_estimates={})
+                want = make_plant(sp).propagate(x0[i], [u_c[i]], 0.1)
+                assert np.array_equal([bp.eta[i], bp.v[i], bp.u[i]], want), (kind, limited, i)
+
+
+def test_bad_batches_are_refused():
+    rov, ship = base("rov_speed", 10.0), base("ship_heading", 10.0)
+    with pytest.raises(SettingsError, match="same vehicle"):
+        build_batch([rov, ship])
+    with pytest.raises(SettingsError, match="batch core runs"):
+        build_batch([rov.replace(vehicle="vessel_3dof", example="vessel_velocity", true_values={},
+                                 initial_estimates={}, reference=rov.reference.__class__(
+                                     schedule_times=(0.0,), schedule_values=(0.0, 0.0, 0.0)))])
+    with pytest.raises(GainError, match="projection"):
+        build_batch([rov.replace(initial_estimates={"m": 1000.0})])
+    with pytest.raises(SettingsError, match="noise"):
+        build_batch([rov.replace(noise=rov.noise.__class__(v=0.01))])
