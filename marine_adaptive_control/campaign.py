@@ -40,7 +40,7 @@ from .settings import SettingsError, from_mapping, load_yaml, to_mapping
 
 MANIFEST = "manifest.json"
 MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
-CONNECT_TIMEOUT_S = 15.0
+CONNECT_TIMEOUT_S = 10.0
 
 
 class CampaignError(Exception):
@@ -203,9 +203,11 @@ def write_part(out, b, cols):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
+    types = {"run": pa.int64(), "seed": pa.int64(), "stable": pa.bool_(), "settings_hash": pa.string()}
+    schema = pa.schema([(name, types.get(name, pa.float64())) for name in cols])   # nulls stay float64
     path = _part(out, b)
     tmp = path.with_name(path.name + ".tmp")
-    pq.write_table(pa.table(cols), tmp)
+    pq.write_table(pa.table(cols, schema=schema), tmp)
     tmp.replace(path)
 
 
