@@ -337,9 +337,13 @@ def main(argv=None):
         summary["figures"] = {k: str(v) for k, v in plot(cols, definition, base.duration_s, out).items()}
     _write_json(out / "campaign.json", summary)
     st = summary["settling_time"]
-    say(f"[campaign] {summary['stable_runs']}/{summary['runs']} stable; median settling 5 % / 2 %: "
-        f"{st['5%']['median_s']} / {st['2%']['median_s']} s; p95: {st['5%']['p95_s']} / {st['2%']['p95_s']} s; "
-        f"{wall:.1f} s wall")
+
+    def fmt(x):
+        return "not reached" if x is None else f"{x:g} s"
+
+    say(f"[campaign] {summary['stable_runs']}/{summary['runs']} stable; settling of every estimate within 5 % / 2 %: "
+        f"median {fmt(st['5%']['median_s'])} / {fmt(st['2%']['median_s'])}, p95 {fmt(st['5%']['p95_s'])} / "
+        f"{fmt(st['2%']['p95_s'])}; {wall:.1f} s wall")
     print(out / "campaign.json")
     return 0
 

@@ -20,7 +20,8 @@ WORST_RUNS = 10
 
 
 def _float_or_none(x):
-    return None if x is None or not math.isfinite(x) else float(x)
+    """JSON value of a time: None for never (∞); rounded to µs (settling times are multiples of h)."""
+    return None if x is None or not math.isfinite(x) else round(float(x), 6)
 
 
 def summarize(table: dict, definition: dict, duration_s: float) -> dict:
@@ -63,6 +64,7 @@ def plot(table, definition, duration_s, out_dir) -> dict:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     n = len(table["run"])
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
@@ -95,6 +97,8 @@ def plot(table, definition, duration_s, out_dir) -> dict:
         for tol in (0.05,):
             ax.axhspan(1 - tol, 1 + tol, color="green", alpha=0.1)
         ax.set_xscale("log")
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
         ax.set_xlabel(f"true {name}")
         ax.set_ylabel(f"final {name} / true")
         ax.grid(True, alpha=0.3)
