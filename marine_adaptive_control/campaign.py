@@ -105,6 +105,8 @@ def build_parser():
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
                                                           "of a local one")
+    p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
+                   help=f"how long to try to reach --scheduler (default {CONNECT_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: the number of CPUs)")
     p.add_argument("--batch-size", type=int, default=None,
@@ -144,6 +146,8 @@ def check_args(args):
         raise SettingsError(f"--workers: need at least 1, got {args.workers}")
     if args.batch_size is not None and args.batch_size < 1:
         raise SettingsError(f"--batch-size: need at least 1, got {args.batch_size}")
+    if not (math.isfinite(args.connect_timeout) and args.connect_timeout > 0):
+        raise SettingsError(f"--connect-timeout: need a positive number of seconds, got {args.connect_timeout:g}")
     if args.scheduler is not None and args.workers is not None:
         raise SettingsError("--workers sets the size of the local cluster; with --scheduler the cluster's own "
                             "workers are used")
@@ -219,7 +223,7 @@ def connect(args):
 
     if args.scheduler:
         try:
-            client = Client(args.scheduler, timeout=CONNECT_TIMEOUT_S)
+            client = Client(args.scheduler, timeout=args.connect_timeout)
         except (OSError, TimeoutError) as exc:
             raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
         workers = len(client.scheduler_info().get("workers", {})) or 1

@@ -126,13 +126,14 @@ def test_existing_cluster_through_scheduler(tmp_path):
         assert len(workers) == 1 and f":{os.getpid()}" not in workers.pop()
     finally:
         procs.stop_all()
-    bad = run("campaign", "--runs", 2, "--duration", 5, "--out", tmp_path / "d", "--scheduler", address)
+    bad = run("campaign", "--runs", 2, "--duration", 5, "--out", tmp_path / "d", "--scheduler", address,
+              "--connect-timeout", 1)
     assert bad.returncode == 2 and "cannot reach the Dask scheduler" in bad.stderr
 
 
 def test_resume_after_the_campaign_is_killed(tmp_path):
     out, ref = tmp_path / "killed", tmp_path / "whole"
-    args = ["--runs", 16, "--duration", 40, "--seed", 5, "--workers", 1, "--no-plots"]
+    args = ["--runs", 16, "--duration", 30, "--seed", 5, "--workers", 1, "--no-plots"]
     procs = Processes(os.environ.copy(), tmp_path)
     proc = procs.start("first", exe("campaign") + [str(a) for a in args] + ["--out", str(out), "--batch-size", "2"])
     manifest_path = out / "manifest.json"
@@ -187,6 +188,7 @@ BAD = [
     (["--scheduler", "tcp://127.0.0.1:1", "--workers", "2"], "--workers"),
     (["--duration", "-1"], "--duration"),
     (["--seed", "-3"], "--seed"),
+    (["--connect-timeout", "0"], "--connect-timeout"),
 ]
 
 
