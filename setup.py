@@ -21,6 +21,7 @@ CONSOLE_SCRIPTS = [
     'replay = marine_adaptive_control.nodes.replay:main',
     'recover = marine_adaptive_control.nodes.recover:main',
     'campaign = marine_adaptive_control.campaign:main',
+    'tune = marine_adaptive_control.tune:main',
 ]
 
 

@@ -117,8 +117,8 @@ def build_parser():
     return p
 
 
-def resolve(args):
-    """(definition, base settings) from the arguments; :class:`SettingsError` for anything wrong."""
+def resolve(args, stream="evaluation"):
+    """(definition, base settings, config path) from the arguments; :class:`SettingsError` for anything wrong."""
     from .batch_runs import check_batchable
     from .reproduce import _set_dotted, config_dir
 
@@ -137,8 +137,9 @@ def resolve(args):
         raise SettingsError(f"{path}: holds example {base.example!r}, not {args.example!r}")
     check_batchable(base)
     definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
-                                 initial_range=args.initial_range, seed=args.seed, sensors=args.sensors)
-    return definition, base
+                                 initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
+                                 stream=stream)
+    return definition, base, path
 
 
 def check_args(args):
@@ -309,7 +310,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         check_args(args)
-        definition, base = resolve(args)
+        definition, base, _ = resolve(args)
         if Path(args.out, MANIFEST).exists():   # refuse a folder of another campaign before starting a cluster
             open_campaign(Path(args.out), definition, args.batch_size)
     except (SettingsError, CampaignError, ValueError) as exc:

@@ -33,6 +33,9 @@ SENSOR_PROFILES = {"ideal": "noise-free measurements of η, v, v̇ and u at the 
 CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
 DEFINITION_FILE = "campaign_definition.json"
 SEED_MAX = 2 ** 31 - 1
+#: Streams of run draws: a campaign's runs (evaluation) and ``tune``'s runs are drawn from disjoint
+#: SeedSequence spawn keys, so gains tuned on one set of plants are evaluated on others.
+STREAMS = {"evaluation": (), "tuning": (1,)}
 
 
 def parameter_names(vehicle) -> list:
@@ -79,7 +82,7 @@ def settings_hash(settings) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal"):
+def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
     """The campaign's definition (JSON-ready), after checking it: a :class:`SettingsError` for bad input."""
     if example not in CAMPAIGN_EXAMPLES:
         raise SettingsError(f"--example {example}: campaigns run {list(CAMPAIGN_EXAMPLES)} (the batch core's "
@@ -105,9 +108,14 @@ def make_definition(example, base, *, runs, true_range, initial_range, seed, sen
                 f"initial estimates of {n} range over [{lo:g}, {hi:g}] (base {defaults[n]:g} x --true-range x "
                 f"--initial-range), outside the projection box [{lower[j]:g}, {upper[j]:g}] "
                 f"(adaptation.theta_min/theta_max/T_min/T_max); narrow the ranges or widen the box with --set")
-    return {"example": example, "base_settings": to_mapping(base), "runs": runs, "seed": seed, "sensors": sensors,
-            "parameters": names, "base_values": {n: defaults[n] for n in names},
-            "true_range": tr, "initial_range": ir}
+    definition = {"example": example, "base_settings": to_mapping(base), "runs": runs, "seed": seed,
+                  "sensors": sensors, "parameters": names, "base_values": {n: defaults[n] for n in names},
+                  "true_range": tr, "initial_range": ir}
+    if stream != "evaluation":      # evaluation definitions (and their hashes) carry no stream key
+        if stream not in STREAMS:
+            raise SettingsError(f"unknown run stream {stream!r}; one of {sorted(STREAMS)}")
+        definition["stream"] = stream
+    return definition
 
 
 def _per(values, k):
@@ -129,7 +137,8 @@ def draw_run(definition, k):
     """(true values, initial estimates, noise seed) of run ``k``, from (campaign seed, k) alone."""
     if not 0 <= k < definition["runs"]:
         raise SettingsError(f"run {k}: this campaign has runs 0 to {definition['runs'] - 1}")
-    rng = np.random.default_rng(np.random.SeedSequence(definition["seed"], spawn_key=(int(k),)))
+    prefix = STREAMS[definition.get("stream", "evaluation")]
+    rng = np.random.default_rng(np.random.SeedSequence(definition["seed"], spawn_key=prefix + (int(k),)))
     names = definition["parameters"]
     u_true, u_init = rng.random(len(names)), rng.random(len(names))
     seed = int(rng.integers(0, SEED_MAX))
