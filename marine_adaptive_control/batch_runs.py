@@ -33,10 +33,25 @@ def check_batchable(settings) -> None:
     """Raise :class:`~.settings.SettingsError` if the batch core cannot run these settings."""
     if settings.vehicle not in BATCH_VEHICLES:
         raise SettingsError(f"vehicle {settings.vehicle!r}: the batch core runs {list(BATCH_VEHICLES)} only")
-    noise = settings.noise
-    if any(getattr(noise, k) for k in ("v", "v_dot", "eta", "u")):
-        raise SettingsError("noise.*: measurement noise is not in the batch core yet; campaigns run noise-free "
-                            "(--sensors ideal)")
+
+
+#: Measured quantities with white noise, in the order ``examples.run`` draws them.
+NOISE_KEYS = ("v", "v_dot", "eta", "u")
+
+
+def noise_draws(settings_list):
+    """``(keys, sigma, z)`` for :func:`~.core.batch.simulate_batch`, or None without noise.
+
+    Run i's draws come from ``numpy.random.default_rng(settings.seed)`` in the single-run loop's order
+    (per sample, one value per noisy quantity), so each run gets the noise it gets alone.
+    """
+    s0 = settings_list[0]
+    keys = tuple(k for k in NOISE_KEYS if getattr(s0.noise, k))
+    if not keys:
+        return None
+    samples = int(round(s0.duration_s / s0.sample_time)) + 1
+    z = np.stack([np.random.default_rng(s.seed).standard_normal((samples, len(keys))) for s in settings_list], -1)
+    return keys, np.array([getattr(s0.noise, k) for k in keys]), z
 
 
 _PER_RUN = ("true_values", "initial_estimates", "seed")
@@ -70,7 +85,7 @@ def build_batch(settings_list, law_name=None):
         if key not in templates:
             if _key(s, _MAY_DIFFER) != shared:
                 raise SettingsError("every run of a batch needs the same vehicle, mode, law, rate, duration, "
-                                    "reference and schedule")
+                                    "reference, schedule and noise")
             templates[key] = (make_controller(s, law_name), make_plant(s))
     veh = make_vehicle(s0.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
@@ -104,4 +119,4 @@ def run_batch(settings_list, law_name=None) -> dict:
     """Run the batch; returns :func:`~.core.batch.simulate_batch`'s per-run arrays (tolerances 5/2/1 %)."""
     plant, controller, schedule, truth = build_batch(settings_list, law_name)
     return simulate_batch(plant, controller, schedule, settings_list[0].duration_s, truth,
-                          tolerances=tuple(tol for _, tol in TOLERANCES))
+                          tolerances=tuple(tol for _, tol in TOLERANCES), noise=noise_draws(settings_list))

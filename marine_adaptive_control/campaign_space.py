@@ -28,7 +28,8 @@ from .examples import true_values
 from .settings import SettingsError, from_mapping, to_mapping
 
 #: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.
-SENSOR_PROFILES = {"ideal": "noise-free measurements of η, v, v̇ and u at the controller rate (the paper)"}
+SENSOR_PROFILES = {"ideal": "η, v, v̇ and u measured at the controller rate, noise-free as in the paper (white "
+                            "noise only if the settings' noise.* ask for it)"}
 #: Examples the batch core runs.
 CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
 DEFINITION_FILE = "campaign_definition.json"

@@ -15,6 +15,8 @@ import pytest
 
 from marine_adaptive_control.batch_runs import build_batch, run_batch
 from marine_adaptive_control.core.errors import GainError
+from marine_adaptive_control.core.kinematics import wrap_angle
+from marine_adaptive_control.core.runner import rms
 from marine_adaptive_control.examples import make_plant, run, summarize_log
 from marine_adaptive_control.reproduce import config_dir
 from marine_adaptive_control.settings import SettingsError, load_yaml
@@ -106,6 +108,25 @@ def test_law_variants(example, variant):
     assert_equal_runs(settings, run_batch(settings, law_name), law_name)
 
 
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_noisy_runs_get_the_noise_they_get_alone(example):
+    """White noise on v, v̇, η and u, each run its own seed: same numbers; RMS from the true state."""
+    sigma = {"rov_speed": dict(v=0.01, v_dot=0.05, u=0.02), "ship_heading": dict(v=0.002, eta=0.005, u=0.002)}
+    settings = [s.replace(noise=s.noise.__class__(**sigma[example])) for s in random_runs(example, 3, 30.0, seed=4)]
+    res = run_batch(settings)
+    for i, s in enumerate(settings):
+        log = run(s)
+        sm = summarize_log(s, log)
+        assert np.array_equal(res["final"][i], [sm["final_estimates"][k] for k in NAMES[example]]), i
+        assert [None if math.isnan(x) else float(x) for x in res["settled"][i]] == \
+            [sm["settling_time_s"][k] for k in ("5%", "2%", "1%")]
+        half = log["t"] >= log["t"][-1] / 2.0
+        true_err = (log["v"] - log["x_d"]) if example == "rov_speed" else \
+            np.array(wrap_angle(log["eta"] - log["x_d"]))
+        assert res["rms_tracking_error"][i] == rms(true_err[half]), i
+        assert res["rms_tracking_error"][i] != sm["rms_tracking_error"]     # the measured one differs
+
+
 def test_saturating_runs_freeze_adaptation_as_alone():
     """Tight actuator limits: the command is clipped and adaptation frozen in the same samples."""
     settings = [s.replace(limits=type(s.limits)(u_min=(-1.5,), u_max=(1.5,), rate_max=(1.0,)))
@@ -147,5 +168,5 @@ def test_bad_batches_are_refused():
                                      schedule_times=(0.0,), schedule_values=(0.0, 0.0, 0.0)))])
     with pytest.raises(GainError, match="projection"):
         build_batch([rov.replace(initial_estimates={"m": 1000.0})])
-    with pytest.raises(SettingsError, match="noise"):
-        build_batch([rov.replace(noise=rov.noise.__class__(v=0.01))])
+    with pytest.raises(SettingsError, match="same vehicle"):       # noise is shared by a batch's runs
+        build_batch([rov, rov.replace(noise=rov.noise.__class__(v=0.01))])

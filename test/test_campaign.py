@@ -181,7 +181,7 @@ BAD = [
     (["--example", "vessel_velocity"], "invalid choice"),
     (["--set", "gains.k_u=[-1]"], "gains.k_u"),
     (["--set", "nosuch.key=1"], "nosuch"),
-    (["--set", "noise.v=0.01"], "noise"),
+    (["--set", "vehicle=vessel_3dof"], "vessel_3dof"),
     (["--workers", "0"], "--workers"),
     (["--batch-size", "0"], "--batch-size"),
     (["--scheduler", "nonsense"], "tcp://HOST:PORT"),

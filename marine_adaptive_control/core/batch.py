@@ -233,7 +233,7 @@ class BatchController:
 
 
 def simulate_batch(plant, controller: BatchController, schedule, duration: float, truth, *,
-                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6) -> dict:
+                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6, noise=None) -> dict:
     """Run N sampled closed loops for ``duration`` seconds: :func:`~.runner.simulate` for a batch.
 
     Args:
@@ -245,6 +245,11 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
         truth: true values (N, 3) of (θ₁, θ₂, T), for the settling times.
         tolerances: relative tolerances of the settling times.
         diverge_at: a run ends (unstable) when |state| exceeds this, as in the single-run loop.
+        noise: optional white measurement noise ``(keys, sigma, z)``: ``keys`` a tuple of measured
+            quantities among ``"eta", "v", "v_dot", "u"``, ``sigma`` their σ (len(keys),) and ``z`` standard
+            normal draws (samples, len(keys), N); sample k adds σ_j z[k, j] to quantity j (the single-run
+            loop's ``rng.normal(0, σ)`` per sample and quantity, in that order, when z comes from the run's
+            generator, see :func:`marine_adaptive_control.batch_runs.run_batch`).
 
     Returns a dict of per-run arrays: ``final`` (N, 3) the estimates at the last sample (for a run that
     ended early, at its last sample); ``settled`` (N, len(tolerances)) the earliest time after which every
@@ -270,12 +275,18 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     sp_prev, sp_arr = None, None
     with np.errstate(all="ignore"):
         for k in range(steps + 1):
-            eta, v, v_dot, u = plant.measure()
+            eta, v, v_dot, u = plant.measure()                  # the true state
+            eta_m, v_m, v_dot_m, u_m = eta, v, v_dot, u
+            if noise is not None:
+                meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
+                for j, key in enumerate(noise[0]):
+                    meas[key] = meas[key] + noise[1][j] * noise[2][k, j]
+                eta_m, v_m, v_dot_m, u_m = meas["eta"], meas["v"], meas["v_dot"], meas["u"]
             sp = np.asarray(schedule(k * h), float).reshape(-1)
             if sp_prev is None or not np.array_equal(sp, sp_prev):
                 sp_prev, sp_arr = sp, np.full(N, sp[0])
             est = np.concatenate((controller.theta_hat, controller.T_hat[:, None]), axis=1)   # θ̂_k, T̂_k
-            u_c, _, _ = controller.step(eta, v, v_dot, u, sp_arr)
+            u_c, _, _ = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
             dev = np.abs(est - truth)
             for j, thr in enumerate(thresholds):
                 last_bad[j][(dev > thr).any(axis=1)] = k
