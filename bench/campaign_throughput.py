@@ -37,9 +37,12 @@ CAMPAIGN_TARGET_S = 15.0
 BATCH_SPEEDUP_TARGET = 50.0
 
 
-def rates(runs, duration, wall):
-    return {"runs": runs, "duration_s": duration, "wall_s": wall, "runs_per_s": runs / wall,
-            "simulated_s_per_wall_s": runs * duration / wall}
+def rates(runs, duration, wall, cpu=None):
+    out = {"runs": runs, "duration_s": duration, "wall_s": wall, "runs_per_s": runs / wall,
+           "simulated_s_per_wall_s": runs * duration / wall}
+    if cpu is not None:      # CPU time is less sensitive than wall time to other work on the machine
+        out.update(cpu_s=cpu, simulated_s_per_cpu_s=runs * duration / cpu)
+    return out
 
 
 def campaign_command():
@@ -68,15 +71,17 @@ def main():
                                  true_range=["0.5:2"], initial_range=["0.25:4"], seed=0)
     out = {"example": "rov_speed", "cpus": os.cpu_count(), "load_average_at_start": os.getloadavg()}
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(args.single_runs):
         run(run_settings(definition, k))
-    out["single_run_loop"] = rates(args.single_runs, args.duration, time.perf_counter() - t0)
+    out["single_run_loop"] = rates(args.single_runs, args.duration, time.perf_counter() - t0,
+                                   time.process_time() - c0)
 
     settings = [run_settings(definition, k) for k in range(args.batch_runs)]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     run_batch(settings)
-    out["batch_core_one_worker"] = rates(args.batch_runs, args.duration, time.perf_counter() - t0)
+    out["batch_core_one_worker"] = rates(args.batch_runs, args.duration, time.perf_counter() - t0,
+                                         time.process_time() - c0)
 
     with tempfile.TemporaryDirectory() as tmp:
         cmd = campaign_command() + ["--example", "rov_speed", "--runs", str(args.runs), "--duration",
@@ -90,9 +95,12 @@ def main():
         summary = json.loads((Path(tmp) / "campaign.json").read_text())
     out["campaign_two_workers"] = dict(rates(args.runs, args.duration, wall), workers=args.workers,
                                        campaign_internal_wall_s=summary["wall_time_s"],
+                                       worker_cpu_s=summary["worker_cpu_s"],
                                        stable_runs=summary["stable_runs"])
     speedup = out["batch_core_one_worker"]["runs_per_s"] / out["single_run_loop"]["runs_per_s"]
     out["batch_over_single_throughput"] = speedup
+    out["batch_over_single_per_cpu_s"] = (out["batch_core_one_worker"]["simulated_s_per_cpu_s"]
+                                          / out["single_run_loop"]["simulated_s_per_cpu_s"])
     out["load_average_at_end"] = os.getloadavg()
     out["targets"] = {
         f"campaign_{args.runs}x{args.duration:g}s_wall_le_{CAMPAIGN_TARGET_S:g}s": wall <= CAMPAIGN_TARGET_S,

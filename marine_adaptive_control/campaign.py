@@ -52,10 +52,12 @@ class CampaignError(Exception):
 def run_campaign_batch(definition: dict, runs: list) -> dict:
     """Run the given run indices of a campaign as one batch.
 
-    Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid"}``.
+    Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid", "cpu_s": CPU
+    seconds the worker spent on the batch}``.
     """
     from .batch_runs import run_batch
 
+    cpu0 = time.process_time()
     settings = [run_settings(definition, k) for k in runs]
     res = run_batch(settings)
     names = definition["parameters"]
@@ -71,7 +73,7 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     cols["rms_tracking_error"] = [None if math.isnan(x) else x for x in res["rms_tracking_error"].tolist()]
     cols["stable"] = res["stable"].tolist()
     cols["settings_hash"] = [settings_hash(s) for s in settings]
-    return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}", "cpu_s": time.process_time() - cpu0}
 
 
 # -- arguments ----------------------------------------------------------------------------------
@@ -282,6 +284,7 @@ def execute(args, definition, say):
             finished.add(b)
             manifest["done"] = sorted(finished)
             manifest.setdefault("batch_workers", {})[str(b)] = result["worker"]
+            manifest.setdefault("batch_cpu_s", {})[str(b)] = result["cpu_s"]
             _write_json(manifest_path, manifest)
             runs_done = sum(len(_batch_runs(manifest, x)) for x in finished)
             say(f"[campaign]   {len(finished)}/{total} batches, {runs_done}/{definition['runs']} runs "
@@ -335,6 +338,7 @@ def main(argv=None):
     summary.update({"base_settings_hash": settings_hash(base), "definition_hash": manifest["definition_hash"],
                     "batches": manifest["batches"], "batch_size": manifest["batch_size"], "workers": workers,
                     "batches_run_now": ran, "wall_time_s": wall, "package_version": __version__,
+                    "worker_cpu_s": sum(manifest.get("batch_cpu_s", {}).values()),
                     "runs_file": str(out / "runs.parquet")})
     if ran == manifest["batches"] and wall > 0:
         summary["simulated_seconds_per_wall_second"] = definition["runs"] * base.duration_s / wall
