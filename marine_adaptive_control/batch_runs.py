@@ -35,6 +35,8 @@ def check_batchable(settings) -> None:
         raise SettingsError(f"vehicle {settings.vehicle!r}: the batch core runs {list(BATCH_VEHICLES)} only")
 
 
+#: Settling tolerances of a batch: the single-run summary's 5 / 2 / 1 %, then 10 %.
+BATCH_TOLERANCES = tuple(TOLERANCES) + (("10%", 0.10),)
 #: Measured quantities with white noise, in the order ``examples.run`` draws them.
 NOISE_KEYS = ("v", "v_dot", "eta", "u")
 
@@ -116,7 +118,7 @@ def build_batch(settings_list, law_name=None):
 
 
 def run_batch(settings_list, law_name=None) -> dict:
-    """Run the batch; returns :func:`~.core.batch.simulate_batch`'s per-run arrays (tolerances 5/2/1 %)."""
+    """Run the batch; returns :func:`~.core.batch.simulate_batch`'s per-run arrays (tolerances 5/2/1/10 %)."""
     plant, controller, schedule, truth = build_batch(settings_list, law_name)
     return simulate_batch(plant, controller, schedule, settings_list[0].duration_s, truth,
-                          tolerances=tuple(tol for _, tol in TOLERANCES), noise=noise_draws(settings_list))
+                          tolerances=tuple(tol for _, tol in BATCH_TOLERANCES), noise=noise_draws(settings_list))

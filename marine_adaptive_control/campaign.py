@@ -73,6 +73,9 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     cols["rms_tracking_error"] = [None if math.isnan(x) else x for x in res["rms_tracking_error"].tolist()]
     cols["stable"] = res["stable"].tolist()
     cols["settings_hash"] = [settings_hash(s) for s in settings]
+    cols["settled_10"] = cols.pop("settled_10")                      # extra columns after the issue's
+    cols["bound_time_s"] = res["bound_time_s"].tolist()
+    cols["saturated_fraction"] = res["saturated_fraction"].tolist()
     return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}", "cpu_s": time.process_time() - cpu0}
 
 

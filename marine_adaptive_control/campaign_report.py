@@ -3,7 +3,10 @@
 Columns of ``runs.parquet`` (one row per run): ``run``, ``seed``, ``true.<name>``, ``initial.<name>``,
 ``final.<name>``, ``settled_5``, ``settled_2``, ``settled_1`` (seconds after which every estimate stays
 within 5 / 2 / 1 % of its true value; null if never or unstable), ``rms_tracking_error`` (RMS of ṽ or η̃ of
-the true plant state over the second half; null if unstable), ``stable`` and ``settings_hash``.
+the true plant state over the second half; null if unstable), ``stable`` and ``settings_hash``; then
+``settled_10`` (the same for 10 %), ``bound_time_s`` (seconds after t = 60 s during which some estimate sat
+on a projection bound) and ``saturated_fraction`` (fraction of samples with a clipped or rate-limited
+command).
 """
 
 from __future__ import annotations
@@ -13,7 +16,8 @@ import math
 import numpy as np
 
 #: (column, label, tolerance) of the settling times.
-SETTLED = (("settled_5", "5%", 0.05), ("settled_2", "2%", 0.02), ("settled_1", "1%", 0.01))
+SETTLED = (("settled_5", "5%", 0.05), ("settled_2", "2%", 0.02), ("settled_1", "1%", 0.01),
+           ("settled_10", "10%", 0.10))
 #: "within tolerance from t on" is reported for these t [s] (when the runs last that long).
 WITHIN_FROM_S = (50.0, 100.0, 300.0)
 WORST_RUNS = 10
@@ -35,7 +39,7 @@ def summarize(table: dict, definition: dict, duration_s: float) -> dict:
     within, settling = {}, {}
     for col, label, _ in SETTLED:
         st = np.array([np.inf if x is None else x for x in table[col]], float)   # never / unstable = ∞
-        if label in ("5%", "2%"):
+        if label in ("10%", "5%", "2%"):
             within[label] = {f"{t0:g}": (float(np.mean(st <= t0)) if t0 <= duration_s else None)
                              for t0 in WITHIN_FROM_S}
         settling[label] = {"median_s": _float_or_none(float(np.median(st))),
@@ -43,6 +47,9 @@ def summarize(table: dict, definition: dict, duration_s: float) -> dict:
                            "never_or_unstable": int(np.sum(~np.isfinite(st)))}
     out["fraction_every_estimate_within_from"] = within
     out["settling_time"] = settling
+    bound = np.array(table["bound_time_s"], float)
+    out["runs_on_a_bound_over_1s_after_60s"] = int(np.sum(bound > 1.0))
+    out["max_saturated_fraction"] = float(np.max(table["saturated_fraction"]))
     out["worst_runs"] = worst_runs(table, definition["parameters"])
     return out
 
@@ -68,7 +75,7 @@ def plot(table, definition, duration_s, out_dir) -> dict:
 
     n = len(table["run"])
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for col, label, _ in SETTLED:
+    for col, label, _ in SETTLED[:3]:
         st = np.sort([x for x in table[col] if x is not None])
         if st.size:
             ax.step(np.concatenate(([0.0], st)), np.arange(st.size + 1) / n, where="post", label=f"within {label}")

@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.batch_runs import build_batch, run_batch
+from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.kinematics import wrap_angle
-from marine_adaptive_control.core.runner import rms
-from marine_adaptive_control.examples import make_plant, run, summarize_log
+from marine_adaptive_control.core.runner import rms, settling_time
+from marine_adaptive_control.examples import make_plant, run, summarize_log, true_values
 from marine_adaptive_control.reproduce import config_dir
 from marine_adaptive_control.settings import SettingsError, load_yaml
 from marine_sim.models.batch_plants import BatchScalarPlant
@@ -50,12 +51,21 @@ def random_runs(example, n, duration, seed, vary_gains=False):
     return out
 
 
+def settled_every(log, truth, names, tol):
+    """The single-run settling time of every estimate at one tolerance, from the log."""
+    est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
+    times = [settling_time(log["t"], est[:, j], truth[n], tol) for j, n in enumerate(names)]
+    return None if any(x is None for x in times) else max(times)
+
+
 def single(s, law_name=None):
-    sm = summarize_log(s, run(s, law_name))
+    log = run(s, law_name)
+    sm = summarize_log(s, log)
     names = list(sm["final_estimates"])
     return {"final": np.array([sm["final_estimates"][k] for k in names]),
-            "settled": [sm["settling_time_s"][k] for k in ("5%", "2%", "1%")],
-            "rms": sm["rms_tracking_error"], "stable": sm["stable"]}
+            "settled": [sm["settling_time_s"][k] for k in ("5%", "2%", "1%")]
+            + [settled_every(log, true_values(s), names, 0.10)],
+            "rms": sm["rms_tracking_error"], "stable": sm["stable"], "log": log}
 
 
 def assert_equal_runs(settings, res, law_name=None):
@@ -90,6 +100,7 @@ def test_batch_of_one_equals_the_single_run_path(example):
     s = base(example, 60.0)
     res = run_batch([s])
     one = single(s)
+    assert res["settled"].shape == (1, 4)
     assert np.array_equal(res["final"][0], one["final"])
     assert [float(x) for x in res["settled"][0]] == one["settled"]
     assert res["rms_tracking_error"][0] == one["rms"]
@@ -118,7 +129,7 @@ def test_noisy_runs_get_the_noise_they_get_alone(example):
         log = run(s)
         sm = summarize_log(s, log)
         assert np.array_equal(res["final"][i], [sm["final_estimates"][k] for k in NAMES[example]]), i
-        assert [None if math.isnan(x) else float(x) for x in res["settled"][i]] == \
+        assert [None if math.isnan(x) else float(x) for x in res["settled"][i][:3]] == \
             [sm["settling_time_s"][k] for k in ("5%", "2%", "1%")]
         half = log["t"] >= log["t"][-1] / 2.0
         true_err = (log["v"] - log["x_d"]) if example == "rov_speed" else \
@@ -128,10 +139,27 @@ def test_noisy_runs_get_the_noise_they_get_alone(example):
 
 
 def test_saturating_runs_freeze_adaptation_as_alone():
-    """Tight actuator limits: the command is clipped and adaptation frozen in the same samples."""
-    settings = [s.replace(limits=type(s.limits)(u_min=(-1.5,), u_max=(1.5,), rate_max=(1.0,)))
-                for s in random_runs("rov_speed", 3, 40.0, seed=11)]
-    assert_equal_runs(settings, run_batch(settings))
+    """Tight actuator limits: the command is clipped and adaptation frozen in the same samples; the
+    saturated-sample fraction and the time on a projection bound are those of the run alone."""
+    u_max, rate = 1.5, 1.0
+    settings = []
+    for s in random_runs("rov_speed", 3, 40.0, seed=11):
+        T0, a = s.initial_estimates["T"], s.adaptation       # a narrow box for T̂, so that it reaches a bound
+        settings.append(s.replace(limits=type(s.limits)(u_min=(-u_max,), u_max=(u_max,), rate_max=(rate,)),
+                                  adaptation=type(a)(**{**a.__dict__, "T_min": (0.9 * T0,), "T_max": (1.1 * T0,)})))
+    res = run_batch(settings)
+    assert_equal_runs(settings, res)
+    plant, ctrl, schedule, truth = build_batch(settings)
+    res0 = simulate_batch(plant, ctrl, schedule, 40.0, truth, bound_after_s=0.0)
+    for i, s in enumerate(settings):
+        log = run(s)
+        sat = (np.abs(log["u_c"][:, 0]) == u_max) | (np.abs(log["u_c"][:, 0] - log["u"][:, 0]) > rate * log["T_hat"][:, 0])
+        assert res["saturated_fraction"][i] == np.mean(sat) > 0.0, i
+        a = s.adaptation
+        est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
+        lo, hi = np.array(list(a.theta_min) + list(a.T_min)), np.array(list(a.theta_max) + list(a.T_max))
+        assert res0["bound_time_s"][i] == np.sum(((est <= lo) | (est >= hi)).any(axis=1)) * 0.1, i
+    assert np.count_nonzero(res0["bound_time_s"]) >= 2        # the count is exercised, not trivially 0
 
 
 def test_batch_plant_is_the_scalar_plant():

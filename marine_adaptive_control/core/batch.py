@@ -61,7 +61,8 @@ class BatchController:
     Build it with :meth:`from_controllers` from N single-run :class:`~.controller.SampledController`
     objects, which validates each run's settings exactly as the single-run path does.
 
-    After each :meth:`step`, ``failed`` (N,) marks runs whose law produced a non-finite command or
+    After each :meth:`step`, ``saturated`` (N,) marks runs whose command was clipped or rate-limited
+    (:meth:`~.protection.ActuatorLimits.apply`) and ``failed`` (N,) marks runs whose law produced a non-finite command or
     estimate in that sample (the single-run controller raises ``NonFiniteError`` there); their state is
     kept, and the caller ends those runs.
     """
@@ -96,6 +97,7 @@ class BatchController:
         self._started = False
         self._drive_prev = None
         self.failed = np.zeros(N, bool)
+        self.saturated = np.zeros(N, bool)
         self.last_reference = None
 
     @classmethod
@@ -205,6 +207,7 @@ class BatchController:
         u_c, w, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
         self._drive_prev = w
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
+        self.saturated = saturated
         stop = self.freeze & saturated                               # anti-windup
         thr = self.excitation_threshold
         if np.any(thr > 0.0):                                        # adapt only on an exciting reference
@@ -233,7 +236,8 @@ class BatchController:
 
 
 def simulate_batch(plant, controller: BatchController, schedule, duration: float, truth, *,
-                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6, noise=None) -> dict:
+                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6, noise=None,
+                   bound_after_s: float = 60.0) -> dict:
     """Run N sampled closed loops for ``duration`` seconds: :func:`~.runner.simulate` for a batch.
 
     Args:
@@ -250,12 +254,15 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             normal draws (samples, len(keys), N); sample k adds σ_j z[k, j] to quantity j (the single-run
             loop's ``rng.normal(0, σ)`` per sample and quantity, in that order, when z comes from the run's
             generator, see :func:`marine_adaptive_control.batch_runs.run_batch`).
+        bound_after_s: ``bound_time_s`` counts from this time on.
 
     Returns a dict of per-run arrays: ``final`` (N, 3) the estimates at the last sample (for a run that
     ended early, at its last sample); ``settled`` (N, len(tolerances)) the earliest time after which every
     estimate stays within the tolerance (:func:`~.runner.settling_time` of the worst estimate; NaN for
     never or unstable); ``rms_tracking_error`` (N,) the RMS of ṽ = v − v_d (velocity mode) or
     η̃ = η − η_d (position mode) of the **true** plant state over the second half (NaN if unstable);
+    ``bound_time_s`` (N,) the time from ``bound_after_s`` on during which some estimate sat on a projection
+    bound; ``saturated_fraction`` (N,) the fraction of samples with a clipped or rate-limited command;
     ``stable`` (N,) bool; ``samples`` (N,) samples run.
     """
     h = controller.h
@@ -270,6 +277,10 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     final = np.full((N, 3), np.nan)
     samples = np.full(N, steps + 1, dtype=np.int64)
     alive = np.ones(N, bool)
+    on_bound = np.zeros(N, dtype=np.int64)
+    saturated = np.zeros(N, dtype=np.int64)
+    lower = np.concatenate((controller.theta_lower, controller.T_lower[:, None]), axis=1)
+    upper = np.concatenate((controller.theta_upper, controller.T_upper[:, None]), axis=1)
     velocity = controller.mode == "velocity"
     angular = controller.angular
     sp_prev, sp_arr = None, None
@@ -287,6 +298,9 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
                 sp_prev, sp_arr = sp, np.full(N, sp[0])
             est = np.concatenate((controller.theta_hat, controller.T_hat[:, None]), axis=1)   # θ̂_k, T̂_k
             u_c, _, _ = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
+            saturated += controller.saturated & alive
+            if k * h >= bound_after_s:
+                on_bound += ((est <= lower) | (est >= upper)).any(axis=1) & alive
             dev = np.abs(est - truth)
             for j, thr in enumerate(thresholds):
                 last_bad[j][(dev > thr).any(axis=1)] = k
@@ -314,4 +328,4 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     rms = np.sqrt(np.mean(err * err, axis=1))
     rms[~alive] = np.nan
     return {"final": final, "settled": settled, "rms_tracking_error": rms, "stable": alive.copy(),
-            "samples": samples}
+            "samples": samples, "bound_time_s": on_bound * h, "saturated_fraction": saturated / samples}
