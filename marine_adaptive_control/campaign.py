@@ -223,6 +223,25 @@ def write_part(out, b, cols):
 
 # -- the cluster --------------------------------------------------------------------------------
 
+def _worker_version():
+    import marine_adaptive_control
+
+    return marine_adaptive_control.__version__
+
+
+def check_workers(client):
+    """A clear :class:`CampaignError` if a worker of the cluster lacks this package or has another version."""
+    try:
+        versions = client.run(_worker_version, on_error="return")
+    except Exception as exc:  # noqa: BLE001 - any failure to ask the workers is reported as such
+        raise CampaignError(f"cannot query the cluster's workers: {exc}") from None
+    bad = {w: (repr(v) if isinstance(v, Exception) else v) for w, v in versions.items() if v != __version__}
+    if bad:
+        client.close()
+        raise CampaignError(f"workers without marine_adaptive_control {__version__}: {bad}; install the same "
+                            "version on every worker host")
+
+
 def connect(args):
     """(client, cluster or None, worker count)."""
     from dask.distributed import Client, LocalCluster
@@ -232,6 +251,7 @@ def connect(args):
             client = Client(args.scheduler, timeout=args.connect_timeout)
         except (OSError, TimeoutError) as exc:
             raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
+        check_workers(client)
         workers = len(client.scheduler_info().get("workers", {})) or 1
         return client, None, workers
     import multiprocessing
@@ -282,7 +302,12 @@ def execute(args, definition, say):
         t0 = time.perf_counter()
         for fut in as_completed(futures):
             b = index[fut.key]
-            result = fut.result()
+            try:
+                result = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a worker's error ends the campaign, resumably
+                raise CampaignError(f"batch {b} (runs {_batch_runs(manifest, b)[0]}–{_batch_runs(manifest, b)[-1]}) "
+                                    f"failed: {type(exc).__name__}: {exc}; finished batches are kept, rerun to "
+                                    "resume") from None
             write_part(out, b, result["columns"])
             finished.add(b)
             manifest["done"] = sorted(finished)

@@ -226,3 +226,20 @@ def test_reproduce_from_campaign_argument_errors(tmp_path):
     assert r.returncode == 2 and "go together" in r.stderr
     r = run("reproduce", "--from-campaign", tmp_path, "--run", 0)
     assert r.returncode == 2 and "not a campaign folder" in r.stderr
+
+
+def test_workers_without_this_package_are_refused():
+    class Client:
+        closed = False
+
+        def run(self, fn, on_error):
+            return {"tcp://10.0.0.2:4000": ModuleNotFoundError("No module named 'marine_adaptive_control'"),
+                    "tcp://10.0.0.3:4000": fn()}
+
+        def close(self):
+            self.closed = True
+
+    client = Client()
+    with pytest.raises(campaign.CampaignError, match="10.0.0.2") as exc:
+        campaign.check_workers(client)
+    assert "10.0.0.3" not in str(exc.value) and client.closed
