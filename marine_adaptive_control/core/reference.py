@@ -59,13 +59,16 @@ class ReferenceModel:
         # z = [x, ẋ, ẍ, r, ṙ] per channel; ż = A z with ṙ constant over a sample.
         self._a = []
         self._Phi = []
+        done = {}   # channels with the same (ω, ζ) share one matrix exponential (many channels: a batch of runs)
         for w, z in zip(self.omega, self.zeta):
-            a2, a1, a0 = (2 * z + 1) * w, (2 * z + 1) * w * w, w ** 3
-            A = np.zeros((5, 5))
-            A[0, 1] = A[1, 2] = A[3, 4] = 1.0
-            A[2, :4] = [-a0, -a1, -a2, a0]
-            self._a.append((a0, a1, a2))
-            self._Phi.append(expm(A * self.h))
+            if (w, z) not in done:
+                a2, a1, a0 = (2 * z + 1) * w, (2 * z + 1) * w * w, w ** 3
+                A = np.zeros((5, 5))
+                A[0, 1] = A[1, 2] = A[3, 4] = 1.0
+                A[2, :4] = [-a0, -a1, -a2, a0]
+                done[(w, z)] = ((a0, a1, a2), expm(A * self.h))
+            self._a.append(done[(w, z)][0])
+            self._Phi.append(done[(w, z)][1])
         self._a = np.array(self._a)
         self._Phi = np.array(self._Phi)  # (n, 5, 5)
         self.z = np.zeros((self.n, 5))
