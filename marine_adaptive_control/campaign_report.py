@@ -85,7 +85,10 @@ def plot(table, definition, duration_s, out_dir) -> dict:
     ax.set_ylabel("fraction of runs")
     ax.set_title(f"{definition['example']}: {n} runs (never-settled and unstable runs stay below 1)")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="lower right")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="lower right")
+    else:
+        ax.text(0.5, 0.5, "no run settled", transform=ax.transAxes, ha="center")
     fig.tight_layout()
     paths = {"settling_cdf": out_dir / "settling_cdf.png"}
     fig.savefig(paths["settling_cdf"], dpi=120)
