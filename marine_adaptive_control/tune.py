@@ -27,8 +27,19 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .campaign import CONNECT_TIMEOUT_S, CampaignError, connect, resolve, run_campaign_batch
-from .campaign_space import CAMPAIGN_EXAMPLES, SENSOR_PROFILES, parse_range, run_settings
+from .campaign import (
+    CONNECT_TIMEOUT_S,
+    CampaignError,
+    connect,
+    resolve,
+    run_campaign_batch,
+)
+from .campaign_space import (
+    CAMPAIGN_EXAMPLES,
+    SENSOR_PROFILES,
+    parse_range,
+    run_settings,
+)
 from .settings import SettingsError, load_yaml, to_mapping
 
 UNSTABLE_PENALTY = 10.0
@@ -104,7 +115,7 @@ def evaluate(client, definition, gains, workers):
     chunks = [list(c) for c in np.array_split(runs, min(workers, len(runs))) if len(c)]
     chunks = [[int(k) for k in c] for c in chunks]
     results = client.gather(client.map(run_campaign_batch, [d] * len(chunks), chunks, pure=False))
-    return {k: sum((r["columns"][k] for r in results), []) for k in results[0]["columns"]}
+    return {k: [x for r in results for x in r["columns"][k]] for k in results[0]["columns"]}
 
 
 def main(argv=None):
