@@ -20,8 +20,8 @@ CONSOLE_SCRIPTS = [
     'recorder = marine_adaptive_control.nodes.recorder:main',
     'replay = marine_adaptive_control.nodes.replay:main',
     'recover = marine_adaptive_control.nodes.recover:main',
-    'campaign = marine_adaptive_control.campaign:main',
-    'tune = marine_adaptive_control.tune:main',
+    'campaign = marine_adaptive_control.cli.campaign:main',
+    'tune = marine_adaptive_control.cli.tune:main',
 ]
 
 

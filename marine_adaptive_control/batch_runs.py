@@ -17,15 +17,9 @@ from marine_sim.models.batch_plants import BatchScalarPlant
 
 from .core.batch import BATCH_VEHICLES, BatchController, simulate_batch
 from .core.errors import GainError
-from .core.vehicles import make_vehicle
-from .examples import (
-    TOLERANCES,
-    initial_estimates,
-    make_controller,
-    make_plant,
-    make_schedule,
-    true_values,
-)
+from .vehicles import make_vehicle
+from .analysis import TOLERANCES
+from .assembly import initial_estimates, make_controller, make_plant, make_schedule, true_values
 from .settings import SettingsError
 
 

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.vehicles import make_vehicle
-from .examples import true_values
+from .vehicles import make_vehicle
+from .assembly import true_values
 from .settings import SettingsError, from_mapping, to_mapping
 
 #: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.

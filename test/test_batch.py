@@ -15,11 +15,10 @@ import pytest
 
 from marine_adaptive_control.batch_runs import build_batch, run_batch
 from marine_adaptive_control.core.batch import simulate_batch
-from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.kinematics import wrap_angle
 from marine_adaptive_control.core.runner import rms, settling_time
 from marine_adaptive_control.examples import make_plant, run, summarize_log, true_values
-from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import config_dir
 from marine_adaptive_control.settings import SettingsError, load_yaml
 from marine_sim.models.batch_plants import BatchScalarPlant
 
@@ -194,7 +193,7 @@ def test_bad_batches_are_refused():
         build_batch([rov.replace(vehicle="vessel_3dof", example="vessel_velocity", true_values={},
                                  initial_estimates={}, reference=rov.reference.__class__(
                                      schedule_times=(0.0,), schedule_values=(0.0, 0.0, 0.0)))])
-    with pytest.raises(GainError, match="projection"):
+    with pytest.raises(SettingsError, match="projection"):
         build_batch([rov.replace(initial_estimates={"m": 1000.0})])
     with pytest.raises(SettingsError, match="same vehicle"):       # noise is shared by a batch's runs
         build_batch([rov, rov.replace(noise=rov.noise.__class__(v=0.01))])

@@ -1,7 +1,7 @@
 """The `campaign` command as a user runs it: local cluster, an existing Dask cluster, resuming, bad arguments.
 
 Runs the installed executable found through the ament index as `ros2 run` does (falls back to
-`python -m marine_adaptive_control.campaign` outside the dev.sh environment). Campaigns here are tiny (a few
+`python -m marine_adaptive_control.cli.campaign` outside the dev.sh environment). Campaigns here are tiny (a few
 runs of a few tens of seconds) so the suite stays fast on 2 cores.
 """
 
@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from ros_processes import Processes
 
-from marine_adaptive_control import campaign
+from marine_adaptive_control.cli import campaign
 from marine_adaptive_control.campaign_space import read_definition
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -6,7 +6,7 @@ import pytest
 from test_campaign import run
 
 from marine_adaptive_control.campaign_space import draw_run, make_definition
-from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import config_dir
 from marine_adaptive_control.settings import load_yaml
 
 

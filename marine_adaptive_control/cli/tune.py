@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
 from .campaign import (
     CONNECT_TIMEOUT_S,
     CampaignError,
@@ -34,13 +34,13 @@ from .campaign import (
     resolve,
     run_campaign_batch,
 )
-from .campaign_space import (
+from ..campaign_space import (
     CAMPAIGN_EXAMPLES,
     SENSOR_PROFILES,
     parse_range,
     run_settings,
 )
-from .settings import SettingsError, load_yaml, to_mapping
+from ..settings import SettingsError, load_yaml, to_mapping
 
 UNSTABLE_PENALTY = 10.0
 NEVER_FACTOR = 2.0

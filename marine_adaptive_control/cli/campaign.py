@@ -24,9 +24,9 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .campaign_report import SETTLED
-from .campaign_space import (
+from .. import __version__
+from ..campaign_report import SETTLED
+from ..campaign_space import (
     CAMPAIGN_EXAMPLES,
     SENSOR_PROFILES,
     definition_hash,
@@ -36,7 +36,7 @@ from .campaign_space import (
     settings_hash,
     write_definition,
 )
-from .settings import SettingsError, from_mapping, load_yaml, to_mapping
+from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
 
 MANIFEST = "manifest.json"
 MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
@@ -55,7 +55,7 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid", "cpu_s": CPU
     seconds the worker spent on the batch}``.
     """
-    from .batch_runs import run_batch
+    from ..batch_runs import run_batch
 
     cpu0 = time.process_time()
     settings = [run_settings(definition, k) for k in runs]
@@ -124,7 +124,7 @@ def build_parser():
 
 def resolve(args, stream="evaluation"):
     """(definition, base settings, config path) from the arguments; :class:`SettingsError` for anything wrong."""
-    from .batch_runs import check_batchable
+    from ..batch_runs import check_batchable
     from .reproduce import _set_dotted, config_dir
 
     path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
@@ -358,7 +358,7 @@ def main(argv=None):
               file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
-    from .campaign_report import plot, summarize
+    from ..campaign_report import plot, summarize
 
     out = Path(args.out)
     cols = collect(out, manifest)
