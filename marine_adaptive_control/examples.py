@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from marine_sim.sensors import make_suite
 from marine_sim.models import ROV_6DOF_DEFAULTS, VESSEL_3DOF_DEFAULTS, NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 from .core.controller import SampledController
 from .core.laws import CascadedLaw, Gains
@@ -112,10 +113,30 @@ def make_schedule(settings: RunSettings) -> SetpointSchedule:
     return SetpointSchedule(r.schedule_times, vals, r.repeat_period or None)
 
 
-def run(settings: RunSettings, law_name=None, progress=None):
-    """Run one closed loop; returns the :class:`~.core.runner.SampleLog`."""
+def make_sensors(settings: RunSettings, profile: str):
+    """The sensor suite of a named profile (``ideal``/``typical``/``harsh``) for the settings' vehicle.
+
+    ``ideal`` gives None (the paper's exact measurements, and the ``noise.*`` settings if any).
+    """
+    if profile in (None, "ideal"):
+        return None
+    return make_suite(settings.vehicle, profile, seed=settings.seed)
+
+
+def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
+    """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
+
+    ``sensors``: a profile name (see :func:`make_sensors`) or a sensor suite; None or ``"ideal"`` keeps
+    the ``noise.*`` white-noise settings (all zero in the shipped configs).
+    """
     plant = make_plant(settings)
     ctrl = make_controller(settings, law_name)
+    suite = make_sensors(settings, sensors) if sensors is None or isinstance(sensors, str) else sensors
+    if suite is not None:
+        if hasattr(suite, "reset"):
+            suite.reset()
+        return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, sensors=suite,
+                        progress=progress)
     noise = {k: getattr(settings.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(settings.seed)
     return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, noise_std=noise, rng=rng,
@@ -140,6 +161,7 @@ def summarize_log(settings: RunSettings, log) -> dict:
         every[label] = None if any(x is None for x in times) else max(times)
     half = t >= t[-1] / 2.0
     err = log["eta_tilde"] if settings.mode == "position" else log["error"]
+    err_true = true_tracking_error(veh, settings.mode, log)
     return {
         "completed": completed,
         "stable": completed and finite,
@@ -148,10 +170,20 @@ def summarize_log(settings: RunSettings, log) -> dict:
         "settling_time_per_estimate_s": per_param,
         "rms_tracking_error": rms(err[half]),
         "rms_tracking_error_name": "eta_tilde" if settings.mode == "position" else "v_tilde",
+        "rms_tracking_error_true": rms(err_true[half]),
         "rms_actuator_error": rms(log["u_tilde"][half]),
         "max_abs_u": float(np.max(np.abs(log["u"]))),
         "max_abs_u_c": float(np.max(np.abs(log["u_c"]))),
     }
+
+
+def true_tracking_error(vehicle, mode, log) -> np.ndarray:
+    """Tracking error (N, n) of the plant's true state (η − η_d or v − v_d); ``error`` in the log is
+    the controller's, computed from the measurements."""
+    if mode == "position":
+        kin = vehicle.kinematics
+        return np.array([kin.position_error(e, d) for e, d in zip(log["eta"], log["x_d"])]).reshape(len(log), -1)
+    return log["v"] - log["x_d"]
 
 
 def reference_bounds(settings: RunSettings) -> dict:
@@ -166,17 +198,22 @@ def reference_bounds(settings: RunSettings) -> dict:
             "max_rate": rate.tolist(), "max_second_derivative": acc.tolist()}
 
 
-def summarize(settings: RunSettings, progress=None) -> tuple:
-    """Run the adaptive law and the Remark 2/3 baseline; returns (summary dict, adaptive log, baseline log)."""
-    log = run(settings, progress=progress)
-    base_log = run(settings, law_name="negligible_actuator")
+def summarize(settings: RunSettings, progress=None, sensors=None) -> tuple:
+    """Run the adaptive law and the Remark 2/3 baseline, both under the same sensors (a profile name,
+    see :func:`make_sensors`); returns (summary dict, adaptive log, baseline log)."""
+    log = run(settings, progress=progress, sensors=sensors)
+    base_log = run(settings, law_name="negligible_actuator", sensors=sensors)
     main = summarize_log(settings, log)
     base = summarize_log(settings, base_log)
     ratio = (base["rms_tracking_error"] / main["rms_tracking_error"]
              if main["rms_tracking_error"] > 0 and math.isfinite(base["rms_tracking_error"]) else None)
+    ratio_true = (base["rms_tracking_error_true"] / main["rms_tracking_error_true"]
+                  if main["rms_tracking_error_true"] > 0 and math.isfinite(base["rms_tracking_error_true"])
+                  else None)
     summary = {
         "example": settings.example,
         "vehicle": settings.vehicle,
+        "sensors": sensors if isinstance(sensors, str) else getattr(sensors, "name", "ideal"),
         "mode": settings.mode,
         "true_values": true_values(settings),
         "initial_estimates": initial_estimates(settings),
@@ -187,9 +224,11 @@ def summarize(settings: RunSettings, progress=None) -> tuple:
                    "negligible_actuator (Remark 3)",
             "stable": base["stable"],
             "rms_tracking_error": base["rms_tracking_error"],
+            "rms_tracking_error_true": base["rms_tracking_error_true"],
             "rms_actuator_error": base["rms_actuator_error"],
             "final_estimates": base["final_estimates"],
             "rms_tracking_error_ratio_baseline_over_adaptive": ratio,
+            "rms_tracking_error_true_ratio_baseline_over_adaptive": ratio_true,
         },
     }
     return summary, log, base_log

@@ -105,6 +105,8 @@ def main(argv=None):
     parser.add_argument("--rate", type=float, help="controller rate [Hz] (default 10)")
     parser.add_argument("--no-hold-compensation", action="store_true",
                         help="use the plain zero-order-hold law (shows the T̂ bias the correction removes)")
+    parser.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default="ideal",
+                        help="sensor profile (rates, noise, bias; docs/sensors.md); default: ideal (the paper)")
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="print only the summary path")
@@ -134,7 +136,7 @@ def main(argv=None):
             print(f"[reproduce]   adaptive run {pct:3d} %", flush=True)
 
     try:
-        summary, log, base_log = summarize(settings, progress=progress)
+        summary, log, base_log = summarize(settings, progress=progress, sensors=args.sensors)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2

@@ -21,6 +21,7 @@ import numpy as np
 
 from . import validation
 from .errors import GainError, NonFiniteError
+from .estimation import ModelAcceleration
 from .laws import CascadedLaw, LawOutput
 from .protection import ActuatorLimits, ParameterBounds, projected_step
 from .reference import ReferenceModel
@@ -44,6 +45,8 @@ class SampledController:
             disturbances, so its estimates are frozen there instead of drifting (0: off).
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
+    ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
+    (:class:`~.estimation.ModelAcceleration` by default).
     """
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
@@ -77,6 +80,7 @@ class SampledController:
         self._started = False
         self._drive_prev = None
         self.last_reference = None
+        self.acceleration = ModelAcceleration(veh)   # used when step() gets v_dot=None
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -99,8 +103,10 @@ class SampledController:
         n, p = law.vehicle.n, law.vehicle.p
         eta = validation.vector(eta, n, "eta")
         v = validation.vector(v, n, "v")
-        v_dot = validation.vector(v_dot, n, "v_dot")
         u = validation.vector(u, p, "u")
+        if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
+            v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
+        v_dot = validation.vector(v_dot, n, "v_dot")
         setpoint = validation.vector(setpoint, n, "setpoint")
         if not self._started:
             self.reset_reference(v if law.mode == "velocity" else eta)

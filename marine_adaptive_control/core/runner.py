@@ -65,7 +65,8 @@ def log_shapes(n: int, p: int, q: int) -> dict:
 
 
 def simulate(plant, controller: SampledController, schedule, duration: float, x0=None, *,
-             noise_std=None, rng=None, progress=None, diverge_at: float = 1e6, disturbance=None) -> SampleLog:
+             noise_std=None, rng=None, sensors=None, progress=None, diverge_at: float = 1e6,
+             disturbance=None) -> SampleLog:
     """Run the sampled closed loop for ``duration`` seconds.
 
     Args:
@@ -76,6 +77,13 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         x0: initial plant state, default ``plant.initial_state()``.
         noise_std: optional dict ``{"v": σ, "v_dot": σ, "eta": σ, "u": σ}`` of white measurement noise.
         rng: ``numpy.random.Generator`` for the noise.
+        sensors: optional sensor suite (duck-typed, e.g. ``marine_sim.sensors.SensorSuite``) instead of
+            ``noise_std``: ``needed_instants(t0, t1, reads) -> [(s, {quantity: index})]``,
+            ``sample(quantity, index, value)`` and ``read(t, η, v, v̇, u) -> (η, v, v̇ or None, u)``. The
+            plant is evaluated at each needed sensor instant inside the hold interval (the interval is
+            split there), so each quantity is measured at its own rate, with its own noise, bias and
+            delay. A ``None`` v̇ (no acceleration sensor) is passed on to the controller, which then
+            estimates v̇ itself (:mod:`.estimation`).
         progress: optional callable ``(fraction_done)`` called about 20 times.
         diverge_at: stop early (the log ends there) when |state| exceeds this: the loop went unstable.
         disturbance: optional t → τ_ext (n,), held over each sample (``plant.set_disturbance``).
@@ -88,11 +96,18 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
     noise_std = {k: float(s) for k, s in (noise_std or {}).items() if s}
     if noise_std and rng is None:
         rng = np.random.default_rng(0)
+    if sensors is not None and noise_std:
+        raise ValueError("give either sensors or noise_std, not both")
+    ahead = _read_horizon(sensors, h) if sensors is not None else 0
     every = max(1, steps // 20)
     for k in range(steps + 1):
         t = k * h
         eta, v, v_dot, u = plant.measure(x)
-        if noise_std:
+        if sensors is not None:
+            if k == 0:
+                _take_samples(sensors, -1.0, 0.0, [0.0], x, plant, 0.0)
+            eta_m, v_m, v_dot_m, u_m = sensors.read(t, eta, v, v_dot, u)
+        elif noise_std:
             meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
             for key, s in noise_std.items():
                 meas[key] = meas[key] + rng.normal(0.0, s, meas[key].shape)
@@ -112,10 +127,37 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
             break
         if disturbance is not None:
             plant.set_disturbance(disturbance(t))
-        x = plant.propagate(x, out.u_c, h)
+        if sensors is None:
+            x = plant.propagate(x, out.u_c, h)
+        else:
+            reads = [(k + 1 + j) * h for j in range(ahead)]
+            x = _take_samples(sensors, t, t + h, reads, x, plant, out.u_c)
         if not np.all(np.isfinite(x)) or np.abs(x).max() > diverge_at:
             break
     return log
+
+
+def _read_horizon(sensors, h) -> int:
+    """How many future controller reads can see a sample taken in the current hold interval."""
+    span = 0.0
+    for ch in getattr(sensors, "channels", {}).values():
+        span = max(span, getattr(ch, "delay_s", 0.0) + (getattr(ch, "period", None) or 0.0))
+    return int(math.ceil(span / h)) + 2
+
+
+def _take_samples(sensors, t0, t1, reads, x, plant, u_c):
+    """Integrate from t0 to t1 (u_c held), stopping at each sensor instant in (t0, t1] to sample it."""
+    t = max(t0, 0.0)
+    for s, due in sensors.needed_instants(t0, t1, reads):
+        if s > t + 1e-12:
+            x = plant.propagate(x, u_c, s - t)
+            t = s
+        meas = dict(zip(("eta", "v", "v_dot", "u"), plant.measure(x)))
+        for q, i in due.items():
+            sensors.sample(q, i, meas[q])
+    if t1 > t + 1e-12:
+        x = plant.propagate(x, u_c, t1 - t)
+    return x
 
 
 def settling_time(t, estimate, true_value, tol: float):
