@@ -127,7 +127,8 @@ def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
     """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
 
     ``sensors``: a profile name (see :func:`make_sensors`) or a sensor suite; None or ``"ideal"`` keeps
-    the ``noise.*`` white-noise settings (all zero in the shipped configs).
+    the ``noise.*`` white-noise settings (all zero in the shipped configs) and the paper's law. With a
+    suite the controller adapts on desired-trajectory regressors (``adaptation_regressor="desired"``).
     """
     plant = make_plant(settings)
     ctrl = make_controller(settings, law_name)
@@ -135,6 +136,9 @@ def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
     if suite is not None:
         if hasattr(suite, "reset"):
             suite.reset()
+        # real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise
+        # (docs/noise.md); the ideal profile keeps the paper's law exactly
+        ctrl.adaptation_regressor = "desired"
         return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, sensors=suite,
                         progress=progress)
     noise = {k: getattr(settings.noise, k) for k in ("v", "v_dot", "eta", "u")}

@@ -21,10 +21,13 @@ import numpy as np
 
 from . import validation
 from .errors import GainError, NonFiniteError
-from .estimation import ModelAcceleration
+from .estimation import ModelAcceleration, desired_compensation_rates
 from .laws import CascadedLaw, LawOutput
 from .protection import ActuatorLimits, ParameterBounds, projected_step
 from .reference import ReferenceModel
+
+
+ADAPTATION_REGRESSORS = ("measured", "desired")
 
 
 class SampledController:
@@ -44,13 +47,19 @@ class SampledController:
             second-derivative bounds. A vehicle holding a constant set-point learns nothing from it but
             disturbances, so its estimates are frozen there instead of drifting (0: off).
 
+        adaptation_regressor: ``"measured"`` (the paper: Φ and u̇_d of the measured state in (21)–(22),
+            (35)–(36)) or ``"desired"``: regressors of the desired trajectory, uncorrelated with the
+            measurement noise in the errors they multiply (:func:`~.estimation.desired_compensation_rates`,
+            docs/noise.md).
+
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
     (:class:`~.estimation.ModelAcceleration` by default).
     """
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
-                 freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0):
+                 freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0,
+                 adaptation_regressor="measured"):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
@@ -81,6 +90,9 @@ class SampledController:
         self._drive_prev = None
         self.last_reference = None
         self.acceleration = ModelAcceleration(veh)   # used when step() gets v_dot=None
+        if adaptation_regressor not in ADAPTATION_REGRESSORS:
+            raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, got {adaptation_regressor!r}")
+        self.adaptation_regressor = adaptation_regressor
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -116,6 +128,8 @@ class SampledController:
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, drive_prev=self._drive_prev,
                            checked=True)
         self._drive_prev = out.drive
+        if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
+            out.theta_dot, out.T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out)
         out.u_c, self.saturated = self.limits.apply(out.u_c, u, self.T_hat)
         self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
         if self.adaptation_frozen:                                  # anti-windup: no learning while saturated

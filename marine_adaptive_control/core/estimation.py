@@ -57,3 +57,52 @@ class ModelAcceleration:
         if not np.all(np.isfinite(a)):
             raise NonFiniteError("the model-based acceleration estimate is not finite")
         return a
+
+
+def desired_state(law, ref):
+    """(η_d, v_d, v̇_d) (n,) each of the desired trajectory ``ref`` in the law's coordinates.
+
+    Velocity mode: ref = (v_d, v̇_d, v̈_d), η_d is unused (zeros). Position mode: ref = (η_d, η̇_d, η̈_d, η⃛_d),
+    v_d = J⁻¹(η_d)η̇_d and v̇_d = J⁻¹(η_d)(η̈_d − J̇ v_d) from (2).
+    """
+    if law.mode == "velocity":
+        return np.zeros_like(ref[0]), ref[0], ref[1]
+    kin = law.vehicle.kinematics
+    eta_d, eta_d_dot, eta_d_ddot = ref[0], ref[1], ref[2]
+    J_inv = kin.J_inv(eta_d)
+    v_d = J_inv @ eta_d_dot
+    v_d_dot = J_inv @ (eta_d_ddot - kin.J_dot(eta_d, eta_d_dot) @ v_d)
+    return eta_d, v_d, v_d_dot
+
+
+def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out):
+    """Adaptation rates with regressors built from the desired trajectory (errors-in-variables fix).
+
+    The paper's (21)/(35) use Φ(v̇_r, v_r, v, η) and (22)/(36) use u̇_d, all evaluated on the *measured*
+    state, and multiply them by errors (ṽ or s, and ũ) computed from the *same* noisy samples, so the
+    mean of each product carries a noise-correlation term (docs/noise.md). Here the regressors are
+    the ones of the desired trajectory (Sadegh & Horowitz's desired compensation): Φ_d = Φ(v̇_d, v_d,
+    v_d, η_d) and the feed-forward rate u̇_d,ff = B⁺ Φ̇_d θ̂ (u̇_d at the desired state, where s = 0):
+
+        θ̂̇ = −Γ Φ_dᵀ e,   e = ṽ or J⁻¹(η)s          (21)/(35) with Φ → Φ_d
+        T̂̇_i = −α_i ũ_i u̇_d,ff,i                      (22)/(36) with u̇_d → u̇_d,ff
+
+    Both regressors are noise-free, so the products are unbiased. Φ − Φ_d and u̇_d − u̇_d,ff vanish with
+    the tracking errors, so at convergence the rates equal the paper's.
+
+    Args: law (:class:`~.laws.CascadedLaw`); theta_hat (q,), T_hat (p,), eta (n,), u (p,); ref: the
+    reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements.
+    Returns (theta_dot (q,), T_dot (p,)).
+    """
+    if not law.adaptive:
+        return out.theta_dot, out.T_dot
+    g, veh = law.gains, law.vehicle
+    eta_d, v_d, v_d_dot = desired_state(law, ref)
+    phi_d = veh.regressor.phi(v_d_dot, v_d, v_d, eta_d)
+    e = out.error if law.mode == "velocity" else veh.kinematics.J_inv(eta) @ out.error
+    theta_dot = -g.Gamma @ (phi_d.T @ e)
+    if not law.actuator_model:
+        return theta_dot, out.T_dot
+    at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
+    T_dot = -g.alpha * out.u_tilde * at_desired.u_d_dot
+    return theta_dot, T_dot
