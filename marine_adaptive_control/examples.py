@@ -13,6 +13,7 @@ import numpy as np
 from marine_sim.sensors import make_suite
 from marine_sim.models import ROV_6DOF_DEFAULTS, VESSEL_3DOF_DEFAULTS, NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 from .core.controller import SampledController
+from .core.estimation import ProductFilter
 from .core.laws import CascadedLaw, Gains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -27,6 +28,8 @@ PLANT_DEFAULTS = {
     "vessel_3dof": VESSEL_3DOF_DEFAULTS,
     "rov_6dof": ROV_6DOF_DEFAULTS,
 }
+#: τ [s] of the adaptation-product filter used with real sensors (docs/noise.md)
+ADAPTATION_FILTER_S = 3.0
 TOLERANCES = (("5%", 0.05), ("2%", 0.02), ("1%", 0.01))
 
 
@@ -139,6 +142,7 @@ def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
         # real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise
         # (docs/noise.md); the ideal profile keeps the paper's law exactly
         ctrl.adaptation_regressor = "desired"
+        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
         return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, sensors=suite,
                         progress=progress)
     noise = {k: getattr(settings.noise, k) for k in ("v", "v_dot", "eta", "u")}

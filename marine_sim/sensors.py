@@ -188,6 +188,14 @@ class SensorSuite:
                     due.setdefault(round(s, 9), {})[q] = i
         return [(s, due[s]) for s in sorted(due)]
 
+    def ages(self, t: float) -> dict:
+        """Quantity → age [s] at time t of the sample a reader sees (t − its sampling instant; 0 when
+        sampled on read). A consumer aligns the held samples to t with it (delay and hold)."""
+        out = {}
+        for q, ch in self.channels.items():
+            out[q] = 0.0 if ch.rate_hz is None else max(0.0, t - ch.instant(ch.index_at(t)))
+        return out
+
     def read(self, t: float, eta, v, v_dot, u):
         """The measurements a reader sees at time t: (η, v, v̇ or None, u or None).
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from . import validation
 from .errors import GainError, NonFiniteError
-from .estimation import ModelAcceleration, desired_compensation_rates
+from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates
 from .laws import CascadedLaw, LawOutput
 from .protection import ActuatorLimits, ParameterBounds, projected_step
 from .reference import ReferenceModel
@@ -93,6 +93,7 @@ class SampledController:
         if adaptation_regressor not in ADAPTATION_REGRESSORS:
             raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, got {adaptation_regressor!r}")
         self.adaptation_regressor = adaptation_regressor
+        self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -129,7 +130,8 @@ class SampledController:
                            checked=True)
         self._drive_prev = out.drive
         if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
-            out.theta_dot, out.T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out)
+            out.theta_dot, out.T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out,
+                                                                  self.adaptation_filter)
         out.u_c, self.saturated = self.limits.apply(out.u_c, u, self.T_hat)
         self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
         if self.adaptation_frozen:                                  # anti-windup: no learning while saturated

@@ -75,7 +75,26 @@ def desired_state(law, ref):
     return eta_d, v_d, v_d_dot
 
 
-def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out):
+class ProductFilter:
+    """First-order low-pass of both factors of each adaptation product (same filter on error and regressor).
+
+    y_k = y_{k−1} + β (x_k − y_{k−1}), β = 1 − e^{−h/τ}. The white measurement noise in the error is cut
+    to a bandwidth 1/τ (variance × ≈ h/(2τ)) while the slowly varying regressor passes; filtering both
+    factors alike keeps the equilibrium (a constant θ̃ gives F[e] ≈ G F[Φ] θ̃ as before). τ = 0: off.
+    """
+
+    def __init__(self, h: float, tau: float):
+        self.beta = 1.0 if tau <= 0.0 else -np.expm1(-h / tau)
+        self.state = {}
+
+    def __call__(self, key, x):
+        y = self.state.get(key)
+        y = np.array(x, float) if y is None else y + self.beta * (x - y)
+        self.state[key] = y
+        return y
+
+
+def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=None):
     """Adaptation rates with regressors built from the desired trajectory (errors-in-variables fix).
 
     The paper's (21)/(35) use Φ(v̇_r, v_r, v, η) and (22)/(36) use u̇_d, all evaluated on the *measured*
@@ -100,9 +119,34 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out):
     eta_d, v_d, v_d_dot = desired_state(law, ref)
     phi_d = veh.regressor.phi(v_d_dot, v_d, v_d, eta_d)
     e = out.error if law.mode == "velocity" else veh.kinematics.J_inv(eta) @ out.error
-    theta_dot = -g.Gamma @ (phi_d.T @ e)
+    f = filt if filt is not None else (lambda key, x: x)
+    theta_dot = -g.Gamma @ (f("phi", phi_d).T @ f("e", e))
     if not law.actuator_model:
         return theta_dot, out.T_dot
     at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
-    T_dot = -g.alpha * out.u_tilde * at_desired.u_d_dot
+    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * f("u_d_dot", at_desired.u_d_dot)
     return theta_dot, T_dot
+
+
+def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
+    """Predict held or delayed samples forward to the current instant along the model (first order).
+
+    A sample of age τ (taken τ seconds ago: sample-and-hold at a lower rate than the controller's, plus
+    transport delay) is advanced by τ times its rate of change:
+
+        η ← η + τ_η J(η) v,   v ← v + τ_v v̇,   u ← u + τ_u (u_c,prev − u)/T̂     (2), (1), (3)
+
+    with v̇ the measured acceleration or, without one, the controller's own estimate
+    (``controller.acceleration``). Without this the law sees v late by the mean age (0.05 s for a 8 Hz
+    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s]; shapes (n,)/(p,).
+    Returns the aligned (η, v, v̇ or None, u).
+    """
+    tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    if tau_v > 0.0:
+        a = v_dot if v_dot is not None else controller.acceleration.estimate(controller.theta_hat, eta, v, u)
+        v = v + tau_v * a
+    if tau_eta > 0.0:
+        eta = eta + tau_eta * (controller.law.vehicle.kinematics.J(eta) @ v)
+    if tau_u > 0.0 and u_c_prev is not None:
+        u = u + tau_u * (np.asarray(u_c_prev, float) - u) / controller.T_hat
+    return eta, v, v_dot, u

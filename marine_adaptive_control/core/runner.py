@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from .controller import SampledController
+from .estimation import align_to_now
 
 
 class SampleLog:
@@ -65,7 +66,7 @@ def log_shapes(n: int, p: int, q: int) -> dict:
 
 
 def simulate(plant, controller: SampledController, schedule, duration: float, x0=None, *,
-             noise_std=None, rng=None, sensors=None, progress=None, diverge_at: float = 1e6,
+             noise_std=None, rng=None, sensors=None, align=True, progress=None, diverge_at: float = 1e6,
              disturbance=None) -> SampleLog:
     """Run the sampled closed loop for ``duration`` seconds.
 
@@ -84,6 +85,8 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
             split there), so each quantity is measured at its own rate, with its own noise, bias and
             delay. A ``None`` v̇ (no acceleration sensor) is passed on to the controller, which then
             estimates v̇ itself (:mod:`.estimation`).
+        align: with ``sensors``, predict each held/delayed sample to the read instant by its age
+            (``sensors.ages(t)``, :func:`~.estimation.align_to_now`).
         progress: optional callable ``(fraction_done)`` called about 20 times.
         diverge_at: stop early (the log ends there) when |state| exceeds this: the loop went unstable.
         disturbance: optional t → τ_ext (n,), held over each sample (``plant.set_disturbance``).
@@ -99,6 +102,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
     if sensors is not None and noise_std:
         raise ValueError("give either sensors or noise_std, not both")
     ahead = _read_horizon(sensors, h) if sensors is not None else 0
+    u_c_prev = None
     every = max(1, steps // 20)
     for k in range(steps + 1):
         t = k * h
@@ -107,6 +111,9 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
             if k == 0:
                 _take_samples(sensors, -1.0, 0.0, [0.0], x, plant, 0.0)
             eta_m, v_m, v_dot_m, u_m = sensors.read(t, eta, v, v_dot, u)
+            if align and hasattr(sensors, "ages"):   # held / delayed samples predicted to t
+                eta_m, v_m, v_dot_m, u_m = align_to_now(controller, eta_m, v_m, v_dot_m, u_m, sensors.ages(t),
+                                                        u_c_prev)
         elif noise_std:
             meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
             for key, s in noise_std.items():
@@ -117,6 +124,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         sp = schedule(t)
         theta_hat, T_hat = controller.theta_hat, controller.T_hat
         out = controller.step(eta_m, v_m, v_dot_m, u_m, sp)
+        u_c_prev = out.u_c
         ref = controller.last_reference
         log.append(t=t, eta=eta, v=v, v_dot=v_dot, u=u, u_c=out.u_c, u_d=out.u_d, u_tilde=out.u_tilde,
                    error=out.error, eta_tilde=out.eta_tilde, x_d=ref[0], x_d_dot=ref[1], setpoint=sp,
