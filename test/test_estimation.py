@@ -1,0 +1,87 @@
+"""Acceleration-free operation and the noise-decorrelated adaptation (core.estimation), offline."""
+
+import numpy as np
+import pytest
+
+from marine_adaptive_control import examples
+from marine_adaptive_control.core.estimation import ModelAcceleration, align_to_now, desired_compensation_rates
+from marine_adaptive_control.core.runner import simulate
+from marine_adaptive_control.core.vehicles import make_vehicle
+from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import load_yaml
+from marine_sim.models import VESSEL_3DOF_DEFAULTS, Vessel3DOFPlant
+from marine_sim.sensors import Channel, SensorSuite
+
+
+def settings(example, **changes):
+    s = load_yaml(config_dir() / f"{example}.yaml")
+    return s.replace(**changes) if changes else s
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_model_acceleration_is_the_plant_acceleration_along_a_noise_free_run(example):
+    s = settings(example, duration_s=30.0)
+    log = examples.run(s)
+    veh = make_vehicle(s.vehicle)
+    truth = examples.true_values(s)
+    theta = np.array([truth[k] for k in veh.parameter_names])
+    est = ModelAcceleration(veh)
+    got = np.array([est.estimate(theta, e, v, u) for e, v, u in zip(log["eta"], log["v"], log["u"])])
+    np.testing.assert_allclose(got, log["v_dot"], rtol=0, atol=1e-12 * max(1.0, np.abs(log["v_dot"]).max()))
+    assert est.lag_s == 0.0
+
+
+def test_model_acceleration_matches_the_3dof_vessel_with_coupled_inertia():
+    plant = Vessel3DOFPlant(**VESSEL_3DOF_DEFAULTS)
+    veh = make_vehicle("vessel_3dof")
+    theta = np.array([VESSEL_3DOF_DEFAULTS[k] for k in veh.parameter_names])
+    rng = np.random.default_rng(1)
+    est = ModelAcceleration(veh)
+    for _ in range(20):
+        x = rng.normal(size=plant.state_size)
+        eta, v, v_dot, u = plant.measure(x)
+        np.testing.assert_allclose(est.estimate(theta, eta, v, u), v_dot, atol=1e-12)
+        np.testing.assert_allclose(est.mass_matrix(theta, v, eta), plant.M, atol=1e-14)
+
+
+def test_controller_without_accel_sensor_converges_like_with_one():
+    # noise-free sensors sampled on read, but no v̇ channel: the controller estimates v̇ itself
+    s = settings("ship_heading")
+    suite = SensorSuite([Channel("eta"), Channel("v"), Channel("u")], name="no-accel")
+    log = simulate(examples.make_plant(s), examples.make_controller(s), examples.make_schedule(s), s.duration_s,
+                   sensors=suite)          # the paper's law, v̇ from ModelAcceleration
+    summary = examples.summarize_log(s, log)
+    assert summary["settling_time_s"]["2%"] is not None and summary["settling_time_s"]["2%"] <= 50.0
+    for name, val in summary["final_estimates"].items():
+        assert abs(val / examples.true_values(s)[name] - 1.0) < 0.01, (name, val)
+
+
+def test_align_to_now_predicts_a_held_sample_exactly_for_constant_acceleration():
+    s = settings("rov_speed")
+    ctrl = examples.make_controller(s)
+    v_then, a, tau = np.array([0.7]), np.array([0.4]), 0.075
+    eta, v, v_dot, u = align_to_now(ctrl, np.zeros(1), v_then, a, np.array([1.0]), {"v": tau, "eta": 0.0, "u": 0.0})
+    assert v[0] == pytest.approx(0.7 + 0.4 * tau, abs=1e-15)
+    np.testing.assert_array_equal(u, [1.0])
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_desired_regressors_equal_the_paper_rates_on_the_desired_trajectory(example):
+    s = settings(example)
+    ctrl = examples.make_controller(s)
+    law = ctrl.law
+    ctrl.reset_reference(np.zeros(1))
+    for _ in range(57):                      # move the reference model to a moving point
+        ctrl.reference.advance(np.array([0.3 if example == "ship_heading" else 1.2]))
+    ref = ctrl.reference.outputs()
+    from marine_adaptive_control.core.estimation import desired_state
+    eta_d, v_d, v_d_dot = desired_state(law, ref)
+    theta, T = ctrl.theta_hat, ctrl.T_hat
+    u = np.array([0.3])
+    eta = eta_d if law.mode == "position" else np.zeros(1)
+    # off the trajectory by a small error: the rates differ only by terms of that error's order
+    out = law.evaluate(theta, T, eta, v_d, v_d_dot, u, ref, checked=True)
+    th_dot, T_dot = desired_compensation_rates(law, theta, T, eta, u, ref, out)
+    np.testing.assert_allclose(th_dot, out.theta_dot, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(T_dot, out.T_dot, rtol=1e-12, atol=1e-15)
+    assert np.any(T_dot != 0.0)

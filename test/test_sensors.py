@@ -1,0 +1,120 @@
+"""Sensor models (marine_sim.sensors): rates, noise σ, bias, delay, seeds, covariances, profiles."""
+
+import numpy as np
+import pytest
+
+from marine_sim.sensors import HARSH_FACTOR, TYPICAL, Channel, SensorError, SensorSuite, make_suite
+
+
+def _record(suite, quantity, signal, t_end, reads_dt):
+    """Sample a channel at every instant up to t_end from signal(t); read every reads_dt."""
+    ch = suite.channels[quantity]
+    i = 0
+    while ch.instant(i) <= t_end + 1e-12:
+        suite.sample(quantity, i, signal(ch.instant(i)))
+        i += 1
+    times = np.arange(0.0, t_end, reads_dt)
+    zero = np.zeros(1)
+    vals = []
+    for t in times:
+        args = {q: zero for q in ("eta", "v", "v_dot", "u")}
+        out = dict(zip(("eta", "v", "v_dot", "u"), suite.read(t, **args)))
+        vals.append(out[quantity][0])
+    return times, np.array(vals)
+
+
+def test_sample_and_hold_at_own_rate_with_delay():
+    # noise-free 8 Hz channel of the ramp x(t) = t, delay 0.03 s, read at 100 Hz
+    suite = SensorSuite([Channel("v", rate_hz=8.0, delay_s=0.03)])
+    t, y = _record(suite, "v", lambda s: np.array([s]), 3.0, 0.01)
+    expect = np.maximum(0.0, np.floor((t - 0.03) * 8.0 + 1e-9) / 8.0)
+    np.testing.assert_allclose(y, expect, atol=1e-12)
+    # the value changes only at sample instants + delay
+    changes = t[1:][np.diff(y) != 0]
+    np.testing.assert_allclose((changes - 0.03) * 8.0 % 1.0, 0.0, atol=0.08 + 1e-9)
+    assert len(changes) == 23            # 8 Hz over (0.03, 3) s
+    ages = suite.ages(1.0)
+    assert ages["v"] == pytest.approx(1.0 - 0.875)
+
+
+def test_noise_sigma_bias_and_whiteness():
+    sigma, bias = 0.02, 0.005
+    suite = SensorSuite([Channel("u", rate_hz=20.0, sigma=sigma, bias=bias)], seed=7)
+    y = np.array([suite.sample("u", i, np.zeros(1))[0] for i in range(20000)])
+    assert abs(y.mean() - bias) < 4 * sigma / np.sqrt(y.size)
+    assert abs(y.std() / sigma - 1.0) < 0.03
+    r1 = np.corrcoef(y[:-1], y[1:])[0, 1]
+    assert abs(r1) < 4 / np.sqrt(y.size)
+
+
+def test_seed_reproducible_and_random_access():
+    a = SensorSuite([Channel("v", 50.0, 0.01)], seed=3)
+    b = SensorSuite([Channel("v", 50.0, 0.01)], seed=3)
+    c = SensorSuite([Channel("v", 50.0, 0.01)], seed=4)
+    ya = [a.sample("v", i, np.zeros(1))[0] for i in range(3000)]
+    # b takes only every 7th sample: the same values for the same indices
+    yb = {i: b.sample("v", i, np.zeros(1))[0] for i in range(0, 3000, 7)}
+    assert all(ya[i] == yb[i] for i in yb)
+    yc = [c.sample("v", i, np.zeros(1))[0] for i in range(3000)]
+    assert not np.allclose(ya, yc)
+    a.reset()
+    assert a.sample("v", 5, np.zeros(1))[0] == ya[5]
+
+
+def test_channels_are_independent():
+    s = SensorSuite([Channel("v", 50.0, 1.0), Channel("u", 50.0, 1.0)], seed=0)
+    nv = np.array([s.sample("v", i, np.zeros(1))[0] for i in range(5000)])
+    nu = np.array([s.sample("u", i, np.zeros(1))[0] for i in range(5000)])
+    assert abs(np.corrcoef(nv, nu)[0, 1]) < 4 / np.sqrt(5000)
+
+
+def test_covariance_from_sigma():
+    s = SensorSuite([Channel("v", 8.0, [0.01, 0.02, 0.03])])
+    np.testing.assert_allclose(s.covariance("v", 3), np.diag([1e-4, 4e-4, 9e-4]))
+    with pytest.raises(SensorError):
+        s.covariance("v_dot", 3)
+
+
+def test_unmeasured_quantity_reads_none_and_unsampled_read_is_an_error():
+    s = make_suite("nomoto_ship", "typical")
+    assert not s.measures("v_dot")
+    for q in ("eta", "v", "u"):
+        s.sample(q, 0, np.zeros(1))
+    eta, v, v_dot, u = s.read(0.0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    assert v_dot is None
+    assert abs(v[0] - TYPICAL["nomoto_ship"]["v"][2]) < 5 * TYPICAL["nomoto_ship"]["v"][1]   # bias + noise
+    with pytest.raises(SensorError, match="not taken"):
+        s.read(0.5, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+
+
+def test_profiles_meet_the_issue_floor_and_harsh_is_three_times():
+    rov, ship = make_suite("rov_surge", "typical"), make_suite("nomoto_ship", "typical")
+    v, a, u = rov.channels["v"], rov.channels["v_dot"], rov.channels["u"]
+    assert (v.rate_hz, v.sigma) == (8.0, 0.01) and (a.rate_hz, a.sigma) == (100.0, 0.05)
+    assert (u.rate_hz, u.sigma) == (20.0, 0.02)
+    h, r, d = ship.channels["eta"], ship.channels["v"], ship.channels["u"]
+    assert (h.rate_hz, h.sigma) == (10.0, 0.005) and (r.rate_hz, r.sigma, r.bias) == (50.0, 0.002, 0.0005)
+    assert (d.rate_hz, d.sigma) == (20.0, 0.002) and "v_dot" not in ship.channels
+    harsh = make_suite("nomoto_ship", "harsh")
+    for q, ch in ship.channels.items():
+        assert harsh.channels[q].sigma == pytest.approx(HARSH_FACTOR * ch.sigma)
+        assert harsh.channels[q].bias == pytest.approx(HARSH_FACTOR * ch.bias)
+        assert harsh.channels[q].rate_hz == ch.rate_hz
+    assert make_suite("rov_surge", "ideal").ideal
+    for q, ch in list(rov.channels.items()) + list(ship.channels.items()):
+        assert ch.source, q
+
+
+@pytest.mark.parametrize("bad", [dict(quantity="speed"), dict(quantity="v", rate_hz=0.0),
+                                 dict(quantity="v", sigma=-1.0), dict(quantity="v", delay_s=-0.1),
+                                 dict(quantity="v", bias=float("nan"))])
+def test_bad_channel_is_a_clear_error(bad):
+    with pytest.raises(SensorError):
+        Channel(**bad)
+
+
+def test_unknown_profile_or_vehicle():
+    with pytest.raises(SensorError, match="unknown sensor profile"):
+        make_suite("rov_surge", "awful")
+    with pytest.raises(SensorError, match="no 'typical' sensor profile"):
+        make_suite("rov_6dof", "typical")
