@@ -13,7 +13,7 @@ import numpy as np
 from marine_sim.sensors import make_suite
 from marine_sim.models import ROV_6DOF_DEFAULTS, VESSEL_3DOF_DEFAULTS, NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 from .core.controller import SampledController
-from .core.estimation import ProductFilter
+from .core.estimation import ActuatorObserver, ProductFilter
 from .core.laws import CascadedLaw, Gains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -30,6 +30,8 @@ PLANT_DEFAULTS = {
 }
 #: τ [s] of the adaptation-product filter used with real sensors (docs/noise.md)
 ADAPTATION_FILTER_S = 3.0
+#: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
+ACTUATOR_OBSERVER_GAIN = 0.3
 TOLERANCES = (("5%", 0.05), ("2%", 0.02), ("1%", 0.01))
 
 
@@ -142,7 +144,11 @@ def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
         # real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise
         # (docs/noise.md); the ideal profile keeps the paper's law exactly
         ctrl.adaptation_regressor = "desired"
+        if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
+            suite.average_s = ctrl.h
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
+        if ACTUATOR_OBSERVER_GAIN < 1.0:
+            ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
         return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, sensors=suite,
                         progress=progress)
     noise = {k: getattr(settings.noise, k) for k in ("v", "v_dot", "eta", "u")}

@@ -7,7 +7,8 @@ A :class:`Channel` measures one quantity of the plant's measurement tuple ``(η,
 * sample i is ``y_i = x(s_i) + bias + σ w_i`` with ``w_i`` standard normal, white in i and across
   channels;
 * a reader at time t sees the newest sample with ``s_i + delay_s ≤ t`` and holds it until the next
-  one arrives (sample-and-hold); before the first sample has arrived it sees sample 0.
+  one arrives (sample-and-hold); before the first sample has arrived it sees sample 0. With the
+  suite's ``average_s`` > 0 it sees the mean of the samples arrived in the last ``average_s``.
 
 Noise is drawn per sample index from the suite's seed (blocks of :data:`BLOCK` draws seeded with
 ``(seed, channel index, block)``), so the value of sample i is the same whichever samples a caller
@@ -112,9 +113,13 @@ class SensorSuite:
         channels: iterable of :class:`Channel`, at most one per quantity.
         seed: integer seed of the noise (reproducible; independent streams per channel).
         name: profile name, for reports.
+        average_s: the reader's averaging window [s]: a read returns the mean of the samples that
+            arrived in (t − average_s, t] (at least the newest one), as a controller at rate 1/h that
+            uses every sample of a faster sensor does with average_s = h (σ/√N for N samples; mean age
+            reported by :meth:`ages`). 0: the newest sample only.
     """
 
-    def __init__(self, channels, seed: int = 0, name: str = "custom"):
+    def __init__(self, channels, seed: int = 0, name: str = "custom", average_s: float = 0.0):
         self.channels = {}
         for ch in channels:
             if ch.quantity in self.channels:
@@ -122,6 +127,9 @@ class SensorSuite:
             self.channels[ch.quantity] = ch
         self.seed = int(seed)
         self.name = name
+        self.average_s = float(average_s)
+        if not (math.isfinite(self.average_s) and self.average_s >= 0):
+            raise SensorError(f"average_s must be ≥ 0, got {average_s!r}")
         self._index = {q: QUANTITIES.index(q) for q in self.channels}
         self.reset()
 
@@ -182,18 +190,29 @@ class SensorSuite:
             if ch.rate_hz is None:
                 continue
             for tr in reads:
-                i = ch.index_at(tr)
-                s = ch.instant(i)
-                if t0 + _EPS < s <= t1 + _EPS:
-                    due.setdefault(round(s, 9), {})[q] = i
+                for i in self._window(ch, tr):
+                    s = ch.instant(i)
+                    if t0 + _EPS < s <= t1 + _EPS:
+                        due.setdefault(round(s, 9), {})[q] = i
         return [(s, due[s]) for s in sorted(due)]
+
+    def _window(self, ch, t) -> range:
+        """Indices of the samples a reader at t averages: those arrived in (t − average_s, t], at least
+        the newest."""
+        hi = ch.index_at(t)
+        lo = ch.index_at(t - self.average_s) + 1 if self.average_s > 0 and t - self.average_s >= ch.delay_s else hi
+        return range(min(lo, hi), hi + 1)
 
     def ages(self, t: float) -> dict:
         """Quantity → age [s] at time t of the sample a reader sees (t − its sampling instant; 0 when
         sampled on read). A consumer aligns the held samples to t with it (delay and hold)."""
         out = {}
         for q, ch in self.channels.items():
-            out[q] = 0.0 if ch.rate_hz is None else max(0.0, t - ch.instant(ch.index_at(t)))
+            if ch.rate_hz is None:
+                out[q] = 0.0
+            else:
+                w = self._window(ch, t)
+                out[q] = max(0.0, t - sum(ch.instant(i) for i in w) / len(w))
         return out
 
     def read(self, t: float, eta, v, v_dot, u):
@@ -212,12 +231,13 @@ class SensorSuite:
                 out[q] = self.sample(q, -1, truth[q]) if (np.any(_vec(ch.sigma, q)) or np.any(_vec(ch.bias, q))) \
                     else np.array(truth[q], float)
             else:
-                i = ch.index_at(t)
                 held = self._state[q].held
-                if i not in held:
-                    raise SensorError(f"{q}: sample {i} (t = {ch.instant(i):.4f} s) was not taken before reading "
-                                      f"at t = {t:.4f} s; call sample() at needed_instants()")
-                out[q] = held[i].copy()
+                w = self._window(ch, t)
+                for i in w:
+                    if i not in held:
+                        raise SensorError(f"{q}: sample {i} (t = {ch.instant(i):.4f} s) was not taken before "
+                                          f"reading at t = {t:.4f} s; call sample() at needed_instants()")
+                out[q] = held[w[0]].copy() if len(w) == 1 else np.mean([held[i] for i in w], axis=0)
         return out["eta"], out["v"], out["v_dot"], out["u"]
 
 

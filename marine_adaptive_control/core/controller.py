@@ -28,6 +28,8 @@ from .reference import ReferenceModel
 
 
 ADAPTATION_REGRESSORS = ("measured", "desired")
+RATE_SATURATION_TESTS = ("predicted", "observed")
+RATE_SATURATION_FRACTION = 0.9   #: |Δu| ≥ this × ṙ_max h counts as moving at the rate limit
 
 
 class SampledController:
@@ -46,11 +48,14 @@ class SampledController:
             max_i max(|ẋ_d,i| / ρ_i, |ẍ_d,i| / a_i) > κ with ρ, a the reference model's rate and
             second-derivative bounds. A vehicle holding a constant set-point learns nothing from it but
             disturbances, so its estimates are frozen there instead of drifting (0: off).
-
         adaptation_regressor: ``"measured"`` (the paper: Φ and u̇_d of the measured state in (21)–(22),
             (35)–(36)) or ``"desired"``: regressors of the desired trajectory, uncorrelated with the
             measurement noise in the errors they multiply (:func:`~.estimation.desired_compensation_rates`,
             docs/noise.md).
+        rate_saturation: how the anti-windup detects rate saturation: ``"observed"`` (default), the actuator
+            moved |u_k − u_{k−1}| ≥ 0.9 ṙ_max h in the last sample, or ``"predicted"``, |u_c − u| > ṙ_max T̂
+            (:meth:`~.protection.ActuatorLimits.apply`). The predicted test locks a too small T̂: it then
+            flags nearly every sample, freezing the adaptation that would raise T̂ (docs/noise.md).
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
@@ -59,7 +64,7 @@ class SampledController:
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
                  freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0,
-                 adaptation_regressor="measured"):
+                 adaptation_regressor="measured", rate_saturation="observed"):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
@@ -94,6 +99,11 @@ class SampledController:
             raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, got {adaptation_regressor!r}")
         self.adaptation_regressor = adaptation_regressor
         self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
+        self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
+        if rate_saturation not in RATE_SATURATION_TESTS:
+            raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
+        self.rate_saturation = rate_saturation
+        self._u_prev = None
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -117,6 +127,8 @@ class SampledController:
         eta = validation.vector(eta, n, "eta")
         v = validation.vector(v, n, "v")
         u = validation.vector(u, p, "u")
+        if self.actuator_observer is not None:   # model-predicted actuator state, corrected (.estimation)
+            u = self.actuator_observer.correct(u)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
         v_dot = validation.vector(v_dot, n, "v_dot")
@@ -132,7 +144,12 @@ class SampledController:
         if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
             out.theta_dot, out.T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out,
                                                                   self.adaptation_filter)
+        u_c_raw = out.u_c
         out.u_c, self.saturated = self.limits.apply(out.u_c, u, self.T_hat)
+        if self.rate_saturation == "observed":     # rate saturation seen in the actuator's motion, not via T̂
+            moved = np.zeros(p) if self._u_prev is None else np.abs(u - self._u_prev)
+            self.saturated = (u_c_raw != out.u_c) | (moved >= RATE_SATURATION_FRACTION * self.limits.rate * self.h)
+        self._u_prev = u
         self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
         if self.adaptation_frozen:                                  # anti-windup: no learning while saturated
             out.theta_dot = np.zeros_like(out.theta_dot)
@@ -161,6 +178,8 @@ class SampledController:
             self._drive_prev = drive_prev
             raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
                                  "sample refused, state kept")
+        if self.actuator_observer is not None:
+            self.actuator_observer.predict(out.u_c, self.T_hat, self.h)
         self.theta_hat, self.T_hat = theta_next, T_next
         self.reference.advance(setpoint)
         return out

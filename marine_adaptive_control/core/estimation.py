@@ -150,3 +150,38 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
     if tau_u > 0.0 and u_c_prev is not None:
         u = u + tau_u * (np.asarray(u_c_prev, float) - u) / controller.T_hat
     return eta, v, v_dot, u
+
+
+class ActuatorObserver:
+    """The actuator state the law uses instead of the raw feedback: the model's prediction, corrected.
+
+    The paper's command u_c = u + w (20)/(34) adds the *measured* u to the drive, so feedback noise n_u
+    goes straight into the command (the actuator is kicked by it every sample) and into ũ = u − u_d.
+    The observer predicts the held-command response of (3) with T̂ and corrects toward the measurement:
+
+        û⁻_k = û_{k−1} + (1 − e^{−h/T̂}) (u_c,k−1 − û_{k−1})          (3) under the zero-order hold
+        û_k  = û⁻_k + L (u_k − û⁻_k)
+
+    A gain L ∈ (0, 1] passes white noise with variance L/(2 − L) (L = 0.3: σ × 0.42); a model error
+    (T̂ ≠ T, a rate limit) is corrected with time constant ≈ h/L (0.33 s at 10 Hz for L = 0.3).
+    L = 1 is the raw measurement.
+
+    Args: gain L; shapes (p,).
+    """
+
+    def __init__(self, gain: float = 0.3):
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"actuator observer gain must be in (0, 1], got {gain!r}")
+        self.gain = float(gain)
+        self.u_hat = None
+
+    def correct(self, u) -> np.ndarray:
+        """û_k from the measurement u_k (the first call starts at the measurement)."""
+        u = np.asarray(u, float)
+        self.u_hat = u.copy() if self.u_hat is None else self.u_hat + self.gain * (u - self.u_hat)
+        return self.u_hat
+
+    def predict(self, u_c, T_hat, h):
+        """Advance û over one hold interval with the held command u_c."""
+        if self.u_hat is not None:
+            self.u_hat = self.u_hat - np.expm1(-h / np.asarray(T_hat, float)) * (np.asarray(u_c, float) - self.u_hat)
