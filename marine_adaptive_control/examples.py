@@ -147,6 +147,7 @@ def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
             suite.average_s = ctrl.h
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
+        ctrl.freeze_T_on_saturation = False
         if ACTUATOR_OBSERVER_GAIN < 1.0:
             ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
         return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, sensors=suite,

@@ -104,6 +104,9 @@ class SampledController:
             raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
         self.rate_saturation = rate_saturation
         self._u_prev = None
+        # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
+        # keeps the actuator saturated is not locked there (docs/noise.md §3)
+        self.freeze_T_on_saturation = True
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -153,7 +156,8 @@ class SampledController:
         self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
         if self.adaptation_frozen:                                  # anti-windup: no learning while saturated
             out.theta_dot = np.zeros_like(out.theta_dot)
-            out.T_dot = np.zeros_like(out.T_dot)
+            if self.freeze_T_on_saturation:
+                out.T_dot = np.zeros_like(out.T_dot)
         if self.excitation_threshold > 0.0:                         # adapt only on an exciting reference
             rate_b, acc_b = self._ref_bounds
             level = max(float(np.max(np.abs(ref[1]) / rate_b)), float(np.max(np.abs(ref[2]) / acc_b)))
