@@ -85,3 +85,41 @@ def test_desired_regressors_equal_the_paper_rates_on_the_desired_trajectory(exam
     np.testing.assert_allclose(th_dot, out.theta_dot, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(T_dot, out.T_dot, rtol=1e-12, atol=1e-15)
     assert np.any(T_dot != 0.0)
+
+
+def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
+    # ship from m̂ = 10, d̂ = 3, T̂ = 3 (truth 4, 1, 1), noise-free, the paper's law
+    s = settings("ship_heading", initial_estimates={"m": 10.0, "d": 3.0, "T": 3.0})
+    finals = {}
+    for test in ("predicted", "observed"):
+        ctrl = examples.make_controller(s)
+        ctrl.rate_saturation = test
+        log = simulate(examples.make_plant(s), ctrl, examples.make_schedule(s), s.duration_s)
+        finals[test] = examples.summarize_log(s, log)
+    # T̂-based rate test: T̂ overshoots to its bound, then |u_c − u| > ṙ_max T̂ flags (almost) every sample
+    assert finals["predicted"]["final_estimates"]["T"] < 0.1
+    # observed rate saturation: converges like the default start
+    st = finals["observed"]["settling_time_s"]["2%"]
+    assert st is not None and st <= 50.0, st
+
+
+def test_actuator_observer_predicts_the_held_response_and_filters_noise():
+    from marine_adaptive_control.core.estimation import ActuatorObserver
+    h, T = 0.1, 0.8
+    obs = ActuatorObserver(gain=0.3)
+    u, u_c = 0.0, 1.0
+    obs.correct(np.array([u]))
+    for _ in range(30):                  # exact model, exact measurement: û = u at every sample
+        obs.predict(np.array([u_c]), np.array([T]), h)
+        u = u_c + (u - u_c) * np.exp(-h / T)
+        assert obs.correct(np.array([u]))[0] == pytest.approx(u, abs=1e-12)
+    # white measurement noise on a constant u: variance × L/(2 − L)
+    rng = np.random.default_rng(0)
+    obs = ActuatorObserver(gain=0.3)
+    y = []
+    for k in range(20000):
+        y.append(obs.correct(np.array([rng.normal()]))[0])
+        obs.predict(np.array([0.0]), np.array([1e9]), h)      # T̂ → ∞: û held
+    assert np.var(y[100:]) == pytest.approx(0.3 / 1.7, rel=0.05)
+    with pytest.raises(ValueError):
+        ActuatorObserver(gain=0.0)

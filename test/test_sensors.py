@@ -118,3 +118,19 @@ def test_unknown_profile_or_vehicle():
         make_suite("rov_surge", "awful")
     with pytest.raises(SensorError, match="no 'typical' sensor profile"):
         make_suite("rov_6dof", "typical")
+
+
+def test_reader_average_over_the_last_period_cuts_sigma_and_reports_the_mean_age():
+    s = SensorSuite([Channel("v", rate_hz=50.0, sigma=1.0)], seed=2, average_s=0.1)
+    ch = s.channels["v"]
+    z = np.zeros(1)
+    err, i = [], 0
+    for t in np.arange(1.0, 400.0, 0.1):
+        while ch.instant(i) <= t + 1e-9:
+            s.sample("v", i, np.array([ch.instant(i)]))    # x(t) = t plus noise
+            i += 1
+        err.append(s.read(t, z, z, z, z)[1][0] - (t - s.ages(t)["v"]))
+    err = np.array(err)
+    assert s.ages(1.0)["v"] == pytest.approx(0.04)          # mean of 0, 0.02, …, 0.08
+    assert abs(err.std() - 1.0 / np.sqrt(5.0)) < 0.03        # five samples per read
+    assert s.needed_instants(0.0, 0.1, [0.1]) == [(round(k * 0.02, 9), {"v": k}) for k in range(1, 6)]
