@@ -88,12 +88,12 @@ class Channel:
         """Index of the sample a reader sees at time t (newest with s_i + delay ≤ t; 0 before any)."""
         if self.rate_hz is None:
             return -1
-        return max(0, int(math.floor((t - self.delay_s) * self.rate_hz + _EPS)))
+        return max(0, math.floor((t - self.delay_s) * self.rate_hz + _EPS))
 
     def instant(self, i: int) -> float:
         return i / self.rate_hz
 
-    def scaled(self, factor: float) -> "Channel":
+    def scaled(self, factor: float) -> Channel:
         """The same sensor with σ and bias multiplied by ``factor``."""
         return replace(self, sigma=np.multiply(self.sigma, factor).tolist(),
                        bias=np.multiply(self.bias, factor).tolist())

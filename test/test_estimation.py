@@ -4,7 +4,11 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control import examples
-from marine_adaptive_control.core.estimation import ModelAcceleration, align_to_now, desired_compensation_rates
+from marine_adaptive_control.core.estimation import (
+    ModelAcceleration,
+    align_to_now,
+    desired_compensation_rates,
+)
 from marine_adaptive_control.core.runner import simulate
 from marine_adaptive_control.core.vehicles import make_vehicle
 from marine_adaptive_control.reproduce import config_dir
@@ -60,7 +64,7 @@ def test_align_to_now_predicts_a_held_sample_exactly_for_constant_acceleration()
     s = settings("rov_speed")
     ctrl = examples.make_controller(s)
     v_then, a, tau = np.array([0.7]), np.array([0.4]), 0.075
-    eta, v, v_dot, u = align_to_now(ctrl, np.zeros(1), v_then, a, np.array([1.0]), {"v": tau, "eta": 0.0, "u": 0.0})
+    _, v, _, u = align_to_now(ctrl, np.zeros(1), v_then, a, np.array([1.0]), {"v": tau, "eta": 0.0, "u": 0.0})
     assert v[0] == pytest.approx(0.7 + 0.4 * tau, abs=1e-15)
     np.testing.assert_array_equal(u, [1.0])
 

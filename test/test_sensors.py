@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from marine_sim.sensors import HARSH_FACTOR, TYPICAL, Channel, SensorError, SensorSuite, make_suite
+from marine_sim.sensors import (
+    HARSH_FACTOR,
+    TYPICAL,
+    Channel,
+    SensorError,
+    SensorSuite,
+    make_suite,
+)
 
 
 def _record(suite, quantity, signal, t_end, reads_dt):
@@ -80,7 +87,7 @@ def test_unmeasured_quantity_reads_none_and_unsampled_read_is_an_error():
     assert not s.measures("v_dot")
     for q in ("eta", "v", "u"):
         s.sample(q, 0, np.zeros(1))
-    eta, v, v_dot, u = s.read(0.0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    _, v, v_dot, _ = s.read(0.0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
     assert v_dot is None
     assert abs(v[0] - TYPICAL["nomoto_ship"]["v"][2]) < 5 * TYPICAL["nomoto_ship"]["v"][1]   # bias + noise
     with pytest.raises(SensorError, match="not taken"):
@@ -105,9 +112,9 @@ def test_profiles_meet_the_issue_floor_and_harsh_is_three_times():
         assert ch.source, q
 
 
-@pytest.mark.parametrize("bad", [dict(quantity="speed"), dict(quantity="v", rate_hz=0.0),
-                                 dict(quantity="v", sigma=-1.0), dict(quantity="v", delay_s=-0.1),
-                                 dict(quantity="v", bias=float("nan"))])
+@pytest.mark.parametrize("bad", [{"quantity": "speed"}, {"quantity": "v", "rate_hz": 0.0},
+                                 {"quantity": "v", "sigma": -1.0}, {"quantity": "v", "delay_s": -0.1},
+                                 {"quantity": "v", "bias": float("nan")}])
 def test_bad_channel_is_a_clear_error(bad):
     with pytest.raises(SensorError):
         Channel(**bad)

@@ -26,7 +26,6 @@ from .laws import CascadedLaw, LawOutput
 from .protection import ActuatorLimits, ParameterBounds, projected_step
 from .reference import ReferenceModel
 
-
 ADAPTATION_REGRESSORS = ("measured", "desired")
 RATE_SATURATION_TESTS = ("predicted", "observed")
 RATE_SATURATION_FRACTION = 0.9   #: |Δu| ≥ this × ṙ_max h counts as moving at the rate limit

@@ -150,7 +150,7 @@ def _read_horizon(sensors, h) -> int:
     span = 0.0
     for ch in getattr(sensors, "channels", {}).values():
         span = max(span, getattr(ch, "delay_s", 0.0) + (getattr(ch, "period", None) or 0.0))
-    return int(math.ceil(span / h)) + 2
+    return math.ceil(span / h) + 2
 
 
 def _take_samples(sensors, t0, t1, reads, x, plant, u_c):
