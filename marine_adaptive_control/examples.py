@@ -13,7 +13,7 @@ import numpy as np
 from marine_sim.sensors import make_suite
 from marine_sim.models import ROV_6DOF_DEFAULTS, VESSEL_3DOF_DEFAULTS, NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 from .core.controller import SampledController
-from .core.estimation import ActuatorObserver, ProductFilter
+from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter
 from .core.laws import CascadedLaw, Gains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -32,6 +32,8 @@ PLANT_DEFAULTS = {
 ADAPTATION_FILTER_S = 3.0
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
 ACTUATOR_OBSERVER_GAIN = 0.3
+#: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
+POSITION_OBSERVER_GAIN = 0.3
 TOLERANCES = (("5%", 0.05), ("2%", 0.02), ("1%", 0.01))
 
 
@@ -150,6 +152,8 @@ def run(settings: RunSettings, law_name=None, progress=None, sensors=None):
         ctrl.freeze_T_on_saturation = False
         if ACTUATOR_OBSERVER_GAIN < 1.0:
             ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
+        if settings.mode == "position" and POSITION_OBSERVER_GAIN < 1.0:
+            ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
         return simulate(plant, ctrl, make_schedule(settings), settings.duration_s, sensors=suite,
                         progress=progress)
     noise = {k: getattr(settings.noise, k) for k in ("v", "v_dot", "eta", "u")}

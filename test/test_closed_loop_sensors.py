@@ -1,7 +1,7 @@
 """Closed loop with the `typical` sensor profile on plants and starts other than the defaults.
 
-Measured (seed 1, 400 s): ship (m, d, T) = (3, 1.5, 2) from (10, 3, 3): every estimate within 5.5 % from
-200 s on, means within 0.4 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 4.3 %, means within 0.3 %.
+Measured (seed 1, 400 s): ship (m, d, T) = (3, 1.5, 2) from (10, 3, 3): every estimate within 3.6 % from
+200 s on, means within 0.7 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 3.5 %, means within 0.2 %.
 """
 
 import numpy as np
@@ -14,7 +14,7 @@ from marine_adaptive_control.settings import load_yaml
 from marine_sim.sensors import TYPICAL
 
 CASES = {
-    "ship_heading": ({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.08, "eta"),
+    "ship_heading": ({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.05, "eta"),
     "rov_speed": ({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v"),
 }
 

@@ -127,3 +127,19 @@ def test_actuator_observer_predicts_the_held_response_and_filters_noise():
     assert np.var(y[100:]) == pytest.approx(0.3 / 1.7, rel=0.05)
     with pytest.raises(ValueError):
         ActuatorObserver(gain=0.0)
+
+
+def test_position_observer_follows_an_exact_rate_and_filters_the_fix_noise():
+    from marine_adaptive_control.core.estimation import PositionObserver
+    from marine_adaptive_control.core.kinematics import Identity
+    kin = Identity(1, angular=[True])
+    h, r = 0.1, 0.05
+    obs = PositionObserver(kin, gain=0.3)
+    for k in range(200):                 # exact rate and fix: η̂ = η (a ramp through ±π)
+        psi = 3.0 + r * k * h
+        got = obs.update(np.array([np.angle(np.exp(1j * psi))]), np.array([r]), h)
+        assert kin.position_error(got, np.array([psi]))[0] == pytest.approx(0.0, abs=1e-12)
+    rng = np.random.default_rng(0)
+    obs = PositionObserver(kin, gain=0.3)
+    y = [obs.update(rng.normal(0.0, 0.005, 1), np.zeros(1), h)[0] for _ in range(20000)]
+    assert np.std(y[100:]) == pytest.approx(0.005 * np.sqrt(0.3 / 1.7), rel=0.05)

@@ -99,6 +99,7 @@ class SampledController:
         self.adaptation_regressor = adaptation_regressor
         self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
         self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
+        self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
         if rate_saturation not in RATE_SATURATION_TESTS:
             raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
         self.rate_saturation = rate_saturation
@@ -131,6 +132,8 @@ class SampledController:
         u = validation.vector(u, p, "u")
         if self.actuator_observer is not None:   # model-predicted actuator state, corrected (.estimation)
             u = self.actuator_observer.correct(u)
+        if self.position_observer is not None:   # position fix blended with the integrated velocity
+            eta = self.position_observer.update(eta, v, self.h)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
         v_dot = validation.vector(v_dot, n, "v_dot")

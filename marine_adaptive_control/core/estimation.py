@@ -185,3 +185,36 @@ class ActuatorObserver:
         """Advance û over one hold interval with the held command u_c."""
         if self.u_hat is not None:
             self.u_hat = self.u_hat - np.expm1(-h / np.asarray(T_hat, float)) * (np.asarray(u_c, float) - self.u_hat)
+
+
+class PositionObserver:
+    """Complementary filter of η: integrate the measured velocity, correct toward the position fix.
+
+        η̂⁻_k = η̂_{k−1} + h J(η̂_{k−1}) (v_{k−1} + v_k)/2          (2), trapezoidal
+        η̂_k  = η̂⁻_k + L (η_k ⊖ η̂⁻_k)                              (⊖: angle-wrapped difference)
+
+    A slow, noisy fix (compass at 10 Hz, σ 0.005 rad) is blended with the integral of a fast rate
+    (averaged gyro): the fix's noise passes with variance L/(2 − L); a rate bias b leaves a heading
+    offset h b/L (1.7e-4 rad for the ship's gyro bias at L = 0.3, h = 0.1 s). L = 1: the raw fix.
+
+    Args: kinematics (J(η), position_error); gain L ∈ (0, 1].
+    """
+
+    def __init__(self, kinematics, gain: float = 0.3):
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"position observer gain must be in (0, 1], got {gain!r}")
+        self.kinematics = kinematics
+        self.gain = float(gain)
+        self.eta_hat = None
+        self._v_prev = None
+
+    def update(self, eta, v, h) -> np.ndarray:
+        """η̂_k from the fix η_k (n,) and the velocity v_k (n,); the first call starts at the fix."""
+        eta, v = np.asarray(eta, float), np.asarray(v, float)
+        if self.eta_hat is None:
+            self.eta_hat = eta.copy()
+        else:
+            pred = self.eta_hat + h * (self.kinematics.J(self.eta_hat) @ (0.5 * (self._v_prev + v)))
+            self.eta_hat = pred - self.gain * self.kinematics.position_error(pred, eta)
+        self._v_prev = v.copy()
+        return self.eta_hat
