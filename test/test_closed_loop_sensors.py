@@ -38,3 +38,27 @@ def test_typical_sensors_other_plant_and_start(example):
     # judged on the truth: the plant's true tracking error within 1.5x the noise sigma
     sigma = TYPICAL[s.vehicle][noise_q][1]
     assert summary["rms_tracking_error_true"] <= 1.5 * sigma
+
+
+def test_reproduce_sensors_option(tmp_path):
+    import json
+
+    from marine_adaptive_control.reproduce import main
+
+    assert main(["--example", "ship_heading", "--sensors", "typical", "--duration", "20", "--no-plots",
+                 "--quiet", "--out", str(tmp_path)]) == 0
+    summary = json.loads((tmp_path / "ship_heading" / "summary.json").read_text())
+    assert summary["sensors"] == "typical"
+    assert summary["rms_tracking_error_true"] > 0 and summary["rms_tracking_error"] > 0
+    assert summary["rms_tracking_error_true"] != summary["rms_tracking_error"]     # noise: they differ
+    assert summary["baseline"]["rms_tracking_error_true_ratio_baseline_over_adaptive"] > 0
+    with pytest.raises(SystemExit) as exc:
+        main(["--example", "ship_heading", "--sensors", "awful", "--out", str(tmp_path)])
+    assert exc.value.code == 2
+
+
+def test_ideal_profile_is_the_noise_free_paper_run():
+    s = load_yaml(config_dir() / "rov_speed.yaml").replace(duration_s=20.0)
+    a, b = examples.run(s), examples.run(s, sensors="ideal")
+    np.testing.assert_array_equal(a["theta_hat"], b["theta_hat"])
+    np.testing.assert_array_equal(a["u_c"], b["u_c"])
