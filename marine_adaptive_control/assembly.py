@@ -10,12 +10,22 @@ from __future__ import annotations
 
 import numpy as np
 
+from marine_sim.sensors import make_suite
+
 from .core.controller import SampledController
+from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter
 from .core.laws import CascadedLaw
 from .core.protection import ActuatorLimits
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import simulate
 from .vehicle_settings import VehicleSettings, resolve
+
+#: τ [s] of the adaptation-product filter used with real sensors (docs/noise.md)
+ADAPTATION_FILTER_S = 3.0
+#: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
+ACTUATOR_OBSERVER_GAIN = 0.3
+#: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
+POSITION_OBSERVER_GAIN = 0.3
 
 
 def true_values(settings) -> dict:
@@ -66,15 +76,48 @@ def make_schedule(settings) -> SetpointSchedule:
     return SetpointSchedule(r.schedule_times, r.schedule_values, r.settings.reference.repeat_period or None)
 
 
-def run(settings, law_name=None, progress=None):
-    """Run one closed loop; returns the :class:`~.core.runner.SampleLog`."""
+def make_sensors(settings, profile: str):
+    """The sensor suite of a named profile (``ideal``/``typical``/``harsh``) for the settings' vehicle.
+
+    ``ideal`` gives None (the paper's exact measurements, and the ``noise.*`` settings if any).
+    """
+    if profile in (None, "ideal"):
+        return None
+    s = resolve(settings).settings
+    return make_suite(s.vehicle, profile, seed=s.seed)
+
+
+def run(settings, law_name=None, progress=None, sensors=None):
+    """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
+
+    ``sensors``: a profile name (see :func:`make_sensors`) or a sensor suite; None or ``"ideal"`` keeps
+    the ``noise.*`` white-noise settings (all zero in the shipped configs) and the paper's law. With a
+    suite the controller adapts on desired-trajectory regressors (``adaptation_regressor="desired"``).
+    """
     r = resolve(settings)
     s = r.settings
+    plant = make_plant(r)
+    ctrl = make_controller(r, law_name)
+    suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
+    if suite is not None:
+        if hasattr(suite, "reset"):
+            suite.reset()
+        # real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise
+        # (docs/noise.md); the ideal profile keeps the paper's law exactly
+        ctrl.adaptation_regressor = "desired"
+        if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
+            suite.average_s = ctrl.h
+        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
+        ctrl.freeze_T_on_saturation = False
+        if ACTUATOR_OBSERVER_GAIN < 1.0:
+            ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
+        if s.mode == "position" and POSITION_OBSERVER_GAIN < 1.0:
+            ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
+        return simulate(plant, ctrl, make_schedule(r), s.duration_s, sensors=suite, progress=progress)
     noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(s.seed)
-    return simulate(make_plant(r), make_controller(r, law_name), make_schedule(r), s.duration_s,
-                    noise_std=noise, rng=rng, progress=progress)
+    return simulate(plant, ctrl, make_schedule(r), s.duration_s, noise_std=noise, rng=rng, progress=progress)
 
 
 __all__ = ["VehicleSettings", "actuator_limits", "initial_estimates", "make_controller", "make_plant",
-           "make_schedule", "resolve", "run", "true_values"]
+           "make_schedule", "make_sensors", "resolve", "run", "true_values"]

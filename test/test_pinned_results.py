@@ -28,7 +28,9 @@ PINNED = {
         "final_estimates": {"m": 3.99989812511898, "d": 1.000019755198128, "T": 0.9991514852526456},
         "rms_tracking_error": 7.636963936033493e-06,
         "rms_actuator_error": 4.48391262516279e-05,
-        "baseline_rms": 0.01353908344805754,
+        # 0.01353908344805754 on 50fc67a; the anti-windup's rate-saturation test now looks at the actuator's
+        # motion instead of |u_c − u| > ṙ_max T̂ (docs/noise.md §3), which changes only the Remark 3 baseline
+        "baseline_rms": 0.01843933908764442,
         "max_abs_u_c": 0.10253753752451258,
     },
 }

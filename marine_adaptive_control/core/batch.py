@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import SampledController
+from .controller import RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
 from .kinematics import wrap_angle
 from .laws import held_command
 from .protection import ActuatorLimits, projected_step
@@ -69,7 +69,7 @@ class BatchController:
 
     def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
-                 freeze_on_saturation, dead_zone, excitation_threshold, angular):
+                 freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed"):
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
         if mode not in ("velocity", "position"):
@@ -88,6 +88,10 @@ class BatchController:
         self.theta_lower, self.theta_upper = (np.asarray(b, float).reshape(N, 2) for b in theta_bounds)
         self.T_lower, self.T_upper = (np.asarray(b, float).reshape(N) for b in T_bounds)
         self.freeze = np.asarray(freeze_on_saturation, bool).reshape(N)
+        if rate_saturation not in RATE_SATURATION_TESTS:
+            raise ValueError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
+        self.rate_saturation = rate_saturation
+        self._u_prev = None
         self.dead_zone = np.asarray(dead_zone, float).reshape(N)
         self.excitation_threshold = np.asarray(excitation_threshold, float).reshape(N)
         self.angular = bool(angular)
@@ -120,7 +124,8 @@ class BatchController:
         for c in ctrls:
             if not isinstance(c, SampledController):
                 raise TypeError("from_controllers takes SampledController objects")
-            if (c.law.vehicle.name, c.law.mode, c.law.adaptive, c.law.actuator_model, c.law.h, c.h) != key:
+            if (c.law.vehicle.name, c.law.mode, c.law.adaptive, c.law.actuator_model, c.law.h, c.h) != key \
+                    or c.rate_saturation != c0.rate_saturation:
                 raise ValueError("every run of a batch needs the same vehicle, mode, law variant and sample time")
             if np.count_nonzero(c.law.gains.Gamma - np.diag(np.diag(c.law.gains.Gamma))):
                 raise ValueError("the batch core takes a diagonal Γ")
@@ -145,7 +150,7 @@ class BatchController:
                    T_bounds=(col(lambda c: c.bounds.T_lower[0]), col(lambda c: c.bounds.T_upper[0])),
                    freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
-                   angular=bool(law0.vehicle.kinematics.angular[0]))
+                   angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation)
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
     def _law(self, eta, v, v_dot, u, ref):
@@ -206,7 +211,12 @@ class BatchController:
         self.last_reference = ref
         u_c, w, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
         self._drive_prev = w
+        u_c_raw = u_c
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
+        if self.rate_saturation == "observed":     # as SampledController: rate saturation seen in the motion
+            moved = self._zeros if self._u_prev is None else np.abs(u - self._u_prev)
+            saturated = (u_c_raw != u_c) | (moved >= RATE_SATURATION_FRACTION * self.limits.rate * self.h)
+        self._u_prev = u
         self.saturated = saturated
         stop = self.freeze & saturated                               # anti-windup
         thr = self.excitation_threshold
