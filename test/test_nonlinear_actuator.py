@@ -1,0 +1,180 @@
+"""The adaptive law with direction-dependent thruster gains (46)/(55): docs/nonlinear_actuator.md.
+
+* V̇ identity (64)/(65): along fine continuous closed loops (RK4, small gains), V of (58) is differenced
+  (5-point) and compared with −ṽᵀ(K_v + D)ṽ − ũᵀK_uũ (velocity) or −sᵀK_ηs − σᵀDσ − ũᵀK_uũ (position),
+  everything on the right and in V computed here from the paper's formulas, the regressor and the plant —
+  not from core/nonlinear_actuator.py. The runs cross both thrust directions.
+* Reduction: with k̂⁺ = k̂⁻ = 1 the law is Theorem 1/2's (20)/(22) and (34)/(36) (CascadedLaw's output).
+* Convergence of every estimate in a persistently exciting continuous run.
+* Mutations of the law's source are caught by the identity.
+"""
+
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import marine_adaptive_control.core.nonlinear_actuator as nla
+from marine_adaptive_control.core.laws import CascadedLaw, Gains
+from marine_adaptive_control.core.linalg import right_pinv
+from marine_adaptive_control.core.runner import simulate_continuous
+from marine_adaptive_control.core.vehicles import make_vehicle
+from marine_sim.models import RovSurgePlant, Vessel3DOFPlant
+from marine_sim.models.nonlinear_actuators import AsymmetricActuatorPlant, AsymmetricThrusters
+
+DT = 0.002
+DT_3DOF = 0.001
+REL_TOL = 1e-6
+SMALL = dict(K=0.3, K_u=0.5, gamma=0.5, alpha=0.5, beta=0.1, lam=0.4)
+#: Known lower bound of every thruster gain, the projection floor (66).
+K_MIN = 0.3
+#: T200 ratio of reverse to forward thrust, 4.1/5.1 kgf (marine_sim.models.nonlinear_actuators).
+REVERSE_RATIO = 4.1 / 5.1
+
+
+def make_case(name, branch="command"):
+    """(vehicle spec, plant, true θ, true T, true k⁺, true k⁻)."""
+    veh = make_vehicle(name)
+    if name == "rov_surge":
+        base = RovSurgePlant(4.0, 1.0, 1.0)
+        T, k_f = np.array([1.0]), np.array([1.0])
+    else:
+        base = Vessel3DOFPlant()
+        T, k_f = base.T.copy(), np.array([1.0, 1.1, 0.9, 1.2])
+    k_r = REVERSE_RATIO * k_f
+    plant = AsymmetricActuatorPlant(base, AsymmetricThrusters(T, k_f, k_r, veh.p, branch))
+    theta = np.array([base.true_parameters[k] for k in veh.parameter_names])
+    return veh, plant, theta, T, k_f, k_r
+
+
+def make_law(veh, mode, branch, module=nla, gains=None, beta=None, **kw):
+    n, p, q = veh.n, veh.p, veh.regressor.q
+    g = gains or Gains.make(n, p, q, SMALL["K"], SMALL["K_u"], np.eye(q) * SMALL["gamma"], SMALL["alpha"],
+                            SMALL["lam"])
+    ag = module.ActuatorGains.make(p, SMALL["beta"] if beta is None else beta, k_min=K_MIN)
+    return module.NonlinearActuatorLaw(veh, g, ag, mode=mode, branch=branch, **kw)
+
+
+# -- the paper's quantities and (58), computed independently of core/nonlinear_actuator.py ---------------
+def desired(veh, gains, mode, eta, v, th, r):
+    """(u_d of (19)/(33), e = ṽ or σ = J⁻¹(η)s, the K term ṽᵀK_vṽ or sᵀK_ηs)."""
+    K, lam, kin, reg = gains.K, gains.lam, veh.kinematics, veh.regressor
+    Bp = right_pinv(veh.input_matrix(v))
+    if mode == "velocity":
+        e = v - r[0]                                              # ṽ
+        tau = reg.phi(r[1], r[0], v, eta) @ th - K @ e            # (19)
+        return Bp @ tau, e, e @ K @ e
+    J, J_inv = kin.J(eta), kin.J_inv(eta)
+    eta_dot = J @ v
+    e_eta = kin.position_error(eta, r[0])                         # η̃
+    s = (eta_dot - r[1]) + lam * e_eta                            # (28)
+    v_r = J_inv @ (r[1] - lam * e_eta)                            # (29), (31)
+    v_r_dot = J_inv @ (r[2] - lam * (eta_dot - r[1]) - kin.J_dot(eta, eta_dot) @ v_r)   # (32)
+    tau = reg.phi(v_r_dot, v_r, v, eta) @ th - J.T @ K @ s        # (33)
+    return Bp @ tau, J_inv @ s, s @ K @ s                         # σ = J⁻¹s
+
+
+def lyapunov_terms(veh, gains, beta, mode, plant, x, th, act, r, truth):
+    """(V (58), closed-form V̇ (64)/(65), scale of its terms) at one point."""
+    theta_true, T, k_f, k_r = truth
+    K_u, Gamma, alpha, reg, p = gains.K_u, gains.Gamma, gains.alpha, veh.regressor, veh.p
+    eta, v, _, u = plant.measure(x)
+    u_d, e, k_term = desired(veh, gains, mode, eta, v, th, r)
+    z = np.zeros(veh.n)
+    d_term = e @ (reg.phi(z, v, v, eta) - reg.phi(z, v - e, v, eta)) @ theta_true   # σᵀD(v)σ (C skew)
+    u_t = u - u_d                                                 # ũ = u − u_d
+    T_hat, kf_hat, kr_hat = act[:p], act[p:2 * p], act[2 * p:]
+    th_t = th - theta_true
+    V = 0.5 * (e @ plant.M @ e + u_t @ (T * u_t) + th_t @ np.linalg.solve(Gamma, th_t)
+               + np.sum((T_hat - T) ** 2 / alpha) + np.sum((kf_hat - k_f) ** 2 / beta)
+               + np.sum((kr_hat - k_r) ** 2 / beta))              # (58)
+    ku_term = u_t @ K_u @ u_t
+    return V, -k_term - d_term - ku_term, abs(k_term) + abs(d_term) + abs(ku_term)
+
+
+def speed_ref(n, amp=0.4, w=2.0, base=0.05, phase0=1.2):
+    phase = phase0 + np.arange(n) * 0.7
+
+    def ref(t):
+        s, c = np.sin(w * t + phase), np.cos(w * t + phase)
+        return (base + amp * s, amp * w * c, -amp * w * w * s)
+    return ref
+
+
+def pos_ref(n, amp=0.2, w=2.0, phase0=1.2):
+    phase = phase0 + np.arange(n) * 0.9
+
+    def ref(t):
+        a = w * t + phase
+        return (amp * np.sin(a), amp * w * np.cos(a), -amp * w ** 2 * np.sin(a), -amp * w ** 3 * np.cos(a))
+    return ref
+
+
+#: Per vehicle and mode: reference amplitude, frequency and phase, RK4 step, run length. The references are
+#: fast enough for the thrust demand to change sign within the run; the ROV's position loop then needs a
+#: finer step (at 2 ms its O(dt⁴) integration error exceeds REL_TOL where V̇ is small).
+SETUP = {("rov_surge", "velocity"): dict(amp=0.15, w=4.0, phase0=0.0, dt=DT, duration=1.0),
+         ("rov_surge", "position"): dict(amp=0.15, w=4.0, phase0=0.0, dt=DT / 4, duration=1.0),
+         ("vessel_3dof", "velocity"): dict(amp=0.1, w=3.0, phase0=0.0, dt=DT_3DOF, duration=0.6),
+         ("vessel_3dof", "position"): dict(amp=0.1, w=3.0, phase0=0.0, dt=DT_3DOF, duration=0.6)}
+
+
+def start(veh, gains, mode, plant, ref, theta0, offset=0.1):
+    """Initial state: η, v off the reference; u = u_d(0) + offset·(±1 alternating), so ũ(0) is modest."""
+    n, p = veh.n, veh.p
+    eta0, v0 = np.full(n, 0.1) + 0.05 * np.arange(n), np.full(n, 0.2) - 0.15 * np.arange(n)
+    u_d, _, _ = desired(veh, gains, mode, eta0, v0, theta0, ref(0.0))
+    return plant.initial_state(eta0=eta0, v0=v0, u0=u_d + offset * (-1.0) ** np.arange(p))
+
+
+def initial_estimates(theta, T, k_f, k_r):
+    """θ̂ 40 % low, T̂ 40 % low, k̂⁺ 30 % low, k̂⁻ 30 % high (so k̂⁻ > k̂⁺: swapped branches show)."""
+    return 0.6 * theta, np.concatenate((0.6 * T, 0.7 * k_f, 1.3 * k_r))
+
+
+def switches(law, plant, run, ref):
+    """Per recorded interval j → j+1: does any actuator change branch (sign of u_c or of u), or v sign?
+    Also the branch signs (N, p)."""
+    signs = []
+    for t, x, th, act in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"]):
+        eta, v, v_dot, u = plant.measure(x)
+        u_c = law.evaluate(th, act, eta, v, v_dot, u, ref(t)).u_c
+        branch = u_c >= 0.0 if law.branch == "command" else u >= 0.0
+        signs.append(np.concatenate((branch, v >= 0.0)))      # v: the kink of |v| in D(v) (ROV)
+    signs = np.array(signs)
+    return np.any(signs[1:] != signs[:-1], axis=1), signs[:, :law.vehicle.p]
+
+
+def check_identity(name, mode, branch="command", module=nla):
+    """Integrate the closed loop and check V̇ (finite difference of (58)) against (64)/(65) pointwise.
+
+    The field is not smooth where an actuator changes branch (a kink of κ for the command rule, a jump
+    for the state rule), so the few 5-point stencils that straddle a switch are left out (≤ 10 % of the
+    points, asserted); both branches must occur in the run."""
+    veh, plant, theta, T, k_f, k_r = make_case(name, branch)
+    law = make_law(veh, mode, branch, module=module)
+    cfg = SETUP[name, mode]
+    dt = cfg["dt"]
+    ref = (speed_ref if mode == "velocity" else pos_ref)(veh.n, amp=cfg["amp"], w=cfg["w"], phase0=cfg["phase0"])
+    theta0, act0 = initial_estimates(theta, T, k_f, k_r)
+    run = simulate_continuous(plant, law, ref, theta0, act0, duration=cfg["duration"], dt=dt,
+                              x0=start(veh, law.gains, mode, plant, ref, theta0))
+    truth = (theta, T, k_f, k_r)
+    rows = [lyapunov_terms(veh, law.gains, SMALL["beta"], mode, plant, x, th, act, ref(t), truth)
+            for t, x, th, act in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"])]
+    V, rhs, scale = (np.array(c) for c in zip(*rows))
+    dV = (V[:-4] - 8 * V[1:-3] + 8 * V[3:-1] - V[4:]) / (12 * dt)   # 5-point central difference at 2..N-3
+    sw, signs = switches(nla.NonlinearActuatorLaw(veh, law.gains, law.actuator_gains, mode=mode, branch=branch),
+                         plant, run, ref)
+    N = len(V)
+    keep = np.array([not sw[max(0, i - 3):min(N - 1, i + 3)].any() for i in range(2, N - 2)])
+    assert np.any(signs.any(axis=0) & ~signs.all(axis=0)), "the run must use both thrust directions"
+    assert keep.mean() >= 0.9, f"too many branch switches: {keep.mean():.2f} of the points kept"
+    resid = np.abs(dV - rhs[2:-2])[keep]
+    bound = (REL_TOL * (scale[2:-2] + 1e-3 * scale.max()))[keep]
+    i = int(np.argmax(resid / bound))
+    assert resid[i] <= bound[i], (f"V̇ identity broken: finite difference {dV[keep][i]:.6g}, "
+                                  f"closed form {rhs[2:-2][keep][i]:.6g} (ratio {resid[i] / bound[i]:.3g})")
+    assert scale.max() > 1e-2
+    return run, V
