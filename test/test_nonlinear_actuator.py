@@ -9,6 +9,7 @@
 * Mutations of the law's source are caught by the identity.
 """
 
+import sys
 import types
 from pathlib import Path
 
@@ -178,3 +179,168 @@ def check_identity(name, mode, branch="command", module=nla):
                                   f"closed form {rhs[2:-2][keep][i]:.6g} (ratio {resid[i] / bound[i]:.3g})")
     assert scale.max() > 1e-2
     return run, V
+
+
+# -- the V̇ identity (64)/(65) --------------------------------------------------------------------------
+@pytest.mark.parametrize("branch", ["command", "state"])
+@pytest.mark.parametrize("mode", ["velocity", "position"])
+def test_identity_rov_surge(mode, branch):
+    check_identity("rov_surge", mode, branch)
+
+
+@pytest.mark.parametrize("mode,branch", [("velocity", "command"), ("position", "command"), ("velocity", "state")])
+def test_identity_vessel_four_thrusters(mode, branch):
+    """3 DOF, p = 4 > n: B⁺ ≠ B⁻¹, J(ψ) a rotation (position mode), four thrusters with their own gains."""
+    check_identity("vessel_3dof", mode, branch)
+
+
+# -- forward = reverse gain: Theorem 1/2 exactly -----------------------------------------------------------
+def random_point(veh, mode, rng):
+    n, p, q = veh.n, veh.p, veh.regressor.q
+    ref = tuple(rng.normal(size=n) for _ in range(3 if mode == "velocity" else 4))
+    return (rng.uniform(0.5, 2.0, q), rng.uniform(0.2, 1.5, p), rng.normal(size=n) * 0.5, rng.normal(size=n),
+            rng.normal(size=n), rng.normal(size=p) * 3.0, ref)
+
+
+@pytest.mark.parametrize("branch", ["command", "state"])
+@pytest.mark.parametrize("name,mode", [("rov_surge", "velocity"), ("nomoto_ship", "position"),
+                                       ("vessel_3dof", "velocity"), ("vessel_3dof", "position")])
+def test_symmetric_unit_gains_are_theorems_1_and_2(name, mode, branch):
+    """k̂⁺ = k̂⁻ = 1: u_c, θ̂̇, T̂̇ are (20)–(22) / (34)–(36) bit for bit; k̂̇⁺ + k̂̇⁻ = βũu_c (one symmetric
+    gain's update); with known gains (no adaptation) k̂̇± = 0. Equal gains k ≠ 1: u_c = (20)/k."""
+    veh = make_vehicle(name)
+    law = make_law(veh, mode, branch)
+    known = make_law(veh, mode, branch, adapt_gains=False)
+    paper = CascadedLaw(veh, law.gains, mode=mode, adaptive=True, actuator_model=True)
+    rng = np.random.default_rng(7)
+    p = veh.p
+    for _ in range(20):
+        th, T_hat, eta, v, v_dot, u, ref = random_point(veh, mode, rng)
+        ref_out = paper.evaluate(th, T_hat, eta, v, v_dot, u, ref)
+        for lw in (law, known):
+            out = lw.evaluate(th, np.concatenate((T_hat, np.ones(p), np.ones(p))), eta, v, v_dot, u, ref)
+            np.testing.assert_array_equal(out.u_c, ref_out.u_c)
+            np.testing.assert_array_equal(out.theta_dot, ref_out.theta_dot)
+            np.testing.assert_array_equal(out.T_dot[:p], ref_out.T_dot)
+        np.testing.assert_allclose(out.T_dot[p:], 0.0)
+        out = law.evaluate(th, np.concatenate((T_hat, np.ones(p), np.ones(p))), eta, v, v_dot, u, ref)
+        np.testing.assert_allclose(out.T_dot[p:2 * p] + out.T_dot[2 * p:], SMALL["beta"] * ref_out.u_tilde * out.u_c,
+                                   rtol=1e-14, atol=1e-14)
+        k = rng.uniform(0.5, 2.0, p)
+        out = law.evaluate(th, np.concatenate((T_hat, k, k)), eta, v, v_dot, u, ref)
+        np.testing.assert_allclose(out.u_c, ref_out.u_c / k, rtol=1e-14, atol=1e-14)
+
+
+def test_symmetric_unit_gain_plant_is_the_first_order_lag():
+    """The plant with k⁺ = k⁻ = 1 is (3): same derivatives as the paper's plant."""
+    base = Vessel3DOFPlant()
+    rng = np.random.default_rng(1)
+    for branch in ("command", "state"):
+        plant = AsymmetricActuatorPlant(base, AsymmetricThrusters(base.T, 1.0, 1.0, base.p, branch))
+        for _ in range(10):
+            x, u_c = rng.normal(size=base.state_size), rng.normal(size=base.p)
+            np.testing.assert_allclose(plant.derivatives(x, u_c), base.derivatives(x, u_c), rtol=1e-14, atol=1e-14)
+
+
+# -- the plant's actuator --------------------------------------------------------------------------------
+@pytest.mark.parametrize("branch", ["command", "state"])
+def test_steady_state_thrust_is_asymmetric(branch):
+    """Held command ±0.5 for 20 T: thrust k⁺·0.5 forward, k⁻·0.5 reverse (T200: 5.1 / 4.1 kgf)."""
+    thr = AsymmetricThrusters.t200(1, branch)
+    plant = AsymmetricActuatorPlant(RovSurgePlant(), thr)
+    for u_c, k in ((0.5, thr.k_forward[0]), (-0.5, thr.k_reverse[0])):
+        x = plant.initial_state(u0=[-0.3 * k * np.sign(u_c)])      # start on the other branch
+        x = plant.propagate(x, [u_c], 20 * thr.T[0])
+        assert x[2] == pytest.approx(k * u_c, rel=1e-6)
+    assert thr.k_reverse[0] / thr.k_forward[0] == pytest.approx(4.1 / 5.1)
+    assert thr.k_forward[0] == pytest.approx(50.01, abs=0.01)
+
+
+def test_plant_and_law_reject_bad_input():
+    with pytest.raises(ValueError, match="T"):
+        AsymmetricThrusters([0.1, -0.1], 1.0, 1.0, 2)
+    with pytest.raises(ValueError, match="branch"):
+        AsymmetricThrusters(0.1, 1.0, 1.0, 1, branch="speed")
+    with pytest.raises(ValueError, match="actuators"):
+        AsymmetricActuatorPlant(RovSurgePlant(), AsymmetricThrusters(0.1, 1.0, 1.0, 2))
+    veh = make_vehicle("rov_surge")
+    with pytest.raises(ValueError, match="branch"):
+        make_law(veh, "velocity", "speed")
+    with pytest.raises(ValueError, match="beta_forward"):
+        nla.ActuatorGains.make(1, 0.0)
+    law = make_law(veh, "velocity", "command")
+    args = ([4.0, 1.0], [0.0], [0.5], [0.0], [0.2], ([1.0], [0.0], [0.0]))
+    with pytest.raises(ValueError, match="actuator parameters"):
+        law.evaluate(args[0], [1.0, 1.0], *args[1:])
+    with pytest.raises(ValueError, match="non-finite"):
+        law.evaluate(args[0], [1.0, np.nan, 1.0], *args[1:])
+    # k̂ at or below zero (only from outside the projection): inverted as k_min, the command stays finite
+    out = law.evaluate(args[0], [1.0, 0.0, -1.0], *args[1:])
+    assert np.all(np.isfinite(out.u_c)) and out.u_c[0] == pytest.approx(out.nu[0] / K_MIN)
+
+
+def test_projection_keeps_gains_above_the_floor():
+    """(66): at k̂ ≤ k_min a decreasing rate is zeroed, an increasing one kept; above k_min nothing changes."""
+    k_hat = np.array([K_MIN, K_MIN, 0.5 * K_MIN, 2 * K_MIN])
+    rate = np.array([-1.0, 1.0, -2.0, -3.0])
+    np.testing.assert_array_equal(nla.project_rate(k_hat, rate, K_MIN), [0.0, 1.0, 0.0, -3.0])
+
+
+# -- convergence under persistent excitation -------------------------------------------------------------
+def test_estimates_converge_under_persistent_excitation():
+    """ROV surge, every parameter unknown (m, d₀, T, k⁺, k⁻; started 40 %/30 % off): a two-sine speed reference
+    around zero (both thrust directions, rich enough for five parameters). Continuous loop, RK4 25 ms.
+    Measured: all within 1.5 % from 60 s, 0.04 % at 120 s."""
+    veh, plant, theta, T, k_f, k_r = make_case("rov_surge")
+    gains = Gains.make(1, 1, 2, 1.0, 2.0, np.eye(2) * 4.0, 2.0)
+    law = make_law(veh, "velocity", "command", gains=gains, beta=2.0)
+    w, a = np.array([0.5, 1.3]), np.array([0.6, 0.3])
+
+    def ref(t):
+        s, c = np.sin(w * t), np.cos(w * t)
+        return (np.array([0.05 + a @ s]), np.array([a @ (w * c)]), np.array([-a @ (w * w * s)]))
+
+    theta0, act0 = initial_estimates(theta, T, k_f, k_r)
+    run = simulate_continuous(plant, law, ref, theta0, act0, duration=120.0, dt=0.025, x0=plant.initial_state(),
+                              record_every=40)
+    truth = np.concatenate((theta, T, k_f, k_r))
+    err = np.abs(np.hstack((run["theta_hat"], run["T_hat"])) / truth - 1.0)
+    late = run["t"] >= 80.0
+    assert err[0].max() == pytest.approx(0.4)
+    assert err[late].max() < 0.01, f"largest relative error after 80 s: {err[late].max(axis=0)}"
+    assert err[-1].max() < 2e-3
+    v_err = abs(run["x"][-1, 1] - ref(run["t"][-1])[0][0])
+    assert v_err < 1e-3
+
+
+# -- mutations of the law are caught ---------------------------------------------------------------------
+SOURCE = Path(nla.__file__).read_text()
+MUTATIONS = {
+    "flip_forward_gain_update": ("ag.beta_forward * out.u_tilde * chi_f", "-ag.beta_forward * out.u_tilde * chi_f"),
+    "drop_reverse_regressor": ("return np.maximum(u_c, 0.0), np.minimum(u_c, 0.0)",
+                               "return np.maximum(u_c, 0.0), 0.0 * u_c"),
+    "swap_branches_in_inversion": ("np.maximum(nu, 0.0) / k_f + np.minimum(nu, 0.0) / k_r",
+                                   "np.maximum(nu, 0.0) / k_r + np.minimum(nu, 0.0) / k_f"),
+    "regressor_at_demand_not_command": ("gain_regressor(u_c, u, self.branch)", "gain_regressor(nu, u, self.branch)"),
+    "state_rule_multiplies": ("return nu / np.where(u >= 0.0, k_f, k_r)", "return nu * np.where(u >= 0.0, k_f, k_r)"),
+    "drop_T_update": ("act_dot = np.concatenate((out.T_dot, ", "act_dot = np.concatenate((0.0 * out.T_dot, "),
+}
+MUTATION_CASE = {"state_rule_multiplies": "state"}
+
+
+def mutant(name, monkeypatch):
+    """The law module with one mutation, registered in sys.modules for the test's duration (dataclasses)."""
+    old, new = MUTATIONS[name]
+    assert SOURCE.count(old) == 1, f"mutation {name}: the original line is not in the source once"
+    mod = types.ModuleType(f"{nla.__name__}_mutant_{name}")
+    mod.__package__ = nla.__package__
+    monkeypatch.setitem(sys.modules, mod.__name__, mod)
+    exec(compile(SOURCE.replace(old, new), nla.__file__, "exec"), mod.__dict__)
+    return mod
+
+
+@pytest.mark.parametrize("name", sorted(MUTATIONS))
+def test_mutation_is_caught_by_the_identity(name, monkeypatch):
+    """Each mutant of core/nonlinear_actuator.py breaks the V̇ identity on the ROV velocity loop."""
+    with pytest.raises(AssertionError, match="V̇ identity broken"):
+        check_identity("rov_surge", "velocity", MUTATION_CASE.get(name, "command"), module=mutant(name, monkeypatch))
