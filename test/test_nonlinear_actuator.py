@@ -27,7 +27,7 @@ from marine_sim.models.nonlinear_actuators import AsymmetricActuatorPlant, Asymm
 DT = 0.002
 DT_3DOF = 0.001
 REL_TOL = 1e-6
-SMALL = dict(K=0.3, K_u=0.5, gamma=0.5, alpha=0.5, beta=0.1, lam=0.4)
+SMALL = {"K": 0.3, "K_u": 0.5, "gamma": 0.5, "alpha": 0.5, "beta": 0.1, "lam": 0.4}
 #: Known lower bound of every thruster gain, the projection floor (66).
 K_MIN = 0.3
 #: T200 ratio of reverse to forward thrust, 4.1/5.1 kgf (marine_sim.models.nonlinear_actuators).
@@ -115,10 +115,10 @@ def pos_ref(n, amp=0.2, w=2.0, phase0=1.2):
 #: Per vehicle and mode: reference amplitude, frequency and phase, RK4 step, run length. The references are
 #: fast enough for the thrust demand to change sign within the run; the ROV's position loop then needs a
 #: finer step (at 2 ms its O(dt⁴) integration error exceeds REL_TOL where V̇ is small).
-SETUP = {("rov_surge", "velocity"): dict(amp=0.15, w=4.0, phase0=0.0, dt=DT, duration=1.0),
-         ("rov_surge", "position"): dict(amp=0.15, w=4.0, phase0=0.0, dt=DT / 4, duration=1.0),
-         ("vessel_3dof", "velocity"): dict(amp=0.1, w=3.0, phase0=0.0, dt=DT_3DOF, duration=0.6),
-         ("vessel_3dof", "position"): dict(amp=0.1, w=3.0, phase0=0.0, dt=DT_3DOF, duration=0.6)}
+SETUP = {("rov_surge", "velocity"): {"amp": 0.15, "w": 4.0, "phase0": 0.0, "dt": DT, "duration": 1.0},
+         ("rov_surge", "position"): {"amp": 0.15, "w": 4.0, "phase0": 0.0, "dt": DT / 4, "duration": 1.0},
+         ("vessel_3dof", "velocity"): {"amp": 0.1, "w": 3.0, "phase0": 0.0, "dt": DT_3DOF, "duration": 0.6},
+         ("vessel_3dof", "position"): {"amp": 0.1, "w": 3.0, "phase0": 0.0, "dt": DT_3DOF, "duration": 0.6}}
 
 
 def start(veh, gains, mode, plant, ref, theta0, offset=0.1):
@@ -335,7 +335,7 @@ def mutant(name, monkeypatch):
     mod = types.ModuleType(f"{nla.__name__}_mutant_{name}")
     mod.__package__ = nla.__package__
     monkeypatch.setitem(sys.modules, mod.__name__, mod)
-    exec(compile(SOURCE.replace(old, new), nla.__file__, "exec"), mod.__dict__)
+    exec(compile(SOURCE.replace(old, new), nla.__file__, "exec"), mod.__dict__)  # noqa: S102 (our own source, mutated)
     return mod
 
 
