@@ -290,7 +290,7 @@ def test_projection_keeps_gains_above_the_floor():
 def test_estimates_converge_under_persistent_excitation():
     """ROV surge, every parameter unknown (m, d₀, T, k⁺, k⁻; started 40 %/30 % off): a two-sine speed reference
     around zero (both thrust directions, rich enough for five parameters). Continuous loop, RK4 25 ms.
-    Measured: all within 1.5 % from 60 s, 0.04 % at 120 s."""
+    Measured: all within 1 % from 80 s on (0.83 % at 80 s), 0.04 % at 120 s."""
     veh, plant, theta, T, k_f, k_r = make_case("rov_surge")
     gains = Gains.make(1, 1, 2, 1.0, 2.0, np.eye(2) * 4.0, 2.0)
     law = make_law(veh, "velocity", "command", gains=gains, beta=2.0)
