@@ -20,7 +20,7 @@ import marine_adaptive_control.core.nonlinear_actuator as nla
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.linalg import right_pinv
 from marine_adaptive_control.core.runner import simulate_continuous
-from marine_adaptive_control.core.vehicles import make_vehicle
+from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import RovSurgePlant, Vessel3DOFPlant
 from marine_sim.models.nonlinear_actuators import AsymmetricActuatorPlant, AsymmetricThrusters
 
