@@ -194,6 +194,48 @@ def test_identity_vessel_four_thrusters(mode, branch):
     check_identity("vessel_3dof", mode, branch)
 
 
+def test_projection_in_the_loop_only_lowers_vdot():
+    """(66) active along a continuous loop: k̂⁻ starts on the floor k_min just below the true k⁻ and is held
+    there while (62) would lower it; V̇ ≤ (64) everywhere, strictly below it where the projection acts, and
+    k̂⁻ never leaves [k_min, ∞) by more than one RK4 step's worth. Stencils at branch switches or at
+    projection on/off (the rate jumps) are left out."""
+    veh, plant, theta, T, k_f, k_r = make_case("rov_surge")
+    k_min = 0.97 * k_r[0]
+    law = nla.NonlinearActuatorLaw(veh, Gains.make(1, 1, 2, SMALL["K"], SMALL["K_u"], np.eye(2) * SMALL["gamma"],
+                                                   SMALL["alpha"]),
+                                   nla.ActuatorGains.make(1, SMALL["beta"], k_min=k_min), mode="velocity")
+    cfg = SETUP["rov_surge", "velocity"]
+    ref = speed_ref(1, amp=cfg["amp"], w=cfg["w"], phase0=cfg["phase0"])
+    theta0 = 0.6 * theta
+    act0 = np.concatenate((0.6 * T, 1.3 * k_f, [k_min]))
+    dt = cfg["dt"]
+    run = simulate_continuous(plant, law, ref, theta0, act0, duration=cfg["duration"], dt=dt,
+                              x0=start(veh, law.gains, "velocity", plant, ref, theta0))
+    truth = (theta, T, k_f, k_r)
+    rows = [lyapunov_terms(veh, law.gains, SMALL["beta"], "velocity", plant, x, th, act, ref(t), truth)
+            for t, x, th, act in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"])]
+    V, rhs, scale = (np.array(c) for c in zip(*rows))
+    dV = (V[:-4] - 8 * V[1:-3] + 8 * V[3:-1] - V[4:]) / (12 * dt)
+    k_r_hat = run["T_hat"][:, 2]
+    held = []                                             # (66) acting: on the floor, (62) pointing down
+    for t, x, th, act in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"]):
+        eta, v, v_dot, u = plant.measure(x)
+        out = law.evaluate(th, act, eta, v, v_dot, u, ref(t))
+        held.append(act[2] <= k_min and SMALL["beta"] * out.u_tilde[0] * out.chi_reverse[0] < 0.0)
+    held = np.array(held)
+    sw, _ = switches(law, plant, run, ref)
+    jumps = sw | (held[1:] != held[:-1])
+    N = len(V)
+    keep = np.array([not jumps[max(0, i - 3):min(N - 1, i + 3)].any() for i in range(2, N - 2)])
+    bound = REL_TOL * (scale[2:-2] + 1e-3 * scale.max())
+    assert keep.mean() >= 0.8
+    assert np.all((dV - rhs[2:-2])[keep] <= bound[keep])              # V̇ ≤ (64)
+    acting = keep & held[2:-2]
+    assert acting.sum() >= 20, "the projection must act in the run"
+    assert np.all((dV - rhs[2:-2])[acting] < -100 * bound[acting])     # strictly below where it acts
+    assert k_r_hat.min() >= k_min - 1e-3 * k_min
+
+
 # -- forward = reverse gain: Theorem 1/2 exactly -----------------------------------------------------------
 def random_point(veh, mode, rng):
     n, p, q = veh.n, veh.p, veh.regressor.q
