@@ -309,7 +309,9 @@ def test_plant_and_law_reject_bad_input():
     with pytest.raises(ValueError, match="branch"):
         make_law(veh, "velocity", "speed")
     with pytest.raises(ValueError, match="beta_forward"):
-        nla.ActuatorGains.make(1, 0.0)
+        nla.ActuatorGains.make(1, 0.0, k_min=K_MIN)
+    with pytest.raises(ValueError, match="k_min"):
+        nla.ActuatorGains.make(1, 1.0, k_min=0.0)
     law = make_law(veh, "velocity", "command")
     args = ([4.0, 1.0], [0.0], [0.5], [0.0], [0.2], ([1.0], [0.0], [0.0]))
     with pytest.raises(ValueError, match="actuator parameters"):

@@ -35,8 +35,6 @@ from .vehicles import VehicleSpec
 
 #: How the forward/reverse branch of (55) is chosen (56): by the sign of u_c, or of u.
 BRANCH_RULES = ("command", "state")
-#: Default floor k_min of the gain projection (66) (in units of the gains; keep it well below them).
-DEFAULT_K_MIN = 1e-3
 
 
 def gain_regressor(u_c, u, branch):
@@ -70,15 +68,17 @@ class ActuatorGains:
     Attributes:
         beta_forward: β_i⁺ > 0, shape (p,).
         beta_reverse: β_i⁻ > 0, shape (p,).
-        k_min: k_min > 0 of the projection (66); the true gains must be ≥ k_min.
+        k_min: floor k_min > 0 of the projection (66), in the gains' units: a known lower bound of every true
+            gain (e.g. half the datasheet value). No default: the command (60) divides by k̂ ≥ k_min, so a
+            floor far below the true gains allows commands far above the needed ones while k̂ is wrong.
     """
 
     beta_forward: np.ndarray
     beta_reverse: np.ndarray
-    k_min: float = DEFAULT_K_MIN
+    k_min: float
 
     @classmethod
-    def make(cls, p, beta_forward, beta_reverse=None, k_min=DEFAULT_K_MIN):
+    def make(cls, p, beta_forward, beta_reverse=None, *, k_min):
         """From scalars or (p,) vectors; ``beta_reverse`` defaults to ``beta_forward``."""
         bf = validation.positive_vector(beta_forward, p, "beta_forward")
         br = bf.copy() if beta_reverse is None else validation.positive_vector(beta_reverse, p, "beta_reverse")
