@@ -76,7 +76,7 @@ def make_controller(settings: RunSettings, law_name=None) -> SampledController:
     truth = true_values(settings)
     law = CascadedLaw(veh, gains, mode=settings.mode, adaptive=(law_name != "known"),
                       actuator_model=(law_name != "negligible_actuator"),
-                      sample_time=settings.sample_time if settings.hold_compensation else None)
+                      sample_time=settings.sample_time, hold_correction=settings.hold_compensation)
     r = settings.reference
     ref = ReferenceModel(n, r.omega, r.zeta, _per(r.rate_limit, n, "reference.rate_limit"),
                          _per(r.lower, n, "reference.lower"), _per(r.upper, n, "reference.upper"),

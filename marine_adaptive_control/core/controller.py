@@ -22,13 +22,13 @@ import numpy as np
 from . import validation
 from .errors import GainError, NonFiniteError
 from .laws import CascadedLaw, LawOutput
-from .protection import ActuatorLimits, ParameterBounds, projected_step
+from .protection import ActuatorLimits, ParameterBounds, dead_zone_scale, excitation_level, protect
 from .reference import ReferenceModel
 
 
 class SampledController:
     """Args:
-        law: the control law; its ``sample_time`` must equal the reference model's.
+        law: the control law; its ``sample_time`` (when set) must equal the reference model's.
         reference: reference model with one channel per DOF.
         theta0: initial θ̂ (q,).
         T0: initial T̂ (p,), each > 0.
@@ -75,14 +75,14 @@ class SampledController:
         self.saturated = np.zeros(veh.p, bool)
         self.adaptation_frozen = False
         self._started = False
-        self._drive_prev = None
+        self._u_d_dot_prev = None
         self.last_reference = None
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
         self.reference.reset(x0)
         self._started = True
-        self._drive_prev = None
+        self._u_d_dot_prev = None
 
     def step(self, eta, v, v_dot, u, setpoint) -> LawOutput:
         """One sample: returns the law's output; u_c is to be held until the next call.
@@ -105,40 +105,30 @@ class SampledController:
         if not self._started:
             self.reset_reference(v if law.mode == "velocity" else eta)
         ref = self.reference.outputs()
-        ref_state, drive_prev = self.reference.z.copy(), self._drive_prev
+        ref_state = self.reference.z.copy()
         self.last_reference = ref
-        out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, drive_prev=self._drive_prev,
+        out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
                            checked=True)
-        self._drive_prev = out.drive
-        out.u_c, self.saturated = self.limits.apply(out.u_c, u, self.T_hat)
-        self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
-        if self.adaptation_frozen:                                  # anti-windup: no learning while saturated
-            out.theta_dot = np.zeros_like(out.theta_dot)
-            out.T_dot = np.zeros_like(out.T_dot)
+        scale = 1.0
         if self.excitation_threshold > 0.0:                         # adapt only on an exciting reference
-            rate_b, acc_b = self._ref_bounds
-            level = max(float(np.max(np.abs(ref[1]) / rate_b)), float(np.max(np.abs(ref[2]) / acc_b)))
-            self.excited = level > self.excitation_threshold
+            self.excited = excitation_level(ref, *self._ref_bounds) > self.excitation_threshold
             if not self.excited:
-                out.theta_dot = np.zeros_like(out.theta_dot)
-                out.T_dot = np.zeros_like(out.T_dot)
+                scale = 0.0
         if self.dead_zone > 0.0:                                    # dead zone on the adaptation error
             e = out.error if law.mode == "velocity" else law.vehicle.kinematics.J_inv(eta) @ out.error
-            norm = float(np.sqrt(e @ e))
-            self.adaptation_scale = max(0.0, 1.0 - self.dead_zone / norm) if norm > 0.0 else 0.0
-            out.theta_dot = self.adaptation_scale * out.theta_dot
-            out.T_dot = self.adaptation_scale * out.T_dot
-        b = self.bounds
-        # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
-        theta_next, out.theta_dot = projected_step(self.theta_hat, out.theta_dot, self.h, b.theta_lower,
-                                                   b.theta_upper)
-        T_next, out.T_dot = projected_step(self.T_hat, out.T_dot, self.h, b.T_lower, b.T_upper)
+            self.adaptation_scale = dead_zone_scale(e, self.dead_zone)
+            scale *= self.adaptation_scale
+        # limits, anti-windup, projected Euler steps of (21)/(35) and (22)/(36): a new, protected output
+        prot = protect(out, u, self.theta_hat, self.T_hat, self.h, self.limits, self.bounds,
+                       freeze_on_saturation=self.freeze_on_saturation, scale=scale)
+        out, theta_next, T_next = prot.output, prot.theta_next, prot.T_next
         if not (np.all(np.isfinite(out.u_c)) and np.all(np.isfinite(theta_next)) and np.all(np.isfinite(T_next))):
             # finite inputs so large that the law overflowed: refuse the sample, keep the state
             self.reference.z[:] = ref_state
-            self._drive_prev = drive_prev
             raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
                                  "sample refused, state kept")
+        self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
+        self._u_d_dot_prev = out.u_d_dot
         self.theta_hat, self.T_hat = theta_next, T_next
         self.reference.advance(setpoint)
         return out

@@ -21,7 +21,7 @@ position   True      False           Remark 3, (38) with (35)
 u̇_d is computed as the paper requires: by differentiating (19) or (33) along the trajectory, using the
 measured acceleration v̇, the reference's next derivative (v̈_d or η⃛_d) and the adaptation rate θ̂̇.
 
-Sampled hold (``sample_time``): see :func:`held_command`.
+Sampled hold (``sample_time``, ``hold_correction``): see :func:`held_command`.
 """
 
 from __future__ import annotations
@@ -31,46 +31,56 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import validation
-from .linalg import right_pinv, right_pinv_dot
+from .errors import GainError
+from .linalg import expm, right_pinv, right_pinv_dot
 from .vehicles import VehicleSpec
 
 MODES = ("velocity", "position")
 
 
-def hold_gain(T_hat: np.ndarray, h: float) -> np.ndarray:
-    """φ(T̂) = (T̂/h)(1 − e^{−h/T̂}): mean fraction of a held drive a first-order actuator receives.
+def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=None, K_u_inv=None, u_d_dot_prev=None):
+    """The command to hold over [t_k, t_k + h) so the actuator ends the sample where the law takes it.
 
-    With u_c held over [t_k, t_k + h), (3) gives u_c − u(t) = (u_c − u_k) e^{−(t−t_k)/T}, whose mean over
-    the interval is (u_c − u_k) φ(T). T̂ below h/2 is treated as h/2 so the correction stays bounded
-    (φ ≥ 0.43). See :func:`held_command`.
+    The continuous law (20)/(34) is u_c = u + w with the drive w = T̂u̇_d − c − K_u ũ (c = Bᵀ(v)ṽ or
+    Bᵀ(v)J⁻¹(η)s), which makes T u̇ = w: with T = T̂, ũ obeys T̂ ũ̇ = −K_u ũ − c while u_d moves on.
+    Integrating that exactly over one sample (c and u̇_d held, E = exp(−diag(T̂)⁻¹K_u h)):
+
+        ũ(t_k + h) = E ũ_k − (I − E) K_u⁻¹ c,      u*_{k+1} = u_d(t_k + h) + ũ(t_k + h),
+
+    with u_d(t_k + h) predicted to second order from the last two samples (Adams–Bashforth on the
+    feed-forward only): u_d,k + h (3u̇_d,k − u̇_d,k−1)/2. (A first-order prediction u_d,k + h u̇_d,k misses
+    h²ü_d/2 per sample; the ũ loop integrates that into an O(h) bias: T̂ 2–6 % low, m̂ 0.7 % low.)
+
+    The actuator (3) under a held u_c moves exactly u_{k+1} = â u_k + (1 − â) u_c (â = e^{−h/T̂}), so the
+    command that reaches u*_{k+1} after one sample is
+
+        u_c = u_k + (u*_{k+1} − u_k) / (1 − â)
+            = u_k + [h u̇_d − (I − E)(ũ_k + K_u⁻¹ c)] / (1 − â).
+
+    As h → 0 this is u_k + w (the continuous law). For T̂ = T the sampled ũ loop is ũ_{k+1} = E ũ_k +
+    O(h²): stable for every K_u > 0 and every h/T, unlike a forward-Euler or Adams–Bashforth drive (the
+    previous correction, unstable for K_u h/T ≥ 1). The fixed point of (22) stays T̂ = T: with T̂ ≠ T the
+    actuator lands off by (r − 1)h u̇_d, r = (1 − e^{−h/T})/(1 − e^{−h/T̂}), which (22) drives to zero.
+    Derivation, bound and measurements: ``docs/sampled_hold.md``; bound: :mod:`.stability`.
+
+    Args (shape (p,) each, except h): u: measured actuator state u_k; u_d_dot: u̇_d,k; u_tilde: ũ_k;
+    coupling: c; T_hat: T̂_k (> 0); h: sample time; K_u_diag: diagonal of K_u when it is diagonal,
+    else K_u (p, p) and K_u_inv its inverse; u_d_dot_prev: u̇_d,k−1, None on the first sample.
     """
-    T = np.maximum(T_hat, 0.5 * h)
-    return (T / h) * -np.expm1(-h / T)
+    T_hat = np.maximum(T_hat, MIN_TIME_CONSTANT)
+    if u_d_dot_prev is not None:
+        u_d_dot = 1.5 * u_d_dot - 0.5 * u_d_dot_prev          # AB2 prediction of u_d(t_k + h)
+    if K_u_diag is not None:
+        one_minus_E = -np.expm1(-h * K_u_diag / T_hat)
+        move = h * u_d_dot - one_minus_E * (u_tilde + coupling / K_u_diag)
+    else:
+        one_minus_E = np.eye(len(u)) - expm(-h * K_u / T_hat[:, None])
+        move = h * u_d_dot - one_minus_E @ (u_tilde + K_u_inv @ coupling)
+    return u + move / -np.expm1(-h / T_hat)
 
 
-def held_command(u, w, w_prev, T_hat, h):
-    """The command to hold over [t_k, t_k + h) so the actuator gets the drive the continuous law asks for.
-
-    The continuous law (20)/(34) is u_c = u + w with the drive w = T̂u̇_d − Bᵀ(·) − K_u ũ, which makes
-    T u̇ = u_c − u = w at every instant. Sampled at t_k and held, a plain implementation u_c = u_k + w_k
-    is wrong twice over, each time by half a sample:
-
-    1. *relaxation*: while u_c is held, u moves toward it, so the mean drive is only φ(T) w_k ≈
-       (1 − h/2T) w_k — as if u were read half a sample late. (22) then settles where T̂ φ(T) = T,
-       i.e. T̂ ≈ T + h/2 (+5 % for h = 0.1 s, T = 1 s). Dividing by φ(T̂) removes it: exact once T̂ = T.
-    2. *hold delay*: a held w_k stands for w(t) over the whole interval, i.e. for w(t_k + h/2) on
-       average; using w_k delays the drive (and every feedback in it) by h/2, leaving O(h) biases in
-       m̂ and T̂ that grow with the adaptation gains. The drive is therefore extrapolated to the interval's
-       mid-point from the last two samples (second-order Adams–Bashforth): w_mid = w_k + (w_k − w_{k−1})/2.
-
-    Together: u_c = u_k + w_mid / φ(T̂). Both corrections use only past samples, so the loop stays causal;
-    the remaining bias is O(h²) (measured ≈ 0.1 % for the paper's examples at 10 Hz).
-
-    Args (shape (p,) each, except h): u: measured actuator state u_k; w: drive w_k; w_prev: w_{k−1}, or
-    None on the first sample (no extrapolation); T_hat: T̂_k; h: sample time.
-    """
-    w_mid = w if w_prev is None else 1.5 * w - 0.5 * w_prev
-    return u + w_mid / hold_gain(T_hat, h)
+#: Smallest T̂ [s] the hold correction divides by (the projection keeps T̂ far above it).
+MIN_TIME_CONSTANT = 1e-9
 
 
 @dataclass(frozen=True)
@@ -103,8 +113,10 @@ class Gains:
         )
 
 
+@dataclass(frozen=True, slots=True)
 class LawOutput:
-    """Everything one evaluation of the law produces (arrays; shapes in brackets).
+    """Everything one evaluation of the law produces (arrays; shapes in brackets). Immutable: the
+    protections (:mod:`.protection`) return a new one (``dataclasses.replace``), never edit it.
 
     u_c (p): commanded actuator input;  u_d (p), u_d_dot (p): desired actuator state and its rate;
     drive (p): w = u_c − u of the continuous law (before the hold correction), zeros in the Remarks;
@@ -112,11 +124,15 @@ class LawOutput:
     eta_tilde (n): η̃ (position mode, else zeros);  theta_dot (q), T_dot (p): adaptation rates.
     """
 
-    __slots__ = ("u_c", "drive", "u_d", "u_d_dot", "u_tilde", "error", "eta_tilde", "theta_dot", "T_dot")
-
-    def __init__(self, **kw):
-        for k in self.__slots__:
-            setattr(self, k, kw[k])
+    u_c: np.ndarray
+    drive: np.ndarray
+    u_d: np.ndarray
+    u_d_dot: np.ndarray
+    u_tilde: np.ndarray
+    error: np.ndarray
+    eta_tilde: np.ndarray
+    theta_dot: np.ndarray
+    T_dot: np.ndarray
 
 
 class CascadedLaw:
@@ -129,12 +145,14 @@ class CascadedLaw:
         adaptive: adapt θ̂ and T̂ ((21)–(22)/(35)–(36)); False uses them as known values.
         actuator_model: True designs through the actuator lag (3); False is the negligible-actuator
             variant (Remarks 1–3): u_c = u_d.
-        sample_time: h of the zero-order hold the law is corrected for (see :func:`held_command`), or None
-            for the plain continuous-time law (also what a naive sampled implementation does).
+        sample_time: h [s] of the zero-order hold the law runs under (None: a continuous-time law).
+        hold_correction: correct the command for the hold (:func:`held_command`; needs ``sample_time``).
+            False is the plain continuous-time law u_c = u + w, also what a naive sampled
+            implementation does.
     """
 
     def __init__(self, vehicle: VehicleSpec, gains: Gains, mode="velocity", adaptive=True,
-                 actuator_model=True, sample_time=None):
+                 actuator_model=True, sample_time=None, hold_correction=False):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.vehicle = vehicle
@@ -143,6 +161,9 @@ class CascadedLaw:
         self.adaptive = bool(adaptive)
         self.actuator_model = bool(actuator_model)
         self.h = None if sample_time is None else validation.positive_scalar(sample_time, "sample_time")
+        self.hold_correction = bool(hold_correction)
+        if self.hold_correction and self.h is None:
+            raise GainError("hold_correction needs the sample_time it corrects for")
         n, p, q = vehicle.n, vehicle.p, vehicle.regressor.q
         for name, arr, shape in (("K", gains.K, (n, n)), ("K_u", gains.K_u, (p, p)),
                                  ("Gamma", gains.Gamma, (q, q)), ("alpha", gains.alpha, (p,))):
@@ -150,6 +171,10 @@ class CascadedLaw:
                 raise validation.ShapeError(f"gain {name}: expected shape {shape}, got {np.shape(arr)}")
         self._zq = np.zeros(q)
         self._zp = np.zeros(p)
+        K_u = gains.K_u
+        diagonal = not np.any(K_u - np.diag(np.diag(K_u)))
+        self._hold_gain = ({"K_u_diag": np.diag(K_u).copy()} if diagonal
+                           else {"K_u": K_u, "K_u_inv": np.linalg.inv(K_u)})
 
     # -- checks ---------------------------------------------------------------------------------
     def check_inputs(self, theta_hat, T_hat, eta, v, v_dot, u, ref):
@@ -166,10 +191,10 @@ class CascadedLaw:
         return out
 
     # -- the law --------------------------------------------------------------------------------
-    def evaluate(self, theta_hat, T_hat, eta, v, v_dot, u, ref, *, drive_prev=None, checked=False) -> LawOutput:
+    def evaluate(self, theta_hat, T_hat, eta, v, v_dot, u, ref, *, u_d_dot_prev=None, checked=False) -> LawOutput:
         """Evaluate the law. ``ref`` = (v_d, v̇_d, v̈_d) or (η_d, η̇_d, η̈_d, η⃛_d), each shape (n,).
 
-        ``drive_prev`` is the previous sample's ``drive`` (sampled law only, see :func:`held_command`).
+        ``u_d_dot_prev`` is the previous sample's ``u_d_dot`` (hold correction only, see :func:`held_command`).
         """
         if not checked:
             theta_hat, T_hat, eta, v, v_dot, u, ref = self.check_inputs(theta_hat, T_hat, eta, v, v_dot, u, ref)
@@ -198,10 +223,11 @@ class CascadedLaw:
             T_dot = -g.alpha * u_tilde * u_d_dot if self.adaptive else self._zp
             # drive w = T̂ u̇_d − Bᵀ(v)ṽ − K_u ũ, so that u_c = u + w  (11) / (20) / (34)
             w = T_hat * u_d_dot - coupling - g.K_u @ u_tilde
-            if self.h is None:
+            if not self.hold_correction:
                 u_c = u + w                                  # continuous law
-            else:
-                u_c = held_command(u, w, drive_prev, T_hat, self.h)   # zero-order-hold correction
+            else:                                            # zero-order-hold correction of (20)/(34)
+                u_c = held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.h, u_d_dot_prev=u_d_dot_prev,
+                                   **self._hold_gain)
         return LawOutput(u_c=u_c, drive=w, u_d=u_d, u_d_dot=u_d_dot, u_tilde=u_tilde, error=error, eta_tilde=eta_t,
                          theta_dot=theta_dot, T_dot=T_dot)
 

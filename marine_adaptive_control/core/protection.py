@@ -12,13 +12,19 @@ vessel needs both (Ioannou & Sun, *Robust Adaptive Control*; see docs):
   (the Lyapunov argument of Theorems 1–2 is preserved).
 * Anti-windup: while any actuator saturates, adaptation is frozen — the saturated actuator does not
   deliver the drive the law assumes, so the tracking errors stop carrying information about θ and T.
+* Dead zone and excitation gate (:func:`dead_zone_scale`, :func:`excitation_level`): scale factors of
+  the adaptation rates.
+
+:func:`protect` applies all of them to one :class:`~.laws.LawOutput` and returns a new one (the law's
+output is immutable): a pure function of its arguments.
 
 Shapes: (p,) for actuator quantities, (q,) for θ.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -99,3 +105,44 @@ def projected_step(x, rate, h, lower, upper):
     """Euler step x + h·rate with projection onto [lower, upper] (returns the new x and the used rate)."""
     r = project_rate(x, rate, lower, upper)
     return np.minimum(np.maximum(x + h * r, lower), upper), r
+
+
+def dead_zone_scale(e, eps: float) -> float:
+    """max(0, 1 − ε/‖e‖) (0 for e = 0): the factor of a continuous dead zone of width ε on the error e."""
+    norm = float(np.sqrt(e @ e))
+    return max(0.0, 1.0 - eps / norm) if norm > 0.0 else 0.0
+
+
+def excitation_level(ref, rate_bound, acc_bound) -> float:
+    """max_i max(|ẋ_d,i|/ρ_i, |ẍ_d,i|/a_i): how much the desired trajectory ``ref`` moves (0: at rest)."""
+    return max(float(np.max(np.abs(ref[1]) / rate_bound)), float(np.max(np.abs(ref[2]) / acc_bound)))
+
+
+class Protected(NamedTuple):
+    """What :func:`protect` returns: the protected output and the next estimates."""
+
+    output: object          # LawOutput with the clipped u_c and the rates actually used
+    theta_next: np.ndarray  # θ̂_{k+1} (q,)
+    T_next: np.ndarray      # T̂_{k+1} (p,)
+    saturated: np.ndarray   # (p,) bool
+    frozen: bool            # adaptation frozen by the anti-windup
+
+
+def protect(out, u, theta_hat, T_hat, h, limits: ActuatorLimits, bounds: ParameterBounds, *,
+            freeze_on_saturation=True, scale=1.0) -> Protected:
+    """Apply the limits, anti-windup, rate scaling and projection to the law's output ``out``.
+
+    ``scale`` ∈ [0, 1] multiplies the adaptation rates (excitation gate, dead zone). The Euler steps of
+    (21)/(35) and (22)/(36) are projected onto ``bounds``. ``out`` is not modified.
+    """
+    u_c, saturated = limits.apply(out.u_c, u, T_hat)
+    frozen = bool(freeze_on_saturation) and bool(saturated.any())
+    if frozen:                                           # anti-windup: no learning while saturated
+        scale = 0.0
+    theta_dot, T_dot = out.theta_dot, out.T_dot
+    if scale != 1.0:
+        theta_dot, T_dot = scale * theta_dot, scale * T_dot
+    theta_next, theta_dot = projected_step(theta_hat, theta_dot, h, bounds.theta_lower, bounds.theta_upper)
+    T_next, T_dot = projected_step(T_hat, T_dot, h, bounds.T_lower, bounds.T_upper)
+    return Protected(replace(out, u_c=u_c, theta_dot=theta_dot, T_dot=T_dot), theta_next, T_next, saturated,
+                     frozen)

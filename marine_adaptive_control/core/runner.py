@@ -137,7 +137,7 @@ def rms(x) -> float:
 
 def simulate_continuous(plant, law, reference, theta0, T0, duration: float, dt: float, x0=None,
                         record_every: int = 1):
-    """Continuous-time closed loop: the law (with ``sample_time=None``) evaluated at every RK4 stage.
+    """Continuous-time closed loop: the law (without hold correction) evaluated at every RK4 stage.
 
     Used to check the paper's continuous-time claims (Lyapunov functions (4), (17), (27)). The
     augmented state [x, θ̂, T̂] is integrated with RK4 at step ``dt``.
@@ -147,8 +147,8 @@ def simulate_continuous(plant, law, reference, theta0, T0, duration: float, dt: 
     Returns:
         dict of arrays: ``t`` (N,), ``x`` (N, state), ``theta_hat`` (N, q), ``T_hat`` (N, p).
     """
-    if law.h is not None:
-        raise ValueError("simulate_continuous needs a continuous-time law (sample_time=None)")
+    if law.hold_correction:
+        raise ValueError("simulate_continuous needs a continuous-time law (hold_correction=False)")
     q, p = law.vehicle.regressor.q, law.vehicle.p
     nx = plant.state_size
 
