@@ -1,0 +1,283 @@
+"""Pointwise Lyapunov identities of the paper along fine continuous closed loops, with small gains.
+
+Theorem 1 / Lemma 1 (17)/(4):  V̇ = −ṽᵀ(K_v + D(v))ṽ − ũᵀK_uũ,
+Theorem 2 (27):                 V̇ = −sᵀK_η s − σᵀD(v)σ − ũᵀK_uũ,  σ = J⁻¹(η)s,
+Remarks 1–3 (15), (23), (37):   the same without the ũ terms (no actuator dynamics, u = u_c).
+
+Everything on the right and inside V (ṽ, s, u_d, ũ, D(v)) is computed here from the paper's formulas,
+the regressor and the kinematics — not taken from ``core/laws.py`` — and V̇ on the left is a 5-point
+finite difference of V along the RK4 trajectory (2 ms), so a wrong term anywhere in the law shows up
+as a residual far above the integration error. Small gains keep the other terms from hiding it.
+``scripts/mutate_laws.py`` checks that this file catches every listed mutation of the law.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from marine_adaptive_control.core.kinematics import Identity
+from marine_adaptive_control.core.laws import CascadedLaw, Gains, held_command
+from marine_adaptive_control.core.linalg import expm, right_pinv
+from marine_adaptive_control.core.regressors import RovSurgeRegressor
+from marine_adaptive_control.core.runner import simulate_continuous
+from marine_adaptive_control.core.vehicles import VehicleSpec, make_vehicle
+from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
+from marine_sim.models.plants import VehiclePlant
+
+DT = 0.002
+DT_3DOF = 0.001   # the vessel's light yaw makes its loop stiffer
+#: Largest accepted |V̇_fd − V̇_closed form| relative to the size of the closed-form terms.
+REL_TOL = 1e-6
+SMALL = dict(K=0.3, K_u=0.5, gamma=0.5, alpha=0.5, lam=0.4)
+
+
+# -- a vehicle with a velocity-dependent input matrix B(v) (two surge thrusters) ------------------------
+def b_of_v(v):
+    """B(v) (1 x 2): thrust efficiency falling with speed, differently for the two thrusters."""
+    return np.array([[1.0 + 0.3 * np.sin(v[0]), 0.8 - 0.1 * v[0]]])
+
+
+def b_dot(v, v_dot):
+    return np.array([[0.3 * np.cos(v[0]) * v_dot[0], -0.1 * v_dot[0]]])
+
+
+@dataclass(frozen=True)
+class SpeedDependentB(VehicleSpec):
+    def input_matrix(self, v):
+        return b_of_v(v)
+
+    def input_matrix_pinv(self, v):
+        return right_pinv(b_of_v(v))
+
+    def input_matrix_dot(self, v, v_dot):
+        return b_dot(v, v_dot)
+
+
+class SpeedDependentBPlant(VehiclePlant):
+    """m v̇ + d₀|v|v = B(v) u, two first-order thrusters."""
+
+    def __init__(self, m=4.0, d0=1.0, T=(1.0, 0.6)):
+        super().__init__([[m]], b_of_v([0.0]), T, Identity(1), {"m": m, "d0": d0})
+        self.d0 = d0
+
+    def forces(self, eta, v):
+        return self.d0 * np.abs(v) * v
+
+    def acceleration(self, eta, v, u):
+        return self._M_inv @ (b_of_v(v) @ u + self.tau_ext - self.forces(eta, v))
+
+
+class NoActuatorLag:
+    """The plant with u = u_c (the Remarks' assumption): state [η, v]."""
+
+    def __init__(self, plant):
+        self.plant, self.n = plant, plant.n
+        self.state_size = 2 * plant.n
+        self.M, self.T = plant.M, np.zeros(plant.p)
+        self.true_parameters = plant.true_parameters
+
+    def initial_state(self, eta0, v0):
+        return np.concatenate((eta0, v0))
+
+    def measure(self, x):   # the Remarks' laws use neither v̇ nor u for u_c or the adaptation
+        n = self.n
+        return x[:n].copy(), x[n:].copy(), np.zeros(n), np.zeros(self.plant.p)
+
+    def derivatives(self, x, u_c):
+        eta, v = x[:self.n], x[self.n:]
+        return np.concatenate((self.plant.kinematics.J(eta) @ v, self.plant.acceleration(eta, v, u_c)))
+
+
+# -- the paper's quantities, computed independently of core/laws.py -------------------------------------
+def paper_terms(veh, law, plant, t, x, th, Th, ref, theta_true, lag):
+    """(V, closed-form V̇) at one point of the trajectory."""
+    g = law.gains
+    K, K_u, Gamma, alpha, lam = g.K, g.K_u, g.Gamma, g.alpha, g.lam
+    kin, reg = veh.kinematics, veh.regressor
+    if lag:
+        eta, v, _, u = plant.measure(x)
+    else:
+        eta, v = x[:veh.n], x[veh.n:]
+        u = None
+    r = ref(t)
+    B = veh.input_matrix(v)
+    Bp = right_pinv(B)
+    if law.mode == "velocity":
+        v_d, v_d_dot = r[0], r[1]
+        e = v - v_d                                               # ṽ
+        tau = reg.phi(v_d_dot, v_d, v, eta) @ th - K @ e          # (12)/(19)
+        k_term = e @ K @ e
+    else:
+        eta_d, eta_d_dot, eta_d_ddot = r[0], r[1], r[2]
+        J, J_inv = kin.J(eta), kin.J_inv(eta)
+        eta_dot = J @ v
+        e_eta = kin.position_error(eta, eta_d)                   # η̃
+        s = (eta_dot - eta_d_dot) + lam * e_eta                   # (28)
+        eta_r_dot = eta_d_dot - lam * e_eta                       # (29)
+        v_r = J_inv @ eta_r_dot                                   # (31)
+        eta_r_ddot = eta_d_ddot - lam * (eta_dot - eta_d_dot)
+        v_r_dot = J_inv @ (eta_r_ddot - kin.J_dot(eta, eta_dot) @ v_r)   # (32)
+        tau = reg.phi(v_r_dot, v_r, v, eta) @ th - J.T @ K @ s    # (33)
+        e = J_inv @ s                                             # σ = J⁻¹s = v − v_r
+        k_term = s @ K @ s
+    # σᵀ(C(v) + D(v))σ = σᵀD(v)σ (C skew), from the regressor with the true θ (linear in its 2nd argument)
+    z = np.zeros(veh.n)
+    d_term = e @ (reg.phi(z, v, v, eta) - reg.phi(z, v - e, v, eta)) @ theta_true
+    val = e @ plant.M @ e
+    rhs = -k_term - d_term
+    scale = abs(k_term) + abs(d_term)
+    if law.adaptive:
+        th_t = th - theta_true
+        val += th_t @ np.linalg.solve(Gamma, th_t)
+    if lag:
+        u_t = u - Bp @ tau                                        # ũ = u − u_d
+        val += u_t @ (plant.T * u_t)
+        rhs -= u_t @ K_u @ u_t
+        scale += abs(u_t @ K_u @ u_t)
+        if law.adaptive:
+            val += np.sum((Th - plant.T) ** 2 / alpha)
+    return 0.5 * val, rhs, scale
+
+
+def check_identity(veh, plant, mode, *, adaptive=True, lag=True, K=None, duration=1.2, x0=None, theta0=None,
+                   T0=None, ref=None, dt=DT):
+    """Integrate the closed loop (RK4, step ``dt``) and check V̇ against the closed form at every point.
+
+    The residual of the correct law is the integration error, O(dt⁴) (measured: 16x smaller per halving
+    of dt, ≤ 1e-6 relative at the steps used here)."""
+    n, p, q = veh.n, veh.p, veh.regressor.q
+    gains = Gains.make(n, p, q, SMALL["K"] if K is None else K, SMALL["K_u"], np.eye(q) * SMALL["gamma"],
+                       SMALL["alpha"], SMALL["lam"])
+    law = CascadedLaw(veh, gains, mode=mode, adaptive=adaptive, actuator_model=lag)
+    theta_true = np.array([plant.true_parameters[k] for k in veh.parameter_names])
+    T_true = plant.T if lag else np.ones(p)
+    theta0 = (0.6 * theta_true if adaptive else theta_true) if theta0 is None else theta0
+    T0 = (0.6 * T_true if adaptive else T_true) if T0 is None else T0
+    if ref is None:
+        ref = speed_ref(n) if mode == "velocity" else pos_ref(n)
+    run = simulate_continuous(plant, law, ref, theta0, T0, duration=duration, dt=dt, x0=x0)
+    rows = [paper_terms(veh, law, plant, t, x, th, Th, ref, theta_true, lag)
+            for t, x, th, Th in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"])]
+    V, rhs, scale = (np.array(c) for c in zip(*rows))
+    dV = (V[:-4] - 8 * V[1:-3] + 8 * V[3:-1] - V[4:]) / (12 * dt)   # 5-point central difference
+    resid = np.abs(dV - rhs[2:-2])
+    bound = REL_TOL * (scale[2:-2] + 1e-3 * scale.max())
+    i = int(np.argmax(resid / bound))
+    assert resid[i] <= bound[i], (f"V̇ identity broken at t = {run['t'][i + 2]:.3f} s: finite difference "
+                                  f"{dV[i]:.6g}, closed form {rhs[i + 2]:.6g}")
+    assert scale.max() > 1e-2   # the terms are not trivially small
+    return run, V
+
+
+def speed_ref(n, amp=0.5, w=0.8, base=1.0):
+    phase = np.arange(n) * 0.7
+
+    def ref(t):
+        s, c = np.sin(w * t + phase), np.cos(w * t + phase)
+        return (base + amp * s, amp * w * c, -amp * w * w * s)
+    return ref
+
+
+def pos_ref(n, amp=0.5, w=0.6):
+    phase = np.arange(n) * 0.9
+
+    def ref(t):
+        a = w * t + phase
+        return (amp * np.sin(a), amp * w * np.cos(a), -amp * w ** 2 * np.sin(a), -amp * w ** 3 * np.cos(a))
+    return ref
+
+
+def start(plant, n, p, lag=True):
+    eta0, v0 = np.full(n, 0.3) + 0.1 * np.arange(n), np.full(n, 0.6) - 0.2 * np.arange(n)
+    if not lag:
+        return NoActuatorLag(plant).initial_state(eta0, v0)
+    return plant.initial_state(eta0=eta0, v0=v0, u0=np.full(p, 0.2))
+
+
+# -- Theorem 1 / Lemma 1 ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("adaptive", [True, False], ids=["theorem1", "lemma1"])
+def test_theorem1_identity_rov(adaptive):
+    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
+    check_identity(veh, plant, "velocity", adaptive=adaptive, x0=start(plant, 1, 1))
+
+
+def test_theorem1_identity_vessel():
+    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
+    check_identity(veh, plant, "velocity", x0=start(plant, 3, 4), duration=0.8, dt=DT_3DOF)
+
+
+def test_theorem1_identity_with_velocity_dependent_input_matrix():
+    veh = SpeedDependentB("rov_bv", RovSurgeRegressor(), Identity(1), b_of_v([0.0]), ("surge",), ("a", "b"),
+                          ("T_a", "T_b"))
+    plant = SpeedDependentBPlant()
+    check_identity(veh, plant, "velocity", x0=start(plant, 1, 2))
+
+
+# -- Theorem 2 -------------------------------------------------------------------------------------------
+def test_theorem2_identity_ship():
+    veh, plant = make_vehicle("nomoto_ship"), NomotoShipPlant(4.0, 1.0, 1.0)
+    check_identity(veh, plant, "position", x0=start(plant, 1, 1))
+
+
+@pytest.mark.parametrize("adaptive", [True, False], ids=["theorem2", "known"])
+def test_theorem2_identity_vessel(adaptive):
+    """3 DOF: J(ψ) a rotation, J⁻¹ ≠ J, J̇ ≠ 0 — every J term of (28)–(36) matters."""
+    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
+    check_identity(veh, plant, "position", adaptive=adaptive, x0=start(plant, 3, 4), duration=0.8,
+                   dt=DT_3DOF)
+
+
+# -- Remarks 1–3: (15), (23), (37) -----------------------------------------------------------------------
+@pytest.mark.parametrize("adaptive", [False, True], ids=["remark1_eq15", "remark2_eq23"])
+def test_remarks_1_2_identity(adaptive):
+    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
+    check_identity(veh, NoActuatorLag(plant), "velocity", adaptive=adaptive, lag=False,
+                   x0=start(plant, 1, 1, lag=False))
+
+
+def test_remark3_identity_eq37():
+    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
+    check_identity(veh, NoActuatorLag(plant), "position", lag=False, x0=start(plant, 3, 4, lag=False),
+                   duration=0.8, dt=DT_3DOF)
+
+
+# -- "global asymptotic stability is guaranteed even for K_v = 0" (after Lemma 1) ------------------------
+def test_stable_with_zero_velocity_gain():
+    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
+    ref = speed_ref(1, amp=0.3, w=0.3)
+    run, V = check_identity(veh, plant, "velocity", adaptive=False, K=0.0, duration=1.2, x0=start(plant, 1, 1),
+                            ref=ref)
+    assert np.all(np.diff(V) <= 1e-12 * V[0])
+    # and the tracking error goes to zero with K_v = 0 (damping D(v) alone): 40 s, coarser step
+    n, p, q = 1, 1, 2
+    gains = Gains.make(n, p, q, 0.0, SMALL["K_u"], np.eye(q), 1.0)
+    law = CascadedLaw(veh, gains, mode="velocity", adaptive=False)
+    long = simulate_continuous(plant, law, ref, [4.0, 1.0], [1.0], duration=40.0, dt=0.02,
+                               x0=start(plant, 1, 1), record_every=50)
+    v_err = [abs(plant.measure(x)[1][0] - ref(t)[0][0]) for t, x in zip(long["t"], long["x"])]
+    assert v_err[0] > 0.2 and max(v_err[-5:]) < 0.01 * v_err[0]
+
+
+# -- the hold correction: one sample of the exact first-order actuator lands on the target ---------------
+@pytest.mark.parametrize("T", [0.1, 1.0, 5.0])
+@pytest.mark.parametrize("diag", [True, False], ids=["diagonal_Ku", "full_Ku"])
+def test_hold_correction_reaches_the_exact_target(T, diag):
+    """u_{k+1} = e^{−h/T}u_k + (1 − e^{−h/T})u_c (exact under the hold) must equal u_d(t_k+h) + ũ(t_k+h) with
+    ũ(t_k+h) = Eũ_k − (I − E)K_u⁻¹c, E = exp(−diag(T̂)⁻¹K_u h), and the AB2 prediction of u_d."""
+    h, p = 0.1, 2
+    rng = np.random.default_rng(3)
+    K_u = np.array([[2.0, 0.0], [0.0, 0.7]]) if diag else np.array([[2.0, 0.4], [0.4, 0.7]])
+    u, u_d, u_d_dot, u_d_dot_prev, c = (rng.normal(size=p) for _ in range(5))
+    T_hat = np.array([T, 1.3 * T])
+    kw = {"K_u_diag": np.diag(K_u)} if diag else {"K_u": K_u, "K_u_inv": np.linalg.inv(K_u)}
+    u_c = held_command(u, u_d_dot, u - u_d, c, T_hat, h, u_d_dot_prev=u_d_dot_prev, **kw)
+    a = np.exp(-h / T_hat)
+    u_next = a * u + (1 - a) * u_c                                        # (3) under the hold, T = T̂
+    E = expm(-h * K_u / T_hat[:, None])
+    target = u_d + h * (1.5 * u_d_dot - 0.5 * u_d_dot_prev) + E @ (u - u_d) - (np.eye(p) - E) @ np.linalg.solve(K_u, c)
+    np.testing.assert_allclose(u_next, target, rtol=1e-12, atol=1e-12)
+    # and it tends to the continuous law u + w as h → 0
+    hh = 1e-7
+    u_c0 = held_command(u, u_d_dot, u - u_d, c, T_hat, hh, **kw)
+    np.testing.assert_allclose(u_c0, u + T_hat * u_d_dot - c - K_u @ (u - u_d), rtol=1e-5, atol=1e-5)
