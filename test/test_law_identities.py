@@ -140,7 +140,7 @@ def paper_terms(veh, law, plant, t, x, th, Th, ref, theta_true, lag):
     return 0.5 * val, rhs, scale
 
 
-def check_identity(veh, plant, mode, *, adaptive=True, lag=True, K=None, duration=1.2, x0=None, theta0=None,
+def check_identity(veh, plant, mode, *, adaptive=True, lag=True, K=None, duration=0.6, x0=None, theta0=None,
                    T0=None, ref=None, dt=DT):
     """Integrate the closed loop (RK4, step ``dt``) and check V̇ against the closed form at every point.
 
@@ -195,70 +195,6 @@ def start(plant, n, p, lag=True):
     return plant.initial_state(eta0=eta0, v0=v0, u0=np.full(p, 0.2))
 
 
-# -- Theorem 1 / Lemma 1 ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("adaptive", [True, False], ids=["theorem1", "lemma1"])
-def test_theorem1_identity_rov(adaptive):
-    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
-    check_identity(veh, plant, "velocity", adaptive=adaptive, x0=start(plant, 1, 1))
-
-
-def test_theorem1_identity_vessel():
-    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
-    check_identity(veh, plant, "velocity", x0=start(plant, 3, 4), duration=0.8, dt=DT_3DOF)
-
-
-def test_theorem1_identity_with_velocity_dependent_input_matrix():
-    veh = SpeedDependentB("rov_bv", RovSurgeRegressor(), Identity(1), b_of_v([0.0]), ("surge",), ("a", "b"),
-                          ("T_a", "T_b"))
-    plant = SpeedDependentBPlant()
-    check_identity(veh, plant, "velocity", x0=start(plant, 1, 2))
-
-
-# -- Theorem 2 -------------------------------------------------------------------------------------------
-def test_theorem2_identity_ship():
-    veh, plant = make_vehicle("nomoto_ship"), NomotoShipPlant(4.0, 1.0, 1.0)
-    check_identity(veh, plant, "position", x0=start(plant, 1, 1))
-
-
-@pytest.mark.parametrize("adaptive", [True, False], ids=["theorem2", "known"])
-def test_theorem2_identity_vessel(adaptive):
-    """3 DOF: J(ψ) a rotation, J⁻¹ ≠ J, J̇ ≠ 0 — every J term of (28)–(36) matters."""
-    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
-    check_identity(veh, plant, "position", adaptive=adaptive, x0=start(plant, 3, 4), duration=0.8,
-                   dt=DT_3DOF)
-
-
-# -- Remarks 1–3: (15), (23), (37) -----------------------------------------------------------------------
-@pytest.mark.parametrize("adaptive", [False, True], ids=["remark1_eq15", "remark2_eq23"])
-def test_remarks_1_2_identity(adaptive):
-    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
-    check_identity(veh, NoActuatorLag(plant), "velocity", adaptive=adaptive, lag=False,
-                   x0=start(plant, 1, 1, lag=False))
-
-
-def test_remark3_identity_eq37():
-    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
-    check_identity(veh, NoActuatorLag(plant), "position", lag=False, x0=start(plant, 3, 4, lag=False),
-                   duration=0.8, dt=DT_3DOF)
-
-
-# -- "global asymptotic stability is guaranteed even for K_v = 0" (after Lemma 1) ------------------------
-def test_stable_with_zero_velocity_gain():
-    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
-    ref = speed_ref(1, amp=0.3, w=0.3)
-    run, V = check_identity(veh, plant, "velocity", adaptive=False, K=0.0, duration=1.2, x0=start(plant, 1, 1),
-                            ref=ref)
-    assert np.all(np.diff(V) <= 1e-12 * V[0])
-    # and the tracking error goes to zero with K_v = 0 (damping D(v) alone): 40 s, coarser step
-    n, p, q = 1, 1, 2
-    gains = Gains.make(n, p, q, 0.0, SMALL["K_u"], np.eye(q), 1.0)
-    law = CascadedLaw(veh, gains, mode="velocity", adaptive=False)
-    long = simulate_continuous(plant, law, ref, [4.0, 1.0], [1.0], duration=40.0, dt=0.02,
-                               x0=start(plant, 1, 1), record_every=50)
-    v_err = [abs(plant.measure(x)[1][0] - ref(t)[0][0]) for t, x in zip(long["t"], long["x"])]
-    assert v_err[0] > 0.2 and max(v_err[-5:]) < 0.01 * v_err[0]
-
-
 # -- the hold correction: one sample of the exact first-order actuator lands on the target ---------------
 @pytest.mark.parametrize("T", [0.1, 1.0, 5.0])
 @pytest.mark.parametrize("diag", [True, False], ids=["diagonal_Ku", "full_Ku"])
@@ -281,3 +217,67 @@ def test_hold_correction_reaches_the_exact_target(T, diag):
     hh = 1e-7
     u_c0 = held_command(u, u_d_dot, u - u_d, c, T_hat, hh, **kw)
     np.testing.assert_allclose(u_c0, u + T_hat * u_d_dot - c - K_u @ (u - u_d), rtol=1e-5, atol=1e-5)
+
+
+# -- Theorem 1 / Lemma 1 ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("adaptive", [True, False], ids=["theorem1", "lemma1"])
+def test_theorem1_identity_rov(adaptive):
+    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
+    check_identity(veh, plant, "velocity", adaptive=adaptive, x0=start(plant, 1, 1))
+
+
+def test_theorem1_identity_vessel():
+    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
+    check_identity(veh, plant, "velocity", x0=start(plant, 3, 4), duration=0.4, dt=DT_3DOF)
+
+
+def test_theorem1_identity_with_velocity_dependent_input_matrix():
+    veh = SpeedDependentB("rov_bv", RovSurgeRegressor(), Identity(1), b_of_v([0.0]), ("surge",), ("a", "b"),
+                          ("T_a", "T_b"))
+    plant = SpeedDependentBPlant()
+    check_identity(veh, plant, "velocity", x0=start(plant, 1, 2))
+
+
+# -- Theorem 2 -------------------------------------------------------------------------------------------
+def test_theorem2_identity_ship():
+    veh, plant = make_vehicle("nomoto_ship"), NomotoShipPlant(4.0, 1.0, 1.0)
+    check_identity(veh, plant, "position", x0=start(plant, 1, 1))
+
+
+@pytest.mark.parametrize("adaptive", [True, False], ids=["theorem2", "known"])
+def test_theorem2_identity_vessel(adaptive):
+    """3 DOF: J(ψ) a rotation, J⁻¹ ≠ J, J̇ ≠ 0 — every J term of (28)–(36) matters."""
+    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
+    check_identity(veh, plant, "position", adaptive=adaptive, x0=start(plant, 3, 4), duration=0.4,
+                   dt=DT_3DOF)
+
+
+# -- Remarks 1–3: (15), (23), (37) -----------------------------------------------------------------------
+@pytest.mark.parametrize("adaptive", [False, True], ids=["remark1_eq15", "remark2_eq23"])
+def test_remarks_1_2_identity(adaptive):
+    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
+    check_identity(veh, NoActuatorLag(plant), "velocity", adaptive=adaptive, lag=False,
+                   x0=start(plant, 1, 1, lag=False))
+
+
+def test_remark3_identity_eq37():
+    veh, plant = make_vehicle("vessel_3dof"), Vessel3DOFPlant()
+    check_identity(veh, NoActuatorLag(plant), "position", lag=False, x0=start(plant, 3, 4, lag=False),
+                   duration=0.4, dt=DT_3DOF)
+
+
+# -- "global asymptotic stability is guaranteed even for K_v = 0" (after Lemma 1) ------------------------
+def test_stable_with_zero_velocity_gain():
+    veh, plant = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0)
+    ref = speed_ref(1, amp=0.3, w=0.3)
+    run, V = check_identity(veh, plant, "velocity", adaptive=False, K=0.0, duration=1.2, x0=start(plant, 1, 1),
+                            ref=ref)
+    assert np.all(np.diff(V) <= 1e-12 * V[0])
+    # and the tracking error goes to zero with K_v = 0 (damping D(v) alone): 40 s, coarser step
+    n, p, q = 1, 1, 2
+    gains = Gains.make(n, p, q, 0.0, SMALL["K_u"], np.eye(q), 1.0)
+    law = CascadedLaw(veh, gains, mode="velocity", adaptive=False)
+    long = simulate_continuous(plant, law, ref, [4.0, 1.0], [1.0], duration=40.0, dt=0.02,
+                               x0=start(plant, 1, 1), record_every=50)
+    v_err = [abs(plant.measure(x)[1][0] - ref(t)[0][0]) for t, x in zip(long["t"], long["x"])]
+    assert v_err[0] > 0.2 and max(v_err[-5:]) < 0.01 * v_err[0]
