@@ -82,3 +82,34 @@ def test_protections_do_not_slow_the_paper_examples(example):
         assert protected["settling_time_s"][tol] <= unprotected["settling_time_s"][tol] + 1e-9, tol
     for name, val in protected["final_estimates"].items():
         assert abs(val / unprotected["final_estimates"][name] - 1.0) < 1e-3
+
+
+def test_law_output_is_immutable_and_protect_is_pure():
+    import dataclasses
+
+    from marine_adaptive_control.core.laws import CascadedLaw, Gains, LawOutput
+    from marine_adaptive_control.core.protection import protect
+    from marine_adaptive_control.core.vehicles import make_vehicle
+    law = CascadedLaw(make_vehicle("rov_surge"), Gains.make(1, 1, 2, 1.0, 2.0, np.eye(2), 1.0), sample_time=0.1,
+                      hold_correction=True)
+    out = law.evaluate([2.0, 0.5], [0.4], [0.0], [0.2], [0.1], [0.0], ([1.0], [0.5], [0.0]))
+    assert isinstance(out, LawOutput)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        out.u_c = np.zeros(1)
+    before = {f.name: getattr(out, f.name).copy() for f in dataclasses.fields(out)}
+    lim = ActuatorLimits.make(1, lower=-0.1, upper=0.1)
+    bounds = ParameterBounds.make(2, 1, theta_lower=[1.0, 0.1], T_lower=0.05)
+    prot = protect(out, np.zeros(1), np.array([1.0, 0.5]), np.array([0.4]), 0.1, lim, bounds, scale=0.5)
+    for name, value in before.items():                      # the law's output is untouched
+        assert np.array_equal(getattr(out, name), value), name
+    assert prot.saturated.tolist() == [True] and prot.frozen
+    assert abs(prot.output.u_c[0]) == 0.1 and not prot.output.theta_dot.any() and not prot.output.T_dot.any()
+    free = protect(out, np.zeros(1), np.array([1.0, 0.5]), np.array([0.4]), 0.1, ActuatorLimits.make(1), bounds,
+                   scale=0.5)
+    assert not free.frozen and np.allclose(free.output.T_dot, 0.5 * out.T_dot)
+    assert np.array_equal(free.output.u_c, out.u_c)
+    # projection: θ̂_1 sits on its lower bound, so an outward rate is zeroed there
+    assert (free.theta_next >= bounds.theta_lower).all()
+    assert free.output.theta_dot[0] == (0.0 if out.theta_dot[0] < 0 else 0.5 * out.theta_dot[0])
+    with pytest.raises(GainError, match="sample_time"):
+        CascadedLaw(make_vehicle("rov_surge"), law.gains, hold_correction=True)

@@ -221,3 +221,29 @@ def gain_violations(gains, h, T_min, T_max, *, hold_correction=True, mismatch=DE
                        f"T = {Ts[j, 0]:.3g} s: h²α|u̇_d|²/T = {lhs[j, i]:.3g} ≥ 1 − e^{{−K_u h/T}} = "
                        f"{rhs[j, i]:.3g} (|u̇_d|max = {ud[i]:g}); need α < {alpha[i] * rhs[j, i] / lhs[j, i]:.3g}")
     return out
+
+
+#: Regressor parameter names that are a (scalar) inertia, for :func:`envelope_kwargs`.
+INERTIA_PARAMETERS = ("m",)
+
+
+def envelope_kwargs(regressor, mode, theta_min, rate_max, accel_max, lower=None, upper=None) -> dict:
+    """The vehicle-bound keywords of :func:`gain_violations` from a run's settings-level numbers.
+
+    Args: the vehicle's regressor; the law's mode; ``theta_min`` (q,) the projection box's lower bounds
+    (the inertia bound is the lower bound of the parameter named in :data:`INERTIA_PARAMETERS`);
+    ``rate_max``, ``accel_max`` (n,) the reference model's bounds (``ReferenceModel.bounds()``);
+    ``lower``, ``upper`` (n,) the set-point clamps (velocity mode).
+    Returns {} (only the actuator bound is then checked) when the vehicle has no scalar inertia
+    parameter, its lower bound is not > 0, or the envelope is unbounded.
+    """
+    names = list(regressor.names)
+    idx = [names.index(k) for k in INERTIA_PARAMETERS if k in names]
+    theta_min = np.broadcast_to(np.asarray(theta_min, float), (len(names),))
+    if not idx or not theta_min[idx[0]] > 0:
+        return {}
+    try:
+        env = regressor_envelope(regressor, mode, rate_max, accel_max, lower, upper)
+    except ValueError:
+        return {}
+    return {"inertia_min": float(theta_min[idx[0]]), "regressor_max": env}
