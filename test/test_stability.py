@@ -126,3 +126,21 @@ def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not():
     assert ok["stable"] and ok["settling_time_s"]["5%"] is not None
     bad = run(s.replace(gains=type(g)(**{**g.__dict__, "gamma": (1e6, 1e6)}), duration_s=30.0))
     assert np.abs(np.diff(bad["u_c"][:, 0])).max() > 5.0    # the command jumps across the range
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+@pytest.mark.parametrize("T", [0.1, 0.2, 5.0])
+def test_fast_and_slow_actuators_are_estimated_without_bias(example, T):
+    """h/T from 1 to 0.02 at 10 Hz: the corrected law ends with T̂ within 0.5 % on average over the last
+    50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/sampled_hold.md section 5."""
+    from marine_adaptive_control.examples import run
+    s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=300.0)
+    s = s.replace(true_values={**s.true_values, "T": T})
+    log = run(s)
+    assert len(log["t"]) == 3001
+    last = log["t"] >= 250.0
+    assert abs(np.mean(log["T_hat"][last, 0]) / T - 1) < 0.005
+    assert np.all(np.abs(log["theta_hat"][-1] / [4.0, 1.0] - 1) < 0.01)
+    if T <= 0.2:
+        plain = run(s.replace(hold_compensation=False))
+        assert plain["T_hat"][-1, 0] / T - 1 > 0.2
