@@ -219,6 +219,19 @@ def test_hold_correction_reaches_the_exact_target(T, diag):
     np.testing.assert_allclose(u_c0, u + T_hat * u_d_dot - c - K_u @ (u - u_d), rtol=1e-5, atol=1e-5)
 
 
+def test_live_gain_change_reaches_the_hold_correction():
+    """Replacing ``law.gains`` while running (the controller node's live gains) acts like a fresh law."""
+    veh = make_vehicle("rov_surge")
+    args = ([2.0, 0.5], [0.4], [0.0], [0.2], [0.1], [0.3], ([1.0], [0.5], [0.0]))
+    law = CascadedLaw(veh, Gains.make(1, 1, 2, 1.0, 2.0, np.eye(2), 1.0), sample_time=0.1, hold_correction=True)
+    new = Gains.make(1, 1, 2, 1.0, 4.0, np.eye(2), 1.0)
+    law.gains = new
+    fresh = CascadedLaw(veh, new, sample_time=0.1, hold_correction=True)
+    np.testing.assert_array_equal(law.evaluate(*args).u_c, fresh.evaluate(*args).u_c)
+    with pytest.raises(ValueError, match="K_u"):
+        law.gains = Gains.make(1, 2, 2, 1.0, 4.0, np.eye(2), 1.0)
+
+
 # -- Theorem 1 / Lemma 1 ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("adaptive", [True, False], ids=["theorem1", "lemma1"])
 def test_theorem1_identity_rov(adaptive):

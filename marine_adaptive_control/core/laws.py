@@ -156,7 +156,6 @@ class CascadedLaw:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.vehicle = vehicle
-        self.gains = gains
         self.mode = mode
         self.adaptive = bool(adaptive)
         self.actuator_model = bool(actuator_model)
@@ -164,17 +163,28 @@ class CascadedLaw:
         self.hold_correction = bool(hold_correction)
         if self.hold_correction and self.h is None:
             raise GainError("hold_correction needs the sample_time it corrects for")
-        n, p, q = vehicle.n, vehicle.p, vehicle.regressor.q
+        self._zq = np.zeros(vehicle.regressor.q)
+        self._zp = np.zeros(vehicle.p)
+        self.gains = gains
+
+    @property
+    def gains(self) -> Gains:
+        return self._gains
+
+    @gains.setter
+    def gains(self, gains: Gains):
+        """Install new gains (also while running): shapes checked, the hold correction's K_u data recomputed."""
+        veh = self.vehicle
+        n, p, q = veh.n, veh.p, veh.regressor.q
         for name, arr, shape in (("K", gains.K, (n, n)), ("K_u", gains.K_u, (p, p)),
                                  ("Gamma", gains.Gamma, (q, q)), ("alpha", gains.alpha, (p,))):
             if np.shape(arr) != shape:
                 raise validation.ShapeError(f"gain {name}: expected shape {shape}, got {np.shape(arr)}")
-        self._zq = np.zeros(q)
-        self._zp = np.zeros(p)
         K_u = gains.K_u
         diagonal = not np.any(K_u - np.diag(np.diag(K_u)))
         self._hold_gain = ({"K_u_diag": np.diag(K_u).copy()} if diagonal
                            else {"K_u": K_u, "K_u_inv": np.linalg.inv(K_u)})
+        self._gains = gains
 
     # -- checks ---------------------------------------------------------------------------------
     def check_inputs(self, theta_hat, T_hat, eta, v, v_dot, u, ref):
