@@ -16,7 +16,6 @@ import argparse
 import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 LAWS = Path("marine_adaptive_control/core/laws.py")
 DEFAULT_TESTS = ("test/test_law_identities.py",)
-PACKAGES = ("marine_adaptive_control", "marine_sim")
+PACKAGES = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")
 
 #: (name, exact text in laws.py, replacement). Each text must occur exactly once.
 MUTATIONS = (

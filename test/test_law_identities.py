@@ -21,8 +21,10 @@ from marine_adaptive_control.core.laws import CascadedLaw, Gains, held_command
 from marine_adaptive_control.core.linalg import expm, right_pinv
 from marine_adaptive_control.core.regressors import RovSurgeRegressor
 from marine_adaptive_control.core.runner import simulate_continuous
-from marine_adaptive_control.core.vehicles import VehicleSpec, make_vehicle
+from marine_adaptive_control.core.vehicles import VehicleSpec
+from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
+from marine_sim.models.kinematics import IdentityJ
 from marine_sim.models.plants import VehiclePlant
 
 DT = 0.002
@@ -58,7 +60,7 @@ class SpeedDependentBPlant(VehiclePlant):
     """m v̇ + d₀|v|v = B(v) u, two first-order thrusters."""
 
     def __init__(self, m=4.0, d0=1.0, T=(1.0, 0.6)):
-        super().__init__([[m]], b_of_v([0.0]), T, Identity(1), {"m": m, "d0": d0})
+        super().__init__([[m]], b_of_v([0.0]), T, IdentityJ(1), {"m": m, "d0": d0})
         self.d0 = d0
 
     def forces(self, eta, v):

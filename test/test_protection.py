@@ -6,7 +6,7 @@ import pytest
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.protection import ActuatorLimits, ParameterBounds, project_rate, projected_step
 from marine_adaptive_control.examples import make_controller, make_plant, run
-from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import config_dir
 from marine_adaptive_control.settings import load_yaml
 from marine_sim.models import NomotoShipPlant
 
@@ -89,7 +89,7 @@ def test_law_output_is_immutable_and_protect_is_pure():
 
     from marine_adaptive_control.core.laws import CascadedLaw, Gains, LawOutput
     from marine_adaptive_control.core.protection import protect
-    from marine_adaptive_control.core.vehicles import make_vehicle
+    from marine_adaptive_control.vehicles import make_vehicle
     law = CascadedLaw(make_vehicle("rov_surge"), Gains.make(1, 1, 2, 1.0, 2.0, np.eye(2), 1.0), sample_time=0.1,
                       hold_correction=True)
     out = law.evaluate([2.0, 0.5], [0.4], [0.0], [0.2], [0.1], [0.0], ([1.0], [0.5], [0.0]))

@@ -9,11 +9,11 @@ from marine_adaptive_control.core.controller import SampledController
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.reference import ReferenceModel, SetpointSchedule
 from marine_adaptive_control.core.runner import simulate
-from marine_adaptive_control.core.stability import (actuator_multiplier, gain_violations, max_actuator_gain,
-                                                    regressor_envelope)
-from marine_adaptive_control.core.vehicles import make_vehicle
+from marine_adaptive_control.core.stability import (actuator_multiplier, envelope_kwargs, gain_violations,
+                                                    max_actuator_gain)
+from marine_adaptive_control.vehicles import make_vehicle
 from marine_adaptive_control.examples import make_controller
-from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import config_dir
 from marine_adaptive_control.settings import load_yaml
 from marine_sim.models import NomotoShipPlant
 
@@ -33,11 +33,10 @@ def check_settings(s, **overrides):
                        np.diag(per(overrides.get("gamma", g.gamma), q)), per(overrides.get("alpha", g.alpha), p), g.lam)
     ctrl = make_controller(s)
     rate, acc = ctrl.reference.bounds()
-    kw = {}
-    if n == 1:
-        r = s.reference
-        kw = dict(inertia_min=s.adaptation.theta_min[0],
-                  regressor_max=regressor_envelope(veh.regressor, s.mode, rate, acc, r.lower, r.upper))
+    r = s.reference
+    kw = envelope_kwargs(veh.regressor, s.mode, per(s.adaptation.theta_min, q), rate, acc, per(r.lower, n),
+                         per(r.upper, n))
+    assert bool(kw) == (n == 1)     # the paper examples carry a scalar inertia; the vessel's is a matrix
     return gain_violations(gains, s.sample_time, min(s.adaptation.T_min), max(s.adaptation.T_max),
                            hold_correction=s.hold_compensation, **kw)
 

@@ -1,0 +1,49 @@
+"""Pins today's offline results of the two paper examples, so restructuring cannot change them.
+
+The numbers were computed with ``examples.summarize`` on the shipped ``config/rov_speed.yaml`` and
+``config/ship_heading.yaml`` (what ``reproduce`` reports): first on main at commit 50fc67a, then again
+after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
+deliberate change of the discretisation; the Remark 2/3 baseline is unchanged). Settling times
+are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
+this environment, a margin of a few ulps for a different BLAS summation order).
+"""
+
+import pytest
+
+from marine_adaptive_control.examples import summarize
+from marine_adaptive_control.settings import config_dir
+from marine_adaptive_control.settings import load_yaml
+
+REL = 1e-12
+
+PINNED = {
+    "rov_speed": {
+        "settling_time_s": {"5%": 18.5, "2%": 23.0, "1%": 28.3},
+        "final_estimates": {"m": 4.001135643079158, "d0": 0.9998609851000958, "T": 0.9977063320748378},
+        "rms_tracking_error": 0.0001592898473358541,
+        "rms_actuator_error": 0.0006124560100127363,
+        "baseline_rms": 0.2101377644643778,
+        "max_abs_u_c": 2.2564446401121034,
+    },
+    "ship_heading": {
+        "settling_time_s": {"5%": 21.1, "2%": 30.200000000000003, "1%": 31.700000000000003},
+        "final_estimates": {"m": 4.000005833612878, "d": 0.9999880800203129, "T": 0.9992789804074133},
+        "rms_tracking_error": 7.938193263385024e-06,
+        "rms_actuator_error": 4.737844249650853e-05,
+        "baseline_rms": 0.01353908344805754,
+        "max_abs_u_c": 0.10207503737899434,
+    },
+}
+
+
+@pytest.mark.parametrize("example", sorted(PINNED))
+def test_reproduce_summary_is_pinned(example):
+    pinned = PINNED[example]
+    summary, _, _ = summarize(load_yaml(config_dir() / f"{example}.yaml"))
+    assert summary["settling_time_s"] == pinned["settling_time_s"]
+    assert list(summary["final_estimates"]) == list(pinned["final_estimates"])
+    for name, value in pinned["final_estimates"].items():
+        assert summary["final_estimates"][name] == pytest.approx(value, rel=REL, abs=0), name
+    for key in ("rms_tracking_error", "rms_actuator_error", "max_abs_u_c"):
+        assert summary[key] == pytest.approx(pinned[key], rel=REL, abs=0), key
+    assert summary["baseline"]["rms_tracking_error"] == pytest.approx(pinned["baseline_rms"], rel=REL, abs=0)
