@@ -30,7 +30,12 @@ can then go unstable where the continuous ones cannot (derivations: ``docs/sampl
    stable iff h² α u̇_d² / T < 1 − e^{−K_u h/T} for every T (keyword ``drive_rate_max`` = |u̇_d|max).
 
 :func:`gain_violations` checks all three and returns one human-readable reason per violated bound.
-Numpy only.
+Numpy only. A live gain check (the controller node) calls, with the run's
+:class:`~.protection.ParameterBounds` ``b`` and reference model ``ref``::
+
+    kw = envelope_kwargs(spec.regressor, mode, b.theta_lower, *ref.bounds(), lower, upper)
+    reasons = gain_violations(gains, h, b.T_lower, b.T_upper, hold_correction=hold, **kw)
+    # refuse the change, with the reasons, if reasons is not empty
 """
 
 from __future__ import annotations
