@@ -58,7 +58,7 @@ def make_controller(settings, law_name=None) -> SampledController:
     law_name = law_name or s.law
     law = CascadedLaw(veh, r.gains, mode=s.mode, adaptive=(law_name != "known"),
                       actuator_model=(law_name != "negligible_actuator"),
-                      sample_time=r.sample_time if s.hold_compensation else None)
+                      sample_time=r.sample_time, hold_correction=s.hold_compensation)
     ref = ReferenceModel(veh.n, s.reference.omega, s.reference.zeta, list(r.per["reference.rate_limit"]),
                          list(r.per["reference.lower"]), list(r.per["reference.upper"]), r.sample_time,
                          angular=veh.kinematics.angular if s.mode == "position" else None)

@@ -100,11 +100,14 @@ def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
         ctrl.rate_saturation = test
         log = simulate(examples.make_plant(s), ctrl, examples.make_schedule(s), s.duration_s)
         finals[test] = examples.summarize_log(s, log)
-    # T̂-based rate test: T̂ overshoots to its bound, then |u_c − u| > ṙ_max T̂ flags (almost) every sample
-    assert finals["predicted"]["final_estimates"]["T"] < 0.1
-    # observed rate saturation: converges like the default start
-    st = finals["observed"]["settling_time_s"]["2%"]
-    assert st is not None and st <= 50.0, st
+    # Under the old Adams–Bashforth hold T̂ overshot to its bound (that loop is unstable for K_u h/T̂ ≥ 1),
+    # then the T̂-based rate test |u_c − u| > ṙ_max T̂ flagged almost every sample and froze T̂ there for
+    # good (docs/noise.md §3). The exact-ZOH hold (docs/sampled_hold.md) removed the overshoot: the T̂-based
+    # test now lets the run converge, but it still freezes many samples while T̂ is small (≈ 108 s to 2 %);
+    # the observed test, which does not depend on T̂, converges like the default start.
+    st = {test: finals[test]["settling_time_s"]["2%"] for test in finals}
+    assert st["observed"] is not None and st["observed"] <= 50.0, st
+    assert st["predicted"] is None or st["predicted"] > st["observed"] + 20.0, st
 
 
 def test_actuator_observer_predicts_the_held_response_and_filters_noise():
