@@ -119,6 +119,8 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         notes.append(f"the file is incomplete or damaged: {report.reason}; "
                      f"{report.bytes_unread} bytes unread" if report.stopped_at is not None else
                      f"the file is incomplete or damaged: {report.reason}")
+        if report.chunks_refused:
+            notes.append(f"{report.chunks_refused} chunks refused (over the decompression limit)")
         notes.extend(report.problems[:20])
     meta = next((dict(m) for n, m in metadata if n == RUN_METADATA_NAME), {})
     if settings is None:
@@ -332,6 +334,7 @@ def log_section(data_or_report, notes=(), undecodable=None) -> dict:
         "path": r.path, "complete": r.complete, "reason": r.reason, "file_size": r.file_size,
         "bytes_unread": r.bytes_unread, "messages_per_topic": dict(r.messages_per_topic),
         "messages_known_lost": r.messages_known_lost, "unverified_messages": r.unverified_messages,
+        "chunks_refused": r.chunks_refused,
         "undecodable_messages": dict(undecodable or {}), "problems": list(r.problems), "notes": list(notes),
     }
 

@@ -8,10 +8,12 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Generator, Iterable, List, Optional, Tuple, Union
 
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema, Statistics
+from mcap.stream_reader import StreamReader, breakup_chunk
 
 from .errors import McapDecodeError, McapReadError, MsgDefinitionError
 from .msgdefs import full_name, schema_text
+from .records import chunk_refusal, decompress, read_trusted_summary
 from .report import ReadReport
 from .scan import Scanner
 
@@ -160,13 +162,13 @@ def read_messages(
     topics : str or iterable of str, optional
         Only these topics (default all).
     tolerant : bool
-        False: the file must be a finished MCAP file (read through its index, chunk CRCs
-        checked); any damage raises :class:`McapReadError`, possibly after some messages
-        were yielded. True: the file is
-        scanned linearly (it may be a crashed ``.part`` file or damaged), every intact message
-        is yielded and what was lost is recorded in the report; only
-        :class:`McapRecoverError` is raised, when nothing is readable. Tolerant mode holds the
-        selected messages in memory to sort them.
+        The file is first read by mcap's own ``StreamReader`` (every CRC checked, chunks
+        decompressed within :data:`~.records.MAX_CHUNK_BYTES`; see :func:`_read_verified`).
+        False: any damage raises :class:`McapReadError` before a message is yielded. True: a
+        damaged file is then scanned linearly by the salvaging :class:`~.scan.Scanner` (it may
+        be a crashed ``.part`` file), every intact message is yielded and what was lost is
+        recorded in the report; only :class:`McapRecoverError` is raised, when nothing is
+        readable. Both hold the selected messages in memory to sort them.
     report : ReadReport, optional
         Filled in while reading (counts, problems); the generator also returns it
         (``StopIteration.value``).
@@ -175,40 +177,121 @@ def read_messages(
     report = report if report is not None else ReadReport()
     if not report.path:
         report.path = os.fspath(path)
-    if tolerant:
-        scanner = Scanner(path, report=report)
-        selected = []
-        for rec in scanner.records():
-            if isinstance(rec, Message):
-                channel = scanner.channels[rec.channel_id]
-                if wanted is None or channel.topic in wanted:
-                    schema = scanner.schemas.get(channel.schema_id)
-                    selected.append((channel.topic, schema.name if schema else '',
-                                     rec.log_time, rec.publish_time, rec.data))
-        selected.sort(key=lambda m: m[2])  # stable: file order among equal log times
-        yield from selected
-        return report
+    try:
+        verified = ReadReport(path=report.path)
+        selected = _read_verified(path, wanted, verified)
+    except McapReadError as exc:
+        if not tolerant:
+            report.problems.append(str(exc))
+            raise
+        selected = _scan_messages(path, wanted, report)
+    else:
+        report.__dict__.update(verified.__dict__)
+    selected.sort(key=lambda m: m[2])  # stable: file order among equal log times
+    yield from selected
+    return report
+
+
+def _scan_messages(path: PathLike, wanted: Optional[frozenset],
+                   report: ReadReport) -> List[MessageTuple]:
+    """Every intact message of a damaged file, by the salvaging :class:`Scanner`."""
+    scanner = Scanner(path, report=report)
+    selected = []
+    for rec in scanner.records():
+        if isinstance(rec, Message):
+            channel = scanner.channels[rec.channel_id]
+            if wanted is None or channel.topic in wanted:
+                schema = scanner.schemas.get(channel.schema_id)
+                selected.append((channel.topic, schema.name if schema else '',
+                                 rec.log_time, rec.publish_time, rec.data))
+    return selected
+
+
+def _read_verified(path: PathLike, wanted: Optional[frozenset],
+                   report: ReadReport) -> List[MessageTuple]:
+    """The messages of an intact, finished file, read by mcap's :class:`StreamReader`.
+
+    The library checks the magic, the record framing, the chunk CRCs and the data-section CRC
+    and stops at a cut; the summary CRC is checked here (:func:`read_trusted_summary`). Chunks
+    are not decompressed by the library (its ``zstandard.decompress`` trusts the frame's own
+    content size, and its lz4 path has no limit at all -- a decompression bomb): they are
+    refused beyond :data:`~.records.MAX_CHUNK_BYTES` or decompressed by the bounded
+    :func:`~.records.decompress`, then split into records by the library's ``breakup_chunk``
+    (which verifies the CRC). Raises :class:`McapReadError` on any damage.
+    """
+    schemas: Dict[int, Schema] = {}
+    channels: Dict[int, Channel] = {}
+    selected: List[MessageTuple] = []
+
+    def take(rec) -> None:
+        if isinstance(rec, Schema):
+            schemas[rec.id] = rec
+        elif isinstance(rec, Channel):
+            if rec.id not in channels:
+                report.channels += 1
+                report.messages_per_topic.setdefault(rec.topic, 0)
+            channels[rec.id] = rec
+        elif isinstance(rec, Message):
+            channel = channels.get(rec.channel_id)
+            if channel is None:
+                raise McapReadError(f'message on unknown channel {rec.channel_id}')
+            report.messages_per_topic[channel.topic] += 1
+            t = rec.log_time
+            report.log_time_start = t if report.log_time_start is None else min(report.log_time_start, t)
+            report.log_time_end = t if report.log_time_end is None else max(report.log_time_end, t)
+            if wanted is None or channel.topic in wanted:
+                schema = schemas.get(channel.schema_id)
+                selected.append((channel.topic, schema.name if schema is not None else '',
+                                 rec.log_time, rec.publish_time, rec.data))
 
     try:
         with open(path, 'rb') as f:
-            reader = make_reader(f, validate_crcs=True)
-            header = reader.get_header()
-            report.profile, report.library = header.profile, header.library
-            report.file_size = os.fstat(f.fileno()).st_size
-            for schema, channel, message in reader.iter_messages(
-                    topics=None if wanted is None else list(wanted), log_time_order=True):
-                topic = channel.topic
-                report.messages_per_topic[topic] = report.messages_per_topic.get(topic, 0) + 1
-                yield (topic, schema.name if schema is not None else '', message.log_time,
-                       message.publish_time, message.data)
-    except McapReadError:
-        raise
-    except Exception as exc:  # any failure of the mcap reader on a damaged file
-        report.problems.append(repr(exc))
+            report.file_size = size = os.fstat(f.fileno()).st_size
+            footer = None
+            for rec in StreamReader(f, emit_chunks=True, validate_crcs=True,
+                                    record_size_limit=size).records:
+                if isinstance(rec, Header):
+                    report.profile, report.library = rec.profile, rec.library
+                elif isinstance(rec, Chunk):
+                    refusal = chunk_refusal(rec.uncompressed_size)
+                    if refusal is not None:
+                        raise McapReadError(f'a chunk {refusal}')
+                    data, problem, _ = decompress(rec.compression, rec.data,
+                                                  rec.uncompressed_size)
+                    if problem is None and len(data) != rec.uncompressed_size:
+                        problem = (f'decompressed {len(data)} bytes, header says '
+                                   f'{rec.uncompressed_size}')
+                    if problem is not None:
+                        raise McapReadError(f'a chunk: {problem}')
+                    plain = Chunk(compression='', data=data,
+                                  message_start_time=rec.message_start_time,
+                                  message_end_time=rec.message_end_time,
+                                  uncompressed_crc=rec.uncompressed_crc,
+                                  uncompressed_size=rec.uncompressed_size)
+                    for inner in breakup_chunk(plain, validate_crc=True):
+                        take(inner)
+                elif isinstance(rec, Metadata):
+                    report.metadata += 1
+                elif isinstance(rec, Statistics):
+                    report.expected_messages = rec.message_count
+                elif isinstance(rec, Footer):
+                    footer = rec
+                elif isinstance(rec, DataEnd):
+                    report.data_section_complete = True
+                else:
+                    take(rec)
+            if footer is not None and footer.summary_start and footer.summary_crc:
+                if read_trusted_summary(f, size) is None:
+                    raise McapReadError('summary section CRC mismatch')
+    except McapReadError as exc:
+        raise McapReadError(f'{path}: {exc}') from exc
+    except Exception as exc:  # any failure of the mcap reader on a damaged or cut file
         raise McapReadError(f'{path}: {exc!r} (try tolerant=True or recover())') from exc
+    report.schemas = len(schemas)
+    report.bytes_ok = size
     report.complete = True
-    report.reason = 'read through the summary index'
-    return report
+    report.reason = 'footer reached; chunk, data and summary CRCs verified'
+    return selected
 
 
 # --- decoding -----------------------------------------------------------------------------

@@ -31,9 +31,13 @@ except ImportError:  # pragma: no cover
 
 MAGIC = b'\x89MCAP0\r\n'
 RECORD_HEADER = struct.Struct('<BQ')  # opcode, body length
-#: Upper bound on one decompressed chunk, bytes: memory use stays below min(the size the
-#: chunk declares, this) + 1 MiB even for hostile input.
-MAX_CHUNK_BYTES = 2**30
+#: Largest chunk the log tools decompress, bytes (32 MiB; this package writes 64 KiB chunks, the
+#: mcap and rosbag2 writers 1-4 MiB). A chunk that *declares* more is refused without being
+#: decompressed; decompression never produces more than ``min(declared size, this) + 1`` bytes,
+#: and a chunk that expands past its declared size (a decompression bomb that lies) is refused
+#: too. Either way one chunk costs at most about 3x this in memory while it is read
+#: (decompressed bytes, record bodies, message payloads), whatever its header claims.
+MAX_CHUNK_BYTES = 32 * 2**20
 _DECOMPRESS_PIECE = 1 << 20
 
 PARSERS = {
@@ -168,33 +172,55 @@ def parse_record(opcode: int, body: bytes) -> McapRecord:
     return record
 
 
-def decompress(compression: str, data: bytes, size: int) -> Tuple[bytes, Optional[str]]:
-    """Decompress a chunk's data as far as possible: ``(bytes, problem or None)``."""
+def chunk_refusal(size: int, limit: int = MAX_CHUNK_BYTES) -> Optional[str]:
+    """Why a chunk declaring ``size`` uncompressed bytes is refused, or None if it is not."""
+    if size > limit:
+        return (f'declares {size} uncompressed bytes, more than the limit of {limit} '
+                '(MAX_CHUNK_BYTES); refused without decompressing')
+    return None
+
+
+def decompress(compression: str, data: bytes, size: int,
+               limit: int = MAX_CHUNK_BYTES) -> Tuple[bytes, Optional[str], bool]:
+    """Decompress a chunk's data as far as possible: ``(bytes, problem or None, overrun)``.
+
+    At most ``min(size, limit)`` bytes are returned, and at most one byte more is ever produced
+    (streaming decompressors with a maximum output size). ``overrun`` is True when the data
+    expands past the declared ``size`` (a lying header: callers refuse the chunk). Callers
+    refuse a chunk with ``size > limit`` beforehand (:func:`chunk_refusal`).
+    """
+    cap = max(0, min(size, limit))
     if compression == '':
-        return data, None
-    limit = size if 0 <= size <= MAX_CHUNK_BYTES else MAX_CHUNK_BYTES
-    if compression == 'zstd':
+        out, problem = data, None
+    elif compression == 'zstd':
         if zstandard is None:
-            return b'', 'zstd chunk but the zstandard module is missing'
-        out = bytearray()
+            return b'', False, 'zstd chunk but the zstandard module is missing'
+        pieces, n, problem = [], 0, None
         try:
             reader = zstandard.ZstdDecompressor().stream_reader(data, read_across_frames=False)
-            while len(out) <= limit:
-                piece = reader.read(_DECOMPRESS_PIECE)
+            while n <= cap:
+                piece = reader.read(min(_DECOMPRESS_PIECE, cap + 1 - n))
                 if not piece:
                     break
-                out += piece
+                pieces.append(piece)
+                n += len(piece)
         except Exception as exc:  # zstandard.ZstdError, or anything a hostile frame provokes
-            return bytes(out), f'zstd decompression failed after {len(out)} bytes: {exc}'
-        return bytes(out), None
-    if compression == 'lz4':
+            problem = f'zstd decompression failed after {n} bytes: {exc}'
+        out = b''.join(pieces)
+    elif compression == 'lz4':
         if lz4_frame is None:
-            return b'', 'lz4 chunk but the lz4 module is missing'
+            return b'', False, 'lz4 chunk but the lz4 module is missing'
         try:
-            return lz4_frame.LZ4FrameDecompressor().decompress(data, max_length=limit + 1), None
+            out = lz4_frame.LZ4FrameDecompressor().decompress(data, max_length=cap + 1)
+            problem = None
         except Exception as exc:  # lz4 raises RuntimeError for damaged frames
-            return b'', f'lz4 decompression failed: {exc}'
-    return b'', f'unsupported compression {compression!r}'
+            return b'', False, f'lz4 decompression failed: {exc}'
+    else:
+        return b'', False, f'unsupported compression {compression!r}'
+    if len(out) > cap:
+        return b'', (f'{compression or "uncompressed"} data expands past the {size} bytes the '
+                     'chunk declares; refused (decompression stopped there)'), True
+    return out, problem, False
 
 
 def split_records(data: bytes, allowed=CHUNK_OPCODES, *,

@@ -12,13 +12,15 @@ class ChunkDamage:
 
     ``offset`` is the chunk record's byte offset; ``messages_salvaged`` the messages kept from
     it (unverified); ``messages_expected`` the count its message index records list, when those
-    were intact (None if unknown).
+    were intact (None if unknown). ``refused``: the chunk declared more uncompressed bytes than
+    the reader's limit and was not decompressed at all (a decompression bomb, or a damaged size).
     """
 
     offset: int
     problem: str
     messages_salvaged: int = 0
     messages_expected: Optional[int] = None
+    refused: bool = False
 
     @property
     def messages_lost(self) -> Optional[int]:
@@ -70,6 +72,11 @@ class ReadReport:
         return sum(self.messages_per_topic.values())
 
     @property
+    def chunks_refused(self) -> int:
+        """Chunks not decompressed because they declared more than the size limit."""
+        return sum(1 for d in self.damaged_chunks if d.refused)
+
+    @property
     def bytes_unread(self) -> int:
         """Bytes after the point where the scan stopped (the tail lost to a cut or damage)."""
         return self.file_size - self.bytes_ok if self.stopped_at is not None else 0
@@ -94,6 +101,8 @@ class ReadReport:
         lines.append(f'  {self.messages_total} messages, {self.schemas} schemas, '
                      f'{self.channels} channels, {self.metadata} metadata, '
                      f'{self.unverified_messages} unverified, {self.orphan_messages} orphaned')
+        if self.chunks_refused:
+            lines.append(f'  {self.chunks_refused} chunks refused (over the decompression limit)')
         if self.stopped_at is not None:
             lines.append(f'  stopped at byte {self.stopped_at}; {self.bytes_unread} bytes unread')
         lost = self.messages_known_lost

@@ -7,7 +7,11 @@ from the start, record by record, and trusts nothing (see :mod:`.records`):
   must parse exactly; a broken frame (unknown opcode, length past the end of the file) ends
   the scan there -- the *first damaged record* -- which after a crash is the cut;
 * a record whose frame is intact but whose body does not parse is skipped and reported;
-* a chunk is decompressed with a bounded streaming decoder and checked against its CRC; when
+* a chunk declaring more than ``max_chunk_bytes`` (:data:`.records.MAX_CHUNK_BYTES`, 32 MiB)
+  uncompressed is refused unread (a decompression bomb), counted and reported; so is one whose
+  data expands past the size it declares (decompression stops one byte past it);
+* a chunk is decompressed with a bounded streaming decoder and
+  checked against its CRC; when
   decompression or the CRC fails, the records that still parse are salvaged and flagged as
   *unverified*, and the scan goes on with the next record (the chunk's frame was intact);
 * a chunk cut short by the end of the file (writer killed mid-write) is salvaged the same way;
@@ -43,8 +47,8 @@ from mcap.records import (
 
 from .errors import McapRecoverError
 from .records import (
-    MAGIC, PARSERS, RECORD_HEADER, decompress, opname, parse_record, read_trusted_summary,
-    split_records,
+    MAGIC, MAX_CHUNK_BYTES, PARSERS, RECORD_HEADER, chunk_refusal, decompress, opname,
+    parse_record, read_trusted_summary, split_records,
 )
 from .report import ChunkDamage, ReadReport
 
@@ -69,14 +73,19 @@ class Scanner:
         The file; a stream is read from its beginning.
     keep_unverified : bool
         False drops everything inside chunks whose integrity is in doubt.
+    max_chunk_bytes : int
+        Chunks declaring more uncompressed bytes are refused (counted in the report, contents
+        dropped); none is ever decompressed past this (see :data:`.records.MAX_CHUNK_BYTES`).
     report : ReadReport, optional
         An existing (sub)class instance to fill.
     """
 
     def __init__(self, source: Union[str, 'os.PathLike[str]', IO[bytes]], *,
-                 keep_unverified: bool = True, report: Optional[ReadReport] = None) -> None:
+                 keep_unverified: bool = True, report: Optional[ReadReport] = None,
+                 max_chunk_bytes: int = MAX_CHUNK_BYTES) -> None:
         self._source = source
         self.keep_unverified = keep_unverified
+        self.max_chunk_bytes = int(max_chunk_bytes)
         self.report = report if report is not None else ReadReport()
         if not self.report.path and not hasattr(source, 'read'):
             self.report.path = os.fspath(source)
@@ -200,7 +209,17 @@ class Scanner:
         return rec
 
     def _chunk(self, chunk: Chunk, offset: int, truncated: bool) -> Iterator[McapRecord]:
-        data, problem = decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
+        refusal = chunk_refusal(chunk.uncompressed_size, self.max_chunk_bytes)
+        if refusal is None:
+            data, problem, overrun = decompress(chunk.compression, chunk.data,
+                                                chunk.uncompressed_size, self.max_chunk_bytes)
+            refusal = problem if overrun else None
+        if refusal is not None:
+            damage = ChunkDamage(offset=offset, problem=refusal, refused=True)
+            self.report.damaged_chunks.append(damage)
+            self._pending_damage = damage
+            self._problem(f'chunk at byte {offset}: {refusal}')
+            return
         if problem is None and not truncated:
             if len(data) != chunk.uncompressed_size:
                 problem = (f'decompressed {len(data)} bytes, header says '
