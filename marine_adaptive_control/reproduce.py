@@ -8,9 +8,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from . import __version__
 from .settings import SettingsError, from_mapping, load_yaml, to_mapping
@@ -80,6 +85,123 @@ def build_settings(args):
     return from_mapping(data), path
 
 
+#: Runs shorter than this many samples start at once (a few seconds at most): no estimate.
+BUDGET_MIN_SAMPLES = 100_000
+#: Samples of the real loop timed to estimate the cost of one step.
+CALIBRATION_SAMPLES = 300
+#: Longest run started without --force, s of wall time (estimated).
+MAX_UNATTENDED_S = 3600.0
+#: Share of the available memory a run may plan to use.
+MEMORY_SHARE = 0.5
+#: What the interpreter, numpy and the summary take besides the logs, bytes (measured: 40 MB).
+BASE_MEMORY_BYTES = 100 * 2**20
+#: Memory per byte of the two logs (adaptive and baseline, held to the end), without and with the
+#: figures, which draw every sample. Measured on rov_speed at 200 001 samples: 1.1 and 2.9.
+LOG_COPIES = {False: 2.0, True: 4.0}
+#: Figures and summary.json, bytes (a few PNGs of fixed size).
+DISK_BYTES = 10 * 2**20
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new process: MemAvailable of /proc/meminfo, else free pages."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def estimate_run(settings, plots: bool) -> dict:
+    """Time [s], memory and disk [bytes] of ``reproduce`` for ``settings``, before it starts.
+
+    Memory = the two logs (``samples`` rows of ``row_bytes``, :func:`~.core.runner.log_shapes`) times
+    :data:`LOG_COPIES` + :data:`BASE_MEMORY_BYTES`; time = 2 runs x samples x the cost of one step,
+    timed on the real loop (runs of :data:`CALIBRATION_SAMPLES` and a tenth of it: their difference
+    leaves out the set-up).
+    """
+    from .core.runner import log_shapes
+    from .core.vehicles import make_vehicle
+    from .examples import run
+
+    veh = make_vehicle(settings.vehicle)
+    h = 1.0 / settings.sample_rate_hz
+    samples = int(round(settings.duration_s / h)) + 1
+    row_bytes = 8 * sum(int(np.prod(shape)) for shape in log_shapes(veh.n, veh.p, veh.regressor.q).values())
+    cost = []
+    for n in (CALIBRATION_SAMPLES // 10, CALIBRATION_SAMPLES):   # the difference cancels the set-up
+        t0 = time.process_time()   # CPU time: the wall clock of a busy machine would exaggerate it
+        run(settings.replace(duration_s=n * h))
+        cost.append(time.process_time() - t0)
+    step_s = max(cost[1] - cost[0], cost[1] / 10) / (CALIBRATION_SAMPLES - CALIBRATION_SAMPLES // 10)
+    return {
+        "samples": samples, "row_bytes": row_bytes, "step_s": step_s,
+        "time_s": 2 * samples * step_s,
+        "memory_bytes": int(2 * samples * row_bytes * LOG_COPIES[bool(plots)] + BASE_MEMORY_BYTES),
+        "disk_bytes": DISK_BYTES,
+    }
+
+
+def budget_problem(estimate: dict, out_dir: Path):
+    """Why the estimated run does not fit this machine (memory, disk) or is too long, else None."""
+    gib = 2**30
+    free_mem = available_memory()
+    free_disk = shutil.disk_usage(out_dir).free
+    e = estimate
+    said = (f"{e['samples']:,} samples x 2 runs: about {e['time_s'] / 3600:.1f} h "
+            f"({e['step_s'] * 1e6:.0f} us CPU per step, measured), {e['memory_bytes'] / gib:.1f} GiB of memory "
+            f"({e['row_bytes']} B per sample per log), {e['disk_bytes'] / 2**20:.0f} MiB on disk")
+    if e["memory_bytes"] > MEMORY_SHARE * free_mem:
+        return f"the run does not fit in memory: {said}; {free_mem / gib:.1f} GiB available"
+    if e["disk_bytes"] > free_disk:
+        return f"the run does not fit on disk: {said}; {free_disk / 2**20:.0f} MiB free in {out_dir}"
+    if e["time_s"] > MAX_UNATTENDED_S:
+        return f"the run would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
+    return None
+
+
+def prepare_out_dir(out: str, example: str) -> Path:
+    """``<out>/<example>``, created and checked writable; SettingsError with the reason otherwise."""
+    root = Path(out)
+    if root.exists() and not root.is_dir():
+        raise SettingsError(f"--out {out}: is not a directory")
+    out_dir = root / example
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out_dir):
+            pass
+    except OSError as exc:
+        raise SettingsError(f"--out {out}: cannot write to {out_dir} ({exc.strerror or exc})") from None
+    return out_dir
+
+
+def _write_outputs(args, settings, summary, log, base_log, out_dir: Path) -> Path:
+    """The figures (unless --no-plots) and summary.json; returns the summary's path."""
+    from .core.vehicles import make_vehicle
+
+    veh = make_vehicle(settings.vehicle)
+    if not args.no_plots:
+        from .plotting import plot_baseline, plot_estimates, plot_states
+
+        names = list(veh.parameter_names) + list(veh.time_constant_names)
+        figs = {
+            "states": plot_states(log, vehicle=settings.vehicle, mode=settings.mode, dof_names=veh.dof_names,
+                                  actuator_names=veh.actuator_names, path=out_dir / "states.png",
+                                  title=f"{EXAMPLES[args.example]}: states and tracking errors"),
+            "estimates": plot_estimates(log, names=names, truth=summary["true_values"],
+                                        path=out_dir / "estimates.png",
+                                        title=f"{EXAMPLES[args.example]}: estimates / true values"),
+            "baseline": plot_baseline(log, base_log, mode=settings.mode, vehicle=settings.vehicle,
+                                      path=out_dir / "baseline.png"),
+        }
+        summary["figures"] = {k: str(v) for k, v in figs.items()}
+    path = out_dir / "summary.json"
+    path.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    return path
+
+
 def _fmt(x, digits=1):
     return "never" if x is None else f"{x:.{digits}f} s"
 
@@ -108,6 +230,9 @@ def main(argv=None):
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="print only the summary path")
+    parser.add_argument("--force", action="store_true",
+                        help=f"start a run even when its estimate exceeds the machine's free memory/disk "
+                             f"or {MAX_UNATTENDED_S / 3600:g} h (long runs are estimated before they start)")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     args = parser.parse_args(argv)
 
@@ -116,12 +241,26 @@ def main(argv=None):
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
 
-    from .core.vehicles import make_vehicle
     from .examples import summarize, true_values
 
-    out_dir = Path(args.out) / args.example
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir = prepare_out_dir(args.out, args.example)
+    except SettingsError as exc:
+        parser.error(str(exc))
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    if settings.duration_s * settings.sample_rate_hz + 1 >= BUDGET_MIN_SAMPLES:
+        try:
+            estimate = estimate_run(settings, plots=not args.no_plots)
+        except (SettingsError, ValueError, ArithmeticError) as exc:
+            print(f"reproduce: error: {exc}", file=sys.stderr)
+            return 2
+        problem = budget_problem(estimate, out_dir)
+        if problem is not None and not args.force:
+            print(f"reproduce: refused: {problem}. Shorten --duration, or start it anyway with --force.",
+                  file=sys.stderr)
+            return 2
+        say(f"[reproduce] estimate: {estimate['time_s']:.0f} s, {estimate['memory_bytes'] / 2**20:.0f} MiB"
+            + (f" (--force: {problem})" if problem else ""))
     say(f"[reproduce] {args.example}: {EXAMPLES[args.example]} — config {cfg_path}")
     say(f"[reproduce] true {true_values(settings)}, {settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz")
     t0 = time.perf_counter()
@@ -145,24 +284,11 @@ def main(argv=None):
     summary["wall_time_s"] = wall
     summary["simulated_seconds_per_wall_second"] = 2 * settings.duration_s / wall if wall > 0 else None
 
-    veh = make_vehicle(settings.vehicle)
-    if not args.no_plots:
-        from .plotting import plot_baseline, plot_estimates, plot_states
-
-        names = list(veh.parameter_names) + list(veh.time_constant_names)
-        figs = {
-            "states": plot_states(log, vehicle=settings.vehicle, mode=settings.mode, dof_names=veh.dof_names,
-                                  actuator_names=veh.actuator_names, path=out_dir / "states.png",
-                                  title=f"{EXAMPLES[args.example]}: states and tracking errors"),
-            "estimates": plot_estimates(log, names=names, truth=summary["true_values"],
-                                        path=out_dir / "estimates.png",
-                                        title=f"{EXAMPLES[args.example]}: estimates / true values"),
-            "baseline": plot_baseline(log, base_log, mode=settings.mode, vehicle=settings.vehicle,
-                                      path=out_dir / "baseline.png"),
-        }
-        summary["figures"] = {k: str(v) for k, v in figs.items()}
-    path = out_dir / "summary.json"
-    path.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    try:
+        path = _write_outputs(args, settings, summary, log, base_log, out_dir)
+    except OSError as exc:   # e.g. the disk filled up during the run
+        print(f"reproduce: error: cannot write the results to {out_dir}: {exc}", file=sys.stderr)
+        return 1
 
     st = summary["settling_time_s"]
     say(f"[reproduce] final estimates {', '.join(f'{k}={v:.4f}' for k, v in summary['final_estimates'].items())}")

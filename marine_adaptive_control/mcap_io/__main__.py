@@ -1,7 +1,7 @@
 """``python -m marine_adaptive_control.mcap_io``: inspect, repair, refresh ``msg_defs``.
 
     info FILE [--tolerant]      channels, types, QoS and counts (tolerant: scan a damaged file)
-    recover SRC DST             repair a truncated/damaged MCAP file (e.g. a crashed .part)
+    recover SRC DST             the `recover` command (nodes/recover.py): repair a damaged file
     refresh-msg-defs DIR        copy the installed Jazzy .msg files of PUBLISHED_TYPES to DIR
 """
 
@@ -11,7 +11,6 @@ import sys
 from .errors import McapIoError
 from .msgdefs import copy_installed_defs
 from .reader import read_summary
-from .recover import recover
 
 
 def main(argv=None) -> int:
@@ -42,7 +41,11 @@ def main(argv=None) -> int:
             if s.report is not None:
                 print(s.report.describe())
         elif args.command == 'recover':
-            print(recover(args.src, args.dst, keep_unverified=not args.drop_unverified).describe())
+            # The one recover command (nodes/recover.py imports no rclpy): same checks, output
+            # and exit status as `ros2 run marine_adaptive_control recover`.
+            from ..nodes.recover import main as recover_main
+            return recover_main([args.src, '-o', args.dst]
+                                + (['--drop-unverified'] if args.drop_unverified else []))
         else:
             for path in copy_installed_defs(args.dir):
                 print(path)

@@ -78,7 +78,8 @@ def recover(
     ------
     McapRecoverError
         Only when nothing is readable: missing/unreadable file, empty file, no MCAP magic.
-        ``dst`` is then not created. Errors writing ``dst`` (OSError) propagate.
+        ``dst`` is then not created. Errors writing ``dst`` (OSError, e.g. ENOSPC) propagate,
+        and then neither ``dst`` nor the temporary file is left behind.
     """
     src_path, dst_path = Path(os.fspath(src)), Path(os.fspath(dst))
     if src_path.exists() and dst_path.exists() and os.path.samefile(src_path, dst_path):
@@ -100,7 +101,11 @@ def recover(
     if tmp_path.resolve() == src_path.resolve():
         # recover(X.mcap.part, X.mcap): the usual temporary name is the input itself
         tmp_path = dst_path.with_name(dst_path.name + '.recovering')
-    f: IO[bytes] = open(tmp_path, 'wb')
+    try:
+        f: IO[bytes] = open(tmp_path, 'wb')
+    except BaseException:
+        records.close()
+        raise
     try:
         writer = Writer(f, chunk_size=chunk_size, compression=_COMPRESSION[comp_key],
                         enable_crcs=True, enable_data_crcs=True)
@@ -118,8 +123,12 @@ def recover(
         os.replace(tmp_path, dst_path)
     except BaseException:
         records.close()
-        f.close()
-        tmp_path.unlink(missing_ok=True)
+        try:
+            f.close()  # flushes the buffer: on a full disk this raises ENOSPC again
+        except OSError:
+            pass
+        finally:
+            tmp_path.unlink(missing_ok=True)  # never leave a partial output behind
         raise
     report.bytes_written = dst_path.stat().st_size
     return report
@@ -165,5 +174,6 @@ def _recovery_metadata(report: RecoverReport) -> dict:
         'reason': report.reason,
         'messages': str(report.messages_total),
         'unverified_messages': str(report.unverified_messages),
+        'chunks_refused': str(report.chunks_refused),
         'problems': '\n'.join(problems),
     }

@@ -85,7 +85,8 @@ class Ros2McapWriter:
     then leaves the ``.part`` file for :func:`recover`. A failed recorder should report
     :attr:`error` and may start a new file. Programming errors (unknown topic, wrong types, a
     topic re-added with another type) do raise :class:`McapWriterError`, and so does the
-    constructor (as ``OSError``/``FileExistsError``) when the file cannot be created.
+    constructor when ``path`` names no file or a directory; it raises ``OSError`` (e.g.
+    ``FileExistsError``, ``PermissionError``) when the file cannot be created.
 
     All methods are thread-safe (one re-entrant lock), so subscription callbacks of a
     multi-threaded executor may write concurrently.
@@ -109,7 +110,9 @@ class Ros2McapWriter:
         ``.msg`` tree for the schemas; default the package's ``msg_defs``.
     overwrite : bool
         Replace an existing ``path`` / ``<path>.part``; by default that raises
-        ``FileExistsError`` (a leftover ``.part`` is crash evidence worth recovering).
+        ``FileExistsError`` (a leftover ``.part`` is crash evidence worth recovering): the
+        ``.part`` file is created exclusively (``O_EXCL``), and :meth:`close` does not replace
+        a ``path`` that appeared while recording (the data then stay in ``.part``).
     fsync : bool
         Call ``os.fsync`` in every flush (the point of flushing; turn off only for tests).
     """
@@ -152,13 +155,18 @@ class Ros2McapWriter:
             self._owns_stream = False
         else:
             self._path = Path(os.fspath(path))
+            if not os.fspath(path) or self._path.name in ('', '.', '..'):
+                raise McapWriterError(f'output path {os.fspath(path)!r} names no file')
+            if self._path.is_dir():
+                raise McapWriterError(f'output {self._path} is a directory, not a file name')
             self._part_path = self._path.with_name(self._path.name + PART_SUFFIX)
-            if not overwrite:
-                for p in (self._path, self._part_path):
-                    if p.exists():
-                        raise FileExistsError(errno.EEXIST, 'refusing to overwrite', str(p))
-            self._stream = open(self._part_path, 'wb')
+            if not overwrite and self._path.exists():
+                raise FileExistsError(errno.EEXIST, 'refusing to overwrite', str(self._path))
+            # 'xb' creates the .part file exclusively (O_CREAT | O_EXCL): no check-then-open race
+            # with another recorder; close() renames it without replacing a file made meanwhile.
+            self._stream = open(self._part_path, 'wb' if overwrite else 'xb')
             self._owns_stream = True
+        self._overwrite = bool(overwrite)
         try:
             self._fd: Optional[int] = self._stream.fileno()
         except (AttributeError, OSError, ValueError):
@@ -388,13 +396,31 @@ class Ros2McapWriter:
                     self._result_path = self._part_path
                 else:
                     try:
-                        os.replace(self._part_path, self._path)
+                        self._rename_part()
                         self._sync_dir(self._path.parent)
                         self._result_path = self._path
                     except OSError as exc:
                         self._fail(exc)
                         self._result_path = self._part_path
             return self._result_path
+
+    def _rename_part(self) -> None:
+        """``<path>.part`` -> ``path``; without ``overwrite`` never replacing an existing ``path``
+        (a hard link fails with EEXIST atomically; filesystems without links fall back to a
+        checked rename)."""
+        if self._overwrite:
+            os.replace(self._part_path, self._path)
+            return
+        try:
+            os.link(self._part_path, self._path)
+        except FileExistsError:
+            raise
+        except OSError:  # no hard links here (EPERM, ENOTSUP, EXDEV, ...)
+            if self._path.exists():
+                raise FileExistsError(errno.EEXIST, 'refusing to overwrite', str(self._path))
+            os.replace(self._part_path, self._path)
+            return
+        os.unlink(self._part_path)
 
     def __enter__(self) -> 'Ros2McapWriter':
         return self

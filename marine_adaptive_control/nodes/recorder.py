@@ -48,6 +48,7 @@ import struct
 import sys
 import threading
 import time
+from pathlib import Path
 
 import rclpy
 import rclpy.executors
@@ -58,7 +59,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from .. import __version__, examples
-from ..mcap_io import Ros2McapWriter, schema_text
+from ..mcap_io import McapWriterError, Ros2McapWriter, schema_text
 from ..mcap_io.msgdefs import full_name
 from ..ros_params import SettingsParameters, declare_extra
 from ..settings import SettingsError, to_mapping
@@ -122,6 +123,22 @@ def subscription_qos(endpoints, depth: int) -> QoSProfile:
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def check_output(output: str) -> str:
+    """``output`` if it can name the recording, else SettingsError with the reason (empty, a directory,
+    no such directory). Whether the file can really be created is up to the exclusive open."""
+    text = str(output).strip()
+    if not text or text in (".", "..") or text.endswith("/"):
+        raise SettingsError(f"output: {output!r} names no file; give a file name such as run.mcap")
+    path = Path(text)
+    if path.is_dir():
+        raise SettingsError(f"output: {output!r} is a directory; give a file name such as {path / 'run.mcap'}")
+    parent = path.parent
+    if not parent.is_dir():
+        raise SettingsError(f"output: {output!r}: " + (f"{parent} is not a directory" if parent.exists()
+                                                       else f"no directory {parent}"))
+    return text
+
+
 class RecorderNode(Node):
     NODE_NAME = "recorder"
 
@@ -150,7 +167,7 @@ class RecorderNode(Node):
                                            "(stored in the run metadata)"))
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.wanted = self._wanted_topics([t for t in topics if t])   # absolute name → type or None
-        self.writer = Ros2McapWriter(self.output, flush_period_s=self.flush_period_s)
+        self.writer = Ros2McapWriter(check_output(self.output), flush_period_s=self.flush_period_s)
         self.received = {}      # topic → messages received
         self._subs = {}         # topic → subscription
         self._header = {}       # topic → its type has a header stamp
@@ -307,7 +324,7 @@ def main(args=None):
     except SettingsError as exc:
         print(f"[recorder] invalid parameters: {exc}", file=sys.stderr, flush=True)
         code = 2
-    except OSError as exc:   # the output cannot be created (exists, no such directory, ...)
+    except (OSError, McapWriterError) as exc:   # the output cannot be created (exists, unwritable, ...)
         print(f"[recorder] cannot record: {exc}", file=sys.stderr, flush=True)
         code = 1
     finally:

@@ -6,7 +6,9 @@
 Every intact schema, channel (with its QoS metadata), message and metadata record is copied into a
 valid, indexed MCAP file (:func:`marine_adaptive_control.mcap_io.recover`), and what was found and
 lost is printed. Exit status: 0 when something was recovered, 2 when nothing is readable (missing or
-empty file, no MCAP magic, no record intact), 1 when the output cannot be written. No rclpy needed.
+empty file, no MCAP magic, no record intact), 1 when the output cannot be written (then nothing is
+left behind, not even a temporary file). No rclpy needed. This is the one ``recover`` command;
+``python -m marine_adaptive_control.mcap_io recover SRC DST`` runs the same :func:`main`.
 """
 
 from __future__ import annotations
@@ -28,6 +30,21 @@ def default_output(src: Path) -> Path:
     return src.with_name(stem + ".recovered.mcap")
 
 
+def output_problem(src: Path, dst: Path):
+    """Why ``dst`` cannot be the repaired copy of ``src`` (checked before anything is read), or None."""
+    if src.exists() and dst.exists() and src.resolve() == dst.resolve():
+        return f"output {dst} is the input; give another with -o"
+    if dst.is_dir():
+        return f"output {dst} is a directory; give a file name with -o"
+    parent = dst.parent
+    if not parent.is_dir():
+        return f"cannot write {dst}: {parent} is not a directory" if parent.exists() else \
+            f"cannot write {dst}: no directory {parent}"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot write {dst}: {parent} is not writable"
+    return None
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="recover", description=__doc__.splitlines()[0])
     parser.add_argument("input", help="damaged MCAP file (.mcap or .mcap.part)")
@@ -38,19 +55,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     src = Path(args.input)
     dst = Path(args.output) if args.output else default_output(src)
-    if src.exists() and dst.exists() and src.resolve() == dst.resolve():
-        print(f"recover: output {dst} is the input; give another with -o", file=sys.stderr)
+    problem = output_problem(src, dst)
+    if problem is not None:
+        print(f"recover: {problem}", file=sys.stderr)
         return 1
-    # mcap_io.recover writes <dst>.part and renames it: for IN.mcap.part -> IN.mcap that is the input
-    # itself, so recover into a side file first and rename it afterwards.
-    final, tmp = dst, dst
-    if src.resolve() == dst.resolve().with_name(dst.name + PART_SUFFIX):
-        tmp = dst.with_name(dst.name + ".recovering")
     try:
-        report = recover(src, tmp, keep_unverified=not args.drop_unverified)
-        if tmp != final:
-            os.replace(tmp, final)
-            report.dst = str(final)
+        # recover() writes a temporary file beside dst (never the input itself) and renames it;
+        # on any error (full disk, ...) it removes the temporary file again.
+        report = recover(src, dst, keep_unverified=not args.drop_unverified)
     except McapIoError as exc:
         print(f"recover: nothing readable in {src}: {exc}", file=sys.stderr)
         return 2
