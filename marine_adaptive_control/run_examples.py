@@ -135,6 +135,14 @@ def main(argv=None):
     args = ap.parse_args(argv)
     base = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "42") or 42)
     out = Path(args.out)
+    from .reproduce import prepare_out_dir
+    from .settings import SettingsError
+
+    try:   # before any node starts: --out must be a writable directory (or creatable)
+        for example in args.examples:
+            prepare_out_dir(args.out, example)
+    except SettingsError as exc:
+        ap.error(str(exc))
     results = {}
     for i, example in enumerate(args.examples):
         s = run_example(example, out, (base + i) % 102, args.timeout, print)

@@ -304,7 +304,11 @@ class RecorderNode(Node):
 def main(args=None):
     """Spin until SIGINT/SIGTERM, drain the subscriptions, finish the file (well within 10 s)."""
     stop = threading.Event()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rcl's RCLError for unparsable --ros-args (e.g. `-p output:=`)
+        print(f"[recorder] invalid ROS arguments: {exc}", file=sys.stderr, flush=True)
+        return 2
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0

@@ -53,6 +53,18 @@ def load(path):
     return messages, channels, report
 
 
+def log_problem(path):
+    """Why ``path`` cannot be a log (missing, a directory, not a regular file), else None."""
+    p = Path(path)
+    if p.is_dir():
+        return f"nothing readable: {path} is a directory, not an MCAP file"
+    if not p.exists():
+        return f"nothing readable: {path} does not exist"
+    if not p.is_file():
+        return f"nothing readable: {path} is not a regular file"
+    return None
+
+
 def describe_losses(report: ReadReport) -> str:
     if report.complete:
         return f"{report.path}: complete, {report.messages_total} messages"
@@ -86,6 +98,10 @@ def play(args) -> int:
     from rclpy.duration import Duration
     from rclpy.signals import SignalHandlerOptions
 
+    problem = log_problem(args.log)
+    if problem is not None:
+        _say(problem)
+        return 2
     try:
         messages, channels, report = load(args.log)
     except McapIoError as exc:
@@ -207,8 +223,11 @@ def report(args) -> int:
     except SettingsError as exc:
         _say(f"error: {exc}")
         return 2
-    if not Path(args.log).is_file():
-        _say(f"nothing readable: {args.log} does not exist")
+    problem = log_problem(args.log)
+    if problem is None and Path(args.report).exists() and not Path(args.report).is_dir():
+        problem = f"--report {args.report} is a file, not a directory"
+    if problem is not None:
+        _say(problem)
         return 2
     try:
         summary = write_report(args.log, args.report, settings=settings, plots=not args.no_plots,
