@@ -1,10 +1,16 @@
-"""Reading recorded MCAP files back: messages, summary, and CDR decoding for reports."""
+"""Reading recorded MCAP files back: messages, summary, and CDR decoding for reports.
+
+Intact files are read by the ``mcap`` library's own readers (``StreamReader`` for messages, with
+every CRC checked; ``make_reader`` for the summary), with chunk decompression bounded by
+:data:`~.records.MAX_CHUNK_BYTES`; a file they reject is handed to the salvaging
+:class:`~.scan.Scanner` in tolerant mode (see docs/log_tools.md).
+"""
 
 from __future__ import annotations
 
 import os
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any, Dict, Generator, Iterable, List, Optional, Tuple, Union
 
 from mcap.reader import make_reader
@@ -186,7 +192,8 @@ def read_messages(
             raise
         selected = _scan_messages(path, wanted, report)
     else:
-        report.__dict__.update(verified.__dict__)
+        for f in fields(ReadReport):
+            setattr(report, f.name, getattr(verified, f.name))
     selected.sort(key=lambda m: m[2])  # stable: file order among equal log times
     yield from selected
     return report

@@ -1,7 +1,9 @@
 """Low-level, distrustful parsing of MCAP records (shared by the scanner and the reports).
 
 Built on the record classes of :mod:`mcap.records`, but every body must parse *exactly*
-(no short reads, no bytes left over), and chunk decompression is streaming and bounded.
+(no short reads, no bytes left over), and chunk decompression is streaming and bounded
+(:data:`MAX_CHUNK_BYTES`, :func:`decompress`; also used for intact files, because the library's
+``zstandard.decompress`` trusts the size a zstd frame declares and its lz4 path has no limit).
 Everything here raises ``ValueError`` (or returns a problem string), never anything else.
 """
 

@@ -25,6 +25,12 @@ indexes instead of stopping, and a message whose channel definition was lost get
 summary's copy of the channel and schema. Crashed files have no summary; for them the first
 broken frame is the end.
 
+Why this is hand-written and not mcap's ``StreamReader`` (which reads every intact file, see
+:mod:`.reader`): the library raises at the first damaged byte and cannot resume after a corrupt
+record, keep the parseable records of a chunk whose CRC failed, repair the data section from an
+intact summary, or say what was lost; and its chunk decompression is unbounded. Only files the
+library rejects come here.
+
 Everything found wrong goes into :attr:`ReadReport.problems`; ``complete`` means the footer
 was reached and nothing was wrong. The only exception raised is :class:`McapRecoverError`,
 when the file cannot be opened or does not start with the MCAP magic.
