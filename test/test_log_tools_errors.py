@@ -198,6 +198,13 @@ def test_replay_of_a_directory_says_it_is_a_directory(tmp_path):
         assert 'does not exist' not in r.stderr
     r = run(replay + [tmp_path / 'missing.mcap', '--report', tmp_path / 'rep'])
     assert_clean_failure(r, 'does not exist', code=2)
+    log = part_file(tmp_path)
+    afile = tmp_path / 'afile'
+    afile.write_text('x')
+    r = run(replay + [log, '--report', afile])
+    assert_clean_failure(r, 'is a file, not a directory', code=2)
+    r = run(replay + [log, '--report', '/proc/x'])
+    assert_clean_failure(r, 'cannot write the report to /proc/x', code=1)
 
 
 class _FullDiskFile(io.FileIO):

@@ -229,6 +229,11 @@ def report(args) -> int:
     if problem is not None:
         _say(problem)
         return 2
+    try:   # before the log is read: an output folder that cannot be made fails at once
+        Path(args.report).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _say(f"cannot write the report to {args.report}: {exc}")
+        return 1
     try:
         summary = write_report(args.log, args.report, settings=settings, plots=not args.no_plots,
                                namespace=args.namespace)
