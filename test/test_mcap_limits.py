@@ -1,6 +1,6 @@
 """Decompression bombs against every log tool (issue 12, item 4).
 
-A 47 KB MCAP file whose one zstd chunk expands to 1 GiB, and a 376 KB one with 8 such chunks,
+A 50 KB MCAP file whose one zstd chunk expands to 1 GiB, and a 401 KB one with 8 such chunks,
 each with an honest chunk header, one that claims too little (1000 bytes) and one that claims too
 much (1 TiB), are given to the real command-line tools in a subprocess: ``replay FILE --report
 DIR``, ``replay FILE`` (ROS mode; it reads the log before it starts ROS), ``recover`` and
