@@ -148,3 +148,52 @@ def test_decompression_never_produces_more_than_the_declared_size_plus_one():
     out, problem, overrun = decompress('lz4', blob, 8 * 2**20)
     assert (len(out), problem, overrun) == (8 * 2**20, None, False)
     assert MAX_CHUNK_BYTES == 32 * 2**20
+
+
+def _small_log(tmp_path):
+    import struct
+
+    from marine_adaptive_control.mcap_io import Ros2McapWriter
+    path = tmp_path / 'small.mcap'
+    with Ros2McapWriter(path, chunk_size=200, flush_period_s=None, fsync=False) as w:
+        ch = w.add_channel('/a', 'std_msgs/msg/Float64', [{}])
+        for i in range(40):
+            w.write(ch, b'\x00\x01\x00\x00' + struct.pack('<d', i), 10**9 + (40 - i) * 1000)
+    return path
+
+
+def test_intact_files_are_read_by_the_mcap_stream_reader_damaged_ones_by_the_scanner(tmp_path, monkeypatch):
+    import mcap.stream_reader
+
+    import marine_adaptive_control.mcap_io.reader as reader_module
+    used = []
+
+    class SpyStreamReader(mcap.stream_reader.StreamReader):
+        def __init__(self, *args, **kwargs):
+            used.append(kwargs)
+            super().__init__(*args, **kwargs)
+
+    class SpyScanner(Scanner):
+        def __init__(self, *args, **kwargs):
+            used.append('scanner')
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(reader_module, 'StreamReader', SpyStreamReader)
+    monkeypatch.setattr(reader_module, 'Scanner', SpyScanner)
+    path = _small_log(tmp_path)
+    got = list(read_messages(path, tolerant=True))
+    assert [m[2] for m in got] == sorted(10**9 + (40 - i) * 1000 for i in range(40))   # log-time order
+    assert used == [{'emit_chunks': True, 'validate_crcs': True, 'record_size_limit': path.stat().st_size}]
+    blob = bytearray(path.read_bytes())
+    blob[200] ^= 0xFF                                  # inside the first chunk: its CRC fails
+    damaged = tmp_path / 'damaged.mcap'
+    damaged.write_bytes(bytes(blob))
+    used.clear()
+    with pytest.raises(Exception) as info:
+        list(read_messages(damaged))
+    assert type(info.value).__name__ == 'McapReadError' and used[1:] == []
+    used.clear()
+    from marine_adaptive_control.mcap_io import ReadReport
+    report = ReadReport()
+    salvaged = list(read_messages(damaged, tolerant=True, report=report))
+    assert used[1:] == ['scanner'] and 0 < len(salvaged) <= 40 and report.problems

@@ -231,13 +231,19 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
     selected: List[MessageTuple] = []
 
     def take(rec) -> None:
+        # Anything the scanner would report (a redefined id, a channel without its schema) is
+        # damage here: the scanner then reads the file and says what it kept.
         if isinstance(rec, Schema):
-            schemas[rec.id] = rec
+            if schemas.setdefault(rec.id, rec) != rec or rec.id == 0:
+                raise McapReadError(f'schema id {rec.id} redefined or reserved')
         elif isinstance(rec, Channel):
+            if rec.schema_id != 0 and rec.schema_id not in schemas:
+                raise McapReadError(f'channel {rec.topic!r} refers to missing schema {rec.schema_id}')
             if rec.id not in channels:
                 report.channels += 1
                 report.messages_per_topic.setdefault(rec.topic, 0)
-            channels[rec.id] = rec
+            if channels.setdefault(rec.id, rec) != rec:
+                raise McapReadError(f'channel id {rec.id} redefined')
         elif isinstance(rec, Message):
             channel = channels.get(rec.channel_id)
             if channel is None:
