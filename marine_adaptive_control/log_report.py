@@ -44,7 +44,9 @@ import numpy as np
 from . import examples
 from .core.vehicles import make_vehicle
 from .frames import VehicleFrames, quaternion_to_yaw, yaw_enu_to_heading_ned
-from .mcap_io import McapIoError, ReadReport, decode, read_messages
+from .mcap_io import (
+    TOOL_MEMORY_LIMIT_BYTES, McapIoError, McapLimitError, ReadReport, decode, read_messages,
+)
 from .settings import RunSettings, SettingsError, from_mapping
 
 RUN_METADATA_NAME = "marine_adaptive_control.run"
@@ -62,7 +64,14 @@ STATE_FIELDS = (("setpoint", "dof"), ("x_d", "dof"), ("x_d_dot", "dof"), ("error
 
 
 class LogReportError(ValueError):
-    """The log holds nothing to report on (the message says what is missing or lost)."""
+    """The log holds nothing to report on (the message says what is missing or lost).
+
+    ``report``: the ReadReport of the failed read, when there is one worth keeping.
+    """
+
+    def __init__(self, message: str, report: Optional[ReadReport] = None) -> None:
+        super().__init__(message)
+        self.report = report
 
 
 @dataclass
@@ -86,11 +95,11 @@ def _ns_topic(ns: str, name: str) -> str:
     return (ns.rstrip("/") + "/" + name) if ns not in ("", "/") else "/" + name
 
 
-def _scan(path, report: ReadReport):
-    """All intact messages and metadata of the file (tolerant)."""
+def _scan(path, report: ReadReport, max_bytes=TOOL_MEMORY_LIMIT_BYTES):
+    """All intact messages and metadata of the file (tolerant; at most ``max_bytes`` in memory)."""
     from .mcap_io import read_summary
 
-    messages = list(read_messages(path, tolerant=True, report=report))
+    messages = list(read_messages(path, tolerant=True, report=report, max_bytes=max_bytes))
     try:
         metadata = read_summary(path, tolerant=True).metadata
     except McapIoError:
@@ -107,13 +116,23 @@ def settings_from_metadata(meta: Optional[dict]) -> Optional[RunSettings]:
         return None
 
 
-def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[str] = None) -> LogData:
-    """Read ``path`` (tolerant) into :class:`LogData`; ``settings`` overrides the run metadata."""
+def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[str] = None,
+             max_bytes: Optional[int] = TOOL_MEMORY_LIMIT_BYTES) -> LogData:
+    """Read ``path`` (tolerant) into :class:`LogData`; ``settings`` overrides the run metadata.
+
+    At most ``max_bytes`` of messages are held (:data:`~.mcap_io.TOOL_MEMORY_LIMIT_BYTES`; None:
+    no limit); a larger log raises :class:`LogReportError` before anything is decoded.
+    """
     report = ReadReport()
+    too_large = None
     try:
-        messages, metadata = _scan(path, report)
+        messages, metadata = _scan(path, report, max_bytes)
+    except McapLimitError as exc:
+        too_large = str(exc)   # raised below, outside this handler: its traceback holds the messages
     except McapIoError as exc:
         raise LogReportError(f"{path}: nothing readable: {exc}") from None
+    if too_large is not None:
+        raise LogReportError(f"too large: {too_large}", report=report)
     notes = []
     if not report.complete:
         notes.append(f"the file is incomplete or damaged: {report.reason}; "
@@ -384,7 +403,8 @@ def _baseline_log(settings):
 
 
 def write_report(path, out_dir, *, settings: Optional[RunSettings] = None, plots: bool = True,
-                 namespace: Optional[str] = None, with_baseline: bool = True) -> dict:
+                 namespace: Optional[str] = None, with_baseline: bool = True,
+                 max_bytes: Optional[int] = TOOL_MEMORY_LIMIT_BYTES) -> dict:
     """Write ``out_dir/summary.json`` (and ``states.png``, ``estimates.png``, ``baseline.png``).
 
     Returns the summary. On a log with nothing to report on, ``summary.json`` still records what was
@@ -393,13 +413,15 @@ def write_report(path, out_dir, *, settings: Optional[RunSettings] = None, plots
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     try:
-        data = load_log(path, settings=settings, namespace=namespace)
+        data = load_log(path, settings=settings, namespace=namespace, max_bytes=max_bytes)
     except LogReportError as exc:
-        report = ReadReport(path=str(path))
-        try:
-            list(read_messages(path, tolerant=True, report=report))
-        except McapIoError:
-            pass
+        report = exc.report
+        if report is None:
+            report = ReadReport(path=str(path))
+            try:
+                list(read_messages(path, tolerant=True, report=report, max_bytes=max_bytes))
+            except McapIoError:
+                pass
         (out / "summary.json").write_text(json.dumps(_clean({"error": str(exc), "log": log_section(report)}),
                                                      indent=2) + "\n")
         raise

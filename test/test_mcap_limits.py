@@ -197,3 +197,25 @@ def test_intact_files_are_read_by_the_mcap_stream_reader_damaged_ones_by_the_sca
     report = ReadReport()
     salvaged = list(read_messages(damaged, tolerant=True, report=report))
     assert used[1:] == ['scanner'] and 0 < len(salvaged) <= 40 and report.problems
+
+
+def test_many_chunks_under_the_limit_are_refused_by_the_in_memory_tools(tmp_path):
+    """160 honest 32 MiB chunks (5 GiB of messages in a 272 KB file): each chunk is within the
+    per-chunk limit, so ``replay`` and the report stop at their in-memory limit instead
+    (TOOL_MEMORY_LIMIT_BYTES, ``--max-memory-mb``)."""
+    path = tmp_path / 'many.mcap'
+    write_bomb(path, n_chunks=160, expanded=MAX_CHUNK_BYTES)
+    assert path.stat().st_size < 300 * 1024
+    config = Path(__file__).resolve().parent.parent / 'config' / 'rov_speed.yaml'
+    runs = {
+        'replay --report': tool('replay') + [path, '--report', tmp_path / 'rep', '--no-plots',
+                                             '--config', config],
+        'replay': tool('replay') + [path, '--rate', '1000'],
+    }
+    for name, argv in runs.items():
+        r = measured(argv, env=dict(os.environ, ROS_DOMAIN_ID='149'))
+        rss_mb = r['rss_kb'] / 1024
+        where = f'{name}: {r["s"]:.1f} s, {rss_mb:.0f} MB, rc {r["rc"]}\n{r["err"][-2000:]}'
+        assert r['rc'] == 1 and 'in-memory limit' in r['err'], where
+        assert rss_mb <= RSS_LIMIT_MB and r['s'] <= TIME_LIMIT_S, where
+        assert 'Traceback' not in r['err'], where

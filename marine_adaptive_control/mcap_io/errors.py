@@ -9,7 +9,8 @@ matching built-in, so callers may catch either::
     ├── QosProfileError (ValueError)            a QoS profile cannot be expressed in rosbag2 YAML
     ├── McapWriterError (ValueError)            Ros2McapWriter misuse (unknown topic, type clash)
     ├── McapReadError                           a file cannot be read in strict mode
-    │   └── McapRecoverError                    nothing at all is readable (no MCAP magic)
+    │   ├── McapRecoverError                    nothing at all is readable (no MCAP magic)
+    │   └── McapLimitError                      the messages would exceed the memory allowed
     └── McapDecodeError (ValueError)            CDR bytes do not decode with the schema
 
 I/O failures while *recording* are deliberately not raised: see :class:`Ros2McapWriter`.
@@ -44,6 +45,12 @@ class McapReadError(McapIoError):
 class McapRecoverError(McapReadError):
     """Nothing at all is readable (missing or empty file, no MCAP magic): raised by
     :func:`recover` and by tolerant reads, which otherwise report damage instead of raising."""
+
+
+class McapLimitError(McapReadError):
+    """Reading into memory would hold more message bytes than the caller allowed (``max_bytes``
+    of :func:`read_messages`): the log is too large for an in-memory tool (or a decompression
+    bomb made of many chunks under the per-chunk limit)."""
 
 
 class McapDecodeError(McapIoError, ValueError):

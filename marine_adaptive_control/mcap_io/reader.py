@@ -17,13 +17,18 @@ from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
 
-from .errors import McapDecodeError, McapReadError, MsgDefinitionError
+from .errors import McapDecodeError, McapLimitError, McapReadError, MsgDefinitionError
 from .msgdefs import full_name, schema_text
 from .records import chunk_refusal, decompress, read_trusted_summary
 from .report import ReadReport
 from .scan import Scanner
 
 PathLike = Union[str, 'os.PathLike[str]']
+#: ``max_bytes`` of the tools that hold a whole log in memory (``replay``, the log report):
+#: 256 MiB of messages (hours of this package's topics).
+TOOL_MEMORY_LIMIT_BYTES = 256 * 2**20
+#: What one held message costs besides its payload (tuple, bytes and int objects), bytes.
+MESSAGE_OVERHEAD_BYTES = 200
 #: One message: ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)``.
 MessageTuple = Tuple[str, str, int, int, bytes]
 
@@ -158,6 +163,7 @@ def read_messages(
     *,
     tolerant: bool = False,
     report: Optional[ReadReport] = None,
+    max_bytes: Optional[int] = None,
 ) -> Generator[MessageTuple, None, ReadReport]:
     """Yield ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)`` in log-time order.
 
@@ -178,19 +184,26 @@ def read_messages(
     report : ReadReport, optional
         Filled in while reading (counts, problems); the generator also returns it
         (``StopIteration.value``).
+    max_bytes : int, optional
+        Most message bytes to hold (payload + :data:`MESSAGE_OVERHEAD_BYTES` each); beyond it
+        :class:`McapLimitError` is raised, in both modes, before anything is yielded. Default:
+        no limit (see :data:`TOOL_MEMORY_LIMIT_BYTES`).
     """
     wanted = _topic_filter(topics)
     report = report if report is not None else ReadReport()
     if not report.path:
         report.path = os.fspath(path)
+    budget = _Budget(path, max_bytes)
     try:
         verified = ReadReport(path=report.path)
-        selected = _read_verified(path, wanted, verified)
+        selected = _read_verified(path, wanted, verified, budget)
+    except McapLimitError:
+        raise
     except McapReadError as exc:
         if not tolerant:
             report.problems.append(str(exc))
             raise
-        selected = _scan_messages(path, wanted, report)
+        selected = _scan_messages(path, wanted, report, _Budget(path, max_bytes))
     else:
         for f in fields(ReadReport):
             setattr(report, f.name, getattr(verified, f.name))
@@ -199,8 +212,24 @@ def read_messages(
     return report
 
 
+class _Budget:
+    """Counts the bytes held; raises McapLimitError past ``max_bytes`` (None: no limit)."""
+
+    def __init__(self, path: PathLike, max_bytes: Optional[int]) -> None:
+        self.path, self.max_bytes, self.held = path, max_bytes, 0
+
+    def take(self, data: bytes) -> None:
+        if self.max_bytes is None:
+            return
+        self.held += len(data) + MESSAGE_OVERHEAD_BYTES
+        if self.held > self.max_bytes:
+            raise McapLimitError(
+                f'{self.path}: its messages need more than {self.max_bytes} bytes of memory '
+                '(the in-memory limit of this tool); read a part of it (topics) or raise the limit')
+
+
 def _scan_messages(path: PathLike, wanted: Optional[frozenset],
-                   report: ReadReport) -> List[MessageTuple]:
+                   report: ReadReport, budget: _Budget) -> List[MessageTuple]:
     """Every intact message of a damaged file, by the salvaging :class:`Scanner`."""
     scanner = Scanner(path, report=report)
     selected = []
@@ -208,6 +237,7 @@ def _scan_messages(path: PathLike, wanted: Optional[frozenset],
         if isinstance(rec, Message):
             channel = scanner.channels[rec.channel_id]
             if wanted is None or channel.topic in wanted:
+                budget.take(rec.data)
                 schema = scanner.schemas.get(channel.schema_id)
                 selected.append((channel.topic, schema.name if schema else '',
                                  rec.log_time, rec.publish_time, rec.data))
@@ -215,7 +245,7 @@ def _scan_messages(path: PathLike, wanted: Optional[frozenset],
 
 
 def _read_verified(path: PathLike, wanted: Optional[frozenset],
-                   report: ReadReport) -> List[MessageTuple]:
+                   report: ReadReport, budget: _Budget) -> List[MessageTuple]:
     """The messages of an intact, finished file, read by mcap's :class:`StreamReader`.
 
     The library checks the magic, the record framing, the chunk CRCs and the data-section CRC
@@ -253,6 +283,7 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
             report.log_time_start = t if report.log_time_start is None else min(report.log_time_start, t)
             report.log_time_end = t if report.log_time_end is None else max(report.log_time_end, t)
             if wanted is None or channel.topic in wanted:
+                budget.take(rec.data)
                 schema = schemas.get(channel.schema_id)
                 selected.append((channel.topic, schema.name if schema is not None else '',
                                  rec.log_time, rec.publish_time, rec.data))
@@ -296,6 +327,8 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
             if footer is not None and footer.summary_start and footer.summary_crc:
                 if read_trusted_summary(f, size) is None:
                     raise McapReadError('summary section CRC mismatch')
+    except McapLimitError:
+        raise
     except McapReadError as exc:
         raise McapReadError(f'{path}: {exc}') from exc
     except Exception as exc:  # any failure of the mcap reader on a damaged or cut file

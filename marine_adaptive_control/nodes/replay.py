@@ -34,7 +34,9 @@ import threading
 import time
 from pathlib import Path
 
-from ..mcap_io import McapIoError, ReadReport, read_messages, read_summary
+from ..mcap_io import (
+    TOOL_MEMORY_LIMIT_BYTES, McapIoError, McapLimitError, ReadReport, read_messages, read_summary,
+)
 from ..mcap_io.msgdefs import full_name
 
 DEFAULT_CLOCK_HZ = 40.0
@@ -45,10 +47,11 @@ def _say(text):
     print(f"[replay] {text}", file=sys.stderr, flush=True)
 
 
-def load(path):
-    """(messages, channel summaries, read report) of a log, read tolerantly."""
+def load(path, max_bytes=TOOL_MEMORY_LIMIT_BYTES):
+    """(messages, channel summaries, read report) of a log, read tolerantly (at most ``max_bytes``
+    of messages in memory: McapLimitError beyond)."""
     report = ReadReport()
-    messages = list(read_messages(path, tolerant=True, report=report))
+    messages = list(read_messages(path, tolerant=True, report=report, max_bytes=max_bytes))
     channels = read_summary(path, tolerant=True).channels
     return messages, channels, report
 
@@ -103,7 +106,10 @@ def play(args) -> int:
         _say(problem)
         return 2
     try:
-        messages, channels, report = load(args.log)
+        messages, channels, report = load(args.log, args.max_bytes)
+    except McapLimitError as exc:
+        _say(f"not replayed: {exc} (--max-memory-mb)")
+        return 1
     except McapIoError as exc:
         _say(f"nothing readable in {args.log}: {exc}")
         return 2
@@ -236,7 +242,7 @@ def report(args) -> int:
         return 1
     try:
         summary = write_report(args.log, args.report, settings=settings, plots=not args.no_plots,
-                               namespace=args.namespace)
+                               namespace=args.namespace, max_bytes=args.max_bytes)
     except LogReportError as exc:
         _say(f"no report: {exc}")
         return 2 if "nothing readable" in str(exc) else 1
@@ -281,7 +287,13 @@ def main(argv=None) -> int:
     parser.add_argument("--config", help="--report: settings file when the log has no run metadata")
     parser.add_argument("--namespace", help="--report: the run's namespace (default: from the run metadata)")
     parser.add_argument("--no-plots", action="store_true", help="--report: summary.json only")
+    parser.add_argument("--max-memory-mb", type=float, default=TOOL_MEMORY_LIMIT_BYTES / 2**20, metavar="MB",
+                        help="most message data held in memory; a larger log is refused "
+                             f"(default {TOOL_MEMORY_LIMIT_BYTES / 2**20:g})")
     args = parser.parse_args(argv)
+    if not args.max_memory_mb > 0:
+        parser.error("--max-memory-mb must be > 0")
+    args.max_bytes = int(args.max_memory_mb * 2**20)
     if not args.rate > 0:
         parser.error("--rate must be > 0")
     if args.clock is not None and not args.clock > 0:
