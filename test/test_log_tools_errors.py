@@ -141,14 +141,14 @@ def test_writer_refuses_a_path_that_names_no_file(tmp_path, bad):
 
 # --- reproduce / run_examples ----------------------------------------------------------------------
 
-REPRODUCE = [sys.executable, '-m', f'{PKG}.reproduce']
+REPRODUCE = [sys.executable, '-m', f'{PKG}.cli.reproduce']
 
 
 @pytest.mark.parametrize('cli', ['reproduce', 'run_examples'])
 def test_out_that_is_a_file_or_uncreatable_is_refused_before_anything_runs(tmp_path, cli):
     afile = tmp_path / 'afile'
     afile.write_text('x')
-    argv = [sys.executable, '-m', f'{PKG}.{cli}']
+    argv = [sys.executable, '-m', f'{PKG}.cli.{cli}']
     for out, needle in ((afile, 'is not a directory'), ('/proc/x', 'cannot write to /proc/x')):
         t0 = time.monotonic()
         r = run(argv + ['--out', out])
@@ -166,7 +166,7 @@ def test_impossible_duration_is_refused_with_its_estimate(tmp_path):
 
 
 def test_estimate_follows_samples_and_row_size_and_the_machine(tmp_path, monkeypatch):
-    from marine_adaptive_control import reproduce
+    from marine_adaptive_control.cli import reproduce
     from marine_adaptive_control.settings import load_yaml
 
     s = load_yaml(REPO_ROOT / 'config' / 'rov_speed.yaml').replace(duration_s=1e5)

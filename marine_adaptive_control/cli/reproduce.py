@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .settings import SettingsError, from_mapping, load_yaml, to_mapping
+from .. import __version__
+from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
 
 EXAMPLES = {
     "rov_speed": "Example 1: ROV surge speed, Theorem 1",
@@ -26,19 +26,6 @@ EXAMPLES = {
     "vessel_velocity": "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)",
     "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
 }
-
-
-def config_dir() -> Path:
-    """The package's ``config/``: the installed share directory, else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        d = Path(get_package_share_directory("marine_adaptive_control")) / "config"
-        if d.is_dir():
-            return d
-    except Exception:  # noqa: BLE001 - not installed through ament, or no ament_index_python
-        pass
-    return Path(__file__).resolve().parents[1] / "config"
 
 
 def _pairs(items, flag):
@@ -122,9 +109,9 @@ def estimate_run(settings, plots: bool) -> dict:
     timed on the real loop (runs of :data:`CALIBRATION_SAMPLES` and a tenth of it: their difference
     leaves out the set-up).
     """
-    from .core.runner import log_shapes
-    from .core.vehicles import make_vehicle
-    from .examples import run
+    from ..assembly import run
+    from ..core.runner import log_shapes
+    from ..vehicles import make_vehicle
 
     veh = make_vehicle(settings.vehicle)
     h = 1.0 / settings.sample_rate_hz
@@ -179,11 +166,11 @@ def prepare_out_dir(out: str, example: str) -> Path:
 
 def _write_outputs(args, settings, summary, log, base_log, out_dir: Path) -> Path:
     """The figures (unless --no-plots) and summary.json; returns the summary's path."""
-    from .core.vehicles import make_vehicle
+    from ..vehicles import make_vehicle
 
     veh = make_vehicle(settings.vehicle)
     if not args.no_plots:
-        from .plotting import plot_baseline, plot_estimates, plot_states
+        from ..plotting import plot_baseline, plot_estimates, plot_states
 
         names = list(veh.parameter_names) + list(veh.time_constant_names)
         figs = {
@@ -241,7 +228,8 @@ def main(argv=None):
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
 
-    from .examples import summarize, true_values
+    from ..analysis import summarize
+    from ..assembly import true_values
 
     try:
         out_dir = prepare_out_dir(args.out, args.example)
