@@ -25,8 +25,8 @@ from .scan import Scanner
 
 PathLike = Union[str, 'os.PathLike[str]']
 #: ``max_bytes`` of the tools that hold a whole log in memory (``replay``, the log report):
-#: 256 MiB of messages (hours of this package's topics).
-TOOL_MEMORY_LIMIT_BYTES = 256 * 2**20
+#: 192 MiB of messages (hours of this package's topics); peak RSS stays near 110 MB + this.
+TOOL_MEMORY_LIMIT_BYTES = 192 * 2**20
 #: What one held message costs besides its payload (tuple, bytes and int objects), bytes.
 MESSAGE_OVERHEAD_BYTES = 200
 #: One message: ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)``.
