@@ -425,7 +425,11 @@ def write_report(path, out_dir, *, settings: Optional[RunSettings] = None, plots
         (out / "summary.json").write_text(json.dumps(_clean({"error": str(exc), "log": log_section(report)}),
                                                      indent=2) + "\n")
         raise
-    summary = summarize(data, with_baseline=with_baseline and plots)
+    try:
+        summary = summarize(data, with_baseline=with_baseline and plots)
+    except (SettingsError, ValueError, ArithmeticError) as exc:
+        # e.g. stamps spanning more than the longest run the settings allow: a clear error, no traceback
+        raise LogReportError(f"{path}: cannot summarize the recorded samples: {exc}") from None
     if plots:
         from .plotting import plot_baseline, plot_estimates, plot_states
 

@@ -265,3 +265,23 @@ def test_python_m_mcap_io_recover_is_the_same_command(tmp_path, capsys):
     assert 'recover: output' in capsys.readouterr().err
     assert main(['recover', str(part), str(tmp_path / 'fixed.mcap')]) == 0
     assert 'recover: recovered ->' in capsys.readouterr().out
+
+
+def test_a_log_the_settings_cannot_describe_is_a_clear_report_error(tmp_path, monkeypatch, capsys):
+    """Seen once over DDS under heavy load: samples spanning 1.8e9 s made the report's
+    ``settings.replace(duration_s=...)`` raise SettingsError through ``replay --report`` (a traceback).
+    Any such failure while summarizing is now a LogReportError with the reason."""
+    from marine_adaptive_control import log_report
+    from marine_adaptive_control.nodes.replay import main as replay_main
+    from marine_adaptive_control.settings import SettingsError
+
+    def span_too_long(*args, **kwargs):
+        raise SettingsError('duration_s: 1.79743e+09 is above the maximum 1e+07')
+
+    monkeypatch.setattr(log_report, 'load_log', lambda *a, **k: object())
+    monkeypatch.setattr(log_report, 'summarize', span_too_long)
+    log = part_file(tmp_path)
+    with pytest.raises(log_report.LogReportError, match='cannot summarize'):
+        log_report.write_report(log, tmp_path / 'rep', plots=False)
+    assert replay_main([str(log), '--report', str(tmp_path / 'rep2'), '--no-plots']) == 1
+    assert 'no report' in capsys.readouterr().err
