@@ -197,6 +197,11 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         raise LogReportError(f"{path}: no {_ns_topic(ns, 'estimates')} messages: no control sample to report "
                              f"on ({'; '.join(notes) or 'empty log'})")
 
+    # An unstamped (zero-stamp) sample cannot be placed in time (e.g. another publisher on the topic).
+    unstamped = sum(1 for e in estimates if e[1] <= 0) if not meta.get("lockstep") == "true" else 0
+    if unstamped:
+        estimates = [e for e in estimates if e[1] > 0]
+        notes.append(f"{unstamped} estimates with a zero stamp ignored")
     # One sample per control step: estimates with a new stamp, in stamp order.
     estimates.sort(key=lambda e: (e[1], e[0]))
     steps, seen = [], set()
