@@ -40,6 +40,7 @@ def summarize_log(settings: RunSettings, log) -> dict:
         every[label] = None if any(x is None for x in times) else max(times)
     half = t >= t[-1] / 2.0
     err = log["eta_tilde"] if settings.mode == "position" else log["error"]
+    err_true = true_tracking_error(r.vehicle.spec(), settings.mode, log)
     return {
         "completed": completed,
         "stable": completed and finite,
@@ -48,10 +49,22 @@ def summarize_log(settings: RunSettings, log) -> dict:
         "settling_time_per_estimate_s": per_param,
         "rms_tracking_error": rms(err[half]),
         "rms_tracking_error_name": "eta_tilde" if settings.mode == "position" else "v_tilde",
+        "rms_tracking_error_true": rms(err_true[half]),
         "rms_actuator_error": rms(log["u_tilde"][half]),
         "max_abs_u": float(np.max(np.abs(log["u"]))),
         "max_abs_u_c": float(np.max(np.abs(log["u_c"]))),
     }
+
+
+def true_tracking_error(vehicle, mode, log) -> np.ndarray:
+    """Tracking error (N, n) of the plant's true state (η − η_d or v − v_d).
+
+    ``error`` in the log is the controller's, computed from the measurements.
+    """
+    if mode == "position":
+        kin = vehicle.kinematics
+        return np.array([kin.position_error(e, d) for e, d in zip(log["eta"], log["x_d"])]).reshape(len(log), -1)
+    return log["v"] - log["x_d"]
 
 
 def reference_bounds(settings: RunSettings) -> dict:
@@ -66,19 +79,27 @@ def reference_bounds(settings: RunSettings) -> dict:
             "max_rate": rate.tolist(), "max_second_derivative": acc.tolist()}
 
 
-def summarize(settings: RunSettings, progress=None) -> tuple:
-    """Run the adaptive law and the Remark 2/3 baseline; returns (summary dict, adaptive log, baseline log)."""
+def summarize(settings: RunSettings, progress=None, sensors=None) -> tuple:
+    """Run the adaptive law and the Remark 2/3 baseline under the same sensors.
+
+    ``sensors`` is a profile name (see :func:`.assembly.make_sensors`) or a suite. Returns (summary
+    dict, adaptive log, baseline log).
+    """
     resolved = resolve(settings)
     settings = resolved.settings
-    log = run(resolved, progress=progress)
-    base_log = run(resolved, law_name="negligible_actuator")
+    log = run(resolved, progress=progress, sensors=sensors)
+    base_log = run(resolved, law_name="negligible_actuator", sensors=sensors)
     main = summarize_log(resolved, log)
     base = summarize_log(resolved, base_log)
     ratio = (base["rms_tracking_error"] / main["rms_tracking_error"]
              if main["rms_tracking_error"] > 0 and math.isfinite(base["rms_tracking_error"]) else None)
+    ratio_true = (base["rms_tracking_error_true"] / main["rms_tracking_error_true"]
+                  if main["rms_tracking_error_true"] > 0 and math.isfinite(base["rms_tracking_error_true"])
+                  else None)
     summary = {
         "example": settings.example,
         "vehicle": settings.vehicle,
+        "sensors": sensors if isinstance(sensors, str) else getattr(sensors, "name", "ideal"),
         "mode": settings.mode,
         "true_values": dict(resolved.true_values),
         "initial_estimates": dict(resolved.initial_estimates),
@@ -89,9 +110,11 @@ def summarize(settings: RunSettings, progress=None) -> tuple:
                    "negligible_actuator (Remark 3)",
             "stable": base["stable"],
             "rms_tracking_error": base["rms_tracking_error"],
+            "rms_tracking_error_true": base["rms_tracking_error_true"],
             "rms_actuator_error": base["rms_actuator_error"],
             "final_estimates": base["final_estimates"],
             "rms_tracking_error_ratio_baseline_over_adaptive": ratio,
+            "rms_tracking_error_true_ratio_baseline_over_adaptive": ratio_true,
         },
     }
     return summary, log, base_log

@@ -34,7 +34,9 @@ import threading
 import time
 from pathlib import Path
 
-from ..mcap_io import McapIoError, ReadReport, read_messages, read_summary
+from ..mcap_io import (
+    TOOL_MEMORY_LIMIT_BYTES, McapIoError, McapLimitError, ReadReport, read_messages, read_summary,
+)
 from ..mcap_io.msgdefs import full_name
 
 DEFAULT_CLOCK_HZ = 40.0
@@ -45,12 +47,25 @@ def _say(text):
     print(f"[replay] {text}", file=sys.stderr, flush=True)
 
 
-def load(path):
-    """(messages, channel summaries, read report) of a log, read tolerantly."""
+def load(path, max_bytes=TOOL_MEMORY_LIMIT_BYTES):
+    """(messages, channel summaries, read report) of a log, read tolerantly (at most ``max_bytes``
+    of messages in memory: McapLimitError beyond)."""
     report = ReadReport()
-    messages = list(read_messages(path, tolerant=True, report=report))
+    messages = list(read_messages(path, tolerant=True, report=report, max_bytes=max_bytes))
     channels = read_summary(path, tolerant=True).channels
     return messages, channels, report
+
+
+def log_problem(path):
+    """Why ``path`` cannot be a log (missing, a directory, not a regular file), else None."""
+    p = Path(path)
+    if p.is_dir():
+        return f"nothing readable: {path} is a directory, not an MCAP file"
+    if not p.exists():
+        return f"nothing readable: {path} does not exist"
+    if not p.is_file():
+        return f"nothing readable: {path} is not a regular file"
+    return None
 
 
 def describe_losses(report: ReadReport) -> str:
@@ -86,8 +101,15 @@ def play(args) -> int:
     from rclpy.duration import Duration
     from rclpy.signals import SignalHandlerOptions
 
+    problem = log_problem(args.log)
+    if problem is not None:
+        _say(problem)
+        return 2
     try:
-        messages, channels, report = load(args.log)
+        messages, channels, report = load(args.log, args.max_bytes)
+    except McapLimitError as exc:
+        _say(f"not replayed: {exc} (--max-memory-mb)")
+        return 1
     except McapIoError as exc:
         _say(f"nothing readable in {args.log}: {exc}")
         return 2
@@ -207,8 +229,11 @@ def report(args) -> int:
     except SettingsError as exc:
         _say(f"error: {exc}")
         return 2
-    if not Path(args.log).is_file():
-        _say(f"nothing readable: {args.log} does not exist")
+    problem = log_problem(args.log)
+    if problem is None and Path(args.report).exists() and not Path(args.report).is_dir():
+        problem = f"--report {args.report} is a file, not a directory"
+    if problem is not None:
+        _say(problem)
         return 2
     if not args.no_plots:
         from ..plotting import PlotsUnavailable, require_matplotlib
@@ -218,9 +243,14 @@ def report(args) -> int:
         except PlotsUnavailable as exc:
             _say(f"error: {exc}")
             return 2
+    try:   # before the log is read: an output folder that cannot be made fails at once
+        Path(args.report).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _say(f"cannot write the report to {args.report}: {exc}")
+        return 1
     try:
         summary = write_report(args.log, args.report, settings=settings, plots=not args.no_plots,
-                               namespace=args.namespace)
+                               namespace=args.namespace, max_bytes=args.max_bytes)
     except LogReportError as exc:
         _say(f"no report: {exc}")
         return 2 if "nothing readable" in str(exc) else 1
@@ -265,7 +295,13 @@ def main(argv=None) -> int:
     parser.add_argument("--config", help="--report: settings file when the log has no run metadata")
     parser.add_argument("--namespace", help="--report: the run's namespace (default: from the run metadata)")
     parser.add_argument("--no-plots", action="store_true", help="--report: summary.json only")
+    parser.add_argument("--max-memory-mb", type=float, default=TOOL_MEMORY_LIMIT_BYTES / 2**20, metavar="MB",
+                        help="most message data held in memory; a larger log is refused "
+                             f"(default {TOOL_MEMORY_LIMIT_BYTES / 2**20:g})")
     args = parser.parse_args(argv)
+    if not args.max_memory_mb > 0:
+        parser.error("--max-memory-mb must be > 0")
+    args.max_bytes = int(args.max_memory_mb * 2**20)
     if not args.rate > 0:
         parser.error("--rate must be > 0")
     if args.clock is not None and not args.clock > 0:

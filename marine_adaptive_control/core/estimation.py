@@ -1,0 +1,220 @@
+"""What the controller obtains by itself when a vehicle has no acceleration sensor.
+
+The law needs v̇ for u̇_d, the derivative of (19)/(33) (see :mod:`.laws`). No ship measures yaw
+acceleration, and an IMU's linear acceleration includes gravity and is noisy. Without an accel sensor
+the controller uses the *model-based* estimate from its own current estimates and the measured state:
+
+    v̇̂ = M̂⁻¹ (B u − Ĉ(v) v − D̂(v) v − ĝ(η))                       (from (1) with θ̂)
+
+built from the regressor's linear parameterisation (7)/(30), Φ(a, b, v, η) θ = M a + C(v) b + D(v) b
++ g(η):  M̂ a = Φ(a, 0, v, η) θ̂ − Φ(0, 0, v, η) θ̂  and  Ĉv + D̂v + ĝ = Φ(0, v, v, η) θ̂.
+
+Lag: none — it is an algebraic function of the current samples (a filtered derivative of v would lag
+by its filter time constant, and a Kalman filter on (v, v̇) by its bandwidth). Cost: the estimate is
+wrong by M̂⁻¹(M̃ v̇ + ...)(θ̃) while θ̂ is wrong and by M̂⁻¹τ_ext under an unmodelled disturbance; the
+first vanishes as θ̂ → θ. Its noise is M̂⁻¹(B n_u − ∂(Cv+Dv)/∂v n_v), typically far below an
+accelerometer's (docs/noise.md). Numpy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import NonFiniteError
+
+
+class ModelAcceleration:
+    """v̇̂ = M̂⁻¹(B u − C(v)v − D(v)v − g(η)) from the current θ̂.
+
+    Args:
+        vehicle: :class:`~.vehicles.VehicleSpec` (regressor Φ and B).
+    """
+
+    lag_s = 0.0      #: the estimate uses only the current samples
+
+    def __init__(self, vehicle):
+        self.vehicle = vehicle
+        n = vehicle.n
+        self._zero = np.zeros(n)
+        self._eye = np.eye(n)
+
+    def mass_matrix(self, theta_hat, v, eta) -> np.ndarray:
+        """M̂ (n, n) from θ̂: column i is Φ(e_i, 0, v, η)θ̂ − Φ(0, 0, v, η)θ̂."""
+        phi = self.vehicle.regressor.phi
+        base = phi(self._zero, self._zero, v, eta) @ theta_hat
+        return np.column_stack([phi(e, self._zero, v, eta) @ theta_hat - base for e in self._eye])
+
+    def estimate(self, theta_hat, eta, v, u) -> np.ndarray:
+        """v̇̂ (n,) from θ̂ (q,), η, v (n,) and the actuator state u (p,)."""
+        veh = self.vehicle
+        M = self.mass_matrix(theta_hat, v, eta)
+        rhs = veh.input_matrix(v) @ u - veh.regressor.phi(self._zero, v, v, eta) @ theta_hat
+        try:
+            a = np.linalg.solve(M, rhs)
+        except np.linalg.LinAlgError:
+            raise NonFiniteError("the estimated inertia M̂ is singular; bound θ̂ away from it "
+                                 "(adaptation.theta_min)") from None
+        if not np.all(np.isfinite(a)):
+            raise NonFiniteError("the model-based acceleration estimate is not finite")
+        return a
+
+
+def desired_state(law, ref):
+    """(η_d, v_d, v̇_d) (n,) each of the desired trajectory ``ref`` in the law's coordinates.
+
+    Velocity mode: ref = (v_d, v̇_d, v̈_d), η_d is unused (zeros). Position mode: ref = (η_d, η̇_d, η̈_d, η⃛_d),
+    v_d = J⁻¹(η_d)η̇_d and v̇_d = J⁻¹(η_d)(η̈_d − J̇ v_d) from (2).
+    """
+    if law.mode == "velocity":
+        return np.zeros_like(ref[0]), ref[0], ref[1]
+    kin = law.vehicle.kinematics
+    eta_d, eta_d_dot, eta_d_ddot = ref[0], ref[1], ref[2]
+    J_inv = kin.J_inv(eta_d)
+    v_d = J_inv @ eta_d_dot
+    v_d_dot = J_inv @ (eta_d_ddot - kin.J_dot(eta_d, eta_d_dot) @ v_d)
+    return eta_d, v_d, v_d_dot
+
+
+class ProductFilter:
+    """First-order low-pass of both factors of each adaptation product (same filter on error and regressor).
+
+    y_k = y_{k−1} + β (x_k − y_{k−1}), β = 1 − e^{−h/τ}. The white measurement noise in the error is cut
+    to a bandwidth 1/τ (variance × ≈ h/(2τ)) while the slowly varying regressor passes; filtering both
+    factors alike keeps the equilibrium (a constant θ̃ gives F[e] ≈ G F[Φ] θ̃ as before). τ = 0: off.
+    """
+
+    def __init__(self, h: float, tau: float):
+        self.beta = 1.0 if tau <= 0.0 else -np.expm1(-h / tau)
+        self.state = {}
+
+    def __call__(self, key, x):
+        y = self.state.get(key)
+        y = np.array(x, float) if y is None else y + self.beta * (x - y)
+        self.state[key] = y
+        return y
+
+
+def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=None):
+    """Adaptation rates with regressors built from the desired trajectory (errors-in-variables fix).
+
+    The paper's (21)/(35) use Φ(v̇_r, v_r, v, η) and (22)/(36) use u̇_d, all evaluated on the *measured*
+    state, and multiply them by errors (ṽ or s, and ũ) computed from the *same* noisy samples, so the
+    mean of each product carries a noise-correlation term (docs/noise.md). Here the regressors are
+    the ones of the desired trajectory (Sadegh & Horowitz's desired compensation): Φ_d = Φ(v̇_d, v_d,
+    v_d, η_d) and the feed-forward rate u̇_d,ff = B⁺ Φ̇_d θ̂ (u̇_d at the desired state, where s = 0):
+
+        θ̂̇ = −Γ Φ_dᵀ e,   e = ṽ or J⁻¹(η)s          (21)/(35) with Φ → Φ_d
+        T̂̇_i = −α_i ũ_i u̇_d,ff,i                      (22)/(36) with u̇_d → u̇_d,ff
+
+    Both regressors are noise-free, so the products are unbiased. Φ − Φ_d and u̇_d − u̇_d,ff vanish with
+    the tracking errors, so at convergence the rates equal the paper's.
+
+    Args: law (:class:`~.laws.CascadedLaw`); theta_hat (q,), T_hat (p,), eta (n,), u (p,); ref: the
+    reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements.
+    Returns (theta_dot (q,), T_dot (p,)).
+    """
+    if not law.adaptive:
+        return out.theta_dot, out.T_dot
+    g, veh = law.gains, law.vehicle
+    eta_d, v_d, v_d_dot = desired_state(law, ref)
+    phi_d = veh.regressor.phi(v_d_dot, v_d, v_d, eta_d)
+    e = out.error if law.mode == "velocity" else veh.kinematics.J_inv(eta) @ out.error
+    f = filt if filt is not None else (lambda key, x: x)
+    theta_dot = -g.Gamma @ (f("phi", phi_d).T @ f("e", e))
+    if not law.actuator_model:
+        return theta_dot, out.T_dot
+    at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
+    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * f("u_d_dot", at_desired.u_d_dot)
+    return theta_dot, T_dot
+
+
+def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
+    """Predict held or delayed samples forward to the current instant along the model (first order).
+
+    A sample of age τ (taken τ seconds ago: sample-and-hold at a lower rate than the controller's, plus
+    transport delay) is advanced by τ times its rate of change:
+
+        η ← η + τ_η J(η) v,   v ← v + τ_v v̇,   u ← u + τ_u (u_c,prev − u)/T̂     (2), (1), (3)
+
+    with v̇ the measured acceleration or, without one, the controller's own estimate
+    (``controller.acceleration``). Without this the law sees v late by the mean age (0.05 s for a 8 Hz
+    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s]; shapes (n,)/(p,).
+    Returns the aligned (η, v, v̇ or None, u).
+    """
+    tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    if tau_v > 0.0:
+        a = v_dot if v_dot is not None else controller.acceleration.estimate(controller.theta_hat, eta, v, u)
+        v = v + tau_v * a
+    if tau_eta > 0.0:
+        eta = eta + tau_eta * (controller.law.vehicle.kinematics.J(eta) @ v)
+    if tau_u > 0.0 and u_c_prev is not None:
+        u = u + tau_u * (np.asarray(u_c_prev, float) - u) / controller.T_hat
+    return eta, v, v_dot, u
+
+
+class ActuatorObserver:
+    """The actuator state the law uses instead of the raw feedback: the model's prediction, corrected.
+
+    The paper's command u_c = u + w (20)/(34) adds the *measured* u to the drive, so feedback noise n_u
+    goes straight into the command (the actuator is kicked by it every sample) and into ũ = u − u_d.
+    The observer predicts the held-command response of (3) with T̂ and corrects toward the measurement:
+
+        û⁻_k = û_{k−1} + (1 − e^{−h/T̂}) (u_c,k−1 − û_{k−1})          (3) under the zero-order hold
+        û_k  = û⁻_k + L (u_k − û⁻_k)
+
+    A gain L ∈ (0, 1] passes white noise with variance L/(2 − L) (L = 0.3: σ × 0.42); a model error
+    (T̂ ≠ T, a rate limit) is corrected with time constant ≈ h/L (0.33 s at 10 Hz for L = 0.3).
+    L = 1 is the raw measurement.
+
+    Args: gain L; shapes (p,).
+    """
+
+    def __init__(self, gain: float = 0.3):
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"actuator observer gain must be in (0, 1], got {gain!r}")
+        self.gain = float(gain)
+        self.u_hat = None
+
+    def correct(self, u) -> np.ndarray:
+        """û_k from the measurement u_k (the first call starts at the measurement)."""
+        u = np.asarray(u, float)
+        self.u_hat = u.copy() if self.u_hat is None else self.u_hat + self.gain * (u - self.u_hat)
+        return self.u_hat
+
+    def predict(self, u_c, T_hat, h):
+        """Advance û over one hold interval with the held command u_c."""
+        if self.u_hat is not None:
+            self.u_hat = self.u_hat - np.expm1(-h / np.asarray(T_hat, float)) * (np.asarray(u_c, float) - self.u_hat)
+
+
+class PositionObserver:
+    """Complementary filter of η: integrate the measured velocity, correct toward the position fix.
+
+        η̂⁻_k = η̂_{k−1} + h J(η̂_{k−1}) (v_{k−1} + v_k)/2          (2), trapezoidal
+        η̂_k  = η̂⁻_k + L (η_k ⊖ η̂⁻_k)                              (⊖: angle-wrapped difference)
+
+    A slow, noisy fix (compass at 10 Hz, σ 0.005 rad) is blended with the integral of a fast rate
+    (averaged gyro): the fix's noise passes with variance L/(2 − L); a rate bias b leaves a heading
+    offset h b/L (1.7e-4 rad for the ship's gyro bias at L = 0.3, h = 0.1 s). L = 1: the raw fix.
+
+    Args: kinematics (J(η), position_error); gain L ∈ (0, 1].
+    """
+
+    def __init__(self, kinematics, gain: float = 0.3):
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"position observer gain must be in (0, 1], got {gain!r}")
+        self.kinematics = kinematics
+        self.gain = float(gain)
+        self.eta_hat = None
+        self._v_prev = None
+
+    def update(self, eta, v, h) -> np.ndarray:
+        """η̂_k from the fix η_k (n,) and the velocity v_k (n,); the first call starts at the fix."""
+        eta, v = np.asarray(eta, float), np.asarray(v, float)
+        if self.eta_hat is None:
+            self.eta_hat = eta.copy()
+        else:
+            pred = self.eta_hat + h * (self.kinematics.J(self.eta_hat) @ (0.5 * (self._v_prev + v)))
+            self.eta_hat = pred - self.gain * self.kinematics.position_error(pred, eta)
+        self._v_prev = v.copy()
+        return self.eta_hat
