@@ -43,22 +43,18 @@ import numpy as np
 
 from . import examples
 from .core.vehicles import make_vehicle
-from .frames import VehicleFrames, quaternion_to_yaw, yaw_enu_to_heading_ned
+from . import ros_bridge as bridge
+from .frames import VehicleFrames
 from .mcap_io import McapIoError, ReadReport, decode, read_messages
 from .settings import RunSettings, SettingsError, from_mapping
 
 RUN_METADATA_NAME = "marine_adaptive_control.run"
-#: Set-point topics: relative name → (mode, DOF name, ROS value → core value) (as the controller does).
-REFERENCE_TOPICS = {
-    "reference/speed": ("velocity", "surge", float),
-    "reference/yaw_rate": ("velocity", "yaw", lambda w: -float(w)),
-    "reference/heading": ("position", "yaw", lambda yaw: float(yaw_enu_to_heading_ned(yaw))),
-}
+#: Set-point topics (the controller's table: :data:`~.ros_bridge.SETPOINT_TOPICS`).
+REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
 STREAMS = ("odom", "accel", "joint_states", "u_c", "estimates")
 #: Published by the controller since 0.1.0: what the law computed (see nodes/controller.py).
 STATE_TOPIC = "controller_state"
-STATE_FIELDS = (("setpoint", "dof"), ("x_d", "dof"), ("x_d_dot", "dof"), ("error", "dof"), ("eta_tilde", "dof"),
-                ("u_d", "act"), ("u_tilde", "act"))
+STATE_FIELDS = bridge.STATE_FIELDS
 
 
 class LogReportError(ValueError):
@@ -79,7 +75,7 @@ class LogData:
 
 
 def _stamp(header) -> int:
-    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return bridge.stamp_ns(header.stamp)
 
 
 def _ns_topic(ns: str, name: str) -> str:
@@ -135,7 +131,7 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
     odom, accel, joints, estimates, commands = {}, {}, {}, [], []
     refs = {name: [] for name in REFERENCE_TOPICS}
     bad: Dict[str, int] = {}
-    est_names = list(veh.parameter_names) + list(veh.time_constant_names)
+    est_names = bridge.estimate_names(veh)
     for topic, type_name, log_ns, _pub_ns, data in messages:
         name = want.get(topic)
         if name is None:
@@ -143,18 +139,13 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         try:
             m = decode(type_name, data)
             if name == "odom":
-                p, q, tw = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
-                odom[_stamp(m.header)] = ((p.x, p.y, quaternion_to_yaw((q.x, q.y, q.z, q.w))),
-                                          (tw.linear.x, tw.linear.y, tw.angular.z))
+                odom[_stamp(m.header)] = bridge.odom_planar(m)
             elif name == "accel":
-                a = m.accel
-                accel[_stamp(m.header)] = (a.linear.x, a.linear.y, a.angular.z)
+                accel[_stamp(m.header)] = bridge.accel_planar(m)
             elif name == "joint_states":
-                idx = {n: i for i, n in enumerate(m.name)}
-                joints[_stamp(m.header)] = [float(m.position[idx[a]]) for a in veh.actuator_names]
+                joints[_stamp(m.header)] = bridge.by_name(m.name, m.position, veh.actuator_names)
             elif name == "estimates":
-                idx = {n: i for i, n in enumerate(m.name)}
-                estimates.append((log_ns, _stamp(m.header), [float(m.position[idx[k]]) for k in est_names]))
+                estimates.append((log_ns, _stamp(m.header), bridge.by_name(m.name, m.position, est_names)))
             elif name == STATE_TOPIC:
                 states[_stamp(m.header)] = {n: float(x) for n, x in zip(m.name, m.position)}
             elif name == "u_c":
@@ -268,7 +259,7 @@ def _recompute(data: LogData, log_times, refs) -> None:
         source = "topics" if any(refs.values()) else "schedule"
     schedule = examples.make_schedule(s) if source == "schedule" else None
     updates = sorted((t, name, value) for name, items in refs.items() for t, value in items
-                     if REFERENCE_TOPICS[name][0] == s.mode and REFERENCE_TOPICS[name][1] in veh.dof_names)
+                     if REFERENCE_TOPICS[name].mode == s.mode and REFERENCE_TOPICS[name].dof in veh.dof_names)
     est = np.concatenate([a["theta_hat"], a["T_hat"]], axis=1)
     recomputed = np.full_like(est, np.nan)
     u_c_re = np.full((N, p), np.nan)
@@ -286,7 +277,8 @@ def _recompute(data: LogData, log_times, refs) -> None:
             else:
                 while k_upd < len(updates) and updates[k_upd][0] <= log_times[k]:
                     _, name, value = updates[k_upd]
-                    overrides[veh.dof_names.index(REFERENCE_TOPICS[name][1])] = REFERENCE_TOPICS[name][2](value)
+                    spec = REFERENCE_TOPICS[name]
+                    overrides[veh.dof_names.index(spec.dof)] = spec.to_core(value)
                     k_upd += 1
                 sp = base.copy()
                 for i, value in overrides.items():

@@ -73,6 +73,15 @@ def joints(draw):
     return m
 
 
+def _source(n, o, a, j, stamped):
+    """Frame ids of the configured source; a current stamp (or none: unstamped, to be rejected)."""
+    o.header.frame_id, o.child_frame_id = 'odom', 'base_link'
+    a.header.frame_id = j.header.frame_id = 'base_link'
+    if stamped:
+        for m in (o, a, j):
+            m.header.stamp = n.get_clock().now().to_msg()
+
+
 def test_controller_callbacks_never_escape_and_commands_stay_finite(node):
     n, sent = node
     lo, hi = n.ctrl.limits.lower, n.ctrl.limits.upper
@@ -80,9 +89,11 @@ def test_controller_callbacks_never_escape_and_commands_stay_finite(node):
     @seed(20261213)
     @settings(max_examples=CASES, deadline=None, derandomize=True, database=None,
               suppress_health_check=list(HealthCheck))
-    @given(o=odom(), a=accel(), j=joints(), ref=st.one_of(st.none(), fl))
-    def check(o, a, j, ref):
+    @given(o=odom(), a=accel(), j=joints(), ref=st.one_of(st.none(), fl),
+           stamped=st.sampled_from([True, True, True, False]))
+    def check(o, a, j, ref, stamped):
         sent.clear()
+        _source(n, o, a, j, stamped)
         n._on_odom(o)
         n._on_accel(a)
         n._on_joints(j)
@@ -102,6 +113,7 @@ def test_badly_stamped_or_out_of_range_messages_are_rejected_and_never_refresh_t
     n, sent = node
     good = Odometry()
     good.pose.pose.orientation.w = 1.0
+    good.header.frame_id, good.child_frame_id = 'odom', 'base_link'
     good.header.stamp = n.get_clock().now().to_msg()
     n._on_odom(good)
     assert n._odom is not None
@@ -121,7 +133,23 @@ def test_badly_stamped_or_out_of_range_messages_are_rejected_and_never_refresh_t
     huge = Odometry()
     huge.pose.pose.orientation.w = 1.0
     huge.twist.twist.linear.x = 1e6
-    for msg in (bad_ns, old, huge):
+    future = Odometry()
+    future.pose.pose.orientation.w = 1.0
+    t = n.get_clock().now().nanoseconds + 10 * 10 ** 9
+    future.header.stamp.sec, future.header.stamp.nanosec = t // 10 ** 9, t % 10 ** 9
+    unstamped = Odometry()
+    unstamped.pose.pose.orientation.w = 1.0
+    repeated = Odometry()
+    repeated.pose.pose.orientation.w = 1.0
+    repeated.header.stamp = good.header.stamp
+    foreign = Odometry()                                  # current stamp, but no frame ids (a second source)
+    foreign.pose.pose.orientation.w = 1.0
+    foreign.header.stamp = n.get_clock().now().to_msg()
+    for msg in (bad_ns, old, huge, future, unstamped, repeated, foreign):
+        if msg is not foreign:
+            msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
         n._on_odom(msg)
     assert n._odom is kept                                    # the timeout clock was not refreshed
-    assert count("odom: bad_stamp") == 2 and count("odom: out_of_range") == 1
+    assert count("odom: bad_stamp") == 3 and count("odom: out_of_range") == 1
+    assert count("odom: unstamped") == 1 and count("odom: stamp_not_increasing") == 1
+    assert count("odom: wrong_frame") == 1

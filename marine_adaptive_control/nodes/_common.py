@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections import Counter
 
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from ..core.supervisor import RejectCounts
 from ..settings import SettingsError
 
 #: Measurements (odom, accel, joint_states) and commands: reliable, volatile, a short queue. The
@@ -53,25 +54,47 @@ def all_finite(values) -> bool:
 class RejectCounter:
     """Counts rejected messages by ``topic: reason`` and warns at most every :data:`WARN_THROTTLE_S` per key.
 
-    (rclpy's own ``throttle_duration_sec`` throttles per call site, which would let one reason hide
-    another.)
+    The counting and throttling are :class:`~marine_adaptive_control.core.supervisor.RejectCounts`;
+    this adds the logger. (rclpy's own ``throttle_duration_sec`` throttles per call site, which would
+    let one reason hide another.)
     """
 
     def __init__(self, logger):
         self.logger = logger
-        self.counts: Counter = Counter()
-        self._last_warned: dict = {}
+        self._counts = RejectCounts(WARN_THROTTLE_S)
+
+    @property
+    def counts(self):
+        return self._counts.counts
 
     def reject(self, topic: str, reason: str, detail: str = "") -> None:
         key = f"{topic}: {reason}"
-        self.counts[key] += 1
-        now = time.monotonic()
-        if now - self._last_warned.get(key, -math.inf) >= WARN_THROTTLE_S:
-            self._last_warned[key] = now
+        if self._counts.reject(key, time.monotonic()):
             self.logger.warning(f"rejected on {key} ({self.counts[key]} so far){': ' + detail if detail else ''}")
 
     def summary(self) -> str:
-        return ", ".join(f"{k} ×{n}" for k, n in sorted(self.counts.items())) or "none"
+        return self._counts.summary()
+
+
+def fix_use_sim_time(node) -> None:
+    """Refuse any later change of ``use_sim_time`` (with the reason), instead of switching clocks live.
+
+    Switching a running node from wall time to ``/clock`` (or back) moves its clock by decades under
+    the measurement stamps, the timeouts and the timers: every message is then rejected as badly
+    stamped and, without ``/clock``, the timers never fire again — a silent stop. The clock is chosen
+    at start (``-p use_sim_time:=true``); a ``ros2 param set`` of it is refused.
+    """
+    start = bool(node.get_parameter("use_sim_time").value)
+
+    def on_set(params):
+        for p in params:
+            if p.name == "use_sim_time" and p.value != start:
+                return SetParametersResult(
+                    successful=False, reason=f"use_sim_time is fixed at start ({str(start).lower()}): switching "
+                    "the clock of a running node would stop its commands; restart it with -p use_sim_time:=...")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
 
 
 def run_node(factory, args=None) -> int:

@@ -44,16 +44,40 @@ also receives the latched value of a transient-local publisher started before th
 message seen on both is applied twice with the same value (harmless; counted as a duplicate when the
 source stamps agree). Best-effort set-point publishers are not matched (a set-point must arrive).
 
-Loop: a timer at ``sample_rate_hz`` on the node clock. On each tick the newest odom, accel and
-joint_states (each validated on arrival: finite values, unit quaternion, every actuator named) go
-through :meth:`SampledController.step`; its u_c is published. Until the first full set of measurements
-has arrived nothing is published. If any measurement is older than ``measurement_timeout_s``, the
-controller publishes a neutral command (zeros), stops adapting, and restarts its reference model from
-the measured state once measurements are fresh again. Messages with non-finite values, values beyond
-``measurement_limit``, the wrong size, a malformed stamp (nanosec ≥ 1e9) or a stamp more than
-``measurement_timeout_s`` away from the node clock (wall-clock mode; an all-zero stamp counts as
-unstamped and is accepted) are rejected and counted by reason; a rejected message never refreshes
-the timeout, so no NaN reaches the law or the command and garbage cannot keep a stale loop alive.
+Loop: a timer at ``sample_rate_hz`` on the node clock. Each measurement is checked on arrival by the
+supervisor (:mod:`~marine_adaptive_control.core.supervisor`; the checks, in this order): finite values
+within ``measurement_limit``, a unit quaternion, every actuator named; a well-formed stamp, not
+all-zero (unstamped), at most ``measurement_timeout_s`` from the node clock (wall-clock mode; the
+message says "ahead … (in the future)" or "behind … (in the past)"), strictly later than the topic's
+previous accepted stamp; and the frame ids of the configured source (``odom_frame_id`` for the odom
+pose, ``base_frame_id`` for the odom twist and the acceleration, ``joint_states_frame_id`` for the
+joint states; the simulator's frames by default). A rejected message is counted by ``topic: reason``,
+warned about at most every 2 s per reason, never reaches the law and never refreshes the timeout.
+
+On each tick, by the age of the newest accepted message of each topic:
+
+* all at most ``measurement_hold_s`` old: the newest odom, accel and joint_states go through
+  :meth:`SampledController.step`; its u_c is published;
+* one older than ``measurement_hold_s`` (default 0.25 s = 2.5 samples at 10 Hz, a dozen missed
+  simulator publications): the measurements have stopped moving, and stepping the law on them would
+  only extrapolate (the reference model and the estimates would run on while the state stands
+  still). The law is not stepped and the last command is held unchanged — the zero-order hold of the
+  actuator model (3) — counted as ``control: hold``;
+* one older than ``measurement_timeout_s``: the neutral command (zeros); adaptation stops; the
+  reference model restarts from the measured state once measurements are fresh again, and the
+  command returns no faster than the actuator rate limit.
+
+Until the first full set of measurements has arrived nothing is published.
+
+Second state source: once a second publisher appears on odom, accel or joint_states, the controller
+logs it (with the publishing nodes), counts it (``<topic>: extra_publishers``) and reports it on
+``/diagnostics`` at ERROR level. Messages that do not carry the configured frame ids or stamps are
+rejected (above); ones indistinguishable from the configured source cannot be told apart (rclpy gives
+no publisher identity per message), so with ``multiple_publishers: neutral`` the controller commands
+neutral for as long as a measurement topic has more than one publisher (default ``warn``: report
+only). ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries two statuses,
+``<node>: measurement sources`` (publisher counts and nodes, rejections) and ``<node>: control loop``
+(fresh / hold / stale, measurement ages, steps).
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -67,42 +91,50 @@ probe) are matched on ``estimates``, so they see the run from t = 0 (the simulat
 state until answered). With ``setpoint_source: schedule`` this is the
 offline closed loop of ``reproduce``, over DDS and deterministic.
 
-Parameters: every RunSettings field (``gains.*`` can be changed while running), plus
-``measurement_timeout_s``, ``setpoint_source`` and ``lockstep``.
+Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measurement_hold_s``,
+``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
+``lockstep``, ``lockstep_wait_subscribers``, ``state_file`` and ``resume``. Only ``gains.*`` can change
+while running, and a change is checked against the sampled loop's stability bound
+(:mod:`~marine_adaptive_control.live_gains`; refused with the reason beyond it); everything else is
+read-only. ``use_sim_time`` cannot change after the start either (a switch would move the clock under
+the stamps and the timeout, and every measurement would then be rejected): the change is refused
+with the reason. A set-point change is logged at most once per second.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 
-from .. import examples
-from ..frames import VehicleFrames, quaternion_to_yaw, yaw_enu_to_heading_ned
+from .. import estimates_store, examples, live_gains
+from .. import ros_bridge as bridge
+from ..core import supervisor as sv
+from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
+from ..settings import SettingsError
 from ._common import (LOCKSTEP_QOS, MEASUREMENT_SUB_QOS, QUATERNION_NORM_TOL, REFERENCE_SUB_QOS_LATCHED,
-                      REFERENCE_SUB_QOS_VOLATILE, STREAM_QOS, RejectCounter, all_finite, run_node)
+                      REFERENCE_SUB_QOS_VOLATILE, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node)
 
-#: Set-point topics: name → (mode it serves, DOF name it sets, conversion ROS value → core value).
-REFERENCE_TOPICS = {
-    "reference/speed": ("velocity", "surge", float),
-    "reference/yaw_rate": ("velocity", "yaw", lambda w: -float(w)),                     # FLU z → FRD r
-    "reference/heading": ("position", "yaw", lambda yaw: float(yaw_enu_to_heading_ned(yaw))),  # ENU → ψ
-}
-
-
-def _stamp_ns(stamp) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec
+#: Set-point topics (see :data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`).
+REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
+MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
+#: Period of the publisher-count check and of /diagnostics [s] (steady clock).
+DIAGNOSTICS_PERIOD_S = 1.0
+#: Seconds between log lines about a set-point change (set by an outside party: rate-limited).
+SETPOINT_LOG_THROTTLE_S = 1.0
+#: Seconds between saves of the estimates to ``state_file``.
+SAVE_PERIOD_S = 1.0
 
 
 class ControllerNode(Node):
@@ -110,11 +142,15 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        self.params = SettingsParameters(self, live=("gains.",), check=examples.make_controller,
+        self.params = SettingsParameters(self, live=("gains.",), check=live_gains.check,
                                          on_change=self._on_settings_change)
         self.measurement_timeout_s = float(declare_extra(
             self, "measurement_timeout_s", 0.5, "largest age of the newest odom, accel and joint_states; older "
             "measurements make the controller command zeros and stop adapting", "s", 0.01, 60.0))
+        self.measurement_hold_s = float(declare_extra(
+            self, "measurement_hold_s", 0.25, "age of the newest measurement beyond which the law is not "
+            "stepped and the last command is held (at most measurement_timeout_s; larger values act as it)",
+            "s", 0.001, 60.0))
         self.setpoint_source = declare_extra(
             self, "setpoint_source", "topics", "where set-points come from: the reference/* topics, or the "
             "offline schedule of the settings (reference.schedule_*) at the controller's time k h",
@@ -133,28 +169,54 @@ class ControllerNode(Node):
         self.lockstep_wait_subscribers = int(declare_extra(
             self, "lockstep_wait_subscribers", 0, "lockstep: number of subscribers of estimates to wait "
             "for before the first step", "", 0, 1000))
+        self.odom_frame_id = declare_extra(
+            self, "odom_frame_id", "odom", "header.frame_id an odom message of the configured source carries "
+            "(ENU world frame); others are rejected")
+        self.base_frame_id = declare_extra(
+            self, "base_frame_id", "base_link", "child_frame_id of odom and header.frame_id of accel of the "
+            "configured source (FLU body frame); others are rejected")
+        self.joint_states_frame_id = declare_extra(
+            self, "joint_states_frame_id", "base_link", "header.frame_id of the configured source's "
+            "joint_states; others are rejected")
+        self.multiple_publishers = declare_extra(
+            self, "multiple_publishers", "warn", "what more than one publisher on odom, accel or joint_states "
+            "does: warn (log, count, /diagnostics ERROR) or neutral (also command zeros while it lasts)",
+            choices=("warn", "neutral"))
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
+        if self.state_file:
+            try:
+                estimates_store.check_path(self.state_file)
+            except estimates_store.StoreError as exc:
+                raise SettingsError(f"state_file: {exc}") from None
         s = self.params.settings
         self.settings = s
-        self.ctrl = examples.make_controller(s)
+        try:
+            self.ctrl = examples.make_controller(s)
+        except ValueError as exc:
+            raise SettingsError(str(exc)) from None
         self.vehicle = self.ctrl.law.vehicle
-        self._last_cmd = None                                   # last published u_c
-        self._ramping = False                                   # leaving the neutral command after a stale spell
-        self._last_saved = None
         self.frames = VehicleFrames(s.vehicle)
-        self.estimate_names = list(self.vehicle.parameter_names) + list(self.vehicle.time_constant_names)
+        self.estimate_names = bridge.estimate_names(self.vehicle)
+        self.state_names = bridge.state_names(self.vehicle)
+        self.supervisor = sv.Supervisor(sv.SupervisorConfig(
+            topics=MEASUREMENT_TOPICS, p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
+            timeout_s=self.measurement_timeout_s,
+            hold_after_s=min(self.measurement_hold_s, self.measurement_timeout_s),
+            limit=self.measurement_limit, stamp_age_check=not self.lockstep, zero_stamp_ok=self.lockstep,
+            allow_repeated_stamp=self.lockstep, exclusive_source=self.multiple_publishers == "neutral"))
+        self._last_saved = None
         if self.resume and self.state_file:
             self._load_state()
-        self.actuator_label = ",".join(self.vehicle.actuator_names)
         self.rejects = RejectCounter(self.get_logger())
+        fix_use_sim_time(self)
         self._odom = self._accel = self._joints = None          # (receive time [ns], value(s)..., stamp [ns])
         self._setpoint_base = None                              # measured v or η at the first step
         self._setpoint_overrides = {}                           # DOF index → set-point (core frame)
         self._last_ref_stamp = {}
-        self._running = False                                   # stepping (fresh measurements)
         self._last_lockstep_stamp = -1
+        self._mode = sv.WAITING
         self.schedule = examples.make_schedule(s) if self.setpoint_source == "schedule" else None
         self.steps = 0
 
@@ -174,22 +236,21 @@ class ControllerNode(Node):
         self.pub_cmd = self.create_publisher(Float64MultiArray, "u_c", out_qos)
         self.pub_est = self.create_publisher(JointState, "estimates", out_qos)
         self.pub_state = self.create_publisher(JointState, "controller_state", out_qos)
-        dofs, acts = self.vehicle.dof_names, self.vehicle.actuator_names
-        self.state_names = ([f"{k}/{d}" for k in ("setpoint", "x_d", "x_d_dot", "error", "eta_tilde") for d in dofs]
-                            + [f"{k}/{a}" for k in ("u_d", "u_tilde") for a in acts] + ["state_age_s"])
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._gate_open = self.lockstep_wait_subscribers == 0
         self.timer = None if self.lockstep else self.create_timer(s.sample_time, self._tick)
-        served = [t for t, (mode, dof, _) in REFERENCE_TOPICS.items()
-                  if mode == s.mode and dof in self.vehicle.dof_names]
+        self.diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S, self._check_sources,
+                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+        served = [t for t, _ in bridge.served_setpoint_topics(s.mode, self.vehicle.dof_names)]
         if self.schedule is not None:
             served = "the settings' schedule"
         self.get_logger().info(
             f"{s.law} law, {s.mode} mode, {s.vehicle} at {s.sample_rate_hz:g} Hz; set-points on {served or 'none'}; "
-            f"u_c = [{self.actuator_label}]; estimates {self.estimate_names}")
+            f"u_c = [{','.join(self.vehicle.actuator_names)}]; estimates {self.estimate_names}")
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_settings_change(self, settings, names):
-        self.ctrl.law.gains = examples.make_controller(settings).law.gains   # only gains.* are live
+        self.ctrl.law.gains = live_gains.controller_gains(settings)   # only gains.* are live (checked)
         self.settings = settings
         self.get_logger().info(f"applied {', '.join(names)}")
 
@@ -197,77 +258,103 @@ class ControllerNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _bad(self, topic, header, values) -> bool:
-        """Reject (and count) a measurement that is non-finite, out of range or badly stamped.
-
-        A rejected message never reaches the law and never refreshes the measurement timeout.
-        """
-        if not all_finite(values):
-            self.rejects.reject(topic, "non_finite")
-            return True
-        if any(abs(x) > self.measurement_limit for x in values):
-            self.rejects.reject(topic, "out_of_range", f"a value exceeds measurement_limit {self.measurement_limit:g}")
-            return True
-        st = header.stamp
-        if st.nanosec >= 1_000_000_000 or st.sec < 0:
-            self.rejects.reject(topic, "bad_stamp", "nanosec ≥ 1e9 or negative seconds")
-            return True
-        if not self.lockstep and (st.sec or st.nanosec):
-            age = (self._now_ns() - _stamp_ns(st)) * 1e-9
-            if age > self.measurement_timeout_s or age < -self.measurement_timeout_s:
-                self.rejects.reject(topic, "bad_stamp", f"stamp {age:+.3f} s from now (timeout "
-                                    f"{self.measurement_timeout_s:g} s)")
-                return True
-        return False
+    def _admit(self, topic, header, values, frames=(), expected=(), what=(), extra=None) -> bool:
+        """The supervisor's checks in order: values, ``extra()`` (a further plausibility check), stamp,
+        source frame ids. True (and recorded) if the message is accepted."""
+        sup = self.supervisor
+        now = self._now_ns()
+        rejection = (sup.check_values(values) or (extra() if extra is not None else None)
+                     or sup.check_stamp(topic, header.stamp.sec, header.stamp.nanosec, now)
+                     or sup.check_source(tuple(frames), tuple(expected), tuple(what)))
+        if rejection is not None:
+            self.rejects.reject(topic, *rejection)
+            return False
+        sup.accept(topic, now, bridge.stamp_ns(header.stamp))
+        return True
 
     def _on_odom(self, msg: Odometry):
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        t = msg.twist.twist
-        values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.linear.z,
-                  t.angular.x, t.angular.y, t.angular.z)
-        if self._bad("odom", msg.header, values):
+        def unit_quaternion():
+            if bridge.quaternion_norm_error(msg) > QUATERNION_NORM_TOL:
+                return "bad_quaternion", "orientation is not a unit quaternion"
+            return None
+
+        if not self._admit("odom", msg.header, bridge.odom_values(msg), (msg.header.frame_id, msg.child_frame_id),
+                           (self.odom_frame_id, self.base_frame_id), ("frame_id", "child_frame_id"),
+                           extra=unit_quaternion):
             return
-        if abs(math.sqrt(q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w) - 1.0) > QUATERNION_NORM_TOL:
-            self.rejects.reject("odom", "bad_quaternion", "orientation is not a unit quaternion")
-            return
-        pose = (p.x, p.y, quaternion_to_yaw((q.x, q.y, q.z, q.w)))
-        twist = (t.linear.x, t.linear.y, t.angular.z)
-        self._odom = (self._now_ns(), pose, twist, _stamp_ns(msg.header.stamp))
+        pose, twist = bridge.odom_planar(msg)
+        self._odom = (self._now_ns(), pose, twist, bridge.stamp_ns(msg.header.stamp))
         self._lockstep_try()
 
     def _on_accel(self, msg: AccelStamped):
-        a = msg.accel
-        values = (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z)
-        if self._bad("accel", msg.header, values):
+        if not self._admit("accel", msg.header, bridge.accel_values(msg), (msg.header.frame_id,),
+                           (self.base_frame_id,), ("frame_id",)):
             return
-        self._accel = (self._now_ns(), (a.linear.x, a.linear.y, a.angular.z), _stamp_ns(msg.header.stamp))
+        self._accel = (self._now_ns(), bridge.accel_planar(msg), bridge.stamp_ns(msg.header.stamp))
         self._lockstep_try()
 
     def _on_joints(self, msg: JointState):
-        if len(msg.position) != len(msg.name):
-            self.rejects.reject("joint_states", "wrong_size",
-                                f"{len(msg.name)} names but {len(msg.position)} positions")
+        try:
+            u = bridge.by_name(msg.name, msg.position, self.vehicle.actuator_names)
+        except ValueError as exc:
+            self.rejects.reject("joint_states", "wrong_size", str(exc))
             return
-        index = {name: i for i, name in enumerate(msg.name)}
-        missing = [a for a in self.vehicle.actuator_names if a not in index]
-        if missing:
-            self.rejects.reject("joint_states", "missing_joint", f"no joint named {', '.join(missing)}")
+        except KeyError as exc:
+            self.rejects.reject("joint_states", "missing_joint", f"no joint named {exc.args[0]}")
             return
-        u = [msg.position[index[a]] for a in self.vehicle.actuator_names]
-        if self._bad("joint_states", msg.header, u):
+        if not self._admit("joint_states", msg.header, u, (msg.header.frame_id,), (self.joint_states_frame_id,),
+                           ("frame_id",)):
             return
-        self._joints = (self._now_ns(), np.array(u, float), _stamp_ns(msg.header.stamp))
+        self._joints = (self._now_ns(), np.array(u, float), bridge.stamp_ns(msg.header.stamp))
         self._lockstep_try()
+
+    def _check_sources(self):
+        """Publisher counts of the measurement topics (a second state source), then /diagnostics."""
+        for topic in MEASUREMENT_TOPICS:
+            count = self.count_publishers(topic)
+            before = self.supervisor.publishers.get(topic, 0)
+            self.supervisor.note_publishers(topic, count)
+            if count > 1:
+                nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                               for i in self.get_publishers_info_by_topic(topic))
+                self.rejects.reject(topic, "extra_publishers",
+                                    f"{count} publishers ({', '.join(nodes)}); only the configured source "
+                                    f"(frame ids {self.odom_frame_id}/{self.base_frame_id}, forward stamps) "
+                                    + ("is accepted" if self.multiple_publishers == "warn"
+                                       else "would be; commanding neutral while this lasts"))
+            elif before > 1:
+                self.get_logger().info(f"{topic}: {count} publisher(s) now")
+        self._publish_diagnostics()
+
+    def _publish_diagnostics(self):
+        name = self.get_fully_qualified_name()
+        sup = self.supervisor
+        contested = sup.contested
+        source_rejects = {k: n for k, n in self.rejects.counts.items()
+                          if k.split(": ")[0] in MEASUREMENT_TOPICS}
+        level = sv.LEVEL_ERROR if contested else (sv.LEVEL_WARN if source_rejects else sv.LEVEL_OK)
+        message = (f"more than one publisher on {', '.join(contested)}" if contested else
+                   "rejected measurements (see values)" if source_rejects else "one source per topic")
+        values = {f"{t} publishers": sup.publishers.get(t, 0) for t in MEASUREMENT_TOPICS}
+        values.update({f"rejected {k}": n for k, n in sorted(source_rejects.items())})
+        mode = self._mode
+        loop_level = {sv.FRESH: sv.LEVEL_OK, sv.HOLD: sv.LEVEL_WARN, sv.WAITING: sv.LEVEL_WARN}.get(mode, sv.LEVEL_ERROR)
+        ages = sup.ages(self._now_ns())
+        loop_values = {"mode": mode, "steps": self.steps}
+        loop_values.update({f"{t} age [s]": f"{a:.3f}" for t, a in ages.items()})
+        self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
+            (f"{name}: measurement sources", name, level, message, values),
+            (f"{name}: control loop", name, loop_level, mode, loop_values)]))
 
     # -- set-points ----------------------------------------------------------------------------------
     def _reference_callback(self, topic):
-        mode, dof, convert = REFERENCE_TOPICS[topic]
+        spec = REFERENCE_TOPICS[topic]
 
         def callback(msg: Float64, info):
             if not math.isfinite(msg.data):
                 self.rejects.reject(topic, "non_finite")
                 return
-            if mode != self.settings.mode or dof not in self.vehicle.dof_names:
+            if spec.mode != self.settings.mode or spec.dof not in self.vehicle.dof_names:
                 self.rejects.reject(topic, "unused_in_mode",
                                     f"{self.settings.vehicle} in {self.settings.mode} mode does not use it")
                 return
@@ -275,10 +362,10 @@ class ControllerNode(Node):
             if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, msg.data):
                 return   # the same sample through the second subscription
             self._last_ref_stamp[topic] = (stamp, msg.data)
-            idx = self.vehicle.dof_names.index(dof)
-            value = convert(msg.data)
+            idx = self.vehicle.dof_names.index(spec.dof)
+            value = spec.to_core(msg.data)
             if self._setpoint_overrides.get(idx) != value:
-                self.get_logger().info(f"{topic}: set-point {msg.data:g}")
+                self.get_logger().info(f"{topic}: set-point {msg.data:g}", throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
             self._setpoint_overrides[idx] = value
 
         return callback
@@ -297,28 +384,19 @@ class ControllerNode(Node):
             sp[idx] = value
         return sp
 
-    # -- control loop ----------------------------------------------------------------------------
-    def _fresh(self, now_ns) -> bool:
-        limit = self.measurement_timeout_s * 1e9
-        return all(now_ns - m[0] <= limit for m in (self._odom, self._accel, self._joints))
-
     # -- saved estimates ---------------------------------------------------------------------------
     def _load_state(self):
+        names = self.estimate_names
         try:
-            with open(self.state_file) as f:
-                data = json.load(f)
-            names = self.estimate_names
-            values = [float(data["estimates"][k]) for k in names]
-            if data.get("vehicle") != self.settings.vehicle:
-                raise ValueError(f"saved for vehicle {data.get('vehicle')!r}")
+            values = estimates_store.load(self.state_file, self.settings.vehicle, names)
             q = self.vehicle.regressor.q
             theta, T = np.array(values[:q]), np.array(values[q:])
-            if not (np.all(np.isfinite(values)) and self.ctrl.bounds.contains(theta, T)):
-                raise ValueError("non-finite or outside the projection bounds")
+            if not self.ctrl.bounds.contains(theta, T):
+                raise estimates_store.StoreError("outside the projection bounds")
         except FileNotFoundError:
             self.get_logger().info(f"resume: {self.state_file} does not exist yet; starting from initial_estimates")
             return
-        except (OSError, ValueError, KeyError, TypeError) as exc:
+        except estimates_store.StoreError as exc:
             self.get_logger().warning(f"resume: ignoring {self.state_file}: {exc}")
             return
         self.ctrl.theta_hat, self.ctrl.T_hat = theta, T
@@ -326,48 +404,40 @@ class ControllerNode(Node):
 
     def _save_state(self):
         now = time.monotonic()
-        if not self.state_file or (self._last_saved is not None and now - self._last_saved < 1.0):
+        if not self.state_file or (self._last_saved is not None and now - self._last_saved < SAVE_PERIOD_S):
             return
         self._last_saved = now
-        values = list(self.ctrl.theta_hat) + list(self.ctrl.T_hat)
-        data = {"vehicle": self.settings.vehicle, "estimates": dict(zip(self.estimate_names, map(float, values))),
-                "steps": self.steps}
-        tmp = f"{self.state_file}.tmp"
         try:
-            with open(tmp, "w") as f:
-                json.dump(data, f)
-            os.replace(tmp, self.state_file)
+            estimates_store.save(self.state_file, self.settings.vehicle, self.estimate_names,
+                                 list(self.ctrl.theta_hat) + list(self.ctrl.T_hat), self.steps)
         except OSError as exc:
             self.get_logger().warning(f"cannot save the estimates to {self.state_file}: {exc}",
                                       throttle_duration_sec=10.0)
 
+    # -- control loop ----------------------------------------------------------------------------
     def _publish_command(self, u_c):
-        msg = Float64MultiArray()
-        p = len(u_c)
-        msg.layout.dim = [MultiArrayDimension(label=self.actuator_label, size=p, stride=p)]
-        msg.data = [float(x) for x in u_c]
-        self._last_cmd = np.array(msg.data)
-        self.pub_cmd.publish(msg)
-
-    def _publish_estimates(self, stamp, theta_hat, T_hat):
-        msg = JointState()
-        msg.header.stamp = stamp
-        msg.name = self.estimate_names
-        msg.position = [float(x) for x in theta_hat] + [float(x) for x in T_hat]
-        self.pub_est.publish(msg)
+        self.pub_cmd.publish(bridge.command_message(self.supervisor.record(u_c), self.vehicle.actuator_names))
 
     def _tick(self):
-        if self._odom is None or self._accel is None or self._joints is None:
+        mode = self.supervisor.mode(self._now_ns())
+        previous, self._mode = self._mode, mode
+        if mode == sv.WAITING:
             return   # nothing to control with yet: publish nothing
-        now = self.get_clock().now()
-        if not self._fresh(now.nanoseconds):
-            if self._running:
-                self.get_logger().warning("measurements are stale: commanding zeros, adaptation stopped")
-            self._running = False
+        if mode == sv.STALE:
+            if previous in (sv.FRESH, sv.HOLD):
+                self.get_logger().warning("measurements are stale" + (
+                    f" or contested ({', '.join(self.supervisor.contested)})" if self.supervisor.contested else "")
+                    + ": commanding zeros, adaptation stopped")
             self.rejects.reject("control", "stale_measurements")
-            self._publish_command(np.zeros(self.vehicle.p))
+            self._publish_command(self.supervisor.neutral())
             return
-        self._control(now.to_msg())
+        if mode == sv.HOLD:
+            ages = self.supervisor.ages(self._now_ns())
+            self.rejects.reject("control", "hold", "measurements paused (" + ", ".join(
+                f"{t} {a:.2f} s" for t, a in ages.items()) + "); holding the last command, law not stepped")
+            self._publish_command(self.supervisor.held())
+            return
+        self._control(self.get_clock().now().to_msg())
 
     def _lockstep_try(self):
         """Lockstep: step once when odom, accel and joint_states share a stamp not answered yet."""
@@ -391,10 +461,8 @@ class ControllerNode(Node):
         u = self._joints[1]
         if self._setpoint_base is None:
             self._setpoint_base = (v if self.settings.mode == "velocity" else eta).copy()
-        if not self._running:
+        if self.supervisor.begin_step():
             self.ctrl.reset_reference(v if self.settings.mode == "velocity" else eta)
-            self._ramping = self._last_cmd is not None and bool(np.all(np.isfinite(self.ctrl.limits.rate)))
-            self._running = True
         theta_hat, T_hat = self.ctrl.theta_hat.copy(), self.ctrl.T_hat.copy()
         sp = self.setpoint()
         try:
@@ -408,22 +476,13 @@ class ControllerNode(Node):
             self._publish_command(np.zeros(self.vehicle.p))
             return
         self.steps += 1
-        u_c = out.u_c
-        if self._ramping and self._last_cmd is not None:
-            # after a stale spell: from the neutral command to the law's, no faster than the rate limit
-            step = self.ctrl.limits.rate * self.ctrl.h
-            u_c = self._last_cmd + np.clip(u_c - self._last_cmd, -step, step)
-            self._ramping = bool(np.any(np.abs(out.u_c - u_c) > 0))
-        self._publish_command(u_c)
-        self._publish_estimates(stamp, theta_hat, T_hat)
+        self._publish_command(self.supervisor.shape(out.u_c))
+        self.pub_est.publish(bridge.named_values_message(stamp, self.estimate_names,
+                                                         np.concatenate((theta_hat, T_hat))))
         ref = self.ctrl.last_reference
-        state = JointState()
-        state.header.stamp = stamp
-        state.name = self.state_names
-        state.position = [float(x) for x in np.concatenate((sp, ref[0], ref[1], out.error, out.eta_tilde,
-                                                            out.u_d, out.u_tilde))]
-        state.position.append((_stamp_ns(stamp) - self._odom[3]) * 1e-9)   # age of the state used
-        self.pub_state.publish(state)
+        values = np.concatenate((sp, ref[0], ref[1], out.error, out.eta_tilde, out.u_d, out.u_tilde,
+                                 [(bridge.stamp_ns(stamp) - self._odom[3]) * 1e-9]))   # age of the state used
+        self.pub_state.publish(bridge.named_values_message(stamp, self.state_names, values))
         self._save_state()
 
     def summary(self) -> str:

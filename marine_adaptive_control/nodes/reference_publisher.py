@@ -4,7 +4,8 @@ What a person would do with ``ros2 topic pub`` during a run, scripted: at each s
 ``reference.schedule_times`` (repeating every ``reference.repeat_period`` if set) it publishes the new
 set-point on the topic the controller listens to for that DOF (``reference/speed`` for surge speed,
 ``reference/heading`` for heading, ``reference/yaw_rate`` for yaw rate; see the controller's docs), in
-the topic's ROS convention (heading as a REP-103 ENU yaw, yaw rate about FLU z). Schedule values are in
+the topic's ROS convention (heading as a REP-103 ENU yaw, yaw rate about FLU z; the conversions are
+:data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`). Schedule values are in
 the core's convention (NED heading ψ, FRD yaw rate r), as in the config files.
 
 The publishers are reliable and transient-local (depth 1), so a controller started later still gets
@@ -22,20 +23,12 @@ from std_msgs.msg import Float64
 
 from .. import examples
 from ..core.vehicles import make_vehicle
-from ..frames import heading_ned_to_yaw_enu
+from ..ros_bridge import SETPOINT_TOPICS, served_setpoint_topics
 from ..ros_params import SettingsParameters, declare_extra
-from ._common import run_node
-from .controller import REFERENCE_TOPICS
+from ._common import fix_use_sim_time, run_node
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-#: Core value → ROS value, per topic (inverse of the controller's conversions).
-TO_ROS = {
-    "reference/speed": float,
-    "reference/yaw_rate": lambda r: -float(r),                               # FRD r → FLU z
-    "reference/heading": lambda psi: float(heading_ned_to_yaw_enu(psi)),     # NED ψ → ENU yaw
-}
 
 
 class ReferencePublisherNode(Node):
@@ -49,11 +42,9 @@ class ReferencePublisherNode(Node):
         s = self.params.settings
         veh = make_vehicle(s.vehicle)
         self.schedule = examples.make_schedule(s)
-        self.channels = []     # (index of the DOF, topic, publisher)
-        for topic, (mode, dof, _) in REFERENCE_TOPICS.items():
-            if mode == s.mode and dof in veh.dof_names:
-                self.channels.append((veh.dof_names.index(dof), topic,
-                                      self.create_publisher(Float64, topic, LATCHED_QOS)))
+        fix_use_sim_time(self)
+        self.channels = [(i, topic, self.create_publisher(Float64, topic, LATCHED_QOS))   # (DOF index, topic, pub)
+                         for topic, i in served_setpoint_topics(s.mode, veh.dof_names)]
         if not self.channels:
             self.get_logger().warning(f"no reference topic serves {s.vehicle} in {s.mode} mode; nothing to publish")
         self.last = {}
@@ -71,9 +62,10 @@ class ReferencePublisherNode(Node):
         for i, topic, pub in self.channels:
             if self.last.get(topic) != value[i]:
                 self.last[topic] = value[i]
-                pub.publish(Float64(data=TO_ROS[topic](value[i])))
+                ros_value = SETPOINT_TOPICS[topic].to_ros(value[i])
+                pub.publish(Float64(data=ros_value))
                 self.published += 1
-                self.get_logger().info(f"t = {now - self.start:.1f} s: {topic} := {TO_ROS[topic](value[i]):.6g}")
+                self.get_logger().info(f"t = {now - self.start:.1f} s: {topic} := {ros_value:.6g}")
 
     def summary(self) -> str:
         return f"published {self.published} set-points"

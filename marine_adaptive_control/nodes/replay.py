@@ -168,8 +168,9 @@ def play(args) -> int:
 
 
 def _play_once(messages, pubs, clock_pub, start_ns, args, stop) -> int:
-    from builtin_interfaces.msg import Time
     from rosgraph_msgs.msg import Clock
+
+    from ..ros_bridge import stamp_msg
 
     wall0 = time.monotonic()
     clock_period = 1.0 / args.clock if args.clock else None
@@ -177,7 +178,7 @@ def _play_once(messages, pubs, clock_pub, start_ns, args, stop) -> int:
 
     def publish_clock(now):
         ns = start_ns + int((now - wall0) * args.rate * 1e9)
-        clock_pub.publish(Clock(clock=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)))
+        clock_pub.publish(Clock(clock=stamp_msg(ns)))
 
     count = 0
     for topic, _type, log_ns, _pub, data in messages:

@@ -9,7 +9,8 @@ topic               type                             content
                                                      in ``child_frame_id`` (FLU body, m/s, rad/s); covariances 0
 ``accel`` (pub)     geometry_msgs/AccelStamped       body acceleration v̇ in ``child_frame_id`` (FLU, m/s², rad/s²)
 ``joint_states``    sensor_msgs/JointState           one joint per actuator, named as the vehicle's actuators
-(pub)                                                (``propeller``, ``rudder``, ...): position = actuator state u,
+(pub)                                                (``propeller``, ``rudder``, ...), ``frame_id`` =
+                                                     ``child_frame_id``: position = actuator state u,
                                                      velocity = u̇, in the model's units and sign (u = n|n| for the
                                                      propeller, δ [rad] for the rudder, positive = turn to starboard)
 ``u_c`` (sub)       std_msgs/Float64MultiArray       commanded actuator inputs, one per actuator in the vehicle's
@@ -38,7 +39,8 @@ the same stamp (the controller answers each stamp once, so a resend can never sh
 
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
 and ``noise.*`` can be changed while running), plus ``publish_rate_hz``, ``frame_id``,
-``child_frame_id`` and ``lockstep``.
+``child_frame_id`` and ``lockstep``; ``use_sim_time`` is fixed at start (a change is refused with the
+reason). Messages are built by :mod:`~marine_adaptive_control.ros_bridge`.
 """
 
 from __future__ import annotations
@@ -59,9 +61,10 @@ from std_msgs.msg import Float64MultiArray
 
 from .. import examples
 from ..core.vehicles import make_vehicle
-from ..frames import VehicleFrames, yaw_to_quaternion
+from .. import ros_bridge as bridge
+from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
-from ._common import STREAM_QOS, RejectCounter, all_finite, run_node
+from ._common import STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
 MAX_STEP_S = 0.5
@@ -106,6 +109,7 @@ class SimulatorNode(Node):
         self.max_rk4_step = s.sample_time / s.substeps
         self.rng = np.random.default_rng(s.seed)
         self.rejects = RejectCounter(self.get_logger())
+        fix_use_sim_time(self)
         self.commands_received = 0
         self._last_command_time = None       # node-clock time of the last valid u_c
         self.watchdog_trips = 0
@@ -140,21 +144,11 @@ class SimulatorNode(Node):
 
     # -- command --------------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray):
-        p = self.vehicle.p
-        data = list(msg.data)
-        if len(data) != p:
-            self.rejects.reject("u_c", "wrong_size", f"expected {p} values, got {len(data)}")
+        u_c, reason, detail = bridge.command_from_message(msg, self.vehicle.actuator_names)
+        if u_c is None:
+            self.rejects.reject("u_c", reason, detail)
             return
-        if not all_finite(data):
-            self.rejects.reject("u_c", "non_finite")
-            return
-        if msg.layout.dim and msg.layout.dim[0].label:
-            names = tuple(x.strip() for x in msg.layout.dim[0].label.split(","))
-            if names != tuple(self.vehicle.actuator_names):
-                self.rejects.reject("u_c", "wrong_names",
-                                    f"expected {','.join(self.vehicle.actuator_names)}, got {msg.layout.dim[0].label}")
-                return
-        self.u_c = np.array(data, float)
+        self.u_c = u_c
         self.commands_received += 1
         self._last_command_time = self.get_clock().now()
         if self._watchdog_tripped:
@@ -276,31 +270,12 @@ class SimulatorNode(Node):
 
     def publish_state(self, stamp, reuse=False):
         eta, v, v_dot, u = self.measurements(reuse)
-        ros = self.frames.to_ros(eta, v, v_dot)
-        odom = Odometry()
-        odom.header.stamp = stamp
-        odom.header.frame_id = self.frame_id
-        odom.child_frame_id = self.child_frame_id
-        odom.pose.pose.position.x, odom.pose.pose.position.y = float(ros.pose[0]), float(ros.pose[1])
-        q = yaw_to_quaternion(ros.pose[2])
-        o = odom.pose.pose.orientation
-        o.x, o.y, o.z, o.w = (float(c) for c in q)
-        odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(ros.twist[0]), float(ros.twist[1])
-        odom.twist.twist.angular.z = float(ros.twist[2])
+        u_dot = (self.u_c - self.plant.split(self.x)[2]) / self.plant.T          # u̇ of (3)
+        odom, acc, js = bridge.measurement_messages(self.frames.to_ros(eta, v, v_dot), u, u_dot, stamp,
+                                                    self.frame_id, self.child_frame_id, self.vehicle.actuator_names,
+                                                    self.child_frame_id)
         self.pub_odom.publish(odom)
-
-        acc = AccelStamped()
-        acc.header.stamp = stamp
-        acc.header.frame_id = self.child_frame_id
-        acc.accel.linear.x, acc.accel.linear.y = float(ros.accel[0]), float(ros.accel[1])
-        acc.accel.angular.z = float(ros.accel[2])
         self.pub_accel.publish(acc)
-
-        js = JointState()
-        js.header.stamp = stamp
-        js.name = list(self.vehicle.actuator_names)
-        js.position = [float(x) for x in u]
-        js.velocity = [float(x) for x in (self.u_c - self.plant.split(self.x)[2]) / self.plant.T]   # u̇ (3)
         self.pub_joints.publish(js)
 
     def summary(self) -> str:

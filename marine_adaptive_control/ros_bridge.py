@@ -1,0 +1,235 @@
+"""Message ↔ core conversions: the one place that knows how the core's vectors travel as ROS messages.
+
+Used by every node, by replay and by the log report, so a topic's convention is written once:
+
+* **frames**: odom / accel read as (and built from) the planar REP-103 ENU/FLU state that
+  :class:`~.frames.VehicleFrames` converts to and from the core's NED/FRD (η, v, v̇) (its math;
+  nothing is converted here by hand);
+* **set-point topics** (:data:`SETPOINT_TOPICS`), in both directions: which topic serves which mode and
+  DOF, and the value conversion ROS → core (controller, log report) and core → ROS (reference
+  publisher);
+* **JointState packing** of the estimates (``name`` = parameter names) and of the controller state
+  (``setpoint/<dof>``, ``x_d/<dof>``, …, ``state_age_s``), by name;
+* **commands** (``u_c`` as Float64MultiArray with the actuator names in ``layout.dim[0].label``);
+* **stamps** (integer nanoseconds ↔ ``builtin_interfaces/Time``) and **diagnostics**.
+
+The readers (``*_planar``, :func:`by_name`, :func:`stamp_ns`) only read attributes, so they work on
+rclpy messages and on the objects ``mcap_ros2`` decodes alike; the builders import their message
+class when called, so the log report uses this module without the ROS message packages. No rclpy
+node machinery here.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .frames import PlanarState, heading_ned_to_yaw_enu, quaternion_to_yaw, yaw_enu_to_heading_ned, yaw_to_quaternion
+
+NS_PER_S = 1_000_000_000
+
+
+# -- stamps -------------------------------------------------------------------------------------------
+
+def stamp_ns(stamp) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return int(stamp.sec) * NS_PER_S + int(stamp.nanosec)
+
+
+def stamp_msg(ns: int):
+    """Integer nanoseconds (≥ 0) as a ``builtin_interfaces/Time``."""
+    from builtin_interfaces.msg import Time
+
+    ns = int(ns)
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
+# -- set-point topics -----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SetpointTopic:
+    """One set-point topic (std_msgs/Float64).
+
+    Attributes:
+        mode: the control mode it serves (``velocity`` or ``position``).
+        dof: the DOF name it sets (``surge``, ``yaw``).
+        to_core: ROS value → core value.
+        to_ros: core value → ROS value (inverse of ``to_core``).
+        meaning: the ROS convention, for docs and logs.
+    """
+
+    mode: str
+    dof: str
+    to_core: Callable[[float], float]
+    to_ros: Callable[[float], float]
+    meaning: str
+
+
+#: The set-point topics by relative name.
+SETPOINT_TOPICS: Dict[str, SetpointTopic] = {
+    "reference/speed": SetpointTopic("velocity", "surge", float, float, "surge speed [m/s]"),
+    "reference/yaw_rate": SetpointTopic("velocity", "yaw", lambda w: -float(w), lambda r: -float(r),
+                                        "yaw rate about FLU z [rad/s] (core: FRD r)"),
+    "reference/heading": SetpointTopic("position", "yaw", lambda yaw: float(yaw_enu_to_heading_ned(yaw)),
+                                       lambda psi: float(heading_ned_to_yaw_enu(psi)),
+                                       "REP-103 ENU yaw [rad] (core: NED heading ψ)"),
+}
+
+
+def served_setpoint_topics(mode: str, dof_names: Sequence[str]) -> List[Tuple[str, int]]:
+    """(topic, index of its DOF) of every set-point topic a vehicle with ``dof_names`` uses in ``mode``."""
+    return [(t, list(dof_names).index(s.dof)) for t, s in SETPOINT_TOPICS.items()
+            if s.mode == mode and s.dof in dof_names]
+
+
+# -- measurements -------------------------------------------------------------------------------------
+
+def odom_values(msg) -> tuple:
+    """Every number of an Odometry the controller uses or checks: position, quaternion, twist."""
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w, t.linear.x, t.linear.y, t.linear.z,
+            t.angular.x, t.angular.y, t.angular.z)
+
+
+def quaternion_norm_error(msg) -> float:
+    """|‖q‖ − 1| of an Odometry's orientation."""
+    q = msg.pose.pose.orientation
+    return abs((q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w) ** 0.5 - 1.0)
+
+
+def odom_planar(msg) -> Tuple[Tuple[float, float, float], Tuple[float, float, float]]:
+    """An Odometry's planar pose (x, y, yaw) in its ENU frame and twist (v_x, v_y, ω_z) in FLU."""
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    return ((float(p.x), float(p.y), quaternion_to_yaw((q.x, q.y, q.z, q.w))),
+            (float(t.linear.x), float(t.linear.y), float(t.angular.z)))
+
+
+def accel_values(msg) -> tuple:
+    a = msg.accel
+    return (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z)
+
+
+def accel_planar(msg) -> Tuple[float, float, float]:
+    """An AccelStamped's planar (a_x, a_y, α_z) in FLU."""
+    a = msg.accel
+    return (float(a.linear.x), float(a.linear.y), float(a.angular.z))
+
+
+def by_name(names: Sequence[str], values: Sequence[float], wanted: Sequence[str]) -> List[float]:
+    """The values of ``wanted`` from parallel ``names`` / ``values`` (a JointState's name / position).
+
+    Raises:
+        ValueError: the lengths differ.
+        KeyError: a wanted name is missing (the message names the missing ones).
+    """
+    if len(values) != len(names):
+        raise ValueError(f"{len(names)} names but {len(values)} values")
+    index = {n: i for i, n in enumerate(names)}
+    missing = [w for w in wanted if w not in index]
+    if missing:
+        raise KeyError(", ".join(missing))
+    return [float(values[index[w]]) for w in wanted]
+
+
+def measurement_messages(state: PlanarState, u, u_dot, stamp, frame_id: str, child_frame_id: str,
+                         joint_names: Sequence[str], joint_frame_id: str):
+    """(Odometry, AccelStamped, JointState) of one planar state and actuator state, all stamped ``stamp``.
+
+    The pose is in ``frame_id`` (ENU), twist and acceleration in ``child_frame_id`` (FLU); the joint
+    states (position u, velocity u̇) carry ``joint_frame_id``; covariances are 0.
+    """
+    from geometry_msgs.msg import AccelStamped
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    odom = Odometry()
+    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, frame_id, child_frame_id
+    odom.pose.pose.position.x, odom.pose.pose.position.y = float(state.pose[0]), float(state.pose[1])
+    o = odom.pose.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(state.pose[2]))
+    odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(state.twist[0]), float(state.twist[1])
+    odom.twist.twist.angular.z = float(state.twist[2])
+    acc = AccelStamped()
+    acc.header.stamp, acc.header.frame_id = stamp, child_frame_id
+    acc.accel.linear.x, acc.accel.linear.y = float(state.accel[0]), float(state.accel[1])
+    acc.accel.angular.z = float(state.accel[2])
+    js = JointState()
+    js.header.stamp, js.header.frame_id = stamp, joint_frame_id
+    js.name = list(joint_names)
+    js.position = [float(x) for x in u]
+    js.velocity = [float(x) for x in u_dot]
+    return odom, acc, js
+
+
+# -- commands -----------------------------------------------------------------------------------------
+
+def command_message(u_c, actuator_names: Sequence[str]):
+    """u_c as Float64MultiArray, ``layout.dim[0].label`` = the actuator names, comma-separated."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    msg = Float64MultiArray()
+    p = len(u_c)
+    msg.layout.dim = [MultiArrayDimension(label=",".join(actuator_names), size=p, stride=p)]
+    msg.data = [float(x) for x in u_c]
+    return msg
+
+
+def command_from_message(msg, actuator_names: Sequence[str]) -> Tuple[Optional[np.ndarray], str, str]:
+    """(u_c, "", "") of a command, or (None, reason, detail) when it is unusable."""
+    data = [float(x) for x in msg.data]
+    p = len(actuator_names)
+    if len(data) != p:
+        return None, "wrong_size", f"expected {p} values, got {len(data)}"
+    if not all(np.isfinite(data)):
+        return None, "non_finite", ""
+    if msg.layout.dim and msg.layout.dim[0].label:
+        names = tuple(x.strip() for x in msg.layout.dim[0].label.split(","))
+        if names != tuple(actuator_names):
+            return None, "wrong_names", f"expected {','.join(actuator_names)}, got {msg.layout.dim[0].label}"
+    return np.array(data, float), "", ""
+
+
+# -- estimates and controller state (JointState by name) ------------------------------------------
+
+#: Controller-state groups: (prefix, "dof" or "act"), in the order they are packed.
+STATE_FIELDS = (("setpoint", "dof"), ("x_d", "dof"), ("x_d_dot", "dof"), ("error", "dof"), ("eta_tilde", "dof"),
+                ("u_d", "act"), ("u_tilde", "act"))
+STATE_AGE = "state_age_s"
+
+
+def estimate_names(vehicle) -> List[str]:
+    """Names of θ̂ then T̂ (the vehicle's parameter and time-constant names)."""
+    return list(vehicle.parameter_names) + list(vehicle.time_constant_names)
+
+
+def state_names(vehicle) -> List[str]:
+    """Names of the controller-state values: ``<field>/<dof or actuator>`` then ``state_age_s``."""
+    groups = {"dof": vehicle.dof_names, "act": vehicle.actuator_names}
+    return [f"{key}/{x}" for key, group in STATE_FIELDS for x in groups[group]] + [STATE_AGE]
+
+
+def named_values_message(stamp, names: Sequence[str], values: Sequence[float]):
+    """A JointState carrying ``values`` as ``position`` by ``name`` (estimates, controller state)."""
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(x) for x in values]
+    return msg
+
+
+# -- diagnostics ----------------------------------------------------------------------------------
+
+def diagnostic_array(stamp, statuses):
+    """A DiagnosticArray of ``statuses``: (name, hardware_id, level, message, {key: value})."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    arr = DiagnosticArray()
+    arr.header.stamp = stamp
+    for name, hw, level, message, values in statuses:
+        arr.status.append(DiagnosticStatus(level=bytes([int(level)]), name=name, hardware_id=hw, message=message,
+                                           values=[KeyValue(key=str(k), value=str(v)) for k, v in values.items()]))
+    return arr
