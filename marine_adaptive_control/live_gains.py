@@ -1,8 +1,22 @@
-"""Checking a live gain change without building a controller.
+"""Checking a (live) gain change against the sampled loop's stability bound, without building a controller.
 
-:func:`check` builds only the :class:`~.core.laws.Gains` of the new settings (the list-length and
-sign rules of :func:`~.examples.make_controller`); nothing else is constructed (no reference model,
-no law, no controller).
+``ros2 param set /controller gains.k_u "[20.0]"`` must be refused when the new gains would make the
+10 Hz loop unstable. :func:`check` builds only the :class:`~.core.laws.Gains` of the new settings (the
+list-length and sign rules of :func:`~.examples.make_controller`) and asks
+:func:`~.core.stability.gain_violations` (docs/sampled_hold.md) for every reason they are not
+acceptable at the sample time h:
+
+* **K_u**: the sampled actuator loop over the time-constant box [T_min, T_max] of the estimates
+  (``adaptation.T_min`` / ``T_max``), with or without the hold correction (``hold_compensation``);
+* **Γ**: the one-sample non-overshoot bound, with the vehicle's inertia M of the *initial estimates*
+  (the designer's nominal model: the true inertia is unknown to the controller, and the projection's
+  θ_min would refuse every shipped configuration) and |Φ| over the reference's envelope
+  (``reference.rate_limit``, its second-derivative bound, and in velocity mode the set-point range
+  ``reference.lower`` / ``upper``; with an infinite set-point bound in velocity mode there is no
+  envelope and Γ is not checked);
+* α is not checked (the bound needs |u̇_d|max, which no setting states).
+
+No reference model, law or controller is constructed.
 """
 
 from __future__ import annotations
@@ -10,8 +24,10 @@ from __future__ import annotations
 import numpy as np
 
 from .core.laws import Gains
+from .core.reference import ACCEL_BOUND_FACTOR_ZETA1
+from .core.stability import gain_violations, regressor_envelope
 from .core.vehicles import make_vehicle
-from .examples import _per
+from .examples import _per, initial_estimates
 from .settings import RunSettings, SettingsError
 
 
@@ -24,13 +40,56 @@ def controller_gains(settings: RunSettings) -> Gains:
                       np.diag(_per(g.gamma, q, "gains.gamma")), _per(g.alpha, p, "gains.alpha"), g.lam)
 
 
-def check(settings: RunSettings) -> Gains:
-    """The gains of ``settings``.
+def nominal_inertia(settings: RunSettings) -> np.ndarray:
+    """M (n, n) of the initial estimates θ̂₀: column i is Φ(eᵢ, 0, 0, 0) θ̂₀ (the v̇ part of the regressor)."""
+    veh = make_vehicle(settings.vehicle)
+    n = veh.n
+    init = initial_estimates(settings)
+    theta0 = np.array([init[k] for k in veh.parameter_names], float)
+    zero = np.zeros(n)
+    return np.column_stack([veh.regressor.phi(np.eye(n)[i], zero, zero, zero) @ theta0 for i in range(n)])
+
+
+def _envelope(settings: RunSettings, veh):
+    r = settings.reference
+    n = veh.n
+    rate = np.asarray(_per(r.rate_limit, n, "reference.rate_limit"), float)
+    omega, zeta = np.broadcast_to(np.asarray(r.omega, float), (n,)), np.broadcast_to(np.asarray(r.zeta, float), (n,))
+    accel = np.where(zeta == 1.0, ACCEL_BOUND_FACTOR_ZETA1, 1.0) * omega * rate    # ReferenceModel.bounds()
+    try:
+        return regressor_envelope(veh.regressor, settings.mode, rate, accel, _per(r.lower, n, "reference.lower"),
+                                  _per(r.upper, n, "reference.upper"))
+    except ValueError:
+        return None          # no finite set-point range: no envelope (see the module docstring)
+
+
+def violations(settings: RunSettings, gains: Gains) -> list:
+    """The stability bound's reasons against ``gains`` for ``settings`` (empty: acceptable)."""
+    veh = make_vehicle(settings.vehicle)
+    p = veh.p
+    a = settings.adaptation
+    envelope = _envelope(settings, veh)
+    kw = {} if envelope is None else {"inertia_min": nominal_inertia(settings), "regressor_max": envelope}
+    return gain_violations(gains, settings.sample_time, np.asarray(_per(a.T_min, p, "adaptation.T_min"), float),
+                           np.asarray(_per(a.T_max, p, "adaptation.T_max"), float),
+                           hold_correction=bool(settings.hold_compensation), **kw)
+
+
+def check(settings: RunSettings, strict: bool = True) -> Gains:
+    """The gains of ``settings`` if they are well-formed and (``strict``) the sampled loop is stable with them.
+
+    The controller checks its start-up settings with ``strict=False`` (the configuration is the
+    designer's; it warns about :func:`violations` instead) and every live change with ``strict=True``.
 
     Raises:
-        SettingsError: the gains are malformed (the reason).
+        SettingsError: the gains are malformed, or (``strict``) every reason the stability bound gives.
     """
     try:
-        return controller_gains(settings)
+        gains = controller_gains(settings)
     except ValueError as exc:
         raise SettingsError(str(exc)) from None
+    if strict:
+        reasons = violations(settings, gains)
+        if reasons:
+            raise SettingsError("refused by the sampled loop's stability bound: " + "; ".join(reasons))
+    return gains

@@ -95,8 +95,10 @@ Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measureme
 ``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
 ``lockstep``, ``lockstep_wait_subscribers``, ``state_file`` and ``resume``. Only ``gains.*`` can change
 while running, and a change is checked against the sampled loop's stability bound
-(:mod:`~marine_adaptive_control.live_gains`; refused with the reason beyond it); everything else is
-read-only. ``use_sim_time`` cannot change after the start either (a switch would move the clock under
+(:mod:`~marine_adaptive_control.live_gains`; refused with the bound's reason beyond it, without
+building a controller); gains from the start-up configuration outside the bound are warned about
+at start. Everything else is read-only (descriptor ``read_only``). A ``state_file`` that is a
+directory or lies in a missing directory stops the node at start with the reason. ``use_sim_time`` cannot change after the start either (a switch would move the clock under
 the stamps and the timeout, and every measurement would then be rejected): the change is refused
 with the reason. A set-point change is logged at most once per second.
 """
@@ -142,7 +144,9 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        self.params = SettingsParameters(self, live=("gains.",), check=live_gains.check,
+        self._started = False            # start-up settings: stability violations warn; live changes: refused
+        self.params = SettingsParameters(self, live=("gains.",),
+                                         check=lambda s: live_gains.check(s, strict=self._started),
                                          on_change=self._on_settings_change)
         self.measurement_timeout_s = float(declare_extra(
             self, "measurement_timeout_s", 0.5, "largest age of the newest odom, accel and joint_states; older "
@@ -196,6 +200,10 @@ class ControllerNode(Node):
             self.ctrl = examples.make_controller(s)
         except ValueError as exc:
             raise SettingsError(str(exc)) from None
+        for reason in live_gains.violations(s, self.ctrl.law.gains):
+            self.get_logger().warning(f"the configured gains are outside the sampled loop's stability bound: "
+                                      f"{reason} (live gain changes must come within it)")
+        self._started = True
         self.vehicle = self.ctrl.law.vehicle
         self.frames = VehicleFrames(s.vehicle)
         self.estimate_names = bridge.estimate_names(self.vehicle)

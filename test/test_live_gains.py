@@ -1,0 +1,64 @@
+"""Live gain checks (live_gains.py): the sampled loop's stability bound, without building a controller."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from marine_adaptive_control import examples, live_gains
+from marine_adaptive_control.core import controller as core_controller
+from marine_adaptive_control.core import stability
+from marine_adaptive_control.reproduce import config_dir
+from marine_adaptive_control.settings import SettingsError, load_yaml
+
+
+@pytest.fixture
+def rov():
+    return load_yaml(config_dir() / "rov_speed.yaml")
+
+
+def with_gains(s, **g):
+    return s.replace(gains=dataclasses.replace(s.gains, **g))
+
+
+@pytest.mark.parametrize("config", ["rov_speed.yaml", "ship_heading.yaml", "vessel_position.yaml"])
+def test_shipped_gains_are_within_the_bound(config):
+    s = load_yaml(config_dir() / config)
+    assert live_gains.violations(s, live_gains.controller_gains(s)) == []
+    got, want = live_gains.check(s), examples.make_controller(s).law.gains
+    for f in dataclasses.fields(got):
+        assert np.array_equal(getattr(got, f.name), getattr(want, f.name)), f.name
+
+
+@pytest.mark.parametrize("k_u", [15.0, 20.0, 50.0])
+def test_destabilising_k_u_is_refused_with_the_bound(rov, k_u):
+    with pytest.raises(SettingsError, match=r"stability bound: K_u\[0\] = %g: .*need K_u < 4\.36" % k_u):
+        live_gains.check(with_gains(rov, k_u=(k_u,)))
+    # the number the reason gives is the bound's own
+    bound = stability.max_actuator_gain(0.1, 0.05, 10.0, hold_correction=True)
+    assert live_gains.check(with_gains(rov, k_u=(0.99 * bound,)))
+    with pytest.raises(SettingsError):
+        live_gains.check(with_gains(rov, k_u=(1.01 * bound,)))
+
+
+def test_huge_gamma_is_refused_and_non_strict_only_checks_the_form(rov):
+    bad = with_gains(rov, gamma=(1e6,))
+    with pytest.raises(SettingsError, match="Gamma: the Euler step of .* overshoots"):
+        live_gains.check(bad)
+    assert live_gains.check(bad, strict=False).Gamma[0, 0] == 1e6
+    with pytest.raises(SettingsError, match="gains.gamma: expected 1 or 2 values, got 3"):
+        live_gains.check(with_gains(rov, gamma=(1.0, 2.0, 3.0)), strict=False)
+
+
+def test_nominal_inertia_is_that_of_the_initial_estimates(rov):
+    assert live_gains.nominal_inertia(rov).tolist() == [[2.0]]       # m̂₀ of config/rov_speed.yaml
+
+
+def test_no_controller_is_built(rov, monkeypatch):
+    def refuse(*a, **k):
+        raise AssertionError("a controller was built")
+    monkeypatch.setattr(examples, "make_controller", refuse)
+    monkeypatch.setattr(core_controller.SampledController, "__init__", refuse)
+    live_gains.check(rov)
+    with pytest.raises(SettingsError):
+        live_gains.check(with_gains(rov, k_u=(20.0,)))
