@@ -20,8 +20,11 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
-from test_nodes_e2e import (assert_follows, domain_id, launcher, probe, processes,  # noqa: E402,F401
-                            start_pair, wait_for_commands)
+import test_nodes_e2e as e2e  # noqa: E402
+from test_nodes_e2e import assert_follows, start_pair, wait_for_commands  # noqa: E402
+
+# the end-to-end fixtures (a test's own domain, its processes, the probe), shared with test_nodes_e2e
+launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.processes, e2e.probe
 
 #: A second process publishing odom, accel and joint_states next to the simulator (issue 12, item 1):
 #: argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s, actuator 0,

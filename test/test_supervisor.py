@@ -158,3 +158,20 @@ def test_reject_counts_throttle_per_key():
     assert c.reject("odom: non_finite", 2.0) is True
     assert c.counts["odom: non_finite"] == 3
     assert c.summary() == "odom: bad_stamp ×1, odom: non_finite ×3"
+
+
+def test_diagnostics_levels():
+    s = make()
+    feed(s, 0)
+    sources, loop = s.diagnostics(100_000_000, sv.FRESH, {}, 7)
+    assert sources == ("measurement sources", sv.LEVEL_OK, "one source per topic",
+                       {"odom publishers": 0, "accel publishers": 0, "joint_states publishers": 0})
+    assert loop[:3] == ("control loop", sv.LEVEL_OK, "fresh") and loop[3]["odom age [s]"] == "0.100"
+    sources, _ = s.diagnostics(0, sv.FRESH, {"odom: wrong_frame": 3, "control: hold": 1}, 7)
+    assert sources[1] == sv.LEVEL_WARN and sources[3]["rejected odom: wrong_frame"] == 3
+    assert "rejected control: hold" not in sources[3]
+    s.note_publishers("odom", 2)
+    sources, loop = s.diagnostics(0, sv.STALE, {}, 7)
+    assert sources[1:3] == (sv.LEVEL_ERROR, "more than one publisher on odom") and sources[3]["odom publishers"] == 2
+    assert loop[1] == sv.LEVEL_ERROR
+    assert s.diagnostics(0, sv.HOLD, {}, 7)[1][1] == sv.LEVEL_WARN

@@ -196,6 +196,25 @@ class Supervisor:
             return HOLD
         return FRESH
 
+    def diagnostics(self, now_ns: int, mode: str, rejects: Dict[str, int], steps: int):
+        """Two statuses, (name, level, message, values): ``measurement sources`` and ``control loop``.
+
+        ``rejects``: counts by ``"topic: reason"`` (those of the measurement topics are reported).
+        Sources: ERROR with more than one publisher on a measurement topic, WARN after rejections, else
+        OK. Loop: OK fresh, WARN waiting or hold, ERROR stale.
+        """
+        contested = self.contested
+        source_rejects = {k: n for k, n in sorted(rejects.items()) if k.split(": ")[0] in self.config.topics}
+        level = LEVEL_ERROR if contested else (LEVEL_WARN if source_rejects else LEVEL_OK)
+        message = (f"more than one publisher on {', '.join(contested)}" if contested else
+                   "rejected measurements (see values)" if source_rejects else "one source per topic")
+        values = {f"{t} publishers": self.publishers.get(t, 0) for t in self.config.topics}
+        values.update({f"rejected {k}": n for k, n in source_rejects.items()})
+        loop_level = {FRESH: LEVEL_OK, HOLD: LEVEL_WARN, WAITING: LEVEL_WARN}.get(mode, LEVEL_ERROR)
+        loop_values = {"mode": mode, "steps": steps}
+        loop_values.update({f"{t} age [s]": f"{a:.3f}" for t, a in self.ages(now_ns).items()})
+        return [("measurement sources", level, message, values), ("control loop", loop_level, mode, loop_values)]
+
     def neutral(self) -> np.ndarray:
         """The neutral command (zeros); the law stops, so the next fresh step restarts the reference."""
         self.running = False

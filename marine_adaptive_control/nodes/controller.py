@@ -336,23 +336,9 @@ class ControllerNode(Node):
 
     def _publish_diagnostics(self):
         name = self.get_fully_qualified_name()
-        sup = self.supervisor
-        contested = sup.contested
-        source_rejects = {k: n for k, n in self.rejects.counts.items()
-                          if k.split(": ")[0] in MEASUREMENT_TOPICS}
-        level = sv.LEVEL_ERROR if contested else (sv.LEVEL_WARN if source_rejects else sv.LEVEL_OK)
-        message = (f"more than one publisher on {', '.join(contested)}" if contested else
-                   "rejected measurements (see values)" if source_rejects else "one source per topic")
-        values = {f"{t} publishers": sup.publishers.get(t, 0) for t in MEASUREMENT_TOPICS}
-        values.update({f"rejected {k}": n for k, n in sorted(source_rejects.items())})
-        mode = self._mode
-        loop_level = {sv.FRESH: sv.LEVEL_OK, sv.HOLD: sv.LEVEL_WARN, sv.WAITING: sv.LEVEL_WARN}.get(mode, sv.LEVEL_ERROR)
-        ages = sup.ages(self._now_ns())
-        loop_values = {"mode": mode, "steps": self.steps}
-        loop_values.update({f"{t} age [s]": f"{a:.3f}" for t, a in ages.items()})
+        statuses = self.supervisor.diagnostics(self._now_ns(), self._mode, dict(self.rejects.counts), self.steps)
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
-            (f"{name}: measurement sources", name, level, message, values),
-            (f"{name}: control loop", name, loop_level, mode, loop_values)]))
+            (f"{name}: {what}", name, level, message, values) for what, level, message, values in statuses]))
 
     # -- set-points ----------------------------------------------------------------------------------
     def _reference_callback(self, topic):
@@ -433,8 +419,9 @@ class ControllerNode(Node):
             return   # nothing to control with yet: publish nothing
         if mode == sv.STALE:
             if previous in (sv.FRESH, sv.HOLD):
+                contested = self.supervisor.contested if self.multiple_publishers == "neutral" else ()
                 self.get_logger().warning("measurements are stale" + (
-                    f" or contested ({', '.join(self.supervisor.contested)})" if self.supervisor.contested else "")
+                    f" or contested ({', '.join(contested)})" if contested else "")
                     + ": commanding zeros, adaptation stopped")
             self.rejects.reject("control", "stale_measurements")
             self._publish_command(self.supervisor.neutral())
