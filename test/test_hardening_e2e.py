@@ -195,16 +195,22 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     assert_follows(probe, 1.0)
     probe.publish_once_default_qos('reference/speed', 2.0)
     probe.spin_for(1.0)                                   # the reference model is moving: u_c changes
+    before = [m.data[0] for t, m in probe.commands if t >= time.monotonic() - 1.0]
+    assert max(before) - min(before) > 0.05, 'no transient when the simulator died'
+    t_kill = time.monotonic()
     processes.stop(sim, sig=signal.SIGKILL)
-    probe.spin_for(2.0)
-    t_last = probe.joints[-1][0]
-    moving = [m.data[0] for t, m in probe.commands if t_last - 1.0 <= t <= t_last]
-    assert max(moving) - min(moving) > 0.05, 'no transient when the simulator died'
-    held = [m.data[0] for t, m in probe.commands if t_last + 0.25 + 0.15 <= t <= t_last + 1.0 - 0.1]
-    assert len(held) >= 3, f'{len(held)} commands in the hold window'
-    assert len(set(held)) == 1 and held[0] != 0.0, f'not held: {held}'
-    neutral = [m.data[0] for t, m in probe.commands if t >= t_last + 1.0 + 0.15]
-    assert neutral and all(u == 0.0 for u in neutral), neutral
+    probe.spin_for(2.5)
+    # judged on the command sequence alone (robust to when each process saw the last measurement):
+    # [law steps …] then a plateau of one held non-zero value, then zeros
+    after = [m.data[0] for t, m in probe.commands if t > t_kill]
+    assert 0.0 in after, after
+    z = after.index(0.0)
+    assert all(u == 0.0 for u in after[z:]), f'commands after going neutral: {after[z:]}'
+    plateau = [u for u in after[:z] if u == after[z - 1]]
+    assert after[z - len(plateau):z] == plateau, f'the held value is not one run: {after[:z]}'
+    # the hold lasts from measurement_hold_s (0.25 s) to measurement_timeout_s (1 s): ~7 samples
+    assert len(plateau) >= 5 and plateau[0] != 0.0, f'not held: {after[:z]}'
+    assert z - len(plateau) <= 6, f'{z - len(plateau)} law steps after the simulator died: {after[:z]}'
     assert processes.stop(ctl) == 0
     out = processes.output('controller')
     assert 'control: hold' in out and 'control: stale_measurements' in out and 'Traceback' not in out
