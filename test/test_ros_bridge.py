@@ -27,7 +27,8 @@ def test_setpoint_topics_convert_both_ways(topic, core, ros):
 
 def test_served_topics_per_vehicle_and_mode():
     assert bridge.served_setpoint_topics("velocity", make_vehicle("rov_surge").dof_names) == [("reference/speed", 0)]
-    assert bridge.served_setpoint_topics("position", make_vehicle("nomoto_ship").dof_names) == [("reference/heading", 0)]
+    ship = make_vehicle("nomoto_ship").dof_names
+    assert bridge.served_setpoint_topics("position", ship) == [("reference/heading", 0)]
     vessel = make_vehicle("vessel_3dof").dof_names
     assert bridge.served_setpoint_topics("velocity", vessel) == [("reference/speed", 0), ("reference/yaw_rate", 2)]
     assert bridge.served_setpoint_topics("position", make_vehicle("rov_surge").dof_names) == []

@@ -98,9 +98,10 @@ while running, and a change is checked against the sampled loop's stability boun
 (:mod:`~marine_adaptive_control.live_gains`; refused with the bound's reason beyond it, without
 building a controller); gains from the start-up configuration outside the bound are warned about
 at start. Everything else is read-only (descriptor ``read_only``). A ``state_file`` that is a
-directory or lies in a missing directory stops the node at start with the reason. ``use_sim_time`` cannot change after the start either (a switch would move the clock under
-the stamps and the timeout, and every measurement would then be rejected): the change is refused
-with the reason. A set-point change is logged at most once per second.
+directory or lies in a missing directory stops the node at start with the reason. ``use_sim_time``
+cannot change after the start either (a switch would move the clock under the stamps and the
+timeout, and without ``/clock`` stop the timer): the change is refused with the reason. A set-point
+change is logged at most once per second.
 """
 
 from __future__ import annotations
@@ -359,7 +360,8 @@ class ControllerNode(Node):
             idx = self.vehicle.dof_names.index(spec.dof)
             value = spec.to_core(msg.data)
             if self._setpoint_overrides.get(idx) != value:
-                self.get_logger().info(f"{topic}: set-point {msg.data:g}", throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
+                self.get_logger().info(f"{topic}: set-point {msg.data:g}",
+                                       throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
             self._setpoint_overrides[idx] = value
 
         return callback
