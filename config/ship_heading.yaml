@@ -27,7 +27,7 @@
       u_max: [0.6108652]
       rate_max: [0.0872665]
     adaptation:                 # projection box of the estimates, anti-windup
-      theta_min: [0.1, 0.01]    # m, d > 0
+      theta_min: [0.5, 0.01]    # m ≥ 0.5 (the inertia bound of the live gain check, core/stability.py), d > 0
       theta_max: [100.0, 100.0]
       T_min: [0.05]
       T_max: [10.0]

@@ -8,12 +8,14 @@ acceptable at the sample time h:
 
 * **K_u**: the sampled actuator loop over the time-constant box [T_min, T_max] of the estimates
   (``adaptation.T_min`` / ``T_max``), with or without the hold correction (``hold_compensation``);
-* **Γ**: the one-sample non-overshoot bound, with the vehicle's inertia M of the *initial estimates*
-  (the designer's nominal model: the true inertia is unknown to the controller, and the projection's
-  θ_min would refuse every shipped configuration) and |Φ| over the reference's envelope
+* **K** (hold correction): the feed-forward loop of the hold correction, h λ_max(K)/M_min < 1/2;
+* **Γ**: the one-sample non-overshoot bound, with |Φ| over the reference's envelope
   (``reference.rate_limit``, its second-derivative bound, and in velocity mode the set-point range
   ``reference.lower`` / ``upper``; with an infinite set-point bound in velocity mode there is no
   envelope and Γ is not checked);
+
+  both with the smallest inertia M_min the estimates can take: M at the projection box's lower bounds
+  ``adaptation.theta_min`` (:func:`smallest_inertia`);
 * α is not checked (the bound needs |u̇_d|max, which no setting states).
 
 No reference model, law or controller is constructed.
@@ -40,14 +42,29 @@ def controller_gains(settings: RunSettings) -> Gains:
                       np.diag(_per(g.gamma, q, "gains.gamma")), _per(g.alpha, p, "gains.alpha"), g.lam)
 
 
-def nominal_inertia(settings: RunSettings) -> np.ndarray:
-    """M (n, n) of the initial estimates θ̂₀: column i is Φ(eᵢ, 0, 0, 0) θ̂₀ (the v̇ part of the regressor)."""
-    veh = make_vehicle(settings.vehicle)
-    n = veh.n
-    init = initial_estimates(settings)
-    theta0 = np.array([init[k] for k in veh.parameter_names], float)
+def _inertia(regressor, theta) -> np.ndarray:
+    """M (n, n) of θ: column i is Φ(eᵢ, 0, 0, 0) θ (the v̇ part of the regressor)."""
+    n = regressor.n
     zero = np.zeros(n)
-    return np.column_stack([veh.regressor.phi(np.eye(n)[i], zero, zero, zero) @ theta0 for i in range(n)])
+    return np.column_stack([regressor.phi(np.eye(n)[i], zero, zero, zero) @ theta for i in range(n)])
+
+
+def smallest_inertia(settings: RunSettings) -> np.ndarray:
+    """The inertia the bound assumes: M at the projection box's lower bounds θ_min (``adaptation.theta_min``).
+
+    Where that M is not a finite, symmetric positive-definite matrix (a box corner that is no
+    vehicle, e.g. an unbounded or negative coupling term of the 3-DOF vessel), M of the initial
+    estimates θ̂₀ is used instead (the designer's nominal model).
+    """
+    veh = make_vehicle(settings.vehicle)
+    q = veh.regressor.q
+    theta_min = np.asarray(_per(settings.adaptation.theta_min, q, "adaptation.theta_min"), float)
+    if np.all(np.isfinite(theta_min)):
+        M = _inertia(veh.regressor, theta_min)
+        if np.allclose(M, M.T) and np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) > 0:
+            return M
+    init = initial_estimates(settings)
+    return _inertia(veh.regressor, np.array([init[k] for k in veh.parameter_names], float))
 
 
 def _envelope(settings: RunSettings, veh):
@@ -69,7 +86,9 @@ def violations(settings: RunSettings, gains: Gains) -> list:
     p = veh.p
     a = settings.adaptation
     envelope = _envelope(settings, veh)
-    kw = {} if envelope is None else {"inertia_min": nominal_inertia(settings), "regressor_max": envelope}
+    kw = {"inertia_min": smallest_inertia(settings)}
+    if envelope is not None:
+        kw["regressor_max"] = envelope
     return gain_violations(gains, settings.sample_time, np.asarray(_per(a.T_min, p, "adaptation.T_min"), float),
                            np.asarray(_per(a.T_max, p, "adaptation.T_max"), float),
                            hold_correction=bool(settings.hold_compensation), **kw)

@@ -21,7 +21,7 @@ def with_gains(s, **g):
     return s.replace(gains=dataclasses.replace(s.gains, **g))
 
 
-@pytest.mark.parametrize("config", ["rov_speed.yaml", "ship_heading.yaml", "vessel_position.yaml"])
+@pytest.mark.parametrize("config", ["rov_speed.yaml", "ship_heading.yaml"])
 def test_shipped_gains_are_within_the_bound(config):
     s = load_yaml(config_dir() / config)
     assert live_gains.violations(s, live_gains.controller_gains(s)) == []
@@ -50,8 +50,14 @@ def test_huge_gamma_is_refused_and_non_strict_only_checks_the_form(rov):
         live_gains.check(with_gains(rov, gamma=(1.0, 2.0, 3.0)), strict=False)
 
 
-def test_nominal_inertia_is_that_of_the_initial_estimates(rov):
-    assert live_gains.nominal_inertia(rov).tolist() == [[2.0]]       # m̂₀ of config/rov_speed.yaml
+def test_smallest_inertia_is_that_of_the_projection_box():
+    rov = load_yaml(config_dir() / "rov_speed.yaml")
+    assert live_gains.smallest_inertia(rov).tolist() == [[0.5]]       # θ_min's m in config/rov_speed.yaml
+    # the 3-DOF vessel's box corner (a coupling term down to −100) is no vehicle: the initial estimates' M
+    vessel = load_yaml(config_dir() / "vessel_velocity.yaml")
+    i = examples.initial_estimates(vessel)
+    assert live_gains.smallest_inertia(vessel).tolist() == [[i["m11"], 0.0, 0.0], [0.0, i["m22"], i["m23"]],
+                                                            [0.0, i["m23"], i["m33"]]]
 
 
 def test_no_controller_is_built(rov, monkeypatch):

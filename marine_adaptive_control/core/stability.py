@@ -16,6 +16,10 @@ can then go unstable where the continuous ones cannot (derivations: ``docs/sampl
      range of initial estimates the controller is specified for).
 
    For a full K_u the same maps are evaluated as matrices (spectral radius), otherwise in closed form.
+   The hold correction predicts u_d(t_k + h) by Adams–Bashforth from u̇_d,k and u̇_d,k−1; u̇_d holds
+   −B⁺K M⁻¹B ũ (through the measured v̇), so that feed-forward closes a second, two-step loop on ũ of
+   gain g = h λ_max(K)/M_min; z² − (E − 3g/2) z − g/2 is stable for g < (1 + E)/2, so g < 1/2 is
+   required (keyword ``inertia_min``; K is K_v or K_η).
 2. **Parameter adaptation** (Γ, (21)/(35)). A parameter error θ̃ accelerates the vehicle by
    M⁻¹Φθ̃, so over one sample ṽ grows by h M⁻¹Φθ̃ and the next Euler step of (21) changes θ̃ by
    −h² ΓΦᵀM⁻¹Φ θ̃. It must not overshoot: h² λ_max(ΓΦᵀM⁻¹Φ) ≤ 1, with M the smallest inertia and
@@ -159,7 +163,8 @@ def gain_violations(gains, h, T_min, T_max, *, hold_correction=True, mismatch=DE
             (the tightest ends are used).
         hold_correction: the law's hold correction (:func:`~.laws.held_command`) is on.
         mismatch: ρ, the largest T̂/T (and T/T̂) the actuator bound must hold for (hold correction only).
-        inertia_min: smallest inertia, scalar, (n,) diagonal or (n, n) (its smallest eigenvalue is used).
+        inertia_min: smallest inertia, scalar, (n,) diagonal or (n, n) (its smallest eigenvalue is used):
+            K check (hold correction) and, with ``regressor_max``, Γ check.
         regressor_max: |Φ| bound (n, q), e.g. :func:`regressor_envelope`. With ``inertia_min``: Γ check.
         drive_rate_max: |u̇_d| bound (p,) or scalar: α check.
     """
@@ -186,10 +191,16 @@ def gain_violations(gains, h, T_min, T_max, *, hold_correction=True, mismatch=DE
             out.append(f"K_u{which}: the sampled actuator loop (plain hold) is unstable at T = {T:.3g} s "
                        f"(h = {h:g} s): |1 − (1 − e^{{−h/T}}) K_u| = {m:.3g} ≥ 1; need "
                        f"K_u < 2/(1 − e^{{−h/T_min}}) = {kmax:.4g}")
-    if inertia_min is not None and regressor_max is not None:
-        Phi = np.atleast_2d(np.abs(np.asarray(regressor_max, float)))
+    if inertia_min is not None:
         Mi = np.asarray(inertia_min, float)
         m_min = float(np.min(np.linalg.eigvalsh(Mi)) if Mi.ndim == 2 else np.min(Mi))
+        k_max = float(np.max(np.linalg.eigvalsh(np.asarray(gains.K, float))))
+        g = h * k_max / m_min
+        if hold_correction and not g < 0.5:
+            out.append(f"K: the feed-forward prediction of the hold correction is unstable: h λ_max(K)/M_min = "
+                       f"{h:g} · {k_max:.4g} / {m_min:.4g} = {g:.3g} ≥ 1/2; need K < {0.5 * m_min / h:.4g}")
+    if inertia_min is not None and regressor_max is not None:
+        Phi = np.atleast_2d(np.abs(np.asarray(regressor_max, float)))
         P = Phi @ np.abs(np.asarray(gains.Gamma, float)) @ Phi.T
         lam = float(np.max(np.abs(np.linalg.eigvals(P))))
         ratio = h * h * lam / m_min
