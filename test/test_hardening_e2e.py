@@ -32,12 +32,13 @@ launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.process
 SECOND_SOURCE = r'''
 import sys, time
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 rate, stamped = float(sys.argv[1]), sys.argv[2] == 'stamped'
-rclpy.init()
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)   # SIGINT: a plain KeyboardInterrupt
 node = rclpy.create_node('second_source')
 pubs = [node.create_publisher(t, n, 10) for t, n in ((Odometry, 'odom'), (AccelStamped, 'accel'),
                                                       (JointState, 'joint_states'))]
