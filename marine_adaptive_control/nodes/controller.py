@@ -35,8 +35,9 @@ stamp (``ros2 topic echo`` shows name and value side by side; PlotJuggler and Fo
 ``position[name]`` series by its name), and its variable length fits every vehicle (3 values for the
 examples, 11 for the 3-DOF vessel). Float64MultiArray would lose the names and the stamp.
 
-Set-points: until a set-point arrives, each component holds the value measured at the first control
-step (the vehicle keeps its speed / heading); a component a mode does not control (e.g. a speed in
+Set-points (:class:`~marine_adaptive_control.core.setpoints.HeldSetpoint`): until a set-point arrives,
+each component holds the value measured at the first control step (the vehicle keeps its speed /
+heading); a component a mode does not control (e.g. a speed in
 position mode) is rejected and counted. Each set-point topic has two subscriptions (see
 ``_common.REFERENCE_SUB_QOS_*``): a reliable volatile one, which matches ``ros2 topic pub``'s default
 (reliable, volatile) and transient-local publishers alike, and a reliable transient-local one, which
@@ -123,6 +124,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from .. import estimates_store, examples, live_gains
 from .. import ros_bridge as bridge
 from ..core import supervisor as sv
+from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..settings import SettingsError
@@ -221,8 +223,7 @@ class ControllerNode(Node):
         self.rejects = RejectCounter(self.get_logger())
         fix_use_sim_time(self)
         self._odom = self._accel = self._joints = None          # (receive time [ns], value(s)..., stamp [ns])
-        self._setpoint_base = None                              # measured v or η at the first step
-        self._setpoint_overrides = {}                           # DOF index → set-point (core frame)
+        self.setpoints = HeldSetpoint(self.vehicle.n)           # topic set-points, held on the first measurement
         self._last_ref_stamp = {}
         self._last_lockstep_stamp = -1
         self._mode = sv.WAITING
@@ -357,12 +358,9 @@ class ControllerNode(Node):
             if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, msg.data):
                 return   # the same sample through the second subscription
             self._last_ref_stamp[topic] = (stamp, msg.data)
-            idx = self.vehicle.dof_names.index(spec.dof)
-            value = spec.to_core(msg.data)
-            if self._setpoint_overrides.get(idx) != value:
+            if self.setpoints.set(self.vehicle.dof_names.index(spec.dof), spec.to_core(msg.data)):
                 self.get_logger().info(f"{topic}: set-point {msg.data:g}",
                                        throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
-            self._setpoint_overrides[idx] = value
 
         return callback
 
@@ -372,13 +370,11 @@ class ControllerNode(Node):
                                     "subscription (expected; the volatile subscription receives it)")
         return callback
 
-    def setpoint(self) -> np.ndarray:
+    def setpoint(self, measured) -> np.ndarray:
+        """The set-point of this step; ``measured``: v (velocity mode) or η (position mode)."""
         if self.schedule is not None:
             return self.schedule(self.steps * self.ctrl.h)   # t_k = k h, as the offline runner computes it
-        sp = self._setpoint_base.copy()
-        for idx, value in self._setpoint_overrides.items():
-            sp[idx] = value
-        return sp
+        return self.setpoints.value(measured)
 
     # -- saved estimates ---------------------------------------------------------------------------
     def _load_state(self):
@@ -456,12 +452,11 @@ class ControllerNode(Node):
         """One control step on the newest measurements; publishes u_c and the estimates used."""
         eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2], self._accel[1])
         u = self._joints[1]
-        if self._setpoint_base is None:
-            self._setpoint_base = (v if self.settings.mode == "velocity" else eta).copy()
+        measured = v if self.settings.mode == "velocity" else eta
+        sp = self.setpoint(measured)
         if self.supervisor.begin_step():
-            self.ctrl.reset_reference(v if self.settings.mode == "velocity" else eta)
+            self.ctrl.reset_reference(measured)
         theta_hat, T_hat = self.ctrl.theta_hat.copy(), self.ctrl.T_hat.copy()
-        sp = self.setpoint()
         try:
             out = self.ctrl.step(eta, v, v_dot, u, sp)
         except (ValueError, ArithmeticError) as exc:
