@@ -12,14 +12,16 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # One entry per line: 'command = module:function'. `ros2 run marine_adaptive_control <command>`
 # runs <prefix>/lib/marine_adaptive_control/<command> (see setup.cfg).
 CONSOLE_SCRIPTS = [
-    'reproduce = marine_adaptive_control.reproduce:main',
+    'reproduce = marine_adaptive_control.cli.reproduce:main',
     'simulator = marine_adaptive_control.nodes.simulator:main',
     'controller = marine_adaptive_control.nodes.controller:main',
     'reference_publisher = marine_adaptive_control.nodes.reference_publisher:main',
-    'run_examples = marine_adaptive_control.run_examples:main',
+    'run_examples = marine_adaptive_control.cli.run_examples:main',
     'recorder = marine_adaptive_control.nodes.recorder:main',
     'replay = marine_adaptive_control.nodes.replay:main',
     'recover = marine_adaptive_control.nodes.recover:main',
+    'campaign = marine_adaptive_control.cli.campaign:main',
+    'tune = marine_adaptive_control.cli.tune:main',
 ]
 
 
@@ -74,6 +76,8 @@ setup(
             'marine_adaptive_control.*',
             'marine_sim',
             'marine_sim.*',
+            'marine_vehicle_data',
+            'marine_vehicle_data.*',
         ],
         exclude=['test', 'test.*'],
     ),

@@ -1,8 +1,8 @@
 """Checking a (live) gain change against the sampled loop's stability bound, without building a controller.
 
 ``ros2 param set /controller gains.k_u "[20.0]"`` must be refused when the new gains would make the
-10 Hz loop unstable. :func:`check` builds only the :class:`~.core.laws.Gains` of the new settings (the
-list-length and sign rules of :func:`~.examples.make_controller`) and asks
+10 Hz loop unstable. :func:`check` resolves the new settings (:func:`~.vehicle_settings.resolve`:
+list lengths, gains, bounds) and asks
 :func:`~.core.stability.gain_violations` (docs/sampled_hold.md) for every reason they are not
 acceptable at the sample time h:
 
@@ -28,18 +28,14 @@ import numpy as np
 from .core.laws import Gains
 from .core.reference import ACCEL_BOUND_FACTOR_ZETA1
 from .core.stability import gain_violations, regressor_envelope
-from .core.vehicles import make_vehicle
-from .examples import _per, initial_estimates
 from .settings import RunSettings, SettingsError
+from .vehicle_settings import VehicleSettings, resolve
+from .vehicles import make_vehicle
 
 
-def controller_gains(settings: RunSettings) -> Gains:
-    """The :class:`Gains` the controller uses for ``settings`` (raises ValueError for bad ones)."""
-    veh = make_vehicle(settings.vehicle)
-    n, p, q = veh.n, veh.p, veh.regressor.q
-    g = settings.gains
-    return Gains.make(n, p, q, np.diag(_per(g.k, n, "gains.k")), np.diag(_per(g.k_u, p, "gains.k_u")),
-                      np.diag(_per(g.gamma, q, "gains.gamma")), _per(g.alpha, p, "gains.alpha"), g.lam)
+def controller_gains(settings) -> Gains:
+    """The :class:`Gains` the controller uses for ``settings`` (raises SettingsError for bad ones)."""
+    return resolve(settings).gains
 
 
 def _inertia(regressor, theta) -> np.ndarray:
@@ -49,49 +45,47 @@ def _inertia(regressor, theta) -> np.ndarray:
     return np.column_stack([regressor.phi(np.eye(n)[i], zero, zero, zero) @ theta for i in range(n)])
 
 
-def smallest_inertia(settings: RunSettings) -> np.ndarray:
+def smallest_inertia(settings) -> np.ndarray:
     """The inertia the bound assumes: M at the projection box's lower bounds θ_min (``adaptation.theta_min``).
 
     Where that M is not a finite, symmetric positive-definite matrix (a box corner that is no
     vehicle, e.g. an unbounded or negative coupling term of the 3-DOF vessel), M of the initial
     estimates θ̂₀ is used instead (the designer's nominal model).
     """
-    veh = make_vehicle(settings.vehicle)
-    q = veh.regressor.q
-    theta_min = np.asarray(_per(settings.adaptation.theta_min, q, "adaptation.theta_min"), float)
+    r = resolve(settings)
+    veh = make_vehicle(r.settings.vehicle)
+    theta_min = np.asarray(r.per["adaptation.theta_min"], float)
     if np.all(np.isfinite(theta_min)):
         M = _inertia(veh.regressor, theta_min)
         if np.allclose(M, M.T) and np.min(np.linalg.eigvalsh(0.5 * (M + M.T))) > 0:
             return M
-    init = initial_estimates(settings)
-    return _inertia(veh.regressor, np.array([init[k] for k in veh.parameter_names], float))
+    return _inertia(veh.regressor, np.array(r.initial_vectors()[0], float))
 
 
-def _envelope(settings: RunSettings, veh):
-    r = settings.reference
+def _envelope(res: VehicleSettings, veh):
+    r = res.settings.reference
     n = veh.n
-    rate = np.asarray(_per(r.rate_limit, n, "reference.rate_limit"), float)
+    rate = np.asarray(res.per["reference.rate_limit"], float)
     omega, zeta = np.broadcast_to(np.asarray(r.omega, float), (n,)), np.broadcast_to(np.asarray(r.zeta, float), (n,))
     accel = np.where(zeta == 1.0, ACCEL_BOUND_FACTOR_ZETA1, 1.0) * omega * rate    # ReferenceModel.bounds()
     try:
-        return regressor_envelope(veh.regressor, settings.mode, rate, accel, _per(r.lower, n, "reference.lower"),
-                                  _per(r.upper, n, "reference.upper"))
+        return regressor_envelope(veh.regressor, res.settings.mode, rate, accel, res.per["reference.lower"],
+                                  res.per["reference.upper"])
     except ValueError:
         return None          # no finite set-point range: no envelope (see the module docstring)
 
 
-def violations(settings: RunSettings, gains: Gains) -> list:
+def violations(settings, gains: Gains) -> list:
     """The stability bound's reasons against ``gains`` for ``settings`` (empty: acceptable)."""
-    veh = make_vehicle(settings.vehicle)
-    p = veh.p
-    a = settings.adaptation
-    envelope = _envelope(settings, veh)
-    kw = {"inertia_min": smallest_inertia(settings)}
+    res = resolve(settings)
+    veh = make_vehicle(res.settings.vehicle)
+    envelope = _envelope(res, veh)
+    kw = {"inertia_min": smallest_inertia(res)}
     if envelope is not None:
         kw["regressor_max"] = envelope
-    return gain_violations(gains, settings.sample_time, np.asarray(_per(a.T_min, p, "adaptation.T_min"), float),
-                           np.asarray(_per(a.T_max, p, "adaptation.T_max"), float),
-                           hold_correction=bool(settings.hold_compensation), **kw)
+    return gain_violations(gains, res.sample_time, np.asarray(res.per["adaptation.T_min"], float),
+                           np.asarray(res.per["adaptation.T_max"], float),
+                           hold_correction=bool(res.settings.hold_compensation), **kw)
 
 
 def check(settings: RunSettings, strict: bool = True) -> Gains:
@@ -105,6 +99,8 @@ def check(settings: RunSettings, strict: bool = True) -> Gains:
     """
     try:
         gains = controller_gains(settings)
+    except SettingsError:
+        raise
     except ValueError as exc:
         raise SettingsError(str(exc)) from None
     if strict:

@@ -42,9 +42,9 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from . import examples
-from .core.vehicles import make_vehicle
 from . import ros_bridge as bridge
 from .frames import VehicleFrames
+from .vehicles import make_vehicle
 from .mcap_io import McapIoError, ReadReport, decode, read_messages
 from .settings import RunSettings, SettingsError, from_mapping
 

@@ -260,7 +260,7 @@ class ControllerNode(Node):
 
     # -- parameters ---------------------------------------------------------------------------
     def _on_settings_change(self, settings, names):
-        self.ctrl.law.gains = live_gains.controller_gains(settings)   # only gains.* are live (checked)
+        self.ctrl.law.gains = self.params.resolved.gains   # only gains.* are live; resolved and checked
         self.settings = settings
         self.get_logger().info(f"applied {', '.join(names)}")
 

@@ -22,8 +22,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import Float64
 
 from .. import examples
-from ..core.vehicles import make_vehicle
 from ..ros_bridge import SETPOINT_TOPICS, served_setpoint_topics
+from ..vehicles import make_vehicle
 from ..ros_params import SettingsParameters, declare_extra
 from ._common import fix_use_sim_time, run_node
 

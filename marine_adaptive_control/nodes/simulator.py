@@ -60,9 +60,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from .. import examples
-from ..core.vehicles import make_vehicle
 from .. import ros_bridge as bridge
 from ..frames import VehicleFrames
+from ..vehicles import make_vehicle
 from ..ros_params import SettingsParameters, declare_extra
 from ._common import STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 

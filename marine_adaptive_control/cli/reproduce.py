@@ -12,8 +12,8 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
-from .settings import SettingsError, from_mapping, load_yaml, to_mapping
+from .. import __version__
+from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
 
 EXAMPLES = {
     "rov_speed": "Example 1: ROV surge speed, Theorem 1",
@@ -21,19 +21,6 @@ EXAMPLES = {
     "vessel_velocity": "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)",
     "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
 }
-
-
-def config_dir() -> Path:
-    """The package's ``config/``: the installed share directory, else the source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        d = Path(get_package_share_directory("marine_adaptive_control")) / "config"
-        if d.is_dir():
-            return d
-    except Exception:  # noqa: BLE001 - not installed through ament, or no ament_index_python
-        pass
-    return Path(__file__).resolve().parents[1] / "config"
 
 
 def _pairs(items, flag):
@@ -62,6 +49,10 @@ def _set_dotted(mapping, dotted, raw):
 
 
 def build_settings(args):
+    if getattr(args, "from_campaign", None) is not None:   # run K of a campaign, alone
+        from .campaign import reproduce_settings
+
+        return reproduce_settings(args.from_campaign, args.run), Path(args.from_campaign)
     path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
     settings = load_yaml(path)
     data = to_mapping(settings)
@@ -105,19 +96,34 @@ def main(argv=None):
     parser.add_argument("--rate", type=float, help="controller rate [Hz] (default 10)")
     parser.add_argument("--no-hold-compensation", action="store_true",
                         help="use the plain zero-order-hold law (shows the T̂ bias the correction removes)")
+    parser.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default="ideal",
+                        help="sensor profile (rates, noise, bias; docs/sensors.md); default: ideal (the paper)")
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="print only the summary path")
+    parser.add_argument("--from-campaign", metavar="DIR",
+                        help="re-run one run of the campaign in DIR alone (with --run K; its own settings)")
+    parser.add_argument("--run", type=int, metavar="K", help="run index for --from-campaign")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     args = parser.parse_args(argv)
+    if (args.from_campaign is None) != (args.run is None):
+        parser.error("--from-campaign DIR and --run K go together")
+    if args.from_campaign is not None:
+        given = [f for f, v in (("--config", args.config), ("--true", args.true), ("--initial", args.initial),
+                                ("--set", args.set), ("--duration", args.duration), ("--seed", args.seed),
+                                ("--rate", args.rate), ("--no-hold-compensation", args.no_hold_compensation)) if v]
+        if given:
+            parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
     try:
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
+    args.example = settings.example if args.from_campaign is not None else args.example
 
-    from .core.vehicles import make_vehicle
-    from .examples import summarize, true_values
+    from ..analysis import summarize
+    from ..assembly import true_values
+    from ..vehicles import make_vehicle
 
     out_dir = Path(args.out) / args.example
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -134,7 +140,7 @@ def main(argv=None):
             print(f"[reproduce]   adaptive run {pct:3d} %", flush=True)
 
     try:
-        summary, log, base_log = summarize(settings, progress=progress)
+        summary, log, base_log = summarize(settings, progress=progress, sensors=args.sensors)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2
@@ -147,7 +153,7 @@ def main(argv=None):
 
     veh = make_vehicle(settings.vehicle)
     if not args.no_plots:
-        from .plotting import plot_baseline, plot_estimates, plot_states
+        from ..plotting import plot_baseline, plot_estimates, plot_states
 
         names = list(veh.parameter_names) + list(veh.time_constant_names)
         figs = {
