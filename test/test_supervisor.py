@@ -175,3 +175,16 @@ def test_diagnostics_levels():
     assert sources[1:3] == (sv.LEVEL_ERROR, "more than one publisher on odom") and sources[3]["odom publishers"] == 2
     assert loop[1] == sv.LEVEL_ERROR
     assert s.diagnostics(0, sv.HOLD, {}, 7)[1][1] == sv.LEVEL_WARN
+
+
+def test_after_a_hold_the_law_command_returns_at_the_rate_limit():
+    s = make(rate=[1.0, 20.0])
+    s.begin_step()
+    s.record(s.shape([1.0, 1.0]))
+    assert np.array_equal(s.held(), [1.0, 1.0])
+    assert s.begin_step() is False                     # a hold does not restart the reference model
+    assert np.allclose(s.record(s.shape([1.5, 5.0])), [1.1, 3.0])
+    assert np.allclose(s.record(s.shape([1.5, 5.0])), [1.2, 5.0])
+    for _ in range(3):
+        s.record(s.shape([1.5, 5.0]))
+    assert np.allclose(s.shape([-2.0, 0.0]), [-2.0, 0.0])   # caught up: the law's command again

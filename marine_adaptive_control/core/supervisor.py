@@ -26,7 +26,8 @@ measurements, and shapes what is commanded around it:
 
 * **Return** (:meth:`Supervisor.begin_step`, :meth:`Supervisor.shape`): after a stale spell the
   reference model restarts from the measured state, and the command goes from the neutral one to the
-  law's no faster than the actuator rate limit (when one is set).
+  law's no faster than the actuator rate limit (when one is set); after a hold, from the held command
+  to the law's, at the same rate.
 
 Numpy only; the ROS node feeds it receive times and stamps in integer nanoseconds.
 """
@@ -221,9 +222,14 @@ class Supervisor:
         return self.record(np.zeros(self.config.p))
 
     def held(self) -> np.ndarray:
-        """The command to hold while the measurements pause (the last one; neutral if none yet)."""
+        """The command to hold while the measurements pause (the last one; neutral if none yet).
+
+        The law's first command after the pause is rate-limited from the held one (as after a stale
+        spell): the state moved on while the law stood still.
+        """
         if self.last_command is None:
             return self.neutral()
+        self._ramping = bool(np.all(np.isfinite(self.config.rate)))
         return self.last_command.copy()
 
     def begin_step(self) -> bool:

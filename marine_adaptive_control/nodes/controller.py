@@ -63,7 +63,8 @@ On each tick, by the age of the newest accepted message of each topic:
   simulator publications): the measurements have stopped moving, and stepping the law on them would
   only extrapolate (the reference model and the estimates would run on while the state stands
   still). The law is not stepped and the last command is held unchanged — the zero-order hold of the
-  actuator model (3) — counted as ``control: hold``;
+  actuator model (3) — counted as ``control: hold``; when they move again, the command goes from the
+  held one to the law's no faster than the actuator rate limit;
 * one older than ``measurement_timeout_s``: the neutral command (zeros); adaptation stops; the
   reference model restarts from the measured state once measurements are fresh again, and the
   command returns no faster than the actuator rate limit.
