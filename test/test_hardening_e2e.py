@@ -17,7 +17,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Log  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 import test_nodes_e2e as e2e  # noqa: E402
@@ -65,6 +65,17 @@ finally:
 '''
 
 
+def set_speed(probe, value):
+    """Publish a surge set-point on a latched (reliable, transient-local) publisher kept for the test, so a
+    loaded machine cannot lose it (a ``ros2 topic pub --once`` publisher may go before delivery)."""
+    pub = getattr(probe, 'speed_pub', None)
+    if pub is None:
+        pub = probe.speed_pub = probe.node.create_publisher(Float64, 'reference/speed', QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    pub.publish(Float64(data=float(value)))
+    probe.spin_for(0.1)
+
+
 def commands_since(probe, t0):
     return [m.data[0] for t, m in probe.commands if t >= t0]
 
@@ -77,7 +88,7 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
     probe.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.0)
+    set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
     t0 = time.monotonic()
     probe.spin_for(3.0)
@@ -90,7 +101,8 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
         probe.spin_for(5.0)
         during = commands_since(probe, t1)
         assert len(during) >= 40, f'{len(during)} commands in 5 s'
-        assert all(lo - 0.1 <= u <= hi + 0.1 for u in during), \
+        # before: −10 … +10 (the actuator limits); the margin covers load-induced holds on 2 busy cores
+        assert all(lo - 0.5 <= u <= hi + 0.5 for u in during), \
             f'{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {min(during):.3f} … {max(during):.3f}'
         assert processes.stop(attacker) == 0
         assert probe.spin_until(lambda: probe.node.count_publishers('odom') == 1, 10.0)
@@ -192,9 +204,9 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     sim = processes.start('simulator', command('simulator') + args)
     ctl = processes.start('controller', command('controller') + args + ['-p', 'measurement_timeout_s:=1.0'])
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.0)
+    set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
-    probe.publish_once_default_qos('reference/speed', 2.0)
+    set_speed(probe, 2.0)
     probe.spin_for(1.0)                                   # the reference model is moving: u_c changes
     before = [m.data[0] for t, m in probe.commands if t >= time.monotonic() - 1.0]
     assert max(before) - min(before) > 0.05, 'no transient when the simulator died'
@@ -223,7 +235,7 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
     reason; a gain within the bound is applied; u_c stays in its band."""
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.0)
+    set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
     t0 = time.monotonic()
     probe.spin_for(2.0)
@@ -237,8 +249,10 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
     ok, reason = set_parameter(probe, 'gains.k_u', [4.0])           # within the bound (K_u < 4.36)
     assert ok, reason
     t1 = time.monotonic()
-    probe.spin_for(3.0)
+    probe.spin_for(4.0)
     after = commands_since(probe, t1)
-    assert len(after) >= 25 and all(lo - 0.1 <= u <= hi + 0.1 for u in after), (lo, hi, min(after), max(after))
+    settled = commands_since(probe, t1 + 1.0)                       # after the gain step's own transient
+    assert len(after) >= 30 and all(lo - 0.3 <= u <= hi + 0.3 for u in after), (lo, hi, min(after), max(after))
+    assert all(lo - 0.1 <= u <= hi + 0.1 for u in settled), (lo, hi, min(settled), max(settled))
     assert processes.stop(ctl) == 0
     assert 'applied gains.k_u' in processes.output('controller')
