@@ -63,7 +63,7 @@ def true_tracking_error(vehicle, mode, log) -> np.ndarray:
     """
     if mode == "position":
         kin = vehicle.kinematics
-        return np.array([kin.position_error(e, d) for e, d in zip(log["eta"], log["x_d"])]).reshape(len(log), -1)
+        return np.array([kin.position_error(e, d) for e, d in zip(log["eta"], log["x_d"])]).reshape(len(log["eta"]), -1)
     return log["v"] - log["x_d"]
 
 
