@@ -30,8 +30,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from marine_adaptive_control.batch_runs import run_batch  # noqa: E402
 from marine_adaptive_control.campaign_space import make_definition, run_settings  # noqa: E402
 from marine_adaptive_control.examples import run  # noqa: E402
-from marine_adaptive_control.settings import config_dir  # noqa: E402
-from marine_adaptive_control.settings import load_yaml  # noqa: E402
+from marine_adaptive_control.settings import (
+    config_dir,  # noqa: E402
+    load_yaml,  # noqa: E402
+)
 
 CAMPAIGN_TARGET_S = 15.0
 BATCH_SPEEDUP_TARGET = 50.0

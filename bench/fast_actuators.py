@@ -16,8 +16,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from marine_adaptive_control.examples import run, summarize_log  # noqa: E402
-from marine_adaptive_control.settings import config_dir  # noqa: E402
-from marine_adaptive_control.settings import load_yaml  # noqa: E402
+from marine_adaptive_control.settings import (
+    config_dir,  # noqa: E402
+    load_yaml,  # noqa: E402
+)
 
 
 def main(argv=None):

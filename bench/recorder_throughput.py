@@ -74,8 +74,8 @@ def throughput(n, tmp):
 
 
 def recorder_share(seconds, tmp, domain_id):
-    from marine_adaptive_control.settings import config_dir
     from marine_adaptive_control.cli.run_examples import executable
+    from marine_adaptive_control.settings import config_dir
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     common = ["--ros-args", "--params-file", str(config_dir() / "rov_speed.yaml")]

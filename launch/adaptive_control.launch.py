@@ -32,7 +32,6 @@ with ``--params-file`` and ``-r __ns:=`` starts the same processes. Written for 
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
@@ -41,14 +40,16 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterFile, ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-PACKAGE = 'marine_adaptive_control'
-BOOL_CHOICES = ['true', 'false']
+from launch import LaunchDescription
+
+PACKAGE = "marine_adaptive_control"
+BOOL_CHOICES = ["true", "false"]
 
 
 def shipped_examples():
     """The names of the parameters files in the package share's config/ (``rov_speed``, ...)."""
-    config = os.path.join(get_package_share_directory(PACKAGE), 'config')
-    return sorted(name[:-len('.yaml')] for name in os.listdir(config) if name.endswith('.yaml'))
+    config = os.path.join(get_package_share_directory(PACKAGE), "config")
+    return sorted(name[:-len(".yaml")] for name in os.listdir(config) if name.endswith(".yaml"))
 
 
 def check_params_file(context):
@@ -56,60 +57,60 @@ def check_params_file(context):
 
     (Node only warns about a missing parameters file and would start the node without it.)
     """
-    path = LaunchConfiguration('params_file').perform(context)
+    path = LaunchConfiguration("params_file").perform(context)
     if not os.path.isfile(path):
-        example = LaunchConfiguration('example').perform(context)
-        raise RuntimeError(f'params_file {path!r} is not a file (example:={example})')
+        example = LaunchConfiguration("example").perform(context)
+        raise RuntimeError(f"params_file {path!r} is not a file (example:={example})")
     return []
 
 
 def generate_launch_description():
     examples = shipped_examples()
-    example = LaunchConfiguration('example')
-    use_sim_time = LaunchConfiguration('use_sim_time')
+    example = LaunchConfiguration("example")
+    use_sim_time = LaunchConfiguration("use_sim_time")
     sim_time = ParameterValue(use_sim_time, value_type=bool)
     # Jazzy's PathJoinSubstitution takes only strings and substitutions (no nested lists), so the
     # '.yaml' suffix is concatenated outside it: a list of substitutions is one string.
-    default_params = [PathJoinSubstitution([FindPackageShare(PACKAGE), 'config', example]), '.yaml']
-    params_file = ParameterFile(LaunchConfiguration('params_file'))
-    namespace = LaunchConfiguration('namespace')
+    default_params = [PathJoinSubstitution([FindPackageShare(PACKAGE), "config", example]), ".yaml"]
+    params_file = ParameterFile(LaunchConfiguration("params_file"))
+    namespace = LaunchConfiguration("namespace")
 
     simulator = Node(
-        package=PACKAGE, executable='simulator', namespace=namespace, output='screen',
-        parameters=[params_file, {'lockstep': sim_time, 'exit_when_done': sim_time}])
+        package=PACKAGE, executable="simulator", namespace=namespace, output="screen",
+        parameters=[params_file, {"lockstep": sim_time, "exit_when_done": sim_time}])
     return LaunchDescription([
-        DeclareLaunchArgument('example', default_value='rov_speed', choices=examples,
-                              description='the example: config/<example>.yaml of this package'),
-        DeclareLaunchArgument('params_file', default_value=default_params,
-                              description='ROS 2 parameters file for the nodes; default: the example\'s '
-                                          'config/<example>.yaml in the package share'),
-        DeclareLaunchArgument('namespace', default_value=example,
-                              description='namespace of the vehicle\'s nodes and topics; default: the example\'s name'),
-        DeclareLaunchArgument('use_sim_time', default_value='false', choices=BOOL_CHOICES,
-                              description='true: simulated time (the simulator steps in lockstep with the '
-                                          'controller and publishes /clock; the launch ends after duration_s)'),
-        DeclareLaunchArgument('reference', default_value='false', choices=BOOL_CHOICES,
-                              description='true: also start reference_publisher (the config\'s set-point schedule)'),
-        DeclareLaunchArgument('setpoint_source', default_value='topics', choices=['topics', 'schedule'],
-                              description='topics: set-points from the reference topics; schedule: the '
-                                          'controller runs the config\'s schedule itself (all DOFs)'),
-        DeclareLaunchArgument('controller_wait_subscribers', default_value='0',
-                              description='simulated time: the controller holds its first command until this '
-                                          'many subscribers of estimates are matched'),
+        DeclareLaunchArgument("example", default_value="rov_speed", choices=examples,
+                              description="the example: config/<example>.yaml of this package"),
+        DeclareLaunchArgument("params_file", default_value=default_params,
+                              description="ROS 2 parameters file for the nodes; default: the example's "
+                                          "config/<example>.yaml in the package share"),
+        DeclareLaunchArgument("namespace", default_value=example,
+                              description="namespace of the vehicle's nodes and topics; default: the example's name"),
+        DeclareLaunchArgument("use_sim_time", default_value="false", choices=BOOL_CHOICES,
+                              description="true: simulated time (the simulator steps in lockstep with the "
+                                          "controller and publishes /clock; the launch ends after duration_s)"),
+        DeclareLaunchArgument("reference", default_value="false", choices=BOOL_CHOICES,
+                              description="true: also start reference_publisher (the config's set-point schedule)"),
+        DeclareLaunchArgument("setpoint_source", default_value="topics", choices=["topics", "schedule"],
+                              description="topics: set-points from the reference topics; schedule: the "
+                                          "controller runs the config's schedule itself (all DOFs)"),
+        DeclareLaunchArgument("controller_wait_subscribers", default_value="0",
+                              description="simulated time: the controller holds its first command until this "
+                                          "many subscribers of estimates are matched"),
         OpaqueFunction(function=check_params_file),
         simulator,
-        Node(package=PACKAGE, executable='controller', namespace=namespace, output='screen',
+        Node(package=PACKAGE, executable="controller", namespace=namespace, output="screen",
              parameters=[params_file, {
-                 'use_sim_time': sim_time, 'lockstep': sim_time,
-                 'setpoint_source': LaunchConfiguration('setpoint_source'),
-                 'lockstep_wait_subscribers': ParameterValue(LaunchConfiguration('controller_wait_subscribers'),
+                 "use_sim_time": sim_time, "lockstep": sim_time,
+                 "setpoint_source": LaunchConfiguration("setpoint_source"),
+                 "lockstep_wait_subscribers": ParameterValue(LaunchConfiguration("controller_wait_subscribers"),
                                                              value_type=int)}]),
-        Node(package=PACKAGE, executable='reference_publisher', namespace=namespace, output='screen',
-             parameters=[params_file, {'use_sim_time': sim_time}],
-             condition=IfCondition(LaunchConfiguration('reference'))),
+        Node(package=PACKAGE, executable="reference_publisher", namespace=namespace, output="screen",
+             parameters=[params_file, {"use_sim_time": sim_time}],
+             condition=IfCondition(LaunchConfiguration("reference"))),
         # Simulated time: the simulator exits once duration_s is simulated; end the run with it.
         RegisterEventHandler(
             OnProcessExit(target_action=simulator,
-                          on_exit=[Shutdown(reason='the simulated run is complete (duration_s)')]),
+                          on_exit=[Shutdown(reason="the simulated run is complete (duration_s)")]),
             condition=IfCondition(use_sim_time)),
     ])

@@ -10,29 +10,30 @@ simulated-time vehicles would both drive the global ``/clock``). Argument: ``ref
 also starts each example's ``reference_publisher`` playing its set-point schedule; default false).
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, GroupAction, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.substitutions import FindPackageShare
 
-PACKAGE = 'marine_adaptive_control'
+from launch import LaunchDescription
+
+PACKAGE = "marine_adaptive_control"
 #: (example = config/<example>.yaml, namespace)
-EXAMPLES = (('rov_speed', 'rov'), ('ship_heading', 'ship'))
+EXAMPLES = (("rov_speed", "rov"), ("ship_heading", "ship"))
 
 
 def generate_launch_description():
-    one = PathJoinSubstitution([FindPackageShare(PACKAGE), 'launch', 'adaptive_control.launch.py'])
+    one = PathJoinSubstitution([FindPackageShare(PACKAGE), "launch", "adaptive_control.launch.py"])
     # Jazzy's IncludeLaunchDescription sets its arguments in the including scope: each include is
     # wrapped in a scoped GroupAction so one example's arguments do not leak into the next.
     return LaunchDescription([
-        DeclareLaunchArgument('reference', default_value='false', choices=['true', 'false'],
-                              description='true: also start each example\'s reference_publisher '
-                                          '(its set-point schedule)'),
+        DeclareLaunchArgument("reference", default_value="false", choices=["true", "false"],
+                              description="true: also start each example's reference_publisher "
+                                          "(its set-point schedule)"),
     ] + [
         GroupAction([IncludeLaunchDescription(
             PythonLaunchDescriptionSource(one),
-            launch_arguments={'example': example, 'namespace': ns, 'use_sim_time': 'false',
-                              'reference': LaunchConfiguration('reference')}.items())])
+            launch_arguments={"example": example, "namespace": ns, "use_sim_time": "false",
+                              "reference": LaunchConfiguration("reference")}.items())])
         for example, ns in EXAMPLES
     ])

@@ -18,7 +18,6 @@ import datetime
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, GroupAction, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
@@ -26,55 +25,57 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterFile, ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
-PACKAGE = 'marine_adaptive_control'
+from launch import LaunchDescription
+
+PACKAGE = "marine_adaptive_control"
 #: Launch arguments passed on to adaptive_control.launch.py unchanged (declared there, with their descriptions).
-VEHICLE_ARGUMENTS = ('example', 'params_file', 'namespace', 'use_sim_time', 'setpoint_source')
+VEHICLE_ARGUMENTS = ("example", "params_file", "namespace", "use_sim_time", "setpoint_source")
 
 
 def shipped_examples():
     """The names of the parameters files in the package share's config/ (``rov_speed``, ...)."""
-    config = os.path.join(get_package_share_directory(PACKAGE), 'config')
-    return sorted(name[:-len('.yaml')] for name in os.listdir(config) if name.endswith('.yaml'))
+    config = os.path.join(get_package_share_directory(PACKAGE), "config")
+    return sorted(name[:-len(".yaml")] for name in os.listdir(config) if name.endswith(".yaml"))
 
 
 def generate_launch_description():
-    stamp = datetime.datetime.now(datetime.timezone.utc).strftime('%Y%m%d_%H%M%S')
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%d_%H%M%S")
     share = FindPackageShare(PACKAGE)
-    example = LaunchConfiguration('example')
-    use_sim_time = ParameterValue(LaunchConfiguration('use_sim_time'), value_type=bool)
+    example = LaunchConfiguration("example")
+    use_sim_time = ParameterValue(LaunchConfiguration("use_sim_time"), value_type=bool)
     # Declared here too, so that --show-args lists them and the recorder can use them; the include
     # declares them again with the same defaults (the values set here win).
     arguments = [
-        DeclareLaunchArgument('example', default_value='rov_speed', choices=shipped_examples(),
-                              description='the example: config/<example>.yaml of this package'),
-        DeclareLaunchArgument('params_file', default_value=[PathJoinSubstitution([share, 'config', example]), '.yaml'],
-                              description='ROS 2 parameters file for the nodes; default: the example\'s '
-                                          'config/<example>.yaml in the package share'),
-        DeclareLaunchArgument('namespace', default_value=example,
-                              description='namespace of the vehicle\'s nodes and topics; default: the example\'s name'),
-        DeclareLaunchArgument('use_sim_time', default_value='false', choices=['true', 'false'],
-                              description='true: simulated time (lockstep; the launch ends after duration_s '
-                                          'with a finished file)'),
-        DeclareLaunchArgument('reference', default_value='true', choices=['true', 'false'],
-                              description='true: also start reference_publisher (the config\'s set-point schedule)'),
-        DeclareLaunchArgument('setpoint_source', default_value='topics', choices=['topics', 'schedule'],
-                              description='topics: set-points from the reference topics; schedule: the '
-                                          'controller runs the config\'s schedule itself (all DOFs)'),
-        DeclareLaunchArgument('output', default_value=[example, f'_{stamp}.mcap'],
-                              description='MCAP file to write (relative: to the directory the launch was '
-                                          'started from); default <example>_<UTC time>.mcap'),
+        DeclareLaunchArgument("example", default_value="rov_speed", choices=shipped_examples(),
+                              description="the example: config/<example>.yaml of this package"),
+        DeclareLaunchArgument("params_file", default_value=[PathJoinSubstitution([share, "config", example]), ".yaml"],
+                              description="ROS 2 parameters file for the nodes; default: the example's "
+                                          "config/<example>.yaml in the package share"),
+        DeclareLaunchArgument("namespace", default_value=example,
+                              description="namespace of the vehicle's nodes and topics; default: the example's name"),
+        DeclareLaunchArgument("use_sim_time", default_value="false", choices=["true", "false"],
+                              description="true: simulated time (lockstep; the launch ends after duration_s "
+                                          "with a finished file)"),
+        DeclareLaunchArgument("reference", default_value="true", choices=["true", "false"],
+                              description="true: also start reference_publisher (the config's set-point schedule)"),
+        DeclareLaunchArgument("setpoint_source", default_value="topics", choices=["topics", "schedule"],
+                              description="topics: set-points from the reference topics; schedule: the "
+                                          "controller runs the config's schedule itself (all DOFs)"),
+        DeclareLaunchArgument("output", default_value=[example, f"_{stamp}.mcap"],
+                              description="MCAP file to write (relative: to the directory the launch was "
+                                          "started from); default <example>_<UTC time>.mcap"),
     ]
-    vehicle = PathJoinSubstitution([share, 'launch', 'adaptive_control.launch.py'])
-    passed = {name: LaunchConfiguration(name) for name in VEHICLE_ARGUMENTS + ('reference',)}
-    passed['controller_wait_subscribers'] = '1'    # lockstep: the first command waits for the recorder
+    vehicle = PathJoinSubstitution([share, "launch", "adaptive_control.launch.py"])
+    passed = {name: LaunchConfiguration(name) for name in VEHICLE_ARGUMENTS + ("reference",)}
+    passed["controller_wait_subscribers"] = "1"    # lockstep: the first command waits for the recorder
     return LaunchDescription(arguments + [
-        Node(package=PACKAGE, executable='recorder', namespace=LaunchConfiguration('namespace'), output='screen',
-             parameters=[ParameterFile(LaunchConfiguration('params_file')), {
-                 'output': LaunchConfiguration('output'),
-                 'config_file': LaunchConfiguration('params_file'),
-                 'use_sim_time': use_sim_time,
-                 'lockstep': use_sim_time,
-                 'setpoint_source': LaunchConfiguration('setpoint_source'),
+        Node(package=PACKAGE, executable="recorder", namespace=LaunchConfiguration("namespace"), output="screen",
+             parameters=[ParameterFile(LaunchConfiguration("params_file")), {
+                 "output": LaunchConfiguration("output"),
+                 "config_file": LaunchConfiguration("params_file"),
+                 "use_sim_time": use_sim_time,
+                 "lockstep": use_sim_time,
+                 "setpoint_source": LaunchConfiguration("setpoint_source"),
              }]),
         GroupAction([IncludeLaunchDescription(PythonLaunchDescriptionSource(vehicle),
                                               launch_arguments=passed.items())]),

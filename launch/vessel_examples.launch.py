@@ -15,31 +15,32 @@ set-point; ``setpoint_source:=schedule`` gives it the config's full schedule. On
 ``ros2 launch marine_adaptive_control adaptive_control.launch.py example:=vessel_position``.
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, GroupAction, IncludeLaunchDescription
 from launch.launch_description_sources import PythonLaunchDescriptionSource
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.substitutions import FindPackageShare
 
-PACKAGE = 'marine_adaptive_control'
+from launch import LaunchDescription
+
+PACKAGE = "marine_adaptive_control"
 #: (example = config/<example>.yaml, namespace)
-EXAMPLES = (('vessel_velocity', 'vessel_velocity'), ('vessel_position', 'vessel_position'))
+EXAMPLES = (("vessel_velocity", "vessel_velocity"), ("vessel_position", "vessel_position"))
 
 
 def generate_launch_description():
-    one = PathJoinSubstitution([FindPackageShare(PACKAGE), 'launch', 'adaptive_control.launch.py'])
+    one = PathJoinSubstitution([FindPackageShare(PACKAGE), "launch", "adaptive_control.launch.py"])
     return LaunchDescription([
-        DeclareLaunchArgument('reference', default_value='false', choices=['true', 'false'],
-                              description='true: also start each example\'s reference_publisher '
-                                          '(its set-point schedule)'),
-        DeclareLaunchArgument('setpoint_source', default_value='topics', choices=['topics', 'schedule'],
-                              description='topics: set-points from the reference topics; schedule: each '
-                                          'controller runs its config\'s schedule itself (all DOFs)'),
+        DeclareLaunchArgument("reference", default_value="false", choices=["true", "false"],
+                              description="true: also start each example's reference_publisher "
+                                          "(its set-point schedule)"),
+        DeclareLaunchArgument("setpoint_source", default_value="topics", choices=["topics", "schedule"],
+                              description="topics: set-points from the reference topics; schedule: each "
+                                          "controller runs its config's schedule itself (all DOFs)"),
     ] + [
         GroupAction([IncludeLaunchDescription(
             PythonLaunchDescriptionSource(one),
-            launch_arguments={'example': example, 'namespace': ns, 'use_sim_time': 'false',
-                              'reference': LaunchConfiguration('reference'),
-                              'setpoint_source': LaunchConfiguration('setpoint_source')}.items())])
+            launch_arguments={"example": example, "namespace": ns, "use_sim_time": "false",
+                              "reference": LaunchConfiguration("reference"),
+                              "setpoint_source": LaunchConfiguration("setpoint_source")}.items())])
         for example, ns in EXAMPLES
     ])

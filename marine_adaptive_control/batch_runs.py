@@ -15,12 +15,12 @@ import numpy as np
 
 from marine_sim.models.batch_plants import BatchScalarPlant
 
-from .core.batch import BATCH_VEHICLES, BatchController, simulate_batch
-from .core.errors import GainError
-from .vehicles import make_vehicle
 from .analysis import TOLERANCES
 from .assembly import initial_estimates, make_controller, make_plant, make_schedule, true_values
+from .core.batch import BATCH_VEHICLES, BatchController, simulate_batch
+from .core.errors import GainError
 from .settings import SettingsError
+from .vehicles import make_vehicle
 
 
 def check_batchable(settings) -> None:

@@ -6,8 +6,15 @@ and :mod:`.analysis` (convergence summaries, baseline comparison, drift experime
 resolved per vehicle by :mod:`.vehicle_settings`. New code imports those modules directly.
 """
 
-from .analysis import (TOLERANCES, drift_run, reference_bounds, summarize, summarize_log,  # noqa: F401
-                       true_tracking_error)
-from .assembly import (actuator_limits, initial_estimates, make_controller, make_plant,  # noqa: F401
-                       make_schedule, make_sensors, run, true_values)
+from .analysis import TOLERANCES, drift_run, reference_bounds, summarize, summarize_log, true_tracking_error  # noqa: F401
+from .assembly import (  # noqa: F401
+                       actuator_limits,
+                       initial_estimates,
+                       make_controller,
+                       make_plant,
+                       make_schedule,
+                       make_sensors,
+                       run,
+                       true_values,
+)
 from .vehicle_settings import resolve  # noqa: F401

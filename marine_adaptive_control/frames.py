@@ -234,7 +234,7 @@ class VehicleFrames:
     """
 
     def __init__(self, vehicle: str):
-        from .vehicles import get   # the registry imports this module for the embeddings
+        from .vehicles import get  # the registry imports this module for the embeddings
 
         self.vehicle = vehicle
         self.embedding = get(vehicle).embedding

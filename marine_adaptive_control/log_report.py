@@ -44,11 +44,16 @@ import numpy as np
 from . import examples
 from . import ros_bridge as bridge
 from .frames import VehicleFrames
-from .vehicles import make_vehicle
 from .mcap_io import (
-    TOOL_MEMORY_LIMIT_BYTES, McapIoError, McapLimitError, ReadReport, decode, read_messages,
+    TOOL_MEMORY_LIMIT_BYTES,
+    McapIoError,
+    McapLimitError,
+    ReadReport,
+    decode,
+    read_messages,
 )
 from .settings import RunSettings, SettingsError, from_mapping
+from .vehicles import make_vehicle
 
 RUN_METADATA_NAME = "marine_adaptive_control.run"
 #: Set-point topics (the controller's table: :data:`~.ros_bridge.SETPOINT_TOPICS`).

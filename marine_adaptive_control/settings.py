@@ -70,7 +70,8 @@ class ReferenceSettings:
 @dataclass(frozen=True)
 class LimitSettings:
     """Actuator magnitude and rate limits (one value, or one per actuator); the simulator enforces them
-    physically and the controller clips its command to them (``core/protection.py``)."""
+    physically and the controller clips its command to them (``core/protection.py``).
+    """
 
     u_min: tuple = _l([-math.inf], "actuator command lower limit", "actuator units")
     u_max: tuple = _l([math.inf], "actuator command upper limit", "actuator units")
@@ -267,7 +268,8 @@ def to_mapping(settings) -> dict:
 
 def config_dir() -> Path:
     """The package's ``config/`` (the shipped parameter files): the colcon share directory, else the
-    pip-installed package's copy, else the source tree's (:func:`.package_data.data_dir`)."""
+    pip-installed package's copy, else the source tree's (:func:`.package_data.data_dir`).
+    """
     return data_dir("config")
 
 

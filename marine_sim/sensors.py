@@ -198,14 +198,16 @@ class SensorSuite:
 
     def _window(self, ch, t) -> range:
         """Indices of the samples a reader at t averages: those arrived in (t − average_s, t], at least
-        the newest."""
+        the newest.
+        """
         hi = ch.index_at(t)
         lo = ch.index_at(t - self.average_s) + 1 if self.average_s > 0 and t - self.average_s >= ch.delay_s else hi
         return range(min(lo, hi), hi + 1)
 
     def ages(self, t: float) -> dict:
         """Quantity → age [s] at time t of the sample a reader sees (t − its sampling instant; 0 when
-        sampled on read). A consumer aligns the held samples to t with it (delay and hold)."""
+        sampled on read). A consumer aligns the held samples to t with it (delay and hold).
+        """
         out = {}
         for q, ch in self.channels.items():
             if ch.rate_hz is None:

@@ -25,46 +25,46 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
-DDS_GROUP = 'ros_dds'
+DDS_GROUP = "ros_dds"
 #: Modules whose ROS node processes run in wall-clock time and are checked for rates, latencies or loss windows
 #: (besides those using ``ros_processes.Processes``). Lockstep-only DDS tests (test_main_job,
 #: test_vehicle_registry) are not timing-sensitive: they run beside the others, at the lowered priority.
-DDS_MODULES = frozenset({'test_nodes_e2e', 'test_recorder_replay', 'test_launch'})
+DDS_MODULES = frozenset({"test_nodes_e2e", "test_recorder_replay", "test_launch"})
 #: Slow modules of independent tests, slowest first (Hypothesis 10,000-case properties, long closed loops).
-SPREAD_MODULES = ('test_properties', 'test_node_properties', 'test_drift', 'test_lyapunov', 'test_closed_loop',
-                  'test_reproduce_cli')
+SPREAD_MODULES = ("test_properties", "test_node_properties", "test_drift", "test_lyapunov", "test_closed_loop",
+                  "test_reproduce_cli")
 #: How much a worker lowers its priority (``os.nice``) once it runs CPU-bound (non-DDS) tests.
 CPU_WORKER_NICENESS = 5
 _niced = False
 
 
-@pytest.fixture(scope='session')
+@pytest.fixture(scope="session")
 def repo_root() -> Path:
     """The repository root, which is also the ament_python package's source directory."""
     return REPO_ROOT
 
 
 def _uses_dds(module) -> bool:
-    name = module.__name__.rpartition('.')[2]
-    processes = getattr(module, 'Processes', None)
-    return name in DDS_MODULES or getattr(processes, '__module__', None) == 'ros_processes'
+    name = module.__name__.rpartition(".")[2]
+    processes = getattr(module, "Processes", None)
+    return name in DDS_MODULES or getattr(processes, "__module__", None) == "ros_processes"
 
 
 def pytest_collection_modifyitems(config, items):
     """Under pytest-xdist: group the tests (see the module docstring) and queue the longest work first."""
-    if not os.environ.get('PYTEST_XDIST_WORKER'):
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
         return
     rank = {}
     for item in items:
-        module = getattr(item, 'module', None)
-        name = module.__name__.rpartition('.')[2] if module is not None else item.nodeid.partition('::')[0]
+        module = getattr(item, "module", None)
+        name = module.__name__.rpartition(".")[2] if module is not None else item.nodeid.partition("::")[0]
         if module is not None and _uses_dds(module):
             group, rank[item.nodeid] = DDS_GROUP, 0
         elif name in SPREAD_MODULES:
             group, rank[item.nodeid] = None, 1 + SPREAD_MODULES.index(name)   # no group: one test, one unit
         else:
             group, rank[item.nodeid] = name, 1 + len(SPREAD_MODULES)
-        if group is not None and item.get_closest_marker('xdist_group') is None:
+        if group is not None and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(group))
     items.sort(key=lambda item: rank[item.nodeid])   # stable: each module keeps its own order
 
@@ -78,9 +78,9 @@ def _cpu_bound_tests_yield_to_dds(request):
     raise it again).
     """
     global _niced
-    marker = request.node.get_closest_marker('xdist_group')
-    in_dds = marker is not None and (marker.args[:1] == (DDS_GROUP,) or marker.kwargs.get('name') == DDS_GROUP)
-    if os.environ.get('PYTEST_XDIST_WORKER') and not in_dds and not _niced:
+    marker = request.node.get_closest_marker("xdist_group")
+    in_dds = marker is not None and (marker.args[:1] == (DDS_GROUP,) or marker.kwargs.get("name") == DDS_GROUP)
+    if os.environ.get("PYTEST_XDIST_WORKER") and not in_dds and not _niced:
         _niced = True
         try:
             os.nice(CPU_WORKER_NICENESS)

@@ -16,22 +16,29 @@ import zlib
 from functools import lru_cache
 
 import zstandard
-from mcap.records import (
-    Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Schema, Statistics,
-)
 from mcap.data_stream import RecordBuilder
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Schema,
+    Statistics,
+)
 
 GIB = 1 << 30
 MESSAGE_BYTES = 1 << 20            # one message record, header included
-MAGIC = b'\x89MCAP0\r\n'
+MAGIC = b"\x89MCAP0\r\n"
 SCHEMA_ID, CHANNEL_ID = 1, 1
-TOPIC = '/bomb'
+TOPIC = "/bomb"
 
 
 def _message_record(seq: int) -> bytes:
     body_len = MESSAGE_BYTES - 9
-    head = struct.pack('<BQHIQQ', 0x05, body_len, CHANNEL_ID, seq, 10**9 + seq, 10**9 + seq)
-    cdr = b'\x00\x01\x00\x00' + struct.pack('<d', 1.0)
+    head = struct.pack("<BQHIQQ", 0x05, body_len, CHANNEL_ID, seq, 10**9 + seq, 10**9 + seq)
+    cdr = b"\x00\x01\x00\x00" + struct.pack("<d", 1.0)
     return head + cdr + bytes(body_len - 22 - len(cdr))
 
 
@@ -39,7 +46,7 @@ def _message_record(seq: int) -> bytes:
 def compressed_chunk_data(expanded: int = GIB) -> tuple:
     """``(zstd bytes, crc32 of the expansion)``: ``expanded // MESSAGE_BYTES`` message records."""
     if expanded % MESSAGE_BYTES:
-        raise ValueError('expanded must be a multiple of 1 MiB')
+        raise ValueError("expanded must be a multiple of 1 MiB")
     cobj = zstandard.ZstdCompressor(level=3, write_content_size=False).compressobj()
     out, crc = [], 0
     for seq in range(expanded // MESSAGE_BYTES):
@@ -47,7 +54,7 @@ def compressed_chunk_data(expanded: int = GIB) -> tuple:
         crc = zlib.crc32(record, crc)
         out.append(cobj.compress(record))
     out.append(cobj.flush())
-    return b''.join(out), crc
+    return b"".join(out), crc
 
 
 def _record(rec) -> bytes:
@@ -65,30 +72,30 @@ def write_bomb(path, *, n_chunks: int = 1, expanded: int = GIB, declared: int = 
     data, crc = compressed_chunk_data(expanded)
     size = expanded if declared is None else declared
     n_msgs = expanded // MESSAGE_BYTES
-    parts = [MAGIC, _record(Header(profile='ros2', library='bomb'))]
-    schema = Schema(id=SCHEMA_ID, name='std_msgs/msg/Float64', encoding='ros2msg',
-                    data=b'float64 data\n')
-    channel = Channel(id=CHANNEL_ID, topic=TOPIC, message_encoding='cdr', schema_id=SCHEMA_ID,
+    parts = [MAGIC, _record(Header(profile="ros2", library="bomb"))]
+    schema = Schema(id=SCHEMA_ID, name="std_msgs/msg/Float64", encoding="ros2msg",
+                    data=b"float64 data\n")
+    channel = Channel(id=CHANNEL_ID, topic=TOPIC, message_encoding="cdr", schema_id=SCHEMA_ID,
                       metadata={})
     parts += [_record(schema), _record(channel)]
     indexes = []
     for _ in range(n_chunks):
         offset = sum(map(len, parts))
-        chunk = _record(Chunk(compression='zstd', data=data, message_start_time=10**9,
+        chunk = _record(Chunk(compression="zstd", data=data, message_start_time=10**9,
                               message_end_time=10**9 + n_msgs - 1, uncompressed_crc=crc,
                               uncompressed_size=size))
         parts.append(chunk)
         indexes.append(ChunkIndex(
             message_start_time=10**9, message_end_time=10**9 + n_msgs - 1,
             chunk_start_offset=offset, chunk_length=len(chunk), message_index_offsets={},
-            message_index_length=0, compression='zstd', compressed_size=len(data),
+            message_index_length=0, compression="zstd", compressed_size=len(data),
             uncompressed_size=size))
     if not finished:
-        blob = b''.join(parts)
-        with open(path, 'wb') as f:
+        blob = b"".join(parts)
+        with open(path, "wb") as f:
             f.write(blob)
         return len(blob)
-    data_crc = zlib.crc32(b''.join(parts))
+    data_crc = zlib.crc32(b"".join(parts))
     parts.append(_record(DataEnd(data_section_crc=data_crc)))
     summary_start = sum(map(len, parts))
     summary = [_record(schema), _record(channel), _record(Statistics(
@@ -96,12 +103,12 @@ def write_bomb(path, *, n_chunks: int = 1, expanded: int = GIB, declared: int = 
         metadata_count=0, chunk_count=n_chunks, message_start_time=10**9,
         message_end_time=10**9 + n_msgs - 1, channel_message_counts={CHANNEL_ID: n_msgs * n_chunks}))]
     summary += [_record(i) for i in indexes]
-    section = b''.join(summary)
-    footer_head = struct.pack('<BQQQ', 0x02, 20, summary_start, 0)
+    section = b"".join(summary)
+    footer_head = struct.pack("<BQQQ", 0x02, 20, summary_start, 0)
     summary_crc = zlib.crc32(footer_head, zlib.crc32(section))
     parts += [section, _record(Footer(summary_start=summary_start, summary_offset_start=0,
                                       summary_crc=summary_crc)), MAGIC]
-    blob = b''.join(parts)
-    with open(path, 'wb') as f:
+    blob = b"".join(parts)
+    with open(path, "wb") as f:
         f.write(blob)
     return len(blob)

@@ -13,12 +13,12 @@ from pathlib import Path
 
 #: Largest ROS_DOMAIN_ID used (ids above 101 clash with the ephemeral port range on Linux).
 MAX_DOMAIN_ID = 101
-_WORKER = os.environ.get('PYTEST_XDIST_WORKER', '')          # 'gw0', 'gw1', ... under pytest-xdist
-_WORKER_INDEX = int(_WORKER[2:]) if _WORKER.startswith('gw') and _WORKER[2:].isdigit() else 0
-_WORKER_COUNT = max(1, int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1') or 1))
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")          # 'gw0', 'gw1', ... under pytest-xdist
+_WORKER_INDEX = int(_WORKER[2:]) if _WORKER.startswith("gw") and _WORKER[2:].isdigit() else 0
+_WORKER_COUNT = max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1))
 # The same for all workers of one run (xdist's run id), different from run to run (or from process to
 # process without xdist): other test runs on the same machine most likely use other domains.
-_RUN_SALT = int(hashlib.sha256((os.environ.get('PYTEST_XDIST_TESTRUNUID') or str(os.getpid())).encode())
+_RUN_SALT = int(hashlib.sha256((os.environ.get("PYTEST_XDIST_TESTRUNUID") or str(os.getpid())).encode())
                 .hexdigest(), 16)
 _domain_counter = itertools.count()
 
@@ -32,7 +32,7 @@ def new_domain_id():
     """
     slots = MAX_DOMAIN_ID // _WORKER_COUNT
     if slots < 1:
-        raise RuntimeError(f'{_WORKER_COUNT} xdist workers: more than {MAX_DOMAIN_ID}, too many for ROS domains')
+        raise RuntimeError(f"{_WORKER_COUNT} xdist workers: more than {MAX_DOMAIN_ID}, too many for ROS domains")
     return 1 + _WORKER_INDEX + _WORKER_COUNT * ((_RUN_SALT + next(_domain_counter)) % slots)
 
 
@@ -44,7 +44,7 @@ class Processes:
         self.stop_timeout = stop_timeout
 
     def start(self, name, cmd, **popen_kwargs):
-        log = open(self.logdir / f'{name}.log', 'wb')
+        log = open(self.logdir / f"{name}.log", "wb")
         proc = subprocess.Popen(cmd, env=self.env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
                                 **popen_kwargs)
         self.procs.append((name, proc, log))
@@ -65,7 +65,7 @@ class Processes:
         return proc.returncode
 
     def output(self, name):
-        return (self.logdir / f'{name}.log').read_text(errors='replace')
+        return (self.logdir / f"{name}.log").read_text(errors="replace")
 
     def stop_all(self):
         for name, proc, log in self.procs:

@@ -18,8 +18,7 @@ from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.core.kinematics import wrap_angle
 from marine_adaptive_control.core.runner import rms, settling_time
 from marine_adaptive_control.examples import make_plant, run, summarize_log, true_values
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import SettingsError, load_yaml
+from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 from marine_sim.models.batch_plants import BatchScalarPlant
 
 NAMES = {"rov_speed": ["m", "d0", "T"], "ship_heading": ["m", "d", "T"]}
@@ -31,7 +30,7 @@ def base(example, duration):
 
 
 def random_runs(example, n, duration, seed, vary_gains=False):
-    """n settings with log-uniform true values in [0.5, 2] x default and starts in [0.25, 4] x truth."""
+    """N settings with log-uniform true values in [0.5, 2] x default and starts in [0.25, 4] x truth."""
     rng = np.random.default_rng(seed)
     b = base(example, duration)
     out = []
@@ -139,7 +138,8 @@ def test_noisy_runs_get_the_noise_they_get_alone(example):
 
 def test_saturating_runs_freeze_adaptation_as_alone():
     """Tight actuator limits: the command is clipped and adaptation frozen in the same samples; the
-    saturated-sample fraction and the time on a projection bound are those of the run alone."""
+    saturated-sample fraction and the time on a projection bound are those of the run alone.
+    """
     u_max, rate = 1.5, 1.0
     settings = []
     for s in random_runs("rov_speed", 3, 40.0, seed=11):

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.examples import run, summarize, summarize_log
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
+from marine_adaptive_control.settings import config_dir, load_yaml
 
 
 def settings(example, **changes):

@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control import examples
+from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
 from marine_sim.sensors import TYPICAL
 
 CASES = {

@@ -7,8 +7,12 @@ import pytest
 
 from marine_adaptive_control.core import kinematics as kin
 from marine_adaptive_control.core.linalg import expm, right_pinv, right_pinv_dot
-from marine_adaptive_control.core.regressors import (NomotoRegressor, Rov6DOFRegressor, RovSurgeRegressor,
-                                                     Vessel3DOFRegressor)
+from marine_adaptive_control.core.regressors import (
+    NomotoRegressor,
+    Rov6DOFRegressor,
+    RovSurgeRegressor,
+    Vessel3DOFRegressor,
+)
 from marine_adaptive_control.vehicles import make_vehicle, rov_6dof, vessel_3dof
 from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.examples import drift_run, make_controller
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
+from marine_adaptive_control.settings import config_dir, load_yaml
 
 CASES = {"ship_heading": ([0.3], 0.01), "rov_speed": ([1.0], 0.3)}
 

@@ -10,9 +10,8 @@ from marine_adaptive_control.core.estimation import (
     desired_compensation_rates,
 )
 from marine_adaptive_control.core.runner import simulate
+from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
 from marine_sim.models import VESSEL_3DOF_DEFAULTS, Vessel3DOFPlant
 from marine_sim.sensors import Channel, SensorSuite
 

@@ -10,7 +10,7 @@ from marine_adaptive_control import frames as fr
 ATOL = 1e-12
 
 
-@pytest.mark.parametrize('psi, yaw', [
+@pytest.mark.parametrize("psi, yaw", [
     (0.0, math.pi / 2),            # heading north → ENU yaw +90°
     (math.pi / 2, 0.0),            # heading east → ENU yaw 0
     (math.pi, -math.pi / 2),       # heading south → ENU yaw −90°
@@ -104,7 +104,7 @@ def test_velocity_in_world_consistent():
 
 
 def test_vehicle_frames_rov_surge():
-    vf = fr.VehicleFrames('rov_surge')
+    vf = fr.VehicleFrames("rov_surge")
     st = vf.to_ros([12.0], [1.5], [0.2])
     assert st.pose == pytest.approx([12.0, 0.0, 0.0], abs=1e-12)   # along the odom x axis, facing +x
     assert st.twist.tolist() == [1.5, 0.0, 0.0]
@@ -114,7 +114,7 @@ def test_vehicle_frames_rov_surge():
 
 
 def test_vehicle_frames_nomoto_ship():
-    vf = fr.VehicleFrames('nomoto_ship')
+    vf = fr.VehicleFrames("nomoto_ship")
     st = vf.to_ros([0.0], [0.05], [-0.01])                          # heading north, turning to starboard
     assert st.pose == pytest.approx([0.0, 0.0, math.pi / 2])
     assert st.twist == pytest.approx([0.0, 0.0, -0.05])
@@ -132,7 +132,7 @@ def test_vehicle_frames_nomoto_ship():
 
 
 def test_vehicle_frames_vessel_round_trip():
-    vf = fr.VehicleFrames('vessel_3dof')
+    vf = fr.VehicleFrames("vessel_3dof")
     rng = np.random.default_rng(11)
     for _ in range(10):
         eta = rng.normal(size=3) * [10, 10, 1]
@@ -144,8 +144,8 @@ def test_vehicle_frames_vessel_round_trip():
 
 
 def test_unknown_vehicle():
-    with pytest.raises(ValueError, match='unknown vehicle'):
-        fr.VehicleFrames('submarine')
+    with pytest.raises(ValueError, match="unknown vehicle"):
+        fr.VehicleFrames("submarine")
 
 
 def test_frames_import_without_ros():
@@ -155,6 +155,6 @@ def test_frames_import_without_ros():
     code = ("import sys; sys.modules['rclpy'] = None\n"
             "import marine_adaptive_control.frames as f\n"
             "assert abs(float(f.heading_ned_to_yaw_enu(0.0)) - 1.5707963267948966) < 1e-15\n")
-    r = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=Path(__file__).resolve().parents[1])
     assert r.returncode == 0, r.stderr

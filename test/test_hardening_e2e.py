@@ -12,15 +12,14 @@ import time
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+rclpy = pytest.importorskip("rclpy")
+import test_nodes_e2e as e2e  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rcl_interfaces.msg import Log  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
-
-import test_nodes_e2e as e2e  # noqa: E402
 from test_nodes_e2e import assert_follows, start_pair, wait_for_commands  # noqa: E402
 
 # the end-to-end fixtures (a test's own domain, its processes, the probe), shared with test_nodes_e2e
@@ -29,7 +28,7 @@ launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.process
 #: A second process publishing odom, accel and joint_states next to the simulator (issue 12, item 1):
 #: argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s, actuator 0,
 #: empty frame ids.
-SECOND_SOURCE = r'''
+SECOND_SOURCE = r"""
 import sys, time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -62,15 +61,16 @@ except KeyboardInterrupt:
     pass
 finally:
     rclpy.try_shutdown()
-'''
+"""
 
 
 def set_speed(probe, value):
     """Publish a surge set-point on a latched (reliable, transient-local) publisher kept for the test, so a
-    loaded machine cannot lose it (a ``ros2 topic pub --once`` publisher may go before delivery)."""
-    pub = getattr(probe, 'speed_pub', None)
+    loaded machine cannot lose it (a ``ros2 topic pub --once`` publisher may go before delivery).
+    """
+    pub = getattr(probe, "speed_pub", None)
     if pub is None:
-        pub = probe.speed_pub = probe.node.create_publisher(Float64, 'reference/speed', QoSProfile(
+        pub = probe.speed_pub = probe.node.create_publisher(Float64, "reference/speed", QoSProfile(
             depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     pub.publish(Float64(data=float(value)))
     probe.spin_for(0.1)
@@ -83,9 +83,10 @@ def commands_since(probe, t0):
 def test_second_state_source_is_rejected_counted_and_reported(processes, launcher, probe):
     """Item 1: 200 Hz current stamps, then 50 Hz zero stamps, surge 3 m/s, next to the simulator.
     Before: u_c swung −10…+10, nothing logged. Now: rejected by frame id / as unstamped, counted,
-    logged, the second publisher on /diagnostics at ERROR, u_c in its normal band."""
+    logged, the second publisher on /diagnostics at ERROR, u_c in its normal band.
+    """
     diags = []
-    probe.node.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
@@ -94,37 +95,37 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
     probe.spin_for(3.0)
     normal = commands_since(probe, t0)
     lo, hi = min(normal), max(normal)
-    for tag, rate, stamps in (('fast', '200', 'stamped'), ('unstamped', '50', 'zero')):
-        attacker = processes.start(f'second_source_{tag}', [sys.executable, '-c', SECOND_SOURCE, rate, stamps])
-        assert probe.spin_until(lambda: probe.node.count_publishers('odom') >= 2, 20.0), 'no second source'
+    for tag, rate, stamps in (("fast", "200", "stamped"), ("unstamped", "50", "zero")):
+        attacker = processes.start(f"second_source_{tag}", [sys.executable, "-c", SECOND_SOURCE, rate, stamps])
+        assert probe.spin_until(lambda: probe.node.count_publishers("odom") >= 2, 20.0), "no second source"
         t1 = time.monotonic()
         probe.spin_for(5.0)
         during = commands_since(probe, t1)
-        assert len(during) >= 40, f'{len(during)} commands in 5 s'
+        assert len(during) >= 40, f"{len(during)} commands in 5 s"
         # before: −10 … +10 (the actuator limits); the margin covers load-induced holds on 2 busy cores
         assert all(lo - 0.5 <= u <= hi + 0.5 for u in during), \
-            f'{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {min(during):.3f} … {max(during):.3f}'
+            f"{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {min(during):.3f} … {max(during):.3f}"
         assert processes.stop(attacker) == 0
-        assert probe.spin_until(lambda: probe.node.count_publishers('odom') == 1, 10.0)
-    errors = [s for a in diags for s in a.status if s.name.endswith('measurement sources') and s.level == b'\x02']
-    assert errors, 'no ERROR diagnostic about the second publisher'
-    assert 'more than one publisher on odom, accel, joint_states' in errors[-1].message
+        assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, 10.0)
+    errors = [s for a in diags for s in a.status if s.name.endswith("measurement sources") and s.level == b"\x02"]
+    assert errors, "no ERROR diagnostic about the second publisher"
+    assert "more than one publisher on odom, accel, joint_states" in errors[-1].message
     values = {kv.key: kv.value for kv in errors[-1].values}
-    assert values['odom publishers'] == '2'
+    assert values["odom publishers"] == "2"
     assert processes.stop(ctl) == 0
-    out = processes.output('controller')
-    for reason in ('odom: wrong_frame', 'accel: wrong_frame', 'joint_states: wrong_frame', 'odom: unstamped',
-                   'accel: unstamped', 'joint_states: unstamped', 'odom: extra_publishers'):
+    out = processes.output("controller")
+    for reason in ("odom: wrong_frame", "accel: wrong_frame", "joint_states: wrong_frame", "odom: unstamped",
+                   "accel: unstamped", "joint_states: unstamped", "odom: extra_publishers"):
         assert reason in out, (reason, out[-2000:])
-    assert '/second_source' in out and 'Traceback' not in out
+    assert "/second_source" in out and "Traceback" not in out
 
 
-def set_parameter(probe, name, value, node='/controller'):
+def set_parameter(probe, name, value, node="/controller"):
     """``ros2 param set NODE NAME VALUE``: returns (successful, reason)."""
-    client = probe.node.create_client(SetParameters, f'{node}/set_parameters')
-    assert probe.spin_until(client.service_is_ready, 10.0), f'{node}/set_parameters not available'
+    client = probe.node.create_client(SetParameters, f"{node}/set_parameters")
+    assert probe.spin_until(client.service_is_ready, 10.0), f"{node}/set_parameters not available"
     future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
-    assert probe.spin_until(future.done, 10.0), 'no answer'
+    assert probe.spin_until(future.done, 10.0), "no answer"
     probe.node.destroy_client(client)
     result = future.result().results[0]
     return result.successful, result.reason
@@ -133,17 +134,18 @@ def set_parameter(probe, name, value, node='/controller'):
 def test_clock_switch_is_refused_and_commands_go_on(processes, launcher, probe):
     """Item 3: ``ros2 param set /controller use_sim_time true`` on a wall-clock run without /clock.
     Before: accepted, then no u_c at all. Now: refused with the reason; 10 Hz commands go on. Also
-    parameters that cannot change while running are read-only."""
+    parameters that cannot change while running are read-only.
+    """
     start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    ok, reason = set_parameter(probe, 'use_sim_time', True)
-    assert not ok and 'use_sim_time is fixed at start' in reason, reason
-    ok, reason = set_parameter(probe, 'use_sim_time', True, node='/simulator')
-    assert not ok and 'use_sim_time is fixed at start' in reason, reason
-    for name, value in (('sample_rate_hz', 20.0), ('measurement_timeout_s', 5.0), ('odom_frame_id', 'map'),
-                        ('multiple_publishers', 'neutral')):
+    ok, reason = set_parameter(probe, "use_sim_time", True)
+    assert not ok and "use_sim_time is fixed at start" in reason, reason
+    ok, reason = set_parameter(probe, "use_sim_time", True, node="/simulator")
+    assert not ok and "use_sim_time is fixed at start" in reason, reason
+    for name, value in (("sample_rate_hz", 20.0), ("measurement_timeout_s", 5.0), ("odom_frame_id", "map"),
+                        ("multiple_publishers", "neutral")):
         ok, reason = set_parameter(probe, name, value)
-        assert not ok and 'read-only' in reason, (name, reason)
+        assert not ok and "read-only" in reason, (name, reason)
     t0 = time.monotonic()
     probe.spin_for(2.0)
     after = commands_since(probe, t0)
@@ -152,13 +154,14 @@ def test_clock_switch_is_refused_and_commands_go_on(processes, launcher, probe):
 
 def test_setpoint_flood_logging_is_rate_limited(processes, launcher, probe):
     """Item 7: set-points at ~1 kHz, every one a change. Before: one INFO line each (2852 in 10 s on
-    /rosout). Now: at most one set-point line per second."""
+    /rosout). Now: at most one set-point line per second.
+    """
     lines = []
-    probe.node.create_subscription(Log, '/rosout', lambda m: lines.append((time.monotonic(), m)),
+    probe.node.create_subscription(Log, "/rosout", lambda m: lines.append((time.monotonic(), m)),
                                    QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
     start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    pub = probe.node.create_publisher(Float64, 'reference/speed', 10)
+    pub = probe.node.create_publisher(Float64, "reference/speed", 10)
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0)
     probe.spin_for(1.0)
     t0 = time.monotonic()
@@ -170,27 +173,28 @@ def test_setpoint_flood_logging_is_rate_limited(processes, launcher, probe):
         time.sleep(0.0008)
     t1 = time.monotonic()
     probe.spin_for(1.0)
-    ours = [m for t, m in lines if t0 <= t <= t1 + 1.0 and m.name == 'controller']
-    setpoint_lines = [m for m in ours if 'set-point' in m.msg]
+    ours = [m for t, m in lines if t0 <= t <= t1 + 1.0 and m.name == "controller"]
+    setpoint_lines = [m for m in ours if "set-point" in m.msg]
     # ~1 kHz asked; a loaded 2-core machine manages a few hundred Hz, still 100x the bound below
-    assert sent >= 2000, f'only {sent} set-points sent in {duration} s'
-    assert 1 <= len(setpoint_lines) <= duration + 3, f'{len(setpoint_lines)} set-point lines for {sent} changes'
+    assert sent >= 2000, f"only {sent} set-points sent in {duration} s"
+    assert 1 <= len(setpoint_lines) <= duration + 3, f"{len(setpoint_lines)} set-point lines for {sent} changes"
     assert len(ours) <= 2 * duration + 5, [m.msg for m in ours]
 
 
 def test_state_file_directory_is_refused_without_a_stray_tmp(processes, launcher, tmp_path):
     """Item 8: ``state_file:=<a directory>``. Before: a stray ``<dir>.tmp`` every second. Now: the node
-    stops at start with the reason (exit code 2), and nothing is written."""
+    stops at start with the reason (exit code 2), and nothing is written.
+    """
     command, config_dir = launcher
-    target = tmp_path / 'state_dir'
+    target = tmp_path / "state_dir"
     target.mkdir()
     before = set(tmp_path.iterdir())
-    proc = processes.start('controller', command('controller') + [
-        '--ros-args', '--params-file', str(config_dir / 'rov_speed.yaml'), '-p', f'state_file:={target}'])
+    proc = processes.start("controller", command("controller") + [
+        "--ros-args", "--params-file", str(config_dir / "rov_speed.yaml"), "-p", f"state_file:={target}"])
     assert proc.wait(timeout=30) == 2
-    out = processes.output('controller')
-    assert f"invalid parameters: state_file: '{target}' is a directory" in out and 'Traceback' not in out, out
-    assert set(tmp_path.iterdir()) - {tmp_path / 'controller.log'} == before
+    out = processes.output("controller")
+    assert f"invalid parameters: state_file: '{target}' is a directory" in out and "Traceback" not in out, out
+    assert set(tmp_path.iterdir()) - {tmp_path / "controller.log"} == before
     assert list(target.iterdir()) == []
 
 
@@ -198,18 +202,19 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     """Item 8: SIGKILL the simulator during a transient. Before: the law ran on the last data for the
     whole timeout, extrapolating u_c (2.39 → 2.91). Now: once the newest measurement is older than
     measurement_hold_s (0.25 s) the last command is held unchanged; after measurement_timeout_s
-    (1 s here, to give the hold a wide window) the command is neutral."""
+    (1 s here, to give the hold a wide window) the command is neutral.
+    """
     command, config_dir = launcher
-    args = ['--ros-args', '--params-file', str(config_dir / 'rov_speed.yaml')]
-    sim = processes.start('simulator', command('simulator') + args)
-    ctl = processes.start('controller', command('controller') + args + ['-p', 'measurement_timeout_s:=1.0'])
+    args = ["--ros-args", "--params-file", str(config_dir / "rov_speed.yaml")]
+    sim = processes.start("simulator", command("simulator") + args)
+    ctl = processes.start("controller", command("controller") + args + ["-p", "measurement_timeout_s:=1.0"])
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
     set_speed(probe, 2.0)
     probe.spin_for(1.0)                                   # the reference model is moving: u_c changes
     before = [m.data[0] for t, m in probe.commands if t >= time.monotonic() - 1.0]
-    assert max(before) - min(before) > 0.05, 'no transient when the simulator died'
+    assert max(before) - min(before) > 0.05, "no transient when the simulator died"
     t_kill = time.monotonic()
     processes.stop(sim, sig=signal.SIGKILL)
     probe.spin_for(2.5)
@@ -218,21 +223,22 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     after = [m.data[0] for t, m in probe.commands if t > t_kill]
     assert 0.0 in after, after
     z = after.index(0.0)
-    assert all(u == 0.0 for u in after[z:]), f'commands after going neutral: {after[z:]}'
+    assert all(u == 0.0 for u in after[z:]), f"commands after going neutral: {after[z:]}"
     plateau = [u for u in after[:z] if u == after[z - 1]]
-    assert after[z - len(plateau):z] == plateau, f'the held value is not one run: {after[:z]}'
+    assert after[z - len(plateau):z] == plateau, f"the held value is not one run: {after[:z]}"
     # the hold lasts from measurement_hold_s (0.25 s) to measurement_timeout_s (1 s): ~7 samples
-    assert len(plateau) >= 5 and plateau[0] != 0.0, f'not held: {after[:z]}'
-    assert z - len(plateau) <= 6, f'{z - len(plateau)} law steps after the simulator died: {after[:z]}'
+    assert len(plateau) >= 5 and plateau[0] != 0.0, f"not held: {after[:z]}"
+    assert z - len(plateau) <= 6, f"{z - len(plateau)} law steps after the simulator died: {after[:z]}"
     assert processes.stop(ctl) == 0
-    out = processes.output('controller')
-    assert 'control: hold' in out and 'control: stale_measurements' in out and 'Traceback' not in out
+    out = processes.output("controller")
+    assert "control: hold" in out and "control: stale_measurements" in out and "Traceback" not in out
 
 
 def test_destabilising_live_gains_are_refused_with_the_reason(processes, launcher, probe):
     """Item 2: ``ros2 param set /controller gains.k_u "[20.0]"`` (15, 50) and ``gains.gamma`` 1e6.
     Before: "Set parameter successful" and u_c cycling over −10…+10. Now: refused with the bound's
-    reason; a gain within the bound is applied; u_c stays in its band."""
+    reason; a gain within the bound is applied; u_c stays in its band.
+    """
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
@@ -241,12 +247,12 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
     probe.spin_for(2.0)
     normal = commands_since(probe, t0)
     lo, hi = min(normal), max(normal)
-    for name, value, what in (('gains.k_u', [20.0], 'K_u'), ('gains.k_u', [15.0], 'K_u'),
-                              ('gains.k_u', [50.0], 'K_u'), ('gains.gamma', [1e6], 'Gamma')):
+    for name, value, what in (("gains.k_u", [20.0], "K_u"), ("gains.k_u", [15.0], "K_u"),
+                              ("gains.k_u", [50.0], "K_u"), ("gains.gamma", [1e6], "Gamma")):
         ok, reason = set_parameter(probe, name, value)
-        assert not ok, f'{name} = {value} accepted'
+        assert not ok, f"{name} = {value} accepted"
         assert reason.startswith("refused by the sampled loop's stability bound: " + what), reason
-    ok, reason = set_parameter(probe, 'gains.k_u', [4.0])           # within the bound (K_u < 4.36)
+    ok, reason = set_parameter(probe, "gains.k_u", [4.0])           # within the bound (K_u < 4.36)
     assert ok, reason
     t1 = time.monotonic()
     probe.spin_for(4.0)
@@ -255,4 +261,4 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
     assert len(after) >= 30 and all(lo - 0.3 <= u <= hi + 0.3 for u in after), (lo, hi, min(after), max(after))
     assert all(lo - 0.1 <= u <= hi + 0.1 for u in settled), (lo, hi, min(settled), max(settled))
     assert processes.stop(ctl) == 0
-    assert 'applied gains.k_u' in processes.output('controller')
+    assert "applied gains.k_u" in processes.output("controller")

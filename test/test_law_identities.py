@@ -147,7 +147,8 @@ def check_identity(veh, plant, mode, *, adaptive=True, lag=True, K=None, duratio
     """Integrate the closed loop (RK4, step ``dt``) and check V̇ against the closed form at every point.
 
     The residual of the correct law is the integration error, O(dt⁴) (measured: 16x smaller per halving
-    of dt, ≤ 1e-6 relative at the steps used here)."""
+    of dt, ≤ 1e-6 relative at the steps used here).
+    """
     n, p, q = veh.n, veh.p, veh.regressor.q
     gains = Gains.make(n, p, q, SMALL["K"] if K is None else K, SMALL["K_u"], np.eye(q) * SMALL["gamma"],
                        SMALL["alpha"], SMALL["lam"])
@@ -202,7 +203,8 @@ def start(plant, n, p, lag=True):
 @pytest.mark.parametrize("diag", [True, False], ids=["diagonal_Ku", "full_Ku"])
 def test_hold_correction_reaches_the_exact_target(T, diag):
     """u_{k+1} = e^{−h/T}u_k + (1 − e^{−h/T})u_c (exact under the hold) must equal u_d(t_k+h) + ũ(t_k+h) with
-    ũ(t_k+h) = Eũ_k − (I − E)K_u⁻¹c, E = exp(−diag(T̂)⁻¹K_u h), and the AB2 prediction of u_d."""
+    ũ(t_k+h) = Eũ_k − (I − E)K_u⁻¹c, E = exp(−diag(T̂)⁻¹K_u h), and the AB2 prediction of u_d.
+    """
     h, p = 0.1, 2
     rng = np.random.default_rng(3)
     K_u = np.array([[2.0, 0.0], [0.0, 0.7]]) if diag else np.array([[2.0, 0.4], [0.4, 0.7]])

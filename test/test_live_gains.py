@@ -8,8 +8,7 @@ import pytest
 from marine_adaptive_control import examples, live_gains
 from marine_adaptive_control.core import controller as core_controller
 from marine_adaptive_control.core import stability
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import SettingsError, load_yaml
+from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 
 
 @pytest.fixture

@@ -17,26 +17,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip('rclpy')
-from rclpy.serialization import serialize_message  # noqa: E402
+pytest.importorskip("rclpy")
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from marine_adaptive_control import __version__, examples, log_report  # noqa: E402
-from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 from marine_adaptive_control.frames import VehicleFrames, yaw_to_quaternion  # noqa: E402
 from marine_adaptive_control.mcap_io import Ros2McapWriter  # noqa: E402
 from marine_adaptive_control.settings import load_yaml, to_mapping  # noqa: E402
+from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-PKG = 'marine_adaptive_control'
-PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
-STREAM_QOS = {'history': 'keep_last', 'depth': 10, 'reliability': 'reliable', 'durability': 'volatile'}
-LATCHED_QOS = {'history': 'keep_last', 'depth': 1, 'reliability': 'reliable', 'durability': 'transient_local'}
+PKG = "marine_adaptive_control"
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+STREAM_QOS = {"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}
+LATCHED_QOS = {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}
 DURATION_S = 20.0
 
 
@@ -44,71 +44,71 @@ def _time(ns):
     return Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
 
 
-def synthesize(path, config='rov_speed.yaml', duration=DURATION_S, lockstep=True, chunk_size=4096, skip_u_c=()):
+def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True, chunk_size=4096, skip_u_c=()):
     """Write the offline run of ``config`` as the nodes and the recorder would; returns (settings, log)."""
-    settings = load_yaml(REPO_ROOT / 'config' / config).replace(duration_s=duration)
+    settings = load_yaml(REPO_ROOT / "config" / config).replace(duration_s=duration)
     log = examples.run(settings)
     veh = make_vehicle(settings.vehicle)
     frames = VehicleFrames(settings.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
     h_ns = int(round(1e9 / settings.sample_rate_hz))
     meta = {
-        'example': settings.example, 'vehicle': settings.vehicle, 'mode': settings.mode, 'law': settings.law,
-        'true_values': json.dumps(examples.true_values(settings)),
-        'initial_estimates': json.dumps(examples.initial_estimates(settings)),
-        'gains': json.dumps(to_mapping(settings.gains)), 'settings': json.dumps(to_mapping(settings)),
-        'package_version': __version__, 'config_file': config, 'use_sim_time': 'true',
-        'lockstep': 'true' if lockstep else 'false', 'setpoint_source': 'schedule', 'namespace': '/',
+        "example": settings.example, "vehicle": settings.vehicle, "mode": settings.mode, "law": settings.law,
+        "true_values": json.dumps(examples.true_values(settings)),
+        "initial_estimates": json.dumps(examples.initial_estimates(settings)),
+        "gains": json.dumps(to_mapping(settings.gains)), "settings": json.dumps(to_mapping(settings)),
+        "package_version": __version__, "config_file": config, "use_sim_time": "true",
+        "lockstep": "true" if lockstep else "false", "setpoint_source": "schedule", "namespace": "/",
     }
     w = Ros2McapWriter(path, chunk_size=chunk_size, fsync=False, overwrite=True)
-    w.add_metadata('marine_adaptive_control.run', meta)
-    for topic, type_name, qos in (('/clock', 'rosgraph_msgs/msg/Clock', STREAM_QOS),
-                                  ('/odom', 'nav_msgs/msg/Odometry', STREAM_QOS),
-                                  ('/accel', 'geometry_msgs/msg/AccelStamped', STREAM_QOS),
-                                  ('/joint_states', 'sensor_msgs/msg/JointState', STREAM_QOS),
-                                  ('/u_c', 'std_msgs/msg/Float64MultiArray', STREAM_QOS),
-                                  ('/estimates', 'sensor_msgs/msg/JointState', STREAM_QOS),
-                                  ('/reference/speed', 'std_msgs/msg/Float64', LATCHED_QOS)):
+    w.add_metadata("marine_adaptive_control.run", meta)
+    for topic, type_name, qos in (("/clock", "rosgraph_msgs/msg/Clock", STREAM_QOS),
+                                  ("/odom", "nav_msgs/msg/Odometry", STREAM_QOS),
+                                  ("/accel", "geometry_msgs/msg/AccelStamped", STREAM_QOS),
+                                  ("/joint_states", "sensor_msgs/msg/JointState", STREAM_QOS),
+                                  ("/u_c", "std_msgs/msg/Float64MultiArray", STREAM_QOS),
+                                  ("/estimates", "sensor_msgs/msg/JointState", STREAM_QOS),
+                                  ("/reference/speed", "std_msgs/msg/Float64", LATCHED_QOS)):
         w.add_channel(topic, type_name, [qos])
-    w.write('/reference/speed', serialize_message(Float64(data=0.8)), 0)
-    for k in range(len(log['t'])):
+    w.write("/reference/speed", serialize_message(Float64(data=0.8)), 0)
+    for k in range(len(log["t"])):
         t_ns = k * h_ns
         stamp = _time(t_ns)
-        ros = frames.to_ros(log['eta'][k], log['v'][k], log['v_dot'][k])
-        w.write('/clock', serialize_message(Clock(clock=stamp)), t_ns)
+        ros = frames.to_ros(log["eta"][k], log["v"][k], log["v_dot"][k])
+        w.write("/clock", serialize_message(Clock(clock=stamp)), t_ns)
         odom = Odometry()
-        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, 'odom', 'base_link'
+        odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, "odom", "base_link"
         odom.pose.pose.position.x, odom.pose.pose.position.y = float(ros.pose[0]), float(ros.pose[1])
         o = odom.pose.pose.orientation
         o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(ros.pose[2]))
         odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(ros.twist[0]), float(ros.twist[1])
         odom.twist.twist.angular.z = float(ros.twist[2])
-        w.write('/odom', serialize_message(odom), t_ns, t_ns)
+        w.write("/odom", serialize_message(odom), t_ns, t_ns)
         acc = AccelStamped()
         acc.header.stamp = stamp
         acc.accel.linear.x, acc.accel.linear.y = float(ros.accel[0]), float(ros.accel[1])
         acc.accel.angular.z = float(ros.accel[2])
-        w.write('/accel', serialize_message(acc), t_ns, t_ns)
+        w.write("/accel", serialize_message(acc), t_ns, t_ns)
         js = JointState()
         js.header.stamp, js.name = stamp, list(veh.actuator_names)
-        js.position = [float(x) for x in log['u'][k]]
-        w.write('/joint_states', serialize_message(js), t_ns, t_ns)
+        js.position = [float(x) for x in log["u"][k]]
+        w.write("/joint_states", serialize_message(js), t_ns, t_ns)
         cmd = Float64MultiArray()
-        cmd.layout.dim = [MultiArrayDimension(label=','.join(veh.actuator_names), size=veh.p, stride=veh.p)]
-        cmd.data = [float(x) for x in log['u_c'][k]]
+        cmd.layout.dim = [MultiArrayDimension(label=",".join(veh.actuator_names), size=veh.p, stride=veh.p)]
+        cmd.data = [float(x) for x in log["u_c"][k]]
         if k not in skip_u_c:
-            w.write('/u_c', serialize_message(cmd), t_ns + 1000)
+            w.write("/u_c", serialize_message(cmd), t_ns + 1000)
         est = JointState()
         est.header.stamp, est.name = stamp, names
-        est.position = [float(x) for x in log['theta_hat'][k]] + [float(x) for x in log['T_hat'][k]]
-        w.write('/estimates', serialize_message(est), t_ns + 2000, t_ns)
+        est.position = [float(x) for x in log["theta_hat"][k]] + [float(x) for x in log["T_hat"][k]]
+        w.write("/estimates", serialize_message(est), t_ns + 2000, t_ns)
     assert w.close() == Path(path)
     return settings, log
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope="module")
 def synthetic(tmp_path_factory):
-    path = tmp_path_factory.mktemp('log') / 'run.mcap'
+    path = tmp_path_factory.mktemp("log") / "run.mcap"
     settings, log = synthesize(path)
     return path, settings, log
 
@@ -119,32 +119,32 @@ def test_round_trip_gives_the_offline_arrays(synthetic):
     a = data.arrays
     assert data.read.complete and not data.notes, data.notes
     assert data.settings == settings
-    n = len(log['t'])
-    assert n == int(round(DURATION_S * settings.sample_rate_hz)) + 1 and len(a['t']) == n
-    np.testing.assert_allclose(a['t'], log['t'], rtol=0, atol=1e-12)
+    n = len(log["t"])
+    assert n == int(round(DURATION_S * settings.sample_rate_hz)) + 1 and len(a["t"]) == n
+    np.testing.assert_allclose(a["t"], log["t"], rtol=0, atol=1e-12)
     # Estimates and commands travel as float64: exact. States go through the REP-103 frame conversion.
-    for key in ('theta_hat', 'T_hat', 'u_c', 'u'):
+    for key in ("theta_hat", "T_hat", "u_c", "u"):
         assert np.array_equal(a[key], log[key]), key
-    for key in ('eta', 'v', 'v_dot'):
+    for key in ("eta", "v", "v_dot"):
         np.testing.assert_allclose(a[key], log[key], rtol=0, atol=1e-12)
     # What the controller does not publish is recomputed from the recorded inputs.
     rec = data.recomputation
-    assert rec['samples'] == n and rec['setpoint_source'] == 'schedule'
-    assert rec['max_abs_estimate_difference'] < 1e-9
-    for key in ('x_d', 'x_d_dot', 'u_d', 'u_tilde', 'error', 'setpoint'):
+    assert rec["samples"] == n and rec["setpoint_source"] == "schedule"
+    assert rec["max_abs_estimate_difference"] < 1e-9
+    for key in ("x_d", "x_d_dot", "u_d", "u_tilde", "error", "setpoint"):
         np.testing.assert_allclose(a[key], log[key], rtol=0, atol=1e-9, err_msg=key)
 
 
 def test_missing_commands_are_paired_by_receive_time_and_filled_by_recomputation(tmp_path):
     skip = {0, 5, 6, 100}
-    settings, log = synthesize(tmp_path / 'gaps.mcap', duration=15.0, skip_u_c=skip)
-    data = log_report.load_log(tmp_path / 'gaps.mcap')
-    assert any('paired each with the newest u_c' in n for n in data.notes), data.notes
+    settings, log = synthesize(tmp_path / "gaps.mcap", duration=15.0, skip_u_c=skip)
+    data = log_report.load_log(tmp_path / "gaps.mcap")
+    assert any("paired each with the newest u_c" in n for n in data.notes), data.notes
     a = data.arrays
-    assert np.all(np.isfinite(a['u_c']))
-    keep = [k for k in range(len(log['t'])) if k not in skip]
-    assert np.array_equal(a['u_c'][keep], log['u_c'][keep])            # paired with their own u_c
-    np.testing.assert_allclose(a['u_c'][sorted(skip)], log['u_c'][sorted(skip)], rtol=0, atol=1e-9)  # recomputed
+    assert np.all(np.isfinite(a["u_c"]))
+    keep = [k for k in range(len(log["t"])) if k not in skip]
+    assert np.array_equal(a["u_c"][keep], log["u_c"][keep])            # paired with their own u_c
+    np.testing.assert_allclose(a["u_c"][sorted(skip)], log["u_c"][sorted(skip)], rtol=0, atol=1e-9)  # recomputed
 
 
 def test_summary_equals_the_offline_summary(synthetic):
@@ -152,24 +152,24 @@ def test_summary_equals_the_offline_summary(synthetic):
     data = log_report.load_log(path)
     got = log_report.summarize(data, with_baseline=False)
     want = examples.summarize_log(settings, log)
-    assert got['completed'] and got['stable']
-    assert got['final_estimates'] == want['final_estimates']
-    assert got['settling_time_s'] == want['settling_time_s']
-    assert got['rms_tracking_error'] == pytest.approx(want['rms_tracking_error'], rel=1e-6)
-    assert got['true_values'] == examples.true_values(settings)
+    assert got["completed"] and got["stable"]
+    assert got["final_estimates"] == want["final_estimates"]
+    assert got["settling_time_s"] == want["settling_time_s"]
+    assert got["rms_tracking_error"] == pytest.approx(want["rms_tracking_error"], rel=1e-6)
+    assert got["true_values"] == examples.true_values(settings)
 
 
 def test_write_report_writes_summary_and_figures(synthetic, tmp_path):
     path, settings, _ = synthetic
     summary = log_report.write_report(path, tmp_path)
-    on_disk = json.loads((tmp_path / 'summary.json').read_text())
-    assert on_disk['final_estimates'] == summary['final_estimates']
-    assert {'5%', '2%', '1%'} == set(on_disk['settling_time_s'])
-    assert on_disk['log']['complete'] is True
-    assert on_disk['log']['messages_per_topic']['/estimates'] == int(DURATION_S * 10) + 1
-    assert 'baseline' in on_disk and 'rms_tracking_error' in on_disk['baseline']
-    for name in ('states', 'estimates', 'baseline'):
-        data = (tmp_path / f'{name}.png').read_bytes()
+    on_disk = json.loads((tmp_path / "summary.json").read_text())
+    assert on_disk["final_estimates"] == summary["final_estimates"]
+    assert {"5%", "2%", "1%"} == set(on_disk["settling_time_s"])
+    assert on_disk["log"]["complete"] is True
+    assert on_disk["log"]["messages_per_topic"]["/estimates"] == int(DURATION_S * 10) + 1
+    assert "baseline" in on_disk and "rms_tracking_error" in on_disk["baseline"]
+    for name in ("states", "estimates", "baseline"):
+        data = (tmp_path / f"{name}.png").read_bytes()
         assert data[:8] == PNG_MAGIC and len(data) > 10_000
 
 
@@ -179,13 +179,13 @@ def _check_damaged(path, tmp_path):
         summary = log_report.write_report(path, tmp_path, plots=False)
     except log_report.LogReportError as exc:
         assert str(exc)
-        on_disk = json.loads((tmp_path / 'summary.json').read_text())
-        assert 'error' in on_disk
+        on_disk = json.loads((tmp_path / "summary.json").read_text())
+        assert "error" in on_disk
         return None
-    log = summary['log']
-    assert summary['samples'] >= 2
-    if not log['complete']:
-        assert log['reason'] and (log['problems'] or log['notes'])
+    log = summary["log"]
+    assert summary["samples"] >= 2
+    if not log["complete"]:
+        assert log["reason"] and (log["problems"] or log["notes"])
     return summary
 
 
@@ -198,18 +198,18 @@ def test_truncated_logs_never_crash_the_report(synthetic, tmp_path):
                   | {rng.randrange(size) for _ in range(28)})
     reported = 0
     for i, cut in enumerate(cuts):
-        damaged = tmp_path / f'cut_{cut}.mcap'
+        damaged = tmp_path / f"cut_{cut}.mcap"
         damaged.write_bytes(blob[:cut])
-        summary = _check_damaged(damaged, tmp_path / f'out_{i}')
+        summary = _check_damaged(damaged, tmp_path / f"out_{i}")
         if summary is not None:
             reported += 1
-            assert not summary['log']['complete'], cut
-            assert summary['samples'] <= len(log['t'])
+            assert not summary["log"]["complete"], cut
+            assert summary["samples"] <= len(log["t"])
             # What is intact is the beginning of the run, unchanged.
-            k = summary['samples']
+            k = summary["samples"]
             data = log_report.load_log(damaged)
-            assert np.array_equal(data.arrays['theta_hat'], log['theta_hat'][:k])
-    assert reported >= len(cuts) // 2, f'only {reported} of {len(cuts)} cut files gave a report'
+            assert np.array_equal(data.arrays["theta_hat"], log["theta_hat"][:k])
+    assert reported >= len(cuts) // 2, f"only {reported} of {len(cuts)} cut files gave a report"
 
 
 def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
@@ -220,9 +220,9 @@ def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
         damaged = bytearray(blob)
         for _ in range(rng.choice((1, 2, 5, 20))):
             damaged[rng.randrange(len(damaged))] ^= 1 << rng.randrange(8)
-        p = tmp_path / f'flip_{trial}.mcap'
+        p = tmp_path / f"flip_{trial}.mcap"
         p.write_bytes(bytes(damaged))
-        _check_damaged(p, tmp_path / f'out_{trial}')
+        _check_damaged(p, tmp_path / f"out_{trial}")
 
 
 # -- the command-line tools on damaged files -------------------------------------------------------
@@ -230,14 +230,14 @@ def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
 def exe(name):
     try:
         from ament_index_python.packages import get_package_prefix
-        path = Path(get_package_prefix(PKG)) / 'lib' / PKG / name
+        path = Path(get_package_prefix(PKG)) / "lib" / PKG / name
         if path.is_file():
             return [str(path)]
     except Exception:  # noqa: BLE001 - not installed through colcon
         pass
-    if os.environ.get('MARINE_ADAPTIVE_CONTROL_DEV_ENV') == '1':
-        pytest.fail(f'{name} is not installed in the colcon install space')
-    return [sys.executable, '-m', f'{PKG}.nodes.{name}']
+    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
+        pytest.fail(f"{name} is not installed in the colcon install space")
+    return [sys.executable, "-m", f"{PKG}.nodes.{name}"]
 
 
 def run(name, *args, timeout=120):
@@ -247,30 +247,30 @@ def run(name, *args, timeout=120):
 def test_replay_report_cli_on_good_truncated_and_corrupted_logs(synthetic, tmp_path):
     path, _, _ = synthetic
     blob = path.read_bytes()
-    r = run('replay', path, '--report', tmp_path / 'good')
+    r = run("replay", path, "--report", tmp_path / "good")
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / 'good' / 'summary.json').is_file() and (tmp_path / 'good' / 'states.png').is_file()
-    half = tmp_path / 'half.mcap.part'
+    assert (tmp_path / "good" / "summary.json").is_file() and (tmp_path / "good" / "states.png").is_file()
+    half = tmp_path / "half.mcap.part"
     half.write_bytes(blob[: len(blob) // 2])
-    r = run('replay', half, '--report', tmp_path / 'half', '--no-plots')
+    r = run("replay", half, "--report", tmp_path / "half", "--no-plots")
     assert r.returncode == 0, r.stderr
-    assert 'damaged or incomplete' in r.stderr and 'bytes unread' in r.stderr
-    assert json.loads((tmp_path / 'half' / 'summary.json').read_text())['log']['complete'] is False
-    for name, data in (('empty.mcap', b''), ('magic.mcap', blob[:8]), ('garbage.mcap', b'x' * 5000)):
+    assert "damaged or incomplete" in r.stderr and "bytes unread" in r.stderr
+    assert json.loads((tmp_path / "half" / "summary.json").read_text())["log"]["complete"] is False
+    for name, data in (("empty.mcap", b""), ("magic.mcap", blob[:8]), ("garbage.mcap", b"x" * 5000)):
         p = tmp_path / name
         p.write_bytes(data)
-        r = run('replay', p, '--report', tmp_path / f'out_{name}', '--no-plots')
+        r = run("replay", p, "--report", tmp_path / f"out_{name}", "--no-plots")
         assert r.returncode in (1, 2), r.stderr
-        assert 'Traceback' not in r.stderr and 'no report' in r.stderr
+        assert "Traceback" not in r.stderr and "no report" in r.stderr
     flipped = bytearray(blob)
     for i in range(len(blob) // 3, len(blob) // 3 + 50):
         flipped[i] ^= 0x5A
-    p = tmp_path / 'flipped.mcap'
+    p = tmp_path / "flipped.mcap"
     p.write_bytes(bytes(flipped))
-    r = run('replay', p, '--report', tmp_path / 'flipped', '--no-plots')
+    r = run("replay", p, "--report", tmp_path / "flipped", "--no-plots")
     assert r.returncode in (0, 1), r.stderr
-    assert 'Traceback' not in r.stderr
-    assert 'damaged or incomplete' in r.stderr or 'no report' in r.stderr
+    assert "Traceback" not in r.stderr
+    assert "damaged or incomplete" in r.stderr or "no report" in r.stderr
 
 
 def test_recover_cli(synthetic, tmp_path):
@@ -279,25 +279,25 @@ def test_recover_cli(synthetic, tmp_path):
 
     path, _, log = synthetic
     blob = path.read_bytes()
-    part = tmp_path / 'run.mcap.part'
+    part = tmp_path / "run.mcap.part"
     part.write_bytes(blob[: int(len(blob) * 0.6)])
-    r = run('recover', part)
+    r = run("recover", part)
     assert r.returncode == 0, r.stderr
-    fixed = tmp_path / 'run.mcap'
+    fixed = tmp_path / "run.mcap"
     assert fixed.is_file() and part.read_bytes() == blob[: int(len(blob) * 0.6)]   # input untouched
-    with open(fixed, 'rb') as f:
+    with open(fixed, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        assert reader.get_header().profile == 'ros2'
+        assert reader.get_header().profile == "ros2"
         count = sum(1 for _ in reader.iter_decoded_messages())
-    assert 0 < count == summary.statistics.message_count < 6 * len(log['t']) + 1
-    assert 'INCOMPLETE' in r.stdout and 'recovered ->' in r.stdout
-    r = run('recover', part, '-o', tmp_path / 'other.mcap')
-    assert r.returncode == 0 and (tmp_path / 'other.mcap').is_file()
-    for data in (b'', b'not an mcap file at all'):
-        bad = tmp_path / 'bad.mcap'
+    assert 0 < count == summary.statistics.message_count < 6 * len(log["t"]) + 1
+    assert "INCOMPLETE" in r.stdout and "recovered ->" in r.stdout
+    r = run("recover", part, "-o", tmp_path / "other.mcap")
+    assert r.returncode == 0 and (tmp_path / "other.mcap").is_file()
+    for data in (b"", b"not an mcap file at all"):
+        bad = tmp_path / "bad.mcap"
         bad.write_bytes(data)
-        r = run('recover', bad)
-        assert r.returncode == 2 and 'nothing readable' in r.stderr and 'Traceback' not in r.stderr
-    r = run('recover', tmp_path / 'missing.mcap')
+        r = run("recover", bad)
+        assert r.returncode == 2 and "nothing readable" in r.stderr and "Traceback" not in r.stderr
+    r = run("recover", tmp_path / "missing.mcap")
     assert r.returncode == 2

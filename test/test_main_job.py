@@ -8,7 +8,6 @@ during the run, and the convergence summary computed from the recording.
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest

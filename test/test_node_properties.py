@@ -16,11 +16,11 @@ from hypothesis import strategies as st
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from ros_processes import new_domain_id  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
 from marine_adaptive_control.settings import config_dir  # noqa: E402
-from ros_processes import new_domain_id  # noqa: E402
 
 CASES = 10_000
 fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True, allow_infinity=True),
@@ -80,8 +80,8 @@ def joints(draw):
 
 def _source(n, o, a, j, stamped):
     """Frame ids of the configured source; a current stamp (or none: unstamped, to be rejected)."""
-    o.header.frame_id, o.child_frame_id = 'odom', 'base_link'
-    a.header.frame_id = j.header.frame_id = 'base_link'
+    o.header.frame_id, o.child_frame_id = "odom", "base_link"
+    a.header.frame_id = j.header.frame_id = "base_link"
     if stamped:
         for m in (o, a, j):
             m.header.stamp = n.get_clock().now().to_msg()
@@ -118,7 +118,7 @@ def test_badly_stamped_or_out_of_range_messages_are_rejected_and_never_refresh_t
     n, sent = node
     good = Odometry()
     good.pose.pose.orientation.w = 1.0
-    good.header.frame_id, good.child_frame_id = 'odom', 'base_link'
+    good.header.frame_id, good.child_frame_id = "odom", "base_link"
     good.header.stamp = n.get_clock().now().to_msg()
     n._on_odom(good)
     assert n._odom is not None
@@ -152,7 +152,7 @@ def test_badly_stamped_or_out_of_range_messages_are_rejected_and_never_refresh_t
     foreign.header.stamp = n.get_clock().now().to_msg()
     for msg in (bad_ns, old, huge, future, unstamped, repeated, foreign):
         if msg is not foreign:
-            msg.header.frame_id, msg.child_frame_id = 'odom', 'base_link'
+            msg.header.frame_id, msg.child_frame_id = "odom", "base_link"
         n._on_odom(msg)
     assert n._odom is kept                                    # the timeout clock was not refreshed
     assert count("odom: bad_stamp") == 3 and count("odom: out_of_range") == 1

@@ -19,19 +19,19 @@ from pathlib import Path
 
 import pytest
 
-rclpy = pytest.importorskip('rclpy')
+rclpy = pytest.importorskip("rclpy")
+from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
 from marine_adaptive_control.frames import compass_deg_to_yaw_enu, quaternion_to_yaw  # noqa: E402
 
-PKG = 'marine_adaptive_control'
+PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-UNDER_DEV_SH = os.environ.get('MARINE_ADAPTIVE_CONTROL_DEV_ENV') == '1'
-FROM_SOURCE = os.environ.get('MARINE_ADAPTIVE_CONTROL_E2E_FROM_SOURCE') == '1'
+UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"
+FROM_SOURCE = os.environ.get("MARINE_ADAPTIVE_CONTROL_E2E_FROM_SOURCE") == "1"
 
 #: Time allowed for a process to exit after SIGINT before it is killed [s].
 STOP_TIMEOUT_S = 5.0
@@ -45,11 +45,11 @@ SPEED_TOL = 0.15           # relative
 
 def _unavailable(reason):
     if UNDER_DEV_SH:
-        pytest.fail(f'{reason} (running under scripts/dev.sh, so this is an error)')
-    pytest.skip(f'{reason}; run `bash scripts/dev.sh test` (or set MARINE_ADAPTIVE_CONTROL_E2E_FROM_SOURCE=1)')
+        pytest.fail(f"{reason} (running under scripts/dev.sh, so this is an error)")
+    pytest.skip(f"{reason}; run `bash scripts/dev.sh test` (or set MARINE_ADAPTIVE_CONTROL_E2E_FROM_SOURCE=1)")
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope="module")
 def launcher():
     """(command for an executable, path of a config file), found as ``ros2 run`` would."""
     try:
@@ -58,14 +58,14 @@ def launcher():
         share = Path(get_package_share_directory(PKG))
     except (ImportError, OSError, LookupError, ValueError) as exc:   # PackageNotFoundError is a KeyError
         if FROM_SOURCE:
-            return (lambda exe: [sys.executable, '-m', f'{PKG}.nodes.{exe}']), REPO_ROOT / 'config'
-        _unavailable(f'the ament index does not know {PKG} ({type(exc).__name__}: {exc})')
-    missing = [exe for exe in ('simulator', 'controller') if not (prefix / 'lib' / PKG / exe).is_file()]
+            return (lambda exe: [sys.executable, "-m", f"{PKG}.nodes.{exe}"]), REPO_ROOT / "config"
+        _unavailable(f"the ament index does not know {PKG} ({type(exc).__name__}: {exc})")
+    missing = [exe for exe in ("simulator", "controller") if not (prefix / "lib" / PKG / exe).is_file()]
     if missing:
         if FROM_SOURCE:
-            return (lambda exe: [sys.executable, '-m', f'{PKG}.nodes.{exe}']), REPO_ROOT / 'config'
-        _unavailable(f'{missing} not installed under {prefix}/lib/{PKG} (rebuild: bash scripts/dev.sh build)')
-    return (lambda exe: [str(prefix / 'lib' / PKG / exe)]), share / 'config'
+            return (lambda exe: [sys.executable, "-m", f"{PKG}.nodes.{exe}"]), REPO_ROOT / "config"
+        _unavailable(f"{missing} not installed under {prefix}/lib/{PKG} (rebuild: bash scripts/dev.sh build)")
+    return (lambda exe: [str(prefix / "lib" / PKG / exe)]), share / "config"
 
 
 @pytest.fixture
@@ -79,32 +79,32 @@ from ros_processes import Processes, new_domain_id  # noqa: E402
 
 @pytest.fixture
 def processes(domain_id, tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               PYTHONUNBUFFERED='1')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1")
     procs = Processes(env, tmp_path, stop_timeout=STOP_TIMEOUT_S)
     yield procs
     procs.stop_all()
     for name, _, _ in procs.procs:   # shown by pytest when the test failed
-        print(f'----- {name} output (domain {domain_id}) -----\n{procs.output(name)[-4000:]}')
+        print(f"----- {name} output (domain {domain_id}) -----\n{procs.output(name)[-4000:]}")
 
 
 class Probe:
     """An rclpy node in the test process, on the test's domain, recording u_c, estimates and odom."""
 
-    def __init__(self, domain_id, namespace=''):
+    def __init__(self, domain_id, namespace=""):
         self.context = rclpy.Context()
         rclpy.init(context=self.context, domain_id=domain_id, args=[])
-        self.node = rclpy.create_node('e2e_probe', context=self.context, namespace=namespace)
+        self.node = rclpy.create_node("e2e_probe", context=self.context, namespace=namespace)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.commands, self.estimates, self.speeds, self.yaws = [], [], [], []
-        self.node.create_subscription(Float64MultiArray, 'u_c',
+        self.node.create_subscription(Float64MultiArray, "u_c",
                                       lambda m: self.commands.append((time.monotonic(), m)), 50)
-        self.node.create_subscription(JointState, 'estimates',
+        self.node.create_subscription(JointState, "estimates",
                                       lambda m: self.estimates.append((time.monotonic(), m)), 50)
-        self.node.create_subscription(Odometry, 'odom', self._on_odom, 50)
+        self.node.create_subscription(Odometry, "odom", self._on_odom, 50)
         self.joints = []
-        self.node.create_subscription(JointState, 'joint_states',
+        self.node.create_subscription(JointState, "joint_states",
                                       lambda m: self.joints.append((time.monotonic(), m)), 50)
 
     def _on_odom(self, m):
@@ -126,9 +126,10 @@ class Probe:
 
     def publish_once_default_qos(self, topic, value):
         """What ``ros2 topic pub --once TOPIC std_msgs/msg/Float64 "{data: V}"`` does: default QoS
-        (reliable, volatile), wait for a matching subscription, publish once, linger 0.1 s, exit."""
+        (reliable, volatile), wait for a matching subscription, publish once, linger 0.1 s, exit.
+        """
         pub = self.node.create_publisher(Float64, topic, 10)
-        assert self.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0), f'nobody subscribes to {topic}'
+        assert self.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0), f"nobody subscribes to {topic}"
         pub.publish(Float64(data=float(value)))
         self.spin_for(0.1)
         self.node.destroy_publisher(pub)
@@ -142,20 +143,20 @@ class Probe:
 @pytest.fixture
 def probe(domain_id, monkeypatch, request):
     """The probe; a test marked ``@pytest.mark.parametrize('namespace', [...])`` gets it in that namespace."""
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain_id))
-    p = Probe(domain_id, getattr(request, 'param', ''))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    p = Probe(domain_id, getattr(request, "param", ""))
     yield p
     p.close()
 
 
-def start_pair(processes, launcher, config='rov_speed.yaml', controller=True, namespace=None):
+def start_pair(processes, launcher, config="rov_speed.yaml", controller=True, namespace=None):
     command, config_dir = launcher
-    args = ['--ros-args', '--params-file', str(config_dir / config)]
+    args = ["--ros-args", "--params-file", str(config_dir / config)]
     if namespace:
-        args += ['-r', f'__ns:={namespace}']
-    sim = processes.start('simulator', command('simulator') + args)
-    ctl = processes.start('controller', command('controller') + args) if controller else None
+        args += ["-r", f"__ns:={namespace}"]
+    sim = processes.start("simulator", command("simulator") + args)
+    ctl = processes.start("controller", command("controller") + args) if controller else None
     return sim, ctl
 
 
@@ -163,8 +164,8 @@ def wait_for_commands(probe, processes, count=1):
     ok = probe.spin_until(lambda: len(probe.commands) >= count and probe.estimates and probe.yaws,
                           STARTUP_TIMEOUT_S)
     for name, proc, _ in processes.procs:
-        assert proc.poll() is None, f'{name} exited with {proc.returncode}:\n{processes.output(name)[-3000:]}'
-    assert ok, 'no u_c from the controller'
+        assert proc.poll() is None, f"{name} exited with {proc.returncode}:\n{processes.output(name)[-3000:]}"
+    assert ok, "no u_c from the controller"
 
 
 def recent_speed(probe, window=1.0):
@@ -177,30 +178,30 @@ def assert_follows(probe, setpoint):
     def close():
         return abs(recent_speed(probe) - setpoint) <= SPEED_TOL * setpoint
     assert probe.spin_until(close, FOLLOW_TIMEOUT_S), \
-        f'surge speed {recent_speed(probe):.3f} m/s did not reach the set-point {setpoint} m/s'
-    assert max(v for _, v in probe.speeds) <= (1.0 + 2 * SPEED_TOL) * setpoint, 'overshoot'
+        f"surge speed {recent_speed(probe):.3f} m/s did not reach the set-point {setpoint} m/s"
+    assert max(v for _, v in probe.speeds) <= (1.0 + 2 * SPEED_TOL) * setpoint, "overshoot"
 
 
-@pytest.mark.parametrize('probe', ['/rov'], indirect=True)
+@pytest.mark.parametrize("probe", ["/rov"], indirect=True)
 def test_command_rate_and_estimate_stream(processes, launcher, probe):
     """Both nodes in namespace /rov (as ``-r __ns:=/rov`` puts them); the probe listens on /rov/*."""
-    start_pair(processes, launcher, namespace='/rov')
+    start_pair(processes, launcher, namespace="/rov")
     wait_for_commands(probe, processes)
     first = len(probe.commands)
     probe.spin_for(3.0)
     stamps = [t for t, _ in probe.commands[first - 1:]]
-    assert len(stamps) >= 25, f'only {len(stamps)} commands in 3 s'
+    assert len(stamps) >= 25, f"only {len(stamps)} commands in 3 s"
     intervals = [b - a for a, b in zip(stamps, stamps[1:])]
     mean_ms = 1000.0 * sum(intervals) / len(intervals)
-    assert 95.0 <= mean_ms <= 105.0, f'u_c interval {mean_ms:.1f} ms, expected 100 ± 5 ms'
+    assert 95.0 <= mean_ms <= 105.0, f"u_c interval {mean_ms:.1f} ms, expected 100 ± 5 ms"
     for _, msg in probe.commands:
-        assert msg.layout.dim[0].label == 'propeller' and len(msg.data) == 1
+        assert msg.layout.dim[0].label == "propeller" and len(msg.data) == 1
         assert all(math.isfinite(x) for x in msg.data)
     assert len(probe.estimates) >= 25
     names = {tuple(m.name) for _, m in probe.estimates}
-    assert names == {('m', 'd0', 'T')}
+    assert names == {("m", "d0", "T")}
     stamps_ns = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for _, m in probe.estimates]
-    assert all(b > a for a, b in zip(stamps_ns, stamps_ns[1:])), 'estimate stamps must increase'
+    assert all(b > a for a, b in zip(stamps_ns, stamps_ns[1:])), "estimate stamps must increase"
     # the initial estimates of config/rov_speed.yaml, and finite all along
     assert list(probe.estimates[0][1].position) == pytest.approx([2.0, 0.5, 0.4], rel=0.05)
     assert all(math.isfinite(x) for _, m in probe.estimates for x in m.position)
@@ -209,42 +210,42 @@ def test_command_rate_and_estimate_stream(processes, launcher, probe):
 def test_default_qos_setpoint_once_is_followed_bad_input_rejected_stale_input_neutral(processes, launcher, probe):
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.0)
+    probe.publish_once_default_qos("reference/speed", 1.0)
     assert_follows(probe, 1.0)
     # bad input: a NaN set-point and a NaN / wrong-sized command straight to the simulator
-    probe.publish_once_default_qos('reference/speed', float('nan'))
-    cmd_pub = probe.node.create_publisher(Float64MultiArray, 'u_c', 10)
+    probe.publish_once_default_qos("reference/speed", float("nan"))
+    cmd_pub = probe.node.create_publisher(Float64MultiArray, "u_c", 10)
     probe.spin_until(lambda: cmd_pub.get_subscription_count() >= 2, 5.0)   # the simulator and the probe
-    cmd_pub.publish(Float64MultiArray(data=[float('nan')]))
+    cmd_pub.publish(Float64MultiArray(data=[float("nan")]))
     cmd_pub.publish(Float64MultiArray(data=[1.0, 2.0]))
     n = len(probe.commands)
     probe.spin_for(2.0)
-    assert len(probe.commands) >= n + 15, 'the controller stopped publishing'
-    assert all(math.isfinite(x) for _, m in probe.commands for x in m.data if m.layout.dim), 'NaN command'
-    assert abs(recent_speed(probe) - 1.0) <= SPEED_TOL, 'bad input disturbed the loop'
+    assert len(probe.commands) >= n + 15, "the controller stopped publishing"
+    assert all(math.isfinite(x) for _, m in probe.commands for x in m.data if m.layout.dim), "NaN command"
+    assert abs(recent_speed(probe) - 1.0) <= SPEED_TOL, "bad input disturbed the loop"
     sim = processes.procs[0][1]
     assert processes.stop(sim) == 0
-    out = processes.output('simulator')
-    assert 'u_c: non_finite ×1' in out and 'u_c: wrong_size ×1' in out, out[-2000:]
+    out = processes.output("simulator")
+    assert "u_c: non_finite ×1" in out and "u_c: wrong_size ×1" in out, out[-2000:]
     # measurements stop: after measurement_timeout_s (0.5 s) the controller commands zeros
     probe.spin_for(1.5)
     last = [m.data[0] for t, m in probe.commands if m.layout.dim and t >= time.monotonic() - 0.5]
-    assert last and all(x == 0.0 for x in last), f'commands after the simulator stopped: {last}'
+    assert last and all(x == 0.0 for x in last), f"commands after the simulator stopped: {last}"
     assert processes.stop(ctl) == 0
-    out = processes.output('controller')
-    assert 'reference/speed: non_finite ×1' in out, out[-2000:]
-    assert 'control: stale_measurements' in out and 'Traceback' not in out, out[-2000:]
+    out = processes.output("controller")
+    assert "reference/speed: non_finite ×1" in out, out[-2000:]
+    assert "control: stale_measurements" in out and "Traceback" not in out, out[-2000:]
 
 
 def test_transient_local_setpoint_published_before_controller(processes, launcher, probe):
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    pub = probe.node.create_publisher(Float64, 'reference/speed', latched)
+    pub = probe.node.create_publisher(Float64, "reference/speed", latched)
     pub.publish(Float64(data=0.8))           # nobody listens yet: only the publisher's history keeps it
     start_pair(processes, launcher, controller=False)
     probe.spin_for(1.0)
     command, config_dir = launcher
-    processes.start('controller', command('controller') + ['--ros-args', '--params-file',
-                                                            str(config_dir / 'rov_speed.yaml')])
+    processes.start("controller", command("controller") + ["--ros-args", "--params-file",
+                                                            str(config_dir / "rov_speed.yaml")])
     wait_for_commands(probe, processes)
     assert_follows(probe, 0.8)
     assert pub.get_subscription_count() == 2   # both of the controller's subscriptions matched it
@@ -252,76 +253,77 @@ def test_transient_local_setpoint_published_before_controller(processes, launche
 
 def test_ship_heading_setpoint_turns_to_starboard(processes, launcher, probe):
     """Position mode (Theorem 2): a compass heading of 20° (ENU yaw 70°) from north makes the ship turn
-    to starboard — ENU yaw decreasing from 90°, negative FLU yaw rate — and approach the set-point."""
-    start_pair(processes, launcher, config='ship_heading.yaml')
+    to starboard — ENU yaw decreasing from 90°, negative FLU yaw rate — and approach the set-point.
+    """
+    start_pair(processes, launcher, config="ship_heading.yaml")
     wait_for_commands(probe, processes)
-    assert probe.commands[-1][1].layout.dim[0].label == 'rudder'
-    assert {tuple(m.name) for _, m in probe.estimates} == {('m', 'd', 'T')}
+    assert probe.commands[-1][1].layout.dim[0].label == "rudder"
+    assert {tuple(m.name) for _, m in probe.estimates} == {("m", "d", "T")}
     start_yaw = probe.yaws[-1][1]
     assert start_yaw == pytest.approx(math.pi / 2, abs=1e-6)        # heading north
     target = float(compass_deg_to_yaw_enu(20.0))
-    probe.publish_once_default_qos('reference/heading', target)
+    probe.publish_once_default_qos("reference/heading", target)
     # offline, the ship covers half of a 20° step in about 7.5 s
     halfway = start_yaw + 0.5 * (target - start_yaw)
     assert probe.spin_until(lambda: probe.yaws[-1][1] <= halfway, FOLLOW_TIMEOUT_S), \
-        f'yaw {probe.yaws[-1][1]:.3f} rad did not pass {halfway:.3f} rad'
-    assert max(y for _, y, _ in probe.yaws) <= start_yaw + 1e-3, 'turned to port'
-    assert min(wz for _, _, wz in probe.yaws) < -0.01, 'no starboard (negative FLU z) yaw rate'
-    assert min(y for _, y, _ in probe.yaws) >= target - 0.05, 'overshoot'
+        f"yaw {probe.yaws[-1][1]:.3f} rad did not pass {halfway:.3f} rad"
+    assert max(y for _, y, _ in probe.yaws) <= start_yaw + 1e-3, "turned to port"
+    assert min(wz for _, _, wz in probe.yaws) < -0.01, "no starboard (negative FLU z) yaw rate"
+    assert min(y for _, y, _ in probe.yaws) >= target - 0.05, "overshoot"
 
 
 def _console_script_names():
     import ast
-    tree = ast.parse((REPO_ROOT / 'setup.py').read_text(encoding='utf-8'))
+    tree = ast.parse((REPO_ROOT / "setup.py").read_text(encoding="utf-8"))
     for node in tree.body:
-        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == 'CONSOLE_SCRIPTS' for t in node.targets):
-            return {spec.split('=')[0].strip() for spec in ast.literal_eval(node.value)}
-    raise AssertionError('no CONSOLE_SCRIPTS in setup.py')
+        if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "CONSOLE_SCRIPTS" for t in node.targets):
+            return {spec.split("=")[0].strip() for spec in ast.literal_eval(node.value)}
+    raise AssertionError("no CONSOLE_SCRIPTS in setup.py")
 
 
 def _is_config(name):
     """``config/<name>.yaml`` exists (False for a string that cannot be a file name, e.g. a docstring)."""
     try:
-        return (REPO_ROOT / 'config' / f'{name}.yaml').is_file()
+        return (REPO_ROOT / "config" / f"{name}.yaml").is_file()
     except OSError:   # ENAMETOOLONG: Path.is_file() raises it on Python < 3.14
         return False
 
 
-@pytest.mark.parametrize('path', sorted((REPO_ROOT / 'launch').glob('*.launch.py')), ids=lambda p: p.name)
+@pytest.mark.parametrize("path", sorted((REPO_ROOT / "launch").glob("*.launch.py")), ids=lambda p: p.name)
 def test_launch_file_uses_installed_entry_points(path):
     """launch/ files do not run here (no launch_ros from PyPI): check what can be checked statically."""
     import ast
-    tree = ast.parse(path.read_text(encoding='utf-8'))
-    assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description' for n in tree.body)
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
     consts = [n.value for n in ast.walk(tree) if isinstance(n, ast.Constant) and isinstance(n.value, str)]
     executables = [kw.value.value for n in ast.walk(tree) if isinstance(n, ast.Call)
-                   for kw in n.keywords if kw.arg == 'executable']
+                   for kw in n.keywords if kw.arg == "executable"]
     assert set(executables) <= _console_script_names()
     examples = {c for c in consts if _is_config(c)}
-    includes = [c for c in consts if c.endswith('.launch.py')]
-    assert executables or includes, 'starts nothing'
-    assert examples, 'names no config/<example>.yaml'
+    includes = [c for c in consts if c.endswith(".launch.py")]
+    assert executables or includes, "starts nothing"
+    assert examples, "names no config/<example>.yaml"
     for inc in includes:
-        assert (REPO_ROOT / 'launch' / inc).is_file(), inc
+        assert (REPO_ROOT / "launch" / inc).is_file(), inc
 
 
-def run_lockstep(processes, launcher, probe, tag, config='rov_speed.yaml'):
+def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml"):
     """One simulated-time run; returns the estimate stream as a list of (stamp_ns, values)."""
     command, config_dir = launcher
-    base = ['--ros-args', '--params-file', str(config_dir / config), '-p', 'lockstep:=true']
+    base = ["--ros-args", "--params-file", str(config_dir / config), "-p", "lockstep:=true"]
     got = []
     sub = probe.node.create_subscription(
-        JointState, 'estimates',
+        JointState, "estimates",
         lambda m: got.append((m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, tuple(m.position))),
         QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
-    sim = processes.start(f'simulator_{tag}', command('simulator') + base)
-    ctl = processes.start(f'controller_{tag}', command('controller') + base +
-                          ['-p', 'use_sim_time:=true', '-p', 'setpoint_source:=schedule',
-                           '-p', 'lockstep_wait_subscribers:=1'])
+    sim = processes.start(f"simulator_{tag}", command("simulator") + base)
+    ctl = processes.start(f"controller_{tag}", command("controller") + base +
+                          ["-p", "use_sim_time:=true", "-p", "setpoint_source:=schedule",
+                           "-p", "lockstep_wait_subscribers:=1"])
     t0 = time.monotonic()
-    done = probe.spin_until(lambda: 'lockstep run finished' in processes.output(f'simulator_{tag}'), 60.0)
+    done = probe.spin_until(lambda: "lockstep run finished" in processes.output(f"simulator_{tag}"), 60.0)
     probe.spin_for(0.3)   # the last estimates in flight
-    assert done, processes.output(f'simulator_{tag}')[-2000:]
+    assert done, processes.output(f"simulator_{tag}")[-2000:]
     wall = time.monotonic() - t0
     assert processes.stop(ctl) == 0 and processes.stop(sim) == 0
     probe.node.destroy_subscription(sub)
@@ -330,47 +332,49 @@ def run_lockstep(processes, launcher, probe, tag, config='rov_speed.yaml'):
 
 def test_lockstep_simulated_time_is_deterministic_and_matches_offline(processes, launcher, probe):
     """Simulated time: the same settings give the same estimates, bit for bit, run after run, and the
-    estimates of the offline closed loop (examples.run) for the same settings."""
+    estimates of the offline closed loop (examples.run) for the same settings.
+    """
     import numpy as np
+
     from marine_adaptive_control import examples
     from marine_adaptive_control.settings import load_yaml
 
-    settings = load_yaml(REPO_ROOT / 'config' / 'rov_speed.yaml')
+    settings = load_yaml(REPO_ROOT / "config" / "rov_speed.yaml")
     steps = int(round(settings.duration_s / settings.sample_time))
-    first, wall = run_lockstep(processes, launcher, probe, 'a')
-    second, _ = run_lockstep(processes, launcher, probe, 'b')
-    assert len(first) == steps + 1, f'{len(first)} estimates, expected {steps + 1}'
+    first, wall = run_lockstep(processes, launcher, probe, "a")
+    second, _ = run_lockstep(processes, launcher, probe, "b")
+    assert len(first) == steps + 1, f"{len(first)} estimates, expected {steps + 1}"
     assert [s for s, _ in first] == [k * 10 ** 8 for k in range(steps + 1)]      # t_k = k · 0.1 s
-    assert first == second, 'two runs of the same settings differ'
+    assert first == second, "two runs of the same settings differ"
     log = examples.run(settings)
-    offline = np.concatenate([log['theta_hat'], log['T_hat']], axis=1)
+    offline = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
     online = np.array([v for _, v in first])
     assert online.shape == offline.shape
-    assert np.array_equal(online, offline), f'max |online − offline| = {np.abs(online - offline).max():.3g}'
-    out = processes.output('simulator_a')
-    speedup = float(out.split('wall time (')[1].split('x real time')[0])
-    print(f'lockstep: {settings.duration_s:g} s simulated, {speedup:.1f}x real time inside the loop, '
-          f'{wall:.1f} s wall from start to finish')
+    assert np.array_equal(online, offline), f"max |online − offline| = {np.abs(online - offline).max():.3g}"
+    out = processes.output("simulator_a")
+    speedup = float(out.split("wall time (")[1].split("x real time")[0])
+    print(f"lockstep: {settings.duration_s:g} s simulated, {speedup:.1f}x real time inside the loop, "
+          f"{wall:.1f} s wall from start to finish")
 
 
-@pytest.mark.parametrize('exe, override, reason', [
-    ('controller', 'gains.gamma:=[1.0,2.0,3.0]', 'gains.gamma: expected 1 or 2 values, got 3'),
-    ('simulator', 'duration_s:=10', 'duration_s: expected a float'),
+@pytest.mark.parametrize("exe, override, reason", [
+    ("controller", "gains.gamma:=[1.0,2.0,3.0]", "gains.gamma: expected 1 or 2 values, got 3"),
+    ("simulator", "duration_s:=10", "duration_s: expected a float"),
 ])
 def test_invalid_parameter_stops_the_node_with_the_reason(processes, launcher, exe, override, reason):
     command, config_dir = launcher
-    proc = processes.start(exe, command(exe) + ['--ros-args', '--params-file', str(config_dir / 'rov_speed.yaml'),
-                                                '-p', override])
+    proc = processes.start(exe, command(exe) + ["--ros-args", "--params-file", str(config_dir / "rov_speed.yaml"),
+                                                "-p", override])
     assert proc.wait(timeout=30) == 2
     out = processes.output(exe)
-    assert 'invalid parameters: ' + reason in out and 'Traceback' not in out, out
+    assert "invalid parameters: " + reason in out and "Traceback" not in out, out
 
 
 def test_simulator_watchdog_neutralises_actuators_when_the_controller_dies(processes, launcher, probe):
     """SIGKILL the controller: within 0.5 s the simulator commands neutral (u relaxes toward 0)."""
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.0)
+    probe.publish_once_default_qos("reference/speed", 1.0)
     assert_follows(probe, 1.0)
     os.killpg(ctl.pid, signal.SIGKILL)
     ctl.wait()
@@ -378,49 +382,49 @@ def test_simulator_watchdog_neutralises_actuators_when_the_controller_dies(proce
     probe.spin_for(1.5)
     # T u̇ + u = u_c: with u_c = 0 the actuator rate is −u/T (T = 1 s); before the trip it is ≈ 0
     after = [(t, m.position[0], m.velocity[0]) for t, m in probe.joints if t > last_cmd + 0.5]
-    assert after, 'no joint states after the kill'
+    assert after, "no joint states after the kill"
     t0, u0, du0 = after[0]
     assert u0 > 0.5 and abs(du0 + u0 / 1.0) < 0.1 * u0, (u0, du0)
-    assert 'actuator watchdog' in processes.output('simulator')
+    assert "actuator watchdog" in processes.output("simulator")
 
 
 def test_restarted_controller_resumes_from_saved_estimates(processes, launcher, probe, tmp_path):
     command, config_dir = launcher
-    state = tmp_path / 'estimates.json'
-    args = ['--ros-args', '--params-file', str(config_dir / 'rov_speed.yaml'), '-p', f'state_file:={state}',
-            '-p', 'resume:=true']
-    processes.start('simulator', command('simulator') + args[:3])
-    ctl = processes.start('controller', command('controller') + args)
+    state = tmp_path / "estimates.json"
+    args = ["--ros-args", "--params-file", str(config_dir / "rov_speed.yaml"), "-p", f"state_file:={state}",
+            "-p", "resume:=true"]
+    processes.start("simulator", command("simulator") + args[:3])
+    ctl = processes.start("controller", command("controller") + args)
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.2)
+    probe.publish_once_default_qos("reference/speed", 1.2)
     assert probe.spin_until(lambda: state.exists(), 10.0)
     probe.spin_for(8.0)
     processes.stop(ctl)
     import json
-    saved = json.loads(state.read_text())['estimates']
-    assert saved['m'] != 2.0                       # it learnt something
+    saved = json.loads(state.read_text())["estimates"]
+    assert saved["m"] != 2.0                       # it learnt something
     n = len(probe.estimates)
-    processes.start('controller2', command('controller') + args)
+    processes.start("controller2", command("controller") + args)
     assert probe.spin_until(lambda: len(probe.estimates) > n, STARTUP_TIMEOUT_S)
     first = dict(zip(probe.estimates[n][1].name, probe.estimates[n][1].position))
     assert first == pytest.approx(saved, rel=1e-12, abs=1e-12)
-    assert 'resume: estimates from' in processes.output('controller2')
+    assert "resume: estimates from" in processes.output("controller2")
 
 
 def test_stale_measurements_then_resume_without_command_jump(processes, launcher, probe):
     """Stop the simulator: zeros within one period; restart it: the command ramps at the rate limit."""
     command, config_dir = launcher
-    sim, _ = start_pair(processes, launcher, config='ship_heading.yaml')
+    sim, _ = start_pair(processes, launcher, config="ship_heading.yaml")
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/heading', compass_deg_to_yaw_enu(20.0))
+    probe.publish_once_default_qos("reference/heading", compass_deg_to_yaw_enu(20.0))
     probe.spin_for(6.0)
     assert max(abs(m.data[0]) for _, m in probe.commands[-20:]) > 0.01
     processes.stop(sim)
     probe.spin_for(1.5)
-    assert all(m.data[0] == 0.0 for _, m in probe.commands[-5:]), 'not neutral while stale'
+    assert all(m.data[0] == 0.0 for _, m in probe.commands[-5:]), "not neutral while stale"
     n = len(probe.commands)
-    processes.start('simulator2', command('simulator') + ['--ros-args', '--params-file',
-                                                          str(config_dir / 'ship_heading.yaml')])
+    processes.start("simulator2", command("simulator") + ["--ros-args", "--params-file",
+                                                          str(config_dir / "ship_heading.yaml")])
     assert probe.spin_until(lambda: any(m.data[0] != 0.0 for _, m in probe.commands[n:]), STARTUP_TIMEOUT_S)
     probe.spin_for(3.0)
     rate_step = 0.0872665 * 0.1 + 1e-12          # limits.rate_max of ship_heading.yaml times h
@@ -434,18 +438,18 @@ def test_flood_of_malformed_messages_keeps_10hz_and_finite_commands(processes, l
 
     start_pair(processes, launcher)
     wait_for_commands(probe, processes)
-    probe.publish_once_default_qos('reference/speed', 1.0)
+    probe.publish_once_default_qos("reference/speed", 1.0)
     assert_follows(probe, 1.0)
     node = probe.node
     pubs = {
-        'odom': node.create_publisher(Odometry, 'odom', 10),
-        'accel': node.create_publisher(AccelStamped, 'accel', 10),
-        'joint_states': node.create_publisher(JointState, 'joint_states', 10),
-        'reference/speed': node.create_publisher(Float64, 'reference/speed', 10),
-        'reference/heading': node.create_publisher(Float64, 'reference/heading', 10),
+        "odom": node.create_publisher(Odometry, "odom", 10),
+        "accel": node.create_publisher(AccelStamped, "accel", 10),
+        "joint_states": node.create_publisher(JointState, "joint_states", 10),
+        "reference/speed": node.create_publisher(Float64, "reference/speed", 10),
+        "reference/heading": node.create_publisher(Float64, "reference/heading", 10),
     }
     probe.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()), 5.0)
-    nan, inf = float('nan'), float('inf')
+    nan, inf = float("nan"), float("inf")
     bad_odom = Odometry()
     bad_odom.twist.twist.linear.x = nan
     huge_odom = Odometry()
@@ -455,11 +459,11 @@ def test_flood_of_malformed_messages_keeps_10hz_and_finite_commands(processes, l
     skew_odom.pose.pose.orientation.w = 0.3          # not a unit quaternion
     bad_accel = AccelStamped()
     bad_accel.accel.linear.x = inf
-    bad_joints = [JointState(name=['propeller'], position=[nan]), JointState(name=['propeller'], position=[]),
-                  JointState(name=['x'], position=[1.0])]
-    garbage = [(pubs['odom'], bad_odom), (pubs['odom'], huge_odom), (pubs['odom'], skew_odom),
-               (pubs['accel'], bad_accel)] + [(pubs['joint_states'], j) for j in bad_joints] + \
-              [(pubs['reference/speed'], Float64(data=nan)), (pubs['reference/heading'], Float64(data=inf))]
+    bad_joints = [JointState(name=["propeller"], position=[nan]), JointState(name=["propeller"], position=[]),
+                  JointState(name=["x"], position=[1.0])]
+    garbage = [(pubs["odom"], bad_odom), (pubs["odom"], huge_odom), (pubs["odom"], skew_odom),
+               (pubs["accel"], bad_accel)] + [(pubs["joint_states"], j) for j in bad_joints] + \
+              [(pubs["reference/speed"], Float64(data=nan)), (pubs["reference/heading"], Float64(data=inf))]
     first = len(probe.commands)
     end = time.monotonic() + 5.0
     i = 0
@@ -471,16 +475,16 @@ def test_flood_of_malformed_messages_keeps_10hz_and_finite_commands(processes, l
     flood_end = time.monotonic()
     probe.spin_for(1.5)      # the probe hears its own garbage on odom too: judge the speed after the flood
     stamps = [t for t, _ in probe.commands[first:] if t <= flood_end + 0.05]
-    assert i > 500, f'only {i} malformed messages sent'
+    assert i > 500, f"only {i} malformed messages sent"
     intervals = [b - a for a, b in zip(stamps, stamps[1:])]
     mean_ms = 1000.0 * sum(intervals) / len(intervals)
-    assert 95.0 <= mean_ms <= 105.0, f'u_c interval {mean_ms:.1f} ms under the flood'
+    assert 95.0 <= mean_ms <= 105.0, f"u_c interval {mean_ms:.1f} ms under the flood"
     assert all(math.isfinite(x) for _, m in probe.commands for x in m.data)
-    assert abs(recent_speed(probe) - 1.0) <= SPEED_TOL, 'the flood disturbed the loop'
+    assert abs(recent_speed(probe) - 1.0) <= SPEED_TOL, "the flood disturbed the loop"
     ctl = processes.procs[1][1]
     assert processes.stop(ctl) == 0
-    out = processes.output('controller')
-    for reason in ('odom: non_finite', 'odom: out_of_range', 'odom: bad_quaternion', 'accel: non_finite',
-                   'joint_states: non_finite', 'joint_states: wrong_size', 'joint_states: missing_joint',
-                   'reference/speed: non_finite'):
+    out = processes.output("controller")
+    for reason in ("odom: non_finite", "odom: out_of_range", "odom: bad_quaternion", "accel: non_finite",
+                   "joint_states: non_finite", "joint_states: wrong_size", "joint_states: missing_joint",
+                   "reference/speed: non_finite"):
         assert reason in out, (reason, out[-1500:])

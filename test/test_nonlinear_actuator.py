@@ -136,7 +136,8 @@ def initial_estimates(theta, T, k_f, k_r):
 
 def switches(law, plant, run, ref):
     """Per recorded interval j → j+1: does any actuator change branch (sign of u_c or of u), or v sign?
-    Also the branch signs (N, p)."""
+    Also the branch signs (N, p).
+    """
     signs = []
     for t, x, th, act in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"]):
         eta, v, v_dot, u = plant.measure(x)
@@ -152,7 +153,8 @@ def check_identity(name, mode, branch="command", module=nla):
 
     The field is not smooth where an actuator changes branch (a kink of κ for the command rule, a jump
     for the state rule), so the few 5-point stencils that straddle a switch are left out (≤ 10 % of the
-    points, asserted); both branches must occur in the run."""
+    points, asserted); both branches must occur in the run.
+    """
     veh, plant, theta, T, k_f, k_r = make_case(name, branch)
     law = make_law(veh, mode, branch, module=module)
     cfg = SETUP[name, mode]
@@ -198,7 +200,8 @@ def test_projection_in_the_loop_only_lowers_vdot():
     """(66) active along a continuous loop: k̂⁻ starts on the floor k_min just below the true k⁻ and is held
     there while (62) would lower it; V̇ ≤ (64) everywhere, strictly below it where the projection acts, and
     k̂⁻ never leaves [k_min, ∞) by more than one RK4 step's worth. Stencils at branch switches or at
-    projection on/off (the rate jumps) are left out."""
+    projection on/off (the rate jumps) are left out.
+    """
     veh, plant, theta, T, k_f, k_r = make_case("rov_surge")
     k_min = 0.97 * k_r[0]
     law = nla.NonlinearActuatorLaw(veh, Gains.make(1, 1, 2, SMALL["K"], SMALL["K_u"], np.eye(2) * SMALL["gamma"],
@@ -249,7 +252,8 @@ def random_point(veh, mode, rng):
                                        ("vessel_3dof", "velocity"), ("vessel_3dof", "position")])
 def test_symmetric_unit_gains_are_theorems_1_and_2(name, mode, branch):
     """k̂⁺ = k̂⁻ = 1: u_c, θ̂̇, T̂̇ are (20)–(22) / (34)–(36) bit for bit; k̂̇⁺ + k̂̇⁻ = βũu_c (one symmetric
-    gain's update); with known gains (no adaptation) k̂̇± = 0. Equal gains k ≠ 1: u_c = (20)/k."""
+    gain's update); with known gains (no adaptation) k̂̇± = 0. Equal gains k ≠ 1: u_c = (20)/k.
+    """
     veh = make_vehicle(name)
     law = make_law(veh, mode, branch)
     known = make_law(veh, mode, branch, adapt_gains=False)
@@ -334,7 +338,8 @@ def test_projection_keeps_gains_above_the_floor():
 def test_estimates_converge_under_persistent_excitation():
     """ROV surge, every parameter unknown (m, d₀, T, k⁺, k⁻; started 40 %/30 % off): a two-sine speed reference
     around zero (both thrust directions, rich enough for five parameters). Continuous loop, RK4 25 ms.
-    Measured: all within 1 % from 80 s on (0.83 % at 80 s), 0.04 % at 120 s."""
+    Measured: all within 1 % from 80 s on (0.83 % at 80 s), 0.04 % at 120 s.
+    """
     veh, plant, theta, T, k_f, k_r = make_case("rov_surge")
     gains = Gains.make(1, 1, 2, 1.0, 2.0, np.eye(2) * 4.0, 2.0)
     law = make_law(veh, "velocity", "command", gains=gains, beta=2.0)

@@ -22,9 +22,9 @@ from marine_adaptive_control import package_data
 from marine_adaptive_control.mcap_io import msgdefs
 from marine_adaptive_control.settings import config_dir
 
-PKG = 'marine_adaptive_control'
+PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
-ADVICE = 'install matplotlib or use --no-plots'
+ADVICE = "install matplotlib or use --no-plots"
 HIDE_MATPLOTLIB = "import sys\nsys.modules['matplotlib'] = None\n"
 
 
@@ -32,123 +32,123 @@ def installed_or_module(name, module):
     """``<prefix>/lib/<pkg>/<name>`` as ``ros2 run`` finds it, else ``python -m module`` outside dev.sh."""
     try:
         from ament_index_python.packages import get_package_prefix
-        path = Path(get_package_prefix(PKG)) / 'lib' / PKG / name
+        path = Path(get_package_prefix(PKG)) / "lib" / PKG / name
         if path.is_file():
             return [str(path)]
     except Exception:  # noqa: BLE001 - not installed through colcon
         pass
-    if os.environ.get('MARINE_ADAPTIVE_CONTROL_DEV_ENV') == '1':
-        pytest.fail(f'{name} is not installed in the colcon install space')
-    return [sys.executable, '-m', module]
+    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
+        pytest.fail(f"{name} is not installed in the colcon install space")
+    return [sys.executable, "-m", module]
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope="module")
 def no_matplotlib_env(tmp_path_factory):
-    shim = tmp_path_factory.mktemp('hide_matplotlib')
-    (shim / 'sitecustomize.py').write_text(HIDE_MATPLOTLIB)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(shim), os.environ.get('PYTHONPATH')])))
-    probe = subprocess.run([sys.executable, '-c', 'import matplotlib'], env=env, capture_output=True, text=True)
-    assert probe.returncode != 0 and 'import of matplotlib halted' in probe.stderr, 'the shim did not hide matplotlib'
+    shim = tmp_path_factory.mktemp("hide_matplotlib")
+    (shim / "sitecustomize.py").write_text(HIDE_MATPLOTLIB)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(shim), os.environ.get("PYTHONPATH")])))
+    probe = subprocess.run([sys.executable, "-c", "import matplotlib"], env=env, capture_output=True, text=True)
+    assert probe.returncode != 0 and "import of matplotlib halted" in probe.stderr, "the shim did not hide matplotlib"
     return env
 
 
 def _assert_advice(result, out_dir):
     assert result.returncode == 2, result.stderr
-    assert ADVICE in result.stderr and 'Traceback' not in result.stderr, result.stderr
-    assert not (out_dir / 'summary.json').exists()
+    assert ADVICE in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert not (out_dir / "summary.json").exists()
 
 
 def test_reproduce_without_matplotlib_says_what_to_do(no_matplotlib_env, tmp_path):
-    cmd = installed_or_module('reproduce', f'{PKG}.cli.reproduce')
-    args = ['--example', 'rov_speed', '--duration', '2', '--quiet', '--out', str(tmp_path)]
+    cmd = installed_or_module("reproduce", f"{PKG}.cli.reproduce")
+    args = ["--example", "rov_speed", "--duration", "2", "--quiet", "--out", str(tmp_path)]
     r = subprocess.run(cmd + args, env=no_matplotlib_env, capture_output=True, text=True, timeout=120)
-    _assert_advice(r, tmp_path / 'rov_speed')
-    r = subprocess.run(cmd + args + ['--no-plots'], env=no_matplotlib_env, capture_output=True, text=True,
+    _assert_advice(r, tmp_path / "rov_speed")
+    r = subprocess.run(cmd + args + ["--no-plots"], env=no_matplotlib_env, capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stderr
-    summary = json.loads((tmp_path / 'rov_speed' / 'summary.json').read_text())
-    assert 'figures' not in summary and not list((tmp_path / 'rov_speed').glob('*.png'))
+    summary = json.loads((tmp_path / "rov_speed" / "summary.json").read_text())
+    assert "figures" not in summary and not list((tmp_path / "rov_speed").glob("*.png"))
 
 
 def test_replay_report_without_matplotlib_says_what_to_do(no_matplotlib_env, tmp_path):
-    pytest.importorskip('rclpy')
+    pytest.importorskip("rclpy")
     from test_log_report import synthesize
 
-    log = tmp_path / 'run.mcap'
+    log = tmp_path / "run.mcap"
     synthesize(log, duration=2.0)
-    cmd = installed_or_module('replay', f'{PKG}.nodes.replay')
-    r = subprocess.run(cmd + [str(log), '--report', str(tmp_path / 'plots')], env=no_matplotlib_env,
+    cmd = installed_or_module("replay", f"{PKG}.nodes.replay")
+    r = subprocess.run(cmd + [str(log), "--report", str(tmp_path / "plots")], env=no_matplotlib_env,
                        capture_output=True, text=True, timeout=120)
-    _assert_advice(r, tmp_path / 'plots')
-    r = subprocess.run(cmd + [str(log), '--report', str(tmp_path / 'plain'), '--no-plots'], env=no_matplotlib_env,
+    _assert_advice(r, tmp_path / "plots")
+    r = subprocess.run(cmd + [str(log), "--report", str(tmp_path / "plain"), "--no-plots"], env=no_matplotlib_env,
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / 'plain' / 'summary.json').is_file() and not list((tmp_path / 'plain').glob('*.png'))
+    assert (tmp_path / "plain" / "summary.json").is_file() and not list((tmp_path / "plain").glob("*.png"))
 
 
 # --- where the data folders are found ------------------------------------------------------------------
 
 def _fake_ament_prefix(root, folders):
-    marker = root / 'share' / 'ament_index' / 'resource_index' / 'packages' / PKG
+    marker = root / "share" / "ament_index" / "resource_index" / "packages" / PKG
     marker.parent.mkdir(parents=True)
-    marker.write_text('')
+    marker.write_text("")
     for name in folders:
-        (root / 'share' / PKG / name).mkdir(parents=True)
+        (root / "share" / PKG / name).mkdir(parents=True)
     return root
 
 
 def test_colcon_share_directory_wins(monkeypatch, tmp_path):
-    pytest.importorskip('ament_index_python')
-    prefix = _fake_ament_prefix(tmp_path, ['config', 'msg_defs'])
-    monkeypatch.setenv('AMENT_PREFIX_PATH', str(prefix))
-    assert config_dir() == prefix / 'share' / PKG / 'config'
-    assert msgdefs.default_defs_dir() == prefix / 'share' / PKG / 'msg_defs'
+    pytest.importorskip("ament_index_python")
+    prefix = _fake_ament_prefix(tmp_path, ["config", "msg_defs"])
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    assert config_dir() == prefix / "share" / PKG / "config"
+    assert msgdefs.default_defs_dir() == prefix / "share" / PKG / "msg_defs"
 
 
 def test_source_tree_without_an_install(monkeypatch):
-    monkeypatch.delenv('AMENT_PREFIX_PATH', raising=False)
-    assert package_data.data_dir('config') == REPO_ROOT / 'config'
-    assert (config_dir() / 'rov_speed.yaml').is_file()
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    assert package_data.data_dir("config") == REPO_ROOT / "config"
+    assert (config_dir() / "rov_speed.yaml").is_file()
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture(scope="module")
 def pip_target(tmp_path_factory):
     """The package pip-installed with ``--target`` from a copy of the source tree (no network, no deps)."""
-    root = tmp_path_factory.mktemp('pip')
-    src = root / 'src'
-    ignore = shutil.ignore_patterns('.venv', 'build', 'install', 'log', 'out', '.git', '__pycache__', '*.egg-info',
-                                    '.pytest_cache', '.hypothesis')
+    root = tmp_path_factory.mktemp("pip")
+    src = root / "src"
+    ignore = shutil.ignore_patterns(".venv", "build", "install", "log", "out", ".git", "__pycache__", "*.egg-info",
+                                    ".pytest_cache", ".hypothesis")
     shutil.copytree(REPO_ROOT, src, ignore=ignore)   # pip builds in place: keep colcon's build/ out of it
-    target = root / 'target'
-    r = subprocess.run([sys.executable, '-m', 'pip', 'install', '-q', '--no-deps', '--no-build-isolation',
-                        '--no-index', '--disable-pip-version-check', '--target', str(target), str(src)],
+    target = root / "target"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                        "--no-index", "--disable-pip-version-check", "--target", str(target), str(src)],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     return target
 
 
 def test_pip_installed_package_finds_its_data_from_any_directory(pip_target, tmp_path):
-    env = {k: v for k, v in os.environ.items() if k != 'AMENT_PREFIX_PATH'}
-    env['PYTHONPATH'] = str(pip_target)
-    elsewhere = tmp_path / 'elsewhere'
+    env = {k: v for k, v in os.environ.items() if k != "AMENT_PREFIX_PATH"}
+    env["PYTHONPATH"] = str(pip_target)
+    elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    code = ('import json, marine_adaptive_control as m; from marine_adaptive_control.settings import config_dir; '
-            'from marine_adaptive_control.mcap_io.msgdefs import default_defs_dir; '
-            'print(json.dumps([m.__file__, str(config_dir()), str(default_defs_dir())]))')
-    r = subprocess.run([sys.executable, '-c', code], cwd=elsewhere, env=env, capture_output=True, text=True,
+    code = ("import json, marine_adaptive_control as m; from marine_adaptive_control.settings import config_dir; "
+            "from marine_adaptive_control.mcap_io.msgdefs import default_defs_dir; "
+            "print(json.dumps([m.__file__, str(config_dir()), str(default_defs_dir())]))")
+    r = subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 0, r.stderr
     module, config, defs = (Path(p) for p in json.loads(r.stdout))
     assert module.parent == pip_target / PKG               # the pip copy, not the source tree
-    assert config == pip_target / PKG / 'config' and defs == pip_target / PKG / 'msg_defs'
-    shipped = sorted(p.name for p in config.glob('*.yaml'))
-    assert shipped == sorted(p.name for p in (REPO_ROOT / 'config').glob('*.yaml')) and shipped
-    assert (defs / 'nav_msgs' / 'msg' / 'Odometry.msg').read_bytes() == \
-        (REPO_ROOT / 'msg_defs' / 'nav_msgs' / 'msg' / 'Odometry.msg').read_bytes()
+    assert config == pip_target / PKG / "config" and defs == pip_target / PKG / "msg_defs"
+    shipped = sorted(p.name for p in config.glob("*.yaml"))
+    assert shipped == sorted(p.name for p in (REPO_ROOT / "config").glob("*.yaml")) and shipped
+    assert (defs / "nav_msgs" / "msg" / "Odometry.msg").read_bytes() == \
+        (REPO_ROOT / "msg_defs" / "nav_msgs" / "msg" / "Odometry.msg").read_bytes()
     # and the command runs with its default config from there
-    r = subprocess.run([sys.executable, '-m', f'{PKG}.cli.reproduce', '--example', 'ship_heading', '--duration', '2',
-                        '--no-plots', '--quiet', '--out', 'out'], cwd=elsewhere, env=env, capture_output=True,
+    r = subprocess.run([sys.executable, "-m", f"{PKG}.cli.reproduce", "--example", "ship_heading", "--duration", "2",
+                        "--no-plots", "--quiet", "--out", "out"], cwd=elsewhere, env=env, capture_output=True,
                        text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    summary = json.loads((elsewhere / 'out' / 'ship_heading' / 'summary.json').read_text())
-    assert Path(summary['config_file']) == config / 'ship_heading.yaml'
+    summary = json.loads((elsewhere / "out" / "ship_heading" / "summary.json").read_text())
+    assert Path(summary["config_file"]) == config / "ship_heading.yaml"

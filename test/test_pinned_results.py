@@ -11,8 +11,7 @@ this environment, a margin of a few ulps for a different BLAS summation order).
 import pytest
 
 from marine_adaptive_control.examples import summarize
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
+from marine_adaptive_control.settings import config_dir, load_yaml
 
 REL = 1e-12
 

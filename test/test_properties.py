@@ -13,8 +13,7 @@ from hypothesis import strategies as st
 
 from marine_adaptive_control.core.errors import CoreError
 from marine_adaptive_control.examples import make_controller
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import SettingsError, from_mapping, load_yaml
+from marine_adaptive_control.settings import SettingsError, config_dir, from_mapping, load_yaml
 
 CASES = 10_000
 PROFILE = dict(max_examples=CASES, deadline=None, derandomize=True, database=None,

@@ -6,8 +6,7 @@ import pytest
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.protection import ActuatorLimits, ParameterBounds, project_rate, projected_step
 from marine_adaptive_control.examples import make_controller, make_plant, run
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
+from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_sim.models import NomotoShipPlant
 
 

@@ -9,12 +9,15 @@ from marine_adaptive_control.core.controller import SampledController
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.reference import ReferenceModel, SetpointSchedule
 from marine_adaptive_control.core.runner import simulate
-from marine_adaptive_control.core.stability import (actuator_multiplier, envelope_kwargs, gain_violations,
-                                                    max_actuator_gain)
-from marine_adaptive_control.vehicles import make_vehicle
+from marine_adaptive_control.core.stability import (
+    actuator_multiplier,
+    envelope_kwargs,
+    gain_violations,
+    max_actuator_gain,
+)
 from marine_adaptive_control.examples import make_controller
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
+from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import NomotoShipPlant
 
 H = 0.1
@@ -81,7 +84,8 @@ def rate_loop(K_u, T, T_hat, hold_correction, duration=30.0):
     ``T_hat``) at 10 Hz; returns max |ũ| in the first and the last 5 s.
 
     With K_v = 0 and a linear plant, u̇_d does not depend on ũ, so the actuator loop is exactly the
-    analysed map (plus the weak −Bᵀṽ coupling)."""
+    analysed map (plus the weak −Bᵀṽ coupling).
+    """
     veh = make_vehicle("nomoto_ship")
     gains = Gains.make(1, 1, 2, 0.0, K_u, np.diag([1.0, 1.0]), 1.0)
     law = CascadedLaw(veh, gains, adaptive=False, sample_time=H, hold_correction=hold_correction)
@@ -131,7 +135,8 @@ def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not():
 @pytest.mark.parametrize("T", [0.1, 0.2, 5.0])
 def test_fast_and_slow_actuators_are_estimated_without_bias(example, T):
     """h/T from 1 to 0.02 at 10 Hz: the corrected law ends with T̂ within 0.5 % on average over the last
-    50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/sampled_hold.md section 5."""
+    50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/sampled_hold.md section 5.
+    """
     from marine_adaptive_control.examples import run
     s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=300.0)
     s = s.replace(true_values={**s.true_values, "T": T})

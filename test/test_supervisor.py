@@ -140,7 +140,7 @@ def test_neutral_then_ramp_back_at_the_rate_limit():
     assert np.array_equal(s.shape([-1.0, 1.0]), [-1.0, 1.0])          # ramp over: the law's command
 
 
-@pytest.mark.parametrize('rate', [[np.inf, np.inf], [1.0, np.inf]])
+@pytest.mark.parametrize("rate", [[np.inf, np.inf], [1.0, np.inf]])
 def test_no_ramp_unless_every_actuator_has_a_rate_limit(rate):
     s = make(rate=rate)
     s.begin_step()

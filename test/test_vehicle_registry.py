@@ -28,8 +28,8 @@ from marine_adaptive_control.settings import RunSettings, SettingsError, from_ma
 from marine_adaptive_control.vehicle_settings import default_settings, resolve
 from marine_adaptive_control.vehicles import NAMES, REGISTRY, UnknownVehicleError, get
 
-PKG = 'marine_adaptive_control'
-UNDER_DEV_SH = os.environ.get('MARINE_ADAPTIVE_CONTROL_DEV_ENV') == '1'
+PKG = "marine_adaptive_control"
+UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"
 RUN_TIMEOUT_S = 120.0
 DURATION_S = 2.0
 
@@ -38,28 +38,28 @@ def executable(name):
     try:
         from ament_index_python.packages import get_package_prefix
 
-        exe = Path(get_package_prefix(PKG)) / 'lib' / PKG / name
+        exe = Path(get_package_prefix(PKG)) / "lib" / PKG / name
         if exe.is_file():
             return [str(exe)]
     except Exception:  # noqa: BLE001 - not installed through colcon
         pass
     if UNDER_DEV_SH:
-        pytest.fail(f'{name} is not installed in the colcon install space')
-    pytest.skip(f'{name} not installed; run `bash scripts/dev.sh test`')
+        pytest.fail(f"{name} is not installed in the colcon install space")
+    pytest.skip(f"{name} not installed; run `bash scripts/dev.sh test`")
 
 
 def config_for(name, path):
     """A ROS 2 parameter file for a short run of vehicle ``name`` with finite limits and bounds."""
     veh = get(name)
     params = {
-        'example': f'registry_{name}', 'vehicle': name, 'mode': 'velocity', 'duration_s': DURATION_S,
-        'true_values': dict(veh.true_values),
-        'limits': {'u_min': [-100.0], 'u_max': [100.0], 'rate_max': [1000.0]},
-        'adaptation': {'theta_min': [1e-3], 'theta_max': [1e4], 'T_min': [0.01], 'T_max': [100.0]},
-        'reference': {'lower': [-10.0], 'upper': [10.0], 'schedule_times': [0.0, 1.0],
-                      'schedule_values': [0.2] * veh.n + [0.4] * veh.n},
+        "example": f"registry_{name}", "vehicle": name, "mode": "velocity", "duration_s": DURATION_S,
+        "true_values": dict(veh.true_values),
+        "limits": {"u_min": [-100.0], "u_max": [100.0], "rate_max": [1000.0]},
+        "adaptation": {"theta_min": [1e-3], "theta_max": [1e4], "T_min": [0.01], "T_max": [100.0]},
+        "reference": {"lower": [-10.0], "upper": [10.0], "schedule_times": [0.0, 1.0],
+                      "schedule_values": [0.2] * veh.n + [0.4] * veh.n},
     }
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': params}}))
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}))
     return path
 
 
@@ -68,15 +68,15 @@ def run(cmd, timeout=RUN_TIMEOUT_S, **kw):
 
 
 def test_settings_offer_exactly_the_registered_vehicles():
-    field = next(f for f in RunSettings.__dataclass_fields__.values() if f.name == 'vehicle')
-    assert tuple(field.metadata['choices']) == NAMES == tuple(sorted(REGISTRY))
+    field = next(f for f in RunSettings.__dataclass_fields__.values() if f.name == "vehicle")
+    assert tuple(field.metadata["choices"]) == NAMES == tuple(sorted(REGISTRY))
     with pytest.raises(SettingsError, match="vehicle: 'rov_6dof' is not one of"):
-        from_mapping({'vehicle': 'rov_6dof'})
-    with pytest.raises(UnknownVehicleError, match='choose one of'):
-        get('submarine')
+        from_mapping({"vehicle": "rov_6dof"})
+    with pytest.raises(UnknownVehicleError, match="choose one of"):
+        get("submarine")
 
 
-@pytest.mark.parametrize('name', NAMES)
+@pytest.mark.parametrize("name", NAMES)
 def test_registry_entry_is_complete_and_consistent(name):
     veh = get(name)
     spec = veh.spec()
@@ -84,7 +84,7 @@ def test_registry_entry_is_complete_and_consistent(name):
         (veh.dof_names, veh.actuator_names, veh.parameter_names, veh.time_constant_names)
     r = resolve(default_settings(name))
     assert r.vehicle is veh and r.sample_time == 0.1
-    assert r.per['gains.k_u'] == (2.0,) * veh.p and r.per['gains.gamma'] == (10.0,) * veh.q
+    assert r.per["gains.k_u"] == (2.0,) * veh.p and r.per["gains.gamma"] == (10.0,) * veh.q
     plant = veh.plant(dict(r.true_values), substeps=2, limits=r.limits)
     x = plant.propagate(plant.initial_state(), np.ones(veh.p), 0.1)
     assert np.all(np.isfinite(x)) and x.shape == (2 * veh.n + veh.p,)
@@ -97,56 +97,56 @@ def test_registry_entry_is_complete_and_consistent(name):
 
 
 def test_resolved_settings_are_frozen_and_length_checked():
-    r = resolve(default_settings('vessel_3dof'))
+    r = resolve(default_settings("vessel_3dof"))
     with pytest.raises(AttributeError):
         r.sample_time = 1.0
     with pytest.raises(ValueError):
         r.schedule_values[0, 0] = 5.0
     with pytest.raises(TypeError):
-        r.true_values['m11'] = 1.0
-    bad = default_settings('vessel_3dof').replace(gains=RunSettings().gains.__class__(k_u=(1.0, 2.0)))
-    with pytest.raises(SettingsError, match=r'gains.k_u: expected 1 or 4 values, got 2 \(one per main_port, '):
+        r.true_values["m11"] = 1.0
+    bad = default_settings("vessel_3dof").replace(gains=RunSettings().gains.__class__(k_u=(1.0, 2.0)))
+    with pytest.raises(SettingsError, match=r"gains.k_u: expected 1 or 4 values, got 2 \(one per main_port, "):
         resolve(bad)
 
 
-@pytest.mark.parametrize('name', NAMES)
+@pytest.mark.parametrize("name", NAMES)
 def test_vehicle_through_every_entry_point(name, tmp_path):
-    cfg = config_for(name, tmp_path / f'{name}.yaml')
+    cfg = config_for(name, tmp_path / f"{name}.yaml")
     # 1. reproduce, offline.
-    r = run(executable('reproduce') + ['--config', str(cfg), '--out', str(tmp_path / 'offline'), '--no-plots',
-                                       '--quiet'])
-    assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stdout + r.stderr
+    r = run(executable("reproduce") + ["--config", str(cfg), "--out", str(tmp_path / "offline"), "--no-plots",
+                                       "--quiet"])
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stdout + r.stderr
     offline = json.loads(Path(r.stdout.strip().splitlines()[-1]).read_text())
-    assert list(offline['final_estimates']) == list(get(name).estimate_names)
+    assert list(offline["final_estimates"]) == list(get(name).estimate_names)
 
     # 2. simulator, controller, reference_publisher and recorder over DDS, lockstep in simulated time.
     domain = new_domain_id()   # disjoint from every other DDS test's, also under xdist
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
-    mcap = tmp_path / f'{name}.mcap'
-    common = ['--ros-args', '--params-file', str(cfg), '-r', f'__ns:=/{name}']
-    sim_time = ['-p', 'use_sim_time:=true']
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    mcap = tmp_path / f"{name}.mcap"
+    common = ["--ros-args", "--params-file", str(cfg), "-r", f"__ns:=/{name}"]
+    sim_time = ["-p", "use_sim_time:=true"]
     starts = [
-        ('recorder', sim_time + ['-p', f'output:={mcap}', '-p', f'config_file:={cfg}', '-p', 'lockstep:=true',
-                                 '-p', 'setpoint_source:=topics']),
-        ('controller', sim_time + ['-p', 'lockstep:=true', '-p', 'setpoint_source:=topics',
-                                   '-p', 'lockstep_wait_subscribers:=1']),
-        ('reference_publisher', sim_time),
-        ('simulator', ['-p', 'lockstep:=true', '-p', 'exit_when_done:=true']),
+        ("recorder", sim_time + ["-p", f"output:={mcap}", "-p", f"config_file:={cfg}", "-p", "lockstep:=true",
+                                 "-p", "setpoint_source:=topics"]),
+        ("controller", sim_time + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
+                                   "-p", "lockstep_wait_subscribers:=1"]),
+        ("reference_publisher", sim_time),
+        ("simulator", ["-p", "lockstep:=true", "-p", "exit_when_done:=true"]),
     ]
     procs = {}
     logs = {}
     try:
         for exe, extra in starts:
-            logs[exe] = open(tmp_path / f'{exe}.log', 'w+')
+            logs[exe] = open(tmp_path / f"{exe}.log", "w+")
             procs[exe] = subprocess.Popen(executable(exe) + common + extra, env=env, stdout=logs[exe],
                                           stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
-        sim = procs['simulator']
+        sim = procs["simulator"]
         end = time.monotonic() + RUN_TIMEOUT_S
         while sim.poll() is None and time.monotonic() < end:
-            early = [k for k, p in procs.items() if k != 'simulator' and p.poll() is not None]
-            assert not early, f'{early} exited early'
+            early = [k for k, p in procs.items() if k != "simulator" and p.poll() is not None]
+            assert not early, f"{early} exited early"
             time.sleep(0.2)
-        assert sim.poll() == 0, f'simulator exit {sim.poll()}'
+        assert sim.poll() == 0, f"simulator exit {sim.poll()}"
     finally:
         codes = {}
         for exe in reversed([e for e, _ in starts]):
@@ -166,34 +166,34 @@ def test_vehicle_through_every_entry_point(name, tmp_path):
             f.seek(0)
             outputs[exe] = f.read()
             f.close()
-        print('\n'.join(f'----- {k} -----\n{v[-3000:]}' for k, v in outputs.items()))
+        print("\n".join(f"----- {k} -----\n{v[-3000:]}" for k, v in outputs.items()))
     for exe, text in outputs.items():
-        assert 'Traceback' not in text, f'{exe}:\n{text[-3000:]}'
-    assert codes['recorder'] == 0 and mcap.is_file(), codes
+        assert "Traceback" not in text, f"{exe}:\n{text[-3000:]}"
+    assert codes["recorder"] == 0 and mcap.is_file(), codes
 
     # 3. the log report of the recorded run.
-    r = run(executable('replay') + [str(mcap), '--report', str(tmp_path / 'report'), '--no-plots'])
-    assert r.returncode == 0 and 'Traceback' not in r.stderr, r.stdout + r.stderr
-    report = json.loads((tmp_path / 'report' / 'summary.json').read_text())
-    assert list(report['final_estimates']) == list(get(name).estimate_names)
-    assert all(np.isfinite(v) for v in report['final_estimates'].values())
+    r = run(executable("replay") + [str(mcap), "--report", str(tmp_path / "report"), "--no-plots"])
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stdout + r.stderr
+    report = json.loads((tmp_path / "report" / "summary.json").read_text())
+    assert list(report["final_estimates"]) == list(get(name).estimate_names)
+    assert all(np.isfinite(v) for v in report["final_estimates"].values())
 
 
-@pytest.mark.parametrize('exe', ['simulator', 'controller'])
+@pytest.mark.parametrize("exe", ["simulator", "controller"])
 def test_unregistered_vehicle_is_refused_by_the_nodes_without_traceback(exe, tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(new_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    r = run(executable(exe) + ['--ros-args', '-p', 'vehicle:=rov_6dof'], timeout=60, env=env)
+    env = dict(os.environ, ROS_DOMAIN_ID=str(new_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    r = run(executable(exe) + ["--ros-args", "-p", "vehicle:=rov_6dof"], timeout=60, env=env)
     assert r.returncode == 2, r.stdout + r.stderr
     out = r.stdout + r.stderr
-    assert "invalid parameters: vehicle: " in out and "'rov_6dof'" in out and 'Traceback' not in out, out
+    assert "invalid parameters: vehicle: " in out and "'rov_6dof'" in out and "Traceback" not in out, out
     assert all(repr(k) in out for k in NAMES), out          # the message lists what is offered
 
 
 def test_reproduce_refuses_an_unregistered_vehicle(tmp_path):
-    cfg = tmp_path / 'x.yaml'
-    cfg.write_text(yaml.safe_dump({'/**': {'ros__parameters': {'vehicle': 'rov_6dof'}}}))
-    r = run(executable('reproduce') + ['--config', str(cfg), '--no-plots', '--out', str(tmp_path)], timeout=60)
-    assert r.returncode == 2 and 'Traceback' not in r.stderr and "'rov_6dof' is not one of" in r.stderr, r.stderr
+    cfg = tmp_path / "x.yaml"
+    cfg.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"vehicle": "rov_6dof"}}}))
+    r = run(executable("reproduce") + ["--config", str(cfg), "--no-plots", "--out", str(tmp_path)], timeout=60)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and "'rov_6dof' is not one of" in r.stderr, r.stderr
 
 
 def test_colcon_install_space_holds_the_three_top_level_packages():
@@ -204,24 +204,24 @@ def test_colcon_install_space_holds_the_three_top_level_packages():
         prefix = Path(get_package_prefix(PKG))
     except Exception:  # noqa: BLE001 - not installed through colcon
         if UNDER_DEV_SH:
-            pytest.fail('no colcon install space')
-        pytest.skip('not installed; run `bash scripts/dev.sh test`')
-    site = sorted(prefix.glob('lib/python3*/site-packages'))
+            pytest.fail("no colcon install space")
+        pytest.skip("not installed; run `bash scripts/dev.sh test`")
+    site = sorted(prefix.glob("lib/python3*/site-packages"))
     assert site, prefix
-    for top in ('marine_adaptive_control', 'marine_sim', 'marine_vehicle_data'):
-        assert (site[0] / top / '__init__.py').is_file(), f'{top} not installed under {site[0]}'
-    code = ('import marine_vehicle_data, marine_sim.models, marine_adaptive_control.vehicles as v; '
-            'print(marine_vehicle_data.__file__); print(sorted(v.REGISTRY))')
-    r = run([sys.executable, '-c', code], cwd='/', env=dict(os.environ, PYTHONPATH=str(site[0])))
+    for top in ("marine_adaptive_control", "marine_sim", "marine_vehicle_data"):
+        assert (site[0] / top / "__init__.py").is_file(), f"{top} not installed under {site[0]}"
+    code = ("import marine_vehicle_data, marine_sim.models, marine_adaptive_control.vehicles as v; "
+            "print(marine_vehicle_data.__file__); print(sorted(v.REGISTRY))")
+    r = run([sys.executable, "-c", code], cwd="/", env=dict(os.environ, PYTHONPATH=str(site[0])))
     assert r.returncode == 0, r.stderr
     assert r.stdout.splitlines()[0].startswith(str(site[0])), r.stdout
 
 
 def test_initial_estimates_outside_the_projection_box_are_refused_by_resolution():
-    s = from_mapping({'vehicle': 'rov_surge', 'initial_estimates': {'m': 50.0},
-                      'adaptation': {'theta_max': [10.0, 10.0]}})
-    with pytest.raises(SettingsError, match='initial estimates lie outside the projection bounds'):
+    s = from_mapping({"vehicle": "rov_surge", "initial_estimates": {"m": 50.0},
+                      "adaptation": {"theta_max": [10.0, 10.0]}})
+    with pytest.raises(SettingsError, match="initial estimates lie outside the projection bounds"):
         resolve(s)
-    with pytest.raises(SettingsError, match=r'true values \(law: known\)'):
-        resolve(s.replace(law='known', initial_estimates={}, true_values={'m': 20.0}))
-    resolve(s.replace(initial_estimates={'m': 5.0}))
+    with pytest.raises(SettingsError, match=r"true values \(law: known\)"):
+        resolve(s.replace(law="known", initial_estimates={}, true_values={"m": 20.0}))
+    resolve(s.replace(initial_estimates={"m": 5.0}))

@@ -27,13 +27,6 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from .campaign import (
-    CONNECT_TIMEOUT_S,
-    CampaignError,
-    connect,
-    resolve,
-    run_campaign_batch,
-)
 from ..campaign_space import (
     CAMPAIGN_EXAMPLES,
     SENSOR_PROFILES,
@@ -41,6 +34,13 @@ from ..campaign_space import (
     run_settings,
 )
 from ..settings import SettingsError, load_yaml, to_mapping
+from .campaign import (
+    CONNECT_TIMEOUT_S,
+    CampaignError,
+    connect,
+    resolve,
+    run_campaign_batch,
+)
 
 UNSTABLE_PENALTY = 10.0
 NEVER_FACTOR = 2.0

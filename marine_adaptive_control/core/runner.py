@@ -194,6 +194,7 @@ def simulate_continuous(plant, law, reference, theta0, T0, duration: float, dt: 
 
     Args:
         reference: t → tuple of desired derivatives ((v_d, v̇_d, v̈_d) or (η_d, …, η⃛_d)), each (n,).
+
     Returns:
         dict of arrays: ``t`` (N,), ``x`` (N, state), ``theta_hat`` (N, q), ``T_hat`` (N, p).
     """

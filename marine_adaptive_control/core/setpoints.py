@@ -13,7 +13,7 @@ import numpy as np
 
 class HeldSetpoint:
     """Args:
-        n: number of DOF.
+    n: number of DOF.
     """
 
     def __init__(self, n: int):

@@ -79,17 +79,17 @@ class RejectCounts:
 @dataclass(frozen=True)
 class SupervisorConfig:
     """Args:
-        topics: the measurement topics that must all be fresh.
-        p: number of actuators (size of the neutral command).
-        h: sample time [s].
-        rate: actuator rate limits (p,) [unit/s]; inf = none (no ramp after a stale spell).
-        timeout_s: age beyond which the command is neutral.
-        hold_after_s: age beyond which the law stops and the last command is held (≤ ``timeout_s``).
-        limit: largest plausible magnitude of a measured value.
-        stamp_age_check: compare stamps with the clock (wall-clock runs).
-        zero_stamp_ok: accept an all-zero stamp (simulated time from t₀ = 0).
-        allow_repeated_stamp: accept a stamp equal to the previous one of the topic.
-        exclusive_source: more than one publisher on a measurement topic makes the command neutral.
+    topics: the measurement topics that must all be fresh.
+    p: number of actuators (size of the neutral command).
+    h: sample time [s].
+    rate: actuator rate limits (p,) [unit/s]; inf = none (no ramp after a stale spell).
+    timeout_s: age beyond which the command is neutral.
+    hold_after_s: age beyond which the law stops and the last command is held (≤ ``timeout_s``).
+    limit: largest plausible magnitude of a measured value.
+    stamp_age_check: compare stamps with the clock (wall-clock runs).
+    zero_stamp_ok: accept an all-zero stamp (simulated time from t₀ = 0).
+    allow_repeated_stamp: accept a stamp equal to the previous one of the topic.
+    exclusive_source: more than one publisher on a measurement topic makes the command neutral.
     """
 
     topics: Tuple[str, ...]

@@ -24,28 +24,45 @@ installed ``msg_defs``. rclpy is never imported. Command line:
 """
 
 from .errors import (
-    McapDecodeError, McapIoError, McapLimitError, McapReadError, McapRecoverError, McapWriterError,
-    MsgDefinitionError, MsgDefinitionNotFoundError, QosProfileError,
+    McapDecodeError,
+    McapIoError,
+    McapLimitError,
+    McapReadError,
+    McapRecoverError,
+    McapWriterError,
+    MsgDefinitionError,
+    MsgDefinitionNotFoundError,
+    QosProfileError,
 )
 from .msgdefs import (
-    PUBLISHED_TYPES, default_defs_dir, dependency_closure, parse_msg_dependencies, schema_text,
+    PUBLISHED_TYPES,
+    default_defs_dir,
+    dependency_closure,
+    parse_msg_dependencies,
+    schema_text,
 )
 from .qos import normalize_profile, qos_profiles_yaml
 from .reader import (
-    TOOL_MEMORY_LIMIT_BYTES, ChannelSummary, McapSummary, decode, decoder_for, read_messages,
-    read_summary, to_dict,
+    TOOL_MEMORY_LIMIT_BYTES,
+    ChannelSummary,
+    McapSummary,
+    decode,
+    decoder_for,
+    read_messages,
+    read_summary,
+    to_dict,
 )
 from .recover import RECOVERY_METADATA_NAME, RecoverReport, recover
 from .report import ChunkDamage, ReadReport
 from .writer import ChannelInfo, Ros2McapWriter
 
 __all__ = [
-    'PUBLISHED_TYPES', 'RECOVERY_METADATA_NAME', 'TOOL_MEMORY_LIMIT_BYTES',
-    'ChannelInfo', 'ChannelSummary', 'ChunkDamage', 'McapSummary', 'ReadReport', 'RecoverReport',
-    'Ros2McapWriter',
-    'decode', 'decoder_for', 'default_defs_dir', 'dependency_closure', 'normalize_profile',
-    'parse_msg_dependencies', 'qos_profiles_yaml', 'read_messages', 'read_summary', 'recover',
-    'schema_text', 'to_dict',
-    'McapDecodeError', 'McapIoError', 'McapLimitError', 'McapReadError', 'McapRecoverError', 'McapWriterError',
-    'MsgDefinitionError', 'MsgDefinitionNotFoundError', 'QosProfileError',
+    "PUBLISHED_TYPES", "RECOVERY_METADATA_NAME", "TOOL_MEMORY_LIMIT_BYTES",
+    "ChannelInfo", "ChannelSummary", "ChunkDamage", "McapSummary", "ReadReport", "RecoverReport",
+    "Ros2McapWriter",
+    "decode", "decoder_for", "default_defs_dir", "dependency_closure", "normalize_profile",
+    "parse_msg_dependencies", "qos_profiles_yaml", "read_messages", "read_summary", "recover",
+    "schema_text", "to_dict",
+    "McapDecodeError", "McapIoError", "McapLimitError", "McapReadError", "McapRecoverError", "McapWriterError",
+    "MsgDefinitionError", "MsgDefinitionNotFoundError", "QosProfileError",
 ]

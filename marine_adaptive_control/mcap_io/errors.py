@@ -35,7 +35,8 @@ class QosProfileError(McapIoError, ValueError):
 
 class McapWriterError(McapIoError, ValueError):
     """:class:`Ros2McapWriter` was used wrongly (unknown channel, a topic re-added with another
-    type, bad arguments). Never raised for I/O failures during recording."""
+    type, bad arguments). Never raised for I/O failures during recording.
+    """
 
 
 class McapReadError(McapIoError):
@@ -44,13 +45,15 @@ class McapReadError(McapIoError):
 
 class McapRecoverError(McapReadError):
     """Nothing at all is readable (missing or empty file, no MCAP magic): raised by
-    :func:`recover` and by tolerant reads, which otherwise report damage instead of raising."""
+    :func:`recover` and by tolerant reads, which otherwise report damage instead of raising.
+    """
 
 
 class McapLimitError(McapReadError):
     """Reading into memory would hold more message bytes than the caller allowed (``max_bytes``
     of :func:`read_messages`): the log is too large for an in-memory tool (or a decompression
-    bomb made of many chunks under the per-chunk limit)."""
+    bomb made of many chunks under the per-chunk limit).
+    """
 
 
 class McapDecodeError(McapIoError, ValueError):

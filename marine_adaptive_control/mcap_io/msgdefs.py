@@ -29,44 +29,44 @@ from typing import Dict, List, Optional, Tuple, Union
 from ..package_data import data_dir
 from .errors import MsgDefinitionError, MsgDefinitionNotFoundError
 
-PathLike = Union[str, 'os.PathLike[str]']
+PathLike = Union[str, "os.PathLike[str]"]
 
 #: Every message type the package publishes, as ``pkg/msg/Type``.
 PUBLISHED_TYPES: Tuple[str, ...] = (
-    'nav_msgs/msg/Odometry',
-    'geometry_msgs/msg/AccelStamped',
-    'sensor_msgs/msg/JointState',
-    'std_msgs/msg/Float64MultiArray',
-    'std_msgs/msg/Float64',
-    'rosgraph_msgs/msg/Clock',
+    "nav_msgs/msg/Odometry",
+    "geometry_msgs/msg/AccelStamped",
+    "sensor_msgs/msg/JointState",
+    "std_msgs/msg/Float64MultiArray",
+    "std_msgs/msg/Float64",
+    "rosgraph_msgs/msg/Clock",
 )
 
 #: Field types that are not messages (rosidl primitive types).
 PRIMITIVE_TYPES = frozenset({
-    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
-    'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring',
+    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16",
+    "int32", "uint32", "int64", "uint64", "string", "wstring",
 })
 
 #: Line of exactly 80 '=' that separates definitions in ``ros2msg`` schema text.
-SEPARATOR = '=' * 80
+SEPARATOR = "=" * 80
 
 #: Same bound as rosbag2 (ROSBAG2_CPP_LOCAL_MESSAGE_DEFINITION_SOURCE_MAX_RECURSION_DEPTH).
 MAX_DEPTH = 50
 
-PACKAGE_NAME = 'marine_adaptive_control'
+PACKAGE_NAME = "marine_adaptive_control"
 #: ``msg_defs/`` of the source tree: <repo>/marine_adaptive_control/mcap_io/msgdefs.py -> <repo>.
-SOURCE_DEFS_DIR = Path(__file__).resolve().parents[2] / 'msg_defs'
+SOURCE_DEFS_DIR = Path(__file__).resolve().parents[2] / "msg_defs"
 
-_NAME = r'[A-Za-z][A-Za-z0-9_]*'
+_NAME = r"[A-Za-z][A-Za-z0-9_]*"
 # A field type token: base type (Type, pkg/Type or pkg/msg/Type), an optional string bound
 # (string<=10) and an optional array suffix ([], [N], [<=N]).
 _TYPE_TOKEN = re.compile(
-    rf'^(?P<base>{_NAME}(?:/{_NAME}){{0,2}})'
-    r'(?:<=(?P<string_bound>[0-9]+))?'
-    r'(?:\[(?P<array>(?:<=)?[0-9]*)\])?$'
+    rf"^(?P<base>{_NAME}(?:/{_NAME}){{0,2}})"
+    r"(?:<=(?P<string_bound>[0-9]+))?"
+    r"(?:\[(?P<array>(?:<=)?[0-9]*)\])?$"
 )
-_FIELD_NAME = re.compile(rf'^(?P<name>{_NAME})(?P<rest>.*)$', re.DOTALL)
-_RESOURCE = re.compile(rf'^({_NAME})/(?:msg/)?({_NAME})$')
+_FIELD_NAME = re.compile(rf"^(?P<name>{_NAME})(?P<rest>.*)$", re.DOTALL)
+_RESOURCE = re.compile(rf"^({_NAME})/(?:msg/)?({_NAME})$")
 
 
 def split_type_name(type_name: str) -> Tuple[str, str]:
@@ -74,20 +74,20 @@ def split_type_name(type_name: str) -> Tuple[str, str]:
     match = _RESOURCE.match(type_name)
     if match is None:
         raise MsgDefinitionError(
-            f'type name {type_name!r} is not of the form pkg/msg/Type or pkg/Type')
+            f"type name {type_name!r} is not of the form pkg/msg/Type or pkg/Type")
     return match.group(1), match.group(2)
 
 
 def short_name(type_name: str) -> str:
     """The ``pkg/Type`` form used on ``MSG:`` lines (no ``/msg/``)."""
     pkg, name = split_type_name(type_name)
-    return f'{pkg}/{name}'
+    return f"{pkg}/{name}"
 
 
 def full_name(type_name: str) -> str:
     """The ``pkg/msg/Type`` form used as MCAP schema name and ROS topic type."""
     pkg, name = split_type_name(type_name)
-    return f'{pkg}/msg/{name}'
+    return f"{pkg}/msg/{name}"
 
 
 def default_defs_dir() -> Path:
@@ -98,27 +98,27 @@ def default_defs_dir() -> Path:
     package, else ``msg_defs/`` of the source tree next to the package directory
     (:func:`marine_adaptive_control.package_data.data_dir`).
     """
-    return data_dir('msg_defs')
+    return data_dir("msg_defs")
 
 
 def msg_file(type_name: str, defs_dir: Optional[PathLike] = None) -> Path:
     """Path of ``<defs_dir>/<pkg>/msg/<Type>.msg`` (it may not exist)."""
     pkg, name = split_type_name(type_name)
     root = Path(defs_dir) if defs_dir is not None else default_defs_dir()
-    return root / pkg / 'msg' / f'{name}.msg'
+    return root / pkg / "msg" / f"{name}.msg"
 
 
 def read_msg_text(type_name: str, defs_dir: Optional[PathLike] = None) -> str:
     """The ``.msg`` text of ``type_name``, verbatim (no newline translation)."""
     path = msg_file(type_name, defs_dir)
     try:
-        with open(path, encoding='utf-8', newline='') as f:
+        with open(path, encoding="utf-8", newline="") as f:
             return f.read()
     except FileNotFoundError:
         raise MsgDefinitionNotFoundError(
-            f'no definition for {type_name}: {path} does not exist') from None
+            f"no definition for {type_name}: {path} does not exist") from None
     except UnicodeDecodeError as exc:
-        raise MsgDefinitionError(f'{path} is not UTF-8: {exc}') from None
+        raise MsgDefinitionError(f"{path} is not UTF-8: {exc}") from None
 
 
 def parse_msg_dependencies(text: str, package: str) -> Tuple[str, ...]:
@@ -134,7 +134,7 @@ def parse_msg_dependencies(text: str, package: str) -> Tuple[str, ...]:
     deps = set()
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
-        if not line or line.startswith('#'):
+        if not line or line.startswith("#"):
             continue
         parts = line.split(None, 1)
         type_match = _TYPE_TOKEN.match(parts[0])
@@ -142,19 +142,19 @@ def parse_msg_dependencies(text: str, package: str) -> Tuple[str, ...]:
         if type_match is None or name_match is None:
             raise MsgDefinitionError(
                 f'{package}: line {lineno} is not "<type> <name>": {raw!r}')
-        base = type_match.group('base')
-        is_constant = name_match.group('rest').lstrip().startswith('=')
-        if type_match.group('string_bound') is not None and base not in ('string', 'wstring'):
-            raise MsgDefinitionError(f'{package}: line {lineno}: only strings take a <= bound')
+        base = type_match.group("base")
+        is_constant = name_match.group("rest").lstrip().startswith("=")
+        if type_match.group("string_bound") is not None and base not in ("string", "wstring"):
+            raise MsgDefinitionError(f"{package}: line {lineno}: only strings take a <= bound")
         if base in PRIMITIVE_TYPES:
             continue
         if is_constant:
             raise MsgDefinitionError(
-                f'{package}: line {lineno}: constant of non-primitive type {base!r}')
-        if base == 'Header':
-            deps.add('std_msgs/Header')
-        elif '/' not in base:
-            deps.add(f'{package}/{base}')
+                f"{package}: line {lineno}: constant of non-primitive type {base!r}")
+        if base == "Header":
+            deps.add("std_msgs/Header")
+        elif "/" not in base:
+            deps.add(f"{package}/{base}")
         else:
             deps.add(short_name(base))
     return tuple(sorted(deps))
@@ -174,10 +174,10 @@ def _load_all(type_name: str, defs_dir: Optional[PathLike]) -> List[Tuple[str, s
 
     def visit(name: str, stack: Tuple[str, ...]) -> None:
         if len(stack) > MAX_DEPTH:
-            raise MsgDefinitionError(f'reached max depth {MAX_DEPTH} resolving {type_name}')
+            raise MsgDefinitionError(f"reached max depth {MAX_DEPTH} resolving {type_name}")
         text = text_of(name)
         order.append((name, text))
-        for dep in parse_msg_dependencies(text, name.split('/')[0]):
+        for dep in parse_msg_dependencies(text, name.split("/")[0]):
             if dep in stack or dep == root:
                 raise MsgDefinitionError(f'cyclic definition: {" -> ".join(stack + (dep,))}')
             if dep not in seen:
@@ -203,7 +203,7 @@ def schema_text(type_name: str, defs_dir: Optional[PathLike] = None) -> str:
     defs_dir : path, optional
         Root of a ``<pkg>/msg/<Type>.msg`` tree; default :func:`default_defs_dir`.
 
-    Returns
+    Returns:
     -------
     str
         Root text verbatim, then per dependency ``"\\n" + "="*80 + "\\nMSG: pkg/Type\\n" + text``.
@@ -212,8 +212,8 @@ def schema_text(type_name: str, defs_dir: Optional[PathLike] = None) -> str:
     blocks = _load_all(type_name, defs_dir)
     pieces = [blocks[0][1]]
     for name, text in blocks[1:]:
-        pieces.append(f'\n{SEPARATOR}\nMSG: {name}\n{text}')
-    return ''.join(pieces)
+        pieces.append(f"\n{SEPARATOR}\nMSG: {name}\n{text}")
+    return "".join(pieces)
 
 
 def find_installed_msg(type_name: str) -> Optional[Path]:
@@ -229,9 +229,9 @@ def find_installed_msg(type_name: str) -> Optional[Path]:
         candidates.append(Path(get_package_share_directory(pkg)))
     except (ImportError, LookupError, OSError, ValueError):
         pass
-    candidates.append(Path(sys.prefix) / 'share' / pkg)
+    candidates.append(Path(sys.prefix) / "share" / pkg)
     for share in candidates:
-        path = share / 'msg' / f'{name}.msg'
+        path = share / "msg" / f"{name}.msg"
         if path.is_file():
             return path
     return None
@@ -251,11 +251,11 @@ def copy_installed_defs(dest_dir: PathLike, types=PUBLISHED_TYPES) -> List[Path]
         done.add(name)
         src = find_installed_msg(name)
         if src is None:
-            raise MsgDefinitionNotFoundError(f'{name} is not installed (ament index, sys.prefix)')
+            raise MsgDefinitionNotFoundError(f"{name} is not installed (ament index, sys.prefix)")
         data = src.read_bytes()
         dst = msg_file(name, dest_dir)
         dst.parent.mkdir(parents=True, exist_ok=True)
         dst.write_bytes(data)
         written.append(dst)
-        pending.extend(parse_msg_dependencies(data.decode('utf-8'), name.split('/')[0]))
+        pending.extend(parse_msg_dependencies(data.decode("utf-8"), name.split("/")[0]))
     return sorted(written)

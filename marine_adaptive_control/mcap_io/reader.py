@@ -23,7 +23,7 @@ from .records import chunk_refusal, decompress, read_trusted_summary
 from .report import ReadReport
 from .scan import Scanner
 
-PathLike = Union[str, 'os.PathLike[str]']
+PathLike = Union[str, "os.PathLike[str]"]
 #: ``max_bytes`` of the tools that hold a whole log in memory (``replay``, the log report):
 #: 192 MiB of messages (hours of this package's topics); peak RSS stays near 110 MB + this.
 TOOL_MEMORY_LIMIT_BYTES = 192 * 2**20
@@ -36,7 +36,8 @@ MessageTuple = Tuple[str, str, int, int, bytes]
 @dataclass(frozen=True)
 class ChannelSummary:
     """One channel: MCAP id, topic, type (schema name, ``pkg/msg/Type``), encodings, the raw
-    ``offered_qos_profiles`` YAML text ('' if absent), all metadata, and its message count."""
+    ``offered_qos_profiles`` YAML text ('' if absent), all metadata, and its message count.
+    """
 
     id: int
     topic: str
@@ -81,10 +82,10 @@ class McapSummary:
 def _channel_summary(channel: Channel, schema: Optional[Schema], count: int) -> ChannelSummary:
     return ChannelSummary(
         id=channel.id, topic=channel.topic,
-        type_name=schema.name if schema is not None else '',
-        schema_encoding=schema.encoding if schema is not None else '',
+        type_name=schema.name if schema is not None else "",
+        schema_encoding=schema.encoding if schema is not None else "",
         message_encoding=channel.message_encoding,
-        offered_qos_profiles=channel.metadata.get('offered_qos_profiles', ''),
+        offered_qos_profiles=channel.metadata.get("offered_qos_profiles", ""),
         metadata=dict(channel.metadata), message_count=count)
 
 
@@ -106,17 +107,17 @@ def read_summary(path: PathLike, *, tolerant: bool = False) -> McapSummary:
 
 def _read_indexed_summary(path: PathLike) -> McapSummary:
     try:
-        with open(path, 'rb') as f:
+        with open(path, "rb") as f:
             reader = make_reader(f)
             header = reader.get_header()
             summary = reader.get_summary()
             if summary is None:
-                raise McapReadError(f'{path} has no summary section')
+                raise McapReadError(f"{path} has no summary section")
             metadata = [(m.name, dict(m.metadata)) for m in reader.iter_metadata()]
     except McapReadError:
         raise
     except Exception as exc:  # any failure of the mcap reader on a damaged file
-        raise McapReadError(f'{path}: cannot read the summary ({exc!r})') from exc
+        raise McapReadError(f"{path}: cannot read the summary ({exc!r})") from exc
     stats = summary.statistics
     counts = dict(stats.channel_message_counts) if stats is not None else {}
     channels = {
@@ -145,7 +146,7 @@ def _scan_summary(path: PathLike) -> McapSummary:
         for ch in scanner.channels.values()
     }
     return McapSummary(
-        path=os.fspath(path), profile=r.profile or '', library=r.library or '',
+        path=os.fspath(path), profile=r.profile or "", library=r.library or "",
         channels=channels, message_count=r.messages_total,
         message_start_time=r.log_time_start or 0, message_end_time=r.log_time_end or 0,
         chunk_count=0, metadata=metadata, from_index=False, report=r)
@@ -224,8 +225,8 @@ class _Budget:
         self.held += len(data) + MESSAGE_OVERHEAD_BYTES
         if self.held > self.max_bytes:
             raise McapLimitError(
-                f'{self.path}: its messages need more than {self.max_bytes} bytes of memory '
-                '(the in-memory limit of this tool); read a part of it (topics) or raise the limit')
+                f"{self.path}: its messages need more than {self.max_bytes} bytes of memory "
+                "(the in-memory limit of this tool); read a part of it (topics) or raise the limit")
 
 
 def _scan_messages(path: PathLike, wanted: Optional[frozenset],
@@ -239,7 +240,7 @@ def _scan_messages(path: PathLike, wanted: Optional[frozenset],
             if wanted is None or channel.topic in wanted:
                 budget.take(rec.data)
                 schema = scanner.schemas.get(channel.schema_id)
-                selected.append((channel.topic, schema.name if schema else '',
+                selected.append((channel.topic, schema.name if schema else "",
                                  rec.log_time, rec.publish_time, rec.data))
     return selected
 
@@ -265,19 +266,19 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
         # damage here: the scanner then reads the file and says what it kept.
         if isinstance(rec, Schema):
             if schemas.setdefault(rec.id, rec) != rec or rec.id == 0:
-                raise McapReadError(f'schema id {rec.id} redefined or reserved')
+                raise McapReadError(f"schema id {rec.id} redefined or reserved")
         elif isinstance(rec, Channel):
             if rec.schema_id != 0 and rec.schema_id not in schemas:
-                raise McapReadError(f'channel {rec.topic!r} refers to missing schema {rec.schema_id}')
+                raise McapReadError(f"channel {rec.topic!r} refers to missing schema {rec.schema_id}")
             if rec.id not in channels:
                 report.channels += 1
                 report.messages_per_topic.setdefault(rec.topic, 0)
             if channels.setdefault(rec.id, rec) != rec:
-                raise McapReadError(f'channel id {rec.id} redefined')
+                raise McapReadError(f"channel id {rec.id} redefined")
         elif isinstance(rec, Message):
             channel = channels.get(rec.channel_id)
             if channel is None:
-                raise McapReadError(f'message on unknown channel {rec.channel_id}')
+                raise McapReadError(f"message on unknown channel {rec.channel_id}")
             report.messages_per_topic[channel.topic] += 1
             t = rec.log_time
             report.log_time_start = t if report.log_time_start is None else min(report.log_time_start, t)
@@ -285,11 +286,11 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
             if wanted is None or channel.topic in wanted:
                 budget.take(rec.data)
                 schema = schemas.get(channel.schema_id)
-                selected.append((channel.topic, schema.name if schema is not None else '',
+                selected.append((channel.topic, schema.name if schema is not None else "",
                                  rec.log_time, rec.publish_time, rec.data))
 
     try:
-        with open(path, 'rb') as f:
+        with open(path, "rb") as f:
             report.file_size = size = os.fstat(f.fileno()).st_size
             footer = None
             for rec in StreamReader(f, emit_chunks=True, validate_crcs=True,
@@ -299,15 +300,15 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
                 elif isinstance(rec, Chunk):
                     refusal = chunk_refusal(rec.uncompressed_size)
                     if refusal is not None:
-                        raise McapReadError(f'a chunk {refusal}')
+                        raise McapReadError(f"a chunk {refusal}")
                     data, problem, _ = decompress(rec.compression, rec.data,
                                                   rec.uncompressed_size)
                     if problem is None and len(data) != rec.uncompressed_size:
-                        problem = (f'decompressed {len(data)} bytes, header says '
-                                   f'{rec.uncompressed_size}')
+                        problem = (f"decompressed {len(data)} bytes, header says "
+                                   f"{rec.uncompressed_size}")
                     if problem is not None:
-                        raise McapReadError(f'a chunk: {problem}')
-                    plain = Chunk(compression='', data=data,
+                        raise McapReadError(f"a chunk: {problem}")
+                    plain = Chunk(compression="", data=data,
                                   message_start_time=rec.message_start_time,
                                   message_end_time=rec.message_end_time,
                                   uncompressed_crc=rec.uncompressed_crc,
@@ -326,17 +327,17 @@ def _read_verified(path: PathLike, wanted: Optional[frozenset],
                     take(rec)
             if footer is not None and footer.summary_start and footer.summary_crc:
                 if read_trusted_summary(f, size) is None:
-                    raise McapReadError('summary section CRC mismatch')
+                    raise McapReadError("summary section CRC mismatch")
     except McapLimitError:
         raise
     except McapReadError as exc:
-        raise McapReadError(f'{path}: {exc}') from exc
+        raise McapReadError(f"{path}: {exc}") from exc
     except Exception as exc:  # any failure of the mcap reader on a damaged or cut file
-        raise McapReadError(f'{path}: {exc!r} (try tolerant=True or recover())') from exc
+        raise McapReadError(f"{path}: {exc!r} (try tolerant=True or recover())") from exc
     report.schemas = len(schemas)
     report.bytes_ok = size
     report.complete = True
-    report.reason = 'footer reached; chunk, data and summary CRCs verified'
+    report.reason = "footer reached; chunk, data and summary CRCs verified"
     return selected
 
 
@@ -358,19 +359,19 @@ def decoder_for(type_name: str, *, schema: Union[None, str, bytes] = None,
 
     name = full_name(type_name)
     if isinstance(schema, bytes):
-        schema = schema.decode('utf-8')
+        schema = schema.decode("utf-8")
     key = (name, schema, None if defs_dir is None else os.fspath(defs_dir))
     with _decoders_lock:
         decoder = _decoders.get(key)
         if decoder is None:
             text = schema if schema is not None else schema_text(name, defs_dir)
-            record = Schema(id=1, name=name, encoding='ros2msg', data=text.encode('utf-8'))
+            record = Schema(id=1, name=name, encoding="ros2msg", data=text.encode("utf-8"))
             try:
-                decoder = DecoderFactory().decoder_for('cdr', record)
+                decoder = DecoderFactory().decoder_for("cdr", record)
             except MsgDefinitionError:
                 raise
             except Exception as exc:
-                raise McapDecodeError(f'cannot build a decoder for {name}: {exc!r}') from exc
+                raise McapDecodeError(f"cannot build a decoder for {name}: {exc!r}") from exc
             _decoders[key] = decoder
     return decoder
 
@@ -385,12 +386,12 @@ def decode(type_name: str, cdr_bytes: bytes, *, schema: Union[None, str, bytes] 
     try:
         return decoder(bytes(cdr_bytes))
     except Exception as exc:
-        raise McapDecodeError(f'{type_name}: {exc!r}') from exc
+        raise McapDecodeError(f"{type_name}: {exc!r}") from exc
 
 
 def to_dict(message: Any) -> Any:
     """A decoded message as plain dicts and lists (for JSON/YAML reports)."""
-    slots = getattr(type(message), '__slots__', None)
+    slots = getattr(type(message), "__slots__", None)
     if slots:
         return {name: to_dict(getattr(message, name)) for name in slots}
     if isinstance(message, (list, tuple)):

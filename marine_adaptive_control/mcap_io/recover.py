@@ -15,7 +15,7 @@ from .scan import Scanner
 from .writer import _COMPRESSION, DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, PART_SUFFIX
 
 #: Name of the Metadata record :func:`recover` adds to describe the repair.
-RECOVERY_METADATA_NAME = 'marine_adaptive_control.recovery'
+RECOVERY_METADATA_NAME = "marine_adaptive_control.recovery"
 _MAX_PROBLEMS_IN_METADATA = 20
 
 
@@ -23,23 +23,23 @@ _MAX_PROBLEMS_IN_METADATA = 20
 class RecoverReport(ReadReport):
     """A :class:`ReadReport` of the damaged source, plus where the repaired copy went."""
 
-    dst: str = ''
+    dst: str = ""
     #: Size of the repaired file, bytes.
     bytes_written: int = 0
 
 
 def _library_string(source_library: Optional[str]) -> str:
     from .. import __version__
-    mine = f'recovered by marine_adaptive_control {__version__}'
-    return f'{source_library}; {mine}' if source_library else mine
+    mine = f"recovered by marine_adaptive_control {__version__}"
+    return f"{source_library}; {mine}" if source_library else mine
 
 
 def recover(
-    src: Union[str, 'os.PathLike[str]'],
-    dst: Union[str, 'os.PathLike[str]'],
+    src: Union[str, "os.PathLike[str]"],
+    dst: Union[str, "os.PathLike[str]"],
     *,
     keep_unverified: bool = True,
-    fallback_profile: str = 'ros2',
+    fallback_profile: str = "ros2",
     compression: Optional[str] = DEFAULT_COMPRESSION,
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     add_recovery_metadata: bool = True,
@@ -69,12 +69,12 @@ def recover(
     add_recovery_metadata : bool
         Add a ``marine_adaptive_control.recovery`` Metadata record describing the repair.
 
-    Returns
+    Returns:
     -------
     RecoverReport
         Messages recovered per topic, bytes, where reading stopped and why, every problem.
 
-    Raises
+    Raises:
     ------
     McapRecoverError
         Only when nothing is readable: missing/unreadable file, empty file, no MCAP magic.
@@ -83,10 +83,10 @@ def recover(
     """
     src_path, dst_path = Path(os.fspath(src)), Path(os.fspath(dst))
     if src_path.exists() and dst_path.exists() and os.path.samefile(src_path, dst_path):
-        raise ValueError(f'recover() needs a separate output, got {src} twice')
-    comp_key = (compression or 'none').lower()
+        raise ValueError(f"recover() needs a separate output, got {src} twice")
+    comp_key = (compression or "none").lower()
     if comp_key not in _COMPRESSION:
-        raise ValueError(f'compression must be one of zstd, lz4, none; got {compression!r}')
+        raise ValueError(f"compression must be one of zstd, lz4, none; got {compression!r}")
 
     report = RecoverReport(path=str(src_path), dst=str(dst_path))
     scanner = Scanner(src_path, keep_unverified=keep_unverified, report=report)
@@ -100,9 +100,9 @@ def recover(
     tmp_path = dst_path.with_name(dst_path.name + PART_SUFFIX)
     if tmp_path.resolve() == src_path.resolve():
         # recover(X.mcap.part, X.mcap): the usual temporary name is the input itself
-        tmp_path = dst_path.with_name(dst_path.name + '.recovering')
+        tmp_path = dst_path.with_name(dst_path.name + ".recovering")
     try:
-        f: IO[bytes] = open(tmp_path, 'wb')
+        f: IO[bytes] = open(tmp_path, "wb")
     except BaseException:
         records.close()
         raise
@@ -165,15 +165,15 @@ def _copy(first, records, writer: Writer) -> None:
 def _recovery_metadata(report: RecoverReport) -> dict:
     problems = report.problems[:_MAX_PROBLEMS_IN_METADATA]
     if len(report.problems) > len(problems):
-        problems.append(f'... and {len(report.problems) - len(problems)} more')
+        problems.append(f"... and {len(report.problems) - len(problems)} more")
     return {
-        'source': report.path,
-        'source_bytes': str(report.file_size),
-        'source_complete': 'true' if report.complete else 'false',
-        'stopped_at': '' if report.stopped_at is None else str(report.stopped_at),
-        'reason': report.reason,
-        'messages': str(report.messages_total),
-        'unverified_messages': str(report.unverified_messages),
-        'chunks_refused': str(report.chunks_refused),
-        'problems': '\n'.join(problems),
+        "source": report.path,
+        "source_bytes": str(report.file_size),
+        "source_complete": "true" if report.complete else "false",
+        "stopped_at": "" if report.stopped_at is None else str(report.stopped_at),
+        "reason": report.reason,
+        "messages": str(report.messages_total),
+        "unverified_messages": str(report.unverified_messages),
+        "chunks_refused": str(report.chunks_refused),
+        "problems": "\n".join(problems),
     }

@@ -36,7 +36,7 @@ class ReadReport:
     Byte offsets and sizes are in bytes; times in nanoseconds.
     """
 
-    path: str = ''
+    path: str = ""
     file_size: int = 0
     profile: Optional[str] = None
     library: Optional[str] = None
@@ -45,7 +45,7 @@ class ReadReport:
     #: Byte offset where the scan stopped before the footer (None: it reached the footer).
     stopped_at: Optional[int] = None
     #: Why the scan ended.
-    reason: str = ''
+    reason: str = ""
     #: Offset just past the last record read intact.
     bytes_ok: int = 0
     #: Data section fully present (DataEnd record reached).
@@ -84,7 +84,8 @@ class ReadReport:
     @property
     def messages_known_lost(self) -> Optional[int]:
         """Messages known to be lost (from Statistics or chunk message indexes); None when the
-        file holds no count to compare with, as after a crash (then see ``bytes_unread``)."""
+        file holds no count to compare with, as after a crash (then see ``bytes_unread``).
+        """
         if self.expected_messages is not None:
             return max(self.expected_messages - self.messages_total, 0)
         lost = [d.messages_lost for d in self.damaged_chunks]
@@ -97,16 +98,16 @@ class ReadReport:
         lines = [f'{self.path}: {self.file_size} bytes, '
                  f'{"complete" if self.complete else "INCOMPLETE"}: {self.reason}']
         for topic, n in sorted(self.messages_per_topic.items()):
-            lines.append(f'  {topic}: {n} messages')
-        lines.append(f'  {self.messages_total} messages, {self.schemas} schemas, '
-                     f'{self.channels} channels, {self.metadata} metadata, '
-                     f'{self.unverified_messages} unverified, {self.orphan_messages} orphaned')
+            lines.append(f"  {topic}: {n} messages")
+        lines.append(f"  {self.messages_total} messages, {self.schemas} schemas, "
+                     f"{self.channels} channels, {self.metadata} metadata, "
+                     f"{self.unverified_messages} unverified, {self.orphan_messages} orphaned")
         if self.chunks_refused:
-            lines.append(f'  {self.chunks_refused} chunks refused (over the decompression limit)')
+            lines.append(f"  {self.chunks_refused} chunks refused (over the decompression limit)")
         if self.stopped_at is not None:
-            lines.append(f'  stopped at byte {self.stopped_at}; {self.bytes_unread} bytes unread')
+            lines.append(f"  stopped at byte {self.stopped_at}; {self.bytes_unread} bytes unread")
         lost = self.messages_known_lost
         if lost is not None:
-            lines.append(f'  messages known lost: {lost}')
-        lines.extend(f'  problem: {p}' for p in self.problems)
-        return '\n'.join(lines)
+            lines.append(f"  messages known lost: {lost}")
+        lines.extend(f"  problem: {p}" for p in self.problems)
+        return "\n".join(lines)

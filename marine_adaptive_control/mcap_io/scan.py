@@ -47,22 +47,43 @@ from typing import IO, Dict, Iterator, List, Optional, Tuple, Union
 
 from mcap.opcode import Opcode
 from mcap.records import (
-    Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, McapRecord,
-    Message, MessageIndex, Metadata, MetadataIndex, Schema, Statistics,
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    McapRecord,
+    Message,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
 )
 
 from .errors import McapRecoverError
 from .records import (
-    MAGIC, MAX_CHUNK_BYTES, PARSERS, RECORD_HEADER, chunk_refusal, decompress, opname,
-    parse_record, read_trusted_summary, split_records,
+    MAGIC,
+    MAX_CHUNK_BYTES,
+    PARSERS,
+    RECORD_HEADER,
+    chunk_refusal,
+    decompress,
+    opname,
+    parse_record,
+    read_trusted_summary,
+    split_records,
 )
 from .report import ChunkDamage, ReadReport
 
-__all__ = ['MAGIC', 'Scanner', 'ReadReport', 'ChunkDamage']
+__all__ = ["MAGIC", "Scanner", "ReadReport", "ChunkDamage"]
 
-_CHUNK_HEAD = struct.Struct('<QQQII')  # start, end, uncompressed size, crc, compression length
+_CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
 #: Schema encodings whose data is text (a damaged one that is not UTF-8 is dropped).
-_TEXT_SCHEMA_ENCODINGS = frozenset({'ros2msg', 'ros2idl', 'ros1msg', 'omgidl', 'jsonschema'})
+_TEXT_SCHEMA_ENCODINGS = frozenset({"ros2msg", "ros2idl", "ros1msg", "omgidl", "jsonschema"})
 
 
 class Scanner:
@@ -86,14 +107,14 @@ class Scanner:
         An existing (sub)class instance to fill.
     """
 
-    def __init__(self, source: Union[str, 'os.PathLike[str]', IO[bytes]], *,
+    def __init__(self, source: Union[str, "os.PathLike[str]", IO[bytes]], *,
                  keep_unverified: bool = True, report: Optional[ReadReport] = None,
                  max_chunk_bytes: int = MAX_CHUNK_BYTES) -> None:
         self._source = source
         self.keep_unverified = keep_unverified
         self.max_chunk_bytes = int(max_chunk_bytes)
         self.report = report if report is not None else ReadReport()
-        if not self.report.path and not hasattr(source, 'read'):
+        if not self.report.path and not hasattr(source, "read"):
             self.report.path = os.fspath(source)
         self.schemas: Dict[int, Schema] = {}
         self.channels: Dict[int, Channel] = {}
@@ -109,12 +130,12 @@ class Scanner:
 
     def _accept_schema(self, schema: Schema, where: str) -> bool:
         if schema.id == 0:
-            self._problem(f'schema with reserved id 0 at {where} ignored')
+            self._problem(f"schema with reserved id 0 at {where} ignored")
             return False
         known = self.schemas.get(schema.id)
         if known is not None:
             if known != schema:
-                self._problem(f'schema id {schema.id} redefined at {where}; first kept')
+                self._problem(f"schema id {schema.id} redefined at {where}; first kept")
             return False
         self.schemas[schema.id] = schema
         self.report.schemas += 1
@@ -122,13 +143,13 @@ class Scanner:
 
     def _accept_channel(self, channel: Channel, where: str) -> bool:
         if channel.schema_id != 0 and channel.schema_id not in self.schemas:
-            self._problem(f'channel {channel.topic!r} at {where} refers to missing schema '
-                          f'{channel.schema_id}; dropped')
+            self._problem(f"channel {channel.topic!r} at {where} refers to missing schema "
+                          f"{channel.schema_id}; dropped")
             return False
         known = self.channels.get(channel.id)
         if known is not None:
             if known != channel:
-                self._problem(f'channel id {channel.id} redefined at {where}; first kept')
+                self._problem(f"channel id {channel.id} redefined at {where}; first kept")
             return False
         self.channels[channel.id] = channel
         self.report.channels += 1
@@ -143,13 +164,13 @@ class Scanner:
         out: List[McapRecord] = []
         if channel.schema_id != 0 and channel.schema_id not in self.schemas:
             schema = self._summary_schemas.get(channel.schema_id)
-            if schema is None or not self._accept_schema(schema, 'the summary section'):
+            if schema is None or not self._accept_schema(schema, "the summary section"):
                 return []
             out.append(schema)
-        if not self._accept_channel(channel, 'the summary section'):
+        if not self._accept_channel(channel, "the summary section"):
             return out
-        self._problem(f'definition of channel {channel.id} ({channel.topic!r}) lost from the '
-                      'data section; taken from the summary section')
+        self._problem(f"definition of channel {channel.id} ({channel.topic!r}) lost from the "
+                      "data section; taken from the summary section")
         return out + [channel]
 
     def _message_records(self, message: Message) -> List[McapRecord]:
@@ -174,7 +195,7 @@ class Scanner:
                verified: bool) -> Iterator[McapRecord]:
         kept = 0
         for offset, rec in records:
-            where = f'chunk {base} +{offset}'
+            where = f"chunk {base} +{offset}"
             if not verified and not isinstance(rec, Message):
                 rec = self._check_unverified_definition(rec, where)
                 if rec is None:
@@ -197,20 +218,21 @@ class Scanner:
 
     def _check_unverified_definition(self, rec, where: str):
         """A schema or channel from a damaged chunk: the trusted summary's copy if there is
-        one, the record itself if it looks sound, or None to drop it."""
+        one, the record itself if it looks sound, or None to drop it.
+        """
         trusted = (self._summary_schemas if isinstance(rec, Schema)
                    else self._summary_channels).get(rec.id)
         if trusted is not None:
             if trusted != rec:
-                self._problem(f'{type(rec).__name__.lower()} {rec.id} at {where} is damaged; '
-                              'the copy in the summary section is used')
+                self._problem(f"{type(rec).__name__.lower()} {rec.id} at {where} is damaged; "
+                              "the copy in the summary section is used")
             return trusted
         if isinstance(rec, Schema) and rec.encoding in _TEXT_SCHEMA_ENCODINGS:
             try:
-                rec.data.decode('utf-8')
+                rec.data.decode("utf-8")
             except UnicodeDecodeError:
-                self._problem(f'schema {rec.id} ({rec.name!r}) at {where} is damaged '
-                              '(not UTF-8); dropped')
+                self._problem(f"schema {rec.id} ({rec.name!r}) at {where} is damaged "
+                              "(not UTF-8); dropped")
                 return None
         return rec
 
@@ -224,19 +246,19 @@ class Scanner:
             damage = ChunkDamage(offset=offset, problem=refusal, refused=True)
             self.report.damaged_chunks.append(damage)
             self._pending_damage = damage
-            self._problem(f'chunk at byte {offset}: {refusal}')
+            self._problem(f"chunk at byte {offset}: {refusal}")
             return
         if problem is None and not truncated:
             if len(data) != chunk.uncompressed_size:
-                problem = (f'decompressed {len(data)} bytes, header says '
-                           f'{chunk.uncompressed_size}')
+                problem = (f"decompressed {len(data)} bytes, header says "
+                           f"{chunk.uncompressed_size}")
             elif chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
-                problem = 'CRC mismatch'
+                problem = "CRC mismatch"
         records, inner_problem = split_records(data, truncated=truncated or problem is not None)
         if truncated:
             problem = f'chunk cut short by the end of the file{"; " + problem if problem else ""}'
         if inner_problem is not None:
-            problem = f'{problem}; {inner_problem}' if problem else inner_problem
+            problem = f"{problem}; {inner_problem}" if problem else inner_problem
         if problem is None:
             yield from self._inner(records, offset, verified=True)
             return
@@ -245,10 +267,10 @@ class Scanner:
         self._pending_damage = damage
         if self.keep_unverified:
             yield from self._inner(records, offset, verified=False)
-            self._problem(f'chunk at byte {offset}: {problem}; kept '
-                          f'{damage.messages_salvaged} unverified messages')
+            self._problem(f"chunk at byte {offset}: {problem}; kept "
+                          f"{damage.messages_salvaged} unverified messages")
         else:
-            self._problem(f'chunk at byte {offset}: {problem}; its contents were dropped')
+            self._problem(f"chunk at byte {offset}: {problem}; its contents were dropped")
 
     def _salvage_cut_chunk(self, body: bytes, offset: int) -> Iterator[McapRecord]:
         """The start of a chunk record cut off by the end of the file."""
@@ -259,7 +281,7 @@ class Scanner:
         if comp_len > 16 or len(body) < comp_end + 8:
             return
         try:
-            compression = body[_CHUNK_HEAD.size:comp_end].decode('utf-8')
+            compression = body[_CHUNK_HEAD.size:comp_end].decode("utf-8")
         except UnicodeDecodeError:
             return
         chunk = Chunk(compression=compression, data=body[comp_end + 8:], message_end_time=end,
@@ -296,13 +318,13 @@ class Scanner:
     # --- the scan ---------------------------------------------------------------------------
     def records(self) -> Iterator[McapRecord]:
         """Yield intact records; see the class docstring. Raises only McapRecoverError."""
-        if hasattr(self._source, 'read'):
+        if hasattr(self._source, "read"):
             yield from self._scan(self._source)
             return
         try:
-            f = open(self._source, 'rb')
+            f = open(self._source, "rb")
         except OSError as exc:
-            raise McapRecoverError(f'cannot open {self._source}: {exc}') from exc
+            raise McapRecoverError(f"cannot open {self._source}: {exc}") from exc
         with f:
             yield from self._scan(f)
 
@@ -330,28 +352,28 @@ class Scanner:
         while True:
             if pos == size:
                 r.stopped_at = pos
-                r.reason = f'end of file at byte {pos} before the footer (writer did not finish)'
+                r.reason = f"end of file at byte {pos} before the footer (writer did not finish)"
                 self._problem(r.reason)
                 return
             available = size - pos - RECORD_HEADER.size
             opcode = length = None
             if available < 0:
-                frame_problem = f'record header cut off at byte {pos}'
+                frame_problem = f"record header cut off at byte {pos}"
             else:
                 header = f.read(RECORD_HEADER.size)
                 opcode, length = RECORD_HEADER.unpack(header)
                 frame_problem = None
                 if opcode not in PARSERS:
-                    frame_problem = f'unknown {opname(opcode)} at byte {pos}: damaged data'
+                    frame_problem = f"unknown {opname(opcode)} at byte {pos}: damaged data"
                 elif pos == len(MAGIC) and opcode != Opcode.HEADER:
-                    frame_problem = f'first record is {opname(opcode)}, not HEADER'
+                    frame_problem = f"first record is {opname(opcode)}, not HEADER"
                 elif length > available:
-                    frame_problem = (f'{opname(opcode)} record at byte {pos} needs {length} '
-                                     f'bytes, only {available} left (file cut short?)')
+                    frame_problem = (f"{opname(opcode)} record at byte {pos} needs {length} "
+                                     f"bytes, only {available} left (file cut short?)")
             if frame_problem is not None:
                 resume = self._resume_after(pos)
                 if resume is not None:
-                    self._problem(f'{frame_problem}; resumed at byte {resume} (summary index)')
+                    self._problem(f"{frame_problem}; resumed at byte {resume} (summary index)")
                     pos = resume
                     f.seek(pos)
                     continue
@@ -381,20 +403,20 @@ class Scanner:
                 continue
             if not isinstance(rec, MessageIndex):
                 self._pending_damage = None
-            where = f'byte {pos}'
+            where = f"byte {pos}"
 
             if isinstance(rec, Footer):
                 if summary_start is None:
-                    self._problem(f'footer at {where} without a DataEnd record')
+                    self._problem(f"footer at {where} without a DataEnd record")
                 elif rec.summary_crc:
                     # The summary CRC covers the summary records and the footer's first fields.
                     crc = zlib.crc32(header + body[:16], summary_crc)
                     if crc != rec.summary_crc:
-                        self._problem('summary section CRC mismatch (the summary is rebuilt)')
+                        self._problem("summary section CRC mismatch (the summary is rebuilt)")
                 r.bytes_ok = next_pos
                 if f.read(len(MAGIC)) != MAGIC:
-                    self._problem('trailing magic missing or damaged')
-                r.reason = 'footer reached'
+                    self._problem("trailing magic missing or damaged")
+                r.reason = "footer reached"
                 r.complete = not r.problems
                 return
             if isinstance(rec, Header):
@@ -402,7 +424,7 @@ class Scanner:
                     r.profile, r.library = rec.profile, rec.library
                     yield rec
                 else:
-                    self._problem(f'extra HEADER record at {where} ignored')
+                    self._problem(f"extra HEADER record at {where} ignored")
             elif isinstance(rec, Schema):
                 if self._accept_schema(rec, where):
                     yield rec
@@ -411,12 +433,12 @@ class Scanner:
                     yield rec
             elif isinstance(rec, Message):
                 if summary_start is not None:
-                    self._problem(f'MESSAGE record in the summary section at {where} ignored')
+                    self._problem(f"MESSAGE record in the summary section at {where} ignored")
                 else:
                     yield from self._message_records(rec)
             elif isinstance(rec, Chunk):
                 if summary_start is not None:
-                    self._problem(f'CHUNK record in the summary section at {where} ignored')
+                    self._problem(f"CHUNK record in the summary section at {where} ignored")
                 else:
                     yield from self._chunk(rec, pos, truncated=False)
             elif isinstance(rec, MessageIndex):
@@ -433,12 +455,12 @@ class Scanner:
                 r.expected_messages = rec.message_count
             elif isinstance(rec, DataEnd):
                 if summary_start is not None:
-                    self._problem(f'second DATA_END at {where}')
+                    self._problem(f"second DATA_END at {where}")
                 else:
                     # The data-section CRC covers every byte before the DataEnd record.
                     if rec.data_section_crc and rec.data_section_crc != crc_before_record:
-                        self._problem('data section CRC mismatch: a record outside the chunk '
-                                      'CRCs (metadata, index, chunk header) is damaged')
+                        self._problem("data section CRC mismatch: a record outside the chunk "
+                                      "CRCs (metadata, index, chunk header) is damaged")
                     summary_start = next_pos
                     r.data_section_complete = True
             # ChunkIndex, MetadataIndex, AttachmentIndex, SummaryOffset: rebuilt by writers.

@@ -30,16 +30,16 @@ _log = logging.getLogger(__name__)
 #: Default chunk size, bytes (uncompressed). Chunks also close at every flush.
 DEFAULT_CHUNK_SIZE = 64 * 1024
 #: ``'zstd'`` if the zstandard module is importable, else ``'none'``.
-DEFAULT_COMPRESSION = 'zstd' if _zstandard is not None else 'none'
+DEFAULT_COMPRESSION = "zstd" if _zstandard is not None else "none"
 #: Default bound on how much log time (or wall time) a crash can lose, seconds.
 DEFAULT_FLUSH_PERIOD_S = 0.1
-PART_SUFFIX = '.part'
+PART_SUFFIX = ".part"
 
 _COMPRESSION = {
-    'zstd': CompressionType.ZSTD,
-    'lz4': CompressionType.LZ4,
-    'none': CompressionType.NONE,
-    '': CompressionType.NONE,
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+    "": CompressionType.NONE,
 }
 _UINT64_MAX = 2**64 - 1
 # Errors of the output stream that are recorded instead of raised. ValueError covers
@@ -49,7 +49,7 @@ _IO_ERRORS = (OSError, ValueError)
 
 def _default_library() -> str:
     from .. import __version__
-    return f'marine_adaptive_control {__version__}'
+    return f"marine_adaptive_control {__version__}"
 
 
 @dataclass(frozen=True)
@@ -119,25 +119,25 @@ class Ros2McapWriter:
 
     def __init__(
         self,
-        path: Union[str, 'os.PathLike[str]', IO[bytes]],
+        path: Union[str, "os.PathLike[str]", IO[bytes]],
         *,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         compression: Optional[str] = DEFAULT_COMPRESSION,
         flush_period_s: Optional[float] = DEFAULT_FLUSH_PERIOD_S,
-        profile: str = 'ros2',
+        profile: str = "ros2",
         library: Optional[str] = None,
-        defs_dir: Optional[Union[str, 'os.PathLike[str]']] = None,
+        defs_dir: Optional[Union[str, "os.PathLike[str]"]] = None,
         overwrite: bool = False,
         fsync: bool = True,
     ) -> None:
-        comp_key = (compression or 'none').lower()
+        comp_key = (compression or "none").lower()
         if comp_key not in _COMPRESSION:
             raise McapWriterError(
-                f'compression must be one of zstd, lz4, none; got {compression!r}')
+                f"compression must be one of zstd, lz4, none; got {compression!r}")
         if flush_period_s is not None and not flush_period_s >= 0:
-            raise McapWriterError(f'flush_period_s must be >= 0 or None, got {flush_period_s!r}')
+            raise McapWriterError(f"flush_period_s must be >= 0 or None, got {flush_period_s!r}")
         if int(chunk_size) <= 0:
-            raise McapWriterError(f'chunk_size must be > 0, got {chunk_size!r}')
+            raise McapWriterError(f"chunk_size must be > 0, got {chunk_size!r}")
 
         self._lock = threading.RLock()
         self._defs_dir = defs_dir
@@ -146,7 +146,7 @@ class Ros2McapWriter:
                                  else int(round(flush_period_s * 1e9)))
         self._flush_period_s = flush_period_s
 
-        if hasattr(path, 'write'):
+        if hasattr(path, "write"):
             self._path: Optional[Path] = None
             self._part_path: Optional[Path] = None
             self._stream: IO[bytes] = path  # type: ignore[assignment]
@@ -155,16 +155,16 @@ class Ros2McapWriter:
             self._owns_stream = False
         else:
             self._path = Path(os.fspath(path))
-            if not os.fspath(path) or self._path.name in ('', '.', '..'):
-                raise McapWriterError(f'output path {os.fspath(path)!r} names no file')
+            if not os.fspath(path) or self._path.name in ("", ".", ".."):
+                raise McapWriterError(f"output path {os.fspath(path)!r} names no file")
             if self._path.is_dir():
-                raise McapWriterError(f'output {self._path} is a directory, not a file name')
+                raise McapWriterError(f"output {self._path} is a directory, not a file name")
             self._part_path = self._path.with_name(self._path.name + PART_SUFFIX)
             if not overwrite and self._path.exists():
-                raise FileExistsError(errno.EEXIST, 'refusing to overwrite', str(self._path))
+                raise FileExistsError(errno.EEXIST, "refusing to overwrite", str(self._path))
             # 'xb' creates the .part file exclusively (O_CREAT | O_EXCL): no check-then-open race
             # with another recorder; close() renames it without replacing a file made meanwhile.
-            self._stream = open(self._part_path, 'wb' if overwrite else 'xb')
+            self._stream = open(self._part_path, "wb" if overwrite else "xb")
             self._owns_stream = True
         self._overwrite = bool(overwrite)
         try:
@@ -186,8 +186,8 @@ class Ros2McapWriter:
         self._last_flush_wall = time.monotonic()
 
         try:
-            if not hasattr(Writer, 'flush'):
-                raise McapWriterError('mcap >= 1.6.0 is needed (Writer.flush)')
+            if not hasattr(Writer, "flush"):
+                raise McapWriterError("mcap >= 1.6.0 is needed (Writer.flush)")
             self._mcap = Writer(
                 self._stream,
                 chunk_size=int(chunk_size),
@@ -248,7 +248,7 @@ class Ros2McapWriter:
 
     # --- channels and data --------------------------------------------------------------------
     def add_channel(self, topic: str, type_name: str, qos_profiles: Any,
-                    *, type_hash: str = '') -> int:
+                    *, type_hash: str = "") -> int:
         """Register ``topic`` with type ``type_name`` (``pkg/msg/Type``); returns the channel id.
 
         ``qos_profiles`` are the publishers' offered profiles: a list of dicts / rclpy
@@ -259,7 +259,7 @@ class Ros2McapWriter:
         ``type_hash`` (``RIHS01_...``), if given, is stored as ``topic_type_hash``.
         """
         if not isinstance(topic, str) or not topic:
-            raise McapWriterError(f'topic must be a non-empty str, got {topic!r}')
+            raise McapWriterError(f"topic must be a non-empty str, got {topic!r}")
         type_name = full_name(type_name)
         qos_yaml = (qos_profiles if isinstance(qos_profiles, str)
                     else qos_profiles_yaml(qos_profiles))
@@ -268,22 +268,22 @@ class Ros2McapWriter:
             if known is not None:
                 if known.type_name != type_name:
                     raise McapWriterError(
-                        f'{topic} already recorded as {known.type_name}, not {type_name}')
+                        f"{topic} already recorded as {known.type_name}, not {type_name}")
                 return known.id
             schema_data = None
             if type_name not in self._schema_ids:  # also validates the type name and msg_defs
-                schema_data = schema_text(type_name, self._defs_dir).encode('utf-8')
-            metadata = {'offered_qos_profiles': qos_yaml}
+                schema_data = schema_text(type_name, self._defs_dir).encode("utf-8")
+            metadata = {"offered_qos_profiles": qos_yaml}
             if type_hash:
-                metadata['topic_type_hash'] = type_hash
+                metadata["topic_type_hash"] = type_hash
             channel_id = len(self._channels) + 1
             if not self.failed and not self._closed:
                 try:
                     if schema_data is not None:
                         self._schema_ids[type_name] = self._mcap.register_schema(
-                            name=type_name, encoding='ros2msg', data=schema_data)
+                            name=type_name, encoding="ros2msg", data=schema_data)
                     channel_id = self._mcap.register_channel(
-                        topic=topic, message_encoding='cdr',
+                        topic=topic, message_encoding="cdr",
                         schema_id=self._schema_ids[type_name], metadata=metadata)
                 except _IO_ERRORS as exc:
                     self._fail(exc)
@@ -314,10 +314,10 @@ class Ros2McapWriter:
         """
         info = self._resolve(channel)
         if not isinstance(cdr_bytes, (bytes, bytearray, memoryview)):
-            raise McapWriterError(f'cdr_bytes must be bytes-like, got {type(cdr_bytes).__name__}')
-        log_time = self._check_time('log_time_ns', log_time_ns)
+            raise McapWriterError(f"cdr_bytes must be bytes-like, got {type(cdr_bytes).__name__}")
+        log_time = self._check_time("log_time_ns", log_time_ns)
         publish_time = (log_time if publish_time_ns is None
-                        else self._check_time('publish_time_ns', publish_time_ns))
+                        else self._check_time("publish_time_ns", publish_time_ns))
         data = bytes(cdr_bytes)
         with self._lock:
             if self._closed or self.failed:
@@ -346,10 +346,10 @@ class Ros2McapWriter:
         or failed.
         """
         if not isinstance(name, str) or not name:
-            raise McapWriterError(f'metadata name must be a non-empty str, got {name!r}')
+            raise McapWriterError(f"metadata name must be a non-empty str, got {name!r}")
         if not isinstance(data, Mapping) or not all(
                 isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
-            raise McapWriterError('metadata must map str to str')
+            raise McapWriterError("metadata must map str to str")
         with self._lock:
             if self._closed or self.failed:
                 return False
@@ -407,7 +407,8 @@ class Ros2McapWriter:
     def _rename_part(self) -> None:
         """``<path>.part`` -> ``path``; without ``overwrite`` never replacing an existing ``path``
         (a hard link fails with EEXIST atomically; filesystems without links fall back to a
-        checked rename)."""
+        checked rename).
+        """
         if self._overwrite:
             os.replace(self._part_path, self._path)
             return
@@ -417,7 +418,7 @@ class Ros2McapWriter:
             raise
         except OSError:  # no hard links here (EPERM, ENOTSUP, EXDEV, ...)
             if self._path.exists():
-                raise FileExistsError(errno.EEXIST, 'refusing to overwrite', str(self._path))
+                raise FileExistsError(errno.EEXIST, "refusing to overwrite", str(self._path))
             os.replace(self._part_path, self._path)
             return
         os.unlink(self._part_path)
@@ -434,7 +435,7 @@ class Ros2McapWriter:
             info = (self._channels.get(channel) if isinstance(channel, str)
                     else self._channels_by_id.get(channel))
         if info is None:
-            raise McapWriterError(f'unknown channel {channel!r}; call add_channel() first')
+            raise McapWriterError(f"unknown channel {channel!r}; call add_channel() first")
         return info
 
     @staticmethod
@@ -442,9 +443,9 @@ class Ros2McapWriter:
         try:
             t = operator.index(value)
         except TypeError:
-            raise McapWriterError(f'{what} must be an int of nanoseconds, got {value!r}') from None
+            raise McapWriterError(f"{what} must be an int of nanoseconds, got {value!r}") from None
         if not 0 <= t <= _UINT64_MAX:
-            raise McapWriterError(f'{what} = {t} is outside uint64')
+            raise McapWriterError(f"{what} = {t} is outside uint64")
         return t
 
     def _flush_due(self, log_time: int) -> bool:
@@ -477,7 +478,7 @@ class Ros2McapWriter:
 
     @staticmethod
     def _sync_dir(directory: Path) -> None:
-        """fsync a directory so a rename survives power loss (best effort, POSIX only)."""
+        """Fsync a directory so a rename survives power loss (best effort, POSIX only)."""
         try:
             fd = os.open(directory, os.O_RDONLY)
         except OSError:
@@ -493,8 +494,8 @@ class Ros2McapWriter:
         """Latch the first I/O error; messages not yet confirmed on disk count as dropped."""
         if self._error is None:
             self._error = exc
-            where = self._part_path if self._part_path is not None else 'stream'
-            _log.error('MCAP recording to %s failed, dropping further messages: %r', where, exc)
+            where = self._part_path if self._part_path is not None else "stream"
+            _log.error("MCAP recording to %s failed, dropping further messages: %r", where, exc)
         for topic, n in self._unconfirmed.items():
             self._written[topic] -= n
             self._dropped += n

@@ -129,8 +129,17 @@ from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..settings import SettingsError
-from ._common import (LOCKSTEP_QOS, MEASUREMENT_SUB_QOS, QUATERNION_NORM_TOL, REFERENCE_SUB_QOS_LATCHED,
-                      REFERENCE_SUB_QOS_VOLATILE, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node)
+from ._common import (
+    LOCKSTEP_QOS,
+    MEASUREMENT_SUB_QOS,
+    QUATERNION_NORM_TOL,
+    REFERENCE_SUB_QOS_LATCHED,
+    REFERENCE_SUB_QOS_VOLATILE,
+    STREAM_QOS,
+    RejectCounter,
+    fix_use_sim_time,
+    run_node,
+)
 
 #: Set-point topics (see :data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
@@ -271,7 +280,8 @@ class ControllerNode(Node):
 
     def _admit(self, topic, header, values, frames=(), expected=(), what=(), extra=None) -> bool:
         """The supervisor's checks in order: values, ``extra()`` (a further plausibility check), stamp,
-        source frame ids. True (and recorded) if the message is accepted."""
+        source frame ids. True (and recorded) if the message is accepted.
+        """
         sup = self.supervisor
         now = self._now_ns()
         rejection = (sup.check_values(values) or (extra() if extra is not None else None)

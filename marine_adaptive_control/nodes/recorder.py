@@ -125,7 +125,8 @@ def subscription_qos(endpoints, depth: int) -> QoSProfile:
 
 def check_output(output: str) -> str:
     """``output`` if it can name the recording, else SettingsError with the reason (empty, a directory,
-    no such directory). Whether the file can really be created is up to the exclusive open."""
+    no such directory). Whether the file can really be created is up to the exclusive open.
+    """
     text = str(output).strip()
     if not text or text in (".", "..") or text.endswith("/"):
         raise SettingsError(f"output: {output!r} names no file; give a file name such as run.mcap")

@@ -23,8 +23,8 @@ from std_msgs.msg import Float64
 
 from .. import examples
 from ..ros_bridge import SETPOINT_TOPICS, served_setpoint_topics
-from ..vehicles import make_vehicle
 from ..ros_params import SettingsParameters, declare_extra
+from ..vehicles import make_vehicle
 from ._common import fix_use_sim_time, run_node
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,

@@ -35,7 +35,12 @@ import time
 from pathlib import Path
 
 from ..mcap_io import (
-    TOOL_MEMORY_LIMIT_BYTES, McapIoError, McapLimitError, ReadReport, read_messages, read_summary,
+    TOOL_MEMORY_LIMIT_BYTES,
+    McapIoError,
+    McapLimitError,
+    ReadReport,
+    read_messages,
+    read_summary,
 )
 from ..mcap_io.msgdefs import full_name
 
@@ -49,7 +54,8 @@ def _say(text):
 
 def load(path, max_bytes=TOOL_MEMORY_LIMIT_BYTES):
     """(messages, channel summaries, read report) of a log, read tolerantly (at most ``max_bytes``
-    of messages in memory: McapLimitError beyond)."""
+    of messages in memory: McapLimitError beyond).
+    """
     report = ReadReport()
     messages = list(read_messages(path, tolerant=True, report=report, max_bytes=max_bytes))
     channels = read_summary(path, tolerant=True).channels
@@ -158,8 +164,8 @@ def play(args) -> int:
         messages = [m for m in messages if m[0] in pubs]
         clock_pub = None
         if args.clock is not None:
-            from rosgraph_msgs.msg import Clock
             from rclpy.qos import QoSProfile
+            from rosgraph_msgs.msg import Clock
             clock_pub = node.create_publisher(Clock, CLOCK_TOPIC, QoSProfile(depth=10))
         if args.wait_for_subscribers > 0:
             waited = dict(pubs, **({CLOCK_TOPIC: clock_pub} if clock_pub is not None else {}))

@@ -62,8 +62,8 @@ from std_msgs.msg import Float64MultiArray
 from .. import examples
 from .. import ros_bridge as bridge
 from ..frames import VehicleFrames
-from ..vehicles import make_vehicle
 from ..ros_params import SettingsParameters, declare_extra
+from ..vehicles import make_vehicle
 from ._common import STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.

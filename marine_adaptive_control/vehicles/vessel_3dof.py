@@ -14,7 +14,8 @@ DATA = data.DATA
 
 def spec(geometry=None) -> VehicleSpec:
     """Φ of the vessel, J = R_z(ψ), and B (3 x 4) from the thruster layout (``geometry``: see
-    :data:`marine_vehicle_data.vessel_3dof.GEOMETRY`)."""
+    :data:`marine_vehicle_data.vessel_3dof.GEOMETRY`).
+    """
     thrusters = data.thrusters(**dict(data.GEOMETRY, **(geometry or {})))
     B = thruster_input_matrix([t.position for t in thrusters], [t.direction for t in thrusters], DATA.dof_names)
     return VehicleSpec(DATA.name, Vessel3DOFRegressor(), Planar3DOF(), B,

@@ -64,7 +64,7 @@ class AsymmetricThrusters:
 
     @classmethod
     def t200(cls, p, branch="command", time_constant=T200_TIME_CONSTANT):
-        """p T200-class thrusters at 16 V: u in N, u_c ∈ [−1, 1] normalised (constants above)."""
+        """P T200-class thrusters at 16 V: u in N, u_c ∈ [−1, 1] normalised (constants above)."""
         return cls(time_constant, T200_FORWARD_N, T200_REVERSE_N, p, branch)
 
     def thrust_demand(self, u, u_c):
@@ -78,7 +78,7 @@ class AsymmetricThrusters:
         return (self.thrust_demand(u, u_c) - u) * self._T_inv
 
     def parameters(self, names):
-        """name → value for reports: ``T_<name>``, ``k_forward_<name>``, ``k_reverse_<name>`` per thruster."""
+        """Name → value for reports: ``T_<name>``, ``k_forward_<name>``, ``k_reverse_<name>`` per thruster."""
         out = {}
         for i, name in enumerate(names):
             out[f"T_{name}"] = float(self.T[i])
