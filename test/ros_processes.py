@@ -51,7 +51,7 @@ class Processes:
         return proc
 
     def stop(self, proc, sig=signal.SIGINT, timeout=None):
-        """Send ``sig`` (SIGINT), then SIGKILL after ``timeout`` s (default: ``stop_timeout``); returns the exit code."""
+        """Send ``sig`` (SIGINT), then SIGKILL after ``timeout`` s (default ``stop_timeout``); return the exit code."""
         timeout = self.stop_timeout if timeout is None else timeout
         if proc.poll() is None:
             try:
@@ -68,6 +68,6 @@ class Processes:
         return (self.logdir / f"{name}.log").read_text(errors="replace")
 
     def stop_all(self):
-        for name, proc, log in self.procs:
+        for _name, proc, log in self.procs:
             self.stop(proc, timeout=5.0)
             log.close()

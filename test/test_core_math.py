@@ -73,7 +73,7 @@ def test_J_inverse_and_derivatives(k):
         # J̇ and J̈ along η(t) = η + η̇ t + η̈ t²/2, by central differences at t = 0
         eps = 1e-5
 
-        def path(t):
+        def path(t, eta=eta, eta_dot=eta_dot, eta_ddot=eta_ddot):
             return eta + eta_dot * t + 0.5 * eta_ddot * t * t
 
         num_dot = (k.J(path(eps)) - k.J(path(-eps))) / (2 * eps)
@@ -146,7 +146,7 @@ def test_regressor_time_derivative(reg):
         ad, bd, vd, ed = (RNG.normal(size=n) for _ in range(4))
         eps = 1e-6
 
-        def at(t):
+        def at(t, a=a, ad=ad, b=b, bd=bd, v=v, vd=vd, eta=eta, ed=ed):
             return reg.phi(a + ad * t, b + bd * t, v + vd * t, eta + ed * t)
 
         num = (at(eps) - at(-eps)) / (2 * eps)

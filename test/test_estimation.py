@@ -123,7 +123,7 @@ def test_actuator_observer_predicts_the_held_response_and_filters_noise():
     rng = np.random.default_rng(0)
     obs = ActuatorObserver(gain=0.3)
     y = []
-    for k in range(20000):
+    for _k in range(20000):
         y.append(obs.correct(np.array([rng.normal()]))[0])
         obs.predict(np.array([0.0]), np.array([1e9]), h)      # T̂ → ∞: û held
     assert np.var(y[100:]) == pytest.approx(0.3 / 1.7, rel=0.05)

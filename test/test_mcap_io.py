@@ -299,7 +299,7 @@ def test_independent_decoder_gets_every_field_back(recording):
 def test_rclpy_deserializes_what_was_written(recording):
     from rclpy.serialization import deserialize_message
     n = 0
-    for topic, log, pub, data in file_messages(recording.path.read_bytes()):
+    for topic, log, _pub, data in file_messages(recording.path.read_bytes()):
         k = (log - T0 - 1000) // STEP
         original = recording.sent[topic][k][2]
         assert deserialize_message(data, recording.message_classes[topic]) == original

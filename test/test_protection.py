@@ -54,7 +54,7 @@ def test_saturation_freezes_adaptation_and_projection_holds_bounds():
     plant = make_plant(s)
     x = plant.initial_state()
     frozen = 0
-    for k in range(600):
+    for _k in range(600):
         eta, v, v_dot, u = plant.measure(x)
         th, Th = ctrl.theta_hat.copy(), ctrl.T_hat.copy()
         out = ctrl.step(eta, v, v_dot, u, [2.5])

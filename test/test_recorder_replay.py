@@ -328,10 +328,11 @@ def test_sigkill_then_recover_loses_at_most_one_control_period(wall_clock_loop, 
         name = f"recorder_{seed}_{trial}"
         rec = procs.start(name, executable("recorder") + [
             "--ros-args", "--params-file", str(config_file()), "-p", f"output:={out}", "-r", f"__node:={name}"])
-        assert probe.spin_until(lambda: all(probe.subscribed_by(t, name) for t in STREAMS), 30), procs.output(name)
+        assert probe.spin_until(lambda name=name: all(probe.subscribed_by(t, name) for t in STREAMS), 30), \
+            procs.output(name)
         part = Path(str(out) + ".part")
 
-        def recording_everything():   # DDS matching can lag the graph by seconds here: wait for data
+        def recording_everything(part=part):   # DDS matching can lag the graph by seconds here: wait for data
             try:
                 channels = read_summary(part, tolerant=True).channels
             except McapIoError:

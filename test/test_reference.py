@@ -20,7 +20,7 @@ def fine_solution(omega, zeta, rate, h, setpoints, x0=0.0, sub=100):
         step = np.clip(sp - r, -rate * h, rate * h)
         rdot = step / h
         for i in range(sub):
-            def f(z, t):
+            def f(z, t, r=r, rdot=rdot):
                 return np.array([z[1], z[2], a0 * (r + rdot * t - z[0]) - a1 * z[1] - a2 * z[2]])
             t = i * dt
             k1 = f(x, t)

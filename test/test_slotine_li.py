@@ -38,7 +38,7 @@ def test_velocity_remark2_equals_slotine_li_on_vessel():
                       actuator_model=False, sample_time=0.1)
     theta_pkg = theta_ref = rng.uniform(1, 5, 7)
     h = 0.1
-    for k in range(300):
+    for _k in range(300):
         v, v_d, v_d_dot, v_d_ddot = (rng.normal(size=3) for _ in range(4))
         out = law.evaluate(theta_pkg, np.ones(3), np.zeros(3), v, rng.normal(size=3), rng.normal(size=3),
                            (v_d, v_d_dot, v_d_ddot))
@@ -67,7 +67,8 @@ def test_position_remark3_equals_slotine_li_closed_loop():
             k2 = f(q + dt / 2 * k1[0], qd + dt / 2 * k1[1])
             k3 = f(q + dt / 2 * k2[0], qd + dt / 2 * k2[1])
             k4 = f(q + dt * k3[0], qd + dt * k3[1])
-            q, qd = q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]), qd + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            q, qd = (q + dt / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]),
+                     qd + dt / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]))
         return q, qd
 
     qa = qb = 0.0
@@ -75,7 +76,8 @@ def test_position_remark3_equals_slotine_li_closed_loop():
     tha = thb = np.array([1.0, 0.3])
     for k in range(600):
         t = k * h
-        qdes, qdes_d, qdes_dd, qdes_ddd = np.sin(0.3 * t), 0.3 * np.cos(0.3 * t), -0.09 * np.sin(0.3 * t), -0.027 * np.cos(0.3 * t)
+        qdes, qdes_d = np.sin(0.3 * t), 0.3 * np.cos(0.3 * t)
+        qdes_dd, qdes_ddd = -0.09 * np.sin(0.3 * t), -0.027 * np.cos(0.3 * t)
         # package
         acc_a = 0.0  # accelerations do not enter the T = 0 law's command
         out = law.evaluate(tha, np.ones(1), [qa], [qda], [acc_a], [0.0], ([qdes], [qdes_d], [qdes_dd], [qdes_ddd]))

@@ -62,9 +62,9 @@ class BatchController:
     objects, which validates each run's settings exactly as the single-run path does.
 
     After each :meth:`step`, ``saturated`` (N,) marks runs whose command was clipped or rate-limited
-    (:meth:`~.protection.ActuatorLimits.apply`) and ``failed`` (N,) marks runs whose law produced a non-finite command or
-    estimate in that sample (the single-run controller raises ``NonFiniteError`` there); their state is
-    kept, and the caller ends those runs.
+    (:meth:`~.protection.ActuatorLimits.apply`) and ``failed`` (N,) marks runs whose law produced a non-finite
+    command or estimate in that sample (the single-run controller raises ``NonFiniteError`` there); their state
+    is kept, and the caller ends those runs.
     """
 
     def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
@@ -140,7 +140,8 @@ class BatchController:
                                    [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
         limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
                                 col(lambda c: c.limits.rate[0]))
-        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model, hold_time=law0.h if law0.hold_correction else None,
+        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
+                   hold_time=law0.h if law0.hold_correction else None,
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
                    gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
                    alpha=col(lambda c: c.law.gains.alpha[0]), lam=col(lambda c: c.law.gains.lam),

@@ -97,7 +97,8 @@ class SampledController:
         self.last_reference = None
         self.acceleration = ModelAcceleration(veh)   # used when step() gets v_dot=None
         if adaptation_regressor not in ADAPTATION_REGRESSORS:
-            raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, got {adaptation_regressor!r}")
+            raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, "
+                            f"got {adaptation_regressor!r}")
         self.adaptation_regressor = adaptation_regressor
         self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
         self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback

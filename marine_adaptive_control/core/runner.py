@@ -193,14 +193,23 @@ def simulate_continuous(plant, law, reference, theta0, T0, duration: float, dt: 
     augmented state [x, θ̂, T̂] is integrated with RK4 at step ``dt``.
 
     Args:
+        plant: plant model with ``state_size``, ``measure(x)``, ``derivatives(x, u_c)`` and
+            ``initial_state()`` (see module doc).
+        law: :class:`~.laws.CascadedLaw` with ``hold_correction=False``.
         reference: t → tuple of desired derivatives ((v_d, v̇_d, v̈_d) or (η_d, …, η⃛_d)), each (n,).
+        theta0: initial parameter estimate θ̂(0) (q,).
+        T0: initial actuator time-constant estimate T̂(0) (p,).
+        duration: run length [s]; ``round(duration / dt)`` RK4 steps are taken.
+        dt: RK4 step [s].
+        x0: initial plant state, default ``plant.initial_state()``.
+        record_every: keep every ``record_every``-th step in the returned arrays (the initial state is always kept).
 
     Returns:
         dict of arrays: ``t`` (N,), ``x`` (N, state), ``theta_hat`` (N, q), ``T_hat`` (N, p).
     """
     if law.hold_correction:
         raise ValueError("simulate_continuous needs a continuous-time law (hold_correction=False)")
-    q, p = law.vehicle.regressor.q, law.vehicle.p
+    q = law.vehicle.regressor.q
     nx = plant.state_size
 
     def f(t, z):

@@ -164,8 +164,9 @@ def gain_violations(gains, h, T_min, T_max, *, hold_correction=True, mismatch=DE
     Args:
         gains: :class:`~.laws.Gains` (K_u (p, p), Γ (q, q), α (p,) are used).
         h: sample time [s].
-        T_min, T_max: the box of the actuator time constants (the projection bounds of T̂), scalars or (p,)
-            (the tightest ends are used).
+        T_min: lower end of the box of the actuator time constants (the projection bound of T̂), scalar or
+            (p,) (its smallest entry is used).
+        T_max: upper end of that box, scalar or (p,) (its largest entry is used).
         hold_correction: the law's hold correction (:func:`~.laws.held_command`) is on.
         mismatch: ρ, the largest T̂/T (and T/T̂) the actuator bound must hold for (hold correction only).
         inertia_min: smallest inertia, scalar, (n,) diagonal or (n, n) (its smallest eigenvalue is used):

@@ -1,4 +1,4 @@
-"""``.msg`` definitions and the ``ros2msg`` schema text rosbag2 writes into MCAP files.
+r"""``.msg`` definitions and the ``ros2msg`` schema text rosbag2 writes into MCAP files.
 
 The package keeps verbatim copies of the ROS 2 Jazzy ``.msg`` files of every type it publishes
 (and of their dependencies) in ``msg_defs/<pkg>/msg/<Type>.msg``, so a recording carries complete
@@ -8,8 +8,8 @@ classes carry no definition text).
 Schema text layout (rosbag2 Jazzy, ``LocalMessageDefinitionSource::get_full_text``)::
 
     <root .msg text, verbatim>
-    \\n================================================================================\\n
-    MSG: pkg/Type\\n
+    \n================================================================================\n
+    MSG: pkg/Type\n
     <that dependency's .msg text, verbatim>
     ... one block per dependency, depth first, each type once
 
@@ -194,7 +194,7 @@ def dependency_closure(type_name: str, defs_dir: Optional[PathLike] = None) -> T
 
 
 def schema_text(type_name: str, defs_dir: Optional[PathLike] = None) -> str:
-    """The ``ros2msg`` schema data of ``type_name`` exactly as rosbag2 Jazzy writes it.
+    r"""The ``ros2msg`` schema data of ``type_name`` exactly as rosbag2 Jazzy writes it.
 
     Parameters
     ----------
@@ -206,7 +206,7 @@ def schema_text(type_name: str, defs_dir: Optional[PathLike] = None) -> str:
     Returns:
     -------
     str
-        Root text verbatim, then per dependency ``"\\n" + "="*80 + "\\nMSG: pkg/Type\\n" + text``.
+        Root text verbatim, then per dependency ``"\n" + "="*80 + "\nMSG: pkg/Type\n" + text``.
         Encode as UTF-8 for the MCAP Schema record.
     """
     blocks = _load_all(type_name, defs_dir)

@@ -416,9 +416,9 @@ class Ros2McapWriter:
             os.link(self._part_path, self._path)
         except FileExistsError:
             raise
-        except OSError:  # no hard links here (EPERM, ENOTSUP, EXDEV, ...)
+        except OSError as err:  # no hard links here (EPERM, ENOTSUP, EXDEV, ...)
             if self._path.exists():
-                raise FileExistsError(errno.EEXIST, "refusing to overwrite", str(self._path))
+                raise FileExistsError(errno.EEXIST, "refusing to overwrite", str(self._path)) from err
             os.replace(self._part_path, self._path)
             return
         os.unlink(self._part_path)

@@ -1,6 +1,6 @@
-"""``recorder`` node: writes the topics of a run into ONE ROS 2 MCAP file (what ``ros2 bag record`` does).
+r"""``recorder`` node: writes the topics of a run into ONE ROS 2 MCAP file (what ``ros2 bag record`` does).
 
-    ros2 run marine_adaptive_control recorder --ros-args --params-file config/rov_speed.yaml \\
+    ros2 run marine_adaptive_control recorder --ros-args --params-file config/rov_speed.yaml \
         -p output:=run.mcap [-r __ns:=/rov] [-p use_sim_time:=true]
 
 What is recorded (parameter ``topics``; empty = the default set): every topic the package's nodes

@@ -128,7 +128,8 @@ class SimulatorNode(Node):
             self.steps = int(round(s.duration_s / s.sample_time))
             self._state = "discovery"         # discovery → settle → waiting (for u_c of step k) → done
             self._since = time.monotonic()
-            self.timer = self.create_timer(0.01, self._lockstep_watch, clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+            self.timer = self.create_timer(0.01, self._lockstep_watch,
+                                           clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
             rate = f"lockstep, {self.steps + 1} samples of {s.sample_time:g} s"
         else:
             self.timer = self.create_timer(1.0 / self.publish_rate_hz, self._tick)
