@@ -196,18 +196,16 @@ def dependency_closure(type_name: str, defs_dir: Optional[PathLike] = None) -> T
 def schema_text(type_name: str, defs_dir: Optional[PathLike] = None) -> str:
     r"""The ``ros2msg`` schema data of ``type_name`` exactly as rosbag2 Jazzy writes it.
 
-    Parameters
-    ----------
-    type_name : str
-        ``'nav_msgs/msg/Odometry'`` (or ``'nav_msgs/Odometry'``).
-    defs_dir : path, optional
-        Root of a ``<pkg>/msg/<Type>.msg`` tree; default :func:`default_defs_dir`.
+    Args:
+        type_name (str):
+            ``'nav_msgs/msg/Odometry'`` (or ``'nav_msgs/Odometry'``).
+        defs_dir (path, optional):
+            Root of a ``<pkg>/msg/<Type>.msg`` tree; default :func:`default_defs_dir`.
 
     Returns:
-    -------
-    str
-        Root text verbatim, then per dependency ``"\n" + "="*80 + "\nMSG: pkg/Type\n" + text``.
-        Encode as UTF-8 for the MCAP Schema record.
+        str:
+            Root text verbatim, then per dependency ``"\n" + "="*80 + "\nMSG: pkg/Type\n" + text``.
+            Encode as UTF-8 for the MCAP Schema record.
     """
     blocks = _load_all(type_name, defs_dir)
     pieces = [blocks[0][1]]

@@ -144,16 +144,14 @@ def normalize_profile(profile: Any) -> Dict[str, Any]:
 def qos_profiles_yaml(profiles: Any) -> str:
     """The ``offered_qos_profiles`` YAML text for a topic.
 
-    Parameters
-    ----------
-    profiles : profile or iterable of profiles
-        One item per publisher; each a dict, an rclpy ``QoSProfile`` or ``TopicEndpointInfo``
-        (see :func:`normalize_profile`). A single profile is treated as a list of one.
+    Args:
+        profiles (profile or iterable of profiles):
+            One item per publisher; each a dict, an rclpy ``QoSProfile`` or ``TopicEndpointInfo``
+            (see :func:`normalize_profile`). A single profile is treated as a list of one.
 
     Returns:
-    -------
-    str
-        A YAML block sequence (``[]`` for no publishers) with every key of every item.
+        str:
+            A YAML block sequence (``[]`` for no publishers) with every key of every item.
     """
     if isinstance(profiles, (str, bytes)):
         raise QosProfileError("profiles must be dicts or QoSProfile objects, not text")

@@ -168,27 +168,26 @@ def read_messages(
 ) -> Generator[MessageTuple, None, ReadReport]:
     """Yield ``(topic, type_name, log_time_ns, publish_time_ns, cdr_bytes)`` in log-time order.
 
-    Parameters
-    ----------
-    path : path
-        An MCAP file.
-    topics : str or iterable of str, optional
-        Only these topics (default all).
-    tolerant : bool
-        The file is first read by mcap's own ``StreamReader`` (every CRC checked, chunks
-        decompressed within :data:`~.records.MAX_CHUNK_BYTES`; see :func:`_read_verified`).
-        False: any damage raises :class:`McapReadError` before a message is yielded. True: a
-        damaged file is then scanned linearly by the salvaging :class:`~.scan.Scanner` (it may
-        be a crashed ``.part`` file), every intact message is yielded and what was lost is
-        recorded in the report; only :class:`McapRecoverError` is raised, when nothing is
-        readable. Both hold the selected messages in memory to sort them.
-    report : ReadReport, optional
-        Filled in while reading (counts, problems); the generator also returns it
-        (``StopIteration.value``).
-    max_bytes : int, optional
-        Most message bytes to hold (payload + :data:`MESSAGE_OVERHEAD_BYTES` each); beyond it
-        :class:`McapLimitError` is raised, in both modes, before anything is yielded. Default:
-        no limit (see :data:`TOOL_MEMORY_LIMIT_BYTES`).
+    Args:
+        path (path):
+            An MCAP file.
+        topics (str or iterable of str, optional):
+            Only these topics (default all).
+        tolerant (bool):
+            The file is first read by mcap's own ``StreamReader`` (every CRC checked, chunks
+            decompressed within :data:`~.records.MAX_CHUNK_BYTES`; see :func:`_read_verified`).
+            False: any damage raises :class:`McapReadError` before a message is yielded. True: a
+            damaged file is then scanned linearly by the salvaging :class:`~.scan.Scanner` (it may
+            be a crashed ``.part`` file), every intact message is yielded and what was lost is
+            recorded in the report; only :class:`McapRecoverError` is raised, when nothing is
+            readable. Both hold the selected messages in memory to sort them.
+        report (ReadReport, optional):
+            Filled in while reading (counts, problems); the generator also returns it
+            (``StopIteration.value``).
+        max_bytes (int, optional):
+            Most message bytes to hold (payload + :data:`MESSAGE_OVERHEAD_BYTES` each); beyond it
+            :class:`McapLimitError` is raised, in both modes, before anything is yielded. Default:
+            no limit (see :data:`TOOL_MEMORY_LIMIT_BYTES`).
     """
     wanted = _topic_filter(topics)
     report = report if report is not None else ReadReport()

@@ -54,32 +54,33 @@ def recover(
     stops at the first broken record frame; chunks that fail their CRC or decompression are
     salvaged as far as they parse (``keep_unverified=False`` drops them instead).
 
-    Parameters
-    ----------
-    src, dst : path
-        Damaged input and repaired output (written to ``<dst>.part`` — or ``<dst>.recovering``
-        when ``<dst>.part`` is the input — then renamed; an existing ``dst`` is replaced). They
-        must differ.
-    keep_unverified : bool
-        Keep messages from chunks whose integrity could not be confirmed.
-    fallback_profile : str
-        MCAP profile when the source header is lost.
-    compression, chunk_size
-        As for :class:`Ros2McapWriter`.
-    add_recovery_metadata : bool
-        Add a ``marine_adaptive_control.recovery`` Metadata record describing the repair.
+    Args:
+        src (path):
+            Damaged input.
+        dst (path):
+            Repaired output (written to ``<dst>.part`` — or ``<dst>.recovering``
+            when ``<dst>.part`` is the input — then renamed; an existing ``dst`` is replaced). They
+            must differ.
+        keep_unverified (bool):
+            Keep messages from chunks whose integrity could not be confirmed.
+        fallback_profile (str):
+            MCAP profile when the source header is lost.
+        compression (str):
+            As for :class:`Ros2McapWriter`.
+        chunk_size (int):
+            As for :class:`Ros2McapWriter`.
+        add_recovery_metadata (bool):
+            Add a ``marine_adaptive_control.recovery`` Metadata record describing the repair.
 
     Returns:
-    -------
-    RecoverReport
-        Messages recovered per topic, bytes, where reading stopped and why, every problem.
+        RecoverReport:
+            Messages recovered per topic, bytes, where reading stopped and why, every problem.
 
     Raises:
-    ------
-    McapRecoverError
-        Only when nothing is readable: missing/unreadable file, empty file, no MCAP magic.
-        ``dst`` is then not created. Errors writing ``dst`` (OSError, e.g. ENOSPC) propagate,
-        and then neither ``dst`` nor the temporary file is left behind.
+        McapRecoverError:
+            Only when nothing is readable: missing/unreadable file, empty file, no MCAP magic.
+            ``dst`` is then not created. Errors writing ``dst`` (OSError, e.g. ENOSPC) propagate,
+            and then neither ``dst`` nor the temporary file is left behind.
     """
     src_path, dst_path = Path(os.fspath(src)), Path(os.fspath(dst))
     if src_path.exists() and dst_path.exists() and os.path.samefile(src_path, dst_path):

@@ -94,17 +94,16 @@ class Scanner:
     use them, channels before their messages; the summary's repeats left out). The
     ``schemas`` and ``channels`` dicts (by id) hold what was accepted so far.
 
-    Parameters
-    ----------
-    source : path or binary stream
-        The file; a stream is read from its beginning.
-    keep_unverified : bool
-        False drops everything inside chunks whose integrity is in doubt.
-    max_chunk_bytes : int
-        Chunks declaring more uncompressed bytes are refused (counted in the report, contents
-        dropped); none is ever decompressed past this (see :data:`.records.MAX_CHUNK_BYTES`).
-    report : ReadReport, optional
-        An existing (sub)class instance to fill.
+    Args:
+        source (path or binary stream):
+            The file; a stream is read from its beginning.
+        keep_unverified (bool):
+            False drops everything inside chunks whose integrity is in doubt.
+        max_chunk_bytes (int):
+            Chunks declaring more uncompressed bytes are refused (counted in the report, contents
+            dropped); none is ever decompressed past this (see :data:`.records.MAX_CHUNK_BYTES`).
+        report (ReadReport, optional):
+            An existing (sub)class instance to fill.
     """
 
     def __init__(self, source: Union[str, "os.PathLike[str]", IO[bytes]], *,

@@ -91,30 +91,31 @@ class Ros2McapWriter:
     All methods are thread-safe (one re-entrant lock), so subscription callbacks of a
     multi-threaded executor may write concurrently.
 
-    Parameters
-    ----------
-    path : str, path-like, or binary stream
-        Final file name (``.part`` is appended while writing), or an open binary stream
-        (then nothing is renamed, the stream is not closed, and fsync is done only when the
-        stream has a ``fileno()``).
-    chunk_size : int
-        Uncompressed bytes after which a chunk is closed even between flushes.
-    compression : {'zstd', 'lz4', 'none'}
-        Chunk compression; default 'zstd' when zstandard is installed.
-    flush_period_s : float or None
-        Automatic flush period (log time or wall time), seconds; 0 flushes after every
-        message, None disables automatic flushing.
-    profile, library : str
-        MCAP header fields; ``library`` defaults to ``"marine_adaptive_control <version>"``.
-    defs_dir : path, optional
-        ``.msg`` tree for the schemas; default the package's ``msg_defs``.
-    overwrite : bool
-        Replace an existing ``path`` / ``<path>.part``; by default that raises
-        ``FileExistsError`` (a leftover ``.part`` is crash evidence worth recovering): the
-        ``.part`` file is created exclusively (``O_EXCL``), and :meth:`close` does not replace
-        a ``path`` that appeared while recording (the data then stay in ``.part``).
-    fsync : bool
-        Call ``os.fsync`` in every flush (the point of flushing; turn off only for tests).
+    Args:
+        path (str, path-like, or binary stream):
+            Final file name (``.part`` is appended while writing), or an open binary stream
+            (then nothing is renamed, the stream is not closed, and fsync is done only when the
+            stream has a ``fileno()``).
+        chunk_size (int):
+            Uncompressed bytes after which a chunk is closed even between flushes.
+        compression ({'zstd', 'lz4', 'none'}):
+            Chunk compression; default 'zstd' when zstandard is installed.
+        flush_period_s (float or None):
+            Automatic flush period (log time or wall time), seconds; 0 flushes after every
+            message, None disables automatic flushing.
+        profile (str):
+            MCAP header profile.
+        library (str):
+            MCAP header library; defaults to ``"marine_adaptive_control <version>"``.
+        defs_dir (path, optional):
+            ``.msg`` tree for the schemas; default the package's ``msg_defs``.
+        overwrite (bool):
+            Replace an existing ``path`` / ``<path>.part``; by default that raises
+            ``FileExistsError`` (a leftover ``.part`` is crash evidence worth recovering): the
+            ``.part`` file is created exclusively (``O_EXCL``), and :meth:`close` does not replace
+            a ``path`` that appeared while recording (the data then stay in ``.part``).
+        fsync (bool):
+            Call ``os.fsync`` in every flush (the point of flushing; turn off only for tests).
     """
 
     def __init__(
@@ -298,16 +299,16 @@ class Ros2McapWriter:
               log_time_ns: int, publish_time_ns: Optional[int] = None) -> bool:
         """Append one serialized message; returns True if accepted, False if dropped.
 
-        Parameters
-        ----------
-        channel : int or str
-            Channel id from :meth:`add_channel`, or its topic.
-        cdr_bytes : bytes-like
-            CDR data including the 4-byte encapsulation header, as returned by
-            ``rclpy.serialization.serialize_message`` or a ``raw=True`` subscription.
-        log_time_ns, publish_time_ns : int
-            Receive time and publish time, nanoseconds (ROS clock; sim time under
-            ``use_sim_time``). ``publish_time_ns`` defaults to ``log_time_ns``.
+        Args:
+            channel (int or str):
+                Channel id from :meth:`add_channel`, or its topic.
+            cdr_bytes (bytes-like):
+                CDR data including the 4-byte encapsulation header, as returned by
+                ``rclpy.serialization.serialize_message`` or a ``raw=True`` subscription.
+            log_time_ns (int):
+                Receive time, nanoseconds (ROS clock; sim time under ``use_sim_time``).
+            publish_time_ns (int):
+                Publish time, nanoseconds; defaults to ``log_time_ns``.
 
         A message is dropped (and counted in :attr:`dropped`) when the writer is closed or
         failed; I/O errors are recorded, never raised (see the class docstring).
