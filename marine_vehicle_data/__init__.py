@@ -77,7 +77,8 @@ class VehicleData:
         return len(self.actuator_names)
 
 
-from . import nomoto_ship, rov_6dof, rov_surge, vessel_3dof  # noqa: E402  (the modules use the classes above)
+from . import bluerov2_heavy, nomoto_ship, rov_6dof, rov_surge, vessel_3dof  # noqa: E402  (the modules use the classes above)
 
 #: Every vehicle's data by key.
-ALL = MappingProxyType({m.DATA.name: m.DATA for m in (rov_surge, nomoto_ship, vessel_3dof, rov_6dof)})
+ALL = MappingProxyType({m.DATA.name: m.DATA for m in (rov_surge, nomoto_ship, vessel_3dof, rov_6dof,
+                                                                 bluerov2_heavy)})
