@@ -20,6 +20,7 @@ EXAMPLES = {
     "ship_heading": "Example 2: Nomoto ship heading autopilot, Theorem 2",
     "vessel_velocity": "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)",
     "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
+    "bluerov2_heavy": "BlueROV2 Heavy, 6 DOF, 8 thrusters, position mode (Theorem 2); offline only",
 }
 
 
@@ -113,6 +114,10 @@ def main(argv=None):
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
+    if args.example == "bluerov2_heavy" and args.from_campaign is None:   # unregistered 6-DOF vehicle
+        from ..bluerov2_example import reproduce as reproduce_bluerov2
+
+        return reproduce_bluerov2(args, parser)
     try:
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:

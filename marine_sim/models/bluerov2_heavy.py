@@ -46,21 +46,25 @@ T200_LIMITS = T200Limits(np.full(data.DATA.p, data.U_MIN_N), np.full(data.DATA.p
                          np.full(data.DATA.p, data.RATE_MAX_N_PER_S))
 
 
+def _cross(a, b):
+    """a × b for two 3-vectors (faster than ``np.cross`` at this size)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 class BlueROV2HeavyPlant(VehiclePlant):
     """BlueROV2 Heavy, 6 DOF, eight thrusters (see the module docstring).
 
     Keyword arguments: any of the parameter or time-constant names of the data (``m1`` … ``bg_w``,
     ``T_thruster1`` …), plus ``substeps`` and ``limits``. The total inertias ``m1 … m6`` are split into
-    rigid-body and added mass with [vB22]'s ratio so that C_RB and C_A keep the model's structure.
+    the rigid body of [vB22] (m = 13.5 kg on all three axes, I_x, I_y, I_z) and added mass M_A = M − M_RB,
+    so that C_RB (one m for the three axes) and C_A keep the model's structure for any ``m1 … m6``.
     """
 
     def __init__(self, **params):
         kw, p = _split_params(params, DEFAULTS, data.DATA.name)
-        rigid = np.array([data.MASS] * 3 + list(data.INERTIA))
-        added_ratio = np.array(data.ADDED_MASS) / (rigid + np.array(data.ADDED_MASS))
         total = np.array([p[f"m{i}"] for i in range(1, 7)])
-        self._added = total * added_ratio                    # diag(M_A)
-        self._rigid = total - self._added                    # diag(M_RB): m, m, m, I_x, I_y, I_z
+        self._rigid = np.array([data.MASS] * 3 + list(data.INERTIA))   # diag(M_RB): m, m, m, I_x, I_y, I_z
+        self._added = total - self._rigid                             # diag(M_A) = M − M_RB
         B = thrust_matrix(data.DATA.thrusters, data.DATA.dof_names)    # (X, Y, Z, K, M, N) per thruster
         super().__init__(np.diag(total), B, [p[k] for k in data.DATA.time_constant_names], EulerJ(), p, **kw)
         self.d_lin = np.array([p[f"dl{i}"] for i in range(1, 7)])
@@ -96,4 +100,16 @@ class BlueROV2HeavyPlant(VehiclePlant):
         return np.array([wb * st, -wb * ct * sf, -wb * ct * cf, bg * ct * sf, bg * st, 0.0])
 
     def forces(self, eta, v):
-        return self.coriolis(v) @ v + self.damping(v) @ v + self.restoring(eta)   # C(v)v + D(v)v + g(η)
+        """C(v)v + D(v)v + g(η), the same terms as :meth:`coriolis`, :meth:`damping` and :meth:`restoring`
+        but with C(v)v written as cross products (−S(a) b = b × a), which is ~5x cheaper per RK4 stage:
+
+            C_RB(v)v = [v₂ × m v₁; v₁ × m v₁ + v₂ × I_o v₂] = [m v₂ × v₁; v₂ × I_o v₂],
+            C_A(v)v  = [v₂ × A₁₁v₁; v₁ × A₁₁v₁ + v₂ × A₂₂v₂].
+        """
+        v1, v2 = v[:3], v[3:]
+        m = self._rigid[0]
+        a1 = self._added[:3] * v1
+        top = _cross(v2, m * v1 + a1)                                    # C_RB + C_A, rows 1–3
+        bottom = _cross(v1, a1) + _cross(v2, (self._rigid[3:] + self._added[3:]) * v2)   # rows 4–6
+        return (np.concatenate((top, bottom)) + (self.d_lin + self.d_quad * np.abs(v)) * v
+                + self.restoring(eta))                                     # C(v)v + D(v)v + g(η)

@@ -1,0 +1,62 @@
+# BlueROV2 Heavy (6 DOF, eight T200 thrusters), position mode (Theorem 2), offline only
+# (`reproduce --example bluerov2_heavy`; the vehicle is not registered for the ROS nodes yet).
+# Plant: von Benzon et al. 2022 (true_values default to marine_vehicle_data/bluerov2_heavy.py).
+# Initial estimates: the Wu 2018 BlueROV2 "datasheet" values (same module, WU2018_ESTIMATES), written out.
+# θ = (m1..m6 total inertia, dl1..dl6 linear damping, dq1..dq6 quadratic damping, w_minus_b = W − B [N],
+#      bg_w = z_g W − z_b B [N·m]). η = (x north, y east, z down [m], φ, θ, ψ [rad]) in NED, SI units.
+# Gains tuned by hand with short runs (see the report / module docstring of bluerov2_example).
+/**:
+  ros__parameters:
+    example: bluerov2_heavy
+    vehicle: bluerov2_heavy
+    mode: position
+    law: theorem
+    sample_rate_hz: 50.0          # 20 ms: the thrusters' 50 ms lag needs h < T (K_u h / T ≪ 1)
+    hold_compensation: true
+    duration_s: 240.0
+    substeps: 4                   # RK4 steps of 5 ms per sample
+    initial_pose: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]   # 1 m deep, level, heading north
+    initial_estimates: {m1: 17.0, m2: 24.2, m3: 26.07, m4: 0.28, m5: 0.28, m6: 0.28,
+                        dl1: 4.03, dl2: 6.22, dl3: 5.18, dl4: 0.07, dl5: 0.07, dl6: 0.07,
+                        dq1: 18.18, dq2: 21.66, dq3: 36.99, dq4: 1.55, dq5: 1.55, dq6: 1.55,
+                        w_minus_b: -2.0, bg_w: 2.256,
+                        T_thruster1: 0.1, T_thruster2: 0.1, T_thruster3: 0.1, T_thruster4: 0.1,
+                        T_thruster5: 0.1, T_thruster6: 0.1, T_thruster7: 0.1, T_thruster8: 0.1}
+    gains:
+      k: [2.0]                    # K_η, all six DOF
+      k_u: [0.5]                  # K_u per thruster (K_u h / T = 0.2)
+      gamma: [10000.0, 10000.0, 10000.0, 100.0, 100.0, 100.0,      # m1..m6
+              10000.0, 10000.0, 10000.0, 100.0, 100.0, 100.0,      # dl1..dl6
+              60000.0, 60000.0, 60000.0, 600.0, 600.0, 600.0,      # dq1..dq6
+              200.0, 200.0]                                        # w_minus_b, bg_w
+      alpha: [2.0]                # α per thruster
+      lam: 2.0                    # λ, 1/s
+    limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
+      u_min: [-40.207]
+      u_max: [50.014]
+      rate_max: [500.0]
+    adaptation:                   # projection box: inertias > 0, damping ≥ 0, W − B and BG of either sign
+      theta_min: [0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                  0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -20.0, -10.0]
+      theta_max: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0,
+                  1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 20.0, 10.0]
+      T_min: [0.01]
+      T_max: [1.0]
+      freeze_on_saturation: true
+    reference:                    # a pilot's waypoints: move, dive, turn, one at a time, within 0.72 m/s
+      omega: 2.0
+      zeta: 1.0
+      rate_limit: [0.4, 0.4, 0.3, 0.3, 0.3, 0.4]   # m/s (x, y, z), rad/s (φ, θ, ψ)
+      schedule_times: [0.0, 5.0, 20.0, 30.0, 40.0, 55.0, 62.0, 72.0, 87.0, 102.0, 110.0]
+      schedule_values: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # hold 1 m deep
+                        3.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # 3 m north
+                        3.0, 0.0, 2.0, 0.0, 0.0, 0.0,         # dive to 2 m
+                        3.0, 0.0, 2.0, 0.0, 0.0, 1.5708,      # turn east (90°)
+                        3.0, 3.0, 2.0, 0.0, 0.0, 1.5708,      # 3 m east
+                        3.0, 3.0, 1.5, 0.0, 0.0, 1.5708,      # up to 1.5 m
+                        3.0, 3.0, 1.5, 0.0, 0.0, 3.14159,     # turn south (180°)
+                        0.0, 3.0, 1.5, 0.0, 0.0, 3.14159,     # 3 m south (forward)
+                        0.0, 0.0, 1.0, 0.0, 0.0, 3.14159,     # 3 m west (sideways) and up to 1 m
+                        0.0, 0.0, 1.0, 0.0, 0.0, -1.5708,     # turn west (270°)
+                        0.0, 0.0, 1.0, 0.0, 0.0, 0.0]         # turn north, back at the start
+      repeat_period: 120.0

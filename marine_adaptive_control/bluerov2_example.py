@@ -1,0 +1,362 @@
+"""The offline ``bluerov2_heavy`` example: 6-DOF position control (Theorem 2) of the BlueROV2 Heavy.
+
+Plant: the von Benzon et al. 2022 model (:mod:`marine_sim.models.bluerov2_heavy`) with T200-class
+thrusters (first-order lag, asymmetric magnitude limits, rate limit). Controller: the cascaded
+adaptive law in position mode on the 20-parameter regressor, starting from the Wu 2018 "datasheet"
+values; compared with the same law given the true parameters (``law: known``). Ideal sensors.
+
+Why a module of its own: the vehicle is not in the registry (the ROS side carries a planar state, see
+:mod:`marine_adaptive_control.vehicles.bluerov2_heavy`), and :class:`~.settings.RunSettings` accepts
+registered vehicles only. This module reads the same kind of ROS 2 parameter file
+(``config/bluerov2_heavy.yaml``) with the same groups (``gains``, ``reference``, ``limits``,
+``adaptation``; validated by the same field rules) and builds the core's objects directly. When a
+6-DOF embedding lets the vehicle be registered, the file runs through the common path unchanged
+(plus ``initial_pose``, the run's starting pose).
+
+Figures of merit (:func:`summarize`), with η_d the reference model's output:
+
+* position error e_p = ‖(x, y, z) − (x, y, z)_d‖ [m], attitude error e_a = ‖wrap(Θ − Θ_d)‖ [deg],
+  Θ = (φ, θ, ψ); RMS over the second half of the run;
+* ``T_hat_within_5pct_from_s``: the earliest time after which every T̂_i stays within 5 % of T_i.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from marine_vehicle_data import bluerov2_heavy as data
+
+from .core.controller import SampledController
+from .core.laws import CascadedLaw, Gains
+from .core.protection import ActuatorLimits, ParameterBounds
+from .core.reference import ReferenceModel, SetpointSchedule
+from .core.runner import rms, settling_time, simulate
+from .settings import (LAWS, AdaptationSettings, GainSettings, LimitSettings, ReferenceSettings,
+                       SettingsError, _build, _check_fields)
+from .vehicle_settings import broadcast
+from .vehicles import bluerov2_heavy as vehicle
+
+EXAMPLE = "bluerov2_heavy"
+#: Targets of issue 10 with ideal sensors.
+TARGETS = {"T_hat_within_5pct_from_s": 120.0, "position_rms_m": 0.05, "attitude_rms_deg": 2.0}
+
+_GROUPS = {"gains": GainSettings, "reference": ReferenceSettings, "limits": LimitSettings,
+           "adaptation": AdaptationSettings}
+_SCALARS = {"example": str, "vehicle": str, "mode": str, "law": str, "sample_rate_hz": float,
+            "hold_compensation": bool, "duration_s": float, "substeps": int}
+
+
+@dataclass(frozen=True)
+class ExampleSettings:
+    """The example's settings (shapes in brackets; lists already one value per DOF/actuator/parameter)."""
+
+    law: str
+    sample_rate_hz: float
+    hold_compensation: bool
+    duration_s: float
+    substeps: int
+    true_values: Mapping[str, float]
+    initial_estimates: Mapping[str, float]
+    gains: GainSettings
+    reference: ReferenceSettings
+    limits: LimitSettings
+    adaptation: AdaptationSettings
+    initial_pose: tuple            # η(0) (6,) [m, rad]
+
+    @property
+    def sample_time(self) -> float:
+        return 1.0 / self.sample_rate_hz
+
+    def replace(self, **kw) -> "ExampleSettings":
+        return dataclasses.replace(self, **kw)
+
+
+def _per(values, kind, dotted):
+    names = {"dof": data.DATA.dof_names, "actuator": data.DATA.actuator_names,
+             "parameter": data.DATA.parameter_names}[kind]
+    return broadcast(values, names, dotted)
+
+
+def from_mapping(doc: dict) -> ExampleSettings:
+    """Settings from the ``ros__parameters`` mapping of ``config/bluerov2_heavy.yaml``.
+
+    Raises:
+        SettingsError: an unknown key, a value of the wrong type or range, a list of the wrong length,
+            a vehicle or mode other than this example's; the message names the setting.
+    """
+    if not isinstance(doc, dict):
+        raise SettingsError(f"settings: expected a mapping, got {doc!r}")
+    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose", "seed"}
+    unknown = sorted(set(doc) - known)
+    if unknown:
+        raise SettingsError(f"{unknown[0]}: unknown setting of the {EXAMPLE} example; known: {sorted(known)}")
+    if doc.get("vehicle", data.DATA.name) != data.DATA.name or doc.get("mode", "position") != "position":
+        raise SettingsError(f"the {EXAMPLE} example runs vehicle {data.DATA.name} in position mode only")
+    law = doc.get("law", "theorem")
+    if law not in LAWS[:2]:
+        raise SettingsError(f"law: {law!r} is not one of {list(LAWS[:2])}")
+    groups = {}
+    for key, cls in _GROUPS.items():
+        obj = _build(cls, doc.get(key, {}), key + ".")
+        _check_fields(obj, key + ".")
+        groups[key] = obj
+    names = set(data.DATA.true_values)
+    maps = {}
+    for key, default in (("true_values", data.DATA.true_values), ("initial_estimates", data.WU2018_ESTIMATES)):
+        given = doc.get(key) or {}
+        if not isinstance(given, dict):
+            raise SettingsError(f"{key}: expected a mapping of name: value")
+        for k, val in given.items():
+            if k not in names:
+                raise SettingsError(f"{key}.{k}: unknown for vehicle {data.DATA.name}; expected names {sorted(names)}")
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+                raise SettingsError(f"{key}.{k}: expected a finite number, got {val!r}")
+        maps[key] = dict(default, **{k: float(v) for k, v in given.items()})
+        if any(maps[key][k] <= 0 for k in data.DATA.time_constant_names):
+            raise SettingsError(f"{key}: every time constant must be > 0")
+    pose = tuple(float(x) for x in doc.get("initial_pose", (0.0,) * 6))
+    if len(pose) != 6 or not all(math.isfinite(x) for x in pose):
+        raise SettingsError("initial_pose: expected 6 finite numbers (x, y, z [m], φ, θ, ψ [rad])")
+    scal = {"sample_rate_hz": 50.0, "hold_compensation": True, "duration_s": 240.0, "substeps": 4}
+    for k, typ in _SCALARS.items():
+        if k in doc and k in scal:
+            val = doc[k]
+            ok = isinstance(val, bool) if typ is bool else (isinstance(val, (int, float)) and not isinstance(val, bool))
+            if not ok or (typ is not bool and not val > 0):
+                raise SettingsError(f"{k}: expected a positive {typ.__name__}, got {val!r}")
+            scal[k] = typ(val)
+    ref = groups["reference"]
+    if len(ref.schedule_values) != 6 * len(ref.schedule_times) or np.any(np.diff(ref.schedule_times) <= 0):
+        raise SettingsError("reference.schedule_times must increase and schedule_values hold 6 values per time")
+    return ExampleSettings(law=law, true_values=maps["true_values"], initial_estimates=maps["initial_estimates"],
+                           initial_pose=pose, **scal, **groups)
+
+
+def load(path) -> ExampleSettings:
+    """Read ``config/bluerov2_heavy.yaml`` (a ROS 2 parameter file) or a plain mapping."""
+    import yaml
+
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise SettingsError(f"cannot read config {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise SettingsError(f"{path}: not valid YAML: {exc}") from None
+    if isinstance(doc, dict) and len(doc) == 1:
+        (only,) = doc.values()
+        if isinstance(only, dict) and "ros__parameters" in only:
+            doc = only["ros__parameters"]
+    try:
+        return from_mapping(doc)
+    except SettingsError as exc:
+        raise SettingsError(f"{path}: {exc}") from None
+
+
+# -- assembly ------------------------------------------------------------------------------------
+
+def actuator_limits(s: ExampleSettings) -> ActuatorLimits:
+    lim = s.limits
+    return ActuatorLimits.make(data.DATA.p, list(_per(lim.u_min, "actuator", "limits.u_min")),
+                               list(_per(lim.u_max, "actuator", "limits.u_max")),
+                               list(_per(lim.rate_max, "actuator", "limits.rate_max")))
+
+
+def make_plant(s: ExampleSettings):
+    """The von Benzon plant with the settings' true values and physical limits."""
+    return vehicle.plant(dict(s.true_values), substeps=s.substeps, limits=actuator_limits(s))
+
+
+def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
+    """The sampled position-mode controller; ``law_name`` ``known`` starts (and stays) at the truth."""
+    law_name = law_name or s.law
+    spec = vehicle.spec()
+    n, p, q = spec.n, spec.p, spec.regressor.q
+    g, a, r = s.gains, s.adaptation, s.reference
+    try:
+        gains = Gains.make(n, p, q, np.diag(_per(g.k, "dof", "gains.k")), np.diag(_per(g.k_u, "actuator", "gains.k_u")),
+                           np.diag(_per(g.gamma, "parameter", "gains.gamma")),
+                           list(_per(g.alpha, "actuator", "gains.alpha")), g.lam)
+        bounds = ParameterBounds.make(q, p, list(_per(a.theta_min, "parameter", "adaptation.theta_min")),
+                                      list(_per(a.theta_max, "parameter", "adaptation.theta_max")),
+                                      list(_per(a.T_min, "actuator", "adaptation.T_min")),
+                                      list(_per(a.T_max, "actuator", "adaptation.T_max")))
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from None
+    law = CascadedLaw(spec, gains, mode="position", adaptive=(law_name != "known"),
+                      sample_time=s.sample_time if s.hold_compensation else None)
+    ref = ReferenceModel(n, r.omega, r.zeta, list(_per(r.rate_limit, "dof", "reference.rate_limit")),
+                         list(_per(r.lower, "dof", "reference.lower")), list(_per(r.upper, "dof", "reference.upper")),
+                         s.sample_time, angular=spec.kinematics.angular)
+    start = s.true_values if law_name == "known" else s.initial_estimates
+    theta0 = [start[k] for k in data.DATA.parameter_names]
+    T0 = [start[k] for k in data.DATA.time_constant_names]
+    ctrl = SampledController(law, ref, theta0, T0, limits=actuator_limits(s), bounds=bounds,
+                             freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
+                             excitation_threshold=a.excitation_threshold)
+    ctrl.reset_reference(np.array(s.initial_pose))
+    return ctrl
+
+
+def make_schedule(s: ExampleSettings) -> SetpointSchedule:
+    r = s.reference
+    return SetpointSchedule(np.array(r.schedule_times), np.array(r.schedule_values).reshape(-1, 6),
+                            r.repeat_period or None)
+
+
+def run(s: ExampleSettings, law_name=None, progress=None):
+    """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`."""
+    plant = make_plant(s)
+    x0 = plant.initial_state(eta0=s.initial_pose)
+    return simulate(plant, make_controller(s, law_name), make_schedule(s), s.duration_s, x0=x0, progress=progress)
+
+
+# -- analysis ------------------------------------------------------------------------------------
+
+def errors(log):
+    """(t (N,), position error (N,) [m], attitude error (N,) [deg]) against the reference η_d."""
+    eta, eta_d = np.asarray(log["eta"]), np.asarray(log["x_d"])
+    pos = np.linalg.norm(eta[:, :3] - eta_d[:, :3], axis=1)
+    att = np.degrees(np.linalg.norm((eta[:, 3:] - eta_d[:, 3:] + math.pi) % (2 * math.pi) - math.pi, axis=1))
+    return np.asarray(log["t"]), pos, att
+
+
+def summarize_log(s: ExampleSettings, log) -> dict:
+    """Figures of merit of one run (see the module docstring)."""
+    t, pos, att = errors(log)
+    half = t >= 0.5 * t[-1]
+    tn, pn = data.DATA.time_constant_names, data.DATA.parameter_names
+    T_hat, theta_hat = np.asarray(log["T_hat"]), np.asarray(log["theta_hat"])
+    settle = {k: settling_time(t, T_hat[:, i], s.true_values[k], 0.05) for i, k in enumerate(tn)}
+    every = None if any(v is None for v in settle.values()) else max(settle.values())
+    return {
+        "completed": bool(abs(t[-1] - s.duration_s) < 1e-6),
+        "position_rms_m": rms(pos[half]), "attitude_rms_deg": rms(att[half]),
+        "position_max_m": float(pos[half].max()), "attitude_max_deg": float(att[half].max()),
+        "T_hat_settling_5pct_s": settle, "T_hat_within_5pct_from_s": every,
+        "final_estimates": dict(zip(pn + tn, [float(x) for x in np.concatenate((theta_hat[-1], T_hat[-1]))])),
+        "max_thrust_N": float(np.abs(np.asarray(log["u"])).max()),
+    }
+
+
+def summarize(s: ExampleSettings, progress=None) -> tuple:
+    """(summary, adaptive log, known-parameter log): both runs, their ratios and the targets."""
+    log = run(s, "theorem", progress=progress)
+    known_log = run(s, "known")
+    a, k = summarize_log(s, log), summarize_log(s, known_log)
+    ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in ("position_rms_m", "attitude_rms_deg")}
+    met = {"T_hat_within_5pct_from_s": a["T_hat_within_5pct_from_s"] is not None
+           and a["T_hat_within_5pct_from_s"] <= TARGETS["T_hat_within_5pct_from_s"],
+           "position_rms_m": a["position_rms_m"] <= TARGETS["position_rms_m"],
+           "attitude_rms_deg": a["attitude_rms_deg"] <= TARGETS["attitude_rms_deg"]}
+    summary = {"example": EXAMPLE, "vehicle": data.DATA.name, "mode": "position", "sensors": "ideal",
+               "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates),
+               "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
+               "targets": TARGETS, "targets_met": met}
+    return summary, log, known_log
+
+
+def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
+    """Two PNG figures: T̂ / T per thruster; position and attitude errors of both laws."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(log["t"])
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for i, k in enumerate(data.DATA.time_constant_names):
+        ax.plot(t, np.asarray(log["T_hat"])[:, i] / s.true_values[k], label=f"{k}̂ / {k}")
+    ax.axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
+    ax.set_ylim(0.0, 2.5)
+    ax.set(xlabel="time [s]", ylabel="T̂ / T", title="BlueROV2 Heavy: thruster time-constant estimates")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    paths = {"estimates": out_dir / "estimates.png", "errors": out_dir / "errors.png"}
+    fig.savefig(paths["estimates"], dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    for lg, label in ((log, "adaptive (Theorem 2), Wu 2018 start"), (known_log, "known parameters")):
+        tt, pos, att = errors(lg)
+        axes[0].plot(tt, pos, label=label)
+        axes[1].plot(tt, att, label=label)
+    axes[0].set(ylabel="position error [m]", yscale="log")
+    axes[1].set(ylabel="attitude error [deg]", yscale="log", xlabel="time [s]")
+    for a in axes:
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(paths["errors"], dpi=110)
+    plt.close(fig)
+    return {k: str(v) for k, v in paths.items()}
+
+
+def reproduce(args, parser) -> int:
+    """``reproduce --example bluerov2_heavy`` (called by :mod:`.cli.reproduce` with its parsed ``args``).
+
+    Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
+    ``--no-plots``, ``--quiet``; ``--set``, ``--seed`` and ``--no-hold-compensation`` are refused
+    (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json`` and two figures.
+    """
+    import json
+    import time
+
+    from .cli.reproduce import _pairs
+    from .settings import config_dir
+
+    refused = [f for f, v in (("--set", args.set), ("--seed", args.seed),
+                              ("--no-hold-compensation", args.no_hold_compensation)) if v]
+    if refused:
+        parser.error(f"the {EXAMPLE} example does not take {', '.join(refused)}")
+    path = Path(args.config) if args.config else config_dir() / f"{EXAMPLE}.yaml"
+    try:
+        s = load(path)
+        changes = {}
+        for flag, key, items in (("--true", "true_values", args.true), ("--initial", "initial_estimates", args.initial)):
+            extra = _pairs(items, flag)
+            if extra:
+                unknown = sorted(set(extra) - set(data.DATA.true_values))
+                if unknown:
+                    raise SettingsError(f"{flag} {unknown[0]}: unknown; expected names {sorted(data.DATA.true_values)}")
+                changes[key] = dict(getattr(s, key), **extra)
+        if args.duration is not None:
+            changes["duration_s"] = float(args.duration)
+        if args.rate is not None:
+            changes["sample_rate_hz"] = float(args.rate)
+        if changes.get("duration_s", 1.0) <= 0 or changes.get("sample_rate_hz", 1.0) <= 0:
+            raise SettingsError("--duration and --rate must be > 0")
+        s = s.replace(**changes)
+    except (SettingsError, ValueError) as exc:
+        parser.error(str(exc))
+    out_dir = Path(args.out) / EXAMPLE
+    out_dir.mkdir(parents=True, exist_ok=True)
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    say(f"[reproduce] {EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
+        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive and known-parameter runs")
+    t0 = time.perf_counter()
+    try:
+        summary, log, known_log = summarize(s)
+    except (SettingsError, ValueError, ArithmeticError) as exc:
+        print(f"reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    summary["config_file"] = str(path)
+    summary["wall_time_s"] = time.perf_counter() - t0
+    if not args.no_plots:
+        summary["figures"] = plot(log, known_log, s, out_dir)
+    out = out_dir / "summary.json"
+    out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    a, r = summary["adaptive"], summary["ratio_adaptive_over_known"]
+    when = a["T_hat_within_5pct_from_s"]
+    say(f"[reproduce] every T̂ within 5 % from {'never' if when is None else f'{when:.1f} s'}; "
+        f"2nd-half RMS position {a['position_rms_m'] * 100:.2f} cm, attitude {a['attitude_rms_deg']:.2f}°; "
+        f"× known law: {r['position_rms_m']:.3g}, {r['attitude_rms_deg']:.3g}")
+    print(out)
+    return 0
