@@ -61,7 +61,7 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE_NAME]),
     (SHARE, ['package.xml']),
 ]
-for source_dir, pattern in (('config', '*.yaml'), ('launch', '*.py')):
+for source_dir, pattern in (('config', '*.yaml'), ('config/offline', '*.yaml'), ('launch', '*.py')):
     files = sorted(glob(os.path.join(source_dir, pattern)))
     if files:
         data_files.append((os.path.join(SHARE, source_dir), files))

@@ -5,7 +5,7 @@ For each shipped example: the mean and p99 wall time of one SampledController.st
 closed-loop run, its ratio to the 100 ms control period, and the offline closed loop's speed in
 simulated seconds per wall second (plant RK4 included). Run from the repository root:
 
-    python bench/step_cost.py [--duration 60]
+    python bench/step_cost.py [--duration 60] [--example bluerov2_heavy ...]
 """
 
 import argparse
@@ -24,10 +24,19 @@ from marine_adaptive_control.settings import load_yaml  # noqa: E402
 
 
 def measure(example, duration):
-    s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=duration)
-    plant, ctrl, sched = make_plant(s), make_controller(s), make_schedule(s)
+    if example == "bluerov2_heavy":   # offline-only 6-DOF example (not a registered vehicle)
+        from marine_adaptive_control import bluerov2_example as bx
+
+        s = bx.load(config_dir() / "offline" / f"{example}.yaml").replace(duration_s=duration)
+        plant, ctrl, sched = bx.make_plant(s), bx.make_controller(s), bx.make_schedule(s)
+        x = plant.initial_state(eta0=s.initial_pose)
+        vehicle, mode = "bluerov2_heavy", "position"
+    else:
+        s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=duration)
+        plant, ctrl, sched = make_plant(s), make_controller(s), make_schedule(s)
+        x = plant.initial_state()
+        vehicle, mode = s.vehicle, s.mode
     h = ctrl.h
-    x = plant.initial_state()
     steps = int(round(duration / h))
     step_ns = np.empty(steps)
     t_start = time.perf_counter()
@@ -40,7 +49,7 @@ def measure(example, duration):
         x = plant.propagate(x, out.u_c, h)
     wall = time.perf_counter() - t_start
     us = step_ns / 1e3
-    return {"example": example, "vehicle": s.vehicle, "mode": s.mode, "steps": steps,
+    return {"example": example, "vehicle": vehicle, "mode": mode, "steps": steps,
             "step_us_mean": float(us.mean()), "step_us_p50": float(np.percentile(us, 50)),
             "step_us_p99": float(np.percentile(us, 99)), "step_us_max": float(us.max()),
             "step_over_period_p99": float(np.percentile(us, 99) * 1e-6 / h),
@@ -51,8 +60,10 @@ def measure(example, duration):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds per example (default 60)")
+    ap.add_argument("--example", nargs="*", help="examples to measure (default: all, incl. bluerov2_heavy)")
     args = ap.parse_args(argv)
-    rows = [measure(ex, args.duration) for ex in ("rov_speed", "ship_heading", "vessel_velocity", "vessel_position")]
+    examples = ("rov_speed", "ship_heading", "vessel_velocity", "vessel_position", "bluerov2_heavy")
+    rows = [measure(ex, args.duration) for ex in (args.example or examples)]
     print(json.dumps({"benchmark": "step_cost", "python": sys.version.split()[0], "numpy": np.__version__,
                       "results": rows}, indent=2))
 

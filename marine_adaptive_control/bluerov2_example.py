@@ -8,7 +8,7 @@ values; compared with the same law given the true parameters (``law: known``). I
 Why a module of its own: the vehicle is not in the registry (the ROS side carries a planar state, see
 :mod:`marine_adaptive_control.vehicles.bluerov2_heavy`), and :class:`~.settings.RunSettings` accepts
 registered vehicles only. This module reads the same kind of ROS 2 parameter file
-(``config/bluerov2_heavy.yaml``) with the same groups (``gains``, ``reference``, ``limits``,
+(``config/offline/bluerov2_heavy.yaml``) with the same groups (``gains``, ``reference``, ``limits``,
 ``adaptation``; validated by the same field rules) and builds the core's objects directly. When a
 6-DOF embedding lets the vehicle be registered, the file runs through the common path unchanged
 (plus ``initial_pose``, the run's starting pose).
@@ -85,7 +85,7 @@ def _per(values, kind, dotted):
 
 
 def from_mapping(doc: dict) -> ExampleSettings:
-    """Settings from the ``ros__parameters`` mapping of ``config/bluerov2_heavy.yaml``.
+    """Settings from the ``ros__parameters`` mapping of ``config/offline/bluerov2_heavy.yaml``.
 
     Raises:
         SettingsError: an unknown key, a value of the wrong type or range, a list of the wrong length,
@@ -140,7 +140,7 @@ def from_mapping(doc: dict) -> ExampleSettings:
 
 
 def load(path) -> ExampleSettings:
-    """Read ``config/bluerov2_heavy.yaml`` (a ROS 2 parameter file) or a plain mapping."""
+    """Read ``config/offline/bluerov2_heavy.yaml`` (a ROS 2 parameter file) or a plain mapping."""
     import yaml
 
     path = Path(path)
@@ -252,8 +252,10 @@ def summarize(s: ExampleSettings, progress=None) -> tuple:
     known_log = run(s, "known")
     a, k = summarize_log(s, log), summarize_log(s, known_log)
     ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in ("position_rms_m", "attitude_rms_deg")}
-    met = {"T_hat_within_5pct_from_s": a["T_hat_within_5pct_from_s"] is not None
-           and a["T_hat_within_5pct_from_s"] <= TARGETS["T_hat_within_5pct_from_s"],
+    long_enough = s.duration_s >= 2 * TARGETS["T_hat_within_5pct_from_s"]   # else None: too short to judge
+    when = a["T_hat_within_5pct_from_s"]
+    met = {"T_hat_within_5pct_from_s": (when is not None and when <= TARGETS["T_hat_within_5pct_from_s"])
+           if long_enough else None,
            "position_rms_m": a["position_rms_m"] <= TARGETS["position_rms_m"],
            "attitude_rms_deg": a["attitude_rms_deg"] <= TARGETS["attitude_rms_deg"]}
     summary = {"example": EXAMPLE, "vehicle": data.DATA.name, "mode": "position", "sensors": "ideal",
@@ -316,7 +318,7 @@ def reproduce(args, parser) -> int:
                               ("--no-hold-compensation", args.no_hold_compensation)) if v]
     if refused:
         parser.error(f"the {EXAMPLE} example does not take {', '.join(refused)}")
-    path = Path(args.config) if args.config else config_dir() / f"{EXAMPLE}.yaml"
+    path = Path(args.config) if args.config else config_dir() / "offline" / f"{EXAMPLE}.yaml"
     try:
         s = load(path)
         changes = {}
@@ -355,8 +357,9 @@ def reproduce(args, parser) -> int:
     out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
     a, r = summary["adaptive"], summary["ratio_adaptive_over_known"]
     when = a["T_hat_within_5pct_from_s"]
+    r = {k: "n/a" if v is None else f"{v:.3g}" for k, v in r.items()}   # None: the known law's error is 0
     say(f"[reproduce] every T̂ within 5 % from {'never' if when is None else f'{when:.1f} s'}; "
         f"2nd-half RMS position {a['position_rms_m'] * 100:.2f} cm, attitude {a['attitude_rms_deg']:.2f}°; "
-        f"× known law: {r['position_rms_m']:.3g}, {r['attitude_rms_deg']:.3g}")
+        f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}")
     print(out)
     return 0

@@ -1,10 +1,12 @@
 # BlueROV2 Heavy (6 DOF, eight T200 thrusters), position mode (Theorem 2), offline only
-# (`reproduce --example bluerov2_heavy`; the vehicle is not registered for the ROS nodes yet).
+# (`reproduce --example bluerov2_heavy`; the vehicle is not registered for the ROS nodes yet, hence config/offline/:
+# the launch files offer config/*.yaml only).
 # Plant: von Benzon et al. 2022 (true_values default to marine_vehicle_data/bluerov2_heavy.py).
 # Initial estimates: the Wu 2018 BlueROV2 "datasheet" values (same module, WU2018_ESTIMATES), written out.
 # θ = (m1..m6 total inertia, dl1..dl6 linear damping, dq1..dq6 quadratic damping, w_minus_b = W − B [N],
 #      bg_w = z_g W − z_b B [N·m]). η = (x north, y east, z down [m], φ, θ, ψ [rad]) in NED, SI units.
-# Gains tuned by hand with short runs (see the report / module docstring of bluerov2_example).
+# Gains tuned by hand: ~20 runs of 100–240 s varying Γ (scaled per parameter group), α, K_η, λ, ω and the
+# waypoint pattern; chosen for stable estimates and tracking (see bluerov2_example's docstring for what it reaches).
 /**:
   ros__parameters:
     example: bluerov2_heavy
@@ -29,7 +31,7 @@
               10000.0, 10000.0, 10000.0, 100.0, 100.0, 100.0,      # dl1..dl6
               60000.0, 60000.0, 60000.0, 600.0, 600.0, 600.0,      # dq1..dq6
               200.0, 200.0]                                        # w_minus_b, bg_w
-      alpha: [2.0]                # α per thruster
+      alpha: [1.0]                # α per thruster (2 and above: T̂ runs to its bounds on some runs)
       lam: 2.0                    # λ, 1/s
     limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
       u_min: [-40.207]
@@ -43,20 +45,16 @@
       T_min: [0.01]
       T_max: [1.0]
       freeze_on_saturation: true
-    reference:                    # a pilot's waypoints: move, dive, turn, one at a time, within 0.72 m/s
-      omega: 2.0
+    reference:                    # a pilot's waypoints (depth and heading changes), within 0.72 m/s
+      omega: 1.0
       zeta: 1.0
       rate_limit: [0.4, 0.4, 0.3, 0.3, 0.3, 0.4]   # m/s (x, y, z), rad/s (φ, θ, ψ)
-      schedule_times: [0.0, 5.0, 20.0, 30.0, 40.0, 55.0, 62.0, 72.0, 87.0, 102.0, 110.0]
-      schedule_values: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # hold 1 m deep
+      schedule_times: [0.0, 5.0, 20.0, 35.0, 50.0, 65.0, 80.0]
+      schedule_values: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # hold 1 m deep, heading north
                         3.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # 3 m north
-                        3.0, 0.0, 2.0, 0.0, 0.0, 0.0,         # dive to 2 m
-                        3.0, 0.0, 2.0, 0.0, 0.0, 1.5708,      # turn east (90°)
+                        3.0, 0.0, 2.0, 0.0, 0.0, 1.5708,      # dive to 2 m, turning east (90°)
                         3.0, 3.0, 2.0, 0.0, 0.0, 1.5708,      # 3 m east
-                        3.0, 3.0, 1.5, 0.0, 0.0, 1.5708,      # up to 1.5 m
-                        3.0, 3.0, 1.5, 0.0, 0.0, 3.14159,     # turn south (180°)
-                        0.0, 3.0, 1.5, 0.0, 0.0, 3.14159,     # 3 m south (forward)
-                        0.0, 0.0, 1.0, 0.0, 0.0, 3.14159,     # 3 m west (sideways) and up to 1 m
-                        0.0, 0.0, 1.0, 0.0, 0.0, -1.5708,     # turn west (270°)
-                        0.0, 0.0, 1.0, 0.0, 0.0, 0.0]         # turn north, back at the start
-      repeat_period: 120.0
+                        3.0, 3.0, 1.5, 0.0, 0.0, 3.14159,     # up to 1.5 m, turning south (180°)
+                        0.0, 3.0, 1.5, 0.0, 0.0, -1.5708,     # 3 m south (sideways), turning west
+                        0.0, 0.0, 1.0, 0.0, 0.0, 0.0]         # back to the start, up to 1 m, north
+      repeat_period: 95.0

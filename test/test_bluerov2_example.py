@@ -1,0 +1,105 @@
+"""The offline ``bluerov2_heavy`` example: a shortened closed loop, and ``reproduce --example bluerov2_heavy``.
+
+The full example (240 s) is reported in the summary it writes; here its first 40 s (the first pass
+through the waypoints: 3 m north, dive with a 90° turn, 3 m east) with the shipped settings. Figures
+measured for this window (ideal sensors; see the bounds' comments) are asserted with margin.
+"""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from marine_adaptive_control import bluerov2_example as bx
+from marine_adaptive_control.cli import reproduce
+from marine_adaptive_control.settings import SettingsError, config_dir
+from marine_adaptive_control.vehicles import bluerov2_heavy
+from marine_vehicle_data import bluerov2_heavy as data
+
+SHORT_S = 40.0
+#: [vB22]'s measured maximum wrench [X, Y, Z] N, [K, M, N] N·m and top surge speed (shared reference).
+WRENCH_LIMITS = np.array([85.0, 85.0, 120.0, 26.0, 14.0, 22.0])
+TOP_SPEED = 0.72
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=SHORT_S)
+    return (s,) + bx.summarize(s)
+
+
+def test_the_example_starts_from_the_wu2018_datasheet_and_the_von_benzon_plant(short_run):
+    s = short_run[0]
+    assert dict(s.initial_estimates) == pytest.approx(data.WU2018_ESTIMATES, rel=1e-3)
+    assert dict(s.true_values) == dict(data.DATA.true_values)
+    assert s.sample_rate_hz == 50.0 and s.limits.u_max[0] > -s.limits.u_min[0]   # forward > reverse
+
+
+def test_adaptive_law_tracks_and_identifies_over_the_first_pass(short_run):
+    _, summary, _, _ = short_run
+    a = summary["adaptive"]
+    assert a["completed"]
+    assert a["position_rms_m"] <= 0.010       # measured 0.0040 m (20–40 s)
+    assert a["attitude_rms_deg"] <= 0.2       # measured 0.064°
+    T_hat = np.array([a["final_estimates"][k] for k in data.DATA.time_constant_names])
+    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.03)      # measured ≤ 0.6 % at 40 s
+    # Net buoyancy W − B (Wu 2018: −2 N, von Benzon: +0.98 N) is identified while hovering.
+    assert a["final_estimates"]["w_minus_b"] == pytest.approx(data.TRUE_THETA["w_minus_b"], rel=0.02)  # 0.05 %
+
+
+def test_known_parameter_law_is_the_yardstick(short_run):
+    summary = short_run[1]
+    k, r = summary["known"], summary["ratio_adaptive_over_known"]
+    assert k["position_rms_m"] <= 1e-4 and k["attitude_rms_deg"] <= 5e-3      # measured 2.3e-5 m, 3.4e-4°
+    assert r["position_rms_m"] > 1.0 and r["attitude_rms_deg"] > 1.0
+    assert summary["targets_met"]["T_hat_within_5pct_from_s"] is None           # 40 s: too short to judge
+
+
+def test_the_pilot_stays_within_the_vehicle_envelope(short_run):
+    _, _, log, known_log = short_run
+    B = bluerov2_heavy.spec().B
+    for lg in (log, known_log):
+        wrench = np.abs(np.asarray(lg["u"]) @ B.T).max(axis=0)
+        assert np.all(wrench <= WRENCH_LIMITS), wrench
+        assert np.linalg.norm(np.asarray(lg["v"])[:, :3], axis=1).max() <= TOP_SPEED
+
+
+def test_reproduce_runs_the_example(tmp_path, capsys):
+    code = reproduce.main(["--example", "bluerov2_heavy", "--duration", "4", "--out", str(tmp_path),
+                           "--no-plots", "--quiet", "--true", "dq1=150"])
+    assert code == 0
+    path = capsys.readouterr().out.strip().splitlines()[-1]
+    with open(path) as f:
+        summary = json.load(f)
+    assert summary["example"] == "bluerov2_heavy" and summary["true_values"]["dq1"] == 150.0
+    assert list(summary["adaptive"]["final_estimates"]) == list(data.DATA.parameter_names + data.DATA.time_constant_names)
+    assert set(summary["ratio_adaptive_over_known"]) == {"position_rms_m", "attitude_rms_deg"}
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--set", "gains.lam=3"], "does not take --set"),
+    (["--true", "mass=3"], "--true mass: unknown"),
+    (["--duration", "-1"], "must be > 0"),
+])
+def test_reproduce_refuses_what_the_example_does_not_take(argv, message, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        reproduce.main(["--example", "bluerov2_heavy", "--out", str(tmp_path), "--no-plots"] + argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_bad_settings_name_the_setting():
+    with pytest.raises(SettingsError, match="gainz: unknown setting"):
+        bx.from_mapping({"gainz": {}})
+    with pytest.raises(SettingsError, match="position mode only"):
+        bx.from_mapping({"mode": "velocity"})
+    with pytest.raises(SettingsError, match="gains.k_u"):
+        bx.from_mapping({"gains": {"k_u": [-1.0]}})
+    with pytest.raises(SettingsError, match="schedule_values hold 6 values per time"):
+        bx.from_mapping({"reference": {"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}})
+    doc = yaml.safe_load((config_dir() / "offline" / "bluerov2_heavy.yaml").read_text())["/**"]["ros__parameters"]
+    doc["gains"]["k"] = [1.0, 2.0]
+    with pytest.raises(SettingsError, match=r"gains.k: expected 1 or 6 values, got 2"):
+        bx.make_controller(bx.from_mapping(doc))
