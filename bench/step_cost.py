@@ -39,13 +39,15 @@ def measure(example, duration):
     h = ctrl.h
     steps = int(round(duration / h))
     step_ns = np.empty(steps)
+    cpu_ns = np.empty(steps)   # CPU time of the step (thread clock): excludes time the OS ran other processes
     t_start = time.perf_counter()
     for k in range(steps):
         eta, v, v_dot, u = plant.measure(x)
         sp = sched(k * h)
-        t0 = time.perf_counter_ns()
+        t0, c0 = time.perf_counter_ns(), time.thread_time_ns()
         out = ctrl.step(eta, v, v_dot, u, sp)
         step_ns[k] = time.perf_counter_ns() - t0
+        cpu_ns[k] = time.thread_time_ns() - c0
         x = plant.propagate(x, out.u_c, h)
     wall = time.perf_counter() - t_start
     us = step_ns / 1e3
@@ -53,6 +55,8 @@ def measure(example, duration):
             "step_us_mean": float(us.mean()), "step_us_p50": float(np.percentile(us, 50)),
             "step_us_p99": float(np.percentile(us, 99)), "step_us_max": float(us.max()),
             "step_over_period_p99": float(np.percentile(us, 99) * 1e-6 / h),
+            "step_cpu_us_p50": float(np.percentile(cpu_ns / 1e3, 50)),
+            "step_cpu_us_p99": float(np.percentile(cpu_ns / 1e3, 99)),
             "plant_substeps": s.substeps,
             "simulated_s_per_wall_s": duration / wall}
 
