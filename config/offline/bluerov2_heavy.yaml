@@ -6,7 +6,7 @@
 # θ = (m1..m6 total inertia, dl1..dl6 linear damping, dq1..dq6 quadratic damping, w_minus_b = W − B [N],
 #      bg_w = z_g W − z_b B [N·m]). η = (x north, y east, z down [m], φ, θ, ψ [rad]) in NED, SI units.
 # Gains tuned by hand: ~20 runs of 100–240 s varying Γ (scaled per parameter group), α, K_η, λ, ω and the
-# waypoint pattern; chosen for stable estimates and tracking (see bluerov2_example's docstring for what it reaches).
+# waypoint pattern; chosen for stable estimates and tracking (docs/bluerov2_heavy.md: what it reaches).
 /**:
   ros__parameters:
     example: bluerov2_heavy
