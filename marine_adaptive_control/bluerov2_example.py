@@ -93,7 +93,7 @@ def from_mapping(doc: dict) -> ExampleSettings:
     """
     if not isinstance(doc, dict):
         raise SettingsError(f"settings: expected a mapping, got {doc!r}")
-    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose", "seed"}
+    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose"}
     unknown = sorted(set(doc) - known)
     if unknown:
         raise SettingsError(f"{unknown[0]}: unknown setting of the {EXAMPLE} example; known: {sorted(known)}")
@@ -128,9 +128,11 @@ def from_mapping(doc: dict) -> ExampleSettings:
     for k, typ in _SCALARS.items():
         if k in doc and k in scal:
             val = doc[k]
-            ok = isinstance(val, bool) if typ is bool else (isinstance(val, (int, float)) and not isinstance(val, bool))
+            ok = isinstance(val, bool) if typ is bool else (
+                isinstance(val, (int, float) if typ is float else int) and not isinstance(val, bool))
             if not ok or (typ is not bool and not val > 0):
-                raise SettingsError(f"{k}: expected a positive {typ.__name__}, got {val!r}")
+                what = "true or false" if typ is bool else f"a positive {'integer' if typ is int else 'number'}"
+                raise SettingsError(f"{k}: expected {what}, got {val!r}")
             scal[k] = typ(val)
     ref = groups["reference"]
     if len(ref.schedule_values) != 6 * len(ref.schedule_times) or np.any(np.diff(ref.schedule_times) <= 0):
