@@ -26,11 +26,12 @@
                         T_thruster5: 0.1, T_thruster6: 0.1, T_thruster7: 0.1, T_thruster8: 0.1}
     gains:
       k: [2.0]                    # K_η, all six DOF
-      k_u: [0.5]                  # K_u per thruster (K_u h / T = 0.2)
-      gamma: [10000.0, 10000.0, 10000.0, 100.0, 100.0, 100.0,      # m1..m6
-              10000.0, 10000.0, 10000.0, 100.0, 100.0, 100.0,      # dl1..dl6
-              60000.0, 60000.0, 60000.0, 600.0, 600.0, 600.0,      # dq1..dq6
-              200.0, 200.0]                                        # w_minus_b, bg_w
+      k_u: [1.0]                  # K_u per thruster (K_u h / T = 0.4)
+      gamma: [30000.0, 30000.0, 30000.0, 300.0, 300.0, 300.0,      # m1..m6
+              30000.0, 30000.0, 30000.0, 300.0, 300.0, 300.0,      # dl1..dl6
+              200000.0, 200000.0, 200000.0, 2000.0, 2000.0, 2000.0,  # dq1..dq6
+              500.0, 500.0]                                        # w_minus_b, bg_w
+                                  # (3x these: T̂ runs to its bounds)
       alpha: [1.0]                # α per thruster (2 and above: T̂ runs to its bounds on some runs)
       lam: 2.0                    # λ, 1/s
     limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
