@@ -324,7 +324,8 @@ def reproduce(args, parser) -> int:
     try:
         s = load(path)
         changes = {}
-        for flag, key, items in (("--true", "true_values", args.true), ("--initial", "initial_estimates", args.initial)):
+        for flag, key, items in (("--true", "true_values", args.true),
+                                 ("--initial", "initial_estimates", args.initial)):
             extra = _pairs(items, flag)
             if extra:
                 unknown = sorted(set(extra) - set(data.DATA.true_values))

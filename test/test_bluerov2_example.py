@@ -73,7 +73,8 @@ def test_reproduce_runs_the_example(tmp_path, capsys):
     with open(path) as f:
         summary = json.load(f)
     assert summary["example"] == "bluerov2_heavy" and summary["true_values"]["dq1"] == 150.0
-    assert list(summary["adaptive"]["final_estimates"]) == list(data.DATA.parameter_names + data.DATA.time_constant_names)
+    names = data.DATA.parameter_names + data.DATA.time_constant_names
+    assert list(summary["adaptive"]["final_estimates"]) == list(names)
     assert set(summary["ratio_adaptive_over_known"]) == {"position_rms_m", "attitude_rms_deg"}
 
 
@@ -103,3 +104,11 @@ def test_bad_settings_name_the_setting():
     doc["gains"]["k"] = [1.0, 2.0]
     with pytest.raises(SettingsError, match=r"gains.k: expected 1 or 6 values, got 2"):
         bx.make_controller(bx.from_mapping(doc))
+
+
+def test_the_ros_main_job_does_not_offer_the_offline_example(capsys):
+    from marine_adaptive_control.cli import run_examples
+
+    with pytest.raises(SystemExit) as exc:
+        run_examples.main(["--examples", "bluerov2_heavy"])
+    assert exc.value.code == 2 and "invalid choice: 'bluerov2_heavy'" in capsys.readouterr().err

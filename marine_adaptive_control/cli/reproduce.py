@@ -22,6 +22,8 @@ EXAMPLES = {
     "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
     "bluerov2_heavy": "BlueROV2 Heavy, 6 DOF, 8 thrusters, position mode (Theorem 2); offline only",
 }
+#: Examples of unregistered vehicles: ``reproduce`` only, not the ROS nodes (``run_examples``, launch files).
+OFFLINE_ONLY = ("bluerov2_heavy",)
 
 
 def _pairs(items, flag):
@@ -114,7 +116,7 @@ def main(argv=None):
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
-    if args.example == "bluerov2_heavy" and args.from_campaign is None:   # unregistered 6-DOF vehicle
+    if args.example in OFFLINE_ONLY and args.from_campaign is None:   # unregistered 6-DOF vehicle
         from ..bluerov2_example import reproduce as reproduce_bluerov2
 
         return reproduce_bluerov2(args, parser)

@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from .reproduce import EXAMPLES, config_dir
+from .reproduce import EXAMPLES, OFFLINE_ONLY, config_dir
 
 PKG = "marine_adaptive_control"
 NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel"}
@@ -126,7 +126,8 @@ def _fmt(x):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="run_examples", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--examples", nargs="*", default=["rov_speed", "ship_heading"], choices=sorted(EXAMPLES),
+    ap.add_argument("--examples", nargs="*", default=["rov_speed", "ship_heading"],
+                    choices=sorted(set(EXAMPLES) - set(OFFLINE_ONLY)),
                     help="examples to run (default: rov_speed ship_heading)")
     ap.add_argument("--out", default="out", help="output folder (default: ./out)")
     ap.add_argument("--domain-id", type=int, default=None,

@@ -7,8 +7,8 @@
   m S(v₁) + S(A₁₁v₁) = S(M₁v₁)), skew-symmetric (Property 2); with −S(x) y = y × x,
   C(v) b = [b₂ × M₁v₁; b₁ × M₁v₁ + b₂ × M₂v₂];
 * D(v) b = (dl + dq ∘ |v|) ∘ b (linear plus quadratic damping per DOF);
-* g(η) = (W − B) [sθ, −cθ sφ, −cθ cφ, 0, 0, 0] + (z_g W − z_b B) [0, 0, 0, cθ sφ, sθ, 0] (Fossen (4.6),
-  r_g, r_b on the z axis).
+* g(η) = (W − B) [sθ, −cθ sφ, −cθ cφ, 0, 0, 0] + (z_g W − z_b B) [0, 0, 0, cθ sφ, sθ, 0] (Fossen's
+  restoring terms of a submerged vehicle, r_g and r_b on the z axis).
 
 Why these 20 unknowns: they are what differs between published BlueROV2 models (Wu 2018 against
 von Benzon 2022: added mass, linear and quadratic damping by up to 8×, net buoyancy even in sign) and

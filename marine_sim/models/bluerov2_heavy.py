@@ -1,13 +1,14 @@
 """The BlueROV2 Heavy plant of von Benzon et al. 2022 (:mod:`marine_vehicle_data.bluerov2_heavy`).
 
-Written out from the model (Fossen 2021, Handbook 2nd ed., eqs. (6.1)–(6.3) with a diagonal M,
+Written out from the model (Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control, 2nd ed.
+2021: the 6-DOF rigid body and hydrodynamic terms for a diagonal M,
 r_g = 0 and the centre of buoyancy r_b = (0, 0, z_b)), not from the controller's regressor:
 
     M = M_RB + M_A = diag(m + X_u̇', m + Y_v̇', m + Z_ẇ', I_x + K_ṗ', I_y + M_q̇', I_z + N_ṙ')
     C(v) = C_RB(v) + C_A(v),   C_RB = [[0, −m S(v₁)], [−m S(v₁), −S(I_o v₂)]],
-                               C_A  = [[0, −S(A₁₁ v₁)], [−S(A₁₁ v₁), −S(A₂₂ v₂)]]   (Fossen (6.43), (6.48))
+                               C_A  = [[0, −S(A₁₁ v₁)], [−S(A₁₁ v₁), −S(A₂₂ v₂)]]
     D(v) = diag(d_l) + diag(d_q) diag(|v|)              (linear plus quadratic damping, [vB22])
-    g(η) = [ (W−B) sθ, −(W−B) cθ sφ, −(W−B) cθ cφ, −z_b B cθ sφ, −z_b B sθ, 0 ]      (Fossen (4.6))
+    g(η) = [ (W−B) sθ, −(W−B) cθ sφ, −(W−B) cθ cφ, −z_b B cθ sφ, −z_b B sθ, 0 ]  (restoring, submerged)
 
 with the primes denoting the magnitudes of [vB22]'s Table A1; M_RB, M_A and C_RB, C_A are kept
 separate (as the model has them), and the thrust mapping is computed component by component from the
@@ -93,7 +94,7 @@ class BlueROV2HeavyPlant(VehiclePlant):
         return np.diag(self.d_lin + self.d_quad * np.abs(v))
 
     def restoring(self, eta):
-        """g(η) (6,), Fossen (4.6) with r_g = 0, r_b = (0, 0, z_b): W − B and z_g W − z_b B = ``bg_w``."""
+        """g(η) (6,) of a submerged vehicle with r_g = 0, r_b = (0, 0, z_b): W − B and z_g W − z_b B = ``bg_w``."""
         phi, theta = eta[3], eta[4]
         cf, sf, ct, st = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta)
         wb, bg = self.w_minus_b, self.bg_w
