@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .package_data import data_dir
 from .vehicles import NAMES as VEHICLES
 from .vehicles import get as get_vehicle
 
@@ -265,17 +266,9 @@ def to_mapping(settings) -> dict:
 
 
 def config_dir() -> Path:
-    """The package's ``config/`` (the shipped parameter files): the installed share directory, else the
-    source tree's."""
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        d = Path(get_package_share_directory("marine_adaptive_control")) / "config"
-        if d.is_dir():
-            return d
-    except Exception:  # noqa: BLE001 - not installed through ament, or no ament_index_python
-        pass
-    return Path(__file__).resolve().parents[1] / "config"
+    """The package's ``config/`` (the shipped parameter files): the colcon share directory, else the
+    pip-installed package's copy, else the source tree's (:func:`.package_data.data_dir`)."""
+    return data_dir("config")
 
 
 def load_yaml(path) -> RunSettings:

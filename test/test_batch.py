@@ -152,7 +152,10 @@ def test_saturating_runs_freeze_adaptation_as_alone():
     res0 = simulate_batch(plant, ctrl, schedule, 40.0, truth, bound_after_s=0.0)
     for i, s in enumerate(settings):
         log = run(s)
-        sat = (np.abs(log["u_c"][:, 0]) == u_max) | (np.abs(log["u_c"][:, 0] - log["u"][:, 0]) > rate * log["T_hat"][:, 0])
+        # the anti-windup's saturation test (SampledController, rate_saturation="observed"): the command was
+        # clipped, or the actuator moved at ≥ 90 % of its rate limit over the last sample
+        moved = np.abs(np.diff(log["u"][:, 0], prepend=log["u"][0, 0]))
+        sat = (np.abs(log["u_c"][:, 0]) == u_max) | (moved >= 0.9 * rate * 0.1)
         assert res["saturated_fraction"][i] == np.mean(sat) > 0.0, i
         a = s.adaptation
         est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)

@@ -16,7 +16,6 @@ importable (CI, the PyPI-mode venv) this module is skipped with that reason. The
 files" section says how they were made importable to check these files.
 """
 
-import itertools
 import os
 import signal
 import subprocess
@@ -277,16 +276,12 @@ service.include_launch_description(launch.LaunchDescription([launch.actions.Incl
 sys.exit(service.run())
 '''
 
-_test_index = itertools.count()
-
-
 @pytest.fixture
 def domain_id():
-    """A ROS_DOMAIN_ID in 1..101 (the range safe on Linux) of this test alone, from the pid and the test's index.
-
-    Offset by 50 from test_nodes_e2e's choice for the same pid, so the two files do not pick one id together.
-    """
-    return 1 + (os.getpid() * 7 + next(_test_index) + 50) % 101
+    """A ROS_DOMAIN_ID in 1..101 (the range safe on Linux) of this test alone, from the one allocator all DDS
+    tests share (``ros_processes.new_domain_id``: no two tests of a run get the same id, also under xdist)."""
+    from ros_processes import new_domain_id
+    return new_domain_id()
 
 
 class Launch:

@@ -1,7 +1,9 @@
 """Pins today's offline results of the two paper examples, so restructuring cannot change them.
 
-The numbers were computed on main (commit 50fc67a) with ``examples.summarize`` on the shipped
-``config/rov_speed.yaml`` and ``config/ship_heading.yaml`` (what ``reproduce`` reports). Settling times
+The numbers were computed with ``examples.summarize`` on the shipped ``config/rov_speed.yaml`` and
+``config/ship_heading.yaml`` (what ``reproduce`` reports): first on main at commit 50fc67a, then again
+after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
+deliberate change of the discretisation; the Remark 2/3 baseline is unchanged). Settling times
 are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
 this environment, a margin of a few ulps for a different BLAS summation order).
 """
@@ -16,20 +18,22 @@ REL = 1e-12
 
 PINNED = {
     "rov_speed": {
-        "settling_time_s": {"5%": 18.6, "2%": 23.200000000000003, "1%": 28.3},
-        "final_estimates": {"m": 4.000808573225642, "d0": 0.99986169461056, "T": 0.9977382801761379},
-        "rms_tracking_error": 0.00014821498212019038,
-        "rms_actuator_error": 0.0005064085449556338,
+        "settling_time_s": {"5%": 18.5, "2%": 23.0, "1%": 28.3},
+        "final_estimates": {"m": 4.001135643079158, "d0": 0.9998609851000958, "T": 0.9977063320748378},
+        "rms_tracking_error": 0.0001592898473358541,
+        "rms_actuator_error": 0.0006124560100127363,
         "baseline_rms": 0.2101377644643778,
-        "max_abs_u_c": 2.2567435121353445,
+        "max_abs_u_c": 2.2564446401121034,
     },
     "ship_heading": {
-        "settling_time_s": {"5%": 20.5, "2%": 29.700000000000003, "1%": 31.8},
-        "final_estimates": {"m": 3.99989812511898, "d": 1.000019755198128, "T": 0.9991514852526456},
-        "rms_tracking_error": 7.636963936033493e-06,
-        "rms_actuator_error": 4.48391262516279e-05,
-        "baseline_rms": 0.01353908344805754,
-        "max_abs_u_c": 0.10253753752451258,
+        "settling_time_s": {"5%": 21.1, "2%": 30.200000000000003, "1%": 31.700000000000003},
+        "final_estimates": {"m": 4.000005833612878, "d": 0.9999880800203129, "T": 0.9992789804074133},
+        "rms_tracking_error": 7.938193263385024e-06,
+        "rms_actuator_error": 4.737844249650853e-05,
+        # 0.01353908344805754 on 50fc67a; the anti-windup's rate-saturation test now looks at the actuator's
+        # motion instead of |u_c − u| > ṙ_max T̂ (docs/noise.md §3), which changes only the Remark 3 baseline
+        "baseline_rms": 0.01843933908764442,
+        "max_abs_u_c": 0.10207503737899434,
     },
 }
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from ros_processes import new_domain_id
 
 from marine_adaptive_control.frames import VehicleFrames
 from marine_adaptive_control.settings import RunSettings, SettingsError, from_mapping
@@ -119,7 +120,7 @@ def test_vehicle_through_every_entry_point(name, tmp_path):
     assert list(offline['final_estimates']) == list(get(name).estimate_names)
 
     # 2. simulator, controller, reference_publisher and recorder over DDS, lockstep in simulated time.
-    domain = 1 + (os.getpid() * 13 + NAMES.index(name) * 31) % 101
+    domain = new_domain_id()   # disjoint from every other DDS test's, also under xdist
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
     mcap = tmp_path / f'{name}.mcap'
     common = ['--ros-args', '--params-file', str(cfg), '-r', f'__ns:=/{name}']
@@ -180,7 +181,7 @@ def test_vehicle_through_every_entry_point(name, tmp_path):
 
 @pytest.mark.parametrize('exe', ['simulator', 'controller'])
 def test_unregistered_vehicle_is_refused_by_the_nodes_without_traceback(exe, tmp_path):
-    env = dict(os.environ, ROS_DOMAIN_ID='77', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(new_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     r = run(executable(exe) + ['--ros-args', '-p', 'vehicle:=rov_6dof'], timeout=60, env=env)
     assert r.returncode == 2, r.stdout + r.stderr
     out = r.stdout + r.stderr

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import SampledController
+from .controller import RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
 from .kinematics import wrap_angle
 from .laws import held_command
 from .protection import ActuatorLimits, projected_step
@@ -32,15 +32,15 @@ from .reference import ReferenceModel
 BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
 
 
-def batch_held_command(u, w, w_prev, T_hat, h):
+def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_prev):
     """The zero-order-hold correction for N runs: the single-run :func:`~.laws.held_command`.
 
-    That function is elementwise (u_c = u + w_mid / φ(T̂), w_mid extrapolated from w_k, w_{k−1}), so it is
-    applied to the (N,) arrays as it is. Kept as its own function so that a change of the single-run
-    discretisation that adds state or per-sample branching is mirrored here in one place;
-    ``test/test_batch.py`` fails if the two ever differ.
+    With one actuator per run K_u is the scalar k_u of each run, so the exact-ZOH target of
+    :func:`~.laws.held_command` is elementwise and is applied to the (N,) arrays as it is (``K_u_diag`` =
+    k_u). Kept as its own function so that a change of the single-run discretisation that adds state or
+    per-sample branching is mirrored here in one place; ``test/test_batch.py`` fails if the two ever differ.
     """
-    return held_command(u, w, w_prev, T_hat, h)
+    return held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=k_u, u_d_dot_prev=u_d_dot_prev)
 
 
 def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
@@ -69,7 +69,7 @@ class BatchController:
 
     def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
-                 freeze_on_saturation, dead_zone, excitation_threshold, angular):
+                 freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed"):
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
         if mode not in ("velocity", "position"):
@@ -88,6 +88,10 @@ class BatchController:
         self.theta_lower, self.theta_upper = (np.asarray(b, float).reshape(N, 2) for b in theta_bounds)
         self.T_lower, self.T_upper = (np.asarray(b, float).reshape(N) for b in T_bounds)
         self.freeze = np.asarray(freeze_on_saturation, bool).reshape(N)
+        if rate_saturation not in RATE_SATURATION_TESTS:
+            raise ValueError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
+        self.rate_saturation = rate_saturation
+        self._u_prev = None
         self.dead_zone = np.asarray(dead_zone, float).reshape(N)
         self.excitation_threshold = np.asarray(excitation_threshold, float).reshape(N)
         self.angular = bool(angular)
@@ -95,7 +99,7 @@ class BatchController:
         self._zeros = np.zeros(N)
         self._zeros2 = np.zeros((N, 2))
         self._started = False
-        self._drive_prev = None
+        self._u_d_dot_prev = None
         self.failed = np.zeros(N, bool)
         self.saturated = np.zeros(N, bool)
         self.last_reference = None
@@ -116,11 +120,13 @@ class BatchController:
         kind = law0.vehicle.name
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
-        key = (kind, law0.mode, law0.adaptive, law0.actuator_model, law0.h, c0.h)
+        key = (kind, law0.mode, law0.adaptive, law0.actuator_model, law0.hold_correction, law0.h, c0.h)
         for c in ctrls:
             if not isinstance(c, SampledController):
                 raise TypeError("from_controllers takes SampledController objects")
-            if (c.law.vehicle.name, c.law.mode, c.law.adaptive, c.law.actuator_model, c.law.h, c.h) != key:
+            if (c.law.vehicle.name, c.law.mode, c.law.adaptive, c.law.actuator_model, c.law.hold_correction, c.law.h,
+                c.h) != key \
+                    or c.rate_saturation != c0.rate_saturation:
                 raise ValueError("every run of a batch needs the same vehicle, mode, law variant and sample time")
             if np.count_nonzero(c.law.gains.Gamma - np.diag(np.diag(c.law.gains.Gamma))):
                 raise ValueError("the batch core takes a diagonal Γ")
@@ -134,7 +140,7 @@ class BatchController:
                                    [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
         limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
                                 col(lambda c: c.limits.rate[0]))
-        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model, hold_time=law0.h,
+        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model, hold_time=law0.h if law0.hold_correction else None,
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
                    gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
                    alpha=col(lambda c: c.law.gains.alpha[0]), lam=col(lambda c: c.law.gains.lam),
@@ -145,7 +151,7 @@ class BatchController:
                    T_bounds=(col(lambda c: c.bounds.T_lower[0]), col(lambda c: c.bounds.T_upper[0])),
                    freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
-                   angular=bool(law0.vehicle.kinematics.angular[0]))
+                   angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation)
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
     def _law(self, eta, v, v_dot, u, ref):
@@ -182,14 +188,15 @@ class BatchController:
         u_d, u_d_dot = tau, tau_dot                                  # B⁺ = 1: (19) / (33)
         u_tilde = u - u_d                                            # ũ = u − u_d
         if not self.actuator_model:
-            return u_d, self._zeros, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
+            return u_d, u_d_dot, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
         T_dot = -self.alpha * u_tilde * u_d_dot if self.adaptive else self._zeros   # (22) / (36)
         w = T_hat * u_d_dot - coupling - self.k_u * u_tilde          # drive of (20) / (34)
         if self.hold_time is None:
             u_c = u + w                                              # continuous law
         else:
-            u_c = batch_held_command(u, w, self._drive_prev, T_hat, self.hold_time)   # zero-order hold
-        return u_c, w, error, eta_t, theta_dot, T_dot
+            u_c = batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.hold_time, self.k_u,
+                                     self._u_d_dot_prev)                # zero-order hold, exact target
+        return u_c, u_d_dot, error, eta_t, theta_dot, T_dot
 
     # -- one sample (controller.SampledController.step) -----------------------------------------
     def step(self, eta, v, v_dot, u, setpoint):
@@ -201,12 +208,17 @@ class BatchController:
         if not self._started:
             self.reference.reset(v if self.mode == "velocity" else eta)
             self._started = True
-            self._drive_prev = None
+            self._u_d_dot_prev = None
         ref = self.reference.outputs()
         self.last_reference = ref
-        u_c, w, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
-        self._drive_prev = w
+        u_c, u_d_dot, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        self._u_d_dot_prev = u_d_dot
+        u_c_raw = u_c
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
+        if self.rate_saturation == "observed":     # as SampledController: rate saturation seen in the motion
+            moved = self._zeros if self._u_prev is None else np.abs(u - self._u_prev)
+            saturated = (u_c_raw != u_c) | (moved >= RATE_SATURATION_FRACTION * self.limits.rate * self.h)
+        self._u_prev = u
         self.saturated = saturated
         stop = self.freeze & saturated                               # anti-windup
         thr = self.excitation_threshold

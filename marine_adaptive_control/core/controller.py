@@ -17,18 +17,25 @@ frozen while an actuator saturates, and the estimates are projected onto a box. 
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from . import validation
 from .errors import GainError, NonFiniteError
+from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates
 from .laws import CascadedLaw, LawOutput
-from .protection import ActuatorLimits, ParameterBounds, projected_step
+from .protection import ActuatorLimits, ParameterBounds, dead_zone_scale, excitation_level, protect
 from .reference import ReferenceModel
+
+ADAPTATION_REGRESSORS = ("measured", "desired")
+RATE_SATURATION_TESTS = ("predicted", "observed")
+RATE_SATURATION_FRACTION = 0.9   #: |Δu| ≥ this × ṙ_max h counts as moving at the rate limit
 
 
 class SampledController:
     """Args:
-        law: the control law; its ``sample_time`` must equal the reference model's.
+        law: the control law; its ``sample_time`` (when set) must equal the reference model's.
         reference: reference model with one channel per DOF.
         theta0: initial θ̂ (q,).
         T0: initial T̂ (p,), each > 0.
@@ -42,12 +49,23 @@ class SampledController:
             max_i max(|ẋ_d,i| / ρ_i, |ẍ_d,i| / a_i) > κ with ρ, a the reference model's rate and
             second-derivative bounds. A vehicle holding a constant set-point learns nothing from it but
             disturbances, so its estimates are frozen there instead of drifting (0: off).
+        adaptation_regressor: ``"measured"`` (the paper: Φ and u̇_d of the measured state in (21)–(22),
+            (35)–(36)) or ``"desired"``: regressors of the desired trajectory, uncorrelated with the
+            measurement noise in the errors they multiply (:func:`~.estimation.desired_compensation_rates`,
+            docs/noise.md).
+        rate_saturation: how the anti-windup detects rate saturation: ``"observed"`` (default), the actuator
+            moved |u_k − u_{k−1}| ≥ 0.9 ṙ_max h in the last sample, or ``"predicted"``, |u_c − u| > ṙ_max T̂
+            (:meth:`~.protection.ActuatorLimits.apply`). The predicted test locks a too small T̂: it then
+            flags nearly every sample, freezing the adaptation that would raise T̂ (docs/noise.md).
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
+    ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
+    (:class:`~.estimation.ModelAcceleration` by default).
     """
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
-                 freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0):
+                 freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0,
+                 adaptation_regressor="measured", rate_saturation="observed"):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
@@ -75,14 +93,28 @@ class SampledController:
         self.saturated = np.zeros(veh.p, bool)
         self.adaptation_frozen = False
         self._started = False
-        self._drive_prev = None
+        self._u_d_dot_prev = None
         self.last_reference = None
+        self.acceleration = ModelAcceleration(veh)   # used when step() gets v_dot=None
+        if adaptation_regressor not in ADAPTATION_REGRESSORS:
+            raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, got {adaptation_regressor!r}")
+        self.adaptation_regressor = adaptation_regressor
+        self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
+        self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
+        self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
+        if rate_saturation not in RATE_SATURATION_TESTS:
+            raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
+        self.rate_saturation = rate_saturation
+        self._u_prev = None
+        # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
+        # keeps the actuator saturated is not locked there (docs/noise.md §3)
+        self.freeze_T_on_saturation = True
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
         self.reference.reset(x0)
         self._started = True
-        self._drive_prev = None
+        self._u_d_dot_prev = None
 
     def step(self, eta, v, v_dot, u, setpoint) -> LawOutput:
         """One sample: returns the law's output; u_c is to be held until the next call.
@@ -99,46 +131,54 @@ class SampledController:
         n, p = law.vehicle.n, law.vehicle.p
         eta = validation.vector(eta, n, "eta")
         v = validation.vector(v, n, "v")
-        v_dot = validation.vector(v_dot, n, "v_dot")
         u = validation.vector(u, p, "u")
+        if self.actuator_observer is not None:   # model-predicted actuator state, corrected (.estimation)
+            u = self.actuator_observer.correct(u)
+        if self.position_observer is not None:   # position fix blended with the integrated velocity
+            eta = self.position_observer.update(eta, v, self.h)
+        if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
+            v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
+        v_dot = validation.vector(v_dot, n, "v_dot")
         setpoint = validation.vector(setpoint, n, "setpoint")
         if not self._started:
             self.reset_reference(v if law.mode == "velocity" else eta)
         ref = self.reference.outputs()
-        ref_state, drive_prev = self.reference.z.copy(), self._drive_prev
+        ref_state = self.reference.z.copy()
         self.last_reference = ref
-        out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, drive_prev=self._drive_prev,
+        out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
                            checked=True)
-        self._drive_prev = out.drive
-        out.u_c, self.saturated = self.limits.apply(out.u_c, u, self.T_hat)
-        self.adaptation_frozen = self.freeze_on_saturation and bool(self.saturated.any())
-        if self.adaptation_frozen:                                  # anti-windup: no learning while saturated
-            out.theta_dot = np.zeros_like(out.theta_dot)
-            out.T_dot = np.zeros_like(out.T_dot)
+        if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
+            theta_dot, T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out,
+                                                          self.adaptation_filter)
+            out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
+        moved = None
+        if self.rate_saturation == "observed":     # rate saturation seen in the actuator's motion, not via T̂
+            moved = (np.zeros(p) if self._u_prev is None else np.abs(u - self._u_prev)) \
+                >= RATE_SATURATION_FRACTION * self.limits.rate * self.h
+        scale = 1.0
         if self.excitation_threshold > 0.0:                         # adapt only on an exciting reference
-            rate_b, acc_b = self._ref_bounds
-            level = max(float(np.max(np.abs(ref[1]) / rate_b)), float(np.max(np.abs(ref[2]) / acc_b)))
-            self.excited = level > self.excitation_threshold
+            self.excited = excitation_level(ref, *self._ref_bounds) > self.excitation_threshold
             if not self.excited:
-                out.theta_dot = np.zeros_like(out.theta_dot)
-                out.T_dot = np.zeros_like(out.T_dot)
+                scale = 0.0
         if self.dead_zone > 0.0:                                    # dead zone on the adaptation error
             e = out.error if law.mode == "velocity" else law.vehicle.kinematics.J_inv(eta) @ out.error
-            norm = float(np.sqrt(e @ e))
-            self.adaptation_scale = max(0.0, 1.0 - self.dead_zone / norm) if norm > 0.0 else 0.0
-            out.theta_dot = self.adaptation_scale * out.theta_dot
-            out.T_dot = self.adaptation_scale * out.T_dot
-        b = self.bounds
-        # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
-        theta_next, out.theta_dot = projected_step(self.theta_hat, out.theta_dot, self.h, b.theta_lower,
-                                                   b.theta_upper)
-        T_next, out.T_dot = projected_step(self.T_hat, out.T_dot, self.h, b.T_lower, b.T_upper)
+            self.adaptation_scale = dead_zone_scale(e, self.dead_zone)
+            scale *= self.adaptation_scale
+        # limits, anti-windup, projected Euler steps of (21)/(35) and (22)/(36): a new, protected output
+        prot = protect(out, u, self.theta_hat, self.T_hat, self.h, self.limits, self.bounds,
+                       freeze_on_saturation=self.freeze_on_saturation, scale=scale, rate_moved=moved,
+                       freeze_T=self.freeze_T_on_saturation)
+        out, theta_next, T_next = prot.output, prot.theta_next, prot.T_next
         if not (np.all(np.isfinite(out.u_c)) and np.all(np.isfinite(theta_next)) and np.all(np.isfinite(T_next))):
             # finite inputs so large that the law overflowed: refuse the sample, keep the state
             self.reference.z[:] = ref_state
-            self._drive_prev = drive_prev
             raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
                                  "sample refused, state kept")
+        self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
+        self._u_d_dot_prev = out.u_d_dot
+        self._u_prev = u
+        if self.actuator_observer is not None:
+            self.actuator_observer.predict(out.u_c, self.T_hat, self.h)
         self.theta_hat, self.T_hat = theta_next, T_next
         self.reference.advance(setpoint)
         return out
