@@ -193,7 +193,7 @@ def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
     except ValueError as exc:
         raise SettingsError(str(exc)) from None
     law = CascadedLaw(spec, gains, mode="position", adaptive=(law_name != "known"),
-                      sample_time=s.sample_time if s.hold_compensation else None)
+                      sample_time=s.sample_time, hold_correction=s.hold_compensation)
     ref = ReferenceModel(n, r.omega, r.zeta, list(_per(r.rate_limit, "dof", "reference.rate_limit")),
                          list(_per(r.lower, "dof", "reference.lower")), list(_per(r.upper, "dof", "reference.upper")),
                          s.sample_time, angular=spec.kinematics.angular)
