@@ -38,6 +38,7 @@ from .core.laws import CascadedLaw, Gains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
+from .core.stability import gain_violations
 from .settings import (LAWS, AdaptationSettings, GainSettings, LimitSettings, ReferenceSettings,
                        SettingsError, _build, _check_fields)
 from .vehicle_settings import broadcast
@@ -260,7 +261,15 @@ def summarize(s: ExampleSettings, progress=None) -> tuple:
            if long_enough else None,
            "position_rms_m": a["position_rms_m"] <= TARGETS["position_rms_m"],
            "attitude_rms_deg": a["attitude_rms_deg"] <= TARGETS["attitude_rms_deg"]}
+    # The sampled loop's bounds (core.stability) for the gains, with the largest |u̇_d| the run met: the
+    # time-constant adaptation is unstable while h²α|u̇_d|²/T ≥ 1 − e^{−K_u h/T} (the T̂ spikes).
+    drive = np.abs(np.diff(np.asarray(log["u_d"]), axis=0)).max(axis=0) / s.sample_time
+    ctrl = make_controller(s)
+    b = ctrl.bounds
+    checks = gain_violations(ctrl.law.gains, s.sample_time, b.T_lower, b.T_upper,
+                             hold_correction=s.hold_compensation, drive_rate_max=drive)
     summary = {"example": EXAMPLE, "vehicle": data.DATA.name, "mode": "position", "sensors": "ideal",
+               "max_drive_rate_N_per_s": [float(x) for x in drive], "sampled_loop_violations": checks,
                "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates),
                "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
                "targets": TARGETS, "targets_met": met}
