@@ -33,7 +33,7 @@ def test_the_example_starts_from_the_wu2018_datasheet_and_the_von_benzon_plant(s
     s = short_run[0]
     assert dict(s.initial_estimates) == pytest.approx(data.WU2018_ESTIMATES, rel=1e-3)
     assert dict(s.true_values) == dict(data.DATA.true_values)
-    assert s.sample_rate_hz == 50.0 and s.limits.u_max[0] > -s.limits.u_min[0]   # forward > reverse
+    assert s.sample_rate_hz == 100.0 and s.limits.u_max[0] > -s.limits.u_min[0]   # forward > reverse
 
 
 def test_adaptive_law_tracks_and_identifies_over_the_first_pass(short_run):
@@ -43,17 +43,18 @@ def test_adaptive_law_tracks_and_identifies_over_the_first_pass(short_run):
     assert a["position_rms_m"] <= 0.010       # measured 0.0021 m (20–40 s)
     assert a["attitude_rms_deg"] <= 0.2       # measured 0.039°
     T_hat = np.array([a["final_estimates"][k] for k in data.DATA.time_constant_names])
-    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.05)      # measured ≤ 3.2 % at 40 s (from T̂(0) = 2T)
+    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.03)      # measured ≤ 0.8 % at 40 s (from T̂(0) = 2T)
     # Net buoyancy W − B (Wu 2018: −2 N, von Benzon: +0.98 N) is identified while hovering.
-    assert a["final_estimates"]["w_minus_b"] == pytest.approx(data.TRUE_THETA["w_minus_b"], rel=0.02)  # 0.11 %
+    assert a["final_estimates"]["w_minus_b"] == pytest.approx(data.TRUE_THETA["w_minus_b"], rel=0.01)  # 0.02 %
 
 
 def test_known_parameter_law_is_the_yardstick(short_run):
     summary = short_run[1]
     k, r = summary["known"], summary["ratio_adaptive_over_known"]
-    assert k["position_rms_m"] <= 1e-4 and k["attitude_rms_deg"] <= 5e-3      # measured 2.2e-5 m, 2.9e-4°
+    assert k["position_rms_m"] <= 5e-5 and k["attitude_rms_deg"] <= 1e-3      # measured 5.6e-6 m, 6.8e-5°
     assert r["position_rms_m"] > 1.0 and r["attitude_rms_deg"] > 1.0
     assert summary["targets_met"]["T_hat_within_5pct_from_s"] is None           # 40 s: too short to judge
+    assert summary["sampled_loop_violations"] == []     # core.stability bounds hold for the run's |u̇_d|max
 
 
 def test_the_pilot_stays_within_the_vehicle_envelope(short_run):

@@ -13,10 +13,10 @@
     vehicle: bluerov2_heavy
     mode: position
     law: theorem
-    sample_rate_hz: 50.0          # 20 ms: the thrusters' 50 ms lag needs h < T (K_u h / T ≪ 1)
+    sample_rate_hz: 100.0         # 10 ms: the 50 ms thruster lag needs h ≪ T (core.stability bounds on K_u, α)
     hold_compensation: true
     duration_s: 240.0
-    substeps: 4                   # RK4 steps of 5 ms per sample
+    substeps: 2                   # RK4 steps of 5 ms per sample
     initial_pose: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]   # 1 m deep, level, heading north
     initial_estimates: {m1: 17.0, m2: 24.2, m3: 26.07, m4: 0.28, m5: 0.28, m6: 0.28,
                         dl1: 4.03, dl2: 6.22, dl3: 5.18, dl4: 0.07, dl5: 0.07, dl6: 0.07,
@@ -26,13 +26,13 @@
                         T_thruster5: 0.1, T_thruster6: 0.1, T_thruster7: 0.1, T_thruster8: 0.1}
     gains:
       k: [2.0]                    # K_η, all six DOF
-      k_u: [1.0]                  # K_u per thruster (K_u h / T = 0.4)
+      k_u: [2.0]                  # K_u per thruster (K_u h / T = 0.4)
       gamma: [30000.0, 30000.0, 30000.0, 300.0, 300.0, 300.0,      # m1..m6
               30000.0, 30000.0, 30000.0, 300.0, 300.0, 300.0,      # dl1..dl6
               200000.0, 200000.0, 200000.0, 2000.0, 2000.0, 2000.0,  # dq1..dq6
               500.0, 500.0]                                        # w_minus_b, bg_w
                                   # (3x these: T̂ runs to its bounds)
-      alpha: [1.0]                # α per thruster (2 and above: T̂ runs to its bounds on some runs)
+      alpha: [0.5]                # α per thruster: h²α|u̇_d|²/T < 1 − e^{−K_u h/T} up to |u̇_d| ≈ 18 N/s
       lam: 2.0                    # λ, 1/s
     limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
       u_min: [-40.207]
