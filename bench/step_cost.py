@@ -19,8 +19,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from marine_adaptive_control.examples import make_controller, make_plant, make_schedule  # noqa: E402
-from marine_adaptive_control.settings import config_dir  # noqa: E402
-from marine_adaptive_control.settings import load_yaml  # noqa: E402
+from marine_adaptive_control.settings import (
+    config_dir,  # noqa: E402
+    load_yaml,  # noqa: E402
+)
 
 
 def measure(example, duration):

@@ -39,8 +39,16 @@ from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
 from .core.stability import gain_violations
-from .settings import (LAWS, AdaptationSettings, GainSettings, LimitSettings, ReferenceSettings,
-                       SettingsError, _build, _check_fields)
+from .settings import (
+    LAWS,
+    AdaptationSettings,
+    GainSettings,
+    LimitSettings,
+    ReferenceSettings,
+    SettingsError,
+    _build,
+    _check_fields,
+)
 from .vehicle_settings import broadcast
 from .vehicles import bluerov2_heavy as vehicle
 

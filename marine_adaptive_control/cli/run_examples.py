@@ -104,7 +104,8 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) 
                 raise SystemExit(f"run_examples: {', '.join(dead)} exited early; see {ex_dir}/*.log")
             time.sleep(0.2)
         if sim.proc.returncode != 0:
-            raise SystemExit(f"run_examples: the simulator failed (exit {sim.proc.returncode}); see {ex_dir}/simulator.log")
+            raise SystemExit(f"run_examples: the simulator failed (exit {sim.proc.returncode}); "
+                             f"see {ex_dir}/simulator.log")
     finally:
         codes = {p.name: p.stop() for p in reversed(procs)}
     wall = time.monotonic() - t0
@@ -136,8 +137,8 @@ def main(argv=None):
     args = ap.parse_args(argv)
     base = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "42") or 42)
     out = Path(args.out)
-    from .reproduce import prepare_out_dir
     from ..settings import SettingsError
+    from .reproduce import prepare_out_dir
 
     try:   # before any node starts: --out must be a writable directory (or creatable)
         for example in args.examples:

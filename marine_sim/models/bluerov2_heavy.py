@@ -48,7 +48,7 @@ T200_LIMITS = T200Limits(np.full(data.DATA.p, data.U_MIN_N), np.full(data.DATA.p
 
 
 def _cross(a, b):
-    """a × b for two 3-vectors (faster than ``np.cross`` at this size)."""
+    """A × b for two 3-vectors (faster than ``np.cross`` at this size)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
