@@ -87,8 +87,11 @@ def make_sensors(settings, profile: str):
     return make_suite(s.vehicle, profile, seed=s.seed)
 
 
-def run(settings, law_name=None, progress=None, sensors=None):
+def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None):
     """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
+
+    ``controller_hook``: optional callable given the fully configured controller just before the loop
+    starts (e.g. to observe its steps, :mod:`.sensor_runs`); it must not change the controller's numbers.
 
     ``sensors``: a profile name (see :func:`make_sensors`) or a sensor suite; None or ``"ideal"`` keeps
     the ``noise.*`` white-noise settings (all zero in the shipped configs) and the paper's law. With a
@@ -113,9 +116,13 @@ def run(settings, law_name=None, progress=None, sensors=None):
             ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
         if s.mode == "position" and POSITION_OBSERVER_GAIN < 1.0:
             ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
+        if controller_hook is not None:
+            controller_hook(ctrl)
         return simulate(plant, ctrl, make_schedule(r), s.duration_s, sensors=suite, progress=progress)
     noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(s.seed)
+    if controller_hook is not None:
+        controller_hook(ctrl)
     return simulate(plant, ctrl, make_schedule(r), s.duration_s, noise_std=noise, rng=rng, progress=progress)
 
 

@@ -5,8 +5,9 @@ Columns of ``runs.parquet`` (one row per run): ``run``, ``seed``, ``true.<name>`
 within 5 / 2 / 1 % of its true value; null if never or unstable), ``rms_tracking_error`` (RMS of ṽ or η̃ of
 the true plant state over the second half; null if unstable), ``stable`` and ``settings_hash``; then
 ``settled_10`` (the same for 10 %), ``bound_time_s`` (seconds after t = 60 s during which some estimate sat
-on a projection bound) and ``saturated_fraction`` (fraction of samples with a clipped or rate-limited
-command).
+on a projection bound, in total), ``saturated_fraction`` (fraction of samples with a clipped or rate-limited
+command) and ``rms_tracking_error_measured`` (the same RMS of the controller's own, measured tracking error;
+null if unstable, or for an ``ideal`` campaign whose ``noise.*`` settings add white noise).
 """
 
 from __future__ import annotations
@@ -50,8 +51,50 @@ def summarize(table: dict, definition: dict, duration_s: float) -> dict:
     bound = np.array(table["bound_time_s"], float)
     out["runs_on_a_bound_over_1s_after_60s"] = int(np.sum(bound > 1.0))
     out["max_saturated_fraction"] = float(np.max(table["saturated_fraction"]))
+    out["criteria"] = criteria(table, duration_s)
     out["worst_runs"] = worst_runs(table, definition["parameters"])
     return out
+
+
+def _times(table, col):
+    return np.array([np.inf if x is None else x for x in table[col]], float)
+
+
+def criteria(table: dict, duration_s: float) -> dict:
+    """Issue 9's "estimates that stay right" / "judged on the truth" figures of a campaign (JSON-ready).
+
+    A run is "within X % from t₀ on" when its ``settled_X`` ≤ t₀: every estimate stays within the
+    tolerance from t₀ to the run's end (never-settled and unstable runs count as not within).
+    ``max_bound_time_after_60s_s`` is the largest ``bound_time_s``: the *total* time after 60 s during
+    which some estimate sat on a projection bound, so an upper bound of the longest single stay.
+    ``saturated_fraction`` counts samples with a clipped or rate-limited command.
+    """
+    n = len(table["run"])
+    stable = np.array(table["stable"], bool)
+    s5, s2, s10 = _times(table, "settled_5"), _times(table, "settled_2"), _times(table, "settled_10")
+    bound = np.array(table["bound_time_s"], float)
+    sat = np.array(table["saturated_fraction"], float)
+
+    def frac(st, t0):
+        return float(np.mean(st <= t0)) if t0 <= duration_s else None
+
+    def med(col):
+        vals = [x for x in table.get(col, []) if x is not None]
+        return float(np.median(vals)) if vals else None
+
+    return {
+        "fraction_within_2pct_from_100s": frac(s2, 100.0),
+        "fraction_within_5pct_from_150s": frac(s5, 150.0),
+        "fraction_within_10pct_from_300s": frac(s10, 300.0),
+        "median_settled_2_s": _float_or_none(float(np.median(s2))),
+        "diverged_runs": int(n - stable.sum()),
+        "max_bound_time_after_60s_s": float(np.max(bound)) if n else None,
+        "runs_on_a_bound_over_1s_after_60s": int(np.sum(bound > 1.0)),
+        "saturated_fraction": {"max": float(np.max(sat)), "median": float(np.median(sat)),
+                               "fraction_of_runs_below_1pct": float(np.mean(sat < 0.01))},
+        "median_rms_tracking_error_true": med("rms_tracking_error"),
+        "median_rms_tracking_error_measured": med("rms_tracking_error_measured"),
+    }
 
 
 def worst_runs(table, names, k=WORST_RUNS):

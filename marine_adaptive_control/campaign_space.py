@@ -11,7 +11,13 @@ results do not depend on how runs are batched or scheduled.
 * the run's noise seed (``settings.seed``) is drawn from the same stream.
 
 A range is ``LO:HI`` for every parameter, optionally followed by ``NAME=LO:HI`` items for single ones,
-e.g. ``--true-range 0.5:2 T=0.1:3``.
+e.g. ``--true-range 0.5:2 T=0.2:2``. Those are factors of the base value. A time constant's true range can
+also be given in seconds, ``T=0.1s:3s`` (issue 9's actuator range): it is stored as the factors
+``0.1 / T_base : 3 / T_base``, so the true T is log-uniform on [0.1, 3] s.
+
+Sensors (``--sensors``): ``ideal`` campaigns run in the batch core; ``typical`` and ``harsh`` run each run
+through the single-run path (:mod:`.sensor_runs`), with the run's sensor seed ``settings.seed`` drawn from
+(campaign seed, K) like the rest of its values.
 """
 
 from __future__ import annotations
@@ -29,7 +35,10 @@ from .settings import SettingsError, from_mapping, to_mapping
 
 #: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.
 SENSOR_PROFILES = {"ideal": "η, v, v̇ and u measured at the controller rate, noise-free as in the paper (white "
-                            "noise only if the settings' noise.* ask for it)"}
+                            "noise only if the settings' noise.* ask for it); batch core",
+                   "typical": "the example's typical sensors (rates, noise, bias; docs/sensors.md); single-run "
+                              "path per run (the single-run loop's speed)",
+                   "harsh": "three times the typical noise and bias; single-run path per run"}
 #: Examples the batch core runs.
 CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
 DEFINITION_FILE = "campaign_definition.json"
@@ -58,8 +67,12 @@ def parse_range(text, flag):
     return lo, hi
 
 
-def parse_ranges(items, names, flag):
-    """``["LO:HI", "NAME=LO:HI", ...]`` → {name: [lo, hi]} for every parameter name."""
+def parse_ranges(items, names, flag, seconds=None):
+    """``["LO:HI", "NAME=LO:HI", ...]`` → {name: [lo, hi]} (factors) for every parameter name.
+
+    ``seconds``: {time-constant name: base value [s]}; for those names ``NAME=LOs:HIs`` gives the range in
+    seconds, returned as the factors ``LO / base, HI / base``.
+    """
     items = [items] if isinstance(items, str) else list(items or [])
     default, per = None, {}
     for item in items:
@@ -67,6 +80,17 @@ def parse_ranges(items, names, flag):
         if sep:
             if key not in names:
                 raise SettingsError(f"{flag} {item}: unknown parameter {key!r}; this example has {names}")
+            lo_s, colon, hi_s = rest.partition(":")
+            if lo_s.endswith("s") or hi_s.endswith("s"):
+                if not (lo_s.endswith("s") and hi_s.endswith("s") and colon):
+                    raise SettingsError(f"{flag} {item}: give both ends in seconds (NAME=LOs:HIs) or neither")
+                if not seconds or key not in seconds:
+                    allowed = sorted(seconds or {})
+                    raise SettingsError(f"{flag} {item}: a range in seconds is for the true actuator time "
+                                        f"constants ({allowed}); give {key} as factors LO:HI")
+                lo, hi = parse_range(f"{lo_s[:-1]}:{hi_s[:-1]}", f"{flag} {key}")
+                per[key] = (lo / seconds[key], hi / seconds[key])
+                continue
             per[key] = parse_range(rest, f"{flag} {key}")
         elif default is None:
             default = parse_range(item, flag)
@@ -95,9 +119,10 @@ def make_definition(example, base, *, runs, true_range, initial_range, seed, sen
     if not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
         raise SettingsError(f"--seed: need an integer in [0, {SEED_MAX}], got {seed!r}")
     names = parameter_names(base.vehicle)
-    tr = parse_ranges(true_range, names, "--true-range")
-    ir = parse_ranges(initial_range, names, "--initial-range")
     defaults = true_values(base)
+    time_constants = {n: defaults[n] for n in make_vehicle(base.vehicle).time_constant_names}
+    tr = parse_ranges(true_range, names, "--true-range", seconds=time_constants)
+    ir = parse_ranges(initial_range, names, "--initial-range")
     a = base.adaptation
     q = len(make_vehicle(base.vehicle).parameter_names)
     lower = _per(a.theta_min, q) + _per(a.T_min, len(names) - q)

@@ -10,6 +10,10 @@ is written at once to ``DIR/parts/batch-NNNNN.parquet`` and recorded in ``DIR/ma
 that is interrupted resumes (same command) without redoing finished batches. At the end: ``DIR/runs.parquet``
 (one row per run, see :mod:`.campaign_report`), ``DIR/campaign.json`` and the figures. Run K alone:
 ``reproduce --from-campaign DIR --run K``.
+
+``--sensors typical|harsh``: each batch task runs its runs one by one through the single-run path
+(:mod:`..sensor_runs`, :func:`..assembly.run` with the profile), so run K is exactly what ``reproduce
+--from-campaign DIR --run K`` runs; this is the single-run loop's throughput, not the batch core's.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ import socket
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from .. import __version__
 from ..campaign_report import SETTLED
@@ -55,11 +61,20 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid", "cpu_s": CPU
     seconds the worker spent on the batch}``.
     """
-    from ..batch_runs import run_batch
+    from ..batch_runs import BATCH_TOLERANCES, noise_draws, run_batch
 
     cpu0 = time.process_time()
     settings = [run_settings(definition, k) for k in runs]
-    res = run_batch(settings)
+    profile = definition.get("sensors", "ideal")
+    if profile == "ideal":
+        res = run_batch(settings)
+        # the controller's (measured) tracking error is the true one unless noise.* settings add noise
+        res["rms_tracking_error_measured"] = (res["rms_tracking_error"] if noise_draws(settings) is None
+                                              else [math.nan] * len(settings))
+    else:                       # sensor suites are not vectorised: each run alone, as reproduce runs it
+        from ..sensor_runs import run_sensor_batch
+
+        res = run_sensor_batch(settings, profile, tuple(tol for _, tol in BATCH_TOLERANCES))
     names = definition["parameters"]
     cols = {"run": list(runs), "seed": [s.seed for s in settings]}
     for n in names:
@@ -76,6 +91,8 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     cols["settled_10"] = cols.pop("settled_10")                      # extra columns after the issue's
     cols["bound_time_s"] = res["bound_time_s"].tolist()
     cols["saturated_fraction"] = res["saturated_fraction"].tolist()
+    cols["rms_tracking_error_measured"] = [None if math.isnan(x) else x
+                                           for x in np.asarray(res["rms_tracking_error_measured"], float).tolist()]
     return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}", "cpu_s": time.process_time() - cpu0}
 
 
@@ -91,8 +108,9 @@ def build_parser():
                     "log-uniform factors from --true-range, starting from estimates that are the true values "
                     "times factors from --initial-range. Runs go in batches to Dask; writes DIR/runs.parquet, "
                     "DIR/campaign.json and figures. An interrupted campaign resumes when rerun.",
-        epilog="Ranges: LO:HI for every parameter, then optional NAME=LO:HI items (e.g. --true-range 0.5:2 "
-               "T=0.1:3). Re-run one run alone: reproduce --from-campaign DIR --run K.")
+        epilog="Ranges: LO:HI (factors) for every parameter, then optional NAME=LO:HI items (e.g. --true-range "
+               "0.5:2 T=0.2:2); a true time constant may be given in seconds, T=0.1s:3s. Re-run one run alone: "
+               "reproduce --from-campaign DIR --run K (with the campaign's sensor profile).")
     p.add_argument("--example", choices=CAMPAIGN_EXAMPLES, default="rov_speed",
                    help="example (default rov_speed): " + "; ".join(f"{k}: {EXAMPLES[k]}" for k in CAMPAIGN_EXAMPLES))
     p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml")
@@ -104,8 +122,11 @@ def build_parser():
     p.add_argument("--duration", type=float, default=300.0, help="run length [s] (default 300)")
     p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
     p.add_argument("--out", required=True, help="output folder (resumed if it holds this campaign's parts)")
-    p.add_argument("--sensors", default="ideal", help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} "
-                                                      "(default ideal)")
+    p.add_argument("--sensors", default="ideal",
+                   help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} (default ideal). ideal runs in the "
+                        "batch core; typical and harsh (docs/sensors.md) run every run through the single-run "
+                        "path inside each batch task (the sensor suites are not vectorised), at the single-run "
+                        "loop's speed: about 30x real time per worker, measured on a loaded 2-core machine")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "

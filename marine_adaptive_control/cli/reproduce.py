@@ -96,8 +96,9 @@ def main(argv=None):
     parser.add_argument("--rate", type=float, help="controller rate [Hz] (default 10)")
     parser.add_argument("--no-hold-compensation", action="store_true",
                         help="use the plain zero-order-hold law (shows the T̂ bias the correction removes)")
-    parser.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default="ideal",
-                        help="sensor profile (rates, noise, bias; docs/sensors.md); default: ideal (the paper)")
+    parser.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default=None,
+                        help="sensor profile (rates, noise, bias; docs/sensors.md); default: ideal (the paper), "
+                             "or the campaign's profile with --from-campaign")
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     parser.add_argument("--quiet", action="store_true", help="print only the summary path")
@@ -120,6 +121,15 @@ def main(argv=None):
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
     args.example = settings.example if args.from_campaign is not None else args.example
+    if args.from_campaign is not None:              # the campaign's own sensor profile
+        from ..campaign_space import read_definition
+
+        profile = read_definition(args.from_campaign).get("sensors", "ideal")
+        if args.sensors not in (None, profile):
+            parser.error(f"--from-campaign: this campaign ran with --sensors {profile}; drop --sensors "
+                         f"{args.sensors}")
+        args.sensors = profile
+    args.sensors = args.sensors or "ideal"
 
     from ..analysis import summarize
     from ..assembly import true_values

@@ -1,0 +1,98 @@
+"""Campaign runs under a non-ideal sensor profile: the single-run path, one run after another.
+
+The batch core (:mod:`.core.batch`) steps the paper's law with exact (or white-noise) measurements; the
+sensor suites (:mod:`marine_sim.sensors`), the observers, the adaptation-product filter and the
+desired-regressor adaptation that :func:`.assembly.run` switches on for ``typical`` / ``harsh`` sensors
+are not vectorised. :func:`run_sensor_batch` therefore runs each run of a batch through
+:func:`.assembly.run` itself, so run K of a sensor campaign **is** ``reproduce --from-campaign DIR --run K``
+(same code, same settings, the sensor seed ``settings.seed`` drawn from (campaign seed, K)); the cost is
+the single-run loop's throughput (≈ 30× real time per core with ``typical`` sensors, measured on a loaded
+2-core machine) instead of the batch core's.
+
+:func:`run_sensor_batch` returns the arrays of :func:`.core.batch.simulate_batch` with the same
+definitions (``final``, ``settled``, ``rms_tracking_error`` of the true state, ``stable``, ``samples``,
+``bound_time_s``, ``saturated_fraction``) plus ``rms_tracking_error_measured`` (the controller's own
+tracking error, from the measurements). Numpy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .analysis import summarize_log
+from .assembly import run
+from .core.errors import CoreError
+from .vehicle_settings import resolve
+
+#: ``bound_time_s`` counts from this time on (as :func:`.core.batch.simulate_batch`'s default).
+BOUND_AFTER_S = 60.0
+
+
+class _StepRecorder:
+    """Wraps a controller's ``step`` to record, per sample, the estimates before the step and whether the
+    command was clipped or rate-limited (``controller.saturated``); the numbers are not touched."""
+
+    def __init__(self, controller):
+        self.controller = controller
+        self.estimates, self.saturated = [], []
+        self._step = controller.step
+        controller.step = self.step
+
+    def step(self, *args, **kwargs):
+        c = self.controller
+        self.estimates.append(np.concatenate((c.theta_hat, c.T_hat)))
+        out = self._step(*args, **kwargs)
+        self.saturated.append(bool(np.any(c.saturated)))
+        return out
+
+
+def run_one(settings, sensors: str, tolerances) -> dict:
+    """One run of the single-run path under ``sensors``; a dict of the per-run values (see module doc)."""
+    r = resolve(settings)
+    names = list(r.vehicle.estimate_names)
+    truth = np.array([r.true_values[n] for n in names])
+    h = r.settings.sample_time
+    steps = int(round(r.settings.duration_s / h))
+    rec = []
+    try:
+        log = run(r, sensors=sensors, controller_hook=lambda c: rec.append(_StepRecorder(c)))
+        failed = False
+    except (CoreError, ArithmeticError, ValueError):
+        if not rec:                                        # refused before the loop: bad settings
+            raise
+        log, failed = None, True                           # the law refused mid-run (non-finite): unstable
+    recorder = rec[0]
+    est = np.array(recorder.estimates).reshape(-1, len(names))
+    samples = len(recorder.saturated)
+    summary = summarize_log(r, log) if log is not None else None
+    stable = (not failed) and summary["stable"] and len(log) == steps + 1
+    b = recorder.controller.bounds
+    lower = np.concatenate((b.theta_lower, b.T_lower))
+    upper = np.concatenate((b.theta_upper, b.T_upper))
+    k = np.arange(len(est))
+    on_bound = ((est <= lower) | (est >= upper)).any(axis=1) & (k * h >= BOUND_AFTER_S)
+    settled = []
+    dev = np.abs(est - truth)
+    for tol in tolerances:
+        bad = np.flatnonzero((dev > tol * np.abs(truth)).any(axis=1))
+        last = bad[-1] if bad.size else -1
+        settled.append(np.nan if (not stable or last == steps) else (last + 1) * h)
+    nan = float("nan")
+    return {"final": est[-1] if len(est) else np.full(len(names), nan),
+            "settled": settled,
+            "rms_tracking_error": summary["rms_tracking_error_true"] if stable else nan,
+            "rms_tracking_error_measured": summary["rms_tracking_error"] if stable else nan,
+            "stable": stable, "samples": samples,
+            "bound_time_s": int(on_bound.sum()) * h,
+            "saturated_fraction": (sum(recorder.saturated) / samples) if samples else nan}
+
+
+def run_sensor_batch(settings_list, sensors: str, tolerances) -> dict:
+    """Run each settings under ``sensors`` alone; per-run arrays as :func:`.core.batch.simulate_batch`'s."""
+    rows = [run_one(s, sensors, tolerances) for s in settings_list]
+    return {"final": np.array([r["final"] for r in rows], float),
+            "settled": np.array([r["settled"] for r in rows], float).reshape(len(rows), len(tolerances)),
+            **{key: np.array([r[key] for r in rows], dtype)
+               for key, dtype in (("rms_tracking_error", float), ("rms_tracking_error_measured", float),
+                                  ("stable", bool), ("samples", np.int64), ("bound_time_s", float),
+                                  ("saturated_fraction", float))}}
