@@ -24,7 +24,7 @@ from marine_adaptive_control.campaign_space import read_definition
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 COLUMNS = {"run", "seed", "true.m", "true.d0", "true.T", "initial.m", "initial.d0", "initial.T", "final.m",
            "final.d0", "final.T", "settled_5", "settled_2", "settled_1", "rms_tracking_error", "stable",
-           "settings_hash", "settled_10", "bound_time_s", "saturated_fraction"}
+           "settings_hash", "settled_10", "bound_time_s", "saturated_fraction", "rms_tracking_error_measured"}
 
 
 def exe(name):
@@ -79,6 +79,7 @@ def test_local_cluster_with_two_workers(tmp_path):
     assert [row["run"] for row in table] == list(range(8))
     assert set(table[0]) == COLUMNS
     assert table == in_process_rows(out, range(8))
+    assert all(row["rms_tracking_error_measured"] == row["rms_tracking_error"] for row in table)   # noise-free
     for row in table:
         for n in ("m", "d0", "T"):
             assert 0.5 - 1e-12 <= row[f"true.{n}"] / {"m": 4.0, "d0": 1.0, "T": 1.0}[n] <= 2.0 + 1e-12
@@ -177,7 +178,13 @@ BAD = [
     (["--true-range", "0.5:2", "X=1:2"], "unknown parameter 'X'"),
     (["--initial-range", "0:4"], "0 < LO <= HI"),
     (["--initial-range", "0.001:4"], "projection box"),
-    (["--sensors", "typical"], "unknown sensor profile"),
+    (["--sensors", "noisy"], "unknown sensor profile"),
+    (["--sensors", "Typical"], "unknown sensor profile"),
+    (["--true-range", "0.5:2", "T=0.1s:3"], "in seconds"),
+    (["--true-range", "0.5:2", "m=1s:2s"], "true actuator time constants"),
+    (["--true-range", "0.5:2", "T=0s:3s"], "0 < LO <= HI"),
+    (["--initial-range", "0.25:4", "T=0.1s:1s"], "true actuator time constants"),
+    (["--true-range", "0.5:2", "T=0.1s:3s"], "projection box"),
     (["--example", "vessel_velocity"], "invalid choice"),
     (["--set", "gains.k_u=[-1]"], "gains.k_u"),
     (["--set", "nosuch.key=1"], "nosuch"),
