@@ -52,7 +52,7 @@ def run_one(settings, sensors: str, tolerances) -> dict:
     names = list(r.vehicle.estimate_names)
     truth = np.array([r.true_values[n] for n in names])
     h = r.settings.sample_time
-    steps = int(round(r.settings.duration_s / h))
+    steps = round(r.settings.duration_s / h)
     rec = []
     try:
         log = run(r, sensors=sensors, controller_hook=lambda c: rec.append(_StepRecorder(c)))

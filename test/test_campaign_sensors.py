@@ -92,3 +92,19 @@ def test_criteria_from_the_columns():
     assert c["median_rms_tracking_error_true"] == 2.0 and c["median_rms_tracking_error_measured"] == 2.5
     assert math.isclose(criteria(table, 200.0)["fraction_within_5pct_from_150s"], 0.5)
     assert criteria(table, 200.0)["fraction_within_10pct_from_300s"] is None   # runs shorter than 300 s
+
+
+def test_ship_harsh_rows_are_single_runs():
+    from marine_adaptive_control.campaign_space import make_definition
+    from marine_adaptive_control.cli.campaign import run_campaign_batch
+    from marine_adaptive_control.settings import config_dir, load_yaml
+
+    base = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=10.0)
+    definition = make_definition("ship_heading", base, runs=2, true_range=["0.5:2"], initial_range=["0.5:2"],
+                                 seed=9, sensors="harsh")
+    cols = run_campaign_batch(definition, [0, 1])["columns"]
+    for i, k in enumerate((0, 1)):
+        log = run_single(run_settings(definition, k), sensors="harsh")
+        assert [cols[f"final.{n}"][i] for n in ("m", "d", "T")] == [
+            log["theta_hat"][-1][0], log["theta_hat"][-1][1], log["T_hat"][-1][0]]
+        assert cols["seed"][i] == run_settings(definition, k).seed
