@@ -39,7 +39,7 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
 
 
 @pytest.mark.parametrize("extra,message", [(["--trials", "0"], "--trials"), (["--gain-range", "4:1"], "LO <= HI"),
-                                           (["--sensors", "harsh"], "unknown sensor profile")])
+                                           (["--sensors", "noisy"], "unknown sensor profile")])
 def test_bad_arguments(tmp_path, extra, message):
     r = run("tune", "--runs", 2, "--duration", 5, "--out", tmp_path / "t", *extra)
     assert r.returncode == 2 and message in r.stderr
