@@ -6,8 +6,8 @@ desired-regressor adaptation that :func:`.assembly.run` switches on for ``typica
 are not vectorised. :func:`run_sensor_batch` therefore runs each run of a batch through
 :func:`.assembly.run` itself, so run K of a sensor campaign **is** ``reproduce --from-campaign DIR --run K``
 (same code, same settings, the sensor seed ``settings.seed`` drawn from (campaign seed, K)); the cost is
-the single-run loop's throughput (≈ 30× real time per core with ``typical`` sensors, measured on a loaded
-2-core machine) instead of the batch core's.
+the single-run loop's throughput (77× / 94× real time per CPU second for the ROV / ship with ``typical``
+sensors, 600 s runs) instead of the batch core's.
 
 :func:`run_sensor_batch` returns the arrays of :func:`.core.batch.simulate_batch` with the same
 definitions (``final``, ``settled``, ``rms_tracking_error`` of the true state, ``stable``, ``samples``,

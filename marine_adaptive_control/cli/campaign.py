@@ -126,7 +126,8 @@ def build_parser():
                    help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} (default ideal). ideal runs in the "
                         "batch core; typical and harsh (docs/sensors.md) run every run through the single-run "
                         "path inside each batch task (the sensor suites are not vectorised), at the single-run "
-                        "loop's speed: about 30x real time per worker, measured on a loaded 2-core machine")
+                        "loop's speed: about 80-95x real time per CPU second per worker (measured, 600 s runs), against "
+                        "the batch core's tens of thousands")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
