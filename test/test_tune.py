@@ -6,8 +6,7 @@ import pytest
 from test_campaign import run
 
 from marine_adaptive_control.campaign_space import draw_run, make_definition
-from marine_adaptive_control.settings import config_dir
-from marine_adaptive_control.settings import load_yaml
+from marine_adaptive_control.settings import config_dir, load_yaml
 
 
 def test_tuning_plants_are_not_the_evaluation_plants():
@@ -39,7 +38,7 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
 
 
 @pytest.mark.parametrize("extra,message", [(["--trials", "0"], "--trials"), (["--gain-range", "4:1"], "LO <= HI"),
-                                           (["--sensors", "harsh"], "unknown sensor profile")])
+                                           (["--sensors", "noisy"], "unknown sensor profile")])
 def test_bad_arguments(tmp_path, extra, message):
     r = run("tune", "--runs", 2, "--duration", 5, "--out", tmp_path / "t", *extra)
     assert r.returncode == 2 and message in r.stderr
