@@ -116,6 +116,9 @@ class Ros2McapWriter:
             a ``path`` that appeared while recording (the data then stay in ``.part``).
         fsync (bool):
             Call ``os.fsync`` in every flush (the point of flushing; turn off only for tests).
+        flush_on_log_time (bool):
+            Count ``flush_period_s`` in log time as well as wall time (default); False counts wall time
+            only, for simulated time running faster than real time (the recorder in lockstep).
     """
 
     def __init__(
@@ -130,6 +133,7 @@ class Ros2McapWriter:
         defs_dir: Optional[Union[str, "os.PathLike[str]"]] = None,
         overwrite: bool = False,
         fsync: bool = True,
+        flush_on_log_time: bool = True,
     ) -> None:
         comp_key = (compression or "none").lower()
         if comp_key not in _COMPRESSION:
@@ -146,6 +150,9 @@ class Ros2McapWriter:
         self._flush_period_ns = (None if flush_period_s is None
                                  else int(round(flush_period_s * 1e9)))
         self._flush_period_s = flush_period_s
+        # False: flush by wall time only. In simulated time a lockstep run goes ≈ 30x faster than real
+        # time, so a log-time period of 0.1 s would fsync 300 times a second and starve the recorder.
+        self._flush_on_log_time = bool(flush_on_log_time)
 
         if hasattr(path, "write"):
             self._path: Optional[Path] = None
@@ -457,7 +464,7 @@ class Ros2McapWriter:
         log_elapsed = log_time - self._last_flush_log_ns
         wall_elapsed = time.monotonic() - self._last_flush_wall
         # A backward jump of log time (sim restarted) also flushes, and restarts the clock.
-        return (log_elapsed >= self._flush_period_ns or log_elapsed < 0
+        return ((self._flush_on_log_time and (log_elapsed >= self._flush_period_ns or log_elapsed < 0))
                 or wall_elapsed >= self._flush_period_s)
 
     def _flush_locked(self, log_time: Optional[int]) -> bool:

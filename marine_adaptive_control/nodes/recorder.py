@@ -168,7 +168,10 @@ class RecorderNode(Node):
                                            "(stored in the run metadata)"))
         self.use_sim_time = bool(self.get_parameter("use_sim_time").value)
         self.wanted = self._wanted_topics([t for t in topics if t])   # absolute name → type or None
-        self.writer = Ros2McapWriter(check_output(self.output), flush_period_s=self.flush_period_s)
+        # in lockstep the flush period is wall time only: a crash still loses at most flush_period_s of
+        # wall time, and the fast simulated-time loop is not slowed by an fsync every 0.1 s of log time
+        self.writer = Ros2McapWriter(check_output(self.output), flush_period_s=self.flush_period_s,
+                                     flush_on_log_time=not self.lockstep)
         self.received = {}      # topic → messages received
         self._subs = {}         # topic → subscription
         self._header = {}       # topic → its type has a header stamp
