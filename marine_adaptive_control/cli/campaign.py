@@ -23,6 +23,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import socket
 import sys
 import time
@@ -46,6 +47,13 @@ from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
 
 MANIFEST = "manifest.json"
 MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
+#: CPU seconds per run-sample of the batch core on one worker; bench/campaign_throughput.py measured
+#: ≈ 4 µs (rov_speed, 500 runs × 300 s in 6.1 s wall on a loaded machine); 10 µs leaves room for load.
+BATCH_SAMPLE_S = 1e-5
+#: Samples of the single-run sensor path timed to estimate its cost per run-sample.
+SENSOR_CALIBRATION_SAMPLES = 200
+#: Bytes per run of runs.parquet and its batch parts (≈ 40 numeric columns, twice), and the figures.
+ROW_DISK_BYTES, FIGURE_DISK_BYTES = 1024, 10 * 2**20
 CONNECT_TIMEOUT_S = 10.0
 
 
@@ -139,6 +147,9 @@ def build_parser():
     p.add_argument("--batch-size", type=int, default=None,
                    help=f"runs per batch (default: runs / workers, at most {MAX_DEFAULT_BATCH})")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--force", action="store_true",
+                   help="start even when the campaign's estimate (time on the local workers, memory per worker, "
+                        "disk) exceeds the machine or an hour of wall time")
     p.add_argument("--quiet", action="store_true", help="print only the path of campaign.json")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
@@ -167,6 +178,64 @@ def resolve(args, stream="evaluation"):
                                  initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
                                  stream=stream)
     return definition, base, path
+
+
+def estimate(args, definition, base) -> dict:
+    """Wall time [s] on the local workers, memory per worker and disk [bytes] of a campaign, before it starts.
+
+    The batch core costs :data:`BATCH_SAMPLE_S` per run-sample and keeps no per-sample logs; the sensor
+    path (``--sensors typical|harsh``) runs each run alone, so its cost per sample is timed on the real
+    loop (:data:`SENSOR_CALIBRATION_SAMPLES`) and a worker holds one run's log (``reproduce``'s
+    row size and copies, :func:`~.reproduce.estimate_run`). With ``--scheduler`` the cluster's size is not
+    known before connecting: the time is given for one worker and not checked.
+    """
+    from ..assembly import run
+    from ..core.runner import log_shapes
+    from ..vehicles import make_vehicle
+    from .reproduce import BASE_MEMORY_BYTES
+
+    h = 1.0 / base.sample_rate_hz
+    samples = int(round(base.duration_s / h)) + 1
+    runs = definition["runs"]
+    workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
+    memory = BASE_MEMORY_BYTES
+    if definition["sensors"] == "ideal":
+        step_s = BATCH_SAMPLE_S
+    else:
+        veh = make_vehicle(base.vehicle)
+        n = SENSOR_CALIBRATION_SAMPLES
+        t0 = time.process_time()
+        run(base.replace(duration_s=n * h), sensors=definition["sensors"])
+        step_s = (time.process_time() - t0) / n
+        row = 8 * sum(int(np.prod(shape)) for shape in log_shapes(veh.n, veh.p, veh.regressor.q).values())
+        memory += 2 * samples * row
+    return {"runs": runs, "samples_per_run": samples, "workers": workers, "step_s": step_s,
+            "time_s": runs * samples * step_s / workers, "memory_per_worker_bytes": int(memory),
+            "disk_bytes": runs * ROW_DISK_BYTES + FIGURE_DISK_BYTES}
+
+
+def budget_problem(args, est: dict):
+    """Why the estimated campaign does not fit (memory, disk) or is too long for an unattended run, else None."""
+    from .reproduce import MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
+
+    gib = 2**30
+    out = Path(args.out)
+    probe = out if out.exists() else out.parent if str(out.parent) else Path(".")
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    free_disk = shutil.disk_usage(probe).free
+    said = (f"{est['runs']:,} runs x {est['samples_per_run']:,} samples: about {est['time_s'] / 3600:.1f} h on "
+            f"{est['workers']} worker(s) ({est['step_s'] * 1e6:.1f} us CPU per run-sample), "
+            f"{est['memory_per_worker_bytes'] / gib:.2f} GiB per worker, {est['disk_bytes'] / 2**20:.0f} MiB on disk")
+    if not args.scheduler:
+        free_mem = available_memory()
+        if est["memory_per_worker_bytes"] * est["workers"] > MEMORY_SHARE * free_mem:
+            return f"the campaign does not fit in memory: {said}; {free_mem / gib:.1f} GiB available"
+    if est["disk_bytes"] > free_disk:
+        return f"the campaign does not fit on disk: {said}; {free_disk / 2**20:.0f} MiB free under {probe}"
+    if not args.scheduler and est["time_s"] > MAX_UNATTENDED_S:
+        return f"the campaign would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
+    return None
 
 
 def check_args(args):
@@ -366,8 +435,13 @@ def main(argv=None):
         definition, base, _ = resolve(args)
         if Path(args.out, MANIFEST).exists():   # refuse a folder of another campaign before starting a cluster
             open_campaign(Path(args.out), definition, args.batch_size)
+        problem = budget_problem(args, estimate(args, definition, base))
     except (SettingsError, CampaignError, ValueError) as exc:
         parser.error(str(exc))
+    if problem and not args.force:
+        print(f"campaign: error: {problem}. Shorten it (--runs, --duration), or use --force to start anyway",
+              file=sys.stderr)
+        return 2
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     t0 = time.perf_counter()
     try:
