@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .plants import rk4_hold
+
 BRANCH_RULES = ("command", "state")
 #: Standard gravity [m/s²] (kgf → N).
 G0 = 9.80665
@@ -142,13 +144,4 @@ class AsymmetricActuatorPlant:
 
     def propagate(self, x, u_c, h):
         """Integrate over one hold interval h with u_c held (RK4, ``substeps`` steps)."""
-        u_c = np.asarray(u_c, float)
-        dt = h / self.substeps
-        f = self.derivatives
-        for _ in range(self.substeps):
-            k1 = f(x, u_c)
-            k2 = f(x + 0.5 * dt * k1, u_c)
-            k3 = f(x + 0.5 * dt * k2, u_c)
-            k4 = f(x + dt * k3, u_c)
-            x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
+        return rk4_hold(self.derivatives, x, u_c, h, self.substeps)

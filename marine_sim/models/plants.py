@@ -32,6 +32,19 @@ class PlantParameterError(ValueError):
     """A plant parameter is non-finite, of the wrong shape or out of range; the message names it."""
 
 
+def rk4_hold(f, x, u_c, h, substeps):
+    """Integrate ẋ = f(x, u_c) over one hold interval h with u_c held: ``substeps`` classical RK4 steps."""
+    u_c = np.asarray(u_c, float)
+    dt = h / substeps
+    for _ in range(substeps):
+        k1 = f(x, u_c)
+        k2 = f(x + 0.5 * dt * k1, u_c)
+        k3 = f(x + 0.5 * dt * k2, u_c)
+        k4 = f(x + dt * k3, u_c)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
 def _matrix(x, shape, name):
     a = np.array(x, dtype=float)
     if a.shape != tuple(shape):
@@ -159,16 +172,7 @@ class VehiclePlant:
     # -- integration ----------------------------------------------------------------------------
     def propagate(self, x, u_c, h):
         """Integrate over one hold interval of length h with u_c held (RK4, ``substeps`` steps)."""
-        u_c = np.asarray(u_c, float)
-        dt = h / self.substeps
-        f = self.derivatives
-        for _ in range(self.substeps):
-            k1 = f(x, u_c)
-            k2 = f(x + 0.5 * dt * k1, u_c)
-            k3 = f(x + 0.5 * dt * k2, u_c)
-            k4 = f(x + dt * k3, u_c)
-            x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return x
+        return rk4_hold(self.derivatives, x, u_c, h, self.substeps)
 
 
 class ScalarPlant(VehiclePlant):
