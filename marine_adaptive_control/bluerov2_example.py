@@ -48,6 +48,7 @@ from .settings import (
     SettingsError,
     _build,
     _check_fields,
+    read_parameter_file,
 )
 from .vehicle_settings import broadcast
 from .vehicles import bluerov2_heavy as vehicle
@@ -152,19 +153,7 @@ def from_mapping(doc: dict) -> ExampleSettings:
 
 def load(path) -> ExampleSettings:
     """Read ``config/offline/bluerov2_heavy.yaml`` (a ROS 2 parameter file) or a plain mapping."""
-    import yaml
-
-    path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise SettingsError(f"cannot read config {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise SettingsError(f"{path}: not valid YAML: {exc}") from None
-    if isinstance(doc, dict) and len(doc) == 1:
-        (only,) = doc.values()
-        if isinstance(only, dict) and "ros__parameters" in only:
-            doc = only["ros__parameters"]
+    doc = read_parameter_file(path)
     try:
         return from_mapping(doc)
     except SettingsError as exc:

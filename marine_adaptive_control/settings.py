@@ -273,8 +273,10 @@ def config_dir() -> Path:
     return data_dir("config")
 
 
-def load_yaml(path) -> RunSettings:
-    """Read a ROS 2 parameter file (``<node or /**>: ros__parameters: {...}``) or a plain mapping."""
+def read_parameter_file(path):
+    """The mapping of a ROS 2 parameter file (``<node or /**>: ros__parameters: {...}``) or a plain YAML
+    mapping, as loaded; :class:`SettingsError` when it cannot be read or parsed.
+    """
     import yaml
 
     path = Path(path)
@@ -288,6 +290,12 @@ def load_yaml(path) -> RunSettings:
         (only,) = doc.values()
         if isinstance(only, dict) and "ros__parameters" in only:
             doc = only["ros__parameters"]
+    return doc
+
+
+def load_yaml(path) -> RunSettings:
+    """Read a ROS 2 parameter file (``<node or /**>: ros__parameters: {...}``) or a plain mapping."""
+    doc = read_parameter_file(path)
     try:
         return from_mapping(doc)
     except SettingsError as exc:
