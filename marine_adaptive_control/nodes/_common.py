@@ -114,6 +114,12 @@ def run_node(factory, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # A SIGINT that shuts the context down while the executor is taking a message makes rclpy's
+        # take_message raise "Unable to convert call argument" (seen once at the end of a 1 kHz flood):
+        # that is the shutdown the signal asked for. While the context is still up, it is a real error.
+        if rclpy.ok():
+            raise
     except SystemExit as exc:   # a node ending its own run (e.g. the simulator's exit_when_done)
         code = exc.code if isinstance(exc.code, int) else 0
     except SettingsError as exc:
