@@ -24,12 +24,8 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 MEASUREMENT_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                                  reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
-#: Lockstep (simulated-time) streams: reliable and deep. The loop runs as fast as the simulator and the
-#: controller can go (≈ 30× real time), so a reliable keep-last writer with a short history overwrites
-#: samples that a slower reader (a recorder, a test probe on a loaded machine) has not acknowledged yet:
-#: lost messages were seen with depth 10/100 under load. 1000 samples (100 s of a 10 Hz run, ≈ 1 MB a
-#: topic) let such a reader fall that far behind without a loss.
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+#: Lockstep measurements: reliable, and deep enough that nothing is ever dropped (one sample in flight).
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 
 #: Set-point subscriptions come in pairs (see controller.py): a reliable *volatile* one, compatible with

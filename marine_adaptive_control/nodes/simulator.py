@@ -64,7 +64,7 @@ from .. import ros_bridge as bridge
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..vehicles import make_vehicle
-from ._common import LOCKSTEP_QOS, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
+from ._common import STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
 MAX_STEP_S = 0.5
@@ -117,13 +117,12 @@ class SimulatorNode(Node):
         self._last_time = None
         self._frozen = False
 
-        out_qos = LOCKSTEP_QOS if self.lockstep else STREAM_QOS   # deep in simulated time (see _common)
-        self.pub_odom = self.create_publisher(Odometry, "odom", out_qos)
-        self.pub_accel = self.create_publisher(AccelStamped, "accel", out_qos)
-        self.pub_joints = self.create_publisher(JointState, "joint_states", out_qos)
+        self.pub_odom = self.create_publisher(Odometry, "odom", STREAM_QOS)
+        self.pub_accel = self.create_publisher(AccelStamped, "accel", STREAM_QOS)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
         self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
         if self.lockstep:
-            self.pub_clock = self.create_publisher(Clock, "/clock", out_qos)
+            self.pub_clock = self.create_publisher(Clock, "/clock", STREAM_QOS)
             self.h_ns = int(round(1e9 / s.sample_rate_hz))
             self.k = 0
             self.steps = int(round(s.duration_s / s.sample_time))
