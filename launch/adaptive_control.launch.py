@@ -21,8 +21,8 @@ Arguments (``ros2 launch marine_adaptive_control adaptive_control.launch.py --sh
   topics; ``schedule``: it runs the config's set-point schedule itself, on every DOF (the only way to
   give vessel_position its north/east set-points: they have no topic).
 * ``controller_wait_subscribers``: simulated time only; the controller holds its first command until
-  this many subscribers of ``estimates`` are matched (``record_example.launch.py`` sets 1 for its
-  recorder, so the log starts at t = 0); default 0.
+  this many observers are matched on each of ``estimates``, ``controller_state`` and ``u_c``
+  (``record_example.launch.py`` sets 1 for its recorder, so the log starts at t = 0); default 0.
 
 A thin wrapper over the ``simulator``, ``controller`` and ``reference_publisher`` executables: ``ros2 run``
 with ``--params-file`` and ``-r __ns:=`` starts the same processes. Written for the Jazzy releases of
@@ -96,7 +96,8 @@ def generate_launch_description():
                                           "controller runs the config's schedule itself (all DOFs)"),
         DeclareLaunchArgument("controller_wait_subscribers", default_value="0",
                               description="simulated time: the controller holds its first command until this "
-                                          "many subscribers of estimates are matched"),
+                                          "many observers are matched on each output "
+                                          "(estimates, controller_state, u_c)"),
         OpaqueFunction(function=check_params_file),
         simulator,
         Node(package=PACKAGE, executable="controller", namespace=namespace, output="screen",

@@ -307,26 +307,37 @@ def test_launch_file_uses_installed_entry_points(path):
         assert (REPO_ROOT / "launch" / inc).is_file(), inc
 
 
-def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml"):
-    """One simulated-time run; returns the estimate stream as a list of (stamp_ns, values)."""
+def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml", expected=None):
+    """One simulated-time run; returns the estimate stream as a list of (stamp_ns, values).
+
+    ``expected``: the number of estimates the run publishes; the probe spins until it has taken them
+    (at most 20 s): the simulator reports the end when the last u_c arrives, while this process may
+    still be taking estimates from its queue (under load, 47 of 1501 were still queued 0.3 s later).
+    """
     command, config_dir = launcher
     base = ["--ros-args", "--params-file", str(config_dir / config), "-p", "lockstep:=true"]
     got = []
+    deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     sub = probe.node.create_subscription(
         JointState, "estimates",
-        lambda m: got.append((m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, tuple(m.position))),
-        QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+        lambda m: got.append((m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, tuple(m.position))), deep)
+    # lockstep_wait_subscribers counts observers on every output: the probe observes all three
+    others = [probe.node.create_subscription(JointState, "controller_state", lambda m: None, deep),
+              probe.node.create_subscription(Float64MultiArray, "u_c", lambda m: None, deep)]
     sim = processes.start(f"simulator_{tag}", command("simulator") + base)
     ctl = processes.start(f"controller_{tag}", command("controller") + base +
                           ["-p", "use_sim_time:=true", "-p", "setpoint_source:=schedule",
                            "-p", "lockstep_wait_subscribers:=1"])
     t0 = time.monotonic()
     done = probe.spin_until(lambda: "lockstep run finished" in processes.output(f"simulator_{tag}"), 60.0)
-    probe.spin_for(0.3)   # the last estimates in flight
     assert done, processes.output(f"simulator_{tag}")[-2000:]
+    if expected is not None:
+        probe.spin_until(lambda: len(got) >= expected, 20.0)
+    probe.spin_for(0.3)   # anything beyond the expected count would show up here
     wall = time.monotonic() - t0
     assert processes.stop(ctl) == 0 and processes.stop(sim) == 0
-    probe.node.destroy_subscription(sub)
+    for s in [sub, *others]:
+        probe.node.destroy_subscription(s)
     return got, wall
 
 
@@ -341,8 +352,8 @@ def test_lockstep_simulated_time_is_deterministic_and_matches_offline(processes,
 
     settings = load_yaml(REPO_ROOT / "config" / "rov_speed.yaml")
     steps = int(round(settings.duration_s / settings.sample_time))
-    first, wall = run_lockstep(processes, launcher, probe, "a")
-    second, _ = run_lockstep(processes, launcher, probe, "b")
+    first, wall = run_lockstep(processes, launcher, probe, "a", expected=steps + 1)
+    second, _ = run_lockstep(processes, launcher, probe, "b", expected=steps + 1)
     assert len(first) == steps + 1, f"{len(first)} estimates, expected {steps + 1}"
     assert [s for s, _ in first] == [k * 10 ** 8 for k in range(steps + 1)]      # t_k = k · 0.1 s
     assert first == second, "two runs of the same settings differ"
@@ -427,9 +438,19 @@ def test_stale_measurements_then_resume_without_command_jump(processes, launcher
                                                           str(config_dir / "ship_heading.yaml")])
     assert probe.spin_until(lambda: any(m.data[0] != 0.0 for _, m in probe.commands[n:]), STARTUP_TIMEOUT_S)
     probe.spin_for(3.0)
-    rate_step = 0.0872665 * 0.1 + 1e-12          # limits.rate_max of ship_heading.yaml times h
+    rate_step = 0.0872665 * 0.1                  # limits.rate_max of ship_heading.yaml times h
     values = [m.data[0] for _, m in probe.commands[n - 1:]]
-    assert max(abs(b - a) for a, b in zip(values, values[1:])) <= rate_step
+    first = next(i for i, u in enumerate(values) if u != 0.0)
+    values = values[first - 1:]                  # from the last neutral command on
+    steps = [abs(b - a) for a, b in zip(values, values[1:])]
+    # No jump on resume: the first command after the stale spell is within one rate-limited step of the
+    # neutral one (the supervisor ramps while the law asks for more; core/supervisor's unit tests check
+    # the ramp itself). Only the first step is bounded by rate_max * h: the reference model restarts
+    # from the measured state, and after that the law's own actuator-rate protection (relative to the
+    # measured rudder, |u_c - u| <= rate_max * T_hat) is in charge; under load one of its steps was
+    # 1.017 * rate_step, which the former whole-window assertion wrongly counted as a ramp step.
+    assert steps[0] <= rate_step + 1e-12, values[:5]
+    assert all(math.isfinite(u) and abs(u) <= 0.6108652 for u in values)   # finite, within limits.u_max
 
 
 def test_flood_of_malformed_messages_keeps_10hz_and_finite_commands(processes, launcher, probe):

@@ -178,6 +178,9 @@ def recorded_run(tmp_path_factory):
         done = probe.spin_until(lambda: "lockstep run finished" in procs.output("simulator"), 120)
         assert done, procs.output("simulator")[-3000:] + procs.output("controller")[-3000:]
         run_wall = time.monotonic() - t0
+        # This process may still be taking the last messages from its queues: wait for the full count.
+        steps = int(round(LOCKSTEP_DURATION_S * 10)) + 1
+        probe.spin_until(lambda: all(len(probe.got[t]) >= steps for t in ("/estimates", "/u_c")), 20.0)
         probe.spin_for(1.0)   # the last messages in flight
         assert procs.stop(ctl) == 0 and procs.stop(sim) == 0
         probe.spin_for(0.3)
@@ -258,7 +261,8 @@ def test_replay_reproduces_count_order_and_content(recorded_run, tmp_path):
         print(f"replay at 10x: {time.monotonic() - t0:.1f} s wall")
         for topic in ALL_TOPICS:
             got = probe.bytes_of(topic)
-            assert len(got) == len(data[topic]), (topic, len(got), len(data[topic]))
+            missing = [i for i, b in enumerate(data[topic]) if b not in set(got)][:10]
+            assert len(got) == len(data[topic]), (topic, len(got), len(data[topic]), "first missing", missing)
             assert got == data[topic], f"{topic}: order or content differs"
         assert "transient_local" in procs.output("replay")   # the latched topic stays latched
     finally:
@@ -501,3 +505,25 @@ def test_recorder_helpers():
     assert (q.reliability, q.durability) == (R, V)
     q = subscription_qos([Endpoint(B, V), Endpoint(R, V)], 50)
     assert (q.reliability, q.durability) == (B, V)
+
+
+def test_replay_qos_keeps_matching_policies_and_a_deep_repair_window():
+    """Replay keeps the recorded reliability and durability (what matching depends on); volatile topics get
+    at least REPLAY_MIN_DEPTH of history so a lagging reliable reader can be repaired at --rate 10, while a
+    latched topic keeps its recorded depth (a late joiner gets the whole history).
+    """
+    from rclpy.qos import HistoryPolicy
+
+    from marine_adaptive_control.nodes.replay import REPLAY_MIN_DEPTH, qos_from_profiles
+
+    assert REPLAY_MIN_DEPTH >= 1000
+    q = qos_from_profiles([{"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 10}])
+    assert (q.reliability, q.durability, q.history, q.depth) == (
+        ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, HistoryPolicy.KEEP_LAST, REPLAY_MIN_DEPTH)
+    q = qos_from_profiles([{"reliability": "best_effort", "durability": "volatile", "depth": 5000}])
+    assert (q.reliability, q.depth) == (ReliabilityPolicy.BEST_EFFORT, 5000)
+    q = qos_from_profiles([{"reliability": "reliable", "durability": "transient_local", "depth": 1}])
+    assert (q.durability, q.depth) == (DurabilityPolicy.TRANSIENT_LOCAL, 1)
+    q = qos_from_profiles([])
+    assert (q.reliability, q.durability, q.depth) == (
+        ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, REPLAY_MIN_DEPTH)

@@ -28,6 +28,11 @@ MEASUREMENT_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 
+#: Lockstep: wall time to wait, once a node's side of the discovery is complete, before the first
+#: lockstep message [s]: the other side (the remote reader learning of this node's writers) is a
+#: separate announcement, and a volatile reader misses what is published before it has matched.
+LOCKSTEP_SETTLE_S = 0.5
+
 #: Set-point subscriptions come in pairs (see controller.py): a reliable *volatile* one, compatible with
 #: every reliable publisher (volatile, like ``ros2 topic pub``'s default, or transient-local), and a
 #: reliable *transient-local* one, which alone receives the latched sample of a transient-local

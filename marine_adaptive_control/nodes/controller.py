@@ -88,10 +88,15 @@ Simulated-time lockstep (``lockstep: true``, with the simulator's ``lockstep: tr
 controller steps once for each new stamp on which odom, accel and joint_states agree (the simulator
 publishes them together at t_k) and answers with exactly one u_c; a repeated stamp gets no second
 answer. Measurements are then subscribed reliably, and u_c and the estimates published with a deep
-queue. ``lockstep_wait_subscribers: N`` holds the first answer until N subscribers (a recorder, a test
-probe) are matched on ``estimates``, so they see the run from t = 0 (the simulator re-sends the first
-state until answered). With ``setpoint_source: schedule`` this is the
-offline closed loop of ``reproduce``, over DDS and deterministic.
+queue. ``lockstep_wait_subscribers: N`` holds the first answer until N observers (a recorder, a test
+probe) are matched on each output, ``estimates``, ``controller_state`` and ``u_c`` (there N plus the
+simulator), so they see the run from t = 0 (the simulator re-sends the first state until answered).
+Every output, not only ``estimates``: a recorder subscribes to each topic when its graph poll
+(every 0.2 s) first sees the topic's publisher, so one poll may find ``estimates`` but not yet
+``u_c``; gated on ``estimates`` alone, the lockstep loop (several hundred steps per second) then ran
+ahead, and the first 60-250 commands never reached the log (seen as 170 of 401 recorded). Once
+matched, it waits ``LOCKSTEP_SETTLE_S`` more, as the simulator does. With ``setpoint_source: schedule``
+this is the offline closed loop of ``reproduce``, over DDS and deterministic.
 
 Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measurement_hold_s``,
 ``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
@@ -131,6 +136,7 @@ from ..ros_params import SettingsParameters, declare_extra
 from ..settings import SettingsError
 from ._common import (
     LOCKSTEP_QOS,
+    LOCKSTEP_SETTLE_S,
     MEASUREMENT_SUB_QOS,
     QUATERNION_NORM_TOL,
     REFERENCE_SUB_QOS_LATCHED,
@@ -184,8 +190,8 @@ class ControllerNode(Node):
             self, "measurement_limit", 1e4, "largest plausible magnitude of any measured position, velocity, "
             "acceleration or actuator value; larger ones are rejected as out of range", "", 1e-6, 1e12))
         self.lockstep_wait_subscribers = int(declare_extra(
-            self, "lockstep_wait_subscribers", 0, "lockstep: number of subscribers of estimates to wait "
-            "for before the first step", "", 0, 1000))
+            self, "lockstep_wait_subscribers", 0, "lockstep: number of observers (recorder, "
+            "probe) to wait for on each of estimates, controller_state and u_c before the first step", "", 0, 1000))
         self.odom_frame_id = declare_extra(
             self, "odom_frame_id", "odom", "header.frame_id an odom message of the configured source carries "
             "(ENU world frame); others are rejected")
@@ -258,6 +264,8 @@ class ControllerNode(Node):
         self.pub_state = self.create_publisher(JointState, "controller_state", out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._gate_open = self.lockstep_wait_subscribers == 0
+        self._gate_since = None     # wall time at which every output first had its observers
+        self._gate_timer = None
         self.timer = None if self.lockstep else self.create_timer(s.sample_time, self._tick)
         self.diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S, self._check_sources,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -451,13 +459,38 @@ class ControllerNode(Node):
         if stamp != self._accel[2] or stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
             return
         if not self._gate_open:
-            if self.pub_est.get_subscription_count() < self.lockstep_wait_subscribers:
-                self.get_logger().info(f"lockstep: waiting for {self.lockstep_wait_subscribers} subscriber(s) "
-                                       "of estimates", throttle_duration_sec=5.0)
+            short = self._outputs_short_of_observers()
+            if short:
+                self._gate_since = None
+                self.get_logger().info(f"lockstep: waiting for {self.lockstep_wait_subscribers} observer(s) "
+                                       f"on {', '.join(short)}", throttle_duration_sec=5.0)
                 return   # unanswered: the simulator publishes this state again
+            # The counts are the writers' side of discovery; an observer that subscribed before this node
+            # existed learns of these writers by a separate announcement, and a volatile reader misses
+            # what was published before it matched. Settle as the simulator does, then answer.
+            now = time.monotonic()
+            if self._gate_since is None:
+                self._gate_since = now
+                self._gate_timer = self.create_timer(LOCKSTEP_SETTLE_S, self._gate_settled,
+                                                     clock=Clock(clock_type=ClockType.STEADY_TIME))
+            if now - self._gate_since < LOCKSTEP_SETTLE_S:
+                return
             self._gate_open = True
         self._last_lockstep_stamp = stamp
         self._control(Time(nanoseconds=stamp).to_msg())
+
+    def _gate_settled(self):
+        """One-shot: the settle time after the observers matched is over; answer the waiting state."""
+        if self._gate_timer is not None:
+            self.destroy_timer(self._gate_timer)
+            self._gate_timer = None
+        self._lockstep_try()
+
+    def _outputs_short_of_observers(self):
+        """Output topics with fewer than ``lockstep_wait_subscribers`` observers matched (u_c: plus the simulator)."""
+        need = self.lockstep_wait_subscribers
+        wanted = ((self.pub_est, need), (self.pub_state, need), (self.pub_cmd, need + 1))
+        return [pub.topic_name for pub, n in wanted if pub.get_subscription_count() < n]
 
     def _control(self, stamp):
         """One control step on the newest measurements; publishes u_c and the estimates used."""

@@ -9,8 +9,14 @@ divided by ``--rate``, from ``--start`` seconds after the log's first message (o
 ``--topics`` selects), on the recorded (absolute)
 topic names. Each topic's publisher takes the QoS recorded in its channel's ``offered_qos_profiles``:
 reliable if any recorded publisher was reliable, transient-local if any was (so a latched set-point
-stays latched for late subscribers), keep-last with the largest recorded depth; a channel without QoS
-metadata gets reliable/volatile/10, as ``ros2 bag play`` does. ``--clock [HZ]`` publishes
+stays latched for late subscribers), keep-last with the largest recorded depth but at least
+:data:`REPLAY_MIN_DEPTH` on volatile topics; a channel without QoS metadata gets reliable/volatile.
+Why the floor: the depth is not part of QoS matching (it changes no compatibility), but it is the
+writer's repair window. Played at ``--rate 10``, a 100 Hz stream is 1000 messages/s; a subscriber
+process that is descheduled for a moment drops samples in the transport, and a reliable writer can
+resend only what its history still holds — with the recorded depth of 10 that is 10 ms, and a run
+lost one message of 401 that way under load. Latched (transient-local) topics keep their recorded
+depth, because a late subscriber receives the whole history. ``--clock [HZ]`` publishes
 ``/clock`` from the log time (default 40 Hz) for ``use_sim_time`` nodes; a recorded ``/clock``
 channel is then not republished. ``--wait-for-subscribers N`` holds the start until every publisher
 has N subscribers (at most ``--wait-timeout`` s); at the end the publishers wait for reliable
@@ -80,19 +86,24 @@ def describe_losses(report: ReadReport) -> str:
     return "the log is damaged or incomplete; replaying what is intact:\n" + report.describe()
 
 
+#: Smallest keep-last depth of a republished volatile topic (see the module docstring).
+REPLAY_MIN_DEPTH = 1000
+
+
 def qos_from_profiles(profiles):
     """An rclpy QoSProfile for republishing a topic with the recorded offered profiles (list of dicts)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     if not profiles:
-        return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+        return QoSProfile(depth=REPLAY_MIN_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
     reliable = any(str(p.get("reliability")) == "reliable" for p in profiles)
     latched = any(str(p.get("durability")) == "transient_local" for p in profiles)
     depths = [int(p.get("depth", 10) or 10) for p in profiles if isinstance(p.get("depth", 10), int)]
     keep_all = any(str(p.get("history")) == "keep_all" for p in profiles)
     return QoSProfile(
         history=HistoryPolicy.KEEP_ALL if keep_all else HistoryPolicy.KEEP_LAST,
-        depth=max(depths or [10]),
+        depth=max(depths or [10]) if latched else max(depths + [REPLAY_MIN_DEPTH]),
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
@@ -151,7 +162,7 @@ def play(args) -> int:
             try:
                 profiles = ch.qos_profiles() if ch is not None else []
             except Exception as exc:  # noqa: BLE001 - damaged QoS text: default QoS, say so
-                _say(f"{topic}: unreadable offered_qos_profiles ({exc}); using reliable/volatile/10")
+                _say(f"{topic}: unreadable offered_qos_profiles ({exc}); using reliable/volatile/{REPLAY_MIN_DEPTH}")
                 profiles = []
             try:
                 qos = qos_from_profiles(profiles if isinstance(profiles, list) else [])
