@@ -13,10 +13,11 @@ import dataclasses
 
 import numpy as np
 
+from marine_sim.batch_sensors import BatchSensorSuite
 from marine_sim.models.batch_plants import BatchScalarPlant
 
 from .analysis import TOLERANCES
-from .assembly import initial_estimates, make_controller, make_plant, make_schedule, true_values
+from .assembly import initial_estimates, make_controller, make_plant, make_schedule, make_sensors, run, true_values
 from .core.batch import BATCH_VEHICLES, BatchController, simulate_batch
 from .core.errors import GainError
 from .settings import SettingsError
@@ -59,8 +60,36 @@ def _key(settings, skip):
     return tuple(getattr(settings, f.name) for f in dataclasses.fields(settings) if f.name not in skip)
 
 
-def build_batch(settings_list, law_name=None):
-    """(batch plant, batch controller, schedule, truth (N, 3)) for N runs of one scalar vehicle.
+class _Configured(Exception):
+    """Raised by the controller hook of :func:`sensor_controller` once it has the configured controller."""
+
+
+def sensor_controller(settings, profile, law_name=None):
+    """(controller, sensor suite) of one run under a sensor profile, exactly as :func:`.assembly.run` sets them up.
+
+    ``assembly.run`` switches on, for a non-ideal profile, the desired-regressor adaptation, the product
+    filter, the observers and the reader's averaging window; the controller is taken from its
+    ``controller_hook`` just before the loop would start (the loop does not run), so the batch copies
+    whatever ``assembly.run`` configures rather than repeating it.
+    """
+    suite = make_sensors(settings, profile)
+    got = []
+
+    def hook(ctrl):
+        got.append(ctrl)
+        raise _Configured
+
+    try:
+        run(settings, law_name, sensors=suite, controller_hook=hook)
+    except _Configured:
+        pass
+    return got[0], suite
+
+
+def build_batch(settings_list, law_name=None, sensors=None):
+    """(batch plant, batch controller, schedule, truth (N, 3), batch sensor suite or None) for N runs of one
+    scalar vehicle, under the sensor profile ``sensors`` (None or ``"ideal"``: the paper's exact measurements
+    and the ``noise.*`` settings).
 
     Runs that differ only in true values, initial estimates and seed (a campaign) share one single-run
     controller and plant built by :func:`.examples.make_controller` / :func:`.examples.make_plant` (so
@@ -82,14 +111,18 @@ def build_batch(settings_list, law_name=None):
             if _key(s, _MAY_DIFFER) != shared:
                 raise SettingsError("every run of a batch needs the same vehicle, mode, law, rate, duration, "
                                     "reference, schedule and noise")
-            templates[key] = (make_controller(s, law_name), make_plant(s))
+            if sensors in (None, "ideal"):
+                ctrl, suite = make_controller(s, law_name), None
+            else:
+                ctrl, suite = sensor_controller(s, sensors, law_name)
+            templates[key] = (ctrl, make_plant(s), suite)
     veh = make_vehicle(s0.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
     q = veh.regressor.q
     truths = [true_values(s) for s in settings_list]
     ctrls, plants, theta0, T0 = [], [], [], []
     for s, truth, key in zip(settings_list, truths, keys):
-        ctrl, plant = templates[key]
+        ctrl, plant, suite = templates[key]
         start = truth if law_name == "known" else initial_estimates(s)
         th, T = np.array([start[k] for k in names[:q]]), np.array([start[k] for k in names[q:]])
         if not ctrl.bounds.contains(th, T):
@@ -108,11 +141,20 @@ def build_batch(settings_list, law_name=None):
                              u_min=lim("lower", -np.inf), u_max=lim("upper", np.inf), rate_max=lim("rate", np.inf))
     controller = BatchController.from_controllers(ctrls, theta0=np.array(theta0), T0=np.array(T0))
     truth = np.array([[t[k] for k in names] for t in truths])
-    return plant, controller, make_schedule(s0), truth
+    suites = None
+    if sensors not in (None, "ideal"):         # one template suite (same profile); each run its own seed
+        suites = BatchSensorSuite(suite, [s.seed for s in settings_list])
+    return plant, controller, make_schedule(s0), truth, suites
 
 
-def run_batch(settings_list, law_name=None) -> dict:
-    """Run the batch; returns :func:`~.core.batch.simulate_batch`'s per-run arrays (tolerances 5/2/1/10 %)."""
-    plant, controller, schedule, truth = build_batch(settings_list, law_name)
+def run_batch(settings_list, law_name=None, sensors=None) -> dict:
+    """Run the batch; returns :func:`~.core.batch.simulate_batch`'s per-run arrays (tolerances 5/2/1/10 %).
+
+    ``sensors``: a sensor profile name (``typical``, ``harsh``; None or ``ideal``: the exact measurements
+    and the ``noise.*`` white noise). Run i then equals ``assembly.run(settings[i], sensors=profile)``
+    (:func:`.sensor_runs.run_one`; ``test/test_batch_sensors.py``).
+    """
+    plant, controller, schedule, truth, suites = build_batch(settings_list, law_name, sensors)
     return simulate_batch(plant, controller, schedule, settings_list[0].duration_s, truth,
-                          tolerances=tuple(tol for _, tol in BATCH_TOLERANCES), noise=noise_draws(settings_list))
+                          tolerances=tuple(tol for _, tol in BATCH_TOLERANCES),
+                          noise=noise_draws(settings_list) if suites is None else None, sensors=suites)

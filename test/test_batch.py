@@ -148,7 +148,7 @@ def test_saturating_runs_freeze_adaptation_as_alone():
                                   adaptation=type(a)(**{**a.__dict__, "T_min": (0.9 * T0,), "T_max": (1.1 * T0,)})))
     res = run_batch(settings)
     assert_equal_runs(settings, res)
-    plant, ctrl, schedule, truth = build_batch(settings)
+    plant, ctrl, schedule, truth, _ = build_batch(settings)
     res0 = simulate_batch(plant, ctrl, schedule, 40.0, truth, bound_after_s=0.0)
     for i, s in enumerate(settings):
         log = run(s)

@@ -22,8 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .controller import RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
+from . import batch_estimation as best
+from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
+from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter
 from .kinematics import wrap_angle
+from .runner import _read_horizon
 from .laws import held_command
 from .protection import ActuatorLimits, projected_step
 from .reference import ReferenceModel
@@ -55,6 +58,22 @@ def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
     return Phi, Phi_dot
 
 
+def _estimation_key(c):
+    """(adaptation regressor, filter β, freeze T̂ on saturation, actuator / position observer gain or None)
+    of a single-run controller: what a sensor profile sets (``assembly.run``). Refuses what the batch does
+    not mirror.
+    """
+    for obj, cls in ((c.adaptation_filter, ProductFilter), (c.acceleration, ModelAcceleration),
+                     (c.actuator_observer, ActuatorObserver), (c.position_observer, PositionObserver)):
+        if obj is not None and type(obj) is not cls:
+            raise ValueError(f"the batch core mirrors {cls.__name__}, not {type(obj).__name__}")
+    if c.adaptation_filter.state:
+        raise ValueError("the controller's adaptation filter has already run")
+    return (c.adaptation_regressor, c.adaptation_filter.beta, bool(c.freeze_T_on_saturation),
+            None if c.actuator_observer is None else c.actuator_observer.gain,
+            None if c.position_observer is None else c.position_observer.gain)
+
+
 class BatchController:
     """N sampled adaptive controllers of one scalar vehicle kind (see the module docstring).
 
@@ -69,7 +88,9 @@ class BatchController:
 
     def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
-                 freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed"):
+                 freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed",
+                 adaptation_regressor="measured", filter_beta=1.0, freeze_T_on_saturation=True,
+                 actuator_observer_gain=None, position_observer_gain=None):
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
         if mode not in ("velocity", "position"):
@@ -98,11 +119,23 @@ class BatchController:
         self._ref_bounds = reference.bounds()
         self._zeros = np.zeros(N)
         self._zeros2 = np.zeros((N, 2))
+        self._zeros_bool = np.zeros(N, bool)
         self._started = False
         self._u_d_dot_prev = None
         self.failed = np.zeros(N, bool)
         self.saturated = np.zeros(N, bool)
         self.last_reference = None
+        # what a non-ideal sensor profile switches on (assembly.run; single-run forms in .estimation)
+        if adaptation_regressor not in ADAPTATION_REGRESSORS:
+            raise ValueError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, "
+                             f"got {adaptation_regressor!r}")
+        self.adaptation_regressor = adaptation_regressor
+        self.adaptation_filter = best.ProductFilter(filter_beta)
+        self.freeze_T = bool(freeze_T_on_saturation)
+        self.actuator_observer = None if actuator_observer_gain is None else best.ActuatorObserver(
+            actuator_observer_gain)
+        self.position_observer = None if position_observer_gain is None else best.PositionObserver(
+            position_observer_gain, self.angular)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -130,6 +163,8 @@ class BatchController:
                 raise ValueError("every run of a batch needs the same vehicle, mode, law variant and sample time")
             if np.count_nonzero(c.law.gains.Gamma - np.diag(np.diag(c.law.gains.Gamma))):
                 raise ValueError("the batch core takes a diagonal Γ")
+            if _estimation_key(c) != _estimation_key(c0):
+                raise ValueError("every run of a batch needs the same observers, filter and adaptation regressor")
 
         def col(f):
             return np.array([f(c) for c in ctrls], float)
@@ -152,12 +187,14 @@ class BatchController:
                    T_bounds=(col(lambda c: c.bounds.T_lower[0]), col(lambda c: c.bounds.T_upper[0])),
                    freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
-                   angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation)
+                   angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation,
+                   **dict(zip(("adaptation_regressor", "filter_beta", "freeze_T_on_saturation",
+                               "actuator_observer_gain", "position_observer_gain"), _estimation_key(c0))))
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
-    def _law(self, eta, v, v_dot, u, ref):
-        """(u_c, drive w, error, η̃, θ̂̇ (N, 2), T̂̇) of Theorem 1/2 (or Remark 2/3) for every run."""
-        th, T_hat = self.theta_hat, self.T_hat
+    def _tau(self, eta, v, v_dot, ref):
+        """(Φ, τ, τ̇, coupling, error, η̃, θ̂̇ (N, 2)) of (19)/(21) or (33)/(35) for every run."""
+        th = self.theta_hat
         if self.mode == "velocity":
             v_d, v_d_dot, v_d_ddot = ref[0], ref[1], ref[2]
             v_t = v - v_d                                            # ṽ = v − v_d
@@ -166,30 +203,34 @@ class BatchController:
             theta_dot = self.neg_gamma * (Phi * v_t[:, None]) if self.adaptive else self._zeros2   # (21)
             tau = np.vecdot(Phi, th) - self.k * v_t                  # Φθ̂ − K_v ṽ  (19)
             tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * v_t_dot
-            coupling, error, eta_t = v_t, v_t, self._zeros           # Bᵀṽ with B = 1  (20)
-        else:
-            eta_d, eta_d_dot, eta_d_ddot, eta_d_dddot = ref[0], ref[1], ref[2], ref[3]
-            eta_dot, eta_ddot = v, v_dot                             # (2) with J = I, J̇ = 0
-            e = eta - eta_d                                          # η̃ = η − η_d
-            if self.angular:
-                e = wrap_angle(e)
-            e_dot = eta_dot - eta_d_dot
-            e_ddot = eta_ddot - eta_d_ddot
-            eta_r_dot = eta_d_dot - self.lam * e                     # η̇_r = η̇_d − λη̃  (29)
-            eta_r_ddot = eta_d_ddot - self.lam * e_dot
-            eta_r_dddot = eta_d_dddot - self.lam * e_ddot
-            s = eta_dot - eta_r_dot                                  # s = η̇ − η̇_r  (28)–(29)
-            s_dot = eta_ddot - eta_r_ddot
-            # v_r = J⁻¹η̇_r (31), v̇_r (32) and v̈_r with J = I
-            Phi, Phi_dot = _regressor(self.kind, eta_r_ddot, eta_r_dot, v, eta_r_dddot, eta_r_ddot, v_dot)  # (30)
-            theta_dot = self.neg_gamma * (Phi * s[:, None]) if self.adaptive else self._zeros2   # (35)
-            tau = np.vecdot(Phi, th) - self.k * s                    # Φθ̂ − Jᵀ K_η s  (33)
-            tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * s_dot
-            coupling, error, eta_t = s, s, e                         # Bᵀ J⁻¹ s  (34)
+            return Phi, tau, tau_dot, v_t, v_t, self._zeros, theta_dot   # Bᵀṽ with B = 1  (20)
+        eta_d, eta_d_dot, eta_d_ddot, eta_d_dddot = ref[0], ref[1], ref[2], ref[3]
+        eta_dot, eta_ddot = v, v_dot                                 # (2) with J = I, J̇ = 0
+        e = eta - eta_d                                              # η̃ = η − η_d
+        if self.angular:
+            e = wrap_angle(e)
+        e_dot = eta_dot - eta_d_dot
+        e_ddot = eta_ddot - eta_d_ddot
+        eta_r_dot = eta_d_dot - self.lam * e                         # η̇_r = η̇_d − λη̃  (29)
+        eta_r_ddot = eta_d_ddot - self.lam * e_dot
+        eta_r_dddot = eta_d_dddot - self.lam * e_ddot
+        s = eta_dot - eta_r_dot                                      # s = η̇ − η̇_r  (28)–(29)
+        s_dot = eta_ddot - eta_r_ddot
+        # v_r = J⁻¹η̇_r (31), v̇_r (32) and v̈_r with J = I
+        Phi, Phi_dot = _regressor(self.kind, eta_r_ddot, eta_r_dot, v, eta_r_dddot, eta_r_ddot, v_dot)  # (30)
+        theta_dot = self.neg_gamma * (Phi * s[:, None]) if self.adaptive else self._zeros2   # (35)
+        tau = np.vecdot(Phi, th) - self.k * s                        # Φθ̂ − Jᵀ K_η s  (33)
+        tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * s_dot
+        return Phi, tau, tau_dot, s, s, e, theta_dot                 # Bᵀ J⁻¹ s  (34)
+
+    def _law(self, eta, v, v_dot, u, ref):
+        """(u_c, u̇_d, ũ, error, η̃, θ̂̇ (N, 2), T̂̇) of Theorem 1/2 (or Remark 2/3) for every run."""
+        T_hat = self.T_hat
+        _, tau, tau_dot, coupling, error, eta_t, theta_dot = self._tau(eta, v, v_dot, ref)
         u_d, u_d_dot = tau, tau_dot                                  # B⁺ = 1: (19) / (33)
         u_tilde = u - u_d                                            # ũ = u − u_d
         if not self.actuator_model:
-            return u_d, u_d_dot, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
+            return u_d, u_d_dot, u_tilde, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
         T_dot = -self.alpha * u_tilde * u_d_dot if self.adaptive else self._zeros   # (22) / (36)
         w = T_hat * u_d_dot - coupling - self.k_u * u_tilde          # drive of (20) / (34)
         if self.hold_time is None:
@@ -197,22 +238,56 @@ class BatchController:
         else:
             u_c = batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.hold_time, self.k_u,
                                      self._u_d_dot_prev)                # zero-order hold, exact target
-        return u_c, u_d_dot, error, eta_t, theta_dot, T_dot
+        return u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot
+
+    def _desired_rates(self, eta, u, ref, error, u_tilde, theta_dot, T_dot):
+        """θ̂̇, T̂̇ on regressors of the desired trajectory: :func:`.estimation.desired_compensation_rates`."""
+        if not self.adaptive:
+            return theta_dot, T_dot
+        if self.mode == "velocity":                                  # estimation.desired_state
+            eta_d, v_d, v_d_dot = self._zeros, ref[0], ref[1]
+        else:                                                        # J = I, J̇ = 0
+            eta_d, v_d, v_d_dot = ref[0], ref[1], ref[2]
+        phi_d = best.regressor(self.kind, v_d_dot, v_d, v_d)        # Φ_d = Φ(v̇_d, v_d, v_d, η_d)
+        f = self.adaptation_filter
+        theta_dot = self.neg_gamma * (f("phi", phi_d) * f("e", error)[:, None])   # −Γ Φ_dᵀ e  (21)/(35)
+        if not self.actuator_model:
+            return theta_dot, T_dot
+        u_d_dot_ff = self._tau(eta_d, v_d, v_d_dot, ref)[2]          # u̇_d at the desired state (B⁺ = 1)
+        T_dot = -self.alpha * f("u_tilde", u_tilde) * f("u_d_dot", u_d_dot_ff)   # (22)/(36), u̇_d → u̇_d,ff
+        return theta_dot, T_dot
+
+    def model_acceleration(self, eta, v, u):
+        """v̇̂ (N,) from the current θ̂ when there is no acceleration sensor (:func:`.batch_estimation.model_acceleration`)."""
+        return best.model_acceleration(self.kind, self.theta_hat, v, u)
 
     # -- one sample (controller.SampledController.step) -----------------------------------------
     def step(self, eta, v, v_dot, u, setpoint):
-        """One sample for every run; returns (u_c, error, η̃), each (N,). u_c is held until the next call."""
+        """One sample for every run; returns (u_c, error, η̃), each (N,). u_c is held until the next call.
+
+        ``v_dot`` None (no acceleration sensor): the controller's model-based estimate from θ̂ (as
+        :class:`~.controller.SampledController`).
+        """
         with np.errstate(all="ignore"):
             return self._step(eta, v, v_dot, u, setpoint)
 
     def _step(self, eta, v, v_dot, u, setpoint):
+        if self.actuator_observer is not None:       # model-predicted actuator state, corrected (.estimation)
+            u = self.actuator_observer.correct(u)
+        if self.position_observer is not None:       # position fix blended with the integrated velocity
+            eta = self.position_observer.update(eta, v, self.h)
+        if v_dot is None:                            # no acceleration sensor: the model-based estimate
+            v_dot = self.model_acceleration(eta, v, u)
+        accel_ok = np.isfinite(v_dot)                # the single run raises NonFiniteError otherwise
         if not self._started:
             self.reference.reset(v if self.mode == "velocity" else eta)
             self._started = True
             self._u_d_dot_prev = None
         ref = self.reference.outputs()
         self.last_reference = ref
-        u_c, u_d_dot, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        if self.adaptation_regressor == "desired":  # decorrelated from measurement noise
+            theta_dot, T_dot = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot)
         self._u_d_dot_prev = u_d_dot
         u_c_raw = u_c
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
@@ -221,15 +296,19 @@ class BatchController:
             saturated = (u_c_raw != u_c) | (moved >= RATE_SATURATION_FRACTION * self.limits.rate * self.h)
         self._u_prev = u
         self.saturated = saturated
-        stop = self.freeze & saturated                               # anti-windup
+        frozen = self.freeze & saturated                             # anti-windup
+        gate = self._zeros_bool
         thr = self.excitation_threshold
         if np.any(thr > 0.0):                                        # adapt only on an exciting reference
             rate_b, acc_b = self._ref_bounds
             level = np.maximum(np.abs(ref[1]) / rate_b, np.abs(ref[2]) / acc_b)
-            stop |= (thr > 0.0) & ~(level > thr)
+            gate = (thr > 0.0) & ~(level > thr)
+        stop = frozen | gate                                         # θ̂ stops while saturated or not excited
+        T_stop = stop if self.freeze_T else gate                     # T̂ keeps adapting while saturated
         if stop.any():
             theta_dot = np.where(stop[:, None], 0.0, theta_dot)
-            T_dot = np.where(stop, 0.0, T_dot)
+        if T_stop.any():
+            T_dot = np.where(T_stop, 0.0, T_dot)
         dz = self.dead_zone
         if np.any(dz > 0.0):                                         # dead zone on the adaptation error
             norm = np.sqrt(error * error)
@@ -240,8 +319,10 @@ class BatchController:
         # Euler steps of (21)/(35) and (22)/(36), projected onto the admissible box
         theta_next, _ = projected_step(self.theta_hat, theta_dot, self.h, self.theta_lower, self.theta_upper)
         T_next, _ = projected_step(self.T_hat, T_dot, self.h, self.T_lower, self.T_upper)
-        ok = np.isfinite(u_c) & np.isfinite(theta_next).all(axis=1) & np.isfinite(T_next)
+        ok = np.isfinite(u_c) & np.isfinite(theta_next).all(axis=1) & np.isfinite(T_next) & accel_ok
         self.failed = ~ok
+        if self.actuator_observer is not None:
+            self.actuator_observer.predict(u_c, self.T_hat, self.h)
         self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)
         self.T_hat = np.where(ok, T_next, self.T_hat)
         self.reference.advance(setpoint)
@@ -249,8 +330,8 @@ class BatchController:
 
 
 def simulate_batch(plant, controller: BatchController, schedule, duration: float, truth, *,
-                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6, noise=None,
-                   bound_after_s: float = 60.0) -> dict:
+                   tolerances=(0.05, 0.02, 0.01), diverge_at: float = 1e6, noise=None, sensors=None,
+                   align: bool = True, bound_after_s: float = 60.0) -> dict:
     """Run N sampled closed loops for ``duration`` seconds: :func:`~.runner.simulate` for a batch.
 
     Args:
@@ -267,6 +348,12 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             normal draws (samples, len(keys), N); sample k adds σ_j z[k, j] to quantity j (the single-run
             loop's ``rng.normal(0, σ)`` per sample and quantity, in that order, when z comes from the run's
             generator, see :func:`marine_adaptive_control.batch_runs.run_batch`).
+        sensors: optional batch sensor suite (``marine_sim.batch_sensors.BatchSensorSuite``) instead of
+            ``noise``: the single-run loop's ``sensors`` (:func:`~.runner.simulate`) for N runs. Every hold
+            interval is split at the sensor instants, where the plant is measured and sampled; each read
+            is predicted to the read instant by its age (``align``, :func:`.batch_estimation.align_to_now`);
+            a quantity the suite does not measure reaches the controller as None (v̇: its model estimate).
+        align: with ``sensors``, as :func:`~.runner.simulate`'s ``align``.
         bound_after_s: ``bound_time_s`` counts from this time on.
 
     Returns a dict of per-run arrays: ``final`` (N, 3) the estimates at the last sample (for a run that
@@ -274,6 +361,8 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     estimate stays within the tolerance (:func:`~.runner.settling_time` of the worst estimate; NaN for
     never or unstable); ``rms_tracking_error`` (N,) the RMS of ṽ = v − v_d (velocity mode) or
     η̃ = η − η_d (position mode) of the **true** plant state over the second half (NaN if unstable);
+    ``rms_tracking_error_measured`` (N,) the same RMS of the controller's own error from the measurements
+    (ṽ, or η̃ of the observed η; NaN if unstable), which equals the true one without noise or sensors;
     ``bound_time_s`` (N,) the time from ``bound_after_s`` on during which some estimate sat on a projection
     bound; ``saturated_fraction`` (N,) the fraction of samples with a clipped or rate-limited command;
     ``stable`` (N,) bool; ``samples`` (N,) samples run.
@@ -287,6 +376,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     t_end = steps * h
     k_half = next(k for k in range(steps + 1) if k * h >= t_end / 2.0)   # the single loop's t ≥ t[-1]/2
     err = np.empty((N, steps + 1 - k_half))
+    err_meas = np.empty((N, steps + 1 - k_half))
     final = np.full((N, 3), np.nan)
     samples = np.full(N, steps + 1, dtype=np.int64)
     alive = np.ones(N, bool)
@@ -297,11 +387,23 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     velocity = controller.mode == "velocity"
     angular = controller.angular
     sp_prev, sp_arr = None, None
+    if sensors is not None and noise is not None:
+        raise ValueError("give either sensors or noise, not both")
+    ahead = _read_horizon(sensors, h) if sensors is not None else 0
+    u_c = None
     with np.errstate(all="ignore"):
         for k in range(steps + 1):
             eta, v, v_dot, u = plant.measure()                  # the true state
             eta_m, v_m, v_dot_m, u_m = eta, v, v_dot, u
-            if noise is not None:
+            if sensors is not None:
+                t = k * h
+                if k == 0:
+                    _take_samples(sensors, -1.0, 0.0, [0.0], plant, controller._zeros)
+                eta_m, v_m, v_dot_m, u_m = sensors.read(t, eta, v, v_dot, u)
+                if align:                                       # held / delayed samples predicted to t
+                    eta_m, v_m, v_dot_m, u_m = best.align_to_now(controller, eta_m, v_m, v_dot_m, u_m,
+                                                                 sensors.ages(t), u_c)
+            elif noise is not None:
                 meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
                 for j, key in enumerate(noise[0]):
                     meas[key] = meas[key] + noise[1][j] * noise[2][k, j]
@@ -310,7 +412,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             if sp_prev is None or not np.array_equal(sp, sp_prev):
                 sp_prev, sp_arr = sp, np.full(N, sp[0])
             est = np.concatenate((controller.theta_hat, controller.T_hat[:, None]), axis=1)   # θ̂_k, T̂_k
-            u_c, _, _ = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
+            u_c, error_m, eta_t_m = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
             saturated += controller.saturated & alive
             if k * h >= bound_after_s:
                 on_bound += ((est <= lower) | (est >= upper)).any(axis=1) & alive
@@ -321,6 +423,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
                 x_d = controller.last_reference[0]
                 e = v - x_d if velocity else (wrap_angle(eta - x_d) if angular else eta - x_d)
                 err[:, k - k_half] = e
+                err_meas[:, k - k_half] = error_m if velocity else eta_t_m
             ended = controller.failed & alive                  # the single-run controller raises here
             if ended.any():
                 final[ended], samples[ended] = est[ended], k
@@ -328,7 +431,10 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             if k == steps:
                 final[alive] = est[alive]
                 break
-            plant.propagate(u_c, h)
+            if sensors is None:
+                plant.propagate(u_c, h)
+            else:
+                _take_samples(sensors, k * h, k * h + h, [(k + 1 + j) * h for j in range(ahead)], plant, u_c)
             bad = ~((np.abs(plant.eta) <= diverge_at) & (np.abs(plant.v) <= diverge_at)
                     & (np.abs(plant.u) <= diverge_at))       # non-finite or beyond diverge_at
             if bad.any():
@@ -340,5 +446,24 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     settled[~alive] = np.nan
     rms = np.sqrt(np.mean(err * err, axis=1))
     rms[~alive] = np.nan
-    return {"final": final, "settled": settled, "rms_tracking_error": rms, "stable": alive.copy(),
+    rms_meas = np.sqrt(np.mean(err_meas * err_meas, axis=1))
+    rms_meas[~alive] = np.nan
+    return {"final": final, "settled": settled, "rms_tracking_error": rms, "rms_tracking_error_measured": rms_meas,
+            "stable": alive.copy(),
             "samples": samples, "bound_time_s": on_bound * h, "saturated_fraction": saturated / samples}
+
+
+def _take_samples(sensors, t0, t1, reads, plant, u_c):
+    """:func:`~.runner._take_samples` for a batch plant: integrate every run from t0 to t1 (u_c held),
+    stopping at each sensor instant in (t0, t1] (the same instants for every run) to sample it.
+    """
+    t = max(t0, 0.0)
+    for s, due in sensors.needed_instants(t0, t1, reads):
+        if s > t + 1e-12:
+            plant.propagate(u_c, s - t)
+            t = s
+        meas = dict(zip(("eta", "v", "v_dot", "u"), plant.measure()))
+        for q, i in due.items():
+            sensors.sample(q, i, meas[q])
+    if t1 > t + 1e-12:
+        plant.propagate(u_c, t1 - t)

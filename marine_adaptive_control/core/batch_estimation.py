@@ -1,0 +1,110 @@
+"""What the controller obtains by itself under real sensors, for N scalar runs: :mod:`.estimation` batched.
+
+Used by :class:`.batch.BatchController` when a non-ideal sensor profile has switched on (``assembly.run``)
+desired-regressor adaptation, the adaptation-product filter, the actuator and position observers, or when
+the vehicle has no acceleration sensor. Each class or function here performs the operations of its
+single-run counterpart in :mod:`.estimation`, in the same order, on (N,) arrays (one actuator, one DOF,
+J = I, B = 1 for the scalar examples; a product with an exact 1 or a sum with an exact 0 of the single-run
+matrix form is skipped, which changes at most the sign of a zero), so run i of a batch produces the
+numbers of run i alone (``test/test_batch_sensors.py``).
+
+Numpy only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kinematics import wrap_angle
+
+
+def regressor(kind, a, b, v):
+    """Φ(a, b, v) (N, 2) of (40) [a, |v| b] or (44) [a, b] (:mod:`.regressors`)."""
+    if kind == "rov_surge":
+        return np.stack((a, np.abs(v) * b), axis=-1)
+    return np.stack((a, b), axis=-1)
+
+
+def model_acceleration(kind, theta_hat, v, u):
+    """v̇̂ = M̂⁻¹(B u − Ĉv − D̂v) (N,): :meth:`.estimation.ModelAcceleration.estimate` for N scalar runs.
+
+    M̂ = Φ(1, 0, v)θ̂ − Φ(0, 0, v)θ̂ and Ĉv + D̂v = Φ(0, v, v)θ̂ through the same BLAS dots (``np.vecdot``, see
+    :mod:`.batch`); the 1×1 ``np.linalg.solve`` is the division (measured equal). A non-finite result
+    (M̂ = 0) is returned as it is; the caller marks the run failed (the single run raises there).
+    """
+    zero, one = np.zeros_like(v), np.ones_like(v)
+    base = np.vecdot(regressor(kind, zero, zero, v), theta_hat)
+    M = np.vecdot(regressor(kind, one, zero, v), theta_hat) - base
+    rhs = u - np.vecdot(regressor(kind, zero, v, v), theta_hat)      # B u with B = 1
+    return rhs / M
+
+
+class ProductFilter:
+    """:class:`.estimation.ProductFilter` on (N,) / (N, 2) arrays: y ← y + β (x − y), first y = x."""
+
+    def __init__(self, beta):
+        self.beta = beta
+        self.state = {}
+
+    def __call__(self, key, x):
+        y = self.state.get(key)
+        y = np.array(x, float) if y is None else y + self.beta * (x - y)
+        self.state[key] = y
+        return y
+
+
+class ActuatorObserver:
+    """:class:`.estimation.ActuatorObserver` for N runs (gain L shared, û (N,))."""
+
+    def __init__(self, gain):
+        self.gain = float(gain)
+        self.u_hat = None
+
+    def correct(self, u):
+        """û_k = û⁻_k + L (u_k − û⁻_k) (the first call starts at the measurement)."""
+        self.u_hat = u.copy() if self.u_hat is None else self.u_hat + self.gain * (u - self.u_hat)
+        return self.u_hat
+
+    def predict(self, u_c, T_hat, h):
+        """û⁻_{k+1} = û_k + (1 − e^{−h/T̂})(u_c − û_k): (3) under the zero-order hold."""
+        if self.u_hat is not None:
+            self.u_hat = self.u_hat - np.expm1(-h / T_hat) * (u_c - self.u_hat)
+
+
+class PositionObserver:
+    """:class:`.estimation.PositionObserver` for N runs (J = I; ``angular``: wrap the correction)."""
+
+    def __init__(self, gain, angular):
+        self.gain = float(gain)
+        self.angular = bool(angular)
+        self.eta_hat = None
+        self._v_prev = None
+
+    def update(self, eta, v, h):
+        """η̂_k = η̂⁻_k + L (η_k ⊖ η̂⁻_k), η̂⁻_k = η̂_{k−1} + h (v_{k−1} + v_k)/2 (trapezoidal (2))."""
+        if self.eta_hat is None:
+            self.eta_hat = eta.copy()
+        else:
+            pred = self.eta_hat + h * (0.5 * (self._v_prev + v))
+            e = pred - eta                                           # kinematics.position_error(pred, η)
+            if self.angular:
+                e = wrap_angle(e)
+            self.eta_hat = pred - self.gain * e
+        self._v_prev = v.copy()
+        return self.eta_hat
+
+
+def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
+    """:func:`.estimation.align_to_now` for N runs: held or delayed samples predicted to now by their ages.
+
+    ``controller`` is the :class:`.batch.BatchController` (its θ̂, T̂ and kind); shapes (N,).
+    """
+    tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    if tau_v > 0.0:
+        a = v_dot if v_dot is not None else model_acceleration(controller.kind, controller.theta_hat, v, u)
+        v = v + tau_v * a                                            # (1)
+    if tau_eta > 0.0:
+        eta = eta + tau_eta * v                                      # (2) with J = I
+    if tau_u > 0.0 and u_c_prev is not None:
+        u = u + tau_u * (u_c_prev - u) / controller.T_hat            # (3)
+    return eta, v, v_dot, u
