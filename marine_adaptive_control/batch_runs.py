@@ -17,7 +17,7 @@ from marine_sim.batch_sensors import BatchSensorSuite
 from marine_sim.models.batch_plants import BatchScalarPlant
 
 from .analysis import TOLERANCES
-from .assembly import initial_estimates, make_controller, make_plant, make_schedule, make_sensors, run, true_values
+from .assembly import make_controller, make_plant, make_schedule, make_sensors, resolve, run
 from .core.batch import BATCH_VEHICLES, BatchController, simulate_batch
 from .core.errors import GainError
 from .settings import SettingsError
@@ -119,11 +119,12 @@ def build_batch(settings_list, law_name=None, sensors=None):
     veh = make_vehicle(s0.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
     q = veh.regressor.q
-    truths = [true_values(s) for s in settings_list]
+    resolved = [resolve(s) for s in settings_list]               # once per run (true values and starts)
+    truths = [dict(r.true_values) for r in resolved]
     ctrls, plants, theta0, T0 = [], [], [], []
-    for s, truth, key in zip(settings_list, truths, keys):
+    for r, truth, key in zip(resolved, truths, keys):
         ctrl, plant, suite = templates[key]
-        start = truth if law_name == "known" else initial_estimates(s)
+        start = truth if law_name == "known" else dict(r.initial_estimates)
         th, T = np.array([start[k] for k in names[:q]]), np.array([start[k] for k in names[q:]])
         if not ctrl.bounds.contains(th, T):
             raise GainError(f"initial estimates {start} lie outside the projection bounds")

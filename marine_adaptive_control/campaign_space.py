@@ -15,9 +15,9 @@ e.g. ``--true-range 0.5:2 T=0.2:2``. Those are factors of the base value. A time
 also be given in seconds, ``T=0.1s:3s`` (issue 9's actuator range): it is stored as the factors
 ``0.1 / T_base : 3 / T_base``, so the true T is log-uniform on [0.1, 3] s.
 
-Sensors (``--sensors``): ``ideal`` campaigns run in the batch core; ``typical`` and ``harsh`` run each run
-through the single-run path (:mod:`.sensor_runs`), with the run's sensor seed ``settings.seed`` drawn from
-(campaign seed, K) like the rest of its values.
+Sensors (``--sensors``): every profile runs in the batch core; with ``typical`` and ``harsh`` each run's
+sensor seed ``settings.seed`` is drawn from (campaign seed, K) like the rest of its values, and run K of a
+batch equals the single-run path's run K (:mod:`.sensor_runs`, ``reproduce --from-campaign``) bit for bit.
 """
 
 from __future__ import annotations
@@ -36,9 +36,8 @@ from .vehicles import make_vehicle
 #: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.
 SENSOR_PROFILES = {"ideal": "η, v, v̇ and u measured at the controller rate, noise-free as in the paper (white "
                             "noise only if the settings' noise.* ask for it); batch core",
-                   "typical": "the example's typical sensors (rates, noise, bias; docs/sensors.md); single-run "
-                              "path per run (the single-run loop's speed)",
-                   "harsh": "three times the typical noise and bias; single-run path per run"}
+                   "typical": "the example's typical sensors (rates, noise, bias; docs/sensors.md); batch core",
+                   "harsh": "three times the typical noise and bias; batch core"}
 #: Examples the batch core runs.
 CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
 DEFINITION_FILE = "campaign_definition.json"

@@ -1,18 +1,16 @@
-"""Campaign runs under a non-ideal sensor profile: the single-run path, one run after another.
+"""Runs under a non-ideal sensor profile through the single-run path, one after another: the reference.
 
-The batch core (:mod:`.core.batch`) steps the paper's law with exact (or white-noise) measurements; the
-sensor suites (:mod:`marine_sim.sensors`), the observers, the adaptation-product filter and the
-desired-regressor adaptation that :func:`.assembly.run` switches on for ``typical`` / ``harsh`` sensors
-are not vectorised. :func:`run_sensor_batch` therefore runs each run of a batch through
-:func:`.assembly.run` itself, so run K of a sensor campaign **is** ``reproduce --from-campaign DIR --run K``
-(same code, same settings, the sensor seed ``settings.seed`` drawn from (campaign seed, K)); the cost is
-the single-run loop's throughput (77× / 94× real time per CPU second for the ROV / ship with ``typical``
-sensors, 600 s runs) instead of the batch core's.
+:func:`run_one` runs one run through :func:`.assembly.run` with the profile (the path ``reproduce
+--from-campaign DIR --run K`` takes) and reduces it to the per-run values of
+:func:`.core.batch.simulate_batch`. Campaigns run their sensor batches in the batch core
+(:func:`.batch_runs.run_batch` with ``sensors=``), which equals :func:`run_one` run by run bit for bit
+(``test/test_batch_sensors.py``); :func:`run_sensor_batch` is kept as the slow reference (the single-run
+loop: 77× / 94× real time per CPU second for the ROV / ship with ``typical`` sensors, 600 s runs).
 
 :func:`run_sensor_batch` returns the arrays of :func:`.core.batch.simulate_batch` with the same
-definitions (``final``, ``settled``, ``rms_tracking_error`` of the true state, ``stable``, ``samples``,
-``bound_time_s``, ``saturated_fraction``) plus ``rms_tracking_error_measured`` (the controller's own
-tracking error, from the measurements). Numpy only.
+definitions (``final``, ``settled``, ``rms_tracking_error`` of the true state, ``rms_tracking_error_measured``
+(the controller's own tracking error, from the measurements), ``stable``, ``samples``, ``bound_time_s``,
+``saturated_fraction``). Numpy only.
 """
 
 from __future__ import annotations

@@ -19,9 +19,10 @@ def test_a_campaign_longer_than_an_hour_is_refused_with_its_estimate(tmp_path, c
     assert not out.exists()                  # nothing started, no folder made
 
 
-def test_a_sensor_campaign_whose_run_log_cannot_fit_in_memory_is_refused(tmp_path, capsys):
+def test_a_sensor_campaign_whose_error_arrays_cannot_fit_in_memory_is_refused(tmp_path, capsys):
+    """A batch of 200 runs x 1e8 samples: its two error arrays over the second half take 160 GB."""
     out = tmp_path / "c"
-    code, cap = _main(capsys, "--runs", "2", "--duration", "1e7", "--sensors", "typical", "--workers", "1",
+    code, cap = _main(capsys, "--runs", "200", "--duration", "1e7", "--sensors", "typical", "--workers", "1",
                       "--out", str(out))
     assert code == 2
     assert "does not fit in memory" in cap.err and "GiB per worker" in cap.err

@@ -1,4 +1,4 @@
-"""`campaign --sensors typical|harsh`: every run is the single-run path's run, re-runnable alone.
+"""`campaign --sensors typical|harsh`: every run (batch core) is the single-run path's run, re-runnable alone.
 
 Tiny campaigns (a few runs of 15 s) so the file stays fast on 2 cores; the executables are found as in
 test_campaign.py.
@@ -94,7 +94,7 @@ def test_criteria_from_the_columns():
     assert criteria(table, 200.0)["fraction_within_10pct_from_300s"] is None   # runs shorter than 300 s
 
 
-def test_ship_harsh_rows_are_single_runs():
+def test_ship_harsh_rows_equal_single_runs():
     from marine_adaptive_control.campaign_space import make_definition
     from marine_adaptive_control.cli.campaign import run_campaign_batch
     from marine_adaptive_control.settings import config_dir, load_yaml

@@ -11,9 +11,10 @@ that is interrupted resumes (same command) without redoing finished batches. At 
 (one row per run, see :mod:`.campaign_report`), ``DIR/campaign.json`` and the figures. Run K alone:
 ``reproduce --from-campaign DIR --run K``.
 
-``--sensors typical|harsh``: each batch task runs its runs one by one through the single-run path
-(:mod:`..sensor_runs`, :func:`..assembly.run` with the profile), so run K is exactly what ``reproduce
---from-campaign DIR --run K`` runs; this is the single-run loop's throughput, not the batch core's.
+``--sensors typical|harsh`` runs in the batch core too (vectorised sensor suites, observers and filters,
+:mod:`marine_sim.batch_sensors`, :mod:`..core.batch_estimation`): run K equals what ``reproduce
+--from-campaign DIR --run K`` runs through the single-run path (:func:`..assembly.run` with the profile),
+bit for bit (``test/test_batch_sensors.py``).
 """
 
 from __future__ import annotations
@@ -50,8 +51,11 @@ MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
 #: CPU seconds per run-sample of the batch core on one worker; bench/campaign_throughput.py measured
 #: ≈ 4 µs (rov_speed, 500 runs × 300 s in 6.1 s wall on a loaded machine); 10 µs leaves room for load.
 BATCH_SAMPLE_S = 1e-5
-#: Samples of the single-run sensor path timed to estimate its cost per run-sample.
-SENSOR_CALIBRATION_SAMPLES = 200
+#: The same with a sensor profile: every hold interval is split at the sensor instants (ROV typical: 10 plant
+#: integrations per sample instead of 1); measured ≈ SENSOR_BATCH_SAMPLE_S_MEASURED, with room for load.
+SENSOR_BATCH_SAMPLE_S = 1e-4
+#: Bytes per run-sample a batch holds: two float64 error arrays over the second half of the run.
+BATCH_ROW_BYTES = 8
 #: Bytes per run of runs.parquet and its batch parts (≈ 40 numeric columns, twice), and the figures.
 ROW_DISK_BYTES, FIGURE_DISK_BYTES = 1024, 10 * 2**20
 CONNECT_TIMEOUT_S = 10.0
@@ -69,20 +73,11 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid", "cpu_s": CPU
     seconds the worker spent on the batch}``.
     """
-    from ..batch_runs import BATCH_TOLERANCES, noise_draws, run_batch
+    from ..batch_runs import run_batch
 
     cpu0 = time.process_time()
     settings = [run_settings(definition, k) for k in runs]
-    profile = definition.get("sensors", "ideal")
-    if profile == "ideal":
-        res = run_batch(settings)
-        # the controller's (measured) tracking error is the true one unless noise.* settings add noise
-        res["rms_tracking_error_measured"] = (res["rms_tracking_error"] if noise_draws(settings) is None
-                                              else [math.nan] * len(settings))
-    else:                       # sensor suites are not vectorised: each run alone, as reproduce runs it
-        from ..sensor_runs import run_sensor_batch
-
-        res = run_sensor_batch(settings, profile, tuple(tol for _, tol in BATCH_TOLERANCES))
+    res = run_batch(settings, sensors=definition.get("sensors", "ideal"))
     names = definition["parameters"]
     cols = {"run": list(runs), "seed": [s.seed for s in settings]}
     for n in names:
@@ -131,11 +126,9 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
     p.add_argument("--out", required=True, help="output folder (resumed if it holds this campaign's parts)")
     p.add_argument("--sensors", default="ideal",
-                   help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} (default ideal). ideal runs in the "
-                        "batch core; typical and harsh (docs/sensors.md) run every run through the single-run "
-                        "path inside each batch task (the sensor suites are not vectorised), at the single-run "
-                        "loop's speed: about 80-95x real time per CPU second per worker (measured, 600 s runs), "
-                        "against the batch core's tens of thousands")
+                   help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} (default ideal). All run in the "
+                        "batch core; typical and harsh (docs/sensors.md) sample the plant at every sensor instant, "
+                        "which costs several times the ideal profile per run")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
@@ -183,32 +176,20 @@ def resolve(args, stream="evaluation"):
 def estimate(args, definition, base) -> dict:
     """Wall time [s] on the local workers, memory per worker and disk [bytes] of a campaign, before it starts.
 
-    The batch core costs :data:`BATCH_SAMPLE_S` per run-sample and keeps no per-sample logs; the sensor
-    path (``--sensors typical|harsh``) runs each run alone, so its cost per sample is timed on the real
-    loop (:data:`SENSOR_CALIBRATION_SAMPLES`) and a worker holds one run's log (``reproduce``'s
-    row size and copies, :func:`~.reproduce.estimate_run`). With ``--scheduler`` the cluster's size is not
-    known before connecting: the time is given for one worker and not checked.
+    The batch core costs :data:`BATCH_SAMPLE_S` per run-sample (:data:`SENSOR_BATCH_SAMPLE_S` with a sensor
+    profile) and keeps no per-sample logs, only the true and the measured tracking errors over the second
+    half of each run of a batch (:data:`BATCH_ROW_BYTES` per run-sample). With ``--scheduler`` the
+    cluster's size is not known before connecting: the time is given for one worker and not checked.
     """
-    from ..assembly import run
-    from ..core.runner import log_shapes
-    from ..vehicles import make_vehicle
     from .reproduce import BASE_MEMORY_BYTES
 
     h = 1.0 / base.sample_rate_hz
     samples = int(round(base.duration_s / h)) + 1
     runs = definition["runs"]
     workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
-    memory = BASE_MEMORY_BYTES
-    if definition["sensors"] == "ideal":
-        step_s = BATCH_SAMPLE_S
-    else:
-        veh = make_vehicle(base.vehicle)
-        n = SENSOR_CALIBRATION_SAMPLES
-        t0 = time.process_time()
-        run(base.replace(duration_s=n * h), sensors=definition["sensors"])
-        step_s = (time.process_time() - t0) / n
-        row = 8 * sum(int(np.prod(shape)) for shape in log_shapes(veh.n, veh.p, veh.regressor.q).values())
-        memory += 2 * samples * row
+    step_s = BATCH_SAMPLE_S if definition["sensors"] == "ideal" else SENSOR_BATCH_SAMPLE_S
+    batch = args.batch_size or min(MAX_DEFAULT_BATCH, math.ceil(runs / workers))
+    memory = BASE_MEMORY_BYTES + min(batch, runs) * samples * BATCH_ROW_BYTES
     return {"runs": runs, "samples_per_run": samples, "workers": workers, "step_s": step_s,
             "time_s": runs * samples * step_s / workers, "memory_per_worker_bytes": int(memory),
             "disk_bytes": runs * ROW_DISK_BYTES + FIGURE_DISK_BYTES}

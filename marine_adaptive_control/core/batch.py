@@ -26,10 +26,10 @@ from . import batch_estimation as best
 from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
 from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter
 from .kinematics import wrap_angle
-from .runner import _read_horizon
 from .laws import held_command
 from .protection import ActuatorLimits, projected_step
 from .reference import ReferenceModel
+from .runner import _read_horizon
 
 #: Scalar vehicles the batch core implements, with their regressor (40) / (44).
 BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
@@ -258,7 +258,7 @@ class BatchController:
         return theta_dot, T_dot
 
     def model_acceleration(self, eta, v, u):
-        """v̇̂ (N,) from the current θ̂ when there is no acceleration sensor (:func:`.batch_estimation.model_acceleration`)."""
+        """v̇̂ (N,) from the current θ̂ without an acceleration sensor (:func:`.batch_estimation.model_acceleration`)."""
         return best.model_acceleration(self.kind, self.theta_hat, v, u)
 
     # -- one sample (controller.SampledController.step) -----------------------------------------

@@ -1,0 +1,101 @@
+"""The batch core under real sensors equals the single-run path, run by run, bit for bit.
+
+``run_batch(settings, sensors=profile)`` (vectorised sensor suites, observers, product filter, desired-regressor
+adaptation, model-based acceleration for the ship) against ``sensor_runs.run_one`` (``assembly.run`` with the
+profile, one run alone): every per-run value must be *equal* — final estimates, settling times (the whole
+estimate trajectory), the RMS of the true and of the measured tracking error (the whole error trajectories),
+the time on a projection bound, the saturated fraction and the sample count. Short runs (15–20 s) keep the
+file cheap; the ROV samples at 100 Hz (v̇), 20 Hz (u) and 8 Hz (v, η) and the ship at 50, 20 and 10 Hz, so every
+hold interval is split at several sensor instants, with averaging windows of 1 to 10 samples.
+"""
+
+import numpy as np
+import pytest
+from test_batch import random_runs
+
+from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, build_batch, run_batch
+from marine_adaptive_control.sensor_runs import run_one
+from marine_sim.batch_sensors import BatchSensorSuite
+from marine_sim.sensors import Channel, SensorError, SensorSuite, make_suite
+
+TOLS = tuple(tol for _, tol in BATCH_TOLERANCES)
+KEYS = ("final", "settled", "rms_tracking_error", "rms_tracking_error_measured", "stable", "samples",
+        "bound_time_s", "saturated_fraction")
+
+
+def assert_runs_equal(settings, profile, res):
+    for i, s in enumerate(settings):
+        one = run_one(s, profile, TOLS)
+        for key in KEYS:
+            assert np.array_equal(np.asarray(res[key][i]), np.asarray(one[key]), equal_nan=True), (i, key)
+
+
+@pytest.mark.parametrize("example,profile,seed", [("rov_speed", "typical", 1), ("rov_speed", "harsh", 2),
+                                                  ("ship_heading", "typical", 3), ("ship_heading", "harsh", 4)])
+def test_every_run_of_a_sensor_batch_equals_the_run_alone(example, profile, seed):
+    settings = random_runs(example, 3, 20.0, seed=seed)
+    res = run_batch(settings, sensors=profile)
+    assert_runs_equal(settings, profile, res)
+    assert res["stable"].all()
+    # the sensors act: the controller's measured error is not the true one, and each run has its own noise
+    assert np.all(res["rms_tracking_error_measured"] != res["rms_tracking_error"])
+    assert len({tuple(f) for f in res["final"]}) == len(settings)
+
+
+def test_a_profile_batch_of_one_and_gains_of_its_own():
+    """A batch of one; runs with their own gains and dead zones (θ̂ frozen on saturation, T̂ not)."""
+    s = random_runs("rov_speed", 1, 15.0, seed=5)
+    assert_runs_equal(s, "typical", run_batch(s, sensors="typical"))
+    settings = random_runs("ship_heading", 2, 15.0, seed=6, vary_gains=True)
+    assert_runs_equal(settings, "typical", run_batch(settings, sensors="typical"))
+
+
+def test_saturating_sensor_runs():
+    """Tight actuator limits under typical sensors: clipped commands and the observed rate test in the same
+    samples as alone, with T̂ adapting while saturated (the profile's freeze_T_on_saturation False).
+    """
+    settings = [s.replace(limits=type(s.limits)(u_min=(-1.0,), u_max=(1.0,), rate_max=(0.5,)))
+                for s in random_runs("rov_speed", 2, 15.0, seed=11)]
+    res = run_batch(settings, sensors="typical")
+    assert_runs_equal(settings, "typical", res)
+    assert np.all(res["saturated_fraction"] > 0.0)
+    ctrl = build_batch(settings, sensors="typical")[1]
+    assert not ctrl.freeze_T and ctrl.adaptation_regressor == "desired"
+    assert ctrl.actuator_observer is not None and ctrl.actuator_observer.gain < 1.0
+
+
+def test_batch_suite_measures_what_each_suite_measures():
+    """Sample by sample, with windows of 1 to 20 samples, a delay, a bias and vector seeds."""
+    chans = [Channel("v", 100.0, 0.3, 0.05, 0.013), Channel("u", 7.0, 0.1, 0.0, 0.0), Channel("eta", 10.0)]
+    seeds = [3, 8, 21]
+    rng = np.random.default_rng(0)
+    for average_s in (0.0, 0.1, 0.2):
+        singles = [SensorSuite(chans, seed=s, average_s=average_s) for s in seeds]
+        batch = BatchSensorSuite(SensorSuite(chans, seed=99, average_s=average_s), seeds)
+        t_prev = -1.0
+        for k in range(40):
+            t = 0.1 * k
+            for _, due in batch.needed_instants(t_prev, t, [t + 0.1 * j for j in range(4)]):   # reads ahead
+                truth = {q: rng.normal(size=len(seeds)) for q in due}
+                for q, i in due.items():
+                    got = batch.sample(q, i, truth[q])
+                    want = [one.sample(q, i, truth[q][r:r + 1])[0] for r, one in enumerate(singles)]
+                    assert np.array_equal(got, want)
+            x = rng.normal(size=len(seeds))
+            got = batch.read(t, x, x, x, x)
+            for r, one in enumerate(singles):
+                want = one.read(t, x[r:r + 1], x[r:r + 1], x[r:r + 1], x[r:r + 1])
+                assert got[2] is None and want[2] is None
+                for g, w in zip(got, want):
+                    if w is not None:
+                        assert g[r] == w[0], (average_s, k, r)
+            t_prev = t
+
+
+def test_batch_suite_refuses_what_it_does_not_mirror():
+    with pytest.raises(SensorError, match="sampled on read"):
+        BatchSensorSuite(SensorSuite([Channel("v", None, 0.1)]), [1])
+    with pytest.raises(SensorError, match="one σ"):
+        BatchSensorSuite(SensorSuite([Channel("v", 10.0, [0.1, 0.2])]), [1])
+    with pytest.raises(SensorError, match="at least one run"):
+        BatchSensorSuite(make_suite("rov_surge", "typical"), [])
