@@ -21,6 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
+#: The clip ufunc: min(max(x, lo), hi) elementwise in one call (np.clip wraps it in Python code).
+_clip = np._core.umath.clip
+
 #: Damping laws of the scalar vehicles: ``rov_surge`` d₀|v|v (40), ``nomoto_ship`` d v (44).
 KINDS = ("rov_surge", "nomoto_ship")
 DEFAULT_SUBSTEPS = 20
@@ -95,34 +98,19 @@ class BatchScalarPlant:
         self.u[mask] = 0.0
 
     # -- integration ----------------------------------------------------------------------------
-    def _derivatives(self, Y, K, tmp, ucl):
-        """K ← ẋ at the stacked state Y = [η; v; u] (3, N): (2), (40)/(44), (3) (writes into K, no allocation)."""
-        v, u = Y[1], Y[2]
-        np.copyto(K[0], v)                                        # η̇ = v   (2)
-        if self.kind == "rov_surge":                              # (u − d₀|v|v)/m   (40)
-            np.abs(v, out=tmp)
-            np.multiply(self.d, tmp, out=tmp)
-            np.multiply(tmp, v, out=tmp)
-        else:                                                     # (u − d v)/m   (44)
-            np.multiply(self.d, v, out=tmp)
-        np.subtract(u, tmp, out=tmp)
-        np.multiply(tmp, self._m_inv, out=K[1])
-        np.subtract(ucl, u, out=tmp)                              # u̇ = (u_c − u)/T   (3)
-        if self._any_limited:                                     # ... rate-limited
-            np.multiply(tmp, self._T_inv, out=tmp)
-            np.maximum(tmp, self._neg_rate, out=tmp)
-            np.minimum(tmp, self.rate_max, out=K[2])
-        else:
-            np.multiply(tmp, self._T_inv, out=K[2])
-
     def propagate(self, u_c, h):
         """Integrate every run over one hold interval h with its u_c (N,) held (RK4, ``substeps`` steps).
 
         The stacked form of ``ScalarPlant.propagate``: for each component, x + (h/2)k, x + h k and
-        x + (h/6)(k₁ + 2k₂ + 2k₃ + k₄) in the same association order, so the same numbers.
+        x + (h/6)(k₁ + 2k₂ + 2k₃ + k₄) in the same association order, so the same numbers. The state is
+        stacked as Y = [η; v; u] (3, N) so that each RK4 stage is two numpy calls for all three components;
+        every call writes into preallocated arrays. At a few hundred runs the cost is the number of numpy
+        calls, not their length (≈ 0.6 µs each here), hence the derivative is written out in the loop
+        (47–49 calls per substep) rather than called as a method.
         """
         uc = np.asarray(u_c, float)
-        if self._any_limited:       # clipping at ±inf is the identity, so unlimited runs are unchanged
+        limited = self._any_limited
+        if limited:                 # clipping at ±inf is the identity, so unlimited runs are unchanged
             uc = np.minimum(np.maximum(uc, self.u_min), self.u_max)
         N = self.N
         X = np.stack((self.eta, self.v, self.u))
@@ -130,23 +118,36 @@ class BatchScalarPlant:
         tmp = np.empty(N)
         dt = h / self.substeps
         c2, c6 = 0.5 * dt, dt / 6.0
-        f = self._derivatives
+        rov = self.kind == "rov_surge"
+        d, m_inv, T_inv, lo, hi = self.d, self._m_inv, self._T_inv, self._neg_rate, self.rate_max
+        mul, add, sub, absolute, copyto = np.multiply, np.add, np.subtract, np.abs, np.copyto
         for _ in range(self.substeps):
-            f(X, K1, tmp, uc)
-            np.multiply(K1, c2, out=A)
-            np.add(X, A, out=Y)
-            f(Y, K2, tmp, uc)
-            np.multiply(K2, c2, out=A)
-            np.add(X, A, out=Y)
-            f(Y, K3, tmp, uc)
-            np.multiply(K3, dt, out=A)
-            np.add(X, A, out=Y)
-            f(Y, K4, tmp, uc)
-            np.multiply(K2, 2.0, out=A)                           # k₁ + 2k₂ + 2k₃ + k₄, left to right
-            np.add(K1, A, out=A)
-            np.multiply(K3, 2.0, out=B)
-            np.add(A, B, out=A)
-            np.add(A, K4, out=A)
-            np.multiply(A, c6, out=A)
-            np.add(X, A, out=X)
+            for S, K, c, Ynext in ((X, K1, c2, Y), (Y, K2, c2, Y), (Y, K3, dt, Y), (Y, K4, None, None)):
+                # K ← ẋ at S = [η; v; u]: (2), (40)/(44), (3)
+                v, u = S[1], S[2]
+                copyto(K[0], v)                                   # η̇ = v   (2)
+                if rov:                                           # (u − d₀|v|v)/m   (40)
+                    absolute(v, out=tmp)
+                    mul(d, tmp, out=tmp)
+                    mul(tmp, v, out=tmp)
+                else:                                             # (u − d v)/m   (44)
+                    mul(d, v, out=tmp)
+                sub(u, tmp, out=tmp)
+                mul(tmp, m_inv, out=K[1])
+                sub(uc, u, out=tmp)                               # u̇ = (u_c − u)/T   (3)
+                if limited:                                       # ... rate-limited: min(max(·, −r), r)
+                    mul(tmp, T_inv, out=tmp)
+                    _clip(tmp, lo, hi, out=K[2])
+                else:
+                    mul(tmp, T_inv, out=K[2])
+                if c is not None:                                 # next stage: x + c k
+                    mul(K, c, out=A)
+                    add(X, A, out=Ynext)
+            mul(K2, 2.0, out=A)                                   # k₁ + 2k₂ + 2k₃ + k₄, left to right
+            add(K1, A, out=A)
+            mul(K3, 2.0, out=B)
+            add(A, B, out=A)
+            add(A, K4, out=A)
+            mul(A, c6, out=A)
+            add(X, A, out=X)
         self.eta, self.v, self.u = X[0].copy(), X[1].copy(), X[2].copy()
