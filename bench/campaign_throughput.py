@@ -2,18 +2,23 @@
 """Campaign throughput, as JSON: the single-run loop, the batch core on one worker, the campaign on two.
 
 All three run the ROV example (Theorem 1, 10 Hz, RK4 at 5 ms) on plants and starts of the default campaign
-space (true values 0.5–2 x default, initial estimates 0.25–4 x truth):
+space (true values 0.5–2 x default, initial estimates 0.25–4 x truth), under the sensor profile ``--sensors``
+(default ``ideal``; ``typical`` / ``harsh`` sample the plant at every sensor instant, docs/sensors.md):
 
-* ``single_run_loop``: ``examples.run`` (today's single-run path), one run after another;
+* ``single_run_loop``: ``assembly.run`` (the single-run path) with the profile, one run after another;
 * ``batch_core_one_worker``: :func:`marine_adaptive_control.batch_runs.run_batch`, all runs in one batch in
-  this process;
+  this process (its CPU time, ``cpu_s``, is the figure least sensitive to other work on the machine);
 * ``campaign_two_workers``: the ``campaign`` command (a fresh process: interpreter start, imports, local Dask
   cluster of two worker processes, parquet, summary and figures, cluster shut-down — all in the wall time).
 
 Targets (issue 8): campaign 1000 runs x 300 s in ≤ 15 s wall on 2 cores, and the batch core ≥ 50x the
 single-run throughput. Run from the repository root:
 
-    python bench/campaign_throughput.py [--runs 1000] [--duration 300] [--single-runs 2] [--batch-runs 500]
+    python bench/campaign_throughput.py [--runs 1000] [--duration 300] [--single-runs 2] [--batch-runs 500] \
+        [--sensors ideal|typical|harsh] [--example rov_speed|ship_heading]
+
+On a shared machine the wall times depend on the load (``load_average_at_start`` / ``_at_end`` are
+reported); compare CPU seconds.
 """
 
 import argparse
@@ -27,9 +32,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from marine_adaptive_control.assembly import run  # noqa: E402
 from marine_adaptive_control.batch_runs import run_batch  # noqa: E402
 from marine_adaptive_control.campaign_space import make_definition, run_settings  # noqa: E402
-from marine_adaptive_control.examples import run  # noqa: E402
 from marine_adaptive_control.settings import (
     config_dir,  # noqa: E402
     load_yaml,  # noqa: E402
@@ -66,29 +71,34 @@ def main():
     ap.add_argument("--single-runs", type=int, default=2, help="runs of the single-run loop (default 2)")
     ap.add_argument("--batch-runs", type=int, default=500, help="runs of the one-worker batch (default 500)")
     ap.add_argument("--workers", type=int, default=2, help="campaign workers (default 2)")
+    ap.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default="ideal",
+                    help="sensor profile of every run (default ideal)")
+    ap.add_argument("--example", choices=("rov_speed", "ship_heading"), default="rov_speed",
+                    help="example (default rov_speed)")
     args = ap.parse_args()
 
-    base = load_yaml(config_dir() / "rov_speed.yaml").replace(duration_s=args.duration)
-    definition = make_definition("rov_speed", base, runs=max(args.runs, args.batch_runs, args.single_runs),
-                                 true_range=["0.5:2"], initial_range=["0.25:4"], seed=0)
-    out = {"example": "rov_speed", "cpus": os.cpu_count(), "load_average_at_start": os.getloadavg()}
+    base = load_yaml(config_dir() / f"{args.example}.yaml").replace(duration_s=args.duration)
+    definition = make_definition(args.example, base, runs=max(args.runs, args.batch_runs, args.single_runs),
+                                 true_range=["0.5:2"], initial_range=["0.25:4"], seed=0, sensors=args.sensors)
+    out = {"example": args.example, "sensors": args.sensors, "cpus": os.cpu_count(),
+           "load_average_at_start": os.getloadavg()}
 
     t0, c0 = time.perf_counter(), time.process_time()
     for k in range(args.single_runs):
-        run(run_settings(definition, k))
+        run(run_settings(definition, k), sensors=args.sensors)
     out["single_run_loop"] = rates(args.single_runs, args.duration, time.perf_counter() - t0,
                                    time.process_time() - c0)
 
     settings = [run_settings(definition, k) for k in range(args.batch_runs)]
     t0, c0 = time.perf_counter(), time.process_time()
-    run_batch(settings)
+    run_batch(settings, sensors=args.sensors)
     out["batch_core_one_worker"] = rates(args.batch_runs, args.duration, time.perf_counter() - t0,
                                          time.process_time() - c0)
 
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = campaign_command() + ["--example", "rov_speed", "--runs", str(args.runs), "--duration",
+        cmd = campaign_command() + ["--example", args.example, "--runs", str(args.runs), "--duration",
                                     str(args.duration), "--seed", "0", "--out", tmp, "--workers", str(args.workers),
-                                    "--quiet"]
+                                    "--sensors", args.sensors, "--quiet"]
         t0 = time.perf_counter()
         proc = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
