@@ -413,7 +413,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
                 sp_prev, sp_arr = sp, np.full(N, sp[0])
             est = np.concatenate((controller.theta_hat, controller.T_hat[:, None]), axis=1)   # θ̂_k, T̂_k
             u_c, error_m, eta_t_m = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
-            saturated += controller.saturated & alive
+            saturated += controller.saturated & alive & ~controller.failed   # a refused sample is not counted
             if k * h >= bound_after_s:
                 on_bound += ((est <= lower) | (est >= upper)).any(axis=1) & alive
             dev = np.abs(est - truth)
