@@ -116,6 +116,8 @@ class BatchController:
         self.dead_zone = np.asarray(dead_zone, float).reshape(N)
         self.excitation_threshold = np.asarray(excitation_threshold, float).reshape(N)
         self.angular = bool(angular)
+        self._gated = bool(np.any(self.excitation_threshold > 0.0))
+        self._dead_zone_on = bool(np.any(self.dead_zone > 0.0))
         self._ref_bounds = reference.bounds()
         self._zeros = np.zeros(N)
         self._zeros2 = np.zeros((N, 2))
@@ -299,7 +301,7 @@ class BatchController:
         frozen = self.freeze & saturated                             # anti-windup
         gate = self._zeros_bool
         thr = self.excitation_threshold
-        if np.any(thr > 0.0):                                        # adapt only on an exciting reference
+        if self._gated:                                              # adapt only on an exciting reference
             rate_b, acc_b = self._ref_bounds
             level = np.maximum(np.abs(ref[1]) / rate_b, np.abs(ref[2]) / acc_b)
             gate = (thr > 0.0) & ~(level > thr)
@@ -310,7 +312,7 @@ class BatchController:
         if T_stop.any():
             T_dot = np.where(T_stop, 0.0, T_dot)
         dz = self.dead_zone
-        if np.any(dz > 0.0):                                         # dead zone on the adaptation error
+        if self._dead_zone_on:                                       # dead zone on the adaptation error
             norm = np.sqrt(error * error)
             scale = np.where(norm > 0.0, np.maximum(0.0, 1.0 - dz / norm), 0.0)
             on = dz > 0.0
@@ -371,7 +373,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     N = controller.N
     steps = int(round(duration / h))
     truth = np.asarray(truth, float).reshape(N, 3)
-    thresholds = [tol * np.abs(truth) for tol in tolerances]
+    thresholds = np.stack([tol * np.abs(truth) for tol in tolerances])      # (tolerances, N, 3)
     last_bad = np.full((len(tolerances), N), -1, dtype=np.int64)
     t_end = steps * h
     k_half = next(k for k in range(steps + 1) if k * h >= t_end / 2.0)   # the single loop's t ≥ t[-1]/2
@@ -417,8 +419,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             if k * h >= bound_after_s:
                 on_bound += ((est <= lower) | (est >= upper)).any(axis=1) & alive
             dev = np.abs(est - truth)
-            for j, thr in enumerate(thresholds):
-                last_bad[j][(dev > thr).any(axis=1)] = k
+            last_bad[(dev > thresholds).any(axis=2)] = k      # per tolerance: some estimate outside it
             if k >= k_half:
                 x_d = controller.last_reference[0]
                 e = v - x_d if velocity else (wrap_angle(eta - x_d) if angular else eta - x_d)
