@@ -99,3 +99,19 @@ def test_batch_suite_refuses_what_it_does_not_mirror():
         BatchSensorSuite(SensorSuite([Channel("v", 10.0, [0.1, 0.2])]), [1])
     with pytest.raises(SensorError, match="at least one run"):
         BatchSensorSuite(make_suite("rov_surge", "typical"), [])
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_the_remark_baseline_under_sensors(example):
+    """The negligible-actuator law (Remark 2 / 3, the baseline ``summarize`` runs under the same sensors)."""
+    from marine_adaptive_control.analysis import summarize_log
+    from marine_adaptive_control.assembly import run
+
+    settings = random_runs(example, 2, 10.0, seed=8)
+    res = run_batch(settings, "negligible_actuator", sensors="typical")
+    for i, s in enumerate(settings):
+        log = run(s, "negligible_actuator", sensors="typical")
+        sm = summarize_log(s, log)
+        assert np.array_equal(res["final"][i], np.concatenate([log["theta_hat"][-1], log["T_hat"][-1]])), i
+        assert res["rms_tracking_error"][i] == sm["rms_tracking_error_true"], i
+        assert res["rms_tracking_error_measured"][i] == sm["rms_tracking_error"], i
