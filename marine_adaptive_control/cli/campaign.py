@@ -52,7 +52,7 @@ MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
 #: ≈ 4 µs (rov_speed, 500 runs × 300 s in 6.1 s wall on a loaded machine); 10 µs leaves room for load.
 BATCH_SAMPLE_S = 1e-5
 #: The same with a sensor profile: every hold interval is split at the sensor instants (ROV typical: 10 plant
-#: integrations per sample instead of 1); measured 44 µs at 200 runs per batch on the loaded machine.
+#: integrations per sample instead of 1); measured 44 µs (200 runs per batch) and 64 µs (100 runs) at load ≈ 25.
 SENSOR_BATCH_SAMPLE_S = 1e-4
 #: Bytes per run-sample a batch holds: two float64 error arrays over the second half of the run.
 BATCH_ROW_BYTES = 8
