@@ -87,6 +87,23 @@ def make_sensors(settings, profile: str):
     return make_suite(s.vehicle, profile, seed=s.seed)
 
 
+def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
+    """Configure ``ctrl`` for a non-ideal sensor profile, as :func:`run` does (and the controller node).
+
+    Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
+    the product filter; the actuator observer and (position mode) the position observer replace the
+    raw feedback (docs/noise.md). The ideal profile keeps the paper's law exactly (not called).
+    """
+    ctrl.adaptation_regressor = "desired"
+    ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
+    ctrl.freeze_T_on_saturation = False
+    if ACTUATOR_OBSERVER_GAIN < 1.0:
+        ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
+    if mode == "position" and POSITION_OBSERVER_GAIN < 1.0:
+        ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
+    return ctrl
+
+
 def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None):
     """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
 
@@ -105,17 +122,9 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
     if suite is not None:
         if hasattr(suite, "reset"):
             suite.reset()
-        # real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise
-        # (docs/noise.md); the ideal profile keeps the paper's law exactly
-        ctrl.adaptation_regressor = "desired"
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
             suite.average_s = ctrl.h
-        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
-        ctrl.freeze_T_on_saturation = False
-        if ACTUATOR_OBSERVER_GAIN < 1.0:
-            ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
-        if s.mode == "position" and POSITION_OBSERVER_GAIN < 1.0:
-            ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
+        use_real_sensors(ctrl, s.mode)
         if controller_hook is not None:
             controller_hook(ctrl)
         return simulate(plant, ctrl, make_schedule(r), s.duration_s, sensors=suite, progress=progress)
@@ -127,4 +136,4 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
 
 
 __all__ = ["VehicleSettings", "actuator_limits", "initial_estimates", "make_controller", "make_plant",
-           "make_schedule", "make_sensors", "resolve", "run", "true_values"]
+           "make_schedule", "make_sensors", "resolve", "run", "true_values", "use_real_sensors"]

@@ -163,6 +163,141 @@ def measurement_messages(state: PlanarState, u, u_dot, stamp, frame_id: str, chi
     return odom, acc, js
 
 
+# -- sensor samples (non-ideal sensor profiles) ----------------------------------------------------------
+
+#: covariance[0] of a block a message does not carry (sensor_msgs/Imu's "no estimate" convention, used on
+#: odom too: a pose-only or twist-only sample of a sensor with its own rate)
+NOT_IN_MESSAGE = -1.0
+#: Rows/columns of planar x, y, yaw in a 6×6 pose/twist covariance (x, y, z, rot x, rot y, rot z).
+_COV6 = (0, 1, 5)
+#: Which topic carries each measured quantity of a sensor profile (see :func:`sensor_topic`).
+ODOM, IMU, ACCEL, JOINTS = "odom", "imu", "accel", "joint_states"
+
+
+def sensor_topic(frames, quantity: str) -> str:
+    """The topic a sensor of ``quantity`` (``eta``, ``v``, ``v_dot``, ``u``) publishes on.
+
+    η is the odom pose and v the odom twist (a navigation sensor: DVL, compass, gyro as fused
+    odometry), u the joint_states positions; v̇ goes in the IMU's linear acceleration when the
+    vehicle's accelerations are all linear (the ROV's surge), otherwise (an angular acceleration,
+    which no IMU field carries) on the ``accel`` topic.
+    """
+    if quantity != "v_dot":
+        return {"eta": ODOM, "v": ODOM, "u": JOINTS}[quantity]
+    n = frames.embedding.n
+    angular = any(abs(frames.to_ros(np.zeros(n), np.zeros(n), e).accel[2]) > 0 for e in np.eye(n))
+    return ACCEL if angular else IMU
+
+
+def planar_covariance(frames, block: str, variances) -> np.ndarray:
+    """The planar (x, y, yaw) covariance (3, 3) of the ``block`` (``pose``, ``twist``, ``accel``) of a
+    sample whose core components have ``variances`` (n,): A diag(σ²) Aᵀ with A the (linear) map of
+    :meth:`~.frames.VehicleFrames.to_ros` from the core vector to that block.
+    """
+    n = frames.embedding.n
+    z = np.zeros(n)
+
+    def part(i):
+        args = [z, z, z]
+        args[("pose", "twist", "accel").index(block)] = np.eye(n)[i] if i >= 0 else z
+        return np.asarray(getattr(frames.to_ros(*args), block), float)
+
+    base = part(-1)
+    A = np.column_stack([part(i) - base for i in range(n)])
+    return A @ np.diag(np.asarray(variances, float).reshape(n)) @ A.T
+
+
+def _cov6(planar3) -> List[float]:
+    c = np.zeros((6, 6))
+    c[np.ix_(_COV6, _COV6)] = planar3
+    return [float(x) for x in c.reshape(-1)]
+
+
+def odom_sample(stamp, frame_id: str, child_frame_id: str, pose=None, pose_cov=None, twist=None, twist_cov=None):
+    """An Odometry carrying a pose sample and/or a twist sample (planar, ROS frames) with their
+    covariances (3, 3) planar; a block without a sample has zeros and covariance[0] = :data:`NOT_IN_MESSAGE`.
+    """
+    from nav_msgs.msg import Odometry
+
+    odom = Odometry()
+    odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, frame_id, child_frame_id
+    odom.pose.pose.orientation.w = 1.0
+    if pose is None:
+        odom.pose.covariance[0] = NOT_IN_MESSAGE
+    else:
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(pose[0]), float(pose[1])
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(pose[2]))
+        odom.pose.covariance = _cov6(pose_cov)
+    if twist is None:
+        odom.twist.covariance[0] = NOT_IN_MESSAGE
+    else:
+        t = odom.twist.twist
+        t.linear.x, t.linear.y, t.angular.z = float(twist[0]), float(twist[1]), float(twist[2])
+        odom.twist.covariance = _cov6(twist_cov)
+    return odom
+
+
+def odom_samples(msg):
+    """(pose or None, twist or None) of an Odometry: the planar blocks it carries (see :func:`odom_sample`)."""
+    pose, twist = odom_planar(msg)
+    return (None if msg.pose.covariance[0] == NOT_IN_MESSAGE else pose,
+            None if msg.twist.covariance[0] == NOT_IN_MESSAGE else twist)
+
+
+def imu_sample(stamp, frame_id: str, accel, accel_cov):
+    """A sensor_msgs/Imu with the planar linear acceleration (a_x, a_y) of ``accel`` and its covariance
+    (from the planar (3, 3)); orientation and angular velocity not measured (covariance[0] = −1).
+    """
+    from sensor_msgs.msg import Imu
+
+    imu = Imu()
+    imu.header.stamp, imu.header.frame_id = stamp, frame_id
+    imu.orientation.w = 1.0
+    imu.orientation_covariance[0] = NOT_IN_MESSAGE
+    imu.angular_velocity_covariance[0] = NOT_IN_MESSAGE
+    imu.linear_acceleration.x, imu.linear_acceleration.y = float(accel[0]), float(accel[1])
+    c = np.zeros((3, 3))
+    c[:2, :2] = np.asarray(accel_cov, float)[:2, :2]
+    imu.linear_acceleration_covariance = [float(x) for x in c.reshape(-1)]
+    return imu
+
+
+def imu_values(msg) -> tuple:
+    a, w = msg.linear_acceleration, msg.angular_velocity
+    return (a.x, a.y, a.z, w.x, w.y, w.z)
+
+
+def imu_accel_planar(msg) -> Optional[Tuple[float, float, float]]:
+    """An Imu's planar acceleration (a_x, a_y, 0) in FLU, or None when it carries none."""
+    if msg.linear_acceleration_covariance[0] == NOT_IN_MESSAGE:
+        return None
+    a = msg.linear_acceleration
+    return (float(a.x), float(a.y), 0.0)
+
+
+def accel_sample(stamp, frame_id: str, accel):
+    """An AccelStamped of the planar acceleration (a_x, a_y, α_z) (FLU) of one sample (no covariance field)."""
+    from geometry_msgs.msg import AccelStamped
+
+    acc = AccelStamped()
+    acc.header.stamp, acc.header.frame_id = stamp, frame_id
+    acc.accel.linear.x, acc.accel.linear.y = float(accel[0]), float(accel[1])
+    acc.accel.angular.z = float(accel[2])
+    return acc
+
+
+def joint_sample(stamp, frame_id: str, joint_names: Sequence[str], u):
+    """A JointState with the actuator feedback sample u as ``position`` (no velocity: not measured)."""
+    from sensor_msgs.msg import JointState
+
+    js = JointState()
+    js.header.stamp, js.header.frame_id = stamp, frame_id
+    js.name = list(joint_names)
+    js.position = [float(x) for x in u]
+    return js
+
+
 # -- commands -----------------------------------------------------------------------------------------
 
 def command_message(u_c, actuator_names: Sequence[str]):

@@ -101,7 +101,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         rng = np.random.default_rng(0)
     if sensors is not None and noise_std:
         raise ValueError("give either sensors or noise_std, not both")
-    ahead = _read_horizon(sensors, h) if sensors is not None else 0
+    ahead = read_horizon(sensors, h) if sensors is not None else 0
     u_c_prev = None
     every = max(1, steps // 20)
     for k in range(steps + 1):
@@ -109,7 +109,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         eta, v, v_dot, u = plant.measure(x)
         if sensors is not None:
             if k == 0:
-                _take_samples(sensors, -1.0, 0.0, [0.0], x, plant, 0.0)
+                take_samples(sensors, -1.0, 0.0, [0.0], x, plant, 0.0)
             eta_m, v_m, v_dot_m, u_m = sensors.read(t, eta, v, v_dot, u)
             if align and hasattr(sensors, "ages"):   # held / delayed samples predicted to t
                 eta_m, v_m, v_dot_m, u_m = align_to_now(controller, eta_m, v_m, v_dot_m, u_m, sensors.ages(t),
@@ -139,13 +139,13 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
             x = plant.propagate(x, out.u_c, h)
         else:
             reads = [(k + 1 + j) * h for j in range(ahead)]
-            x = _take_samples(sensors, t, t + h, reads, x, plant, out.u_c)
+            x = take_samples(sensors, t, t + h, reads, x, plant, out.u_c)
         if not np.all(np.isfinite(x)) or np.abs(x).max() > diverge_at:
             break
     return log
 
 
-def _read_horizon(sensors, h) -> int:
+def read_horizon(sensors, h) -> int:
     """How many future controller reads can see a sample taken in the current hold interval."""
     span = 0.0
     for ch in getattr(sensors, "channels", {}).values():
@@ -153,7 +153,7 @@ def _read_horizon(sensors, h) -> int:
     return math.ceil(span / h) + 2
 
 
-def _take_samples(sensors, t0, t1, reads, x, plant, u_c):
+def take_samples(sensors, t0, t1, reads, x, plant, u_c):
     """Integrate from t0 to t1 (u_c held), stopping at each sensor instant in (t0, t1] to sample it."""
     t = max(t0, 0.0)
     for s, due in sensors.needed_instants(t0, t1, reads):

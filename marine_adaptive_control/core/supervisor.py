@@ -15,7 +15,9 @@ measurements, and shapes what is commanded around it:
 * **Freshness** (:meth:`Supervisor.mode`), from the receive time of each topic's newest *accepted*
   message (a rejected one never refreshes it):
 
-  - ``WAITING``: some topic has had no accepted message yet: command nothing;
+  - ``WAITING``: some topic has had no accepted message yet: command nothing (an *optional* topic,
+    ``optional_topics``, e.g. an acceleration sensor a vehicle may lack, counts only once it has
+    delivered: absent, it is not stale; once it has delivered, it is held to the same rules);
   - ``FRESH``: every topic is at most ``hold_after_s`` old: run the law;
   - ``HOLD``: some topic is older than ``hold_after_s`` but none older than ``timeout_s``: the law
     does **not** run (it would integrate the reference model and the estimates on data that no longer
@@ -90,6 +92,7 @@ class SupervisorConfig:
     zero_stamp_ok: accept an all-zero stamp (simulated time from t₀ = 0).
     allow_repeated_stamp: accept a stamp equal to the previous one of the topic.
     exclusive_source: more than one publisher on a measurement topic makes the command neutral.
+    optional_topics: measurement topics that count only once a message of theirs has been accepted.
     """
 
     topics: Tuple[str, ...]
@@ -103,6 +106,7 @@ class SupervisorConfig:
     zero_stamp_ok: bool = False
     allow_repeated_stamp: bool = False
     exclusive_source: bool = False
+    optional_topics: Tuple[str, ...] = ()
 
     def __post_init__(self):
         if not (0.0 < self.hold_after_s <= self.timeout_s):
@@ -177,13 +181,17 @@ class Supervisor:
     @property
     def contested(self) -> Tuple[str, ...]:
         """Measurement topics with more than one publisher."""
-        return tuple(t for t in self.config.topics if self.publishers.get(t, 0) > 1)
+        return tuple(t for t in self.watched() if self.publishers.get(t, 0) > 1)
+
+    def watched(self) -> Tuple[str, ...]:
+        """The topics supervised now: every required one, and the optional ones that have delivered."""
+        return tuple(self.config.topics) + tuple(t for t in self.config.optional_topics if t in self._received)
 
     # -- per tick ---------------------------------------------------------------------------------
     def ages(self, now_ns: int) -> Dict[str, float]:
-        """Age [s] of each topic's newest accepted message (inf: none yet)."""
+        """Age [s] of each watched topic's newest accepted message (inf: none yet)."""
         return {t: (now_ns - self._received[t]) * 1e-9 if t in self._received else math.inf
-                for t in self.config.topics}
+                for t in self.watched()}
 
     def mode(self, now_ns: int) -> str:
         """WAITING, FRESH, HOLD or STALE (see the module docstring)."""
@@ -205,11 +213,11 @@ class Supervisor:
         OK. Loop: OK fresh, WARN waiting or hold, ERROR stale.
         """
         contested = self.contested
-        source_rejects = {k: n for k, n in sorted(rejects.items()) if k.split(": ")[0] in self.config.topics}
+        source_rejects = {k: n for k, n in sorted(rejects.items()) if k.split(": ")[0] in self.watched()}
         level = LEVEL_ERROR if contested else (LEVEL_WARN if source_rejects else LEVEL_OK)
         message = (f"more than one publisher on {', '.join(contested)}" if contested else
                    "rejected measurements (see values)" if source_rejects else "one source per topic")
-        values = {f"{t} publishers": self.publishers.get(t, 0) for t in self.config.topics}
+        values = {f"{t} publishers": self.publishers.get(t, 0) for t in self.watched()}
         values.update({f"rejected {k}": n for k, n in source_rejects.items()})
         loop_level = {FRESH: LEVEL_OK, HOLD: LEVEL_WARN, WAITING: LEVEL_WARN}.get(mode, LEVEL_ERROR)
         loop_values = {"mode": mode, "steps": steps}

@@ -119,15 +119,20 @@ from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
-from sensor_msgs.msg import JointState
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
-from .. import estimates_store, examples, live_gains
+from marine_sim.sensors import PROFILE_NAMES
+
+from .. import assembly, estimates_store, examples, live_gains
 from .. import ros_bridge as bridge
 from ..core import supervisor as sv
+from ..core.estimation import align_to_now
 from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
+from ..sensor_streams import SampleWindows, expected_stamp_ns
 from ..settings import SettingsError
 from ._common import (
     LOCKSTEP_QOS,
@@ -144,6 +149,8 @@ from ._common import (
 #: Set-point topics (see :data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
 MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
+#: With a sensor profile (``sensors`` typical / harsh): required topics, and the optional acceleration ones.
+SENSOR_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Seconds between log lines about a set-point change (set by an outside party: rate-limited).
@@ -199,6 +206,11 @@ class ControllerNode(Node):
             self, "multiple_publishers", "warn", "what more than one publisher on odom, accel or joint_states "
             "does: warn (log, count, /diagnostics ERROR) or neutral (also command zeros while it lasts)",
             choices=("warn", "neutral"))
+        self.sensors = declare_extra(
+            self, "sensors", "ideal", "sensor profile of the measurements (docs/sensors.md): ideal reads odom, accel "
+            "and joint_states as exact, simultaneous samples (the paper); typical / harsh read each sensor at its "
+            "own rate (mean of the samples of the last period, aligned to now), the IMU's or accel's acceleration "
+            "when there is one, and use the estimation settings of reproduce --sensors", choices=PROFILE_NAMES)
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
@@ -216,13 +228,16 @@ class ControllerNode(Node):
         for reason in live_gains.violations(s, self.ctrl.law.gains):
             self.get_logger().warning(f"the configured gains are outside the sampled loop's stability bound: "
                                       f"{reason} (live gain changes must come within it)")
+        self._init_sensors(s)
         self._started = True
         self.vehicle = self.ctrl.law.vehicle
         self.frames = VehicleFrames(s.vehicle)
         self.estimate_names = bridge.estimate_names(self.vehicle)
         self.state_names = bridge.state_names(self.vehicle)
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
-            topics=MEASUREMENT_TOPICS, p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
+            topics=MEASUREMENT_TOPICS if self.windows is None else SENSOR_TOPICS,
+            optional_topics=() if self.windows is None else ACCELERATION_TOPICS,
+            p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
             timeout_s=self.measurement_timeout_s,
             hold_after_s=min(self.measurement_hold_s, self.measurement_timeout_s),
             limit=self.measurement_limit, stamp_age_check=not self.lockstep, zero_stamp_ok=self.lockstep,
@@ -244,6 +259,10 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, "odom", self._on_odom, meas_qos)
         self.create_subscription(AccelStamped, "accel", self._on_accel, meas_qos)
         self.create_subscription(JointState, "joint_states", self._on_joints, meas_qos)
+        if self.windows is not None:
+            self.create_subscription(Imu, "imu", self._on_imu, meas_qos)
+            if self.lockstep:   # the simulator's /clock t_k follows the samples of (t_k−1, t_k]
+                self.create_subscription(ClockMsg, "/clock", self._on_clock, LOCKSTEP_QOS)
         for topic in REFERENCE_TOPICS:
             callback = self._reference_callback(topic)
             self.create_subscription(Float64, topic, callback, REFERENCE_SUB_QOS_VOLATILE)
@@ -305,6 +324,13 @@ class ControllerNode(Node):
             return
         pose, twist = bridge.odom_planar(msg)
         self._odom = (self._now_ns(), pose, twist, bridge.stamp_ns(msg.header.stamp))
+        if self.windows is not None:
+            pose, twist = bridge.odom_samples(msg)
+            z = (0.0, 0.0, 0.0)
+            if pose is not None:
+                self.windows.add("eta", self._odom[3], self.frames.from_ros(pose, z, z)[0])
+            if twist is not None:
+                self.windows.add("v", self._odom[3], self.frames.from_ros(z, twist, z)[1])
         self._lockstep_try()
 
     def _on_accel(self, msg: AccelStamped):
@@ -312,6 +338,25 @@ class ControllerNode(Node):
                            (self.base_frame_id,), ("frame_id",)):
             return
         self._accel = (self._now_ns(), bridge.accel_planar(msg), bridge.stamp_ns(msg.header.stamp))
+        if self.windows is not None and not self._imu_accel:   # the IMU's, when there is one
+            self.windows.add("v_dot", self._accel[2], self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                                                           self._accel[1])[2])
+        self._lockstep_try()
+
+    def _on_imu(self, msg: Imu):
+        """Sensor profiles: the IMU's linear acceleration is v̇ (its other fields are not used)."""
+        if not self._admit("imu", msg.header, bridge.imu_values(msg), (msg.header.frame_id,),
+                           (self.base_frame_id,), ("frame_id",)):
+            return
+        accel = bridge.imu_accel_planar(msg)
+        if accel is not None:
+            self._imu_accel = True
+            self.windows.add("v_dot", bridge.stamp_ns(msg.header.stamp),
+                             self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), accel)[2])
+        self._lockstep_try()
+
+    def _on_clock(self, msg: ClockMsg):
+        self._clock_ns = max(self._clock_ns, bridge.stamp_ns(msg.clock))
         self._lockstep_try()
 
     def _on_joints(self, msg: JointState):
@@ -327,11 +372,61 @@ class ControllerNode(Node):
                            ("frame_id",)):
             return
         self._joints = (self._now_ns(), np.array(u, float), bridge.stamp_ns(msg.header.stamp))
+        if self.windows is not None:
+            self.windows.add("u", self._joints[2], self._joints[1])
         self._lockstep_try()
+
+    def _init_sensors(self, s):
+        """``sensors`` typical / harsh: the offline runner's estimation settings and a windowed reader."""
+        self.windows, self.suite, self._imu_accel, self._clock_ns = None, None, False, -1
+        if self.sensors == "ideal":
+            return
+        try:   # the profile's channels: which quantities exist and (lockstep) when their samples are due
+            self.suite = examples.make_sensors(s, self.sensors)
+        except ValueError as exc:
+            raise SettingsError(f"sensors: {exc}") from None
+        assembly.use_real_sensors(self.ctrl, s.mode)     # exactly what examples.run does for the profile
+        self.h_ns = int(round(1e9 / s.sample_rate_hz))
+        self.windows = SampleWindows(self.h_ns)
+        self._lockstep_k = 0
+
+    def _measurements(self, stamp):
+        """(η, v, v̇, u) for the control step at ``stamp``: ideal — the newest odom, accel, joint_states;
+        a sensor profile — each quantity's windowed read (v̇ None without an IMU / accel sample: the
+        controller's model estimate), aligned to the control time by the samples' ages, as the offline
+        runner does (:func:`~.core.estimation.align_to_now`).
+        """
+        if self.windows is None:
+            eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2], self._accel[1])
+            return eta, v, v_dot, self._joints[1]
+        t_ns = bridge.stamp_ns(stamp)
+        t_s = self._lockstep_k * self.ctrl.h if self.lockstep else t_ns / 1e9   # lockstep: the runner's k·h
+        read = {q: self.windows.read(q, t_ns, t_s) for q in ("eta", "v", "v_dot", "u")}
+        ages = {q: age for q, (_, age) in read.items()}
+        return align_to_now(self.ctrl, read["eta"][0], read["v"][0], read["v_dot"][0], read["u"][0], ages,
+                            self.supervisor.last_command)
+
+    def _samples_ready(self) -> bool:
+        """A sensor profile: a sample of every measured quantity but v̇ has arrived (odom may bring the
+        twist before the first pose).
+        """
+        return self.windows is None or all(self.windows.has(q) for q in self.suite.channels if q != "v_dot")
+
+    def _lockstep_ready_sensors(self) -> bool:
+        """Lockstep with a sensor profile: /clock has reached t_k and every sensor's sample due at t_k is here."""
+        t_ns = self._lockstep_k * self.h_ns
+        if self._clock_ns < t_ns:
+            return False
+        t_s = self._lockstep_k * self.ctrl.h
+        for q, ch in self.suite.channels.items():
+            newest = self.windows.newest_stamp(q)
+            if newest is None or newest < expected_stamp_ns(ch, t_s):
+                return False
+        return True
 
     def _check_sources(self):
         """Publisher counts of the measurement topics (a second state source), then /diagnostics."""
-        for topic in MEASUREMENT_TOPICS:
+        for topic in self.supervisor.config.topics + self.supervisor.config.optional_topics:
             count = self.count_publishers(topic)
             before = self.supervisor.publishers.get(topic, 0)
             self.supervisor.note_publishers(topic, count)
@@ -424,7 +519,7 @@ class ControllerNode(Node):
     def _tick(self):
         mode = self.supervisor.mode(self._now_ns())
         previous, self._mode = self._mode, mode
-        if mode == sv.WAITING:
+        if mode == sv.WAITING or (mode == sv.FRESH and not self._samples_ready()):
             return   # nothing to control with yet: publish nothing
         if mode == sv.STALE:
             if previous in (sv.FRESH, sv.HOLD):
@@ -445,11 +540,18 @@ class ControllerNode(Node):
 
     def _lockstep_try(self):
         """Lockstep: step once when odom, accel and joint_states share a stamp not answered yet."""
-        if not self.lockstep or self._odom is None or self._accel is None or self._joints is None:
+        if not self.lockstep:
             return
-        stamp = self._odom[3]
-        if stamp != self._accel[2] or stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
+        if self.windows is not None:
+            if not self._lockstep_ready_sensors():
+                return
+            stamp = self._lockstep_k * self.h_ns
+        elif self._odom is None or self._accel is None or self._joints is None:
             return
+        else:
+            stamp = self._odom[3]
+            if stamp != self._accel[2] or stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
+                return
         if not self._gate_open:
             if self.pub_est.get_subscription_count() < self.lockstep_wait_subscribers:
                 self.get_logger().info(f"lockstep: waiting for {self.lockstep_wait_subscribers} subscriber(s) "
@@ -458,11 +560,12 @@ class ControllerNode(Node):
             self._gate_open = True
         self._last_lockstep_stamp = stamp
         self._control(Time(nanoseconds=stamp).to_msg())
+        if self.windows is not None:
+            self._lockstep_k += 1
 
     def _control(self, stamp):
         """One control step on the newest measurements; publishes u_c and the estimates used."""
-        eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2], self._accel[1])
-        u = self._joints[1]
+        eta, v, v_dot, u = self._measurements(stamp)
         measured = v if self.settings.mode == "velocity" else eta
         sp = self.setpoint(measured)
         if self.supervisor.begin_step():

@@ -56,13 +56,18 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
+
+from marine_sim.sensors import PROFILE_NAMES
 
 from .. import examples
 from .. import ros_bridge as bridge
+from ..core.runner import read_horizon, take_samples
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
+from ..sensor_streams import NS_PER_S, sample_stamp_ns
+from ..settings import SettingsError
 from ..vehicles import make_vehicle
 from ._common import STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
@@ -97,12 +102,17 @@ class SimulatorNode(Node):
         self.exit_when_done = bool(declare_extra(
             self, "exit_when_done", False, "lockstep: shut the node down (exit code 0) once duration_s is "
             "simulated, so a script can wait for the run to end"))
+        self.sensors = declare_extra(
+            self, "sensors", "ideal", "sensor profile (docs/sensors.md): ideal publishes the exact state on odom, "
+            "accel and joint_states at every tick; typical / harsh publish each sensor at its own rate with its "
+            "noise and bias (odom pose / twist, imu or accel, joint_states)", choices=PROFILE_NAMES)
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
         s = self.params.settings
         self.vehicle = make_vehicle(s.vehicle)
         self.frames = VehicleFrames(s.vehicle)
+        self._init_sensors(s)
         self.plant = examples.make_plant(s)
         self.x = self.plant.initial_state()
         self.u_c = np.zeros(self.vehicle.p)
@@ -118,7 +128,10 @@ class SimulatorNode(Node):
         self._frozen = False
 
         self.pub_odom = self.create_publisher(Odometry, "odom", STREAM_QOS)
-        self.pub_accel = self.create_publisher(AccelStamped, "accel", STREAM_QOS)
+        self.pub_accel = (self.create_publisher(AccelStamped, "accel", STREAM_QOS)
+                          if self.suite is None or bridge.ACCEL in self.topics.values() else None)
+        self.pub_imu = (self.create_publisher(Imu, "imu", STREAM_QOS)
+                        if self.suite is not None and bridge.IMU in self.topics.values() else None)
         self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
         self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
         if self.lockstep:
@@ -134,6 +147,9 @@ class SimulatorNode(Node):
         else:
             self.timer = self.create_timer(1.0 / self.publish_rate_hz, self._tick)
             rate = f"{self.publish_rate_hz:g} Hz"
+        if self.suite is not None:
+            rate += "; sensors " + self.sensors + ": " + ", ".join(
+                f"{q} on {self.topics[q]} at {ch.rate_hz:g} Hz" for q, ch in self.suite.channels.items())
         self.get_logger().info(
             f"simulating {s.vehicle} (true values {examples.true_values(s)}) at {rate}; "
             f"actuators {list(self.vehicle.actuator_names)}")
@@ -184,6 +200,9 @@ class SimulatorNode(Node):
     def _tick(self):
         now = self.get_clock().now()
         self._watchdog(now)
+        if self.suite is not None:
+            self._tick_sensors(now)
+            return
         if self._last_time is not None:
             dt = (now - self._last_time).nanoseconds * 1e-9
             if dt > MAX_STEP_S:
@@ -196,13 +215,19 @@ class SimulatorNode(Node):
 
     # -- lockstep ---------------------------------------------------------------------------------
     def _controller_matched(self) -> bool:
-        return (self.pub_odom.get_subscription_count() >= 1 and self.pub_accel.get_subscription_count() >= 1
-                and self.pub_joints.get_subscription_count() >= 1 and self.sub_cmd.get_publisher_count() >= 1)
+        pubs = [p for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints) if p is not None]
+        return all(p.get_subscription_count() >= 1 for p in pubs) and self.sub_cmd.get_publisher_count() >= 1
 
     def _lockstep_publish(self):
         stamp = Time(nanoseconds=self.k * self.h_ns).to_msg()
-        self.pub_clock.publish(Clock(clock=stamp))
-        self.publish_state(stamp)
+        if self.suite is not None:   # the samples of (t_k−1, t_k] (taken while integrating), then /clock = t_k
+            if self.k == 0:
+                self._sample_until(-1.0, 0.0, [0.0])
+            self._publish_pending()
+            self.pub_clock.publish(Clock(clock=stamp))
+        else:
+            self.pub_clock.publish(Clock(clock=stamp))
+            self.publish_state(stamp)
         self._since = time.monotonic()
 
     def _lockstep_watch(self):
@@ -219,7 +244,13 @@ class SimulatorNode(Node):
 
     def publish_state_again(self):
         # The same state and noise as before (the controller ignores a stamp it has answered already).
-        self.publish_state(Time(nanoseconds=self.k * self.h_ns).to_msg(), reuse=True)
+        stamp = Time(nanoseconds=self.k * self.h_ns).to_msg()
+        if self.suite is not None:
+            for pub, msg in self._sent:
+                pub.publish(msg)
+            self.pub_clock.publish(Clock(clock=stamp))
+        else:
+            self.publish_state(stamp, reuse=True)
         self._since = time.monotonic()
 
     def _lockstep_command(self):
@@ -244,12 +275,116 @@ class SimulatorNode(Node):
     def _advance_exact(self, h):
         """One hold interval with the configured substeps, as the offline runner does."""
         self.plant.substeps = self.params.settings.substeps
-        x = self.plant.propagate(self.x, self.u_c, h)
+        if self.suite is not None:   # split at the sensor instants the runner splits at, sampling there
+            k = self.k
+            x = self._sample_until(k * h, (k + 1) * h, [(k + 1 + j) * h for j in range(self._ahead)])
+        else:
+            x = self.plant.propagate(self.x, self.u_c, h)
         if not np.all(np.isfinite(x)):
             self._state = "done"
             self.get_logger().error("the plant state became non-finite; lockstep run stopped")
             return
         self.x = x
+
+    # -- sensors (typical / harsh profiles) -------------------------------------------------------
+    def _init_sensors(self, s):
+        """The sensor suite of ``sensors`` (None for ideal): the offline runner's, same seed and reader."""
+        self.suite = None
+        self._pending, self._sent = [], []
+        if self.sensors == "ideal":
+            return
+        try:
+            self.suite = examples.make_sensors(s, self.sensors)
+        except ValueError as exc:
+            raise SettingsError(f"sensors: {exc}") from None
+        self.suite.average_s = s.sample_time          # as examples.run: the controller reads every sample
+        self.topics = {q: bridge.sensor_topic(self.frames, q) for q in self.suite.channels}
+        self._ahead = read_horizon(self.suite, s.sample_time)
+        n, p = self.vehicle.n, self.vehicle.p
+        block = {"eta": "pose", "v": "twist", "v_dot": "accel"}
+        self._cov = {q: bridge.planar_covariance(self.frames, block[q], np.diag(self.suite.covariance(q, n)))
+                     for q in self.suite.channels if q != "u"}
+        self._zero_n, self._u_size = np.zeros(n), p
+        self._t_start_ns = None                       # wall-clock mode: node time of sensor time 0
+
+    def _sample_until(self, t0, t1, reads):
+        """Integrate from t0 to t1 [s] (u_c held) as the offline runner does, sampling every sensor instant
+        in (t0, t1] that a read in ``reads`` sees; queue the samples' messages; returns the state at t1.
+        """
+        taken = []
+        suite = self.suite
+
+        class _Taking:                      # the suite, noting each sample taken
+            needed_instants = staticmethod(suite.needed_instants)
+
+            @staticmethod
+            def sample(q, i, value):
+                y = suite.sample(q, i, value)
+                taken.append((sample_stamp_ns(suite.channels[q], i), q, y))
+                return y
+
+        x = take_samples(_Taking, t0, t1, reads, self.x, self.plant, self.u_c)
+        by_stamp = {}
+        for st, q, y in taken:
+            by_stamp.setdefault(st, {})[q] = y
+        for st in sorted(by_stamp):
+            self._pending.extend(self._sample_messages(st, by_stamp[st]))
+        return x
+
+    def _sample_messages(self, stamp_ns, samples):
+        """(publisher, message) of the samples taken at one instant (stamp_ns [ns] of sensor time)."""
+        offset = self._t_start_ns or 0
+        stamp = Time(nanoseconds=offset + stamp_ns).to_msg()
+        z = self._zero_n
+        out = []
+        if "eta" in samples or "v" in samples:
+            pose = self.frames.to_ros(samples["eta"], z, z).pose if "eta" in samples else None
+            twist = self.frames.to_ros(z, samples["v"], z).twist if "v" in samples else None
+            out.append((self.pub_odom, bridge.odom_sample(stamp, self.frame_id, self.child_frame_id, pose,
+                                                          self._cov.get("eta"), twist, self._cov.get("v"))))
+        if "v_dot" in samples:
+            acc = self.frames.to_ros(z, z, samples["v_dot"]).accel
+            if self.topics["v_dot"] == bridge.IMU:
+                out.append((self.pub_imu, bridge.imu_sample(stamp, self.child_frame_id, acc, self._cov["v_dot"])))
+            else:
+                out.append((self.pub_accel, bridge.accel_sample(stamp, self.child_frame_id, acc)))
+        if "u" in samples:
+            out.append((self.pub_joints, bridge.joint_sample(stamp, self.child_frame_id, self.vehicle.actuator_names,
+                                                             samples["u"])))
+        return out
+
+    def _publish_pending(self):
+        for pub, msg in self._pending:
+            pub.publish(msg)
+        self._sent, self._pending = self._pending, []
+
+    def _tick_sensors(self, now):
+        """Wall-clock mode with a sensor profile: integrate to now, publishing each sample at its instant."""
+        if self._t_start_ns is None:
+            self._t_start_ns = now.nanoseconds
+            self._sensor_t = 0.0
+            self._sample_until(-1.0, 0.0, [0.0])
+            self._publish_pending()
+            return
+        t1 = (now.nanoseconds - self._t_start_ns) / NS_PER_S
+        dt = t1 - self._sensor_t
+        if dt > MAX_STEP_S:
+            self.get_logger().warning(f"{dt:.3f} s since the last tick; integrating {MAX_STEP_S} s only",
+                                      throttle_duration_sec=5.0)
+            self._sensor_t, dt = t1 - MAX_STEP_S, MAX_STEP_S
+        if self._frozen or dt <= 0.0:
+            return
+        h = self.params.settings.sample_time
+        self.plant.substeps = max(1, int(math.ceil(dt / self.max_rk4_step - 1e-9)))
+        reads = [self._sensor_t + h * (j + 1) for j in range(int(math.ceil(dt / h)))] + [t1]
+        x = self._sample_until(self._sensor_t, t1, reads)
+        self._sensor_t = t1
+        if not np.all(np.isfinite(x)):
+            self._frozen, self._pending = True, []
+            self.get_logger().error("the plant state became non-finite; integration stopped (restart the node)")
+            return
+        self.x = x
+        self._publish_pending()
 
     def measurements(self, reuse=False):
         """(η, v, v̇, u) of the current state, with the configured measurement noise.
