@@ -27,9 +27,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from test_nodes_e2e import REPO_ROOT, domain_id, launcher, processes  # noqa: E402, F401  (fixtures)
 
 #: Simulated length of each run [s] (the configs' 150 s shortened; the offline run is within 5 % by then).
-DURATION_S = 20.0
+DURATION_S = 100.0
 #: From when every estimate must be within 5 % of the truth [s].
-CONVERGED_FROM_S = 1000.0
+CONVERGED_FROM_S = 80.0
 #: Wall time allowed for one lockstep run [s].
 RUN_TIMEOUT_S = 240.0
 

@@ -1,10 +1,12 @@
 """``run_examples``: the main job — both paper examples end to end, as separate ROS 2 processes over DDS.
 
-For each example it starts, the way ``ros2 run`` would (``<prefix>/lib/marine_adaptive_control/<exe>``
+For each example and each sensor profile (``--sensors``, default ``ideal typical``: the paper's exact
+measurements, then every sensor at its own rate with its noise and bias, docs/sensors.md) it starts,
+the way ``ros2 run`` would (``<prefix>/lib/marine_adaptive_control/<exe>``
 found through the ament index), in a namespace of its own and on its own ``ROS_DOMAIN_ID`` with
 localhost-only discovery:
 
-* ``recorder``: every topic of the run into ``<out>/<example>/<example>.mcap``;
+* ``recorder``: every topic of the run into ``<out>/<example>/<profile>/<example>.mcap``;
 * ``controller``: the cascaded adaptive law at 10 Hz (simulated time, lockstep);
 * ``reference_publisher``: the config's set-point schedule, published on ``reference/speed`` or
   ``reference/heading`` as the run goes (the set-point changes several times during the run);
@@ -13,8 +15,11 @@ localhost-only discovery:
 
 Then it stops the others with SIGINT (the recorder finishes and indexes its file), reads the MCAP file
 back, and writes the convergence summary and figures made from it (``summary.json``, PNGs) next to it.
+At the end ``<out>/ros_summary.json`` holds every run's summary and ``<out>/ros_summary.md`` a table of
+them (final estimates, settling times, tracking error, wall time), all computed from the MCAP files.
 
-    ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading] [--out out]
+    ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading] [--sensors ideal typical]
+                                                  [--out out]
 """
 
 from __future__ import annotations
@@ -31,6 +36,10 @@ from pathlib import Path
 from .reproduce import EXAMPLES, OFFLINE_ONLY, config_dir
 
 PKG = "marine_adaptive_control"
+SENSOR_PROFILES = ("ideal", "typical", "harsh")
+#: What the recorder records with a sensor profile (the default set plus the IMU; /clock: simulated time).
+SENSOR_RUN_TOPICS = ("odom", "imu", "accel", "joint_states", "u_c", "estimates", "controller_state",
+                     "reference/speed", "reference/heading", "reference/yaw_rate", "/clock")
 NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel"}
 
 
@@ -67,9 +76,10 @@ class Process:
         return self.proc.returncode
 
 
-def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) -> dict:
+def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, sensors: str = "ideal") -> dict:
+    """One example with one sensor profile over DDS into ``<out>/<example>/<sensors>/``; returns its summary."""
     cfg = config_dir() / f"{example}.yaml"
-    ex_dir = out / example
+    ex_dir = out / example / sensors
     ex_dir.mkdir(parents=True, exist_ok=True)
     mcap = ex_dir / f"{example}.mcap"
     for stale in (mcap, mcap.with_name(mcap.name + ".part")):
@@ -79,6 +89,8 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) 
     ns = NAMESPACES.get(example, "/" + example)
     common = ["--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}"]
     sim_time = ["-p", "use_sim_time:=true"]
+    profile = ["-p", f"sensors:={sensors}"]
+    record = [] if sensors == "ideal" else ["-p", f"topics:=[{','.join(SENSOR_RUN_TOPICS)}]"]
     procs = []
 
     def start(name, extra):
@@ -89,13 +101,13 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) 
     t0 = time.monotonic()
     try:
         start("recorder", sim_time + ["-p", f"output:={mcap}", "-p", f"config_file:={cfg}", "-p", "lockstep:=true",
-                                      "-p", "setpoint_source:=topics"])
-        start("controller", sim_time + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
-                                        "-p", "lockstep_wait_subscribers:=1"])
+                                      "-p", "setpoint_source:=topics"] + record)
+        start("controller", sim_time + profile + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
+                                                  "-p", "lockstep_wait_subscribers:=1"])
         start("reference_publisher", sim_time)
-        sim = start("simulator", ["-p", "lockstep:=true", "-p", "exit_when_done:=true"])
-        say(f"[run_examples] {example}: simulator, controller, reference_publisher, recorder started in {ns} "
-            f"(ROS_DOMAIN_ID={domain_id}); logs in {ex_dir}")
+        sim = start("simulator", profile + ["-p", "lockstep:=true", "-p", "exit_when_done:=true"])
+        say(f"[run_examples] {example} ({sensors} sensors): simulator, controller, reference_publisher, recorder "
+            f"started in {ns} (ROS_DOMAIN_ID={domain_id}); logs in {ex_dir}")
         while sim.proc.poll() is None:
             if time.monotonic() - t0 > timeout_s:
                 raise SystemExit(f"run_examples: {example} did not finish within {timeout_s:g} s; see {ex_dir}/*.log")
@@ -115,8 +127,9 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say) 
     from ..settings import load_yaml
 
     summary = write_report(mcap, ex_dir, settings=load_yaml(cfg), namespace=ns)
+    summary["sensors"] = sensors
     summary["ros_run"] = {"wall_time_s": wall, "domain_id": domain_id, "namespace": ns, "mcap": str(mcap),
-                          "exit_codes": codes}
+                          "exit_codes": codes, "sensors": sensors}
     (ex_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return summary
 
@@ -125,14 +138,31 @@ def _fmt(x):
     return "never" if x is None else f"{x:.1f} s"
 
 
+def summary_table(results: dict) -> str:
+    """A Markdown table of the runs' summaries (``results[example][profile]``), all from the MCAP files."""
+    lines = ["| example | sensors | final estimates (error vs truth) | every estimate within 5 % / 2 % from | "
+             "RMS tracking error | wall time |", "|---|---|---|---|---|---|"]
+    for example, runs in results.items():
+        for profile, s in runs.items():
+            est = ", ".join(f"{k} = {v:.4g} ({100 * (v / s['true_values'][k] - 1):+.2f} %)"
+                            for k, v in s["final_estimates"].items())
+            st = s["settling_time_s"]
+            rms = f"{s['rms_tracking_error']:.3g} ({s.get('rms_tracking_error_name', '')})"
+            lines.append(f"| {example} | {profile} | {est} | {_fmt(st['5%'])} / {_fmt(st['2%'])} | {rms} | "
+                         f"{s['ros_run']['wall_time_s']:.1f} s |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="run_examples", description=__doc__.split("\n\n")[0])
     ap.add_argument("--examples", nargs="*", default=["rov_speed", "ship_heading"],
                     choices=sorted(set(EXAMPLES) - set(OFFLINE_ONLY)),
                     help="examples to run (default: rov_speed ship_heading)")
+    ap.add_argument("--sensors", nargs="+", default=["ideal", "typical"], choices=SENSOR_PROFILES,
+                    help="sensor profiles to run each example with (default: ideal typical; docs/sensors.md)")
     ap.add_argument("--out", default="out", help="output folder (default: ./out)")
     ap.add_argument("--domain-id", type=int, default=None,
-                    help="first ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID or 42); one per example")
+                    help="first ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID or 42); one per run")
     ap.add_argument("--timeout", type=float, default=900.0, help="longest wall time per example [s]")
     args = ap.parse_args(argv)
     base = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "42") or 42)
@@ -146,14 +176,18 @@ def main(argv=None):
     except SettingsError as exc:
         ap.error(str(exc))
     results = {}
-    for i, example in enumerate(args.examples):
-        s = run_example(example, out, (base + i) % 102, args.timeout, print)
+    runs = [(example, profile) for example in args.examples for profile in dict.fromkeys(args.sensors)]
+    for i, (example, profile) in enumerate(runs):
+        s = run_example(example, out, (base + i) % 102, args.timeout, print, sensors=profile)
         st = s["settling_time_s"]
-        print(f"[run_examples] {example}: final {', '.join(f'{k}={v:.4f}' for k, v in s['final_estimates'].items())}; "
+        print(f"[run_examples] {example} ({profile} sensors): final "
+              f"{', '.join(f'{k}={v:.4f}' for k, v in s['final_estimates'].items())}; "
               f"every estimate within 5 %: {_fmt(st['5%'])}, 2 %: {_fmt(st['2%'])}, 1 %: {_fmt(st['1%'])}; "
               f"{s['ros_run']['wall_time_s']:.1f} s wall", flush=True)
-        results[example] = s
+        results.setdefault(example, {})[profile] = s
     (out / "ros_summary.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
+    (out / "ros_summary.md").write_text(summary_table(results))
+    print(summary_table(results), end="")
     print(out / "ros_summary.json")
     return 0
 

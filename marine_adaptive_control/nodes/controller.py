@@ -6,7 +6,9 @@ Topics (relative names; REP-103 frames, see :mod:`marine_adaptive_control.frames
 topic                    type                          content
 =======================  ============================  =====================================================
 ``odom`` (sub)           nav_msgs/Odometry             η from the pose (ENU), v from the twist (FLU body)
-``accel`` (sub)          geometry_msgs/AccelStamped    v̇ (FLU body)
+``accel`` (sub)          geometry_msgs/AccelStamped    v̇ (FLU body); optional with a sensor profile
+``imu`` (sub)            sensor_msgs/Imu               sensor profiles: v̇ from ``linear_acceleration`` (FLU body),
+                                                       optional; preferred to ``accel`` once it has delivered one
 ``joint_states`` (sub)   sensor_msgs/JointState        actuator states u, matched by joint name
 ``reference/speed``      std_msgs/Float64              surge speed set-point [m/s] (velocity mode; ``rov_surge``,
 (sub)                                                  ``vessel_3dof``)
@@ -70,6 +72,19 @@ On each tick, by the age of the newest accepted message of each topic:
   command returns no faster than the actuator rate limit.
 
 Until the first full set of measurements has arrived nothing is published.
+
+Sensor profiles (``sensors: typical`` or ``harsh``, as the simulator's; docs/sensors_over_ros.md):
+each sensor's samples are kept with their stamps (odom pose and twist separately: a message whose
+block has covariance[0] = −1 does not carry it), and a control step at t reads, per quantity, the
+mean of the samples stamped in (t − h, t] (else the newest one) and predicts it to t by its mean age
+(:func:`~marine_adaptive_control.core.estimation.align_to_now`) — the offline runner's read. The
+controller is configured as ``reproduce --sensors`` configures it
+(:func:`~marine_adaptive_control.assembly.use_real_sensors`). v̇ comes from the IMU, else from
+``accel``, else (no acceleration sensor: the ship) from the model (``core.estimation.ModelAcceleration``).
+Only odom and joint_states are required: an acceleration topic that has never delivered is not
+stale; one that has delivered is held to the timeouts like the others. In lockstep the controller
+steps at t_k = k h once ``/clock`` has reached t_k and the sample of every sensor of the profile due
+at t_k (its newest instant ≤ t_k) has arrived, so the DDS run is the offline run, sample for sample.
 
 Second state source: once a second publisher appears on odom, accel or joint_states, the controller
 logs it (with the publishing nodes), counts it (``<topic>: extra_publishers``) and reports it on

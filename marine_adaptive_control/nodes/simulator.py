@@ -7,7 +7,11 @@ topic               type                             content
 ==================  ===============================  ==========================================================
 ``odom`` (pub)      nav_msgs/Odometry                pose in ``frame_id`` (ENU, m, rad as a quaternion), twist
                                                      in ``child_frame_id`` (FLU body, m/s, rad/s); covariances 0
+                                                     (ideal) or σ² of the profile's sensors
 ``accel`` (pub)     geometry_msgs/AccelStamped       body acceleration v̇ in ``child_frame_id`` (FLU, m/s², rad/s²)
+                                                     (ideal; a profile's angular-acceleration sensor)
+``imu`` (pub)       sensor_msgs/Imu                  sensor profiles with a linear-acceleration sensor: v̇ as
+                                                     ``linear_acceleration`` (FLU, gravity removed) with σ²
 ``joint_states``    sensor_msgs/JointState           one joint per actuator, named as the vehicle's actuators
 (pub)                                                (``propeller``, ``rudder``, ...), ``frame_id`` =
                                                      ``child_frame_id``: position = actuator state u,
@@ -17,10 +21,24 @@ topic               type                             content
                                                      order (``layout.dim[0].label``, if set, must name them)
 ==================  ===============================  ==========================================================
 
-All three publications carry the same stamp (the node clock, so ``use_sim_time`` works) and come from
-the same plant state. The latest valid command is held (zero-order hold, as the actuator model (3)
-assumes); commands of the wrong size, with other actuator names or non-finite values are rejected
-with a throttled warning and counted by reason, and the last good command stays.
+With ``sensors: ideal`` (the default, the paper) all three publications carry the same stamp (the node
+clock, so ``use_sim_time`` works) and come from the same plant state.
+
+Sensor profiles (``sensors: typical`` or ``harsh``; docs/sensors.md, docs/sensors_over_ros.md): each
+sensor of the profile (:func:`marine_sim.sensors.make_suite` with the settings' seed — the offline
+runner's suite) is sampled at its own instants, with its noise and bias, and published stamped with its
+sampling instant: η as the ``odom`` pose and v as the ``odom`` twist (each with its covariance from σ;
+an odom message carrying only one of them marks the other with covariance[0] = −1), v̇ as the
+``imu`` (sensor_msgs/Imu) linear acceleration with its covariance (orientation and angular velocity
+marked −1) — or on ``accel`` for an angular acceleration, which no IMU field carries — and u as the
+``joint_states`` positions (no velocity). A quantity the profile does not measure is not published
+(the ship's ``typical``: no acceleration at all). The plant is integrated between the sampling
+instants exactly as the offline runner does (:func:`~marine_adaptive_control.core.runner.take_samples`),
+so in lockstep the samples are the offline ones, bit for bit.
+
+The latest valid command is held (zero-order hold, as the actuator model (3) assumes); commands of the
+wrong size, with other actuator names or non-finite values are rejected with a throttled warning and
+counted by reason, and the last good command stays.
 
 Integration: on every tick of a ``publish_rate_hz`` timer (default 50 Hz, faster than the 10 Hz
 controller) the plant is advanced over the clock time elapsed since the previous tick with RK4, using
@@ -32,15 +50,19 @@ Simulated-time lockstep (``lockstep: true``; start the controller with ``lockste
 and command publisher are matched, then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it
 publishes ``/clock`` = t_k = k h and the state at t_k (stamped t_k), waits for the one command the
 controller answers with, and integrates the plant over exactly h with ``substeps`` RK4 steps — the
-offline loop of :func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. The loop
+offline loop of :func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. With a
+sensor profile it publishes the samples of (t_k−1, t_k] first and then ``/clock`` = t_k; each sample is
+stamped with its own instant on the simulated clock. Any sensor rate works (the 8 Hz DVL is no multiple
+of 10 Hz): the hold interval is split at the sampling instants, as offline, and the controller knows
+from the profile which samples are due at t_k. The loop
 runs as fast as the two processes exchange messages, and the same settings give the same result
 every run. If no answer comes within :data:`LOCKSTEP_RESEND_S`, the state is published again with
 the same stamp (the controller answers each stamp once, so a resend can never shift the sequence).
 
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
-and ``noise.*`` can be changed while running), plus ``publish_rate_hz``, ``frame_id``,
-``child_frame_id`` and ``lockstep``; ``use_sim_time`` is fixed at start (a change is refused with the
-reason). Messages are built by :mod:`~marine_adaptive_control.ros_bridge`.
+and ``noise.*`` can be changed while running; ``noise.*`` applies to ``sensors: ideal`` only), plus
+``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep`` and ``sensors``; ``use_sim_time`` is
+fixed at start (a change is refused with the reason). Messages are built by :mod:`~marine_adaptive_control.ros_bridge`.
 """
 
 from __future__ import annotations
