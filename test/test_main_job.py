@@ -2,7 +2,9 @@
 
 Runs the installed executable exactly as `ros2 run marine_adaptive_control run_examples` would, and
 checks the MCAP file with the independent reader (mcap + mcap_ros2), the set-point changes published
-during the run, and the convergence summary computed from the recording.
+during the run, and the convergence summary computed from the recording. The main job runs each example
+with ``ideal`` and ``typical`` sensors; to stay cheap, this test runs the ROV with ``ideal`` and the ship
+with ``typical`` sensors (its heading at 10 Hz and yaw rate at 50 Hz on odom, no acceleration topic).
 """
 
 import json
@@ -30,17 +32,17 @@ def installed(name):
     return str(exe)
 
 
-@pytest.mark.parametrize("example,ref_topic", [("rov_speed", "/rov/reference/speed"),
-                                               ("ship_heading", "/ship/reference/heading")])
-def test_example_end_to_end_over_dds(tmp_path, example, ref_topic):
+@pytest.mark.parametrize("example,ref_topic,sensors", [("rov_speed", "/rov/reference/speed", "ideal"),
+                                                       ("ship_heading", "/ship/reference/heading", "typical")])
+def test_example_end_to_end_over_dds(tmp_path, example, ref_topic, sensors):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
     domain = new_domain_id()
     r = subprocess.run([installed("run_examples"), "--examples", example, "--out", str(tmp_path),
-                        "--domain-id", str(domain)], capture_output=True, text=True, timeout=600)
+                        "--domain-id", str(domain), "--sensors", sensors], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    out = tmp_path / example
+    out = tmp_path / example / sensors
     mcap = out / f"{example}.mcap"
     assert mcap.is_file() and not (out / f"{example}.mcap.part").exists()
 
@@ -50,10 +52,15 @@ def test_example_end_to_end_over_dds(tmp_path, example, ref_topic):
         summary = reader.get_summary()
         counts = summary.statistics.channel_message_counts
         topics = {ch.topic: ch for ch in summary.channels.values()}
-        for t in ("odom", "accel", "joint_states", "u_c", "estimates"):
-            ns = "/rov/" if example == "rov_speed" else "/ship/"
+        ns = "/rov/" if example == "rov_speed" else "/ship/"
+        streams = ("odom", "accel", "joint_states", "u_c", "estimates") if sensors == "ideal" else \
+            ("odom", "joint_states", "u_c", "estimates")
+        for t in streams:
             assert ns + t in topics, sorted(topics)
             assert counts[topics[ns + t].id] > 1000   # 150 s at 10 Hz
+        if sensors == "typical":   # each sensor at its own rate: yaw rate 50 Hz on odom, rudder 20 Hz; no v̇
+            assert ns + "accel" not in topics and ns + "imu" not in topics, sorted(topics)
+            assert counts[topics[ns + "odom"].id] >= 150 * 50 and counts[topics[ns + "joint_states"].id] >= 150 * 20
         for ch in summary.channels.values():
             assert summary.schemas[ch.schema_id].encoding == "ros2msg"
             assert "offered_qos_profiles" in ch.metadata
@@ -64,8 +71,12 @@ def test_example_end_to_end_over_dds(tmp_path, example, ref_topic):
     assert "marine_adaptive_control.run" in meta
 
     s = json.loads((out / "summary.json").read_text())
-    assert s["settling_time_s"]["2%"] is not None and s["settling_time_s"]["2%"] <= 60.0, s["settling_time_s"]
+    assert s["sensors"] == sensors
+    # ideal: the paper's result; typical: what the offline run with the same sensors achieves (5 % by 72 s)
+    level, by, final = ("2%", 60.0, 0.02) if sensors == "ideal" else ("5%", 100.0, 0.05)
+    assert s["settling_time_s"][level] is not None and s["settling_time_s"][level] <= by, s["settling_time_s"]
     for name, val in s["final_estimates"].items():
-        assert abs(val / s["true_values"][name] - 1) < 0.02, (name, val)
+        assert abs(val / s["true_values"][name] - 1) < final, (name, val)
+    assert f"| {example} | {sensors} |" in (tmp_path / "ros_summary.md").read_text()
     for png in ("states.png", "estimates.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -36,6 +36,7 @@ PUBLISHED_TYPES: Tuple[str, ...] = (
     "nav_msgs/msg/Odometry",
     "geometry_msgs/msg/AccelStamped",
     "sensor_msgs/msg/JointState",
+    "sensor_msgs/msg/Imu",
     "std_msgs/msg/Float64MultiArray",
     "std_msgs/msg/Float64",
     "rosgraph_msgs/msg/Clock",
