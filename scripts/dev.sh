@@ -36,7 +36,8 @@ commands:
                   sees an ament_python package
   run [-- ARGS]   setup, then the main job: the installed 'run_examples' (found the way
                   'ros2 run $PKG run_examples' finds it) runs both paper examples over DDS
-                  into out/<example>/ (MCAP, summary.json, PNGs; ARGS are passed to it), then
+                  with ideal and typical sensors into out/<example>/<sensors>/ (MCAP, summary.json,
+                  PNGs; ARGS are passed to it), then
                   'reproduce' runs them offline into out/offline/ for comparison
   test [ARGS]     setup, then 'python -m pytest test ARGS' (e.g. 'test -x -k packaging'); when ARGS name
                   test files or folders, only those run (e.g. 'test test/test_frames.py')
@@ -294,13 +295,17 @@ cmd_run() {
     # publisher, recorder as separate processes), one MCAP each, summary and figures from the MCAP.
     log "run: run_examples --out out $*"
     "$prefix/lib/$PKG/run_examples" --out out "$@" || die "run_examples failed"
-    # The same examples offline (no ROS), for comparison.
+    # The same examples offline (no ROS), for comparison; typical sensors into out/offline/typical/.
     for example in rov_speed ship_heading; do
         log "run: reproduce --example $example --out out/offline"
         "$prefix/lib/$PKG/reproduce" --example "$example" --out out/offline --quiet >/dev/null ||
             die "reproduce --example $example failed"
+        log "run: reproduce --example $example --sensors typical --out out/offline/typical"
+        "$prefix/lib/$PKG/reproduce" --example "$example" --sensors typical --out out/offline/typical --quiet \
+            >/dev/null || die "reproduce --example $example --sensors typical failed"
     done
-    log "run: done; ROS results in out/<example>/ (MCAP, summary.json, figures), offline ones in out/offline/"
+    log "run: done; ROS results in out/<example>/<sensors>/ (MCAP, summary.json, figures) and out/ros_summary.md," \
+        "offline ones in out/offline/ (typical sensors: out/offline/typical/)"
 }
 
 cmd_test() {

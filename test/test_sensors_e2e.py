@@ -102,5 +102,6 @@ def test_typical_sensors_over_dds_equal_the_offline_run_and_converge(processes, 
     truth = np.array(list(examples.true_values(settings).values()))
     late = online[log["t"] >= CONVERGED_FROM_S]
     assert np.all(np.abs(late / truth - 1) <= 0.05), np.abs(late / truth - 1).max(axis=0)
-    print(f"{config}: typical sensors over DDS = offline; final {online[-1]}; {out.split('finished: ')[-1][:120]}")
+    print(f"{config}: typical sensors over DDS = offline (max |Δ| {np.abs(online - offline).max():.3g}); final "
+          f"{online[-1]}; {out.split('finished: ')[-1][:120]}")
 
