@@ -100,6 +100,8 @@ LOCKSTEP_RESEND_S = 1.0
 #: Lockstep: wall time to wait, once everything is matched, before the first state [s] (lets the
 #: controller's side of the discovery finish too).
 LOCKSTEP_SETTLE_S = 0.5
+#: Lockstep: wall time in discovery after which the unmatched topics are named in a warning [s].
+LOCKSTEP_DISCOVERY_WARN_S = 10.0
 
 
 class SimulatorNode(Node):
@@ -256,6 +258,12 @@ class SimulatorNode(Node):
         now = time.monotonic()
         if self._state == "discovery" and self._controller_matched():
             self._state, self._since = "settle", now
+        elif self._state == "discovery" and now - self._since >= LOCKSTEP_DISCOVERY_WARN_S:
+            unmatched = [p.topic_name for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints)
+                         if p is not None and p.get_subscription_count() < 1]
+            self.get_logger().warning(f"lockstep: waiting for subscribers of {', '.join(unmatched) or 'none'} and a "
+                                      f"u_c publisher (with sensors: {self.sensors}, the controller needs the same "
+                                      "sensors parameter)", throttle_duration_sec=10.0)
         elif self._state == "settle" and now - self._since >= LOCKSTEP_SETTLE_S:
             self._state, self._wall_start = "waiting", now
             self._lockstep_publish()
