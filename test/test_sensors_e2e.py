@@ -9,10 +9,11 @@ bit (ROV; the ship's heading travels as a quaternion, whose round trip changes i
 there the estimates are compared to 1e-9 relative). And the offline run converges: every estimate
 within 5 % of the truth from 90 s on.
 
-Cost: two lockstep runs of 100 s simulated (1001 control steps; the ROV's 100 Hz IMU makes ~13
-messages per step). Each costs several seconds of CPU in the two node processes and the offline
-reference run; this is the one test that shows the node path equals the offline one under real
-sensors, so it runs both examples.
+Cost: two lockstep runs of 100 s simulated, at the same time on two domains (1001 control steps each;
+the ROV's 100 Hz IMU makes ~14 messages per step, the ship's 50 Hz odometry ~8): about 9 s (ROV) and
+7 s (ship) of CPU in the node processes, start-up included, plus 2 × 1 s for the offline reference
+runs — more than 5 s because convergence needs ~80 s of simulated time, and this is the one test that
+shows the node path equals the offline one under real sensors, for both examples.
 """
 
 import time
@@ -23,6 +24,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from ros_processes import Processes, new_domain_id  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from test_nodes_e2e import REPO_ROOT, domain_id, launcher, processes  # noqa: E402, F401  (fixtures)
 
@@ -61,47 +63,76 @@ class EstimatesProbe:
         rclpy.try_shutdown(context=self.context)
 
 
-@pytest.mark.parametrize("config", ["rov_speed", "ship_heading"])
+def start_run(procs, command, config_dir, config):
+    """Simulator and controller of one example, lockstep, typical sensors, on ``procs``' domain."""
+    args = ["--ros-args", "--params-file", str(config_dir / f"{config}.yaml"), "-p", "lockstep:=true",
+            "-p", "sensors:=typical", "-p", f"duration_s:={DURATION_S}"]
+    procs.start("simulator", command("simulator") + args)
+    return procs.start("controller", command("controller") + args + [
+        "-p", "use_sim_time:=true", "-p", "setpoint_source:=schedule", "-p", "lockstep_wait_subscribers:=1"])
+
+
 def test_typical_sensors_over_dds_equal_the_offline_run_and_converge(processes, launcher, domain_id,  # noqa: F811
-                                                                     monkeypatch, config):
+                                                                     tmp_path, monkeypatch):
+    """Both examples at once (each on its own domain: the lockstep loops wait on messages, not on the
+    CPU, so two run in about the wall time of one).
+    """
     from marine_adaptive_control import examples
     from marine_adaptive_control.settings import load_yaml
 
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")   # the probes', as the nodes'
     command, config_dir = launcher
-    args = ["--ros-args", "--params-file", str(config_dir / f"{config}.yaml"), "-p", "lockstep:=true",
-            "-p", "sensors:=typical", "-p", f"duration_s:={DURATION_S}"]
-    probe = EstimatesProbe(domain_id)
+    ship_dir = tmp_path / "ship"
+    ship_dir.mkdir()
+    ship_domain = new_domain_id()
+    ship_procs = Processes(dict(processes.env, ROS_DOMAIN_ID=str(ship_domain)), ship_dir, stop_timeout=5.0)
+    runs = {"rov_speed": (processes, domain_id), "ship_heading": (ship_procs, ship_domain)}
+    probes = {}
+    steps = int(round(DURATION_S * 10))
     try:
-        processes.start("simulator", command("simulator") + args)
-        ctl = processes.start("controller", command("controller") + args + [
-            "-p", "use_sim_time:=true", "-p", "setpoint_source:=schedule", "-p", "lockstep_wait_subscribers:=1"])
-        done = probe.spin_until(lambda: "lockstep run finished" in processes.output("simulator")
-                                or ctl.poll() is not None, RUN_TIMEOUT_S)
-        assert ctl.poll() is None, processes.output("controller")[-3000:]
-        assert done, processes.output("simulator")[-2000:]
-        steps = int(round(DURATION_S * 10))
-        assert probe.spin_until(lambda: len(probe.got) >= steps + 1, 10.0), f"{len(probe.got)} estimates"
-        assert processes.stop(ctl) == 0
+        for config, (procs, domain) in runs.items():
+            probes[config] = EstimatesProbe(domain)
+            start_run(procs, command, config_dir, config)
+
+        def finished(config):
+            procs = runs[config][0]
+            return "lockstep run finished" in procs.output("simulator") or procs.procs[1][1].poll() is not None
+
+        def all_done():
+            return all(finished(c) for c in runs) and all(len(p.got) >= steps + 1 for p in probes.values())
+
+        end = time.monotonic() + RUN_TIMEOUT_S
+        while time.monotonic() < end and not all_done():
+            for p in probes.values():
+                p.executor.spin_once(timeout_sec=0.01)
+        for config, (procs, _) in runs.items():
+            ctl = procs.procs[1][1]
+            assert ctl.poll() is None, procs.output("controller")[-3000:]
+            assert finished(config), procs.output("simulator")[-2000:]
+            assert len(probes[config].got) == steps + 1, f"{config}: {len(probes[config].got)} estimates"
+            assert procs.stop(ctl) == 0
     finally:
-        probe.close()
-    out = processes.output("simulator")
-    assert "on accel" not in out, out[-2000:]                         # no acceleration topic
-    assert ("v_dot on imu" in out) == (config == "rov_speed"), out[-2000:]   # the ship has no v̇ sensor
+        for p in probes.values():
+            p.close()
+        ship_procs.stop_all()
 
-    settings = load_yaml(REPO_ROOT / "config" / f"{config}.yaml").replace(duration_s=DURATION_S)
-    log = examples.run(settings, sensors="typical")
-    offline = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
-    online = np.array([v for _, v in probe.got])
-    assert [s for s, _ in probe.got] == [k * 10 ** 8 for k in range(steps + 1)]      # t_k = k · 0.1 s, each once
-    assert online.shape == offline.shape
-    if config == "rov_speed":
-        assert np.array_equal(online, offline), f"max |online − offline| = {np.abs(online - offline).max():.3g}"
-    else:
-        np.testing.assert_allclose(online, offline, rtol=1e-9, atol=0)
-    truth = np.array(list(examples.true_values(settings).values()))
-    late = online[log["t"] >= CONVERGED_FROM_S]
-    assert np.all(np.abs(late / truth - 1) <= 0.05), np.abs(late / truth - 1).max(axis=0)
-    print(f"{config}: typical sensors over DDS = offline (max |Δ| {np.abs(online - offline).max():.3g}); final "
-          f"{online[-1]}; {out.split('finished: ')[-1][:120]}")
-
+    for config, (procs, _) in runs.items():
+        out = procs.output("simulator")
+        assert "on accel" not in out, out[-2000:]                                  # no acceleration topic
+        assert ("v_dot on imu" in out) == (config == "rov_speed"), out[-2000:]    # the ship has no v̇ sensor
+        got = probes[config].got
+        settings = load_yaml(REPO_ROOT / "config" / f"{config}.yaml").replace(duration_s=DURATION_S)
+        log = examples.run(settings, sensors="typical")
+        offline = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
+        online = np.array([v for _, v in got])
+        assert [st for st, _ in got] == [k * 10 ** 8 for k in range(steps + 1)]      # t_k = k · 0.1 s, each once
+        assert online.shape == offline.shape
+        if config == "rov_speed":
+            assert np.array_equal(online, offline), f"max |online − offline| = {np.abs(online - offline).max():.3g}"
+        else:
+            np.testing.assert_allclose(online, offline, rtol=1e-9, atol=0)
+        truth = np.array(list(examples.true_values(settings).values()))
+        late = online[log["t"] >= CONVERGED_FROM_S]
+        assert np.all(np.abs(late / truth - 1) <= 0.05), np.abs(late / truth - 1).max(axis=0)
+        print(f"{config}: typical sensors over DDS = offline (max |Δ| {np.abs(online - offline).max():.3g}); final "
+              f"{online[-1]}; {out.split('finished: ')[-1][:120]}")
