@@ -19,7 +19,10 @@ array              source
 ``theta_hat``,     ``estimates`` positions, by name (the values used for that sample's u_c)
 ``T_hat``
 ``u_c``            ``u_c`` data, paired with the ``estimates`` message of the same step
-``eta, v, v_dot``  newest ``odom`` / ``accel`` stamped at or before t_k (lockstep: exactly t_k)
+``eta, v, v_dot``  newest ``odom`` / ``accel`` stamped at or before t_k (lockstep: exactly t_k); the
+                   plant's true state from ``ground_truth`` instead when the log has it (the
+                   simulator with a sensor profile), so the summary's "true" tracking error is the
+                   truth's and the measured one is the controller's (``controller_state``)
 ``u``              newest ``joint_states`` positions at or before t_k, by actuator name
 ``x_d, x_d_dot,    **not published by the controller**: recomputed by running the same
 u_d, u_tilde,      controller (settings of the run metadata) on the recorded measurements and
@@ -61,6 +64,8 @@ REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
 STREAMS = ("odom", "accel", "joint_states", "u_c", "estimates")
 #: Published by the controller since 0.1.0: what the law computed (see nodes/controller.py).
 STATE_TOPIC = "controller_state"
+#: The simulator's exact state (nav_msgs/Odometry) at each control instant, with a sensor profile.
+TRUTH_TOPIC = "ground_truth"
 STATE_FIELDS = bridge.STATE_FIELDS
 
 
@@ -151,10 +156,10 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
     ns = namespace if namespace is not None else meta.get("namespace", "/")
     veh = make_vehicle(settings.vehicle)
     frames = VehicleFrames(settings.vehicle)
-    want = {_ns_topic(ns, name): name for name in STREAMS + (STATE_TOPIC,) + tuple(REFERENCE_TOPICS)}
+    want = {_ns_topic(ns, name): name for name in STREAMS + (STATE_TOPIC, TRUTH_TOPIC) + tuple(REFERENCE_TOPICS)}
     states = {}
 
-    odom, accel, joints, estimates, commands = {}, {}, {}, [], []
+    odom, accel, joints, estimates, commands, truth = {}, {}, {}, [], [], {}
     refs = {name: [] for name in REFERENCE_TOPICS}
     bad: Dict[str, int] = {}
     est_names = bridge.estimate_names(veh)
@@ -166,6 +171,8 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
             m = decode(type_name, data)
             if name == "odom":
                 odom[_stamp(m.header)] = bridge.odom_planar(m)
+            elif name == TRUTH_TOPIC:
+                truth[_stamp(m.header)] = bridge.odom_planar(m)
             elif name == "accel":
                 accel[_stamp(m.header)] = bridge.accel_planar(m)
             elif name == "joint_states":
@@ -209,6 +216,8 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         notes.append(f"{len(estimates) - len(steps)} estimates with a repeated stamp ignored")
     paired = _pair_commands(steps, commands, notes)
 
+    if truth:   # judged on the truth: the plant's state, not the sensors'
+        odom = truth
     keys = {id(tb): np.array(sorted(tb), dtype=np.int64) for tb in (odom, accel, joints)}
 
     def newest(table, stamp):

@@ -78,5 +78,14 @@ def test_example_end_to_end_over_dds(tmp_path, example, ref_topic, sensors):
     for name, val in s["final_estimates"].items():
         assert abs(val / s["true_values"][name] - 1) < final, (name, val)
     assert f"| {example} | {sensors} |" in (tmp_path / "ros_summary.md").read_text()
+    if sensors == "typical":   # judged on the truth (the simulator's ground_truth), as the offline run is
+        from marine_adaptive_control import examples
+        from marine_adaptive_control.settings import load_yaml
+
+        assert s["log"]["messages_per_topic"].get(ns + "ground_truth", 0) > 1000, s["log"]
+        settings = load_yaml(Path(__file__).resolve().parent.parent / "config" / f"{example}.yaml")
+        offline = examples.summarize_log(settings, examples.run(settings, sensors="typical"))
+        for key in ("rms_tracking_error", "rms_tracking_error_true"):
+            assert s[key] == pytest.approx(offline[key], rel=0.05), (key, s[key], offline[key])
     for png in ("states.png", "estimates.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

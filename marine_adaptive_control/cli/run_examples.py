@@ -37,8 +37,9 @@ from .reproduce import EXAMPLES, OFFLINE_ONLY, config_dir
 
 PKG = "marine_adaptive_control"
 SENSOR_PROFILES = ("ideal", "typical", "harsh")
-#: What the recorder records with a sensor profile (the default set plus the IMU; /clock: simulated time).
-SENSOR_RUN_TOPICS = ("odom", "imu", "accel", "joint_states", "u_c", "estimates", "controller_state",
+#: What the recorder records with a sensor profile (the default set plus the IMU and the simulator's ground
+#: truth, from which the summary's true tracking error comes; /clock: simulated time).
+SENSOR_RUN_TOPICS = ("odom", "imu", "accel", "joint_states", "ground_truth", "u_c", "estimates", "controller_state",
                      "reference/speed", "reference/heading", "reference/yaw_rate", "/clock")
 NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel"}
 
@@ -141,13 +142,13 @@ def _fmt(x):
 def summary_table(results: dict) -> str:
     """A Markdown table of the runs' summaries (``results[example][profile]``), all from the MCAP files."""
     lines = ["| example | sensors | final estimates (error vs truth) | every estimate within 5 % / 2 % from | "
-             "RMS tracking error | wall time |", "|---|---|---|---|---|---|"]
+             "RMS tracking error, measured / true (2nd half) | wall time |", "|---|---|---|---|---|---|"]
     for example, runs in results.items():
         for profile, s in runs.items():
             est = ", ".join(f"{k} = {v:.4g} ({100 * (v / s['true_values'][k] - 1):+.2f} %)"
                             for k, v in s["final_estimates"].items())
             st = s["settling_time_s"]
-            rms = f"{s['rms_tracking_error']:.3g} ({s.get('rms_tracking_error_name', '')})"
+            rms = f"{s['rms_tracking_error']:.3g} / {s['rms_tracking_error_true']:.3g} ({s['rms_tracking_error_name']})"
             lines.append(f"| {example} | {profile} | {est} | {_fmt(st['5%'])} / {_fmt(st['2%'])} | {rms} | "
                          f"{s['ros_run']['wall_time_s']:.1f} s |")
     return "\n".join(lines) + "\n"

@@ -17,6 +17,8 @@ topic               type                             content
                                                      ``child_frame_id``: position = actuator state u,
                                                      velocity = u̇, in the model's units and sign (u = n|n| for the
                                                      propeller, δ [rad] for the rudder, positive = turn to starboard)
+``ground_truth``    nav_msgs/Odometry                sensor profiles: the plant's exact state at each control
+(pub)                                                instant (lockstep) or tick, for logs (judged on the truth)
 ``u_c`` (sub)       std_msgs/Float64MultiArray       commanded actuator inputs, one per actuator in the vehicle's
                                                      order (``layout.dim[0].label``, if set, must name them)
 ==================  ===============================  ==========================================================
@@ -156,6 +158,8 @@ class SimulatorNode(Node):
                           if self.suite is None or bridge.ACCEL in self.topics.values() else None)
         self.pub_imu = (self.create_publisher(Imu, "imu", STREAM_QOS)
                         if self.suite is not None and bridge.IMU in self.topics.values() else None)
+        self.pub_truth = (self.create_publisher(Odometry, "ground_truth", STREAM_QOS)
+                          if self.suite is not None else None)
         self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
         self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
         if self.lockstep:
@@ -247,6 +251,7 @@ class SimulatorNode(Node):
         if self.suite is not None:   # the samples of (t_k−1, t_k] (taken while integrating), then /clock = t_k
             if self.k == 0:
                 self._sample_until(-1.0, 0.0, [0.0])
+            self._pending.append((self.pub_truth, self._truth_message(stamp)))
             self._publish_pending()
             self.pub_clock.publish(Clock(clock=stamp))
         else:
@@ -414,7 +419,17 @@ class SimulatorNode(Node):
             self.get_logger().error("the plant state became non-finite; integration stopped (restart the node)")
             return
         self.x = x
+        self._pending.append((self.pub_truth, self._truth_message(now.to_msg())))
         self._publish_pending()
+
+    def _truth_message(self, stamp):
+        """``ground_truth``: the plant's exact state (an Odometry with zero covariances), for logs and
+        for judging a run on the truth; no controller input.
+        """
+        eta, v, v_dot, _ = self.plant.measure(self.x)
+        st = self.frames.to_ros(eta, v, v_dot)
+        zero = np.zeros((3, 3))
+        return bridge.odom_sample(stamp, self.frame_id, self.child_frame_id, st.pose, zero, st.twist, zero)
 
     def measurements(self, reuse=False):
         """(η, v, v̇, u) of the current state, with the configured measurement noise.
