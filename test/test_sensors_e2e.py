@@ -9,6 +9,9 @@ bit (ROV; the ship's heading travels as a quaternion, whose round trip changes i
 there the estimates are compared to 1e-9 relative). And the offline run converges: every estimate
 within 5 % of the truth from 90 s on.
 
+Lockstep only (no rate or latency assertion), so it runs beside the CPU-bound tests, not in the
+serial group of the wall-clock DDS tests (test/conftest.py).
+
 Cost: two lockstep runs of 100 s simulated, at the same time on two domains (1001 control steps each;
 the ROV's 100 Hz IMU makes ~14 messages per step, the ship's 50 Hz odometry ~8): about 9 s (ROV) and
 7 s (ship) of CPU in the node processes, start-up included, plus 2 × 1 s for the offline reference
@@ -22,9 +25,9 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+import ros_processes  # noqa: E402  (by module: lockstep, not timing-sensitive, so not in conftest's DDS group)
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_processes import Processes, new_domain_id  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from test_nodes_e2e import REPO_ROOT, domain_id, launcher, processes  # noqa: E402, F401  (fixtures)
 
@@ -84,8 +87,9 @@ def test_typical_sensors_over_dds_equal_the_offline_run_and_converge(processes, 
     command, config_dir = launcher
     ship_dir = tmp_path / "ship"
     ship_dir.mkdir()
-    ship_domain = new_domain_id()
-    ship_procs = Processes(dict(processes.env, ROS_DOMAIN_ID=str(ship_domain)), ship_dir, stop_timeout=5.0)
+    ship_domain = ros_processes.new_domain_id()
+    ship_env = dict(processes.env, ROS_DOMAIN_ID=str(ship_domain))
+    ship_procs = ros_processes.Processes(ship_env, ship_dir, stop_timeout=5.0)
     runs = {"rov_speed": (processes, domain_id), "ship_heading": (ship_procs, ship_domain)}
     probes = {}
     steps = int(round(DURATION_S * 10))
