@@ -37,6 +37,18 @@ The 1-DOF examples embed in the plane as follows (see :class:`VehicleFrames`):
 * ``nomoto_ship``: η = ψ, v = r, no translation: orientation = yaw(π/2 − ψ), twist.angular.z = −r.
 * ``vessel_3dof``: η = (x_N, y_E, ψ), v = (u, v, r) map as in the table (planar, z = 0).
 
+Set-points and outputs use the same embedding: a pose set-point (``reference/pose``) is read as a
+planar NED pose (x_N, y_E, ψ) and mapped to η by :meth:`VehicleFrames.pose_setpoint` (the ROV's
+track distance is the pose's projection on its track; the ship takes ψ only); a twist set-point
+(``reference/twist``) as (u, v, r) in FRD and mapped to v (:meth:`VehicleFrames.twist_setpoint`).
+The commanded generalised force τ = B u_c goes out as a body wrench (:meth:`VehicleFrames.wrench_to_ros`):
+τ is dual to v, and each embedding picks components of (u, v, r), so τ takes the same places in
+(X, Y, N) and the same FRD → FLU signs (force (X, −Y), torque −N about z).
+
+REP-156-style frame ids (``odom_ned``, ``base_link_frd``) mark values already in NED / FRD
+(:data:`NED_SUFFIX`, :data:`FRD_SUFFIX`): :func:`planar_pose_from_ros` and
+:func:`planar_twist_from_ros` then take them as they are.
+
 Numpy only (no ROS import), so the conversions are tested without a ROS installation.
 """
 
@@ -141,6 +153,41 @@ def quaternion_to_yaw(q):
     """Yaw in [−π, π) of a quaternion (x, y, z, w) (the z-y-x Euler yaw; exact for pure yaw)."""
     x, y, z, w = (float(c) for c in q)
     return float(wrap_to_pi(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
+
+
+# -- set-point frames ----------------------------------------------------------------------------
+
+#: Suffix of a world frame id whose pose is in NED with an FRD body attitude (``odom_ned``).
+NED_SUFFIX = "_ned"
+#: Suffix of a body frame id whose twist is in FRD (``base_link_frd``).
+FRD_SUFFIX = "_frd"
+
+
+def planar_pose_from_ros(position, quaternion, ned=False):
+    """Planar NED pose η3 = (x_N, y_E, ψ) of a ROS pose.
+
+    Args:
+        position: (x, y, z) in an ENU world frame (``ned`` False) or NED (``ned`` True); z is not used.
+        quaternion: (x, y, z, w), unit: the FLU body in ENU, or the FRD body in NED; only its z-y-x
+            Euler yaw is used (yaw_ENU, or ψ directly).
+        ned: the pose is in a ``*_ned`` frame.
+    """
+    p = np.asarray(position, float).reshape(3)
+    yaw = quaternion_to_yaw(quaternion)
+    if ned:
+        return np.array([p[0], p[1], yaw])
+    return pose_enu_to_ned((p[0], p[1], yaw))
+
+
+def planar_twist_from_ros(linear, angular, frd=False):
+    """Planar FRD body velocity ν3 = (u, v, r) of a ROS twist (linear (3,), angular (3,)).
+
+    ``frd`` False: the twist is in FLU (REP-103 ``base_link``) and is converted; True (a ``*_frd``
+    frame): taken as it is. Heave, roll and pitch rates are not used.
+    """
+    lin, ang = np.asarray(linear, float).reshape(3), np.asarray(angular, float).reshape(3)
+    nu3 = np.array([lin[0], lin[1], ang[2]])
+    return nu3 if frd else body_flu_to_frd(nu3)
 
 
 # -- per-vehicle embedding ------------------------------------------------------------------------
@@ -255,3 +302,20 @@ class VehicleFrames:
         nu3 = body_flu_to_frd(np.asarray(twist, float).reshape(3))
         nu3_dot = body_flu_to_frd(np.asarray(accel, float).reshape(3))
         return self.embedding.from_planar(eta3, nu3, nu3_dot)
+
+    def pose_setpoint(self, eta3) -> np.ndarray:
+        """η set-point (n,) of a planar NED pose η3 = (x_N, y_E, ψ) (:func:`planar_pose_from_ros`)."""
+        zeros = np.zeros(3)
+        return self.embedding.from_planar(np.asarray(eta3, float).reshape(3), zeros, zeros)[0]
+
+    def twist_setpoint(self, nu3) -> np.ndarray:
+        """v set-point (n,) of a planar FRD velocity ν3 = (u, v, r) (:func:`planar_twist_from_ros`)."""
+        zeros = np.zeros(3)
+        return self.embedding.from_planar(zeros, np.asarray(nu3, float).reshape(3), zeros)[1]
+
+    def wrench_to_ros(self, tau):
+        """(force (3,), torque (3,)) in FLU of a core generalised force τ (n,) in FRD (see module docs)."""
+        tau = np.asarray(tau, float).reshape(self.embedding.n)
+        zeros = np.zeros(self.embedding.n)
+        x, y, n = body_frd_to_flu(self.embedding.to_planar(zeros, tau, zeros)[1])
+        return np.array([x, y, 0.0]), np.array([0.0, 0.0, n])

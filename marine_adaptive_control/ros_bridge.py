@@ -8,6 +8,11 @@ Used by every node, by replay and by the log report, so a topic's convention is 
 * **set-point topics** (:data:`SETPOINT_TOPICS`), in both directions: which topic serves which mode and
   DOF, and the value conversion ROS → core (controller, log report) and core → ROS (reference
   publisher);
+* **pose / twist set-points** (:data:`VECTOR_SETPOINT_TOPICS`: ``reference/pose`` as PoseStamped,
+  ``reference/twist`` as TwistStamped), checked and read as planar NED/FRD (:func:`pose_setpoint`,
+  :func:`twist_setpoint`), and built (:func:`pose_message`, :func:`twist_message`);
+* **outputs** other stacks expect: the commanded wrench τ = B u_c (:func:`wrench_message`) and the
+  gz-sim thruster plugin's per-thruster topics (:func:`gz_thrust_topic`);
 * **JointState packing** of the estimates (``name`` = parameter names) and of the controller state
   (``setpoint/<dof>``, ``x_d/<dof>``, …, ``state_age_s``), by name;
 * **commands** (``u_c`` as Float64MultiArray with the actuator names in ``layout.dim[0].label``);
@@ -26,7 +31,17 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .frames import PlanarState, heading_ned_to_yaw_enu, quaternion_to_yaw, yaw_enu_to_heading_ned, yaw_to_quaternion
+from .frames import (
+    FRD_SUFFIX,
+    NED_SUFFIX,
+    PlanarState,
+    heading_ned_to_yaw_enu,
+    planar_pose_from_ros,
+    planar_twist_from_ros,
+    quaternion_to_yaw,
+    yaw_enu_to_heading_ned,
+    yaw_to_quaternion,
+)
 
 NS_PER_S = 1_000_000_000
 
@@ -82,6 +97,106 @@ def served_setpoint_topics(mode: str, dof_names: Sequence[str]) -> List[Tuple[st
     """(topic, index of its DOF) of every set-point topic a vehicle with ``dof_names`` uses in ``mode``."""
     return [(t, list(dof_names).index(s.dof)) for t, s in SETPOINT_TOPICS.items()
             if s.mode == mode and s.dof in dof_names]
+
+
+# -- pose and twist set-points ----------------------------------------------------------------------
+
+#: The vector set-point topics by relative name → the control mode they serve.
+VECTOR_SETPOINT_TOPICS: Dict[str, str] = {"reference/pose": "position", "reference/twist": "velocity"}
+
+#: Largest accepted deviation of a set-point quaternion's norm from 1 (as for odom).
+SETPOINT_QUATERNION_TOL = 1e-3
+
+
+def _frame_kind(frame_id: str, base: str, suffix: str, what: str) -> Tuple[Optional[bool], str]:
+    """(True for ``base + suffix``, False for ``base``, None otherwise; the reason's detail)."""
+    if frame_id == base:
+        return False, ""
+    if frame_id == base + suffix:
+        return True, ""
+    return None, f"frame_id {frame_id!r}; expected {base!r} ({what}) or {base + suffix!r}"
+
+
+def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
+    """(η3 = (x_N, y_E, ψ), "", "") of a PoseStamped set-point, or (None, reason, detail).
+
+    ``header.frame_id`` must be ``world_frame_id`` (ENU, REP-103) or ``world_frame_id + "_ned"`` (NED
+    with an FRD attitude); reasons: ``non_finite``, ``wrong_frame``, ``bad_quaternion``. The header
+    stamp is not checked (``ros2 topic pub`` leaves it zero).
+    """
+    p, q = msg.pose.position, msg.pose.orientation
+    position, quat = (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
+    if not all(np.isfinite(position + quat)):
+        return None, "non_finite", ""
+    ned, detail = _frame_kind(msg.header.frame_id, world_frame_id, NED_SUFFIX, "ENU")
+    if ned is None:
+        return None, "wrong_frame", detail
+    if abs(float(np.linalg.norm(quat)) - 1.0) > SETPOINT_QUATERNION_TOL:
+        return None, "bad_quaternion", f"|q| = {float(np.linalg.norm(quat)):.6g}, not a unit quaternion"
+    return planar_pose_from_ros(position, quat, ned=ned), "", ""
+
+
+def twist_setpoint(msg, body_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
+    """(ν3 = (u, v, r) in FRD, "", "") of a TwistStamped set-point, or (None, reason, detail).
+
+    ``header.frame_id`` must be ``body_frame_id`` (FLU, REP-103) or ``body_frame_id + "_frd"``;
+    reasons: ``non_finite``, ``wrong_frame``.
+    """
+    lin, ang = msg.twist.linear, msg.twist.angular
+    linear, angular = (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z)
+    if not all(np.isfinite(linear + angular)):
+        return None, "non_finite", ""
+    frd, detail = _frame_kind(msg.header.frame_id, body_frame_id, FRD_SUFFIX, "FLU")
+    if frd is None:
+        return None, "wrong_frame", detail
+    return planar_twist_from_ros(linear, angular, frd=frd), "", ""
+
+
+def pose_message(stamp, frame_id: str, pose):
+    """A PoseStamped of a planar ENU pose (x, y, yaw) in ``frame_id`` (z = 0, a pure-yaw quaternion)."""
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.pose.position.x, msg.pose.position.y = float(pose[0]), float(pose[1])
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(pose[2]))
+    return msg
+
+
+def twist_message(stamp, frame_id: str, twist):
+    """A TwistStamped of a planar FLU twist (v_x, v_y, ω_z) in ``frame_id``."""
+    from geometry_msgs.msg import TwistStamped
+
+    msg = TwistStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    msg.twist.linear.x, msg.twist.linear.y = float(twist[0]), float(twist[1])
+    msg.twist.angular.z = float(twist[2])
+    return msg
+
+
+# -- outputs: wrench and per-thruster commands ------------------------------------------------------
+
+def wrench_message(stamp, frame_id: str, force, torque):
+    """A WrenchStamped of ``force`` (3,) [N] and ``torque`` (3,) [N·m] in the body frame ``frame_id``."""
+    from geometry_msgs.msg import WrenchStamped
+
+    msg = WrenchStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    w = msg.wrench
+    w.force.x, w.force.y, w.force.z = (float(c) for c in force)
+    w.torque.x, w.torque.y, w.torque.z = (float(c) for c in torque)
+    return msg
+
+
+def gz_thrust_topic(model: str, joint: str) -> str:
+    """The gz-sim Thruster system's command topic of one thruster: ``/model/<model>/joint/<joint>/cmd_thrust``.
+
+    The system subscribes to ``"/model/" + ns + "/joint/" + jointName + "/cmd_thrust"`` (gz.msgs.Double,
+    thrust in N), ``ns`` being its ``<namespace>`` or else the model's name (gazebosim/gz-sim,
+    ``src/systems/thruster/Thruster.cc``, ``Thruster::Configure``).
+    """
+    return f"/model/{model}/joint/{joint}/cmd_thrust"
 
 
 # -- measurements -------------------------------------------------------------------------------------

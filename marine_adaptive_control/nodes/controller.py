@@ -16,6 +16,18 @@ topic                    type                          content
 ``reference/yaw_rate``   std_msgs/Float64              yaw-rate set-point [rad/s] about the FLU z axis (up; a
 (sub)                                                  starboard turn is negative) (velocity mode; ``nomoto_ship``,
                                                        ``vessel_3dof``)
+``reference/pose``       geometry_msgs/PoseStamped     pose set-point (position mode, every DOF at once): in
+(sub)                                                  ``odom_frame_id`` (ENU position, attitude of the FLU body) or
+                                                       ``<odom_frame_id>_ned`` (NED, FRD body); the vehicle takes
+                                                       the components it has (vessel: x, y, yaw; ship: yaw; ROV:
+                                                       the position's projection on its track)
+``reference/twist``      geometry_msgs/TwistStamped    body-velocity set-point (velocity mode, every DOF): in
+(sub)                                                  ``base_frame_id`` (FLU) or ``<base_frame_id>_frd`` (FRD)
+``wrench`` (pub)         geometry_msgs/WrenchStamped   the commanded generalised force τ = B u_c of every published
+                                                       u_c, in ``base_frame_id`` (FLU); DOF a vehicle lacks are 0
+``/model/<m>/joint/<j>   std_msgs/Float64              with ``gz_thruster_commands``: u_c of each thruster [N] on the
+/cmd_thrust`` (pub)                                    gz-sim Thruster system's topic (``gz_model_name``,
+                                                       ``gz_joint_names``)
 ``u_c`` (pub)            std_msgs/Float64MultiArray    commanded actuator inputs, ``layout.dim[0].label`` = the
                                                        actuator names, comma-separated, in the order of ``data``
                                                        (the ros2_control forward-command convention)
@@ -38,7 +50,11 @@ examples, 11 for the 3-DOF vessel). Float64MultiArray would lose the names and t
 Set-points (:class:`~marine_adaptive_control.core.setpoints.HeldSetpoint`): until a set-point arrives,
 each component holds the value measured at the first control step (the vehicle keeps its speed /
 heading); a component a mode does not control (e.g. a speed in
-position mode) is rejected and counted. Each set-point topic has two subscriptions (see
+position mode) is rejected and counted. A pose or twist sets every component (the last set-point
+received wins per component); one with a non-finite value, another frame id or (pose) a quaternion
+whose norm is off by more than 1e-3 is rejected by reason (``non_finite``, ``wrong_frame``,
+``bad_quaternion``); its stamp is not checked (``ros2 topic pub`` leaves it zero). The reference model
+smooths a pose or twist step as it does a scalar one. Each set-point topic has two subscriptions (see
 ``_common.REFERENCE_SUB_QOS_*``): a reliable volatile one, which matches ``ros2 topic pub``'s default
 (reliable, volatile) and transient-local publishers alike, and a reliable transient-local one, which
 also receives the latched value of a transient-local publisher started before the controller. A
@@ -113,7 +129,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -129,6 +145,7 @@ from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..settings import SettingsError
+from ..vehicles import get as get_vehicle
 from ._common import (
     LOCKSTEP_QOS,
     MEASUREMENT_SUB_QOS,
@@ -143,6 +160,8 @@ from ._common import (
 
 #: Set-point topics (see :data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
+#: Pose / twist set-point topics → (message type, mode) (see :data:`~marine_adaptive_control.ros_bridge.VECTOR_SETPOINT_TOPICS`).
+VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": TwistStamped}
 MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -199,6 +218,15 @@ class ControllerNode(Node):
             self, "multiple_publishers", "warn", "what more than one publisher on odom, accel or joint_states "
             "does: warn (log, count, /diagnostics ERROR) or neutral (also command zeros while it lasts)",
             choices=("warn", "neutral"))
+        self.gz_thruster_commands = bool(declare_extra(
+            self, "gz_thruster_commands", False, "also publish each thruster's u_c as std_msgs/Float64 on the "
+            "gz-sim Thruster system's /model/<gz_model_name>/joint/<joint>/cmd_thrust (vehicles with thrusters)"))
+        self.gz_model_name = declare_extra(
+            self, "gz_model_name", "", "gz_thruster_commands: the Gazebo model name (or the Thruster system's "
+            "<namespace>); empty: the vehicle key")
+        self.gz_joint_names = declare_extra(
+            self, "gz_joint_names", [""], "gz_thruster_commands: the thruster joint names in actuator order; "
+            "[''] (default): the actuator names")
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
@@ -221,6 +249,7 @@ class ControllerNode(Node):
         self.frames = VehicleFrames(s.vehicle)
         self.estimate_names = bridge.estimate_names(self.vehicle)
         self.state_names = bridge.state_names(self.vehicle)
+        self._gz_topics = self._gz_thrust_topics(s.vehicle) if self.gz_thruster_commands else []
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
             topics=MEASUREMENT_TOPICS, p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
             timeout_s=self.measurement_timeout_s,
@@ -252,8 +281,16 @@ class ControllerNode(Node):
             self.create_subscription(Float64, topic, callback, REFERENCE_SUB_QOS_LATCHED,
                                      event_callbacks=SubscriptionEventCallbacks(
                                          incompatible_qos=self._latched_incompatible(topic)))
+        for topic, msg_type in VECTOR_REFERENCE_TOPICS.items():
+            callback = self._vector_reference_callback(topic)
+            self.create_subscription(msg_type, topic, callback, REFERENCE_SUB_QOS_VOLATILE)
+            self.create_subscription(msg_type, topic, callback, REFERENCE_SUB_QOS_LATCHED,
+                                     event_callbacks=SubscriptionEventCallbacks(
+                                         incompatible_qos=self._latched_incompatible(topic)))
         out_qos = LOCKSTEP_QOS if self.lockstep else STREAM_QOS
         self.pub_cmd = self.create_publisher(Float64MultiArray, "u_c", out_qos)
+        self.pub_wrench = self.create_publisher(WrenchStamped, "wrench", out_qos)
+        self.pub_gz = [self.create_publisher(Float64, topic, STREAM_QOS) for topic in self._gz_topics]
         self.pub_est = self.create_publisher(JointState, "estimates", out_qos)
         self.pub_state = self.create_publisher(JointState, "controller_state", out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -262,6 +299,7 @@ class ControllerNode(Node):
         self.diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S, self._check_sources,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         served = [t for t, _ in bridge.served_setpoint_topics(s.mode, self.vehicle.dof_names)]
+        served += [t for t, mode in bridge.VECTOR_SETPOINT_TOPICS.items() if mode == s.mode]
         if self.schedule is not None:
             served = "the settings' schedule"
         self.get_logger().info(
@@ -375,6 +413,35 @@ class ControllerNode(Node):
 
         return callback
 
+    def _vector_reference_callback(self, topic):
+        """A pose (position mode) or twist (velocity mode) set-point: every DOF at once (see module docs)."""
+        mode = bridge.VECTOR_SETPOINT_TOPICS[topic]
+        if mode == "position":
+            read, frame, to_core = bridge.pose_setpoint, self.odom_frame_id, self.frames.pose_setpoint
+        else:
+            read, frame, to_core = bridge.twist_setpoint, self.base_frame_id, self.frames.twist_setpoint
+
+        def callback(msg, info):
+            planar, reason, detail = read(msg, frame)
+            if planar is None:
+                self.rejects.reject(topic, reason, detail)
+                return
+            if mode != self.settings.mode:
+                self.rejects.reject(topic, "unused_in_mode",
+                                    f"{self.settings.vehicle} in {self.settings.mode} mode does not use it")
+                return
+            sp = to_core(planar)
+            stamp = info.get("source_timestamp") if isinstance(info, dict) else None
+            if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, tuple(sp)):
+                return   # the same sample through the second subscription
+            self._last_ref_stamp[topic] = (stamp, tuple(sp))
+            if self.setpoints.set_all(sp):
+                core = ", ".join(f"{d}={x:g}" for d, x in zip(self.vehicle.dof_names, sp))
+                self.get_logger().info(f"{topic}: set-point accepted (core {'η' if mode == 'position' else 'v'}: "
+                                       f"{core})", throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
+
+        return callback
+
     def _latched_incompatible(self, topic):
         def callback(event):
             self.get_logger().debug(f"{topic}: a volatile publisher does not match the transient-local "
@@ -418,8 +485,29 @@ class ControllerNode(Node):
                                       throttle_duration_sec=10.0)
 
     # -- control loop ----------------------------------------------------------------------------
-    def _publish_command(self, u_c):
-        self.pub_cmd.publish(bridge.command_message(self.supervisor.record(u_c), self.vehicle.actuator_names))
+    def _publish_command(self, u_c, stamp=None):
+        """u_c, and the outputs computed from it: the wrench τ = B u_c and the gz-sim thruster commands."""
+        u_c = self.supervisor.record(u_c)
+        self.pub_cmd.publish(bridge.command_message(u_c, self.vehicle.actuator_names))
+        force, torque = self.frames.wrench_to_ros(self.vehicle.B @ u_c)        # τ = B u_c, (1)
+        stamp = self.get_clock().now().to_msg() if stamp is None else stamp
+        self.pub_wrench.publish(bridge.wrench_message(stamp, self.base_frame_id, force, torque))
+        for pub, value in zip(self.pub_gz, u_c):
+            pub.publish(Float64(data=float(value)))
+
+    def _gz_thrust_topics(self, vehicle):
+        """The gz-sim thruster topics, one per actuator (only for a vehicle with a thruster layout)."""
+        if get_vehicle(vehicle).data.thrusters is None:
+            raise SettingsError(f"gz_thruster_commands: {vehicle} has no thrusters (actuators "
+                                f"{', '.join(self.vehicle.actuator_names)})")
+        joints = list(self.gz_joint_names)
+        if joints == [""]:
+            joints = list(self.vehicle.actuator_names)
+        if len(joints) != self.vehicle.p or not all(joints):
+            raise SettingsError(f"gz_joint_names: expected {self.vehicle.p} non-empty names (one per actuator: "
+                                f"{', '.join(self.vehicle.actuator_names)}), got {joints}")
+        model = self.gz_model_name or vehicle
+        return [bridge.gz_thrust_topic(model, joint) for joint in joints]
 
     def _tick(self):
         mode = self.supervisor.mode(self._now_ns())
@@ -472,14 +560,14 @@ class ControllerNode(Node):
             out = self.ctrl.step(eta, v, v_dot, u, sp)
         except (ValueError, ArithmeticError) as exc:
             self.rejects.reject("control", type(exc).__name__, str(exc))
-            self._publish_command(np.zeros(self.vehicle.p))
+            self._publish_command(np.zeros(self.vehicle.p), stamp)
             return
         if not np.all(np.isfinite(out.u_c)):
             self.rejects.reject("control", "non_finite_output", "the law produced a non-finite command")
-            self._publish_command(np.zeros(self.vehicle.p))
+            self._publish_command(np.zeros(self.vehicle.p), stamp)
             return
         self.steps += 1
-        self._publish_command(self.supervisor.shape(out.u_c))
+        self._publish_command(self.supervisor.shape(out.u_c), stamp)
         self.pub_est.publish(bridge.named_values_message(stamp, self.estimate_names,
                                                          np.concatenate((theta_hat, T_hat))))
         ref = self.ctrl.last_reference

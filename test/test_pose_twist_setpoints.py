@@ -1,0 +1,158 @@
+"""Pose / twist set-points and the wrench output: ROS (REP-103, or ``_ned``/``_frd``) ↔ the core's NED/FRD."""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("geometry_msgs")
+from builtin_interfaces.msg import Time  # noqa: E402
+from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
+
+from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
+from marine_adaptive_control.core.setpoints import HeldSetpoint  # noqa: E402
+from marine_adaptive_control.frames import VehicleFrames, body_frd_to_flu, wrap_to_pi, yaw_to_quaternion  # noqa: E402
+from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
+
+STAMP = Time()
+
+
+def pose(frame_id, x=0.0, y=0.0, z=0.0, q=(0.0, 0.0, 0.0, 1.0)):
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = x, y, z
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    return msg
+
+
+def twist(frame_id, linear=(0.0, 0.0, 0.0), angular=(0.0, 0.0, 0.0)):
+    msg = TwistStamped()
+    msg.header.frame_id = frame_id
+    t = msg.twist
+    t.linear.x, t.linear.y, t.linear.z = linear
+    t.angular.x, t.angular.y, t.angular.z = angular
+    return msg
+
+
+def vessel_pose_setpoint(msg):
+    eta3, reason, detail = bridge.pose_setpoint(msg, "odom")
+    assert eta3 is not None, (reason, detail)
+    return VehicleFrames("vessel_3dof").pose_setpoint(eta3)
+
+
+def test_enu_pose_known_case():
+    """3 m east, 2 m north, facing north (ENU yaw π/2): η = (x_N, y_E, ψ) = (2, 3, 0)."""
+    eta = vessel_pose_setpoint(pose("odom", 3.0, 2.0, q=tuple(yaw_to_quaternion(math.pi / 2))))
+    assert eta == pytest.approx([2.0, 3.0, 0.0], abs=1e-12)
+    # facing east (the default quaternion, yaw 0) is ψ = π/2
+    assert vessel_pose_setpoint(pose("odom", 3.0, 2.0))[2] == pytest.approx(math.pi / 2, abs=1e-12)
+
+
+def test_ned_pose_is_taken_as_it_is():
+    """odom_ned: position (x_N, y_E, z_D), the FRD body's yaw about NED z (down) is ψ."""
+    eta = vessel_pose_setpoint(pose("odom_ned", 2.0, 3.0, z=-1.0, q=tuple(yaw_to_quaternion(0.4))))
+    assert eta == pytest.approx([2.0, 3.0, 0.4], abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_pose_message_of_a_core_pose_reads_back(seed):
+    """core η → odom pose (the simulator's conversion) → PoseStamped → set-point η, for the vessel."""
+    rng = np.random.default_rng(seed)
+    frames = VehicleFrames("vessel_3dof")
+    eta = np.array([*rng.uniform(-50, 50, 2), rng.uniform(-math.pi, math.pi)])
+    enu = frames.to_ros(eta, np.zeros(3), np.zeros(3)).pose
+    back = vessel_pose_setpoint(bridge.pose_message(STAMP, "odom", enu))
+    assert back[:2] == pytest.approx(eta[:2], abs=1e-12)
+    assert float(wrap_to_pi(back[2] - eta[2])) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_one_dof_vehicles_take_their_component():
+    ship, rov = VehicleFrames("nomoto_ship"), VehicleFrames("rov_surge")
+    eta3, _, _ = bridge.pose_setpoint(pose("odom", 7.0, -4.0, q=tuple(yaw_to_quaternion(math.pi / 2 - 0.3))), "odom")
+    assert ship.pose_setpoint(eta3) == pytest.approx([0.3], abs=1e-12)           # ψ only
+    assert rov.pose_setpoint(eta3) == pytest.approx([7.0], abs=1e-12)            # projection on its (east) track
+
+
+def test_twist_flu_and_frd():
+    nu3, _, _ = bridge.twist_setpoint(twist("base_link", (1.0, 0.2, 9.0), (9.0, 9.0, 0.1)), "base_link")
+    assert nu3 == pytest.approx([1.0, -0.2, -0.1])                       # FLU → FRD (u, v, r)
+    nu3, _, _ = bridge.twist_setpoint(twist("base_link_frd", (1.0, 0.2, 9.0), (9.0, 9.0, 0.1)), "base_link")
+    assert nu3 == pytest.approx([1.0, 0.2, 0.1])
+    assert VehicleFrames("vessel_3dof").twist_setpoint(nu3) == pytest.approx([1.0, 0.2, 0.1])
+    assert VehicleFrames("rov_surge").twist_setpoint(nu3) == pytest.approx([1.0])
+    assert VehicleFrames("nomoto_ship").twist_setpoint(nu3) == pytest.approx([0.1])
+    # a core twist built back into a message reads back the same
+    v = np.array([0.7, -0.3, 0.05])
+    msg = bridge.twist_message(STAMP, "base_link", body_frd_to_flu(v))
+    assert bridge.twist_setpoint(msg, "base_link")[0] == pytest.approx(v, abs=1e-15)
+
+
+@pytest.mark.parametrize("msg, reason", [
+    (pose("odom", float("nan")), "non_finite"),
+    (pose("odom", q=(0.0, 0.0, 0.0, float("inf"))), "non_finite"),
+    (pose("map", 1.0), "wrong_frame"),
+    (pose("", 1.0), "wrong_frame"),
+    (pose("odom_enu", 1.0), "wrong_frame"),
+    (pose("odom", q=(0.0, 0.0, 0.0, 0.9)), "bad_quaternion"),
+    (pose("odom", q=(0.0, 0.0, 0.0, 0.0)), "bad_quaternion"),
+])
+def test_bad_pose_rejected_by_reason(msg, reason):
+    value, got, detail = bridge.pose_setpoint(msg, "odom")
+    assert value is None and got == reason
+    if reason == "wrong_frame":
+        assert "'odom'" in detail and "'odom_ned'" in detail
+
+
+@pytest.mark.parametrize("msg, reason", [
+    (twist("base_link", (float("nan"), 0.0, 0.0)), "non_finite"),
+    (twist("base_link", angular=(0.0, 0.0, float("-inf"))), "non_finite"),
+    (twist("odom", (1.0, 0.0, 0.0)), "wrong_frame"),
+    (twist("", (1.0, 0.0, 0.0)), "wrong_frame"),
+])
+def test_bad_twist_rejected_by_reason(msg, reason):
+    value, got, _ = bridge.twist_setpoint(msg, "base_link")
+    assert value is None and got == reason
+
+
+def test_set_all_sets_every_component_and_reports_a_change():
+    sp = HeldSetpoint(3)
+    sp.set(2, 0.5)
+    assert sp.set_all([1.0, 2.0, 3.0]) is True
+    assert sp.set_all([1.0, 2.0, 3.0]) is False
+    assert np.array_equal(sp.value([9.0, 9.0, 9.0]), [1.0, 2.0, 3.0])
+    assert sp.set(0, -1.0) is True                       # a scalar topic after a pose: the last one wins
+    assert np.array_equal(sp.value([0.0, 0.0, 0.0]), [-1.0, 2.0, 3.0])
+
+
+def test_vessel_wrench_is_B_u_in_flu():
+    """Main thrusters ahead: surge force only; the bow tunnel thruster (x = +0.8 m, pushing to starboard):
+    FRD Y > 0 and N = 0.8 Y > 0, so FLU force.y < 0 and torque.z < 0.
+    """
+    veh, frames = make_vehicle("vessel_3dof"), VehicleFrames("vessel_3dof")
+    force, torque = frames.wrench_to_ros(veh.B @ np.array([5.0, 5.0, 0.0, 0.0]))
+    assert force == pytest.approx([10.0, 0.0, 0.0], abs=1e-12) and torque == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+    force, torque = frames.wrench_to_ros(veh.B @ np.array([0.0, 0.0, 2.0, 0.0]))
+    assert force == pytest.approx([0.0, -2.0, 0.0], abs=1e-12)
+    assert torque == pytest.approx([0.0, 0.0, -1.6], abs=1e-12)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        tau = veh.B @ rng.normal(size=4)
+        force, torque = frames.wrench_to_ros(tau)
+        assert np.array_equal([force[0], force[1], torque[2]], body_frd_to_flu(tau))
+        assert force[2] == torque[0] == torque[1] == 0.0
+
+
+def test_one_dof_wrench_components():
+    force, torque = VehicleFrames("rov_surge").wrench_to_ros([3.0])
+    assert list(force) == [3.0, 0.0, 0.0] and list(torque) == [0.0, 0.0, 0.0]
+    force, torque = VehicleFrames("nomoto_ship").wrench_to_ros([0.2])          # starboard moment: −z in FLU
+    assert list(force) == [0.0, 0.0, 0.0] and list(torque) == [0.0, 0.0, -0.2]
+
+
+def test_wrench_message_and_gz_topic():
+    msg = bridge.wrench_message(STAMP, "base_link", (1.0, 2.0, 3.0), (4.0, 5.0, 6.0))
+    w = msg.wrench
+    assert msg.header.frame_id == "base_link"
+    assert (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z) == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+    assert bridge.gz_thrust_topic("vessel", "main_port") == "/model/vessel/joint/main_port/cmd_thrust"
