@@ -304,12 +304,12 @@ class VehicleFrames:
         return self.embedding.from_planar(eta3, nu3, nu3_dot)
 
     def pose_setpoint(self, eta3) -> np.ndarray:
-        """η set-point (n,) of a planar NED pose η3 = (x_N, y_E, ψ) (:func:`planar_pose_from_ros`)."""
+        """The η set-point (n,) of a planar NED pose η3 = (x_N, y_E, ψ) (:func:`planar_pose_from_ros`)."""
         zeros = np.zeros(3)
         return self.embedding.from_planar(np.asarray(eta3, float).reshape(3), zeros, zeros)[0]
 
     def twist_setpoint(self, nu3) -> np.ndarray:
-        """v set-point (n,) of a planar FRD velocity ν3 = (u, v, r) (:func:`planar_twist_from_ros`)."""
+        """The v set-point (n,) of a planar FRD velocity ν3 = (u, v, r) (:func:`planar_twist_from_ros`)."""
         zeros = np.zeros(3)
         return self.embedding.from_planar(zeros, np.asarray(nu3, float).reshape(3), zeros)[1]
 

@@ -57,7 +57,7 @@ def test_ned_pose_is_taken_as_it_is():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_pose_message_of_a_core_pose_reads_back(seed):
-    """core η → odom pose (the simulator's conversion) → PoseStamped → set-point η, for the vessel."""
+    """Core η → odom pose (the simulator's conversion) → PoseStamped → set-point η, for the vessel."""
     rng = np.random.default_rng(seed)
     frames = VehicleFrames("vessel_3dof")
     eta = np.array([*rng.uniform(-50, 50, 2), rng.uniform(-math.pi, math.pi)])

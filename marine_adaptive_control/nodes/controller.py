@@ -160,7 +160,7 @@ from ._common import (
 
 #: Set-point topics (see :data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
-#: Pose / twist set-point topics → (message type, mode) (see :data:`~marine_adaptive_control.ros_bridge.VECTOR_SETPOINT_TOPICS`).
+#: Pose / twist set-point topics → message type (modes: :data:`.ros_bridge.VECTOR_SETPOINT_TOPICS`).
 VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": TwistStamped}
 MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
