@@ -156,3 +156,55 @@ def test_wrench_message_and_gz_topic():
     assert msg.header.frame_id == "base_link"
     assert (w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z) == (1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
     assert bridge.gz_thrust_topic("vessel", "main_port") == "/model/vessel/joint/main_port/cmd_thrust"
+
+
+@pytest.mark.parametrize("vehicle", ["rov_surge", "nomoto_ship", "vessel_3dof"])
+def test_core_setpoints_travel_as_pose_and_twist_and_back(vehicle):
+    """What reference_publisher's vector_setpoints sends (the simulator's embedding) reads back exactly."""
+    frames, n = VehicleFrames(vehicle), make_vehicle(vehicle).n
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        x = rng.uniform(-2.0, 2.0, n)
+        z = np.zeros(n)
+        msg = bridge.pose_message(STAMP, "odom", frames.to_ros(x, z, z).pose)
+        eta = frames.pose_setpoint(bridge.pose_setpoint(msg, "odom")[0])
+        assert eta == pytest.approx(x, abs=1e-12)
+        msg = bridge.twist_message(STAMP, "base_link", frames.to_ros(z, x, z).twist)
+        assert frames.twist_setpoint(bridge.twist_setpoint(msg, "base_link")[0]) == pytest.approx(x, abs=1e-15)
+
+
+@pytest.mark.parametrize("config, msg_type", [("vessel_position.yaml", PoseStamped),
+                                              ("vessel_velocity.yaml", TwistStamped)])
+def test_reference_publisher_vector_setpoints(config, msg_type):
+    """In-process: the schedule's first set-point goes out once on reference/pose or reference/twist."""
+    rclpy = pytest.importorskip("rclpy")
+    from ros_processes import new_domain_id
+
+    from marine_adaptive_control import examples
+    from marine_adaptive_control.nodes.reference_publisher import ReferencePublisherNode
+    from marine_adaptive_control.settings import config_dir, load_yaml
+
+    ctx = rclpy.context.Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / config), "-p", "vector_setpoints:=true"],
+               context=ctx, domain_id=new_domain_id())
+    try:
+        node = ReferencePublisherNode(context=ctx)
+        sent = []
+        ((_, topic, pub),) = node.channels
+        pub.publish = sent.append
+        node._tick()
+        node._tick()                                   # no change: nothing more
+        s = load_yaml(config_dir() / config)
+        expected = examples.make_schedule(s)(0.0)
+        assert len(sent) == 1 and isinstance(sent[0], msg_type)
+        frames = VehicleFrames("vessel_3dof")
+        if msg_type is PoseStamped:
+            assert topic == "reference/pose" and sent[0].header.frame_id == "odom"
+            got = frames.pose_setpoint(bridge.pose_setpoint(sent[0], "odom")[0])
+        else:
+            assert topic == "reference/twist" and sent[0].header.frame_id == "base_link"
+            got = frames.twist_setpoint(bridge.twist_setpoint(sent[0], "base_link")[0])
+        assert got == pytest.approx(expected, abs=1e-12)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
