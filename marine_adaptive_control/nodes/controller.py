@@ -111,7 +111,8 @@ offline closed loop of ``reproduce``, over DDS and deterministic.
 
 Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measurement_hold_s``,
 ``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
-``lockstep``, ``lockstep_wait_subscribers``, ``state_file`` and ``resume``. Only ``gains.*`` can change
+``lockstep``, ``lockstep_wait_subscribers``, ``state_file``, ``resume`` and the gz-sim thruster outputs
+(``gz_thruster_commands``, ``gz_model_name``, ``gz_joint_names``). Only ``gains.*`` can change
 while running, and a change is checked against the sampled loop's stability bound
 (:mod:`~marine_adaptive_control.live_gains`; refused with the bound's reason beyond it, without
 building a controller); gains from the start-up configuration outside the bound are warned about
