@@ -37,17 +37,25 @@ The 1-DOF examples embed in the plane as follows (see :class:`VehicleFrames`):
 * ``nomoto_ship``: η = ψ, v = r, no translation: orientation = yaw(π/2 − ψ), twist.angular.z = −r.
 * ``vessel_3dof``: η = (x_N, y_E, ψ), v = (u, v, r) map as in the table (planar, z = 0).
 
+* 6-DOF vehicles (``bluerov2_heavy``, :class:`Spatial6`): η = (x_N, y_E, z_D, φ, θ, ψ) with Fossen's
+  zyx Euler angles of the FRD body in NED, v = (u, v, w, p, q, r). The pose is the full ENU position
+  (y_E, x_N, −z_D) and the quaternion of the FLU body in ENU, :class:`SpatialState`. With
+  M = R_ENU←NED = R_z(π/2)·diag(1, −1, −1) and D = R_FRD←FLU = diag(1, −1, −1),
+  R_ENU←FLU = M R_zyx(φ, θ, ψ) D = R_zyx(φ, −θ, π/2 − ψ) (D R_z(ψ) D = R_z(−ψ), D R_y(θ) D = R_y(−θ),
+  D R_x(φ) D = R_x(φ)): the ENU/FLU zyx Euler angles are (φ, −θ, π/2 − ψ) — the planar yaw rule
+  with roll kept and pitch negated. Body vectors flip as (1, −1, −1, 1, −1, −1).
+
 Set-points and outputs use the same embedding: a pose set-point (``reference/pose``) is read as a
-planar NED pose (x_N, y_E, ψ) and mapped to η by :meth:`VehicleFrames.pose_setpoint` (the ROV's
-track distance is the pose's projection on its track; the ship takes ψ only); a twist set-point
-(``reference/twist``) as (u, v, r) in FRD and mapped to v (:meth:`VehicleFrames.twist_setpoint`).
-The commanded generalised force τ = B u_c goes out as a body wrench (:meth:`VehicleFrames.wrench_to_ros`):
-τ is dual to v, and each embedding picks components of (u, v, r), so τ takes the same places in
-(X, Y, N) and the same FRD → FLU signs (force (X, −Y), torque −N about z).
+full NED pose η6 = (x_N, y_E, z_D, φ, θ, ψ) (:func:`pose_ned_from_ros`) and mapped to η by
+:meth:`VehicleFrames.pose_setpoint` (planar vehicles take (x_N, y_E, ψ): the ROV's track distance is
+the projection on its track; the ship takes ψ only); a twist set-point (``reference/twist``) as
+(u, v, w, p, q, r) in FRD (:func:`twist_frd_from_ros`), mapped to v by
+:meth:`VehicleFrames.twist_setpoint`. The commanded generalised force τ = B u_c goes out as a body
+wrench (:meth:`VehicleFrames.wrench_to_ros`): τ is dual to v, and each embedding picks components of
+(u, …, r), so τ takes the same places in (X, Y, Z, K, M, N) and the same FRD → FLU signs.
 
 REP-156-style frame ids (``odom_ned``, ``base_link_frd``) mark values already in NED / FRD
-(:data:`NED_SUFFIX`, :data:`FRD_SUFFIX`): :func:`planar_pose_from_ros` and
-:func:`planar_twist_from_ros` then take them as they are.
+(:data:`NED_SUFFIX`, :data:`FRD_SUFFIX`): the set-point readers then take them as they are.
 
 Numpy only (no ROS import), so the conversions are tested without a ROS installation.
 """
@@ -155,6 +163,39 @@ def quaternion_to_yaw(q):
     return float(wrap_to_pi(math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))))
 
 
+def quaternion_to_euler_zyx(q):
+    """(roll, pitch, yaw) of a unit quaternion (x, y, z, w): R = R_z(yaw) R_y(pitch) R_x(roll).
+
+    Yaw is :func:`quaternion_to_yaw`'s (so planar readers agree bit for bit); pitch in [−π/2, π/2].
+    """
+    x, y, z, w = (float(c) for c in q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    return roll, pitch, quaternion_to_yaw(q)
+
+
+def euler_zyx_to_quaternion(roll, pitch, yaw):
+    """Unit quaternion (x, y, z, w) of R_z(yaw) R_y(pitch) R_x(roll) (angles in rad)."""
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    return np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy])
+
+
+def pose6_ned_to_enu(eta):
+    """η6 = (x_N, y_E, z_D, φ, θ, ψ) → ROS pose (x, y, z, q_x, q_y, q_z, q_w) in ENU (FLU attitude)."""
+    eta = np.asarray(eta, float).reshape(6)
+    q = euler_zyx_to_quaternion(eta[3], -eta[4], float(heading_ned_to_yaw_enu(eta[5])))
+    return np.concatenate((position_ned_to_enu(eta[:3]), q))
+
+
+def pose6_enu_to_ned(pose):
+    """ROS pose (x, y, z, q_x, q_y, q_z, q_w) in ENU → η6; inverse of :func:`pose6_ned_to_enu`."""
+    pose = np.asarray(pose, float).reshape(7)
+    return pose_ned_from_ros(pose[:3], pose[3:])
+
+
 # -- set-point frames ----------------------------------------------------------------------------
 
 #: Suffix of a world frame id whose pose is in NED with an FRD body attitude (``odom_ned``).
@@ -163,31 +204,33 @@ NED_SUFFIX = "_ned"
 FRD_SUFFIX = "_frd"
 
 
-def planar_pose_from_ros(position, quaternion, ned=False):
-    """Planar NED pose η3 = (x_N, y_E, ψ) of a ROS pose.
+def pose_ned_from_ros(position, quaternion, ned=False):
+    """Full NED pose η6 = (x_N, y_E, z_D, φ, θ, ψ) of a ROS pose.
 
     Args:
-        position: (x, y, z) in an ENU world frame (``ned`` False) or NED (``ned`` True); z is not used.
-        quaternion: (x, y, z, w), unit: the FLU body in ENU, or the FRD body in NED; only its z-y-x
-            Euler yaw is used (yaw_ENU, or ψ directly).
-        ned: the pose is in a ``*_ned`` frame.
+        position: (x, y, z) in an ENU world frame (``ned`` False) or NED (``ned`` True).
+        quaternion: (x, y, z, w), unit: the FLU body in ENU, or (``ned``) the FRD body in NED.
+        ned: the pose is in a ``*_ned`` frame: values taken as they are (zyx Euler angles of q).
     """
     p = np.asarray(position, float).reshape(3)
-    yaw = quaternion_to_yaw(quaternion)
+    roll, pitch, yaw = quaternion_to_euler_zyx(quaternion)
     if ned:
-        return np.array([p[0], p[1], yaw])
-    return pose_enu_to_ned((p[0], p[1], yaw))
+        return np.array([p[0], p[1], p[2], roll, pitch, yaw])
+    return np.array([p[1], p[0], -p[2], roll, -pitch, float(yaw_enu_to_heading_ned(yaw))])
 
 
-def planar_twist_from_ros(linear, angular, frd=False):
-    """Planar FRD body velocity ν3 = (u, v, r) of a ROS twist (linear (3,), angular (3,)).
+def twist_frd_from_ros(linear, angular, frd=False):
+    """FRD body velocity (u, v, w, p, q, r) of a ROS twist (linear (3,), angular (3,)).
 
     ``frd`` False: the twist is in FLU (REP-103 ``base_link``) and is converted; True (a ``*_frd``
-    frame): taken as it is. Heave, roll and pitch rates are not used.
+    frame): taken as it is.
     """
-    lin, ang = np.asarray(linear, float).reshape(3), np.asarray(angular, float).reshape(3)
-    nu3 = np.array([lin[0], lin[1], ang[2]])
-    return nu3 if frd else body_flu_to_frd(nu3)
+    nu = np.concatenate((np.asarray(linear, float).reshape(3), np.asarray(angular, float).reshape(3)))
+    return nu if frd else body_flu_to_frd(nu)
+
+
+#: Planar components (x_N, y_E, ψ) of η6 and (u, v, r) of ν6.
+PLANAR_OF_6 = np.array([0, 1, 5])
 
 
 # -- per-vehicle embedding ------------------------------------------------------------------------
@@ -200,6 +243,21 @@ class PlanarState:
         pose: (x, y, yaw) in ``odom`` [m, m, rad].
         twist: (v_x, v_y, ω_z) in ``base_link`` [m/s, m/s, rad/s].
         accel: (a_x, a_y, α_z) in ``base_link`` [m/s², m/s², rad/s²].
+    """
+
+    pose: np.ndarray
+    twist: np.ndarray
+    accel: np.ndarray
+
+
+@dataclass(frozen=True)
+class SpatialState:
+    """A 6-DOF vehicle's state in ROS frames (ENU world, FLU body).
+
+    Attributes:
+        pose: (x, y, z, q_x, q_y, q_z, q_w): position in ``odom`` [m] and the FLU body's attitude.
+        twist: (v_x, v_y, v_z, ω_x, ω_y, ω_z) in ``base_link`` [m/s, rad/s].
+        accel: the body acceleration, the same layout [m/s², rad/s²].
     """
 
     pose: np.ndarray
@@ -269,8 +327,15 @@ class Planar3(PlanarEmbedding):
         return eta3, nu3, nu3_dot
 
 
+class Spatial6:
+    """6 DOF (η = (x_N, y_E, z_D, φ, θ, ψ), v = (u, v, w, p, q, r)): the full pose, no plane (see module docs)."""
+
+    n = 6
+
+
 class VehicleFrames:
-    """Converts a core vehicle's (η, v, v̇) (NED/FRD) to and from :class:`PlanarState` (ENU/FLU).
+    """Converts a core vehicle's (η, v, v̇) (NED/FRD) to and from :class:`PlanarState` or, for a
+    6-DOF vehicle (:class:`Spatial6`), :class:`SpatialState` (ENU/FLU).
 
     Args:
         vehicle: a registered vehicle key (``rov_surge``, ``nomoto_ship``, ``vessel_3dof``; see the
@@ -285,37 +350,64 @@ class VehicleFrames:
 
         self.vehicle = vehicle
         self.embedding = get(vehicle).embedding
+        self.spatial = isinstance(self.embedding, Spatial6)
 
-    def to_ros(self, eta, v, v_dot) -> PlanarState:
-        """Core (η, v, v̇) → ROS planar state."""
+    def to_ros(self, eta, v, v_dot):
+        """Core (η, v, v̇) → ROS planar state (or :class:`SpatialState` for a 6-DOF vehicle)."""
         eta, v, v_dot = (np.asarray(a, float).reshape(-1) for a in (eta, v, v_dot))
+        if self.spatial:
+            return SpatialState(pose6_ned_to_enu(eta), body_frd_to_flu(v), body_frd_to_flu(v_dot))
         eta3, nu3, nu3_dot = self.embedding.to_planar(eta, v, v_dot)
         return PlanarState(pose_ned_to_enu(eta3), body_frd_to_flu(nu3), body_frd_to_flu(nu3_dot))
 
     def from_ros(self, pose, twist, accel):
-        """ROS planar pose (x, y, yaw), twist (v_x, v_y, ω_z), accel (a_x, a_y, α_z) → core (η, v, v̇).
+        """ROS pose, twist, accel → core (η, v, v̇).
 
-        Headings come back in [−π, π) (the quaternion has no turn count); the core wraps heading
-        errors, so this is what the controller needs.
+        Planar vehicles: pose (x, y, yaw), twist (v_x, v_y, ω_z), accel (a_x, a_y, α_z), or the full
+        ROS layouts of :class:`SpatialState` (7, 6, 6), of which they take the planar part (yaw of the
+        quaternion, v_x, v_y, ω_z). 6-DOF vehicles: the full layouts only. Headings come back in
+        [−π, π) (the quaternion has no turn count); the core wraps heading errors, so this is what the
+        controller needs.
+
+        Raises:
+            ValueError: a 6-DOF vehicle given a planar state.
         """
+        pose, twist, accel = (np.asarray(a, float).reshape(-1) for a in (pose, twist, accel))
+        if self.spatial:
+            if pose.shape != (7,) or twist.shape != (6,) or accel.shape != (6,):
+                raise ValueError(f"{self.vehicle}: expected pose (7,), twist (6,), accel (6,), got "
+                                 f"{pose.shape}, {twist.shape}, {accel.shape}")
+            return pose6_enu_to_ned(pose), body_flu_to_frd(twist), body_flu_to_frd(accel)
+        if pose.shape == (7,):
+            pose = np.array([pose[0], pose[1], quaternion_to_yaw(pose[3:])])
+        twist, accel = (a[PLANAR_OF_6] if a.shape == (6,) else a for a in (twist, accel))
         eta3 = pose_enu_to_ned(pose)
         nu3 = body_flu_to_frd(np.asarray(twist, float).reshape(3))
         nu3_dot = body_flu_to_frd(np.asarray(accel, float).reshape(3))
         return self.embedding.from_planar(eta3, nu3, nu3_dot)
 
-    def pose_setpoint(self, eta3) -> np.ndarray:
-        """The η set-point (n,) of a planar NED pose η3 = (x_N, y_E, ψ) (:func:`planar_pose_from_ros`)."""
+    def pose_setpoint(self, eta6) -> np.ndarray:
+        """The η set-point (n,) of a full NED pose η6 (:func:`pose_ned_from_ros`)."""
+        eta6 = np.asarray(eta6, float).reshape(6)
+        if self.spatial:
+            return eta6
         zeros = np.zeros(3)
-        return self.embedding.from_planar(np.asarray(eta3, float).reshape(3), zeros, zeros)[0]
+        return self.embedding.from_planar(eta6[PLANAR_OF_6], zeros, zeros)[0]
 
-    def twist_setpoint(self, nu3) -> np.ndarray:
-        """The v set-point (n,) of a planar FRD velocity ν3 = (u, v, r) (:func:`planar_twist_from_ros`)."""
+    def twist_setpoint(self, nu6) -> np.ndarray:
+        """The v set-point (n,) of an FRD body velocity ν6 = (u, v, w, p, q, r) (:func:`twist_frd_from_ros`)."""
+        nu6 = np.asarray(nu6, float).reshape(6)
+        if self.spatial:
+            return nu6
         zeros = np.zeros(3)
-        return self.embedding.from_planar(zeros, np.asarray(nu3, float).reshape(3), zeros)[1]
+        return self.embedding.from_planar(zeros, nu6[PLANAR_OF_6], zeros)[1]
 
     def wrench_to_ros(self, tau):
         """(force (3,), torque (3,)) in FLU of a core generalised force τ (n,) in FRD (see module docs)."""
         tau = np.asarray(tau, float).reshape(self.embedding.n)
+        if self.spatial:
+            flu = body_frd_to_flu(tau)
+            return flu[:3], flu[3:]
         zeros = np.zeros(self.embedding.n)
         x, y, n = body_frd_to_flu(self.embedding.to_planar(zeros, tau, zeros)[1])
         return np.array([x, y, 0.0]), np.array([0.0, 0.0, n])

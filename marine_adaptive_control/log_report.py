@@ -165,9 +165,9 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         try:
             m = decode(type_name, data)
             if name == "odom":
-                odom[_stamp(m.header)] = bridge.odom_planar(m)
+                odom[_stamp(m.header)] = bridge.odom_state(m)
             elif name == "accel":
-                accel[_stamp(m.header)] = bridge.accel_planar(m)
+                accel[_stamp(m.header)] = bridge.accel_state(m)
             elif name == "joint_states":
                 joints[_stamp(m.header)] = bridge.by_name(m.name, m.position, veh.actuator_names)
             elif name == "estimates":

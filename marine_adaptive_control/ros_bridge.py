@@ -35,10 +35,11 @@ from .frames import (
     FRD_SUFFIX,
     NED_SUFFIX,
     PlanarState,
+    SpatialState,
     heading_ned_to_yaw_enu,
-    planar_pose_from_ros,
-    planar_twist_from_ros,
+    pose_ned_from_ros,
     quaternion_to_yaw,
+    twist_frd_from_ros,
     yaw_enu_to_heading_ned,
     yaw_to_quaternion,
 )
@@ -118,7 +119,7 @@ def _frame_kind(frame_id: str, base: str, suffix: str, what: str) -> Tuple[Optio
 
 
 def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
-    """(η3 = (x_N, y_E, ψ), "", "") of a PoseStamped set-point, or (None, reason, detail).
+    """(η6 = (x_N, y_E, z_D, φ, θ, ψ), "", "") of a PoseStamped set-point, or (None, reason, detail).
 
     ``header.frame_id`` must be ``world_frame_id`` (ENU, REP-103) or ``world_frame_id + "_ned"`` (NED
     with an FRD attitude); reasons: ``non_finite``, ``wrong_frame``, ``bad_quaternion``. The header
@@ -133,11 +134,11 @@ def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, 
         return None, "wrong_frame", detail
     if abs(float(np.linalg.norm(quat)) - 1.0) > SETPOINT_QUATERNION_TOL:
         return None, "bad_quaternion", f"|q| = {float(np.linalg.norm(quat)):.6g}, not a unit quaternion"
-    return planar_pose_from_ros(position, quat, ned=ned), "", ""
+    return pose_ned_from_ros(position, quat, ned=ned), "", ""
 
 
 def twist_setpoint(msg, body_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
-    """(ν3 = (u, v, r) in FRD, "", "") of a TwistStamped set-point, or (None, reason, detail).
+    """(ν6 = (u, v, w, p, q, r) in FRD, "", "") of a TwistStamped set-point, or (None, reason, detail).
 
     ``header.frame_id`` must be ``body_frame_id`` (FLU, REP-103) or ``body_frame_id + "_frd"``;
     reasons: ``non_finite``, ``wrong_frame``.
@@ -149,29 +150,44 @@ def twist_setpoint(msg, body_frame_id: str) -> Tuple[Optional[np.ndarray], str, 
     frd, detail = _frame_kind(msg.header.frame_id, body_frame_id, FRD_SUFFIX, "FLU")
     if frd is None:
         return None, "wrong_frame", detail
-    return planar_twist_from_ros(linear, angular, frd=frd), "", ""
+    return twist_frd_from_ros(linear, angular, frd=frd), "", ""
+
+
+def _full_pose(pose) -> np.ndarray:
+    """(x, y, z, q_x, q_y, q_z, q_w) of a planar (x, y, yaw) or full ENU pose."""
+    pose = np.asarray(pose, float).reshape(-1)
+    if pose.shape == (3,):
+        return np.concatenate(([pose[0], pose[1], 0.0], yaw_to_quaternion(pose[2])))
+    return pose.reshape(7)
+
+
+def _full_body(vec) -> np.ndarray:
+    """(x, y, z, ω_x, ω_y, ω_z) of a planar (x, y, ω_z) or full FLU body vector."""
+    vec = np.asarray(vec, float).reshape(-1)
+    return np.array([vec[0], vec[1], 0.0, 0.0, 0.0, vec[2]]) if vec.shape == (3,) else vec.reshape(6)
 
 
 def pose_message(stamp, frame_id: str, pose):
-    """A PoseStamped of a planar ENU pose (x, y, yaw) in ``frame_id`` (z = 0, a pure-yaw quaternion)."""
+    """A PoseStamped in ``frame_id`` of a planar ENU pose (x, y, yaw) (z = 0, a pure-yaw quaternion) or
+    a full one (x, y, z, q_x, q_y, q_z, q_w).
+    """
     from geometry_msgs.msg import PoseStamped
 
     msg = PoseStamped()
     msg.header.stamp, msg.header.frame_id = stamp, frame_id
-    msg.pose.position.x, msg.pose.position.y = float(pose[0]), float(pose[1])
-    o = msg.pose.orientation
-    o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(pose[2]))
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(c) for c in _full_pose(pose))
     return msg
 
 
 def twist_message(stamp, frame_id: str, twist):
-    """A TwistStamped of a planar FLU twist (v_x, v_y, ω_z) in ``frame_id``."""
+    """A TwistStamped in ``frame_id`` of a planar FLU twist (v_x, v_y, ω_z) or a full one (6,)."""
     from geometry_msgs.msg import TwistStamped
 
     msg = TwistStamped()
     msg.header.stamp, msg.header.frame_id = stamp, frame_id
-    msg.twist.linear.x, msg.twist.linear.y = float(twist[0]), float(twist[1])
-    msg.twist.angular.z = float(twist[2])
+    t = msg.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = (float(c) for c in _full_body(twist))
     return msg
 
 
@@ -221,6 +237,21 @@ def odom_planar(msg) -> Tuple[Tuple[float, float, float], Tuple[float, float, fl
             (float(t.linear.x), float(t.linear.y), float(t.angular.z)))
 
 
+def odom_state(msg) -> Tuple[np.ndarray, np.ndarray]:
+    """An Odometry's full pose (x, y, z, q_x, q_y, q_z, q_w) in ENU and twist (6,) in FLU
+    (:class:`~.frames.SpatialState` layouts; :meth:`~.frames.VehicleFrames.from_ros` takes the planar
+    part for planar vehicles, the same numbers as :func:`odom_planar`).
+    """
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    return (np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], float),
+            np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z], float))
+
+
+def accel_state(msg) -> np.ndarray:
+    """An AccelStamped's full (a_x, a_y, a_z, α_x, α_y, α_z) in FLU."""
+    return np.array(accel_values(msg), float)
+
+
 def accel_values(msg) -> tuple:
     a = msg.accel
     return (a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z)
@@ -261,15 +292,22 @@ def measurement_messages(state: PlanarState, u, u_dot, stamp, frame_id: str, chi
 
     odom = Odometry()
     odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, frame_id, child_frame_id
-    odom.pose.pose.position.x, odom.pose.pose.position.y = float(state.pose[0]), float(state.pose[1])
-    o = odom.pose.pose.orientation
-    o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(state.pose[2]))
-    odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(state.twist[0]), float(state.twist[1])
-    odom.twist.twist.angular.z = float(state.twist[2])
     acc = AccelStamped()
     acc.header.stamp, acc.header.frame_id = stamp, child_frame_id
-    acc.accel.linear.x, acc.accel.linear.y = float(state.accel[0]), float(state.accel[1])
-    acc.accel.angular.z = float(state.accel[2])
+    if isinstance(state, SpatialState):   # 6 DOF: every component (frames.SpatialState)
+        p, o, t = odom.pose.pose.position, odom.pose.pose.orientation, odom.twist.twist
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(c) for c in state.pose)
+        t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = (float(c) for c in state.twist)
+        a = acc.accel
+        a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z = (float(c) for c in state.accel)
+    else:
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(state.pose[0]), float(state.pose[1])
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(state.pose[2]))
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(state.twist[0]), float(state.twist[1])
+        odom.twist.twist.angular.z = float(state.twist[2])
+        acc.accel.linear.x, acc.accel.linear.y = float(state.accel[0]), float(state.accel[1])
+        acc.accel.angular.z = float(state.accel[2])
     js = JointState()
     js.header.stamp, js.header.frame_id = stamp, joint_frame_id
     js.name = list(joint_names)

@@ -46,8 +46,8 @@ def test_names_sizes_and_defaults():
     assert math.isclose(data.TRUE_THETA["bg_w"], 0.01 * 1000 * 9.82 * 0.0134)
 
 
-def test_not_registered_for_the_ros_nodes():
-    assert data.DATA.name not in NAMES      # planar ROS state: offline only (see the vehicle module)
+def test_registered_for_the_ros_nodes():
+    assert data.DATA.name in NAMES          # the 6-DOF ROS state: frames.Spatial6 (see the vehicle module)
 
 
 def test_input_matrices_agree_and_match_the_published_layout():

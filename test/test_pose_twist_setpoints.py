@@ -69,23 +69,24 @@ def test_pose_message_of_a_core_pose_reads_back(seed):
 
 def test_one_dof_vehicles_take_their_component():
     ship, rov = VehicleFrames("nomoto_ship"), VehicleFrames("rov_surge")
-    eta3, _, _ = bridge.pose_setpoint(pose("odom", 7.0, -4.0, q=tuple(yaw_to_quaternion(math.pi / 2 - 0.3))), "odom")
-    assert ship.pose_setpoint(eta3) == pytest.approx([0.3], abs=1e-12)           # ψ only
-    assert rov.pose_setpoint(eta3) == pytest.approx([7.0], abs=1e-12)            # projection on its (east) track
+    eta6, _, _ = bridge.pose_setpoint(pose("odom", 7.0, -4.0, q=tuple(yaw_to_quaternion(math.pi / 2 - 0.3))), "odom")
+    assert ship.pose_setpoint(eta6) == pytest.approx([0.3], abs=1e-12)           # ψ only
+    assert rov.pose_setpoint(eta6) == pytest.approx([7.0], abs=1e-12)            # projection on its (east) track
 
 
 def test_twist_flu_and_frd():
-    nu3, _, _ = bridge.twist_setpoint(twist("base_link", (1.0, 0.2, 9.0), (9.0, 9.0, 0.1)), "base_link")
-    assert nu3 == pytest.approx([1.0, -0.2, -0.1])                       # FLU → FRD (u, v, r)
-    nu3, _, _ = bridge.twist_setpoint(twist("base_link_frd", (1.0, 0.2, 9.0), (9.0, 9.0, 0.1)), "base_link")
-    assert nu3 == pytest.approx([1.0, 0.2, 0.1])
-    assert VehicleFrames("vessel_3dof").twist_setpoint(nu3) == pytest.approx([1.0, 0.2, 0.1])
-    assert VehicleFrames("rov_surge").twist_setpoint(nu3) == pytest.approx([1.0])
-    assert VehicleFrames("nomoto_ship").twist_setpoint(nu3) == pytest.approx([0.1])
+    nu6, _, _ = bridge.twist_setpoint(twist("base_link", (1.0, 0.2, 9.0), (8.0, 7.0, 0.1)), "base_link")
+    assert nu6 == pytest.approx([1.0, -0.2, -9.0, 8.0, -7.0, -0.1])      # FLU → FRD (u, v, w, p, q, r)
+    nu6, _, _ = bridge.twist_setpoint(twist("base_link_frd", (1.0, 0.2, 9.0), (8.0, 7.0, 0.1)), "base_link")
+    assert nu6 == pytest.approx([1.0, 0.2, 9.0, 8.0, 7.0, 0.1])
+    assert VehicleFrames("vessel_3dof").twist_setpoint(nu6) == pytest.approx([1.0, 0.2, 0.1])
+    assert VehicleFrames("rov_surge").twist_setpoint(nu6) == pytest.approx([1.0])
+    assert VehicleFrames("nomoto_ship").twist_setpoint(nu6) == pytest.approx([0.1])
+    assert VehicleFrames("bluerov2_heavy").twist_setpoint(nu6) == pytest.approx([1.0, 0.2, 9.0, 8.0, 7.0, 0.1])
     # a core twist built back into a message reads back the same
     v = np.array([0.7, -0.3, 0.05])
     msg = bridge.twist_message(STAMP, "base_link", body_frd_to_flu(v))
-    assert bridge.twist_setpoint(msg, "base_link")[0] == pytest.approx(v, abs=1e-15)
+    assert bridge.twist_setpoint(msg, "base_link")[0] == pytest.approx([0.7, -0.3, 0.0, 0.0, 0.0, 0.05], abs=1e-15)
 
 
 @pytest.mark.parametrize("msg, reason", [
@@ -158,19 +159,23 @@ def test_wrench_message_and_gz_topic():
     assert bridge.gz_thrust_topic("vessel", "main_port") == "/model/vessel/joint/main_port/cmd_thrust"
 
 
-@pytest.mark.parametrize("vehicle", ["rov_surge", "nomoto_ship", "vessel_3dof"])
+@pytest.mark.parametrize("vehicle", ["rov_surge", "nomoto_ship", "vessel_3dof", "bluerov2_heavy"])
 def test_core_setpoints_travel_as_pose_and_twist_and_back(vehicle):
     """What reference_publisher's vector_setpoints sends (the simulator's embedding) reads back exactly."""
     frames, n = VehicleFrames(vehicle), make_vehicle(vehicle).n
     rng = np.random.default_rng(3)
     for _ in range(5):
-        x = rng.uniform(-2.0, 2.0, n)
+        x = rng.uniform(-1.4, 1.4, n)          # |pitch| < π/2: one zyx Euler triple per attitude
         z = np.zeros(n)
         msg = bridge.pose_message(STAMP, "odom", frames.to_ros(x, z, z).pose)
         eta = frames.pose_setpoint(bridge.pose_setpoint(msg, "odom")[0])
         assert eta == pytest.approx(x, abs=1e-12)
         msg = bridge.twist_message(STAMP, "base_link", frames.to_ros(z, x, z).twist)
         assert frames.twist_setpoint(bridge.twist_setpoint(msg, "base_link")[0]) == pytest.approx(x, abs=1e-15)
+        msg = bridge.wrench_message(STAMP, "base_link", *frames.wrench_to_ros(x))   # τ: the body vector's places
+        w = msg.wrench
+        flu = [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+        assert frames.twist_setpoint(body_frd_to_flu(flu)) == pytest.approx(x, abs=1e-15)
 
 
 @pytest.mark.parametrize("config, msg_type", [("vessel_position.yaml", PoseStamped),

@@ -55,7 +55,9 @@ def config_for(name, path):
         "example": f"registry_{name}", "vehicle": name, "mode": "velocity", "duration_s": DURATION_S,
         "true_values": dict(veh.true_values),
         "limits": {"u_min": [-100.0], "u_max": [100.0], "rate_max": [1000.0]},
-        "adaptation": {"theta_min": [1e-3], "theta_max": [1e4], "T_min": [0.01], "T_max": [100.0]},
+        # θ_min 1e-3, or 0 for a vehicle with a zero parameter (the BlueROV2's sway, roll and yaw linear damping)
+        "adaptation": {"theta_min": [min(1e-3, min(veh.true_values[k] for k in veh.parameter_names))],
+                       "theta_max": [1e4], "T_min": [0.01], "T_max": [100.0]},
         "reference": {"lower": [-10.0], "upper": [10.0], "schedule_times": [0.0, 1.0],
                       "schedule_values": [0.2] * veh.n + [0.4] * veh.n},
     }

@@ -342,7 +342,7 @@ class ControllerNode(Node):
                            (self.odom_frame_id, self.base_frame_id), ("frame_id", "child_frame_id"),
                            extra=unit_quaternion):
             return
-        pose, twist = bridge.odom_planar(msg)
+        pose, twist = bridge.odom_state(msg)         # full layouts; planar vehicles take their part
         self._odom = (self._now_ns(), pose, twist, bridge.stamp_ns(msg.header.stamp))
         self._lockstep_try()
 
@@ -350,7 +350,7 @@ class ControllerNode(Node):
         if not self._admit("accel", msg.header, bridge.accel_values(msg), (msg.header.frame_id,),
                            (self.base_frame_id,), ("frame_id",)):
             return
-        self._accel = (self._now_ns(), bridge.accel_planar(msg), bridge.stamp_ns(msg.header.stamp))
+        self._accel = (self._now_ns(), bridge.accel_state(msg), bridge.stamp_ns(msg.header.stamp))
         self._lockstep_try()
 
     def _on_joints(self, msg: JointState):

@@ -99,13 +99,14 @@ class Vehicle:
         return len(self.data.parameter_names)
 
 
-from . import nomoto_ship, rov_surge, vessel_3dof  # noqa: E402  (the modules use Vehicle)
+from . import bluerov2_heavy, nomoto_ship, rov_surge, vessel_3dof  # noqa: E402  (the modules use Vehicle)
 
 #: The registered vehicles, by key: one line per vehicle.
 REGISTRY: Mapping[str, Vehicle] = {
     rov_surge.VEHICLE.name: rov_surge.VEHICLE,
     nomoto_ship.VEHICLE.name: nomoto_ship.VEHICLE,
     vessel_3dof.VEHICLE.name: vessel_3dof.VEHICLE,
+    bluerov2_heavy.VEHICLE.name: bluerov2_heavy.VEHICLE,
 }
 
 #: Registered vehicle keys, sorted (the ``vehicle`` setting's choices).

@@ -1,4 +1,4 @@
-"""BlueROV2 Heavy (von Benzon et al. 2022 model, eight T200 thrusters): a model, not (yet) registered.
+"""BlueROV2 Heavy (von Benzon et al. 2022 model, eight T200 thrusters), registered for every entry point.
 
 Data: :mod:`marine_vehicle_data.bluerov2_heavy` (every value cited there); plant:
 :class:`marine_sim.models.bluerov2_heavy.BlueROV2HeavyPlant`; regressor:
@@ -6,10 +6,10 @@ Data: :mod:`marine_vehicle_data.bluerov2_heavy` (every value cited there); plant
 Euler angles (:class:`~marine_adaptive_control.core.kinematics.Euler6DOF`); B (6 x 8) from the
 thruster layout here, independently of the plant (``test/test_bluerov2_heavy.py`` compares them).
 
-Not in :data:`~marine_adaptive_control.vehicles.REGISTRY`, for the reason ``rov_6dof`` is not: the ROS
-side carries a planar state (:class:`~marine_adaptive_control.frames.PlanarState`), and heave, roll
-and pitch need a 6-DOF pose/twist embedding (issue 10's ``reference/pose`` and ``reference/twist``).
-Offline it runs through :mod:`marine_adaptive_control.bluerov2_example` (``reproduce --example
+ROS: the full 6-DOF pose, twist and acceleration (:class:`~marine_adaptive_control.frames.Spatial6`:
+ENU position and FLU attitude quaternion in ``odom``, FLU body rates), so the simulator and controller
+nodes run it; set-points on ``reference/pose`` / ``reference/twist`` (every DOF). The paper-style
+offline example is :mod:`marine_adaptive_control.bluerov2_example` (``reproduce --example
 bluerov2_heavy``).
 """
 
@@ -19,6 +19,8 @@ from marine_vehicle_data import bluerov2_heavy as data
 from ..core.bluerov2_regressor import BlueROV2HeavyRegressor
 from ..core.kinematics import Euler6DOF
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
+from ..frames import Spatial6
+from . import Vehicle
 
 DATA = data.DATA
 
@@ -34,3 +36,7 @@ def spec() -> VehicleSpec:
 def plant(values, **kw):
     """The von Benzon plant with true values ``values`` (a name → value map); ``kw``: ``substeps``, ``limits``."""
     return BlueROV2HeavyPlant(**kw, **values)
+
+
+VEHICLE = Vehicle(DATA, spec, plant, Spatial6(), default_setpoint=(0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
+                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)")
