@@ -1,10 +1,10 @@
-"""A 6-DOF ROV with eight thrusters and Euler-angle kinematics: a model, not (yet) a registered vehicle.
+"""A 6-DOF ROV with eight thrusters and Euler-angle kinematics: a model, not a registered vehicle.
 
 The controller's spec and the plant exist and are tested offline (regressor against plant, Lyapunov
-function, B against the plant's thrust mapping). It is not in :data:`~marine_adaptive_control.vehicles.
-REGISTRY` because the ROS side has no 6-DOF frame embedding yet: the topics carry a planar state
-(:class:`~marine_adaptive_control.frames.PlanarState`), and roll, pitch and heave need the full pose
-and twist. Registering it needs that embedding; ``docs/adding_a_vehicle.md`` lists the steps.
+function, B against the plant's thrust mapping). The ROS side has the 6-DOF embedding it would need
+(:class:`~marine_adaptive_control.frames.Spatial6`, as ``bluerov2_heavy`` uses); it is not in
+:data:`~marine_adaptive_control.vehicles.REGISTRY` only to keep the registry test's time
+(``docs/adding_a_vehicle.md``).
 """
 
 from marine_sim.models import Rov6DOFPlant
