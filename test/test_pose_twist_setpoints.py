@@ -213,3 +213,34 @@ def test_reference_publisher_vector_setpoints(config, msg_type):
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+
+
+def test_controller_node_takes_a_6dof_pose_and_refuses_a_singular_one():
+    """In-process controller for bluerov2_heavy (position mode): a pose sets all six η components; one
+    pitched to 89.9° (J(η) singular within the kinematics' margin) is rejected by its reason.
+    """
+    rclpy = pytest.importorskip("rclpy")
+    from ros_processes import new_domain_id
+
+    from marine_adaptive_control.frames import euler_zyx_to_quaternion
+    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.settings import config_dir
+
+    ctx = rclpy.context.Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "offline" / "bluerov2_heavy.yaml")],
+               context=ctx, domain_id=new_domain_id())
+    try:
+        node = ControllerNode(context=ctx)
+        callback = node._vector_reference_callback("reference/pose")
+        # ENU (x, y, z) = (1 east, 2 north, −3 up); FLU roll 0.1, pitch −0.2, yaw 0.3
+        callback(pose("odom", 1.0, 2.0, -3.0, q=tuple(euler_zyx_to_quaternion(0.1, -0.2, 0.3))), {})
+        eta = node.setpoints.value(np.zeros(6))
+        assert eta == pytest.approx([2.0, 1.0, 3.0, 0.1, 0.2, math.pi / 2 - 0.3], abs=1e-12)
+        callback(pose("odom", q=tuple(euler_zyx_to_quaternion(0.0, math.radians(89.9), 0.0))), {})
+        assert node.rejects.counts.get("reference/pose: singular_attitude") == 1
+        assert node.setpoints.value(np.zeros(6)) == pytest.approx(eta, abs=0)      # unchanged
+        node._vector_reference_callback("reference/twist")(twist("base_link", (0.3, 0.0, 0.0)), {})
+        assert node.rejects.counts.get("reference/twist: unused_in_mode") == 1
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -19,8 +19,9 @@ topic                    type                          content
 ``reference/pose``       geometry_msgs/PoseStamped     pose set-point (position mode, every DOF at once): in
 (sub)                                                  ``odom_frame_id`` (ENU position, attitude of the FLU body) or
                                                        ``<odom_frame_id>_ned`` (NED, FRD body); the vehicle takes
-                                                       the components it has (vessel: x, y, yaw; ship: yaw; ROV:
-                                                       the position's projection on its track)
+                                                       the components it has (``bluerov2_heavy``: all six; vessel:
+                                                       x, y, yaw; ship: yaw; ROV: the position's projection on its
+                                                       track)
 ``reference/twist``      geometry_msgs/TwistStamped    body-velocity set-point (velocity mode, every DOF): in
 (sub)                                                  ``base_frame_id`` (FLU) or ``<base_frame_id>_frd`` (FRD)
 ``wrench`` (pub)         geometry_msgs/WrenchStamped   the commanded generalised force τ = B u_c of every published
@@ -53,7 +54,8 @@ heading); a component a mode does not control (e.g. a speed in
 position mode) is rejected and counted. A pose or twist sets every component (the last set-point
 received wins per component); one with a non-finite value, another frame id or (pose) a quaternion
 whose norm is off by more than 1e-3 is rejected by reason (``non_finite``, ``wrong_frame``,
-``bad_quaternion``); its stamp is not checked (``ros2 topic pub`` leaves it zero). The reference model
+``bad_quaternion``; a 6-DOF pose with a pitch within the kinematics' margin of ±90°, where J(η) is
+singular: ``singular_attitude``); its stamp is not checked (``ros2 topic pub`` leaves it zero). The reference model
 smooths a pose or twist step as it does a scalar one. Each set-point topic has two subscriptions (see
 ``_common.REFERENCE_SUB_QOS_*``): a reliable volatile one, which matches ``ros2 topic pub``'s default
 (reliable, volatile) and transient-local publishers alike, and a reliable transient-local one, which
@@ -142,6 +144,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 from .. import estimates_store, examples, live_gains
 from .. import ros_bridge as bridge
 from ..core import supervisor as sv
+from ..core.errors import SingularityError
 from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
@@ -423,15 +426,21 @@ class ControllerNode(Node):
             read, frame, to_core = bridge.twist_setpoint, self.base_frame_id, self.frames.twist_setpoint
 
         def callback(msg, info):
-            planar, reason, detail = read(msg, frame)
-            if planar is None:
+            value, reason, detail = read(msg, frame)      # η6 or ν6, NED/FRD
+            if value is None:
                 self.rejects.reject(topic, reason, detail)
                 return
             if mode != self.settings.mode:
                 self.rejects.reject(topic, "unused_in_mode",
                                     f"{self.settings.vehicle} in {self.settings.mode} mode does not use it")
                 return
-            sp = to_core(planar)
+            sp = to_core(value)
+            if mode == "position":
+                try:   # J(η_d) must exist where the reference model goes: θ ≠ ±90° (Section 3.2)
+                    self.vehicle.kinematics.J(sp)
+                except SingularityError as exc:
+                    self.rejects.reject(topic, "singular_attitude", str(exc))
+                    return
             stamp = info.get("source_timestamp") if isinstance(info, dict) else None
             if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, tuple(sp)):
                 return   # the same sample through the second subscription
