@@ -7,8 +7,9 @@ and deterministic: the controller's first step waits (``lockstep_wait_subscriber
 been accepted, so the set-point holds from t = 0 and the closed loop is the offline one of the same
 constant set-point.
 
-Each test costs about 4–6 s of CPU (two node processes start, ~200 lockstep steps): the only way to
-show the set-point path end to end over DDS between processes.
+The test costs about 3.5 s of CPU (measured: pytest's user time with it minus without, on a loaded
+machine; two node processes start, 201 lockstep steps): the only way to show the set-point path end
+to end over DDS between processes.
 """
 
 import dataclasses
