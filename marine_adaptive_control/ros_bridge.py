@@ -26,6 +26,7 @@ node machinery here.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
@@ -132,8 +133,9 @@ def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, 
     ned, detail = _frame_kind(msg.header.frame_id, world_frame_id, NED_SUFFIX, "ENU")
     if ned is None:
         return None, "wrong_frame", detail
-    if abs(float(np.linalg.norm(quat)) - 1.0) > SETPOINT_QUATERNION_TOL:
-        return None, "bad_quaternion", f"|q| = {float(np.linalg.norm(quat)):.6g}, not a unit quaternion"
+    norm = math.hypot(*quat)                 # no overflow for huge components (then |q| is huge, not inf)
+    if abs(norm - 1.0) > SETPOINT_QUATERNION_TOL:
+        return None, "bad_quaternion", f"|q| = {norm:.6g}, not a unit quaternion"
     return pose_ned_from_ros(position, quat, ned=ned), "", ""
 
 

@@ -11,7 +11,13 @@ from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 
 from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.core.setpoints import HeldSetpoint  # noqa: E402
-from marine_adaptive_control.frames import VehicleFrames, body_frd_to_flu, wrap_to_pi, yaw_to_quaternion  # noqa: E402
+from marine_adaptive_control.frames import (  # noqa: E402
+    VehicleFrames,
+    body_frd_to_flu,
+    euler_zyx_to_quaternion,
+    wrap_to_pi,
+    yaw_to_quaternion,
+)
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
 STAMP = Time()
@@ -243,4 +249,57 @@ def test_controller_node_takes_a_6dof_pose_and_refuses_a_singular_one():
         assert node.rejects.counts.get("reference/twist: unused_in_mode") == 1
         node.destroy_node()
     finally:
+        rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.parametrize("config", ["vessel_position.yaml", "vessel_velocity.yaml"])
+def test_random_pose_and_twist_messages_never_escape_and_keep_the_setpoint_finite(config):
+    """Hypothesis, 300 cases per mode (about 1 s of CPU each): random (often malformed) PoseStamped /
+    TwistStamped through the controller's callbacks: nothing escapes, the held set-point stays finite,
+    every message is either applied or counted by a reason.
+    """
+    rclpy = pytest.importorskip("rclpy")
+    hypothesis = pytest.importorskip("hypothesis")
+    from hypothesis import strategies as st
+    from ros_processes import new_domain_id
+
+    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.settings import config_dir
+
+    fl = st.one_of(st.floats(-100, 100), st.floats(allow_nan=True, allow_infinity=True),
+                   st.sampled_from([0.0, 1e300, -1e300]))
+    frame = st.sampled_from(["odom", "odom_ned", "base_link", "base_link_frd", "map", ""])
+    ctx = rclpy.context.Context()
+    rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / config)], context=ctx,
+               domain_id=new_domain_id())
+    node = ControllerNode(context=ctx)
+    callbacks = {k: node._vector_reference_callback(k) for k in ("reference/pose", "reference/twist")}
+    try:
+        @hypothesis.seed(20261216)
+        @hypothesis.settings(max_examples=300, deadline=None, derandomize=True, database=None,
+                             suppress_health_check=list(hypothesis.HealthCheck))
+        @hypothesis.given(values=st.lists(fl, min_size=7, max_size=7), f=frame, unit=st.booleans(),
+                          is_pose=st.booleans())
+        def check(values, f, unit, is_pose):
+            if is_pose:
+                q = values[3:7]
+                if unit:                                   # often a valid attitude
+                    q = list(euler_zyx_to_quaternion(*(x if math.isfinite(x) else 0.0 for x in values[3:6])))
+                msg, topic = pose(f, *values[:3], q=tuple(q)), "reference/pose"
+            else:
+                msg, topic = twist(f, tuple(values[:3]), tuple(values[3:6])), "reference/twist"
+            before = sum(node.rejects.counts.values())
+            overrides = dict(node.setpoints.overrides)
+            callbacks[topic](msg, {})
+            rejected = sum(node.rejects.counts.values()) - before
+            assert rejected in (0, 1)
+            if rejected:
+                assert node.setpoints.overrides == overrides
+            assert all(math.isfinite(x) for x in node.setpoints.overrides.values())
+
+        check()
+        assert node.setpoints.overrides, "no random set-point was ever applied"
+        assert sum(node.rejects.counts.values()) > 100
+    finally:
+        node.destroy_node()
         rclpy.shutdown(context=ctx)
