@@ -75,16 +75,23 @@ def test_pose_sent_once_moves_the_vessel_there(processes, launcher, probe):
         "-p", "use_sim_time:=true", "-p", "lockstep_wait_subscribers:=2",
         "-p", "gz_thruster_commands:=true", "-p", f"gz_model_name:={GZ_MODEL}"])
 
-    # bad set-points first: each rejected by its reason, none reaches the law
+    # bad set-points first: each rejected by its reason (waited for in the controller's log before the
+    # next, since a set-point subscription keeps one sample), none reaches the law
     bad_frame = bridge.pose_message(e2e_stamp(), "map", TARGET_ENU)
-    publish_once(probe, PoseStamped, "reference/pose", bad_frame)
     skew = bridge.pose_message(e2e_stamp(), "odom", TARGET_ENU)
     skew.pose.orientation.w *= 1.1
-    publish_once(probe, PoseStamped, "reference/pose", skew)
-    publish_once(probe, TwistStamped, "reference/twist", bridge.twist_message(e2e_stamp(), "base_link", (1.0, 0, 0)))
     nan = bridge.pose_message(e2e_stamp(), "odom", TARGET_ENU)
     nan.pose.position.x = float("nan")
-    publish_once(probe, PoseStamped, "reference/pose", nan)
+    for msg_type, topic, msg, reason in (
+            (PoseStamped, "reference/pose", bad_frame, "wrong_frame"),
+            (PoseStamped, "reference/pose", skew, "bad_quaternion"),
+            (TwistStamped, "reference/twist", bridge.twist_message(e2e_stamp(), "base_link", (1.0, 0, 0)),
+             "unused_in_mode"),
+            (PoseStamped, "reference/pose", nan, "non_finite")):
+        publish_once(probe, msg_type, topic, msg)
+        line = f"rejected on {topic}: {reason}"
+        assert probe.spin_until(lambda line=line: line in processes.output("controller"), 10.0), \
+            (reason, processes.output("controller")[-2000:])
 
     # the pose, as `ros2 topic pub --once` sends it (stamp zero)
     good = PoseStamped()
