@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -281,9 +281,9 @@ def by_name(names: Sequence[str], values: Sequence[float], wanted: Sequence[str]
     return [float(values[index[w]]) for w in wanted]
 
 
-def measurement_messages(state: PlanarState, u, u_dot, stamp, frame_id: str, child_frame_id: str,
-                         joint_names: Sequence[str], joint_frame_id: str):
-    """(Odometry, AccelStamped, JointState) of one planar state and actuator state, all stamped ``stamp``.
+def measurement_messages(state: Union[PlanarState, SpatialState], u, u_dot, stamp, frame_id: str,
+                         child_frame_id: str, joint_names: Sequence[str], joint_frame_id: str):
+    """(Odometry, AccelStamped, JointState) of one planar or 6-DOF state and actuator state, all stamped ``stamp``.
 
     The pose is in ``frame_id`` (ENU), twist and acceleration in ``child_frame_id`` (FLU); the joint
     states (position u, velocity u̇) carry ``joint_frame_id``; covariances are 0.
