@@ -55,7 +55,8 @@ wrench (:meth:`VehicleFrames.wrench_to_ros`): τ is dual to v, and each embeddin
 (u, …, r), so τ takes the same places in (X, Y, Z, K, M, N) and the same FRD → FLU signs.
 
 REP-156-style frame ids (``odom_ned``, ``base_link_frd``) mark values already in NED / FRD
-(:data:`NED_SUFFIX`, :data:`FRD_SUFFIX`): the set-point readers then take them as they are.
+(:data:`NED_SUFFIX`, :data:`FRD_SUFFIXES`; ``_fsd``, forward-starboard-down, is FRD too): the
+set-point readers then take them as they are.
 
 Numpy only (no ROS import), so the conversions are tested without a ROS installation.
 """
@@ -200,8 +201,9 @@ def pose6_enu_to_ned(pose):
 
 #: Suffix of a world frame id whose pose is in NED with an FRD body attitude (``odom_ned``).
 NED_SUFFIX = "_ned"
-#: Suffix of a body frame id whose twist is in FRD (``base_link_frd``).
-FRD_SUFFIX = "_frd"
+#: Suffixes of a body frame id whose twist is in FRD: ``base_link_frd`` (MAVROS' spelling) and
+#: ``base_link_fsd`` (forward-starboard-down, the same axes).
+FRD_SUFFIXES = ("_frd", "_fsd")
 
 
 def pose_ned_from_ros(position, quaternion, ned=False):

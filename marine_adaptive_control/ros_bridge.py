@@ -33,7 +33,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from .frames import (
-    FRD_SUFFIX,
+    FRD_SUFFIXES,
     NED_SUFFIX,
     PlanarState,
     SpatialState,
@@ -110,13 +110,14 @@ VECTOR_SETPOINT_TOPICS: Dict[str, str] = {"reference/pose": "position", "referen
 SETPOINT_QUATERNION_TOL = 1e-3
 
 
-def _frame_kind(frame_id: str, base: str, suffix: str, what: str) -> Tuple[Optional[bool], str]:
+def _frame_kind(frame_id: str, base: str, suffixes: Sequence[str], what: str) -> Tuple[Optional[bool], str]:
     """(True for ``base + suffix``, False for ``base``, None otherwise; the reason's detail)."""
     if frame_id == base:
         return False, ""
-    if frame_id == base + suffix:
+    if frame_id in [base + x for x in suffixes]:
         return True, ""
-    return None, f"frame_id {frame_id!r}; expected {base!r} ({what}) or {base + suffix!r}"
+    options = " or ".join(repr(base + x) for x in suffixes)
+    return None, f"frame_id {frame_id!r}; expected {base!r} ({what}) or {options}"
 
 
 def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
@@ -130,7 +131,7 @@ def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, 
     position, quat = (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
     if not all(np.isfinite(position + quat)):
         return None, "non_finite", ""
-    ned, detail = _frame_kind(msg.header.frame_id, world_frame_id, NED_SUFFIX, "ENU")
+    ned, detail = _frame_kind(msg.header.frame_id, world_frame_id, (NED_SUFFIX,), "ENU")
     if ned is None:
         return None, "wrong_frame", detail
     norm = math.hypot(*quat)                 # no overflow for huge components (then |q| is huge, not inf)
@@ -142,14 +143,14 @@ def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, 
 def twist_setpoint(msg, body_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
     """(ν6 = (u, v, w, p, q, r) in FRD, "", "") of a TwistStamped set-point, or (None, reason, detail).
 
-    ``header.frame_id`` must be ``body_frame_id`` (FLU, REP-103) or ``body_frame_id + "_frd"``;
+    ``header.frame_id`` must be ``body_frame_id`` (FLU, REP-103) or ``body_frame_id + "_frd"`` / ``"_fsd"``;
     reasons: ``non_finite``, ``wrong_frame``.
     """
     lin, ang = msg.twist.linear, msg.twist.angular
     linear, angular = (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z)
     if not all(np.isfinite(linear + angular)):
         return None, "non_finite", ""
-    frd, detail = _frame_kind(msg.header.frame_id, body_frame_id, FRD_SUFFIX, "FLU")
+    frd, detail = _frame_kind(msg.header.frame_id, body_frame_id, FRD_SUFFIXES, "FLU")
     if frd is None:
         return None, "wrong_frame", detail
     return twist_frd_from_ros(linear, angular, frd=frd), "", ""

@@ -85,6 +85,8 @@ def test_twist_flu_and_frd():
     assert nu6 == pytest.approx([1.0, -0.2, -9.0, 8.0, -7.0, -0.1])      # FLU → FRD (u, v, w, p, q, r)
     nu6, _, _ = bridge.twist_setpoint(twist("base_link_frd", (1.0, 0.2, 9.0), (8.0, 7.0, 0.1)), "base_link")
     assert nu6 == pytest.approx([1.0, 0.2, 9.0, 8.0, 7.0, 0.1])
+    fsd, _, _ = bridge.twist_setpoint(twist("base_link_fsd", (1.0, 0.2, 9.0), (8.0, 7.0, 0.1)), "base_link")
+    assert np.array_equal(fsd, nu6)
     assert VehicleFrames("vessel_3dof").twist_setpoint(nu6) == pytest.approx([1.0, 0.2, 0.1])
     assert VehicleFrames("rov_surge").twist_setpoint(nu6) == pytest.approx([1.0])
     assert VehicleFrames("nomoto_ship").twist_setpoint(nu6) == pytest.approx([0.1])
