@@ -23,6 +23,7 @@ rclpy = pytest.importorskip("rclpy")
 import test_nodes_e2e as e2e  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
@@ -31,8 +32,8 @@ from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.frames import VehicleFrames, quaternion_to_yaw, wrap_to_pi, yaw_to_quaternion  # noqa: E402
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
-# the end-to-end fixtures (a test's own domain, its processes, the probe), shared with test_nodes_e2e
-launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.processes, e2e.probe
+# the end-to-end fixtures (a test's own domain, its processes), shared with test_nodes_e2e
+launcher, domain_id, processes = e2e.launcher, e2e.domain_id, e2e.processes
 
 #: Simulated run length [s]: offline, the vessel is within 1.5 mm and 1e-4 rad of this pose after 20 s.
 DURATION_S = 20.0
@@ -45,6 +46,30 @@ POSITION_TOL, HEADING_TOL = 0.01, 0.005
 OFFLINE_TOL = 1e-9
 DEEP = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
 GZ_MODEL = "vessel"
+
+
+class Listener:
+    """An rclpy node on the test's domain with no subscriptions of its own (unlike test_nodes_e2e's probe),
+    so the controller's lockstep gate (``lockstep_wait_subscribers``) opens only on this test's observers.
+    """
+
+    def __init__(self, domain_id):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id, args=[])
+        self.node = rclpy.create_node("pose_e2e_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    spin_until, spin_for, close = e2e.Probe.spin_until, e2e.Probe.spin_for, e2e.Probe.close
+
+
+@pytest.fixture
+def probe(domain_id, monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    p = Listener(domain_id)
+    yield p
+    p.close()
 
 
 def publish_once(probe, msg_type, topic, msg):
@@ -70,9 +95,9 @@ def test_pose_sent_once_moves_the_vessel_there(processes, launcher, probe):
     base = ["--ros-args", "--params-file", str(config_dir / "vessel_position.yaml"), "-p", "lockstep:=true",
             "-p", f"duration_s:={DURATION_S}"]
     processes.start("simulator", command("simulator") + base)
-    # the probe's own estimates subscription is one; the step waits for a second, made once the pose is in
+    # the first step waits for this test's observers, subscribed once the pose is in
     processes.start("controller", command("controller") + base + [
-        "-p", "use_sim_time:=true", "-p", "lockstep_wait_subscribers:=2",
+        "-p", "use_sim_time:=true", "-p", "lockstep_wait_subscribers:=1",
         "-p", "gz_thruster_commands:=true", "-p", f"gz_model_name:={GZ_MODEL}"])
 
     # bad set-points first: each rejected by its reason (waited for in the controller's log before the
@@ -113,7 +138,7 @@ def test_pose_sent_once_moves_the_vessel_there(processes, launcher, probe):
             node.create_subscription(Float64, bridge.gz_thrust_topic(GZ_MODEL, veh.actuator_names[2]),
                                      got["gz"].append, DEEP)]
     assert probe.spin_until(lambda: all(s.get_publisher_count() >= 1 for s in subs), 10.0), "outputs not matched"
-    node.create_subscription(JointState, "estimates", lambda m: None, DEEP)   # opens the lockstep gate
+    node.create_subscription(JointState, "estimates", lambda m: None, DEEP)   # the last observer: opens the gate
     assert probe.spin_until(lambda: "lockstep run finished" in processes.output("simulator"), 60.0), \
         processes.output("simulator")[-2000:]
     steps = int(round(DURATION_S * 10.0))
