@@ -8,6 +8,11 @@ Used by every node, by replay and by the log report, so a topic's convention is 
 * **set-point topics** (:data:`SETPOINT_TOPICS`), in both directions: which topic serves which mode and
   DOF, and the value conversion ROS → core (controller, log report) and core → ROS (reference
   publisher);
+* **pose / twist set-points** (:data:`VECTOR_SETPOINT_TOPICS`: ``reference/pose`` as PoseStamped,
+  ``reference/twist`` as TwistStamped), checked and read as planar NED/FRD (:func:`pose_setpoint`,
+  :func:`twist_setpoint`), and built (:func:`pose_message`, :func:`twist_message`);
+* **outputs** other stacks expect: the commanded wrench τ = B u_c (:func:`wrench_message`) and the
+  gz-sim thruster plugin's per-thruster topics (:func:`gz_thrust_topic`);
 * **JointState packing** of the estimates (``name`` = parameter names) and of the controller state
   (``setpoint/<dof>``, ``x_d/<dof>``, …, ``state_age_s``), by name;
 * **commands** (``u_c`` as Float64MultiArray with the actuator names in ``layout.dim[0].label``);
@@ -21,12 +26,24 @@ node machinery here.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .frames import PlanarState, heading_ned_to_yaw_enu, quaternion_to_yaw, yaw_enu_to_heading_ned, yaw_to_quaternion
+from .frames import (
+    FRD_SUFFIXES,
+    NED_SUFFIX,
+    PlanarState,
+    SpatialState,
+    heading_ned_to_yaw_enu,
+    pose_ned_from_ros,
+    quaternion_to_yaw,
+    twist_frd_from_ros,
+    yaw_enu_to_heading_ned,
+    yaw_to_quaternion,
+)
 
 NS_PER_S = 1_000_000_000
 
@@ -84,6 +101,123 @@ def served_setpoint_topics(mode: str, dof_names: Sequence[str]) -> List[Tuple[st
             if s.mode == mode and s.dof in dof_names]
 
 
+# -- pose and twist set-points ----------------------------------------------------------------------
+
+#: The vector set-point topics by relative name → the control mode they serve.
+VECTOR_SETPOINT_TOPICS: Dict[str, str] = {"reference/pose": "position", "reference/twist": "velocity"}
+
+#: Largest accepted deviation of a set-point quaternion's norm from 1 (as for odom).
+SETPOINT_QUATERNION_TOL = 1e-3
+
+
+def _frame_kind(frame_id: str, base: str, suffixes: Sequence[str], what: str) -> Tuple[Optional[bool], str]:
+    """(True for ``base + suffix``, False for ``base``, None otherwise; the reason's detail)."""
+    if frame_id == base:
+        return False, ""
+    if frame_id in [base + x for x in suffixes]:
+        return True, ""
+    options = " or ".join(repr(base + x) for x in suffixes)
+    return None, f"frame_id {frame_id!r}; expected {base!r} ({what}) or {options}"
+
+
+def pose_setpoint(msg, world_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
+    """(η6 = (x_N, y_E, z_D, φ, θ, ψ), "", "") of a PoseStamped set-point, or (None, reason, detail).
+
+    ``header.frame_id`` must be ``world_frame_id`` (ENU, REP-103) or ``world_frame_id + "_ned"`` (NED
+    with an FRD attitude); reasons: ``non_finite``, ``wrong_frame``, ``bad_quaternion``. The header
+    stamp is not checked (``ros2 topic pub`` leaves it zero).
+    """
+    p, q = msg.pose.position, msg.pose.orientation
+    position, quat = (p.x, p.y, p.z), (q.x, q.y, q.z, q.w)
+    if not all(np.isfinite(position + quat)):
+        return None, "non_finite", ""
+    ned, detail = _frame_kind(msg.header.frame_id, world_frame_id, (NED_SUFFIX,), "ENU")
+    if ned is None:
+        return None, "wrong_frame", detail
+    norm = math.hypot(*quat)                 # no overflow for huge components (then |q| is huge, not inf)
+    if abs(norm - 1.0) > SETPOINT_QUATERNION_TOL:
+        return None, "bad_quaternion", f"|q| = {norm:.6g}, not a unit quaternion"
+    return pose_ned_from_ros(position, quat, ned=ned), "", ""
+
+
+def twist_setpoint(msg, body_frame_id: str) -> Tuple[Optional[np.ndarray], str, str]:
+    """(ν6 = (u, v, w, p, q, r) in FRD, "", "") of a TwistStamped set-point, or (None, reason, detail).
+
+    ``header.frame_id`` must be ``body_frame_id`` (FLU, REP-103) or ``body_frame_id + "_frd"`` / ``"_fsd"``;
+    reasons: ``non_finite``, ``wrong_frame``.
+    """
+    lin, ang = msg.twist.linear, msg.twist.angular
+    linear, angular = (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z)
+    if not all(np.isfinite(linear + angular)):
+        return None, "non_finite", ""
+    frd, detail = _frame_kind(msg.header.frame_id, body_frame_id, FRD_SUFFIXES, "FLU")
+    if frd is None:
+        return None, "wrong_frame", detail
+    return twist_frd_from_ros(linear, angular, frd=frd), "", ""
+
+
+def _full_pose(pose) -> np.ndarray:
+    """(x, y, z, q_x, q_y, q_z, q_w) of a planar (x, y, yaw) or full ENU pose."""
+    pose = np.asarray(pose, float).reshape(-1)
+    if pose.shape == (3,):
+        return np.concatenate(([pose[0], pose[1], 0.0], yaw_to_quaternion(pose[2])))
+    return pose.reshape(7)
+
+
+def _full_body(vec) -> np.ndarray:
+    """(x, y, z, ω_x, ω_y, ω_z) of a planar (x, y, ω_z) or full FLU body vector."""
+    vec = np.asarray(vec, float).reshape(-1)
+    return np.array([vec[0], vec[1], 0.0, 0.0, 0.0, vec[2]]) if vec.shape == (3,) else vec.reshape(6)
+
+
+def pose_message(stamp, frame_id: str, pose):
+    """A PoseStamped in ``frame_id`` of a planar ENU pose (x, y, yaw) (z = 0, a pure-yaw quaternion) or
+    a full one (x, y, z, q_x, q_y, q_z, q_w).
+    """
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(c) for c in _full_pose(pose))
+    return msg
+
+
+def twist_message(stamp, frame_id: str, twist):
+    """A TwistStamped in ``frame_id`` of a planar FLU twist (v_x, v_y, ω_z) or a full one (6,)."""
+    from geometry_msgs.msg import TwistStamped
+
+    msg = TwistStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    t = msg.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = (float(c) for c in _full_body(twist))
+    return msg
+
+
+# -- outputs: wrench and per-thruster commands ------------------------------------------------------
+
+def wrench_message(stamp, frame_id: str, force, torque):
+    """A WrenchStamped of ``force`` (3,) [N] and ``torque`` (3,) [N·m] in the body frame ``frame_id``."""
+    from geometry_msgs.msg import WrenchStamped
+
+    msg = WrenchStamped()
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    w = msg.wrench
+    w.force.x, w.force.y, w.force.z = (float(c) for c in force)
+    w.torque.x, w.torque.y, w.torque.z = (float(c) for c in torque)
+    return msg
+
+
+def gz_thrust_topic(model: str, joint: str) -> str:
+    """The gz-sim Thruster system's command topic of one thruster: ``/model/<model>/joint/<joint>/cmd_thrust``.
+
+    The system subscribes to ``"/model/" + ns + "/joint/" + jointName + "/cmd_thrust"`` (gz.msgs.Double,
+    thrust in N), ``ns`` being its ``<namespace>`` or else the model's name (gazebosim/gz-sim,
+    ``src/systems/thruster/Thruster.cc``, ``Thruster::Configure``).
+    """
+    return f"/model/{model}/joint/{joint}/cmd_thrust"
+
+
 # -- measurements -------------------------------------------------------------------------------------
 
 def odom_values(msg) -> tuple:
@@ -104,6 +238,21 @@ def odom_planar(msg) -> Tuple[Tuple[float, float, float], Tuple[float, float, fl
     p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
     return ((float(p.x), float(p.y), quaternion_to_yaw((q.x, q.y, q.z, q.w))),
             (float(t.linear.x), float(t.linear.y), float(t.angular.z)))
+
+
+def odom_state(msg) -> Tuple[np.ndarray, np.ndarray]:
+    """An Odometry's full pose (x, y, z, q_x, q_y, q_z, q_w) in ENU and twist (6,) in FLU
+    (:class:`~.frames.SpatialState` layouts; :meth:`~.frames.VehicleFrames.from_ros` takes the planar
+    part for planar vehicles, the same numbers as :func:`odom_planar`).
+    """
+    p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
+    return (np.array([p.x, p.y, p.z, q.x, q.y, q.z, q.w], float),
+            np.array([t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z], float))
+
+
+def accel_state(msg) -> np.ndarray:
+    """An AccelStamped's full (a_x, a_y, a_z, α_x, α_y, α_z) in FLU."""
+    return np.array(accel_values(msg), float)
 
 
 def accel_values(msg) -> tuple:
@@ -133,9 +282,9 @@ def by_name(names: Sequence[str], values: Sequence[float], wanted: Sequence[str]
     return [float(values[index[w]]) for w in wanted]
 
 
-def measurement_messages(state: PlanarState, u, u_dot, stamp, frame_id: str, child_frame_id: str,
-                         joint_names: Sequence[str], joint_frame_id: str):
-    """(Odometry, AccelStamped, JointState) of one planar state and actuator state, all stamped ``stamp``.
+def measurement_messages(state: Union[PlanarState, SpatialState], u, u_dot, stamp, frame_id: str,
+                         child_frame_id: str, joint_names: Sequence[str], joint_frame_id: str):
+    """(Odometry, AccelStamped, JointState) of one planar or 6-DOF state and actuator state, all stamped ``stamp``.
 
     The pose is in ``frame_id`` (ENU), twist and acceleration in ``child_frame_id`` (FLU); the joint
     states (position u, velocity u̇) carry ``joint_frame_id``; covariances are 0.
@@ -146,15 +295,22 @@ def measurement_messages(state: PlanarState, u, u_dot, stamp, frame_id: str, chi
 
     odom = Odometry()
     odom.header.stamp, odom.header.frame_id, odom.child_frame_id = stamp, frame_id, child_frame_id
-    odom.pose.pose.position.x, odom.pose.pose.position.y = float(state.pose[0]), float(state.pose[1])
-    o = odom.pose.pose.orientation
-    o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(state.pose[2]))
-    odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(state.twist[0]), float(state.twist[1])
-    odom.twist.twist.angular.z = float(state.twist[2])
     acc = AccelStamped()
     acc.header.stamp, acc.header.frame_id = stamp, child_frame_id
-    acc.accel.linear.x, acc.accel.linear.y = float(state.accel[0]), float(state.accel[1])
-    acc.accel.angular.z = float(state.accel[2])
+    if isinstance(state, SpatialState):   # 6 DOF: every component (frames.SpatialState)
+        p, o, t = odom.pose.pose.position, odom.pose.pose.orientation, odom.twist.twist
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(c) for c in state.pose)
+        t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = (float(c) for c in state.twist)
+        a = acc.accel
+        a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z = (float(c) for c in state.accel)
+    else:
+        odom.pose.pose.position.x, odom.pose.pose.position.y = float(state.pose[0]), float(state.pose[1])
+        o = odom.pose.pose.orientation
+        o.x, o.y, o.z, o.w = (float(c) for c in yaw_to_quaternion(state.pose[2]))
+        odom.twist.twist.linear.x, odom.twist.twist.linear.y = float(state.twist[0]), float(state.twist[1])
+        odom.twist.twist.angular.z = float(state.twist[2])
+        acc.accel.linear.x, acc.accel.linear.y = float(state.accel[0]), float(state.accel[1])
+        acc.accel.angular.z = float(state.accel[2])
     js = JointState()
     js.header.stamp, js.header.frame_id = stamp, joint_frame_id
     js.name = list(joint_names)

@@ -18,6 +18,19 @@ topic                    type                          content
 ``reference/yaw_rate``   std_msgs/Float64              yaw-rate set-point [rad/s] about the FLU z axis (up; a
 (sub)                                                  starboard turn is negative) (velocity mode; ``nomoto_ship``,
                                                        ``vessel_3dof``)
+``reference/pose``       geometry_msgs/PoseStamped     pose set-point (position mode, every DOF at once): in
+(sub)                                                  ``odom_frame_id`` (ENU position, attitude of the FLU body) or
+                                                       ``<odom_frame_id>_ned`` (NED, FRD body); the vehicle takes
+                                                       the components it has (``bluerov2_heavy``: all six; vessel:
+                                                       x, y, yaw; ship: yaw; ROV: the position's projection on its
+                                                       track)
+``reference/twist``      geometry_msgs/TwistStamped    body-velocity set-point (velocity mode, every DOF): in
+(sub)                                                  ``base_frame_id`` (FLU) or ``<base_frame_id>_frd`` (FRD)
+``wrench`` (pub)         geometry_msgs/WrenchStamped   the commanded generalised force τ = B u_c of every published
+                                                       u_c, in ``base_frame_id`` (FLU); DOF a vehicle lacks are 0
+``/model/<m>/joint/<j>   std_msgs/Float64              with ``gz_thruster_commands``: u_c of each thruster [N] on the
+/cmd_thrust`` (pub)                                    gz-sim Thruster system's topic (``gz_model_name``,
+                                                       ``gz_joint_names``)
 ``u_c`` (pub)            std_msgs/Float64MultiArray    commanded actuator inputs, ``layout.dim[0].label`` = the
                                                        actuator names, comma-separated, in the order of ``data``
                                                        (the ros2_control forward-command convention)
@@ -40,7 +53,12 @@ examples, 11 for the 3-DOF vessel). Float64MultiArray would lose the names and t
 Set-points (:class:`~marine_adaptive_control.core.setpoints.HeldSetpoint`): until a set-point arrives,
 each component holds the value measured at the first control step (the vehicle keeps its speed /
 heading); a component a mode does not control (e.g. a speed in
-position mode) is rejected and counted. Each set-point topic has two subscriptions (see
+position mode) is rejected and counted. A pose or twist sets every component (the last set-point
+received wins per component); one with a non-finite value, another frame id or (pose) a quaternion
+whose norm is off by more than 1e-3 is rejected by reason (``non_finite``, ``wrong_frame``,
+``bad_quaternion``; a 6-DOF pose with a pitch within the kinematics' margin of ±90°, where J(η) is
+singular: ``singular_attitude``); its stamp is not checked (``ros2 topic pub`` leaves it zero). The reference model
+smooths a pose or twist step as it does a scalar one. Each set-point topic has two subscriptions (see
 ``_common.REFERENCE_SUB_QOS_*``): a reliable volatile one, which matches ``ros2 topic pub``'s default
 (reliable, volatile) and transient-local publishers alike, and a reliable transient-local one, which
 also receives the latched value of a transient-local publisher started before the controller. A
@@ -115,7 +133,8 @@ this is the offline closed loop of ``reproduce``, over DDS and deterministic.
 
 Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measurement_hold_s``,
 ``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
-``lockstep``, ``lockstep_wait_subscribers``, ``state_file`` and ``resume``. Only ``gains.*`` can change
+``lockstep``, ``lockstep_wait_subscribers``, ``state_file``, ``resume`` and the gz-sim thruster outputs
+(``gz_thruster_commands``, ``gz_model_name``, ``gz_joint_names``). Only ``gains.*`` can change
 while running, and a change is checked against the sampled loop's stability bound
 (:mod:`~marine_adaptive_control.live_gains`; refused with the bound's reason beyond it, without
 building a controller); gains from the start-up configuration outside the bound are warned about
@@ -133,7 +152,7 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import AccelStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -148,12 +167,14 @@ from marine_sim.sensors import PROFILE_NAMES
 from .. import assembly, estimates_store, examples, live_gains
 from .. import ros_bridge as bridge
 from ..core import supervisor as sv
+from ..core.errors import SingularityError
 from ..core.estimation import align_to_now
 from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import SampleWindows, expected_stamp_ns
 from ..settings import SettingsError
+from ..vehicles import get as get_vehicle
 from ._common import (
     LOCKSTEP_QOS,
     LOCKSTEP_SETTLE_S,
@@ -169,6 +190,8 @@ from ._common import (
 
 #: Set-point topics (see :data:`~marine_adaptive_control.ros_bridge.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
+#: Pose / twist set-point topics → message type (modes: :data:`.ros_bridge.VECTOR_SETPOINT_TOPICS`).
+VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": TwistStamped}
 MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
 #: With a sensor profile (``sensors`` typical / harsh): required topics, and the optional acceleration ones.
 SENSOR_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
@@ -232,6 +255,15 @@ class ControllerNode(Node):
             "and joint_states as exact, simultaneous samples (the paper); typical / harsh read each sensor at its "
             "own rate (mean of the samples of the last period, aligned to now), the IMU's or accel's acceleration "
             "when there is one, and use the estimation settings of reproduce --sensors", choices=PROFILE_NAMES)
+        self.gz_thruster_commands = bool(declare_extra(
+            self, "gz_thruster_commands", False, "also publish each thruster's u_c as std_msgs/Float64 on the "
+            "gz-sim Thruster system's /model/<gz_model_name>/joint/<joint>/cmd_thrust (vehicles with thrusters)"))
+        self.gz_model_name = declare_extra(
+            self, "gz_model_name", "", "gz_thruster_commands: the Gazebo model name (or the Thruster system's "
+            "<namespace>); empty: the vehicle key")
+        self.gz_joint_names = declare_extra(
+            self, "gz_joint_names", [""], "gz_thruster_commands: the thruster joint names in actuator order; "
+            "[''] (default): the actuator names")
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
@@ -255,6 +287,7 @@ class ControllerNode(Node):
         self.frames = VehicleFrames(s.vehicle)
         self.estimate_names = bridge.estimate_names(self.vehicle)
         self.state_names = bridge.state_names(self.vehicle)
+        self._gz_topics = self._gz_thrust_topics(s.vehicle) if self.gz_thruster_commands else []
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
             topics=MEASUREMENT_TOPICS if self.windows is None else SENSOR_TOPICS,
             optional_topics=() if self.windows is None else ACCELERATION_TOPICS,
@@ -292,8 +325,16 @@ class ControllerNode(Node):
             self.create_subscription(Float64, topic, callback, REFERENCE_SUB_QOS_LATCHED,
                                      event_callbacks=SubscriptionEventCallbacks(
                                          incompatible_qos=self._latched_incompatible(topic)))
+        for topic, msg_type in VECTOR_REFERENCE_TOPICS.items():
+            callback = self._vector_reference_callback(topic)
+            self.create_subscription(msg_type, topic, callback, REFERENCE_SUB_QOS_VOLATILE)
+            self.create_subscription(msg_type, topic, callback, REFERENCE_SUB_QOS_LATCHED,
+                                     event_callbacks=SubscriptionEventCallbacks(
+                                         incompatible_qos=self._latched_incompatible(topic)))
         out_qos = LOCKSTEP_QOS if self.lockstep else STREAM_QOS
         self.pub_cmd = self.create_publisher(Float64MultiArray, "u_c", out_qos)
+        self.pub_wrench = self.create_publisher(WrenchStamped, "wrench", out_qos)
+        self.pub_gz = [self.create_publisher(Float64, topic, STREAM_QOS) for topic in self._gz_topics]
         self.pub_est = self.create_publisher(JointState, "estimates", out_qos)
         self.pub_state = self.create_publisher(JointState, "controller_state", out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -304,6 +345,7 @@ class ControllerNode(Node):
         self.diag_timer = self.create_timer(DIAGNOSTICS_PERIOD_S, self._check_sources,
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         served = [t for t, _ in bridge.served_setpoint_topics(s.mode, self.vehicle.dof_names)]
+        served += [t for t, mode in bridge.VECTOR_SETPOINT_TOPICS.items() if mode == s.mode]
         if self.schedule is not None:
             served = "the settings' schedule"
         self.get_logger().info(
@@ -345,7 +387,7 @@ class ControllerNode(Node):
                            (self.odom_frame_id, self.base_frame_id), ("frame_id", "child_frame_id"),
                            extra=unit_quaternion):
             return
-        pose, twist = bridge.odom_planar(msg)
+        pose, twist = bridge.odom_state(msg)         # full layouts; planar vehicles take their part
         self._odom = (self._now_ns(), pose, twist, bridge.stamp_ns(msg.header.stamp))
         if self.windows is not None:
             pose, twist = bridge.odom_samples(msg)
@@ -360,7 +402,7 @@ class ControllerNode(Node):
         if not self._admit("accel", msg.header, bridge.accel_values(msg), (msg.header.frame_id,),
                            (self.base_frame_id,), ("frame_id",)):
             return
-        self._accel = (self._now_ns(), bridge.accel_planar(msg), bridge.stamp_ns(msg.header.stamp))
+        self._accel = (self._now_ns(), bridge.accel_state(msg), bridge.stamp_ns(msg.header.stamp))
         if self.windows is not None and not self._imu_accel:   # the IMU's, when there is one
             self.windows.add("v_dot", self._accel[2], self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                                                            self._accel[1])[2])
@@ -404,6 +446,9 @@ class ControllerNode(Node):
         self.windows, self.suite, self._imu_accel, self._clock_ns = None, None, False, -1
         if self.sensors == "ideal":
             return
+        if VehicleFrames(s.vehicle).spatial:   # the windowed sensor streams carry planar blocks only
+            raise SettingsError(f"sensors: {self.sensors!r} is not available over ROS for the 6-DOF "
+                                f"{s.vehicle}; use sensors: ideal (offline, reproduce --sensors)")
         try:   # the profile's channels: which quantities exist and (lockstep) when their samples are due
             self.suite = examples.make_sensors(s, self.sensors)
         except ValueError as exc:
@@ -493,6 +538,41 @@ class ControllerNode(Node):
 
         return callback
 
+    def _vector_reference_callback(self, topic):
+        """A pose (position mode) or twist (velocity mode) set-point: every DOF at once (see module docs)."""
+        mode = bridge.VECTOR_SETPOINT_TOPICS[topic]
+        if mode == "position":
+            read, frame, to_core = bridge.pose_setpoint, self.odom_frame_id, self.frames.pose_setpoint
+        else:
+            read, frame, to_core = bridge.twist_setpoint, self.base_frame_id, self.frames.twist_setpoint
+
+        def callback(msg, info):
+            value, reason, detail = read(msg, frame)      # η6 or ν6, NED/FRD
+            if value is None:
+                self.rejects.reject(topic, reason, detail)
+                return
+            if mode != self.settings.mode:
+                self.rejects.reject(topic, "unused_in_mode",
+                                    f"{self.settings.vehicle} in {self.settings.mode} mode does not use it")
+                return
+            sp = to_core(value)
+            if mode == "position":
+                try:   # J(η_d) must exist where the reference model goes: θ ≠ ±90° (Section 3.2)
+                    self.vehicle.kinematics.J(sp)
+                except SingularityError as exc:
+                    self.rejects.reject(topic, "singular_attitude", str(exc))
+                    return
+            stamp = info.get("source_timestamp") if isinstance(info, dict) else None
+            if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, tuple(sp)):
+                return   # the same sample through the second subscription
+            self._last_ref_stamp[topic] = (stamp, tuple(sp))
+            if self.setpoints.set_all(sp):
+                core = ", ".join(f"{d}={x:g}" for d, x in zip(self.vehicle.dof_names, sp))
+                self.get_logger().info(f"{topic}: set-point accepted (core {'η' if mode == 'position' else 'v'}: "
+                                       f"{core})", throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
+
+        return callback
+
     def _latched_incompatible(self, topic):
         def callback(event):
             self.get_logger().debug(f"{topic}: a volatile publisher does not match the transient-local "
@@ -536,8 +616,29 @@ class ControllerNode(Node):
                                       throttle_duration_sec=10.0)
 
     # -- control loop ----------------------------------------------------------------------------
-    def _publish_command(self, u_c):
-        self.pub_cmd.publish(bridge.command_message(self.supervisor.record(u_c), self.vehicle.actuator_names))
+    def _publish_command(self, u_c, stamp=None):
+        """u_c, and the outputs computed from it: the wrench τ = B u_c and the gz-sim thruster commands."""
+        u_c = self.supervisor.record(u_c)
+        self.pub_cmd.publish(bridge.command_message(u_c, self.vehicle.actuator_names))
+        force, torque = self.frames.wrench_to_ros(self.vehicle.B @ u_c)        # τ = B u_c, (1)
+        stamp = self.get_clock().now().to_msg() if stamp is None else stamp
+        self.pub_wrench.publish(bridge.wrench_message(stamp, self.base_frame_id, force, torque))
+        for pub, value in zip(self.pub_gz, u_c):
+            pub.publish(Float64(data=float(value)))
+
+    def _gz_thrust_topics(self, vehicle):
+        """The gz-sim thruster topics, one per actuator (only for a vehicle with a thruster layout)."""
+        if get_vehicle(vehicle).data.thrusters is None:
+            raise SettingsError(f"gz_thruster_commands: {vehicle} has no thrusters (actuators "
+                                f"{', '.join(self.vehicle.actuator_names)})")
+        joints = list(self.gz_joint_names)
+        if joints == [""]:
+            joints = list(self.vehicle.actuator_names)
+        if len(joints) != self.vehicle.p or not all(joints):
+            raise SettingsError(f"gz_joint_names: expected {self.vehicle.p} non-empty names (one per actuator: "
+                                f"{', '.join(self.vehicle.actuator_names)}), got {joints}")
+        model = self.gz_model_name or vehicle
+        return [bridge.gz_thrust_topic(model, joint) for joint in joints]
 
     def _tick(self):
         mode = self.supervisor.mode(self._now_ns())
@@ -623,14 +724,14 @@ class ControllerNode(Node):
             out = self.ctrl.step(eta, v, v_dot, u, sp)
         except (ValueError, ArithmeticError) as exc:
             self.rejects.reject("control", type(exc).__name__, str(exc))
-            self._publish_command(np.zeros(self.vehicle.p))
+            self._publish_command(np.zeros(self.vehicle.p), stamp)
             return
         if not np.all(np.isfinite(out.u_c)):
             self.rejects.reject("control", "non_finite_output", "the law produced a non-finite command")
-            self._publish_command(np.zeros(self.vehicle.p))
+            self._publish_command(np.zeros(self.vehicle.p), stamp)
             return
         self.steps += 1
-        self._publish_command(self.supervisor.shape(out.u_c))
+        self._publish_command(self.supervisor.shape(out.u_c), stamp)
         self.pub_est.publish(bridge.named_values_message(stamp, self.estimate_names,
                                                          np.concatenate((theta_hat, T_hat))))
         ref = self.ctrl.last_reference

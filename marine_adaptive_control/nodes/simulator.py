@@ -328,6 +328,9 @@ class SimulatorNode(Node):
         self._pending, self._sent = [], []
         if self.sensors == "ideal":
             return
+        if self.frames.spatial:   # the windowed sensor streams carry planar blocks only
+            raise SettingsError(f"sensors: {self.sensors!r} is not available over ROS for the 6-DOF "
+                                f"{s.vehicle}; use sensors: ideal (offline, reproduce --sensors)")
         try:
             self.suite = examples.make_sensors(s, self.sensors)
         except ValueError as exc:
