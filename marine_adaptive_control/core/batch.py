@@ -29,7 +29,7 @@ from .kinematics import wrap_angle
 from .laws import held_command
 from .protection import ActuatorLimits, projected_step
 from .reference import ReferenceModel
-from .runner import _read_horizon
+from .runner import read_horizon
 
 #: Scalar vehicles the batch core implements, with their regressor (40) / (44).
 BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
@@ -391,7 +391,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     sp_prev, sp_arr = None, None
     if sensors is not None and noise is not None:
         raise ValueError("give either sensors or noise, not both")
-    ahead = _read_horizon(sensors, h) if sensors is not None else 0
+    ahead = read_horizon(sensors, h) if sensors is not None else 0
     u_c = None
     with np.errstate(all="ignore"):
         for k in range(steps + 1):
@@ -455,7 +455,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
 
 
 def _take_samples(sensors, t0, t1, reads, plant, u_c):
-    """:func:`~.runner._take_samples` for a batch plant: integrate every run from t0 to t1 (u_c held),
+    """:func:`~.runner.take_samples` for a batch plant: integrate every run from t0 to t1 (u_c held),
     stopping at each sensor instant in (t0, t1] (the same instants for every run) to sample it.
     """
     t = max(t0, 0.0)
