@@ -71,6 +71,9 @@ class ReferenceSettings:
 class LimitSettings:
     """Actuator magnitude and rate limits (one value, or one per actuator); the simulator enforces them
     physically and the controller clips its command to them (``core/protection.py``).
+
+    ``LimitSettings()`` is unlimited; a parameter file that leaves a limit out gets the vehicle's
+    default (:func:`from_mapping`, the registry's :class:`~.vehicles.DefaultLimits`).
     """
 
     u_min: tuple = _l([-math.inf], "actuator command lower limit", "actuator units")
@@ -80,7 +83,11 @@ class LimitSettings:
 
 @dataclass(frozen=True)
 class AdaptationSettings:
-    """Projection box of the estimates and anti-windup (``core/protection.py``)."""
+    """Projection box of the estimates and anti-windup (``core/protection.py``).
+
+    ``AdaptationSettings()`` has no box for θ̂ and T̂ ≥ 1e-3; a parameter file that leaves a bound out
+    gets the vehicle's default (:func:`from_mapping`, the registry's :class:`~.vehicles.DefaultLimits`).
+    """
 
     theta_min: tuple = _l([-math.inf], "lower bounds of θ̂ (one value, or one per parameter)", "")
     theta_max: tuple = _l([math.inf], "upper bounds of θ̂", "")
@@ -222,8 +229,33 @@ def _check_fields(obj, prefix):
 # -- YAML / dotted-name conversion ---------------------------------------------------------------
 
 def from_mapping(data: dict) -> RunSettings:
-    """Settings from a nested mapping (the ``ros__parameters`` of a config file); unknown keys are errors."""
-    return _build(RunSettings, data or {}, "")
+    """Settings from a nested mapping (the ``ros__parameters`` of a config file); unknown keys are errors.
+
+    An actuator limit or projection bound (``limits.*``, ``adaptation.theta_min`` ... ``T_max``) the
+    mapping leaves out is the named vehicle's default (:attr:`.vehicles.Vehicle.limits`).
+    """
+    return _build(RunSettings, with_vehicle_limits(data or {}), "")
+
+
+def with_vehicle_limits(data):
+    """``data`` with the vehicle's default limits (:class:`.vehicles.DefaultLimits`) under what it gives.
+
+    The vehicle is ``data["vehicle"]`` (else the default one). ``data`` is returned as it is when it is
+    not a mapping or names no registered vehicle, and a group that is not a mapping is left as given:
+    the settings' own checks then name the error.
+    """
+    if not isinstance(data, dict):
+        return data
+    try:
+        veh = get_vehicle(data.get("vehicle", RunSettings.__dataclass_fields__["vehicle"].default))
+    except ValueError:
+        return data
+    out = dict(data)
+    for group, defaults in veh.limits.settings().items():
+        given = out.get(group, {})
+        if isinstance(given, dict):
+            out[group] = {**defaults, **given}
+    return out
 
 
 def _build(cls, data, prefix):

@@ -18,7 +18,6 @@ Assembling plants and controllers (:mod:`.assembly`) and analysing runs (:mod:`.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping, Tuple
@@ -27,7 +26,7 @@ import numpy as np
 
 from .core.laws import Gains
 from .core.protection import ActuatorLimits, ParameterBounds
-from .settings import RunSettings, SettingsError
+from .settings import RunSettings, SettingsError, from_mapping
 from .vehicles import Vehicle, get
 
 #: Which names each list setting runs over: ``dof`` (n), ``actuator`` (p) or ``parameter`` (q of θ).
@@ -192,8 +191,8 @@ def resolve(settings) -> VehicleSettings:
 
 
 def default_settings(vehicle: str) -> RunSettings:
-    """RunSettings defaults valid for ``vehicle``: the vehicle's default set-point as the schedule."""
+    """RunSettings defaults valid for ``vehicle``: the vehicle's default set-point as the schedule and its
+    default actuator limits and projection box (:attr:`.vehicles.Vehicle.limits`).
+    """
     veh = get(vehicle)
-    base = RunSettings()
-    ref = dataclasses.replace(base.reference, schedule_values=tuple(veh.default_setpoint))
-    return dataclasses.replace(base, vehicle=vehicle, reference=ref)
+    return from_mapping({"vehicle": vehicle, "reference": {"schedule_values": list(veh.default_setpoint)}})

@@ -25,8 +25,8 @@ from ros_processes import new_domain_id
 
 from marine_adaptive_control.frames import VehicleFrames
 from marine_adaptive_control.settings import RunSettings, SettingsError, from_mapping
-from marine_adaptive_control.vehicle_settings import default_settings, resolve
-from marine_adaptive_control.vehicles import NAMES, REGISTRY, UnknownVehicleError, get
+from marine_adaptive_control.vehicle_settings import BROADCAST, default_settings, names_for, resolve
+from marine_adaptive_control.vehicles import NAMES, REGISTRY, DefaultLimits, UnknownVehicleError, Vehicle, get
 
 PKG = "marine_adaptive_control"
 UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"
@@ -94,6 +94,48 @@ def test_registry_entry_is_complete_and_consistent(name):
     back = frames.from_ros(st.pose, st.twist, st.accel)
     for got, want in zip(back, (eta, v, a)):
         assert np.allclose(got, want, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_vehicle_declares_its_default_limits_and_the_settings_take_them(name):
+    """Finite actuator magnitude and rate limits and a finite T̂ box, declared by the registry entry; a
+    parameter file (or a node's parameters) that leaves them out gets them, one given explicitly wins.
+    """
+    veh = get(name)
+    lim = veh.limits
+    assert isinstance(lim, DefaultLimits)
+    for field in ("u_min", "u_max", "rate_max", "T_min", "T_max"):
+        assert all(np.isfinite(getattr(lim, field))), field
+    defaults = {f"{group}.{key}": vals for group, d in lim.settings().items() for key, vals in d.items()}
+    assert set(defaults) == {k for k in BROADCAST if k.startswith("limits.")} | \
+        {f"adaptation.{k}" for k in ("theta_min", "theta_max", "T_min", "T_max")}
+    n = veh.n
+    for settings in (default_settings(name),
+                     from_mapping({"vehicle": name, "reference": {"schedule_values": [0.5] * n}})):
+        r = resolve(settings)
+        for dotted, vals in defaults.items():
+            k = len(names_for(veh, BROADCAST[dotted]))
+            assert r.per[dotted] == (tuple(vals) * k if len(vals) == 1 else tuple(vals)), dotted
+        assert np.array_equal(r.limits.upper, r.per["limits.u_max"]) and np.array_equal(
+            r.bounds.T_lower, r.per["adaptation.T_min"])
+    s = from_mapping({"vehicle": name, "limits": {"u_max": [1e3]}, "adaptation": {"T_max": [50.0]},
+                      "reference": {"schedule_values": [0.5] * n}})
+    assert s.limits.u_max == (1e3,) and s.limits.u_min == tuple(lim.u_min) and s.limits.rate_max == tuple(lim.rate_max)
+    assert s.adaptation.T_max == (50.0,) and s.adaptation.theta_min == tuple(lim.theta_min)
+    assert s.replace(limits=type(s.limits)()).limits.u_max == (float("inf"),)   # LimitSettings(): unlimited
+
+
+def test_a_vehicle_must_declare_valid_limits():
+    veh = get("vessel_3dof")
+    args = (veh.data, veh.spec, veh.plant, veh.embedding, veh.default_setpoint, veh.description)
+    with pytest.raises(TypeError, match="limits"):
+        Vehicle(*args)
+    bad = {"u_min": (-1.0, -1.0), "u_max": (-30.0,), "rate_max": (0.0,), "T_min": (0.0,),
+           "theta_max": (1.0,)}                # 2 of 4 actuators; u_max < u_min; rate 0; T_min 0; truth outside
+    for field, val in bad.items():
+        lim = DefaultLimits(**{**veh.limits.__dict__, field: val})
+        with pytest.raises(ValueError, match="vessel_3dof: default limit"):
+            Vehicle(*args, limits=lim)
 
 
 def test_resolved_settings_are_frozen_and_length_checked():

@@ -9,7 +9,12 @@ from ..core.kinematics import Identity
 from ..core.regressors import NomotoRegressor
 from ..core.vehicles import VehicleSpec
 from ..frames import YawOnly
-from . import Vehicle
+from . import DefaultLimits, Vehicle
+
+#: Rudder: ±35° (0.6108652 rad), 5°/s (0.0872665 rad/s); m ≥ 0.5 (the inertia bound of the live gain check,
+#: core/stability.py), d > 0.
+LIMITS = DefaultLimits(u_min=(-0.6108652,), u_max=(0.6108652,), rate_max=(0.0872665,),
+                       theta_min=(0.5, 0.01), theta_max=(100.0, 100.0), T_min=(0.05,), T_max=(10.0,))
 
 
 def spec() -> VehicleSpec:
@@ -24,4 +29,4 @@ def plant(values, **kw):
 
 
 VEHICLE = Vehicle(DATA, spec, plant, YawOnly(), default_setpoint=(1.0,),
-                  description="Nomoto ship heading, one rudder (Example 2)")
+                  description="Nomoto ship heading, one rudder (Example 2)", limits=LIMITS)

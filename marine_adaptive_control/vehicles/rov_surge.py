@@ -9,7 +9,12 @@ from ..core.kinematics import Identity
 from ..core.regressors import RovSurgeRegressor
 from ..core.vehicles import VehicleSpec
 from ..frames import SurgeTrack
-from . import Vehicle
+from . import DefaultLimits, Vehicle
+
+#: Propeller, u = n|n| (normalised): |u| ≤ 10, |u̇| ≤ 10 /s (the default plant needs |u| ≤ 2.3, the heavier
+#: test plants ≤ 7.5); m ≥ 0.5 (the inertia bound of the live gain check, core/stability.py), d0 > 0.
+LIMITS = DefaultLimits(u_min=(-10.0,), u_max=(10.0,), rate_max=(10.0,),
+                       theta_min=(0.5, 0.01), theta_max=(100.0, 100.0), T_min=(0.05,), T_max=(10.0,))
 
 
 def spec() -> VehicleSpec:
@@ -24,4 +29,4 @@ def plant(values, **kw):
 
 
 VEHICLE = Vehicle(DATA, spec, plant, SurgeTrack(), default_setpoint=(1.0,),
-                  description="ROV surge speed, one propeller (Example 1)")
+                  description="ROV surge speed, one propeller (Example 1)", limits=LIMITS)

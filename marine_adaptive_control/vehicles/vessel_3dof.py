@@ -7,9 +7,15 @@ from ..core.kinematics import Planar3DOF
 from ..core.regressors import Vessel3DOFRegressor
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
 from ..frames import Planar3
-from . import Vehicle
+from . import DefaultLimits, Vehicle
 
 DATA = data.DATA
+
+#: Thrusters: ±20 N, 40 N/s; projection box of θ = (m11, m22, m23, m33, d11, d22, d33) (m23 may be negative).
+LIMITS = DefaultLimits(u_min=(-20.0,), u_max=(20.0,), rate_max=(40.0,),
+                       theta_min=(0.1, 0.1, -100.0, 0.01, 0.01, 0.01, 0.01),
+                       theta_max=(1000.0, 1000.0, 100.0, 1000.0, 1000.0, 1000.0, 1000.0),
+                       T_min=(0.02,), T_max=(5.0,))
 
 
 def spec(geometry=None) -> VehicleSpec:
@@ -28,4 +34,4 @@ def plant(values, **kw):
 
 
 VEHICLE = Vehicle(DATA, spec, plant, Planar3(), default_setpoint=(1.0, 1.0, 1.0),
-                  description="3-DOF surface vessel, four thrusters")
+                  description="3-DOF surface vessel, four thrusters", limits=LIMITS)
