@@ -19,7 +19,8 @@ DEPS_STAMP="$VENV/.dev-deps-stamp"      # hash of what was installed into .venv
 BUILD_STAMP="$ROOT/build/.dev-build-stamp"  # touched after each successful colcon build
 # Bump when the install recipe below changes in a way that needs a reinstall.
 SETUP_RECIPE=1
-# Most pytest-xdist workers `test` starts (the DDS tests run on one of them; more buy little).
+# Most pytest-xdist workers `test` starts for the CPU-bound tests (more buy little); one more worker
+# runs the DDS tests, which mostly wait (see test/conftest.py).
 MAX_TEST_WORKERS=4
 # Inputs of the colcon build: any of them newer than BUILD_STAMP triggers a rebuild in `setup`.
 BUILD_INPUTS=(setup.py setup.cfg package.xml resource config launch msg_defs "$PKG" marine_sim)
@@ -40,8 +41,9 @@ commands:
                   'reproduce' runs them offline into out/offline/ for comparison
   test [ARGS]     setup, then 'python -m pytest test ARGS' (e.g. 'test -x -k packaging'); when ARGS name
                   test files or folders, only those run (e.g. 'test test/test_frames.py')
-                  the exit code is pytest's; runs on parallel workers (pytest-xdist, one per CPU,
-                  at most $MAX_TEST_WORKERS) unless DEV_TEST_WORKERS=1 or ARGS has -n, -p no:xdist, --pdb
+                  the exit code is pytest's; runs on parallel workers (pytest-xdist: one per CPU, at
+                  most $MAX_TEST_WORKERS, plus one for the DDS tests, which mostly wait) unless
+                  DEV_TEST_WORKERS=1 or ARGS has -n, -p no:xdist, --pdb
   -h, --help      this text
 
 modes:
@@ -55,7 +57,8 @@ environment:
   PYTHON        interpreter to build .venv from (3.10-3.13); default: python3 if it is 3.10-3.13,
                 else the first of python3.13 ... python3.10 that runs
   DEV_VERBOSE=1 show pip's and colcon's full output
-  DEV_TEST_WORKERS=N   pytest-xdist workers for 'test' (default: CPU count, at most $MAX_TEST_WORKERS; 1: serial)
+  DEV_TEST_WORKERS=N   pytest-xdist workers for 'test' (default: CPU count, at most $MAX_TEST_WORKERS, plus 1;
+                       1: serial)
   ROS_AUTOMATIC_DISCOVERY_RANGE   exported as LOCALHOST unless already set
 EOF
 }
@@ -314,11 +317,14 @@ cmd_test() {
     # CI runs on a fresh clone: no point writing .pytest_cache there.
     [[ "${CI:-}" == true ]] && args+=(-p no:cacheprovider)
     # Parallel workers (pytest-xdist); test/conftest.py groups the DDS tests onto one worker and queues
-    # the longest work first. DEV_TEST_WORKERS=1 runs serially; -n/--numprocesses, -p no:xdist or --pdb in ARGS win.
+    # the longest work first. That worker mostly waits on wall-clock runs, so there is one worker per CPU
+    # besides it (the others run at a lowered priority, see test/conftest.py).
+    # DEV_TEST_WORKERS=1 runs serially; -n/--numprocesses, -p no:xdist or --pdb in ARGS win.
     local workers="${DEV_TEST_WORKERS:-}" parallel=1
     if [[ -z "$workers" ]]; then
         workers="$(nproc 2>/dev/null || echo 1)"
         (( workers > MAX_TEST_WORKERS )) && workers=$MAX_TEST_WORKERS
+        workers=$((workers + 1))
     fi
     [[ "$workers" =~ ^[0-9]+$ ]] || die "DEV_TEST_WORKERS=$workers is not a number"
     (( workers <= 1 )) && parallel=0

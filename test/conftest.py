@@ -4,18 +4,22 @@
 at most 4). Under xdist, every test gets an ``xdist_group`` here:
 
 * the tests that run ROS nodes over DDS in wall-clock time (:data:`DDS_MODULES`, and any module using
-  ``ros_processes.Processes``) share one group, so they run one after another on one worker: their
-  10 Hz rate, latency and loss-window checks never compete with another such test. Every DDS test takes
-  its ROS_DOMAIN_ID from ``ros_processes.new_domain_id``, disjoint across workers;
+  ``ros_processes.Processes`` but those of :data:`NOT_DDS_MODULES`) share one group, so they run one
+  after another on one worker: their 10 Hz rate, latency and loss-window checks never compete with
+  another such test. Every DDS test takes its ROS_DOMAIN_ID from ``ros_processes.new_domain_id``,
+  disjoint across workers;
 * the tests of :data:`SPREAD_MODULES` (slow, independent, no costly module fixture) get no group, so the
   workers share them out test by test;
 * every other module is one group, so its module-scoped fixtures are built once, not once per worker.
 
-The work is queued longest first (the DDS group, then :data:`SPREAD_MODULES` in their order, then the
-rest), so no long test starts last. A worker lowers its CPU priority (by :data:`CPU_WORKER_NICENESS`)
-before its first test outside the DDS group, so the node processes of the DDS tests, which start at the
-normal priority, are not starved by the CPU-bound tests beside them. Without xdist nothing is changed:
-same tests, same order, same priority.
+The work is queued longest first (the DDS group, then the tests and modules of :data:`QUEUE_FIRST` in
+their order, then the rest), so no long test starts last. A worker lowers its CPU priority (by
+:data:`CPU_WORKER_NICENESS`) before its first test outside the DDS group, so the node processes of the DDS
+tests, which start at the normal priority, are not starved by the CPU-bound tests beside them. The DDS
+group mostly waits (10 Hz runs in wall-clock time), so ``scripts/dev.sh test`` starts one worker more than
+there are CPUs: the CPU-bound tests keep every core busy meanwhile, at a priority low enough (nice 15: a
+weight of 36 against the DDS processes' 1024) that a DDS process needing a core still gets about 97 % of it.
+Without xdist nothing is changed: same tests, same order, same priority.
 """
 
 import os
@@ -30,11 +34,35 @@ DDS_GROUP = "ros_dds"
 #: (besides those using ``ros_processes.Processes``). Lockstep-only DDS tests (test_main_job,
 #: test_vehicle_registry) are not timing-sensitive: they run beside the others, at the lowered priority.
 DDS_MODULES = frozenset({"test_nodes_e2e", "test_recorder_replay", "test_launch"})
-#: Slow modules of independent tests, slowest first (Hypothesis 10,000-case properties, long closed loops).
-SPREAD_MODULES = ("test_properties", "test_node_properties", "test_drift", "test_lyapunov", "test_closed_loop",
-                  "test_reproduce_cli")
+#: Modules that use ``ros_processes.Processes`` for processes other than ROS nodes (test_campaign: a Dask
+#: scheduler and workers): not timing-sensitive, so they run beside the DDS group instead of lengthening it.
+NOT_DDS_MODULES = frozenset({"test_campaign"})
+#: Slow modules of independent tests (Hypothesis 10,000-case properties, long closed loops, the mutants, the
+#: registry walk's lockstep runs, each in its own domain): no group, the workers share them out test by test.
+SPREAD_MODULES = frozenset({"test_properties", "test_node_properties", "test_drift", "test_lyapunov",
+                            "test_closed_loop", "test_reproduce_cli", "test_mutations", "test_closed_loop_sensors",
+                            "test_vehicle_registry"})
+#: What is queued right after the DDS group, longest first: a test (``module::name``) or a module (its tests
+#: in their own order, one unit if the module is a group), placed at its first match. The rest follows in
+#: collection order. (Relative durations of ``--durations`` runs; the first, a Hypothesis run of 10,000
+#: generated mappings, is the longest single test by far and so must not start late.)
+QUEUE_FIRST = (
+    "test_properties::test_settings_from_mapping_never_escapes",
+    "test_mutations",             # the mutants' law tests, two forked children at a time (about a minute)
+    "test_properties",
+    "test_drift",
+    "test_hardening_e2e",         # six wall-clock runs of the nodes (one group: they share no CPU-heavy step)
+    "test_node_properties",
+    "test_lyapunov",
+    "test_main_job",
+    "test_vehicle_registry",
+    "test_closed_loop",
+    "test_closed_loop_sensors",
+    "test_campaign",
+    "test_reproduce_cli",
+)
 #: How much a worker lowers its priority (``os.nice``) once it runs CPU-bound (non-DDS) tests.
-CPU_WORKER_NICENESS = 5
+CPU_WORKER_NICENESS = 15
 _niced = False
 
 
@@ -47,7 +75,8 @@ def repo_root() -> Path:
 def _uses_dds(module) -> bool:
     name = module.__name__.rpartition(".")[2]
     processes = getattr(module, "Processes", None)
-    return name in DDS_MODULES or getattr(processes, "__module__", None) == "ros_processes"
+    return name in DDS_MODULES or (getattr(processes, "__module__", None) == "ros_processes"
+                                   and name not in NOT_DDS_MODULES)
 
 
 def pytest_collection_modifyitems(config, items):
@@ -58,12 +87,14 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         module = getattr(item, "module", None)
         name = module.__name__.rpartition(".")[2] if module is not None else item.nodeid.partition("::")[0]
+        test = f"{name}::{item.nodeid.partition('::')[2]}"
         if module is not None and _uses_dds(module):
             group, rank[item.nodeid] = DDS_GROUP, 0
-        elif name in SPREAD_MODULES:
-            group, rank[item.nodeid] = None, 1 + SPREAD_MODULES.index(name)   # no group: one test, one unit
         else:
-            group, rank[item.nodeid] = name, 1 + len(SPREAD_MODULES)
+            group = None if name in SPREAD_MODULES else name     # no group: one test, one unit
+            rank[item.nodeid] = 1 + next((i for i, key in enumerate(QUEUE_FIRST)
+                                          if key == name or test == key or test.startswith(key + "[")),
+                                         len(QUEUE_FIRST))
         if group is not None and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(group))
     items.sort(key=lambda item: rank[item.nodeid])   # stable: each module keeps its own order
