@@ -44,15 +44,15 @@ SPREAD_MODULES = frozenset({"test_properties", "test_node_properties", "test_dri
                             "test_vehicle_registry"})
 #: What is queued right after the DDS group, longest first: a test (``module::name``) or a module (its tests
 #: in their own order, one unit if the module is a group), placed at its first match. The rest follows in
-#: collection order. (Relative durations of ``--durations`` runs; the first, a Hypothesis run of 10,000
-#: generated mappings, is the longest single test by far and so must not start late.)
+#: collection order. (From CPU seconds per test measured on 2 cores: the first, Hypothesis generating 10,000
+#: nested mappings, is the longest single test by far, about twice the next, and so must not start late.)
 QUEUE_FIRST = (
     "test_properties::test_settings_from_mapping_never_escapes",
     "test_mutations",             # the mutants' law tests, two forked children at a time (about a minute)
+    "test_node_properties",       # 10,000 messages through the controller node's callbacks
     "test_properties",
     "test_drift",
     "test_hardening_e2e",         # six wall-clock runs of the nodes (one group: they share no CPU-heavy step)
-    "test_node_properties",
     "test_lyapunov",
     "test_main_job",
     "test_vehicle_registry",
