@@ -59,7 +59,11 @@ QUEUE_FIRST = (
     "test_closed_loop",
     "test_closed_loop_sensors",
     "test_campaign",
+    "test_log_report",
     "test_reproduce_cli",
+    "test_mcap_limits",
+    "test_mcap_io",
+    "test_batch",
 )
 #: How much a worker lowers its priority (``os.nice``) once it runs CPU-bound (non-DDS) tests.
 CPU_WORKER_NICENESS = 15
