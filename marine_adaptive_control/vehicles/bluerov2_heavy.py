@@ -20,9 +20,16 @@ from ..core.bluerov2_regressor import BlueROV2HeavyRegressor
 from ..core.kinematics import Euler6DOF
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
 from ..frames import Spatial6
-from . import Vehicle
+from . import DefaultLimits, Vehicle
 
 DATA = data.DATA
+
+#: T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse, 500 N/s (values and sources in marine_vehicle_data.bluerov2_heavy);
+#: projection box: inertias > 0, damping ≥ 0, W − B and BG of either sign (as config/offline/bluerov2_heavy.yaml).
+LIMITS = DefaultLimits(
+    u_min=(data.U_MIN_N,), u_max=(data.U_MAX_N,), rate_max=(data.RATE_MAX_N_PER_S,),
+    theta_min=(0.01,) * 6 + (0.0,) * 12 + (-20.0, -10.0), theta_max=(200.0,) * 6 + (1000.0,) * 12 + (20.0, 10.0),
+    T_min=(0.01,), T_max=(1.0,))
 
 
 def spec() -> VehicleSpec:
@@ -39,4 +46,4 @@ def plant(values, **kw):
 
 
 VEHICLE = Vehicle(DATA, spec, plant, Spatial6(), default_setpoint=(0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
-                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)")
+                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)", limits=LIMITS)
