@@ -22,6 +22,7 @@ CONSOLE_SCRIPTS = [
     "recover = marine_adaptive_control.nodes.recover:main",
     "campaign = marine_adaptive_control.cli.campaign:main",
     "tune = marine_adaptive_control.cli.tune:main",
+    "identify = marine_adaptive_control.cli.identify:main",
 ]
 
 

@@ -35,6 +35,7 @@ from marine_vehicle_data import bluerov2_heavy as data
 
 from .core.controller import SampledController
 from .core.laws import CascadedLaw, Gains
+from .core.pid_baseline import PerAxisPID, PIDGains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
@@ -79,6 +80,7 @@ class ExampleSettings:
     limits: LimitSettings
     adaptation: AdaptationSettings
     initial_pose: tuple            # η(0) (6,) [m, rad]
+    pid: Mapping[str, tuple] = dataclasses.field(default_factory=dict)   # PID baseline gains, 6 per key
 
     @property
     def sample_time(self) -> float:
@@ -103,7 +105,7 @@ def from_mapping(doc: dict) -> ExampleSettings:
     """
     if not isinstance(doc, dict):
         raise SettingsError(f"settings: expected a mapping, got {doc!r}")
-    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose"}
+    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose", "pid"}
     unknown = sorted(set(doc) - known)
     if unknown:
         raise SettingsError(f"{unknown[0]}: unknown setting of the {EXAMPLE} example; known: {sorted(known)}")
@@ -148,7 +150,31 @@ def from_mapping(doc: dict) -> ExampleSettings:
     if len(ref.schedule_values) != 6 * len(ref.schedule_times) or np.any(np.diff(ref.schedule_times) <= 0):
         raise SettingsError("reference.schedule_times must increase and schedule_values hold 6 values per time")
     return ExampleSettings(law=law, true_values=maps["true_values"], initial_estimates=maps["initial_estimates"],
-                           initial_pose=pose, **scal, **groups)
+                           initial_pose=pose, pid=_pid_settings(doc.get("pid", {})), **scal, **groups)
+
+
+#: The PID baseline's gains (:class:`~.core.pid_baseline.PIDGains`), 1 or 6 values each (x, y, z, φ, θ, ψ).
+PID_KEYS = ("k_p", "k_v", "k_i", "i_max")
+PID_DEFAULTS = {"k_p": (1.0, 1.0, 3.0, 6.0, 6.0, 6.0), "k_v": (4.0, 4.0, 8.0, 8.0, 8.0, 7.0),
+                "k_i": (2.0, 2.0, 1.0, 5.0, 5.0, 0.7), "i_max": (1.0,) * 6}
+
+
+def _pid_settings(doc) -> dict:
+    if not isinstance(doc, dict):
+        raise SettingsError(f"pid: expected a mapping of {list(PID_KEYS)}")
+    unknown = sorted(set(doc) - set(PID_KEYS))
+    if unknown:
+        raise SettingsError(f"pid.{unknown[0]}: unknown; known: {list(PID_KEYS)}")
+    out = {}
+    for k in PID_KEYS:
+        vals = doc.get(k, PID_DEFAULTS[k])
+        vals = list(vals) if isinstance(vals, (list, tuple)) else [vals]
+        ok = len(vals) in (1, 6) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                        and math.isfinite(x) and (x >= 0 if k == "k_i" else x > 0) for x in vals)
+        if not ok:
+            raise SettingsError(f"pid.{k}: expected 1 or 6 numbers {'≥' if k == 'k_i' else '>'} 0, got {vals!r}")
+        out[k] = tuple(float(x) for x in vals) * (6 if len(vals) == 1 else 1)
+    return out
 
 
 def load(path) -> ExampleSettings:
@@ -205,6 +231,20 @@ def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
     return ctrl
 
 
+def make_pid(s: ExampleSettings) -> PerAxisPID:
+    """The ArduSub-structured per-axis PID baseline (:mod:`.core.pid_baseline`) on the same reference model,
+    its acceleration targets scaled by the datasheet (initial-estimate) inertias m1 … m6."""
+    adaptive = make_controller(s)         # the same reference model, limits and estimates' start
+    g = s.pid or _pid_settings({})
+    gains = PIDGains.make(6, g["k_p"], g["k_v"], g["k_i"], g["i_max"])
+    start = s.initial_estimates
+    theta0 = [start[k] for k in data.DATA.parameter_names]
+    pid = PerAxisPID(vehicle.spec(), adaptive.reference, gains, theta0[:6], limits=actuator_limits(s),
+                     theta_hat=theta0, T_hat=[start[k] for k in data.DATA.time_constant_names])
+    pid.reset_reference(np.array(s.initial_pose))
+    return pid
+
+
 def make_schedule(s: ExampleSettings) -> SetpointSchedule:
     r = s.reference
     return SetpointSchedule(np.array(r.schedule_times), np.array(r.schedule_values).reshape(-1, 6),
@@ -212,10 +252,13 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
 
 
 def run(s: ExampleSettings, law_name=None, progress=None):
-    """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`."""
+    """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`.
+
+    ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline)."""
     plant = make_plant(s)
     x0 = plant.initial_state(eta0=s.initial_pose)
-    return simulate(plant, make_controller(s, law_name), make_schedule(s), s.duration_s, x0=x0, progress=progress)
+    ctrl = make_pid(s) if law_name == "pid" else make_controller(s, law_name)
+    return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress)
 
 
 # -- analysis ------------------------------------------------------------------------------------
@@ -247,11 +290,14 @@ def summarize_log(s: ExampleSettings, log) -> dict:
 
 
 def summarize(s: ExampleSettings, progress=None) -> tuple:
-    """(summary, adaptive log, known-parameter log): both runs, their ratios and the targets."""
+    """(summary, adaptive log, known-parameter log, PID log): the three runs, their ratios and the targets."""
     log = run(s, "theorem", progress=progress)
     known_log = run(s, "known")
-    a, k = summarize_log(s, log), summarize_log(s, known_log)
-    ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in ("position_rms_m", "attitude_rms_deg")}
+    pid_log = run(s, "pid")
+    a, k, pid = summarize_log(s, log), summarize_log(s, known_log), summarize_log(s, pid_log)
+    figs = ("position_rms_m", "attitude_rms_deg")
+    ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in figs}
+    ratio_pid = {m: (pid[m] / a[m] if a[m] > 0 else None) for m in figs}
     long_enough = s.duration_s >= 2 * TARGETS["T_hat_within_5pct_from_s"]   # else None: too short to judge
     when = a["T_hat_within_5pct_from_s"]
     met = {"T_hat_within_5pct_from_s": (when is not None and when <= TARGETS["T_hat_within_5pct_from_s"])
@@ -269,11 +315,13 @@ def summarize(s: ExampleSettings, progress=None) -> tuple:
                "max_drive_rate_N_per_s": [float(x) for x in drive], "sampled_loop_violations": checks,
                "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates),
                "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
+               "pid": {m: pid[m] for m in figs + ("position_max_m", "attitude_max_deg", "max_thrust_N", "completed")},
+               "pid_gains": dict(s.pid or _pid_settings({})), "ratio_pid_over_adaptive": ratio_pid,
                "targets": TARGETS, "targets_met": met}
-    return summary, log, known_log
+    return summary, log, known_log, pid_log
 
 
-def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
+def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dict:
     """Two PNG figures: T̂ / T per thruster; position and attitude errors of both laws."""
     import matplotlib
 
@@ -294,7 +342,10 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
     fig.savefig(paths["estimates"], dpi=110)
     plt.close(fig)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for lg, label in ((log, "adaptive (Theorem 2), Wu 2018 start"), (known_log, "known parameters")):
+    runs = [(log, "adaptive (Theorem 2), Wu 2018 start"), (known_log, "known parameters")]
+    if pid_log is not None:
+        runs.append((pid_log, "per-axis PID (ArduSub structure)"))
+    for lg, label in runs:
         tt, pos, att = errors(lg)
         axes[0].plot(tt, pos, label=label)
         axes[1].plot(tt, att, label=label)
@@ -307,6 +358,21 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
     fig.savefig(paths["errors"], dpi=110)
     plt.close(fig)
     return {k: str(v) for k, v in paths.items()}
+
+
+def write_pid_log(s: ExampleSettings, pid_log, path: Path):
+    """The PID run as an MCAP log with the simulator's topics (:mod:`.offline_log`), for ``identify``;
+    the path, or a note when the ROS 2 message packages (needed to serialise) are not importable."""
+    try:
+        import rclpy.serialization  # noqa: F401
+    except ImportError:
+        return "not written: the ROS 2 message packages are not importable (source the ROS 2 environment)"
+    from .offline_log import write_run_log
+
+    meta = {"example": EXAMPLE, "law": "pid", "true_values": dict(s.true_values),
+            "initial_estimates": dict(s.initial_estimates), "sample_rate_hz": str(s.sample_rate_hz)}
+    return str(write_run_log(path, pid_log, vehicle=data.DATA.name, actuator_names=data.DATA.actuator_names,
+                             metadata=meta, overwrite=True))
 
 
 def reproduce(args, parser) -> int:
@@ -354,21 +420,25 @@ def reproduce(args, parser) -> int:
         f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive and known-parameter runs")
     t0 = time.perf_counter()
     try:
-        summary, log, known_log = summarize(s)
+        summary, log, known_log, pid_log = summarize(s)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2
     summary["config_file"] = str(path)
     summary["wall_time_s"] = time.perf_counter() - t0
     if not args.no_plots:
-        summary["figures"] = plot(log, known_log, s, out_dir)
+        summary["figures"] = plot(log, known_log, s, out_dir, pid_log)
+    summary["pid_log"] = write_pid_log(s, pid_log, out_dir / "pid_run.mcap")
     out = out_dir / "summary.json"
     out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
     a, r = summary["adaptive"], summary["ratio_adaptive_over_known"]
     when = a["T_hat_within_5pct_from_s"]
     r = {k: "n/a" if v is None else f"{v:.3g}" for k, v in r.items()}   # None: the known law's error is 0
+    rp = summary["ratio_pid_over_adaptive"]
+    rp = {k: "n/a" if v is None else f"{v:.3g}" for k, v in rp.items()}
     say(f"[reproduce] every T̂ within 5 % from {'never' if when is None else f'{when:.1f} s'}; "
         f"2nd-half RMS position {a['position_rms_m'] * 100:.2f} cm, attitude {a['attitude_rms_deg']:.2f}°; "
-        f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}")
+        f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}; PID ÷ adaptive: "
+        f"{rp['position_rms_m']}, {rp['attitude_rms_deg']}")
     print(out)
     return 0

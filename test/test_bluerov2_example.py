@@ -58,9 +58,9 @@ def test_known_parameter_law_is_the_yardstick(short_run):
 
 
 def test_the_pilot_stays_within_the_vehicle_envelope(short_run):
-    _, _, log, known_log = short_run
+    _, _, log, known_log, pid_log = short_run
     B = bluerov2_heavy.spec().B
-    for lg in (log, known_log):
+    for lg in (log, known_log, pid_log):
         wrench = np.abs(np.asarray(lg["u"]) @ B.T).max(axis=0)
         assert np.all(wrench <= WRENCH_LIMITS), wrench
         assert np.linalg.norm(np.asarray(lg["v"])[:, :3], axis=1).max() <= TOP_SPEED

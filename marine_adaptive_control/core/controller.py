@@ -80,6 +80,7 @@ class SampledController:
         self.bounds = ParameterBounds.make(veh.regressor.q, veh.p) if bounds is None else bounds
         if not self.bounds.contains(self.theta_hat, self.T_hat):
             raise GainError("initial estimates lie outside the projection bounds")
+
         self.freeze_on_saturation = bool(freeze_on_saturation)
         self.dead_zone = float(dead_zone)
         if not self.dead_zone >= 0.0:
@@ -110,6 +111,13 @@ class SampledController:
         # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
         # keeps the actuator saturated is not locked there (docs/noise.md §3)
         self.freeze_T_on_saturation = True
+
+    def _theta_bounds(self):
+        """The θ̂ box when it has a finite side (u̇_d then uses the projected θ̂̇, CascadedLaw.evaluate), else None."""
+        b = self.bounds
+        if np.isfinite(b.theta_lower).any() or np.isfinite(b.theta_upper).any():
+            return b.theta_lower, b.theta_upper
+        return None
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -147,7 +155,7 @@ class SampledController:
         ref_state = self.reference.z.copy()
         self.last_reference = ref
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
-                           checked=True)
+                           checked=True, theta_bounds=self._theta_bounds())
         if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
             theta_dot, T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out,
                                                           self.adaptation_filter)

@@ -33,6 +33,7 @@ import numpy as np
 from . import validation
 from .errors import GainError
 from .linalg import expm, right_pinv, right_pinv_dot
+from .protection import project_rate
 from .vehicles import VehicleSpec
 
 MODES = ("velocity", "position")
@@ -201,10 +202,17 @@ class CascadedLaw:
         return out
 
     # -- the law --------------------------------------------------------------------------------
-    def evaluate(self, theta_hat, T_hat, eta, v, v_dot, u, ref, *, u_d_dot_prev=None, checked=False) -> LawOutput:
+    def evaluate(self, theta_hat, T_hat, eta, v, v_dot, u, ref, *, u_d_dot_prev=None, checked=False,
+                 theta_bounds=None) -> LawOutput:
         """Evaluate the law. ``ref`` = (v_d, v̇_d, v̈_d) or (η_d, η̇_d, η̈_d, η⃛_d), each shape (n,).
 
         ``u_d_dot_prev`` is the previous sample's ``u_d_dot`` (hold correction only, see :func:`held_command`).
+        ``theta_bounds`` (lower (q,), upper (q,)): the projection box θ̂ is kept in; the rate θ̂̇ of (21)/(35)
+        is projected (:func:`~.protection.project_rate`) *before* it enters u̇_d (the Φθ̂̇ term of the
+        derivative of (19)/(33)), so that u̇_d is the rate of the u_d the projected estimates give. Without
+        it, an estimate resting on a bound keeps contributing Φθ̂̇ to u̇_d while θ̂ does not move: the
+        feed-forward T̂u̇_d and the T̂ update (22)/(36) then see a u̇_d that u_d does not have
+        (docs/bluerov2_heavy.md, "the T̂ excursions").
         """
         if not checked:
             theta_hat, T_hat, eta, v, v_dot, u, ref = self.check_inputs(theta_hat, T_hat, eta, v, v_dot, u, ref)
@@ -217,9 +225,11 @@ class CascadedLaw:
             Bp = right_pinv(B)
             Bp_dot = right_pinv_dot(B, B_dot, Bp)
         if self.mode == "velocity":
-            tau, tau_dot, coupling, error, eta_t, theta_dot = self._velocity(theta_hat, eta, v, v_dot, ref, B)
+            tau, tau_dot, coupling, error, eta_t, theta_dot = self._velocity(theta_hat, eta, v, v_dot, ref, B,
+                                                                             theta_bounds)
         else:
-            tau, tau_dot, coupling, error, eta_t, theta_dot = self._position(theta_hat, eta, v, v_dot, ref, B)
+            tau, tau_dot, coupling, error, eta_t, theta_dot = self._position(theta_hat, eta, v, v_dot, ref, B,
+                                                                             theta_bounds)
         u_d = Bp @ tau                                       # (12) / (19) / (33)
         u_d_dot = Bp @ tau_dot                               # d/dt of (19) / (33)
         if Bp_dot is not None:
@@ -241,7 +251,7 @@ class CascadedLaw:
         return LawOutput(u_c=u_c, drive=w, u_d=u_d, u_d_dot=u_d_dot, u_tilde=u_tilde, error=error, eta_tilde=eta_t,
                          theta_dot=theta_dot, T_dot=T_dot)
 
-    def _velocity(self, theta_hat, eta, v, v_dot, ref, B):
+    def _velocity(self, theta_hat, eta, v, v_dot, ref, B, theta_bounds=None):
         veh, g = self.vehicle, self.gains
         v_d, v_d_dot, v_d_ddot = ref[0], ref[1], ref[2]
         v_t = v - v_d                                        # ṽ = v − v_d
@@ -250,12 +260,14 @@ class CascadedLaw:
         Phi = veh.regressor.phi(v_d_dot, v_d, v, eta)        # Φ(v̇_d, v_d, v, η)  (7)
         Phi_dot = veh.regressor.phi_dot(v_d_dot, v_d, v, eta, v_d_ddot, v_d_dot, v_dot, eta_dot)
         theta_dot = -g.Gamma @ (Phi.T @ v_t) if self.adaptive else self._zq   # (21)
+        if theta_bounds is not None and self.adaptive:       # the rate θ̂ actually moves at (projection)
+            theta_dot = project_rate(theta_hat, theta_dot, *theta_bounds)
         tau = Phi @ theta_hat - g.K @ v_t                    # Φθ̂ − K_v ṽ  (19)
         tau_dot = Phi_dot @ theta_hat + Phi @ theta_dot - g.K @ v_t_dot
         coupling = B.T @ v_t                                 # Bᵀ(v)ṽ  (20)
         return tau, tau_dot, coupling, v_t, np.zeros_like(v), theta_dot
 
-    def _position(self, theta_hat, eta, v, v_dot, ref, B):
+    def _position(self, theta_hat, eta, v, v_dot, ref, B, theta_bounds=None):
         veh, g = self.vehicle, self.gains
         kin, lam = veh.kinematics, g.lam
         eta_d, eta_d_dot, eta_d_ddot, eta_d_dddot = ref[0], ref[1], ref[2], ref[3]
@@ -282,6 +294,8 @@ class CascadedLaw:
         Phi_dot = veh.regressor.phi_dot(v_r_dot, v_r, v, eta, v_r_ddot, v_r_dot, v_dot, eta_dot)
         Js = J_inv @ s                                       # J⁻¹(η)s
         theta_dot = -g.Gamma @ (Phi.T @ Js) if self.adaptive else self._zq   # (35)
+        if theta_bounds is not None and self.adaptive:       # the rate θ̂ actually moves at (projection)
+            theta_dot = project_rate(theta_hat, theta_dot, *theta_bounds)
         Ks = g.K @ s
         tau = Phi @ theta_hat - J.T @ Ks                     # Φθ̂ − Jᵀ K_η s  (33)
         tau_dot = Phi_dot @ theta_hat + Phi @ theta_dot - J_dot.T @ Ks - J.T @ (g.K @ s_dot)

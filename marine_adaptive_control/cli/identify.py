@@ -1,0 +1,322 @@
+"""``identify``: estimate a vehicle's parameters θ and thruster time constants T from a recorded run.
+
+    ros2 run marine_adaptive_control identify LOG.mcap [--vehicle NAME] [--out DIR]
+
+Runs the estimator of :mod:`..core.identification` (the adaptive law's updates driven by the
+recorded odometry, acceleration, actuator feedback and commands; no control in the loop) and writes
+``<out>/summary.json`` (θ̂, T̂, their errors against the true values when the log or ``--true`` gives
+them, residuals, what was read) and two PNG figures (convergence of θ̂ and of T̂).
+
+What is read (topics relative to ``--namespace``, each name settable):
+
+* ``odom`` (``nav_msgs/Odometry``, REP-103: pose in ENU, twist in the body FLU frame) → η, v;
+* ``accel`` (``geometry_msgs/AccelStamped``, body FLU) → v̇; without it v̇ is the central difference
+  of v (say so in the summary: it is noisier);
+* ``joint_states`` (``sensor_msgs/JointState``, position by actuator name) → u;
+* ``u_c`` (``std_msgs/Float64MultiArray``, one value per actuator) → the command held from the
+  newest odometry stamp at or before its receive time.
+
+The vehicle, namespace, true values and initial estimates come from the log's
+``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..offline_log` write
+it), else from the options. Vehicles: the registered ones (planar ROS embedding,
+:class:`~..frames.VehicleFrames`) and ``bluerov2_heavy`` (full 6-DOF pose, :mod:`..offline_log`).
+Messages are read with :mod:`..mcap_io` (tolerant: a damaged file gives what is intact).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import ros_bridge as bridge
+from ..core.identification import identify
+from ..mcap_io import McapIoError, decode, read_messages, read_summary
+from ..mcap_io.report import ReadReport
+from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
+
+BLUEROV = "bluerov2_heavy"
+
+
+class IdentifyError(ValueError):
+    """A log or option the tool cannot use; the message says what and why."""
+
+
+def _vehicle(name):
+    """(spec, data, limits (lo, hi, rate) or None, converter) of a vehicle key."""
+    if name == BLUEROV:
+        from marine_vehicle_data import bluerov2_heavy as data
+
+        from ..vehicles import bluerov2_heavy as vb
+
+        def convert(od, acc):
+            eta, v = ros_to_ned(*od)
+            return eta, v, (body_ros_to_frd(acc) if acc is not None else None)
+
+        lim = (np.full(data.DATA.p, data.U_MIN_N), np.full(data.DATA.p, data.U_MAX_N),
+               np.full(data.DATA.p, data.RATE_MAX_N_PER_S))
+        return vb.spec(), data.DATA, lim, convert, dict(data.WU2018_ESTIMATES)
+    from ..frames import VehicleFrames, quaternion_to_yaw
+    from ..vehicles import UnknownVehicleError, get
+
+    try:
+        veh = get(name)
+    except UnknownVehicleError as exc:
+        raise IdentifyError(f"--vehicle: {exc} (or {BLUEROV!r})") from None
+    frames = VehicleFrames(name)
+
+    def convert(od, acc):
+        pos, quat, tw = od
+        pose = (pos[0], pos[1], quaternion_to_yaw(quat))
+        twist = (tw[0], tw[1], tw[5])
+        a = (0.0, 0.0, 0.0) if acc is None else (acc[0], acc[1], acc[5])
+        eta, v, v_dot = frames.from_ros(pose, twist, a)
+        return eta, v, (v_dot if acc is not None else None)
+
+    return veh.spec(), veh.data, None, convert, None
+
+
+def _topic(ns, name):
+    if name.startswith("/"):
+        return name
+    return (ns.rstrip("/") + "/" + name) if ns not in ("", "/") else "/" + name
+
+
+def read_log(path, spec, data, convert, topics):
+    """The log's samples as arrays: t, eta, v, v_dot, u, u_c (N, ·) and notes."""
+    report = ReadReport()
+    want = {topics[k]: k for k in ("odom", "accel", "joint_states", "u_c")}
+    odom, accel, joints, cmds, bad = {}, {}, {}, [], {}
+    try:
+        for topic, type_name, log_ns, _pub, cdr in read_messages(path, list(want), tolerant=True, report=report):
+            kind = want[topic]
+            try:
+                m = decode(type_name, cdr)
+                if kind == "odom":
+                    p, q, tw = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist
+                    odom[bridge.stamp_ns(m.header.stamp)] = (
+                        (p.x, p.y, p.z), (q.x, q.y, q.z, q.w),
+                        (tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y, tw.angular.z))
+                elif kind == "accel":
+                    accel[bridge.stamp_ns(m.header.stamp)] = bridge.accel_values(m)
+                elif kind == "joint_states":
+                    joints[bridge.stamp_ns(m.header.stamp)] = bridge.by_name(m.name, m.position, data.actuator_names)
+                else:
+                    values = [float(x) for x in m.data]
+                    if len(values) != spec.p:
+                        raise ValueError(f"{len(values)} values for {spec.p} actuators")
+                    cmds.append((log_ns, values))
+            except Exception:  # noqa: BLE001 - one damaged or foreign message: count it, go on
+                bad[topic] = bad.get(topic, 0) + 1
+    except McapIoError as exc:
+        raise IdentifyError(f"{path}: nothing readable: {exc}") from None
+    notes = [] if report.complete else [f"the file is incomplete or damaged: {report.reason}"]
+    if bad:
+        notes.append("undecodable or malformed messages skipped: " + ", ".join(f"{t} ×{n}" for t, n in bad.items()))
+    for kind, table in (("odom", odom), ("joint_states", joints), ("u_c", cmds)):
+        if not table:
+            raise IdentifyError(f"{path}: no usable {topics[kind]} messages (set the topic with --{kind.replace('_', '-')}"
+                                f"-topic{'; ' + '; '.join(notes) if notes else ''})")
+    stamps = np.array(sorted(odom), dtype=np.int64)
+    cmds.sort(key=lambda c: c[0])                                # stable: arrival order among equal times
+    if len(cmds) == len(stamps):         # one command per step (a lockstep run): paired in order
+        held = {int(s): c[1] for s, c in zip(stamps, cmds)}
+    else:                                # else: the command held from the newest odom stamp before it
+        held = {}
+        for log_ns, values in cmds:
+            i = int(np.searchsorted(stamps, log_ns, side="right")) - 1
+            if i >= 0:
+                held[int(stamps[i])] = values
+        notes.append(f"{len(cmds)} commands for {len(stamps)} odometry samples: each paired with the newest "
+                     "odometry stamp at or before its receive time")
+    rows = [s for s in stamps if int(s) in joints and int(s) in held]
+    if len(rows) < 3:
+        raise IdentifyError(f"{path}: fewer than 3 samples with odometry, actuator state and a command "
+                            f"at the same stamp ({len(rows)})")
+    if len(rows) < len(stamps):
+        notes.append(f"{len(stamps) - len(rows)} odometry samples without joint_states or u_c skipped")
+    have_acc = all(int(s) in accel for s in rows)
+    if accel and not have_acc:
+        notes.append("accel missing for some samples: v̇ from central differences of v instead")
+    etas, vs, vds = [], [], []
+    for s in rows:
+        eta, v, vd = convert(odom[int(s)], accel.get(int(s)) if have_acc else None)
+        etas.append(eta)
+        vs.append(v)
+        vds.append(vd)
+    t = (np.array(rows, dtype=np.int64) - int(rows[0])) * 1e-9
+    v = np.array(vs, float)
+    if have_acc:
+        v_dot = np.array(vds, float)
+    else:
+        v_dot = np.gradient(v, t, axis=0)
+        if not accel:
+            notes.append(f"no {topics['accel']} messages: v̇ from central differences of v")
+    return {"t": t, "eta": np.array(etas, float), "v": v, "v_dot": v_dot,
+            "u": np.array([joints[int(s)] for s in rows], float), "u_c": np.array([held[int(s)] for s in rows], float),
+            "t0_ns": int(rows[0])}, notes, report
+
+
+def _pairs(items, flag):
+    out = {}
+    for item in items or []:
+        key, sep, val = item.partition("=")
+        try:
+            if not sep or not key:
+                raise ValueError
+            out[key.strip()] = float(val)
+        except ValueError:
+            raise IdentifyError(f"{flag}: expected NAME=VALUE with a number, got {item!r}") from None
+    return out
+
+
+def _json_map(meta, key):
+    try:
+        value = json.loads(meta.get(key, "null"))
+    except (TypeError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(
+        prog="identify",
+        description="Estimate θ and the thruster time constants T of a vehicle from a recorded run (MCAP): "
+                    "the adaptive law's updates driven by the recorded odometry, actuator feedback and "
+                    "commands, no control in the loop. Writes summary.json and convergence figures.")
+    ap.add_argument("log", help="the MCAP file (a ros2 bag from this package or any stack with the same topics)")
+    ap.add_argument("--vehicle", help="vehicle key (default: the log's run metadata); registered vehicles or "
+                                      f"{BLUEROV!r}")
+    ap.add_argument("--out", help="output directory (default out/identify/<log name>)")
+    ap.add_argument("--namespace", help="topic namespace (default: the log's run metadata, else none)")
+    for kind, what in (("odom", "nav_msgs/Odometry"), ("accel", "geometry_msgs/AccelStamped"),
+                       ("joint-states", "sensor_msgs/JointState (actuator state)"),
+                       ("command", "std_msgs/Float64MultiArray (u_c)")):
+        ap.add_argument(f"--{kind}-topic", help=f"{what} topic (default: <namespace>/"
+                                                f"{ {'joint-states': 'joint_states', 'command': 'u_c'}.get(kind, kind)})")
+    ap.add_argument("--initial", nargs="*", metavar="NAME=VALUE",
+                    help="initial estimates (default: the log's, else the vehicle's datasheet/defaults)")
+    ap.add_argument("--true", nargs="*", metavar="NAME=VALUE", help="true values to compare with (default: the log's)")
+    ap.add_argument("--forgetting", type=float, default=1.0, help="least-squares forgetting factor in (0, 1] (1)")
+    ap.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--quiet", action="store_true", help="print only the summary path")
+    return ap
+
+
+def run(args) -> dict:
+    """Identify from ``args`` (parsed); returns the summary (also written). Raises IdentifyError."""
+    path = Path(args.log)
+    if not path.is_file():
+        raise IdentifyError(f"{path}: no such file")
+    try:
+        meta = read_summary(path, tolerant=True).metadata_dict(RUN_METADATA_NAME) or {}
+    except McapIoError as exc:
+        raise IdentifyError(f"{path}: not a readable MCAP file: {exc}") from None
+    name = args.vehicle or meta.get("vehicle")
+    if not name:
+        raise IdentifyError(f"{path}: the log has no run metadata naming the vehicle; give --vehicle")
+    spec, data, limits, convert, datasheet = _vehicle(name)
+    ns = args.namespace if args.namespace is not None else meta.get("namespace", "/")
+    topics = {"odom": _topic(ns, args.odom_topic or "odom"), "accel": _topic(ns, args.accel_topic or "accel"),
+              "joint_states": _topic(ns, args.joint_states_topic or "joint_states"),
+              "u_c": _topic(ns, args.command_topic or "u_c")}
+    names = list(data.parameter_names) + list(data.time_constant_names)
+    initial = dict(datasheet or data.true_values)
+    initial.update(_json_map(meta, "initial_estimates") or {})
+    initial.update(_pairs(args.initial, "--initial"))
+    truth = _json_map(meta, "true_values") or {}
+    truth.update(_pairs(args.true, "--true"))
+    for flag, m in (("--initial", initial), ("--true", truth)):
+        unknown = sorted(set(m) - set(names))
+        if unknown:
+            raise IdentifyError(f"{flag} {unknown[0]}: unknown for vehicle {name}; expected names {names}")
+    if any(initial[k] <= 0 for k in data.time_constant_names):
+        raise IdentifyError("--initial: every time constant must be > 0")
+    arrays, notes, report = read_log(path, spec, data, convert, topics)
+    lo, hi, rate = limits if limits is not None else (None, None, None)
+    q = spec.regressor.q
+    try:
+        res = identify(spec, arrays["t"], arrays["eta"], arrays["v"], arrays["v_dot"], arrays["u"], arrays["u_c"],
+                       [initial[k] for k in data.parameter_names], [initial[k] for k in data.time_constant_names],
+                       forgetting=args.forgetting, u_min=lo, u_max=hi, rate_max=rate)
+    except ValueError as exc:
+        raise IdentifyError(str(exc)) from None
+    final = dict(zip(names, [float(x) for x in np.concatenate((res.theta_final, res.T_final))]))
+    errors = {k: (final[k] - truth[k]) for k in names if k in truth}
+    rel = {k: (errors[k] / truth[k] if truth[k] != 0 else None) for k in errors}
+    out = Path(args.out) if args.out else Path("out") / "identify" / path.stem
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "log": str(path), "vehicle": name, "topics": topics, "samples": int(len(arrays["t"])),
+        "duration_s": float(arrays["t"][-1]), "acceleration_source": "accel topic" if not any(
+            "central differences" in n for n in notes) else "central differences of v",
+        "estimator": "recursive least squares on the equation errors of (1) and (3) (core.identification)",
+        "forgetting": args.forgetting,
+        "initial_estimates": {k: initial[k] for k in names}, "identified": final,
+        "true_values": {k: truth[k] for k in names if k in truth}, "error": errors, "relative_error": rel,
+        "vehicle_residual_rms": dict(zip(data.dof_names, res.vehicle_residual_rms.tolist())),
+        "actuator_residual_rms": dict(zip(data.actuator_names, res.actuator_residual_rms.tolist())),
+        "actuator_samples_used": dict(zip(data.actuator_names, res.actuator_samples_used.tolist())),
+        "read": {"complete": report.complete, "messages_per_topic": dict(report.messages_per_topic),
+                 "notes": notes},
+    }
+    if not args.no_plots:
+        summary["figures"] = plot(res, data, names[:q], names[q:], initial, truth, out)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    summary["summary_path"] = str(out / "summary.json")
+    return summary
+
+
+def plot(res, data, theta_names, T_names, initial, truth, out: Path) -> dict:
+    """Two figures: θ̂_j / θ_j (or θ̂_j) over time; T̂_i / T_i."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = {}
+    for key, cols, arr in (("parameters", theta_names, res.theta_hat), ("time_constants", T_names, res.T_hat)):
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        scaled = all(truth.get(k) for k in cols)
+        for j, k in enumerate(cols):
+            ref = truth.get(k) if scaled else 1.0
+            ax.plot(res.t, arr[:, j] / ref, label=k, lw=1)
+        if scaled:
+            ax.axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
+            ax.set_ylim(0.0, 2.5)
+        ax.set(xlabel="log time [s]", ylabel="estimate / true value" if scaled else "estimate",
+               title=f"{data.name}: identification from the log ({key.replace('_', ' ')})")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, ncol=4)
+        fig.tight_layout()
+        paths[key] = out / f"{key}.png"
+        fig.savefig(paths[key], dpi=100)
+        plt.close(fig)
+    return {k: str(v) for k, v in paths.items()}
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not 0.0 < args.forgetting <= 1.0:
+        parser.error(f"--forgetting must be in (0, 1], got {args.forgetting}")
+    try:
+        summary = run(args)
+    except IdentifyError as exc:
+        print(f"identify: error: {exc}", file=sys.stderr)
+        return 2
+    if not args.quiet:
+        rel = summary["relative_error"]
+        worst = max((abs(v), k) for k, v in rel.items() if v is not None) if rel else None
+        print(f"[identify] {summary['vehicle']}: {summary['samples']} samples over {summary['duration_s']:.1f} s; "
+              + (f"largest relative error {worst[0] * 100:.3g} % ({worst[1]})" if worst else "no true values to compare"),
+              flush=True)
+    print(summary["summary_path"])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
