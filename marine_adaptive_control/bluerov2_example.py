@@ -155,8 +155,12 @@ def from_mapping(doc: dict) -> ExampleSettings:
 
 #: The PID baseline's gains (:class:`~.core.pid_baseline.PIDGains`), 1 or 6 values each (x, y, z, φ, θ, ψ).
 PID_KEYS = ("k_p", "k_v", "k_i", "i_max")
-PID_DEFAULTS = {"k_p": (1.0, 1.0, 3.0, 6.0, 6.0, 6.0), "k_v": (4.0, 4.0, 8.0, 8.0, 8.0, 7.0),
-                "k_i": (2.0, 2.0, 1.0, 5.0, 5.0, 0.7), "i_max": (1.0,) * 6}
+#: ArduSub's ratios, scaled per axis to a 45° phase margin (docs/bluerov2_heavy.md, "PID baseline"):
+#: K_p = ArduSub's PSC_POSXY_P 1, PSC_POSZ_P 3, ATC_ANG_*_P 6 [1/s]; K_v = c_i k_v0, K_i = c_i² k_i0 with
+#: (k_v0, k_i0) = (4, 2) xy, (8, 1) z, (8, 5) roll/pitch, (7, 0.7) yaw, and c_i the largest scale keeping 45°
+#: of phase margin in loop i against the 50 ms thruster lag and the half-sample hold delay at 100 Hz.
+PID_DEFAULTS = {"k_p": (1.0, 1.0, 3.0, 6.0, 6.0, 6.0), "k_v": (15.25, 15.25, 21.02, 17.41, 17.41, 21.11),
+                "k_i": (29.09, 29.09, 6.90, 23.69, 23.69, 6.37), "i_max": (1.0,) * 6}
 
 
 def _pid_settings(doc) -> dict:
@@ -226,7 +230,7 @@ def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
     T0 = [start[k] for k in data.DATA.time_constant_names]
     ctrl = SampledController(law, ref, theta0, T0, limits=actuator_limits(s), bounds=bounds,
                              freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
-                             excitation_threshold=a.excitation_threshold)
+                             excitation_threshold=a.excitation_threshold, projected_feedforward=True)
     ctrl.reset_reference(np.array(s.initial_pose))
     return ctrl
 

@@ -39,6 +39,8 @@ from ..mcap_io.report import ReadReport
 from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
 
 BLUEROV = "bluerov2_heavy"
+#: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
+EXCITED = 0.01
 
 
 class IdentifyError(ValueError):
@@ -260,6 +262,9 @@ def run(args) -> dict:
         "vehicle_residual_rms": dict(zip(data.dof_names, res.vehicle_residual_rms.tolist())),
         "actuator_residual_rms": dict(zip(data.actuator_names, res.actuator_residual_rms.tolist())),
         "actuator_samples_used": dict(zip(data.actuator_names, res.actuator_samples_used.tolist())),
+        "contribution_rms": dict(zip(names[:q], res.contribution_rms.tolist())),
+        "excited": {k: bool(c >= EXCITED) for k, c in zip(names[:q], res.contribution_rms.tolist())},
+        "excited_threshold": EXCITED,
         "read": {"complete": report.complete, "messages_per_topic": dict(report.messages_per_topic),
                  "notes": notes},
     }
@@ -290,7 +295,7 @@ def plot(res, data, theta_names, T_names, initial, truth, out: Path) -> dict:
         ax.set(xlabel="log time [s]", ylabel="estimate / true value" if scaled else "estimate",
                title=f"{data.name}: identification from the log ({key.replace('_', ' ')})")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7, ncol=4)
+        ax.legend(fontsize=7, ncol=4, loc="upper right")
         fig.tight_layout()
         paths[key] = out / f"{key}.png"
         fig.savefig(paths[key], dpi=100)

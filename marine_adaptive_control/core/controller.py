@@ -58,6 +58,12 @@ class SampledController:
             (:meth:`~.protection.ActuatorLimits.apply`). The predicted test locks a too small T̂: it then
             flags nearly every sample, freezing the adaptation that would raise T̂ (docs/noise.md).
 
+        projected_feedforward: compute u̇_d with the projected θ̂̇ (the rate θ̂ actually moves at while an
+            estimate rests on a bound of ``bounds``; :meth:`~.laws.CascadedLaw.evaluate`'s ``theta_bounds``).
+            Off by default: the 1-DOF and 3-DOF examples, their pinned results and the batch core
+            (:mod:`.batch`) use the unprojected rate; the BlueROV2 example turns it on
+            (docs/bluerov2_heavy.md, "the T̂ excursions").
+
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
     (:class:`~.estimation.ModelAcceleration` by default).
@@ -65,7 +71,7 @@ class SampledController:
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
                  freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0,
-                 adaptation_regressor="measured", rate_saturation="observed"):
+                 adaptation_regressor="measured", rate_saturation="observed", projected_feedforward=False):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
@@ -107,15 +113,16 @@ class SampledController:
         if rate_saturation not in RATE_SATURATION_TESTS:
             raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
         self.rate_saturation = rate_saturation
+        self.projected_feedforward = bool(projected_feedforward)
         self._u_prev = None
         # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
         # keeps the actuator saturated is not locked there (docs/noise.md §3)
         self.freeze_T_on_saturation = True
 
     def _theta_bounds(self):
-        """The θ̂ box when it has a finite side (u̇_d then uses the projected θ̂̇, CascadedLaw.evaluate), else None."""
+        """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on, a finite side), else None."""
         b = self.bounds
-        if np.isfinite(b.theta_lower).any() or np.isfinite(b.theta_upper).any():
+        if self.projected_feedforward and (np.isfinite(b.theta_lower).any() or np.isfinite(b.theta_upper).any()):
             return b.theta_lower, b.theta_upper
         return None
 

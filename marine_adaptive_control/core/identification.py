@@ -47,7 +47,9 @@ class IdentificationResult:
 
     t (N,); theta_hat (N, q), T_hat (N, p): estimates *before* sample k is used;
     theta_final (q,), T_final (p,): after the last sample; residual_rms (n,) of ε and (p,) of δ at the
-    final estimates; used (p,): samples used per actuator.
+    final estimates; actuator_samples_used (p,); contribution_rms (q,): the rms over the log of the
+    generalised force each parameter accounts for, ‖Φ_{:,j}‖ max(|θ̂_j|, |θ̂_j(0)|) [N or N·m] — how much
+    the log excites it (a parameter whose term stays far below the others' is not identified by this run).
     """
 
     t: np.ndarray
@@ -58,6 +60,7 @@ class IdentificationResult:
     vehicle_residual_rms: np.ndarray
     actuator_residual_rms: np.ndarray
     actuator_samples_used: np.ndarray
+    contribution_rms: np.ndarray
 
 
 def exact_time_constant(T_trap, h):
@@ -137,9 +140,11 @@ def identify(spec: VehicleSpec, t, eta, v, v_dot, u, u_c, theta0, T0, *, forgett
             used += ok
     T_hat = exact_time_constant(T_hat, float(np.median(np.diff(t))))
     T_log = exact_time_constant(T_log, float(np.median(np.diff(t))))
-    res_v = np.array([reg.phi(v_dot[k], v[k], v[k], eta[k]) @ theta - spec.input_matrix(v[k]) @ u[k]
-                      for k in range(N)])
+    Phis = np.array([reg.phi(v_dot[k], v[k], v[k], eta[k]) for k in range(N)])     # (N, n, q)
+    res_v = Phis @ theta - np.array([spec.input_matrix(v[k]) @ u[k] for k in range(N)])
+    scale = np.maximum(np.abs(theta), np.abs(np.asarray(theta0, float)))     # a zero truth still has a size
+    contribution = np.sqrt(np.mean(np.sum(Phis ** 2, axis=1), axis=0)) * scale
     h = np.diff(t)[:, None]
     res_u = T_hat * np.diff(u, axis=0) / h - (u_c[:-1] - 0.5 * (u[:-1] + u[1:]))
     return IdentificationResult(t, th_log, T_log, theta, T_hat, np.sqrt(np.mean(res_v ** 2, axis=0)),
-                                np.sqrt(np.mean(res_u ** 2, axis=0)), used)
+                                np.sqrt(np.mean(res_u ** 2, axis=0)), used, contribution)
