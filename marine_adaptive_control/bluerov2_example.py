@@ -3,7 +3,8 @@
 Plant: the von Benzon et al. 2022 model (:mod:`marine_sim.models.bluerov2_heavy`) with T200-class
 thrusters (first-order lag, asymmetric magnitude limits, rate limit). Controller: the cascaded
 adaptive law in position mode on the 20-parameter regressor, starting from the Wu 2018 "datasheet"
-values; compared with the same law given the true parameters (``law: known``). Ideal sensors.
+values; compared with the same law given the true parameters (``law: known``) and with a per-axis
+PID of ArduSub's structure (:mod:`.core.pid_baseline`, gains in the ``pid`` group). Ideal sensors.
 
 Why a module of its own: the vehicle is not in the registry (the ROS side carries a planar state, see
 :mod:`marine_adaptive_control.vehicles.bluerov2_heavy`), and :class:`~.settings.RunSettings` accepts
@@ -237,7 +238,8 @@ def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
 
 def make_pid(s: ExampleSettings) -> PerAxisPID:
     """The ArduSub-structured per-axis PID baseline (:mod:`.core.pid_baseline`) on the same reference model,
-    its acceleration targets scaled by the datasheet (initial-estimate) inertias m1 … m6."""
+    its acceleration targets scaled by the datasheet (initial-estimate) inertias m1 … m6.
+    """
     adaptive = make_controller(s)         # the same reference model, limits and estimates' start
     g = s.pid or _pid_settings({})
     gains = PIDGains.make(6, g["k_p"], g["k_v"], g["k_i"], g["i_max"])
@@ -258,7 +260,8 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
 def run(s: ExampleSettings, law_name=None, progress=None):
     """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`.
 
-    ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline)."""
+    ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline).
+    """
     plant = make_plant(s)
     x0 = plant.initial_state(eta0=s.initial_pose)
     ctrl = make_pid(s) if law_name == "pid" else make_controller(s, law_name)
@@ -366,7 +369,8 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dic
 
 def write_pid_log(s: ExampleSettings, pid_log, path: Path):
     """The PID run as an MCAP log with the simulator's topics (:mod:`.offline_log`), for ``identify``;
-    the path, or a note when the ROS 2 message packages (needed to serialise) are not importable."""
+    the path, or a note when the ROS 2 message packages (needed to serialise) are not importable.
+    """
     try:
         import rclpy.serialization  # noqa: F401
     except ImportError:
@@ -384,7 +388,9 @@ def reproduce(args, parser) -> int:
 
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
     ``--no-plots``, ``--quiet``; ``--set``, ``--seed`` and ``--no-hold-compensation`` are refused
-    (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json`` and two figures.
+    (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
+    ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``; skipped, with a note in
+    the summary, when the ROS 2 message packages are not importable).
     """
     import json
     import time
@@ -421,7 +427,7 @@ def reproduce(args, parser) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     say(f"[reproduce] {EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
-        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive and known-parameter runs")
+        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive, known-parameter and PID runs")
     t0 = time.perf_counter()
     try:
         summary, log, known_log, pid_log = summarize(s)

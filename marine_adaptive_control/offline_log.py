@@ -100,7 +100,8 @@ def body_ros_to_frd(values):
 
 def ros_state_function(vehicle: str):
     """(η, v, v̇) core → (position ENU (3,), quaternion, twist FLU (6,), accel FLU (6,)) for a vehicle key:
-    the full 6-DOF conversion for ``bluerov2_heavy``, the registry's planar embedding otherwise."""
+    the full 6-DOF conversion for ``bluerov2_heavy``, the registry's planar embedding otherwise.
+    """
     if vehicle == "bluerov2_heavy":
         def convert(eta, v, v_dot):
             pos, quat, tw = ned_to_ros(eta, v)

@@ -21,6 +21,8 @@ SHORT_S = 40.0
 #: [vB22]'s measured maximum wrench [X, Y, Z] N, [K, M, N] N·m and top surge speed (shared reference).
 WRENCH_LIMITS = np.array([85.0, 85.0, 120.0, 26.0, 14.0, 22.0])
 TOP_SPEED = 0.72
+#: The PID baseline over the same 40 s (measured 0.44 cm and 0.064°; the adaptive law 0.21 cm, 0.039°).
+PID_POS_MAX, PID_ATT_MAX = 0.008, 0.12
 
 
 @pytest.fixture(scope="module")
@@ -99,6 +101,10 @@ def test_bad_settings_name_the_setting():
         bx.from_mapping({"mode": "velocity"})
     with pytest.raises(SettingsError, match="gains.k_u"):
         bx.from_mapping({"gains": {"k_u": [-1.0]}})
+    with pytest.raises(SettingsError, match=r"pid.k_v: expected 1 or 6 numbers > 0"):
+        bx.from_mapping({"pid": {"k_v": [-1.0]}})
+    with pytest.raises(SettingsError, match=r"pid.kd: unknown"):
+        bx.from_mapping({"pid": {"kd": [1.0]}})
     with pytest.raises(SettingsError, match="schedule_values hold 6 values per time"):
         bx.from_mapping({"reference": {"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}})
     doc = yaml.safe_load((config_dir() / "offline" / "bluerov2_heavy.yaml").read_text())["/**"]["ros__parameters"]
@@ -113,3 +119,26 @@ def test_the_ros_main_job_does_not_offer_the_offline_example(capsys):
     with pytest.raises(SystemExit) as exc:
         run_examples.main(["--examples", "bluerov2_heavy"])
     assert exc.value.code == 2 and "invalid choice: 'bluerov2_heavy'" in capsys.readouterr().err
+
+
+def test_pid_gains_keep_a_45_degree_phase_margin_in_every_loop():
+    """The shipped PID gains are ArduSub's ratios scaled per axis to 45° of phase margin of the velocity /
+    rate loop (K_v + K_i/s)·e^{−sh/2}/((Ts + 1)s) against the thruster lag T and the hold's delay h/2.
+    """
+    g, T, h = bx.PID_DEFAULTS, 0.05, 0.01
+    w = np.logspace(-1, 3, 400001)
+    for i in range(6):
+        L = (g["k_v"][i] + g["k_i"][i] / (1j * w)) * np.exp(-0.5j * w * h) / ((1j * w * T + 1) * 1j * w)
+        k = np.argmin(np.abs(np.abs(L) - 1.0))                 # gain crossover
+        assert 180.0 + np.degrees(np.angle(L[k])) == pytest.approx(45.0, abs=0.1), i
+
+
+def test_the_pid_baseline_flies_the_same_pattern(short_run):
+    s, summary, log, _, pid_log = short_run
+    p, r = summary["pid"], summary["ratio_pid_over_adaptive"]
+    assert p["completed"] and summary["pid_gains"] == {k: tuple(v) for k, v in bx.PID_DEFAULTS.items()}
+    assert p["position_rms_m"] <= PID_POS_MAX and p["attitude_rms_deg"] <= PID_ATT_MAX
+    assert r["position_rms_m"] == pytest.approx(p["position_rms_m"] / summary["adaptive"]["position_rms_m"])
+    assert r["position_rms_m"] > 1.0 and r["attitude_rms_deg"] > 1.0     # measured 2.1 and 1.6
+    # the PID adapts nothing: its estimate columns stay at the datasheet values it was set up from
+    assert np.array_equal(np.asarray(pid_log["theta_hat"])[-1], np.asarray(log["theta_hat"])[0])

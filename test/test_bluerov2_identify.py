@@ -30,7 +30,8 @@ PATTERN_S = 95.0      #: one pass through the example's waypoints (its repeat pe
 def bluerov_summary(tmp_path_factory):
     """Costs about 10 s of CPU (95 s of PID flight at 100 Hz, 38 000 messages written, read and fitted):
     one full waypoint pattern is the shortest flight that moves every translational DOF and yaw, which
-    is what the identification claim is about."""
+    is what the identification claim is about.
+    """
     d = tmp_path_factory.mktemp("bluerov_id")
     s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=PATTERN_S)
     log_path = bx.write_pid_log(s, bx.run(s, "pid"), d / "pid_run.mcap")

@@ -59,3 +59,8 @@
                         0.0, 3.0, 1.5, 0.0, 0.0, -1.5708,     # 3 m south (sideways), turning west
                         0.0, 0.0, 1.0, 0.0, 0.0, 0.0]         # back to the start, up to 1 m, north
       repeat_period: 95.0
+    pid:                          # the per-axis PID baseline (ArduSub structure; docs/bluerov2_heavy.md "PID baseline")
+      k_p: [1.0, 1.0, 3.0, 6.0, 6.0, 6.0]          # PSC_POSXY_P, PSC_POSZ_P, ATC_ANG_*_P [1/s]
+      k_v: [15.25, 15.25, 21.02, 17.41, 17.41, 21.11]   # velocity / rate P [1/s]: 45° phase margin per loop
+      k_i: [29.09, 29.09, 6.90, 23.69, 23.69, 6.37]     # velocity / rate I [1/s²] (ArduSub's P:I ratios)
+      i_max: [1.0]                # bound of the velocity-error integral [m/s·s, rad/s·s]

@@ -120,8 +120,9 @@ def read_log(path, spec, data, convert, topics):
         notes.append("undecodable or malformed messages skipped: " + ", ".join(f"{t} ×{n}" for t, n in bad.items()))
     for kind, table in (("odom", odom), ("joint_states", joints), ("u_c", cmds)):
         if not table:
-            raise IdentifyError(f"{path}: no usable {topics[kind]} messages (set the topic with --{kind.replace('_', '-')}"
-                                f"-topic{'; ' + '; '.join(notes) if notes else ''})")
+            flag = {"joint_states": "joint-states", "u_c": "command"}.get(kind, kind)
+            raise IdentifyError(f"{path}: no usable {topics[kind]} messages (set the topic with --{flag}-topic"
+                                f"{'; ' + '; '.join(notes) if notes else ''})")
     stamps = np.array(sorted(odom), dtype=np.int64)
     cmds.sort(key=lambda c: c[0])                                # stable: arrival order among equal times
     if len(cmds) == len(stamps):         # one command per step (a lockstep run): paired in order
@@ -197,8 +198,8 @@ def build_parser():
     for kind, what in (("odom", "nav_msgs/Odometry"), ("accel", "geometry_msgs/AccelStamped"),
                        ("joint-states", "sensor_msgs/JointState (actuator state)"),
                        ("command", "std_msgs/Float64MultiArray (u_c)")):
-        ap.add_argument(f"--{kind}-topic", help=f"{what} topic (default: <namespace>/"
-                                                f"{ {'joint-states': 'joint_states', 'command': 'u_c'}.get(kind, kind)})")
+        default = {"joint-states": "joint_states", "command": "u_c"}.get(kind, kind)
+        ap.add_argument(f"--{kind}-topic", help=f"{what} topic (default: <namespace>/{default})")
     ap.add_argument("--initial", nargs="*", metavar="NAME=VALUE",
                     help="initial estimates (default: the log's, else the vehicle's datasheet/defaults)")
     ap.add_argument("--true", nargs="*", metavar="NAME=VALUE", help="true values to compare with (default: the log's)")
@@ -316,9 +317,10 @@ def main(argv=None) -> int:
     if not args.quiet:
         rel = summary["relative_error"]
         worst = max((abs(v), k) for k, v in rel.items() if v is not None) if rel else None
+        verdict = (f"largest relative error {worst[0] * 100:.3g} % ({worst[1]})" if worst
+                   else "no true values to compare")
         print(f"[identify] {summary['vehicle']}: {summary['samples']} samples over {summary['duration_s']:.1f} s; "
-              + (f"largest relative error {worst[0] * 100:.3g} % ({worst[1]})" if worst else "no true values to compare"),
-              flush=True)
+              + verdict, flush=True)
     print(summary["summary_path"])
     return 0
 

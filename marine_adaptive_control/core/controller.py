@@ -120,7 +120,9 @@ class SampledController:
         self.freeze_T_on_saturation = True
 
     def _theta_bounds(self):
-        """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on, a finite side), else None."""
+        """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
+        side), else None.
+        """
         b = self.bounds
         if self.projected_feedforward and (np.isfinite(b.theta_lower).any() or np.isfinite(b.theta_upper).any()):
             return b.theta_lower, b.theta_upper

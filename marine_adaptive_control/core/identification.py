@@ -65,7 +65,8 @@ class IdentificationResult:
 
 def exact_time_constant(T_trap, h):
     """The lag T whose held-sample response the trapezoidal estimate T_trap = h(1/ρ − 1/2) fits:
-    ρ = h / (T_trap + h/2), T = −h / ln(1 − ρ) (exact for a first-order lag under a zero-order hold)."""
+    ρ = h / (T_trap + h/2), T = −h / ln(1 − ρ) (exact for a first-order lag under a zero-order hold).
+    """
     rho = h / (np.maximum(T_trap, 0.0) + 0.5 * h)
     return -h / np.log1p(-np.minimum(rho, 1.0 - 1e-12))
 
@@ -76,13 +77,19 @@ def identify(spec: VehicleSpec, t, eta, v, v_dot, u, u_c, theta0, T0, *, forgett
 
     Args:
         spec: the vehicle (Φ, J, B).
-        t (N,): sample times [s], increasing; the actuator update uses each step's own h_k.
-        eta, v, v_dot (N, n): pose, body velocity and acceleration at t_k.
-        u (N, p): actuator state (feedback) at t_k; u_c (N, p): command held over [t_k, t_{k+1}).
-        theta0 (q,), T0 (p,): initial estimates (e.g. the datasheet); T0 > 0.
+        t: (N,) sample times [s], increasing; the actuator update uses each step's own h_k.
+        eta: (N, n) pose at t_k.
+        v: (N, n) body velocity at t_k.
+        v_dot: (N, n) body acceleration at t_k.
+        u: (N, p) actuator state (feedback) at t_k.
+        u_c: (N, p) command held over [t_k, t_{k+1}).
+        theta0: (q,) initial θ̂ (e.g. the datasheet).
+        T0: (p,) initial T̂, each > 0.
         forgetting: λ_f ∈ (0, 1]; 1 = no forgetting.
         covariance_scale: c of :data:`INITIAL_COVARIANCE_SCALE`.
-        u_min, u_max, rate_max (p,): actuator limits, to skip samples that violate (3); None: none.
+        u_min: (p,) actuator lower limits (samples commanded there violate (3) and are skipped); None: none.
+        u_max: (p,) upper limits, likewise.
+        rate_max: (p,) rate limits (a step moving at ≥ 90 % of it is skipped); None: none.
 
     Raises:
         ValueError (a :class:`~.errors.CoreError`): wrong shapes, non-finite values, fewer than 3
