@@ -393,3 +393,27 @@ def test_mutation_is_caught_by_the_identity(name, monkeypatch):
     """Each mutant of core/nonlinear_actuator.py breaks the V̇ identity on the ROV velocity loop."""
     with pytest.raises(AssertionError, match="V̇ identity broken"):
         check_identity("rov_surge", "velocity", MUTATION_CASE.get(name, "command"), module=mutant(name, monkeypatch))
+
+
+# -- the sampled form (zero-order hold) ------------------------------------------------------------------
+def test_sampled_command_lands_each_thruster_on_the_hold_target():
+    """Command rule with k̂ = k, T̂ = T: over one held sample the lag (55) ends exactly at the target of the
+    sampled paper law, u_{k+1} = u_k + (ν − u_k)(1 − e^{−h/T}) with ν the held command of (59) — the thrust
+    the hold must deliver — whichever direction each thruster turns. RK4 of the plant: 1e-9 agreement."""
+    veh, plant, theta, T, k_f, k_r = make_case("vessel_3dof")
+    h = 0.05
+    law = make_law(veh, "position", "command", sample_time=h, hold_correction=True)
+    rng = np.random.default_rng(5)
+    act = np.concatenate((T, k_f, k_r))
+    signs = set()
+    for _ in range(20):
+        x = np.concatenate((rng.normal(0, 1, 3), rng.normal(0, 0.3, 3), rng.normal(0, 2, 4)))
+        eta, v, v_dot, u = plant.measure(x)
+        ref = tuple(rng.normal(0, 0.5, 3) for _ in range(4))
+        out = law.evaluate(theta, act, eta, v, v_dot, u, ref, u_d_dot_prev=rng.normal(0, 1, 4))
+        u_next = plant.split(plant.propagate(x, out.u_c, h))[2]
+        expected = u + (out.nu - u) * -np.expm1(-h / T)
+        np.testing.assert_allclose(u_next, expected, rtol=1e-9, atol=1e-9)
+        signs.update(np.sign(out.u_c).tolist())
+    assert signs >= {-1.0, 1.0}       # both thrust directions met
+

@@ -32,7 +32,8 @@
               200000.0, 200000.0, 200000.0, 2000.0, 2000.0, 2000.0,  # dq1..dq6
               500.0, 500.0]                                        # w_minus_b, bg_w
                                   # (3x these: T̂ runs to its bounds)
-      alpha: [0.5]                # α per thruster: h²α|u̇_d|²/T < 1 − e^{−K_u h/T} up to |u̇_d| ≈ 18 N/s
+      alpha: [0.07, 0.07, 0.07, 0.07, 0.2, 0.2, 0.2, 0.2]   # α per thruster, horizontal 1–4, vertical 5–8:
+                                  # small where the legs' coupling Bᵀ J⁻ᵀ s biases T̂ (docs: "the T̂ excursions")
       lam: 2.0                    # λ, 1/s
     limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
       u_min: [-40.207]

@@ -18,7 +18,12 @@ the actuator part: the paper's command (20)/(34) becomes the *thrust demand* ν 
 the estimated gains, u_c = κ̂⁻¹(ν) (60), and k̂⁺, k̂⁻ get update laws (62) next to T̂'s unchanged (22)/(36).
 Along the closed loop V̇ = −ṽᵀ(K_v + D)ṽ − ũᵀK_uũ (64) (position mode: (65)).
 
-Continuous-time law only (no sampled-hold correction). The actuator parameter vector is stacked
+Sampled form (``sample_time``, ``hold_correction``): the thrust demand ν becomes the zero-order-hold
+command of :func:`~.laws.held_command` (the κ to hold over the sample so that the lag (55) lands where the
+law takes it), inverted by (60) as before. For the ``"command"`` rule this is exact: κ = k^±χ(u_c) is
+constant over the hold, so with k̂ = k the actuator ends the sample exactly where the paper's sampled
+(3) would (docs/nonlinear_actuator.md §8). For the ``"state"`` rule the branch of u_k is kept for the
+whole sample (exact unless u crosses zero inside it). The actuator parameter vector is stacked
 ϑ̂ = (T̂ (p), k̂⁺ (p), k̂⁻ (p)), shape (3p,); :func:`~.runner.simulate_continuous` integrates it as its
 ``T_hat`` (the output's ``T_dot`` is ϑ̂̇, shape (3p,)).
 """
@@ -117,14 +122,12 @@ class NonlinearActuatorLaw:
         mode: ``"velocity"`` (Theorem 1 family) or ``"position"`` (Theorem 2 family).
         branch: branch rule of (56), ``"command"`` or ``"state"``.
         adapt_gains: adapt k̂⁺, k̂⁻ by (62); False uses them as known (then k̂̇ = 0).
+        sample_time: h [s] of the zero-order hold (None: continuous time).
+        hold_correction: ν from :func:`~.laws.held_command` (needs ``sample_time``; module docstring).
     """
 
-    #: Continuous-time law: no sample time, no hold correction (read by the runner).
-    h = None
-    hold_correction = False
-
     def __init__(self, vehicle: VehicleSpec, gains: Gains, actuator_gains: ActuatorGains, mode="velocity",
-                 branch="command", adapt_gains=True):
+                 branch="command", adapt_gains=True, sample_time=None, hold_correction=False):
         if branch not in BRANCH_RULES:
             raise ValueError(f"branch must be one of {BRANCH_RULES}, got {branch!r}")
         p = vehicle.p
@@ -132,7 +135,10 @@ class NonlinearActuatorLaw:
                           ("beta_reverse", actuator_gains.beta_reverse)):
             if np.shape(arr) != (p,):
                 raise validation.ShapeError(f"{name}: expected shape ({p},), got {np.shape(arr)}")
-        self.vehicle_law = CascadedLaw(vehicle, gains, mode=mode, adaptive=True, actuator_model=True)
+        self.vehicle_law = CascadedLaw(vehicle, gains, mode=mode, adaptive=True, actuator_model=True,
+                                       sample_time=sample_time, hold_correction=hold_correction)
+        self.h = self.vehicle_law.h                      # None: the continuous-time law (read by the runner)
+        self.hold_correction = self.vehicle_law.hold_correction
         self.vehicle = vehicle
         self.gains = gains
         self.actuator_gains = actuator_gains
@@ -151,8 +157,10 @@ class NonlinearActuatorLaw:
         p = self.vehicle.p
         return act_hat[:p], act_hat[p:2 * p], act_hat[2 * p:]
 
-    def evaluate(self, theta_hat, act_hat, eta, v, v_dot, u, ref, *, checked=False) -> NonlinearLawOutput:
-        """Evaluate the law. ``act_hat`` = ϑ̂ (3p,); the other arguments as :meth:`.CascadedLaw.evaluate`.
+    def evaluate(self, theta_hat, act_hat, eta, v, v_dot, u, ref, *, checked=False,
+                 u_d_dot_prev=None) -> NonlinearLawOutput:
+        """Evaluate the law. ``act_hat`` = ϑ̂ (3p,); the other arguments as :meth:`.CascadedLaw.evaluate`
+        (``u_d_dot_prev``: the previous sample's u̇_d, for the hold correction).
 
         k̂± below k_min (possible only from outside, e.g. a coarse integration step) are inverted as k_min,
         so u_c stays finite.
@@ -162,9 +170,11 @@ class NonlinearActuatorLaw:
         T_hat, k_f, k_r = self.split(act_hat)
         ag = self.actuator_gains
         # vehicle part and T̂ of Theorem 1/2: u_d (19)/(33), u̇_d, θ̂̇ (21)/(35), T̂̇ (22)/(36)
-        out = self.vehicle_law.evaluate(theta_hat, T_hat, eta, v, v_dot, u, ref, checked=checked)
+        out = self.vehicle_law.evaluate(theta_hat, T_hat, eta, v, v_dot, u, ref, checked=checked,
+                                        u_d_dot_prev=u_d_dot_prev)
         u = np.asarray(u, float)
         nu = out.u_c                 # ν = u + T̂u̇_d − Bᵀ(v)ṽ − K_uũ  (59) = (20); position: Bᵀ(v)J⁻¹(η)s (34)
+        #                              (sampled: the held command of (59), laws.held_command)
         u_c = invert_gain(nu, u, np.maximum(k_f, ag.k_min), np.maximum(k_r, ag.k_min), self.branch)   # (60)
         chi_f, chi_r = gain_regressor(u_c, u, self.branch)                    # (56) at the applied u_c
         if self.adapt_gains:
