@@ -368,13 +368,7 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dic
 
 
 def write_pid_log(s: ExampleSettings, pid_log, path: Path):
-    """The PID run as an MCAP log with the simulator's topics (:mod:`.offline_log`), for ``identify``;
-    the path, or a note when the ROS 2 message packages (needed to serialise) are not importable.
-    """
-    try:
-        import rclpy.serialization  # noqa: F401
-    except ImportError:
-        return "not written: the ROS 2 message packages are not importable (source the ROS 2 environment)"
+    """The PID run as an MCAP log with the simulator's topics (:mod:`.offline_log`), for ``identify``; its path."""
     from .offline_log import write_run_log
 
     meta = {"example": EXAMPLE, "law": "pid", "true_values": dict(s.true_values),
@@ -389,8 +383,7 @@ def reproduce(args, parser) -> int:
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
     ``--no-plots``, ``--quiet``; ``--set``, ``--seed`` and ``--no-hold-compensation`` are refused
     (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
-    ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``; skipped, with a note in
-    the summary, when the ROS 2 message packages are not importable).
+    ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``).
     """
     import json
     import time

@@ -16,12 +16,12 @@ topic (under the namespace)  type                               content
 
 every message stamped with the sample time t_k (a simulated clock from 0, as the nodes' lockstep
 runs), plus a ``marine_adaptive_control.run`` metadata record (vehicle, law, true values, initial
-estimates, namespace) like the recorder's.
+estimates, namespace) like the recorder's. Messages are encoded from the package's schemas with
+``mcap_ros2`` (no rclpy: this module is not a node).
 
 The 6-DOF conversions (:func:`ned_to_ros`, :func:`ros_to_ned`): NED position → ENU (x_E, y_N, z_U) =
 (y, x, −z); attitude R_ENU←FLU = A R_NED←FRD(φ, θ, ψ) F with A the NED↔ENU and F = diag(1, −1, −1) the
 FRD↔FLU axis swaps; body velocities and accelerations v_FLU = F v_FRD per (linear, angular) triple.
-Serialisation needs the ROS 2 message packages (``rclpy.serialization``); reading does not.
 """
 
 from __future__ import annotations
@@ -119,21 +119,36 @@ def ros_state_function(vehicle: str):
     return convert
 
 
+def _encoders(type_names):
+    """CDR encoders (message dict → bytes) built from the package's schemas, no rclpy (mcap_ros2)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from .mcap_io import schema_text
+
+    return {t: serialize_dynamic(t, schema_text(t))[t] for t in type_names}
+
+
+def _stamp(ns_time):
+    return {"sec": ns_time // 10 ** 9, "nanosec": ns_time % 10 ** 9}
+
+
+def _xyz(values):
+    return dict(zip("xyz", (float(x) for x in values)))
+
+
 def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", metadata=None,
                   overwrite=False) -> Path:
-    """Write ``log`` (fields ``t, eta, v, v_dot, u, u_c``) of vehicle ``vehicle`` as an MCAP file; its path."""
-    from builtin_interfaces.msg import Time
-    from geometry_msgs.msg import AccelStamped
-    from nav_msgs.msg import Odometry
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Float64MultiArray
+    """Write ``log`` (fields ``t, eta, v, v_dot, u, u_c``) of vehicle ``vehicle`` as an MCAP file; its path.
 
+    Messages are serialised from the package's ``msg_defs`` schemas (``mcap_ros2``), so no ROS 2
+    installation is needed; ``ros2 bag`` and the nodes' ``rclpy`` read them like the recorder's.
+    """
     from .mcap_io import Ros2McapWriter
 
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     topics = {"odom": "nav_msgs/msg/Odometry", "accel": "geometry_msgs/msg/AccelStamped",
               "joint_states": "sensor_msgs/msg/JointState", "u_c": "std_msgs/msg/Float64MultiArray"}
+    enc = _encoders(topics.values())
     qos = [{"history": "keep_last", "depth": 1000, "reliability": "reliable", "durability": "volatile"}]
     path = Path(path)
     names = list(actuator_names)
@@ -143,24 +158,20 @@ def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", 
             w.add_channel(f"{ns}/{name}", type_name, qos)
         for k in range(len(log["t"])):
             ns_time = int(round(float(log["t"][k]) * 1e9))
-            stamp = Time(sec=ns_time // 10 ** 9, nanosec=ns_time % 10 ** 9)
+            stamp = _stamp(ns_time)
             pos, quat, tw, a = convert(log["eta"][k], log["v"][k], log["v_dot"][k])
-            od = Odometry()
-            od.header.stamp, od.header.frame_id, od.child_frame_id = stamp, "odom", "base_link"
-            p, o = od.pose.pose.position, od.pose.pose.orientation
-            p.x, p.y, p.z = (float(x) for x in pos)
-            o.x, o.y, o.z, o.w = (float(x) for x in quat)
-            lin, ang = od.twist.twist.linear, od.twist.twist.angular
-            lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = (float(x) for x in tw)
-            acc = AccelStamped()
-            acc.header.stamp, acc.header.frame_id = stamp, "base_link"
-            acc.accel.linear.x, acc.accel.linear.y, acc.accel.linear.z = (float(x) for x in a[:3])
-            acc.accel.angular.x, acc.accel.angular.y, acc.accel.angular.z = (float(x) for x in a[3:])
-            js = JointState()
-            js.header.stamp, js.name, js.position = stamp, names, [float(x) for x in log["u"][k]]
-            cmd = Float64MultiArray(data=[float(x) for x in log["u_c"][k]])
-            for name, msg in (("odom", od), ("accel", acc), ("joint_states", js), ("u_c", cmd)):
-                w.write(f"{ns}/{name}", serialize_message(msg), ns_time, ns_time)
+            msgs = {
+                "odom": {"header": {"stamp": stamp, "frame_id": "odom"}, "child_frame_id": "base_link",
+                         "pose": {"pose": {"position": _xyz(pos), "orientation": dict(zip("xyzw", map(float, quat)))}},
+                         "twist": {"twist": {"linear": _xyz(tw[:3]), "angular": _xyz(tw[3:])}}},
+                "accel": {"header": {"stamp": stamp, "frame_id": "base_link"},
+                          "accel": {"linear": _xyz(a[:3]), "angular": _xyz(a[3:])}},
+                "joint_states": {"header": {"stamp": stamp}, "name": names,
+                                 "position": [float(x) for x in log["u"][k]]},
+                "u_c": {"data": [float(x) for x in log["u_c"][k]]},
+            }
+            for name, msg in msgs.items():
+                w.write(f"{ns}/{name}", enc[topics[name]](msg), ns_time, ns_time)
         meta = {"vehicle": vehicle, "namespace": ns or "/", "lockstep": "true", "use_sim_time": "true"}
         meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (metadata or {}).items()})
         w.add_metadata(RUN_METADATA_NAME, meta)

@@ -39,7 +39,7 @@ def test_the_example_starts_from_the_wu2018_datasheet_and_the_von_benzon_plant(s
 
 
 def test_adaptive_law_tracks_and_identifies_over_the_first_pass(short_run):
-    _, summary, _, _ = short_run
+    _, summary, *_ = short_run
     a = summary["adaptive"]
     assert a["completed"]
     assert a["position_rms_m"] <= 0.010       # measured 0.0021 m (20–40 s)
@@ -101,13 +101,12 @@ def test_bad_settings_name_the_setting():
         bx.from_mapping({"mode": "velocity"})
     with pytest.raises(SettingsError, match="gains.k_u"):
         bx.from_mapping({"gains": {"k_u": [-1.0]}})
-    with pytest.raises(SettingsError, match=r"pid.k_v: expected 1 or 6 numbers > 0"):
-        bx.from_mapping({"pid": {"k_v": [-1.0]}})
-    with pytest.raises(SettingsError, match=r"pid.kd: unknown"):
-        bx.from_mapping({"pid": {"kd": [1.0]}})
     with pytest.raises(SettingsError, match="schedule_values hold 6 values per time"):
         bx.from_mapping({"reference": {"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}})
     doc = yaml.safe_load((config_dir() / "offline" / "bluerov2_heavy.yaml").read_text())["/**"]["ros__parameters"]
+    for pid, message in (({"k_v": [-1.0]}, r"pid.k_v: expected 1 or 6 numbers > 0"), ({"kd": [1.0]}, r"pid.kd: unknown")):
+        with pytest.raises(SettingsError, match=message):
+            bx.from_mapping(dict(doc, pid=pid))
     doc["gains"]["k"] = [1.0, 2.0]
     with pytest.raises(SettingsError, match=r"gains.k: expected 1 or 6 values, got 2"):
         bx.make_controller(bx.from_mapping(doc))

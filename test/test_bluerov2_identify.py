@@ -21,8 +21,6 @@ from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import get
 from marine_vehicle_data import bluerov2_heavy as data
 
-pytest.importorskip("rclpy.serialization")
-
 PATTERN_S = 95.0      #: one pass through the example's waypoints (its repeat period)
 
 
@@ -136,18 +134,16 @@ def test_bad_input_is_a_clear_error(argv, message, tmp_path, capsys):
 
 
 def _bare_log(path, log, names):
-    """The ROV run's topics without the run metadata record (what another stack would record)."""
-    from rclpy.serialization import serialize_message
-    from sensor_msgs.msg import JointState
-
+    """The ROV run's actuator topic without the run metadata record (what another stack would record)."""
     from marine_adaptive_control.mcap_io import Ros2McapWriter
+    from marine_adaptive_control.offline_log import _encoders
 
+    enc = _encoders(["sensor_msgs/msg/JointState"])["sensor_msgs/msg/JointState"]
     qos = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}]
     with Ros2McapWriter(path, flush_period_s=None, fsync=False) as w:
         w.add_channel("/joint_states", "sensor_msgs/msg/JointState", qos)
         for k in range(len(log["t"])):
-            w.write("/joint_states", serialize_message(JointState(name=list(names), position=[float(log["u"][k][0])])),
-                    k, k)
+            w.write("/joint_states", enc({"name": list(names), "position": [float(log["u"][k][0])]}), k, k)
     return path
 
 

@@ -399,7 +399,8 @@ def test_mutation_is_caught_by_the_identity(name, monkeypatch):
 def test_sampled_command_lands_each_thruster_on_the_hold_target():
     """Command rule with k̂ = k, T̂ = T: over one held sample the lag (55) ends exactly at the target of the
     sampled paper law, u_{k+1} = u_k + (ν − u_k)(1 − e^{−h/T}) with ν the held command of (59) — the thrust
-    the hold must deliver — whichever direction each thruster turns. RK4 of the plant: 1e-9 agreement."""
+    the hold must deliver — whichever direction each thruster turns. RK4 of the plant: 1e-9 agreement.
+    """
     veh, plant, theta, T, k_f, k_r = make_case("vessel_3dof")
     h = 0.05
     law = make_law(veh, "position", "command", sample_time=h, hold_correction=True)
