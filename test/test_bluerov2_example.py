@@ -45,7 +45,7 @@ def test_adaptive_law_tracks_and_identifies_over_the_first_pass(short_run):
     assert a["position_rms_m"] <= 0.010       # measured 0.0021 m (20–40 s)
     assert a["attitude_rms_deg"] <= 0.2       # measured 0.039°
     T_hat = np.array([a["final_estimates"][k] for k in data.DATA.time_constant_names])
-    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.03)      # measured ≤ 0.8 % at 40 s (from T̂(0) = 2T)
+    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.03)      # measured 2.5 % horizontal (α = 0.07), 0.8 % vertical
     # Net buoyancy W − B (Wu 2018: −2 N, von Benzon: +0.98 N) is identified while hovering.
     assert a["final_estimates"]["w_minus_b"] == pytest.approx(data.TRUE_THETA["w_minus_b"], rel=0.01)  # 0.02 %
 

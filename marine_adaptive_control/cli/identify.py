@@ -277,7 +277,10 @@ def run(args) -> dict:
 
 
 def plot(res, data, theta_names, T_names, initial, truth, out: Path) -> dict:
-    """Two figures: θ̂_j / θ_j (or θ̂_j) over time; T̂_i / T_i."""
+    """Two figures, θ̂ and T̂ over log time: the error |θ̂_j − θ_j| / max(|θ_j|, 1) on a log scale when
+    every true value is known (a zero truth, e.g. a damping term, is then measured absolutely), else
+    the estimates themselves.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -286,16 +289,18 @@ def plot(res, data, theta_names, T_names, initial, truth, out: Path) -> dict:
     paths = {}
     for key, cols, arr in (("parameters", theta_names, res.theta_hat), ("time_constants", T_names, res.T_hat)):
         fig, ax = plt.subplots(figsize=(9, 4.5))
-        scaled = all(truth.get(k) for k in cols)
+        known = all(k in truth for k in cols)
         for j, k in enumerate(cols):
-            ref = truth.get(k) if scaled else 1.0
-            ax.plot(res.t, arr[:, j] / ref, label=k, lw=1)
-        if scaled:
-            ax.axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
-            ax.set_ylim(0.0, 2.5)
-        ax.set(xlabel="log time [s]", ylabel="estimate / true value" if scaled else "estimate",
+            if known:
+                err = np.abs(arr[:, j] - truth[k]) / max(abs(truth[k]), 1.0)
+                ax.semilogy(res.t, np.maximum(err, 1e-12), label=k, lw=1)
+            else:
+                ax.plot(res.t, arr[:, j], label=k, lw=1)
+        if known:
+            ax.axhline(0.05, color="g", lw=0.8, ls="--", label="5 %")
+        ax.set(xlabel="log time [s]", ylabel="|estimate − true| / max(|true|, 1)" if known else "estimate",
                title=f"{data.name}: identification from the log ({key.replace('_', ' ')})")
-        ax.grid(True, alpha=0.3)
+        ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, ncol=4, loc="upper right")
         fig.tight_layout()
         paths[key] = out / f"{key}.png"
