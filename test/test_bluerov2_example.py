@@ -104,7 +104,8 @@ def test_bad_settings_name_the_setting():
     with pytest.raises(SettingsError, match="schedule_values hold 6 values per time"):
         bx.from_mapping({"reference": {"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}})
     doc = yaml.safe_load((config_dir() / "offline" / "bluerov2_heavy.yaml").read_text())["/**"]["ros__parameters"]
-    for pid, message in (({"k_v": [-1.0]}, r"pid.k_v: expected 1 or 6 numbers > 0"), ({"kd": [1.0]}, r"pid.kd: unknown")):
+    for pid, message in (({"k_v": [-1.0]}, r"pid.k_v: expected 1 or 6 numbers > 0"),
+                         ({"kd": [1.0]}, r"pid.kd: unknown")):
         with pytest.raises(SettingsError, match=message):
             bx.from_mapping(dict(doc, pid=pid))
     doc["gains"]["k"] = [1.0, 2.0]
