@@ -1,8 +1,10 @@
 """The offline ``bluerov2_heavy`` example: a shortened closed loop, and ``reproduce --example bluerov2_heavy``.
 
 The full example (240 s) is reported in the summary it writes; here its first 40 s (the first pass
-through the waypoints: 3 m north, dive with a 90° turn, 3 m east) with the shipped settings. Figures
-measured for this window (ideal sensors; see the bounds' comments) are asserted with margin.
+through the waypoints: 3 m north, dive with a 90° turn, 3 m east) with the shipped settings, flown by
+the adaptive law, the known-parameter law and the PID baseline (three 40 s runs at 100 Hz, the module's
+fixture). Figures measured for this window (ideal sensors; see the bounds' comments) are asserted with
+margin.
 """
 
 import json
