@@ -3,7 +3,8 @@
 Plant: the von Benzon et al. 2022 model (:mod:`marine_sim.models.bluerov2_heavy`) with T200-class
 thrusters (first-order lag, asymmetric magnitude limits, rate limit). Controller: the cascaded
 adaptive law in position mode on the 20-parameter regressor, starting from the Wu 2018 "datasheet"
-values; compared with the same law given the true parameters (``law: known``). Ideal sensors.
+values; compared with the same law given the true parameters (``law: known``) and with a per-axis
+PID of ArduSub's structure (:mod:`.core.pid_baseline`, gains in the ``pid`` group). Ideal sensors.
 
 Why a module of its own: the vehicle is not in the registry (the ROS side carries a planar state, see
 :mod:`marine_adaptive_control.vehicles.bluerov2_heavy`), and :class:`~.settings.RunSettings` accepts
@@ -35,6 +36,7 @@ from marine_vehicle_data import bluerov2_heavy as data
 
 from .core.controller import SampledController
 from .core.laws import CascadedLaw, Gains
+from .core.pid_baseline import PerAxisPID, PIDGains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
@@ -79,6 +81,7 @@ class ExampleSettings:
     limits: LimitSettings
     adaptation: AdaptationSettings
     initial_pose: tuple            # η(0) (6,) [m, rad]
+    pid: Mapping[str, tuple] = dataclasses.field(default_factory=dict)   # PID baseline gains, 6 per key
 
     @property
     def sample_time(self) -> float:
@@ -103,7 +106,7 @@ def from_mapping(doc: dict) -> ExampleSettings:
     """
     if not isinstance(doc, dict):
         raise SettingsError(f"settings: expected a mapping, got {doc!r}")
-    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose"}
+    known = set(_GROUPS) | set(_SCALARS) | {"true_values", "initial_estimates", "initial_pose", "pid"}
     unknown = sorted(set(doc) - known)
     if unknown:
         raise SettingsError(f"{unknown[0]}: unknown setting of the {EXAMPLE} example; known: {sorted(known)}")
@@ -148,7 +151,35 @@ def from_mapping(doc: dict) -> ExampleSettings:
     if len(ref.schedule_values) != 6 * len(ref.schedule_times) or np.any(np.diff(ref.schedule_times) <= 0):
         raise SettingsError("reference.schedule_times must increase and schedule_values hold 6 values per time")
     return ExampleSettings(law=law, true_values=maps["true_values"], initial_estimates=maps["initial_estimates"],
-                           initial_pose=pose, **scal, **groups)
+                           initial_pose=pose, pid=_pid_settings(doc.get("pid", {})), **scal, **groups)
+
+
+#: The PID baseline's gains (:class:`~.core.pid_baseline.PIDGains`), 1 or 6 values each (x, y, z, φ, θ, ψ).
+PID_KEYS = ("k_p", "k_v", "k_i", "i_max")
+#: ArduSub's ratios, scaled per axis to a 45° phase margin (docs/bluerov2_heavy.md, "PID baseline"):
+#: K_p = ArduSub's PSC_POSXY_P 1, PSC_POSZ_P 3, ATC_ANG_*_P 6 [1/s]; K_v = c_i k_v0, K_i = c_i² k_i0 with
+#: (k_v0, k_i0) = (4, 2) xy, (8, 1) z, (8, 5) roll/pitch, (7, 0.7) yaw, and c_i the largest scale keeping 45°
+#: of phase margin in loop i against the 50 ms thruster lag and the half-sample hold delay at 100 Hz.
+PID_DEFAULTS = {"k_p": (1.0, 1.0, 3.0, 6.0, 6.0, 6.0), "k_v": (15.25, 15.25, 21.02, 17.41, 17.41, 21.11),
+                "k_i": (29.09, 29.09, 6.90, 23.69, 23.69, 6.37), "i_max": (1.0,) * 6}
+
+
+def _pid_settings(doc) -> dict:
+    if not isinstance(doc, dict):
+        raise SettingsError(f"pid: expected a mapping of {list(PID_KEYS)}")
+    unknown = sorted(set(doc) - set(PID_KEYS))
+    if unknown:
+        raise SettingsError(f"pid.{unknown[0]}: unknown; known: {list(PID_KEYS)}")
+    out = {}
+    for k in PID_KEYS:
+        vals = doc.get(k, PID_DEFAULTS[k])
+        vals = list(vals) if isinstance(vals, (list, tuple)) else [vals]
+        ok = len(vals) in (1, 6) and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                                        and math.isfinite(x) and (x >= 0 if k == "k_i" else x > 0) for x in vals)
+        if not ok:
+            raise SettingsError(f"pid.{k}: expected 1 or 6 numbers {'≥' if k == 'k_i' else '>'} 0, got {vals!r}")
+        out[k] = tuple(float(x) for x in vals) * (6 if len(vals) == 1 else 1)
+    return out
 
 
 def load(path) -> ExampleSettings:
@@ -200,9 +231,24 @@ def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
     T0 = [start[k] for k in data.DATA.time_constant_names]
     ctrl = SampledController(law, ref, theta0, T0, limits=actuator_limits(s), bounds=bounds,
                              freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
-                             excitation_threshold=a.excitation_threshold)
+                             excitation_threshold=a.excitation_threshold, projected_feedforward=True)
     ctrl.reset_reference(np.array(s.initial_pose))
     return ctrl
+
+
+def make_pid(s: ExampleSettings) -> PerAxisPID:
+    """The ArduSub-structured per-axis PID baseline (:mod:`.core.pid_baseline`) on the same reference model,
+    its acceleration targets scaled by the datasheet (initial-estimate) inertias m1 … m6.
+    """
+    adaptive = make_controller(s)         # the same reference model, limits and estimates' start
+    g = s.pid or _pid_settings({})
+    gains = PIDGains.make(6, g["k_p"], g["k_v"], g["k_i"], g["i_max"])
+    start = s.initial_estimates
+    theta0 = [start[k] for k in data.DATA.parameter_names]
+    pid = PerAxisPID(vehicle.spec(), adaptive.reference, gains, theta0[:6], limits=actuator_limits(s),
+                     theta_hat=theta0, T_hat=[start[k] for k in data.DATA.time_constant_names])
+    pid.reset_reference(np.array(s.initial_pose))
+    return pid
 
 
 def make_schedule(s: ExampleSettings) -> SetpointSchedule:
@@ -212,10 +258,14 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
 
 
 def run(s: ExampleSettings, law_name=None, progress=None):
-    """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`."""
+    """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`.
+
+    ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline).
+    """
     plant = make_plant(s)
     x0 = plant.initial_state(eta0=s.initial_pose)
-    return simulate(plant, make_controller(s, law_name), make_schedule(s), s.duration_s, x0=x0, progress=progress)
+    ctrl = make_pid(s) if law_name == "pid" else make_controller(s, law_name)
+    return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress)
 
 
 # -- analysis ------------------------------------------------------------------------------------
@@ -247,11 +297,14 @@ def summarize_log(s: ExampleSettings, log) -> dict:
 
 
 def summarize(s: ExampleSettings, progress=None) -> tuple:
-    """(summary, adaptive log, known-parameter log): both runs, their ratios and the targets."""
+    """(summary, adaptive log, known-parameter log, PID log): the three runs, their ratios and the targets."""
     log = run(s, "theorem", progress=progress)
     known_log = run(s, "known")
-    a, k = summarize_log(s, log), summarize_log(s, known_log)
-    ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in ("position_rms_m", "attitude_rms_deg")}
+    pid_log = run(s, "pid")
+    a, k, pid = summarize_log(s, log), summarize_log(s, known_log), summarize_log(s, pid_log)
+    figs = ("position_rms_m", "attitude_rms_deg")
+    ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in figs}
+    ratio_pid = {m: (pid[m] / a[m] if a[m] > 0 else None) for m in figs}
     long_enough = s.duration_s >= 2 * TARGETS["T_hat_within_5pct_from_s"]   # else None: too short to judge
     when = a["T_hat_within_5pct_from_s"]
     met = {"T_hat_within_5pct_from_s": (when is not None and when <= TARGETS["T_hat_within_5pct_from_s"])
@@ -269,11 +322,13 @@ def summarize(s: ExampleSettings, progress=None) -> tuple:
                "max_drive_rate_N_per_s": [float(x) for x in drive], "sampled_loop_violations": checks,
                "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates),
                "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
+               "pid": {m: pid[m] for m in figs + ("position_max_m", "attitude_max_deg", "max_thrust_N", "completed")},
+               "pid_gains": dict(s.pid or _pid_settings({})), "ratio_pid_over_adaptive": ratio_pid,
                "targets": TARGETS, "targets_met": met}
-    return summary, log, known_log
+    return summary, log, known_log, pid_log
 
 
-def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
+def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dict:
     """Two PNG figures: T̂ / T per thruster; position and attitude errors of both laws."""
     import matplotlib
 
@@ -294,7 +349,10 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
     fig.savefig(paths["estimates"], dpi=110)
     plt.close(fig)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    for lg, label in ((log, "adaptive (Theorem 2), Wu 2018 start"), (known_log, "known parameters")):
+    runs = [(log, "adaptive (Theorem 2), Wu 2018 start"), (known_log, "known parameters")]
+    if pid_log is not None:
+        runs.append((pid_log, "per-axis PID (ArduSub structure)"))
+    for lg, label in runs:
         tt, pos, att = errors(lg)
         axes[0].plot(tt, pos, label=label)
         axes[1].plot(tt, att, label=label)
@@ -309,12 +367,23 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path) -> dict:
     return {k: str(v) for k, v in paths.items()}
 
 
+def write_pid_log(s: ExampleSettings, pid_log, path: Path):
+    """The PID run as an MCAP log with the simulator's topics (:mod:`.offline_log`), for ``identify``; its path."""
+    from .offline_log import write_run_log
+
+    meta = {"example": EXAMPLE, "law": "pid", "true_values": dict(s.true_values),
+            "initial_estimates": dict(s.initial_estimates), "sample_rate_hz": str(s.sample_rate_hz)}
+    return str(write_run_log(path, pid_log, vehicle=data.DATA.name, actuator_names=data.DATA.actuator_names,
+                             metadata=meta, overwrite=True))
+
+
 def reproduce(args, parser) -> int:
     """``reproduce --example bluerov2_heavy`` (called by :mod:`.cli.reproduce` with its parsed ``args``).
 
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
     ``--no-plots``, ``--quiet``; ``--set``, ``--seed`` and ``--no-hold-compensation`` are refused
-    (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json`` and two figures.
+    (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
+    ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``).
     """
     import json
     import time
@@ -351,24 +420,28 @@ def reproduce(args, parser) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     say(f"[reproduce] {EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
-        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive and known-parameter runs")
+        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive, known-parameter and PID runs")
     t0 = time.perf_counter()
     try:
-        summary, log, known_log = summarize(s)
+        summary, log, known_log, pid_log = summarize(s)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2
     summary["config_file"] = str(path)
     summary["wall_time_s"] = time.perf_counter() - t0
     if not args.no_plots:
-        summary["figures"] = plot(log, known_log, s, out_dir)
+        summary["figures"] = plot(log, known_log, s, out_dir, pid_log)
+    summary["pid_log"] = write_pid_log(s, pid_log, out_dir / "pid_run.mcap")
     out = out_dir / "summary.json"
     out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
     a, r = summary["adaptive"], summary["ratio_adaptive_over_known"]
     when = a["T_hat_within_5pct_from_s"]
     r = {k: "n/a" if v is None else f"{v:.3g}" for k, v in r.items()}   # None: the known law's error is 0
+    rp = summary["ratio_pid_over_adaptive"]
+    rp = {k: "n/a" if v is None else f"{v:.3g}" for k, v in rp.items()}
     say(f"[reproduce] every T̂ within 5 % from {'never' if when is None else f'{when:.1f} s'}; "
         f"2nd-half RMS position {a['position_rms_m'] * 100:.2f} cm, attitude {a['attitude_rms_deg']:.2f}°; "
-        f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}")
+        f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}; PID ÷ adaptive: "
+        f"{rp['position_rms_m']}, {rp['attitude_rms_deg']}")
     print(out)
     return 0

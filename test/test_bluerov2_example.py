@@ -1,8 +1,10 @@
 """The offline ``bluerov2_heavy`` example: a shortened closed loop, and ``reproduce --example bluerov2_heavy``.
 
 The full example (240 s) is reported in the summary it writes; here its first 40 s (the first pass
-through the waypoints: 3 m north, dive with a 90° turn, 3 m east) with the shipped settings. Figures
-measured for this window (ideal sensors; see the bounds' comments) are asserted with margin.
+through the waypoints: 3 m north, dive with a 90° turn, 3 m east) with the shipped settings, flown by
+the adaptive law, the known-parameter law and the PID baseline (three 40 s runs at 100 Hz, the module's
+fixture). Figures measured for this window (ideal sensors; see the bounds' comments) are asserted with
+margin.
 """
 
 import json
@@ -21,6 +23,8 @@ SHORT_S = 40.0
 #: [vB22]'s measured maximum wrench [X, Y, Z] N, [K, M, N] N·m and top surge speed (shared reference).
 WRENCH_LIMITS = np.array([85.0, 85.0, 120.0, 26.0, 14.0, 22.0])
 TOP_SPEED = 0.72
+#: The PID baseline over the same 40 s (measured 0.44 cm and 0.064°; the adaptive law 0.21 cm, 0.039°).
+PID_POS_MAX, PID_ATT_MAX = 0.008, 0.12
 
 
 @pytest.fixture(scope="module")
@@ -37,13 +41,13 @@ def test_the_example_starts_from_the_wu2018_datasheet_and_the_von_benzon_plant(s
 
 
 def test_adaptive_law_tracks_and_identifies_over_the_first_pass(short_run):
-    _, summary, _, _ = short_run
+    _, summary, *_ = short_run
     a = summary["adaptive"]
     assert a["completed"]
     assert a["position_rms_m"] <= 0.010       # measured 0.0021 m (20–40 s)
     assert a["attitude_rms_deg"] <= 0.2       # measured 0.039°
     T_hat = np.array([a["final_estimates"][k] for k in data.DATA.time_constant_names])
-    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.03)      # measured ≤ 0.8 % at 40 s (from T̂(0) = 2T)
+    assert np.all(np.abs(T_hat / 0.05 - 1.0) <= 0.03)      # measured 2.5 % horizontal (α = 0.07), 0.8 % vertical
     # Net buoyancy W − B (Wu 2018: −2 N, von Benzon: +0.98 N) is identified while hovering.
     assert a["final_estimates"]["w_minus_b"] == pytest.approx(data.TRUE_THETA["w_minus_b"], rel=0.01)  # 0.02 %
 
@@ -58,9 +62,9 @@ def test_known_parameter_law_is_the_yardstick(short_run):
 
 
 def test_the_pilot_stays_within_the_vehicle_envelope(short_run):
-    _, _, log, known_log = short_run
+    _, _, log, known_log, pid_log = short_run
     B = bluerov2_heavy.spec().B
-    for lg in (log, known_log):
+    for lg in (log, known_log, pid_log):
         wrench = np.abs(np.asarray(lg["u"]) @ B.T).max(axis=0)
         assert np.all(wrench <= WRENCH_LIMITS), wrench
         assert np.linalg.norm(np.asarray(lg["v"])[:, :3], axis=1).max() <= TOP_SPEED
@@ -102,6 +106,10 @@ def test_bad_settings_name_the_setting():
     with pytest.raises(SettingsError, match="schedule_values hold 6 values per time"):
         bx.from_mapping({"reference": {"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}})
     doc = yaml.safe_load((config_dir() / "offline" / "bluerov2_heavy.yaml").read_text())["/**"]["ros__parameters"]
+    for pid, message in (({"k_v": [-1.0]}, r"pid.k_v: expected 1 or 6 numbers > 0"),
+                         ({"kd": [1.0]}, r"pid.kd: unknown")):
+        with pytest.raises(SettingsError, match=message):
+            bx.from_mapping(dict(doc, pid=pid))
     doc["gains"]["k"] = [1.0, 2.0]
     with pytest.raises(SettingsError, match=r"gains.k: expected 1 or 6 values, got 2"):
         bx.make_controller(bx.from_mapping(doc))
@@ -113,3 +121,26 @@ def test_the_ros_main_job_does_not_offer_the_offline_example(capsys):
     with pytest.raises(SystemExit) as exc:
         run_examples.main(["--examples", "bluerov2_heavy"])
     assert exc.value.code == 2 and "invalid choice: 'bluerov2_heavy'" in capsys.readouterr().err
+
+
+def test_pid_gains_keep_a_45_degree_phase_margin_in_every_loop():
+    """The shipped PID gains are ArduSub's ratios scaled per axis to 45° of phase margin of the velocity /
+    rate loop (K_v + K_i/s)·e^{−sh/2}/((Ts + 1)s) against the thruster lag T and the hold's delay h/2.
+    """
+    g, T, h = bx.PID_DEFAULTS, 0.05, 0.01
+    w = np.logspace(-1, 3, 400001)
+    for i in range(6):
+        L = (g["k_v"][i] + g["k_i"][i] / (1j * w)) * np.exp(-0.5j * w * h) / ((1j * w * T + 1) * 1j * w)
+        k = np.argmin(np.abs(np.abs(L) - 1.0))                 # gain crossover
+        assert 180.0 + np.degrees(np.angle(L[k])) == pytest.approx(45.0, abs=0.1), i
+
+
+def test_the_pid_baseline_flies_the_same_pattern(short_run):
+    s, summary, log, _, pid_log = short_run
+    p, r = summary["pid"], summary["ratio_pid_over_adaptive"]
+    assert p["completed"] and summary["pid_gains"] == {k: tuple(v) for k, v in bx.PID_DEFAULTS.items()}
+    assert p["position_rms_m"] <= PID_POS_MAX and p["attitude_rms_deg"] <= PID_ATT_MAX
+    assert r["position_rms_m"] == pytest.approx(p["position_rms_m"] / summary["adaptive"]["position_rms_m"])
+    assert r["position_rms_m"] > 1.0 and r["attitude_rms_deg"] > 1.0     # measured 2.1 and 1.6
+    # the PID adapts nothing: its estimate columns stay at the datasheet values it was set up from
+    assert np.array_equal(np.asarray(pid_log["theta_hat"])[-1], np.asarray(log["theta_hat"])[0])

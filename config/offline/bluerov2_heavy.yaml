@@ -32,7 +32,8 @@
               200000.0, 200000.0, 200000.0, 2000.0, 2000.0, 2000.0,  # dq1..dq6
               500.0, 500.0]                                        # w_minus_b, bg_w
                                   # (3x these: T̂ runs to its bounds)
-      alpha: [0.5]                # α per thruster: h²α|u̇_d|²/T < 1 − e^{−K_u h/T} up to |u̇_d| ≈ 18 N/s
+      alpha: [0.07, 0.07, 0.07, 0.07, 0.2, 0.2, 0.2, 0.2]   # α per thruster, horizontal 1–4, vertical 5–8:
+                                  # small where the legs' coupling Bᵀ J⁻ᵀ s biases T̂ (docs: "the T̂ excursions")
       lam: 2.0                    # λ, 1/s
     limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
       u_min: [-40.207]
@@ -59,3 +60,8 @@
                         0.0, 3.0, 1.5, 0.0, 0.0, -1.5708,     # 3 m south (sideways), turning west
                         0.0, 0.0, 1.0, 0.0, 0.0, 0.0]         # back to the start, up to 1 m, north
       repeat_period: 95.0
+    pid:                          # the per-axis PID baseline (ArduSub structure; docs/bluerov2_heavy.md "PID baseline")
+      k_p: [1.0, 1.0, 3.0, 6.0, 6.0, 6.0]          # PSC_POSXY_P, PSC_POSZ_P, ATC_ANG_*_P [1/s]
+      k_v: [15.25, 15.25, 21.02, 17.41, 17.41, 21.11]   # velocity / rate P [1/s]: 45° phase margin per loop
+      k_i: [29.09, 29.09, 6.90, 23.69, 23.69, 6.37]     # velocity / rate I [1/s²] (ArduSub's P:I ratios)
+      i_max: [1.0]                # bound of the velocity-error integral [m/s·s, rad/s·s]
