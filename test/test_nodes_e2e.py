@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -323,7 +324,8 @@ def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml", expec
         lambda m: got.append((m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, tuple(m.position))), deep)
     # lockstep_wait_subscribers counts observers on every output: the probe observes all three
     others = [probe.node.create_subscription(JointState, "controller_state", lambda m: None, deep),
-              probe.node.create_subscription(Float64MultiArray, "u_c", lambda m: None, deep)]
+              probe.node.create_subscription(Float64MultiArray, "u_c", lambda m: None, deep),
+              probe.node.create_subscription(WrenchStamped, "wrench", lambda m: None, deep)]
     sim = processes.start(f"simulator_{tag}", command("simulator") + base)
     ctl = processes.start(f"controller_{tag}", command("controller") + base +
                           ["-p", "use_sim_time:=true", "-p", "setpoint_source:=schedule",

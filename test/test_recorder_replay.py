@@ -27,7 +27,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 import yaml  # noqa: E402
-from geometry_msgs.msg import AccelStamped  # noqa: E402
+from geometry_msgs.msg import AccelStamped, WrenchStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -50,7 +50,8 @@ CONTROL_PERIOD_S = 0.1
 KILL_SLACK_S = 0.03
 
 STREAMS = {"/odom": Odometry, "/accel": AccelStamped, "/joint_states": JointState,
-           "/u_c": Float64MultiArray, "/estimates": JointState, "/controller_state": JointState}
+           "/u_c": Float64MultiArray, "/estimates": JointState, "/controller_state": JointState,
+           "/wrench": WrenchStamped}
 ALL_TOPICS = dict(STREAMS, **{"/clock": Clock, "/reference/speed": Float64})
 
 
@@ -209,7 +210,8 @@ def test_graceful_stop_gives_a_complete_indexed_file_with_zero_loss(recorded_run
     assert summary.chunk_indexes and summary.statistics.chunk_count == len(summary.chunk_indexes)
     names = {s.name for s in summary.schemas.values()}
     assert {"nav_msgs/msg/Odometry", "geometry_msgs/msg/AccelStamped", "sensor_msgs/msg/JointState",
-            "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Float64", "rosgraph_msgs/msg/Clock"} == names
+            "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Float64", "rosgraph_msgs/msg/Clock",
+            "geometry_msgs/msg/WrenchStamped"} == names
     for schema in summary.schemas.values():
         assert schema.encoding == "ros2msg"
         assert schema.data.decode() == schema_text(schema.name)
@@ -256,6 +258,9 @@ def test_replay_reproduces_count_order_and_content(recorded_run, tmp_path):
         rep = procs.start("replay", executable("replay") + [
             str(recorded_run["path"]), "--rate", "10", "--wait-for-subscribers", "1", "--delay", "0.5"])
         finished = probe.spin_until(lambda: rep.poll() is not None, 120)
+        # replay waits for the acknowledgements of this process's DDS readers; the Python side may
+        # still be taking the last messages from their queues
+        probe.spin_until(lambda: all(len(probe.got[t]) >= len(data[t]) for t in ALL_TOPICS), 20.0)
         probe.spin_for(0.5)
         assert finished and rep.returncode == 0, procs.output("replay")[-3000:]
         print(f"replay at 10x: {time.monotonic() - t0:.1f} s wall")
@@ -409,6 +414,8 @@ def test_replay_topic_filter_start_offset_rate_and_clock(recorded_run, tmp_path)
             "--clock", "50", "--wait-for-subscribers", "1"])
         assert probe.spin_until(lambda: rep.poll() is not None, 60) and rep.returncode == 0, procs.output("replay")
         wall = time.monotonic() - t0
+        # acknowledged by this process's DDS reader; wait until the Python side has taken them all
+        probe.spin_until(lambda: len(probe.got["/u_c"]) >= len(want), 20.0)
         probe.spin_for(0.3)
         got = probe.bytes_of("/u_c")
         assert got == want, (len(got), len(want), procs.output("replay")[-2000:])

@@ -122,8 +122,8 @@ controller steps once for each new stamp on which odom, accel and joint_states a
 publishes them together at t_k) and answers with exactly one u_c; a repeated stamp gets no second
 answer. Measurements are then subscribed reliably, and u_c and the estimates published with a deep
 queue. ``lockstep_wait_subscribers: N`` holds the first answer until N observers (a recorder, a test
-probe) are matched on each output, ``estimates``, ``controller_state`` and ``u_c`` (there N plus the
-simulator), so they see the run from t = 0 (the simulator re-sends the first state until answered).
+probe) are matched on each output, ``estimates``, ``controller_state``, ``wrench`` and ``u_c`` (there N
+plus the simulator), so they see the run from t = 0 (the simulator re-sends the first state until answered).
 Every output, not only ``estimates``: a recorder subscribes to each topic when its graph poll
 (every 0.2 s) first sees the topic's publisher, so one poll may find ``estimates`` but not yet
 ``u_c``; gated on ``estimates`` alone, the lockstep loop (several hundred steps per second) then ran
@@ -236,7 +236,8 @@ class ControllerNode(Node):
             "acceleration or actuator value; larger ones are rejected as out of range", "", 1e-6, 1e12))
         self.lockstep_wait_subscribers = int(declare_extra(
             self, "lockstep_wait_subscribers", 0, "lockstep: number of observers (recorder, "
-            "probe) to wait for on each of estimates, controller_state and u_c before the first step", "", 0, 1000))
+            "probe) to wait for on each of estimates, controller_state, wrench and u_c before the first step",
+            "", 0, 1000))
         self.odom_frame_id = declare_extra(
             self, "odom_frame_id", "odom", "header.frame_id an odom message of the configured source carries "
             "(ENU world frame); others are rejected")
@@ -709,7 +710,7 @@ class ControllerNode(Node):
     def _outputs_short_of_observers(self):
         """Output topics with fewer than ``lockstep_wait_subscribers`` observers matched (u_c: plus the simulator)."""
         need = self.lockstep_wait_subscribers
-        wanted = ((self.pub_est, need), (self.pub_state, need), (self.pub_cmd, need + 1))
+        wanted = ((self.pub_est, need), (self.pub_state, need), (self.pub_wrench, need), (self.pub_cmd, need + 1))
         return [pub.topic_name for pub, n in wanted if pub.get_subscription_count() < n]
 
     def _control(self, stamp):

@@ -75,6 +75,11 @@ DEFAULT_TOPICS = {
     "reference/speed": "std_msgs/msg/Float64",
     "reference/heading": "std_msgs/msg/Float64",
     "reference/yaw_rate": "std_msgs/msg/Float64",
+    "reference/pose": "geometry_msgs/msg/PoseStamped",
+    "reference/twist": "geometry_msgs/msg/TwistStamped",
+    "wrench": "geometry_msgs/msg/WrenchStamped",
+    "imu": "sensor_msgs/msg/Imu",
+    "ground_truth": "nav_msgs/msg/Odometry",
 }
 CLOCK_TOPIC = ("/clock", "rosgraph_msgs/msg/Clock")
 #: Name of the run-description metadata record.
