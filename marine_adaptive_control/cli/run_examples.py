@@ -37,10 +37,6 @@ from .reproduce import EXAMPLES, OFFLINE_ONLY, config_dir
 
 PKG = "marine_adaptive_control"
 SENSOR_PROFILES = ("ideal", "typical", "harsh")
-#: What the recorder records with a sensor profile (the default set plus the IMU and the simulator's ground
-#: truth, from which the summary's true tracking error comes; /clock: simulated time).
-SENSOR_RUN_TOPICS = ("odom", "imu", "accel", "joint_states", "ground_truth", "u_c", "estimates", "controller_state",
-                     "reference/speed", "reference/heading", "reference/yaw_rate", "/clock")
 NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel"}
 
 
@@ -91,7 +87,6 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
     common = ["--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}"]
     sim_time = ["-p", "use_sim_time:=true"]
     profile = ["-p", f"sensors:={sensors}"]
-    record = [] if sensors == "ideal" else ["-p", f"topics:=[{','.join(SENSOR_RUN_TOPICS)}]"]
     procs = []
 
     def start(name, extra):
@@ -102,7 +97,7 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
     t0 = time.monotonic()
     try:
         start("recorder", sim_time + ["-p", f"output:={mcap}", "-p", f"config_file:={cfg}", "-p", "lockstep:=true",
-                                      "-p", "setpoint_source:=topics"] + record)
+                                      "-p", "setpoint_source:=topics"])
         start("controller", sim_time + profile + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
                                                   "-p", "lockstep_wait_subscribers:=1"])
         start("reference_publisher", sim_time)
