@@ -10,8 +10,12 @@ any campaign (the evaluation stream) draws, so tuned gains are judged on plants 
 
 Objective (minimised): the p95 over the runs of the time after which every estimate stays within 2 % of
 the truth, a run that never settles counting as twice the run length, plus ``TIE_BREAK`` x the mean of the
-same times (so trials with equal p95 are ordered by how fast the rest settle); a trial with an unstable run scores
-``UNSTABLE_PENALTY`` x run length x (1 + unstable runs). Writes ``DIR/<example>_tuned.yaml`` (the config with
+same times (so trials with equal p95 are ordered by how fast the rest settle). Constraints (Optuna's
+constrained TPE): every run stable (a trial with an unstable run also scores ``UNSTABLE_PENALTY`` x run
+length x (1 + unstable runs)), and the gains inside the sampled loop's stability bound
+(:func:`~.live_gains.violations`: K_u, K and Γ, the bound a live gain change must pass) -- a gain set
+outside it is recorded with the reasons and not run, and does not count as one of ``--trials``
+(``--no-stability-bound`` lifts this constraint). Writes ``DIR/<example>_tuned.yaml`` (the config with
 the best gains, a ROS 2 parameter file) and ``DIR/study.json`` (every trial's gains and scores).
 """
 
@@ -19,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
@@ -45,6 +48,8 @@ from .campaign import (
 UNSTABLE_PENALTY = 10.0
 NEVER_FACTOR = 2.0
 TIE_BREAK = 0.01
+#: At most this many gain sets are proposed per counted trial (the rest refused by the stability bound).
+MAX_ASKS_PER_TRIAL = 20
 
 
 def build_parser():
@@ -67,6 +72,9 @@ def build_parser():
     p.add_argument("--sensors", default="ideal", help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))}")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE", help="any other setting")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--no-stability-bound", action="store_true",
+                   help="also run gain sets outside the sampled loop's stability bound (core/stability.py; by "
+                        "default they are refused unrun, as a live gain change would be)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
@@ -108,6 +116,19 @@ def score(cols, duration):
     return value, stats
 
 
+def bound_violations(definition, gains, check_bound=True):
+    """The sampled loop's stability-bound reasons against ``gains`` with the definition's settings ([]: none).
+
+    Raises :class:`SettingsError` for gains the settings do not admit (checked also without ``check_bound``).
+    """
+    from ..live_gains import controller_gains, violations
+
+    d = dict(definition, base_settings=dict(definition["base_settings"], gains=gains))
+    s = run_settings(d, 0)
+    gains = controller_gains(s)
+    return violations(s, gains) if check_bound else []
+
+
 def evaluate(client, definition, gains, workers):
     d = dict(definition, base_settings=dict(definition["base_settings"], gains=gains))
     run_settings(d, 0)                         # the gains are valid settings (else SettingsError)
@@ -118,11 +139,44 @@ def evaluate(client, definition, gains, workers):
     return {k: [x for r in results for x in r["columns"][k]] for k in results[0]["columns"]}
 
 
+def write_results(args, out, cfg_path, base, definition, space, records, refused, wall_time_s):
+    """Write DIR/<example>_tuned.yaml (the best gains so far) and DIR/study.json; (best record, yaml path).
+
+    Called after every trial, so an interrupted study keeps what it has found.
+    """
+    import yaml
+
+    best = min(records, key=lambda r: r["objective"])
+    cfg = to_mapping(load_yaml(cfg_path))
+    cfg["gains"] = best["gains"]
+    tuned = out / f"{args.example}_tuned.yaml"
+    _replace(tuned, f"# Gains chosen by `tune` ({len(records)} trials, {args.runs} tuning runs of "
+                    f"{base.duration_s:g} s, seed {args.seed}); see study.json.\n"
+                    + yaml.safe_dump({"/**": {"ros__parameters": cfg}}, sort_keys=False))
+    load_yaml(tuned)                                        # what we wrote reads back as settings
+    _replace(out / "study.json", json.dumps({
+        "objective": "p95 over runs of the 2 % settling time of every estimate (never = "
+                     f"{NEVER_FACTOR:g} x duration) + {TIE_BREAK:g} x their mean; unstable trials penalised",
+        "command": "tune " + " ".join(args.argv),
+        "definition": definition, "search_space": {k: [lo, hi] for k, (lo, hi, _) in space.items()},
+        "stability_bound": not args.no_stability_bound, "trials_requested": args.trials, "trials": records,
+        "refused": refused, "best": best, "wall_time_s": wall_time_s, "package_version": __version__,
+    }, indent=2, default=float) + "\n")
+    return best, tuned
+
+
+def _replace(path, text):
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
 def main(argv=None):
     import optuna
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]     # for the study record
     try:
         if args.trials < 1:
             raise SettingsError(f"--trials: need at least 1, got {args.trials}")
@@ -136,9 +190,10 @@ def main(argv=None):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(seed=args.seed))
+    study = optuna.create_study(direction="minimize",
+                                sampler=optuna.samplers.TPESampler(seed=args.seed))
     study.enqueue_trial({name: v for name, (_, _, v) in space.items()})     # the config's gains first
-    records = []
+    records, refused = [], []
     t0 = time.perf_counter()
     try:
         client, cluster, workers = connect(args)
@@ -146,38 +201,43 @@ def main(argv=None):
         print(f"tune: error: {exc}", file=sys.stderr)
         return 2
     try:
-        for i in range(args.trials):
+        for _ in range(MAX_ASKS_PER_TRIAL * args.trials):
+            if len(records) == args.trials:
+                break
             trial = study.ask()
             params = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi, _) in space.items()}
             gains = gains_mapping(params, base)
             try:
-                value, stats = score(evaluate(client, definition, gains, workers), base.duration_s)
-            except SettingsError as exc:           # gains outside the settings' admissible ranges
-                value, stats = math.inf, {"error": str(exc)}
-            study.tell(trial, value if math.isfinite(value) else UNSTABLE_PENALTY * base.duration_s * 1e3)
+                reasons = bound_violations(definition, gains, not args.no_stability_bound)
+            except (SettingsError, ValueError) as exc:   # gains outside the settings' admissible ranges
+                reasons = [str(exc)]
+            if reasons:                            # not run: a live gain change would be refused
+                trial.set_constraint("stability_bound", 1.0)    # Optuna's constraints: feasible iff ≤ 0
+                study.tell(trial, UNSTABLE_PENALTY * base.duration_s * 1e3)
+                refused.append({"number": trial.number, "gains": gains,   # the bounds violated (K, K_u, Gamma)
+                                "refused": [r.partition(":")[0] for r in reasons]})
+                continue
+            value, stats = score(evaluate(client, definition, gains, workers), base.duration_s)
+            trial.set_constraint("stability_bound", 0.0)
+            trial.set_constraint("unstable_runs", float(stats["unstable_runs"]))
+            study.tell(trial, value)
             records.append({"number": trial.number, "gains": gains, "objective": value, **stats})
-            say(f"[tune] trial {i + 1}/{args.trials}: objective {value:.4g}  {stats}  "
-                f"(best {study.best_value:.4g}), {time.perf_counter() - t0:.0f} s")
+            best_value = min(r["objective"] for r in records)
+            write_results(args, out, cfg_path, base, definition, space, records, refused, time.perf_counter() - t0)
+            say(f"[tune] trial {len(records)}/{args.trials}: objective {value:.4g}  {stats}  "
+                f"(best {best_value:.4g}; {len(refused)} refused by the stability bound), "
+                f"{time.perf_counter() - t0:.0f} s")
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    best = min(records, key=lambda r: r["objective"])
-    cfg = to_mapping(load_yaml(cfg_path))
-    cfg["gains"] = best["gains"]
-    import yaml
-
-    tuned = out / f"{args.example}_tuned.yaml"
-    tuned.write_text(f"# Gains chosen by `tune` ({args.trials} trials, {args.runs} tuning runs of "
-                     f"{base.duration_s:g} s, seed {args.seed}); see study.json.\n"
-                     + yaml.safe_dump({"/**": {"ros__parameters": cfg}}, sort_keys=False))
-    load_yaml(tuned)                                        # what we wrote reads back as settings
-    (out / "study.json").write_text(json.dumps({
-        "objective": "p95 over runs of the 2 % settling time of every estimate (never = "
-                     f"{NEVER_FACTOR:g} x duration) + {TIE_BREAK:g} x their mean; unstable trials penalised",
-        "definition": definition, "search_space": {k: [lo, hi] for k, (lo, hi, _) in space.items()},
-        "trials": records, "best": best, "wall_time_s": time.perf_counter() - t0, "package_version": __version__,
-    }, indent=2, default=float) + "\n")
+    if not records:                                         # (only refused gain sets: nothing written)
+        print(f"tune: error: every one of {len(refused)} proposed gain sets is outside the sampled loop's stability "
+              f"bound (the last: {reasons}); narrow --gain-range or start from stable gains",
+              file=sys.stderr)
+        return 1
+    best, tuned = write_results(args, out, cfg_path, base, definition, space, records, refused,
+                                time.perf_counter() - t0)
     say(f"[tune] best objective {best['objective']:.4g} with {best['gains']}")
     print(tuned)
     return 0
