@@ -1,14 +1,24 @@
 """Theorems 1 and 2 in the sampled closed loop (10 Hz, zero-order hold, RK4 plant), as shipped.
 
-The example settings are the ones in config/; the target is every estimate within 2 % of its true
-value from t ≤ 50 s on.
+The example settings are the ones in config/; the paper examples' target is every estimate within 2 % of
+its true value from t ≤ 50 s on. Off the paper's plant, the plants and starts are drawn from the campaign
+space (``campaign_space``, the evaluation stream, fixed seed): not the tuning plants of the shipped gains
+(docs/tuning.md).
 """
+
+import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, run_batch
+from marine_adaptive_control.campaign_space import draw_run, make_definition, run_settings
 from marine_adaptive_control.examples import run, summarize, summarize_log
 from marine_adaptive_control.settings import config_dir, load_yaml
+
+TUNING_RECORDS = Path(__file__).resolve().parents[1] / "docs" / "tuning"
 
 
 def settings(example, **changes):
@@ -38,20 +48,70 @@ def test_paper_example_meets_target(example):
     assert summary["baseline"]["rms_tracking_error_ratio_baseline_over_adaptive"] > 1.0
 
 
-@pytest.mark.parametrize("example,truth,initial", [
-    ("rov_speed", {"m": 2.0, "d0": 0.5, "T": 0.5}, {"m": 1.0, "d0": 0.25, "T": 0.2}),
-    ("rov_speed", {"m": 6.0, "d0": 2.0, "T": 1.5}, {"m": 2.0, "d0": 0.5, "T": 0.4}),
-    ("ship_heading", {"m": 2.0, "d": 0.5, "T": 0.5}, {"m": 1.0, "d": 0.25, "T": 0.2}),
-    ("ship_heading", {"m": 6.0, "d": 2.0, "T": 1.5}, {"m": 2.0, "d": 0.5, "T": 0.4}),
-])
-def test_converges_for_other_true_parameters(example, truth, initial):
-    """Same controller settings, other plants: the controller is never told the truth."""
-    s = settings(example, true_values=truth, initial_estimates=initial)
-    summary = summarize_log(s, run(s))
-    assert summary["stable"]
-    assert summary["settling_time_s"]["2%"] is not None and summary["settling_time_s"]["2%"] <= 50.0
-    for name, val in summary["final_estimates"].items():
-        assert abs(val / truth[name] - 1.0) < 0.01
+#: Seed of the closed-loop tests' draws from the campaign space (the *evaluation* stream, as ``campaign
+#: --seed CLOSED_LOOP_SEED`` draws them); ``tune`` draws its plants from the tuning stream
+#: (``campaign_space.STREAMS``), so these plants are not the ones the shipped gains were tuned on.
+CLOSED_LOOP_SEED = 20261216
+CAMPAIGN_RUNS = 24
+#: The campaign spaces: the default campaign's (every true factor in [0.5, 2], the shipped projection box)
+#: and issue 9's (actuator time constant 0.1-3 s, which needs the T̂ box widened to hold 0.25-4x of it).
+SPACES = {
+    "default": (["0.5:2"], {}),
+    "issue9": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
+}
+#: Runs of the 24 allowed to settle (2 %) after 100 s (see test_converges_over_the_campaign_space).
+SLOW_RUNS_ALLOWED = {"default": 0, "issue9": 1}
+
+
+def campaign_draw(example, space, runs=CAMPAIGN_RUNS, duration=300.0):
+    """(definition, per-run settings) of ``runs`` runs drawn as ``campaign`` draws them."""
+    true_range, box = SPACES[space]
+    base = settings(example, duration_s=duration)
+    if box:
+        base = base.replace(adaptation=dataclasses.replace(base.adaptation, **box))
+    d = make_definition(example, base, runs=runs, true_range=true_range, initial_range=["0.25:4"],
+                        seed=CLOSED_LOOP_SEED)
+    return d, [run_settings(d, k) for k in range(runs)]
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_closed_loop_plants_are_not_the_tuning_plants(example):
+    """The shipped gains' study record (docs/tuning/) names its tuning draw; none of its plants is drawn here."""
+    study = json.loads((TUNING_RECORDS / f"{example}_study.json").read_text())
+    tuning = study["definition"]
+    assert tuning["stream"] == "tuning"
+    tuned_on = {tuple(draw_run(tuning, k)[0].values()) for k in range(tuning["runs"])}
+    for space in SPACES:
+        d, _ = campaign_draw(example, space)
+        drawn = {tuple(draw_run(d, k)[0].values()) for k in range(d["runs"])}
+        assert len(drawn) == d["runs"] and not drawn & tuned_on
+
+
+@pytest.mark.parametrize("space", sorted(SPACES))
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_converges_over_the_campaign_space(example, space):
+    """Shipped gains, 24 plants and starts drawn from the campaign space (true factors 0.5-2, initial
+    estimates 0.25-4x the truth), run together in the batch core for 300 s (about 3 CPU s per case).
+
+    The controller is never told the truth. Issue 9's noise-free criteria: every run is stable, no estimate
+    sits on a projection bound after 60 s, the median 2 % settling time is ≤ 50 s, every estimate of every
+    run ends within 2 % of the truth, and ≥ 99 % of the runs have every estimate within 2 % from 100 s on.
+    Held out over 1000 runs (docs/tuning.md) that fraction is 100 % / 99.6 % (ROV) and 100 % / 99.4 %
+    (ship) in the default / issue-9 space: in the default space all 24 runs here must do it; in the
+    issue-9 space at most one (run 15 of the ship's draw, true T = 0.100 s started from T̂ = 0.031 s and
+    m̂ = 3.3 × the true m, settles at 294 s: the fast-actuator, far-start corner issue 9 describes). With the gains
+    shipped before `tune` chose them, 4 of 40 issue-9 draws of each example settle after 100 s.
+    """
+    d, runs = campaign_draw(example, space)
+    res = run_batch(runs)
+    settled = dict(zip([name for name, _ in BATCH_TOLERANCES], res["settled"].T))
+    assert res["stable"].all()
+    assert np.all(res["bound_time_s"] == 0.0)
+    assert not np.isnan(settled["2%"]).any(), settled["2%"]
+    assert np.sum(settled["2%"] > 100.0) <= SLOW_RUNS_ALLOWED[space], settled["2%"]
+    assert np.median(settled["2%"]) <= 50.0, settled["2%"]
+    truth = np.array([[r.true_values[n] for n in d["parameters"]] for r in runs])
+    assert np.all(np.abs(res["final"] / truth - 1.0) < 0.02)
 
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])

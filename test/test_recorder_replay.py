@@ -234,7 +234,9 @@ def test_graceful_stop_gives_a_complete_indexed_file_with_zero_loss(recorded_run
     assert meta["vehicle"] == "rov_surge" and meta["mode"] == "velocity"
     assert json.loads(meta["true_values"]) == {"m": 4.0, "d0": 1.0, "T": 1.0}
     assert json.loads(meta["initial_estimates"]) == {"m": 2.0, "d0": 0.5, "T": 0.4}
-    assert json.loads(meta["gains"])["k_u"] == [3.0]
+    from marine_adaptive_control.settings import load_yaml
+
+    assert json.loads(meta["gains"])["k_u"] == list(load_yaml(run["config"]).gains.k_u)     # the config's
     assert meta["package_version"] and meta["config_file"] == str(run["config"])
     assert "received" in run["recorder_output"] and "dropped 0" in run["recorder_output"]
 

@@ -93,7 +93,7 @@ def test_set_refused_with_reason_and_accepted_when_valid(make_node):
     assert not res.successful and "NaN" in res.reason
     [res] = node.set_parameters([Parameter("vehicle", value="nomoto_ship")])
     assert not res.successful and "read-only" in res.reason
-    assert changes == [] and sp.settings.gains.k_u == (3.0,)
+    assert changes == [] and sp.settings.gains.k_u == load_yaml(CONFIG / "rov_speed.yaml").gains.k_u
     [res] = node.set_parameters([Parameter("gains.k_u", value=[4.0])])
     assert res.successful
     assert sp.settings.gains.k_u == (4.0,) and list(node.get_parameter("gains.k_u").value) == [4.0]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import time
 from pathlib import Path
@@ -129,6 +130,11 @@ def bound_violations(definition, gains, check_bound=True):
     return violations(s, gains) if check_bound else []
 
 
+def bound_name(reason):
+    """The gain a stability-bound reason is about ("K", "K_u", "Gamma", "alpha"), from its leading word."""
+    return re.match(r"[A-Za-z_]*", reason).group() or reason[:40]
+
+
 def evaluate(client, definition, gains, workers):
     d = dict(definition, base_settings=dict(definition["base_settings"], gains=gains))
     run_settings(d, 0)                         # the gains are valid settings (else SettingsError)
@@ -215,7 +221,7 @@ def main(argv=None):
                 trial.set_constraint("stability_bound", 1.0)    # Optuna's constraints: feasible iff ≤ 0
                 study.tell(trial, UNSTABLE_PENALTY * base.duration_s * 1e3)
                 refused.append({"number": trial.number, "gains": gains,   # the bounds violated (K, K_u, Gamma)
-                                "refused": [r.partition(":")[0] for r in reasons]})
+                                "refused": [bound_name(r) for r in reasons]})
                 continue
             value, stats = score(evaluate(client, definition, gains, workers), base.duration_s)
             trial.set_constraint("stability_bound", 0.0)
