@@ -15,19 +15,17 @@
     true_values: {m: 4.0, d: 1.0, T: 1.0}           # the paper's plant
     initial_estimates: {m: 2.0, d: 0.5, T: 0.4}     # half the truth; T at 40 %
     gains:
-      # Chosen by `tune` (docs/tuning.md): trial 54 of docs/tuning/ship_heading_study.json, rounded to 4 digits
-      # (the study's best, trial 37, scores 50.8 against 51.1 but fails two acceptance checks, docs/tuning.md);
-      #   tune --example ship_heading --trials 50 --runs 200 --duration 200 --true-range 0.5:2 T=0.1s:3s
-      #        --initial-range 0.25:4 --set 'adaptation.T_min=[0.02]' 'adaptation.T_max=[15]' --seed 0 --workers 1
-      # (tuning plants: the tuning stream of the campaign space, seed 0; held out: `campaign --seed 7`).
-      # Was K_η = 1.6, K_u = 1, Γ = diag(8000, 1000), α = 3200, λ = 0.24 (a hand-run random search).
-      k: [2.025]                # K_η, (33); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)
-      k_u: [1.806]              # K_u, (34)
+      # Not `tune`'s (docs/tuning.md): its study (docs/tuning/ship_heading_study.json, noise-free) found gains
+      # better on held-out noise-free campaigns, but all its best trials raise γ_m to 13000-26000, which makes
+      # m̂ 2-4x noisier with typical sensors (m̂ 8-16 % off after 200 s where these gains give 3.7 %); these
+      # earlier hand-searched gains are kept until a study includes sensor noise.
+      k: [1.6]                  # K_η, (33); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)
+      k_u: [1.0]                # K_u, (34)
       # Γ, α are large because heading signals are small in rad (|r| ≤ 0.087 rad/s, |δ| ≈ 0.1 rad):
       # the adaptation speed scales with Γ·|Φ|² and α·|u̇_d|².
-      gamma: [20450.0, 926.1]   # Γ = diag(γ_m, γ_d), (35)
-      alpha: [2240.0]           # α, (36)
-      lam: 0.1304               # λ of s = η̃̇ + λη̃, (28), 1/s
+      gamma: [8000.0, 1000.0]   # Γ = diag(γ_m, γ_d), (35)
+      alpha: [3200.0]           # α, (36)
+      lam: 0.24                 # λ of s = η̃̇ + λη̃, (28), 1/s
     limits:                     # rudder: ±35 deg, 5 deg/s
       u_min: [-0.6108652]
       u_max: [0.6108652]

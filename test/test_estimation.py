@@ -1,7 +1,5 @@
 """Acceleration-free operation and the noise-decorrelated adaptation (core.estimation), offline."""
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -93,12 +91,8 @@ def test_desired_regressors_equal_the_paper_rates_on_the_desired_trajectory(exam
 
 
 def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
-    # ship from m̂ = 10, d̂ = 3, T̂ = 3 (truth 4, 1, 1), noise-free, the paper's law, with the gains this was
-    # measured with (the ship's gains before `tune` chose them, docs/tuning.md; with the tuned gains both
-    # tests settle alike, in ≈ 29 s)
+    # ship from m̂ = 10, d̂ = 3, T̂ = 3 (truth 4, 1, 1), noise-free, the paper's law
     s = settings("ship_heading", initial_estimates={"m": 10.0, "d": 3.0, "T": 3.0})
-    s = s.replace(gains=dataclasses.replace(s.gains, k=(1.6,), k_u=(1.0,), gamma=(8000.0, 1000.0), alpha=(3200.0,),
-                                            lam=0.24))
     finals = {}
     for test in ("predicted", "observed"):
         ctrl = examples.make_controller(s)

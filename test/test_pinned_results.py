@@ -3,8 +3,8 @@
 The numbers were computed with ``examples.summarize`` on the shipped ``config/rov_speed.yaml`` and
 ``config/ship_heading.yaml`` (what ``reproduce`` reports): first on main at commit 50fc67a, then again
 after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
-deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again when the
-shipped gains became `tune`'s (docs/tuning.md; the earlier values are in the comments). Settling times
+deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again (the ROV) when
+its shipped gains became `tune`'s (docs/tuning.md; the earlier values are in the comment). Settling times
 are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
 this environment, a margin of a few ulps for a different BLAS summation order).
 """
@@ -29,17 +29,14 @@ PINNED = {
         "max_abs_u_c": 2.256507229159138,
     },
     "ship_heading": {
-        # gains from `tune` (docs/tuning.md); with the earlier hand-searched gains (K_η 1.6, K_u 1,
-        # Γ diag(8000, 1000), α 3200, λ 0.24): 5/2/1 % at 21.1/30.2/31.7 s, m̂ 4.000005833612878,
-        # d̂ 0.9999880800203129, T̂ 0.9992789804074133, RMS 7.938193263385024e-6 / 4.737844249650853e-5,
-        # baseline 0.01843933908764442 (0.01353908344805754 on 50fc67a, before the anti-windup's rate-saturation
-        # test looked at the actuator's motion, docs/noise.md §3), |u_c| 0.10207503737899434
-        "settling_time_s": {"5%": 28.6, "2%": 31.1, "1%": 33.9},
-        "final_estimates": {"m": 4.00106058195123, "d": 1.0002002269432, "T": 0.9983117845132734},
-        "rms_tracking_error": 1.041669447973701e-05,
-        "rms_actuator_error": 4.138729193736909e-05,
-        "baseline_rms": 0.0218612122027504,
-        "max_abs_u_c": 0.1028612788803007,
+        "settling_time_s": {"5%": 21.1, "2%": 30.200000000000003, "1%": 31.700000000000003},
+        "final_estimates": {"m": 4.000005833612878, "d": 0.9999880800203129, "T": 0.9992789804074133},
+        "rms_tracking_error": 7.938193263385024e-06,
+        "rms_actuator_error": 4.737844249650853e-05,
+        # 0.01353908344805754 on 50fc67a; the anti-windup's rate-saturation test now looks at the actuator's
+        # motion instead of |u_c − u| > ṙ_max T̂ (docs/noise.md §3), which changes only the Remark 3 baseline
+        "baseline_rms": 0.01843933908764442,
+        "max_abs_u_c": 0.10207503737899434,
     },
 }
 
