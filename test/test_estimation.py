@@ -84,9 +84,10 @@ def test_desired_regressors_equal_the_paper_rates_on_the_desired_trajectory(exam
     eta = eta_d if law.mode == "position" else np.zeros(1)
     # off the trajectory by a small error: the rates differ only by terms of that error's order
     out = law.evaluate(theta, T, eta, v_d, v_d_dot, u, ref, checked=True)
-    th_dot, T_dot = desired_compensation_rates(law, theta, T, eta, u, ref, out)
+    th_dot, T_dot, r = desired_compensation_rates(law, theta, T, eta, u, ref, out)
     np.testing.assert_allclose(th_dot, out.theta_dot, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(T_dot, out.T_dot, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(r, out.u_d_dot, rtol=1e-12, atol=1e-15)   # on the trajectory, r = u̇_d
     assert np.any(T_dot != 0.0)
 
 
@@ -94,19 +95,24 @@ def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
     # ship from m̂ = 10, d̂ = 3, T̂ = 3 (truth 4, 1, 1), noise-free, the paper's law
     s = settings("ship_heading", initial_estimates={"m": 10.0, "d": 3.0, "T": 3.0})
     finals = {}
-    for test in ("predicted", "observed"):
+    for test, margin in (("predicted", None), ("observed", None), ("predicted", "default")):
         ctrl = examples.make_controller(s)
         ctrl.rate_saturation = test
+        if margin is None:
+            ctrl.time_constant_margin = None
         log = simulate(examples.make_plant(s), ctrl, examples.make_schedule(s), s.duration_s)
-        finals[test] = examples.summarize_log(s, log)
+        finals[test, margin] = examples.summarize_log(s, log)
     # Under the old Adams–Bashforth hold T̂ overshot to its bound (that loop is unstable for K_u h/T̂ ≥ 1),
     # then the T̂-based rate test |u_c − u| > ṙ_max T̂ flagged almost every sample and froze T̂ there for
-    # good (docs/noise.md §3). The exact-ZOH hold (docs/sampled_hold.md) removed the overshoot: the T̂-based
-    # test now lets the run converge, but it still freezes many samples while T̂ is small (≈ 108 s to 2 %);
-    # the observed test, which does not depend on T̂, converges like the default start.
-    st = {test: finals[test]["settling_time_s"]["2%"] for test in finals}
-    assert st["observed"] is not None and st["observed"] <= 50.0, st
-    assert st["predicted"] is None or st["predicted"] > st["observed"] + 20.0, st
+    # good (docs/noise.md §3). The exact-ZOH hold (docs/sampled_hold.md) removed the overshoot: with the
+    # plain Euler step of (36) the T̂-based test lets the run converge, but it still freezes many samples
+    # while T̂ is small (≈ 108 s to 2 %); the observed test, which does not depend on T̂, converges like the
+    # default start. The sampled-loop margin on T̂'s step (docs/noise.md §4) keeps T̂ from falling that
+    # far in the first place, so with it even the T̂-based test converges by 50 s.
+    st = {key: finals[key]["settling_time_s"]["2%"] for key in finals}
+    assert st["observed", None] is not None and st["observed", None] <= 50.0, st
+    assert st["predicted", None] is None or st["predicted", None] > st["observed", None] + 20.0, st
+    assert st["predicted", "default"] is not None and st["predicted", "default"] <= 50.0, st
 
 
 def test_actuator_observer_predicts_the_held_response_and_filters_noise():

@@ -25,7 +25,7 @@ import numpy as np
 from .controller import RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
 from .kinematics import wrap_angle
 from .laws import held_command
-from .protection import ActuatorLimits, projected_step
+from .protection import TIME_CONSTANT_LOOP_MARGIN, ActuatorLimits, projected_step, time_constant_rate_scale
 from .reference import ReferenceModel
 
 #: Scalar vehicles the batch core implements, with their regressor (40) / (44).
@@ -103,6 +103,7 @@ class BatchController:
         self.failed = np.zeros(N, bool)
         self.saturated = np.zeros(N, bool)
         self.last_reference = None
+        self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -140,7 +141,9 @@ class BatchController:
                                    [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
         limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
                                 col(lambda c: c.limits.rate[0]))
-        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
+        if any(c.time_constant_margin != c0.time_constant_margin for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_margin")
+        batch = cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
                    hold_time=law0.h if law0.hold_correction else None,
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
                    gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
@@ -153,6 +156,8 @@ class BatchController:
                    freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
                    angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation)
+        batch.time_constant_margin = c0.time_constant_margin
+        return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
     def _law(self, eta, v, v_dot, u, ref):
@@ -213,6 +218,10 @@ class BatchController:
         ref = self.reference.outputs()
         self.last_reference = ref
         u_c, u_d_dot, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        if self.time_constant_margin is not None and self.adaptive and self.actuator_model:
+            # the sampled [ũ, T̃] loop kept inside its margin, as SampledController (protection)
+            T_dot = time_constant_rate_scale(u_d_dot, self.T_hat, self.alpha, self.k_u, self.h,
+                                             self.time_constant_margin) * T_dot
         self._u_d_dot_prev = u_d_dot
         u_c_raw = u_c
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)

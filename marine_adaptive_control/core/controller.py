@@ -25,7 +25,15 @@ from . import validation
 from .errors import GainError, NonFiniteError
 from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates
 from .laws import CascadedLaw, LawOutput
-from .protection import ActuatorLimits, ParameterBounds, dead_zone_scale, excitation_level, protect
+from .protection import (
+    TIME_CONSTANT_LOOP_MARGIN,
+    ActuatorLimits,
+    ParameterBounds,
+    dead_zone_scale,
+    excitation_level,
+    protect,
+    time_constant_rate_scale,
+)
 from .reference import ReferenceModel
 
 ADAPTATION_REGRESSORS = ("measured", "desired")
@@ -110,6 +118,8 @@ class SampledController:
         # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
         # keeps the actuator saturated is not locked there (docs/noise.md §3)
         self.freeze_T_on_saturation = True
+        # κ of the sampled time-constant loop's margin (None: the plain Euler step of (22)/(36))
+        self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
@@ -148,10 +158,17 @@ class SampledController:
         self.last_reference = ref
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
                            checked=True)
+        T_regressor = out.u_d_dot                                   # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
-            theta_dot, T_dot = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u, ref, out,
-                                                          self.adaptation_filter)
+            theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
+                                                                       ref, out, self.adaptation_filter)
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
+        if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
+            # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
+            T_scale = time_constant_rate_scale(T_regressor, self.T_hat, law.gains.alpha, np.diag(law.gains.K_u), self.h,
+                                               self.time_constant_margin)
+            if np.any(T_scale != 1.0):
+                out = replace(out, T_dot=T_scale * out.T_dot)
         moved = None
         if self.rate_saturation == "observed":     # rate saturation seen in the actuator's motion, not via T̂
             moved = (np.zeros(p) if self._u_prev is None else np.abs(u - self._u_prev)) \

@@ -111,10 +111,10 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
 
     Args: law (:class:`~.laws.CascadedLaw`); theta_hat (q,), T_hat (p,), eta (n,), u (p,); ref: the
     reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements.
-    Returns (theta_dot (q,), T_dot (p,)).
+    Returns (theta_dot (q,), T_dot (p,), r (p,)): r is the regressor of the T̂ rate, T̂̇ = −α ũ r.
     """
     if not law.adaptive:
-        return out.theta_dot, out.T_dot
+        return out.theta_dot, out.T_dot, out.u_d_dot
     g, veh = law.gains, law.vehicle
     eta_d, v_d, v_d_dot = desired_state(law, ref)
     phi_d = veh.regressor.phi(v_d_dot, v_d, v_d, eta_d)
@@ -122,10 +122,11 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     f = filt if filt is not None else (lambda key, x: x)
     theta_dot = -g.Gamma @ (f("phi", phi_d).T @ f("e", e))
     if not law.actuator_model:
-        return theta_dot, out.T_dot
+        return theta_dot, out.T_dot, out.u_d_dot
     at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
-    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * f("u_d_dot", at_desired.u_d_dot)
-    return theta_dot, T_dot
+    r = f("u_d_dot", at_desired.u_d_dot)
+    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * r
+    return theta_dot, T_dot, r
 
 
 def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):

@@ -14,6 +14,9 @@ vessel needs both (Ioannou & Sun, *Robust Adaptive Control*; see docs):
   deliver the drive the law assumes, so the tracking errors stop carrying information about θ and T.
 * Dead zone and excitation gate (:func:`dead_zone_scale`, :func:`excitation_level`): scale factors of
   the adaptation rates.
+* Sampled time-constant loop (:func:`time_constant_rate_scale`): the Euler step of (22)/(36) is scaled
+  down where its loop gain h²αu̇_d²/T̂ would leave the sampled [ũ, T̃] loop's stability margin
+  (a normalised gradient that acts only there; docs/noise.md §4).
 
 :func:`protect` applies all of them to one :class:`~.laws.LawOutput` and returns a new one (the law's
 output is immutable): a pure function of its arguments.
@@ -111,6 +114,29 @@ def dead_zone_scale(e, eps: float) -> float:
     """max(0, 1 − ε/‖e‖) (0 for e = 0): the factor of a continuous dead zone of width ε on the error e."""
     norm = float(np.sqrt(e @ e))
     return max(0.0, 1.0 - eps / norm) if norm > 0.0 else 0.0
+
+
+#: κ of :func:`time_constant_rate_scale`: the loop gain is kept ≤ κ times the bound 1 − e^{−K_u h/T̂}
+TIME_CONSTANT_LOOP_MARGIN = 0.5
+
+
+def time_constant_rate_scale(regressor, T_hat, alpha, K_u_diag, h, margin=TIME_CONSTANT_LOOP_MARGIN):
+    """Factors (p,) ≤ 1 of the T̂ rates that keep the sampled [ũ, T̃] loop inside its stability margin.
+
+    One Euler step of (22)/(36), T̂̇ = −α ũ r (r: the regressor, u̇_d or its desired-trajectory form),
+    closes with the actuator loop the sampled map of characteristic polynomial
+    z² − (1 + E)z + E + g,  g = h²α r²/T,  E = e^{−K_u h/T}  (docs/sampled_hold.md §4), stable iff
+    g < 1 − E. A heavy vehicle with a fast actuator (large |u̇_d|, small T) exceeds it at the peaks of
+    |u̇_d| and T̂ oscillates around T by percents (docs/noise.md §4). The factor min(1, κ(1 − Ê)/ĝ), with
+    T̂ for the unknown T, keeps the effective gain ≤ κ(1 − Ê): a normalised gradient acting only where
+    the loop would be near or past its bound (1 elsewhere, so the law is unchanged there).
+
+    Args: regressor r (p,), T_hat (p,), alpha (p,), K_u_diag (p,) the diagonal of K_u, h [s]; margin κ.
+    """
+    T_hat = np.asarray(T_hat, float)
+    g = h * h * np.asarray(alpha, float) * np.square(regressor) / T_hat
+    cap = -margin * np.expm1(-np.asarray(K_u_diag, float) * h / T_hat)
+    return np.where(g > cap, cap / np.where(g > cap, g, 1.0), 1.0)
 
 
 def excitation_level(ref, rate_bound, acc_bound) -> float:
