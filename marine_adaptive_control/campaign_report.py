@@ -6,8 +6,10 @@ within 5 / 2 / 1 % of its true value; null if never or unstable), ``rms_tracking
 the true plant state over the second half; null if unstable), ``stable`` and ``settings_hash``; then
 ``settled_10`` (the same for 10 %), ``bound_time_s`` (seconds after t = 60 s during which some estimate sat
 on a projection bound, in total), ``saturated_fraction`` (fraction of samples with a clipped or rate-limited
-command) and ``rms_tracking_error_measured`` (the same RMS of the controller's own, measured tracking error;
-null if unstable, or for an ``ideal`` campaign whose ``noise.*`` settings add white noise).
+command), ``rms_tracking_error_measured`` (the same RMS of the controller's own, measured tracking error;
+null if unstable, or for an ``ideal`` campaign whose ``noise.*`` settings add white noise) and
+``bound_longest_s`` (the longest single stay after t = 60 s with some estimate on a projection bound: issue
+9's "no estimate on a bound for more than 1 s after t = 60 s" is ``bound_longest_s ≤ 1``).
 """
 
 from __future__ import annotations
@@ -48,8 +50,7 @@ def summarize(table: dict, definition: dict, duration_s: float) -> dict:
                            "never_or_unstable": int(np.sum(~np.isfinite(st)))}
     out["fraction_every_estimate_within_from"] = within
     out["settling_time"] = settling
-    bound = np.array(table["bound_time_s"], float)
-    out["runs_on_a_bound_over_1s_after_60s"] = int(np.sum(bound > 1.0))
+    out["runs_on_a_bound_over_1s_after_60s"] = int(np.sum(_longest_stay(table) > 1.0))
     out["max_saturated_fraction"] = float(np.max(table["saturated_fraction"]))
     out["criteria"] = criteria(table, duration_s)
     out["worst_runs"] = worst_runs(table, definition["parameters"])
@@ -60,19 +61,28 @@ def _times(table, col):
     return np.array([np.inf if x is None else x for x in table[col]], float)
 
 
+def _longest_stay(table):
+    """Per run, the longest single stay on a bound after 60 s: ``bound_longest_s``, or for a table written
+    before that column existed, the total ``bound_time_s`` (an upper bound of it).
+    """
+    return np.array(table.get("bound_longest_s", table["bound_time_s"]), float)
+
+
 def criteria(table: dict, duration_s: float) -> dict:
     """Issue 9's "estimates that stay right" / "judged on the truth" figures of a campaign (JSON-ready).
 
     A run is "within X % from t₀ on" when its ``settled_X`` ≤ t₀: every estimate stays within the
     tolerance from t₀ to the run's end (never-settled and unstable runs count as not within).
-    ``max_bound_time_after_60s_s`` is the largest ``bound_time_s``: the *total* time after 60 s during
-    which some estimate sat on a projection bound, so an upper bound of the longest single stay.
+    ``max_bound_time_after_60s_s`` is the largest ``bound_time_s`` (the *total* time after 60 s during which
+    some estimate sat on a projection bound); ``max_bound_stay_after_60s_s`` the largest ``bound_longest_s``
+    (the longest single stay), which ``runs_on_a_bound_over_1s_after_60s`` counts against 1 s.
     ``saturated_fraction`` counts samples with a clipped or rate-limited command.
     """
     n = len(table["run"])
     stable = np.array(table["stable"], bool)
     s5, s2, s10 = _times(table, "settled_5"), _times(table, "settled_2"), _times(table, "settled_10")
     bound = np.array(table["bound_time_s"], float)
+    stay = _longest_stay(table)
     sat = np.array(table["saturated_fraction"], float)
 
     def frac(st, t0):
@@ -89,7 +99,8 @@ def criteria(table: dict, duration_s: float) -> dict:
         "median_settled_2_s": _float_or_none(float(np.median(s2))),
         "diverged_runs": int(n - stable.sum()),
         "max_bound_time_after_60s_s": float(np.max(bound)) if n else None,
-        "runs_on_a_bound_over_1s_after_60s": int(np.sum(bound > 1.0)),
+        "max_bound_stay_after_60s_s": float(np.max(stay)) if n else None,
+        "runs_on_a_bound_over_1s_after_60s": int(np.sum(stay > 1.0)),
         "saturated_fraction": {"max": float(np.max(sat)), "median": float(np.median(sat)),
                                "fraction_of_runs_below_1pct": float(np.mean(sat < 0.01))},
         "median_rms_tracking_error_true": med("rms_tracking_error"),

@@ -11,7 +11,7 @@ sensors, 600 s runs) instead of the batch core's.
 
 :func:`run_sensor_batch` returns the arrays of :func:`.core.batch.simulate_batch` with the same
 definitions (``final``, ``settled``, ``rms_tracking_error`` of the true state, ``stable``, ``samples``,
-``bound_time_s``, ``saturated_fraction``) plus ``rms_tracking_error_measured`` (the controller's own
+``bound_time_s``, ``bound_longest_s``, ``saturated_fraction``) plus ``rms_tracking_error_measured`` (the controller's own
 tracking error, from the measurements). Numpy only.
 """
 
@@ -45,6 +45,13 @@ class _StepRecorder:
         out = self._step(*args, **kwargs)
         self.saturated.append(bool(np.any(c.saturated)))
         return out
+
+
+def longest_stay(mask) -> int:
+    """Length of the longest unbroken run of True in the bool array ``mask`` (0 if none)."""
+    edges = np.diff(np.concatenate(([0], np.asarray(mask, np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return int(np.max(ends - starts)) if starts.size else 0
 
 
 def run_one(settings, sensors: str, tolerances) -> dict:
@@ -84,7 +91,7 @@ def run_one(settings, sensors: str, tolerances) -> dict:
             "rms_tracking_error": summary["rms_tracking_error_true"] if stable else nan,
             "rms_tracking_error_measured": summary["rms_tracking_error"] if stable else nan,
             "stable": stable, "samples": samples,
-            "bound_time_s": int(on_bound.sum()) * h,
+            "bound_time_s": int(on_bound.sum()) * h, "bound_longest_s": longest_stay(on_bound) * h,
             "saturated_fraction": (sum(recorder.saturated) / samples) if samples else nan}
 
 
@@ -96,4 +103,5 @@ def run_sensor_batch(settings_list, sensors: str, tolerances) -> dict:
             **{key: np.array([r[key] for r in rows], dtype)
                for key, dtype in (("rms_tracking_error", float), ("rms_tracking_error_measured", float),
                                   ("stable", bool), ("samples", np.int64), ("bound_time_s", float),
+                                  ("bound_longest_s", float),
                                   ("saturated_fraction", float))}}

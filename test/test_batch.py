@@ -18,6 +18,7 @@ from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.core.kinematics import wrap_angle
 from marine_adaptive_control.core.runner import rms, settling_time
 from marine_adaptive_control.examples import make_plant, run, summarize_log, true_values
+from marine_adaptive_control.sensor_runs import longest_stay
 from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 from marine_sim.models.batch_plants import BatchScalarPlant
 
@@ -160,7 +161,9 @@ def test_saturating_runs_freeze_adaptation_as_alone():
         a = s.adaptation
         est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
         lo, hi = np.array(list(a.theta_min) + list(a.T_min)), np.array(list(a.theta_max) + list(a.T_max))
-        assert res0["bound_time_s"][i] == np.sum(((est <= lo) | (est >= hi)).any(axis=1)) * 0.1, i
+        on = ((est <= lo) | (est >= hi)).any(axis=1)
+        assert res0["bound_time_s"][i] == np.sum(on) * 0.1, i
+        assert res0["bound_longest_s"][i] == longest_stay(on) * 0.1 <= res0["bound_time_s"][i], i
     assert np.count_nonzero(res0["bound_time_s"]) >= 2        # the count is exercised, not trivially 0
 
 

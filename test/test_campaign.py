@@ -24,7 +24,8 @@ from marine_adaptive_control.cli import campaign
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 COLUMNS = {"run", "seed", "true.m", "true.d0", "true.T", "initial.m", "initial.d0", "initial.T", "final.m",
            "final.d0", "final.T", "settled_5", "settled_2", "settled_1", "rms_tracking_error", "stable",
-           "settings_hash", "settled_10", "bound_time_s", "saturated_fraction", "rms_tracking_error_measured"}
+           "settings_hash", "settled_10", "bound_time_s", "saturated_fraction", "rms_tracking_error_measured",
+           "bound_longest_s"}
 
 
 def exe(name):

@@ -101,6 +101,7 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     cols["saturated_fraction"] = res["saturated_fraction"].tolist()
     cols["rms_tracking_error_measured"] = [None if math.isnan(x) else x
                                            for x in np.asarray(res["rms_tracking_error_measured"], float).tolist()]
+    cols["bound_longest_s"] = res["bound_longest_s"].tolist()       # longest single stay on a bound after 60 s
     return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}", "cpu_s": time.process_time() - cpu0}
 
 

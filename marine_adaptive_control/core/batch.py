@@ -284,7 +284,8 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     never or unstable); ``rms_tracking_error`` (N,) the RMS of ṽ = v − v_d (velocity mode) or
     η̃ = η − η_d (position mode) of the **true** plant state over the second half (NaN if unstable);
     ``bound_time_s`` (N,) the time from ``bound_after_s`` on during which some estimate sat on a projection
-    bound; ``saturated_fraction`` (N,) the fraction of samples with a clipped or rate-limited command;
+    bound, in total, and ``bound_longest_s`` (N,) its longest unbroken stretch; ``saturated_fraction`` (N,)
+    the fraction of samples with a clipped or rate-limited command;
     ``stable`` (N,) bool; ``samples`` (N,) samples run.
     """
     h = controller.h
@@ -300,6 +301,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     samples = np.full(N, steps + 1, dtype=np.int64)
     alive = np.ones(N, bool)
     on_bound = np.zeros(N, dtype=np.int64)
+    stay, longest = np.zeros(N, dtype=np.int64), np.zeros(N, dtype=np.int64)   # samples on a bound in a row
     saturated = np.zeros(N, dtype=np.int64)
     lower = np.concatenate((controller.theta_lower, controller.T_lower[:, None]), axis=1)
     upper = np.concatenate((controller.theta_upper, controller.T_upper[:, None]), axis=1)
@@ -322,7 +324,10 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             u_c, _, _ = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
             saturated += controller.saturated & alive
             if k * h >= bound_after_s:
-                on_bound += ((est <= lower) | (est >= upper)).any(axis=1) & alive
+                on = ((est <= lower) | (est >= upper)).any(axis=1) & alive
+                on_bound += on
+                stay = np.where(on, stay + 1, 0)
+                longest = np.maximum(longest, stay)
             dev = np.abs(est - truth)
             for j, thr in enumerate(thresholds):
                 last_bad[j][(dev > thr).any(axis=1)] = k
@@ -350,4 +355,5 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     rms = np.sqrt(np.mean(err * err, axis=1))
     rms[~alive] = np.nan
     return {"final": final, "settled": settled, "rms_tracking_error": rms, "stable": alive.copy(),
-            "samples": samples, "bound_time_s": on_bound * h, "saturated_fraction": saturated / samples}
+            "samples": samples, "bound_time_s": on_bound * h, "bound_longest_s": longest * h,
+            "saturated_fraction": saturated / samples}

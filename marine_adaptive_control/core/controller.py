@@ -165,8 +165,8 @@ class SampledController:
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
         if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
             # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
-            T_scale = time_constant_rate_scale(T_regressor, self.T_hat, law.gains.alpha, np.diag(law.gains.K_u), self.h,
-                                               self.time_constant_margin)
+            T_scale = time_constant_rate_scale(T_regressor, self.T_hat, law.gains.alpha, np.diag(law.gains.K_u),
+                                               self.h, self.time_constant_margin)
             if np.any(T_scale != 1.0):
                 out = replace(out, T_dot=T_scale * out.T_dot)
         moved = None
