@@ -11,8 +11,8 @@ sensors, 600 s runs) instead of the batch core's.
 
 :func:`run_sensor_batch` returns the arrays of :func:`.core.batch.simulate_batch` with the same
 definitions (``final``, ``settled``, ``rms_tracking_error`` of the true state, ``stable``, ``samples``,
-``bound_time_s``, ``bound_longest_s``, ``saturated_fraction``) plus ``rms_tracking_error_measured`` (the controller's own
-tracking error, from the measurements). Numpy only.
+``bound_time_s``, ``bound_longest_s``, ``saturated_fraction``) plus ``rms_tracking_error_measured`` (the
+controller's own tracking error, from the measurements). Numpy only.
 """
 
 from __future__ import annotations
