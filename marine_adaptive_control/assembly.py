@@ -87,8 +87,13 @@ def make_sensors(settings, profile: str):
     return make_suite(s.vehicle, profile, seed=s.seed)
 
 
-def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None):
+def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,
+        disturbance=None):
     """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
+
+    ``schedule`` replaces the settings' set-point schedule (t → set-point (n,)); ``disturbance`` is an
+    optional t → τ_ext (n,) on the plant (:func:`~.core.runner.simulate`), e.g. for a drift experiment
+    under a sensor profile (``bench/drift_sensors.py``).
 
     ``controller_hook``: optional callable given the fully configured controller just before the loop
     starts (e.g. to observe its steps, :mod:`.sensor_runs`); it must not change the controller's numbers.
@@ -101,6 +106,7 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
     s = r.settings
     plant = make_plant(r)
     ctrl = make_controller(r, law_name)
+    schedule = make_schedule(r) if schedule is None else schedule
     suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
     if suite is not None:
         if hasattr(suite, "reset"):
@@ -118,12 +124,14 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
             ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
         if controller_hook is not None:
             controller_hook(ctrl)
-        return simulate(plant, ctrl, make_schedule(r), s.duration_s, sensors=suite, progress=progress)
+        return simulate(plant, ctrl, schedule, s.duration_s, sensors=suite, progress=progress,
+                        disturbance=disturbance)
     noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(s.seed)
     if controller_hook is not None:
         controller_hook(ctrl)
-    return simulate(plant, ctrl, make_schedule(r), s.duration_s, noise_std=noise, rng=rng, progress=progress)
+    return simulate(plant, ctrl, schedule, s.duration_s, noise_std=noise, rng=rng, progress=progress,
+                    disturbance=disturbance)
 
 
 __all__ = ["VehicleSettings", "actuator_limits", "initial_estimates", "make_controller", "make_plant",
