@@ -22,6 +22,9 @@ from .vehicle_settings import VehicleSettings, resolve
 
 #: τ [s] of the adaptation-product filter used with real sensors (docs/noise.md)
 ADAPTATION_FILTER_S = 3.0
+#: τ [s] of θ̂'s products by law mode: the 3 s lag destabilises heavy velocity-mode (ROV) runs, while the
+#: ship's high-gain position-mode loop needs it for its variance (docs/noise.md §5, measured)
+ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
 ACTUATOR_OBSERVER_GAIN = 0.3
 #: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
@@ -116,7 +119,7 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
         ctrl.adaptation_regressor = "desired"
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
             suite.average_s = ctrl.h
-        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
+        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S[s.mode])
         ctrl.freeze_T_on_saturation = False
         if ACTUATOR_OBSERVER_GAIN < 1.0:
             ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)

@@ -1,7 +1,8 @@
 """Closed loop with the `typical` sensor profile on plants and starts other than the defaults.
 
 Measured (seed 1, 400 s): ship (m, d, T) = (3, 1.5, 2) from (10, 3, 3): every estimate within 3.6 % from
-200 s on, means within 0.7 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 3.5 %, means within 0.2 %.
+200 s on, means within 0.7 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 4.8 %, means within 0.8 % (θ̂'s
+product filter 0.5 s in velocity mode, docs/noise.md §5; it was 3.5 % / 0.2 % with 3 s).
 """
 
 import numpy as np

@@ -81,15 +81,25 @@ class ProductFilter:
     y_k = y_{k−1} + β (x_k − y_{k−1}), β = 1 − e^{−h/τ}. The white measurement noise in the error is cut
     to a bandwidth 1/τ (variance × ≈ h/(2τ)) while the slowly varying regressor passes; filtering both
     factors alike keeps the equilibrium (a constant θ̃ gives F[e] ≈ G F[Φ] θ̃ as before). τ = 0: off.
+    ``tau_theta`` (default τ) is the τ of θ̂'s products Φ_dᵀe (keys ``"phi"``, ``"e"``), τ that of T̂'s:
+    the filter is a lag inside the adaptation loop, and a θ̂ loop faster than 1/τ oscillates with it
+    (docs/noise.md §5).
     """
 
-    def __init__(self, h: float, tau: float):
-        self.beta = 1.0 if tau <= 0.0 else -np.expm1(-h / tau)
+    THETA_KEYS = ("phi", "e")
+
+    def __init__(self, h: float, tau: float, tau_theta: float | None = None):
+        def beta(t):
+            return 1.0 if t <= 0.0 else -np.expm1(-h / t)
+
+        self.beta = beta(tau)
+        self.beta_theta = self.beta if tau_theta is None else beta(tau_theta)
         self.state = {}
 
     def __call__(self, key, x):
         y = self.state.get(key)
-        y = np.array(x, float) if y is None else y + self.beta * (x - y)
+        b = self.beta_theta if key in self.THETA_KEYS else self.beta
+        y = np.array(x, float) if y is None else y + b * (x - y)
         self.state[key] = y
         return y
 
