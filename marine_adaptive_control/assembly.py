@@ -22,6 +22,9 @@ from .vehicle_settings import VehicleSettings, resolve
 
 #: τ [s] of the adaptation-product filter used with real sensors (docs/noise.md)
 ADAPTATION_FILTER_S = 3.0
+#: τ [s] of θ̂'s products by law mode: the 3 s lag destabilises heavy velocity-mode (ROV) runs, while the
+#: ship's high-gain position-mode loop needs it for its variance (docs/noise.md §5, measured)
+ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
 ACTUATOR_OBSERVER_GAIN = 0.3
 #: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
@@ -95,7 +98,7 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
     raw feedback (docs/noise.md). The ideal profile keeps the paper's law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
-    ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S)
+    ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S[mode])
     ctrl.freeze_T_on_saturation = False
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
@@ -104,8 +107,13 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
     return ctrl
 
 
-def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None):
+def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,
+        disturbance=None):
     """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
+
+    ``schedule`` replaces the settings' set-point schedule (t → set-point (n,)); ``disturbance`` is an
+    optional t → τ_ext (n,) on the plant (:func:`~.core.runner.simulate`), e.g. for a drift experiment
+    under a sensor profile (``bench/drift_sensors.py``).
 
     ``controller_hook``: optional callable given the fully configured controller just before the loop
     starts (e.g. to observe its steps, :mod:`.sensor_runs`); it must not change the controller's numbers.
@@ -118,6 +126,7 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
     s = r.settings
     plant = make_plant(r)
     ctrl = make_controller(r, law_name)
+    schedule = make_schedule(r) if schedule is None else schedule
     suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
     if suite is not None:
         if hasattr(suite, "reset"):
@@ -127,12 +136,14 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
         use_real_sensors(ctrl, s.mode)
         if controller_hook is not None:
             controller_hook(ctrl)
-        return simulate(plant, ctrl, make_schedule(r), s.duration_s, sensors=suite, progress=progress)
+        return simulate(plant, ctrl, schedule, s.duration_s, sensors=suite, progress=progress,
+                        disturbance=disturbance)
     noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(s.seed)
     if controller_hook is not None:
         controller_hook(ctrl)
-    return simulate(plant, ctrl, make_schedule(r), s.duration_s, noise_std=noise, rng=rng, progress=progress)
+    return simulate(plant, ctrl, schedule, s.duration_s, noise_std=noise, rng=rng, progress=progress,
+                    disturbance=disturbance)
 
 
 __all__ = ["VehicleSettings", "actuator_limits", "initial_estimates", "make_controller", "make_plant",

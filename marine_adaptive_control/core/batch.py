@@ -27,7 +27,7 @@ from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SA
 from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter
 from .kinematics import wrap_angle
 from .laws import held_command
-from .protection import ActuatorLimits, projected_step
+from .protection import TIME_CONSTANT_LOOP_MARGIN, ActuatorLimits, projected_step, time_constant_rate_scale
 from .reference import ReferenceModel
 from .runner import read_horizon
 
@@ -59,7 +59,7 @@ def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
 
 
 def _estimation_key(c):
-    """(adaptation regressor, filter β, freeze T̂ on saturation, actuator / position observer gain or None)
+    """(adaptation regressor, filter β and θ̂'s β, freeze T̂ on saturation, actuator / position observer gain or None)
     of a single-run controller: what a sensor profile sets (``assembly.run``). Refuses what the batch does
     not mirror.
     """
@@ -69,7 +69,8 @@ def _estimation_key(c):
             raise ValueError(f"the batch core mirrors {cls.__name__}, not {type(obj).__name__}")
     if c.adaptation_filter.state:
         raise ValueError("the controller's adaptation filter has already run")
-    return (c.adaptation_regressor, c.adaptation_filter.beta, bool(c.freeze_T_on_saturation),
+    return (c.adaptation_regressor, c.adaptation_filter.beta, c.adaptation_filter.beta_theta,
+            bool(c.freeze_T_on_saturation),
             None if c.actuator_observer is None else c.actuator_observer.gain,
             None if c.position_observer is None else c.position_observer.gain)
 
@@ -89,7 +90,7 @@ class BatchController:
     def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
                  freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed",
-                 adaptation_regressor="measured", filter_beta=1.0, freeze_T_on_saturation=True,
+                 adaptation_regressor="measured", filter_beta=1.0, filter_beta_theta=None, freeze_T_on_saturation=True,
                  actuator_observer_gain=None, position_observer_gain=None):
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
@@ -132,12 +133,13 @@ class BatchController:
             raise ValueError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, "
                              f"got {adaptation_regressor!r}")
         self.adaptation_regressor = adaptation_regressor
-        self.adaptation_filter = best.ProductFilter(filter_beta)
+        self.adaptation_filter = best.ProductFilter(filter_beta, filter_beta_theta)
         self.freeze_T = bool(freeze_T_on_saturation)
         self.actuator_observer = None if actuator_observer_gain is None else best.ActuatorObserver(
             actuator_observer_gain)
         self.position_observer = None if position_observer_gain is None else best.PositionObserver(
             position_observer_gain, self.angular)
+        self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -177,7 +179,9 @@ class BatchController:
                                    [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
         limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
                                 col(lambda c: c.limits.rate[0]))
-        return cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
+        if any(c.time_constant_margin != c0.time_constant_margin for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_margin")
+        batch = cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
                    hold_time=law0.h if law0.hold_correction else None,
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
                    gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
@@ -190,8 +194,10 @@ class BatchController:
                    freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
                    angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation,
-                   **dict(zip(("adaptation_regressor", "filter_beta", "freeze_T_on_saturation",
+                   **dict(zip(("adaptation_regressor", "filter_beta", "filter_beta_theta", "freeze_T_on_saturation",
                                "actuator_observer_gain", "position_observer_gain"), _estimation_key(c0))))
+        batch.time_constant_margin = c0.time_constant_margin
+        return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
     def _tau(self, eta, v, v_dot, ref):
@@ -242,10 +248,10 @@ class BatchController:
                                      self._u_d_dot_prev)                # zero-order hold, exact target
         return u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot
 
-    def _desired_rates(self, eta, u, ref, error, u_tilde, theta_dot, T_dot):
-        """θ̂̇, T̂̇ on regressors of the desired trajectory: :func:`.estimation.desired_compensation_rates`."""
+    def _desired_rates(self, eta, u, ref, error, u_tilde, theta_dot, T_dot, u_d_dot):
+        """θ̂̇, T̂̇ and T̂'s regressor on the desired trajectory: :func:`.estimation.desired_compensation_rates`."""
         if not self.adaptive:
-            return theta_dot, T_dot
+            return theta_dot, T_dot, u_d_dot
         if self.mode == "velocity":                                  # estimation.desired_state
             eta_d, v_d, v_d_dot = self._zeros, ref[0], ref[1]
         else:                                                        # J = I, J̇ = 0
@@ -254,10 +260,11 @@ class BatchController:
         f = self.adaptation_filter
         theta_dot = self.neg_gamma * (f("phi", phi_d) * f("e", error)[:, None])   # −Γ Φ_dᵀ e  (21)/(35)
         if not self.actuator_model:
-            return theta_dot, T_dot
+            return theta_dot, T_dot, u_d_dot
         u_d_dot_ff = self._tau(eta_d, v_d, v_d_dot, ref)[2]          # u̇_d at the desired state (B⁺ = 1)
-        T_dot = -self.alpha * f("u_tilde", u_tilde) * f("u_d_dot", u_d_dot_ff)   # (22)/(36), u̇_d → u̇_d,ff
-        return theta_dot, T_dot
+        r = f("u_d_dot", u_d_dot_ff)
+        T_dot = -self.alpha * f("u_tilde", u_tilde) * r              # (22)/(36), u̇_d → u̇_d,ff
+        return theta_dot, T_dot, r
 
     def model_acceleration(self, eta, v, u):
         """v̇̂ (N,) from the current θ̂ without an acceleration sensor (:func:`.batch_estimation.model_acceleration`)."""
@@ -288,8 +295,14 @@ class BatchController:
         ref = self.reference.outputs()
         self.last_reference = ref
         u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        T_regressor = u_d_dot                                        # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":  # decorrelated from measurement noise
-            theta_dot, T_dot = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot)
+            theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot,
+                                                                u_d_dot)
+        if self.time_constant_margin is not None and self.adaptive and self.actuator_model:
+            # the sampled [ũ, T̃] loop kept inside its margin, as SampledController (protection)
+            T_dot = time_constant_rate_scale(T_regressor, self.T_hat, self.alpha, self.k_u, self.h,
+                                             self.time_constant_margin) * T_dot
         self._u_d_dot_prev = u_d_dot
         u_c_raw = u_c
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
@@ -366,7 +379,8 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     ``rms_tracking_error_measured`` (N,) the same RMS of the controller's own error from the measurements
     (ṽ, or η̃ of the observed η; NaN if unstable), which equals the true one without noise or sensors;
     ``bound_time_s`` (N,) the time from ``bound_after_s`` on during which some estimate sat on a projection
-    bound; ``saturated_fraction`` (N,) the fraction of samples with a clipped or rate-limited command;
+    bound, in total, and ``bound_longest_s`` (N,) its longest unbroken stretch; ``saturated_fraction`` (N,)
+    the fraction of samples with a clipped or rate-limited command;
     ``stable`` (N,) bool; ``samples`` (N,) samples run.
     """
     h = controller.h
@@ -383,6 +397,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     samples = np.full(N, steps + 1, dtype=np.int64)
     alive = np.ones(N, bool)
     on_bound = np.zeros(N, dtype=np.int64)
+    stay, longest = np.zeros(N, dtype=np.int64), np.zeros(N, dtype=np.int64)   # samples on a bound in a row
     saturated = np.zeros(N, dtype=np.int64)
     lower = np.concatenate((controller.theta_lower, controller.T_lower[:, None]), axis=1)
     upper = np.concatenate((controller.theta_upper, controller.T_upper[:, None]), axis=1)
@@ -417,7 +432,10 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             u_c, error_m, eta_t_m = controller.step(eta_m, v_m, v_dot_m, u_m, sp_arr)
             saturated += controller.saturated & alive & ~controller.failed   # a refused sample is not counted
             if k * h >= bound_after_s:
-                on_bound += ((est <= lower) | (est >= upper)).any(axis=1) & alive
+                on = ((est <= lower) | (est >= upper)).any(axis=1) & alive
+                on_bound += on
+                stay = np.where(on, stay + 1, 0)
+                longest = np.maximum(longest, stay)
             dev = np.abs(est - truth)
             last_bad[(dev > thresholds).any(axis=2)] = k      # per tolerance: some estimate outside it
             if k >= k_half:
@@ -451,7 +469,8 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
     rms_meas[~alive] = np.nan
     return {"final": final, "settled": settled, "rms_tracking_error": rms, "rms_tracking_error_measured": rms_meas,
             "stable": alive.copy(),
-            "samples": samples, "bound_time_s": on_bound * h, "saturated_fraction": saturated / samples}
+            "samples": samples, "bound_time_s": on_bound * h, "bound_longest_s": longest * h,
+            "saturated_fraction": saturated / samples}
 
 
 def _take_samples(sensors, t0, t1, reads, plant, u_c):

@@ -40,15 +40,21 @@ def model_acceleration(kind, theta_hat, v, u):
 
 
 class ProductFilter:
-    """:class:`.estimation.ProductFilter` on (N,) / (N, 2) arrays: y ← y + β (x − y), first y = x."""
+    """:class:`.estimation.ProductFilter` on (N,) / (N, 2) arrays: y ← y + β (x − y), first y = x; θ̂'s
+    products (keys ``"phi"``, ``"e"``) with their own β (default: the same).
+    """
 
-    def __init__(self, beta):
+    THETA_KEYS = ("phi", "e")
+
+    def __init__(self, beta, beta_theta=None):
         self.beta = beta
+        self.beta_theta = beta if beta_theta is None else beta_theta
         self.state = {}
 
     def __call__(self, key, x):
         y = self.state.get(key)
-        y = np.array(x, float) if y is None else y + self.beta * (x - y)
+        b = self.beta_theta if key in self.THETA_KEYS else self.beta
+        y = np.array(x, float) if y is None else y + b * (x - y)
         self.state[key] = y
         return y
 

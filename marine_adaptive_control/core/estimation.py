@@ -81,15 +81,25 @@ class ProductFilter:
     y_k = y_{k−1} + β (x_k − y_{k−1}), β = 1 − e^{−h/τ}. The white measurement noise in the error is cut
     to a bandwidth 1/τ (variance × ≈ h/(2τ)) while the slowly varying regressor passes; filtering both
     factors alike keeps the equilibrium (a constant θ̃ gives F[e] ≈ G F[Φ] θ̃ as before). τ = 0: off.
+    ``tau_theta`` (default τ) is the τ of θ̂'s products Φ_dᵀe (keys ``"phi"``, ``"e"``), τ that of T̂'s:
+    the filter is a lag inside the adaptation loop, and a θ̂ loop faster than 1/τ oscillates with it
+    (docs/noise.md §5).
     """
 
-    def __init__(self, h: float, tau: float):
-        self.beta = 1.0 if tau <= 0.0 else -np.expm1(-h / tau)
+    THETA_KEYS = ("phi", "e")
+
+    def __init__(self, h: float, tau: float, tau_theta: float | None = None):
+        def beta(t):
+            return 1.0 if t <= 0.0 else -np.expm1(-h / t)
+
+        self.beta = beta(tau)
+        self.beta_theta = self.beta if tau_theta is None else beta(tau_theta)
         self.state = {}
 
     def __call__(self, key, x):
         y = self.state.get(key)
-        y = np.array(x, float) if y is None else y + self.beta * (x - y)
+        b = self.beta_theta if key in self.THETA_KEYS else self.beta
+        y = np.array(x, float) if y is None else y + b * (x - y)
         self.state[key] = y
         return y
 
@@ -111,10 +121,10 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
 
     Args: law (:class:`~.laws.CascadedLaw`); theta_hat (q,), T_hat (p,), eta (n,), u (p,); ref: the
     reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements.
-    Returns (theta_dot (q,), T_dot (p,)).
+    Returns (theta_dot (q,), T_dot (p,), r (p,)): r is the regressor of the T̂ rate, T̂̇ = −α ũ r.
     """
     if not law.adaptive:
-        return out.theta_dot, out.T_dot
+        return out.theta_dot, out.T_dot, out.u_d_dot
     g, veh = law.gains, law.vehicle
     eta_d, v_d, v_d_dot = desired_state(law, ref)
     phi_d = veh.regressor.phi(v_d_dot, v_d, v_d, eta_d)
@@ -122,10 +132,11 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     f = filt if filt is not None else (lambda key, x: x)
     theta_dot = -g.Gamma @ (f("phi", phi_d).T @ f("e", e))
     if not law.actuator_model:
-        return theta_dot, out.T_dot
+        return theta_dot, out.T_dot, out.u_d_dot
     at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
-    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * f("u_d_dot", at_desired.u_d_dot)
-    return theta_dot, T_dot
+    r = f("u_d_dot", at_desired.u_d_dot)
+    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * r
+    return theta_dot, T_dot, r
 
 
 def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
