@@ -15,15 +15,10 @@
     true_values: {m: 4.0, d0: 1.0, T: 1.0}          # the paper's plant
     initial_estimates: {m: 2.0, d0: 0.5, T: 0.4}    # half the truth; T at 40 %
     gains:
-      # Chosen by `tune` (docs/tuning.md): trial 52 of docs/tuning/rov_speed_study.json, rounded to 4 digits;
-      #   tune --example rov_speed --trials 50 --runs 200 --duration 200 --true-range 0.5:2 T=0.1s:3s
-      #        --initial-range 0.25:4 --set 'adaptation.T_min=[0.02]' 'adaptation.T_max=[15]' --seed 0 --workers 1
-      # (tuning plants: the tuning stream of the campaign space, seed 0; held out: `campaign --seed 7`).
-      # Was K_v = 2, K_u = 3, Γ = diag(40, 2), α = 8 (a hand-run random search).
-      k: [1.98]                 # K_v, (19); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)
-      k_u: [3.275]              # K_u, (20); K_u > K_v as (14) advises
-      gamma: [49.54, 2.201]     # Γ = diag(γ_m, γ_d0), (21)
-      alpha: [3.812]            # α, (22)
+      k: [2.0]                  # K_v, (19)
+      k_u: [3.0]                # K_u, (20); K_u > K_v as (14) advises
+      gamma: [40.0, 2.0]        # Γ = diag(γ_m, γ_d0), (21)
+      alpha: [8.0]              # α, (22)
     limits:                     # propeller, u = n|n| (normalised)
       u_min: [-10.0]            # the default plant needs |u| ≤ 2.3, the heavier test plants ≤ 7.5
       u_max: [10.0]

@@ -26,9 +26,11 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 import ros_processes  # noqa: E402  (by module: lockstep, not timing-sensitive, so not in conftest's DDS group)
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
 from test_nodes_e2e import REPO_ROOT, domain_id, launcher, processes  # noqa: E402, F401  (fixtures)
 
 #: Simulated length of each run [s] (the configs' 150 s shortened; the offline run is within 5 % by then).
@@ -53,6 +55,9 @@ class EstimatesProbe:
             JointState, "estimates",
             lambda m: self.got.append((m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, tuple(m.position))),
             QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+        # lockstep_wait_subscribers counts observers on every output: observe the others too
+        for cls, topic in ((Float64MultiArray, "u_c"), (JointState, "controller_state"), (WrenchStamped, "wrench")):
+            self.node.create_subscription(cls, topic, lambda m: None, QoSProfile(depth=10))
 
     def spin_until(self, condition, timeout):
         end = time.monotonic() + timeout
