@@ -33,7 +33,10 @@ DDS_GROUP = "ros_dds"
 #: Modules whose ROS node processes run in wall-clock time and are checked for rates, latencies or loss windows
 #: (besides those using ``ros_processes.Processes``). Lockstep-only DDS tests (test_main_job,
 #: test_vehicle_registry) are not timing-sensitive: they run beside the others, at the lowered priority.
-DDS_MODULES = frozenset({"test_nodes_e2e", "test_recorder_replay", "test_launch"})
+#: test_hardening_e2e borrows test_nodes_e2e's fixtures instead of importing Processes, so it is named here:
+#: beside the CPU-bound tests its nodes inherited the worker's nice 15, and its u_c-band check under a
+#: 200 Hz second state source failed (u_c 1.64 against a band of [0.957, 1.031]).
+DDS_MODULES = frozenset({"test_nodes_e2e", "test_recorder_replay", "test_launch", "test_hardening_e2e"})
 #: Modules that use ``ros_processes.Processes`` for processes other than ROS nodes (test_campaign: a Dask
 #: scheduler and workers): not timing-sensitive, so they run beside the DDS group instead of lengthening it.
 NOT_DDS_MODULES = frozenset({"test_campaign"})
@@ -52,7 +55,6 @@ QUEUE_FIRST = (
     "test_node_properties",       # 10,000 messages through the controller node's callbacks
     "test_properties",
     "test_drift",
-    "test_hardening_e2e",         # six wall-clock runs of the nodes (one group: they share no CPU-heavy step)
     "test_lyapunov",
     "test_main_job",
     "test_vehicle_registry",
