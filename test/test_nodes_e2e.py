@@ -416,10 +416,18 @@ def test_restarted_controller_resumes_from_saved_estimates(processes, launcher, 
     import json
     saved = json.loads(state.read_text())["estimates"]
     assert saved["m"] != 2.0                       # it learnt something
-    n = len(probe.estimates)
+    # The old controller's last estimates may still be in this process's queue: the new controller's
+    # first message is the first one stamped after the old one stopped (once, under load, the first
+    # message taken after the restart was an in-flight one of the old controller).
+    stopped_ns = time.time_ns()
+
+    def new_ones():
+        return [m for _, m in probe.estimates if m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec > stopped_ns]
+
     processes.start("controller2", command("controller") + args)
-    assert probe.spin_until(lambda: len(probe.estimates) > n, STARTUP_TIMEOUT_S)
-    first = dict(zip(probe.estimates[n][1].name, probe.estimates[n][1].position))
+    assert probe.spin_until(lambda: new_ones(), STARTUP_TIMEOUT_S)
+    msg = new_ones()[0]
+    first = dict(zip(msg.name, msg.position))
     assert first == pytest.approx(saved, rel=1e-12, abs=1e-12)
     assert "resume: estimates from" in processes.output("controller2")
 
