@@ -93,15 +93,12 @@ from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import NS_PER_S, sample_stamp_ns
 from ..settings import SettingsError
 from ..vehicles import make_vehicle
-from ._common import STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
+from ._common import LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
 MAX_STEP_S = 0.5
 #: Lockstep: wall time without an answer after which the current state is published again [s].
 LOCKSTEP_RESEND_S = 1.0
-#: Lockstep: wall time to wait, once everything is matched, before the first state [s] (lets the
-#: controller's side of the discovery finish too).
-LOCKSTEP_SETTLE_S = 0.5
 #: Lockstep: wall time in discovery after which the unmatched topics are named in a warning [s].
 LOCKSTEP_DISCOVERY_WARN_S = 10.0
 
