@@ -17,8 +17,8 @@ their order, then the rest), so no long test starts last. A worker lowers its CP
 :data:`CPU_WORKER_NICENESS`) before its first test outside the DDS group, so the node processes of the DDS
 tests, which start at the normal priority, are not starved by the CPU-bound tests beside them. The DDS
 group mostly waits (10 Hz runs in wall-clock time), so ``scripts/dev.sh test`` starts one worker more than
-there are CPUs: the CPU-bound tests keep every core busy meanwhile, at a priority low enough (nice 15: a
-weight of 36 against the DDS processes' 1024) that a DDS process needing a core still gets about 97 % of it.
+there are CPUs: the CPU-bound tests keep every core busy meanwhile, at a priority low enough (nice 15 and,
+on Linux, the SCHED_IDLE class) that a DDS process needing a core gets it.
 Without xdist nothing is changed: same tests, same order, same priority.
 """
 
@@ -123,4 +123,13 @@ def _cpu_bound_tests_yield_to_dds(request):
             os.nice(CPU_WORKER_NICENESS)
         except OSError:   # not permitted here: run at the normal priority
             pass
+        # Linux: the idle scheduling class, below every nice level (a weight of about 3 against a nice-0
+        # process's 1024; nice 15 alone left the wall-clock DDS tests' nodes short of CPU under the
+        # 200 Hz floods of test_hardening_e2e / test_nodes_e2e: u_c outside its band, a 116 ms period).
+        # Lowering the class needs no privilege; children inherit it.
+        if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
+            try:
+                os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            except OSError:
+                pass
     yield
