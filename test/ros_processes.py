@@ -71,3 +71,25 @@ class Processes:
         for _name, proc, log in self.procs:
             self.stop(proc, timeout=5.0)
             log.close()
+
+
+def installed_or_module(name, module):
+    """The command for ``name``: ``<prefix>/lib/marine_adaptive_control/<name>`` as ``ros2 run`` finds it
+    through the ament index, else ``python -m module`` (a fail, not a fallback, under scripts/dev.sh,
+    where the colcon install space must have it).
+    """
+    import sys
+
+    import pytest
+
+    pkg = "marine_adaptive_control"
+    try:
+        from ament_index_python.packages import get_package_prefix
+        path = Path(get_package_prefix(pkg)) / "lib" / pkg / name
+        if path.is_file():
+            return [str(path)]
+    except Exception:  # noqa: BLE001 - not installed through colcon
+        pass
+    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
+        pytest.fail(f"{name} is not installed in the colcon install space")
+    return [sys.executable, "-m", module]

@@ -8,10 +8,8 @@ recorder's run metadata. log_report must give the offline arrays back; damaged c
 """
 
 import json
-import os
 import random
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +20,7 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
+from ros_processes import installed_or_module  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
@@ -228,16 +227,7 @@ def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
 # -- the command-line tools on damaged files -------------------------------------------------------
 
 def exe(name):
-    try:
-        from ament_index_python.packages import get_package_prefix
-        path = Path(get_package_prefix(PKG)) / "lib" / PKG / name
-        if path.is_file():
-            return [str(path)]
-    except Exception:  # noqa: BLE001 - not installed through colcon
-        pass
-    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
-        pytest.fail(f"{name} is not installed in the colcon install space")
-    return [sys.executable, "-m", f"{PKG}.nodes.{name}"]
+    return installed_or_module(name, f"{PKG}.nodes.{name}")
 
 
 def run(name, *args, timeout=120):

@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_processes import installed_or_module  # noqa: E402
 
 from marine_adaptive_control.mcap_io import Ros2McapWriter, recover
 
@@ -40,16 +41,7 @@ def float64_cdr(value):
 
 def tool(name, module):
     """The installed executable (as ``ros2 run`` finds it), else ``python -m module``."""
-    try:
-        from ament_index_python.packages import get_package_prefix
-        path = Path(get_package_prefix(PKG)) / "lib" / PKG / name
-        if path.is_file():
-            return [str(path)]
-    except Exception:  # noqa: BLE001 - not installed through colcon
-        pass
-    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
-        pytest.fail(f"{name} is not installed in the colcon install space")
-    return [sys.executable, "-m", f"{PKG}.{module}"]
+    return installed_or_module(name, f"{PKG}.{module}")
 
 
 def run(argv, timeout=60, **kw):

@@ -26,6 +26,7 @@ from marine_adaptive_control.mcap_io.scan import Scanner
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mcap_bombs import GIB, compressed_chunk_data, write_bomb  # noqa: E402
+from ros_processes import installed_or_module  # noqa: E402
 
 PKG = "marine_adaptive_control"
 RSS_LIMIT_MB = 400
@@ -45,16 +46,7 @@ _MEASURE = (
 
 def tool(name):
     """The installed executable (as ``ros2 run`` finds it), else the module."""
-    try:
-        from ament_index_python.packages import get_package_prefix
-        path = Path(get_package_prefix(PKG)) / "lib" / PKG / name
-        if path.is_file():
-            return [str(path)]
-    except Exception:  # noqa: BLE001 - not installed through colcon
-        pass
-    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
-        pytest.fail(f"{name} is not installed in the colcon install space")
-    return [sys.executable, "-m", f"{PKG}.nodes.{name}"]
+    return installed_or_module(name, f"{PKG}.nodes.{name}")
 
 
 def measured(argv, env=None):

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from ros_processes import installed_or_module  # noqa: E402
 
 from marine_adaptive_control import package_data
 from marine_adaptive_control.mcap_io import msgdefs
@@ -28,18 +29,6 @@ ADVICE = "install matplotlib or use --no-plots"
 HIDE_MATPLOTLIB = "import sys\nsys.modules['matplotlib'] = None\n"
 
 
-def installed_or_module(name, module):
-    """``<prefix>/lib/<pkg>/<name>`` as ``ros2 run`` finds it, else ``python -m module`` outside dev.sh."""
-    try:
-        from ament_index_python.packages import get_package_prefix
-        path = Path(get_package_prefix(PKG)) / "lib" / PKG / name
-        if path.is_file():
-            return [str(path)]
-    except Exception:  # noqa: BLE001 - not installed through colcon
-        pass
-    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
-        pytest.fail(f"{name} is not installed in the colcon install space")
-    return [sys.executable, "-m", module]
 
 
 @pytest.fixture(scope="module")
