@@ -23,6 +23,8 @@ Arguments (``ros2 launch marine_adaptive_control adaptive_control.launch.py --sh
 * ``controller_wait_subscribers``: simulated time only; the controller holds its first command until
   this many observers are matched on each of ``estimates``, ``controller_state`` and ``u_c``
   (``record_example.launch.py`` sets 1 for its recorder, so the log starts at t = 0); default 0.
+* ``simulator_wait_subscribers``: the same for the simulator's state topics (the controller not
+  counted); ``record_example.launch.py`` sets 1, so the recorder has every sample from t = 0.
 
 A thin wrapper over the ``simulator``, ``controller`` and ``reference_publisher`` executables: ``ros2 run``
 with ``--params-file`` and ``-r __ns:=`` starts the same processes. Written for the Jazzy releases of
@@ -77,7 +79,9 @@ def generate_launch_description():
 
     simulator = Node(
         package=PACKAGE, executable="simulator", namespace=namespace, output="screen",
-        parameters=[params_file, {"lockstep": sim_time, "exit_when_done": sim_time}])
+        parameters=[params_file, {"lockstep": sim_time, "exit_when_done": sim_time,
+                                  "lockstep_wait_subscribers": ParameterValue(
+                                      LaunchConfiguration("simulator_wait_subscribers"), value_type=int)}])
     return LaunchDescription([
         DeclareLaunchArgument("example", default_value="rov_speed", choices=examples,
                               description="the example: config/<example>.yaml of this package"),
@@ -98,6 +102,10 @@ def generate_launch_description():
                               description="simulated time: the controller holds its first command until this "
                                           "many observers are matched on each output "
                                           "(estimates, controller_state, u_c)"),
+        DeclareLaunchArgument("simulator_wait_subscribers", default_value="0",
+                              description="simulated time: the simulator holds its first sample until this "
+                                          "many observers besides the controller are matched on each state "
+                                          "topic (odom, accel or imu, joint_states, ground_truth)"),
         OpaqueFunction(function=check_params_file),
         simulator,
         Node(package=PACKAGE, executable="controller", namespace=namespace, output="screen",

@@ -68,6 +68,7 @@ def generate_launch_description():
     vehicle = PathJoinSubstitution([share, "launch", "adaptive_control.launch.py"])
     passed = {name: LaunchConfiguration(name) for name in VEHICLE_ARGUMENTS + ("reference",)}
     passed["controller_wait_subscribers"] = "1"    # lockstep: the first command waits for the recorder
+    passed["simulator_wait_subscribers"] = "1"     # lockstep: and the first sample
     return LaunchDescription(arguments + [
         Node(package=PACKAGE, executable="recorder", namespace=LaunchConfiguration("namespace"), output="screen",
              parameters=[ParameterFile(LaunchConfiguration("params_file")), {

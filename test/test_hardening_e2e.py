@@ -64,6 +64,15 @@ finally:
 """
 
 
+#: Second-source test: a gap in the probe's u_c arrivals longer than this marks a window the machine stalled
+#: in (CI once: 0.3 s without u_c or measurements, then the controller's recovery to u_c 1.613 against a
+#: band of [0.957, 1.031]); such a window is observed again, at most STALL_RETRIES more times.
+STALL_GAP_S = 0.25
+STALL_RETRIES = 3
+#: Half the ROV's actuator limit (10): every window, stalled or not, stays below it (the bug: ±10).
+HALF_LIMIT = 5.0
+
+
 def set_speed(probe, value):
     """Publish a surge set-point on a latched (reliable, transient-local) publisher kept for the test, so a
     loaded machine cannot lose it (a ``ros2 topic pub --once`` publisher may go before delivery).
@@ -98,13 +107,26 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
     for tag, rate, stamps in (("fast", "200", "stamped"), ("unstamped", "50", "zero")):
         attacker = processes.start(f"second_source_{tag}", [sys.executable, "-c", SECOND_SOURCE, rate, stamps])
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") >= 2, 20.0), "no second source"
-        t1 = time.monotonic()
-        probe.spin_for(5.0)
-        during = commands_since(probe, t1)
-        assert len(during) >= 40, f"{len(during)} commands in 5 s"
-        # before: −10 … +10 (the actuator limits); the margin covers load-induced holds on 2 busy cores
-        assert all(lo - 0.5 <= u <= hi + 0.5 for u in during), \
-            f"{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {min(during):.3f} … {max(during):.3f}"
+        windows = []
+        for _ in range(STALL_RETRIES + 1):
+            t1 = time.monotonic()
+            probe.spin_for(5.0)
+            during = commands_since(probe, t1)
+            arrivals = [t for t, _ in probe.commands if t >= t1]
+            gap = max((b - a for a, b in zip(arrivals, arrivals[1:])), default=math.inf)
+            assert len(during) >= 40, f"{len(during)} commands in 5 s"
+            # before: −10 … +10 (the actuator limits), in every window
+            assert all(abs(u) < HALF_LIMIT for u in during), f"{tag}: u_c {min(during):.3f} … {max(during):.3f}"
+            windows.append((gap, min(during), max(during)))
+            if gap <= STALL_GAP_S:
+                break
+        # A window the machine stalled in (a gap in the 10 Hz stream: the simulator's watchdog goes neutral,
+        # the controller holds, then recovers the lost speed with u_c up to 1.6) is no evidence either way.
+        gap, u_min, u_max = windows[-1]
+        assert gap <= STALL_GAP_S, f"{tag}: the machine stalled in every window (gap, min, max): {windows}"
+        # the margin covers load-induced jitter on 2 busy cores
+        assert lo - 0.5 <= u_min and u_max <= hi + 0.5, \
+            f"{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {u_min:.3f} … {u_max:.3f} (windows {windows})"
         assert processes.stop(attacker) == 0
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, 10.0)
     errors = [s for a in diags for s in a.status if s.name.endswith("measurement sources") and s.level == b"\x02"]

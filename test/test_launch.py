@@ -77,10 +77,11 @@ RECORD_TIMEOUT_S = 120.0
 #: Stands for the path of the node's parameters file in the package share, in expected overrides.
 CONFIG_PATH = "<share>/config/<example>.yaml"
 
-def vehicle(example, ns, sim_time=False, reference=False, setpoint_source="topics", wait=0):
+def vehicle(example, ns, sim_time=False, reference=False, setpoint_source="topics", wait=0, sim_wait=0):
     """The nodes adaptive_control.launch.py starts: {(namespace, executable): (config file, overrides)}."""
     nodes = {
-        (ns, "simulator"): (f"{example}.yaml", {"lockstep": sim_time, "exit_when_done": sim_time}),
+        (ns, "simulator"): (f"{example}.yaml", {"lockstep": sim_time, "exit_when_done": sim_time,
+                                                "lockstep_wait_subscribers": sim_wait}),
         (ns, "controller"): (f"{example}.yaml", {"use_sim_time": sim_time, "lockstep": sim_time,
                                                  "setpoint_source": setpoint_source,
                                                  "lockstep_wait_subscribers": wait}),
@@ -91,7 +92,7 @@ def vehicle(example, ns, sim_time=False, reference=False, setpoint_source="topic
 
 
 def recorded(example, ns, output, sim_time=False, reference=True, setpoint_source="topics"):
-    nodes = vehicle(example, ns, sim_time, reference, setpoint_source, wait=1)
+    nodes = vehicle(example, ns, sim_time, reference, setpoint_source, wait=1, sim_wait=1)
     nodes[(ns, "recorder")] = (f"{example}.yaml", {"output": output, "config_file": CONFIG_PATH,
                                                    "use_sim_time": sim_time,
                                                    "lockstep": sim_time, "setpoint_source": setpoint_source})
@@ -234,7 +235,7 @@ def test_arguments_are_shown_with_descriptions(share):
         assert shown, name
         assert all(a.description and a.description != "no description given" for a in shown.values()), name
     vehicle_args = {"example", "params_file", "namespace", "use_sim_time", "reference", "setpoint_source",
-                    "controller_wait_subscribers"}
+                    "controller_wait_subscribers", "simulator_wait_subscribers"}
     one = share[0] / "launch" / "adaptive_control.launch.py"
     description = get_launch_description_from_python_launch_file(str(one))
     assert {a.name for a in description.get_launch_arguments()} == vehicle_args

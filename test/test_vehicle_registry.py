@@ -175,7 +175,9 @@ def test_vehicle_through_every_entry_point(name, tmp_path):
         ("controller", sim_time + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
                                    "-p", "lockstep_wait_subscribers:=1"]),
         ("reference_publisher", sim_time),
-        ("simulator", ["-p", "lockstep:=true", "-p", "exit_when_done:=true"]),
+        # the simulator waits for the recorder too: a short run could otherwise end before the recorder's
+        # graph poll had seen the state topics (CI once: no odom at all in nomoto_ship.mcap)
+        ("simulator", ["-p", "lockstep:=true", "-p", "exit_when_done:=true", "-p", "lockstep_wait_subscribers:=1"]),
     ]
     procs = {}
     logs = {}

@@ -101,7 +101,9 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
         start("controller", sim_time + profile + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
                                                   "-p", "lockstep_wait_subscribers:=1"])
         start("reference_publisher", sim_time)
-        sim = start("simulator", profile + ["-p", "lockstep:=true", "-p", "exit_when_done:=true"])
+        # both wait for the recorder: on the controller's outputs and on the simulator's state topics
+        sim = start("simulator", profile + ["-p", "lockstep:=true", "-p", "exit_when_done:=true",
+                                            "-p", "lockstep_wait_subscribers:=1"])
         say(f"[run_examples] {example} ({sensors} sensors): simulator, controller, reference_publisher, recorder "
             f"started in {ns} (ROS_DOMAIN_ID={domain_id}); logs in {ex_dir}")
         while sim.proc.poll() is None:

@@ -49,7 +49,9 @@ gap longer than :data:`MAX_STEP_S` (a paused process) is integrated as :data:`MA
 
 Simulated-time lockstep (``lockstep: true``; start the controller with ``lockstep: true`` and
 ``use_sim_time: true``): the simulator is the clock. It waits until the controller's subscriptions
-and command publisher are matched, then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it
+and command publisher are matched (and, with ``lockstep_wait_subscribers: N``, N observers such as a
+recorder on every state topic: a recorder that subscribes after the first samples would miss them, and a
+short run can be over before its graph poll sees the simulator at all), then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it
 publishes ``/clock`` = t_k = k h and the state at t_k (stamped t_k), waits for the one command the
 controller answers with, and integrates the plant over exactly h with ``substeps`` RK4 steps — the
 offline loop of :func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. With a
@@ -63,7 +65,7 @@ the same stamp (the controller answers each stamp once, so a resend can never sh
 
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
 and ``noise.*`` can be changed while running; ``noise.*`` applies to ``sensors: ideal`` only), plus
-``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep`` and ``sensors``; ``use_sim_time`` is
+``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and ``sensors``; ``use_sim_time`` is
 fixed at start (a change is refused with the reason). Messages are built by :mod:`~marine_adaptive_control.ros_bridge`.
 """
 
@@ -122,6 +124,10 @@ class SimulatorNode(Node):
         self.command_timeout_s = float(declare_extra(
             self, "command_timeout_s", 0.3, "actuator watchdog (wall-clock mode): with no valid u_c for this "
             "long the actuators are commanded to neutral (zero) until commands come again", "s", 0.01, 60.0))
+        self.lockstep_wait_subscribers = int(declare_extra(
+            self, "lockstep_wait_subscribers", 0, "lockstep: number of observers (a recorder) besides the "
+            "controller to wait for on each state topic (odom, accel or imu, joint_states; ground_truth: these "
+            "alone) before the first sample, so they miss none", "", 0, 1000))
         self.exit_when_done = bool(declare_extra(
             self, "exit_when_done", False, "lockstep: shut the node down (exit code 0) once duration_s is "
             "simulated, so a script can wait for the run to end"))
@@ -239,9 +245,17 @@ class SimulatorNode(Node):
         self.publish_state(now.to_msg())
 
     # -- lockstep ---------------------------------------------------------------------------------
+    def _short_of_subscribers(self) -> list[str]:
+        """State topics with fewer subscribers than the controller plus ``lockstep_wait_subscribers``
+        observers (ground_truth, which the controller does not read: the observers alone)."""
+        n = self.lockstep_wait_subscribers
+        wanted = [(p, 1 + n) for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints) if p is not None]
+        if self.pub_truth is not None:
+            wanted.append((self.pub_truth, n))
+        return [p.topic_name for p, need in wanted if p.get_subscription_count() < need]
+
     def _controller_matched(self) -> bool:
-        pubs = [p for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints) if p is not None]
-        return all(p.get_subscription_count() >= 1 for p in pubs) and self.sub_cmd.get_publisher_count() >= 1
+        return not self._short_of_subscribers() and self.sub_cmd.get_publisher_count() >= 1
 
     def _lockstep_publish(self):
         stamp = Time(nanoseconds=self.k * self.h_ns).to_msg()
@@ -261,9 +275,9 @@ class SimulatorNode(Node):
         if self._state == "discovery" and self._controller_matched():
             self._state, self._since = "settle", now
         elif self._state == "discovery" and now - self._since >= LOCKSTEP_DISCOVERY_WARN_S:
-            unmatched = [p.topic_name for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints)
-                         if p is not None and p.get_subscription_count() < 1]
-            self.get_logger().warning(f"lockstep: waiting for subscribers of {', '.join(unmatched) or 'none'} and a "
+            unmatched = self._short_of_subscribers()
+            self.get_logger().warning(f"lockstep: waiting for subscribers of {', '.join(unmatched) or 'none'} "
+                                      f"(the controller + {self.lockstep_wait_subscribers} observer(s)) and a "
                                       f"u_c publisher (with sensors: {self.sensors}, the controller needs the same "
                                       "sensors parameter)", throttle_duration_sec=10.0)
         elif self._state == "settle" and now - self._since >= LOCKSTEP_SETTLE_S:
