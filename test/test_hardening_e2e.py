@@ -64,12 +64,7 @@ finally:
 """
 
 
-#: Second-source test: a gap in the probe's u_c arrivals longer than this marks a window the machine stalled
-#: in (CI once: 0.3 s without u_c or measurements, then the controller's recovery to u_c 1.613 against a
-#: band of [0.957, 1.031]); such a window is observed again, at most STALL_RETRIES more times.
-STALL_GAP_S = 0.25
-STALL_RETRIES = 3
-#: Half the ROV's actuator limit (10): every window, stalled or not, stays below it (the bug: ±10).
+#: Half the ROV's actuator limit (10): every observed window, stalled or not, stays below it (the bug: ±10).
 HALF_LIMIT = 5.0
 
 
@@ -100,33 +95,24 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
-    t0 = time.monotonic()
-    probe.spin_for(3.0)
+    t0, _ = e2e.observe_unstalled(probe, 3.0)    # the band of an undisturbed window
     normal = commands_since(probe, t0)
     lo, hi = min(normal), max(normal)
     for tag, rate, stamps in (("fast", "200", "stamped"), ("unstamped", "50", "zero")):
         attacker = processes.start(f"second_source_{tag}", [sys.executable, "-c", SECOND_SOURCE, rate, stamps])
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") >= 2, 20.0), "no second source"
-        windows = []
-        for _ in range(STALL_RETRIES + 1):
-            t1 = time.monotonic()
-            probe.spin_for(5.0)
-            during = commands_since(probe, t1)
-            arrivals = [t for t, _ in probe.commands if t >= t1]
-            gap = max((b - a for a, b in zip(arrivals, arrivals[1:])), default=math.inf)
-            assert len(during) >= 40, f"{len(during)} commands in 5 s"
-            # before: −10 … +10 (the actuator limits), in every window
-            assert all(abs(u) < HALF_LIMIT for u in during), f"{tag}: u_c {min(during):.3f} … {max(during):.3f}"
-            windows.append((gap, min(during), max(during)))
-            if gap <= STALL_GAP_S:
-                break
-        # A window the machine stalled in (a gap in the 10 Hz stream: the simulator's watchdog goes neutral,
-        # the controller holds, then recovers the lost speed with u_c up to 1.6) is no evidence either way.
-        gap, u_min, u_max = windows[-1]
-        assert gap <= STALL_GAP_S, f"{tag}: the machine stalled in every window (gap, min, max): {windows}"
+        t_attack = time.monotonic()
+        t1, gaps = e2e.observe_unstalled(probe, 5.0)     # a window the machine stalled in is observed again
+        assert all(abs(u) < HALF_LIMIT for u in commands_since(probe, t_attack)), \
+            f"{tag}: u_c reached half the actuator limit (the bug: −10 … +10)"
+        # (CI once, in a 0.3 s stall: the simulator's watchdog went neutral, the controller held, then
+        # recovered the lost speed with u_c up to 1.613: no evidence either way, hence the re-observation.)
+        assert gaps[-1] <= e2e.STALL_GAP_S, f"{tag}: the u_c stream paused in every window ({gaps} s)"
+        during = commands_since(probe, t1)
+        assert len(during) >= 40, f"{len(during)} commands in 5 s"
         # the margin covers load-induced jitter on 2 busy cores
-        assert lo - 0.5 <= u_min and u_max <= hi + 0.5, \
-            f"{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {u_min:.3f} … {u_max:.3f} (windows {windows})"
+        assert all(lo - 0.5 <= u <= hi + 0.5 for u in during), \
+            f"{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {min(during):.3f} … {max(during):.3f}"
         assert processes.stop(attacker) == 0
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, 10.0)
     errors = [s for a in diags for s in a.status if s.name.endswith("measurement sources") and s.level == b"\x02"]
@@ -265,8 +251,7 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
-    t0 = time.monotonic()
-    probe.spin_for(2.0)
+    t0, _ = e2e.observe_unstalled(probe, 2.0)    # the band of an undisturbed window
     normal = commands_since(probe, t0)
     lo, hi = min(normal), max(normal)
     for name, value, what in (("gains.k_u", [20.0], "K_u"), ("gains.k_u", [15.0], "K_u"),
@@ -276,8 +261,8 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
         assert reason.startswith("refused by the sampled loop's stability bound: " + what), reason
     ok, reason = set_parameter(probe, "gains.k_u", [4.0])           # within the bound (K_u < 4.36)
     assert ok, reason
-    t1 = time.monotonic()
-    probe.spin_for(4.0)
+    t1, gaps = e2e.observe_unstalled(probe, 4.0)    # a window the machine stalled in is observed again
+    assert gaps[-1] <= e2e.STALL_GAP_S, f"the u_c stream paused in every window ({gaps} s)"
     after = commands_since(probe, t1)
     settled = commands_since(probe, t1 + 1.0)                       # after the gain step's own transient
     assert len(after) >= 30 and all(lo - 0.3 <= u <= hi + 0.3 for u in after), (lo, hi, min(after), max(after))

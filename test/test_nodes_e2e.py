@@ -175,6 +175,38 @@ def recent_speed(probe, window=1.0):
     return sum(vals) / len(vals) if vals else math.nan
 
 
+#: A pause longer than this in the probe's 10 Hz u_c stream marks an observation window the machine stalled in
+#: (CI: 0.3 s without u_c or measurements on a 2-core VM; the simulator's watchdog went neutral and the
+#: controller then recovered the lost speed). Such a window says nothing about the nodes, so
+#: :func:`observe_unstalled` observes again, at most STALL_RETRIES more times; a node that pauses by itself
+#: pauses in every window and still fails.
+STALL_GAP_S = 0.25
+STALL_RETRIES = 3
+
+
+def longest_gap(times):
+    return max((b - a for a, b in zip(times, times[1:])), default=math.inf)
+
+
+def observe_unstalled(probe, seconds, arrivals=None, now=time.monotonic):
+    """Spin ``seconds``; again (at most STALL_RETRIES times) while the window had a u_c pause > STALL_GAP_S.
+
+    ``arrivals()`` gives the arrival times [s, on the clock ``now``] seen so far (default: the probe's u_c,
+    monotonic). Returns
+    (t_start, gaps): the last window's start and every window's longest pause; the caller asserts
+    ``gaps[-1] <= STALL_GAP_S`` (with the gaps in its message) before judging the window.
+    """
+    arrivals = arrivals or (lambda: [t for t, _ in probe.commands])
+    gaps = []
+    for _ in range(STALL_RETRIES + 1):
+        t0 = now()
+        probe.spin_for(seconds)
+        gaps.append(longest_gap([t for t in arrivals() if t >= t0]))
+        if gaps[-1] <= STALL_GAP_S:
+            break
+    return t0, gaps
+
+
 def assert_follows(probe, setpoint):
     def close():
         return abs(recent_speed(probe) - setpoint) <= SPEED_TOL * setpoint
@@ -188,9 +220,9 @@ def test_command_rate_and_estimate_stream(processes, launcher, probe):
     """Both nodes in namespace /rov (as ``-r __ns:=/rov`` puts them); the probe listens on /rov/*."""
     start_pair(processes, launcher, namespace="/rov")
     wait_for_commands(probe, processes)
-    first = len(probe.commands)
-    probe.spin_for(3.0)
-    stamps = [t for t, _ in probe.commands[first - 1:]]
+    t0, gaps = observe_unstalled(probe, 3.0)
+    assert gaps[-1] <= STALL_GAP_S, f"the u_c stream paused in every window (longest pauses {gaps} s)"
+    stamps = [t for t, _ in probe.commands if t >= t0]
     assert len(stamps) >= 25, f"only {len(stamps)} commands in 3 s"
     intervals = [b - a for a, b in zip(stamps, stamps[1:])]
     mean_ms = 1000.0 * sum(intervals) / len(intervals)

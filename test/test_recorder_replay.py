@@ -78,6 +78,7 @@ def config_file(name="rov_speed.yaml"):
     return Path(get_package_share_directory(PKG)) / "config" / name
 
 from ros_processes import Processes, new_domain_id  # noqa: E402
+from test_nodes_e2e import STALL_GAP_S, observe_unstalled  # noqa: E402
 
 
 def ros_env(domain_id):
@@ -457,9 +458,11 @@ def test_write_error_in_the_recorder_does_not_disturb_control(wall_clock_loop):
         "--ros-args", "--params-file", str(config_file()), "-p", f"output:={out}", "-r", f"__node:={name}"],
         preexec_fn=limit_file_size)
     assert probe.spin_until(lambda: "failed" in procs.output(name), 30), procs.output(name)
-    n0 = len(probe.got["/u_c"])
-    probe.spin_for(2.0)
-    rate = (len(probe.got["/u_c"]) - n0) / 2.0
+    # a window the machine stalled in (a pause in the u_c stream; see test_nodes_e2e) is observed again
+    t0, gaps = observe_unstalled(probe, 2.0, arrivals=lambda: [t * 1e-9 for t, _ in probe.got["/u_c"]],
+                                 now=time.time)
+    assert gaps[-1] <= STALL_GAP_S, f"the u_c stream paused in every window ({gaps} s)"
+    rate = sum(1 for t, _ in probe.got["/u_c"] if t * 1e-9 >= t0) / 2.0
     assert 9.0 <= rate <= 11.0, f"u_c at {rate:g} Hz while the recorder fails"
     assert rec.poll() is None, "the recorder died on a write error"
     assert procs.stop(rec) == 1
