@@ -27,7 +27,9 @@ array              source
 ``x_d, x_d_dot,    **not published by the controller**: recomputed by running the same
 u_d, u_tilde,      controller (settings of the run metadata) on the recorded measurements and
 error, eta_tilde,  set-points; the recomputed θ̂, T̂ are compared with the recorded ones
-setpoint``         (``controller_recomputation`` in the summary)
+setpoint``         (``controller_recomputation`` in the summary); set-points from the scalar
+                   reference topics and from ``reference/pose`` / ``reference/twist`` (every DOF
+                   at once, in the message's own frame), or the config's schedule
 =================  ==========================================================================
 
 The settings come from the ``marine_adaptive_control.run`` metadata record the recorder writes
@@ -46,7 +48,7 @@ import numpy as np
 
 from . import examples
 from . import ros_bridge as bridge
-from .frames import VehicleFrames
+from .frames import FRD_SUFFIXES, NED_SUFFIX, VehicleFrames
 from .mcap_io import (
     TOOL_MEMORY_LIMIT_BYTES,
     McapIoError,
@@ -61,6 +63,8 @@ from .vehicles import make_vehicle
 RUN_METADATA_NAME = "marine_adaptive_control.run"
 #: Set-point topics (the controller's table: :data:`~.ros_bridge.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
+#: Pose / twist set-points (every DOF at once; :data:`~.ros_bridge.VECTOR_SETPOINT_TOPICS` → mode).
+VECTOR_REFERENCE_TOPICS = bridge.VECTOR_SETPOINT_TOPICS
 STREAMS = ("odom", "accel", "joint_states", "u_c", "estimates")
 #: Published by the controller since 0.1.0: what the law computed (see nodes/controller.py).
 STATE_TOPIC = "controller_state"
@@ -156,11 +160,12 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
     ns = namespace if namespace is not None else meta.get("namespace", "/")
     veh = make_vehicle(settings.vehicle)
     frames = VehicleFrames(settings.vehicle)
-    want = {_ns_topic(ns, name): name for name in STREAMS + (STATE_TOPIC, TRUTH_TOPIC) + tuple(REFERENCE_TOPICS)}
+    want = {_ns_topic(ns, name): name for name in STREAMS + (STATE_TOPIC, TRUTH_TOPIC) + tuple(REFERENCE_TOPICS)
+            + tuple(VECTOR_REFERENCE_TOPICS)}
     states = {}
 
     odom, accel, joints, estimates, commands, truth = {}, {}, {}, [], [], {}
-    refs = {name: [] for name in REFERENCE_TOPICS}
+    refs = {name: [] for name in tuple(REFERENCE_TOPICS) + tuple(VECTOR_REFERENCE_TOPICS)}
     bad: Dict[str, int] = {}
     est_names = bridge.estimate_names(veh)
     for topic, type_name, log_ns, _pub_ns, data in messages:
@@ -186,6 +191,10 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
                 if len(values) != veh.p:
                     raise ValueError(f"{len(values)} values")
                 commands.append((log_ns, values))
+            elif name in VECTOR_REFERENCE_TOPICS:
+                value = _vector_setpoint(name, m, frames)
+                if value is not None:   # one the controller rejected (frame, quaternion) is left out too
+                    refs[name].append((log_ns, value))
             else:
                 refs[name].append((log_ns, float(m.data)))
         except Exception:  # noqa: BLE001 - a damaged message: count it and go on
@@ -286,6 +295,21 @@ def _pair_commands(steps, commands, notes):
     return out
 
 
+def _vector_setpoint(topic: str, msg, frames: VehicleFrames):
+    """The core set-point (n,) of a recorded PoseStamped / TwistStamped, or None where the controller
+    would have rejected it. The frame is the message's own (ENU/FLU, or NED/FRD by its suffix): the log
+    does not hold the controller's frame-id parameters.
+    """
+    frame = msg.header.frame_id
+    if topic == "reference/pose":
+        base = frame[:-len(NED_SUFFIX)] if frame.endswith(NED_SUFFIX) else frame
+        value, _, _ = bridge.pose_setpoint(msg, base)
+        return None if value is None else frames.pose_setpoint(value)
+    base = next((frame[:-len(x)] for x in FRD_SUFFIXES if frame.endswith(x)), frame)
+    value, _, _ = bridge.twist_setpoint(msg, base)
+    return None if value is None else frames.twist_setpoint(value)
+
+
 def _recompute(data: LogData, log_times, refs) -> None:
     """Run the run's controller on the recorded measurements for the values it does not publish."""
     s, a = data.settings, data.arrays
@@ -298,8 +322,13 @@ def _recompute(data: LogData, log_times, refs) -> None:
     if source == "unknown":   # recorded set-point messages mean the controller took them from topics
         source = "topics" if any(refs.values()) else "schedule"
     schedule = examples.make_schedule(s) if source == "schedule" else None
-    updates = sorted((t, name, value) for name, items in refs.items() for t, value in items
-                     if REFERENCE_TOPICS[name].mode == s.mode and REFERENCE_TOPICS[name].dof in veh.dof_names)
+    def used(name):
+        if name in VECTOR_REFERENCE_TOPICS:
+            return VECTOR_REFERENCE_TOPICS[name] == s.mode
+        return REFERENCE_TOPICS[name].mode == s.mode and REFERENCE_TOPICS[name].dof in veh.dof_names
+
+    updates = sorted(((t, name, value) for name, items in refs.items() if used(name) for t, value in items),
+                     key=lambda u: (u[0], u[1]))
     est = np.concatenate([a["theta_hat"], a["T_hat"]], axis=1)
     recomputed = np.full_like(est, np.nan)
     u_c_re = np.full((N, p), np.nan)
@@ -317,8 +346,11 @@ def _recompute(data: LogData, log_times, refs) -> None:
             else:
                 while k_upd < len(updates) and updates[k_upd][0] <= log_times[k]:
                     _, name, value = updates[k_upd]
-                    spec = REFERENCE_TOPICS[name]
-                    overrides[veh.dof_names.index(spec.dof)] = spec.to_core(value)
+                    if name in VECTOR_REFERENCE_TOPICS:   # a pose or twist sets every DOF
+                        overrides.update(enumerate(float(x) for x in value))
+                    else:
+                        spec = REFERENCE_TOPICS[name]
+                        overrides[veh.dof_names.index(spec.dof)] = spec.to_core(value)
                     k_upd += 1
                 sp = base.copy()
                 for i, value in overrides.items():

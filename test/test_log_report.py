@@ -26,6 +26,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
 
 from marine_adaptive_control import __version__, examples, log_report  # noqa: E402
+from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.frames import VehicleFrames, yaw_to_quaternion  # noqa: E402
 from marine_adaptive_control.mcap_io import Ros2McapWriter  # noqa: E402
 from marine_adaptive_control.settings import load_yaml, to_mapping  # noqa: E402
@@ -43,9 +44,14 @@ def _time(ns):
     return Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
 
 
-def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True, chunk_size=4096, skip_u_c=()):
-    """Write the offline run of ``config`` as the nodes and the recorder would; returns (settings, log)."""
-    settings = load_yaml(REPO_ROOT / "config" / config).replace(duration_s=duration)
+def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True, chunk_size=4096, skip_u_c=(),
+               settings=None, setpoints=()):
+    """Write the offline run of ``config`` as the nodes and the recorder would; returns (settings, log).
+
+    ``setpoints``: (log time [ns], topic, type name, message) of set-point messages; given, the run's
+    metadata says the controller took its set-points from topics (else: from its schedule).
+    """
+    settings = settings or load_yaml(REPO_ROOT / "config" / config).replace(duration_s=duration)
     log = examples.run(settings)
     veh = make_vehicle(settings.vehicle)
     frames = VehicleFrames(settings.vehicle)
@@ -57,7 +63,8 @@ def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True
         "initial_estimates": json.dumps(examples.initial_estimates(settings)),
         "gains": json.dumps(to_mapping(settings.gains)), "settings": json.dumps(to_mapping(settings)),
         "package_version": __version__, "config_file": config, "use_sim_time": "true",
-        "lockstep": "true" if lockstep else "false", "setpoint_source": "schedule", "namespace": "/",
+        "lockstep": "true" if lockstep else "false", "setpoint_source": "topics" if setpoints else "schedule",
+        "namespace": "/",
     }
     w = Ros2McapWriter(path, chunk_size=chunk_size, fsync=False, overwrite=True)
     w.add_metadata("marine_adaptive_control.run", meta)
@@ -67,9 +74,14 @@ def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True
                                   ("/joint_states", "sensor_msgs/msg/JointState", STREAM_QOS),
                                   ("/u_c", "std_msgs/msg/Float64MultiArray", STREAM_QOS),
                                   ("/estimates", "sensor_msgs/msg/JointState", STREAM_QOS),
-                                  ("/reference/speed", "std_msgs/msg/Float64", LATCHED_QOS)):
+                                  ("/reference/speed", "std_msgs/msg/Float64", LATCHED_QOS)) + tuple(
+                                      (t, n, LATCHED_QOS) for t, n in sorted({(t, n) for _, t, n, _ in setpoints})):
         w.add_channel(topic, type_name, [qos])
-    w.write("/reference/speed", serialize_message(Float64(data=0.8)), 0)
+    if setpoints:
+        for log_ns, topic, _, msg in setpoints:
+            w.write(topic, serialize_message(msg), log_ns)
+    else:   # a set-point the controller ignores (it runs its schedule)
+        w.write("/reference/speed", serialize_message(Float64(data=0.8)), 0)
     for k in range(len(log["t"])):
         t_ns = k * h_ns
         stamp = _time(t_ns)
@@ -131,6 +143,42 @@ def test_round_trip_gives_the_offline_arrays(synthetic):
     assert rec["samples"] == n and rec["setpoint_source"] == "schedule"
     assert rec["max_abs_estimate_difference"] < 1e-9
     for key in ("x_d", "x_d_dot", "u_d", "u_tilde", "error", "setpoint"):
+        np.testing.assert_allclose(a[key], log[key], rtol=0, atol=1e-9, err_msg=key)
+
+
+@pytest.mark.parametrize("example, topic", [("vessel_position", "/reference/pose"),
+                                            ("vessel_velocity", "/reference/twist")])
+def test_pose_and_twist_setpoints_are_recomputed_as_the_controller_took_them(tmp_path, example, topic):
+    """A run driven by PoseStamped / TwistStamped set-points, logged without ``controller_state``: the
+    report rebuilds the set-point, reference and estimates from those messages (every DOF at once), as
+    the offline run with the same set-points on its schedule computed them.
+    """
+    values = [[3.0, 0.0, 0.5], [3.0, 2.0, -0.3]] if example == "vessel_position" else [[1.0, 0.0, 0.0],
+                                                                                       [0.5, 0.2, 0.1]]
+    times = [0.0, 8.0]
+    settings = load_yaml(REPO_ROOT / "config" / f"{example}.yaml")
+    settings = settings.replace(duration_s=15.0, reference=settings.reference.__class__(**{
+        **{f: getattr(settings.reference, f) for f in settings.reference.__dataclass_fields__},
+        "schedule_times": tuple(times), "schedule_values": tuple(x for v in values for x in v),
+        "repeat_period": 0.0}))
+    frames, zero = VehicleFrames(settings.vehicle), np.zeros(3)
+    msgs = []
+    for t, v in zip(times, values):
+        stamp = _time(int(t * 1e9))
+        if topic == "/reference/pose":
+            msg = bridge.pose_message(stamp, "odom", frames.to_ros(np.array(v), zero, zero).pose)
+            msgs.append((int(t * 1e9), topic, "geometry_msgs/msg/PoseStamped", msg))
+        else:
+            msg = bridge.twist_message(stamp, "base_link", frames.to_ros(zero, np.array(v), zero).twist)
+            msgs.append((int(t * 1e9), topic, "geometry_msgs/msg/TwistStamped", msg))
+    path = tmp_path / f"{example}.mcap"
+    settings, log = synthesize(path, settings=settings, setpoints=msgs)
+    data = log_report.load_log(path)
+    rec, a = data.recomputation, data.arrays
+    assert rec["setpoint_source"] == "topics" and rec["samples"] == len(log["t"])
+    np.testing.assert_allclose(a["setpoint"], log["setpoint"], rtol=0, atol=1e-12)
+    assert rec["max_abs_estimate_difference"] < 1e-9
+    for key in ("x_d", "x_d_dot", "u_d", "error"):
         np.testing.assert_allclose(a[key], log[key], rtol=0, atol=1e-9, err_msg=key)
 
 
