@@ -24,8 +24,13 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 MEASUREMENT_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                                  reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
-#: Lockstep measurements: reliable, and deep enough that nothing is ever dropped (one sample in flight).
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+#: Lockstep topics (the simulator's state and /clock, the controller's outputs and its subscriptions):
+#: reliable and deep. The loop itself has one sample in flight, but an observer (the recorder) is not
+#: in the loop: a reliable writer repairs only what its keep-last history still holds, so a recorder
+#: falling behind by more than the depth loses samples for good (measured with depth 10 on the
+#: simulator's topics and 100 on the controller's: runs of steps lost by a CPU-starved recorder at load
+#: average 30 on 2 cores). 1000 steps = 100 s of a 10 Hz run of slack.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 
 #: Lockstep: wall time to wait, once a node's side of the discovery is complete, before the first

@@ -96,7 +96,7 @@ from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import NS_PER_S, sample_stamp_ns
 from ..settings import SettingsError
 from ..vehicles import make_vehicle
-from ._common import LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
+from ._common import LOCKSTEP_QOS, LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
 MAX_STEP_S = 0.5
@@ -157,17 +157,18 @@ class SimulatorNode(Node):
         self._last_time = None
         self._frozen = False
 
-        self.pub_odom = self.create_publisher(Odometry, "odom", STREAM_QOS)
-        self.pub_accel = (self.create_publisher(AccelStamped, "accel", STREAM_QOS)
+        qos = LOCKSTEP_QOS if self.lockstep else STREAM_QOS   # lockstep: deep, for an observer falling behind
+        self.pub_odom = self.create_publisher(Odometry, "odom", qos)
+        self.pub_accel = (self.create_publisher(AccelStamped, "accel", qos)
                           if self.suite is None or bridge.ACCEL in self.topics.values() else None)
-        self.pub_imu = (self.create_publisher(Imu, "imu", STREAM_QOS)
+        self.pub_imu = (self.create_publisher(Imu, "imu", qos)
                         if self.suite is not None and bridge.IMU in self.topics.values() else None)
-        self.pub_truth = (self.create_publisher(Odometry, "ground_truth", STREAM_QOS)
+        self.pub_truth = (self.create_publisher(Odometry, "ground_truth", qos)
                           if self.suite is not None else None)
-        self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
         if self.lockstep:
-            self.pub_clock = self.create_publisher(Clock, "/clock", STREAM_QOS)
+            self.pub_clock = self.create_publisher(Clock, "/clock", qos)
             self.h_ns = int(round(1e9 / s.sample_rate_hz))
             self.k = 0
             self.steps = int(round(s.duration_s / s.sample_time))
