@@ -21,7 +21,7 @@ Arguments (``ros2 launch marine_adaptive_control adaptive_control.launch.py --sh
   topics; ``schedule``: it runs the config's set-point schedule itself, on every DOF (the only way to
   give vessel_position its north/east set-points: they have no topic).
 * ``controller_wait_subscribers``: simulated time only; the controller holds its first command until
-  this many observers are matched on each of ``estimates``, ``controller_state`` and ``u_c``
+  this many observers are matched on each of ``estimates``, ``controller_state``, ``wrench`` and ``u_c``
   (``record_example.launch.py`` sets 1 for its recorder, so the log starts at t = 0); default 0.
 * ``simulator_wait_subscribers``: the same for the simulator's state topics (the controller not
   counted); ``record_example.launch.py`` sets 1, so the recorder has every sample from t = 0.
@@ -101,7 +101,7 @@ def generate_launch_description():
         DeclareLaunchArgument("controller_wait_subscribers", default_value="0",
                               description="simulated time: the controller holds its first command until this "
                                           "many observers are matched on each output "
-                                          "(estimates, controller_state, u_c)"),
+                                          "(estimates, controller_state, wrench, u_c)"),
         DeclareLaunchArgument("simulator_wait_subscribers", default_value="0",
                               description="simulated time: the simulator holds its first sample until this "
                                           "many observers besides the controller are matched on each state "

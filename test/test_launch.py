@@ -70,6 +70,10 @@ RATE_WINDOW_S = 8.0
 STARTUP_TIMEOUT_S = 30.0
 #: Simulated-time rov_speed run: 150 s simulated at about 15-30x real time here.
 RECORD_TIMEOUT_S = 120.0
+#: Streams of the recorded rov_speed run with a header stamp whose first sample waits for the recorder:
+#: the simulator's (``simulator_wait_subscribers``) and the controller's (``controller_wait_subscribers``).
+STAMPED_STREAMS = ("/rov_speed/odom", "/rov_speed/accel", "/rov_speed/joint_states",
+                   "/rov_speed/estimates", "/rov_speed/controller_state", "/rov_speed/wrench")
 
 
 # --- expected descriptions ----------------------------------------------------------------------------
@@ -377,13 +381,18 @@ def test_record_example_in_simulated_time_ends_with_a_finished_mcap(launched, tm
     What the launch file decides is checked: the run ends the launch, the recorder stops cleanly and
     leaves a finished, indexed file at ``output`` (relative to the launch's directory), recording the
     vehicle's namespace and ``/clock``, with run metadata saying lockstep simulated time and the
-    share's config file. Message counts are printed, not asserted to be 1501: under CPU contention
-    (load average 10-12 on this 2-core machine) the recorder of a lockstep run was seen to miss
-    samples, at the start (the controller's start gate counts ``estimates`` subscribers only, and the
-    recorder subscribes ``/clock`` and odom up to 0.5 s later) and mid-run on every topic at once
-    (1016 and 1317 of 1501 u_c in two of four runs, none with the recorder at nice -10), and the
-    simulator's lockstep resend of a step whose command is late adds duplicates (1503 odom): recorder /
-    lockstep properties, reported to their owners, not ones of the launch file.
+    share's config file; and, since it passes ``controller_wait_subscribers`` and
+    ``simulator_wait_subscribers`` 1 (the first command and the first sample wait for the recorder),
+    the file starts at t = 0 on every stamped stream those waits cover, on the sample grid. Message
+    counts and the steps missing from each stream are printed, not asserted complete: in 13 of 15 runs
+    (load average 8-24 on this 2-core machine; the recorder at nice 10, 19 or SCHED_IDLE) every
+    stream had all duration_s · rate + 1 = 1501 steps from t = 0, but the lockstep loop does not wait
+    for the recorder to keep up, and what had not reached a CPU-starved recorder when the simulator
+    exits and the launch stops the controller was lost: the last 2 steps of the simulator's streams
+    in one run (nice 10), every stream from t = 98.6 s and from t = 89.5 s in two (nice 19,
+    SCHED_IDLE). That tail is not in the recorder's queues: its drain ended idle 1 s after SIGINT with
+    ``drain_timeout_s`` 8 s, so a longer drain does not help. The simulator's resend of step 0 while
+    the controller waits for the recorder repeats the t = 0 sample (1502, 1503 odom).
     """
     from mcap.reader import make_reader
 
@@ -404,7 +413,21 @@ def test_record_example_in_simulated_time_ends_with_a_finished_mcap(launched, tm
         assert summary is not None, "the file has no summary section (not finished)"
         counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
         (run_record,) = [m.metadata for m in reader.iter_metadata() if m.name == "marine_adaptive_control.run"]
+        stamps = {}   # topic -> header stamps [ns] (the recorder's publish_time), in file order
+        for _, channel, message in reader.iter_messages(topics=list(STAMPED_STREAMS)):
+            stamps.setdefault(channel.topic, []).append(message.publish_time)
     print("messages per topic:", counts)
+    settings = yaml.safe_load((share[0] / "config" / "rov_speed.yaml").read_text())["/**"]["ros__parameters"]
+    h_ns = round(1e9 / settings["sample_rate_hz"])
+    steps = {k * h_ns for k in range(round(settings["duration_s"] * settings["sample_rate_hz"]) + 1)}
+    for topic in STAMPED_STREAMS:
+        got = stamps.get(topic, [])
+        missing = sorted(steps - set(got))
+        print(f"{topic}: {len(got)} messages on {len(set(got))} of the {len(steps)} steps "
+              f"({len(got) - len(set(got))} repeated stamps)" + (
+                  f"; {len(missing)} missing, t = {missing[0] / 1e9:g} ... {missing[-1] / 1e9:g} s" if missing else ""))
+        assert got and min(got) == 0, f"{topic}: the recording does not start at t = 0"
+        assert set(got) <= steps, f"{topic}: stamps off the sample grid"
     for topic in ("/clock", "/rov_speed/odom", "/rov_speed/u_c", "/rov_speed/estimates"):
         assert counts.get(topic, 0) > 0, (topic, counts)
     assert counts.get("/rov_speed/reference/speed", 0) > 1, "the reference schedule was not recorded"
