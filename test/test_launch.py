@@ -380,19 +380,22 @@ def test_record_example_in_simulated_time_ends_with_a_finished_mcap(launched, tm
 
     What the launch file decides is checked: the run ends the launch, the recorder stops cleanly and
     leaves a finished, indexed file at ``output`` (relative to the launch's directory), recording the
-    vehicle's namespace and ``/clock``, with run metadata saying lockstep simulated time and the
-    share's config file; and, since it passes ``controller_wait_subscribers`` and
-    ``simulator_wait_subscribers`` 1 (the first command and the first sample wait for the recorder),
-    the file starts at t = 0 on every stamped stream those waits cover, on the sample grid. Message
-    counts and the steps missing from each stream are printed, not asserted complete: in 13 of 15 runs
-    (load average 8-24 on this 2-core machine; the recorder at nice 10, 19 or SCHED_IDLE) every
-    stream had all duration_s · rate + 1 = 1501 steps from t = 0, but the lockstep loop does not wait
-    for the recorder to keep up, and what had not reached a CPU-starved recorder when the simulator
-    exits and the launch stops the controller was lost: the last 2 steps of the simulator's streams
-    in one run (nice 10), every stream from t = 98.6 s and from t = 89.5 s in two (nice 19,
-    SCHED_IDLE). That tail is not in the recorder's queues: its drain ended idle 1 s after SIGINT with
-    ``drain_timeout_s`` 8 s, so a longer drain does not help. The simulator's resend of step 0 while
-    the controller waits for the recorder repeats the t = 0 sample (1502, 1503 odom).
+    vehicle's namespace and ``/clock``, with run metadata saying lockstep simulated time and the share's
+    config file; and, since it passes ``controller_wait_subscribers`` and ``simulator_wait_subscribers``
+    1 (the first command and the first sample wait for the recorder), the file starts at t = 0 on every
+    stamped stream those waits cover, on the sample grid. Message counts and the steps missing from each
+    stream are printed, not asserted complete: in 13 of 15 runs (load average 8-24 on this 2-core
+    machine; the recorder at nice 10, 19 or SCHED_IDLE) every stream had all duration_s · rate + 1
+    = 1501 steps from t = 0, but the lockstep loop does not wait for the recorder to keep up, and a
+    CPU-starved recorder loses bursts of steps on every stream at once, for good (consistent with a
+    reliable keep-last writer resending only what its history, 10 samples for the simulator's state and
+    100 for the controller's outputs, still holds): the last 2 steps of the simulator's streams (nice
+    10), every step from t = 98.6 s (nice 19) or from t = 89.5 s (SCHED_IDLE), and at load average 34
+    with SCHED_IDLE also mid-run gaps (46.3-53.8 s, 58.6-62.4 s). The lost steps are not in the
+    recorder's queues: its drain ended idle 1 s after SIGINT with ``drain_timeout_s`` 8 s, so a longer
+    drain does not help, nor did a simulator that waits for its subscribers' acknowledgements before
+    exiting. The simulator's resend of step 0 while the controller waits for the recorder repeats the
+    t = 0 sample (1502, 1503 odom).
     """
     from mcap.reader import make_reader
 
