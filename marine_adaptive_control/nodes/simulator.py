@@ -51,7 +51,8 @@ Simulated-time lockstep (``lockstep: true``; start the controller with ``lockste
 ``use_sim_time: true``): the simulator is the clock. It waits until the controller's subscriptions
 and command publisher are matched (and, with ``lockstep_wait_subscribers: N``, N observers such as a
 recorder on every state topic: a recorder that subscribes after the first samples would miss them, and a
-short run can be over before its graph poll sees the simulator at all), then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it
+short run can be over before its graph poll sees the simulator at all), then for k = 0, 1, ...,
+round(duration_s · sample_rate_hz) it
 publishes ``/clock`` = t_k = k h and the state at t_k (stamped t_k), waits for the one command the
 controller answers with, and integrates the plant over exactly h with ``substeps`` RK4 steps — the
 offline loop of :func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. With a
@@ -65,7 +66,8 @@ the same stamp (the controller answers each stamp once, so a resend can never sh
 
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
 and ``noise.*`` can be changed while running; ``noise.*`` applies to ``sensors: ideal`` only), plus
-``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and ``sensors``; ``use_sim_time`` is
+``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and
+``sensors``; ``use_sim_time`` is
 fixed at start (a change is refused with the reason). Messages are built by :mod:`~marine_adaptive_control.ros_bridge`.
 """
 
@@ -247,7 +249,8 @@ class SimulatorNode(Node):
     # -- lockstep ---------------------------------------------------------------------------------
     def _short_of_subscribers(self) -> list[str]:
         """State topics with fewer subscribers than the controller plus ``lockstep_wait_subscribers``
-        observers (ground_truth, which the controller does not read: the observers alone)."""
+        observers (ground_truth, which the controller does not read: the observers alone).
+        """
         n = self.lockstep_wait_subscribers
         wanted = [(p, 1 + n) for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints) if p is not None]
         if self.pub_truth is not None:
