@@ -9,11 +9,12 @@ parameters files (which must exist in the package share's ``config/``) and the o
 ``test_every_launch_file_is_covered`` fails when a launch file has no entry in ``CASES``.
 Two tests run launch files for real through ``launch.LaunchService`` (what ``ros2 launch`` drives):
 ``paper_examples.launch.py`` with an rclpy subscriber measuring u_c from both vehicles, and
-``record_example.launch.py`` in simulated time, which must end by itself with a complete MCAP file.
+``record_example.launch.py`` in simulated time, which must end by itself with a finished MCAP file that starts at t = 0.
 
 ``launch`` and ``launch_ros`` come with a full ROS 2 install, not from PyPI: where they are not
 importable (CI, the PyPI-mode venv) this module is skipped with that reason. The README's "Launch
-files" section says how they were made importable to check these files.
+files" section says how they were made importable to check these files; ``bash scripts/launch_check.sh``
+does that (the pinned Jazzy sources and their PyPI dependencies in a scratch folder) and runs this module.
 """
 
 import os
@@ -50,7 +51,8 @@ def _jazzy_launch_importable():
 _WHY_NOT = _jazzy_launch_importable()
 if _WHY_NOT is not None:
     pytest.skip(f'the ROS 2 `launch` / `launch_ros` libraries are not importable ({_WHY_NOT}); they come with a '
-                'ROS 2 install (CI\'s package registries do not carry them): see the README, "Launch files"',
+                'ROS 2 install (CI\'s package registries do not carry them): see the README, "Launch files", or '
+                'run `bash scripts/launch_check.sh`',
                 allow_module_level=True)
 
 import rclpy  # noqa: E402
