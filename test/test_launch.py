@@ -9,7 +9,8 @@ parameters files (which must exist in the package share's ``config/``) and the o
 ``test_every_launch_file_is_covered`` fails when a launch file has no entry in ``CASES``.
 Two tests run launch files for real through ``launch.LaunchService`` (what ``ros2 launch`` drives):
 ``paper_examples.launch.py`` with an rclpy subscriber measuring u_c from both vehicles, and
-``record_example.launch.py`` in simulated time, which must end by itself with a finished MCAP file that starts at t = 0.
+``record_example.launch.py`` in simulated time, which must end by itself with a finished
+MCAP file that starts at t = 0.
 
 ``launch`` and ``launch_ros`` come with a full ROS 2 install, not from PyPI: where they are not
 importable (CI, the PyPI-mode venv) this module is skipped with that reason. The README's "Launch
