@@ -387,7 +387,7 @@ def test_record_example_in_simulated_time_ends_with_a_finished_mcap(launched, tm
     config file; and, since it passes ``controller_wait_subscribers`` and ``simulator_wait_subscribers``
     1 (the first command and the first sample wait for the recorder), the file starts at t = 0 on every
     stamped stream those waits cover, on the sample grid. Message counts and the steps missing from each
-    stream are printed, not asserted complete: in 13 of 15 runs (load average 8-24 on this 2-core
+    stream are printed, not asserted complete: in 15 of 18 runs (load average 8-32 on this 2-core
     machine; the recorder at nice 10, 19 or SCHED_IDLE) every stream had all duration_s · rate + 1
     = 1501 steps from t = 0, but the lockstep loop does not wait for the recorder to keep up, and a
     CPU-starved recorder loses bursts of steps on every stream at once, for good (consistent with a
