@@ -342,6 +342,12 @@ def launched(share, domain_id, tmp_path):
 
 
 def test_paper_examples_bring_up_both_vehicles_publishing_u_c_at_10_hz(launched, domain_id):
+    """Both vehicles' u_c arrive at 10 ± 0.5 Hz, and Ctrl-C stops every process cleanly.
+
+    A wall-clock check: the nodes must get their CPU. It held at load average 8-32 on this 2-core
+    machine (9.86-10.02 Hz) and failed twice at about 30 (7.54 Hz /ship, 8.62 Hz /rov), where the
+    controllers themselves ran only 68-74 control steps: a starved node misses its timer's periods.
+    """
     run = launched("paper_examples.launch.py")
     topics = {"/rov/u_c": "propeller", "/ship/u_c": "rudder"}
     context = rclpy.Context()
