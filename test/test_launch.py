@@ -345,8 +345,9 @@ def test_paper_examples_bring_up_both_vehicles_publishing_u_c_at_10_hz(launched,
     """Both vehicles' u_c arrive at 10 ± 0.5 Hz, and Ctrl-C stops every process cleanly.
 
     A wall-clock check: the nodes must get their CPU. It held at load average 8-32 on this 2-core
-    machine (9.86-10.02 Hz) and failed twice at about 30 (7.54 Hz /ship, 8.62 Hz /rov), where the
-    controllers themselves ran only 68-74 control steps: a starved node misses its timer's periods.
+    machine (9.86-10.02 Hz) and failed twice at about 30: 8.62 Hz on /rov with the controllers
+    having run only 68-74 control steps in the whole launch (80-86 in passing runs: a starved node
+    misses its timer's periods), and 7.54 Hz on /ship with its controller at 81 steps (not pinned down).
     """
     run = launched("paper_examples.launch.py")
     topics = {"/rov/u_c": "propeller", "/ship/u_c": "rudder"}
