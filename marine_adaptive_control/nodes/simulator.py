@@ -80,6 +80,7 @@ from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as RclpyClock
 from rclpy.clock import ClockType
+from rclpy.duration import Duration as RclpyDuration
 from rclpy.node import Node
 from rclpy.time import Time
 from rosgraph_msgs.msg import Clock
@@ -104,6 +105,8 @@ MAX_STEP_S = 0.5
 LOCKSTEP_RESEND_S = 1.0
 #: Lockstep: wall time in discovery after which the unmatched topics are named in a warning [s].
 LOCKSTEP_DISCOVERY_WARN_S = 10.0
+#: Lockstep with exit_when_done: how long the simulator waits for its last samples to be acknowledged [s].
+EXIT_ACK_TIMEOUT_S = 10.0
 
 
 class SimulatorNode(Node):
@@ -315,11 +318,33 @@ class SimulatorNode(Node):
             self.get_logger().info(f"lockstep run finished: {self.k + 1} samples, {sim:g} s simulated in "
                                    f"{wall:.2f} s wall time ({sim / wall if wall > 0 else math.inf:.1f}x real time)")
             if self.exit_when_done:
+                if self.lockstep_wait_subscribers > 0:   # observers (a recorder) must have every sample
+                    self._wait_for_acknowledgements()
                 raise SystemExit(0)
             return
         self._advance_exact(self.params.settings.sample_time)
         self.k += 1
         self._lockstep_publish()
+
+    def _wait_for_acknowledgements(self):
+        """Before exiting: until every matched reader has acknowledged the state samples (at most
+        :data:`EXIT_ACK_TIMEOUT_S`). A reliable writer's unacknowledged samples die with the process: a
+        recorder behind the loop lost the run's last 0.4 s of odom, accel and joint_states (1 of 4
+        record_example runs at load average 20 on 2 cores). Acknowledgements follow the writer's
+        heartbeat, so this costs about 2.2 s per run (measured); hence only with observers.
+        """
+        pubs = [p for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_truth, self.pub_joints,
+                            self.pub_clock) if p is not None]
+        start = time.monotonic()
+        end = start + EXIT_ACK_TIMEOUT_S
+        for pub in pubs:
+            left = max(0.0, end - time.monotonic())
+            if not pub.wait_for_all_acked(RclpyDuration(seconds=left)):
+                self.get_logger().warning(f"lockstep: {pub.topic_name} not acknowledged by every subscriber "
+                                          f"within {EXIT_ACK_TIMEOUT_S:g} s of the end; exiting anyway")
+                return
+        self.get_logger().info(f"lockstep: the last samples acknowledged by every subscriber "
+                               f"({time.monotonic() - start:.2f} s)")
 
     def _advance_exact(self, h):
         """One hold interval with the configured substeps, as the offline runner does."""
