@@ -131,7 +131,8 @@ class SimulatorNode(Node):
         self.lockstep_wait_subscribers = int(declare_extra(
             self, "lockstep_wait_subscribers", 0, "lockstep: number of observers (a recorder) besides the "
             "controller to wait for on each state topic (odom, accel or imu, joint_states; ground_truth: these "
-            "alone) before the first sample, so they miss none", "", 0, 1000))
+            "alone) before the first sample, and with exit_when_done for their acknowledgement of the last ones, so "
+            "they miss none", "", 0, 1000))
         self.exit_when_done = bool(declare_extra(
             self, "exit_when_done", False, "lockstep: shut the node down (exit code 0) once duration_s is "
             "simulated, so a script can wait for the run to end"))
