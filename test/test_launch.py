@@ -393,19 +393,14 @@ def test_record_example_in_simulated_time_ends_with_a_finished_mcap(launched, tm
     vehicle's namespace and ``/clock``, with run metadata saying lockstep simulated time and the share's
     config file; and, since it passes ``controller_wait_subscribers`` and ``simulator_wait_subscribers``
     1 (the first command and the first sample wait for the recorder), the file starts at t = 0 on every
-    stamped stream those waits cover, on the sample grid. Message counts and the steps missing from each
-    stream are printed, not asserted complete: in 15 of 18 runs (load average 8-32 on this 2-core
-    machine; the recorder at nice 10, 19 or SCHED_IDLE) every stream had all duration_s · rate + 1
-    = 1501 steps from t = 0, but the lockstep loop does not wait for the recorder to keep up, and a
-    CPU-starved recorder loses bursts of steps on every stream at once, for good (consistent with a
-    reliable keep-last writer resending only what its history, 10 samples for the simulator's state and
-    100 for the controller's outputs, still holds): the last 2 steps of the simulator's streams (nice
-    10), every step from t = 98.6 s (nice 19) or from t = 89.5 s (SCHED_IDLE), and at load average 34
-    with SCHED_IDLE also mid-run gaps (46.3-53.8 s, 58.6-62.4 s). The lost steps are not in the
-    recorder's queues: its drain ended idle 1 s after SIGINT with ``drain_timeout_s`` 8 s, so a longer
-    drain does not help, nor did a simulator that waits for its subscribers' acknowledgements before
-    exiting. The simulator's resend of step 0 while the controller waits for the recorder repeats the
-    t = 0 sample (1502, 1503 odom).
+    stamped stream those waits cover, on the sample grid, with every one of the duration_s · rate + 1 =
+    1501 steps. Before the lockstep topics were deep (1000) and the simulator waited for its observers'
+    acknowledgements before exiting, a CPU-starved recorder lost steps for good in 3 of 18 runs (load
+    average 8-32 on this 2-core machine): a reliable keep-last writer repairs only what its history
+    (10 samples for the simulator's state, 100 for the controller's outputs) still holds, and the
+    process's unacknowledged samples die with it (the last 2 steps; every step from t = 98.6 s; mid-run
+    gaps at load 34). With both, 10 of 10 runs complete (load average 5-28). The simulator's resend of
+    step 0 while the controller waits for the recorder may repeat the t = 0 sample (1502 odom).
     """
     from mcap.reader import make_reader
 
@@ -441,6 +436,7 @@ def test_record_example_in_simulated_time_ends_with_a_finished_mcap(launched, tm
                   f"; {len(missing)} missing, t = {missing[0] / 1e9:g} ... {missing[-1] / 1e9:g} s" if missing else ""))
         assert got and min(got) == 0, f"{topic}: the recording does not start at t = 0"
         assert set(got) <= steps, f"{topic}: stamps off the sample grid"
+        assert not missing, f"{topic}: {len(missing)} steps lost, t = {missing[0] / 1e9:g} ... {missing[-1] / 1e9:g} s"
     for topic in ("/clock", "/rov_speed/odom", "/rov_speed/u_c", "/rov_speed/estimates"):
         assert counts.get(topic, 0) > 0, (topic, counts)
     assert counts.get("/rov_speed/reference/speed", 0) > 1, "the reference schedule was not recorded"
