@@ -24,6 +24,8 @@ SETTLED = (("settled_5", "5%", 0.05), ("settled_2", "2%", 0.02), ("settled_1", "
 #: "within tolerance from t on" is reported for these t [s] (when the runs last that long).
 WITHIN_FROM_S = (50.0, 100.0, 300.0)
 WORST_RUNS = 10
+#: Panels per row of the final/true figure (the 6-DOF example has 28 parameters).
+PANELS_PER_ROW = 7
 
 
 def _float_or_none(x):
@@ -112,7 +114,8 @@ def worst_runs(table, names, k=WORST_RUNS):
     """Indices of the k worst runs: unstable first, then by largest final relative error, then slowest."""
     score = []
     for i in range(len(table["run"])):
-        err = max(abs(table[f"final.{n}"][i] / table[f"true.{n}"][i] - 1.0) for n in names)
+        err = max((abs(table[f"final.{n}"][i] / table[f"true.{n}"][i] - 1.0) for n in names
+                   if table[f"true.{n}"][i] != 0.0), default=0.0)      # a zero true value has no relative error
         st = table["settled_2"][i]
         score.append((0 if not table["stable"][i] else 1, -err if math.isfinite(err) else -math.inf,
                       -(st if st is not None else math.inf), table["run"][i]))
@@ -133,9 +136,15 @@ def plot(table, definition, duration_s, out_dir) -> dict:
         st = np.sort([x for x in table[col] if x is not None])
         if st.size:
             ax.step(np.concatenate(([0.0], st)), np.arange(st.size + 1) / n, where="post", label=f"within {label}")
+    if "thrusters_settled_5" in table:       # bluerov2_heavy: issue 10's every-T̂-within-5 % criterion
+        st = np.sort([x for x in table["thrusters_settled_5"] if x is not None])
+        if st.size:
+            ax.step(np.concatenate(([0.0], st)), np.arange(st.size + 1) / n, where="post", ls="--",
+                    label="every thruster T̂ within 5%")
     ax.set_xlim(0.0, duration_s)
     ax.set_ylim(0.0, 1.0)
-    ax.set_xlabel("settling time of every estimate [s]")
+    ax.set_xlabel("settling time of every estimate [s]" + (" (zero true values not judged)"
+                                                           if "thrusters_settled_5" in table else ""))
     ax.set_ylabel("fraction of runs")
     ax.set_title(f"{definition['example']}: {n} runs (never-settled and unstable runs stay below 1)")
     ax.grid(True, alpha=0.3)
@@ -149,11 +158,23 @@ def plot(table, definition, duration_s, out_dir) -> dict:
     plt.close(fig)
 
     names = definition["parameters"]
-    fig, axes = plt.subplots(1, len(names), figsize=(4.0 * len(names), 3.6), squeeze=False)
+    cols = min(len(names), PANELS_PER_ROW)
+    nrows = -(-len(names) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.0 * cols, 3.6 * nrows), squeeze=False)
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
     stable = np.array(table["stable"], bool)
-    for ax, name in zip(axes[0], names):
+    for ax, name in zip(axes.flat, names):
         true = np.array(table[f"true.{name}"], float)
-        ratio = np.array(table[f"final.{name}"], float) / true
+        if not np.any(true != 0.0):          # a true value of 0 (BlueROV2 dl2, dl4, dl6): the final value itself
+            ax.scatter(np.arange(n)[stable], np.array(table[f"final.{name}"], float)[stable], s=6)
+            ax.axhline(0.0, color="k", lw=0.8)
+            ax.set_xlabel("run")
+            ax.set_ylabel(f"final {name} (true 0)")
+            ax.grid(True, alpha=0.3)
+            continue
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.array(table[f"final.{name}"], float) / true
         ax.scatter(true[stable], ratio[stable], s=6, label="stable")
         if (~stable).any():
             ax.scatter(true[~stable], ratio[~stable], s=12, marker="x", color="red", label="unstable")
@@ -166,7 +187,7 @@ def plot(table, definition, duration_s, out_dir) -> dict:
         ax.set_xlabel(f"true {name}")
         ax.set_ylabel(f"final {name} / true")
         ax.grid(True, alpha=0.3)
-    axes[0][0].legend(loc="best")
+    axes.flat[0].legend(loc="best")
     fig.suptitle(f"{definition['example']}: final estimate / true value at t = {duration_s:g} s (band: ±5 %)")
     fig.tight_layout()
     paths["final_over_true"] = out_dir / "final_over_true.png"

@@ -38,8 +38,13 @@ SENSOR_PROFILES = {"ideal": "η, v, v̇ and u measured at the controller rate, n
                             "noise only if the settings' noise.* ask for it); batch core",
                    "typical": "the example's typical sensors (rates, noise, bias; docs/sensors.md); batch core",
                    "harsh": "three times the typical noise and bias; batch core"}
-#: Examples the batch core runs.
+#: Examples the batch core runs (and ``tune`` tunes).
 CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
+#: Examples whose campaign runs each run through the single-run path inside the Dask task (the batch core
+#: is scalar only): the 6-DOF BlueROV2 (:mod:`.bluerov2_campaign`).
+SINGLE_RUN_EXAMPLES = ("bluerov2_heavy",)
+#: Examples the ``campaign`` command runs.
+ALL_CAMPAIGN_EXAMPLES = CAMPAIGN_EXAMPLES + SINGLE_RUN_EXAMPLES
 DEFINITION_FILE = "campaign_definition.json"
 SEED_MAX = 2 ** 31 - 1
 #: Streams of run draws: a campaign's runs (evaluation) and ``tune``'s runs are drawn from disjoint
@@ -108,9 +113,15 @@ def settings_hash(settings) -> str:
 
 def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
     """The campaign's definition (JSON-ready), after checking it: a :class:`SettingsError` for bad input."""
+    if example in SINGLE_RUN_EXAMPLES:
+        from .bluerov2_campaign import make_definition as make_definition_6dof
+
+        return make_definition_6dof(base, runs=runs, true_range=true_range, initial_range=initial_range,
+                                    seed=seed, sensors=sensors, stream=stream)
     if example not in CAMPAIGN_EXAMPLES:
-        raise SettingsError(f"--example {example}: campaigns run {list(CAMPAIGN_EXAMPLES)} (the batch core's "
-                            "scalar vehicles)")
+        raise SettingsError(f"--example {example}: campaigns run {list(ALL_CAMPAIGN_EXAMPLES)}")
+    if initial_range is None:
+        initial_range = ["0.25:4"]
     if sensors not in SENSOR_PROFILES:
         raise SettingsError(f"--sensors {sensors}: unknown sensor profile; available: {sorted(SENSOR_PROFILES)}")
     if not isinstance(runs, int) or runs < 1:
@@ -169,12 +180,21 @@ def draw_run(definition, k):
     seed = int(rng.integers(0, SEED_MAX))
     truth = {n: definition["base_values"][n] * _log_uniform(u, definition["true_range"][n])
              for n, u in zip(names, u_true)}
-    init = {n: truth[n] * _log_uniform(u, definition["initial_range"][n]) for n, u in zip(names, u_init)}
+    if "initial_values" in definition:      # bluerov2_heavy's datasheet start: the same for every run
+        init = {n: float(definition["initial_values"][n]) for n in names}
+    else:
+        init = {n: truth[n] * _log_uniform(u, definition["initial_range"][n]) for n, u in zip(names, u_init)}
     return truth, init, seed
 
 
 def run_settings(definition, k):
-    """The :class:`~.settings.RunSettings` of run ``k``: the base settings with its draws."""
+    """The :class:`~.settings.RunSettings` of run ``k``: the base settings with its draws (for
+    ``bluerov2_heavy``, the example's :class:`~.bluerov2_example.ExampleSettings`).
+    """
+    if definition["example"] in SINGLE_RUN_EXAMPLES:
+        from .bluerov2_campaign import run_settings as run_settings_6dof
+
+        return run_settings_6dof(definition, k)
     truth, init, seed = draw_run(definition, k)
     data = json.loads(json.dumps(definition["base_settings"]))
     data["true_values"], data["initial_estimates"], data["seed"] = truth, init, seed

@@ -11,6 +11,11 @@ that is interrupted resumes (same command) without redoing finished batches. At 
 (one row per run, see :mod:`.campaign_report`), ``DIR/campaign.json`` and the figures. Run K alone:
 ``reproduce --from-campaign DIR --run K``.
 
+``--example bluerov2_heavy`` (6 DOF, eight thrusters) is not in the batch core, which is scalar only: each
+batch's runs go one after another through the example's single-run path inside the Dask task
+(:mod:`..bluerov2_campaign`; the ranges' meaning for this vehicle and its extra columns are documented
+there and in docs/bluerov2_heavy.md, "Campaigns").
+
 ``--sensors typical|harsh`` runs in the batch core too (vectorised sensor suites, observers and filters,
 :mod:`marine_sim.batch_sensors`, :mod:`..core.batch_estimation`): run K equals what ``reproduce
 --from-campaign DIR --run K`` runs through the single-run path (:func:`..assembly.run` with the profile),
@@ -35,8 +40,9 @@ import numpy as np
 from .. import __version__
 from ..campaign_report import SETTLED
 from ..campaign_space import (
-    CAMPAIGN_EXAMPLES,
+    ALL_CAMPAIGN_EXAMPLES,
     SENSOR_PROFILES,
+    SINGLE_RUN_EXAMPLES,
     definition_hash,
     make_definition,
     read_definition,
@@ -54,6 +60,15 @@ BATCH_SAMPLE_S = 1e-5
 #: The same with a sensor profile: every hold interval is split at the sensor instants (ROV typical: 10 plant
 #: integrations per sample instead of 1); measured 44 µs (200 runs per batch) and 64 µs (100 runs) at load ≈ 25.
 SENSOR_BATCH_SAMPLE_S = 1e-4
+#: The same for bluerov2_heavy, whose runs take the single-run path: measured 0.8 ms CPU per sample (100 Hz,
+#: 2 RK4 substeps; bench/campaign_6dof_throughput.py) on a loaded machine; 1.5 ms leaves room for load.
+SINGLE_6DOF_SAMPLE_S = 1.5e-3
+#: Bytes per sample of one single-run log of bluerov2_heavy (≈ 150 float64 per sample, kept until the run's
+#: row is computed), with the copies the summary makes.
+SINGLE_6DOF_LOG_BYTES = 3 * 150 * 8
+#: Runs per batch by default for bluerov2_heavy: a run costs seconds whatever the batch, so small batches
+#: lose nothing and keep progress, load balance and resume fine-grained.
+MAX_DEFAULT_BATCH_6DOF = 4
 #: Bytes per run-sample a batch holds: two float64 error arrays over the second half of the run.
 BATCH_ROW_BYTES = 8
 #: Bytes per run of runs.parquet and its batch parts (≈ 40 numeric columns, twice), and the figures.
@@ -73,9 +88,15 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     Returns ``{"columns": name → list (the table rows of these runs), "worker": "host:pid", "cpu_s": CPU
     seconds the worker spent on the batch}``.
     """
+    cpu0 = time.process_time()
+    if definition["example"] in SINGLE_RUN_EXAMPLES:      # 6 DOF: the single-run path, run after run
+        from ..bluerov2_campaign import batch_columns
+
+        cols = batch_columns(definition, runs)
+        return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}",
+                "cpu_s": time.process_time() - cpu0}
     from ..batch_runs import run_batch
 
-    cpu0 = time.process_time()
     settings = [run_settings(definition, k) for k in runs]
     res = run_batch(settings, sensors=definition.get("sensors", "ideal"))
     names = definition["parameters"]
@@ -115,14 +136,19 @@ def build_parser():
         epilog="Ranges: LO:HI (factors) for every parameter, then optional NAME=LO:HI items (e.g. --true-range "
                "0.5:2 T=0.2:2); a true time constant may be given in seconds, T=0.1s:3s. Re-run one run alone: "
                "reproduce --from-campaign DIR --run K (with the campaign's sensor profile).")
-    p.add_argument("--example", choices=CAMPAIGN_EXAMPLES, default="rov_speed",
-                   help="example (default rov_speed): " + "; ".join(f"{k}: {EXAMPLES[k]}" for k in CAMPAIGN_EXAMPLES))
-    p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml")
+    p.add_argument("--example", choices=ALL_CAMPAIGN_EXAMPLES, default="rov_speed",
+                   help="example (default rov_speed): " + "; ".join(f"{k}: {EXAMPLES[k]}" for k in ALL_CAMPAIGN_EXAMPLES)
+                   + ". bluerov2_heavy runs each run through the single-run path (the batch core is scalar "
+                     "only): seconds of CPU per run")
+    p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml "
+                                    "(config/offline/bluerov2_heavy.yaml for bluerov2_heavy)")
     p.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
     p.add_argument("--true-range", nargs="+", default=["0.5:2"], metavar="RANGE",
                    help="factor range of the true parameters (default 0.5:2)")
-    p.add_argument("--initial-range", nargs="+", default=["0.25:4"], metavar="RANGE",
-                   help="factor range of the initial estimates relative to the true values (default 0.25:4)")
+    p.add_argument("--initial-range", nargs="+", default=None, metavar="RANGE",
+                   help="factor range of the initial estimates relative to the true values (default 0.25:4; "
+                        "for bluerov2_heavy the default is 'datasheet': every run starts from the config's "
+                        "initial_estimates, the Wu 2018 values)")
     p.add_argument("--duration", type=float, default=300.0, help="run length [s] (default 300)")
     p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
     p.add_argument("--out", required=True, help="output folder (resumed if it holds this campaign's parts)")
@@ -154,6 +180,17 @@ def resolve(args, stream="evaluation"):
     from ..batch_runs import check_batchable
     from .reproduce import _set_dotted, config_dir
 
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
+    if args.example in SINGLE_RUN_EXAMPLES:
+        from ..bluerov2_campaign import load_base
+
+        path = Path(args.config) if args.config else config_dir() / "offline" / f"{args.example}.yaml"
+        base = load_base(path, args.set, args.duration)
+        definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
+                                     initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
+                                     stream=stream)
+        return definition, base, path
     path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
     data = to_mapping(load_yaml(path))
     for item in args.set:
@@ -161,8 +198,6 @@ def resolve(args, stream="evaluation"):
         if not sep or not key.strip():
             raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
         _set_dotted(data, key.strip(), val)
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:
@@ -188,12 +223,26 @@ def estimate(args, definition, base) -> dict:
     samples = int(round(base.duration_s / h)) + 1
     runs = definition["runs"]
     workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
-    step_s = BATCH_SAMPLE_S if definition["sensors"] == "ideal" else SENSOR_BATCH_SAMPLE_S
-    batch = args.batch_size or min(MAX_DEFAULT_BATCH, math.ceil(runs / workers))
-    memory = BASE_MEMORY_BYTES + min(batch, runs) * samples * BATCH_ROW_BYTES
+    if definition["example"] in SINGLE_RUN_EXAMPLES:    # one run's log at a time
+        step_s = SINGLE_6DOF_SAMPLE_S
+        memory = BASE_MEMORY_BYTES + samples * SINGLE_6DOF_LOG_BYTES
+    else:
+        step_s = BATCH_SAMPLE_S if definition["sensors"] == "ideal" else SENSOR_BATCH_SAMPLE_S
+        batch = args.batch_size or default_batch_size(definition, workers)
+        memory = BASE_MEMORY_BYTES + min(batch, runs) * samples * BATCH_ROW_BYTES
     return {"runs": runs, "samples_per_run": samples, "workers": workers, "step_s": step_s,
             "time_s": runs * samples * step_s / workers, "memory_per_worker_bytes": int(memory),
             "disk_bytes": runs * ROW_DISK_BYTES + FIGURE_DISK_BYTES}
+
+
+def default_batch_size(definition, workers) -> int:
+    """Runs per batch without ``--batch-size``: runs / workers, at most :data:`MAX_DEFAULT_BATCH`; for a
+    single-run-path example (bluerov2_heavy) a quarter of that, at most :data:`MAX_DEFAULT_BATCH_6DOF`.
+    """
+    runs = definition["runs"]
+    if definition["example"] in SINGLE_RUN_EXAMPLES:
+        return max(1, min(MAX_DEFAULT_BATCH_6DOF, math.ceil(runs / (4 * workers))))
+    return min(MAX_DEFAULT_BATCH, math.ceil(runs / workers))
 
 
 def budget_problem(args, est: dict):
@@ -337,7 +386,8 @@ def connect(args):
     # thread-safe (the server is not the client process).
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     if method == "forkserver":
-        multiprocessing.set_forkserver_preload(["marine_adaptive_control.batch_runs"])
+        multiprocessing.set_forkserver_preload(["marine_adaptive_control.batch_runs",
+                                                "marine_adaptive_control.bluerov2_campaign"])
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)
@@ -359,7 +409,7 @@ def execute(args, definition, say):
     try:
         client, cluster, workers = connect(args)
         if not resumed:
-            size = args.batch_size or min(MAX_DEFAULT_BATCH, math.ceil(definition["runs"] / workers))
+            size = args.batch_size or default_batch_size(definition, workers)
             manifest, done = open_campaign(out, definition, size)
         todo = [b for b in range(manifest["batches"]) if b not in set(done)]
         total = manifest["batches"]
@@ -448,6 +498,12 @@ def main(argv=None):
                     "runs_file": str(out / "runs.parquet")})
     if ran == manifest["batches"] and wall > 0:
         summary["simulated_seconds_per_wall_second"] = definition["runs"] * base.duration_s / wall
+        summary["runs_per_second"] = definition["runs"] / wall
+    if definition["example"] in SINGLE_RUN_EXAMPLES:
+        from ..bluerov2_campaign import summarize_extra
+
+        summary["runs_through"] = "single-run path in each Dask task (the batch core is scalar only)"
+        summary["bluerov2"] = summarize_extra(cols, base.duration_s)
     if not args.no_plots:
         summary["figures"] = {k: str(v) for k, v in plot(cols, definition, base.duration_s, out).items()}
     _write_json(out / "campaign.json", summary)
@@ -459,6 +515,10 @@ def main(argv=None):
     say(f"[campaign] {summary['stable_runs']}/{summary['runs']} stable; settling of every estimate within 5 % / 2 %: "
         f"median {fmt(st['5%']['median_s'])} / {fmt(st['2%']['median_s'])}, p95 {fmt(st['5%']['p95_s'])} / "
         f"{fmt(st['2%']['p95_s'])}; {wall:.1f} s wall")
+    if "bluerov2" in summary:
+        frac = summary["bluerov2"]["fraction_every_thruster_T_within_5pct_from"]
+        say("[campaign] every thruster T̂ within 5 % from " + ", ".join(
+            f"{k} s: {'n/a' if v is None else f'{100 * v:.0f} %'}" for k, v in frac.items()) + " of the runs")
     print(out / "campaign.json")
     return 0
 
