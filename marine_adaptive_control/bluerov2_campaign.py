@@ -116,6 +116,11 @@ def make_definition(base, *, runs, true_range, initial_range, seed, sensors="ide
     defaults = {n: float(base.true_values[n]) for n in names}
     lags = {n: defaults[n] for n in data.DATA.time_constant_names}
     tr = parse_ranges(_expand_lags(true_range), names, "--true-range", seconds=lags)
+    step = 1.0 / (base.sample_rate_hz * base.substeps)      # the plant's RK4 step [s]
+    for n in data.DATA.time_constant_names:   # a lag shorter than the RK4 step makes the plant's integration blow up
+        if defaults[n] * tr[n][0] < step:
+            raise SettingsError(f"--true-range {n}: true time constants down to {defaults[n] * tr[n][0]:g} s, "
+                                f"shorter than the plant's RK4 step {step:g} s (raise --set substeps=…)")
     datasheet = initial_range is None or list(initial_range) in ([DATASHEET], DATASHEET)
     a = base.adaptation
     lower = list(ex._per(a.theta_min, "parameter", "adaptation.theta_min")) + list(
@@ -211,12 +216,18 @@ def run_one(s) -> dict:
 
 def batch_columns(definition, runs) -> dict:
     """The table columns of these runs (the keys and order of ``campaign.run_campaign_batch``'s)."""
-    from .campaign_space import settings_hash
+    rows = []
+    for k in runs:
+        values = run_one(run_settings(definition, k))
+        values.pop("log")                       # the row needs none of it; free it before the next run
+        rows.append(values)
+    return _columns(definition, runs, rows)
 
-    from .campaign_space import draw_run
+
+def _columns(definition, runs, rows) -> dict:
+    from .campaign_space import draw_run, settings_hash
 
     settings = [run_settings(definition, k) for k in runs]
-    rows = [run_one(s) for s in settings]
     names = definition["parameters"]
 
     def opt(x):
@@ -274,3 +285,84 @@ def summarize_extra(table: dict, duration_s: float) -> dict:
 
 def _time(x):
     return None if not math.isfinite(x) else round(x, 6)
+
+
+def row_of(definition, k, values) -> dict:
+    """Run ``k``'s table row (column → value, as in ``runs.parquet``) from :func:`run_one`'s ``values``."""
+    cols = _columns(definition, [k], [values])
+    return {name: col[0] for name, col in cols.items()}
+
+
+def plot_run(s, log, out_dir) -> dict:
+    """``estimates.png`` (T̂ / T per thruster) and ``errors.png`` (position and attitude error) of one run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t, pos, att = ex.errors(log)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    for i, k in enumerate(data.DATA.time_constant_names):
+        axes[0].plot(t, np.asarray(log["T_hat"])[:, i] / s.true_values[k], label=f"{k}̂ / {k}")
+    axes[0].axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
+    axes[0].set(ylabel="T̂ / T", ylim=(0.0, 2.5))
+    axes[0].legend(fontsize=7, ncol=3)
+    axes[1].plot(t, pos)
+    axes[1].set(ylabel="position error [m]", yscale="log")
+    axes[2].plot(t, att)
+    axes[2].set(ylabel="attitude error [deg]", yscale="log", xlabel="time [s]")
+    for a in axes:
+        a.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / "campaign_run.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return {"campaign_run": str(path)}
+
+
+def reproduce_from_campaign(args, parser) -> int:
+    """``reproduce --from-campaign DIR --run K`` of a ``bluerov2_heavy`` campaign: run K alone, through the same
+    single-run path as the campaign; writes ``<out>/bluerov2_heavy/summary.json`` with ``campaign_row`` (the
+    row ``runs.parquet`` holds for run K) and the example's figures of merit, and ``campaign_run.png``.
+    """
+    import sys
+    import time
+    from pathlib import Path
+
+    from .campaign_space import read_definition
+
+    try:
+        definition = read_definition(args.from_campaign)
+        if args.sensors not in (None, definition.get("sensors", "ideal")):
+            raise SettingsError(f"--from-campaign: this campaign ran with --sensors {definition['sensors']}; "
+                                f"drop --sensors {args.sensors}")
+        s = run_settings(definition, args.run)
+    except SettingsError as exc:
+        parser.error(str(exc))
+    out_dir = Path(args.out) / EXAMPLE
+    out_dir.mkdir(parents=True, exist_ok=True)
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    say(f"[reproduce] {EXAMPLE}: run {args.run} of the campaign in {args.from_campaign} alone ({s.duration_s:g} s "
+        f"at {s.sample_rate_hz:g} Hz)")
+    t0 = time.perf_counter()
+    try:
+        values = run_one(s)
+    except (SettingsError, CoreError, ValueError, ArithmeticError) as exc:
+        print(f"reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    row = row_of(definition, args.run, values)
+    summary = {"example": EXAMPLE, "from_campaign": str(args.from_campaign), "run": args.run,
+               "campaign_row": row, "wall_time_s": time.perf_counter() - t0,
+               "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates)}
+    if values["stable"]:
+        summary["adaptive"] = ex.summarize_log(s, values["log"])
+        if not args.no_plots:
+            summary["figures"] = plot_run(s, values["log"], out_dir)
+    out = out_dir / "summary.json"
+    out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    when = row["thrusters_settled_5"]
+    say(f"[reproduce] {'stable' if row['stable'] else 'UNSTABLE'}; every thruster T̂ within 5 % from "
+        f"{'never' if when is None else f'{when:g} s'}; 2nd-half RMS position "
+        + ("n/a" if row["position_rms_m"] is None else f"{100 * row['position_rms_m']:.2f} cm"))
+    print(out)
+    return 0

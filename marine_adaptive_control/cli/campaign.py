@@ -137,7 +137,8 @@ def build_parser():
                "0.5:2 T=0.2:2); a true time constant may be given in seconds, T=0.1s:3s. Re-run one run alone: "
                "reproduce --from-campaign DIR --run K (with the campaign's sensor profile).")
     p.add_argument("--example", choices=ALL_CAMPAIGN_EXAMPLES, default="rov_speed",
-                   help="example (default rov_speed): " + "; ".join(f"{k}: {EXAMPLES[k]}" for k in ALL_CAMPAIGN_EXAMPLES)
+                   help="example (default rov_speed): "
+                   + "; ".join(f"{k}: {EXAMPLES[k]}" for k in ALL_CAMPAIGN_EXAMPLES)
                    + ". bluerov2_heavy runs each run through the single-run path (the batch core is scalar "
                      "only): seconds of CPU per run")
     p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml "

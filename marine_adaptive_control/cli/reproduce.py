@@ -244,6 +244,17 @@ def main(argv=None):
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
+    if args.from_campaign is not None:               # a 6-DOF campaign's run takes the example's own path
+        from ..bluerov2_campaign import EXAMPLE as BLUEROV2
+        from ..bluerov2_campaign import reproduce_from_campaign
+        from ..campaign_space import read_definition
+
+        try:
+            campaign_example = read_definition(args.from_campaign).get("example")
+        except SettingsError as exc:
+            parser.error(str(exc))
+        if campaign_example == BLUEROV2:
+            return reproduce_from_campaign(args, parser)
     if args.example in OFFLINE_ONLY and args.from_campaign is None:   # unregistered 6-DOF vehicle
         from ..bluerov2_example import reproduce as reproduce_bluerov2
 
