@@ -15,6 +15,11 @@ e.g. ``--true-range 0.5:2 T=0.2:2``. Those are factors of the base value. A time
 also be given in seconds, ``T=0.1s:3s`` (issue 9's actuator range): it is stored as the factors
 ``0.1 / T_base : 3 / T_base``, so the true T is log-uniform on [0.1, 3] s.
 
+``bluerov2_heavy`` (:mod:`.bluerov2_campaign`): the same draws over its 28 parameters (20 of θ, eight thruster
+lags), but by default every run starts from the config's ``initial_estimates`` (the Wu 2018 datasheet:
+``initial_range`` is then the string ``"datasheet"`` and the definition holds ``initial_values``); its runs take
+the single-run path (the batch core is scalar only).
+
 Sensors (``--sensors``): every profile runs in the batch core; with ``typical`` and ``harsh`` each run's
 sensor seed ``settings.seed`` is drawn from (campaign seed, K) like the rest of its values, and run K of a
 batch equals the single-run path's run K (:mod:`.sensor_runs`, ``reproduce --from-campaign``) bit for bit.
