@@ -143,8 +143,8 @@ def plot(table, definition, duration_s, out_dir) -> dict:
                     label="every thruster T̂ within 5%")
     ax.set_xlim(0.0, duration_s)
     ax.set_ylim(0.0, 1.0)
-    ax.set_xlabel("settling time of every estimate [s]" + (" (zero true values not judged)"
-                                                           if "thrusters_settled_5" in table else ""))
+    ax.set_xlabel("settling time of every estimate [s]" if "thrusters_settled_5" not in table else
+                  "settling time [s]: every estimate (zero true values not judged), every T̂ (dashed)")
     ax.set_ylabel("fraction of runs")
     ax.set_title(f"{definition['example']}: {n} runs (never-settled and unstable runs stay below 1)")
     ax.grid(True, alpha=0.3)
