@@ -3,7 +3,9 @@
 The 6-DOF campaign runs each run through the example's single-run path inside the Dask task
 (marine_adaptive_control/bluerov2_campaign.py), so "batch ≡ single" is the same function; what can go wrong is
 the draw of run K, the settings' round trip through campaign_definition.json, the row's columns and the
-re-run from the folder, which these tests check. Runs are 2 s at 100 Hz (≈ 0.2 s CPU each).
+re-run from the folder, which these tests check. Runs are 2 s at 100 Hz (≈ 0.2 s CPU each). The file costs
+≈ 9 s CPU (24 s wall, run serially on the loaded machine), mostly its two local Dask clusters (the campaign
+and its resume): the Dask path end to end is what a campaign user runs.
 """
 
 import json
