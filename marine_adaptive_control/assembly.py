@@ -70,7 +70,8 @@ def make_controller(settings, law_name=None) -> SampledController:
     a = s.adaptation
     return SampledController(law, ref, theta0, T0, limits=r.limits, bounds=r.bounds,
                              freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
-                             excitation_threshold=a.excitation_threshold)
+                             excitation_threshold=a.excitation_threshold,
+                             projected_feedforward=a.projected_feedforward)
 
 
 def make_schedule(settings) -> SetpointSchedule:

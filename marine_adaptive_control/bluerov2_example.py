@@ -257,15 +257,37 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
                             r.repeat_period or None)
 
 
-def run(s: ExampleSettings, law_name=None, progress=None):
+def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
+    """The sensor suite of ``profile`` (None for ``ideal``: the exact state at every sample; docs/sensors.md,
+    "BlueROV2 Heavy"), its reader averaging over one sample as :func:`.assembly.run` sets it.
+    """
+    if profile in (None, "ideal"):
+        return None
+    from marine_sim.sensors import make_suite
+
+    suite = make_suite(data.DATA.name, profile, seed=seed)
+    suite.average_s = s.sample_time
+    return suite
+
+
+def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=0):
     """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`.
 
     ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline).
+    ``sensors``: a profile name (:func:`make_sensors`, noise drawn from ``seed``): the adaptive and
+    known laws then run with the estimation settings of the other examples' real-sensor runs
+    (:func:`.assembly.use_real_sensors`), the PID on the measurements as they come. The log's
+    η, v are the plant's true state (judged on the truth).
     """
     plant = make_plant(s)
     x0 = plant.initial_state(eta0=s.initial_pose)
     ctrl = make_pid(s) if law_name == "pid" else make_controller(s, law_name)
-    return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress)
+    suite = make_sensors(s, sensors, seed)
+    if suite is not None and law_name != "pid":
+        from .assembly import use_real_sensors
+
+        use_real_sensors(ctrl, "position")
+    return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite)
 
 
 # -- analysis ------------------------------------------------------------------------------------
@@ -296,21 +318,26 @@ def summarize_log(s: ExampleSettings, log) -> dict:
     }
 
 
-def summarize(s: ExampleSettings, progress=None) -> tuple:
+#: Targets of issue 10 with typical sensors (every T̂ within 5 % from 300 s on; errors reported).
+TARGETS_TYPICAL = {"T_hat_within_5pct_from_s": 300.0}
+
+
+def summarize(s: ExampleSettings, progress=None, sensors="ideal", seed=0) -> tuple:
     """(summary, adaptive log, known-parameter log, PID log): the three runs, their ratios and the targets."""
-    log = run(s, "theorem", progress=progress)
-    known_log = run(s, "known")
-    pid_log = run(s, "pid")
+    log = run(s, "theorem", progress=progress, sensors=sensors, seed=seed)
+    known_log = run(s, "known", sensors=sensors, seed=seed)
+    pid_log = run(s, "pid", sensors=sensors, seed=seed)
     a, k, pid = summarize_log(s, log), summarize_log(s, known_log), summarize_log(s, pid_log)
     figs = ("position_rms_m", "attitude_rms_deg")
     ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in figs}
     ratio_pid = {m: (pid[m] / a[m] if a[m] > 0 else None) for m in figs}
-    long_enough = s.duration_s >= 2 * TARGETS["T_hat_within_5pct_from_s"]   # else None: too short to judge
+    targets = TARGETS if sensors in (None, "ideal") else TARGETS_TYPICAL
+    when_target = targets["T_hat_within_5pct_from_s"]
+    # judged (else None: too short) on a run twice that long (ideal), or 100 s longer (typical: 400 s)
+    long_enough = s.duration_s >= (2 * when_target if targets is TARGETS else when_target + 100.0)
     when = a["T_hat_within_5pct_from_s"]
-    met = {"T_hat_within_5pct_from_s": (when is not None and when <= TARGETS["T_hat_within_5pct_from_s"])
-           if long_enough else None,
-           "position_rms_m": a["position_rms_m"] <= TARGETS["position_rms_m"],
-           "attitude_rms_deg": a["attitude_rms_deg"] <= TARGETS["attitude_rms_deg"]}
+    met = {"T_hat_within_5pct_from_s": (when is not None and when <= when_target) if long_enough else None}
+    met.update({m: a[m] <= targets[m] for m in ("position_rms_m", "attitude_rms_deg") if m in targets})
     # The sampled loop's bounds (core.stability) for the gains, with the largest |u̇_d| the run met: the
     # time-constant adaptation is unstable while h²α|u̇_d|²/T ≥ 1 − e^{−K_u h/T} (the T̂ spikes).
     drive = np.abs(np.diff(np.asarray(log["u_d"]), axis=0)).max(axis=0) / s.sample_time
@@ -318,18 +345,22 @@ def summarize(s: ExampleSettings, progress=None) -> tuple:
     b = ctrl.bounds
     checks = gain_violations(ctrl.law.gains, s.sample_time, b.T_lower, b.T_upper,
                              hold_correction=s.hold_compensation, drive_rate_max=drive)
-    summary = {"example": EXAMPLE, "vehicle": data.DATA.name, "mode": "position", "sensors": "ideal",
+    summary = {"example": EXAMPLE, "vehicle": data.DATA.name, "mode": "position", "sensors": sensors or "ideal",
+               "seed": seed,
                "max_drive_rate_N_per_s": [float(x) for x in drive], "sampled_loop_violations": checks,
                "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates),
                "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
                "pid": {m: pid[m] for m in figs + ("position_max_m", "attitude_max_deg", "max_thrust_N", "completed")},
                "pid_gains": dict(s.pid or _pid_settings({})), "ratio_pid_over_adaptive": ratio_pid,
-               "targets": TARGETS, "targets_met": met}
+               "targets": targets, "targets_met": met}
     return summary, log, known_log, pid_log
 
 
-def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dict:
-    """Two PNG figures: T̂ / T per thruster; position and attitude errors of both laws."""
+def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None, label="adaptive (Theorem 2), Wu 2018 start",
+         title_suffix="") -> dict:
+    """Two PNG figures: T̂ / T per thruster; position and attitude errors of the laws given (``known_log``,
+    ``pid_log``: None leaves that run out; ``label``: the adaptive run's legend).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -341,7 +372,7 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dic
         ax.plot(t, np.asarray(log["T_hat"])[:, i] / s.true_values[k], label=f"{k}̂ / {k}")
     ax.axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
     ax.set_ylim(0.0, 2.5)
-    ax.set(xlabel="time [s]", ylabel="T̂ / T", title="BlueROV2 Heavy: thruster time-constant estimates")
+    ax.set(xlabel="time [s]", ylabel="T̂ / T", title="BlueROV2 Heavy: thruster time-constant estimates" + title_suffix)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=3)
     fig.tight_layout()
@@ -349,14 +380,16 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None) -> dic
     fig.savefig(paths["estimates"], dpi=110)
     plt.close(fig)
     fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    runs = [(log, "adaptive (Theorem 2), Wu 2018 start"), (known_log, "known parameters")]
+    runs = [(log, label)]
+    if known_log is not None:
+        runs.append((known_log, "known parameters"))
     if pid_log is not None:
         runs.append((pid_log, "per-axis PID (ArduSub structure)"))
     for lg, label in runs:
         tt, pos, att = errors(lg)
         axes[0].plot(tt, pos, label=label)
         axes[1].plot(tt, att, label=label)
-    axes[0].set(ylabel="position error [m]", yscale="log")
+    axes[0].set(ylabel="position error [m]", yscale="log", title="BlueROV2 Heavy: tracking errors" + title_suffix)
     axes[1].set(ylabel="attitude error [deg]", yscale="log", xlabel="time [s]")
     for a in axes:
         a.grid(True, which="both", alpha=0.3)
@@ -391,10 +424,12 @@ def reproduce(args, parser) -> int:
     from .cli.reproduce import _pairs
     from .settings import config_dir
 
-    refused = [f for f, v in (("--set", args.set), ("--seed", args.seed),
+    sensors = getattr(args, "sensors", None) or "ideal"
+    refused = [f for f, v in (("--set", args.set), ("--seed", args.seed if sensors == "ideal" else None),
                               ("--no-hold-compensation", args.no_hold_compensation)) if v]
     if refused:
-        parser.error(f"the {EXAMPLE} example does not take {', '.join(refused)}")
+        parser.error(f"the {EXAMPLE} example does not take {', '.join(refused)}"
+                     + (" (--seed: with --sensors typical or harsh only)" if "--seed" in refused else ""))
     path = Path(args.config) if args.config else config_dir() / "offline" / f"{EXAMPLE}.yaml"
     try:
         s = load(path)
@@ -420,10 +455,11 @@ def reproduce(args, parser) -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     say(f"[reproduce] {EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
-        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, adaptive, known-parameter and PID runs")
+        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, {sensors} sensors, adaptive, known-parameter "
+        "and PID runs")
     t0 = time.perf_counter()
     try:
-        summary, log, known_log, pid_log = summarize(s)
+        summary, log, known_log, pid_log = summarize(s, sensors=sensors, seed=args.seed or 0)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2

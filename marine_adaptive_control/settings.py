@@ -97,6 +97,8 @@ class AdaptationSettings:
     excitation_threshold: float = _f(0.0, "adapt only while the desired trajectory moves faster than this "
                                      "fraction of its rate/acceleration bounds (0: always adapt)", "", 0.0, 1.0)
     dead_zone: float = _f(0.0, "dead zone ε on the adaptation error ‖ṽ‖ or ‖J⁻¹s‖ (0: off)", "m/s or rad/s", 0.0, 1e6)
+    projected_feedforward: bool = _f(False, "compute the feed-forward u̇_d with the projected θ̂̇ (the rate θ̂ moves "
+                                     "at on a bound; on for bluerov2_heavy, docs/bluerov2_heavy.md)", "")
 
 
 @dataclass(frozen=True)

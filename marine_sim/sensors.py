@@ -20,6 +20,16 @@ measured: ``read`` returns ``None`` for it (e.g. the ship has no yaw-acceleratio
 consumer must then obtain it otherwise (``marine_adaptive_control.core.estimation``).
 ``covariance(quantity)`` gives the diagonal σ² matrix for message covariance fields.
 
+**Parts of a quantity.** A 6-DOF vehicle's η is measured by several sensors at their own rates (a
+USBL fix of x, y; a pressure sensor's depth z; an AHRS's attitude), its v by others (a DVL's u, v,
+w; the IMU's gyro p, q, r). A channel with ``components`` measures only those entries of its
+quantity's vector; the suite then holds several channels for that quantity, keyed
+``"eta[0,1]"`` etc. (:attr:`Channel.key`; a whole-quantity channel keeps the key ``"eta"``). Their
+components must not overlap, and a read needs them to cover the whole vector: a read composes the
+parts (each part's newest sample or window mean), and :meth:`SensorSuite.ages` gives one age per
+component for such a quantity. A quantity is measured whole or not at all (the law needs all of v̇
+or none of it, which is why the BlueROV2's accelerometer is not a ``v_dot`` channel: docs/sensors.md).
+
 Profiles (:data:`PROFILES`, sources in docs/sensors.md): per vehicle ``ideal`` (the paper: every
 quantity, every controller sample, no noise), ``typical`` and ``harsh`` (3× the typical σ and bias).
 
@@ -60,6 +70,8 @@ class Channel:
         bias: constant offset added to every sample (scalar or per component).
         delay_s: transport delay ≥ 0 [s] between sampling and availability.
         source: where the figures come from (sensor class and datasheet figure), for reports.
+        components: indices of the quantity's vector this sensor measures (σ and bias: scalar or one per
+            listed component); ``None``: the whole vector.
     """
 
     quantity: str
@@ -68,10 +80,19 @@ class Channel:
     bias: object = 0.0
     delay_s: float = 0.0
     source: str = ""
+    components: tuple | None = None
 
     def __post_init__(self):
         if self.quantity not in QUANTITIES:
             raise SensorError(f"unknown quantity {self.quantity!r}; choose one of {QUANTITIES}")
+        if self.components is not None:
+            comps = tuple(self.components)
+            if not comps or any(isinstance(c, bool) or not isinstance(c, int) or c < 0 for c in comps) \
+                    or len(set(comps)) != len(comps):
+                raise SensorError(f"{self.quantity}: components must be distinct indices ≥ 0, got {self.components!r}")
+            if self.rate_hz is None:
+                raise SensorError(f"{self.quantity}{list(comps)}: a part of a quantity needs a rate_hz")
+            object.__setattr__(self, "components", comps)
         if self.rate_hz is not None and not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
             raise SensorError(f"{self.quantity}: rate_hz must be > 0 (or None), got {self.rate_hz!r}")
         if not (math.isfinite(self.delay_s) and self.delay_s >= 0):
@@ -79,6 +100,16 @@ class Channel:
         if np.any(_vec(self.sigma, f"{self.quantity}.sigma") < 0):
             raise SensorError(f"{self.quantity}: sigma must be ≥ 0, got {self.sigma!r}")
         _vec(self.bias, f"{self.quantity}.bias")
+
+    @property
+    def key(self) -> str:
+        """The suite's key of this channel: the quantity, or ``"eta[0,1]"`` for a part of it."""
+        return self.quantity if self.components is None else f"{self.quantity}[{','.join(map(str, self.components))}]"
+
+    def select(self, value) -> np.ndarray:
+        """The entries of the quantity's value (k,) this channel measures."""
+        x = np.asarray(value, dtype=float).reshape(-1)
+        return x if self.components is None else x[list(self.components)]
 
     @property
     def period(self) -> float | None:
@@ -120,17 +151,26 @@ class SensorSuite:
     """
 
     def __init__(self, channels, seed: int = 0, name: str = "custom", average_s: float = 0.0):
-        self.channels = {}
+        self.channels = {}                     # key (the quantity, or "eta[0,1]" for a part) → Channel
+        self.parts = {}                        # quantity measured in parts → its channel keys
         for ch in channels:
-            if ch.quantity in self.channels:
-                raise SensorError(f"two channels measure {ch.quantity!r}")
-            self.channels[ch.quantity] = ch
+            same = [c for c in self.channels.values() if c.quantity == ch.quantity]
+            if any(c.components is None or ch.components is None or set(c.components) & set(ch.components)
+                   for c in same):
+                raise SensorError(f"two channels measure {ch.key!r}" if ch.key in self.channels else
+                                  f"the channels of {ch.quantity!r} overlap: {[c.key for c in same]} and {ch.key!r}")
+            self.channels[ch.key] = ch
+            if ch.components is not None:
+                self.parts.setdefault(ch.quantity, []).append(ch.key)
         self.seed = int(seed)
         self.name = name
         self.average_s = float(average_s)
         if not (math.isfinite(self.average_s) and self.average_s >= 0):
             raise SensorError(f"average_s must be ≥ 0, got {average_s!r}")
-        self._index = {q: QUANTITIES.index(q) for q in self.channels}
+        # noise stream of each channel: its quantity's index (a whole channel: as before parts existed),
+        # then one of its own per part
+        self._index = {key: QUANTITIES.index(ch.quantity) if ch.components is None else
+                       len(QUANTITIES) + j for j, (key, ch) in enumerate(self.channels.items())}
         self.reset()
 
     def reset(self):
@@ -139,7 +179,7 @@ class SensorSuite:
 
     # -- description ---------------------------------------------------------------------------
     def measures(self, quantity: str) -> bool:
-        return quantity in self.channels
+        return quantity in self.channels or quantity in self.parts
 
     @property
     def ideal(self) -> bool:
@@ -150,6 +190,15 @@ class SensorSuite:
 
     def covariance(self, quantity: str, k: int) -> np.ndarray:
         """Diagonal covariance (k, k) of a measured quantity's noise, σ² (the bias is not included)."""
+        if quantity in self.parts:
+            s = np.full(k, np.nan)
+            for key in self.parts[quantity]:
+                ch = self.channels[key]
+                s[list(ch.components)] = np.broadcast_to(_vec(ch.sigma, key), (len(ch.components),))
+            if np.isnan(s).any():
+                raise SensorError(f"{quantity!r}: components {np.flatnonzero(np.isnan(s)).tolist()} of {k} "
+                                  "are measured by no channel")
+            return np.diag(s * s)
         ch = self.channels.get(quantity)
         if ch is None:
             raise SensorError(f"{quantity!r} is not measured by this suite")
@@ -168,9 +217,11 @@ class SensorSuite:
         return st.draws[i - b * rows]
 
     def sample(self, quantity: str, i: int, value) -> np.ndarray:
-        """Take sample i of ``quantity`` from the true value at its instant; returns the measurement."""
+        """Take sample i of channel ``quantity`` (a key of :attr:`channels`) from the true value (k,) of its
+        quantity at its instant; returns the measurement (of the channel's components).
+        """
         ch = self.channels[quantity]
-        x = np.asarray(value, dtype=float)
+        x = ch.select(value) if ch.components is not None else np.asarray(value, dtype=float)
         y = x + np.asarray(ch.bias, float) + np.asarray(ch.sigma, float) * self._noise(quantity, max(i, 0), x.size)
         if i >= 0:
             held = self._state[quantity].held
@@ -182,8 +233,9 @@ class SensorSuite:
     def needed_instants(self, t0: float, t1: float, reads) -> list:
         """Sample instants s in (t0, t1] whose samples are seen at some read time in ``reads``.
 
-        Returns sorted ``(s, [quantities])``; the caller evaluates the plant at s and calls
-        :meth:`sample` for each quantity. Channels with ``rate_hz=None`` are sampled in :meth:`read`.
+        Returns sorted ``(s, {key: index})``; the caller evaluates the plant at s and calls
+        :meth:`sample` for each key with the value of its channel's ``quantity``. Channels with
+        ``rate_hz=None`` are sampled in :meth:`read`.
         """
         due = {}
         for q, ch in self.channels.items():
@@ -215,6 +267,12 @@ class SensorSuite:
             else:
                 w = self._window(ch, t)
                 out[q] = max(0.0, t - sum(ch.instant(i) for i in w) / len(w))
+        for q, keys in self.parts.items():   # one age per component (k,) of a quantity measured in parts
+            k = 1 + max(c for key in keys for c in self.channels[key].components)
+            age = np.zeros(k)
+            for key in keys:
+                age[list(self.channels[key].components)] = out.pop(key)
+            out[q] = age
         return out
 
     def read(self, t: float, eta, v, v_dot, u):
@@ -227,24 +285,44 @@ class SensorSuite:
         out = {}
         for q in QUANTITIES:
             ch = self.channels.get(q)
-            if ch is None:
+            if q in self.parts:
+                out[q] = self._read_parts(q, t, np.asarray(truth[q], float).size)
+            elif ch is None:
                 out[q] = None
             elif ch.rate_hz is None:
                 out[q] = self.sample(q, -1, truth[q]) if (np.any(_vec(ch.sigma, q)) or np.any(_vec(ch.bias, q))) \
                     else np.array(truth[q], float)
             else:
-                held = self._state[q].held
-                w = self._window(ch, t)
-                for i in w:
-                    if i not in held:
-                        raise SensorError(f"{q}: sample {i} (t = {ch.instant(i):.4f} s) was not taken before "
-                                          f"reading at t = {t:.4f} s; call sample() at needed_instants()")
-                out[q] = held[w[0]].copy() if len(w) == 1 else np.mean([held[i] for i in w], axis=0)
+                out[q] = self._held_value(q, ch, t)
         return out["eta"], out["v"], out["v_dot"], out["u"]
+
+    def _held_value(self, key, ch, t):
+        """The newest sample (or window mean) of channel ``key`` a reader at t sees."""
+        held = self._state[key].held
+        w = self._window(ch, t)
+        for i in w:
+            if i not in held:
+                raise SensorError(f"{key}: sample {i} (t = {ch.instant(i):.4f} s) was not taken before "
+                                  f"reading at t = {t:.4f} s; call sample() at needed_instants()")
+        return held[w[0]].copy() if len(w) == 1 else np.mean([held[i] for i in w], axis=0)
+
+    def _read_parts(self, q, t, k):
+        """A quantity measured in parts, composed (k,): each component from the channel measuring it."""
+        y = np.full(k, np.nan)
+        for key in self.parts[q]:
+            ch = self.channels[key]
+            if max(ch.components) >= k:
+                raise SensorError(f"{key}: component {max(ch.components)} of a {q} of {k} entries")
+            y[list(ch.components)] = self._held_value(key, ch, t)
+        if np.isnan(y).any():
+            raise SensorError(f"{q}: components {np.flatnonzero(np.isnan(y)).tolist()} of {k} are measured "
+                              "by no channel (a quantity is measured whole or not at all)")
+        return y
 
 
 # -- profiles -----------------------------------------------------------------------------------
-#: Profile data per vehicle: quantity → (rate_hz, σ, bias, source). ``typical`` figures are sourced
+#: Profile data per vehicle: quantity → (rate_hz, σ, bias, source), or a list of (components, rate_hz, σ, bias,
+#: source) for a quantity measured in parts (6 DOF). ``typical`` figures are sourced
 #: in docs/sensors.md; ``harsh`` is ``typical`` with σ and bias × HARSH_FACTOR; ``ideal`` is the paper.
 TYPICAL = {
     "rov_surge": {
@@ -257,6 +335,20 @@ TYPICAL = {
         "eta": (10.0, 0.005, 0.0, "gyrocompass / GNSS compass heading: 0.1-1 deg at 1-10 Hz"),
         "v": (50.0, 0.002, 0.0005, "MEMS IMU yaw rate: 0.001-0.005 rad/s per sample, bias 0.0005 rad/s"),
         "u": (20.0, 0.002, 0.0, "rudder angle feedback: ~1 % of range at 10-50 Hz"),
+    },
+    # 6 DOF: η and v each measured in parts (Channel.components) by the sensors a BlueROV2 Heavy carries;
+    # entries (components, rate_hz, σ, bias, source). No v̇ channel: the IMU's accelerometer measures the
+    # specific force v̇₁ + ω × v₁ − g (not v̇), and nothing measures the angular half of v̇ (docs/sensors.md).
+    "bluerov2_heavy": {
+        "eta": [((0, 1), 1.0, 0.2, 0.0, "USBL position fix (x, y): 0.1-1 m noise at 0.5-2 Hz"),
+                ((2,), 20.0, 0.01, 0.0, "pressure depth sensor (z): about 1 cm noise at 10-50 Hz"),
+                ((3, 4, 5), 10.0, (0.0017, 0.0017, 0.0087), 0.0, "AHRS attitude (roll, pitch, heading): "
+                 "0.1-1 deg noise at 1-10 Hz (0.1 deg roll/pitch, 0.5 deg heading)")],
+        "v": [((0, 1, 2), 5.0, 0.01, 0.0, "DVL body velocity (u, v, w): 0.5-1 cm/s single-ping noise at 5-8 Hz"),
+              ((3, 4, 5), 100.0, 0.002, 0.0005,
+               "MEMS IMU angular rate (p, q, r): 0.001-0.005 rad/s per sample at 100 Hz, bias 0.0005 rad/s")],
+        "u": (20.0, 0.9, 0.0, "thruster feedback (ESC RPM telemetry as thrust): ~1 % of the T200's 90 N range "
+              "at 10-50 Hz (the stock Basic ESC has none)"),
     },
 }
 HARSH_FACTOR = 3.0
@@ -272,7 +364,14 @@ def profile_channels(vehicle: str, name: str) -> list:
     if vehicle not in TYPICAL:
         raise SensorError(f"no {name!r} sensor profile for vehicle {vehicle!r}; profiles exist for "
                           f"{sorted(TYPICAL)} (use 'ideal')")
-    chans = [Channel(q, rate, sigma, bias, 0.0, src) for q, (rate, sigma, bias, src) in TYPICAL[vehicle].items()]
+    chans = []
+    for q, spec in TYPICAL[vehicle].items():
+        if isinstance(spec, list):   # measured in parts: (components, rate, σ, bias, source) each
+            chans += [Channel(q, rate, sigma, bias, 0.0, src, components=comps)
+                      for comps, rate, sigma, bias, src in spec]
+        else:
+            rate, sigma, bias, src = spec
+            chans.append(Channel(q, rate, sigma, bias, 0.0, src))
     return [c.scaled(HARSH_FACTOR) for c in chans] if name == "harsh" else chans
 
 

@@ -89,3 +89,77 @@ def test_example_end_to_end_over_dds(tmp_path, example, ref_topic, sensors):
             assert s[key] == pytest.approx(offline[key], rel=0.05), (key, s[key], offline[key])
     for png in ("states.png", "estimates.png"):
         assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+#: Simulated seconds of the BlueROV2 test run (the main job flies 150 s): the first hold and half the first leg.
+BLUEROV2_TEST_DURATION_S = 10.0
+
+
+def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
+    """``run_examples --examples bluerov2_heavy`` for 10 s (1001 lockstep steps at 100 Hz over DDS, about
+    20 s of wall time and 10 s of CPU: four node processes and the report; the main job's 150 s run is
+    too long for the suite). The set-points go on ``reference/pose`` (the schedule's waypoints as
+    PoseStamped); the MCAP holds every step of every stream; and, with ideal sensors in lockstep, the
+    recorded run is the offline closed loop of the same settings on the set-points the controller used
+    (``controller_state``), to rounding — so the 6-DOF frames, the hold and the law went through ROS
+    unchanged. The summary's T̂ errors are those of the recorded T̂ (100 % at t = 0: T̂(0) = 2T).
+    """
+    import numpy as np
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from marine_adaptive_control import bluerov2_report, examples
+    from marine_adaptive_control.core.runner import simulate
+    from marine_adaptive_control.frames import VehicleFrames
+    from marine_adaptive_control.log_report import load_log
+    from marine_adaptive_control.settings import config_dir
+
+    example, dur = "bluerov2_heavy", BLUEROV2_TEST_DURATION_S
+    r = subprocess.run([installed("run_examples"), "--examples", example, "--out", str(tmp_path), "--domain-id",
+                        str(new_domain_id()), "--sensors", "ideal", "typical", "--duration", str(dur)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "typical skipped" in r.stdout                      # 6-DOF: ideal sensors only over ROS
+    out = tmp_path / example / "ideal"
+    mcap = out / f"{example}.mcap"
+    assert mcap.is_file() and not (tmp_path / example / "typical").exists()
+    steps = int(round(dur * 100)) + 1
+    with open(mcap, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        counts = summary.statistics.channel_message_counts
+        topics = {ch.topic: ch for ch in summary.channels.values()}
+        for t in ("odom", "accel", "joint_states", "u_c", "estimates", "controller_state", "wrench"):
+            assert counts[topics["/bluerov2/" + t].id] == steps, t      # lockstep: one per step, none lost
+        poses = [m.pose for _, _, _, m in reader.iter_decoded_messages(topics=["/bluerov2/reference/pose"])]
+    cfg = config_dir() / "offline" / f"{example}.yaml"
+    settings = bluerov2_report.ros_settings(cfg, dur)
+    sched = examples.make_schedule(settings)
+    frames = VehicleFrames(example)
+    for pose, t_switch in zip(poses, (0.0, 5.0), strict=True):   # the waypoints of 0 s and 5 s, in ENU
+        want = frames.to_ros(sched(t_switch), np.zeros(6), np.zeros(6)).pose
+        got = (pose.position.x, pose.position.y, pose.position.z, pose.orientation.x, pose.orientation.y,
+               pose.orientation.z, pose.orientation.w)
+        assert np.allclose(got, want, atol=1e-12), (got, want)
+
+    rec = load_log(mcap, settings=settings, namespace="/bluerov2").arrays
+    h = settings.sample_time
+    setpoints = rec["setpoint"]
+    offline = simulate(examples.make_plant(settings), examples.make_controller(settings),
+                       lambda t: setpoints[int(round(t / h))], dur)
+    for key in ("eta", "u_c", "T_hat", "theta_hat"):
+        assert np.allclose(np.asarray(offline[key]), rec[key], rtol=1e-9, atol=1e-9), key
+
+    s = json.loads((out / "summary.json").read_text())
+    assert s["samples"] == steps and s["adaptive"]["completed"] and s["sensors"] == "ideal"
+    err = s["T_hat_error_pct"]
+    truth = examples.true_values(settings)
+    T_true = [truth[k] for k in err["final"]]
+    assert list(err["final"].values()) == pytest.approx(100 * np.abs(rec["T_hat"][-1] / T_true - 1), rel=1e-9)
+    assert max(err["max_from"]["0"].values()) == pytest.approx(100.0)   # T̂(0) = 0.1 s = 2 T
+    assert set(err["max_from"]) == {"0"} and s["targets_met"]["T_hat_within_5pct_from_s"] is None   # too short
+    pos_err = np.linalg.norm(rec["eta"][:, :3] - rec["x_d"][:, :3], axis=1)[rec["t"] >= dur / 2]
+    assert s["adaptive"]["position_rms_m"] == pytest.approx(float(np.sqrt(np.mean(pos_err ** 2))), rel=1e-12)
+    assert f"| {example} | ideal | {dur:.0f} s |" in (tmp_path / "ros_summary.md").read_text()
+    for png in ("estimates.png", "errors.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

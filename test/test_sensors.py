@@ -141,3 +141,93 @@ def test_reader_average_over_the_last_period_cuts_sigma_and_reports_the_mean_age
     assert s.ages(1.0)["v"] == pytest.approx(0.04)          # mean of 0, 0.02, …, 0.08
     assert abs(err.std() - 1.0 / np.sqrt(5.0)) < 0.03        # five samples per read
     assert s.needed_instants(0.0, 0.1, [0.1]) == [(round(k * 0.02, 9), {"v": k}) for k in range(1, 6)]
+
+
+def _parts_suite(**kw):
+    """η measured in parts: (x, y) at 1 Hz with a bias, z at 20 Hz, the attitude at 10 Hz (noise-free)."""
+    return SensorSuite([Channel("eta", 1.0, 0.0, [0.5, -0.5], components=(0, 1)),
+                        Channel("eta", 20.0, components=(2,)),
+                        Channel("eta", 10.0, components=(3, 4, 5))], **kw)
+
+
+def test_a_quantity_measured_in_parts_composes_each_component_from_its_own_sensor():
+    s = _parts_suite()
+    assert set(s.channels) == {"eta[0,1]", "eta[2]", "eta[3,4,5]"} and s.measures("eta") and not s.measures("v")
+    truth = lambda t: np.array([t, 2 * t, 3 * t, 4 * t, 5 * t, 6 * t])   # noqa: E731
+    for key, ch in s.channels.items():
+        for i in range(int(2.0 * ch.rate_hz) + 1):
+            s.sample(key, i, truth(ch.instant(i)))                      # the whole η; the channel takes its part
+    t = 1.37
+    eta, v, v_dot, u = s.read(t, truth(t), None, None, None)
+    # newest instants: 1.0 s (1 Hz), 1.35 s (20 Hz), 1.3 s (10 Hz)
+    np.testing.assert_allclose(eta, [1.0 + 0.5, 2.0 - 0.5, 3 * 1.35, 4 * 1.3, 5 * 1.3, 6 * 1.3], atol=1e-12)
+    assert v is None and v_dot is None and u is None
+    np.testing.assert_allclose(s.ages(t)["eta"], [0.37, 0.37, 0.02, 0.07, 0.07, 0.07], atol=1e-12)
+    s2 = SensorSuite([Channel("eta", 1.0, [0.1, 0.2], components=(0, 1)), Channel("eta", 20.0, 0.3, components=(2,))])
+    np.testing.assert_allclose(np.diag(s2.covariance("eta", 3)), [0.01, 0.04, 0.09])
+    with pytest.raises(SensorError, match=r"components \[3\] of 4"):
+        s2.covariance("eta", 4)
+
+
+def test_parts_must_not_overlap_and_must_cover_the_quantity():
+    with pytest.raises(SensorError, match="overlap"):
+        SensorSuite([Channel("v", 5.0, components=(0, 1, 2)), Channel("v", 100.0, components=(2, 3))])
+    with pytest.raises(SensorError, match="overlap"):
+        SensorSuite([Channel("v", 5.0), Channel("v", 100.0, components=(3,))])
+    with pytest.raises(SensorError, match="two channels"):
+        SensorSuite([Channel("v", 5.0, components=(0,)), Channel("v", 5.0, components=(0,))])
+    for bad in [(), (1, 1), (-1,), (0.5,), (True,)]:
+        with pytest.raises(SensorError, match="components"):
+            Channel("v", 5.0, components=bad)
+    with pytest.raises(SensorError, match="needs a rate_hz"):
+        Channel("v", None, components=(0,))
+    s = SensorSuite([Channel("v", 5.0, components=(0, 1, 2))])
+    s.sample("v[0,1,2]", 0, np.zeros(6))
+    with pytest.raises(SensorError, match=r"components \[3, 4, 5\] of 6 are measured by no channel"):
+        s.read(0.0, None, np.zeros(6), None, None)
+
+
+def test_bluerov2_typical_profile_and_harsh():
+    s, harsh = make_suite("bluerov2_heavy", "typical"), make_suite("bluerov2_heavy", "harsh")
+    rates = {k: (ch.rate_hz, ch.components) for k, ch in s.channels.items()}
+    assert rates == {"eta[0,1]": (1.0, (0, 1)), "eta[2]": (20.0, (2,)), "eta[3,4,5]": (10.0, (3, 4, 5)),
+                     "v[0,1,2]": (5.0, (0, 1, 2)), "v[3,4,5]": (100.0, (3, 4, 5)), "u": (20.0, None)}
+    assert not s.measures("v_dot")                       # no v̇ sensor: the controller's model estimate
+    assert s.channels["v[3,4,5]"].bias == 0.0005 and s.channels["eta[0,1]"].sigma == 0.2
+    for k, ch in s.channels.items():
+        assert ch.source
+        np.testing.assert_allclose(harsh.channels[k].sigma, np.multiply(ch.sigma, HARSH_FACTOR))
+        np.testing.assert_allclose(harsh.channels[k].bias, np.multiply(ch.bias, HARSH_FACTOR))
+
+
+def test_whole_quantity_suites_keep_their_noise_streams():
+    """The parts extension leaves the 1-DOF profiles' keys and noise draws as they were."""
+    for vehicle in ("rov_surge", "nomoto_ship"):
+        s = make_suite(vehicle, "typical", seed=3)
+        assert set(s.channels) == set(TYPICAL[vehicle]) and not s.parts
+        for q in s.channels:
+            rng = np.random.default_rng([3, ("eta", "v", "v_dot", "u").index(q), 0])
+            ch = s.channels[q]
+            want = 1.0 + ch.bias + ch.sigma * rng.standard_normal((1024, 1))[0, 0]
+            assert s.sample(q, 0, np.ones(1))[0] == want
+
+
+def test_parts_through_the_runner_are_the_ideal_loop_when_sampled_every_step_without_noise():
+    """BlueROV2, 2 s at 100 Hz (about 1 s of CPU): η and v each in parts, every part sampled at the
+    controller's instants, v̇ and u exact on read: the runner's split hold intervals, the composed reads
+    and the per-component ages (all 0) give the ideal closed loop (to rounding of the split steps).
+    """
+    from marine_adaptive_control import bluerov2_example as ex
+    from marine_adaptive_control.core.runner import simulate
+    from marine_adaptive_control.settings import config_dir
+
+    s = ex.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=2.0)
+    suite = SensorSuite([Channel("eta", 100.0, components=(0, 1)), Channel("eta", 100.0, components=(2,)),
+                         Channel("eta", 100.0, components=(3, 4, 5)), Channel("v", 100.0, components=(0, 1, 2)),
+                         Channel("v", 100.0, components=(3, 4, 5)), Channel("v_dot"), Channel("u")])
+    plant = ex.make_plant(s)
+    x0 = plant.initial_state(eta0=s.initial_pose)
+    got = simulate(plant, ex.make_controller(s), ex.make_schedule(s), 2.0, x0=x0, sensors=suite)
+    want = ex.run(s)
+    for key in ("eta", "u_c", "T_hat", "theta_hat"):
+        np.testing.assert_allclose(np.asarray(got[key]), np.asarray(want[key]), rtol=1e-9, atol=1e-12, err_msg=key)

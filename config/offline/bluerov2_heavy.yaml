@@ -47,6 +47,7 @@
       T_min: [0.01]
       T_max: [1.0]
       freeze_on_saturation: true
+      projected_feedforward: true # u̇_d from the projected θ̂̇ (docs/bluerov2_heavy.md, "the T̂ excursions")
     reference:                    # a pilot's waypoints (depth and heading changes), within 0.72 m/s
       omega: 1.0
       zeta: 1.0

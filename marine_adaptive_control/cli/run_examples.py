@@ -18,8 +18,14 @@ back, and writes the convergence summary and figures made from it (``summary.jso
 At the end ``<out>/ros_summary.json`` holds every run's summary and ``<out>/ros_summary.md`` a table of
 them (final estimates, settling times, tracking error, wall time), all computed from the MCAP files.
 
-    ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading] [--sensors ideal typical]
-                                                  [--out out]
+``bluerov2_heavy`` (6 DOF, eight thrusters, 100 Hz) runs the same way from
+``config/offline/bluerov2_heavy.yaml`` (:mod:`..bluerov2_report`: set-points on ``reference/pose``,
+summary of every T̂ and the position and attitude errors, from the MCAP); with ``ideal`` sensors only
+(a sensor profile over ROS is refused for 6-DOF vehicles), and for :data:`MAIN_JOB_DURATION_S` unless
+``--duration`` says otherwise.
+
+    ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading bluerov2_heavy]
+                                                  [--sensors ideal typical] [--out out] [--duration S]
 """
 
 from __future__ import annotations
@@ -33,11 +39,25 @@ import sys
 import time
 from pathlib import Path
 
-from .reproduce import EXAMPLES, OFFLINE_ONLY, config_dir
+from .reproduce import EXAMPLES, config_dir
 
 PKG = "marine_adaptive_control"
 SENSOR_PROFILES = ("ideal", "typical", "harsh")
-NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel"}
+NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel",
+              "bluerov2_heavy": "/bluerov2"}
+DEFAULT_EXAMPLES = ("rov_speed", "ship_heading", "bluerov2_heavy")
+#: 6-DOF examples: their parameter file is in config/offline/, their set-points go on reference/pose, their
+#: summary is :mod:`..bluerov2_report`'s, and they run with ideal sensors only over ROS (the nodes refuse a
+#: profile for a 6-DOF vehicle).
+SPATIAL = ("bluerov2_heavy",)
+#: Simulated duration of a 6-DOF example in the main job [s], unless --duration is given: its 100 Hz
+#: lockstep costs about 15 ms of wall time per step over DDS (docs/bluerov2_heavy.md, "Over ROS").
+MAIN_JOB_DURATION_S = {"bluerov2_heavy": 150.0}
+
+
+def example_config(example: str) -> Path:
+    """The parameter file the nodes of ``example`` run."""
+    return config_dir() / ("offline" if example in SPATIAL else "") / f"{example}.yaml"
 
 
 def executable(name: str) -> list:
@@ -73,9 +93,13 @@ class Process:
         return self.proc.returncode
 
 
-def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, sensors: str = "ideal") -> dict:
-    """One example with one sensor profile over DDS into ``<out>/<example>/<sensors>/``; returns its summary."""
-    cfg = config_dir() / f"{example}.yaml"
+def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, sensors: str = "ideal",
+                duration_s: float | None = None) -> dict:
+    """One example with one sensor profile over DDS into ``<out>/<example>/<sensors>/``; returns its summary.
+
+    ``duration_s``: simulated duration given to every node instead of the config's ``duration_s``.
+    """
+    cfg = example_config(example)
     ex_dir = out / example / sensors
     ex_dir.mkdir(parents=True, exist_ok=True)
     mcap = ex_dir / f"{example}.mcap"
@@ -85,6 +109,8 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     ns = NAMESPACES.get(example, "/" + example)
     common = ["--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}"]
+    if duration_s is not None:
+        common += ["-p", f"duration_s:={float(duration_s)!r}"]
     sim_time = ["-p", "use_sim_time:=true"]
     profile = ["-p", f"sensors:={sensors}"]
     procs = []
@@ -100,7 +126,8 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
                                       "-p", "setpoint_source:=topics"])
         start("controller", sim_time + profile + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
                                                   "-p", "lockstep_wait_subscribers:=1"])
-        start("reference_publisher", sim_time)
+        # a 6-DOF pose set-point is one PoseStamped on reference/pose, as a ROS user sends it
+        start("reference_publisher", sim_time + (["-p", "vector_setpoints:=true"] if example in SPATIAL else []))
         # both wait for the recorder: on the controller's outputs and on the simulator's state topics
         sim = start("simulator", profile + ["-p", "lockstep:=true", "-p", "exit_when_done:=true",
                                             "-p", "lockstep_wait_subscribers:=1"])
@@ -121,10 +148,22 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
     wall = time.monotonic() - t0
     if codes.get("recorder") not in (0, None) or not mcap.exists():
         raise SystemExit(f"run_examples: the recorder did not finish {mcap} (exit {codes.get('recorder')})")
-    from ..log_report import write_report
-    from ..settings import load_yaml
+    if example in SPATIAL:
+        from ..bluerov2_report import write_report as write_spatial_report
+        from ..log_report import LogReportError
 
-    summary = write_report(mcap, ex_dir, settings=load_yaml(cfg), namespace=ns)
+        try:
+            summary = write_spatial_report(mcap, ex_dir, config=cfg, namespace=ns, duration_s=duration_s)
+        except LogReportError as exc:
+            raise SystemExit(f"run_examples: {example}: {exc}") from None
+    else:
+        from ..log_report import write_report
+        from ..settings import load_yaml
+
+        settings = load_yaml(cfg)
+        if duration_s is not None:
+            settings = settings.replace(duration_s=float(duration_s))
+        summary = write_report(mcap, ex_dir, settings=settings, namespace=ns)
     summary["sensors"] = sensors
     summary["ros_run"] = {"wall_time_s": wall, "domain_id": domain_id, "namespace": ns, "mcap": str(mcap),
                           "exit_codes": codes, "sensors": sensors}
@@ -140,29 +179,54 @@ def summary_table(results: dict) -> str:
     """A Markdown table of the runs' summaries (``results[example][profile]``), all from the MCAP files."""
     lines = ["| example | sensors | final estimates (error vs truth) | every estimate within 5 % / 2 % from | "
              "RMS tracking error, measured / true (2nd half) | wall time |", "|---|---|---|---|---|---|"]
+    spatial = []
     for example, runs in results.items():
         for profile, s in runs.items():
+            if "adaptive" in s:   # a 6-DOF run: its own table below
+                spatial.append((example, profile, s))
+                continue
             est = ", ".join(f"{k} = {v:.4g} ({100 * (v / s['true_values'][k] - 1):+.2f} %)"
                             for k, v in s["final_estimates"].items())
             st = s["settling_time_s"]
             rms = f"{s['rms_tracking_error']:.3g} / {s['rms_tracking_error_true']:.3g} ({s['rms_tracking_error_name']})"
             lines.append(f"| {example} | {profile} | {est} | {_fmt(st['5%'])} / {_fmt(st['2%'])} | {rms} | "
                          f"{s['ros_run']['wall_time_s']:.1f} s |")
+    if len(lines) == 2:   # no 1-DOF run: no empty table
+        lines = []
+    if spatial:
+        lines += [""] if lines else []
+        lines += ["| example | sensors | simulated | every T̂ within 5 % from | largest T̂ error from 120 s | "
+                  "position RMS / max (2nd half) | attitude RMS / max (2nd half) | wall time |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for example, profile, s in spatial:
+            a = s["adaptive"]
+            late = s["T_hat_error_pct"]["max_from"].get("120")
+            late = "—" if late is None else f"{max(late.values()):.2f} %"
+            lines.append(f"| {example} | {profile} | {s['duration_recorded_s']:.0f} s | "
+                         f"{_fmt(a['T_hat_within_5pct_from_s'])} | {late} | "
+                         f"{100 * a['position_rms_m']:.3g} / {100 * a['position_max_m']:.3g} cm | "
+                         f"{a['attitude_rms_deg']:.3g} / {a['attitude_max_deg']:.3g}° | "
+                         f"{s['ros_run']['wall_time_s']:.1f} s |")
     return "\n".join(lines) + "\n"
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="run_examples", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--examples", nargs="*", default=["rov_speed", "ship_heading"],
-                    choices=sorted(set(EXAMPLES) - set(OFFLINE_ONLY)),
-                    help="examples to run (default: rov_speed ship_heading)")
+    ap.add_argument("--examples", nargs="*", default=list(DEFAULT_EXAMPLES), choices=sorted(EXAMPLES),
+                    help=f"examples to run (default: {' '.join(DEFAULT_EXAMPLES)}; the 6-DOF "
+                         f"{', '.join(SPATIAL)} with ideal sensors only)")
     ap.add_argument("--sensors", nargs="+", default=["ideal", "typical"], choices=SENSOR_PROFILES,
                     help="sensor profiles to run each example with (default: ideal typical; docs/sensors.md)")
     ap.add_argument("--out", default="out", help="output folder (default: ./out)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="first ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID or 42); one per run")
     ap.add_argument("--timeout", type=float, default=900.0, help="longest wall time per example [s]")
+    ap.add_argument("--duration", type=float, default=None,
+                    help="simulated duration of every run [s] (default: the config's duration_s; "
+                         + ", ".join(f"{k}: {v:g} s" for k, v in MAIN_JOB_DURATION_S.items()) + ")")
     args = ap.parse_args(argv)
+    if args.duration is not None and not args.duration > 0:
+        ap.error("--duration must be > 0")
     base = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "42") or 42)
     out = Path(args.out)
     from ..settings import SettingsError
@@ -174,14 +238,30 @@ def main(argv=None):
     except SettingsError as exc:
         ap.error(str(exc))
     results = {}
-    runs = [(example, profile) for example in args.examples for profile in dict.fromkeys(args.sensors)]
+    runs = [(example, profile) for example in args.examples for profile in dict.fromkeys(args.sensors)
+            if profile == "ideal" or example not in SPATIAL]
+    skipped = sorted({e for e in args.examples if e in SPATIAL} - {e for e, _ in runs})
+    if skipped:
+        ap.error(f"{', '.join(skipped)} runs over ROS with --sensors ideal only (6-DOF vehicles)")
+    for example in dict.fromkeys(e for e in args.examples if e in SPATIAL):
+        others = [p for p in dict.fromkeys(args.sensors) if p != "ideal"]
+        if others:
+            print(f"[run_examples] {example}: ideal sensors only over ROS (6-DOF); {', '.join(others)} skipped "
+                  f"(offline: reproduce --example {example} --sensors ...)", flush=True)
     for i, (example, profile) in enumerate(runs):
-        s = run_example(example, out, (base + i) % 102, args.timeout, print, sensors=profile)
-        st = s["settling_time_s"]
-        print(f"[run_examples] {example} ({profile} sensors): final "
-              f"{', '.join(f'{k}={v:.4f}' for k, v in s['final_estimates'].items())}; "
-              f"every estimate within 5 %: {_fmt(st['5%'])}, 2 %: {_fmt(st['2%'])}, 1 %: {_fmt(st['1%'])}; "
-              f"{s['ros_run']['wall_time_s']:.1f} s wall", flush=True)
+        duration = args.duration if args.duration is not None else MAIN_JOB_DURATION_S.get(example)
+        s = run_example(example, out, (base + i) % 102, args.timeout, print, sensors=profile, duration_s=duration)
+        if "adaptive" in s:
+            a, when = s["adaptive"], s["adaptive"]["T_hat_within_5pct_from_s"]
+            print(f"[run_examples] {example} ({profile} sensors): every T̂ within 5 % from {_fmt(when)}; "
+                  f"2nd-half RMS position {100 * a['position_rms_m']:.3g} cm, attitude {a['attitude_rms_deg']:.3g}°; "
+                  f"{s['ros_run']['wall_time_s']:.1f} s wall", flush=True)
+        else:
+            st = s["settling_time_s"]
+            print(f"[run_examples] {example} ({profile} sensors): final "
+                  f"{', '.join(f'{k}={v:.4f}' for k, v in s['final_estimates'].items())}; "
+                  f"every estimate within 5 %: {_fmt(st['5%'])}, 2 %: {_fmt(st['2%'])}, 1 %: {_fmt(st['1%'])}; "
+                  f"{s['ros_run']['wall_time_s']:.1f} s wall", flush=True)
         results.setdefault(example, {})[profile] = s
     (out / "ros_summary.json").write_text(json.dumps(results, indent=2, default=float) + "\n")
     (out / "ros_summary.md").write_text(summary_table(results))

@@ -139,6 +139,12 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     return theta_dot, T_dot, r
 
 
+def _age(tau):
+    """An age: a float, or one per component (k,) for a quantity measured in parts (marine_sim.sensors)."""
+    a = np.asarray(tau, float)
+    return float(a) if a.ndim == 0 else a
+
+
 def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
     """Predict held or delayed samples forward to the current instant along the model (first order).
 
@@ -149,16 +155,17 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
 
     with v̇ the measured acceleration or, without one, the controller's own estimate
     (``controller.acceleration``). Without this the law sees v late by the mean age (0.05 s for a 8 Hz
-    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s]; shapes (n,)/(p,).
+    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s], a float or, for a
+    quantity measured in parts by sensors of different rates, one per component; shapes (n,)/(p,).
     Returns the aligned (η, v, v̇ or None, u).
     """
-    tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
-    if tau_v > 0.0:
+    tau_v, tau_eta, tau_u = (_age(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    if np.any(tau_v > 0.0):
         a = v_dot if v_dot is not None else controller.acceleration.estimate(controller.theta_hat, eta, v, u)
         v = v + tau_v * a
-    if tau_eta > 0.0:
+    if np.any(tau_eta > 0.0):
         eta = eta + tau_eta * (controller.law.vehicle.kinematics.J(eta) @ v)
-    if tau_u > 0.0 and u_c_prev is not None:
+    if np.any(tau_u > 0.0) and u_c_prev is not None:
         u = u + tau_u * (np.asarray(u_c_prev, float) - u) / controller.T_hat
     return eta, v, v_dot, u
 

@@ -161,8 +161,8 @@ def take_samples(sensors, t0, t1, reads, x, plant, u_c):
             x = plant.propagate(x, u_c, s - t)
             t = s
         meas = dict(zip(("eta", "v", "v_dot", "u"), plant.measure(x)))
-        for q, i in due.items():
-            sensors.sample(q, i, meas[q])
+        for q, i in due.items():   # q: a channel's key, its quantity or a part of it ("eta[0,1]")
+            sensors.sample(q, i, meas[sensors.channels[q].quantity] if q not in meas else meas[q])
     if t1 > t + 1e-12:
         x = plant.propagate(x, u_c, t1 - t)
     return x

@@ -24,8 +24,13 @@ STREAM_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=R
 MEASUREMENT_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
                                  reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 
-#: Lockstep measurements: reliable, and deep enough that nothing is ever dropped (one sample in flight).
-LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+#: Lockstep streams (the simulator's state topics and /clock, the controller's outputs and their
+#: subscriptions): reliable, and deep enough that an observer falling behind loses nothing. The
+#: lockstep waits for the controller only; a recorder starved of CPU acknowledges late, and a reliable
+#: keep-last writer drops what leaves its history unacknowledged: with depth 10 (odom) / 100 (u_c) a
+#: 150 s BlueROV2 run at 100 Hz on a machine at load 20 recorded 14886 / 14959 of 15001 samples; a
+#: history of 1000 samples (10 s of a 100 Hz run) covers such stalls.
+LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 
 #: Lockstep: wall time to wait, once a node's side of the discovery is complete, before the first

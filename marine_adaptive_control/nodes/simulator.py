@@ -47,26 +47,27 @@ controller) the plant is advanced over the clock time elapsed since the previous
 as many sub-steps as keep the step at most ``1 / (sample_rate_hz · substeps)`` (the offline step). A
 gap longer than :data:`MAX_STEP_S` (a paused process) is integrated as :data:`MAX_STEP_S` only.
 
-Simulated-time lockstep (``lockstep: true``; start the controller with ``lockstep: true`` and
-``use_sim_time: true``): the simulator is the clock. It waits until the controller's subscriptions
-and command publisher are matched (and, with ``lockstep_wait_subscribers: N``, N observers such as a
-recorder on every state topic: a recorder that subscribes after the first samples would miss them, and a
-short run can be over before its graph poll sees the simulator at all), then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it
-publishes ``/clock`` = t_k = k h and the state at t_k (stamped t_k), waits for the one command the
-controller answers with, and integrates the plant over exactly h with ``substeps`` RK4 steps — the
-offline loop of :func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. With a
-sensor profile it publishes the samples of (t_k−1, t_k] first and then ``/clock`` = t_k; each sample is
-stamped with its own instant on the simulated clock. Any sensor rate works (the 8 Hz DVL is no multiple
-of 10 Hz): the hold interval is split at the sampling instants, as offline, and the controller knows
-from the profile which samples are due at t_k. The loop
-runs as fast as the two processes exchange messages, and the same settings give the same result
-every run. If no answer comes within :data:`LOCKSTEP_RESEND_S`, the state is published again with
-the same stamp (the controller answers each stamp once, so a resend can never shift the sequence).
+Simulated-time lockstep (``lockstep: true``; start the controller with ``lockstep: true`` and ``use_sim_time:
+true``): the simulator is the clock. It waits until the controller's subscriptions and command publisher are
+matched (and, with ``lockstep_wait_subscribers: N``, N observers such as a recorder on every state topic: a
+recorder that subscribes after the first samples would miss them, and a short run can be over before its graph
+poll sees the simulator at all), then for k = 0, 1, ..., round(duration_s · sample_rate_hz) it publishes
+``/clock`` = t_k = k h and the state at t_k (stamped t_k), waits for the one command the controller answers
+with, and integrates the plant over exactly h with ``substeps`` RK4 steps — the offline loop of
+:func:`~marine_adaptive_control.core.runner.simulate`, noise draws included. With a sensor profile it
+publishes the samples of (t_k−1, t_k] first and then ``/clock`` = t_k; each sample is stamped with its own
+instant on the simulated clock. Any sensor rate works (the 8 Hz DVL is no multiple of 10 Hz): the hold
+interval is split at the sampling instants, as offline, and the controller knows from the profile which
+samples are due at t_k. The loop runs as fast as the two processes exchange messages, and the same settings
+give the same result every run. If no answer comes within :data:`LOCKSTEP_RESEND_S`, the state is published
+again with the same stamp (the controller answers each stamp once, so a resend can never shift the sequence).
 
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
 and ``noise.*`` can be changed while running; ``noise.*`` applies to ``sensors: ideal`` only), plus
-``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and ``sensors``; ``use_sim_time`` is
-fixed at start (a change is refused with the reason). Messages are built by :mod:`~marine_adaptive_control.ros_bridge`.
+``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and
+``sensors``; ``use_sim_time`` is fixed at start (a change is refused with the reason). Messages are
+built by :mod:`~marine_adaptive_control.ros_bridge`. In lockstep the state topics and ``/clock`` are
+published with :data:`~._common.LOCKSTEP_QOS` (a deep history: a slow recorder loses nothing).
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import NS_PER_S, sample_stamp_ns
 from ..settings import SettingsError
 from ..vehicles import make_vehicle
-from ._common import LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
+from ._common import LOCKSTEP_QOS, LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
 MAX_STEP_S = 0.5
@@ -156,17 +157,18 @@ class SimulatorNode(Node):
         self._last_time = None
         self._frozen = False
 
-        self.pub_odom = self.create_publisher(Odometry, "odom", STREAM_QOS)
-        self.pub_accel = (self.create_publisher(AccelStamped, "accel", STREAM_QOS)
+        qos = LOCKSTEP_QOS if self.lockstep else STREAM_QOS   # lockstep: a slow recorder loses nothing
+        self.pub_odom = self.create_publisher(Odometry, "odom", qos)
+        self.pub_accel = (self.create_publisher(AccelStamped, "accel", qos)
                           if self.suite is None or bridge.ACCEL in self.topics.values() else None)
-        self.pub_imu = (self.create_publisher(Imu, "imu", STREAM_QOS)
+        self.pub_imu = (self.create_publisher(Imu, "imu", qos)
                         if self.suite is not None and bridge.IMU in self.topics.values() else None)
-        self.pub_truth = (self.create_publisher(Odometry, "ground_truth", STREAM_QOS)
+        self.pub_truth = (self.create_publisher(Odometry, "ground_truth", qos)
                           if self.suite is not None else None)
-        self.pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
         if self.lockstep:
-            self.pub_clock = self.create_publisher(Clock, "/clock", STREAM_QOS)
+            self.pub_clock = self.create_publisher(Clock, "/clock", qos)
             self.h_ns = int(round(1e9 / s.sample_rate_hz))
             self.k = 0
             self.steps = int(round(s.duration_s / s.sample_time))
@@ -247,7 +249,8 @@ class SimulatorNode(Node):
     # -- lockstep ---------------------------------------------------------------------------------
     def _short_of_subscribers(self) -> list[str]:
         """State topics with fewer subscribers than the controller plus ``lockstep_wait_subscribers``
-        observers (ground_truth, which the controller does not read: the observers alone)."""
+        observers (ground_truth, which the controller does not read: the observers alone).
+        """
         n = self.lockstep_wait_subscribers
         wanted = [(p, 1 + n) for p in (self.pub_odom, self.pub_accel, self.pub_imu, self.pub_joints) if p is not None]
         if self.pub_truth is not None:
