@@ -257,6 +257,15 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
                             r.repeat_period or None)
 
 
+#: τ [s] of the adaptation-product filter with real sensors: T̂'s products as the other examples'
+#: (:data:`.assembly.ADAPTATION_FILTER_S`); θ̂'s unfiltered (0): any lag of the 3 s (or even 0.5 s) the
+#: 1-DOF examples use, inside this example's fast θ̂ loop (Γ up to 2·10⁵ at 100 Hz), makes θ̂ oscillate
+#: and the vehicle lose its attitude (measured, noise-free multi-rate sensors, 20 s: attitude RMS 9.3° with
+#: 3 s, 4.1° with 0.5 s, 0.012° unfiltered; docs/bluerov2_heavy.md, "Typical sensors").
+ADAPTATION_FILTER_S = 3.0
+ADAPTATION_FILTER_THETA_S = 0.0
+
+
 def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
     """The sensor suite of ``profile`` (None for ``ideal``: the exact state at every sample; docs/sensors.md,
     "BlueROV2 Heavy"), its reader averaging over one sample as :func:`.assembly.run` sets it.
@@ -285,8 +294,10 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
     suite = make_sensors(s, sensors, seed)
     if suite is not None and law_name != "pid":
         from .assembly import use_real_sensors
+        from .core.estimation import ProductFilter
 
         use_real_sensors(ctrl, "position")
+        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
     return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite)
 
 

@@ -215,14 +215,16 @@ class PositionObserver:
     (averaged gyro): the fix's noise passes with variance L/(2 − L); a rate bias b leaves a heading
     offset h b/L (1.7e-4 rad for the ship's gyro bias at L = 0.3, h = 0.1 s). L = 1: the raw fix.
 
-    Args: kinematics (J(η), position_error); gain L ∈ (0, 1].
+    Args: kinematics (J(η), position_error); gain L ∈ (0, 1], or one per component of η (n,).
     """
 
-    def __init__(self, kinematics, gain: float = 0.3):
-        if not 0.0 < gain <= 1.0:
-            raise ValueError(f"position observer gain must be in (0, 1], got {gain!r}")
+    def __init__(self, kinematics, gain=0.3):
+        g = np.asarray(gain, float)
+        if g.ndim > 1 or g.size == 0 or not np.all((g > 0.0) & (g <= 1.0)):
+            raise ValueError(f"position observer gain must be in (0, 1] (one value or one per η component), "
+                             f"got {gain!r}")
         self.kinematics = kinematics
-        self.gain = float(gain)
+        self.gain = float(g) if g.ndim == 0 else g   # one per component: fixes of different rates and σ
         self.eta_hat = None
         self._v_prev = None
 
