@@ -27,8 +27,9 @@ quantity's vector; the suite then holds several channels for that quantity, keye
 ``"eta[0,1]"`` etc. (:attr:`Channel.key`; a whole-quantity channel keeps the key ``"eta"``). Their
 components must not overlap, and a read needs them to cover the whole vector: a read composes the
 parts (each part's newest sample or window mean), and :meth:`SensorSuite.ages` gives one age per
-component for such a quantity. A quantity is measured whole or not at all (the law needs all of v̇
-or none of it, which is why the BlueROV2's accelerometer is not a ``v_dot`` channel: docs/sensors.md).
+component for such a quantity. Only v̇ may be measured in part (:data:`PARTIAL_QUANTITIES`: an
+accelerometer gives the linear half; the other components read NaN, which the controller fills with
+its own estimate, ``marine_adaptive_control.core.estimation.fill_unmeasured``; docs/sensors.md).
 
 Profiles (:data:`PROFILES`, sources in docs/sensors.md): per vehicle ``ideal`` (the paper: every
 quantity, every controller sample, no noise), ``typical`` and ``harsh`` (3× the typical σ and bias).
@@ -44,6 +45,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 QUANTITIES = ("eta", "v", "v_dot", "u")
+#: Quantities a suite may measure in part: the components no channel measures read as NaN, which the
+#: controller fills with its own estimate (an accelerometer gives the linear half of a 6-DOF v̇ only).
+PARTIAL_QUANTITIES = ("v_dot",)
 BLOCK = 1024                 #: noise draws generated at once per channel
 _EPS = 1e-9                  #: tolerance [s] when comparing instants (floating-point rates)
 
@@ -314,7 +318,7 @@ class SensorSuite:
             if max(ch.components) >= k:
                 raise SensorError(f"{key}: component {max(ch.components)} of a {q} of {k} entries")
             y[list(ch.components)] = self._held_value(key, ch, t)
-        if np.isnan(y).any():
+        if np.isnan(y).any() and q not in PARTIAL_QUANTITIES:
             raise SensorError(f"{q}: components {np.flatnonzero(np.isnan(y)).tolist()} of {k} are measured "
                               "by no channel (a quantity is measured whole or not at all)")
         return y
@@ -336,9 +340,9 @@ TYPICAL = {
         "v": (50.0, 0.002, 0.0005, "MEMS IMU yaw rate: 0.001-0.005 rad/s per sample, bias 0.0005 rad/s"),
         "u": (20.0, 0.002, 0.0, "rudder angle feedback: ~1 % of range at 10-50 Hz"),
     },
-    # 6 DOF: η and v each measured in parts (Channel.components) by the sensors a BlueROV2 Heavy carries;
-    # entries (components, rate_hz, σ, bias, source). No v̇ channel: the IMU's accelerometer measures the
-    # specific force v̇₁ + ω × v₁ − g (not v̇), and nothing measures the angular half of v̇ (docs/sensors.md).
+    # 6 DOF: η, v and v̇ measured in parts (Channel.components) by the sensors a BlueROV2 Heavy carries;
+    # entries (components, rate_hz, σ, bias, source). v̇: the linear half only, from the accelerometer
+    # (nothing measures angular acceleration; the controller estimates that half, docs/sensors.md).
     "bluerov2_heavy": {
         "eta": [((0, 1), 1.0, 0.2, 0.0, "USBL position fix (x, y): 0.1-1 m noise at 0.5-2 Hz"),
                 ((2,), 20.0, 0.01, 0.0, "pressure depth sensor (z): about 1 cm noise at 10-50 Hz"),
@@ -347,6 +351,8 @@ TYPICAL = {
         "v": [((0, 1, 2), 5.0, 0.01, 0.0, "DVL body velocity (u, v, w): 0.5-1 cm/s single-ping noise at 5-8 Hz"),
               ((3, 4, 5), 100.0, 0.002, 0.0005,
                "MEMS IMU angular rate (p, q, r): 0.001-0.005 rad/s per sample at 100 Hz, bias 0.0005 rad/s")],
+        "v_dot": [((0, 1, 2), 100.0, 0.05, 0.0, "MEMS IMU linear acceleration (u̇, v̇, ẇ): 0.02-0.05 m/s^2 at "
+                   "50-200 Hz, the specific force with gravity (AHRS attitude) and ω × v (gyro, DVL) removed")],
         "u": (20.0, 0.9, 0.0, "thruster feedback (ESC RPM telemetry as thrust): ~1 % of the T200's 90 N range "
               "at 10-50 Hz (the stock Basic ESC has none)"),
     },

@@ -191,8 +191,9 @@ def test_bluerov2_typical_profile_and_harsh():
     s, harsh = make_suite("bluerov2_heavy", "typical"), make_suite("bluerov2_heavy", "harsh")
     rates = {k: (ch.rate_hz, ch.components) for k, ch in s.channels.items()}
     assert rates == {"eta[0,1]": (1.0, (0, 1)), "eta[2]": (20.0, (2,)), "eta[3,4,5]": (10.0, (3, 4, 5)),
-                     "v[0,1,2]": (5.0, (0, 1, 2)), "v[3,4,5]": (100.0, (3, 4, 5)), "u": (20.0, None)}
-    assert not s.measures("v_dot")                       # no v̇ sensor: the controller's model estimate
+                     "v[0,1,2]": (5.0, (0, 1, 2)), "v[3,4,5]": (100.0, (3, 4, 5)),
+                     "v_dot[0,1,2]": (100.0, (0, 1, 2)), "u": (20.0, None)}
+    assert s.measures("v_dot")                           # its linear half: the accelerometer
     assert s.channels["v[3,4,5]"].bias == 0.0005 and s.channels["eta[0,1]"].sigma == 0.2
     for k, ch in s.channels.items():
         assert ch.source
@@ -231,3 +232,17 @@ def test_parts_through_the_runner_are_the_ideal_loop_when_sampled_every_step_wit
     want = ex.run(s)
     for key in ("eta", "u_c", "T_hat", "theta_hat"):
         np.testing.assert_allclose(np.asarray(got[key]), np.asarray(want[key]), rtol=1e-9, atol=1e-12, err_msg=key)
+
+
+def test_partial_acceleration_reads_nan_where_unmeasured_and_the_controller_fills_it_from_its_model():
+    """v̇ may be measured in part (PARTIAL_QUANTITIES): the angular half reads NaN, and the controller
+    takes those components from its model estimate (core.estimation.fill_unmeasured), the measured ones as read.
+    """
+    from marine_adaptive_control.core.estimation import fill_unmeasured
+
+    s = SensorSuite([Channel("v_dot", 100.0, 0.0, [0.1, 0.2, 0.3], components=(0, 1, 2))])
+    s.sample("v_dot[0,1,2]", 0, np.arange(6.0))
+    _, _, a, _ = s.read(0.0, None, None, np.zeros(6), None)
+    np.testing.assert_array_equal(a[:3], [0.1, 1.2, 2.3])
+    assert np.isnan(a[3:]).all()
+    np.testing.assert_array_equal(fill_unmeasured(a, np.full(6, 7.0)), [0.1, 1.2, 2.3, 7.0, 7.0, 7.0])

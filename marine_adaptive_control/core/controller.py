@@ -23,7 +23,7 @@ import numpy as np
 
 from . import validation
 from .errors import GainError, NonFiniteError
-from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates
+from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates, fill_unmeasured
 from .laws import CascadedLaw, LawOutput
 from .protection import (
     TIME_CONSTANT_LOOP_MARGIN,
@@ -166,6 +166,8 @@ class SampledController:
             eta = self.position_observer.update(eta, v, self.h)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
+        elif np.isnan(np.asarray(v_dot, float)).any():   # partly measured: NaN = no sensor (marine_sim.sensors)
+            v_dot = fill_unmeasured(v_dot, self.acceleration.estimate(self.theta_hat, eta, v, u))
         v_dot = validation.vector(v_dot, n, "v_dot")
         setpoint = validation.vector(setpoint, n, "setpoint")
         if not self._started:

@@ -139,6 +139,14 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     return theta_dot, T_dot, r
 
 
+def fill_unmeasured(v_dot, estimate) -> np.ndarray:
+    """v̇ (n,) with its unmeasured components (NaN: no sensor measures them, e.g. the angular half of a
+    6-DOF vehicle's v̇ beside an accelerometer; marine_sim.sensors) taken from ``estimate`` (n,).
+    """
+    v_dot = np.asarray(v_dot, float)
+    return np.where(np.isnan(v_dot), estimate, v_dot)
+
+
 def _age(tau):
     """An age: a float, or one per component (k,) for a quantity measured in parts (marine_sim.sensors)."""
     a = np.asarray(tau, float)
@@ -161,7 +169,10 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
     """
     tau_v, tau_eta, tau_u = (_age(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
     if np.any(tau_v > 0.0):
-        a = v_dot if v_dot is not None else controller.acceleration.estimate(controller.theta_hat, eta, v, u)
+        a = v_dot
+        if v_dot is None or np.isnan(v_dot).any():   # unmeasured (in part): the controller's own estimate
+            a = controller.acceleration.estimate(controller.theta_hat, eta, v, u)
+            a = a if v_dot is None else fill_unmeasured(v_dot, a)
         v = v + tau_v * a
     if np.any(tau_eta > 0.0):
         eta = eta + tau_eta * (controller.law.vehicle.kinematics.J(eta) @ v)
