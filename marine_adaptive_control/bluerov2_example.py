@@ -264,6 +264,11 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
 #: 3 s, 4.1° with 0.5 s, 0.012° unfiltered; docs/bluerov2_heavy.md, "Typical sensors").
 ADAPTATION_FILTER_S = 3.0
 ADAPTATION_FILTER_THETA_S = 0.0
+#: Time constants τ_i [s] of the position observer's correction toward each component's fix, x, y, z, φ, θ, ψ
+#: (gain L_i = 1 − e^{−h/τ_i} per sample): the 1 Hz USBL fix is blended over 20 s of DVL dead reckoning,
+#: the 20 Hz depth over 2 s, the 10 Hz AHRS over 4 s of gyro integration (the other examples' 0.3 per sample
+#: passes the fixes' noise unfiltered at 100 Hz; measured 30 s runs: docs/bluerov2_heavy.md, "Typical sensors").
+POSITION_OBSERVER_TAU_S = (20.0, 20.0, 2.0, 4.0, 4.0, 4.0)
 
 
 def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
@@ -294,10 +299,12 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
     suite = make_sensors(s, sensors, seed)
     if suite is not None and law_name != "pid":
         from .assembly import use_real_sensors
-        from .core.estimation import ProductFilter
+        from .core.estimation import PositionObserver, ProductFilter
 
         use_real_sensors(ctrl, "position")
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
+        ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
+                                                  -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
     return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite)
 
 

@@ -115,12 +115,16 @@ def test_bad_settings_name_the_setting():
         bx.make_controller(bx.from_mapping(doc))
 
 
-def test_the_ros_main_job_does_not_offer_the_offline_example(capsys):
+def test_the_ros_main_job_runs_the_example_with_ideal_sensors_only(capsys, tmp_path):
+    """The main job offers bluerov2_heavy (its run over DDS: test_main_job.py); a sensor profile over ROS
+    is refused for the 6-DOF vehicle, before any node starts.
+    """
     from marine_adaptive_control.cli import run_examples
 
+    assert "bluerov2_heavy" in run_examples.DEFAULT_EXAMPLES
     with pytest.raises(SystemExit) as exc:
-        run_examples.main(["--examples", "bluerov2_heavy"])
-    assert exc.value.code == 2 and "invalid choice: 'bluerov2_heavy'" in capsys.readouterr().err
+        run_examples.main(["--examples", "bluerov2_heavy", "--sensors", "typical", "--out", str(tmp_path)])
+    assert exc.value.code == 2 and "with --sensors ideal only" in capsys.readouterr().err
 
 
 def test_pid_gains_keep_a_45_degree_phase_margin_in_every_loop():

@@ -4,7 +4,8 @@ Runs the installed executable exactly as `ros2 run marine_adaptive_control run_e
 checks the MCAP file with the independent reader (mcap + mcap_ros2), the set-point changes published
 during the run, and the convergence summary computed from the recording. The main job runs each example
 with ``ideal`` and ``typical`` sensors; to stay cheap, this test runs the ROV with ``ideal`` and the ship
-with ``typical`` sensors (its heading at 10 Hz and yaw rate at 50 Hz on odom, no acceleration topic).
+with ``typical`` sensors (its heading at 10 Hz and yaw rate at 50 Hz on odom, no acceleration topic),
+and the 6-DOF BlueROV2 Heavy for 10 s of its 100 Hz lockstep (the main job flies 150 s).
 """
 
 import json
