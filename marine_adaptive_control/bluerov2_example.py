@@ -290,7 +290,9 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
     ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline).
     ``sensors``: a profile name (:func:`make_sensors`, noise drawn from ``seed``): the adaptive and
     known laws then run with the estimation settings of the other examples' real-sensor runs
-    (:func:`.assembly.use_real_sensors`), the PID on the measurements as they come. The log's
+    (:func:`.assembly.use_real_sensors`) except the product filter's θ̂ lag and the position observer's
+    gains (:data:`ADAPTATION_FILTER_THETA_S`, :data:`POSITION_OBSERVER_TAU_S`), the PID on the held
+    samples as they come. The log's
     η, v are the plant's true state (judged on the truth).
     """
     plant = make_plant(s)
@@ -305,7 +307,9 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
-    return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite)
+    # the PID reads the held samples as they come (ArduSub has no model to advance them with)
+    return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite,
+                    align=law_name != "pid")
 
 
 # -- analysis ------------------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""``run_examples``: the main job — both paper examples end to end, as separate ROS 2 processes over DDS.
+"""``run_examples``: the main job — both paper examples and the BlueROV2 Heavy end to end, as ROS 2 processes over DDS.
 
 For each example and each sensor profile (``--sensors``, default ``ideal typical``: the paper's exact
 measurements, then every sensor at its own rate with its noise and bias, docs/sensors.md) it starts,
