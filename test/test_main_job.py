@@ -97,12 +97,12 @@ BLUEROV2_TEST_DURATION_S = 10.0
 
 
 def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
-    """``run_examples --examples bluerov2_heavy`` for 10 s (1001 lockstep steps at 100 Hz over DDS: about
-    15 s of CPU — four node processes, the report and a 10 s offline closed loop — and 25 s of wall time at
-    load 3, 60 s at load 25; the main job's 150 s run is too long for the suite). The set-points go on ``reference/pose`` (the schedule's waypoints as
-    PoseStamped); the MCAP holds every step of every stream; and, with ideal sensors in lockstep, the
-    recorded run is the offline closed loop of the same settings on the set-points the controller used
-    (``controller_state``), to rounding — so the 6-DOF frames, the hold and the law went through ROS
+    """``run_examples --examples bluerov2_heavy`` for 10 s (1001 lockstep steps at 100 Hz over DDS: about 15 s of CPU
+    — four node processes, the report and a 10 s offline closed loop — and 25 s of wall time at load 3, 60 s at
+    load 25; the main job's 150 s run is too long for the suite). The set-points go on ``reference/pose`` (the
+    schedule's waypoints as PoseStamped); the MCAP holds every step of every stream; and, with ideal sensors in
+    lockstep, the recorded run is the offline closed loop of the same settings on the set-points the controller
+    used (``controller_state``), to rounding — so the 6-DOF frames, the hold and the law went through ROS
     unchanged. The summary's T̂ errors are those of the recorded T̂ (100 % at t = 0: T̂(0) = 2T).
     """
     import numpy as np
