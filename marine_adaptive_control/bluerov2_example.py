@@ -4,7 +4,8 @@ Plant: the von Benzon et al. 2022 model (:mod:`marine_sim.models.bluerov2_heavy`
 thrusters (first-order lag, asymmetric magnitude limits, rate limit). Controller: the cascaded
 adaptive law in position mode on the 20-parameter regressor, starting from the Wu 2018 "datasheet"
 values; compared with the same law given the true parameters (``law: known``) and with a per-axis
-PID of ArduSub's structure (:mod:`.core.pid_baseline`, gains in the ``pid`` group). Ideal sensors.
+PID of ArduSub's structure (:mod:`.core.pid_baseline`, gains in the ``pid`` group). Ideal sensors, or
+a sensor profile (:func:`make_sensors`: ``reproduce --sensors typical``).
 
 Why a module of its own: the vehicle is not in the registry (the ROS side carries a planar state, see
 :mod:`marine_adaptive_control.vehicles.bluerov2_heavy`), and :class:`~.settings.RunSettings` accepts
@@ -436,8 +437,9 @@ def reproduce(args, parser) -> int:
     """``reproduce --example bluerov2_heavy`` (called by :mod:`.cli.reproduce` with its parsed ``args``).
 
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
-    ``--no-plots``, ``--quiet``; ``--set``, ``--seed`` and ``--no-hold-compensation`` are refused
-    (ideal sensors, no noise to seed). Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
+    ``--no-plots``, ``--quiet``, ``--sensors`` (the BlueROV2 profiles, docs/sensors.md) and, with
+    ``--sensors typical`` or ``harsh``, ``--seed``; ``--set`` and ``--no-hold-compensation`` are refused.
+    Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
     ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``).
     """
     import json
