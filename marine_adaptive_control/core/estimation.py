@@ -139,6 +139,20 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     return theta_dot, T_dot, r
 
 
+def fill_unmeasured(v_dot, estimate) -> np.ndarray:
+    """v̇ (n,) with its unmeasured components (NaN: no sensor measures them, e.g. the angular half of a
+    6-DOF vehicle's v̇ beside an accelerometer; marine_sim.sensors) taken from ``estimate`` (n,).
+    """
+    v_dot = np.asarray(v_dot, float)
+    return np.where(np.isnan(v_dot), estimate, v_dot)
+
+
+def _age(tau):
+    """An age: a float, or one per component (k,) for a quantity measured in parts (marine_sim.sensors)."""
+    a = np.asarray(tau, float)
+    return float(a) if a.ndim == 0 else a
+
+
 def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
     """Predict held or delayed samples forward to the current instant along the model (first order).
 
@@ -149,16 +163,20 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
 
     with v̇ the measured acceleration or, without one, the controller's own estimate
     (``controller.acceleration``). Without this the law sees v late by the mean age (0.05 s for a 8 Hz
-    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s]; shapes (n,)/(p,).
+    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s], a float or, for a
+    quantity measured in parts by sensors of different rates, one per component; shapes (n,)/(p,).
     Returns the aligned (η, v, v̇ or None, u).
     """
-    tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
-    if tau_v > 0.0:
-        a = v_dot if v_dot is not None else controller.acceleration.estimate(controller.theta_hat, eta, v, u)
+    tau_v, tau_eta, tau_u = (_age(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    if np.any(tau_v > 0.0):
+        a = v_dot
+        if v_dot is None or np.isnan(v_dot).any():   # unmeasured (in part): the controller's own estimate
+            a = controller.acceleration.estimate(controller.theta_hat, eta, v, u)
+            a = a if v_dot is None else fill_unmeasured(v_dot, a)
         v = v + tau_v * a
-    if tau_eta > 0.0:
+    if np.any(tau_eta > 0.0):
         eta = eta + tau_eta * (controller.law.vehicle.kinematics.J(eta) @ v)
-    if tau_u > 0.0 and u_c_prev is not None:
+    if np.any(tau_u > 0.0) and u_c_prev is not None:
         u = u + tau_u * (np.asarray(u_c_prev, float) - u) / controller.T_hat
     return eta, v, v_dot, u
 
@@ -208,14 +226,16 @@ class PositionObserver:
     (averaged gyro): the fix's noise passes with variance L/(2 − L); a rate bias b leaves a heading
     offset h b/L (1.7e-4 rad for the ship's gyro bias at L = 0.3, h = 0.1 s). L = 1: the raw fix.
 
-    Args: kinematics (J(η), position_error); gain L ∈ (0, 1].
+    Args: kinematics (J(η), position_error); gain L ∈ (0, 1], or one per component of η (n,).
     """
 
-    def __init__(self, kinematics, gain: float = 0.3):
-        if not 0.0 < gain <= 1.0:
-            raise ValueError(f"position observer gain must be in (0, 1], got {gain!r}")
+    def __init__(self, kinematics, gain=0.3):
+        g = np.asarray(gain, float)
+        if g.ndim > 1 or g.size == 0 or not np.all((g > 0.0) & (g <= 1.0)):
+            raise ValueError(f"position observer gain must be in (0, 1] (one value or one per η component), "
+                             f"got {gain!r}")
         self.kinematics = kinematics
-        self.gain = float(gain)
+        self.gain = float(g) if g.ndim == 0 else g   # one per component: fixes of different rates and σ
         self.eta_hat = None
         self._v_prev = None
 

@@ -26,10 +26,11 @@ MEASUREMENT_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=5,
 
 #: Lockstep topics (the simulator's state and /clock, the controller's outputs and its subscriptions):
 #: reliable and deep. The loop itself has one sample in flight, but an observer (the recorder) is not
-#: in the loop: a reliable writer repairs only what its keep-last history still holds, so a recorder
-#: falling behind by more than the depth loses samples for good (measured with depth 10 on the
-#: simulator's topics and 100 on the controller's: runs of steps lost by a CPU-starved recorder at load
-#: average 30 on 2 cores). 1000 steps = 100 s of a 10 Hz run of slack.
+#: in the loop: a reliable keep-last writer repairs only what its history still holds, so a recorder
+#: starved of CPU, falling behind by more than the depth, loses samples for good. Measured with depth 10
+#: on the simulator's topics and 100 on the controller's: runs of steps lost in 3 of 18 record_example
+#: runs at load average 30 on 2 cores; a 150 s BlueROV2 run at 100 Hz at load 20 recorded 14886 / 14959
+#: of 15001 odom / u_c. 1000 samples (100 s of a 10 Hz run, 10 s of a 100 Hz one) cover such stalls.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
 
