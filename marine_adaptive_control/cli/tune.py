@@ -8,20 +8,33 @@ runs of the batch core on Dask. The runs are drawn from the *tuning* stream of t
 (:data:`~.campaign_space.STREAMS`): the same factor ranges as ``campaign`` but other plants and starts than
 any campaign (the evaluation stream) draws, so tuned gains are judged on plants they were not tuned on.
 
-Objective (minimised): the p95 over the runs of the time after which every estimate stays within 2 % of
-the truth, a run that never settles counting as twice the run length, plus ``TIE_BREAK`` x the mean of the
-same times (so trials with equal p95 are ordered by how fast the rest settle). Constraints (Optuna's
-constrained TPE): every run stable (a trial with an unstable run also scores ``UNSTABLE_PENALTY`` x run
-length x (1 + unstable runs)), and the gains inside the sampled loop's stability bound
+With several sensor profiles (``--sensors ideal typical``, each with its own ``--runs``, ``--tolerance`` and
+``--statistic``) every trial runs one tuning campaign per profile, on the same tuning plants and starts
+(runs 0, 1, ... of the tuning stream).
+
+Objective (minimised): per profile, a statistic (``--statistic``: p95 by default, or median or mean) over
+its runs of the time after which every estimate stays within the profile's tolerance of the truth
+(``--tolerance``; default 2 % for ``ideal``, 5 % otherwise, issue 9's criteria), a run that never settles
+counting as twice the run length, plus ``TIE_BREAK`` x the mean of the same times (so trials with equal p95
+are ordered by how fast the rest settle); the trial's objective is the largest of these (``--combine
+sum``: their sum). Constraints (Optuna's constrained TPE, each the number of runs that break it, feasible
+at 0): every run stable (a trial with an unstable run also scores ``UNSTABLE_PENALTY`` x run length x
+(1 + unstable runs)); with ``--max-bound-stay S`` no estimate on a projection bound for more than S s at a
+stretch after 60 s; with ``--max-saturated F`` the command clipped or rate-limited in less than the
+fraction F of each run's samples; and the gains inside the sampled loop's stability bound
 (:func:`~.live_gains.violations`: K_u, K and Γ, the bound a live gain change must pass) -- a gain set
 outside it is recorded with the reasons and not run, and does not count as one of ``--trials``
-(``--no-stability-bound`` lifts this constraint). Writes ``DIR/<example>_tuned.yaml`` (the config with
-the best gains, a ROS 2 parameter file) and ``DIR/study.json`` (every trial's gains and scores).
+(``--no-stability-bound`` lifts this constraint). ``--gain-range LO:HI NAME=LO:HI ...`` caps single gains
+(names k, k_u, gamma_0, gamma_1, alpha, lam). The best trial is the feasible one with the lowest objective
+(if none is feasible: the fewest violating runs, then the objective). Writes ``DIR/<example>_tuned.yaml``
+(the config with the best gains, a ROS 2 parameter file) and ``DIR/study.json`` (every trial's gains and
+scores).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import re
 import sys
@@ -51,26 +64,59 @@ NEVER_FACTOR = 2.0
 TIE_BREAK = 0.01
 #: At most this many gain sets are proposed per counted trial (the rest refused by the stability bound).
 MAX_ASKS_PER_TRIAL = 20
+#: Settling tolerances [%] the runs' table has (``settled_<tol>`` columns of the campaign).
+TOLERANCES_PCT = (1, 2, 5, 10)
+#: Default tolerance [%] per profile: issue 9's ideal criterion (2 %) and its typical/harsh one (5 %).
+DEFAULT_TOLERANCE_PCT = {"ideal": 2}
+OTHER_TOLERANCE_PCT = 5
+#: Constraints a run trial sets (Optuna's names; each the number of runs breaking it), in this order.
+RUN_CONSTRAINTS = ("unstable_runs", "bound_stay_runs", "saturated_runs")
+#: Statistics of a profile's settling times the objective can use (``--statistic``).
+STATISTICS = ("p95", "median", "mean")
+#: How a trial's objective combines its profiles' scores (``--combine``).
+COMBINE = ("worst", "sum")
 
 
 def build_parser():
     p = argparse.ArgumentParser(
-        prog="tune", description="Tune the controller gains with Optuna on a campaign objective (p95 of the 2 % "
-                                 "settling time, every run stable) over tuning plants drawn apart from the "
-                                 "evaluation plants of `campaign`. Writes DIR/<example>_tuned.yaml and "
-                                 "DIR/study.json.")
+        prog="tune", description="Tune the controller gains with Optuna on a campaign objective (the worst sensor "
+                                 "profile's p95 of the settling time, every run stable) over tuning plants drawn "
+                                 "apart from the evaluation plants of `campaign`. Writes DIR/<example>_tuned.yaml "
+                                 "and DIR/study.json.",
+        epilog="Example with sensor noise: tune --example ship_heading --sensors ideal typical --runs 100 30 "
+               "--max-bound-stay 1 --max-saturated 0.01 --gain-range 0.25:4 gamma_0=0.25:2 --out DIR")
     p.add_argument("--example", choices=CAMPAIGN_EXAMPLES, default="rov_speed", help="example (default rov_speed)")
     p.add_argument("--config", help="settings file to start from; default: config/<example>.yaml")
     p.add_argument("--trials", type=int, default=40, help="Optuna trials (default 40)")
-    p.add_argument("--runs", type=int, default=200, help="tuning runs per trial (default 200)")
+    p.add_argument("--runs", type=int, nargs="+", default=[200], metavar="N",
+                   help="tuning runs per trial: one count, or one per --sensors profile (default 200)")
     p.add_argument("--duration", type=float, default=150.0, help="run length [s] (default 150)")
     p.add_argument("--true-range", nargs="+", default=["0.5:2"], metavar="RANGE", help="as campaign (default 0.5:2)")
     p.add_argument("--initial-range", nargs="+", default=["0.25:4"], metavar="RANGE",
                    help="as campaign (default 0.25:4)")
-    p.add_argument("--gain-range", default="0.25:4", metavar="LO:HI",
-                   help="search range of each gain, as factors of the config's value (default 0.25:4)")
+    p.add_argument("--gain-range", nargs="+", default=["0.25:4"], metavar="RANGE",
+                   help="search range of the gains as factors of the config's values, LO:HI, then optional "
+                        "NAME=LO:HI for single gains (k, k_u, gamma_0, gamma_1, alpha, lam), e.g. 0.25:4 "
+                        "alpha=0.25:1 (default 0.25:4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the tuning plants and of the sampler (default 0)")
-    p.add_argument("--sensors", default="ideal", help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))}")
+    p.add_argument("--sensors", nargs="+", default=["ideal"], metavar="PROFILE",
+                   help=f"sensor profiles, one or more of {', '.join(sorted(SENSOR_PROFILES))} (default ideal); "
+                        "the objective is the worst profile's")
+    p.add_argument("--tolerance", type=float, nargs="+", default=None, metavar="PCT",
+                   help=f"settling tolerance [%%] per profile, one of {TOLERANCES_PCT} (default: 2 for ideal, "
+                        f"{OTHER_TOLERANCE_PCT} for the others)")
+    p.add_argument("--statistic", nargs="+", choices=STATISTICS, default=["p95"], metavar="STAT",
+                   help=f"statistic of the settling times per profile, one of {STATISTICS} (default p95); a "
+                        "profile where most runs never settle (typical sensors) is better scored by the mean")
+    p.add_argument("--combine", choices=COMBINE, default="worst",
+                   help="a trial's objective from its profiles' scores: the worst (default) or their sum (so that "
+                        "a profile whose score is the smaller still counts)")
+    p.add_argument("--max-bound-stay", type=float, default=None, metavar="SECONDS",
+                   help="constraint: no run has an estimate on a projection bound for longer than this at a "
+                        "stretch after 60 s (issue 9: 1 s; default: no such constraint)")
+    p.add_argument("--max-saturated", type=float, default=None, metavar="FRACTION",
+                   help="constraint: every run has its command clipped or rate-limited in less than this fraction "
+                        "of its samples (issue 9: 0.01; default: no such constraint)")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE", help="any other setting")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--no-stability-bound", action="store_true",
@@ -85,9 +131,53 @@ def build_parser():
     return p
 
 
+def per_profile(values, profiles, flag):
+    """One value per profile from ``values`` (one value for all, or one each); :class:`SettingsError` else."""
+    values = list(values)
+    if len(values) == 1:
+        return values * len(profiles)
+    if len(values) != len(profiles):
+        raise SettingsError(f"{flag}: give one value or one per --sensors profile ({len(profiles)}), got "
+                            f"{len(values)}")
+    return values
+
+
+def profiles_of(args):
+    """[(profile, runs, tolerance %, statistic)] from ``--sensors``, ``--runs``, ``--tolerance``,
+    ``--statistic``; checked.
+    """
+    names = [n for item in args.sensors for n in item.split(",") if n]
+    if not names or len(set(names)) != len(names):
+        raise SettingsError(f"--sensors: need distinct profile names, got {args.sensors}")
+    runs = per_profile(args.runs, names, "--runs")
+    tols = per_profile(args.tolerance if args.tolerance is not None
+                       else [DEFAULT_TOLERANCE_PCT.get(n, OTHER_TOLERANCE_PCT) for n in names], names, "--tolerance")
+    for t in tols:
+        if t not in TOLERANCES_PCT:
+            raise SettingsError(f"--tolerance: one of {TOLERANCES_PCT} %, got {t:g}")
+    for flag, v in (("--max-bound-stay", args.max_bound_stay), ("--max-saturated", args.max_saturated)):
+        if v is not None and not v > 0:
+            raise SettingsError(f"{flag}: need a positive number, got {v:g}")
+    stats = per_profile(args.statistic, names, "--statistic")
+    return [(n, r, int(t), st) for n, r, t, st in zip(names, runs, tols, stats)]
+
+
+def resolve_profiles(args):
+    """({profile: definition}, base settings, config path): one tuning campaign per profile."""
+    definitions, base, cfg_path = {}, None, None
+    for name, runs, _, _ in profiles_of(args):
+        a = copy.copy(args)
+        a.sensors, a.runs = name, runs
+        definitions[name], base, cfg_path = resolve(a, stream="tuning")
+    return definitions, base, cfg_path
+
+
 def search_space(base, gain_range):
-    """{name: (lo, hi)} of the gains searched, around the base settings' values."""
-    lo, hi = parse_range(gain_range, "--gain-range")
+    """{name: (lo, hi, start)} of the gains searched, around the base settings' values.
+
+    ``gain_range``: ``"LO:HI"`` or a list ``["LO:HI", "NAME=LO:HI", ...]`` (factors of the base values).
+    """
+    items = [gain_range] if isinstance(gain_range, str) else list(gain_range)
     g = base.gains
     space = {"k": g.k[0], "k_u": g.k_u[0], **{f"gamma_{i}": x for i, x in enumerate(g.gamma)}, "alpha": g.alpha[0]}
     if base.mode == "position":
@@ -96,7 +186,20 @@ def search_space(base, gain_range):
         raise SettingsError("tune searches one K, K_u and α (scalar examples)")
     if space["k"] <= 0:
         raise SettingsError("gains.k: tune searches log-uniformly and needs a positive start")
-    return {name: (v * lo, v * hi, v) for name, v in space.items()}
+    default, per = None, {}
+    for item in items:
+        key, sep, rng = item.partition("=")
+        if not sep:
+            if default is not None:
+                raise SettingsError(f"--gain-range: give one LO:HI, then NAME=LO:HI items; got {items}")
+            default = parse_range(item, "--gain-range")
+        elif key not in space:
+            raise SettingsError(f"--gain-range {item}: unknown gain {key!r}; this example searches {list(space)}")
+        else:
+            per[key] = parse_range(rng, f"--gain-range {key}")
+    if default is None:
+        raise SettingsError(f"--gain-range: give LO:HI for all gains first, got {items}")
+    return {name: (v * per.get(name, default)[0], v * per.get(name, default)[1], v) for name, v in space.items()}
 
 
 def gains_mapping(params, base):
@@ -105,16 +208,49 @@ def gains_mapping(params, base):
             "alpha": [params["alpha"]], "lam": params.get("lam", base.gains.lam)}
 
 
-def score(cols, duration):
-    """(objective, statistics) of one trial's runs."""
-    st = np.array([NEVER_FACTOR * duration if x is None else x for x in cols["settled_2"]], float)
+def score(cols, duration, tolerance_pct=2, max_bound_stay=None, max_saturated=None, statistic="p95"):
+    """(objective, statistics) of one profile's runs (``cols``: the campaign table's columns).
+
+    The objective is ``statistic`` (one of :data:`STATISTICS`) of the settling times plus :data:`TIE_BREAK`
+    x their mean. The statistics hold the p95, median and mean of the settling time within ``tolerance_pct`` (never:
+    :data:`NEVER_FACTOR` x duration) and the runs breaking each of :data:`RUN_CONSTRAINTS` (a constraint
+    not asked for, None, counts 0).
+    """
+    col = f"settled_{tolerance_pct:g}"
+    st = np.array([NEVER_FACTOR * duration if x is None else x for x in cols[col]], float)
     unstable = int(np.sum(~np.array(cols["stable"], bool)))
     p95 = float(np.percentile(st, 95, method="higher"))
-    stats = {"p95_settled_2_s": p95, "median_settled_2_s": float(np.median(st)), "unstable_runs": unstable,
-             "never_settled_2": int(np.sum(st >= NEVER_FACTOR * duration))}
-    stats["mean_settled_2_s"] = float(np.mean(st))
-    value = UNSTABLE_PENALTY * duration * (1 + unstable) if unstable else p95 + TIE_BREAK * stats["mean_settled_2_s"]
+    stats = {"tolerance_pct": tolerance_pct, f"p95_{col}_s": p95, f"median_{col}_s": float(np.median(st)),
+             "unstable_runs": unstable, f"never_{col}": int(np.sum(st >= NEVER_FACTOR * duration))}
+    stats[f"mean_{col}_s"] = float(np.mean(st))
+    stats["statistic"] = statistic
+    stats["bound_stay_runs"] = (0 if max_bound_stay is None
+                                else int(np.sum(np.array(cols["bound_longest_s"], float) > max_bound_stay)))
+    stats["saturated_runs"] = (0 if max_saturated is None
+                               else int(np.sum(np.array(cols["saturated_fraction"], float) >= max_saturated)))
+    if statistic not in STATISTICS:
+        raise ValueError(f"statistic: one of {STATISTICS}, got {statistic!r}")
+    value = (UNSTABLE_PENALTY * duration * (1 + unstable) if unstable
+             else stats[f"{statistic}_{col}_s"] + TIE_BREAK * stats[f"mean_{col}_s"])
     return value, stats
+
+
+def combine(scores, how="worst"):
+    """(objective, constraints) of a trial from its profiles' {profile: (objective, stats)}.
+
+    The objective is the worst profile's (``how="sum"``: their sum); per constraint of
+    :data:`RUN_CONSTRAINTS`, the runs breaking it in all profiles together.
+    """
+    if how not in COMBINE:
+        raise ValueError(f"combine: one of {COMBINE}, got {how!r}")
+    values = [v for v, _ in scores.values()]
+    value = max(values) if how == "worst" else sum(values)
+    return value, {c: sum(st[c] for _, st in scores.values()) for c in RUN_CONSTRAINTS}
+
+
+def best_record(records):
+    """The feasible record with the lowest objective; if none is feasible, the fewest violating runs first."""
+    return min(records, key=lambda r: (sum(r["constraints"].values()), r["objective"]))
 
 
 def bound_violations(definition, gains, check_bound=True):
@@ -145,26 +281,34 @@ def evaluate(client, definition, gains, workers):
     return {k: [x for r in results for x in r["columns"][k]] for k in results[0]["columns"]}
 
 
-def write_results(args, out, cfg_path, base, definition, space, records, refused, wall_time_s):
+def write_results(args, out, cfg_path, base, definitions, space, records, refused, wall_time_s):
     """Write DIR/<example>_tuned.yaml (the best gains so far) and DIR/study.json; (best record, yaml path).
 
     Called after every trial, so an interrupted study keeps what it has found.
     """
     import yaml
 
-    best = min(records, key=lambda r: r["objective"])
+    best = best_record(records)
     cfg = to_mapping(load_yaml(cfg_path))
     cfg["gains"] = best["gains"]
     tuned = out / f"{args.example}_tuned.yaml"
-    _replace(tuned, f"# Gains chosen by `tune` ({len(records)} trials, {args.runs} tuning runs of "
-                    f"{base.duration_s:g} s, seed {args.seed}); see study.json.\n"
+    runs = ", ".join(f"{d['runs']} {name}" for name, d in definitions.items())
+    _replace(tuned, f"# Gains chosen by `tune` ({len(records)} trials, tuning runs of {base.duration_s:g} s: "
+                    f"{runs}; seed {args.seed}); see study.json.\n"
                     + yaml.safe_dump({"/**": {"ros__parameters": cfg}}, sort_keys=False))
     load_yaml(tuned)                                        # what we wrote reads back as settings
+    profiles = {name: {"runs": runs_, "tolerance_pct": tol, "statistic": stat}
+                for name, runs_, tol, stat in profiles_of(args)}
     _replace(out / "study.json", json.dumps({
-        "objective": "p95 over runs of the 2 % settling time of every estimate (never = "
-                     f"{NEVER_FACTOR:g} x duration) + {TIE_BREAK:g} x their mean; unstable trials penalised",
-        "command": "tune " + " ".join(args.argv),
-        "definition": definition, "search_space": {k: [lo, hi] for k, (lo, hi, _) in space.items()},
+        "objective": f"{args.combine} over the sensor profiles of: the profile's statistic (p95, median or mean) over "
+                     "runs of the settling time of every estimate within the profile's tolerance "
+                     f"(never = {NEVER_FACTOR:g} x duration) + {TIE_BREAK:g} x "
+                     "their mean; unstable trials penalised",
+        "command": "tune " + " ".join(args.argv), "profiles": profiles,
+        "constraints": {"every_run_stable": True, "max_bound_stay_s": args.max_bound_stay,
+                        "max_saturated_fraction": args.max_saturated, "stability_bound": not args.no_stability_bound},
+        "definition": next(iter(definitions.values())), "definitions": definitions,
+        "search_space": {k: [lo, hi] for k, (lo, hi, _) in space.items()},
         "stability_bound": not args.no_stability_bound, "trials_requested": args.trials, "trials": records,
         "refused": refused, "best": best, "wall_time_s": wall_time_s, "package_version": __version__,
     }, indent=2, default=float) + "\n")
@@ -188,7 +332,8 @@ def main(argv=None):
             raise SettingsError(f"--trials: need at least 1, got {args.trials}")
         if args.workers is not None and args.workers < 1:
             raise SettingsError(f"--workers: need at least 1, got {args.workers}")
-        definition, base, cfg_path = resolve(args, stream="tuning")
+        profiles = profiles_of(args)
+        definitions, base, cfg_path = resolve_profiles(args)
         space = search_space(base, args.gain_range)
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
@@ -214,25 +359,34 @@ def main(argv=None):
             params = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi, _) in space.items()}
             gains = gains_mapping(params, base)
             try:
-                reasons = bound_violations(definition, gains, not args.no_stability_bound)
+                reasons = bound_violations(next(iter(definitions.values())), gains, not args.no_stability_bound)
             except (SettingsError, ValueError) as exc:   # gains outside the settings' admissible ranges
                 reasons = [str(exc)]
             if reasons:                            # not run: a live gain change would be refused
                 trial.set_constraint("stability_bound", 1.0)    # Optuna's constraints: feasible iff ≤ 0
+                for c in RUN_CONSTRAINTS:
+                    trial.set_constraint(c, 0.0)
                 study.tell(trial, UNSTABLE_PENALTY * base.duration_s * 1e3)
                 refused.append({"number": trial.number, "gains": gains,   # the bounds violated (K, K_u, Gamma)
                                 "refused": [bound_name(r) for r in reasons]})
                 continue
-            value, stats = score(evaluate(client, definition, gains, workers), base.duration_s)
+            t_trial = time.perf_counter()
+            scores = {name: score(evaluate(client, definitions[name], gains, workers), base.duration_s, tol,
+                                  args.max_bound_stay, args.max_saturated, stat)
+                      for name, _, tol, stat in profiles}
+            value, constraints = combine(scores, args.combine)
             trial.set_constraint("stability_bound", 0.0)
-            trial.set_constraint("unstable_runs", float(stats["unstable_runs"]))
+            for c, n in constraints.items():
+                trial.set_constraint(c, float(n))
             study.tell(trial, value)
-            records.append({"number": trial.number, "gains": gains, "objective": value, **stats})
-            best_value = min(r["objective"] for r in records)
-            write_results(args, out, cfg_path, base, definition, space, records, refused, time.perf_counter() - t0)
-            say(f"[tune] trial {len(records)}/{args.trials}: objective {value:.4g}  {stats}  "
-                f"(best {best_value:.4g}; {len(refused)} refused by the stability bound), "
-                f"{time.perf_counter() - t0:.0f} s")
+            records.append({"number": trial.number, "gains": gains, "objective": value, "constraints": constraints,
+                            "profiles": {name: {"objective": v, **st} for name, (v, st) in scores.items()},
+                            "wall_time_s": time.perf_counter() - t_trial})
+            best = best_record(records)
+            write_results(args, out, cfg_path, base, definitions, space, records, refused, time.perf_counter() - t0)
+            say(f"[tune] trial {len(records)}/{args.trials}: objective {value:.4g}, constraint violations "
+                f"{constraints} (best {best['objective']:.4g}, trial {best['number']}; {len(refused)} refused by "
+                f"the stability bound), {records[-1]['wall_time_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all")
     finally:
         client.close()
         if cluster is not None:
@@ -242,9 +396,10 @@ def main(argv=None):
               f"bound (the last: {reasons}); narrow --gain-range or start from stable gains",
               file=sys.stderr)
         return 1
-    best, tuned = write_results(args, out, cfg_path, base, definition, space, records, refused,
+    best, tuned = write_results(args, out, cfg_path, base, definitions, space, records, refused,
                                 time.perf_counter() - t0)
-    say(f"[tune] best objective {best['objective']:.4g} with {best['gains']}")
+    say(f"[tune] best objective {best['objective']:.4g} (constraint violations {best['constraints']}) with "
+        f"{best['gains']}")
     print(tuned)
     return 0
 
