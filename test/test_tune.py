@@ -1,13 +1,26 @@
 """`tune`: an Optuna gain search on tuning plants drawn apart from the campaign's evaluation plants."""
 
+import argparse
 import json
 
+import numpy as np
 import pytest
 from test_campaign import run
 
 from marine_adaptive_control.campaign_space import draw_run, make_definition
-from marine_adaptive_control.cli.tune import bound_name, bound_violations, gains_mapping, search_space
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.cli.tune import (
+    NEVER_FACTOR,
+    TIE_BREAK,
+    best_record,
+    bound_name,
+    bound_violations,
+    combine,
+    gains_mapping,
+    profiles_of,
+    score,
+    search_space,
+)
+from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 
 
 def test_tuning_plants_are_not_the_evaluation_plants():
@@ -22,8 +35,10 @@ def test_tuning_plants_are_not_the_evaluation_plants():
 
 
 def test_tune_writes_a_config_and_the_study(tmp_path):
-    r = run("tune", "--example", "ship_heading", "--trials", 2, "--runs", 2, "--duration", 10, "--workers", 1,
-            "--out", tmp_path)
+    """Two trials of the ideal and the typical profile (2 runs and 1 run of 10 s): the study records both."""
+    r = run("tune", "--example", "ship_heading", "--trials", 2, "--sensors", "ideal", "typical", "--runs", 2, 1,
+            "--duration", 10, "--statistic", "p95", "mean", "--combine", "sum", "--max-bound-stay", 1,
+            "--max-saturated", 0.01, "--gain-range", "0.25:4", "gamma_0=0.25:2", "--workers", 1, "--out", tmp_path)
     assert r.returncode == 0, r.stderr
     study = json.loads((tmp_path / "study.json").read_text())
     assert len(study["trials"]) == 2
@@ -31,7 +46,7 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
     first = study["trials"][0]["gains"]            # the config's own gains are the first trial
     assert first == {"k": list(base.gains.k), "k_u": list(base.gains.k_u), "gamma": list(base.gains.gamma),
                      "alpha": list(base.gains.alpha), "lam": base.gains.lam}
-    best = min(study["trials"], key=lambda t: t["objective"])
+    best = best_record(study["trials"])             # feasible first, then the lowest objective
     tuned = load_yaml(tmp_path / "ship_heading_tuned.yaml")
     assert [list(tuned.gains.k), list(tuned.gains.k_u), list(tuned.gains.gamma), list(tuned.gains.alpha),
             tuned.gains.lam] == [best["gains"][k] for k in ("k", "k_u", "gamma", "alpha", "lam")]
@@ -41,6 +56,19 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
         assert bound_violations(study["definition"], t["gains"]) == []
     for t in study["refused"]:                     # and every refused one outside it, with the reasons
         assert t["refused"] and bound_violations(study["definition"], t["gains"])
+    trial = study["trials"][0]
+    assert study["profiles"] == {"ideal": {"runs": 2, "tolerance_pct": 2, "statistic": "p95"},
+                                 "typical": {"runs": 1, "tolerance_pct": 5, "statistic": "mean"}}
+    assert {n: d["sensors"] for n, d in study["definitions"].items()} == {"ideal": "ideal", "typical": "typical"}
+    assert study["definitions"]["typical"]["runs"] == 1 and study["definition"] == study["definitions"]["ideal"]
+    p = trial["profiles"]
+    assert trial["objective"] == pytest.approx(p["ideal"]["objective"] + p["typical"]["objective"])
+    assert p["ideal"]["objective"] == pytest.approx(p["ideal"]["p95_settled_2_s"]
+                                                    + TIE_BREAK * p["ideal"]["mean_settled_2_s"])
+    assert p["typical"]["objective"] == pytest.approx((1 + TIE_BREAK) * p["typical"]["mean_settled_5_s"])
+    assert trial["constraints"] == {c: p["ideal"][c] + p["typical"][c]
+                                    for c in ("unstable_runs", "bound_stay_runs", "saturated_runs")}
+    assert study["constraints"]["max_bound_stay_s"] == 1.0 and study["search_space"]["gamma_0"][1] == 16000.0
 
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
@@ -62,8 +90,72 @@ def test_stability_bound_refuses_gains_a_live_change_would_refuse(example):
 
 
 @pytest.mark.parametrize("extra,message", [(["--trials", "0"], "--trials"), (["--gain-range", "4:1"], "LO <= HI"),
-                                           (["--sensors", "noisy"], "unknown sensor profile")])
+                                           (["--sensors", "noisy"], "unknown sensor profile"),
+                                           (["--sensors", "ideal", "typical", "--runs", "2", "3", "4"], "--runs"),
+                                           (["--tolerance", "3"], "--tolerance"),
+                                           (["--gain-range", "0.5:2", "beta=1:2"], "unknown gain 'beta'"),
+                                           (["--max-saturated", "0"], "--max-saturated")])
 def test_bad_arguments(tmp_path, extra, message):
     r = run("tune", "--runs", 2, "--duration", 5, "--out", tmp_path / "t", *extra)
     assert r.returncode == 2 and message in r.stderr
     assert not (tmp_path / "t").exists()
+
+
+def _args(**kw):
+    base = dict(sensors=["ideal"], runs=[200], tolerance=None, statistic=["p95"], max_bound_stay=None,
+                max_saturated=None)
+    return argparse.Namespace(**{**base, **kw})
+
+
+def test_profiles_take_one_value_for_all_or_one_each():
+    assert profiles_of(_args()) == [("ideal", 200, 2, "p95")]
+    got = profiles_of(_args(sensors=["ideal,typical"], runs=[100, 30], statistic=["p95", "mean"]))
+    assert got == [("ideal", 100, 2, "p95"), ("typical", 30, 5, "mean")]     # issue 9's 2 % / 5 %
+    assert profiles_of(_args(sensors=["ideal", "harsh"], tolerance=[10]))[1] == ("harsh", 200, 10, "p95")
+    for bad in (_args(sensors=["ideal", "ideal"]), _args(sensors=["ideal", "typical"], runs=[1, 2, 3]),
+                _args(tolerance=[3]), _args(max_bound_stay=-1.0)):
+        with pytest.raises(SettingsError):
+            profiles_of(bad)
+
+
+def _cols(settled_5, stable=None, bound=None, saturated=None):
+    n = len(settled_5)
+    return {"settled_5": settled_5, "stable": stable or [True] * n, "bound_longest_s": bound or [0.0] * n,
+            "saturated_fraction": saturated or [0.0] * n}
+
+
+def test_score_uses_the_profile_tolerance_statistic_and_counts_the_constraint_runs():
+    cols = _cols([10.0, 20.0, None, 40.0], bound=[0.0, 1.5, 1.0, 0.0], saturated=[0.0, 0.01, 0.002, 0.5])
+    times = np.array([10.0, 20.0, NEVER_FACTOR * 100.0, 40.0])
+    value, st = score(cols, 100.0, 5, max_bound_stay=1.0, max_saturated=0.01, statistic="mean")
+    assert value == pytest.approx(times.mean() * (1 + TIE_BREAK))
+    assert st["p95_settled_5_s"] == 200.0 and st["never_settled_5"] == 1 and st["median_settled_5_s"] == 30.0
+    assert (st["bound_stay_runs"], st["saturated_runs"], st["unstable_runs"]) == (1, 2, 0)   # > 1 s; ≥ 1 %
+    value, st = score(cols, 100.0, 5)                                       # constraints not asked for
+    assert value == pytest.approx(200.0 + TIE_BREAK * times.mean())
+    assert (st["bound_stay_runs"], st["saturated_runs"]) == (0, 0)
+    value, st = score(_cols([10.0, 20.0], stable=[True, False]), 100.0, 5)
+    assert st["unstable_runs"] == 1 and value > 1000.0
+
+
+def test_combine_and_best_record():
+    a = (50.0, {"unstable_runs": 0, "bound_stay_runs": 1, "saturated_runs": 0})
+    b = (300.0, {"unstable_runs": 0, "bound_stay_runs": 2, "saturated_runs": 3})
+    assert combine({"ideal": a, "typical": b}) == (300.0, {"unstable_runs": 0, "bound_stay_runs": 3,
+                                                           "saturated_runs": 3})
+    assert combine({"ideal": a, "typical": b}, "sum")[0] == 350.0
+    feasible = {"objective": 90.0, "constraints": {"unstable_runs": 0, "bound_stay_runs": 0}}
+    better_but_infeasible = {"objective": 10.0, "constraints": {"unstable_runs": 0, "bound_stay_runs": 1}}
+    assert best_record([better_but_infeasible, feasible]) is feasible
+
+
+def test_gain_range_caps_single_gains():
+    base = load_yaml(config_dir() / "ship_heading.yaml")
+    space = search_space(base, ["0.25:4", "gamma_0=0.25:2", "alpha=0.5:1"])
+    g = base.gains
+    assert space["gamma_0"] == (0.25 * g.gamma[0], 2 * g.gamma[0], g.gamma[0])
+    assert space["alpha"] == (0.5 * g.alpha[0], g.alpha[0], g.alpha[0])
+    assert space["k"] == (0.25 * g.k[0], 4 * g.k[0], g.k[0]) and space["lam"][2] == g.lam
+    assert search_space(base, "0.25:4") == search_space(base, ["0.25:4"])
+    with pytest.raises(SettingsError, match="LO:HI for all gains"):
+        search_space(base, ["alpha=0.5:1"])
