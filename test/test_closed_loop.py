@@ -77,12 +77,15 @@ def campaign_draw(example, space, runs=CAMPAIGN_RUNS, duration=300.0):
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_closed_loop_plants_are_not_the_tuning_plants(example):
-    """The shipped gains' study record (docs/tuning/) names its tuning draws; none of their plants is drawn here."""
-    study = json.loads((TUNING_RECORDS / f"{example}_study.json").read_text())
+    """The study records (docs/tuning/) name their tuning draws; none of their plants is drawn here."""
+    records = sorted(TUNING_RECORDS.glob(f"{example}*_study.json"))          # every study of this example
+    assert records
     tuned_on = set()
-    for tuning in study.get("definitions", {"": study["definition"]}).values():    # one per sensor profile
-        assert tuning["stream"] == "tuning"
-        tuned_on |= {tuple(draw_run(tuning, k)[0].values()) for k in range(tuning["runs"])}
+    for record in records:
+        study = json.loads(record.read_text())
+        for tuning in study.get("definitions", {"": study["definition"]}).values():    # one per sensor profile
+            assert tuning["stream"] == "tuning"
+            tuned_on |= {tuple(draw_run(tuning, k)[0].values()) for k in range(tuning["runs"])}
     for space in SPACES:
         d, _ = campaign_draw(example, space)
         drawn = {tuple(draw_run(d, k)[0].values()) for k in range(d["runs"])}
