@@ -17,6 +17,7 @@ from marine_adaptive_control.cli.tune import (
     combine,
     gains_mapping,
     profiles_of,
+    refused_violation,
     score,
     search_space,
 )
@@ -147,6 +148,10 @@ def test_combine_and_best_record():
     feasible = {"objective": 90.0, "constraints": {"unstable_runs": 0, "bound_stay_runs": 0}}
     better_but_infeasible = {"objective": 10.0, "constraints": {"unstable_runs": 0, "bound_stay_runs": 1}}
     assert best_record([better_but_infeasible, feasible]) is feasible
+    # a gain set refused unrun ranks below any run trial in Optuna's infeasible order (sum of the constraints)
+    worst_run = {"ideal": (0.0, {"unstable_runs": 100, "bound_stay_runs": 100, "saturated_runs": 100}),
+                 "typical": (0.0, {"unstable_runs": 30, "bound_stay_runs": 30, "saturated_runs": 30})}
+    assert refused_violation({"ideal": {"runs": 100}, "typical": {"runs": 30}}) > sum(combine(worst_run)[1].values())
 
 
 def test_gain_range_caps_single_gains():

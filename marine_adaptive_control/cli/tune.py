@@ -248,6 +248,17 @@ def combine(scores, how="worst"):
     return value, {c: sum(st[c] for _, st in scores.values()) for c in RUN_CONSTRAINTS}
 
 
+def refused_violation(definitions):
+    """The constraint value of a gain set refused by the stability bound: more than any run trial's sum.
+
+    Optuna's constrained TPE ranks infeasible trials by the sum of their constraint values; a refused set
+    must rank below every run trial (whose sum is at most :data:`RUN_CONSTRAINTS` x the runs), or the
+    sampler, when no run trial is feasible, models the refused region as the good one and keeps proposing
+    there (the first sensor studies: 733 of 750 proposals refused).
+    """
+    return float(len(RUN_CONSTRAINTS) * sum(d["runs"] for d in definitions.values()) + 1)
+
+
 def best_record(records):
     """The feasible record with the lowest objective; if none is feasible, the fewest violating runs first."""
     return min(records, key=lambda r: (sum(r["constraints"].values()), r["objective"]))
@@ -363,7 +374,8 @@ def main(argv=None):
             except (SettingsError, ValueError) as exc:   # gains outside the settings' admissible ranges
                 reasons = [str(exc)]
             if reasons:                            # not run: a live gain change would be refused
-                trial.set_constraint("stability_bound", 1.0)    # Optuna's constraints: feasible iff ≤ 0
+                # Optuna's constraints: feasible iff all ≤ 0; infeasible trials rank by their sum
+                trial.set_constraint("stability_bound", refused_violation(definitions))
                 for c in RUN_CONSTRAINTS:
                     trial.set_constraint(c, 0.0)
                 study.tell(trial, UNSTABLE_PENALTY * base.duration_s * 1e3)
