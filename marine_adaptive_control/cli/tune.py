@@ -254,7 +254,7 @@ def refused_violation(definitions):
     Optuna's constrained TPE ranks infeasible trials by the sum of their constraint values; a refused set
     must rank below every run trial (whose sum is at most :data:`RUN_CONSTRAINTS` x the runs), or the
     sampler, when no run trial is feasible, models the refused region as the good one and keeps proposing
-    there (the first sensor studies: 733 of 750 proposals refused).
+    there (the first sensor studies: 783 of 800 ship proposals refused).
     """
     return float(len(RUN_CONSTRAINTS) * sum(d["runs"] for d in definitions.values()) + 1)
 
