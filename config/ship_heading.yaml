@@ -17,8 +17,9 @@
     gains:
       # Not `tune`'s (docs/tuning.md): its study (docs/tuning/ship_heading_study.json, noise-free) found gains
       # better on held-out noise-free campaigns, but all its best trials raise γ_m to 13000-26000, which makes
-      # m̂ 2-4x noisier with typical sensors (m̂ 8-16 % off after 200 s where these gains give 3.7 %); these
-      # earlier hand-searched gains are kept until a study includes sensor noise.
+      # m̂ 2-4x noisier with typical sensors (m̂ 8-16 % off after 200 s where these gains give 3.7 %). A study
+      # with typical sensors in its objective (docs/tuning/ship_heading_sensors_study.json) found none better
+      # on every held-out check either, so these earlier hand-searched gains are kept.
       k: [1.6]                  # K_η, (33); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)
       k_u: [1.0]                # K_u, (34)
       # Γ, α are large because heading signals are small in rad (|r| ≤ 0.087 rad/s, |δ| ≈ 0.1 rad):
