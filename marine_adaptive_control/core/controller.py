@@ -166,7 +166,7 @@ class SampledController:
             eta = self.position_observer.update(eta, v, self.h)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
-        elif np.isnan(np.asarray(v_dot, float)).any():   # partly measured: NaN = no sensor (marine_sim.sensors)
+        elif _partly_measured(v_dot, n):   # NaN = no sensor (marine_sim.sensors); anything else: validation's
             v_dot = fill_unmeasured(v_dot, self.acceleration.estimate(self.theta_hat, eta, v, u))
         v_dot = validation.vector(v_dot, n, "v_dot")
         setpoint = validation.vector(setpoint, n, "setpoint")
@@ -219,3 +219,14 @@ class SampledController:
         self.theta_hat, self.T_hat = theta_next, T_next
         self.reference.advance(setpoint)
         return out
+
+
+def _partly_measured(v_dot, n: int) -> bool:
+    """True for a v̇ of n numbers with NaN where no sensor measures (a wrong size, a non-number or ±inf
+    is left to :mod:`.validation`, which refuses it with its reason).
+    """
+    try:
+        arr = np.asarray(v_dot, float)
+    except (TypeError, ValueError):
+        return False
+    return arr.shape == (n,) and bool(np.isnan(arr).any())
