@@ -3,7 +3,9 @@
 The numbers were computed with ``examples.summarize`` on the shipped ``config/rov_speed.yaml`` and
 ``config/ship_heading.yaml`` (what ``reproduce`` reports): first on main at commit 50fc67a, then again
 after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
-deliberate change of the discretisation; the Remark 2/3 baseline is unchanged). Settling times
+deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again after it
+targeted the arc-shifted u_d − ℓu̇_d and took the reference's part of u_d(t_k + h) from the reference
+model (docs/quality.md; baseline unchanged). Settling times
 are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
 this environment, a margin of a few ulps for a different BLAS summation order).
 """
@@ -17,22 +19,22 @@ REL = 1e-12
 
 PINNED = {
     "rov_speed": {
-        "settling_time_s": {"5%": 18.5, "2%": 23.0, "1%": 28.3},
-        "final_estimates": {"m": 4.001135643079158, "d0": 0.9998609851000958, "T": 0.9977063320748378},
-        "rms_tracking_error": 0.0001592898473358541,
-        "rms_actuator_error": 0.0006124560100127363,
+        "settling_time_s": {"5%": 18.5, "2%": 22.900000000000002, "1%": 28.3},
+        "final_estimates": {"m": 4.001605241985132, "d0": 0.9998232618116452, "T": 0.9995393077470434},
+        "rms_tracking_error": 4.983808499936884e-05,
+        "rms_actuator_error": 0.0002106163590301969,
         "baseline_rms": 0.2101377644643778,
-        "max_abs_u_c": 2.2564446401121034,
+        "max_abs_u_c": 2.2544867934002784,
     },
     "ship_heading": {
-        "settling_time_s": {"5%": 21.1, "2%": 30.200000000000003, "1%": 31.700000000000003},
-        "final_estimates": {"m": 4.000005833612878, "d": 0.9999880800203129, "T": 0.9992789804074133},
-        "rms_tracking_error": 7.938193263385024e-06,
-        "rms_actuator_error": 4.737844249650853e-05,
+        "settling_time_s": {"5%": 21.3, "2%": 30.700000000000003, "1%": 31.700000000000003},
+        "final_estimates": {"m": 4.000931733670118, "d": 0.9999834989742, "T": 0.9993617325556162},
+        "rms_tracking_error": 5.284848101672255e-06,
+        "rms_actuator_error": 3.886002541183941e-06,
         # 0.01353908344805754 on 50fc67a; the anti-windup's rate-saturation test now looks at the actuator's
         # motion instead of |u_c − u| > ṙ_max T̂ (docs/noise.md §3), which changes only the Remark 3 baseline
         "baseline_rms": 0.01843933908764442,
-        "max_abs_u_c": 0.10207503737899434,
+        "max_abs_u_c": 0.10102842358822281,
     },
 }
 

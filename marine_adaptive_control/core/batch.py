@@ -26,7 +26,7 @@ from . import batch_estimation as best
 from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
 from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter
 from .kinematics import wrap_angle
-from .laws import held_command
+from .laws import arc_lead, held_command
 from .protection import TIME_CONSTANT_LOOP_MARGIN, ActuatorLimits, projected_step, time_constant_rate_scale
 from .reference import ReferenceModel
 from .runner import read_horizon
@@ -35,7 +35,8 @@ from .runner import read_horizon
 BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
 
 
-def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_prev):
+def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_prev, lead=None,
+                       reference_correction=None):
     """The zero-order-hold correction for N runs: the single-run :func:`~.laws.held_command`.
 
     With one actuator per run K_u is the scalar k_u of each run, so the exact-ZOH target of
@@ -43,7 +44,8 @@ def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_pre
     k_u). Kept as its own function so that a change of the single-run discretisation that adds state or
     per-sample branching is mirrored here in one place; ``test/test_batch.py`` fails if the two ever differ.
     """
-    return held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=k_u, u_d_dot_prev=u_d_dot_prev)
+    return held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=k_u, u_d_dot_prev=u_d_dot_prev,
+                        lead=lead, reference_correction=reference_correction)
 
 
 def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
@@ -125,6 +127,7 @@ class BatchController:
         self._zeros_bool = np.zeros(N, bool)
         self._started = False
         self._u_d_dot_prev = None
+        self._ref_prev = None
         self.failed = np.zeros(N, bool)
         self.saturated = np.zeros(N, bool)
         self.last_reference = None
@@ -231,12 +234,36 @@ class BatchController:
         tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * s_dot
         return Phi, tau, tau_dot, s, s, e, theta_dot                 # Bᵀ J⁻¹ s  (34)
 
-    def _law(self, eta, v, v_dot, u, ref):
+    def _reference_signal(self, ref):
+        """(a, ȧ) (N,) of :meth:`.laws.CascadedLaw.reference_signal` with J = I."""
+        if self.mode == "velocity":
+            return ref[1], ref[2]
+        return ref[2] + self.lam * ref[1], ref[3] + self.lam * ref[2]
+
+    def _reference_correction(self, v, ref, ref_next, ref_prev, lead):
+        """:meth:`.laws.CascadedLaw.reference_correction` for every run (B⁺ = 1, J = I)."""
+        a0, ad0 = self._reference_signal(ref)
+        a1, ad1 = self._reference_signal(ref_next)
+        adm = ad0 if ref_prev is None else self._reference_signal(ref_prev)[1]
+        step0, step1 = ad0 - adm, ad1 - ad0
+        h = self.hold_time
+        miss = (a1 - a0) - (h * ad0 + (0.5 * h) * step0)
+        miss_rate = step1 - step0
+        z = self._zeros
+        G_miss = np.vecdot(_regressor(self.kind, a0, z, v, miss, z, z)[1], self.theta_hat)
+        G_rate = np.vecdot(_regressor(self.kind, a0, z, v, miss_rate, z, z)[1], self.theta_hat)
+        return G_miss - lead * G_rate
+
+    def _law(self, eta, v, v_dot, u, ref, ref_next=None):
         """(u_c, u̇_d, ũ, error, η̃, θ̂̇ (N, 2), T̂̇) of Theorem 1/2 (or Remark 2/3) for every run."""
         T_hat = self.T_hat
         _, tau, tau_dot, coupling, error, eta_t, theta_dot = self._tau(eta, v, v_dot, ref)
         u_d, u_d_dot = tau, tau_dot                                  # B⁺ = 1: (19) / (33)
         u_tilde = u - u_d                                            # ũ = u − u_d
+        lead = None
+        if self.hold_time is not None and self.actuator_model:      # ũ from the arc-shifted target (laws)
+            lead = arc_lead(T_hat, self.hold_time)
+            u_tilde = u_tilde + lead * u_d_dot
         if not self.actuator_model:
             return u_d, u_d_dot, u_tilde, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
         T_dot = -self.alpha * u_tilde * u_d_dot if self.adaptive else self._zeros   # (22) / (36)
@@ -244,8 +271,10 @@ class BatchController:
         if self.hold_time is None:
             u_c = u + w                                              # continuous law
         else:
+            corr = (None if ref_next is None else
+                    self._reference_correction(v, ref, ref_next, self._ref_prev, lead))
             u_c = batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.hold_time, self.k_u,
-                                     self._u_d_dot_prev)                # zero-order hold, exact target
+                                     self._u_d_dot_prev, lead, corr)    # zero-order hold, exact target
         return u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot
 
     def _desired_rates(self, eta, u, ref, error, u_tilde, theta_dot, T_dot, u_d_dot):
@@ -292,9 +321,11 @@ class BatchController:
             self.reference.reset(v if self.mode == "velocity" else eta)
             self._started = True
             self._u_d_dot_prev = None
+            self._ref_prev = None
         ref = self.reference.outputs()
         self.last_reference = ref
-        u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref)
+        ref_next = self.reference.peek(setpoint) if self.hold_time is not None else None
+        u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref, ref_next)
         T_regressor = u_d_dot                                        # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":  # decorrelated from measurement noise
             theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot,
@@ -304,6 +335,7 @@ class BatchController:
             T_dot = time_constant_rate_scale(T_regressor, self.T_hat, self.alpha, self.k_u, self.h,
                                              self.time_constant_margin) * T_dot
         self._u_d_dot_prev = u_d_dot
+        self._ref_prev = ref
         u_c_raw = u_c
         u_c, saturated = self.limits.apply(u_c, u, self.T_hat)
         if self.rate_saturation == "observed":     # as SampledController: rate saturation seen in the motion

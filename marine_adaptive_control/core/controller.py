@@ -109,6 +109,7 @@ class SampledController:
         self.adaptation_frozen = False
         self._started = False
         self._u_d_dot_prev = None
+        self._ref_prev = None
         self.last_reference = None
         self.acceleration = ModelAcceleration(veh)   # used when step() gets v_dot=None
         if adaptation_regressor not in ADAPTATION_REGRESSORS:
@@ -143,6 +144,7 @@ class SampledController:
         self.reference.reset(x0)
         self._started = True
         self._u_d_dot_prev = None
+        self._ref_prev = None
 
     def step(self, eta, v, v_dot, u, setpoint) -> LawOutput:
         """One sample: returns the law's output; u_c is to be held until the next call.
@@ -173,8 +175,10 @@ class SampledController:
         ref = self.reference.outputs()
         ref_state = self.reference.z.copy()
         self.last_reference = ref
+        ref_next = self.reference.peek(setpoint) if law.hold_correction else None   # exact, for the hold
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
-                           checked=True, theta_bounds=self._theta_bounds())
+                           checked=True, theta_bounds=self._theta_bounds(), ref_next=ref_next,
+                           ref_prev=self._ref_prev)
         T_regressor = out.u_d_dot                                   # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
@@ -211,6 +215,7 @@ class SampledController:
                                  "sample refused, state kept")
         self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
         self._u_d_dot_prev = out.u_d_dot
+        self._ref_prev = ref
         self._u_prev = u
         if self.actuator_observer is not None:
             self.actuator_observer.predict(out.u_c, self.T_hat, self.h)

@@ -39,7 +39,8 @@ from .vehicles import VehicleSpec
 MODES = ("velocity", "position")
 
 
-def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=None, K_u_inv=None, u_d_dot_prev=None):
+def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=None, K_u_inv=None, u_d_dot_prev=None,
+                 lead=None, reference_correction=None):
     """The command to hold over [t_k, t_k + h) so the actuator ends the sample where the law takes it.
 
     The continuous law (20)/(34) is u_c = u + w with the drive w = T̂u̇_d − c − K_u ũ (c = Bᵀ(v)ṽ or
@@ -64,24 +65,57 @@ def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=Non
     actuator lands off by (r − 1)h u̇_d, r = (1 − e^{−h/T})/(1 − e^{−h/T̂}), which (22) drives to zero.
     Derivation, bound and measurements: ``docs/sampled_hold.md``; bound: :mod:`.stability`.
 
+    With ``lead`` (ℓ = κ(h/T̂)h, :func:`arc_lead`) the target is the arc-shifted u_d' = u_d − ℓu̇_d (ũ_k is
+    then ũ' = u − u_d', see :meth:`CascadedLaw.evaluate`), whose predicted increment adds −ℓ(u̇_d,k − u̇_d,k−1).
+    ``reference_correction`` (p,) replaces the extrapolation of the reference-driven part of that increment
+    by the reference model's exact next state (:meth:`CascadedLaw.reference_correction`).
+    Derivations: ``docs/quality.md``.
+
     Args (shape (p,) each, except h): u: measured actuator state u_k; u_d_dot: u̇_d,k; u_tilde: ũ_k;
     coupling: c; T_hat: T̂_k (> 0); h: sample time; K_u_diag: diagonal of K_u when it is diagonal,
-    else K_u (p, p) and K_u_inv its inverse; u_d_dot_prev: u̇_d,k−1, None on the first sample.
+    else K_u (p, p) and K_u_inv its inverse; u_d_dot_prev: u̇_d,k−1, None on the first sample; lead: ℓ or
+    None; reference_correction: or None.
     """
     T_hat = np.maximum(T_hat, MIN_TIME_CONSTANT)
+    ff = h * u_d_dot                                          # predicted u_d(t_k + h) − u_d,k
     if u_d_dot_prev is not None:
-        u_d_dot = 1.5 * u_d_dot - 0.5 * u_d_dot_prev          # AB2 prediction of u_d(t_k + h)
+        step = u_d_dot - u_d_dot_prev
+        ff = ff + (0.5 * h) * step                            # AB2: h (3u̇_d,k − u̇_d,k−1)/2
+        if lead is not None:
+            ff = ff - lead * step                             # of the shifted target u_d − ℓu̇_d
+    if reference_correction is not None:
+        ff = ff + reference_correction
     if K_u_diag is not None:
         one_minus_E = -np.expm1(-h * K_u_diag / T_hat)
-        move = h * u_d_dot - one_minus_E * (u_tilde + coupling / K_u_diag)
+        move = ff - one_minus_E * (u_tilde + coupling / K_u_diag)
     else:
         one_minus_E = np.eye(len(u)) - expm(-h * K_u / T_hat[:, None])
-        move = h * u_d_dot - one_minus_E @ (u_tilde + K_u_inv @ coupling)
+        move = ff - one_minus_E @ (u_tilde + K_u_inv @ coupling)
     return u + move / -np.expm1(-h / T_hat)
 
 
 #: Smallest T̂ [s] the hold correction divides by (the projection keeps T̂ far above it).
 MIN_TIME_CONSTANT = 1e-9
+
+#: Below this h/T̂ :func:`arc_lead` uses its series x/12 − x³/720 (the closed form cancels there).
+ARC_SERIES_BELOW = 1e-3
+
+
+def arc_lead(T_hat, h):
+    """ℓ = κ(x) h, κ(x) = coth(x/2)/2 − 1/x, x = h/T̂: how far the held actuator's force leads its chord.
+
+    Under a held command the first-order actuator (3) moves along an exponential arc, not along the
+    straight line u_d follows: for a step Δ = u_{k+1} − u_k its mean over the sample is u_k + (1/2 + κ)Δ,
+    κ ≈ x/12 (0.0083 at h/T = 0.1, 0.082 at h/T = 1). An actuator that lands on u_d at every sample
+    therefore gives the vehicle u_d(t + κh) on average: a force lead of κh u̇_d, which the vehicle loop
+    sees as a model error (θ̂ and, through the coupling c, T̂ absorb it: docs/quality.md). Targeting
+    u_d − ℓu̇_d instead gives the vehicle the mean of u_d over each sample. Shape of T_hat; 0 ≤ κ < 1/2.
+    """
+    x = h / np.maximum(T_hat, MIN_TIME_CONSTANT)
+    small = x < ARC_SERIES_BELOW
+    xs = np.where(small, 1.0, x)
+    kappa = np.where(small, x / 12.0 - x ** 3 / 720.0, 0.5 / np.tanh(0.5 * xs) - 1.0 / xs)
+    return kappa * h
 
 
 @dataclass(frozen=True)
@@ -203,10 +237,15 @@ class CascadedLaw:
 
     # -- the law --------------------------------------------------------------------------------
     def evaluate(self, theta_hat, T_hat, eta, v, v_dot, u, ref, *, u_d_dot_prev=None, checked=False,
-                 theta_bounds=None) -> LawOutput:
+                 theta_bounds=None, ref_next=None, ref_prev=None) -> LawOutput:
         """Evaluate the law. ``ref`` = (v_d, v̇_d, v̈_d) or (η_d, η̇_d, η̈_d, η⃛_d), each shape (n,).
 
         ``u_d_dot_prev`` is the previous sample's ``u_d_dot`` (hold correction only, see :func:`held_command`).
+        With the hold correction ũ is measured from the arc-shifted target, ũ = u − (u_d − ℓu̇_d)
+        (:func:`arc_lead`; ℓ → 0 as h → 0, and the continuous law is unchanged); ``ref_next`` (the reference's
+        outputs at t_k + h) and ``ref_prev`` (at t_k − h, None on the first sample) let the held command take
+        the reference-driven part of u_d(t_k + h) from the reference model instead of extrapolating it
+        (:meth:`reference_correction`).
         ``theta_bounds`` (lower (q,), upper (q,)): the projection box θ̂ is kept in; the rate θ̂̇ of (21)/(35)
         is projected (:func:`~.protection.project_rate`) *before* it enters u̇_d (the Φθ̂̇ term of the
         derivative of (19)/(33)), so that u̇_d is the rate of the u_d the projected estimates give. Without
@@ -235,6 +274,10 @@ class CascadedLaw:
         if Bp_dot is not None:
             u_d_dot = u_d_dot + Bp_dot @ tau
         u_tilde = u - u_d                                    # ũ = u − u_d
+        lead = None
+        if self.hold_correction and self.actuator_model:    # sampled: ũ from the arc-shifted target u_d − ℓu̇_d
+            lead = arc_lead(T_hat, self.h)
+            u_tilde = u_tilde + lead * u_d_dot
         if not self.actuator_model:
             u_c = u_d                                        # (16) / (24) / (38): u = u_c
             T_dot = w = self._zp
@@ -246,10 +289,53 @@ class CascadedLaw:
             if not self.hold_correction:
                 u_c = u + w                                  # continuous law
             else:                                            # zero-order-hold correction of (20)/(34)
+                corr = (None if ref_next is None else
+                        self.reference_correction(theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead))
                 u_c = held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.h, u_d_dot_prev=u_d_dot_prev,
-                                   **self._hold_gain)
+                                   lead=lead, reference_correction=corr, **self._hold_gain)
         return LawOutput(u_c=u_c, drive=w, u_d=u_d, u_d_dot=u_d_dot, u_tilde=u_tilde, error=error, eta_tilde=eta_t,
                          theta_dot=theta_dot, T_dot=T_dot)
+
+    def reference_signal(self, ref, J_inv=None):
+        """(a, ȧ), each (n,): the reference's part of Φ's acceleration argument and its rate, at frozen state.
+
+        Velocity mode a = v̇_d (19); position mode a = J⁻¹(η̈_d + λη̇_d), the reference's part of
+        v̇_r = J⁻¹(η̈_r − J̇v_r) with η̈_r = η̈_d − λ(η̇ − η̇_d) (29), (32).
+        """
+        if self.mode == "velocity":
+            return ref[1], ref[2]
+        lam = self.gains.lam
+        return J_inv @ (ref[2] + lam * ref[1]), J_inv @ (ref[3] + lam * ref[2])
+
+    def reference_correction(self, theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead):
+        """The held command's correction (p,) for the reference-driven part of u_d(t_k + h).
+
+        u_d holds the reference through the inertia term B⁺Φ(a, ·)θ̂, linear in a (every regressor here):
+        B⁺(∂Φ/∂a)θ̂ a, with ∂Φ/∂a read off Φ̇ (:meth:`~.regressors.Regressor.phi_dot` with only ȧ nonzero).
+        :func:`held_command` extrapolates u_d(t_k + h) from u̇_d,k and u̇_d,k−1 (AB2), which is exact to O(h³)
+        only where u_d is smooth; the reference model's rate limiter has corners (ṙ jumps at a sample
+        instant, so η_d⁗ and v_d⃛ jump), where the extrapolation misses O(h²) (position mode) or O(h³)
+        (velocity mode) of u_d's increment and the ũ loop passes the spike on to T̂ (22)/(36). The reference
+        model's next state is known exactly, so that part is replaced by its true value:
+
+            corr = G [a_{k+1} − a_k − h(3ȧ_k − ȧ_{k−1})/2] − ℓ G [(ȧ_{k+1} − ȧ_k) − (ȧ_k − ȧ_{k−1})],
+
+        G = B⁺(∂Φ/∂a)θ̂ at the current state (first sample: ȧ_{k−1} = ȧ_k, i.e. Euler, as the command).
+        docs/quality.md.
+        """
+        J_inv = None if self.mode == "velocity" else self.vehicle.kinematics.J_inv(eta)
+        a0, ad0 = self.reference_signal(ref, J_inv)
+        a1, ad1 = self.reference_signal(ref_next, J_inv)
+        adm = ad0 if ref_prev is None else self.reference_signal(ref_prev, J_inv)[1]
+        step0, step1 = ad0 - adm, ad1 - ad0
+        h = self.h
+        miss = (a1 - a0) - (h * ad0 + (0.5 * h) * step0)     # exact increment − its AB2 extrapolation
+        miss_rate = step1 - step0                            # and of the shifted target's ℓu̇_d
+        phi_dot = self.vehicle.regressor.phi_dot
+        z = np.zeros_like(v)
+        G_miss = Bp @ (phi_dot(a0, z, v, eta, miss, z, z, z) @ theta_hat)
+        G_rate = Bp @ (phi_dot(a0, z, v, eta, miss_rate, z, z, z) @ theta_hat)
+        return G_miss - lead * G_rate
 
     def _velocity(self, theta_hat, eta, v, v_dot, ref, B, theta_bounds=None):
         veh, g = self.vehicle, self.gains

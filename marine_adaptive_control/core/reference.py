@@ -101,14 +101,30 @@ class ReferenceModel:
             sp = np.where(self.angular, r + wrap_angle(sp - r), sp)
         return np.clip(sp, self.lower, self.upper)
 
+    def _next_state(self, setpoint):
+        """z one sample ahead toward ``setpoint`` (shape (n,)), without moving."""
+        target = self.target(setpoint)
+        z = self.z.copy()
+        r_next = z[:, 3] + np.clip(target - z[:, 3], -self.rate_limit * self.h, self.rate_limit * self.h)
+        z[:, 4] = (r_next - z[:, 3]) / self.h
+        z = np.einsum("nij,nj->ni", self._Phi, z)
+        z[:, 3] = r_next  # the ramp ends exactly on r_next (no rounding drift past the target)
+        z[:, 4] = 0.0
+        return z
+
     def advance(self, setpoint):
         """Move one sample ahead toward ``setpoint`` (shape (n,))."""
-        target = self.target(setpoint)
-        r_next = self.z[:, 3] + np.clip(target - self.z[:, 3], -self.rate_limit * self.h, self.rate_limit * self.h)
-        self.z[:, 4] = (r_next - self.z[:, 3]) / self.h
-        self.z = np.einsum("nij,nj->ni", self._Phi, self.z)
-        self.z[:, 3] = r_next  # the ramp ends exactly on r_next (no rounding drift past the target)
-        self.z[:, 4] = 0.0
+        self.z = self._next_state(setpoint)
+
+    def peek(self, setpoint):
+        """(x, ẋ, ẍ, x⃛) one sample ahead toward ``setpoint``, as :meth:`outputs` after :meth:`advance`,
+        without moving (the hold correction's exact reference prediction, :mod:`.laws`)."""
+        saved = self.z
+        self.z = self._next_state(setpoint)
+        try:
+            return self.outputs()
+        finally:
+            self.z = saved
 
     def bounds(self):
         """Guaranteed bounds (|ẋ|max, |ẍ|max) per channel (exact for ζ = 1, conservative otherwise)."""
