@@ -17,8 +17,9 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.core.kinematics import Identity
-from marine_adaptive_control.core.laws import CascadedLaw, Gains, held_command
+from marine_adaptive_control.core.laws import ARC_SERIES_BELOW, CascadedLaw, Gains, arc_lead, held_command
 from marine_adaptive_control.core.linalg import expm, right_pinv
+from marine_adaptive_control.core.reference import ReferenceModel
 from marine_adaptive_control.core.regressors import RovSurgeRegressor
 from marine_adaptive_control.core.runner import simulate_continuous
 from marine_adaptive_control.core.vehicles import VehicleSpec
@@ -221,6 +222,79 @@ def test_hold_correction_reaches_the_exact_target(T, diag):
     hh = 1e-7
     u_c0 = held_command(u, u_d_dot, u - u_d, c, T_hat, hh, **kw)
     np.testing.assert_allclose(u_c0, u + T_hat * u_d_dot - c - K_u @ (u - u_d), rtol=1e-5, atol=1e-5)
+
+
+@pytest.mark.parametrize("x", [1e-5, 0.5 * ARC_SERIES_BELOW, 2.0 * ARC_SERIES_BELOW, 0.02, 0.1, 0.5, 1.0, 2.0])
+def test_arc_lead_is_the_held_arc_over_its_chord(x):
+    """The actuator under a held u_c moves u(s) = u_c + (u_k − u_c)e^{−s/T}; its mean over the sample is
+    u_k + (1/2 + κ)(u_{k+1} − u_k) with κ = ℓ/h (:func:`arc_lead`), κ → x/12 as x = h/T → 0 (docs/quality.md)."""
+    h = 0.1
+    T = h / x
+    u_k, u_c = 0.3, -1.7
+    s = np.linspace(0.0, h, 20001)
+    arc = u_c + (u_k - u_c) * np.exp(-s / T)
+    mean = np.sum((arc[1:] + arc[:-1]) / 2) * (s[1] - s[0]) / h      # trapezoid, error ~1e-10 relative
+    kappa = float(arc_lead(np.array([T]), h)[0]) / h
+    assert mean == pytest.approx(u_k + (0.5 + kappa) * (arc[-1] - u_k), rel=1e-8, abs=1e-12)
+    assert 0.0 < kappa < 0.5 and kappa == pytest.approx(x / 12.0, rel=0.1 + x * x / 10)
+
+
+def _corner_case(mode):
+    """A law whose u_d is the reference's inertia term alone (K = 0, d̂ = 0, Γ ≈ 0 so no Φθ̂̇ off the state)."""
+    if mode == "velocity":
+        veh = make_vehicle("rov_surge")
+        ref_model = ReferenceModel(1, 1.0, 1.0, 0.5, -np.inf, np.inf, 0.1)
+        steps = ((0.3, 0), (1.2, 3), (0.6, 30))            # (set-point, from sample): ramps with corners
+    else:
+        veh = make_vehicle("nomoto_ship")
+        ref_model = ReferenceModel(1, 0.5, 1.0, 0.0872665, -np.inf, np.inf, 0.1, angular=[True])
+        steps = ((0.0, 0), (0.349, 3), (0.0, 60))
+    law = CascadedLaw(veh, Gains.make(1, 1, 2, 0.0, 1.0, np.diag([1e-12, 1e-12]), 8.0, lam=0.24), mode=mode,
+                      sample_time=0.1, hold_correction=True)
+    return law, ref_model, steps
+
+
+@pytest.mark.parametrize("mode", ["velocity", "position"])
+def test_hold_correction_lands_on_the_shifted_target_through_the_reference_corners(mode):
+    """With u_d = B⁺Φ(a, ·)θ̂ driven by the reference alone, one exact sample of the actuator (T = T̂) from
+    ũ = 0 must land on u_d'(t_k + h) = u_d(t_k + h) − ℓu̇_d(t_k + h) at every sample, the rate limiter's
+    corners included: the AB2 extrapolation alone misses there, the reference model's next state does not."""
+    law, ref_model, steps = _corner_case(mode)
+    theta, T_hat, h = np.array([4.0, 0.0]), np.array([0.2]), 0.1
+    lead = arc_lead(T_hat, h)
+    a_hat = np.exp(-h / T_hat)
+    ref_model.reset(np.array([steps[0][0]]))
+    eta, v = np.array([0.1]), np.array([0.4])
+
+    def state(ref):          # ṽ = 0 (velocity) or s = 0 (position), and v̇ = 0: no coupling, no θ̂̇
+        if mode == "velocity":
+            return eta, ref[0], np.zeros(1)
+        return ref[0] + 0.01, ref[1] - 0.24 * 0.01, np.zeros(1)
+
+    def shifted_u_d(ref, e, vv, vd):
+        out = law.evaluate(theta, T_hat, e, vv, vd, np.zeros(1), ref)
+        return out.u_d - lead * out.u_d_dot
+
+    ref_prev = prev_dot = None
+    worst = 0.0
+    for k in range(90):
+        sp = np.array([next(val for val, k0 in reversed(steps) if k >= k0)])
+        ref = ref_model.outputs()
+        ref_next = ref_model.peek(sp)
+        e, vv, vd = state(ref)
+        u = shifted_u_d(ref, e, vv, vd)                     # ũ' = 0
+        out = law.evaluate(theta, T_hat, e, vv, vd, u, ref, u_d_dot_prev=prev_dot, ref_next=ref_next,
+                           ref_prev=ref_prev)
+        assert np.all(np.abs(out.u_tilde) < 1e-15)
+        u_next = a_hat * u + (1 - a_hat) * out.u_c               # (3) under the hold, T = T̂
+        if mode == "velocity":
+            target = shifted_u_d(ref_next, e, ref_next[0], vd)  # the same frozen state, the next reference
+        else:
+            target = shifted_u_d(ref_next, e, vv, vd)
+        worst = max(worst, float(np.abs(u_next - target).max()))
+        ref_prev, prev_dot = ref, out.u_d_dot
+        ref_model.advance(sp)
+    assert worst < 1e-12
 
 
 def test_live_gain_change_reaches_the_hold_correction():
