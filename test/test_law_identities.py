@@ -249,7 +249,8 @@ def _corner_case(mode):
         veh = make_vehicle("nomoto_ship")
         ref_model = ReferenceModel(1, 0.5, 1.0, 0.0872665, -np.inf, np.inf, 0.1, angular=[True])
         steps = ((0.0, 0), (0.349, 3), (0.0, 60))
-    law = CascadedLaw(veh, Gains.make(1, 1, 2, 0.0, 1.0, np.diag([1e-12, 1e-12]), 8.0, lam=0.24), mode=mode,
+    # λ ≈ 0 in position mode: v̇ then enters u̇_d nowhere, so the mean-acceleration correction is zero here
+    law = CascadedLaw(veh, Gains.make(1, 1, 2, 0.0, 1.0, np.diag([1e-12, 1e-12]), 8.0, lam=1e-9), mode=mode,
                       sample_time=0.1, hold_correction=True)
     return law, ref_model, steps
 
@@ -269,7 +270,7 @@ def test_hold_correction_lands_on_the_shifted_target_through_the_reference_corne
     def state(ref):          # ṽ = 0 (velocity) or s = 0 (position), and v̇ = 0: no coupling, no θ̂̇
         if mode == "velocity":
             return eta, ref[0], np.zeros(1)
-        return ref[0] + 0.01, ref[1] - 0.24 * 0.01, np.zeros(1)
+        return ref[0] + 0.01, ref[1] - 1e-9 * 0.01, np.zeros(1)
 
     def shifted_u_d(ref, e, vv, vd):
         out = law.evaluate(theta, T_hat, e, vv, vd, np.zeros(1), ref)
@@ -295,6 +296,30 @@ def test_hold_correction_lands_on_the_shifted_target_through_the_reference_corne
         ref_prev, prev_dot = ref, out.u_d_dot
         ref_model.advance(sp)
     assert worst < 1e-12
+
+
+@pytest.mark.parametrize("mode", ["velocity", "position"])
+def test_mean_acceleration_correction_is_the_arc_mean_through_the_v_dot_terms(mode):
+    """The hold's increment correction for the vehicle's mean acceleration over the arc (docs/quality.md):
+    h (∂u̇_d/∂v̇) M̂⁻¹ ℓu̇_d with, for these scalar examples, ∂u̇_d/∂v̇ = −K_v + d̂₀ sgn(v)v_d (ROV) or
+    −(m̂λ + K_η) (ship), M̂ = m̂."""
+    h, K, lam = 0.1, 0.7, 0.3
+    theta, T_hat = np.array([3.0, 0.8]), np.array([0.15])
+    if mode == "velocity":
+        veh, ref = make_vehicle("rov_surge"), (np.array([0.9]), np.array([0.2]), np.array([-0.1]))
+        eta, v, v_dot = np.zeros(1), np.array([0.7]), np.array([0.3])
+        dudv = -K + theta[1] * np.sign(v[0]) * ref[0][0]
+    else:
+        veh = make_vehicle("nomoto_ship")
+        ref = (np.array([0.2]), np.array([0.05]), np.array([-0.01]), np.array([0.002]))
+        eta, v, v_dot = np.array([0.25]), np.array([0.04]), np.array([0.01])
+        dudv = -(theta[0] * lam + K)
+    law = CascadedLaw(veh, Gains.make(1, 1, 2, K, 1.0, np.eye(2), 8.0, lam=lam), mode=mode, sample_time=h,
+                      hold_correction=True)
+    out = law.evaluate(theta, T_hat, eta, v, v_dot, np.array([0.1]), ref)
+    lead = arc_lead(T_hat, h)
+    got = law.mean_acceleration_correction(theta, eta, v, v_dot, ref, np.eye(1), np.eye(1), None, out.u_d_dot, lead)
+    np.testing.assert_allclose(got, h * dudv * lead * out.u_d_dot / theta[0], rtol=1e-9, atol=1e-15)
 
 
 def test_live_gain_change_reaches_the_hold_correction():

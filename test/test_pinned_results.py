@@ -5,7 +5,7 @@ The numbers were computed with ``examples.summarize`` on the shipped ``config/ro
 after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
 deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again after it
 targeted the arc-shifted u_d − ℓu̇_d and took the reference's part of u_d(t_k + h) from the reference
-model (docs/quality.md; baseline unchanged). Settling times
+model, with the arc's mean acceleration in its predicted increment (docs/quality.md; baseline unchanged). Settling times
 are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
 this environment, a margin of a few ulps for a different BLAS summation order).
 """
@@ -20,21 +20,21 @@ REL = 1e-12
 PINNED = {
     "rov_speed": {
         "settling_time_s": {"5%": 18.5, "2%": 22.900000000000002, "1%": 28.3},
-        "final_estimates": {"m": 4.001605241985132, "d0": 0.9998232618116452, "T": 0.9995393077470434},
-        "rms_tracking_error": 4.983808499936884e-05,
-        "rms_actuator_error": 0.0002106163590301969,
+        "final_estimates": {"m": 4.001646459891613, "d0": 0.999819041246022, "T": 0.9998699321804013},
+        "rms_tracking_error": 5.132519222472506e-05,
+        "rms_actuator_error": 0.00021196710137749245,
         "baseline_rms": 0.2101377644643778,
-        "max_abs_u_c": 2.2544867934002784,
+        "max_abs_u_c": 2.2544734019103965,
     },
     "ship_heading": {
-        "settling_time_s": {"5%": 21.3, "2%": 30.700000000000003, "1%": 31.700000000000003},
-        "final_estimates": {"m": 4.000931733670118, "d": 0.9999834989742, "T": 0.9993617325556162},
-        "rms_tracking_error": 5.284848101672255e-06,
-        "rms_actuator_error": 3.886002541183941e-06,
+        "settling_time_s": {"5%": 21.3, "2%": 29.6, "1%": 31.6},
+        "final_estimates": {"m": 4.000950950293723, "d": 0.999982580730642, "T": 0.9999273316503137},
+        "rms_tracking_error": 5.375275556212906e-06,
+        "rms_actuator_error": 4.137449375390982e-06,
         # 0.01353908344805754 on 50fc67a; the anti-windup's rate-saturation test now looks at the actuator's
         # motion instead of |u_c − u| > ṙ_max T̂ (docs/noise.md §3), which changes only the Remark 3 baseline
         "baseline_rms": 0.01843933908764442,
-        "max_abs_u_c": 0.10102842358822281,
+        "max_abs_u_c": 0.10103102007333006,
     },
 }
 

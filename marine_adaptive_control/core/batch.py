@@ -36,7 +36,7 @@ BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
 
 
 def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_prev, lead=None,
-                       reference_correction=None):
+                       correction=None):
     """The zero-order-hold correction for N runs: the single-run :func:`~.laws.held_command`.
 
     With one actuator per run K_u is the scalar k_u of each run, so the exact-ZOH target of
@@ -45,7 +45,7 @@ def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_pre
     per-sample branching is mirrored here in one place; ``test/test_batch.py`` fails if the two ever differ.
     """
     return held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=k_u, u_d_dot_prev=u_d_dot_prev,
-                        lead=lead, reference_correction=reference_correction)
+                        lead=lead, correction=correction)
 
 
 def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
@@ -254,6 +254,16 @@ class BatchController:
         G_rate = np.vecdot(_regressor(self.kind, a0, z, v, miss_rate, z, z)[1], self.theta_hat)
         return G_miss - lead * G_rate
 
+    def _mean_acceleration_correction(self, eta, v, v_dot, ref, u_d_dot, lead):
+        """:meth:`.laws.CascadedLaw.mean_acceleration_correction` for every run (B = B⁺ = 1)."""
+        z, one = self._zeros, np.ones_like(v)
+        th = self.theta_hat
+        base = np.vecdot(_regressor(self.kind, z, z, v, z, z, z)[0], th)
+        M = np.vecdot(_regressor(self.kind, one, z, v, z, z, z)[0], th) - base
+        v_dot2 = v_dot + (lead * u_d_dot) / M
+        u_d_dot2 = self._tau(eta, v, v_dot2, ref)[2]
+        return self.hold_time * (u_d_dot2 - u_d_dot)
+
     def _law(self, eta, v, v_dot, u, ref, ref_next=None):
         """(u_c, u̇_d, ũ, error, η̃, θ̂̇ (N, 2), T̂̇) of Theorem 1/2 (or Remark 2/3) for every run."""
         T_hat = self.T_hat
@@ -271,8 +281,9 @@ class BatchController:
         if self.hold_time is None:
             u_c = u + w                                              # continuous law
         else:
-            corr = (None if ref_next is None else
-                    self._reference_correction(v, ref, ref_next, self._ref_prev, lead))
+            corr = self._mean_acceleration_correction(eta, v, v_dot, ref, u_d_dot, lead)
+            if ref_next is not None:
+                corr = corr + self._reference_correction(v, ref, ref_next, self._ref_prev, lead)
             u_c = batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.hold_time, self.k_u,
                                      self._u_d_dot_prev, lead, corr)    # zero-order hold, exact target
         return u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot

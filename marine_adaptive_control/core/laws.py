@@ -40,7 +40,7 @@ MODES = ("velocity", "position")
 
 
 def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=None, K_u_inv=None, u_d_dot_prev=None,
-                 lead=None, reference_correction=None):
+                 lead=None, correction=None):
     """The command to hold over [t_k, t_k + h) so the actuator ends the sample where the law takes it.
 
     The continuous law (20)/(34) is u_c = u + w with the drive w = T̂u̇_d − c − K_u ũ (c = Bᵀ(v)ṽ or
@@ -67,14 +67,15 @@ def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=Non
 
     With ``lead`` (ℓ = κ(h/T̂)h, :func:`arc_lead`) the target is the arc-shifted u_d' = u_d − ℓu̇_d (ũ_k is
     then ũ' = u − u_d', see :meth:`CascadedLaw.evaluate`), whose predicted increment adds −ℓ(u̇_d,k − u̇_d,k−1).
-    ``reference_correction`` (p,) replaces the extrapolation of the reference-driven part of that increment
-    by the reference model's exact next state (:meth:`CascadedLaw.reference_correction`).
+    ``correction`` (p,) is added to the predicted increment: the reference model's exact next state in place
+    of the extrapolation of the reference-driven part (:meth:`CascadedLaw.reference_correction`) and the
+    arc's mean acceleration (:meth:`CascadedLaw.mean_acceleration_correction`).
     Derivations: ``docs/quality.md``.
 
     Args (shape (p,) each, except h): u: measured actuator state u_k; u_d_dot: u̇_d,k; u_tilde: ũ_k;
     coupling: c; T_hat: T̂_k (> 0); h: sample time; K_u_diag: diagonal of K_u when it is diagonal,
     else K_u (p, p) and K_u_inv its inverse; u_d_dot_prev: u̇_d,k−1, None on the first sample; lead: ℓ or
-    None; reference_correction: or None.
+    None; correction: or None.
     """
     T_hat = np.maximum(T_hat, MIN_TIME_CONSTANT)
     ff = h * u_d_dot                                          # predicted u_d(t_k + h) − u_d,k
@@ -83,8 +84,8 @@ def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=Non
         ff = ff + (0.5 * h) * step                            # AB2: h (3u̇_d,k − u̇_d,k−1)/2
         if lead is not None:
             ff = ff - lead * step                             # of the shifted target u_d − ℓu̇_d
-    if reference_correction is not None:
-        ff = ff + reference_correction
+    if correction is not None:
+        ff = ff + correction
     if K_u_diag is not None:
         one_minus_E = -np.expm1(-h * K_u_diag / T_hat)
         move = ff - one_minus_E * (u_tilde + coupling / K_u_diag)
@@ -289,12 +290,45 @@ class CascadedLaw:
             if not self.hold_correction:
                 u_c = u + w                                  # continuous law
             else:                                            # zero-order-hold correction of (20)/(34)
-                corr = (None if ref_next is None else
-                        self.reference_correction(theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead))
+                corr = self.mean_acceleration_correction(theta_hat, eta, v, v_dot, ref, B, Bp, tau, u_d_dot, lead,
+                                                         theta_bounds)
+                if ref_next is not None:
+                    corr = corr + self.reference_correction(theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead)
                 u_c = held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.h, u_d_dot_prev=u_d_dot_prev,
-                                   lead=lead, reference_correction=corr, **self._hold_gain)
+                                   lead=lead, correction=corr, **self._hold_gain)
         return LawOutput(u_c=u_c, drive=w, u_d=u_d, u_d_dot=u_d_dot, u_tilde=u_tilde, error=error, eta_tilde=eta_t,
                          theta_dot=theta_dot, T_dot=T_dot)
+
+    def mean_acceleration_correction(self, theta_hat, eta, v, v_dot, ref, B, Bp, tau, u_d_dot, lead,
+                                     theta_bounds=None):
+        """The held command's correction (p,) for the vehicle's mean acceleration over the sample.
+
+        u̇_d holds the measured v̇ (through K_v ṽ̇ or K_η ṡ, λη̃̈ and Φ̇), an instantaneous value at t_k. The
+        AB2 increment extrapolates those instants linearly, but over the sample the vehicle is driven by the
+        actuator's arc, whose mean exceeds its chord by κΔ = ℓ × (its rate): the vehicle's mean acceleration
+        over the sample is v̇ + δa, δa = M̂⁻¹B ℓu̇_d (M̂ = ∂(Φθ̂)/∂a, as :class:`~.estimation.ModelAcceleration`).
+        Without it the predicted increment misses h(∂u̇_d/∂v̇)δa, a fraction ≈ K ℓ/M of h u̇_d (0.4 % at
+        h/T = 1 in both examples), which the actuator loop turns into a T̂ bias of −0.5 to −0.9 %
+        (docs/quality.md). Returns h [u̇_d(v̇ + δa) − u̇_d(v̇)] (u̇_d is affine in v̇).
+        """
+        veh = self.vehicle
+        n = veh.n
+        z = np.zeros(n)
+        phi = veh.regressor.phi
+        base = phi(z, z, v, eta) @ theta_hat
+        M = np.empty((n, n))
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = 1.0
+            M[:, j] = phi(e, z, v, eta) @ theta_hat - base
+        v_dot2 = v_dot + np.linalg.solve(M, B @ (lead * u_d_dot))
+        B_dot = veh.input_matrix_dot(v, v_dot2)
+        part = self._velocity if self.mode == "velocity" else self._position
+        tau_dot2 = part(theta_hat, eta, v, v_dot2, ref, B, theta_bounds)[1]
+        u_d_dot2 = Bp @ tau_dot2
+        if B_dot is not None:
+            u_d_dot2 = u_d_dot2 + right_pinv_dot(B, B_dot, Bp) @ tau
+        return self.h * (u_d_dot2 - u_d_dot)
 
     def reference_signal(self, ref, J_inv=None):
         """(a, ȧ), each (n,): the reference's part of Φ's acceleration argument and its rate, at frozen state.
