@@ -108,10 +108,13 @@ def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
     # plain Euler step of (36) the T̂-based test lets the run converge, but it still freezes many samples
     # while T̂ is small (≈ 108 s to 2 %); the observed test, which does not depend on T̂, converges like the
     # default start. The sampled-loop margin on T̂'s step (docs/noise.md §4) keeps T̂ from falling that
-    # far in the first place, so with it even the T̂-based test converges by 50 s.
+    # far in the first place, so with it even the T̂-based test converges by 50 s. Since the hold targets the
+    # arc-shifted u_d and predicts its increment from the reference model and the arc's mean acceleration
+    # (docs/quality.md), T̂ no longer falls far enough for the T̂-based test to freeze it at all: without the
+    # margin it now converges too (48.4 s, was ≈ 108 s), so all three must.
     st = {key: finals[key]["settling_time_s"]["2%"] for key in finals}
     assert st["observed", None] is not None and st["observed", None] <= 50.0, st
-    assert st["predicted", None] is None or st["predicted", None] > st["observed", None] + 20.0, st
+    assert st["predicted", None] is not None and st["predicted", None] <= 50.0, st
     assert st["predicted", "default"] is not None and st["predicted", "default"] <= 50.0, st
 
 
