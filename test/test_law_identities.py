@@ -227,7 +227,8 @@ def test_hold_correction_reaches_the_exact_target(T, diag):
 @pytest.mark.parametrize("x", [1e-5, 0.5 * ARC_SERIES_BELOW, 2.0 * ARC_SERIES_BELOW, 0.02, 0.1, 0.5, 1.0, 2.0])
 def test_arc_lead_is_the_held_arc_over_its_chord(x):
     """The actuator under a held u_c moves u(s) = u_c + (u_k − u_c)e^{−s/T}; its mean over the sample is
-    u_k + (1/2 + κ)(u_{k+1} − u_k) with κ = ℓ/h (:func:`arc_lead`), κ → x/12 as x = h/T → 0 (docs/quality.md)."""
+    u_k + (1/2 + κ)(u_{k+1} − u_k) with κ = ℓ/h (:func:`arc_lead`), κ → x/12 as x = h/T → 0 (docs/quality.md).
+    """
     h = 0.1
     T = h / x
     u_k, u_c = 0.3, -1.7
@@ -259,13 +260,14 @@ def _corner_case(mode):
 def test_hold_correction_lands_on_the_shifted_target_through_the_reference_corners(mode):
     """With u_d = B⁺Φ(a, ·)θ̂ driven by the reference alone, one exact sample of the actuator (T = T̂) from
     ũ = 0 must land on u_d'(t_k + h) = u_d(t_k + h) − ℓu̇_d(t_k + h) at every sample, the rate limiter's
-    corners included: the AB2 extrapolation alone misses there, the reference model's next state does not."""
+    corners included: the AB2 extrapolation alone misses there, the reference model's next state does not.
+    """
     law, ref_model, steps = _corner_case(mode)
     theta, T_hat, h = np.array([4.0, 0.0]), np.array([0.2]), 0.1
     lead = arc_lead(T_hat, h)
     a_hat = np.exp(-h / T_hat)
     ref_model.reset(np.array([steps[0][0]]))
-    eta, v = np.array([0.1]), np.array([0.4])
+    eta = np.array([0.1])
 
     def state(ref):          # ṽ = 0 (velocity) or s = 0 (position), and v̇ = 0: no coupling, no θ̂̇
         if mode == "velocity":
@@ -302,7 +304,8 @@ def test_hold_correction_lands_on_the_shifted_target_through_the_reference_corne
 def test_mean_acceleration_correction_is_the_arc_mean_through_the_v_dot_terms(mode):
     """The hold's increment correction for the vehicle's mean acceleration over the arc (docs/quality.md):
     h (∂u̇_d/∂v̇) M̂⁻¹ ℓu̇_d with, for these scalar examples, ∂u̇_d/∂v̇ = −K_v + d̂₀ sgn(v)v_d (ROV) or
-    −(m̂λ + K_η) (ship), M̂ = m̂."""
+    −(m̂λ + K_η) (ship), M̂ = m̂.
+    """
     h, K, lam = 0.1, 0.7, 0.3
     theta, T_hat = np.array([3.0, 0.8]), np.array([0.15])
     if mode == "velocity":

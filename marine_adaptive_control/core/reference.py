@@ -102,7 +102,7 @@ class ReferenceModel:
         return np.clip(sp, self.lower, self.upper)
 
     def _next_state(self, setpoint):
-        """z one sample ahead toward ``setpoint`` (shape (n,)), without moving."""
+        """The state z one sample ahead toward ``setpoint`` (shape (n,)), without moving."""
         target = self.target(setpoint)
         z = self.z.copy()
         r_next = z[:, 3] + np.clip(target - z[:, 3], -self.rate_limit * self.h, self.rate_limit * self.h)
@@ -118,7 +118,8 @@ class ReferenceModel:
 
     def peek(self, setpoint):
         """(x, ẋ, ẍ, x⃛) one sample ahead toward ``setpoint``, as :meth:`outputs` after :meth:`advance`,
-        without moving (the hold correction's exact reference prediction, :mod:`.laws`)."""
+        without moving (the hold correction's exact reference prediction, :mod:`.laws`).
+        """
         saved = self.z
         self.z = self._next_state(setpoint)
         try:
