@@ -19,6 +19,7 @@ from rcl_interfaces.msg import Log  # noqa: E402
 from rcl_interfaces.srv import SetParameters  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from test_nodes_e2e import assert_follows, start_pair, wait_for_commands  # noqa: E402
 
@@ -68,6 +69,22 @@ finally:
 HALF_LIMIT = 5.0
 
 
+def measurement_pauses(probe):
+    """Subscribe to ``controller_state`` (published on every law step, not while the controller holds,
+    with the age of the odom it used); returns ``pause(t0)``: the longest the controller went without
+    stepping on fresh measurements in the window from t0 (for ``observe_unstalled``'s ``pauses``).
+    """
+    states = []
+    probe.node.create_subscription(JointState, "controller_state", lambda m: states.append(
+        (time.monotonic(), m.position[list(m.name).index("state_age_s")])), 100)
+
+    def pause(t0):
+        window = [(t, age) for t, age in states if t >= t0]
+        return max(e2e.longest_gap([t for t, _ in window]), max((a for _, a in window), default=math.inf))
+
+    return pause
+
+
 def set_speed(probe, value):
     """Publish a surge set-point on a latched (reliable, transient-local) publisher kept for the test, so a
     loaded machine cannot lose it (a ``ros2 topic pub --once`` publisher may go before delivery).
@@ -91,22 +108,26 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
     """
     diags = []
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    measurement_pause = measurement_pauses(probe)
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
-    t0, _ = e2e.observe_unstalled(probe, 3.0)    # the band of an undisturbed window
+    t0, _ = e2e.observe_unstalled(probe, 3.0, pauses=measurement_pause)    # the band of an undisturbed window
     normal = commands_since(probe, t0)
     lo, hi = min(normal), max(normal)
     for tag, rate, stamps in (("fast", "200", "stamped"), ("unstamped", "50", "zero")):
         attacker = processes.start(f"second_source_{tag}", [sys.executable, "-c", SECOND_SOURCE, rate, stamps])
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") >= 2, 20.0), "no second source"
         t_attack = time.monotonic()
-        t1, gaps = e2e.observe_unstalled(probe, 5.0)     # a window the machine stalled in is observed again
+        # A new participant's discovery and Python start-up load the 2 cores for about a second: CI twice
+        # saw the simulator pause 0.3 s right then (its watchdog went neutral just before the attacker's
+        # first message; u_c then recovered the lost speed, up to 1.63). Observe the attack after that,
+        # and again where the simulator or the controller paused (measurement_pause) in a window.
+        probe.spin_for(1.5)
+        t1, gaps = e2e.observe_unstalled(probe, 5.0, pauses=measurement_pause)
         assert all(abs(u) < HALF_LIMIT for u in commands_since(probe, t_attack)), \
             f"{tag}: u_c reached half the actuator limit (the bug: −10 … +10)"
-        # (CI once, in a 0.3 s stall: the simulator's watchdog went neutral, the controller held, then
-        # recovered the lost speed with u_c up to 1.613: no evidence either way, hence the re-observation.)
         assert gaps[-1] <= e2e.STALL_GAP_S, f"{tag}: the u_c stream paused in every window ({gaps} s)"
         during = commands_since(probe, t1)
         assert len(during) >= 40, f"{len(during)} commands in 5 s"
@@ -247,11 +268,12 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
     Before: "Set parameter successful" and u_c cycling over −10…+10. Now: refused with the bound's
     reason; a gain within the bound is applied; u_c stays in its band.
     """
+    measurement_pause = measurement_pauses(probe)
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
-    t0, _ = e2e.observe_unstalled(probe, 2.0)    # the band of an undisturbed window
+    t0, _ = e2e.observe_unstalled(probe, 2.0, pauses=measurement_pause)    # the band of an undisturbed window
     normal = commands_since(probe, t0)
     lo, hi = min(normal), max(normal)
     for name, value, what in (("gains.k_u", [20.0], "K_u"), ("gains.k_u", [15.0], "K_u"),
@@ -261,7 +283,7 @@ def test_destabilising_live_gains_are_refused_with_the_reason(processes, launche
         assert reason.startswith("refused by the sampled loop's stability bound: " + what), reason
     ok, reason = set_parameter(probe, "gains.k_u", [4.0])           # within the bound (K_u < 4.36)
     assert ok, reason
-    t1, gaps = e2e.observe_unstalled(probe, 4.0)    # a window the machine stalled in is observed again
+    t1, gaps = e2e.observe_unstalled(probe, 4.0, pauses=measurement_pause)   # a stalled window: observed again
     assert gaps[-1] <= e2e.STALL_GAP_S, f"the u_c stream paused in every window ({gaps} s)"
     after = commands_since(probe, t1)
     settled = commands_since(probe, t1 + 1.0)                       # after the gain step's own transient
