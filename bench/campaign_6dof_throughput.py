@@ -37,25 +37,8 @@ from marine_adaptive_control.bluerov2_campaign import load_base, run_one, run_se
 from marine_adaptive_control.campaign_space import make_definition  # noqa: E402
 from marine_adaptive_control.settings import config_dir  # noqa: E402
 
-
-def rates(runs, duration, wall, cpu=None):
-    out = {"runs": runs, "duration_s": duration, "wall_s": wall, "runs_per_s": runs / wall,
-           "simulated_s_per_wall_s": runs * duration / wall}
-    if cpu is not None:
-        out.update(cpu_s=cpu, simulated_s_per_cpu_s=runs * duration / cpu)
-    return out
-
-
-def campaign_command():
-    try:
-        from ament_index_python.packages import get_package_prefix
-
-        exe = Path(get_package_prefix("marine_adaptive_control")) / "lib" / "marine_adaptive_control" / "campaign"
-        if exe.is_file():
-            return [str(exe)]
-    except Exception:  # noqa: BLE001 - not installed through colcon
-        pass
-    return [sys.executable, "-m", "marine_adaptive_control.cli.campaign"]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from campaign_throughput import campaign_command, rates  # noqa: E402  (the ROV bench's: one definition)
 
 
 def main():

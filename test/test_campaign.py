@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
-from ros_processes import Processes
+from ros_processes import Processes, installed_or_module
 
 from marine_adaptive_control.campaign_space import read_definition
 from marine_adaptive_control.cli import campaign
@@ -29,17 +29,8 @@ COLUMNS = {"run", "seed", "true.m", "true.d0", "true.T", "initial.m", "initial.d
 
 
 def exe(name):
-    try:
-        from ament_index_python.packages import get_package_prefix
-
-        path = Path(get_package_prefix("marine_adaptive_control")) / "lib" / "marine_adaptive_control" / name
-        if path.is_file():
-            return [str(path)]
-    except Exception:  # noqa: BLE001 - not installed through colcon
-        pass
-    if os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1":
-        pytest.fail(f"{name} is not installed in the colcon install space")
-    return [sys.executable, "-m", f"marine_adaptive_control.{name}"]
+    """The installed ``campaign`` / ``reproduce``, else ``python -m marine_adaptive_control.cli.<name>``."""
+    return installed_or_module(name, f"marine_adaptive_control.cli.{name}")
 
 
 def run(name, *args, timeout=240):
