@@ -130,8 +130,16 @@ def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
         summary = reader.get_summary()
         counts = summary.statistics.channel_message_counts
         topics = {ch.topic: ch for ch in summary.channels.values()}
-        for t in ("odom", "accel", "joint_states", "u_c", "estimates", "controller_state", "wrench"):
+        for t in ("u_c", "estimates", "controller_state", "wrench"):   # the controller answers each stamp once
             assert counts[topics["/bluerov2/" + t].id] == steps, t      # lockstep: one per step, none lost
+        # The simulator publishes a state again, same stamp, when no answer came within LOCKSTEP_RESEND_S
+        # (CI once: 1004 odom for 1001 steps while the controller's start gate waited for the recorder):
+        # every step's stamp, none lost, and nothing but such repeats.
+        want = {k * 10_000_000 for k in range(steps)}                   # t_k = k h, h = 10 ms [ns]
+        for t in ("odom", "accel", "joint_states"):
+            stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                      for _, _, _, m in reader.iter_decoded_messages(topics=["/bluerov2/" + t])]
+            assert set(stamps) == want, (t, sorted(want - set(stamps))[:5], sorted(set(stamps) - want)[:5])
         poses = [m.pose for _, _, _, m in reader.iter_decoded_messages(topics=["/bluerov2/reference/pose"])]
     cfg = config_dir() / "offline" / f"{example}.yaml"
     settings = bluerov2_report.ros_settings(cfg, dur)
