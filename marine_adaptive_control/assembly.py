@@ -13,7 +13,7 @@ import numpy as np
 from marine_sim.sensors import make_suite
 
 from .core.controller import SampledController
-from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter
+from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter, RateBiasModel
 from .core.laws import CascadedLaw
 from .core.protection import ActuatorLimits
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -27,8 +27,14 @@ ADAPTATION_FILTER_S = 3.0
 ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
 ACTUATOR_OBSERVER_GAIN = 0.3
-#: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
+#: gain L of the position complementary filter's linear components with real sensors (1: raw fix)
 POSITION_OBSERVER_GAIN = 0.3
+#: the heading (angular η) observer's gyro-bias Kalman filter with real sensors (docs/noise.md §7): the fix's
+#: σ [rad], the gyro's σ per sample [rad/s] at its rate [Hz] (the ship's `typical` compass and gyro,
+#: marine_sim.sensors.TYPICAL; `harsh` scales every σ alike, which leaves the steady-state gains unchanged),
+#: the bias random walk [rad/s/√s] (the steady bias loop's τ ≈ 30 s at 10 Hz) and the bias prior σ [rad/s]
+#: (4x the typical bias: the first convergence)
+HEADING_FIX_SIGMA, GYRO_SIGMA, GYRO_RATE_HZ, GYRO_BIAS_WALK, GYRO_BIAS_PRIOR = 0.005, 0.002, 50.0, 9.5e-6, 0.002
 
 
 def true_values(settings) -> dict:
@@ -103,9 +109,20 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
     ctrl.freeze_T_on_saturation = False
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
-    if mode == "position" and POSITION_OBSERVER_GAIN < 1.0:
-        ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics, POSITION_OBSERVER_GAIN)
+    if mode == "position":
+        ctrl.position_observer = heading_bias_observer(ctrl.law.vehicle.kinematics, ctrl.h)
     return ctrl
+
+
+def heading_bias_observer(kinematics, h) -> PositionObserver:
+    """The position observer of a real-sensor profile: the angular components (heading, from a compass and
+    a biased gyro) are the Kalman filter of (η, b) of :data:`HEADING_FIX_SIGMA` …, the linear ones the
+    constant gain :data:`POSITION_OBSERVER_GAIN` (docs/noise.md §7).
+    """
+    model = RateBiasModel(HEADING_FIX_SIGMA, GYRO_SIGMA / np.sqrt(max(GYRO_RATE_HZ * h, 1.0)),
+                          GYRO_BIAS_WALK * np.sqrt(h), GYRO_BIAS_PRIOR)
+    angular = np.asarray(kinematics.angular, bool)
+    return PositionObserver(kinematics, POSITION_OBSERVER_GAIN, model, None if angular.all() else angular)
 
 
 def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,

@@ -61,7 +61,8 @@ def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
 
 
 def _estimation_key(c):
-    """(adaptation regressor, filter β and θ̂'s β, freeze T̂ on saturation, actuator / position observer gain or None)
+    """(adaptation regressor, filter β and θ̂'s β, freeze T̂ on saturation, actuator / position observer gain or None,
+    the position observer's rate-bias model or None)
     of a single-run controller: what a sensor profile sets (``assembly.run``). Refuses what the batch does
     not mirror.
     """
@@ -74,7 +75,8 @@ def _estimation_key(c):
     return (c.adaptation_regressor, c.adaptation_filter.beta, c.adaptation_filter.beta_theta,
             bool(c.freeze_T_on_saturation),
             None if c.actuator_observer is None else c.actuator_observer.gain,
-            None if c.position_observer is None else c.position_observer.gain)
+            None if c.position_observer is None else c.position_observer.gain,
+            None if c.position_observer is None else c.position_observer.bias_model)
 
 
 class BatchController:
@@ -93,7 +95,7 @@ class BatchController:
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
                  freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed",
                  adaptation_regressor="measured", filter_beta=1.0, filter_beta_theta=None, freeze_T_on_saturation=True,
-                 actuator_observer_gain=None, position_observer_gain=None):
+                 actuator_observer_gain=None, position_observer_gain=None, position_observer_bias_model=None):
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
         if mode not in ("velocity", "position"):
@@ -141,7 +143,7 @@ class BatchController:
         self.actuator_observer = None if actuator_observer_gain is None else best.ActuatorObserver(
             actuator_observer_gain)
         self.position_observer = None if position_observer_gain is None else best.PositionObserver(
-            position_observer_gain, self.angular)
+            position_observer_gain, self.angular, position_observer_bias_model)
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
 
     @classmethod
@@ -198,7 +200,8 @@ class BatchController:
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
                    angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation,
                    **dict(zip(("adaptation_regressor", "filter_beta", "filter_beta_theta", "freeze_T_on_saturation",
-                               "actuator_observer_gain", "position_observer_gain"), _estimation_key(c0))))
+                               "actuator_observer_gain", "position_observer_gain", "position_observer_bias_model"),
+                              _estimation_key(c0))))
         batch.time_constant_margin = c0.time_constant_margin
         return batch
 
@@ -325,6 +328,7 @@ class BatchController:
             u = self.actuator_observer.correct(u)
         if self.position_observer is not None:       # position fix blended with the integrated velocity
             eta = self.position_observer.update(eta, v, self.h)
+            v = self.position_observer.rate(v)       # v − b̂ (with its bias state)
         if v_dot is None:                            # no acceleration sensor: the model-based estimate
             v_dot = self.model_acceleration(eta, v, u)
         accel_ok = np.isfinite(v_dot)                # the single run raises NonFiniteError otherwise

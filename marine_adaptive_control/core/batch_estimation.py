@@ -78,26 +78,45 @@ class ActuatorObserver:
 
 
 class PositionObserver:
-    """:class:`.estimation.PositionObserver` for N runs (J = I; ``angular``: wrap the correction)."""
+    """:class:`.estimation.PositionObserver` for N runs (J = I; ``angular``: wrap the correction; an optional
+    :class:`.estimation.RateBiasModel`: the Kalman filter of (η, b), its covariance (N,) per entry).
+    """
 
-    def __init__(self, gain, angular):
+    def __init__(self, gain, angular, bias_model=None):
         self.gain = float(gain)
+        self.bias_model = bias_model
         self.angular = bool(angular)
         self.eta_hat = None
+        self.bias = None
+        self.P = None
         self._v_prev = None
 
     def update(self, eta, v, h):
-        """η̂_k = η̂⁻_k + L (η_k ⊖ η̂⁻_k), η̂⁻_k = η̂_{k−1} + h (v_{k−1} + v_k)/2 (trapezoidal (2))."""
+        """η̂_k = η̂⁻_k − L_k e_k, e_k = η̂⁻_k ⊖ η_k, η̂⁻_k = η̂_{k−1} + h ((v_{k−1} + v_k)/2 − b̂_{k−1}) (trapezoidal (2));
+        with a bias model b̂_k = b̂_{k−1} + L_b,k e_k, (L_k, L_b,k) from the covariance.
+        """
         if self.eta_hat is None:
             self.eta_hat = eta.copy()
+            self.bias = np.zeros_like(v)
+            if self.bias_model is not None:
+                self.P = tuple(np.full(eta.shape, x) for x in self.bias_model.initial())
         else:
-            pred = self.eta_hat + h * (0.5 * (self._v_prev + v))
+            pred = self.eta_hat + h * (0.5 * (self._v_prev + v) - self.bias)
             e = pred - eta                                           # kinematics.position_error(pred, η)
             if self.angular:
                 e = wrap_angle(e)
-            self.eta_hat = pred - self.gain * e
+            if self.bias_model is None:
+                self.eta_hat = pred - self.gain * e
+            else:
+                L, L_b, self.P = self.bias_model.gains(self.P, h)
+                self.eta_hat = pred - L * e
+                self.bias = self.bias + L_b * e
         self._v_prev = v.copy()
         return self.eta_hat
+
+    def rate(self, v):
+        """The velocity the law uses: v − b̂ with a bias model, else v."""
+        return v - self.bias if self.bias_model is not None and self.bias is not None else v
 
 
 def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):

@@ -166,6 +166,7 @@ class SampledController:
             u = self.actuator_observer.correct(u)
         if self.position_observer is not None:   # position fix blended with the integrated velocity
             eta = self.position_observer.update(eta, v, self.h)
+            v = self.position_observer.rate(v)  # v − b̂: the rate bias removed (with its bias state)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
         elif _partly_measured(v_dot, n):   # NaN = no sensor (marine_sim.sensors); anything else: validation's

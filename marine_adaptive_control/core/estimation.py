@@ -18,6 +18,8 @@ accelerometer's (docs/noise.md). Numpy only.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from .errors import NonFiniteError
@@ -216,36 +218,116 @@ class ActuatorObserver:
             self.u_hat = self.u_hat - np.expm1(-h / np.asarray(T_hat, float)) * (np.asarray(u_c, float) - self.u_hat)
 
 
+@dataclass(frozen=True)
+class RateBiasModel:
+    """Noise model of a fix η and a biased rate v of one component, for the Kalman filter of (η, b).
+
+    Per control sample h: η_{k+1} = η_k + h (v̄_k − b_k) + h w_v, b_{k+1} = b_k + w_b, fix y_k = η_k + w_y.
+    ``sigma_fix`` σ(w_y) (the fix's noise), ``sigma_rate`` σ(w_v) (the rate's noise averaged over a
+    sample), ``sigma_bias_step`` σ(w_b) (a random walk per sample: how fast b̂ keeps following, the bias
+    loop's steady-state time constant), ``sigma_bias0`` the prior σ of b (how fast b̂ first converges).
+    """
+
+    sigma_fix: float
+    sigma_rate: float
+    sigma_bias_step: float
+    sigma_bias0: float
+
+    def __post_init__(self):
+        vals = (self.sigma_fix, self.sigma_rate, self.sigma_bias_step, self.sigma_bias0)
+        if not all(np.isfinite(x) and x >= 0.0 for x in vals) or self.sigma_fix <= 0.0 or self.sigma_bias0 <= 0.0:
+            raise ValueError(f"rate-bias model needs finite σ ≥ 0 (fix and prior > 0), got {vals}")
+
+    def initial(self):
+        """P₀ = (P_ηη, P_ηb, P_bb) at the first fix: η̂ = the fix, b̂ = 0."""
+        return self.sigma_fix ** 2, 0.0, self.sigma_bias0 ** 2
+
+    def gains(self, P, h):
+        """One predict + update of P = (P_ηη, P_ηb, P_bb) (arrays broadcast elementwise).
+
+        Returns (L, L_b, P⁺): L = K_η, L_b = −K_b (b̂ is subtracted from the rate, so the gain is positive).
+        """
+        p11, p12, p22 = P
+        m11 = p11 - 2.0 * h * p12 + h * h * p22 + (h * self.sigma_rate) ** 2     # F P Fᵀ + Q, F = [[1, −h], [0, 1]]
+        m12 = p12 - h * p22
+        m22 = p22 + self.sigma_bias_step ** 2
+        k1 = m11 / (m11 + self.sigma_fix ** 2)                                   # K = P⁻Hᵀ/(HP⁻Hᵀ + R), H = [1, 0]
+        k2 = m12 / (m11 + self.sigma_fix ** 2)
+        return k1, -k2, ((1.0 - k1) * m11, (1.0 - k1) * m12, m22 - k2 * m12)
+
+
+def bias_observer_gains(h, model: RateBiasModel, max_iter: int = 200000):
+    """(L, L_b) of the steady-state Kalman filter of ``model`` (the fixed point of :meth:`RateBiasModel.gains`)."""
+    P = model.initial()
+    for _ in range(max_iter):
+        L, L_b, P_new = model.gains(P, h)
+        if np.allclose(P_new, P, rtol=1e-13, atol=0.0):
+            break
+        P = P_new
+    return float(L), float(L_b)
+
+
 class PositionObserver:
     """Complementary filter of η: integrate the measured velocity, correct toward the position fix.
 
-        η̂⁻_k = η̂_{k−1} + h J(η̂_{k−1}) (v_{k−1} + v_k)/2          (2), trapezoidal
-        η̂_k  = η̂⁻_k + L (η_k ⊖ η̂⁻_k)                              (⊖: angle-wrapped difference)
+        η̂⁻_k = η̂_{k−1} + h J(η̂_{k−1}) ((v_{k−1} + v_k)/2 − b̂_{k−1})   (2), trapezoidal
+        e_k  = η̂⁻_k ⊖ η_k                                             (⊖: angle-wrapped difference)
+        η̂_k  = η̂⁻_k − L_k e_k
+        b̂_k  = b̂_{k−1} + L_b,k J(η̂⁻_k)⁻¹ e_k                           (rate bias, ``bias_model`` components)
 
     A slow, noisy fix (compass at 10 Hz, σ 0.005 rad) is blended with the integral of a fast rate
-    (averaged gyro): the fix's noise passes with variance L/(2 − L); a rate bias b leaves a heading
-    offset h b/L (1.7e-4 rad for the ship's gyro bias at L = 0.3, h = 0.1 s). L = 1: the raw fix.
+    (averaged gyro). With a constant gain L and no bias state the fix's noise passes with variance
+    L/(2 − L) and a rate bias b leaves a heading offset h b (1 − L)/L (1.2e-4 rad for the ship's gyro bias at
+    L = 0.3, h = 0.1 s) — and the law, which drives ṽ + Λη̃ to zero with the biased rate, a tracking offset
+    b/λ (2.1e-3 rad for the ship, docs/noise.md §7). With a :class:`RateBiasModel` the components it covers
+    are the Kalman filter of (η, b), one 2 × 2 covariance each (decoupled: exact for J = I, as the ship's
+    heading): L_k, L_b,k follow the covariance from the prior to their steady state
+    (:func:`bias_observer_gains`), b̂ → b, both offsets vanish, and :meth:`rate` gives the law v − b̂.
+    L = 1 without a bias model: the raw fix.
 
-    Args: kinematics (J(η), position_error); gain L ∈ (0, 1], or one per component of η (n,).
+    Args: kinematics (J(η), J⁻¹(η), position_error); gain L ∈ (0, 1], or one per component of η (n,),
+    for the components without a bias model; ``bias_model`` and ``bias_components`` (bool (n,), default
+    all): the components filtered with a bias state.
     """
 
-    def __init__(self, kinematics, gain=0.3):
+    def __init__(self, kinematics, gain=0.3, bias_model: RateBiasModel | None = None, bias_components=None):
         g = np.asarray(gain, float)
         if g.ndim > 1 or g.size == 0 or not np.all((g > 0.0) & (g <= 1.0)):
             raise ValueError(f"position observer gain must be in (0, 1] (one value or one per η component), "
                              f"got {gain!r}")
+        if bias_model is not None and not isinstance(bias_model, RateBiasModel):
+            raise ValueError(f"bias_model must be a RateBiasModel, got {bias_model!r}")
         self.kinematics = kinematics
         self.gain = float(g) if g.ndim == 0 else g   # one per component: fixes of different rates and σ
+        self.bias_model = bias_model
+        self.bias_components = None if bias_components is None else np.asarray(bias_components, bool)
         self.eta_hat = None
+        self.bias = None                              # b̂ (n,), zero until the first update
+        self.P = None                                 # (P_ηη, P_ηb, P_bb), each (n,), with a bias model
         self._v_prev = None
 
     def update(self, eta, v, h) -> np.ndarray:
-        """η̂_k from the fix η_k (n,) and the velocity v_k (n,); the first call starts at the fix."""
+        """η̂_k from the fix η_k (n,) and the velocity v_k (n,); the first call starts at the fix, b̂ = 0."""
         eta, v = np.asarray(eta, float), np.asarray(v, float)
         if self.eta_hat is None:
             self.eta_hat = eta.copy()
+            self.bias = np.zeros_like(v)
+            if self.bias_model is not None:
+                self._mask = np.ones(eta.size, bool) if self.bias_components is None else self.bias_components
+                self.P = tuple(np.full(eta.size, x) for x in self.bias_model.initial())
         else:
-            pred = self.eta_hat + h * (self.kinematics.J(self.eta_hat) @ (0.5 * (self._v_prev + v)))
-            self.eta_hat = pred - self.gain * self.kinematics.position_error(pred, eta)
+            pred = self.eta_hat + h * (self.kinematics.J(self.eta_hat) @ (0.5 * (self._v_prev + v) - self.bias))
+            e = self.kinematics.position_error(pred, eta)
+            if self.bias_model is None:
+                self.eta_hat = pred - self.gain * e
+            else:
+                L, L_b, self.P = self.bias_model.gains(self.P, h)
+                self.eta_hat = pred - np.where(self._mask, L, self.gain) * e
+                self.bias = self.bias + np.where(self._mask, L_b, 0.0) * (self.kinematics.J_inv(pred) @ e)
         self._v_prev = v.copy()
         return self.eta_hat
+
+    def rate(self, v) -> np.ndarray:
+        """The velocity the law uses: v − b̂ with a bias model, else v unchanged."""
+        v = np.asarray(v, float)
+        return v - self.bias if self.bias_model is not None and self.bias is not None else v
