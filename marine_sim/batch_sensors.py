@@ -82,6 +82,10 @@ class BatchSensorSuite:
         """:meth:`.sensors.SensorSuite.ages` (the same ages for every run)."""
         return self.template.ages(t)
 
+    def window_ages(self, t):
+        """:meth:`.sensors.SensorSuite.window_ages` (the same ages for every run)."""
+        return self.template.window_ages(t)
+
     # -- sampling ------------------------------------------------------------------------------
     def _noise(self, q, i):
         """(N,) standard-normal draws of sample i of channel q: column i of each run's block."""

@@ -279,6 +279,15 @@ class SensorSuite:
             out[q] = age
         return out
 
+    def window_ages(self, t: float) -> dict:
+        """Quantity → ages [s] (w,) at time t of each sample a reader averages (:meth:`ages` is their mean),
+        for the whole-quantity channels with a rate (a channel sampled on read, or a part of a quantity, is
+        left out). A consumer that knows how the quantity moved between those instants aligns the mean
+        exactly (``marine_adaptive_control.core.estimation.align_to_now``'s ``windows``).
+        """
+        return {q: np.array([max(0.0, t - ch.instant(i)) for i in self._window(ch, t)])
+                for q, ch in self.channels.items() if ch.rate_hz is not None and ch.components is None}
+
     def read(self, t: float, eta, v, v_dot, u):
         """The measurements a reader sees at time t: (η, v, v̇ or None, u or None).
 

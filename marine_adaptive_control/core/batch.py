@@ -27,7 +27,13 @@ from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SA
 from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter
 from .kinematics import wrap_angle
 from .laws import arc_lead, held_command
-from .protection import TIME_CONSTANT_LOOP_MARGIN, ActuatorLimits, projected_step, time_constant_rate_scale
+from .protection import (
+    TIME_CONSTANT_LOOP_MARGIN,
+    ActuatorLimits,
+    projected_step,
+    time_constant_gain_weight,
+    time_constant_rate_scale,
+)
 from .reference import ReferenceModel
 from .runner import read_horizon
 
@@ -143,6 +149,7 @@ class BatchController:
         self.position_observer = None if position_observer_gain is None else best.PositionObserver(
             position_observer_gain, self.angular)
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
+        self.time_constant_rate_power = 0.0                       # as SampledController (0: the paper's α)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -200,6 +207,9 @@ class BatchController:
                    **dict(zip(("adaptation_regressor", "filter_beta", "filter_beta_theta", "freeze_T_on_saturation",
                                "actuator_observer_gain", "position_observer_gain"), _estimation_key(c0))))
         batch.time_constant_margin = c0.time_constant_margin
+        if any(c.time_constant_rate_power != c0.time_constant_rate_power for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_rate_power")
+        batch.time_constant_rate_power = c0.time_constant_rate_power
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -341,9 +351,14 @@ class BatchController:
         if self.adaptation_regressor == "desired":  # decorrelated from measurement noise
             theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot,
                                                                 u_d_dot)
+        alpha = self.alpha
+        if self.time_constant_rate_power and self.adaptive and self.actuator_model:
+            weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)   # α g(T̂), as SampledController
+            T_dot = weight * T_dot
+            alpha = alpha * weight
         if self.time_constant_margin is not None and self.adaptive and self.actuator_model:
             # the sampled [ũ, T̃] loop kept inside its margin, as SampledController (protection)
-            T_dot = time_constant_rate_scale(T_regressor, self.T_hat, self.alpha, self.k_u, self.h,
+            T_dot = time_constant_rate_scale(T_regressor, self.T_hat, alpha, self.k_u, self.h,
                                              self.time_constant_margin) * T_dot
         self._u_d_dot_prev = u_d_dot
         self._ref_prev = ref
@@ -462,7 +477,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
                 eta_m, v_m, v_dot_m, u_m = sensors.read(t, eta, v, v_dot, u)
                 if align:                                       # held / delayed samples predicted to t
                     eta_m, v_m, v_dot_m, u_m = best.align_to_now(controller, eta_m, v_m, v_dot_m, u_m,
-                                                                 sensors.ages(t), u_c)
+                                                                 sensors.ages(t), u_c, sensors.window_ages(t))
             elif noise is not None:
                 meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
                 for j, key in enumerate(noise[0]):

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .estimation import _within_hold, arc_mean_factor
 from .kinematics import wrap_angle
 
 
@@ -100,17 +101,28 @@ class PositionObserver:
         return self.eta_hat
 
 
-def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
-    """:func:`.estimation.align_to_now` for N runs: held or delayed samples predicted to now by their ages.
+def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None, windows=None):
+    """:func:`.estimation.align_to_now` for N runs: held or delayed samples predicted to now by their ages,
+    averaged windows (``windows``) along the actuator's arc and the model.
 
     ``controller`` is the :class:`.batch.BatchController` (its θ̂, T̂ and kind); shapes (N,).
     """
     tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    h = controller.h
     if tau_v > 0.0:
         a = v_dot if v_dot is not None else model_acceleration(controller.kind, controller.theta_hat, v, u)
         v = v + tau_v * a                                            # (1)
     if tau_eta > 0.0:
         eta = eta + tau_eta * v                                      # (2) with J = I
-    if tau_u > 0.0 and u_c_prev is not None:
+    win_u = _within_hold(windows, "u", h)
+    if u_c_prev is not None and win_u is not None:                  # the exact arc (3) through the mean
+        u = u_c_prev + (u - u_c_prev) / arc_mean_factor(win_u, controller.T_hat)
+    elif tau_u > 0.0 and u_c_prev is not None:
         u = u + tau_u * (u_c_prev - u) / controller.T_hat            # (3)
+    win_a = _within_hold(windows, "v_dot", h)
+    if u_c_prev is not None and win_a is not None and v_dot is not None:
+        u_a = u_c_prev + arc_mean_factor(win_a, controller.T_hat) * (u - u_c_prev)
+        a_now = model_acceleration(controller.kind, controller.theta_hat, v, u)
+        a_then = model_acceleration(controller.kind, controller.theta_hat, v - float(np.mean(win_a)) * v_dot, u_a)
+        v_dot = v_dot + (a_now - a_then)                             # (1) over the window's age
     return eta, v, v_dot, u

@@ -32,6 +32,7 @@ from .protection import (
     dead_zone_scale,
     excitation_level,
     protect,
+    time_constant_gain_weight,
     time_constant_rate_scale,
 )
 from .reference import ReferenceModel
@@ -129,6 +130,8 @@ class SampledController:
         self.freeze_T_on_saturation = True
         # κ of the sampled time-constant loop's margin (None: the plain Euler step of (22)/(36))
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN
+        # power of T̂ weighting α in (22)/(36): 0 the paper's law; > 0 with real sensors (docs/quality.md §4)
+        self.time_constant_rate_power = 0.0
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -186,9 +189,15 @@ class SampledController:
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
                                                                        ref, out, self.adaptation_filter)
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
+        alpha = law.gains.alpha
+        if self.time_constant_rate_power and law.adaptive and law.actuator_model:
+            # T̂̇ = −α g(T̂) ũ r, g = T̂^power (.protection; same Lyapunov cancellation, docs/quality.md §4)
+            weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
+            out = replace(out, T_dot=weight * out.T_dot)
+            alpha = alpha * weight
         if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
             # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
-            T_scale = time_constant_rate_scale(T_regressor, self.T_hat, law.gains.alpha, np.diag(law.gains.K_u),
+            T_scale = time_constant_rate_scale(T_regressor, self.T_hat, alpha, np.diag(law.gains.K_u),
                                                self.h, self.time_constant_margin)
             if np.any(T_scale != 1.0):
                 out = replace(out, T_dot=T_scale * out.T_dot)

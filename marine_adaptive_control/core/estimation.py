@@ -153,8 +153,26 @@ def _age(tau):
     return float(a) if a.ndim == 0 else a
 
 
-def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
-    """Predict held or delayed samples forward to the current instant along the model (first order).
+def arc_mean_factor(ages, T_hat) -> np.ndarray:
+    """E = mean_i e^{τ_i/T̂} (p,): the mean over samples of ages τ_i (w,) of the first-order actuator's arc
+    under a held command u_c, relative to now. (3) under a hold: u(t − τ) − u_c = (u(t) − u_c) e^{τ/T̂}, so a
+    window mean ū of u has ū − u_c = E (u(t) − u_c).
+    """
+    tau = np.asarray(ages, float)
+    # (p, w) rows, each summed as one contiguous row: the batch's (N, w) give each run the same bits
+    return np.mean(np.exp(tau[None, :] / np.asarray(T_hat, float)[:, None]), axis=1)
+
+
+def _within_hold(windows, key, h):
+    """The window ages of ``key`` when every one of its samples was taken in the current hold interval."""
+    tau = None if windows is None else windows.get(key)
+    if tau is None or h is None or len(tau) == 0 or not np.max(tau) < h:
+        return None
+    return tau
+
+
+def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None, windows=None):
+    """Predict held, averaged or delayed samples forward to the current instant along the model.
 
     A sample of age τ (taken τ seconds ago: sample-and-hold at a lower rate than the controller's, plus
     transport delay) is advanced by τ times its rate of change:
@@ -165,9 +183,23 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
     (``controller.acceleration``). Without this the law sees v late by the mean age (0.05 s for a 8 Hz
     DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s], a float or, for a
     quantity measured in parts by sensors of different rates, one per component; shapes (n,)/(p,).
+
+    ``windows`` (quantity → the ages (w,) of the samples averaged into the read,
+    ``SensorSuite.window_ages``) makes the read instant exact where the motion between the samples is
+    known (docs/quality.md §4, fix 1), for a window whose samples all lie in the current hold interval
+    (ages < h, the command u_c,prev held over them):
+
+    * u, the mean ū of the actuator's arc (3): u ← u_c + (ū − u_c)/E_u, E_u = mean_i e^{τ_i/T̂}
+      (:func:`arc_mean_factor`; exact for T̂ = T, where the first-order step is not: it also
+      overshoots u_c when τ > T̂);
+    * v̇, the mean of the accelerometer's samples: v̇ ← v̇ + â(η, v, u) − â(η, v − τ̄ v̇, ū_a), â the model
+      acceleration (1) with θ̂ (``controller.acceleration``) and ū_a = u_c + E_a (u − u_c) the actuator's
+      arc at the accelerometer's instants (linear in u, so exact in u; first order in v).
+
     Returns the aligned (η, v, v̇ or None, u).
     """
     tau_v, tau_eta, tau_u = (_age(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
+    h = getattr(controller, "h", None)
     if np.any(tau_v > 0.0):
         a = v_dot
         if v_dot is None or np.isnan(v_dot).any():   # unmeasured (in part): the controller's own estimate
@@ -176,8 +208,20 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None):
         v = v + tau_v * a
     if np.any(tau_eta > 0.0):
         eta = eta + tau_eta * (controller.law.vehicle.kinematics.J(eta) @ v)
-    if np.any(tau_u > 0.0) and u_c_prev is not None:
+    win_u = _within_hold(windows, "u", h)
+    if u_c_prev is not None and win_u is not None:          # the exact arc (3) through the window mean
+        u_c = np.asarray(u_c_prev, float)
+        u = u_c + (u - u_c) / arc_mean_factor(win_u, controller.T_hat)
+    elif np.any(tau_u > 0.0) and u_c_prev is not None:
         u = u + tau_u * (np.asarray(u_c_prev, float) - u) / controller.T_hat
+    win_a = _within_hold(windows, "v_dot", h)
+    if u_c_prev is not None and win_a is not None and v_dot is not None and not np.isnan(v_dot).any():
+        u_c = np.asarray(u_c_prev, float)
+        u_a = u_c + arc_mean_factor(win_a, controller.T_hat) * (u - u_c)   # the arc at the samples' instants
+        est = controller.acceleration.estimate
+        a_now = est(controller.theta_hat, eta, v, u)
+        a_then = est(controller.theta_hat, eta, v - float(np.mean(win_a)) * v_dot, u_a)
+        v_dot = v_dot + (a_now - a_then)                     # (1): the model's change over the window's age
     return eta, v, v_dot, u
 
 

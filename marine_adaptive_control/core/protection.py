@@ -139,6 +139,18 @@ def time_constant_rate_scale(regressor, T_hat, alpha, K_u_diag, h, margin=TIME_C
     return np.where(g > cap, cap / np.where(g > cap, g, 1.0), 1.0)
 
 
+def time_constant_gain_weight(T_hat, power: float) -> np.ndarray:
+    """g(T̂) = (T̂ / 1 s)^power (p,): a positive weight of α in T̂̇ = −α g(T̂) ũ r, (22)/(36) scaled.
+
+    Any g > 0 keeps the Lyapunov cancellation of (22)/(36): with V_T = ∫_T^T̂ (x − T)/(α g(x)) dx ≥ 0 (zero
+    only at T̂ = T) in place of T̃²/(2α), V̇_T = (T̂ − T)/(α g) · T̂̇ = −T̃ ũ r, the term the paper's T̃²/(2α)
+    gives. power = 0 is the paper's law; power = 1 the relative gradient (V_T = (T̂ − T − T ln(T̂/T))/α);
+    power = 2 makes the stationary *relative* variance of T̂ under white noise independent of T
+    (var(T̂) ∝ α g(T), docs/quality.md §4, fix 3).
+    """
+    return np.power(np.asarray(T_hat, float), power)
+
+
 def excitation_level(ref, rate_bound, acc_bound) -> float:
     """max_i max(|ẋ_d,i|/ρ_i, |ẍ_d,i|/a_i): how much the desired trajectory ``ref`` moves (0: at rest)."""
     return max(float(np.max(np.abs(ref[1]) / rate_bound)), float(np.max(np.abs(ref[2]) / acc_bound)))

@@ -113,7 +113,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
             eta_m, v_m, v_dot_m, u_m = sensors.read(t, eta, v, v_dot, u)
             if align and hasattr(sensors, "ages"):   # held / delayed samples predicted to t
                 eta_m, v_m, v_dot_m, u_m = align_to_now(controller, eta_m, v_m, v_dot_m, u_m, sensors.ages(t),
-                                                        u_c_prev)
+                                                        u_c_prev, getattr(sensors, "window_ages", lambda t: None)(t))
         elif noise_std:
             meas = {"eta": eta, "v": v, "v_dot": v_dot, "u": u}
             for key, s in noise_std.items():
