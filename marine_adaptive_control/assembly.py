@@ -25,6 +25,14 @@ ADAPTATION_FILTER_S = 3.0
 #: τ [s] of θ̂'s products by law mode: the 3 s lag destabilises heavy velocity-mode (ROV) runs, while the
 #: ship's high-gain position-mode loop needs it for its variance (docs/noise.md §5, measured)
 ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}
+#: τ [s] of T̂'s product by law mode, with the [T̂, filter] loop capped (TIME_CONSTANT_FILTER_CAP): measured on
+#: issue 9's `typical` campaigns, the ROV is best at 1.5 s (0.75 s: more noise, 3 s: slower), the ship at 3 s
+#: (1.5 s and 5 s both worse) (docs/quality.md §4)
+ADAPTATION_FILTER_T_S = {"velocity": 1.5, "position": 3.0}
+#: power of T̂ in T̂̇ = −α T̂^power ũ r with real sensors: 1, the relative gradient (docs/quality.md §4, fix 3)
+TIME_CONSTANT_RATE_POWER = 1.0
+#: λτ bound of the [T̂, product-filter] loop: 1/4, critical damping of τs² + s + λ (docs/quality.md §4, fix 2)
+TIME_CONSTANT_FILTER_CAP = 0.25
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
 ACTUATOR_OBSERVER_GAIN = 0.3
 #: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
@@ -96,11 +104,16 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
 
     Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
     the product filter; the actuator observer and (position mode) the position observer replace the
-    raw feedback (docs/noise.md). The ideal profile keeps the paper's law exactly (not called).
+    raw feedback (docs/noise.md). T̂ adapts by the relative gradient T̂̇ = −α T̂ ũ r (its variance no
+    longer 1/T² larger for fast actuators) with the [T̂, filter] loop kept critically damped or slower
+    (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4). The ideal profile
+    keeps the paper's law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
-    ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S[mode])
+    ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_T_S[mode], ADAPTATION_FILTER_THETA_S[mode])
     ctrl.freeze_T_on_saturation = False
+    ctrl.time_constant_rate_power = TIME_CONSTANT_RATE_POWER
+    ctrl.time_constant_filter_cap = TIME_CONSTANT_FILTER_CAP
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position" and POSITION_OBSERVER_GAIN < 1.0:

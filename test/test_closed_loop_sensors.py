@@ -62,3 +62,49 @@ def test_ideal_profile_is_the_noise_free_paper_run():
     a, b = examples.run(s), examples.run(s, sensors="ideal")
     np.testing.assert_array_equal(a["theta_hat"], b["theta_hat"])
     np.testing.assert_array_equal(a["u_c"], b["u_c"])
+
+
+def _noise_free_typical_run(example, true, init, duration, hook=None):
+    """The `typical` machinery (rates, averaging, observers, filter) with every σ and bias 0."""
+    from marine_sim.sensors import SensorSuite, profile_channels
+    s = load_yaml(config_dir() / f"{example}.yaml")
+    s = s.replace(duration_s=duration, true_values={**s.true_values, **true},
+                  initial_estimates={**s.initial_estimates, **init})
+    suite = SensorSuite([c.scaled(0.0) for c in profile_channels(s.vehicle, "typical")], name="typical")
+    log = examples.run(s, sensors=suite, controller_hook=hook)
+    veh = make_vehicle(s.vehicle)
+    names = list(veh.parameter_names) + list(veh.time_constant_names)
+    est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
+    return log["t"], est / np.array([true[n] for n in names]) - 1.0
+
+
+# issue 9 campaign (seed 7) ROV run 23: heavy, slow actuator, started at (2.05, 2.52, 0.87) × truth
+HEAVY_ROV = ({"m": 7.428, "d0": 0.7132, "T": 1.2738}, {"m": 15.2, "d0": 1.80, "T": 1.114})
+
+
+def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
+    """Fix 2 of docs/quality.md §4: without the cap, the 3 s product filter's lag inside the T̂ loop
+    (λ = α T̂ r²/K_u ≫ 1/τ while m̂ and T̂ are large) keeps T̂ swinging by multiples of T, noise-free (> 50 % off
+    after 100 s); with λτ ≤ 1/4 the same run is within 1 % from 100 s. (≈ 3 s CPU: two 120 s runs with the
+    sensor path's extra plant samples.)
+    """
+    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0)
+    assert np.abs(rel[t >= 100.0]).max() < 0.01, np.abs(rel[t >= 100.0]).max(axis=0)
+
+    def no_cap(c):
+        c.time_constant_filter_cap = None
+        c.adaptation_filter = type(c.adaptation_filter)(c.h, 3.0, 0.5)
+    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, hook=no_cap)
+    assert np.abs(rel[t >= 100.0]).max() > 0.5
+
+
+def test_read_instants_are_exact_on_a_fast_actuator_without_noise():
+    """Fix 1 of docs/quality.md §4: campaign ROV run 3 (m = 7.81, T = 0.104 s), `typical` timing without
+    noise. Before, the averaged accelerometer reached the law ≈ 0.045 s late and T̂ settled 7–9 % low
+    (mean over 150–300 s −7.5 %); with the window aligned along the model T̂'s mean error is below 1 %.
+    (≈ 2 s CPU.)
+    """
+    t, rel = _noise_free_typical_run("rov_speed", {"m": 7.8063, "d0": 0.5441, "T": 0.1041},
+                                     {"m": 8.2394, "d0": 0.2541, "T": 0.1142}, 200.0)
+    late = t >= 150.0
+    assert abs(rel[late, 2].mean()) < 0.01, rel[late].mean(axis=0)

@@ -84,3 +84,62 @@ def test_lyapunov_function_does_not_increase(name, adaptive):
     # never increases, up to the integration error (relative 1e-9 of V(0))
     assert dV.max() <= 1e-9 * V[0], f"V increased by {dV.max():.3g} (V0 = {V[0]:.3g})"
     assert V[-1] < V[0]
+
+
+class _WeightedTimeConstantLaw:
+    """The law with T̂̇ = −α g(T̂) ũ u̇_d, g = T̂^power (protection.time_constant_gain_weight), as the
+    controller applies it with real sensors (docs/quality.md §4, fix 3); everything else delegated.
+    """
+
+    def __init__(self, law, power):
+        self._law, self.power = law, power
+
+    def __getattr__(self, name):
+        return getattr(self._law, name)
+
+    def evaluate(self, theta_hat, T_hat, *args, **kwargs):
+        from dataclasses import replace
+
+        from marine_adaptive_control.core.protection import time_constant_gain_weight
+        out = self._law.evaluate(theta_hat, T_hat, *args, **kwargs)
+        return replace(out, T_dot=time_constant_gain_weight(T_hat, self.power) * out.T_dot)
+
+
+def weighted_time_constant_term(T_hat, T, alpha, power):
+    """V_T = Σ ∫_T^T̂ (x − T)/(α x^power) dx in closed form (power 1: (T̂ − T − T ln(T̂/T))/α)."""
+    T_hat, T, alpha = (np.asarray(x, float) for x in (T_hat, T, alpha))
+    if power == 1:
+        return float(np.sum((T_hat - T - T * np.log(T_hat / T)) / alpha))
+    if power == 2:
+        return float(np.sum((np.log(T_hat / T) + T / T_hat - 1.0) / alpha))
+    raise ValueError(power)
+
+
+@pytest.mark.parametrize("power", [1, 2])
+@pytest.mark.parametrize("name", ["rov", "ship"])
+def test_weighted_time_constant_gradient_keeps_the_lyapunov_identity(name, power):
+    """(22)/(36) with α → α T̂^power: V with V_T = ∫(T̂ − T)/(α T̂^power) dT̂ in place of T̃²/(2α) satisfies
+    V̇ = −ṽᵀ(K_v + D)ṽ − ũᵀK_uũ (velocity) / Theorem 2's form (position): never increases.
+    """
+    veh, plant, mode = case(name)
+    n, p, q = veh.n, veh.p, veh.regressor.q
+    gains = Gains.make(n, p, q, K=1.0, K_u=2.0, Gamma=np.eye(q) * 5.0, alpha=1.0, lam=0.8)
+    law = _WeightedTimeConstantLaw(CascadedLaw(veh, gains, mode=mode, adaptive=True, actuator_model=True,
+                                               sample_time=None), power)
+    theta_true = np.array([plant.true_parameters[k] for k in veh.parameter_names])
+    ref = speed_ref(n) if mode == "velocity" else pos_ref(n)
+    x0 = plant.initial_state(eta0=np.full(n, 0.3), v0=np.full(n, 0.2), u0=np.full(p, 0.1))
+    run = simulate_continuous(plant, law, ref, 0.5 * theta_true, 0.4 * plant.T, duration=12.0, dt=0.004, x0=x0,
+                              record_every=5)
+    paper = lyapunov(veh, plant, law, run, ref, theta_true, gains)
+    V = paper - np.array([0.5 * np.sum((Th - plant.T) ** 2 / gains.alpha) for Th in run["T_hat"]]) \
+        + np.array([weighted_time_constant_term(Th, plant.T, gains.alpha, power) for Th in run["T_hat"]])
+    assert np.all(np.isfinite(V)) and V[0] > 1e-3
+    assert np.diff(V).max() <= 1e-9 * V[0], f"V increased by {np.diff(V).max():.3g} (V0 = {V[0]:.3g})"
+    assert V[-1] < V[0]
+    # the closed form is the integral: dV_T/dT̂ = (T̂ − T)/(α T̂^power), zero and minimal at T̂ = T
+    for x in (0.3, 0.9, 2.5):
+        d = 1e-6
+        fd = (weighted_time_constant_term(x + d, 1.0, 2.0, power) - weighted_time_constant_term(x - d, 1.0, 2.0, power))
+        assert fd / (2 * d) == pytest.approx((x - 1.0) / (2.0 * x ** power), rel=1e-6, abs=1e-9)
+    assert weighted_time_constant_term(1.0, 1.0, 2.0, power) == 0.0

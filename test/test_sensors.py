@@ -246,3 +246,57 @@ def test_partial_acceleration_reads_nan_where_unmeasured_and_the_controller_fill
     np.testing.assert_array_equal(a[:3], [0.1, 1.2, 2.3])
     assert np.isnan(a[3:]).all()
     np.testing.assert_array_equal(fill_unmeasured(a, np.full(6, 7.0)), [0.1, 1.2, 2.3, 7.0, 7.0, 7.0])
+
+
+def _arc_suite_reading(T, u0, u_c, rate_hz, t_read=1.0, h=0.1):
+    """A suite with one channel ``u`` at rate_hz averaged over h, sampled along the arc of (3) from u0 at
+    t_read − h under the held u_c; returns (suite, the window mean read at t_read, the true u(t_read)).
+    """
+    s = SensorSuite([Channel("u", rate_hz)], average_s=h)
+    arc = lambda t: u_c + (u0 - u_c) * np.exp(-(t - (t_read - h)) / T)   # noqa: E731
+    for sd, due in s.needed_instants(t_read - h - 1e-6, t_read, [t_read]):
+        for key, i in due.items():
+            s.sample(key, i, np.array([arc(sd)]))
+    return s, s.read(t_read, None, None, None, None)[3], arc(t_read)
+
+
+def test_averaged_actuator_feedback_is_aligned_exactly_along_the_arc():
+    """Fix 1 of docs/quality.md §4: the 20 Hz feedback's window mean, aligned with its window ages along
+    (3)'s arc, is u at the read instant to rounding for T̂ = T; the first-order step by the mean age is not
+    (and overshoots u_c where the age exceeds T̂).
+    """
+    from types import SimpleNamespace
+
+    from marine_adaptive_control.core.estimation import align_to_now
+    T = 0.1
+    suite, u_mean, u_now = _arc_suite_reading(T, 0.2, 1.0, 20.0)
+    np.testing.assert_allclose(suite.window_ages(1.0)["u"], [0.05, 0.0], atol=1e-12)
+    ctrl = SimpleNamespace(h=0.1, T_hat=np.array([T]))
+    z = np.zeros(1)
+    exact = align_to_now(ctrl, z, z, None, u_mean, suite.ages(1.0), np.array([1.0]), suite.window_ages(1.0))[3]
+    first = align_to_now(ctrl, z, z, None, u_mean, suite.ages(1.0), np.array([1.0]))[3]
+    assert abs(exact[0] - u_now) < 1e-12
+    assert abs(first[0] - u_now) > 1e-3
+
+
+def test_averaged_accelerometer_is_aligned_to_the_read_instant_along_the_model():
+    """Fix 1 of docs/quality.md §4: a 100 Hz accelerometer averaged over the last 0.1 s is v̇ about 0.045 s
+    ago; aligned along the model (1) with the actuator's arc it is v̇ now (exact where v̇ is linear in u: here
+    the ROV at θ̂ = (m, 0)), which the plain read is not.
+    """
+    from types import SimpleNamespace
+
+    from marine_adaptive_control.core.estimation import ModelAcceleration, align_to_now
+    from marine_adaptive_control.vehicles import make_vehicle
+    T, m, u0, u_c = 0.15, 4.0, 0.3, 1.2
+    s = SensorSuite([Channel("v_dot", 100.0)], average_s=0.1)
+    arc = lambda t: u_c + (u0 - u_c) * np.exp(-(t - 0.9) / T)       # noqa: E731
+    for sd, due in s.needed_instants(0.9 - 1e-6, 1.0, [1.0]):
+        s.sample("v_dot", due["v_dot"], np.array([arc(sd) / m]))     # v̇ = u/m: the ROV with d = 0
+    a_mean = s.read(1.0, None, None, None, None)[2]
+    ctrl = SimpleNamespace(h=0.1, T_hat=np.array([T]), theta_hat=np.array([m, 0.0]),
+                           acceleration=ModelAcceleration(make_vehicle("rov_surge")))
+    z, u_now = np.zeros(1), np.array([arc(1.0)])
+    got = align_to_now(ctrl, z, np.array([0.5]), a_mean, u_now, s.ages(1.0), np.array([u_c]), s.window_ages(1.0))[2]
+    assert abs(got[0] - u_now[0] / m) < 1e-12
+    assert abs(a_mean[0] - u_now[0] / m) > 1e-2

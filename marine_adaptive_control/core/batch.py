@@ -30,6 +30,7 @@ from .laws import arc_lead, held_command
 from .protection import (
     TIME_CONSTANT_LOOP_MARGIN,
     ActuatorLimits,
+    filtered_loop_rate_scale,
     projected_step,
     time_constant_gain_weight,
     time_constant_rate_scale,
@@ -150,6 +151,7 @@ class BatchController:
             position_observer_gain, self.angular)
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
         self.time_constant_rate_power = 0.0                       # as SampledController (0: the paper's α)
+        self.time_constant_filter_cap = None                      # as SampledController (None: off)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -210,6 +212,9 @@ class BatchController:
         if any(c.time_constant_rate_power != c0.time_constant_rate_power for c in ctrls):
             raise ValueError("every run of a batch needs the same time_constant_rate_power")
         batch.time_constant_rate_power = c0.time_constant_rate_power
+        if any(c.time_constant_filter_cap != c0.time_constant_filter_cap for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_filter_cap")
+        batch.time_constant_filter_cap = c0.time_constant_filter_cap
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -356,6 +361,12 @@ class BatchController:
             weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)   # α g(T̂), as SampledController
             T_dot = weight * T_dot
             alpha = alpha * weight
+        if self.time_constant_filter_cap is not None and self.adaptive and self.actuator_model \
+                and self.adaptation_filter.beta < 1.0:
+            f_scale = filtered_loop_rate_scale(T_regressor, alpha, self.k_u, self.adaptation_filter.beta, self.h,
+                                               self.time_constant_filter_cap)   # as SampledController
+            T_dot = f_scale * T_dot
+            alpha = alpha * f_scale
         if self.time_constant_margin is not None and self.adaptive and self.actuator_model:
             # the sampled [ũ, T̃] loop kept inside its margin, as SampledController (protection)
             T_dot = time_constant_rate_scale(T_regressor, self.T_hat, alpha, self.k_u, self.h,

@@ -31,6 +31,7 @@ from .protection import (
     ParameterBounds,
     dead_zone_scale,
     excitation_level,
+    filtered_loop_rate_scale,
     protect,
     time_constant_gain_weight,
     time_constant_rate_scale,
@@ -132,6 +133,8 @@ class SampledController:
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN
         # power of T̂ weighting α in (22)/(36): 0 the paper's law; > 0 with real sensors (docs/quality.md §4)
         self.time_constant_rate_power = 0.0
+        # cap of λτ of the [T̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §4)
+        self.time_constant_filter_cap = None
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -195,6 +198,13 @@ class SampledController:
             weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
             out = replace(out, T_dot=weight * out.T_dot)
             alpha = alpha * weight
+        if self.time_constant_filter_cap is not None and law.adaptive and law.actuator_model \
+                and self.adaptation_filter.beta < 1.0:
+            # the [T̂, product-filter] loop kept slower than its filter (.protection, docs/quality.md §4)
+            f_scale = filtered_loop_rate_scale(T_regressor, alpha, np.diag(law.gains.K_u),
+                                               self.adaptation_filter.beta, self.h, self.time_constant_filter_cap)
+            out = replace(out, T_dot=f_scale * out.T_dot)
+            alpha = alpha * f_scale
         if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
             # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
             T_scale = time_constant_rate_scale(T_regressor, self.T_hat, alpha, np.diag(law.gains.K_u),

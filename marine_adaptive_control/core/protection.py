@@ -151,6 +151,25 @@ def time_constant_gain_weight(T_hat, power: float) -> np.ndarray:
     return np.power(np.asarray(T_hat, float), power)
 
 
+def filtered_loop_rate_scale(regressor, alpha, K_u_diag, beta, h, cap):
+    """Factors (p,) ≤ 1 of the T̂ rates that keep the [T̂, product-filter] loop's rate below cap/τ.
+
+    With T̂'s product filtered (:class:`~.estimation.ProductFilter`, β = 1 − e^{−h/τ}), the quasi-static
+    actuator loop ũ ≈ T̃ r/K_u makes T̂'s error obey T̃̇ ≈ −λ F[T̃], λ = α r²/K_u, F the filter: the
+    characteristic polynomial τs² + s + λ, a lag inside the adaptation loop that rings for λτ > 1/4 and,
+    with the actuator's lag T/K_u and the sampling, goes unstable for λτ ≫ 1 (docs/quality.md §4, fix 2).
+    The factor min(1, cap/(λτ)) is a normalised gradient bounding λτ by ``cap``; 1 where the loop is
+    slower (the rate is unchanged there). β = 1 (no filter): 1.
+
+    Args: regressor r (p,) (the filtered one), alpha (p,) (the effective α, weights included), K_u_diag (p,),
+    beta the filter's β of T̂'s product, h [s], cap > 0.
+    """
+    inv_tau = -np.log1p(-beta) / h if beta < 1.0 else np.inf
+    lam = np.asarray(alpha, float) * np.square(regressor) / np.asarray(K_u_diag, float)
+    limit = cap * inv_tau
+    return np.where(lam > limit, limit / np.where(lam > limit, lam, 1.0), 1.0)
+
+
 def excitation_level(ref, rate_bound, acc_bound) -> float:
     """max_i max(|ẋ_d,i|/ρ_i, |ẍ_d,i|/a_i): how much the desired trajectory ``ref`` moves (0: at rest)."""
     return max(float(np.max(np.abs(ref[1]) / rate_bound)), float(np.max(np.abs(ref[2]) / acc_bound)))
