@@ -358,7 +358,8 @@ class BatchController:
                                                                 u_d_dot)
         alpha = self.alpha
         if self.time_constant_rate_power and self.adaptive and self.actuator_model:
-            weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)   # α g(T̂), as SampledController
+            # α g(T̂), as SampledController
+            weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
             T_dot = weight * T_dot
             alpha = alpha * weight
         if self.time_constant_filter_cap is not None and self.adaptive and self.actuator_model \
