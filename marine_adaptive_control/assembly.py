@@ -33,8 +33,9 @@ ADAPTATION_FILTER_T_S = {"velocity": 1.5, "position": 3.0}
 TIME_CONSTANT_RATE_POWER = 1.0
 #: λτ bound of the [T̂, product-filter] loop: 1/4, critical damping of τs² + s + λ (docs/quality.md §4, fix 2)
 TIME_CONSTANT_FILTER_CAP = 0.25
-#: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md)
-ACTUATOR_OBSERVER_GAIN = 0.3
+#: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
+#: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1)
+ACTUATOR_OBSERVER_GAIN = 0.5
 #: gain L of the position (heading) complementary filter used with real sensors (1: raw fix)
 POSITION_OBSERVER_GAIN = 0.3
 
