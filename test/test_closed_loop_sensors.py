@@ -2,7 +2,9 @@
 
 Measured (seed 1, 400 s): ship (m, d, T) = (3, 1.5, 2) from (10, 3, 3): every estimate within 3.6 % from
 200 s on, means within 0.7 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 4.8 %, means within 0.8 % (θ̂'s
-product filter 0.5 s in velocity mode, docs/noise.md §5; it was 3.5 % / 0.2 % with 3 s).
+product filter 0.5 s in velocity mode, docs/noise.md §5; it was 3.5 % / 0.2 % with 3 s). With docs/quality.md
+§4's fixes (exact read instants, relative T̂ gradient, capped T̂ filter loop, observer gain 0.5): ship m̂, d̂, T̂
+within 3.9, 3.5, 1.7 %, means within 0.14 %; ROV within 4.9, 1.7, 1.5 %, means within 0.5 %.
 """
 
 import numpy as np
