@@ -64,6 +64,14 @@ class SampleWindows:
         buf = self._buf.get(quantity)
         return buf[-1][0] if buf else None
 
+    def window_ages(self, quantity: str, t_ns: int, t_s: float):
+        """The ages [s] (w,) of the samples :meth:`read` averages at t (None if there is none): t_s minus
+        each stamp, as ``SensorSuite.window_ages`` (for :func:`~.core.estimation.align_to_now`'s ``windows``).
+        """
+        seen = [x for x in self._buf.get(quantity, ()) if x[0] <= t_ns]
+        window = [x for x in seen if x[0] > t_ns - self.h_ns] or seen[-1:]
+        return np.array([max(0.0, t_s - st / 1e9) for st, _ in window]) if window else None
+
     def read(self, quantity: str, t_ns: int, t_s: float):
         """(value or None, age [s]) a reader at t sees: the mean of the samples stamped in (t − h, t],
         else the newest one stamped at or before t (None if there is none); age = t_s − their mean

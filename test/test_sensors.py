@@ -300,3 +300,25 @@ def test_averaged_accelerometer_is_aligned_to_the_read_instant_along_the_model()
     got = align_to_now(ctrl, z, np.array([0.5]), a_mean, u_now, s.ages(1.0), np.array([u_c]), s.window_ages(1.0))[2]
     assert abs(got[0] - u_now[0] / m) < 1e-12
     assert abs(a_mean[0] - u_now[0] / m) > 1e-2
+
+
+@pytest.mark.parametrize("vehicle", ["rov_surge", "nomoto_ship"])
+def test_stream_window_ages_equal_the_suite_window_ages(vehicle):
+    """The controller node aligns its windows with `SampleWindows.window_ages` (fix 1 of docs/quality.md §4);
+    they must be the suite's `window_ages` bit for bit, so the lockstep DDS run equals the offline one.
+    """
+    from marine_adaptive_control.sensor_streams import SampleWindows, sample_stamp_ns
+    suite = make_suite(vehicle, "typical", seed=3)
+    suite.average_s = 0.1
+    windows = SampleWindows(100_000_000)
+    taken = {q: 0 for q in suite.channels}
+    for k in range(25):
+        t = k * 0.1
+        for q, ch in suite.channels.items():
+            while taken[q] <= ch.index_at(t):
+                windows.add(q, sample_stamp_ns(ch, taken[q]), np.zeros(1))
+                taken[q] += 1
+        for q, want in suite.window_ages(t).items():
+            got = windows.window_ages(q, k * 100_000_000, t)
+            assert np.array_equal(got, want), (q, k, got, want)
+            assert np.mean(want) == pytest.approx(suite.ages(t)[q], abs=1e-15)

@@ -166,8 +166,8 @@ def arc_mean_factor(ages, T_hat) -> np.ndarray:
 def _within_hold(windows, key, h):
     """The window ages of ``key`` when every one of its samples was taken in the current hold interval."""
     tau = None if windows is None else windows.get(key)
-    if tau is None or h is None or len(tau) == 0 or not np.max(tau) < h:
-        return None
+    if tau is None or h is None or len(tau) == 0 or not np.max(tau) < h or not np.max(tau) > 0.0:
+        return None        # none, older than the hold, or nothing to align (every sample taken now)
     return tau
 
 

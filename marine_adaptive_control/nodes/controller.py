@@ -472,8 +472,9 @@ class ControllerNode(Node):
         t_s = self._lockstep_k * self.ctrl.h if self.lockstep else t_ns / 1e9   # lockstep: the runner's k·h
         read = {q: self.windows.read(q, t_ns, t_s) for q in ("eta", "v", "v_dot", "u")}
         ages = {q: age for q, (_, age) in read.items()}
+        windows = {q: self.windows.window_ages(q, t_ns, t_s) for q in ("u", "v_dot")}   # exact window alignment
         return align_to_now(self.ctrl, read["eta"][0], read["v"][0], read["v_dot"][0], read["u"][0], ages,
-                            self.supervisor.last_command)
+                            self.supervisor.last_command, windows)
 
     def _samples_ready(self) -> bool:
         """A sensor profile: a sample of every measured quantity but v̇ has arrived (odom may bring the
