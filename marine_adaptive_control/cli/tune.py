@@ -51,6 +51,7 @@ from ..campaign_space import (
     run_settings,
 )
 from ..settings import SettingsError, load_yaml, to_mapping
+from ..shipping_checks import CHECKS, run_checks
 from .campaign import (
     CONNECT_TIMEOUT_S,
     CampaignError,
@@ -122,6 +123,10 @@ def build_parser():
     p.add_argument("--no-stability-bound", action="store_true",
                    help="also run gain sets outside the sampled loop's stability bound (core/stability.py; by "
                         "default they are refused unrun, as a live gain change would be)")
+    p.add_argument("--no-shipping-checks", action="store_true",
+                   help="do not run the shipping checks (marine_adaptive_control/shipping_checks.py: the paper "
+                        "example within 2 %% by 50 s, the halved plant, typical sensors on another plant; by "
+                        "default a gain set failing one is never chosen, and its campaigns are not run)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
@@ -248,20 +253,38 @@ def combine(scores, how="worst"):
     return value, {c: sum(st[c] for _, st in scores.values()) for c in RUN_CONSTRAINTS}
 
 
-def refused_violation(definitions):
-    """The constraint value of a gain set refused by the stability bound: more than any run trial's sum.
+def check_violation(definitions):
+    """The constraint value of one failed shipping check: more than any run trial's sum of violating runs.
 
-    Optuna's constrained TPE ranks infeasible trials by the sum of their constraint values; a refused set
-    must rank below every run trial (whose sum is at most :data:`RUN_CONSTRAINTS` x the runs), or the
-    sampler, when no run trial is feasible, models the refused region as the good one and keeps proposing
-    there (the first sensor studies: 783 of 800 ship proposals refused).
+    So that Optuna's constrained TPE, which ranks infeasible trials by the sum of their constraint values,
+    ranks a gain set failing a shipping check below every gain set passing them all.
     """
     return float(len(RUN_CONSTRAINTS) * sum(d["runs"] for d in definitions.values()) + 1)
 
 
+def refused_violation(definitions):
+    """The constraint value of a gain set refused by the stability bound: more than any run trial's sum.
+
+    Optuna's constrained TPE ranks infeasible trials by the sum of their constraint values; a refused set
+    must rank below every run trial (whose sum is at most :data:`RUN_CONSTRAINTS` x the runs, plus
+    :func:`check_violation` per failed shipping check), or the sampler, when no run trial is feasible,
+    models the refused region as the good one and keeps proposing there (the first sensor studies: 783
+    of 800 ship proposals refused).
+    """
+    return (len(CHECKS) + 1) * check_violation(definitions)
+
+
+def shippable(record):
+    """True if the record passed every shipping check (or the study ran none)."""
+    return not any(record.get("shipping_checks", {}).values())
+
+
 def best_record(records):
-    """The feasible record with the lowest objective; if none is feasible, the fewest violating runs first."""
-    return min(records, key=lambda r: (sum(r["constraints"].values()), r["objective"]))
+    """The best record: one passing every shipping check first (:mod:`~.shipping_checks`), then the
+    fewest violating runs, then the lowest objective. None if no record is shippable.
+    """
+    ok = [r for r in records if shippable(r)]
+    return min(ok, key=lambda r: (sum(r["constraints"].values()), r["objective"])) if ok else None
 
 
 def bound_violations(definition, gains, check_bound=True):
@@ -300,14 +323,17 @@ def write_results(args, out, cfg_path, base, definitions, space, records, refuse
     import yaml
 
     best = best_record(records)
-    cfg = to_mapping(load_yaml(cfg_path))
-    cfg["gains"] = best["gains"]
     tuned = out / f"{args.example}_tuned.yaml"
-    runs = ", ".join(f"{d['runs']} {name}" for name, d in definitions.items())
-    _replace(tuned, f"# Gains chosen by `tune` ({len(records)} trials, tuning runs of {base.duration_s:g} s: "
-                    f"{runs}; seed {args.seed}); see study.json.\n"
-                    + yaml.safe_dump({"/**": {"ros__parameters": cfg}}, sort_keys=False))
-    load_yaml(tuned)                                        # what we wrote reads back as settings
+    if best is not None:                                    # (else: no gain set passed the shipping checks)
+        cfg = to_mapping(load_yaml(cfg_path))
+        cfg["gains"] = best["gains"]
+        runs = ", ".join(f"{d['runs']} {name}" for name, d in definitions.items())
+        checks = "none" if args.no_shipping_checks else ", ".join(CHECKS) + " passed"
+        _replace(tuned, f"# Gains chosen by `tune` (trial {best['number']} of {len(records)}, tuning runs of "
+                        f"{base.duration_s:g} s: {runs}; seed {args.seed}; shipping checks: {checks}); "
+                        "see study.json.\n"
+                        + yaml.safe_dump({"/**": {"ros__parameters": cfg}}, sort_keys=False))
+        load_yaml(tuned)                                    # what we wrote reads back as settings
     profiles = {name: {"runs": runs_, "tolerance_pct": tol, "statistic": stat}
                 for name, runs_, tol, stat in profiles_of(args)}
     _replace(out / "study.json", json.dumps({
@@ -317,7 +343,8 @@ def write_results(args, out, cfg_path, base, definitions, space, records, refuse
                      "their mean; unstable trials penalised",
         "command": "tune " + " ".join(args.argv), "profiles": profiles,
         "constraints": {"every_run_stable": True, "max_bound_stay_s": args.max_bound_stay,
-                        "max_saturated_fraction": args.max_saturated, "stability_bound": not args.no_stability_bound},
+                        "max_saturated_fraction": args.max_saturated, "stability_bound": not args.no_stability_bound,
+                        "shipping_checks": [] if args.no_shipping_checks else list(CHECKS)},
         "definition": next(iter(definitions.values())), "definitions": definitions,
         "search_space": {k: [lo, hi] for k, (lo, hi, _) in space.items()},
         "stability_bound": not args.no_stability_bound, "trials_requested": args.trials, "trials": records,
@@ -376,6 +403,7 @@ def main(argv=None):
             if reasons:                            # not run: a live gain change would be refused
                 # Optuna's constraints: feasible iff all ≤ 0; infeasible trials rank by their sum
                 trial.set_constraint("stability_bound", refused_violation(definitions))
+                trial.set_constraint("shipping_checks", 0.0)
                 for c in RUN_CONSTRAINTS:
                     trial.set_constraint(c, 0.0)
                 study.tell(trial, UNSTABLE_PENALTY * base.duration_s * 1e3)
@@ -383,22 +411,35 @@ def main(argv=None):
                                 "refused": [bound_name(r) for r in reasons]})
                 continue
             t_trial = time.perf_counter()
-            scores = {name: score(evaluate(client, definitions[name], gains, workers), base.duration_s, tol,
-                                  args.max_bound_stay, args.max_saturated, stat)
-                      for name, _, tol, stat in profiles}
-            value, constraints = combine(scores, args.combine)
+            checks = ({} if args.no_shipping_checks
+                      else client.submit(run_checks, args.example, gains, cfg_path, pure=False).result())
+            failed = [name for name, fails in checks.items() if fails]
+            if failed:                             # not shippable: the campaigns are not run
+                value, constraints, scores = UNSTABLE_PENALTY * base.duration_s * 1e2, dict.fromkeys(
+                    RUN_CONSTRAINTS, 0), {}
+            else:
+                scores = {name: score(evaluate(client, definitions[name], gains, workers), base.duration_s, tol,
+                                      args.max_bound_stay, args.max_saturated, stat)
+                          for name, _, tol, stat in profiles}
+                value, constraints = combine(scores, args.combine)
             trial.set_constraint("stability_bound", 0.0)
+            trial.set_constraint("shipping_checks", len(failed) * check_violation(definitions))
             for c, n in constraints.items():
                 trial.set_constraint(c, float(n))
             study.tell(trial, value)
             records.append({"number": trial.number, "gains": gains, "objective": value, "constraints": constraints,
+                            "shipping_checks": checks,
                             "profiles": {name: {"objective": v, **st} for name, (v, st) in scores.items()},
                             "wall_time_s": time.perf_counter() - t_trial})
             best = best_record(records)
             write_results(args, out, cfg_path, base, definitions, space, records, refused, time.perf_counter() - t0)
-            say(f"[tune] trial {len(records)}/{args.trials}: objective {value:.4g}, constraint violations "
-                f"{constraints} (best {best['objective']:.4g}, trial {best['number']}; {len(refused)} refused by "
-                f"the stability bound), {records[-1]['wall_time_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all")
+            best_text = ("none passes the shipping checks" if best is None
+                         else f"best {best['objective']:.4g}, trial {best['number']}")
+            say(f"[tune] trial {len(records)}/{args.trials}: "
+                + (f"fails shipping checks {failed}" if failed
+                   else f"objective {value:.4g}, constraint violations {constraints}")
+                + f" ({best_text}; {len(refused)} refused by the stability bound), "
+                f"{records[-1]['wall_time_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all")
     finally:
         client.close()
         if cluster is not None:
@@ -410,6 +451,11 @@ def main(argv=None):
         return 1
     best, tuned = write_results(args, out, cfg_path, base, definitions, space, records, refused,
                                 time.perf_counter() - t0)
+    if best is None:
+        print(f"tune: error: none of the {len(records)} trials passes the shipping checks (trial 0, the config's "
+              f"gains: {records[0]['shipping_checks']}); no config written, see {out / 'study.json'}",
+              file=sys.stderr)
+        return 1
     say(f"[tune] best objective {best['objective']:.4g} (constraint violations {best['constraints']}) with "
         f"{best['gains']}")
     print(tuned)
