@@ -141,10 +141,14 @@ def typical_other_plant(settings, example):
     return fails
 
 
-def run_checks(example, gains=None, config=None):
-    """{check: [failure messages]} of :data:`CHECKS` for ``gains`` on the example's config (default
-    ``config/<example>.yaml``); every list empty = shippable.
+def run_checks(example, gains=None, config=None, names=CHECKS):
+    """{check: [failure messages]} of the checks ``names`` (default all :data:`CHECKS`) for ``gains`` on the
+    example's config (default ``config/<example>.yaml``); every list empty = shippable.
     """
     s = with_gains(load_yaml(config or config_dir() / f"{example}.yaml"), gains)
-    return {"paper_example": paper_example(s), "halved_plant": halved_plant(s, example),
-            "typical_other_plant": typical_other_plant(s, example)}
+    run = {"paper_example": lambda: paper_example(s), "halved_plant": lambda: halved_plant(s, example),
+           "typical_other_plant": lambda: typical_other_plant(s, example)}
+    unknown = set(names) - set(run)
+    if unknown:
+        raise ValueError(f"shipping checks: unknown {sorted(unknown)}; known: {list(CHECKS)}")
+    return {name: run[name]() for name in names}

@@ -14,14 +14,17 @@ from marine_adaptive_control.cli.tune import (
     best_record,
     bound_name,
     bound_violations,
+    check_violation,
     combine,
     gains_mapping,
     profiles_of,
     refused_violation,
     score,
     search_space,
+    shippable,
 )
 from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
+from marine_adaptive_control.shipping_checks import CHECKS, halved_plant, paper_example, run_checks, with_gains
 
 
 def test_tuning_plants_are_not_the_evaluation_plants():
@@ -36,13 +39,23 @@ def test_tuning_plants_are_not_the_evaluation_plants():
 
 
 def test_tune_writes_a_config_and_the_study(tmp_path):
-    """Two trials of the ideal and the typical profile (2 runs and 1 run of 10 s): the study records both."""
+    """Two trials of the ideal and the typical profile (2 runs and 1 run of 10 s), with the two cheap shipping
+    checks (≈ 1.5 CPU s per trial): the study records both, and the config written passes the checks."""
+    checks = ["paper_example", "halved_plant"]
     r = run("tune", "--example", "ship_heading", "--trials", 2, "--sensors", "ideal", "typical", "--runs", 2, 1,
             "--duration", 10, "--statistic", "p95", "mean", "--combine", "sum", "--max-bound-stay", 1,
-            "--max-saturated", 0.01, "--gain-range", "0.25:4", "gamma_0=0.25:2", "--workers", 1, "--out", tmp_path)
+            "--max-saturated", 0.01, "--gain-range", "0.25:4", "gamma_0=0.25:2", "--workers", 1,
+            "--shipping-checks", *checks, "--out", tmp_path)
     assert r.returncode == 0, r.stderr
     study = json.loads((tmp_path / "study.json").read_text())
     assert len(study["trials"]) == 2
+    assert study["constraints"]["shipping_checks"] == checks
+    assert study["trials"][0]["shipping_checks"] == {c: [] for c in checks}     # today's gains pass
+    assert shippable(study["best"])
+    for t in study["trials"]:
+        assert list(t["shipping_checks"]) == checks
+        if not shippable(t):                       # campaigns skipped, never chosen
+            assert t["profiles"] == {} and t["number"] != study["best"]["number"]
     base = load_yaml(config_dir() / "ship_heading.yaml")
     first = study["trials"][0]["gains"]            # the config's own gains are the first trial
     assert first == {"k": list(base.gains.k), "k_u": list(base.gains.k_u), "gamma": list(base.gains.gamma),
@@ -52,12 +65,13 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
     assert [list(tuned.gains.k), list(tuned.gains.k_u), list(tuned.gains.gamma), list(tuned.gains.alpha),
             tuned.gains.lam] == [best["gains"][k] for k in ("k", "k_u", "gamma", "alpha", "lam")]
     assert tuned.replace(gains=base.gains) == base  # only the gains differ from the config
+    assert run_checks("ship_heading", best["gains"], names=checks) == {c: [] for c in checks}
     assert study["stability_bound"] and study["command"].startswith("tune --example ship_heading")
     for t in study["trials"]:                      # every trial run is inside the sampled loop's bound
         assert bound_violations(study["definition"], t["gains"]) == []
     for t in study["refused"]:                     # and every refused one outside it, with the reasons
         assert t["refused"] and bound_violations(study["definition"], t["gains"])
-    trial = study["trials"][0]
+    trial = study["trials"][0]                     # (run: it passed the checks)
     assert study["profiles"] == {"ideal": {"runs": 2, "tolerance_pct": 2, "statistic": "p95"},
                                  "typical": {"runs": 1, "tolerance_pct": 5, "statistic": "mean"}}
     assert {n: d["sensors"] for n, d in study["definitions"].items()} == {"ideal": "ideal", "typical": "typical"}
@@ -151,7 +165,47 @@ def test_combine_and_best_record():
     # a gain set refused unrun ranks below any run trial in Optuna's infeasible order (sum of the constraints)
     worst_run = {"ideal": (0.0, {"unstable_runs": 100, "bound_stay_runs": 100, "saturated_runs": 100}),
                  "typical": (0.0, {"unstable_runs": 30, "bound_stay_runs": 30, "saturated_runs": 30})}
-    assert refused_violation({"ideal": {"runs": 100}, "typical": {"runs": 30}}) > sum(combine(worst_run)[1].values())
+    defs = {"ideal": {"runs": 100}, "typical": {"runs": 30}}
+    assert refused_violation(defs) > len(CHECKS) * check_violation(defs)
+    assert check_violation(defs) > sum(combine(worst_run)[1].values())
+
+
+def test_best_record_never_chooses_a_gain_set_failing_a_shipping_check():
+    ok = {"number": 0, "objective": 90.0, "constraints": {"bound_stay_runs": 3}, "shipping_checks": {"a": []}}
+    failing = {"number": 1, "objective": 10.0, "constraints": {"bound_stay_runs": 0},
+               "shipping_checks": {"a": ["paper example: 2 % settling 58.2 s > 50 s"]}}
+    assert best_record([failing, ok]) is ok        # even with fewer violating runs and a lower objective
+    assert best_record([failing]) is None
+    assert shippable({"objective": 1.0, "constraints": {}})        # a study without checks
+
+
+#: The gains shipped before `tune` chose them (docs/tuning.md), fixed here so the cases below do not move.
+HAND_GAINS = {"rov_speed": {"k": [2.0], "k_u": [3.0], "gamma": [40.0, 2.0], "alpha": [8.0]},
+              "ship_heading": {"k": [1.6], "k_u": [1.0], "gamma": [8000.0, 1000.0], "alpha": [3200.0], "lam": 0.24}}
+
+
+def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
+    """Γ/4 leaves the ROV's paper example 2 % out at 58 s (> 50 s); the ship's halved plant with Γ/4 never
+    settles within 2 % in 80 s (≈ 1.5 CPU s). The hand-chosen gains pass both."""
+    rov = with_gains(load_yaml(config_dir() / "rov_speed.yaml"), HAND_GAINS["rov_speed"])
+    assert paper_example(rov) == []
+    slow = paper_example(with_gains(rov, {"gamma": [10.0, 0.5]}))
+    assert len(slow) == 1 and slow[0].startswith("paper example: 2 % settling 58.2 s")
+    ship = with_gains(load_yaml(config_dir() / "ship_heading.yaml"), HAND_GAINS["ship_heading"])
+    assert halved_plant(ship, "ship_heading") == []
+    assert halved_plant(with_gains(ship, {"gamma": [2000.0, 250.0]}), "ship_heading")[0].startswith(
+        "halved plant: 2 % settling None")
+    with pytest.raises(ValueError, match="unknown"):
+        run_checks("rov_speed", names=["nope"])
+
+
+def test_typical_shipping_check_refuses_a_noisy_adaptation_gain():
+    """The ship with γ_m 4x (the first study's lesson): m̂ and T̂ about 8 % off after 200 s with `typical`
+    sensors, where test_closed_loop_sensors allows 5 % (one 400 s run with sensors, ≈ 4 CPU s)."""
+    fails = run_checks("ship_heading", {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]},
+                       names=["typical_other_plant"])
+    assert list(fails) == ["typical_other_plant"] and len(fails["typical_other_plant"]) == 1
+    assert fails["typical_other_plant"][0].startswith("typical, other plant: max deviation from 200 s m 8.")
 
 
 def test_gain_range_caps_single_gains():

@@ -25,10 +25,18 @@ fraction F of each run's samples; and the gains inside the sampled loop's stabil
 (:func:`~.live_gains.violations`: K_u, K and Γ, the bound a live gain change must pass) -- a gain set
 outside it is recorded with the reasons and not run, and does not count as one of ``--trials``
 (``--no-stability-bound`` lifts this constraint). ``--gain-range LO:HI NAME=LO:HI ...`` caps single gains
-(names k, k_u, gamma_0, gamma_1, alpha, lam). The best trial is the feasible one with the lowest objective
-(if none is feasible: the fewest violating runs, then the objective). Writes ``DIR/<example>_tuned.yaml``
-(the config with the best gains, a ROS 2 parameter file) and ``DIR/study.json`` (every trial's gains and
-scores).
+(names k, k_u, gamma_0, gamma_1, alpha, lam).
+
+Shipping checks (``--shipping-checks``, :mod:`~.shipping_checks`; all by default): before its campaigns, every
+trial runs the single-run checks the shipped gains' tests ask for (the paper example within 2 % by 50 s, the
+halved plant of ``reproduce``, ``typical`` sensors on another plant); a gain set failing one gets the
+constraint ``shipping_checks`` (ranked below every gain set passing them, above every refused one), its
+campaigns are not run, and it is never chosen. So the written config can be shipped as it is.
+
+The best trial is, among those passing the shipping checks, the feasible one with the lowest objective (if
+none is feasible: the fewest violating runs, then the objective). Writes ``DIR/<example>_tuned.yaml`` (the
+config with the best gains, a ROS 2 parameter file; not written, and exit status 1, if no trial passes the
+shipping checks) and ``DIR/study.json`` (every trial's gains, shipping-check results and scores).
 """
 
 from __future__ import annotations
@@ -123,10 +131,12 @@ def build_parser():
     p.add_argument("--no-stability-bound", action="store_true",
                    help="also run gain sets outside the sampled loop's stability bound (core/stability.py; by "
                         "default they are refused unrun, as a live gain change would be)")
-    p.add_argument("--no-shipping-checks", action="store_true",
-                   help="do not run the shipping checks (marine_adaptive_control/shipping_checks.py: the paper "
-                        "example within 2 %% by 50 s, the halved plant, typical sensors on another plant; by "
-                        "default a gain set failing one is never chosen, and its campaigns are not run)")
+    p.add_argument("--shipping-checks", nargs="+", choices=CHECKS, default=list(CHECKS), metavar="CHECK",
+                   help="the single-run checks a gain set must pass to be chosen (marine_adaptive_control/"
+                        f"shipping_checks.py: {', '.join(CHECKS)}; default all): the paper example within 2 %% "
+                        "by 50 s, the halved plant of `reproduce`, typical sensors on another plant; a gain set "
+                        "failing one is never chosen, and its campaigns are not run")
+    p.add_argument("--no-shipping-checks", action="store_true", help="run no shipping checks")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
@@ -328,7 +338,7 @@ def write_results(args, out, cfg_path, base, definitions, space, records, refuse
         cfg = to_mapping(load_yaml(cfg_path))
         cfg["gains"] = best["gains"]
         runs = ", ".join(f"{d['runs']} {name}" for name, d in definitions.items())
-        checks = "none" if args.no_shipping_checks else ", ".join(CHECKS) + " passed"
+        checks = "none" if args.no_shipping_checks else ", ".join(args.shipping_checks) + " passed"
         _replace(tuned, f"# Gains chosen by `tune` (trial {best['number']} of {len(records)}, tuning runs of "
                         f"{base.duration_s:g} s: {runs}; seed {args.seed}; shipping checks: {checks}); "
                         "see study.json.\n"
@@ -344,7 +354,7 @@ def write_results(args, out, cfg_path, base, definitions, space, records, refuse
         "command": "tune " + " ".join(args.argv), "profiles": profiles,
         "constraints": {"every_run_stable": True, "max_bound_stay_s": args.max_bound_stay,
                         "max_saturated_fraction": args.max_saturated, "stability_bound": not args.no_stability_bound,
-                        "shipping_checks": [] if args.no_shipping_checks else list(CHECKS)},
+                        "shipping_checks": [] if args.no_shipping_checks else list(args.shipping_checks)},
         "definition": next(iter(definitions.values())), "definitions": definitions,
         "search_space": {k: [lo, hi] for k, (lo, hi, _) in space.items()},
         "stability_bound": not args.no_stability_bound, "trials_requested": args.trials, "trials": records,
@@ -412,7 +422,7 @@ def main(argv=None):
                 continue
             t_trial = time.perf_counter()
             checks = ({} if args.no_shipping_checks
-                      else client.submit(run_checks, args.example, gains, cfg_path, pure=False).result())
+                      else client.submit(run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False).result())
             failed = [name for name, fails in checks.items() if fails]
             if failed:                             # not shippable: the campaigns are not run
                 value, constraints, scores = UNSTABLE_PENALTY * base.duration_s * 1e2, dict.fromkeys(
