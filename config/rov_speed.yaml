@@ -15,10 +15,13 @@
     true_values: {m: 4.0, d0: 1.0, T: 1.0}          # the paper's plant
     initial_estimates: {m: 2.0, d0: 0.5, T: 0.4}    # half the truth; T at 40 %
     gains:
-      k: [2.0]                  # K_v, (19)
-      k_u: [3.0]                # K_u, (20); K_u > K_v as (14) advises
-      gamma: [40.0, 2.0]        # Γ = diag(γ_m, γ_d0), (21)
-      alpha: [8.0]              # α, (22)
+      # Chosen by `tune` (docs/tuning.md: trial 65 of docs/tuning/rov_speed_shipped_study.json, rounded to
+      # 4 digits; ideal + typical sensors on tuning plants of issue 9's space, passing the shipping checks).
+      # Before: K_v 2, K_u 3, Γ diag(40, 2), α 8 (hand-searched).
+      k: [2.316]                # K_v, (19)
+      k_u: [3.388]              # K_u, (20); K_u > K_v as (14) advises
+      gamma: [24.35, 2.097]     # Γ = diag(γ_m, γ_d0), (21)
+      alpha: [7.025]            # α, (22)
     limits:                     # propeller, u = n|n| (normalised)
       u_min: [-10.0]            # the default plant needs |u| ≤ 2.3, the heavier test plants ≤ 7.5
       u_max: [10.0]

@@ -5,7 +5,9 @@ The numbers were computed with ``examples.summarize`` on the shipped ``config/ro
 after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
 deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again after it
 targeted the arc-shifted u_d − ℓu̇_d and took the reference's part of u_d(t_k + h) from the reference
-model, with the arc's mean acceleration in its predicted increment (docs/quality.md; baseline unchanged). Settling times
+model, with the arc's mean acceleration in its predicted increment (docs/quality.md; baseline unchanged), and
+again when the shipped gains became `tune`'s choice (docs/tuning.md; the baseline shares K and λ, so it changed
+too). Settling times
 are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
 this environment, a margin of a few ulps for a different BLAS summation order).
 """
@@ -19,22 +21,23 @@ REL = 1e-12
 
 PINNED = {
     "rov_speed": {
-        "settling_time_s": {"5%": 18.5, "2%": 22.900000000000002, "1%": 28.3},
-        "final_estimates": {"m": 4.001646459891613, "d0": 0.999819041246022, "T": 0.9998699321804013},
-        "rms_tracking_error": 5.132519222472506e-05,
-        "rms_actuator_error": 0.00021196710137749245,
-        "baseline_rms": 0.2101377644643778,
-        "max_abs_u_c": 2.2544734019103965,
+        # with the gains before `tune`'s (K_v 2, K_u 3, Γ diag(40, 2), α 8): 5/2/1 % at 18.5 / 22.9 / 28.3 s
+        "settling_time_s": {"5%": 12.3, "2%": 17.8, "1%": 21.6},
+        "final_estimates": {"m": 4.001480045553445, "d0": 0.9999330128035289, "T": 0.9998046735236853},
+        "rms_tracking_error": 4.628870560020946e-05,
+        "rms_actuator_error": 0.00018831350802370078,
+        "baseline_rms": 0.18816789717132432,
+        "max_abs_u_c": 2.254302010124773,
     },
     "ship_heading": {
-        "settling_time_s": {"5%": 21.3, "2%": 29.6, "1%": 31.6},
-        "final_estimates": {"m": 4.000950950293723, "d": 0.999982580730642, "T": 0.9999273316503137},
-        "rms_tracking_error": 5.375275556212906e-06,
-        "rms_actuator_error": 4.137449375390982e-06,
-        # 0.01353908344805754 on 50fc67a; the anti-windup's rate-saturation test now looks at the actuator's
-        # motion instead of |u_c − u| > ṙ_max T̂ (docs/noise.md §3), which changes only the Remark 3 baseline
-        "baseline_rms": 0.01843933908764442,
-        "max_abs_u_c": 0.10103102007333006,
+        # with the gains before `tune`'s (K_η 1.6, K_u 1, Γ diag(8000, 1000), α 3200, λ 0.24): 21.3 / 29.6 /
+        # 31.6 s, baseline RMS 0.01843933908764442
+        "settling_time_s": {"5%": 23.1, "2%": 30.3, "1%": 39.800000000000004},
+        "final_estimates": {"m": 4.000872444849464, "d": 1.0001064909163613, "T": 1.0000915488488198},
+        "rms_tracking_error": 4.392124122081018e-06,
+        "rms_actuator_error": 3.381315883989585e-06,
+        "baseline_rms": 0.014543130723100766,
+        "max_abs_u_c": 0.09955097248714703,
     },
 }
 

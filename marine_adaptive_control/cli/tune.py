@@ -84,6 +84,10 @@ RUN_CONSTRAINTS = ("unstable_runs", "bound_stay_runs", "saturated_runs")
 STATISTICS = ("p95", "median", "mean")
 #: How a trial's objective combines its profiles' scores (``--combine``).
 COMBINE = ("worst", "sum")
+#: ``--ideal-within-by``: the fraction of the ideal tuning runs that may settle later (issue 9: ≥ 99 % within
+#: 2 % from 100 s on), and the shipping-check name of that criterion in the study record.
+IDEAL_SLOW_FRACTION = 0.01
+IDEAL_CHECK = "ideal_within_by"
 
 
 def build_parser():
@@ -137,6 +141,9 @@ def build_parser():
                         "by 50 s, the halved plant of `reproduce`, typical sensors on another plant; a gain set "
                         "failing one is never chosen, and its campaigns are not run")
     p.add_argument("--no-shipping-checks", action="store_true", help="run no shipping checks")
+    p.add_argument("--ideal-within-by", type=float, default=None, metavar="SECONDS",
+                   help="shipping check on the ideal profile's tuning runs: at least 99 %% of them within 2 %% from "
+                        "this time on (issue 9: 100 s); a trial missing it is never chosen (default: not checked)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
@@ -170,7 +177,8 @@ def profiles_of(args):
     for t in tols:
         if t not in TOLERANCES_PCT:
             raise SettingsError(f"--tolerance: one of {TOLERANCES_PCT} %, got {t:g}")
-    for flag, v in (("--max-bound-stay", args.max_bound_stay), ("--max-saturated", args.max_saturated)):
+    for flag, v in (("--max-bound-stay", args.max_bound_stay), ("--max-saturated", args.max_saturated),
+                    ("--ideal-within-by", getattr(args, "ideal_within_by", None))):
         if v is not None and not v > 0:
             raise SettingsError(f"{flag}: need a positive number, got {v:g}")
     stats = per_profile(args.statistic, names, "--statistic")
@@ -281,7 +289,18 @@ def refused_violation(definitions):
     models the refused region as the good one and keeps proposing there (the first sensor studies: 783
     of 800 ship proposals refused).
     """
-    return (len(CHECKS) + 1) * check_violation(definitions)
+    return (len(CHECKS) + 2) * check_violation(definitions)      # (+ the ideal criterion, --ideal-within-by)
+
+
+def ideal_within_by(cols, by_s, tolerance_pct=2):
+    """Issue 9's `ideal` criterion on a trial's ideal tuning runs: at most :data:`IDEAL_SLOW_FRACTION` of them
+    not within ``tolerance_pct`` from ``by_s`` on (settled later, or never). [] if met, else one message.
+    """
+    st = cols[f"settled_{tolerance_pct:g}"]
+    slow = sum(1 for x in st if x is None or x > by_s)
+    allowed = int(IDEAL_SLOW_FRACTION * len(st))
+    return ([] if slow <= allowed else
+            [f"ideal runs: {slow} of {len(st)} not within {tolerance_pct:g} % from {by_s:g} s on (allowed {allowed})"])
 
 
 def shippable(record):
@@ -353,6 +372,7 @@ def write_results(args, out, cfg_path, base, definitions, space, records, refuse
                      "their mean; unstable trials penalised",
         "command": "tune " + " ".join(args.argv), "profiles": profiles,
         "constraints": {"every_run_stable": True, "max_bound_stay_s": args.max_bound_stay,
+                        "ideal_within_2pct_by_s": args.ideal_within_by,
                         "max_saturated_fraction": args.max_saturated, "stability_bound": not args.no_stability_bound,
                         "shipping_checks": [] if args.no_shipping_checks else list(args.shipping_checks)},
         "definition": next(iter(definitions.values())), "definitions": definitions,
@@ -428,10 +448,13 @@ def main(argv=None):
                 value, constraints, scores = UNSTABLE_PENALTY * base.duration_s * 1e2, dict.fromkeys(
                     RUN_CONSTRAINTS, 0), {}
             else:
-                scores = {name: score(evaluate(client, definitions[name], gains, workers), base.duration_s, tol,
-                                      args.max_bound_stay, args.max_saturated, stat)
-                          for name, _, tol, stat in profiles}
+                columns = {name: evaluate(client, definitions[name], gains, workers) for name, _, _, _ in profiles}
+                scores = {name: score(columns[name], base.duration_s, tol, args.max_bound_stay, args.max_saturated,
+                                      stat) for name, _, tol, stat in profiles}
                 value, constraints = combine(scores, args.combine)
+                if args.ideal_within_by is not None and "ideal" in columns:
+                    checks[IDEAL_CHECK] = ideal_within_by(columns["ideal"], args.ideal_within_by)
+                    failed += [IDEAL_CHECK] if checks[IDEAL_CHECK] else []
             trial.set_constraint("stability_bound", 0.0)
             trial.set_constraint("shipping_checks", len(failed) * check_violation(definitions))
             for c, n in constraints.items():
