@@ -60,8 +60,8 @@ SPACES = {
     "issue9": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
 }
 #: Runs of the 24 allowed to settle (2 %) after 100 s (see test_converges_over_the_campaign_space).
-SLOW_RUNS_ALLOWED = {("rov_speed", "default"): 0, ("rov_speed", "issue9"): 1,
-                     ("ship_heading", "default"): 0, ("ship_heading", "issue9"): 3}
+SLOW_RUNS_ALLOWED = {("rov_speed", "default"): 0, ("rov_speed", "issue9"): 0,
+                     ("ship_heading", "default"): 0, ("ship_heading", "issue9"): 0}
 
 
 def campaign_draw(example, space, runs=CAMPAIGN_RUNS, duration=300.0):
@@ -101,12 +101,12 @@ def test_converges_over_the_campaign_space(example, space):
     The controller is never told the truth. Issue 9's noise-free criteria: every run is stable, no estimate
     sits on a projection bound after 60 s, the median 2 % settling time is ≤ 50 s, every estimate of every
     run ends within 2 % of the truth, and ≥ 99 % of the runs have every estimate within 2 % from 100 s on.
-    Held out over 1000 runs (docs/tuning.md) that fraction is 100 % / 99.6 % (ROV) and 99.8 % / 93.6 %
-    (ship) in the default / issue-9 space. Here: in the default space all 24 runs must do it; in the
-    issue-9 space at most one for the ROV (none of this draw; with its gains from before `tune`, 4 of 40
-    such draws settle after 100 s), and for the ship, whose gains are not `tune`'s (docs/tuning.md) and
-    miss the target there, at most the 3 that do now (runs 9, 15 and 18: true T = 0.14, 0.10 and 0.16 s,
-    the fast actuators of issue 9; they settle at 281-295 s).
+    Held out over 1000 runs (docs/tuning.md, the shipped gains, `tune`'s) that fraction is 100 % / 100 %
+    (ROV) and 99.6 % / 99.7 % (ship) in the default / issue-9 space. Here all 24 runs must do it in both
+    spaces (the medians of this draw: ROV 30.5 / 32.6 s, ship 43.7 / 46.1 s). (Before the hold refinements of
+    docs/quality.md, 3 of the ship's issue-9 draws, fast actuators, settled after 280 s; with the gains chosen
+    by the first gated ship study, docs/tuning/ship_heading_gated_first_study.json, one default-space draw
+    settled at 100.9 s: that is why that choice was not shipped.)
     """
     d, runs = campaign_draw(example, space)
     res = run_batch(runs)
