@@ -17,6 +17,7 @@ from marine_adaptive_control.cli.tune import (
     check_violation,
     combine,
     gains_mapping,
+    ideal_within_by,
     profiles_of,
     refused_violation,
     score,
@@ -83,7 +84,7 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
     assert p["typical"]["objective"] == pytest.approx((1 + TIE_BREAK) * p["typical"]["mean_settled_5_s"])
     assert trial["constraints"] == {c: p["ideal"][c] + p["typical"][c]
                                     for c in ("unstable_runs", "bound_stay_runs", "saturated_runs")}
-    assert study["constraints"]["max_bound_stay_s"] == 1.0 and study["search_space"]["gamma_0"][1] == 16000.0
+    assert study["constraints"]["max_bound_stay_s"] == 1.0 and study["search_space"]["gamma_0"][1] == 2 * base.gains.gamma[0]
 
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
@@ -166,7 +167,7 @@ def test_combine_and_best_record():
     worst_run = {"ideal": (0.0, {"unstable_runs": 100, "bound_stay_runs": 100, "saturated_runs": 100}),
                  "typical": (0.0, {"unstable_runs": 30, "bound_stay_runs": 30, "saturated_runs": 30})}
     defs = {"ideal": {"runs": 100}, "typical": {"runs": 30}}
-    assert refused_violation(defs) > len(CHECKS) * check_violation(defs)
+    assert refused_violation(defs) > (len(CHECKS) + 1) * check_violation(defs)     # (+ --ideal-within-by)
     assert check_violation(defs) > sum(combine(worst_run)[1].values())
 
 
@@ -182,6 +183,16 @@ def test_best_record_never_chooses_a_gain_set_failing_a_shipping_check():
 #: The gains shipped before `tune` chose them (docs/tuning.md), fixed here so the cases below do not move.
 HAND_GAINS = {"rov_speed": {"k": [2.0], "k_u": [3.0], "gamma": [40.0, 2.0], "alpha": [8.0]},
               "ship_heading": {"k": [1.6], "k_u": [1.0], "gamma": [8000.0, 1000.0], "alpha": [3200.0], "lam": 0.24}}
+
+
+def test_ideal_within_by_is_issue_9s_99_percent_criterion():
+    """At most 1 % of the ideal runs may settle (2 %) after the given time or never."""
+    settled = [30.0] * 198 + [120.0, None]
+    assert ideal_within_by({"settled_2": settled}, 100.0) == []                        # 2 of 200 = 1 %
+    fails = ideal_within_by({"settled_2": settled[:-1] + [101.0] + [None]}, 100.0)     # 3 of 201
+    assert fails == ["ideal runs: 3 of 201 not within 2 % from 100 s on (allowed 2)"]
+    assert ideal_within_by({"settled_2": [30.0] * 98 + [100.5, None]}, 100.0) == [
+        "ideal runs: 2 of 100 not within 2 % from 100 s on (allowed 1)"]
 
 
 def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
