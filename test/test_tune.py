@@ -41,7 +41,8 @@ def test_tuning_plants_are_not_the_evaluation_plants():
 
 def test_tune_writes_a_config_and_the_study(tmp_path):
     """Two trials of the ideal and the typical profile (2 runs and 1 run of 10 s), with the two cheap shipping
-    checks (≈ 1.5 CPU s per trial): the study records both, and the config written passes the checks."""
+    checks (≈ 1.5 CPU s per trial): the study records both, and the config written passes the checks.
+    """
     checks = ["paper_example", "halved_plant"]
     r = run("tune", "--example", "ship_heading", "--trials", 2, "--sensors", "ideal", "typical", "--runs", 2, 1,
             "--duration", 10, "--statistic", "p95", "mean", "--combine", "sum", "--max-bound-stay", 1,
@@ -84,7 +85,8 @@ def test_tune_writes_a_config_and_the_study(tmp_path):
     assert p["typical"]["objective"] == pytest.approx((1 + TIE_BREAK) * p["typical"]["mean_settled_5_s"])
     assert trial["constraints"] == {c: p["ideal"][c] + p["typical"][c]
                                     for c in ("unstable_runs", "bound_stay_runs", "saturated_runs")}
-    assert study["constraints"]["max_bound_stay_s"] == 1.0 and study["search_space"]["gamma_0"][1] == 2 * base.gains.gamma[0]
+    assert study["constraints"]["max_bound_stay_s"] == 1.0
+    assert study["search_space"]["gamma_0"][1] == 2 * base.gains.gamma[0]
 
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
@@ -197,7 +199,8 @@ def test_ideal_within_by_is_issue_9s_99_percent_criterion():
 
 def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
     """Γ/4 leaves the ROV's paper example 2 % out at 58 s (> 50 s); the ship's halved plant with Γ/4 never
-    settles within 2 % in 80 s (≈ 1.5 CPU s). The hand-chosen gains pass both."""
+    settles within 2 % in 80 s (≈ 1.5 CPU s). The hand-chosen gains pass both.
+    """
     rov = with_gains(load_yaml(config_dir() / "rov_speed.yaml"), HAND_GAINS["rov_speed"])
     assert paper_example(rov) == []
     slow = paper_example(with_gains(rov, {"gamma": [10.0, 0.5]}))
@@ -212,7 +215,8 @@ def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
 
 def test_typical_shipping_check_refuses_a_noisy_adaptation_gain():
     """The ship with γ_m 4x (the first study's lesson): m̂ and T̂ about 8 % off after 200 s with `typical`
-    sensors, where test_closed_loop_sensors allows 5 % (one 400 s run with sensors, ≈ 4 CPU s)."""
+    sensors, where test_closed_loop_sensors allows 5 % (one 400 s run with sensors, ≈ 4 CPU s).
+    """
     fails = run_checks("ship_heading", {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]},
                        names=["typical_other_plant"])
     assert list(fails) == ["typical_other_plant"] and len(fails["typical_other_plant"]) == 1

@@ -441,8 +441,8 @@ def main(argv=None):
                                 "refused": [bound_name(r) for r in reasons]})
                 continue
             t_trial = time.perf_counter()
-            checks = ({} if args.no_shipping_checks
-                      else client.submit(run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False).result())
+            checks = ({} if args.no_shipping_checks else client.submit(   # on a worker, like the campaigns
+                run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False).result())
             failed = [name for name, fails in checks.items() if fails]
             if failed:                             # not shippable: the campaigns are not run
                 value, constraints, scores = UNSTABLE_PENALTY * base.duration_s * 1e2, dict.fromkeys(
