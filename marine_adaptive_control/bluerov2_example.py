@@ -36,7 +36,9 @@ import numpy as np
 from marine_vehicle_data import bluerov2_heavy as data
 
 from .core.controller import SampledController
+from .core.feedback_samples import SampleInstantAdaptation
 from .core.laws import CascadedLaw, Gains
+from .core.null_space_dither import DitheredController, DitheredLaw, SineDither, group_patterns
 from .core.pid_baseline import PerAxisPID, PIDGains
 from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -206,8 +208,13 @@ def make_plant(s: ExampleSettings):
     return vehicle.plant(dict(s.true_values), substeps=s.substeps, limits=actuator_limits(s))
 
 
-def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
-    """The sampled position-mode controller; ``law_name`` ``known`` starts (and stays) at the truth."""
+def make_controller(s: ExampleSettings, law_name=None, dither=None) -> SampledController:
+    """The sampled position-mode controller; ``law_name`` ``known`` starts (and stays) at the truth.
+
+    ``dither``: a z(t) (:class:`~.core.null_space_dither.SineDither`, one entry per thruster group of
+    :data:`THRUSTER_GROUPS`) added to u_d in B's null space (:class:`~.core.null_space_dither.DitheredLaw`),
+    or None.
+    """
     law_name = law_name or s.law
     spec = vehicle.spec()
     n, p, q = spec.n, spec.p, spec.regressor.q
@@ -230,7 +237,11 @@ def make_controller(s: ExampleSettings, law_name=None) -> SampledController:
     start = s.true_values if law_name == "known" else s.initial_estimates
     theta0 = [start[k] for k in data.DATA.parameter_names]
     T0 = [start[k] for k in data.DATA.time_constant_names]
-    ctrl = SampledController(law, ref, theta0, T0, limits=actuator_limits(s), bounds=bounds,
+    cls = SampledController
+    if dither is not None:
+        law = DitheredLaw(law, group_patterns(spec.input_matrix(np.zeros(n)), THRUSTER_GROUPS), dither)
+        cls = DitheredController
+    ctrl = cls(law, ref, theta0, T0, limits=actuator_limits(s), bounds=bounds,
                              freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
                              excitation_threshold=a.excitation_threshold, projected_feedforward=True)
     ctrl.reset_reference(np.array(s.initial_pose))
@@ -272,6 +283,41 @@ ADAPTATION_FILTER_THETA_S = 0.0
 POSITION_OBSERVER_TAU_S = (20.0, 20.0, 2.0, 4.0, 4.0, 4.0)
 
 
+#: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
+#: vertical 5–8 ((+, −, −, +)); :func:`~.core.null_space_dither.group_patterns`.
+THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
+@dataclass(frozen=True)
+class RealSensorAdaptation:
+    """How the adaptive law learns T̂ with real sensors (docs/bluerov2_heavy.md, "Typical sensors").
+
+    raw_feedback: T̂'s update (36) on the raw thruster-feedback samples at their own instants
+        (:class:`~.core.feedback_samples.SampleInstantAdaptation`; False: on the aligned, observed û, whose
+        model error makes T̂ = T unstable); t_filter_s: τ of its factors' low-pass (0: none, as a dither
+        needs); alpha: α [s/N²] of every thruster (None: the config's); dither_amplitude_n, dither_frequency_hz:
+        the null-space dither per thruster group of :data:`THRUSTER_GROUPS` (amplitude 0: none).
+    """
+
+    raw_feedback: bool = True
+    t_filter_s: float = 0.0
+    alpha: float | None = 4e-5
+    dither_amplitude_n: tuple = (4.0, 4.0)
+    dither_frequency_hz: tuple = (3.0, 3.75)
+
+    def dither(self):
+        """The :class:`~.core.null_space_dither.SineDither`, or None (no amplitude)."""
+        if not any(self.dither_amplitude_n):
+            return None
+        return SineDither(self.dither_amplitude_n, self.dither_frequency_hz)
+
+
+#: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
+#: vertical 5–8 ((+, −, −, +)); :func:`~.core.null_space_dither.group_patterns`.
+THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
+#: The shipped real-sensor T̂ learning: raw samples, α = 4·10⁻⁵ s/N², a 4 N dither at 3 / 3.75 Hz
+#: (horizontal / vertical group); why these: docs/bluerov2_heavy.md, "Typical sensors".
+REAL_SENSOR_ADAPTATION = RealSensorAdaptation()
+
+
 def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
     """The sensor suite of ``profile`` (None for ``ideal``: the exact state at every sample; docs/sensors.md,
     "BlueROV2 Heavy"), its reader averaging over one sample as :func:`.assembly.run` sets it.
@@ -285,21 +331,31 @@ def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
     return suite
 
 
-def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=0):
+def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=0, real=REAL_SENSOR_ADAPTATION):
     """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`.
 
     ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline).
-    ``sensors``: a profile name (:func:`make_sensors`, noise drawn from ``seed``): the adaptive and
-    known laws then run with the estimation settings of the other examples' real-sensor runs
+    ``sensors``: a profile name (:func:`make_sensors`, noise drawn from ``seed``) or a sensor suite: the
+    adaptive and known laws then run with the estimation settings of the other examples' real-sensor runs
     (:func:`.assembly.use_real_sensors`) except the product filter's θ̂ lag and the position observer's
-    gains (:data:`ADAPTATION_FILTER_THETA_S`, :data:`POSITION_OBSERVER_TAU_S`), the PID on the held
-    samples as they come. The log's
-    η, v are the plant's true state (judged on the truth).
+    gains (:data:`ADAPTATION_FILTER_THETA_S`, :data:`POSITION_OBSERVER_TAU_S`), the adaptive law's T̂
+    learning as ``real`` says (:class:`RealSensorAdaptation`); the PID on the held samples as they come.
+    The log's η, v are the plant's true state (judged on the truth).
     """
     plant = make_plant(s)
     x0 = plant.initial_state(eta0=s.initial_pose)
-    ctrl = make_pid(s) if law_name == "pid" else make_controller(s, law_name)
-    suite = make_sensors(s, sensors, seed)
+    suite = make_sensors(s, sensors, seed) if sensors is None or isinstance(sensors, str) else sensors
+    if suite is not None and hasattr(suite, "reset"):   # a suite given: a new run repeats its noise
+        suite.reset()
+    adaptive = suite is not None and law_name != "pid" and (law_name or s.law) != "known"
+    if law_name == "pid":
+        ctrl = make_pid(s)
+    elif adaptive:    # real sensors: α and the null-space dither of the T̂ update on raw samples
+        if real.alpha is not None:
+            s = s.replace(gains=dataclasses.replace(s.gains, alpha=(real.alpha,)))
+        ctrl = make_controller(s, law_name, dither=real.dither())
+    else:
+        ctrl = make_controller(s, law_name)
     if suite is not None and law_name != "pid":
         from .assembly import use_real_sensors
         from .core.estimation import PositionObserver, ProductFilter
@@ -308,6 +364,9 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
+        if adaptive and real.raw_feedback:
+            ctrl.time_constant_update = SampleInstantAdaptation(suite, ctrl.h, ctrl.law.vehicle.n,
+                                                                ctrl.law.vehicle.p, real.t_filter_s)
     # the PID reads the held samples as they come (ArduSub has no model to advance them with)
     return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite,
                     align=law_name != "pid")

@@ -119,6 +119,9 @@ class SampledController:
         self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
         self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
         self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
+        # an object whose rates(u, out, r, alpha) -> (T̂̇, r) replaces the T̂ update (22)/(36), e.g.
+        # .feedback_samples.SampleInstantAdaptation (raw held feedback at its own instants)
+        self.time_constant_update = None
         if rate_saturation not in RATE_SATURATION_TESTS:
             raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
         self.rate_saturation = rate_saturation
@@ -186,6 +189,9 @@ class SampledController:
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
                                                                        ref, out, self.adaptation_filter)
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
+        if self.time_constant_update is not None and law.adaptive and law.actuator_model:
+            T_dot, T_regressor = self.time_constant_update.rates(u, out, T_regressor, law.gains.alpha)
+            out = replace(out, T_dot=T_dot)
         if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
             # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
             T_scale = time_constant_rate_scale(T_regressor, self.T_hat, law.gains.alpha, np.diag(law.gains.K_u),
