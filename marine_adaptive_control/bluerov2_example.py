@@ -294,13 +294,20 @@ class RealSensorAdaptation:
         (:class:`~.core.feedback_samples.SampleInstantAdaptation`; False: on the aligned, observed û, whose
         model error makes T̂ = T unstable); t_filter_s: τ of its factors' low-pass (0: none, as a dither
         needs); alpha: α [s/N²] of every thruster (None: the config's); dither_amplitude_n, dither_frequency_hz:
-        the null-space dither per thruster group of :data:`THRUSTER_GROUPS` (amplitude 0: none).
+        the null-space dither per thruster group of :data:`THRUSTER_GROUPS` (amplitude 0: none); lock_in: the
+        update's regressor is the dither's rate N ż alone (with a dither); inertia_floor: the projection's lower
+        bound of m1 … m6 as this fraction of their initial (datasheet) estimates (None: the config's bounds);
+        observer_gain: L of the actuator observer (:class:`~.core.estimation.ActuatorObserver`; None: the
+        other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`).
     """
 
     raw_feedback: bool = True
+    lock_in: bool = True
+    inertia_floor: float | None = 0.5
+    observer_gain: float | None = 0.05
     t_filter_s: float = 0.0
-    alpha: float | None = 4e-5
-    dither_amplitude_n: tuple = (4.0, 4.0)
+    alpha: float | None = 2e-5
+    dither_amplitude_n: tuple = (5.0, 5.0)
     dither_frequency_hz: tuple = (3.0, 3.75)
 
     def dither(self):
@@ -313,8 +320,9 @@ class RealSensorAdaptation:
 #: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
 #: vertical 5–8 ((+, −, −, +)); :func:`~.core.null_space_dither.group_patterns`.
 THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
-#: The shipped real-sensor T̂ learning: raw samples, α = 4·10⁻⁵ s/N², a 4 N dither at 3 / 3.75 Hz
-#: (horizontal / vertical group); why these: docs/bluerov2_heavy.md, "Typical sensors".
+#: The shipped real-sensor T̂ learning: raw samples, α = 2·10⁻⁵ s/N², a 5 N dither at 3 / 3.75 Hz
+#: (horizontal / vertical group) as the update's only regressor (lock-in), actuator observer L = 0.05,
+#: m1 … m6 ≥ half the datasheet's; why these: docs/bluerov2_heavy.md, "Typical sensors".
 REAL_SENSOR_ADAPTATION = RealSensorAdaptation()
 
 
@@ -353,6 +361,11 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
     elif adaptive:    # real sensors: α and the null-space dither of the T̂ update on raw samples
         if real.alpha is not None:
             s = s.replace(gains=dataclasses.replace(s.gains, alpha=(real.alpha,)))
+        if real.inertia_floor is not None:
+            floor = list(_per(s.adaptation.theta_min, "parameter", "adaptation.theta_min"))
+            for i, k in enumerate(data.DATA.parameter_names[:6]):
+                floor[i] = max(floor[i], real.inertia_floor * s.initial_estimates[k])
+            s = s.replace(adaptation=dataclasses.replace(s.adaptation, theta_min=tuple(floor)))
         ctrl = make_controller(s, law_name, dither=real.dither())
     else:
         ctrl = make_controller(s, law_name)
@@ -364,9 +377,14 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
+        if adaptive and real.observer_gain is not None:
+            from .core.estimation import ActuatorObserver
+
+            ctrl.actuator_observer = ActuatorObserver(real.observer_gain)
         if adaptive and real.raw_feedback:
+            lock = (lambda t: ctrl.law.offsets(t)[1]) if real.lock_in and isinstance(ctrl.law, DitheredLaw) else None
             ctrl.time_constant_update = SampleInstantAdaptation(suite, ctrl.h, ctrl.law.vehicle.n,
-                                                                ctrl.law.vehicle.p, real.t_filter_s)
+                                                                ctrl.law.vehicle.p, real.t_filter_s, regressor=lock)
     # the PID reads the held samples as they come (ArduSub has no model to advance them with)
     return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite,
                     align=law_name != "pid")
@@ -382,6 +400,20 @@ def errors(log):
     return np.asarray(log["t"]), pos, att
 
 
+#: The instants from which :func:`summarize_log` reports each T̂'s largest error (the two targets' times).
+T_HAT_ERROR_FROM_S = (120.0, 300.0)
+
+
+def _time_constant_errors(t, T_hat, T_true) -> dict:
+    """|T̂/T − 1| [%] per thruster: at the end, and the largest from each of :data:`T_HAT_ERROR_FROM_S` on."""
+    err = 100.0 * np.abs(T_hat / np.asarray(T_true) - 1.0)
+    out = {"final": [float(x) for x in err[-1]]}
+    for t0 in T_HAT_ERROR_FROM_S:
+        if t[-1] >= t0:
+            out[f"max_from_{t0:g}_s"] = [float(x) for x in err[t >= t0].max(axis=0)]
+    return out
+
+
 def summarize_log(s: ExampleSettings, log) -> dict:
     """Figures of merit of one run (see the module docstring)."""
     t, pos, att = errors(log)
@@ -395,8 +427,10 @@ def summarize_log(s: ExampleSettings, log) -> dict:
         "position_rms_m": rms(pos[half]), "attitude_rms_deg": rms(att[half]),
         "position_max_m": float(pos[half].max()), "attitude_max_deg": float(att[half].max()),
         "T_hat_settling_5pct_s": settle, "T_hat_within_5pct_from_s": every,
+        "T_hat_error_pct": _time_constant_errors(t, T_hat, [s.true_values[k] for k in tn]),
         "final_estimates": dict(zip(pn + tn, [float(x) for x in np.concatenate((theta_hat[-1], T_hat[-1]))])),
         "max_thrust_N": float(np.abs(np.asarray(log["u"])).max()),
+        "thrust_rms_N": rms(np.asarray(log["u"])[half]),       # every thruster, 2nd half (the dither's cost)
     }
 
 
@@ -423,7 +457,11 @@ def summarize(s: ExampleSettings, progress=None, sensors="ideal", seed=0) -> tup
     # The sampled loop's bounds (core.stability) for the gains, with the largest |u̇_d| the run met: the
     # time-constant adaptation is unstable while h²α|u̇_d|²/T ≥ 1 − e^{−K_u h/T} (the T̂ spikes).
     drive = np.abs(np.diff(np.asarray(log["u_d"]), axis=0)).max(axis=0) / s.sample_time
-    ctrl = make_controller(s)
+    real = None if sensors in (None, "ideal") else REAL_SENSOR_ADAPTATION
+    if real is not None and real.alpha is not None:      # the adaptive run's α with real sensors
+        ctrl = make_controller(s.replace(gains=dataclasses.replace(s.gains, alpha=(real.alpha,))))
+    else:
+        ctrl = make_controller(s)
     b = ctrl.bounds
     checks = gain_violations(ctrl.law.gains, s.sample_time, b.T_lower, b.T_upper,
                              hold_correction=s.hold_compensation, drive_rate_max=drive)
@@ -432,9 +470,11 @@ def summarize(s: ExampleSettings, progress=None, sensors="ideal", seed=0) -> tup
                "max_drive_rate_N_per_s": [float(x) for x in drive], "sampled_loop_violations": checks,
                "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates),
                "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
-               "pid": {m: pid[m] for m in figs + ("position_max_m", "attitude_max_deg", "max_thrust_N", "completed")},
+               "pid": {m: pid[m] for m in figs + ("position_max_m", "attitude_max_deg", "max_thrust_N", "thrust_rms_N",
+                                               "completed")},
                "pid_gains": dict(s.pid or _pid_settings({})), "ratio_pid_over_adaptive": ratio_pid,
-               "targets": targets, "targets_met": met}
+               "targets": targets, "targets_met": met,
+               "real_sensor_adaptation": None if real is None else dataclasses.asdict(real)}
     return summary, log, known_log, pid_log
 
 

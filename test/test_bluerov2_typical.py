@@ -93,7 +93,8 @@ def test_the_update_uses_the_sample_at_its_own_instant():
 
 
 def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples():
-    """Noise-free, the typical rates, T̂(0) = T/2, the config's α, no dither, 10 s (two 10 s 6-DOF runs with
+    """Noise-free, the typical rates, T̂(0) = T/2, the config's α, no dither, the other examples' observer gain
+    0.3, 10 s (two 10 s 6-DOF runs with
     the multi-rate sensors, ≈ 8 s CPU in all: the mechanism lives in the closed loop of the held feedback).
 
     Aligned and observed with T̂ (before the fix) T̂1–4 fall (0.481 T at 10 s) and T̂7–8 fall faster
@@ -101,9 +102,10 @@ def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples
     """
     s = _settings(10.0, T0=0.5 * T_TRUE)
     fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
-                   real=bx.RealSensorAdaptation(alpha=None, dither_amplitude_n=(0.0, 0.0)))
+                   real=bx.RealSensorAdaptation(alpha=None, dither_amplitude_n=(0.0, 0.0), observer_gain=None))
     before = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
-                    real=bx.RealSensorAdaptation(raw_feedback=False, alpha=None, dither_amplitude_n=(0.0, 0.0)))
+                    real=bx.RealSensorAdaptation(raw_feedback=False, alpha=None, dither_amplitude_n=(0.0, 0.0),
+                                                 observer_gain=None))
     x_fixed = np.asarray(fixed["T_hat"])[-1] / T_TRUE
     x_before = np.asarray(before["T_hat"])[-1] / T_TRUE
     assert np.all(x_fixed > 0.55), x_fixed

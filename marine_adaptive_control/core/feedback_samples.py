@@ -43,10 +43,15 @@ class SampleInstantAdaptation:
         h: the controller's sample time [s]; n, p: DOF and actuator counts (the read's dummy truth).
         tau: τ [s] of the low-pass F of both factors (0: none).
         history: how many controller samples of (u_d − ℓu̇_d, r) are kept (≥ the feedback's age / h).
+        regressor: optional t → r (p,) used instead of the law's r, e.g. the rate N ż(t) of a known
+            excitation alone (:class:`~.null_space_dither.DitheredLaw`): a lock-in on it passes what of ũ
+            moves at its frequency and rejects the slow errors the vehicle loop puts into ũ (the coupling
+            Bᵀ J⁻ᵀ s, the estimated state's drift), whose correlation with the reference's u̇_d biases T̂.
     """
 
-    def __init__(self, sensors, h: float, n: int, p: int, tau: float = 3.0, history: int = 64):
+    def __init__(self, sensors, h: float, n: int, p: int, tau: float = 3.0, history: int = 64, regressor=None):
         self.sensors = sensors
+        self.regressor = regressor
         self.h = float(h)
         self.beta = 1.0 if tau <= 0.0 else -np.expm1(-self.h / tau)
         self._zeros = (np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(p))
@@ -69,7 +74,7 @@ class SampleInstantAdaptation:
         k, t = self.k, self.k * self.h
         slot = k % self._size
         self._target[slot] = np.asarray(u, float) - out.u_tilde      # u_d − ℓu̇_d as the law formed it
-        self._r[slot] = r
+        self._r[slot] = r if self.regressor is None else self.regressor(t)
         age = float(np.max(self.sensors.ages(t)["u"]))
         ks = k - int(round(age / self.h))                             # the feedback sample's own instant
         if ks != self._last and 0 <= k - ks < self._size and ks >= 0:
