@@ -306,8 +306,8 @@ class RealSensorAdaptation:
     inertia_floor: float | None = 0.5
     observer_gain: float | None = 0.05
     t_filter_s: float = 0.0
-    alpha: float | None = 2e-5
-    dither_amplitude_n: tuple = (5.0, 5.0)
+    alpha: float | None = 1e-5
+    dither_amplitude_n: tuple = (7.0, 7.0)
     dither_frequency_hz: tuple = (3.0, 3.75)
 
     def dither(self):
@@ -320,7 +320,7 @@ class RealSensorAdaptation:
 #: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
 #: vertical 5–8 ((+, −, −, +)); :func:`~.core.null_space_dither.group_patterns`.
 THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
-#: The shipped real-sensor T̂ learning: raw samples, α = 2·10⁻⁵ s/N², a 5 N dither at 3 / 3.75 Hz
+#: The shipped real-sensor T̂ learning: raw samples, α = 10⁻⁵ s/N², a 7 N dither at 3 / 3.75 Hz
 #: (horizontal / vertical group) as the update's only regressor (lock-in), actuator observer L = 0.05,
 #: m1 … m6 ≥ half the datasheet's; why these: docs/bluerov2_heavy.md, "Typical sensors".
 REAL_SENSOR_ADAPTATION = RealSensorAdaptation()
