@@ -121,6 +121,9 @@ class SampledController:
         self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
         self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
         self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
+        # an object whose rates(u, out, r, alpha) -> (T̂̇, r) replaces the T̂ update (22)/(36), e.g.
+        # .feedback_samples.SampleInstantAdaptation (raw held feedback at its own instants)
+        self.time_constant_update = None
         if rate_saturation not in RATE_SATURATION_TESTS:
             raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
         self.rate_saturation = rate_saturation
@@ -194,18 +197,24 @@ class SampledController:
                                                                        ref, out, self.adaptation_filter)
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
         alpha = law.gains.alpha
-        if self.time_constant_rate_power and law.adaptive and law.actuator_model:
-            # T̂̇ = −α g(T̂) ũ r, g = T̂^power (.protection; same Lyapunov cancellation, docs/quality.md §4)
-            weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
-            out = replace(out, T_dot=weight * out.T_dot)
-            alpha = alpha * weight
-        if self.time_constant_filter_cap is not None and law.adaptive and law.actuator_model \
-                and self.adaptation_filter.beta < 1.0:
-            # the [T̂, product-filter] loop kept slower than its filter (.protection, docs/quality.md §4)
-            f_scale = filtered_loop_rate_scale(T_regressor, alpha, np.diag(law.gains.K_u),
-                                               self.adaptation_filter.beta, self.h, self.time_constant_filter_cap)
-            out = replace(out, T_dot=f_scale * out.T_dot)
-            alpha = alpha * f_scale
+        if self.time_constant_update is not None and law.adaptive and law.actuator_model:
+            # a vehicle's own T̂ update (e.g. on the raw feedback samples, .feedback_samples); replaces the
+            # weight and the filter cap below, which act on the law's own T̂̇
+            T_dot, T_regressor = self.time_constant_update.rates(u, out, T_regressor, law.gains.alpha)
+            out = replace(out, T_dot=T_dot)
+        else:
+            if self.time_constant_rate_power and law.adaptive and law.actuator_model:
+                # T̂̇ = −α g(T̂) ũ r, g = T̂^power (.protection; same Lyapunov cancellation, docs/quality.md §4)
+                weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
+                out = replace(out, T_dot=weight * out.T_dot)
+                alpha = alpha * weight
+            if self.time_constant_filter_cap is not None and law.adaptive and law.actuator_model \
+                    and self.adaptation_filter.beta < 1.0:
+                # the [T̂, product-filter] loop kept slower than its filter (.protection, docs/quality.md §4)
+                f_scale = filtered_loop_rate_scale(T_regressor, alpha, np.diag(law.gains.K_u),
+                                                   self.adaptation_filter.beta, self.h, self.time_constant_filter_cap)
+                out = replace(out, T_dot=f_scale * out.T_dot)
+                alpha = alpha * f_scale
         if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
             # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
             T_scale = time_constant_rate_scale(T_regressor, self.T_hat, alpha, np.diag(law.gains.K_u),
