@@ -94,11 +94,13 @@ def test_the_update_uses_the_sample_at_its_own_instant():
 
 def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples():
     """Noise-free, the typical rates, T̂(0) = T/2, the config's α, no dither, the other examples' observer gain
-    0.3, 10 s (two 10 s 6-DOF runs with
+    (0.5), 10 s (two 10 s 6-DOF runs with
     the multi-rate sensors, ≈ 8 s CPU in all: the mechanism lives in the closed loop of the held feedback).
 
-    Aligned and observed with T̂ (before the fix) T̂1–4 fall (0.481 T at 10 s) and T̂7–8 fall faster
-    (0.347 T; T_min = 0.2 T by 60 s); on the raw samples at their instants every T̂ rises (0.584–0.631 T).
+    Aligned and observed with T̂ (before the fix) T̂ does not rise: T̂1–4 fell to 0.481 T at 10 s and T̂7–8
+    to 0.347 T with the earlier alignment; with the exact window alignment of docs/quality.md §4 (and the
+    relative T̂ gradient it comes with) they stay at 0.496–0.503 T. On the raw samples at their instants
+    every T̂ rises (0.584–0.631 T).
     """
     s = _settings(10.0, T0=0.5 * T_TRUE)
     fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
@@ -109,4 +111,4 @@ def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples
     x_fixed = np.asarray(fixed["T_hat"])[-1] / T_TRUE
     x_before = np.asarray(before["T_hat"])[-1] / T_TRUE
     assert np.all(x_fixed > 0.55), x_fixed
-    assert np.all(x_before[:4] < 0.5) and x_before.min() < 0.4, x_before
+    assert np.all(x_before < 0.51), x_before                   # the law's own T̂ path does not learn here
