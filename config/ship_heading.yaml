@@ -15,16 +15,17 @@
     true_values: {m: 4.0, d: 1.0, T: 1.0}           # the paper's plant
     initial_estimates: {m: 2.0, d: 0.5, T: 0.4}     # half the truth; T at 40 %
     gains:
-      # Chosen by `tune` (docs/tuning.md: trial 36 of docs/tuning/ship_heading_shipped_study.json, rounded to
-      # 4 digits; ideal + typical sensors on tuning plants of issue 9's space, passing the shipping checks).
-      # Before: K_η 1.6, K_u 1, Γ diag(8000, 1000), α 3200, λ 0.24 (hand-searched).
-      k: [0.9836]               # K_η, (33); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)
-      k_u: [1.153]              # K_u, (34); K_u > K_η as (14) advises
+      # Chosen by `tune` (docs/tuning.md: trial 42 of docs/tuning/ship_heading_shipped_study.json, rounded to
+      # 4 digits; ideal + typical sensors on tuning plants of issue 9's space, passing every shipping check,
+      # the far start above the truth included). Before: K_η 1.6, K_u 1, Γ diag(8000, 1000), α 3200,
+      # λ 0.24 (hand-searched); then trial 36 of ship_heading_gated_second_study.json, which failed the far start.
+      k: [1.557]                # K_η, (33); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)
+      k_u: [2.122]              # K_u, (34); K_u > K_η as (14) advises
       # Γ, α are large because heading signals are small in rad (|r| ≤ 0.087 rad/s, |δ| ≈ 0.1 rad):
       # the adaptation speed scales with Γ·|Φ|² and α·|u̇_d|².
-      gamma: [8570.0, 720.5]    # Γ = diag(γ_m, γ_d), (35)
-      alpha: [1791.0]           # α, (36)
-      lam: 0.2651               # λ of s = η̃̇ + λη̃, (28), 1/s
+      gamma: [12510.0, 699.1]   # Γ = diag(γ_m, γ_d), (35)
+      alpha: [4819.0]           # α, (36)
+      lam: 0.3623               # λ of s = η̃̇ + λη̃, (28), 1/s
     limits:                     # rudder: ±35 deg, 5 deg/s
       u_min: [-0.6108652]
       u_max: [0.6108652]

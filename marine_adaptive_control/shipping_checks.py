@@ -14,6 +14,10 @@ cannot loosen it):
 - ``typical_other_plant`` (``test_closed_loop_sensors.py``): ``typical`` sensors, seed 1, 400 s, on
   another plant and start: every estimate within 5 % of the truth from 200 s on, their means within 1 %,
   the true tracking error's RMS within 1.5 x the sensor's σ.
+- ``far_start`` (``test_estimation.py::test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound``,
+  issue 9's start above the truth): the ship from m̂, d̂, T̂ = 10, 3, 3, noise-free, with each
+  rate-saturation test of the anti-windup (the observed one, the T̂-predicted one, with and without the
+  sampled-loop margin): every estimate within 2 % by 50 s. No case for the ROV (passes).
 
 Each check returns a list of failure messages ([] = passed). Runs the single-run path
 (:func:`~.assembly.run`), a few CPU seconds per gain set.
@@ -50,7 +54,13 @@ TYPICAL_FROM_S = 200.0
 TYPICAL_MEAN_WITHIN = 0.01
 TYPICAL_RMS_SIGMAS = 1.5
 
-CHECKS = ("paper_example", "halved_plant", "typical_other_plant")
+#: Far start above the truth: the initial estimates per example, the 2 % settling bound [s], and the
+#: (rate-saturation test, sampled-loop margin kept) variants that must all meet it.
+FAR_STARTS = {"ship_heading": {"m": 10.0, "d": 3.0, "T": 3.0}}
+FAR_START_2PCT_BY_S = 50.0
+FAR_START_VARIANTS = (("observed", False), ("predicted", False), ("predicted", True))
+
+CHECKS = ("paper_example", "halved_plant", "typical_other_plant", "far_start")
 
 
 def with_gains(settings, gains):
@@ -141,13 +151,36 @@ def typical_other_plant(settings, example):
     return fails
 
 
+def far_start(settings, example):
+    from .analysis import summarize_log
+    from .assembly import make_controller, make_plant, make_schedule
+    from .core.runner import simulate
+
+    if example not in FAR_STARTS:
+        return []
+    s = settings.replace(initial_estimates={**settings.initial_estimates, **FAR_STARTS[example]})
+    fails = []
+    for test, margin in FAR_START_VARIANTS:
+        ctrl = make_controller(s)
+        ctrl.rate_saturation = test
+        if not margin:
+            ctrl.time_constant_margin = None
+        summary = summarize_log(s, simulate(make_plant(s), ctrl, make_schedule(s), s.duration_s))
+        st = summary["settling_time_s"]["2%"]
+        if not (summary["stable"] and st is not None and st <= FAR_START_2PCT_BY_S):
+            fails.append(f"far start ({test} rate test{', margin' if margin else ''}): 2 % settling {st} s > "
+                         f"{FAR_START_2PCT_BY_S:g} s")
+    return fails
+
+
 def run_checks(example, gains=None, config=None, names=CHECKS):
     """{check: [failure messages]} of the checks ``names`` (default all :data:`CHECKS`) for ``gains`` on the
     example's config (default ``config/<example>.yaml``); every list empty = shippable.
     """
     s = with_gains(load_yaml(config or config_dir() / f"{example}.yaml"), gains)
     run = {"paper_example": lambda: paper_example(s), "halved_plant": lambda: halved_plant(s, example),
-           "typical_other_plant": lambda: typical_other_plant(s, example)}
+           "typical_other_plant": lambda: typical_other_plant(s, example),
+           "far_start": lambda: far_start(s, example)}
     unknown = set(names) - set(run)
     if unknown:
         raise ValueError(f"shipping checks: unknown {sorted(unknown)}; known: {list(CHECKS)}")

@@ -31,13 +31,14 @@ PINNED = {
     },
     "ship_heading": {
         # with the gains before `tune`'s (K_η 1.6, K_u 1, Γ diag(8000, 1000), α 3200, λ 0.24): 21.3 / 29.6 /
-        # 31.6 s, baseline RMS 0.01843933908764442
-        "settling_time_s": {"5%": 30.900000000000002, "2%": 32.5, "1%": 34.6},
-        "final_estimates": {"m": 4.0009769061115446, "d": 1.0000589647009943, "T": 0.9999501648444468},
-        "rms_tracking_error": 5.474272961414365e-06,
-        "rms_actuator_error": 3.616912845045135e-06,
-        "baseline_rms": 0.01914709914039059,
-        "max_abs_u_c": 0.10780252895688172,
+        # 31.6 s, baseline RMS 0.01843933908764442; with trial 36 of the second gated study (withdrawn: it
+        # failed the far start, shipping_checks.far_start): 30.9 / 32.5 / 34.6 s
+        "settling_time_s": {"5%": 30.700000000000003, "2%": 31.400000000000002, "1%": 35.1},
+        "final_estimates": {"m": 4.001339149800589, "d": 1.0000713809264794, "T": 1.0002273377661604},
+        "rms_tracking_error": 4.630980605667006e-06,
+        "rms_actuator_error": 5.373199936790701e-06,
+        "baseline_rms": 0.01336165564454762,
+        "max_abs_u_c": 0.10139857941224682,
     },
 }
 

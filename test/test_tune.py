@@ -239,3 +239,16 @@ def test_gain_range_caps_single_gains():
     assert search_space(base, "0.25:4") == search_space(base, ["0.25:4"])
     with pytest.raises(SettingsError, match="LO:HI for all gains"):
         search_space(base, ["alpha=0.5:1"])
+
+
+def test_far_start_check_refuses_the_gains_that_lock_t_hat():
+    """The ship from m̂, d̂, T̂ = 10, 3, 3: trial 36 of the second gated study (K_η 0.9836, K_u 1.153, …) locks T̂
+    at its bound with the T̂-predicted rate test; the hand gains and the shipped ones pass (six 150 s noise-free
+    runs, ≈ 6 CPU s: the check is what withdrew trial 36).
+    """
+    withdrawn = {"k": [0.9836], "k_u": [1.153], "gamma": [8570.0, 720.5], "alpha": [1791.0], "lam": 0.2651}
+    fails = run_checks("ship_heading", withdrawn, names=["far_start"])["far_start"]
+    assert len(fails) == 2 and all("predicted rate test" in f for f in fails), fails
+    assert run_checks("ship_heading", HAND_GAINS["ship_heading"], names=["far_start"]) == {"far_start": []}
+    assert run_checks("ship_heading", names=["far_start"]) == {"far_start": []}
+    assert run_checks("rov_speed", names=["far_start"]) == {"far_start": []}     # no ROV case
