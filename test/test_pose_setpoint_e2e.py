@@ -73,10 +73,18 @@ def probe(domain_id, monkeypatch):
 
 
 def publish_once(probe, msg_type, topic, msg):
-    """``ros2 topic pub --once``: default QoS (depth 10, reliable, volatile), wait for a subscriber, publish."""
+    """``ros2 topic pub --once``: default QoS (depth 10, reliable, volatile), wait for a subscriber, publish.
+
+    The publisher is kept until the subscriber has acknowledged the sample: a volatile writer destroyed
+    after a fixed 0.1 s lost it when the controller's side of the match was not complete yet (CI, once in
+    a fresh clone: the good pose never arrived, every earlier message did).
+    """
+    from rclpy.duration import Duration
+
     pub = probe.node.create_publisher(msg_type, topic, 10)
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0), f"nobody subscribes to {topic}"
     pub.publish(msg)
+    assert pub.wait_for_all_acked(Duration(seconds=10.0)), f"{topic}: the sample was not acknowledged in 10 s"
     probe.spin_for(0.1)
     probe.node.destroy_publisher(pub)
 
