@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 import pytest
-from ros_processes import installed_or_module  # noqa: E402
+from ros_processes import installed_or_module, new_domain_id  # noqa: E402
 
 from marine_adaptive_control.mcap_io import Ros2McapWriter, recover
 
@@ -90,7 +90,7 @@ def test_recorder_output_errors_are_clear_and_exit_nonzero(recorder_cmd, tmp_pat
         "unwritable": ("/proc/run.mcap", "cannot record", 1),
         "exists": (str(existing), "refusing to overwrite", 1),
     }[case]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(60 + hash(case) % 30))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(new_domain_id()))   # the allocator: never another test's domain
     r = run(recorder_cmd + ["--ros-args", "-p", f"output:={output}"], env=env, timeout=60)
     assert_clean_failure(r, needle, code=code)
     assert existing.read_bytes() == b"keep me"
