@@ -155,6 +155,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.time import Time
@@ -195,6 +196,8 @@ VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": Twi
 MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
 #: With a sensor profile (``sensors`` typical / harsh): required topics, and the optional acceleration ones.
 SENSOR_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
+#: Lockstep: longest wait for the observers' acknowledgement of the first step's outputs [s]
+FIRST_ACK_TIMEOUT_S = 5.0
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
 DIAGNOSTICS_PERIOD_S = 1.0
 #: Seconds between log lines about a set-point change (set by an outside party: rate-limited).
@@ -696,10 +699,29 @@ class ControllerNode(Node):
             if now - self._gate_since < LOCKSTEP_SETTLE_S:
                 return
             self._gate_open = True
+            first = True
+        else:
+            first = False
         self._last_lockstep_stamp = stamp
         self._control(Time(nanoseconds=stamp).to_msg())
+        if first:
+            self._wait_first_outputs_acked()
         if self.windows is not None:
             self._lockstep_k += 1
+
+    def _wait_first_outputs_acked(self):
+        """Lockstep, once: hold until every matched observer acknowledged the first outputs.
+
+        The settle time covers the usual gap between the two sides of discovery; under load an observer
+        (a recorder) can take longer to learn of these writers, and a volatile reader misses what was sent
+        before (CI: a recorder missed the first 138 of 401 steps). A reliable writer keeps an
+        unacknowledged sample and repeats it, so waiting for the acknowledgements of the first step
+        closes that gap for the whole run. Bounded by :data:`FIRST_ACK_TIMEOUT_S` (a warning, then on).
+        """
+        for pub in (self.pub_est, self.pub_state, self.pub_wrench, self.pub_cmd):
+            if not pub.wait_for_all_acked(Duration(seconds=FIRST_ACK_TIMEOUT_S)):
+                self.get_logger().warning(f"lockstep: {pub.topic_name}: the first step was not acknowledged by "
+                                          f"every observer within {FIRST_ACK_TIMEOUT_S:g} s; going on")
 
     def _gate_settled(self):
         """One-shot: the settle time after the observers matched is over; answer the waiting state."""
