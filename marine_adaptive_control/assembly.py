@@ -20,8 +20,6 @@ from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import simulate
 from .vehicle_settings import VehicleSettings, resolve
 
-#: τ [s] of the adaptation-product filter used with real sensors (docs/noise.md)
-ADAPTATION_FILTER_S = 3.0
 #: τ [s] of θ̂'s products by law mode: the 3 s lag destabilises heavy velocity-mode (ROV) runs, while the
 #: ship's high-gain position-mode loop needs it for its variance (docs/noise.md §5, measured)
 ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}

@@ -269,8 +269,8 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
                             r.repeat_period or None)
 
 
-#: τ [s] of the adaptation-product filter with real sensors: T̂'s products as the other examples'
-#: (:data:`.assembly.ADAPTATION_FILTER_S`); θ̂'s unfiltered (0): any lag of the 3 s (or even 0.5 s) the
+#: τ [s] of the adaptation-product filter with real sensors: T̂'s products 3 s, as the ship's
+#: (:data:`.assembly.ADAPTATION_FILTER_T_S`, position mode); θ̂'s unfiltered (0): any lag of the 3 s (or even 0.5 s) the
 #: 1-DOF examples use, inside this example's fast θ̂ loop (Γ up to 2·10⁵ at 100 Hz), makes θ̂ oscillate
 #: and the vehicle lose its attitude (measured, noise-free multi-rate sensors, 20 s: attitude RMS 9.3° with
 #: 3 s, 4.1° with 0.5 s, 0.012° unfiltered; docs/bluerov2_heavy.md, "Typical sensors").
