@@ -15,7 +15,7 @@ from marine_sim.sensors import make_suite
 from .core.controller import SampledController
 from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter, RateBiasModel
 from .core.laws import CascadedLaw
-from .core.protection import ActuatorLimits
+from .core.protection import ActuatorLimits, GainDecay
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import simulate
 from .vehicle_settings import VehicleSettings, resolve
@@ -42,6 +42,11 @@ POSITION_OBSERVER_GAIN = 0.3
 #: the bias random walk [rad/s/√s] (the steady bias loop's τ ≈ 30 s at 10 Hz) and the bias prior σ [rad/s]
 #: (4x the typical bias: the first convergence)
 HEADING_FIX_SIGMA, GYRO_SIGMA, GYRO_RATE_HZ, GYRO_BIAS_WALK, GYRO_BIAS_PRIOR = 0.005, 0.002, 50.0, 9.5e-6, 0.002
+#: the decreasing adaptation gain with real sensors, by law mode: γ = 1 for the first t₀ = 100 s of
+#: adaptation, then 1/(1 + (t_a − t₀)/τ) with τ = 25 s, floored at 0.1 (reached at t_a = 325 s)
+#: (core/protection.GainDecay). Chosen on the tuning stream (seed 0) of issue 9's `typical` campaigns
+#: over t₀ 30–150 s, τ 15–400 s, floor 0.05–0.2; judged on the held-out seed 7 (docs/quality.md §6)
+GAIN_DECAY = {"velocity": GainDecay(100.0, 25.0, 0.1), "position": GainDecay(100.0, 25.0, 0.1)}
 
 
 def true_values(settings) -> dict:
@@ -119,6 +124,7 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
     ctrl.freeze_T_on_saturation = False
     ctrl.time_constant_rate_power = TIME_CONSTANT_RATE_POWER
     ctrl.time_constant_filter_cap = TIME_CONSTANT_FILTER_CAP
+    ctrl.gain_decay = GAIN_DECAY[mode]
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position":

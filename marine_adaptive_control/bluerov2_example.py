@@ -298,7 +298,10 @@ class RealSensorAdaptation:
         update's regressor is the dither's rate N ż alone (with a dither); inertia_floor: the projection's lower
         bound of m1 … m6 as this fraction of their initial (datasheet) estimates (None: the config's bounds);
         observer_gain: L of the actuator observer (:class:`~.core.estimation.ActuatorObserver`; None: the
-        other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`).
+        other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`); gain_decay: the decreasing adaptation
+        gain (:class:`~.core.protection.GainDecay`; None, shipped: constant Γ and α — the other examples'
+        :data:`.assembly.GAIN_DECAY` would slow T̂'s rise from the datasheet start past the 300 s target;
+        not measured here yet).
     """
 
     raw_feedback: bool = True
@@ -309,6 +312,7 @@ class RealSensorAdaptation:
     alpha: float | None = 1e-5
     dither_amplitude_n: tuple = (7.0, 7.0)
     dither_frequency_hz: tuple = (3.0, 3.75)
+    gain_decay: object = None
 
     def dither(self):
         """The :class:`~.core.null_space_dither.SineDither`, or None (no amplitude)."""
@@ -374,6 +378,7 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         from .core.estimation import PositionObserver, ProductFilter
 
         use_real_sensors(ctrl, "position")
+        ctrl.gain_decay = real.gain_decay if adaptive else None
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))

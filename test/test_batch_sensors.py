@@ -115,3 +115,21 @@ def test_the_remark_baseline_under_sensors(example):
         assert np.array_equal(res["final"][i], np.concatenate([log["theta_hat"][-1], log["T_hat"][-1]])), i
         assert res["rms_tracking_error"][i] == sm["rms_tracking_error_true"], i
         assert res["rms_tracking_error_measured"][i] == sm["rms_tracking_error"], i
+
+
+@pytest.mark.parametrize("example,seed", [("rov_speed", 21), ("ship_heading", 22)])
+def test_decaying_gain_in_a_sensor_batch_equals_the_run_alone(example, seed, monkeypatch):
+    """The real-sensor profiles' decreasing adaptation gain (core/protection.GainDecay), made to act within
+    20 s (γ falls from t_a = 2 s to its floor 0.3 at 9 s; the ship's excitation gate holds t_a back):
+    equal run by run, and it acts (the estimates differ from the constant gains').
+    """
+    from marine_adaptive_control import assembly
+    from marine_adaptive_control.core.protection import GainDecay
+    settings = random_runs(example, 3, 20.0, seed=seed)
+    mode = "velocity" if example == "rov_speed" else "position"
+    monkeypatch.setitem(assembly.GAIN_DECAY, mode, None)
+    constant = run_batch(settings, sensors="typical")
+    monkeypatch.setitem(assembly.GAIN_DECAY, mode, GainDecay(2.0, 3.0, 0.3))
+    res = run_batch(settings, sensors="typical")
+    assert_runs_equal(settings, "typical", res)
+    assert np.all(np.abs(res["final"] - constant["final"]).max(axis=1) > 1e-6)

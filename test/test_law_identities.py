@@ -400,3 +400,84 @@ def test_stable_with_zero_velocity_gain():
                                x0=start(plant, 1, 1), record_every=50)
     v_err = [abs(plant.measure(x)[1][0] - ref(t)[0][0]) for t, x in zip(long["t"], long["x"])]
     assert v_err[0] > 0.2 and max(v_err[-5:]) < 0.01 * v_err[0]
+
+
+# -- the decreasing adaptation gain of real-sensor profiles (core/protection.GainDecay, docs/quality.md §6) --
+class _DecayingGainLaw:
+    """The law with Γ(t) = γ(t)Γ, α(t) = γ(t)α. ``how``: "law" (``CascadedLaw.adaptation_gain``, as the
+    controller does), or a wrong law: "after" (the rates multiplied after the law, so u̇_d's Φθ̂̇ is the
+    rate of the constant Γ), "theta" (γ on θ̂̇ only). ``clock``: the reference, which the runner asks
+    right before it evaluates the law.
+    """
+
+    def __init__(self, law, decay, clock, how):
+        self._law, self.decay, self.clock, self.how = law, decay, clock, how
+
+    def __getattr__(self, name):
+        return getattr(self._law, name)
+
+    def evaluate(self, *args, **kwargs):
+        from dataclasses import replace
+        g = float(self.decay.factor(self.clock.t))
+        self._law.adaptation_gain = 1.0 if self.how == "after" else g
+        out = self._law.evaluate(*args, **kwargs)
+        if self.how == "after":
+            return replace(out, theta_dot=g * out.theta_dot, T_dot=g * out.T_dot)
+        if self.how == "theta":
+            return replace(out, T_dot=out.T_dot / g)
+        return out
+
+
+class _Clock:
+    def __init__(self, ref):
+        self._ref, self.t = ref, 0.0
+
+    def __call__(self, t):
+        self.t = t
+        return self._ref(t)
+
+
+def _decaying_gain_residual(veh, plant, mode, how, dt=DT, duration=0.6, decay=None):
+    """The largest |V̇_s,fd − closed form| / bound for V_s = V_track + V_θ/γ(t), closed form (paper's V̇) +
+    (d/dt γ⁻¹)V_θ, V_θ = ½θ̃ᵀΓ⁻¹θ̃ + Σ T̃²/(2α); γ falls from t = 0 to 1/4 at 0.6 s.
+    """
+    from marine_adaptive_control.core.protection import GainDecay
+    n, p, q = veh.n, veh.p, veh.regressor.q
+    gains = Gains.make(n, p, q, SMALL["K"], SMALL["K_u"], np.eye(q) * SMALL["gamma"], SMALL["alpha"], SMALL["lam"])
+    decay = GainDecay(0.0, 0.2, 0.2) if decay is None else decay
+    clock = _Clock(speed_ref(n) if mode == "velocity" else pos_ref(n))
+    law = _DecayingGainLaw(CascadedLaw(veh, gains, mode=mode, adaptive=True, actuator_model=True), decay, clock, how)
+    theta_true = np.array([plant.true_parameters[k] for k in veh.parameter_names])
+    run = simulate_continuous(plant, law, clock, 0.6 * theta_true, 0.6 * plant.T, duration=duration, dt=dt,
+                              x0=start(plant, n, p))
+    rows, V_theta = [], []
+    for t, x, th, Th in zip(run["t"], run["x"], run["theta_hat"], run["T_hat"]):
+        rows.append(paper_terms(veh, law, plant, t, x, th, Th, clock, theta_true, True))
+        V_theta.append(0.5 * (th - theta_true) @ np.linalg.solve(gains.Gamma, th - theta_true)
+                       + 0.5 * np.sum((Th - plant.T) ** 2 / gains.alpha))
+    V, rhs, scale = (np.array(c) for c in zip(*rows))
+    V_theta, t = np.array(V_theta), run["t"]
+    V_s = V - V_theta + V_theta / decay.factor(t)
+    rhs_s = rhs + decay.inverse_rate(t) * V_theta
+    scale_s = scale + decay.inverse_rate(t) * V_theta
+    dV = (V_s[:-4] - 8 * V_s[1:-3] + 8 * V_s[3:-1] - V_s[4:]) / (12 * dt)
+    resid = np.abs(dV - rhs_s[2:-2])
+    bound = REL_TOL * (scale_s[2:-2] + 1e-3 * scale_s.max())
+    assert scale_s.max() > 1e-2
+    return float(np.max(resid / bound))
+
+
+@pytest.mark.parametrize("name", ["rov", "ship"])
+def test_decaying_adaptation_gain_identity(name):
+    """Γ(t) = γ(t)Γ, α(t) = γ(t)α (the real-sensor profiles' gain decay, set in the law through
+    ``adaptation_gain``): V_s = V_track + V_θ/γ satisfies V̇_s = (Theorem 1's / 2's V̇) + (d/dt γ⁻¹)V_θ
+    pointwise. Two wrong laws break it: the rates scaled after the law (u̇_d then carries the constant-Γ
+    Φθ̂̇), and γ on θ̂̇ alone.
+    """
+    if name == "rov":
+        veh, plant, mode = make_vehicle("rov_surge"), RovSurgePlant(4.0, 1.0, 1.0), "velocity"
+    else:
+        veh, plant, mode = make_vehicle("nomoto_ship"), NomotoShipPlant(4.0, 1.0, 1.0), "position"
+    assert _decaying_gain_residual(veh, plant, mode, "law") <= 1.0
+    assert _decaying_gain_residual(veh, plant, mode, "after") > 100.0
+    assert _decaying_gain_residual(veh, plant, mode, "theta") > 100.0

@@ -112,3 +112,37 @@ def test_law_output_is_immutable_and_protect_is_pure():
     assert free.output.theta_dot[0] == (0.0 if out.theta_dot[0] < 0 else 0.5 * out.theta_dot[0])
     with pytest.raises(GainError, match="sample_time"):
         CascadedLaw(make_vehicle("rov_surge"), law.gains, hold_correction=True)
+
+
+def test_gain_decay_factor_and_its_inverse_rate():
+    """γ(t_a) = max(γ_min, 1/(1 + max(0, t_a − t₀)/τ)) and d(1/γ)/dt_a = 1/τ exactly while γ falls."""
+    from marine_adaptive_control.core.protection import GainDecay
+    d = GainDecay(10.0, 20.0, 0.25)
+    t = np.array([0.0, 10.0, 30.0, 50.0, 70.0, 80.0, 1e6])
+    np.testing.assert_allclose(d.factor(t), [1.0, 1.0, 0.5, 1 / 3, 0.25, 0.25, 0.25], rtol=1e-15)
+    assert isinstance(float(d.factor(5.0)), float) and d.factor(5.0) == 1.0
+    np.testing.assert_array_equal(d.inverse_rate(np.array([5.0, 11.0, 60.0, 71.0])), [0.0, 0.05, 0.05, 0.0])
+    # the finite difference of 1/γ is the inverse rate inside each piece
+    for x in (20.0, 45.0):
+        assert (1 / d.factor(x + 1e-4) - 1 / d.factor(x - 1e-4)) / 2e-4 == pytest.approx(d.inverse_rate(x))
+    for bad in [dict(delay_s=-1.0), dict(time_s=0.0), dict(time_s=float("inf")), dict(floor=0.0),
+                dict(floor=1.5), dict(delay_s=float("nan"))]:
+        kw = dict(delay_s=10.0, time_s=20.0, floor=0.25) | bad
+        with pytest.raises(GainError):
+            GainDecay(**kw)
+
+
+def test_gain_decay_counts_only_the_time_spent_adapting():
+    """The controller's t_a grows by h per sample the excitation gate lets through, and γ(t_a) reaches the law."""
+    from marine_adaptive_control.core.protection import GainDecay
+    ctrl = make_controller(load_yaml(config_dir() / "ship_heading.yaml"))
+    ctrl.gain_decay = GainDecay(0.0, 1.0, 0.1)
+    steps, excited = 0, 0
+    for k in range(40):
+        set_point = np.array([0.0 if k < 20 else 0.5])    # still, then a heading step: the gate opens
+        ctrl.step(np.zeros(1), np.zeros(1), None, np.zeros(1), set_point)
+        steps += 1
+        excited += ctrl.excited
+    assert 0 < excited < steps
+    assert ctrl.adaptation_time == pytest.approx(excited * ctrl.h)
+    assert ctrl.law.adaptation_gain == pytest.approx(float(ctrl.gain_decay.factor((excited - 1) * ctrl.h)))

@@ -213,17 +213,22 @@ def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
         run_checks("rov_speed", names=["nope"])
 
 
-def test_typical_shipping_check_refuses_a_noisy_adaptation_gain():
-    """The ship with γ_m 4x (the first study's lesson): m̂ more than 5 % off after 200 s with `typical`
-    sensors (5.2 % with the estimation path of docs/quality.md §4 and the gyro-bias observer; 8 % before),
-    where test_closed_loop_sensors allows 5 %; the hand gains pass (one 400 s run with sensors each, ≈ 8 CPU s).
+def test_typical_shipping_check_refuses_a_noisy_adaptation_gain(monkeypatch):
+    """The ship with γ_m 4x (the first study's lesson), with constant adaptation gains: m̂ more than 5 % off
+    after 200 s with `typical` sensors, where test_closed_loop_sensors allows 5 %; the hand gains pass. With
+    the shipped decreasing gain (assembly.GAIN_DECAY, docs/quality.md §6: γ = 0.2 at 200 s) the same gain
+    passes: the decay removes the variance the check measures (one 400 s run with sensors each, ≈ 8 CPU s).
     """
     import re
 
+    from marine_adaptive_control import assembly
+
+    noisy = {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]}
+    assert run_checks("ship_heading", noisy, names=["typical_other_plant"]) == {"typical_other_plant": []}
+    monkeypatch.setitem(assembly.GAIN_DECAY, "position", None)
     assert run_checks("ship_heading", HAND_GAINS["ship_heading"], names=["typical_other_plant"]) == \
         {"typical_other_plant": []}
-    fails = run_checks("ship_heading", {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]},
-                       names=["typical_other_plant"])
+    fails = run_checks("ship_heading", noisy, names=["typical_other_plant"])
     assert list(fails) == ["typical_other_plant"] and len(fails["typical_other_plant"]) == 1
     m = re.match(r"typical, other plant: max deviation from 200 s m ([0-9.]+) %", fails["typical_other_plant"][0])
     assert m and float(m.group(1)) > 5.0, fails

@@ -154,6 +154,9 @@ class BatchController:
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
         self.time_constant_rate_power = 0.0                       # as SampledController (0: the paper's α)
         self.time_constant_filter_cap = None                      # as SampledController (None: off)
+        self.gain_decay = None                                    # as SampledController (None: off)
+        self.adaptation_time = np.zeros(N)                        # t_a of the gain decay, per run
+        self.adaptation_gain = None                               # γ (N,) of this sample, None: 1 (the paper)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -218,6 +221,10 @@ class BatchController:
         if any(c.time_constant_filter_cap != c0.time_constant_filter_cap for c in ctrls):
             raise ValueError("every run of a batch needs the same time_constant_filter_cap")
         batch.time_constant_filter_cap = c0.time_constant_filter_cap
+        if any(c.gain_decay != c0.gain_decay for c in ctrls):
+            raise ValueError("every run of a batch needs the same gain_decay")
+        batch.gain_decay = c0.gain_decay
+        batch.adaptation_time = col(lambda c: c.adaptation_time)
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -230,6 +237,8 @@ class BatchController:
             v_t_dot = v_dot - v_d_dot
             Phi, Phi_dot = _regressor(self.kind, v_d_dot, v_d, v, v_d_ddot, v_d_dot, v_dot)   # Φ(v̇_d, v_d, v)  (7)
             theta_dot = self.neg_gamma * (Phi * v_t[:, None]) if self.adaptive else self._zeros2   # (21)
+            if self.adaptation_gain is not None and self.adaptive:
+                theta_dot = self.adaptation_gain[:, None] * theta_dot   # Γ(t) = γΓ (21), as laws.CascadedLaw
             tau = np.vecdot(Phi, th) - self.k * v_t                  # Φθ̂ − K_v ṽ  (19)
             tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * v_t_dot
             return Phi, tau, tau_dot, v_t, v_t, self._zeros, theta_dot   # Bᵀṽ with B = 1  (20)
@@ -248,6 +257,8 @@ class BatchController:
         # v_r = J⁻¹η̇_r (31), v̇_r (32) and v̈_r with J = I
         Phi, Phi_dot = _regressor(self.kind, eta_r_ddot, eta_r_dot, v, eta_r_dddot, eta_r_ddot, v_dot)  # (30)
         theta_dot = self.neg_gamma * (Phi * s[:, None]) if self.adaptive else self._zeros2   # (35)
+        if self.adaptation_gain is not None and self.adaptive:
+            theta_dot = self.adaptation_gain[:, None] * theta_dot   # Γ(t) = γΓ (35), as laws.CascadedLaw
         tau = np.vecdot(Phi, th) - self.k * s                        # Φθ̂ − Jᵀ K_η s  (33)
         tau_dot = np.vecdot(Phi_dot, th) + np.vecdot(Phi, theta_dot) - self.k * s_dot
         return Phi, tau, tau_dot, s, s, e, theta_dot                 # Bᵀ J⁻¹ s  (34)
@@ -295,6 +306,8 @@ class BatchController:
         if not self.actuator_model:
             return u_d, u_d_dot, u_tilde, error, eta_t, theta_dot, self._zeros   # (24) / (38): u_c = u_d
         T_dot = -self.alpha * u_tilde * u_d_dot if self.adaptive else self._zeros   # (22) / (36)
+        if self.adaptation_gain is not None and self.adaptive:
+            T_dot = self.adaptation_gain * T_dot                     # α(t) = γα
         w = T_hat * u_d_dot - coupling - self.k_u * u_tilde          # drive of (20) / (34)
         if self.hold_time is None:
             u_c = u + w                                              # continuous law
@@ -317,11 +330,15 @@ class BatchController:
         phi_d = best.regressor(self.kind, v_d_dot, v_d, v_d)        # Φ_d = Φ(v̇_d, v_d, v_d, η_d)
         f = self.adaptation_filter
         theta_dot = self.neg_gamma * (f("phi", phi_d) * f("e", error)[:, None])   # −Γ Φ_dᵀ e  (21)/(35)
+        if self.adaptation_gain is not None:
+            theta_dot = self.adaptation_gain[:, None] * theta_dot    # Γ(t) = γΓ
         if not self.actuator_model:
             return theta_dot, T_dot, u_d_dot
         u_d_dot_ff = self._tau(eta_d, v_d, v_d_dot, ref)[2]          # u̇_d at the desired state (B⁺ = 1)
         r = f("u_d_dot", u_d_dot_ff)
         T_dot = -self.alpha * f("u_tilde", u_tilde) * r              # (22)/(36), u̇_d → u̇_d,ff
+        if self.adaptation_gain is not None:
+            T_dot = self.adaptation_gain * T_dot                     # α(t) = γα
         return theta_dot, T_dot, r
 
     def model_acceleration(self, eta, v, u):
@@ -355,12 +372,14 @@ class BatchController:
         ref = self.reference.outputs()
         self.last_reference = ref
         ref_next = self.reference.peek(setpoint) if self.hold_time is not None else None
+        if self.gain_decay is not None:                              # Γ(t), α(t), as SampledController
+            self.adaptation_gain = self.gain_decay.factor(self.adaptation_time)
         u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref, ref_next)
         T_regressor = u_d_dot                                        # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":  # decorrelated from measurement noise
             theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot,
                                                                 u_d_dot)
-        alpha = self.alpha
+        alpha = self.alpha if self.adaptation_gain is None else self.adaptation_gain * self.alpha
         if self.time_constant_rate_power and self.adaptive and self.actuator_model:
             # α g(T̂), as SampledController
             weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
@@ -414,6 +433,7 @@ class BatchController:
             self.actuator_observer.predict(u_c, self.T_hat, self.h)
         self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)
         self.T_hat = np.where(ok, T_next, self.T_hat)
+        self.adaptation_time = self.adaptation_time + np.where(gate, 0.0, self.h)   # as SampledController
         self.reference.advance(setpoint)
         return u_c, error, eta_t
 

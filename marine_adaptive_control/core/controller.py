@@ -138,6 +138,10 @@ class SampledController:
         self.time_constant_rate_power = 0.0
         # cap of λτ of the [T̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §4)
         self.time_constant_filter_cap = None
+        # a .protection.GainDecay: Γ, α × γ(t_a), t_a the time spent adapting (None: the paper's constant
+        # gains; used with real sensors, docs/quality.md §6)
+        self.gain_decay = None
+        self.adaptation_time = 0.0
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -188,6 +192,9 @@ class SampledController:
         ref_state = self.reference.z.copy()
         self.last_reference = ref
         ref_next = self.reference.peek(setpoint) if law.hold_correction else None   # exact, for the hold
+        if self.gain_decay is not None:
+            # Γ(t) = γ(t_a)Γ, α(t) = γ(t_a)α in the law (.protection.GainDecay, docs/quality.md §6)
+            law.adaptation_gain = float(self.gain_decay.factor(self.adaptation_time))
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
                            checked=True, theta_bounds=self._theta_bounds(), ref_next=ref_next,
                            ref_prev=self._ref_prev)
@@ -196,11 +203,11 @@ class SampledController:
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
                                                                        ref, out, self.adaptation_filter)
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
-        alpha = law.gains.alpha
+        alpha = law.gains.alpha if law.adaptation_gain == 1.0 else law.adaptation_gain * law.gains.alpha
         if self.time_constant_update is not None and law.adaptive and law.actuator_model:
             # a vehicle's own T̂ update (e.g. on the raw feedback samples, .feedback_samples); replaces the
             # weight and the filter cap below, which act on the law's own T̂̇
-            T_dot, T_regressor = self.time_constant_update.rates(u, out, T_regressor, law.gains.alpha)
+            T_dot, T_regressor = self.time_constant_update.rates(u, out, T_regressor, alpha)
             out = replace(out, T_dot=T_dot)
         else:
             if self.time_constant_rate_power and law.adaptive and law.actuator_model:
@@ -251,6 +258,8 @@ class SampledController:
         if self.actuator_observer is not None:
             self.actuator_observer.predict(out.u_c, self.T_hat, self.h)
         self.theta_hat, self.T_hat = theta_next, T_next
+        if self.excited:
+            self.adaptation_time += self.h        # t_a of the gain decay: time the gate let adaptation through
         self.reference.advance(setpoint)
         return out
 

@@ -133,11 +133,15 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     e = out.error if law.mode == "velocity" else veh.kinematics.J_inv(eta) @ out.error
     f = filt if filt is not None else (lambda key, x: x)
     theta_dot = -g.Gamma @ (f("phi", phi_d).T @ f("e", e))
+    if law.adaptation_gain != 1.0:
+        theta_dot = law.adaptation_gain * theta_dot          # Γ(t) = γΓ (.protection.GainDecay)
     if not law.actuator_model:
         return theta_dot, out.T_dot, out.u_d_dot
     at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
     r = f("u_d_dot", at_desired.u_d_dot)
     T_dot = -g.alpha * f("u_tilde", out.u_tilde) * r
+    if law.adaptation_gain != 1.0:
+        T_dot = law.adaptation_gain * T_dot                  # α(t) = γα
     return theta_dot, T_dot, r
 
 

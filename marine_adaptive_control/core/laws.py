@@ -202,6 +202,9 @@ class CascadedLaw:
         self._zq = np.zeros(vehicle.regressor.q)
         self._zp = np.zeros(vehicle.p)
         self.gains = gains
+        # γ > 0 multiplying Γ in (21)/(35) and α in (22)/(36), so that u̇_d's Φθ̂̇ is the rate θ̂ moves at:
+        # 1 is the paper; the controller's decreasing gain sets it per sample (.protection.GainDecay)
+        self.adaptation_gain = 1.0
 
     @property
     def gains(self) -> Gains:
@@ -285,6 +288,8 @@ class CascadedLaw:
         else:
             # T̂̇_i = −α_i ũ_i u̇_di  (22) / (36) (the text's û_di reads u̇_di, see the reading notes)
             T_dot = -g.alpha * u_tilde * u_d_dot if self.adaptive else self._zp
+            if self.adaptation_gain != 1.0 and self.adaptive:
+                T_dot = self.adaptation_gain * T_dot          # α(t) = γα in (22)/(36)
             # drive w = T̂ u̇_d − Bᵀ(v)ṽ − K_u ũ, so that u_c = u + w  (11) / (20) / (34)
             w = T_hat * u_d_dot - coupling - g.K_u @ u_tilde
             if not self.hold_correction:
@@ -380,6 +385,8 @@ class CascadedLaw:
         Phi = veh.regressor.phi(v_d_dot, v_d, v, eta)        # Φ(v̇_d, v_d, v, η)  (7)
         Phi_dot = veh.regressor.phi_dot(v_d_dot, v_d, v, eta, v_d_ddot, v_d_dot, v_dot, eta_dot)
         theta_dot = -g.Gamma @ (Phi.T @ v_t) if self.adaptive else self._zq   # (21)
+        if self.adaptation_gain != 1.0 and self.adaptive:
+            theta_dot = self.adaptation_gain * theta_dot    # Γ(t) = γΓ in (21)
         if theta_bounds is not None and self.adaptive:       # the rate θ̂ actually moves at (projection)
             theta_dot = project_rate(theta_hat, theta_dot, *theta_bounds)
         tau = Phi @ theta_hat - g.K @ v_t                    # Φθ̂ − K_v ṽ  (19)
@@ -414,6 +421,8 @@ class CascadedLaw:
         Phi_dot = veh.regressor.phi_dot(v_r_dot, v_r, v, eta, v_r_ddot, v_r_dot, v_dot, eta_dot)
         Js = J_inv @ s                                       # J⁻¹(η)s
         theta_dot = -g.Gamma @ (Phi.T @ Js) if self.adaptive else self._zq   # (35)
+        if self.adaptation_gain != 1.0 and self.adaptive:
+            theta_dot = self.adaptation_gain * theta_dot    # Γ(t) = γΓ in (35)
         if theta_bounds is not None and self.adaptive:       # the rate θ̂ actually moves at (projection)
             theta_dot = project_rate(theta_hat, theta_dot, *theta_bounds)
         Ks = g.K @ s

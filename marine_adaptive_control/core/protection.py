@@ -17,6 +17,9 @@ vessel needs both (Ioannou & Sun, *Robust Adaptive Control*; see docs):
 * Sampled time-constant loop (:func:`time_constant_rate_scale`): the Euler step of (22)/(36) is scaled
   down where its loop gain h²αu̇_d²/T̂ would leave the sampled [ũ, T̃] loop's stability margin
   (a normalised gradient that acts only there; docs/noise.md §4).
+* Decreasing adaptation gain (:class:`GainDecay`): with real sensors Γ and α are multiplied by a factor
+  γ(t_a) ∈ [γ_min, 1] falling with the time spent adapting, so the estimates' noise-driven variance falls
+  once they have converged (docs/quality.md §6).
 
 :func:`protect` applies all of them to one :class:`~.laws.LawOutput` and returns a new one (the law's
 output is immutable): a pure function of its arguments.
@@ -168,6 +171,43 @@ def filtered_loop_rate_scale(regressor, alpha, K_u_diag, beta, h, cap):
     lam = np.asarray(alpha, float) * np.square(regressor) / np.asarray(K_u_diag, float)
     limit = cap * inv_tau
     return np.where(lam > limit, limit / np.where(lam > limit, lam, 1.0), 1.0)
+
+
+@dataclass(frozen=True)
+class GainDecay:
+    """A decreasing adaptation gain: Γ(t) = γ(t_a)Γ, α(t) = γ(t_a)α in (21)/(35), (22)/(36), with
+
+        γ(t_a) = max(γ_min, 1 / (1 + max(0, t_a − t₀)/τ)),
+
+    t_a the time spent adapting (samples the excitation gate let through), t₀ = ``delay_s``, τ =
+    ``time_s``, γ_min = ``floor``. A stochastic-approximation gain (the estimate's noise-driven variance
+    ∝ γ) floored so the estimator keeps tracking slow changes. The paper's Lyapunov function with Γ(t),
+    α(t) in place of Γ, α gains one term, V̇ = (paper's V̇) + (d/dt γ⁻¹)·V_θ with V_θ = ½θ̃ᵀΓ⁻¹θ̃ + V_T ≥ 0
+    bounded on the projection box, whose integral over all time is at most (1/γ_min − 1)·max V_θ: V stays
+    bounded and the tracking errors still converge (docs/quality.md §6).
+    """
+    delay_s: float
+    time_s: float
+    floor: float
+
+    def __post_init__(self):
+        if not (np.isfinite(self.delay_s) and self.delay_s >= 0.0):
+            raise GainError(f"GainDecay.delay_s must be finite and ≥ 0, got {self.delay_s!r}")
+        if not (np.isfinite(self.time_s) and self.time_s > 0.0):
+            raise GainError(f"GainDecay.time_s must be finite and > 0, got {self.time_s!r}")
+        if not (0.0 < self.floor <= 1.0):
+            raise GainError(f"GainDecay.floor must be in (0, 1], got {self.floor!r}")
+
+    def factor(self, t_adapt):
+        """γ(t_a): a float for a float, an array for an array (the batch core's runs)."""
+        return np.maximum(self.floor, 1.0 / (1.0 + np.maximum(0.0, np.asarray(t_adapt, float) - self.delay_s)
+                                             / self.time_s))
+
+    def inverse_rate(self, t_adapt):
+        """d(1/γ)/dt_a: 1/τ while γ falls (t₀ < t_a and γ > γ_min), else 0 (the extra term of V̇)."""
+        t = np.asarray(t_adapt, float)
+        falling = (t > self.delay_s) & (1.0 + (t - self.delay_s) / self.time_s < 1.0 / self.floor)
+        return np.where(falling, 1.0 / self.time_s, 0.0)
 
 
 def excitation_level(ref, rate_bound, acc_bound) -> float:

@@ -112,7 +112,8 @@ no publisher identity per message), so with ``multiple_publishers: neutral`` the
 neutral for as long as a measurement topic has more than one publisher (default ``warn``: report
 only). ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries two statuses,
 ``<node>: measurement sources`` (publisher counts and nodes, rejections) and ``<node>: control loop``
-(fresh / hold / stale, measurement ages, steps).
+(fresh / hold / stale, measurement ages, steps; with real sensors also the decreasing adaptation gain γ
+and the time spent adapting it falls with, docs/quality.md §6).
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -518,6 +519,10 @@ class ControllerNode(Node):
     def _publish_diagnostics(self):
         name = self.get_fully_qualified_name()
         statuses = self.supervisor.diagnostics(self._now_ns(), self._mode, dict(self.rejects.counts), self.steps)
+        if self.ctrl.gain_decay is not None:   # real sensors: the decreasing adaptation gain (docs/quality.md §6)
+            loop_values = statuses[1][3]
+            loop_values["adaptation gain"] = f"{self.ctrl.law.adaptation_gain:.4f}"
+            loop_values["adaptation time [s]"] = f"{self.ctrl.adaptation_time:.1f}"
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
             (f"{name}: {what}", name, level, message, values) for what, level, message, values in statuses]))
 
