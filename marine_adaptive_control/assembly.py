@@ -13,7 +13,7 @@ import numpy as np
 from marine_sim.sensors import make_suite
 
 from .core.controller import SampledController
-from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter, RateBiasModel
+from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter, RateBiasModel, RateObserver
 from .core.laws import CascadedLaw
 from .core.protection import ActuatorLimits
 from .core.reference import ReferenceModel, SetpointSchedule
@@ -34,6 +34,9 @@ TIME_CONSTANT_FILTER_CAP = 0.25
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
 #: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1)
 ACTUATOR_OBSERVER_GAIN = 0.5
+#: gain L of the rate observer (position mode) with real sensors: the model's rate corrected toward the gyro,
+#: which keeps its noise off a fast rudder's rate limit (docs/noise.md §8: campaigns 0.1 / 0.2 / 0.3 / 0.5 / 0.7)
+RATE_OBSERVER_GAIN = 0.5
 #: gain L of the position complementary filter's linear components with real sensors (1: raw fix)
 POSITION_OBSERVER_GAIN = 0.3
 #: the heading (angular η) observer's gyro-bias Kalman filter with real sensors (docs/noise.md §7): the fix's
@@ -108,9 +111,10 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
     """Configure ``ctrl`` for a non-ideal sensor profile, as :func:`run` does (and the controller node).
 
     Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
-    the product filter; the actuator observer and (position mode) the position observer replace the
-    raw feedback (docs/noise.md). T̂ adapts by the relative gradient T̂̇ = −α T̂ ũ r (its variance no
-    longer 1/T² larger for fast actuators) with the [T̂, filter] loop kept critically damped or slower
+    the product filter; the actuator observer and (position mode) the position and rate observers replace
+    the raw feedback (docs/noise.md; the rate observer: §8). T̂ adapts by the relative gradient
+    T̂̇ = −α T̂ ũ r (its variance no longer 1/T² larger for fast actuators) with the [T̂, filter] loop kept
+    critically damped or slower
     (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4). The ideal profile
     keeps the paper's law exactly (not called).
     """
@@ -123,6 +127,7 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position":
         ctrl.position_observer = heading_bias_observer(ctrl.law.vehicle.kinematics, ctrl.h)
+        ctrl.rate_observer = RateObserver(RATE_OBSERVER_GAIN)   # the gyro's noise kept off the rudder (noise.md §8)
     return ctrl
 
 

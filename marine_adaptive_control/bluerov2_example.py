@@ -374,6 +374,7 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         from .core.estimation import PositionObserver, ProductFilter
 
         use_real_sensors(ctrl, "position")
+        ctrl.rate_observer = None   # measured on the ship only (docs/noise.md §8); the BlueROV2 keeps its gyro rates
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import batch_estimation as best
 from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
-from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter
+from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter, RateObserver
 from .kinematics import wrap_angle
 from .laws import arc_lead, held_command
 from .protection import (
@@ -84,6 +84,13 @@ def _estimation_key(c):
             None if c.actuator_observer is None else c.actuator_observer.gain,
             None if c.position_observer is None else c.position_observer.gain,
             None if c.position_observer is None else c.position_observer.bias_model)
+
+
+def _rate_observer_gain(obs):
+    """The gain of a fresh single-run :class:`~.estimation.RateObserver` (refuses what the batch does not mirror)."""
+    if type(obs) is not RateObserver or obs.v_hat is not None:
+        raise ValueError("the batch core mirrors a fresh RateObserver only")
+    return obs.gain
 
 
 class BatchController:
@@ -154,6 +161,7 @@ class BatchController:
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
         self.time_constant_rate_power = 0.0                       # as SampledController (0: the paper's α)
         self.time_constant_filter_cap = None                      # as SampledController (None: off)
+        self.rate_observer = None                                 # as SampledController (None: the measured v)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -218,6 +226,11 @@ class BatchController:
         if any(c.time_constant_filter_cap != c0.time_constant_filter_cap for c in ctrls):
             raise ValueError("every run of a batch needs the same time_constant_filter_cap")
         batch.time_constant_filter_cap = c0.time_constant_filter_cap
+        rate_gains = {None if c.rate_observer is None else _rate_observer_gain(c.rate_observer) for c in ctrls}
+        if len(rate_gains) > 1:
+            raise ValueError("every run of a batch needs the same rate observer")
+        gain = rate_gains.pop()
+        batch.rate_observer = None if gain is None else best.RateObserver(gain)
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -344,6 +357,8 @@ class BatchController:
         if self.position_observer is not None:       # position fix blended with the integrated velocity
             eta = self.position_observer.update(eta, v, self.h)
             v = self.position_observer.rate(v)       # v − b̂ (with its bias state)
+        if self.rate_observer is not None:           # the model's rate, corrected (.estimation.RateObserver)
+            v = self.rate_observer.update(self.kind, v, self.theta_hat, u, self.h)
         if v_dot is None:                            # no acceleration sensor: the model-based estimate
             v_dot = self.model_acceleration(eta, v, u)
         accel_ok = np.isfinite(v_dot)                # the single run raises NonFiniteError otherwise

@@ -60,6 +60,25 @@ class ProductFilter:
         return y
 
 
+class RateObserver:
+    """:class:`.estimation.RateObserver` for N runs (gain L shared, v̂ (N,)), with :func:`model_acceleration`."""
+
+    def __init__(self, gain):
+        self.gain = float(gain)
+        self.v_hat = None
+        self._u_prev = None
+
+    def update(self, kind, v, theta_hat, u, h):
+        """v̂_k = v̂⁻_k + L (v_k − v̂⁻_k), v̂⁻_k = v̂_{k−1} + h â(θ̂, v̂_{k−1}, (u_{k−1} + u_k)/2)."""
+        if self.v_hat is None:
+            self.v_hat = v.copy()
+        else:
+            pred = self.v_hat + h * model_acceleration(kind, theta_hat, self.v_hat, 0.5 * (self._u_prev + u))
+            self.v_hat = pred + self.gain * (v - pred)
+        self._u_prev = u.copy()
+        return self.v_hat
+
+
 class ActuatorObserver:
     """:class:`.estimation.ActuatorObserver` for N runs (gain L shared, û (N,))."""
 

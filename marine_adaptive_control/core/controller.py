@@ -121,6 +121,7 @@ class SampledController:
         self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
         self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
         self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
+        self.rate_observer = None        # an .estimation.RateObserver replaces the measured v
         # an object whose rates(u, out, r, alpha) -> (T̂̇, r) replaces the T̂ update (22)/(36), e.g.
         # .feedback_samples.SampleInstantAdaptation (raw held feedback at its own instants)
         self.time_constant_update = None
@@ -176,6 +177,8 @@ class SampledController:
         if self.position_observer is not None:   # position fix blended with the integrated velocity
             eta = self.position_observer.update(eta, v, self.h)
             v = self.position_observer.rate(v)  # v − b̂: the rate bias removed (with its bias state)
+        if self.rate_observer is not None:     # the model's rate, corrected toward the sensor (docs/noise.md §8)
+            v = self.rate_observer.update(v, self.theta_hat, eta, u, self.acceleration, self.h)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
         elif _partly_measured(v_dot, n):   # NaN = no sensor (marine_sim.sensors); anything else: validation's

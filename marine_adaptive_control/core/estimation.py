@@ -262,6 +262,41 @@ class ActuatorObserver:
             self.u_hat = self.u_hat - np.expm1(-h / np.asarray(T_hat, float)) * (np.asarray(u_c, float) - self.u_hat)
 
 
+class RateObserver:
+    """The velocity the law uses under a noisy rate sensor: the model's prediction, corrected.
+
+        v̂⁻_k = v̂_{k−1} + h â(θ̂_k, η_k, v̂_{k−1}, (u_{k−1} + u_k)/2)      (1) with the estimates, over the hold
+        v̂_k  = v̂⁻_k + L (v_k − v̂⁻_k)                                    interval (trapezoidal actuator state)
+
+    (â: :class:`ModelAcceleration`; v_k the measured, debiased rate; u the actuator state the law uses.) In
+    position mode the law feeds the rate back with gain (m̂λ + K) into u_d, and the actuator loop, whose
+    bandwidth K_u/T̂ is 21 rad/s for a 0.1 s rudder, makes the rudder follow that noise every sample; behind
+    its rate limit (5 deg/s: linear only for |u_c − u| < ṙ_max T ≈ 0.5 deg) the noise saturates it and T̂
+    identifies the saturated servo's slower response (docs/noise.md §8). The observer passes the rate noise
+    with variance L/(2 − L) and lags a model error by ≈ h/L. Shapes (n,).
+    """
+
+    def __init__(self, gain: float):
+        if not 0.0 < gain <= 1.0:
+            raise ValueError(f"rate observer gain must be in (0, 1], got {gain!r}")
+        self.gain = float(gain)
+        self.v_hat = None
+        self._u_prev = None
+
+    def update(self, v, theta_hat, eta, u, acceleration, h) -> np.ndarray:
+        """v̂_k from the measured rate v_k (the first call starts at the measurement); ``acceleration``: the
+        controller's :class:`ModelAcceleration`.
+        """
+        v, u = np.asarray(v, float), np.asarray(u, float)
+        if self.v_hat is None:
+            self.v_hat = v.copy()
+        else:
+            pred = self.v_hat + h * acceleration.estimate(theta_hat, eta, self.v_hat, 0.5 * (self._u_prev + u))
+            self.v_hat = pred + self.gain * (v - pred)
+        self._u_prev = u.copy()
+        return self.v_hat
+
+
 @dataclass(frozen=True)
 class RateBiasModel:
     """Noise model of a fix η and a biased rate v of one component, for the Kalman filter of (η, b).
