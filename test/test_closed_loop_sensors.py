@@ -4,7 +4,8 @@ Measured (seed 1, 400 s): ship (m, d, T) = (3, 1.5, 2) from (10, 3, 3): every es
 200 s on, means within 0.7 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 4.8 %, means within 0.8 % (θ̂'s
 product filter 0.5 s in velocity mode, docs/noise.md §5; it was 3.5 % / 0.2 % with 3 s). With docs/quality.md
 §4's fixes (exact read instants, relative T̂ gradient, capped T̂ filter loop, observer gain 0.5): ship m̂, d̂, T̂
-within 3.9, 3.5, 1.7 %, means within 0.14 %; ROV within 4.9, 1.7, 1.5 %, means within 0.5 %.
+within 3.9, 3.5, 1.7 %, means within 0.14 %; ROV within 4.9, 1.7, 1.5 %, means within 0.5 %. With the ship's rate
+observer (docs/noise.md §8): ship within 4.4, 1.8, 2.5 %, means within 0.71 % (T̂ −0.71 %).
 """
 
 import numpy as np
@@ -110,3 +111,45 @@ def test_read_instants_are_exact_on_a_fast_actuator_without_noise():
                                      {"m": 8.2394, "d0": 0.2541, "T": 0.1142}, 200.0)
     late = t >= 150.0
     assert abs(rel[late, 2].mean()) < 0.01, rel[late].mean(axis=0)
+
+
+def test_rate_observer_follows_the_model_and_smooths_the_rest():
+    """docs/noise.md §8: v̂⁻ = v̂ + h â(θ̂, η, v̂, ū), v̂ = v̂⁻ + L(v − v̂⁻). A measured rate that moves as the
+    model says (constant â) is followed with no lag at all; a step the model does not explain decays as
+    (1 − L)^k (the gain's closed form).
+    """
+    from marine_adaptive_control.core.estimation import ModelAcceleration, RateObserver
+    acc, h, L = ModelAcceleration(make_vehicle("nomoto_ship")), 0.1, 0.5
+    theta, eta = np.array([4.0, 0.0]), np.zeros(1)               # m̂ = 4, d̂ = 0: â = u/4
+    obs = RateObserver(L)
+    for k in range(20):                                          # u = 0.2: â = 0.05 rad/s², v_k = 0.01 + 0.05 k h
+        v_hat = obs.update(np.array([0.01 + 0.05 * k * h]), theta, eta, np.array([0.2]), acc, h)
+        np.testing.assert_allclose(v_hat, [0.01 + 0.05 * k * h], rtol=0, atol=1e-15)
+    obs = RateObserver(L)
+    obs.update(np.array([0.0]), theta, eta, np.zeros(1), acc, h)
+    got = [obs.update(np.array([0.01]), theta, eta, np.zeros(1), acc, h)[0] for _ in range(8)]
+    np.testing.assert_allclose(0.01 - np.array(got), 0.01 * (1 - L) ** np.arange(1, 9), rtol=1e-12)
+    with pytest.raises(ValueError):
+        RateObserver(0.0)
+
+
+# issue 9 campaign (seed 7) ship run 111: a heavy ship with a fast rudder behind the 5 deg/s rate limit
+FAST_RUDDER_SHIP = {"m": 7.7372, "d": 0.6721, "T": 0.10004}
+
+
+def test_gyro_noise_is_kept_off_a_fast_rudders_rate_limit():
+    """docs/noise.md §8: without the rate observer the gyro's noise, fed back with gain (m̂λ + K) into u_d,
+    moves the 0.1 s rudder at its rate limit in 23 % of the samples (seeds 0–2: 21–24 %) and T̂, started at
+    the truth, drifts to the saturated servo's slower response: mean over 100–200 s +48 % (seeds 0–2: +37 to
+    +52 %). With the rate observer: 1.7 % of the samples, T̂ +3.1 % (seeds 0–2: +0.6 to +7.1 %). (≈ 2.5 s CPU.)
+    """
+    from marine_adaptive_control.assembly import resolve
+    s = load_yaml(config_dir() / "ship_heading.yaml")
+    s = s.replace(duration_s=200.0, seed=0, true_values={**s.true_values, **FAST_RUDDER_SHIP},
+                  initial_estimates={**s.initial_estimates, **FAST_RUDDER_SHIP})
+    log = examples.run(s, sensors="typical")
+    h = 1.0 / s.sample_rate_hz
+    at_limit = np.abs(np.diff(log["u"][:, 0])) >= 0.9 * resolve(s).limits.rate[0] * h
+    assert at_limit.mean() < 0.05, at_limit.mean()
+    late = log["t"] >= 100.0
+    assert abs(log["T_hat"][late, 0].mean() / FAST_RUDDER_SHIP["T"] - 1.0) < 0.10
