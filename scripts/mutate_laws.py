@@ -72,6 +72,11 @@ MUTATIONS = (
      "kappa = np.where(small, x / 12.0 - x ** 3 / 720.0, 0.5 / np.tanh(0.5 * xs) - 1.0 / xs)", "kappa = x / 12.0"),
     ("hold: Euler for E", "one_minus_E = -np.expm1(-h * K_u_diag / T_hat)", "one_minus_E = h * K_u_diag / T_hat"),
     ("hold: h/T̂ for 1 − e^{−h/T̂}", "return u + move / -np.expm1(-h / T_hat)", "return u + move * T_hat / h"),
+    ("decay: drop γ in (21)", "theta_dot = self.adaptation_gain * theta_dot    # Γ(t) = γΓ in (21)",
+     "theta_dot = theta_dot    # Γ(t) = γΓ in (21)"),
+    ("decay: drop γ in (35)", "theta_dot = self.adaptation_gain * theta_dot    # Γ(t) = γΓ in (35)",
+     "theta_dot = theta_dot    # Γ(t) = γΓ in (35)"),
+    ("decay: drop γ in (22)/(36)", "T_dot = self.adaptation_gain * T_dot", "T_dot = T_dot"),
 )
 
 

@@ -18,8 +18,8 @@ vessel needs both (Ioannou & Sun, *Robust Adaptive Control*; see docs):
   down where its loop gain h²αu̇_d²/T̂ would leave the sampled [ũ, T̃] loop's stability margin
   (a normalised gradient that acts only there; docs/noise.md §4).
 * Decreasing adaptation gain (:class:`GainDecay`): with real sensors Γ and α are multiplied by a factor
-  γ(t_a) ∈ [γ_min, 1] falling with the time spent adapting, so the estimates' noise-driven variance falls
-  once they have converged (docs/quality.md §6).
+  γ(t_a) ∈ [γ_min, 1] falling with the time spent adapting after a first convergence period, so the
+  estimates' noise-driven variance (∝ gain) falls as they average more data (docs/quality.md §6).
 
 :func:`protect` applies all of them to one :class:`~.laws.LawOutput` and returns a new one (the law's
 output is immutable): a pure function of its arguments.
