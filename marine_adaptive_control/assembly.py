@@ -27,8 +27,10 @@ ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}
 #: issue 9's `typical` campaigns, the ROV is best at 1.5 s (0.75 s: more noise, 3 s: slower), the ship at 3 s
 #: (1.5 s and 5 s both worse) (docs/quality.md §4)
 ADAPTATION_FILTER_T_S = {"velocity": 1.5, "position": 3.0}
-#: power of T̂ in T̂̇ = −α T̂^power ũ r with real sensors: 1, the relative gradient (docs/quality.md §4, fix 3)
-TIME_CONSTANT_RATE_POWER = 1.0
+#: power of T̂ in T̂̇ = −α T̂^power ũ r with real sensors (docs/quality.md §4, fix 3): 1, the relative gradient,
+#: with constant gains; 0.5 with the decreasing gain (GAIN_DECAY), which already takes the variance 1 was for,
+#: while a fast actuator started low converges as αT^power (docs/quality.md §6: seed 0, ship 78.0 → 84.5 %)
+TIME_CONSTANT_RATE_POWER = 0.5
 #: λτ bound of the [T̂, product-filter] loop: 1/4, critical damping of τs² + s + λ (docs/quality.md §4, fix 2)
 TIME_CONSTANT_FILTER_CAP = 0.25
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
@@ -117,11 +119,11 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
 
     Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
     the product filter; the actuator observer and (position mode) the position and rate observers replace
-    the raw feedback (docs/noise.md; the rate observer: §8). T̂ adapts by the relative gradient
-    T̂̇ = −α T̂ ũ r (its variance no longer 1/T² larger for fast actuators) with the [T̂, filter] loop kept
-    critically damped or slower
-    (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4). The ideal profile
-    keeps the paper's law exactly (not called).
+    the raw feedback (docs/noise.md; the rate observer: §8). T̂ adapts by the weighted gradient
+    T̂̇ = −α T̂^power ũ r with the [T̂, filter] loop kept critically damped or slower
+    (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4), and Γ, α fall after
+    the first 100 s of adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). The ideal
+    profile keeps the paper's law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
     ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_T_S[mode], ADAPTATION_FILTER_THETA_S[mode])

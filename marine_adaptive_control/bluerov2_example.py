@@ -299,9 +299,9 @@ class RealSensorAdaptation:
         bound of m1 … m6 as this fraction of their initial (datasheet) estimates (None: the config's bounds);
         observer_gain: L of the actuator observer (:class:`~.core.estimation.ActuatorObserver`; None: the
         other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`); gain_decay: the decreasing adaptation
-        gain (:class:`~.core.protection.GainDecay`; None, shipped: constant Γ and α — the other examples'
-        :data:`.assembly.GAIN_DECAY` would slow T̂'s rise from the datasheet start past the 300 s target;
-        not measured here yet).
+        gain (:class:`~.core.protection.GainDecay`; ``"shared"``, shipped: the other examples' position-mode
+        :data:`.assembly.GAIN_DECAY`, which took seed 1's "every T̂ within 5 %" from 371 s to 105 s;
+        None: constant Γ and α; docs/bluerov2_heavy.md, "Typical sensors").
     """
 
     raw_feedback: bool = True
@@ -312,7 +312,7 @@ class RealSensorAdaptation:
     alpha: float | None = 1e-5
     dither_amplitude_n: tuple = (7.0, 7.0)
     dither_frequency_hz: tuple = (3.0, 3.75)
-    gain_decay: object = None
+    gain_decay: object = "shared"
 
     def dither(self):
         """The :class:`~.core.null_space_dither.SineDither`, or None (no amplitude)."""
@@ -378,7 +378,8 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         from .core.estimation import PositionObserver, ProductFilter
 
         use_real_sensors(ctrl, "position")
-        ctrl.gain_decay = real.gain_decay if adaptive else None
+        if real.gain_decay != "shared":
+            ctrl.gain_decay = real.gain_decay if adaptive else None
         ctrl.rate_observer = None   # measured on the ship only (docs/noise.md §8); the BlueROV2 keeps its gyro rates
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,

@@ -92,7 +92,7 @@ def test_the_update_uses_the_sample_at_its_own_instant():
         np.testing.assert_allclose(T_dot, -alpha * (0.5 * ks) * (10.0 + ks))
 
 
-def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples():
+def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples(monkeypatch):
     """Noise-free, the typical rates, T̂(0) = T/2, the config's α, no dither, the other examples' observer gain
     (0.5), 10 s (two 10 s 6-DOF runs with
     the multi-rate sensors, ≈ 8 s CPU in all: the mechanism lives in the closed loop of the held feedback).
@@ -100,11 +100,14 @@ def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples
     Aligned and observed with T̂ (before the fix) T̂ does not rise: T̂1–4 fell to 0.481 T at 10 s and T̂7–8
     to 0.347 T with the earlier alignment; with the exact window alignment of docs/quality.md §4 (and the
     relative T̂ gradient it comes with) they stay at 0.496–0.503 T. On the raw samples at their instants
-    every T̂ rises (0.584–0.631 T).
+    every T̂ rises (0.584–0.631 T). The law's own path is run with the relative gradient (power 1) it had then;
+    with the other examples' power 0.5 of docs/quality.md §6 its T̂5–8 creep to 0.52 T in these 10 s.
     """
     s = _settings(10.0, T0=0.5 * T_TRUE)
     fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
                    real=bx.RealSensorAdaptation(alpha=None, dither_amplitude_n=(0.0, 0.0), observer_gain=None))
+    from marine_adaptive_control import assembly
+    monkeypatch.setattr(assembly, "TIME_CONSTANT_RATE_POWER", 1.0)
     before = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
                     real=bx.RealSensorAdaptation(raw_feedback=False, alpha=None, dither_amplitude_n=(0.0, 0.0),
                                                  observer_gain=None))

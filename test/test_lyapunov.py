@@ -106,8 +106,10 @@ class _WeightedTimeConstantLaw:
 
 
 def weighted_time_constant_term(T_hat, T, alpha, power):
-    """V_T = Σ ∫_T^T̂ (x − T)/(α x^power) dx in closed form (power 1: (T̂ − T − T ln(T̂/T))/α)."""
+    """V_T = Σ ∫_T^T̂ (x − T)/(α x^power) dx in closed form (power 1: (T̂ − T − T ln(T̂/T))/α; 0.5 the shipped)."""
     T_hat, T, alpha = (np.asarray(x, float) for x in (T_hat, T, alpha))
+    if power == 0.5:   # (2/3)(T̂^{3/2} − T^{3/2}) − 2T(√T̂ − √T), over α
+        return float(np.sum((2.0 / 3.0 * (T_hat ** 1.5 - T ** 1.5) - 2.0 * T * (np.sqrt(T_hat) - np.sqrt(T))) / alpha))
     if power == 1:
         return float(np.sum((T_hat - T - T * np.log(T_hat / T)) / alpha))
     if power == 2:
@@ -115,7 +117,7 @@ def weighted_time_constant_term(T_hat, T, alpha, power):
     raise ValueError(power)
 
 
-@pytest.mark.parametrize("power", [1, 2])
+@pytest.mark.parametrize("power", [0.5, 1, 2])
 @pytest.mark.parametrize("name", ["rov", "ship"])
 def test_weighted_time_constant_gradient_keeps_the_lyapunov_identity(name, power):
     """(22)/(36) with α → α T̂^power: V with V_T = ∫(T̂ − T)/(α T̂^power) dT̂ in place of T̃²/(2α) satisfies

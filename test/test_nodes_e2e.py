@@ -22,6 +22,7 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -127,11 +128,14 @@ class Probe:
 
     def publish_once_default_qos(self, topic, value):
         """What ``ros2 topic pub --once TOPIC std_msgs/msg/Float64 "{data: V}"`` does: default QoS
-        (reliable, volatile), wait for a matching subscription, publish once, linger 0.1 s, exit.
+        (reliable, volatile), wait for a matching subscription, publish once, linger, exit. It lingers until
+        the subscriber acknowledged the sample: a volatile writer destroyed a fixed 0.1 s after publishing lost
+        the set-point once in a full-suite run, when the subscriber's side of the match was not complete yet.
         """
         pub = self.node.create_publisher(Float64, topic, 10)
         assert self.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0), f"nobody subscribes to {topic}"
         pub.publish(Float64(data=float(value)))
+        assert pub.wait_for_all_acked(Duration(seconds=10.0)), f"{topic}: the sample was not acknowledged in 10 s"
         self.spin_for(0.1)
         self.node.destroy_publisher(pub)
 
