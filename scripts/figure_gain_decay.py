@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""Figure of docs/quality.md §6: one `typical` run with the shipped decreasing adaptation gain and with
+constant gains (``assembly.GAIN_DECAY`` set to None), estimates over true values against time.
+
+The run is one of issue 9's campaign space (a plant and start drawn by ``campaign_space.draw_run`` from a
+fixed seed), so the figure shows the variance the decay removes, not a hand-picked point. From the
+repository root:
+
+    python scripts/figure_gain_decay.py [--example rov_speed] [--run 5] [--out docs/figures/gain_decay.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+#: issue 9's campaign space, as docs/quality.md's command gives it
+ISSUE9_ARGS = ["--true-range", "0.5:2", "T=0.1s:3s", "--initial-range", "0.25:4", "--set", "adaptation.T_min=[0.02]",
+               "adaptation.T_max=[15]", "--sensors", "typical", "--seed", "7"]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--example", default="rov_speed", choices=("rov_speed", "ship_heading"))
+    p.add_argument("--run", type=int, default=5, help="run index of the held-out stream (seed 7)")
+    p.add_argument("--duration", type=float, default=600.0, help="seconds simulated (default 600)")
+    p.add_argument("--out", default="docs/figures/gain_decay.png", help="PNG path")
+    a = p.parse_args(argv)
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from marine_adaptive_control import assembly
+    from marine_adaptive_control.campaign_space import run_settings
+    from marine_adaptive_control.cli.campaign import build_parser, resolve
+
+    args = build_parser().parse_args(["--example", a.example, "--runs", str(a.run + 1), "--duration",
+                                      str(a.duration), "--out", "unused", *ISSUE9_ARGS])
+    definition, _, _ = resolve(args)
+    s = run_settings(definition, a.run)
+    mode = s.mode
+    shipped = assembly.GAIN_DECAY[mode]
+    logs = {}
+    for label, decay in (("constant Γ, α", None), ("decreasing gain (shipped)", shipped)):
+        assembly.GAIN_DECAY[mode] = decay
+        try:
+            logs[label] = assembly.run(s, sensors="typical")
+        finally:
+            assembly.GAIN_DECAY[mode] = shipped
+    names = list(s.true_values)
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.2 * len(names)), sharex=True)
+    for label, log in logs.items():
+        est = np.concatenate([np.asarray(log["theta_hat"]), np.asarray(log["T_hat"])], axis=1)
+        for ax, k, col in zip(axes, names, est.T):
+            ax.plot(log["t"], col / s.true_values[k], lw=1.0, label=label)
+    for ax, k in zip(axes, names):
+        ax.axhspan(0.95, 1.05, color="tab:green", alpha=0.12, lw=0)
+        ax.axvline(150.0, color="k", lw=0.6, ls=":")
+        ax.set_ylabel(f"{k}: estimate / true", fontsize=8)
+        ax.set_ylim(0.8, 1.2)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"{a.example}, typical sensors, run {a.run} of the held-out stream: ±5 % band, 150 s")
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(a.out, dpi=110)
+    print(a.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
