@@ -144,3 +144,18 @@ def test_thrusters_lag_and_asymmetric_limits():
     assert np.allclose(up[12:], 5.1 * 9.80665, rtol=1e-6) and np.allclose(down[12:], -4.1 * 9.80665, rtol=1e-6)
     # The rate limit binds on a large step: after 20 ms at most 500 N/s · 0.02 s = 10 N.
     assert np.all(plant.propagate(x, np.full(8, 1e3), 0.02)[12:] <= 10.0 + 1e-9)
+
+
+def test_explicit_inertia_is_the_regressors_derivative_in_the_acceleration():
+    """BlueROV2HeavyRegressor.inertia (diag(m̂1 … m̂6), used by the hold's mean-acceleration correction) equals
+    the generic ∂(Φ(a, 0, v, η)θ)/∂a of the Regressor base class at random states and estimates.
+    """
+    from marine_adaptive_control.core.regressors import Regressor
+    reg = BlueROV2HeavyRegressor()
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        theta = rng.uniform(0.5, 60.0, reg.q)
+        v, eta = rng.normal(size=6), rng.normal(scale=0.5, size=6)
+        generic = Regressor.inertia(reg, theta, v, eta)
+        np.testing.assert_allclose(reg.inertia(theta, v, eta), generic, rtol=1e-12, atol=1e-12)
+        assert np.count_nonzero(generic - np.diag(np.diag(generic))) == 0

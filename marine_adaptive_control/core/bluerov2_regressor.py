@@ -79,6 +79,10 @@ class BlueROV2HeavyRegressor(Regressor):
         P[3, 19], P[4, 19] = ct * sf, st                        # g(η): z_g W − z_b B
         return P
 
+    def inertia(self, theta, v, eta):
+        """M̂ = diag(m̂1 … m̂6): the M a block is the only one linear in a (C(v)b and D(v)b vanish at b = 0)."""
+        return np.diag(np.asarray(theta, float)[:6])
+
     def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
         P = np.zeros((6, 20))
         P[_I6, _I6] = a_dot

@@ -268,11 +268,13 @@ class CascadedLaw:
             Bp = right_pinv(B)
             Bp_dot = right_pinv_dot(B, B_dot, Bp)
         if self.mode == "velocity":
+            static = None
             tau, tau_dot, coupling, error, eta_t, theta_dot = self._velocity(theta_hat, eta, v, v_dot, ref, B,
                                                                              theta_bounds)
         else:
-            tau, tau_dot, coupling, error, eta_t, theta_dot = self._position(theta_hat, eta, v, v_dot, ref, B,
-                                                                             theta_bounds)
+            static = self._position_static(theta_hat, eta, v, ref, B, theta_bounds)   # kept for the hold's v̇ + δa
+            tau_dot = self._position_rate(static, theta_hat, eta, v, v_dot, ref)
+            tau, coupling, error, eta_t, theta_dot = (static[k] for k in ("tau", "coupling", "s", "e", "theta_dot"))
         u_d = Bp @ tau                                       # (12) / (19) / (33)
         u_d_dot = Bp @ tau_dot                               # d/dt of (19) / (33)
         if Bp_dot is not None:
@@ -296,7 +298,7 @@ class CascadedLaw:
                 u_c = u + w                                  # continuous law
             else:                                            # zero-order-hold correction of (20)/(34)
                 corr = self.mean_acceleration_correction(theta_hat, eta, v, v_dot, ref, B, Bp, tau, u_d_dot, lead,
-                                                         theta_bounds)
+                                                         theta_bounds, static=static)
                 if ref_next is not None:
                     corr = corr + self.reference_correction(theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead)
                 u_c = held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.h, u_d_dot_prev=u_d_dot_prev,
@@ -305,7 +307,7 @@ class CascadedLaw:
                          theta_dot=theta_dot, T_dot=T_dot)
 
     def mean_acceleration_correction(self, theta_hat, eta, v, v_dot, ref, B, Bp, tau, u_d_dot, lead,
-                                     theta_bounds=None):
+                                     theta_bounds=None, static=None):
         """The held command's correction (p,) for the vehicle's mean acceleration over the sample.
 
         u̇_d holds the measured v̇ (through K_v ṽ̇ or K_η ṡ, λη̃̈ and Φ̇), an instantaneous value at t_k. The
@@ -314,22 +316,19 @@ class CascadedLaw:
         over the sample is v̇ + δa, δa = M̂⁻¹B ℓu̇_d (M̂ = ∂(Φθ̂)/∂a, as :class:`~.estimation.ModelAcceleration`).
         Without it the predicted increment misses h(∂u̇_d/∂v̇)δa, a fraction ≈ K ℓ/M of h u̇_d (0.4 % at
         h/T = 1 in both examples), which the actuator loop turns into a T̂ bias of −0.5 to −0.9 %
-        (docs/quality.md). Returns h [u̇_d(v̇ + δa) − u̇_d(v̇)] (u̇_d is affine in v̇).
+        (docs/quality.md). Returns h [u̇_d(v̇ + δa) − u̇_d(v̇)] (u̇_d is affine in v̇). ``static``: the
+        position-mode law's v̇-free quantities at this sample (:meth:`_position_static`, as :meth:`evaluate`
+        passes them), so only the v̇-dependent part is evaluated again; None: all of it.
         """
         veh = self.vehicle
-        n = veh.n
-        z = np.zeros(n)
-        phi = veh.regressor.phi
-        base = phi(z, z, v, eta) @ theta_hat
-        M = np.empty((n, n))
-        for j in range(n):
-            e = np.zeros(n)
-            e[j] = 1.0
-            M[:, j] = phi(e, z, v, eta) @ theta_hat - base
+        M = veh.regressor.inertia(theta_hat, v, eta)       # M̂ = ∂(Φθ̂)/∂a
         v_dot2 = v_dot + np.linalg.solve(M, B @ (lead * u_d_dot))
         B_dot = veh.input_matrix_dot(v, v_dot2)
-        part = self._velocity if self.mode == "velocity" else self._position
-        tau_dot2 = part(theta_hat, eta, v, v_dot2, ref, B, theta_bounds)[1]
+        if static is not None and self.mode == "position":
+            tau_dot2 = self._position_rate(static, theta_hat, eta, v, v_dot2, ref)
+        else:
+            part = self._velocity if self.mode == "velocity" else self._position
+            tau_dot2 = part(theta_hat, eta, v, v_dot2, ref, B, theta_bounds)[1]
         u_d_dot2 = Bp @ tau_dot2
         if B_dot is not None:
             u_d_dot2 = u_d_dot2 + right_pinv_dot(B, B_dot, Bp) @ tau
@@ -395,30 +394,31 @@ class CascadedLaw:
         return tau, tau_dot, coupling, v_t, np.zeros_like(v), theta_dot
 
     def _position(self, theta_hat, eta, v, v_dot, ref, B, theta_bounds=None):
+        st = self._position_static(theta_hat, eta, v, ref, B, theta_bounds)
+        tau_dot = self._position_rate(st, theta_hat, eta, v, v_dot, ref)
+        return st["tau"], tau_dot, st["coupling"], st["s"], st["e"], st["theta_dot"]
+
+    def _position_static(self, theta_hat, eta, v, ref, B, theta_bounds=None):
+        """The position-mode quantities that do not depend on v̇ (kept for a second v̇, as the hold's
+        :meth:`mean_acceleration_correction` needs: the same operations, so the same numbers).
+        """
         veh, g = self.vehicle, self.gains
         kin, lam = veh.kinematics, g.lam
-        eta_d, eta_d_dot, eta_d_ddot, eta_d_dddot = ref[0], ref[1], ref[2], ref[3]
+        eta_d, eta_d_dot, eta_d_ddot = ref[0], ref[1], ref[2]
         J = kin.J(eta)
         J_inv = kin.J_inv(eta)
         eta_dot = J @ v                                      # (2)
         J_dot = kin.J_dot(eta, eta_dot)
-        eta_ddot = J_dot @ v + J @ v_dot                     # d/dt (2)
-        J_ddot = kin.J_ddot(eta, eta_dot, eta_ddot)
         e = kin.position_error(eta, eta_d)                   # η̃ = η − η_d
         e_dot = eta_dot - eta_d_dot
-        e_ddot = eta_ddot - eta_d_ddot
         eta_r_dot = eta_d_dot - lam * e                      # η̇_r = η̇_d − λη̃  (29)
         eta_r_ddot = eta_d_ddot - lam * e_dot
-        eta_r_dddot = eta_d_dddot - lam * e_ddot
         s = eta_dot - eta_r_dot                              # s = η̇ − η̇_r  (28)–(29)
-        s_dot = eta_ddot - eta_r_ddot
         v_r = J_inv @ eta_r_dot                              # (31)
         a_r = eta_r_ddot - J_dot @ v_r
         v_r_dot = J_inv @ a_r                                # (32), with J̇ J⁻¹ η̇_r = J̇ v_r
         J_inv_dot = -J_inv @ J_dot @ J_inv                   # d/dt J⁻¹
-        v_r_ddot = J_inv_dot @ a_r + J_inv @ (eta_r_dddot - J_ddot @ v_r - J_dot @ v_r_dot)  # d/dt (32)
         Phi = veh.regressor.phi(v_r_dot, v_r, v, eta)        # Φ(v̇_r, v_r, v, η)  (30)
-        Phi_dot = veh.regressor.phi_dot(v_r_dot, v_r, v, eta, v_r_ddot, v_r_dot, v_dot, eta_dot)
         Js = J_inv @ s                                       # J⁻¹(η)s
         theta_dot = -g.Gamma @ (Phi.T @ Js) if self.adaptive else self._zq   # (35)
         if self.adaptation_gain != 1.0 and self.adaptive:
@@ -427,6 +427,25 @@ class CascadedLaw:
             theta_dot = project_rate(theta_hat, theta_dot, *theta_bounds)
         Ks = g.K @ s
         tau = Phi @ theta_hat - J.T @ Ks                     # Φθ̂ − Jᵀ K_η s  (33)
-        tau_dot = Phi_dot @ theta_hat + Phi @ theta_dot - J_dot.T @ Ks - J.T @ (g.K @ s_dot)
         coupling = B.T @ Js                                  # Bᵀ(v)J⁻¹(η)s  (34)
-        return tau, tau_dot, coupling, s, e, theta_dot
+        return dict(J=J, J_inv=J_inv, eta_dot=eta_dot, J_dot=J_dot, e=e, eta_r_ddot=eta_r_ddot, s=s, v_r=v_r,
+                    a_r=a_r, v_r_dot=v_r_dot, J_inv_dot=J_inv_dot, Phi=Phi, theta_dot=theta_dot, Ks=Ks, tau=tau,
+                    coupling=coupling)
+
+    def _position_rate(self, st, theta_hat, eta, v, v_dot, ref):
+        """τ̇, the derivative of (33), from :meth:`_position_static`'s quantities and v̇."""
+        veh, g = self.vehicle, self.gains
+        kin, lam = veh.kinematics, g.lam
+        eta_d_ddot, eta_d_dddot = ref[2], ref[3]
+        J, J_inv, eta_dot, J_dot = st["J"], st["J_inv"], st["eta_dot"], st["J_dot"]
+        v_r, v_r_dot, Phi, theta_dot, Ks = st["v_r"], st["v_r_dot"], st["Phi"], st["theta_dot"], st["Ks"]
+        a_r, J_inv_dot, eta_r_ddot = st["a_r"], st["J_inv_dot"], st["eta_r_ddot"]
+        eta_ddot = J_dot @ v + J @ v_dot                     # d/dt (2)
+        J_ddot = kin.J_ddot(eta, eta_dot, eta_ddot)
+        e_ddot = eta_ddot - eta_d_ddot
+        eta_r_dddot = eta_d_dddot - lam * e_ddot
+        s_dot = eta_ddot - eta_r_ddot
+        v_r_ddot = J_inv_dot @ a_r + J_inv @ (eta_r_dddot - J_ddot @ v_r - J_dot @ v_r_dot)  # d/dt (32)
+        Phi_dot = veh.regressor.phi_dot(v_r_dot, v_r, v, eta, v_r_ddot, v_r_dot, v_dot, eta_dot)
+        tau_dot = Phi_dot @ theta_hat + Phi @ theta_dot - J_dot.T @ Ks - J.T @ (g.K @ s_dot)
+        return tau_dot

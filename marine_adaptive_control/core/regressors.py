@@ -30,6 +30,20 @@ class Regressor:
     def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
+    def inertia(self, theta, v, eta) -> np.ndarray:
+        """M̂ = ∂(Φ(a, 0, v, η)θ)/∂a (n, n): Φ is linear in its first argument (the inertia term of (1)).
+        Generic: n + 1 evaluations of Φ; a regressor whose M is explicit overrides it.
+        """
+        n = self.n
+        z = np.zeros(n)
+        base = self.phi(z, z, v, eta) @ theta
+        M = np.empty((n, n))
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = 1.0
+            M[:, j] = self.phi(e, z, v, eta) @ theta - base
+        return M
+
 
 class RovSurgeRegressor(Regressor):
     """Example 1, (40): m v̇ + d₀|v|v = u, θ = (m, d₀); Φ(a, b, v) = [a, |v| b]."""
