@@ -283,9 +283,6 @@ ADAPTATION_FILTER_THETA_S = 0.0
 POSITION_OBSERVER_TAU_S = (20.0, 20.0, 2.0, 4.0, 4.0, 4.0)
 
 
-#: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
-#: vertical 5–8 ((+, −, −, +)); :func:`~.core.null_space_dither.group_patterns`.
-THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
 @dataclass(frozen=True)
 class RealSensorAdaptation:
     """How the adaptive law learns T̂ with real sensors (docs/bluerov2_heavy.md, "Typical sensors").

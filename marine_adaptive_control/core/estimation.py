@@ -38,13 +38,10 @@ class ModelAcceleration:
         self.vehicle = vehicle
         n = vehicle.n
         self._zero = np.zeros(n)
-        self._eye = np.eye(n)
 
     def mass_matrix(self, theta_hat, v, eta) -> np.ndarray:
-        """M̂ (n, n) from θ̂: column i is Φ(e_i, 0, v, η)θ̂ − Φ(0, 0, v, η)θ̂."""
-        phi = self.vehicle.regressor.phi
-        base = phi(self._zero, self._zero, v, eta) @ theta_hat
-        return np.column_stack([phi(e, self._zero, v, eta) @ theta_hat - base for e in self._eye])
+        """M̂ (n, n) from θ̂: column i is Φ(e_i, 0, v, η)θ̂ − Φ(0, 0, v, η)θ̂ (:meth:`~.regressors.Regressor.inertia`)."""
+        return self.vehicle.regressor.inertia(theta_hat, v, eta)
 
     def estimate(self, theta_hat, eta, v, u) -> np.ndarray:
         """v̇̂ (n,) from θ̂ (q,), η, v (n,) and the actuator state u (p,)."""
