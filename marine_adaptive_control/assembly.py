@@ -36,9 +36,12 @@ TIME_CONSTANT_FILTER_CAP = 0.25
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
 #: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1)
 ACTUATOR_OBSERVER_GAIN = 0.5
-#: gain L of the rate observer (position mode) with real sensors: the model's rate corrected toward the gyro,
-#: which keeps its noise off a fast rudder's rate limit (docs/noise.md §8: campaigns 0.1 / 0.2 / 0.3 / 0.5 / 0.7)
-RATE_OBSERVER_GAIN = 0.5
+#: gain L of the rate observer (position mode) per sensor profile: the model's rate corrected toward the gyro,
+#: which keeps its noise off a fast rudder's rate limit (docs/noise.md §8: campaigns 0.1 / 0.2 / 0.3 / 0.5 / 0.7).
+#: A noisier gyro wants a lower gain (a Kalman gain falls with the measurement noise): `harsh` (3× the noise)
+#: 0.3, measured on the tuning stream (seed 0: 79.5 → 95.0 % within 10 % from 300 s; docs/quality.md §7).
+#: A profile not listed uses the `typical` gain.
+RATE_OBSERVER_GAIN = {"typical": 0.5, "harsh": 0.3}
 #: gain L of the position complementary filter's linear components with real sensors (1: raw fix)
 POSITION_OBSERVER_GAIN = 0.3
 #: the heading (angular η) observer's gyro-bias Kalman filter with real sensors (docs/noise.md §7): the fix's
@@ -50,8 +53,14 @@ HEADING_FIX_SIGMA, GYRO_SIGMA, GYRO_RATE_HZ, GYRO_BIAS_WALK, GYRO_BIAS_PRIOR = 0
 #: the decreasing adaptation gain with real sensors, by law mode: γ = 1 for the first t₀ = 100 s of
 #: adaptation, then 1/(1 + (t_a − t₀)/τ) with τ = 25 s, floored at 0.1 (reached at t_a = 325 s)
 #: (core/protection.GainDecay). Chosen on the tuning stream (seed 0) of issue 9's `typical` campaigns
-#: over t₀ 30–150 s, τ 15–400 s, floor 0.05–0.2; judged on the held-out seed 7 (docs/quality.md §6)
-GAIN_DECAY = {"velocity": GainDecay(100.0, 25.0, 0.1), "position": GainDecay(100.0, 25.0, 0.1)}
+#: over t₀ 30–150 s, τ 10–400 s, floor 0.03–0.2; judged on the held-out seed 7 (docs/quality.md §6). Re-chosen
+#: (was 100 s, 25 s, 0.1 for both) once T̂ adapts on the raw actuator feedback (TIME_CONSTANT_FEEDBACK):
+#: its estimate converges sooner, so the variance can be taken sooner (docs/quality.md §7)
+GAIN_DECAY = {"velocity": GainDecay(40.0, 15.0, 0.05), "position": GainDecay(60.0, 15.0, 0.05)}
+#: which actuator feedback T̂'s error ũ is taken from with real sensors: "raw", the measured samples, not the
+#: actuator observer's estimate, whose model half is computed with T̂ itself and so hides half of T̂'s error
+#: from its own update (docs/quality.md §7; the command still uses the observer's estimate)
+TIME_CONSTANT_FEEDBACK = "raw"
 
 
 def true_values(settings) -> dict:
@@ -114,16 +123,18 @@ def make_sensors(settings, profile: str):
     return make_suite(s.vehicle, profile, seed=s.seed)
 
 
-def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
+def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical") -> SampledController:
     """Configure ``ctrl`` for a non-ideal sensor profile, as :func:`run` does (and the controller node).
 
     Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
     the product filter; the actuator observer and (position mode) the position and rate observers replace
     the raw feedback (docs/noise.md; the rate observer: §8). T̂ adapts by the weighted gradient
     T̂̇ = −α T̂^power ũ r with the [T̂, filter] loop kept critically damped or slower
-    (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4), and Γ, α fall after
-    the first 100 s of adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). The ideal
-    profile keeps the paper's law exactly (not called).
+    (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4) on the raw actuator
+    feedback (``time_constant_feedback``, docs/quality.md §7), and Γ, α fall after the first 40 s / 60 s of
+    adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). ``profile`` (the sensor profile's
+    name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`). The ideal profile keeps the paper's
+    law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
     ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_T_S[mode], ADAPTATION_FILTER_THETA_S[mode])
@@ -131,11 +142,13 @@ def use_real_sensors(ctrl: SampledController, mode: str) -> SampledController:
     ctrl.time_constant_rate_power = TIME_CONSTANT_RATE_POWER
     ctrl.time_constant_filter_cap = TIME_CONSTANT_FILTER_CAP
     ctrl.gain_decay = GAIN_DECAY[mode]
+    ctrl.time_constant_feedback = TIME_CONSTANT_FEEDBACK
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position":
         ctrl.position_observer = heading_bias_observer(ctrl.law.vehicle.kinematics, ctrl.h)
-        ctrl.rate_observer = RateObserver(RATE_OBSERVER_GAIN)   # the gyro's noise kept off the rudder (noise.md §8)
+        # the gyro's noise kept off the rudder (docs/noise.md §8), its gain by profile (docs/quality.md §7)
+        ctrl.rate_observer = RateObserver(RATE_OBSERVER_GAIN.get(profile, RATE_OBSERVER_GAIN["typical"]))
     return ctrl
 
 
@@ -176,7 +189,7 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
             suite.reset()
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
             suite.average_s = ctrl.h
-        use_real_sensors(ctrl, s.mode)
+        use_real_sensors(ctrl, s.mode, getattr(suite, "name", "typical"))
         if controller_hook is not None:
             controller_hook(ctrl)
         return simulate(plant, ctrl, schedule, s.duration_s, sensors=suite, progress=progress,

@@ -40,7 +40,7 @@ from .core.feedback_samples import SampleInstantAdaptation
 from .core.laws import CascadedLaw, Gains
 from .core.null_space_dither import DitheredController, DitheredLaw, SineDither, group_patterns
 from .core.pid_baseline import PerAxisPID, PIDGains
-from .core.protection import ActuatorLimits, ParameterBounds
+from .core.protection import ActuatorLimits, GainDecay, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
 from .core.stability import gain_violations
@@ -296,9 +296,10 @@ class RealSensorAdaptation:
         bound of m1 … m6 as this fraction of their initial (datasheet) estimates (None: the config's bounds);
         observer_gain: L of the actuator observer (:class:`~.core.estimation.ActuatorObserver`; None: the
         other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`); gain_decay: the decreasing adaptation
-        gain (:class:`~.core.protection.GainDecay`; ``"shared"``, shipped: the other examples' position-mode
-        :data:`.assembly.GAIN_DECAY`, which took seed 1's "every T̂ within 5 %" from 371 s to 105 s;
-        None: constant Γ and α; docs/bluerov2_heavy.md, "Typical sensors").
+        gain (:class:`~.core.protection.GainDecay`; shipped: t₀ 100 s, τ 25 s, floor 0.1, which took seed 1's
+        "every T̂ within 5 %" from 371 s to 105 s; None: constant Γ and α; docs/bluerov2_heavy.md, "Typical
+        sensors"). Its own value: the scalar examples' :data:`.assembly.GAIN_DECAY` was re-chosen for their
+        raw-feedback T̂ update (docs/quality.md §7), which the BlueROV2's sample-instant update already is.
     """
 
     raw_feedback: bool = True
@@ -309,7 +310,7 @@ class RealSensorAdaptation:
     alpha: float | None = 1e-5
     dither_amplitude_n: tuple = (7.0, 7.0)
     dither_frequency_hz: tuple = (3.0, 3.75)
-    gain_decay: object = "shared"
+    gain_decay: GainDecay | None = GainDecay(100.0, 25.0, 0.1)
 
     def dither(self):
         """The :class:`~.core.null_space_dither.SineDither`, or None (no amplitude)."""
@@ -375,8 +376,7 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         from .core.estimation import PositionObserver, ProductFilter
 
         use_real_sensors(ctrl, "position")
-        if real.gain_decay != "shared":
-            ctrl.gain_decay = real.gain_decay if adaptive else None
+        ctrl.gain_decay = real.gain_decay if adaptive else None
         ctrl.rate_observer = None   # measured on the ship only (docs/noise.md §8); the BlueROV2 keeps its gyro rates
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,

@@ -67,12 +67,18 @@ def test_ideal_profile_is_the_noise_free_paper_run():
     np.testing.assert_array_equal(a["u_c"], b["u_c"])
 
 
-def _noise_free_typical_run(example, true, init, duration, hook=None):
-    """The `typical` machinery (rates, averaging, observers, filter) with every σ and bias 0."""
+def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None):
+    """The `typical` machinery (rates, averaging, observers, filter) with every σ and bias 0; ``T_box``
+    (T_min, T_max) replaces the config's T̂ box (issue 9's campaigns use (0.02, 15)).
+    """
+    import dataclasses
+
     from marine_sim.sensors import SensorSuite, profile_channels
     s = load_yaml(config_dir() / f"{example}.yaml")
     s = s.replace(duration_s=duration, true_values={**s.true_values, **true},
                   initial_estimates={**s.initial_estimates, **init})
+    if T_box is not None:
+        s = s.replace(adaptation=dataclasses.replace(s.adaptation, T_min=(T_box[0],), T_max=(T_box[1],)))
     suite = SensorSuite([c.scaled(0.0) for c in profile_channels(s.vehicle, "typical")], name="typical")
     log = examples.run(s, sensors=suite, controller_hook=hook)
     veh = make_vehicle(s.vehicle)
@@ -89,16 +95,39 @@ def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
     """Fix 2 of docs/quality.md §4: without the cap, the 3 s product filter's lag inside the T̂ loop
     (λ = α T̂ r²/K_u ≫ 1/τ while m̂ and T̂ are large) keeps T̂ swinging by multiples of T, noise-free (> 50 % off
     after 100 s); with λτ ≤ 1/4 the same run is within 1 % from 100 s. (≈ 3 s CPU: two 120 s runs with the
-    sensor path's extra plant samples.)
+    sensor path's extra plant samples.) Both with constant gains (``gain_decay`` None): §4 predates the
+    decreasing gain of §6, whose shipped decay from t_a = 40 s would also slow the uncapped loop below 1/τ
+    by 100 s and hide what the cap does.
     """
-    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0)
+    def constant_gains(c):
+        c.gain_decay = None
+    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, hook=constant_gains)
     assert np.abs(rel[t >= 100.0]).max() < 0.01, np.abs(rel[t >= 100.0]).max(axis=0)
 
     def no_cap(c):
+        constant_gains(c)
         c.time_constant_filter_cap = None
         c.adaptation_filter = type(c.adaptation_filter)(c.h, 3.0, 0.5)
     t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, hook=no_cap)
     assert np.abs(rel[t >= 100.0]).max() > 0.5
+
+
+def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
+    """docs/quality.md §7: held-out ship run 116 (T = 0.104 s, T̂(0) = 0.43 T, m̂(0) = 0.27 m), `typical`
+    timing without noise. T̂'s ũ from the raw feedback (shipped): T̂ within 3.2 % from 100 s. From the actuator
+    observer's estimate, half of it T̂'s own model: still 20.7 % off from 100 s (16 % from 150 s), because T̂'s
+    update sees about half of its error while the decay (from t_a = 60 s) takes the gain. (≈ 3 s CPU.)
+    """
+    true, init = {"m": 2.3880, "d": 1.0581, "T": 0.10356}, {"m": 0.6517, "d": 0.7838, "T": 0.04498}
+    worst = {}
+    for feedback in ("raw", "observed"):
+        def hook(c, feedback=feedback):
+            assert c.time_constant_feedback == "raw"          # what use_real_sensors ships
+            c.time_constant_feedback = feedback
+        t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=hook, T_box=(0.02, 15.0))
+        worst[feedback] = np.abs(rel[t >= 100.0, 2]).max()
+    assert worst["raw"] < 0.05, worst
+    assert worst["observed"] > 0.15, worst
 
 
 def test_read_instants_are_exact_on_a_fast_actuator_without_noise():
@@ -153,3 +182,24 @@ def test_gyro_noise_is_kept_off_a_fast_rudders_rate_limit():
     assert at_limit.mean() < 0.05, at_limit.mean()
     late = log["t"] >= 100.0
     assert abs(log["T_hat"][late, 0].mean() / FAST_RUDDER_SHIP["T"] - 1.0) < 0.10
+
+
+def test_rate_observer_gain_follows_the_sensor_profile():
+    """docs/quality.md §7: the rate observer's gain by profile, `typical` 0.5, `harsh` 0.3 (3× the gyro noise),
+    a profile not listed the `typical` gain; the offline runner passes its suite's name (the node its
+    ``sensors`` parameter); velocity mode has no rate observer.
+    """
+    from marine_adaptive_control import assembly
+
+    s = load_yaml(config_dir() / "ship_heading.yaml")
+    gains = {}
+    for profile in ("typical", "harsh", "custom"):
+        ctrl = assembly.use_real_sensors(examples.make_controller(s), "position", profile)
+        gains[profile] = ctrl.rate_observer.gain
+    assert gains == {"typical": 0.5, "harsh": 0.3, "custom": 0.5}
+    got = []
+    examples.run(s.replace(duration_s=0.5), sensors="harsh", controller_hook=lambda c: got.append(c))
+    assert got[0].rate_observer.gain == 0.3
+    rov = load_yaml(config_dir() / "rov_speed.yaml")
+    assert assembly.use_real_sensors(examples.make_controller(rov), "velocity", "harsh").rate_observer is None
+

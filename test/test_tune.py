@@ -216,15 +216,16 @@ def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
 def test_typical_shipping_check_refuses_a_noisy_adaptation_gain(monkeypatch):
     """The ship with γ_m 4x (the first study's lesson), with constant adaptation gains: m̂ more than 5 % off
     after 200 s with `typical` sensors, where test_closed_loop_sensors allows 5 %; the hand gains pass. With
-    the shipped decreasing gain (assembly.GAIN_DECAY, docs/quality.md §6: γ = 0.2 at 200 s) the same gain
-    passes: the decay removes the variance the check measures (one 400 s run with sensors each, ≈ 8 CPU s).
+    the shipped real-sensor law (the decreasing gain of docs/quality.md §6 and T̂ on the raw feedback of §7)
+    the same gain is refused as well, on T̂'s mean (1.57 % from 200 s, where the check allows 1 %; with §6's
+    law alone it passed, the decay having removed the variance). One 400 s run with sensors each, ≈ 8 CPU s.
     """
     import re
 
     from marine_adaptive_control import assembly
 
     noisy = {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]}
-    assert run_checks("ship_heading", noisy, names=["typical_other_plant"]) == {"typical_other_plant": []}
+    assert run_checks("ship_heading", noisy, names=["typical_other_plant"]) != {"typical_other_plant": []}
     monkeypatch.setitem(assembly.GAIN_DECAY, "position", None)
     assert run_checks("ship_heading", HAND_GAINS["ship_heading"], names=["typical_other_plant"]) == \
         {"typical_other_plant": []}

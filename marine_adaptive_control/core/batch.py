@@ -165,6 +165,7 @@ class BatchController:
         self.adaptation_time = np.zeros(N)                        # t_a of the gain decay, per run
         self.adaptation_gain = None                               # γ (N,) of this sample, None: 1 (the paper)
         self.rate_observer = None                                 # as SampledController (None: the measured v)
+        self.time_constant_feedback = "observed"                  # as SampledController ("raw": T̂'s ũ measured)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -238,6 +239,9 @@ class BatchController:
             raise ValueError("every run of a batch needs the same rate observer")
         gain = rate_gains.pop()
         batch.rate_observer = None if gain is None else best.RateObserver(gain)
+        if any(c.time_constant_feedback != c0.time_constant_feedback for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_feedback")
+        batch.time_constant_feedback = c0.time_constant_feedback
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -369,6 +373,7 @@ class BatchController:
             return self._step(eta, v, v_dot, u, setpoint)
 
     def _step(self, eta, v, v_dot, u, setpoint):
+        u_measured = u
         if self.actuator_observer is not None:       # model-predicted actuator state, corrected (.estimation)
             u = self.actuator_observer.correct(u)
         if self.position_observer is not None:       # position fix blended with the integrated velocity
@@ -392,7 +397,10 @@ class BatchController:
         u_c, u_d_dot, u_tilde, error, eta_t, theta_dot, T_dot = self._law(eta, v, v_dot, u, ref, ref_next)
         T_regressor = u_d_dot                                        # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":  # decorrelated from measurement noise
-            theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde, theta_dot, T_dot,
+            u_tilde_T = u_tilde
+            if self.time_constant_feedback == "raw" and self.actuator_observer is not None:
+                u_tilde_T = u_tilde + (u_measured - u)               # T̂'s ũ from the measured u, as SampledController
+            theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde_T, theta_dot, T_dot,
                                                                 u_d_dot)
         alpha = self.alpha if self.adaptation_gain is None else self.adaptation_gain * self.alpha
         if self.time_constant_rate_power and self.adaptive and self.actuator_model:

@@ -143,6 +143,9 @@ class SampledController:
         # gains; used with real sensors, docs/quality.md §6)
         self.gain_decay = None
         self.adaptation_time = 0.0
+        # the actuator feedback T̂'s error ũ is taken from when an actuator observer is on: "observed" (its
+        # estimate, as the command) or "raw" (the measured samples; used with real sensors, docs/quality.md §7)
+        self.time_constant_feedback = "observed"
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -176,6 +179,7 @@ class SampledController:
         eta = validation.vector(eta, n, "eta")
         v = validation.vector(v, n, "v")
         u = validation.vector(u, p, "u")
+        u_measured = u
         if self.actuator_observer is not None:   # model-predicted actuator state, corrected (.estimation)
             u = self.actuator_observer.correct(u)
         if self.position_observer is not None:   # position fix blended with the integrated velocity
@@ -203,8 +207,14 @@ class SampledController:
                            ref_prev=self._ref_prev)
         T_regressor = out.u_d_dot                                   # T̂̇ = −α ũ r, (22)/(36)
         if self.adaptation_regressor == "desired":                  # decorrelated from measurement noise
+            u_tilde_T = None
+            if self.time_constant_feedback == "raw" and self.actuator_observer is not None:
+                # ũ of T̂'s update from the measured u: the observer's estimate is half T̂'s own model, which
+                # would hide half of T̂'s error from (22)/(36) (docs/quality.md §7)
+                u_tilde_T = out.u_tilde + (u_measured - u)
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
-                                                                       ref, out, self.adaptation_filter)
+                                                                       ref, out, self.adaptation_filter,
+                                                                       u_tilde=u_tilde_T)
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
         alpha = law.gains.alpha if law.adaptation_gain == 1.0 else law.adaptation_gain * law.gains.alpha
         if self.time_constant_update is not None and law.adaptive and law.actuator_model:

@@ -103,7 +103,7 @@ class ProductFilter:
         return y
 
 
-def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=None):
+def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=None, u_tilde=None):
     """Adaptation rates with regressors built from the desired trajectory (errors-in-variables fix).
 
     The paper's (21)/(35) use Φ(v̇_r, v_r, v, η) and (22)/(36) use u̇_d, all evaluated on the *measured*
@@ -119,7 +119,8 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
     the tracking errors, so at convergence the rates equal the paper's.
 
     Args: law (:class:`~.laws.CascadedLaw`); theta_hat (q,), T_hat (p,), eta (n,), u (p,); ref: the
-    reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements.
+    reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements; u_tilde (p,): the
+    ũ of T̂'s product when it differs from ``out.u_tilde`` (the raw feedback's, docs/quality.md §7).
     Returns (theta_dot (q,), T_dot (p,), r (p,)): r is the regressor of the T̂ rate, T̂̇ = −α ũ r.
     """
     if not law.adaptive:
@@ -136,7 +137,7 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
         return theta_dot, out.T_dot, out.u_d_dot
     at_desired = law.evaluate(theta_hat, T_hat, eta_d, v_d, v_d_dot, u, ref, checked=True)
     r = f("u_d_dot", at_desired.u_d_dot)
-    T_dot = -g.alpha * f("u_tilde", out.u_tilde) * r
+    T_dot = -g.alpha * f("u_tilde", out.u_tilde if u_tilde is None else u_tilde) * r
     if law.adaptation_gain != 1.0:
         T_dot = law.adaptation_gain * T_dot                  # α(t) = γα
     return theta_dot, T_dot, r
