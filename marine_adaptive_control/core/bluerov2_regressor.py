@@ -67,6 +67,7 @@ class BlueROV2HeavyRegressor(Regressor):
 
     n = 6
     names = NAMES
+    closed_form_inertia = True
 
     def phi(self, a, b, v, eta):
         P = np.zeros((6, 20))

@@ -125,6 +125,23 @@ class Euler6DOF(Kinematics):
         self.angular = np.array([False, False, False, True, True, True])
         self.pitch_margin = float(pitch_margin)
         self._cos_min = math.sin(self.pitch_margin)
+        # (attitude, (R, T⁻¹, trigonometry)) of the last attitude, one tuple so a reader never pairs one
+        # attitude with another's values (one step evaluates J, J⁻¹, J̇ and J̈ at the same η several times)
+        self._memo = (None, None)
+
+    def _at(self, eta):
+        """(R, T⁻¹, cos φ, sin φ, cos θ, sin θ) at η's attitude, computed once per attitude (the same numbers as
+        :meth:`rotation` and :meth:`_T_inv`); :class:`SingularityError` near θ = ±90°.
+        """
+        angles = (float(eta[3]), float(eta[4]), float(eta[5]))
+        memo = self._memo
+        if angles != memo[0]:
+            phi, theta, psi = angles
+            self._check(theta)
+            memo = (angles, (self.rotation(phi, theta, psi), self._T_inv(phi, theta), math.cos(phi), math.sin(phi),
+                             math.cos(theta), math.sin(theta)))
+            self._memo = memo
+        return memo[1]
 
     def _check(self, theta):
         if abs(math.cos(theta)) < self._cos_min:
@@ -172,23 +189,27 @@ class Euler6DOF(Kinematics):
         return out
 
     def J(self, eta):
-        T = self._T_parts(eta[3], eta[4])[0]
-        return self._block(self.rotation(eta[3], eta[4], eta[5]), T)
+        R, _, cf, sf, ct, st = self._at(eta)
+        tt, sc = st / ct, 1.0 / ct                          # T(Θ) as in _T_parts
+        return self._block(R, np.array([[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf * sc, cf * sc]]))
 
     def J_inv(self, eta):
-        self._check(eta[4])
-        return self._block(self.rotation(eta[3], eta[4], eta[5]).T, self._T_inv(eta[3], eta[4]))
+        R, T_inv = self._at(eta)[:2]
+        return self._block(R.T, T_inv)
 
     def _rates(self, eta, eta_dot):
-        T, Tf, Tt, *_ = self._T_parts(eta[3], eta[4])
+        _, T_inv, cf, sf, ct, st = self._at(eta)
+        tt, sc = st / ct, 1.0 / ct                          # ∂T/∂φ, ∂T/∂θ as in _T_parts
+        Tf = np.array([[0.0, cf * tt, -sf * tt], [0.0, -sf, -cf], [0.0, cf * sc, -sf * sc]])
+        Tt = np.array([[0.0, sf * sc ** 2, cf * sc ** 2], [0.0, 0.0, 0.0], [0.0, sf * tt * sc, cf * tt * sc]])
         T_dot = Tf * eta_dot[3] + Tt * eta_dot[4]
-        omega = self._T_inv(eta[3], eta[4]) @ eta_dot[3:]  # body angular rates, Θ̇ = T ω
+        omega = T_inv @ eta_dot[3:]  # body angular rates, Θ̇ = T ω
         return T_dot, omega
 
     def J_dot(self, eta, eta_dot):
         # Ṙ = R S(ω), Ṫ = ∂T/∂φ φ̇ + ∂T/∂θ θ̇
         T_dot, omega = self._rates(eta, eta_dot)
-        R = self.rotation(eta[3], eta[4], eta[5])
+        R = self._at(eta)[0]
         return self._block(R @ skew(omega), T_dot)
 
     def J_ddot(self, eta, eta_dot, eta_ddot):
@@ -197,9 +218,8 @@ class Euler6DOF(Kinematics):
         fd, td = eta_dot[3], eta_dot[4]
         T_dot = Tf * fd + Tt * td
         T_ddot = Tf * eta_ddot[3] + Tt * eta_ddot[4] + Tff * fd * fd + 2.0 * Tft * fd * td + Ttt * td * td
-        T_inv = self._T_inv(eta[3], eta[4])
+        R, T_inv = self._at(eta)[:2]
         omega = T_inv @ eta_dot[3:]
         omega_dot = T_inv @ (eta_ddot[3:] - T_dot @ omega)
-        R = self.rotation(eta[3], eta[4], eta[5])
         S = skew(omega)
         return self._block(R @ (S @ S + skew(omega_dot)), T_ddot)

@@ -369,10 +369,14 @@ class CascadedLaw:
         h = self.h
         miss = (a1 - a0) - (h * ad0 + (0.5 * h) * step0)     # exact increment − its AB2 extrapolation
         miss_rate = step1 - step0                            # and of the shifted target's ℓu̇_d
-        phi_dot = self.vehicle.regressor.phi_dot
-        z = np.zeros_like(v)
-        G_miss = Bp @ (phi_dot(a0, z, v, eta, miss, z, z, z) @ theta_hat)
-        G_rate = Bp @ (phi_dot(a0, z, v, eta, miss_rate, z, z, z) @ theta_hat)
+        reg = self.vehicle.regressor
+        if reg.closed_form_inertia:                          # (∂Φ/∂a)θ̂ = M̂, given explicitly by the regressor
+            M = reg.inertia(theta_hat, v, eta)
+            G_miss, G_rate = Bp @ (M @ miss), Bp @ (M @ miss_rate)
+        else:
+            z = np.zeros_like(v)
+            G_miss = Bp @ (reg.phi_dot(a0, z, v, eta, miss, z, z, z) @ theta_hat)
+            G_rate = Bp @ (reg.phi_dot(a0, z, v, eta, miss_rate, z, z, z) @ theta_hat)
         return G_miss - lead * G_rate
 
     def _velocity(self, theta_hat, eta, v, v_dot, ref, B, theta_bounds=None):
@@ -441,7 +445,12 @@ class CascadedLaw:
         v_r, v_r_dot, Phi, theta_dot, Ks = st["v_r"], st["v_r_dot"], st["Phi"], st["theta_dot"], st["Ks"]
         a_r, J_inv_dot, eta_r_ddot = st["a_r"], st["J_inv_dot"], st["eta_r_ddot"]
         eta_ddot = J_dot @ v + J @ v_dot                     # d/dt (2)
-        J_ddot = kin.J_ddot(eta, eta_dot, eta_ddot)
+        first = st.get("rate_at")
+        if first is None:
+            J_ddot = kin.J_ddot(eta, eta_dot, eta_ddot)
+            st["rate_at"] = (eta_ddot, J_ddot)               # kept for the hold's second v̇ (below)
+        else:   # J̈ is affine in η̈: J̈(η̈) = J̈(η̈₀) + J̇(η, η̈ − η̈₀), J̇(η, w) = Σ_i ∂J/∂η_i w_i (exact)
+            J_ddot = first[1] + kin.J_dot(eta, eta_ddot - first[0])
         e_ddot = eta_ddot - eta_d_ddot
         eta_r_dddot = eta_d_dddot - lam * e_ddot
         s_dot = eta_ddot - eta_r_ddot

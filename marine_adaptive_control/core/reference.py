@@ -72,11 +72,13 @@ class ReferenceModel:
         self._a = np.array(self._a)
         self._Phi = np.array(self._Phi)  # (n, 5, 5)
         self.z = np.zeros((self.n, 5))
+        self._peeked = None   # (set-point, state, next state) of the last peek, for advance
         self.reset(np.zeros(self.n) if x0 is None else x0)
 
     def reset(self, x0):
         """Rest at ``x0``: x = r = x0, all derivatives zero."""
         x0 = validation.vector(x0, self.n, "reference.x0")
+        self._peeked = None
         self.z[:] = 0.0
         self.z[:, 0] = x0
         self.z[:, 3] = np.clip(x0, self.lower, self.upper)
@@ -114,14 +116,23 @@ class ReferenceModel:
 
     def advance(self, setpoint):
         """Move one sample ahead toward ``setpoint`` (shape (n,))."""
+        peeked, self._peeked = self._peeked, None
+        if (peeked is not None and isinstance(setpoint, np.ndarray) and setpoint.shape == peeked[0].shape
+                and np.array_equal(setpoint, peeked[0]) and np.array_equal(self.z, peeked[1])):
+            self.z = peeked[2]        # :meth:`peek`'s next state from this state and set-point: the same numbers
+            return
         self.z = self._next_state(setpoint)
 
     def peek(self, setpoint):
         """(x, ẋ, ẍ, x⃛) one sample ahead toward ``setpoint``, as :meth:`outputs` after :meth:`advance`,
-        without moving (the hold correction's exact reference prediction, :mod:`.laws`).
+        without moving (the hold correction's exact reference prediction, :mod:`.laws`). The next state is
+        kept, so an :meth:`advance` from the same state toward the same set-point does not compute it again.
         """
         saved = self.z
-        self.z = self._next_state(setpoint)
+        z_next = self._next_state(setpoint)
+        self._peeked = (np.array(setpoint, float), saved.copy(), z_next.copy()) if isinstance(setpoint, np.ndarray) \
+            else None
+        self.z = z_next
         try:
             return self.outputs()
         finally:

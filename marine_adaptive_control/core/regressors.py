@@ -30,9 +30,14 @@ class Regressor:
     def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot) -> np.ndarray:  # pragma: no cover
         raise NotImplementedError
 
+    #: True when :meth:`inertia` is the regressor's explicit M̂ (cheaper than Φ̇ with only ȧ nonzero, which
+    #: :meth:`.laws.CascadedLaw.reference_correction` then uses instead); False: the generic n + 1 evaluations
+    closed_form_inertia = False
+
     def inertia(self, theta, v, eta) -> np.ndarray:
         """M̂ = ∂(Φ(a, 0, v, η)θ)/∂a (n, n): Φ is linear in its first argument (the inertia term of (1)).
-        Generic: n + 1 evaluations of Φ; a regressor whose M is explicit overrides it.
+        Generic: n + 1 evaluations of Φ; a regressor whose M is explicit overrides it (and sets
+        :attr:`closed_form_inertia`).
         """
         n = self.n
         z = np.zeros(n)
