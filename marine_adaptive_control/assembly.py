@@ -34,8 +34,10 @@ TIME_CONSTANT_RATE_POWER = 0.5
 #: λτ bound of the [T̂, product-filter] loop: 1/4, critical damping of τs² + s + λ (docs/quality.md §4, fix 2)
 TIME_CONSTANT_FILTER_CAP = 0.25
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
-#: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1)
-ACTUATOR_OBSERVER_GAIN = 0.5
+#: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1); 0.3 since
+#: T̂ adapts on the raw feedback (TIME_CONSTANT_FEEDBACK), so the observer only smooths the command (docs/quality.md
+#: §7: seed 0, ship 0.1 / 0.2 / 0.3 / 0.5 / 0.7: 93.5 / 94.0 / 94.5 / 93.0 / 91.0 %)
+ACTUATOR_OBSERVER_GAIN = 0.3
 #: gain L of the rate observer (position mode) per sensor profile: the model's rate corrected toward the gyro,
 #: which keeps its noise off a fast rudder's rate limit (docs/noise.md §8: campaigns 0.1 / 0.2 / 0.3 / 0.5 / 0.7).
 #: A noisier gyro wants a lower gain (a Kalman gain falls with the measurement noise): `harsh` (3× the noise)
