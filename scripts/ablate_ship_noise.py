@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-ISSUE9_ARGS = ["--true-range", "0.5:2", "T=0.1s:3s", "--initial-range", "0.25:4", "--set", "adaptation.T_min=[0.02]",
-               "adaptation.T_max=[15]", "--sensors", "typical", "--seed", "7"]
+from issue9_space import held_out_definition  # noqa: E402
+
 #: variant name → quantities whose noise (σ and bias) is removed from the ship's `typical` profile
 VARIANTS = {"full": (), "no heading noise": ("eta",), "no yaw-rate noise": ("v",),
             "no rudder-angle noise": ("u",), "no noise": ("eta", "v", "u")}
@@ -42,12 +42,9 @@ def main(argv=None) -> int:
     import marine_sim.sensors as sensors
     from marine_adaptive_control.batch_runs import build_batch
     from marine_adaptive_control.campaign_space import draw_run, run_settings
-    from marine_adaptive_control.cli.campaign import build_parser, resolve
     from marine_adaptive_control.core.batch import simulate_batch
 
-    args = build_parser().parse_args(["--example", "ship_heading", "--runs", str(a.runs), "--duration",
-                                      str(a.duration), "--out", "unused", *ISSUE9_ARGS])
-    definition, _, _ = resolve(args)
+    definition = held_out_definition("ship_heading", a.runs, a.duration)
     runs = [k for k in range(a.runs) if draw_run(definition, k)[0]["T"] < a.t_max]
     settings = [dataclasses.replace(run_settings(definition, k), duration_s=a.duration) for k in runs]
     shipped = dict(sensors.TYPICAL["nomoto_ship"])

@@ -17,11 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-#: issue 9's campaign space, as docs/quality.md's command gives it
-ISSUE9_ARGS = ["--true-range", "0.5:2", "T=0.1s:3s", "--initial-range", "0.25:4", "--set", "adaptation.T_min=[0.02]",
-               "adaptation.T_max=[15]", "--sensors", "typical", "--seed", "7"]
+from issue9_space import held_out_definition, save_figure  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,12 +36,8 @@ def main(argv=None) -> int:
 
     from marine_adaptive_control import assembly
     from marine_adaptive_control.campaign_space import run_settings
-    from marine_adaptive_control.cli.campaign import build_parser, resolve
 
-    args = build_parser().parse_args(["--example", a.example, "--runs", str(a.run + 1), "--duration",
-                                      str(a.duration), "--out", "unused", *ISSUE9_ARGS])
-    definition, _, _ = resolve(args)
-    s = run_settings(definition, a.run)
+    s = run_settings(held_out_definition(a.example, a.run + 1, a.duration), a.run)
     mode = s.mode
     shipped = assembly.GAIN_DECAY[mode]
     logs = {}
@@ -68,10 +62,7 @@ def main(argv=None) -> int:
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_title(f"{a.example}, typical sensors, run {a.run} of the held-out stream: ±5 % band, 150 s")
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(a.out, dpi=110)
-    print(a.out)
+    save_figure(fig, a.out)
     return 0
 
 

@@ -17,10 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-ISSUE9_ARGS = ["--true-range", "0.5:2", "T=0.1s:3s", "--initial-range", "0.25:4", "--set", "adaptation.T_min=[0.02]",
-               "adaptation.T_max=[15]", "--sensors", "typical", "--seed", "7"]
+from issue9_space import held_out_definition, save_figure  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -36,12 +35,8 @@ def main(argv=None) -> int:
 
     from marine_adaptive_control import assembly
     from marine_adaptive_control.campaign_space import run_settings
-    from marine_adaptive_control.cli.campaign import build_parser, resolve
 
-    args = build_parser().parse_args(["--example", "ship_heading", "--runs", str(a.run + 1), "--duration",
-                                      str(a.duration), "--out", "unused", *ISSUE9_ARGS])
-    definition, _, _ = resolve(args)
-    s = run_settings(definition, a.run)
+    s = run_settings(held_out_definition("ship_heading", a.run + 1, a.duration), a.run)
     T = s.true_values["T"]
     fig, ax = plt.subplots(figsize=(9, 3.6))
     variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback (shipped)", "raw"))
@@ -59,10 +54,7 @@ def main(argv=None) -> int:
     ax.legend(loc="lower right", fontsize=8)
     ax.set_title(f"ship, typical sensors, held-out run {a.run}: T = {T:.3f} s, T̂(0) = "
                  f"{s.initial_estimates['T'] / T:.2f} T; ±5 % band, 150 s", fontsize=9)
-    fig.tight_layout()
-    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(a.out, dpi=110)
-    print(a.out)
+    save_figure(fig, a.out)
     return 0
 
 

@@ -297,17 +297,18 @@ class CascadedLaw:
             if not self.hold_correction:
                 u_c = u + w                                  # continuous law
             else:                                            # zero-order-hold correction of (20)/(34)
+                M = self.vehicle.regressor.inertia(theta_hat, v, eta)   # M̂ = ∂(Φθ̂)/∂a, for both corrections
                 corr = self.mean_acceleration_correction(theta_hat, eta, v, v_dot, ref, B, Bp, tau, u_d_dot, lead,
-                                                         theta_bounds, static=static)
+                                                         theta_bounds, static=static, M=M)
                 if ref_next is not None:
-                    corr = corr + self.reference_correction(theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead)
+                    corr = corr + self.reference_correction(theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead, M=M)
                 u_c = held_command(u, u_d_dot, u_tilde, coupling, T_hat, self.h, u_d_dot_prev=u_d_dot_prev,
                                    lead=lead, correction=corr, **self._hold_gain)
         return LawOutput(u_c=u_c, drive=w, u_d=u_d, u_d_dot=u_d_dot, u_tilde=u_tilde, error=error, eta_tilde=eta_t,
                          theta_dot=theta_dot, T_dot=T_dot)
 
     def mean_acceleration_correction(self, theta_hat, eta, v, v_dot, ref, B, Bp, tau, u_d_dot, lead,
-                                     theta_bounds=None, static=None):
+                                     theta_bounds=None, static=None, M=None):
         """The held command's correction (p,) for the vehicle's mean acceleration over the sample.
 
         u̇_d holds the measured v̇ (through K_v ṽ̇ or K_η ṡ, λη̃̈ and Φ̇), an instantaneous value at t_k. The
@@ -318,10 +319,12 @@ class CascadedLaw:
         h/T = 1 in both examples), which the actuator loop turns into a T̂ bias of −0.5 to −0.9 %
         (docs/quality.md). Returns h [u̇_d(v̇ + δa) − u̇_d(v̇)] (u̇_d is affine in v̇). ``static``: the
         position-mode law's v̇-free quantities at this sample (:meth:`_position_static`, as :meth:`evaluate`
-        passes them), so only the v̇-dependent part is evaluated again; None: all of it.
+        passes them), so only the v̇-dependent part is evaluated again; None: all of it. ``M``: M̂ at this
+        sample when the caller has it (None: computed here).
         """
         veh = self.vehicle
-        M = veh.regressor.inertia(theta_hat, v, eta)       # M̂ = ∂(Φθ̂)/∂a
+        if M is None:
+            M = veh.regressor.inertia(theta_hat, v, eta)   # M̂ = ∂(Φθ̂)/∂a
         v_dot2 = v_dot + np.linalg.solve(M, B @ (lead * u_d_dot))
         B_dot = veh.input_matrix_dot(v, v_dot2)
         if static is not None and self.mode == "position":
@@ -345,7 +348,7 @@ class CascadedLaw:
         lam = self.gains.lam
         return J_inv @ (ref[2] + lam * ref[1]), J_inv @ (ref[3] + lam * ref[2])
 
-    def reference_correction(self, theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead):
+    def reference_correction(self, theta_hat, eta, v, ref, ref_next, ref_prev, Bp, lead, M=None):
         """The held command's correction (p,) for the reference-driven part of u_d(t_k + h).
 
         u_d holds the reference through the inertia term B⁺Φ(a, ·)θ̂, linear in a (every regressor here):
@@ -359,7 +362,7 @@ class CascadedLaw:
             corr = G [a_{k+1} − a_k − h(3ȧ_k − ȧ_{k−1})/2] − ℓ G [(ȧ_{k+1} − ȧ_k) − (ȧ_k − ȧ_{k−1})],
 
         G = B⁺(∂Φ/∂a)θ̂ at the current state (first sample: ȧ_{k−1} = ȧ_k, i.e. Euler, as the command).
-        docs/quality.md.
+        docs/quality.md. ``M``: M̂ at this sample when the caller has it (used for a closed-form inertia).
         """
         J_inv = None if self.mode == "velocity" else self.vehicle.kinematics.J_inv(eta)
         a0, ad0 = self.reference_signal(ref, J_inv)
@@ -371,7 +374,8 @@ class CascadedLaw:
         miss_rate = step1 - step0                            # and of the shifted target's ℓu̇_d
         reg = self.vehicle.regressor
         if reg.closed_form_inertia:                          # (∂Φ/∂a)θ̂ = M̂, given explicitly by the regressor
-            M = reg.inertia(theta_hat, v, eta)
+            if M is None:
+                M = reg.inertia(theta_hat, v, eta)
             G_miss, G_rate = Bp @ (M @ miss), Bp @ (M @ miss_rate)
         else:
             z = np.zeros_like(v)

@@ -130,8 +130,7 @@ class ReferenceModel:
         """
         saved = self.z
         z_next = self._next_state(setpoint)
-        self._peeked = (np.array(setpoint, float), saved.copy(), z_next.copy()) if isinstance(setpoint, np.ndarray) \
-            else None
+        self._peeked = (np.array(setpoint, float), saved.copy(), z_next) if isinstance(setpoint, np.ndarray) else None
         self.z = z_next
         try:
             return self.outputs()
