@@ -21,8 +21,10 @@ from .core.runner import simulate
 from .vehicle_settings import VehicleSettings, resolve
 
 #: τ [s] of θ̂'s products by law mode: the 3 s lag destabilises heavy velocity-mode (ROV) runs, while the
-#: ship's high-gain position-mode loop needs it for its variance (docs/noise.md §5, measured)
-ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 3.0}
+#: ship's high-gain position-mode loop needed it for its variance (docs/noise.md §5, measured). The position
+#: mode's is 1.5 s since the gain decay takes that variance and the [θ̂, filter] loop is capped
+#: (THETA_FILTER_CAP): seed 0, ship `typical`, τ_θ 1 / 1.5 / 2 s all leave no run on a bound (docs/quality.md §8)
+ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 1.5}
 #: τ [s] of T̂'s product by law mode, with the [T̂, filter] loop capped (TIME_CONSTANT_FILTER_CAP): measured on
 #: issue 9's `typical` campaigns, the ROV is best at 1.5 s (0.75 s: more noise, 3 s: slower), the ship at 3 s
 #: (1.5 s and 5 s both worse) (docs/quality.md §4)
@@ -33,6 +35,15 @@ ADAPTATION_FILTER_T_S = {"velocity": 1.5, "position": 3.0}
 TIME_CONSTANT_RATE_POWER = 0.5
 #: λτ bound of the [T̂, product-filter] loop: 1/4, critical damping of τs² + s + λ (docs/quality.md §4, fix 2)
 TIME_CONSTANT_FILTER_CAP = 0.25
+#: λτ_θ bound of the [θ̂, product-filter] loop (core/protection.theta_filter_loop_scale): 1/2, a damping ratio of
+#: 1/√2 or more for τ_θs² + s + λ. Without it the ship's m̂, d̂ swing between their bounds after far starts
+#: (docs/quality.md §8: seed 0, ship `typical`, λτ_θ caps 0.25 / 0.5 / 1 at τ_θ = 1.5 s ...)
+THETA_FILTER_CAP = 0.5
+#: anti-windup with real sensors: θ̂ is *not* frozen while an actuator saturates. A far start above the truth makes
+#: the command itself saturate the rudder in a limit cycle, which the freeze then keeps: θ̂ can never leave the
+#: estimates that cause it (docs/quality.md §8: seed 0 ship run 36, `harsh`, locked at m̂ = 2.7 m for 600 s with the
+#: freeze). The ideal profile keeps the paper's freeze (``adaptation.freeze_on_saturation``).
+FREEZE_THETA_ON_SATURATION = False
 #: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
 #: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1); 0.3 since
 #: T̂ adapts on the raw feedback (TIME_CONSTANT_FEEDBACK), so the observer only smooths the command (docs/quality.md
@@ -134,13 +145,17 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     T̂̇ = −α T̂^power ũ r with the [T̂, filter] loop kept critically damped or slower
     (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4) on the raw actuator
     feedback (``time_constant_feedback``, docs/quality.md §7), and Γ, α fall after the first 40 s / 60 s of
-    adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). ``profile`` (the sensor profile's
+    adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). θ̂'s [θ̂, filter] loop is kept at a
+    damping ratio of 1/√2 or more (``theta_filter_cap``) and θ̂ is not frozen while saturated
+    (``freeze_on_saturation``; docs/quality.md §8). ``profile`` (the sensor profile's
     name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`). The ideal profile keeps the paper's
     law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
     ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_T_S[mode], ADAPTATION_FILTER_THETA_S[mode])
+    ctrl.freeze_on_saturation = FREEZE_THETA_ON_SATURATION
     ctrl.freeze_T_on_saturation = False
+    ctrl.theta_filter_cap = THETA_FILTER_CAP
     ctrl.time_constant_rate_power = TIME_CONSTANT_RATE_POWER
     ctrl.time_constant_filter_cap = TIME_CONSTANT_FILTER_CAP
     ctrl.gain_decay = GAIN_DECAY[mode]

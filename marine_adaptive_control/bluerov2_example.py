@@ -377,6 +377,9 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
 
         use_real_sensors(ctrl, "position")
         ctrl.gain_decay = real.gain_decay if adaptive else None
+        # the real-sensor anti-windup change was measured on the ship and the ROV (docs/quality.md §8); the
+        # BlueROV2 keeps its settings' freeze (its θ̂ is unfiltered, so the θ̂ filter cap does not act either)
+        ctrl.freeze_on_saturation = bool(s.adaptation.freeze_on_saturation)
         ctrl.rate_observer = None   # measured on the ship only (docs/noise.md §8); the BlueROV2 keeps its gyro rates
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,

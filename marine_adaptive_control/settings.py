@@ -93,7 +93,9 @@ class AdaptationSettings:
     theta_max: tuple = _l([math.inf], "upper bounds of θ̂", "")
     T_min: tuple = _l([1e-3], "lower bound of each T̂ (> 0)", "s", 1e-9, None)
     T_max: tuple = _l([math.inf], "upper bound of each T̂", "s", 1e-9, None)
-    freeze_on_saturation: bool = _f(True, "freeze adaptation while an actuator saturates (anti-windup)", "")
+    freeze_on_saturation: bool = _f(True, "freeze adaptation while an actuator saturates (anti-windup; with "
+                                          "typical/harsh sensors the 1-DOF examples do not freeze θ̂, "
+                                          "docs/quality.md §8)", "")
     excitation_threshold: float = _f(0.0, "adapt only while the desired trajectory moves faster than this "
                                      "fraction of its rate/acceleration bounds (0: always adapt)", "", 0.0, 1.0)
     dead_zone: float = _f(0.0, "dead zone ε on the adaptation error ‖ṽ‖ or ‖J⁻¹s‖ (0: off)", "m/s or rad/s", 0.0, 1e6)

@@ -15,12 +15,14 @@ ISSUE9_ARGS = ["--true-range", "0.5:2", "T=0.1s:3s", "--initial-range", "0.25:4"
                "adaptation.T_max=[15]", "--sensors", "typical", "--seed", "7"]
 
 
-def held_out_definition(example: str, runs: int, duration: float) -> dict:
-    """The campaign definition of issue 9's held-out stream (``campaign_space.run_settings`` draws its runs)."""
+def held_out_definition(example: str, runs: int, duration: float, seed: int = 7) -> dict:
+    """The campaign definition of issue 9's held-out stream (``campaign_space.run_settings`` draws its runs);
+    ``seed`` 0 gives the tuning stream instead.
+    """
     from marine_adaptive_control.cli.campaign import build_parser, resolve
 
     args = build_parser().parse_args(["--example", example, "--runs", str(runs), "--duration", str(duration),
-                                      "--out", "unused", *ISSUE9_ARGS])
+                                      "--out", "unused", *ISSUE9_ARGS, "--seed", str(seed)])
     return resolve(args)[0]
 
 

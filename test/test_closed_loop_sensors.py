@@ -114,9 +114,11 @@ def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
 
 def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
     """docs/quality.md §7: held-out ship run 116 (T = 0.104 s, T̂(0) = 0.43 T, m̂(0) = 0.27 m), `typical`
-    timing without noise. T̂'s ũ from the raw feedback (shipped): T̂ within 3.2 % from 100 s. From the actuator
-    observer's estimate, half of it T̂'s own model: still 20.7 % off from 100 s (16 % from 150 s), because T̂'s
-    update sees about half of its error while the decay (from t_a = 60 s) takes the gain. (≈ 3 s CPU.)
+    timing without noise. T̂'s ũ from the raw feedback (shipped): T̂ within 2.7 % from 150 s (issue 9's instant).
+    From the actuator observer's estimate, half of it T̂'s own model: still 43 % off from 150 s, because T̂'s
+    update sees about half of its error while the decay (from t_a = 60 s) takes the gain. (≈ 4 s CPU.) Before
+    §8's θ̂ filter cap this was 3.2 % against 20.7 % from 100 s; with the cap m̂, started 0.27×, converges later
+    and T̂ with it (5.4 % from 100 s), so the check is now at 150 s.
     """
     true, init = {"m": 2.3880, "d": 1.0581, "T": 0.10356}, {"m": 0.6517, "d": 0.7838, "T": 0.04498}
     worst = {}
@@ -124,10 +126,59 @@ def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
         def hook(c, feedback=feedback):
             assert c.time_constant_feedback == "raw"          # what use_real_sensors ships
             c.time_constant_feedback = feedback
-        t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=hook, T_box=(0.02, 15.0))
-        worst[feedback] = np.abs(rel[t >= 100.0, 2]).max()
+        t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=hook, T_box=(0.02, 15.0))
+        worst[feedback] = np.abs(rel[t >= 150.0, 2]).max()
     assert worst["raw"] < 0.05, worst
     assert worst["observed"] > 0.15, worst
+
+
+# issue 9 tuning campaign (seed 0) ship run 82: heavy (m = 5.80), slow rudder, m̂ started 3.3× high and d̂ 0.41×
+FAR_HEAVY_SHIP = ({"m": 5.8028, "d": 0.68827, "T": 2.4838}, {"m": 19.1098, "d": 0.28095, "T": 5.8483})
+# the same campaign's run 36: the heaviest far start, every estimate 2.6–3.4× high
+LIMIT_CYCLE_SHIP = ({"m": 7.666, "d": 1.687, "T": 2.251}, {"m": 20.18, "d": 5.983, "T": 7.743})
+SHIP_LOWER = np.array([0.5, 0.01, 0.02])        # the campaign's box: adaptation.theta_min, T_min
+
+
+def _samples_on_the_lower_bound(rel, true, t, after=60.0):
+    """Samples after ``after`` with an estimate on its lower bound (rel: relative errors, the ship's m, d, T)."""
+    lower = SHIP_LOWER / np.array([true["m"], true["d"], true["T"]]) - 1.0
+    return int(np.isclose(rel[t >= after], lower[None, :], rtol=0.0, atol=1e-9).sum())
+
+
+def test_theta_filter_loop_is_capped_after_a_far_heavy_start():
+    """docs/quality.md §8: with τ_θ = 1.5 s and no cap, the [θ̂, filter] loop of a heavy ship started far (λ ≫ 1/τ_θ
+    while m̂ is 3× high) swings d̂ onto its lower bound 0.01 again and again, noise-free: 4.7 s on it after 60 s, and
+    d̂, T̂ still 3–4 % off at 150 s. With λτ_θ ≤ 1/2 (shipped) it never touches the bound after 60 s and is within
+    0.2 % at 150 s. (≈ 4 s CPU.)
+    """
+    true, init = FAR_HEAVY_SHIP
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, T_box=(0.02, 15.0))
+    assert _samples_on_the_lower_bound(rel, true, t) == 0
+    assert np.abs(rel[-1]).max() < 0.01, rel[-1]
+
+    def no_cap(c):
+        assert c.theta_filter_cap == 0.5                  # what use_real_sensors ships
+        c.theta_filter_cap = None
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=no_cap, T_box=(0.02, 15.0))
+    assert _samples_on_the_lower_bound(rel, true, t) > 20
+    assert np.abs(rel[-1]).max() > 0.02, rel[-1]
+
+
+def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
+    """docs/quality.md §8: a ship started 2.6–3.4× above the truth commands a rudder that swings between its limits.
+    With θ̂ frozen while saturated (the paper's anti-windup) the estimates causing the cycle are kept: noise-free,
+    m̂ is still > 50 % off at 200 s. Without the freeze (shipped with real sensors) every estimate is within 10 %
+    from 150 s. (≈ 5 s CPU.)
+    """
+    true, init = LIMIT_CYCLE_SHIP
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, T_box=(0.02, 15.0))
+    assert np.abs(rel[t >= 150.0]).max() < 0.10, np.abs(rel[t >= 150.0]).max(axis=0)
+
+    def freeze(c):
+        assert c.freeze_on_saturation is False            # what use_real_sensors ships
+        c.freeze_on_saturation = True
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=freeze, T_box=(0.02, 15.0))
+    assert abs(rel[-1, 0]) > 0.5, rel[-1]
 
 
 def test_read_instants_are_exact_on_a_fast_actuator_without_noise():

@@ -146,3 +146,37 @@ def test_gain_decay_counts_only_the_time_spent_adapting():
     assert 0 < excited < steps
     assert ctrl.adaptation_time == pytest.approx(excited * ctrl.h)
     assert ctrl.law.adaptation_gain == pytest.approx(float(ctrl.gain_decay.factor((excited - 1) * ctrl.h)))
+
+
+def test_theta_filter_loop_scale_bounds_lambda_tau_at_the_cap():
+    """docs/quality.md §8: θ̂'s rates × min(1, c/(λ̂τ_θ)), λ̂ = γ tr(K_b⁻¹F[Φ]ΓF[Φ]ᵀ): the capped loop has λ̂τ_θ = c
+    exactly, a slower one is unchanged, and λ̂ bounds the true loop rate λ_max(ΓΦᵀ(K_b + D)⁻¹Φ) for any D ≥ 0.
+    """
+    from marine_adaptive_control.core.protection import theta_filter_loop_scale
+    h, tau, cap = 0.1, 1.5, 0.5
+    beta = -np.expm1(-h / tau)
+    phi, Gamma, K = np.array([[0.3, 0.2]]), np.diag([100.0, 50.0]), np.array([[2.0]])
+    lam = 0.5 * (100.0 * 0.09 + 50.0 * 0.04) / 2.0                        # γ Σ Γ_jj φ_j² / k by hand
+    scale = theta_filter_loop_scale(phi, Gamma, K, 0.5, beta, h, cap)
+    assert scale < 1.0 and scale * lam * tau == pytest.approx(cap, rel=1e-12)
+    assert theta_filter_loop_scale(1e-3 * phi, Gamma, K, 0.5, beta, h, cap) == 1.0     # a slow loop: unchanged
+    assert theta_filter_loop_scale(phi, Gamma, K, 0.5, 1.0, h, cap) == 1.0              # no filter: no cap
+    assert theta_filter_loop_scale(phi, Gamma, np.zeros((1, 1)), 0.5, beta, h, cap) == 1.0   # K = 0: off
+    # the damping ratio the cap keeps: τs² + s + λ at λτ = 1/2 has ζ = 1/√2
+    roots = np.roots([tau, 1.0, cap / tau])
+    np.testing.assert_allclose(-roots.real / np.abs(roots), 1 / np.sqrt(2), rtol=1e-12)
+    rng = np.random.default_rng(3)
+    for _ in range(50):                                   # n = 3, full Γ and K_b: the bound and the identity
+        n, q = 3, 4
+        Phi = rng.normal(size=(n, q))
+        A = rng.normal(size=(q, q))
+        G = A @ A.T + 0.1 * np.eye(q)
+        B = rng.normal(size=(n, n))
+        Kb = B @ B.T + 0.5 * np.eye(n)
+        C = rng.normal(size=(n, n))
+        D = C @ C.T * rng.uniform(0.0, 3.0)
+        lam_hat = float(np.trace(np.linalg.solve(Kb, Phi @ G @ Phi.T)))
+        lam_true = np.max(np.linalg.eigvals(G @ Phi.T @ np.linalg.solve(Kb + D, Phi)).real)
+        assert lam_true <= lam_hat * (1 + 1e-12)
+        s = theta_filter_loop_scale(Phi, G, Kb, 1.0, beta, h, cap)
+        assert s == pytest.approx(min(1.0, cap / (lam_hat * tau)), rel=1e-12)

@@ -216,21 +216,24 @@ def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
 def test_typical_shipping_check_refuses_a_noisy_adaptation_gain(monkeypatch):
     """The ship with γ_m 4x (the first study's lesson), with constant adaptation gains: m̂ more than 5 % off
     after 200 s with `typical` sensors, where test_closed_loop_sensors allows 5 %; the hand gains pass. With
-    the shipped real-sensor law (the decreasing gain of docs/quality.md §6 and T̂ on the raw feedback of §7)
-    the same gain is refused as well, on T̂'s mean (1.57 % from 200 s, where the check allows 1 %; with §6's
-    law alone it passed, the decay having removed the variance). One 400 s run with sensors each, ≈ 8 CPU s.
+    the shipped real-sensor law the same gain now passes: §8's cap bounds θ̂'s [θ̂, filter] loop at λτ_θ ≤ 1/2
+    whatever Γ is, so most of a 4x γ_m is capped away (docs/quality.md §8). Before the cap it was refused on T̂'s
+    mean (1.57 % from 200 s, where the check allows 1 %), and with §6's decay alone it passed. So the check's
+    own sensitivity is tested on the law without either (constant gains, no cap; measured: with the cap and
+    constant gains the 4x γ_m passes as well). One 400 s run with sensors each, ≈ 8 CPU s.
     """
     import re
 
     from marine_adaptive_control import assembly
 
     noisy = {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]}
-    assert run_checks("ship_heading", noisy, names=["typical_other_plant"]) != {"typical_other_plant": []}
+    assert run_checks("ship_heading", noisy, names=["typical_other_plant"]) == {"typical_other_plant": []}
     monkeypatch.setitem(assembly.GAIN_DECAY, "position", None)
+    monkeypatch.setattr(assembly, "THETA_FILTER_CAP", None)
     assert run_checks("ship_heading", HAND_GAINS["ship_heading"], names=["typical_other_plant"]) == \
         {"typical_other_plant": []}
     fails = run_checks("ship_heading", noisy, names=["typical_other_plant"])
-    assert list(fails) == ["typical_other_plant"] and len(fails["typical_other_plant"]) == 1
+    assert list(fails) == ["typical_other_plant"] and len(fails["typical_other_plant"]) >= 1   # τ_θ 1.5 s: + means
     m = re.match(r"typical, other plant: max deviation from 200 s m ([0-9.]+) %", fails["typical_other_plant"][0])
     assert m and float(m.group(1)) > 5.0, fails
 

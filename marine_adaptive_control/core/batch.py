@@ -161,6 +161,7 @@ class BatchController:
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
         self.time_constant_rate_power = 0.0                       # as SampledController (0: the paper's α)
         self.time_constant_filter_cap = None                      # as SampledController (None: off)
+        self.theta_filter_cap = None                              # as SampledController (None: off)
         self.gain_decay = None                                    # as SampledController (None: off)
         self.adaptation_time = np.zeros(N)                        # t_a of the gain decay, per run
         self.adaptation_gain = None                               # γ (N,) of this sample, None: 1 (the paper)
@@ -230,6 +231,9 @@ class BatchController:
         if any(c.time_constant_filter_cap != c0.time_constant_filter_cap for c in ctrls):
             raise ValueError("every run of a batch needs the same time_constant_filter_cap")
         batch.time_constant_filter_cap = c0.time_constant_filter_cap
+        if any(c.theta_filter_cap != c0.theta_filter_cap for c in ctrls):
+            raise ValueError("every run of a batch needs the same theta_filter_cap")
+        batch.theta_filter_cap = c0.theta_filter_cap
         if any(c.gain_decay != c0.gain_decay for c in ctrls):
             raise ValueError("every run of a batch needs the same gain_decay")
         batch.gain_decay = c0.gain_decay
@@ -358,6 +362,16 @@ class BatchController:
             T_dot = self.adaptation_gain * T_dot                     # α(t) = γα
         return theta_dot, T_dot, r
 
+    def _theta_filter_scale(self):
+        """(N,) factors of θ̂'s rates: :func:`.protection.theta_filter_loop_scale` for one DOF (J = 1), per run."""
+        fphi = self.adaptation_filter.state["phi"]
+        gain = 1.0 if self.adaptation_gain is None else self.adaptation_gain
+        lam = gain * np.sum((fphi * -self.neg_gamma) * fphi, axis=1) / self.k     # λ̂ = γ Σ_j Γ_jj φ_j² / k
+        b = self.adaptation_filter.beta_theta
+        limit = self.theta_filter_cap * (-np.log1p(-b) / self.h)
+        capped = (lam > limit) & (self.k > 0.0)
+        return np.where(capped, limit / np.where(capped, lam, 1.0), 1.0)
+
     def model_acceleration(self, eta, v, u):
         """v̇̂ (N,) from the current θ̂ without an acceleration sensor (:func:`.batch_estimation.model_acceleration`)."""
         return best.model_acceleration(self.kind, self.theta_hat, v, u)
@@ -402,6 +416,8 @@ class BatchController:
                 u_tilde_T = u_tilde + (u_measured - u)               # T̂'s ũ from the measured u, as SampledController
             theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde_T, theta_dot, T_dot,
                                                                 u_d_dot)
+            if self.theta_filter_cap is not None and self.adaptive and self.adaptation_filter.beta_theta < 1.0:
+                theta_dot = self._theta_filter_scale()[:, None] * theta_dot   # as SampledController (protection)
         alpha = self.alpha if self.adaptation_gain is None else self.adaptation_gain * self.alpha
         if self.time_constant_rate_power and self.adaptive and self.actuator_model:
             # α g(T̂), as SampledController

@@ -33,6 +33,7 @@ from .protection import (
     excitation_level,
     filtered_loop_rate_scale,
     protect,
+    theta_filter_loop_scale,
     time_constant_gain_weight,
     time_constant_rate_scale,
 )
@@ -139,6 +140,8 @@ class SampledController:
         self.time_constant_rate_power = 0.0
         # cap of λτ of the [T̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §4)
         self.time_constant_filter_cap = None
+        # cap of λτ_θ of the [θ̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §8)
+        self.theta_filter_cap = None
         # a .protection.GainDecay: Γ, α × γ(t_a), t_a the time spent adapting (None: the paper's constant
         # gains; used with real sensors, docs/quality.md §6)
         self.gain_decay = None
@@ -215,6 +218,15 @@ class SampledController:
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
                                                                        ref, out, self.adaptation_filter,
                                                                        u_tilde=u_tilde_T)
+            if self.theta_filter_cap is not None and self.adaptation_filter.beta_theta < 1.0:
+                # the [θ̂, product-filter] loop kept at ζ ≥ 1/√2 (.protection, docs/quality.md §8)
+                K_body = law.gains.K
+                if law.mode == "position":
+                    J = law.vehicle.kinematics.J(eta)
+                    K_body = J.T @ K_body @ J
+                theta_dot = theta_filter_loop_scale(self.adaptation_filter.state["phi"], law.gains.Gamma, K_body,
+                                                    law.adaptation_gain, self.adaptation_filter.beta_theta, self.h,
+                                                    self.theta_filter_cap) * theta_dot
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
         alpha = law.gains.alpha if law.adaptation_gain == 1.0 else law.adaptation_gain * law.gains.alpha
         if self.time_constant_update is not None and law.adaptive and law.actuator_model:

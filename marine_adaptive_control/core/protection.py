@@ -173,6 +173,42 @@ def filtered_loop_rate_scale(regressor, alpha, K_u_diag, beta, h, cap):
     return np.where(lam > limit, limit / np.where(lam > limit, lam, 1.0), 1.0)
 
 
+def theta_filter_loop_scale(phi, Gamma, K_body, gain, beta_theta, h, cap) -> float:
+    """Factor ≤ 1 of θ̂'s rates that keeps the [θ̂, product-filter] loop's rate below cap/τ_θ.
+
+    With θ̂'s products filtered (:class:`~.estimation.ProductFilter`, β_θ = 1 − e^{−h/τ_θ}) and the tracking
+    loop quasi-static, (K_b + D)e ≈ Φθ̃ (e = ṽ or J⁻¹s, K_b = K_v or JᵀK_ηJ, D ≥ 0 the damping), θ̂'s error obeys
+    θ̃̇ ≈ −γΓF[Φ]ᵀ(K_b + D)⁻¹F[Φ]θ̃: along its fastest direction τ_θs² + s + λ, λ ≤ λ̂ = γ tr(K_b⁻¹F[Φ]ΓF[Φ]ᵀ)
+    (D dropped: a bound that needs no damping estimate; exact for one DOF without damping). The factor
+    min(1, c/(λ̂τ_θ)) is a normalised gradient bounding λτ_θ ≤ c: c = 1/2 keeps that loop's damping ratio
+    ζ = 1/(2√(λτ_θ)) at 1/√2 or more (docs/quality.md §8); T̂'s cap (:func:`filtered_loop_rate_scale`) is the
+    same bound at c = 1/4, ζ = 1. 1 where the loop is slower (the rates are unchanged), for β_θ = 1, and for a
+    K_b that is not positive definite (K = 0: only the damping bounds the loop, and it is not estimated here).
+
+    Args: phi (n, q) the filtered regressor F[Φ_d], Gamma (q, q), K_body (n, n), gain γ (the decay's factor, 1
+    without it), beta_theta, h [s], cap > 0. The batch mirror (:mod:`.batch`) computes the one-DOF λ̂ alike.
+    """
+    if not beta_theta < 1.0:
+        return 1.0
+    phi = np.asarray(phi, float)
+    G = np.asarray(Gamma, float)
+    diagonal = not np.count_nonzero(G - np.diag(np.diag(G)))
+    weighted = phi * np.diag(G) if diagonal else phi @ G        # F[Φ]Γ
+    K_body = np.asarray(K_body, float)
+    if phi.shape[0] == 1:                                       # one DOF: λ̂ = γ Σ_j Γ_jj φ_j² / k (the batch's)
+        if not K_body[0, 0] > 0.0:
+            return 1.0
+        lam = gain * float(np.sum(weighted[0] * phi[0])) / float(K_body[0, 0])
+    else:
+        try:
+            np.linalg.cholesky(K_body)
+        except np.linalg.LinAlgError:
+            return 1.0
+        lam = gain * float(np.trace(np.linalg.solve(K_body, weighted @ phi.T)))
+    limit = cap * (-np.log1p(-beta_theta) / h)
+    return limit / lam if lam > limit else 1.0
+
+
 @dataclass(frozen=True)
 class GainDecay:
     """A decreasing adaptation gain: Γ(t) = γ(t_a)Γ, α(t) = γ(t_a)α in (21)/(35), (22)/(36), with
