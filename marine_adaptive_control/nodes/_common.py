@@ -108,6 +108,26 @@ def fix_use_sim_time(node) -> None:
     node.add_on_set_parameters_callback(on_set)
 
 
+#: how long a take_message error waits for a signal's context shutdown to finish before it counts as real [s]
+SHUTDOWN_RACE_WAIT_S = 1.0
+
+
+def _shutdown_under_way(exc: RuntimeError, wait_s: float = SHUTDOWN_RACE_WAIT_S) -> bool:
+    """True when the context is shut down, or is shut down within ``wait_s`` after rclpy's take_message
+    failed to convert a message (the SIGINT race of :func:`run_node`); False for any other error.
+    """
+    if not rclpy.ok():
+        return True
+    if "Unable to convert call argument" not in str(exc):
+        return False
+    deadline = time.monotonic() + wait_s
+    while time.monotonic() < deadline:
+        time.sleep(0.01)
+        if not rclpy.ok():
+            return True
+    return False
+
+
 def run_node(factory, args=None) -> int:
     """Jazzy's node ``main``: init with ``args``, spin, shut down cleanly on Ctrl-C or external shutdown.
 
@@ -121,11 +141,12 @@ def run_node(factory, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except RuntimeError:
+    except RuntimeError as exc:
         # A SIGINT that shuts the context down while the executor is taking a message makes rclpy's
-        # take_message raise "Unable to convert call argument" (seen once at the end of a 1 kHz flood):
-        # that is the shutdown the signal asked for. While the context is still up, it is a real error.
-        if rclpy.ok():
+        # take_message raise "Unable to convert call argument" (seen at the end of a 1 kHz flood, and once in
+        # a CI run at a plain Ctrl-C, raised before the signal's shutdown had finished): that is the shutdown
+        # the signal asked for. A context that stays up is a real error.
+        if not _shutdown_under_way(exc):
             raise
     except SystemExit as exc:   # a node ending its own run (e.g. the simulator's exit_when_done)
         code = exc.code if isinstance(exc.code, int) else 0
