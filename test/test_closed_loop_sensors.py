@@ -181,6 +181,15 @@ def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
     assert abs(rel[-1, 0]) > 0.5, rel[-1]
 
 
+def test_known_law_runs_with_real_sensors_and_the_theta_cap():
+    """The known-parameter law adapts nothing, so θ̂'s product filter never runs: the θ̂ filter cap that
+    use_real_sensors sets must not look for its filtered regressor there (it raised KeyError 'phi').
+    """
+    s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=5.0)
+    log = examples.run(s, law_name="known", sensors="typical")
+    assert np.all(np.isfinite(log["u_c"])) and len(log["t"]) >= 50
+
+
 def test_read_instants_are_exact_on_a_fast_actuator_without_noise():
     """Fix 1 of docs/quality.md §4: campaign ROV run 3 (m = 7.81, T = 0.104 s), `typical` timing without
     noise. Before, the averaged accelerometer reached the law ≈ 0.045 s late and T̂ settled 7–9 % low

@@ -218,7 +218,7 @@ class SampledController:
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
                                                                        ref, out, self.adaptation_filter,
                                                                        u_tilde=u_tilde_T)
-            if self.theta_filter_cap is not None and self.adaptation_filter.beta_theta < 1.0:
+            if self.theta_filter_cap is not None and law.adaptive and self.adaptation_filter.beta_theta < 1.0:
                 # the [θ̂, product-filter] loop kept at ζ ≥ 1/√2 (.protection, docs/quality.md §8)
                 K_body = law.gains.K
                 if law.mode == "position":
