@@ -30,6 +30,7 @@ from .laws import arc_lead, held_command
 from .protection import (
     TIME_CONSTANT_LOOP_MARGIN,
     ActuatorLimits,
+    filter_rate,
     filtered_loop_rate_scale,
     projected_step,
     time_constant_gain_weight,
@@ -367,8 +368,7 @@ class BatchController:
         fphi = self.adaptation_filter.state["phi"]
         gain = 1.0 if self.adaptation_gain is None else self.adaptation_gain
         lam = gain * np.sum((fphi * -self.neg_gamma) * fphi, axis=1) / self.k     # λ̂ = γ Σ_j Γ_jj φ_j² / k
-        b = self.adaptation_filter.beta_theta
-        limit = self.theta_filter_cap * (-np.log1p(-b) / self.h)
+        limit = self.theta_filter_cap * filter_rate(self.adaptation_filter.beta_theta, self.h)
         capped = (lam > limit) & (self.k > 0.0)
         return np.where(capped, limit / np.where(capped, lam, 1.0), 1.0)
 

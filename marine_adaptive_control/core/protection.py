@@ -154,6 +154,11 @@ def time_constant_gain_weight(T_hat, power: float) -> np.ndarray:
     return np.power(np.asarray(T_hat, float), power)
 
 
+def filter_rate(beta, h) -> float:
+    """1/τ [1/s] of a :class:`~.estimation.ProductFilter` factor β = 1 − e^{−h/τ} (β = 1, no filter: ∞)."""
+    return -np.log1p(-beta) / h if beta < 1.0 else np.inf
+
+
 def filtered_loop_rate_scale(regressor, alpha, K_u_diag, beta, h, cap):
     """Factors (p,) ≤ 1 of the T̂ rates that keep the [T̂, product-filter] loop's rate below cap/τ.
 
@@ -167,7 +172,7 @@ def filtered_loop_rate_scale(regressor, alpha, K_u_diag, beta, h, cap):
     Args: regressor r (p,) (the filtered one), alpha (p,) (the effective α, weights included), K_u_diag (p,),
     beta the filter's β of T̂'s product, h [s], cap > 0.
     """
-    inv_tau = -np.log1p(-beta) / h if beta < 1.0 else np.inf
+    inv_tau = filter_rate(beta, h)
     lam = np.asarray(alpha, float) * np.square(regressor) / np.asarray(K_u_diag, float)
     limit = cap * inv_tau
     return np.where(lam > limit, limit / np.where(lam > limit, lam, 1.0), 1.0)
@@ -205,7 +210,7 @@ def theta_filter_loop_scale(phi, Gamma, K_body, gain, beta_theta, h, cap) -> flo
         except np.linalg.LinAlgError:
             return 1.0
         lam = gain * float(np.trace(np.linalg.solve(K_body, weighted @ phi.T)))
-    limit = cap * (-np.log1p(-beta_theta) / h)
+    limit = cap * filter_rate(beta_theta, h)
     return limit / lam if lam > limit else 1.0
 
 
