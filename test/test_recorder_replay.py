@@ -493,6 +493,42 @@ def test_replay_ros_mode_on_truncated_and_corrupted_logs(recorded_run, tmp_path)
         assert "damaged or incomplete" in r.stderr or "nothing readable" in r.stderr, (name, r.stderr[-2000:])
 
 
+def test_replay_skips_a_message_the_middleware_refuses_and_plays_the_rest(tmp_path):
+    """A damaged log can hold bytes that are no valid sample of their topic's type: here a std_msgs/Float64
+    (a bounded type) payload longer than the type allows, which Fast DDS refuses to write
+    ("cannot publish data"). Seen once in CI on the bit-flipped log above. Replay skips it, says so, and
+    plays every other message in order (a subscriber gets them all).
+    """
+    from rclpy.serialization import serialize_message
+
+    from marine_adaptive_control.mcap_io import Ros2McapWriter
+
+    path = tmp_path / "refused.mcap"
+    qos = [{"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 10}]
+    with Ros2McapWriter(path, flush_period_s=None, fsync=False) as w:
+        w.add_channel("/speed_under_test", "std_msgs/msg/Float64", qos)
+        for k in range(5):
+            data = serialize_message(Float64(data=float(k)))
+            w.write("/speed_under_test", data + b"\x00" * 96 if k == 2 else data, (k + 1) * 10 ** 8)
+    domain = new_domain_id()
+    probe = Probe(domain, {"/speed_under_test": Float64})
+    try:
+        proc = subprocess.Popen(executable("replay") + [str(path), "--wait-for-subscribers", "1",
+                                                        "--ack-timeout", "2"],
+                                env=ros_env(domain), stderr=subprocess.PIPE, text=True)
+        probe.spin_until(lambda: len(probe.got["/speed_under_test"]) >= 4 or proc.poll() is not None, 30)
+        _, err = proc.communicate(timeout=30)
+        probe.spin_for(0.3)
+        got = [rclpy.serialization.deserialize_message(b, Float64).data
+               for _t, b in probe.got["/speed_under_test"]]
+    finally:
+        probe.close()
+    assert proc.returncode == 0 and "Traceback" not in err, err[-2000:]
+    assert "/speed_under_test: skipped 1 message(s) the middleware refused" in err, err[-2000:]
+    assert "published 4 messages" in err, err[-2000:]
+    assert got == [0.0, 1.0, 3.0, 4.0], got
+
+
 def test_recorder_helpers():
     from rclpy.qos import QoSProfile
     from rclpy.serialization import serialize_message

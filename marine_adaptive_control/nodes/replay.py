@@ -26,7 +26,9 @@ Offline mode (``--report OUT_DIR``) runs :func:`marine_adaptive_control.log_repo
 ``summary.json``, ``states.png``, ``estimates.png``, ``baseline.png``, as ``reproduce`` writes them.
 
 Both modes read tolerantly: a truncated, crashed (``.part``) or corrupted log is used as far as it is
-intact, and what was lost is printed. Exit status: 0 done, 1 nothing usable to report on / ROS error,
+intact, and what was lost is printed. In ROS mode a message the middleware refuses to send (damaged
+bytes that are not a valid sample of the type, such as a payload longer than a bounded type allows) is
+skipped, and the count per topic is printed at the end. Exit status: 0 done, 1 nothing usable to report on / ROS error,
 2 the file is unreadable (no MCAP data at all) or bad arguments.
 """
 
@@ -190,14 +192,17 @@ def play(args) -> int:
         if args.delay > 0:
             stop.wait(args.delay)
         published = 0
+        refused: dict = {}
         while not stop.is_set():
-            published += _play_once(messages, pubs, clock_pub, start_ns, args, stop)
+            published += _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused)
             if not args.loop:
                 break
         for p in pubs.values():
             p.wait_for_all_acked(Duration(seconds=args.ack_timeout))
         _say(f"published {published} messages on {len(pubs)} topics"
              + (" (interrupted)" if stop.is_set() else ""))
+        for topic, (n, first) in sorted(refused.items()):
+            _say(f"{topic}: skipped {n} message(s) the middleware refused (first: {first})")
     finally:
         node.destroy_node()
         for sig, handler in previous.items():
@@ -206,7 +211,14 @@ def play(args) -> int:
     return code
 
 
-def _play_once(messages, pubs, clock_pub, start_ns, args, stop) -> int:
+def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused=None) -> int:
+    """Publish ``messages`` once at their recorded timing; the number published.
+
+    A message the middleware refuses is skipped and counted in ``refused`` (topic -> [count, first
+    error]): a damaged log can hand over bytes that are not a valid sample of the topic's type, e.g. a
+    payload longer than a bounded type's largest (Fast DDS's write returns false: "cannot publish
+    data"). The rest of the log is still played.
+    """
     from rosgraph_msgs.msg import Clock
 
     from ..ros_bridge import stamp_msg
@@ -233,7 +245,13 @@ def _play_once(messages, pubs, clock_pub, start_ns, args, stop) -> int:
             time.sleep(max(0.0, min(wake - now, 0.05)))
         if stop.is_set():
             break
-        pubs[topic].publish(data)
+        try:
+            pubs[topic].publish(data)
+        except Exception as exc:  # noqa: BLE001 - rclpy's RCLError: bytes the middleware will not send
+            if refused is not None:
+                entry = refused.setdefault(topic, [0, str(exc).split(", at ")[0]])
+                entry[0] += 1
+            continue
         count += 1
     return count
 
