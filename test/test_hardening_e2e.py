@@ -232,21 +232,41 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     whole timeout, extrapolating u_c (2.39 → 2.91). Now: once the newest measurement is older than
     measurement_hold_s (0.25 s) the last command is held unchanged; after measurement_timeout_s
     (1 s here, to give the hold a wide window) the command is neutral.
+
+    The hold is seen only if the controller's 10 Hz timer runs in the second after the kill. Twice in
+    about 40 local runs it did not (one command, then a first tick that already found the data older
+    than the timeout: straight to neutral, correctly, with no hold to judge). Such a window — a pause
+    > STALL_GAP_S in the u_c stream in the 1.2 s after the kill — is observed again with a restarted
+    simulator (at most STALL_RETRIES times), as ``observe_unstalled`` does for the other windows.
     """
     command, config_dir = launcher
     args = ["--ros-args", "--params-file", str(config_dir / "rov_speed.yaml")]
-    sim = processes.start("simulator", command("simulator") + args)
-    ctl = processes.start("controller", command("controller") + args + ["-p", "measurement_timeout_s:=1.0"])
-    wait_for_commands(probe, processes)
-    set_speed(probe, 1.0)
-    assert_follows(probe, 1.0)
-    set_speed(probe, 2.0)
-    probe.spin_for(1.0)                                   # the reference model is moving: u_c changes
-    before = [m.data[0] for t, m in probe.commands if t >= time.monotonic() - 1.0]
-    assert max(before) - min(before) > 0.05, "no transient when the simulator died"
-    t_kill = time.monotonic()
-    processes.stop(sim, sig=signal.SIGKILL)
-    probe.spin_for(2.5)
+    ctl = None
+    gaps = []
+    for attempt in range(e2e.STALL_RETRIES):
+        sim = processes.start(f"simulator_{attempt}", command("simulator") + args)
+        if ctl is None:
+            ctl = processes.start("controller", command("controller") + args + ["-p", "measurement_timeout_s:=1.0"])
+        if attempt == 0:
+            wait_for_commands(probe, processes)
+        else:    # the controller went neutral; with fresh data (and the latched 2 m/s) its law steps again
+            t_start = time.monotonic()
+            assert probe.spin_until(lambda t0=t_start: any(t > t0 and m.data[0] != 0.0 for t, m in probe.commands),
+                                    e2e.STARTUP_TIMEOUT_S), "no law step on the restarted simulator's data"
+        set_speed(probe, 1.0)
+        assert_follows(probe, 1.0)
+        set_speed(probe, 2.0)
+        probe.spin_for(1.0)                                   # the reference model is moving: u_c changes
+        before = [m.data[0] for t, m in probe.commands if t >= time.monotonic() - 1.0]
+        assert max(before) - min(before) > 0.05, "no transient when the simulator died"
+        t_kill = time.monotonic()
+        processes.stop(sim, sig=signal.SIGKILL)
+        probe.spin_for(2.5)
+        arrivals = [t_kill] + [t for t, _ in probe.commands if t_kill < t <= t_kill + 1.2]
+        gaps.append(e2e.longest_gap(arrivals))
+        if gaps[-1] <= e2e.STALL_GAP_S:
+            break
+    assert gaps[-1] <= e2e.STALL_GAP_S, f"the u_c stream paused after every kill (longest pauses {gaps} s)"
     # judged on the command sequence alone (robust to when each process saw the last measurement):
     # [law steps …] then a plateau of one held non-zero value, then zeros
     after = [m.data[0] for t, m in probe.commands if t > t_kill]

@@ -423,15 +423,38 @@ def test_invalid_parameter_stops_the_node_with_the_reason(processes, launcher, e
 
 
 def test_simulator_watchdog_neutralises_actuators_when_the_controller_dies(processes, launcher, probe):
-    """SIGKILL the controller: within 0.5 s the simulator commands neutral (u relaxes toward 0)."""
-    _, ctl = start_pair(processes, launcher)
-    wait_for_commands(probe, processes)
-    probe.publish_once_default_qos("reference/speed", 1.0)
-    assert_follows(probe, 1.0)
-    os.killpg(ctl.pid, signal.SIGKILL)
-    ctl.wait()
-    last_cmd = probe.commands[-1][0]
-    probe.spin_for(1.5)
+    """SIGKILL the controller: within 0.5 s the simulator commands neutral (u relaxes toward 0).
+
+    Judged only on a window in which the simulator itself ran: once in 3 fresh-clone CI runs its
+    joint-state stream was not seen for longer than the watchdog's 0.3 s right after the kill (a machine
+    stall, as ``observe_unstalled`` handles elsewhere). A window with a pause > STALL_GAP_S in the joint
+    states in the 1 s after the last command is observed again with a restarted controller (at most
+    STALL_RETRIES times).
+    """
+    command, config_dir = launcher
+    processes.start("simulator", command("simulator") + ["--ros-args", "--params-file",
+                                                        str(config_dir / "rov_speed.yaml")])
+    # latched (reliable, transient-local): each (re)started controller gets it, and no dead reader of a
+    # killed controller has to acknowledge it
+    speed = probe.node.create_publisher(Float64, "reference/speed", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    speed.publish(Float64(data=1.0))
+    gaps = []
+    for attempt in range(STALL_RETRIES):
+        ctl = processes.start(f"controller_{attempt}", command("controller") + [
+            "--ros-args", "--params-file", str(config_dir / "rov_speed.yaml")])
+        t_start = time.monotonic()
+        assert probe.spin_until(lambda t0=t_start: any(t > t0 for t, _ in probe.commands), STARTUP_TIMEOUT_S), \
+            "no u_c from the controller"
+        assert_follows(probe, 1.0)
+        os.killpg(ctl.pid, signal.SIGKILL)
+        ctl.wait()
+        last_cmd = probe.commands[-1][0]
+        probe.spin_for(1.5)
+        gaps.append(longest_gap([last_cmd] + [t for t, _ in probe.joints if last_cmd < t <= last_cmd + 1.0]))
+        if gaps[-1] <= STALL_GAP_S:
+            break
+    assert gaps[-1] <= STALL_GAP_S, f"the simulator's joint states paused after every kill ({gaps} s)"
     # T u̇ + u = u_c: with u_c = 0 the actuator rate is −u/T (T = 1 s); before the trip it is ≈ 0
     after = [(t, m.position[0], m.velocity[0]) for t, m in probe.joints if t > last_cmd + 0.5]
     assert after, "no joint states after the kill"
