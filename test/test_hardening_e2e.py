@@ -123,9 +123,11 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
         # A new participant's discovery and Python start-up load the 2 cores for about a second: CI twice
         # saw the simulator pause 0.3 s right then (its watchdog went neutral just before the attacker's
         # first message; u_c then recovered the lost speed, up to 1.63). Observe the attack after that,
-        # and again where the simulator or the controller paused (measurement_pause) in a window.
+        # and again where the simulator or the controller paused (measurement_pause) in a window or in the
+        # 2 s before it: once (CI, stop 16) u_c reached 1.70 against the band's 1.54 in a window without a
+        # pause of its own, the recovery of a pause just before it.
         probe.spin_for(1.5)
-        t1, gaps = e2e.observe_unstalled(probe, 5.0, pauses=measurement_pause)
+        t1, gaps = e2e.observe_unstalled(probe, 5.0, pauses=measurement_pause, lead_s=2.0)
         assert all(abs(u) < HALF_LIMIT for u in commands_since(probe, t_attack)), \
             f"{tag}: u_c reached half the actuator limit (the bug: −10 … +10)"
         assert gaps[-1] <= e2e.STALL_GAP_S, f"{tag}: the u_c stream paused in every window ({gaps} s)"

@@ -192,7 +192,7 @@ def longest_gap(times):
     return max((b - a for a, b in zip(times, times[1:])), default=math.inf)
 
 
-def observe_unstalled(probe, seconds, arrivals=None, now=time.monotonic, pauses=None):
+def observe_unstalled(probe, seconds, arrivals=None, now=time.monotonic, pauses=None, lead_s=0.0):
     """Spin ``seconds``; again (at most STALL_RETRIES times) while the window had a u_c pause > STALL_GAP_S.
 
     ``arrivals()`` gives the arrival times [s, on the clock ``now``] seen so far (default: the probe's u_c,
@@ -200,15 +200,18 @@ def observe_unstalled(probe, seconds, arrivals=None, now=time.monotonic, pauses=
     the controller went without a measurement: a stalled *simulator* leaves the u_c stream regular — the
     controller holds its command — but the plant's watchdog goes neutral). Returns (t_start, gaps): the
     last window's start and every window's longest pause; the caller asserts ``gaps[-1] <= STALL_GAP_S``
-    (with the gaps in its message) before judging the window.
+    (with the gaps in its message) before judging the window. ``lead_s`` > 0 also counts the pauses in the
+    ``lead_s`` seconds before each window: the transient of a stall just before a window (the plant's
+    watchdog neutral, then the lost speed recovered) lasts into it.
     """
     arrivals = arrivals or (lambda: [t for t, _ in probe.commands])
     gaps = []
     for _ in range(STALL_RETRIES + 1):
         t0 = now()
         probe.spin_for(seconds)
-        gap = longest_gap([t for t in arrivals() if t >= t0])
-        gaps.append(max(gap, pauses(t0)) if pauses is not None else gap)
+        since = t0 - lead_s
+        gap = longest_gap([t for t in arrivals() if t >= since])
+        gaps.append(max(gap, pauses(since)) if pauses is not None else gap)
         if gaps[-1] <= STALL_GAP_S:
             break
     return t0, gaps
