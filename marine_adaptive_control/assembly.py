@@ -74,6 +74,11 @@ GAIN_DECAY = {"velocity": GainDecay(40.0, 15.0, 0.05), "position": GainDecay(60.
 #: actuator observer's estimate, whose model half is computed with T̂ itself and so hides half of T̂'s error
 #: from its own update (docs/quality.md §7; the command still uses the observer's estimate)
 TIME_CONSTANT_FEEDBACK = "raw"
+#: with real sensors, a one-DOF vehicle's adaptation takes the errors less their response to the actuator limits'
+#: clipping (core/protection.saturation_error_step, Karason & Annaswamy's augmented error): without it T̂ reads
+#: the saturation deficit as actuator lag, and a heavy ship started far above the truth stays in a limit cycle
+#: between its rudder limits with T̂ on its bound (docs/quality.md §9)
+SATURATION_ERROR_MODEL = True
 
 
 def true_values(settings) -> dict:
@@ -147,7 +152,8 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     feedback (``time_constant_feedback``, docs/quality.md §7), and Γ, α fall after the first 40 s / 60 s of
     adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). θ̂'s [θ̂, filter] loop is kept at a
     damping ratio of 1/√2 or more (``theta_filter_cap``) and θ̂ is not frozen while saturated
-    (``freeze_on_saturation``; docs/quality.md §8). ``profile`` (the sensor profile's
+    (``freeze_on_saturation``; docs/quality.md §8); a one-DOF vehicle's adaptation takes the errors less the
+    part the actuator limits made (``saturation_error_model``; docs/quality.md §9). ``profile`` (the sensor profile's
     name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`). The ideal profile keeps the paper's
     law exactly (not called).
     """
@@ -160,6 +166,8 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     ctrl.time_constant_filter_cap = TIME_CONSTANT_FILTER_CAP
     ctrl.gain_decay = GAIN_DECAY[mode]
     ctrl.time_constant_feedback = TIME_CONSTANT_FEEDBACK
+    veh = ctrl.law.vehicle
+    ctrl.saturation_error_model = SATURATION_ERROR_MODEL and veh.n == 1 and veh.p == 1
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position":

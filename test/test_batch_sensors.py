@@ -14,6 +14,7 @@ import pytest
 from test_batch import random_runs
 
 from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, build_batch, run_batch
+from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.sensor_runs import run_one
 from marine_sim.batch_sensors import BatchSensorSuite
 from marine_sim.sensors import Channel, SensorError, SensorSuite, make_suite
@@ -62,6 +63,12 @@ def test_saturating_sensor_runs():
     ctrl = build_batch(settings, sensors="typical")[1]
     assert not ctrl.freeze_T and ctrl.adaptation_regressor == "desired"
     assert ctrl.actuator_observer is not None and ctrl.actuator_observer.gain < 1.0
+    # the saturation error model (docs/quality.md §9) is on and acts in these runs, so the equality above
+    # covers its batch form
+    assert ctrl.saturation_error_model
+    plant, ctrl, schedule, truth, suites = build_batch(settings, None, "typical")
+    simulate_batch(plant, ctrl, schedule, 15.0, truth, sensors=suites)
+    assert np.all(np.abs(ctrl.saturation_error[1]) > 0.0)
 
 
 def test_batch_suite_measures_what_each_suite_measures():

@@ -177,8 +177,54 @@ def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
     def freeze(c):
         assert c.freeze_on_saturation is False            # what use_real_sensors ships
         c.freeze_on_saturation = True
+        c.saturation_error_model = False                  # §9's model also ends this cycle (frozen: 0.1 % at 200 s)
     t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=freeze, T_box=(0.02, 15.0))
     assert abs(rel[-1, 0]) > 0.5, rel[-1]
+
+
+# issue 9's second held-out stream (seed 8), ship run 51: the heaviest far start of its harsh campaign
+SATURATED_SHIP = ({"m": 7.5046, "d": 0.8649, "T": 2.7811}, {"m": 29.607, "d": 1.4051, "T": 6.9329}, 1859631796)
+
+
+def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_harsh_sensors():
+    """docs/quality.md §9: with `harsh` sensors this ship (m̂, T̂ started 3.9× and 2.5× high) swings its rudder
+    between the limits; without the saturation error model T̂ reads the clipped command's deficit as actuator
+    lag and the run never leaves the cycle (at 300 s m̂ is 8× high, d̂ and T̂ on their bounds; the campaign's
+    600 s run: 93 % of the samples saturated, 96 s on a bound). With it (shipped) every estimate is within 5 %
+    from 200 s. (≈ 8 s CPU: two 300 s runs.)
+    """
+    import dataclasses
+
+    true, init, seed = SATURATED_SHIP
+    s = load_yaml(config_dir() / "ship_heading.yaml")
+    s = s.replace(duration_s=300.0, seed=seed, true_values={**s.true_values, **true},
+                  initial_estimates={**s.initial_estimates, **init},
+                  adaptation=dataclasses.replace(s.adaptation, T_min=(0.02,), T_max=(15.0,)))
+    truth = np.array([true["m"], true["d"], true["T"]])
+    zs = []
+
+    def off(c):
+        assert c.saturation_error_model is True           # what use_real_sensors ships
+        c.saturation_error_model = False
+
+    def watch(c):
+        step = c.step
+
+        def stepped(*a, **k):
+            out = step(*a, **k)
+            zs.append(c.saturation_error[1][0])
+            return out
+        c.step = stepped
+
+    for hook, ok in ((watch, True), (off, False)):
+        log = examples.run(s, sensors="harsh", controller_hook=hook)
+        t = log["t"]
+        rel = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1) / truth - 1.0
+        if ok:
+            assert np.abs(rel[t >= 200.0]).max() < 0.05, np.abs(rel[t >= 200.0]).max(axis=0)
+            assert np.max(np.abs(zs)) > 0.01                # the model acted (z_u is 0 without saturation)
+        else:
+            assert rel[-1, 0] > 2.0 and abs(rel[-1, 2]) > 0.5, rel[-1]
 
 
 def test_known_law_runs_with_real_sensors_and_the_theta_cap():

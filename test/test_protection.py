@@ -180,3 +180,50 @@ def test_theta_filter_loop_scale_bounds_lambda_tau_at_the_cap():
         assert lam_true <= lam_hat * (1 + 1e-12)
         s = theta_filter_loop_scale(Phi, G, Kb, 1.0, beta, h, cap)
         assert s == pytest.approx(min(1.0, cap / (lam_hat * tau)), rel=1e-12)
+
+
+def test_saturation_error_model_is_zero_without_saturation_and_solves_its_equations():
+    """core/protection.saturation_error_step (docs/quality.md §9): no clipping (Δ = 0) from z = 0 stays exactly 0,
+    so the paper's laws are untouched; a constant Δ drives z to the equilibrium of M̂ż_s = −Kz_s + z_u,
+    T̂ż_u = −K_u z_u − z_s + Δ (z_u = Δ/(K_u + 1/K), z_s = z_u/K); for small h the steps follow the ODE's exact
+    solution to O(h); the (N,) form of the batch core gives the single form's bits.
+    """
+    from marine_adaptive_control.core.protection import saturation_error_step
+
+    M, K, K_u, T, h = 4.0, 2.0, 3.0, 0.7, 0.1
+    z = (0.0, 0.0)
+    for _ in range(50):
+        z = saturation_error_step(*z, 0.0, M, K, K_u, T, h)
+    assert z == (0.0, 0.0)
+    delta = 0.3
+    for _ in range(2000):
+        z = saturation_error_step(*z, delta, M, K, K_u, T, h)
+    z_u = delta / (K_u + 1.0 / K)
+    assert z == pytest.approx((z_u / K, z_u), rel=1e-12)
+    # the ODE from rest for 1 s, A = [[−K/M, 1/M], [−1/T, −K_u/T]], input Δ/T on ż_u
+    A = np.array([[-K / M, 1.0 / M], [-1.0 / T, -K_u / T]])
+    w, V = np.linalg.eig(A)
+    expA = (V @ np.diag(np.exp(w * 1.0)) @ np.linalg.inv(V)).real
+    exact = np.linalg.solve(A, (expA - np.eye(2)) @ np.array([0.0, delta / T]))
+    errs = []
+    for hh in (0.01, 0.001):
+        z = (0.0, 0.0)
+        for _ in range(int(round(1.0 / hh))):
+            z = saturation_error_step(*z, delta, M, K, K_u, T, hh)
+        errs.append(np.abs(np.array(z) - exact).max())
+    assert errs[1] < 0.2 * errs[0] and errs[1] < 1e-3 * np.abs(exact).max(), errs
+    rng = np.random.default_rng(3)
+    zs, zu, d, Ms, Ts = (rng.uniform(0.1, 2.0, 5) for _ in range(5))
+    batch = saturation_error_step(zs, zu, d, Ms, K, K_u, Ts, h)
+    for i in range(5):
+        one = saturation_error_step(zs[i], zu[i], d[i], Ms[i], K, K_u, Ts[i], h)
+        assert (batch[0][i], batch[1][i]) == one
+
+
+def test_saturation_error_model_is_refused_on_a_multi_dof_vehicle():
+    from marine_adaptive_control.examples import make_controller as make
+
+    ctrl = make(load_yaml(config_dir() / "vessel_position.yaml"))
+    with pytest.raises(GainError, match="one-DOF vehicles"):
+        ctrl.saturation_error_model = True
+    assert ctrl.saturation_error_model is False

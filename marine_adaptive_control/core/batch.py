@@ -33,6 +33,7 @@ from .protection import (
     filter_rate,
     filtered_loop_rate_scale,
     projected_step,
+    saturation_error_step,
     time_constant_gain_weight,
     time_constant_rate_scale,
 )
@@ -168,6 +169,8 @@ class BatchController:
         self.adaptation_gain = None                               # γ (N,) of this sample, None: 1 (the paper)
         self.rate_observer = None                                 # as SampledController (None: the measured v)
         self.time_constant_feedback = "observed"                  # as SampledController ("raw": T̂'s ũ measured)
+        self.saturation_error_model = False                       # as SampledController (z_s, z_u per run)
+        self.saturation_error = (np.zeros(N), np.zeros(N))
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -247,6 +250,11 @@ class BatchController:
         if any(c.time_constant_feedback != c0.time_constant_feedback for c in ctrls):
             raise ValueError("every run of a batch needs the same time_constant_feedback")
         batch.time_constant_feedback = c0.time_constant_feedback
+        if any(c.saturation_error_model != c0.saturation_error_model for c in ctrls):
+            raise ValueError("every run of a batch needs the same saturation_error_model")
+        batch.saturation_error_model = c0.saturation_error_model
+        batch.saturation_error = (np.array([c.saturation_error[0][0] for c in ctrls]),
+                                  np.array([c.saturation_error[1][0] for c in ctrls]))
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -414,7 +422,11 @@ class BatchController:
             u_tilde_T = u_tilde
             if self.time_constant_feedback == "raw" and self.actuator_observer is not None:
                 u_tilde_T = u_tilde + (u_measured - u)               # T̂'s ũ from the measured u, as SampledController
-            theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error, u_tilde_T, theta_dot, T_dot,
+            error_a = error
+            if self.saturation_error_model and self.adaptive:      # as SampledController (protection)
+                z_s, z_u = self.saturation_error
+                error_a, u_tilde_T = error - z_s, u_tilde_T - z_u
+            theta_dot, T_dot, T_regressor = self._desired_rates(eta, u, ref, error_a, u_tilde_T, theta_dot, T_dot,
                                                                 u_d_dot)
             if self.theta_filter_cap is not None and self.adaptive and self.adaptation_filter.beta_theta < 1.0:
                 theta_dot = self._theta_filter_scale()[:, None] * theta_dot   # as SampledController (protection)
@@ -443,6 +455,13 @@ class BatchController:
             saturated = (u_c_raw != u_c) | (moved >= RATE_SATURATION_FRACTION * self.limits.rate * self.h)
         self._u_prev = u
         self.saturated = saturated
+        if self.saturation_error_model:                              # z's response to Δ, as SampledController
+            z, one = self._zeros, np.ones_like(v)
+            th = self.theta_hat
+            M_hat = np.vecdot(_regressor(self.kind, one, z, v, z, z, z)[0], th) - np.vecdot(
+                _regressor(self.kind, z, z, v, z, z, z)[0], th)
+            z_next = saturation_error_step(self.saturation_error[0], self.saturation_error[1], u_c - u_c_raw,
+                                           M_hat, self.k, self.k_u, self.T_hat, self.h)
         frozen = self.freeze & saturated                             # anti-windup
         gate = self._zeros_bool
         thr = self.excitation_threshold
@@ -470,6 +489,8 @@ class BatchController:
         self.failed = ~ok
         if self.actuator_observer is not None:
             self.actuator_observer.predict(u_c, self.T_hat, self.h)
+        if self.saturation_error_model:
+            self.saturation_error = tuple(np.where(ok, zn, zo) for zn, zo in zip(z_next, self.saturation_error))
         self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)
         self.T_hat = np.where(ok, T_next, self.T_hat)
         self.adaptation_time = self.adaptation_time + np.where(gate, 0.0, self.h)   # as SampledController

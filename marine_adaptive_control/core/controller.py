@@ -33,6 +33,7 @@ from .protection import (
     excitation_level,
     filtered_loop_rate_scale,
     protect,
+    saturation_error_step,
     theta_filter_loop_scale,
     time_constant_gain_weight,
     time_constant_rate_scale,
@@ -149,6 +150,23 @@ class SampledController:
         # the actuator feedback T̂'s error ũ is taken from when an actuator observer is on: "observed" (its
         # estimate, as the command) or "raw" (the measured samples; used with real sensors, docs/quality.md §7)
         self.time_constant_feedback = "observed"
+        # the saturation error model (.protection.saturation_error_step, docs/quality.md §9): with it on the
+        # adaptation takes s − z_s and ũ − z_u, the errors less the part the actuator limits made (one-DOF
+        # vehicles; used with real sensors)
+        self._saturation_error_model = False
+        self.saturation_error = (np.zeros(veh.n), np.zeros(veh.p))   # (z_s, z_u)
+
+    @property
+    def saturation_error_model(self) -> bool:
+        return self._saturation_error_model
+
+    @saturation_error_model.setter
+    def saturation_error_model(self, on):
+        veh = self.law.vehicle
+        if on and (veh.n != 1 or veh.p != 1):
+            raise GainError(f"the saturation error model is for one-DOF vehicles (n = p = 1), not n = {veh.n}, "
+                            f"p = {veh.p}")
+        self._saturation_error_model = bool(on)
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -215,8 +233,15 @@ class SampledController:
                 # ũ of T̂'s update from the measured u: the observer's estimate is half T̂'s own model, which
                 # would hide half of T̂'s error from (22)/(36) (docs/quality.md §7)
                 u_tilde_T = out.u_tilde + (u_measured - u)
+            adapt_on = out
+            if self._saturation_error_model and law.adaptive:
+                # the errors less the part the actuator limits made (.protection.saturation_error_step)
+                z_s, z_u = self.saturation_error
+                adapt_on = replace(out, error=out.error - z_s, u_tilde=out.u_tilde - z_u)
+                if u_tilde_T is not None:
+                    u_tilde_T = u_tilde_T - z_u
             theta_dot, T_dot, T_regressor = desired_compensation_rates(law, self.theta_hat, self.T_hat, eta, u,
-                                                                       ref, out, self.adaptation_filter,
+                                                                       ref, adapt_on, self.adaptation_filter,
                                                                        u_tilde=u_tilde_T)
             if self.theta_filter_cap is not None and law.adaptive and self.adaptation_filter.beta_theta < 1.0:
                 # the [θ̂, product-filter] loop kept at ζ ≥ 1/√2 (.protection, docs/quality.md §8)
@@ -266,6 +291,7 @@ class SampledController:
             e = out.error if law.mode == "velocity" else law.vehicle.kinematics.J_inv(eta) @ out.error
             self.adaptation_scale = dead_zone_scale(e, self.dead_zone)
             scale *= self.adaptation_scale
+        u_c_law = out.u_c
         # limits, anti-windup, projected Euler steps of (21)/(35) and (22)/(36): a new, protected output
         prot = protect(out, u, self.theta_hat, self.T_hat, self.h, self.limits, self.bounds,
                        freeze_on_saturation=self.freeze_on_saturation, scale=scale, rate_moved=moved,
@@ -277,6 +303,13 @@ class SampledController:
             raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
                                  "sample refused, state kept")
         self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
+        if self._saturation_error_model:
+            # z's response to Δ = u_c,sent − u_c (.protection.saturation_error_step), with M̂ = Φ(1, 0, v)θ̂ − Φ(0, 0, v)θ̂
+            reg, one, zero = law.vehicle.regressor, np.ones(1), np.zeros(1)
+            M_hat = (reg.phi(one, zero, v, eta) @ self.theta_hat - reg.phi(zero, zero, v, eta) @ self.theta_hat)[0]
+            self.saturation_error = saturation_error_step(
+                self.saturation_error[0], self.saturation_error[1], out.u_c - u_c_law, M_hat,
+                law.gains.K[0, 0], law.gains.K_u[0, 0], self.T_hat[0], self.h)
         self._u_d_dot_prev = out.u_d_dot
         self._ref_prev = ref
         self._u_prev = u

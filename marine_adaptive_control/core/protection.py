@@ -251,6 +251,30 @@ class GainDecay:
         return np.where(falling, 1.0 / self.time_s, 0.0)
 
 
+def saturation_error_step(z_s, z_u, delta, M_hat, K, K_u, T_hat, h):
+    """One sample of the saturation error model: the part of the errors the actuator limits made.
+
+    When a limit clips the command, u_c,sent = u_c + Δ, the actuator follows the clipped command and the
+    error equations of the cascade (one DOF, B = 1, J = 1; Theorems 1–2: M ṡ = −K s + ũ + Φθ̃ (D dropped),
+    T ũ̇ = T̃ u̇_d − K_u ũ − s of (20)/(34)) gain the input Δ. Their response to Δ alone, with the estimates
+    in place of the truth,
+
+        M̂ ż_s = −K z_s + z_u,        T̂ ż_u = −K_u z_u − z_s + Δ,
+
+    is the error the limits made, not a parameter error: the adaptation laws (21)/(35), (22)/(36) then
+    take s − z_s and ũ − z_u (Karason & Annaswamy's augmented error for adaptive control with input
+    constraints, IEEE TAC 1994). Without saturation Δ = 0 and z decays to 0, so the paper's laws and their
+    Lyapunov identities are unchanged. Semi-implicit (backward) Euler: stable for every h > 0, and
+    rational, so the single run and the batch core give the same bits. Elementwise: floats for the single
+    controller, (N,) arrays for the batch. Returns (z_s, z_u) at the next sample (docs/quality.md §9).
+    """
+    a = h / T_hat
+    z_u_next = (z_u + a * (delta - z_s)) / (1.0 + K_u * a)
+    b = h / M_hat
+    z_s_next = (z_s + b * z_u_next) / (1.0 + K * b)
+    return z_s_next, z_u_next
+
+
 def excitation_level(ref, rate_bound, acc_bound) -> float:
     """max_i max(|ẋ_d,i|/ρ_i, |ẍ_d,i|/a_i): how much the desired trajectory ``ref`` moves (0: at rest)."""
     return max(float(np.max(np.abs(ref[1]) / rate_bound)), float(np.max(np.abs(ref[2]) / acc_bound)))
