@@ -167,8 +167,13 @@ def recorded_run(tmp_path_factory):
             "-p", "lockstep:=true", "-p", "setpoint_source:=schedule", "-p", f"config_file:={cfg}"])
         assert probe.spin_until(lambda: probe.subscribed_by("/reference/speed", "recorder"), 30), \
             procs.output("recorder")
+        # The simulator re-sends its first state until it is answered; it waits for the controller plus two
+        # observers (the recorder and this probe) on every state topic first, so both see the same sends
+        # (once in CI the recorder had 404 odom messages and the probe 403: the first went out after the
+        # recorder had matched and before the probe had).
         sim = procs.start("simulator", executable("simulator") + [
-            "--ros-args", "--params-file", str(cfg), *duration, "-p", "lockstep:=true"])
+            "--ros-args", "--params-file", str(cfg), *duration, "-p", "lockstep:=true",
+            "-p", "lockstep_wait_subscribers:=2"])
         assert probe.spin_until(lambda: all(probe.subscribed_by(t, "recorder") for t in
                                             ("/odom", "/accel", "/joint_states", "/clock")), 30), \
             procs.output("recorder") + procs.output("simulator")
