@@ -207,7 +207,10 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
         assert c.saturation_error_model is True           # what use_real_sensors ships
         c.saturation_error_model = False
 
+    ctrls = []
+
     def watch(c):
+        ctrls.append(c)
         step = c.step
 
         def stepped(*a, **k):
@@ -223,6 +226,10 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
         if ok:
             assert np.abs(rel[t >= 200.0]).max() < 0.05, np.abs(rel[t >= 200.0]).max(axis=0)
             assert np.max(np.abs(zs)) > 0.01                # the model acted (z_u is 0 without saturation)
+            c = ctrls[0]                                     # a restarted reference restarts z (the node's resume)
+            c.saturation_error = (np.full(1, 0.1), np.full(1, 0.2))
+            c.reset_reference(np.zeros(1))
+            assert not np.any(c.saturation_error[0]) and not np.any(c.saturation_error[1])
         else:
             assert rel[-1, 0] > 2.0 and abs(rel[-1, 2]) > 0.5, rel[-1]
 

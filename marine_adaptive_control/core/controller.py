@@ -178,8 +178,11 @@ class SampledController:
         return None
 
     def reset_reference(self, x0):
-        """Start the desired trajectory at rest at ``x0`` (the current v or η)."""
+        """Start the desired trajectory at rest at ``x0`` (the current v or η); the saturation error model's
+        z restarts at 0 with it (the errors it explained belong to the old trajectory).
+        """
         self.reference.reset(x0)
+        self.saturation_error = (np.zeros_like(self.saturation_error[0]), np.zeros_like(self.saturation_error[1]))
         self._started = True
         self._u_d_dot_prev = None
         self._ref_prev = None
