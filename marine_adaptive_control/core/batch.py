@@ -313,12 +313,16 @@ class BatchController:
         G_rate = np.vecdot(_regressor(self.kind, a0, z, v, miss_rate, z, z)[1], self.theta_hat)
         return G_miss - lead * G_rate
 
-    def _mean_acceleration_correction(self, eta, v, v_dot, ref, u_d_dot, lead):
-        """:meth:`.laws.CascadedLaw.mean_acceleration_correction` for every run (B = B⁺ = 1)."""
+    def _inertia(self, v):
+        """M̂ (N,) = Φ(1, 0, v)θ̂ − Φ(0, 0, v)θ̂ per run: :meth:`.regressors.Regressor.inertia` for one DOF."""
         z, one = self._zeros, np.ones_like(v)
         th = self.theta_hat
         base = np.vecdot(_regressor(self.kind, z, z, v, z, z, z)[0], th)
-        M = np.vecdot(_regressor(self.kind, one, z, v, z, z, z)[0], th) - base
+        return np.vecdot(_regressor(self.kind, one, z, v, z, z, z)[0], th) - base
+
+    def _mean_acceleration_correction(self, eta, v, v_dot, ref, u_d_dot, lead):
+        """:meth:`.laws.CascadedLaw.mean_acceleration_correction` for every run (B = B⁺ = 1)."""
+        M = self._inertia(v)
         v_dot2 = v_dot + (lead * u_d_dot) / M
         u_d_dot2 = self._tau(eta, v, v_dot2, ref)[2]
         return self.hold_time * (u_d_dot2 - u_d_dot)
@@ -456,12 +460,8 @@ class BatchController:
         self._u_prev = u
         self.saturated = saturated
         if self.saturation_error_model:                              # z's response to Δ, as SampledController
-            z, one = self._zeros, np.ones_like(v)
-            th = self.theta_hat
-            M_hat = np.vecdot(_regressor(self.kind, one, z, v, z, z, z)[0], th) - np.vecdot(
-                _regressor(self.kind, z, z, v, z, z, z)[0], th)
             z_next = saturation_error_step(self.saturation_error[0], self.saturation_error[1], u_c - u_c_raw,
-                                           M_hat, self.k, self.k_u, self.T_hat, self.h)
+                                           self._inertia(v), self.k, self.k_u, self.T_hat, self.h)
         frozen = self.freeze & saturated                             # anti-windup
         gate = self._zeros_bool
         thr = self.excitation_threshold

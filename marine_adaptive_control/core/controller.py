@@ -307,9 +307,8 @@ class SampledController:
                                  "sample refused, state kept")
         self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
         if self._saturation_error_model:
-            # z's response to Δ = u_c,sent − u_c (.protection.saturation_error_step), with M̂ = Φ(1, 0, v)θ̂ − Φ(0, 0, v)θ̂
-            reg, one, zero = law.vehicle.regressor, np.ones(1), np.zeros(1)
-            M_hat = (reg.phi(one, zero, v, eta) @ self.theta_hat - reg.phi(zero, zero, v, eta) @ self.theta_hat)[0]
+            # z's response to Δ = u_c,sent − u_c (.protection.saturation_error_step), M̂ = ∂(Φθ̂)/∂a
+            M_hat = law.vehicle.regressor.inertia(self.theta_hat, v, eta)[0, 0]
             self.saturation_error = saturation_error_step(
                 self.saturation_error[0], self.saturation_error[1], out.u_c - u_c_law, M_hat,
                 law.gains.K[0, 0], law.gains.K_u[0, 0], self.T_hat[0], self.h)

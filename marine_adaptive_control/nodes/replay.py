@@ -211,7 +211,7 @@ def play(args) -> int:
     return code
 
 
-def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused=None) -> int:
+def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused) -> int:
     """Publish ``messages`` once at their recorded timing; the number published.
 
     A message the middleware refuses is skipped and counted in ``refused`` (topic -> [count, first
@@ -248,9 +248,7 @@ def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused=None) ->
         try:
             pubs[topic].publish(data)
         except Exception as exc:  # noqa: BLE001 - rclpy's RCLError: bytes the middleware will not send
-            if refused is not None:
-                entry = refused.setdefault(topic, [0, str(exc).split(", at ")[0]])
-                entry[0] += 1
+            refused.setdefault(topic, [0, str(exc).split(", at ")[0]])[0] += 1
             continue
         count += 1
     return count
