@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from marine_sim.sensors import make_suite
+from marine_sim.sensors import SensorError, make_suite, profile_channels
 
+from .core.actuator_identifier import ActuatorIdentifier
 from .core.controller import SampledController
 from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter, RateBiasModel, RateObserver
 from .core.laws import CascadedLaw
@@ -79,6 +80,12 @@ TIME_CONSTANT_FEEDBACK = "raw"
 #: the saturation deficit as actuator lag, and a heavy ship started far above the truth stays in a limit cycle
 #: between its rudder limits with T̂ on its bound (docs/quality.md §9)
 SATURATION_ERROR_MODEL = True
+#: with real sensors, a one-DOF vehicle's T̂ comes from the actuator channel alone (core/actuator_identifier: recursive
+#: least squares in ln T̂ on an output-error model of (3) with the servo's rate limit) in place of (22)/(36): the
+#: forgetting factor λ (memory h/(1 − λ) = 100 s at 10 Hz), the prior variance of ln T (1: a factor e; the space's
+#: starts are 0.25–4× the truth) and the largest step of ln T̂ per sample. Chosen on the tuning seeds 0 / 1 / 2
+#: (docs/quality.md §10); R is the profile's feedback variance (:func:`actuator_noise_variance`)
+IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE, IDENTIFIER_MAX_STEP = 0.999, 1.0, 0.05
 
 
 def true_values(settings) -> dict:
@@ -153,9 +160,10 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). θ̂'s [θ̂, filter] loop is kept at a
     damping ratio of 1/√2 or more (``theta_filter_cap``) and θ̂ is not frozen while saturated
     (``freeze_on_saturation``; docs/quality.md §8); a one-DOF vehicle's adaptation takes the errors less the
-    part the actuator limits made (``saturation_error_model``; docs/quality.md §9). ``profile`` (the sensor profile's
-    name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`). The ideal profile keeps the paper's
-    law exactly (not called).
+    part the actuator limits made (``saturation_error_model``; docs/quality.md §9), and its T̂ comes from the actuator
+    channel alone (``time_constant_identifier``, in place of the T̂ update above; docs/quality.md §10). ``profile`` (the
+    sensor profile's name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`) and the identifier's R. The
+    ideal profile keeps the paper's law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
     ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_T_S[mode], ADAPTATION_FILTER_THETA_S[mode])
@@ -168,6 +176,11 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     ctrl.time_constant_feedback = TIME_CONSTANT_FEEDBACK
     veh = ctrl.law.vehicle
     ctrl.saturation_error_model = SATURATION_ERROR_MODEL and veh.n == 1 and veh.p == 1
+    if veh.n == 1 and veh.p == 1 and IDENTIFIER_FORGETTING is not None:
+        R = actuator_noise_variance(veh.name, profile, ctrl.h)
+        if R is not None:
+            ctrl.time_constant_identifier = ActuatorIdentifier(R, IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE,
+                                                               IDENTIFIER_MAX_STEP)
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position":
@@ -175,6 +188,23 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
         # the gyro's noise kept off the rudder (docs/noise.md §8), its gain by profile (docs/quality.md §7)
         ctrl.rate_observer = RateObserver(RATE_OBSERVER_GAIN.get(profile, RATE_OBSERVER_GAIN["typical"]))
     return ctrl
+
+
+def actuator_noise_variance(vehicle: str, profile: str, h: float):
+    """R of the actuator identifier: the variance of the actuator feedback a controller at sample time h reads
+    under sensor profile ``profile`` (σ² over the samples one read averages, ``SensorSuite.average_s`` = h), or
+    None when the profile does not measure the actuator with noise (``ideal``, an unknown vehicle).
+    """
+    try:
+        chans = [c for c in profile_channels(vehicle, profile) if c.quantity == "u" and c.rate_hz is not None]
+    except SensorError:
+        return None
+    if len(chans) != 1 or chans[0].components is not None:
+        return None
+    sigma = float(np.max(np.atleast_1d(chans[0].sigma)))
+    if not sigma > 0.0:
+        return None
+    return sigma * sigma / max(1, int(np.floor(chans[0].rate_hz * h + 1e-9)))
 
 
 def heading_bias_observer(kinematics, h) -> PositionObserver:

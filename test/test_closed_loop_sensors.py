@@ -87,6 +87,15 @@ def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None
     return log["t"], est / np.array([true[n] for n in names]) - 1.0
 
 
+def paper_time_constant_law(c):
+    """Hook: T̂ by (22)/(36) with its protections, not the actuator identifier that use_real_sensors ships for
+    one-DOF vehicles (docs/quality.md §10). The tests of §4–§9's mechanisms run this path, which they were found
+    on (and which the BlueROV2 and any vehicle without a noisy actuator feedback profile still use).
+    """
+    assert c.time_constant_identifier is not None             # what use_real_sensors ships
+    c.time_constant_identifier = None
+
+
 # issue 9 campaign (seed 7) ROV run 23: heavy, slow actuator, started at (2.05, 2.52, 0.87) × truth
 HEAVY_ROV = ({"m": 7.428, "d0": 0.7132, "T": 1.2738}, {"m": 15.2, "d0": 1.80, "T": 1.114})
 
@@ -100,6 +109,7 @@ def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
     by 100 s and hide what the cap does.
     """
     def constant_gains(c):
+        paper_time_constant_law(c)
         c.gain_decay = None
     t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, hook=constant_gains)
     assert np.abs(rel[t >= 100.0]).max() < 0.01, np.abs(rel[t >= 100.0]).max(axis=0)
@@ -124,6 +134,7 @@ def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
     worst = {}
     for feedback in ("raw", "observed"):
         def hook(c, feedback=feedback):
+            paper_time_constant_law(c)
             assert c.time_constant_feedback == "raw"          # what use_real_sensors ships
             c.time_constant_feedback = feedback
         t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=hook, T_box=(0.02, 15.0))
@@ -152,11 +163,13 @@ def test_theta_filter_loop_is_capped_after_a_far_heavy_start():
     0.2 % at 150 s. (≈ 4 s CPU.)
     """
     true, init = FAR_HEAVY_SHIP
-    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, T_box=(0.02, 15.0))
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=paper_time_constant_law,
+                                     T_box=(0.02, 15.0))
     assert _samples_on_the_lower_bound(rel, true, t) == 0
     assert np.abs(rel[-1]).max() < 0.01, rel[-1]
 
     def no_cap(c):
+        paper_time_constant_law(c)
         assert c.theta_filter_cap == 0.5                  # what use_real_sensors ships
         c.theta_filter_cap = None
     t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=no_cap, T_box=(0.02, 15.0))
@@ -171,10 +184,12 @@ def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
     from 150 s. (≈ 5 s CPU.)
     """
     true, init = LIMIT_CYCLE_SHIP
-    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, T_box=(0.02, 15.0))
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=paper_time_constant_law,
+                                     T_box=(0.02, 15.0))
     assert np.abs(rel[t >= 150.0]).max() < 0.10, np.abs(rel[t >= 150.0]).max(axis=0)
 
     def freeze(c):
+        paper_time_constant_law(c)
         assert c.freeze_on_saturation is False            # what use_real_sensors ships
         c.freeze_on_saturation = True
         c.saturation_error_model = False                  # §9's model also ends this cycle (frozen: 0.1 % at 200 s)
@@ -204,12 +219,14 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
     zs = []
 
     def off(c):
+        paper_time_constant_law(c)
         assert c.saturation_error_model is True           # what use_real_sensors ships
         c.saturation_error_model = False
 
     ctrls = []
 
     def watch(c):
+        paper_time_constant_law(c)
         ctrls.append(c)
         step = c.step
 
@@ -232,6 +249,27 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
             assert not np.any(c.saturation_error[0]) and not np.any(c.saturation_error[1])
         else:
             assert rel[-1, 0] > 2.0 and abs(rel[-1, 2]) > 0.5, rel[-1]
+
+
+def test_the_actuator_identifier_converges_where_the_paper_time_constant_law_needed_its_protections():
+    """docs/quality.md §10: with the shipped identifier (T̂ from the actuator channel), noise-free `typical` timing:
+    the fast rudder of §7 (T = 0.104 s, T̂(0) = 0.43 T; (22)/(36) on the raw feedback: 2.7 % from 150 s) has T̂
+    within 1 % from 150 s (measured 0.06 %), and the limit-cycle ship of §8 (every estimate started 2.6–3.4× high)
+    every estimate within 5 % from 150 s. Without the rate limit in the identifier's model the fast rudder's T̂ is
+    biased high (``test_actuator_identifier.py``). (≈ 6 s CPU.)
+    """
+    true, init = {"m": 2.3880, "d": 1.0581, "T": 0.10356}, {"m": 0.6517, "d": 0.7838, "T": 0.04498}
+    seen = []
+
+    def shipped(c):
+        assert c.time_constant_identifier is not None
+        seen.append(c)
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=shipped, T_box=(0.02, 15.0))
+    assert np.abs(rel[t >= 150.0, 2]).max() < 0.01, np.abs(rel[t >= 150.0]).max(axis=0)
+    assert seen[0].identifier_state is not None and seen[0].identifier_state.P[0] < 0.01   # it learnt
+    true, init = LIMIT_CYCLE_SHIP
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, T_box=(0.02, 15.0))
+    assert np.abs(rel[t >= 150.0]).max() < 0.05, np.abs(rel[t >= 150.0]).max(axis=0)
 
 
 def test_known_law_runs_with_real_sensors_and_the_theta_cap():

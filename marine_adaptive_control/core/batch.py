@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import batch_estimation as best
+from .actuator_identifier import log_step_to_rate
 from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
 from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter, RateObserver
 from .kinematics import wrap_angle
@@ -171,6 +172,9 @@ class BatchController:
         self.time_constant_feedback = "observed"                  # as SampledController ("raw": T̂'s ũ measured)
         self.saturation_error_model = False                       # as SampledController (z_s, z_u per run)
         self.saturation_error = (np.zeros(N), np.zeros(N))
+        self.time_constant_identifier = None                      # as SampledController (.actuator_identifier)
+        self.identifier_state = None
+        self._excited = np.ones(N, bool)                          # the last sample's gate (SampledController.excited)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -255,6 +259,10 @@ class BatchController:
         batch.saturation_error_model = c0.saturation_error_model
         batch.saturation_error = (np.array([c.saturation_error[0][0] for c in ctrls]),
                                   np.array([c.saturation_error[1][0] for c in ctrls]))
+        if any(c.time_constant_identifier != c0.time_constant_identifier or c.identifier_state is not None
+               for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_identifier, not yet started")
+        batch.time_constant_identifier = c0.time_constant_identifier
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------
@@ -400,6 +408,13 @@ class BatchController:
 
     def _step(self, eta, v, v_dot, u, setpoint):
         u_measured = u
+        identify = self.time_constant_identifier is not None and self.adaptive and self.actuator_model
+        if identify:                                 # the actuator model's innovation, as SampledController
+            ident = self.time_constant_identifier
+            if self.identifier_state is None:
+                log_step, ident_state = self._zeros, ident.start(u_measured)
+            else:
+                log_step, ident_state = ident.update(self.identifier_state, u_measured, self.T_hat, ~self._excited)
         if self.actuator_observer is not None:       # model-predicted actuator state, corrected (.estimation)
             u = self.actuator_observer.correct(u)
         if self.position_observer is not None:       # position fix blended with the integrated velocity
@@ -435,18 +450,20 @@ class BatchController:
             if self.theta_filter_cap is not None and self.adaptive and self.adaptation_filter.beta_theta < 1.0:
                 theta_dot = self._theta_filter_scale()[:, None] * theta_dot   # as SampledController (protection)
         alpha = self.alpha if self.adaptation_gain is None else self.adaptation_gain * self.alpha
-        if self.time_constant_rate_power and self.adaptive and self.actuator_model:
+        if identify:                                 # T̂ from the actuator channel, in place of (22)/(36)
+            T_dot = log_step_to_rate(self.T_hat, log_step, self.h)
+        elif self.time_constant_rate_power and self.adaptive and self.actuator_model:
             # α g(T̂), as SampledController
             weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
             T_dot = weight * T_dot
             alpha = alpha * weight
         if self.time_constant_filter_cap is not None and self.adaptive and self.actuator_model \
-                and self.adaptation_filter.beta < 1.0:
+                and self.adaptation_filter.beta < 1.0 and not identify:
             f_scale = filtered_loop_rate_scale(T_regressor, alpha, self.k_u, self.adaptation_filter.beta, self.h,
                                                self.time_constant_filter_cap)   # as SampledController
             T_dot = f_scale * T_dot
             alpha = alpha * f_scale
-        if self.time_constant_margin is not None and self.adaptive and self.actuator_model:
+        if self.time_constant_margin is not None and self.adaptive and self.actuator_model and not identify:
             # the sampled [ũ, T̃] loop kept inside its margin, as SampledController (protection)
             T_dot = time_constant_rate_scale(T_regressor, self.T_hat, alpha, self.k_u, self.h,
                                              self.time_constant_margin) * T_dot
@@ -491,9 +508,13 @@ class BatchController:
             self.actuator_observer.predict(u_c, self.T_hat, self.h)
         if self.saturation_error_model:
             self.saturation_error = tuple(np.where(ok, zn, zo) for zn, zo in zip(z_next, self.saturation_error))
+        if identify:                                 # one hold interval on under the command sent, as SampledController
+            nxt = ident.predict(ident_state, u_c, self.T_hat, self.limits.rate, self.h)
+            self.identifier_state = nxt if self.identifier_state is None else nxt.where(ok, self.identifier_state)
         self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)
         self.T_hat = np.where(ok, T_next, self.T_hat)
         self.adaptation_time = self.adaptation_time + np.where(gate, 0.0, self.h)   # as SampledController
+        self._excited = ~gate
         self.reference.advance(setpoint)
         return u_c, error, eta_t
 

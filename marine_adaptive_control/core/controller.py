@@ -22,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from . import validation
+from .actuator_identifier import log_step_to_rate
 from .errors import GainError, NonFiniteError
 from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates, fill_unmeasured
 from .laws import CascadedLaw, LawOutput
@@ -155,6 +156,12 @@ class SampledController:
         # vehicles; used with real sensors)
         self._saturation_error_model = False
         self.saturation_error = (np.zeros(veh.n), np.zeros(veh.p))   # (z_s, z_u)
+        # an .actuator_identifier.ActuatorIdentifier: T̂ from the actuator channel alone (recursive least squares
+        # on an output-error model of (3)) in place of (22)/(36) and its protections (None: the paper's law;
+        # used with real sensors, docs/quality.md §10); its state, None until the first sample
+        self.time_constant_identifier = None
+        self.identifier_state = None
+        self._identifier_restart = False
 
     @property
     def saturation_error_model(self) -> bool:
@@ -179,10 +186,12 @@ class SampledController:
 
     def reset_reference(self, x0):
         """Start the desired trajectory at rest at ``x0`` (the current v or η); the saturation error model's
-        z restarts at 0 with it (the errors it explained belong to the old trajectory).
+        z restarts at 0 with it (the errors it explained belong to the old trajectory), and on a resume the
+        actuator identifier's model restarts at the next measurement (its variance is kept).
         """
         self.reference.reset(x0)
         self.saturation_error = (np.zeros_like(self.saturation_error[0]), np.zeros_like(self.saturation_error[1]))
+        self._identifier_restart = self._started   # a resume: the actuator model restarts at the next measurement
         self._started = True
         self._u_d_dot_prev = None
         self._ref_prev = None
@@ -204,6 +213,14 @@ class SampledController:
         v = validation.vector(v, n, "v")
         u = validation.vector(u, p, "u")
         u_measured = u
+        identify = self.time_constant_identifier is not None and law.adaptive and law.actuator_model
+        if identify:   # this sample's innovation of the actuator model (committed with the step)
+            ident = self.time_constant_identifier
+            if self.identifier_state is None:
+                log_step, ident_state = np.zeros(p), ident.start(u_measured)
+            else:     # a sample after the gate was closed restarts the model (not excited: no information)
+                log_step, ident_state = ident.update(self.identifier_state, u_measured, self.T_hat,
+                                                     np.full(p, self._identifier_restart or not self.excited))
         if self.actuator_observer is not None:   # model-predicted actuator state, corrected (.estimation)
             u = self.actuator_observer.correct(u)
         if self.position_observer is not None:   # position fix blended with the integrated velocity
@@ -257,7 +274,10 @@ class SampledController:
                                                     self.theta_filter_cap) * theta_dot
             out = replace(out, theta_dot=theta_dot, T_dot=T_dot)
         alpha = law.gains.alpha if law.adaptation_gain == 1.0 else law.adaptation_gain * law.gains.alpha
-        if self.time_constant_update is not None and law.adaptive and law.actuator_model:
+        if identify:
+            # T̂ from the actuator channel (.actuator_identifier), in place of (22)/(36): ln T̂ moves by the step
+            out = replace(out, T_dot=log_step_to_rate(self.T_hat, log_step, self.h))
+        elif self.time_constant_update is not None and law.adaptive and law.actuator_model:
             # a vehicle's own T̂ update (e.g. on the raw feedback samples, .feedback_samples); replaces the
             # weight and the filter cap below, which act on the law's own T̂̇
             T_dot, T_regressor = self.time_constant_update.rates(u, out, T_regressor, alpha)
@@ -275,7 +295,7 @@ class SampledController:
                                                    self.adaptation_filter.beta, self.h, self.time_constant_filter_cap)
                 out = replace(out, T_dot=f_scale * out.T_dot)
                 alpha = alpha * f_scale
-        if self.time_constant_margin is not None and law.adaptive and law.actuator_model:
+        if self.time_constant_margin is not None and law.adaptive and law.actuator_model and not identify:
             # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
             T_scale = time_constant_rate_scale(T_regressor, self.T_hat, alpha, np.diag(law.gains.K_u),
                                                self.h, self.time_constant_margin)
@@ -312,6 +332,9 @@ class SampledController:
             self.saturation_error = saturation_error_step(
                 self.saturation_error[0], self.saturation_error[1], out.u_c - u_c_law, M_hat,
                 law.gains.K[0, 0], law.gains.K_u[0, 0], self.T_hat[0], self.h)
+        if identify:   # the model one hold interval on under the command sent
+            self.identifier_state = ident.predict(ident_state, out.u_c, self.T_hat, self.limits.rate, self.h)
+            self._identifier_restart = False
         self._u_d_dot_prev = out.u_d_dot
         self._ref_prev = ref
         self._u_prev = u
