@@ -216,3 +216,31 @@ def test_every_mutation_of_the_identifier_is_caught(name, text, repl):
             break
     assert failed, f"mutation {name!r} passed every check"
 
+
+
+def test_a_resumed_controller_keeps_the_identifier_variance_and_the_adaptation_time():
+    """SampledController.learning_state / restore_learning (the controller node's state file): a controller
+    restored from a 60 s typical ship run starts its identifier at the saved P, not the prior, and its gain decay at
+    the saved t_a; bad values are refused with the reason.
+    """
+    from marine_adaptive_control import assembly, examples
+    from marine_adaptive_control.settings import config_dir, load_yaml
+
+    s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=60.0)
+    seen = []
+    examples.run(s, sensors="typical", controller_hook=seen.append)
+    saved = seen[0].learning_state()
+    assert saved["adaptation_time_s"] > 30.0 and 0.0 < saved["log_T_variance"][0] < 0.01, saved
+
+    c = assembly.make_controller(s)
+    assembly.use_real_sensors(c, s.mode, "typical")
+    c.restore_learning(saved)
+    assert c.adaptation_time == saved["adaptation_time_s"]
+    c.step(np.zeros(1), np.zeros(1), None, np.zeros(1), np.zeros(1))
+    assert c.identifier_state.P[0] == saved["log_T_variance"][0]
+    fresh = assembly.use_real_sensors(assembly.make_controller(s), s.mode, "typical")
+    fresh.step(np.zeros(1), np.zeros(1), None, np.zeros(1), np.zeros(1))
+    assert fresh.identifier_state.P[0] == 1.0                     # the prior without a saved state
+    for bad in ({"adaptation_time_s": -1.0}, {"log_T_variance": [0.0]}, {"log_T_variance": [1e-3, 1e-3]}):
+        with pytest.raises(GainError):
+            c.restore_learning(bad)

@@ -50,3 +50,30 @@ def test_unusable_files_are_refused_with_the_reason(tmp_path, content, match):
 def test_a_missing_file_is_file_not_found(tmp_path):
     with pytest.raises(FileNotFoundError):
         store.load(str(tmp_path / "none.json"), "rov_surge", NAMES)
+
+
+def test_learning_state_round_trip_and_a_file_without_it(tmp_path):
+    path = tmp_path / "est.json"
+    store.save(str(path), "nomoto_ship", ["m", "d", "T"], [4.0, 1.0, 1.0], 7,
+               learning={"adaptation_time_s": 123.4, "log_T_variance": [2.5e-4]})
+    assert store.load_learning(str(path), "nomoto_ship") == {"adaptation_time_s": 123.4, "log_T_variance": [2.5e-4]}
+    store.save(str(path), "nomoto_ship", ["m", "d", "T"], [4.0, 1.0, 1.0], 7)
+    assert store.load_learning(str(path), "nomoto_ship") == {}
+    with pytest.raises(FileNotFoundError):
+        store.load_learning(str(tmp_path / "none.json"), "nomoto_ship")
+
+
+@pytest.mark.parametrize("learning, match", [
+    ('{"adaptation_time_s": -1}', "adaptation_time_s must be finite and >= 0"),
+    ('{"adaptation_time_s": NaN}', "adaptation_time_s must be finite"),
+    ('{"log_T_variance": [0.0]}', "log_T_variance must be finite and > 0"),
+    ('{"log_T_variance": "x"}', "ValueError"),
+    ("[1]", "learning: expected an object"),
+])
+def test_a_bad_learning_state_is_refused_with_the_reason(tmp_path, learning, match):
+    path = tmp_path / "est.json"
+    path.write_text('{"vehicle": "rov_surge", "estimates": {"m": 1, "d0": 1, "T": 1}, "steps": 1, '
+                    f'"learning": {learning}}}')
+    assert store.load(str(path), "rov_surge", NAMES) == [1.0, 1.0, 1.0]     # the estimates stay usable
+    with pytest.raises(store.StoreError, match=match):
+        store.load_learning(str(path), "rov_surge")

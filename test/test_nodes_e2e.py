@@ -479,8 +479,10 @@ def test_restarted_controller_resumes_from_saved_estimates(processes, launcher, 
     probe.spin_for(8.0)
     processes.stop(ctl)
     import json
-    saved = json.loads(state.read_text())["estimates"]
+    saved_file = json.loads(state.read_text())
+    saved = saved_file["estimates"]
     assert saved["m"] != 2.0                       # it learnt something
+    assert saved_file["learning"]["adaptation_time_s"] > 0.0    # and how far it had got (estimates_store)
     # The old controller's last estimates may still be in this process's queue: the new controller's
     # first message is the first one stamped after the old one stopped (once, under load, the first
     # message taken after the restart was an in-flight one of the old controller).
@@ -495,6 +497,7 @@ def test_restarted_controller_resumes_from_saved_estimates(processes, launcher, 
     first = dict(zip(msg.name, msg.position))
     assert first == pytest.approx(saved, rel=1e-12, abs=1e-12)
     assert "resume: estimates from" in processes.output("controller2")
+    assert "resume: learning state" in processes.output("controller2")
 
 
 def test_stale_measurements_then_resume_without_command_jump(processes, launcher, probe):

@@ -78,10 +78,14 @@ class ActuatorIdentifier:
         if not (np.isfinite(self.max_step) and self.max_step > 0.0):
             raise GainError(f"ActuatorIdentifier.max_step must be finite and > 0, got {self.max_step!r}")
 
-    def start(self, u_measured) -> IdentifierState:
-        """The state at the first sample: û at the measurement, ψ = 0, P at the prior."""
+    def start(self, u_measured, variance=None) -> IdentifierState:
+        """The state at the first sample: û at the measurement, ψ = 0, P at the prior, or at ``variance`` (a
+        resumed controller's saved P, capped at the prior).
+        """
         u = np.array(u_measured, float)
-        return IdentifierState(u, np.zeros_like(u), np.full_like(u, self.prior_variance))
+        P = np.full_like(u, self.prior_variance) if variance is None else \
+            np.minimum(self.prior_variance, np.broadcast_to(np.asarray(variance, float), u.shape)).copy()
+        return IdentifierState(u, np.zeros_like(u), P)
 
     def update(self, state: IdentifierState, u_measured, T_hat, skip):
         """(Δφ, state): the change of ln T̂ from this sample's innovation, and the state after it.

@@ -162,6 +162,7 @@ class SampledController:
         self.time_constant_identifier = None
         self.identifier_state = None
         self._identifier_restart = False
+        self._identifier_variance = None   # P restored by restore_learning, used when the identifier starts
 
     @property
     def saturation_error_model(self) -> bool:
@@ -174,6 +175,30 @@ class SampledController:
             raise GainError(f"the saturation error model is for one-DOF vehicles (n = p = 1), not n = {veh.n}, "
                             f"p = {veh.p}")
         self._saturation_error_model = bool(on)
+
+    def learning_state(self) -> dict:
+        """How far the estimator has got, beyond θ̂ and T̂ (for a saved state, :mod:`..estimates_store`): the gain
+        decay's adaptation time t_a and, once the actuator identifier runs, its variance P of ln T̂ per actuator.
+        """
+        out = {"adaptation_time_s": float(self.adaptation_time)}
+        if self.identifier_state is not None:
+            out["log_T_variance"] = [float(x) for x in self.identifier_state.P]
+        return out
+
+    def restore_learning(self, learning: dict) -> None:
+        """Resume from :meth:`learning_state` (before the first step): t_a, and P for the identifier's start
+        (capped at its prior). Raises :class:`~.errors.GainError` for a wrong size or a value out of range.
+        """
+        if "adaptation_time_s" in learning:
+            t = float(learning["adaptation_time_s"])
+            if not (np.isfinite(t) and t >= 0.0):
+                raise GainError(f"adaptation_time_s must be finite and ≥ 0, got {t!r}")
+            self.adaptation_time = t
+        if "log_T_variance" in learning:
+            P = np.asarray(learning["log_T_variance"], float)
+            if P.shape != (self.law.vehicle.p,) or not np.all(np.isfinite(P) & (P > 0.0)):
+                raise GainError(f"log_T_variance must be {self.law.vehicle.p} finite values > 0, got {P.tolist()}")
+            self._identifier_variance = P
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -217,7 +242,7 @@ class SampledController:
         if identify:   # this sample's innovation of the actuator model (committed with the step)
             ident = self.time_constant_identifier
             if self.identifier_state is None:
-                log_step, ident_state = np.zeros(p), ident.start(u_measured)
+                log_step, ident_state = np.zeros(p), ident.start(u_measured, self._identifier_variance)
             else:     # a sample after the gate was closed restarts the model (not excited: no information)
                 log_step, ident_state = ident.update(self.identifier_state, u_measured, self.T_hat,
                                                      np.full(p, self._identifier_restart or not self.excited))

@@ -169,7 +169,7 @@ from marine_sim.sensors import PROFILE_NAMES
 from .. import assembly, estimates_store, examples, live_gains
 from .. import ros_bridge as bridge
 from ..core import supervisor as sv
-from ..core.errors import SingularityError
+from ..core.errors import GainError, SingularityError
 from ..core.estimation import align_to_now
 from ..core.setpoints import HeldSetpoint
 from ..frames import VehicleFrames
@@ -523,6 +523,9 @@ class ControllerNode(Node):
             loop_values = statuses[1][3]
             loop_values["adaptation gain"] = f"{self.ctrl.law.adaptation_gain:.4f}"
             loop_values["adaptation time [s]"] = f"{self.ctrl.adaptation_time:.1f}"
+        if self.ctrl.identifier_state is not None:   # the actuator identifier's confidence (docs/quality.md §10)
+            statuses[1][3]["T identifier sigma(ln T)"] = ", ".join(f"{np.sqrt(P):.4f}"
+                                                                   for P in self.ctrl.identifier_state.P)
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
             (f"{name}: {what}", name, level, message, values) for what, level, message, values in statuses]))
 
@@ -612,6 +615,14 @@ class ControllerNode(Node):
             return
         self.ctrl.theta_hat, self.ctrl.T_hat = theta, T
         self.get_logger().info(f"resume: estimates from {self.state_file}: {dict(zip(names, values))}")
+        try:   # how far the estimator had got (a file without it, or a bad one: the estimates alone)
+            learning = estimates_store.load_learning(self.state_file, self.settings.vehicle)
+            self.ctrl.restore_learning(learning)
+        except (estimates_store.StoreError, GainError) as exc:
+            self.get_logger().warning(f"resume: ignoring the learning state in {self.state_file}: {exc}")
+            return
+        if learning:
+            self.get_logger().info(f"resume: learning state {learning}")
 
     def _save_state(self):
         now = time.monotonic()
@@ -620,7 +631,8 @@ class ControllerNode(Node):
         self._last_saved = now
         try:
             estimates_store.save(self.state_file, self.settings.vehicle, self.estimate_names,
-                                 list(self.ctrl.theta_hat) + list(self.ctrl.T_hat), self.steps)
+                                 list(self.ctrl.theta_hat) + list(self.ctrl.T_hat), self.steps,
+                                 learning=self.ctrl.learning_state())
         except OSError as exc:
             self.get_logger().warning(f"cannot save the estimates to {self.state_file}: {exc}",
                                       throttle_duration_sec=10.0)
