@@ -39,9 +39,10 @@ def main(argv=None) -> int:
     s = run_settings(held_out_definition("ship_heading", a.run + 1, a.duration), a.run)
     T = s.true_values["T"]
     fig, ax = plt.subplots(figsize=(9, 3.6))
-    variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback (shipped)", "raw"))
+    variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback (§7)", "raw"))
     for label, feedback in variants:
-        def hook(c, feedback=feedback):
+        def hook(c, feedback=feedback):   # §7's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
+            c.time_constant_identifier = None
             c.time_constant_feedback = feedback
         log = assembly.run(s, sensors="typical", controller_hook=hook)
         ax.plot(log["t"], np.asarray(log["T_hat"])[:, 0] / T, lw=1.1, label=label)

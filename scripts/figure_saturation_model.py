@@ -44,9 +44,11 @@ def main(argv=None) -> int:
     tv = s.true_values
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     for label, on, color in (("without the saturation error model", False, "tab:orange"),
-                             ("with it (shipped)", True, "tab:blue")):
-        log = assembly.run(s, sensors=a.sensors,
-                           controller_hook=lambda c, on=on: setattr(c, "saturation_error_model", on))
+                             ("with it (§9)", True, "tab:blue")):
+        def hook(c, on=on):   # §9's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
+            c.time_constant_identifier = None
+            c.saturation_error_model = on
+        log = assembly.run(s, sensors=a.sensors, controller_hook=hook)
         t = log["t"]
         axes[0].plot(t, np.asarray(log["theta_hat"])[:, 0] / tv["m"], color=color, lw=1.0, label=f"m̂/m, {label}")
         axes[0].plot(t, np.asarray(log["T_hat"])[:, 0] / tv["T"], color=color, lw=1.0, ls="--",

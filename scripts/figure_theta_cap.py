@@ -38,10 +38,14 @@ def main(argv=None) -> int:
 
     definition = held_out_definition("ship_heading", 83, a.duration, seed=0)
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
-    panels = ((axes[0], 82, 1, "d", (("no cap", lambda c: setattr(c, "theta_filter_cap", None)),
-                                      ("cap λτθ ≤ 1/2 (shipped)", None))),
-              (axes[1], 36, 0, "m", (("θ̂ frozen while saturated", lambda c: setattr(c, "freeze_on_saturation", True)),
-                                      ("not frozen (shipped)", None))))
+    def paper_T(c, **changes):   # §8's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
+        c.time_constant_identifier = None
+        for k, v in changes.items():
+            setattr(c, k, v)
+    panels = ((axes[0], 82, 1, "d", (("no cap", lambda c: paper_T(c, theta_filter_cap=None)),
+                                      ("cap λτθ ≤ 1/2 (§8)", paper_T))),
+              (axes[1], 36, 0, "m", (("θ̂ frozen while saturated", lambda c: paper_T(c, freeze_on_saturation=True)),
+                                      ("not frozen (§8)", paper_T))))
     for ax, run, k, name, variants in panels:
         s = run_settings(definition, run)
         truth = s.true_values[name]
