@@ -148,7 +148,8 @@ def make_sensors(settings, profile: str):
     return make_suite(s.vehicle, profile, seed=s.seed)
 
 
-def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical") -> SampledController:
+def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical",
+                     actuator_sigma: float = 0.0) -> SampledController:
     """Configure ``ctrl`` for a non-ideal sensor profile, as :func:`run` does (and the controller node).
 
     Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
@@ -162,7 +163,8 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     (``freeze_on_saturation``; docs/quality.md §8); a one-DOF vehicle's adaptation takes the errors less the
     part the actuator limits made (``saturation_error_model``; docs/quality.md §9), and its T̂ comes from the actuator
     channel alone (``time_constant_identifier``, in place of the T̂ update above; docs/quality.md §10). ``profile`` (the
-    sensor profile's name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`) and the identifier's R. The
+    sensor profile's name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`) and the identifier's R, unless
+    ``actuator_sigma`` > 0 (``adaptation.actuator_feedback_sigma``: the real feedback's σ per sample) gives it. The
     ideal profile keeps the paper's law exactly (not called).
     """
     ctrl.adaptation_regressor = "desired"
@@ -177,7 +179,7 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     veh = ctrl.law.vehicle
     ctrl.saturation_error_model = SATURATION_ERROR_MODEL and veh.n == 1 and veh.p == 1
     if veh.n == 1 and veh.p == 1 and IDENTIFIER_FORGETTING is not None:
-        R = actuator_noise_variance(veh.name, profile, ctrl.h)
+        R = actuator_noise_variance(veh.name, profile, ctrl.h, actuator_sigma)
         if R is not None:
             ctrl.time_constant_identifier = ActuatorIdentifier(R, IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE,
                                                                IDENTIFIER_MAX_STEP)
@@ -190,10 +192,11 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     return ctrl
 
 
-def actuator_noise_variance(vehicle: str, profile: str, h: float):
+def actuator_noise_variance(vehicle: str, profile: str, h: float, sigma: float = 0.0):
     """R of the actuator identifier: the variance of the actuator feedback a controller at sample time h reads
     under sensor profile ``profile`` (σ² over the samples one read averages, ``SensorSuite.average_s`` = h), or
-    None when the profile does not measure the actuator with noise (``ideal``, an unknown vehicle).
+    None when the profile does not measure the actuator with noise (``ideal``, an unknown vehicle). ``sigma`` > 0
+    replaces the profile's σ per sample (a real feedback's; the profile still gives the rate).
     """
     try:
         chans = [c for c in profile_channels(vehicle, profile) if c.quantity == "u" and c.rate_hz is not None]
@@ -201,7 +204,8 @@ def actuator_noise_variance(vehicle: str, profile: str, h: float):
         return None
     if len(chans) != 1 or chans[0].components is not None:
         return None
-    sigma = float(np.max(np.atleast_1d(chans[0].sigma)))
+    if not sigma > 0.0:
+        sigma = float(np.max(np.atleast_1d(chans[0].sigma)))
     if not sigma > 0.0:
         return None
     return sigma * sigma / max(1, int(np.floor(chans[0].rate_hz * h + 1e-9)))
@@ -244,7 +248,7 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
             suite.reset()
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
             suite.average_s = ctrl.h
-        use_real_sensors(ctrl, s.mode, getattr(suite, "name", "typical"))
+        use_real_sensors(ctrl, s.mode, getattr(suite, "name", "typical"), s.adaptation.actuator_feedback_sigma)
         if controller_hook is not None:
             controller_hook(ctrl)
         return simulate(plant, ctrl, schedule, s.duration_s, sensors=suite, progress=progress,

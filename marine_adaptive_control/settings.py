@@ -101,6 +101,9 @@ class AdaptationSettings:
     dead_zone: float = _f(0.0, "dead zone ε on the adaptation error ‖ṽ‖ or ‖J⁻¹s‖ (0: off)", "m/s or rad/s", 0.0, 1e6)
     projected_feedforward: bool = _f(False, "compute the feed-forward u̇_d with the projected θ̂̇ (the rate θ̂ moves "
                                      "at on a bound; on for bluerov2_heavy, docs/bluerov2_heavy.md)", "")
+    actuator_feedback_sigma: float = _f(0.0, "σ per sample of the actuator feedback, for T̂'s identifier with "
+                                        "typical/harsh sensors (one-DOF vehicles; 0: the sensor profile's; "
+                                        "docs/quality.md §10)", "actuator units", 0.0, 1e6)
 
 
 @dataclass(frozen=True)

@@ -244,3 +244,27 @@ def test_a_resumed_controller_keeps_the_identifier_variance_and_the_adaptation_t
     for bad in ({"adaptation_time_s": -1.0}, {"log_T_variance": [0.0]}, {"log_T_variance": [1e-3, 1e-3]}):
         with pytest.raises(GainError):
             c.restore_learning(bad)
+
+
+def test_the_feedback_sigma_setting_gives_the_identifier_its_noise_variance():
+    """``adaptation.actuator_feedback_sigma`` (0: the profile's σ) sets R = σ²/2 for the ship's 20 Hz rudder
+    feedback read at 10 Hz; with `ideal` sensors there is no identifier; a negative σ is refused by the settings.
+    """
+    import dataclasses
+
+    from marine_adaptive_control import examples
+    from marine_adaptive_control.settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
+
+    s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=0.5)
+    for sigma, R in ((0.0, 0.002 ** 2 / 2), (0.004, 0.004 ** 2 / 2)):
+        seen = []
+        run = s.replace(adaptation=dataclasses.replace(s.adaptation, actuator_feedback_sigma=sigma))
+        examples.run(run, sensors="typical", controller_hook=seen.append)
+        assert seen[0].time_constant_identifier.noise_variance == pytest.approx(R, rel=1e-12)
+    seen = []
+    examples.run(s, sensors="ideal", controller_hook=seen.append)
+    assert all(c.time_constant_identifier is None for c in seen)
+    data = to_mapping(s)
+    data["adaptation"]["actuator_feedback_sigma"] = -0.1
+    with pytest.raises(SettingsError, match="actuator_feedback_sigma"):
+        from_mapping(data)

@@ -458,7 +458,8 @@ class ControllerNode(Node):
             self.suite = examples.make_sensors(s, self.sensors)
         except ValueError as exc:
             raise SettingsError(f"sensors: {exc}") from None
-        assembly.use_real_sensors(self.ctrl, s.mode, self.sensors)   # exactly what examples.run does
+        assembly.use_real_sensors(self.ctrl, s.mode, self.sensors,   # exactly what examples.run does
+                                  s.adaptation.actuator_feedback_sigma)
         self.h_ns = int(round(1e9 / s.sample_rate_hz))
         self.windows = SampleWindows(self.h_ns)
         self._lockstep_k = 0
