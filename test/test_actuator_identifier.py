@@ -115,11 +115,12 @@ def identify(mod, T, T0, n, sigma=0.0, seed=0, model_rate=RATE):
 
 
 def check_noise_free_convergence(mod):
-    """Noise-free, from 0.25× and 4× the truth, for T = 0.1 s (h/T = 1) to 3 s: within 1 % after 300 s (measured:
-    0.5 % at worst; 1.4 % at 150 s, while the forgetting factor lets go of the far start's linearisations).
+    """Noise-free, from 0.25× and 4× the truth, for T = 0.1 s (h/T = 1) to 5 s (h/T = 0.02, issue 9's range): within
+    1 % after 300 s (measured: 0.75 % at worst, T = 5 s from 0.25 T; 1.4 % at 150 s for T ≤ 3 s, while the
+    forgetting factor lets go of the far start's linearisations).
     """
-    T = np.repeat([0.1, 0.5, 3.0], 2)
-    T0 = T * np.tile([0.25, 4.0], 3)
+    T = np.repeat([0.1, 0.5, 3.0, 5.0], 2)
+    T0 = T * np.tile([0.25, 4.0], 4)
     est = identify(mod, T, T0, 3000)
     np.testing.assert_allclose(est, T, rtol=1e-2)
 
