@@ -69,8 +69,14 @@ HEADING_FIX_SIGMA, GYRO_SIGMA, GYRO_RATE_HZ, GYRO_BIAS_WALK, GYRO_BIAS_PRIOR = 0
 #: (core/protection.GainDecay). Chosen on the tuning stream (seed 0) of issue 9's `typical` campaigns
 #: over t₀ 30–150 s, τ 10–400 s, floor 0.03–0.2; judged on the held-out seed 7 (docs/quality.md §6). Re-chosen
 #: (was 100 s, 25 s, 0.1 for both) once T̂ adapts on the raw actuator feedback (TIME_CONSTANT_FEEDBACK):
-#: its estimate converges sooner, so the variance can be taken sooner (docs/quality.md §7)
-GAIN_DECAY = {"velocity": GainDecay(40.0, 15.0, 0.05), "position": GainDecay(60.0, 15.0, 0.05)}
+#: its estimate converges sooner, so the variance can be taken sooner (docs/quality.md §7). The position mode's t₀
+#: re-chosen (was 60 s) once T̂ comes from the actuator identifier (IDENTIFIER_*), which no longer waits on the
+#: decay: on the tuning seeds 0 / 1 / 2, t₀ 0–80 s, τ 8–30 s, floor 0.05 / 0.1, t₀ = 30 s shortens the ship's
+#: `typical` median 2 % settling 83.4 / 83.0 / 80.4 → 70.3 / 77.9 / 75.6 s with the same fractions and no run on a
+#: bound (docs/quality.md §10)
+GAIN_DECAY = {"velocity": GainDecay(40.0, 15.0, 0.05), "position": GainDecay(30.0, 15.0, 0.05)}
+#: the position-mode decay of docs/quality.md §7–§9 (before the identifier), for re-running those sections' law
+SECTION_9_POSITION_DECAY = GainDecay(60.0, 15.0, 0.05)
 #: which actuator feedback T̂'s error ũ is taken from with real sensors: "raw", the measured samples, not the
 #: actuator observer's estimate, whose model half is computed with T̂ itself and so hides half of T̂'s error
 #: from its own update (docs/quality.md §7; the command still uses the observer's estimate)

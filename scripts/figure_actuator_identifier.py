@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure  # noqa: E402
+from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
 
 RUNS = ((7, 116, "fast rudder"), (8, 3, "slow rudder started high"))
 
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
 
             def hook(c, identifier=identifier, sigma=sigma):
                 if not identifier:
-                    c.time_constant_identifier = None
+                    section9_law(c)
                     return
                 step = c.step
 

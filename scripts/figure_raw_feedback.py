@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure  # noqa: E402
+from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -42,7 +42,7 @@ def main(argv=None) -> int:
     variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback (§7)", "raw"))
     for label, feedback in variants:
         def hook(c, feedback=feedback):   # §7's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
-            c.time_constant_identifier = None
+            section9_law(c)
             c.time_constant_feedback = feedback
         log = assembly.run(s, sensors="typical", controller_hook=hook)
         ax.plot(log["t"], np.asarray(log["T_hat"])[:, 0] / T, lw=1.1, label=label)

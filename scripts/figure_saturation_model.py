@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure  # noqa: E402
+from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
 
 RUN = 51
 SEED = 8
@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     for label, on, color in (("without the saturation error model", False, "tab:orange"),
                              ("with it (§9)", True, "tab:blue")):
         def hook(c, on=on):   # §9's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
-            c.time_constant_identifier = None
+            section9_law(c)
             c.saturation_error_model = on
         log = assembly.run(s, sensors=a.sensors, controller_hook=hook)
         t = log["t"]

@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure  # noqa: E402
+from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -39,7 +39,7 @@ def main(argv=None) -> int:
     definition = held_out_definition("ship_heading", 83, a.duration, seed=0)
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     def paper_T(c, **changes):   # §8's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
-        c.time_constant_identifier = None
+        section9_law(c)
         for k, v in changes.items():
             setattr(c, k, v)
     panels = ((axes[0], 82, 1, "d", (("no cap", lambda c: paper_T(c, theta_filter_cap=None)),

@@ -32,3 +32,13 @@ def save_figure(fig, out) -> None:
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
     print(out)
+
+
+def section9_law(c) -> None:
+    """Controller hook: docs/quality.md §9's law — T̂ by (22)/(36), not §10's actuator identifier, and the
+    position-mode gain decay of §7–§9 (from t_a = 60 s) — so the figures of §7–§9 show what those sections measured.
+    """
+    from marine_adaptive_control import assembly
+    c.time_constant_identifier = None
+    if c.law.mode == "position":
+        c.gain_decay = assembly.SECTION_9_POSITION_DECAY

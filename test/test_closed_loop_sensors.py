@@ -88,12 +88,16 @@ def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None
 
 
 def paper_time_constant_law(c):
-    """Hook: T̂ by (22)/(36) with its protections, not the actuator identifier that use_real_sensors ships for
-    one-DOF vehicles (docs/quality.md §10). The tests of §4–§9's mechanisms run this path, which they were found
-    on (and which the BlueROV2 and any vehicle without a noisy actuator feedback profile still use).
+    """Hook: §9's law — T̂ by (22)/(36) with its protections, not the actuator identifier that use_real_sensors
+    ships for one-DOF vehicles, and §7–§9's position-mode gain decay (from t_a = 60 s, not 30 s; docs/quality.md
+    §10). The tests of §4–§9's mechanisms run this law, which they were found on (and whose T̂ path the BlueROV2
+    and any vehicle without a noisy actuator feedback profile still use).
     """
+    from marine_adaptive_control import assembly
     assert c.time_constant_identifier is not None             # what use_real_sensors ships
     c.time_constant_identifier = None
+    if c.law.mode == "position":
+        c.gain_decay = assembly.SECTION_9_POSITION_DECAY
 
 
 # issue 9 campaign (seed 7) ROV run 23: heavy, slow actuator, started at (2.05, 2.52, 0.87) × truth
