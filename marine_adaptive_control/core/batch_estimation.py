@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .estimation import _within_hold, arc_mean_factor
+from .estimation import _within_hold, arc_mean_factor, implicit_factor, rate_step
 from .kinematics import wrap_angle
 
 
@@ -73,7 +73,11 @@ class RateObserver:
         if self.v_hat is None:
             self.v_hat = v.copy()
         else:
-            pred = self.v_hat + h * model_acceleration(kind, theta_hat, self.v_hat, 0.5 * (self._u_prev + u))
+            u_mid = 0.5 * (self._u_prev + u)
+            a = model_acceleration(kind, theta_hat, self.v_hat, u_mid)   # linearly implicit, as the single run
+            a = a / implicit_factor(a, model_acceleration(kind, theta_hat, self.v_hat + rate_step(self.v_hat), u_mid),
+                                    self.v_hat, h)
+            pred = self.v_hat + h * a
             self.v_hat = pred + self.gain * (v - pred)
         self._u_prev = u.copy()
         return self.v_hat

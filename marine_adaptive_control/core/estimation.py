@@ -264,6 +264,20 @@ class ActuatorObserver:
             self.u_hat = self.u_hat - np.expm1(-h / np.asarray(T_hat, float)) * (np.asarray(u_c, float) - self.u_hat)
 
 
+def rate_step(v):
+    """The finite-difference step of v for the model's damping ∂â/∂v (one DOF): 1e-6 max(1, |v|)."""
+    return 1e-6 * np.maximum(1.0, np.abs(v))
+
+
+def implicit_factor(a, a_plus, v, h):
+    """1 + h max(0, −∂â/∂v), ∂â/∂v ≈ (â(v + δ) − â(v))/δ: the divisor of a linearly implicit Euler step
+    v⁺ = v + h â/(1 − h ∂â/∂v), with the damping only (an unstable model direction keeps the explicit step).
+    The explicit step diverges once h d̂/m̂ > 2 (with the observer's gain L: (1 − L)|1 − h d̂/m̂| > 1), which a
+    far estimate inside the projection box reaches (m̂ on its floor 0.5 and d̂ ≫ d: docs/quality.md §10).
+    """
+    return 1.0 + h * np.maximum(0.0, -(a_plus - a) / rate_step(v))
+
+
 class RateObserver:
     """The velocity the law uses under a noisy rate sensor: the model's prediction, corrected.
 
@@ -293,7 +307,12 @@ class RateObserver:
         if self.v_hat is None:
             self.v_hat = v.copy()
         else:
-            pred = self.v_hat + h * acceleration.estimate(theta_hat, eta, self.v_hat, 0.5 * (self._u_prev + u))
+            u_mid = 0.5 * (self._u_prev + u)
+            a = acceleration.estimate(theta_hat, eta, self.v_hat, u_mid)
+            if a.size == 1:   # one DOF: linearly implicit Euler, stable for any θ̂ in the box (docs/quality.md §10)
+                a = a / implicit_factor(a, acceleration.estimate(theta_hat, eta, self.v_hat + rate_step(self.v_hat),
+                                                                  u_mid), self.v_hat, h)
+            pred = self.v_hat + h * a
             self.v_hat = pred + self.gain * (v - pred)
         self._u_prev = u.copy()
         return self.v_hat
