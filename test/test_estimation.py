@@ -154,3 +154,28 @@ def test_position_observer_follows_an_exact_rate_and_filters_the_fix_noise():
     obs = PositionObserver(kin, gain=0.3)
     y = [obs.update(rng.normal(0.0, 0.005, 1), np.zeros(1), h)[0] for _ in range(20000)]
     assert np.std(y[100:]) == pytest.approx(0.005 * np.sqrt(0.3 / 1.7), rel=0.05)
+
+
+def test_rate_observer_prediction_is_stable_for_any_estimate_in_the_box():
+    """docs/quality.md §10: the one-DOF rate observer's model step is linearly implicit. With m̂ on its floor (0.5)
+    and d̂ far high (34, inside the box) the explicit step's factor (1 − L)(1 − h d̂/m̂) has modulus 3.2, and v̂
+    diverged (fresh seed-10 ship run 199); now v̂ stays between the measurement and the model's equilibrium ū/d̂.
+    Against the explicit form, whose divergence this checks too.
+    """
+    from marine_adaptive_control import assembly
+    from marine_adaptive_control.core.estimation import RateObserver
+    from marine_adaptive_control.settings import config_dir, load_yaml
+
+    c = assembly.make_controller(load_yaml(config_dir() / "ship_heading.yaml"))
+    theta = np.array([0.5, 34.0])
+    eta, u = np.zeros(1), np.full(1, 0.3)
+    obs = RateObserver(0.5)
+    obs.update(np.full(1, 0.05), theta, eta, u, c.acceleration, 0.1)
+    for _ in range(200):
+        v_hat = obs.update(np.full(1, 0.05), theta, eta, u, c.acceleration, 0.1)
+    assert np.all(np.isfinite(v_hat)) and 0.3 / 34.0 - 1e-9 <= v_hat[0] <= 0.05 + 1e-9, v_hat
+    v = np.full(1, 0.05)                                       # the explicit step it replaced: diverges
+    for _ in range(60):
+        pred = v + 0.1 * c.acceleration.estimate(theta, eta, v, u)
+        v = pred + 0.5 * (0.05 - pred)
+    assert abs(v[0]) > 1e6
