@@ -208,7 +208,8 @@ SATURATED_SHIP = ({"m": 7.5046, "d": 0.8649, "T": 2.7811}, {"m": 29.607, "d": 1.
 def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_harsh_sensors():
     """docs/quality.md §9: with `harsh` sensors this ship (m̂, T̂ started 3.9× and 2.5× high) swings its rudder
     between the limits; without the saturation error model T̂ reads the clipped command's deficit as actuator
-    lag and the run never leaves the cycle (at 300 s m̂ is 8× high, d̂ and T̂ on their bounds; the campaign's
+    lag and the run never leaves the cycle (at 300 s m̂ 0.03×, d̂ 102×, T̂ on its lower bound; before §10's implicit
+    rate-observer step m̂ was 8× high there; the campaign's
     600 s run: 93 % of the samples saturated, 96 s on a bound). With it (shipped) every estimate is within 5 %
     from 200 s. (≈ 8 s CPU: two 300 s runs.)
     """
@@ -252,7 +253,7 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
             c.reset_reference(np.zeros(1))
             assert not np.any(c.saturation_error[0]) and not np.any(c.saturation_error[1])
         else:
-            assert rel[-1, 0] > 2.0 and abs(rel[-1, 2]) > 0.5, rel[-1]
+            assert np.abs(rel[-1]).max() > 0.5, rel[-1]   # still in the cycle: estimates far off, on bounds
 
 
 def test_the_actuator_identifier_converges_where_the_paper_time_constant_law_needed_its_protections():
