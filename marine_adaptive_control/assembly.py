@@ -84,7 +84,9 @@ TIME_CONSTANT_FEEDBACK = "raw"
 #: with real sensors, a one-DOF vehicle's adaptation takes the errors less their response to the actuator limits'
 #: clipping (core/protection.saturation_error_step, Karason & Annaswamy's augmented error): without it T̂ reads
 #: the saturation deficit as actuator lag, and a heavy ship started far above the truth stays in a limit cycle
-#: between its rudder limits with T̂ on its bound (docs/quality.md §9)
+#: between its rudder limits with T̂ on its bound (docs/quality.md §9). Only where T̂ is (22)/(36)'s, not the
+#: identifier's (docs/quality.md §10: with the identifier the model's z_s alone sent fresh seed-10 ship run 199 onto
+#: its bounds; off, every tuning seed's figures are the same and run 199 converges)
 SATURATION_ERROR_MODEL = True
 #: with real sensors, a one-DOF vehicle's T̂ comes from the actuator channel alone (core/actuator_identifier: recursive
 #: least squares in ln T̂ on an output-error model of (3) with the servo's rate limit) in place of (22)/(36): the
@@ -167,8 +169,9 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). θ̂'s [θ̂, filter] loop is kept at a
     damping ratio of 1/√2 or more (``theta_filter_cap``) and θ̂ is not frozen while saturated
     (``freeze_on_saturation``; docs/quality.md §8); a one-DOF vehicle's adaptation takes the errors less the
-    part the actuator limits made (``saturation_error_model``; docs/quality.md §9), and its T̂ comes from the actuator
-    channel alone (``time_constant_identifier``, in place of the T̂ update above; docs/quality.md §10). ``profile`` (the
+    part the actuator limits made (``saturation_error_model``; docs/quality.md §9) unless its T̂ comes from the actuator
+    channel alone (``time_constant_identifier``, in place of the T̂ update above, when the profile measures the
+    actuator with noise; docs/quality.md §10). ``profile`` (the
     sensor profile's name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`) and the identifier's R, unless
     ``actuator_sigma`` > 0 (``adaptation.actuator_feedback_sigma``: the real feedback's σ per sample) gives it. The
     ideal profile keeps the paper's law exactly (not called).
@@ -183,12 +186,15 @@ def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical
     ctrl.gain_decay = GAIN_DECAY[mode]
     ctrl.time_constant_feedback = TIME_CONSTANT_FEEDBACK
     veh = ctrl.law.vehicle
-    ctrl.saturation_error_model = SATURATION_ERROR_MODEL and veh.n == 1 and veh.p == 1
     if veh.n == 1 and veh.p == 1 and IDENTIFIER_FORGETTING is not None:
         R = actuator_noise_variance(veh.name, profile, ctrl.h, actuator_sigma)
         if R is not None:
             ctrl.time_constant_identifier = ActuatorIdentifier(R, IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE,
                                                                IDENTIFIER_MAX_STEP)
+    # the saturation error model with (22)/(36) only: it was for T̂ reading the clipped command's deficit as lag,
+    # which the identifier's T̂ does not read; its z_s half alone is the inconsistent one (docs/quality.md §9, §10)
+    ctrl.saturation_error_model = (SATURATION_ERROR_MODEL and veh.n == 1 and veh.p == 1
+                                   and ctrl.time_constant_identifier is None)
     if ACTUATOR_OBSERVER_GAIN < 1.0:
         ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
     if mode == "position":

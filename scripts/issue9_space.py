@@ -40,5 +40,6 @@ def section9_law(c) -> None:
     """
     from marine_adaptive_control import assembly
     c.time_constant_identifier = None
+    c.saturation_error_model = c.law.vehicle.n == 1 and c.law.vehicle.p == 1   # §9's, with (22)/(36)
     if c.law.mode == "position":
         c.gain_decay = assembly.SECTION_9_POSITION_DECAY

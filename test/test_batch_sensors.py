@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from test_batch import random_runs
 
+from marine_adaptive_control import assembly
 from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, build_batch, run_batch
 from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.sensor_runs import run_one
@@ -51,10 +52,12 @@ def test_a_profile_batch_of_one_and_gains_of_its_own():
     assert_runs_equal(settings, "typical", run_batch(settings, sensors="typical"))
 
 
-def test_saturating_sensor_runs():
+def test_saturating_sensor_runs(monkeypatch):
     """Tight actuator limits under typical sensors: clipped commands and the observed rate test in the same
-    samples as alone, with T̂ adapting while saturated (the profile's freeze_T_on_saturation False).
+    samples as alone, with T̂ adapting while saturated (the profile's freeze_T_on_saturation False). With T̂ by
+    (22)/(36) (the identifier off), so that the saturation error model is on and its batch form is covered.
     """
+    monkeypatch.setattr(assembly, "IDENTIFIER_FORGETTING", None)
     settings = [s.replace(limits=type(s.limits)(u_min=(-1.0,), u_max=(1.0,), rate_max=(0.5,)))
                 for s in random_runs("rov_speed", 2, 15.0, seed=11)]
     res = run_batch(settings, sensors="typical")

@@ -96,6 +96,7 @@ def paper_time_constant_law(c):
     from marine_adaptive_control import assembly
     assert c.time_constant_identifier is not None             # what use_real_sensors ships
     c.time_constant_identifier = None
+    c.saturation_error_model = c.law.vehicle.n == 1 and c.law.vehicle.p == 1   # §9's, with (22)/(36)
     if c.law.mode == "position":
         c.gain_decay = assembly.SECTION_9_POSITION_DECAY
 
