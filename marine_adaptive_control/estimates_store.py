@@ -21,7 +21,7 @@ import json
 import math
 import os
 import tempfile
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 
 class StoreError(ValueError):
@@ -60,6 +60,23 @@ def save(path: str, vehicle: str, names: Sequence[str], values: Sequence[float],
         raise
 
 
+def _read(path: str, vehicle: str, extract: Callable[[dict], object]):
+    """``extract(data)`` of the file's JSON object saved for ``vehicle``. A missing file raises FileNotFoundError;
+    any other failure (unreadable, another vehicle, a missing key, a wrong type or value) a :class:`StoreError`
+    with its reason.
+    """
+    try:
+        with open(path) as f:
+            data = json.load(f)
+        if not isinstance(data, dict) or data.get("vehicle") != vehicle:
+            raise StoreError(f"saved for vehicle {data.get('vehicle') if isinstance(data, dict) else None!r}")
+        return extract(data)
+    except (FileNotFoundError, StoreError):
+        raise
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise StoreError(f"{type(exc).__name__}: {exc}") from None
+
+
 def load(path: str, vehicle: str, names: Sequence[str]) -> List[float]:
     """The saved values of ``names``, in that order.
 
@@ -67,19 +84,11 @@ def load(path: str, vehicle: str, names: Sequence[str]) -> List[float]:
         FileNotFoundError: no file yet.
         StoreError: unreadable, for another vehicle, a name missing or a value not finite.
     """
-    try:
-        with open(path) as f:
-            data = json.load(f)
-        if not isinstance(data, dict) or data.get("vehicle") != vehicle:
-            raise StoreError(f"saved for vehicle {data.get('vehicle') if isinstance(data, dict) else None!r}")
+    def values_of(data):
         saved: Dict[str, object] = data["estimates"]
-        values = [float(saved[k]) for k in names]
-    except FileNotFoundError:
-        raise
-    except StoreError:
-        raise
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise StoreError(f"{type(exc).__name__}: {exc}") from None
+        return [float(saved[k]) for k in names]
+
+    values = _read(path, vehicle, values_of)
     if not all(math.isfinite(v) for v in values):
         raise StoreError("non-finite values")
     return values
@@ -94,29 +103,23 @@ def load_learning(path: str, vehicle: str) -> dict:
         StoreError: unreadable, for another vehicle, or a learning value of the wrong type, not finite, a
             negative adaptation time or a variance ≤ 0.
     """
-    try:
-        with open(path) as f:
-            data = json.load(f)
-        if not isinstance(data, dict) or data.get("vehicle") != vehicle:
-            raise StoreError(f"saved for vehicle {data.get('vehicle') if isinstance(data, dict) else None!r}")
-        raw = data.get("learning", {})
-        if not isinstance(raw, dict):
-            raise StoreError(f"learning: expected an object, got {type(raw).__name__}")
-        out = {}
-        if "adaptation_time_s" in raw:
-            t = float(raw["adaptation_time_s"])
-            if not (math.isfinite(t) and t >= 0.0):
-                raise StoreError(f"learning: adaptation_time_s must be finite and >= 0, got {t!r}")
-            out["adaptation_time_s"] = t
-        if "log_T_variance" in raw:
-            P = [float(x) for x in raw["log_T_variance"]]
-            if not all(math.isfinite(x) and x > 0.0 for x in P):
-                raise StoreError(f"learning: log_T_variance must be finite and > 0, got {P!r}")
-            out["log_T_variance"] = P
-    except FileNotFoundError:
-        raise
-    except StoreError:
-        raise
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise StoreError(f"{type(exc).__name__}: {exc}") from None
+    return _read(path, vehicle, _learning_of)
+
+
+def _learning_of(data: dict) -> dict:
+    """The checked ``"learning"`` object of a saved file (see :func:`load_learning`)."""
+    raw = data.get("learning", {})
+    if not isinstance(raw, dict):
+        raise StoreError(f"learning: expected an object, got {type(raw).__name__}")
+    out = {}
+    if "adaptation_time_s" in raw:
+        t = float(raw["adaptation_time_s"])
+        if not (math.isfinite(t) and t >= 0.0):
+            raise StoreError(f"learning: adaptation_time_s must be finite and >= 0, got {t!r}")
+        out["adaptation_time_s"] = t
+    if "log_T_variance" in raw:
+        P = [float(x) for x in raw["log_T_variance"]]
+        if not all(math.isfinite(x) and x > 0.0 for x in P):
+            raise StoreError(f"learning: log_T_variance must be finite and > 0, got {P!r}")
+        out["log_T_variance"] = P
     return out

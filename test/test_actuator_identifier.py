@@ -204,18 +204,14 @@ def _mutant(text, repl):
 @pytest.mark.parametrize("name,text,repl", MUTATIONS, ids=[m[0] for m in MUTATIONS])
 def test_every_mutation_of_the_identifier_is_caught(name, text, repl):
     mod = _mutant(text, repl)
-    failed = []
-    for check in CHECKS:
+
+    def fails(check):
         try:
-            sys.modules["mutant_identifier"] = mod
             check(mod)
         except AssertionError:
-            failed.append(check.__name__)
-        finally:
-            sys.modules.pop("mutant_identifier", None)
-        if failed:
-            break
-    assert failed, f"mutation {name!r} passed every check"
+            return True
+        return False
+    assert any(fails(check) for check in CHECKS), f"mutation {name!r} passed every check"
 
 
 

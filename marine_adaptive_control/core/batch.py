@@ -260,8 +260,9 @@ class BatchController:
         batch.saturation_error = (np.array([c.saturation_error[0][0] for c in ctrls]),
                                   np.array([c.saturation_error[1][0] for c in ctrls]))
         if any(c.time_constant_identifier != c0.time_constant_identifier or c.identifier_state is not None
-               for c in ctrls):
-            raise ValueError("every run of a batch needs the same time_constant_identifier, not yet started")
+               or c._identifier_variance is not None for c in ctrls):
+            raise ValueError("every run of a batch needs the same time_constant_identifier, not yet started or "
+                             "restored (restore_learning's P is not mirrored)")
         batch.time_constant_identifier = c0.time_constant_identifier
         return batch
 
