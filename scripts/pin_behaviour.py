@@ -5,7 +5,8 @@ Runs, through the installed command-line tools exactly as a user would:
 * ``reproduce`` for every example and sensor profile it accepts (its ``summary.json``);
 * the README's held-out seed-7 campaign rows (``campaign``: the ROV and the ship, ideal 1000 x 300 s,
   typical and harsh 200 x 600 s, the wide space of the guide) and a small BlueROV2 campaign;
-* optionally (``--with-ros``) the main job over DDS (``run_examples``, lockstep), its ``summary.json`` files.
+* optionally (``--with-ros``) the main job over DDS (``run_examples``), its ``summary.json`` files (wall-clock
+  runs, not reproducible bit for bit: ``--compare`` lists their differences as INFO, not counted).
 
 and writes one JSON: every number of every summary (wall-clock times dropped) and, for each campaign, the
 per-run table's digest (every numeric column, in run order) and its ``criteria``. ``--compare OLD.json`` then
@@ -57,9 +58,10 @@ def _volatile(key: str) -> bool:
 
 
 def _clean(obj):
-    """The summary with wall-clock and path fields dropped (recursively)."""
+    """The summary with wall-clock, date and path fields dropped (recursively)."""
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items() if not _volatile(str(k))}
+        return {k: _clean(v) for k, v in obj.items()
+                if not _volatile(str(k)) and not (isinstance(v, str) and ("/pins-" in v or str(k).endswith("_utc")))}
     if isinstance(obj, list):
         return [_clean(v) for v in obj]
     return obj
@@ -175,7 +177,13 @@ def main(argv=None) -> int:
     old = json.loads(args.compare.read_text())
     if args.only:   # compare only what was pinned now
         old = {sec: {k: v for k, v in items.items() if k in pins.get(sec, {})} for sec, items in old.items()}
+    main_old, main_new = old.pop("main_job", {}), pins.pop("main_job", {})
     diffs = list(_diff(old, pins, args.rel))
+    # The main job runs in wall-clock time over DDS: it is not reproducible run to run (two runs of one commit
+    # differ by ~1e-3 relative in RMS errors and by up to 2 s in a settling time), so its differences are shown for
+    # reading against that spread and do not count.
+    for path, a, b in _diff(main_old, main_new, args.rel):
+        print(f"INFO /main_job{path}: {a!r} -> {b!r}")
     for path, a, b in diffs:
         print(f"DIFF {path}: {a!r} -> {b!r}")
     print(f"[pin] {len(diffs)} difference(s) beyond rel {args.rel:g}", file=sys.stderr)

@@ -8,13 +8,17 @@ targeted the arc-shifted u_d − ℓu̇_d and took the reference's part of u_d(t
 model, with the arc's mean acceleration in its predicted increment (docs/quality.md; baseline unchanged), and
 again when the shipped gains became `tune`'s choice (docs/tuning.md; the baseline shares K and λ, so it changed
 too). Settling times
-are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
-this environment, a margin of a few ulps for a different BLAS summation order).
+are on the 0.1 s sample grid and compare exactly; the estimates and the command to 1e-12 relative (a margin of a
+few ulps for a different BLAS kernel's summation order, e.g. OpenBLAS with ``OPENBLAS_CORETYPE=Haswell``). The RMS
+errors are differences of states of the set-points' size, near zero: a summation order moves them by ulps of those
+states, not of themselves (ship heading: 6e-18 rad, 1.3e-12 of the 4.6e-6 rad error, 0.02 ulp of the 0.35 rad
+heading), so they compare to 1e-12 of the set-points' amplitude (ũ: of the
+command's largest magnitude).
 """
 
 import pytest
 
-from marine_adaptive_control.examples import summarize
+from marine_adaptive_control.examples import resolve, summarize
 from marine_adaptive_control.settings import config_dir, load_yaml
 
 REL = 1e-12
@@ -46,11 +50,16 @@ PINNED = {
 @pytest.mark.parametrize("example", sorted(PINNED))
 def test_reproduce_summary_is_pinned(example):
     pinned = PINNED[example]
-    summary, _, _ = summarize(load_yaml(config_dir() / f"{example}.yaml"))
+    settings = load_yaml(config_dir() / f"{example}.yaml")
+    summary, _, _ = summarize(settings)
+    amplitude = float(abs(resolve(settings).schedule_values).max())   # the tracked signal's size
     assert summary["settling_time_s"] == pinned["settling_time_s"]
     assert list(summary["final_estimates"]) == list(pinned["final_estimates"])
     for name, value in pinned["final_estimates"].items():
         assert summary["final_estimates"][name] == pytest.approx(value, rel=REL, abs=0), name
-    for key in ("rms_tracking_error", "rms_actuator_error", "max_abs_u_c"):
-        assert summary[key] == pytest.approx(pinned[key], rel=REL, abs=0), key
-    assert summary["baseline"]["rms_tracking_error"] == pytest.approx(pinned["baseline_rms"], rel=REL, abs=0)
+    assert summary["max_abs_u_c"] == pytest.approx(pinned["max_abs_u_c"], rel=REL, abs=0)
+    assert summary["rms_tracking_error"] == pytest.approx(pinned["rms_tracking_error"], rel=0, abs=REL * amplitude)
+    assert summary["rms_actuator_error"] == pytest.approx(pinned["rms_actuator_error"], rel=0,
+                                                          abs=REL * pinned["max_abs_u_c"])   # ũ: of the command's size
+    assert summary["baseline"]["rms_tracking_error"] == pytest.approx(pinned["baseline_rms"], rel=0,
+                                                                      abs=REL * amplitude)
