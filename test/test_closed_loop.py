@@ -18,7 +18,7 @@ from marine_adaptive_control.campaign_space import draw_run, make_definition, ru
 from marine_adaptive_control.examples import run, summarize, summarize_log
 from marine_adaptive_control.settings import config_dir, load_yaml
 
-TUNING_RECORDS = Path(__file__).resolve().parents[1] / "docs" / "tuning"
+TUNING_RECORDS = Path(__file__).resolve().parents[1] / "studies" / "tuning"
 
 
 def settings(example, **changes):
