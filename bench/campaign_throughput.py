@@ -3,7 +3,7 @@
 
 All three run the ROV example (Theorem 1, 10 Hz, RK4 at 5 ms) on plants and starts of the default campaign
 space (true values 0.5–2 x default, initial estimates 0.25–4 x truth), under the sensor profile ``--sensors``
-(default ``ideal``; ``typical`` / ``harsh`` sample the plant at every sensor instant, docs/sensors.md):
+(default ``ideal``; ``typical`` / ``harsh`` sample the plant at every sensor instant, docs/guides/sensors.md):
 
 * ``single_run_loop``: ``assembly.run`` (the single-run path) with the profile, one run after another;
 * ``batch_core_one_worker``: :func:`marine_adaptive_control.batch_runs.run_batch`, all runs in one batch in
@@ -11,8 +11,8 @@ space (true values 0.5–2 x default, initial estimates 0.25–4 x truth), under
 * ``campaign_two_workers``: the ``campaign`` command (a fresh process: interpreter start, imports, local Dask
   cluster of two worker processes, parquet, summary and figures, cluster shut-down — all in the wall time).
 
-Targets (issue 8): campaign 1000 runs x 300 s in ≤ 15 s wall on 2 cores, and the batch core ≥ 50x the
-single-run throughput. Run from the repository root:
+Targets (of the batch core and `campaign`): campaign 1000 runs x 300 s in ≤ 15 s wall on 2 cores, and the batch core ≥
+50x the single-run throughput. Run from the repository root:
 
     python bench/campaign_throughput.py [--runs 1000] [--duration 300] [--single-runs 2] [--batch-runs 500] \
         [--sensors ideal|typical|harsh] [--example rov_speed|ship_heading]

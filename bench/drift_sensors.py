@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Issue 9's "no drift" under a sensor profile: one hour on a constant set-point with the bounded disturbance.
+"""The campaign targets' "no drift" under a sensor profile: one hour on a constant set-point with the bounded
+disturbance.
 
 The set-point and the disturbance are :func:`marine_adaptive_control.analysis.drift_run`'s (75 % of the
 largest scheduled set-point; τ_ext = A(0.5 + sin(2πt/25) + 0.5 sin(2πt/7.3)), A a tenth of the actuator

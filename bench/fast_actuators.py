@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""T̂ over a grid of true actuator time constants at 10 Hz (docs/sampled_hold.md, section 5).
+"""T̂ over a grid of true actuator time constants at 10 Hz (docs/theory/sampled-hold.md, "Measured: T̂ over T = 0.1 … 5
+s").
 
 For each shipped paper example and each T, runs the example (noise-free, only the true T changed) with
 the hold correction on and off and prints the final T̂ error relative to T, as JSON. From the

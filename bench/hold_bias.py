@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Measure the zero-order-hold bias of T̂ with and without the correction (docs/sampled_hold.md).
+"""Measure the zero-order-hold bias of T̂ with and without the correction (docs/theory/sampled-hold.md).
 
 Prints JSON: for each example and sample rate, the final T̂/T and m̂/m after a long run with the plain
 held law and with the corrected one, and the ratio of their T̂ errors. Run from the repository root:

@@ -8,15 +8,15 @@
     mode: velocity              # Theorem 1
     law: theorem
     sample_rate_hz: 10.0        # the paper's 10 Hz
-    hold_compensation: true     # zero-order-hold correction, see docs/sampled_hold.md
+    hold_compensation: true     # zero-order-hold correction, see docs/theory/sampled-hold.md
     duration_s: 150.0
     substeps: 20                # RK4 steps of the plant per sample (5 ms)
     seed: 0
     true_values: {m: 4.0, d0: 1.0, T: 1.0}          # the paper's plant
     initial_estimates: {m: 2.0, d0: 0.5, T: 0.4}    # half the truth; T at 40 %
     gains:
-      # Chosen by `tune` (docs/tuning.md: trial 65 of docs/tuning/rov_speed_shipped_study.json, rounded to
-      # 4 digits; ideal + typical sensors on tuning plants of issue 9's space, passing the shipping checks).
+      # Chosen by `tune` (docs/notes/tuning.md: trial 65 of studies/tuning/rov_speed_shipped_study.json, rounded to
+      # 4 digits; ideal + typical sensors on tuning plants of the wide campaign space, passing the shipping checks).
       # Before: K_v 2, K_u 3, Γ diag(40, 2), α 8 (hand-searched).
       k: [2.316]                # K_v, (19)
       k_u: [3.388]              # K_u, (20); K_u > K_v as (14) advises

@@ -8,15 +8,15 @@
     mode: position              # Theorem 2 (heading ψ is η, yaw rate r is v)
     law: theorem
     sample_rate_hz: 10.0        # the paper's 10 Hz
-    hold_compensation: true     # zero-order-hold correction, see docs/sampled_hold.md
+    hold_compensation: true     # zero-order-hold correction, see docs/theory/sampled-hold.md
     duration_s: 150.0
     substeps: 20
     seed: 0
     true_values: {m: 4.0, d: 1.0, T: 1.0}           # the paper's plant
     initial_estimates: {m: 2.0, d: 0.5, T: 0.4}     # half the truth; T at 40 %
     gains:
-      # Chosen by `tune` (docs/tuning.md: trial 42 of docs/tuning/ship_heading_shipped_study.json, rounded to
-      # 4 digits; ideal + typical sensors on tuning plants of issue 9's space, passing every shipping check,
+      # Chosen by `tune` (docs/notes/tuning.md: trial 42 of studies/tuning/ship_heading_shipped_study.json, rounded to
+      # 4 digits; ideal + typical sensors on tuning plants of the wide campaign space, passing every shipping check,
       # the far start above the truth included). Before: K_η 1.6, K_u 1, Γ diag(8000, 1000), α 3200,
       # λ 0.24 (hand-searched); then trial 36 of ship_heading_gated_second_study.json, which failed the far start.
       k: [1.557]                # K_η, (33); inside the sampled bound K < M_min/(2h) = 2.5 (core/stability.py)

@@ -1,5 +1,5 @@
 # 3-DOF surface vessel (surge, sway, yaw) with four thrusters (p = 4 > n = 3), position mode (Theorem 2):
-# θ = (m11, m22, m23, m33, d11, d22, d33). Gains from a seeded random search (see docs/tuning.md).
+# θ = (m11, m22, m23, m33, d11, d22, d33). Gains from a seeded random search (see docs/notes/tuning.md).
 # dynamic positioning through a sequence of poses. η = (x north, y east, ψ) in NED, SI units.
 /**:
   ros__parameters:

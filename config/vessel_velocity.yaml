@@ -1,5 +1,5 @@
 # 3-DOF surface vessel (surge, sway, yaw) with four thrusters (p = 4 > n = 3), velocity mode (Theorem 1).
-# θ = (m11, m22, m23, m33, d11, d22, d33). Gains from a seeded random search (see docs/tuning.md).
+# θ = (m11, m22, m23, m33, d11, d22, d33). Gains from a seeded random search (see docs/notes/tuning.md).
 # Exercises B⁺ = Bᵀ(BBᵀ)⁻¹, the Bᵀṽ coupling and one T̂ per thruster. SI units: m/s, rad/s, N / N·m.
 /**:
   ros__parameters:

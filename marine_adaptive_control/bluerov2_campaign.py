@@ -4,7 +4,7 @@ The batch core (:mod:`.core.batch`) steps scalar vehicles only, so a BlueROV2 ca
 batch through the example's **single-run path** (:func:`.bluerov2_example.run`: the von Benzon plant, the
 position-mode :class:`~.core.controller.SampledController`, :func:`~.core.runner.simulate`) inside the
 Dask task, one after another: correct by construction (``reproduce --from-campaign DIR --run K`` runs the
-same function on the same settings), but each run costs what a run alone costs (docs/bluerov2_heavy.md,
+same function on the same settings), but each run costs what a run alone costs (docs/notes/bluerov2-heavy.md,
 "Campaigns": the measured throughput).
 
 What the ranges mean for this vehicle (:func:`make_definition`):
@@ -26,7 +26,7 @@ meanings, plus the 6-DOF figures of merit of :func:`.bluerov2_example.summarize_
 * ``rms_tracking_error``: the RMS over the second half of the true position error ‖p − p_d‖ [m]
   (= ``position_rms_m``), ``rms_tracking_error_measured`` the same of the controller's η̃ (equal: ideal
   sensors);
-* ``thrusters_settled_5``: every thruster T̂ within 5 % from then on (issue 10's "every T̂ within 5 % from
+* ``thrusters_settled_5``: every thruster T̂ within 5 % from then on (the BlueROV2 targets' "every T̂ within 5 % from
   120 s on"); ``position_rms_m``, ``attitude_rms_deg``, ``position_max_m``, ``attitude_max_deg`` (second
   half), ``max_thrust_N``.
 """
@@ -57,7 +57,7 @@ TOLERANCES = (0.05, 0.02, 0.01, 0.10)
 #: Extra columns of a BlueROV2 campaign (after the scalar campaign's), see the module docstring.
 EXTRA_COLUMNS = ("thrusters_settled_5", "position_rms_m", "attitude_rms_deg", "position_max_m",
                  "attitude_max_deg", "max_thrust_N")
-#: "every T̂ within 5 % from t on" is reported for these t [s] (issue 10: 120 s with ideal sensors).
+#: "every T̂ within 5 % from t on" is reported for these t [s] (BlueROV2 target: 120 s with ideal sensors).
 THRUSTER_WITHIN_FROM_S = (60.0, 120.0, 300.0)
 
 

@@ -59,7 +59,7 @@ from .vehicle_settings import broadcast
 from .vehicles import bluerov2_heavy as vehicle
 
 EXAMPLE = "bluerov2_heavy"
-#: Targets of issue 10 with ideal sensors.
+#: The BlueROV2 targets with ideal sensors.
 TARGETS = {"T_hat_within_5pct_from_s": 120.0, "position_rms_m": 0.05, "attitude_rms_deg": 2.0}
 
 _GROUPS = {"gains": GainSettings, "reference": ReferenceSettings, "limits": LimitSettings,
@@ -159,7 +159,7 @@ def from_mapping(doc: dict) -> ExampleSettings:
 
 #: The PID baseline's gains (:class:`~.core.pid_baseline.PIDGains`), 1 or 6 values each (x, y, z, φ, θ, ψ).
 PID_KEYS = ("k_p", "k_v", "k_i", "i_max")
-#: ArduSub's ratios, scaled per axis to a 45° phase margin (docs/bluerov2_heavy.md, "PID baseline"):
+#: ArduSub's ratios, scaled per axis to a 45° phase margin (docs/notes/bluerov2-heavy.md, "PID baseline"):
 #: K_p = ArduSub's PSC_POSXY_P 1, PSC_POSZ_P 3, ATC_ANG_*_P 6 [1/s]; K_v = c_i k_v0, K_i = c_i² k_i0 with
 #: (k_v0, k_i0) = (4, 2) xy, (8, 1) z, (8, 5) roll/pitch, (7, 0.7) yaw, and c_i the largest scale keeping 45°
 #: of phase margin in loop i against the 50 ms thruster lag and the half-sample hold delay at 100 Hz.
@@ -273,19 +273,19 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
 #: (:data:`.assembly.ADAPTATION_FILTER_T_S`, position mode); θ̂'s unfiltered (0): any lag of the 3 s (or even 0.5 s) the
 #: 1-DOF examples use, inside this example's fast θ̂ loop (Γ up to 2·10⁵ at 100 Hz), makes θ̂ oscillate
 #: and the vehicle lose its attitude (measured, noise-free multi-rate sensors, 20 s: attitude RMS 9.3° with
-#: 3 s, 4.1° with 0.5 s, 0.012° unfiltered; docs/bluerov2_heavy.md, "Typical sensors").
+#: 3 s, 4.1° with 0.5 s, 0.012° unfiltered; docs/notes/bluerov2-heavy.md, "Typical sensors").
 ADAPTATION_FILTER_S = 3.0
 ADAPTATION_FILTER_THETA_S = 0.0
 #: Time constants τ_i [s] of the position observer's correction toward each component's fix, x, y, z, φ, θ, ψ
 #: (gain L_i = 1 − e^{−h/τ_i} per sample): the 1 Hz USBL fix is blended over 20 s of DVL dead reckoning,
 #: the 20 Hz depth over 2 s, the 10 Hz AHRS over 4 s of gyro integration (the other examples' 0.3 per sample
-#: passes the fixes' noise unfiltered at 100 Hz; measured 30 s runs: docs/bluerov2_heavy.md, "Typical sensors").
+#: passes the fixes' noise unfiltered at 100 Hz; measured 30 s runs: docs/notes/bluerov2-heavy.md, "Typical sensors").
 POSITION_OBSERVER_TAU_S = (20.0, 20.0, 2.0, 4.0, 4.0, 4.0)
 
 
 @dataclass(frozen=True)
 class RealSensorAdaptation:
-    """How the adaptive law learns T̂ with real sensors (docs/bluerov2_heavy.md, "Typical sensors").
+    """How the adaptive law learns T̂ with real sensors (docs/notes/bluerov2-heavy.md, "Typical sensors").
 
     raw_feedback: T̂'s update (36) on the raw thruster-feedback samples at their own instants
         (:class:`~.core.feedback_samples.SampleInstantAdaptation`; False: on the aligned, observed û, whose
@@ -297,9 +297,10 @@ class RealSensorAdaptation:
         observer_gain: L of the actuator observer (:class:`~.core.estimation.ActuatorObserver`; None: the
         other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`); gain_decay: the decreasing adaptation
         gain (:class:`~.core.protection.GainDecay`; shipped: t₀ 100 s, τ 25 s, floor 0.1, which took seed 1's
-        "every T̂ within 5 %" from 371 s to 105 s; None: constant Γ and α; docs/bluerov2_heavy.md, "Typical
+        "every T̂ within 5 %" from 371 s to 105 s; None: constant Γ and α; docs/notes/bluerov2-heavy.md, "Typical
         sensors"). Its own value: the scalar examples' :data:`.assembly.GAIN_DECAY` was re-chosen for their
-        raw-feedback T̂ update (docs/quality.md §7), which the BlueROV2's sample-instant update already is.
+        raw-feedback T̂ update (docs/notes/campaign-targets.md, "Fast rudders"), which the BlueROV2's sample-instant
+        update already is.
     """
 
     raw_feedback: bool = True
@@ -324,12 +325,12 @@ class RealSensorAdaptation:
 THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
 #: The shipped real-sensor T̂ learning: raw samples, α = 10⁻⁵ s/N², a 7 N dither at 3 / 3.75 Hz
 #: (horizontal / vertical group) as the update's only regressor (lock-in), actuator observer L = 0.05,
-#: m1 … m6 ≥ half the datasheet's; why these: docs/bluerov2_heavy.md, "Typical sensors".
+#: m1 … m6 ≥ half the datasheet's; why these: docs/notes/bluerov2-heavy.md, "Typical sensors".
 REAL_SENSOR_ADAPTATION = RealSensorAdaptation()
 
 
 def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
-    """The sensor suite of ``profile`` (None for ``ideal``: the exact state at every sample; docs/sensors.md,
+    """The sensor suite of ``profile`` (None for ``ideal``: the exact state at every sample; docs/guides/sensors.md,
     "BlueROV2 Heavy"), its reader averaging over one sample as :func:`.assembly.run` sets it.
     """
     if profile in (None, "ideal"):
@@ -377,10 +378,12 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
 
         use_real_sensors(ctrl, "position")
         ctrl.gain_decay = real.gain_decay if adaptive else None
-        # the real-sensor anti-windup change was measured on the ship and the ROV (docs/quality.md §8); the
-        # BlueROV2 keeps its settings' freeze (its θ̂ is unfiltered, so the θ̂ filter cap does not act either)
+        # the real-sensor anti-windup change was measured on the ship and the ROV (docs/notes/campaign-targets.md, "Runs
+        # on a bound"); the BlueROV2 keeps its settings' freeze (its θ̂ is unfiltered, so the θ̂ filter cap does not act
+        # either)
         ctrl.freeze_on_saturation = bool(s.adaptation.freeze_on_saturation)
-        ctrl.rate_observer = None   # measured on the ship only (docs/noise.md §8); the BlueROV2 keeps its gyro rates
+        ctrl.rate_observer = None   # measured on the ship only (docs/notes/estimates-under-noise.md, "Fast rudders
+                                    # behind a 5 deg/s rate limit"); the BlueROV2 keeps its gyro rates
         ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
@@ -441,7 +444,7 @@ def summarize_log(s: ExampleSettings, log) -> dict:
     }
 
 
-#: Targets of issue 10 with typical sensors (every T̂ within 5 % from 300 s on; errors reported).
+#: The BlueROV2 targets with typical sensors (every T̂ within 5 % from 300 s on; errors reported).
 TARGETS_TYPICAL = {"T_hat_within_5pct_from_s": 300.0}
 
 
@@ -543,7 +546,7 @@ def reproduce(args, parser) -> int:
     """``reproduce --example bluerov2_heavy`` (called by :mod:`.cli.reproduce` with its parsed ``args``).
 
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
-    ``--no-plots``, ``--quiet``, ``--sensors`` (the BlueROV2 profiles, docs/sensors.md) and, with
+    ``--no-plots``, ``--quiet``, ``--sensors`` (the BlueROV2 profiles, docs/guides/sensors.md) and, with
     ``--sensors typical`` or ``harsh``, ``--seed``; ``--set`` and ``--no-hold-compensation`` are refused.
     Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
     ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``).

@@ -11,7 +11,7 @@ with the offline example's own functions (:func:`.bluerov2_example.summarize_log
   ``T_hat_within_5pct_from_s`` (every T̂ within 5 % from then on), final θ̂ and T̂;
 * ``T_hat_error_pct``: per thruster, the final error and the largest |T̂/T − 1| from each of
   :data:`ERROR_FROM_S` on (the T̂ error over time, in numbers; ``estimates.png`` draws it);
-* ``targets`` / ``targets_met``: issue 10's ideal-sensor targets; the T̂ one ("within 5 % from
+* ``targets`` / ``targets_met``: the BlueROV2 targets' ideal-sensor targets; the T̂ one ("within 5 % from
   120 s on") is judged (not None) on a run that goes on at least :data:`MIN_JUDGED_WINDOW_S` past
   120 s (the main job's 150 s run: a 30 s window; the offline example asks for 240 s).
 

@@ -71,7 +71,7 @@ def _longest_stay(table):
 
 
 def criteria(table: dict, duration_s: float) -> dict:
-    """Issue 9's "estimates that stay right" / "judged on the truth" figures of a campaign (JSON-ready).
+    """The campaign targets' "estimates that stay right" / "judged on the truth" figures of a campaign (JSON-ready).
 
     A run is "within X % from t₀ on" when its ``settled_X`` ≤ t₀: every estimate stays within the
     tolerance from t₀ to the run's end (never-settled and unstable runs count as not within).
@@ -136,7 +136,7 @@ def plot(table, definition, duration_s, out_dir) -> dict:
         st = np.sort([x for x in table[col] if x is not None])
         if st.size:
             ax.step(np.concatenate(([0.0], st)), np.arange(st.size + 1) / n, where="post", label=f"within {label}")
-    if "thrusters_settled_5" in table:       # bluerov2_heavy: issue 10's every-T̂-within-5 % criterion
+    if "thrusters_settled_5" in table:       # bluerov2_heavy: the BlueROV2 targets' every-T̂-within-5 % criterion
         st = np.sort([x for x in table["thrusters_settled_5"] if x is not None])
         if st.size:
             ax.step(np.concatenate(([0.0], st)), np.arange(st.size + 1) / n, where="post", ls="--",

@@ -12,7 +12,7 @@ results do not depend on how runs are batched or scheduled.
 
 A range is ``LO:HI`` for every parameter, optionally followed by ``NAME=LO:HI`` items for single ones,
 e.g. ``--true-range 0.5:2 T=0.2:2``. Those are factors of the base value. A time constant's true range can
-also be given in seconds, ``T=0.1s:3s`` (issue 9's actuator range): it is stored as the factors
+also be given in seconds, ``T=0.1s:3s`` (the wide campaign space's actuator range): it is stored as the factors
 ``0.1 / T_base : 3 / T_base``, so the true T is log-uniform on [0.1, 3] s.
 
 ``bluerov2_heavy`` (:mod:`.bluerov2_campaign`): the same draws over its 28 parameters (20 of θ, eight thruster
@@ -41,7 +41,7 @@ from .vehicles import make_vehicle
 #: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.
 SENSOR_PROFILES = {"ideal": "η, v, v̇ and u measured at the controller rate, noise-free as in the paper (white "
                             "noise only if the settings' noise.* ask for it); batch core",
-                   "typical": "the example's typical sensors (rates, noise, bias; docs/sensors.md); batch core",
+                   "typical": "the example's typical sensors (rates, noise, bias; docs/guides/sensors.md); batch core",
                    "harsh": "three times the typical noise and bias; batch core"}
 #: Examples the batch core runs (and ``tune`` tunes).
 CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")

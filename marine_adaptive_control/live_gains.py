@@ -3,7 +3,7 @@
 ``ros2 param set /controller gains.k_u "[20.0]"`` must be refused when the new gains would make the
 10 Hz loop unstable. :func:`check` resolves the new settings (:func:`~.vehicle_settings.resolve`:
 list lengths, gains, bounds) and asks
-:func:`~.core.stability.gain_violations` (docs/sampled_hold.md) for every reason they are not
+:func:`~.core.stability.gain_violations` (docs/theory/sampled-hold.md) for every reason they are not
 acceptable at the sample time h:
 
 * **K_u**: the sampled actuator loop over the time-constant box [T_min, T_max] of the estimates

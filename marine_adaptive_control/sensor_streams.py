@@ -2,7 +2,7 @@
 
 The offline runner reads a :class:`marine_sim.sensors.SensorSuite` directly; over ROS the simulator
 publishes every sample of each sensor at its own instant (stamp = the sampling instant) and the
-controller reads the streams the way the suite's reader does (docs/sensors.md): at a control time t
+controller reads the streams the way the suite's reader does (docs/guides/sensors.md): at a control time t
 with sample time h, the mean of the samples stamped in (t − h, t] (at least the newest one), and
 their mean age, which :func:`~.core.estimation.align_to_now` removes. The arithmetic is the suite's
 (the same mean, the same sum of instants), so in lockstep the controller node sees the offline

@@ -95,15 +95,16 @@ class AdaptationSettings:
     T_max: tuple = _l([math.inf], "upper bound of each T̂", "s", 1e-9, None)
     freeze_on_saturation: bool = _f(True, "freeze adaptation while an actuator saturates (anti-windup; with "
                                           "typical/harsh sensors the 1-DOF examples do not freeze θ̂, "
-                                          "docs/quality.md §8)", "")
+                                          "docs/notes/campaign-targets.md, 'Runs on a bound')", "")
     excitation_threshold: float = _f(0.0, "adapt only while the desired trajectory moves faster than this "
                                      "fraction of its rate/acceleration bounds (0: always adapt)", "", 0.0, 1.0)
     dead_zone: float = _f(0.0, "dead zone ε on the adaptation error ‖ṽ‖ or ‖J⁻¹s‖ (0: off)", "m/s or rad/s", 0.0, 1e6)
     projected_feedforward: bool = _f(False, "compute the feed-forward u̇_d with the projected θ̂̇ (the rate θ̂ moves "
-                                     "at on a bound; on for bluerov2_heavy, docs/bluerov2_heavy.md)", "")
+                                     "at on a bound; on for bluerov2_heavy, docs/notes/bluerov2-heavy.md)", "")
     actuator_feedback_sigma: float = _f(0.0, "σ per sample of the actuator feedback, for T̂'s identifier with "
                                         "typical/harsh sensors (one-DOF vehicles; 0: the sensor profile's; "
-                                        "docs/quality.md §10)", "actuator units", 0.0, 1e6)
+                                        "docs/notes/campaign-targets.md, 'T̂ from the actuator channel')",
+                                        "actuator units", 0.0, 1e6)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ that passes all of them, so the config file it writes can be shipped as is. Each
 that pins the shipped gains' behaviour (the test keeps its own copy of the numbers, so a change here
 cannot loosen it):
 
-- ``paper_example`` (``test_closed_loop.py::test_paper_example_meets_target``, issue 9's "the default
+- ``paper_example`` (``test_closed_loop.py::test_paper_example_meets_target``, the campaign targets' "the default
   examples keep what they have now"): the config's own plant and start, noise-free: stable, every estimate
   within 2 % from t ≤ 50 s on and within 1 % by the end, the tracking error and ũ of the second half below
   5 % of their peak in the first 30 s, the adaptive law better than the Remark 2/3 baseline.
@@ -15,7 +15,7 @@ cannot loosen it):
   another plant and start: every estimate within 5 % of the truth from 200 s on, their means within 1 %,
   the true tracking error's RMS within 1.5 x the sensor's σ.
 - ``far_start`` (``test_estimation.py::test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound``,
-  issue 9's start above the truth): the ship from m̂, d̂, T̂ = 10, 3, 3, noise-free, with each
+  the campaign targets' start above the truth): the ship from m̂, d̂, T̂ = 10, 3, 3, noise-free, with each
   rate-saturation test of the anti-windup (the observed one, the T̂-predicted one, with and without the
   sampled-loop margin): every estimate within 2 % by 50 s. No case for the ROV (passes).
 

@@ -29,9 +29,9 @@ components must not overlap, and a read needs them to cover the whole vector: a 
 parts (each part's newest sample or window mean), and :meth:`SensorSuite.ages` gives one age per
 component for such a quantity. Only v̇ may be measured in part (:data:`PARTIAL_QUANTITIES`: an
 accelerometer gives the linear half; the other components read NaN, which the controller fills with
-its own estimate, ``marine_adaptive_control.core.estimation.fill_unmeasured``; docs/sensors.md).
+its own estimate, ``marine_adaptive_control.core.estimation.fill_unmeasured``; docs/guides/sensors.md).
 
-Profiles (:data:`PROFILES`, sources in docs/sensors.md): per vehicle ``ideal`` (the paper: every
+Profiles (:data:`PROFILES`, sources in docs/guides/sensors.md): per vehicle ``ideal`` (the paper: every
 quantity, every controller sample, no noise), ``typical`` and ``harsh`` (3× the typical σ and bias).
 
 Numpy only; nothing of ``marine_adaptive_control`` is imported.
@@ -336,7 +336,7 @@ class SensorSuite:
 # -- profiles -----------------------------------------------------------------------------------
 #: Profile data per vehicle: quantity → (rate_hz, σ, bias, source), or a list of (components, rate_hz, σ, bias,
 #: source) for a quantity measured in parts (6 DOF). ``typical`` figures are sourced
-#: in docs/sensors.md; ``harsh`` is ``typical`` with σ and bias × HARSH_FACTOR; ``ideal`` is the paper.
+#: in docs/guides/sensors.md; ``harsh`` is ``typical`` with σ and bias × HARSH_FACTOR; ``ideal`` is the paper.
 TYPICAL = {
     "rov_surge": {
         "eta": (8.0, 0.0, 0.0, "DVL-integrated position at 8 Hz; not used by the velocity-mode law"),
@@ -351,7 +351,7 @@ TYPICAL = {
     },
     # 6 DOF: η, v and v̇ measured in parts (Channel.components) by the sensors a BlueROV2 Heavy carries;
     # entries (components, rate_hz, σ, bias, source). v̇: the linear half only, from the accelerometer
-    # (nothing measures angular acceleration; the controller estimates that half, docs/sensors.md).
+    # (nothing measures angular acceleration; the controller estimates that half, docs/guides/sensors.md).
     "bluerov2_heavy": {
         "eta": [((0, 1), 1.0, 0.2, 0.0, "USBL position fix (x, y): 0.1-1 m noise at 0.5-2 Hz"),
                 ((2,), 20.0, 0.01, 0.0, "pressure depth sensor (z): about 1 cm noise at 10-50 Hz"),

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Which `typical` sensor noise limits the ship's fast rudders (docs/quality.md §7).
+"""Which `typical` sensor noise limits the ship's fast rudders (docs/notes/campaign-targets.md, "Fast rudders").
 
-Runs the held-out stream's (seed 7) ship runs of issue 9's space whose true rudder time constant is below
+Runs the held-out stream's (seed 7) ship runs of the wide campaign space whose true rudder time constant is below
 ``--t-max`` seconds, under the shipped `typical` law, once per sensor variant: the full profile, then with
 one quantity's noise (σ, and the gyro's bias) removed, then with no noise at all (the rates, the
 observers and the decreasing gain unchanged). Prints one JSON object: per variant the fraction of runs

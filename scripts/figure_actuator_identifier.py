@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Figure of docs/quality.md §10: T̂ of held-out ship runs under `typical` sensors with the Lyapunov update
-(22)/(36) of §9 and with the actuator identifier (shipped with real sensors), and the identifier's σ(ln T̂).
+"""Figure of docs/notes/campaign-targets.md, "T̂ from the actuator channel": T̂ of held-out ship runs under `typical`
+sensors with the Lyapunov update (22)/(36) of "A second held-out stream" and with the actuator identifier (shipped with
+real sensors), and the identifier's σ(ln T̂).
 
 Left: a fast rudder (seed 7, run 116: T = 0.104 s, T̂(0) = 0.43 T), T̂/T. Middle: a slow rudder started high
 (seed 8, run 3: T̂(0) = 3.8 T), T̂/T and m̂/m. Right: the identifier's √P (its σ of ln T̂) in both runs, beside
@@ -41,7 +42,7 @@ def main(argv=None) -> int:
     for (seed, run, what), ax, color in zip(RUNS, axes[:2], ("tab:blue", "tab:purple")):
         s = run_settings(held_out_definition("ship_heading", run + 1, a.duration, seed=seed), run)
         tv = s.true_values
-        for label, identifier in (("(22)/(36), §9", False), ("identifier (shipped)", True)):
+        for label, identifier in (("(22)/(36), saturation error model", False), ("identifier (shipped)", True)):
             sigma = []
 
             def hook(c, identifier=identifier, sigma=sigma):

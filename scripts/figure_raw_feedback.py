@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""Figure of docs/quality.md §7: a fast rudder's T̂ with its error taken from the raw actuator feedback
-(shipped) and from the actuator observer's estimate, `typical` sensors, one held-out ship run.
+"""Figure of docs/notes/campaign-targets.md, "Fast rudders": a fast rudder's T̂ with its error taken from the raw
+actuator feedback (shipped) and from the actuator observer's estimate, `typical` sensors, one held-out ship run.
 
-The run is one of issue 9's campaign space (seed 7, drawn by ``campaign_space.draw_run``); the only
+The run is one of the wide campaign space (seed 7, drawn by ``campaign_space.draw_run``); the only
 difference between the two curves is ``SampledController.time_constant_feedback``. From the repository
 root:
 
@@ -39,9 +39,10 @@ def main(argv=None) -> int:
     s = run_settings(held_out_definition("ship_heading", a.run + 1, a.duration), a.run)
     T = s.true_values["T"]
     fig, ax = plt.subplots(figsize=(9, 3.6))
-    variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback (§7)", "raw"))
+    variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback", "raw"))
     for label, feedback in variants:
-        def hook(c, feedback=feedback):   # §7's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
+        def hook(c, feedback=feedback):   # the law of "Fast rudders": T̂ by (22)/(36), not the actuator identifier
+                                          # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
             section9_law(c)
             c.time_constant_feedback = feedback
         log = assembly.run(s, sensors="typical", controller_hook=hook)

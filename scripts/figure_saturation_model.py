@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Figure of docs/quality.md §9: held-out ship run 51 of seed 8 (m = 7.50, T = 2.78 s, m̂(0) = 3.95 m,
-T̂(0) = 2.49 T), `harsh` sensors, with and without the saturation error model
+"""Figure of docs/notes/campaign-targets.md, "A second held-out stream": held-out ship run 51 of seed 8 (m = 7.50, T =
+2.78 s, m̂(0) = 3.95 m, T̂(0) = 2.49 T), `harsh` sensors, with and without the saturation error model
 (``SampledController.saturation_error_model``, Karason & Annaswamy's augmented error).
 
 Left: m̂/m and T̂/T (log scale) with the projection bounds. Right: the commanded rudder angle and its 35° limits.
@@ -44,8 +44,9 @@ def main(argv=None) -> int:
     tv = s.true_values
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     for label, on, color in (("without the saturation error model", False, "tab:orange"),
-                             ("with it (§9)", True, "tab:blue")):
-        def hook(c, on=on):   # §9's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
+                             ("with it", True, "tab:blue")):
+        def hook(c, on=on):   # the law of "A second held-out stream": T̂ by (22)/(36), not the actuator identifier
+                              # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
             section9_law(c)
             c.saturation_error_model = on
         log = assembly.run(s, sensors=a.sensors, controller_hook=hook)

@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
-"""Figure of docs/quality.md §8: two tuning-stream ships started far above the truth, `typical` sensors.
+"""Figure of docs/notes/campaign-targets.md, "Runs on a bound": two tuning-stream ships started far above the truth,
+`typical` sensors.
 
 Left, run 82 (m = 5.80, m̂(0) = 3.3 m, d̂(0) = 0.41 d): d̂ with and without the [θ̂, product-filter] loop's cap
 λτ_θ ≤ 1/2 (``SampledController.theta_filter_cap``). Right, run 36 (every estimate 2.6–3.4× high): m̂ with θ̂
 frozen while the rudder saturates (the paper's anti-windup) and without (shipped with real sensors). The runs
-are issue 9's campaign space, tuning seed 0 (``campaign_space.draw_run``). From the repository root:
+are the wide campaign space, tuning seed 0 (``campaign_space.draw_run``). From the repository root:
 
     python scripts/figure_theta_cap.py [--out docs/figures/theta_cap.png]
 """
@@ -38,14 +39,15 @@ def main(argv=None) -> int:
 
     definition = held_out_definition("ship_heading", 83, a.duration, seed=0)
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
-    def paper_T(c, **changes):   # §8's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
+    def paper_T(c, **changes):   # the law of "Runs on a bound": T̂ by (22)/(36), not the actuator identifier
+                                 # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
         section9_law(c)
         for k, v in changes.items():
             setattr(c, k, v)
     panels = ((axes[0], 82, 1, "d", (("no cap", lambda c: paper_T(c, theta_filter_cap=None)),
-                                      ("cap λτθ ≤ 1/2 (§8)", paper_T))),
+                                      ("cap λτθ ≤ 1/2", paper_T))),
               (axes[1], 36, 0, "m", (("θ̂ frozen while saturated", lambda c: paper_T(c, freeze_on_saturation=True)),
-                                      ("not frozen (§8)", paper_T))))
+                                      ("not frozen", paper_T))))
     for ax, run, k, name, variants in panels:
         s = run_settings(definition, run)
         truth = s.true_values[name]

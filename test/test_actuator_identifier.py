@@ -115,9 +115,9 @@ def identify(mod, T, T0, n, sigma=0.0, seed=0, model_rate=RATE):
 
 
 def check_noise_free_convergence(mod):
-    """Noise-free, from 0.25× and 4× the truth, for T = 0.1 s (h/T = 1) to 5 s (h/T = 0.02, issue 9's range): within
-    1 % after 300 s (measured: 0.75 % at worst, T = 5 s from 0.25 T; 1.4 % at 150 s for T ≤ 3 s, while the
-    forgetting factor lets go of the far start's linearisations).
+    """Noise-free, from 0.25× and 4× the truth, for T = 0.1 s (h/T = 1) to 5 s (h/T = 0.02, the wide campaign space's
+    range): within 1 % after 300 s (measured: 0.75 % at worst, T = 5 s from 0.25 T; 1.4 % at 150 s for T ≤ 3 s, while
+    the forgetting factor lets go of the far start's linearisations).
     """
     T = np.repeat([0.1, 0.5, 3.0, 5.0], 2)
     T0 = T * np.tile([0.25, 4.0], 4)
@@ -141,8 +141,9 @@ def test_identifier(check):
 
 
 def test_without_the_rate_limit_in_the_model_a_fast_rudder_is_biased_high():
-    """The mechanism the rate-limited model removes (docs/quality.md §10): a fast rudder spends part of its
-    intervals at the limit; a model without the limit reads the slower motion as a larger T.
+    """The mechanism the rate-limited model removes (docs/notes/campaign-targets.md, "T̂ from the actuator channel"): a
+    fast rudder spends part of its intervals at the limit; a model without the limit reads the slower motion as a larger
+    T.
     """
     est = identify(ai, np.full(2, 0.12), np.full(2, 0.06), 3000, model_rate=np.inf)
     assert (est > 1.03 * 0.12).all(), est

@@ -66,8 +66,8 @@ def test_saturating_sensor_runs(monkeypatch):
     ctrl = build_batch(settings, sensors="typical")[1]
     assert not ctrl.freeze_T and ctrl.adaptation_regressor == "desired"
     assert ctrl.actuator_observer is not None and ctrl.actuator_observer.gain < 1.0
-    # the saturation error model (docs/quality.md §9) is on and acts in these runs, so the equality above
-    # covers its batch form
+    # the saturation error model (docs/notes/campaign-targets.md, "A second held-out stream") is on and acts in these
+    # runs, so the equality above covers its batch form
     assert ctrl.saturation_error_model
     plant, ctrl, schedule, truth, suites = build_batch(settings, None, "typical")
     simulate_batch(plant, ctrl, schedule, 15.0, truth, sensors=suites)

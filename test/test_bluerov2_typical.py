@@ -1,6 +1,6 @@
 """BlueROV2 Heavy with real sensors: T̂'s update on raw feedback samples, and the null-space dither.
 
-docs/bluerov2_heavy.md, "Typical sensors". The mechanism: the held 20 Hz thruster feedback is advanced
+docs/notes/bluerov2-heavy.md, "Typical sensors". The mechanism: the held 20 Hz thruster feedback is advanced
 to the read instant and observed along the actuator model with T̂, so the ũ the update (36) sees
 carries c(T/T̂ − 1)u̇ against the true (T̂ − T)u̇_d/K_u, and T̂ = T is unstable (noise-free, from
 T̂(0) = T/2 every T̂ falls). The fix forms the update from the raw sample at its own instant.
@@ -98,10 +98,11 @@ def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples
     the multi-rate sensors, ≈ 8 s CPU in all: the mechanism lives in the closed loop of the held feedback).
 
     Aligned and observed with T̂ (before the fix) T̂ does not rise: T̂1–4 fell to 0.481 T at 10 s and T̂7–8
-    to 0.347 T with the earlier alignment; with the exact window alignment of docs/quality.md §4 (and the
-    relative T̂ gradient it comes with) they stay at 0.496–0.503 T. On the raw samples at their instants
-    every T̂ rises (0.584–0.631 T). The law's own path is run with the relative gradient (power 1) it had then;
-    with the other examples' power 0.5 of docs/quality.md §6 its T̂5–8 creep to 0.52 T in these 10 s.
+    to 0.347 T with the earlier alignment; with the exact window alignment of docs/notes/campaign-targets.md, "`typical`
+    and `harsh`" (and the relative T̂ gradient it comes with) they stay at 0.496–0.503 T. On the raw samples at their
+    instants every T̂ rises (0.584–0.631 T). The law's own path is run with the relative gradient (power 1) it had then;
+    with the other examples' power 0.5 of docs/notes/campaign-targets.md, "The estimator's variance" its T̂5–8 creep to
+    0.52 T in these 10 s.
     """
     s = _settings(10.0, T0=0.5 * T_TRUE)
     fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),

@@ -3,7 +3,7 @@
 The example settings are the ones in config/; the paper examples' target is every estimate within 2 % of
 its true value from t ≤ 50 s on. Off the paper's plant, the plants and starts are drawn from the campaign
 space (``campaign_space``, the evaluation stream, fixed seed): not the tuning plants of the shipped gains
-(docs/tuning.md).
+(docs/notes/tuning.md).
 """
 
 import dataclasses
@@ -54,7 +54,7 @@ def test_paper_example_meets_target(example):
 CLOSED_LOOP_SEED = 20261216
 CAMPAIGN_RUNS = 24
 #: The campaign spaces: the default campaign's (every true factor in [0.5, 2], the shipped projection box)
-#: and issue 9's (actuator time constant 0.1-3 s, which needs the T̂ box widened to hold 0.25-4x of it).
+#: and the wide campaign space (actuator time constant 0.1-3 s, which needs the T̂ box widened to hold 0.25-4x of it).
 SPACES = {
     "default": (["0.5:2"], {}),
     "issue9": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
@@ -77,7 +77,7 @@ def campaign_draw(example, space, runs=CAMPAIGN_RUNS, duration=300.0):
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_closed_loop_plants_are_not_the_tuning_plants(example):
-    """The study records (docs/tuning/) name their tuning draws; none of their plants is drawn here."""
+    """The study records (studies/tuning/) name their tuning draws; none of their plants is drawn here."""
     records = sorted(TUNING_RECORDS.glob(f"{example}*_study.json"))          # every study of this example
     assert records
     tuned_on = set()
@@ -98,15 +98,15 @@ def test_converges_over_the_campaign_space(example, space):
     """Shipped gains, 24 plants and starts drawn from the campaign space (true factors 0.5-2, initial
     estimates 0.25-4x the truth), run together in the batch core for 300 s (about 3 CPU s per case).
 
-    The controller is never told the truth. Issue 9's noise-free criteria: every run is stable, no estimate
+    The controller is never told the truth. The campaign targets' noise-free criteria: every run is stable, no estimate
     sits on a projection bound after 60 s, the median 2 % settling time is ≤ 50 s, every estimate of every
     run ends within 2 % of the truth, and ≥ 99 % of the runs have every estimate within 2 % from 100 s on.
-    Held out over 1000 runs (docs/tuning.md, the shipped gains, `tune`'s) that fraction is 100 % / 100 %
-    (ROV) and 99.6 % / 99.7 % (ship) in the default / issue-9 space. Here all 24 runs must do it in both
+    Held out over 1000 runs (docs/notes/tuning.md, the shipped gains, `tune`'s) that fraction is 100 % / 100 %
+    (ROV) and 99.6 % / 99.7 % (ship) in the default / wide campaign space. Here all 24 runs must do it in both
     spaces (the medians of this draw: ROV 30.5 / 32.6 s, ship 43.7 / 46.1 s). (Before the hold refinements of
-    docs/quality.md, 3 of the ship's issue-9 draws, fast actuators, settled after 280 s; with the gains chosen
-    by the first gated ship study, docs/tuning/ship_heading_gated_first_study.json, one default-space draw
-    settled at 100.9 s: that is why that choice was not shipped.)
+    docs/notes/campaign-targets.md, 3 of the ship's wide-space draws, fast actuators, settled after 280 s; with the
+    gains chosen by the first gated ship study, studies/tuning/ship_heading_gated_first_study.json, one default-space
+    draw settled at 100.9 s: that is why that choice was not shipped.)
     """
     d, runs = campaign_draw(example, space)
     res = run_batch(runs)
@@ -148,7 +148,7 @@ def test_multi_dof_vessel_converges(example):
     err = np.linalg.norm(log["eta_tilde"] if s.mode == "position" else log["error"], axis=1)
     assert err[t > s.duration_s - 50].max() < 0.05 * err.max()
     # ũ: the tunnel thrusters' lag (T = 0.3 s) is only 3 samples long, so a sampling floor of ũ remains
-    # (O(h²), see docs/sampled_hold.md); its RMS still falls by more than 10x.
+    # (O(h²), see docs/theory/sampled-hold.md); its RMS still falls by more than 10x.
     u_t = log["u_tilde"]
     assert np.sqrt(np.mean(u_t[t > s.duration_s - 50] ** 2)) < 0.1 * np.sqrt(np.mean(u_t[t < 50] ** 2))
     for name, val in summary["final_estimates"].items():

@@ -2,10 +2,11 @@
 
 Measured (seed 1, 400 s): ship (m, d, T) = (3, 1.5, 2) from (10, 3, 3): every estimate within 3.6 % from
 200 s on, means within 0.7 %; ROV (3, 1.5, 1.5) from (6, 0.6, 0.6): within 4.8 %, means within 0.8 % (θ̂'s
-product filter 0.5 s in velocity mode, docs/noise.md §5; it was 3.5 % / 0.2 % with 3 s). With docs/quality.md
-§4's fixes (exact read instants, relative T̂ gradient, capped T̂ filter loop, observer gain 0.5): ship m̂, d̂, T̂
-within 3.9, 3.5, 1.7 %, means within 0.14 %; ROV within 4.9, 1.7, 1.5 %, means within 0.5 %. With the ship's rate
-observer (docs/noise.md §8): ship within 4.4, 1.8, 2.5 %, means within 0.71 % (T̂ −0.71 %).
+product filter 0.5 s in velocity mode, docs/notes/estimates-under-noise.md, "`typical` sensors"; it was 3.5 % / 0.2 %
+with 3 s). With the fixes of docs/notes/campaign-targets.md, "`typical` and `harsh`" (exact read instants, relative T̂
+gradient, capped T̂ filter loop, observer gain 0.5): ship m̂, d̂, T̂ within 3.9, 3.5, 1.7 %, means within 0.14 %; ROV within
+4.9, 1.7, 1.5 %, means within 0.5 %. With the ship's rate observer (docs/notes/estimates-under-noise.md, "Fast rudders
+behind a 5 deg/s rate limit"): ship within 4.4, 1.8, 2.5 %, means within 0.71 % (T̂ −0.71 %).
 """
 
 import numpy as np
@@ -69,7 +70,7 @@ def test_ideal_profile_is_the_noise_free_paper_run():
 
 def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None):
     """The `typical` machinery (rates, averaging, observers, filter) with every σ and bias 0; ``T_box``
-    (T_min, T_max) replaces the config's T̂ box (issue 9's campaigns use (0.02, 15)).
+    (T_min, T_max) replaces the config's T̂ box (the wide campaign space's campaigns use (0.02, 15)).
     """
     import dataclasses
 
@@ -88,30 +89,33 @@ def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None
 
 
 def paper_time_constant_law(c):
-    """Hook: §9's law — T̂ by (22)/(36) with its protections, not the actuator identifier that use_real_sensors
-    ships for one-DOF vehicles, and §7–§9's position-mode gain decay (from t_a = 60 s, not 30 s; docs/quality.md
-    §10). The tests of §4–§9's mechanisms run this law, which they were found on (and whose T̂ path the BlueROV2
-    and any vehicle without a noisy actuator feedback profile still use).
+    """Hook: the law of "A second held-out stream" — T̂ by (22)/(36) with its protections, not the actuator identifier
+    that use_real_sensors ships for one-DOF vehicles, and the position-mode gain decay of "Fast rudders" to "A second
+    held-out stream" (from t_a = 60 s, not 30 s; docs/notes/campaign-targets.md, "T̂ from the actuator channel"). The
+    tests of the mechanisms of "`typical` and `harsh`" to "A second held-out stream" run this law, which they were found
+    on (and whose T̂ path the BlueROV2 and any vehicle without a noisy actuator feedback profile still use).
     """
     from marine_adaptive_control import assembly
     assert c.time_constant_identifier is not None             # what use_real_sensors ships
     c.time_constant_identifier = None
-    c.saturation_error_model = c.law.vehicle.n == 1 and c.law.vehicle.p == 1   # §9's, with (22)/(36)
+    c.saturation_error_model = c.law.vehicle.n == 1 and c.law.vehicle.p == 1   # the saturation error model of
+                                                                               # docs/notes/campaign-targets.md, "A
+                                                                               # second held-out stream", with (22)/(36)
     if c.law.mode == "position":
         c.gain_decay = assembly.SECTION_9_POSITION_DECAY
 
 
-# issue 9 campaign (seed 7) ROV run 23: heavy, slow actuator, started at (2.05, 2.52, 0.87) × truth
+# wide-space campaign (seed 7) ROV run 23: heavy, slow actuator, started at (2.05, 2.52, 0.87) × truth
 HEAVY_ROV = ({"m": 7.428, "d0": 0.7132, "T": 1.2738}, {"m": 15.2, "d0": 1.80, "T": 1.114})
 
 
 def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
-    """Fix 2 of docs/quality.md §4: without the cap, the 3 s product filter's lag inside the T̂ loop
-    (λ = α T̂ r²/K_u ≫ 1/τ while m̂ and T̂ are large) keeps T̂ swinging by multiples of T, noise-free (> 50 % off
-    after 100 s); with λτ ≤ 1/4 the same run is within 1 % from 100 s. (≈ 3 s CPU: two 120 s runs with the
-    sensor path's extra plant samples.) Both with constant gains (``gain_decay`` None): §4 predates the
-    decreasing gain of §6, whose shipped decay from t_a = 40 s would also slow the uncapped loop below 1/τ
-    by 100 s and hide what the cap does.
+    """Fix 2 of docs/notes/campaign-targets.md, "`typical` and `harsh`": without the cap, the 3 s product filter's lag
+    inside the T̂ loop (λ = α T̂ r²/K_u ≫ 1/τ while m̂ and T̂ are large) keeps T̂ swinging by multiples of T, noise-free (>
+    50 % off after 100 s); with λτ ≤ 1/4 the same run is within 1 % from 100 s. (≈ 3 s CPU: two 120 s runs with the
+    sensor path's extra plant samples.) Both with constant gains (``gain_decay`` None): docs/notes/campaign-targets.md,
+    "`typical` and `harsh`" predates the decreasing gain (docs/notes/campaign-targets.md, "The estimator's variance"),
+    whose shipped decay from t_a = 40 s would also slow the uncapped loop below 1/τ by 100 s and hide what the cap does.
     """
     def constant_gains(c):
         paper_time_constant_law(c)
@@ -128,12 +132,12 @@ def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
 
 
 def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
-    """docs/quality.md §7: held-out ship run 116 (T = 0.104 s, T̂(0) = 0.43 T, m̂(0) = 0.27 m), `typical`
-    timing without noise. T̂'s ũ from the raw feedback (shipped): T̂ within 2.7 % from 150 s (issue 9's instant).
-    From the actuator observer's estimate, half of it T̂'s own model: still 43 % off from 150 s, because T̂'s
-    update sees about half of its error while the decay (from t_a = 60 s) takes the gain. (≈ 4 s CPU.) Before
-    §8's θ̂ filter cap this was 3.2 % against 20.7 % from 100 s; with the cap m̂, started 0.27×, converges later
-    and T̂ with it (5.4 % from 100 s), so the check is now at 150 s.
+    """docs/notes/campaign-targets.md, "Fast rudders": held-out ship run 116 (T = 0.104 s, T̂(0) = 0.43 T, m̂(0) = 0.27
+    m), `typical` timing without noise. T̂'s ũ from the raw feedback (shipped): T̂ within 2.7 % from 150 s (the campaign
+    targets' instant). From the actuator observer's estimate, half of it T̂'s own model: still 43 % off from 150 s,
+    because T̂'s update sees about half of its error while the decay (from t_a = 60 s) takes the gain. (≈ 4 s CPU.)
+    Before the θ̂ filter cap (docs/notes/campaign-targets.md, "Runs on a bound") this was 3.2 % against 20.7 % from 100
+    s; with the cap m̂, started 0.27×, converges later and T̂ with it (5.4 % from 100 s), so the check is now at 150 s.
     """
     true, init = {"m": 2.3880, "d": 1.0581, "T": 0.10356}, {"m": 0.6517, "d": 0.7838, "T": 0.04498}
     worst = {}
@@ -148,7 +152,7 @@ def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
     assert worst["observed"] > 0.15, worst
 
 
-# issue 9 tuning campaign (seed 0) ship run 82: heavy (m = 5.80), slow rudder, m̂ started 3.3× high and d̂ 0.41×
+# wide-space tuning campaign (seed 0) ship run 82: heavy (m = 5.80), slow rudder, m̂ started 3.3× high and d̂ 0.41×
 FAR_HEAVY_SHIP = ({"m": 5.8028, "d": 0.68827, "T": 2.4838}, {"m": 19.1098, "d": 0.28095, "T": 5.8483})
 # the same campaign's run 36: the heaviest far start, every estimate 2.6–3.4× high
 LIMIT_CYCLE_SHIP = ({"m": 7.666, "d": 1.687, "T": 2.251}, {"m": 20.18, "d": 5.983, "T": 7.743})
@@ -162,9 +166,10 @@ def _samples_on_the_lower_bound(rel, true, t, after=60.0):
 
 
 def test_theta_filter_loop_is_capped_after_a_far_heavy_start():
-    """docs/quality.md §8: with τ_θ = 1.5 s and no cap, the [θ̂, filter] loop of a heavy ship started far (λ ≫ 1/τ_θ
-    while m̂ is 3× high) swings d̂ onto its lower bound 0.01 again and again, noise-free: 4.7 s on it after 60 s, and
-    d̂, T̂ still 3–4 % off at 150 s. With λτ_θ ≤ 1/2 (shipped) it never touches the bound after 60 s and is within
+    """docs/notes/campaign-targets.md, "Runs on a bound": with τ_θ = 1.5 s and no cap, the [θ̂, filter] loop of a heavy
+    ship started far (λ ≫ 1/τ_θ while m̂ is 3× high) swings d̂ onto its lower bound 0.01 again and again, noise-free: 4.7
+    s on it after 60 s, and d̂, T̂ still 3–4 % off at 150 s. With λτ_θ ≤ 1/2 (shipped) it never touches the bound after 60
+    s and is within
     0.2 % at 150 s. (≈ 4 s CPU.)
     """
     true, init = FAR_HEAVY_SHIP
@@ -183,10 +188,10 @@ def test_theta_filter_loop_is_capped_after_a_far_heavy_start():
 
 
 def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
-    """docs/quality.md §8: a ship started 2.6–3.4× above the truth commands a rudder that swings between its limits.
-    With θ̂ frozen while saturated (the paper's anti-windup) the estimates causing the cycle are kept: noise-free,
-    m̂ is still > 50 % off at 200 s. Without the freeze (shipped with real sensors) every estimate is within 10 %
-    from 150 s. (≈ 5 s CPU.)
+    """docs/notes/campaign-targets.md, "Runs on a bound": a ship started 2.6–3.4× above the truth commands a rudder that
+    swings between its limits. With θ̂ frozen while saturated (the paper's anti-windup) the estimates causing the cycle
+    are kept: noise-free, m̂ is still > 50 % off at 200 s. Without the freeze (shipped with real sensors) every estimate
+    is within 10 % from 150 s. (≈ 5 s CPU.)
     """
     true, init = LIMIT_CYCLE_SHIP
     t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=paper_time_constant_law,
@@ -197,20 +202,22 @@ def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
         paper_time_constant_law(c)
         assert c.freeze_on_saturation is False            # what use_real_sensors ships
         c.freeze_on_saturation = True
-        c.saturation_error_model = False                  # §9's model also ends this cycle (frozen: 0.1 % at 200 s)
+        c.saturation_error_model = False                  # the saturation error model (docs/notes/campaign-targets.md,
+                                                          # "A second held-out stream") also ends this cycle (frozen:
+                                                          # 0.1 % at 200 s)
     t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=freeze, T_box=(0.02, 15.0))
     assert abs(rel[-1, 0]) > 0.5, rel[-1]
 
 
-# issue 9's second held-out stream (seed 8), ship run 51: the heaviest far start of its harsh campaign
+# the second held-out stream (seed 8), ship run 51: the heaviest far start of its harsh campaign
 SATURATED_SHIP = ({"m": 7.5046, "d": 0.8649, "T": 2.7811}, {"m": 29.607, "d": 1.4051, "T": 6.9329}, 1859631796)
 
 
 def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_harsh_sensors():
-    """docs/quality.md §9: with `harsh` sensors this ship (m̂, T̂ started 3.9× and 2.5× high) swings its rudder
-    between the limits; without the saturation error model T̂ reads the clipped command's deficit as actuator
-    lag and the run never leaves the cycle (at 300 s m̂ 0.03×, d̂ 102×, T̂ on its lower bound; before §10's implicit
-    rate-observer step m̂ was 8× high there; the campaign's
+    """docs/notes/campaign-targets.md, "A second held-out stream": with `harsh` sensors this ship (m̂, T̂ started 3.9× and
+    2.5× high) swings its rudder between the limits; without the saturation error model T̂ reads the clipped command's
+    deficit as actuator lag and the run never leaves the cycle (at 300 s m̂ 0.03×, d̂ 102×, T̂ on its lower bound; before
+    the implicit rate-observer step m̂ was 8× high there; the campaign's
     600 s run: 93 % of the samples saturated, 96 s on a bound). With it (shipped) every estimate is within 5 %
     from 200 s. (≈ 8 s CPU: two 300 s runs.)
     """
@@ -258,11 +265,11 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
 
 
 def test_the_actuator_identifier_converges_where_the_paper_time_constant_law_needed_its_protections():
-    """docs/quality.md §10: with the shipped identifier (T̂ from the actuator channel), noise-free `typical` timing:
-    the fast rudder of §7 (T = 0.104 s, T̂(0) = 0.43 T; (22)/(36) on the raw feedback: 2.7 % from 150 s) has T̂
-    within 1 % from 150 s (measured 0.06 %), and the limit-cycle ship of §8 (every estimate started 2.6–3.4× high)
-    every estimate within 5 % from 150 s. Without the rate limit in the identifier's model the fast rudder's T̂ is
-    biased high (``test_actuator_identifier.py``). (≈ 6 s CPU.)
+    """docs/notes/campaign-targets.md, "T̂ from the actuator channel": with the shipped identifier (T̂ from the actuator
+    channel), noise-free `typical` timing: the fast rudder of "Fast rudders" (T = 0.104 s, T̂(0) = 0.43 T; (22)/(36) on
+    the raw feedback: 2.7 % from 150 s) has T̂ within 1 % from 150 s (measured 0.06 %), and the limit-cycle ship of "Runs
+    on a bound" (every estimate started 2.6–3.4× high) every estimate within 5 % from 150 s. Without the rate limit in
+    the identifier's model the fast rudder's T̂ is biased high (``test_actuator_identifier.py``). (≈ 6 s CPU.)
     """
     true, init = {"m": 2.3880, "d": 1.0581, "T": 0.10356}, {"m": 0.6517, "d": 0.7838, "T": 0.04498}
     seen = []
@@ -288,9 +295,9 @@ def test_known_law_runs_with_real_sensors_and_the_theta_cap():
 
 
 def test_read_instants_are_exact_on_a_fast_actuator_without_noise():
-    """Fix 1 of docs/quality.md §4: campaign ROV run 3 (m = 7.81, T = 0.104 s), `typical` timing without
-    noise. Before, the averaged accelerometer reached the law ≈ 0.045 s late and T̂ settled 7–9 % low
-    (mean over 150–300 s −7.5 %); with the window aligned along the model T̂'s mean error is below 1 %.
+    """Fix 1 of docs/notes/campaign-targets.md, "`typical` and `harsh`": campaign ROV run 3 (m = 7.81, T = 0.104 s),
+    `typical` timing without noise. Before, the averaged accelerometer reached the law ≈ 0.045 s late and T̂ settled 7–9
+    % low (mean over 150–300 s −7.5 %); with the window aligned along the model T̂'s mean error is below 1 %.
     (≈ 2 s CPU.)
     """
     t, rel = _noise_free_typical_run("rov_speed", {"m": 7.8063, "d0": 0.5441, "T": 0.1041},
@@ -300,9 +307,9 @@ def test_read_instants_are_exact_on_a_fast_actuator_without_noise():
 
 
 def test_rate_observer_follows_the_model_and_smooths_the_rest():
-    """docs/noise.md §8: v̂⁻ = v̂ + h â(θ̂, η, v̂, ū), v̂ = v̂⁻ + L(v − v̂⁻). A measured rate that moves as the
-    model says (constant â) is followed with no lag at all; a step the model does not explain decays as
-    (1 − L)^k (the gain's closed form).
+    """docs/notes/estimates-under-noise.md, "Fast rudders behind a 5 deg/s rate limit": v̂⁻ = v̂ + h â(θ̂, η, v̂, ū), v̂ = v̂⁻
+    + L(v − v̂⁻). A measured rate that moves as the model says (constant â) is followed with no lag at all; a step the
+    model does not explain decays as (1 − L)^k (the gain's closed form).
     """
     from marine_adaptive_control.core.estimation import ModelAcceleration, RateObserver
     acc, h, L = ModelAcceleration(make_vehicle("nomoto_ship")), 0.1, 0.5
@@ -319,15 +326,16 @@ def test_rate_observer_follows_the_model_and_smooths_the_rest():
         RateObserver(0.0)
 
 
-# issue 9 campaign (seed 7) ship run 111: a heavy ship with a fast rudder behind the 5 deg/s rate limit
+# wide-space campaign (seed 7) ship run 111: a heavy ship with a fast rudder behind the 5 deg/s rate limit
 FAST_RUDDER_SHIP = {"m": 7.7372, "d": 0.6721, "T": 0.10004}
 
 
 def test_gyro_noise_is_kept_off_a_fast_rudders_rate_limit():
-    """docs/noise.md §8: without the rate observer the gyro's noise, fed back with gain (m̂λ + K) into u_d,
-    moves the 0.1 s rudder at its rate limit in 23 % of the samples (seeds 0–2: 21–24 %) and T̂, started at
-    the truth, drifts to the saturated servo's slower response: mean over 100–200 s +48 % (seeds 0–2: +37 to
-    +52 %). With the rate observer: 1.7 % of the samples, T̂ +3.1 % (seeds 0–2: +0.6 to +7.1 %). (≈ 2.5 s CPU.)
+    """docs/notes/estimates-under-noise.md, "Fast rudders behind a 5 deg/s rate limit": without the rate observer the
+    gyro's noise, fed back with gain (m̂λ + K) into u_d, moves the 0.1 s rudder at its rate limit in 23 % of the samples
+    (seeds 0–2: 21–24 %) and T̂, started at the truth, drifts to the saturated servo's slower response: mean over 100–200
+    s +48 % (seeds 0–2: +37 to +52 %). With the rate observer: 1.7 % of the samples, T̂ +3.1 % (seeds 0–2: +0.6 to +7.1
+    %). (≈ 2.5 s CPU.)
     """
     from marine_adaptive_control.assembly import resolve
     s = load_yaml(config_dir() / "ship_heading.yaml")
@@ -342,9 +350,9 @@ def test_gyro_noise_is_kept_off_a_fast_rudders_rate_limit():
 
 
 def test_rate_observer_gain_follows_the_sensor_profile():
-    """docs/quality.md §7: the rate observer's gain by profile, `typical` 0.5, `harsh` 0.3 (3× the gyro noise),
-    a profile not listed the `typical` gain; the offline runner passes its suite's name (the node its
-    ``sensors`` parameter); velocity mode has no rate observer.
+    """docs/notes/campaign-targets.md, "Fast rudders": the rate observer's gain by profile, `typical` 0.5, `harsh` 0.3
+    (3× the gyro noise), a profile not listed the `typical` gain; the offline runner passes its suite's name (the node
+    its ``sensors`` parameter); velocity mode has no rate observer.
     """
     from marine_adaptive_control import assembly
 

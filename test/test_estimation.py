@@ -104,14 +104,15 @@ def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
         finals[test, margin] = examples.summarize_log(s, log)
     # Under the old Adams–Bashforth hold T̂ overshot to its bound (that loop is unstable for K_u h/T̂ ≥ 1),
     # then the T̂-based rate test |u_c − u| > ṙ_max T̂ flagged almost every sample and froze T̂ there for
-    # good (docs/noise.md §3). The exact-ZOH hold (docs/sampled_hold.md) removed the overshoot: with the
-    # plain Euler step of (36) the T̂-based test lets the run converge, but it still freezes many samples
-    # while T̂ is small (≈ 108 s to 2 %); the observed test, which does not depend on T̂, converges like the
-    # default start. The sampled-loop margin on T̂'s step (docs/noise.md §4) keeps T̂ from falling that
-    # far in the first place, so with it even the T̂-based test converges by 50 s. Since the hold targets the
-    # arc-shifted u_d and predicts its increment from the reference model and the arc's mean acceleration
-    # (docs/quality.md), T̂ no longer falls far enough for the T̂-based test to freeze it at all: without the
-    # margin it now converges too (48.4 s, was ≈ 108 s), so all three must.
+    # good (docs/notes/estimates-under-noise.md, "The ship from m̂ = 10"). The exact-ZOH hold
+    # (docs/theory/sampled-hold.md) removed the overshoot: with the plain Euler step of (36) the T̂-based test lets the
+    # run converge, but it still freezes many samples while T̂ is small (≈ 108 s to 2 %); the observed test, which does
+    # not depend on T̂, converges like the default start. The sampled-loop margin on T̂'s step
+    # (docs/notes/estimates-under-noise.md, "The `ideal` campaign's failing runs") keeps T̂ from falling that far in the
+    # first place, so with it even the T̂-based test converges by 50 s. Since the hold targets the arc-shifted u_d and
+    # predicts its increment from the reference model and the arc's mean acceleration (docs/notes/campaign-targets.md),
+    # T̂ no longer falls far enough for the T̂-based test to freeze it at all: without the margin it now converges too
+    # (48.4 s, was ≈ 108 s), so all three must.
     st = {key: finals[key]["settling_time_s"]["2%"] for key in finals}
     assert st["observed", None] is not None and st["observed", None] <= 50.0, st
     assert st["predicted", None] is not None and st["predicted", None] <= 50.0, st
@@ -157,10 +158,10 @@ def test_position_observer_follows_an_exact_rate_and_filters_the_fix_noise():
 
 
 def test_rate_observer_prediction_is_stable_for_any_estimate_in_the_box():
-    """docs/quality.md §10: the one-DOF rate observer's model step is linearly implicit. With m̂ on its floor (0.5)
-    and d̂ far high (34, inside the box) the explicit step's factor (1 − L)(1 − h d̂/m̂) has modulus 3.2, and v̂
-    diverged (fresh seed-10 ship run 199); now v̂ stays between the measurement and the model's equilibrium ū/d̂.
-    Against the explicit form, whose divergence this checks too.
+    """docs/notes/campaign-targets.md, "T̂ from the actuator channel": the one-DOF rate observer's model step is linearly
+    implicit. With m̂ on its floor (0.5) and d̂ far high (34, inside the box) the explicit step's factor (1 − L)(1 − h
+    d̂/m̂) has modulus 3.2, and v̂ diverged (fresh seed-10 ship run 199); now v̂ stays between the measurement and the
+    model's equilibrium ū/d̂. Against the explicit form, whose divergence this checks too.
     """
     from marine_adaptive_control import assembly
     from marine_adaptive_control.core.estimation import RateObserver

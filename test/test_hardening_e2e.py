@@ -1,4 +1,5 @@
-"""Issue 12 findings against the running nodes over real DDS (simulator and controller as processes).
+"""Controller-supervision findings (docs/notes/controller-supervision.md) against the running nodes over real DDS
+(simulator and controller as processes).
 
 Each test reproduces one finding as an adversarial user did it (ROV example, config/rov_speed.yaml)
 and checks the documented behaviour that replaced it. Fixtures and helpers come from
@@ -26,9 +27,9 @@ from test_nodes_e2e import assert_follows, start_pair, wait_for_commands  # noqa
 # the end-to-end fixtures (a test's own domain, its processes, the probe), shared with test_nodes_e2e
 launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.processes, e2e.probe
 
-#: A second process publishing odom, accel and joint_states next to the simulator (issue 12, item 1):
-#: argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s, actuator 0,
-#: empty frame ids.
+#: A second process publishing odom, accel and joint_states next to the simulator (docs/notes/controller-supervision.md,
+#: "A second state source"): argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s,
+#: actuator 0, empty frame ids.
 SECOND_SOURCE = r"""
 import sys, time
 import rclpy

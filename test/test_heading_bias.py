@@ -1,4 +1,5 @@
-"""The heading observer's gyro-bias state (core.estimation.PositionObserver with L_b > 0; docs/noise.md §7).
+"""The heading observer's gyro-bias state (core.estimation.PositionObserver with L_b > 0;
+docs/notes/estimates-under-noise.md, "The ship's true heading error").
 
 Mechanism it removes: the position-mode law drives s = ṽ + λη̃ to zero with the *measured* rate, so a
 gyro bias b leaves a heading offset η̃ = −b/λ (2.1e-3 rad for the ship's 0.0005 rad/s at λ = 0.24) — the
@@ -82,7 +83,7 @@ def test_time_varying_gains_reach_the_steady_state_and_converge_faster_first():
 
 
 def test_ship_typical_tracks_the_truth_ten_times_better_than_the_baseline(tmp_path):
-    """Issue 9's ratio (≥ 10x, the Remark 3 baseline under the same sensors): 7.5x without the bias state.
+    """The campaign targets' ratio (≥ 10x, the Remark 3 baseline under the same sensors): 7.5x without the bias state.
 
     About 4 s of CPU (two 150 s ship runs).
     """

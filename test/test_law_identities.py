@@ -227,7 +227,8 @@ def test_hold_correction_reaches_the_exact_target(T, diag):
 @pytest.mark.parametrize("x", [1e-5, 0.5 * ARC_SERIES_BELOW, 2.0 * ARC_SERIES_BELOW, 0.02, 0.1, 0.5, 1.0, 2.0])
 def test_arc_lead_is_the_held_arc_over_its_chord(x):
     """The actuator under a held u_c moves u(s) = u_c + (u_k − u_c)e^{−s/T}; its mean over the sample is
-    u_k + (1/2 + κ)(u_{k+1} − u_k) with κ = ℓ/h (:func:`arc_lead`), κ → x/12 as x = h/T → 0 (docs/quality.md).
+    u_k + (1/2 + κ)(u_{k+1} − u_k) with κ = ℓ/h (:func:`arc_lead`), κ → x/12 as x = h/T → 0
+    (docs/notes/campaign-targets.md).
     """
     h = 0.1
     T = h / x
@@ -302,9 +303,9 @@ def test_hold_correction_lands_on_the_shifted_target_through_the_reference_corne
 
 @pytest.mark.parametrize("mode", ["velocity", "position"])
 def test_mean_acceleration_correction_is_the_arc_mean_through_the_v_dot_terms(mode):
-    """The hold's increment correction for the vehicle's mean acceleration over the arc (docs/quality.md):
-    h (∂u̇_d/∂v̇) M̂⁻¹ ℓu̇_d with, for these scalar examples, ∂u̇_d/∂v̇ = −K_v + d̂₀ sgn(v)v_d (ROV) or
-    −(m̂λ + K_η) (ship), M̂ = m̂.
+    """The hold's increment correction for the vehicle's mean acceleration over the arc
+    (docs/notes/campaign-targets.md): h (∂u̇_d/∂v̇) M̂⁻¹ ℓu̇_d with, for these scalar examples, ∂u̇_d/∂v̇ = −K_v + d̂₀
+    sgn(v)v_d (ROV) or −(m̂λ + K_η) (ship), M̂ = m̂.
     """
     h, K, lam = 0.1, 0.7, 0.3
     theta, T_hat = np.array([3.0, 0.8]), np.array([0.15])
@@ -402,7 +403,8 @@ def test_stable_with_zero_velocity_gain():
     assert v_err[0] > 0.2 and max(v_err[-5:]) < 0.01 * v_err[0]
 
 
-# -- the decreasing adaptation gain of real-sensor profiles (core/protection.GainDecay, docs/quality.md §6) --
+# -- the decreasing adaptation gain of real-sensor profiles (core/protection.GainDecay, docs/notes/campaign-targets.md,
+# "The estimator's variance") --
 class _DecayingGainLaw:
     """The law with Γ(t) = γ(t)Γ, α(t) = γ(t)α. ``how``: "law" (``CascadedLaw.adaptation_gain``, as the
     controller does), or a wrong law: "after" (the rates multiplied after the law, so u̇_d's Φθ̂̇ is the

@@ -1,5 +1,5 @@
-"""Path and resource errors of the command-line tools (issue 12, items 5, 6 and 8): each case that
-gave a traceback, a misleading message or a leftover file now gives a clear error before anything
+"""Path and resource errors of the command-line tools (docs/guides/log-tools.md, "Path and resource errors"): each case
+that gave a traceback, a misleading message or a leftover file now gives a clear error before anything
 runs, and a nonzero exit status.
 
 * ``recorder -p output:=''`` / a directory / no such directory / an unwritable place / an existing

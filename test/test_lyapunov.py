@@ -88,7 +88,8 @@ def test_lyapunov_function_does_not_increase(name, adaptive):
 
 class _WeightedTimeConstantLaw:
     """The law with T̂̇ = −α g(T̂) ũ u̇_d, g = T̂^power (protection.time_constant_gain_weight), as the
-    controller applies it with real sensors (docs/quality.md §4, fix 3); everything else delegated.
+    controller applies it with real sensors (docs/notes/campaign-targets.md, "`typical` and `harsh`", fix 3); everything
+    else delegated.
     """
 
     def __init__(self, law, power):

@@ -1,4 +1,4 @@
-"""Decompression bombs against every log tool (issue 12, item 4).
+"""Decompression bombs against every log tool (docs/guides/log-tools.md, "Memory limits").
 
 A 50 KB MCAP file whose one zstd chunk expands to 1 GiB, and a 401 KB one with 8 such chunks,
 each with an honest chunk header, one that claims too little (1000 bytes) and one that claims too

@@ -1,4 +1,4 @@
-"""The adaptive law with direction-dependent thruster gains (46)/(55): docs/nonlinear_actuator.md.
+"""The adaptive law with direction-dependent thruster gains (46)/(55): docs/theory/nonlinear-actuator.md.
 
 * V̇ identity (64)/(65): along fine continuous closed loops (RK4, small gains), V of (58) is differenced
   (5-point) and compared with −ṽᵀ(K_v + D)ṽ − ũᵀK_uũ (velocity) or −sᵀK_ηs − σᵀDσ − ũᵀK_uũ (position),

@@ -2,12 +2,12 @@
 
 The numbers were computed with ``examples.summarize`` on the shipped ``config/rov_speed.yaml`` and
 ``config/ship_heading.yaml`` (what ``reproduce`` reports): first on main at commit 50fc67a, then again
-after the hold correction became an exact zero-order-hold target (docs/sampled_hold.md, section 5: a
-deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again after it
+after the hold correction became an exact zero-order-hold target (docs/theory/sampled-hold.md, "Measured: T̂ over T = 0.1
+… 5 s": a deliberate change of the discretisation; the Remark 2/3 baseline is unchanged), and again after it
 targeted the arc-shifted u_d − ℓu̇_d and took the reference's part of u_d(t_k + h) from the reference
-model, with the arc's mean acceleration in its predicted increment (docs/quality.md; baseline unchanged), and
-again when the shipped gains became `tune`'s choice (docs/tuning.md; the baseline shares K and λ, so it changed
-too). Settling times
+model, with the arc's mean acceleration in its predicted increment (docs/notes/campaign-targets.md; baseline unchanged),
+and again when the shipped gains became `tune`'s choice (docs/notes/tuning.md; the baseline shares K and λ, so it
+changed too). Settling times
 are on the 0.1 s sample grid and compare exactly; the other figures to 1e-12 relative (bit-identical in
 this environment, a margin of a few ulps for a different BLAS summation order).
 """

@@ -149,8 +149,9 @@ def test_gain_decay_counts_only_the_time_spent_adapting():
 
 
 def test_theta_filter_loop_scale_bounds_lambda_tau_at_the_cap():
-    """docs/quality.md §8: θ̂'s rates × min(1, c/(λ̂τ_θ)), λ̂ = γ tr(K_b⁻¹F[Φ]ΓF[Φ]ᵀ): the capped loop has λ̂τ_θ = c
-    exactly, a slower one is unchanged, and λ̂ bounds the true loop rate λ_max(ΓΦᵀ(K_b + D)⁻¹Φ) for any D ≥ 0.
+    """docs/notes/campaign-targets.md, "Runs on a bound": θ̂'s rates × min(1, c/(λ̂τ_θ)), λ̂ = γ tr(K_b⁻¹F[Φ]ΓF[Φ]ᵀ): the
+    capped loop has λ̂τ_θ = c exactly, a slower one is unchanged, and λ̂ bounds the true loop rate λ_max(ΓΦᵀ(K_b + D)⁻¹Φ)
+    for any D ≥ 0.
     """
     from marine_adaptive_control.core.protection import theta_filter_loop_scale
     h, tau, cap = 0.1, 1.5, 0.5
@@ -183,10 +184,10 @@ def test_theta_filter_loop_scale_bounds_lambda_tau_at_the_cap():
 
 
 def test_saturation_error_model_is_zero_without_saturation_and_solves_its_equations():
-    """core/protection.saturation_error_step (docs/quality.md §9): no clipping (Δ = 0) from z = 0 stays exactly 0,
-    so the paper's laws are untouched; a constant Δ drives z to the equilibrium of M̂ż_s = −Kz_s + z_u,
-    T̂ż_u = −K_u z_u − z_s + Δ (z_u = Δ/(K_u + 1/K), z_s = z_u/K); for small h the steps follow the ODE's exact
-    solution to O(h); the (N,) form of the batch core gives the single form's bits.
+    """core/protection.saturation_error_step (docs/notes/campaign-targets.md, "A second held-out stream"): no clipping
+    (Δ = 0) from z = 0 stays exactly 0, so the paper's laws are untouched; a constant Δ drives z to the equilibrium of
+    M̂ż_s = −Kz_s + z_u, T̂ż_u = −K_u z_u − z_s + Δ (z_u = Δ/(K_u + 1/K), z_s = z_u/K); for small h the steps follow the
+    ODE's exact solution to O(h); the (N,) form of the batch core gives the single form's bits.
     """
     from marine_adaptive_control.core.protection import saturation_error_step
 

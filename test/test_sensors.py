@@ -261,9 +261,9 @@ def _arc_suite_reading(T, u0, u_c, rate_hz, t_read=1.0, h=0.1):
 
 
 def test_averaged_actuator_feedback_is_aligned_exactly_along_the_arc():
-    """Fix 1 of docs/quality.md §4: the 20 Hz feedback's window mean, aligned with its window ages along
-    (3)'s arc, is u at the read instant to rounding for T̂ = T; the first-order step by the mean age is not
-    (and overshoots u_c where the age exceeds T̂).
+    """Fix 1 of docs/notes/campaign-targets.md, "`typical` and `harsh`": the 20 Hz feedback's window mean, aligned with
+    its window ages along (3)'s arc, is u at the read instant to rounding for T̂ = T; the first-order step by the mean
+    age is not (and overshoots u_c where the age exceeds T̂).
     """
     from types import SimpleNamespace
 
@@ -280,9 +280,9 @@ def test_averaged_actuator_feedback_is_aligned_exactly_along_the_arc():
 
 
 def test_averaged_accelerometer_is_aligned_to_the_read_instant_along_the_model():
-    """Fix 1 of docs/quality.md §4: a 100 Hz accelerometer averaged over the last 0.1 s is v̇ about 0.045 s
-    ago; aligned along the model (1) with the actuator's arc it is v̇ now (exact where v̇ is linear in u: here
-    the ROV at θ̂ = (m, 0)), which the plain read is not.
+    """Fix 1 of docs/notes/campaign-targets.md, "`typical` and `harsh`": a 100 Hz accelerometer averaged over the last
+    0.1 s is v̇ about 0.045 s ago; aligned along the model (1) with the actuator's arc it is v̇ now (exact where v̇ is
+    linear in u: here the ROV at θ̂ = (m, 0)), which the plain read is not.
     """
     from types import SimpleNamespace
 
@@ -304,8 +304,9 @@ def test_averaged_accelerometer_is_aligned_to_the_read_instant_along_the_model()
 
 @pytest.mark.parametrize("vehicle", ["rov_surge", "nomoto_ship"])
 def test_stream_window_ages_equal_the_suite_window_ages(vehicle):
-    """The controller node aligns its windows with `SampleWindows.window_ages` (fix 1 of docs/quality.md §4);
-    they must be the suite's `window_ages` bit for bit, so the lockstep DDS run equals the offline one.
+    """The controller node aligns its windows with `SampleWindows.window_ages` (fix 1 of docs/notes/campaign-targets.md,
+    "`typical` and `harsh`"); they must be the suite's `window_ages` bit for bit, so the lockstep DDS run equals the
+    offline one.
     """
     from marine_adaptive_control.sensor_streams import SampleWindows, sample_stamp_ns
     suite = make_suite(vehicle, "typical", seed=3)

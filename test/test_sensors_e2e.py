@@ -1,4 +1,4 @@
-"""End to end over DDS with real sensors (issue 9, "Over ROS"): the ``simulator`` publishes each sensor of
+"""End to end over DDS with real sensors (docs/guides/sensors-over-ros.md): the ``simulator`` publishes each sensor of
 the ``typical`` profile at its own rate (odom, imu, joint_states; no ``accel`` topic), the ``controller``
 reads them with ``sensors: typical``, both in simulated-time lockstep as separate processes.
 
@@ -36,8 +36,9 @@ from test_nodes_e2e import REPO_ROOT, domain_id, launcher, processes  # noqa: E4
 #: Simulated length of each run [s] (the configs' 150 s shortened; the offline run is within 5 % by then).
 DURATION_S = 100.0
 #: From when every estimate must be within 5 % of the truth [s] (the module docstring's 90 s; the ship's d̂
-#: is 5.13 % off at 85 s in this realisation with the heading observer's gyro-bias state, docs/noise.md §7:
-#: 5 % settling 86.0 s, seeds 1-4 64.7/64.2/62.1/60.6 s; 72.4 s and 64.8/64.0/62.6/61.8 s before it)
+#: is 5.13 % off at 85 s in this realisation with the heading observer's gyro-bias state,
+#: docs/notes/estimates-under-noise.md, "The ship's true heading error": 5 % settling 86.0 s, seeds 1-4
+#: 64.7/64.2/62.1/60.6 s; 72.4 s and 64.8/64.0/62.6/61.8 s before it)
 CONVERGED_FROM_S = 90.0
 #: Wall time allowed for one lockstep run [s].
 RUN_TIMEOUT_S = 240.0

@@ -135,7 +135,8 @@ def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not():
 @pytest.mark.parametrize("T", [0.1, 0.2, 5.0])
 def test_fast_and_slow_actuators_are_estimated_without_bias(example, T):
     """h/T from 1 to 0.02 at 10 Hz: the corrected law ends with T̂ within 0.5 % on average over the last
-    50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/sampled_hold.md section 5.
+    50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/theory/sampled-hold.md, "Measured: T̂ over T =
+    0.1 … 5 s".
     """
     from marine_adaptive_control.examples import run
     s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=300.0)

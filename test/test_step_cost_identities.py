@@ -1,4 +1,4 @@
-"""The identities the 6-DOF step's shortcuts rest on (docs/bluerov2_heavy.md, "Performance").
+"""The identities the 6-DOF step's shortcuts rest on (docs/notes/bluerov2-heavy.md, "Performance").
 
 Each shortcut replaces a computation by an exact equivalent: J̈ affine in η̈ (the hold's second v̇), the
 BlueROV2's explicit M̂ for (∂Φ/∂a)θ̂ (the reference correction), the kinematics' per-attitude memo, and

@@ -128,7 +128,7 @@ def _args(**kw):
 def test_profiles_take_one_value_for_all_or_one_each():
     assert profiles_of(_args()) == [("ideal", 200, 2, "p95")]
     got = profiles_of(_args(sensors=["ideal,typical"], runs=[100, 30], statistic=["p95", "mean"]))
-    assert got == [("ideal", 100, 2, "p95"), ("typical", 30, 5, "mean")]     # issue 9's 2 % / 5 %
+    assert got == [("ideal", 100, 2, "p95"), ("typical", 30, 5, "mean")]     # the campaign targets' 2 % / 5 %
     assert profiles_of(_args(sensors=["ideal", "harsh"], tolerance=[10]))[1] == ("harsh", 200, 10, "p95")
     for bad in (_args(sensors=["ideal", "ideal"]), _args(sensors=["ideal", "typical"], runs=[1, 2, 3]),
                 _args(tolerance=[3]), _args(max_bound_stay=-1.0)):
@@ -182,7 +182,7 @@ def test_best_record_never_chooses_a_gain_set_failing_a_shipping_check():
     assert shippable({"objective": 1.0, "constraints": {}})        # a study without checks
 
 
-#: The gains shipped before `tune` chose them (docs/tuning.md), fixed here so the cases below do not move.
+#: The gains shipped before `tune` chose them (docs/notes/tuning.md), fixed here so the cases below do not move.
 HAND_GAINS = {"rov_speed": {"k": [2.0], "k_u": [3.0], "gamma": [40.0, 2.0], "alpha": [8.0]},
               "ship_heading": {"k": [1.6], "k_u": [1.0], "gamma": [8000.0, 1000.0], "alpha": [3200.0], "lam": 0.24}}
 
@@ -216,11 +216,12 @@ def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
 def test_typical_shipping_check_refuses_a_noisy_adaptation_gain(monkeypatch):
     """The ship with γ_m 4x (the first study's lesson), with constant adaptation gains: m̂ more than 5 % off
     after 200 s with `typical` sensors, where test_closed_loop_sensors allows 5 %; the hand gains pass. With
-    the shipped real-sensor law the same gain now passes: §8's cap bounds θ̂'s [θ̂, filter] loop at λτ_θ ≤ 1/2
-    whatever Γ is, so most of a 4x γ_m is capped away (docs/quality.md §8). Before the cap it was refused on T̂'s
-    mean (1.57 % from 200 s, where the check allows 1 %), and with §6's decay alone it passed. So the check's
-    own sensitivity is tested on the law without either (constant gains, no cap; measured: with the cap and
-    constant gains the 4x γ_m passes as well). One 400 s run with sensors each, ≈ 8 CPU s.
+    the shipped real-sensor law the same gain now passes: the θ̂ filter cap ("Runs on a bound") bounds θ̂'s [θ̂, filter]
+    loop at λτ_θ ≤ 1/2 whatever Γ is, so most of a 4x γ_m is capped away (docs/notes/campaign-targets.md, "Runs on a
+    bound"). Before the cap it was refused on T̂'s mean (1.57 % from 200 s, where the check allows 1 %), and with the
+    gain decay ("The estimator's variance") alone it passed. So the check's own sensitivity is tested on the law without
+    either (constant gains, no cap; measured: with the cap and constant gains the 4x γ_m passes as well). One 400 s run
+    with sensors each, ≈ 8 CPU s.
     """
     import re
 

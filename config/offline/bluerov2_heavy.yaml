@@ -6,7 +6,7 @@
 # θ = (m1..m6 total inertia, dl1..dl6 linear damping, dq1..dq6 quadratic damping, w_minus_b = W − B [N],
 #      bg_w = z_g W − z_b B [N·m]). η = (x north, y east, z down [m], φ, θ, ψ [rad]) in NED, SI units.
 # Gains tuned by hand: ~20 runs of 100–240 s varying Γ (scaled per parameter group), α, K_η, λ, ω and the
-# waypoint pattern; chosen for stable estimates and tracking (docs/bluerov2_heavy.md: what it reaches).
+# waypoint pattern; chosen for stable estimates and tracking (docs/notes/bluerov2-heavy.md: what it reaches).
 /**:
   ros__parameters:
     example: bluerov2_heavy
@@ -47,7 +47,7 @@
       T_min: [0.01]
       T_max: [1.0]
       freeze_on_saturation: true
-      projected_feedforward: true # u̇_d from the projected θ̂̇ (docs/bluerov2_heavy.md, "the T̂ excursions")
+      projected_feedforward: true # u̇_d from the projected θ̂̇ (docs/notes/bluerov2-heavy.md, "the T̂ excursions")
     reference:                    # a pilot's waypoints (depth and heading changes), within 0.72 m/s
       omega: 1.0
       zeta: 1.0
@@ -61,7 +61,7 @@
                         0.0, 3.0, 1.5, 0.0, 0.0, -1.5708,     # 3 m south (sideways), turning west
                         0.0, 0.0, 1.0, 0.0, 0.0, 0.0]         # back to the start, up to 1 m, north
       repeat_period: 95.0
-    pid:                          # the per-axis PID baseline (ArduSub structure; docs/bluerov2_heavy.md "PID baseline")
+    pid:                          # the per-axis PID baseline (ArduSub structure; docs/notes/bluerov2-heavy.md "PID baseline")
       k_p: [1.0, 1.0, 3.0, 6.0, 6.0, 6.0]          # PSC_POSXY_P, PSC_POSZ_P, ATC_ANG_*_P [1/s]
       k_v: [15.25, 15.25, 21.02, 17.41, 17.41, 21.11]   # velocity / rate P [1/s]: 45° phase margin per loop
       k_i: [29.09, 29.09, 6.90, 23.69, 23.69, 6.37]     # velocity / rate I [1/s²] (ArduSub's P:I ratios)

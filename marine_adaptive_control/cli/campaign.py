@@ -14,7 +14,7 @@ that is interrupted resumes (same command) without redoing finished batches. At 
 ``--example bluerov2_heavy`` (6 DOF, eight thrusters) is not in the batch core, which is scalar only: each
 batch's runs go one after another through the example's single-run path inside the Dask task
 (:mod:`..bluerov2_campaign`; the ranges' meaning for this vehicle and its extra columns are documented
-there and in docs/bluerov2_heavy.md, "Campaigns").
+there and in docs/notes/bluerov2-heavy.md, "Campaigns").
 
 ``--sensors typical|harsh`` runs in the batch core too (vectorised sensor suites, observers and filters,
 :mod:`marine_sim.batch_sensors`, :mod:`..core.batch_estimation`): run K equals what ``reproduce
@@ -155,8 +155,8 @@ def build_parser():
     p.add_argument("--out", required=True, help="output folder (resumed if it holds this campaign's parts)")
     p.add_argument("--sensors", default="ideal",
                    help=f"sensor profile: {', '.join(sorted(SENSOR_PROFILES))} (default ideal). All run in the "
-                        "batch core; typical and harsh (docs/sensors.md) sample the plant at every sensor instant, "
-                        "which costs several times the ideal profile per run")
+                        "batch core; typical and harsh (docs/guides/sensors.md) sample the plant at every sensor "
+                        "instant, which costs several times the ideal profile per run")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "

@@ -222,7 +222,7 @@ def main(argv=None):
     parser.add_argument("--no-hold-compensation", action="store_true",
                         help="use the plain zero-order-hold law (shows the T̂ bias the correction removes)")
     parser.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default=None,
-                        help="sensor profile (rates, noise, bias; docs/sensors.md); default: ideal (the paper), "
+                        help="sensor profile (rates, noise, bias; docs/guides/sensors.md); default: ideal (the paper), "
                              "or the campaign's profile with --from-campaign")
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG figures")

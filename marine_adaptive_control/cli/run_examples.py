@@ -1,7 +1,7 @@
 """``run_examples``: the main job — both paper examples and the BlueROV2 Heavy end to end, as ROS 2 processes over DDS.
 
 For each example and each sensor profile (``--sensors``, default ``ideal typical``: the paper's exact
-measurements, then every sensor at its own rate with its noise and bias, docs/sensors.md) it starts,
+measurements, then every sensor at its own rate with its noise and bias, docs/guides/sensors.md) it starts,
 the way ``ros2 run`` would (``<prefix>/lib/marine_adaptive_control/<exe>``
 found through the ament index), in a namespace of its own and on its own ``ROS_DOMAIN_ID`` with
 localhost-only discovery:
@@ -51,7 +51,7 @@ DEFAULT_EXAMPLES = ("rov_speed", "ship_heading", "bluerov2_heavy")
 #: profile for a 6-DOF vehicle).
 SPATIAL = ("bluerov2_heavy",)
 #: Simulated duration of a 6-DOF example in the main job [s], unless --duration is given: its 100 Hz
-#: lockstep costs about 15 ms of wall time per step over DDS (docs/bluerov2_heavy.md, "Over ROS").
+#: lockstep costs about 15 ms of wall time per step over DDS (docs/notes/bluerov2-heavy.md, "Over ROS").
 MAIN_JOB_DURATION_S = {"bluerov2_heavy": 150.0}
 
 
@@ -216,7 +216,7 @@ def main(argv=None):
                     help=f"examples to run (default: {' '.join(DEFAULT_EXAMPLES)}; the 6-DOF "
                          f"{', '.join(SPATIAL)} with ideal sensors only)")
     ap.add_argument("--sensors", nargs="+", default=["ideal", "typical"], choices=SENSOR_PROFILES,
-                    help="sensor profiles to run each example with (default: ideal typical; docs/sensors.md)")
+                    help="sensor profiles to run each example with (default: ideal typical; docs/guides/sensors.md)")
     ap.add_argument("--out", default="out", help="output folder (default: ./out)")
     ap.add_argument("--domain-id", type=int, default=None,
                     help="first ROS_DOMAIN_ID to use (default: $ROS_DOMAIN_ID or 42); one per run")

@@ -14,7 +14,7 @@ With several sensor profiles (``--sensors ideal typical``, each with its own ``-
 
 Objective (minimised): per profile, a statistic (``--statistic``: p95 by default, or median or mean) over
 its runs of the time after which every estimate stays within the profile's tolerance of the truth
-(``--tolerance``; default 2 % for ``ideal``, 5 % otherwise, issue 9's criteria), a run that never settles
+(``--tolerance``; default 2 % for ``ideal``, 5 % otherwise, the campaign targets' criteria), a run that never settles
 counting as twice the run length, plus ``TIE_BREAK`` x the mean of the same times (so trials with equal p95
 are ordered by how fast the rest settle); the trial's objective is the largest of these (``--combine
 sum``: their sum). Constraints (Optuna's constrained TPE, each the number of runs that break it, feasible
@@ -75,7 +75,7 @@ TIE_BREAK = 0.01
 MAX_ASKS_PER_TRIAL = 20
 #: Settling tolerances [%] the runs' table has (``settled_<tol>`` columns of the campaign).
 TOLERANCES_PCT = (1, 2, 5, 10)
-#: Default tolerance [%] per profile: issue 9's ideal criterion (2 %) and its typical/harsh one (5 %).
+#: Default tolerance [%] per profile: the campaign targets' ideal criterion (2 %) and its typical/harsh one (5 %).
 DEFAULT_TOLERANCE_PCT = {"ideal": 2}
 OTHER_TOLERANCE_PCT = 5
 #: Constraints a run trial sets (Optuna's names; each the number of runs breaking it), in this order.
@@ -84,7 +84,7 @@ RUN_CONSTRAINTS = ("unstable_runs", "bound_stay_runs", "saturated_runs")
 STATISTICS = ("p95", "median", "mean")
 #: How a trial's objective combines its profiles' scores (``--combine``).
 COMBINE = ("worst", "sum")
-#: ``--ideal-within-by``: the fraction of the ideal tuning runs that may settle later (issue 9: ≥ 99 % within
+#: ``--ideal-within-by``: the fraction of the ideal tuning runs that may settle later (campaign target: ≥ 99 % within
 #: 2 % from 100 s on), and the shipping-check name of that criterion in the study record.
 IDEAL_SLOW_FRACTION = 0.01
 IDEAL_CHECK = "ideal_within_by"
@@ -126,10 +126,10 @@ def build_parser():
                         "a profile whose score is the smaller still counts)")
     p.add_argument("--max-bound-stay", type=float, default=None, metavar="SECONDS",
                    help="constraint: no run has an estimate on a projection bound for longer than this at a "
-                        "stretch after 60 s (issue 9: 1 s; default: no such constraint)")
+                        "stretch after 60 s (campaign target: 1 s; default: no such constraint)")
     p.add_argument("--max-saturated", type=float, default=None, metavar="FRACTION",
                    help="constraint: every run has its command clipped or rate-limited in less than this fraction "
-                        "of its samples (issue 9: 0.01; default: no such constraint)")
+                        "of its samples (campaign target: 0.01; default: no such constraint)")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE", help="any other setting")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--no-stability-bound", action="store_true",
@@ -143,7 +143,8 @@ def build_parser():
     p.add_argument("--no-shipping-checks", action="store_true", help="run no shipping checks")
     p.add_argument("--ideal-within-by", type=float, default=None, metavar="SECONDS",
                    help="shipping check on the ideal profile's tuning runs: at least 99 %% of them within 2 %% from "
-                        "this time on (issue 9: 100 s); a trial missing it is never chosen (default: not checked)")
+                        "this time on (campaign target: 100 s); a trial missing it is never chosen "
+                       "(default: not checked)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
@@ -293,8 +294,8 @@ def refused_violation(definitions):
 
 
 def ideal_within_by(cols, by_s, tolerance_pct=2):
-    """Issue 9's `ideal` criterion on a trial's ideal tuning runs: at most :data:`IDEAL_SLOW_FRACTION` of them
-    not within ``tolerance_pct`` from ``by_s`` on (settled later, or never). [] if met, else one message.
+    """The campaign targets' `ideal` criterion on a trial's ideal tuning runs: at most :data:`IDEAL_SLOW_FRACTION` of
+    them not within ``tolerance_pct`` from ``by_s`` on (settled later, or never). [] if met, else one message.
     """
     st = cols[f"settled_{tolerance_pct:g}"]
     slow = sum(1 for x in st if x is None or x > by_s)

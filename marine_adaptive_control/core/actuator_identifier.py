@@ -4,8 +4,8 @@ The actuator of the paper, T u̇ = u_c − u (3), is a system whose input (the c
 sends) is known exactly and whose output (the actuator feedback) is measured. Its time constant can
 therefore be identified from that channel alone, without the vehicle, its parameters, the tracking
 errors or the disturbances. This module does so; with real sensors it replaces the Lyapunov update
-(22)/(36) of T̂ (``SampledController.time_constant_identifier``, docs/quality.md §10, which gives the
-measured reasons).
+(22)/(36) of T̂ (``SampledController.time_constant_identifier``, docs/notes/campaign-targets.md, "T̂ from the actuator
+channel", which gives the measured reasons).
 
 **The model** (output error, with the servo's rate limit ṙ of the plant): over one hold interval h with
 u_c held, from û, e₀ = u_c − û,
@@ -20,8 +20,8 @@ u_c held, from û, e₀ = u_c − û,
 sensitivity ψ = ∂û/∂T̂, propagated through the same three cases, contains no measurement noise, so the
 product of ψ with the innovation e = u_meas − û is unbiased at T̂ = T (an equation-error form with the
 measured u in the regressor is biased by the noise it shares with e). Without the rate limit in the model
-the fast rudders of issue 9's space (T ≈ 0.1 s; ṙT ≈ 0.5 deg) spend part of most intervals at the limit
-and T̂ is biased 4–7 % high (measured, docs/quality.md §10).
+the fast rudders of the wide campaign space (T ≈ 0.1 s; ṙT ≈ 0.5 deg) spend part of most intervals at the limit
+and T̂ is biased 4–7 % high (measured, docs/notes/campaign-targets.md, "T̂ from the actuator channel").
 
 **The estimator** (recursive least squares in φ = ln T̂, per actuator):
 

@@ -65,17 +65,17 @@ class SampledController:
         adaptation_regressor: ``"measured"`` (the paper: Φ and u̇_d of the measured state in (21)–(22),
             (35)–(36)) or ``"desired"``: regressors of the desired trajectory, uncorrelated with the
             measurement noise in the errors they multiply (:func:`~.estimation.desired_compensation_rates`,
-            docs/noise.md).
+            docs/notes/estimates-under-noise.md).
         rate_saturation: how the anti-windup detects rate saturation: ``"observed"`` (default), the actuator
             moved |u_k − u_{k−1}| ≥ 0.9 ṙ_max h in the last sample, or ``"predicted"``, |u_c − u| > ṙ_max T̂
             (:meth:`~.protection.ActuatorLimits.apply`). The predicted test locks a too small T̂: it then
-            flags nearly every sample, freezing the adaptation that would raise T̂ (docs/noise.md).
+            flags nearly every sample, freezing the adaptation that would raise T̂ (docs/notes/estimates-under-noise.md).
 
         projected_feedforward: compute u̇_d with the projected θ̂̇ (the rate θ̂ actually moves at while an
             estimate rests on a bound of ``bounds``; :meth:`~.laws.CascadedLaw.evaluate`'s ``theta_bounds``).
             Off by default: the 1-DOF and 3-DOF examples, their pinned results and the batch core
             (:mod:`.batch`) use the unprojected rate; the BlueROV2 example turns it on
-            (docs/bluerov2_heavy.md, "the T̂ excursions").
+            (docs/notes/bluerov2-heavy.md, "the T̂ excursions").
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
@@ -121,7 +121,8 @@ class SampledController:
             raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, "
                             f"got {adaptation_regressor!r}")
         self.adaptation_regressor = adaptation_regressor
-        self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
+        self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products
+                                                              # (docs/notes/estimates-under-noise.md)
         self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
         self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
         self.rate_observer = None        # an .estimation.RateObserver replaces the measured v
@@ -134,31 +135,36 @@ class SampledController:
         self.projected_feedforward = bool(projected_feedforward)
         self._u_prev = None
         # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
-        # keeps the actuator saturated is not locked there (docs/noise.md §3)
+        # keeps the actuator saturated is not locked there (docs/notes/estimates-under-noise.md, "The ship from m̂ = 10")
         self.freeze_T_on_saturation = True
         # κ of the sampled time-constant loop's margin (None: the plain Euler step of (22)/(36))
         self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN
-        # power of T̂ weighting α in (22)/(36): 0 the paper's law; > 0 with real sensors (docs/quality.md §4)
+        # power of T̂ weighting α in (22)/(36): 0 the paper's law; > 0 with real sensors (docs/notes/campaign-targets.md,
+        # "`typical` and `harsh`")
         self.time_constant_rate_power = 0.0
-        # cap of λτ of the [T̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §4)
+        # cap of λτ of the [T̂, product-filter] loop (None: off; used with real sensors, docs/notes/campaign-targets.md,
+        # "`typical` and `harsh`")
         self.time_constant_filter_cap = None
-        # cap of λτ_θ of the [θ̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §8)
+        # cap of λτ_θ of the [θ̂, product-filter] loop (None: off; used with real sensors,
+        # docs/notes/campaign-targets.md, "Runs on a bound")
         self.theta_filter_cap = None
         # a .protection.GainDecay: Γ, α × γ(t_a), t_a the time spent adapting (None: the paper's constant
-        # gains; used with real sensors, docs/quality.md §6)
+        # gains; used with real sensors, docs/notes/campaign-targets.md, "The estimator's variance")
         self.gain_decay = None
         self.adaptation_time = 0.0
         # the actuator feedback T̂'s error ũ is taken from when an actuator observer is on: "observed" (its
-        # estimate, as the command) or "raw" (the measured samples; used with real sensors, docs/quality.md §7)
+        # estimate, as the command) or "raw" (the measured samples; used with real sensors,
+        # docs/notes/campaign-targets.md, "Fast rudders")
         self.time_constant_feedback = "observed"
-        # the saturation error model (.protection.saturation_error_step, docs/quality.md §9): with it on the
-        # adaptation takes s − z_s and ũ − z_u, the errors less the part the actuator limits made (one-DOF
-        # vehicles; used with real sensors)
+        # the saturation error model (.protection.saturation_error_step, docs/notes/campaign-targets.md, "A second
+        # held-out stream"): with it on the adaptation takes s − z_s and ũ − z_u, the errors less the part the actuator
+        # limits made (one-DOF vehicles; used with real sensors)
         self._saturation_error_model = False
         self.saturation_error = (np.zeros(veh.n), np.zeros(veh.p))   # (z_s, z_u)
         # an .actuator_identifier.ActuatorIdentifier: T̂ from the actuator channel alone (recursive least squares
         # on an output-error model of (3)) in place of (22)/(36) and its protections (None: the paper's law;
-        # used with real sensors, docs/quality.md §10); its state, None until the first sample
+        # used with real sensors, docs/notes/campaign-targets.md, "T̂ from the actuator channel"); its state, None until
+        # the first sample
         self.time_constant_identifier = None
         self.identifier_state = None
         self._identifier_restart = False
@@ -251,7 +257,9 @@ class SampledController:
         if self.position_observer is not None:   # position fix blended with the integrated velocity
             eta = self.position_observer.update(eta, v, self.h)
             v = self.position_observer.rate(v)  # v − b̂: the rate bias removed (with its bias state)
-        if self.rate_observer is not None:     # the model's rate, corrected toward the sensor (docs/noise.md §8)
+        if self.rate_observer is not None:     # the model's rate, corrected toward the sensor
+                                               # (docs/notes/estimates-under-noise.md, "Fast rudders behind a 5 deg/s
+                                               # rate limit")
             v = self.rate_observer.update(v, self.theta_hat, eta, u, self.acceleration, self.h)
         if v_dot is None:    # no acceleration sensor: the controller's own estimate (.estimation)
             v_dot = self.acceleration.estimate(self.theta_hat, eta, v, u)
@@ -266,7 +274,8 @@ class SampledController:
         self.last_reference = ref
         ref_next = self.reference.peek(setpoint) if law.hold_correction else None   # exact, for the hold
         if self.gain_decay is not None:
-            # Γ(t) = γ(t_a)Γ, α(t) = γ(t_a)α in the law (.protection.GainDecay, docs/quality.md §6)
+            # Γ(t) = γ(t_a)Γ, α(t) = γ(t_a)α in the law (.protection.GainDecay, docs/notes/campaign-targets.md, "The
+            # estimator's variance")
             law.adaptation_gain = float(self.gain_decay.factor(self.adaptation_time))
         out = law.evaluate(self.theta_hat, self.T_hat, eta, v, v_dot, u, ref, u_d_dot_prev=self._u_d_dot_prev,
                            checked=True, theta_bounds=self._theta_bounds(), ref_next=ref_next,
@@ -276,7 +285,7 @@ class SampledController:
             u_tilde_T = None
             if self.time_constant_feedback == "raw" and self.actuator_observer is not None:
                 # ũ of T̂'s update from the measured u: the observer's estimate is half T̂'s own model, which
-                # would hide half of T̂'s error from (22)/(36) (docs/quality.md §7)
+                # would hide half of T̂'s error from (22)/(36) (docs/notes/campaign-targets.md, "Fast rudders")
                 u_tilde_T = out.u_tilde + (u_measured - u)
             adapt_on = out
             if self._saturation_error_model and law.adaptive:
@@ -289,7 +298,8 @@ class SampledController:
                                                                        ref, adapt_on, self.adaptation_filter,
                                                                        u_tilde=u_tilde_T)
             if self.theta_filter_cap is not None and law.adaptive and self.adaptation_filter.beta_theta < 1.0:
-                # the [θ̂, product-filter] loop kept at ζ ≥ 1/√2 (.protection, docs/quality.md §8)
+                # the [θ̂, product-filter] loop kept at ζ ≥ 1/√2 (.protection, docs/notes/campaign-targets.md, "Runs on a
+                # bound")
                 K_body = law.gains.K
                 if law.mode == "position":
                     J = law.vehicle.kinematics.J(eta)
@@ -309,19 +319,22 @@ class SampledController:
             out = replace(out, T_dot=T_dot)
         else:
             if self.time_constant_rate_power and law.adaptive and law.actuator_model:
-                # T̂̇ = −α g(T̂) ũ r, g = T̂^power (.protection; same Lyapunov cancellation, docs/quality.md §4)
+                # T̂̇ = −α g(T̂) ũ r, g = T̂^power (.protection; same Lyapunov cancellation, docs/notes/campaign-targets.md,
+                # "`typical` and `harsh`")
                 weight = time_constant_gain_weight(self.T_hat, self.time_constant_rate_power)
                 out = replace(out, T_dot=weight * out.T_dot)
                 alpha = alpha * weight
             if self.time_constant_filter_cap is not None and law.adaptive and law.actuator_model \
                     and self.adaptation_filter.beta < 1.0:
-                # the [T̂, product-filter] loop kept slower than its filter (.protection, docs/quality.md §4)
+                # the [T̂, product-filter] loop kept slower than its filter (.protection, docs/notes/campaign-targets.md,
+                # "`typical` and `harsh`")
                 f_scale = filtered_loop_rate_scale(T_regressor, alpha, np.diag(law.gains.K_u),
                                                    self.adaptation_filter.beta, self.h, self.time_constant_filter_cap)
                 out = replace(out, T_dot=f_scale * out.T_dot)
                 alpha = alpha * f_scale
         if self.time_constant_margin is not None and law.adaptive and law.actuator_model and not identify:
-            # keep the sampled [ũ, T̃] loop inside its stability margin (.protection, docs/noise.md §4)
+            # keep the sampled [ũ, T̃] loop inside its stability margin (.protection,
+            # docs/notes/estimates-under-noise.md, "The `ideal` campaign's failing runs")
             T_scale = time_constant_rate_scale(T_regressor, self.T_hat, alpha, np.diag(law.gains.K_u),
                                                self.h, self.time_constant_margin)
             if np.any(T_scale != 1.0):

@@ -13,7 +13,7 @@ Lag: none — it is an algebraic function of the current samples (a filtered der
 by its filter time constant, and a Kalman filter on (v, v̇) by its bandwidth). Cost: the estimate is
 wrong by M̂⁻¹(M̃ v̇ + ...)(θ̃) while θ̂ is wrong and by M̂⁻¹τ_ext under an unmodelled disturbance; the
 first vanishes as θ̂ → θ. Its noise is M̂⁻¹(B n_u − ∂(Cv+Dv)/∂v n_v), typically far below an
-accelerometer's (docs/noise.md). Numpy only.
+accelerometer's (docs/notes/estimates-under-noise.md). Numpy only.
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ class ProductFilter:
     factors alike keeps the equilibrium (a constant θ̃ gives F[e] ≈ G F[Φ] θ̃ as before). τ = 0: off.
     ``tau_theta`` (default τ) is the τ of θ̂'s products Φ_dᵀe (keys ``"phi"``, ``"e"``), τ that of T̂'s:
     the filter is a lag inside the adaptation loop, and a θ̂ loop faster than 1/τ oscillates with it
-    (docs/noise.md §5).
+    (docs/notes/estimates-under-noise.md, "`typical` sensors").
     """
 
     THETA_KEYS = ("phi", "e")
@@ -108,7 +108,7 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
 
     The paper's (21)/(35) use Φ(v̇_r, v_r, v, η) and (22)/(36) use u̇_d, all evaluated on the *measured*
     state, and multiply them by errors (ṽ or s, and ũ) computed from the *same* noisy samples, so the
-    mean of each product carries a noise-correlation term (docs/noise.md). Here the regressors are
+    mean of each product carries a noise-correlation term (docs/notes/estimates-under-noise.md). Here the regressors are
     the ones of the desired trajectory (Sadegh & Horowitz's desired compensation): Φ_d = Φ(v̇_d, v_d,
     v_d, η_d) and the feed-forward rate u̇_d,ff = B⁺ Φ̇_d θ̂ (u̇_d at the desired state, where s = 0):
 
@@ -120,8 +120,8 @@ def desired_compensation_rates(law, theta_hat, T_hat, eta, u, ref, out, filt=Non
 
     Args: law (:class:`~.laws.CascadedLaw`); theta_hat (q,), T_hat (p,), eta (n,), u (p,); ref: the
     reference derivatives; out: the law's :class:`~.laws.LawOutput` at the measurements; u_tilde (p,): the
-    ũ of T̂'s product when it differs from ``out.u_tilde`` (the raw feedback's, docs/quality.md §7).
-    Returns (theta_dot (q,), T_dot (p,), r (p,)): r is the regressor of the T̂ rate, T̂̇ = −α ũ r.
+    ũ of T̂'s product when it differs from ``out.u_tilde`` (the raw feedback's, docs/notes/campaign-targets.md, "Fast
+    rudders"). Returns (theta_dot (q,), T_dot (p,), r (p,)): r is the regressor of the T̂ rate, T̂̇ = −α ũ r.
     """
     if not law.adaptive:
         return out.theta_dot, out.T_dot, out.u_d_dot
@@ -185,13 +185,13 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None, windows=None
 
     with v̇ the measured acceleration or, without one, the controller's own estimate
     (``controller.acceleration``). Without this the law sees v late by the mean age (0.05 s for a 8 Hz
-    DVL read at 10 Hz), which biases m̂ up (docs/noise.md). ``ages``: quantity → τ [s], a float or, for a
-    quantity measured in parts by sensors of different rates, one per component; shapes (n,)/(p,).
+    DVL read at 10 Hz), which biases m̂ up (docs/notes/estimates-under-noise.md). ``ages``: quantity → τ [s], a float or,
+    for a quantity measured in parts by sensors of different rates, one per component; shapes (n,)/(p,).
 
     ``windows`` (quantity → the ages (w,) of the samples averaged into the read,
     ``SensorSuite.window_ages``) makes the read instant exact where the motion between the samples is
-    known (docs/quality.md §4, fix 1), for a window whose samples all lie in the current hold interval
-    (ages < h, the command u_c,prev held over them):
+    known (docs/notes/campaign-targets.md, "`typical` and `harsh`", fix 1), for a window whose samples all lie in the
+    current hold interval (ages < h, the command u_c,prev held over them):
 
     * u, the mean ū of the actuator's arc (3): u ← u_c + (ū − u_c)/E_u, E_u = mean_i e^{τ_i/T̂}
       (:func:`arc_mean_factor`; exact for T̂ = T, where the first-order step is not: it also
@@ -273,7 +273,8 @@ def implicit_factor(a, a_plus, v, h):
     """1 + h max(0, −∂â/∂v), ∂â/∂v ≈ (â(v + δ) − â(v))/δ: the divisor of a linearly implicit Euler step
     v⁺ = v + h â/(1 − h ∂â/∂v), with the damping only (an unstable model direction keeps the explicit step).
     The explicit step diverges once h d̂/m̂ > 2 (with the observer's gain L: (1 − L)|1 − h d̂/m̂| > 1), which a
-    far estimate inside the projection box reaches (m̂ on its floor 0.5 and d̂ ≫ d: docs/quality.md §10).
+    far estimate inside the projection box reaches (m̂ on its floor 0.5 and d̂ ≫ d: docs/notes/campaign-targets.md, "T̂
+    from the actuator channel").
     """
     return 1.0 + h * np.maximum(0.0, -(a_plus - a) / rate_step(v))
 
@@ -288,8 +289,9 @@ class RateObserver:
     position mode the law feeds the rate back with gain (m̂λ + K) into u_d, and the actuator loop, whose
     bandwidth K_u/T̂ is 21 rad/s for a 0.1 s rudder, makes the rudder follow that noise every sample; behind
     its rate limit (5 deg/s: linear only for |u_c − u| < ṙ_max T ≈ 0.5 deg) the noise saturates it and T̂
-    identifies the saturated servo's slower response (docs/noise.md §8). The observer passes the rate noise
-    with variance L/(2 − L) and lags a model error by ≈ h/L. Shapes (n,).
+    identifies the saturated servo's slower response (docs/notes/estimates-under-noise.md, "Fast rudders behind a 5
+    deg/s rate limit"). The observer passes the rate noise with variance L/(2 − L) and lags a model error by ≈ h/L.
+    Shapes (n,).
     """
 
     def __init__(self, gain: float):
@@ -309,7 +311,8 @@ class RateObserver:
         else:
             u_mid = 0.5 * (self._u_prev + u)
             a = acceleration.estimate(theta_hat, eta, self.v_hat, u_mid)
-            if a.size == 1:   # one DOF: linearly implicit Euler, stable for any θ̂ in the box (docs/quality.md §10)
+            if a.size == 1:   # one DOF: linearly implicit Euler, stable for any θ̂ in the box
+                              # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
                 a = a / implicit_factor(a, acceleration.estimate(theta_hat, eta, self.v_hat + rate_step(self.v_hat),
                                                                   u_mid), self.v_hat, h)
             pred = self.v_hat + h * a
@@ -379,10 +382,10 @@ class PositionObserver:
     (averaged gyro). With a constant gain L and no bias state the fix's noise passes with variance
     L/(2 − L) and a rate bias b leaves a heading offset h b (1 − L)/L (1.2e-4 rad for the ship's gyro bias at
     L = 0.3, h = 0.1 s) — and the law, which drives ṽ + Λη̃ to zero with the biased rate, a tracking offset
-    b/λ (2.1e-3 rad for the ship, docs/noise.md §7). With a :class:`RateBiasModel` the components it covers
-    are the Kalman filter of (η, b), one 2 × 2 covariance each (decoupled: exact for J = I, as the ship's
-    heading): L_k, L_b,k follow the covariance from the prior to their steady state
-    (:func:`bias_observer_gains`), b̂ → b, both offsets vanish, and :meth:`rate` gives the law v − b̂.
+    b/λ (2.1e-3 rad for the ship, docs/notes/estimates-under-noise.md, "The ship's true heading error"). With a
+    :class:`RateBiasModel` the components it covers are the Kalman filter of (η, b), one 2 × 2 covariance each
+    (decoupled: exact for J = I, as the ship's heading): L_k, L_b,k follow the covariance from the prior to their steady
+    state (:func:`bias_observer_gains`), b̂ → b, both offsets vanish, and :meth:`rate` gives the law v − b̂.
     L = 1 without a bias model: the raw fix.
 
     Args: kinematics (J(η), J⁻¹(η), position_error); gain L ∈ (0, 1], or one per component of η (n,),

@@ -13,7 +13,7 @@ state of T ũ̇ = (T̂ − T) u̇_d − c − K_u ũ). The two have opposite sig
 sees ũ ∝ (x − 1)(T/K_u − c/x): it drives T̂ toward T only where x > c K_u/T. For c K_u/T > 1 (BlueROV2,
 20 Hz feedback at 100 Hz: c ≈ 0.029 s measured, c K_u/T ≈ 1.2) T̂ = T is an unstable equilibrium, the
 stable one sits at x = c K_u/T, and any push below T (noise) runs T̂ to its lower bound
-(docs/bluerov2_heavy.md, "Typical sensors": measured noise-free, T̂(0) = 0.5 T → T_min by 60 s).
+(docs/notes/bluerov2-heavy.md, "Typical sensors": measured noise-free, T̂(0) = 0.5 T → T_min by 60 s).
 
 :class:`SampleInstantAdaptation` forms the time-constant update from the raw sample instead:
 

@@ -63,14 +63,14 @@ def held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, K_u_diag=None, K_u=Non
     O(h²): stable for every K_u > 0 and every h/T, unlike a forward-Euler or Adams–Bashforth drive (the
     previous correction, unstable for K_u h/T ≥ 1). The fixed point of (22) stays T̂ = T: with T̂ ≠ T the
     actuator lands off by (r − 1)h u̇_d, r = (1 − e^{−h/T})/(1 − e^{−h/T̂}), which (22) drives to zero.
-    Derivation, bound and measurements: ``docs/sampled_hold.md``; bound: :mod:`.stability`.
+    Derivation, bound and measurements: ``docs/theory/sampled-hold.md``; bound: :mod:`.stability`.
 
     With ``lead`` (ℓ = κ(h/T̂)h, :func:`arc_lead`) the target is the arc-shifted u_d' = u_d − ℓu̇_d (ũ_k is
     then ũ' = u − u_d', see :meth:`CascadedLaw.evaluate`), whose predicted increment adds −ℓ(u̇_d,k − u̇_d,k−1).
     ``correction`` (p,) is added to the predicted increment: the reference model's exact next state in place
     of the extrapolation of the reference-driven part (:meth:`CascadedLaw.reference_correction`) and the
     arc's mean acceleration (:meth:`CascadedLaw.mean_acceleration_correction`).
-    Derivations: ``docs/quality.md``.
+    Derivations: ``docs/notes/campaign-targets.md``.
 
     Args (shape (p,) each, except h): u: measured actuator state u_k; u_d_dot: u̇_d,k; u_tilde: ũ_k;
     coupling: c; T_hat: T̂_k (> 0); h: sample time; K_u_diag: diagonal of K_u when it is diagonal,
@@ -109,7 +109,7 @@ def arc_lead(T_hat, h):
     straight line u_d follows: for a step Δ = u_{k+1} − u_k its mean over the sample is u_k + (1/2 + κ)Δ,
     κ ≈ x/12 (0.0083 at h/T = 0.1, 0.082 at h/T = 1). An actuator that lands on u_d at every sample
     therefore gives the vehicle u_d(t + κh) on average: a force lead of κh u̇_d, which the vehicle loop
-    sees as a model error (θ̂ and, through the coupling c, T̂ absorb it: docs/quality.md). Targeting
+    sees as a model error (θ̂ and, through the coupling c, T̂ absorb it: docs/notes/campaign-targets.md). Targeting
     u_d − ℓu̇_d instead gives the vehicle the mean of u_d over each sample. Shape of T_hat; 0 ≤ κ < 1/2.
     """
     x = h / np.maximum(T_hat, MIN_TIME_CONSTANT)
@@ -255,7 +255,7 @@ class CascadedLaw:
         derivative of (19)/(33)), so that u̇_d is the rate of the u_d the projected estimates give. Without
         it, an estimate resting on a bound keeps contributing Φθ̂̇ to u̇_d while θ̂ does not move: the
         feed-forward T̂u̇_d and the T̂ update (22)/(36) then see a u̇_d that u_d does not have
-        (docs/bluerov2_heavy.md, "the T̂ excursions").
+        (docs/notes/bluerov2-heavy.md, "the T̂ excursions").
         """
         if not checked:
             theta_hat, T_hat, eta, v, v_dot, u, ref = self.check_inputs(theta_hat, T_hat, eta, v, v_dot, u, ref)
@@ -317,7 +317,7 @@ class CascadedLaw:
         over the sample is v̇ + δa, δa = M̂⁻¹B ℓu̇_d (M̂ = ∂(Φθ̂)/∂a, as :class:`~.estimation.ModelAcceleration`).
         Without it the predicted increment misses h(∂u̇_d/∂v̇)δa, a fraction ≈ K ℓ/M of h u̇_d (0.4 % at
         h/T = 1 in both examples), which the actuator loop turns into a T̂ bias of −0.5 to −0.9 %
-        (docs/quality.md). Returns h [u̇_d(v̇ + δa) − u̇_d(v̇)] (u̇_d is affine in v̇). ``static``: the
+        (docs/notes/campaign-targets.md). Returns h [u̇_d(v̇ + δa) − u̇_d(v̇)] (u̇_d is affine in v̇). ``static``: the
         position-mode law's v̇-free quantities at this sample (:meth:`_position_static`, as :meth:`evaluate`
         passes them), so only the v̇-dependent part is evaluated again; None: all of it. ``M``: M̂ at this
         sample when the caller has it (None: computed here).
@@ -362,7 +362,7 @@ class CascadedLaw:
             corr = G [a_{k+1} − a_k − h(3ȧ_k − ȧ_{k−1})/2] − ℓ G [(ȧ_{k+1} − ȧ_k) − (ȧ_k − ȧ_{k−1})],
 
         G = B⁺(∂Φ/∂a)θ̂ at the current state (first sample: ȧ_{k−1} = ȧ_k, i.e. Euler, as the command).
-        docs/quality.md. ``M``: M̂ at this sample when the caller has it (used for a closed-form inertia).
+        docs/notes/campaign-targets.md. ``M``: M̂ at this sample when the caller has it (used for a closed-form inertia).
         """
         J_inv = None if self.mode == "velocity" else self.vehicle.kinematics.J_inv(eta)
         a0, ad0 = self.reference_signal(ref, J_inv)

@@ -12,7 +12,7 @@ i.e. (46) with f_i(u) = u_i / T_i and G_i = k_i^± / T_i, linear in (T_i, k_i⁺
   asymmetric thrust map followed by a first-order lag (Hammerstein model);
 * ``"state"``: by the sign of the actuator state, χ⁺ = u_c·[u ≥ 0], χ⁻ = u_c·[u < 0] — (46) literally, G(u).
 
-With k⁺ = k⁻ = 1 both are the paper's (3). The law (docs/nonlinear_actuator.md, (55)–(66)) keeps the vehicle
+With k⁺ = k⁻ = 1 both are the paper's (3). The law (docs/theory/nonlinear-actuator.md, (55)–(66)) keeps the vehicle
 part of Theorems 1–2 — u_d, u̇_d of (19)/(33), θ̂̇ of (21)/(35), from :class:`~.laws.CascadedLaw` — and replaces
 the actuator part: the paper's command (20)/(34) becomes the *thrust demand* ν (59), which is inverted through
 the estimated gains, u_c = κ̂⁻¹(ν) (60), and k̂⁺, k̂⁻ get update laws (62) next to T̂'s unchanged (22)/(36).
@@ -22,8 +22,8 @@ Sampled form (``sample_time``, ``hold_correction``): the thrust demand ν become
 command of :func:`~.laws.held_command` (the κ to hold over the sample so that the lag (55) lands where the
 law takes it), inverted by (60) as before. For the ``"command"`` rule this is exact: κ = k^±χ(u_c) is
 constant over the hold, so with k̂ = k the actuator ends the sample exactly where the paper's sampled
-(3) would (docs/nonlinear_actuator.md §8). For the ``"state"`` rule the branch of u_k is kept for the
-whole sample (exact unless u crosses zero inside it). The actuator parameter vector is stacked
+(3) would (docs/theory/nonlinear-actuator.md, "Sampled form"). For the ``"state"`` rule the branch of u_k is kept for
+the whole sample (exact unless u crosses zero inside it). The actuator parameter vector is stacked
 ϑ̂ = (T̂ (p), k̂⁺ (p), k̂⁻ (p)), shape (3p,); :func:`~.runner.simulate_continuous` integrates it as its
 ``T_hat`` (the output's ``T_dot`` is ϑ̂̇, shape (3p,)).
 """
@@ -68,7 +68,7 @@ def project_rate(k_hat, k_dot, k_min):
 
 @dataclass(frozen=True)
 class ActuatorGains:
-    """Adaptation gains of the thruster gains, validated (docs/nonlinear_actuator.md (58), (62), (66)).
+    """Adaptation gains of the thruster gains, validated (docs/theory/nonlinear-actuator.md (58), (62), (66)).
 
     Attributes:
         beta_forward: β_i⁺ > 0, shape (p,).

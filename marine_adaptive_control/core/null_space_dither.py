@@ -9,7 +9,7 @@ leaves Theorem 2 as it is: the proof uses u_d only through B u_d = τ (the step 
 (50)–(52)), which N z does not change; ũ = u − u_d, the command (34) and the T̂ update (36) are the
 paper's with this u_d. What it adds is excitation of (36): T̂ learns from ũ u̇_d, and a pilot's slow
 waypoints give u̇_d of well under 1 N/s (BlueROV2: 0.6 N/s rms), too little against a thrust feedback
-of σ 0.9 N (docs/bluerov2_heavy.md, "Typical sensors": the variance of the update, and the
+of σ 0.9 N (docs/notes/bluerov2-heavy.md, "Typical sensors": the variance of the update, and the
 Cramér–Rao bound of any estimator of T from such data). A dither of amplitude A and frequency f
 gives each thruster in the pattern an rms rate 2πfA/√2 while the vehicle stays on its trajectory.
 

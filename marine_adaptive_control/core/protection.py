@@ -16,10 +16,12 @@ vessel needs both (Ioannou & Sun, *Robust Adaptive Control*; see docs):
   the adaptation rates.
 * Sampled time-constant loop (:func:`time_constant_rate_scale`): the Euler step of (22)/(36) is scaled
   down where its loop gain h²αu̇_d²/T̂ would leave the sampled [ũ, T̃] loop's stability margin
-  (a normalised gradient that acts only there; docs/noise.md §4).
+  (a normalised gradient that acts only there; docs/notes/estimates-under-noise.md, "The `ideal` campaign's failing
+  runs").
 * Decreasing adaptation gain (:class:`GainDecay`): with real sensors Γ and α are multiplied by a factor
   γ(t_a) ∈ [γ_min, 1] falling with the time spent adapting after a first convergence period, so the
-  estimates' noise-driven variance (∝ gain) falls as they average more data (docs/quality.md §6).
+  estimates' noise-driven variance (∝ gain) falls as they average more data (docs/notes/campaign-targets.md, "The
+  estimator's variance").
 
 :func:`protect` applies all of them to one :class:`~.laws.LawOutput` and returns a new one (the law's
 output is immutable): a pure function of its arguments.
@@ -128,11 +130,11 @@ def time_constant_rate_scale(regressor, T_hat, alpha, K_u_diag, h, margin=TIME_C
 
     One Euler step of (22)/(36), T̂̇ = −α ũ r (r: the regressor, u̇_d or its desired-trajectory form),
     closes with the actuator loop the sampled map of characteristic polynomial
-    z² − (1 + E)z + E + g,  g = h²α r²/T,  E = e^{−K_u h/T}  (docs/sampled_hold.md §4), stable iff
-    g < 1 − E. A heavy vehicle with a fast actuator (large |u̇_d|, small T) exceeds it at the peaks of
-    |u̇_d| and T̂ oscillates around T by percents (docs/noise.md §4). The factor min(1, κ(1 − Ê)/ĝ), with
-    T̂ for the unknown T, keeps the effective gain ≤ κ(1 − Ê): a normalised gradient acting only where
-    the loop would be near or past its bound (1 elsewhere, so the law is unchanged there).
+    z² − (1 + E)z + E + g,  g = h²α r²/T,  E = e^{−K_u h/T}  (docs/theory/sampled-hold.md, "The stability bound"),
+    stable iff g < 1 − E. A heavy vehicle with a fast actuator (large |u̇_d|, small T) exceeds it at the peaks of
+    |u̇_d| and T̂ oscillates around T by percents (docs/notes/estimates-under-noise.md, "The `ideal` campaign's failing
+    runs"). The factor min(1, κ(1 − Ê)/ĝ), with T̂ for the unknown T, keeps the effective gain ≤ κ(1 − Ê): a normalised
+    gradient acting only where the loop would be near or past its bound (1 elsewhere, so the law is unchanged there).
 
     Args: regressor r (p,), T_hat (p,), alpha (p,), K_u_diag (p,) the diagonal of K_u, h [s]; margin κ.
     """
@@ -149,7 +151,7 @@ def time_constant_gain_weight(T_hat, power: float) -> np.ndarray:
     only at T̂ = T) in place of T̃²/(2α), V̇_T = (T̂ − T)/(α g) · T̂̇ = −T̃ ũ r, the term the paper's T̃²/(2α)
     gives. power = 0 is the paper's law; power = 1 the relative gradient (V_T = (T̂ − T − T ln(T̂/T))/α);
     power = 2 makes the stationary *relative* variance of T̂ under white noise independent of T
-    (var(T̂) ∝ α g(T), docs/quality.md §4, fix 3).
+    (var(T̂) ∝ α g(T), docs/notes/campaign-targets.md, "`typical` and `harsh`", fix 3).
     """
     return np.power(np.asarray(T_hat, float), power)
 
@@ -165,9 +167,9 @@ def filtered_loop_rate_scale(regressor, alpha, K_u_diag, beta, h, cap):
     With T̂'s product filtered (:class:`~.estimation.ProductFilter`, β = 1 − e^{−h/τ}), the quasi-static
     actuator loop ũ ≈ T̃ r/K_u makes T̂'s error obey T̃̇ ≈ −λ F[T̃], λ = α r²/K_u, F the filter: the
     characteristic polynomial τs² + s + λ, a lag inside the adaptation loop that rings for λτ > 1/4 and,
-    with the actuator's lag T/K_u and the sampling, goes unstable for λτ ≫ 1 (docs/quality.md §4, fix 2).
-    The factor min(1, cap/(λτ)) is a normalised gradient bounding λτ by ``cap``; 1 where the loop is
-    slower (the rate is unchanged there). β = 1 (no filter): 1.
+    with the actuator's lag T/K_u and the sampling, goes unstable for λτ ≫ 1 (docs/notes/campaign-targets.md, "`typical`
+    and `harsh`", fix 2). The factor min(1, cap/(λτ)) is a normalised gradient bounding λτ by ``cap``; 1 where the loop
+    is slower (the rate is unchanged there). β = 1 (no filter): 1.
 
     Args: regressor r (p,) (the filtered one), alpha (p,) (the effective α, weights included), K_u_diag (p,),
     beta the filter's β of T̂'s product, h [s], cap > 0.
@@ -186,9 +188,10 @@ def theta_filter_loop_scale(phi, Gamma, K_body, gain, beta_theta, h, cap) -> flo
     θ̃̇ ≈ −γΓF[Φ]ᵀ(K_b + D)⁻¹F[Φ]θ̃: along its fastest direction τ_θs² + s + λ, λ ≤ λ̂ = γ tr(K_b⁻¹F[Φ]ΓF[Φ]ᵀ)
     (D dropped: a bound that needs no damping estimate; exact for one DOF without damping). The factor
     min(1, c/(λ̂τ_θ)) is a normalised gradient bounding λτ_θ ≤ c: c = 1/2 keeps that loop's damping ratio
-    ζ = 1/(2√(λτ_θ)) at 1/√2 or more (docs/quality.md §8); T̂'s cap (:func:`filtered_loop_rate_scale`) is the
-    same bound at c = 1/4, ζ = 1. 1 where the loop is slower (the rates are unchanged), for β_θ = 1, and for a
-    K_b that is not positive definite (K = 0: only the damping bounds the loop, and it is not estimated here).
+    ζ = 1/(2√(λτ_θ)) at 1/√2 or more (docs/notes/campaign-targets.md, "Runs on a bound"); T̂'s cap
+    (:func:`filtered_loop_rate_scale`) is the same bound at c = 1/4, ζ = 1. 1 where the loop is slower (the rates are
+    unchanged), for β_θ = 1, and for a K_b that is not positive definite (K = 0: only the damping bounds the loop, and
+    it is not estimated here).
 
     Args: phi (n, q) the filtered regressor F[Φ_d], Gamma (q, q), K_body (n, n), gain γ (the decay's factor, 1
     without it), beta_theta, h [s], cap > 0. The batch mirror (:mod:`.batch`) computes the one-DOF λ̂ alike.
@@ -225,7 +228,7 @@ class GainDecay:
     ∝ γ) floored so the estimator keeps tracking slow changes. The paper's Lyapunov function with Γ(t),
     α(t) in place of Γ, α gains one term, V̇ = (paper's V̇) + (d/dt γ⁻¹)·V_θ with V_θ = ½θ̃ᵀΓ⁻¹θ̃ + V_T ≥ 0
     bounded on the projection box, whose integral over all time is at most (1/γ_min − 1)·max V_θ: V stays
-    bounded and the tracking errors still converge (docs/quality.md §6).
+    bounded and the tracking errors still converge (docs/notes/campaign-targets.md, "The estimator's variance").
     """
     delay_s: float
     time_s: float
@@ -266,7 +269,8 @@ def saturation_error_step(z_s, z_u, delta, M_hat, K, K_u, T_hat, h):
     constraints, IEEE TAC 1994). Without saturation Δ = 0 and z decays to 0, so the paper's laws and their
     Lyapunov identities are unchanged. Semi-implicit (backward) Euler: stable for every h > 0, and
     rational, so the single run and the batch core give the same bits. Elementwise: floats for the single
-    controller, (N,) arrays for the batch. Returns (z_s, z_u) at the next sample (docs/quality.md §9).
+    controller, (N,) arrays for the batch. Returns (z_s, z_u) at the next sample (docs/notes/campaign-targets.md, "A
+    second held-out stream").
     """
     a = h / T_hat
     z_u_next = (z_u + a * (delta - z_s)) / (1.0 + K_u * a)
@@ -299,8 +303,8 @@ def protect(out, u, theta_hat, T_hat, h, limits: ActuatorLimits, bounds: Paramet
 
     ``rate_moved`` (p,) bool, when given, replaces the predicted rate-saturation test |u_c − u| > ṙ_max T̂
     of :meth:`ActuatorLimits.apply` by the observed one (the actuator moved at its rate limit; a too-small
-    T̂ cannot then lock the adaptation, docs/noise.md §3). ``freeze_T`` False lets T̂ adapt while saturated
-    (θ̂ still frozen).
+    T̂ cannot then lock the adaptation, docs/notes/estimates-under-noise.md, "The ship from m̂ = 10"). ``freeze_T`` False
+    lets T̂ adapt while saturated (θ̂ still frozen).
     """
     u_c, saturated = limits.apply(out.u_c, u, T_hat)
     if rate_moved is not None:

@@ -1,7 +1,7 @@
 """Stability bounds of the sampled (zero-order-hold) loop, for checking gains before they are used.
 
 The laws are continuous-time; the controller samples them every h and holds u_c. Three discrete loops
-can then go unstable where the continuous ones cannot (derivations: ``docs/sampled_hold.md``):
+can then go unstable where the continuous ones cannot (derivations: ``docs/theory/sampled-hold.md``):
 
 1. **Actuator loop** (K_u). With u_c held over a sample, the first-order actuator (3) moves
    u_{k+1} = a u_k + (1 − a) u_c with a = e^{−h/T}. Linearised in ũ (u_d, ṽ frozen):

@@ -3,7 +3,7 @@
 Intact files are read by the ``mcap`` library's own readers (``StreamReader`` for messages, with
 every CRC checked; ``make_reader`` for the summary), with chunk decompression bounded by
 :data:`~.records.MAX_CHUNK_BYTES`; a file they reject is handed to the salvaging
-:class:`~.scan.Scanner` in tolerant mode (see docs/log_tools.md).
+:class:`~.scan.Scanner` in tolerant mode (see docs/guides/log-tools.md).
 """
 
 from __future__ import annotations

@@ -91,7 +91,7 @@ On each tick, by the age of the newest accepted message of each topic:
 
 Until the first full set of measurements has arrived nothing is published.
 
-Sensor profiles (``sensors: typical`` or ``harsh``, as the simulator's; docs/sensors_over_ros.md):
+Sensor profiles (``sensors: typical`` or ``harsh``, as the simulator's; docs/guides/sensors-over-ros.md):
 each sensor's samples are kept with their stamps (odom pose and twist separately: a message whose
 block has covariance[0] = −1 does not carry it), and a control step at t reads, per quantity, the
 mean of the samples stamped in (t − h, t] (else the newest one) and predicts it to t by its mean age
@@ -113,7 +113,7 @@ neutral for as long as a measurement topic has more than one publisher (default 
 only). ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries two statuses,
 ``<node>: measurement sources`` (publisher counts and nodes, rejections) and ``<node>: control loop``
 (fresh / hold / stale, measurement ages, steps; with real sensors also the decreasing adaptation gain γ
-and the time spent adapting it falls with, docs/quality.md §6).
+and the time spent adapting it falls with, docs/notes/campaign-targets.md, "The estimator's variance").
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -256,7 +256,7 @@ class ControllerNode(Node):
             "does: warn (log, count, /diagnostics ERROR) or neutral (also command zeros while it lasts)",
             choices=("warn", "neutral"))
         self.sensors = declare_extra(
-            self, "sensors", "ideal", "sensor profile of the measurements (docs/sensors.md): ideal reads odom, accel "
+            self, "sensors", "ideal", "measurement sensor profile (docs/guides/sensors.md): ideal reads odom, accel "
             "and joint_states as exact, simultaneous samples (the paper); typical / harsh read each sensor at its "
             "own rate (mean of the samples of the last period, aligned to now), the IMU's or accel's acceleration "
             "when there is one, and use the estimation settings of reproduce --sensors", choices=PROFILE_NAMES)
@@ -520,11 +520,13 @@ class ControllerNode(Node):
     def _publish_diagnostics(self):
         name = self.get_fully_qualified_name()
         statuses = self.supervisor.diagnostics(self._now_ns(), self._mode, dict(self.rejects.counts), self.steps)
-        if self.ctrl.gain_decay is not None:   # real sensors: the decreasing adaptation gain (docs/quality.md §6)
+        if self.ctrl.gain_decay is not None:   # real sensors: the decreasing adaptation gain
+                                               # (docs/notes/campaign-targets.md, "The estimator's variance")
             loop_values = statuses[1][3]
             loop_values["adaptation gain"] = f"{self.ctrl.law.adaptation_gain:.4f}"
             loop_values["adaptation time [s]"] = f"{self.ctrl.adaptation_time:.1f}"
-        if self.ctrl.identifier_state is not None:   # the actuator identifier's confidence (docs/quality.md §10)
+        if self.ctrl.identifier_state is not None:   # the actuator identifier's confidence
+                                                     # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
             statuses[1][3]["T identifier sigma(ln T)"] = ", ".join(f"{np.sqrt(P):.4f}"
                                                                    for P in self.ctrl.identifier_state.P)
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [

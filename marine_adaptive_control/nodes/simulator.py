@@ -26,7 +26,7 @@ topic               type                             content
 With ``sensors: ideal`` (the default, the paper) all three publications carry the same stamp (the node
 clock, so ``use_sim_time`` works) and come from the same plant state.
 
-Sensor profiles (``sensors: typical`` or ``harsh``; docs/sensors.md, docs/sensors_over_ros.md): each
+Sensor profiles (``sensors: typical`` or ``harsh``; docs/guides/sensors.md, docs/guides/sensors-over-ros.md): each
 sensor of the profile (:func:`marine_sim.sensors.make_suite` with the settings' seed — the offline
 runner's suite) is sampled at its own instants, with its noise and bias, and published stamped with its
 sampling instant: η as the ``odom`` pose and v as the ``odom`` twist (each with its covariance from σ;
@@ -137,8 +137,8 @@ class SimulatorNode(Node):
             self, "exit_when_done", False, "lockstep: shut the node down (exit code 0) once duration_s is "
             "simulated, so a script can wait for the run to end"))
         self.sensors = declare_extra(
-            self, "sensors", "ideal", "sensor profile (docs/sensors.md): ideal publishes the exact state on odom, "
-            "accel and joint_states at every tick; typical / harsh publish each sensor at its own rate with its "
+            self, "sensors", "ideal", "sensor profile (docs/guides/sensors.md): ideal publishes the exact state on "
+            "odom, accel and joint_states at every tick; typical / harsh publish each sensor at its own rate with its "
             "noise and bias (odom pose / twist, imu or accel, joint_states)", choices=PROFILE_NAMES)
         unknown = self.params.unknown_overrides()
         if unknown:

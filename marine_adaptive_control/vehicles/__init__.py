@@ -17,7 +17,7 @@ A registered vehicle (:class:`Vehicle`) brings together everything the package k
 Every entry point (``reproduce``, the simulator, controller, reference publisher and recorder nodes,
 ``replay --report``) looks vehicles up here; the ``vehicle`` setting offers exactly the registered
 keys, and ``test/test_vehicle_registry.py`` runs each of them through every entry point. How to add
-one: ``docs/adding_a_vehicle.md``.
+one: ``docs/guides/adding-a-vehicle.md``.
 """
 
 from __future__ import annotations

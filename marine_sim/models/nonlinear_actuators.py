@@ -1,6 +1,6 @@
 """Thrusters with direction-dependent gain: the nonlinear actuator model (46) of the paper's conclusion.
 
-Per actuator i (docs/nonlinear_actuator.md, (55)–(56)):
+Per actuator i (docs/theory/nonlinear-actuator.md, (55)–(56)):
 
     T_i u̇_i + u_i = k_i⁺ χ_i⁺ + k_i⁻ χ_i⁻,
     branch "command": χ⁺ = max(u_c, 0), χ⁻ = min(u_c, 0)       (static asymmetric map, then a lag)
