@@ -200,7 +200,8 @@ def _fmt(x, digits=1):
     return "never" if x is None else f"{x:.{digits}f} s"
 
 
-def main(argv=None):
+def build_parser():
+    """The argument parser of this command (also used to generate docs/reference/cli.md)."""
     parser = argparse.ArgumentParser(
         prog="reproduce",
         description="Reproduce the simulation examples of Fossen & Fjellstad offline: runs the cascaded "
@@ -234,6 +235,11 @@ def main(argv=None):
                         help=f"start a run even when its estimate exceeds the machine's free memory/disk "
                              f"or {MAX_UNATTENDED_S / 3600:g} h (long runs are estimated before they start)")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
     args = parser.parse_args(argv)
     if (args.from_campaign is None) != (args.run is None):
         parser.error("--from-campaign DIR and --run K go together")

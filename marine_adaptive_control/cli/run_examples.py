@@ -210,7 +210,8 @@ def summary_table(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None):
+def build_parser():
+    """The argument parser of this command (also used to generate docs/reference/cli.md)."""
     ap = argparse.ArgumentParser(prog="run_examples", description=__doc__.split("\n\n")[0])
     ap.add_argument("--examples", nargs="*", default=list(DEFAULT_EXAMPLES), choices=sorted(EXAMPLES),
                     help=f"examples to run (default: {' '.join(DEFAULT_EXAMPLES)}; the 6-DOF "
@@ -224,6 +225,11 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated duration of every run [s] (default: the config's duration_s; "
                          + ", ".join(f"{k}: {v:g} s" for k, v in MAIN_JOB_DURATION_S.items()) + ")")
+    return ap
+
+
+def main(argv=None):
+    ap = build_parser()
     args = ap.parse_args(argv)
     if args.duration is not None and not args.duration > 0:
         ap.error("--duration must be > 0")

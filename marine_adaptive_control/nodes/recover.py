@@ -45,13 +45,19 @@ def output_problem(src: Path, dst: Path):
     return None
 
 
-def main(argv=None) -> int:
+def build_parser():
+    """The argument parser of this command (also used to generate docs/reference/cli.md)."""
     parser = argparse.ArgumentParser(prog="recover", description=__doc__.splitlines()[0])
     parser.add_argument("input", help="damaged MCAP file (.mcap or .mcap.part)")
     parser.add_argument("-o", "--output", help="repaired file (default: IN.mcap for IN.mcap.part, "
                         "else IN.recovered.mcap); replaced if it exists")
     parser.add_argument("--drop-unverified", action="store_true",
                         help="drop the messages of chunks whose CRC failed instead of keeping what parses")
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     src = Path(args.input)
     dst = Path(args.output) if args.output else default_output(src)

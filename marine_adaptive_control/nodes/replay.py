@@ -305,12 +305,8 @@ def report(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+def build_parser():
+    """The argument parser of this command (also used to generate docs/reference/cli.md)."""
     parser = argparse.ArgumentParser(prog="replay", description=__doc__.splitlines()[0])
     parser.add_argument("log", help="MCAP file (.mcap, or a crashed .mcap.part)")
     parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
@@ -332,6 +328,16 @@ def main(argv=None) -> int:
     parser.add_argument("--max-memory-mb", type=float, default=TOOL_MEMORY_LIMIT_BYTES / 2**20, metavar="MB",
                         help="most message data held in memory; a larger log is refused "
                              f"(default {TOOL_MEMORY_LIMIT_BYTES / 2**20:g})")
+    return parser
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ros_args = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not args.max_memory_mb > 0:
         parser.error("--max-memory-mb must be > 0")
