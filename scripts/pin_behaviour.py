@@ -3,8 +3,8 @@
 Runs, through the installed command-line tools exactly as a user would:
 
 * ``reproduce`` for every example and sensor profile it accepts (its ``summary.json``);
-* the README's held-out seed-7 campaign rows (``campaign``: the ROV and the ship, ideal 1000 x 300 s,
-  typical and harsh 200 x 600 s, the wide space of the guide) and a small BlueROV2 campaign;
+* the held-out seed-7 campaign rows of docs/notes/campaign-measurements.md (``campaign``: the ROV and the
+  ship, ideal 1000 x 300 s, typical and harsh 200 x 600 s, the wide space of the guide) and a small BlueROV2 campaign;
 * optionally (``--with-ros``) the main job over DDS (``run_examples``, lockstep), its ``summary.json`` files.
 
 and writes one JSON: every number of every summary (wall-clock times dropped) and, for each campaign, the

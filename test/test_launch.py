@@ -13,8 +13,9 @@ Two tests run launch files for real through ``launch.LaunchService`` (what ``ros
 MCAP file that starts at t = 0.
 
 ``launch`` and ``launch_ros`` come with a full ROS 2 install, not from PyPI: where they are not
-importable (CI, the PyPI-mode venv) this module is skipped with that reason. The README's "Launch
-files" section says how they were made importable to check these files; ``bash scripts/launch_check.sh``
+importable (CI, the PyPI-mode venv) this module is skipped with that reason. How they were
+made importable to check these files: docs/notes/campaign-measurements.md, "Launch files: how they were
+checked"; ``bash scripts/launch_check.sh``
 does that (the pinned Jazzy sources and their PyPI dependencies in a scratch folder) and runs this module.
 """
 
@@ -52,7 +53,8 @@ def _jazzy_launch_importable():
 _WHY_NOT = _jazzy_launch_importable()
 if _WHY_NOT is not None:
     pytest.skip(f'the ROS 2 `launch` / `launch_ros` libraries are not importable ({_WHY_NOT}); they come with a '
-                'ROS 2 install (CI\'s package registries do not carry them): see the README, "Launch files", or '
+                'ROS 2 install (CI\'s package registries do not carry them): see '
+                'docs/guides/running-over-ros.md, "Launch files", or '
                 'run `bash scripts/launch_check.sh`',
                 allow_module_level=True)
 
