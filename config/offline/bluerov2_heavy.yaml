@@ -33,7 +33,7 @@
               500.0, 500.0]                                        # w_minus_b, bg_w
                                   # (3x these: T̂ runs to its bounds)
       alpha: [0.07, 0.07, 0.07, 0.07, 0.2, 0.2, 0.2, 0.2]   # α per thruster, horizontal 1–4, vertical 5–8:
-                                  # small where the legs' coupling Bᵀ J⁻ᵀ s biases T̂ (docs: "the T̂ excursions")
+                                  # small where the legs' coupling Bᵀ J⁻ᵀ s biases T̂ (docs/notes/bluerov2-heavy.md, "Why T̂ left the band")
       lam: 2.0                    # λ, 1/s
     limits:                       # T200 at 16 V: 5.1 kgf forward, 4.1 kgf reverse; 500 N/s (see the data module)
       u_min: [-40.207]
@@ -47,7 +47,7 @@
       T_min: [0.01]
       T_max: [1.0]
       freeze_on_saturation: true
-      projected_feedforward: true # u̇_d from the projected θ̂̇ (docs/notes/bluerov2-heavy.md, "the T̂ excursions")
+      projected_feedforward: true # u̇_d from the projected θ̂̇ (docs/notes/bluerov2-heavy.md, "Why T̂ left the band")
     reference:                    # a pilot's waypoints (depth and heading changes), within 0.72 m/s
       omega: 1.0
       zeta: 1.0

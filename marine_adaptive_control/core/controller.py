@@ -75,7 +75,7 @@ class SampledController:
             estimate rests on a bound of ``bounds``; :meth:`~.laws.CascadedLaw.evaluate`'s ``theta_bounds``).
             Off by default: the 1-DOF and 3-DOF examples, their pinned results and the batch core
             (:mod:`.batch`) use the unprojected rate; the BlueROV2 example turns it on
-            (docs/notes/bluerov2-heavy.md, "the T̂ excursions").
+            (docs/notes/bluerov2-heavy.md, "Why T̂ left the band").
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead

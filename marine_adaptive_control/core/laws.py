@@ -255,7 +255,7 @@ class CascadedLaw:
         derivative of (19)/(33)), so that u̇_d is the rate of the u_d the projected estimates give. Without
         it, an estimate resting on a bound keeps contributing Φθ̂̇ to u̇_d while θ̂ does not move: the
         feed-forward T̂u̇_d and the T̂ update (22)/(36) then see a u̇_d that u_d does not have
-        (docs/notes/bluerov2-heavy.md, "the T̂ excursions").
+        (docs/notes/bluerov2-heavy.md, "Why T̂ left the band").
         """
         if not checked:
             theta_hat, T_hat, eta, v, v_dot, u, ref = self.check_inputs(theta_hat, T_hat, eta, v, v_dot, u, ref)
