@@ -1,0 +1,71 @@
+"""Names say what things are, and docs are cited by file and section title.
+
+* No issue numbers (``issue 9``, ``issue9``, ``Issue-12``) or section numbers (``§7``) in the package,
+  the simulator, the tests, scripts and benchmarks, the README, or the guides, theory and reference docs
+  (the dated engineering notes in docs/notes/ may cite anything; this file names the patterns, so it is
+  not scanned).
+* Every ``docs/…`` path cited there names a file that exists, and every section cited by title
+  (``docs/notes/campaign-targets.md, "Runs on a bound"``) is the start of a heading of that file.
+"""
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCANNED = ["marine_adaptive_control", "marine_sim", "marine_vehicle_data", "test", "scripts", "bench", "config",
+           "launch", "README.md", "docs/README.md", "docs/guides", "docs/theory", "docs/reference"]
+SUFFIXES = {".py", ".md", ".yaml", ".yml", ".sh", ".cfg", ".toml"}
+HISTORY = re.compile(r"[Ii]ssue[ _-]?\d|§\s?\d|\b[Ss]ection_?\d")
+
+#: Identifiers that other branches of the restructuring rename; their names still carry history here.
+#: Remove each entry once its rename is merged: scripts/issue9_space.py (the scripts' shared module and its
+#: imports), its section9_law hook, assembly.SECTION_9_POSITION_DECAY, and the test ids / names of the
+#: campaign-space cases in test/test_closed_loop.py ("issue9") and test/test_tune.py (…_is_issue_9s_9).
+OWNED_ELSEWHERE = ("issue9_space", "section9_law", "SECTION_9_POSITION_DECAY", '"issue9"', "issue_9s_9")
+
+
+def _files():
+    for part in SCANNED:
+        base = ROOT / part
+        paths = [base] if base.is_file() else sorted(base.rglob("*")) if base.is_dir() else []
+        for p in paths:
+            if p.is_file() and p.suffix in SUFFIXES and "__pycache__" not in p.parts and p != Path(__file__):
+                yield p
+
+
+def test_no_issue_or_section_numbers_in_code_tests_and_user_docs():
+    found = []
+    for p in _files():
+        rel = p.relative_to(ROOT).as_posix()
+        for name in [rel] + p.read_text(encoding="utf-8").splitlines():
+            line = name
+            for ident in OWNED_ELSEWHERE:
+                line = line.replace(ident, "")
+            if HISTORY.search(line):
+                found.append(f"{rel}: {name.strip()[:140]}")
+    assert not found, ("issue or section numbers (name the concept; cite a doc by its file and section title):\n"
+                       + "\n".join(found))
+
+
+def _headings(path):
+    return [re.sub(r"^#+\s*", "", line).strip() for line in path.read_text(encoding="utf-8").splitlines()
+            if line.startswith("#")]
+
+
+def test_cited_docs_and_section_titles_exist():
+    cite = re.compile(r"(docs/[\w./-]+\.md)(?:,?\s+[\"']([^\"']+)[\"'](?:(?:\s+and\s+|\s+to\s+)[\"']([^\"']+)[\"'])?)?")
+    missing = []
+    for p in _files():
+        rel = p.relative_to(ROOT).as_posix()
+        # comments and docstrings wrap: join the lines (and their comment markers) before matching
+        text = re.sub(r"\s*\n\s*(?:#:?\s)?", " ", p.read_text(encoding="utf-8"))
+        for m in cite.finditer(text):
+            doc = ROOT / m.group(1)
+            if not doc.is_file():
+                missing.append(f"{rel}: {m.group(1)} does not exist")
+                continue
+            heads = _headings(doc)
+            for title in filter(None, m.groups()[1:]):
+                if not any(h.startswith(title) for h in heads):
+                    missing.append(f'{rel}: {m.group(1)} has no section "{title}"')
+    assert not missing, "\n".join(missing)
