@@ -15,13 +15,13 @@ ROOT = Path(__file__).resolve().parents[1]
 SCANNED = ["marine_adaptive_control", "marine_sim", "marine_vehicle_data", "test", "scripts", "bench", "config",
            "launch", "README.md", "docs/README.md", "docs/guides", "docs/theory", "docs/reference"]
 SUFFIXES = {".py", ".md", ".yaml", ".yml", ".sh", ".cfg", ".toml"}
-HISTORY = re.compile(r"[Ii]ssue[ _-]?\d|§\s?\d|\b[Ss]ection_?\d")
+HISTORY = re.compile(r"issue[ _-]?\d|§\s?\d|\bsection_?\d", re.IGNORECASE)   # "Section 3.2" (the paper's) is fine
 
 #: Identifiers that other branches of the restructuring rename; their names still carry history here.
 #: Remove each entry once its rename is merged: scripts/issue9_space.py (the scripts' shared module and its
-#: imports), its section9_law hook, assembly.SECTION_9_POSITION_DECAY, and the test ids / names of the
+#: imports), its section9_law hook and ISSUE9_ARGS, assembly.SECTION_9_POSITION_DECAY, and the test ids / names of the
 #: campaign-space cases in test/test_closed_loop.py ("issue9") and test/test_tune.py (…_is_issue_9s_9).
-OWNED_ELSEWHERE = ("issue9_space", "section9_law", "SECTION_9_POSITION_DECAY", '"issue9"', "issue_9s_9")
+OWNED_ELSEWHERE = ("issue9_space", "section9_law", "ISSUE9_ARGS", "SECTION_9_POSITION_DECAY", '"issue9"', "issue_9s_9")
 
 
 def _files():
