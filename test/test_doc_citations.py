@@ -4,7 +4,7 @@
   the simulator, the tests, scripts and benchmarks, the README, or the guides, theory and reference docs
   (the dated engineering notes in docs/notes/ may cite anything; this file names the patterns, so it is
   not scanned).
-* Every ``docs/…`` path cited there names a file that exists, and every section cited by title
+* Every ``docs/…`` path cited there (and in the notes) names a file that exists, and every section cited by title
   (``docs/notes/campaign-targets.md, "Runs on a bound"``) is the start of a heading of that file.
 """
 
@@ -24,8 +24,8 @@ HISTORY = re.compile(r"issue[ _-]?\d|§\s?\d|\bsection_?\d", re.IGNORECASE)   # 
 OWNED_ELSEWHERE = ("issue9_space", "section9_law", "ISSUE9_ARGS", "SECTION_9_POSITION_DECAY", '"issue9"', "issue_9s_9")
 
 
-def _files():
-    for part in SCANNED:
+def _files(parts=tuple(SCANNED)):
+    for part in parts:
         base = ROOT / part
         paths = [base] if base.is_file() else sorted(base.rglob("*")) if base.is_dir() else []
         for p in paths:
@@ -55,7 +55,7 @@ def _headings(path):
 def test_cited_docs_and_section_titles_exist():
     cite = re.compile(r"(docs/[\w./-]+\.md)(?:,?\s+[\"']([^\"']+)[\"'](?:(?:\s+and\s+|\s+to\s+)[\"']([^\"']+)[\"'])?)?")
     missing = []
-    for p in _files():
+    for p in _files(tuple(SCANNED) + ("docs/notes",)):      # the notes' citations too
         rel = p.relative_to(ROOT).as_posix()
         # comments and docstrings wrap: join the lines (and their comment markers) before matching
         text = re.sub(r"\s*\n\s*(?:#:?\s)?", " ", p.read_text(encoding="utf-8"))
