@@ -136,9 +136,10 @@ def build_batch(settings_list, law_name=None, sensors=None):
     def lim(attr, default):
         return np.array([default if p.limits is None else getattr(p.limits, attr)[0] for p in plants])
 
-    damping = "d0" if s0.vehicle == "rov_surge" else "d"
-    plant = BatchScalarPlant(s0.vehicle, [t["m"] for t in truths], [t[damping] for t in truths],
-                             [t["T"] for t in truths], len(settings_list), substeps=s0.substeps,
+    mass, damping = veh.parameter_names          # a scalar vehicle's θ = (m, d): the names are its own
+    (lag,) = veh.time_constant_names
+    plant = BatchScalarPlant(s0.vehicle, [t[mass] for t in truths], [t[damping] for t in truths],
+                             [t[lag] for t in truths], len(settings_list), substeps=s0.substeps,
                              u_min=lim("lower", -np.inf), u_max=lim("upper", np.inf), rate_max=lim("rate", np.inf))
     controller = BatchController.from_controllers(ctrls, theta0=np.array(theta0), T0=np.array(T0))
     truth = np.array([[t[k] for k in names] for t in truths])

@@ -16,7 +16,7 @@ with the offline example's own functions (:func:`.bluerov2_example.summarize_log
   120 s (the main job's 150 s run: a 30 s window; the offline example asks for 240 s).
 
 The nodes run the offline example's parameter file (``config/offline/bluerov2_heavy.yaml``) except
-for the keys only the offline example reads (:data:`OFFLINE_ONLY_KEYS`): over ROS the vehicle
+for the keys only the offline example reads (its registry entry's ``offline_only_keys``): over ROS the vehicle
 starts at rest at the origin (η = 0) rather than at ``initial_pose``, so the first hold of the
 waypoints (1 m deep) is a 1 m dive.
 """
@@ -29,12 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from . import bluerov2_example as ex
+from .example_registry import EXAMPLES
 from .log_report import STATE_TOPIC, LogReportError, _clean, load_log, log_section
 from .settings import RunSettings, SettingsError, from_mapping, read_parameter_file
 
 EXAMPLE = ex.EXAMPLE
 #: Keys of the offline example's parameter file that the ROS nodes do not take (they warn about them).
-OFFLINE_ONLY_KEYS = ("initial_pose", "pid")
+OFFLINE_ONLY_KEYS = EXAMPLES[EXAMPLE].offline_only_keys
 #: Times [s] from which the largest T̂ error is reported (``T_hat_error_pct.max_from``).
 ERROR_FROM_S = (0.0, 30.0, 60.0, 120.0, 180.0)
 #: Shortest stretch past the T̂ target's 120 s over which that target is judged [s].

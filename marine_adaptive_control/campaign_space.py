@@ -35,21 +35,16 @@ from pathlib import Path
 import numpy as np
 
 from .assembly import true_values
+from .example_registry import EXAMPLES, campaign_examples
 from .settings import SettingsError, from_mapping, to_mapping
 from .vehicles import make_vehicle
 
-#: Sensor profiles a campaign accepts (``--sensors``); ``ideal`` is the paper's noise-free measurement.
+#: Sensor profiles (``--sensors``; each example accepts its registry entry's ``campaign_sensors``); ``ideal`` is
+#: the paper's noise-free measurement.
 SENSOR_PROFILES = {"ideal": "η, v, v̇ and u measured at the controller rate, noise-free as in the paper (white "
                             "noise only if the settings' noise.* ask for it); batch core",
                    "typical": "the example's typical sensors (rates, noise, bias; docs/sensors.md); batch core",
                    "harsh": "three times the typical noise and bias; batch core"}
-#: Examples the batch core runs (and ``tune`` tunes).
-CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
-#: Examples whose campaign runs each run through the single-run path inside the Dask task (the batch core
-#: is scalar only): the 6-DOF BlueROV2 (:mod:`.bluerov2_campaign`).
-SINGLE_RUN_EXAMPLES = ("bluerov2_heavy",)
-#: Examples the ``campaign`` command runs.
-ALL_CAMPAIGN_EXAMPLES = CAMPAIGN_EXAMPLES + SINGLE_RUN_EXAMPLES
 DEFINITION_FILE = "campaign_definition.json"
 SEED_MAX = 2 ** 31 - 1
 #: Streams of run draws: a campaign's runs (evaluation) and ``tune``'s runs are drawn from disjoint
@@ -118,17 +113,19 @@ def settings_hash(settings) -> str:
 
 def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
     """The campaign's definition (JSON-ready), after checking it: a :class:`SettingsError` for bad input."""
-    if example in SINGLE_RUN_EXAMPLES:
-        from .bluerov2_campaign import make_definition as make_definition_6dof
+    entry = EXAMPLES.get(example) if isinstance(example, str) else None
+    if entry is not None and entry.own_settings and entry.campaign is not None:   # its own settings type
+        from .bluerov2_campaign import make_definition as make_definition_own
 
-        return make_definition_6dof(base, runs=runs, true_range=true_range, initial_range=initial_range,
-                                    seed=seed, sensors=sensors, stream=stream)
-    if example not in CAMPAIGN_EXAMPLES:
-        raise SettingsError(f"--example {example}: campaigns run {list(ALL_CAMPAIGN_EXAMPLES)}")
+        return make_definition_own(base, runs=runs, true_range=true_range, initial_range=initial_range,
+                                   seed=seed, sensors=sensors, stream=stream)
+    if entry is None or entry.campaign != "batch":
+        raise SettingsError(f"--example {example}: campaigns run {list(campaign_examples())}")
     if initial_range is None:
         initial_range = ["0.25:4"]
-    if sensors not in SENSOR_PROFILES:
-        raise SettingsError(f"--sensors {sensors}: unknown sensor profile; available: {sorted(SENSOR_PROFILES)}")
+    if sensors not in entry.campaign_sensors:
+        raise SettingsError(f"--sensors {sensors}: unknown sensor profile; available: "
+                            f"{sorted(entry.campaign_sensors)}")
     if not isinstance(runs, int) or runs < 1:
         raise SettingsError(f"--runs: need a positive integer, got {runs!r}")
     if not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
@@ -196,10 +193,10 @@ def run_settings(definition, k):
     """The :class:`~.settings.RunSettings` of run ``k``: the base settings with its draws (for
     ``bluerov2_heavy``, the example's :class:`~.bluerov2_example.ExampleSettings`).
     """
-    if definition["example"] in SINGLE_RUN_EXAMPLES:
-        from .bluerov2_campaign import run_settings as run_settings_6dof
+    if EXAMPLES[definition["example"]].own_settings:
+        from .bluerov2_campaign import run_settings as run_settings_own
 
-        return run_settings_6dof(definition, k)
+        return run_settings_own(definition, k)
     truth, init, seed = draw_run(definition, k)
     data = json.loads(json.dumps(definition["base_settings"]))
     data["true_values"], data["initial_estimates"], data["seed"] = truth, init, seed

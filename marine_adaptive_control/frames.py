@@ -340,8 +340,8 @@ class VehicleFrames:
     6-DOF vehicle (:class:`Spatial6`), :class:`SpatialState` (ENU/FLU).
 
     Args:
-        vehicle: a registered vehicle key (``rov_surge``, ``nomoto_ship``, ``vessel_3dof``; see the
-            module docstring), whose registry entry names the embedding.
+        vehicle: a registered vehicle key (``rov_surge``, ``nomoto_ship``, ``vessel_3dof``,
+            ``bluerov2_heavy``; see the module docstring), whose registry entry names the embedding.
 
     Raises:
         ValueError: the vehicle is not registered (the message lists the registered ones).

@@ -100,16 +100,17 @@ def body_ros_to_frd(values):
 
 def ros_state_function(vehicle: str):
     """(η, v, v̇) core → (position ENU (3,), quaternion, twist FLU (6,), accel FLU (6,)) for a vehicle key:
-    the full 6-DOF conversion for ``bluerov2_heavy``, the registry's planar embedding otherwise.
+    the full 6-DOF conversion for a 6-DOF vehicle (``bluerov2_heavy``), the registry's planar embedding
+    otherwise.
     """
-    if vehicle == "bluerov2_heavy":
+    from .frames import VehicleFrames, yaw_to_quaternion
+
+    frames = VehicleFrames(vehicle)
+    if frames.spatial:
         def convert(eta, v, v_dot):
             pos, quat, tw = ned_to_ros(eta, v)
             return pos, quat, tw, body_ros_to_frd(v_dot)   # the FRD↔FLU swap is its own inverse
         return convert
-    from .frames import VehicleFrames, yaw_to_quaternion
-
-    frames = VehicleFrames(vehicle)
 
     def convert(eta, v, v_dot):
         st = frames.to_ros(eta, v, v_dot)

@@ -40,9 +40,7 @@ import numpy as np
 from .. import __version__
 from ..campaign_report import SETTLED
 from ..campaign_space import (
-    ALL_CAMPAIGN_EXAMPLES,
     SENSOR_PROFILES,
-    SINGLE_RUN_EXAMPLES,
     definition_hash,
     make_definition,
     read_definition,
@@ -50,6 +48,7 @@ from ..campaign_space import (
     settings_hash,
     write_definition,
 )
+from ..example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
 from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
 
 MANIFEST = "manifest.json"
@@ -82,6 +81,11 @@ class CampaignError(Exception):
 
 # -- the task a worker runs ---------------------------------------------------------------------
 
+def _single_run(example) -> bool:
+    """Whether a campaign of ``example`` runs its runs one after another through the single-run path."""
+    return EXAMPLES[example].campaign == "single_run"
+
+
 def run_campaign_batch(definition: dict, runs: list) -> dict:
     """Run the given run indices of a campaign as one batch.
 
@@ -89,7 +93,7 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     seconds the worker spent on the batch}``.
     """
     cpu0 = time.process_time()
-    if definition["example"] in SINGLE_RUN_EXAMPLES:      # 6 DOF: the single-run path, run after run
+    if _single_run(definition["example"]):      # 6 DOF: the single-run path, run after run
         from ..bluerov2_campaign import batch_columns
 
         cols = batch_columns(definition, runs)
@@ -124,8 +128,8 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
 # -- arguments ----------------------------------------------------------------------------------
 
 def build_parser():
-    from .reproduce import EXAMPLES
-
+    examples = campaign_examples()
+    single = [e for e in examples if _single_run(e)]
     p = argparse.ArgumentParser(
         prog="campaign",
         description="Monte-Carlo campaign of the cascaded adaptive controller: --runs closed loops, each on a "
@@ -136,13 +140,14 @@ def build_parser():
         epilog="Ranges: LO:HI (factors) for every parameter, then optional NAME=LO:HI items (e.g. --true-range "
                "0.5:2 T=0.2:2); a true time constant may be given in seconds, T=0.1s:3s. Re-run one run alone: "
                "reproduce --from-campaign DIR --run K (with the campaign's sensor profile).")
-    p.add_argument("--example", choices=ALL_CAMPAIGN_EXAMPLES, default="rov_speed",
-                   help="example (default rov_speed): "
-                   + "; ".join(f"{k}: {EXAMPLES[k]}" for k in ALL_CAMPAIGN_EXAMPLES)
-                   + ". bluerov2_heavy runs each run through the single-run path (the batch core is scalar "
+    p.add_argument("--example", choices=examples, default=DEFAULT_EXAMPLE,
+                   help=f"example (default {DEFAULT_EXAMPLE}): "
+                   + "; ".join(f"{k}: {EXAMPLES[k].title}" for k in examples)
+                   + f". {', '.join(single)} runs each run through the single-run path (the batch core is scalar "
                      "only): seconds of CPU per run")
-    p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml "
-                                    "(config/offline/bluerov2_heavy.yaml for bluerov2_heavy)")
+    p.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml ("
+                                    + ", ".join(f"config/{EXAMPLES[k].config} for {k}" for k in examples
+                                                if EXAMPLES[k].config != f"{k}.yaml") + ")")
     p.add_argument("--runs", type=int, default=1000, help="number of runs (default 1000)")
     p.add_argument("--true-range", nargs="+", default=["0.5:2"], metavar="RANGE",
                    help="factor range of the true parameters (default 0.5:2)")
@@ -179,20 +184,19 @@ def build_parser():
 def resolve(args, stream="evaluation"):
     """(definition, base settings, config path) from the arguments; :class:`SettingsError` for anything wrong."""
     from ..batch_runs import check_batchable
-    from .reproduce import _set_dotted, config_dir
+    from .reproduce import _set_dotted
 
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
-    if args.example in SINGLE_RUN_EXAMPLES:
+    path = Path(args.config) if args.config else EXAMPLES[args.example].config_path()
+    if EXAMPLES[args.example].own_settings:
         from ..bluerov2_campaign import load_base
 
-        path = Path(args.config) if args.config else config_dir() / "offline" / f"{args.example}.yaml"
         base = load_base(path, args.set, args.duration)
         definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
                                      initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
                                      stream=stream)
         return definition, base, path
-    path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
     data = to_mapping(load_yaml(path))
     for item in args.set:
         key, sep, val = item.partition("=")
@@ -224,7 +228,7 @@ def estimate(args, definition, base) -> dict:
     samples = int(round(base.duration_s / h)) + 1
     runs = definition["runs"]
     workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
-    if definition["example"] in SINGLE_RUN_EXAMPLES:    # one run's log at a time
+    if _single_run(definition["example"]):    # one run's log at a time
         step_s = SINGLE_6DOF_SAMPLE_S
         memory = BASE_MEMORY_BYTES + samples * SINGLE_6DOF_LOG_BYTES
     else:
@@ -241,7 +245,7 @@ def default_batch_size(definition, workers) -> int:
     single-run-path example (bluerov2_heavy) a quarter of that, at most :data:`MAX_DEFAULT_BATCH_6DOF`.
     """
     runs = definition["runs"]
-    if definition["example"] in SINGLE_RUN_EXAMPLES:
+    if _single_run(definition["example"]):
         return max(1, min(MAX_DEFAULT_BATCH_6DOF, math.ceil(runs / (4 * workers))))
     return min(MAX_DEFAULT_BATCH, math.ceil(runs / workers))
 
@@ -500,10 +504,11 @@ def main(argv=None):
     if ran == manifest["batches"] and wall > 0:
         summary["simulated_seconds_per_wall_second"] = definition["runs"] * base.duration_s / wall
         summary["runs_per_second"] = definition["runs"] / wall
-    if definition["example"] in SINGLE_RUN_EXAMPLES:
+    if _single_run(definition["example"]):
+        summary["runs_through"] = "single-run path in each Dask task (the batch core is scalar only)"
+    if EXAMPLES[definition["example"]].summary == "thrusters_and_pose":   # every thruster's T̂ over the runs
         from ..bluerov2_campaign import summarize_extra
 
-        summary["runs_through"] = "single-run path in each Dask task (the batch core is scalar only)"
         summary["bluerov2"] = summarize_extra(cols, base.duration_s)
     if not args.no_plots:
         summary["figures"] = {k: str(v) for k, v in plot(cols, definition, base.duration_s, out).items()}

@@ -18,8 +18,9 @@ What is read (topics relative to ``--namespace``, each name settable):
 
 The vehicle, namespace, true values and initial estimates come from the log's
 ``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..offline_log` write
-it), else from the options. Vehicles: the registered ones (planar ROS embedding,
-:class:`~..frames.VehicleFrames`) and ``bluerov2_heavy`` (full 6-DOF pose, :mod:`..offline_log`).
+it), else from the options. Vehicles: the registered ones (:mod:`..vehicles`): planar ones through
+their ROS embedding (:class:`~..frames.VehicleFrames`), 6-DOF ones (``bluerov2_heavy``) as the full
+pose (:mod:`..offline_log`'s conversions), starting from their datasheet estimates when they have any.
 Messages are read with :mod:`..mcap_io` (tolerant: a damaged file gives what is intact).
 """
 
@@ -38,7 +39,6 @@ from ..mcap_io import McapIoError, decode, read_messages, read_summary
 from ..mcap_io.report import ReadReport
 from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
 
-BLUEROV = "bluerov2_heavy"
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
 EXCITED = 0.01
 
@@ -48,37 +48,35 @@ class IdentifyError(ValueError):
 
 
 def _vehicle(name):
-    """(spec, data, limits (lo, hi, rate) or None, converter) of a vehicle key."""
-    if name == BLUEROV:
-        from marine_vehicle_data import bluerov2_heavy as data
-
-        from ..vehicles import bluerov2_heavy as vb
-
-        def convert(od, acc):
-            eta, v = ros_to_ned(*od)
-            return eta, v, (body_ros_to_frd(acc) if acc is not None else None)
-
-        lim = (np.full(data.DATA.p, data.U_MIN_N), np.full(data.DATA.p, data.U_MAX_N),
-               np.full(data.DATA.p, data.RATE_MAX_N_PER_S))
-        return vb.spec(), data.DATA, lim, convert, dict(data.WU2018_ESTIMATES)
+    """(spec, data, limits (lo, hi, rate) or None, converter, datasheet estimates or None) of a vehicle key."""
     from ..frames import VehicleFrames, quaternion_to_yaw
     from ..vehicles import UnknownVehicleError, get
 
     try:
         veh = get(name)
     except UnknownVehicleError as exc:
-        raise IdentifyError(f"--vehicle: {exc} (or {BLUEROV!r})") from None
+        raise IdentifyError(f"--vehicle: {exc}") from None
     frames = VehicleFrames(name)
+    if frames.spatial:   # the full 6-DOF pose (offline_log's conversions)
+        def convert(od, acc):
+            eta, v = ros_to_ned(*od)
+            return eta, v, (body_ros_to_frd(acc) if acc is not None else None)
+    else:
+        def convert(od, acc):
+            pos, quat, tw = od
+            pose = (pos[0], pos[1], quaternion_to_yaw(quat))
+            twist = (tw[0], tw[1], tw[5])
+            a = (0.0, 0.0, 0.0) if acc is None else (acc[0], acc[1], acc[5])
+            eta, v, v_dot = frames.from_ros(pose, twist, a)
+            return eta, v, (v_dot if acc is not None else None)
 
-    def convert(od, acc):
-        pos, quat, tw = od
-        pose = (pos[0], pos[1], quaternion_to_yaw(quat))
-        twist = (tw[0], tw[1], tw[5])
-        a = (0.0, 0.0, 0.0) if acc is None else (acc[0], acc[1], acc[5])
-        eta, v, v_dot = frames.from_ros(pose, twist, a)
-        return eta, v, (v_dot if acc is not None else None)
-
-    return veh.spec(), veh.data, None, convert, None
+    lim = None
+    if veh.limits_from_datasheet:
+        p = veh.p
+        lim = tuple(np.full(p, vals[0]) if len(vals) == 1 else np.array(vals, float)
+                    for vals in (veh.limits.u_min, veh.limits.u_max, veh.limits.rate_max))
+    datasheet = None if veh.datasheet_estimates is None else dict(veh.datasheet_estimates)
+    return veh.spec(), veh.data, lim, convert, datasheet
 
 
 def _topic(ns, name):
@@ -191,8 +189,8 @@ def build_parser():
                     "the adaptive law's updates driven by the recorded odometry, actuator feedback and "
                     "commands, no control in the loop. Writes summary.json and convergence figures.")
     ap.add_argument("log", help="the MCAP file (a ros2 bag from this package or any stack with the same topics)")
-    ap.add_argument("--vehicle", help="vehicle key (default: the log's run metadata); registered vehicles or "
-                                      f"{BLUEROV!r}")
+    ap.add_argument("--vehicle", help="vehicle key (default: the log's run metadata); a registered vehicle, "
+                                      "'bluerov2_heavy' among them")
     ap.add_argument("--out", help="output directory (default out/identify/<log name>)")
     ap.add_argument("--namespace", help="topic namespace (default: the log's run metadata, else none)")
     for kind, what in (("odom", "nav_msgs/Odometry"), ("accel", "geometry_msgs/AccelStamped"),

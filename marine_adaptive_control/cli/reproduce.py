@@ -18,17 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
-
-EXAMPLES = {
-    "rov_speed": "Example 1: ROV surge speed, Theorem 1",
-    "ship_heading": "Example 2: Nomoto ship heading autopilot, Theorem 2",
-    "vessel_velocity": "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)",
-    "vessel_position": "3-DOF vessel, 4 thrusters, position mode (Theorem 2)",
-    "bluerov2_heavy": "BlueROV2 Heavy, 6 DOF, 8 thrusters, position mode (Theorem 2); offline only",
-}
-#: Examples of unregistered vehicles: ``reproduce`` only, not the ROS nodes (``run_examples``, launch files).
-OFFLINE_ONLY = ("bluerov2_heavy",)
+from ..example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
+from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
 
 
 def _pairs(items, flag):
@@ -61,7 +52,7 @@ def build_settings(args):
         from .campaign import reproduce_settings
 
         return reproduce_settings(args.from_campaign, args.run), Path(args.from_campaign)
-    path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
+    path = Path(args.config) if args.config else EXAMPLES[args.example].config_path()
     settings = load_yaml(path)
     data = to_mapping(settings)
     data["true_values"].update(_pairs(args.true, "--true"))
@@ -183,10 +174,10 @@ def _write_outputs(args, settings, summary, log, base_log, out_dir: Path) -> Pat
         figs = {
             "states": plot_states(log, vehicle=settings.vehicle, mode=settings.mode, dof_names=veh.dof_names,
                                   actuator_names=veh.actuator_names, path=out_dir / "states.png",
-                                  title=f"{EXAMPLES[args.example]}: states and tracking errors"),
+                                  title=f"{EXAMPLES[args.example].title}: states and tracking errors"),
             "estimates": plot_estimates(log, names=names, truth=summary["true_values"],
                                         path=out_dir / "estimates.png",
-                                        title=f"{EXAMPLES[args.example]}: estimates / true values"),
+                                        title=f"{EXAMPLES[args.example].title}: estimates / true values"),
             "baseline": plot_baseline(log, base_log, mode=settings.mode, vehicle=settings.vehicle,
                                       path=out_dir / "baseline.png"),
         }
@@ -206,9 +197,9 @@ def main(argv=None):
         description="Reproduce the simulation examples of Fossen & Fjellstad offline: runs the cascaded "
                     "adaptive controller and the negligible-actuator baseline on the lagged plant, and "
                     "writes <out>/<example>/summary.json and PNG figures.",
-        epilog="Examples: " + "; ".join(f"{k}: {v}" for k, v in EXAMPLES.items()))
-    parser.add_argument("--example", choices=sorted(EXAMPLES), default="rov_speed",
-                        help="which example to run (default: rov_speed)")
+        epilog="Examples: " + "; ".join(f"{k}: {e.title}" for k, e in EXAMPLES.items()))
+    parser.add_argument("--example", choices=NAMES, default=DEFAULT_EXAMPLE,
+                        help=f"which example to run (default: {DEFAULT_EXAMPLE})")
     parser.add_argument("--config", help="settings file (ROS 2 parameter YAML); default: config/<example>.yaml")
     parser.add_argument("--true", nargs="*", metavar="NAME=VALUE",
                         help="true plant parameters, e.g. --true m=2 d0=0.5 T=0.5")
@@ -221,7 +212,7 @@ def main(argv=None):
     parser.add_argument("--rate", type=float, help="controller rate [Hz] (default 10)")
     parser.add_argument("--no-hold-compensation", action="store_true",
                         help="use the plain zero-order-hold law (shows the T̂ bias the correction removes)")
-    parser.add_argument("--sensors", choices=("ideal", "typical", "harsh"), default=None,
+    parser.add_argument("--sensors", choices=SENSOR_PROFILES, default=None,
                         help="sensor profile (rates, noise, bias; docs/sensors.md); default: ideal (the paper), "
                              "or the campaign's profile with --from-campaign")
     parser.add_argument("--out", default="out", help="output folder (default: ./out)")
@@ -244,21 +235,21 @@ def main(argv=None):
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
-    if args.from_campaign is not None:               # a 6-DOF campaign's run takes the example's own path
-        from ..bluerov2_campaign import EXAMPLE as BLUEROV2
-        from ..bluerov2_campaign import reproduce_from_campaign
+    if args.from_campaign is not None:   # a campaign of an example with its own settings takes its own path
         from ..campaign_space import read_definition
 
         try:
-            campaign_example = read_definition(args.from_campaign).get("example")
+            name = read_definition(args.from_campaign).get("example")
         except SettingsError as exc:
             parser.error(str(exc))
-        if campaign_example == BLUEROV2:
-            return reproduce_from_campaign(args, parser)
-    if args.example in OFFLINE_ONLY and args.from_campaign is None:   # unregistered 6-DOF vehicle
-        from ..bluerov2_example import reproduce as reproduce_bluerov2
+        if isinstance(name, str) and name in EXAMPLES and EXAMPLES[name].own_settings:
+            from ..bluerov2_campaign import reproduce_from_campaign
 
-        return reproduce_bluerov2(args, parser)
+            return reproduce_from_campaign(args, parser)
+    if EXAMPLES[args.example].own_settings and args.from_campaign is None:   # its own settings type and run
+        from ..bluerov2_example import reproduce as reproduce_own
+
+        return reproduce_own(args, parser)
     try:
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:
@@ -303,7 +294,7 @@ def main(argv=None):
             return 2
         say(f"[reproduce] estimate: {estimate['time_s']:.0f} s, {estimate['memory_bytes'] / 2**20:.0f} MiB"
             + (f" (--force: {problem})" if problem else ""))
-    say(f"[reproduce] {args.example}: {EXAMPLES[args.example]} — config {cfg_path}")
+    say(f"[reproduce] {args.example}: {EXAMPLES[args.example].title} — config {cfg_path}")
     say(f"[reproduce] true {true_values(settings)}, {settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz")
     t0 = time.perf_counter()
     last = [-1]

@@ -18,11 +18,13 @@ back, and writes the convergence summary and figures made from it (``summary.jso
 At the end ``<out>/ros_summary.json`` holds every run's summary and ``<out>/ros_summary.md`` a table of
 them (final estimates, settling times, tracking error, wall time), all computed from the MCAP files.
 
+What differs between examples is their registry entry's (:mod:`..example_registry`): the parameter
+file, the namespace, the sensor profiles the nodes run them with, the run length and which report.
 ``bluerov2_heavy`` (6 DOF, eight thrusters, 100 Hz) runs the same way from
 ``config/offline/bluerov2_heavy.yaml`` (:mod:`..bluerov2_report`: set-points on ``reference/pose``,
 summary of every T̂ and the position and attitude errors, from the MCAP); with ``ideal`` sensors only
-(a sensor profile over ROS is refused for 6-DOF vehicles), and for :data:`MAIN_JOB_DURATION_S` unless
-``--duration`` says otherwise.
+(a sensor profile over ROS is refused for 6-DOF vehicles), and for its entry's ``ros_duration_s``
+(150 s) unless ``--duration`` says otherwise.
 
     ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading bluerov2_heavy]
                                                   [--sensors ideal typical] [--out out] [--duration S]
@@ -39,25 +41,14 @@ import sys
 import time
 from pathlib import Path
 
-from .reproduce import EXAMPLES, config_dir
+from ..example_registry import EXAMPLES, NAMES, SENSOR_PROFILES, main_job_examples
 
 PKG = "marine_adaptive_control"
-SENSOR_PROFILES = ("ideal", "typical", "harsh")
-NAMESPACES = {"rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel",
-              "bluerov2_heavy": "/bluerov2"}
-DEFAULT_EXAMPLES = ("rov_speed", "ship_heading", "bluerov2_heavy")
-#: 6-DOF examples: their parameter file is in config/offline/, their set-points go on reference/pose, their
-#: summary is :mod:`..bluerov2_report`'s, and they run with ideal sensors only over ROS (the nodes refuse a
-#: profile for a 6-DOF vehicle).
-SPATIAL = ("bluerov2_heavy",)
-#: Simulated duration of a 6-DOF example in the main job [s], unless --duration is given: its 100 Hz
-#: lockstep costs about 15 ms of wall time per step over DDS (docs/bluerov2_heavy.md, "Over ROS").
-MAIN_JOB_DURATION_S = {"bluerov2_heavy": 150.0}
 
 
 def example_config(example: str) -> Path:
-    """The parameter file the nodes of ``example`` run."""
-    return config_dir() / ("offline" if example in SPATIAL else "") / f"{example}.yaml"
+    """The parameter file the nodes of ``example`` run (its registry entry's)."""
+    return EXAMPLES[example].config_path()
 
 
 def executable(name: str) -> list:
@@ -107,7 +98,8 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
         if stale.exists():
             stale.unlink()
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    ns = NAMESPACES.get(example, "/" + example)
+    entry = EXAMPLES[example]
+    ns = entry.namespace
     common = ["--ros-args", "--params-file", str(cfg), "-r", f"__ns:={ns}"]
     if duration_s is not None:
         common += ["-p", f"duration_s:={float(duration_s)!r}"]
@@ -127,7 +119,7 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
         start("controller", sim_time + profile + ["-p", "lockstep:=true", "-p", "setpoint_source:=topics",
                                                   "-p", "lockstep_wait_subscribers:=1"])
         # a 6-DOF pose set-point is one PoseStamped on reference/pose, as a ROS user sends it
-        start("reference_publisher", sim_time + (["-p", "vector_setpoints:=true"] if example in SPATIAL else []))
+        start("reference_publisher", sim_time + (["-p", "vector_setpoints:=true"] if entry.pose_setpoints else []))
         # both wait for the recorder: on the controller's outputs and on the simulator's state topics
         sim = start("simulator", profile + ["-p", "lockstep:=true", "-p", "exit_when_done:=true",
                                             "-p", "lockstep_wait_subscribers:=1"])
@@ -148,7 +140,7 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
     wall = time.monotonic() - t0
     if codes.get("recorder") not in (0, None) or not mcap.exists():
         raise SystemExit(f"run_examples: the recorder did not finish {mcap} (exit {codes.get('recorder')})")
-    if example in SPATIAL:
+    if entry.summary == "thrusters_and_pose":
         from ..bluerov2_report import write_report as write_spatial_report
         from ..log_report import LogReportError
 
@@ -212,9 +204,11 @@ def summary_table(results: dict) -> str:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="run_examples", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--examples", nargs="*", default=list(DEFAULT_EXAMPLES), choices=sorted(EXAMPLES),
-                    help=f"examples to run (default: {' '.join(DEFAULT_EXAMPLES)}; the 6-DOF "
-                         f"{', '.join(SPATIAL)} with ideal sensors only)")
+    defaults = main_job_examples()
+    limited = [e.name for e in EXAMPLES.values() if e.ros_sensors == ("ideal",)]
+    ap.add_argument("--examples", nargs="*", default=list(defaults), choices=NAMES,
+                    help=f"examples to run (default: {' '.join(defaults)}; the 6-DOF "
+                         f"{', '.join(limited)} with ideal sensors only)")
     ap.add_argument("--sensors", nargs="+", default=["ideal", "typical"], choices=SENSOR_PROFILES,
                     help="sensor profiles to run each example with (default: ideal typical; docs/sensors.md)")
     ap.add_argument("--out", default="out", help="output folder (default: ./out)")
@@ -223,7 +217,8 @@ def main(argv=None):
     ap.add_argument("--timeout", type=float, default=900.0, help="longest wall time per example [s]")
     ap.add_argument("--duration", type=float, default=None,
                     help="simulated duration of every run [s] (default: the config's duration_s; "
-                         + ", ".join(f"{k}: {v:g} s" for k, v in MAIN_JOB_DURATION_S.items()) + ")")
+                         + ", ".join(f"{e.name}: {e.ros_duration_s:g} s" for e in EXAMPLES.values()
+                                     if e.ros_duration_s is not None) + ")")
     args = ap.parse_args(argv)
     if args.duration is not None and not args.duration > 0:
         ap.error("--duration must be > 0")
@@ -238,18 +233,21 @@ def main(argv=None):
     except SettingsError as exc:
         ap.error(str(exc))
     results = {}
-    runs = [(example, profile) for example in args.examples for profile in dict.fromkeys(args.sensors)
-            if profile == "ideal" or example not in SPATIAL]
-    skipped = sorted({e for e in args.examples if e in SPATIAL} - {e for e, _ in runs})
+    profiles = list(dict.fromkeys(args.sensors))
+    runs = [(example, profile) for example in args.examples for profile in profiles
+            if profile in EXAMPLES[example].ros_sensors]
+    skipped = sorted(set(args.examples) - {e for e, _ in runs})
     if skipped:
-        ap.error(f"{', '.join(skipped)} runs over ROS with --sensors ideal only (6-DOF vehicles)")
-    for example in dict.fromkeys(e for e in args.examples if e in SPATIAL):
-        others = [p for p in dict.fromkeys(args.sensors) if p != "ideal"]
+        allowed = sorted({p for e in skipped for p in EXAMPLES[e].ros_sensors})
+        ap.error(f"{', '.join(skipped)} runs over ROS with --sensors {' '.join(allowed)} only (6-DOF vehicles)")
+    for example in dict.fromkeys(args.examples):
+        entry = EXAMPLES[example]
+        others = [p for p in profiles if p not in entry.ros_sensors]
         if others:
-            print(f"[run_examples] {example}: ideal sensors only over ROS (6-DOF); {', '.join(others)} skipped "
-                  f"(offline: reproduce --example {example} --sensors ...)", flush=True)
+            print(f"[run_examples] {example}: {' '.join(entry.ros_sensors)} sensors only over ROS (6-DOF); "
+                  f"{', '.join(others)} skipped (offline: reproduce --example {example} --sensors ...)", flush=True)
     for i, (example, profile) in enumerate(runs):
-        duration = args.duration if args.duration is not None else MAIN_JOB_DURATION_S.get(example)
+        duration = args.duration if args.duration is not None else EXAMPLES[example].ros_duration_s
         s = run_example(example, out, (base + i) % 102, args.timeout, print, sensors=profile, duration_s=duration)
         if "adaptive" in s:
             a, when = s["adaptive"], s["adaptive"]["T_hat_within_5pct_from_s"]

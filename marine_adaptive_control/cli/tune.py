@@ -53,11 +53,11 @@ import numpy as np
 
 from .. import __version__
 from ..campaign_space import (
-    CAMPAIGN_EXAMPLES,
     SENSOR_PROFILES,
     parse_range,
     run_settings,
 )
+from ..example_registry import DEFAULT_EXAMPLE, campaign_examples
 from ..settings import SettingsError, load_yaml, to_mapping
 from ..shipping_checks import CHECKS, run_checks
 from .campaign import (
@@ -98,7 +98,8 @@ def build_parser():
                                  "and DIR/study.json.",
         epilog="Example with sensor noise: tune --example ship_heading --sensors ideal typical --runs 100 30 "
                "--max-bound-stay 1 --max-saturated 0.01 --gain-range 0.25:4 gamma_0=0.25:2 --out DIR")
-    p.add_argument("--example", choices=CAMPAIGN_EXAMPLES, default="rov_speed", help="example (default rov_speed)")
+    p.add_argument("--example", choices=campaign_examples("batch"), default=DEFAULT_EXAMPLE,
+                   help=f"example (default {DEFAULT_EXAMPLE})")
     p.add_argument("--config", help="settings file to start from; default: config/<example>.yaml")
     p.add_argument("--trials", type=int, default=40, help="Optuna trials (default 40)")
     p.add_argument("--runs", type=int, nargs="+", default=[200], metavar="N",

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Mapping, Tuple
+from typing import Callable, Mapping, Optional, Tuple
 
 from marine_vehicle_data import VehicleData
 
@@ -104,6 +104,10 @@ class Vehicle:
         default_setpoint: one set-point per DOF for the default settings (speed or heading units).
         description: one line for help texts.
         limits: the default actuator limits and projection box (:class:`DefaultLimits`).
+        limits_from_datasheet: the default actuator limits are the real actuators' (a datasheet's), not
+            a normalised bound: ``identify`` models the actuators' saturation at them.
+        datasheet_estimates: published estimates of every parameter and time constant (name → value),
+            where ``identify`` starts when the log gives none; None: start from the default true values.
     """
 
     data: VehicleData
@@ -113,6 +117,8 @@ class Vehicle:
     default_setpoint: Tuple[float, ...]
     description: str
     limits: DefaultLimits
+    limits_from_datasheet: bool = False
+    datasheet_estimates: Optional[Mapping[str, float]] = None
 
     def __post_init__(self):
         if len(self.default_setpoint) != self.data.n or self.embedding.n != self.data.n:
@@ -120,6 +126,9 @@ class Vehicle:
         if not isinstance(self.limits, DefaultLimits):
             raise ValueError(f"{self.data.name}: limits must be a DefaultLimits, got {self.limits!r}")
         self.limits.check(self.data)
+        names = set(self.data.parameter_names + self.data.time_constant_names)
+        if self.datasheet_estimates is not None and set(self.datasheet_estimates) != names:
+            raise ValueError(f"{self.data.name}: datasheet_estimates need exactly the names {sorted(names)}")
 
     @property
     def name(self) -> str:

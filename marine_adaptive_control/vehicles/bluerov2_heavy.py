@@ -9,8 +9,9 @@ thruster layout here, independently of the plant (``test/test_bluerov2_heavy.py`
 ROS: the full 6-DOF pose, twist and acceleration (:class:`~marine_adaptive_control.frames.Spatial6`:
 ENU position and FLU attitude quaternion in ``odom``, FLU body rates), so the simulator and controller
 nodes run it; set-points on ``reference/pose`` / ``reference/twist`` (every DOF). The paper-style
-offline example is :mod:`marine_adaptive_control.bluerov2_example` (``reproduce --example
-bluerov2_heavy``).
+example is :mod:`marine_adaptive_control.bluerov2_example` (``reproduce --example bluerov2_heavy``;
+over ROS in the main job, ``run_examples``). Its default actuator limits are the T200's datasheet
+values and it has a published start (Wu 2018), which ``identify`` uses.
 """
 
 from marine_sim.models.bluerov2_heavy import T200_LIMITS, BlueROV2HeavyPlant  # noqa: F401
@@ -46,4 +47,5 @@ def plant(values, **kw):
 
 
 VEHICLE = Vehicle(DATA, spec, plant, Spatial6(), default_setpoint=(0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
-                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)", limits=LIMITS)
+                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)", limits=LIMITS,
+                  limits_from_datasheet=True, datasheet_estimates=data.WU2018_ESTIMATES)
