@@ -120,8 +120,9 @@ def test_the_ros_main_job_runs_the_example_with_ideal_sensors_only(capsys, tmp_p
     is refused for the 6-DOF vehicle, before any node starts.
     """
     from marine_adaptive_control.cli import run_examples
+    from marine_adaptive_control.example_registry import main_job_examples
 
-    assert "bluerov2_heavy" in run_examples.DEFAULT_EXAMPLES
+    assert "bluerov2_heavy" in main_job_examples()
     with pytest.raises(SystemExit) as exc:
         run_examples.main(["--examples", "bluerov2_heavy", "--sensors", "typical", "--out", str(tmp_path)])
     assert exc.value.code == 2 and "with --sensors ideal only" in capsys.readouterr().err
