@@ -168,6 +168,28 @@ def test_each_entry_agrees_with_its_parameter_file_and_vehicle(name):
     assert set(e.campaign_sensors) <= set(e.sensors) and set(e.ros_sensors) <= set(e.sensors)
 
 
+@pytest.mark.parametrize("name", reg.campaign_examples())
+def test_campaigns_accept_the_entrys_sensor_profiles_only(name):
+    from types import SimpleNamespace
+
+    from marine_adaptive_control.campaign_space import make_definition
+    from marine_adaptive_control.cli.campaign import resolve
+    from marine_adaptive_control.settings import SettingsError
+
+    e = reg.get(name)
+    args = SimpleNamespace(example=name, config=None, set=[], duration=1.0, runs=1, true_range=["1:1"],
+                           initial_range=None, seed=0, sensors="ideal")
+    definition, base, path = resolve(args)
+    assert path == e.config_path() and definition["example"] == name
+    for profile in reg.SENSOR_PROFILES:
+        kw = dict(runs=1, true_range=["1:1"], initial_range=None, seed=0, sensors=profile)
+        if profile in e.campaign_sensors:
+            assert make_definition(name, base, **kw)["sensors"] == profile
+        else:
+            with pytest.raises(SettingsError, match="sensors only"):
+                make_definition(name, base, **kw)
+
+
 def test_entries_are_frozen_and_checked():
     e = reg.get("rov_speed")
     with pytest.raises(dataclasses.FrozenInstanceError):

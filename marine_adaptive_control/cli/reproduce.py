@@ -264,6 +264,9 @@ def main(argv=None):
                          f"{args.sensors}")
         args.sensors = profile
     args.sensors = args.sensors or "ideal"
+    if args.sensors not in EXAMPLES[args.example].sensors:
+        parser.error(f"--sensors {args.sensors}: {args.example} runs with "
+                     f"{', '.join(EXAMPLES[args.example].sensors)}")
     if not args.no_plots:
         from ..plotting import PlotsUnavailable, require_matplotlib
 
