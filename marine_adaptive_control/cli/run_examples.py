@@ -24,7 +24,7 @@ file, the namespace, the sensor profiles the nodes run them with, the run length
 ``config/offline/bluerov2_heavy.yaml`` (:mod:`..bluerov2_report`: set-points on ``reference/pose``,
 summary of every T̂ and the position and attitude errors, from the MCAP); with ``ideal`` sensors only
 (a sensor profile over ROS is refused for 6-DOF vehicles), and for its entry's ``ros_duration_s``
-(150 s) unless ``--duration`` says otherwise.
+unless ``--duration`` says otherwise.
 
     ros2 run marine_adaptive_control run_examples [--examples rov_speed ship_heading bluerov2_heavy]
                                                   [--sensors ideal typical] [--out out] [--duration S]
