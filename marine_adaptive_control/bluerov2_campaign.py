@@ -35,14 +35,19 @@ from __future__ import annotations
 
 import json
 import math
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 
 from marine_vehicle_data import bluerov2_heavy as data
 
 from . import bluerov2_example as ex
+from .campaign_draws import SEED_MAX, STREAMS, draw_run, parse_ranges, read_definition, settings_hash
 from .core.errors import CoreError
 from .core.runner import rms, simulate
+from .overrides import apply_sets
 from .sensor_runs import BOUND_AFTER_S, _StepRecorder, longest_stay
 from .settings import SettingsError, read_parameter_file, to_mapping
 
@@ -67,14 +72,8 @@ def parameter_names() -> list:
 
 def load_base(path, sets=(), duration_s=None):
     """The example's settings from ``path`` with ``--set DOTTED=VALUE`` items and ``--duration`` applied."""
-    from .cli.reproduce import _set_dotted
-
     doc = read_parameter_file(path)
-    for item in sets:
-        key, sep, val = item.partition("=")
-        if not sep or not key.strip():
-            raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
-        _set_dotted(doc, key.strip(), val)
+    apply_sets(doc, sets)
     if duration_s is not None:
         doc["duration_s"] = duration_s
     try:
@@ -103,8 +102,6 @@ def make_definition(base, *, runs, true_range, initial_range, seed, sensors="ide
     ``initial_values``; ``initial_range`` is then the string ``DATASHEET``). Raises :class:`SettingsError`
     for bad input, including initial estimates the ranges allow outside the projection box.
     """
-    from .campaign_space import SEED_MAX, STREAMS, parse_ranges
-
     if sensors != "ideal":
         raise SettingsError(f"--sensors {sensors}: the {EXAMPLE} campaign runs ideal sensors only (its typical "
                             "profile is not part of the campaign yet)")
@@ -154,8 +151,6 @@ def make_definition(base, *, runs, true_range, initial_range, seed, sensors="ide
 
 def run_settings(definition, k):
     """The :class:`~.bluerov2_example.ExampleSettings` of run ``k``: the base settings with its draws."""
-    from .campaign_space import draw_run
-
     truth, init, _seed = draw_run(definition, k)
     doc = json.loads(json.dumps(definition["base_settings"]))
     doc["true_values"], doc["initial_estimates"] = truth, init
@@ -225,8 +220,6 @@ def batch_columns(definition, runs) -> dict:
 
 
 def _columns(definition, runs, rows) -> dict:
-    from .campaign_space import draw_run, settings_hash
-
     settings = [run_settings(definition, k) for k in runs]
     names = definition["parameters"]
 
@@ -325,12 +318,6 @@ def reproduce_from_campaign(args, parser) -> int:
     single-run path as the campaign; writes ``<out>/bluerov2_heavy/summary.json`` with ``campaign_row`` (the
     row ``runs.parquet`` holds for run K) and the example's figures of merit, and ``campaign_run.png``.
     """
-    import sys
-    import time
-    from pathlib import Path
-
-    from .campaign_space import read_definition
-
     try:
         definition = read_definition(args.from_campaign)
         if args.sensors not in (None, definition.get("sensors", "ideal")):

@@ -25,17 +25,22 @@ Figures of merit (:func:`summarize`), with η_d the reference model's output:
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
+from marine_sim.sensors import make_suite
 from marine_vehicle_data import bluerov2_heavy as data
 
+from .assembly import use_real_sensors
 from .core.controller import SampledController
+from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter
 from .core.feedback_samples import SampleInstantAdaptation
 from .core.laws import CascadedLaw, Gains
 from .core.null_space_dither import DitheredController, DitheredLaw, SineDither, group_patterns
@@ -44,6 +49,8 @@ from .core.protection import ActuatorLimits, GainDecay, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
 from .core.stability import gain_violations
+from .offline_log import write_run_log
+from .overrides import parse_pairs
 from .settings import (
     LAWS,
     AdaptationSettings,
@@ -53,6 +60,7 @@ from .settings import (
     SettingsError,
     _build,
     _check_fields,
+    config_dir,
     read_parameter_file,
 )
 from .vehicle_settings import broadcast
@@ -334,8 +342,6 @@ def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
     """
     if profile in (None, "ideal"):
         return None
-    from marine_sim.sensors import make_suite
-
     suite = make_suite(data.DATA.name, profile, seed=seed)
     suite.average_s = s.sample_time
     return suite
@@ -372,9 +378,6 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
     else:
         ctrl = make_controller(s, law_name)
     if suite is not None and law_name != "pid":
-        from .assembly import use_real_sensors
-        from .core.estimation import PositionObserver, ProductFilter
-
         use_real_sensors(ctrl, "position")
         ctrl.gain_decay = real.gain_decay if adaptive else None
         # the real-sensor anti-windup change was measured on the ship and the ROV (docs/quality.md §8); the
@@ -385,8 +388,6 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
         ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
                                                   -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
         if adaptive and real.observer_gain is not None:
-            from .core.estimation import ActuatorObserver
-
             ctrl.actuator_observer = ActuatorObserver(real.observer_gain)
         if adaptive and real.raw_feedback:
             lock = (lambda t: ctrl.law.offsets(t)[1]) if real.lock_in and isinstance(ctrl.law, DitheredLaw) else None
@@ -531,8 +532,6 @@ def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None, label=
 
 def write_pid_log(s: ExampleSettings, pid_log, path: Path):
     """The PID run as an MCAP log with the simulator's topics (:mod:`.offline_log`), for ``identify``; its path."""
-    from .offline_log import write_run_log
-
     meta = {"example": EXAMPLE, "law": "pid", "true_values": dict(s.true_values),
             "initial_estimates": dict(s.initial_estimates), "sample_rate_hz": str(s.sample_rate_hz)}
     return str(write_run_log(path, pid_log, vehicle=data.DATA.name, actuator_names=data.DATA.actuator_names,
@@ -548,12 +547,6 @@ def reproduce(args, parser) -> int:
     Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
     ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``).
     """
-    import json
-    import time
-
-    from .cli.reproduce import _pairs
-    from .settings import config_dir
-
     sensors = getattr(args, "sensors", None) or "ideal"
     refused = [f for f, v in (("--set", args.set), ("--seed", args.seed if sensors == "ideal" else None),
                               ("--no-hold-compensation", args.no_hold_compensation)) if v]
@@ -566,7 +559,7 @@ def reproduce(args, parser) -> int:
         changes = {}
         for flag, key, items in (("--true", "true_values", args.true),
                                  ("--initial", "initial_estimates", args.initial)):
-            extra = _pairs(items, flag)
+            extra = parse_pairs(items, flag)
             if extra:
                 unknown = sorted(set(extra) - set(data.DATA.true_values))
                 if unknown:

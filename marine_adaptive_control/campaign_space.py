@@ -2,7 +2,7 @@
 
 A campaign is defined by a JSON-ready *definition* (:func:`make_definition`): the example, its fully
 resolved base settings, the run count, the factor ranges and the campaign seed. Run K's values follow
-from (campaign seed, K) alone (:func:`draw_run`), through ``numpy.random.SeedSequence(seed,
+from (campaign seed, K) alone (:func:`.campaign_draws.draw_run`), through ``numpy.random.SeedSequence(seed,
 spawn_key=(K,))``, so any run can be re-run by itself (``reproduce --from-campaign DIR --run K``) and the
 results do not depend on how runs are batched or scheduled.
 
@@ -27,14 +27,12 @@ batch equals the single-run path's run K (:mod:`.sensor_runs`, ``reproduce --fro
 
 from __future__ import annotations
 
-import hashlib
 import json
-import math
-from pathlib import Path
-
-import numpy as np
 
 from .assembly import true_values
+from .bluerov2_campaign import make_definition as make_definition_6dof
+from .bluerov2_campaign import run_settings as run_settings_6dof
+from .campaign_draws import SEED_MAX, STREAMS, draw_run, parse_ranges
 from .settings import SettingsError, from_mapping, to_mapping
 from .vehicles import make_vehicle
 
@@ -50,11 +48,6 @@ CAMPAIGN_EXAMPLES = ("rov_speed", "ship_heading")
 SINGLE_RUN_EXAMPLES = ("bluerov2_heavy",)
 #: Examples the ``campaign`` command runs.
 ALL_CAMPAIGN_EXAMPLES = CAMPAIGN_EXAMPLES + SINGLE_RUN_EXAMPLES
-DEFINITION_FILE = "campaign_definition.json"
-SEED_MAX = 2 ** 31 - 1
-#: Streams of run draws: a campaign's runs (evaluation) and ``tune``'s runs are drawn from disjoint
-#: SeedSequence spawn keys, so gains tuned on one set of plants are evaluated on others.
-STREAMS = {"evaluation": (), "tuning": (1,)}
 
 
 def parameter_names(vehicle) -> list:
@@ -62,65 +55,9 @@ def parameter_names(vehicle) -> list:
     return list(veh.parameter_names) + list(veh.time_constant_names)
 
 
-def parse_range(text, flag):
-    """``"LO:HI"`` → (lo, hi) with 0 < lo ≤ hi < inf; a clear :class:`SettingsError` otherwise."""
-    lo_s, sep, hi_s = str(text).partition(":")
-    try:
-        lo, hi = float(lo_s), float(hi_s)
-    except ValueError:
-        lo = hi = None
-    if not sep or lo is None:
-        raise SettingsError(f"{flag}: expected LO:HI (two positive numbers), got {text!r}")
-    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-        raise SettingsError(f"{flag}: need 0 < LO <= HI (finite factors), got {text!r}")
-    return lo, hi
-
-
-def parse_ranges(items, names, flag, seconds=None):
-    """``["LO:HI", "NAME=LO:HI", ...]`` → {name: [lo, hi]} (factors) for every parameter name.
-
-    ``seconds``: {time-constant name: base value [s]}; for those names ``NAME=LOs:HIs`` gives the range in
-    seconds, returned as the factors ``LO / base, HI / base``.
-    """
-    items = [items] if isinstance(items, str) else list(items or [])
-    default, per = None, {}
-    for item in items:
-        key, sep, rest = item.partition("=")
-        if sep:
-            if key not in names:
-                raise SettingsError(f"{flag} {item}: unknown parameter {key!r}; this example has {names}")
-            lo_s, colon, hi_s = rest.partition(":")
-            if lo_s.endswith("s") or hi_s.endswith("s"):
-                if not (lo_s.endswith("s") and hi_s.endswith("s") and colon):
-                    raise SettingsError(f"{flag} {item}: give both ends in seconds (NAME=LOs:HIs) or neither")
-                if not seconds or key not in seconds:
-                    allowed = sorted(seconds or {})
-                    raise SettingsError(f"{flag} {item}: a range in seconds is for the true actuator time "
-                                        f"constants ({allowed}); give {key} as factors LO:HI")
-                lo, hi = parse_range(f"{lo_s[:-1]}:{hi_s[:-1]}", f"{flag} {key}")
-                per[key] = (lo / seconds[key], hi / seconds[key])
-                continue
-            per[key] = parse_range(rest, f"{flag} {key}")
-        elif default is None:
-            default = parse_range(item, flag)
-        else:
-            raise SettingsError(f"{flag}: give one LO:HI for all parameters, then NAME=LO:HI items; got {items}")
-    if default is None and set(per) != set(names):
-        raise SettingsError(f"{flag}: give LO:HI for all parameters (or NAME=LO:HI for each of {names})")
-    return {n: list(per.get(n, default)) for n in names}
-
-
-def settings_hash(settings) -> str:
-    """SHA-256 (16 hex digits) of the settings' canonical JSON."""
-    text = json.dumps(to_mapping(settings), sort_keys=True, default=float, allow_nan=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
 def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
     """The campaign's definition (JSON-ready), after checking it: a :class:`SettingsError` for bad input."""
     if example in SINGLE_RUN_EXAMPLES:
-        from .bluerov2_campaign import make_definition as make_definition_6dof
-
         return make_definition_6dof(base, runs=runs, true_range=true_range, initial_range=initial_range,
                                     seed=seed, sensors=sensors, stream=stream)
     if example not in CAMPAIGN_EXAMPLES:
@@ -164,41 +101,11 @@ def _per(values, k):
     return vals * k if len(vals) == 1 else vals
 
 
-def definition_hash(definition) -> str:
-    text = json.dumps(definition, sort_keys=True, default=float)
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def _log_uniform(u, lo_hi):
-    lo, hi = lo_hi
-    return math.exp(math.log(lo) + u * (math.log(hi) - math.log(lo)))
-
-
-def draw_run(definition, k):
-    """(true values, initial estimates, noise seed) of run ``k``, from (campaign seed, k) alone."""
-    if not 0 <= k < definition["runs"]:
-        raise SettingsError(f"run {k}: this campaign has runs 0 to {definition['runs'] - 1}")
-    prefix = STREAMS[definition.get("stream", "evaluation")]
-    rng = np.random.default_rng(np.random.SeedSequence(definition["seed"], spawn_key=prefix + (int(k),)))
-    names = definition["parameters"]
-    u_true, u_init = rng.random(len(names)), rng.random(len(names))
-    seed = int(rng.integers(0, SEED_MAX))
-    truth = {n: definition["base_values"][n] * _log_uniform(u, definition["true_range"][n])
-             for n, u in zip(names, u_true)}
-    if "initial_values" in definition:      # bluerov2_heavy's datasheet start: the same for every run
-        init = {n: float(definition["initial_values"][n]) for n in names}
-    else:
-        init = {n: truth[n] * _log_uniform(u, definition["initial_range"][n]) for n, u in zip(names, u_init)}
-    return truth, init, seed
-
-
 def run_settings(definition, k):
     """The :class:`~.settings.RunSettings` of run ``k``: the base settings with its draws (for
     ``bluerov2_heavy``, the example's :class:`~.bluerov2_example.ExampleSettings`).
     """
     if definition["example"] in SINGLE_RUN_EXAMPLES:
-        from .bluerov2_campaign import run_settings as run_settings_6dof
-
         return run_settings_6dof(definition, k)
     truth, init, seed = draw_run(definition, k)
     data = json.loads(json.dumps(definition["base_settings"]))
@@ -206,19 +113,3 @@ def run_settings(definition, k):
     return from_mapping(data)
 
 
-def write_definition(out_dir, definition):
-    path = Path(out_dir) / DEFINITION_FILE
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(definition, indent=2, default=float) + "\n")
-    tmp.replace(path)
-
-
-def read_definition(out_dir):
-    """The definition stored in a campaign folder; a :class:`SettingsError` naming what is wrong."""
-    path = Path(out_dir) / DEFINITION_FILE
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise SettingsError(f"{out_dir}: not a campaign folder (no {DEFINITION_FILE})") from None
-    except (OSError, ValueError) as exc:
-        raise SettingsError(f"{path}: unreadable campaign definition: {exc}") from None

@@ -29,7 +29,7 @@ starboard turn (r > 0 in FRD) is a negative angular velocity about the FLU z axi
 
 Compass headings (degrees from north, clockwise) are ψ in degrees: ``yaw = π/2 − radians(compass)``.
 
-The 1-DOF examples embed in the plane as follows (see :class:`VehicleFrames`):
+The 1-DOF examples embed in the plane as follows (see :class:`~.vehicles.VehicleFrames`):
 
 * ``rov_surge``: η = distance travelled along the body x axis, v = u. The ROV keeps a constant
   heading ψ = π/2 (east), so its track is the ENU x axis of ``odom``: pose x = η, yaw = 0,
@@ -47,11 +47,11 @@ The 1-DOF examples embed in the plane as follows (see :class:`VehicleFrames`):
 
 Set-points and outputs use the same embedding: a pose set-point (``reference/pose``) is read as a
 full NED pose η6 = (x_N, y_E, z_D, φ, θ, ψ) (:func:`pose_ned_from_ros`) and mapped to η by
-:meth:`VehicleFrames.pose_setpoint` (planar vehicles take (x_N, y_E, ψ): the ROV's track distance is
+:meth:`~.vehicles.VehicleFrames.pose_setpoint` (planar vehicles take (x_N, y_E, ψ): the ROV's track distance is
 the projection on its track; the ship takes ψ only); a twist set-point (``reference/twist``) as
 (u, v, w, p, q, r) in FRD (:func:`twist_frd_from_ros`), mapped to v by
-:meth:`VehicleFrames.twist_setpoint`. The commanded generalised force τ = B u_c goes out as a body
-wrench (:meth:`VehicleFrames.wrench_to_ros`): τ is dual to v, and each embedding picks components of
+:meth:`~.vehicles.VehicleFrames.twist_setpoint`. The commanded generalised force τ = B u_c goes out as a body
+wrench (:meth:`~.vehicles.VehicleFrames.wrench_to_ros`): τ is dual to v, and each embedding picks components of
 (u, …, r), so τ takes the same places in (X, Y, Z, K, M, N) and the same FRD → FLU signs.
 
 REP-156-style frame ids (``odom_ned``, ``base_link_frd``) mark values already in NED / FRD
@@ -271,7 +271,7 @@ class PlanarEmbedding:
     """How a vehicle's core vectors (η, v, v̇) (NED/FRD) sit in the horizontal plane.
 
     Subclasses map them to and from planar NED/FRD triples (η3 = (x_N, y_E, ψ), ν3 = (u, v, r),
-    ν̇3); :class:`VehicleFrames` adds the NED/FRD ↔ ENU/FLU conversion. Each registered vehicle names
+    ν̇3); :class:`~.vehicles.VehicleFrames` adds the NED/FRD ↔ ENU/FLU conversion. Each registered vehicle names
     its embedding (:mod:`marine_adaptive_control.vehicles`).
     """
 
@@ -333,83 +333,3 @@ class Spatial6:
     """6 DOF (η = (x_N, y_E, z_D, φ, θ, ψ), v = (u, v, w, p, q, r)): the full pose, no plane (see module docs)."""
 
     n = 6
-
-
-class VehicleFrames:
-    """Converts a core vehicle's (η, v, v̇) (NED/FRD) to and from :class:`PlanarState` or, for a
-    6-DOF vehicle (:class:`Spatial6`), :class:`SpatialState` (ENU/FLU).
-
-    Args:
-        vehicle: a registered vehicle key (``rov_surge``, ``nomoto_ship``, ``vessel_3dof``; see the
-            module docstring), whose registry entry names the embedding.
-
-    Raises:
-        ValueError: the vehicle is not registered (the message lists the registered ones).
-    """
-
-    def __init__(self, vehicle: str):
-        from .vehicles import get  # the registry imports this module for the embeddings
-
-        self.vehicle = vehicle
-        self.embedding = get(vehicle).embedding
-        self.spatial = isinstance(self.embedding, Spatial6)
-
-    def to_ros(self, eta, v, v_dot):
-        """Core (η, v, v̇) → ROS planar state (or :class:`SpatialState` for a 6-DOF vehicle)."""
-        eta, v, v_dot = (np.asarray(a, float).reshape(-1) for a in (eta, v, v_dot))
-        if self.spatial:
-            return SpatialState(pose6_ned_to_enu(eta), body_frd_to_flu(v), body_frd_to_flu(v_dot))
-        eta3, nu3, nu3_dot = self.embedding.to_planar(eta, v, v_dot)
-        return PlanarState(pose_ned_to_enu(eta3), body_frd_to_flu(nu3), body_frd_to_flu(nu3_dot))
-
-    def from_ros(self, pose, twist, accel):
-        """ROS pose, twist, accel → core (η, v, v̇).
-
-        Planar vehicles: pose (x, y, yaw), twist (v_x, v_y, ω_z), accel (a_x, a_y, α_z), or the full
-        ROS layouts of :class:`SpatialState` (7, 6, 6), of which they take the planar part (yaw of the
-        quaternion, v_x, v_y, ω_z). 6-DOF vehicles: the full layouts only. Headings come back in
-        [−π, π) (the quaternion has no turn count); the core wraps heading errors, so this is what the
-        controller needs.
-
-        Raises:
-            ValueError: a 6-DOF vehicle given a planar state.
-        """
-        pose, twist, accel = (np.asarray(a, float).reshape(-1) for a in (pose, twist, accel))
-        if self.spatial:
-            if pose.shape != (7,) or twist.shape != (6,) or accel.shape != (6,):
-                raise ValueError(f"{self.vehicle}: expected pose (7,), twist (6,), accel (6,), got "
-                                 f"{pose.shape}, {twist.shape}, {accel.shape}")
-            return pose6_enu_to_ned(pose), body_flu_to_frd(twist), body_flu_to_frd(accel)
-        if pose.shape == (7,):
-            pose = np.array([pose[0], pose[1], quaternion_to_yaw(pose[3:])])
-        twist, accel = (a[PLANAR_OF_6] if a.shape == (6,) else a for a in (twist, accel))
-        eta3 = pose_enu_to_ned(pose)
-        nu3 = body_flu_to_frd(np.asarray(twist, float).reshape(3))
-        nu3_dot = body_flu_to_frd(np.asarray(accel, float).reshape(3))
-        return self.embedding.from_planar(eta3, nu3, nu3_dot)
-
-    def pose_setpoint(self, eta6) -> np.ndarray:
-        """The η set-point (n,) of a full NED pose η6 (:func:`pose_ned_from_ros`)."""
-        eta6 = np.asarray(eta6, float).reshape(6)
-        if self.spatial:
-            return eta6
-        zeros = np.zeros(3)
-        return self.embedding.from_planar(eta6[PLANAR_OF_6], zeros, zeros)[0]
-
-    def twist_setpoint(self, nu6) -> np.ndarray:
-        """The v set-point (n,) of an FRD body velocity ν6 = (u, v, w, p, q, r) (:func:`twist_frd_from_ros`)."""
-        nu6 = np.asarray(nu6, float).reshape(6)
-        if self.spatial:
-            return nu6
-        zeros = np.zeros(3)
-        return self.embedding.from_planar(zeros, nu6[PLANAR_OF_6], zeros)[1]
-
-    def wrench_to_ros(self, tau):
-        """(force (3,), torque (3,)) in FLU of a core generalised force τ (n,) in FRD (see module docs)."""
-        tau = np.asarray(tau, float).reshape(self.embedding.n)
-        if self.spatial:
-            flu = body_frd_to_flu(tau)
-            return flu[:3], flu[3:]
-        zeros = np.zeros(self.embedding.n)
-        x, y, n = body_frd_to_flu(self.embedding.to_planar(zeros, tau, zeros)[1])
-        return np.array([x, y, 0.0]), np.array([0.0, 0.0, n])

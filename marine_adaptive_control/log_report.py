@@ -9,7 +9,7 @@ the summary say what was lost. Nothing here raises on a damaged file except :cla
 (nothing readable, or no control sample to report on).
 
 What is taken from where (topics relative to the run's namespace; frames converted back to the core's
-NED/FRD with :class:`~.frames.VehicleFrames`):
+NED/FRD with :class:`~.vehicles.VehicleFrames`):
 
 =================  ==========================================================================
 array              source
@@ -48,7 +48,7 @@ import numpy as np
 
 from . import examples
 from . import ros_bridge as bridge
-from .frames import FRD_SUFFIXES, NED_SUFFIX, VehicleFrames
+from .frames import FRD_SUFFIXES, NED_SUFFIX
 from .mcap_io import (
     TOOL_MEMORY_LIMIT_BYTES,
     McapIoError,
@@ -56,9 +56,11 @@ from .mcap_io import (
     ReadReport,
     decode,
     read_messages,
+    read_summary,
 )
-from .settings import RunSettings, SettingsError, from_mapping
-from .vehicles import make_vehicle
+from .plotting import plot_baseline, plot_estimates, plot_states
+from .settings import RunSettings, SettingsError, from_mapping, to_mapping
+from .vehicles import VehicleFrames, make_vehicle
 
 RUN_METADATA_NAME = "marine_adaptive_control.run"
 #: Set-point topics (the controller's table: :data:`~.ros_bridge.SETPOINT_TOPICS`).
@@ -107,8 +109,6 @@ def _ns_topic(ns: str, name: str) -> str:
 
 def _scan(path, report: ReadReport, max_bytes=TOOL_MEMORY_LIMIT_BYTES):
     """All intact messages and metadata of the file (tolerant; at most ``max_bytes`` in memory)."""
-    from .mcap_io import read_summary
-
     messages = list(read_messages(path, tolerant=True, report=report, max_bytes=max_bytes))
     try:
         metadata = read_summary(path, tolerant=True).metadata
@@ -429,7 +429,6 @@ def summarize(data: LogData, with_baseline: bool = True) -> dict:
             "stable": base["stable"], "rms_tracking_error": base["rms_tracking_error"],
             "rms_actuator_error": base["rms_actuator_error"], "final_estimates": base["final_estimates"],
         }
-    from .settings import to_mapping
     summary["settings"] = to_mapping(s)
     return summary
 
@@ -474,8 +473,6 @@ def write_report(path, out_dir, *, settings: Optional[RunSettings] = None, plots
         # e.g. stamps spanning more than the longest run the settings allow: a clear error, no traceback
         raise LogReportError(f"{path}: cannot summarize the recorded samples: {exc}") from None
     if plots:
-        from .plotting import plot_baseline, plot_estimates, plot_states
-
         s = data.settings
         veh = make_vehicle(s.vehicle)
         names = list(veh.parameter_names) + list(veh.time_constant_names)

@@ -32,6 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .frames import yaw_to_quaternion
+from .mcap_io import Ros2McapWriter, schema_text
+from .vehicles import VehicleFrames
+
 RUN_METADATA_NAME = "marine_adaptive_control.run"
 _A = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])   # NED ↔ ENU
 _F = np.diag([1.0, -1.0, -1.0])                                         # FRD ↔ FLU
@@ -107,8 +111,6 @@ def ros_state_function(vehicle: str):
             pos, quat, tw = ned_to_ros(eta, v)
             return pos, quat, tw, body_ros_to_frd(v_dot)   # the FRD↔FLU swap is its own inverse
         return convert
-    from .frames import VehicleFrames, yaw_to_quaternion
-
     frames = VehicleFrames(vehicle)
 
     def convert(eta, v, v_dot):
@@ -123,7 +125,6 @@ def _encoders(type_names):
     """CDR encoders (message dict → bytes) built from the package's schemas, no rclpy (mcap_ros2)."""
     from mcap_ros2._dynamic import serialize_dynamic
 
-    from .mcap_io import schema_text
 
     return {t: serialize_dynamic(t, schema_text(t))[t] for t in type_names}
 
@@ -143,8 +144,6 @@ def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", 
     Messages are serialised from the package's ``msg_defs`` schemas (``mcap_ros2``), so no ROS 2
     installation is needed; ``ros2 bag`` and the nodes' ``rclpy`` read them like the recorder's.
     """
-    from .mcap_io import Ros2McapWriter
-
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     topics = {"odom": "nav_msgs/msg/Odometry", "accel": "geometry_msgs/msg/AccelStamped",
               "joint_states": "sensor_msgs/msg/JointState", "u_c": "std_msgs/msg/Float64MultiArray"}

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from .vehicles import get
+
 
 class PlotsUnavailable(RuntimeError):
     """matplotlib cannot be imported; the message tells the user what to do."""
@@ -40,8 +42,6 @@ def _plt():
 
 def _angle_scale(mode, vehicle):
     """Degrees for a position-mode run whose every DOF is an angle (the ship's heading), else as is."""
-    from .vehicles import get
-
     angular = get(vehicle).spec().kinematics.angular
     return (180.0 / math.pi, "deg") if (mode == "position" and bool(angular.all())) else (1.0, "")
 

@@ -3,7 +3,7 @@
 Used by every node, by replay and by the log report, so a topic's convention is written once:
 
 * **frames**: odom / accel read as (and built from) the planar REP-103 ENU/FLU state that
-  :class:`~.frames.VehicleFrames` converts to and from the core's NED/FRD (η, v, v̇) (its math;
+  :class:`~.vehicles.VehicleFrames` converts to and from the core's NED/FRD (η, v, v̇) (its math;
   nothing is converted here by hand);
 * **set-point topics** (:data:`SETPOINT_TOPICS`), in both directions: which topic serves which mode and
   DOF, and the value conversion ROS → core (controller, log report) and core → ROS (reference
@@ -242,7 +242,7 @@ def odom_planar(msg) -> Tuple[Tuple[float, float, float], Tuple[float, float, fl
 
 def odom_state(msg) -> Tuple[np.ndarray, np.ndarray]:
     """An Odometry's full pose (x, y, z, q_x, q_y, q_z, q_w) in ENU and twist (6,) in FLU
-    (:class:`~.frames.SpatialState` layouts; :meth:`~.frames.VehicleFrames.from_ros` takes the planar
+    (:class:`~.frames.SpatialState` layouts; :meth:`~.vehicles.VehicleFrames.from_ros` takes the planar
     part for planar vehicles, the same numbers as :func:`odom_planar`).
     """
     p, q, t = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist
@@ -348,7 +348,7 @@ def sensor_topic(frames, quantity: str) -> str:
 def planar_covariance(frames, block: str, variances) -> np.ndarray:
     """The planar (x, y, yaw) covariance (3, 3) of the ``block`` (``pose``, ``twist``, ``accel``) of a
     sample whose core components have ``variances`` (n,): A diag(σ²) Aᵀ with A the (linear) map of
-    :meth:`~.frames.VehicleFrames.to_ros` from the core vector to that block.
+    :meth:`~.vehicles.VehicleFrames.to_ros` from the core vector to that block.
     """
     n = frames.embedding.n
     z = np.zeros(n)

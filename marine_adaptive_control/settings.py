@@ -21,6 +21,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import yaml
+
 from .package_data import data_dir
 from .vehicles import NAMES as VEHICLES
 from .vehicles import get as get_vehicle
@@ -316,8 +318,6 @@ def read_parameter_file(path):
     """The mapping of a ROS 2 parameter file (``<node or /**>: ros__parameters: {...}``) or a plain YAML
     mapping, as loaded; :class:`SettingsError` when it cannot be read or parsed.
     """
-    import yaml
-
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text())

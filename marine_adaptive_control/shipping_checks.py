@@ -27,7 +27,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from marine_sim.sensors import TYPICAL
+
+from .analysis import summarize, summarize_log
+from .assembly import make_controller, make_plant, make_schedule, run
+from .core.runner import simulate
 from .settings import config_dir, from_mapping, load_yaml, to_mapping
+from .vehicles import make_vehicle
 
 #: Paper example: the 2 % settling time bound [s], the 1 % check at the end, the decay bound of the
 #: second half against the first :data:`EARLY_S` seconds.
@@ -73,8 +79,6 @@ def with_gains(settings, gains):
 
 
 def paper_example(settings):
-    from .analysis import summarize
-
     summary, log, _ = summarize(settings)
     if not (summary["stable"] and summary["completed"]):
         return ["paper example: not stable"]
@@ -100,8 +104,6 @@ def paper_example(settings):
 
 
 def halved_plant(settings, example):
-    from .analysis import summarize
-
     true, init = HALVED[example]
     s = settings.replace(duration_s=HALVED_DURATION_S, true_values={**settings.true_values, **true},
                          initial_estimates={**settings.initial_estimates, **init})
@@ -117,12 +119,6 @@ def halved_plant(settings, example):
 
 
 def typical_other_plant(settings, example):
-    from marine_sim.sensors import TYPICAL
-
-    from .analysis import summarize_log
-    from .assembly import run
-    from .vehicles import make_vehicle
-
     true, init, max_dev, noise_q = TYPICAL_CASES[example]
     s = settings.replace(duration_s=TYPICAL_DURATION_S, seed=TYPICAL_SEED,
                          true_values={**settings.true_values, **true},
@@ -152,10 +148,6 @@ def typical_other_plant(settings, example):
 
 
 def far_start(settings, example):
-    from .analysis import summarize_log
-    from .assembly import make_controller, make_plant, make_schedule
-    from .core.runner import simulate
-
     if example not in FAR_STARTS:
         return []
     s = settings.replace(initial_estimates={**settings.initial_estimates, **FAR_STARTS[example]})

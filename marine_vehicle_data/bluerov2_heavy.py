@@ -38,7 +38,7 @@ Parameters θ (in the regressor's order, see ``core/bluerov2_regressor.py``):
 
 import math
 
-from . import Thruster, VehicleData
+from .schema import Thruster, VehicleData
 
 G = 9.82                      #: gravity [m/s²]                                  [vB22] Table A1
 RHO = 1000.0                  #: water density [kg/m³]                            [vB22] Table A1

@@ -3,7 +3,7 @@
 The paper's plant: m = T₁/K = 4, d = 1/K = 1, rudder time constant T = 1.
 """
 
-from . import VehicleData
+from .schema import VehicleData
 
 DATA = VehicleData(
     name="nomoto_ship",

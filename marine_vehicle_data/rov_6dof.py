@@ -6,7 +6,7 @@ vertical ones at (±v_x, ±v_y, 0) m pushing +z (down, FRD) for a positive comma
 
 import math
 
-from . import Thruster, VehicleData
+from .schema import Thruster, VehicleData
 
 #: Default layout [m, m, m, m, deg] (body FRD).
 GEOMETRY = {"h_x": 0.2, "h_y": 0.15, "v_x": 0.12, "v_y": 0.22, "angle_deg": 45.0}

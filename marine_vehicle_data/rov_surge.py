@@ -3,7 +3,7 @@
 The paper's plant: m = 4, d₀ = 1, T = 1 (normalised units).
 """
 
-from . import VehicleData
+from .schema import VehicleData
 
 DATA = VehicleData(
     name="rov_surge",

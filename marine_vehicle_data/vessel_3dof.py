@@ -4,7 +4,7 @@ Two aft main thrusters at (x, y) = (−0.8, ∓0.4) m pushing along x (port one 
 tunnel thruster at x = +0.8 m and a stern one at x = −0.6 m pushing along y (starboard).
 """
 
-from . import Thruster, VehicleData
+from .schema import Thruster, VehicleData
 
 #: Default layout: main thrusters' x and |y|, tunnel thrusters' x [m] (body FRD).
 GEOMETRY = {"main_x": -0.8, "main_y": 0.4, "bow_x": 0.8, "stern_x": -0.6}

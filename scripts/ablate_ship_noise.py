@@ -41,7 +41,8 @@ def main(argv=None) -> int:
 
     import marine_sim.sensors as sensors
     from marine_adaptive_control.batch_runs import build_batch
-    from marine_adaptive_control.campaign_space import draw_run, run_settings
+    from marine_adaptive_control.campaign_draws import draw_run
+    from marine_adaptive_control.campaign_space import run_settings
     from marine_adaptive_control.core.batch import simulate_batch
 
     definition = held_out_definition("ship_heading", a.runs, a.duration)

@@ -2,7 +2,7 @@
 """Figure of docs/quality.md §6: one `typical` run with the shipped decreasing adaptation gain and with
 constant gains (``assembly.GAIN_DECAY`` set to None), estimates over true values against time.
 
-The run is one of issue 9's campaign space (a plant and start drawn by ``campaign_space.draw_run`` from a
+The run is one of issue 9's campaign space (a plant and start drawn by ``campaign_draws.draw_run`` from a
 fixed seed), so the figure shows the variance the decay removes, not a hand-picked point. From the
 repository root:
 

@@ -2,7 +2,7 @@
 """Figure of docs/quality.md §7: a fast rudder's T̂ with its error taken from the raw actuator feedback
 (shipped) and from the actuator observer's estimate, `typical` sensors, one held-out ship run.
 
-The run is one of issue 9's campaign space (seed 7, drawn by ``campaign_space.draw_run``); the only
+The run is one of issue 9's campaign space (seed 7, drawn by ``campaign_draws.draw_run``); the only
 difference between the two curves is ``SampledController.time_constant_feedback``. From the repository
 root:
 

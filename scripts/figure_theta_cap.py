@@ -4,7 +4,7 @@
 Left, run 82 (m = 5.80, m̂(0) = 3.3 m, d̂(0) = 0.41 d): d̂ with and without the [θ̂, product-filter] loop's cap
 λτ_θ ≤ 1/2 (``SampledController.theta_filter_cap``). Right, run 36 (every estimate 2.6–3.4× high): m̂ with θ̂
 frozen while the rudder saturates (the paper's anti-windup) and without (shipped with real sensors). The runs
-are issue 9's campaign space, tuning seed 0 (``campaign_space.draw_run``). From the repository root:
+are issue 9's campaign space, tuning seed 0 (``campaign_draws.draw_run``). From the repository root:
 
     python scripts/figure_theta_cap.py [--out docs/figures/theta_cap.png]
 """

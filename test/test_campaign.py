@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from ros_processes import Processes, installed_or_module
 
-from marine_adaptive_control.campaign_space import read_definition
+from marine_adaptive_control.campaign_draws import read_definition
 from marine_adaptive_control.cli import campaign
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

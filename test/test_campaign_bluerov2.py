@@ -16,7 +16,8 @@ import pytest
 
 from marine_adaptive_control import bluerov2_campaign as bc
 from marine_adaptive_control import bluerov2_example as ex
-from marine_adaptive_control.campaign_space import draw_run, make_definition, read_definition
+from marine_adaptive_control.campaign_draws import draw_run, read_definition
+from marine_adaptive_control.campaign_space import make_definition
 from marine_adaptive_control.cli import campaign, reproduce
 from marine_adaptive_control.settings import SettingsError, config_dir
 from marine_vehicle_data import bluerov2_heavy as data

@@ -11,7 +11,8 @@ import pytest
 from test_campaign import in_process_rows, rows, run
 
 from marine_adaptive_control.assembly import run as run_single
-from marine_adaptive_control.campaign_space import read_definition, run_settings
+from marine_adaptive_control.campaign_draws import read_definition
+from marine_adaptive_control.campaign_space import run_settings
 
 NAMES = ("m", "d0", "T")
 

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, run_batch
-from marine_adaptive_control.campaign_space import draw_run, make_definition, run_settings
+from marine_adaptive_control.campaign_draws import draw_run
+from marine_adaptive_control.campaign_space import make_definition, run_settings
 from marine_adaptive_control.examples import run, summarize, summarize_log
 from marine_adaptive_control.settings import config_dir, load_yaml
 
@@ -50,7 +51,7 @@ def test_paper_example_meets_target(example):
 
 #: Seed of the closed-loop tests' draws from the campaign space (the *evaluation* stream, as ``campaign
 #: --seed CLOSED_LOOP_SEED`` draws them); ``tune`` draws its plants from the tuning stream
-#: (``campaign_space.STREAMS``), so these plants are not the ones the shipped gains were tuned on.
+#: (``campaign_draws.STREAMS``), so these plants are not the ones the shipped gains were tuned on.
 CLOSED_LOOP_SEED = 20261216
 CAMPAIGN_RUNS = 24
 #: The campaign spaces: the default campaign's (every true factor in [0.5, 2], the shipped projection box)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control import frames as fr
+from marine_adaptive_control.vehicles import VehicleFrames
 
 ATOL = 1e-12
 
@@ -104,7 +105,7 @@ def test_velocity_in_world_consistent():
 
 
 def test_vehicle_frames_rov_surge():
-    vf = fr.VehicleFrames("rov_surge")
+    vf = VehicleFrames("rov_surge")
     st = vf.to_ros([12.0], [1.5], [0.2])
     assert st.pose == pytest.approx([12.0, 0.0, 0.0], abs=1e-12)   # along the odom x axis, facing +x
     assert st.twist.tolist() == [1.5, 0.0, 0.0]
@@ -114,7 +115,7 @@ def test_vehicle_frames_rov_surge():
 
 
 def test_vehicle_frames_nomoto_ship():
-    vf = fr.VehicleFrames("nomoto_ship")
+    vf = VehicleFrames("nomoto_ship")
     st = vf.to_ros([0.0], [0.05], [-0.01])                          # heading north, turning to starboard
     assert st.pose == pytest.approx([0.0, 0.0, math.pi / 2])
     assert st.twist == pytest.approx([0.0, 0.0, -0.05])
@@ -132,7 +133,7 @@ def test_vehicle_frames_nomoto_ship():
 
 
 def test_vehicle_frames_vessel_round_trip():
-    vf = fr.VehicleFrames("vessel_3dof")
+    vf = VehicleFrames("vessel_3dof")
     rng = np.random.default_rng(11)
     for _ in range(10):
         eta = rng.normal(size=3) * [10, 10, 1]
@@ -145,7 +146,7 @@ def test_vehicle_frames_vessel_round_trip():
 
 def test_unknown_vehicle():
     with pytest.raises(ValueError, match="unknown vehicle"):
-        fr.VehicleFrames("submarine")
+        VehicleFrames("submarine")
 
 
 def test_frames_import_without_ros():

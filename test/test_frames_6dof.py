@@ -7,7 +7,6 @@ import pytest
 
 from marine_adaptive_control.core.kinematics import Euler6DOF
 from marine_adaptive_control.frames import (
-    VehicleFrames,
     euler_zyx_to_quaternion,
     heading_ned_to_yaw_enu,
     pose6_enu_to_ned,
@@ -18,6 +17,7 @@ from marine_adaptive_control.frames import (
     wrap_to_pi,
     yaw_to_quaternion,
 )
+from marine_adaptive_control.vehicles import VehicleFrames
 
 #: R_ENU←NED and R_FRD←FLU (both symmetric, self-inverse).
 M_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

@@ -27,10 +27,13 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa
 
 from marine_adaptive_control import __version__, examples, log_report  # noqa: E402
 from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
-from marine_adaptive_control.frames import VehicleFrames, yaw_to_quaternion  # noqa: E402
+from marine_adaptive_control.frames import yaw_to_quaternion  # noqa: E402
 from marine_adaptive_control.mcap_io import Ros2McapWriter  # noqa: E402
 from marine_adaptive_control.settings import load_yaml, to_mapping  # noqa: E402
-from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
+from marine_adaptive_control.vehicles import (
+    VehicleFrames,  # noqa: E402
+    make_vehicle,  # noqa: E402
+)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PKG = "marine_adaptive_control"
@@ -274,8 +277,12 @@ def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
 
 # -- the command-line tools on damaged files -------------------------------------------------------
 
+#: The tools' modules, run with ``python -m`` outside the colcon install.
+TOOL_MODULES = {"replay": "marine_adaptive_control.nodes.replay", "recover": "marine_adaptive_control.nodes.recover"}
+
+
 def exe(name):
-    return installed_or_module(name, f"{PKG}.nodes.{name}")
+    return installed_or_module(name, TOOL_MODULES[name])
 
 
 def run(name, *args, timeout=120):

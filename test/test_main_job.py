@@ -111,9 +111,9 @@ def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
 
     from marine_adaptive_control import bluerov2_report, examples
     from marine_adaptive_control.core.runner import simulate
-    from marine_adaptive_control.frames import VehicleFrames
     from marine_adaptive_control.log_report import load_log
     from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.vehicles import VehicleFrames
 
     example, dur = "bluerov2_heavy", BLUEROV2_TEST_DURATION_S
     r = subprocess.run([installed("run_examples"), "--examples", example, "--out", str(tmp_path), "--domain-id",

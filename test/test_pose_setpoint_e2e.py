@@ -29,8 +29,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
 from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
-from marine_adaptive_control.frames import VehicleFrames, quaternion_to_yaw, wrap_to_pi, yaw_to_quaternion  # noqa: E402
-from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
+from marine_adaptive_control.frames import quaternion_to_yaw, wrap_to_pi, yaw_to_quaternion  # noqa: E402
+from marine_adaptive_control.vehicles import VehicleFrames, make_vehicle  # noqa: E402
 
 # the end-to-end fixtures (a test's own domain, its processes), shared with test_nodes_e2e
 launcher, domain_id, processes = e2e.launcher, e2e.domain_id, e2e.processes

@@ -12,13 +12,12 @@ from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.core.setpoints import HeldSetpoint  # noqa: E402
 from marine_adaptive_control.frames import (  # noqa: E402
-    VehicleFrames,
     body_frd_to_flu,
     euler_zyx_to_quaternion,
     wrap_to_pi,
     yaw_to_quaternion,
 )
-from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
+from marine_adaptive_control.vehicles import VehicleFrames, make_vehicle  # noqa: E402
 
 STAMP = Time()
 

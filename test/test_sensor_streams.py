@@ -75,7 +75,7 @@ def test_an_absent_optional_topic_is_not_stale_but_a_silent_one_is():
 def test_sensor_messages_carry_the_profile_covariances():
     pytest.importorskip("nav_msgs")
     from marine_adaptive_control import ros_bridge as bridge
-    from marine_adaptive_control.frames import VehicleFrames
+    from marine_adaptive_control.vehicles import VehicleFrames
 
     f = VehicleFrames("nomoto_ship")
     suite = make_suite("nomoto_ship", "typical")

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from test_campaign import run
 
-from marine_adaptive_control.campaign_space import draw_run, make_definition
+from marine_adaptive_control.campaign_draws import draw_run
+from marine_adaptive_control.campaign_space import make_definition
 from marine_adaptive_control.cli.tune import (
     NEVER_FACTOR,
     TIE_BREAK,

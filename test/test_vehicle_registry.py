@@ -23,10 +23,17 @@ import pytest
 import yaml
 from ros_processes import new_domain_id
 
-from marine_adaptive_control.frames import VehicleFrames
 from marine_adaptive_control.settings import RunSettings, SettingsError, from_mapping
 from marine_adaptive_control.vehicle_settings import BROADCAST, default_settings, names_for, resolve
-from marine_adaptive_control.vehicles import NAMES, REGISTRY, DefaultLimits, UnknownVehicleError, Vehicle, get
+from marine_adaptive_control.vehicles import (
+    NAMES,
+    REGISTRY,
+    DefaultLimits,
+    UnknownVehicleError,
+    Vehicle,
+    VehicleFrames,
+    get,
+)
 
 PKG = "marine_adaptive_control"
 UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"

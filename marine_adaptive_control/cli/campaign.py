@@ -28,6 +28,7 @@ import argparse
 import json
 import logging
 import math
+import multiprocessing
 import os
 import shutil
 import socket
@@ -38,19 +39,14 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..campaign_report import SETTLED
-from ..campaign_space import (
-    ALL_CAMPAIGN_EXAMPLES,
-    SENSOR_PROFILES,
-    SINGLE_RUN_EXAMPLES,
-    definition_hash,
-    make_definition,
-    read_definition,
-    run_settings,
-    settings_hash,
-    write_definition,
-)
-from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
+from ..batch_runs import check_batchable, run_batch
+from ..bluerov2_campaign import batch_columns, load_base, summarize_extra
+from ..campaign_draws import definition_hash, settings_hash, write_definition
+from ..campaign_report import SETTLED, plot, summarize
+from ..campaign_space import ALL_CAMPAIGN_EXAMPLES, SENSOR_PROFILES, SINGLE_RUN_EXAMPLES, make_definition, run_settings
+from ..overrides import apply_sets
+from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
+from .reproduce import BASE_MEMORY_BYTES, EXAMPLES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 MANIFEST = "manifest.json"
 MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
@@ -90,13 +86,9 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     """
     cpu0 = time.process_time()
     if definition["example"] in SINGLE_RUN_EXAMPLES:      # 6 DOF: the single-run path, run after run
-        from ..bluerov2_campaign import batch_columns
-
         cols = batch_columns(definition, runs)
         return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}",
                 "cpu_s": time.process_time() - cpu0}
-    from ..batch_runs import run_batch
-
     settings = [run_settings(definition, k) for k in runs]
     res = run_batch(settings, sensors=definition.get("sensors", "ideal"))
     names = definition["parameters"]
@@ -124,8 +116,6 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
 # -- arguments ----------------------------------------------------------------------------------
 
 def build_parser():
-    from .reproduce import EXAMPLES
-
     p = argparse.ArgumentParser(
         prog="campaign",
         description="Monte-Carlo campaign of the cascaded adaptive controller: --runs closed loops, each on a "
@@ -178,14 +168,9 @@ def build_parser():
 
 def resolve(args, stream="evaluation"):
     """(definition, base settings, config path) from the arguments; :class:`SettingsError` for anything wrong."""
-    from ..batch_runs import check_batchable
-    from .reproduce import _set_dotted, config_dir
-
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
     if args.example in SINGLE_RUN_EXAMPLES:
-        from ..bluerov2_campaign import load_base
-
         path = Path(args.config) if args.config else config_dir() / "offline" / f"{args.example}.yaml"
         base = load_base(path, args.set, args.duration)
         definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
@@ -194,11 +179,7 @@ def resolve(args, stream="evaluation"):
         return definition, base, path
     path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
     data = to_mapping(load_yaml(path))
-    for item in args.set:
-        key, sep, val = item.partition("=")
-        if not sep or not key.strip():
-            raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
-        _set_dotted(data, key.strip(), val)
+    apply_sets(data, args.set)
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:
@@ -218,8 +199,6 @@ def estimate(args, definition, base) -> dict:
     half of each run of a batch (:data:`BATCH_ROW_BYTES` per run-sample). With ``--scheduler`` the
     cluster's size is not known before connecting: the time is given for one worker and not checked.
     """
-    from .reproduce import BASE_MEMORY_BYTES
-
     h = 1.0 / base.sample_rate_hz
     samples = int(round(base.duration_s / h)) + 1
     runs = definition["runs"]
@@ -248,8 +227,6 @@ def default_batch_size(definition, workers) -> int:
 
 def budget_problem(args, est: dict):
     """Why the estimated campaign does not fit (memory, disk) or is too long for an unattended run, else None."""
-    from .reproduce import MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
-
     gib = 2**30
     out = Path(args.out)
     probe = out if out.exists() else out.parent if str(out.parent) else Path(".")
@@ -347,9 +324,8 @@ def write_part(out, b, cols):
 # -- the cluster --------------------------------------------------------------------------------
 
 def _worker_version():
-    import marine_adaptive_control
-
-    return marine_adaptive_control.__version__
+    # Runs on the worker: Dask pickles this function by reference, so ``__version__`` is the worker's own.
+    return __version__
 
 
 def check_workers(client):
@@ -377,8 +353,6 @@ def connect(args):
         check_workers(client)
         workers = len(client.scheduler_info().get("workers", {})) or 1
         return client, None, workers
-    import multiprocessing
-
     import dask
 
     workers = args.workers or os.cpu_count() or 1
@@ -487,8 +461,6 @@ def main(argv=None):
               file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
-    from ..campaign_report import plot, summarize
-
     out = Path(args.out)
     cols = collect(out, manifest)
     summary = summarize(cols, definition, base.duration_s)
@@ -501,8 +473,6 @@ def main(argv=None):
         summary["simulated_seconds_per_wall_second"] = definition["runs"] * base.duration_s / wall
         summary["runs_per_second"] = definition["runs"] / wall
     if definition["example"] in SINGLE_RUN_EXAMPLES:
-        from ..bluerov2_campaign import summarize_extra
-
         summary["runs_through"] = "single-run path in each Dask task (the batch core is scalar only)"
         summary["bluerov2"] = summarize_extra(cols, base.duration_s)
     if not args.no_plots:
@@ -522,11 +492,6 @@ def main(argv=None):
             f"{k} s: {'n/a' if v is None else f'{100 * v:.0f} %'}" for k, v in frac.items()) + " of the runs")
     print(out / "campaign.json")
     return 0
-
-
-def reproduce_settings(out_dir, run):
-    """The settings of run ``run`` of the campaign in ``out_dir`` (for ``reproduce --from-campaign``)."""
-    return run_settings(read_definition(out_dir), run)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ What is read (topics relative to ``--namespace``, each name settable):
 The vehicle, namespace, true values and initial estimates come from the log's
 ``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..offline_log` write
 it), else from the options. Vehicles: the registered ones (planar ROS embedding,
-:class:`~..frames.VehicleFrames`) and ``bluerov2_heavy`` (full 6-DOF pose, :mod:`..offline_log`).
+:class:`~..vehicles.VehicleFrames`) and ``bluerov2_heavy`` (full 6-DOF pose, :mod:`..offline_log`).
 Messages are read with :mod:`..mcap_io` (tolerant: a damaged file gives what is intact).
 """
 
@@ -32,11 +32,18 @@ from pathlib import Path
 
 import numpy as np
 
+from marine_vehicle_data import bluerov2_heavy as data
+
 from .. import ros_bridge as bridge
 from ..core.identification import identify
+from ..frames import quaternion_to_yaw
 from ..mcap_io import McapIoError, decode, read_messages, read_summary
 from ..mcap_io.report import ReadReport
 from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
+from ..overrides import parse_pairs
+from ..settings import SettingsError
+from ..vehicles import UnknownVehicleError, VehicleFrames, get
+from ..vehicles import bluerov2_heavy as vb
 
 BLUEROV = "bluerov2_heavy"
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
@@ -50,10 +57,6 @@ class IdentifyError(ValueError):
 def _vehicle(name):
     """(spec, data, limits (lo, hi, rate) or None, converter) of a vehicle key."""
     if name == BLUEROV:
-        from marine_vehicle_data import bluerov2_heavy as data
-
-        from ..vehicles import bluerov2_heavy as vb
-
         def convert(od, acc):
             eta, v = ros_to_ned(*od)
             return eta, v, (body_ros_to_frd(acc) if acc is not None else None)
@@ -61,9 +64,6 @@ def _vehicle(name):
         lim = (np.full(data.DATA.p, data.U_MIN_N), np.full(data.DATA.p, data.U_MAX_N),
                np.full(data.DATA.p, data.RATE_MAX_N_PER_S))
         return vb.spec(), data.DATA, lim, convert, dict(data.WU2018_ESTIMATES)
-    from ..frames import VehicleFrames, quaternion_to_yaw
-    from ..vehicles import UnknownVehicleError, get
-
     try:
         veh = get(name)
     except UnknownVehicleError as exc:
@@ -163,19 +163,6 @@ def read_log(path, spec, data, convert, topics):
             "t0_ns": int(rows[0])}, notes, report
 
 
-def _pairs(items, flag):
-    out = {}
-    for item in items or []:
-        key, sep, val = item.partition("=")
-        try:
-            if not sep or not key:
-                raise ValueError
-            out[key.strip()] = float(val)
-        except ValueError:
-            raise IdentifyError(f"{flag}: expected NAME=VALUE with a number, got {item!r}") from None
-    return out
-
-
 def _json_map(meta, key):
     try:
         value = json.loads(meta.get(key, "null"))
@@ -229,9 +216,12 @@ def run(args) -> dict:
     names = list(data.parameter_names) + list(data.time_constant_names)
     initial = dict(datasheet or data.true_values)
     initial.update(_json_map(meta, "initial_estimates") or {})
-    initial.update(_pairs(args.initial, "--initial"))
     truth = _json_map(meta, "true_values") or {}
-    truth.update(_pairs(args.true, "--true"))
+    try:
+        initial.update(parse_pairs(args.initial, "--initial"))
+        truth.update(parse_pairs(args.true, "--true"))
+    except SettingsError as exc:
+        raise IdentifyError(str(exc)) from None
     for flag, m in (("--initial", initial), ("--true", truth)):
         unknown = sorted(set(m) - set(names))
         if unknown:

@@ -18,7 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..analysis import summarize
+from ..assembly import run, true_values
+from ..bluerov2_campaign import EXAMPLE as BLUEROV2
+from ..bluerov2_campaign import reproduce_from_campaign
+from ..bluerov2_example import reproduce as reproduce_bluerov2
+from ..campaign_draws import read_definition
+from ..campaign_space import run_settings
+from ..core.runner import log_shapes
+from ..overrides import apply_sets, parse_pairs
+from ..plotting import PlotsUnavailable, plot_baseline, plot_estimates, plot_states, require_matplotlib
 from ..settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
+from ..vehicles import make_vehicle
 
 EXAMPLES = {
     "rov_speed": "Example 1: ROV surge speed, Theorem 1",
@@ -31,46 +42,15 @@ EXAMPLES = {
 OFFLINE_ONLY = ("bluerov2_heavy",)
 
 
-def _pairs(items, flag):
-    out = {}
-    for item in items or []:
-        key, sep, val = item.partition("=")
-        if not sep or not key:
-            raise SettingsError(f"{flag}: expected NAME=VALUE, got {item!r}")
-        try:
-            out[key.strip()] = float(val)
-        except ValueError:
-            raise SettingsError(f"{flag} {key}: {val!r} is not a number") from None
-    return out
-
-
-def _set_dotted(mapping, dotted, raw):
-    import yaml
-
-    keys = dotted.split(".")
-    node = mapping
-    for k in keys[:-1]:
-        node = node.setdefault(k, {})
-        if not isinstance(node, dict):
-            raise SettingsError(f"--set {dotted}: {k} is not a group")
-    node[keys[-1]] = yaml.safe_load(raw)
-
-
 def build_settings(args):
     if getattr(args, "from_campaign", None) is not None:   # run K of a campaign, alone
-        from .campaign import reproduce_settings
-
-        return reproduce_settings(args.from_campaign, args.run), Path(args.from_campaign)
+        return run_settings(read_definition(args.from_campaign), args.run), Path(args.from_campaign)
     path = Path(args.config) if args.config else config_dir() / f"{args.example}.yaml"
     settings = load_yaml(path)
     data = to_mapping(settings)
-    data["true_values"].update(_pairs(args.true, "--true"))
-    data["initial_estimates"].update(_pairs(args.initial, "--initial"))
-    for item in args.set or []:
-        key, sep, val = item.partition("=")
-        if not sep:
-            raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
-        _set_dotted(data, key.strip(), val)
+    data["true_values"].update(parse_pairs(args.true, "--true"))
+    data["initial_estimates"].update(parse_pairs(args.initial, "--initial"))
+    apply_sets(data, args.set)
     for attr, key in (("duration", "duration_s"), ("seed", "seed"), ("rate", "sample_rate_hz")):
         if getattr(args, attr) is not None:
             data[key] = getattr(args, attr)
@@ -116,10 +96,6 @@ def estimate_run(settings, plots: bool) -> dict:
     timed on the real loop (runs of :data:`CALIBRATION_SAMPLES` and a tenth of it: their difference
     leaves out the set-up).
     """
-    from ..assembly import run
-    from ..core.runner import log_shapes
-    from ..vehicles import make_vehicle
-
     veh = make_vehicle(settings.vehicle)
     h = 1.0 / settings.sample_rate_hz
     samples = int(round(settings.duration_s / h)) + 1
@@ -173,12 +149,8 @@ def prepare_out_dir(out: str, example: str) -> Path:
 
 def _write_outputs(args, settings, summary, log, base_log, out_dir: Path) -> Path:
     """The figures (unless --no-plots) and summary.json; returns the summary's path."""
-    from ..vehicles import make_vehicle
-
     veh = make_vehicle(settings.vehicle)
     if not args.no_plots:
-        from ..plotting import plot_baseline, plot_estimates, plot_states
-
         names = list(veh.parameter_names) + list(veh.time_constant_names)
         figs = {
             "states": plot_states(log, vehicle=settings.vehicle, mode=settings.mode, dof_names=veh.dof_names,
@@ -245,10 +217,6 @@ def main(argv=None):
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
     if args.from_campaign is not None:               # a 6-DOF campaign's run takes the example's own path
-        from ..bluerov2_campaign import EXAMPLE as BLUEROV2
-        from ..bluerov2_campaign import reproduce_from_campaign
-        from ..campaign_space import read_definition
-
         try:
             campaign_example = read_definition(args.from_campaign).get("example")
         except SettingsError as exc:
@@ -256,8 +224,6 @@ def main(argv=None):
         if campaign_example == BLUEROV2:
             return reproduce_from_campaign(args, parser)
     if args.example in OFFLINE_ONLY and args.from_campaign is None:   # unregistered 6-DOF vehicle
-        from ..bluerov2_example import reproduce as reproduce_bluerov2
-
         return reproduce_bluerov2(args, parser)
     try:
         settings, cfg_path = build_settings(args)
@@ -265,8 +231,6 @@ def main(argv=None):
         parser.error(str(exc))
     args.example = settings.example if args.from_campaign is not None else args.example
     if args.from_campaign is not None:              # the campaign's own sensor profile
-        from ..campaign_space import read_definition
-
         profile = read_definition(args.from_campaign).get("sensors", "ideal")
         if args.sensors not in (None, profile):
             parser.error(f"--from-campaign: this campaign ran with --sensors {profile}; drop --sensors "
@@ -274,16 +238,12 @@ def main(argv=None):
         args.sensors = profile
     args.sensors = args.sensors or "ideal"
     if not args.no_plots:
-        from ..plotting import PlotsUnavailable, require_matplotlib
-
         try:
             require_matplotlib()
         except PlotsUnavailable as exc:
             print(f"reproduce: error: {exc}", file=sys.stderr)
             return 2
 
-    from ..analysis import summarize
-    from ..assembly import true_values
 
     try:
         out_dir = prepare_out_dir(args.out, args.example)

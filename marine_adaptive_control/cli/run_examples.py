@@ -39,7 +39,10 @@ import sys
 import time
 from pathlib import Path
 
-from .reproduce import EXAMPLES, config_dir
+from ..bluerov2_report import write_report as write_spatial_report
+from ..log_report import LogReportError, write_report
+from ..settings import SettingsError, load_yaml
+from .reproduce import EXAMPLES, config_dir, prepare_out_dir
 
 PKG = "marine_adaptive_control"
 SENSOR_PROFILES = ("ideal", "typical", "harsh")
@@ -149,17 +152,11 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
     if codes.get("recorder") not in (0, None) or not mcap.exists():
         raise SystemExit(f"run_examples: the recorder did not finish {mcap} (exit {codes.get('recorder')})")
     if example in SPATIAL:
-        from ..bluerov2_report import write_report as write_spatial_report
-        from ..log_report import LogReportError
-
         try:
             summary = write_spatial_report(mcap, ex_dir, config=cfg, namespace=ns, duration_s=duration_s)
         except LogReportError as exc:
             raise SystemExit(f"run_examples: {example}: {exc}") from None
     else:
-        from ..log_report import write_report
-        from ..settings import load_yaml
-
         settings = load_yaml(cfg)
         if duration_s is not None:
             settings = settings.replace(duration_s=float(duration_s))
@@ -229,9 +226,6 @@ def main(argv=None):
         ap.error("--duration must be > 0")
     base = args.domain_id if args.domain_id is not None else int(os.environ.get("ROS_DOMAIN_ID", "42") or 42)
     out = Path(args.out)
-    from ..settings import SettingsError
-    from .reproduce import prepare_out_dir
-
     try:   # before any node starts: --out must be a writable directory (or creatable)
         for example in args.examples:
             prepare_out_dir(args.out, example)

@@ -5,7 +5,7 @@
 Each trial is a set of gains (K, K_u, Γ, α and, in position mode, λ; each log-uniform in ``--gain-range``
 times the config's value; the config's own gains are the first trial) evaluated on a campaign of ``--runs``
 runs of the batch core on Dask. The runs are drawn from the *tuning* stream of the campaign space
-(:data:`~.campaign_space.STREAMS`): the same factor ranges as ``campaign`` but other plants and starts than
+(:data:`~.campaign_draws.STREAMS`): the same factor ranges as ``campaign`` but other plants and starts than
 any campaign (the evaluation stream) draws, so tuned gains are judged on plants they were not tuned on.
 
 With several sensor profiles (``--sensors ideal typical``, each with its own ``--runs``, ``--tolerance`` and
@@ -50,14 +50,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from .. import __version__
-from ..campaign_space import (
-    CAMPAIGN_EXAMPLES,
-    SENSOR_PROFILES,
-    parse_range,
-    run_settings,
-)
+from ..campaign_draws import parse_range
+from ..campaign_space import CAMPAIGN_EXAMPLES, SENSOR_PROFILES, run_settings
+from ..live_gains import controller_gains, violations
 from ..settings import SettingsError, load_yaml, to_mapping
 from ..shipping_checks import CHECKS, run_checks
 from .campaign import (
@@ -321,8 +319,6 @@ def bound_violations(definition, gains, check_bound=True):
 
     Raises :class:`SettingsError` for gains the settings do not admit (checked also without ``check_bound``).
     """
-    from ..live_gains import controller_gains, violations
-
     d = dict(definition, base_settings=dict(definition["base_settings"], gains=gains))
     s = run_settings(d, 0)
     gains = controller_gains(s)
@@ -349,8 +345,6 @@ def write_results(args, out, cfg_path, base, definitions, space, records, refuse
 
     Called after every trial, so an interrupted study keeps what it has found.
     """
-    import yaml
-
     best = best_record(records)
     tuned = out / f"{args.example}_tuned.yaml"
     if best is not None:                                    # (else: no gain set passed the shipping checks)

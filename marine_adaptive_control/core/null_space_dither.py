@@ -28,7 +28,7 @@ from dataclasses import replace
 import numpy as np
 
 from .controller import SampledController
-from .laws import MIN_TIME_CONSTANT, CascadedLaw
+from .laws import MIN_TIME_CONSTANT, CascadedLaw, arc_lead
 
 #: Null-space residual ‖B N‖ / ‖N‖ above which a pattern is refused.
 NULL_TOLERANCE = 1e-9
@@ -118,7 +118,6 @@ class DitheredLaw:
         T_hat = np.asarray(T_hat, float)
         lead = np.zeros_like(d)
         if law.hold_correction:
-            from .laws import arc_lead
             lead = arc_lead(T_hat, h)
         u_d, u_d_dot = out.u_d + d, out.u_d_dot + dd
         u_tilde = out.u_tilde - d + lead * dd                       # ũ = u − (u_d − ℓu̇_d) with the new u_d

@@ -8,6 +8,7 @@ refresh-msg-defs DIR        copy the installed Jazzy .msg files of PUBLISHED_TYP
 import argparse
 import sys
 
+from ..nodes.recover import main as recover_main
 from .errors import McapIoError
 from .msgdefs import copy_installed_defs
 from .reader import read_summary
@@ -43,7 +44,6 @@ def main(argv=None) -> int:
         elif args.command == "recover":
             # The one recover command (nodes/recover.py imports no rclpy): same checks, output
             # and exit status as `ros2 run marine_adaptive_control recover`.
-            from ..nodes.recover import main as recover_main
             return recover_main([args.src, "-o", args.dst]
                                 + (["--drop-unverified"] if args.drop_unverified else []))
         else:

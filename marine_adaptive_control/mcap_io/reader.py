@@ -13,6 +13,7 @@ import threading
 from dataclasses import dataclass, field, fields
 from typing import Any, Dict, Generator, Iterable, List, Optional, Tuple, Union
 
+import yaml
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema, Statistics
 from mcap.stream_reader import StreamReader, breakup_chunk
@@ -50,7 +51,6 @@ class ChannelSummary:
 
     def qos_profiles(self) -> List[Dict[str, Any]]:
         """``offered_qos_profiles`` parsed with ``yaml.safe_load`` (PyYAML needed)."""
-        import yaml
         return yaml.safe_load(self.offered_qos_profiles) if self.offered_qos_profiles else []
 
 

@@ -10,6 +10,7 @@ from typing import IO, Optional, Union
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import Writer
 
+from .. import __version__
 from .report import ReadReport
 from .scan import Scanner
 from .writer import _COMPRESSION, DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, PART_SUFFIX
@@ -29,7 +30,6 @@ class RecoverReport(ReadReport):
 
 
 def _library_string(source_library: Optional[str]) -> str:
-    from .. import __version__
     mine = f"recovered by marine_adaptive_control {__version__}"
     return f"{source_library}; {mine}" if source_library else mine
 

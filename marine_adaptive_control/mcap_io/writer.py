@@ -16,6 +16,7 @@ from typing import IO, Any, Dict, Optional, Union
 
 from mcap.writer import CompressionType, Writer
 
+from .. import __version__
 from .errors import McapWriterError
 from .msgdefs import full_name, schema_text
 from .qos import qos_profiles_yaml
@@ -48,7 +49,6 @@ _IO_ERRORS = (OSError, ValueError)
 
 
 def _default_library() -> str:
-    from .. import __version__
     return f"marine_adaptive_control {__version__}"
 
 

@@ -172,10 +172,10 @@ from ..core import supervisor as sv
 from ..core.errors import GainError, SingularityError
 from ..core.estimation import align_to_now
 from ..core.setpoints import HeldSetpoint
-from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import SampleWindows, expected_stamp_ns
 from ..settings import SettingsError
+from ..vehicles import VehicleFrames
 from ..vehicles import get as get_vehicle
 from ._common import (
     LOCKSTEP_QOS,

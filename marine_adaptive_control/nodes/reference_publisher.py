@@ -12,7 +12,7 @@ With ``vector_setpoints: true`` it publishes the whole set-point instead, as the
 ``reference/pose`` (position mode: a PoseStamped in ``frame_id``, ENU, z = 0, a pure-yaw
 quaternion) or ``reference/twist`` (velocity mode: a TwistStamped in ``child_frame_id``, FLU), the
 vehicle's η or v placed in the plane as the simulator places its state
-(:class:`~marine_adaptive_control.frames.VehicleFrames`): every DOF of ``vessel_position`` follows the
+(:class:`~marine_adaptive_control.vehicles.VehicleFrames`): every DOF of ``vessel_position`` follows the
 schedule over topics (the scalar topics serve the heading only).
 
 The publishers are reliable and transient-local (depth 1), so a controller started later still gets
@@ -33,10 +33,9 @@ from std_msgs.msg import Float64
 
 from .. import examples
 from .. import ros_bridge as bridge
-from ..frames import VehicleFrames
 from ..ros_bridge import SETPOINT_TOPICS, served_setpoint_topics
 from ..ros_params import SettingsParameters, declare_extra
-from ..vehicles import make_vehicle
+from ..vehicles import VehicleFrames, make_vehicle
 from ._common import fix_use_sim_time, run_node
 
 LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,

@@ -42,6 +42,7 @@ import threading
 import time
 from pathlib import Path
 
+from ..log_report import LogReportError, write_report
 from ..mcap_io import (
     TOOL_MEMORY_LIMIT_BYTES,
     McapIoError,
@@ -51,6 +52,9 @@ from ..mcap_io import (
     read_summary,
 )
 from ..mcap_io.msgdefs import full_name
+from ..plotting import PlotsUnavailable, require_matplotlib
+from ..ros_bridge import stamp_msg
+from ..settings import SettingsError, load_yaml
 
 DEFAULT_CLOCK_HZ = 40.0
 CLOCK_TOPIC = "/clock"
@@ -221,7 +225,6 @@ def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused) -> int:
     """
     from rosgraph_msgs.msg import Clock
 
-    from ..ros_bridge import stamp_msg
 
     wall0 = time.monotonic()
     clock_period = 1.0 / args.clock if args.clock else None
@@ -255,9 +258,6 @@ def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused) -> int:
 
 
 def report(args) -> int:
-    from ..log_report import LogReportError, write_report
-    from ..settings import SettingsError, load_yaml
-
     try:
         settings = load_yaml(args.config) if args.config else None
     except SettingsError as exc:
@@ -270,8 +270,6 @@ def report(args) -> int:
         _say(problem)
         return 2
     if not args.no_plots:
-        from ..plotting import PlotsUnavailable, require_matplotlib
-
         try:
             require_matplotlib()
         except PlotsUnavailable as exc:

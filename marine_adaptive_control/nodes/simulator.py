@@ -92,11 +92,10 @@ from marine_sim.sensors import PROFILE_NAMES
 from .. import examples
 from .. import ros_bridge as bridge
 from ..core.runner import read_horizon, take_samples
-from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import NS_PER_S, sample_stamp_ns
 from ..settings import SettingsError
-from ..vehicles import make_vehicle
+from ..vehicles import VehicleFrames, make_vehicle
 from ._common import LOCKSTEP_QOS, LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.

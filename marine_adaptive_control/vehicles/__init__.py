@@ -22,149 +22,34 @@ one: ``docs/adding_a_vehicle.md``.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from typing import Callable, Mapping, Tuple
+from typing import Mapping
 
-from marine_vehicle_data import VehicleData
+import numpy as np
 
 from ..core.vehicles import VehicleSpec
-from ..frames import PlanarEmbedding
+from ..frames import (
+    PLANAR_OF_6,
+    PlanarState,
+    Spatial6,
+    SpatialState,
+    body_flu_to_frd,
+    body_frd_to_flu,
+    pose6_enu_to_ned,
+    pose6_ned_to_enu,
+    pose_enu_to_ned,
+    pose_ned_to_enu,
+    quaternion_to_yaw,
+)
+from . import bluerov2_heavy, nomoto_ship, rov_surge, vessel_3dof
+from .vehicle import DefaultLimits, Vehicle
+
+__all__ = ["NAMES", "REGISTRY", "DefaultLimits", "UnknownVehicleError", "Vehicle", "VehicleFrames", "get",
+           "make_vehicle"]
 
 
 class UnknownVehicleError(ValueError):
     """A vehicle key that is not registered; the message lists the registered keys."""
 
-
-@dataclass(frozen=True)
-class DefaultLimits:
-    """A vehicle's default actuator limits and projection box; each tuple holds one value for all, or
-    one per actuator (``u_min``, ``u_max``, ``rate_max``, ``T_min``, ``T_max``: p) or per parameter
-    of θ (``theta_min``, ``theta_max``: q). The settings of the same names (``limits.*``,
-    ``adaptation.*``) default to them; explicit settings win.
-
-    Attributes:
-        u_min, u_max: actuator command magnitude limits [actuator units].
-        rate_max: actuator rate limits |u̇| [actuator units/s], > 0.
-        theta_min, theta_max: projection box of θ̂ (the vehicle's default true values lie inside).
-        T_min, T_max: projection box of each T̂ [s], 0 < T_min.
-    """
-
-    u_min: Tuple[float, ...]
-    u_max: Tuple[float, ...]
-    rate_max: Tuple[float, ...]
-    theta_min: Tuple[float, ...]
-    theta_max: Tuple[float, ...]
-    T_min: Tuple[float, ...]
-    T_max: Tuple[float, ...]
-
-    #: Which settings group each field belongs to, and over which names it runs.
-    GROUPS = {"u_min": ("limits", "actuator"), "u_max": ("limits", "actuator"), "rate_max": ("limits", "actuator"),
-              "theta_min": ("adaptation", "parameter"), "theta_max": ("adaptation", "parameter"),
-              "T_min": ("adaptation", "actuator"), "T_max": ("adaptation", "actuator")}
-
-    def settings(self) -> dict:
-        """The limits as nested settings: ``{"limits": {"u_min": [...], ...}, "adaptation": {"theta_min": ...}}``."""
-        out = {"limits": {}, "adaptation": {}}
-        for name, (group, _kind) in self.GROUPS.items():
-            out[group][name] = [float(x) for x in getattr(self, name)]
-        return out
-
-    def check(self, data: VehicleData) -> None:
-        """Raise ``ValueError`` unless every list has 1 or p/q finite-or-±inf values, lower < upper,
-        ``rate_max`` > 0, 0 < ``T_min`` ≤ ``T_max``, and ``data``'s default true values lie in the box.
-        """
-        sizes = {"actuator": data.p, "parameter": len(data.parameter_names)}
-        full = {}
-        for name, (_group, kind) in self.GROUPS.items():
-            vals = tuple(float(x) for x in getattr(self, name))
-            if len(vals) not in (1, sizes[kind]) or any(math.isnan(x) for x in vals):
-                raise ValueError(f"{data.name}: default limit {name} needs 1 or {sizes[kind]} numbers, got {vals}")
-            full[name] = vals * sizes[kind] if len(vals) == 1 else vals
-        theta = [data.true_values[k] for k in data.parameter_names]
-        T = [data.true_values[k] for k in data.time_constant_names]
-        if (any(lo >= hi for lo, hi in zip(full["u_min"], full["u_max"])) or min(full["rate_max"]) <= 0
-                or min(full["T_min"]) <= 0
-                or not all(lo <= x <= hi for lo, x, hi in zip(full["theta_min"], theta, full["theta_max"]))
-                or not all(lo <= x <= hi for lo, x, hi in zip(full["T_min"], T, full["T_max"]))):
-            raise ValueError(f"{data.name}: default limits need u_min < u_max, rate_max > 0, T_min > 0 and the "
-                             f"default true values inside [theta_min, theta_max] and [T_min, T_max]")
-
-
-@dataclass(frozen=True)
-class Vehicle:
-    """One registered vehicle.
-
-    Attributes:
-        data: the data plant and controller share (names, defaults, thrusters).
-        spec: ``spec()`` → the controller's :class:`VehicleSpec` (Φ, J, B), built from ``data``.
-        plant: ``plant(values, substeps=..., limits=...)`` → the simulated vehicle with the true
-            parameters ``values`` (a full name → value map, see :attr:`true_values`).
-        embedding: the vehicle's place in the horizontal plane for the ROS topics.
-        default_setpoint: one set-point per DOF for the default settings (speed or heading units).
-        description: one line for help texts.
-        limits: the default actuator limits and projection box (:class:`DefaultLimits`).
-    """
-
-    data: VehicleData
-    spec: Callable[[], VehicleSpec]
-    plant: Callable[..., object]
-    embedding: PlanarEmbedding
-    default_setpoint: Tuple[float, ...]
-    description: str
-    limits: DefaultLimits
-
-    def __post_init__(self):
-        if len(self.default_setpoint) != self.data.n or self.embedding.n != self.data.n:
-            raise ValueError(f"{self.data.name}: default_setpoint and embedding need {self.data.n} DOF")
-        if not isinstance(self.limits, DefaultLimits):
-            raise ValueError(f"{self.data.name}: limits must be a DefaultLimits, got {self.limits!r}")
-        self.limits.check(self.data)
-
-    @property
-    def name(self) -> str:
-        return self.data.name
-
-    @property
-    def dof_names(self) -> tuple:
-        return self.data.dof_names
-
-    @property
-    def actuator_names(self) -> tuple:
-        return self.data.actuator_names
-
-    @property
-    def parameter_names(self) -> tuple:
-        return self.data.parameter_names
-
-    @property
-    def time_constant_names(self) -> tuple:
-        return self.data.time_constant_names
-
-    @property
-    def estimate_names(self) -> tuple:
-        """θ̂ then T̂ names, the order of the ``estimates`` topic and the summaries."""
-        return self.data.parameter_names + self.data.time_constant_names
-
-    @property
-    def true_values(self) -> Mapping[str, float]:
-        """Default true value of every parameter and time constant (read-only)."""
-        return self.data.true_values
-
-    @property
-    def n(self) -> int:
-        return self.data.n
-
-    @property
-    def p(self) -> int:
-        return self.data.p
-
-    @property
-    def q(self) -> int:
-        return len(self.data.parameter_names)
-
-
-from . import bluerov2_heavy, nomoto_ship, rov_surge, vessel_3dof  # noqa: E402  (the modules use Vehicle)
 
 #: The registered vehicles, by key: one line per vehicle.
 REGISTRY: Mapping[str, Vehicle] = {
@@ -193,3 +78,81 @@ def get(name: str) -> Vehicle:
 def make_vehicle(name: str) -> VehicleSpec:
     """The controller's :class:`VehicleSpec` of a registered vehicle (a clear error for an unknown key)."""
     return get(name).spec()
+
+
+class VehicleFrames:
+    """Converts a core vehicle's (η, v, v̇) (NED/FRD) to and from :class:`~.frames.PlanarState` or, for a
+    6-DOF vehicle (:class:`~.frames.Spatial6`), :class:`~.frames.SpatialState` (ENU/FLU).
+
+    Args:
+        vehicle: a registered vehicle key (``rov_surge``, ``nomoto_ship``, ``vessel_3dof``; see the
+            :mod:`~.frames` docstring), whose registry entry names the embedding.
+
+    Raises:
+        ValueError: the vehicle is not registered (the message lists the registered ones).
+    """
+
+    def __init__(self, vehicle: str):
+        self.vehicle = vehicle
+        self.embedding = get(vehicle).embedding
+        self.spatial = isinstance(self.embedding, Spatial6)
+
+    def to_ros(self, eta, v, v_dot):
+        """Core (η, v, v̇) → ROS planar state (or :class:`~.frames.SpatialState` for a 6-DOF vehicle)."""
+        eta, v, v_dot = (np.asarray(a, float).reshape(-1) for a in (eta, v, v_dot))
+        if self.spatial:
+            return SpatialState(pose6_ned_to_enu(eta), body_frd_to_flu(v), body_frd_to_flu(v_dot))
+        eta3, nu3, nu3_dot = self.embedding.to_planar(eta, v, v_dot)
+        return PlanarState(pose_ned_to_enu(eta3), body_frd_to_flu(nu3), body_frd_to_flu(nu3_dot))
+
+    def from_ros(self, pose, twist, accel):
+        """ROS pose, twist, accel → core (η, v, v̇).
+
+        Planar vehicles: pose (x, y, yaw), twist (v_x, v_y, ω_z), accel (a_x, a_y, α_z), or the full
+        ROS layouts of :class:`~.frames.SpatialState` (7, 6, 6), of which they take the planar part (yaw of the
+        quaternion, v_x, v_y, ω_z). 6-DOF vehicles: the full layouts only. Headings come back in
+        [−π, π) (the quaternion has no turn count); the core wraps heading errors, so this is what the
+        controller needs.
+
+        Raises:
+            ValueError: a 6-DOF vehicle given a planar state.
+        """
+        pose, twist, accel = (np.asarray(a, float).reshape(-1) for a in (pose, twist, accel))
+        if self.spatial:
+            if pose.shape != (7,) or twist.shape != (6,) or accel.shape != (6,):
+                raise ValueError(f"{self.vehicle}: expected pose (7,), twist (6,), accel (6,), got "
+                                 f"{pose.shape}, {twist.shape}, {accel.shape}")
+            return pose6_enu_to_ned(pose), body_flu_to_frd(twist), body_flu_to_frd(accel)
+        if pose.shape == (7,):
+            pose = np.array([pose[0], pose[1], quaternion_to_yaw(pose[3:])])
+        twist, accel = (a[PLANAR_OF_6] if a.shape == (6,) else a for a in (twist, accel))
+        eta3 = pose_enu_to_ned(pose)
+        nu3 = body_flu_to_frd(np.asarray(twist, float).reshape(3))
+        nu3_dot = body_flu_to_frd(np.asarray(accel, float).reshape(3))
+        return self.embedding.from_planar(eta3, nu3, nu3_dot)
+
+    def pose_setpoint(self, eta6) -> np.ndarray:
+        """The η set-point (n,) of a full NED pose η6 (:func:`~.frames.pose_ned_from_ros`)."""
+        eta6 = np.asarray(eta6, float).reshape(6)
+        if self.spatial:
+            return eta6
+        zeros = np.zeros(3)
+        return self.embedding.from_planar(eta6[PLANAR_OF_6], zeros, zeros)[0]
+
+    def twist_setpoint(self, nu6) -> np.ndarray:
+        """The v set-point (n,) of an FRD body velocity ν6 = (u, v, w, p, q, r) (:func:`.frames.twist_frd_from_ros`)."""
+        nu6 = np.asarray(nu6, float).reshape(6)
+        if self.spatial:
+            return nu6
+        zeros = np.zeros(3)
+        return self.embedding.from_planar(zeros, nu6[PLANAR_OF_6], zeros)[1]
+
+    def wrench_to_ros(self, tau):
+        """(force (3,), torque (3,)) in FLU of a core generalised force τ (n,) in FRD (see module docs)."""
+        tau = np.asarray(tau, float).reshape(self.embedding.n)
+        if self.spatial:
+            flu = body_frd_to_flu(tau)
+            return flu[:3], flu[3:]
+        zeros = np.zeros(self.embedding.n)
+        x, y, n = body_frd_to_flu(self.embedding.to_planar(zeros, tau, zeros)[1])
+        return np.array([x, y, 0.0]), np.array([0.0, 0.0, n])

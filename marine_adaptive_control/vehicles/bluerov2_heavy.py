@@ -20,7 +20,7 @@ from ..core.bluerov2_regressor import BlueROV2HeavyRegressor
 from ..core.kinematics import Euler6DOF
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
 from ..frames import Spatial6
-from . import DefaultLimits, Vehicle
+from .vehicle import DefaultLimits, Vehicle
 
 DATA = data.DATA
 

@@ -9,7 +9,7 @@ from ..core.kinematics import Identity
 from ..core.regressors import NomotoRegressor
 from ..core.vehicles import VehicleSpec
 from ..frames import YawOnly
-from . import DefaultLimits, Vehicle
+from .vehicle import DefaultLimits, Vehicle
 
 #: Rudder: ±35° (0.6108652 rad), 5°/s (0.0872665 rad/s); m ≥ 0.5 (the inertia bound of the live gain check,
 #: core/stability.py), d > 0.

@@ -9,7 +9,7 @@ from ..core.kinematics import Identity
 from ..core.regressors import RovSurgeRegressor
 from ..core.vehicles import VehicleSpec
 from ..frames import SurgeTrack
-from . import DefaultLimits, Vehicle
+from .vehicle import DefaultLimits, Vehicle
 
 #: Propeller, u = n|n| (normalised): |u| ≤ 10, |u̇| ≤ 10 /s (the default plant needs |u| ≤ 2.3, the heavier
 #: test plants ≤ 7.5); m ≥ 0.5 (the inertia bound of the live gain check, core/stability.py), d0 > 0.

@@ -7,7 +7,7 @@ from ..core.kinematics import Planar3DOF
 from ..core.regressors import Vessel3DOFRegressor
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
 from ..frames import Planar3
-from . import DefaultLimits, Vehicle
+from .vehicle import DefaultLimits, Vehicle
 
 DATA = data.DATA
 
