@@ -5,7 +5,12 @@
 * ``marine_vehicle_data`` imports the standard library and itself only;
 * only the node modules (``marine_adaptive_control/nodes``) and the ROS bridge import rclpy or a
   ROS message / interface package (the ROS-facing parameter module ``ros_params`` too);
-* ``marine_adaptive_control.mcap_io`` imports no rclpy.
+* ``marine_adaptive_control.mcap_io`` imports no rclpy;
+* the layers — numerical core → vehicles and plants → runs → campaigns and tuning → logs → ROS → CLI —
+  each import only from the layers to their left (:data:`LAYERS`; the few wrong dependencies still to fix
+  are listed in :data:`KNOWN_UPWARD`), so a library module never imports ``cli``;
+* there is no import cycle between the modules of the three packages;
+* imports inside a function are for optional dependencies only (:data:`OPTIONAL`).
 
 Imports are read with :mod:`ast` (``import x``, ``from x import y``, relative imports resolved), so an
 import inside a function cannot slip through.
@@ -29,6 +34,43 @@ ROS = {"rclpy", "std_msgs", "nav_msgs", "geometry_msgs", "sensor_msgs", "rosgrap
 #: ROS-parameter adapter of the settings).
 ROS_ALLOWED = ("marine_adaptive_control.nodes", "marine_adaptive_control.ros_bridge",
                "marine_adaptive_control.ros_params")
+
+
+#: The layers, left to right: a module may import from its own layer and those to its left. A module belongs
+#: to the layer of the longest module prefix listed here; ``__main__`` modules are entry points (CLI).
+LAYERS = {
+    "base": ("marine_adaptive_control",),   # the top package's __init__: the version only
+    "core": ("marine_adaptive_control.core",),
+    "vehicles": ("marine_vehicle_data", "marine_sim", "marine_adaptive_control.vehicles",
+                 "marine_adaptive_control.frames"),
+    "runs": tuple(f"marine_adaptive_control.{m}" for m in (
+        "runs", "package_data", "settings", "overrides", "vehicle_settings", "assembly", "analysis",
+        "batch_runs", "sensor_runs", "sensor_streams", "examples", "bluerov2_example", "plotting",
+        "live_gains")),
+    "campaigns": tuple(f"marine_adaptive_control.{m}" for m in (
+        "campaigns", "campaign_draws", "campaign_space", "campaign_report", "bluerov2_campaign",
+        "shipping_checks")),
+    "logs": tuple(f"marine_adaptive_control.{m}" for m in (
+        "logs", "mcap_io", "offline_log", "log_report", "bluerov2_report", "estimates_store")),
+    "ros": tuple(f"marine_adaptive_control.{m}" for m in ("ros", "nodes", "ros_bridge", "ros_params")),
+    "cli": ("marine_adaptive_control.cli",),
+}
+ORDER = list(LAYERS)
+#: Imports against the layer order, each a wrong dependency with its fix:
+KNOWN_UPWARD = {
+    # the BlueROV2 example's own ``reproduce`` (an argparse-level function) writes pid_run.mcap; it goes
+    # with the BlueROV2's second stack (one run path for every vehicle).
+    ("marine_adaptive_control.bluerov2_example", "marine_adaptive_control.offline_log"),
+    # the log reports decode odometry with the nodes' message layouts: the layouts (topic tables, field
+    # order, duck-typed decoders) belong in the logs layer, the message construction in ros_bridge.
+    ("marine_adaptive_control.log_report", "marine_adaptive_control.ros_bridge"),
+}
+#: Optional dependencies, the only imports allowed inside a function: plots, the campaign cluster and its
+#: Parquet files, the gain search, ROS (in the modules that must import without it: the ROS bridge, which
+#: the log tools use offline, and replay's report-only mode), the ament index (absent in a plain pip
+#: install) and mcap_ros2's CDR codec (only when messages are decoded or encoded).
+OPTIONAL = {"matplotlib", "dask", "distributed", "pyarrow", "optuna", "ament_index_python", "mcap_ros2"} | ROS
+PACKAGES = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")
 
 
 def module_name(path: Path) -> str:
@@ -113,6 +155,138 @@ def test_the_checker_sees_function_level_and_relative_imports(tmp_path, monkeypa
     f.write_text(source)
     monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
     assert list(imports(f)) == expected
+
+
+def all_modules():
+    return {module_name(path): path for top in PACKAGES for path in sources(top)}
+
+
+def layer_of(mod: str) -> str:
+    if mod.endswith(".__main__"):
+        return "cli"
+    best, layer = -1, None
+    for name, prefixes in LAYERS.items():
+        for prefix in prefixes:
+            if (mod == prefix or mod.startswith(prefix + ".")) and len(prefix) > best:
+                best, layer = len(prefix), name
+    return layer
+
+
+def package_graph():
+    """{module: {module it imports}} over the three packages (``from pkg import mod`` resolved to ``pkg.mod``)."""
+    mods = all_modules()
+
+    def resolve(name):
+        while name and name not in mods:
+            name = name.rpartition(".")[0]
+        return name
+
+    graph = {}
+    for mod, path in mods.items():
+        package = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        edges = set()
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, ast.Import):
+                edges |= {resolve(a.name) for a in node.names if a.name.split(".")[0] in PACKAGES}
+            elif isinstance(node, ast.ImportFrom):
+                if node.level == 0:
+                    base = node.module
+                else:
+                    parts = package.split(".")
+                    base = ".".join(parts[:len(parts) - (node.level - 1)] + ([node.module] if node.module else []))
+                if base.split(".")[0] in PACKAGES:
+                    edges |= {f"{base}.{a.name}" if f"{base}.{a.name}" in mods else resolve(base) for a in node.names}
+        graph[mod] = edges - {mod, ""}
+    return graph
+
+
+def test_every_module_has_a_layer():
+    assert [mod for mod in all_modules() if layer_of(mod) is None] == []
+
+
+def test_layers_import_only_to_their_left():
+    bad = [f"{mod} ({layer_of(mod)}) imports {dep} ({layer_of(dep)})"
+           for mod, deps in package_graph().items() for dep in sorted(deps)
+           if ORDER.index(layer_of(dep)) > ORDER.index(layer_of(mod)) and (mod, dep) not in KNOWN_UPWARD]
+    assert bad == []
+
+
+def test_known_wrong_dependencies_still_exist():
+    """An entry of KNOWN_UPWARD that was fixed is removed from the list."""
+    graph = package_graph()
+    assert [pair for pair in sorted(KNOWN_UPWARD) if pair[1] not in graph.get(pair[0], ())] == []
+
+
+def test_no_library_module_imports_cli():
+    bad = [f"{mod} imports {dep}" for mod, deps in package_graph().items() if layer_of(mod) != "cli"
+           for dep in sorted(deps) if layer_of(dep) == "cli"]
+    assert bad == []
+
+
+def test_no_import_cycle():
+    graph = package_graph()
+    index, low, stack, on_stack, cycles = {}, {}, [], set(), []
+
+    def visit(v):                            # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    assert cycles == []
+
+
+def function_level_imports(path: Path):
+    """(line, top-level module name) of every import inside a function body of ``path``."""
+    found = []
+
+    def walk(node, in_function):
+        for child in ast.iter_child_nodes(node):
+            inside = in_function or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            if in_function and isinstance(child, ast.Import):
+                found.extend([(child.lineno, a.name.split(".")[0]) for a in child.names])
+            elif in_function and isinstance(child, ast.ImportFrom):
+                found.append((child.lineno, "." if child.level else child.module.split(".")[0]))
+            walk(child, inside)
+
+    walk(ast.parse(path.read_text(encoding="utf-8"), str(path)), False)
+    return found
+
+
+def test_function_level_imports_are_optional_dependencies_only():
+    bad = [f"{path.relative_to(ROOT)}:{line} imports {root} inside a function"
+           for path in all_modules().values() for line, root in function_level_imports(path) if root not in OPTIONAL]
+    assert bad == []
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("import json\ndef f():\n    import matplotlib\n", [(3, "matplotlib")]),
+    ("def f():\n    if True:\n        from ..settings import x\n", [(3, ".")]),
+    ("class A:\n    def m(self):\n        import yaml\n", [(3, "yaml")]),
+    ("import yaml\n", []),
+])
+def test_the_checker_sees_imports_inside_functions(tmp_path, source, expected):
+    f = tmp_path / "probe.py"
+    f.write_text(source)
+    assert function_level_imports(f) == expected
 
 
 def test_offline_run_needs_no_ros():

@@ -44,9 +44,13 @@ _MEASURE = (
 )
 
 
+#: The tools' modules, run with ``python -m`` outside the colcon install.
+TOOL_MODULES = {"replay": "marine_adaptive_control.nodes.replay", "recover": "marine_adaptive_control.nodes.recover"}
+
+
 def tool(name):
     """The installed executable (as ``ros2 run`` finds it), else the module."""
-    return installed_or_module(name, f"{PKG}.nodes.{name}")
+    return installed_or_module(name, TOOL_MODULES[name])
 
 
 def measured(argv, env=None):
