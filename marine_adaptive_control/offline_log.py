@@ -32,6 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .frames import yaw_to_quaternion
+from .mcap_io import Ros2McapWriter, schema_text
+from .vehicles import VehicleFrames
+
 RUN_METADATA_NAME = "marine_adaptive_control.run"
 _A = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])   # NED ↔ ENU
 _F = np.diag([1.0, -1.0, -1.0])                                         # FRD ↔ FLU
@@ -103,8 +107,6 @@ def ros_state_function(vehicle: str):
     the full 6-DOF conversion for a 6-DOF vehicle (``bluerov2_heavy``), the registry's planar embedding
     otherwise.
     """
-    from .frames import VehicleFrames, yaw_to_quaternion
-
     frames = VehicleFrames(vehicle)
     if frames.spatial:
         def convert(eta, v, v_dot):
@@ -124,7 +126,6 @@ def _encoders(type_names):
     """CDR encoders (message dict → bytes) built from the package's schemas, no rclpy (mcap_ros2)."""
     from mcap_ros2._dynamic import serialize_dynamic
 
-    from .mcap_io import schema_text
 
     return {t: serialize_dynamic(t, schema_text(t))[t] for t in type_names}
 
@@ -144,8 +145,6 @@ def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", 
     Messages are serialised from the package's ``msg_defs`` schemas (``mcap_ros2``), so no ROS 2
     installation is needed; ``ros2 bag`` and the nodes' ``rclpy`` read them like the recorder's.
     """
-    from .mcap_io import Ros2McapWriter
-
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     topics = {"odom": "nav_msgs/msg/Odometry", "accel": "geometry_msgs/msg/AccelStamped",
               "joint_states": "sensor_msgs/msg/JointState", "u_c": "std_msgs/msg/Float64MultiArray"}

@@ -25,9 +25,8 @@ import pytest
 import marine_vehicle_data
 from marine_adaptive_control import example_registry as reg
 from marine_adaptive_control.core.batch import BATCH_VEHICLES
-from marine_adaptive_control.frames import VehicleFrames
 from marine_adaptive_control.settings import read_parameter_file
-from marine_adaptive_control.vehicles import REGISTRY
+from marine_adaptive_control.vehicles import REGISTRY, VehicleFrames
 
 REPO = Path(__file__).resolve().parent.parent
 #: The package sources scanned for name branches.

@@ -19,7 +19,7 @@ What is read (topics relative to ``--namespace``, each name settable):
 The vehicle, namespace, true values and initial estimates come from the log's
 ``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..offline_log` write
 it), else from the options. Vehicles: the registered ones (:mod:`..vehicles`): planar ones through
-their ROS embedding (:class:`~..frames.VehicleFrames`), 6-DOF ones (``bluerov2_heavy``) as the full
+their ROS embedding (:class:`~..vehicles.VehicleFrames`), 6-DOF ones (``bluerov2_heavy``) as the full
 pose (:mod:`..offline_log`'s conversions), starting from their datasheet estimates when they have any.
 Messages are read with :mod:`..mcap_io` (tolerant: a damaged file gives what is intact).
 """
@@ -35,9 +35,13 @@ import numpy as np
 
 from .. import ros_bridge as bridge
 from ..core.identification import identify
+from ..frames import quaternion_to_yaw
 from ..mcap_io import McapIoError, decode, read_messages, read_summary
 from ..mcap_io.report import ReadReport
 from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
+from ..overrides import parse_pairs
+from ..settings import SettingsError
+from ..vehicles import UnknownVehicleError, VehicleFrames, get
 
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
 EXCITED = 0.01
@@ -49,9 +53,6 @@ class IdentifyError(ValueError):
 
 def _vehicle(name):
     """(spec, data, limits (lo, hi, rate) or None, converter, datasheet estimates or None) of a vehicle key."""
-    from ..frames import VehicleFrames, quaternion_to_yaw
-    from ..vehicles import UnknownVehicleError, get
-
     try:
         veh = get(name)
     except UnknownVehicleError as exc:
@@ -161,19 +162,6 @@ def read_log(path, spec, data, convert, topics):
             "t0_ns": int(rows[0])}, notes, report
 
 
-def _pairs(items, flag):
-    out = {}
-    for item in items or []:
-        key, sep, val = item.partition("=")
-        try:
-            if not sep or not key:
-                raise ValueError
-            out[key.strip()] = float(val)
-        except ValueError:
-            raise IdentifyError(f"{flag}: expected NAME=VALUE with a number, got {item!r}") from None
-    return out
-
-
 def _json_map(meta, key):
     try:
         value = json.loads(meta.get(key, "null"))
@@ -227,9 +215,12 @@ def run(args) -> dict:
     names = list(data.parameter_names) + list(data.time_constant_names)
     initial = dict(datasheet or data.true_values)
     initial.update(_json_map(meta, "initial_estimates") or {})
-    initial.update(_pairs(args.initial, "--initial"))
     truth = _json_map(meta, "true_values") or {}
-    truth.update(_pairs(args.true, "--true"))
+    try:
+        initial.update(parse_pairs(args.initial, "--initial"))
+        truth.update(parse_pairs(args.true, "--true"))
+    except SettingsError as exc:
+        raise IdentifyError(str(exc)) from None
     for flag, m in (("--initial", initial), ("--true", truth)):
         unknown = sorted(set(m) - set(names))
         if unknown:
