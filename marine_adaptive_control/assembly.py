@@ -8,92 +8,35 @@ Numpy only (no ROS).
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from marine_sim.sensors import SensorError, make_suite, profile_channels
 
-from .core.actuator_identifier import ActuatorIdentifier
 from .core.controller import SampledController
-from .core.estimation import ActuatorObserver, PositionObserver, ProductFilter, RateBiasModel, RateObserver
+from .core.estimator_config import (
+    HEADING_BIAS_PRIOR_FACTOR,
+    HEADING_BIAS_WALK,
+    IDENTIFIER_FORGETTING,
+    IDENTIFIER_MAX_STEP,
+    IDENTIFIER_PRIOR_VARIANCE,
+    PAPER,
+    POSITION_OBSERVER_GAIN,
+    RATE_OBSERVER_GAIN_BY_PROFILE,
+    REAL_SENSOR_BY_MODE,
+    REAL_SENSORS,
+    EstimatorConfig,
+    HeadingBiasConfig,
+    IdentifierConfig,
+    PositionObserverConfig,
+)
 from .core.laws import CascadedLaw
-from .core.protection import ActuatorLimits, GainDecay
+from .core.protection import ActuatorLimits
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import simulate
 from .vehicle_settings import VehicleSettings, resolve
-
-#: τ [s] of θ̂'s products by law mode: the 3 s lag destabilises heavy velocity-mode (ROV) runs, while the
-#: ship's high-gain position-mode loop needed it for its variance (docs/noise.md §5, measured). The position
-#: mode's is 1.5 s since the gain decay takes that variance and the [θ̂, filter] loop is capped
-#: (THETA_FILTER_CAP): seed 0, ship `typical`, τ_θ 1 / 1.5 / 2 s all leave no run on a bound (docs/quality.md §8)
-ADAPTATION_FILTER_THETA_S = {"velocity": 0.5, "position": 1.5}
-#: τ [s] of T̂'s product by law mode, with the [T̂, filter] loop capped (TIME_CONSTANT_FILTER_CAP): measured on
-#: issue 9's `typical` campaigns, the ROV is best at 1.5 s (0.75 s: more noise, 3 s: slower), the ship at 3 s
-#: (1.5 s and 5 s both worse) (docs/quality.md §4)
-ADAPTATION_FILTER_T_S = {"velocity": 1.5, "position": 3.0}
-#: power of T̂ in T̂̇ = −α T̂^power ũ r with real sensors (docs/quality.md §4, fix 3): 1, the relative gradient,
-#: with constant gains; 0.5 with the decreasing gain (GAIN_DECAY), which already takes the variance 1 was for,
-#: while a fast actuator started low converges as αT^power (docs/quality.md §6: seed 0, ship 78.0 → 84.5 %)
-TIME_CONSTANT_RATE_POWER = 0.5
-#: λτ bound of the [T̂, product-filter] loop: 1/4, critical damping of τs² + s + λ (docs/quality.md §4, fix 2)
-TIME_CONSTANT_FILTER_CAP = 0.25
-#: λτ_θ bound of the [θ̂, product-filter] loop (core/protection.theta_filter_loop_scale): 1/2, a damping ratio of
-#: 1/√2 or more for τ_θs² + s + λ. Without it the ship's m̂, d̂ swing between their bounds after far starts
-#: (docs/quality.md §8: seed 0, ship `typical`, λτ_θ caps 0.25 / 0.5 / 1 at τ_θ = 1.5 s ...)
-THETA_FILTER_CAP = 0.5
-#: anti-windup with real sensors: θ̂ is *not* frozen while an actuator saturates. A far start above the truth makes
-#: the command itself saturate the rudder in a limit cycle, which the freeze then keeps: θ̂ can never leave the
-#: estimates that cause it (docs/quality.md §8: seed 0 ship run 36, `harsh`, locked at m̂ = 2.7 m for 600 s with the
-#: freeze). The ideal profile keeps the paper's freeze (``adaptation.freeze_on_saturation``).
-FREEZE_THETA_ON_SATURATION = False
-#: gain L of the actuator observer used with real sensors (1: raw feedback; docs/noise.md). 0.5 since the
-#: feedback's window is aligned exactly (docs/quality.md §4: campaigns 0.15 / 0.3 / 0.5 / 0.75 / 1); 0.3 since
-#: T̂ adapts on the raw feedback (TIME_CONSTANT_FEEDBACK), so the observer only smooths the command (docs/quality.md
-#: §7: seed 0, ship 0.1 / 0.2 / 0.3 / 0.5 / 0.7: 93.5 / 94.0 / 94.5 / 93.0 / 91.0 %)
-ACTUATOR_OBSERVER_GAIN = 0.3
-#: gain L of the rate observer (position mode) per sensor profile: the model's rate corrected toward the gyro,
-#: which keeps its noise off a fast rudder's rate limit (docs/noise.md §8: campaigns 0.1 / 0.2 / 0.3 / 0.5 / 0.7).
-#: A noisier gyro wants a lower gain (a Kalman gain falls with the measurement noise): `harsh` (3× the noise)
-#: 0.3, measured on the tuning stream (seed 0: 79.5 → 95.0 % within 10 % from 300 s; docs/quality.md §7).
-#: A profile not listed uses the `typical` gain.
-RATE_OBSERVER_GAIN = {"typical": 0.5, "harsh": 0.3}
-#: gain L of the position complementary filter's linear components with real sensors (1: raw fix)
-POSITION_OBSERVER_GAIN = 0.3
-#: the heading (angular η) observer's gyro-bias Kalman filter with real sensors (docs/noise.md §7): the fix's
-#: σ [rad], the gyro's σ per sample [rad/s] at its rate [Hz] (the ship's `typical` compass and gyro,
-#: marine_sim.sensors.TYPICAL; `harsh` scales every σ alike, which leaves the steady-state gains unchanged),
-#: the bias random walk [rad/s/√s] (the steady bias loop's τ ≈ 30 s at 10 Hz) and the bias prior σ [rad/s]
-#: (4x the typical bias: the first convergence)
-HEADING_FIX_SIGMA, GYRO_SIGMA, GYRO_RATE_HZ, GYRO_BIAS_WALK, GYRO_BIAS_PRIOR = 0.005, 0.002, 50.0, 9.5e-6, 0.002
-#: the decreasing adaptation gain with real sensors, by law mode: γ = 1 for the first t₀ = 100 s of
-#: adaptation, then 1/(1 + (t_a − t₀)/τ) with τ = 25 s, floored at 0.1 (reached at t_a = 325 s)
-#: (core/protection.GainDecay). Chosen on the tuning stream (seed 0) of issue 9's `typical` campaigns
-#: over t₀ 30–150 s, τ 10–400 s, floor 0.03–0.2; judged on the held-out seed 7 (docs/quality.md §6). Re-chosen
-#: (was 100 s, 25 s, 0.1 for both) once T̂ adapts on the raw actuator feedback (TIME_CONSTANT_FEEDBACK):
-#: its estimate converges sooner, so the variance can be taken sooner (docs/quality.md §7). The position mode's t₀
-#: re-chosen (was 60 s) once T̂ comes from the actuator identifier (IDENTIFIER_*), which no longer waits on the
-#: decay: on the tuning seeds 0 / 1 / 2, t₀ 0–80 s, τ 8–30 s, floor 0.05 / 0.1, t₀ = 30 s shortens the ship's
-#: `typical` median 2 % settling 83.4 / 83.0 / 80.4 → 70.3 / 77.9 / 75.6 s with the same fractions and no run on a
-#: bound (docs/quality.md §10)
-GAIN_DECAY = {"velocity": GainDecay(40.0, 15.0, 0.05), "position": GainDecay(30.0, 15.0, 0.05)}
-#: the position-mode decay of docs/quality.md §7–§9 (before the identifier), for re-running those sections' law
-SECTION_9_POSITION_DECAY = GainDecay(60.0, 15.0, 0.05)
-#: which actuator feedback T̂'s error ũ is taken from with real sensors: "raw", the measured samples, not the
-#: actuator observer's estimate, whose model half is computed with T̂ itself and so hides half of T̂'s error
-#: from its own update (docs/quality.md §7; the command still uses the observer's estimate)
-TIME_CONSTANT_FEEDBACK = "raw"
-#: with real sensors, a one-DOF vehicle's adaptation takes the errors less their response to the actuator limits'
-#: clipping (core/protection.saturation_error_step, Karason & Annaswamy's augmented error): without it T̂ reads
-#: the saturation deficit as actuator lag, and a heavy ship started far above the truth stays in a limit cycle
-#: between its rudder limits with T̂ on its bound (docs/quality.md §9). Only where T̂ is (22)/(36)'s, not the
-#: identifier's (docs/quality.md §10: with the identifier the model's z_s alone sent fresh seed-10 ship run 199 onto
-#: its bounds; off, every tuning seed's figures are the same and run 199 converges)
-SATURATION_ERROR_MODEL = True
-#: with real sensors, a one-DOF vehicle's T̂ comes from the actuator channel alone (core/actuator_identifier: recursive
-#: least squares in ln T̂ on an output-error model of (3) with the servo's rate limit) in place of (22)/(36): the
-#: forgetting factor λ (memory h/(1 − λ) = 100 s at 10 Hz), the prior variance of ln T (1: a factor e; the space's
-#: starts are 0.25–4× the truth) and the largest step of ln T̂ per sample. Chosen on the tuning seeds 0 / 1 / 2
-#: (docs/quality.md §10); R is the profile's feedback variance (:func:`actuator_noise_variance`)
-IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE, IDENTIFIER_MAX_STEP = 0.999, 1.0, 0.05
+from .vehicles import get as get_vehicle
 
 
 def true_values(settings) -> dict:
@@ -118,8 +61,12 @@ def make_plant(settings, values=None):
     return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits)
 
 
-def make_controller(settings, law_name=None) -> SampledController:
-    """The sampled controller for ``settings`` (``law_name`` overrides ``settings.law``)."""
+def make_controller(settings, law_name=None, config: EstimatorConfig | None = None, sensors=None) -> SampledController:
+    """The sampled controller for ``settings`` (``law_name`` overrides ``settings.law``), its estimator configured
+    by ``config`` (default: the paper's law with the settings' ``adaptation.*`` switches, :func:`settings_estimator`;
+    a sensor profile's: :func:`estimator_config`); ``sensors``: the run's sensor suite, for a configuration whose
+    T̂ update reads the raw feedback samples.
+    """
     r = resolve(settings)
     s = r.settings
     veh = r.vehicle.spec()
@@ -132,11 +79,126 @@ def make_controller(settings, law_name=None) -> SampledController:
                          angular=veh.kinematics.angular if s.mode == "position" else None)
     theta0, T0 = r.truth_vectors() if law_name == "known" else r.initial_vectors()
     theta0, T0 = [float(x) for x in theta0], [float(x) for x in T0]
-    a = s.adaptation
     return SampledController(law, ref, theta0, T0, limits=r.limits, bounds=r.bounds,
-                             freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
-                             excitation_threshold=a.excitation_threshold,
-                             projected_feedforward=a.projected_feedforward)
+                             config=settings_estimator(r) if config is None else config, sensors=sensors)
+
+
+def settings_estimator(settings, projected_feedforward=None) -> EstimatorConfig:
+    """The paper's law (:data:`~.core.estimator_config.PAPER`) with the settings' estimator switches
+    (``adaptation.freeze_on_saturation``, ``dead_zone``, ``excitation_threshold``, ``projected_feedforward``;
+    ``projected_feedforward`` given: that value instead of the settings').
+    """
+    a = settings.adaptation if hasattr(settings, "adaptation") else resolve(settings).settings.adaptation
+    return EstimatorConfig(freeze_on_saturation=bool(a.freeze_on_saturation), dead_zone=a.dead_zone,
+                           excitation_threshold=a.excitation_threshold,
+                           projected_feedforward=bool(a.projected_feedforward if projected_feedforward is None
+                                                      else projected_feedforward))
+
+
+#: The settings (``adaptation.*``) a sensor profile's estimator can replace, by configuration field.
+SETTINGS_FIELDS = {"freeze_on_saturation": "adaptation.freeze_on_saturation", "dead_zone": "adaptation.dead_zone",
+                   "excitation_threshold": "adaptation.excitation_threshold",
+                   "projected_feedforward": "adaptation.projected_feedforward"}
+
+
+def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator_sigma: float = 0.0, *,
+                     base: EstimatorConfig = PAPER, adaptive: bool = True) -> EstimatorConfig:
+    """The estimator of a run with a non-ideal sensor profile (``typical``, ``harsh``, or a custom suite's name) on
+    the registered ``vehicle`` in law ``mode``: the real-sensor preset (:mod:`.core.estimator_config`, why each
+    value there) over ``base`` (the settings' switches, :func:`settings_estimator`), with the vehicle's own
+    overrides (``Vehicle.real_sensor_estimator``, data in its module; ``adaptive``: the law adapts, not the
+    known-parameter law). The ideal profile keeps the paper's law exactly (:func:`run_estimator`).
+
+    Per vehicle kind: a one-DOF vehicle (n = p = 1) whose profile measures the actuator with noise takes T̂ from
+    the actuator channel alone (the identifier, R from the profile's feedback σ and rate, or from
+    ``actuator_sigma`` > 0: a real feedback's σ per sample, ``adaptation.actuator_feedback_sigma``); one without it
+    adapts on the errors less the part the actuator limits made (the saturation error model). Position mode: the
+    position observer, its angular components the Kalman filter of (η, b) whose noise figures are the vehicle's
+    ``typical`` profile's (:func:`heading_bias_config`), and the rate observer, its gain by profile.
+    """
+    veh = get_vehicle(vehicle)
+    if mode not in REAL_SENSOR_BY_MODE:
+        raise ValueError(f"mode must be one of {tuple(REAL_SENSOR_BY_MODE)}, got {mode!r}")
+    overrides = veh.real_sensor_estimator
+    changes = {**REAL_SENSORS, **REAL_SENSOR_BY_MODE[mode]}
+    if veh.data.n == 1 and veh.data.p == 1:
+        ident = identifier_config(vehicle, profile, actuator_sigma)
+        changes.update(identifier=ident, saturation_error_model=ident is None)
+    if mode == "position":
+        if "position_observer" not in overrides.always:   # (its figures are the vehicle's profile's)
+            changes["position_observer"] = PositionObserverConfig(POSITION_OBSERVER_GAIN,
+                                                                  heading=heading_bias_config(vehicle))
+        gains = RATE_OBSERVER_GAIN_BY_PROFILE
+        changes["rate_observer_gain"] = gains.get(profile, gains["typical"])
+    return overrides.apply(replace(base, **changes), base, adaptive)
+
+
+def run_estimator(settings, profile=None, law_name=None, real_sensors=False) -> EstimatorConfig:
+    """The estimator :func:`run` (and the controller node) configures for ``settings`` under sensor profile
+    ``profile`` (None or ``ideal``: :func:`settings_estimator`, the paper's law, unless ``real_sensors``: a sensor
+    suite of that name is read; else :func:`estimator_config`).
+    """
+    r = resolve(settings)
+    s = r.settings
+    base = settings_estimator(s)
+    if profile in (None, "ideal") and not real_sensors:
+        return base
+    return estimator_config(s.vehicle, s.mode, profile, s.adaptation.actuator_feedback_sigma, base=base,
+                            adaptive=(law_name or s.law) != "known")
+
+
+def overridden_settings(base: EstimatorConfig, config: EstimatorConfig, profile: str) -> list:
+    """One line per setting (``adaptation.*``, :data:`SETTINGS_FIELDS`) whose value ``base`` (the settings') has and
+    ``config`` (the run's estimator) replaces, e.g. ``adaptation.freeze_on_saturation`` under ``typical``: what a
+    run reports instead of ignoring it silently.
+    """
+    out = []
+    for name, setting in SETTINGS_FIELDS.items():
+        given, used = getattr(base, name), getattr(config, name)
+        if given != used:
+            out.append(f"{setting} = {_show(given)} is replaced by {_show(used)}: the {profile!r} sensor profile's "
+                       f"estimator sets it")
+    return out
+
+
+def _show(x):
+    return str(x).lower() if isinstance(x, bool) else f"{x!r}"
+
+
+def identifier_config(vehicle: str, profile: str, sigma: float = 0.0):
+    """The actuator identifier of a one-DOF vehicle under sensor profile ``profile``
+    (:class:`~.core.estimator_config.IdentifierConfig`, R from the actuator feedback's σ per sample and rate), or
+    None when the profile does not measure the actuator with noise (``ideal``, an unknown profile or vehicle).
+    ``sigma`` > 0 replaces the profile's σ per sample (a real feedback's; the profile still gives the rate).
+    """
+    try:
+        chans = [c for c in profile_channels(vehicle, profile) if c.quantity == "u" and c.rate_hz is not None]
+    except SensorError:
+        return None
+    if len(chans) != 1 or chans[0].components is not None:
+        return None
+    if not sigma > 0.0:
+        sigma = float(np.max(np.atleast_1d(chans[0].sigma)))
+    if not sigma > 0.0:
+        return None
+    return IdentifierConfig(IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE, IDENTIFIER_MAX_STEP, sigma,
+                            chans[0].rate_hz)
+
+
+def heading_bias_config(vehicle: str) -> HeadingBiasConfig:
+    """The heading observer's noise figures from the vehicle's ``typical`` sensor profile: the fix's σ (its η
+    channel), the gyro's σ per sample, its rate and bias (its v channel; the prior σ is
+    :data:`~.core.estimator_config.HEADING_BIAS_PRIOR_FACTOR` × the bias). ``harsh`` scales every σ and bias alike;
+    the observer keeps the ``typical`` figures (docs/notes/estimates-under-noise.md, "The ship's true heading error").
+    Raises :class:`~marine_sim.sensors.SensorError` for a vehicle whose profile does not measure η and v whole.
+    """
+    chans = {c.quantity: c for c in profile_channels(vehicle, "typical") if c.components is None}
+    if "eta" not in chans or "v" not in chans or chans["v"].rate_hz is None:
+        raise SensorError(f"{vehicle}: the heading observer needs the typical profile's whole η and v channels "
+                          "(a vehicle measured in parts sets its own position observer)")
+    fix, gyro = chans["eta"], chans["v"]
+    return HeadingBiasConfig(float(np.max(fix.sigma)), float(np.max(gyro.sigma)), float(gyro.rate_hz),
+                             HEADING_BIAS_WALK, HEADING_BIAS_PRIOR_FACTOR * float(np.max(gyro.bias)))
 
 
 def make_schedule(settings) -> SetpointSchedule:
@@ -156,122 +218,52 @@ def make_sensors(settings, profile: str):
     return make_suite(s.vehicle, profile, seed=s.seed)
 
 
-def use_real_sensors(ctrl: SampledController, mode: str, profile: str = "typical",
-                     actuator_sigma: float = 0.0) -> SampledController:
-    """Configure ``ctrl`` for a non-ideal sensor profile, as :func:`run` does (and the controller node).
-
-    Real sensors: adapt on regressors of the desired trajectory, uncorrelated with the noise, through
-    the product filter; the actuator observer and (position mode) the position and rate observers replace
-    the raw feedback (docs/noise.md; the rate observer: §8). T̂ adapts by the weighted gradient
-    T̂̇ = −α T̂^power ũ r with the [T̂, filter] loop kept critically damped or slower
-    (``time_constant_rate_power``, ``time_constant_filter_cap``; docs/quality.md §4) on the raw actuator
-    feedback (``time_constant_feedback``, docs/quality.md §7), and Γ, α fall after the first 40 s / 60 s of
-    adaptation (``gain_decay``, :data:`GAIN_DECAY`; docs/quality.md §6). θ̂'s [θ̂, filter] loop is kept at a
-    damping ratio of 1/√2 or more (``theta_filter_cap``) and θ̂ is not frozen while saturated
-    (``freeze_on_saturation``; docs/quality.md §8); a one-DOF vehicle's adaptation takes the errors less the
-    part the actuator limits made (``saturation_error_model``; docs/quality.md §9) unless its T̂ comes from the actuator
-    channel alone (``time_constant_identifier``, in place of the T̂ update above, when the profile measures the
-    actuator with noise; docs/quality.md §10). ``profile`` (the
-    sensor profile's name) picks the rate observer's gain (:data:`RATE_OBSERVER_GAIN`) and the identifier's R, unless
-    ``actuator_sigma`` > 0 (``adaptation.actuator_feedback_sigma``: the real feedback's σ per sample) gives it. The
-    ideal profile keeps the paper's law exactly (not called).
-    """
-    ctrl.adaptation_regressor = "desired"
-    ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_T_S[mode], ADAPTATION_FILTER_THETA_S[mode])
-    ctrl.freeze_on_saturation = FREEZE_THETA_ON_SATURATION
-    ctrl.freeze_T_on_saturation = False
-    ctrl.theta_filter_cap = THETA_FILTER_CAP
-    ctrl.time_constant_rate_power = TIME_CONSTANT_RATE_POWER
-    ctrl.time_constant_filter_cap = TIME_CONSTANT_FILTER_CAP
-    ctrl.gain_decay = GAIN_DECAY[mode]
-    ctrl.time_constant_feedback = TIME_CONSTANT_FEEDBACK
-    veh = ctrl.law.vehicle
-    if veh.n == 1 and veh.p == 1 and IDENTIFIER_FORGETTING is not None:
-        R = actuator_noise_variance(veh.name, profile, ctrl.h, actuator_sigma)
-        if R is not None:
-            ctrl.time_constant_identifier = ActuatorIdentifier(R, IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE,
-                                                               IDENTIFIER_MAX_STEP)
-    # the saturation error model with (22)/(36) only: it was for T̂ reading the clipped command's deficit as lag,
-    # which the identifier's T̂ does not read; its z_s half alone is the inconsistent one (docs/quality.md §9, §10)
-    ctrl.saturation_error_model = (SATURATION_ERROR_MODEL and veh.n == 1 and veh.p == 1
-                                   and ctrl.time_constant_identifier is None)
-    if ACTUATOR_OBSERVER_GAIN < 1.0:
-        ctrl.actuator_observer = ActuatorObserver(ACTUATOR_OBSERVER_GAIN)
-    if mode == "position":
-        ctrl.position_observer = heading_bias_observer(ctrl.law.vehicle.kinematics, ctrl.h)
-        # the gyro's noise kept off the rudder (docs/noise.md §8), its gain by profile (docs/quality.md §7)
-        ctrl.rate_observer = RateObserver(RATE_OBSERVER_GAIN.get(profile, RATE_OBSERVER_GAIN["typical"]))
-    return ctrl
-
-
-def actuator_noise_variance(vehicle: str, profile: str, h: float, sigma: float = 0.0):
-    """R of the actuator identifier: the variance of the actuator feedback a controller at sample time h reads
-    under sensor profile ``profile`` (σ² over the samples one read averages, ``SensorSuite.average_s`` = h), or
-    None when the profile does not measure the actuator with noise (``ideal``, an unknown vehicle). ``sigma`` > 0
-    replaces the profile's σ per sample (a real feedback's; the profile still gives the rate).
-    """
-    try:
-        chans = [c for c in profile_channels(vehicle, profile) if c.quantity == "u" and c.rate_hz is not None]
-    except SensorError:
-        return None
-    if len(chans) != 1 or chans[0].components is not None:
-        return None
-    if not sigma > 0.0:
-        sigma = float(np.max(np.atleast_1d(chans[0].sigma)))
-    if not sigma > 0.0:
-        return None
-    return sigma * sigma / max(1, int(np.floor(chans[0].rate_hz * h + 1e-9)))
-
-
-def heading_bias_observer(kinematics, h) -> PositionObserver:
-    """The position observer of a real-sensor profile: the angular components (heading, from a compass and
-    a biased gyro) are the Kalman filter of (η, b) of :data:`HEADING_FIX_SIGMA` …, the linear ones the
-    constant gain :data:`POSITION_OBSERVER_GAIN` (docs/noise.md §7).
-    """
-    model = RateBiasModel(HEADING_FIX_SIGMA, GYRO_SIGMA / np.sqrt(max(GYRO_RATE_HZ * h, 1.0)),
-                          GYRO_BIAS_WALK * np.sqrt(h), GYRO_BIAS_PRIOR)
-    angular = np.asarray(kinematics.angular, bool)
-    return PositionObserver(kinematics, POSITION_OBSERVER_GAIN, model, None if angular.all() else angular)
-
-
 def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,
-        disturbance=None):
+        disturbance=None, estimator=None):
     """Run one closed loop; returns the :class:`~.core.runner.SampleLog`.
 
     ``schedule`` replaces the settings' set-point schedule (t → set-point (n,)); ``disturbance`` is an
     optional t → τ_ext (n,) on the plant (:func:`~.core.runner.simulate`), e.g. for a drift experiment
     under a sensor profile (``bench/drift_sensors.py``).
 
-    ``controller_hook``: optional callable given the fully configured controller just before the loop
-    starts (e.g. to observe its steps, :mod:`.sensor_runs`); it must not change the controller's numbers.
-
     ``sensors``: a profile name (see :func:`make_sensors`) or a sensor suite; None or ``"ideal"`` keeps
     the ``noise.*`` white-noise settings (all zero in the shipped configs) and the paper's law. With a
-    suite the controller adapts on desired-trajectory regressors (``adaptation_regressor="desired"``).
+    suite the controller runs the real-sensor estimator of the suite's profile (:func:`run_estimator`).
+
+    ``estimator``: an :class:`~.core.estimator_config.EstimatorConfig` in place of that one, or a function of it
+    returning one (e.g. ``lambda c: dataclasses.replace(c, gain_decay=None)``).
+
+    ``controller_hook``: optional callable given the controller just before the loop starts (e.g. to observe its
+    steps, :mod:`.sensor_runs`); its configuration is fixed (read-only).
     """
     r = resolve(settings)
     s = r.settings
     plant = make_plant(r)
-    ctrl = make_controller(r, law_name)
     schedule = make_schedule(r) if schedule is None else schedule
     suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
     if suite is not None:
         if hasattr(suite, "reset"):
             suite.reset()
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
-            suite.average_s = ctrl.h
-        use_real_sensors(ctrl, s.mode, getattr(suite, "name", "typical"), s.adaptation.actuator_feedback_sigma)
-        if controller_hook is not None:
-            controller_hook(ctrl)
+            suite.average_s = r.sample_time
+    config = settings_estimator(s) if suite is None else \
+        run_estimator(r, getattr(suite, "name", "typical"), law_name, real_sensors=True)
+    if callable(estimator):
+        config = estimator(config)
+    elif estimator is not None:
+        config = estimator
+    ctrl = make_controller(r, law_name, config=config, sensors=suite)
+    if controller_hook is not None:
+        controller_hook(ctrl)
+    if suite is not None:
         return simulate(plant, ctrl, schedule, s.duration_s, sensors=suite, progress=progress,
                         disturbance=disturbance)
     noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(s.seed)
-    if controller_hook is not None:
-        controller_hook(ctrl)
     return simulate(plant, ctrl, schedule, s.duration_s, noise_std=noise, rng=rng, progress=progress,
                     disturbance=disturbance)
 
 
-__all__ = ["VehicleSettings", "actuator_limits", "initial_estimates", "make_controller", "make_plant",
-           "make_schedule", "make_sensors", "resolve", "run", "true_values", "use_real_sensors"]
+__all__ = ["VehicleSettings", "actuator_limits", "estimator_config", "initial_estimates", "make_controller",
+           "make_plant", "make_schedule", "make_sensors", "overridden_settings", "resolve", "run", "run_estimator",
+           "settings_estimator", "true_values"]

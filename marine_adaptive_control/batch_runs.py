@@ -64,13 +64,13 @@ class _Configured(Exception):
     """Raised by the controller hook of :func:`sensor_controller` once it has the configured controller."""
 
 
-def sensor_controller(settings, profile, law_name=None):
+def sensor_controller(settings, profile, law_name=None, estimator=None):
     """(controller, sensor suite) of one run under a sensor profile, exactly as :func:`.assembly.run` sets them up.
 
     ``assembly.run`` switches on, for a non-ideal profile, the desired-regressor adaptation, the product
     filter, the observers and the reader's averaging window; the controller is taken from its
     ``controller_hook`` just before the loop would start (the loop does not run), so the batch copies
-    whatever ``assembly.run`` configures rather than repeating it.
+    whatever ``assembly.run`` configures rather than repeating it (``estimator``: as ``assembly.run``'s).
     """
     suite = make_sensors(settings, profile)
     got = []
@@ -80,13 +80,13 @@ def sensor_controller(settings, profile, law_name=None):
         raise _Configured
 
     try:
-        run(settings, law_name, sensors=suite, controller_hook=hook)
+        run(settings, law_name, sensors=suite, controller_hook=hook, estimator=estimator)
     except _Configured:
         pass
     return got[0], suite
 
 
-def build_batch(settings_list, law_name=None, sensors=None):
+def build_batch(settings_list, law_name=None, sensors=None, estimator=None):
     """(batch plant, batch controller, schedule, truth (N, 3), batch sensor suite or None) for N runs of one
     scalar vehicle, under the sensor profile ``sensors`` (None or ``"ideal"``: the paper's exact measurements
     and the ``noise.*`` settings).
@@ -94,7 +94,8 @@ def build_batch(settings_list, law_name=None, sensors=None):
     Runs that differ only in true values, initial estimates and seed (a campaign) share one single-run
     controller and plant built by :func:`.examples.make_controller` / :func:`.examples.make_plant` (so
     their settings are validated as a single run's are); each run's θ̂₀, T̂₀ are checked against the
-    projection box as :class:`~.core.controller.SampledController` checks them.
+    projection box as :class:`~.core.controller.SampledController` checks them. ``estimator``: the sensor
+    profile's estimator changed or replaced (as :func:`.assembly.run`'s; the ideal runs keep the settings').
     """
     settings_list = list(settings_list)
     if not settings_list:
@@ -114,7 +115,7 @@ def build_batch(settings_list, law_name=None, sensors=None):
             if sensors in (None, "ideal"):
                 ctrl, suite = make_controller(s, law_name), None
             else:
-                ctrl, suite = sensor_controller(s, sensors, law_name)
+                ctrl, suite = sensor_controller(s, sensors, law_name, estimator)
             templates[key] = (ctrl, make_plant(s), suite)
     veh = make_vehicle(s0.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
@@ -148,14 +149,14 @@ def build_batch(settings_list, law_name=None, sensors=None):
     return plant, controller, make_schedule(s0), truth, suites
 
 
-def run_batch(settings_list, law_name=None, sensors=None) -> dict:
+def run_batch(settings_list, law_name=None, sensors=None, estimator=None) -> dict:
     """Run the batch; returns :func:`~.core.batch.simulate_batch`'s per-run arrays (tolerances 5/2/1/10 %).
 
     ``sensors``: a sensor profile name (``typical``, ``harsh``; None or ``ideal``: the exact measurements
     and the ``noise.*`` white noise). Run i then equals ``assembly.run(settings[i], sensors=profile)``
     (:func:`.sensor_runs.run_one`; ``test/test_batch_sensors.py``).
     """
-    plant, controller, schedule, truth, suites = build_batch(settings_list, law_name, sensors)
+    plant, controller, schedule, truth, suites = build_batch(settings_list, law_name, sensors, estimator)
     return simulate_batch(plant, controller, schedule, settings_list[0].duration_s, truth,
                           tolerances=tuple(tol for _, tol in BATCH_TOLERANCES),
                           noise=noise_draws(settings_list) if suites is None else None, sensors=suites)

@@ -36,11 +36,11 @@ import numpy as np
 from marine_vehicle_data import bluerov2_heavy as data
 
 from .core.controller import SampledController
-from .core.feedback_samples import SampleInstantAdaptation
+from .core.estimator_config import EstimatorConfig
 from .core.laws import CascadedLaw, Gains
 from .core.null_space_dither import DitheredController, DitheredLaw, SineDither, group_patterns
 from .core.pid_baseline import PerAxisPID, PIDGains
-from .core.protection import ActuatorLimits, GainDecay, ParameterBounds
+from .core.protection import ActuatorLimits, ParameterBounds
 from .core.reference import ReferenceModel, SetpointSchedule
 from .core.runner import rms, settling_time, simulate
 from .core.stability import gain_violations
@@ -208,12 +208,23 @@ def make_plant(s: ExampleSettings):
     return vehicle.plant(dict(s.true_values), substeps=s.substeps, limits=actuator_limits(s))
 
 
-def make_controller(s: ExampleSettings, law_name=None, dither=None) -> SampledController:
+def settings_estimator(s: ExampleSettings) -> EstimatorConfig:
+    """The paper's law with the settings' estimator switches (``adaptation.*``) and u̇_d from the projected θ̂̇
+    (docs/notes/bluerov2-heavy.md, "the T̂ excursions").
+    """
+    a = s.adaptation
+    return EstimatorConfig(freeze_on_saturation=bool(a.freeze_on_saturation), dead_zone=a.dead_zone,
+                           excitation_threshold=a.excitation_threshold, projected_feedforward=True)
+
+
+def make_controller(s: ExampleSettings, law_name=None, dither=None, config: EstimatorConfig | None = None,
+                    sensors=None) -> SampledController:
     """The sampled position-mode controller; ``law_name`` ``known`` starts (and stays) at the truth.
 
     ``dither``: a z(t) (:class:`~.core.null_space_dither.SineDither`, one entry per thruster group of
     :data:`THRUSTER_GROUPS`) added to u_d in B's null space (:class:`~.core.null_space_dither.DitheredLaw`),
-    or None.
+    or None. ``config``: the estimator (default :func:`settings_estimator`); ``sensors``: the run's sensor suite
+    (for T̂'s update on the raw feedback samples).
     """
     law_name = law_name or s.law
     spec = vehicle.spec()
@@ -242,8 +253,7 @@ def make_controller(s: ExampleSettings, law_name=None, dither=None) -> SampledCo
         law = DitheredLaw(law, group_patterns(spec.input_matrix(np.zeros(n)), THRUSTER_GROUPS), dither)
         cls = DitheredController
     ctrl = cls(law, ref, theta0, T0, limits=actuator_limits(s), bounds=bounds,
-                             freeze_on_saturation=a.freeze_on_saturation, dead_zone=a.dead_zone,
-                             excitation_threshold=a.excitation_threshold, projected_feedforward=True)
+               config=settings_estimator(s) if config is None else config, sensors=sensors)
     ctrl.reset_reference(np.array(s.initial_pose))
     return ctrl
 
@@ -269,48 +279,21 @@ def make_schedule(s: ExampleSettings) -> SetpointSchedule:
                             r.repeat_period or None)
 
 
-#: τ [s] of the adaptation-product filter with real sensors: T̂'s products 3 s, as the ship's
-#: (:data:`.assembly.ADAPTATION_FILTER_T_S`, position mode); θ̂'s unfiltered (0): any lag of the 3 s (or even 0.5 s) the
-#: 1-DOF examples use, inside this example's fast θ̂ loop (Γ up to 2·10⁵ at 100 Hz), makes θ̂ oscillate
-#: and the vehicle lose its attitude (measured, noise-free multi-rate sensors, 20 s: attitude RMS 9.3° with
-#: 3 s, 4.1° with 0.5 s, 0.012° unfiltered; docs/bluerov2_heavy.md, "Typical sensors").
-ADAPTATION_FILTER_S = 3.0
-ADAPTATION_FILTER_THETA_S = 0.0
-#: Time constants τ_i [s] of the position observer's correction toward each component's fix, x, y, z, φ, θ, ψ
-#: (gain L_i = 1 − e^{−h/τ_i} per sample): the 1 Hz USBL fix is blended over 20 s of DVL dead reckoning,
-#: the 20 Hz depth over 2 s, the 10 Hz AHRS over 4 s of gyro integration (the other examples' 0.3 per sample
-#: passes the fixes' noise unfiltered at 100 Hz; measured 30 s runs: docs/bluerov2_heavy.md, "Typical sensors").
-POSITION_OBSERVER_TAU_S = (20.0, 20.0, 2.0, 4.0, 4.0, 4.0)
-
-
 @dataclass(frozen=True)
 class RealSensorAdaptation:
-    """How the adaptive law learns T̂ with real sensors (docs/bluerov2_heavy.md, "Typical sensors").
+    """What the adaptive law changes with real sensors besides its estimator (which is the vehicle's real-sensor
+    estimator, ``vehicles.bluerov2_heavy.REAL_SENSOR_ESTIMATOR``; docs/notes/bluerov2-heavy.md, "Typical sensors").
 
-    raw_feedback: T̂'s update (36) on the raw thruster-feedback samples at their own instants
-        (:class:`~.core.feedback_samples.SampleInstantAdaptation`; False: on the aligned, observed û, whose
-        model error makes T̂ = T unstable); t_filter_s: τ of its factors' low-pass (0: none, as a dither
-        needs); alpha: α [s/N²] of every thruster (None: the config's); dither_amplitude_n, dither_frequency_hz:
-        the null-space dither per thruster group of :data:`THRUSTER_GROUPS` (amplitude 0: none); lock_in: the
-        update's regressor is the dither's rate N ż alone (with a dither); inertia_floor: the projection's lower
-        bound of m1 … m6 as this fraction of their initial (datasheet) estimates (None: the config's bounds);
-        observer_gain: L of the actuator observer (:class:`~.core.estimation.ActuatorObserver`; None: the
-        other examples' :data:`.assembly.ACTUATOR_OBSERVER_GAIN`); gain_decay: the decreasing adaptation
-        gain (:class:`~.core.protection.GainDecay`; shipped: t₀ 100 s, τ 25 s, floor 0.1, which took seed 1's
-        "every T̂ within 5 %" from 371 s to 105 s; None: constant Γ and α; docs/bluerov2_heavy.md, "Typical
-        sensors"). Its own value: the scalar examples' :data:`.assembly.GAIN_DECAY` was re-chosen for their
-        raw-feedback T̂ update (docs/quality.md §7), which the BlueROV2's sample-instant update already is.
+    alpha: α [s/N²] of every thruster (None: the config's); dither_amplitude_n, dither_frequency_hz: the null-space
+    dither per thruster group of :data:`THRUSTER_GROUPS` (amplitude 0: none), which T̂'s sample-instant update
+    locks in on; inertia_floor: the projection's lower bound of m1 … m6 as this fraction of their initial
+    (datasheet) estimates (None: the config's bounds).
     """
 
-    raw_feedback: bool = True
-    lock_in: bool = True
     inertia_floor: float | None = 0.5
-    observer_gain: float | None = 0.05
-    t_filter_s: float = 0.0
     alpha: float | None = 1e-5
     dither_amplitude_n: tuple = (7.0, 7.0)
     dither_frequency_hz: tuple = (3.0, 3.75)
-    gain_decay: GainDecay | None = GainDecay(100.0, 25.0, 0.1)
 
     def dither(self):
         """The :class:`~.core.null_space_dither.SineDither`, or None (no amplitude)."""
@@ -322,9 +305,9 @@ class RealSensorAdaptation:
 #: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
 #: vertical 5–8 ((+, −, −, +)); :func:`~.core.null_space_dither.group_patterns`.
 THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
-#: The shipped real-sensor T̂ learning: raw samples, α = 10⁻⁵ s/N², a 7 N dither at 3 / 3.75 Hz
-#: (horizontal / vertical group) as the update's only regressor (lock-in), actuator observer L = 0.05,
-#: m1 … m6 ≥ half the datasheet's; why these: docs/bluerov2_heavy.md, "Typical sensors".
+#: The shipped real-sensor T̂ learning besides the estimator: α = 10⁻⁵ s/N², a 7 N dither at 3 / 3.75 Hz
+#: (horizontal / vertical group) as the sample-instant update's only regressor (lock-in), m1 … m6 ≥ half the
+#: datasheet's; why these: docs/notes/bluerov2-heavy.md, "Typical sensors".
 REAL_SENSOR_ADAPTATION = RealSensorAdaptation()
 
 
@@ -341,16 +324,17 @@ def make_sensors(s: ExampleSettings, profile="ideal", seed=0):
     return suite
 
 
-def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=0, real=REAL_SENSOR_ADAPTATION):
+def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=0, real=REAL_SENSOR_ADAPTATION,
+        estimator=None):
     """One closed loop from ``initial_pose`` at rest; the :class:`~.core.runner.SampleLog`.
 
     ``law_name``: ``theorem`` (adaptive), ``known`` (true parameters) or ``pid`` (the baseline).
     ``sensors``: a profile name (:func:`make_sensors`, noise drawn from ``seed``) or a sensor suite: the
-    adaptive and known laws then run with the estimation settings of the other examples' real-sensor runs
-    (:func:`.assembly.use_real_sensors`) except the product filter's θ̂ lag and the position observer's
-    gains (:data:`ADAPTATION_FILTER_THETA_S`, :data:`POSITION_OBSERVER_TAU_S`), the adaptive law's T̂
-    learning as ``real`` says (:class:`RealSensorAdaptation`); the PID on the held samples as they come.
-    The log's η, v are the plant's true state (judged on the truth).
+    adaptive and known laws then run the vehicle's real-sensor estimator (:func:`.assembly.estimator_config`: the
+    other examples' real-sensor preset with this vehicle's overrides, ``vehicles.bluerov2_heavy``), the adaptive law
+    with ``real``'s α, dither and inertia floor (:class:`RealSensorAdaptation`); the PID on the held samples as they
+    come. ``estimator``: an :class:`~.core.estimator_config.EstimatorConfig` in place of that estimator, or a
+    function of it returning one. The log's η, v are the plant's true state (judged on the truth).
     """
     plant = make_plant(s)
     x0 = plant.initial_state(eta0=s.initial_pose)
@@ -358,6 +342,17 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
     if suite is not None and hasattr(suite, "reset"):   # a suite given: a new run repeats its noise
         suite.reset()
     adaptive = suite is not None and law_name != "pid" and (law_name or s.law) != "known"
+    config = None
+    if law_name != "pid":
+        config = settings_estimator(s)
+        if suite is not None:
+            from .assembly import estimator_config
+
+            config = estimator_config(data.DATA.name, "position", base=config, adaptive=adaptive)
+        if callable(estimator):
+            config = estimator(config)
+        elif estimator is not None:
+            config = estimator
     if law_name == "pid":
         ctrl = make_pid(s)
     elif adaptive:    # real sensors: α and the null-space dither of the T̂ update on raw samples
@@ -368,30 +363,9 @@ def run(s: ExampleSettings, law_name=None, progress=None, sensors="ideal", seed=
             for i, k in enumerate(data.DATA.parameter_names[:6]):
                 floor[i] = max(floor[i], real.inertia_floor * s.initial_estimates[k])
             s = s.replace(adaptation=dataclasses.replace(s.adaptation, theta_min=tuple(floor)))
-        ctrl = make_controller(s, law_name, dither=real.dither())
+        ctrl = make_controller(s, law_name, dither=real.dither(), config=config, sensors=suite)
     else:
-        ctrl = make_controller(s, law_name)
-    if suite is not None and law_name != "pid":
-        from .assembly import use_real_sensors
-        from .core.estimation import PositionObserver, ProductFilter
-
-        use_real_sensors(ctrl, "position")
-        ctrl.gain_decay = real.gain_decay if adaptive else None
-        # the real-sensor anti-windup change was measured on the ship and the ROV (docs/quality.md §8); the
-        # BlueROV2 keeps its settings' freeze (its θ̂ is unfiltered, so the θ̂ filter cap does not act either)
-        ctrl.freeze_on_saturation = bool(s.adaptation.freeze_on_saturation)
-        ctrl.rate_observer = None   # measured on the ship only (docs/noise.md §8); the BlueROV2 keeps its gyro rates
-        ctrl.adaptation_filter = ProductFilter(ctrl.h, ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S)
-        ctrl.position_observer = PositionObserver(ctrl.law.vehicle.kinematics,
-                                                  -np.expm1(-ctrl.h / np.array(POSITION_OBSERVER_TAU_S)))
-        if adaptive and real.observer_gain is not None:
-            from .core.estimation import ActuatorObserver
-
-            ctrl.actuator_observer = ActuatorObserver(real.observer_gain)
-        if adaptive and real.raw_feedback:
-            lock = (lambda t: ctrl.law.offsets(t)[1]) if real.lock_in and isinstance(ctrl.law, DitheredLaw) else None
-            ctrl.time_constant_update = SampleInstantAdaptation(suite, ctrl.h, ctrl.law.vehicle.n,
-                                                                ctrl.law.vehicle.p, real.t_filter_s, regressor=lock)
+        ctrl = make_controller(s, law_name, config=config, sensors=suite)
     # the PID reads the held samples as they come (ArduSub has no model to advance them with)
     return simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=x0, progress=progress, sensors=suite,
                     align=law_name != "pid")

@@ -52,8 +52,10 @@ def longest_stay(mask) -> int:
     return int(np.max(ends - starts)) if starts.size else 0
 
 
-def run_one(settings, sensors: str, tolerances) -> dict:
-    """One run of the single-run path under ``sensors``; a dict of the per-run values (see module doc)."""
+def run_one(settings, sensors: str, tolerances, estimator=None) -> dict:
+    """One run of the single-run path under ``sensors``; a dict of the per-run values (see module doc).
+    ``estimator``: as :func:`.assembly.run`'s (the profile's estimator, replaced or changed).
+    """
     r = resolve(settings)
     names = list(r.vehicle.estimate_names)
     truth = np.array([r.true_values[n] for n in names])
@@ -61,7 +63,7 @@ def run_one(settings, sensors: str, tolerances) -> dict:
     steps = round(r.settings.duration_s / h)
     rec = []
     try:
-        log = run(r, sensors=sensors, controller_hook=lambda c: rec.append(_StepRecorder(c)))
+        log = run(r, sensors=sensors, controller_hook=lambda c: rec.append(_StepRecorder(c)), estimator=estimator)
         failed = False
     except (CoreError, ArithmeticError, ValueError):
         if not rec:                                        # refused before the loop: bad settings

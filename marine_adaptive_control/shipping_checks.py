@@ -25,6 +25,8 @@ Each check returns a list of failure messages ([] = passed). Runs the single-run
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .settings import config_dir, from_mapping, load_yaml, to_mapping
@@ -116,7 +118,7 @@ def halved_plant(settings, example):
     return fails
 
 
-def typical_other_plant(settings, example):
+def typical_other_plant(settings, example, estimator=None):
     from marine_sim.sensors import TYPICAL
 
     from .analysis import summarize_log
@@ -127,7 +129,7 @@ def typical_other_plant(settings, example):
     s = settings.replace(duration_s=TYPICAL_DURATION_S, seed=TYPICAL_SEED,
                          true_values={**settings.true_values, **true},
                          initial_estimates={**settings.initial_estimates, **init})
-    log = run(s, sensors="typical")
+    log = run(s, sensors="typical", estimator=estimator)
     summary = summarize_log(s, log)
     if not (summary["stable"] and summary["completed"]):
         return ["typical, other plant: not stable"]
@@ -153,7 +155,7 @@ def typical_other_plant(settings, example):
 
 def far_start(settings, example):
     from .analysis import summarize_log
-    from .assembly import make_controller, make_plant, make_schedule
+    from .assembly import make_controller, make_plant, make_schedule, settings_estimator
     from .core.runner import simulate
 
     if example not in FAR_STARTS:
@@ -161,10 +163,9 @@ def far_start(settings, example):
     s = settings.replace(initial_estimates={**settings.initial_estimates, **FAR_STARTS[example]})
     fails = []
     for test, margin in FAR_START_VARIANTS:
-        ctrl = make_controller(s)
-        ctrl.rate_saturation = test
-        if not margin:
-            ctrl.time_constant_margin = None
+        base = settings_estimator(s)
+        ctrl = make_controller(s, config=replace(base, rate_saturation=test,
+                                                 time_constant_margin=base.time_constant_margin if margin else None))
         summary = summarize_log(s, simulate(make_plant(s), ctrl, make_schedule(s), s.duration_s))
         st = summary["settling_time_s"]["2%"]
         if not (summary["stable"] and st is not None and st <= FAR_START_2PCT_BY_S):
@@ -173,13 +174,14 @@ def far_start(settings, example):
     return fails
 
 
-def run_checks(example, gains=None, config=None, names=CHECKS):
+def run_checks(example, gains=None, config=None, names=CHECKS, estimator=None):
     """{check: [failure messages]} of the checks ``names`` (default all :data:`CHECKS`) for ``gains`` on the
-    example's config (default ``config/<example>.yaml``); every list empty = shippable.
+    example's config (default ``config/<example>.yaml``); every list empty = shippable. ``estimator``: the
+    real-sensor check's estimator changed or replaced (as :func:`.assembly.run`'s).
     """
     s = with_gains(load_yaml(config or config_dir() / f"{example}.yaml"), gains)
     run = {"paper_example": lambda: paper_example(s), "halved_plant": lambda: halved_plant(s, example),
-           "typical_other_plant": lambda: typical_other_plant(s, example),
+           "typical_other_plant": lambda: typical_other_plant(s, example, estimator),
            "far_start": lambda: far_start(s, example)}
     unknown = set(names) - set(run)
     if unknown:

@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition  # noqa: E402
+from typical_campaign_space import held_out_definition  # noqa: E402
 
 #: variant name → quantities whose noise (σ and bias) is removed from the ship's `typical` profile
 VARIANTS = {"full": (), "no heading noise": ("eta",), "no yaw-rate noise": ("v",),

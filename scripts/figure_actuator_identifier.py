@@ -19,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
+from typical_campaign_space import gradient_law, held_out_definition, save_figure  # noqa: E402
 
 RUNS = ((7, 116, "fast rudder"), (8, 3, "slow rudder started high"))
 
@@ -46,7 +46,6 @@ def main(argv=None) -> int:
 
             def hook(c, identifier=identifier, sigma=sigma):
                 if not identifier:
-                    section9_law(c)
                     return
                 step = c.step
 
@@ -55,7 +54,8 @@ def main(argv=None) -> int:
                     sigma.append(np.sqrt(c.identifier_state.P[0]))
                     return out
                 c.step = stepped
-            log = assembly.run(s, sensors="typical", controller_hook=hook)
+            log = assembly.run(s, sensors="typical", controller_hook=hook,
+                               estimator=None if identifier else gradient_law(s.mode))
             t = log["t"]
             T_rel = np.asarray(log["T_hat"])[:, 0] / tv["T"]
             ls = "-" if identifier else "--"

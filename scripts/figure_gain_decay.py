@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Figure of docs/quality.md §6: one `typical` run with the shipped decreasing adaptation gain and with
-constant gains (``assembly.GAIN_DECAY`` set to None), estimates over true values against time.
+constant gains (the real-sensor estimator's ``gain_decay`` None), estimates over true values against time.
 
 The run is one of issue 9's campaign space (a plant and start drawn by ``campaign_space.draw_run`` from a
 fixed seed), so the figure shows the variance the decay removes, not a hand-picked point. From the
@@ -12,6 +12,7 @@ repository root:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure  # noqa: E402
+from typical_campaign_space import held_out_definition, save_figure  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,15 +39,9 @@ def main(argv=None) -> int:
     from marine_adaptive_control.campaign_space import run_settings
 
     s = run_settings(held_out_definition(a.example, a.run + 1, a.duration), a.run)
-    mode = s.mode
-    shipped = assembly.GAIN_DECAY[mode]
-    logs = {}
-    for label, decay in (("constant Γ, α", None), ("decreasing gain (shipped)", shipped)):
-        assembly.GAIN_DECAY[mode] = decay
-        try:
-            logs[label] = assembly.run(s, sensors="typical")
-        finally:
-            assembly.GAIN_DECAY[mode] = shipped
+    logs = {"constant Γ, α": assembly.run(s, sensors="typical",
+                                          estimator=lambda c: dataclasses.replace(c, gain_decay=None)),
+            "decreasing gain (shipped)": assembly.run(s, sensors="typical")}
     names = list(s.true_values)
     fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.2 * len(names)), sharex=True)
     for label, log in logs.items():

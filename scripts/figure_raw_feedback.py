@@ -12,6 +12,7 @@ root:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
+from typical_campaign_space import gradient_law, held_out_definition, save_figure  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -41,10 +42,9 @@ def main(argv=None) -> int:
     fig, ax = plt.subplots(figsize=(9, 3.6))
     variants = (("T̂'s ũ from the observer's estimate", "observed"), ("from the raw feedback (§7)", "raw"))
     for label, feedback in variants:
-        def hook(c, feedback=feedback):   # §7's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
-            section9_law(c)
-            c.time_constant_feedback = feedback
-        log = assembly.run(s, sensors="typical", controller_hook=hook)
+        def law(c, feedback=feedback):   # the gradient T̂ law (22)/(36), not the actuator identifier
+            return dataclasses.replace(gradient_law(s.mode)(c), time_constant_feedback=feedback)
+        log = assembly.run(s, sensors="typical", estimator=law)
         ax.plot(log["t"], np.asarray(log["T_hat"])[:, 0] / T, lw=1.1, label=label)
     ax.axhspan(0.95, 1.05, color="tab:green", alpha=0.12, lw=0)
     ax.axvline(150.0, color="k", lw=0.6, ls=":")

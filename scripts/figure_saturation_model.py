@@ -12,6 +12,7 @@ From the repository root:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
+from typical_campaign_space import gradient_law, held_out_definition, save_figure  # noqa: E402
 
 RUN = 51
 SEED = 8
@@ -45,10 +46,9 @@ def main(argv=None) -> int:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     for label, on, color in (("without the saturation error model", False, "tab:orange"),
                              ("with it (§9)", True, "tab:blue")):
-        def hook(c, on=on):   # §9's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
-            section9_law(c)
-            c.saturation_error_model = on
-        log = assembly.run(s, sensors=a.sensors, controller_hook=hook)
+        def law(c, on=on):   # the gradient T̂ law (22)/(36), not the actuator identifier
+            return dataclasses.replace(gradient_law(s.mode)(c), saturation_error_model=on)
+        log = assembly.run(s, sensors=a.sensors, estimator=law)
         t = log["t"]
         axes[0].plot(t, np.asarray(log["theta_hat"])[:, 0] / tv["m"], color=color, lw=1.0, label=f"m̂/m, {label}")
         axes[0].plot(t, np.asarray(log["T_hat"])[:, 0] / tv["T"], color=color, lw=1.0, ls="--",

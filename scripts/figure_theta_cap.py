@@ -12,6 +12,7 @@ are issue 9's campaign space, tuning seed 0 (``campaign_space.draw_run``). From 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -19,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
+from typical_campaign_space import gradient_law, held_out_definition, save_figure  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,10 +39,8 @@ def main(argv=None) -> int:
 
     definition = held_out_definition("ship_heading", 83, a.duration, seed=0)
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
-    def paper_T(c, **changes):   # §8's law: T̂ by (22)/(36), not §10's identifier (docs/quality.md §10)
-        section9_law(c)
-        for k, v in changes.items():
-            setattr(c, k, v)
+    def paper_T(c, **changes):   # the gradient T̂ law (22)/(36), not the actuator identifier
+        return dataclasses.replace(gradient_law("position")(c), **changes)
     panels = ((axes[0], 82, 1, "d", (("no cap", lambda c: paper_T(c, theta_filter_cap=None)),
                                       ("cap λτθ ≤ 1/2 (§8)", paper_T))),
               (axes[1], 36, 0, "m", (("θ̂ frozen while saturated", lambda c: paper_T(c, freeze_on_saturation=True)),
@@ -50,7 +49,7 @@ def main(argv=None) -> int:
         s = run_settings(definition, run)
         truth = s.true_values[name]
         for label, hook in variants:
-            log = assembly.run(s, sensors=a.sensors, controller_hook=hook)
+            log = assembly.run(s, sensors=a.sensors, estimator=hook)
             ax.plot(log["t"], np.asarray(log["theta_hat"])[:, k] / truth, lw=1.0, label=label)
         lower = definition["base_settings"]["adaptation"]["theta_min"][k] / truth
         ax.axhline(lower, color="tab:red", lw=0.7, ls="--", label="projection bound")

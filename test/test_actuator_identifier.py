@@ -229,13 +229,13 @@ def test_a_resumed_controller_keeps_the_identifier_variance_and_the_adaptation_t
     saved = seen[0].learning_state()
     assert saved["adaptation_time_s"] > 30.0 and 0.0 < saved["log_T_variance"][0] < 0.01, saved
 
-    c = assembly.make_controller(s)
-    assembly.use_real_sensors(c, s.mode, "typical")
+    real = assembly.estimator_config(s.vehicle, s.mode, "typical")
+    c = assembly.make_controller(s, config=real)
     c.restore_learning(saved)
     assert c.adaptation_time == saved["adaptation_time_s"]
     c.step(np.zeros(1), np.zeros(1), None, np.zeros(1), np.zeros(1))
     assert c.identifier_state.P[0] == saved["log_T_variance"][0]
-    fresh = assembly.use_real_sensors(assembly.make_controller(s), s.mode, "typical")
+    fresh = assembly.make_controller(s, config=real)
     fresh.step(np.zeros(1), np.zeros(1), None, np.zeros(1), np.zeros(1))
     assert fresh.identifier_state.P[0] == 1.0                     # the prior without a saved state
     for bad in ({"adaptation_time_s": -1.0}, {"log_T_variance": [0.0]}, {"log_T_variance": [1e-3, 1e-3]}):

@@ -9,11 +9,12 @@ file cheap; the ROV samples at 100 Hz (v̇), 20 Hz (u) and 8 Hz (v, η) and the 
 hold interval is split at several sensor instants, with averaging windows of 1 to 10 samples.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from test_batch import random_runs
 
-from marine_adaptive_control import assembly
 from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, build_batch, run_batch
 from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.sensor_runs import run_one
@@ -25,9 +26,9 @@ KEYS = ("final", "settled", "rms_tracking_error", "rms_tracking_error_measured",
         "bound_time_s", "saturated_fraction")
 
 
-def assert_runs_equal(settings, profile, res):
+def assert_runs_equal(settings, profile, res, estimator=None):
     for i, s in enumerate(settings):
-        one = run_one(s, profile, TOLS)
+        one = run_one(s, profile, TOLS, estimator)
         for key in KEYS:
             assert np.array_equal(np.asarray(res[key][i]), np.asarray(one[key]), equal_nan=True), (i, key)
 
@@ -52,24 +53,25 @@ def test_a_profile_batch_of_one_and_gains_of_its_own():
     assert_runs_equal(settings, "typical", run_batch(settings, sensors="typical"))
 
 
-def test_saturating_sensor_runs(monkeypatch):
+def test_saturating_sensor_runs():
     """Tight actuator limits under typical sensors: clipped commands and the observed rate test in the same
     samples as alone, with T̂ adapting while saturated (the profile's freeze_T_on_saturation False). With T̂ by
     (22)/(36) (the identifier off), so that the saturation error model is on and its batch form is covered.
     """
-    monkeypatch.setattr(assembly, "IDENTIFIER_FORGETTING", None)
+    def gradient(c):
+        return replace(c, identifier=None, saturation_error_model=True)
     settings = [s.replace(limits=type(s.limits)(u_min=(-1.0,), u_max=(1.0,), rate_max=(0.5,)))
                 for s in random_runs("rov_speed", 2, 15.0, seed=11)]
-    res = run_batch(settings, sensors="typical")
-    assert_runs_equal(settings, "typical", res)
+    res = run_batch(settings, sensors="typical", estimator=gradient)
+    assert_runs_equal(settings, "typical", res, gradient)
     assert np.all(res["saturated_fraction"] > 0.0)
-    ctrl = build_batch(settings, sensors="typical")[1]
+    ctrl = build_batch(settings, sensors="typical", estimator=gradient)[1]
     assert not ctrl.freeze_T and ctrl.adaptation_regressor == "desired"
     assert ctrl.actuator_observer is not None and ctrl.actuator_observer.gain < 1.0
     # the saturation error model (docs/quality.md §9) is on and acts in these runs, so the equality above
     # covers its batch form
     assert ctrl.saturation_error_model
-    plant, ctrl, schedule, truth, suites = build_batch(settings, None, "typical")
+    plant, ctrl, schedule, truth, suites = build_batch(settings, None, "typical", gradient)
     simulate_batch(plant, ctrl, schedule, 15.0, truth, sensors=suites)
     assert np.all(np.abs(ctrl.saturation_error[1]) > 0.0)
 
@@ -128,18 +130,16 @@ def test_the_remark_baseline_under_sensors(example):
 
 
 @pytest.mark.parametrize("example,seed", [("rov_speed", 21), ("ship_heading", 22)])
-def test_decaying_gain_in_a_sensor_batch_equals_the_run_alone(example, seed, monkeypatch):
+def test_decaying_gain_in_a_sensor_batch_equals_the_run_alone(example, seed):
     """The real-sensor profiles' decreasing adaptation gain (core/protection.GainDecay), made to act within
     20 s (γ falls from t_a = 2 s to its floor 0.3 at 9 s; the ship's excitation gate holds t_a back):
     equal run by run, and it acts (the estimates differ from the constant gains').
     """
-    from marine_adaptive_control import assembly
     from marine_adaptive_control.core.protection import GainDecay
     settings = random_runs(example, 3, 20.0, seed=seed)
-    mode = "velocity" if example == "rov_speed" else "position"
-    monkeypatch.setitem(assembly.GAIN_DECAY, mode, None)
-    constant = run_batch(settings, sensors="typical")
-    monkeypatch.setitem(assembly.GAIN_DECAY, mode, GainDecay(2.0, 3.0, 0.3))
-    res = run_batch(settings, sensors="typical")
-    assert_runs_equal(settings, "typical", res)
+    constant = run_batch(settings, sensors="typical", estimator=lambda c: replace(c, gain_decay=None))
+    def fast_decay(c):
+        return replace(c, gain_decay=GainDecay(2.0, 3.0, 0.3))
+    res = run_batch(settings, sensors="typical", estimator=fast_decay)
+    assert_runs_equal(settings, "typical", res, fast_decay)
     assert np.all(np.abs(res["final"] - constant["final"]).max(axis=1) > 1e-6)

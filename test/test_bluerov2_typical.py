@@ -92,7 +92,7 @@ def test_the_update_uses_the_sample_at_its_own_instant():
         np.testing.assert_allclose(T_dot, -alpha * (0.5 * ks) * (10.0 + ks))
 
 
-def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples(monkeypatch):
+def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples():
     """Noise-free, the typical rates, T̂(0) = T/2, the config's α, no dither, the other examples' observer gain
     (0.5), 10 s (two 10 s 6-DOF runs with
     the multi-rate sensors, ≈ 8 s CPU in all: the mechanism lives in the closed loop of the held feedback).
@@ -104,13 +104,17 @@ def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples
     with the other examples' power 0.5 of docs/quality.md §6 its T̂5–8 creep to 0.52 T in these 10 s.
     """
     s = _settings(10.0, T0=0.5 * T_TRUE)
-    fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
-                   real=bx.RealSensorAdaptation(alpha=None, dither_amplitude_n=(0.0, 0.0), observer_gain=None))
-    from marine_adaptive_control import assembly
-    monkeypatch.setattr(assembly, "TIME_CONSTANT_RATE_POWER", 1.0)
-    before = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s),
-                    real=bx.RealSensorAdaptation(raw_feedback=False, alpha=None, dither_amplitude_n=(0.0, 0.0),
-                                                 observer_gain=None))
+    import dataclasses
+
+    plain = bx.RealSensorAdaptation(alpha=None, dither_amplitude_n=(0.0, 0.0))
+
+    def other_observer(c):    # the other examples' actuator observer gain (the real-sensor preset's)
+        return dataclasses.replace(c, actuator_observer_gain=0.3)
+
+    def law_path(c):          # (36) on the aligned, observed û, with the relative gradient (power 1) it had then
+        return dataclasses.replace(other_observer(c), sample_instant_feedback=None, time_constant_rate_power=1.0)
+    fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s), real=plain, estimator=other_observer)
+    before = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s), real=plain, estimator=law_path)
     x_fixed = np.asarray(fixed["T_hat"])[-1] / T_TRUE
     x_before = np.asarray(before["T_hat"])[-1] / T_TRUE
     assert np.all(x_fixed > 0.55), x_fixed

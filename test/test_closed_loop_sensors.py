@@ -8,10 +8,13 @@ within 3.9, 3.5, 1.7 %, means within 0.14 %; ROV within 4.9, 1.7, 1.5 %, means w
 observer (docs/noise.md §8): ship within 4.4, 1.8, 2.5 %, means within 0.71 % (T̂ −0.71 %).
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from marine_adaptive_control import examples
+from marine_adaptive_control.core.estimator_config import gradient_time_constant_law
 from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.sensors import TYPICAL
@@ -67,9 +70,10 @@ def test_ideal_profile_is_the_noise_free_paper_run():
     np.testing.assert_array_equal(a["u_c"], b["u_c"])
 
 
-def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None):
+def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None, estimator=None):
     """The `typical` machinery (rates, averaging, observers, filter) with every σ and bias 0; ``T_box``
-    (T_min, T_max) replaces the config's T̂ box (issue 9's campaigns use (0.02, 15)).
+    (T_min, T_max) replaces the config's T̂ box (the typical campaigns use (0.02, 15)); ``estimator`` changes the
+    real-sensor estimator (``assembly.run``'s); ``hook`` observes the controller.
     """
     import dataclasses
 
@@ -80,25 +84,22 @@ def _noise_free_typical_run(example, true, init, duration, hook=None, T_box=None
     if T_box is not None:
         s = s.replace(adaptation=dataclasses.replace(s.adaptation, T_min=(T_box[0],), T_max=(T_box[1],)))
     suite = SensorSuite([c.scaled(0.0) for c in profile_channels(s.vehicle, "typical")], name="typical")
-    log = examples.run(s, sensors=suite, controller_hook=hook)
+    log = examples.run(s, sensors=suite, controller_hook=hook, estimator=estimator)
     veh = make_vehicle(s.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
     est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
     return log["t"], est / np.array([true[n] for n in names]) - 1.0
 
 
-def paper_time_constant_law(c):
-    """Hook: §9's law — T̂ by (22)/(36) with its protections, not the actuator identifier that use_real_sensors
-    ships for one-DOF vehicles, and §7–§9's position-mode gain decay (from t_a = 60 s, not 30 s; docs/quality.md
-    §10). The tests of §4–§9's mechanisms run this law, which they were found on (and whose T̂ path the BlueROV2
-    and any vehicle without a noisy actuator feedback profile still use).
+def paper_time_constant_law(c, mode="position"):
+    """Estimator: the gradient T̂ law — T̂ by (22)/(36) with its protections and the saturation error model, not
+    the actuator identifier the real-sensor preset ships for one-DOF vehicles, and the position-mode gain decay
+    from t_a = 60 s, not 30 s (core/estimator_config.gradient_time_constant_law; docs/notes/campaign-targets.md,
+    "T̂ from the actuator channel"). The tests of the mechanisms found before the identifier run this law (whose T̂
+    path the BlueROV2 and any vehicle without a noisy actuator feedback profile still use).
     """
-    from marine_adaptive_control import assembly
-    assert c.time_constant_identifier is not None             # what use_real_sensors ships
-    c.time_constant_identifier = None
-    c.saturation_error_model = c.law.vehicle.n == 1 and c.law.vehicle.p == 1   # §9's, with (22)/(36)
-    if c.law.mode == "position":
-        c.gain_decay = assembly.SECTION_9_POSITION_DECAY
+    assert c.identifier is not None                           # what the real-sensor preset ships
+    return gradient_time_constant_law(c, mode)
 
 
 # issue 9 campaign (seed 7) ROV run 23: heavy, slow actuator, started at (2.05, 2.52, 0.87) × truth
@@ -114,16 +115,13 @@ def test_filtered_time_constant_loop_is_capped_on_a_heavy_far_start():
     by 100 s and hide what the cap does.
     """
     def constant_gains(c):
-        paper_time_constant_law(c)
-        c.gain_decay = None
-    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, hook=constant_gains)
+        return replace(paper_time_constant_law(c, "velocity"), gain_decay=None)
+    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, estimator=constant_gains)
     assert np.abs(rel[t >= 100.0]).max() < 0.01, np.abs(rel[t >= 100.0]).max(axis=0)
 
     def no_cap(c):
-        constant_gains(c)
-        c.time_constant_filter_cap = None
-        c.adaptation_filter = type(c.adaptation_filter)(c.h, 3.0, 0.5)
-    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, hook=no_cap)
+        return replace(constant_gains(c), time_constant_filter_cap=None, filter_T_s=3.0, filter_theta_s=0.5)
+    t, rel = _noise_free_typical_run("rov_speed", *HEAVY_ROV, 120.0, estimator=no_cap)
     assert np.abs(rel[t >= 100.0]).max() > 0.5
 
 
@@ -138,11 +136,10 @@ def test_time_constant_adapts_on_the_raw_feedback_for_a_fast_rudder():
     true, init = {"m": 2.3880, "d": 1.0581, "T": 0.10356}, {"m": 0.6517, "d": 0.7838, "T": 0.04498}
     worst = {}
     for feedback in ("raw", "observed"):
-        def hook(c, feedback=feedback):
-            paper_time_constant_law(c)
-            assert c.time_constant_feedback == "raw"          # what use_real_sensors ships
-            c.time_constant_feedback = feedback
-        t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=hook, T_box=(0.02, 15.0))
+        def law(c, feedback=feedback):
+            assert c.time_constant_feedback == "raw"          # what the real-sensor preset ships
+            return replace(paper_time_constant_law(c), time_constant_feedback=feedback)
+        t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, estimator=law, T_box=(0.02, 15.0))
         worst[feedback] = np.abs(rel[t >= 150.0, 2]).max()
     assert worst["raw"] < 0.05, worst
     assert worst["observed"] > 0.15, worst
@@ -168,16 +165,15 @@ def test_theta_filter_loop_is_capped_after_a_far_heavy_start():
     0.2 % at 150 s. (≈ 4 s CPU.)
     """
     true, init = FAR_HEAVY_SHIP
-    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=paper_time_constant_law,
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, estimator=paper_time_constant_law,
                                      T_box=(0.02, 15.0))
     assert _samples_on_the_lower_bound(rel, true, t) == 0
     assert np.abs(rel[-1]).max() < 0.01, rel[-1]
 
     def no_cap(c):
-        paper_time_constant_law(c)
-        assert c.theta_filter_cap == 0.5                  # what use_real_sensors ships
-        c.theta_filter_cap = None
-    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, hook=no_cap, T_box=(0.02, 15.0))
+        assert c.theta_filter_cap == 0.5                  # what the real-sensor preset ships
+        return replace(paper_time_constant_law(c), theta_filter_cap=None)
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 150.0, estimator=no_cap, T_box=(0.02, 15.0))
     assert _samples_on_the_lower_bound(rel, true, t) > 20
     assert np.abs(rel[-1]).max() > 0.02, rel[-1]
 
@@ -189,16 +185,15 @@ def test_theta_is_not_frozen_in_the_limit_cycle_of_its_own_start():
     from 150 s. (≈ 5 s CPU.)
     """
     true, init = LIMIT_CYCLE_SHIP
-    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=paper_time_constant_law,
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, estimator=paper_time_constant_law,
                                      T_box=(0.02, 15.0))
     assert np.abs(rel[t >= 150.0]).max() < 0.10, np.abs(rel[t >= 150.0]).max(axis=0)
 
     def freeze(c):
-        paper_time_constant_law(c)
-        assert c.freeze_on_saturation is False            # what use_real_sensors ships
-        c.freeze_on_saturation = True
-        c.saturation_error_model = False                  # §9's model also ends this cycle (frozen: 0.1 % at 200 s)
-    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, hook=freeze, T_box=(0.02, 15.0))
+        assert c.freeze_on_saturation is False            # what the real-sensor preset ships
+        # the saturation error model also ends this cycle (frozen: 0.1 % at 200 s)
+        return replace(paper_time_constant_law(c), freeze_on_saturation=True, saturation_error_model=False)
+    t, rel = _noise_free_typical_run("ship_heading", true, init, 200.0, estimator=freeze, T_box=(0.02, 15.0))
     assert abs(rel[-1, 0]) > 0.5, rel[-1]
 
 
@@ -225,14 +220,13 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
     zs = []
 
     def off(c):
-        paper_time_constant_law(c)
-        assert c.saturation_error_model is True           # what use_real_sensors ships
-        c.saturation_error_model = False
+        c = paper_time_constant_law(c)
+        assert c.saturation_error_model is True           # the gradient T̂ law's
+        return replace(c, saturation_error_model=False)
 
     ctrls = []
 
     def watch(c):
-        paper_time_constant_law(c)
         ctrls.append(c)
         step = c.step
 
@@ -242,8 +236,8 @@ def test_saturation_error_model_ends_the_limit_cycle_of_a_far_heavy_start_under_
             return out
         c.step = stepped
 
-    for hook, ok in ((watch, True), (off, False)):
-        log = examples.run(s, sensors="harsh", controller_hook=hook)
+    for hook, law, ok in ((watch, paper_time_constant_law, True), (None, off, False)):
+        log = examples.run(s, sensors="harsh", controller_hook=hook, estimator=law)
         t = log["t"]
         rel = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1) / truth - 1.0
         if ok:
@@ -280,7 +274,7 @@ def test_the_actuator_identifier_converges_where_the_paper_time_constant_law_nee
 
 def test_known_law_runs_with_real_sensors_and_the_theta_cap():
     """The known-parameter law adapts nothing, so θ̂'s product filter never runs: the θ̂ filter cap that
-    use_real_sensors sets must not look for its filtered regressor there (it raised KeyError 'phi').
+    the real-sensor preset sets must not look for its filtered regressor there (it raised KeyError 'phi').
     """
     s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=5.0)
     log = examples.run(s, law_name="known", sensors="typical")
@@ -351,12 +345,12 @@ def test_rate_observer_gain_follows_the_sensor_profile():
     s = load_yaml(config_dir() / "ship_heading.yaml")
     gains = {}
     for profile in ("typical", "harsh", "custom"):
-        ctrl = assembly.use_real_sensors(examples.make_controller(s), "position", profile)
+        ctrl = examples.make_controller(s, config=assembly.estimator_config(s.vehicle, "position", profile))
         gains[profile] = ctrl.rate_observer.gain
     assert gains == {"typical": 0.5, "harsh": 0.3, "custom": 0.5}
     got = []
     examples.run(s.replace(duration_s=0.5), sensors="harsh", controller_hook=lambda c: got.append(c))
     assert got[0].rate_observer.gain == 0.3
     rov = load_yaml(config_dir() / "rov_speed.yaml")
-    assert assembly.use_real_sensors(examples.make_controller(rov), "velocity", "harsh").rate_observer is None
+    assert assembly.estimator_config(rov.vehicle, "velocity", "harsh").rate_observer_gain is None
 

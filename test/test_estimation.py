@@ -1,9 +1,12 @@
 """Acceleration-free operation and the noise-decorrelated adaptation (core.estimation), offline."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from marine_adaptive_control import examples
+from marine_adaptive_control.assembly import settings_estimator
 from marine_adaptive_control.core.estimation import (
     ModelAcceleration,
     align_to_now,
@@ -96,10 +99,9 @@ def test_far_start_above_the_truth_no_longer_locks_t_hat_at_its_bound():
     s = settings("ship_heading", initial_estimates={"m": 10.0, "d": 3.0, "T": 3.0})
     finals = {}
     for test, margin in (("predicted", None), ("observed", None), ("predicted", "default")):
-        ctrl = examples.make_controller(s)
-        ctrl.rate_saturation = test
-        if margin is None:
-            ctrl.time_constant_margin = None
+        base = settings_estimator(s)
+        ctrl = examples.make_controller(s, config=replace(
+            base, rate_saturation=test, time_constant_margin=None if margin is None else base.time_constant_margin))
         log = simulate(examples.make_plant(s), ctrl, examples.make_schedule(s), s.duration_s)
         finals[test, margin] = examples.summarize_log(s, log)
     # Under the old Adams–Bashforth hold T̂ overshot to its bound (that loop is unstable for K_u h/T̂ ≥ 1),

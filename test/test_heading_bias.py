@@ -99,6 +99,6 @@ def test_real_sensor_position_mode_uses_the_bias_state():
     from marine_adaptive_control.settings import config_dir, load_yaml
 
     s = load_yaml(config_dir() / "ship_heading.yaml")
-    ctrl = assembly.use_real_sensors(assembly.make_controller(s), "position")
+    ctrl = assembly.make_controller(s, config=assembly.estimator_config(s.vehicle, "position"))
     assert ctrl.position_observer.bias_model is not None
     assert ctrl.position_observer.bias_model == SHIP

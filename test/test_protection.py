@@ -1,8 +1,11 @@
 """Actuator limits, projection and anti-windup (core/protection.py) and the plant's physical limits."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
+from marine_adaptive_control.assembly import settings_estimator
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.protection import ActuatorLimits, ParameterBounds, project_rate, projected_step
 from marine_adaptive_control.examples import make_controller, make_plant, run
@@ -135,8 +138,8 @@ def test_gain_decay_factor_and_its_inverse_rate():
 def test_gain_decay_counts_only_the_time_spent_adapting():
     """The controller's t_a grows by h per sample the excitation gate lets through, and γ(t_a) reaches the law."""
     from marine_adaptive_control.core.protection import GainDecay
-    ctrl = make_controller(load_yaml(config_dir() / "ship_heading.yaml"))
-    ctrl.gain_decay = GainDecay(0.0, 1.0, 0.1)
+    s = load_yaml(config_dir() / "ship_heading.yaml")
+    ctrl = make_controller(s, config=replace(settings_estimator(s), gain_decay=GainDecay(0.0, 1.0, 0.1)))
     steps, excited = 0, 0
     for k in range(40):
         set_point = np.array([0.0 if k < 20 else 0.5])    # still, then a heading step: the gate opens
@@ -223,7 +226,7 @@ def test_saturation_error_model_is_zero_without_saturation_and_solves_its_equati
 def test_saturation_error_model_is_refused_on_a_multi_dof_vehicle():
     from marine_adaptive_control.examples import make_controller as make
 
-    ctrl = make(load_yaml(config_dir() / "vessel_position.yaml"))
+    s = load_yaml(config_dir() / "vessel_position.yaml")
     with pytest.raises(GainError, match="one-DOF vehicles"):
-        ctrl.saturation_error_model = True
-    assert ctrl.saturation_error_model is False
+        make(s, config=replace(settings_estimator(s), saturation_error_model=True))
+    assert make(s).saturation_error_model is False

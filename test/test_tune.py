@@ -1,6 +1,7 @@
 """`tune`: an Optuna gain search on tuning plants drawn apart from the campaign's evaluation plants."""
 
 import argparse
+import dataclasses
 import json
 
 import numpy as np
@@ -213,7 +214,7 @@ def test_shipping_checks_fail_where_the_shipped_gains_tests_would():
         run_checks("rov_speed", names=["nope"])
 
 
-def test_typical_shipping_check_refuses_a_noisy_adaptation_gain(monkeypatch):
+def test_typical_shipping_check_refuses_a_noisy_adaptation_gain():
     """The ship with γ_m 4x (the first study's lesson), with constant adaptation gains: m̂ more than 5 % off
     after 200 s with `typical` sensors, where test_closed_loop_sensors allows 5 %; the hand gains pass. With
     the shipped real-sensor law the same gain now passes: §8's cap bounds θ̂'s [θ̂, filter] loop at λτ_θ ≤ 1/2
@@ -224,15 +225,13 @@ def test_typical_shipping_check_refuses_a_noisy_adaptation_gain(monkeypatch):
     """
     import re
 
-    from marine_adaptive_control import assembly
-
     noisy = {**HAND_GAINS["ship_heading"], "gamma": [32000.0, 1000.0]}
     assert run_checks("ship_heading", noisy, names=["typical_other_plant"]) == {"typical_other_plant": []}
-    monkeypatch.setitem(assembly.GAIN_DECAY, "position", None)
-    monkeypatch.setattr(assembly, "THETA_FILTER_CAP", None)
-    assert run_checks("ship_heading", HAND_GAINS["ship_heading"], names=["typical_other_plant"]) == \
-        {"typical_other_plant": []}
-    fails = run_checks("ship_heading", noisy, names=["typical_other_plant"])
+    def constant_uncapped(c):   # the law without the decay and the θ̂ filter cap
+        return dataclasses.replace(c, gain_decay=None, theta_filter_cap=None)
+    assert run_checks("ship_heading", HAND_GAINS["ship_heading"], names=["typical_other_plant"],
+                      estimator=constant_uncapped) == {"typical_other_plant": []}
+    fails = run_checks("ship_heading", noisy, names=["typical_other_plant"], estimator=constant_uncapped)
     assert list(fails) == ["typical_other_plant"] and len(fails["typical_other_plant"]) >= 1   # τ_θ 1.5 s: + means
     m = re.match(r"typical, other plant: max deviation from 200 s m ([0-9.]+) %", fails["typical_other_plant"][0])
     assert m and float(m.group(1)) > 5.0, fails

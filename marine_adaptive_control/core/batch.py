@@ -20,16 +20,18 @@ Numpy only.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from . import batch_estimation as best
 from .actuator_identifier import log_step_to_rate
-from .controller import ADAPTATION_REGRESSORS, RATE_SATURATION_FRACTION, RATE_SATURATION_TESTS, SampledController
+from .controller import RATE_SATURATION_FRACTION, SampledController
 from .estimation import ActuatorObserver, ModelAcceleration, PositionObserver, ProductFilter, RateObserver
+from .estimator_config import PAPER, EstimatorConfig
 from .kinematics import wrap_angle
 from .laws import arc_lead, held_command
 from .protection import (
-    TIME_CONSTANT_LOOP_MARGIN,
     ActuatorLimits,
     filter_rate,
     filtered_loop_rate_scale,
@@ -70,30 +72,30 @@ def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
     return Phi, Phi_dot
 
 
-def _estimation_key(c):
-    """(adaptation regressor, filter β and θ̂'s β, freeze T̂ on saturation, actuator / position observer gain or None,
-    the position observer's rate-bias model or None)
-    of a single-run controller: what a sensor profile sets (``assembly.run``). Refuses what the batch does
-    not mirror.
+#: The settings each run of a batch may have of its own (columns (N,) of the batch); the rest of the configuration
+#: is shared.
+PER_RUN_SETTINGS = {"freeze_on_saturation": True, "dead_zone": 0.0, "excitation_threshold": 0.0}
+
+
+def _shared_config(c):
+    """The configuration a single-run controller shares with the other runs of its batch (its per-run settings
+    set to their defaults); refuses a controller whose built parts the batch does not mirror or that has run.
     """
     for obj, cls in ((c.adaptation_filter, ProductFilter), (c.acceleration, ModelAcceleration),
-                     (c.actuator_observer, ActuatorObserver), (c.position_observer, PositionObserver)):
+                     (c.actuator_observer, ActuatorObserver), (c.position_observer, PositionObserver),
+                     (c.rate_observer, RateObserver)):
         if obj is not None and type(obj) is not cls:
             raise ValueError(f"the batch core mirrors {cls.__name__}, not {type(obj).__name__}")
     if c.adaptation_filter.state:
         raise ValueError("the controller's adaptation filter has already run")
-    return (c.adaptation_regressor, c.adaptation_filter.beta, c.adaptation_filter.beta_theta,
-            bool(c.freeze_T_on_saturation),
-            None if c.actuator_observer is None else c.actuator_observer.gain,
-            None if c.position_observer is None else c.position_observer.gain,
-            None if c.position_observer is None else c.position_observer.bias_model)
-
-
-def _rate_observer_gain(obs):
-    """The gain of a fresh single-run :class:`~.estimation.RateObserver` (refuses what the batch does not mirror)."""
-    if type(obs) is not RateObserver or obs.v_hat is not None:
+    if c.rate_observer is not None and c.rate_observer.v_hat is not None:
         raise ValueError("the batch core mirrors a fresh RateObserver only")
-    return obs.gain
+    return replace(c.config, **PER_RUN_SETTINGS)
+
+
+def _column(x, N):
+    """A fresh (N,) float array of x (a number or N numbers)."""
+    return np.broadcast_to(np.asarray(x, float), (N,)).copy()
 
 
 class BatchController:
@@ -110,9 +112,8 @@ class BatchController:
 
     def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
-                 freeze_on_saturation, dead_zone, excitation_threshold, angular, rate_saturation="observed",
-                 adaptation_regressor="measured", filter_beta=1.0, filter_beta_theta=None, freeze_T_on_saturation=True,
-                 actuator_observer_gain=None, position_observer_gain=None, position_observer_bias_model=None):
+                 freeze_on_saturation, dead_zone, excitation_threshold, angular, config: EstimatorConfig = PAPER,
+                 adaptation_time=0.0, saturation_error=(0.0, 0.0)):
         if kind not in BATCH_VEHICLES:
             raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
         if mode not in ("velocity", "position"):
@@ -131,9 +132,12 @@ class BatchController:
         self.theta_lower, self.theta_upper = (np.asarray(b, float).reshape(N, 2) for b in theta_bounds)
         self.T_lower, self.T_upper = (np.asarray(b, float).reshape(N) for b in T_bounds)
         self.freeze = np.asarray(freeze_on_saturation, bool).reshape(N)
-        if rate_saturation not in RATE_SATURATION_TESTS:
-            raise ValueError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
-        self.rate_saturation = rate_saturation
+        if not isinstance(config, EstimatorConfig):
+            raise ValueError(f"config must be an EstimatorConfig, got {config!r}")
+        if config.sample_instant_feedback is not None or config.projected_feedforward:
+            raise ValueError("the batch core does not mirror sample_instant_feedback or projected_feedforward")
+        self.config = config           # the estimator every run shares (its per-run columns: freeze, dead zone, gate)
+        self.rate_saturation = config.rate_saturation
         self._u_prev = None
         self.dead_zone = np.asarray(dead_zone, float).reshape(N)
         self.excitation_threshold = np.asarray(excitation_threshold, float).reshape(N)
@@ -150,29 +154,29 @@ class BatchController:
         self.failed = np.zeros(N, bool)
         self.saturated = np.zeros(N, bool)
         self.last_reference = None
-        # what a non-ideal sensor profile switches on (assembly.run; single-run forms in .estimation)
-        if adaptation_regressor not in ADAPTATION_REGRESSORS:
-            raise ValueError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, "
-                             f"got {adaptation_regressor!r}")
-        self.adaptation_regressor = adaptation_regressor
-        self.adaptation_filter = best.ProductFilter(filter_beta, filter_beta_theta)
-        self.freeze_T = bool(freeze_T_on_saturation)
-        self.actuator_observer = None if actuator_observer_gain is None else best.ActuatorObserver(
-            actuator_observer_gain)
-        self.position_observer = None if position_observer_gain is None else best.PositionObserver(
-            position_observer_gain, self.angular, position_observer_bias_model)
-        self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN     # as SampledController (None: off)
-        self.time_constant_rate_power = 0.0                       # as SampledController (0: the paper's α)
-        self.time_constant_filter_cap = None                      # as SampledController (None: off)
-        self.theta_filter_cap = None                              # as SampledController (None: off)
-        self.gain_decay = None                                    # as SampledController (None: off)
-        self.adaptation_time = np.zeros(N)                        # t_a of the gain decay, per run
+        # what the configuration switches on, built as SampledController builds it (single-run forms in .estimation)
+        c, h = config, self.h
+        self.adaptation_regressor = c.adaptation_regressor
+        filt = c.product_filter(h)
+        self.adaptation_filter = best.ProductFilter(filt.beta, filt.beta_theta)
+        self.freeze_T = c.freeze_T_on_saturation
+        self.actuator_observer = None if c.actuator_observer_gain is None else best.ActuatorObserver(
+            c.actuator_observer_gain)
+        po = c.position_observer
+        self.position_observer = None if po is None else best.PositionObserver(
+            po.gains(h), self.angular, None if po.heading is None else po.heading.model(h))
+        self.time_constant_margin = c.time_constant_margin         # None: the plain Euler step
+        self.time_constant_rate_power = c.time_constant_rate_power   # 0: the paper's α
+        self.time_constant_filter_cap = c.time_constant_filter_cap   # None: off
+        self.theta_filter_cap = c.theta_filter_cap                   # None: off
+        self.gain_decay = c.gain_decay                               # None: off
+        self.adaptation_time = _column(adaptation_time, N)         # t_a of the gain decay, per run
         self.adaptation_gain = None                               # γ (N,) of this sample, None: 1 (the paper)
-        self.rate_observer = None                                 # as SampledController (None: the measured v)
-        self.time_constant_feedback = "observed"                  # as SampledController ("raw": T̂'s ũ measured)
-        self.saturation_error_model = False                       # as SampledController (z_s, z_u per run)
-        self.saturation_error = (np.zeros(N), np.zeros(N))
-        self.time_constant_identifier = None                      # as SampledController (.actuator_identifier)
+        self.rate_observer = None if c.rate_observer_gain is None else best.RateObserver(c.rate_observer_gain)
+        self.time_constant_feedback = c.time_constant_feedback    # "raw": T̂'s ũ measured
+        self.saturation_error_model = c.saturation_error_model    # z_s, z_u per run
+        self.saturation_error = (_column(saturation_error[0], N), _column(saturation_error[1], N))
+        self.time_constant_identifier = None if c.identifier is None else c.identifier.identifier(h)
         self.identifier_state = None
         self._excited = np.ones(N, bool)                          # the last sample's gate (SampledController.excited)
 
@@ -202,8 +206,13 @@ class BatchController:
                 raise ValueError("every run of a batch needs the same vehicle, mode, law variant and sample time")
             if np.count_nonzero(c.law.gains.Gamma - np.diag(np.diag(c.law.gains.Gamma))):
                 raise ValueError("the batch core takes a diagonal Γ")
-            if _estimation_key(c) != _estimation_key(c0):
-                raise ValueError("every run of a batch needs the same observers, filter and adaptation regressor")
+            if _shared_config(c) != _shared_config(c0):
+                raise ValueError("every run of a batch needs the same estimator configuration (observers, filter, "
+                                 "adaptation regressor, caps, gain decay, identifier, …; "
+                                 f"only {sorted(PER_RUN_SETTINGS)} may differ)")
+        if any(c.identifier_state is not None or c._identifier_variance is not None for c in ctrls):
+            raise ValueError("every run of a batch needs its actuator identifier not yet started or restored "
+                             "(restore_learning's P is not mirrored)")
 
         def col(f):
             return np.array([f(c) for c in ctrls], float)
@@ -214,8 +223,6 @@ class BatchController:
                                    [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
         limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
                                 col(lambda c: c.limits.rate[0]))
-        if any(c.time_constant_margin != c0.time_constant_margin for c in ctrls):
-            raise ValueError("every run of a batch needs the same time_constant_margin")
         batch = cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
                    hold_time=law0.h if law0.hold_correction else None,
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
@@ -228,42 +235,10 @@ class BatchController:
                    T_bounds=(col(lambda c: c.bounds.T_lower[0]), col(lambda c: c.bounds.T_upper[0])),
                    freeze_on_saturation=[c.freeze_on_saturation for c in ctrls],
                    dead_zone=col(lambda c: c.dead_zone), excitation_threshold=col(lambda c: c.excitation_threshold),
-                   angular=bool(law0.vehicle.kinematics.angular[0]), rate_saturation=c0.rate_saturation,
-                   **dict(zip(("adaptation_regressor", "filter_beta", "filter_beta_theta", "freeze_T_on_saturation",
-                               "actuator_observer_gain", "position_observer_gain", "position_observer_bias_model"),
-                              _estimation_key(c0))))
-        batch.time_constant_margin = c0.time_constant_margin
-        if any(c.time_constant_rate_power != c0.time_constant_rate_power for c in ctrls):
-            raise ValueError("every run of a batch needs the same time_constant_rate_power")
-        batch.time_constant_rate_power = c0.time_constant_rate_power
-        if any(c.time_constant_filter_cap != c0.time_constant_filter_cap for c in ctrls):
-            raise ValueError("every run of a batch needs the same time_constant_filter_cap")
-        batch.time_constant_filter_cap = c0.time_constant_filter_cap
-        if any(c.theta_filter_cap != c0.theta_filter_cap for c in ctrls):
-            raise ValueError("every run of a batch needs the same theta_filter_cap")
-        batch.theta_filter_cap = c0.theta_filter_cap
-        if any(c.gain_decay != c0.gain_decay for c in ctrls):
-            raise ValueError("every run of a batch needs the same gain_decay")
-        batch.gain_decay = c0.gain_decay
-        batch.adaptation_time = col(lambda c: c.adaptation_time)
-        rate_gains = {None if c.rate_observer is None else _rate_observer_gain(c.rate_observer) for c in ctrls}
-        if len(rate_gains) > 1:
-            raise ValueError("every run of a batch needs the same rate observer")
-        gain = rate_gains.pop()
-        batch.rate_observer = None if gain is None else best.RateObserver(gain)
-        if any(c.time_constant_feedback != c0.time_constant_feedback for c in ctrls):
-            raise ValueError("every run of a batch needs the same time_constant_feedback")
-        batch.time_constant_feedback = c0.time_constant_feedback
-        if any(c.saturation_error_model != c0.saturation_error_model for c in ctrls):
-            raise ValueError("every run of a batch needs the same saturation_error_model")
-        batch.saturation_error_model = c0.saturation_error_model
-        batch.saturation_error = (np.array([c.saturation_error[0][0] for c in ctrls]),
-                                  np.array([c.saturation_error[1][0] for c in ctrls]))
-        if any(c.time_constant_identifier != c0.time_constant_identifier or c.identifier_state is not None
-               or c._identifier_variance is not None for c in ctrls):
-            raise ValueError("every run of a batch needs the same time_constant_identifier, not yet started or "
-                             "restored (restore_learning's P is not mirrored)")
-        batch.time_constant_identifier = c0.time_constant_identifier
+                   angular=bool(law0.vehicle.kinematics.angular[0]), config=_shared_config(c0),
+                   adaptation_time=col(lambda c: c.adaptation_time),
+                   saturation_error=(np.array([c.saturation_error[0][0] for c in ctrls]),
+                                     np.array([c.saturation_error[1][0] for c in ctrls])))
         return batch
 
     # -- the law (laws.CascadedLaw.evaluate, elementwise) ---------------------------------------

@@ -24,10 +24,18 @@ import numpy as np
 from . import validation
 from .actuator_identifier import log_step_to_rate
 from .errors import GainError, NonFiniteError
-from .estimation import ModelAcceleration, ProductFilter, desired_compensation_rates, fill_unmeasured
+from .estimation import (
+    ActuatorObserver,
+    ModelAcceleration,
+    PositionObserver,
+    RateObserver,
+    desired_compensation_rates,
+    fill_unmeasured,
+)
+from .estimator_config import PAPER, EstimatorConfig
+from .feedback_samples import SampleInstantAdaptation
 from .laws import CascadedLaw, LawOutput
 from .protection import (
-    TIME_CONSTANT_LOOP_MARGIN,
     ActuatorLimits,
     ParameterBounds,
     dead_zone_scale,
@@ -41,8 +49,6 @@ from .protection import (
 )
 from .reference import ReferenceModel
 
-ADAPTATION_REGRESSORS = ("measured", "desired")
-RATE_SATURATION_TESTS = ("predicted", "observed")
 RATE_SATURATION_FRACTION = 0.9   #: |Δu| ≥ this × ṙ_max h counts as moving at the rate limit
 
 
@@ -54,28 +60,19 @@ class SampledController:
         T0: initial T̂ (p,), each > 0.
         limits: :class:`~.protection.ActuatorLimits` the command is clipped to (default: none).
         bounds: :class:`~.protection.ParameterBounds` for projection (default: T̂ ≥ 1e-3 only).
-        freeze_on_saturation: stop adaptation in samples where an actuator saturates (anti-windup).
-        dead_zone: ε ≥ 0 of a (continuous) dead zone on the error that drives adaptation: the rates
-            θ̂̇, T̂̇ are scaled by max(0, 1 − ε/‖e‖), e = ṽ (velocity mode) or J⁻¹(η)s (position mode), so
-            errors a bounded disturbance can sustain (‖e‖ ≤ ε) do not make the estimates drift.
-        excitation_threshold: κ ≥ 0: adapt only while the desired trajectory moves, i.e. while
-            max_i max(|ẋ_d,i| / ρ_i, |ẍ_d,i| / a_i) > κ with ρ, a the reference model's rate and
-            second-derivative bounds. A vehicle holding a constant set-point learns nothing from it but
-            disturbances, so its estimates are frozen there instead of drifting (0: off).
-        adaptation_regressor: ``"measured"`` (the paper: Φ and u̇_d of the measured state in (21)–(22),
-            (35)–(36)) or ``"desired"``: regressors of the desired trajectory, uncorrelated with the
-            measurement noise in the errors they multiply (:func:`~.estimation.desired_compensation_rates`,
-            docs/noise.md).
-        rate_saturation: how the anti-windup detects rate saturation: ``"observed"`` (default), the actuator
-            moved |u_k − u_{k−1}| ≥ 0.9 ṙ_max h in the last sample, or ``"predicted"``, |u_c − u| > ṙ_max T̂
-            (:meth:`~.protection.ActuatorLimits.apply`). The predicted test locks a too small T̂: it then
-            flags nearly every sample, freezing the adaptation that would raise T̂ (docs/noise.md).
+        config: the estimator's configuration (:class:`~.estimator_config.EstimatorConfig`: the adaptation
+            regressor, product filter, observers, identifier, gain decay, caps, freezes, dead zone, excitation
+            gate, …; default :data:`~.estimator_config.PAPER`, the paper's law). The controller builds its
+            filters and observers from it here; a configuration is not changed on a built controller (its
+            settings are read-only attributes of the same names).
+        sensors: the run's sensor suite, for a configuration whose T̂ update reads the raw feedback samples
+            (``sample_instant_feedback``; duck-typed, :class:`~.feedback_samples.SampleInstantAdaptation`).
 
-        projected_feedforward: compute u̇_d with the projected θ̂̇ (the rate θ̂ actually moves at while an
-            estimate rests on a bound of ``bounds``; :meth:`~.laws.CascadedLaw.evaluate`'s ``theta_bounds``).
-            Off by default: the 1-DOF and 3-DOF examples, their pinned results and the batch core
-            (:mod:`.batch`) use the unprojected rate; the BlueROV2 example turns it on
-            (docs/bluerov2_heavy.md, "the T̂ excursions").
+    The dead zone scales θ̂̇, T̂̇ by max(0, 1 − ε/‖e‖), e = ṽ (velocity mode) or J⁻¹(η)s (position mode), so
+    errors a bounded disturbance can sustain (‖e‖ ≤ ε) do not make the estimates drift; the excitation gate
+    adapts only while max_i max(|ẋ_d,i| / ρ_i, |ẍ_d,i| / a_i) > κ with ρ, a the reference model's rate and
+    second-derivative bounds. The ``"predicted"`` rate-saturation test locks a too small T̂: it then flags
+    nearly every sample, freezing the adaptation that would raise T̂ (docs/notes/estimates-under-noise.md).
 
     After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
@@ -83,13 +80,15 @@ class SampledController:
     """
 
     def __init__(self, law: CascadedLaw, reference: ReferenceModel, theta0, T0, *, limits=None, bounds=None,
-                 freeze_on_saturation=True, dead_zone=0.0, excitation_threshold=0.0,
-                 adaptation_regressor="measured", rate_saturation="observed", projected_feedforward=False):
+                 config: EstimatorConfig = PAPER, sensors=None):
         veh = law.vehicle
         if reference.n != veh.n:
             raise validation.ShapeError(f"reference has {reference.n} channels, vehicle {veh.n} DOF")
         if law.h is not None and abs(law.h - reference.h) > 1e-12:
             raise validation.ShapeError("law and reference model must share one sample time")
+        if not isinstance(config, EstimatorConfig):
+            raise GainError(f"config must be an EstimatorConfig, got {config!r}")
+        config.check_vehicle(veh.n, veh.p)
         self.law = law
         self.reference = reference
         self.h = reference.h
@@ -99,14 +98,7 @@ class SampledController:
         self.bounds = ParameterBounds.make(veh.regressor.q, veh.p) if bounds is None else bounds
         if not self.bounds.contains(self.theta_hat, self.T_hat):
             raise GainError("initial estimates lie outside the projection bounds")
-
-        self.freeze_on_saturation = bool(freeze_on_saturation)
-        self.dead_zone = float(dead_zone)
-        if not self.dead_zone >= 0.0:
-            raise GainError(f"dead_zone must be ≥ 0, got {dead_zone!r}")
-        self.excitation_threshold = float(excitation_threshold)
-        if not self.excitation_threshold >= 0.0:
-            raise GainError(f"excitation_threshold must be ≥ 0, got {excitation_threshold!r}")
+        self._config = config
         self._ref_bounds = reference.bounds()
         self.adaptation_scale = 1.0
         self.excited = True
@@ -117,64 +109,54 @@ class SampledController:
         self._ref_prev = None
         self.last_reference = None
         self.acceleration = ModelAcceleration(veh)   # used when step() gets v_dot=None
-        if adaptation_regressor not in ADAPTATION_REGRESSORS:
-            raise GainError(f"adaptation_regressor must be one of {ADAPTATION_REGRESSORS}, "
-                            f"got {adaptation_regressor!r}")
-        self.adaptation_regressor = adaptation_regressor
-        self.adaptation_filter = ProductFilter(self.h, 0.0)   # τ > 0: filtered products (docs/noise.md)
-        self.actuator_observer = None    # an .estimation.ActuatorObserver replaces the raw u feedback
-        self.position_observer = None    # an .estimation.PositionObserver replaces the raw η fix
-        self.rate_observer = None        # an .estimation.RateObserver replaces the measured v
-        # an object whose rates(u, out, r, alpha) -> (T̂̇, r) replaces the T̂ update (22)/(36), e.g.
-        # .feedback_samples.SampleInstantAdaptation (raw held feedback at its own instants)
-        self.time_constant_update = None
-        if rate_saturation not in RATE_SATURATION_TESTS:
-            raise GainError(f"rate_saturation must be one of {RATE_SATURATION_TESTS}, got {rate_saturation!r}")
-        self.rate_saturation = rate_saturation
-        self.projected_feedforward = bool(projected_feedforward)
+        c = config
+        # what the configuration builds (docs/notes/estimates-under-noise.md): the product filter (τ 0: off), the
+        # actuator observer (replaces the raw u feedback), the position observer (the raw η fix), the rate observer
+        # (the measured v), a T̂ update of its own (raw feedback at its own instants, .feedback_samples) and the
+        # actuator identifier (T̂ from the actuator channel alone, .actuator_identifier)
+        self._adaptation_filter = c.product_filter(self.h)
+        self._actuator_observer = None if c.actuator_observer_gain is None else \
+            ActuatorObserver(c.actuator_observer_gain)
+        self._position_observer = None
+        if c.position_observer is not None:
+            po = c.position_observer
+            angular = np.asarray(veh.kinematics.angular, bool)
+            if po.heading is None:
+                self._position_observer = PositionObserver(veh.kinematics, po.gains(self.h))
+            else:
+                self._position_observer = PositionObserver(veh.kinematics, po.gains(self.h), po.heading.model(self.h),
+                                                           None if angular.all() else angular)
+        self._rate_observer = None if c.rate_observer_gain is None else RateObserver(c.rate_observer_gain)
+        self._time_constant_update = None
+        if c.sample_instant_feedback is not None:
+            if sensors is None:
+                raise GainError("sample_instant_feedback reads the raw feedback samples: give the run's sensors")
+            sf = c.sample_instant_feedback
+            offsets = getattr(law, "offsets", None)
+            lock = (lambda t: offsets(t)[1]) if sf.lock_in and offsets is not None else None
+            self._time_constant_update = SampleInstantAdaptation(sensors, self.h, veh.n, veh.p, sf.filter_s,
+                                                                 regressor=lock)
+        self._time_constant_identifier = None if c.identifier is None else c.identifier.identifier(self.h)
         self._u_prev = None
-        # False: T̂ keeps adapting while saturated (θ̂ still frozen), so a too-small T̂ whose command
-        # keeps the actuator saturated is not locked there (docs/noise.md §3)
-        self.freeze_T_on_saturation = True
-        # κ of the sampled time-constant loop's margin (None: the plain Euler step of (22)/(36))
-        self.time_constant_margin = TIME_CONSTANT_LOOP_MARGIN
-        # power of T̂ weighting α in (22)/(36): 0 the paper's law; > 0 with real sensors (docs/quality.md §4)
-        self.time_constant_rate_power = 0.0
-        # cap of λτ of the [T̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §4)
-        self.time_constant_filter_cap = None
-        # cap of λτ_θ of the [θ̂, product-filter] loop (None: off; used with real sensors, docs/quality.md §8)
-        self.theta_filter_cap = None
-        # a .protection.GainDecay: Γ, α × γ(t_a), t_a the time spent adapting (None: the paper's constant
-        # gains; used with real sensors, docs/quality.md §6)
-        self.gain_decay = None
-        self.adaptation_time = 0.0
-        # the actuator feedback T̂'s error ũ is taken from when an actuator observer is on: "observed" (its
-        # estimate, as the command) or "raw" (the measured samples; used with real sensors, docs/quality.md §7)
-        self.time_constant_feedback = "observed"
-        # the saturation error model (.protection.saturation_error_step, docs/quality.md §9): with it on the
-        # adaptation takes s − z_s and ũ − z_u, the errors less the part the actuator limits made (one-DOF
-        # vehicles; used with real sensors)
-        self._saturation_error_model = False
-        self.saturation_error = (np.zeros(veh.n), np.zeros(veh.p))   # (z_s, z_u)
-        # an .actuator_identifier.ActuatorIdentifier: T̂ from the actuator channel alone (recursive least squares
-        # on an output-error model of (3)) in place of (22)/(36) and its protections (None: the paper's law;
-        # used with real sensors, docs/quality.md §10); its state, None until the first sample
-        self.time_constant_identifier = None
-        self.identifier_state = None
+        self.adaptation_time = 0.0       # t_a of the gain decay
+        self.saturation_error = (np.zeros(veh.n), np.zeros(veh.p))   # (z_s, z_u) of the saturation error model
+        self.identifier_state = None     # the actuator identifier's state, None until the first sample
         self._identifier_restart = False
         self._identifier_variance = None   # P restored by restore_learning, used when the identifier starts
 
     @property
-    def saturation_error_model(self) -> bool:
-        return self._saturation_error_model
+    def config(self) -> EstimatorConfig:
+        """The estimator's configuration (fixed at construction)."""
+        return self._config
 
-    @saturation_error_model.setter
-    def saturation_error_model(self, on):
-        veh = self.law.vehicle
-        if on and (veh.n != 1 or veh.p != 1):
-            raise GainError(f"the saturation error model is for one-DOF vehicles (n = p = 1), not n = {veh.n}, "
-                            f"p = {veh.p}")
-        self._saturation_error_model = bool(on)
+    adaptation_filter = property(lambda self: self._adaptation_filter, doc="the adaptation-product filter")
+    actuator_observer = property(lambda self: self._actuator_observer, doc="the actuator observer, or None")
+    position_observer = property(lambda self: self._position_observer, doc="the position observer, or None")
+    rate_observer = property(lambda self: self._rate_observer, doc="the rate observer, or None")
+    time_constant_update = property(lambda self: self._time_constant_update,
+                                    doc="the T̂ update of its own (raw feedback samples), or None")
+    time_constant_identifier = property(lambda self: self._time_constant_identifier,
+                                        doc="the actuator identifier (T̂ from the actuator channel), or None")
 
     def learning_state(self) -> dict:
         """How far the estimator has got, beyond θ̂ and T̂ (for a saved state, :mod:`..estimates_store`): the gain
@@ -279,7 +261,7 @@ class SampledController:
                 # would hide half of T̂'s error from (22)/(36) (docs/quality.md §7)
                 u_tilde_T = out.u_tilde + (u_measured - u)
             adapt_on = out
-            if self._saturation_error_model and law.adaptive:
+            if self.config.saturation_error_model and law.adaptive:
                 # the errors less the part the actuator limits made (.protection.saturation_error_step)
                 z_s, z_u = self.saturation_error
                 adapt_on = replace(out, error=out.error - z_s, u_tilde=out.u_tilde - z_u)
@@ -351,7 +333,7 @@ class SampledController:
             raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
                                  "sample refused, state kept")
         self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
-        if self._saturation_error_model:
+        if self.config.saturation_error_model:
             # z's response to Δ = u_c,sent − u_c (.protection.saturation_error_step), M̂ = ∂(Φθ̂)/∂a
             M_hat = law.vehicle.regressor.inertia(self.theta_hat, v, eta)[0, 0]
             self.saturation_error = saturation_error_step(
@@ -371,6 +353,22 @@ class SampledController:
         self.reference.advance(setpoint)
         return out
 
+
+#: The configuration's settings a controller exposes as read-only attributes of the same names.
+CONFIG_SETTINGS = ("adaptation_regressor", "freeze_on_saturation", "freeze_T_on_saturation", "dead_zone",
+                   "excitation_threshold", "projected_feedforward", "rate_saturation", "time_constant_margin",
+                   "time_constant_rate_power", "time_constant_filter_cap", "theta_filter_cap", "gain_decay",
+                   "time_constant_feedback", "saturation_error_model")
+
+
+def _setting(name):
+    return property(lambda self: getattr(self._config, name),
+                    doc=f"the configuration's ``{name}`` (read-only: :class:`~.estimator_config.EstimatorConfig`)")
+
+
+for _name in CONFIG_SETTINGS:
+    setattr(SampledController, _name, _setting(_name))
+del _name
 
 def _partly_measured(v_dot, n: int) -> bool:
     """True for a v̇ of n numbers with NaN where no sensor measures (a wrong size, a non-number or ±inf

@@ -97,12 +97,14 @@ block has covariance[0] = −1 does not carry it), and a control step at t reads
 mean of the samples stamped in (t − h, t] (else the newest one) and predicts it to t by its mean age
 (:func:`~marine_adaptive_control.core.estimation.align_to_now`) — the offline runner's read. The
 controller is configured as ``reproduce --sensors`` configures it
-(:func:`~marine_adaptive_control.assembly.use_real_sensors`). v̇ comes from the IMU, else from
-``accel``, else (no acceleration sensor: the ship) from the model (``core.estimation.ModelAcceleration``).
-Only odom and joint_states are required: an acceleration topic that has never delivered is not
-stale; one that has delivered is held to the timeouts like the others. In lockstep the controller
-steps at t_k = k h once ``/clock`` has reached t_k and the sample of every sensor of the profile due
-at t_k (its newest instant ≤ t_k) has arrived, so the DDS run is the offline run, sample for sample.
+(:func:`~marine_adaptive_control.assembly.run_estimator`); a setting that profile's estimator replaces
+(``adaptation.freeze_on_saturation``) is logged at start and reported in the run summary. v̇ comes from the
+IMU, else from ``accel``, else (no acceleration sensor: the ship) from the model
+(``core.estimation.ModelAcceleration``). Only odom and joint_states are required: an acceleration topic that
+has never delivered is not stale; one that has delivered is held to the timeouts like the others. In lockstep
+the controller steps at t_k = k h once ``/clock`` has reached t_k and the sample of every sensor of the
+profile due at t_k (its newest instant ≤ t_k) has arrived, so the DDS run is the offline run, sample for
+sample.
 
 Second state source: once a second publisher appears on odom, accel or joint_states, the controller
 logs it (with the publishing nodes), counts it (``<topic>: extra_publishers``) and reports it on
@@ -279,14 +281,19 @@ class ControllerNode(Node):
                 raise SettingsError(f"state_file: {exc}") from None
         s = self.params.settings
         self.settings = s
+        self._init_sensors(s)   # before the controller: its estimator is the sensor profile's
         try:
-            self.ctrl = examples.make_controller(s)
+            config = assembly.run_estimator(s, self.sensors)   # exactly what examples.run configures
+            self.ctrl = examples.make_controller(s, config=config)
         except ValueError as exc:
             raise SettingsError(str(exc)) from None
+        #: settings the sensor profile's estimator replaces (logged here, and in the run summary)
+        self.replaced_settings = assembly.overridden_settings(assembly.settings_estimator(s), config, self.sensors)
+        for line in self.replaced_settings:
+            self.get_logger().warning(f"sensors: {line}")
         for reason in live_gains.violations(s, self.ctrl.law.gains):
             self.get_logger().warning(f"the configured gains are outside the sampled loop's stability bound: "
                                       f"{reason} (live gain changes must come within it)")
-        self._init_sensors(s)
         self._started = True
         self.vehicle = self.ctrl.law.vehicle
         self.frames = VehicleFrames(s.vehicle)
@@ -458,8 +465,6 @@ class ControllerNode(Node):
             self.suite = examples.make_sensors(s, self.sensors)
         except ValueError as exc:
             raise SettingsError(f"sensors: {exc}") from None
-        assembly.use_real_sensors(self.ctrl, s.mode, self.sensors,   # exactly what examples.run does
-                                  s.adaptation.actuator_feedback_sigma)
         self.h_ns = int(round(1e9 / s.sample_rate_hz))
         self.windows = SampleWindows(self.h_ns)
         self._lockstep_k = 0
@@ -783,7 +788,8 @@ class ControllerNode(Node):
         self._save_state()
 
     def summary(self) -> str:
-        return f"control steps: {self.steps}; rejected: {self.rejects.summary()}"
+        replaced = "".join(f"; {line}" for line in getattr(self, "replaced_settings", ()))
+        return f"control steps: {self.steps}; rejected: {self.rejects.summary()}{replaced}"
 
 
 def main(args=None):

@@ -28,6 +28,7 @@ from typing import Callable, Mapping, Tuple
 
 from marine_vehicle_data import VehicleData
 
+from ..core.estimator_config import NO_OVERRIDES, EstimatorOverrides
 from ..core.vehicles import VehicleSpec
 from ..frames import PlanarEmbedding
 
@@ -104,6 +105,9 @@ class Vehicle:
         default_setpoint: one set-point per DOF for the default settings (speed or heading units).
         description: one line for help texts.
         limits: the default actuator limits and projection box (:class:`DefaultLimits`).
+        real_sensor_estimator: how its estimator with real sensors differs from the shared real-sensor preset
+            (:class:`~marine_adaptive_control.core.estimator_config.EstimatorOverrides`; default none;
+            :func:`~marine_adaptive_control.assembly.estimator_config`).
     """
 
     data: VehicleData
@@ -113,12 +117,16 @@ class Vehicle:
     default_setpoint: Tuple[float, ...]
     description: str
     limits: DefaultLimits
+    real_sensor_estimator: EstimatorOverrides = NO_OVERRIDES
 
     def __post_init__(self):
         if len(self.default_setpoint) != self.data.n or self.embedding.n != self.data.n:
             raise ValueError(f"{self.data.name}: default_setpoint and embedding need {self.data.n} DOF")
         if not isinstance(self.limits, DefaultLimits):
             raise ValueError(f"{self.data.name}: limits must be a DefaultLimits, got {self.limits!r}")
+        if not isinstance(self.real_sensor_estimator, EstimatorOverrides):
+            raise ValueError(f"{self.data.name}: real_sensor_estimator must be an EstimatorOverrides, "
+                             f"got {self.real_sensor_estimator!r}")
         self.limits.check(self.data)
 
     @property

@@ -17,7 +17,9 @@ from marine_sim.models.bluerov2_heavy import T200_LIMITS, BlueROV2HeavyPlant  # 
 from marine_vehicle_data import bluerov2_heavy as data
 
 from ..core.bluerov2_regressor import BlueROV2HeavyRegressor
+from ..core.estimator_config import EstimatorOverrides, PositionObserverConfig, SampleInstantFeedbackConfig
 from ..core.kinematics import Euler6DOF
+from ..core.protection import GainDecay
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
 from ..frames import Spatial6
 from . import DefaultLimits, Vehicle
@@ -30,6 +32,35 @@ LIMITS = DefaultLimits(
     u_min=(data.U_MIN_N,), u_max=(data.U_MAX_N,), rate_max=(data.RATE_MAX_N_PER_S,),
     theta_min=(0.01,) * 6 + (0.0,) * 12 + (-20.0, -10.0), theta_max=(200.0,) * 6 + (1000.0,) * 12 + (20.0, 10.0),
     T_min=(0.01,), T_max=(1.0,))
+
+
+#: τ [s] of the adaptation-product filter with real sensors: T̂'s products 3 s, as the ship's (the real-sensor
+#: preset's position mode); θ̂'s unfiltered (0): any lag of the 3 s (or even 0.5 s) the 1-DOF examples use, inside
+#: this vehicle's fast θ̂ loop (Γ up to 2·10⁵ at 100 Hz), makes θ̂ oscillate and the vehicle lose its attitude
+#: (measured, noise-free multi-rate sensors, 20 s: attitude RMS 9.3° with 3 s, 4.1° with 0.5 s, 0.012° unfiltered;
+#: docs/notes/bluerov2-heavy.md, "Typical sensors").
+ADAPTATION_FILTER_S, ADAPTATION_FILTER_THETA_S = 3.0, 0.0
+#: Time constants τ_i [s] of the position observer's correction toward each component's fix, x, y, z, φ, θ, ψ
+#: (gain L_i = 1 − e^{−h/τ_i} per sample): the 1 Hz USBL fix is blended over 20 s of DVL dead reckoning,
+#: the 20 Hz depth over 2 s, the 10 Hz AHRS over 4 s of gyro integration (the other examples' 0.3 per sample
+#: passes the fixes' noise unfiltered at 100 Hz; measured 30 s runs: docs/notes/bluerov2-heavy.md, "Typical sensors").
+POSITION_OBSERVER_TAU_S = (20.0, 20.0, 2.0, 4.0, 4.0, 4.0)
+
+#: How the BlueROV2's real-sensor estimator differs from the shared real-sensor preset (docs/notes/bluerov2-heavy.md,
+#: "Typical sensors"): its product filter and position observer above; no rate observer (measured on the ship only,
+#: the BlueROV2 keeps its gyro rates); its settings' anti-windup freeze (the real-sensor change was measured on the
+#: ship and the ROV; its θ̂ is unfiltered, so the θ̂ filter cap does not act either). With the adaptive law: T̂'s
+#: update (36) on the raw thruster-feedback samples at their own instants, its regressor the null-space dither's rate
+#: (lock-in, unfiltered; on the aligned, observed û instead, whose model error makes T̂ = T unstable), the actuator
+#: observer's L = 0.05, and its own decreasing gain (t₀ 100 s, τ 25 s, floor 0.1, which took seed 1's "every T̂
+#: within 5 %" from 371 s to 105 s; the scalar examples' was re-chosen for their raw-feedback T̂ update, which the
+#: BlueROV2's sample-instant update already is); with the known law constant gains.
+REAL_SENSOR_ESTIMATOR = EstimatorOverrides(
+    always={"filter_T_s": ADAPTATION_FILTER_S, "filter_theta_s": ADAPTATION_FILTER_THETA_S, "rate_observer_gain": None,
+            "position_observer": PositionObserverConfig(time_constants_s=POSITION_OBSERVER_TAU_S), "gain_decay": None},
+    adaptive={"gain_decay": GainDecay(100.0, 25.0, 0.1), "actuator_observer_gain": 0.05,
+              "sample_instant_feedback": SampleInstantFeedbackConfig(filter_s=0.0, lock_in=True)},
+    from_settings=("freeze_on_saturation",))
 
 
 def spec() -> VehicleSpec:
@@ -46,4 +77,5 @@ def plant(values, **kw):
 
 
 VEHICLE = Vehicle(DATA, spec, plant, Spatial6(), default_setpoint=(0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
-                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)", limits=LIMITS)
+                  description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)", limits=LIMITS,
+                  real_sensor_estimator=REAL_SENSOR_ESTIMATOR)
