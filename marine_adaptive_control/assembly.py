@@ -113,8 +113,8 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
     the actuator channel alone (the identifier, R from the profile's feedback σ and rate, or from
     ``actuator_sigma`` > 0: a real feedback's σ per sample, ``adaptation.actuator_feedback_sigma``); one without it
     adapts on the errors less the part the actuator limits made (the saturation error model). Position mode: the
-    position observer, its angular components the Kalman filter of (η, b) whose noise figures are the vehicle's
-    ``typical`` profile's (:func:`heading_bias_config`), and the rate observer, its gain by profile.
+    position observer, its angular components (if any) the Kalman filter of (η, b) whose noise figures are the
+    vehicle's ``typical`` profile's (:func:`heading_bias_config`), and the rate observer, its gain by profile.
     """
     veh = get_vehicle(vehicle)
     if mode not in REAL_SENSOR_BY_MODE:
@@ -126,8 +126,9 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
         changes.update(identifier=ident, saturation_error_model=ident is None)
     if mode == "position":
         if "position_observer" not in overrides.always:   # (its figures are the vehicle's profile's)
-            changes["position_observer"] = PositionObserverConfig(POSITION_OBSERVER_GAIN,
-                                                                  heading=heading_bias_config(vehicle))
+            angular = bool(np.any(veh.spec().kinematics.angular))   # a heading to filter with a gyro bias
+            changes["position_observer"] = PositionObserverConfig(
+                POSITION_OBSERVER_GAIN, heading=heading_bias_config(vehicle) if angular else None)
         gains = RATE_OBSERVER_GAIN_BY_PROFILE
         changes["rate_observer_gain"] = gains.get(profile, gains["typical"])
     return overrides.apply(replace(base, **changes), base, adaptive)

@@ -55,7 +55,7 @@ def test_every_preset_is_a_valid_frozen_value(name, config, vehicle, mode):
     assert isinstance(config, EstimatorConfig)
     assert dataclasses.replace(config) == config                 # validates again, the same value
     with pytest.raises(dataclasses.FrozenInstanceError):
-        config.dead_zone = 0.1
+        config.dead_zone = 0.1   # refused: a frozen value
     if vehicle is not None:
         one_dof = vehicle != "bluerov2_heavy"
         assert config.adaptation_regressor == "desired" and config.time_constant_feedback == "raw"
@@ -94,7 +94,8 @@ def test_the_identifier_noise_comes_from_the_profile_or_the_setting():
     assert assembly.identifier_config("nomoto_ship", "typical", 0.004).noise_variance(0.1) == 0.004 ** 2 / 2
     assert assembly.identifier_config("nomoto_ship", "ideal") is None
     assert assembly.identifier_config("nomoto_ship", "custom") is None
-    assert assembly.identifier_config("bluerov2_heavy", "typical") is None   # eight thrusters, not one channel
+    # a multi-DOF vehicle has none whatever its profile (T̂ by its own update)
+    assert assembly.estimator_config("bluerov2_heavy", "position").identifier is None
 
 
 @pytest.mark.parametrize("change,match", [
@@ -185,7 +186,8 @@ def test_a_controller_refuses_a_configuration_change_after_it_is_built():
 
 def test_no_code_writes_a_controller_setting_from_outside():
     """Over the package, scripts, bench and tests: no ``<object>.<setting> = …`` of an estimator setting or built
-    part, except a class's own ``self.…`` (the batch core builds its own from the configuration).
+    part, except a class's own ``self.…`` (the batch core builds its own from the configuration), text in string
+    literals, and a line marked ``# refused:`` (a test that the write raises).
     """
     names = sorted(set(CONFIG_SETTINGS + BUILT) | {f.name for f in dataclasses.fields(EstimatorConfig)})
     pattern = re.compile(r"\b(?!self\b)[A-Za-z_]\w*(?:\.\w+)*\.(" + "|".join(names) + r")\s*=(?!=)")
@@ -193,8 +195,8 @@ def test_no_code_writes_a_controller_setting_from_outside():
     for folder in ("marine_adaptive_control", "scripts", "bench", "test"):
         for path in sorted((ROOT / folder).rglob("*.py")):
             for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
-                code = line.split("#", 1)[0]
-                if pattern.search(code) and "setattr" not in code:
+                code = re.sub(r'"[^"]*"|\'[^\']*\'', '""', line).split("#", 1)[0]
+                if pattern.search(code) and "setattr" not in code and "# refused:" not in line:
                     found.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
     assert found == [], "\n".join(found)
 

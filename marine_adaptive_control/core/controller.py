@@ -11,8 +11,10 @@ One :meth:`SampledController.step` per sample k (t_k = k h):
 u_c(t_k) is then held by the caller for one sample (zero-order hold).
 
 Optional protections (:mod:`.protection`): the command is clipped to the actuator limits, adaptation is
-frozen while an actuator saturates, and the estimates are projected onto a box. With the defaults
-(no limits, unbounded θ̂, T̂ ≥ 1e-3) the controller is exactly the paper's sampled law.
+frozen while an actuator saturates, and the estimates are projected onto a box. The estimator's switches
+(regressors, filters, observers, identifier, gain decay, caps, freezes, …) are one frozen
+:class:`~.estimator_config.EstimatorConfig` given to the constructor. With the defaults (no limits, unbounded
+θ̂, T̂ ≥ 1e-3, :data:`~.estimator_config.PAPER`) the controller is exactly the paper's sampled law.
 """
 
 from __future__ import annotations
