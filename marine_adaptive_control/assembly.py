@@ -16,20 +16,13 @@ from marine_sim.sensors import SensorError, make_suite, profile_channels
 
 from .core.controller import SampledController
 from .core.estimator_config import (
-    HEADING_BIAS_PRIOR_FACTOR,
-    HEADING_BIAS_WALK,
-    IDENTIFIER_FORGETTING,
-    IDENTIFIER_MAX_STEP,
-    IDENTIFIER_PRIOR_VARIANCE,
     PAPER,
-    POSITION_OBSERVER_GAIN,
-    RATE_OBSERVER_GAIN_BY_PROFILE,
-    REAL_SENSOR_BY_MODE,
     REAL_SENSORS,
     EstimatorConfig,
     HeadingBiasConfig,
     IdentifierConfig,
     PositionObserverConfig,
+    RealSensorPreset,
 )
 from .core.laws import CascadedLaw
 from .core.protection import ActuatorLimits
@@ -102,10 +95,11 @@ SETTINGS_FIELDS = {"freeze_on_saturation": "adaptation.freeze_on_saturation", "d
 
 
 def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator_sigma: float = 0.0, *,
-                     base: EstimatorConfig = PAPER, adaptive: bool = True) -> EstimatorConfig:
+                     base: EstimatorConfig = PAPER, adaptive: bool = True,
+                     preset: RealSensorPreset = REAL_SENSORS) -> EstimatorConfig:
     """The estimator of a run with a non-ideal sensor profile (``typical``, ``harsh``, or a custom suite's name) on
-    the registered ``vehicle`` in law ``mode``: the real-sensor preset (:mod:`.core.estimator_config`, why each
-    value there) over ``base`` (the settings' switches, :func:`settings_estimator`), with the vehicle's own
+    the registered ``vehicle`` in law ``mode``: the real-sensor ``preset`` (:data:`.core.estimator_config.REAL_SENSORS`,
+    why each value there) over ``base`` (the settings' switches, :func:`settings_estimator`), with the vehicle's own
     overrides (``Vehicle.real_sensor_estimator``, data in its module; ``adaptive``: the law adapts, not the
     known-parameter law). The ideal profile keeps the paper's law exactly (:func:`run_estimator`).
 
@@ -117,21 +111,19 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
     vehicle's ``typical`` profile's (:func:`heading_bias_config`), and the rate observer, its gain by profile.
     """
     veh = get_vehicle(vehicle)
-    if mode not in REAL_SENSOR_BY_MODE:
-        raise ValueError(f"mode must be one of {tuple(REAL_SENSOR_BY_MODE)}, got {mode!r}")
     overrides = veh.real_sensor_estimator
-    changes = {**REAL_SENSORS, **REAL_SENSOR_BY_MODE[mode]}
+    config = preset.for_mode(base, mode)
+    changes = {}
     if veh.data.n == 1 and veh.data.p == 1:
-        ident = identifier_config(vehicle, profile, actuator_sigma)
+        ident = identifier_config(vehicle, profile, actuator_sigma, preset)
         changes.update(identifier=ident, saturation_error_model=ident is None)
     if mode == "position":
         if "position_observer" not in overrides.always:   # (its figures are the vehicle's profile's)
             angular = bool(np.any(veh.spec().kinematics.angular))   # a heading to filter with a gyro bias
             changes["position_observer"] = PositionObserverConfig(
-                POSITION_OBSERVER_GAIN, heading=heading_bias_config(vehicle) if angular else None)
-        gains = RATE_OBSERVER_GAIN_BY_PROFILE
-        changes["rate_observer_gain"] = gains.get(profile, gains["typical"])
-    return overrides.apply(replace(base, **changes), base, adaptive)
+                preset.position_observer_gain, heading=heading_bias_config(vehicle, preset) if angular else None)
+        changes["rate_observer_gain"] = preset.rate_observer_gain(profile)
+    return overrides.apply(replace(config, **changes), base, adaptive)
 
 
 def run_estimator(settings, profile=None, law_name=None, real_sensors=False) -> EstimatorConfig:
@@ -166,7 +158,7 @@ def _show(x):
     return str(x).lower() if isinstance(x, bool) else f"{x!r}"
 
 
-def identifier_config(vehicle: str, profile: str, sigma: float = 0.0):
+def identifier_config(vehicle: str, profile: str, sigma: float = 0.0, preset: RealSensorPreset = REAL_SENSORS):
     """The actuator identifier of a one-DOF vehicle under sensor profile ``profile``
     (:class:`~.core.estimator_config.IdentifierConfig`, R from the actuator feedback's σ per sample and rate), or
     None when the profile does not measure the actuator with noise (``ideal``, an unknown profile or vehicle).
@@ -182,14 +174,14 @@ def identifier_config(vehicle: str, profile: str, sigma: float = 0.0):
         sigma = float(np.max(np.atleast_1d(chans[0].sigma)))
     if not sigma > 0.0:
         return None
-    return IdentifierConfig(IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE, IDENTIFIER_MAX_STEP, sigma,
-                            chans[0].rate_hz)
+    return IdentifierConfig(preset.identifier_forgetting, preset.identifier_prior_variance,
+                            preset.identifier_max_step, sigma, chans[0].rate_hz)
 
 
-def heading_bias_config(vehicle: str) -> HeadingBiasConfig:
+def heading_bias_config(vehicle: str, preset: RealSensorPreset = REAL_SENSORS) -> HeadingBiasConfig:
     """The heading observer's noise figures from the vehicle's ``typical`` sensor profile: the fix's σ (its η
-    channel), the gyro's σ per sample, its rate and bias (its v channel; the prior σ is
-    :data:`~.core.estimator_config.HEADING_BIAS_PRIOR_FACTOR` × the bias). ``harsh`` scales every σ and bias alike;
+    channel), the gyro's σ per sample, its rate and bias (its v channel; the prior σ is the preset's
+    ``heading_bias_prior_factor`` × the bias, the walk the preset's). ``harsh`` scales every σ and bias alike;
     the observer keeps the ``typical`` figures (docs/notes/estimates-under-noise.md, "The ship's true heading error").
     Raises :class:`~marine_sim.sensors.SensorError` for a vehicle whose profile does not measure η and v whole.
     """
@@ -199,7 +191,7 @@ def heading_bias_config(vehicle: str) -> HeadingBiasConfig:
                           "(a vehicle measured in parts sets its own position observer)")
     fix, gyro = chans["eta"], chans["v"]
     return HeadingBiasConfig(float(np.max(fix.sigma)), float(np.max(gyro.sigma)), float(gyro.rate_hz),
-                             HEADING_BIAS_WALK, HEADING_BIAS_PRIOR_FACTOR * float(np.max(gyro.bias)))
+                             preset.heading_bias_walk, preset.heading_bias_prior_factor * float(np.max(gyro.bias)))
 
 
 def make_schedule(settings) -> SetpointSchedule:

@@ -455,8 +455,21 @@ def summarize(s: ExampleSettings, progress=None, sensors="ideal", seed=0) -> tup
                                                "completed")},
                "pid_gains": dict(s.pid or _pid_settings({})), "ratio_pid_over_adaptive": ratio_pid,
                "targets": targets, "targets_met": met,
-               "real_sensor_adaptation": None if real is None else dataclasses.asdict(real)}
+               "real_sensor_adaptation": None if real is None else _real_sensor_summary(s, real)}
     return summary, log, known_log, pid_log
+
+
+def _real_sensor_summary(s: ExampleSettings, real: RealSensorAdaptation) -> dict:
+    """How the adaptive run learnt T̂ with real sensors: ``real``'s α, dither and inertia floor, and its estimator's
+    T̂ update on the raw samples (raw_feedback, lock_in, t_filter_s), actuator observer gain and gain decay.
+    """
+    from .assembly import estimator_config
+
+    c = estimator_config(data.DATA.name, "position", base=settings_estimator(s), adaptive=True)
+    raw = c.sample_instant_feedback
+    return {**dataclasses.asdict(real), "raw_feedback": raw is not None, "lock_in": raw is not None and raw.lock_in,
+            "t_filter_s": 0.0 if raw is None else raw.filter_s, "observer_gain": c.actuator_observer_gain,
+            "gain_decay": None if c.gain_decay is None else dataclasses.asdict(c.gain_decay)}
 
 
 def plot(log, known_log, s: ExampleSettings, out_dir: Path, pid_log=None, label="adaptive (Theorem 2), Wu 2018 start",

@@ -18,6 +18,7 @@ from marine_adaptive_control.core.controller import CONFIG_SETTINGS, SampledCont
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.estimator_config import (
     PAPER,
+    REAL_SENSORS,
     EstimatorConfig,
     EstimatorOverrides,
     HeadingBiasConfig,
@@ -136,6 +137,24 @@ def test_the_parts_validate_their_values():
         EstimatorOverrides(always={"observer_gain": 0.05})
     with pytest.raises(GainError, match="one-DOF"):
         EstimatorConfig(saturation_error_model=True).check_vehicle(3, 3)
+
+
+def test_the_real_sensor_preset_is_a_validated_value_that_can_be_varied():
+    ship = assembly.estimator_config("nomoto_ship", "position", "custom")
+    assert ship.rate_observer_gain == REAL_SENSORS.rate_observer_gain("typical") == 0.5
+    slower = dataclasses.replace(REAL_SENSORS, rate_observer_gain_by_profile={"typical": 0.2})
+    assert assembly.estimator_config("nomoto_ship", "position", "harsh", preset=slower).rate_observer_gain == 0.2
+    for change, match in (({"position_observer_gain": 2.0}, "position_observer_gain"),
+                          ({"common": {"observer_gain": 0.3}}, "not estimator settings"),
+                          ({"by_mode": {"velocity": {}}}, "modes"),
+                          ({"default_profile": "harsh", "rate_observer_gain_by_profile": {"typical": 0.5}},
+                           "default_profile"),
+                          ({"identifier_forgetting": 0.0}, "forgetting"),
+                          ({"common": {"dead_zone": -1.0}}, "dead_zone")):
+        with pytest.raises(GainError, match=match):
+            dataclasses.replace(REAL_SENSORS, **change)
+    with pytest.raises(GainError, match="mode"):
+        assembly.estimator_config("nomoto_ship", "heading")
 
 
 def test_the_bluerov2_overrides_are_data_beside_the_vehicle():

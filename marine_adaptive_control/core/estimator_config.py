@@ -316,81 +316,123 @@ NO_OVERRIDES = EstimatorOverrides()
 
 
 # -- the real-sensor preset --------------------------------------------------------------------------------
-# What every vehicle's real-sensor estimator shares (measured on the campaigns of docs/notes/campaign-targets.md
-# and docs/notes/estimates-under-noise.md; per vehicle and profile: ``assembly.estimator_config``):
-# * adapt on regressors of the desired trajectory, uncorrelated with the noise, through the product filter
-#   (estimates-under-noise.md, "Noise enters both factors"); T̂ keeps adapting while saturated, so a too small T̂
-#   whose command keeps the actuator saturated is not locked there (estimates-under-noise.md, "The ship from m̂");
-# * θ̂ is *not* frozen while an actuator saturates: a far start above the truth makes the command itself saturate
-#   the rudder in a limit cycle, which the freeze then keeps (campaign-targets.md, "Runs on a bound": seed 0 ship
-#   run 36, ``harsh``, locked at m̂ = 2.7 m for 600 s with the freeze). The ideal profile keeps the paper's freeze;
-# * λτ_θ of the [θ̂, product-filter] loop capped at 1/2, a damping ratio of 1/√2 or more for τ_θs² + s + λ
-#   (campaign-targets.md, "Runs on a bound": without it the ship's m̂, d̂ swing between their bounds after far
-#   starts); λτ of the [T̂, product-filter] loop at 1/4, critical damping of τs² + s + λ (campaign-targets.md,
-#   "`typical` and `harsh`");
-# * T̂̇ = −α T̂^0.5 ũ r: 1, the relative gradient, with constant gains; 0.5 with the decreasing gain, which
-#   already takes the variance 1 was for, while a fast actuator started low converges as αT^power
-#   (campaign-targets.md, "The estimator's variance": seed 0, ship 78.0 → 84.5 %);
-# * T̂'s error ũ from the raw actuator feedback, not the actuator observer's estimate, whose model half is
-#   computed with T̂ itself and so hides half of T̂'s error from its own update (campaign-targets.md, "Fast
-#   rudders"; the command still uses the observer's estimate);
-# * the actuator observer's gain L = 0.3: 0.5 since the feedback's window is aligned exactly; 0.3 since T̂ adapts
-#   on the raw feedback, so the observer only smooths the command (campaign-targets.md, "Fast rudders": seed 0,
-#   ship 0.1 / 0.2 / 0.3 / 0.5 / 0.7: 93.5 / 94.0 / 94.5 / 93.0 / 91.0 %).
-REAL_SENSORS = MappingProxyType({
-    "adaptation_regressor": "desired", "freeze_on_saturation": False, "freeze_T_on_saturation": False,
-    "theta_filter_cap": 0.5, "time_constant_rate_power": 0.5, "time_constant_filter_cap": 0.25,
-    "time_constant_feedback": "raw", "actuator_observer_gain": 0.3,
-})
 
-#: The real-sensor preset by law mode:
-#: * τ [s] of T̂'s product: the ROV is best at 1.5 s (0.75 s: more noise, 3 s: slower), the ship at 3 s (1.5 s and
-#:   5 s both worse) (campaign-targets.md, "`typical` and `harsh`"); of θ̂'s: the 3 s lag destabilises heavy
-#:   velocity-mode (ROV) runs (estimates-under-noise.md, "`typical` sensors"); the position mode's is 1.5 s since
-#:   the gain decay takes that variance and the [θ̂, filter] loop is capped (seed 0, ship ``typical``, τ_θ 1 / 1.5 /
-#:   2 s all leave no run on a bound: campaign-targets.md, "Runs on a bound");
-#: * the decreasing adaptation gain (:class:`~.protection.GainDecay`): γ = 1 for the first t₀ of adaptation, then
-#:   1/(1 + (t_a − t₀)/τ), floored. Chosen on the tuning stream over t₀ 30–150 s, τ 10–400 s, floor 0.03–0.2,
-#:   judged on held-out seed 7 (campaign-targets.md, "The estimator's variance"), re-chosen once T̂ adapts on the
-#:   raw feedback ("Fast rudders"); the position mode's t₀ re-chosen (was 60 s: :data:`GRADIENT_T_DECAY`) once T̂
-#:   comes from the actuator identifier, which no longer waits on the decay: on the tuning seeds 0 / 1 / 2 t₀ = 30 s
-#:   shortens the ship's ``typical`` median 2 % settling 83.4 / 83.0 / 80.4 → 70.3 / 77.9 / 75.6 s with the same
-#:   fractions and no run on a bound (campaign-targets.md, "T̂ from the actuator channel").
-REAL_SENSOR_BY_MODE = MappingProxyType({
-    "velocity": MappingProxyType({"filter_T_s": 1.5, "filter_theta_s": 0.5,
-                                  "gain_decay": GainDecay(40.0, 15.0, 0.05)}),
-    "position": MappingProxyType({"filter_T_s": 3.0, "filter_theta_s": 1.5,
-                                  "gain_decay": GainDecay(30.0, 15.0, 0.05)}),
-})
+@dataclass(frozen=True)
+class RealSensorPreset:
+    """The real-sensor preset's data; ``assembly.estimator_config`` makes a vehicle's configuration from it (the
+    per-vehicle and per-profile decisions) and the vehicle's own :class:`EstimatorOverrides`.
+
+    common: settings every vehicle and mode shares (field → value); by_mode: settings per law mode; the rate
+    observer's gain by sensor profile (``default_profile``'s for a profile not listed); the position observer's
+    gain of the components without a bias state; the heading observer's bias random walk [rad/s/√s] and its prior σ
+    as a multiple of the profile's gyro bias; the actuator identifier's forgetting factor, prior variance of ln T
+    and largest step of ln T̂ per sample.
+    """
+
+    common: Mapping
+    by_mode: Mapping
+    rate_observer_gain_by_profile: Mapping
+    default_profile: str
+    position_observer_gain: float
+    heading_bias_walk: float
+    heading_bias_prior_factor: float
+    identifier_forgetting: float
+    identifier_prior_variance: float
+    identifier_max_step: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "common", _frozen_mapping(self.common, "preset.common"))
+        modes = {m: _frozen_mapping(v, f"preset.by_mode[{m!r}]") for m, v in dict(self.by_mode).items()}
+        if set(modes) != {"velocity", "position"}:
+            raise GainError(f"preset.by_mode needs the modes velocity and position, got {sorted(modes)}")
+        object.__setattr__(self, "by_mode", MappingProxyType(modes))
+        gains = MappingProxyType({k: _gain(v, f"preset.rate_observer_gain_by_profile[{k!r}]")
+                                  for k, v in dict(self.rate_observer_gain_by_profile).items()})
+        if self.default_profile not in gains:
+            raise GainError(f"preset.default_profile {self.default_profile!r} has no rate observer gain")
+        object.__setattr__(self, "rate_observer_gain_by_profile", gains)
+        _gain(self.position_observer_gain, "preset.position_observer_gain")
+        _finite(self.heading_bias_walk, "preset.heading_bias_walk", low=0.0)
+        _finite(self.heading_bias_prior_factor, "preset.heading_bias_prior_factor", low=0.0, strict=True)
+        ActuatorIdentifier(1.0, self.identifier_forgetting, self.identifier_prior_variance, self.identifier_max_step)
+        for mode in modes:                        # every mode's settings make a valid configuration
+            self.for_mode(PAPER, mode)
+
+    def for_mode(self, base: EstimatorConfig, mode: str) -> EstimatorConfig:
+        """``base`` with the common and ``mode``'s settings."""
+        if mode not in self.by_mode:
+            raise GainError(f"mode must be one of {tuple(self.by_mode)}, got {mode!r}")
+        return replace(base, **self.common, **self.by_mode[mode])
+
+    def rate_observer_gain(self, profile: str) -> float:
+        g = self.rate_observer_gain_by_profile
+        return g.get(profile, g[self.default_profile])
+
+
+#: The real-sensor preset (why each value: measured on the campaigns of docs/notes/campaign-targets.md and
+#: docs/notes/estimates-under-noise.md):
+#:
+#: * adapt on regressors of the desired trajectory, uncorrelated with the noise, through the product filter
+#:   (estimates-under-noise.md, "Noise enters both factors"); T̂ keeps adapting while saturated, so a too small T̂
+#:   whose command keeps the actuator saturated is not locked there (estimates-under-noise.md, "The ship from m̂");
+#: * θ̂ is *not* frozen while an actuator saturates: a far start above the truth makes the command itself saturate
+#:   the rudder in a limit cycle, which the freeze then keeps (campaign-targets.md, "Runs on a bound": seed 0 ship
+#:   run 36, ``harsh``, locked at m̂ = 2.7 m for 600 s with the freeze). The ideal profile keeps the paper's freeze;
+#: * λτ_θ of the [θ̂, product-filter] loop capped at 1/2, a damping ratio of 1/√2 or more for τ_θs² + s + λ
+#:   (campaign-targets.md, "Runs on a bound": without it the ship's m̂, d̂ swing between their bounds after far
+#:   starts); λτ of the [T̂, product-filter] loop at 1/4, critical damping of τs² + s + λ (campaign-targets.md,
+#:   "`typical` and `harsh`");
+#: * T̂̇ = −α T̂^0.5 ũ r: 1, the relative gradient, with constant gains; 0.5 with the decreasing gain, which
+#:   already takes the variance 1 was for, while a fast actuator started low converges as αT^power
+#:   (campaign-targets.md, "The estimator's variance": seed 0, ship 78.0 → 84.5 %);
+#: * T̂'s error ũ from the raw actuator feedback, not the actuator observer's estimate, whose model half is
+#:   computed with T̂ itself and so hides half of T̂'s error from its own update (campaign-targets.md, "Fast
+#:   rudders"; the command still uses the observer's estimate);
+#: * the actuator observer's gain L = 0.3: 0.5 since the feedback's window is aligned exactly; 0.3 since T̂ adapts
+#:   on the raw feedback, so the observer only smooths the command (campaign-targets.md, "Fast rudders": seed 0,
+#:   ship 0.1 / 0.2 / 0.3 / 0.5 / 0.7: 93.5 / 94.0 / 94.5 / 93.0 / 91.0 %);
+#: * by mode, τ [s] of T̂'s product: the ROV is best at 1.5 s (0.75 s: more noise, 3 s: slower), the ship at 3 s
+#:   (1.5 s and 5 s both worse) (campaign-targets.md, "`typical` and `harsh`"); of θ̂'s: the 3 s lag destabilises
+#:   heavy velocity-mode (ROV) runs (estimates-under-noise.md, "`typical` sensors"); the position mode's is 1.5 s
+#:   since the gain decay takes that variance and the [θ̂, filter] loop is capped (seed 0, ship ``typical``, τ_θ
+#:   1 / 1.5 / 2 s all leave no run on a bound: campaign-targets.md, "Runs on a bound");
+#: * by mode, the decreasing adaptation gain (:class:`~.protection.GainDecay`): γ = 1 for the first t₀ of
+#:   adaptation, then 1/(1 + (t_a − t₀)/τ), floored. Chosen on the tuning stream over t₀ 30–150 s, τ 10–400 s,
+#:   floor 0.03–0.2, judged on held-out seed 7 (campaign-targets.md, "The estimator's variance"), re-chosen once T̂
+#:   adapts on the raw feedback ("Fast rudders"); the position mode's t₀ re-chosen (was 60 s:
+#:   :data:`GRADIENT_T_DECAY`) once T̂ comes from the actuator identifier, which no longer waits on the decay: on the
+#:   tuning seeds 0 / 1 / 2 t₀ = 30 s shortens the ship's ``typical`` median 2 % settling 83.4 / 83.0 / 80.4 →
+#:   70.3 / 77.9 / 75.6 s with the same fractions and no run on a bound (campaign-targets.md, "T̂ from the actuator
+#:   channel");
+#: * the rate observer's L (position mode) by sensor profile: the model's rate corrected toward the gyro, which
+#:   keeps its noise off a fast rudder's rate limit (estimates-under-noise.md, "Fast rudders behind a 5 deg/s rate
+#:   limit": 0.1 / 0.2 / 0.3 / 0.5 / 0.7). A noisier gyro wants a lower gain (a Kalman gain falls with the
+#:   measurement noise): ``harsh`` (3× the noise) 0.3 (seed 0: 79.5 → 95.0 % within 10 % from 300 s;
+#:   campaign-targets.md, "Fast rudders"). A profile not listed uses the ``typical`` gain;
+#: * the position observer's L = 0.3 for the linear components (1: the raw fix); the heading observer's bias walk
+#:   (the steady bias loop's τ ≈ 30 s at 10 Hz) and its prior σ 4× the gyro's bias (the first convergence), the
+#:   fix's and the gyro's σ from the vehicle's ``typical`` sensor profile (``harsh`` scales every σ alike;
+#:   estimates-under-noise.md, "The ship's true heading error");
+#: * the actuator identifier of a one-DOF vehicle whose profile measures the actuator with noise: λ (memory
+#:   h/(1 − λ) = 100 s at 10 Hz), the prior variance of ln T (1: a factor e; the campaigns' starts are 0.25–4× the
+#:   truth), the largest step of ln T̂; chosen on the tuning seeds 0 / 1 / 2 (campaign-targets.md, "T̂ from the
+#:   actuator channel"). With it the saturation error model is off: it was for T̂ reading the clipped command's
+#:   deficit as lag, which the identifier's T̂ does not read, and its z_s half alone sent fresh seed-10 ship run 199
+#:   onto its bounds.
+REAL_SENSORS = RealSensorPreset(
+    common={"adaptation_regressor": "desired", "freeze_on_saturation": False, "freeze_T_on_saturation": False,
+            "theta_filter_cap": 0.5, "time_constant_rate_power": 0.5, "time_constant_filter_cap": 0.25,
+            "time_constant_feedback": "raw", "actuator_observer_gain": 0.3},
+    by_mode={"velocity": {"filter_T_s": 1.5, "filter_theta_s": 0.5, "gain_decay": GainDecay(40.0, 15.0, 0.05)},
+             "position": {"filter_T_s": 3.0, "filter_theta_s": 1.5, "gain_decay": GainDecay(30.0, 15.0, 0.05)}},
+    rate_observer_gain_by_profile={"typical": 0.5, "harsh": 0.3}, default_profile="typical",
+    position_observer_gain=0.3, heading_bias_walk=9.5e-6, heading_bias_prior_factor=4.0,
+    identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05)
 
 #: The position mode's decay of T̂ by the gradient law (22)/(36) with the saturation error model, before the
 #: actuator identifier (campaign-targets.md, "Fast rudders" to "A second held-out stream"): for re-running that law
 #: (:func:`gradient_time_constant_law`).
 GRADIENT_T_DECAY = GainDecay(60.0, 15.0, 0.05)
-
-#: L of the rate observer (position mode) by sensor profile: the model's rate corrected toward the gyro, which keeps
-#: its noise off a fast rudder's rate limit (estimates-under-noise.md, "Fast rudders behind a 5 deg/s rate limit":
-#: 0.1 / 0.2 / 0.3 / 0.5 / 0.7). A noisier gyro wants a lower gain (a Kalman gain falls with the measurement
-#: noise): ``harsh`` (3× the noise) 0.3 (seed 0: 79.5 → 95.0 % within 10 % from 300 s; campaign-targets.md, "Fast
-#: rudders"). A profile not listed uses the ``typical`` gain.
-RATE_OBSERVER_GAIN_BY_PROFILE = MappingProxyType({"typical": 0.5, "harsh": 0.3})
-
-#: L of the position observer's linear components with real sensors (1: the raw fix).
-POSITION_OBSERVER_GAIN = 0.3
-
-#: The heading observer's gyro-bias random walk [rad/s/√s] (the steady bias loop's τ ≈ 30 s at 10 Hz) and its
-#: prior σ as a multiple of the profile's gyro bias (4×: the first convergence); the fix's and the gyro's σ come
-#: from the vehicle's ``typical`` sensor profile (``harsh`` scales every σ alike; estimates-under-noise.md,
-#: "The ship's true heading error").
-HEADING_BIAS_WALK, HEADING_BIAS_PRIOR_FACTOR = 9.5e-6, 4.0
-
-#: The actuator identifier of a one-DOF vehicle whose profile measures the actuator with noise: forgetting λ
-#: (memory h/(1 − λ) = 100 s at 10 Hz), the prior variance of ln T (1: a factor e; the campaigns' starts are
-#: 0.25–4× the truth), the largest step of ln T̂ per sample; chosen on the tuning seeds 0 / 1 / 2
-#: (campaign-targets.md, "T̂ from the actuator channel"). With it the saturation error model is off: it was for
-#: T̂ reading the clipped command's deficit as lag, which the identifier's T̂ does not read, and its z_s half alone
-#: sent fresh seed-10 ship run 199 onto its bounds.
-IDENTIFIER_FORGETTING, IDENTIFIER_PRIOR_VARIANCE, IDENTIFIER_MAX_STEP = 0.999, 1.0, 0.05
 
 
 def gradient_time_constant_law(config: EstimatorConfig, mode: str) -> EstimatorConfig:
