@@ -25,12 +25,14 @@ Each check returns a list of failure messages ([] = passed). Runs the single-run
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from marine_sim.sensors import TYPICAL
 
 from .analysis import summarize, summarize_log
-from .assembly import make_controller, make_plant, make_schedule, run
+from .assembly import make_controller, make_plant, make_schedule, run, settings_estimator
 from .core.runner import simulate
 from .settings import config_dir, from_mapping, load_yaml, to_mapping
 from .vehicles import make_vehicle
@@ -118,12 +120,12 @@ def halved_plant(settings, example):
     return fails
 
 
-def typical_other_plant(settings, example):
+def typical_other_plant(settings, example, estimator=None):
     true, init, max_dev, noise_q = TYPICAL_CASES[example]
     s = settings.replace(duration_s=TYPICAL_DURATION_S, seed=TYPICAL_SEED,
                          true_values={**settings.true_values, **true},
                          initial_estimates={**settings.initial_estimates, **init})
-    log = run(s, sensors="typical")
+    log = run(s, sensors="typical", estimator=estimator)
     summary = summarize_log(s, log)
     if not (summary["stable"] and summary["completed"]):
         return ["typical, other plant: not stable"]
@@ -153,10 +155,9 @@ def far_start(settings, example):
     s = settings.replace(initial_estimates={**settings.initial_estimates, **FAR_STARTS[example]})
     fails = []
     for test, margin in FAR_START_VARIANTS:
-        ctrl = make_controller(s)
-        ctrl.rate_saturation = test
-        if not margin:
-            ctrl.time_constant_margin = None
+        base = settings_estimator(s)
+        ctrl = make_controller(s, config=replace(base, rate_saturation=test,
+                                                 time_constant_margin=base.time_constant_margin if margin else None))
         summary = summarize_log(s, simulate(make_plant(s), ctrl, make_schedule(s), s.duration_s))
         st = summary["settling_time_s"]["2%"]
         if not (summary["stable"] and st is not None and st <= FAR_START_2PCT_BY_S):
@@ -165,13 +166,14 @@ def far_start(settings, example):
     return fails
 
 
-def run_checks(example, gains=None, config=None, names=CHECKS):
+def run_checks(example, gains=None, config=None, names=CHECKS, estimator=None):
     """{check: [failure messages]} of the checks ``names`` (default all :data:`CHECKS`) for ``gains`` on the
-    example's config (default ``config/<example>.yaml``); every list empty = shippable.
+    example's config (default ``config/<example>.yaml``); every list empty = shippable. ``estimator``: the
+    real-sensor check's estimator changed or replaced (as :func:`.assembly.run`'s).
     """
     s = with_gains(load_yaml(config or config_dir() / f"{example}.yaml"), gains)
     run = {"paper_example": lambda: paper_example(s), "halved_plant": lambda: halved_plant(s, example),
-           "typical_other_plant": lambda: typical_other_plant(s, example),
+           "typical_other_plant": lambda: typical_other_plant(s, example, estimator),
            "far_start": lambda: far_start(s, example)}
     unknown = set(names) - set(run)
     if unknown:

@@ -11,6 +11,7 @@ from typing import Callable, Mapping, Optional, Tuple
 
 from marine_vehicle_data import VehicleData
 
+from ..core.estimator_config import NO_OVERRIDES, EstimatorOverrides
 from ..core.vehicles import VehicleSpec
 from ..frames import PlanarEmbedding
 
@@ -87,6 +88,9 @@ class Vehicle:
             a normalised bound: ``identify`` models the actuators' saturation at them.
         datasheet_estimates: published estimates of every parameter and time constant (name → value),
             where ``identify`` starts when the log gives none; None: start from the default true values.
+        real_sensor_estimator: how its estimator with real sensors differs from the shared real-sensor preset
+            (:class:`~marine_adaptive_control.core.estimator_config.EstimatorOverrides`; default none;
+            :func:`~marine_adaptive_control.assembly.estimator_config`).
     """
 
     data: VehicleData
@@ -98,12 +102,16 @@ class Vehicle:
     limits: DefaultLimits
     limits_from_datasheet: bool = False
     datasheet_estimates: Optional[Mapping[str, float]] = None
+    real_sensor_estimator: EstimatorOverrides = NO_OVERRIDES
 
     def __post_init__(self):
         if len(self.default_setpoint) != self.data.n or self.embedding.n != self.data.n:
             raise ValueError(f"{self.data.name}: default_setpoint and embedding need {self.data.n} DOF")
         if not isinstance(self.limits, DefaultLimits):
             raise ValueError(f"{self.data.name}: limits must be a DefaultLimits, got {self.limits!r}")
+        if not isinstance(self.real_sensor_estimator, EstimatorOverrides):
+            raise ValueError(f"{self.data.name}: real_sensor_estimator must be an EstimatorOverrides, "
+                             f"got {self.real_sensor_estimator!r}")
         self.limits.check(self.data)
         names = set(self.data.parameter_names + self.data.time_constant_names)
         if self.datasheet_estimates is not None and set(self.datasheet_estimates) != names:
