@@ -41,8 +41,8 @@
       omega: 0.5                # rad/s
       zeta: 1.0
       rate_limit: [0.0872665]   # |ψ̇_d| ≤ 5 deg/s, |ψ̈_d| ≤ 0.024 rad/s² (1.35 deg/s²)
-      lower: [-.inf]
-      upper: [.inf]
+      lower: [-3.141592653589793]   # a heading set-point is an angle: [−π, π] (one outside is taken
+      upper: [3.141592653589793]    # modulo 2π; the vehicle still turns the short way, on any turn)
       # heading set-points [rad]: 0 -> +20 deg -> 0 -> -20 deg, 10 s each, repeating every 40 s
       schedule_times: [0.0, 10.0, 20.0, 30.0]
       schedule_values: [0.0, 0.3490659, 0.0, -0.3490659]

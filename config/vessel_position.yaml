@@ -37,8 +37,8 @@
       omega: 1.0
       zeta: 1.0
       rate_limit: [0.5, 0.3, 0.15]        # m/s, m/s, rad/s
-      lower: [-50.0, -50.0, -.inf]
-      upper: [50.0, 50.0, .inf]
+      lower: [-50.0, -50.0, -3.141592653589793]   # x, y [m] within 50 m of the origin; ψ an angle in [−π, π]
+      upper: [50.0, 50.0, 3.141592653589793]      # (taken modulo 2π; the vessel still turns the short way)
       schedule_times: [0.0, 8.0, 16.0, 24.0]
       schedule_values: [3.0, 0.0, 0.5,
                         3.0, 2.0, -0.3,

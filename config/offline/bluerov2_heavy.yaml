@@ -52,6 +52,12 @@
       omega: 1.0
       zeta: 1.0
       rate_limit: [0.4, 0.4, 0.3, 0.3, 0.3, 0.4]   # m/s (x, y, z), rad/s (φ, θ, ψ)
+      # Set-point box (NED η; a set-point outside it is refused with the reason): x, y within 100 m of the
+      # start (initial_pose: the origin), z (down) from the surface to the Heavy's rated depth of 100 m;
+      # roll and pitch within ±45° (level is its passive trim; J(η) is singular at ±90° pitch); ψ an angle
+      # in [−π, π] (taken modulo 2π; the vehicle still turns the short way).
+      lower: [-100.0, -100.0, 0.0, -0.7853981633974483, -0.7853981633974483, -3.141592653589793]
+      upper: [100.0, 100.0, 100.0, 0.7853981633974483, 0.7853981633974483, 3.141592653589793]
       schedule_times: [0.0, 5.0, 20.0, 35.0, 50.0, 65.0, 80.0]
       schedule_values: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # hold 1 m deep, heading north
                         3.0, 0.0, 1.0, 0.0, 0.0, 0.0,         # 3 m north

@@ -2,7 +2,9 @@
 
 Each channel passes its set-point through
 
-1. a clamp to ``[lower, upper]`` (angles: the set-point is first taken the short way round),
+1. a clamp to ``[lower, upper]`` (angles: the clamp bounds the set-point as an angle — a value outside
+   ``[lower, upper]`` is first taken modulo 2π into [−π, π) — and the clamped angle is then taken the
+   short way round from the filter's set-point, so limits of ±π bound the angle, never the number of turns),
 2. a rate limiter of slope ``rate_limit`` (per second), giving a continuous, piecewise-linear r(t),
 3. a third-order low-pass  x⃛ = ω³(r − x) − (2ζ+1)ω² ẋ − (2ζ+1)ω ẍ,  i.e. (s + ω)(s² + 2ζωs + ω²),
 
@@ -81,7 +83,8 @@ class ReferenceModel:
         self._peeked = None
         self.z[:] = 0.0
         self.z[:, 0] = x0
-        self.z[:, 3] = np.clip(x0, self.lower, self.upper)
+        # an angle channel follows the measured angle on whatever turn it is (its limits bound set-points)
+        self.z[:, 3] = np.where(self.angular, x0, np.clip(x0, self.lower, self.upper))
 
     @property
     def setpoint_filtered(self) -> np.ndarray:
@@ -95,13 +98,26 @@ class ReferenceModel:
         jerk = a0 * (z[:, 3] - z[:, 0]) - a1 * z[:, 1] - a2 * z[:, 2]
         return z[:, 0].copy(), z[:, 1].copy(), z[:, 2].copy(), jerk
 
+    def as_limited(self, setpoint) -> np.ndarray:
+        """The set-point as the limits read it: angles outside ``[lower, upper]`` taken modulo 2π."""
+        sp = validation.vector(setpoint, self.n, "setpoint")
+        if not self.angular.any():
+            return sp
+        outside = self.angular & ((sp < self.lower) | (sp > self.upper))
+        return np.where(outside, wrap_angle(sp), sp)
+
+    def outside(self, setpoint) -> np.ndarray:
+        """Bool mask (n,): the channels whose set-point (angles: as an angle) lies outside ``[lower, upper]``."""
+        sp = self.as_limited(setpoint)
+        return (sp < self.lower) | (sp > self.upper)
+
     def target(self, setpoint) -> np.ndarray:
         """The clamped (and, for angles, unwrapped toward r) set-point."""
-        sp = validation.vector(setpoint, self.n, "setpoint")
-        r = self.z[:, 3]
+        sp = np.clip(self.as_limited(setpoint), self.lower, self.upper)
         if self.angular.any():
+            r = self.z[:, 3]
             sp = np.where(self.angular, r + wrap_angle(sp - r), sp)
-        return np.clip(sp, self.lower, self.upper)
+        return sp
 
     def _next_state(self, setpoint):
         """The state z one sample ahead toward ``setpoint`` (shape (n,)), without moving."""
