@@ -10,9 +10,15 @@ confidence instead of re-learning from the prior (``SampledController.learning_s
 * :func:`save` writes a temporary file in the same directory and renames it over the target (a reader
   sees the old or the new file, never half of one); on any error the temporary file is removed, so a
   failed save leaves nothing behind;
-* :func:`load` returns the values in the order asked for, checked (vehicle, every name, finite);
-* :func:`load_learning` returns the learning state, checked (finite, t_a ≥ 0, variances > 0), or {} when the
-  file has none (a file written before it existed).
+* :func:`read` reads the file once and returns both: the values in the order asked for, checked (vehicle,
+  every name, finite), and the learning state, checked (finite, t_a ≥ 0, variances > 0), or {} when the file
+  has none (a file written before it existed) — with the reason when a bad one was set aside;
+  :func:`load` and :func:`load_learning` return one of them each;
+* every read looks at the path first and refuses, with the reason and without opening it for long, what a
+  state file cannot be: anything but a regular file (a FIFO would block the reader for good) and a file
+  larger than :data:`MAX_FILE_BYTES` (a saved file is a few kB; one of 300 MB took 1.5 GB to parse). It is
+  opened non-blocking and checked again on the open descriptor, so a FIFO put in its place between the two
+  cannot block either, and at most :data:`MAX_FILE_BYTES` + 1 bytes are read.
 """
 
 from __future__ import annotations
@@ -20,8 +26,14 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 import tempfile
-from typing import Callable, Dict, List, Optional, Sequence
+from dataclasses import dataclass
+from typing import Dict, List, Optional, Sequence
+
+#: Largest state file read [bytes]. A saved file holds one number per estimate and variance: the ROV's is
+#: about 100 bytes, the BlueROV2's (28 estimates, 8 variances) about 1.5 kB.
+MAX_FILE_BYTES = 1 << 20
 
 
 class StoreError(ValueError):
@@ -60,21 +72,86 @@ def save(path: str, vehicle: str, names: Sequence[str], values: Sequence[float],
         raise
 
 
-def _read(path: str, vehicle: str, extract: Callable[[dict], object]):
-    """``extract(data)`` of the file's JSON object saved for ``vehicle``. A missing file raises FileNotFoundError;
-    any other failure (unreadable, another vehicle, a missing key, a wrong type or value) a :class:`StoreError`
-    with its reason.
+def _kind(mode: int) -> str:
+    for test, name in ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISDIR, "a directory"), (stat.S_ISCHR, "a character device"),
+                       (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket")):
+        if test(mode):
+            return name
+    return "not a regular file"
+
+
+def _check_stat(path: str, st: os.stat_result) -> None:
+    if not stat.S_ISREG(st.st_mode):
+        raise StoreError(f"{path!r} is {_kind(st.st_mode)}, not a regular file; not read")
+    if st.st_size > MAX_FILE_BYTES:
+        raise StoreError(f"{path!r} has {st.st_size} bytes, more than a state file can have ({MAX_FILE_BYTES}); "
+                         "not read")
+
+
+def _read_bytes(path: str) -> bytes:
+    """The file's bytes, after the checks of the module doc (regular file, at most :data:`MAX_FILE_BYTES`)."""
+    _check_stat(path, os.stat(path))           # FileNotFoundError passes through
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    with os.fdopen(fd, "rb") as f:
+        _check_stat(path, os.fstat(f.fileno()))    # the file opened is the one checked
+        raw = f.read(MAX_FILE_BYTES + 1)
+    if len(raw) > MAX_FILE_BYTES:
+        raise StoreError(f"{path!r} grew past {MAX_FILE_BYTES} bytes while it was read; not used")
+    return raw
+
+
+def _read_object(path: str, vehicle: str) -> dict:
+    """The file's JSON object saved for ``vehicle``, read once. A missing file raises FileNotFoundError; any other
+    failure (not a regular file, too large, unreadable, another vehicle, not an object) a :class:`StoreError` with
+    its reason.
     """
     try:
-        with open(path) as f:
-            data = json.load(f)
-        if not isinstance(data, dict) or data.get("vehicle") != vehicle:
-            raise StoreError(f"saved for vehicle {data.get('vehicle') if isinstance(data, dict) else None!r}")
-        return extract(data)
+        data = json.loads(_read_bytes(path))
     except (FileNotFoundError, StoreError):
         raise
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, ValueError, RecursionError) as exc:
         raise StoreError(f"{type(exc).__name__}: {exc}") from None
+    if not isinstance(data, dict) or data.get("vehicle") != vehicle:
+        raise StoreError(f"saved for vehicle {data.get('vehicle') if isinstance(data, dict) else None!r}")
+    return data
+
+
+def _values_of(data: dict, names: Sequence[str]) -> List[float]:
+    try:
+        saved: Dict[str, object] = data["estimates"]
+        values = [float(saved[k]) for k in names]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise StoreError(f"{type(exc).__name__}: {exc}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise StoreError("non-finite values")
+    return values
+
+
+@dataclass(frozen=True)
+class Saved:
+    """What :func:`read` found: the estimates (in the order asked for) and the learning state ({}: none, or a bad
+    one, then ``learning_error`` says why; the estimates stay usable).
+    """
+
+    values: List[float]
+    learning: dict
+    learning_error: Optional[str] = None
+
+
+def read(path: str, vehicle: str, names: Sequence[str]) -> Saved:
+    """The saved estimates of ``names`` and the learning state, from one read of the file.
+
+    Raises:
+        FileNotFoundError: no file yet.
+        StoreError: not a regular file, too large, unreadable, for another vehicle, a name missing or a value not
+            finite.
+    """
+    data = _read_object(path, vehicle)
+    values = _values_of(data, names)
+    try:
+        return Saved(values, _learning_of(data))
+    except StoreError as exc:
+        return Saved(values, {}, str(exc))
 
 
 def load(path: str, vehicle: str, names: Sequence[str]) -> List[float]:
@@ -82,16 +159,10 @@ def load(path: str, vehicle: str, names: Sequence[str]) -> List[float]:
 
     Raises:
         FileNotFoundError: no file yet.
-        StoreError: unreadable, for another vehicle, a name missing or a value not finite.
+        StoreError: not a regular file, too large, unreadable, for another vehicle, a name missing or a value not
+            finite.
     """
-    def values_of(data):
-        saved: Dict[str, object] = data["estimates"]
-        return [float(saved[k]) for k in names]
-
-    values = _read(path, vehicle, values_of)
-    if not all(math.isfinite(v) for v in values):
-        raise StoreError("non-finite values")
-    return values
+    return _values_of(_read_object(path, vehicle), names)
 
 
 def load_learning(path: str, vehicle: str) -> dict:
@@ -100,15 +171,23 @@ def load_learning(path: str, vehicle: str) -> dict:
 
     Raises:
         FileNotFoundError: no file yet.
-        StoreError: unreadable, for another vehicle, or a learning value of the wrong type, not finite, a
-            negative adaptation time or a variance ≤ 0.
+        StoreError: as :func:`load`, or a learning value of the wrong type, not finite, a negative adaptation time
+            or a variance ≤ 0.
     """
-    return _read(path, vehicle, _learning_of)
+    return _learning_of(_read_object(path, vehicle))
 
 
 def _learning_of(data: dict) -> dict:
     """The checked ``"learning"`` object of a saved file (see :func:`load_learning`)."""
-    raw = data.get("learning", {})
+    try:
+        return _checked_learning(data.get("learning", {}))
+    except (TypeError, ValueError) as exc:
+        if isinstance(exc, StoreError):
+            raise
+        raise StoreError(f"learning: {type(exc).__name__}: {exc}") from None
+
+
+def _checked_learning(raw) -> dict:
     if not isinstance(raw, dict):
         raise StoreError(f"learning: expected an object, got {type(raw).__name__}")
     out = {}

@@ -28,8 +28,8 @@ from test_nodes_e2e import assert_follows, start_pair, wait_for_commands  # noqa
 launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.processes, e2e.probe
 
 #: A second process publishing odom, accel and joint_states next to the simulator (docs/notes/controller-supervision.md,
-#: "A second state source"): argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s,
-#: actuator 0, empty frame ids.
+#: "A second state source"): argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps), and
+#: optionally "sim_frames" (the simulator's own frame ids; else empty ones). Surge 3 m/s, actuator 0.
 SECOND_SOURCE = r"""
 import sys, time
 import rclpy
@@ -39,6 +39,7 @@ from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 rate, stamped = float(sys.argv[1]), sys.argv[2] == 'stamped'
+world, body = ('odom', 'base_link') if sys.argv[3:] == ['sim_frames'] else ('', '')
 rclpy.init(signal_handler_options=SignalHandlerOptions.NO)   # SIGINT: a plain KeyboardInterrupt
 node = rclpy.create_node('second_source')
 pubs = [node.create_publisher(t, n, 10) for t, n in ((Odometry, 'odom'), (AccelStamped, 'accel'),
@@ -49,12 +50,15 @@ try:
         stamp = node.get_clock().now().to_msg() if stamped else Time()
         o = Odometry()
         o.header.stamp = stamp
+        o.header.frame_id, o.child_frame_id = world, body
         o.pose.pose.orientation.w = 1.0
         o.twist.twist.linear.x = 3.0
         a = AccelStamped()
         a.header.stamp = stamp
+        a.header.frame_id = body
         j = JointState(name=['propeller'], position=[0.0])
         j.header.stamp = stamp
+        j.header.frame_id = body
         for p, m in zip(pubs, (o, a, j)):
             p.publish(m)
         next_t += 1.0 / rate
@@ -103,14 +107,15 @@ def commands_since(probe, t0):
 
 
 def test_second_state_source_is_rejected_counted_and_reported(processes, launcher, probe):
-    """Item 1: 200 Hz current stamps, then 50 Hz zero stamps, surge 3 m/s, next to the simulator.
-    Before: u_c swung −10…+10, nothing logged. Now: rejected by frame id / as unstamped, counted,
-    logged, the second publisher on /diagnostics at ERROR, u_c in its normal band.
+    """Item 1: 200 Hz current stamps, then 50 Hz zero stamps, surge 3 m/s, next to the simulator, under the
+    permissive ``multiple_publishers: warn``. Before: u_c swung −10…+10, nothing logged. Now: rejected by
+    frame id / as unstamped, counted, logged, the second publisher on /diagnostics at ERROR, u_c in its
+    normal band.
     """
     diags = []
     probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
     measurement_pause = measurement_pauses(probe)
-    _, ctl = start_pair(processes, launcher)
+    _, ctl = start_pair(processes, launcher, controller_args=("-p", "multiple_publishers:=warn"))
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
@@ -150,6 +155,43 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
                    "accel: unstamped", "joint_states: unstamped", "odom: extra_publishers"):
         assert reason in out, (reason, out[-2000:])
     assert "/second_source" in out and "Traceback" not in out
+
+
+def test_second_state_source_with_the_simulators_frame_ids_gets_neutral_under_the_defaults(processes, launcher,
+                                                                                        probe):
+    """A second source indistinguishable per message (the simulator's frame ids, current stamps, 200 Hz,
+    surge 3 m/s) under the shipped defaults. Before: it steered u_c over −10…+10 (only a warning). Now:
+    the controller commands neutral while it runs and says why; judged by the controller's own counters
+    and log, and by the commands after its first detection.
+    """
+    rosout = []
+    probe.node.create_subscription(Log, "/rosout", lambda m: rosout.append((time.monotonic(), m)),
+                                   QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+    _, ctl = start_pair(processes, launcher)
+    wait_for_commands(probe, processes)
+    set_speed(probe, 1.0)
+    assert_follows(probe, 1.0)
+    attacker = processes.start("second_source_sim_frames", [sys.executable, "-c", SECOND_SOURCE, "200", "stamped",
+                                                            "sim_frames"])
+
+    def detected():
+        return next((t for t, m in rosout if m.name == "controller" and "more than one source" in m.msg), None)
+
+    assert probe.spin_until(lambda: detected() is not None, 20.0), "the controller never said why"
+    t_detect = detected()
+    probe.spin_for(3.0)
+    during = commands_since(probe, t_detect + 0.2)     # what was in flight when it logged has arrived
+    t_stop = time.monotonic()
+    assert processes.stop(attacker) == 0
+    assert len(during) >= 10 and all(u == 0.0 for u in during), \
+        f"the second source steered u_c: {min(during):.3f} … {max(during):.3f}"
+    assert probe.spin_until(lambda: any(t > t_stop and m.name == "controller" and "one source of the state again"
+                                        in m.msg for t, m in rosout), 20.0), "the command never came back"
+    probe.spin_for(1.0)
+    assert any(u != 0.0 for u in commands_since(probe, time.monotonic() - 0.5))
+    assert processes.stop(ctl) == 0
+    out = processes.output("controller")
+    assert "control: contested" in out and "odom: second_writer" in out and "Traceback" not in out, out[-2000:]
 
 
 def set_parameter(probe, name, value, node="/controller"):

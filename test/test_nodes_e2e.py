@@ -155,13 +155,13 @@ def probe(domain_id, monkeypatch, request):
     p.close()
 
 
-def start_pair(processes, launcher, config="rov_speed.yaml", controller=True, namespace=None):
+def start_pair(processes, launcher, config="rov_speed.yaml", controller=True, namespace=None, controller_args=()):
     command, config_dir = launcher
     args = ["--ros-args", "--params-file", str(config_dir / config)]
     if namespace:
         args += ["-r", f"__ns:={namespace}"]
     sim = processes.start("simulator", command("simulator") + args)
-    ctl = processes.start("controller", command("controller") + args) if controller else None
+    ctl = processes.start("controller", command("controller") + args + list(controller_args)) if controller else None
     return sim, ctl
 
 
@@ -532,10 +532,13 @@ def test_stale_measurements_then_resume_without_command_jump(processes, launcher
 
 
 def test_flood_of_malformed_messages_keeps_10hz_and_finite_commands(processes, launcher, probe):
-    """Garbage at ~200 Hz on every topic the controller subscribes to, for 5 s, over DDS."""
+    """Garbage at ~200 Hz on every topic the controller subscribes to, for 5 s, over DDS. The probe is then a
+    second publisher on the state topics, which the shipped default answers with neutral (see
+    test_hardening_e2e.py); this test is about the malformed messages, so it runs the permissive mode.
+    """
     from geometry_msgs.msg import AccelStamped
 
-    start_pair(processes, launcher)
+    start_pair(processes, launcher, controller_args=("-p", "multiple_publishers:=warn"))
     wait_for_commands(probe, processes)
     probe.publish_once_default_qos("reference/speed", 1.0)
     assert_follows(probe, 1.0)

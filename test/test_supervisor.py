@@ -110,6 +110,44 @@ def test_exclusive_source_makes_a_second_publisher_stale():
     assert w.contested == ("accel",) and w.mode(0) == sv.FRESH   # warn only
 
 
+def test_a_broken_publication_sequence_is_a_second_writer_and_holds_neutral_for_a_while():
+    """A second publisher that copies the source's frame ids and stamps: its messages are numbered from 1,
+    the source's are further on. One publisher count per second cannot see it in time; the sequence can.
+    """
+    MS = 1_000_000
+    s = make(exclusive_source=True)
+
+    def source(t, seq):                     # a message of the configured source, checked and accepted
+        assert s.check_sequence("odom", seq, t) is None
+        for topic in TOPICS:
+            s.accept(topic, t, t, seq if topic == "odom" else None)
+
+    source(0, 500)
+    source(1 * MS, 501)
+    reason, detail = s.check_sequence("odom", 1, 2 * MS)            # the newcomer's first message
+    assert reason == "second_writer" and "1 at or below the last accepted one's, 501" in detail
+    assert s.interleaved(2 * MS) == ("odom",) and s.mode(2 * MS) == sv.STALE
+    assert s.contention(2 * MS) == {"odom": "broken publication sequence"}
+    sources, _ = s.diagnostics(2 * MS, sv.STALE, {}, 7)
+    assert sources[1] == sv.LEVEL_ERROR and "commanding neutral until one remains" in sources[2]
+    source(3 * MS, 502)                                              # a rejected message never becomes the
+    assert s.check_sequence("odom", 2, 4 * MS) is not None           # reference: the source goes on passing
+    t = 4 * MS + int(s.config.second_writer_hold_s * 1e9) - MS       # the source alone, within the hold
+    source(t, 503)
+    assert s.interleaved(t) == ("odom",) and s.mode(t) == sv.STALE
+    t += 2 * MS                                                      # past it: fresh again
+    source(t, 504)
+    assert s.interleaved(t) == () and s.mode(t) == sv.FRESH
+    assert s.check_sequence("odom", 0, t) is None and s.check_sequence("odom", None, t) is None   # not numbered
+    # a restarted source numbers from 1 again: once the old one has been quiet for the hold, it counts afresh
+    t_restart = t + int(s.config.second_writer_hold_s * 1e9) + MS
+    assert s.check_sequence("odom", 1, t_restart) is None
+    w = make()                                                       # warn: rejected and counted, not neutral
+    feed(w, 0)
+    w.accept("odom", 0, 0, 9)
+    assert w.check_sequence("odom", 3, 0) is not None and w.mode(0) == sv.FRESH
+
+
 def test_hold_keeps_the_last_command_and_the_law_running_state():
     s = make()
     assert np.array_equal(s.held(), [0.0, 0.0]) and not s.running    # nothing yet: neutral
@@ -172,7 +210,8 @@ def test_diagnostics_levels():
     assert "rejected control: hold" not in sources[3]
     s.note_publishers("odom", 2)
     sources, loop = s.diagnostics(0, sv.STALE, {}, 7)
-    assert sources[1:3] == (sv.LEVEL_ERROR, "more than one publisher on odom") and sources[3]["odom publishers"] == 2
+    assert sources[1:3] == (sv.LEVEL_ERROR, "more than one publisher on odom (odom: 2 publishers); accepted "
+                            "(multiple_publishers: warn)") and sources[3]["odom publishers"] == 2
     assert loop[1] == sv.LEVEL_ERROR
     assert s.diagnostics(0, sv.HOLD, {}, 7)[1][1] == sv.LEVEL_WARN
 

@@ -23,8 +23,19 @@ measurements, and shapes what is commanded around it:
     does **not** run (it would integrate the reference model and the estimates on data that no longer
     moves, extrapolating u_c); the last command is held, unchanged — the zero-order hold the
     actuator model (3) assumes, for at most ``timeout_s``;
-  - ``STALE``: some topic is older than ``timeout_s``, or (``exclusive_source``) a measurement topic has
-    more than one publisher: command neutral (zeros); adaptation stops with the law.
+  - ``STALE``: some topic is older than ``timeout_s``, or (``exclusive_source``) a measurement topic is
+    *contested*: command neutral (zeros); adaptation stops with the law.
+
+* **One source** (:meth:`Supervisor.note_publishers`, :meth:`Supervisor.check_sequence`): a topic is
+  contested while it has more than one publisher (the node's graph count), and for
+  ``second_writer_hold_s`` after a message whose publication sequence number is at or below that of
+  the topic's last accepted message (the middleware numbers each publisher's messages 1, 2, 3, …: such
+  a message is another publisher's). Such a message is rejected (``second_writer``). This check needs
+  no graph poll and no frame ids: it sees a second source that copies the configured one's frame ids
+  and stamps at its first message interleaved with the source's. A second source whose messages are
+  rejected on other grounds never becomes the reference, so it cannot crowd the configured one out.
+  When the topic has had no accepted message for ``second_writer_hold_s`` (a restarted source, numbering
+  from 1 again), the next plausible message starts the count afresh.
 
 * **Return** (:meth:`Supervisor.begin_step`, :meth:`Supervisor.shape`): after a stale spell the
   reference model restarts from the measured state, and the command goes from the neutral one to the
@@ -91,8 +102,10 @@ class SupervisorConfig:
     stamp_age_check: compare stamps with the clock (wall-clock runs).
     zero_stamp_ok: accept an all-zero stamp (simulated time from t₀ = 0).
     allow_repeated_stamp: accept a stamp equal to the previous one of the topic.
-    exclusive_source: more than one publisher on a measurement topic makes the command neutral.
+    exclusive_source: a contested measurement topic (more than one publisher, or a broken publication
+        sequence within ``second_writer_hold_s``) makes the command neutral.
     optional_topics: measurement topics that count only once a message of theirs has been accepted.
+    second_writer_hold_s: how long a broken publication sequence keeps its topic contested [s].
     """
 
     topics: Tuple[str, ...]
@@ -107,6 +120,7 @@ class SupervisorConfig:
     allow_repeated_stamp: bool = False
     exclusive_source: bool = False
     optional_topics: Tuple[str, ...] = ()
+    second_writer_hold_s: float = 1.0
 
     def __post_init__(self):
         if not (0.0 < self.hold_after_s <= self.timeout_s):
@@ -125,6 +139,8 @@ class Supervisor:
         self._received: Dict[str, int] = {}        # topic → receive time [ns] of the newest accepted message
         self._stamps: Dict[str, int] = {}          # topic → its stamp [ns]
         self.publishers: Dict[str, int] = {}       # topic → publisher count last seen
+        self._sequence: Dict[str, int] = {}        # topic → publication sequence number of its newest message
+        self._writer_switch: Dict[str, int] = {}   # topic → receive time [ns] of its last broken sequence
         self.running = False                       # the law ran on the previous fresh tick
         self.last_command: Optional[np.ndarray] = None
         self._ramping = False
@@ -169,10 +185,31 @@ class Supervisor:
                                             "one (stamps must move forward)")
         return None
 
-    def accept(self, topic: str, receive_ns: int, stamp_ns: int) -> None:
-        """Record an accepted message of ``topic`` (received at ``receive_ns``, stamped ``stamp_ns``)."""
+    def accept(self, topic: str, receive_ns: int, stamp_ns: int, sequence=None) -> None:
+        """Record an accepted message of ``topic`` (received at ``receive_ns``, stamped ``stamp_ns``, with the
+        publication sequence number ``sequence``, if numbered).
+        """
         self._received[topic] = int(receive_ns)
         self._stamps[topic] = int(stamp_ns)
+        if sequence:
+            self._sequence[topic] = int(sequence)
+
+    def check_sequence(self, topic: str, sequence, receive_ns: int) -> Optional[Rejection]:
+        """A rejection (``second_writer``) when the publication sequence number ``sequence`` of a message of
+        ``topic`` is not above that of the topic's last accepted message (:meth:`accept` records it), unless
+        that one is older than ``second_writer_hold_s`` (a restarted source); None (or 0: the middleware does
+        not number its messages) passes.
+        """
+        if not sequence:
+            return None
+        last = self._sequence.get(topic)
+        if last is None or int(sequence) > last:
+            return None
+        if receive_ns - self._received.get(topic, receive_ns) > self.config.second_writer_hold_s * NS_PER_S:
+            return None            # the last accepted publisher has gone quiet: a restart counts afresh
+        self._writer_switch[topic] = int(receive_ns)
+        return "second_writer", (f"publication sequence number {int(sequence)} at or below the last accepted "
+                                 f"one's, {last}: a second publisher on the topic")
 
     def note_publishers(self, topic: str, count: int) -> None:
         """Record the publisher count of ``topic`` (see :attr:`contested`)."""
@@ -182,6 +219,19 @@ class Supervisor:
     def contested(self) -> Tuple[str, ...]:
         """Measurement topics with more than one publisher."""
         return tuple(t for t in self.watched() if self.publishers.get(t, 0) > 1)
+
+    def interleaved(self, now_ns: int) -> Tuple[str, ...]:
+        """Measurement topics whose publication sequence broke within ``second_writer_hold_s`` of ``now_ns``."""
+        hold_ns = self.config.second_writer_hold_s * NS_PER_S
+        return tuple(t for t in self.watched() if t in self._writer_switch
+                     and now_ns - self._writer_switch[t] <= hold_ns)
+
+    def contention(self, now_ns: int) -> Dict[str, str]:
+        """Contested measurement topics → why (publisher count, broken publication sequence)."""
+        out = {t: f"{self.publishers[t]} publishers" for t in self.contested}
+        for t in self.interleaved(now_ns):
+            out[t] = (out[t] + ", " if t in out else "") + "broken publication sequence"
+        return out
 
     def watched(self) -> Tuple[str, ...]:
         """The topics supervised now: every required one, and the optional ones that have delivered."""
@@ -199,7 +249,7 @@ class Supervisor:
         if any(t not in self._received for t in c.topics):
             return WAITING
         oldest = max(self.ages(now_ns).values())
-        if oldest > c.timeout_s or (c.exclusive_source and self.contested):
+        if oldest > c.timeout_s or (c.exclusive_source and (self.contested or self.interleaved(now_ns))):
             return STALE
         if oldest > c.hold_after_s:
             return HOLD
@@ -212,11 +262,16 @@ class Supervisor:
         Sources: ERROR with more than one publisher on a measurement topic, WARN after rejections, else
         OK. Loop: OK fresh, WARN waiting or hold, ERROR stale.
         """
-        contested = self.contested
+        contested = self.contention(now_ns)
         source_rejects = {k: n for k, n in sorted(rejects.items()) if k.split(": ")[0] in self.watched()}
         level = LEVEL_ERROR if contested else (LEVEL_WARN if source_rejects else LEVEL_OK)
-        message = (f"more than one publisher on {', '.join(contested)}" if contested else
-                   "rejected measurements (see values)" if source_rejects else "one source per topic")
+        if contested:
+            message = (f"more than one publisher on {', '.join(contested)} ("
+                       + "; ".join(f"{t}: {why}" for t, why in contested.items()) + ")")
+            message += ("; commanding neutral until one remains" if self.config.exclusive_source
+                        else "; accepted (multiple_publishers: warn)")
+        else:
+            message = "rejected measurements (see values)" if source_rejects else "one source per topic"
         values = {f"{t} publishers": self.publishers.get(t, 0) for t in self.watched()}
         values.update({f"rejected {k}": n for k, n in source_rejects.items()})
         loop_level = {FRESH: LEVEL_OK, HOLD: LEVEL_WARN, WAITING: LEVEL_WARN}.get(mode, LEVEL_ERROR)

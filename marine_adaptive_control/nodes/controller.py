@@ -57,7 +57,11 @@ position mode) is rejected and counted. A pose or twist sets every component (th
 received wins per component); one with a non-finite value, another frame id or (pose) a quaternion
 whose norm is off by more than 1e-3 is rejected by reason (``non_finite``, ``wrong_frame``,
 ``bad_quaternion``; a 6-DOF pose with a pitch within the kinematics' margin of ±90°, where J(η) is
-singular: ``singular_attitude``); its stamp is not checked (``ros2 topic pub`` leaves it zero). The reference model
+singular: ``singular_attitude``); one (scalar or not) with a component outside the example's set-point
+limits ``reference.lower`` / ``upper`` (finite in every shipped parameter file: the BlueROV2's box around
+its start and between the surface and its rated depth; an angle is read modulo 2π) is refused whole as
+``outside_limits``, naming the components and their limits, and the previous set-point holds;
+its stamp is not checked (``ros2 topic pub`` leaves it zero). The reference model
 smooths a pose or twist step as it does a scalar one. Each set-point topic has two subscriptions (see
 ``_common.REFERENCE_SUB_QOS_*``): a reliable volatile one, which matches ``ros2 topic pub``'s default
 (reliable, volatile) and transient-local publishers alike, and a reliable transient-local one, which
@@ -104,13 +108,20 @@ stale; one that has delivered is held to the timeouts like the others. In lockst
 steps at t_k = k h once ``/clock`` has reached t_k and the sample of every sensor of the profile due
 at t_k (its newest instant ≤ t_k) has arrived, so the DDS run is the offline run, sample for sample.
 
-Second state source: once a second publisher appears on odom, accel or joint_states, the controller
-logs it (with the publishing nodes), counts it (``<topic>: extra_publishers``) and reports it on
-``/diagnostics`` at ERROR level. Messages that do not carry the configured frame ids or stamps are
-rejected (above); ones indistinguishable from the configured source cannot be told apart (rclpy gives
-no publisher identity per message), so with ``multiple_publishers: neutral`` the controller commands
-neutral for as long as a measurement topic has more than one publisher (default ``warn``: report
-only). ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries two statuses,
+Second state source (the default ``multiple_publishers: neutral``): a measurement topic (odom, accel,
+joint_states, imu) is contested while the graph shows more than one publisher on it (counted every
+second; logged with the publishing nodes and their GIDs, counted as ``<topic>: extra_publishers``) and
+for a second after a message that passed every other check carried a publication sequence number at or
+below that of the topic's last accepted message (the middleware numbers each publisher's messages 1, 2,
+3, …: such a message is another publisher's; it is rejected as ``<topic>: second_writer``; a source
+restarted after a second's silence counts afresh). This needs no graph poll: a second source that
+copies the simulator's frame ids and current stamps is seen at its first message interleaved with the
+simulator's (at most its first message is used, when its numbers run ahead of the simulator's). While a topic is contested the controller commands neutral (zeros; counted
+as ``control: contested``), logs why once, and says so on ``/diagnostics``; once one source remains,
+the command returns at the actuator rate limit, as after a stale spell. ``multiple_publishers: warn``
+is the permissive opt-in: the same reports, but the law goes on with whatever passes the frame-id and
+stamp checks (then a source indistinguishable from the configured one steers the loop).
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries two statuses,
 ``<node>: measurement sources`` (publisher counts and nodes, rejections) and ``<node>: control loop``
 (fresh / hold / stale, measurement ages, steps; with real sensors also the decreasing adaptation gain γ
 and the time spent adapting it falls with, docs/notes/campaign-targets.md, "The estimator's variance").
@@ -252,9 +263,11 @@ class ControllerNode(Node):
             self, "joint_states_frame_id", "base_link", "header.frame_id of the configured source's "
             "joint_states; others are rejected")
         self.multiple_publishers = declare_extra(
-            self, "multiple_publishers", "warn", "what more than one publisher on odom, accel or joint_states "
-            "does: warn (log, count, /diagnostics ERROR) or neutral (also command zeros while it lasts)",
-            choices=("warn", "neutral"))
+            self, "multiple_publishers", "neutral", "what a second source on odom, accel or joint_states (more "
+            "than one publisher on the graph, or a publication sequence that does not move forward) does: "
+            "neutral (the default: command zeros until one source remains, saying why in the log and on "
+            "/diagnostics) or warn (the permissive opt-in: log, count and report at ERROR, but keep controlling "
+            "on whatever passes the frame-id and stamp checks)", choices=("neutral", "warn"))
         self.sensors = declare_extra(
             self, "sensors", "ideal", "measurement sensor profile (docs/guides/sensors.md): ideal reads odom, accel "
             "and joint_states as exact, simultaneous samples (the paper); typical / harsh read each sensor at its "
@@ -311,15 +324,17 @@ class ControllerNode(Node):
         self._last_ref_stamp = {}
         self._last_lockstep_stamp = -1
         self._mode = sv.WAITING
+        self._contested = ""                                     # why the state is contested, as last logged
         self.schedule = examples.make_schedule(s) if self.setpoint_source == "schedule" else None
         self.steps = 0
 
         meas_qos = LOCKSTEP_QOS if self.lockstep else MEASUREMENT_SUB_QOS
-        self.create_subscription(Odometry, "odom", self._on_odom, meas_qos)
-        self.create_subscription(AccelStamped, "accel", self._on_accel, meas_qos)
-        self.create_subscription(JointState, "joint_states", self._on_joints, meas_qos)
+        # two-argument callbacks: rclpy then hands over the message info (its publication sequence number)
+        self.create_subscription(Odometry, "odom", lambda m, info: self._on_odom(m, info), meas_qos)
+        self.create_subscription(AccelStamped, "accel", lambda m, info: self._on_accel(m, info), meas_qos)
+        self.create_subscription(JointState, "joint_states", lambda m, info: self._on_joints(m, info), meas_qos)
         if self.windows is not None:
-            self.create_subscription(Imu, "imu", self._on_imu, meas_qos)
+            self.create_subscription(Imu, "imu", lambda m, info: self._on_imu(m, info), meas_qos)
             if self.lockstep:   # the simulator's /clock t_k follows the samples of (t_k−1, t_k]
                 self.create_subscription(ClockMsg, "/clock", self._on_clock, LOCKSTEP_QOS)
         for topic in REFERENCE_TOPICS:
@@ -367,22 +382,26 @@ class ControllerNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _admit(self, topic, header, values, frames=(), expected=(), what=(), extra=None) -> bool:
-        """The supervisor's checks in order: values, ``extra()`` (a further plausibility check), stamp,
-        source frame ids. True (and recorded) if the message is accepted.
+    def _admit(self, topic, header, values, frames=(), expected=(), what=(), extra=None, info=None) -> bool:
+        """The supervisor's checks in order: values, ``extra()`` (a further plausibility check), stamp, source
+        frame ids, and last the publication sequence (``info``: the message info rclpy hands a two-argument
+        callback), so only a message that would otherwise pass can mark its topic as contested. True (and
+        recorded) if the message is accepted.
         """
         sup = self.supervisor
         now = self._now_ns()
+        sequence = info.get("publication_sequence_number") if isinstance(info, dict) else None
         rejection = (sup.check_values(values) or (extra() if extra is not None else None)
                      or sup.check_stamp(topic, header.stamp.sec, header.stamp.nanosec, now)
-                     or sup.check_source(tuple(frames), tuple(expected), tuple(what)))
+                     or sup.check_source(tuple(frames), tuple(expected), tuple(what))
+                     or sup.check_sequence(topic, sequence, now))
         if rejection is not None:
             self.rejects.reject(topic, *rejection)
             return False
-        sup.accept(topic, now, bridge.stamp_ns(header.stamp))
+        sup.accept(topic, now, bridge.stamp_ns(header.stamp), sequence)
         return True
 
-    def _on_odom(self, msg: Odometry):
+    def _on_odom(self, msg: Odometry, info=None):
         def unit_quaternion():
             if bridge.quaternion_norm_error(msg) > QUATERNION_NORM_TOL:
                 return "bad_quaternion", "orientation is not a unit quaternion"
@@ -390,7 +409,7 @@ class ControllerNode(Node):
 
         if not self._admit("odom", msg.header, bridge.odom_values(msg), (msg.header.frame_id, msg.child_frame_id),
                            (self.odom_frame_id, self.base_frame_id), ("frame_id", "child_frame_id"),
-                           extra=unit_quaternion):
+                           extra=unit_quaternion, info=info):
             return
         pose, twist = bridge.odom_state(msg)         # full layouts; planar vehicles take their part
         self._odom = (self._now_ns(), pose, twist, bridge.stamp_ns(msg.header.stamp))
@@ -403,9 +422,9 @@ class ControllerNode(Node):
                 self.windows.add("v", self._odom[3], self.frames.from_ros(z, twist, z)[1])
         self._lockstep_try()
 
-    def _on_accel(self, msg: AccelStamped):
+    def _on_accel(self, msg: AccelStamped, info=None):
         if not self._admit("accel", msg.header, bridge.accel_values(msg), (msg.header.frame_id,),
-                           (self.base_frame_id,), ("frame_id",)):
+                           (self.base_frame_id,), ("frame_id",), info=info):
             return
         self._accel = (self._now_ns(), bridge.accel_state(msg), bridge.stamp_ns(msg.header.stamp))
         if self.windows is not None and not self._imu_accel:   # the IMU's, when there is one
@@ -413,10 +432,10 @@ class ControllerNode(Node):
                                                                            self._accel[1])[2])
         self._lockstep_try()
 
-    def _on_imu(self, msg: Imu):
+    def _on_imu(self, msg: Imu, info=None):
         """Sensor profiles: the IMU's linear acceleration is v̇ (its other fields are not used)."""
         if not self._admit("imu", msg.header, bridge.imu_values(msg), (msg.header.frame_id,),
-                           (self.base_frame_id,), ("frame_id",)):
+                           (self.base_frame_id,), ("frame_id",), info=info):
             return
         accel = bridge.imu_accel_planar(msg)
         if accel is not None:
@@ -429,7 +448,7 @@ class ControllerNode(Node):
         self._clock_ns = max(self._clock_ns, bridge.stamp_ns(msg.clock))
         self._lockstep_try()
 
-    def _on_joints(self, msg: JointState):
+    def _on_joints(self, msg: JointState, info=None):
         try:
             u = bridge.by_name(msg.name, msg.position, self.vehicle.actuator_names)
         except ValueError as exc:
@@ -439,7 +458,7 @@ class ControllerNode(Node):
             self.rejects.reject("joint_states", "missing_joint", f"no joint named {exc.args[0]}")
             return
         if not self._admit("joint_states", msg.header, u, (msg.header.frame_id,), (self.joint_states_frame_id,),
-                           ("frame_id",)):
+                           ("frame_id",), info=info):
             return
         self._joints = (self._now_ns(), np.array(u, float), bridge.stamp_ns(msg.header.stamp))
         if self.windows is not None:
@@ -506,13 +525,15 @@ class ControllerNode(Node):
             before = self.supervisor.publishers.get(topic, 0)
             self.supervisor.note_publishers(topic, count)
             if count > 1:
-                nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name} (GID "
+                               f"{'.'.join(f'{b:02x}' for b in i.endpoint_gid)})"
                                for i in self.get_publishers_info_by_topic(topic))
                 self.rejects.reject(topic, "extra_publishers",
-                                    f"{count} publishers ({', '.join(nodes)}); only the configured source "
-                                    f"(frame ids {self.odom_frame_id}/{self.base_frame_id}, forward stamps) "
-                                    + ("is accepted" if self.multiple_publishers == "warn"
-                                       else "would be; commanding neutral while this lasts"))
+                                    f"{count} publishers ({', '.join(nodes)}); "
+                                    + (f"only the configured source (frame ids {self.odom_frame_id}/"
+                                       f"{self.base_frame_id}, forward stamps) is accepted (multiple_publishers: "
+                                       "warn)" if self.multiple_publishers == "warn"
+                                       else "commanding neutral until one remains"))
             elif before > 1:
                 self.get_logger().info(f"{topic}: {count} publisher(s) now")
         self._publish_diagnostics()
@@ -548,7 +569,10 @@ class ControllerNode(Node):
             if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, msg.data):
                 return   # the same sample through the second subscription
             self._last_ref_stamp[topic] = (stamp, msg.data)
-            if self.setpoints.set(self.vehicle.dof_names.index(spec.dof), spec.to_core(msg.data)):
+            index, value = self.vehicle.dof_names.index(spec.dof), spec.to_core(msg.data)
+            if self._outside_limits(topic, {index: value}):
+                return
+            if self.setpoints.set(index, value):
                 self.get_logger().info(f"{topic}: set-point {msg.data:g}",
                                        throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
 
@@ -582,12 +606,32 @@ class ControllerNode(Node):
             if stamp is not None and self._last_ref_stamp.get(topic) == (stamp, tuple(sp)):
                 return   # the same sample through the second subscription
             self._last_ref_stamp[topic] = (stamp, tuple(sp))
+            if self._outside_limits(topic, dict(enumerate(sp))):
+                return
             if self.setpoints.set_all(sp):
                 core = ", ".join(f"{d}={x:g}" for d, x in zip(self.vehicle.dof_names, sp))
                 self.get_logger().info(f"{topic}: set-point accepted (core {'η' if mode == 'position' else 'v'}: "
                                        f"{core})", throttle_duration_sec=SETPOINT_LOG_THROTTLE_S)
 
         return callback
+
+    def _outside_limits(self, topic, components) -> bool:
+        """True (refused, counted and warned about with the offending components) when any of ``components``
+        (DOF index → core set-point) lies outside ``reference.lower`` / ``upper`` (angles: as an angle).
+        """
+        ref = self.ctrl.reference
+        full = np.clip(np.zeros(self.vehicle.n), ref.lower, ref.upper)     # the other components: inside
+        for index, value in components.items():
+            full[index] = value
+        outside = ref.outside(full)
+        bad = [i for i in components if outside[i]]
+        if not bad:
+            return False
+        detail = "; ".join(f"{self.vehicle.dof_names[i]}={full[i]:g} outside [{ref.lower[i]:g}, {ref.upper[i]:g}]"
+                           for i in bad)
+        self.rejects.reject(topic, "outside_limits", f"{detail} (core frame; reference.lower / upper); "
+                            "the previous set-point holds")
+        return True
 
     def _latched_incompatible(self, topic):
         def callback(event):
@@ -603,9 +647,14 @@ class ControllerNode(Node):
 
     # -- saved estimates ---------------------------------------------------------------------------
     def _load_state(self):
+        """``resume``: the estimates and the learning state from one read of ``state_file`` (a path that is not
+        a regular file, or a file too large to be one, is refused with the reason, unread; the run starts from
+        ``initial_estimates``).
+        """
         names = self.estimate_names
         try:
-            values = estimates_store.load(self.state_file, self.settings.vehicle, names)
+            saved = estimates_store.read(self.state_file, self.settings.vehicle, names)
+            values = saved.values
             q = self.vehicle.regressor.q
             theta, T = np.array(values[:q]), np.array(values[q:])
             if not self.ctrl.bounds.contains(theta, T):
@@ -614,12 +663,14 @@ class ControllerNode(Node):
             self.get_logger().info(f"resume: {self.state_file} does not exist yet; starting from initial_estimates")
             return
         except estimates_store.StoreError as exc:
-            self.get_logger().warning(f"resume: ignoring {self.state_file}: {exc}")
+            self.get_logger().warning(f"resume: ignoring {self.state_file}: {exc}; starting from initial_estimates")
             return
         self.ctrl.theta_hat, self.ctrl.T_hat = theta, T
         self.get_logger().info(f"resume: estimates from {self.state_file}: {dict(zip(names, values))}")
         try:   # how far the estimator had got (a file without it, or a bad one: the estimates alone)
-            learning = estimates_store.load_learning(self.state_file, self.settings.vehicle)
+            if saved.learning_error is not None:
+                raise estimates_store.StoreError(saved.learning_error)
+            learning = saved.learning
             self.ctrl.restore_learning(learning)
         except (estimates_store.StoreError, GainError) as exc:
             self.get_logger().warning(f"resume: ignoring the learning state in {self.state_file}: {exc}")
@@ -670,13 +721,18 @@ class ControllerNode(Node):
         previous, self._mode = self._mode, mode
         if mode == sv.WAITING or (mode == sv.FRESH and not self._samples_ready()):
             return   # nothing to control with yet: publish nothing
+        contested = self._contention()
+        if contested != self._contested:
+            if contested:
+                self.get_logger().warning(f"more than one source of the state: {contested}; commanding neutral "
+                                          "until one remains (multiple_publishers: neutral)")
+            else:
+                self.get_logger().info("one source of the state again")
+            self._contested = contested
         if mode == sv.STALE:
-            if previous in (sv.FRESH, sv.HOLD):
-                contested = self.supervisor.contested if self.multiple_publishers == "neutral" else ()
-                self.get_logger().warning("measurements are stale" + (
-                    f" or contested ({', '.join(contested)})" if contested else "")
-                    + ": commanding zeros, adaptation stopped")
-            self.rejects.reject("control", "stale_measurements")
+            if previous in (sv.FRESH, sv.HOLD) and not contested:
+                self.get_logger().warning("measurements are stale: commanding zeros, adaptation stopped")
+            self.rejects.reject("control", "contested" if contested else "stale_measurements")
             self._publish_command(self.supervisor.neutral())
             return
         if mode == sv.HOLD:
@@ -686,6 +742,12 @@ class ControllerNode(Node):
             self._publish_command(self.supervisor.held())
             return
         self._control(self.get_clock().now().to_msg())
+
+    def _contention(self) -> str:
+        """With ``multiple_publishers: neutral``: the contested measurement topics and why ('' if none)."""
+        if self.multiple_publishers != "neutral":
+            return ""
+        return "; ".join(f"{t}: {why}" for t, why in self.supervisor.contention(self._now_ns()).items())
 
     def _lockstep_try(self):
         """Lockstep: step once when odom, accel and joint_states share a stamp not answered yet."""
@@ -723,6 +785,13 @@ class ControllerNode(Node):
         else:
             first = False
         self._last_lockstep_stamp = stamp
+        contested = self._contention()
+        if contested:        # answered (the simulator waits for one command per state), but neutral
+            self.rejects.reject("control", "contested", f"{contested}; commanding neutral until one remains")
+            self._publish_command(self.supervisor.neutral(), Time(nanoseconds=stamp).to_msg())
+            if self.windows is not None:
+                self._lockstep_k += 1
+            return
         self._control(Time(nanoseconds=stamp).to_msg())
         if first:
             self._wait_first_outputs_acked()
