@@ -77,3 +77,140 @@ def test_a_bad_learning_state_is_refused_with_the_reason(tmp_path, learning, mat
     assert store.load(str(path), "rov_surge", NAMES) == [1.0, 1.0, 1.0]     # the estimates stay usable
     with pytest.raises(store.StoreError, match=match):
         store.load_learning(str(path), "rov_surge")
+
+
+def _in_thread(fn, timeout_s=5.0):
+    """fn() in a daemon thread: (finished within timeout_s, its exception or None)."""
+    import threading
+
+    out = {}
+
+    def run():
+        try:
+            fn()
+        except BaseException as exc:   # noqa: BLE001 - reported to the test
+            out["exc"] = exc
+
+    t = threading.Thread(target=run, daemon=True)
+    t.start()
+    t.join(timeout_s)
+    return not t.is_alive(), out.get("exc")
+
+
+def test_a_fifo_is_refused_at_once_not_waited_on(tmp_path):
+    """A state file that is a FIFO: before, the reader blocked for good (no writer ever comes)."""
+    fifo = tmp_path / "est.json"
+    os.mkfifo(fifo)
+    try:
+        for read in (lambda: store.load(str(fifo), "rov_surge", NAMES),
+                     lambda: store.read(str(fifo), "rov_surge", NAMES)):
+            finished, exc = _in_thread(read)
+            assert finished, "the read blocked on the FIFO"
+            assert isinstance(exc, store.StoreError) and "is a FIFO, not a regular file" in str(exc)
+    finally:
+        try:   # a blocked reader of a failing run is released (a writer that opens and closes)
+            os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        except OSError:
+            pass
+
+
+def test_an_oversized_file_is_refused_before_it_is_read(tmp_path):
+    """64 MB (sparse): refused by its size, without reading it (before: parsed whole, 1.54 GB for 300 MB)."""
+    import time
+    import tracemalloc
+
+    big = tmp_path / "est.json"
+    with open(big, "wb") as f:
+        f.truncate(64 << 20)
+    tracemalloc.start()
+    t0 = time.monotonic()
+    with pytest.raises(store.StoreError, match=r"has 67108864 bytes, more than a state file can have"):
+        store.load(str(big), "rov_surge", NAMES)
+    elapsed = time.monotonic() - t0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 1 << 20 and elapsed < 1.0, (peak, elapsed)
+    assert store.MAX_FILE_BYTES >= 100 * len(json.dumps({"vehicle": "bluerov2_heavy", "estimates": {
+        f"name{i}": 1.2345678901234567e-05 for i in range(40)}, "learning": {"log_T_variance": [1e-4] * 8}}))
+
+
+def test_read_once_serves_the_estimates_and_the_learning_state(tmp_path, monkeypatch):
+    path = tmp_path / "est.json"
+    store.save(str(path), "nomoto_ship", ["m", "d", "T"], [4.0, 1.0, 1.0], 7,
+               learning={"adaptation_time_s": 12.5, "log_T_variance": [2.5e-4]})
+    opened = []
+    real_open, real_os_open = open, os.open
+    monkeypatch.setattr("builtins.open", lambda p, *a, **k: (opened.append(str(p)), real_open(p, *a, **k))[1])
+    monkeypatch.setattr(os, "open", lambda p, *a, **k: (opened.append(str(p)), real_os_open(p, *a, **k))[1])
+    saved = store.read(str(path), "nomoto_ship", ["m", "d", "T"])
+    assert opened == [str(path)]
+    assert saved.values == [4.0, 1.0, 1.0] and saved.learning == {"adaptation_time_s": 12.5,
+                                                                  "log_T_variance": [2.5e-4]}
+    path.write_text(json.dumps({"vehicle": "nomoto_ship", "estimates": {"m": 4.0, "d": 1.0, "T": 1.0},
+                                "learning": {"adaptation_time_s": -1.0}}))
+    bad = store.read(str(path), "nomoto_ship", ["m", "d", "T"])
+    assert bad.values == [4.0, 1.0, 1.0] and bad.learning == {} and "adaptation_time_s" in bad.learning_error
+
+
+def test_controller_reads_its_state_file_once_and_starts_without_a_fifo(tmp_path, monkeypatch, capfd):
+    """In-process controller with resume: one open of the state file; a FIFO: a clear warning, the run starts
+    from initial_estimates (before: blocked for good at start).
+    """
+    rclpy = pytest.importorskip("rclpy")
+    from ros_processes import new_domain_id
+
+    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.settings import config_dir
+
+    path = tmp_path / "est.json"
+    store.save(str(path), "nomoto_ship", ["m", "d", "T"], [3.0, 1.5, 2.0], 7)
+    opened = []
+    real_open, real_os_open = open, os.open
+
+    def counting(real):
+        def wrapped(p, *a, **k):
+            if str(p) == str(path):
+                opened.append(str(p))
+            return real(p, *a, **k)
+        return wrapped
+
+    monkeypatch.setattr("builtins.open", counting(real_open))
+    monkeypatch.setattr(os, "open", counting(real_os_open))
+
+    def node_with(state_file):
+        ctx = rclpy.context.Context()
+        rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "ship_heading.yaml"), "-p",
+                         f"state_file:={state_file}", "-p", "resume:=true"], context=ctx, domain_id=new_domain_id())
+        return ctx, ControllerNode(context=ctx)
+
+    ctx, node = node_with(path)
+    try:
+        assert list(node.ctrl.theta_hat) + list(node.ctrl.T_hat) == [3.0, 1.5, 2.0]
+        assert opened == [str(path)]
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    monkeypatch.undo()
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    made = {}
+
+    def start():
+        made["ctx"], made["node"] = node_with(fifo)
+
+    try:
+        finished, exc = _in_thread(start, timeout_s=20.0)
+        assert finished, "the controller blocked at start on a FIFO state file"
+        assert exc is None, exc
+        assert list(made["node"].ctrl.T_hat) != [2.0]          # the initial estimates
+        err = capfd.readouterr().err
+        assert "resume: ignoring" in err and "is a FIFO, not a regular file" in err, err[-2000:]
+        assert "starting from initial_estimates" in err
+    finally:
+        try:
+            os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+        except OSError:
+            pass
+        if "node" in made:
+            made["node"].destroy_node()
+            rclpy.shutdown(context=made["ctx"])

@@ -151,7 +151,11 @@ while running, and a change is checked against the sampled loop's stability boun
 (:mod:`~marine_adaptive_control.live_gains`; refused with the bound's reason beyond it, without
 building a controller); gains from the start-up configuration outside the bound are warned about
 at start. Everything else is read-only (descriptor ``read_only``). A ``state_file`` that is a
-directory or lies in a missing directory stops the node at start with the reason. ``use_sim_time``
+directory or lies in a missing directory stops the node at start with the reason; with ``resume``, one
+that is not a regular file (a FIFO) or is larger than ``estimates_store.MAX_FILE_BYTES`` is refused
+unread with the reason, and the run starts from ``initial_estimates``; the file is read once. The gz-sim
+thruster topics are global: while another node publishes on them, the controller commands zero thrust
+there once and then publishes nothing on them, with the reason, until it is alone again. ``use_sim_time``
 cannot change after the start either (a switch would move the clock under the stamps and the
 timeout, and without ``/clock`` stop the timer): the change is refused with the reason. A set-point
 change is logged at most once per second.
@@ -324,6 +328,7 @@ class ControllerNode(Node):
         self._last_ref_stamp = {}
         self._last_lockstep_stamp = -1
         self._mode = sv.WAITING
+        self._gz_others = ""       # other publishers on the gz-sim thruster topics (then this node publishes none)
         self._contested = ""                                     # why the state is contested, as last logged
         self.schedule = examples.make_schedule(s) if self.setpoint_source == "schedule" else None
         self.steps = 0
@@ -536,7 +541,35 @@ class ControllerNode(Node):
                                        else "commanding neutral until one remains"))
             elif before > 1:
                 self.get_logger().info(f"{topic}: {count} publisher(s) now")
+        if self.pub_gz:
+            self._check_gz_publishers()
         self._publish_diagnostics()
+
+    def _check_gz_publishers(self):
+        """The gz-sim thruster topics are global (``/model/<m>/joint/<j>/cmd_thrust``, no namespace): a second
+        publisher there (another controller of a vehicle with the same model name, in another namespace)
+        would mix two controllers' thrusts on one vehicle. While there is one, this node commands zero thrust
+        once and then publishes nothing there, saying why; it resumes when it is alone again.
+        """
+        me = (self.get_namespace().rstrip("/"), self.get_name())
+        others = sorted({f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                         for pub in self.pub_gz for i in self.get_publishers_info_by_topic(pub.topic_name)
+                         if (i.node_namespace.rstrip("/"), i.node_name) != me})
+        others += [f"{n - 1} more on {pub.topic_name}" for pub in self.pub_gz
+                   for n in [self.count_publishers(pub.topic_name)] if n > 1 and not others]
+        text = ", ".join(others)
+        if text and not self._gz_others:
+            for pub in self.pub_gz:
+                pub.publish(Float64(data=0.0))
+            self.get_logger().error(
+                f"another publisher on the gz-sim thruster topics ({self.pub_gz[0].topic_name}, …): {text}; "
+                "commanded zero thrust and publishing no thruster commands there until this node is alone "
+                "(give each vehicle its own gz_model_name)")
+        elif self._gz_others and not text:
+            self.get_logger().info("alone on the gz-sim thruster topics again: publishing thruster commands")
+        self._gz_others = text
+        if text:
+            self.rejects.reject("gz_thrust", "extra_publishers", text)
 
     def _publish_diagnostics(self):
         name = self.get_fully_qualified_name()
@@ -699,8 +732,9 @@ class ControllerNode(Node):
         force, torque = self.frames.wrench_to_ros(self.vehicle.B @ u_c)        # τ = B u_c, (1)
         stamp = self.get_clock().now().to_msg() if stamp is None else stamp
         self.pub_wrench.publish(bridge.wrench_message(stamp, self.base_frame_id, force, torque))
-        for pub, value in zip(self.pub_gz, u_c):
-            pub.publish(Float64(data=float(value)))
+        if not self._gz_others:
+            for pub, value in zip(self.pub_gz, u_c):
+                pub.publish(Float64(data=float(value)))
 
     def _gz_thrust_topics(self, vehicle):
         """The gz-sim thruster topics, one per actuator (only for a vehicle with a thruster layout)."""
