@@ -116,8 +116,9 @@ below that of the topic's last accepted message (the middleware numbers each pub
 3, …: such a message is another publisher's; it is rejected as ``<topic>: second_writer``; a source
 restarted after a second's silence counts afresh). This needs no graph poll: a second source that
 copies the simulator's frame ids and current stamps is seen at its first message interleaved with the
-simulator's (at most its first message is used, when its numbers run ahead of the simulator's). While a topic is contested the controller commands neutral (zeros; counted
-as ``control: contested``), logs why once, and says so on ``/diagnostics``; once one source remains,
+simulator's (at most its first message is used, when its numbers run ahead of the simulator's).
+While a topic is contested the controller commands neutral (zeros; counted as ``control:
+contested``), logs why once, and says so on ``/diagnostics``; once one source remains,
 the command returns at the actuator rate limit, as after a stale spell. ``multiple_publishers: warn``
 is the permissive opt-in: the same reports, but the law goes on with whatever passes the frame-id and
 stamp checks (then a source indistinguishable from the configured one steers the loop).
