@@ -38,7 +38,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 from .settings import RunSettings, SettingsError, from_mapping, parameter_table
-from .vehicle_settings import default_settings, length_rule, resolve
+from .vehicle_settings import default_settings, length_rule, resolve, truth_problems, truth_ranges
 from .vehicles import get as get_vehicle
 
 #: The per-vehicle maps, declared name by name from the chosen vehicle.
@@ -139,11 +139,13 @@ class SettingsParameters:
         # The true values first: the initial estimates default to half of them.
         truth = dict(veh.true_values)
         unit = {k: "s" for k in veh.time_constant_names}   # θ is in the example's (normalised) units
+        ranges = truth_ranges(veh)     # physical: positive inertias, non-negative damping, bounded T
         declared_truth = {k: self._declare(f"true_values.{k}", float(v), f"{_map_description('true_values')}: {k}",
-                                           unit.get(k, ""), (None, None), None) for k, v in truth.items()}
-        for k in veh.time_constant_names:
-            if declared_truth[k] <= 0:
-                raise SettingsError(f"true_values.{k}: a time constant must be > 0")
+                                           unit.get(k, ""), (None, None), None,
+                                           f"value in {ranges[k].text()}") for k, v in truth.items()}
+        problems = truth_problems(veh, declared_truth)
+        if problems:
+            raise SettingsError("; ".join(problems))
         init_defaults = {k: 0.5 * declared_truth[k] for k in veh.estimate_names}
         for k, v in init_defaults.items():
             self._declare(f"initial_estimates.{k}", float(v), f"{_map_description('initial_estimates')}: {k}",
@@ -167,10 +169,10 @@ class SettingsParameters:
                 return row[2], row[3], row[4], row[5]
         raise KeyError(name)
 
-    def _declare(self, name, default, description, unit, rng, choices):
+    def _declare(self, name, default, description, unit, rng, choices, constraint=""):
         desc = describe(name, default, description, unit, rng, choices,
                         read_only=not _is_live(name, self.live),
-                        extra_constraints=length_rule(self.vehicle, name) if self.vehicle else "")
+                        extra_constraints=constraint or (length_rule(self.vehicle, name) if self.vehicle else ""))
         try:
             param = self.node.declare_parameter(name, default, desc)
         except InvalidParameterTypeException as exc:
@@ -194,6 +196,9 @@ class SettingsParameters:
     # -- validation -----------------------------------------------------------------------------
     def _build(self, flat: dict) -> RunSettings:
         settings = from_mapping(unflatten(flat))
+        problems = truth_problems(self.vehicle, dict(settings.true_values))
+        if problems:
+            raise SettingsError("; ".join(problems))
         resolved = resolve(settings)    # list lengths against the vehicle's names, gains, limits, bounds
         if self.check is not None:
             try:

@@ -65,6 +65,64 @@ def length_rule(vehicle: Vehicle, dotted: str) -> str:
     return "1 value" if len(names) == 1 else f"1 value or {len(names)} ({', '.join(names)})"
 
 
+#: How far beyond the vehicle's default projection box a simulated true value may go (a factor on the box's
+#: largest magnitude per parameter, and on ``T_max`` for the time constants).
+TRUTH_SPAN = 10.0
+
+
+@dataclass(frozen=True)
+class TruthRange:
+    """The physical range of one true value: ``lo`` < x (``lo_open``) or ``lo`` ≤ x, and x ≤ ``hi``."""
+
+    lo: float
+    hi: float
+    lo_open: bool
+    what: str
+
+    def contains(self, x: float) -> bool:
+        return bool(np.isfinite(x)) and (x > self.lo if self.lo_open else x >= self.lo) and x <= self.hi
+
+    def text(self) -> str:
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}] ({self.what})"
+
+
+def truth_ranges(vehicle: Vehicle) -> Mapping[str, TruthRange]:
+    """The physical range of each true value of ``vehicle`` (the simulator's plant), from its default
+    projection box (:class:`~.vehicles.DefaultLimits`, which holds the vehicle's default true values):
+    a parameter whose box starts above 0 (an inertia; a damping the model needs) must be > 0, one whose
+    box starts at 0 (a damping that may vanish) ≥ 0, one whose box spans both signs (an off-diagonal
+    inertia, W − B, BG) may take either; each at most :data:`TRUTH_SPAN` times the box's largest
+    magnitude. A time constant is > 0 and at most :data:`TRUTH_SPAN` × ``T_max``.
+    """
+    box = vehicle.limits
+
+    def per(vals, n):
+        vals = tuple(float(x) for x in vals)
+        return vals * n if len(vals) == 1 else vals
+
+    q, p = len(vehicle.parameter_names), len(vehicle.time_constant_names)
+    out = {}
+    for name, lo, hi in zip(vehicle.parameter_names, per(box.theta_min, q), per(box.theta_max, q)):
+        cap = TRUTH_SPAN * max(abs(x) for x in (lo, hi) if np.isfinite(x)) if np.isfinite(lo) or np.isfinite(hi) \
+            else 1e6
+        if lo > 0:
+            out[name] = TruthRange(0.0, cap, True, "positive")
+        elif lo == 0:
+            out[name] = TruthRange(0.0, cap, False, "non-negative")
+        else:
+            out[name] = TruthRange(-cap, cap, False, "either sign")
+    for name, hi in zip(vehicle.time_constant_names, per(box.T_max, p)):
+        out[name] = TruthRange(0.0, TRUTH_SPAN * hi, True, "a time constant [s]")
+    return MappingProxyType(out)
+
+
+def truth_problems(vehicle: Vehicle, true_values: Mapping[str, float]) -> list:
+    """Reasons the true values (name → value) are not physical for ``vehicle`` (:func:`truth_ranges`)."""
+    ranges = truth_ranges(vehicle)
+    return [f"true_values.{k}: {float(v):g} is outside {ranges[k].text()}"
+            for k, v in true_values.items() if k in ranges and not ranges[k].contains(float(v))]
+
+
 def broadcast(values, names, dotted) -> Tuple[float, ...]:
     """``values`` (1 or len(names) numbers) as one value per name.
 

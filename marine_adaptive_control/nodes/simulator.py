@@ -66,8 +66,13 @@ the sequence).
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros_params`; ``true_values.*``
 and ``noise.*`` can be changed while running; ``noise.*`` applies to ``sensors: ideal`` only), plus
 ``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and
-``sensors``; ``use_sim_time`` is fixed at start (a change is refused with the reason). Messages are built
-by :mod:`~marine_adaptive_control.ros_bridge`.
+``sensors``; ``use_sim_time`` is fixed at start (a change is refused with the reason). The true values
+are physical (:func:`~marine_adaptive_control.vehicle_settings.truth_ranges`, stated in each
+descriptor): an inertia > 0, a damping > 0 or ≥ 0 as the vehicle's projection box has it, each bounded;
+a time constant > 0, at most ten times ``adaptation.T_max``'s default and no shorter than the
+integration step 1 / (``sample_rate_hz`` · ``substeps``); a value outside (1e300, zero, a negative
+damping) is refused with the reason, at start and on ``ros2 param set``. Messages are built by
+:mod:`~marine_adaptive_control.ros_bridge`.
 """
 
 from __future__ import annotations
@@ -96,6 +101,7 @@ from ..frames import VehicleFrames
 from ..ros_params import SettingsParameters, declare_extra
 from ..sensor_streams import NS_PER_S, sample_stamp_ns
 from ..settings import SettingsError
+from ..vehicles import get as get_vehicle
 from ..vehicles import make_vehicle
 from ._common import LOCKSTEP_QOS, LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
 
@@ -114,7 +120,7 @@ class SimulatorNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(self.NODE_NAME, **kwargs)
-        self.params = SettingsParameters(self, live=("true_values.", "noise."), check=examples.make_plant,
+        self.params = SettingsParameters(self, live=("true_values.", "noise."), check=self._check_plant,
                                          on_change=self._on_settings_change)
         self.publish_rate_hz = float(declare_extra(
             self, "publish_rate_hz", 50.0, "rate of the odom, accel and joint_states publications (the plant "
@@ -192,6 +198,21 @@ class SimulatorNode(Node):
             f"actuators {list(self.vehicle.actuator_names)}")
 
     # -- parameters ---------------------------------------------------------------------------
+    @staticmethod
+    def _check_plant(settings):
+        """The plant can be built, and each true time constant is at least the RK4 step (h / substeps): a
+        shorter lag is integrated unstably (RK4 on u̇ = (u_c − u)/T needs step/T < 2.8) and, beyond that,
+        is no lag the sampled loop could see.
+        """
+        examples.make_plant(settings)
+        step = 1.0 / (settings.sample_rate_hz * settings.substeps)
+        veh = get_vehicle(settings.vehicle)
+        short = [f"true_values.{k}: {settings.true_values[k]:g} s is shorter than the simulator's integration "
+                 f"step {step:g} s (1 / (sample_rate_hz · substeps))"
+                 for k in veh.time_constant_names if k in settings.true_values and settings.true_values[k] < step]
+        if short:
+            raise SettingsError("; ".join(short))
+
     def _on_settings_change(self, settings, names):
         self.plant = examples.make_plant(settings)   # same state layout: x carries over
         self.get_logger().info(f"applied {', '.join(names)}: true values now {examples.true_values(settings)}")
