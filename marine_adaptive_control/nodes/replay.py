@@ -22,6 +22,13 @@ channel is then not republished. ``--wait-for-subscribers N`` holds the start un
 has N subscribers (at most ``--wait-timeout`` s); at the end the publishers wait for reliable
 subscribers to acknowledge everything.
 
+Into live nodes: a command or state topic (``u_c``, ``odom``, ``accel``, ``imu``, ``joint_states``, the
+gz-sim ``…/cmd_thrust``, a recorded ``/clock``) is not republished while a live controller or simulator
+of this package runs on the graph (any namespace): recorded commands would drive a live simulator, and
+recorded states a live controller. Replay looks at the graph for up to :data:`GRAPH_SETTLE_S` first
+(discovery), names what it refused and why, and plays the other topics; ``--into-live-nodes`` plays
+them anyway.
+
 Offline mode (``--report OUT_DIR``) runs :func:`marine_adaptive_control.log_report.write_report`:
 ``summary.json``, ``states.png``, ``estimates.png``, ``baseline.png``, as ``reproduce`` writes them.
 
@@ -54,6 +61,13 @@ from ..mcap_io.msgdefs import full_name
 
 DEFAULT_CLOCK_HZ = 40.0
 CLOCK_TOPIC = "/clock"
+#: Last name components of the topics a live node of this package acts on: the commands a simulator (or
+#: gz-sim) takes and the states (and clock) a controller takes.
+GUARDED_TOPIC_NAMES = ("u_c", "odom", "accel", "imu", "joint_states", "cmd_thrust", "clock")
+#: The package's nodes that act on those topics (their ``NODE_NAME``): a controller and a simulator.
+LIVE_NODE_NAMES = ("controller", "simulator")
+#: Longest look at the graph for live nodes before the first message [s] (discovery of a running graph).
+GRAPH_SETTLE_S = 1.0
 
 
 def _say(text):
@@ -110,6 +124,26 @@ def qos_from_profiles(profiles):
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
+def guarded(topic: str) -> bool:
+    """A command or state topic (see :data:`GUARDED_TOPIC_NAMES`)."""
+    return topic.rstrip("/").rsplit("/", 1)[-1] in GUARDED_TOPIC_NAMES
+
+
+def live_nodes(names_and_namespaces) -> list:
+    """The fully qualified names of this package's live controllers and simulators among ``(name, namespace)``."""
+    return sorted(f"{ns.rstrip('/')}/{name}" for name, ns in names_and_namespaces if name in LIVE_NODE_NAMES)
+
+
+def _find_live_nodes(node, stop) -> list:
+    """Live controllers and simulators on the graph, looked for during at most :data:`GRAPH_SETTLE_S`."""
+    deadline = time.monotonic() + GRAPH_SETTLE_S
+    while True:
+        found = live_nodes(node.get_node_names_and_namespaces())
+        if found or stop.is_set() or time.monotonic() >= deadline:
+            return found
+        time.sleep(0.05)
+
+
 def _message_class(type_name):
     pkg, _, name = full_name(type_name).partition("/msg/")
     return getattr(importlib.import_module(f"{pkg}.msg"), name)
@@ -157,6 +191,19 @@ def play(args) -> int:
     node = rclpy.create_node("replay")
     code = 0
     try:
+        topics = sorted({m[0] for m in messages})
+        if any(guarded(t) for t in topics) and not args.into_live_nodes:
+            _say(f"looking for live controllers or simulators on the graph (at most {GRAPH_SETTLE_S:g} s)")
+            live = _find_live_nodes(node, stop)
+            refused = [t for t in topics if guarded(t)] if live else []
+            if refused:
+                _say(f"refused {', '.join(refused)}: live nodes of this package run on the graph "
+                     f"({', '.join(live)}), and recorded commands or states would drive them "
+                     "(--into-live-nodes replays them anyway)")
+                messages = [m for m in messages if m[0] not in refused]
+                if not messages:
+                    _say("nothing left to replay")
+                    return 1
         pubs = {}
         for topic in sorted({m[0] for m in messages}):
             ch = channels.get(topic)
@@ -313,6 +360,10 @@ def build_parser():
     parser.add_argument("--start", type=float, default=0.0, help="skip the first START seconds of log time")
     parser.add_argument("--topics", nargs="+", help="only these (absolute) topics")
     parser.add_argument("--loop", action="store_true", help="play again and again until Ctrl-C")
+    parser.add_argument("--into-live-nodes", action="store_true",
+                        help="also replay command and state topics (u_c, odom, accel, imu, joint_states, cmd_thrust, "
+                             "/clock) while a controller or simulator of this package runs on the graph (refused "
+                             "otherwise)")
     parser.add_argument("--clock", type=float, nargs="?", const=DEFAULT_CLOCK_HZ, metavar="HZ",
                         help=f"publish /clock from the log time at HZ (default {DEFAULT_CLOCK_HZ:g})")
     parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
