@@ -348,6 +348,16 @@ def write_part(out, b, cols):
     tmp.replace(path)
 
 
+def record_batch(out, manifest, definition, b, result):
+    """Write batch ``b``'s part and mark it done in the manifest (in that order: a part is never listed
+    before it is complete)."""
+    write_part(out, b, result["columns"])
+    manifest["done"] = sorted(set(manifest["done"]) | {b})
+    manifest.setdefault("batch_workers", {})[str(b)] = result["worker"]
+    manifest.setdefault("batch_cpu_s", {})[str(b)] = result["cpu_s"]
+    _write_json(out / MANIFEST, manifest)
+
+
 # -- the cluster --------------------------------------------------------------------------------
 
 def _worker_version():
@@ -436,12 +446,8 @@ def execute(args, definition, say):
                 raise CampaignError(f"batch {b} (runs {_batch_runs(manifest, b)[0]}–{_batch_runs(manifest, b)[-1]}) "
                                     f"failed: {type(exc).__name__}: {exc}; finished batches are kept, rerun to "
                                     "resume") from None
-            write_part(out, b, result["columns"])
+            record_batch(out, manifest, definition, b, result)
             finished.add(b)
-            manifest["done"] = sorted(finished)
-            manifest.setdefault("batch_workers", {})[str(b)] = result["worker"]
-            manifest.setdefault("batch_cpu_s", {})[str(b)] = result["cpu_s"]
-            _write_json(manifest_path, manifest)
             runs_done = sum(len(_batch_runs(manifest, x)) for x in finished)
             say(f"[campaign]   {len(finished)}/{total} batches, {runs_done}/{definition['runs']} runs "
                 f"({100.0 * runs_done / definition['runs']:.0f} %), {time.perf_counter() - t0:.1f} s")
