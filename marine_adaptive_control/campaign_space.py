@@ -210,12 +210,97 @@ def write_definition(out_dir, definition):
     tmp.replace(path)
 
 
+#: Largest campaign_definition.json read (a definition is a few kB: the base settings and the ranges).
+DEFINITION_MAX_BYTES = 16 * 2**20
+MANIFEST_FILE = "manifest.json"
+#: Largest manifest.json read for a campaign of R runs: this plus ``MANIFEST_BYTES_PER_RUN * R`` (the manifest
+#: holds, per batch, its number, worker and CPU time: well under 100 bytes).
+MANIFEST_BASE_BYTES, MANIFEST_BYTES_PER_RUN = 64 * 2**10, 256
+#: The keys a definition has, and their JSON types (``initial_range`` is "datasheet" for bluerov2_heavy).
+DEFINITION_KEYS = {"example": str, "base_settings": dict, "runs": int, "seed": int, "sensors": str,
+                   "parameters": list, "base_values": dict, "true_range": dict, "initial_range": (dict, str)}
+
+
+def read_bounded(path, limit, what):
+    """The bytes of the regular file ``path``, refused (:class:`SettingsError`, one line) before it is opened
+    when it is not a regular file (a FIFO would block the open) or larger than ``limit`` bytes.
+    """
+    import os
+    import stat
+
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise SettingsError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise SettingsError(f"{path}: the {what} is not a regular file")
+    if st.st_size > limit:
+        raise SettingsError(f"{path}: {st.st_size:,} bytes, more than a {what} can take ({limit:,} bytes); "
+                            "damaged or not this campaign's")
+    try:
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
+    except OSError as exc:
+        raise SettingsError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise SettingsError(f"{path}: grew past {limit:,} bytes while read; damaged or not this campaign's")
+    return data
+
+
+def manifest_limit(runs) -> int:
+    """Bytes a manifest of a campaign of ``runs`` runs may take."""
+    return MANIFEST_BASE_BYTES + MANIFEST_BYTES_PER_RUN * int(runs)
+
+
+def read_json_bounded(path, limit, what):
+    """The JSON value of a file read by :func:`read_bounded`; :class:`SettingsError` when it does not parse."""
+    data = read_bounded(path, limit, what)
+    try:
+        return json.loads(data)
+    except (ValueError, RecursionError) as exc:
+        raise SettingsError(f"{path}: unreadable {what}: {exc}") from None
+
+
+def check_definition(definition, path):
+    """A :class:`SettingsError` (one line, naming ``path``) unless ``definition`` has a definition's keys and
+    types and names a campaign example.
+    """
+    if not isinstance(definition, dict):
+        raise SettingsError(f"{path}: not a campaign definition (a JSON {type(definition).__name__})")
+    for key, kind in DEFINITION_KEYS.items():
+        value = definition.get(key)
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+            raise SettingsError(f"{path}: damaged campaign definition ({key!r} missing or not a "
+                                f"{getattr(kind, '__name__', 'dict or str')})")
+    if definition["example"] not in campaign_examples():
+        raise SettingsError(f"{path}: damaged campaign definition (example {definition['example']!r} has no "
+                            "campaign)")
+    if not (1 <= definition["runs"] and 0 <= definition["seed"] <= SEED_MAX):
+        raise SettingsError(f"{path}: damaged campaign definition (runs {definition['runs']}, seed "
+                            f"{definition['seed']})")
+
+
 def read_definition(out_dir):
-    """The definition stored in a campaign folder; a :class:`SettingsError` naming what is wrong."""
+    """The definition stored in a campaign folder, after checking it against the folder's manifest (its hash);
+    a :class:`SettingsError` naming what is wrong. Both files are size-checked before they are read.
+    """
     path = Path(out_dir) / DEFINITION_FILE
     try:
-        return json.loads(path.read_text())
+        definition = read_json_bounded(path, DEFINITION_MAX_BYTES, "campaign definition")
     except FileNotFoundError:
         raise SettingsError(f"{out_dir}: not a campaign folder (no {DEFINITION_FILE})") from None
-    except (OSError, ValueError) as exc:
-        raise SettingsError(f"{path}: unreadable campaign definition: {exc}") from None
+    check_definition(definition, path)
+    manifest_path = Path(out_dir) / MANIFEST_FILE
+    try:
+        manifest = read_json_bounded(manifest_path, manifest_limit(definition["runs"]), "campaign manifest")
+    except FileNotFoundError:
+        raise SettingsError(f"{path}: no {MANIFEST_FILE} beside it to check it against") from None
+    stored = manifest.get("definition_hash") if isinstance(manifest, dict) else None
+    digest = definition_hash(definition)
+    if stored != digest:
+        raise SettingsError(f"{path}: does not match the campaign's manifest (its hash {digest}, the manifest's "
+                            f"{stored}): edited or damaged; re-run the campaign")
+    return definition

@@ -11,12 +11,9 @@ import math
 import os
 import resource
 import shutil
-import socket
-import threading
 import time
 from pathlib import Path
 
-import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
