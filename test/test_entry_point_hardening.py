@@ -11,11 +11,17 @@ import math
 import os
 import resource
 import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
 import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from ros_processes import Processes, installed_or_module
 
 from marine_adaptive_control.cli import campaign, reproduce
 
@@ -236,3 +242,124 @@ def test_reproduce_from_campaign_of_an_intact_folder_runs(folder, tmp_path, caps
     assert code == 0, err
     summary = json.loads((tmp_path / "r" / "rov_speed" / "summary.json").read_text())
     assert math.isfinite(summary["rms_tracking_error"])
+
+
+# -- campaign --scheduler -----------------------------------------------------------------------
+
+def _campaign_process(*args, timeout=90):
+    """(completed process, wall seconds) of the installed ``campaign``."""
+    t0 = time.monotonic()
+    r = subprocess.run(installed_or_module("campaign", "marine_adaptive_control.cli.campaign")
+                       + [str(a) for a in args], capture_output=True, text=True, timeout=timeout)
+    return r, time.monotonic() - t0
+
+
+class _LocalServer:
+    """A TCP server on 127.0.0.1 that accepts every connection and then says nothing (``junk=None``) or sends
+    ``junk`` and stays silent.
+    """
+
+    def __init__(self, junk=None):
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.sock.settimeout(0.1)
+        self.junk, self.conns, self.stop = junk, [], threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+        self.address = f"tcp://127.0.0.1:{self.sock.getsockname()[1]}"
+
+    def _serve(self):
+        while not self.stop.is_set():
+            try:
+                conn, _ = self.sock.accept()
+            except TimeoutError:
+                continue
+            self.conns.append(conn)
+            if self.junk:
+                try:
+                    conn.sendall(self.junk)
+                except OSError:
+                    pass
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(5)
+        for c in self.conns:
+            c.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize("address", ["http://127.0.0.1:8786", "https://127.0.0.1:8786", "ws://127.0.0.1:1",
+                                     "tcp://127.0.0.1:99999", "tcp://:8786"])
+def test_a_scheduler_address_of_another_scheme_is_refused_before_connecting(tmp_path, monkeypatch, capsys, address):
+    _no_cluster(monkeypatch)
+    code, err = _main_code(campaign.main, ["--runs", "2", "--duration", "5", "--out", str(tmp_path / "c"),
+                                           "--scheduler", address], capsys)
+    assert code == 2
+    assert "--scheduler" in _one_line_error(err)
+    assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.parametrize("junk", [None, b"\xff" * 64, bytes(range(256)) * 8, b"\x10\x00\x00\x00\x00\x00\x00\x00"],
+                         ids=["silent", "ff-bytes", "byte-ramp", "short-frame-then-silence"])
+def test_a_scheduler_that_is_silent_or_sends_junk_is_given_up_within_the_timeout(tmp_path, junk):
+    server = _LocalServer(junk)
+    try:
+        r, wall = _campaign_process("--runs", 2, "--duration", 5, "--out", tmp_path / "c", "--scheduler",
+                                    server.address, "--connect-timeout", 2, timeout=40)
+    finally:
+        server.close()
+    assert r.returncode == 2, r.stderr
+    line = _one_line_error(r.stderr)
+    assert server.address in line
+    if junk is None or len(junk) == 8:         # nothing, or a length prefix and then nothing: the timeout
+        assert "within 2 s" in line
+    else:                                      # a length no handshake has
+        assert "did not answer as a Dask scheduler" in line
+    assert wall < 30
+    assert not (tmp_path / "c" / "manifest.json").exists()
+
+
+def test_when_the_only_worker_dies_the_campaign_stops_keeping_its_batches_and_resumes(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = Path(sys.executable).with_name("dask")
+    cli = [str(dask)] if dask.is_file() else [sys.executable, "-m", "dask"]
+    worker_cmd = cli + ["worker", address, "--nworkers", "1", "--nthreads", "1", "--no-dashboard", "--host",
+                        "127.0.0.1"]
+    procs = Processes(os.environ.copy(), tmp_path)
+    out = tmp_path / "c"
+    args = ["--example", "rov_speed", "--runs", 12, "--duration", 120, "--batch-size", 1, "--no-plots",
+            "--out", out, "--scheduler", address, "--no-worker-timeout", 5, "--force"]
+    try:
+        procs.start("scheduler", cli + ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+        worker = procs.start("worker", worker_cmd)
+        first = procs.start("first", installed_or_module("campaign", "marine_adaptive_control.cli.campaign")
+                            + [str(a) for a in args])
+        deadline = time.monotonic() + 120
+        done = []
+        while time.monotonic() < deadline and first.poll() is None and not done:
+            try:
+                done = json.loads((out / "manifest.json").read_text())["done"]
+            except (OSError, ValueError, KeyError):
+                pass
+            time.sleep(0.05)
+        assert done, procs.output("first") + procs.output("worker")
+        os.killpg(worker.pid, signal.SIGKILL)               # the worker and its nanny: no worker is left
+        t_kill = time.monotonic()
+        first.wait(timeout=90)
+        waited = time.monotonic() - t_kill
+        text = procs.output("first")
+        assert first.returncode == 2, text
+        assert "no worker" in text and "resume" in text and "Traceback" not in text
+        assert waited < 5 + 30
+        kept = json.loads((out / "manifest.json").read_text())["done"]
+        assert len(kept) >= len(done) and not (out / "runs.parquet").exists()
+        procs.start("worker2", worker_cmd)
+        r, _ = _campaign_process(*args, timeout=240)
+        assert r.returncode == 0, r.stderr
+        assert f"resuming: {len(kept)} batches already done" in r.stdout
+        assert pq.read_table(out / "runs.parquet").column("run").to_pylist() == list(range(12))
+    finally:
+        procs.stop_all()

@@ -83,6 +83,12 @@ BATCH_ROW_BYTES = 8
 #: Bytes per run of runs.parquet and its batch parts (≈ 40 numeric columns, twice), and the figures.
 ROW_DISK_BYTES, FIGURE_DISK_BYTES = 1024, 10 * 2**20
 CONNECT_TIMEOUT_S = 10.0
+#: How long a campaign waits with no worker alive in the cluster before it stops (resumably), s.
+NO_WORKER_TIMEOUT_S = 60.0
+#: How often the campaign looks at the cluster's workers while it waits for batches, s.
+WORKER_POLL_S = 1.0
+#: Largest handshake a Dask scheduler sends (a few hundred bytes: its protocol version and compression).
+HANDSHAKE_MAX_BYTES = 2**20
 
 
 class CampaignError(Exception):
@@ -177,7 +183,11 @@ def build_parser():
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
                                                           "of a local one")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
-                   help=f"how long to try to reach --scheduler (default {CONNECT_TIMEOUT_S:g} s)")
+                   help=f"how long to try to reach --scheduler, its handshake and its workers' versions "
+                        f"included (default {CONNECT_TIMEOUT_S:g} s)")
+    p.add_argument("--no-worker-timeout", type=float, default=NO_WORKER_TIMEOUT_S, metavar="SECONDS",
+                   help="stop the campaign (finished batches kept: rerun to resume) when the cluster has had no "
+                        f"worker for this long (default {NO_WORKER_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: the number of CPUs)")
     p.add_argument("--batch-size", type=int, default=None,
@@ -294,14 +304,31 @@ def check_args(args):
     if args.scheduler is not None and args.workers is not None:
         raise SettingsError("--workers sets the size of the local cluster; with --scheduler the cluster's own "
                             "workers are used")
+    if not (math.isfinite(args.no_worker_timeout) and args.no_worker_timeout > 0):
+        raise SettingsError(f"--no-worker-timeout: need a positive number of seconds, got {args.no_worker_timeout:g}")
     if args.scheduler is not None:
-        addr = args.scheduler
-        host, sep, port = addr.split("://", 1)[-1].rpartition(":")
-        if not sep or not host or not port.isdigit():
-            raise SettingsError(f"--scheduler: expected tcp://HOST:PORT, got {addr!r}")
+        host, port = scheduler_host_port(args.scheduler)
+        args.scheduler = f"tcp://{host}:{port}" if ":" not in host else f"tcp://[{host}]:{port}"
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SettingsError(f"--out {out}: exists and is not a folder")
+
+
+def scheduler_host_port(address):
+    """(host, port) of a ``--scheduler`` address, ``tcp://HOST:PORT`` or ``HOST:PORT``; a
+    :class:`SettingsError` for any other scheme or form.
+    """
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    if scheme != "tcp":
+        raise SettingsError(f"--scheduler {address!r}: only tcp:// addresses are supported (expected "
+                            f"tcp://HOST:PORT or HOST:PORT), not {scheme}://")
+    host, sep, port = rest.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not sep or not host or "/" in rest or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SettingsError(f"--scheduler: expected tcp://HOST:PORT (a port 1 to 65535), got {address!r}")
+    return host, int(port)
 
 
 # -- resume bookkeeping -------------------------------------------------------------------------
@@ -496,17 +523,110 @@ def check_workers(client):
                             "version on every worker host")
 
 
+def _recv_exactly(sock, n, deadline, what):
+    data = bytearray()
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError(what)
+        sock.settimeout(left)
+        chunk = sock.recv(min(n - len(data), 65536))
+        if not chunk:
+            raise ConnectionError(f"the connection was closed during {what}")
+        data += chunk
+    return bytes(data)
+
+
+def probe_scheduler(address, timeout):
+    """Check, within ``timeout`` seconds in all, that ``address`` answers as a Dask scheduler does: it accepts
+    a TCP connection and sends its handshake at once (a length-prefixed message of frames, at most
+    :data:`HANDSHAKE_MAX_BYTES`). A :class:`CampaignError` saying what did not come, before the Dask client
+    (which would wait without bound on a silent server, or allocate what a junk length prefix says) is used.
+    """
+    import struct
+
+    host, port = scheduler_host_port(address)
+    deadline = time.monotonic() + timeout
+    say = f"the Dask scheduler at {address}"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except OSError as exc:
+        raise CampaignError(f"cannot reach {say}: {exc.strerror or exc}") from None
+    step = "its handshake"
+    try:
+        with sock:
+            (total,) = struct.unpack("<Q", _recv_exactly(sock, 8, deadline, step))
+            if total > HANDSHAKE_MAX_BYTES or total < 8:
+                raise ValueError(f"a handshake of {total:,} bytes (a Dask scheduler sends a few hundred)")
+            body = _recv_exactly(sock, total, deadline, step)
+            (n_frames,) = struct.unpack_from("<Q", body)
+            if 8 * (1 + n_frames) > total:
+                raise ValueError(f"{n_frames:,} frames in a {total:,}-byte handshake")
+            lengths = struct.unpack_from(f"<{n_frames}Q", body, 8)
+            rest = sum(lengths) - (total - 8 * (1 + n_frames))
+            if not 0 <= rest <= HANDSHAKE_MAX_BYTES:
+                raise ValueError("frame lengths that do not add up")
+            _recv_exactly(sock, rest, deadline, step)
+    except TimeoutError:
+        raise CampaignError(f"{say} accepted the connection but sent no complete handshake within "
+                            f"{timeout:g} s (--connect-timeout); is it a Dask scheduler?") from None
+    except (OSError, ValueError, struct.error) as exc:
+        raise CampaignError(f"{say} did not answer as a Dask scheduler ({exc}); is it one?") from None
+
+
+def _within(seconds, what, fn):
+    """``fn()`` in a helper thread, given up after ``seconds`` with a :class:`CampaignError` saying ``what``
+    did not finish; its own exceptions are re-raised.
+    """
+    import threading
+
+    box = {}
+
+    def target():
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, name="campaign-connect", daemon=True)
+    thread.start()
+    thread.join(seconds)
+    if thread.is_alive():
+        raise CampaignError(f"{what} did not finish within {seconds:g} s (--connect-timeout)")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
 def connect(args):
-    """(client, cluster or None, worker count)."""
+    """(client, cluster or None, worker count).
+
+    With ``--scheduler``: the address is probed first (:func:`probe_scheduler`), then the client's connection,
+    the workers' version check and the worker count are bounded by ``--connect-timeout`` in all.
+    """
     from dask.distributed import Client, LocalCluster
 
     if args.scheduler:
-        try:
-            client = Client(args.scheduler, timeout=args.connect_timeout)
-        except (OSError, TimeoutError) as exc:
-            raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
-        check_workers(client)
-        workers = len(client.scheduler_info().get("workers", {})) or 1
+        t0 = time.monotonic()
+        probe_scheduler(args.scheduler, args.connect_timeout)
+
+        def attach():
+            try:
+                client = Client(args.scheduler, timeout=args.connect_timeout)
+            except Exception as exc:  # noqa: BLE001 - whatever the client raises is reported in one line
+                raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: "
+                                    f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+            try:
+                check_workers(client)
+                workers = len(client.scheduler_info().get("workers", {})) or 1
+            except BaseException:
+                client.close()
+                raise
+            return client, workers
+
+        left = max(args.connect_timeout - (time.monotonic() - t0), 1.0)
+        client, workers = _within(left + args.connect_timeout, f"connecting to the Dask scheduler at "
+                                                               f"{args.scheduler}", attach)
         return client, None, workers
     import multiprocessing
 
@@ -524,6 +644,53 @@ def connect(args):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)
     return Client(cluster), cluster, workers
+
+
+def _alive_workers(client):
+    """Workers of the cluster, as the scheduler counts them now; 0 when the scheduler does not answer within
+    :data:`WORKER_POLL_S` (× 5).
+    """
+    try:
+        info = client.sync(client.scheduler.identity, n_workers=0, callback_timeout=5 * WORKER_POLL_S)
+        return int(info.get("n_workers", 0))
+    except Exception:  # noqa: BLE001 - a scheduler that cannot say counts as no worker
+        return 0
+
+
+def completed(client, futures, no_worker_timeout, say):
+    """The futures as they complete (like ``dask.distributed.as_completed``), looking at the cluster every
+    :data:`WORKER_POLL_S` while it waits: when no worker has been alive for ``no_worker_timeout`` s, a
+    :class:`CampaignError` ends the wait (the batches finished so far are written already: rerun to resume).
+    """
+    from dask.distributed import as_completed, wait
+
+    pending = as_completed(futures)
+    lonely_since = None
+    while not pending.is_empty():
+        if pending.has_ready():
+            yield from pending.next_batch(block=False)
+            continue
+        running = [f for f in futures if not f.done()]
+        if len(running) < pending.count():     # done, and on its way to the queue
+            time.sleep(0.01)
+            continue
+        try:
+            wait(running, timeout=WORKER_POLL_S, return_when="FIRST_COMPLETED")
+            continue
+        except TimeoutError:
+            pass
+        if _alive_workers(client) > 0:
+            lonely_since = None
+            continue
+        now = time.monotonic()
+        if lonely_since is None:
+            lonely_since = now
+            say(f"[campaign] the cluster has no worker; waiting up to {no_worker_timeout:g} s for one "
+                "(--no-worker-timeout)")
+        elif now - lonely_since >= no_worker_timeout:
+            raise CampaignError(f"no worker alive in the cluster for {no_worker_timeout:g} s "
+                                "(--no-worker-timeout); finished batches are kept, rerun the same command to "
+                                "resume when workers are back")
 
 
 def execute(args, definition, say, opened=None):
@@ -550,14 +717,12 @@ def execute(args, definition, say, opened=None):
         note = f" (resuming: {len(done)} batches already done)" if resumed else ""
         say(f"[campaign] {definition['runs']} runs in {total} batches of {manifest['batch_size']} on {workers} "
             f"worker(s){note}")
-        from dask.distributed import as_completed
-
         futures = [client.submit(run_campaign_batch, definition, _batch_runs(manifest, b), pure=False,
                                  key=f"campaign-{manifest['definition_hash']}-batch-{b}") for b in todo]
         index = {f.key: b for f, b in zip(futures, todo)}
         finished = set(done)
         t0 = time.perf_counter()
-        for fut in as_completed(futures):
+        for fut in completed(client, futures, args.no_worker_timeout, say):
             b = index[fut.key]
             try:
                 result = fut.result()
