@@ -363,3 +363,69 @@ def test_when_the_only_worker_dies_the_campaign_stops_keeping_its_batches_and_re
         assert pq.read_table(out / "runs.parquet").column("run").to_pylist() == list(range(12))
     finally:
         procs.stop_all()
+
+
+# -- run budgets --------------------------------------------------------------------------------
+
+def _peak_kib():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
+@pytest.mark.parametrize("duration", ["1e7", "1e6"])
+def test_reproduce_bluerov2_heavy_refuses_a_run_beyond_the_budget_with_its_estimate(tmp_path, capsys, duration):
+    """1e7 s at 100 Hz: 1e9 samples, three runs (adaptive, known-parameter, PID) whose logs alone take tens of
+    GiB; 1e6 s: days of CPU. Both are refused before anything runs, with the estimate.
+    """
+    peak0, t0 = _peak_kib(), time.monotonic()
+    code, err = _main_code(reproduce.main, ["--example", "bluerov2_heavy", "--duration", duration, "--no-plots",
+                                            "--quiet", "--out", str(tmp_path)], capsys)
+    assert code == 2, err
+    assert "Traceback" not in err
+    line = [x for x in err.splitlines() if x.startswith("reproduce: refused")]
+    assert len(line) == 1, err
+    assert "x 3 runs" in line[0] and "--force" in line[0]
+    assert ("does not fit in memory" in line[0]) or ("longer than 1 h" in line[0])
+    assert time.monotonic() - t0 < 60
+    assert _peak_kib() - peak0 < 300 * 1024
+    assert not (tmp_path / "bluerov2_heavy" / "summary.json").exists()
+
+
+def test_the_bluerov2_heavy_estimate_scales_with_the_run(tmp_path):
+    from marine_adaptive_control import bluerov2_example as bx
+    from marine_adaptive_control.settings import config_dir
+
+    s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=1e7)
+    est = bx.estimate_reproduce(s, plots=False)
+    assert est["runs"] == 3 and est["samples"] == int(round(1e7 * s.sample_rate_hz)) + 1
+    assert est["memory_bytes"] > 30 * 2**30          # the three logs of 1e9 samples
+    assert est["time_s"] > 1e5
+    assert "does not fit in memory" in reproduce.budget_problem(est, tmp_path)
+
+
+def _tune(capsys, tmp_path, *extra):
+    from marine_adaptive_control.cli import tune
+
+    return _main_code(tune.main, ["--example", "rov_speed", "--duration", "30", "--no-shipping-checks", "--workers",
+                                  "1", "--out", str(tmp_path / "t"), "--quiet", *extra], capsys)
+
+
+@pytest.mark.parametrize("extra", [["--runs", "1000000000"], ["--trials", "1000000000"],
+                                   ["--runs", "50000", "--trials", "100", "--duration", "3000"]],
+                         ids=["runs-1e9", "trials-1e9", "long-study"])
+def test_tune_refuses_a_study_beyond_the_budget_before_it_starts(tmp_path, monkeypatch, capsys, extra):
+    from marine_adaptive_control.cli import tune
+
+    monkeypatch.setattr(tune, "connect", lambda *a: pytest.fail("a cluster was started"))
+    peak0, t0 = _peak_kib(), time.monotonic()
+    code, err = _tune(capsys, tmp_path, *extra)
+    assert code == 2
+    line = _one_line_error(err, "tune")
+    assert "trials x" in line and "--force" in line
+    assert time.monotonic() - t0 < 30 and _peak_kib() - peak0 < 200 * 1024
+    assert not (tmp_path / "t").exists()
+
+
+def test_tune_force_is_an_option():
+    from marine_adaptive_control.cli import tune
+
+    assert tune.build_parser().parse_args(["--out", "x", "--force"]).force

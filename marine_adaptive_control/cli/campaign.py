@@ -82,6 +82,9 @@ MAX_DEFAULT_BATCH_6DOF = 4
 BATCH_ROW_BYTES = 8
 #: Bytes per run of runs.parquet and its batch parts (≈ 40 numeric columns, twice), and the figures.
 ROW_DISK_BYTES, FIGURE_DISK_BYTES = 1024, 10 * 2**20
+#: Bytes per run the client process holds: the merged table and its columns as Python lists (≈ 40 numbers,
+#: each a float object and a list slot), with a margin.
+CLIENT_BYTES_PER_RUN = 4096
 CONNECT_TIMEOUT_S = 10.0
 #: How long a campaign waits with no worker alive in the cluster before it stops (resumably), s.
 NO_WORKER_TIMEOUT_S = 60.0
@@ -257,6 +260,7 @@ def estimate(args, definition, base) -> dict:
         memory = BASE_MEMORY_BYTES + min(batch, runs) * samples * BATCH_ROW_BYTES
     return {"runs": runs, "samples_per_run": samples, "workers": workers, "step_s": step_s,
             "time_s": runs * samples * step_s / workers, "memory_per_worker_bytes": int(memory),
+            "client_memory_bytes": BASE_MEMORY_BYTES + runs * CLIENT_BYTES_PER_RUN,
             "disk_bytes": runs * ROW_DISK_BYTES + FIGURE_DISK_BYTES}
 
 
@@ -270,8 +274,10 @@ def default_batch_size(definition, workers) -> int:
     return min(MAX_DEFAULT_BATCH, math.ceil(runs / workers))
 
 
-def budget_problem(args, est: dict):
-    """Why the estimated campaign does not fit (memory, disk) or is too long for an unattended run, else None."""
+def budget_problem(args, est: dict, what="the campaign"):
+    """Why the estimated campaign (or ``what``: e.g. tune's study of campaigns) does not fit (memory, disk) or
+    is too long for an unattended run, else None.
+    """
     from .reproduce import MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
     gib = 2**30
@@ -283,14 +289,16 @@ def budget_problem(args, est: dict):
     said = (f"{est['runs']:,} runs x {est['samples_per_run']:,} samples: about {est['time_s'] / 3600:.1f} h on "
             f"{est['workers']} worker(s) ({est['step_s'] * 1e6:.1f} us CPU per run-sample), "
             f"{est['memory_per_worker_bytes'] / gib:.2f} GiB per worker, {est['disk_bytes'] / 2**20:.0f} MiB on disk")
-    if not args.scheduler:
-        free_mem = available_memory()
-        if est["memory_per_worker_bytes"] * est["workers"] > MEMORY_SHARE * free_mem:
-            return f"the campaign does not fit in memory: {said}; {free_mem / gib:.1f} GiB available"
+    client = est.get("client_memory_bytes", 0)
+    memory = client + (0 if args.scheduler else est["memory_per_worker_bytes"] * est["workers"])
+    free_mem = available_memory()
+    if memory > MEMORY_SHARE * free_mem:
+        return (f"{what} does not fit in memory: {said}, {client / gib:.2f} GiB in this process; "
+                f"{free_mem / gib:.1f} GiB available")
     if est["disk_bytes"] > free_disk:
-        return f"the campaign does not fit on disk: {said}; {free_disk / 2**20:.0f} MiB free under {probe}"
+        return f"{what} does not fit on disk: {said}; {free_disk / 2**20:.0f} MiB free under {probe}"
     if not args.scheduler and est["time_s"] > MAX_UNATTENDED_S:
-        return f"the campaign would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
+        return f"{what} would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
     return None
 
 
@@ -545,7 +553,10 @@ def probe_scheduler(address, timeout):
     """
     import struct
 
-    host, port = scheduler_host_port(address)
+    try:
+        host, port = scheduler_host_port(address)
+    except SettingsError as exc:
+        raise CampaignError(str(exc)) from None
     deadline = time.monotonic() + timeout
     say = f"the Dask scheduler at {address}"
     try:

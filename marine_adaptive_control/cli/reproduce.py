@@ -115,18 +115,64 @@ def estimate_run(settings, plots: bool) -> dict:
     h = 1.0 / settings.sample_rate_hz
     samples = int(round(settings.duration_s / h)) + 1
     row_bytes = 8 * sum(int(np.prod(shape)) for shape in log_shapes(veh.n, veh.p, veh.regressor.q).values())
-    cost = []
+    return estimate_calibrated(lambda n: run(settings.replace(duration_s=n * h)), samples, runs=2, plots=plots,
+                               row_bytes=row_bytes)
+
+
+def log_row_bytes(log) -> int:
+    """Bytes per sample of a run's log (a :class:`~.core.runner.SampleLog`, or a mapping of per-sample arrays)."""
+    shapes = getattr(log, "shapes", None)
+    if shapes is not None:
+        return 8 * sum(int(np.prod(shape)) for shape in shapes.values())
+    rows = [np.asarray(v) for v in dict(log).values()]
+    n = max((len(a) for a in rows if a.ndim), default=1)
+    return int(sum(a.nbytes for a in rows if a.ndim and len(a) == n) // max(n, 1))
+
+
+def estimate_calibrated(run_samples, samples: int, runs: int, plots: bool, disk_logs: int = 0,
+                        row_bytes=None) -> dict:
+    """Time [s], memory and disk [bytes] of ``runs`` runs of ``samples`` samples each, before they start:
+    ``run_samples(n)`` runs ``n`` samples of the real loop and returns its log, which gives the cost of one
+    step (runs of :data:`CALIBRATION_SAMPLES` and a tenth of it: their difference leaves out the set-up) and
+    the log's bytes per sample (unless ``row_bytes`` gives them). Memory = the ``runs`` logs (held to the end)
+    times :data:`LOG_COPIES` + :data:`BASE_MEMORY_BYTES`; disk = :data:`DISK_BYTES` + ``disk_logs`` logs written
+    whole.
+    """
+    cost, log = [], None
     for n in (CALIBRATION_SAMPLES // 10, CALIBRATION_SAMPLES):   # the difference cancels the set-up
         t0 = time.process_time()   # CPU time: the wall clock of a busy machine would exaggerate it
-        run(settings.replace(duration_s=n * h))
+        log = run_samples(n)
         cost.append(time.process_time() - t0)
     step_s = max(cost[1] - cost[0], cost[1] / 10) / (CALIBRATION_SAMPLES - CALIBRATION_SAMPLES // 10)
+    row_bytes = log_row_bytes(log) if row_bytes is None else row_bytes
     return {
-        "samples": samples, "row_bytes": row_bytes, "step_s": step_s,
-        "time_s": 2 * samples * step_s,
-        "memory_bytes": int(2 * samples * row_bytes * LOG_COPIES[bool(plots)] + BASE_MEMORY_BYTES),
-        "disk_bytes": DISK_BYTES,
+        "samples": samples, "runs": runs, "row_bytes": row_bytes, "step_s": step_s,
+        "time_s": runs * samples * step_s,
+        "memory_bytes": int(runs * samples * row_bytes * LOG_COPIES[bool(plots)] + BASE_MEMORY_BYTES),
+        "disk_bytes": DISK_BYTES + disk_logs * samples * row_bytes,
     }
+
+
+def budget_gate(samples: int, make_estimate, out_dir: Path, force: bool, say):
+    """Estimate a run of ``samples`` samples (``make_estimate()``, :func:`estimate_run`-like) unless it is
+    shorter than :data:`BUDGET_MIN_SAMPLES`, and refuse it when it does not fit (:func:`budget_problem`) unless
+    ``force``. Returns None to go on, or the exit status (2) after saying why on stderr in one line.
+    """
+    if samples < BUDGET_MIN_SAMPLES:
+        return None
+    try:
+        estimate = make_estimate()
+    except (SettingsError, ValueError, ArithmeticError) as exc:
+        print(f"reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    problem = budget_problem(estimate, out_dir)
+    if problem is not None and not force:
+        print(f"reproduce: refused: {problem}. Shorten --duration, or start it anyway with --force.",
+              file=sys.stderr)
+        return 2
+    say(f"[reproduce] estimate: {estimate['time_s']:.0f} s, {estimate['memory_bytes'] / 2**20:.0f} MiB"
+        + (f" (--force: {problem})" if problem else ""))
+    return None
 
 
 def budget_problem(estimate: dict, out_dir: Path):
@@ -135,7 +181,7 @@ def budget_problem(estimate: dict, out_dir: Path):
     free_mem = available_memory()
     free_disk = shutil.disk_usage(out_dir).free
     e = estimate
-    said = (f"{e['samples']:,} samples x 2 runs: about {e['time_s'] / 3600:.1f} h "
+    said = (f"{e['samples']:,} samples x {e.get('runs', 2)} runs: about {e['time_s'] / 3600:.1f} h "
             f"({e['step_s'] * 1e6:.0f} us CPU per step, measured), {e['memory_bytes'] / gib:.1f} GiB of memory "
             f"({e['row_bytes']} B per sample per log), {e['disk_bytes'] / 2**20:.0f} MiB on disk")
     if e["memory_bytes"] > MEMORY_SHARE * free_mem:
@@ -290,19 +336,10 @@ def main(argv=None):
     except SettingsError as exc:
         parser.error(str(exc))
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    if settings.duration_s * settings.sample_rate_hz + 1 >= BUDGET_MIN_SAMPLES:
-        try:
-            estimate = estimate_run(settings, plots=not args.no_plots)
-        except (SettingsError, ValueError, ArithmeticError) as exc:
-            print(f"reproduce: error: {exc}", file=sys.stderr)
-            return 2
-        problem = budget_problem(estimate, out_dir)
-        if problem is not None and not args.force:
-            print(f"reproduce: refused: {problem}. Shorten --duration, or start it anyway with --force.",
-                  file=sys.stderr)
-            return 2
-        say(f"[reproduce] estimate: {estimate['time_s']:.0f} s, {estimate['memory_bytes'] / 2**20:.0f} MiB"
-            + (f" (--force: {problem})" if problem else ""))
+    refused = budget_gate(settings.duration_s * settings.sample_rate_hz + 1,
+                          lambda: estimate_run(settings, plots=not args.no_plots), out_dir, args.force, say)
+    if refused is not None:
+        return refused
     say(f"[reproduce] {args.example}: {EXAMPLES[args.example].title} — config {cfg_path}")
     say(f"[reproduce] true {true_values(settings)}, {settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz")
     t0 = time.perf_counter()

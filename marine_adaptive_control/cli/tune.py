@@ -63,7 +63,9 @@ from ..shipping_checks import CHECKS, run_checks
 from .campaign import (
     CONNECT_TIMEOUT_S,
     CampaignError,
+    budget_problem,
     connect,
+    estimate,
     resolve,
     run_campaign_batch,
 )
@@ -150,6 +152,9 @@ def build_parser():
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
     p.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: CPUs)")
+    p.add_argument("--force", action="store_true",
+                   help="start even when the study's estimate (--trials x the campaigns of every profile: time on "
+                        "the local workers, memory, disk) exceeds the machine or an hour of wall time")
     p.add_argument("--quiet", action="store_true", help="print only the path of the tuned config")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
@@ -195,6 +200,28 @@ def resolve_profiles(args):
         a.sensors, a.runs = name, runs
         definitions[name], base, cfg_path = resolve(a, stream="tuning")
     return definitions, base, cfg_path
+
+
+def study_estimate(args, definitions, base) -> dict:
+    """The study's cost before it starts, as :func:`.campaign.estimate` gives it for one campaign: ``--trials``
+    times the campaigns of every profile (each split into one batch per worker, as :func:`evaluate` does);
+    memory: the largest batch per worker, and the client's merged columns of one trial. The shipping checks
+    (a few single runs per trial) are not counted.
+    """
+    import math
+    import os
+
+    workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
+    ests = []
+    for d in definitions.values():
+        a = copy.copy(args)
+        a.batch_size = math.ceil(d["runs"] / workers)
+        ests.append(estimate(a, d, base))
+    runs = sum(e["runs"] for e in ests)
+    return dict(ests[0], runs=args.trials * runs, time_s=args.trials * sum(e["time_s"] for e in ests),
+                memory_per_worker_bytes=max(e["memory_per_worker_bytes"] for e in ests),
+                client_memory_bytes=sum(e["client_memory_bytes"] for e in ests),
+                disk_bytes=sum(e["disk_bytes"] for e in ests))
 
 
 def search_space(base, gain_range):
@@ -405,8 +432,15 @@ def main(argv=None):
         profiles = profiles_of(args)
         definitions, base, cfg_path = resolve_profiles(args)
         space = search_space(base, args.gain_range)
+        runs = sum(r for _, r, _, _ in profiles)
+        problem = budget_problem(args, study_estimate(args, definitions, base),
+                                 what=f"the study ({args.trials:,} trials x {runs:,} runs)")
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
+    if problem and not args.force:
+        print(f"tune: error: {problem}. Lower --trials, --runs or --duration, or use --force to start anyway",
+              file=sys.stderr)
+        return 2
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
