@@ -429,3 +429,100 @@ def test_tune_force_is_an_option():
     from marine_adaptive_control.cli import tune
 
     assert tune.build_parser().parse_args(["--out", "x", "--force"]).force
+
+
+# -- identify and recover -----------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def rov_log(tmp_path_factory):
+    from marine_adaptive_control import assembly
+    from marine_adaptive_control.offline_log import write_run_log
+    from marine_adaptive_control.settings import config_dir, load_yaml
+    from marine_adaptive_control.vehicles import get
+
+    s = load_yaml(config_dir() / "rov_speed.yaml").replace(duration_s=20.0)
+    return write_run_log(tmp_path_factory.mktemp("log") / "rov.mcap", assembly.run(s), vehicle="rov_surge",
+                         actuator_names=get("rov_surge").actuator_names, namespace="/rov",
+                         metadata={"true_values": assembly.true_values(s),
+                                   "initial_estimates": assembly.initial_estimates(s)})
+
+
+@pytest.mark.parametrize("initial", ["m=-1e300", "m=1e300", "m=nan", "m=inf", "d0=-inf", "T=1e300", "m=-1",
+                                     "T=0"])
+def test_identify_refuses_initial_values_outside_the_vehicles_range(rov_log, tmp_path, capsys, initial):
+    from marine_adaptive_control.cli import identify
+
+    out = tmp_path / "out"
+    code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet", "--initial",
+                                           initial], capsys)
+    assert code == 2
+    line = _one_line_error(err, "identify")
+    assert "--initial" in line and initial.split("=")[0] in line
+    assert not (out / "summary.json").exists()
+
+
+def test_identify_never_writes_a_non_finite_estimate(rov_log, tmp_path, monkeypatch, capsys):
+    """Whatever the estimator returns: a non-finite θ̂ or T̂ is an error, and no summary is written."""
+    from marine_adaptive_control.cli import identify
+
+    real = identify.identify
+
+    def diverging(*a, **k):
+        res = real(*a, **k)
+        res.theta_final[0] = float("nan")
+        return res
+
+    monkeypatch.setattr(identify, "identify", diverging)
+    out = tmp_path / "out"
+    code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet"], capsys)
+    assert code == 2
+    assert "non-finite" in _one_line_error(err, "identify")
+    assert not (out / "summary.json").exists()
+
+
+def test_identify_of_an_intact_log_with_ordinary_initial_values_runs(rov_log, tmp_path, capsys):
+    from marine_adaptive_control.cli import identify
+
+    out = tmp_path / "out"
+    code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet", "--initial",
+                                           "m=2", "T=0.5"], capsys)
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert all(math.isfinite(v) for v in summary["identified"].values())
+
+
+def _fifo(tmp_path, name):
+    path = tmp_path / name
+    os.mkfifo(path)
+    return path
+
+
+def test_recover_refuses_a_fifo_without_waiting_on_it(tmp_path):
+    """Nothing ever writes to the FIFO: opening it for reading would block for good."""
+    fifo = _fifo(tmp_path, "run.mcap.part")
+    t0 = time.monotonic()
+    r = subprocess.run(installed_or_module("recover", "marine_adaptive_control.nodes.recover") + [str(fifo)],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stderr
+    assert "not a regular file" in r.stderr and "Traceback" not in r.stderr
+    assert time.monotonic() - t0 < 30
+    assert not (tmp_path / "run.mcap").exists()
+
+
+def test_the_recover_library_call_refuses_a_fifo(tmp_path):
+    from marine_adaptive_control.mcap_io import McapIoError
+    from marine_adaptive_control.mcap_io.recover import recover
+
+    fifo = _fifo(tmp_path, "x.mcap")
+    with pytest.raises(McapIoError, match="not a regular file"):
+        recover(fifo, tmp_path / "y.mcap")
+    assert not (tmp_path / "y.mcap").exists()
+
+
+def test_identify_refuses_a_fifo(tmp_path, capsys):
+    from marine_adaptive_control.cli import identify
+
+    fifo = _fifo(tmp_path, "x.mcap")
+    code, err = _main_code(identify.main, [str(fifo), "--out", str(tmp_path / "o"), "--no-plots"], capsys)
+    assert code == 2
+    assert "not a regular file" in _one_line_error(err, "identify")

@@ -28,6 +28,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import stat
 import sys
 from pathlib import Path
 
@@ -77,6 +80,39 @@ def _vehicle(name):
                     for vals in (veh.limits.u_min, veh.limits.u_max, veh.limits.rate_max))
     datasheet = None if veh.datasheet_estimates is None else dict(veh.datasheet_estimates)
     return veh.spec(), veh.data, lim, convert, datasheet
+
+
+def initial_ranges(name) -> dict:
+    """Name → (lo, hi): the range an initial estimate of vehicle ``name`` must lie in, the vehicle's own
+    projection box (``theta_min``/``theta_max``, ``T_min``/``T_max`` of :mod:`..vehicles`: the values the
+    adaptive law itself may take), each end finite or ±inf.
+    """
+    from ..vehicles import get
+
+    veh = get(name)
+    lim, data = veh.limits, veh.data
+
+    def per(values, k):
+        vals = [float(x) for x in values]
+        return vals * k if len(vals) == 1 else vals
+
+    names = list(data.parameter_names) + list(data.time_constant_names)
+    q, p = len(data.parameter_names), len(data.time_constant_names)
+    lo = per(lim.theta_min, q) + per(lim.T_min, p)
+    hi = per(lim.theta_max, q) + per(lim.T_max, p)
+    return {n: (a, b) for n, a, b in zip(names, lo, hi)}
+
+
+def check_initial(initial, ranges, given):
+    """An :class:`IdentifyError` naming the value unless every initial estimate is finite and in its range
+    (``given``: the names set by ``--initial``, named as such in the message; the others come from the log).
+    """
+    for k, x in initial.items():
+        lo, hi = ranges[k]
+        if not (math.isfinite(x) and lo <= x <= hi):
+            source = "--initial" if k in given else "--initial (from the log's run metadata)"
+            raise IdentifyError(f"{source} {k}={x:g}: outside the vehicle's range [{lo:g}, {hi:g}] (finite values "
+                                "in its projection box)")
 
 
 def _topic(ns, name):
@@ -210,8 +246,12 @@ def build_parser():
 def run(args) -> dict:
     """Identify from ``args`` (parsed); returns the summary (also written). Raises IdentifyError."""
     path = Path(args.log)
-    if not path.is_file():
-        raise IdentifyError(f"{path}: no such file")
+    try:
+        mode = os.stat(path).st_mode          # before any open: a FIFO would block it
+    except OSError:
+        raise IdentifyError(f"{path}: no such file") from None
+    if not stat.S_ISREG(mode):
+        raise IdentifyError(f"{path}: not a regular file")
     try:
         meta = read_summary(path, tolerant=True).metadata_dict(RUN_METADATA_NAME) or {}
     except McapIoError as exc:
@@ -227,7 +267,8 @@ def run(args) -> dict:
     names = list(data.parameter_names) + list(data.time_constant_names)
     initial = dict(datasheet or data.true_values)
     initial.update(_json_map(meta, "initial_estimates") or {})
-    initial.update(_pairs(args.initial, "--initial"))
+    given = _pairs(args.initial, "--initial")
+    initial.update(given)
     truth = _json_map(meta, "true_values") or {}
     truth.update(_pairs(args.true, "--true"))
     for flag, m in (("--initial", initial), ("--true", truth)):
@@ -235,7 +276,9 @@ def run(args) -> dict:
         if unknown:
             raise IdentifyError(f"{flag} {unknown[0]}: unknown for vehicle {name}; expected names {names}")
     if any(initial[k] <= 0 for k in data.time_constant_names):
-        raise IdentifyError("--initial: every time constant must be > 0")
+        bad = next(k for k in data.time_constant_names if initial[k] <= 0)
+        raise IdentifyError(f"--initial {bad}={initial[bad]:g}: every time constant must be > 0")
+    check_initial(initial, initial_ranges(name), given)
     arrays, notes, report = read_log(path, spec, data, convert, topics)
     lo, hi, rate = limits if limits is not None else (None, None, None)
     q = spec.regressor.q
@@ -246,6 +289,9 @@ def run(args) -> dict:
     except ValueError as exc:
         raise IdentifyError(str(exc)) from None
     final = dict(zip(names, [float(x) for x in np.concatenate((res.theta_final, res.T_final))]))
+    bad = [k for k, x in final.items() if not math.isfinite(x)]
+    if bad:
+        raise IdentifyError(f"{path}: the estimator gave non-finite estimates of {', '.join(bad)}; nothing written")
     errors = {k: (final[k] - truth[k]) for k in names if k in truth}
     rel = {k: (errors[k] / truth[k] if truth[k] != 0 else None) for k in errors}
     out = Path(args.out) if args.out else Path("out") / "identify" / path.stem

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Optional, Union
@@ -10,6 +11,7 @@ from typing import IO, Optional, Union
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import Writer
 
+from .errors import McapRecoverError
 from .report import ReadReport
 from .scan import Scanner
 from .writer import _COMPRESSION, DEFAULT_CHUNK_SIZE, DEFAULT_COMPRESSION, PART_SUFFIX
@@ -83,6 +85,12 @@ def recover(
             and then neither ``dst`` nor the temporary file is left behind.
     """
     src_path, dst_path = Path(os.fspath(src)), Path(os.fspath(dst))
+    try:
+        src_mode = os.stat(src_path).st_mode    # before any open: opening a FIFO would block for good
+    except OSError:
+        src_mode = None                          # missing or unreadable: the scanner says which
+    if src_mode is not None and not stat.S_ISREG(src_mode):
+        raise McapRecoverError(f"{src}: not a regular file (a FIFO, device or directory); recover reads files")
     if src_path.exists() and dst_path.exists() and os.path.samefile(src_path, dst_path):
         raise ValueError(f"recover() needs a separate output, got {src} twice")
     comp_key = (compression or "none").lower()
