@@ -526,3 +526,33 @@ def test_identify_refuses_a_fifo(tmp_path, capsys):
     code, err = _main_code(identify.main, [str(fifo), "--out", str(tmp_path / "o"), "--no-plots"], capsys)
     assert code == 2
     assert "not a regular file" in _one_line_error(err, "identify")
+
+
+def test_identify_refuses_a_log_beyond_the_budget_with_its_estimate(rov_log, tmp_path, monkeypatch, capsys):
+    """The estimate comes from the log's message counts, before a message is read: here the budget is shrunk to
+    below what the 20 s log costs; --force starts it anyway.
+    """
+    from marine_adaptive_control.cli import identify
+
+    monkeypatch.setattr(identify, "MAX_UNATTENDED_S", 1e-3)
+    monkeypatch.setattr(identify, "read_log", lambda *a: pytest.fail("the log was read"))
+    out = tmp_path / "out"
+    code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet"], capsys)
+    assert code == 2
+    line = _one_line_error(err, "identify")
+    assert "messages" in line and "--force" in line and "longer than" in line
+    assert not (out / "summary.json").exists()
+    monkeypatch.undo()
+    monkeypatch.setattr(identify, "MAX_UNATTENDED_S", 1e-3)
+    code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet", "--force"],
+                           capsys)
+    assert code == 0, err
+
+
+def test_the_identify_estimate_scales_with_the_messages():
+    from marine_adaptive_control.cli import identify
+
+    small, big = identify.estimate_identify(1000), identify.estimate_identify(10**9)
+    assert big["time_s"] == pytest.approx(small["time_s"] * 1e6, rel=1e-3)
+    assert big["memory_bytes"] > 10**12 and identify.budget_problem_identify(big) is not None
+    assert identify.budget_problem_identify(small) is None

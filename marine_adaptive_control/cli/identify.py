@@ -41,6 +41,7 @@ from ..core.identification import identify
 from ..mcap_io import McapIoError, decode, read_messages, read_summary
 from ..mcap_io.report import ReadReport
 from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
+from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
 EXCITED = 0.01
@@ -48,6 +49,36 @@ EXCITED = 0.01
 
 class IdentifyError(ValueError):
     """A log or option the tool cannot use; the message says what and why."""
+
+
+#: CPU seconds per message read of the four topics, decoding and the estimator's share included: measured
+#: 44 us (rov_surge, 20 001 samples of 4 messages in 3.5 s CPU on a loaded machine); 100 us leaves room.
+MESSAGE_S = 1e-4
+#: Bytes held per message read until the estimate is written (the decoded values as Python objects, the
+#: arrays and the estimator's histories): measured 0.8 kB (rov_surge, 61 MB for 80 004 messages); 2 kB leaves
+#: room for the 6-DOF vehicles' larger messages.
+MESSAGE_BYTES = 2048
+
+
+def estimate_identify(messages: int) -> dict:
+    """Time [s] and memory [bytes] of identifying from a log with ``messages`` messages on the four topics,
+    before any is read (the count comes from the log's summary, or its scan when it has none).
+    """
+    return {"messages": int(messages), "time_s": messages * MESSAGE_S,
+            "memory_bytes": int(BASE_MEMORY_BYTES + messages * MESSAGE_BYTES)}
+
+
+def budget_problem_identify(est: dict):
+    """Why identifying as estimated does not fit in memory or is too long for an unattended run, else None."""
+    gib = 2**30
+    free_mem = available_memory()
+    said = (f"{est['messages']:,} messages: about {est['time_s'] / 3600:.1f} h ({MESSAGE_S * 1e6:.0f} us CPU per "
+            f"message), {est['memory_bytes'] / gib:.2f} GiB of memory")
+    if est["memory_bytes"] > MEMORY_SHARE * free_mem:
+        return f"identifying does not fit in memory: {said}; {free_mem / gib:.1f} GiB available"
+    if est["time_s"] > MAX_UNATTENDED_S:
+        return f"identifying would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
+    return None
 
 
 def _vehicle(name):
@@ -239,6 +270,9 @@ def build_parser():
     ap.add_argument("--true", nargs="*", metavar="NAME=VALUE", help="true values to compare with (default: the log's)")
     ap.add_argument("--forgetting", type=float, default=1.0, help="least-squares forgetting factor in (0, 1] (1)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--force", action="store_true",
+                    help="start even when the estimate (from the log's message counts: time, memory) exceeds the "
+                         f"machine's free memory or {MAX_UNATTENDED_S / 3600:g} h")
     ap.add_argument("--quiet", action="store_true", help="print only the summary path")
     return ap
 
@@ -253,7 +287,8 @@ def run(args) -> dict:
     if not stat.S_ISREG(mode):
         raise IdentifyError(f"{path}: not a regular file")
     try:
-        meta = read_summary(path, tolerant=True).metadata_dict(RUN_METADATA_NAME) or {}
+        summ = read_summary(path, tolerant=True)
+        meta = summ.metadata_dict(RUN_METADATA_NAME) or {}
     except McapIoError as exc:
         raise IdentifyError(f"{path}: not a readable MCAP file: {exc}") from None
     name = args.vehicle or meta.get("vehicle")
@@ -279,6 +314,11 @@ def run(args) -> dict:
         bad = next(k for k in data.time_constant_names if initial[k] <= 0)
         raise IdentifyError(f"--initial {bad}={initial[bad]:g}: every time constant must be > 0")
     check_initial(initial, initial_ranges(name), given)
+    wanted = set(topics.values())
+    messages = sum(ch.message_count for ch in summ.channels.values() if ch.topic in wanted)
+    problem = budget_problem_identify(estimate_identify(messages))
+    if problem is not None and not args.force:
+        raise IdentifyError(f"refused: {problem}. Identify from a shorter log, or start it anyway with --force")
     arrays, notes, report = read_log(path, spec, data, convert, topics)
     lo, hi, rate = limits if limits is not None else (None, None, None)
     q = spec.regressor.q
