@@ -613,6 +613,9 @@ def reproduce(args, parser) -> int:
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError as exc:          # a --force run beyond the machine
+        print(f"reproduce: error: out of memory during the run ({exc}); nothing written", file=sys.stderr)
+        return 2
     summary["config_file"] = str(path)
     summary["wall_time_s"] = time.perf_counter() - t0
     if not args.no_plots:

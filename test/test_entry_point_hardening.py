@@ -556,3 +556,19 @@ def test_the_identify_estimate_scales_with_the_messages():
     assert big["time_s"] == pytest.approx(small["time_s"] * 1e6, rel=1e-3)
     assert big["memory_bytes"] > 10**12 and identify.budget_problem_identify(big) is not None
     assert identify.budget_problem_identify(small) is None
+
+
+@pytest.mark.parametrize("example", ["bluerov2_heavy", "rov_speed"])
+def test_a_forced_run_that_runs_out_of_memory_ends_in_one_line(tmp_path, monkeypatch, capsys, example):
+    from marine_adaptive_control import analysis, bluerov2_example
+
+    def no_memory(*a, **k):
+        raise MemoryError("Unable to allocate 44.7 GiB")
+
+    monkeypatch.setattr(bluerov2_example, "summarize", no_memory)
+    monkeypatch.setattr(analysis, "summarize", no_memory)
+    code, err = _main_code(reproduce.main, ["--example", example, "--duration", "5", "--no-plots", "--quiet",
+                                            "--out", str(tmp_path)], capsys)
+    assert code == 2
+    assert "out of memory" in _one_line_error(err, "reproduce")
+    assert not (tmp_path / example / "summary.json").exists()

@@ -356,6 +356,9 @@ def main(argv=None):
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2
+    except MemoryError as exc:          # a --force run beyond the machine
+        print(f"reproduce: error: out of memory during the run ({exc}); nothing written", file=sys.stderr)
+        return 2
     wall = time.perf_counter() - t0
     summary["settings"] = to_mapping(settings)
     summary["config_file"] = str(cfg_path)
