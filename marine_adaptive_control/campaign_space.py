@@ -283,9 +283,10 @@ def check_definition(definition, path):
                             f"{definition['seed']})")
 
 
-def read_definition(out_dir):
-    """The definition stored in a campaign folder, after checking it against the folder's manifest (its hash);
-    a :class:`SettingsError` naming what is wrong. Both files are size-checked before they are read.
+def read_definition(out_dir, manifest_hash=None):
+    """The definition stored in a campaign folder, after checking it against the folder's manifest (its hash,
+    or ``manifest_hash`` when the caller has read the manifest already); a :class:`SettingsError` naming what
+    is wrong. Both files are size-checked before they are read.
     """
     path = Path(out_dir) / DEFINITION_FILE
     try:
@@ -293,12 +294,14 @@ def read_definition(out_dir):
     except FileNotFoundError:
         raise SettingsError(f"{out_dir}: not a campaign folder (no {DEFINITION_FILE})") from None
     check_definition(definition, path)
-    manifest_path = Path(out_dir) / MANIFEST_FILE
-    try:
-        manifest = read_json_bounded(manifest_path, manifest_limit(definition["runs"]), "campaign manifest")
-    except FileNotFoundError:
-        raise SettingsError(f"{path}: no {MANIFEST_FILE} beside it to check it against") from None
-    stored = manifest.get("definition_hash") if isinstance(manifest, dict) else None
+    stored = manifest_hash
+    if stored is None:
+        manifest_path = Path(out_dir) / MANIFEST_FILE
+        try:
+            manifest = read_json_bounded(manifest_path, manifest_limit(definition["runs"]), "campaign manifest")
+        except FileNotFoundError:
+            raise SettingsError(f"{path}: no {MANIFEST_FILE} beside it to check it against") from None
+        stored = manifest.get("definition_hash") if isinstance(manifest, dict) else None
     digest = definition_hash(definition)
     if stored != digest:
         raise SettingsError(f"{path}: does not match the campaign's manifest (its hash {digest}, the manifest's "

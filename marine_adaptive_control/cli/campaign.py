@@ -315,8 +315,7 @@ def check_args(args):
     if not (math.isfinite(args.no_worker_timeout) and args.no_worker_timeout > 0):
         raise SettingsError(f"--no-worker-timeout: need a positive number of seconds, got {args.no_worker_timeout:g}")
     if args.scheduler is not None:
-        host, port = scheduler_host_port(args.scheduler)
-        args.scheduler = f"tcp://{host}:{port}" if ":" not in host else f"tcp://[{host}]:{port}"
+        scheduler_host_port(args.scheduler)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SettingsError(f"--out {out}: exists and is not a folder")
@@ -399,7 +398,7 @@ def open_campaign(out, definition, batch_size):
             raise CampaignError(f"{exc}; use a new --out") from None
         check_manifest(path, manifest, definition)
         try:
-            read_definition(out)
+            read_definition(out, manifest_hash=manifest["definition_hash"])
         except SettingsError as exc:
             raise CampaignError(str(exc)) from None
         if batch_size is not None and batch_size != manifest["batch_size"]:
