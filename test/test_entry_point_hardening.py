@@ -572,3 +572,35 @@ def test_a_forced_run_that_runs_out_of_memory_ends_in_one_line(tmp_path, monkeyp
     assert code == 2
     assert "out of memory" in _one_line_error(err, "reproduce")
     assert not (tmp_path / example / "summary.json").exists()
+
+
+def test_when_the_only_worker_dies_tune_stops_keeping_its_finished_trials(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = Path(sys.executable).with_name("dask")
+    cli = [str(dask)] if dask.is_file() else [sys.executable, "-m", "dask"]
+    procs = Processes(os.environ.copy(), tmp_path)
+    out = tmp_path / "t"
+    try:
+        procs.start("scheduler", cli + ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+        worker = procs.start("worker", cli + ["worker", address, "--nworkers", "1", "--nthreads", "1",
+                                              "--no-dashboard", "--host", "127.0.0.1"])
+        study = procs.start("tune", installed_or_module("tune", "marine_adaptive_control.cli.tune") + [
+            "--example", "rov_speed", "--trials", "50", "--runs", "2", "--duration", "60", "--no-shipping-checks",
+            "--out", str(out), "--scheduler", address, "--no-worker-timeout", "5"])
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and study.poll() is None and not (out / "study.json").exists():
+            time.sleep(0.05)
+        assert (out / "study.json").exists(), procs.output("tune") + procs.output("worker")
+        os.killpg(worker.pid, signal.SIGKILL)
+        t_kill = time.monotonic()
+        study.wait(timeout=90)
+        text = procs.output("tune")
+        assert study.returncode == 2, text
+        assert "no worker" in text and "study.json" in text and "Traceback" not in text
+        assert time.monotonic() - t_kill < 5 + 30
+        assert json.loads((out / "study.json").read_text())["trials"]
+    finally:
+        procs.stop_all()

@@ -62,8 +62,10 @@ from ..settings import SettingsError, load_yaml, to_mapping
 from ..shipping_checks import CHECKS, run_checks
 from .campaign import (
     CONNECT_TIMEOUT_S,
+    NO_WORKER_TIMEOUT_S,
     CampaignError,
     budget_problem,
+    completed,
     connect,
     estimate,
     resolve,
@@ -151,6 +153,9 @@ def build_parser():
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
+    p.add_argument("--no-worker-timeout", type=float, default=NO_WORKER_TIMEOUT_S, metavar="SECONDS",
+                   help="stop the study (the trials so far kept in study.json) when the cluster has had no worker "
+                        f"for this long (default {NO_WORKER_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: CPUs)")
     p.add_argument("--force", action="store_true",
                    help="start even when the study's estimate (--trials x the campaigns of every profile: time on "
@@ -363,13 +368,23 @@ def bound_name(reason):
     return re.match(r"[A-Za-z_]*", reason).group() or reason[:40]
 
 
-def evaluate(client, definition, gains, workers):
+def _results(client, futures, no_worker_timeout):
+    """The futures' results in their order, waiting as :func:`.campaign.completed` does (a
+    :class:`CampaignError` when no worker has been alive for ``no_worker_timeout`` s).
+    """
+    for _ in completed(client, futures, no_worker_timeout, lambda *a: None):
+        pass
+    return [f.result() for f in futures]
+
+
+def evaluate(client, definition, gains, workers, no_worker_timeout=NO_WORKER_TIMEOUT_S):
     d = dict(definition, base_settings=dict(definition["base_settings"], gains=gains))
     run_settings(d, 0)                         # the gains are valid settings (else SettingsError)
     runs = list(range(d["runs"]))
     chunks = [list(c) for c in np.array_split(runs, min(workers, len(runs))) if len(c)]
     chunks = [[int(k) for k in c] for c in chunks]
-    results = client.gather(client.map(run_campaign_batch, [d] * len(chunks), chunks, pure=False))
+    results = _results(client, client.map(run_campaign_batch, [d] * len(chunks), chunks, pure=False),
+                       no_worker_timeout)
     return {k: [x for r in results for x in r["columns"][k]] for k in results[0]["columns"]}
 
 
@@ -429,6 +444,9 @@ def main(argv=None):
             raise SettingsError(f"--trials: need at least 1, got {args.trials}")
         if args.workers is not None and args.workers < 1:
             raise SettingsError(f"--workers: need at least 1, got {args.workers}")
+        if not (args.no_worker_timeout > 0 and args.no_worker_timeout < float("inf")):
+            raise SettingsError("--no-worker-timeout: need a positive number of seconds, got "
+                                f"{args.no_worker_timeout:g}")
         profiles = profiles_of(args)
         definitions, base, cfg_path = resolve_profiles(args)
         space = search_space(base, args.gain_range)
@@ -477,14 +495,16 @@ def main(argv=None):
                                 "refused": [bound_name(r) for r in reasons]})
                 continue
             t_trial = time.perf_counter()
-            checks = ({} if args.no_shipping_checks else client.submit(   # on a worker, like the campaigns
-                run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False).result())
+            checks = ({} if args.no_shipping_checks else _results(client, [client.submit(   # on a worker
+                run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False)],
+                args.no_worker_timeout)[0])
             failed = [name for name, fails in checks.items() if fails]
             if failed:                             # not shippable: the campaigns are not run
                 value, constraints, scores = UNSTABLE_PENALTY * base.duration_s * 1e2, dict.fromkeys(
                     RUN_CONSTRAINTS, 0), {}
             else:
-                columns = {name: evaluate(client, definitions[name], gains, workers) for name, _, _, _ in profiles}
+                columns = {name: evaluate(client, definitions[name], gains, workers, args.no_worker_timeout)
+                           for name, _, _, _ in profiles}
                 scores = {name: score(columns[name], base.duration_s, tol, args.max_bound_stay, args.max_saturated,
                                       stat) for name, _, tol, stat in profiles}
                 value, constraints = combine(scores, args.combine)
@@ -509,6 +529,10 @@ def main(argv=None):
                    else f"objective {value:.4g}, constraint violations {constraints}")
                 + f" ({best_text}; {len(refused)} refused by the stability bound), "
                 f"{records[-1]['wall_time_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all")
+    except CampaignError as exc:           # the cluster lost its workers: what the study found is kept
+        kept = f"the {len(records)} finished trial(s) are in {out / 'study.json'}" if records else "no trial finished"
+        print(f"tune: error: {exc}; {kept}", file=sys.stderr)
+        return 2
     finally:
         client.close()
         if cluster is not None:
