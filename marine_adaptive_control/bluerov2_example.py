@@ -542,19 +542,7 @@ def write_pid_log(s: ExampleSettings, pid_log, path: Path):
                              metadata=meta, overwrite=True))
 
 
-def estimate_reproduce(s: ExampleSettings, plots: bool, sensors="ideal", seed=0) -> dict:
-    """Time, memory and disk of ``reproduce`` for ``s`` before it starts (:func:`.cli.reproduce.estimate_calibrated`):
-    three runs (adaptive, known-parameter, PID), their logs held to the end, the PID log written to MCAP.
-    """
-    from .cli.reproduce import estimate_calibrated
-
-    h = 1.0 / s.sample_rate_hz
-    samples = int(round(s.duration_s / h)) + 1
-    return estimate_calibrated(lambda n: run(s.replace(duration_s=n * h), "theorem", sensors=sensors, seed=seed),
-                               samples, runs=3, plots=plots, disk_logs=1)
-
-
-def reproduce(args, parser) -> int:
+def reproduce(args, parser, budget=None) -> int:
     """``reproduce --example bluerov2_heavy`` (called by :mod:`.cli.reproduce` with its parsed ``args``).
 
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
@@ -566,7 +554,7 @@ def reproduce(args, parser) -> int:
     import json
     import time
 
-    from .cli.reproduce import _pairs, budget_gate
+    from .cli.reproduce import _pairs
     from .settings import config_dir
 
     sensors = getattr(args, "sensors", None) or "ideal"
@@ -602,9 +590,7 @@ def reproduce(args, parser) -> int:
     say(f"[reproduce] {EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
         f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, {sensors} sensors, adaptive, known-parameter "
         "and PID runs")
-    refused = budget_gate(s.duration_s * s.sample_rate_hz + 1,
-                          lambda: estimate_reproduce(s, not args.no_plots, sensors, args.seed or 0), out_dir,
-                          args.force, say)
+    refused = budget(s, sensors, out_dir, say) if budget is not None else None   # estimate and refuse first
     if refused is not None:
         return refused
     t0 = time.perf_counter()

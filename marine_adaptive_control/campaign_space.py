@@ -30,6 +30,8 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -225,9 +227,6 @@ def read_bounded(path, limit, what):
     """The bytes of the regular file ``path``, refused (:class:`SettingsError`, one line) before it is opened
     when it is not a regular file (a FIFO would block the open) or larger than ``limit`` bytes.
     """
-    import os
-    import stat
-
     path = Path(path)
     try:
         st = os.stat(path)

@@ -395,7 +395,7 @@ def test_the_bluerov2_heavy_estimate_scales_with_the_run(tmp_path):
     from marine_adaptive_control.settings import config_dir
 
     s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=1e7)
-    est = bx.estimate_reproduce(s, plots=False)
+    est = reproduce.estimate_bluerov2(s, plots=False)
     assert est["runs"] == 3 and est["samples"] == int(round(1e7 * s.sample_rate_hz)) + 1
     assert est["memory_bytes"] > 30 * 2**30          # the three logs of 1e9 samples
     assert est["time_s"] > 1e5

@@ -32,7 +32,9 @@ import os
 import shutil
 import socket
 import stat
+import struct
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -550,8 +552,6 @@ def probe_scheduler(address, timeout):
     :data:`HANDSHAKE_MAX_BYTES`). A :class:`CampaignError` saying what did not come, before the Dask client
     (which would wait without bound on a silent server, or allocate what a junk length prefix says) is used.
     """
-    import struct
-
     try:
         host, port = scheduler_host_port(address)
     except SettingsError as exc:
@@ -588,8 +588,6 @@ def _within(seconds, what, fn):
     """``fn()`` in a helper thread, given up after ``seconds`` with a :class:`CampaignError` saying ``what``
     did not finish; its own exceptions are re-raised.
     """
-    import threading
-
     box = {}
 
     def target():

@@ -175,6 +175,19 @@ def budget_gate(samples: int, make_estimate, out_dir: Path, force: bool, say):
     return None
 
 
+def estimate_bluerov2(s, plots: bool, sensors="ideal", seed=0) -> dict:
+    """:func:`estimate_calibrated` for ``reproduce --example bluerov2_heavy`` (``s``: its
+    :class:`~..bluerov2_example.ExampleSettings`): three runs (adaptive, known-parameter, PID), their logs held to
+    the end, the PID log written to MCAP.
+    """
+    from ..bluerov2_example import run as run_6dof
+
+    h = 1.0 / s.sample_rate_hz
+    samples = int(round(s.duration_s / h)) + 1
+    return estimate_calibrated(lambda n: run_6dof(s.replace(duration_s=n * h), "theorem", sensors=sensors,
+                                                  seed=seed), samples, runs=3, plots=plots, disk_logs=1)
+
+
 def budget_problem(estimate: dict, out_dir: Path):
     """Why the estimated run does not fit this machine (memory, disk) or is too long, else None."""
     gib = 2**30
@@ -301,7 +314,9 @@ def main(argv=None):
     if EXAMPLES[args.example].own_settings and args.from_campaign is None:   # its own settings type and run
         from ..bluerov2_example import reproduce as reproduce_own
 
-        return reproduce_own(args, parser)
+        return reproduce_own(args, parser, budget=lambda s, sensors, out_dir, say: budget_gate(
+            s.duration_s * s.sample_rate_hz + 1,
+            lambda: estimate_bluerov2(s, not args.no_plots, sensors, args.seed or 0), out_dir, args.force, say))
     try:
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:

@@ -44,6 +44,8 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
+import os
 import re
 import sys
 import time
@@ -213,9 +215,6 @@ def study_estimate(args, definitions, base) -> dict:
     memory: the largest batch per worker, and the client's merged columns of one trial. The shipping checks
     (a few single runs per trial) are not counted.
     """
-    import math
-    import os
-
     workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
     ests = []
     for d in definitions.values():
