@@ -7,8 +7,8 @@ through the single-run path). Every entry point reads these entries; no other mo
 example's or a vehicle's name (``test/test_example_registry.py`` scans the sources for such branches).
 
 Adding an example: a parameter file under ``config/`` and one :class:`Example` line below
-(``docs/guides/adding-a-vehicle.md``). Standard library only: importing this module imports no ROS,
-no ``cli`` and no numerics.
+(``docs/guides/adding-a-vehicle.md``). Standard library and :mod:`.package_data` only: importing this
+module imports no ROS, no ``cli`` and no numerics.
 """
 
 from __future__ import annotations
@@ -16,6 +16,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Optional, Tuple
+
+from .package_data import data_dir
 
 #: Sensor profiles (marine_sim.sensors): ``ideal`` is the paper's exact measurement at the controller
 #: rate; ``typical`` every sensor at its own rate with its noise and bias; ``harsh`` three times that.
@@ -109,8 +111,6 @@ class Example:
 
     def config_path(self) -> Path:
         """The example's parameter file in the package's ``config/`` (:func:`.settings.config_dir`)."""
-        from .package_data import data_dir
-
         return data_dir("config") / self.config
 
 

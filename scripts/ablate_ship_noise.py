@@ -25,7 +25,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition  # noqa: E402
+from typical_campaign_space import held_out_definition  # noqa: E402
 
 #: variant name → quantities whose noise (σ and bias) is removed from the ship's `typical` profile
 VARIANTS = {"full": (), "no heading noise": ("eta",), "no yaw-rate noise": ("v",),
@@ -41,7 +41,8 @@ def main(argv=None) -> int:
 
     import marine_sim.sensors as sensors
     from marine_adaptive_control.batch_runs import build_batch
-    from marine_adaptive_control.campaign_space import draw_run, run_settings
+    from marine_adaptive_control.campaign_draws import draw_run
+    from marine_adaptive_control.campaign_space import run_settings
     from marine_adaptive_control.core.batch import simulate_batch
 
     definition = held_out_definition("ship_heading", a.runs, a.duration)

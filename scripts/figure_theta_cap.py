@@ -5,7 +5,7 @@
 Left, run 82 (m = 5.80, m̂(0) = 3.3 m, d̂(0) = 0.41 d): d̂ with and without the [θ̂, product-filter] loop's cap
 λτ_θ ≤ 1/2 (``SampledController.theta_filter_cap``). Right, run 36 (every estimate 2.6–3.4× high): m̂ with θ̂
 frozen while the rudder saturates (the paper's anti-windup) and without (shipped with real sensors). The runs
-are the wide campaign space, tuning seed 0 (``campaign_space.draw_run``). From the repository root:
+are the wide campaign space, tuning seed 0 (``campaign_draws.draw_run``). From the repository root:
 
     python scripts/figure_theta_cap.py [--out docs/figures/theta_cap.png]
 """
@@ -13,6 +13,7 @@ are the wide campaign space, tuning seed 0 (``campaign_space.draw_run``). From t
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -20,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from issue9_space import held_out_definition, save_figure, section9_law  # noqa: E402
+from typical_campaign_space import gradient_law, held_out_definition, save_figure  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -39,11 +40,8 @@ def main(argv=None) -> int:
 
     definition = held_out_definition("ship_heading", 83, a.duration, seed=0)
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
-    def paper_T(c, **changes):   # the law of "Runs on a bound": T̂ by (22)/(36), not the actuator identifier
-                                 # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
-        section9_law(c)
-        for k, v in changes.items():
-            setattr(c, k, v)
+    def paper_T(c, **changes):   # the gradient T̂ law (22)/(36), not the actuator identifier
+        return dataclasses.replace(gradient_law("position")(c), **changes)
     panels = ((axes[0], 82, 1, "d", (("no cap", lambda c: paper_T(c, theta_filter_cap=None)),
                                       ("cap λτθ ≤ 1/2", paper_T))),
               (axes[1], 36, 0, "m", (("θ̂ frozen while saturated", lambda c: paper_T(c, freeze_on_saturation=True)),
@@ -52,7 +50,7 @@ def main(argv=None) -> int:
         s = run_settings(definition, run)
         truth = s.true_values[name]
         for label, hook in variants:
-            log = assembly.run(s, sensors=a.sensors, controller_hook=hook)
+            log = assembly.run(s, sensors=a.sensors, estimator=hook)
             ax.plot(log["t"], np.asarray(log["theta_hat"])[:, k] / truth, lw=1.0, label=label)
         lower = definition["base_settings"]["adaptation"]["theta_min"][k] / truth
         ax.axhline(lower, color="tab:red", lw=0.7, ls="--", label="projection bound")

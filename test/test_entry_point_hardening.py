@@ -567,6 +567,7 @@ def test_a_forced_run_that_runs_out_of_memory_ends_in_one_line(tmp_path, monkeyp
 
     monkeypatch.setattr(bluerov2_example, "summarize", no_memory)
     monkeypatch.setattr(analysis, "summarize", no_memory)
+    monkeypatch.setattr(reproduce, "summarize", no_memory, raising=False)     # when imported by name
     code, err = _main_code(reproduce.main, ["--example", example, "--duration", "5", "--no-plots", "--quiet",
                                             "--out", str(tmp_path)], capsys)
     assert code == 2

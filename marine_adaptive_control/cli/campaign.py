@@ -28,6 +28,7 @@ import argparse
 import json
 import logging
 import math
+import multiprocessing
 import os
 import shutil
 import socket
@@ -41,22 +42,24 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..campaign_report import SETTLED
-from ..campaign_space import (
+from ..batch_runs import check_batchable, run_batch
+from ..bluerov2_campaign import batch_columns, load_base, summarize_extra
+from ..campaign_draws import (
     MANIFEST_FILE,
-    SENSOR_PROFILES,
     definition_hash,
-    make_definition,
     manifest_limit,
     read_bounded,
     read_definition,
     read_json_bounded,
-    run_settings,
     settings_hash,
     write_definition,
 )
+from ..campaign_report import SETTLED, plot, summarize
+from ..campaign_space import SENSOR_PROFILES, make_definition, run_settings
 from ..example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
+from ..overrides import apply_sets
 from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
+from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 MANIFEST = MANIFEST_FILE
 #: Largest part file read for a batch of R runs: this plus ``PART_BYTES_PER_RUN * R`` (a row is ≈ 40 numeric
@@ -115,13 +118,9 @@ def run_campaign_batch(definition: dict, runs: list) -> dict:
     """
     cpu0 = time.process_time()
     if _single_run(definition["example"]):      # 6 DOF: the single-run path, run after run
-        from ..bluerov2_campaign import batch_columns
-
         cols = batch_columns(definition, runs)
         return {"columns": cols, "worker": f"{socket.gethostname()}:{os.getpid()}",
                 "cpu_s": time.process_time() - cpu0}
-    from ..batch_runs import run_batch
-
     settings = [run_settings(definition, k) for k in runs]
     res = run_batch(settings, sensors=definition.get("sensors", "ideal"))
     names = definition["parameters"]
@@ -208,26 +207,17 @@ def build_parser():
 
 def resolve(args, stream="evaluation"):
     """(definition, base settings, config path) from the arguments; :class:`SettingsError` for anything wrong."""
-    from ..batch_runs import check_batchable
-    from .reproduce import _set_dotted
-
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
     path = Path(args.config) if args.config else EXAMPLES[args.example].config_path()
     if EXAMPLES[args.example].own_settings:
-        from ..bluerov2_campaign import load_base
-
         base = load_base(path, args.set, args.duration)
         definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
                                      initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
                                      stream=stream)
         return definition, base, path
     data = to_mapping(load_yaml(path))
-    for item in args.set:
-        key, sep, val = item.partition("=")
-        if not sep or not key.strip():
-            raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
-        _set_dotted(data, key.strip(), val)
+    apply_sets(data, args.set)
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:
@@ -247,8 +237,6 @@ def estimate(args, definition, base) -> dict:
     half of each run of a batch (:data:`BATCH_ROW_BYTES` per run-sample). With ``--scheduler`` the
     cluster's size is not known before connecting: the time is given for one worker and not checked.
     """
-    from .reproduce import BASE_MEMORY_BYTES
-
     h = 1.0 / base.sample_rate_hz
     samples = int(round(base.duration_s / h)) + 1
     runs = definition["runs"]
@@ -280,8 +268,6 @@ def budget_problem(args, est: dict, what="the campaign"):
     """Why the estimated campaign (or ``what``: e.g. tune's study of campaigns) does not fit (memory, disk) or
     is too long for an unattended run, else None.
     """
-    from .reproduce import MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
-
     gib = 2**30
     out = Path(args.out)
     probe = out if out.exists() else out.parent if str(out.parent) else Path(".")
@@ -514,9 +500,8 @@ def record_batch(out, manifest, definition, b, result):
 # -- the cluster --------------------------------------------------------------------------------
 
 def _worker_version():
-    import marine_adaptive_control
-
-    return marine_adaptive_control.__version__
+    # Runs on the worker: Dask pickles this function by reference, so ``__version__`` is the worker's own.
+    return __version__
 
 
 def check_workers(client):
@@ -636,8 +621,6 @@ def connect(args):
         client, workers = _within(left + args.connect_timeout, f"connecting to the Dask scheduler at "
                                                                f"{args.scheduler}", attach)
         return client, None, workers
-    import multiprocessing
-
     import dask
 
     workers = args.workers or os.cpu_count() or 1
@@ -792,8 +775,6 @@ def main(argv=None):
               file=sys.stderr)
         return 130
     wall = time.perf_counter() - t0
-    from ..campaign_report import plot, summarize
-
     out = Path(args.out)
     try:
         cols = collect(out, manifest, definition)
@@ -812,8 +793,6 @@ def main(argv=None):
     if _single_run(definition["example"]):
         summary["runs_through"] = "single-run path in each Dask task (the batch core is scalar only)"
     if EXAMPLES[definition["example"]].summary == "thrusters_and_pose":   # every thruster's T̂ over the runs
-        from ..bluerov2_campaign import summarize_extra
-
         summary["bluerov2"] = summarize_extra(cols, base.duration_s)
     if not args.no_plots:
         summary["figures"] = {k: str(v) for k, v in plot(cols, definition, base.duration_s, out).items()}
@@ -832,11 +811,6 @@ def main(argv=None):
             f"{k} s: {'n/a' if v is None else f'{100 * v:.0f} %'}" for k, v in frac.items()) + " of the runs")
     print(out / "campaign.json")
     return 0
-
-
-def reproduce_settings(out_dir, run):
-    """The settings of run ``run`` of the campaign in ``out_dir`` (for ``reproduce --from-campaign``)."""
-    return run_settings(read_definition(out_dir), run)
 
 
 if __name__ == "__main__":

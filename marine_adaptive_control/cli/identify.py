@@ -19,7 +19,7 @@ What is read (topics relative to ``--namespace``, each name settable):
 The vehicle, namespace, true values and initial estimates come from the log's
 ``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..offline_log` write
 it), else from the options. Vehicles: the registered ones (:mod:`..vehicles`): planar ones through
-their ROS embedding (:class:`~..frames.VehicleFrames`), 6-DOF ones (``bluerov2_heavy``) as the full
+their ROS embedding (:class:`~..vehicles.VehicleFrames`), 6-DOF ones (``bluerov2_heavy``) as the full
 pose (:mod:`..offline_log`'s conversions), starting from their datasheet estimates when they have any.
 Messages are read with :mod:`..mcap_io` (tolerant: a damaged file gives what is intact).
 """
@@ -38,9 +38,13 @@ import numpy as np
 
 from .. import ros_bridge as bridge
 from ..core.identification import identify
+from ..frames import quaternion_to_yaw
 from ..mcap_io import McapIoError, decode, read_messages, read_summary
 from ..mcap_io.report import ReadReport
 from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
+from ..overrides import parse_pairs
+from ..settings import SettingsError
+from ..vehicles import UnknownVehicleError, VehicleFrames, get
 from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
@@ -83,9 +87,6 @@ def budget_problem_identify(est: dict):
 
 def _vehicle(name):
     """(spec, data, limits (lo, hi, rate) or None, converter, datasheet estimates or None) of a vehicle key."""
-    from ..frames import VehicleFrames, quaternion_to_yaw
-    from ..vehicles import UnknownVehicleError, get
-
     try:
         veh = get(name)
     except UnknownVehicleError as exc:
@@ -118,8 +119,6 @@ def initial_ranges(name) -> dict:
     projection box (``theta_min``/``theta_max``, ``T_min``/``T_max`` of :mod:`..vehicles`: the values the
     adaptive law itself may take), each end finite or ±inf.
     """
-    from ..vehicles import get
-
     veh = get(name)
     lim, data = veh.limits, veh.data
 
@@ -228,19 +227,6 @@ def read_log(path, spec, data, convert, topics):
             "t0_ns": int(rows[0])}, notes, report
 
 
-def _pairs(items, flag):
-    out = {}
-    for item in items or []:
-        key, sep, val = item.partition("=")
-        try:
-            if not sep or not key:
-                raise ValueError
-            out[key.strip()] = float(val)
-        except ValueError:
-            raise IdentifyError(f"{flag}: expected NAME=VALUE with a number, got {item!r}") from None
-    return out
-
-
 def _json_map(meta, key):
     try:
         value = json.loads(meta.get(key, "null"))
@@ -302,10 +288,13 @@ def run(args) -> dict:
     names = list(data.parameter_names) + list(data.time_constant_names)
     initial = dict(datasheet or data.true_values)
     initial.update(_json_map(meta, "initial_estimates") or {})
-    given = _pairs(args.initial, "--initial")
-    initial.update(given)
     truth = _json_map(meta, "true_values") or {}
-    truth.update(_pairs(args.true, "--true"))
+    try:
+        given = parse_pairs(args.initial, "--initial")
+        initial.update(given)
+        truth.update(parse_pairs(args.true, "--true"))
+    except SettingsError as exc:
+        raise IdentifyError(str(exc)) from None
     for flag, m in (("--initial", initial), ("--true", truth)):
         unknown = sorted(set(m) - set(names))
         if unknown:
