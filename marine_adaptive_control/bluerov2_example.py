@@ -525,7 +525,7 @@ def write_pid_log(s: ExampleSettings, pid_log, path: Path):
                              metadata=meta, overwrite=True))
 
 
-def reproduce(args, parser) -> int:
+def reproduce(args, parser, budget=None) -> int:
     """``reproduce --example bluerov2_heavy`` (called by :mod:`.cli.reproduce` with its parsed ``args``).
 
     Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
@@ -567,11 +567,17 @@ def reproduce(args, parser) -> int:
     say(f"[reproduce] {EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
         f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, {sensors} sensors, adaptive, known-parameter "
         "and PID runs")
+    refused = budget(s, sensors, out_dir, say) if budget is not None else None   # estimate and refuse first
+    if refused is not None:
+        return refused
     t0 = time.perf_counter()
     try:
         summary, log, known_log, pid_log = summarize(s, sensors=sensors, seed=args.seed or 0)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:          # a --force run beyond the machine
+        print(f"reproduce: error: out of memory during the run ({exc}); nothing written", file=sys.stderr)
         return 2
     summary["config_file"] = str(path)
     summary["wall_time_s"] = time.perf_counter() - t0

@@ -32,7 +32,10 @@ import multiprocessing
 import os
 import shutil
 import socket
+import stat
+import struct
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -41,7 +44,16 @@ import numpy as np
 from .. import __version__
 from ..batch_runs import check_batchable, run_batch
 from ..bluerov2_campaign import batch_columns, load_base, summarize_extra
-from ..campaign_draws import definition_hash, settings_hash, write_definition
+from ..campaign_draws import (
+    MANIFEST_FILE,
+    definition_hash,
+    manifest_limit,
+    read_bounded,
+    read_definition,
+    read_json_bounded,
+    settings_hash,
+    write_definition,
+)
 from ..campaign_report import SETTLED, plot, summarize
 from ..campaign_space import SENSOR_PROFILES, make_definition, run_settings
 from ..example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
@@ -49,7 +61,12 @@ from ..overrides import apply_sets
 from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
 from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
-MANIFEST = "manifest.json"
+MANIFEST = MANIFEST_FILE
+#: Largest part file read for a batch of R runs: this plus ``PART_BYTES_PER_RUN * R`` (a row is ≈ 40 numeric
+#: columns for the 1-DOF examples, ≈ 110 for bluerov2_heavy, under 2 kB uncompressed).
+PART_BASE_BYTES, PART_BYTES_PER_RUN = 2**20, 64 * 2**10
+#: Keys of a part's parquet metadata: the campaign (definition hash, seed) and the batch it holds.
+PART_META = {"definition_hash": b"campaign.definition_hash", "seed": b"campaign.seed", "batch": b"campaign.batch"}
 MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
 #: CPU seconds per run-sample of the batch core on one worker; bench/campaign_throughput.py measured
 #: ≈ 4 µs (rov_speed, 500 runs × 300 s in 6.1 s wall on a loaded machine); 10 µs leaves room for load.
@@ -70,7 +87,16 @@ MAX_DEFAULT_BATCH_6DOF = 4
 BATCH_ROW_BYTES = 8
 #: Bytes per run of runs.parquet and its batch parts (≈ 40 numeric columns, twice), and the figures.
 ROW_DISK_BYTES, FIGURE_DISK_BYTES = 1024, 10 * 2**20
+#: Bytes per run the client process holds: the merged table and its columns as Python lists (≈ 40 numbers,
+#: each a float object and a list slot), with a margin.
+CLIENT_BYTES_PER_RUN = 4096
 CONNECT_TIMEOUT_S = 10.0
+#: How long a campaign waits with no worker alive in the cluster before it stops (resumably), s.
+NO_WORKER_TIMEOUT_S = 60.0
+#: How often the campaign looks at the cluster's workers while it waits for batches, s.
+WORKER_POLL_S = 1.0
+#: Largest handshake a Dask scheduler sends (a few hundred bytes: its protocol version and compression).
+HANDSHAKE_MAX_BYTES = 2**20
 
 
 class CampaignError(Exception):
@@ -161,7 +187,11 @@ def build_parser():
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
                                                           "of a local one")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
-                   help=f"how long to try to reach --scheduler (default {CONNECT_TIMEOUT_S:g} s)")
+                   help=f"how long to try to reach --scheduler, its handshake and its workers' versions "
+                        f"included (default {CONNECT_TIMEOUT_S:g} s)")
+    p.add_argument("--no-worker-timeout", type=float, default=NO_WORKER_TIMEOUT_S, metavar="SECONDS",
+                   help="stop the campaign (finished batches kept: rerun to resume) when the cluster has had no "
+                        f"worker for this long (default {NO_WORKER_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: the number of CPUs)")
     p.add_argument("--batch-size", type=int, default=None,
@@ -220,6 +250,7 @@ def estimate(args, definition, base) -> dict:
         memory = BASE_MEMORY_BYTES + min(batch, runs) * samples * BATCH_ROW_BYTES
     return {"runs": runs, "samples_per_run": samples, "workers": workers, "step_s": step_s,
             "time_s": runs * samples * step_s / workers, "memory_per_worker_bytes": int(memory),
+            "client_memory_bytes": BASE_MEMORY_BYTES + runs * CLIENT_BYTES_PER_RUN,
             "disk_bytes": runs * ROW_DISK_BYTES + FIGURE_DISK_BYTES}
 
 
@@ -233,8 +264,10 @@ def default_batch_size(definition, workers) -> int:
     return min(MAX_DEFAULT_BATCH, math.ceil(runs / workers))
 
 
-def budget_problem(args, est: dict):
-    """Why the estimated campaign does not fit (memory, disk) or is too long for an unattended run, else None."""
+def budget_problem(args, est: dict, what="the campaign"):
+    """Why the estimated campaign (or ``what``: e.g. tune's study of campaigns) does not fit (memory, disk) or
+    is too long for an unattended run, else None.
+    """
     gib = 2**30
     out = Path(args.out)
     probe = out if out.exists() else out.parent if str(out.parent) else Path(".")
@@ -244,14 +277,16 @@ def budget_problem(args, est: dict):
     said = (f"{est['runs']:,} runs x {est['samples_per_run']:,} samples: about {est['time_s'] / 3600:.1f} h on "
             f"{est['workers']} worker(s) ({est['step_s'] * 1e6:.1f} us CPU per run-sample), "
             f"{est['memory_per_worker_bytes'] / gib:.2f} GiB per worker, {est['disk_bytes'] / 2**20:.0f} MiB on disk")
-    if not args.scheduler:
-        free_mem = available_memory()
-        if est["memory_per_worker_bytes"] * est["workers"] > MEMORY_SHARE * free_mem:
-            return f"the campaign does not fit in memory: {said}; {free_mem / gib:.1f} GiB available"
+    client = est.get("client_memory_bytes", 0)
+    memory = client + (0 if args.scheduler else est["memory_per_worker_bytes"] * est["workers"])
+    free_mem = available_memory()
+    if memory > MEMORY_SHARE * free_mem:
+        return (f"{what} does not fit in memory: {said}, {client / gib:.2f} GiB in this process; "
+                f"{free_mem / gib:.1f} GiB available")
     if est["disk_bytes"] > free_disk:
-        return f"the campaign does not fit on disk: {said}; {free_disk / 2**20:.0f} MiB free under {probe}"
+        return f"{what} does not fit on disk: {said}; {free_disk / 2**20:.0f} MiB free under {probe}"
     if not args.scheduler and est["time_s"] > MAX_UNATTENDED_S:
-        return f"the campaign would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
+        return f"{what} would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
     return None
 
 
@@ -265,14 +300,30 @@ def check_args(args):
     if args.scheduler is not None and args.workers is not None:
         raise SettingsError("--workers sets the size of the local cluster; with --scheduler the cluster's own "
                             "workers are used")
+    if not (math.isfinite(args.no_worker_timeout) and args.no_worker_timeout > 0):
+        raise SettingsError(f"--no-worker-timeout: need a positive number of seconds, got {args.no_worker_timeout:g}")
     if args.scheduler is not None:
-        addr = args.scheduler
-        host, sep, port = addr.split("://", 1)[-1].rpartition(":")
-        if not sep or not host or not port.isdigit():
-            raise SettingsError(f"--scheduler: expected tcp://HOST:PORT, got {addr!r}")
+        scheduler_host_port(args.scheduler)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise SettingsError(f"--out {out}: exists and is not a folder")
+
+
+def scheduler_host_port(address):
+    """(host, port) of a ``--scheduler`` address, ``tcp://HOST:PORT`` or ``HOST:PORT``; a
+    :class:`SettingsError` for any other scheme or form.
+    """
+    scheme, sep, rest = address.partition("://")
+    if not sep:
+        scheme, rest = "tcp", address
+    if scheme != "tcp":
+        raise SettingsError(f"--scheduler {address!r}: only tcp:// addresses are supported (expected "
+                            f"tcp://HOST:PORT or HOST:PORT), not {scheme}://")
+    host, sep, port = rest.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not sep or not host or "/" in rest or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise SettingsError(f"--scheduler: expected tcp://HOST:PORT (a port 1 to 65535), got {address!r}")
+    return host, int(port)
 
 
 # -- resume bookkeeping -------------------------------------------------------------------------
@@ -283,27 +334,72 @@ def _write_json(path, obj):
     tmp.replace(path)
 
 
-def open_campaign(out, definition, batch_size):
-    """(manifest, finished batch numbers): a new manifest, or the folder's own when it holds this campaign."""
+def _is_int(x):
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def check_manifest(path, manifest, definition):
+    """A :class:`CampaignError` (one line) unless ``manifest`` is a manifest of ``definition``'s campaign whose
+    batch numbers are consistent: the folder of another campaign, or a damaged manifest, is refused.
+    """
+    if not isinstance(manifest, dict):
+        raise CampaignError(f"{path}: damaged manifest (a JSON {type(manifest).__name__}); use a new --out")
     digest = definition_hash(definition)
+    if manifest.get("definition_hash") != digest:
+        raise CampaignError(f"{path.parent} holds a different campaign (definition "
+                            f"{manifest.get('definition_hash')}, this one {digest}); use a new --out or remove the "
+                            "folder")
+    runs = definition["runs"]
+
+    def damaged(what):
+        return CampaignError(f"{path}: damaged manifest ({what}); use a new --out")
+
+    for key in ("runs", "batch_size", "batches"):
+        if not _is_int(manifest.get(key)):
+            raise damaged(f"{key!r} missing or not an integer")
+    if manifest["runs"] != runs:
+        raise damaged(f"runs {manifest['runs']}, the definition's {runs}")
+    if not 1 <= manifest["batch_size"] <= runs:
+        raise damaged(f"batch_size {manifest['batch_size']} outside 1 to {runs}")
+    if manifest["batches"] != math.ceil(runs / manifest["batch_size"]):
+        raise damaged(f"batches {manifest['batches']}, but {runs} runs in batches of {manifest['batch_size']} "
+                      f"make {math.ceil(runs / manifest['batch_size'])}")
+    done = manifest.get("done")
+    if not isinstance(done, list) or not all(_is_int(b) and 0 <= b < manifest["batches"] for b in done):
+        raise damaged(f"'done' is not a list of batch numbers 0 to {manifest['batches'] - 1}")
+    if len(set(done)) != len(done):
+        raise damaged("a batch is listed twice in 'done'")
+
+
+def open_campaign(out, definition, batch_size):
+    """(manifest, finished batch numbers): a new manifest, or the folder's own when it holds this campaign.
+
+    Resuming, the manifest and the stored definition are size-checked, read once and checked against this
+    campaign (:func:`check_manifest`, the definition's hash), and so is every finished part's footer (its
+    campaign, seed, batch and row count, :func:`read_part`): nothing of another campaign is merged.
+    """
     path = out / MANIFEST
     if path.exists():
         try:
-            manifest = json.loads(path.read_text())
-        except (OSError, ValueError) as exc:
-            raise CampaignError(f"{path}: unreadable manifest ({exc}); use a new --out") from None
-        if manifest.get("definition_hash") != digest:
-            raise CampaignError(f"{out} holds a different campaign (definition {manifest.get('definition_hash')}, "
-                                f"this one {digest}); use a new --out or remove the folder")
+            manifest = read_json_bounded(path, manifest_limit(definition["runs"]), "campaign manifest")
+        except SettingsError as exc:
+            raise CampaignError(f"{exc}; use a new --out") from None
+        check_manifest(path, manifest, definition)
+        try:
+            read_definition(out, manifest_hash=manifest["definition_hash"])
+        except SettingsError as exc:
+            raise CampaignError(str(exc)) from None
         if batch_size is not None and batch_size != manifest["batch_size"]:
             raise CampaignError(f"{out}: this campaign was started with --batch-size {manifest['batch_size']}; "
                                 "resume it with the same size (or leave --batch-size out)")
         done = sorted(b for b in manifest["done"] if _part(out, b).is_file())
+        for b in done:
+            read_part(out, manifest, definition, b, footer_only=True)
         return manifest, done
     (out / "parts").mkdir(parents=True, exist_ok=True)
     write_definition(out, definition)
-    manifest = {"definition_hash": digest, "runs": definition["runs"], "batch_size": batch_size,
-                "batches": math.ceil(definition["runs"] / batch_size), "done": []}
+    manifest = {"definition_hash": definition_hash(definition), "runs": definition["runs"],
+                "batch_size": batch_size, "batches": math.ceil(definition["runs"] / batch_size), "done": []}
     _write_json(path, manifest)
     return manifest, []
 
@@ -317,16 +413,88 @@ def _batch_runs(manifest, b):
     return list(range(lo, min(lo + manifest["batch_size"], manifest["runs"])))
 
 
-def write_part(out, b, cols):
+def part_metadata(definition, b) -> dict:
+    """The parquet metadata of batch ``b``'s part: the campaign's definition hash and seed, and ``b``."""
+    return {PART_META["definition_hash"]: definition_hash(definition).encode(),
+            PART_META["seed"]: str(definition["seed"]).encode(), PART_META["batch"]: str(b).encode()}
+
+
+def write_part(out, b, cols, definition):
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     types = {"run": pa.int64(), "seed": pa.int64(), "stable": pa.bool_(), "settings_hash": pa.string()}
-    schema = pa.schema([(name, types.get(name, pa.float64())) for name in cols])   # nulls stay float64
+    schema = pa.schema([(name, types.get(name, pa.float64())) for name in cols],   # nulls stay float64
+                       metadata=part_metadata(definition, b))
     path = _part(out, b)
     tmp = path.with_name(path.name + ".tmp")
     pq.write_table(pa.table(cols, schema=schema), tmp)
     tmp.replace(path)
+
+
+def read_part(out, manifest, definition, b, footer_only=False):
+    """Batch ``b``'s part, checked: a regular file no larger than its runs can take, a readable parquet file
+    whose metadata names this campaign (definition hash and seed) and batch ``b``, with one row per run of the
+    batch. Returns the table (None with ``footer_only``: only the footer is read). Anything else is a
+    :class:`CampaignError` naming the file: remove it and its batch is run again on resume.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = _part(out, b)
+    runs = _batch_runs(manifest, b)
+    limit = PART_BASE_BYTES + PART_BYTES_PER_RUN * len(runs)
+    redo = "remove it (its batch is run again when the campaign is resumed)"
+    try:
+        if footer_only:    # stat-checked like the full read, then only the footer is read
+            st = os.stat(path)
+            if not stat.S_ISREG(st.st_mode):
+                raise SettingsError("not a regular file")
+            if st.st_size > limit:
+                raise SettingsError(f"{st.st_size:,} bytes, more than a batch part of {len(runs)} runs can take "
+                                    f"({limit:,} bytes)")
+            data = None
+        else:
+            data = read_bounded(path, limit, "batch part")
+        source = pa.BufferReader(data) if data is not None else str(path)
+        meta = pq.read_metadata(source)
+        tags = meta.schema.to_arrow_schema().metadata or {}
+    except (OSError, SettingsError, pa.ArrowException) as exc:
+        raise CampaignError(f"{path}: not a readable batch part ({str(exc).splitlines()[0]}); {redo}") from None
+    if PART_META["definition_hash"] not in tags:
+        raise CampaignError(f"{path}: written without the campaign's hash and seed (by an older version of this "
+                            "package), so it cannot be checked; re-run the campaign in a new --out (or " + redo + ")")
+    want = part_metadata(definition, b)
+    got = {k: tags.get(v, b"").decode(errors="replace") for k, v in PART_META.items()}
+    if tags.get(PART_META["definition_hash"]) != want[PART_META["definition_hash"]] or \
+            tags.get(PART_META["seed"]) != want[PART_META["seed"]]:
+        raise CampaignError(f"{path}: a part of another campaign (definition {got['definition_hash']}, seed "
+                            f"{got['seed']}; this one {definition_hash(definition)}, seed {definition['seed']}); "
+                            + redo)
+    if tags.get(PART_META["batch"]) != want[PART_META["batch"]]:
+        raise CampaignError(f"{path}: holds batch {got['batch']} of this campaign, not batch {b}; {redo}")
+    if meta.num_rows != len(runs):
+        raise CampaignError(f"{path}: {meta.num_rows} rows, batch {b} has {len(runs)} runs; {redo}")
+    if footer_only:
+        return None
+    try:
+        table = pq.read_table(pa.BufferReader(data))
+    except (OSError, pa.ArrowException) as exc:
+        raise CampaignError(f"{path}: not a readable batch part ({str(exc).splitlines()[0]}); {redo}") from None
+    if "run" not in table.column_names or table.column("run").to_pylist() != runs:
+        raise CampaignError(f"{path}: does not hold runs {runs[0]}–{runs[-1]} of batch {b}; {redo}")
+    return table.replace_schema_metadata(None)
+
+
+def record_batch(out, manifest, definition, b, result):
+    """Write batch ``b``'s part and mark it done in the manifest (in that order: a part is never listed
+    before it is complete).
+    """
+    write_part(out, b, result["columns"], definition)
+    manifest["done"] = sorted(set(manifest["done"]) | {b})
+    manifest.setdefault("batch_workers", {})[str(b)] = result["worker"]
+    manifest.setdefault("batch_cpu_s", {})[str(b)] = result["cpu_s"]
+    _write_json(out / MANIFEST, manifest)
 
 
 # -- the cluster --------------------------------------------------------------------------------
@@ -349,17 +517,109 @@ def check_workers(client):
                             "version on every worker host")
 
 
+def _recv_exactly(sock, n, deadline, what):
+    data = bytearray()
+    while len(data) < n:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise TimeoutError(what)
+        sock.settimeout(left)
+        chunk = sock.recv(min(n - len(data), 65536))
+        if not chunk:
+            raise ConnectionError(f"the connection was closed during {what}")
+        data += chunk
+    return bytes(data)
+
+
+def probe_scheduler(address, timeout):
+    """Check, within ``timeout`` seconds in all, that ``address`` answers as a Dask scheduler does: it accepts
+    a TCP connection and sends its handshake at once (a length-prefixed message of frames, at most
+    :data:`HANDSHAKE_MAX_BYTES`). A :class:`CampaignError` saying what did not come, before the Dask client
+    (which would wait without bound on a silent server, or allocate what a junk length prefix says) is used.
+    """
+    try:
+        host, port = scheduler_host_port(address)
+    except SettingsError as exc:
+        raise CampaignError(str(exc)) from None
+    deadline = time.monotonic() + timeout
+    say = f"the Dask scheduler at {address}"
+    try:
+        sock = socket.create_connection((host, port), timeout=timeout)
+    except OSError as exc:
+        raise CampaignError(f"cannot reach {say}: {exc.strerror or exc}") from None
+    step = "its handshake"
+    try:
+        with sock:
+            (total,) = struct.unpack("<Q", _recv_exactly(sock, 8, deadline, step))
+            if total > HANDSHAKE_MAX_BYTES or total < 8:
+                raise ValueError(f"a handshake of {total:,} bytes (a Dask scheduler sends a few hundred)")
+            body = _recv_exactly(sock, total, deadline, step)
+            (n_frames,) = struct.unpack_from("<Q", body)
+            if 8 * (1 + n_frames) > total:
+                raise ValueError(f"{n_frames:,} frames in a {total:,}-byte handshake")
+            lengths = struct.unpack_from(f"<{n_frames}Q", body, 8)
+            rest = sum(lengths) - (total - 8 * (1 + n_frames))
+            if not 0 <= rest <= HANDSHAKE_MAX_BYTES:
+                raise ValueError("frame lengths that do not add up")
+            _recv_exactly(sock, rest, deadline, step)
+    except TimeoutError:
+        raise CampaignError(f"{say} accepted the connection but sent no complete handshake within "
+                            f"{timeout:g} s (--connect-timeout); is it a Dask scheduler?") from None
+    except (OSError, ValueError, struct.error) as exc:
+        raise CampaignError(f"{say} did not answer as a Dask scheduler ({exc}); is it one?") from None
+
+
+def _within(seconds, what, fn):
+    """``fn()`` in a helper thread, given up after ``seconds`` with a :class:`CampaignError` saying ``what``
+    did not finish; its own exceptions are re-raised.
+    """
+    box = {}
+
+    def target():
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, name="campaign-connect", daemon=True)
+    thread.start()
+    thread.join(seconds)
+    if thread.is_alive():
+        raise CampaignError(f"{what} did not finish within {seconds:g} s (--connect-timeout)")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
 def connect(args):
-    """(client, cluster or None, worker count)."""
+    """(client, cluster or None, worker count).
+
+    With ``--scheduler``: the address is probed first (:func:`probe_scheduler`), then the client's connection,
+    the workers' version check and the worker count are bounded by ``--connect-timeout`` in all.
+    """
     from dask.distributed import Client, LocalCluster
 
     if args.scheduler:
-        try:
-            client = Client(args.scheduler, timeout=args.connect_timeout)
-        except (OSError, TimeoutError) as exc:
-            raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: {exc}") from None
-        check_workers(client)
-        workers = len(client.scheduler_info().get("workers", {})) or 1
+        t0 = time.monotonic()
+        probe_scheduler(args.scheduler, args.connect_timeout)
+
+        def attach():
+            try:
+                client = Client(args.scheduler, timeout=args.connect_timeout)
+            except Exception as exc:  # noqa: BLE001 - whatever the client raises is reported in one line
+                raise CampaignError(f"cannot reach the Dask scheduler at {args.scheduler}: "
+                                    f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}") from None
+            try:
+                check_workers(client)
+                workers = len(client.scheduler_info().get("workers", {})) or 1
+            except BaseException:
+                client.close()
+                raise
+            return client, workers
+
+        left = max(args.connect_timeout - (time.monotonic() - t0), 1.0)
+        client, workers = _within(left + args.connect_timeout, f"connecting to the Dask scheduler at "
+                                                               f"{args.scheduler}", attach)
         return client, None, workers
     import dask
 
@@ -377,15 +637,64 @@ def connect(args):
     return Client(cluster), cluster, workers
 
 
-def execute(args, definition, say):
-    """Run the campaign's missing batches; returns (manifest, workers, batches run now)."""
+def _alive_workers(client):
+    """Workers of the cluster, as the scheduler counts them now; 0 when the scheduler does not answer within
+    :data:`WORKER_POLL_S` (× 5).
+    """
+    try:
+        info = client.sync(client.scheduler.identity, n_workers=0, callback_timeout=5 * WORKER_POLL_S)
+        return int(info.get("n_workers", 0))
+    except Exception:  # noqa: BLE001 - a scheduler that cannot say counts as no worker
+        return 0
+
+
+def completed(client, futures, no_worker_timeout, say):
+    """The futures as they complete (like ``dask.distributed.as_completed``), looking at the cluster every
+    :data:`WORKER_POLL_S` while it waits: when no worker has been alive for ``no_worker_timeout`` s, a
+    :class:`CampaignError` ends the wait (the batches finished so far are written already: rerun to resume).
+    """
+    from dask.distributed import as_completed, wait
+
+    pending = as_completed(futures)
+    lonely_since = None
+    while not pending.is_empty():
+        if pending.has_ready():
+            yield from pending.next_batch(block=False)
+            continue
+        running = [f for f in futures if not f.done()]
+        if len(running) < pending.count():     # done, and on its way to the queue
+            time.sleep(0.01)
+            continue
+        try:
+            wait(running, timeout=WORKER_POLL_S, return_when="FIRST_COMPLETED")
+            continue
+        except TimeoutError:
+            pass
+        if _alive_workers(client) > 0:
+            lonely_since = None
+            continue
+        now = time.monotonic()
+        if lonely_since is None:
+            lonely_since = now
+            say(f"[campaign] the cluster has no worker; waiting up to {no_worker_timeout:g} s for one "
+                "(--no-worker-timeout)")
+        elif now - lonely_since >= no_worker_timeout:
+            raise CampaignError(f"no worker alive in the cluster for {no_worker_timeout:g} s "
+                                "(--no-worker-timeout); finished batches are kept, rerun the same command to "
+                                "resume when workers are back")
+
+
+def execute(args, definition, say, opened=None):
+    """Run the campaign's missing batches; returns (manifest, workers, batches run now).
+
+    ``opened``: (manifest, finished batches) of the folder, when :func:`open_campaign` has already checked it.
+    """
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     client, cluster, workers = None, None, 1
-    manifest_path = out / MANIFEST
-    resumed = manifest_path.exists()
+    resumed = opened is not None or (out / MANIFEST).exists()
     if resumed:
-        manifest, done = open_campaign(out, definition, args.batch_size)
+        manifest, done = opened if opened is not None else open_campaign(out, definition, args.batch_size)
         if len(done) == manifest["batches"]:
             say(f"[campaign] all {manifest['batches']} batches already done in {out}")
             return manifest, 0, 0
@@ -399,14 +708,12 @@ def execute(args, definition, say):
         note = f" (resuming: {len(done)} batches already done)" if resumed else ""
         say(f"[campaign] {definition['runs']} runs in {total} batches of {manifest['batch_size']} on {workers} "
             f"worker(s){note}")
-        from dask.distributed import as_completed
-
         futures = [client.submit(run_campaign_batch, definition, _batch_runs(manifest, b), pure=False,
                                  key=f"campaign-{manifest['definition_hash']}-batch-{b}") for b in todo]
         index = {f.key: b for f, b in zip(futures, todo)}
         finished = set(done)
         t0 = time.perf_counter()
-        for fut in as_completed(futures):
+        for fut in completed(client, futures, args.no_worker_timeout, say):
             b = index[fut.key]
             try:
                 result = fut.result()
@@ -414,12 +721,8 @@ def execute(args, definition, say):
                 raise CampaignError(f"batch {b} (runs {_batch_runs(manifest, b)[0]}–{_batch_runs(manifest, b)[-1]}) "
                                     f"failed: {type(exc).__name__}: {exc}; finished batches are kept, rerun to "
                                     "resume") from None
-            write_part(out, b, result["columns"])
+            record_batch(out, manifest, definition, b, result)
             finished.add(b)
-            manifest["done"] = sorted(finished)
-            manifest.setdefault("batch_workers", {})[str(b)] = result["worker"]
-            manifest.setdefault("batch_cpu_s", {})[str(b)] = result["cpu_s"]
-            _write_json(manifest_path, manifest)
             runs_done = sum(len(_batch_runs(manifest, x)) for x in finished)
             say(f"[campaign]   {len(finished)}/{total} batches, {runs_done}/{definition['runs']} runs "
                 f"({100.0 * runs_done / definition['runs']:.0f} %), {time.perf_counter() - t0:.1f} s")
@@ -431,12 +734,14 @@ def execute(args, definition, say):
             cluster.close()
 
 
-def collect(out, manifest):
-    """Concatenate the parts into ``runs.parquet`` (rows in run order); returns the columns."""
+def collect(out, manifest, definition):
+    """Concatenate the parts into ``runs.parquet`` (rows in run order), each read once and checked
+    (:func:`read_part`); returns the columns.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.concat_tables([pq.read_table(_part(out, b)) for b in range(manifest["batches"])])
+    table = pa.concat_tables([read_part(out, manifest, definition, b) for b in range(manifest["batches"])])
     table = table.sort_by("run")
     pq.write_table(table, out / "runs.parquet")
     return table.to_pydict()
@@ -448,8 +753,9 @@ def main(argv=None):
     try:
         check_args(args)
         definition, base, _ = resolve(args)
+        opened = None
         if Path(args.out, MANIFEST).exists():   # refuse a folder of another campaign before starting a cluster
-            open_campaign(Path(args.out), definition, args.batch_size)
+            opened = open_campaign(Path(args.out), definition, args.batch_size)
         problem = budget_problem(args, estimate(args, definition, base))
     except (SettingsError, CampaignError, ValueError) as exc:
         parser.error(str(exc))
@@ -460,7 +766,7 @@ def main(argv=None):
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     t0 = time.perf_counter()
     try:
-        manifest, workers, ran = execute(args, definition, say)
+        manifest, workers, ran = execute(args, definition, say, opened)
     except CampaignError as exc:
         print(f"campaign: error: {exc}", file=sys.stderr)
         return 2
@@ -470,7 +776,11 @@ def main(argv=None):
         return 130
     wall = time.perf_counter() - t0
     out = Path(args.out)
-    cols = collect(out, manifest)
+    try:
+        cols = collect(out, manifest, definition)
+    except CampaignError as exc:
+        print(f"campaign: error: {exc}", file=sys.stderr)
+        return 2
     summary = summarize(cols, definition, base.duration_s)
     summary.update({"base_settings_hash": settings_hash(base), "definition_hash": manifest["definition_hash"],
                     "batches": manifest["batches"], "batch_size": manifest["batch_size"], "workers": workers,

@@ -28,6 +28,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import stat
 import sys
 from pathlib import Path
 
@@ -42,6 +45,7 @@ from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
 from ..overrides import parse_pairs
 from ..settings import SettingsError
 from ..vehicles import UnknownVehicleError, VehicleFrames, get
+from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].
 EXCITED = 0.01
@@ -49,6 +53,36 @@ EXCITED = 0.01
 
 class IdentifyError(ValueError):
     """A log or option the tool cannot use; the message says what and why."""
+
+
+#: CPU seconds per message read of the four topics, decoding and the estimator's share included: measured
+#: 44 us (rov_surge, 20 001 samples of 4 messages in 3.5 s CPU on a loaded machine); 100 us leaves room.
+MESSAGE_S = 1e-4
+#: Bytes held per message read until the estimate is written (the decoded values as Python objects, the
+#: arrays and the estimator's histories): measured 0.8 kB (rov_surge, 61 MB for 80 004 messages); 2 kB leaves
+#: room for the 6-DOF vehicles' larger messages.
+MESSAGE_BYTES = 2048
+
+
+def estimate_identify(messages: int) -> dict:
+    """Time [s] and memory [bytes] of identifying from a log with ``messages`` messages on the four topics,
+    before any is read (the count comes from the log's summary, or its scan when it has none).
+    """
+    return {"messages": int(messages), "time_s": messages * MESSAGE_S,
+            "memory_bytes": int(BASE_MEMORY_BYTES + messages * MESSAGE_BYTES)}
+
+
+def budget_problem_identify(est: dict):
+    """Why identifying as estimated does not fit in memory or is too long for an unattended run, else None."""
+    gib = 2**30
+    free_mem = available_memory()
+    said = (f"{est['messages']:,} messages: about {est['time_s'] / 3600:.1f} h ({MESSAGE_S * 1e6:.0f} us CPU per "
+            f"message), {est['memory_bytes'] / gib:.2f} GiB of memory")
+    if est["memory_bytes"] > MEMORY_SHARE * free_mem:
+        return f"identifying does not fit in memory: {said}; {free_mem / gib:.1f} GiB available"
+    if est["time_s"] > MAX_UNATTENDED_S:
+        return f"identifying would take longer than {MAX_UNATTENDED_S / 3600:g} h: {said}"
+    return None
 
 
 def _vehicle(name):
@@ -78,6 +112,37 @@ def _vehicle(name):
                     for vals in (veh.limits.u_min, veh.limits.u_max, veh.limits.rate_max))
     datasheet = None if veh.datasheet_estimates is None else dict(veh.datasheet_estimates)
     return veh.spec(), veh.data, lim, convert, datasheet
+
+
+def initial_ranges(name) -> dict:
+    """Name → (lo, hi): the range an initial estimate of vehicle ``name`` must lie in, the vehicle's own
+    projection box (``theta_min``/``theta_max``, ``T_min``/``T_max`` of :mod:`..vehicles`: the values the
+    adaptive law itself may take), each end finite or ±inf.
+    """
+    veh = get(name)
+    lim, data = veh.limits, veh.data
+
+    def per(values, k):
+        vals = [float(x) for x in values]
+        return vals * k if len(vals) == 1 else vals
+
+    names = list(data.parameter_names) + list(data.time_constant_names)
+    q, p = len(data.parameter_names), len(data.time_constant_names)
+    lo = per(lim.theta_min, q) + per(lim.T_min, p)
+    hi = per(lim.theta_max, q) + per(lim.T_max, p)
+    return {n: (a, b) for n, a, b in zip(names, lo, hi)}
+
+
+def check_initial(initial, ranges, given):
+    """An :class:`IdentifyError` naming the value unless every initial estimate is finite and in its range
+    (``given``: the names set by ``--initial``, named as such in the message; the others come from the log).
+    """
+    for k, x in initial.items():
+        lo, hi = ranges[k]
+        if not (math.isfinite(x) and lo <= x <= hi):
+            source = "--initial" if k in given else "--initial (from the log's run metadata)"
+            raise IdentifyError(f"{source} {k}={x:g}: outside the vehicle's range [{lo:g}, {hi:g}] (finite values "
+                                "in its projection box)")
 
 
 def _topic(ns, name):
@@ -191,6 +256,9 @@ def build_parser():
     ap.add_argument("--true", nargs="*", metavar="NAME=VALUE", help="true values to compare with (default: the log's)")
     ap.add_argument("--forgetting", type=float, default=1.0, help="least-squares forgetting factor in (0, 1] (1)")
     ap.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    ap.add_argument("--force", action="store_true",
+                    help="start even when the estimate (from the log's message counts: time, memory) exceeds the "
+                         f"machine's free memory or {MAX_UNATTENDED_S / 3600:g} h")
     ap.add_argument("--quiet", action="store_true", help="print only the summary path")
     return ap
 
@@ -198,10 +266,15 @@ def build_parser():
 def run(args) -> dict:
     """Identify from ``args`` (parsed); returns the summary (also written). Raises IdentifyError."""
     path = Path(args.log)
-    if not path.is_file():
-        raise IdentifyError(f"{path}: no such file")
     try:
-        meta = read_summary(path, tolerant=True).metadata_dict(RUN_METADATA_NAME) or {}
+        mode = os.stat(path).st_mode          # before any open: a FIFO would block it
+    except OSError:
+        raise IdentifyError(f"{path}: no such file") from None
+    if not stat.S_ISREG(mode):
+        raise IdentifyError(f"{path}: not a regular file")
+    try:
+        summ = read_summary(path, tolerant=True)
+        meta = summ.metadata_dict(RUN_METADATA_NAME) or {}
     except McapIoError as exc:
         raise IdentifyError(f"{path}: not a readable MCAP file: {exc}") from None
     name = args.vehicle or meta.get("vehicle")
@@ -217,7 +290,8 @@ def run(args) -> dict:
     initial.update(_json_map(meta, "initial_estimates") or {})
     truth = _json_map(meta, "true_values") or {}
     try:
-        initial.update(parse_pairs(args.initial, "--initial"))
+        given = parse_pairs(args.initial, "--initial")
+        initial.update(given)
         truth.update(parse_pairs(args.true, "--true"))
     except SettingsError as exc:
         raise IdentifyError(str(exc)) from None
@@ -226,7 +300,14 @@ def run(args) -> dict:
         if unknown:
             raise IdentifyError(f"{flag} {unknown[0]}: unknown for vehicle {name}; expected names {names}")
     if any(initial[k] <= 0 for k in data.time_constant_names):
-        raise IdentifyError("--initial: every time constant must be > 0")
+        bad = next(k for k in data.time_constant_names if initial[k] <= 0)
+        raise IdentifyError(f"--initial {bad}={initial[bad]:g}: every time constant must be > 0")
+    check_initial(initial, initial_ranges(name), given)
+    wanted = set(topics.values())
+    messages = sum(ch.message_count for ch in summ.channels.values() if ch.topic in wanted)
+    problem = budget_problem_identify(estimate_identify(messages))
+    if problem is not None and not args.force:
+        raise IdentifyError(f"refused: {problem}. Identify from a shorter log, or start it anyway with --force")
     arrays, notes, report = read_log(path, spec, data, convert, topics)
     lo, hi, rate = limits if limits is not None else (None, None, None)
     q = spec.regressor.q
@@ -237,6 +318,9 @@ def run(args) -> dict:
     except ValueError as exc:
         raise IdentifyError(str(exc)) from None
     final = dict(zip(names, [float(x) for x in np.concatenate((res.theta_final, res.T_final))]))
+    bad = [k for k, x in final.items() if not math.isfinite(x)]
+    if bad:
+        raise IdentifyError(f"{path}: the estimator gave non-finite estimates of {', '.join(bad)}; nothing written")
     errors = {k: (final[k] - truth[k]) for k in names if k in truth}
     rel = {k: (errors[k] / truth[k] if truth[k] != 0 else None) for k in errors}
     out = Path(args.out) if args.out else Path("out") / "identify" / path.stem

@@ -44,6 +44,8 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
+import os
 import re
 import sys
 import time
@@ -61,8 +63,12 @@ from ..settings import SettingsError, load_yaml, to_mapping
 from ..shipping_checks import CHECKS, run_checks
 from .campaign import (
     CONNECT_TIMEOUT_S,
+    NO_WORKER_TIMEOUT_S,
     CampaignError,
+    budget_problem,
+    completed,
     connect,
+    estimate,
     resolve,
     run_campaign_batch,
 )
@@ -148,7 +154,13 @@ def build_parser():
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786)")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
                    help=argparse.SUPPRESS)
+    p.add_argument("--no-worker-timeout", type=float, default=NO_WORKER_TIMEOUT_S, metavar="SECONDS",
+                   help="stop the study (the trials so far kept in study.json) when the cluster has had no worker "
+                        f"for this long (default {NO_WORKER_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: CPUs)")
+    p.add_argument("--force", action="store_true",
+                   help="start even when the study's estimate (--trials x the campaigns of every profile: time on "
+                        "the local workers, memory, disk) exceeds the machine or an hour of wall time")
     p.add_argument("--quiet", action="store_true", help="print only the path of the tuned config")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
@@ -194,6 +206,25 @@ def resolve_profiles(args):
         a.sensors, a.runs = name, runs
         definitions[name], base, cfg_path = resolve(a, stream="tuning")
     return definitions, base, cfg_path
+
+
+def study_estimate(args, definitions, base) -> dict:
+    """The study's cost before it starts, as :func:`.campaign.estimate` gives it for one campaign: ``--trials``
+    times the campaigns of every profile (each split into one batch per worker, as :func:`evaluate` does);
+    memory: the largest batch per worker, and the client's merged columns of one trial. The shipping checks
+    (a few single runs per trial) are not counted.
+    """
+    workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
+    ests = []
+    for d in definitions.values():
+        a = copy.copy(args)
+        a.batch_size = math.ceil(d["runs"] / workers)
+        ests.append(estimate(a, d, base))
+    runs = sum(e["runs"] for e in ests)
+    return dict(ests[0], runs=args.trials * runs, time_s=args.trials * sum(e["time_s"] for e in ests),
+                memory_per_worker_bytes=max(e["memory_per_worker_bytes"] for e in ests),
+                client_memory_bytes=sum(e["client_memory_bytes"] for e in ests),
+                disk_bytes=sum(e["disk_bytes"] for e in ests))
 
 
 def search_space(base, gain_range):
@@ -333,13 +364,23 @@ def bound_name(reason):
     return re.match(r"[A-Za-z_]*", reason).group() or reason[:40]
 
 
-def evaluate(client, definition, gains, workers):
+def _results(client, futures, no_worker_timeout):
+    """The futures' results in their order, waiting as :func:`.campaign.completed` does (a
+    :class:`CampaignError` when no worker has been alive for ``no_worker_timeout`` s).
+    """
+    for _ in completed(client, futures, no_worker_timeout, lambda *a: None):
+        pass
+    return [f.result() for f in futures]
+
+
+def evaluate(client, definition, gains, workers, no_worker_timeout=NO_WORKER_TIMEOUT_S):
     d = dict(definition, base_settings=dict(definition["base_settings"], gains=gains))
     run_settings(d, 0)                         # the gains are valid settings (else SettingsError)
     runs = list(range(d["runs"]))
     chunks = [list(c) for c in np.array_split(runs, min(workers, len(runs))) if len(c)]
     chunks = [[int(k) for k in c] for c in chunks]
-    results = client.gather(client.map(run_campaign_batch, [d] * len(chunks), chunks, pure=False))
+    results = _results(client, client.map(run_campaign_batch, [d] * len(chunks), chunks, pure=False),
+                       no_worker_timeout)
     return {k: [x for r in results for x in r["columns"][k]] for k in results[0]["columns"]}
 
 
@@ -397,11 +438,21 @@ def main(argv=None):
             raise SettingsError(f"--trials: need at least 1, got {args.trials}")
         if args.workers is not None and args.workers < 1:
             raise SettingsError(f"--workers: need at least 1, got {args.workers}")
+        if not (args.no_worker_timeout > 0 and args.no_worker_timeout < float("inf")):
+            raise SettingsError("--no-worker-timeout: need a positive number of seconds, got "
+                                f"{args.no_worker_timeout:g}")
         profiles = profiles_of(args)
         definitions, base, cfg_path = resolve_profiles(args)
         space = search_space(base, args.gain_range)
+        runs = sum(r for _, r, _, _ in profiles)
+        problem = budget_problem(args, study_estimate(args, definitions, base),
+                                 what=f"the study ({args.trials:,} trials x {runs:,} runs)")
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
+    if problem and not args.force:
+        print(f"tune: error: {problem}. Lower --trials, --runs or --duration, or use --force to start anyway",
+              file=sys.stderr)
+        return 2
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -438,14 +489,16 @@ def main(argv=None):
                                 "refused": [bound_name(r) for r in reasons]})
                 continue
             t_trial = time.perf_counter()
-            checks = ({} if args.no_shipping_checks else client.submit(   # on a worker, like the campaigns
-                run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False).result())
+            checks = ({} if args.no_shipping_checks else _results(client, [client.submit(   # on a worker
+                run_checks, args.example, gains, cfg_path, args.shipping_checks, pure=False)],
+                args.no_worker_timeout)[0])
             failed = [name for name, fails in checks.items() if fails]
             if failed:                             # not shippable: the campaigns are not run
                 value, constraints, scores = UNSTABLE_PENALTY * base.duration_s * 1e2, dict.fromkeys(
                     RUN_CONSTRAINTS, 0), {}
             else:
-                columns = {name: evaluate(client, definitions[name], gains, workers) for name, _, _, _ in profiles}
+                columns = {name: evaluate(client, definitions[name], gains, workers, args.no_worker_timeout)
+                           for name, _, _, _ in profiles}
                 scores = {name: score(columns[name], base.duration_s, tol, args.max_bound_stay, args.max_saturated,
                                       stat) for name, _, tol, stat in profiles}
                 value, constraints = combine(scores, args.combine)
@@ -470,6 +523,10 @@ def main(argv=None):
                    else f"objective {value:.4g}, constraint violations {constraints}")
                 + f" ({best_text}; {len(refused)} refused by the stability bound), "
                 f"{records[-1]['wall_time_s']:.0f} s, {time.perf_counter() - t0:.0f} s in all")
+    except CampaignError as exc:           # the cluster lost its workers: what the study found is kept
+        kept = f"the {len(records)} finished trial(s) are in {out / 'study.json'}" if records else "no trial finished"
+        print(f"tune: error: {exc}; {kept}", file=sys.stderr)
+        return 2
     finally:
         client.close()
         if cluster is not None:
