@@ -5,6 +5,7 @@
 #   bash scripts/dev.sh build            force a colcon build (build/ install/ log/ at the repo top)
 #   bash scripts/dev.sh run  [-- ARGS]   setup, then the main job: both paper examples over ROS 2 (ARGS to run_examples)
 #   bash scripts/dev.sh test [ARGS]      setup, then `python -m pytest test ARGS`; exits with pytest's code
+#   bash scripts/dev.sh test --fast [ARGS]   the same, only the offline unit tests (the inner loop, < 1 min)
 #
 # Run `bash scripts/dev.sh --help` for the environment variables.
 set -euo pipefail
@@ -22,6 +23,8 @@ SETUP_RECIPE=1
 # Most pytest-xdist workers `test` starts for the CPU-bound tests (more buy little); one more worker
 # runs the DDS tests, which mostly wait (see test/conftest.py).
 MAX_TEST_WORKERS=4
+# `test --fast`: the tests that run no ROS node processes and take under a few seconds (markers: pytest.ini).
+FAST_MARKERS="not dds and not lockstep and not slow"
 # Inputs of the colcon build: any of them newer than BUILD_STAMP triggers a rebuild in `setup`.
 BUILD_INPUTS=(setup.py setup.cfg package.xml resource config launch msg_defs "$PKG" marine_sim)
 
@@ -45,6 +48,11 @@ commands:
                   the exit code is pytest's; runs on parallel workers (pytest-xdist: one per CPU, at
                   most $MAX_TEST_WORKERS, plus one for the DDS tests, which mostly wait) unless
                   DEV_TEST_WORKERS=1 or ARGS has -n, -p no:xdist, --pdb
+  test --fast [ARGS]
+                  the inner loop: only the offline unit tests, -m "$FAST_MARKERS"
+                  (under a minute on 2 cores; one worker per CPU, no DDS worker), e.g. 'test --fast -x';
+                  the markers (pytest.ini) are dds, lockstep, slow and offline; test/conftest.py
+                  spreads the tests over the workers by them
   -h, --help      this text
 
 modes:
@@ -314,7 +322,11 @@ cmd_run() {
 cmd_test() {
     prepare
     do_setup
-    local args=(test) a
+    local args=(test) a fast=0 rest=()
+    for a in "$@"; do
+        if [[ "$a" == --fast ]]; then fast=1; else rest+=("$a"); fi
+    done
+    set -- ${rest[@]+"${rest[@]}"}
     # Paths given (test/test_x.py, test/test_x.py::name): run those instead of the whole test/ folder.
     for a in "$@"; do
         [[ "$a" != -* && -e "${a%%::*}" ]] && { args=(); break; }
@@ -323,13 +335,13 @@ cmd_test() {
     [[ "${CI:-}" == true ]] && args+=(-p no:cacheprovider)
     # Parallel workers (pytest-xdist); test/conftest.py groups the DDS tests onto one worker and queues
     # the longest work first. That worker mostly waits on wall-clock runs, so there is one worker per CPU
-    # besides it (the others run at a lowered priority, see test/conftest.py).
+    # besides it.
     # DEV_TEST_WORKERS=1 runs serially; -n/--numprocesses, -p no:xdist or --pdb in ARGS win.
     local workers="${DEV_TEST_WORKERS:-}" parallel=1
     if [[ -z "$workers" ]]; then
         workers="$(nproc 2>/dev/null || echo 1)"
         (( workers > MAX_TEST_WORKERS )) && workers=$MAX_TEST_WORKERS
-        workers=$((workers + 1))
+        ((fast)) || workers=$((workers + 1))   # the DDS tests' worker (none under --fast)
     fi
     [[ "$workers" =~ ^[0-9]+$ ]] || die "DEV_TEST_WORKERS=$workers is not a number"
     (( workers <= 1 )) && parallel=0
@@ -337,6 +349,7 @@ cmd_test() {
         case "$a" in -n | -n* | --numprocesses* | no:xdist | -pno:xdist | --pdb | --trace) parallel=0 ;; esac
     done
     ((parallel)) && args+=(-n "$workers" --dist loadgroup --no-loadscope-reorder)
+    ((fast)) && args+=(-m "$FAST_MARKERS")
     args+=("$@")
     log "test: python -m pytest ${args[*]}"
     exec python -m pytest "${args[@]}"

@@ -1,25 +1,33 @@
 """Shared pytest fixtures for marine_adaptive_control, and how the suite is spread over pytest-xdist workers.
 
-``bash scripts/dev.sh test`` runs ``pytest -n N --dist loadgroup --no-loadscope-reorder`` (N = the CPU count,
-at most 4). Under xdist, every test gets an ``xdist_group`` here:
+Every test module marks itself (``pytestmark``) with the markers registered in pytest.ini, and a test
+may add its own (a test's ``dds`` or ``lockstep`` overrides its module's ``offline``):
 
-* the tests that run ROS nodes over DDS in wall-clock time (:data:`DDS_MODULES`, and any module using
-  ``ros_processes.Processes`` but those of :data:`NOT_DDS_MODULES`) share one group, so they run one
-  after another on one worker: their 10 Hz rate, latency and loss-window checks never compete with
-  another such test. Every DDS test takes its ROS_DOMAIN_ID from ``ros_processes.new_domain_id``,
-  disjoint across workers;
-* the tests of :data:`SPREAD_MODULES` (slow, independent, no costly module fixture) get no group, so the
-  workers share them out test by test;
+* what it runs, one of: ``offline`` (no ROS 2 node processes; rclpy in the test process is fine),
+  ``dds`` (ROS 2 node processes over DDS in wall-clock time), ``lockstep`` (ROS 2 node processes over DDS
+  in simulated-time lockstep, deterministic). A test with none of them is a collection error;
+* what it costs: ``slow`` for seconds of CPU or more (long closed loops, 10,000-case Hypothesis
+  properties, the mutants, campaigns, the registry's lockstep walk).
+
+``bash scripts/dev.sh test --fast`` runs the offline tests that are not slow
+(``-m "not dds and not lockstep and not slow"``): the inner loop.
+
+``bash scripts/dev.sh test`` runs ``pytest -n N --dist loadgroup --no-loadscope-reorder`` (N = the CPU
+count, at most 4, plus one). Under xdist, every test gets an ``xdist_group`` from its markers:
+
+* ``dds`` tests share one group, so they run one after another on one worker and never compete with
+  each other (each takes its ROS_DOMAIN_ID from ``ros_processes.new_domain_id``, disjoint across
+  workers). That worker mostly waits (10 Hz runs in wall-clock time), hence the one worker more than
+  there are CPUs;
+* ``slow`` and ``lockstep`` tests get no group: the workers share them out test by test;
 * every other module is one group, so its module-scoped fixtures are built once, not once per worker.
 
-The work is queued longest first (the DDS group, then the tests and modules of :data:`QUEUE_FIRST` in
-their order, then the rest), so no long test starts last. A worker lowers its CPU priority (by
-:data:`CPU_WORKER_NICENESS`) before its first test outside the DDS group, so the node processes of the DDS
-tests, which start at the normal priority, are not starved by the CPU-bound tests beside them. The DDS
-group mostly waits (10 Hz runs in wall-clock time), so ``scripts/dev.sh test`` starts one worker more than
-there are CPUs: the CPU-bound tests keep every core busy meanwhile, at a priority low enough (nice 15 and,
-on Linux, the SCHED_IDLE class) that a DDS process needing a core gets it.
-Without xdist nothing is changed: same tests, same order, same priority.
+The work is queued longest first: the ``dds`` group, then the ``slow`` and ``lockstep`` tests (longest
+first by the durations of the last run kept in pytest's cache, when there is one), then the rest in
+collection order. No worker changes its priority: the ``dds`` tests judge what the machine's load cannot
+change (lockstep runs, the nodes' own counters), so they need no CPU kept free for them, and a worker
+niced or in the idle scheduling class would stall behind any other busy process on the machine.
+Without xdist nothing is changed: same tests, same order.
 """
 
 import os
@@ -27,49 +35,17 @@ from pathlib import Path
 
 import pytest
 
+from marine_adaptive_control.settings import config_dir, load_yaml
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 
 DDS_GROUP = "ros_dds"
-#: Modules whose ROS node processes run in wall-clock time and are checked for rates, latencies or loss windows
-#: (besides those using ``ros_processes.Processes``). Lockstep-only DDS tests (test_main_job,
-#: test_vehicle_registry) are not timing-sensitive: they run beside the others, at the lowered priority.
-#: test_hardening_e2e borrows test_nodes_e2e's fixtures instead of importing Processes, so it is named here:
-#: beside the CPU-bound tests its nodes inherited the worker's nice 15, and its u_c-band check under a
-#: 200 Hz second state source failed (u_c 1.64 against a band of [0.957, 1.031]).
-DDS_MODULES = frozenset({"test_nodes_e2e", "test_recorder_replay", "test_launch", "test_hardening_e2e"})
-#: Modules that use ``ros_processes.Processes`` for processes other than ROS nodes (test_campaign: a Dask
-#: scheduler and workers): not timing-sensitive, so they run beside the DDS group instead of lengthening it.
-NOT_DDS_MODULES = frozenset({"test_campaign"})
-#: Slow modules of independent tests (Hypothesis 10,000-case properties, long closed loops, the mutants, the
-#: registry walk's lockstep runs, each in its own domain): no group, the workers share them out test by test.
-SPREAD_MODULES = frozenset({"test_properties", "test_node_properties", "test_drift", "test_lyapunov",
-                            "test_closed_loop", "test_reproduce_cli", "test_mutations", "test_closed_loop_sensors",
-                            "test_vehicle_registry"})
-#: What is queued right after the DDS group, longest first: a test (``module::name``) or a module (its tests
-#: in their own order, one unit if the module is a group), placed at its first match. The rest follows in
-#: collection order. (From CPU seconds per test measured on 2 cores: the first, Hypothesis generating 10,000
-#: nested mappings, is the longest single test by far, about twice the next, and so must not start late.)
-QUEUE_FIRST = (
-    "test_properties::test_settings_from_mapping_never_escapes",
-    "test_mutations",             # the mutants' law tests, two forked children at a time (about a minute)
-    "test_node_properties",       # 10,000 messages through the controller node's callbacks
-    "test_properties",
-    "test_drift",
-    "test_lyapunov",
-    "test_main_job",
-    "test_vehicle_registry",
-    "test_closed_loop",
-    "test_closed_loop_sensors",
-    "test_campaign",
-    "test_log_report",
-    "test_reproduce_cli",
-    "test_mcap_limits",
-    "test_mcap_io",
-    "test_batch",
-)
-#: How much a worker lowers its priority (``os.nice``) once it runs CPU-bound (non-DDS) tests.
-CPU_WORKER_NICENESS = 15
-_niced = False
+#: Where the durations of the last run are kept in pytest's cache (``.pytest_cache``), by test id [s].
+DURATIONS_KEY = "marine_adaptive_control/durations"
+#: Markers whose tests are spread test by test (no group) and queued right after the ``dds`` group.
+SPREAD_MARKERS = ("slow", "lockstep")
+#: What a test runs: every test carries at least one of these (its own or its module's ``pytestmark``).
+KIND_MARKERS = ("offline", "dds", "lockstep")
 
 
 @pytest.fixture(scope="session")
@@ -78,58 +54,61 @@ def repo_root() -> Path:
     return REPO_ROOT
 
 
-def _uses_dds(module) -> bool:
-    name = module.__name__.rpartition(".")[2]
-    processes = getattr(module, "Processes", None)
-    return name in DDS_MODULES or (getattr(processes, "__module__", None) == "ros_processes"
-                                   and name not in NOT_DDS_MODULES)
+@pytest.fixture(scope="session")
+def example_settings():
+    """``example_settings(name, **changes)``: the shipped ``config/<name>.yaml`` as RunSettings, with
+    ``changes`` applied by ``RunSettings.replace`` (e.g. ``example_settings("rov_speed", duration_s=5.0)``).
+    """
+    def load(name, **changes):
+        s = load_yaml(config_dir() / f"{name}.yaml")
+        return s.replace(**changes) if changes else s
+
+    return load
+
+
+def _rank(item, durations):
+    """(queue position, -duration) of a test: the ``dds`` group first, then the spread tests, then the rest."""
+    if item.get_closest_marker("dds") is not None:
+        return 0, 0.0
+    if any(item.get_closest_marker(m) is not None for m in SPREAD_MARKERS):
+        return 1, -durations.get(item.nodeid, 0.0)
+    return 2, 0.0
 
 
 def pytest_collection_modifyitems(config, items):
-    """Under pytest-xdist: group the tests (see the module docstring) and queue the longest work first."""
+    """Every test says what it runs; under pytest-xdist: group the tests by their markers (see the module
+    docstring) and queue the longest work first.
+    """
+    unmarked = [item.nodeid for item in items if not any(item.get_closest_marker(m) for m in KIND_MARKERS)]
+    if unmarked:
+        raise pytest.UsageError(f"{len(unmarked)} test(s) without any of the markers {', '.join(KIND_MARKERS)} "
+                                f"(give the module a pytestmark, see test/conftest.py): {', '.join(unmarked[:5])}")
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return
-    rank = {}
+    cache = getattr(config, "cache", None)
+    durations = (cache.get(DURATIONS_KEY, {}) if cache is not None else {}) or {}
     for item in items:
-        module = getattr(item, "module", None)
-        name = module.__name__.rpartition(".")[2] if module is not None else item.nodeid.partition("::")[0]
-        test = f"{name}::{item.nodeid.partition('::')[2]}"
-        if module is not None and _uses_dds(module):
-            group, rank[item.nodeid] = DDS_GROUP, 0
-        else:
-            group = None if name in SPREAD_MODULES else name     # no group: one test, one unit
-            rank[item.nodeid] = 1 + next((i for i, key in enumerate(QUEUE_FIRST)
-                                          if key == name or test == key or test.startswith(key + "[")),
-                                         len(QUEUE_FIRST))
+        queue, _ = _rank(item, durations)
+        group = DDS_GROUP if queue == 0 else None if queue == 1 else item.nodeid.partition("::")[0]
         if group is not None and item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(group))
-    items.sort(key=lambda item: rank[item.nodeid])   # stable: each module keeps its own order
+    # stable: each module keeps its own order; every worker reads the same cache, so collects the same order
+    items.sort(key=lambda item: _rank(item, durations))
 
 
-@pytest.fixture(autouse=True)
-def _cpu_bound_tests_yield_to_dds(request):
-    """Under pytest-xdist, lower this worker's priority once before its first test outside the DDS group.
+_durations = {}
 
-    The DDS group is the first work a worker can get, so its node processes inherit the normal
-    priority; the lowered priority carries over to what a worker starts later (one way: only root could
-    raise it again).
-    """
-    global _niced
-    marker = request.node.get_closest_marker("xdist_group")
-    in_dds = marker is not None and (marker.args[:1] == (DDS_GROUP,) or marker.kwargs.get("name") == DDS_GROUP)
-    if os.environ.get("PYTEST_XDIST_WORKER") and not in_dds and not _niced:
-        _niced = True
-        try:
-            os.nice(CPU_WORKER_NICENESS)
-        except OSError:   # not permitted here: run at the normal priority
-            pass
-        # Linux: the idle scheduling class, below every nice level (a weight of about 3 against a nice-0
-        # process's 1024; nice 15 alone left the wall-clock DDS tests' nodes short of CPU under the
-        # 200 Hz floods of test_hardening_e2e / test_nodes_e2e: u_c outside its band, a 116 ms period).
-        # Lowering the class needs no privilege; children inherit it.
-        if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
-            try:
-                os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
-            except OSError:
-                pass
-    yield
+
+def pytest_runtest_logreport(report):
+    """Sum each test's setup, call and teardown times (in the xdist controller: the workers' reports)."""
+    _durations[report.nodeid] = _durations.get(report.nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session):
+    """Keep the durations for the next run's queue (by the controller only, not by each xdist worker)."""
+    cache = getattr(session.config, "cache", None)
+    if cache is None or os.environ.get("PYTEST_XDIST_WORKER") or not _durations:
+        return
+    kept = cache.get(DURATIONS_KEY, {}) or {}
+    kept.update({k: round(v, 3) for k, v in _durations.items()})
+    cache.set(DURATIONS_KEY, kept)

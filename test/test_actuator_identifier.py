@@ -16,6 +16,8 @@ import pytest
 from marine_adaptive_control.core import actuator_identifier as ai
 from marine_adaptive_control.core.errors import GainError
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 H = 0.1
 RATE = 0.0872665          # the ship's rudder: 5 deg/s
 SOURCE = Path(ai.__file__).read_text()

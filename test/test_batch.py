@@ -22,6 +22,8 @@ from marine_adaptive_control.sensor_runs import longest_stay
 from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 from marine_sim.models.batch_plants import BatchScalarPlant
 
+pytestmark = pytest.mark.offline
+
 NAMES = {"rov_speed": ["m", "d0", "T"], "ship_heading": ["m", "d", "T"]}
 DEFAULTS = {"m": 4.0, "d0": 1.0, "d": 1.0, "T": 1.0}
 
@@ -78,6 +80,7 @@ def assert_equal_runs(settings, res, law_name=None):
             assert res["rms_tracking_error"][i] == one["rms"], i
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_every_run_of_a_batch_equals_the_run_alone(example):
     settings = random_runs(example, 5, 60.0, seed={"rov_speed": 1, "ship_heading": 2}[example])
@@ -137,6 +140,7 @@ def test_noisy_runs_get_the_noise_they_get_alone(example):
         assert res["rms_tracking_error"][i] != sm["rms_tracking_error"]     # the measured one differs
 
 
+@pytest.mark.slow
 def test_saturating_runs_freeze_adaptation_as_alone():
     """Tight actuator limits: the command is clipped and adaptation frozen in the same samples; the
     saturated-sample fraction and the time on a projection bound are those of the run alone.

@@ -20,6 +20,8 @@ from marine_adaptive_control.sensor_runs import run_one
 from marine_sim.batch_sensors import BatchSensorSuite
 from marine_sim.sensors import Channel, SensorError, SensorSuite, make_suite
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 TOLS = tuple(tol for _, tol in BATCH_TOLERANCES)
 KEYS = ("final", "settled", "rms_tracking_error", "rms_tracking_error_measured", "stable", "samples",
         "bound_time_s", "saturated_fraction")

@@ -19,6 +19,8 @@ from marine_adaptive_control.settings import SettingsError, config_dir
 from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_vehicle_data import bluerov2_heavy as data
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 SHORT_S = 40.0
 #: [vB22]'s measured maximum wrench [X, Y, Z] N, [K, M, N] N·m and top surge speed (shared reference).
 WRENCH_LIMITS = np.array([85.0, 85.0, 120.0, 26.0, 14.0, 22.0])

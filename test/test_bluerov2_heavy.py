@@ -17,6 +17,8 @@ from marine_sim.models.bluerov2_heavy import T200_LIMITS, BlueROV2HeavyPlant
 from marine_vehicle_data import ALL
 from marine_vehicle_data import bluerov2_heavy as data
 
+pytestmark = pytest.mark.offline
+
 RNG = np.random.default_rng(20261216)
 THETA = np.array([data.DATA.true_values[k] for k in data.DATA.parameter_names])
 

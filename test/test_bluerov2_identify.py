@@ -21,6 +21,8 @@ from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import get
 from marine_vehicle_data import bluerov2_heavy as data
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 PATTERN_S = 95.0      #: one pass through the example's waypoints (its repeat period)
 
 

@@ -17,6 +17,8 @@ from marine_adaptive_control.settings import config_dir
 from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_sim.sensors import SensorSuite, profile_channels
 
+pytestmark = pytest.mark.offline
+
 T_TRUE = 0.05
 
 
@@ -92,6 +94,7 @@ def test_the_update_uses_the_sample_at_its_own_instant():
         np.testing.assert_allclose(T_dot, -alpha * (0.5 * ks) * (10.0 + ks))
 
 
+@pytest.mark.slow
 def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples(monkeypatch):
     """Noise-free, the typical rates, T̂(0) = T/2, the config's α, no dither, the other examples' observer gain
     (0.5), 10 s (two 10 s 6-DOF runs with

@@ -21,6 +21,8 @@ from ros_processes import Processes, installed_or_module
 from marine_adaptive_control.campaign_space import read_definition
 from marine_adaptive_control.cli import campaign
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 COLUMNS = {"run", "seed", "true.m", "true.d0", "true.T", "initial.m", "initial.d0", "initial.T", "final.m",
            "final.d0", "final.T", "settled_5", "settled_2", "settled_1", "rms_tracking_error", "stable",

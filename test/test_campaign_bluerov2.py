@@ -21,6 +21,8 @@ from marine_adaptive_control.cli import campaign, reproduce
 from marine_adaptive_control.settings import SettingsError, config_dir
 from marine_vehicle_data import bluerov2_heavy as data
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 CONFIG = config_dir() / "offline" / "bluerov2_heavy.yaml"
 NAMES = list(data.DATA.parameter_names) + list(data.DATA.time_constant_names)
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

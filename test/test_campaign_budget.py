@@ -4,6 +4,8 @@ import pytest
 
 from marine_adaptive_control.cli import campaign
 
+pytestmark = pytest.mark.offline
+
 
 def _main(capsys, *args):
     code = campaign.main(["--example", "rov_speed", "--seed", "0", *args])

@@ -1,9 +1,12 @@
 """campaign_report: issue 9's projection-bound criterion counts the longest single stay, not the total."""
 
 import numpy as np
+import pytest
 
 from marine_adaptive_control.campaign_report import criteria
 from marine_adaptive_control.sensor_runs import longest_stay
+
+pytestmark = pytest.mark.offline
 
 
 def test_longest_stay_counts_unbroken_runs():

@@ -13,6 +13,8 @@ from test_campaign import in_process_rows, rows, run
 from marine_adaptive_control.assembly import run as run_single
 from marine_adaptive_control.campaign_space import read_definition, run_settings
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 NAMES = ("m", "d0", "T")
 
 

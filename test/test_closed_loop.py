@@ -18,6 +18,8 @@ from marine_adaptive_control.campaign_space import draw_run, make_definition, ru
 from marine_adaptive_control.examples import run, summarize, summarize_log
 from marine_adaptive_control.settings import config_dir, load_yaml
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 TUNING_RECORDS = Path(__file__).resolve().parents[1] / "docs" / "tuning"
 
 

@@ -16,6 +16,8 @@ from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.sensors import TYPICAL
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 CASES = {
     "ship_heading": ({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.05, "eta"),
     "rov_speed": ({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v"),

@@ -16,6 +16,8 @@ from marine_adaptive_control.settings import SettingsError, from_mapping
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import PlantParameterError, RovSurgePlant
 
+pytestmark = pytest.mark.offline
+
 
 def rov_law(**kw):
     veh = make_vehicle("rov_surge")

@@ -16,6 +16,8 @@ from marine_adaptive_control.core.regressors import (
 from marine_adaptive_control.vehicles import make_vehicle, rov_6dof, vessel_3dof
 from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 
+pytestmark = pytest.mark.offline
+
 RNG = np.random.default_rng(20261213)
 
 

@@ -10,6 +10,8 @@ import pytest
 from marine_adaptive_control.examples import drift_run, make_controller
 from marine_adaptive_control.settings import config_dir, load_yaml
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 CASES = {"ship_heading": ([0.3], 0.01), "rov_speed": ([1.0], 0.3)}
 
 

@@ -7,6 +7,8 @@ import pytest
 
 from marine_adaptive_control import estimates_store as store
 
+pytestmark = pytest.mark.offline
+
 NAMES = ["m", "d0", "T"]
 
 

@@ -15,6 +15,8 @@ from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import VESSEL_3DOF_DEFAULTS, Vessel3DOFPlant
 from marine_sim.sensors import Channel, SensorSuite
 
+pytestmark = pytest.mark.offline
+
 
 def settings(example, **changes):
     s = load_yaml(config_dir() / f"{example}.yaml")

@@ -7,6 +7,8 @@ import pytest
 
 from marine_adaptive_control import frames as fr
 
+pytestmark = pytest.mark.offline
+
 ATOL = 1e-12
 
 

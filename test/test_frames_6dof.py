@@ -19,6 +19,8 @@ from marine_adaptive_control.frames import (
     yaw_to_quaternion,
 )
 
+pytestmark = pytest.mark.offline
+
 #: R_ENU←NED and R_FRD←FLU (both symmetric, self-inverse).
 M_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 D_FRD_FLU = np.diag([1.0, -1.0, -1.0])

@@ -23,6 +23,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from test_nodes_e2e import assert_follows, start_pair, wait_for_commands  # noqa: E402
 
+pytestmark = pytest.mark.dds
+
 # the end-to-end fixtures (a test's own domain, its processes, the probe), shared with test_nodes_e2e
 launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.processes, e2e.probe
 
@@ -101,44 +103,103 @@ def commands_since(probe, t0):
     return [m.data[0] for t, m in probe.commands if t >= t0]
 
 
-def test_second_state_source_is_rejected_counted_and_reported(processes, launcher, probe):
-    """Item 1: 200 Hz current stamps, then 50 Hz zero stamps, surge 3 m/s, next to the simulator.
-    Before: u_c swung −10…+10, nothing logged. Now: rejected by frame id / as unstamped, counted,
-    logged, the second publisher on /diagnostics at ERROR, u_c in its normal band.
+#: The second source's surge speed [m/s] (SECOND_SOURCE): three times the set-point the test holds.
+ATTACK_SURGE = 3.0
+#: Law steps judged while each second source publishes (and its messages are being rejected).
+STEPS_UNDER_ATTACK = 40
+#: Time allowed for those steps and rejections [s]: a bound on waiting for events, not a judged duration.
+ATTACK_TIMEOUT_S = 60.0
+
+
+def law_steps(probe):
+    """Subscribe to ``controller_state`` (one message per law step); returns the list it fills with
+    (arrival time, surge speed the step used), the speed read back as x_d + error (ṽ = v − v_d).
     """
-    diags = []
-    probe.node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-    measurement_pause = measurement_pauses(probe)
+    steps = []
+
+    def on_state(m):
+        values = dict(zip(m.name, m.position))
+        (x_d,) = (v for k, v in values.items() if k.startswith("x_d/"))
+        (error,) = (v for k, v in values.items() if k.startswith("error/"))
+        steps.append((time.monotonic(), x_d + error))
+
+    probe.node.create_subscription(JointState, "controller_state", on_state, 100)
+    return steps
+
+
+def source_rejections(probe):
+    """Subscribe to ``/diagnostics``; returns (arrays, count): the arrays received, and ``count(key)``, the
+    controller's own count of measurements rejected as ``key`` (e.g. ``odom: wrong_frame``) in the newest
+    one, with the arrival time of that array (0, 0.0 before any).
+    """
+    arrays = []
+    probe.node.create_subscription(DiagnosticArray, "/diagnostics",
+                                   lambda m: arrays.append((time.monotonic(), m)), 10)
+
+    def count(key):
+        for t, array in reversed(arrays):
+            for status in array.status:
+                if status.name.endswith("measurement sources"):
+                    values = {kv.key: kv.value for kv in status.values}
+                    return int(values.get(f"rejected {key}", 0)), t
+        return 0, 0.0
+
+    return arrays, count
+
+
+def steps_under_attack(probe, steps, rejected, reason, before):
+    """The surge speeds of the STEPS_UNDER_ATTACK law steps from the first report of ``reason``
+    rejections above ``before``, once a later report shows more of them (so the second source's messages
+    arrived all along those steps). Waits for events, at most ATTACK_TIMEOUT_S each.
+    """
+    assert probe.spin_until(lambda: rejected(reason)[0] > before, ATTACK_TIMEOUT_S), f"no {reason} rejection reported"
+    first, t_first = rejected(reason)
+
+    def done():
+        times = [t for t, _ in steps if t >= t_first]
+        count, t_count = rejected(reason)
+        return len(times) >= STEPS_UNDER_ATTACK and t_count > times[STEPS_UNDER_ATTACK - 1] and count > first
+
+    assert probe.spin_until(done, ATTACK_TIMEOUT_S), \
+        f"{len([t for t, _ in steps if t >= t_first])} law steps, {rejected(reason)[0] - first} more " \
+        f"{reason} rejections"
+    return [v for t, v in steps if t >= t_first][:STEPS_UNDER_ATTACK]
+
+
+def test_second_state_source_is_rejected_counted_and_reported(processes, launcher, probe):
+    """A second process publishes odom, accel and joint_states next to the simulator, surge 3 m/s: at
+    200 Hz with current stamps and empty frame ids, then at 50 Hz with all-zero stamps. Before: u_c swung
+    −10…+10, nothing logged. Now: its messages are rejected (by frame id / as unstamped) and counted while
+    the law goes on stepping on the simulator's alone; logged, the second publisher on /diagnostics at ERROR.
+
+    Judged by what the machine's load cannot change: the controller's own rejection counters, and the
+    state each law step used (``controller_state``), never the attacker's 3 m/s. Not by a band of u_c
+    over a wall-clock window: under load (CI, a second participant's start-up) the simulator paused
+    0.3 s, its actuator watchdog went neutral, and u_c then rightly recovered the lost speed, up to 1.74
+    against an undisturbed band of 1.03 … 1.04, though no attacker message had reached the law.
+    """
+    diags, rejected = source_rejections(probe)
+    steps = law_steps(probe)
     _, ctl = start_pair(processes, launcher)
     wait_for_commands(probe, processes)
     set_speed(probe, 1.0)
     assert_follows(probe, 1.0)
-    t0, _ = e2e.observe_unstalled(probe, 3.0, pauses=measurement_pause)    # the band of an undisturbed window
-    normal = commands_since(probe, t0)
-    lo, hi = min(normal), max(normal)
-    for tag, rate, stamps in (("fast", "200", "stamped"), ("unstamped", "50", "zero")):
+    for tag, rate, stamps, reason in (("fast", "200", "stamped", "odom: wrong_frame"),
+                                      ("unstamped", "50", "zero", "odom: unstamped")):
+        before, _ = rejected(reason)
         attacker = processes.start(f"second_source_{tag}", [sys.executable, "-c", SECOND_SOURCE, rate, stamps])
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") >= 2, 20.0), "no second source"
         t_attack = time.monotonic()
-        # A new participant's discovery and Python start-up load the 2 cores for about a second: CI twice
-        # saw the simulator pause 0.3 s right then (its watchdog went neutral just before the attacker's
-        # first message; u_c then recovered the lost speed, up to 1.63). Observe the attack after that,
-        # and again where the simulator or the controller paused (measurement_pause) in a window or in the
-        # 2 s before it: once (CI, stop 16) u_c reached 1.70 against the band's 1.54 in a window without a
-        # pause of its own, the recovery of a pause just before it.
-        probe.spin_for(1.5)
-        t1, gaps = e2e.observe_unstalled(probe, 5.0, pauses=measurement_pause, lead_s=2.0)
+        window = steps_under_attack(probe, steps, rejected, reason, before)
+        # every step on the simulator's state (near the 1 m/s set-point), none on the attacker's 3 m/s
+        assert all(abs(v - 1.0) < abs(v - ATTACK_SURGE) for v in window), \
+            f"{tag}: a law step used the second source's state: surge {max(window):.3f} m/s"
         assert all(abs(u) < HALF_LIMIT for u in commands_since(probe, t_attack)), \
             f"{tag}: u_c reached half the actuator limit (the bug: −10 … +10)"
-        assert gaps[-1] <= e2e.STALL_GAP_S, f"{tag}: the u_c stream paused in every window ({gaps} s)"
-        during = commands_since(probe, t1)
-        assert len(during) >= 40, f"{len(during)} commands in 5 s"
-        # the margin covers load-induced jitter on 2 busy cores
-        assert all(lo - 0.5 <= u <= hi + 0.5 for u in during), \
-            f"{tag}: u_c left its normal band [{lo:.3f}, {hi:.3f}]: {min(during):.3f} … {max(during):.3f}"
         assert processes.stop(attacker) == 0
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, 10.0)
-    errors = [s for a in diags for s in a.status if s.name.endswith("measurement sources") and s.level == b"\x02"]
+    errors = [s for _, a in diags for s in a.status
+              if s.name.endswith("measurement sources") and s.level == b"\x02"]
     assert errors, "no ERROR diagnostic about the second publisher"
     assert "more than one publisher on odom, accel, joint_states" in errors[-1].message
     values = {kv.key: kv.value for kv in errors[-1].values}

@@ -14,6 +14,8 @@ from marine_adaptive_control import assembly
 from marine_adaptive_control.core.estimation import PositionObserver, RateBiasModel, bias_observer_gains
 from marine_adaptive_control.core.kinematics import Identity
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 H = 0.1
 SHIP = RateBiasModel(sigma_fix=0.005, sigma_rate=0.002 / np.sqrt(5.0), sigma_bias_step=9.5e-6 * np.sqrt(H),
                      sigma_bias0=0.002)

@@ -28,6 +28,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+pytestmark = pytest.mark.dds
+
 PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 LAUNCH_DIR = REPO_ROOT / "launch"

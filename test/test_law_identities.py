@@ -28,6 +28,8 @@ from marine_sim.models import NomotoShipPlant, RovSurgePlant, Vessel3DOFPlant
 from marine_sim.models.kinematics import IdentityJ
 from marine_sim.models.plants import VehiclePlant
 
+pytestmark = pytest.mark.offline
+
 DT = 0.002
 DT_3DOF = 0.001   # the vessel's light yaw makes its loop stiffer
 #: Largest accepted |V̇_fd − V̇_closed form| relative to the size of the closed-form terms.

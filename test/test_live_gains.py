@@ -10,6 +10,8 @@ from marine_adaptive_control.core import controller as core_controller
 from marine_adaptive_control.core import stability
 from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 
+pytestmark = pytest.mark.offline
+
 
 @pytest.fixture
 def rov():

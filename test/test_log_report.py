@@ -32,6 +32,8 @@ from marine_adaptive_control.mcap_io import Ros2McapWriter  # noqa: E402
 from marine_adaptive_control.settings import load_yaml, to_mapping  # noqa: E402
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
+pytestmark = pytest.mark.offline
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 PKG = "marine_adaptive_control"
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -236,6 +238,7 @@ def _check_damaged(path, tmp_path):
     return summary
 
 
+@pytest.mark.slow
 def test_truncated_logs_never_crash_the_report(synthetic, tmp_path):
     path, _, log = synthetic
     blob = path.read_bytes()
@@ -259,6 +262,7 @@ def test_truncated_logs_never_crash_the_report(synthetic, tmp_path):
     assert reported >= len(cuts) // 2, f"only {reported} of {len(cuts)} cut files gave a report"
 
 
+@pytest.mark.slow
 def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
     path, _, _ = synthetic
     blob = path.read_bytes()
@@ -282,6 +286,7 @@ def run(name, *args, timeout=120):
     return subprocess.run(exe(name) + [str(a) for a in args], capture_output=True, text=True, timeout=timeout)
 
 
+@pytest.mark.slow
 def test_replay_report_cli_on_good_truncated_and_corrupted_logs(synthetic, tmp_path):
     path, _, _ = synthetic
     blob = path.read_bytes()

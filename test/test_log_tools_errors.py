@@ -28,6 +28,8 @@ from ros_processes import installed_or_module, new_domain_id  # noqa: E402
 
 from marine_adaptive_control.mcap_io import Ros2McapWriter, recover
 
+pytestmark = pytest.mark.offline
+
 # The module (the package attribute of the same name is the function).
 recover_module = importlib.import_module("marine_adaptive_control.mcap_io.recover")
 

@@ -11,6 +11,8 @@ from marine_adaptive_control.core.runner import simulate_continuous
 from marine_adaptive_control.vehicles import make_vehicle, rov_6dof
 from marine_sim.models import NomotoShipPlant, Rov6DOFPlant, RovSurgePlant, Vessel3DOFPlant
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 
 def speed_ref(n, amp=0.5, w=0.4, base=1.0):
     phase = np.arange(n) * 0.7

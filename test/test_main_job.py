@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 from ros_processes import new_domain_id
 
+pytestmark = [pytest.mark.lockstep, pytest.mark.slow]
+
 PKG = "marine_adaptive_control"
 
 

@@ -44,6 +44,8 @@ from marine_adaptive_control.mcap_io import (
 from marine_adaptive_control.mcap_io.qos import QOS_KEYS
 from marine_adaptive_control.mcap_io.scan import MAGIC, Scanner
 
+pytestmark = pytest.mark.offline
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 T0 = 1_700_000_000 * 10**9      # log time of the first message, ns
@@ -485,6 +487,7 @@ print('closed', flush=True)
 """
 
 
+@pytest.mark.slow
 def test_sigkill_at_seeded_random_times_loses_at_most_one_flush_period(tmp_path):
     rng = random.Random(20261213)
     per_period = round(PERIOD_S * 1e9 / STEP)  # messages per flush period of log time
@@ -556,6 +559,7 @@ def scan(data):
     return got, scanner.report
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("compression", ["none", "zstd"])
 def test_cut_at_every_offset(compression, tmp_path):
     data, sent = small_file(compression)
@@ -587,6 +591,7 @@ def test_cut_at_every_offset(compression, tmp_path):
     assert previous == len(sent)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("compression", ["none", "zstd"])
 def test_flipped_bytes_are_always_noticed_and_never_crash(compression, tmp_path):
     data, sent = small_file(compression, n=6)  # every byte of it is flipped once

@@ -28,6 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mcap_bombs import GIB, compressed_chunk_data, write_bomb  # noqa: E402
 from ros_processes import installed_or_module  # noqa: E402
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 PKG = "marine_adaptive_control"
 RSS_LIMIT_MB = 400
 TIME_LIMIT_S = 10.0

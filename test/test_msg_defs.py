@@ -16,6 +16,8 @@ from marine_adaptive_control.mcap_io.msgdefs import (
     schema_text,
 )
 
+pytestmark = pytest.mark.offline
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFS = REPO_ROOT / "msg_defs"
 DEF_FILES = sorted(DEFS.glob("*/msg/*.msg"))

@@ -6,6 +6,10 @@ Runs each mutant's law tests in a forked child, two at a time (about a minute on
 import importlib.util
 from pathlib import Path
 
+import pytest
+
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "mutate_laws.py"
 
 

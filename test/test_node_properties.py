@@ -22,6 +22,8 @@ from std_msgs.msg import Float64  # noqa: E402
 
 from marine_adaptive_control.settings import config_dir  # noqa: E402
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 CASES = 10_000
 fl = st.one_of(st.floats(min_value=-50, max_value=50), st.floats(allow_nan=True, allow_infinity=True),
                st.sampled_from([0.0, 1e300, -1e300, 1e-300]))

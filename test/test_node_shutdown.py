@@ -10,6 +10,8 @@ rclpy = pytest.importorskip("rclpy")
 
 from marine_adaptive_control.nodes._common import _shutdown_under_way  # noqa: E402
 
+pytestmark = pytest.mark.offline
+
 RACE = RuntimeError("Unable to convert call argument '0' to Python object")
 
 

@@ -30,6 +30,8 @@ from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
 from marine_adaptive_control.frames import compass_deg_to_yaw_enu, quaternion_to_yaw  # noqa: E402
 
+pytestmark = pytest.mark.dds
+
 PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"

@@ -24,6 +24,8 @@ from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import RovSurgePlant, Vessel3DOFPlant
 from marine_sim.models.nonlinear_actuators import AsymmetricActuatorPlant, AsymmetricThrusters
 
+pytestmark = pytest.mark.offline
+
 DT = 0.002
 DT_3DOF = 0.001
 REL_TOL = 1e-6

@@ -23,6 +23,8 @@ from marine_adaptive_control import package_data
 from marine_adaptive_control.mcap_io import msgdefs
 from marine_adaptive_control.settings import config_dir
 
+pytestmark = pytest.mark.offline
+
 PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 ADVICE = "install matplotlib or use --no-plots"

@@ -17,6 +17,8 @@ import pytest
 from marine_adaptive_control.examples import summarize
 from marine_adaptive_control.settings import config_dir, load_yaml
 
+pytestmark = pytest.mark.offline
+
 REL = 1e-12
 
 PINNED = {

@@ -32,6 +32,8 @@ from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.frames import VehicleFrames, quaternion_to_yaw, wrap_to_pi, yaw_to_quaternion  # noqa: E402
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
+pytestmark = [pytest.mark.lockstep, pytest.mark.slow]
+
 # the end-to-end fixtures (a test's own domain, its processes), shared with test_nodes_e2e
 launcher, domain_id, processes = e2e.launcher, e2e.domain_id, e2e.processes
 

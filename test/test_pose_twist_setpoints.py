@@ -20,6 +20,8 @@ from marine_adaptive_control.frames import (  # noqa: E402
 )
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
+pytestmark = pytest.mark.offline
+
 STAMP = Time()
 
 
@@ -254,6 +256,7 @@ def test_controller_node_takes_a_6dof_pose_and_refuses_a_singular_one():
         rclpy.shutdown(context=ctx)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("config", ["vessel_position.yaml", "vessel_velocity.yaml"])
 def test_random_pose_and_twist_messages_never_escape_and_keep_the_setpoint_finite(config):
     """Hypothesis, 300 cases per mode (about 1 s of CPU each): random (often malformed) PoseStamped /

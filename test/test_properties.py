@@ -15,6 +15,8 @@ from marine_adaptive_control.core.errors import CoreError
 from marine_adaptive_control.examples import make_controller
 from marine_adaptive_control.settings import SettingsError, config_dir, from_mapping, load_yaml
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 CASES = 10_000
 PROFILE = dict(max_examples=CASES, deadline=None, derandomize=True, database=None,
                suppress_health_check=list(HealthCheck))

@@ -9,6 +9,8 @@ from marine_adaptive_control.examples import make_controller, make_plant, run
 from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_sim.models import NomotoShipPlant
 
+pytestmark = pytest.mark.offline
+
 
 def test_projection_zeroes_only_outward_rates():
     x = np.array([0.0, 1.0, 0.5, 0.0])

@@ -38,6 +38,8 @@ from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 from marine_adaptive_control.mcap_io import McapIoError, read_summary, schema_text  # noqa: E402
 from marine_adaptive_control.mcap_io.qos import QOS_KEYS  # noqa: E402
 
+pytestmark = pytest.mark.dds
+
 PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
 UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"

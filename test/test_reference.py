@@ -7,6 +7,8 @@ import pytest
 
 from marine_adaptive_control.core.reference import ACCEL_BOUND_FACTOR_ZETA1, ReferenceModel, SetpointSchedule
 
+pytestmark = pytest.mark.offline
+
 
 def fine_solution(omega, zeta, rate, h, setpoints, x0=0.0, sub=100):
     """Integrate the same 3rd-order filter + rate limiter with RK4 at h/sub (an independent check)."""

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.offline
+
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -41,6 +43,7 @@ def test_help():
         assert word in r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example,true,initial", [
     ("rov_speed", ["m=2", "d0=0.5", "T=0.5"], ["m=1", "d0=0.25", "T=0.2"]),
     ("ship_heading", ["m=2", "d=0.5", "T=0.5"], ["m=1", "d=0.25", "T=0.2"]),

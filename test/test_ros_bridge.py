@@ -12,6 +12,8 @@ from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.frames import VehicleFrames  # noqa: E402
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
+pytestmark = pytest.mark.offline
+
 
 @pytest.mark.parametrize("topic, core, ros", [
     ("reference/speed", 1.25, 1.25),

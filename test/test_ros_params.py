@@ -14,6 +14,8 @@ from marine_adaptive_control import examples  # noqa: E402
 from marine_adaptive_control.ros_params import SettingsParameters, declare_extra, unflatten  # noqa: E402
 from marine_adaptive_control.settings import SettingsError, load_yaml, parameter_table  # noqa: E402
 
+pytestmark = pytest.mark.offline
+
 CONFIG = Path(__file__).resolve().parent.parent / "config"
 _names = itertools.count()
 

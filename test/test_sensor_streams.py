@@ -15,6 +15,8 @@ from marine_adaptive_control.core import supervisor as sv
 from marine_adaptive_control.sensor_streams import SampleWindows, expected_stamp_ns, sample_stamp_ns
 from marine_sim.sensors import make_suite
 
+pytestmark = pytest.mark.offline
+
 H = 0.1
 H_NS = 100_000_000
 

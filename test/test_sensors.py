@@ -12,6 +12,8 @@ from marine_sim.sensors import (
     make_suite,
 )
 
+pytestmark = pytest.mark.offline
+
 
 def _record(suite, quantity, signal, t_end, reads_dt):
     """Sample a channel at every instant up to t_end from signal(t); read every reads_dt."""

@@ -33,6 +33,8 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64MultiArray  # noqa: E402
 from test_nodes_e2e import REPO_ROOT, domain_id, launcher, processes  # noqa: E402, F401  (fixtures)
 
+pytestmark = [pytest.mark.lockstep, pytest.mark.slow]
+
 #: Simulated length of each run [s] (the configs' 150 s shortened; the offline run is within 5 % by then).
 DURATION_S = 100.0
 #: From when every estimate must be within 5 % of the truth [s] (the module docstring's 90 s; the ship's d̂

@@ -1,8 +1,11 @@
 """Topic set-points held on the first measurement (core/setpoints.py)."""
 
 import numpy as np
+import pytest
 
 from marine_adaptive_control.core.setpoints import HeldSetpoint
+
+pytestmark = pytest.mark.offline
 
 
 def test_components_hold_the_first_measurement_until_set():

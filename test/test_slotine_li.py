@@ -6,12 +6,15 @@ package's regressor code.
 """
 
 import numpy as np
+import pytest
 
 from marine_adaptive_control.core.kinematics import Identity
 from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.regressors import NomotoRegressor, Vessel3DOFRegressor
 from marine_adaptive_control.core.vehicles import VehicleSpec
 from marine_sim.models import Vessel3DOFPlant
+
+pytestmark = pytest.mark.offline
 
 NAMES = Vessel3DOFRegressor.names
 

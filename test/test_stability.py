@@ -20,6 +20,8 @@ from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import NomotoShipPlant
 
+pytestmark = pytest.mark.offline
+
 H = 0.1
 
 
@@ -131,6 +133,7 @@ def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not():
     assert np.abs(np.diff(bad["u_c"][:, 0])).max() > 5.0    # the command jumps across the range
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 @pytest.mark.parametrize("T", [0.1, 0.2, 5.0])
 def test_fast_and_slow_actuators_are_estimated_without_bias(example, T):

@@ -14,6 +14,8 @@ from marine_adaptive_control.core.errors import SingularityError
 from marine_adaptive_control.core.kinematics import Euler6DOF, Identity, Planar3DOF
 from marine_adaptive_control.core.reference import ReferenceModel
 
+pytestmark = pytest.mark.offline
+
 
 @pytest.mark.parametrize("kin", [Euler6DOF(), Planar3DOF(), Identity(1)], ids=["6dof", "3dof", "1dof"])
 def test_J_ddot_is_affine_in_eta_ddot_with_J_dot_as_its_slope(kin):

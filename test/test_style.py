@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.offline
+
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RUFF_TIMEOUT_S = 120.0
 

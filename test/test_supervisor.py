@@ -7,6 +7,8 @@ import pytest
 
 from marine_adaptive_control.core import supervisor as sv
 
+pytestmark = pytest.mark.offline
+
 S = 1_000_000_000
 TOPICS = ("odom", "accel", "joint_states")
 

@@ -27,6 +27,8 @@ from marine_adaptive_control.cli.tune import (
 from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 from marine_adaptive_control.shipping_checks import CHECKS, halved_plant, paper_example, run_checks, with_gains
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 
 def test_tuning_plants_are_not_the_evaluation_plants():
     base = load_yaml(config_dir() / "rov_speed.yaml")

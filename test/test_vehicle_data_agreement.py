@@ -14,6 +14,8 @@ from marine_adaptive_control.vehicles import REGISTRY, rov_6dof
 from marine_sim.models import Rov6DOFPlant
 from marine_sim.models.thrust import thrust_matrix
 
+pytestmark = pytest.mark.offline
+
 RNG = np.random.default_rng(20261216)
 
 #: Every vehicle with a spec and a plant: the registered ones and the unregistered 6-DOF model.

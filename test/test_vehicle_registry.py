@@ -28,6 +28,8 @@ from marine_adaptive_control.settings import RunSettings, SettingsError, from_ma
 from marine_adaptive_control.vehicle_settings import BROADCAST, default_settings, names_for, resolve
 from marine_adaptive_control.vehicles import NAMES, REGISTRY, DefaultLimits, UnknownVehicleError, Vehicle, get
 
+pytestmark = pytest.mark.offline
+
 PKG = "marine_adaptive_control"
 UNDER_DEV_SH = os.environ.get("MARINE_ADAPTIVE_CONTROL_DEV_ENV") == "1"
 RUN_TIMEOUT_S = 120.0
@@ -153,6 +155,8 @@ def test_resolved_settings_are_frozen_and_length_checked():
         resolve(bad)
 
 
+@pytest.mark.lockstep
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_vehicle_through_every_entry_point(name, tmp_path):
     cfg = config_for(name, tmp_path / f"{name}.yaml")
