@@ -1,4 +1,4 @@
-"""Decompression-bomb MCAP files for the log tools' memory-limit tests (issue 12, item 4).
+"""Decompression-bomb MCAP files for the log tools' memory-limit tests.
 
 :func:`write_bomb` writes a *finished*, well-formed MCAP file (header, one ``ros2msg`` schema and a
 ``cdr`` channel in the data section, ``n_chunks`` zstd chunks, a summary with statistics and chunk

@@ -17,7 +17,7 @@ from marine_adaptive_control import bluerov2_example as bx
 from marine_adaptive_control.cli import identify as cli
 from marine_adaptive_control.core.identification import exact_time_constant, identify
 from marine_adaptive_control.offline_log import ned_to_ros, ros_to_ned, write_run_log
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.settings import config_dir
 from marine_adaptive_control.vehicles import get
 from marine_vehicle_data import bluerov2_heavy as data
 
@@ -57,8 +57,8 @@ def test_the_pid_flown_bluerov2_log_gives_back_the_plant(bluerov_summary):
     assert not s["excited"]["dq4"] and not s["excited"]["dq5"]
 
 
-def test_the_rov_example_log_gives_back_its_three_parameters(tmp_path):
-    s = load_yaml(config_dir() / "rov_speed.yaml").replace(duration_s=60.0)
+def test_the_rov_example_log_gives_back_its_three_parameters(tmp_path, example_settings):
+    s = example_settings("rov_speed", duration_s=60.0)
     log = assembly.run(s)
     path = write_run_log(tmp_path / "rov.mcap", log, vehicle="rov_surge",
                          actuator_names=get("rov_surge").actuator_names, namespace="/rov",
@@ -121,8 +121,8 @@ def test_pose_round_trip_through_ros_frames():
     (["ROV", "--true", "m"], "expected NAME=VALUE"),
     (["BARE"], "no run metadata naming the vehicle; give --vehicle"),
 ])
-def test_bad_input_is_a_clear_error(argv, message, tmp_path, capsys):
-    s = load_yaml(config_dir() / "rov_speed.yaml").replace(duration_s=2.0)
+def test_bad_input_is_a_clear_error(argv, message, tmp_path, capsys, example_settings):
+    s = example_settings("rov_speed", duration_s=2.0)
     log = assembly.run(s)
     names = get("rov_surge").actuator_names
     files = {"ROV": write_run_log(tmp_path / "rov.mcap", log, vehicle="rov_surge", actuator_names=names),

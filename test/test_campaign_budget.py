@@ -1,4 +1,4 @@
-"""Campaigns that cannot fit say so before they start (issue 12: runs that cannot fit)."""
+"""Campaigns that cannot fit say so before they start."""
 
 import pytest
 

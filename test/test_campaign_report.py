@@ -1,4 +1,4 @@
-"""campaign_report: issue 9's projection-bound criterion counts the longest single stay, not the total."""
+"""campaign_report: the campaign targets' projection-bound criterion counts the longest single stay, not the total."""
 
 import numpy as np
 import pytest

@@ -96,12 +96,11 @@ def test_criteria_from_the_columns():
     assert criteria(table, 200.0)["fraction_within_10pct_from_300s"] is None   # runs shorter than 300 s
 
 
-def test_ship_harsh_rows_equal_single_runs():
+def test_ship_harsh_rows_equal_single_runs(example_settings):
     from marine_adaptive_control.campaign_space import make_definition
     from marine_adaptive_control.cli.campaign import run_campaign_batch
-    from marine_adaptive_control.settings import config_dir, load_yaml
 
-    base = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=10.0)
+    base = example_settings("ship_heading", duration_s=10.0)
     definition = make_definition("ship_heading", base, runs=2, true_range=["0.5:2"], initial_range=["0.5:2"],
                                  seed=9, sensors="harsh")
     cols = run_campaign_batch(definition, [0, 1])["columns"]

@@ -56,14 +56,15 @@ def test_paper_example_meets_target(example):
 CLOSED_LOOP_SEED = 20261216
 CAMPAIGN_RUNS = 24
 #: The campaign spaces: the default campaign's (every true factor in [0.5, 2], the shipped projection box)
-#: and issue 9's (actuator time constant 0.1-3 s, which needs the T̂ box widened to hold 0.25-4x of it).
+#: and the wide-actuator space of the campaign targets (actuator time constant 0.1-3 s, which needs the T̂ box
+#: widened to hold 0.25-4x of it; docs/notes/campaign-targets.md).
 SPACES = {
     "default": (["0.5:2"], {}),
-    "issue9": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
+    "wide-actuator": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
 }
 #: Runs of the 24 allowed to settle (2 %) after 100 s (see test_converges_over_the_campaign_space).
-SLOW_RUNS_ALLOWED = {("rov_speed", "default"): 0, ("rov_speed", "issue9"): 0,
-                     ("ship_heading", "default"): 0, ("ship_heading", "issue9"): 0}
+SLOW_RUNS_ALLOWED = {("rov_speed", "default"): 0, ("rov_speed", "wide-actuator"): 0,
+                     ("ship_heading", "default"): 0, ("ship_heading", "wide-actuator"): 0}
 
 
 def campaign_draw(example, space, runs=CAMPAIGN_RUNS, duration=300.0):
@@ -100,13 +101,13 @@ def test_converges_over_the_campaign_space(example, space):
     """Shipped gains, 24 plants and starts drawn from the campaign space (true factors 0.5-2, initial
     estimates 0.25-4x the truth), run together in the batch core for 300 s (about 3 CPU s per case).
 
-    The controller is never told the truth. Issue 9's noise-free criteria: every run is stable, no estimate
+    The controller is never told the truth. The campaign targets' noise-free criteria: every run is stable, no estimate
     sits on a projection bound after 60 s, the median 2 % settling time is ≤ 50 s, every estimate of every
     run ends within 2 % of the truth, and ≥ 99 % of the runs have every estimate within 2 % from 100 s on.
     Held out over 1000 runs (docs/tuning.md, the shipped gains, `tune`'s) that fraction is 100 % / 100 %
-    (ROV) and 99.6 % / 99.7 % (ship) in the default / issue-9 space. Here all 24 runs must do it in both
+    (ROV) and 99.6 % / 99.7 % (ship) in the default / wide-actuator space. Here all 24 runs must do it in both
     spaces (the medians of this draw: ROV 30.5 / 32.6 s, ship 43.7 / 46.1 s). (Before the hold refinements of
-    docs/quality.md, 3 of the ship's issue-9 draws, fast actuators, settled after 280 s; with the gains chosen
+    docs/quality.md, 3 of the ship's wide-actuator draws, fast actuators, settled after 280 s; with the gains chosen
     by the first gated ship study, docs/tuning/ship_heading_gated_first_study.json, one default-space draw
     settled at 100.9 s: that is why that choice was not shipped.)
     """

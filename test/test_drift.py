@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.examples import drift_run, make_controller
-from marine_adaptive_control.settings import config_dir, load_yaml
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 
@@ -16,8 +15,8 @@ CASES = {"ship_heading": ([0.3], 0.01), "rov_speed": ([1.0], 0.3)}
 
 
 @pytest.mark.parametrize("example", sorted(CASES))
-def test_protected_estimates_stay_in_their_set_without_drift(example):
-    s = load_yaml(config_dir() / f"{example}.yaml")
+def test_protected_estimates_stay_in_their_set_without_drift(example, example_settings):
+    s = example_settings(example)
     sp, amp = CASES[example]
     log = drift_run(s, protected=True, setpoint=sp, disturbance_amplitude=amp)
     t, th, T = log["t"], log["theta_hat"], log["T_hat"]
@@ -30,8 +29,8 @@ def test_protected_estimates_stay_in_their_set_without_drift(example):
     assert np.all(np.isfinite(log["u_c"]))
 
 
-def test_unprotected_law_drifts_control_case():
-    s = load_yaml(config_dir() / "ship_heading.yaml")
+def test_unprotected_law_drifts_control_case(example_settings):
+    s = example_settings("ship_heading")
     sp, amp = CASES["ship_heading"]
     log = drift_run(s, protected=False, setpoint=sp, disturbance_amplitude=amp)
     t, th = log["t"], log["theta_hat"]

@@ -1,6 +1,6 @@
-"""Issue 12 findings against the running nodes over real DDS (simulator and controller as processes).
+"""Misuse of the running nodes over real DDS (simulator and controller as processes).
 
-Each test reproduces one finding as an adversarial user did it (ROV example, config/rov_speed.yaml)
+Each test reproduces one finding of an adversarial review as the user did it (ROV example, config/rov_speed.yaml)
 and checks the documented behaviour that replaced it. Fixtures and helpers come from
 test_nodes_e2e.py (own ROS_DOMAIN_ID per test, every process stopped at teardown).
 """
@@ -28,7 +28,7 @@ pytestmark = pytest.mark.dds
 # the end-to-end fixtures (a test's own domain, its processes, the probe), shared with test_nodes_e2e
 launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.processes, e2e.probe
 
-#: A second process publishing odom, accel and joint_states next to the simulator (issue 12, item 1):
+#: A second process publishing odom, accel and joint_states next to the simulator:
 #: argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s, actuator 0,
 #: empty frame ids.
 SECOND_SOURCE = r"""
@@ -224,7 +224,7 @@ def set_parameter(probe, name, value, node="/controller"):
 
 
 def test_clock_switch_is_refused_and_commands_go_on(processes, launcher, probe):
-    """Item 3: ``ros2 param set /controller use_sim_time true`` on a wall-clock run without /clock.
+    """``ros2 param set /controller use_sim_time true`` on a wall-clock run without /clock.
     Before: accepted, then no u_c at all. Now: refused with the reason; 10 Hz commands go on. Also
     parameters that cannot change while running are read-only.
     """
@@ -245,7 +245,7 @@ def test_clock_switch_is_refused_and_commands_go_on(processes, launcher, probe):
 
 
 def test_setpoint_flood_logging_is_rate_limited(processes, launcher, probe):
-    """Item 7: set-points at ~1 kHz, every one a change. Before: one INFO line each (2852 in 10 s on
+    """Set-points at ~1 kHz, every one a change. Before: one INFO line each (2852 in 10 s on
     /rosout). Now: at most one set-point line per second.
     """
     lines = []
@@ -274,7 +274,7 @@ def test_setpoint_flood_logging_is_rate_limited(processes, launcher, probe):
 
 
 def test_state_file_directory_is_refused_without_a_stray_tmp(processes, launcher, tmp_path):
-    """Item 8: ``state_file:=<a directory>``. Before: a stray ``<dir>.tmp`` every second. Now: the node
+    """``state_file:=<a directory>``. Before: a stray ``<dir>.tmp`` every second. Now: the node
     stops at start with the reason (exit code 2), and nothing is written.
     """
     command, config_dir = launcher
@@ -291,7 +291,7 @@ def test_state_file_directory_is_refused_without_a_stray_tmp(processes, launcher
 
 
 def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes, launcher, probe):
-    """Item 8: SIGKILL the simulator during a transient. Before: the law ran on the last data for the
+    """SIGKILL the simulator during a transient. Before: the law ran on the last data for the
     whole timeout, extrapolating u_c (2.39 → 2.91). Now: once the newest measurement is older than
     measurement_hold_s (0.25 s) the last command is held unchanged; after measurement_timeout_s
     (1 s here, to give the hold a wide window) the command is neutral.
@@ -347,7 +347,7 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
 
 
 def test_destabilising_live_gains_are_refused_with_the_reason(processes, launcher, probe):
-    """Item 2: ``ros2 param set /controller gains.k_u "[20.0]"`` (15, 50) and ``gains.gamma`` 1e6.
+    """``ros2 param set /controller gains.k_u "[20.0]"`` (15, 50) and ``gains.gamma`` 1e6.
     Before: "Set parameter successful" and u_c cycling over −10…+10. Now: refused with the bound's
     reason; a gain within the bound is applied; u_c stays in its band.
     """

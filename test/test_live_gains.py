@@ -8,23 +8,23 @@ import pytest
 from marine_adaptive_control import examples, live_gains
 from marine_adaptive_control.core import controller as core_controller
 from marine_adaptive_control.core import stability
-from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
+from marine_adaptive_control.settings import SettingsError
 
 pytestmark = pytest.mark.offline
 
 
 @pytest.fixture
-def rov():
-    return load_yaml(config_dir() / "rov_speed.yaml")
+def rov(example_settings):
+    return example_settings("rov_speed")
 
 
 def with_gains(s, **g):
     return s.replace(gains=dataclasses.replace(s.gains, **g))
 
 
-@pytest.mark.parametrize("config", ["rov_speed.yaml", "ship_heading.yaml"])
-def test_shipped_gains_are_within_the_bound(config):
-    s = load_yaml(config_dir() / config)
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_shipped_gains_are_within_the_bound(example, example_settings):
+    s = example_settings(example)
     assert live_gains.violations(s, live_gains.controller_gains(s)) == []
     got, want = live_gains.check(s), examples.make_controller(s).law.gains
     for f in dataclasses.fields(got):
@@ -51,11 +51,11 @@ def test_huge_gamma_is_refused_and_non_strict_only_checks_the_form(rov):
         live_gains.check(with_gains(rov, gamma=(1.0, 2.0, 3.0)), strict=False)
 
 
-def test_smallest_inertia_is_that_of_the_projection_box():
-    rov = load_yaml(config_dir() / "rov_speed.yaml")
+def test_smallest_inertia_is_that_of_the_projection_box(example_settings):
+    rov = example_settings("rov_speed")
     assert live_gains.smallest_inertia(rov).tolist() == [[0.5]]       # θ_min's m in config/rov_speed.yaml
     # the 3-DOF vessel's box corner (a coupling term down to −100) is no vehicle: the initial estimates' M
-    vessel = load_yaml(config_dir() / "vessel_velocity.yaml")
+    vessel = example_settings("vessel_velocity")
     i = examples.initial_estimates(vessel)
     assert live_gains.smallest_inertia(vessel).tolist() == [[i["m11"], 0.0, 0.0], [0.0, i["m22"], i["m23"]],
                                                             [0.0, i["m23"], i["m33"]]]

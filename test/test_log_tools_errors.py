@@ -1,4 +1,4 @@
-"""Path and resource errors of the command-line tools (issue 12, items 5, 6 and 8): each case that
+"""Path and resource errors of the command-line tools: each case that
 gave a traceback, a misleading message or a leftover file now gives a clear error before anything
 runs, and a nonzero exit status.
 

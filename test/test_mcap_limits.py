@@ -1,4 +1,4 @@
-"""Decompression bombs against every log tool (issue 12, item 4).
+"""Decompression bombs against every log tool.
 
 A 50 KB MCAP file whose one zstd chunk expands to 1 GiB, and a 401 KB one with 8 such chunks,
 each with an honest chunk header, one that claims too little (1000 bytes) and one that claims too
@@ -73,7 +73,7 @@ def bombs(tmp_path_factory):
     return files
 
 
-def test_the_bomb_files_are_what_the_issue_describes(bombs):
+def test_the_bomb_files_are_small_and_expand_over_20000_fold(bombs):
     data, _ = compressed_chunk_data(GIB)
     assert len(data) * 20000 < GIB                           # expands > 20 000-fold
     assert bombs[1, "honest"].stat().st_size < 64 * 1024

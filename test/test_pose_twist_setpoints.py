@@ -188,19 +188,19 @@ def test_core_setpoints_travel_as_pose_and_twist_and_back(vehicle):
         assert frames.twist_setpoint(body_frd_to_flu(flu)) == pytest.approx(x, abs=1e-15)
 
 
-@pytest.mark.parametrize("config, msg_type", [("vessel_position.yaml", PoseStamped),
-                                              ("vessel_velocity.yaml", TwistStamped)])
-def test_reference_publisher_vector_setpoints(config, msg_type):
+@pytest.mark.parametrize("example, msg_type", [("vessel_position", PoseStamped), ("vessel_velocity", TwistStamped)])
+def test_reference_publisher_vector_setpoints(example, msg_type, example_settings):
     """In-process: the schedule's first set-point goes out once on reference/pose or reference/twist."""
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
 
     from marine_adaptive_control import examples
     from marine_adaptive_control.nodes.reference_publisher import ReferencePublisherNode
-    from marine_adaptive_control.settings import config_dir, load_yaml
+    from marine_adaptive_control.settings import config_dir
 
     ctx = rclpy.context.Context()
-    rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / config), "-p", "vector_setpoints:=true"],
+    rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / f"{example}.yaml"), "-p",
+                     "vector_setpoints:=true"],
                context=ctx, domain_id=new_domain_id())
     try:
         node = ReferencePublisherNode(context=ctx)
@@ -209,8 +209,7 @@ def test_reference_publisher_vector_setpoints(config, msg_type):
         pub.publish = sent.append
         node._tick()
         node._tick()                                   # no change: nothing more
-        s = load_yaml(config_dir() / config)
-        expected = examples.make_schedule(s)(0.0)
+        expected = examples.make_schedule(example_settings(example))(0.0)
         assert len(sent) == 1 and isinstance(sent[0], msg_type)
         frames = VehicleFrames("vessel_3dof")
         if msg_type is PoseStamped:

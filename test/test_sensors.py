@@ -96,7 +96,7 @@ def test_unmeasured_quantity_reads_none_and_unsampled_read_is_an_error():
         s.read(0.5, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
 
 
-def test_profiles_meet_the_issue_floor_and_harsh_is_three_times():
+def test_typical_profiles_are_the_documented_sensors_and_harsh_is_three_times():
     rov, ship = make_suite("rov_surge", "typical"), make_suite("nomoto_ship", "typical")
     v, a, u = rov.channels["v"], rov.channels["v_dot"], rov.channels["u"]
     assert (v.rate_hz, v.sigma) == (8.0, 0.01) and (a.rate_hz, a.sigma) == (100.0, 0.05)

@@ -1,4 +1,4 @@
-"""End to end over DDS with real sensors (issue 9, "Over ROS"): the ``simulator`` publishes each sensor of
+"""End to end over DDS with real sensors: the ``simulator`` publishes each sensor of
 the ``typical`` profile at its own rate (odom, imu, joint_states; no ``accel`` topic), the ``controller``
 reads them with ``sensors: typical``, both in simulated-time lockstep as separate processes.
 

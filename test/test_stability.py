@@ -16,7 +16,6 @@ from marine_adaptive_control.core.stability import (
     max_actuator_gain,
 )
 from marine_adaptive_control.examples import make_controller
-from marine_adaptive_control.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import NomotoShipPlant
 
@@ -47,20 +46,20 @@ def check_settings(s, **overrides):
 
 
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading", "vessel_velocity", "vessel_position"])
-def test_shipped_gains_pass(example):
-    assert check_settings(load_yaml(config_dir() / f"{example}.yaml")) == []
+def test_shipped_gains_pass(example, example_settings):
+    assert check_settings(example_settings(example)) == []
 
 
 @pytest.mark.parametrize("k_u", [15.0, 20.0, 50.0])
-def test_destabilising_actuator_gains_are_refused(k_u):
-    reasons = check_settings(load_yaml(config_dir() / "rov_speed.yaml"), k_u=[k_u])
+def test_destabilising_actuator_gains_are_refused(k_u, example_settings):
+    reasons = check_settings(example_settings("rov_speed"), k_u=[k_u])
     assert len(reasons) == 1 and reasons[0].startswith("K_u") and "need K_u <" in reasons[0]
 
 
-def test_huge_adaptation_gain_is_refused_with_the_numbers():
-    reasons = check_settings(load_yaml(config_dir() / "rov_speed.yaml"), gamma=[1e6])
+def test_huge_adaptation_gain_is_refused_with_the_numbers(example_settings):
+    reasons = check_settings(example_settings("rov_speed"), gamma=[1e6])
     assert len(reasons) == 1 and reasons[0].startswith("Gamma") and "> 1" in reasons[0]
-    reasons = check_settings(load_yaml(config_dir() / "rov_speed.yaml"), k=[10.0])
+    reasons = check_settings(example_settings("rov_speed"), k=[10.0])
     assert len(reasons) == 1 and reasons[0].startswith("K:")
 
 
@@ -119,9 +118,9 @@ def test_plain_hold_bound_is_sharp_in_a_sampled_simulation(T):
     assert first < 1.0 and last > 1e3
 
 
-def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not():
+def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not(example_settings):
     """The Γ bound (no overshoot in one sample) is conservative: at it the loop converges; at 1e6 not."""
-    s = load_yaml(config_dir() / "rov_speed.yaml")
+    s = example_settings("rov_speed")
     ratio = float(check_settings(s, gamma=[400.0, 20.0])[0].split("need Γ ≤ ")[1].split(" ")[0])
     at_bound = [400.0 * ratio * 0.999, 20.0 * ratio * 0.999]
     assert check_settings(s, gamma=at_bound) == []
@@ -136,12 +135,12 @@ def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not():
 @pytest.mark.slow
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 @pytest.mark.parametrize("T", [0.1, 0.2, 5.0])
-def test_fast_and_slow_actuators_are_estimated_without_bias(example, T):
+def test_fast_and_slow_actuators_are_estimated_without_bias(example, T, example_settings):
     """h/T from 1 to 0.02 at 10 Hz: the corrected law ends with T̂ within 0.5 % on average over the last
     50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/sampled_hold.md section 5.
     """
     from marine_adaptive_control.examples import run
-    s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=300.0)
+    s = example_settings(example, duration_s=300.0)
     s = s.replace(true_values={**s.true_values, "T": T})
     log = run(s)
     assert len(log["t"]) == 3001
