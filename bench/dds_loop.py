@@ -8,8 +8,11 @@ ament index, as ``ros2 run`` does) on a private domain, and listens with a probe
 * latency: state-to-command = age of the state the controller used at its tick (``state_age_s`` of
   ``controller_state``) + the time from the tick to the probe receiving u_c (ms).
 
-Two phases in one command: quiet, then with two competing busy processes (one per core); the JSON gives
-both and their ratios. Needs the colcon install space (run under ``bash scripts/dev.sh`` or after
+Three phases in one command: quiet, with two competing busy processes (one per core), and under a flood of
+malformed messages (~200 Hz of NaN / out-of-range / unstamped odom, accel, joint_states and set-points from
+another process, which the controller must reject without missing its period); the JSON gives each and
+the busy / quiet ratios. (The end-to-end tests check that the flood never reaches the law; its cost to the
+period is measured here.) Needs the colcon install space (run under ``bash scripts/dev.sh`` or after
 ``source install/setup.bash``):
 
     python bench/dds_loop.py [--seconds 30]
@@ -37,6 +40,36 @@ def stats(x):
     x = np.asarray(x) * 1e3
     return {"n": int(x.size), "p50_ms": float(np.percentile(x, 50)), "p99_ms": float(np.percentile(x, 99)),
             "max_ms": float(x.max()), "mean_ms": float(x.mean())}
+
+
+#: A process publishing malformed measurements and set-points at about 200 Hz (the ``malformed_flood`` phase).
+FLOOD = r"""
+import time
+import rclpy
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+rclpy.init()
+node = rclpy.create_node("malformed_flood", namespace="/rov")
+nan, inf = float("nan"), float("inf")
+bad, huge, skew, acc = Odometry(), Odometry(), Odometry(), AccelStamped()
+bad.twist.twist.linear.x = nan
+huge.pose.pose.orientation.w = 1.0
+huge.twist.twist.linear.x = 1e9
+skew.pose.pose.orientation.w = 0.3
+acc.accel.linear.x = inf
+garbage = [(node.create_publisher(Odometry, "odom", 10), m) for m in (bad, huge, skew)] + [
+    (node.create_publisher(AccelStamped, "accel", 10), acc),
+    (node.create_publisher(JointState, "joint_states", 10), JointState(name=["propeller"], position=[nan])),
+    (node.create_publisher(Float64, "reference/speed", 10), Float64(data=nan))]
+i = 0
+while True:
+    pub, msg = garbage[i % len(garbage)]
+    pub.publish(msg)
+    i += 1
+    time.sleep(0.005)
+"""
 
 
 def measure(seconds, domain_id):
@@ -67,11 +100,15 @@ def measure(seconds, domain_id):
 
     spin(5.0)                                   # settle
     results = {}
-    for phase in ("quiet", "two_busy_processes"):
+    for phase in ("quiet", "two_busy_processes", "malformed_flood"):
         hogs = []
         if phase == "two_busy_processes":
             hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
             spin(1.0)
+        if phase == "malformed_flood":
+            hogs = [subprocess.Popen([sys.executable, "-c", FLOOD], stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)]
+            spin(3.0)                           # its start-up and discovery
         c0, s0 = len(cmds), len(states)
         spin(seconds)
         for h in hogs:
@@ -121,7 +158,7 @@ def main(argv=None):
         "latency_p99": b["state_to_command_latency"]["p99_ms"] / q["state_to_command_latency"]["p99_ms"]}
     res["target"] = "p99 period within 100 ± 5 ms"
     res["meets_target"] = {ph: abs(res[ph]["period"]["p99_ms"] - 100) <= 5 and res[ph]["period"]["p50_ms"] > 95
-                           for ph in ("quiet", "two_busy_processes")}
+                           for ph in ("quiet", "two_busy_processes", "malformed_flood")}
     print(json.dumps({"benchmark": "dds_loop", "cpus": os.cpu_count(), "seconds_per_phase": args.seconds,
                       "controller_nice": args.controller_nice,
                       "results": res}, indent=2))
