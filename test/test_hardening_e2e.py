@@ -257,19 +257,19 @@ def test_setpoint_flood_logging_is_rate_limited(processes, launcher, probe):
     assert probe.spin_until(lambda: pub.get_subscription_count() >= 1, 10.0)
     probe.spin_for(1.0)
     t0 = time.monotonic()
-    sent, duration = 0, 8.0
-    while time.monotonic() < t0 + duration:
+    sent, duration, least = 0, 8.0, 2000
+    while time.monotonic() < t0 + duration or sent < least:   # both: a load that slows the sender lengthens it
         pub.publish(Float64(data=0.8 + 0.2 * (sent % 2)))
         sent += 1
         probe.executor.spin_once(timeout_sec=0.0)
         time.sleep(0.0008)
     t1 = time.monotonic()
     probe.spin_for(1.0)
+    duration = t1 - t0
     ours = [m for t, m in lines if t0 <= t <= t1 + 1.0 and m.name == "controller"]
     setpoint_lines = [m for m in ours if "set-point" in m.msg]
-    # ~1 kHz asked; a loaded 2-core machine manages a few hundred Hz, still 100x the bound below
-    assert sent >= 2000, f"only {sent} set-points sent in {duration} s"
-    assert 1 <= len(setpoint_lines) <= duration + 3, f"{len(setpoint_lines)} set-point lines for {sent} changes"
+    assert 1 <= len(setpoint_lines) <= duration + 3, \
+        f"{len(setpoint_lines)} set-point lines for {sent} changes in {duration:.1f} s"
     assert len(ours) <= 2 * duration + 5, [m.msg for m in ours]
 
 
