@@ -23,8 +23,9 @@ count, at most 4, plus one). Under xdist, every test gets an ``xdist_group`` fro
 * every other module is one group, so its module-scoped fixtures are built once, not once per worker.
 
 The work is queued longest first: the ``dds`` group, then the ``slow`` and ``lockstep`` tests (longest
-first by the durations of the last run kept in pytest's cache, when there is one), then the rest in
-collection order. No worker changes its priority: the ``dds`` tests judge what the machine's load cannot
+first by the durations of the last run kept in pytest's cache, when there is one; on a fresh clone the
+longest few carry their measured cost, ``pytest.mark.slow(seconds=...)``), then the rest in collection
+order. No worker changes its priority: the ``dds`` tests judge what the machine's load cannot
 change (lockstep runs, the nodes' own counters), so they need no CPU kept free for them, and a worker
 niced or in the idle scheduling class would stall behind any other busy process on the machine.
 Without xdist nothing is changed: same tests, same order.
@@ -67,11 +68,17 @@ def example_settings():
 
 
 def _rank(item, durations):
-    """(queue position, -duration) of a test: the ``dds`` group first, then the spread tests, then the rest."""
+    """(queue position, -duration) of a test: the ``dds`` group first, then the spread tests, then the rest.
+
+    A spread test's duration: the last run's (pytest's cache), else its ``slow(seconds=...)`` (measured on
+    the longest tests, for a fresh clone, which has no cache), else 0.
+    """
     if item.get_closest_marker("dds") is not None:
         return 0, 0.0
     if any(item.get_closest_marker(m) is not None for m in SPREAD_MARKERS):
-        return 1, -durations.get(item.nodeid, 0.0)
+        slow = item.get_closest_marker("slow")
+        hint = float(slow.kwargs.get("seconds", 0.0)) if slow is not None else 0.0
+        return 1, -durations.get(item.nodeid, hint)
     return 2, 0.0
 
 

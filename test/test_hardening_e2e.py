@@ -109,6 +109,8 @@ ATTACK_SURGE = 3.0
 STEPS_UNDER_ATTACK = 40
 #: Time allowed for those steps and rejections [s]: a bound on waiting for events, not a judged duration.
 ATTACK_TIMEOUT_S = 60.0
+#: Time the second source is given to exit on SIGINT before it is killed [s].
+STOP_ATTACKER_S = 20.0
 
 
 def law_steps(probe):
@@ -196,7 +198,9 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
             f"{tag}: a law step used the second source's state: surge {max(window):.3f} m/s"
         assert all(abs(u) < HALF_LIMIT for u in commands_since(probe, t_attack)), \
             f"{tag}: u_c reached half the actuator limit (the bug: −10 … +10)"
-        assert processes.stop(attacker) == 0
+        # the second source is the test's tool, not what is judged: its exit code says nothing about the nodes
+        # (under load it once outlived the 5 s SIGINT grace: -9), the rejection counts above show it ran
+        processes.stop(attacker, timeout=STOP_ATTACKER_S)
         assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, 10.0)
     errors = [s for _, a in diags for s in a.status
               if s.name.endswith("measurement sources") and s.level == b"\x02"]

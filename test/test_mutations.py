@@ -20,6 +20,7 @@ def load_script():
     return mod
 
 
+@pytest.mark.slow(seconds=165)
 def test_every_mutation_of_the_laws_is_caught():
     mod = load_script()
     res = mod.run_all(workers=2)

@@ -89,6 +89,7 @@ def _source(n, o, a, j, stamped):
             m.header.stamp = n.get_clock().now().to_msg()
 
 
+@pytest.mark.slow(seconds=139)
 def test_controller_callbacks_never_escape_and_commands_stay_finite(node):
     n, sent = node
     lo, hi = n.ctrl.limits.lower, n.ctrl.limits.upper

@@ -37,6 +37,7 @@ def maybe_bad_vec(n):
 CONTROLLERS = {ex: load_yaml(config_dir() / f"{ex}.yaml") for ex in ("rov_speed", "ship_heading", "vessel_position")}
 
 
+@pytest.mark.slow(seconds=145)
 @pytest.mark.parametrize("example", sorted(CONTROLLERS))
 def test_sampled_controller_step_never_escapes(example):
     s = CONTROLLERS[example]
@@ -64,6 +65,7 @@ def test_sampled_controller_step_never_escapes(example):
     check()
 
 
+@pytest.mark.slow(seconds=96)
 def test_reference_model_never_escapes():
     ctrl = make_controller(CONTROLLERS["rov_speed"])
     ref = ctrl.reference
@@ -92,6 +94,7 @@ KEYS = ["vehicle", "mode", "law", "sample_rate_hz", "gains", "reference", "true_
         "limits", "adaptation", "duration_s", "seed", "substeps", "hold_compensation"]
 
 
+@pytest.mark.slow(seconds=140)
 def test_settings_from_mapping_never_escapes():
     @seed(11)
     @settings(**PROFILE)
