@@ -9,8 +9,8 @@ bit (ROV; the ship's heading travels as a quaternion, whose round trip changes i
 there the estimates are compared to 1e-9 relative). And the offline run converges: every estimate
 within 5 % of the truth from 90 s on.
 
-Lockstep only (no rate or latency assertion), so it runs beside the CPU-bound tests, not in the
-serial group of the wall-clock DDS tests (test/conftest.py).
+Lockstep only (no rate or latency assertion): marked ``lockstep``, so it runs beside the CPU-bound
+tests, not in the serial group of the wall-clock ``dds`` tests (test/conftest.py).
 
 Cost: two lockstep runs of 100 s simulated, at the same time on two domains (1001 control steps each;
 the ROV's 100 Hz IMU makes ~14 messages per step, the ship's 50 Hz odometry ~8): about 9 s (ROV) and
@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-import ros_processes  # noqa: E402  (by module: lockstep, not timing-sensitive, so not in conftest's DDS group)
+import ros_processes  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
