@@ -32,7 +32,7 @@ launcher, domain_id, processes, probe = e2e.launcher, e2e.domain_id, e2e.process
 #: argv = rate [Hz], "stamped" (current stamps) or "zero" (all-zero stamps). Surge 3 m/s, actuator 0,
 #: empty frame ids.
 SECOND_SOURCE = r"""
-import sys, time
+import signal, sys, time
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 from builtin_interfaces.msg import Time
@@ -40,13 +40,15 @@ from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 rate, stamped = float(sys.argv[1]), sys.argv[2] == 'stamped'
-rclpy.init(signal_handler_options=SignalHandlerOptions.NO)   # SIGINT: a plain KeyboardInterrupt
+rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+stop = []
+signal.signal(signal.SIGINT, lambda *_: stop.append(True))   # SIGINT ends the loop, then a clean leave
 node = rclpy.create_node('second_source')
 pubs = [node.create_publisher(t, n, 10) for t, n in ((Odometry, 'odom'), (AccelStamped, 'accel'),
                                                       (JointState, 'joint_states'))]
 next_t = time.monotonic()
 try:
-    while rclpy.ok():
+    while rclpy.ok() and not stop:
         stamp = node.get_clock().now().to_msg() if stamped else Time()
         o = Odometry()
         o.header.stamp = stamp
@@ -60,9 +62,8 @@ try:
             p.publish(m)
         next_t += 1.0 / rate
         time.sleep(max(0.0, next_t - time.monotonic()))
-except KeyboardInterrupt:
-    pass
 finally:
+    node.destroy_node()
     rclpy.try_shutdown()
 """
 
@@ -111,6 +112,9 @@ STEPS_UNDER_ATTACK = 40
 ATTACK_TIMEOUT_S = 60.0
 #: Time the second source is given to exit on SIGINT before it is killed [s].
 STOP_ATTACKER_S = 20.0
+#: Time allowed for the graph to lose the second source [s]: a killed process leaves its DDS participant
+#: until the participant's lease runs out (20 s by default in Fast DDS).
+GRAPH_TIMEOUT_S = 40.0
 
 
 def law_steps(probe):
@@ -201,7 +205,8 @@ def test_second_state_source_is_rejected_counted_and_reported(processes, launche
         # the second source is the test's tool, not what is judged: its exit code says nothing about the nodes
         # (under load it once outlived the 5 s SIGINT grace: -9), the rejection counts above show it ran
         processes.stop(attacker, timeout=STOP_ATTACKER_S)
-        assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, 10.0)
+        assert probe.spin_until(lambda: probe.node.count_publishers("odom") == 1, GRAPH_TIMEOUT_S), \
+            f"{tag}: the second source is still on odom"
     errors = [s for _, a in diags for s in a.status
               if s.name.endswith("measurement sources") and s.level == b"\x02"]
     assert errors, "no ERROR diagnostic about the second publisher"
