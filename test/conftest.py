@@ -103,6 +103,33 @@ def pytest_collection_modifyitems(config, items):
     items.sort(key=lambda item: _rank(item, durations))
 
 
+#: How much a ``dds`` test raises its worker's priority (``os.nice(-DDS_PRIORITY_BOOST)``), where permitted.
+DDS_PRIORITY_BOOST = 5
+_boosted = False
+
+
+@pytest.fixture(autouse=True)
+def _dds_tests_get_a_core_when_they_wake(request):
+    """Under pytest-xdist: raise the worker's priority for a ``dds`` test (see the module docstring), and
+    lower it back to the normal one for any other test.
+    """
+    global _boosted
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        yield
+        return
+    dds = request.node.get_closest_marker("dds") is not None
+    if dds and not _boosted:
+        try:
+            os.nice(-DDS_PRIORITY_BOOST)
+            _boosted = True
+        except OSError:   # not permitted (not root): the normal priority
+            pass
+    elif not dds and _boosted:
+        os.nice(DDS_PRIORITY_BOOST)   # lowering one's priority is always permitted
+        _boosted = False
+    yield
+
+
 _durations = {}
 
 
