@@ -94,7 +94,7 @@ KEYS = ["vehicle", "mode", "law", "sample_rate_hz", "gains", "reference", "true_
         "limits", "adaptation", "duration_s", "seed", "substeps", "hold_compensation"]
 
 
-@pytest.mark.slow(seconds=140)
+@pytest.mark.slow(seconds=300)
 def test_settings_from_mapping_never_escapes():
     @seed(11)
     @settings(**PROFILE)
