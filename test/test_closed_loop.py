@@ -19,6 +19,8 @@ from marine_adaptive_control.campaign_space import make_definition, run_settings
 from marine_adaptive_control.examples import run, summarize, summarize_log
 from marine_adaptive_control.settings import config_dir, load_yaml
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 TUNING_RECORDS = Path(__file__).resolve().parents[1] / "studies" / "tuning"
 
 
@@ -55,14 +57,15 @@ def test_paper_example_meets_target(example):
 CLOSED_LOOP_SEED = 20261216
 CAMPAIGN_RUNS = 24
 #: The campaign spaces: the default campaign's (every true factor in [0.5, 2], the shipped projection box)
-#: and the wide campaign space (actuator time constant 0.1-3 s, which needs the T̂ box widened to hold 0.25-4x of it).
+#: and the wide-actuator space of the campaign targets (actuator time constant 0.1-3 s, which needs the T̂ box
+#: widened to hold 0.25-4x of it; docs/notes/campaign-targets.md).
 SPACES = {
     "default": (["0.5:2"], {}),
-    "issue9": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
+    "wide-actuator": (["0.5:2", "T=0.1s:3s"], {"T_min": (0.02,), "T_max": (15.0,)}),
 }
 #: Runs of the 24 allowed to settle (2 %) after 100 s (see test_converges_over_the_campaign_space).
-SLOW_RUNS_ALLOWED = {("rov_speed", "default"): 0, ("rov_speed", "issue9"): 0,
-                     ("ship_heading", "default"): 0, ("ship_heading", "issue9"): 0}
+SLOW_RUNS_ALLOWED = {("rov_speed", "default"): 0, ("rov_speed", "wide-actuator"): 0,
+                     ("ship_heading", "default"): 0, ("ship_heading", "wide-actuator"): 0}
 
 
 def campaign_draw(example, space, runs=CAMPAIGN_RUNS, duration=300.0):
@@ -103,9 +106,9 @@ def test_converges_over_the_campaign_space(example, space):
     sits on a projection bound after 60 s, the median 2 % settling time is ≤ 50 s, every estimate of every
     run ends within 2 % of the truth, and ≥ 99 % of the runs have every estimate within 2 % from 100 s on.
     Held out over 1000 runs (docs/notes/tuning.md, the shipped gains, `tune`'s) that fraction is 100 % / 100 %
-    (ROV) and 99.6 % / 99.7 % (ship) in the default / wide campaign space. Here all 24 runs must do it in both
+    (ROV) and 99.6 % / 99.7 % (ship) in the default / wide-actuator space. Here all 24 runs must do it in both
     spaces (the medians of this draw: ROV 30.5 / 32.6 s, ship 43.7 / 46.1 s). (Before the hold refinements of
-    docs/notes/campaign-targets.md, 3 of the ship's wide-space draws, fast actuators, settled after 280 s; with the
+    docs/notes/campaign-targets.md, 3 of the ship's wide-actuator draws, fast actuators, settled after 280 s; with the
     gains chosen by the first gated ship study, studies/tuning/ship_heading_gated_first_study.json, one default-space
     draw settled at 100.9 s: that is why that choice was not shipped.)
     """

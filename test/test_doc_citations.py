@@ -11,17 +11,15 @@
 import re
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.offline
+
 ROOT = Path(__file__).resolve().parents[1]
 SCANNED = ["marine_adaptive_control", "marine_sim", "marine_vehicle_data", "test", "scripts", "bench", "config",
            "launch", "README.md", "docs/README.md", "docs/guides", "docs/theory", "docs/reference"]
 SUFFIXES = {".py", ".md", ".yaml", ".yml", ".sh", ".cfg", ".toml"}
 HISTORY = re.compile(r"issue[ _-]?\d|§\s?\d|\bsection_?\d", re.IGNORECASE)   # "Section 3.2" (the paper's) is fine
-
-#: Identifiers that other branches of the restructuring rename; their names still carry history here.
-#: Remove each entry once its rename is merged: the test ids / names of the campaign-space cases in
-#: test/test_closed_loop.py ("issue9") and test/test_tune.py (…_is_issue_9s_9).
-OWNED_ELSEWHERE = ('"issue9"', "issue_9s_9")
-
 
 def _files(parts=tuple(SCANNED)):
     for part in parts:
@@ -37,10 +35,7 @@ def test_no_issue_or_section_numbers_in_code_tests_and_user_docs():
     for p in _files():
         rel = p.relative_to(ROOT).as_posix()
         for name in [rel] + p.read_text(encoding="utf-8").splitlines():
-            line = name
-            for ident in OWNED_ELSEWHERE:
-                line = line.replace(ident, "")
-            if HISTORY.search(line):
+            if HISTORY.search(name):
                 found.append(f"{rel}: {name.strip()[:140]}")
     assert not found, ("issue or section numbers (name the concept; cite a doc by its file and section title):\n"
                        + "\n".join(found))

@@ -25,6 +25,8 @@ from ros_processes import Processes, installed_or_module
 
 from marine_adaptive_control.cli import campaign, reproduce
 
+pytestmark = pytest.mark.offline
+
 TB = 10**12
 
 
@@ -319,6 +321,7 @@ def test_a_scheduler_that_is_silent_or_sends_junk_is_given_up_within_the_timeout
     assert not (tmp_path / "c" / "manifest.json").exists()
 
 
+@pytest.mark.slow(seconds=25)
 def test_when_the_only_worker_dies_the_campaign_stops_keeping_its_batches_and_resumes(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -575,6 +578,7 @@ def test_a_forced_run_that_runs_out_of_memory_ends_in_one_line(tmp_path, monkeyp
     assert not (tmp_path / example / "summary.json").exists()
 
 
+@pytest.mark.slow(seconds=10)
 def test_when_the_only_worker_dies_tune_stops_keeping_its_finished_trials(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

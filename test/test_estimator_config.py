@@ -30,6 +30,8 @@ from marine_adaptive_control.core.estimator_config import (
 from marine_adaptive_control.core.protection import GainDecay
 from marine_adaptive_control.settings import config_dir, load_yaml
 
+pytestmark = pytest.mark.offline
+
 ROOT = Path(__file__).resolve().parents[1]
 #: what a controller builds from its configuration (read-only attributes besides CONFIG_SETTINGS)
 BUILT = ("config", "adaptation_filter", "actuator_observer", "position_observer", "rate_observer",

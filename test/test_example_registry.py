@@ -28,6 +28,8 @@ from marine_adaptive_control.core.batch import BATCH_VEHICLES
 from marine_adaptive_control.settings import read_parameter_file
 from marine_adaptive_control.vehicles import REGISTRY, VehicleFrames
 
+pytestmark = pytest.mark.offline
+
 REPO = Path(__file__).resolve().parent.parent
 #: The package sources scanned for name branches.
 SOURCE_ROOTS = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")

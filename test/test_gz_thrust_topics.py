@@ -10,6 +10,8 @@ import time
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.offline
+
 rclpy = pytest.importorskip("rclpy")
 from ros_processes import new_domain_id  # noqa: E402
 

@@ -28,6 +28,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mcap_bombs import GIB, compressed_chunk_data, write_bomb  # noqa: E402
 from ros_processes import installed_or_module  # noqa: E402
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 PKG = "marine_adaptive_control"
 RSS_LIMIT_MB = 400
 TIME_LIMIT_S = 10.0
@@ -75,7 +77,7 @@ def bombs(tmp_path_factory):
     return files
 
 
-def test_the_bomb_files_are_what_the_issue_describes(bombs):
+def test_the_bomb_files_are_small_and_expand_over_20000_fold(bombs):
     data, _ = compressed_chunk_data(GIB)
     assert len(data) * 20000 < GIB                           # expands > 20 000-fold
     assert bombs[1, "honest"].stat().st_size < 64 * 1024

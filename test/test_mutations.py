@@ -6,6 +6,10 @@ Runs each mutant's law tests in a forked child, two at a time (about a minute on
 import importlib.util
 from pathlib import Path
 
+import pytest
+
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "mutate_laws.py"
 
 
@@ -16,6 +20,7 @@ def load_script():
     return mod
 
 
+@pytest.mark.slow(seconds=165)
 def test_every_mutation_of_the_laws_is_caught():
     mod = load_script()
     res = mod.run_all(workers=2)

@@ -9,6 +9,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.dds
+
 rclpy = pytest.importorskip("rclpy")
 from rclpy.serialization import serialize_message  # noqa: E402
 from ros_processes import installed_or_module, new_domain_id  # noqa: E402

@@ -13,6 +13,8 @@ from marine_adaptive_control.settings import from_mapping, read_parameter_file
 from marine_adaptive_control.vehicle_settings import resolve
 from marine_adaptive_control.vehicles import make_vehicle
 
+pytestmark = pytest.mark.offline
+
 EXAMPLES = list(example_registry.EXAMPLES)
 
 

@@ -5,6 +5,8 @@ integration step — and a value outside them (1e300, zero, negative) is refused
 
 import pytest
 
+pytestmark = pytest.mark.offline
+
 rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
 from ros_processes import new_domain_id  # noqa: E402

@@ -10,6 +10,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.offline
+
 rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import AccelStamped  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402

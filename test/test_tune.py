@@ -29,6 +29,8 @@ from marine_adaptive_control.cli.tune import (
 from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
 from marine_adaptive_control.shipping_checks import CHECKS, halved_plant, paper_example, run_checks, with_gains
 
+pytestmark = [pytest.mark.offline, pytest.mark.slow]
+
 
 def test_tuning_plants_are_not_the_evaluation_plants():
     base = load_yaml(config_dir() / "rov_speed.yaml")
@@ -189,7 +191,7 @@ HAND_GAINS = {"rov_speed": {"k": [2.0], "k_u": [3.0], "gamma": [40.0, 2.0], "alp
               "ship_heading": {"k": [1.6], "k_u": [1.0], "gamma": [8000.0, 1000.0], "alpha": [3200.0], "lam": 0.24}}
 
 
-def test_ideal_within_by_is_issue_9s_99_percent_criterion():
+def test_ideal_within_by_is_the_campaign_targets_99_percent_criterion():
     """At most 1 % of the ideal runs may settle (2 %) after the given time or never."""
     settled = [30.0] * 198 + [120.0, None]
     assert ideal_within_by({"settled_2": settled}, 100.0) == []                        # 2 of 200 = 1 %
