@@ -13,13 +13,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # runs <prefix>/lib/marine_adaptive_control/<command> (see setup.cfg).
 CONSOLE_SCRIPTS = [
     "reproduce = marine_adaptive_control.cli.reproduce:main",
-    "simulator = marine_adaptive_control.nodes.simulator:main",
-    "controller = marine_adaptive_control.nodes.controller:main",
-    "reference_publisher = marine_adaptive_control.nodes.reference_publisher:main",
+    "simulator = marine_adaptive_control.ros.nodes.simulator:main",
+    "controller = marine_adaptive_control.ros.nodes.controller:main",
+    "reference_publisher = marine_adaptive_control.ros.nodes.reference_publisher:main",
     "run_examples = marine_adaptive_control.cli.run_examples:main",
-    "recorder = marine_adaptive_control.nodes.recorder:main",
-    "replay = marine_adaptive_control.nodes.replay:main",
-    "recover = marine_adaptive_control.nodes.recover:main",
+    "recorder = marine_adaptive_control.ros.nodes.recorder:main",
+    "replay = marine_adaptive_control.ros.nodes.replay:main",
+    "recover = marine_adaptive_control.cli.recover:main",
     "campaign = marine_adaptive_control.cli.campaign:main",
     "tune = marine_adaptive_control.cli.tune:main",
     "identify = marine_adaptive_control.cli.identify:main",
@@ -69,7 +69,7 @@ for source_dir, pattern in (("config", "*.yaml"), ("config/offline", "*.yaml"), 
 data_files += tree_data_files("msg_defs", os.path.join(SHARE, "msg_defs"))
 
 # The same folders again as package data (marine_adaptive_control/config, .../msg_defs), so that a plain
-# `pip install` (no colcon, no ament index) finds them too; see marine_adaptive_control/package_data.py.
+# `pip install` (no colcon, no ament index) finds them too; see marine_adaptive_control/runs/package_data.py.
 # Data-only subpackages mapped onto the top-level folders: the files stay where ROS users expect them.
 DATA_PACKAGES = {f"{PACKAGE_NAME}.{name}": name for name in ("config", "msg_defs")}
 

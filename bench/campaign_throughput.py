@@ -6,7 +6,7 @@ space (true values 0.5–2 x default, initial estimates 0.25–4 x truth), under
 (default ``ideal``; ``typical`` / ``harsh`` sample the plant at every sensor instant, docs/guides/sensors.md):
 
 * ``single_run_loop``: ``assembly.run`` (the single-run path) with the profile, one run after another;
-* ``batch_core_one_worker``: :func:`marine_adaptive_control.batch_runs.run_batch`, all runs in one batch in
+* ``batch_core_one_worker``: :func:`marine_adaptive_control.runs.batch_runs.run_batch`, all runs in one batch in
   this process (its CPU time, ``cpu_s``, is the figure least sensitive to other work on the machine);
 * ``campaign_two_workers``: the ``campaign`` command (a fresh process: interpreter start, imports, local Dask
   cluster of two worker processes, parquet, summary and figures, cluster shut-down — all in the wall time).
@@ -32,13 +32,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from marine_adaptive_control.assembly import run  # noqa: E402
-from marine_adaptive_control.batch_runs import run_batch  # noqa: E402
-from marine_adaptive_control.campaign_space import make_definition, run_settings  # noqa: E402
-from marine_adaptive_control.settings import (
-    config_dir,  # noqa: E402
-    load_yaml,  # noqa: E402
-)
+from marine_adaptive_control.campaigns.campaign_space import make_definition, run_settings  # noqa: E402
+from marine_adaptive_control.runs.assembly import run  # noqa: E402
+from marine_adaptive_control.runs.batch_runs import run_batch  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
 
 CAMPAIGN_TARGET_S = 15.0
 BATCH_SPEEDUP_TARGET = 50.0

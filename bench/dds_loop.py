@@ -33,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from marine_adaptive_control.cli.run_examples import executable  # noqa: E402
-from marine_adaptive_control.settings import config_dir  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir  # noqa: E402
 
 
 def stats(x):

@@ -17,11 +17,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from marine_adaptive_control.examples import drift_run, true_values  # noqa: E402
-from marine_adaptive_control.settings import (
-    config_dir,  # noqa: E402
-    load_yaml,  # noqa: E402
-)
+from marine_adaptive_control.runs.examples import drift_run, true_values  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
 from marine_adaptive_control.vehicles import make_vehicle  # noqa: E402
 
 CASES = {"ship_heading": ([0.3], 0.01), "rov_speed": ([1.0], 0.3)}

@@ -2,7 +2,7 @@
 """The campaign targets' "no drift" under a sensor profile: one hour on a constant set-point with the bounded
 disturbance.
 
-The set-point and the disturbance are :func:`marine_adaptive_control.analysis.drift_run`'s (75 % of the
+The set-point and the disturbance are :func:`marine_adaptive_control.runs.analysis.drift_run`'s (75 % of the
 largest scheduled set-point; τ_ext = A(0.5 + sin(2πt/25) + 0.5 sin(2πt/7.3)), A a tenth of the actuator
 force); the sensors are a named profile (default ``typical``). Prints JSON: the estimates at 1800 s and
 at the end, and the largest relative move of each estimate over the second half hour. From the
@@ -21,9 +21,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from marine_adaptive_control.assembly import make_controller, run  # noqa: E402
 from marine_adaptive_control.core.reference import SetpointSchedule  # noqa: E402
-from marine_adaptive_control.settings import config_dir, load_yaml  # noqa: E402
+from marine_adaptive_control.runs.assembly import make_controller, run  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
 from marine_adaptive_control.vehicles import get  # noqa: E402
 
 DISTURBANCE_PERIOD_S = 25.0

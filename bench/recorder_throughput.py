@@ -35,7 +35,7 @@ def throughput(n, tmp):
     from nav_msgs.msg import Odometry
     from rclpy.serialization import serialize_message
 
-    from marine_adaptive_control.mcap_io import Ros2McapWriter, read_messages, schema_text
+    from marine_adaptive_control.logs.mcap_io import Ros2McapWriter, read_messages, schema_text
 
     m = Odometry()
     m.header.frame_id = "odom"
@@ -75,7 +75,7 @@ def throughput(n, tmp):
 
 def recorder_share(seconds, tmp, domain_id):
     from marine_adaptive_control.cli.run_examples import executable
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.runs.settings import config_dir
 
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     common = ["--ros-args", "--params-file", str(config_dir() / "rov_speed.yaml")]

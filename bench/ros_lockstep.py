@@ -23,11 +23,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from marine_adaptive_control.cli.run_examples import executable  # noqa: E402
-from marine_adaptive_control.examples import run  # noqa: E402
-from marine_adaptive_control.settings import (
-    config_dir,  # noqa: E402
-    load_yaml,  # noqa: E402
-)
+from marine_adaptive_control.runs.examples import run  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
 
 
 def lockstep(example, duration, domain_id):

@@ -25,17 +25,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from marine_adaptive_control.examples import make_controller, make_plant, make_schedule  # noqa: E402
-from marine_adaptive_control.settings import (
-    config_dir,  # noqa: E402
-    load_yaml,  # noqa: E402
-)
+from marine_adaptive_control.runs.examples import make_controller, make_plant, make_schedule  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
 
 
 def _closed_loop(example, duration):
     """(steps, wall ns, CPU ns (steps,) each, wall s, settings, vehicle, mode, h) of one closed loop."""
     if example == "bluerov2_heavy":   # offline-only 6-DOF example (not a registered vehicle)
-        from marine_adaptive_control import bluerov2_example as bx
+        from marine_adaptive_control.runs import bluerov2_example as bx
 
         s = bx.load(config_dir() / "offline" / f"{example}.yaml").replace(duration_s=duration)
         plant, ctrl, sched = bx.make_plant(s), bx.make_controller(s), bx.make_schedule(s)

@@ -40,10 +40,10 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
 
     import marine_sim.sensors as sensors
-    from marine_adaptive_control.batch_runs import build_batch
-    from marine_adaptive_control.campaign_draws import draw_run
-    from marine_adaptive_control.campaign_space import run_settings
+    from marine_adaptive_control.campaigns.campaign_draws import draw_run
+    from marine_adaptive_control.campaigns.campaign_space import run_settings
     from marine_adaptive_control.core.batch import simulate_batch
+    from marine_adaptive_control.runs.batch_runs import build_batch
 
     definition = held_out_definition("ship_heading", a.runs, a.duration)
     runs = [k for k in range(a.runs) if draw_run(definition, k)[0]["T"] < a.t_max]

@@ -35,8 +35,8 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from marine_adaptive_control import assembly
-    from marine_adaptive_control.campaign_space import run_settings
+    from marine_adaptive_control.campaigns.campaign_space import run_settings
+    from marine_adaptive_control.runs import assembly
 
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     for (seed, run, what), ax, color in zip(RUNS, axes[:2], ("tab:blue", "tab:purple")):

@@ -36,8 +36,8 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from marine_adaptive_control import assembly
-    from marine_adaptive_control.campaign_space import run_settings
+    from marine_adaptive_control.campaigns.campaign_space import run_settings
+    from marine_adaptive_control.runs import assembly
 
     s = run_settings(held_out_definition(a.example, a.run + 1, a.duration), a.run)
     logs = {"constant Γ, α": assembly.run(s, sensors="typical",

@@ -34,8 +34,8 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from marine_adaptive_control import assembly
-    from marine_adaptive_control.campaign_space import run_settings
+    from marine_adaptive_control.campaigns.campaign_space import run_settings
+    from marine_adaptive_control.runs import assembly
 
     s = run_settings(held_out_definition("ship_heading", a.run + 1, a.duration), a.run)
     T = s.true_values["T"]

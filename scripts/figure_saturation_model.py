@@ -37,8 +37,8 @@ def main(argv=None) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from marine_adaptive_control import assembly
-    from marine_adaptive_control.campaign_space import run_settings
+    from marine_adaptive_control.campaigns.campaign_space import run_settings
+    from marine_adaptive_control.runs import assembly
 
     definition = held_out_definition("ship_heading", RUN + 1, a.duration, seed=SEED)
     s = run_settings(definition, RUN)

@@ -35,7 +35,7 @@ def save_figure(fig, out) -> None:
 
 
 def gradient_law(mode: str):
-    """Estimator change for :func:`marine_adaptive_control.assembly.run` (``estimator=``): the gradient T̂ law —
+    """Estimator change for :func:`marine_adaptive_control.runs.assembly.run` (``estimator=``): the gradient T̂ law —
     T̂ by (22)/(36) with the saturation error model, not the actuator identifier, and the position-mode gain decay
     from t_a = 60 s (``core.estimator_config.gradient_time_constant_law``) — so the figures made before the
     identifier show what was measured then.

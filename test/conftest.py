@@ -36,7 +36,7 @@ from pathlib import Path
 
 import pytest
 
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 

@@ -223,8 +223,8 @@ def test_a_resumed_controller_keeps_the_identifier_variance_and_the_adaptation_t
     restored from a 60 s typical ship run starts its identifier at the saved P, not the prior, and its gain decay at
     the saved t_a; bad values are refused with the reason.
     """
-    from marine_adaptive_control import assembly, examples
-    from marine_adaptive_control.settings import config_dir, load_yaml
+    from marine_adaptive_control.runs import assembly, examples
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
     s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=60.0)
     seen = []
@@ -252,8 +252,8 @@ def test_the_feedback_sigma_setting_gives_the_identifier_its_noise_variance():
     """
     import dataclasses
 
-    from marine_adaptive_control import examples
-    from marine_adaptive_control.settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import SettingsError, config_dir, from_mapping, load_yaml, to_mapping
 
     s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=0.5)
     for sigma, R in ((0.0, 0.002 ** 2 / 2), (0.004, 0.004 ** 2 / 2)):

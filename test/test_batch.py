@@ -13,13 +13,13 @@ import math
 import numpy as np
 import pytest
 
-from marine_adaptive_control.batch_runs import build_batch, run_batch
 from marine_adaptive_control.core.batch import simulate_batch
 from marine_adaptive_control.core.kinematics import wrap_angle
 from marine_adaptive_control.core.runner import rms, settling_time
-from marine_adaptive_control.examples import make_plant, run, summarize_log, true_values
-from marine_adaptive_control.sensor_runs import longest_stay
-from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
+from marine_adaptive_control.runs.batch_runs import build_batch, run_batch
+from marine_adaptive_control.runs.examples import make_plant, run, summarize_log, true_values
+from marine_adaptive_control.runs.sensor_runs import longest_stay
+from marine_adaptive_control.runs.settings import SettingsError, config_dir, load_yaml
 from marine_sim.models.batch_plants import BatchScalarPlant
 
 pytestmark = pytest.mark.offline

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 from test_batch import random_runs
 
-from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, build_batch, run_batch
 from marine_adaptive_control.core.batch import simulate_batch
-from marine_adaptive_control.sensor_runs import run_one
+from marine_adaptive_control.runs.batch_runs import BATCH_TOLERANCES, build_batch, run_batch
+from marine_adaptive_control.runs.sensor_runs import run_one
 from marine_sim.batch_sensors import BatchSensorSuite
 from marine_sim.sensors import Channel, SensorError, SensorSuite, make_suite
 
@@ -118,8 +118,8 @@ def test_batch_suite_refuses_what_it_does_not_mirror():
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_the_remark_baseline_under_sensors(example):
     """The negligible-actuator law (Remark 2 / 3, the baseline ``summarize`` runs under the same sensors)."""
-    from marine_adaptive_control.analysis import summarize_log
-    from marine_adaptive_control.assembly import run
+    from marine_adaptive_control.runs.analysis import summarize_log
+    from marine_adaptive_control.runs.assembly import run
 
     settings = random_runs(example, 2, 10.0, seed=8)
     res = run_batch(settings, "negligible_actuator", sensors="typical")

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from marine_adaptive_control import bluerov2_example as bx
 from marine_adaptive_control.cli import reproduce
-from marine_adaptive_control.settings import SettingsError, config_dir
+from marine_adaptive_control.runs import bluerov2_example as bx
+from marine_adaptive_control.runs.settings import SettingsError, config_dir
 from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_vehicle_data import bluerov2_heavy as data
 
@@ -122,7 +122,7 @@ def test_the_ros_main_job_runs_the_example_with_ideal_sensors_only(capsys, tmp_p
     is refused for the 6-DOF vehicle, before any node starts.
     """
     from marine_adaptive_control.cli import run_examples
-    from marine_adaptive_control.example_registry import main_job_examples
+    from marine_adaptive_control.runs.example_registry import main_job_examples
 
     assert "bluerov2_heavy" in main_job_examples()
     with pytest.raises(SystemExit) as exc:

@@ -1,7 +1,7 @@
 """``identify``: parameters and thruster time constants from a recorded run (MCAP), no control in the loop.
 
 The BlueROV2 Heavy log is the offline example flown by the PID baseline for one full waypoint pattern
-(95 s at 100 Hz), written with the simulator's topics by :mod:`marine_adaptive_control.offline_log`;
+(95 s at 100 Hz), written with the simulator's topics by :mod:`marine_adaptive_control.logs.offline_log`;
 the 1-DOF check is the ``rov_speed`` example (Theorem 1 in the loop) written the same way. Ideal sensors:
 the equations (1) and (3) hold exactly on the samples, so what is excited is identified to rounding.
 """
@@ -12,12 +12,12 @@ import math
 import numpy as np
 import pytest
 
-from marine_adaptive_control import assembly
-from marine_adaptive_control import bluerov2_example as bx
 from marine_adaptive_control.cli import identify as cli
 from marine_adaptive_control.core.identification import exact_time_constant, identify
-from marine_adaptive_control.offline_log import ned_to_ros, ros_to_ned, write_run_log
-from marine_adaptive_control.settings import config_dir
+from marine_adaptive_control.logs.offline_log import ned_to_ros, ros_to_ned, write_run_log
+from marine_adaptive_control.runs import assembly
+from marine_adaptive_control.runs import bluerov2_example as bx
+from marine_adaptive_control.runs.settings import config_dir
 from marine_adaptive_control.vehicles import get
 from marine_vehicle_data import bluerov2_heavy as data
 
@@ -137,8 +137,8 @@ def test_bad_input_is_a_clear_error(argv, message, tmp_path, capsys, example_set
 
 def _bare_log(path, log, names):
     """The ROV run's actuator topic without the run metadata record (what another stack would record)."""
-    from marine_adaptive_control.mcap_io import Ros2McapWriter
-    from marine_adaptive_control.offline_log import _encoders
+    from marine_adaptive_control.logs.mcap_io import Ros2McapWriter
+    from marine_adaptive_control.logs.offline_log import _encoders
 
     enc = _encoders(["sensor_msgs/msg/JointState"])["sensor_msgs/msg/JointState"]
     qos = [{"history": "keep_last", "depth": 10, "reliability": "reliable", "durability": "volatile"}]

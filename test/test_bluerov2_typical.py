@@ -9,11 +9,11 @@ T̂(0) = T/2 every T̂ falls). The fix forms the update from the raw sample at i
 import numpy as np
 import pytest
 
-from marine_adaptive_control import bluerov2_example as bx
 from marine_adaptive_control.core.feedback_samples import SampleInstantAdaptation
 from marine_adaptive_control.core.laws import LawOutput
 from marine_adaptive_control.core.null_space_dither import group_patterns
-from marine_adaptive_control.settings import config_dir
+from marine_adaptive_control.runs import bluerov2_example as bx
+from marine_adaptive_control.runs.settings import config_dir
 from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_sim.sensors import SensorSuite, profile_channels
 

@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from ros_processes import Processes, installed_or_module
 
-from marine_adaptive_control.campaign_draws import read_definition
+from marine_adaptive_control.campaigns.campaign_draws import read_definition
 from marine_adaptive_control.cli import campaign
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]

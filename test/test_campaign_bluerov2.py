@@ -1,7 +1,7 @@
 """`campaign --example bluerov2_heavy`: the 6-DOF campaign end to end, its run draws and `reproduce --from-campaign`.
 
 The 6-DOF campaign runs each run through the example's single-run path inside the Dask task
-(marine_adaptive_control/bluerov2_campaign.py), so "batch ≡ single" is the same function; what can go wrong is
+(marine_adaptive_control/campaigns/bluerov2_campaign.py), so "batch ≡ single" is the same function; what can go wrong is
 the draw of run K, the settings' round trip through campaign_definition.json, the row's columns and the
 re-run from the folder, which these tests check. Runs are 2 s at 100 Hz (≈ 0.2 s CPU each). The file costs
 ≈ 9 s CPU (24 s wall, run serially on the loaded machine), mostly its two local Dask clusters (the campaign
@@ -14,12 +14,12 @@ import math
 import pyarrow.parquet as pq
 import pytest
 
-from marine_adaptive_control import bluerov2_campaign as bc
-from marine_adaptive_control import bluerov2_example as ex
-from marine_adaptive_control.campaign_draws import draw_run, read_definition
-from marine_adaptive_control.campaign_space import make_definition
+from marine_adaptive_control.campaigns import bluerov2_campaign as bc
+from marine_adaptive_control.campaigns.campaign_draws import draw_run, read_definition
+from marine_adaptive_control.campaigns.campaign_space import make_definition
 from marine_adaptive_control.cli import campaign, reproduce
-from marine_adaptive_control.settings import SettingsError, config_dir
+from marine_adaptive_control.runs import bluerov2_example as ex
+from marine_adaptive_control.runs.settings import SettingsError, config_dir
 from marine_vehicle_data import bluerov2_heavy as data
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from marine_adaptive_control.campaign_report import criteria
-from marine_adaptive_control.sensor_runs import longest_stay
+from marine_adaptive_control.campaigns.campaign_report import criteria
+from marine_adaptive_control.runs.sensor_runs import longest_stay
 
 pytestmark = pytest.mark.offline
 

@@ -10,9 +10,9 @@ import math
 import pytest
 from test_campaign import in_process_rows, rows, run
 
-from marine_adaptive_control.assembly import run as run_single
-from marine_adaptive_control.campaign_draws import read_definition
-from marine_adaptive_control.campaign_space import run_settings
+from marine_adaptive_control.campaigns.campaign_draws import read_definition
+from marine_adaptive_control.campaigns.campaign_space import run_settings
+from marine_adaptive_control.runs.assembly import run as run_single
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 
@@ -78,7 +78,7 @@ def test_reproduce_refuses_another_profile(typical_campaign, tmp_path):
 
 
 def test_criteria_from_the_columns():
-    from marine_adaptive_control.campaign_report import criteria
+    from marine_adaptive_control.campaigns.campaign_report import criteria
 
     table = {"run": [0, 1, 2, 3], "stable": [True, True, True, False],
              "settled_5": [10.0, 150.0, 150.1, None], "settled_2": [20.0, 40.0, None, None],
@@ -98,7 +98,7 @@ def test_criteria_from_the_columns():
 
 
 def test_ship_harsh_rows_equal_single_runs(example_settings):
-    from marine_adaptive_control.campaign_space import make_definition
+    from marine_adaptive_control.campaigns.campaign_space import make_definition
     from marine_adaptive_control.cli.campaign import run_campaign_batch
 
     base = example_settings("ship_heading", duration_s=10.0)

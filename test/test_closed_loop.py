@@ -13,11 +13,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from marine_adaptive_control.batch_runs import BATCH_TOLERANCES, run_batch
-from marine_adaptive_control.campaign_draws import draw_run
-from marine_adaptive_control.campaign_space import make_definition, run_settings
-from marine_adaptive_control.examples import run, summarize, summarize_log
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.campaigns.campaign_draws import draw_run
+from marine_adaptive_control.campaigns.campaign_space import make_definition, run_settings
+from marine_adaptive_control.runs.batch_runs import BATCH_TOLERANCES, run_batch
+from marine_adaptive_control.runs.examples import run, summarize, summarize_log
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 
@@ -163,7 +163,7 @@ def test_multi_dof_vessel_converges(example):
 
 
 def summary_true(s):
-    from marine_adaptive_control.examples import true_values
+    from marine_adaptive_control.runs.examples import true_values
     return true_values(s)
 
 

@@ -14,9 +14,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from marine_adaptive_control import examples
 from marine_adaptive_control.core.estimator_config import gradient_time_constant_law
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.runs import examples
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.sensors import TYPICAL
 
@@ -328,7 +328,7 @@ def test_gyro_noise_is_kept_off_a_fast_rudders_rate_limit():
     s +48 % (seeds 0–2: +37 to +52 %). With the rate observer: 1.7 % of the samples, T̂ +3.1 % (seeds 0–2: +0.6 to +7.1
     %). (≈ 2.5 s CPU.)
     """
-    from marine_adaptive_control.assembly import resolve
+    from marine_adaptive_control.runs.assembly import resolve
     s = load_yaml(config_dir() / "ship_heading.yaml")
     s = s.replace(duration_s=200.0, seed=0, true_values={**s.true_values, **FAST_RUDDER_SHIP},
                   initial_estimates={**s.initial_estimates, **FAST_RUDDER_SHIP})
@@ -345,7 +345,7 @@ def test_rate_observer_gain_follows_the_sensor_profile():
     (3× the gyro noise), a profile not listed the `typical` gain; the offline runner passes its suite's name (the node
     its ``sensors`` parameter); velocity mode has no rate observer.
     """
-    from marine_adaptive_control import assembly
+    from marine_adaptive_control.runs import assembly
 
     s = load_yaml(config_dir() / "ship_heading.yaml")
     gains = {}

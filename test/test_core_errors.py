@@ -12,7 +12,7 @@ from marine_adaptive_control.core.laws import CascadedLaw, Gains
 from marine_adaptive_control.core.reference import ReferenceModel, SetpointSchedule
 from marine_adaptive_control.core.regressors import Vessel3DOFRegressor
 from marine_adaptive_control.core.vehicles import VehicleSpec
-from marine_adaptive_control.settings import SettingsError, from_mapping
+from marine_adaptive_control.runs.settings import SettingsError, from_mapping
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import PlantParameterError, RovSurgePlant
 

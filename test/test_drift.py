@@ -7,7 +7,7 @@ not drift; the control case, the paper's plain law, drifts (the ship's m̂ and d
 import numpy as np
 import pytest
 
-from marine_adaptive_control.examples import drift_run, make_controller
+from marine_adaptive_control.runs.examples import drift_run, make_controller
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 

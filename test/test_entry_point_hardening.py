@@ -394,8 +394,8 @@ def test_reproduce_bluerov2_heavy_refuses_a_run_beyond_the_budget_with_its_estim
 
 
 def test_the_bluerov2_heavy_estimate_scales_with_the_run(tmp_path):
-    from marine_adaptive_control import bluerov2_example as bx
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.runs import bluerov2_example as bx
+    from marine_adaptive_control.runs.settings import config_dir
 
     s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=1e7)
     est = reproduce.estimate_bluerov2(s, plots=False)
@@ -438,9 +438,9 @@ def test_tune_force_is_an_option():
 
 @pytest.fixture(scope="module")
 def rov_log(tmp_path_factory):
-    from marine_adaptive_control import assembly
-    from marine_adaptive_control.offline_log import write_run_log
-    from marine_adaptive_control.settings import config_dir, load_yaml
+    from marine_adaptive_control.logs.offline_log import write_run_log
+    from marine_adaptive_control.runs import assembly
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
     from marine_adaptive_control.vehicles import get
 
     s = load_yaml(config_dir() / "rov_speed.yaml").replace(duration_s=20.0)
@@ -504,7 +504,7 @@ def test_recover_refuses_a_fifo_without_waiting_on_it(tmp_path):
     """Nothing ever writes to the FIFO: opening it for reading would block for good."""
     fifo = _fifo(tmp_path, "run.mcap.part")
     t0 = time.monotonic()
-    r = subprocess.run(installed_or_module("recover", "marine_adaptive_control.nodes.recover") + [str(fifo)],
+    r = subprocess.run(installed_or_module("recover", "marine_adaptive_control.cli.recover") + [str(fifo)],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2, r.stderr
     assert "not a regular file" in r.stderr and "Traceback" not in r.stderr
@@ -513,8 +513,8 @@ def test_recover_refuses_a_fifo_without_waiting_on_it(tmp_path):
 
 
 def test_the_recover_library_call_refuses_a_fifo(tmp_path):
-    from marine_adaptive_control.mcap_io import McapIoError
-    from marine_adaptive_control.mcap_io.recover import recover
+    from marine_adaptive_control.logs.mcap_io import McapIoError
+    from marine_adaptive_control.logs.mcap_io.recover import recover
 
     fifo = _fifo(tmp_path, "x.mcap")
     with pytest.raises(McapIoError, match="not a regular file"):
@@ -563,7 +563,7 @@ def test_the_identify_estimate_scales_with_the_messages():
 
 @pytest.mark.parametrize("example", ["bluerov2_heavy", "rov_speed"])
 def test_a_forced_run_that_runs_out_of_memory_ends_in_one_line(tmp_path, monkeypatch, capsys, example):
-    from marine_adaptive_control import analysis, bluerov2_example
+    from marine_adaptive_control.runs import analysis, bluerov2_example
 
     def no_memory(*a, **k):
         raise MemoryError("Unable to allocate 44.7 GiB")

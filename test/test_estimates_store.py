@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from marine_adaptive_control import estimates_store as store
+from marine_adaptive_control.logs import estimates_store as store
 
 pytestmark = pytest.mark.offline
 
@@ -161,8 +161,8 @@ def test_controller_reads_its_state_file_once_and_starts_without_a_fifo(tmp_path
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
 
-    from marine_adaptive_control.nodes.controller import ControllerNode
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
+    from marine_adaptive_control.runs.settings import config_dir
 
     path = tmp_path / "est.json"
     store.save(str(path), "nomoto_ship", ["m", "d", "T"], [3.0, 1.5, 2.0], 7)

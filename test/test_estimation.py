@@ -5,15 +5,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from marine_adaptive_control import examples
-from marine_adaptive_control.assembly import settings_estimator
 from marine_adaptive_control.core.estimation import (
     ModelAcceleration,
     align_to_now,
     desired_compensation_rates,
 )
 from marine_adaptive_control.core.runner import simulate
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.runs import examples
+from marine_adaptive_control.runs.assembly import settings_estimator
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import VESSEL_3DOF_DEFAULTS, Vessel3DOFPlant
 from marine_sim.sensors import Channel, SensorSuite
@@ -167,9 +167,9 @@ def test_rate_observer_prediction_is_stable_for_any_estimate_in_the_box():
     d̂/m̂) has modulus 3.2, and v̂ diverged (fresh seed-10 ship run 199); now v̂ stays between the measurement and the
     model's equilibrium ū/d̂. Against the explicit form, whose divergence this checks too.
     """
-    from marine_adaptive_control import assembly
     from marine_adaptive_control.core.estimation import RateObserver
-    from marine_adaptive_control.settings import config_dir, load_yaml
+    from marine_adaptive_control.runs import assembly
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
     c = assembly.make_controller(load_yaml(config_dir() / "ship_heading.yaml"))
     theta = np.array([0.5, 34.0])

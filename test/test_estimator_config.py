@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from marine_adaptive_control import assembly, bluerov2_example
 from marine_adaptive_control.core.controller import CONFIG_SETTINGS, SampledController
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.estimator_config import (
@@ -28,7 +27,8 @@ from marine_adaptive_control.core.estimator_config import (
     gradient_time_constant_law,
 )
 from marine_adaptive_control.core.protection import GainDecay
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.runs import assembly, bluerov2_example
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
 pytestmark = pytest.mark.offline
 
@@ -249,7 +249,7 @@ def test_the_controller_node_logs_and_summarises_a_replaced_setting():
 
     os.environ["ROS_DOMAIN_ID"] = str(new_domain_id())
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
 
     for profile, replaced in (("typical", True), ("ideal", False)):
         ctx = rclpy.context.Context()

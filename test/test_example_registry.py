@@ -23,9 +23,9 @@ from pathlib import Path
 import pytest
 
 import marine_vehicle_data
-from marine_adaptive_control import example_registry as reg
 from marine_adaptive_control.core.batch import BATCH_VEHICLES
-from marine_adaptive_control.settings import read_parameter_file
+from marine_adaptive_control.runs import example_registry as reg
+from marine_adaptive_control.runs.settings import read_parameter_file
 from marine_adaptive_control.vehicles import REGISTRY, VehicleFrames
 
 pytestmark = pytest.mark.offline
@@ -34,8 +34,9 @@ REPO = Path(__file__).resolve().parent.parent
 #: The package sources scanned for name branches.
 SOURCE_ROOTS = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")
 #: The BlueROV2's own modules (its settings type, campaign and report), which may name it.
-BLUEROV2_OWN_MODULES = ("marine_adaptive_control/bluerov2_example.py", "marine_adaptive_control/bluerov2_campaign.py",
-                        "marine_adaptive_control/bluerov2_report.py")
+BLUEROV2_OWN_MODULES = ("marine_adaptive_control/runs/bluerov2_example.py",
+                        "marine_adaptive_control/campaigns/bluerov2_campaign.py",
+                        "marine_adaptive_control/logs/bluerov2_report.py")
 #: Files outside the registry that still branch on a vehicle's or example's name, and why they are not
 #: data yet. The scan fails on a hit in any other file, and on a file listed here that no longer has one
 #: (then take it off the list).
@@ -45,7 +46,7 @@ PENDING = {
     "marine_adaptive_control/core/batch_estimation.py": "the batch observers' regressor by vehicle key",
     "marine_sim/models/batch_plants.py": "the batch plant's damping term by vehicle key",
     "marine_sim/sensors.py": "the typical sensor profile of each vehicle, a dict by vehicle key",
-    "marine_adaptive_control/shipping_checks.py": "tune's shipping checks: plants and starts by example name",
+    "marine_adaptive_control/campaigns/shipping_checks.py": "tune's shipping checks: plants and starts by example name",
 }
 
 
@@ -63,7 +64,7 @@ NAMES = frozenset(reg.EXAMPLES) | VEHICLE_NAMES
 
 
 def _allowed(rel: str) -> bool:
-    if rel == "marine_adaptive_control/example_registry.py" or rel in BLUEROV2_OWN_MODULES:
+    if rel == "marine_adaptive_control/runs/example_registry.py" or rel in BLUEROV2_OWN_MODULES:
         return True
     parent, stem = rel.rsplit("/", 1)[0], Path(rel).stem
     return stem in VEHICLE_NAMES and parent in ("marine_adaptive_control/vehicles", "marine_sim/models",
@@ -142,7 +143,7 @@ def test_the_scan_finds_each_kind_of_name_branch(source, expected):
 
 
 def test_the_scan_allows_only_the_registry_and_the_vehicles_own_modules():
-    assert _allowed("marine_adaptive_control/example_registry.py")
+    assert _allowed("marine_adaptive_control/runs/example_registry.py")
     assert _allowed("marine_adaptive_control/vehicles/rov_surge.py")
     assert _allowed("marine_sim/models/bluerov2_heavy.py")
     assert _allowed("marine_vehicle_data/nomoto_ship.py")
@@ -173,9 +174,9 @@ def test_each_entry_agrees_with_its_parameter_file_and_vehicle(name):
 def test_campaigns_accept_the_entrys_sensor_profiles_only(name):
     from types import SimpleNamespace
 
-    from marine_adaptive_control.campaign_space import make_definition
+    from marine_adaptive_control.campaigns.campaign_space import make_definition
     from marine_adaptive_control.cli.campaign import resolve
-    from marine_adaptive_control.settings import SettingsError
+    from marine_adaptive_control.runs.settings import SettingsError
 
     e = reg.get(name)
     args = SimpleNamespace(example=name, config=None, set=[], duration=1.0, runs=1, true_range=["1:1"],
@@ -240,9 +241,11 @@ def test_run_examples_refuses_a_profile_the_nodes_do_not_run(capsys, tmp_path):
 
 
 def test_the_registry_imports_the_standard_library_only():
-    code = ("import sys, json; import marine_adaptive_control.example_registry as r; r.get('rov_speed').config_path(); "
+    code = ("import sys, json; import marine_adaptive_control.runs.example_registry as r; "
+            "r.get('rov_speed').config_path(); "
             "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
             "('numpy', 'rclpy', 'yaml', 'marine_adaptive_control', 'marine_sim'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
-    assert json.loads(out.stdout) == ["marine_adaptive_control", "marine_adaptive_control.example_registry",
-                                      "marine_adaptive_control.package_data"]
+    assert json.loads(out.stdout) == ["marine_adaptive_control", "marine_adaptive_control.runs",
+                                      "marine_adaptive_control.runs.example_registry",
+                                      "marine_adaptive_control.runs.package_data"]

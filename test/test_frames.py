@@ -1,4 +1,4 @@
-"""NED/FRD ↔ ENU/FLU conversions (marine_adaptive_control.frames): known cases and round trips, planar and
+"""NED/FRD ↔ ENU/FLU conversions (marine_adaptive_control.vehicles.frames): known cases and round trips, planar and
 the 6-DOF embedding (frames.Spatial6: NED/FRD with zyx Euler angles ↔ ENU/FLU with a quaternion).
 """
 
@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from marine_adaptive_control import frames as fr
 from marine_adaptive_control.core.kinematics import Euler6DOF
-from marine_adaptive_control.frames import (
+from marine_adaptive_control.vehicles import VehicleFrames
+from marine_adaptive_control.vehicles import frames as fr
+from marine_adaptive_control.vehicles.frames import (
     euler_zyx_to_quaternion,
     heading_ned_to_yaw_enu,
     pose6_enu_to_ned,
@@ -20,7 +21,6 @@ from marine_adaptive_control.frames import (
     wrap_to_pi,
     yaw_to_quaternion,
 )
-from marine_adaptive_control.vehicles import VehicleFrames
 
 pytestmark = pytest.mark.offline
 
@@ -170,7 +170,7 @@ def test_frames_import_without_ros():
     import sys
     from pathlib import Path
     code = ("import sys; sys.modules['rclpy'] = None\n"
-            "import marine_adaptive_control.frames as f\n"
+            "import marine_adaptive_control.vehicles.frames as f\n"
             "assert abs(float(f.heading_ned_to_yaw_enu(0.0)) - 1.5707963267948966) < 1e-15\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=Path(__file__).resolve().parents[1])

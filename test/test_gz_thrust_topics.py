@@ -15,7 +15,7 @@ pytestmark = pytest.mark.offline
 rclpy = pytest.importorskip("rclpy")
 from ros_processes import new_domain_id  # noqa: E402
 
-from marine_adaptive_control.settings import config_dir  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir  # noqa: E402
 
 
 class _Log:
@@ -29,7 +29,7 @@ class _Log:
 def test_a_second_controller_on_the_gz_thruster_topics_is_refused_with_the_reason():
     from rclpy.executors import SingleThreadedExecutor
 
-    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
 
     ctx = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "offline" / "bluerov2_heavy.yaml"),

@@ -11,9 +11,9 @@ import json
 import numpy as np
 import pytest
 
-from marine_adaptive_control import assembly
 from marine_adaptive_control.core.estimation import PositionObserver, RateBiasModel, bias_observer_gains
 from marine_adaptive_control.core.kinematics import Identity
+from marine_adaptive_control.runs import assembly
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 
@@ -99,7 +99,7 @@ def test_ship_typical_tracks_the_truth_ten_times_better_than_the_baseline(tmp_pa
 
 
 def test_real_sensor_position_mode_uses_the_bias_state():
-    from marine_adaptive_control.settings import config_dir, load_yaml
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
     s = load_yaml(config_dir() / "ship_heading.yaml")
     ctrl = assembly.make_controller(s, config=assembly.estimator_config(s.vehicle, "position"))

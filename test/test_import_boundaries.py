@@ -3,9 +3,9 @@
 * ``marine_adaptive_control.core`` imports numpy, the standard library and itself only;
 * ``marine_sim`` imports numpy, the standard library, itself and ``marine_vehicle_data`` only;
 * ``marine_vehicle_data`` imports the standard library and itself only;
-* only the node modules (``marine_adaptive_control/nodes``) and the ROS bridge import rclpy or a
+* only the node modules (``marine_adaptive_control/ros/nodes``) and the ROS bridge import rclpy or a
   ROS message / interface package (the ROS-facing parameter module ``ros_params`` too);
-* ``marine_adaptive_control.mcap_io`` imports no rclpy;
+* ``marine_adaptive_control.logs.mcap_io`` imports no rclpy;
 * the layers — numerical core → vehicles and plants → runs → campaigns and tuning → logs → ROS → CLI —
   each import only from the layers to their left (:data:`LAYERS`; the few wrong dependencies still to fix
   are listed in :data:`KNOWN_UPWARD`), so a library module never imports ``cli``;
@@ -34,8 +34,8 @@ ROS = {"rclpy", "std_msgs", "nav_msgs", "geometry_msgs", "sensor_msgs", "rosgrap
        "rosidl_runtime_py", "rpyutils", "launch", "launch_ros"}
 #: Modules of marine_adaptive_control allowed to import ROS packages (the nodes, the ROS bridge and the
 #: ROS-parameter adapter of the settings).
-ROS_ALLOWED = ("marine_adaptive_control.nodes", "marine_adaptive_control.ros_bridge",
-               "marine_adaptive_control.ros_params")
+ROS_ALLOWED = ("marine_adaptive_control.ros.nodes", "marine_adaptive_control.ros.ros_bridge",
+               "marine_adaptive_control.ros.ros_params")
 
 
 #: The layers, left to right: a module may import from its own layer and those to its left. A module belongs
@@ -44,7 +44,7 @@ LAYERS = {
     "base": ("marine_adaptive_control",),   # the top package's __init__: the version only
     "core": ("marine_adaptive_control.core",),
     "vehicles": ("marine_vehicle_data", "marine_sim", "marine_adaptive_control.vehicles",
-                 "marine_adaptive_control.frames"),
+                 "marine_adaptive_control.vehicles.frames"),
     "runs": tuple(f"marine_adaptive_control.{m}" for m in (
         "runs", "package_data", "example_registry", "settings", "overrides", "vehicle_settings", "assembly", "analysis",
         "batch_runs", "sensor_runs", "sensor_streams", "examples", "bluerov2_example", "plotting",
@@ -62,10 +62,10 @@ ORDER = list(LAYERS)
 KNOWN_UPWARD = {
     # the BlueROV2 example's own ``reproduce`` (an argparse-level function) writes pid_run.mcap; it goes
     # with the BlueROV2's second stack (one run path for every vehicle).
-    ("marine_adaptive_control.bluerov2_example", "marine_adaptive_control.offline_log"),
+    ("marine_adaptive_control.runs.bluerov2_example", "marine_adaptive_control.logs.offline_log"),
     # the log reports decode odometry with the nodes' message layouts: the layouts (topic tables, field
     # order, duck-typed decoders) belong in the logs layer, the message construction in ros_bridge.
-    ("marine_adaptive_control.log_report", "marine_adaptive_control.ros_bridge"),
+    ("marine_adaptive_control.logs.log_report", "marine_adaptive_control.ros.ros_bridge"),
 }
 #: Optional dependencies, the only imports allowed inside a function: plots, the campaign cluster and its
 #: Parquet files, the gain search, ROS (in the modules that must import without it: the ROS bridge, which
@@ -139,7 +139,7 @@ def test_only_nodes_and_the_ros_bridge_import_ros():
 
 
 def test_mcap_io_imports_no_rclpy():
-    bad = [f"{path.relative_to(ROOT)} imports {name}" for path in sources("marine_adaptive_control/mcap_io")
+    bad = [f"{path.relative_to(ROOT)} imports {name}" for path in sources("marine_adaptive_control/logs/mcap_io")
            for name in imports(path) if name.split(".")[0] == "rclpy"]
     assert bad == []
 
@@ -294,9 +294,9 @@ def test_the_checker_sees_imports_inside_functions(tmp_path, source, expected):
 def test_offline_run_needs_no_ros():
     code = ("import sys\n"
             "for m in ('rclpy', 'std_msgs', 'nav_msgs', 'rcl_interfaces'): sys.modules[m] = None\n"
-            "from marine_adaptive_control.assembly import run\n"
-            "from marine_adaptive_control.settings import load_yaml\n"
-            "from marine_adaptive_control.settings import config_dir\n"
+            "from marine_adaptive_control.runs.assembly import run\n"
+            "from marine_adaptive_control.runs.settings import load_yaml\n"
+            "from marine_adaptive_control.runs.settings import config_dir\n"
             "log = run(load_yaml(config_dir() / 'rov_speed.yaml').replace(duration_s=5.0))\n"
             "assert len(log) == 51\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)

@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from marine_adaptive_control import examples, live_gains
 from marine_adaptive_control.core import controller as core_controller
 from marine_adaptive_control.core import stability
-from marine_adaptive_control.settings import SettingsError
+from marine_adaptive_control.runs import examples, live_gains
+from marine_adaptive_control.runs.settings import SettingsError
 
 pytestmark = pytest.mark.offline
 

@@ -25,15 +25,17 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from marine_adaptive_control import __version__, examples, log_report  # noqa: E402
-from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
-from marine_adaptive_control.frames import yaw_to_quaternion  # noqa: E402
-from marine_adaptive_control.mcap_io import Ros2McapWriter  # noqa: E402
-from marine_adaptive_control.settings import load_yaml, to_mapping  # noqa: E402
+from marine_adaptive_control import __version__  # noqa: E402
+from marine_adaptive_control.logs import log_report  # noqa: E402
+from marine_adaptive_control.logs.mcap_io import Ros2McapWriter  # noqa: E402
+from marine_adaptive_control.ros import ros_bridge as bridge  # noqa: E402
+from marine_adaptive_control.runs import examples  # noqa: E402
+from marine_adaptive_control.runs.settings import load_yaml, to_mapping  # noqa: E402
 from marine_adaptive_control.vehicles import (
     VehicleFrames,  # noqa: E402
     make_vehicle,  # noqa: E402
 )
+from marine_adaptive_control.vehicles.frames import yaw_to_quaternion  # noqa: E402
 
 pytestmark = pytest.mark.offline
 
@@ -282,7 +284,7 @@ def test_flipped_bytes_never_crash_the_report(synthetic, tmp_path):
 # -- the command-line tools on damaged files -------------------------------------------------------
 
 #: The tools' modules, run with ``python -m`` outside the colcon install.
-TOOL_MODULES = {"replay": "marine_adaptive_control.nodes.replay", "recover": "marine_adaptive_control.nodes.recover"}
+TOOL_MODULES = {"replay": "marine_adaptive_control.ros.nodes.replay", "recover": "marine_adaptive_control.cli.recover"}
 
 
 def exe(name):

@@ -26,12 +26,12 @@ from pathlib import Path
 import pytest
 from ros_processes import installed_or_module, new_domain_id  # noqa: E402
 
-from marine_adaptive_control.mcap_io import Ros2McapWriter, recover
+from marine_adaptive_control.logs.mcap_io import Ros2McapWriter, recover
 
 pytestmark = pytest.mark.offline
 
 # The module (the package attribute of the same name is the function).
-recover_module = importlib.import_module("marine_adaptive_control.mcap_io.recover")
+recover_module = importlib.import_module("marine_adaptive_control.logs.mcap_io.recover")
 
 PKG = "marine_adaptive_control"
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -76,7 +76,7 @@ def part_file(tmp_path, n=50):
 @pytest.fixture
 def recorder_cmd():
     pytest.importorskip("rclpy")
-    return tool("recorder", "nodes.recorder")
+    return tool("recorder", "ros.nodes.recorder")
 
 
 @pytest.mark.parametrize("case", ["empty", "quoted_empty", "directory", "no_directory", "unwritable",
@@ -126,7 +126,7 @@ def test_writer_never_replaces_an_output_that_appeared_while_recording(tmp_path)
 
 @pytest.mark.parametrize("bad", ["", ".", str(Path("/"))])
 def test_writer_refuses_a_path_that_names_no_file(tmp_path, bad):
-    from marine_adaptive_control.mcap_io import McapWriterError
+    from marine_adaptive_control.logs.mcap_io import McapWriterError
     with pytest.raises(McapWriterError):
         Ros2McapWriter(bad)
     with pytest.raises(McapWriterError, match="directory"):
@@ -161,7 +161,7 @@ def test_impossible_duration_is_refused_with_its_estimate(tmp_path):
 
 def test_estimate_follows_samples_and_row_size_and_the_machine(tmp_path, monkeypatch):
     from marine_adaptive_control.cli import reproduce
-    from marine_adaptive_control.settings import load_yaml
+    from marine_adaptive_control.runs.settings import load_yaml
 
     s = load_yaml(REPO_ROOT / "config" / "rov_speed.yaml").replace(duration_s=1e5)
     e = reproduce.estimate_run(s, plots=False)
@@ -185,7 +185,7 @@ def test_estimate_follows_samples_and_row_size_and_the_machine(tmp_path, monkeyp
 # --- replay / recover -----------------------------------------------------------------------------
 
 def test_replay_of_a_directory_says_it_is_a_directory(tmp_path):
-    replay = tool("replay", "nodes.replay")
+    replay = tool("replay", "ros.nodes.replay")
     for extra in (["--report", tmp_path / "rep"], []):
         r = run(replay + [tmp_path] + extra)
         assert_clean_failure(r, "is a directory", code=2)
@@ -222,7 +222,7 @@ def _full_disk_open(path, mode="rb", *args, **kwargs):
 
 
 def test_recover_on_a_full_disk_leaves_nothing_behind(tmp_path, monkeypatch, capsys):
-    from marine_adaptive_control.nodes.recover import main as recover_main
+    from marine_adaptive_control.cli.recover import main as recover_main
 
     part = part_file(tmp_path)
     before = sorted(p.name for p in tmp_path.iterdir())
@@ -241,7 +241,7 @@ def test_recover_on_a_full_disk_leaves_nothing_behind(tmp_path, monkeypatch, cap
 
 
 def test_recover_output_problems_are_found_before_reading(tmp_path, capsys):
-    from marine_adaptive_control.nodes.recover import main as recover_main
+    from marine_adaptive_control.cli.recover import main as recover_main
 
     part = part_file(tmp_path)
     assert recover_main([str(part), "-o", str(tmp_path)]) == 1
@@ -253,7 +253,7 @@ def test_recover_output_problems_are_found_before_reading(tmp_path, capsys):
 
 
 def test_python_m_mcap_io_recover_is_the_same_command(tmp_path, capsys):
-    from marine_adaptive_control.mcap_io.__main__ import main
+    from marine_adaptive_control.logs.mcap_io.__main__ import main
 
     part = part_file(tmp_path)
     assert main(["recover", str(part), str(tmp_path)]) == 1     # the recover command's own check
@@ -267,9 +267,9 @@ def test_a_log_the_settings_cannot_describe_is_a_clear_report_error(tmp_path, mo
     ``settings.replace(duration_s=...)`` raise SettingsError through ``replay --report`` (a traceback).
     Any such failure while summarizing is now a LogReportError with the reason.
     """
-    from marine_adaptive_control import log_report
-    from marine_adaptive_control.nodes.replay import main as replay_main
-    from marine_adaptive_control.settings import SettingsError
+    from marine_adaptive_control.logs import log_report
+    from marine_adaptive_control.ros.nodes.replay import main as replay_main
+    from marine_adaptive_control.runs.settings import SettingsError
 
     def span_too_long(*args, **kwargs):
         raise SettingsError("duration_s: 1.79743e+09 is above the maximum 1e+07")

@@ -82,8 +82,8 @@ def test_example_end_to_end_over_dds(tmp_path, example, ref_topic, sensors):
         assert abs(val / s["true_values"][name] - 1) < final, (name, val)
     assert f"| {example} | {sensors} |" in (tmp_path / "ros_summary.md").read_text()
     if sensors == "typical":   # judged on the truth (the simulator's ground_truth), as the offline run is
-        from marine_adaptive_control import examples
-        from marine_adaptive_control.settings import load_yaml
+        from marine_adaptive_control.runs import examples
+        from marine_adaptive_control.runs.settings import load_yaml
 
         assert s["log"]["messages_per_topic"].get(ns + "ground_truth", 0) > 1000, s["log"]
         settings = load_yaml(Path(__file__).resolve().parent.parent / "config" / f"{example}.yaml")
@@ -111,10 +111,11 @@ def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from marine_adaptive_control import bluerov2_report, examples
     from marine_adaptive_control.core.runner import simulate
-    from marine_adaptive_control.log_report import load_log
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.logs import bluerov2_report
+    from marine_adaptive_control.logs.log_report import load_log
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import config_dir
     from marine_adaptive_control.vehicles import VehicleFrames
 
     example, dur = "bluerov2_heavy", BLUEROV2_TEST_DURATION_S

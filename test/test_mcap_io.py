@@ -1,4 +1,4 @@
-"""marine_adaptive_control.mcap_io: ROS 2 MCAP writing, reading, crash recovery, write errors.
+"""marine_adaptive_control.logs.mcap_io: ROS 2 MCAP writing, reading, crash recovery, write errors.
 
 Files are checked with the independent readers (``mcap.reader.make_reader`` plus
 ``mcap_ros2.decoder.DecoderFactory``, and rclpy's ``deserialize_message``), never only with the
@@ -25,7 +25,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 
-from marine_adaptive_control.mcap_io import (
+from marine_adaptive_control.logs.mcap_io import (
     RECOVERY_METADATA_NAME,
     McapDecodeError,
     McapReadError,
@@ -41,8 +41,8 @@ from marine_adaptive_control.mcap_io import (
     recover,
     schema_text,
 )
-from marine_adaptive_control.mcap_io.qos import QOS_KEYS
-from marine_adaptive_control.mcap_io.scan import MAGIC, Scanner
+from marine_adaptive_control.logs.mcap_io.qos import QOS_KEYS
+from marine_adaptive_control.logs.mcap_io.scan import MAGIC, Scanner
 
 pytestmark = pytest.mark.offline
 
@@ -339,7 +339,7 @@ def test_module_imports_and_records_without_rclpy(tmp_path):
     code = (
         "import sys; sys.modules['rclpy'] = None\n"
         "import struct\n"
-        "from marine_adaptive_control.mcap_io import Ros2McapWriter, read_messages\n"
+        "from marine_adaptive_control.logs.mcap_io import Ros2McapWriter, read_messages\n"
         f"p = {str(tmp_path / 'x.mcap')!r}\n"
         "with Ros2McapWriter(p) as w:\n"
         "    w.add_channel('/v', 'std_msgs/msg/Float64', [{}])\n"
@@ -474,7 +474,7 @@ def test_copies_of_the_part_file_recover_all_but_the_last_flush_period(tmp_path)
 
 CHILD = r"""
 import struct, sys, time
-from marine_adaptive_control.mcap_io import Ros2McapWriter
+from marine_adaptive_control.logs.mcap_io import Ros2McapWriter
 w = Ros2McapWriter(sys.argv[1], flush_period_s=float(sys.argv[3]))
 w.add_channel('/value', 'std_msgs/msg/Float64', [{'durability': 'transient_local'}])
 w.add_metadata('run', {'trial': sys.argv[4]})
@@ -814,7 +814,7 @@ def test_eio_on_flush_is_recorded(tmp_path):
 
 FSIZE_CHILD = r"""
 import errno, resource, signal, struct, sys
-from marine_adaptive_control.mcap_io import Ros2McapWriter
+from marine_adaptive_control.logs.mcap_io import Ros2McapWriter
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)       # get EFBIG instead of being killed
 resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))
 w = Ros2McapWriter(sys.argv[1], flush_period_s=0.05)
@@ -843,7 +843,7 @@ def test_real_file_size_limit_is_survived_and_recoverable(tmp_path):
 
 
 def test_command_line_info_and_recover(tmp_path, capsys):
-    from marine_adaptive_control.mcap_io.__main__ import main
+    from marine_adaptive_control.logs.mcap_io.__main__ import main
     data, sent = small_file("zstd")
     (tmp_path / "ok.mcap").write_bytes(data)
     (tmp_path / "cut.mcap").write_bytes(data[:len(data) // 2])
@@ -862,7 +862,7 @@ def test_recover_part_file_onto_its_final_name(tmp_path):
     """recover(X.mcap.part, X.mcap), the usual repair of a crashed recording, keeps the input intact."""
     from mcap.reader import make_reader
 
-    from marine_adaptive_control.mcap_io import Ros2McapWriter, recover
+    from marine_adaptive_control.logs.mcap_io import Ros2McapWriter, recover
 
     final = tmp_path / "run.mcap"
     w = Ros2McapWriter(final, flush_period_s=0.0)

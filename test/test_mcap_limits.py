@@ -4,7 +4,7 @@ A 50 KB MCAP file whose one zstd chunk expands to 1 GiB, and a 401 KB one with 8
 each with an honest chunk header, one that claims too little (1000 bytes) and one that claims too
 much (1 TiB), are given to the real command-line tools in a subprocess: ``replay FILE --report
 DIR``, ``replay FILE`` (ROS mode; it reads the log before it starts ROS), ``recover`` and
-``python -m marine_adaptive_control.mcap_io info --tolerant`` (on the same file cut before its
+``python -m marine_adaptive_control.logs.mcap_io info --tolerant`` (on the same file cut before its
 summary, as a killed recorder leaves it, so that it scans). Each must finish within
 ``TIME_LIMIT_S`` at a peak RSS (``RUSAGE_CHILDREN`` of a fresh helper process that runs only that
 tool) of at most ``RSS_LIMIT_MB``, refuse the chunks, and say so (reason and count). On main
@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from marine_adaptive_control.mcap_io import read_messages, recover
-from marine_adaptive_control.mcap_io.records import MAX_CHUNK_BYTES, decompress
-from marine_adaptive_control.mcap_io.scan import Scanner
+from marine_adaptive_control.logs.mcap_io import read_messages, recover
+from marine_adaptive_control.logs.mcap_io.records import MAX_CHUNK_BYTES, decompress
+from marine_adaptive_control.logs.mcap_io.scan import Scanner
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mcap_bombs import GIB, compressed_chunk_data, write_bomb  # noqa: E402
@@ -47,7 +47,7 @@ _MEASURE = (
 
 
 #: The tools' modules, run with ``python -m`` outside the colcon install.
-TOOL_MODULES = {"replay": "marine_adaptive_control.nodes.replay", "recover": "marine_adaptive_control.nodes.recover"}
+TOOL_MODULES = {"replay": "marine_adaptive_control.ros.nodes.replay", "recover": "marine_adaptive_control.cli.recover"}
 
 
 def tool(name):
@@ -95,7 +95,7 @@ def test_every_log_tool_refuses_bombs_in_bounded_memory_and_time(bombs, tmp_path
                                              "--config", config],
         "replay": tool("replay") + [path, "--rate", "1000", "--ack-timeout", "0.5"],
         "recover": tool("recover") + [path, "-o", tmp_path / "fixed.mcap"],
-        "info --tolerant": [sys.executable, "-m", f"{PKG}.mcap_io", "info", "--tolerant",
+        "info --tolerant": [sys.executable, "-m", f"{PKG}.logs.mcap_io", "info", "--tolerant",
                             bombs[n_chunks, declared, "part"]],
         "recover .part": tool("recover") + [bombs[n_chunks, declared, "part"], "-o",
                                             tmp_path / "fixed_part.mcap"],
@@ -151,7 +151,7 @@ def test_decompression_never_produces_more_than_the_declared_size_plus_one():
 def _small_log(tmp_path):
     import struct
 
-    from marine_adaptive_control.mcap_io import Ros2McapWriter
+    from marine_adaptive_control.logs.mcap_io import Ros2McapWriter
     path = tmp_path / "small.mcap"
     with Ros2McapWriter(path, chunk_size=200, flush_period_s=None, fsync=False) as w:
         ch = w.add_channel("/a", "std_msgs/msg/Float64", [{}])
@@ -163,7 +163,7 @@ def _small_log(tmp_path):
 def test_intact_files_are_read_by_the_mcap_stream_reader_damaged_ones_by_the_scanner(tmp_path, monkeypatch):
     import mcap.stream_reader
 
-    import marine_adaptive_control.mcap_io.reader as reader_module
+    import marine_adaptive_control.logs.mcap_io.reader as reader_module
     used = []
 
     class SpyStreamReader(mcap.stream_reader.StreamReader):
@@ -191,7 +191,7 @@ def test_intact_files_are_read_by_the_mcap_stream_reader_damaged_ones_by_the_sca
         list(read_messages(damaged))
     assert type(info.value).__name__ == "McapReadError" and used[1:] == []
     used.clear()
-    from marine_adaptive_control.mcap_io import ReadReport
+    from marine_adaptive_control.logs.mcap_io import ReadReport
     report = ReadReport()
     salvaged = list(read_messages(damaged, tolerant=True, report=report))
     assert used[1:] == ["scanner"] and 0 < len(salvaged) <= 40 and report.problems

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import pytest
 
-from marine_adaptive_control.mcap_io import msgdefs
-from marine_adaptive_control.mcap_io.errors import MsgDefinitionError, MsgDefinitionNotFoundError
-from marine_adaptive_control.mcap_io.msgdefs import (
+from marine_adaptive_control.logs.mcap_io import msgdefs
+from marine_adaptive_control.logs.mcap_io.errors import MsgDefinitionError, MsgDefinitionNotFoundError
+from marine_adaptive_control.logs.mcap_io.msgdefs import (
     PUBLISHED_TYPES,
     SEPARATOR,
     dependency_closure,

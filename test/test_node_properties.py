@@ -20,7 +20,7 @@ from ros_processes import new_domain_id  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
-from marine_adaptive_control.settings import config_dir  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir  # noqa: E402
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 
@@ -38,7 +38,7 @@ joint_positions = st.lists(fl, min_size=0, max_size=4)
 def node():
     os.environ["ROS_DOMAIN_ID"] = str(new_domain_id())
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
 
     ctx = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "ship_heading.yaml")], context=ctx)

@@ -8,7 +8,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 
-from marine_adaptive_control.nodes._common import _shutdown_under_way  # noqa: E402
+from marine_adaptive_control.ros.nodes._common import _shutdown_under_way  # noqa: E402
 
 pytestmark = pytest.mark.offline
 

@@ -4,7 +4,7 @@ The nodes are started the way ``ros2 run marine_adaptive_control <exe>`` starts 
 ``<prefix>/lib/marine_adaptive_control/<exe>`` for the package prefix the ament index gives
 (``install/setup.bash`` sourced, as ``bash scripts/dev.sh test`` does). Without an install space the
 tests are skipped (failed under dev.sh), unless ``MARINE_ADAPTIVE_CONTROL_E2E_FROM_SOURCE=1`` allows
-``python -m marine_adaptive_control.nodes.<exe>`` from the source tree instead.
+``python -m marine_adaptive_control.ros.nodes.<exe>`` from the source tree instead.
 
 Each test has its own ROS_DOMAIN_ID and localhost-only discovery; every process is stopped (SIGINT,
 then SIGKILL) in the fixture's teardown, whatever the outcome.
@@ -28,7 +28,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from marine_adaptive_control.frames import compass_deg_to_yaw_enu, quaternion_to_yaw  # noqa: E402
+from marine_adaptive_control.vehicles.frames import compass_deg_to_yaw_enu, quaternion_to_yaw  # noqa: E402
 
 pytestmark = pytest.mark.dds
 
@@ -62,12 +62,12 @@ def launcher():
         share = Path(get_package_share_directory(PKG))
     except (ImportError, OSError, LookupError, ValueError) as exc:   # PackageNotFoundError is a KeyError
         if FROM_SOURCE:
-            return (lambda exe: [sys.executable, "-m", f"{PKG}.nodes.{exe}"]), REPO_ROOT / "config"
+            return (lambda exe: [sys.executable, "-m", f"{PKG}.ros.nodes.{exe}"]), REPO_ROOT / "config"
         _unavailable(f"the ament index does not know {PKG} ({type(exc).__name__}: {exc})")
     missing = [exe for exe in ("simulator", "controller") if not (prefix / "lib" / PKG / exe).is_file()]
     if missing:
         if FROM_SOURCE:
-            return (lambda exe: [sys.executable, "-m", f"{PKG}.nodes.{exe}"]), REPO_ROOT / "config"
+            return (lambda exe: [sys.executable, "-m", f"{PKG}.ros.nodes.{exe}"]), REPO_ROOT / "config"
         _unavailable(f"{missing} not installed under {prefix}/lib/{PKG} (rebuild: bash scripts/dev.sh build)")
     return (lambda exe: [str(prefix / "lib" / PKG / exe)]), share / "config"
 
@@ -402,8 +402,8 @@ def test_lockstep_simulated_time_is_deterministic_and_matches_offline(processes,
     """
     import numpy as np
 
-    from marine_adaptive_control import examples
-    from marine_adaptive_control.settings import load_yaml
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import load_yaml
 
     settings = load_yaml(REPO_ROOT / "config" / "rov_speed.yaml")
     steps = int(round(settings.duration_s / settings.sample_time))

@@ -19,9 +19,9 @@ from pathlib import Path
 import pytest
 from ros_processes import installed_or_module  # noqa: E402
 
-from marine_adaptive_control import package_data
-from marine_adaptive_control.mcap_io import msgdefs
-from marine_adaptive_control.settings import config_dir
+from marine_adaptive_control.logs.mcap_io import msgdefs
+from marine_adaptive_control.runs import package_data
+from marine_adaptive_control.runs.settings import config_dir
 
 pytestmark = pytest.mark.offline
 
@@ -67,7 +67,7 @@ def test_replay_report_without_matplotlib_says_what_to_do(no_matplotlib_env, tmp
 
     log = tmp_path / "run.mcap"
     synthesize(log, duration=2.0)
-    cmd = installed_or_module("replay", f"{PKG}.nodes.replay")
+    cmd = installed_or_module("replay", f"{PKG}.ros.nodes.replay")
     r = subprocess.run(cmd + [str(log), "--report", str(tmp_path / "plots")], env=no_matplotlib_env,
                        capture_output=True, text=True, timeout=120)
     _assert_advice(r, tmp_path / "plots")
@@ -123,8 +123,8 @@ def test_pip_installed_package_finds_its_data_from_any_directory(pip_target, tmp
     env["PYTHONPATH"] = str(pip_target)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    code = ("import json, marine_adaptive_control as m; from marine_adaptive_control.settings import config_dir; "
-            "from marine_adaptive_control.mcap_io.msgdefs import default_defs_dir; "
+    code = ("import json, marine_adaptive_control as m; from marine_adaptive_control.runs.settings import config_dir; "
+            "from marine_adaptive_control.logs.mcap_io.msgdefs import default_defs_dir; "
             "print(json.dumps([m.__file__, str(config_dir()), str(default_defs_dir())]))")
     r = subprocess.run([sys.executable, "-c", code], cwd=elsewhere, env=env, capture_output=True, text=True,
                        timeout=60)

@@ -18,8 +18,8 @@ command's largest magnitude).
 
 import pytest
 
-from marine_adaptive_control.examples import resolve, summarize
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.runs.examples import resolve, summarize
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
 pytestmark = pytest.mark.offline
 

@@ -28,9 +28,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
-from marine_adaptive_control.frames import quaternion_to_yaw, wrap_to_pi, yaw_to_quaternion  # noqa: E402
+from marine_adaptive_control.ros import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.vehicles import VehicleFrames, make_vehicle  # noqa: E402
+from marine_adaptive_control.vehicles.frames import quaternion_to_yaw, wrap_to_pi, yaw_to_quaternion  # noqa: E402
 
 pytestmark = [pytest.mark.lockstep, pytest.mark.slow]
 
@@ -92,8 +92,8 @@ def publish_once(probe, msg_type, topic, msg):
 
 
 def offline_final_eta(config_dir, eta_sp):
-    from marine_adaptive_control import examples
-    from marine_adaptive_control.settings import load_yaml
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import load_yaml
 
     s = load_yaml(config_dir / "vessel_position.yaml")
     ref = dataclasses.replace(s.reference, schedule_times=(0.0,), schedule_values=tuple(eta_sp), repeat_period=0.0)

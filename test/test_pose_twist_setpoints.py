@@ -9,15 +9,15 @@ pytest.importorskip("geometry_msgs")
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import PoseStamped, TwistStamped  # noqa: E402
 
-from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.core.setpoints import HeldSetpoint  # noqa: E402
-from marine_adaptive_control.frames import (  # noqa: E402
+from marine_adaptive_control.ros import ros_bridge as bridge  # noqa: E402
+from marine_adaptive_control.vehicles import VehicleFrames, make_vehicle  # noqa: E402
+from marine_adaptive_control.vehicles.frames import (  # noqa: E402
     body_frd_to_flu,
     euler_zyx_to_quaternion,
     wrap_to_pi,
     yaw_to_quaternion,
 )
-from marine_adaptive_control.vehicles import VehicleFrames, make_vehicle  # noqa: E402
 
 pytestmark = pytest.mark.offline
 
@@ -193,9 +193,9 @@ def test_reference_publisher_vector_setpoints(example, msg_type, example_setting
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
 
-    from marine_adaptive_control import examples
-    from marine_adaptive_control.nodes.reference_publisher import ReferencePublisherNode
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.ros.nodes.reference_publisher import ReferencePublisherNode
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import config_dir
 
     ctx = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / f"{example}.yaml"), "-p",
@@ -230,9 +230,9 @@ def test_controller_node_takes_a_6dof_pose_and_refuses_a_singular_one():
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
 
-    from marine_adaptive_control.frames import euler_zyx_to_quaternion
-    from marine_adaptive_control.nodes.controller import ControllerNode
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
+    from marine_adaptive_control.runs.settings import config_dir
+    from marine_adaptive_control.vehicles.frames import euler_zyx_to_quaternion
 
     ctx = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "offline" / "bluerov2_heavy.yaml")],
@@ -266,8 +266,8 @@ def test_random_pose_and_twist_messages_never_escape_and_keep_the_setpoint_finit
     from hypothesis import strategies as st
     from ros_processes import new_domain_id
 
-    from marine_adaptive_control.nodes.controller import ControllerNode
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
+    from marine_adaptive_control.runs.settings import config_dir
 
     fl = st.one_of(st.floats(-100, 100), st.floats(allow_nan=True, allow_infinity=True),
                    st.sampled_from([0.0, 1e300, -1e300]))

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
 from marine_adaptive_control.core.errors import CoreError
-from marine_adaptive_control.examples import make_controller
-from marine_adaptive_control.settings import SettingsError, config_dir, from_mapping, load_yaml
+from marine_adaptive_control.runs.examples import make_controller
+from marine_adaptive_control.runs.settings import SettingsError, config_dir, from_mapping, load_yaml
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 

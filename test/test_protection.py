@@ -5,11 +5,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from marine_adaptive_control.assembly import settings_estimator
 from marine_adaptive_control.core.errors import GainError
 from marine_adaptive_control.core.protection import ActuatorLimits, ParameterBounds, project_rate, projected_step
-from marine_adaptive_control.examples import make_controller, make_plant, run
-from marine_adaptive_control.settings import config_dir, load_yaml
+from marine_adaptive_control.runs.assembly import settings_estimator
+from marine_adaptive_control.runs.examples import make_controller, make_plant, run
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 from marine_sim.models import NomotoShipPlant
 
 pytestmark = pytest.mark.offline
@@ -75,7 +75,7 @@ def test_saturation_freezes_adaptation_and_projection_holds_bounds():
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_protections_do_not_slow_the_paper_examples(example):
     """The shipped limits, projection, anti-windup and excitation gate cost no convergence time."""
-    from marine_adaptive_control.examples import summarize_log
+    from marine_adaptive_control.runs.examples import summarize_log
 
     s = load_yaml(config_dir() / f"{example}.yaml")
     protected = summarize_log(s, run(s))
@@ -227,7 +227,7 @@ def test_saturation_error_model_is_zero_without_saturation_and_solves_its_equati
 
 
 def test_saturation_error_model_is_refused_on_a_multi_dof_vehicle():
-    from marine_adaptive_control.examples import make_controller as make
+    from marine_adaptive_control.runs.examples import make_controller as make
 
     s = load_yaml(config_dir() / "vessel_position.yaml")
     with pytest.raises(GainError, match="one-DOF vehicles"):

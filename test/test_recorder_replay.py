@@ -35,8 +35,8 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from marine_adaptive_control.mcap_io import McapIoError, read_summary, schema_text  # noqa: E402
-from marine_adaptive_control.mcap_io.qos import QOS_KEYS  # noqa: E402
+from marine_adaptive_control.logs.mcap_io import McapIoError, read_summary, schema_text  # noqa: E402
+from marine_adaptive_control.logs.mcap_io.qos import QOS_KEYS  # noqa: E402
 
 pytestmark = pytest.mark.dds
 
@@ -246,7 +246,7 @@ def test_graceful_stop_gives_a_complete_indexed_file_with_zero_loss(recorded_run
     assert meta["vehicle"] == "rov_surge" and meta["mode"] == "velocity"
     assert json.loads(meta["true_values"]) == {"m": 4.0, "d0": 1.0, "T": 1.0}
     assert json.loads(meta["initial_estimates"]) == {"m": 2.0, "d0": 0.5, "T": 0.4}
-    from marine_adaptive_control.settings import load_yaml
+    from marine_adaptive_control.runs.settings import load_yaml
 
     assert json.loads(meta["gains"])["k_u"] == list(load_yaml(run["config"]).gains.k_u)     # the config's
     assert meta["package_version"] and meta["config_file"] == str(run["config"])
@@ -289,8 +289,8 @@ def test_replay_reproduces_count_order_and_content(recorded_run, tmp_path):
 def test_offline_report_of_the_recorded_run_matches_the_offline_loop(recorded_run, tmp_path):
     import numpy as np
 
-    from marine_adaptive_control import examples
-    from marine_adaptive_control.settings import load_yaml
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import load_yaml
 
     r = subprocess.run(executable("replay") + [str(recorded_run["path"]), "--report", str(tmp_path)],
                        capture_output=True, text=True, timeout=180)
@@ -511,7 +511,7 @@ def test_replay_skips_a_message_the_middleware_refuses_and_plays_the_rest(tmp_pa
     """
     from rclpy.serialization import serialize_message
 
-    from marine_adaptive_control.mcap_io import Ros2McapWriter
+    from marine_adaptive_control.logs.mcap_io import Ros2McapWriter
 
     path = tmp_path / "refused.mcap"
     qos = [{"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 10}]
@@ -543,7 +543,7 @@ def test_recorder_helpers():
     from rclpy.qos import QoSProfile
     from rclpy.serialization import serialize_message
 
-    from marine_adaptive_control.nodes.recorder import header_first, header_stamp_ns, subscription_qos
+    from marine_adaptive_control.ros.nodes.recorder import header_first, header_stamp_ns, subscription_qos
 
     odom = Odometry()
     odom.header.stamp.sec, odom.header.stamp.nanosec = 12, 345
@@ -572,7 +572,7 @@ def test_replay_qos_keeps_matching_policies_and_a_deep_repair_window():
     """
     from rclpy.qos import HistoryPolicy
 
-    from marine_adaptive_control.nodes.replay import REPLAY_MIN_DEPTH, qos_from_profiles
+    from marine_adaptive_control.ros.nodes.replay import REPLAY_MIN_DEPTH, qos_from_profiles
 
     assert REPLAY_MIN_DEPTH >= 1000
     q = qos_from_profiles([{"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 10}])

@@ -38,7 +38,7 @@ def test_generation_is_deterministic(generated):
 
 
 def test_reference_covers_every_setting_console_script_and_node_parameter(generated):
-    from marine_adaptive_control.settings import RunSettings, parameter_table
+    from marine_adaptive_control.runs.settings import RunSettings, parameter_table
 
     gen, files = generated
     for name, *_ in parameter_table(RunSettings()):

@@ -16,12 +16,12 @@ from rclpy.serialization import serialize_message  # noqa: E402
 from ros_processes import installed_or_module, new_domain_id  # noqa: E402
 from std_msgs.msg import Float64, Float64MultiArray  # noqa: E402
 
-from marine_adaptive_control.nodes import replay  # noqa: E402
+from marine_adaptive_control.ros.nodes import replay  # noqa: E402
 
 
 def test_guarded_topics_and_live_node_names():
-    from marine_adaptive_control.nodes.controller import ControllerNode
-    from marine_adaptive_control.nodes.simulator import SimulatorNode
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
+    from marine_adaptive_control.ros.nodes.simulator import SimulatorNode
 
     assert set(replay.LIVE_NODE_NAMES) == {ControllerNode.NODE_NAME, SimulatorNode.NODE_NAME}
     for topic in ("/rov/u_c", "/odom", "/ship/accel", "/rov/imu", "/vessel/joint_states", "/clock",
@@ -34,7 +34,7 @@ def test_guarded_topics_and_live_node_names():
 
 
 def _log(path):
-    from marine_adaptive_control.mcap_io import Ros2McapWriter
+    from marine_adaptive_control.logs.mcap_io import Ros2McapWriter
 
     qos = [{"reliability": "reliable", "durability": "volatile", "history": "keep_last", "depth": 10}]
     with Ros2McapWriter(path, flush_period_s=None, fsync=False) as w:
@@ -65,7 +65,7 @@ def test_replay_refuses_commands_into_a_live_simulator_and_plays_them_when_told(
         executor.add_node(live)
 
         def run(*extra):
-            proc = subprocess.Popen(installed_or_module("replay", "marine_adaptive_control.nodes.replay")
+            proc = subprocess.Popen(installed_or_module("replay", "marine_adaptive_control.ros.nodes.replay")
                                     + [str(path), "--wait-for-subscribers", "1", "--ack-timeout", "2", *extra],
                                     env=env, stderr=subprocess.PIPE, text=True)
             deadline = time.monotonic() + 60

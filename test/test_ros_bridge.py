@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("nav_msgs")
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension  # noqa: E402
 
-from marine_adaptive_control import ros_bridge as bridge  # noqa: E402
+from marine_adaptive_control.ros import ros_bridge as bridge  # noqa: E402
 from marine_adaptive_control.vehicles import (
     VehicleFrames,  # noqa: E402
     make_vehicle,  # noqa: E402

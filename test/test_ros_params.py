@@ -1,4 +1,4 @@
-"""RunSettings as ROS 2 parameters (marine_adaptive_control.ros_params), in-process with rclpy."""
+"""RunSettings as ROS 2 parameters (marine_adaptive_control.ros.ros_params), in-process with rclpy."""
 
 import itertools
 import math
@@ -10,9 +10,9 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
-from marine_adaptive_control import examples  # noqa: E402
-from marine_adaptive_control.ros_params import SettingsParameters, declare_extra, unflatten  # noqa: E402
-from marine_adaptive_control.settings import SettingsError, load_yaml, parameter_table  # noqa: E402
+from marine_adaptive_control.ros.ros_params import SettingsParameters, declare_extra, unflatten  # noqa: E402
+from marine_adaptive_control.runs import examples  # noqa: E402
+from marine_adaptive_control.runs.settings import SettingsError, load_yaml, parameter_table  # noqa: E402
 
 pytestmark = pytest.mark.offline
 

@@ -1,6 +1,6 @@
 """The controller node's windowed read of sensor streams is the offline suite's read, bit for bit.
 
-No ROS: :class:`~marine_adaptive_control.sensor_streams.SampleWindows` is fed every sample of a
+No ROS: :class:`~marine_adaptive_control.runs.sensor_streams.SampleWindows` is fed every sample of a
 ``typical`` suite stamped as the simulator stamps it, and read at the controller's instants k·h; values
 and ages must equal :meth:`SensorSuite.read` / :meth:`SensorSuite.ages` exactly. Plus the supervisor's
 optional topics (an absent acceleration topic is not stale) and the message builders' covariances.
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from marine_adaptive_control.core import supervisor as sv
-from marine_adaptive_control.sensor_streams import SampleWindows, expected_stamp_ns, sample_stamp_ns
+from marine_adaptive_control.runs.sensor_streams import SampleWindows, expected_stamp_ns, sample_stamp_ns
 from marine_sim.sensors import make_suite
 
 pytestmark = pytest.mark.offline
@@ -76,7 +76,7 @@ def test_an_absent_optional_topic_is_not_stale_but_a_silent_one_is():
 
 def test_sensor_messages_carry_the_profile_covariances():
     pytest.importorskip("nav_msgs")
-    from marine_adaptive_control import ros_bridge as bridge
+    from marine_adaptive_control.ros import ros_bridge as bridge
     from marine_adaptive_control.vehicles import VehicleFrames
 
     f = VehicleFrames("nomoto_ship")

@@ -220,9 +220,9 @@ def test_parts_through_the_runner_are_the_ideal_loop_when_sampled_every_step_wit
     controller's instants, v̇ and u exact on read: the runner's split hold intervals, the composed reads
     and the per-component ages (all 0) give the ideal closed loop (to rounding of the split steps).
     """
-    from marine_adaptive_control import bluerov2_example as ex
     from marine_adaptive_control.core.runner import simulate
-    from marine_adaptive_control.settings import config_dir
+    from marine_adaptive_control.runs import bluerov2_example as ex
+    from marine_adaptive_control.runs.settings import config_dir
 
     s = ex.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=2.0)
     suite = SensorSuite([Channel("eta", 100.0, components=(0, 1)), Channel("eta", 100.0, components=(2,)),
@@ -310,7 +310,7 @@ def test_stream_window_ages_equal_the_suite_window_ages(vehicle):
     "`typical` and `harsh`"); they must be the suite's `window_ages` bit for bit, so the lockstep DDS run equals the
     offline one.
     """
-    from marine_adaptive_control.sensor_streams import SampleWindows, sample_stamp_ns
+    from marine_adaptive_control.runs.sensor_streams import SampleWindows, sample_stamp_ns
     suite = make_suite(vehicle, "typical", seed=3)
     suite.average_s = 0.1
     windows = SampleWindows(100_000_000)

@@ -90,8 +90,8 @@ def test_typical_sensors_over_dds_equal_the_offline_run_and_converge(processes, 
     """Both examples at once (each on its own domain: the lockstep loops wait on messages, not on the
     CPU, so two run in about the wall time of one).
     """
-    from marine_adaptive_control import examples
-    from marine_adaptive_control.settings import load_yaml
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import load_yaml
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")   # the probes', as the nodes'
     command, config_dir = launcher

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from marine_adaptive_control import example_registry
 from marine_adaptive_control.core.reference import ReferenceModel
-from marine_adaptive_control.settings import from_mapping, read_parameter_file
-from marine_adaptive_control.vehicle_settings import resolve
+from marine_adaptive_control.runs import example_registry
+from marine_adaptive_control.runs.settings import from_mapping, read_parameter_file
+from marine_adaptive_control.runs.vehicle_settings import resolve
 from marine_adaptive_control.vehicles import make_vehicle
 
 pytestmark = pytest.mark.offline
@@ -93,7 +93,7 @@ def _node(name):
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
 
-    from marine_adaptive_control.nodes.controller import ControllerNode
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
 
     ctx = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(example_registry.get(name).config_path())], context=ctx,

@@ -11,15 +11,15 @@ rclpy = pytest.importorskip("rclpy")
 from rclpy.parameter import Parameter  # noqa: E402
 from ros_processes import new_domain_id  # noqa: E402
 
-from marine_adaptive_control import example_registry  # noqa: E402
-from marine_adaptive_control.settings import read_parameter_file  # noqa: E402
-from marine_adaptive_control.vehicle_settings import truth_problems, truth_ranges  # noqa: E402
+from marine_adaptive_control.runs import example_registry  # noqa: E402
+from marine_adaptive_control.runs.settings import read_parameter_file  # noqa: E402
+from marine_adaptive_control.runs.vehicle_settings import truth_problems, truth_ranges  # noqa: E402
 from marine_adaptive_control.vehicles import get  # noqa: E402
 
 
 @pytest.fixture
 def simulator():
-    from marine_adaptive_control.nodes.simulator import SimulatorNode
+    from marine_adaptive_control.ros.nodes.simulator import SimulatorNode
 
     made = []
 

@@ -15,7 +15,7 @@ from marine_adaptive_control.core.stability import (
     gain_violations,
     max_actuator_gain,
 )
-from marine_adaptive_control.examples import make_controller
+from marine_adaptive_control.runs.examples import make_controller
 from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models import NomotoShipPlant
 
@@ -124,7 +124,7 @@ def test_gamma_at_the_bound_is_stable_and_far_beyond_it_is_not(example_settings)
     ratio = float(check_settings(s, gamma=[400.0, 20.0])[0].split("need Γ ≤ ")[1].split(" ")[0])
     at_bound = [400.0 * ratio * 0.999, 20.0 * ratio * 0.999]
     assert check_settings(s, gamma=at_bound) == []
-    from marine_adaptive_control.examples import run, summarize_log
+    from marine_adaptive_control.runs.examples import run, summarize_log
     g = s.gains
     ok = summarize_log(s, run(s.replace(gains=type(g)(**{**g.__dict__, "gamma": tuple(at_bound)}))))
     assert ok["stable"] and ok["settling_time_s"]["5%"] is not None
@@ -140,7 +140,7 @@ def test_fast_and_slow_actuators_are_estimated_without_bias(example, T, example_
     50 s (the plain hold is T + h/2-biased: > 20 % for h/T ≥ 0.5); docs/theory/sampled-hold.md, "Measured: T̂ over T =
     0.1 … 5 s".
     """
-    from marine_adaptive_control.examples import run
+    from marine_adaptive_control.runs.examples import run
     s = example_settings(example, duration_s=300.0)
     s = s.replace(true_values={**s.true_values, "T": T})
     log = run(s)

@@ -18,7 +18,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from ros_processes import new_domain_id  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from marine_adaptive_control.settings import config_dir  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir  # noqa: E402
 
 
 class _Log:
@@ -43,7 +43,7 @@ def make_node():
     made = []
 
     def make(*extra):
-        from marine_adaptive_control.nodes.controller import ControllerNode
+        from marine_adaptive_control.ros.nodes.controller import ControllerNode
 
         ctx = rclpy.context.Context()
         rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "rov_speed.yaml"), *extra], context=ctx,

@@ -8,8 +8,15 @@ import numpy as np
 import pytest
 from test_campaign import run
 
-from marine_adaptive_control.campaign_draws import draw_run
-from marine_adaptive_control.campaign_space import make_definition
+from marine_adaptive_control.campaigns.campaign_draws import draw_run
+from marine_adaptive_control.campaigns.campaign_space import make_definition
+from marine_adaptive_control.campaigns.shipping_checks import (
+    CHECKS,
+    halved_plant,
+    paper_example,
+    run_checks,
+    with_gains,
+)
 from marine_adaptive_control.cli.tune import (
     NEVER_FACTOR,
     TIE_BREAK,
@@ -26,8 +33,7 @@ from marine_adaptive_control.cli.tune import (
     search_space,
     shippable,
 )
-from marine_adaptive_control.settings import SettingsError, config_dir, load_yaml
-from marine_adaptive_control.shipping_checks import CHECKS, halved_plant, paper_example, run_checks, with_gains
+from marine_adaptive_control.runs.settings import SettingsError, config_dir, load_yaml
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
 

@@ -23,8 +23,8 @@ import pytest
 import yaml
 from ros_processes import new_domain_id
 
-from marine_adaptive_control.settings import RunSettings, SettingsError, from_mapping
-from marine_adaptive_control.vehicle_settings import BROADCAST, default_settings, names_for, resolve
+from marine_adaptive_control.runs.settings import RunSettings, SettingsError, from_mapping
+from marine_adaptive_control.runs.vehicle_settings import BROADCAST, default_settings, names_for, resolve
 from marine_adaptive_control.vehicles import (
     NAMES,
     REGISTRY,

@@ -4,6 +4,6 @@
 * :mod:`.run_examples`: the main job — the paper examples as separate ROS 2 processes over DDS.
 
 The ROS nodes (``simulator``, ``controller``, ``reference_publisher``, ``recorder``, ``replay``,
-``recover``) live in :mod:`marine_adaptive_control.nodes`; ``setup.py`` maps every executable name to its
+``recover``) live in :mod:`marine_adaptive_control.ros.nodes`; ``setup.py`` maps every executable name to its
 ``module:main``.
 """

@@ -13,12 +13,12 @@ that is interrupted resumes (same command) without redoing finished batches. At 
 
 ``--example bluerov2_heavy`` (6 DOF, eight thrusters) is not in the batch core, which is scalar only: each
 batch's runs go one after another through the example's single-run path inside the Dask task
-(:mod:`..bluerov2_campaign`; the ranges' meaning for this vehicle and its extra columns are documented
+(:mod:`..campaigns.bluerov2_campaign`; the ranges' meaning for this vehicle and its extra columns are documented
 there and in docs/notes/bluerov2-heavy.md, "Campaigns").
 
 ``--sensors typical|harsh`` runs in the batch core too (vectorised sensor suites, observers and filters,
 :mod:`marine_sim.batch_sensors`, :mod:`..core.batch_estimation`): run K equals what ``reproduce
---from-campaign DIR --run K`` runs through the single-run path (:func:`..assembly.run` with the profile),
+--from-campaign DIR --run K`` runs through the single-run path (:func:`..runs.assembly.run` with the profile),
 bit for bit (``test/test_batch_sensors.py``).
 """
 
@@ -42,9 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..batch_runs import check_batchable, run_batch
-from ..bluerov2_campaign import batch_columns, load_base, summarize_extra
-from ..campaign_draws import (
+from ..campaigns.bluerov2_campaign import batch_columns, load_base, summarize_extra
+from ..campaigns.campaign_draws import (
     MANIFEST_FILE,
     definition_hash,
     manifest_limit,
@@ -54,11 +53,12 @@ from ..campaign_draws import (
     settings_hash,
     write_definition,
 )
-from ..campaign_report import SETTLED, plot, summarize
-from ..campaign_space import SENSOR_PROFILES, make_definition, run_settings
-from ..example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
-from ..overrides import apply_sets
-from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
+from ..campaigns.campaign_report import SETTLED, plot, summarize
+from ..campaigns.campaign_space import SENSOR_PROFILES, make_definition, run_settings
+from ..runs.batch_runs import check_batchable, run_batch
+from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
+from ..runs.overrides import apply_sets
+from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
 from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 MANIFEST = MANIFEST_FILE
@@ -629,8 +629,8 @@ def connect(args):
     # thread-safe (the server is not the client process).
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     if method == "forkserver":
-        multiprocessing.set_forkserver_preload(["marine_adaptive_control.batch_runs",
-                                                "marine_adaptive_control.bluerov2_campaign"])
+        multiprocessing.set_forkserver_preload(["marine_adaptive_control.runs.batch_runs",
+                                                "marine_adaptive_control.campaigns.bluerov2_campaign"])
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                silence_logs=logging.ERROR)

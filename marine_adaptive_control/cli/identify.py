@@ -17,11 +17,11 @@ What is read (topics relative to ``--namespace``, each name settable):
   newest odometry stamp at or before its receive time.
 
 The vehicle, namespace, true values and initial estimates come from the log's
-``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..offline_log` write
+``marine_adaptive_control.run`` metadata when present (the recorder and :mod:`..logs.offline_log` write
 it), else from the options. Vehicles: the registered ones (:mod:`..vehicles`): planar ones through
 their ROS embedding (:class:`~..vehicles.VehicleFrames`), 6-DOF ones (``bluerov2_heavy``) as the full
-pose (:mod:`..offline_log`'s conversions), starting from their datasheet estimates when they have any.
-Messages are read with :mod:`..mcap_io` (tolerant: a damaged file gives what is intact).
+pose (:mod:`..logs.offline_log`'s conversions), starting from their datasheet estimates when they have any.
+Messages are read with :mod:`..logs.mcap_io` (tolerant: a damaged file gives what is intact).
 """
 
 from __future__ import annotations
@@ -36,15 +36,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import ros_bridge as bridge
 from ..core.identification import identify
-from ..frames import quaternion_to_yaw
-from ..mcap_io import McapIoError, decode, read_messages, read_summary
-from ..mcap_io.report import ReadReport
-from ..offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
-from ..overrides import parse_pairs
-from ..settings import SettingsError
+from ..logs.mcap_io import McapIoError, decode, read_messages, read_summary
+from ..logs.mcap_io.report import ReadReport
+from ..logs.offline_log import RUN_METADATA_NAME, body_ros_to_frd, ros_to_ned
+from ..ros import ros_bridge as bridge
+from ..runs.overrides import parse_pairs
+from ..runs.settings import SettingsError
 from ..vehicles import UnknownVehicleError, VehicleFrames, get
+from ..vehicles.frames import quaternion_to_yaw
 from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
 #: A parameter counts as excited by the log when its term's rms generalised force is at least this [N, N·m].

@@ -18,18 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
-from ..analysis import summarize
-from ..assembly import run, true_values
-from ..bluerov2_campaign import reproduce_from_campaign
-from ..bluerov2_example import reproduce as reproduce_own
-from ..bluerov2_example import run as run_6dof
-from ..campaign_draws import read_definition
-from ..campaign_space import run_settings
+from ..campaigns.bluerov2_campaign import reproduce_from_campaign
+from ..campaigns.campaign_draws import read_definition
+from ..campaigns.campaign_space import run_settings
 from ..core.runner import log_shapes
-from ..example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
-from ..overrides import apply_sets, parse_pairs
-from ..plotting import PlotsUnavailable, plot_baseline, plot_estimates, plot_states, require_matplotlib
-from ..settings import SettingsError, from_mapping, load_yaml, to_mapping
+from ..runs.analysis import summarize
+from ..runs.assembly import run, true_values
+from ..runs.bluerov2_example import reproduce as reproduce_own
+from ..runs.bluerov2_example import run as run_6dof
+from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
+from ..runs.overrides import apply_sets, parse_pairs
+from ..runs.plotting import PlotsUnavailable, plot_baseline, plot_estimates, plot_states, require_matplotlib
+from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
 from ..vehicles import make_vehicle
 
 
@@ -153,7 +153,7 @@ def budget_gate(samples: int, make_estimate, out_dir: Path, force: bool, say):
 
 def estimate_bluerov2(s, plots: bool, sensors="ideal", seed=0) -> dict:
     """:func:`estimate_calibrated` for ``reproduce --example bluerov2_heavy`` (``s``: its
-    :class:`~..bluerov2_example.ExampleSettings`): three runs (adaptive, known-parameter, PID), their logs held to
+    :class:`~..runs.bluerov2_example.ExampleSettings`): three runs (adaptive, known-parameter, PID), their logs held to
     the end, the PID log written to MCAP.
     """
     h = 1.0 / s.sample_rate_hz

@@ -18,10 +18,10 @@ back, and writes the convergence summary and figures made from it (``summary.jso
 At the end ``<out>/ros_summary.json`` holds every run's summary and ``<out>/ros_summary.md`` a table of
 them (final estimates, settling times, tracking error, wall time), all computed from the MCAP files.
 
-What differs between examples is their registry entry's (:mod:`..example_registry`): the parameter
+What differs between examples is their registry entry's (:mod:`..runs.example_registry`): the parameter
 file, the namespace, the sensor profiles the nodes run them with, the run length and which report.
 ``bluerov2_heavy`` (6 DOF, eight thrusters, 100 Hz) runs the same way from
-``config/offline/bluerov2_heavy.yaml`` (:mod:`..bluerov2_report`: set-points on ``reference/pose``,
+``config/offline/bluerov2_heavy.yaml`` (:mod:`..logs.bluerov2_report`: set-points on ``reference/pose``,
 summary of every T̂ and the position and attitude errors, from the MCAP); with ``ideal`` sensors only
 (a sensor profile over ROS is refused for 6-DOF vehicles), and for its entry's ``ros_duration_s``
 unless ``--duration`` says otherwise.
@@ -41,10 +41,10 @@ import sys
 import time
 from pathlib import Path
 
-from ..bluerov2_report import write_report as write_spatial_report
-from ..example_registry import EXAMPLES, NAMES, SENSOR_PROFILES, main_job_examples
-from ..log_report import LogReportError, write_report
-from ..settings import SettingsError, load_yaml
+from ..logs.bluerov2_report import write_report as write_spatial_report
+from ..logs.log_report import LogReportError, write_report
+from ..runs.example_registry import EXAMPLES, NAMES, SENSOR_PROFILES, main_job_examples
+from ..runs.settings import SettingsError, load_yaml
 from .reproduce import prepare_out_dir
 
 PKG = "marine_adaptive_control"

@@ -55,12 +55,12 @@ import numpy as np
 import yaml
 
 from .. import __version__
-from ..campaign_draws import parse_range
-from ..campaign_space import SENSOR_PROFILES, run_settings
-from ..example_registry import DEFAULT_EXAMPLE, campaign_examples
-from ..live_gains import controller_gains, violations
-from ..settings import SettingsError, load_yaml, to_mapping
-from ..shipping_checks import CHECKS, run_checks
+from ..campaigns.campaign_draws import parse_range
+from ..campaigns.campaign_space import SENSOR_PROFILES, run_settings
+from ..campaigns.shipping_checks import CHECKS, run_checks
+from ..runs.example_registry import DEFAULT_EXAMPLE, campaign_examples
+from ..runs.live_gains import controller_gains, violations
+from ..runs.settings import SettingsError, load_yaml, to_mapping
 from .campaign import (
     CONNECT_TIMEOUT_S,
     NO_WORKER_TIMEOUT_S,

@@ -513,7 +513,7 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
             quantities among ``"eta", "v", "v_dot", "u"``, ``sigma`` their σ (len(keys),) and ``z`` standard
             normal draws (samples, len(keys), N); sample k adds σ_j z[k, j] to quantity j (the single-run
             loop's ``rng.normal(0, σ)`` per sample and quantity, in that order, when z comes from the run's
-            generator, see :func:`marine_adaptive_control.batch_runs.run_batch`).
+            generator, see :func:`marine_adaptive_control.runs.batch_runs.run_batch`).
         sensors: optional batch sensor suite (``marine_sim.batch_sensors.BatchSensorSuite``) instead of
             ``noise``: the single-run loop's ``sensors`` (:func:`~.runner.simulate`) for N runs. Every hold
             interval is split at the sensor instants, where the plant is measured and sampled; each read

@@ -161,7 +161,7 @@ class SampledController:
                                         doc="the actuator identifier (T̂ from the actuator channel), or None")
 
     def learning_state(self) -> dict:
-        """How far the estimator has got, beyond θ̂ and T̂ (for a saved state, :mod:`..estimates_store`): the gain
+        """How far the estimator has got, beyond θ̂ and T̂ (for a saved state, :mod:`..logs.estimates_store`): the gain
         decay's adaptation time t_a and, once the actuator identifier runs, its variance P of ln T̂ per actuator.
         """
         out = {"adaptation_time_s": float(self.adaptation_time)}

@@ -7,12 +7,12 @@ A registered vehicle (:class:`Vehicle`) brings together everything the package k
 * the controller's view (:class:`~marine_adaptive_control.core.vehicles.VehicleSpec`: Φ, J, B), with B
   computed here from the data, independently of the plant;
 * the plant (:mod:`marine_sim.models`), which computes its own M, C, D, g and thrust mapping;
-* the frame embedding of its (η, v, v̇) in the ROS topics (:mod:`marine_adaptive_control.frames`);
+* the frame embedding of its (η, v, v̇) in the ROS topics (:mod:`marine_adaptive_control.vehicles.frames`);
 * the default set-point of the default settings (one value per DOF);
 * its default limits (:class:`DefaultLimits`): the actuators' magnitude and rate limits and the
   projection box of θ̂ and T̂, which the settings take for any of them a parameter file, the command
-  line or a node's parameters leave out (:func:`~marine_adaptive_control.settings.from_mapping`,
-  :func:`~marine_adaptive_control.vehicle_settings.default_settings`).
+  line or a node's parameters leave out (:func:`~marine_adaptive_control.runs.settings.from_mapping`,
+  :func:`~marine_adaptive_control.runs.vehicle_settings.default_settings`).
 
 Every entry point (``reproduce``, the simulator, controller, reference publisher and recorder nodes,
 ``replay --report``) looks vehicles up here; the ``vehicle`` setting offers exactly the registered
@@ -27,7 +27,8 @@ from typing import Mapping
 import numpy as np
 
 from ..core.vehicles import VehicleSpec
-from ..frames import (
+from . import bluerov2_heavy, nomoto_ship, rov_surge, vessel_3dof
+from .frames import (
     PLANAR_OF_6,
     PlanarState,
     Spatial6,
@@ -40,7 +41,6 @@ from ..frames import (
     pose_ned_to_enu,
     quaternion_to_yaw,
 )
-from . import bluerov2_heavy, nomoto_ship, rov_surge, vessel_3dof
 from .vehicle import DefaultLimits, Vehicle
 
 __all__ = ["NAMES", "REGISTRY", "DefaultLimits", "UnknownVehicleError", "Vehicle", "VehicleFrames", "get",

@@ -6,10 +6,10 @@ Data: :mod:`marine_vehicle_data.bluerov2_heavy` (every value cited there); plant
 Euler angles (:class:`~marine_adaptive_control.core.kinematics.Euler6DOF`); B (6 x 8) from the
 thruster layout here, independently of the plant (``test/test_bluerov2_heavy.py`` compares them).
 
-ROS: the full 6-DOF pose, twist and acceleration (:class:`~marine_adaptive_control.frames.Spatial6`:
+ROS: the full 6-DOF pose, twist and acceleration (:class:`~marine_adaptive_control.vehicles.frames.Spatial6`:
 ENU position and FLU attitude quaternion in ``odom``, FLU body rates), so the simulator and controller
 nodes run it; set-points on ``reference/pose`` / ``reference/twist`` (every DOF). The paper-style
-example is :mod:`marine_adaptive_control.bluerov2_example` (``reproduce --example bluerov2_heavy``;
+example is :mod:`marine_adaptive_control.runs.bluerov2_example` (``reproduce --example bluerov2_heavy``;
 over ROS in the main job, ``run_examples``). Its default actuator limits are the T200's datasheet
 values and it has a published start (Wu 2018), which ``identify`` uses.
 """
@@ -22,7 +22,7 @@ from ..core.estimator_config import EstimatorOverrides, PositionObserverConfig, 
 from ..core.kinematics import Euler6DOF
 from ..core.protection import GainDecay
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
-from ..frames import Spatial6
+from .frames import Spatial6
 from .vehicle import DefaultLimits, Vehicle
 
 DATA = data.DATA

@@ -8,7 +8,7 @@ from marine_vehicle_data.nomoto_ship import DATA
 from ..core.kinematics import Identity
 from ..core.regressors import NomotoRegressor
 from ..core.vehicles import VehicleSpec
-from ..frames import YawOnly
+from .frames import YawOnly
 from .vehicle import DefaultLimits, Vehicle
 
 #: Rudder: ±35° (0.6108652 rad), 5°/s (0.0872665 rad/s); m ≥ 0.5 (the inertia bound of the live gain check,

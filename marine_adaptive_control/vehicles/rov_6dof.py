@@ -2,7 +2,7 @@
 
 The controller's spec and the plant exist and are tested offline (regressor against plant, Lyapunov
 function, B against the plant's thrust mapping). The ROS side has the 6-DOF embedding it would need
-(:class:`~marine_adaptive_control.frames.Spatial6`, as ``bluerov2_heavy`` uses); it is not in
+(:class:`~marine_adaptive_control.vehicles.frames.Spatial6`, as ``bluerov2_heavy`` uses); it is not in
 :data:`~marine_adaptive_control.vehicles.REGISTRY` only to keep the registry test's time
 (``docs/guides/adding-a-vehicle.md``).
 """

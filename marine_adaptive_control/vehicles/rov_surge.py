@@ -8,7 +8,7 @@ from marine_vehicle_data.rov_surge import DATA
 from ..core.kinematics import Identity
 from ..core.regressors import RovSurgeRegressor
 from ..core.vehicles import VehicleSpec
-from ..frames import SurgeTrack
+from .frames import SurgeTrack
 from .vehicle import DefaultLimits, Vehicle
 
 #: Propeller, u = n|n| (normalised): |u| ≤ 10, |u̇| ≤ 10 /s (the default plant needs |u| ≤ 2.3, the heavier

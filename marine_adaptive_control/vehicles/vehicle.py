@@ -13,7 +13,7 @@ from marine_vehicle_data import VehicleData
 
 from ..core.estimator_config import NO_OVERRIDES, EstimatorOverrides
 from ..core.vehicles import VehicleSpec
-from ..frames import PlanarEmbedding
+from .frames import PlanarEmbedding
 
 
 @dataclass(frozen=True)
@@ -90,7 +90,7 @@ class Vehicle:
             where ``identify`` starts when the log gives none; None: start from the default true values.
         real_sensor_estimator: how its estimator with real sensors differs from the shared real-sensor preset
             (:class:`~marine_adaptive_control.core.estimator_config.EstimatorOverrides`; default none;
-            :func:`~marine_adaptive_control.assembly.estimator_config`).
+            :func:`~marine_adaptive_control.runs.assembly.estimator_config`).
     """
 
     data: VehicleData

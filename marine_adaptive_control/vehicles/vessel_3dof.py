@@ -6,7 +6,7 @@ from marine_vehicle_data import vessel_3dof as data
 from ..core.kinematics import Planar3DOF
 from ..core.regressors import Vessel3DOFRegressor
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
-from ..frames import Planar3
+from .frames import Planar3
 from .vehicle import DefaultLimits, Vehicle
 
 DATA = data.DATA

@@ -1,0 +1,146 @@
+"""Analysis: the convergence figures of runs — what ``reproduce`` and the log report print.
+
+:func:`summarize_log` reduces one :class:`~..core.runner.SampleLog` to settling times, final estimates
+and RMS errors; :func:`summarize` runs the adaptive law and the Remark 2/3 baseline and compares them;
+:func:`drift_run` is the parameter-drift experiment. Runs are assembled by :mod:`.assembly`. Numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.reference import SetpointSchedule
+from ..core.runner import rms, settling_time, simulate
+from ..vehicles import get
+from .assembly import make_controller, make_plant, run
+from .settings import RunSettings
+from .vehicle_settings import resolve
+
+TOLERANCES = (("5%", 0.05), ("2%", 0.02), ("1%", 0.01))
+
+
+def summarize_log(settings: RunSettings, log) -> dict:
+    """Convergence figures of one run (JSON-ready)."""
+    r = resolve(settings)
+    settings = r.settings
+    truth = r.true_values
+    t = log["t"]
+    names = list(r.vehicle.estimate_names)
+    est = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
+    finite = bool(np.all(np.isfinite(est))) and bool(np.all(np.isfinite(log["u_c"])))
+    completed = bool(len(t)) and bool(abs(t[-1] - settings.duration_s) < 0.5 * settings.sample_time)
+    per_param = {}
+    for j, name in enumerate(names):
+        per_param[name] = {label: settling_time(t, est[:, j], truth[name], tol) for label, tol in TOLERANCES}
+    every = {}
+    for label, _ in TOLERANCES:
+        times = [per_param[nm][label] for nm in names]
+        every[label] = None if any(x is None for x in times) else max(times)
+    half = t >= t[-1] / 2.0
+    err = log["eta_tilde"] if settings.mode == "position" else log["error"]
+    err_true = true_tracking_error(r.vehicle.spec(), settings.mode, log)
+    return {
+        "completed": completed,
+        "stable": completed and finite,
+        "final_estimates": {nm: float(est[-1, j]) for j, nm in enumerate(names)},
+        "settling_time_s": every,
+        "settling_time_per_estimate_s": per_param,
+        "rms_tracking_error": rms(err[half]),
+        "rms_tracking_error_name": "eta_tilde" if settings.mode == "position" else "v_tilde",
+        "rms_tracking_error_true": rms(err_true[half]),
+        "rms_actuator_error": rms(log["u_tilde"][half]),
+        "max_abs_u": float(np.max(np.abs(log["u"]))),
+        "max_abs_u_c": float(np.max(np.abs(log["u_c"]))),
+    }
+
+
+def true_tracking_error(vehicle, mode, log) -> np.ndarray:
+    """Tracking error (N, n) of the plant's true state (η − η_d or v − v_d).
+
+    ``error`` in the log is the controller's, computed from the measurements.
+    """
+    if mode == "position":
+        kin = vehicle.kinematics
+        return np.array([kin.position_error(e, d) for e, d in zip(log["eta"], log["x_d"])]).reshape(len(log["eta"]), -1)
+    return log["v"] - log["x_d"]
+
+
+def reference_bounds(settings: RunSettings) -> dict:
+    """The guaranteed bounds of the desired trajectory (see :mod:`..core.reference`)."""
+    r = resolve(settings)
+    ctrl = make_controller(r)
+    rate, acc = ctrl.reference.bounds()
+    vals = r.schedule_values
+    lo = np.maximum(vals.min(axis=0), r.per["reference.lower"])
+    hi = np.minimum(vals.max(axis=0), r.per["reference.upper"])
+    return {"setpoint_min": lo.tolist(), "setpoint_max": hi.tolist(),
+            "max_rate": rate.tolist(), "max_second_derivative": acc.tolist()}
+
+
+def summarize(settings: RunSettings, progress=None, sensors=None) -> tuple:
+    """Run the adaptive law and the Remark 2/3 baseline under the same sensors.
+
+    ``sensors`` is a profile name (see :func:`.assembly.make_sensors`) or a suite. Returns (summary
+    dict, adaptive log, baseline log).
+    """
+    resolved = resolve(settings)
+    settings = resolved.settings
+    log = run(resolved, progress=progress, sensors=sensors)
+    base_log = run(resolved, law_name="negligible_actuator", sensors=sensors)
+    main = summarize_log(resolved, log)
+    base = summarize_log(resolved, base_log)
+    ratio = (base["rms_tracking_error"] / main["rms_tracking_error"]
+             if main["rms_tracking_error"] > 0 and math.isfinite(base["rms_tracking_error"]) else None)
+    ratio_true = (base["rms_tracking_error_true"] / main["rms_tracking_error_true"]
+                  if main["rms_tracking_error_true"] > 0 and math.isfinite(base["rms_tracking_error_true"])
+                  else None)
+    summary = {
+        "example": settings.example,
+        "vehicle": settings.vehicle,
+        "sensors": sensors if isinstance(sensors, str) else getattr(sensors, "name", "ideal"),
+        "mode": settings.mode,
+        "true_values": dict(resolved.true_values),
+        "initial_estimates": dict(resolved.initial_estimates),
+        **main,
+        "reference_bounds": reference_bounds(resolved),
+        "baseline": {
+            "law": "negligible_actuator (Remark 2)" if settings.mode == "velocity" else
+                   "negligible_actuator (Remark 3)",
+            "stable": base["stable"],
+            "rms_tracking_error": base["rms_tracking_error"],
+            "rms_tracking_error_true": base["rms_tracking_error_true"],
+            "rms_actuator_error": base["rms_actuator_error"],
+            "final_estimates": base["final_estimates"],
+            "rms_tracking_error_ratio_baseline_over_adaptive": ratio,
+            "rms_tracking_error_true_ratio_baseline_over_adaptive": ratio_true,
+        },
+    }
+    return summary, log, base_log
+
+
+def drift_run(settings: RunSettings, *, protected: bool = True, duration_s: float = 3600.0,
+              setpoint=None, disturbance_amplitude=None, disturbance_period_s: float = 25.0):
+    """Parameter-drift experiment: a constant (not exciting) set-point and a bounded disturbance.
+
+    τ_ext(t) = A (0.5 + sin(2πt/P) + 0.5 sin(2πt/(0.292 P))) on every DOF, |τ_ext| ≤ 2A. With
+    ``protected=False`` the limits, projection and excitation gate are removed (the paper's plain
+    law), the control case. Returns the :class:`~..core.runner.SampleLog`.
+    """
+    s = settings.replace(duration_s=duration_s)
+    if not protected:
+        s = s.replace(limits=type(s.limits)(), adaptation=type(s.adaptation)())
+    n = get(s.vehicle).n
+    if setpoint is None:
+        setpoint = np.array(s.reference.schedule_values, float).reshape(-1, n).max(axis=0) * 0.75
+    if disturbance_amplitude is None:   # a tenth of the force that holds the set-point, roughly
+        disturbance_amplitude = 0.1 * float(np.max(np.abs(make_controller(s).law.vehicle.B).sum(axis=1)))
+    amp = float(disturbance_amplitude)
+    w1, w2 = 2 * math.pi / disturbance_period_s, 2 * math.pi / (0.292 * disturbance_period_s)
+
+    def tau(t):
+        return np.full(n, amp * (0.5 + math.sin(w1 * t) + 0.5 * math.sin(w2 * t)))
+
+    return simulate(make_plant(s), make_controller(s), SetpointSchedule([0.0], [np.asarray(setpoint, float)]),
+                    duration_s, disturbance=tau)
