@@ -321,6 +321,20 @@ def test_a_scheduler_that_is_silent_or_sends_junk_is_given_up_within_the_timeout
     assert not (tmp_path / "c" / "manifest.json").exists()
 
 
+def wait_until_listening(port, procs, timeout=60.0):
+    """Wait (at most ``timeout`` s) until the scheduler started on ``port`` accepts connections: under load its
+    start-up took longer than the campaign's, which then found nothing there ("Connection refused").
+    """
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+                return
+        except OSError:
+            time.sleep(0.1)
+    raise AssertionError(f"the Dask scheduler never listened on port {port}: " + procs.output("scheduler"))
+
+
 @pytest.mark.slow(seconds=25)
 def test_when_the_only_worker_dies_the_campaign_stops_keeping_its_batches_and_resumes(tmp_path):
     with socket.socket() as s:
@@ -337,6 +351,7 @@ def test_when_the_only_worker_dies_the_campaign_stops_keeping_its_batches_and_re
             "--out", out, "--scheduler", address, "--no-worker-timeout", 5, "--force"]
     try:
         procs.start("scheduler", cli + ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+        wait_until_listening(port, procs)
         worker = procs.start("worker", worker_cmd)
         first = procs.start("first", installed_or_module("campaign", "marine_adaptive_control.cli.campaign")
                             + [str(a) for a in args])
@@ -590,6 +605,7 @@ def test_when_the_only_worker_dies_tune_stops_keeping_its_finished_trials(tmp_pa
     out = tmp_path / "t"
     try:
         procs.start("scheduler", cli + ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
+        wait_until_listening(port, procs)
         worker = procs.start("worker", cli + ["worker", address, "--nworkers", "1", "--nthreads", "1",
                                               "--no-dashboard", "--host", "127.0.0.1"])
         study = procs.start("tune", installed_or_module("tune", "marine_adaptive_control.cli.tune") + [
