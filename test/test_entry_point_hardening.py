@@ -143,35 +143,31 @@ def test_a_file_of_a_terabyte_is_refused_before_it_is_read(folder, monkeypatch, 
     assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - peak0 < 200 * 1024   # KiB: < 200 MiB more
 
 
-def test_a_garbage_part_is_refused_naming_the_file(folder, monkeypatch, capsys):
-    out, argv, _ = folder
-    _no_cluster(monkeypatch)
+def _garbage_part(out, other):
     (out / "parts" / "batch-00001.parquet").write_bytes(b"PAR1" + os.urandom(3000) + b"PAR1")
-    code, err = _main_code(campaign.main, argv, capsys)
-    assert code == 2
-    line = _one_line_error(err)
-    assert "batch-00001.parquet" in line and "remove it" in line
-    assert not (out / "runs.parquet").exists()
 
 
-def test_a_part_copied_from_another_campaign_is_refused(folder, monkeypatch, capsys):
+def _part_of_another_campaign(out, other):
+    shutil.copy(other / "parts" / "batch-00001.parquet", out / "parts" / "batch-00001.parquet")
+
+
+def _part_of_another_batch(out, other):
+    shutil.copy(out / "parts" / "batch-00000.parquet", out / "parts" / "batch-00001.parquet")
+
+
+@pytest.mark.parametrize("damage, words", [(_garbage_part, ("remove it",)),
+                                           (_part_of_another_campaign, ("another campaign",)),
+                                           (_part_of_another_batch, ())],
+                         ids=["garbage", "another-campaign", "another-batch"])
+def test_a_bad_part_is_refused_naming_the_file(folder, monkeypatch, capsys, damage, words):
     out, argv, other = folder
     _no_cluster(monkeypatch)
-    shutil.copy(other / "parts" / "batch-00001.parquet", out / "parts" / "batch-00001.parquet")
+    damage(out, other)
     code, err = _main_code(campaign.main, argv, capsys)
     assert code == 2
     line = _one_line_error(err)
-    assert "batch-00001.parquet" in line and "another campaign" in line
+    assert "batch-00001.parquet" in line and all(w in line for w in words), line
     assert not (out / "runs.parquet").exists()
-
-
-def test_a_part_of_another_batch_of_the_same_campaign_is_refused(folder, monkeypatch, capsys):
-    out, argv, _ = folder
-    _no_cluster(monkeypatch)
-    shutil.copy(out / "parts" / "batch-00000.parquet", out / "parts" / "batch-00001.parquet")
-    code, err = _main_code(campaign.main, argv, capsys)
-    assert code == 2
-    assert "batch-00001.parquet" in _one_line_error(err)
 
 
 def test_a_part_without_the_campaign_hash_is_refused_with_a_rerun_hint(folder, monkeypatch, capsys):
