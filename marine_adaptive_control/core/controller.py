@@ -76,7 +76,9 @@ class SampledController:
     second-derivative bounds. The ``"predicted"`` rate-saturation test locks a too small T̂: it then flags
     nearly every sample, freezing the adaptation that would raise T̂ (docs/notes/estimates-under-noise.md).
 
-    After each step, ``saturated`` (p,) and ``adaptation_frozen`` tell what the protections did.
+    After each step, ``saturated`` (p,), ``magnitude_saturated`` (p,: the command clipped to a magnitude limit;
+    the rest of ``saturated`` is the rate limit) and ``adaptation_frozen`` tell what the protections did
+    (:mod:`.learning_status` reads them).
     ``step(..., v_dot=None, ...)`` (no acceleration sensor) uses ``acceleration.estimate`` instead
     (:class:`~.estimation.ModelAcceleration` by default).
     """
@@ -105,6 +107,7 @@ class SampledController:
         self.adaptation_scale = 1.0
         self.excited = True
         self.saturated = np.zeros(veh.p, bool)
+        self.magnitude_saturated = np.zeros(veh.p, bool)
         self.adaptation_frozen = False
         self._started = False
         self._u_d_dot_prev = None
@@ -342,6 +345,7 @@ class SampledController:
             raise NonFiniteError("the law produced a non-finite command or estimate from these inputs; "
                                  "sample refused, state kept")
         self.saturated, self.adaptation_frozen = prot.saturated, prot.frozen
+        self.magnitude_saturated = out.u_c != u_c_law   # clipped to a magnitude limit (saturated & ~this: the rate)
         if self.config.saturation_error_model:
             # z's response to Δ = u_c,sent − u_c (.protection.saturation_error_step), M̂ = ∂(Φθ̂)/∂a
             M_hat = law.vehicle.regressor.inertia(self.theta_hat, v, eta)[0, 0]

@@ -15,6 +15,7 @@ import numpy as np
 
 from .controller import SampledController
 from .estimation import align_to_now
+from .learning_status import GROUPS, LearningMonitorConfig, reference_moving, step_codes
 
 
 class SampleLog:
@@ -62,12 +63,12 @@ def log_shapes(n: int, p: int, q: int) -> dict:
     """The fields :func:`simulate` records."""
     return {"t": (), "eta": (n,), "v": (n,), "v_dot": (n,), "u": (p,), "u_c": (p,), "u_d": (p,),
             "u_tilde": (p,), "error": (n,), "eta_tilde": (n,), "x_d": (n,), "x_d_dot": (n,), "setpoint": (n,),
-            "theta_hat": (q,), "T_hat": (p,)}
+            "theta_hat": (q,), "T_hat": (p,), "learning": (len(GROUPS),), "reference_moving": ()}
 
 
 def simulate(plant, controller: SampledController, schedule, duration: float, x0=None, *,
              noise_std=None, rng=None, sensors=None, align=True, progress=None, diverge_at: float = 1e6,
-             disturbance=None) -> SampleLog:
+             disturbance=None, moving_level: float = LearningMonitorConfig.moving_level) -> SampleLog:
     """Run the sampled closed loop for ``duration`` seconds.
 
     Args:
@@ -90,6 +91,8 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         progress: optional callable ``(fraction_done)`` called about 20 times.
         diverge_at: stop early (the log ends there) when |state| exceeds this: the loop went unstable.
         disturbance: optional t → τ_ext (n,), held over each sample (``plant.set_disturbance``).
+        moving_level: the reference's excitation level above which the log's ``reference_moving`` is 1
+            (:mod:`.learning_status`; the log's ``learning`` holds each step's status codes (θ̂, T̂)).
     """
     h = controller.h
     steps = int(round(duration / h))
@@ -128,7 +131,8 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         ref = controller.last_reference
         log.append(t=t, eta=eta, v=v, v_dot=v_dot, u=u, u_c=out.u_c, u_d=out.u_d, u_tilde=out.u_tilde,
                    error=out.error, eta_tilde=out.eta_tilde, x_d=ref[0], x_d_dot=ref[1], setpoint=sp,
-                   theta_hat=theta_hat, T_hat=T_hat)
+                   theta_hat=theta_hat, T_hat=T_hat, learning=step_codes(controller, theta_hat, T_hat),
+                   reference_moving=reference_moving(controller, moving_level))
         if progress is not None and k % every == 0:
             progress(k / steps if steps else 1.0)
         if k == steps:

@@ -46,6 +46,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from ..core.learning_status import GROUPS, NOT_EXCITED, LearningMonitorConfig, reference_moving, step_codes
 from ..ros import ros_bridge as bridge
 from ..runs import examples
 from ..runs.plotting import plot_baseline, plot_estimates, plot_states
@@ -268,6 +269,9 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
             for key, group in STATE_FIELDS:
                 arrays[key] = np.array([[states[int(st)][f"{key}/{x}"] for x in groups[group]] for st in stamps])
             data.recomputation = {"source": f"recorded {STATE_TOPIC}", "samples": len(stamps)}
+            if all(name in states[int(st)] for st in stamps for name in bridge.LEARNING_STATE):   # learning status
+                learning = np.array([[states[int(st)][name] for name in bridge.LEARNING_STATE] for st in stamps])
+                arrays["learning"], arrays["reference_moving"] = learning[:, :-1], learning[:, -1]
             return data
         except KeyError as exc:
             notes.append(f"{STATE_TOPIC} lacks {exc}; recomputing the controller instead")
@@ -333,6 +337,7 @@ def _recompute(data: LogData, log_times, refs) -> None:
     recomputed = np.full_like(est, np.nan)
     u_c_re = np.full((N, p), np.nan)
     info = {"setpoint_source": source, "samples": 0}
+    a["learning"], a["reference_moving"] = np.full((N, len(GROUPS)), NOT_EXCITED), np.zeros(N)
     try:
         ctrl = examples.make_controller(s)
         position = s.mode == "position"
@@ -361,17 +366,20 @@ def _recompute(data: LogData, log_times, refs) -> None:
             a["u_d"][k], a["u_tilde"][k], a["error"][k] = out.u_d, out.u_tilde, out.error
             a["eta_tilde"][k], a["x_d"][k], a["x_d_dot"][k], a["setpoint"][k] = out.eta_tilde, ref[0], ref[1], sp
             u_c_re[k] = out.u_c
+            a["learning"][k] = step_codes(ctrl, recomputed[k, :veh.regressor.q], recomputed[k, veh.regressor.q:])
+            a["reference_moving"][k] = reference_moving(ctrl, LearningMonitorConfig.moving_level)
             info["samples"] = k + 1
     except (ValueError, ArithmeticError, IndexError) as exc:
         data.notes.append(f"recomputing the controller stopped at sample {info['samples']}: {exc}")
         info["error"] = str(exc)
+        del a["learning"], a["reference_moving"]   # the statuses after the stop are not known
     missing = ~np.isfinite(a["u_c"]).all(axis=1)     # samples without a paired u_c message
     a["u_c"][missing] = u_c_re[missing]
     ok = np.isfinite(recomputed).all(axis=1)
     info["max_abs_estimate_difference"] = float(np.max(np.abs(recomputed[ok] - est[ok]))) if ok.any() else None
     info["max_abs_u_c_difference"] = (float(np.nanmax(np.abs(u_c_re - a["u_c"])))
                                       if np.isfinite(u_c_re).any() else None)
-    info["computed"] = ["u_d", "u_tilde", "error", "eta_tilde", "x_d", "x_d_dot", "setpoint"]
+    info["computed"] = ["u_d", "u_tilde", "error", "eta_tilde", "x_d", "x_d_dot", "setpoint", "learning"]
     data.recomputation = info
 
 

@@ -488,6 +488,9 @@ def command_from_message(msg, actuator_names: Sequence[str]) -> Tuple[Optional[n
 STATE_FIELDS = (("setpoint", "dof"), ("x_d", "dof"), ("x_d_dot", "dof"), ("error", "dof"), ("eta_tilde", "dof"),
                 ("u_d", "act"), ("u_tilde", "act"))
 STATE_AGE = "state_age_s"
+#: Controller-state values after ``state_age_s``: each estimate group's learning status code of the step
+#: (:mod:`~marine_adaptive_control.core.learning_status`), then 1 while the reference moves, else 0.
+LEARNING_STATE = ("learning/theta", "learning/T", "reference_moving")
 
 
 def estimate_names(vehicle) -> List[str]:

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..core.learning_status import LearningMonitorConfig, summarize_series
 from ..core.reference import SetpointSchedule
 from ..core.runner import rms, settling_time, simulate
 from ..vehicles import get
@@ -53,7 +54,19 @@ def summarize_log(settings: RunSettings, log) -> dict:
         "rms_actuator_error": rms(log["u_tilde"][half]),
         "max_abs_u": float(np.max(np.abs(log["u"]))),
         "max_abs_u_c": float(np.max(np.abs(log["u_c"]))),
+        "learning": learning_summary(settings, log),
     }
+
+
+def learning_summary(settings: RunSettings, log):
+    """Whether the run learned: :func:`~..core.learning_status.summarize_series` of the log's per-step status codes
+    (``learning``, ``reference_moving``), or None for a log without them.
+    """
+    try:
+        codes, moving = log["learning"], log["reference_moving"]
+    except KeyError:
+        return None
+    return summarize_series(codes, moving, LearningMonitorConfig(settings.sample_time), t=log["t"])
 
 
 def true_tracking_error(vehicle, mode, log) -> np.ndarray:

@@ -41,8 +41,13 @@ topic                    type                          content
 (pub)                                                  core's NED/FRD convention: ``setpoint/<dof>``,
                                                        ``x_d/<dof>``, ``x_d_dot/<dof>`` (desired trajectory),
                                                        ``error/<dof>`` (ṽ or s), ``eta_tilde/<dof>``,
-                                                       ``u_d/<actuator>``, ``u_tilde/<actuator>``, and
-                                                       ``state_age_s`` (control time − stamp of the odom used)
+                                                       ``u_d/<actuator>``, ``u_tilde/<actuator>``,
+                                                       ``state_age_s`` (control time − stamp of the odom used),
+                                                       ``learning/theta``, ``learning/T`` (the step's learning
+                                                       status codes, core/learning_status.py: 0 adapting,
+                                                       1 within_dead_zone, 2 not_excited, 3 frozen_saturation,
+                                                       4 frozen_rate_limit, 5 at_bound, 7 off) and
+                                                       ``reference_moving`` (1 or 0)
 =======================  ============================  =====================================================
 
 Why JointState for the estimates: it is the common_interfaces type that carries *named* values with a
@@ -124,10 +129,16 @@ contested``), logs why once, and says so on ``/diagnostics``; once one source re
 the command returns at the actuator rate limit, as after a stale spell. ``multiple_publishers: warn``
 is the permissive opt-in: the same reports, but the law goes on with whatever passes the frame-id and
 stamp checks (then a source indistinguishable from the configured one steers the loop).
-``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries two statuses,
-``<node>: measurement sources`` (publisher counts and nodes, rejections) and ``<node>: control loop``
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries four statuses,
+``<node>: measurement sources`` (publisher counts and nodes, rejections), ``<node>: control loop``
 (fresh / hold / stale, measurement ages, steps; with real sensors also the decreasing adaptation gain γ
-and the time spent adapting it falls with, docs/notes/campaign-targets.md, "The estimator's variance").
+and the time spent adapting it falls with, docs/notes/campaign-targets.md, "The estimator's variance"),
+and ``<node>: learning θ̂`` / ``<node>: learning T̂``: whether each estimate group learns
+(:mod:`~marine_adaptive_control.core.learning_status`: the status of the last tick, the fraction of the last
+60 s in each status, seconds since adapting; WARN, with one log line when it starts, once 30 s of reference
+motion passed with learning blocked — by saturation, the rate limit, the excitation gate, a bound or stale
+input — in 90 % of it; docs/guides/learning-status.md). A tick on which the law is not stepped (hold, stale,
+contested, a refused sample) counts as ``stale_input``.
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -184,6 +195,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from marine_sim.sensors import PROFILE_NAMES
 
+from ...core import learning_status
 from ...core import supervisor as sv
 from ...core.errors import GainError, SingularityError
 from ...core.estimation import align_to_now
@@ -317,7 +329,7 @@ class ControllerNode(Node):
         self.vehicle = self.ctrl.law.vehicle
         self.frames = VehicleFrames(s.vehicle)
         self.estimate_names = bridge.estimate_names(self.vehicle)
-        self.state_names = bridge.state_names(self.vehicle)
+        self.state_names = bridge.state_names(self.vehicle) + list(bridge.LEARNING_STATE)
         self._gz_topics = self._gz_thrust_topics(s.vehicle) if self.gz_thruster_commands else []
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
             topics=MEASUREMENT_TOPICS if self.windows is None else SENSOR_TOPICS,
@@ -341,6 +353,8 @@ class ControllerNode(Node):
         self._contested = ""                                     # why the state is contested, as last logged
         self.schedule = examples.make_schedule(s) if self.setpoint_source == "schedule" else None
         self.steps = 0
+        #: whether each estimate group learns (core/learning_status.py): fed every tick, on /diagnostics
+        self.learning = learning_status.LearningMonitor(learning_status.LearningMonitorConfig(self.ctrl.h))
 
         meas_qos = LOCKSTEP_QOS if self.lockstep else MEASUREMENT_SUB_QOS
         # two-argument callbacks: rclpy then hands over the message info (its publication sequence number)
@@ -590,6 +604,7 @@ class ControllerNode(Node):
                                                      # (docs/notes/campaign-targets.md, "T̂ from the actuator channel")
             statuses[1][3]["T identifier sigma(ln T)"] = ", ".join(f"{np.sqrt(P):.4f}"
                                                                    for P in self.ctrl.identifier_state.P)
+        statuses += learning_status.diagnostics(self.learning)   # one status per estimate group
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
             (f"{name}: {what}", name, level, message, values) for what, level, message, values in statuses]))
 
@@ -775,12 +790,14 @@ class ControllerNode(Node):
                 self.get_logger().warning("measurements are stale: commanding zeros, adaptation stopped")
             self.rejects.reject("control", "contested" if contested else "stale_measurements")
             self._publish_command(self.supervisor.neutral())
+            self._learning_tick(None)
             return
         if mode == sv.HOLD:
             ages = self.supervisor.ages(self._now_ns())
             self.rejects.reject("control", "hold", "measurements paused (" + ", ".join(
                 f"{t} {a:.2f} s" for t, a in ages.items()) + "); holding the last command, law not stepped")
             self._publish_command(self.supervisor.held())
+            self._learning_tick(None)
             return
         self._control(self.get_clock().now().to_msg())
 
@@ -830,6 +847,7 @@ class ControllerNode(Node):
         if contested:        # answered (the simulator waits for one command per state), but neutral
             self.rejects.reject("control", "contested", f"{contested}; commanding neutral until one remains")
             self._publish_command(self.supervisor.neutral(), Time(nanoseconds=stamp).to_msg())
+            self._learning_tick(None)
             if self.windows is not None:
                 self._lockstep_k += 1
             return
@@ -879,20 +897,38 @@ class ControllerNode(Node):
         except (ValueError, ArithmeticError) as exc:
             self.rejects.reject("control", type(exc).__name__, str(exc))
             self._publish_command(np.zeros(self.vehicle.p), stamp)
+            self._learning_tick(None)
             return
         if not np.all(np.isfinite(out.u_c)):
             self.rejects.reject("control", "non_finite_output", "the law produced a non-finite command")
             self._publish_command(np.zeros(self.vehicle.p), stamp)
+            self._learning_tick(None)
             return
         self.steps += 1
+        learning = self._learning_tick((theta_hat, T_hat))
         self._publish_command(self.supervisor.shape(out.u_c), stamp)
         self.pub_est.publish(bridge.named_values_message(stamp, self.estimate_names,
                                                          np.concatenate((theta_hat, T_hat))))
         ref = self.ctrl.last_reference
         values = np.concatenate((sp, ref[0], ref[1], out.error, out.eta_tilde, out.u_d, out.u_tilde,
-                                 [(bridge.stamp_ns(stamp) - self._odom[3]) * 1e-9]))   # age of the state used
+                                 [(bridge.stamp_ns(stamp) - self._odom[3]) * 1e-9],   # age of the state used
+                                 learning))
         self.pub_state.publish(bridge.named_values_message(stamp, self.state_names, values))
         self._save_state()
+
+    def _learning_tick(self, before):
+        """Feed the learning monitor one tick: the step just taken from the estimates ``before`` (θ̂, T̂), or None
+        for a tick on which the law was not stepped; logs once when a group's warning is raised. Returns the
+        tick's codes and the reference-moving flag (the controller_state values ``learning/*``, ``reference_moving``).
+        """
+        if before is None:
+            codes, moving = learning_status.not_stepped_codes(), False
+        else:
+            codes = learning_status.step_codes(self.ctrl, *before)
+            moving = learning_status.reference_moving(self.ctrl, self.learning.config.moving_level)
+        for group in self.learning.update(codes, moving):
+            self.get_logger().warning(learning_status.warning_text(self.learning, group))
+        return [float(c) for c in codes] + [float(moving)]
 
     def summary(self) -> str:
         replaced = "".join(f"; {line}" for line in getattr(self, "replaced_settings", ()))
