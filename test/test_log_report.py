@@ -52,14 +52,16 @@ def _time(ns):
 
 
 def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True, chunk_size=4096, skip_u_c=(),
-               settings=None, setpoints=()):
+               settings=None, setpoints=(), state=False, law_name=None):
     """Write the offline run of ``config`` as the nodes and the recorder would; returns (settings, log).
+
+    ``state``: also write the controller's ``controller_state`` (what the law computed, the learning status codes).
 
     ``setpoints``: (log time [ns], topic, type name, message) of set-point messages; given, the run's
     metadata says the controller took its set-points from topics (else: from its schedule).
     """
     settings = settings or load_yaml(REPO_ROOT / "config" / config).replace(duration_s=duration)
-    log = examples.run(settings)
+    log = examples.run(settings, law_name=law_name)
     veh = make_vehicle(settings.vehicle)
     frames = VehicleFrames(settings.vehicle)
     names = list(veh.parameter_names) + list(veh.time_constant_names)
@@ -81,7 +83,9 @@ def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True
                                   ("/joint_states", "sensor_msgs/msg/JointState", STREAM_QOS),
                                   ("/u_c", "std_msgs/msg/Float64MultiArray", STREAM_QOS),
                                   ("/estimates", "sensor_msgs/msg/JointState", STREAM_QOS),
-                                  ("/reference/speed", "std_msgs/msg/Float64", LATCHED_QOS)) + tuple(
+                                  ("/reference/speed", "std_msgs/msg/Float64", LATCHED_QOS)) + (
+                                      (("/controller_state", "sensor_msgs/msg/JointState", STREAM_QOS),) if state
+                                      else ()) + tuple(
                                       (t, n, LATCHED_QOS) for t, n in sorted({(t, n) for _, t, n, _ in setpoints})):
         w.add_channel(topic, type_name, [qos])
     if setpoints:
@@ -120,6 +124,11 @@ def synthesize(path, config="rov_speed.yaml", duration=DURATION_S, lockstep=True
         est.header.stamp, est.name = stamp, names
         est.position = [float(x) for x in log["theta_hat"][k]] + [float(x) for x in log["T_hat"][k]]
         w.write("/estimates", serialize_message(est), t_ns + 2000, t_ns)
+        if state:   # as the controller node packs it (nodes/controller.py)
+            values = np.concatenate([log[key][k] for key, _ in bridge.STATE_FIELDS] + [[0.0], log["learning"][k],
+                                                                                        [log["reference_moving"][k]]])
+            w.write("/controller_state", serialize_message(bridge.named_values_message(
+                stamp, bridge.state_names(veh) + list(bridge.LEARNING_STATE), values)), t_ns + 3000, t_ns)
     assert w.close() == Path(path)
     return settings, log
 
@@ -151,6 +160,9 @@ def test_round_trip_gives_the_offline_arrays(synthetic):
     assert rec["max_abs_estimate_difference"] < 1e-9
     for key in ("x_d", "x_d_dot", "u_d", "u_tilde", "error", "setpoint"):
         np.testing.assert_allclose(a[key], log[key], rtol=0, atol=1e-9, err_msg=key)
+    # the learning status codes too (the recomputed controller's steps)
+    assert np.array_equal(a["learning"], log["learning"]) and np.array_equal(a["reference_moving"],
+                                                                             log["reference_moving"])
 
 
 @pytest.mark.parametrize("example, topic", [("vessel_position", "/reference/pose"),
@@ -211,6 +223,25 @@ def test_summary_equals_the_offline_summary(synthetic):
     assert got["settling_time_s"] == want["settling_time_s"]
     assert got["rms_tracking_error"] == pytest.approx(want["rms_tracking_error"], rel=1e-6)
     assert got["true_values"] == examples.true_values(settings)
+    assert got["learning"] == want["learning"] and got["learning"]["groups"]["theta"]["status"] == "adapting"
+
+
+def test_the_learning_status_is_read_from_the_recorded_controller_state(tmp_path):
+    """Recorded codes are used as recorded (here T̂ 'off': the Remark 2 law, which the report's controller, built
+    from the settings' law, would not recompute), and a stretch without control steps counts as stale input.
+    """
+    path = tmp_path / "run.mcap"
+    settings, log = synthesize(path, duration=5.0, state=True, law_name="negligible_actuator")
+    data = log_report.load_log(path)
+    assert data.recomputation["source"] == "recorded controller_state"
+    assert np.array_equal(data.arrays["learning"], log["learning"]) and np.all(data.arrays["learning"][:, 1] == 7)
+    learning = log_report.summarize(data, with_baseline=False)["learning"]
+    assert learning == examples.summarize_log(settings, log)["learning"]
+    assert learning["groups"]["T"]["run_fractions"]["off"] == 1.0
+    gap = {k: (np.delete(v, range(10, 20), axis=0) if isinstance(v, np.ndarray) else v) for k, v in data.arrays.items()}
+    g = examples.summarize_log(settings, gap)["learning"]["groups"]["T"]
+    assert g["run_fractions"]["stale_input"] == pytest.approx(10 / 51)
+    assert g["run_fractions"]["off"] == pytest.approx(41 / 51)
 
 
 def test_write_report_writes_summary_and_figures(synthetic, tmp_path):
