@@ -30,6 +30,9 @@ error, eta_tilde,  set-points; the recomputed θ̂, T̂ are compared with the re
 setpoint``         (``controller_recomputation`` in the summary); set-points from the scalar
                    reference topics and from ``reference/pose`` / ``reference/twist`` (every DOF
                    at once, in the message's own frame), or the config's schedule
+``learning``,      ``controller_state``'s ``learning/theta``, ``learning/T``, ``reference_moving``
+``reference_       (the step's learning status codes, :mod:`~..core.learning_status`); without
+moving``           them, from the recomputed controller's steps
 =================  ==========================================================================
 
 The settings come from the ``marine_adaptive_control.run`` metadata record the recorder writes
