@@ -354,7 +354,11 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     than the timeout: straight to neutral, correctly, with no hold to judge). Such a window — a pause
     > STALL_GAP_S in the u_c stream in the 1.2 s after the kill — is observed again with a restarted
     simulator (at most STALL_RETRIES times), as ``observe_unstalled`` does for the other windows.
+
+    The learning status on /diagnostics says the same: θ̂ adapting while the law steps on the transient, then
+    ``stale_input`` (the law not stepped).
     """
+    diags, _ = source_rejections(probe)
     command, config_dir = launcher
     args = ["--ros-args", "--params-file", str(config_dir / "rov_speed.yaml")]
     ctl = None
@@ -397,6 +401,10 @@ def test_after_the_simulator_dies_the_command_is_held_not_extrapolated(processes
     assert processes.stop(ctl) == 0
     out = processes.output("controller")
     assert "control: hold" in out and "control: stale_measurements" in out and "Traceback" not in out
+    learning = [(t, {kv.key: kv.value for kv in st.values}) for t, a in diags for st in a.status
+                if st.name.endswith(": learning θ̂")]
+    assert any(t < t_kill and float(v["fraction adapting"]) > 0.0 for t, v in learning), learning[-5:]
+    assert any(t > t_kill + 1.2 and v["status"] == "stale_input" for t, v in learning), learning[-5:]
 
 
 def test_destabilising_live_gains_are_refused_with_the_reason(processes, launcher, probe):

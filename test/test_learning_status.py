@@ -170,3 +170,15 @@ def test_update_refuses_wrong_codes():
         mon.update([A], True)
     with pytest.raises(ValueError):
         mon.update([A, 8], True)
+
+
+def test_summary_line():
+    mon = _monitor(blocked_warning_s=3.0)
+    _feed(mon, [A] * 10 + [FS] * 30)
+    assert ls.summary_line(mon.summary()) == (
+        "θ̂ adapting 25.0 % of the run, BLOCKED while the reference moves from t = 3.6 s (frozen_saturation; 0 s in "
+        "all); T̂ adapting 25.0 % of the run, BLOCKED while the reference moves from t = 3.6 s (frozen_saturation; "
+        "0 s in all)")
+    mon = ls.LearningMonitor(ls.LearningMonitorConfig(0.1))
+    mon.update([A, OFF], True)
+    assert ls.summary_line(mon.summary()) == "θ̂ adapting 100.0 % of the run; T̂ not adapted"

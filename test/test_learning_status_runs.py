@@ -96,3 +96,18 @@ def test_the_remark_baseline_does_not_adapt_T():
     log = examples.run(s, law_name="negligible_actuator")
     assert np.all(log["learning"][:, 1] == ls.OFF)
     assert np.mean(log["learning"][:, 0] == ls.ADAPTING) > 0.95
+
+
+def test_reproduce_says_the_frigate_is_not_learning(tmp_path, capsys):
+    import json
+
+    from marine_adaptive_control.cli import reproduce
+
+    assert reproduce.main(["--example", "ship_heading", "--true", "m=150", "d=5.56", "T=1", "--initial", "m=300",
+                           "d=11.1", "T=3", "--set", *FRIGATE[2:-1], "--duration", "100", "--no-plots",
+                           "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.startswith("[reproduce] learning:"))
+    assert "θ̂ adapting" in line and "BLOCKED while the reference moves from t = 40.0 s (frozen_saturation" in line
+    summary = json.loads((tmp_path / "ship_heading" / "summary.json").read_text())
+    assert summary["learning"]["groups"]["theta"]["warnings"][0] == {"t_s": 40.0, "reason": "frozen_saturation"}

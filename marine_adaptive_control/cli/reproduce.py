@@ -21,6 +21,7 @@ from .. import __version__
 from ..campaigns.bluerov2_campaign import reproduce_from_campaign
 from ..campaigns.campaign_draws import read_definition
 from ..campaigns.campaign_space import run_settings
+from ..core import learning_status
 from ..core.runner import log_shapes
 from ..runs.analysis import summarize
 from ..runs.assembly import run, true_values
@@ -351,6 +352,8 @@ def main(argv=None):
     b = summary["baseline"]
     say(f"[reproduce] RMS tracking error (2nd half) {summary['rms_tracking_error']:.3g}; baseline "
         f"{'stable' if b['stable'] else 'UNSTABLE'} with {b['rms_tracking_error']:.3g}")
+    if summary.get("learning"):   # docs/guides/learning-status.md
+        say(f"[reproduce] learning: {learning_status.summary_line(summary['learning'])}")
     print(path)
     return 0
 

@@ -353,3 +353,22 @@ def warning_text(monitor: LearningMonitor, name, labels=None) -> str:
     return (f"learning {labels.get(name, name)} blocked for {f['seconds_blocked_while_reference_moves']:.1f} s of the "
             f"last {monitor.config.blocked_warning_s:g} s while the reference moves: {f['reason']}"
             + (f" — {hint}" if hint else ""))
+
+
+def summary_line(summary) -> str:
+    """One line of a run's :meth:`LearningMonitor.summary`: per group the share of the run adapting and each warning
+    (for the command-line tools' output).
+    """
+    parts = []
+    for name, g in summary["groups"].items():
+        label = GROUP_LABELS.get(name, name)
+        if g["run_fractions"]["off"] == 1.0:
+            parts.append(f"{label} not adapted")
+            continue
+        text = f"{label} adapting {100.0 * g['run_fractions']['adapting']:.1f} % of the run"
+        if g["warnings"]:
+            first = g["warnings"][0]
+            text += (f", BLOCKED while the reference moves from t = {first['t_s']:.1f} s ({first['reason']}; "
+                     f"{g['seconds_warned']:.0f} s in all)")
+        parts.append(text)
+    return "; ".join(parts)
