@@ -15,7 +15,7 @@ import numpy as np
 
 from .controller import SampledController
 from .estimation import align_to_now
-from .learning_status import GROUPS, LearningMonitorConfig, reference_moving, step_codes
+from .learning_status import GROUPS, OFF, LearningMonitorConfig, reference_moving, step_codes
 
 
 class SampleLog:
@@ -131,8 +131,7 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         ref = controller.last_reference
         log.append(t=t, eta=eta, v=v, v_dot=v_dot, u=u, u_c=out.u_c, u_d=out.u_d, u_tilde=out.u_tilde,
                    error=out.error, eta_tilde=out.eta_tilde, x_d=ref[0], x_d_dot=ref[1], setpoint=sp,
-                   theta_hat=theta_hat, T_hat=T_hat, learning=step_codes(controller, theta_hat, T_hat),
-                   reference_moving=reference_moving(controller, moving_level))
+                   theta_hat=theta_hat, T_hat=T_hat, **learning_fields(controller, theta_hat, T_hat, moving_level))
         if progress is not None and k % every == 0:
             progress(k / steps if steps else 1.0)
         if k == steps:
@@ -147,6 +146,17 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         if not np.all(np.isfinite(x)) or np.abs(x).max() > diverge_at:
             break
     return log
+
+
+def learning_fields(controller, theta_hat, T_hat, moving_level) -> dict:
+    """The log's ``learning`` (the step's status codes, :mod:`.learning_status`) and ``reference_moving``; a
+    controller other than :class:`SampledController` (a baseline, e.g. :class:`~.pid_baseline.PerAxisPID`) adapts
+    nothing: ``off``.
+    """
+    if not isinstance(controller, SampledController):
+        return {"learning": np.full(len(GROUPS), OFF), "reference_moving": False}
+    return {"learning": step_codes(controller, theta_hat, T_hat),
+            "reference_moving": reference_moving(controller, moving_level)}
 
 
 def read_horizon(sensors, h) -> int:
