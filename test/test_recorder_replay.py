@@ -308,6 +308,8 @@ def test_offline_report_of_the_recorded_run_matches_the_offline_loop(recorded_ru
     assert summary["settling_time_s"] == want["settling_time_s"]
     # the desired trajectory and errors come from the recorded controller_state, not a recomputation
     assert summary["controller_recomputation"]["source"] == "recorded controller_state"
+    # ... and so do the learning statuses: the codes the node published are the offline loop's
+    assert summary["learning"] == want["learning"]
     assert np.isclose(summary["rms_tracking_error"], want["rms_tracking_error"], rtol=1e-9)
 
 
