@@ -103,6 +103,7 @@ def test_a_saturated_actuator_is_reported_on_diagnostics_in_controller_state_and
     assert last["learning/theta"] == ls.FROZEN_SATURATION and last["learning/T"] == ls.FROZEN_SATURATION
     assert last["reference_moving"] in (0.0, 1.0)
     assert sum(dict(zip(m.name, m.position))["reference_moving"] for m in states) >= 300
+    assert "learning: θ̂ adapting 0.0 % of the run, BLOCKED while the reference moves from t = " in node.summary()
 
 
 def test_learning_is_ok_when_adapting_and_held_ticks_are_stale_input(make_node):

@@ -932,7 +932,10 @@ class ControllerNode(Node):
 
     def summary(self) -> str:
         replaced = "".join(f"; {line}" for line in getattr(self, "replaced_settings", ()))
-        return f"control steps: {self.steps}; rejected: {self.rejects.summary()}{replaced}"
+        learning = getattr(self, "learning", None)
+        learned = f"; learning: {learning_status.summary_line(learning.summary())}" if learning and learning.samples \
+            else ""
+        return f"control steps: {self.steps}; rejected: {self.rejects.summary()}{replaced}{learned}"
 
 
 def main(args=None):
