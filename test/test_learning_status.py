@@ -18,6 +18,7 @@ def test_codes_are_the_documented_numbers():
     assert ls.STATUSES == ("adapting", "within_dead_zone", "not_excited", "frozen_saturation", "frozen_rate_limit",
                            "at_bound", "stale_input", "off")
     assert (A, DZ, NE, FS, FR, AB, ST, OFF) == tuple(range(8))
+    assert ls.LEARNING == {A, DZ} and ls.BLOCKING == {NE, FS, FR, AB, ST}   # and off is neither
 
 
 def test_each_status_from_its_facts_and_the_priority_when_several_apply():

@@ -22,7 +22,8 @@ status                code  meaning (the step's facts: :func:`status_of`)
 ``not_excited``       2     the excitation gate closed (the reference at rest by ``excitation_threshold``), or the
                             rate was zero with nothing frozen (nothing in the regressor or the error to learn from)
 ``within_dead_zone``  1     the dead zone zeroed the rate: the error is one a bounded disturbance can sustain
-``at_bound``          5     nothing moved and a component sits on its projection bound, its rate pointing out
+``at_bound``          5     nothing moved, nothing above stopped it, and a component sits on its projection bound
+                            (where the projection zeroes a rate pointing out)
 ====================  ====  =====================================================================================
 
 Codes are the numbers published in ``controller_state`` (``learning/theta``, ``learning/T``) and recorded in the
@@ -56,7 +57,7 @@ ADAPTING, WITHIN_DEAD_ZONE, NOT_EXCITED, FROZEN_SATURATION, FROZEN_RATE_LIMIT, A
     range(len(STATUSES))
 #: Statuses that block learning (count toward the warning).
 BLOCKING = frozenset({NOT_EXCITED, FROZEN_SATURATION, FROZEN_RATE_LIMIT, AT_BOUND, STALE_INPUT})
-#: Statuses that reset the blocked time: the estimator learning, or content (the dead zone).
+#: Statuses of learning as intended: the estimator learning, or content (the dead zone).
 LEARNING = frozenset({ADAPTING, WITHIN_DEAD_ZONE})
 #: Estimate groups: key → label (θ̂: the vehicle parameters, T̂: the actuator time constants).
 GROUPS = ("theta", "T")
