@@ -84,3 +84,19 @@ def test_bad_arguments_give_clear_errors(tmp_path, args, message):
     assert r.returncode == 2
     assert message in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_initial_estimates_outside_the_box_are_one_line_naming_each(tmp_path):
+    """A rough start outside the projection box (the shipped ship's box ends at m̂ = 100, T̂ = 10 s): one error
+    line naming every estimate outside, its value and its bounds, exit 2, no run, no traceback.
+    """
+    r = run("--example", "ship_heading", "--initial", "m=300", "d=0.5", "T=30", "--out", str(tmp_path),
+            "--no-plots")
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr
+    lines = [line for line in r.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, r.stderr
+    assert "m = 300 not in [0.5, 100] (adaptation.theta_min/max)" in lines[0]
+    assert "T = 30 not in [0.05, 10] (adaptation.T_min/max)" in lines[0]
+    assert "d =" not in lines[0]                  # inside its bounds: not named
+    assert not (tmp_path / "ship_heading" / "summary.json").exists()

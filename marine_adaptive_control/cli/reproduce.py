@@ -30,6 +30,7 @@ from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PRO
 from ..runs.overrides import apply_sets, parse_pairs
 from ..runs.plotting import PlotsUnavailable, plot_baseline, plot_estimates, plot_states, require_matplotlib
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
+from ..runs.vehicle_settings import resolve
 from ..vehicles import make_vehicle
 
 
@@ -285,6 +286,11 @@ def main(argv=None):
         settings, cfg_path = build_settings(args)
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
+    try:   # the vehicle's own checks (initial estimates inside the projection box, ...): one line, exit 2
+        resolve(settings)
+    except SettingsError as exc:
+        print(f"reproduce: error: {exc}", file=sys.stderr)
+        return 2
     args.example = settings.example if args.from_campaign is not None else args.example
     if args.from_campaign is not None:              # the campaign's own sensor profile
         profile = read_definition(args.from_campaign).get("sensors", "ideal")

@@ -230,7 +230,12 @@ def resolve(settings) -> VehicleSettings:
     if not bounds.contains(np.array([start[k] for k in veh.parameter_names]),
                            np.array([start[k] for k in veh.time_constant_names])):
         which = "true values (law: known)" if settings.law == "known" else "initial estimates"
-        raise SettingsError(f"{which} lie outside the projection bounds adaptation.theta_min/max, T_min/max")
+        box = ([(k, lo, hi, "theta") for k, lo, hi in zip(veh.parameter_names, bounds.theta_lower, bounds.theta_upper)]
+               + [(k, lo, hi, "T") for k, lo, hi in zip(veh.time_constant_names, bounds.T_lower, bounds.T_upper)])
+        outside = "; ".join(f"{k} = {start[k]:g} not in [{lo:g}, {hi:g}] (adaptation.{group}_min/max)"
+                            for k, lo, hi, group in box if not lo <= start[k] <= hi)
+        raise SettingsError(f"{which} lie outside the projection bounds adaptation.theta_min/max, T_min/max: "
+                            f"{outside}")
     if any(lo > hi for lo, hi in zip(per["reference.lower"], per["reference.upper"])):
         raise SettingsError("reference: every lower clamp must be ≤ its upper clamp")
     times = np.array(r.schedule_times, float)

@@ -190,7 +190,7 @@ from ...core.estimation import align_to_now
 from ...core.setpoints import HeldSetpoint
 from ...logs import estimates_store
 from ...runs import assembly, examples, live_gains
-from ...runs.sensor_streams import SampleWindows, expected_stamp_ns
+from ...runs.sensor_streams import SampleWindows, expected_stamp_ns, sample_stamp_ns
 from ...runs.settings import SettingsError
 from ...vehicles import VehicleFrames
 from ...vehicles import get as get_vehicle
@@ -213,9 +213,18 @@ from ._common import (
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
 #: Pose / twist set-point topics → message type (modes: :data:`.ros_bridge.VECTOR_SETPOINT_TOPICS`).
 VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": TwistStamped}
-MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
-#: With a sensor profile (``sensors`` typical / harsh): required topics, and the optional acceleration ones.
-SENSOR_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
+#: Measurement topics of every profile: the required ones, and the optional acceleration ones (used once
+#: they have delivered; without one, v̇ is the model's estimate).
+REQUIRED_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
+MEASUREMENT_TOPICS = REQUIRED_TOPICS + ACCELERATION_TOPICS
+#: The windowed quantities of a sensor profile, in the order lockstep checks them.
+QUANTITIES = ("eta", "v", "v_dot", "u")
+#: Lockstep with a sensor profile: slack [ns] on a stream's observed period (integer-ns stamps of a rate
+#: whose period is no whole number of nanoseconds alternate by 1 ns).
+PERIOD_SLACK_NS = 1000
+#: Lockstep with a sensor profile: wall time [s] after /clock reached t_k beyond which a stream off the
+#: profile's instants that has not brought its next sample is not waited for (an irregular source).
+STRAGGLER_WAIT_S = 0.5
 #: Lockstep: longest wait for the observers' acknowledgement of the first step's outputs [s]
 FIRST_ACK_TIMEOUT_S = 5.0
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
@@ -319,9 +328,10 @@ class ControllerNode(Node):
         self.estimate_names = bridge.estimate_names(self.vehicle)
         self.state_names = bridge.state_names(self.vehicle)
         self._gz_topics = self._gz_thrust_topics(s.vehicle) if self.gz_thruster_commands else []
+        # a 6-DOF vehicle reads v̇ from accel only (an IMU carries no angular acceleration)
+        self.acceleration_topics = ("accel",) if self.frames.spatial else ACCELERATION_TOPICS
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
-            topics=MEASUREMENT_TOPICS if self.windows is None else SENSOR_TOPICS,
-            optional_topics=() if self.windows is None else ACCELERATION_TOPICS,
+            topics=REQUIRED_TOPICS, optional_topics=self.acceleration_topics,
             p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
             timeout_s=self.measurement_timeout_s,
             hold_after_s=min(self.measurement_hold_s, self.measurement_timeout_s),
@@ -333,6 +343,9 @@ class ControllerNode(Node):
         self.rejects = RejectCounter(self.get_logger())
         fix_use_sim_time(self)
         self._odom = self._accel = self._joints = None          # (receive time [ns], value(s)..., stamp [ns])
+        self._imu = None          # ideal: (receive time [ns], FLU acceleration (6,) or None, stamp [ns])
+        self._accel_wait_since = None   # ideal: when the first step began waiting for an advertised acceleration
+        self._accel_wait_over = False
         self.setpoints = HeldSetpoint(self.vehicle.n)           # topic set-points, held on the first measurement
         self._last_ref_stamp = {}
         self._last_lockstep_stamp = -1
@@ -347,10 +360,14 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, "odom", lambda m, info: self._on_odom(m, info), meas_qos)
         self.create_subscription(AccelStamped, "accel", lambda m, info: self._on_accel(m, info), meas_qos)
         self.create_subscription(JointState, "joint_states", lambda m, info: self._on_joints(m, info), meas_qos)
-        if self.windows is not None:
+        if "imu" in self.acceleration_topics:
             self.create_subscription(Imu, "imu", lambda m, info: self._on_imu(m, info), meas_qos)
-            if self.lockstep:   # the simulator's /clock t_k follows the samples of (t_k−1, t_k]
-                self.create_subscription(ClockMsg, "/clock", self._on_clock, LOCKSTEP_QOS)
+        self._straggler_timer = None
+        if self.windows is not None and self.lockstep:   # the simulator's /clock t_k follows the samples of
+            self.create_subscription(ClockMsg, "/clock", self._on_clock, LOCKSTEP_QOS)   # (t_k−1, t_k]
+            # re-checks a step that waits for an irregular stream (STRAGGLER_WAIT_S; no message may come)
+            self._straggler_timer = self.create_timer(0.1, self._lockstep_try,
+                                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
         for topic in REFERENCE_TOPICS:
             callback = self._reference_callback(topic)
             self.create_subscription(Float64, topic, callback, REFERENCE_SUB_QOS_VOLATILE)
@@ -432,8 +449,10 @@ class ControllerNode(Node):
             z = (0.0, 0.0, 0.0)
             if pose is not None:
                 self.windows.add("eta", self._odom[3], self.frames.from_ros(pose, z, z)[0])
+                self._note_sample("eta", self._odom[3])
             if twist is not None:
                 self.windows.add("v", self._odom[3], self.frames.from_ros(z, twist, z)[1])
+                self._note_sample("v", self._odom[3])
         self._lockstep_try()
 
     def _on_accel(self, msg: AccelStamped, info=None):
@@ -444,18 +463,26 @@ class ControllerNode(Node):
         if self.windows is not None and not self._imu_accel:   # the IMU's, when there is one
             self.windows.add("v_dot", self._accel[2], self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                                                            self._accel[1])[2])
+            self._note_sample("v_dot", self._accel[2])
         self._lockstep_try()
 
     def _on_imu(self, msg: Imu, info=None):
-        """Sensor profiles: the IMU's linear acceleration is v̇ (its other fields are not used)."""
+        """The IMU's linear acceleration (gravity removed) is v̇ of the surge and sway DOF (planar vehicles; its
+        other fields are not used); an angular acceleration, which no IMU field carries, stays unmeasured
+        (NaN: the model's estimate fills it, :func:`~.core.estimation.fill_unmeasured`).
+        """
         if not self._admit("imu", msg.header, bridge.imu_values(msg), (msg.header.frame_id,),
                            (self.base_frame_id,), ("frame_id",), info=info):
             return
         accel = bridge.imu_accel_planar(msg)
-        if accel is not None:
+        stamp = bridge.stamp_ns(msg.header.stamp)
+        linear = None if accel is None else (accel[0], accel[1], math.nan)    # (a_x, a_y, α_z unmeasured)
+        if self.windows is None:
+            self._imu = (self._now_ns(), None if linear is None else np.array(linear, float), stamp)
+        elif linear is not None:
             self._imu_accel = True
-            self.windows.add("v_dot", bridge.stamp_ns(msg.header.stamp),
-                             self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), accel)[2])
+            self.windows.add("v_dot", stamp, self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), linear)[2])
+            self._note_sample("v_dot", stamp)
         self._lockstep_try()
 
     def _on_clock(self, msg: ClockMsg):
@@ -477,11 +504,15 @@ class ControllerNode(Node):
         self._joints = (self._now_ns(), np.array(u, float), bridge.stamp_ns(msg.header.stamp))
         if self.windows is not None:
             self.windows.add("u", self._joints[2], self._joints[1])
+            self._note_sample("u", self._joints[2])
         self._lockstep_try()
 
     def _init_sensors(self, s):
         """``sensors`` typical / harsh: the offline runner's estimation settings and a windowed reader."""
         self.windows, self.suite, self._imu_accel, self._clock_ns = None, None, False, -1
+        # quantity → observed sample period [ns], newest stamp [ns], why it is off the profile (lockstep)
+        self._period_ns, self._newest_ns, self._off_profile = {}, {}, {}
+        self._clock_wall = None                        # lockstep: (t_k, steady time /clock reached it)
         if self.sensors == "ideal":
             return
         if VehicleFrames(s.vehicle).spatial:   # the windowed sensor streams carry planar blocks only
@@ -501,9 +532,11 @@ class ControllerNode(Node):
         controller's model estimate), aligned to the control time by the samples' ages, as the offline
         runner does (:func:`~.core.estimation.align_to_now`).
         """
-        if self.windows is None:
-            eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2], self._accel[1])
-            return eta, v, v_dot, self._joints[1]
+        if self.windows is None:   # accel (complete) once it has delivered, else the IMU's linear part, else none
+            accel = self._accel[1] if self._accel is not None else self._imu[1] if self._imu is not None else None
+            eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2],
+                                                 np.zeros(3) if accel is None else accel)
+            return eta, v, None if accel is None else v_dot, self._joints[1]
         t_ns = bridge.stamp_ns(stamp)
         t_s = self._lockstep_k * self.ctrl.h if self.lockstep else t_ns / 1e9   # lockstep: the runner's k·h
         read = {q: self.windows.read(q, t_ns, t_s) for q in ("eta", "v", "v_dot", "u")}
@@ -514,21 +547,93 @@ class ControllerNode(Node):
 
     def _samples_ready(self) -> bool:
         """A sensor profile: a sample of every measured quantity but v̇ has arrived (odom may bring the
-        twist before the first pose).
+        twist before the first pose). Ideal: before the first step, an acceleration topic with a publisher
+        that has not delivered yet is waited for, at most ``measurement_timeout_s``.
         """
-        return self.windows is None or all(self.windows.has(q) for q in self.suite.channels if q != "v_dot")
+        if self.windows is None:
+            return self._first_acceleration_settled()
+        return all(self.windows.has(q) for q in self.suite.channels if q != "v_dot")
+
+    def _acceleration_expected(self, topic, sample) -> bool:
+        """An acceleration topic is part of the state once it has delivered, or while it has a publisher."""
+        if topic not in self.acceleration_topics:
+            return False
+        return sample is not None or self.count_publishers(topic) > 0
+
+    def _first_acceleration_settled(self) -> bool:
+        if self.steps or self._accel_wait_over:
+            return True
+        pending = [t for t, sample in (("accel", self._accel), ("imu", self._imu))
+                   if sample is None and self._acceleration_expected(t, sample)]
+        if not pending:
+            return True
+        now = self._now_ns()
+        if self._accel_wait_since is None:
+            self._accel_wait_since = now
+        if (now - self._accel_wait_since) * 1e-9 < self.measurement_timeout_s:
+            return False
+        self._accel_wait_over = True
+        self.get_logger().warning(f"{', '.join(pending)}: a publisher but no accepted message within "
+                                  f"measurement_timeout_s = {self.measurement_timeout_s:g} s; controlling on the "
+                                  "model's acceleration until one arrives")
+        return True
+
+    def _note_sample(self, quantity, stamp_ns):
+        """A sensor profile: the stream's observed period, and (lockstep) whether it keeps to the profile's
+        instants; the first sample off them is warned about once and reported on /diagnostics.
+        """
+        prev = self._newest_ns.get(quantity)
+        if prev is not None and stamp_ns > prev:
+            self._period_ns[quantity] = stamp_ns - prev
+        if prev is None or stamp_ns > prev:
+            self._newest_ns[quantity] = stamp_ns
+        ch = self.suite.channels.get(quantity)
+        if not self.lockstep or quantity in self._off_profile:
+            return
+        if ch is None:
+            why = f"not measured by the {self.sensors} profile"
+        elif sample_stamp_ns(ch, round(stamp_ns * ch.rate_hz / 1e9)) != stamp_ns:
+            why = f"stamp {stamp_ns * 1e-9:.9g} s is not an instant of the {self.sensors} profile's {ch.rate_hz:g} Hz"
+        else:
+            return
+        self._off_profile[quantity] = why
+        self.get_logger().warning(f"lockstep: {quantity} samples: {why}; stepping on the stream's own period")
 
     def _lockstep_ready_sensors(self) -> bool:
-        """Lockstep with a sensor profile: /clock has reached t_k and every sensor's sample due at t_k is here."""
+        """Lockstep with a sensor profile: /clock has reached t_k and every quantity's sample due at t_k is here.
+
+        Due: while a stream keeps to its profile sensor's instants, that sensor's newest instant ≤ t_k (the
+        offline run, sample for sample); a stream off them (another rate, other instants, a quantity the
+        profile does not measure) is due its next sample once its observed period has elapsed since its
+        newest one, and is not waited for beyond :data:`STRAGGLER_WAIT_S` (wall time) after /clock reached
+        t_k. v̇ counts only while an acceleration topic has delivered or has a publisher.
+        """
         t_ns = self._lockstep_k * self.h_ns
         if self._clock_ns < t_ns:
             return False
         t_s = self._lockstep_k * self.ctrl.h
-        for q, ch in self.suite.channels.items():
+        straggling = False
+        for q in QUANTITIES:
+            ch = self.suite.channels.get(q)
             newest = self.windows.newest_stamp(q)
-            if newest is None or newest < expected_stamp_ns(ch, t_s):
-                return False
-        return True
+            if newest is None:   # v̇: only while an acceleration topic is advertised
+                advertised = q == "v_dot" and any(self._acceleration_expected(t, None)
+                                                  for t in self.acceleration_topics)
+                if ch is not None and (q != "v_dot" or advertised):
+                    return False   # a quantity of the profile that has not arrived yet
+                straggling = straggling or advertised
+                continue
+            if ch is not None and q not in self._off_profile:
+                if newest < expected_stamp_ns(ch, t_s):
+                    return False
+            elif q in self._period_ns and t_ns - newest >= self._period_ns[q] - PERIOD_SLACK_NS:
+                straggling = True
+        if not straggling:
+            return True
+        now = time.monotonic()
+        if self._clock_wall is None or self._clock_wall[0] != t_ns:
+            self._clock_wall = (t_ns, now)
+        return now - self._clock_wall[1] >= STRAGGLER_WAIT_S
 
     def _check_sources(self):
         """Publisher counts of the measurement topics (a second state source), then /diagnostics."""
@@ -581,6 +686,8 @@ class ControllerNode(Node):
     def _publish_diagnostics(self):
         name = self.get_fully_qualified_name()
         statuses = self.supervisor.diagnostics(self._now_ns(), self._mode, dict(self.rejects.counts), self.steps)
+        for quantity, why in self._off_profile.items():   # lockstep: streams off the profile
+            statuses[0][3][f"{quantity} samples"] = f"{why}; stepped on the stream's own period"
         if self.ctrl.gain_decay is not None:   # real sensors: the decreasing adaptation gain
                                                # (docs/notes/campaign-targets.md, "The estimator's variance")
             loop_values = statuses[1][3]
@@ -798,12 +905,15 @@ class ControllerNode(Node):
             if not self._lockstep_ready_sensors():
                 return
             stamp = self._lockstep_k * self.h_ns
-        elif self._odom is None or self._accel is None or self._joints is None:
+        elif self._odom is None or self._joints is None:
             return
         else:
             stamp = self._odom[3]
-            if stamp != self._accel[2] or stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
+            if stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
                 return
+            for topic, sample in (("accel", self._accel), ("imu", self._imu)):
+                if self._acceleration_expected(topic, sample) and (sample is None or sample[-1] != stamp):
+                    return   # an acceleration source exists: its sample of this state is part of the state
         if not self._gate_open:
             short = self._outputs_short_of_observers()
             if short:
