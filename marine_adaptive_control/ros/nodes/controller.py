@@ -936,6 +936,7 @@ class ControllerNode(Node):
         else:
             first = False
         self._last_lockstep_stamp = stamp
+        self._mode = self.supervisor.mode(self._now_ns())   # what /diagnostics reports (no timer in lockstep)
         contested = self._contention()
         if contested:        # answered (the simulator waits for one command per state), but neutral
             self.rejects.reject("control", "contested", f"{contested}; commanding neutral until one remains")
