@@ -19,9 +19,11 @@ No ``accel``, no ``imu``. It subscribes ``u_c`` (std_msgs/Float64MultiArray, one
 Wall clock (default): a timer at ``--rate`` Hz advances the ship over the elapsed steady time and
 publishes the state stamped with the system clock. Lockstep (``--lockstep``): once the controller's
 subscriptions and its u_c publisher are matched (and ``--observers`` more subscribers on each state
-topic), it publishes ``/clock`` = t_k, then the state at t_k stamped t_k, waits for one u_c, integrates
-the control period ``--period`` and goes on, for ``--duration`` simulated seconds; without an answer
-for 1 s it publishes the same state again. Then it prints ``lockstep done`` and exits 0.
+topic), for k = 0, 1, … it publishes the samples of (t_k−1, t_k] — odom at ``--odom-rate``, joint_states
+at ``--joints-rate`` (default: both at the control rate, i.e. the state at t_k), each stamped with its
+own instant i / rate — then ``/clock`` = t_k, waits for one u_c, and integrates on over the control
+period ``--period``, for ``--duration`` simulated seconds; without an answer for 1 s it publishes the
+newest sample of each topic and ``/clock`` again. Then it prints ``lockstep done`` and exits 0.
 
 Run: ``python foreign_ship_sim.py [--lockstep] [--rate HZ] [--period S] [--duration S] --ros-args ...``.
 """
@@ -85,23 +87,31 @@ class ForeignShip(Node):
         for _ in range(n):
             self.state = rk4(self.state, self.delta_c, seconds / n)
 
-    def publish(self, stamp_ns):
-        psi, r, delta = self.state
+    def publish(self, stamp_ns, odom=True, joints=True):
         sec, nanosec = divmod(int(stamp_ns), 10 ** 9)
+        if odom:
+            self.pub_odom.publish(self.odom_message(sec, nanosec))
+        if joints:
+            self.pub_joints.publish(self.joints_message(sec, nanosec))
+
+    def odom_message(self, sec, nanosec):
+        psi, r, _ = self.state
         odom = Odometry()
         odom.header.stamp.sec, odom.header.stamp.nanosec = sec, nanosec
         odom.header.frame_id, odom.child_frame_id = "odom", "base_link"
         yaw = math.pi / 2.0 - psi             # ENU yaw of the NED heading
         odom.pose.pose.orientation.z, odom.pose.pose.orientation.w = math.sin(yaw / 2.0), math.cos(yaw / 2.0)
         odom.twist.twist.angular.z = -r       # FLU
+        return odom
+
+    def joints_message(self, sec, nanosec):
         joints = JointState()
         joints.header.stamp.sec, joints.header.stamp.nanosec = sec, nanosec
         joints.header.frame_id = "base_link"
         joints.name = ["rudder"]
-        joints.position = [delta]
+        joints.position = [self.state[2]]
         joints.velocity = [derivative(self.state, self.delta_c)[2]]
-        self.pub_odom.publish(odom)
-        self.pub_joints.publish(joints)
+        return joints
 
     def on_command(self, msg):
         if len(msg.data) != 1 or not math.isfinite(msg.data[0]):
@@ -112,8 +122,8 @@ class ForeignShip(Node):
                 self.phase = "done"
                 print("lockstep done", flush=True)
                 raise SystemExit(0)
-            self.advance(self.args.period)
             self.k += 1
+            self.sample_step()
             self.publish_step()
 
     # -- wall clock ------------------------------------------------------------------------------
@@ -124,12 +134,41 @@ class ForeignShip(Node):
         self.publish(self.get_clock().now().nanoseconds)
 
     # -- lockstep --------------------------------------------------------------------------------
-    def publish_step(self):
+    def sample_step(self):
+        """Integrate from t_k−1 to t_k, keeping the odom and joint_states samples of each rate's instants
+        in (t_k−1, t_k] (at k = 0: the instant 0).
+        """
+        t0, t1 = (self.k - 1) * self.args.period, self.k * self.args.period
+        rates = {"odom": self.args.odom_rate or 1 / self.args.period,
+                 "joints": self.args.joints_rate or 1 / self.args.period}
+        instants = sorted({(i, name) for name, rate in rates.items()
+                           for i in range(math.floor(t0 * rate + 1e-9) + 1, math.floor(t1 * rate + 1e-9) + 1)},
+                          key=lambda x: x[0] / rates[x[1]]) if self.k else [(0, "odom"), (0, "joints")]
+        t, self.samples = t0 if self.k else 0.0, []
+        for i, name in instants:
+            stamp_ns = int(round(i * 1e9 / rates[name]))
+            self.advance_to(t, stamp_ns * 1e-9)
+            t = max(t, stamp_ns * 1e-9)
+            sec, nanosec = divmod(stamp_ns, 10 ** 9)
+            self.samples.append((self.pub_odom, self.odom_message(sec, nanosec)) if name == "odom"
+                                else (self.pub_joints, self.joints_message(sec, nanosec)))
+        self.advance_to(t, t1)
+
+    def advance_to(self, t, t_end):
+        if t_end > t + 1e-12:
+            self.advance(t_end - t)
+
+    def publish_step(self, resend=False):
+        """The samples of (t_k−1, t_k], then /clock = t_k; on a resend the newest sample of each topic again."""
+        samples = self.samples
+        if resend:
+            samples = [(pub, msg) for pub, msg in samples if msg is [m for p, m in samples if p is pub][-1]]
+        for pub, msg in samples:
+            pub.publish(msg)
         stamp_ns = int(round(self.k * self.args.period * 1e9))
         clock = ClockMsg()
         clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns, 10 ** 9)
         self.pub_clock.publish(clock)
-        self.publish(stamp_ns)
         self.since = time.monotonic()
 
     def watch(self):
@@ -141,9 +180,10 @@ class ForeignShip(Node):
                 self.phase, self.since = "settle", now
         elif self.phase == "settle" and now - self.since >= 1.0:
             self.phase = "waiting"
+            self.sample_step()
             self.publish_step()
         elif self.phase == "waiting" and now - self.since >= 1.0:
-            self.publish_step()               # no answer: the same state again (same stamp)
+            self.publish_step(resend=True)    # no answer: the newest samples again (same stamps)
 
 
 def main():
@@ -154,6 +194,8 @@ def main():
     parser.add_argument("--period", type=float, default=0.1, help="lockstep: control period [s]")
     parser.add_argument("--duration", type=float, default=60.0, help="lockstep: simulated time [s]")
     parser.add_argument("--observers", type=int, default=0, help="lockstep: subscribers besides the controller")
+    parser.add_argument("--odom-rate", type=float, default=0.0, help="lockstep: odom rate [Hz] (0: 1 / period)")
+    parser.add_argument("--joints-rate", type=float, default=0.0, help="lockstep: joint_states rate [Hz]")
     args = parser.parse_args(argv)
     rclpy.init()
     node = ForeignShip(args)

@@ -202,7 +202,17 @@ def test_wall_clock_outside_simulator_without_acceleration(processes, launcher, 
     assert "accel" not in out and "imu" not in out, out[-3000:]      # nothing said about absent topics
 
 
-def test_lockstep_on_the_outside_simulators_clock(processes, launcher, domain_id, tmp_path):  # noqa: F811
+@pytest.mark.parametrize("sensors, rates", [
+    ("ideal", []),
+    # the ship's typical profile has a 10 Hz compass, a 50 Hz gyro and 20 Hz rudder feedback; this ship's
+    # odometry comes at 25 Hz (pose and twist together) and its rudder feedback at 5 Hz
+    ("typical", ["--odom-rate", "25", "--joints-rate", "5"]),
+])
+def test_lockstep_on_the_outside_simulators_clock(processes, launcher, domain_id, tmp_path, sensors,  # noqa: F811
+                                                  rates):
+    """Lockstep: the outside simulator's /clock and samples; with a sensor profile at rates that are not the
+    profile's, the controller steps on the streams' own periods and says so (log, /diagnostics).
+    """
     command, config_dir = launcher
     params = frigate_params(config_dir, tmp_path / "frigate.yaml")
     steps = int(round(LOCKSTEP_RUN_S * SAMPLE_RATE_HZ))
@@ -211,10 +221,10 @@ def test_lockstep_on_the_outside_simulators_clock(processes, launcher, domain_id
         probe.heading.publish(Float64(data=math.pi / 2 - STEP))      # latched: there before the first step
         sim = processes.start("foreign_sim", [sys.executable, str(SIM), "--lockstep", "--period",
                                               str(1 / SAMPLE_RATE_HZ), "--duration", str(LOCKSTEP_RUN_S),
-                                              "--observers", "1"])
+                                              "--observers", "1"] + rates)
         ctl = processes.start("controller", command("controller") + [
             "--ros-args", "--params-file", str(params), "-p", "lockstep:=true", "-p", "use_sim_time:=true",
-            "-p", "lockstep_wait_subscribers:=1"])
+            "-p", "lockstep_wait_subscribers:=1", "-p", f"sensors:={sensors}"])
         assert probe.spin_until(lambda: sim.poll() is not None and len(probe.commands) >= steps + 1, 120.0), \
             processes.output("foreign_sim")[-2000:] + processes.output("controller")[-3000:]
         assert sim.returncode == 0 and "lockstep done" in processes.output("foreign_sim")
@@ -225,8 +235,17 @@ def test_lockstep_on_the_outside_simulators_clock(processes, launcher, domain_id
         assert stamps == [round(k * 1e9 / SAMPLE_RATE_HZ) for k in range(steps + 1)]   # t_k = k h, none missed
         check_outputs(probe, math.pi / 2 - STEP)
         check_settled(heading_errors(probe, 0, 1))
+        sources = [s for s in controller_statuses(probe) if s[0].endswith("measurement sources")][-1][3]
         assert processes.stop(ctl) == 0
     finally:
         probe.close()
     out = processes.output("controller")
     assert "accel" not in out and "imu" not in out, out[-3000:]
+    off_profile = {k: v for k, v in sources.items() if k.endswith(" samples")}
+    if sensors == "ideal":
+        assert not off_profile, off_profile
+    else:   # every stream off the profile's instants or rates, reported once each (log) and on /diagnostics
+        assert set(off_profile) == {"eta samples", "v samples", "u samples"}, sources
+        assert all("stepped on the stream's own period" in v for v in off_profile.values()), off_profile
+        for q in ("eta", "v", "u"):
+            assert out.count(f"lockstep: {q} samples: ") == 1, out[-3000:]

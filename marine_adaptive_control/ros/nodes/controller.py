@@ -225,6 +225,9 @@ PERIOD_SLACK_NS = 1000
 #: Lockstep with a sensor profile: wall time [s] after /clock reached t_k beyond which a stream off the
 #: profile's instants that has not brought its next sample is not waited for (an irregular source).
 STRAGGLER_WAIT_S = 0.5
+#: Lockstep with a sensor profile: wall time [s] after /clock reached t_k beyond which a stream without its
+#: sample at the profile's instant is taken as off the profile (a source slower than the profile's sensor).
+PROFILE_WAIT_S = 2.0
 #: Lockstep: longest wait for the observers' acknowledgement of the first step's outputs [s]
 FIRST_ACK_TIMEOUT_S = 5.0
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
@@ -590,12 +593,18 @@ class ControllerNode(Node):
         ch = self.suite.channels.get(quantity)
         if not self.lockstep or quantity in self._off_profile:
             return
+        period = self._period_ns.get(quantity)
         if ch is None:
             why = f"not measured by the {self.sensors} profile"
         elif sample_stamp_ns(ch, round(stamp_ns * ch.rate_hz / 1e9)) != stamp_ns:
             why = f"stamp {stamp_ns * 1e-9:.9g} s is not an instant of the {self.sensors} profile's {ch.rate_hz:g} Hz"
+        elif period is not None and abs(period - 1e9 / ch.rate_hz) > PERIOD_SLACK_NS:
+            why = f"observed {1e9 / period:.6g} Hz, the {self.sensors} profile's {ch.rate_hz:g} Hz"
         else:
             return
+        self._mark_off_profile(quantity, why)
+
+    def _mark_off_profile(self, quantity, why):
         self._off_profile[quantity] = why
         self.get_logger().warning(f"lockstep: {quantity} samples: {why}; stepping on the stream's own period")
 
@@ -612,28 +621,36 @@ class ControllerNode(Node):
         if self._clock_ns < t_ns:
             return False
         t_s = self._lockstep_k * self.ctrl.h
-        straggling = False
+        strict, loose = [], []     # due samples not here yet: by the profile; by the stream's own period
         for q in QUANTITIES:
             ch = self.suite.channels.get(q)
+            on_profile = ch is not None and q not in self._off_profile
             newest = self.windows.newest_stamp(q)
-            if newest is None:   # v̇: only while an acceleration topic is advertised
-                advertised = q == "v_dot" and any(self._acceleration_expected(t, None)
-                                                  for t in self.acceleration_topics)
-                if ch is not None and (q != "v_dot" or advertised):
-                    return False   # a quantity of the profile that has not arrived yet
-                straggling = straggling or advertised
+            if newest is None:
+                if q != "v_dot":
+                    if ch is not None:
+                        return False   # a quantity of the profile that has never arrived: nothing to read
+                elif any(self._acceleration_expected(t, None) for t in self.acceleration_topics):
+                    (strict if on_profile else loose).append(q)   # v̇: only while a topic is advertised
                 continue
-            if ch is not None and q not in self._off_profile:
+            if on_profile:
                 if newest < expected_stamp_ns(ch, t_s):
-                    return False
+                    strict.append(q)
             elif q in self._period_ns and t_ns - newest >= self._period_ns[q] - PERIOD_SLACK_NS:
-                straggling = True
-        if not straggling:
+                loose.append(q)
+        if not strict and not loose:
             return True
         now = time.monotonic()
         if self._clock_wall is None or self._clock_wall[0] != t_ns:
             self._clock_wall = (t_ns, now)
-        return now - self._clock_wall[1] >= STRAGGLER_WAIT_S
+        waited = now - self._clock_wall[1]
+        if strict and waited >= PROFILE_WAIT_S:
+            for q in strict:
+                self._mark_off_profile(q, f"no sample at the {self.sensors} profile's instant "
+                                          f"{expected_stamp_ns(self.suite.channels[q], t_s) * 1e-9:.9g} s within "
+                                          f"{PROFILE_WAIT_S:g} s of /clock reaching {t_ns * 1e-9:.9g} s")
+            strict = []
+        return not strict and (not loose or waited >= STRAGGLER_WAIT_S)
 
     def _check_sources(self):
         """Publisher counts of the measurement topics (a second state source), then /diagnostics."""
