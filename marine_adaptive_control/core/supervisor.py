@@ -106,6 +106,8 @@ class SupervisorConfig:
         sequence within ``second_writer_hold_s``) makes the command neutral.
     optional_topics: measurement topics that count only once a message of theirs has been accepted.
     second_writer_hold_s: how long a broken publication sequence keeps its topic contested [s].
+    order: the order in which the watched topics are reported (every topic and optional topic once);
+        empty: ``topics``, then ``optional_topics``.
     """
 
     topics: Tuple[str, ...]
@@ -121,8 +123,11 @@ class SupervisorConfig:
     exclusive_source: bool = False
     optional_topics: Tuple[str, ...] = ()
     second_writer_hold_s: float = 1.0
+    order: Tuple[str, ...] = ()
 
     def __post_init__(self):
+        if self.order and sorted(self.order) != sorted(tuple(self.topics) + tuple(self.optional_topics)):
+            raise ValueError(f"order must list every topic and optional topic once, got {self.order!r}")
         if not (0.0 < self.hold_after_s <= self.timeout_s):
             raise ValueError(f"hold_after_s must be in (0, timeout_s = {self.timeout_s:g}], got {self.hold_after_s!r}")
         rate = np.asarray(self.rate, float).reshape(-1)
@@ -234,8 +239,10 @@ class Supervisor:
         return out
 
     def watched(self) -> Tuple[str, ...]:
-        """The topics supervised now: every required one, and the optional ones that have delivered."""
-        return tuple(self.config.topics) + tuple(t for t in self.config.optional_topics if t in self._received)
+        """The topics supervised now: every required one, and the optional ones that have delivered (in ``order``)."""
+        c = self.config
+        order = c.order or tuple(c.topics) + tuple(c.optional_topics)
+        return tuple(t for t in order if t in c.topics or t in self._received)
 
     # -- per tick ---------------------------------------------------------------------------------
     def ages(self, now_ns: int) -> Dict[str, float]:

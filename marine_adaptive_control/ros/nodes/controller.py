@@ -6,9 +6,12 @@ Topics (relative names; REP-103 frames, see :mod:`marine_adaptive_control.vehicl
 topic                    type                          content
 =======================  ============================  =====================================================
 ``odom`` (sub)           nav_msgs/Odometry             η from the pose (ENU), v from the twist (FLU body)
-``accel`` (sub)          geometry_msgs/AccelStamped    v̇ (FLU body); optional with a sensor profile
-``imu`` (sub)            sensor_msgs/Imu               sensor profiles: v̇ from ``linear_acceleration`` (FLU body),
-                                                       optional; preferred to ``accel`` once it has delivered one
+``accel`` (sub)          geometry_msgs/AccelStamped    v̇ (FLU body); optional with every profile (without it or
+                                                       ``imu``: the model's v̇)
+``imu`` (sub)            sensor_msgs/Imu               v̇ of surge and sway from ``linear_acceleration`` (FLU
+                                                       body, gravity removed; planar vehicles), optional; a
+                                                       sensor profile prefers it to ``accel`` once it has
+                                                       delivered one, ``sensors: ideal`` takes ``accel`` first
 ``joint_states`` (sub)   sensor_msgs/JointState        actuator states u, matched by joint name
 ``reference/speed``      std_msgs/Float64              surge speed set-point [m/s] (velocity mode; ``rov_surge``,
 (sub)                                                  ``vessel_3dof``)
@@ -79,10 +82,17 @@ pose, ``base_frame_id`` for the odom twist and the acceleration, ``joint_states_
 joint states; the simulator's frames by default). A rejected message is counted by ``topic: reason``,
 warned about at most every 2 s per reason, never reaches the law and never refreshes the timeout.
 
+Required: ``odom`` and ``joint_states``, with every profile; ``accel`` and ``imu`` are optional: a topic
+that has never delivered is not stale, one that has delivered is held to the timeouts like the others
+(when it stops, the controller holds and then commands neutral, as for odom). Without an acceleration
+message v̇ is the model's (``core.estimation.ModelAcceleration``); ``sensors: ideal`` waits for the first
+message of an acceleration topic that has a publisher, at most ``measurement_timeout_s``, before its
+first step. The whole contract for an outside simulator: docs/guides/simulator-contract.md.
+
 On each tick, by the age of the newest accepted message of each topic:
 
-* all at most ``measurement_hold_s`` old: the newest odom, accel and joint_states go through
-  :meth:`SampledController.step`; its u_c is published;
+* all at most ``measurement_hold_s`` old: the newest odom, joint_states (and accel or imu, if they
+  deliver) go through :meth:`SampledController.step`; its u_c is published;
 * one older than ``measurement_hold_s`` (default 0.25 s = 2.5 samples at 10 Hz, a dozen missed
   simulator publications): the measurements have stopped moving, and stepping the law on them would
   only extrapolate (the reference model and the estimates would run on while the state stands
@@ -104,11 +114,15 @@ controller is configured as ``reproduce --sensors`` configures it
 (:func:`~marine_adaptive_control.runs.assembly.run_estimator`); a setting that profile's estimator replaces
 (``adaptation.freeze_on_saturation``) is logged at start and reported in the run summary. v̇ comes from the
 IMU, else from ``accel``, else (no acceleration sensor: the ship) from the model
-(``core.estimation.ModelAcceleration``). Only odom and joint_states are required: an acceleration topic that
-has never delivered is not stale; one that has delivered is held to the timeouts like the others. In lockstep
-the controller steps at t_k = k h once ``/clock`` has reached t_k and the sample of every sensor of the
-profile due at t_k (its newest instant ≤ t_k) has arrived, so the DDS run is the offline run, sample for
-sample.
+(``core.estimation.ModelAcceleration``). In lockstep the controller steps at t_k = k h once ``/clock`` has
+reached t_k and the sample of every stream due at t_k has arrived: while a stream keeps to its profile
+sensor's instants and rate, that sensor's newest instant ≤ t_k — so the package's simulator's DDS run is
+the offline run, sample for sample; a stream at other instants or another rate (an outside simulator), or
+of a quantity the profile does not measure, is warned about once, reported on ``/diagnostics`` and
+then due its next sample once its own observed period has passed since its newest one, waited for at
+most :data:`STRAGGLER_WAIT_S` (wall time) after ``/clock`` reached t_k; a stream that has not brought the
+profile's sample within :data:`PROFILE_WAIT_S` is taken as off the profile. v̇ is waited for only while an
+acceleration topic has delivered or has a publisher.
 
 Second state source (the default ``multiple_publishers: neutral``): a measurement topic (odom, accel,
 joint_states, imu) is contested while the graph shows more than one publisher on it (counted every
@@ -133,18 +147,18 @@ Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``sch
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
 
 Simulated-time lockstep (``lockstep: true``, with the simulator's ``lockstep: true``): no timer; the
-controller steps once for each new stamp on which odom, accel and joint_states agree (the simulator
-publishes them together at t_k) and answers with exactly one u_c; a repeated stamp gets no second
-answer. Measurements are then subscribed reliably, and u_c and the estimates published with a deep
-queue. ``lockstep_wait_subscribers: N`` holds the first answer until N observers (a recorder, a test
-probe) are matched on each output, ``estimates``, ``controller_state``, ``wrench`` and ``u_c`` (there N
-plus the simulator), so they see the run from t = 0 (the simulator re-sends the first state until answered).
-Every output, not only ``estimates``: a recorder subscribes to each topic when its graph poll
-(every 0.2 s) first sees the topic's publisher, so one poll may find ``estimates`` but not yet
-``u_c``; gated on ``estimates`` alone, the lockstep loop (several hundred steps per second) then ran
-ahead, and the first 60-250 commands never reached the log (seen as 170 of 401 recorded). Once
-matched, it waits ``LOCKSTEP_SETTLE_S`` more, as the simulator does. With ``setpoint_source: schedule``
-this is the offline closed loop of ``reproduce``, over DDS and deterministic.
+controller steps once for each new stamp on which odom and joint_states agree (the simulator publishes them
+together at t_k) — and accel or imu, while that topic has delivered or has a publisher — and answers with
+exactly one u_c; a repeated stamp gets no second answer. Measurements are then subscribed reliably, and u_c
+and the estimates published with a deep queue. ``lockstep_wait_subscribers: N`` holds the first answer until
+N observers (a recorder, a test probe) are matched on each output, ``estimates``, ``controller_state``,
+``wrench`` and ``u_c`` (there N plus the simulator), so they see the run from t = 0 (the simulator re-sends
+the first state until answered). Every output, not only ``estimates``: a recorder subscribes to each topic
+when its graph poll (every 0.2 s) first sees the topic's publisher, so one poll may find ``estimates`` but
+not yet ``u_c``; gated on ``estimates`` alone, the lockstep loop (several hundred steps per second) then ran
+ahead, and the first 60-250 commands never reached the log (seen as 170 of 401 recorded). Once matched, it
+waits ``LOCKSTEP_SETTLE_S`` more, as the simulator does. With ``setpoint_source: schedule`` this is the
+offline closed loop of ``reproduce``, over DDS and deterministic.
 
 Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measurement_hold_s``,
 ``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
@@ -217,6 +231,8 @@ VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": Twi
 #: they have delivered; without one, v̇ is the model's estimate).
 REQUIRED_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
 MEASUREMENT_TOPICS = REQUIRED_TOPICS + ACCELERATION_TOPICS
+#: ``sensors: ideal``: the order the topics are reported in (logs, /diagnostics): the state's, then the IMU.
+IDEAL_REPORT_ORDER = ("odom", "accel", "joint_states", "imu")
 #: The windowed quantities of a sensor profile, in the order lockstep checks them.
 QUANTITIES = ("eta", "v", "v_dot", "u")
 #: Lockstep with a sensor profile: slack [ns] on a stream's observed period (integer-ns stamps of a rate
@@ -289,10 +305,11 @@ class ControllerNode(Node):
             "/diagnostics) or warn (the permissive opt-in: log, count and report at ERROR, but keep controlling "
             "on whatever passes the frame-id and stamp checks)", choices=("neutral", "warn"))
         self.sensors = declare_extra(
-            self, "sensors", "ideal", "measurement sensor profile (docs/guides/sensors.md): ideal reads odom, accel "
-            "and joint_states as exact, simultaneous samples (the paper); typical / harsh read each sensor at its "
-            "own rate (mean of the samples of the last period, aligned to now), the IMU's or accel's acceleration "
-            "when there is one, and use the estimation settings of reproduce --sensors", choices=PROFILE_NAMES)
+            self, "sensors", "ideal", "measurement sensor profile (docs/guides/sensors.md): ideal reads odom and "
+            "joint_states (and accel or imu, when published) as exact, simultaneous samples (the paper); "
+            "typical / harsh read each sensor at its own rate (mean of the samples of the last period, aligned to "
+            "now), the IMU's or accel's acceleration when there is one, and use the estimation settings of "
+            "reproduce --sensors", choices=PROFILE_NAMES)
         self.gz_thruster_commands = bool(declare_extra(
             self, "gz_thruster_commands", False, "also publish each thruster's u_c as std_msgs/Float64 on the "
             "gz-sim Thruster system's /model/<gz_model_name>/joint/<joint>/cmd_thrust (vehicles with thrusters)"))
@@ -335,6 +352,8 @@ class ControllerNode(Node):
         self.acceleration_topics = ("accel",) if self.frames.spatial else ACCELERATION_TOPICS
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
             topics=REQUIRED_TOPICS, optional_topics=self.acceleration_topics,
+            order=tuple(t for t in IDEAL_REPORT_ORDER if t in MEASUREMENT_TOPICS and (
+                t in REQUIRED_TOPICS or t in self.acceleration_topics)) if self.windows is None else (),
             p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
             timeout_s=self.measurement_timeout_s,
             hold_after_s=min(self.measurement_hold_s, self.measurement_timeout_s),
