@@ -2,6 +2,7 @@
 
 import os
 import re
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
@@ -67,6 +68,44 @@ for source_dir, pattern in (("config", "*.yaml"), ("config/offline", "*.yaml"), 
     if files:
         data_files.append((os.path.join(SHARE, source_dir), files))
 data_files += tree_data_files("msg_defs", os.path.join(SHARE, "msg_defs"))
+
+#: Commands that build a wheel (``pip install``, ``pip install -e``, ``python -m build``).
+WHEEL_COMMANDS = {"bdist_wheel", "editable_wheel"}
+LAUNCHER = """#!/usr/bin/env python3
+# `ros2 run {package} {name}` after a pip install: runs {target} (written by setup.py).
+import sys
+
+from {module} import {function}
+
+sys.exit({function}())
+"""
+
+
+def ros2_run_launchers(build_dir):
+    """One executable launcher per console script in ``build_dir``, for a wheel's ``lib/<package>/``.
+
+    A wheel ignores setup.cfg's ``script_dir`` / ``install_scripts`` (pip puts the console scripts in the
+    environment's ``bin/``), while ``ros2 run`` runs ``<prefix>/lib/<package>/<command>`` of the prefix the
+    ament index gives (``<env>/share/ament_index``, which the wheel installs). colcon builds need none: they
+    put the console scripts there themselves.
+    """
+    os.makedirs(build_dir, exist_ok=True)
+    paths = []
+    for spec in CONSOLE_SCRIPTS:
+        name, target = (part.strip() for part in spec.split("="))
+        module, function = target.split(":")
+        path = os.path.join(build_dir, name)
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(LAUNCHER.format(package=PACKAGE_NAME, name=name, target=target, module=module,
+                                    function=function))
+        os.chmod(path, 0o755)
+        paths.append(os.path.relpath(path, HERE))
+    return paths
+
+
+if WHEEL_COMMANDS & set(sys.argv):
+    data_files.append((os.path.join("lib", PACKAGE_NAME),
+                       ros2_run_launchers(os.path.join(HERE, "build", "ros2_run_launchers"))))
 
 # The same folders again as package data (marine_adaptive_control/config, .../msg_defs), so that a plain
 # `pip install` (no colcon, no ament index) finds them too; see marine_adaptive_control/runs/package_data.py.

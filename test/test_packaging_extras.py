@@ -7,6 +7,7 @@
 * A package installed with ``pip install --target`` (no ament index: ``AMENT_PREFIX_PATH`` unset) finds
   its ``config/`` and ``msg_defs/`` from any working directory: they ship as package data.
 * With a colcon install on ``AMENT_PREFIX_PATH`` the share directory still wins.
+* A ``pip install`` into an environment prefix puts every command where ``ros2 run`` looks for it.
 """
 
 import json
@@ -18,6 +19,7 @@ from pathlib import Path
 
 import pytest
 from ros_processes import installed_or_module  # noqa: E402
+from test_packaging import console_scripts
 
 from marine_adaptive_control.logs.mcap_io import msgdefs
 from marine_adaptive_control.runs import package_data
@@ -143,3 +145,45 @@ def test_pip_installed_package_finds_its_data_from_any_directory(pip_target, tmp
     assert r.returncode == 0, r.stderr
     summary = json.loads((elsewhere / "out" / "ship_heading" / "summary.json").read_text())
     assert Path(summary["config_file"]) == config / "ship_heading.yaml"
+
+
+@pytest.fixture(scope="module")
+def pip_prefix(tmp_path_factory):
+    """The package pip-installed (a wheel, as ``pip install .`` builds it) into an environment prefix."""
+    root = tmp_path_factory.mktemp("pip_prefix")
+    src = root / "src"
+    ignore = shutil.ignore_patterns(".venv", "build", "install", "log", "out", ".git", "__pycache__", "*.egg-info",
+                                    ".pytest_cache", ".hypothesis")
+    shutil.copytree(REPO_ROOT, src, ignore=ignore)
+    prefix = root / "env"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                        "--no-index", "--disable-pip-version-check", "--prefix", str(prefix), str(src)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return prefix
+
+
+def test_pip_install_puts_every_command_where_ros2_run_looks(pip_prefix, tmp_path):
+    """``ros2 run marine_adaptive_control <command>`` runs ``<prefix>/lib/<package>/<command>`` of the prefix
+    the ament index gives: a pip install registers its prefix (``share/ament_index``) and, besides the
+    console scripts in ``bin/``, carries an executable launcher for each command there.
+    """
+    site = next(pip_prefix.glob("lib/python3*/site-packages"))
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(pip_prefix), PYTHONPATH=str(site))
+    code = ("from ament_index_python.packages import get_package_prefix as g; "
+            f"print(g('{PKG}'))")
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    prefix = Path(r.stdout.strip())
+    assert prefix == pip_prefix
+    names = sorted(spec.split("=")[0].strip() for spec in console_scripts())
+    lib = prefix / "lib" / PKG
+    assert sorted(p.name for p in lib.iterdir()) == names
+    assert all(os.access(lib / name, os.X_OK) for name in names)
+    env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])   # python3 of this env
+    r = subprocess.run([str(lib / "reproduce"), "--version"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and r.stdout.strip().startswith("reproduce "), r.stdout + r.stderr
+    r = subprocess.run([str(lib / "controller"), "--ros-args", "-p", "sample_rate_hz:=-1"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "sample_rate_hz" in r.stdout + r.stderr, r.stdout + r.stderr   # the node itself
