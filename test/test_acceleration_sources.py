@@ -2,6 +2,8 @@
 ticks, no DDS; docs/guides/simulator-contract.md, "Which topics, which acceleration"): with odom and
 joint_states alone the controller steps on the model's v̇; an accel message, once it arrives, is used and
 then held to the timeouts like the state; an IMU's missing angular acceleration is unmeasured, not zero.
+With a sensor profile in wall-clock time, a stream at another rate than its profile sensor's is read as it
+comes and reported once.
 """
 
 import math
@@ -110,3 +112,21 @@ def test_an_imu_on_a_ship_leaves_the_yaw_acceleration_to_the_model(make_node):
     assert v_dot is not None and v_dot.shape == (1,) and math.isnan(v_dot[0])   # not read as ṙ = 0
     node._tick()
     assert node.steps == 1 and np.isfinite(sent[-1]).all()  # the core fills it with the model's ṙ
+
+
+def test_a_stream_at_another_rate_than_its_profile_sensor_is_reported_and_read(make_node):
+    """The ship's typical profile reads the rudder at 20 Hz; this rudder feedback comes at ~100 Hz."""
+    node, sent = make_node("ship_heading", "-p", "sensors:=typical")
+    from marine_adaptive_control.ros.nodes.controller import RATE_SAMPLES
+
+    for k in range(RATE_SAMPLES + 5):
+        _odom_joints(node, "rudder", 0.01 * k)
+        if k % 10 == 9:
+            node._tick()
+        time.sleep(0.01)
+    why = node._off_profile.get("u", "")
+    assert "the typical profile's 20 Hz" in why, node._off_profile
+    observed = float(why.split("observed ")[1].split(" Hz")[0])
+    assert observed > 30.0, why                              # 100 Hz less the loop's own time
+    assert "the typical profile's 10 Hz" in node._off_profile.get("eta", ""), node._off_profile   # the compass
+    assert node.steps > 0 and np.isfinite(sent[-1]).all()    # controlled on what came

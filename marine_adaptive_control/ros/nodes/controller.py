@@ -244,6 +244,9 @@ STRAGGLER_WAIT_S = 0.5
 #: Lockstep with a sensor profile: wall time [s] after /clock reached t_k beyond which a stream without its
 #: sample at the profile's instant is taken as off the profile (a source slower than the profile's sensor).
 PROFILE_WAIT_S = 2.0
+#: Wall clock with a sensor profile: samples over which a stream's mean rate is compared with its profile
+#: sensor's, and the relative difference beyond which it is reported.
+RATE_SAMPLES, RATE_TOLERANCE = 50, 0.2
 #: Lockstep: longest wait for the observers' acknowledgement of the first step's outputs [s]
 FIRST_ACK_TIMEOUT_S = 5.0
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
@@ -534,6 +537,7 @@ class ControllerNode(Node):
         self.windows, self.suite, self._imu_accel, self._clock_ns = None, None, False, -1
         # quantity → observed sample period [ns], newest stamp [ns], why it is off the profile (lockstep)
         self._period_ns, self._newest_ns, self._off_profile = {}, {}, {}
+        self._rate_count = {}                          # wall clock: quantity → (samples, first stamp [ns])
         self._clock_wall = None                        # lockstep: (t_k, steady time /clock reached it)
         if self.sensors == "ideal":
             return
@@ -601,8 +605,11 @@ class ControllerNode(Node):
         return True
 
     def _note_sample(self, quantity, stamp_ns):
-        """A sensor profile: the stream's observed period, and (lockstep) whether it keeps to the profile's
-        instants; the first sample off them is warned about once and reported on /diagnostics.
+        """A sensor profile: the stream's observed period, and whether it keeps to the profile's sensor —
+        lockstep: its instants and rate, sample by sample; wall clock: its mean rate over the first
+        :data:`RATE_SAMPLES` samples, within :data:`RATE_TOLERANCE`. A stream off them is warned about once
+        and reported on /diagnostics (wall clock: a report only; the windowed read takes the samples as
+        they come).
         """
         prev = self._newest_ns.get(quantity)
         if prev is not None and stamp_ns > prev:
@@ -610,7 +617,18 @@ class ControllerNode(Node):
         if prev is None or stamp_ns > prev:
             self._newest_ns[quantity] = stamp_ns
         ch = self.suite.channels.get(quantity)
-        if not self.lockstep or quantity in self._off_profile:
+        if quantity in self._off_profile:
+            return
+        if not self.lockstep:
+            count, first = self._rate_count.get(quantity, (0, stamp_ns))
+            self._rate_count[quantity] = (count + 1, first)
+            if count + 1 == RATE_SAMPLES and stamp_ns > first:
+                observed = count * 1e9 / (stamp_ns - first)
+                if ch is None:
+                    self._mark_off_profile(quantity, f"not measured by the {self.sensors} profile")
+                elif abs(observed / ch.rate_hz - 1.0) > RATE_TOLERANCE:
+                    self._mark_off_profile(quantity, f"observed {observed:.4g} Hz over {RATE_SAMPLES} samples, "
+                                                     f"the {self.sensors} profile's {ch.rate_hz:g} Hz")
             return
         period = self._period_ns.get(quantity)
         if ch is None:
@@ -625,7 +643,11 @@ class ControllerNode(Node):
 
     def _mark_off_profile(self, quantity, why):
         self._off_profile[quantity] = why
-        self.get_logger().warning(f"lockstep: {quantity} samples: {why}; stepping on the stream's own period")
+        if self.lockstep:
+            self.get_logger().warning(f"lockstep: {quantity} samples: {why}; stepping on the stream's own period")
+        else:
+            self.get_logger().warning(f"{quantity} samples: {why} (the profile's rates are a hint here: each "
+                                      "control step reads the samples of its last period as they come)")
 
     def _lockstep_ready_sensors(self) -> bool:
         """Lockstep with a sensor profile: /clock has reached t_k and every quantity's sample due at t_k is here.
@@ -723,7 +745,8 @@ class ControllerNode(Node):
         name = self.get_fully_qualified_name()
         statuses = self.supervisor.diagnostics(self._now_ns(), self._mode, dict(self.rejects.counts), self.steps)
         for quantity, why in self._off_profile.items():   # lockstep: streams off the profile
-            statuses[0][3][f"{quantity} samples"] = f"{why}; stepped on the stream's own period"
+            statuses[0][3][f"{quantity} samples"] = why + ("; stepped on the stream's own period" if self.lockstep
+                                                           else "; read as it comes")
         if self.ctrl.gain_decay is not None:   # real sensors: the decreasing adaptation gain
                                                # (docs/notes/campaign-targets.md, "The estimator's variance")
             loop_values = statuses[1][3]
