@@ -109,7 +109,9 @@ Sensor profiles (``sensors: typical`` or ``harsh``, as the simulator's; docs/gui
 each sensor's samples are kept with their stamps (odom pose and twist separately: a message whose
 block has covariance[0] = −1 does not carry it), and a control step at t reads, per quantity, the
 mean of the samples stamped in (t − h, t] (else the newest one) and predicts it to t by its mean age
-(:func:`~marine_adaptive_control.core.estimation.align_to_now`) — the offline runner's read. The
+(:func:`~marine_adaptive_control.core.estimation.align_to_now`) — the offline runner's read; a stream whose
+mean rate over its first :data:`RATE_SAMPLES` samples is off its profile sensor's by more than
+:data:`RATE_TOLERANCE` is reported once (log, ``/diagnostics``) and read as it comes. The
 controller is configured as ``reproduce --sensors`` configures it
 (:func:`~marine_adaptive_control.runs.assembly.run_estimator`); a setting that profile's estimator replaces
 (``adaptation.freeze_on_saturation``) is logged at start and reported in the run summary. v̇ comes from the
