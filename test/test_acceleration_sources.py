@@ -80,6 +80,24 @@ def test_odom_and_joint_states_alone_are_enough_with_ideal_sensors(make_node):
     assert v_dot is None                                    # the controller's model estimate
 
 
+def test_odom_and_joint_states_alone_are_enough_for_a_6dof_vehicle(make_node):
+    node, sent = make_node("offline/bluerov2_heavy")
+    assert node.frames.spatial and node.acceleration_topics == ("accel",)   # an IMU has no angular part
+    names = list(node.vehicle.actuator_names)
+    for _ in range(3):
+        stamp = node.get_clock().now().to_msg()
+        o, j = Odometry(), JointState(name=names, position=[0.0] * len(names))
+        o.header.frame_id, o.child_frame_id = "odom", "base_link"
+        o.pose.pose.orientation.w = 1.0
+        j.header.frame_id = "base_link"
+        o.header.stamp = j.header.stamp = stamp
+        node._on_odom(o)
+        node._on_joints(j)
+        node._tick()
+        time.sleep(0.02)
+    assert node.steps == 3 and len(sent[-1]) == len(names) and np.isfinite(sent[-1]).all()
+
+
 def test_an_accel_that_arrives_is_used_and_then_held_to_the_timeouts(make_node):
     node, sent = make_node("rov_speed", "-p", "measurement_timeout_s:=0.3", "-p", "measurement_hold_s:=0.1")
     _odom_joints(node, "propeller", 0.5)

@@ -563,7 +563,7 @@ class ControllerNode(Node):
         if self.windows is None:   # accel (complete) once it has delivered, else the IMU's linear part, else none
             accel = self._accel[1] if self._accel is not None else self._imu[1] if self._imu is not None else None
             eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2],
-                                                 np.zeros(3) if accel is None else accel)
+                                                 np.zeros(6) if accel is None else accel)
             return eta, v, None if accel is None else v_dot, self._joints[1]
         t_ns = bridge.stamp_ns(stamp)
         t_s = self._lockstep_k * self.ctrl.h if self.lockstep else t_ns / 1e9   # lockstep: the runner's k·h
