@@ -6,9 +6,12 @@ Topics (relative names; REP-103 frames, see :mod:`marine_adaptive_control.vehicl
 topic                    type                          content
 =======================  ============================  =====================================================
 ``odom`` (sub)           nav_msgs/Odometry             η from the pose (ENU), v from the twist (FLU body)
-``accel`` (sub)          geometry_msgs/AccelStamped    v̇ (FLU body); optional with a sensor profile
-``imu`` (sub)            sensor_msgs/Imu               sensor profiles: v̇ from ``linear_acceleration`` (FLU body),
-                                                       optional; preferred to ``accel`` once it has delivered one
+``accel`` (sub)          geometry_msgs/AccelStamped    v̇ (FLU body); optional with every profile (without it or
+                                                       ``imu``: the model's v̇)
+``imu`` (sub)            sensor_msgs/Imu               v̇ of surge and sway from ``linear_acceleration`` (FLU
+                                                       body, gravity removed; planar vehicles), optional; a
+                                                       sensor profile prefers it to ``accel`` once it has
+                                                       delivered one, ``sensors: ideal`` takes ``accel`` first
 ``joint_states`` (sub)   sensor_msgs/JointState        actuator states u, matched by joint name
 ``reference/speed``      std_msgs/Float64              surge speed set-point [m/s] (velocity mode; ``rov_surge``,
 (sub)                                                  ``vessel_3dof``)
@@ -84,10 +87,17 @@ pose, ``base_frame_id`` for the odom twist and the acceleration, ``joint_states_
 joint states; the simulator's frames by default). A rejected message is counted by ``topic: reason``,
 warned about at most every 2 s per reason, never reaches the law and never refreshes the timeout.
 
+Required: ``odom`` and ``joint_states``, with every profile; ``accel`` and ``imu`` are optional: a topic
+that has never delivered is not stale, one that has delivered is held to the timeouts like the others
+(when it stops, the controller holds and then commands neutral, as for odom). Without an acceleration
+message v̇ is the model's (``core.estimation.ModelAcceleration``); ``sensors: ideal`` waits for the first
+message of an acceleration topic that has a publisher, at most ``measurement_timeout_s``, before its
+first step. The whole contract for an outside simulator: docs/guides/simulator-contract.md.
+
 On each tick, by the age of the newest accepted message of each topic:
 
-* all at most ``measurement_hold_s`` old: the newest odom, accel and joint_states go through
-  :meth:`SampledController.step`; its u_c is published;
+* all at most ``measurement_hold_s`` old: the newest odom, joint_states (and accel or imu, if they
+  deliver) go through :meth:`SampledController.step`; its u_c is published;
 * one older than ``measurement_hold_s`` (default 0.25 s = 2.5 samples at 10 Hz, a dozen missed
   simulator publications): the measurements have stopped moving, and stepping the law on them would
   only extrapolate (the reference model and the estimates would run on while the state stands
@@ -104,16 +114,22 @@ Sensor profiles (``sensors: typical`` or ``harsh``, as the simulator's; docs/gui
 each sensor's samples are kept with their stamps (odom pose and twist separately: a message whose
 block has covariance[0] = −1 does not carry it), and a control step at t reads, per quantity, the
 mean of the samples stamped in (t − h, t] (else the newest one) and predicts it to t by its mean age
-(:func:`~marine_adaptive_control.core.estimation.align_to_now`) — the offline runner's read. The
+(:func:`~marine_adaptive_control.core.estimation.align_to_now`) — the offline runner's read; a stream whose
+mean rate over its first :data:`RATE_SAMPLES` samples is off its profile sensor's by more than
+:data:`RATE_TOLERANCE` is reported once (log, ``/diagnostics``) and read as it comes. The
 controller is configured as ``reproduce --sensors`` configures it
 (:func:`~marine_adaptive_control.runs.assembly.run_estimator`); a setting that profile's estimator replaces
 (``adaptation.freeze_on_saturation``) is logged at start and reported in the run summary. v̇ comes from the
 IMU, else from ``accel``, else (no acceleration sensor: the ship) from the model
-(``core.estimation.ModelAcceleration``). Only odom and joint_states are required: an acceleration topic that
-has never delivered is not stale; one that has delivered is held to the timeouts like the others. In lockstep
-the controller steps at t_k = k h once ``/clock`` has reached t_k and the sample of every sensor of the
-profile due at t_k (its newest instant ≤ t_k) has arrived, so the DDS run is the offline run, sample for
-sample.
+(``core.estimation.ModelAcceleration``). In lockstep the controller steps at t_k = k h once ``/clock`` has
+reached t_k and the sample of every stream due at t_k has arrived: while a stream keeps to its profile
+sensor's instants and rate, that sensor's newest instant ≤ t_k — so the package's simulator's DDS run is
+the offline run, sample for sample; a stream at other instants or another rate (an outside simulator), or
+of a quantity the profile does not measure, is warned about once, reported on ``/diagnostics`` and
+then due its next sample once its own observed period has passed since its newest one, waited for at
+most :data:`STRAGGLER_WAIT_S` (wall time) after ``/clock`` reached t_k; a stream that has not brought the
+profile's sample within :data:`PROFILE_WAIT_S` is taken as off the profile. v̇ is waited for only while an
+acceleration topic has delivered or has a publisher.
 
 Second state source (the default ``multiple_publishers: neutral``): a measurement topic (odom, accel,
 joint_states, imu) is contested while the graph shows more than one publisher on it (counted every
@@ -144,18 +160,18 @@ Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``sch
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
 
 Simulated-time lockstep (``lockstep: true``, with the simulator's ``lockstep: true``): no timer; the
-controller steps once for each new stamp on which odom, accel and joint_states agree (the simulator
-publishes them together at t_k) and answers with exactly one u_c; a repeated stamp gets no second
-answer. Measurements are then subscribed reliably, and u_c and the estimates published with a deep
-queue. ``lockstep_wait_subscribers: N`` holds the first answer until N observers (a recorder, a test
-probe) are matched on each output, ``estimates``, ``controller_state``, ``wrench`` and ``u_c`` (there N
-plus the simulator), so they see the run from t = 0 (the simulator re-sends the first state until answered).
-Every output, not only ``estimates``: a recorder subscribes to each topic when its graph poll
-(every 0.2 s) first sees the topic's publisher, so one poll may find ``estimates`` but not yet
-``u_c``; gated on ``estimates`` alone, the lockstep loop (several hundred steps per second) then ran
-ahead, and the first 60-250 commands never reached the log (seen as 170 of 401 recorded). Once
-matched, it waits ``LOCKSTEP_SETTLE_S`` more, as the simulator does. With ``setpoint_source: schedule``
-this is the offline closed loop of ``reproduce``, over DDS and deterministic.
+controller steps once for each new stamp on which odom and joint_states agree (the simulator publishes them
+together at t_k) — and accel or imu, while that topic has delivered or has a publisher — and answers with
+exactly one u_c; a repeated stamp gets no second answer. Measurements are then subscribed reliably, and u_c
+and the estimates published with a deep queue. ``lockstep_wait_subscribers: N`` holds the first answer until
+N observers (a recorder, a test probe) are matched on each output, ``estimates``, ``controller_state``,
+``wrench`` and ``u_c`` (there N plus the simulator), so they see the run from t = 0 (the simulator re-sends
+the first state until answered). Every output, not only ``estimates``: a recorder subscribes to each topic
+when its graph poll (every 0.2 s) first sees the topic's publisher, so one poll may find ``estimates`` but
+not yet ``u_c``; gated on ``estimates`` alone, the lockstep loop (several hundred steps per second) then ran
+ahead, and the first 60-250 commands never reached the log (seen as 170 of 401 recorded). Once matched, it
+waits ``LOCKSTEP_SETTLE_S`` more, as the simulator does. With ``setpoint_source: schedule`` this is the
+offline closed loop of ``reproduce``, over DDS and deterministic.
 
 Parameters: every RunSettings field, plus ``measurement_timeout_s``, ``measurement_hold_s``,
 ``measurement_limit``, the expected frame ids, ``multiple_publishers``, ``setpoint_source``,
@@ -202,7 +218,7 @@ from ...core.estimation import align_to_now
 from ...core.setpoints import HeldSetpoint
 from ...logs import estimates_store
 from ...runs import assembly, examples, live_gains
-from ...runs.sensor_streams import SampleWindows, expected_stamp_ns
+from ...runs.sensor_streams import SampleWindows, expected_stamp_ns, sample_stamp_ns
 from ...runs.settings import SettingsError
 from ...vehicles import VehicleFrames
 from ...vehicles import get as get_vehicle
@@ -225,9 +241,26 @@ from ._common import (
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
 #: Pose / twist set-point topics → message type (modes: :data:`.ros_bridge.VECTOR_SETPOINT_TOPICS`).
 VECTOR_REFERENCE_TOPICS = {"reference/pose": PoseStamped, "reference/twist": TwistStamped}
-MEASUREMENT_TOPICS = ("odom", "accel", "joint_states")
-#: With a sensor profile (``sensors`` typical / harsh): required topics, and the optional acceleration ones.
-SENSOR_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
+#: Measurement topics of every profile: the required ones, and the optional acceleration ones (used once
+#: they have delivered; without one, v̇ is the model's estimate).
+REQUIRED_TOPICS, ACCELERATION_TOPICS = ("odom", "joint_states"), ("imu", "accel")
+MEASUREMENT_TOPICS = REQUIRED_TOPICS + ACCELERATION_TOPICS
+#: ``sensors: ideal``: the order the topics are reported in (logs, /diagnostics): the state's, then the IMU.
+IDEAL_REPORT_ORDER = ("odom", "accel", "joint_states", "imu")
+#: The windowed quantities of a sensor profile, in the order lockstep checks them.
+QUANTITIES = ("eta", "v", "v_dot", "u")
+#: Lockstep with a sensor profile: slack [ns] on a stream's observed period (integer-ns stamps of a rate
+#: whose period is no whole number of nanoseconds alternate by 1 ns).
+PERIOD_SLACK_NS = 1000
+#: Lockstep with a sensor profile: wall time [s] after /clock reached t_k beyond which a stream off the
+#: profile's instants that has not brought its next sample is not waited for (an irregular source).
+STRAGGLER_WAIT_S = 0.5
+#: Lockstep with a sensor profile: wall time [s] after /clock reached t_k beyond which a stream without its
+#: sample at the profile's instant is taken as off the profile (a source slower than the profile's sensor).
+PROFILE_WAIT_S = 2.0
+#: Wall clock with a sensor profile: samples over which a stream's mean rate is compared with its profile
+#: sensor's, and the relative difference beyond which it is reported.
+RATE_SAMPLES, RATE_TOLERANCE = 50, 0.2
 #: Lockstep: longest wait for the observers' acknowledgement of the first step's outputs [s]
 FIRST_ACK_TIMEOUT_S = 5.0
 #: Period of the publisher-count check and of /diagnostics [s] (steady clock).
@@ -289,10 +322,11 @@ class ControllerNode(Node):
             "/diagnostics) or warn (the permissive opt-in: log, count and report at ERROR, but keep controlling "
             "on whatever passes the frame-id and stamp checks)", choices=("neutral", "warn"))
         self.sensors = declare_extra(
-            self, "sensors", "ideal", "measurement sensor profile (docs/guides/sensors.md): ideal reads odom, accel "
-            "and joint_states as exact, simultaneous samples (the paper); typical / harsh read each sensor at its "
-            "own rate (mean of the samples of the last period, aligned to now), the IMU's or accel's acceleration "
-            "when there is one, and use the estimation settings of reproduce --sensors", choices=PROFILE_NAMES)
+            self, "sensors", "ideal", "measurement sensor profile (docs/guides/sensors.md): ideal reads odom and "
+            "joint_states (and accel or imu, when published) as exact, simultaneous samples (the paper); "
+            "typical / harsh read each sensor at its own rate (mean of the samples of the last period, aligned to "
+            "now), the IMU's or accel's acceleration when there is one, and use the estimation settings of "
+            "reproduce --sensors", choices=PROFILE_NAMES)
         self.gz_thruster_commands = bool(declare_extra(
             self, "gz_thruster_commands", False, "also publish each thruster's u_c as std_msgs/Float64 on the "
             "gz-sim Thruster system's /model/<gz_model_name>/joint/<joint>/cmd_thrust (vehicles with thrusters)"))
@@ -331,9 +365,12 @@ class ControllerNode(Node):
         self.estimate_names = bridge.estimate_names(self.vehicle)
         self.state_names = bridge.state_names(self.vehicle) + list(bridge.LEARNING_STATE)
         self._gz_topics = self._gz_thrust_topics(s.vehicle) if self.gz_thruster_commands else []
+        # a 6-DOF vehicle reads v̇ from accel only (an IMU carries no angular acceleration)
+        self.acceleration_topics = ("accel",) if self.frames.spatial else ACCELERATION_TOPICS
         self.supervisor = sv.Supervisor(sv.SupervisorConfig(
-            topics=MEASUREMENT_TOPICS if self.windows is None else SENSOR_TOPICS,
-            optional_topics=() if self.windows is None else ACCELERATION_TOPICS,
+            topics=REQUIRED_TOPICS, optional_topics=self.acceleration_topics,
+            order=tuple(t for t in IDEAL_REPORT_ORDER if t in MEASUREMENT_TOPICS and (
+                t in REQUIRED_TOPICS or t in self.acceleration_topics)) if self.windows is None else (),
             p=self.vehicle.p, h=self.ctrl.h, rate=self.ctrl.limits.rate,
             timeout_s=self.measurement_timeout_s,
             hold_after_s=min(self.measurement_hold_s, self.measurement_timeout_s),
@@ -345,6 +382,9 @@ class ControllerNode(Node):
         self.rejects = RejectCounter(self.get_logger())
         fix_use_sim_time(self)
         self._odom = self._accel = self._joints = None          # (receive time [ns], value(s)..., stamp [ns])
+        self._imu = None          # ideal: (receive time [ns], FLU acceleration (6,) or None, stamp [ns])
+        self._accel_wait_since = None   # ideal: when the first step began waiting for an advertised acceleration
+        self._accel_wait_over = False
         self.setpoints = HeldSetpoint(self.vehicle.n)           # topic set-points, held on the first measurement
         self._last_ref_stamp = {}
         self._last_lockstep_stamp = -1
@@ -361,10 +401,14 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, "odom", lambda m, info: self._on_odom(m, info), meas_qos)
         self.create_subscription(AccelStamped, "accel", lambda m, info: self._on_accel(m, info), meas_qos)
         self.create_subscription(JointState, "joint_states", lambda m, info: self._on_joints(m, info), meas_qos)
-        if self.windows is not None:
+        if "imu" in self.acceleration_topics:
             self.create_subscription(Imu, "imu", lambda m, info: self._on_imu(m, info), meas_qos)
-            if self.lockstep:   # the simulator's /clock t_k follows the samples of (t_k−1, t_k]
-                self.create_subscription(ClockMsg, "/clock", self._on_clock, LOCKSTEP_QOS)
+        self._straggler_timer = None
+        if self.windows is not None and self.lockstep:   # the simulator's /clock t_k follows the samples of
+            self.create_subscription(ClockMsg, "/clock", self._on_clock, LOCKSTEP_QOS)   # (t_k−1, t_k]
+            # re-checks a step that waits for an irregular stream (STRAGGLER_WAIT_S; no message may come)
+            self._straggler_timer = self.create_timer(0.1, self._lockstep_try,
+                                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
         for topic in REFERENCE_TOPICS:
             callback = self._reference_callback(topic)
             self.create_subscription(Float64, topic, callback, REFERENCE_SUB_QOS_VOLATILE)
@@ -446,8 +490,10 @@ class ControllerNode(Node):
             z = (0.0, 0.0, 0.0)
             if pose is not None:
                 self.windows.add("eta", self._odom[3], self.frames.from_ros(pose, z, z)[0])
+                self._note_sample("eta", self._odom[3])
             if twist is not None:
                 self.windows.add("v", self._odom[3], self.frames.from_ros(z, twist, z)[1])
+                self._note_sample("v", self._odom[3])
         self._lockstep_try()
 
     def _on_accel(self, msg: AccelStamped, info=None):
@@ -458,18 +504,26 @@ class ControllerNode(Node):
         if self.windows is not None and not self._imu_accel:   # the IMU's, when there is one
             self.windows.add("v_dot", self._accel[2], self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                                                            self._accel[1])[2])
+            self._note_sample("v_dot", self._accel[2])
         self._lockstep_try()
 
     def _on_imu(self, msg: Imu, info=None):
-        """Sensor profiles: the IMU's linear acceleration is v̇ (its other fields are not used)."""
+        """The IMU's linear acceleration (gravity removed) is v̇ of the surge and sway DOF (planar vehicles; its
+        other fields are not used); an angular acceleration, which no IMU field carries, stays unmeasured
+        (NaN: the model's estimate fills it, :func:`~.core.estimation.fill_unmeasured`).
+        """
         if not self._admit("imu", msg.header, bridge.imu_values(msg), (msg.header.frame_id,),
                            (self.base_frame_id,), ("frame_id",), info=info):
             return
         accel = bridge.imu_accel_planar(msg)
-        if accel is not None:
+        stamp = bridge.stamp_ns(msg.header.stamp)
+        linear = None if accel is None else (accel[0], accel[1], math.nan)    # (a_x, a_y, α_z unmeasured)
+        if self.windows is None:
+            self._imu = (self._now_ns(), None if linear is None else np.array(linear, float), stamp)
+        elif linear is not None:
             self._imu_accel = True
-            self.windows.add("v_dot", bridge.stamp_ns(msg.header.stamp),
-                             self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), accel)[2])
+            self.windows.add("v_dot", stamp, self.frames.from_ros((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), linear)[2])
+            self._note_sample("v_dot", stamp)
         self._lockstep_try()
 
     def _on_clock(self, msg: ClockMsg):
@@ -491,11 +545,16 @@ class ControllerNode(Node):
         self._joints = (self._now_ns(), np.array(u, float), bridge.stamp_ns(msg.header.stamp))
         if self.windows is not None:
             self.windows.add("u", self._joints[2], self._joints[1])
+            self._note_sample("u", self._joints[2])
         self._lockstep_try()
 
     def _init_sensors(self, s):
         """``sensors`` typical / harsh: the offline runner's estimation settings and a windowed reader."""
         self.windows, self.suite, self._imu_accel, self._clock_ns = None, None, False, -1
+        # quantity → observed sample period [ns], newest stamp [ns], why it is off the profile (lockstep)
+        self._period_ns, self._newest_ns, self._off_profile = {}, {}, {}
+        self._rate_count = {}                          # wall clock: quantity → (samples, first stamp [ns])
+        self._clock_wall = None                        # lockstep: (t_k, steady time /clock reached it)
         if self.sensors == "ideal":
             return
         if VehicleFrames(s.vehicle).spatial:   # the windowed sensor streams carry planar blocks only
@@ -515,9 +574,11 @@ class ControllerNode(Node):
         controller's model estimate), aligned to the control time by the samples' ages, as the offline
         runner does (:func:`~.core.estimation.align_to_now`).
         """
-        if self.windows is None:
-            eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2], self._accel[1])
-            return eta, v, v_dot, self._joints[1]
+        if self.windows is None:   # accel (complete) once it has delivered, else the IMU's linear part, else none
+            accel = self._accel[1] if self._accel is not None else self._imu[1] if self._imu is not None else None
+            eta, v, v_dot = self.frames.from_ros(self._odom[1], self._odom[2],
+                                                 np.zeros(6) if accel is None else accel)
+            return eta, v, None if accel is None else v_dot, self._joints[1]
         t_ns = bridge.stamp_ns(stamp)
         t_s = self._lockstep_k * self.ctrl.h if self.lockstep else t_ns / 1e9   # lockstep: the runner's k·h
         read = {q: self.windows.read(q, t_ns, t_s) for q in ("eta", "v", "v_dot", "u")}
@@ -528,21 +589,125 @@ class ControllerNode(Node):
 
     def _samples_ready(self) -> bool:
         """A sensor profile: a sample of every measured quantity but v̇ has arrived (odom may bring the
-        twist before the first pose).
+        twist before the first pose). Ideal: before the first step, an acceleration topic with a publisher
+        that has not delivered yet is waited for, at most ``measurement_timeout_s``.
         """
-        return self.windows is None or all(self.windows.has(q) for q in self.suite.channels if q != "v_dot")
+        if self.windows is None:
+            return self._first_acceleration_settled()
+        return all(self.windows.has(q) for q in self.suite.channels if q != "v_dot")
+
+    def _acceleration_expected(self, topic, sample) -> bool:
+        """An acceleration topic is part of the state once it has delivered, or while it has a publisher."""
+        if topic not in self.acceleration_topics:
+            return False
+        return sample is not None or self.count_publishers(topic) > 0
+
+    def _first_acceleration_settled(self) -> bool:
+        if self.steps or self._accel_wait_over:
+            return True
+        pending = [t for t, sample in (("accel", self._accel), ("imu", self._imu))
+                   if sample is None and self._acceleration_expected(t, sample)]
+        if not pending:
+            return True
+        now = self._now_ns()
+        if self._accel_wait_since is None:
+            self._accel_wait_since = now
+        if (now - self._accel_wait_since) * 1e-9 < self.measurement_timeout_s:
+            return False
+        self._accel_wait_over = True
+        self.get_logger().warning(f"{', '.join(pending)}: a publisher but no accepted message within "
+                                  f"measurement_timeout_s = {self.measurement_timeout_s:g} s; controlling on the "
+                                  "model's acceleration until one arrives")
+        return True
+
+    def _note_sample(self, quantity, stamp_ns):
+        """A sensor profile: the stream's observed period, and whether it keeps to the profile's sensor —
+        lockstep: its instants and rate, sample by sample; wall clock: its mean rate over the first
+        :data:`RATE_SAMPLES` samples, within :data:`RATE_TOLERANCE`. A stream off them is warned about once
+        and reported on /diagnostics (wall clock: a report only; the windowed read takes the samples as
+        they come).
+        """
+        prev = self._newest_ns.get(quantity)
+        if prev is not None and stamp_ns > prev:
+            self._period_ns[quantity] = stamp_ns - prev
+        if prev is None or stamp_ns > prev:
+            self._newest_ns[quantity] = stamp_ns
+        ch = self.suite.channels.get(quantity)
+        if quantity in self._off_profile:
+            return
+        if not self.lockstep:
+            count, first = self._rate_count.get(quantity, (0, stamp_ns))
+            self._rate_count[quantity] = (count + 1, first)
+            if count + 1 == RATE_SAMPLES and stamp_ns > first:
+                observed = count * 1e9 / (stamp_ns - first)
+                if ch is None:
+                    self._mark_off_profile(quantity, f"not measured by the {self.sensors} profile")
+                elif abs(observed / ch.rate_hz - 1.0) > RATE_TOLERANCE:
+                    self._mark_off_profile(quantity, f"observed {observed:.4g} Hz over {RATE_SAMPLES} samples, "
+                                                     f"the {self.sensors} profile's {ch.rate_hz:g} Hz")
+            return
+        period = self._period_ns.get(quantity)
+        if ch is None:
+            why = f"not measured by the {self.sensors} profile"
+        elif sample_stamp_ns(ch, round(stamp_ns * ch.rate_hz / 1e9)) != stamp_ns:
+            why = f"stamp {stamp_ns * 1e-9:.9g} s is not an instant of the {self.sensors} profile's {ch.rate_hz:g} Hz"
+        elif period is not None and abs(period - 1e9 / ch.rate_hz) > PERIOD_SLACK_NS:
+            why = f"observed {1e9 / period:.6g} Hz, the {self.sensors} profile's {ch.rate_hz:g} Hz"
+        else:
+            return
+        self._mark_off_profile(quantity, why)
+
+    def _mark_off_profile(self, quantity, why):
+        self._off_profile[quantity] = why
+        if self.lockstep:
+            self.get_logger().warning(f"lockstep: {quantity} samples: {why}; stepping on the stream's own period")
+        else:
+            self.get_logger().warning(f"{quantity} samples: {why} (the profile's rates are a hint here: each "
+                                      "control step reads the samples of its last period as they come)")
 
     def _lockstep_ready_sensors(self) -> bool:
-        """Lockstep with a sensor profile: /clock has reached t_k and every sensor's sample due at t_k is here."""
+        """Lockstep with a sensor profile: /clock has reached t_k and every quantity's sample due at t_k is here.
+
+        Due: while a stream keeps to its profile sensor's instants, that sensor's newest instant ≤ t_k (the
+        offline run, sample for sample); a stream off them (another rate, other instants, a quantity the
+        profile does not measure) is due its next sample once its observed period has elapsed since its
+        newest one, and is not waited for beyond :data:`STRAGGLER_WAIT_S` (wall time) after /clock reached
+        t_k. v̇ counts only while an acceleration topic has delivered or has a publisher.
+        """
         t_ns = self._lockstep_k * self.h_ns
         if self._clock_ns < t_ns:
             return False
         t_s = self._lockstep_k * self.ctrl.h
-        for q, ch in self.suite.channels.items():
+        strict, loose = [], []     # due samples not here yet: by the profile; by the stream's own period
+        for q in QUANTITIES:
+            ch = self.suite.channels.get(q)
+            on_profile = ch is not None and q not in self._off_profile
             newest = self.windows.newest_stamp(q)
-            if newest is None or newest < expected_stamp_ns(ch, t_s):
-                return False
-        return True
+            if newest is None:
+                if q != "v_dot":
+                    if ch is not None:
+                        return False   # a quantity of the profile that has never arrived: nothing to read
+                elif any(self._acceleration_expected(t, None) for t in self.acceleration_topics):
+                    (strict if on_profile else loose).append(q)   # v̇: only while a topic is advertised
+                continue
+            if on_profile:
+                if newest < expected_stamp_ns(ch, t_s):
+                    strict.append(q)
+            elif q in self._period_ns and t_ns - newest >= self._period_ns[q] - PERIOD_SLACK_NS:
+                loose.append(q)
+        if not strict and not loose:
+            return True
+        now = time.monotonic()
+        if self._clock_wall is None or self._clock_wall[0] != t_ns:
+            self._clock_wall = (t_ns, now)
+        waited = now - self._clock_wall[1]
+        if strict and waited >= PROFILE_WAIT_S:
+            for q in strict:
+                self._mark_off_profile(q, f"no sample at the {self.sensors} profile's instant "
+                                          f"{expected_stamp_ns(self.suite.channels[q], t_s) * 1e-9:.9g} s within "
+                                          f"{PROFILE_WAIT_S:g} s of /clock reaching {t_ns * 1e-9:.9g} s")
+            strict = []
+        return not strict and (not loose or waited >= STRAGGLER_WAIT_S)
 
     def _check_sources(self):
         """Publisher counts of the measurement topics (a second state source), then /diagnostics."""
@@ -595,6 +760,9 @@ class ControllerNode(Node):
     def _publish_diagnostics(self):
         name = self.get_fully_qualified_name()
         statuses = self.supervisor.diagnostics(self._now_ns(), self._mode, dict(self.rejects.counts), self.steps)
+        for quantity, why in self._off_profile.items():   # lockstep: streams off the profile
+            statuses[0][3][f"{quantity} samples"] = why + ("; stepped on the stream's own period" if self.lockstep
+                                                           else "; read as it comes")
         if self.ctrl.gain_decay is not None:   # real sensors: the decreasing adaptation gain
                                                # (docs/notes/campaign-targets.md, "The estimator's variance")
             loop_values = statuses[1][3]
@@ -815,12 +983,15 @@ class ControllerNode(Node):
             if not self._lockstep_ready_sensors():
                 return
             stamp = self._lockstep_k * self.h_ns
-        elif self._odom is None or self._accel is None or self._joints is None:
+        elif self._odom is None or self._joints is None:
             return
         else:
             stamp = self._odom[3]
-            if stamp != self._accel[2] or stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
+            if stamp != self._joints[2] or stamp <= self._last_lockstep_stamp:
                 return
+            for topic, sample in (("accel", self._accel), ("imu", self._imu)):
+                if self._acceleration_expected(topic, sample) and (sample is None or sample[-1] != stamp):
+                    return   # an acceleration source exists: its sample of this state is part of the state
         if not self._gate_open:
             short = self._outputs_short_of_observers()
             if short:
@@ -843,6 +1014,7 @@ class ControllerNode(Node):
         else:
             first = False
         self._last_lockstep_stamp = stamp
+        self._mode = self.supervisor.mode(self._now_ns())   # what /diagnostics reports (no timer in lockstep)
         contested = self._contention()
         if contested:        # answered (the simulator waits for one command per state), but neutral
             self.rejects.reject("control", "contested", f"{contested}; commanding neutral until one remains")
