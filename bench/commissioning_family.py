@@ -123,7 +123,7 @@ def main(argv=None):
                 row["refused"] = str(exc)
                 print(json.dumps(row), flush=True)
                 continue
-            duration = max(25.0 * tv, 2.0 * c.design.repeat_period)
+            duration = max(25.0 * tv, 4.0 * c.design.repeat_period)
             s = c.settings.replace(true_values=dict(truth), duration_s=duration)
             for prof in args.sensors.split(","):
                 suite = None if prof == "ideal" else c.description.sensor_suite(seed=k)

@@ -161,6 +161,7 @@ class Design:
     repeat_period: float
     duration_s: float
     excitation_threshold: float
+    setpoint_upper: float
     regressor_rms: tuple
     drive_rate_rms: float
     adaptation_time: float
@@ -382,9 +383,7 @@ def derive(model: RoughModel) -> Design:
     times = tuple(float(i * seg) for i in range(len(values)))
     period = float(len(values) * seg)
     # -- adaptation gains from the regressor the program produces
-    G, _, duty = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD, m, d)
-    _, ud2, _ = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD,
-                                    model.inertia.low, model.damping.low)   # u̇_d of the lightest vehicle
+    G, ud2, duty = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD, m, d)
     if not (G[0, 0] > 0 and G[1, 1] > 0 and ud2 > 0):
         raise CommissioningError("the excitation program leaves a regressor column at zero")
     Dn = np.sqrt(np.diag(G))
@@ -393,7 +392,7 @@ def derive(model: RoughModel) -> Design:
     tau_a = max(ADAPTATION_TIME_PER_TAU * tau_v, ADAPTATION_SEPARATION * lam_c[-1] / (lam_c[0] * wb))
     c = m * wb / (tau_a * lam_c[0])                       # slowest mode of Γ⟨ΦᵀΦ⟩/(m ω_b) at 1/τ_a
     gamma = c / np.diag(G)                                 # Γ (21)/(35)
-    alpha = k_u / (tau_a * ud2)                            # α (22)/(36): rate α⟨u̇_d²⟩/K_u ≥ 1/τ_a in the box
+    alpha = k_u / (tau_a * ud2)                            # α (22)/(36): rate α⟨u̇_d²⟩/K_u = 1/τ_a
     notes.append(f"adaptation time τ_a = {tau_a:.4g} s; Γ = {np.array2string(gamma, precision=4)}, α = {alpha:.4g} "
                  f"(RMS Φ = {np.array2string(Dn, precision=4)}, RMS u̇_d = {math.sqrt(ud2):.4g}, gate open "
                  f"{100 * duty:.0f} % of the program, correlation eigenvalues {np.array2string(lam_c, precision=3)})")
@@ -407,26 +406,33 @@ def derive(model: RoughModel) -> Design:
     regressor = NomotoRegressor() if model.mode == "position" else RovSurgeRegressor()
     kw = envelope_kwargs(regressor, model.mode, bounds.theta_lower, [r_ref], [acc],
                          None if lower is None else [lower], None if upper is None else [upper])
-    drive = worst_rate
+    transitions = list(zip(values, values[1:] + values[:1]))
+    drive = max(float(np.max(np.abs(required(model.mode, m, d, T, transition(w_ref, r_ref, a, b))[1])))
+                for a, b in transitions)                  # |u̇_d| of the rough model along the program
+    mismatch = max(model.time_constant.factor * BOX_MARGIN, 4.0)
 
     def gains_of(g, a):
         return Gains.make(1, 1, 2, np.diag([k]), np.diag([k_u]), np.diag(g), [a], lam)
 
-    reasons = gain_violations(gains_of(gamma, alpha), h, T_min, T_max, mismatch=max(model.time_constant.factor
-                              * BOX_MARGIN, 4.0), drive_rate_max=drive, **kw)
-    for why in reasons:
+    def violations(g, a):
+        """The box's bounds (K_u, K, Γ over [T_min, T_max]) and α's over the stated T range at ``drive``."""
+        return (gain_violations(gains_of(g, a), h, T_min, T_max, mismatch=mismatch, **kw)
+                + gain_violations(gains_of(g, a), h, model.time_constant.low, model.time_constant.high,
+                                  mismatch=mismatch, drive_rate_max=drive))
+
+    for why in violations(gamma, alpha):
         if why.startswith("Gamma"):
             P = np.abs(kw["regressor_max"])
             ratio = h * h * float(np.max(np.linalg.eigvals(P @ np.diag(gamma) @ P.T)).real) / kw["inertia_min"]
             gamma = gamma * (EULER_FRACTION / ratio)
             notes.append(f"Γ scaled by {EULER_FRACTION / ratio:.3g} into the sampled Euler-step bound")
         if why.startswith("alpha"):
-            Ts = np.geomspace(T_min, T_max, 61)
+            Ts = np.geomspace(model.time_constant.low, model.time_constant.high, 61)
             a_max = float(np.min(-np.expm1(-k_u * h / Ts) * Ts / (h * h * drive * drive)))
             alpha = EULER_FRACTION * a_max
-            notes.append(f"α set to {EULER_FRACTION:g} × its sampled bound {a_max:.4g}")
-    reasons = gain_violations(gains_of(gamma, alpha), h, T_min, T_max, mismatch=max(model.time_constant.factor
-                              * BOX_MARGIN, 4.0), drive_rate_max=drive, **kw)
+            notes.append(f"α set to {EULER_FRACTION:g} × its sampled bound {a_max:.4g} (|u̇_d| ≤ {drive:.4g} of the "
+                         f"rough model, T in [{model.time_constant.low:.4g}, {model.time_constant.high:.4g}] s)")
+    reasons = sorted(set(violations(gamma, alpha)))
     if reasons:
         raise CommissioningError("the sampled loop bound fails: " + "; ".join(reasons))
     notes.append("sampled-loop bounds (core/stability.py gain_violations): none violated")
@@ -436,6 +442,7 @@ def derive(model: RoughModel) -> Design:
                   accel_bound=acc, jerk_bound=jerk, worst_command=worst_cmd, worst_rate=worst_rate,
                   theta_min=theta_min, theta_max=theta_max, T_min=T_min, T_max=T_max, schedule_times=times,
                   schedule_values=tuple(float(v) for v in values), repeat_period=period, duration_s=float(duration),
-                  excitation_threshold=EXCITATION_THRESHOLD, regressor_rms=tuple(float(x) for x in Dn),
+                  excitation_threshold=EXCITATION_THRESHOLD,
+                  setpoint_upper=top if model.mode == "velocity" else model.upper, regressor_rms=tuple(float(x) for x in Dn),
                   drive_rate_rms=math.sqrt(ud2), adaptation_time=tau_a, excitation_duty=duty, notes=tuple(notes))
 

@@ -292,7 +292,7 @@ def commission(desc: VehicleDescription) -> Commissioned:
     veh = get_vehicle(desc.vehicle)
     rough = {n: desc.parameters[n].value for n in veh.parameter_names}
     rough.update({veh.time_constant_names[0]: desc.time_constant.value})
-    lower, upper = desc.lower, desc.upper
+    lower, upper = desc.lower, design.setpoint_upper
     data = {
         "example": desc.name, "vehicle": desc.vehicle, "mode": k.mode, "law": "theorem",
         "sample_rate_hz": desc.sample_rate_hz, "hold_compensation": True,
@@ -382,7 +382,8 @@ def params_text(c: Commissioned) -> str:
         "      zeta: 1.0",
         f"      rate_limit: {p(s.reference.rate_limit)}   # |ẍ_d| ≤ {d.accel_bound:.4g}, |x⃛_d| ≤ {d.jerk_bound:.4g}",
         f"      lower: {p(s.reference.lower)}",
-        f"      upper: {p(s.reference.upper)}",
+        f"      upper: {p(s.reference.upper)}" + ("" if k.angular else
+                                                 "   # the top speed the thrust holds for the worst damping"),
         "      # excitation program: " + ("heading steps +A, 0, −A, 0" if k.mode == "position" else "speed steps"),
         f"      schedule_times: {p(s.reference.schedule_times)}",
         f"      schedule_values: {p(s.reference.schedule_values)}",
