@@ -23,6 +23,7 @@ CONSOLE_SCRIPTS = [
     "campaign = marine_adaptive_control.cli.campaign:main",
     "tune = marine_adaptive_control.cli.tune:main",
     "identify = marine_adaptive_control.cli.identify:main",
+    "commission = marine_adaptive_control.cli.commission:main",
 ]
 
 

@@ -104,6 +104,7 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--sensors", default="ideal,typical")
+    ap.add_argument("--typical-runs", type=int, default=None, help="runs with the described sensors (default: all)")
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
@@ -123,9 +124,11 @@ def main(argv=None):
                 row["refused"] = str(exc)
                 print(json.dumps(row), flush=True)
                 continue
-            duration = max(25.0 * tv, 4.0 * c.design.repeat_period)
+            duration = max(25.0 * tv, 3.0 * c.design.repeat_period)
             s = c.settings.replace(true_values=dict(truth), duration_s=duration)
             for prof in args.sensors.split(","):
+                if prof != "ideal" and args.typical_runs is not None and k >= args.typical_runs:
+                    continue
                 suite = None if prof == "ideal" else c.description.sensor_suite(seed=k)
                 log = run(s, sensors=suite)
                 m = metrics(log, c, truth, case, 15.0 * tv)

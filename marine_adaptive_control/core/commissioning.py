@@ -49,6 +49,10 @@ BOX_MARGIN = 1.5
 ADAPTATION_TIME_PER_TAU = 2.0
 #: The fastest adaptation mode must stay this many times slower than ω_b.
 ADAPTATION_SEPARATION = 2.0
+#: α is sized for the drive rate u̇_d of the vehicle (m/f^x, d/f^x), x this exponent: u̇_d follows the estimates
+#: to the truth, so α⟨u̇_d²⟩/K_u is f^{2x} slower on a vehicle lighter by f than the rough one (x = 0: the rough
+#: vehicle, x = 1: the lightest in the box).
+DRIVE_DESIGN_FACTOR = 1.0
 #: Share of the sampled Euler-step bounds on Γ and α the design may use.
 EULER_FRACTION = 0.5
 #: Length of a set-point segment after its ramp, in 1/ω_ref (the 3rd-order filter's step is within 6 % at 6/ω:
@@ -383,7 +387,10 @@ def derive(model: RoughModel) -> Design:
     times = tuple(float(i * seg) for i in range(len(values)))
     period = float(len(values) * seg)
     # -- adaptation gains from the regressor the program produces
-    G, ud2, duty = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD, m, d)
+    G, _, duty = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD, m, d)
+    light = DRIVE_DESIGN_FACTOR                           # u̇_d of a vehicle lighter than the rough one (see below)
+    _, ud2, _ = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD,
+                                    m / model.inertia.factor ** light, d / model.damping.factor ** light)
     if not (G[0, 0] > 0 and G[1, 1] > 0 and ud2 > 0):
         raise CommissioningError("the excitation program leaves a regressor column at zero")
     Dn = np.sqrt(np.diag(G))

@@ -306,7 +306,7 @@ def commission(desc: VehicleDescription) -> Commissioned:
                        "excitation_threshold": design.excitation_threshold,
                        "actuator_feedback_sigma": desc.actuator_sigma()},
         "reference": {"omega": _r(design.omega_ref), "zeta": 1.0, "rate_limit": [_r(design.rate_limit)],
-                      "lower": [lower], "upper": [upper], "schedule_times": list(design.schedule_times),
+                      "lower": [_r(lower)], "upper": [_r(upper)], "schedule_times": list(design.schedule_times),
                       "schedule_values": [_r(v) for v in design.schedule_values],
                       "repeat_period": design.repeat_period},
     }
