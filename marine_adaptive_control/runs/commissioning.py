@@ -323,12 +323,25 @@ def _r(x: float) -> float:
     return float(f"{x:.6g}")
 
 
+def _float(x: float) -> str:
+    """``x`` to six significant digits, always spelt as a YAML float (a ROS parameter's type is what it is spelt as:
+    ``10`` is an integer, ``1e-05`` a string)."""
+    text = f"{x:.6g}"
+    if text in ("inf", "-inf", "nan"):
+        return {"inf": ".inf", "-inf": "-.inf", "nan": ".nan"}[text]
+    mantissa, _, exponent = text.partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    return mantissa + ("e" + exponent if exponent else "")
+
+
 def params_text(c: Commissioned) -> str:
     """The ROS 2 parameter file of ``c`` (layout of ``config/ship_heading.yaml``), with the derivation's numbers."""
     s, d, desc = c.settings, c.design, c.description
     k = desc.kind
     veh = get_vehicle(desc.vehicle)
-    p = lambda xs: "[" + ", ".join(f"{x:.6g}" for x in xs) + "]"   # noqa: E731
+    p = lambda xs: "[" + ", ".join(_float(x) for x in xs) + "]"   # noqa: E731
+    f = _float
     rough = ", ".join(f"{n}: {desc.parameters[n].value:g} (× {desc.parameters[n].factor:g})"
                       for n in veh.parameter_names)
     lines = [
@@ -345,13 +358,13 @@ def params_text(c: Commissioned) -> str:
         f"    vehicle: {desc.vehicle}",
         f"    mode: {k.mode}",
         "    law: theorem",
-        f"    sample_rate_hz: {desc.sample_rate_hz:g}",
+        f"    sample_rate_hz: {f(desc.sample_rate_hz)}",
         "    hold_compensation: true",
-        f"    duration_s: {s.duration_s:g}        # {d.duration_s / d.tau_v:.0f} τ_v, whole program periods",
+        f"    duration_s: {f(s.duration_s)}        # {d.duration_s / d.tau_v:.0f} τ_v, whole program periods",
         "    substeps: 20",
         "    seed: 0",
-        "    true_values: {" + ", ".join(f"{n}: {v:.6g}" for n, v in s.true_values.items()) + "}",
-        "    initial_estimates: {" + ", ".join(f"{n}: {v:.6g}" for n, v in s.initial_estimates.items()) + "}",
+        "    true_values: {" + ", ".join(f"{n}: {f(v)}" for n, v in s.true_values.items()) + "}",
+        "    initial_estimates: {" + ", ".join(f"{n}: {f(v)}" for n, v in s.initial_estimates.items()) + "}",
         "    gains:",
         f"      k: {p(s.gains.k)}            # {'K_η, (33)' if k.mode == 'position' else 'K_v, (19)'}: "
         f"m ω_b − d (error rate ω_b)",
@@ -359,10 +372,10 @@ def params_text(c: Commissioned) -> str:
         f"K_u/T ≥ {d.k_u / desc.time_constant.high:.4g} rad/s at the slowest T",
         f"      gamma: {p(s.gains.gamma)}   # Γ, {'(35)' if k.mode == 'position' else '(21)'}: slowest adaptation "
         f"mode τ_a; RMS Φ of the program {p(d.regressor_rms)}",
-        f"      alpha: {p(s.gains.alpha)}       # α, {'(36)' if k.mode == 'position' else '(22)'}: RMS u̇_d of the "
-        f"program {d.drive_rate_rms:.4g}",
-        f"      lam: {s.gains.lam:.6g}          # λ of (28), ω_b/2" if k.mode == "position" else
-        f"      lam: {s.gains.lam:.6g}          # unused in velocity mode",
+        f"      alpha: {p(s.gains.alpha)}       # α, {'(36)' if k.mode == 'position' else '(22)'}: RMS u̇_d of the lightest vehicle in the box, "
+        f"along the program {d.drive_rate_rms:.4g}",
+        f"      lam: {f(s.gains.lam)}          # λ of (28), ω_b/2" if k.mode == "position" else
+        f"      lam: {f(s.gains.lam)}          # unused in velocity mode",
         f"    limits:                     # the vessel's own units; worst-case need {d.worst_command:.4g} "
         f"(|u|) and {d.worst_rate:.4g} (|u̇|) ≤ {COMMAND_FRACTION:g} × these",
         f"      u_min: {p(s.limits.u_min)}",
@@ -374,11 +387,11 @@ def params_text(c: Commissioned) -> str:
         f"      T_min: {p(s.adaptation.T_min)}",
         f"      T_max: {p(s.adaptation.T_max)}",
         "      freeze_on_saturation: true",
-        f"      excitation_threshold: {s.adaptation.excitation_threshold:g}  # adapt while the reference moves "
+        f"      excitation_threshold: {f(s.adaptation.excitation_threshold)}  # adapt while the reference moves "
         f"(gate open {100 * d.excitation_duty:.0f} % of the program)",
-        f"      actuator_feedback_sigma: {s.adaptation.actuator_feedback_sigma:g}  # the described actuator feedback σ",
+        f"      actuator_feedback_sigma: {f(s.adaptation.actuator_feedback_sigma)}  # the described actuator feedback σ",
         "    reference:",
-        f"      omega: {s.reference.omega:.6g}",
+        f"      omega: {f(s.reference.omega)}",
         "      zeta: 1.0",
         f"      rate_limit: {p(s.reference.rate_limit)}   # |ẍ_d| ≤ {d.accel_bound:.4g}, |x⃛_d| ≤ {d.jerk_bound:.4g}",
         f"      lower: {p(s.reference.lower)}",
@@ -387,7 +400,7 @@ def params_text(c: Commissioned) -> str:
         "      # excitation program: " + ("heading steps +A, 0, −A, 0" if k.mode == "position" else "speed steps"),
         f"      schedule_times: {p(s.reference.schedule_times)}",
         f"      schedule_values: {p(s.reference.schedule_values)}",
-        f"      repeat_period: {s.reference.repeat_period:g}",
+        f"      repeat_period: {f(s.reference.repeat_period)}",
     ]
     return "\n".join(lines) + "\n"
 
