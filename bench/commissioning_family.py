@@ -39,6 +39,8 @@ CASES = {
                   {"lower": 0.0, "upper": 2.0}, {}),
 }
 SPREAD = 3.0
+#: Shortest run [s]: a few program segments even for the fastest vehicle.
+MIN_DURATION_S = 60.0
 
 
 def description(case, factors):
@@ -124,7 +126,7 @@ def main(argv=None):
                 row["refused"] = str(exc)
                 print(json.dumps(row), flush=True)
                 continue
-            duration = max(25.0 * tv, 3.0 * c.design.repeat_period)
+            duration = max(25.0 * tv, MIN_DURATION_S)   # targets judged from 15 τ_v on; final error at the end
             s = c.settings.replace(true_values=dict(truth), duration_s=duration)
             for prof in args.sensors.split(","):
                 if prof != "ideal" and args.typical_runs is not None and k >= args.typical_runs:

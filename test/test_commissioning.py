@@ -16,8 +16,13 @@ from marine_adaptive_control.cli import commission as commission_cli
 from marine_adaptive_control.cli import reproduce as reproduce_cli
 from marine_adaptive_control.core.commissioning import BOX_MARGIN, CommissioningError
 from marine_adaptive_control.runs.assembly import run
-from marine_adaptive_control.runs.commissioning import (DescriptionError, commission, description_from_mapping,
-                                                        load_description, params_text)
+from marine_adaptive_control.runs.commissioning import (
+    DescriptionError,
+    commission,
+    description_from_mapping,
+    load_description,
+    params_text,
+)
 from marine_adaptive_control.runs.settings import load_yaml
 from marine_adaptive_control.runs.vehicle_settings import resolve
 
@@ -65,7 +70,8 @@ def scaled(data, factor):
 
 def test_a_vehicle_scaled_in_mass_and_damping_gets_the_predicted_gains():
     """m, d and the limits × 10: τ_v, ω_b, λ, K_u, the reference and the program are the same; K, Γ and the box
-    scale × 10 (u = m ẍ + d ẋ is × 10 for the same trajectory), α × 1/100 (u̇_d² × 100)."""
+    scale × 10 (u = m ẍ + d ẋ is × 10 for the same trajectory), α × 1/100 (u̇_d² × 100).
+    """
     base = commission(description_from_mapping(frigate_data())).design
     big = commission(description_from_mapping(scaled(frigate_data(), 10.0))).design
     same = ("tau_v", "bandwidth", "lam", "k_u", "omega_ref", "rate_limit", "T_min", "T_max", "adaptation_time",
@@ -108,7 +114,8 @@ def test_the_box_contains_the_truth_whenever_it_lies_within_the_stated_uncertain
 @pytest.mark.slow(seconds=20)
 def test_the_frigate_learns_every_parameter_from_the_rough_start_with_ideal_sensors(tmp_path):
     """The worked example: m̂ = 300, d̂ = 11.1, T̂ = 3 s (truth 150, 5.56, 1 s); every estimate within 5 % from
-    15 τ_v = 405 s on (measured: 138 s, docs/notes/commissioning.md), without saturating the rudder."""
+    15 τ_v = 405 s on (measured: 138 s, docs/notes/commissioning.md), without saturating the rudder.
+    """
     out = tmp_path / "frigate_params.yaml"
     assert commission_cli.main([str(FRIGATE), "-o", str(out)]) == 0
     tau_v = FRIGATE_TRUTH["m"] / FRIGATE_TRUTH["d"]
@@ -226,7 +233,8 @@ def test_help_names_the_output_option(capsys):
 
 def test_the_reference_never_needs_more_than_the_stated_fraction_of_the_rudder():
     """The derivation's claim, checked on the reference model itself: along the program, the worst vehicle in the
-    stated box (corners of m, d, T) needs |u_d + T u̇_d| ≤ 60 % of ±30° and |u̇_d| ≤ 60 % of 10°/s."""
+    stated box (corners of m, d, T) needs |u_d + T u̇_d| ≤ 60 % of ±30° and |u̇_d| ≤ 60 % of 10°/s.
+    """
     from marine_adaptive_control.core.commissioning import COMMAND_FRACTION
     from marine_adaptive_control.core.reference import ReferenceModel, SetpointSchedule
 

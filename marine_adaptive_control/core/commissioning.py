@@ -216,7 +216,8 @@ def transition(w, r, start, target):
 
 def required(mode, m, d, T, traj):
     """(u_d, u̇_d, u_d + T u̇_d) of the model (m, d, T) along a reference trajectory (x, ẋ, ẍ, x⃛): position mode
-    u_d = m ẍ + d ẋ (x a heading); velocity mode u_d = m ẋ + d|x|x (x a speed)."""
+    u_d = m ẍ + d ẋ (x a heading); velocity mode u_d = m ẋ + d|x|x (x a speed).
+    """
     x, xd, xdd, xddd = traj
     if mode == "position":
         ud, udot = m * xdd + d * xd, m * xddd + d * xdd
@@ -227,7 +228,8 @@ def required(mode, m, d, T, traj):
 
 def worst_case(model, w, r, transitions):
     """(largest u_c, smallest u_c, largest |u̇_d|) the models at the corners of the stated box need along the
-    program's transitions (each from rest): the commanded u_c = u_d + T u̇_d of (20)/(34) with θ̂ and T̂ right."""
+    program's transitions (each from rest): the commanded u_c = u_d + T u̇_d of (20)/(34) with θ̂ and T̂ right.
+    """
     hi, lo, rate = -np.inf, np.inf, 0.0
     for start, target in transitions:
         traj = transition(w, r, start, target)
@@ -243,7 +245,8 @@ def worst_case(model, w, r, transitions):
 def size_reference(model, wb, values):
     """(ω, rate limit, worst u_c max, min, worst |u̇_d|, segment length) of the fastest program whose every
     transition keeps the worst-case command within :data:`COMMAND_FRACTION` of the limits (grid over ω ≤ ω_b,
-    the largest rate limit for each ω by bisection)."""
+    the largest rate limit for each ω by bisection).
+    """
     transitions = list(zip(values, values[1:] + values[:1]))
     step = max(abs(b - a) for a, b in transitions)
     umax, umin, rmax = (COMMAND_FRACTION * model.u_max, COMMAND_FRACTION * model.u_min,
@@ -272,7 +275,8 @@ def size_reference(model, wb, values):
     if best is None:
         hi, lo, _ = worst_case(model, wb / 100.0, 1e-12 * step, transitions)
         raise CommissioningError(f"no reference keeps the worst-case command within {COMMAND_FRACTION:g} of the limits "
-                                 f"[{model.u_min:g}, {model.u_max:g}] (at rest the program needs [{lo:.4g}, {hi:.4g}]): "
+                                 f"[{model.u_min:g}, {model.u_max:g}] (at rest the program needs "
+                                 f"[{lo:.4g}, {hi:.4g}]): "
                                  "lower the set-point range or widen the limits")
     _, w, r = best
     hi, lo, rate = worst_case(model, w, r, transitions)
@@ -357,7 +361,8 @@ def derive(model: RoughModel) -> Design:
         d_lin = 2.0 * d * v_n
         notes.append(f"linearised damping 2 d₀ v_n = {d_lin:.4g} at v_n = {v_n:.4g}")
     tau_v = m / d_lin
-    # -- loop gains: ω_b from the vehicle, capped by the sample rate and the feed-forward bound
+    # -- loop gains (docs/theory/commissioning.md, "Loop gains"): ω_b from the vehicle, capped by the sample rate
+    # and the feed-forward bound
     m_min = model.inertia.low / BOX_MARGIN
     caps = {"3/τ_v": BANDWIDTH_PER_VEHICLE_RATE / tau_v, "sample rate": BANDWIDTH_SAMPLE_PRODUCT / h,
             "feed-forward bound": (FEEDFORWARD_FRACTION * m_min / h + d_lin) / m}
@@ -375,7 +380,8 @@ def derive(model: RoughModel) -> Design:
     notes.append(f"K_u = {ACTUATOR_SPEEDUP:g} ω_b T·f = {k_u:.4g} (actuator loop ≥ {k_u / T_hi:.4g} rad/s at "
                  f"T = {T_hi:.4g} s; sampled bound {ku_bound:.4g})")
     lam = LAMBDA_FRACTION * wb                             # λ (28)
-    # -- reference: the fastest program whose worst-case command stays within the fractions
+    # -- reference (docs/theory/commissioning.md, "The reference model and the actuator budget"): the fastest
+    # program whose worst-case command stays within the fractions
     w_ref, r_ref, worst_hi, worst_lo, worst_rate = size_reference(model, wb, list(values))
     acc, jerk = ACCEL_FACTOR * w_ref * r_ref, JERK_FACTOR * w_ref * w_ref * r_ref
     worst_cmd = max(worst_hi, -worst_lo)
@@ -386,7 +392,7 @@ def derive(model: RoughModel) -> Design:
     seg = math.ceil(step / r_ref + SETTLE_PER_OMEGA / w_ref)
     times = tuple(float(i * seg) for i in range(len(values)))
     period = float(len(values) * seg)
-    # -- adaptation gains from the regressor the program produces
+    # -- adaptation gains from the regressor the program produces (docs/theory/commissioning.md, "Adaptation gains")
     G, _, duty = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD, m, d)
     light = DRIVE_DESIGN_FACTOR                           # u̇_d of a vehicle lighter than the rough one (see below)
     _, ud2, _ = _program_statistics(model, w_ref, r_ref, times, values, period, EXCITATION_THRESHOLD,
@@ -403,10 +409,11 @@ def derive(model: RoughModel) -> Design:
     notes.append(f"adaptation time τ_a = {tau_a:.4g} s; Γ = {np.array2string(gamma, precision=4)}, α = {alpha:.4g} "
                  f"(RMS Φ = {np.array2string(Dn, precision=4)}, RMS u̇_d = {math.sqrt(ud2):.4g}, gate open "
                  f"{100 * duty:.0f} % of the program, correlation eigenvalues {np.array2string(lam_c, precision=3)})")
-    # -- box
+    # -- box (docs/theory/commissioning.md, "The projection box")
     theta_min = (model.inertia.low / BOX_MARGIN, model.damping.low / BOX_MARGIN)
     theta_max = (model.inertia.high * BOX_MARGIN, model.damping.high * BOX_MARGIN)
-    # -- sampled-loop check (core/stability.py), with the Euler steps scaled into their bounds first
+    # -- sampled-loop check (core/stability.py; docs/theory/commissioning.md, "The sampled-loop check"), with the
+    # Euler steps scaled into their bounds first
     bounds = ParameterBounds.make(2, 1, list(theta_min), list(theta_max), [T_min], [T_max])
     lower = model.lower if model.mode == "velocity" else None
     upper = top if model.mode == "velocity" else None
@@ -450,6 +457,7 @@ def derive(model: RoughModel) -> Design:
                   theta_min=theta_min, theta_max=theta_max, T_min=T_min, T_max=T_max, schedule_times=times,
                   schedule_values=tuple(float(v) for v in values), repeat_period=period, duration_s=float(duration),
                   excitation_threshold=EXCITATION_THRESHOLD,
-                  setpoint_upper=top if model.mode == "velocity" else model.upper, regressor_rms=tuple(float(x) for x in Dn),
+                  setpoint_upper=top if model.mode == "velocity" else model.upper,
+                  regressor_rms=tuple(float(x) for x in Dn),
                   drive_rate_rms=math.sqrt(ud2), adaptation_time=tau_a, excitation_duty=duty, notes=tuple(notes))
 

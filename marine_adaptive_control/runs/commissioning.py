@@ -53,7 +53,8 @@ class DescriptionError(ValueError):
 class Kind:
     """How a registered vehicle kind is commissioned: its law mode, the damping parameter and its form, the
     inertia parameter, whether the set-point is an angle, and the set-point keys the description needs.
-    A new damping form is a new entry here (and a branch in :func:`..core.commissioning.derive`)."""
+    A new damping form is a new entry here (and a branch in :func:`..core.commissioning.derive`).
+    """
 
     mode: str
     inertia: str
@@ -325,7 +326,8 @@ def _r(x: float) -> float:
 
 def _float(x: float) -> str:
     """``x`` to six significant digits, always spelt as a YAML float (a ROS parameter's type is what it is spelt as:
-    ``10`` is an integer, ``1e-05`` a string)."""
+    ``10`` is an integer, ``1e-05`` a string).
+    """
     text = f"{x:.6g}"
     if text in ("inf", "-inf", "nan"):
         return {"inf": ".inf", "-inf": "-.inf", "nan": ".nan"}[text]
@@ -351,7 +353,7 @@ def params_text(c: Commissioned) -> str:
         f"# Rough model {rough}, T: {desc.time_constant.value:g} s (× {desc.time_constant.factor:g}).",
         f"# τ_v = m/d = {d.tau_v:.4g} s (d linearised: {d.damping_linear:.4g}); ω_b = {d.bandwidth:.4g} rad/s; "
         f"adaptation time τ_a = {d.adaptation_time:.4g} s.",
-        f"# true_values are the rough model (reproduce's plant unless --true); initial estimates the same.",
+        "# true_values are the rough model (reproduce's plant unless --true); initial estimates the same.",
         "/**:",
         "  ros__parameters:",
         f"    example: {desc.name}",
@@ -372,7 +374,8 @@ def params_text(c: Commissioned) -> str:
         f"K_u/T ≥ {d.k_u / desc.time_constant.high:.4g} rad/s at the slowest T",
         f"      gamma: {p(s.gains.gamma)}   # Γ, {'(35)' if k.mode == 'position' else '(21)'}: slowest adaptation "
         f"mode τ_a; RMS Φ of the program {p(d.regressor_rms)}",
-        f"      alpha: {p(s.gains.alpha)}       # α, {'(36)' if k.mode == 'position' else '(22)'}: RMS u̇_d of the lightest vehicle in the box, "
+        f"      alpha: {p(s.gains.alpha)}       # α, {'(36)' if k.mode == 'position' else '(22)'}: RMS u̇_d of the "
+        "lightest vehicle in the box "
         f"along the program {d.drive_rate_rms:.4g}",
         f"      lam: {f(s.gains.lam)}          # λ of (28), ω_b/2" if k.mode == "position" else
         f"      lam: {f(s.gains.lam)}          # unused in velocity mode",
@@ -389,7 +392,8 @@ def params_text(c: Commissioned) -> str:
         "      freeze_on_saturation: true",
         f"      excitation_threshold: {f(s.adaptation.excitation_threshold)}  # adapt while the reference moves "
         f"(gate open {100 * d.excitation_duty:.0f} % of the program)",
-        f"      actuator_feedback_sigma: {f(s.adaptation.actuator_feedback_sigma)}  # the described actuator feedback σ",
+        f"      actuator_feedback_sigma: {f(s.adaptation.actuator_feedback_sigma)}  # the described actuator "
+        "feedback σ",
         "    reference:",
         f"      omega: {f(s.reference.omega)}",
         "      zeta: 1.0",
