@@ -43,7 +43,7 @@ def test_same_description_gives_the_same_file(tmp_path):
     assert commission_cli.main([str(FRIGATE), "-o", str(a)]) == 0
     assert commission_cli.main([str(FRIGATE), "-o", str(b)]) == 0
     assert a.read_bytes() == b.read_bytes()
-    assert params_text(commission(load_description(FRIGATE))) == a.read_text().replace(str(FRIGATE), str(FRIGATE))
+    assert params_text(commission(load_description(FRIGATE))) == a.read_text()
 
 
 @pytest.mark.parametrize("path", [FRIGATE, USV])
@@ -142,6 +142,22 @@ def test_reproduce_accepts_the_written_file(tmp_path, capsys):
     summary = json.loads((tmp_path / "repro" / "ship_heading" / "summary.json").read_text())
     assert summary["true_values"] == FRIGATE_TRUTH
     assert summary["settings"]["gains"]["k"] == list(load_yaml(out).gains.k)
+
+
+@pytest.mark.parametrize("path,example", [(FRIGATE, "ship_heading"), (USV, "rov_speed")])
+def test_campaign_accepts_the_written_file(tmp_path, path, example):
+    """The campaign's own reading of --config (settings, example, batch core), without starting a cluster."""
+    from marine_adaptive_control.cli import campaign as campaign_cli
+
+    out = tmp_path / "params.yaml"
+    assert commission_cli.main([str(path), "-o", str(out)]) == 0
+    # ranges whose every initial estimate (truth × initial factor) lies in the box: 0.25 … 4 × the rough model
+    args = campaign_cli.build_parser().parse_args(["--example", example, "--config", str(out), "--runs", "4",
+                                                   "--true-range", "0.5:2", "--initial-range", "0.5:2",
+                                                   "--out", str(tmp_path / "campaign")])
+    definition, base, cfg = campaign_cli.resolve(args)
+    assert base.gains == load_yaml(out).gains
+    assert cfg == out
 
 
 def test_the_controller_parameter_validation_accepts_the_written_file(tmp_path):

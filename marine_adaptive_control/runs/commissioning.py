@@ -51,12 +51,14 @@ class DescriptionError(ValueError):
 
 @dataclass(frozen=True)
 class Kind:
-    """How a registered vehicle kind is commissioned: its law mode, the damping parameter and its form, the
+    """How a registered vehicle kind is commissioned: its law mode, the registered example of the kind (the
+    file's ``example``, which ``campaign --example`` must match), the damping parameter and its form, the
     inertia parameter, whether the set-point is an angle, and the set-point keys the description needs.
     A new damping form is a new entry here (and a branch in :func:`..core.commissioning.derive`).
     """
 
     mode: str
+    example: str
     inertia: str
     damping: str
     damping_form: str
@@ -67,8 +69,8 @@ class Kind:
 
 #: The vehicle kinds commissioning covers (scalar kinds with their existing regressors).
 KINDS = MappingProxyType({
-    "nomoto_ship": Kind("position", "m", "d", "linear", True, ("step",), "rudder angle [rad], heading [rad]"),
-    "rov_surge": Kind("velocity", "m", "d0", "quadratic", False, (), "thrust [N], speed [m/s]"),
+    "nomoto_ship": Kind("position", "ship_heading", "m", "d", "linear", True, ("step",), "rudder angle [rad], heading [rad]"),
+    "rov_surge": Kind("velocity", "rov_speed", "m", "d0", "quadratic", False, (), "thrust [N], speed [m/s]"),
 })
 
 TOP_KEYS = ("name", "vehicle", "parameters", "actuator", "sensors", "sample_rate_hz", "setpoints", "bandwidth",
@@ -295,7 +297,7 @@ def commission(desc: VehicleDescription) -> Commissioned:
     rough.update({veh.time_constant_names[0]: desc.time_constant.value})
     lower, upper = desc.lower, design.setpoint_upper
     data = {
-        "example": desc.name, "vehicle": desc.vehicle, "mode": k.mode, "law": "theorem",
+        "example": k.example, "vehicle": desc.vehicle, "mode": k.mode, "law": "theorem",
         "sample_rate_hz": desc.sample_rate_hz, "hold_compensation": True,
         "duration_s": float(desc.duration_s or design.duration_s), "substeps": 20, "seed": 0,
         "true_values": dict(rough), "initial_estimates": dict(rough),
@@ -356,7 +358,7 @@ def params_text(c: Commissioned) -> str:
         "# true_values are the rough model (reproduce's plant unless --true); initial estimates the same.",
         "/**:",
         "  ros__parameters:",
-        f"    example: {desc.name}",
+        f"    example: {k.example}            # the example of this kind (campaign --example {k.example})",
         f"    vehicle: {desc.vehicle}",
         f"    mode: {k.mode}",
         "    law: theorem",
