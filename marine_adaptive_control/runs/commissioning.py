@@ -69,7 +69,8 @@ class Kind:
 
 #: The vehicle kinds commissioning covers (scalar kinds with their existing regressors).
 KINDS = MappingProxyType({
-    "nomoto_ship": Kind("position", "ship_heading", "m", "d", "linear", True, ("step",), "rudder angle [rad], heading [rad]"),
+    "nomoto_ship": Kind("position", "ship_heading", "m", "d", "linear", True, ("step",),
+                        "rudder angle [rad], heading [rad]"),
     "rov_surge": Kind("velocity", "rov_speed", "m", "d0", "quadratic", False, (), "thrust [N], speed [m/s]"),
 })
 
