@@ -72,8 +72,10 @@ def test_a_vehicle_scaled_in_mass_and_damping_gets_the_predicted_gains():
     """m, d and the limits × 10: τ_v, ω_b, λ, K_u, the reference and the program are the same; K, Γ and the box
     scale × 10 (u = m ẍ + d ẋ is × 10 for the same trajectory), α × 1/100 (u̇_d² × 100).
     """
-    base = commission(description_from_mapping(frigate_data())).design
-    big = commission(description_from_mapping(scaled(frigate_data(), 10.0))).design
+    # the frigate and a vessel a tenth of it (× 10 from there: the frigate × 10 would exceed the true-value range
+    # the nodes accept for this kind, m ≤ 1000)
+    base = commission(description_from_mapping(scaled(frigate_data(), 0.1))).design
+    big = commission(description_from_mapping(frigate_data())).design
     same = ("tau_v", "bandwidth", "lam", "k_u", "omega_ref", "rate_limit", "T_min", "T_max", "adaptation_time",
             "repeat_period")
     for name in same:
@@ -238,6 +240,16 @@ def test_no_design_fits_is_refused_with_the_reason(tmp_path, capsys):
     bad.write_text(yaml.safe_dump(data))
     assert commission_cli.main([str(bad), "-o", str(tmp_path / "p.yaml")]) == 2
     assert "above the top speed" in capsys.readouterr().err
+
+
+def test_a_rough_model_the_nodes_would_refuse_is_refused_with_the_reason():
+    """The nodes check true_values (here the rough model) against the kind's physical range."""
+    data = frigate_data()
+    data["parameters"]["m"]["value"] = 5000.0
+    data["actuator"]["u_max"] = data["actuator"]["rate_max"] = 50.0
+    data["actuator"]["u_min"] = -50.0
+    with pytest.raises(CommissioningError, match=r"true_values\.m: 5000 is outside"):
+        commission(description_from_mapping(data))
 
 
 def test_help_names_the_output_option(capsys):

@@ -42,7 +42,7 @@ from marine_sim.sensors import PROFILE_NAMES, QUANTITIES, Channel, SensorError, 
 from ..core.commissioning import COMMAND_FRACTION, CommissioningError, Design, Rough, RoughModel, derive
 from ..vehicles import get as get_vehicle
 from .settings import RunSettings, SettingsError, from_mapping
-from .vehicle_settings import resolve
+from .vehicle_settings import resolve, truth_problems
 
 
 class DescriptionError(ValueError):
@@ -314,6 +314,10 @@ def commission(desc: VehicleDescription) -> Commissioned:
                       "schedule_values": [_r(v) for v in design.schedule_values],
                       "repeat_period": design.repeat_period},
     }
+    problems = truth_problems(veh, rough)     # the nodes validate true_values (the rough model here) by this
+    if problems:
+        raise CommissioningError("the rough model is outside the range the nodes accept as true values: "
+                                 + "; ".join(problems))
     try:
         settings = from_mapping(data)
         resolve(settings)
