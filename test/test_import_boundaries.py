@@ -7,8 +7,7 @@
   ROS message / interface package (the ROS-facing parameter module ``ros_params`` too);
 * ``marine_adaptive_control.logs.mcap_io`` imports no rclpy;
 * the layers — numerical core → vehicles and plants → runs → campaigns and tuning → logs → ROS → CLI —
-  each import only from the layers to their left (:data:`LAYERS`; the few wrong dependencies still to fix
-  are listed in :data:`KNOWN_UPWARD`), so a library module never imports ``cli``;
+  each import only from the layers to their left (:data:`LAYERS`), so a library module never imports ``cli``;
 * there is no import cycle between the modules of the three packages;
 * imports inside a function are for optional dependencies only (:data:`OPTIONAL`).
 
@@ -58,15 +57,6 @@ LAYERS = {
     "cli": ("marine_adaptive_control.cli",),
 }
 ORDER = list(LAYERS)
-#: Imports against the layer order, each a wrong dependency with its fix:
-KNOWN_UPWARD = {
-    # the BlueROV2 example's own ``reproduce`` (an argparse-level function) writes pid_run.mcap; it goes
-    # with the BlueROV2's second stack (one run path for every vehicle).
-    ("marine_adaptive_control.runs.bluerov2_example", "marine_adaptive_control.logs.offline_log"),
-    # the log reports decode odometry with the nodes' message layouts: the layouts (topic tables, field
-    # order, duck-typed decoders) belong in the logs layer, the message construction in ros_bridge.
-    ("marine_adaptive_control.logs.log_report", "marine_adaptive_control.ros.ros_bridge"),
-}
 #: Optional dependencies, the only imports allowed inside a function: plots, the campaign cluster and its
 #: Parquet files, the gain search, ROS (in the modules that must import without it: the ROS bridge, which
 #: the log tools use offline, and replay's report-only mode), the ament index (absent in a plain pip
@@ -209,14 +199,8 @@ def test_every_module_has_a_layer():
 def test_layers_import_only_to_their_left():
     bad = [f"{mod} ({layer_of(mod)}) imports {dep} ({layer_of(dep)})"
            for mod, deps in package_graph().items() for dep in sorted(deps)
-           if ORDER.index(layer_of(dep)) > ORDER.index(layer_of(mod)) and (mod, dep) not in KNOWN_UPWARD]
+           if ORDER.index(layer_of(dep)) > ORDER.index(layer_of(mod))]
     assert bad == []
-
-
-def test_known_wrong_dependencies_still_exist():
-    """An entry of KNOWN_UPWARD that was fixed is removed from the list."""
-    graph = package_graph()
-    assert [pair for pair in sorted(KNOWN_UPWARD) if pair[1] not in graph.get(pair[0], ())] == []
 
 
 def test_no_library_module_imports_cli():

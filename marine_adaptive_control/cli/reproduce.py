@@ -22,9 +22,9 @@ from ..campaigns.bluerov2_campaign import reproduce_from_campaign
 from ..campaigns.campaign_draws import read_definition
 from ..campaigns.campaign_space import run_settings
 from ..core.runner import log_shapes
+from ..logs.bluerov2_report import reproduce as reproduce_own
 from ..runs.analysis import summarize
 from ..runs.assembly import run, true_values
-from ..runs.bluerov2_example import reproduce as reproduce_own
 from ..runs.bluerov2_example import run as run_6dof
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
 from ..runs.overrides import apply_sets, parse_pairs

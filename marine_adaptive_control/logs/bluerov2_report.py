@@ -1,4 +1,5 @@
-"""The ``bluerov2_heavy`` run of the main job, reported from its MCAP log (no rclpy).
+"""The ``bluerov2_heavy`` run of the main job, reported from its MCAP log (no rclpy); and its offline
+``reproduce`` (:func:`reproduce`), which writes the PID run as an MCAP log for ``identify``.
 
 The 6-DOF example's figures of merit are not the 1-DOF examples' (:func:`.log_report.write_report`):
 what a BlueROV2 run is judged on is every thruster's T̂ against its T over time, the position and
@@ -24,14 +25,18 @@ waypoints (1 m deep) is a 1 m dive.
 from __future__ import annotations
 
 import json
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from ..runs import bluerov2_example as ex
 from ..runs.example_registry import EXAMPLES
-from ..runs.settings import RunSettings, SettingsError, from_mapping, read_parameter_file
+from ..runs.overrides import parse_pairs
+from ..runs.settings import RunSettings, SettingsError, config_dir, from_mapping, read_parameter_file
 from .log_report import STATE_TOPIC, LogReportError, _clean, load_log, log_section
+from .offline_log import write_run_log
 
 EXAMPLE = ex.EXAMPLE
 #: Keys of the offline example's parameter file that the ROS nodes do not take (they warn about them).
@@ -118,3 +123,90 @@ def write_report(path, out_dir, *, config, namespace, duration_s=None, plots=Tru
                                      title_suffix=f" (from {Path(path).name})")
     (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
     return summary
+
+
+# -- the offline run (``reproduce --example bluerov2_heavy``) -----------------------------------------
+
+def write_pid_log(s: ex.ExampleSettings, pid_log, path: Path):
+    """The PID run as an MCAP log with the simulator's topics (:mod:`..logs.offline_log`), for ``identify``; its
+    path.
+    """
+    meta = {"example": ex.EXAMPLE, "law": "pid", "true_values": dict(s.true_values),
+            "initial_estimates": dict(s.initial_estimates), "sample_rate_hz": str(s.sample_rate_hz)}
+    return str(write_run_log(path, pid_log, vehicle=ex.data.DATA.name, actuator_names=ex.data.DATA.actuator_names,
+                             metadata=meta, overwrite=True))
+
+
+def reproduce(args, parser, budget=None) -> int:
+    """``reproduce --example bluerov2_heavy`` (called by :mod:`..cli.reproduce` with its parsed ``args``).
+
+    Supports ``--config``, ``--true``, ``--initial``, ``--duration``, ``--rate``, ``--out``,
+    ``--no-plots``, ``--quiet``, ``--sensors`` (the BlueROV2 profiles, docs/guides/sensors.md) and, with
+    ``--sensors typical`` or ``harsh``, ``--seed``; ``--set`` and ``--no-hold-compensation`` are refused.
+    Writes ``<out>/bluerov2_heavy/summary.json``, two figures and
+    ``pid_run.mcap`` (the PID run with the simulator's topics, for ``identify``).
+    """
+    sensors = getattr(args, "sensors", None) or "ideal"
+    refused = [f for f, v in (("--set", args.set), ("--seed", args.seed if sensors == "ideal" else None),
+                              ("--no-hold-compensation", args.no_hold_compensation)) if v]
+    if refused:
+        parser.error(f"the {ex.EXAMPLE} example does not take {', '.join(refused)}"
+                     + (" (--seed: with --sensors typical or harsh only)" if "--seed" in refused else ""))
+    path = Path(args.config) if args.config else config_dir() / "offline" / f"{ex.EXAMPLE}.yaml"
+    try:
+        s = ex.load(path)
+        changes = {}
+        for flag, key, items in (("--true", "true_values", args.true),
+                                 ("--initial", "initial_estimates", args.initial)):
+            extra = parse_pairs(items, flag)
+            if extra:
+                unknown = sorted(set(extra) - set(ex.data.DATA.true_values))
+                if unknown:
+                    raise SettingsError(f"{flag} {unknown[0]}: unknown; expected names "
+                                        f"{sorted(ex.data.DATA.true_values)}")
+                changes[key] = dict(getattr(s, key), **extra)
+        if args.duration is not None:
+            changes["duration_s"] = float(args.duration)
+        if args.rate is not None:
+            changes["sample_rate_hz"] = float(args.rate)
+        if changes.get("duration_s", 1.0) <= 0 or changes.get("sample_rate_hz", 1.0) <= 0:
+            raise SettingsError("--duration and --rate must be > 0")
+        s = s.replace(**changes)
+    except (SettingsError, ValueError) as exc:
+        parser.error(str(exc))
+    out_dir = Path(args.out) / ex.EXAMPLE
+    out_dir.mkdir(parents=True, exist_ok=True)
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    say(f"[reproduce] {ex.EXAMPLE}: BlueROV2 Heavy (von Benzon 2022 plant, Wu 2018 start), 6 DOF, Theorem 2 "
+        f"— config {path}; {s.duration_s:g} s at {s.sample_rate_hz:g} Hz, {sensors} sensors, adaptive, known-parameter "
+        "and PID runs")
+    refused = budget(s, sensors, out_dir, say) if budget is not None else None   # estimate and refuse first
+    if refused is not None:
+        return refused
+    t0 = time.perf_counter()
+    try:
+        summary, log, known_log, pid_log = ex.summarize(s, sensors=sensors, seed=args.seed or 0)
+    except (SettingsError, ValueError, ArithmeticError) as exc:
+        print(f"reproduce: error: {exc}", file=sys.stderr)
+        return 2
+    except MemoryError as exc:          # a --force run beyond the machine
+        print(f"reproduce: error: out of memory during the run ({exc}); nothing written", file=sys.stderr)
+        return 2
+    summary["config_file"] = str(path)
+    summary["wall_time_s"] = time.perf_counter() - t0
+    if not args.no_plots:
+        summary["figures"] = ex.plot(log, known_log, s, out_dir, pid_log)
+    summary["pid_log"] = write_pid_log(s, pid_log, out_dir / "pid_run.mcap")
+    out = out_dir / "summary.json"
+    out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    a, r = summary["adaptive"], summary["ratio_adaptive_over_known"]
+    when = a["T_hat_within_5pct_from_s"]
+    r = {k: "n/a" if v is None else f"{v:.3g}" for k, v in r.items()}   # None: the known law's error is 0
+    rp = summary["ratio_pid_over_adaptive"]
+    rp = {k: "n/a" if v is None else f"{v:.3g}" for k, v in rp.items()}
+    say(f"[reproduce] every T̂ within 5 % from {'never' if when is None else f'{when:.1f} s'}; "
+        f"2nd-half RMS position {a['position_rms_m'] * 100:.2f} cm, attitude {a['attitude_rms_deg']:.2f}°; "
+        f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}; PID ÷ adaptive: "
+        f"{rp['position_rms_m']}, {rp['attitude_rms_deg']}")
+    print(out)
+    return 0

@@ -46,12 +46,12 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from ..ros import ros_bridge as bridge
 from ..runs import examples
 from ..runs.plotting import plot_baseline, plot_estimates, plot_states
 from ..runs.settings import RunSettings, SettingsError, from_mapping, to_mapping
 from ..vehicles import VehicleFrames, make_vehicle
 from ..vehicles.frames import FRD_SUFFIXES, NED_SUFFIX
+from . import message_layouts as bridge
 from .mcap_io import (
     TOOL_MEMORY_LIMIT_BYTES,
     McapIoError,
@@ -63,9 +63,9 @@ from .mcap_io import (
 )
 
 RUN_METADATA_NAME = "marine_adaptive_control.run"
-#: Set-point topics (the controller's table: :data:`~..ros.ros_bridge.SETPOINT_TOPICS`).
+#: Set-point topics (the controller's table: :data:`.message_layouts.SETPOINT_TOPICS`).
 REFERENCE_TOPICS = bridge.SETPOINT_TOPICS
-#: Pose / twist set-points (every DOF at once; :data:`~..ros.ros_bridge.VECTOR_SETPOINT_TOPICS` → mode).
+#: Pose / twist set-points (every DOF at once; :data:`.message_layouts.VECTOR_SETPOINT_TOPICS` → mode).
 VECTOR_REFERENCE_TOPICS = bridge.VECTOR_SETPOINT_TOPICS
 STREAMS = ("odom", "accel", "joint_states", "u_c", "estimates")
 #: Published by the controller since 0.1.0: what the law computed (see nodes/controller.py).
