@@ -19,7 +19,8 @@ def held_out_definition(example: str, runs: int, duration: float, seed: int = 7)
     """The campaign definition of the `typical` campaign's held-out stream (``campaign_space.run_settings`` draws
     its runs); ``seed`` 0 gives the tuning stream instead.
     """
-    from marine_adaptive_control.cli.campaign import build_parser, resolve
+    from marine_adaptive_control.campaigns.campaign_cluster import resolve
+    from marine_adaptive_control.cli.campaign import build_parser
 
     args = build_parser().parse_args(["--example", example, "--runs", str(runs), "--duration", str(duration),
                                       "--out", "unused", *TYPICAL_CAMPAIGN_ARGS, "--seed", str(seed)])

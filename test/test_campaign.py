@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 import pytest
 from ros_processes import Processes, installed_or_module
 
+from marine_adaptive_control.campaigns import campaign_cluster, campaign_store
 from marine_adaptive_control.campaigns.campaign_draws import read_definition
 from marine_adaptive_control.cli import campaign
 
@@ -45,7 +46,7 @@ def rows(out):
 
 def in_process_rows(out, runs):
     """The rows of these runs computed here, as one batch (the batch core equals single runs: test_batch)."""
-    cols = campaign.run_campaign_batch(read_definition(out), list(runs))["columns"]
+    cols = campaign_cluster.run_campaign_batch(read_definition(out), list(runs))["columns"]
     return [dict(zip(cols, vals)) for vals in zip(*cols.values())]
 
 
@@ -198,7 +199,7 @@ def test_bad_arguments_fail_before_anything_starts(tmp_path, monkeypatch, capsys
     def no_cluster(*a, **k):
         raise AssertionError("a cluster was started for bad arguments")
 
-    monkeypatch.setattr(campaign, "connect", no_cluster)
+    monkeypatch.setattr(campaign_cluster, "connect", no_cluster)
     out = tmp_path / "c"
     with pytest.raises(SystemExit) as exc:
         campaign.main(["--runs", "4", "--duration", "5", "--out", str(out)] + extra)
@@ -211,7 +212,7 @@ def test_folder_of_another_campaign_or_a_file_is_refused(tmp_path, monkeypatch, 
     out = tmp_path / "c"
     (out).mkdir()
     (out / "manifest.json").write_text(json.dumps({"definition_hash": "0" * 16, "batch_size": 1, "done": []}))
-    monkeypatch.setattr(campaign, "connect", lambda *a: pytest.fail("cluster started"))
+    monkeypatch.setattr(campaign_cluster, "connect", lambda *a: pytest.fail("cluster started"))
     with pytest.raises(SystemExit):
         campaign.main(["--runs", "4", "--duration", "5", "--out", str(out)])
     assert "holds a different campaign" in capsys.readouterr().err
@@ -241,6 +242,6 @@ def test_workers_without_this_package_are_refused():
             self.closed = True
 
     client = Client()
-    with pytest.raises(campaign.CampaignError, match="10.0.0.2") as exc:
-        campaign.check_workers(client)
+    with pytest.raises(campaign_store.CampaignError, match="10.0.0.2") as exc:
+        campaign_cluster.check_workers(client)
     assert "10.0.0.3" not in str(exc.value) and client.closed

@@ -15,6 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from marine_adaptive_control.campaigns import bluerov2_campaign as bc
+from marine_adaptive_control.campaigns import campaign_cluster
 from marine_adaptive_control.campaigns.campaign_draws import draw_run, read_definition
 from marine_adaptive_control.campaigns.campaign_space import make_definition
 from marine_adaptive_control.cli import campaign, reproduce
@@ -137,7 +138,7 @@ BAD = [
 
 @pytest.mark.parametrize("extra,message", BAD, ids=[" ".join(a) for a, _ in BAD])
 def test_bad_arguments_fail_before_anything_starts(tmp_path, monkeypatch, capsys, extra, message):
-    monkeypatch.setattr(campaign, "connect", lambda *a, **k: pytest.fail("a cluster was started"))
+    monkeypatch.setattr(campaign_cluster, "connect", lambda *a, **k: pytest.fail("a cluster was started"))
     out = tmp_path / "c"
     with pytest.raises(SystemExit) as exc:
         campaign.main(["--example", "bluerov2_heavy", "--runs", "2", "--duration", "2", "--out", str(out)] + extra)

@@ -2,6 +2,7 @@
 
 import pytest
 
+from marine_adaptive_control.campaigns import campaign_cluster
 from marine_adaptive_control.cli import campaign
 
 pytestmark = pytest.mark.offline
@@ -34,8 +35,8 @@ def test_a_sensor_campaign_whose_error_arrays_cannot_fit_in_memory_is_refused(tm
 def test_the_estimate_of_a_small_campaign_fits():
     args = campaign.build_parser().parse_args(["--example", "rov_speed", "--runs", "10", "--duration", "30",
                                                "--out", "unused", "--workers", "2"])
-    definition, base, _ = campaign.resolve(args)
-    est = campaign.estimate(args, definition, base)
+    definition, base, _ = campaign_cluster.resolve(args)
+    est = campaign_cluster.estimate(args, definition, base)
     assert est["samples_per_run"] == 301 and est["workers"] == 2
-    assert est["time_s"] == pytest.approx(10 * 301 * campaign.BATCH_SAMPLE_S / 2)
-    assert campaign.budget_problem(args, est) is None
+    assert est["time_s"] == pytest.approx(10 * 301 * campaign_cluster.BATCH_SAMPLE_S / 2)
+    assert campaign_cluster.budget_problem(args, est) is None

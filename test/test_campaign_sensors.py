@@ -98,8 +98,8 @@ def test_criteria_from_the_columns():
 
 
 def test_ship_harsh_rows_equal_single_runs(example_settings):
+    from marine_adaptive_control.campaigns.campaign_cluster import run_campaign_batch
     from marine_adaptive_control.campaigns.campaign_space import make_definition
-    from marine_adaptive_control.cli.campaign import run_campaign_batch
 
     base = example_settings("ship_heading", duration_s=10.0)
     definition = make_definition("ship_heading", base, runs=2, true_range=["0.5:2"], initial_range=["0.5:2"],

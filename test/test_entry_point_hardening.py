@@ -23,6 +23,8 @@ import pyarrow.parquet as pq
 import pytest
 from ros_processes import Processes, installed_or_module
 
+from marine_adaptive_control.campaigns import campaign_cluster, campaign_store
+from marine_adaptive_control.campaigns.campaign_draws import read_definition
 from marine_adaptive_control.cli import campaign, reproduce
 
 pytestmark = pytest.mark.offline
@@ -39,11 +41,11 @@ def _build(out, seed=0, runs=4, batch=2):
     """A finished campaign folder (every batch done, nothing merged yet); returns its command line."""
     argv = _argv(out, seed, runs, batch)
     args = campaign.build_parser().parse_args(argv)
-    definition, _, _ = campaign.resolve(args)
-    manifest, _ = campaign.open_campaign(Path(out), definition, batch)
+    definition, _, _ = campaign_cluster.resolve(args)
+    manifest, _ = campaign_store.open_campaign(Path(out), definition, batch)
     for b in range(manifest["batches"]):
-        result = campaign.run_campaign_batch(definition, campaign._batch_runs(manifest, b))
-        campaign.record_batch(Path(out), manifest, definition, b, result)
+        result = campaign_cluster.run_campaign_batch(definition, campaign_store.batch_runs(manifest, b))
+        campaign_store.record_batch(Path(out), manifest, definition, b, result)
     return argv
 
 
@@ -65,7 +67,7 @@ def folder(finished, tmp_path):
 
 
 def _no_cluster(monkeypatch):
-    monkeypatch.setattr(campaign, "connect", lambda *a: pytest.fail("a cluster was started"))
+    monkeypatch.setattr(campaign_cluster, "connect", lambda *a: pytest.fail("a cluster was started"))
 
 
 def _main_code(main, argv, capsys):
@@ -188,8 +190,8 @@ def test_the_merged_runs_equal_the_runs_computed_directly(folder, monkeypatch, c
     out, argv, _ = folder
     _no_cluster(monkeypatch)
     assert _main_code(campaign.main, argv, capsys)[0] == 0
-    definition = campaign.read_definition(out)
-    cols = campaign.run_campaign_batch(definition, [0, 1, 2, 3])["columns"]
+    definition = read_definition(out)
+    cols = campaign_cluster.run_campaign_batch(definition, [0, 1, 2, 3])["columns"]
     got = pq.read_table(out / "runs.parquet").to_pydict()
     assert got == cols
 
@@ -406,14 +408,15 @@ def test_reproduce_bluerov2_heavy_refuses_a_run_beyond_the_budget_with_its_estim
 
 def test_the_bluerov2_heavy_estimate_scales_with_the_run(tmp_path):
     from marine_adaptive_control.runs import bluerov2_example as bx
+    from marine_adaptive_control.runs import run_budget
     from marine_adaptive_control.runs.settings import config_dir
 
     s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=1e7)
-    est = reproduce.estimate_bluerov2(s, plots=False)
+    est = run_budget.estimate_bluerov2(s, plots=False)
     assert est["runs"] == 3 and est["samples"] == int(round(1e7 * s.sample_rate_hz)) + 1
     assert est["memory_bytes"] > 30 * 2**30          # the three logs of 1e9 samples
     assert est["time_s"] > 1e5
-    assert "does not fit in memory" in reproduce.budget_problem(est, tmp_path)
+    assert "does not fit in memory" in run_budget.budget_problem(est, tmp_path)
 
 
 def _tune(capsys, tmp_path, *extra):
@@ -478,15 +481,16 @@ def test_identify_refuses_initial_values_outside_the_vehicles_range(rov_log, tmp
 def test_identify_never_writes_a_non_finite_estimate(rov_log, tmp_path, monkeypatch, capsys):
     """Whatever the estimator returns: a non-finite θ̂ or T̂ is an error, and no summary is written."""
     from marine_adaptive_control.cli import identify
+    from marine_adaptive_control.logs import log_identification
 
-    real = identify.identify
+    real = log_identification.identify
 
     def diverging(*a, **k):
         res = real(*a, **k)
         res.theta_final[0] = float("nan")
         return res
 
-    monkeypatch.setattr(identify, "identify", diverging)
+    monkeypatch.setattr(log_identification, "identify", diverging)
     out = tmp_path / "out"
     code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet"], capsys)
     assert code == 2
@@ -564,7 +568,7 @@ def test_identify_refuses_a_log_beyond_the_budget_with_its_estimate(rov_log, tmp
 
 
 def test_the_identify_estimate_scales_with_the_messages():
-    from marine_adaptive_control.cli import identify
+    from marine_adaptive_control.logs import log_identification as identify
 
     small, big = identify.estimate_identify(1000), identify.estimate_identify(10**9)
     assert big["time_s"] == pytest.approx(small["time_s"] * 1e6, rel=1e-3)

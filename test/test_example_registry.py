@@ -174,8 +174,8 @@ def test_each_entry_agrees_with_its_parameter_file_and_vehicle(name):
 def test_campaigns_accept_the_entrys_sensor_profiles_only(name):
     from types import SimpleNamespace
 
+    from marine_adaptive_control.campaigns.campaign_cluster import resolve
     from marine_adaptive_control.campaigns.campaign_space import make_definition
-    from marine_adaptive_control.cli.campaign import resolve
     from marine_adaptive_control.runs.settings import SettingsError
 
     e = reg.get(name)
@@ -207,6 +207,7 @@ def test_entries_are_frozen_and_checked():
 def test_commands_offer_what_they_offered_before_the_registry():
     """The choices and defaults of reproduce, campaign, tune and run_examples, read from the registry."""
     from marine_adaptive_control.cli import campaign, reproduce, run_examples, tune
+    from marine_adaptive_control.ros import main_job
 
     def action(parser, dest):
         return next(a for a in parser._actions if a.dest == dest)
@@ -219,7 +220,7 @@ def test_commands_offer_what_they_offered_before_the_registry():
         "rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel",
         "bluerov2_heavy": "/bluerov2"}
     assert {n: e.ros_duration_s for n, e in reg.EXAMPLES.items() if e.ros_duration_s} == {"bluerov2_heavy": 150.0}
-    assert run_examples.example_config("bluerov2_heavy").relative_to(reg.get("rov_speed").config_path().parent) \
+    assert main_job.example_config("bluerov2_heavy").relative_to(reg.get("rov_speed").config_path().parent) \
         == Path("offline/bluerov2_heavy.yaml")
     parsers = {"reproduce": None, "campaign": campaign.build_parser(), "tune": tune.build_parser()}
     assert tuple(action(parsers["campaign"], "example").choices) == reg.campaign_examples()

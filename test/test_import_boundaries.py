@@ -9,7 +9,10 @@
 * the layers — numerical core → vehicles and plants → runs → campaigns and tuning → logs → ROS → CLI —
   each import only from the layers to their left (:data:`LAYERS`), so a library module never imports ``cli``;
 * there is no import cycle between the modules of the three packages;
-* imports inside a function are for optional dependencies only (:data:`OPTIONAL`).
+* imports inside a function are for optional dependencies only (:data:`OPTIONAL`);
+* a ``cli`` module holds its command line only: no class, and no function but ``build_parser``, ``main`` and
+  private helpers (``_name``) of at most :data:`CLI_HELPER_MAX_LINES` lines that turn options into the library's
+  arguments or output (the library code a command runs is in the layers to the left).
 
 Imports are read with :mod:`ast` (``import x``, ``from x import y``, relative imports resolved), so an
 import inside a function cannot slip through.
@@ -285,3 +288,39 @@ def test_offline_run_needs_no_ros():
             "assert len(log) == 51\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
+
+
+#: Longest private helper a ``cli`` module may define (argument checks and conversions, a line of output).
+CLI_HELPER_MAX_LINES = 25
+
+
+def cli_definitions(path: Path):
+    """(kind, name, lines) of every class and function defined at the top of ``path`` that a ``cli`` module may
+    not hold: a class; a function other than ``build_parser`` and ``main``, unless private and short.
+    """
+    for node in ast.parse(path.read_text(encoding="utf-8"), str(path)).body:
+        lines = getattr(node, "end_lineno", 0) - getattr(node, "lineno", 0) + 1
+        if isinstance(node, ast.ClassDef):
+            yield "class", node.name, lines
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name not in ("build_parser", "main"):
+            if not node.name.startswith("_") or lines > CLI_HELPER_MAX_LINES:
+                yield "function", node.name, lines
+
+
+def test_cli_modules_hold_argparse_and_main_only():
+    bad = [f"{path.relative_to(ROOT)}: {kind} {name} ({lines} lines)"
+           for path in sources("marine_adaptive_control/cli") for kind, name, lines in cli_definitions(path)]
+    assert bad == [], "library code belongs in the layers to the left of cli"
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("def main():\n    pass\ndef build_parser():\n    pass\n", []),
+    ("def _check(args):\n    pass\n", []),
+    ("def estimate(args):\n    pass\n", [("function", "estimate", 2)]),
+    ("def _long():\n" + "    x = 1\n" * 30, [("function", "_long", 31)]),
+    ("class Process:\n    pass\n", [("class", "Process", 2)]),
+])
+def test_the_cli_rule_sees_classes_public_and_long_functions(tmp_path, source, expected):
+    f = tmp_path / "probe.py"
+    f.write_text(source)
+    assert list(cli_definitions(f)) == expected

@@ -160,26 +160,26 @@ def test_impossible_duration_is_refused_with_its_estimate(tmp_path):
 
 
 def test_estimate_follows_samples_and_row_size_and_the_machine(tmp_path, monkeypatch):
-    from marine_adaptive_control.cli import reproduce
+    from marine_adaptive_control.runs import run_budget
     from marine_adaptive_control.runs.settings import load_yaml
 
     s = load_yaml(REPO_ROOT / "config" / "rov_speed.yaml").replace(duration_s=1e5)
-    e = reproduce.estimate_run(s, plots=False)
+    e = run_budget.estimate_run(s, plots=False)
     samples = int(round(1e5 * s.sample_rate_hz)) + 1
     assert e["samples"] == samples
-    assert e["memory_bytes"] == int(2 * samples * e["row_bytes"] * reproduce.LOG_COPIES[False]
-                                    + reproduce.BASE_MEMORY_BYTES)
+    assert e["memory_bytes"] == int(2 * samples * e["row_bytes"] * run_budget.LOG_COPIES[False]
+                                    + run_budget.BASE_MEMORY_BYTES)
     assert e["time_s"] == pytest.approx(2 * samples * e["step_s"])
     assert 1e-6 < e["step_s"] < 0.1
-    monkeypatch.setattr(reproduce, "available_memory", lambda: 10 * e["memory_bytes"])
+    monkeypatch.setattr(run_budget, "available_memory", lambda: 10 * e["memory_bytes"])
     fits = dict(e, time_s=10.0)
-    assert reproduce.budget_problem(fits, tmp_path) is None
-    monkeypatch.setattr(reproduce, "available_memory", lambda: e["memory_bytes"])
-    assert "does not fit in memory" in reproduce.budget_problem(fits, tmp_path)
-    monkeypatch.setattr(reproduce, "available_memory", lambda: 10 * e["memory_bytes"])
-    assert "longer than" in reproduce.budget_problem(dict(e, time_s=1e6), tmp_path)
-    assert "does not fit on disk" in reproduce.budget_problem(dict(fits, disk_bytes=2**62), tmp_path)
-    assert reproduce.available_memory() > 0
+    assert run_budget.budget_problem(fits, tmp_path) is None
+    monkeypatch.setattr(run_budget, "available_memory", lambda: e["memory_bytes"])
+    assert "does not fit in memory" in run_budget.budget_problem(fits, tmp_path)
+    monkeypatch.setattr(run_budget, "available_memory", lambda: 10 * e["memory_bytes"])
+    assert "longer than" in run_budget.budget_problem(dict(e, time_s=1e6), tmp_path)
+    assert "does not fit on disk" in run_budget.budget_problem(dict(fits, disk_bytes=2**62), tmp_path)
+    assert run_budget.available_memory() > 0
 
 
 # --- replay / recover -----------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from marine_adaptive_control.campaigns.shipping_checks import (
     run_checks,
     with_gains,
 )
-from marine_adaptive_control.cli.tune import (
+from marine_adaptive_control.campaigns.tuning import (
     NEVER_FACTOR,
     TIE_BREAK,
     best_record,

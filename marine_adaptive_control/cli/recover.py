@@ -22,7 +22,7 @@ from ..logs.mcap_io import McapIoError, recover
 from ..logs.mcap_io.writer import PART_SUFFIX
 
 
-def default_output(src: Path) -> Path:
+def _default_output(src: Path) -> Path:
     """``x.mcap.part`` → ``x.mcap``; anything else → ``<stem>.recovered.mcap``."""
     if src.name.endswith(PART_SUFFIX) and len(src.name) > len(PART_SUFFIX):
         return src.with_name(src.name[: -len(PART_SUFFIX)])
@@ -30,7 +30,7 @@ def default_output(src: Path) -> Path:
     return src.with_name(stem + ".recovered.mcap")
 
 
-def output_problem(src: Path, dst: Path):
+def _output_problem(src: Path, dst: Path):
     """Why ``dst`` cannot be the repaired copy of ``src`` (checked before anything is read), or None."""
     if src.exists() and dst.exists() and src.resolve() == dst.resolve():
         return f"output {dst} is the input; give another with -o"
@@ -60,8 +60,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     src = Path(args.input)
-    dst = Path(args.output) if args.output else default_output(src)
-    problem = output_problem(src, dst)
+    dst = Path(args.output) if args.output else _default_output(src)
+    problem = _output_problem(src, dst)
     if problem is not None:
         print(f"recover: {problem}", file=sys.stderr)
         return 1
