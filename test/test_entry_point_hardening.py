@@ -551,9 +551,10 @@ def test_identify_refuses_a_log_beyond_the_budget_with_its_estimate(rov_log, tmp
     below what the 20 s log costs; --force starts it anyway.
     """
     from marine_adaptive_control.cli import identify
+    from marine_adaptive_control.logs import log_identification
 
-    monkeypatch.setattr(identify, "MAX_UNATTENDED_S", 1e-3)
-    monkeypatch.setattr(identify, "read_log", lambda *a: pytest.fail("the log was read"))
+    monkeypatch.setattr(log_identification, "MAX_UNATTENDED_S", 1e-3)
+    monkeypatch.setattr(log_identification, "read_log", lambda *a: pytest.fail("the log was read"))
     out = tmp_path / "out"
     code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet"], capsys)
     assert code == 2
@@ -561,7 +562,7 @@ def test_identify_refuses_a_log_beyond_the_budget_with_its_estimate(rov_log, tmp
     assert "messages" in line and "--force" in line and "longer than" in line
     assert not (out / "summary.json").exists()
     monkeypatch.undo()
-    monkeypatch.setattr(identify, "MAX_UNATTENDED_S", 1e-3)
+    monkeypatch.setattr(log_identification, "MAX_UNATTENDED_S", 1e-3)
     code, err = _main_code(identify.main, [str(rov_log), "--out", str(out), "--no-plots", "--quiet", "--force"],
                            capsys)
     assert code == 0, err
