@@ -2,11 +2,11 @@
 """Throughput of the 6-DOF ``bluerov2_heavy`` campaign, as JSON: the single-run loop and the campaign on two workers.
 
 The batch core steps scalar vehicles only, so a BlueROV2 campaign runs each run through the example's
-single-run path inside its Dask task (``marine_adaptive_control/campaigns/bluerov2_campaign.py``). Both figures are
+single-run path inside its Dask task (``marine_adaptive_control/campaigns/single_run_campaign.py``). Both figures are
 measured in the same command on runs of the default campaign space (true values 0.5–2 x the von Benzon
 values and 0.05 s lags, Wu 2018 starts; 100 Hz, 2 RK4 substeps):
 
-* ``single_run_loop``: :func:`marine_adaptive_control.campaigns.bluerov2_campaign.run_one` (the example's single-run
+* ``single_run_loop``: :func:`marine_adaptive_control.campaigns.single_run_campaign.run_one` (the single-run
   path plus the row's reductions), one run after another in this process;
 * ``campaign_two_workers``: the ``campaign`` command (a fresh process: interpreter start, imports, local Dask
   cluster of ``--workers`` processes, parquet, summary and figures, shut-down — all in the wall time).
@@ -33,9 +33,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from marine_adaptive_control.campaigns.bluerov2_campaign import load_base, run_one, run_settings  # noqa: E402
 from marine_adaptive_control.campaigns.campaign_space import make_definition  # noqa: E402
-from marine_adaptive_control.runs.settings import config_dir  # noqa: E402
+from marine_adaptive_control.campaigns.single_run_campaign import run_one, run_settings  # noqa: E402
+from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from campaign_throughput import campaign_command, rates  # noqa: E402  (the ROV bench's: one definition)
@@ -50,7 +50,7 @@ def main():
     ap.add_argument("--json", help="also write the JSON to this file")
     args = ap.parse_args()
 
-    base = load_base(config_dir() / "offline" / "bluerov2_heavy.yaml", duration_s=args.duration)
+    base = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=args.duration)
     definition = make_definition("bluerov2_heavy", base, runs=max(args.runs, args.single_runs),
                                  true_range=["0.5:2"], initial_range=None, seed=0)
     out = {"example": "bluerov2_heavy", "path": "single-run path in each Dask task (the batch core is scalar only)",

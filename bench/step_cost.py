@@ -25,24 +25,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from marine_adaptive_control.runs.example_registry import EXAMPLES  # noqa: E402
 from marine_adaptive_control.runs.examples import make_controller, make_plant, make_schedule  # noqa: E402
-from marine_adaptive_control.runs.settings import config_dir, load_yaml  # noqa: E402
+from marine_adaptive_control.runs.settings import load_yaml  # noqa: E402
 
 
 def _closed_loop(example, duration):
     """(steps, wall ns, CPU ns (steps,) each, wall s, settings, vehicle, mode, h) of one closed loop."""
-    if example == "bluerov2_heavy":   # offline-only 6-DOF example (not a registered vehicle)
-        from marine_adaptive_control.runs import bluerov2_example as bx
-
-        s = bx.load(config_dir() / "offline" / f"{example}.yaml").replace(duration_s=duration)
-        plant, ctrl, sched = bx.make_plant(s), bx.make_controller(s), bx.make_schedule(s)
-        x = plant.initial_state(eta0=s.initial_pose)
-        vehicle, mode = "bluerov2_heavy", "position"
-    else:
-        s = load_yaml(config_dir() / f"{example}.yaml").replace(duration_s=duration)
-        plant, ctrl, sched = make_plant(s), make_controller(s), make_schedule(s)
-        x = plant.initial_state()
-        vehicle, mode = s.vehicle, s.mode
+    s = load_yaml(EXAMPLES[example].config_path()).replace(duration_s=duration)
+    plant, ctrl, sched = make_plant(s), make_controller(s), make_schedule(s)
+    x = plant.initial_state(eta0=s.initial_pose) if s.initial_pose else plant.initial_state()
+    vehicle, mode = s.vehicle, s.mode
     h = ctrl.h
     steps = int(round(duration / h))
     step_ns = np.empty(steps)

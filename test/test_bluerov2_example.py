@@ -1,4 +1,5 @@
-"""The offline ``bluerov2_heavy`` example: a shortened closed loop, and ``reproduce --example bluerov2_heavy``.
+"""The offline ``bluerov2_heavy`` example (the ``thrusters_and_pose`` summary of the common run path): a shortened
+closed loop, and ``reproduce --example bluerov2_heavy``.
 
 The full example (240 s) is reported in the summary it writes; here its first 40 s (the first pass
 through the waypoints: 3 m north, dive with a 90° turn, 3 m east) with the shipped settings, flown by
@@ -14,8 +15,10 @@ import pytest
 import yaml
 
 from marine_adaptive_control.cli import reproduce
-from marine_adaptive_control.runs import bluerov2_example as bx
-from marine_adaptive_control.runs.settings import SettingsError, config_dir
+from marine_adaptive_control.runs.analysis import summarize_thrusters_and_pose
+from marine_adaptive_control.runs.assembly import make_controller
+from marine_adaptive_control.runs.settings import SettingsError, config_dir, from_mapping, load_yaml
+from marine_adaptive_control.runs.vehicle_settings import resolve
 from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_vehicle_data import bluerov2_heavy as data
 
@@ -31,14 +34,14 @@ PID_POS_MAX, PID_ATT_MAX = 0.008, 0.12
 
 @pytest.fixture(scope="module")
 def short_run():
-    s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=SHORT_S)
-    return (s,) + bx.summarize(s)
+    s = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=SHORT_S)
+    return (s,) + summarize_thrusters_and_pose(s)
 
 
 def test_the_example_starts_from_the_wu2018_datasheet_and_the_von_benzon_plant(short_run):
     s = short_run[0]
     assert dict(s.initial_estimates) == pytest.approx(data.WU2018_ESTIMATES, rel=1e-3)
-    assert dict(s.true_values) == dict(data.DATA.true_values)
+    assert dict(resolve(s).true_values) == dict(data.DATA.true_values)
     assert s.sample_rate_hz == 100.0 and s.limits.u_max[0] > -s.limits.u_min[0]   # forward > reverse
 
 
@@ -86,9 +89,9 @@ def test_reproduce_runs_the_example(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--set", "gains.lam=3"], "does not take --set"),
-    (["--true", "mass=3"], "--true mass: unknown"),
-    (["--duration", "-1"], "must be > 0"),
+    (["--true", "mass=3"], "true_values.mass: unknown for vehicle bluerov2_heavy"),
+    (["--duration", "-1"], "duration_s: -1 is below the minimum 0"),
+    (["--set", "pid.k_p=[1, 2]"], "pid.k_p: expected 1 or 6 values, got 2"),
 ])
 def test_reproduce_refuses_what_the_example_does_not_take(argv, message, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -99,22 +102,25 @@ def test_reproduce_refuses_what_the_example_does_not_take(argv, message, tmp_pat
 
 
 def test_bad_settings_name_the_setting():
-    with pytest.raises(SettingsError, match="gainz: unknown setting"):
-        bx.from_mapping({"gainz": {}})
-    with pytest.raises(SettingsError, match="position mode only"):
-        bx.from_mapping({"mode": "velocity"})
-    with pytest.raises(SettingsError, match="gains.k_u"):
-        bx.from_mapping({"gains": {"k_u": [-1.0]}})
-    with pytest.raises(SettingsError, match="schedule_values hold 6 values per time"):
-        bx.from_mapping({"reference": {"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}})
     doc = yaml.safe_load((config_dir() / "offline" / "bluerov2_heavy.yaml").read_text())["/**"]["ros__parameters"]
-    for pid, message in (({"k_v": [-1.0]}, r"pid.k_v: expected 1 or 6 numbers > 0"),
+    with pytest.raises(SettingsError, match="gainz: unknown setting"):
+        from_mapping(dict(doc, gainz={}))
+    with pytest.raises(SettingsError, match="gains.k_u"):
+        from_mapping(dict(doc, gains={"k_u": [-1.0]}))
+    with pytest.raises(SettingsError, match=r"schedule_values: need 6 value\(s\) per switch time"):
+        from_mapping(dict(doc, reference={"schedule_times": [0.0], "schedule_values": [1.0, 2.0]}))
+    with pytest.raises(SettingsError, match=r"initial_pose: expected 6 values"):
+        from_mapping(dict(doc, initial_pose=[0.0, 1.0]))
+    for pid, message in (({"k_v": [-1.0]}, r"pid.k_v: -1 must be > 0"),
+                         ({"k_i": [-1.0]}, r"pid.k_i: -1 is below the minimum 0"),
                          ({"kd": [1.0]}, r"pid.kd: unknown")):
         with pytest.raises(SettingsError, match=message):
-            bx.from_mapping(dict(doc, pid=pid))
+            from_mapping(dict(doc, pid=pid))
+    with pytest.raises(SettingsError, match=r"pid.k_p: vehicle rov_surge has no PID baseline"):
+        resolve(from_mapping({"pid": {"k_p": [1.0]}, "reference": {"schedule_values": [0.5]}}))
     doc["gains"]["k"] = [1.0, 2.0]
     with pytest.raises(SettingsError, match=r"gains.k: expected 1 or 6 values, got 2"):
-        bx.make_controller(bx.from_mapping(doc))
+        make_controller(from_mapping(doc))
 
 
 def test_the_ros_main_job_runs_the_example_with_ideal_sensors_only(capsys, tmp_path):
@@ -134,7 +140,7 @@ def test_pid_gains_keep_a_45_degree_phase_margin_in_every_loop():
     """The shipped PID gains are ArduSub's ratios scaled per axis to 45° of phase margin of the velocity /
     rate loop (K_v + K_i/s)·e^{−sh/2}/((Ts + 1)s) against the thruster lag T and the hold's delay h/2.
     """
-    g, T, h = bx.PID_DEFAULTS, 0.05, 0.01
+    g, T, h = bluerov2_heavy.PID_DEFAULTS, 0.05, 0.01
     w = np.logspace(-1, 3, 400001)
     for i in range(6):
         L = (g["k_v"][i] + g["k_i"][i] / (1j * w)) * np.exp(-0.5j * w * h) / ((1j * w * T + 1) * 1j * w)
@@ -145,7 +151,7 @@ def test_pid_gains_keep_a_45_degree_phase_margin_in_every_loop():
 def test_the_pid_baseline_flies_the_same_pattern(short_run):
     s, summary, log, _, pid_log = short_run
     p, r = summary["pid"], summary["ratio_pid_over_adaptive"]
-    assert p["completed"] and summary["pid_gains"] == {k: tuple(v) for k, v in bx.PID_DEFAULTS.items()}
+    assert p["completed"] and summary["pid_gains"] == {k: tuple(v) for k, v in bluerov2_heavy.PID_DEFAULTS.items()}
     assert p["position_rms_m"] <= PID_POS_MAX and p["attitude_rms_deg"] <= PID_ATT_MAX
     assert r["position_rms_m"] == pytest.approx(p["position_rms_m"] / summary["adaptive"]["position_rms_m"])
     assert r["position_rms_m"] > 1.0 and r["attitude_rms_deg"] > 1.0     # measured 2.1 and 1.6

@@ -14,11 +14,9 @@ import pytest
 
 from marine_adaptive_control.cli import identify as cli
 from marine_adaptive_control.core.identification import exact_time_constant, identify
-from marine_adaptive_control.logs.bluerov2_report import write_pid_log
-from marine_adaptive_control.logs.offline_log import ned_to_ros, ros_to_ned, write_run_log
+from marine_adaptive_control.logs.offline_log import ned_to_ros, ros_to_ned, write_pid_log, write_run_log
 from marine_adaptive_control.runs import assembly
-from marine_adaptive_control.runs import bluerov2_example as bx
-from marine_adaptive_control.runs.settings import config_dir
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import get
 from marine_vehicle_data import bluerov2_heavy as data
 
@@ -34,8 +32,8 @@ def bluerov_summary(tmp_path_factory):
     is what the identification claim is about.
     """
     d = tmp_path_factory.mktemp("bluerov_id")
-    s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=PATTERN_S)
-    log_path = write_pid_log(s, bx.run(s, "pid"), d / "pid_run.mcap")
+    s = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=PATTERN_S)
+    log_path = write_pid_log(s, assembly.run(s, "pid"), d / "pid_run.mcap")
     assert cli.main([log_path, "--out", str(d / "out"), "--no-plots", "--quiet"]) == 0
     return json.loads((d / "out" / "summary.json").read_text())
 

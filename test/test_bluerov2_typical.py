@@ -6,14 +6,16 @@ carries c(T/T̂ − 1)u̇ against the true (T̂ − T)u̇_d/K_u, and T̂ = T is 
 T̂(0) = T/2 every T̂ falls). The fix forms the update from the raw sample at its own instant.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from marine_adaptive_control.core.feedback_samples import SampleInstantAdaptation
 from marine_adaptive_control.core.laws import LawOutput
 from marine_adaptive_control.core.null_space_dither import group_patterns
-from marine_adaptive_control.runs import bluerov2_example as bx
-from marine_adaptive_control.runs.settings import config_dir
+from marine_adaptive_control.runs.assembly import make_controller, make_plant, make_schedule, run
+from marine_adaptive_control.runs.settings import config_dir, load_yaml
 from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_sim.sensors import SensorSuite, profile_channels
 
@@ -23,7 +25,7 @@ T_TRUE = 0.05
 
 
 def _settings(duration, T0=None):
-    s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=duration)
+    s = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=duration)
     if T0 is not None:
         s = s.replace(initial_estimates=dict(s.initial_estimates, **{f"T_thruster{i}": T0 for i in range(1, 9)}))
     return s
@@ -38,7 +40,7 @@ def _noise_free_typical_rates(s):
 
 def test_the_null_space_patterns_exert_no_wrench():
     B = bluerov2_heavy.spec().input_matrix(np.zeros(6))
-    N = group_patterns(B, bx.THRUSTER_GROUPS)
+    N = group_patterns(B, bluerov2_heavy.THRUSTER_GROUPS)
     assert N.shape == (8, 2)
     np.testing.assert_allclose(B @ N, 0.0, atol=1e-12)
     np.testing.assert_allclose(N[:4, 0], 1.0)                   # the four horizontal thrusters all forward
@@ -50,13 +52,13 @@ def test_the_null_space_patterns_exert_no_wrench():
 def test_the_dither_leaves_the_vehicle_where_it_was():
     """Known law, ideal sensors, equal lags: the dithered u_c moves the thrusters, not the vehicle."""
     s = _settings(3.0)
-    plain = bx.run(s, "known")
-    dither = bx.RealSensorAdaptation(alpha=None)
+    plain = run(s, "known")
+    dither = dataclasses.replace(bluerov2_heavy.REAL_SENSOR_ADAPTATION, alpha=None)
     from marine_adaptive_control.core.runner import simulate
 
-    plant = bx.make_plant(s)
-    ctrl = bx.make_controller(s, "known", dither=dither.dither())
-    log = simulate(plant, ctrl, bx.make_schedule(s), s.duration_s, x0=plant.initial_state(eta0=s.initial_pose))
+    plant = make_plant(s)
+    ctrl = make_controller(s, "known", dither=dither.dither())
+    log = simulate(plant, ctrl, make_schedule(s), s.duration_s, x0=plant.initial_state(eta0=s.initial_pose))
     du = np.asarray(log["u"]) - np.asarray(plain["u"])
     assert np.abs(du[100:]).max() > 3.0                         # 4 N at 3 Hz through the 50 ms lag
     np.testing.assert_allclose(np.asarray(log["eta"]), np.asarray(plain["eta"]), rtol=0, atol=1e-9)
@@ -108,17 +110,15 @@ def test_time_constant_estimates_rise_toward_the_truth_from_below_on_raw_samples
     0.52 T in these 10 s.
     """
     s = _settings(10.0, T0=0.5 * T_TRUE)
-    import dataclasses
-
-    plain = bx.RealSensorAdaptation(alpha=None, dither_amplitude_n=(0.0, 0.0))
+    plain = dataclasses.replace(bluerov2_heavy.REAL_SENSOR_ADAPTATION, alpha=None, dither_amplitude_n=(0.0, 0.0))
 
     def other_observer(c):    # the other examples' actuator observer gain (the real-sensor preset's)
         return dataclasses.replace(c, actuator_observer_gain=0.3)
 
     def law_path(c):          # (36) on the aligned, observed û, with the relative gradient (power 1) it had then
         return dataclasses.replace(other_observer(c), sample_instant_feedback=None, time_constant_rate_power=1.0)
-    fixed = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s), real=plain, estimator=other_observer)
-    before = bx.run(s, "theorem", sensors=_noise_free_typical_rates(s), real=plain, estimator=law_path)
+    fixed = run(s, "theorem", sensors=_noise_free_typical_rates(s), adaptation=plain, estimator=other_observer)
+    before = run(s, "theorem", sensors=_noise_free_typical_rates(s), adaptation=plain, estimator=law_path)
     x_fixed = np.asarray(fixed["T_hat"])[-1] / T_TRUE
     x_before = np.asarray(before["T_hat"])[-1] / T_TRUE
     assert np.all(x_fixed > 0.55), x_fixed

@@ -1,7 +1,8 @@
 """`campaign --example bluerov2_heavy`: the 6-DOF campaign end to end, its run draws and `reproduce --from-campaign`.
 
-The 6-DOF campaign runs each run through the example's single-run path inside the Dask task
-(marine_adaptive_control/campaigns/bluerov2_campaign.py), so "batch ≡ single" is the same function; what can go wrong is
+The 6-DOF campaign runs each run through the single-run path inside the Dask task
+(marine_adaptive_control/campaigns/single_run_campaign.py), so "batch ≡ single" is the same function; what can go
+wrong is
 the draw of run K, the settings' round trip through campaign_definition.json, the row's columns and the
 re-run from the folder, which these tests check. Runs are 2 s at 100 Hz (≈ 0.2 s CPU each). The file costs
 ≈ 9 s CPU (24 s wall, run serially on the loaded machine), mostly its two local Dask clusters (the campaign
@@ -14,13 +15,14 @@ import math
 import pyarrow.parquet as pq
 import pytest
 
-from marine_adaptive_control.campaigns import bluerov2_campaign as bc
 from marine_adaptive_control.campaigns import campaign_cluster
+from marine_adaptive_control.campaigns import single_run_campaign as bc
 from marine_adaptive_control.campaigns.campaign_draws import draw_run, read_definition
 from marine_adaptive_control.campaigns.campaign_space import make_definition
 from marine_adaptive_control.cli import campaign, reproduce
-from marine_adaptive_control.runs import bluerov2_example as ex
-from marine_adaptive_control.runs.settings import SettingsError, config_dir
+from marine_adaptive_control.runs import analysis, assembly
+from marine_adaptive_control.runs.settings import SettingsError, config_dir, load_yaml
+from marine_adaptive_control.vehicles import bluerov2_heavy
 from marine_vehicle_data import bluerov2_heavy as data
 
 pytestmark = [pytest.mark.offline, pytest.mark.slow]
@@ -31,7 +33,7 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
 def base(duration=2.0):
-    return bc.load_base(CONFIG, duration_s=duration)
+    return load_yaml(CONFIG).replace(duration_s=duration)
 
 
 def rows(out):
@@ -85,8 +87,9 @@ def test_reproduce_from_campaign_equals_the_row(small_campaign, tmp_path, capsys
     assert reproduce.main(["--from-campaign", str(out), "--run", "2", "--out", str(tmp_path), "--no-plots"]) == 0
     got = json.loads((tmp_path / "bluerov2_heavy" / "summary.json").read_text())
     assert got["campaign_row"] == rows(out)[2]
-    alone = ex.summarize_log(bc.run_settings(read_definition(out), 2), ex.run(bc.run_settings(read_definition(out), 2)))
-    assert alone["position_rms_m"] == rows(out)[2]["position_rms_m"]             # the example's own run
+    s = bc.run_settings(read_definition(out), 2)
+    alone = analysis.summarize_pose_log(s, assembly.run(s))
+    assert alone["position_rms_m"] == rows(out)[2]["position_rms_m"]             # the common run path's run
     assert got["adaptive"]["final_estimates"] == {n: rows(out)[2][f"final.{n}"] for n in NAMES}
     with pytest.raises(SystemExit):
         reproduce.main(["--from-campaign", str(out), "--run", "1", "--sensors", "typical", "--out", str(tmp_path)])
@@ -158,10 +161,11 @@ def test_summary_of_the_thruster_criterion():
     table = {"thrusters_settled_5": [30.0, 119.99, None, 150.0], "position_rms_m": [0.01, 0.02, None, 0.06],
              "attitude_rms_deg": [0.1, 0.2, None, 0.3], "position_max_m": [0.1] * 4,
              "attitude_max_deg": [1.0] * 4, "max_thrust_N": [10.0] * 4}
-    got = bc.summarize_extra(table, 300.0)
+    got = bc.summarize_extra(table, 300.0, bluerov2_heavy.TARGETS["ideal"])
     assert got["fraction_every_thruster_T_within_5pct_from"] == {"60": 0.25, "120": 0.5, "300": 0.75}
     assert got["thrusters_settled_5_s"]["never_or_unstable"] == 1
     assert got["fraction_tracking_targets_met"] == 0.5
     assert math.isclose(got["position_rms_m"]["max"], 0.06)
     with pytest.raises(SettingsError, match="ideal sensors only"):
-        bc.make_definition(base(), runs=1, true_range=["1:1"], initial_range=None, seed=0, sensors="harsh")
+        bc.make_definition("bluerov2_heavy", base(), runs=1, true_range=["1:1"], initial_range=None, seed=0,
+                           sensors="harsh")

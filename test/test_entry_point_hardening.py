@@ -407,12 +407,11 @@ def test_reproduce_bluerov2_heavy_refuses_a_run_beyond_the_budget_with_its_estim
 
 
 def test_the_bluerov2_heavy_estimate_scales_with_the_run(tmp_path):
-    from marine_adaptive_control.runs import bluerov2_example as bx
     from marine_adaptive_control.runs import run_budget
-    from marine_adaptive_control.runs.settings import config_dir
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
-    s = bx.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=1e7)
-    est = run_budget.estimate_bluerov2(s, plots=False)
+    s = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=1e7)
+    est = run_budget.estimate_pose_runs(s, plots=False)
     assert est["runs"] == 3 and est["samples"] == int(round(1e7 * s.sample_rate_hz)) + 1
     assert est["memory_bytes"] > 30 * 2**30          # the three logs of 1e9 samples
     assert est["time_s"] > 1e5
@@ -579,14 +578,13 @@ def test_the_identify_estimate_scales_with_the_messages():
 
 @pytest.mark.parametrize("example", ["bluerov2_heavy", "rov_speed"])
 def test_a_forced_run_that_runs_out_of_memory_ends_in_one_line(tmp_path, monkeypatch, capsys, example):
-    from marine_adaptive_control.runs import analysis, bluerov2_example
+    from marine_adaptive_control.runs import analysis
 
     def no_memory(*a, **k):
         raise MemoryError("Unable to allocate 44.7 GiB")
 
-    monkeypatch.setattr(bluerov2_example, "summarize", no_memory)
-    monkeypatch.setattr(analysis, "summarize", no_memory)
-    monkeypatch.setattr(reproduce, "summarize", no_memory, raising=False)     # when imported by name
+    monkeypatch.setitem(analysis.SUMMARIES, "thrusters_and_pose", no_memory)   # reproduce picks it by summary kind
+    monkeypatch.setitem(analysis.SUMMARIES, "estimates", no_memory)
     code, err = _main_code(reproduce.main, ["--example", example, "--duration", "5", "--no-plots", "--quiet",
                                             "--out", str(tmp_path)], capsys)
     assert code == 2

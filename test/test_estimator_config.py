@@ -27,7 +27,7 @@ from marine_adaptive_control.core.estimator_config import (
     gradient_time_constant_law,
 )
 from marine_adaptive_control.core.protection import GainDecay
-from marine_adaptive_control.runs import assembly, bluerov2_example
+from marine_adaptive_control.runs import assembly
 from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
 pytestmark = pytest.mark.offline
@@ -165,8 +165,8 @@ def test_the_bluerov2_overrides_are_data_beside_the_vehicle():
 
     assert get("bluerov2_heavy").real_sensor_estimator is bluerov2_heavy.REAL_SENSOR_ESTIMATOR
     assert get("nomoto_ship").real_sensor_estimator == EstimatorOverrides()
-    s = bluerov2_example.load(config_dir() / "offline" / "bluerov2_heavy.yaml")
-    base = bluerov2_example.settings_estimator(s)
+    s = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml")
+    base = assembly.settings_estimator(s)
     adaptive = assembly.estimator_config("bluerov2_heavy", "position", base=base, adaptive=True)
     known = assembly.estimator_config("bluerov2_heavy", "position", base=base, adaptive=False)
     assert (adaptive.filter_T_s, adaptive.filter_theta_s, adaptive.rate_observer_gain) == (3.0, 0.0, None)
@@ -177,7 +177,7 @@ def test_the_bluerov2_overrides_are_data_beside_the_vehicle():
     assert known.actuator_observer_gain == 0.3 and known.gain_decay is None and known.sample_instant_feedback is None
     assert adaptive.projected_feedforward and known.projected_feedforward
     with pytest.raises(GainError, match="sensors"):   # the sample-instant update reads the run's sensor suite
-        bluerov2_example.make_controller(s, config=adaptive)
+        assembly.make_controller(s, config=adaptive)
 
 
 def test_gradient_time_constant_law_is_the_law_before_the_identifier():
@@ -234,8 +234,8 @@ def test_a_setting_the_preset_replaces_is_reported():
     unfrozen = s.replace(adaptation=dataclasses.replace(s.adaptation, freeze_on_saturation=False))
     assert assembly.overridden_settings(assembly.settings_estimator(unfrozen),
                                         assembly.run_estimator(unfrozen, "typical"), "typical") == []
-    blue = bluerov2_example.load(config_dir() / "offline" / "bluerov2_heavy.yaml")
-    bbase = bluerov2_example.settings_estimator(blue)
+    blue = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml")
+    bbase = assembly.settings_estimator(blue)
     assert assembly.overridden_settings(bbase, assembly.estimator_config("bluerov2_heavy", "position", base=bbase),
                                         "typical") == []                             # it keeps its settings' freeze
 

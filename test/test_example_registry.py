@@ -33,10 +33,6 @@ pytestmark = pytest.mark.offline
 REPO = Path(__file__).resolve().parent.parent
 #: The package sources scanned for name branches.
 SOURCE_ROOTS = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")
-#: The BlueROV2's own modules (its settings type, campaign and report), which may name it.
-BLUEROV2_OWN_MODULES = ("marine_adaptive_control/runs/bluerov2_example.py",
-                        "marine_adaptive_control/campaigns/bluerov2_campaign.py",
-                        "marine_adaptive_control/logs/bluerov2_report.py")
 #: Files outside the registry that still branch on a vehicle's or example's name, and why they are not
 #: data yet. The scan fails on a hit in any other file, and on a file listed here that no longer has one
 #: (then take it off the list).
@@ -64,7 +60,7 @@ NAMES = frozenset(reg.EXAMPLES) | VEHICLE_NAMES
 
 
 def _allowed(rel: str) -> bool:
-    if rel == "marine_adaptive_control/runs/example_registry.py" or rel in BLUEROV2_OWN_MODULES:
+    if rel == "marine_adaptive_control/runs/example_registry.py":
         return True
     parent, stem = rel.rsplit("/", 1)[0], Path(rel).stem
     return stem in VEHICLE_NAMES and parent in ("marine_adaptive_control/vehicles", "marine_sim/models",

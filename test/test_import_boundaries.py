@@ -49,14 +49,15 @@ LAYERS = {
                  "marine_adaptive_control.vehicles.frames"),
     "runs": tuple(f"marine_adaptive_control.{m}" for m in (
         "runs", "package_data", "example_registry", "settings", "overrides", "vehicle_settings", "assembly", "analysis",
-        "batch_runs", "sensor_runs", "sensor_streams", "examples", "bluerov2_example", "plotting",
+        "batch_runs", "sensor_runs", "sensor_streams", "examples", "plotting", "run_budget",
         "live_gains")),
     "campaigns": tuple(f"marine_adaptive_control.{m}" for m in (
-        "campaigns", "campaign_draws", "campaign_space", "campaign_report", "bluerov2_campaign",
+        "campaigns", "campaign_draws", "campaign_space", "campaign_report", "campaign_store", "campaign_cluster",
+        "single_run_campaign", "tuning",
         "shipping_checks")),
     "logs": tuple(f"marine_adaptive_control.{m}" for m in (
-        "logs", "mcap_io", "offline_log", "log_report", "bluerov2_report", "estimates_store")),
-    "ros": tuple(f"marine_adaptive_control.{m}" for m in ("ros", "nodes", "ros_bridge", "ros_params")),
+        "logs", "mcap_io", "offline_log", "log_report", "log_identification", "message_layouts", "estimates_store")),
+    "ros": tuple(f"marine_adaptive_control.{m}" for m in ("ros", "nodes", "ros_bridge", "ros_params", "main_job")),
     "cli": ("marine_adaptive_control.cli",),
 }
 ORDER = list(LAYERS)

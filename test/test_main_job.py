@@ -112,9 +112,9 @@ def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
     from mcap_ros2.decoder import DecoderFactory
 
     from marine_adaptive_control.core.runner import simulate
-    from marine_adaptive_control.logs import bluerov2_report
-    from marine_adaptive_control.logs.log_report import load_log
+    from marine_adaptive_control.logs.log_report import load_log, ros_settings
     from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.example_registry import get as get_example
     from marine_adaptive_control.runs.settings import config_dir
     from marine_adaptive_control.vehicles import VehicleFrames
 
@@ -145,7 +145,7 @@ def test_bluerov2_heavy_end_to_end_over_dds(tmp_path):
             assert set(stamps) == want, (t, sorted(want - set(stamps))[:5], sorted(set(stamps) - want)[:5])
         poses = [m.pose for _, _, _, m in reader.iter_decoded_messages(topics=["/bluerov2/reference/pose"])]
     cfg = config_dir() / "offline" / f"{example}.yaml"
-    settings = bluerov2_report.ros_settings(cfg, dur)
+    settings = ros_settings(cfg, dur, get_example(example).offline_only_keys)
     sched = examples.make_schedule(settings)
     frames = VehicleFrames(example)
     for pose, t_switch in zip(poses, (0.0, 5.0), strict=True):   # the waypoints of 0 s and 5 s, in ENU

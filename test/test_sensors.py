@@ -221,10 +221,10 @@ def test_parts_through_the_runner_are_the_ideal_loop_when_sampled_every_step_wit
     and the per-component ages (all 0) give the ideal closed loop (to rounding of the split steps).
     """
     from marine_adaptive_control.core.runner import simulate
-    from marine_adaptive_control.runs import bluerov2_example as ex
-    from marine_adaptive_control.runs.settings import config_dir
+    from marine_adaptive_control.runs import assembly as ex
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
 
-    s = ex.load(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=2.0)
+    s = load_yaml(config_dir() / "offline" / "bluerov2_heavy.yaml").replace(duration_s=2.0)
     suite = SensorSuite([Channel("eta", 100.0, components=(0, 1)), Channel("eta", 100.0, components=(2,)),
                          Channel("eta", 100.0, components=(3, 4, 5)), Channel("v", 100.0, components=(0, 1, 2)),
                          Channel("v", 100.0, components=(3, 4, 5)), Channel("v_dot"), Channel("u")])

@@ -37,11 +37,11 @@ from ..runs.example_registry import EXAMPLES
 from ..runs.overrides import apply_sets
 from ..runs.run_budget import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
-from .bluerov2_campaign import batch_columns, load_base
 from .campaign_draws import settings_hash
 from .campaign_report import SETTLED
 from .campaign_space import make_definition, run_settings
 from .campaign_store import MANIFEST, CampaignError, batch_runs, open_campaign, record_batch
+from .single_run_campaign import batch_columns
 
 MAX_DEFAULT_BATCH = 500          # runs per batch when --batch-size is not given
 
@@ -144,19 +144,14 @@ def resolve(args, stream="evaluation"):
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
     path = Path(args.config) if args.config else EXAMPLES[args.example].config_path()
-    if EXAMPLES[args.example].own_settings:
-        base = load_base(path, args.set, args.duration)
-        definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
-                                     initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
-                                     stream=stream)
-        return definition, base, path
     data = to_mapping(load_yaml(path))
     apply_sets(data, args.set)
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:
         raise SettingsError(f"{path}: holds example {base.example!r}, not {args.example!r}")
-    check_batchable(base)
+    if EXAMPLES[args.example].campaign == "batch":
+        check_batchable(base)
     definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
                                  initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
                                  stream=stream)
@@ -391,7 +386,7 @@ def connect(args):
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     if method == "forkserver":
         multiprocessing.set_forkserver_preload(["marine_adaptive_control.runs.batch_runs",
-                                                "marine_adaptive_control.campaigns.bluerov2_campaign",
+                                                "marine_adaptive_control.campaigns.single_run_campaign",
                                                 "marine_adaptive_control.campaigns.campaign_cluster"])
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,

@@ -4,7 +4,7 @@ The campaign-independent half of :mod:`.campaign_space` (which builds the defini
 run K's true values, starting estimates and noise seed follow from (campaign seed, K) alone, through
 ``numpy.random.SeedSequence(seed, spawn_key=(K,))`` (a stream prefix for ``tune``'s runs), so any run can be
 re-run by itself and the results do not depend on how runs are batched or scheduled. The BlueROV2's campaign
-(:mod:`.bluerov2_campaign`) draws through the same functions.
+(:mod:`.single_run_campaign`) draws through the same functions.
 """
 
 from __future__ import annotations

@@ -15,10 +15,10 @@ e.g. ``--true-range 0.5:2 T=0.2:2``. Those are factors of the base value. A time
 also be given in seconds, ``T=0.1s:3s`` (the wide campaign space's actuator range): it is stored as the factors
 ``0.1 / T_base : 3 / T_base``, so the true T is log-uniform on [0.1, 3] s.
 
-``bluerov2_heavy`` (:mod:`.bluerov2_campaign`): the same draws over its 28 parameters (20 of θ, eight thruster
-lags), but by default every run starts from the config's ``initial_estimates`` (the Wu 2018 datasheet:
-``initial_range`` is then the string ``"datasheet"`` and the definition holds ``initial_values``); its runs take
-the single-run path (the batch core is scalar only).
+An example whose campaign takes the single-run path (``bluerov2_heavy``, :mod:`.single_run_campaign`): the same
+draws over its parameters (28: 20 of θ, eight thruster lags), but by default every run starts from the config's
+``initial_estimates`` (the Wu 2018 datasheet: ``initial_range`` is then the string ``"datasheet"`` and the
+definition holds ``initial_values``); its runs take the single-run path (the batch core is scalar only).
 
 Sensors (``--sensors``): every profile runs in the batch core; with ``typical`` and ``harsh`` each run's
 sensor seed ``settings.seed`` is drawn from (campaign seed, K) like the rest of its values, and run K of a
@@ -33,9 +33,8 @@ from ..runs.assembly import true_values
 from ..runs.example_registry import EXAMPLES, campaign_examples
 from ..runs.settings import SettingsError, from_mapping, to_mapping
 from ..vehicles import make_vehicle
-from .bluerov2_campaign import make_definition as make_definition_6dof
-from .bluerov2_campaign import run_settings as run_settings_6dof
 from .campaign_draws import SEED_MAX, STREAMS, draw_run, parse_ranges
+from .single_run_campaign import make_definition as make_single_run_definition
 
 #: Sensor profiles (``--sensors``; each example accepts its registry entry's ``campaign_sensors``); ``ideal`` is
 #: the paper's noise-free measurement.
@@ -53,9 +52,9 @@ def parameter_names(vehicle) -> list:
 def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
     """The campaign's definition (JSON-ready), after checking it: a :class:`SettingsError` for bad input."""
     entry = EXAMPLES.get(example) if isinstance(example, str) else None
-    if entry is not None and entry.own_settings and entry.campaign is not None:   # its own settings type
-        return make_definition_6dof(base, runs=runs, true_range=true_range, initial_range=initial_range,
-                                    seed=seed, sensors=sensors, stream=stream)
+    if entry is not None and entry.campaign == "single_run":   # the datasheet start, its runs one after another
+        return make_single_run_definition(example, base, runs=runs, true_range=true_range, initial_range=initial_range,
+                                          seed=seed, sensors=sensors, stream=stream)
     if entry is None or entry.campaign != "batch":
         raise SettingsError(f"--example {example}: campaigns run {list(campaign_examples())}")
     if initial_range is None:
@@ -99,11 +98,7 @@ def _per(values, k):
 
 
 def run_settings(definition, k):
-    """The :class:`~..runs.settings.RunSettings` of run ``k``: the base settings with its draws (for
-    ``bluerov2_heavy``, the example's :class:`~..runs.bluerov2_example.ExampleSettings`).
-    """
-    if EXAMPLES[definition["example"]].own_settings:
-        return run_settings_6dof(definition, k)
+    """The :class:`~..runs.settings.RunSettings` of run ``k``: the base settings with its draws."""
     truth, init, seed = draw_run(definition, k)
     data = json.loads(json.dumps(definition["base_settings"]))
     data["true_values"], data["initial_estimates"], data["seed"] = truth, init, seed

@@ -13,7 +13,7 @@ that is interrupted resumes (same command) without redoing finished batches. At 
 
 ``--example bluerov2_heavy`` (6 DOF, eight thrusters) is not in the batch core, which is scalar only: each
 batch's runs go one after another through the example's single-run path inside the Dask task
-(:mod:`..campaigns.bluerov2_campaign`; the ranges' meaning for this vehicle and its extra columns are documented
+(:mod:`..campaigns.single_run_campaign`; the ranges' meaning for this vehicle and its extra columns are documented
 there and in docs/notes/bluerov2-heavy.md, "Campaigns").
 
 ``--sensors typical|harsh`` runs in the batch core too (vectorised sensor suites, observers and filters,
@@ -30,7 +30,6 @@ import time
 from pathlib import Path
 
 from .. import __version__
-from ..campaigns.bluerov2_campaign import summarize_extra
 from ..campaigns.campaign_cluster import (
     CONNECT_TIMEOUT_S,
     MAX_DEFAULT_BATCH,
@@ -46,6 +45,7 @@ from ..campaigns.campaign_draws import settings_hash
 from ..campaigns.campaign_report import plot, summarize
 from ..campaigns.campaign_space import SENSOR_PROFILES
 from ..campaigns.campaign_store import MANIFEST, CampaignError, collect, open_campaign, write_json
+from ..campaigns.single_run_campaign import campaign_targets, summarize_extra
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
 from ..runs.settings import SettingsError
 
@@ -160,7 +160,7 @@ def main(argv=None):
     if single_run(definition["example"]):
         summary["runs_through"] = "single-run path in each Dask task (the batch core is scalar only)"
     if EXAMPLES[definition["example"]].summary == "thrusters_and_pose":   # every thruster's T̂ over the runs
-        summary["bluerov2"] = summarize_extra(cols, base.duration_s)
+        summary["bluerov2"] = summarize_extra(cols, base.duration_s, campaign_targets(definition))
     if not args.no_plots:
         summary["figures"] = {k: str(v) for k, v in plot(cols, definition, base.duration_s, out).items()}
     write_json(out / "campaign.json", summary)

@@ -13,17 +13,26 @@ import time
 from pathlib import Path
 
 from .. import __version__
-from ..campaigns.bluerov2_campaign import reproduce_from_campaign
 from ..campaigns.campaign_draws import read_definition
 from ..campaigns.campaign_space import run_settings
-from ..logs.bluerov2_report import reproduce as reproduce_own
-from ..runs.analysis import summarize
+from ..campaigns.single_run_campaign import rerun
+from ..core.errors import CoreError
+from ..logs.offline_log import write_pid_log
+from ..runs.analysis import SUMMARIES
 from ..runs.assembly import true_values
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
 from ..runs.overrides import apply_sets, parse_pairs
-from ..runs.plotting import PlotsUnavailable, plot_baseline, plot_estimates, plot_states, require_matplotlib
-from ..runs.run_budget import MAX_UNATTENDED_S, budget_gate, estimate_bluerov2, estimate_run, prepare_out_dir
+from ..runs.plotting import (
+    PlotsUnavailable,
+    plot_baseline,
+    plot_estimates,
+    plot_states,
+    plot_thrusters_and_pose,
+    require_matplotlib,
+)
+from ..runs.run_budget import MAX_UNATTENDED_S, budget_gate, estimate_pose_runs, estimate_run, prepare_out_dir
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
+from ..runs.vehicle_settings import resolve
 from ..vehicles import make_vehicle
 
 
@@ -63,6 +72,17 @@ def _write_outputs(args, settings, summary, log, base_log, out_dir: Path) -> Pat
     path = out_dir / "summary.json"
     path.write_text(json.dumps(summary, indent=2, default=float) + "\n")
     return path
+
+
+def _pose_line(summary) -> str:
+    """The one line ``reproduce`` says about a ``thrusters_and_pose`` summary."""
+    a, when = summary["adaptive"], summary["adaptive"]["T_hat_within_5pct_from_s"]
+    r, rp = ({k: "n/a" if v is None else f"{v:.3g}" for k, v in summary[key].items()}   # None: a zero error
+             for key in ("ratio_adaptive_over_known", "ratio_pid_over_adaptive"))
+    return (f"[reproduce] every T̂ within 5 % from {'never' if when is None else f'{when:.1f} s'}; "
+            f"2nd-half RMS position {a['position_rms_m'] * 100:.2f} cm, attitude {a['attitude_rms_deg']:.2f}°; "
+            f"× known law: {r['position_rms_m']}, {r['attitude_rms_deg']}; PID ÷ adaptive: "
+            f"{rp['position_rms_m']}, {rp['attitude_rms_deg']}")
 
 
 def _fmt(x, digits=1):
@@ -119,19 +139,9 @@ def main(argv=None):
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
 
-    if args.from_campaign is not None:   # a campaign of an example with its own settings takes its own path
-        try:
-            name = read_definition(args.from_campaign).get("example")
-        except SettingsError as exc:
-            parser.error(str(exc))
-        if isinstance(name, str) and name in EXAMPLES and EXAMPLES[name].own_settings:
-            return reproduce_from_campaign(args, parser)
-    if EXAMPLES[args.example].own_settings and args.from_campaign is None:   # its own settings type and run
-        return reproduce_own(args, parser, budget=lambda s, sensors, out_dir, say: budget_gate(
-            s.duration_s * s.sample_rate_hz + 1,
-            lambda: estimate_bluerov2(s, not args.no_plots, sensors, args.seed or 0), out_dir, args.force, say))
     try:
         settings, cfg_path = _settings_from_args(args)
+        resolve(settings)                          # every list length and bound checked before anything starts
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
     args.example = settings.example if args.from_campaign is not None else args.example
@@ -158,12 +168,34 @@ def main(argv=None):
     except SettingsError as exc:
         parser.error(str(exc))
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    refused = budget_gate(settings.duration_s * settings.sample_rate_hz + 1,
-                          lambda: estimate_run(settings, plots=not args.no_plots), out_dir, args.force, say)
+    if args.from_campaign is not None and EXAMPLES[args.example].campaign == "single_run":   # its row, alone
+        say(f"[reproduce] {args.example}: run {args.run} of the campaign in {args.from_campaign} alone "
+            f"({settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz)")
+        try:
+            summary = rerun(read_definition(args.from_campaign), args.run, out_dir, plots=not args.no_plots)
+        except (SettingsError, CoreError, ValueError, ArithmeticError) as exc:
+            print(f"reproduce: error: {exc}", file=sys.stderr)
+            return 2
+        summary["from_campaign"] = str(args.from_campaign)
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+        row, when = summary["campaign_row"], summary["campaign_row"]["thrusters_settled_5"]
+        say(f"[reproduce] {'stable' if row['stable'] else 'UNSTABLE'}; every thruster T̂ within 5 % from "
+            f"{'never' if when is None else f'{when:g} s'}; 2nd-half RMS position "
+            + ("n/a" if row["position_rms_m"] is None else f"{100 * row['position_rms_m']:.2f} cm"))
+        print(out_dir / "summary.json")
+        return 0
+    kind = EXAMPLES[args.example].summary
+    estimate = (lambda: estimate_run(settings, plots=not args.no_plots)) if kind == "estimates" else \
+        (lambda: estimate_pose_runs(settings, plots=not args.no_plots, sensors=args.sensors))
+    refused = budget_gate(settings.duration_s * settings.sample_rate_hz + 1, estimate, out_dir, args.force, say)
     if refused is not None:
         return refused
     say(f"[reproduce] {args.example}: {EXAMPLES[args.example].title} — config {cfg_path}")
-    say(f"[reproduce] true {true_values(settings)}, {settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz")
+    if kind == "estimates":
+        say(f"[reproduce] true {true_values(settings)}, {settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz")
+    else:
+        say(f"[reproduce] {settings.duration_s:g} s at {settings.sample_rate_hz:g} Hz, {args.sensors} sensors, "
+            "adaptive, known-parameter and PID runs")
     t0 = time.perf_counter()
     last = [-1]
 
@@ -174,13 +206,27 @@ def main(argv=None):
             print(f"[reproduce]   adaptive run {pct:3d} %", flush=True)
 
     try:
-        summary, log, base_log = summarize(settings, progress=progress, sensors=args.sensors)
+        summary, log, *others = SUMMARIES[kind](settings, progress=progress if kind == "estimates" else None,
+                                                 sensors=args.sensors)
     except (SettingsError, ValueError, ArithmeticError) as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
         return 2
     except MemoryError as exc:          # a --force run beyond the machine
         print(f"reproduce: error: out of memory during the run ({exc}); nothing written", file=sys.stderr)
         return 2
+    if kind == "thrusters_and_pose":    # the three runs' figures of merit, and the PID run's log for identify
+        summary["config_file"] = str(cfg_path)
+        summary["wall_time_s"] = time.perf_counter() - t0
+        if not args.no_plots:
+            summary["figures"] = plot_thrusters_and_pose(log, others[0], settings, out_dir, others[1],
+                                                         title=EXAMPLES[args.example].title)
+        summary["pid_log"] = write_pid_log(settings, others[1], out_dir / "pid_run.mcap")
+        path = out_dir / "summary.json"
+        path.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+        say(_pose_line(summary))
+        print(path)
+        return 0
+    base_log = others[0]
     wall = time.perf_counter() - t0
     summary["settings"] = to_mapping(settings)
     summary["config_file"] = str(cfg_path)

@@ -21,7 +21,8 @@ them (final estimates, settling times, tracking error, wall time), all computed 
 What differs between examples is their registry entry's (:mod:`..runs.example_registry`): the parameter
 file, the namespace, the sensor profiles the nodes run them with, the run length and which report.
 ``bluerov2_heavy`` (6 DOF, eight thrusters, 100 Hz) runs the same way from
-``config/offline/bluerov2_heavy.yaml`` (:mod:`..logs.bluerov2_report`: set-points on ``reference/pose``,
+``config/offline/bluerov2_heavy.yaml`` (:func:`..logs.log_report.write_pose_report`: set-points on
+``reference/pose``,
 summary of every T̂ and the position and attitude errors, from the MCAP); with ``ideal`` sensors only
 (a sensor profile over ROS is refused for 6-DOF vehicles), and for its entry's ``ros_duration_s``
 unless ``--duration`` says otherwise.

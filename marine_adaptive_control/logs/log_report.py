@@ -47,8 +47,10 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from ..runs import examples
-from ..runs.plotting import plot_baseline, plot_estimates, plot_states
-from ..runs.settings import RunSettings, SettingsError, from_mapping, to_mapping
+from ..runs.analysis import summarize_pose_log
+from ..runs.plotting import plot_baseline, plot_estimates, plot_states, plot_thrusters_and_pose
+from ..runs.settings import RunSettings, SettingsError, from_mapping, read_parameter_file, to_mapping
+from ..runs.vehicle_settings import resolve
 from ..vehicles import VehicleFrames, make_vehicle
 from ..vehicles.frames import FRD_SUFFIXES, NED_SUFFIX
 from . import message_layouts as bridge
@@ -489,5 +491,104 @@ def write_report(path, out_dir, *, settings: Optional[RunSettings] = None, plots
             figs["baseline"] = plot_baseline(data.arrays, _baseline_log(eff), mode=s.mode, vehicle=s.vehicle,
                                              path=out / "baseline.png")
         summary["figures"] = {k: str(v) for k, v in figs.items()}
+    (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    return summary
+
+
+# -- the thrusters_and_pose report (a 6-DOF run of the nodes) ---------------------------------------------------
+#
+# What such a run is judged on is every thruster's T̂ against its T over time, the position and attitude tracking
+# errors of the second half (against the reference model's η_d, which the controller publishes on
+# ``controller_state``) and the vehicle's targets: the offline summary's figures of merit
+# (:func:`..runs.analysis.summarize_pose_log`) on the arrays :func:`load_log` reads from the log. The nodes run the
+# example's parameter file except for the keys only the offline run reads (its registry entry's
+# ``offline_only_keys``): over ROS the vehicle starts at rest at the origin (η = 0) rather than at ``initial_pose``,
+# so the first hold of the BlueROV2's waypoints (1 m deep) is a 1 m dive.
+
+#: Times [s] from which the largest T̂ error is reported (``T_hat_error_pct.max_from``).
+ERROR_FROM_S = (0.0, 30.0, 60.0, 120.0, 180.0)
+#: Shortest stretch past the T̂ target's time over which that target is judged [s] (the main job's 150 s BlueROV2
+#: run: a 30 s window past 120 s; the offline example asks for twice the target's time).
+MIN_JUDGED_WINDOW_S = 30.0
+
+
+def ros_settings(path, duration_s=None, offline_only_keys=()) -> RunSettings:
+    """The :class:`RunSettings` the nodes run from a parameter file: without ``offline_only_keys`` (its registry
+    entry's: the keys the nodes do not take), ``duration_s`` replaced.
+    """
+    doc = read_parameter_file(path)
+    if not isinstance(doc, dict):
+        raise SettingsError(f"{path}: expected a mapping of parameters")
+    doc = {k: v for k, v in doc.items() if k not in offline_only_keys}
+    if duration_s is not None:
+        doc["duration_s"] = float(duration_s)
+    try:
+        return from_mapping(doc)
+    except SettingsError as exc:
+        raise SettingsError(f"{path}: {exc}") from None
+
+
+def t_hat_errors(t, T_hat, true_values, names) -> dict:
+    """Per actuator of ``names``: the final |T̂/T − 1| and the largest from each of :data:`ERROR_FROM_S` on [%].
+
+    ``t`` (N,) [s], ``T_hat`` (N, p) [s]; a time beyond the run is left out.
+    """
+    t, T_hat = np.asarray(t), np.asarray(T_hat)
+    err = 100.0 * np.abs(T_hat / np.array([true_values[k] for k in names]) - 1.0)
+    out = {"final": dict(zip(names, (float(x) for x in err[-1])))}
+    out["max_from"] = {f"{t0:g}": dict(zip(names, (float(x) for x in err[t >= t0].max(axis=0))))
+                       for t0 in ERROR_FROM_S if t0 <= t[-1]}
+    return out
+
+
+def summarize_pose(arrays, settings) -> dict:
+    """The ``thrusters_and_pose`` figures of merit of one run's arrays (the keys of :func:`load_log`)."""
+    r = resolve(settings)
+    a = summarize_pose_log(r, arrays)
+    targets = r.vehicle.targets["ideal"]
+    long_enough = r.settings.duration_s >= targets["T_hat_within_5pct_from_s"] + MIN_JUDGED_WINDOW_S
+    when = a["T_hat_within_5pct_from_s"]
+    met = {"T_hat_within_5pct_from_s": (when is not None and when <= targets["T_hat_within_5pct_from_s"])
+           if long_enough else None,
+           "position_rms_m": a["position_rms_m"] <= targets["position_rms_m"],
+           "attitude_rms_deg": a["attitude_rms_deg"] <= targets["attitude_rms_deg"]}
+    return {"adaptive": a, "T_hat_error_pct": t_hat_errors(arrays["t"], arrays["T_hat"], r.true_values,
+                                                           r.vehicle.time_constant_names),
+            "targets": targets, "targets_met": met}
+
+
+def write_pose_report(path, out_dir, *, example, namespace, duration_s=None, plots=True) -> dict:
+    """Read the MCAP log ``path`` of a ``thrusters_and_pose`` example's run of the nodes; write ``summary.json`` and
+    (``plots``) ``estimates.png`` (T̂ / T per thruster) and ``errors.png`` in ``out_dir``; return the summary.
+
+    ``example``: its registry entry (the parameter file the nodes ran, the keys they do not take);
+    ``duration_s``: the duration they were given, if replaced. Raises :class:`LogReportError` on a log with
+    nothing to report on.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    run_settings = ros_settings(example.config_path(), duration_s, example.offline_only_keys)
+    r = resolve(run_settings)
+    data = load_log(path, settings=run_settings, namespace=namespace)
+    if data.recomputation.get("source") != f"recorded {STATE_TOPIC}":
+        # the log report's recomputation replays the scalar set-point topics only, not reference/pose
+        lost = {t: n for t, n in data.read.messages_per_topic.items() if n < len(data.arrays["t"])}
+        raise LogReportError(f"{path}: {STATE_TOPIC} is not recorded for every control sample (messages per "
+                             f"topic short of {len(data.arrays['t'])}: {lost}); the 6-DOF errors need the η_d "
+                             "the controller used")
+    summary = {"example": example.name, "vehicle": run_settings.vehicle, "mode": run_settings.mode,
+               "source": "mcap log", "true_values": dict(r.true_values),
+               "initial_estimates": dict(r.initial_estimates),
+               **summarize_pose(data.arrays, r),
+               "samples": int(len(data.arrays["t"])),
+               "duration_recorded_s": float(data.arrays["t"][-1] - data.arrays["t"][0]),
+               "controller_recomputation": data.recomputation, "run_metadata": data.metadata,
+               "log": log_section(data.read, data.notes, data.messages_undecodable),
+               "not_taken_over_ros": {k: "offline example only (the nodes start at rest at η = 0)"
+                                      if k == "initial_pose" else "offline example only (the PID baseline)"
+                                      for k in example.offline_only_keys}}
+    if plots:
+        summary["figures"] = plot_thrusters_and_pose(data.arrays, None, r, out, label="adaptive (Theorem 2) over ROS",
+                                                     title=example.title, title_suffix=f" (from {Path(path).name})")
     (out / "summary.json").write_text(json.dumps(_clean(summary), indent=2) + "\n")
     return summary

@@ -1,7 +1,7 @@
 """Offline runs as MCAP logs with the simulator's topics, and 6-DOF pose/twist in ROS frames.
 
 :func:`write_run_log` records a :class:`~..core.runner.SampleLog` of an offline closed loop (e.g. the
-BlueROV2 Heavy flown by the PID baseline, :mod:`..runs.bluerov2_example`) the way the simulator and
+BlueROV2 Heavy flown by the PID baseline, :func:`write_pid_log`) the way the simulator and
 controller nodes publish it, through :class:`~.mcap_io.Ros2McapWriter`:
 
 ===========================  =================================  =======================================
@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..runs.example_registry import EXAMPLES
+from ..runs.vehicle_settings import resolve
 from ..vehicles import VehicleFrames
 from ..vehicles.frames import yaw_to_quaternion
 from .mcap_io import Ros2McapWriter, schema_text
@@ -176,3 +178,14 @@ def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", 
         meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (metadata or {}).items()})
         w.add_metadata(RUN_METADATA_NAME, meta)
     return path
+
+
+def write_pid_log(settings, pid_log, path) -> str:
+    """The PID baseline's run of ``settings`` (``reproduce`` of a ``thrusters_and_pose`` example) as an MCAP log with
+    the simulator's topics in its example's namespace (:func:`write_run_log`), for ``identify``; its path.
+    """
+    r = resolve(settings)
+    meta = {"example": r.settings.example, "law": "pid", "true_values": dict(r.true_values),
+            "initial_estimates": dict(r.initial_estimates), "sample_rate_hz": str(r.settings.sample_rate_hz)}
+    return str(write_run_log(path, pid_log, vehicle=r.name, actuator_names=r.vehicle.actuator_names,
+                             namespace=EXAMPLES[r.settings.example].namespace, metadata=meta, overwrite=True))

@@ -5,7 +5,7 @@ and simulator the way ``ros2 run`` would (:func:`executable`: ``<prefix>/lib/mar
 through the ament index), in the example's namespace on its own ``ROS_DOMAIN_ID`` with localhost-only
 discovery; stops them when the simulator has simulated ``duration_s``; and writes the summary and figures
 made from the MCAP log (the example's registry entry says which report: :mod:`..logs.log_report` or
-:mod:`..logs.bluerov2_report`). :func:`summary_table` is the Markdown table of every run. ``run_examples``
+:func:`..logs.log_report.write_pose_report`). :func:`summary_table` is the Markdown table of every run. ``run_examples``
 (its command line) runs these for every example and profile asked for.
 """
 
@@ -18,8 +18,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from ..logs.bluerov2_report import write_report as write_spatial_report
-from ..logs.log_report import LogReportError, write_report
+from ..logs.log_report import LogReportError, write_pose_report, write_report
 from ..runs.example_registry import EXAMPLES
 from ..runs.settings import load_yaml
 
@@ -122,7 +121,7 @@ def run_example(example: str, out: Path, domain_id: int, timeout_s: float, say, 
         raise SystemExit(f"run_examples: the recorder did not finish {mcap} (exit {codes.get('recorder')})")
     if entry.summary == "thrusters_and_pose":
         try:
-            summary = write_spatial_report(mcap, ex_dir, config=cfg, namespace=ns, duration_s=duration_s)
+            summary = write_pose_report(mcap, ex_dir, example=entry, namespace=ns, duration_s=duration_s)
         except LogReportError as exc:
             raise SystemExit(f"run_examples: {example}: {exc}") from None
     else:

@@ -1,20 +1,31 @@
 """Analysis: the convergence figures of runs — what ``reproduce`` and the log report print.
 
-:func:`summarize_log` reduces one :class:`~..core.runner.SampleLog` to settling times, final estimates
-and RMS errors; :func:`summarize` runs the adaptive law and the Remark 2/3 baseline and compares them;
+Each example's registry entry names its summary kind (:data:`.example_registry.SUMMARY_KINDS`), and
+:data:`SUMMARIES` holds the function of each:
+
+* ``estimates``: :func:`summarize_log` reduces one :class:`~..core.runner.SampleLog` to settling times, final
+  estimates and RMS errors; :func:`summarize` runs the adaptive law and the Remark 2/3 baseline and compares them;
+* ``thrusters_and_pose``: :func:`summarize_pose_log` reduces one run to every T̂ against its T over time and the
+  second half's position error e_p = ‖(x, y, z) − (x, y, z)_d‖ [m] and attitude error e_a = ‖wrap(Θ − Θ_d)‖
+  [deg] (Θ = (φ, θ, ψ), η_d the reference model's output); :func:`summarize_thrusters_and_pose` runs the adaptive
+  law, the known-parameter law and the vehicle's PID baseline and judges them against the vehicle's targets.
+
 :func:`drift_run` is the parameter-drift experiment. Runs are assembled by :mod:`.assembly`. Numpy only.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from ..core.reference import SetpointSchedule
 from ..core.runner import rms, settling_time, simulate
+from ..core.stability import gain_violations
 from ..vehicles import get
-from .assembly import make_controller, make_plant, run
+from .assembly import estimator_config, make_controller, make_plant, run, settings_estimator
 from .settings import RunSettings
 from .vehicle_settings import resolve
 
@@ -144,3 +155,113 @@ def drift_run(settings: RunSettings, *, protected: bool = True, duration_s: floa
 
     return simulate(make_plant(s), make_controller(s), SetpointSchedule([0.0], [np.asarray(setpoint, float)]),
                     duration_s, disturbance=tau)
+
+
+# -- the thrusters_and_pose summary ---------------------------------------------------------------------------
+
+def pose_errors(log):
+    """(t (N,), position error (N,) [m], attitude error (N,) [deg]) of a 6-DOF run against the reference η_d."""
+    eta, eta_d = np.asarray(log["eta"]), np.asarray(log["x_d"])
+    pos = np.linalg.norm(eta[:, :3] - eta_d[:, :3], axis=1)
+    att = np.degrees(np.linalg.norm((eta[:, 3:] - eta_d[:, 3:] + math.pi) % (2 * math.pi) - math.pi, axis=1))
+    return np.asarray(log["t"]), pos, att
+
+
+#: The instants from which :func:`summarize_pose_log` reports each T̂'s largest error (the two targets' times).
+T_HAT_ERROR_FROM_S = (120.0, 300.0)
+
+
+def _time_constant_errors(t, T_hat, T_true) -> dict:
+    """|T̂/T − 1| [%] per actuator: at the end, and the largest from each of :data:`T_HAT_ERROR_FROM_S` on."""
+    err = 100.0 * np.abs(T_hat / np.asarray(T_true) - 1.0)
+    out = {"final": [float(x) for x in err[-1]]}
+    for t0 in T_HAT_ERROR_FROM_S:
+        if t[-1] >= t0:
+            out[f"max_from_{t0:g}_s"] = [float(x) for x in err[t >= t0].max(axis=0)]
+    return out
+
+
+def summarize_pose_log(settings, log) -> dict:
+    """The ``thrusters_and_pose`` figures of merit of one run (see the module docstring)."""
+    r = resolve(settings)
+    truth = r.true_values
+    t, pos, att = pose_errors(log)
+    half = t >= 0.5 * t[-1]
+    tn, pn = list(r.vehicle.time_constant_names), list(r.vehicle.parameter_names)
+    T_hat, theta_hat = np.asarray(log["T_hat"]), np.asarray(log["theta_hat"])
+    settle = {k: settling_time(t, T_hat[:, i], truth[k], 0.05) for i, k in enumerate(tn)}
+    every = None if any(v is None for v in settle.values()) else max(settle.values())
+    return {
+        "completed": bool(abs(t[-1] - r.settings.duration_s) < 1e-6),
+        "position_rms_m": rms(pos[half]), "attitude_rms_deg": rms(att[half]),
+        "position_max_m": float(pos[half].max()), "attitude_max_deg": float(att[half].max()),
+        "T_hat_settling_5pct_s": settle, "T_hat_within_5pct_from_s": every,
+        "T_hat_error_pct": _time_constant_errors(t, T_hat, [truth[k] for k in tn]),
+        "final_estimates": dict(zip(pn + tn, [float(x) for x in np.concatenate((theta_hat[-1], T_hat[-1]))])),
+        "max_thrust_N": float(np.abs(np.asarray(log["u"])).max()),
+        "thrust_rms_N": rms(np.asarray(log["u"])[half]),       # every thruster, 2nd half (the dither's cost)
+    }
+
+
+def pose_targets(vehicle, sensors) -> dict:
+    """The vehicle's targets (:attr:`~..vehicles.Vehicle.targets`) for sensor profile ``sensors``."""
+    return vehicle.targets["ideal" if sensors in (None, "ideal") else "real"]
+
+
+def summarize_thrusters_and_pose(settings, progress=None, sensors="ideal") -> tuple:
+    """(summary, adaptive log, known-parameter log, PID log): the three runs of ``settings`` (noise from its
+    ``seed``) under sensor profile ``sensors``, their ratios and the vehicle's targets.
+    """
+    r = resolve(settings)
+    s = r.settings
+    log = run(r, "theorem", progress=progress, sensors=sensors)
+    known_log = run(r, "known", sensors=sensors)
+    pid_log = run(r, "pid", sensors=sensors)
+    a, k, pid = summarize_pose_log(r, log), summarize_pose_log(r, known_log), summarize_pose_log(r, pid_log)
+    figs = ("position_rms_m", "attitude_rms_deg")
+    ratio = {m: (a[m] / k[m] if k[m] > 0 else None) for m in figs}
+    ratio_pid = {m: (pid[m] / a[m] if a[m] > 0 else None) for m in figs}
+    ideal = sensors in (None, "ideal")
+    targets = pose_targets(r.vehicle, sensors)
+    when_target = targets["T_hat_within_5pct_from_s"]
+    # judged (else None: too short) on a run twice that long (ideal), or 100 s longer (real sensors)
+    long_enough = s.duration_s >= (2 * when_target if ideal else when_target + 100.0)
+    when = a["T_hat_within_5pct_from_s"]
+    met = {"T_hat_within_5pct_from_s": (when is not None and when <= when_target) if long_enough else None}
+    met.update({m: a[m] <= targets[m] for m in ("position_rms_m", "attitude_rms_deg") if m in targets})
+    # The sampled loop's bounds (core.stability) for the gains, with the largest |u̇_d| the run met: the
+    # time-constant adaptation is unstable while h²α|u̇_d|²/T ≥ 1 − e^{−K_u h/T} (the T̂ spikes).
+    drive = np.abs(np.diff(np.asarray(log["u_d"]), axis=0)).max(axis=0) / r.sample_time
+    real = None if ideal else r.vehicle.real_sensor_adaptation
+    judged = r if real is None or real.alpha is None else \
+        resolve(s.replace(gains=replace(s.gains, alpha=(real.alpha,))))   # the adaptive run's α with real sensors
+    b = judged.bounds
+    checks = gain_violations(judged.gains, r.sample_time, b.T_lower, b.T_upper,
+                             hold_correction=s.hold_compensation, drive_rate_max=drive)
+    summary = {"example": s.example, "vehicle": s.vehicle, "mode": s.mode, "sensors": sensors or "ideal",
+               "seed": s.seed,
+               "max_drive_rate_N_per_s": [float(x) for x in drive], "sampled_loop_violations": checks,
+               "true_values": dict(r.true_values), "initial_estimates": dict(r.initial_estimates),
+               "adaptive": a, "known": k, "ratio_adaptive_over_known": ratio,
+               "pid": {m: pid[m] for m in figs + ("position_max_m", "attitude_max_deg", "max_thrust_N", "thrust_rms_N",
+                                               "completed")},
+               "pid_gains": dict(r.pid_gains), "ratio_pid_over_adaptive": ratio_pid,
+               "targets": targets, "targets_met": met,
+               "real_sensor_adaptation": None if real is None else _real_sensor_summary(r, real)}
+    return summary, log, known_log, pid_log
+
+
+def _real_sensor_summary(r, real) -> dict:
+    """How the adaptive run learnt T̂ with real sensors: ``real``'s α, dither and inertia floor, and its estimator's
+    T̂ update on the raw samples (raw_feedback, lock_in, t_filter_s), actuator observer gain and gain decay.
+    """
+    c = estimator_config(r.name, r.settings.mode, base=settings_estimator(r), adaptive=True)
+    raw = c.sample_instant_feedback
+    return {**real.summary(), "raw_feedback": raw is not None, "lock_in": raw is not None and raw.lock_in,
+            "t_filter_s": 0.0 if raw is None else raw.filter_s, "observer_gain": c.actuator_observer_gain,
+            "gain_decay": None if c.gain_decay is None else dataclasses.asdict(c.gain_decay)}
+
+
+#: The summary function of each summary kind (:data:`.example_registry.SUMMARY_KINDS`):
+#: ``(settings, progress, sensors) → (summary, adaptive log, the comparison runs' logs ...)``.
+SUMMARIES = {"estimates": summarize, "thrusters_and_pose": summarize_thrusters_and_pose}

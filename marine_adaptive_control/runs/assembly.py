@@ -25,10 +25,13 @@ from ..core.estimator_config import (
     RealSensorPreset,
 )
 from ..core.laws import CascadedLaw
+from ..core.null_space_dither import DitheredController, DitheredLaw, group_patterns
+from ..core.pid_baseline import PerAxisPID, PIDGains
 from ..core.protection import ActuatorLimits
 from ..core.reference import ReferenceModel, SetpointSchedule
 from ..core.runner import simulate
 from ..vehicles import get as get_vehicle
+from .settings import SettingsError
 from .vehicle_settings import VehicleSettings, resolve
 
 
@@ -54,11 +57,15 @@ def make_plant(settings, values=None):
     return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits)
 
 
-def make_controller(settings, law_name=None, config: EstimatorConfig | None = None, sensors=None) -> SampledController:
+def make_controller(settings, law_name=None, config: EstimatorConfig | None = None, sensors=None,
+                    dither=None) -> SampledController:
     """The sampled controller for ``settings`` (``law_name`` overrides ``settings.law``), its estimator configured
     by ``config`` (default: the paper's law with the settings' ``adaptation.*`` switches, :func:`settings_estimator`;
     a sensor profile's: :func:`estimator_config`); ``sensors``: the run's sensor suite, for a configuration whose
-    T̂ update reads the raw feedback samples.
+    T̂ update reads the raw feedback samples. ``dither``: a z(t) (:class:`~..core.null_space_dither.SineDither`, one
+    entry per actuator group of the vehicle's :attr:`~..vehicles.RealSensorAdaptation.thruster_groups`) added to u_d
+    in B's null space (:class:`~..core.null_space_dither.DitheredLaw`), or None. The desired trajectory starts at
+    rest at the settings' ``initial_pose`` when they give one.
     """
     r = resolve(settings)
     s = r.settings
@@ -72,8 +79,62 @@ def make_controller(settings, law_name=None, config: EstimatorConfig | None = No
                          angular=veh.kinematics.angular if s.mode == "position" else None)
     theta0, T0 = r.truth_vectors() if law_name == "known" else r.initial_vectors()
     theta0, T0 = [float(x) for x in theta0], [float(x) for x in T0]
-    return SampledController(law, ref, theta0, T0, limits=r.limits, bounds=r.bounds,
-                             config=settings_estimator(r) if config is None else config, sensors=sensors)
+    cls = SampledController
+    if dither is not None:
+        groups = r.vehicle.real_sensor_adaptation.thruster_groups
+        law = DitheredLaw(law, group_patterns(veh.input_matrix(np.zeros(veh.n)), groups), dither)
+        cls = DitheredController
+    ctrl = cls(law, ref, theta0, T0, limits=r.limits, bounds=r.bounds,
+               config=settings_estimator(r) if config is None else config, sensors=sensors)
+    if s.initial_pose:
+        ctrl.reset_reference(np.array(s.initial_pose))
+    return ctrl
+
+
+def make_pid(settings) -> PerAxisPID:
+    """The vehicle's per-axis PID baseline (:attr:`~..vehicles.Vehicle.pid_baseline`, gains ``pid.*``) on the
+    adaptive controller's reference model, its acceleration targets scaled by the initial estimates of the
+    baseline's inertias; it adapts nothing (its θ̂, T̂ stay at the initial estimates).
+
+    Raises:
+        SettingsError: the vehicle has no PID baseline.
+    """
+    r = resolve(settings)
+    if r.pid_gains is None:
+        raise SettingsError(f"vehicle {r.name} has no PID baseline")
+    adaptive = make_controller(r)         # the same reference model, limits and estimates' start
+    g = r.pid_gains
+    gains = PIDGains.make(r.vehicle.n, g["k_p"], g["k_v"], g["k_i"], g["i_max"])
+    theta0, T0 = r.initial_vectors()
+    inertia = [r.initial_estimates[k] for k in r.vehicle.pid_baseline.inertia_names]
+    pid = PerAxisPID(r.vehicle.spec(), adaptive.reference, gains, inertia, limits=r.limits,
+                     theta_hat=theta0, T_hat=T0)
+    if r.settings.initial_pose:
+        pid.reset_reference(np.array(r.settings.initial_pose))
+    return pid
+
+
+def real_sensor_settings(settings, adaptation=None):
+    """(settings, dither) of an adaptive run with a sensor suite: the vehicle's real-sensor T̂ learning
+    (:attr:`~..vehicles.Vehicle.real_sensor_adaptation`, or ``adaptation`` in its place: its α, its inertias'
+    projection floor) applied to ``settings``, and its null-space dither (None: none); ``settings`` unchanged when
+    the vehicle has none.
+    """
+    r = resolve(settings)
+    real = r.vehicle.real_sensor_adaptation if adaptation is None else adaptation
+    if real is None:
+        return r, None
+    s = r.settings
+    if real.alpha is not None:
+        s = s.replace(gains=replace(s.gains, alpha=(real.alpha,)))
+    if real.inertia_floor is not None:
+        floor = list(r.per["adaptation.theta_min"])
+        names = list(r.vehicle.parameter_names)
+        for k in real.inertia_names:
+            i = names.index(k)
+            floor[i] = max(floor[i], real.inertia_floor * r.initial_estimates[k])
+        s = s.replace(adaptation=replace(s.adaptation, theta_min=tuple(floor)))
+    return resolve(s), real.dither()
 
 
 def settings_estimator(settings, projected_feedforward=None) -> EstimatorConfig:
@@ -213,8 +274,11 @@ def make_sensors(settings, profile: str):
 
 
 def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,
-        disturbance=None, estimator=None):
+        disturbance=None, estimator=None, adaptation=None):
     """Run one closed loop; returns the :class:`~..core.runner.SampleLog`.
+
+    ``law_name``: the settings' law by default; ``known``, ``negligible_actuator``, or ``pid``: the vehicle's PID
+    baseline (:func:`make_pid`). The plant starts at rest at the settings' ``initial_pose`` when they give one.
 
     ``schedule`` replaces the settings' set-point schedule (t → set-point (n,)); ``disturbance`` is an
     optional t → τ_ext (n,) on the plant (:func:`~..core.runner.simulate`), e.g. for a drift experiment
@@ -222,10 +286,13 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
 
     ``sensors``: a profile name (see :func:`make_sensors`) or a sensor suite; None or ``"ideal"`` keeps
     the ``noise.*`` white-noise settings (all zero in the shipped configs) and the paper's law. With a
-    suite the controller runs the real-sensor estimator of the suite's profile (:func:`run_estimator`).
+    suite the controller runs the real-sensor estimator of the suite's profile (:func:`run_estimator`), an
+    adaptive law the vehicle's real-sensor T̂ learning (:func:`real_sensor_settings`); the PID baseline reads
+    the held samples as they come (it has no model to advance them with).
 
     ``estimator``: an :class:`~..core.estimator_config.EstimatorConfig` in place of that one, or a function of it
-    returning one (e.g. ``lambda c: dataclasses.replace(c, gain_decay=None)``).
+    returning one (e.g. ``lambda c: dataclasses.replace(c, gain_decay=None)``); ``adaptation``: a
+    :class:`~..vehicles.RealSensorAdaptation` in place of the vehicle's.
 
     ``controller_hook``: optional callable given the controller just before the loop starts (e.g. to observe its
     steps, :mod:`.sensor_runs`); its configuration is fixed (read-only).
@@ -233,6 +300,7 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
     r = resolve(settings)
     s = r.settings
     plant = make_plant(r)
+    x0 = plant.initial_state(eta0=s.initial_pose) if s.initial_pose else None
     schedule = make_schedule(r) if schedule is None else schedule
     suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
     if suite is not None:
@@ -240,24 +308,30 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
             suite.reset()
         if hasattr(suite, "average_s"):   # the controller uses every sample of a faster sensor
             suite.average_s = r.sample_time
-    config = settings_estimator(s) if suite is None else \
-        run_estimator(r, getattr(suite, "name", "typical"), law_name, real_sensors=True)
-    if callable(estimator):
-        config = estimator(config)
-    elif estimator is not None:
-        config = estimator
-    ctrl = make_controller(r, law_name, config=config, sensors=suite)
+    if law_name == "pid":
+        ctrl = make_pid(r)
+    else:
+        config = settings_estimator(s) if suite is None else \
+            run_estimator(r, getattr(suite, "name", "typical"), law_name, real_sensors=True)
+        if callable(estimator):
+            config = estimator(config)
+        elif estimator is not None:
+            config = estimator
+        adapted, dither = r, None
+        if suite is not None and (law_name or s.law) != "known":
+            adapted, dither = real_sensor_settings(r, adaptation)
+        ctrl = make_controller(adapted, law_name, config=config, sensors=suite, dither=dither)
     if controller_hook is not None:
         controller_hook(ctrl)
     if suite is not None:
-        return simulate(plant, ctrl, schedule, s.duration_s, sensors=suite, progress=progress,
-                        disturbance=disturbance)
+        return simulate(plant, ctrl, schedule, s.duration_s, x0=x0, sensors=suite, progress=progress,
+                        disturbance=disturbance, align=law_name != "pid")
     noise = {k: getattr(s.noise, k) for k in ("v", "v_dot", "eta", "u")}
     rng = np.random.default_rng(s.seed)
-    return simulate(plant, ctrl, schedule, s.duration_s, noise_std=noise, rng=rng, progress=progress,
+    return simulate(plant, ctrl, schedule, s.duration_s, x0=x0, noise_std=noise, rng=rng, progress=progress,
                     disturbance=disturbance)
 
 
 __all__ = ["VehicleSettings", "actuator_limits", "estimator_config", "initial_estimates", "make_controller",
-           "make_plant", "make_schedule", "make_sensors", "overridden_settings", "resolve", "run", "run_estimator",
-           "settings_estimator", "true_values"]
+           "make_pid", "make_plant", "make_schedule", "make_sensors", "overridden_settings", "real_sensor_settings",
+           "resolve", "run", "run_estimator", "settings_estimator", "true_values"]

@@ -34,8 +34,11 @@ CAMPAIGN_PATHS = ("batch", "single_run")
 #:   negligible-actuator baseline; figures of the states, the estimates and the baseline
 #:   (:func:`.analysis.summarize`, over ROS :func:`..logs.log_report.write_report`);
 #: * ``thrusters_and_pose``: every thruster's T̂ against its T over time and the position and attitude
-#:   errors of the second half, against the example's targets; figures of T̂ / T and of the errors
-#:   (:mod:`.bluerov2_example`, over ROS :func:`..logs.bluerov2_report.write_report`).
+#:   errors of the second half, against the vehicle's targets, beside the known-parameter law and the vehicle's
+#:   PID baseline; figures of T̂ / T and of the errors (:func:`.analysis.summarize_thrusters_and_pose`, over ROS
+#:   :func:`..logs.log_report.write_pose_report`).
+#:
+#: :data:`.analysis.SUMMARIES` maps each kind to its summary function.
 SUMMARY_KINDS = ("estimates", "thrusters_and_pose")
 
 
@@ -64,8 +67,6 @@ class Example:
         summary: what its summary reports and plots, one of :data:`SUMMARY_KINDS`.
         pose_setpoints: its reference publisher sends each set-point as one pose (``reference/pose``,
             every DOF) rather than the scalar ``reference/speed`` / ``reference/heading`` topics.
-        own_settings: it runs on its own settings type and run functions (:mod:`.bluerov2_example`,
-            :mod:`..campaigns.bluerov2_campaign`) rather than :class:`~.settings.RunSettings` and :mod:`.assembly`.
         offline_only_keys: keys of its parameter file that only the offline run reads; the ROS nodes do
             not take them.
         main_job: one of the main job's default examples (``run_examples`` without ``--examples``).
@@ -84,7 +85,6 @@ class Example:
     campaign_sensors: Tuple[str, ...] = SENSOR_PROFILES
     summary: str = "estimates"
     pose_setpoints: bool = False
-    own_settings: bool = False
     offline_only_keys: Tuple[str, ...] = ()
     main_job: bool = False
 
@@ -129,7 +129,7 @@ EXAMPLES: Mapping[str, Example] = {e.name: e for e in (
     Example("bluerov2_heavy", "BlueROV2 Heavy, 6 DOF, 8 thrusters, position mode (Theorem 2)",
             vehicle="bluerov2_heavy", config="offline/bluerov2_heavy.yaml", mode="position", namespace="/bluerov2",
             ros_duration_s=150.0, ros_sensors=("ideal",), campaign="single_run", campaign_sensors=("ideal",),
-            summary="thrusters_and_pose", pose_setpoints=True, own_settings=True,
+            summary="thrusters_and_pose", pose_setpoints=True,
             offline_only_keys=("initial_pose", "pid"), main_job=True),
 )}
 

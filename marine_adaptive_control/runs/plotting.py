@@ -7,10 +7,13 @@ Each function takes a mapping of arrays shaped like :func:`~..core.runner.log_sh
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from ..vehicles import get
+from .analysis import pose_errors
+from .vehicle_settings import resolve
 
 
 class PlotsUnavailable(RuntimeError):
@@ -121,3 +124,46 @@ def plot_baseline(log, base_log, *, mode, vehicle, path, title=""):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_thrusters_and_pose(log, known_log, settings, out_dir, pid_log=None, label="adaptive (Theorem 2)",
+                            title="", title_suffix="") -> dict:
+    """The ``thrusters_and_pose`` figures of a run: ``estimates.png`` (T̂ / T per thruster) and ``errors.png``
+    (position and attitude errors of the laws given; ``known_log``, ``pid_log``: None leaves that run out;
+    ``label``: the adaptive run's legend; ``title``: what the figures' titles start with). Returns name → path.
+    """
+    plt = _plt()
+    r = resolve(settings)
+    out_dir = Path(out_dir)
+    t = np.asarray(log["t"])
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for i, k in enumerate(r.vehicle.time_constant_names):
+        ax.plot(t, np.asarray(log["T_hat"])[:, i] / r.true_values[k], label=f"{k}̂ / {k}")
+    ax.axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
+    ax.set_ylim(0.0, 2.5)
+    ax.set(xlabel="time [s]", ylabel="T̂ / T", title=f"{title}: thruster time-constant estimates{title_suffix}")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    paths = {"estimates": out_dir / "estimates.png", "errors": out_dir / "errors.png"}
+    fig.savefig(paths["estimates"], dpi=110)
+    plt.close(fig)
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    runs = [(log, label)]
+    if known_log is not None:
+        runs.append((known_log, "known parameters"))
+    if pid_log is not None:
+        runs.append((pid_log, "per-axis PID"))
+    for lg, name in runs:
+        tt, pos, att = pose_errors(lg)
+        axes[0].plot(tt, pos, label=name)
+        axes[1].plot(tt, att, label=name)
+    axes[0].set(ylabel="position error [m]", yscale="log", title=f"{title}: tracking errors{title_suffix}")
+    axes[1].set(ylabel="attitude error [deg]", yscale="log", xlabel="time [s]")
+    for a in axes:
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(paths["errors"], dpi=110)
+    plt.close(fig)
+    return {k: str(v) for k, v in paths.items()}

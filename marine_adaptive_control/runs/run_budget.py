@@ -20,7 +20,6 @@ import numpy as np
 from ..core.runner import log_shapes
 from ..vehicles import make_vehicle
 from .assembly import run
-from .bluerov2_example import run as run_6dof
 from .settings import SettingsError
 
 #: Runs shorter than this many samples start at once (a few seconds at most): no estimate.
@@ -136,15 +135,14 @@ def budget_gate(samples: int, make_estimate, out_dir: Path, force: bool, say):
     return None
 
 
-def estimate_bluerov2(s, plots: bool, sensors="ideal", seed=0) -> dict:
-    """:func:`estimate_calibrated` for ``reproduce --example bluerov2_heavy`` (``s``: its
-    :class:`~..runs.bluerov2_example.ExampleSettings`): three runs (adaptive, known-parameter, PID), their logs held to
-    the end, the PID log written to MCAP.
+def estimate_pose_runs(settings, plots: bool, sensors="ideal") -> dict:
+    """:func:`estimate_calibrated` for ``reproduce`` of a ``thrusters_and_pose`` example: three runs (adaptive,
+    known-parameter, PID) under sensor profile ``sensors``, their logs held to the end, the PID log written to MCAP.
     """
-    h = 1.0 / s.sample_rate_hz
-    samples = int(round(s.duration_s / h)) + 1
-    return estimate_calibrated(lambda n: run_6dof(s.replace(duration_s=n * h), "theorem", sensors=sensors,
-                                                  seed=seed), samples, runs=3, plots=plots, disk_logs=1)
+    h = 1.0 / settings.sample_rate_hz
+    samples = int(round(settings.duration_s / h)) + 1
+    return estimate_calibrated(lambda n: run(settings.replace(duration_s=n * h), "theorem", sensors=sensors),
+                               samples, runs=3, plots=plots, disk_logs=1)
 
 
 def budget_problem(estimate: dict, out_dir: Path):

@@ -119,6 +119,27 @@ class NoiseSettings:
     u: float = _f(0.0, "actuator state measurement noise σ", "", 0.0, 1e3)
 
 
+def _o(description, unit="", lo=None, hi=None, lo_open=False):
+    """A list setting only some vehicles take: empty (unset) by default, and then left out of the settings'
+    mapping (:func:`to_mapping`) and parameter table.
+    """
+    return field(default=(), metadata={"description": description, "unit": unit, "range": (lo, hi),
+                                       "lo_open": lo_open, "optional": True})
+
+
+@dataclass(frozen=True)
+class PIDSettings:
+    """Gains of the per-axis PID baseline (:mod:`..core.pid_baseline`) of a vehicle that has one
+    (:attr:`..vehicles.Vehicle.pid_baseline`): one value, or one per DOF; unset: the vehicle's.
+    """
+
+    k_p: tuple = _o("PID baseline: position / attitude gain K_p (> 0)", "1/s", 0.0, 1e6, lo_open=True)
+    k_v: tuple = _o("PID baseline: velocity / rate proportional gain K_v (> 0)", "1/s", 0.0, 1e6, lo_open=True)
+    k_i: tuple = _o("PID baseline: velocity / rate integral gain K_i (≥ 0)", "1/s²", 0.0, 1e6)
+    i_max: tuple = _o("PID baseline: bound of the velocity-error integral (> 0)", "m or rad", 0.0, 1e6,
+                      lo_open=True)
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """Everything that defines one run of an example."""
@@ -133,6 +154,8 @@ class RunSettings:
     duration_s: float = _f(150.0, "run length", "s", 0.0, 1e7)
     substeps: int = _f(20, "RK4 steps per sample in the plant", "", 1, 100000)
     seed: int = _f(0, "random seed (measurement noise)", "", 0, 2 ** 31 - 1)
+    initial_pose: tuple = _o("η(0), the run's starting pose, one value per DOF (unset: at rest at the origin; "
+                             "offline runs only, the ROS simulator starts at η = 0)", "m or rad")
     true_values: dict = field(default_factory=dict, metadata={"description": "true plant parameters", "unit": ""})
     initial_estimates: dict = field(default_factory=dict,
                                     metadata={"description": "initial θ̂ and T̂", "unit": ""})
@@ -141,6 +164,7 @@ class RunSettings:
     limits: LimitSettings = field(default_factory=LimitSettings)
     adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
     noise: NoiseSettings = field(default_factory=NoiseSettings)
+    pid: PIDSettings = field(default_factory=PIDSettings)
 
     def __post_init__(self):
         _check_fields(self, "")
@@ -161,6 +185,9 @@ class RunSettings:
                     raise SettingsError(f"{key}.{name}: a time constant must be > 0")
         ref = self.reference
         n = veh.n
+        if self.initial_pose and len(self.initial_pose) != n:
+            raise SettingsError(f"initial_pose: expected {n} values (one per {', '.join(veh.dof_names)}), "
+                                f"got {len(self.initial_pose)}")
         if len(ref.schedule_values) != n * len(ref.schedule_times):
             raise SettingsError(f"reference.schedule_values: need {n} value(s) per switch time "
                                 f"({n * len(ref.schedule_times)} in all), got {len(ref.schedule_values)}")
@@ -196,6 +223,9 @@ def _check_fields(obj, prefix):
         if ftype is tuple:
             if isinstance(val, (int, float)) and not isinstance(val, bool):
                 val = (val,)
+            if meta.get("optional") and isinstance(val, (list, tuple)) and not val:
+                object.__setattr__(obj, f.name, ())
+                continue
             if not isinstance(val, (list, tuple)) or not val:
                 raise SettingsError(f"{name}: expected a non-empty list of numbers, got {val!r}")
             try:
@@ -229,6 +259,8 @@ def _check_fields(obj, prefix):
         for x in items:
             if isinstance(x, float) and math.isnan(x):
                 raise SettingsError(f"{name}: NaN is not allowed")
+            if lo is not None and meta.get("lo_open") and x <= lo:
+                raise SettingsError(f"{name}: {x:g} must be > {lo:g}")
             if lo is not None and x < lo:
                 raise SettingsError(f"{name}: {x:g} is below the minimum {lo:g}")
             if hi is not None and x > hi:
@@ -292,11 +324,23 @@ def _build(cls, data, prefix):
         raise SettingsError(str(exc)) from None
 
 
+def unset(f, val) -> bool:
+    """Whether field ``f`` holds ``val`` unset: an optional setting left empty, or a group of only those."""
+    if dataclasses.is_dataclass(val):
+        fields = dataclasses.fields(val)
+        return bool(fields) and all(unset(g, getattr(val, g.name)) for g in fields)
+    return bool(f.metadata.get("optional")) and val == ()
+
+
 def to_mapping(settings) -> dict:
-    """The nested mapping of a settings object (inverse of :func:`from_mapping`)."""
+    """The nested mapping of a settings object (inverse of :func:`from_mapping`); unset optional settings
+    (:func:`unset`: the ones only some vehicles take) are left out.
+    """
     out = {}
     for f in dataclasses.fields(settings):
         val = getattr(settings, f.name)
+        if unset(f, val):
+            continue
         if dataclasses.is_dataclass(val):
             out[f.name] = to_mapping(val)
         elif isinstance(val, tuple):
@@ -350,6 +394,8 @@ def parameter_table(settings: RunSettings) -> list:
         for f in dataclasses.fields(obj):
             val = getattr(obj, f.name)
             name = prefix + f.name
+            if unset(f, val):
+                continue
             meta = f.metadata
             if dataclasses.is_dataclass(val):
                 walk(val, name + ".")

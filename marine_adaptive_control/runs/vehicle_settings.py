@@ -20,13 +20,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping, Tuple
+from typing import Mapping, Optional, Tuple
 
 import numpy as np
 
 from ..core.laws import Gains
 from ..core.protection import ActuatorLimits, ParameterBounds
 from ..vehicles import Vehicle, get
+from ..vehicles.vehicle import PID_GAIN_NAMES
 from .settings import RunSettings, SettingsError, from_mapping
 
 #: Which names each list setting runs over: ``dof`` (n), ``actuator`` (p) or ``parameter`` (q of θ).
@@ -160,6 +161,8 @@ class VehicleSettings:
         bounds: the projection box of θ̂ (q,) and T̂ (p,).
         schedule_times: set-point switch times [s] (N,).
         schedule_values: set-points (N, n), read-only.
+        pid_gains: the PID baseline's gains, ``k_p`` ``k_v`` ``k_i`` ``i_max`` → one value per DOF (the settings'
+            ``pid.*``, else the vehicle's :attr:`~..vehicles.Vehicle.pid_baseline`); None: the vehicle has none.
     """
 
     settings: RunSettings
@@ -173,6 +176,7 @@ class VehicleSettings:
     bounds: ParameterBounds
     schedule_times: np.ndarray
     schedule_values: np.ndarray
+    pid_gains: Optional[Mapping[str, Tuple[float, ...]]] = None
 
     @property
     def name(self) -> str:
@@ -242,10 +246,17 @@ def resolve(settings) -> VehicleSettings:
     if r.repeat_period and r.repeat_period <= times[-1]:
         raise SettingsError("reference.repeat_period: must exceed the last switch time (or be 0: no repeat)")
     values = np.array(r.schedule_values, float).reshape(len(times), n)
+    pid = None
+    given = {k: getattr(settings.pid, k) for k in PID_GAIN_NAMES if getattr(settings.pid, k)}
+    if veh.pid_baseline is not None:
+        pid = MappingProxyType({k: broadcast(given.get(k, veh.pid_baseline.gains[k]), veh.dof_names, f"pid.{k}")
+                                for k in PID_GAIN_NAMES})
+    elif given:
+        raise SettingsError(f"pid.{next(iter(given))}: vehicle {veh.name} has no PID baseline")
     return VehicleSettings(settings=settings, vehicle=veh, sample_time=settings.sample_time,
                            true_values=MappingProxyType(truth), initial_estimates=MappingProxyType(init),
                            per=MappingProxyType(per), gains=gains, limits=limits, bounds=bounds,
-                           schedule_times=_frozen(times), schedule_values=_frozen(values))
+                           schedule_times=_frozen(times), schedule_values=_frozen(values), pid_gains=pid)
 
 
 def default_settings(vehicle: str) -> RunSettings:

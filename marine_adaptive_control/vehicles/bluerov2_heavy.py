@@ -8,9 +8,11 @@ thruster layout here, independently of the plant (``test/test_bluerov2_heavy.py`
 
 ROS: the full 6-DOF pose, twist and acceleration (:class:`~marine_adaptive_control.vehicles.frames.Spatial6`:
 ENU position and FLU attitude quaternion in ``odom``, FLU body rates), so the simulator and controller
-nodes run it; set-points on ``reference/pose`` / ``reference/twist`` (every DOF). The paper-style
-example is :mod:`marine_adaptive_control.runs.bluerov2_example` (``reproduce --example bluerov2_heavy``;
-over ROS in the main job, ``run_examples``). Its default actuator limits are the T200's datasheet
+nodes run it; set-points on ``reference/pose`` / ``reference/twist`` (every DOF). Its example
+(``reproduce --example bluerov2_heavy``, over ROS in the main job, ``campaign``) runs through the common
+path (:mod:`marine_adaptive_control.runs.assembly`) with the data here: the real-sensor estimator and T̂
+learning, the PID baseline it is compared with and its targets (the ``thrusters_and_pose`` summary,
+:mod:`marine_adaptive_control.runs.analysis`). Its default actuator limits are the T200's datasheet
 values and it has a published start (Wu 2018), which ``identify`` uses.
 """
 
@@ -23,7 +25,7 @@ from ..core.kinematics import Euler6DOF
 from ..core.protection import GainDecay
 from ..core.vehicles import VehicleSpec, thruster_input_matrix
 from .frames import Spatial6
-from .vehicle import DefaultLimits, Vehicle
+from .vehicle import DefaultLimits, PIDBaseline, RealSensorAdaptation, Vehicle
 
 DATA = data.DATA
 
@@ -64,6 +66,31 @@ REAL_SENSOR_ESTIMATOR = EstimatorOverrides(
     from_settings=("freeze_on_saturation",))
 
 
+#: The thruster groups whose null-space pattern of B carries the dither: horizontal 1–4 (all forward),
+#: vertical 5–8 ((+, −, −, +)); :func:`~marine_adaptive_control.core.null_space_dither.group_patterns`.
+THRUSTER_GROUPS = ((0, 1, 2, 3), (4, 5, 6, 7))
+#: The shipped real-sensor T̂ learning besides the estimator: α = 10⁻⁵ s/N², a 7 N dither at 3 / 3.75 Hz
+#: (horizontal / vertical group) as the sample-instant update's only regressor (lock-in), m1 … m6 ≥ half the
+#: datasheet's; why these: docs/notes/bluerov2-heavy.md, "Typical sensors".
+REAL_SENSOR_ADAPTATION = RealSensorAdaptation(inertia_floor=0.5, alpha=1e-5, dither_amplitude_n=(7.0, 7.0),
+                                              dither_frequency_hz=(3.0, 3.75), thruster_groups=THRUSTER_GROUPS,
+                                              inertia_names=DATA.parameter_names[:6])
+
+#: The per-axis PID baseline's gains (x, y, z, φ, θ, ψ): ArduSub's ratios, scaled per axis to a 45° phase margin
+#: (docs/notes/bluerov2-heavy.md, "PID baseline"): K_p = ArduSub's PSC_POSXY_P 1, PSC_POSZ_P 3, ATC_ANG_*_P 6 [1/s];
+#: K_v = c_i k_v0, K_i = c_i² k_i0 with (k_v0, k_i0) = (4, 2) xy, (8, 1) z, (8, 5) roll/pitch, (7, 0.7) yaw, and c_i
+#: the largest scale keeping 45° of phase margin in loop i against the 50 ms thruster lag and the half-sample
+#: hold delay at 100 Hz. Its acceleration targets are scaled by the datasheet (initial-estimate) inertias m1 … m6.
+PID_DEFAULTS = {"k_p": (1.0, 1.0, 3.0, 6.0, 6.0, 6.0), "k_v": (15.25, 15.25, 21.02, 17.41, 17.41, 21.11),
+                "k_i": (29.09, 29.09, 6.90, 23.69, 23.69, 6.37), "i_max": (1.0,) * 6}
+PID_BASELINE = PIDBaseline(PID_DEFAULTS, inertia_names=DATA.parameter_names[:6])
+
+#: The targets of its example (the ``thrusters_and_pose`` summary): with ideal sensors every T̂ within 5 % from
+#: 120 s on and the second half's RMS errors; with real sensors every T̂ within 5 % from 300 s on (errors reported).
+TARGETS = {"ideal": {"T_hat_within_5pct_from_s": 120.0, "position_rms_m": 0.05, "attitude_rms_deg": 2.0},
+           "real": {"T_hat_within_5pct_from_s": 300.0}}
+
+
 def spec() -> VehicleSpec:
     """Φ of the BlueROV2 Heavy, J(η) with zyx Euler angles, and B (6 x 8) = [f; r × f] per thruster."""
     t = DATA.thrusters
@@ -80,4 +107,5 @@ def plant(values, **kw):
 VEHICLE = Vehicle(DATA, spec, plant, Spatial6(), default_setpoint=(0.2, 0.0, 0.0, 0.0, 0.0, 0.0),
                   description="BlueROV2 Heavy, 6 DOF, eight T200 thrusters (von Benzon et al. 2022)", limits=LIMITS,
                   limits_from_datasheet=True, datasheet_estimates=data.WU2018_ESTIMATES,
-                  real_sensor_estimator=REAL_SENSOR_ESTIMATOR)
+                  real_sensor_estimator=REAL_SENSOR_ESTIMATOR, real_sensor_adaptation=REAL_SENSOR_ADAPTATION,
+                  pid_baseline=PID_BASELINE, targets=TARGETS)

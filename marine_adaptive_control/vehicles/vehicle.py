@@ -6,12 +6,13 @@ imports every vehicle module, each of which builds its entry from these types.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Mapping, Optional, Tuple
 
 from marine_vehicle_data import VehicleData
 
 from ..core.estimator_config import NO_OVERRIDES, EstimatorOverrides
+from ..core.null_space_dither import SineDither
 from ..core.vehicles import VehicleSpec
 from .frames import PlanarEmbedding
 
@@ -71,6 +72,58 @@ class DefaultLimits:
                              f"default true values inside [theta_min, theta_max] and [T_min, T_max]")
 
 
+#: The gains of a per-axis PID baseline (:class:`~..core.pid_baseline.PIDGains`), in this order.
+PID_GAIN_NAMES = ("k_p", "k_v", "k_i", "i_max")
+
+
+@dataclass(frozen=True)
+class PIDBaseline:
+    """A per-axis PID baseline the vehicle's examples are compared with (:class:`~..core.pid_baseline.PerAxisPID`).
+
+    Attributes:
+        gains: its default gains, :data:`PID_GAIN_NAMES` → one value per DOF (the settings' ``pid.*`` replace them).
+        inertia_names: the parameters whose initial estimates scale its acceleration targets, one per DOF.
+    """
+
+    gains: Mapping[str, Tuple[float, ...]]
+    inertia_names: Tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class RealSensorAdaptation:
+    """What the vehicle's adaptive law changes with real sensors besides its estimator
+    (:attr:`Vehicle.real_sensor_estimator`): applied by :func:`~marine_adaptive_control.runs.assembly.run` to an
+    adaptive run with a sensor suite.
+
+    Attributes:
+        inertia_floor: the projection's lower bound of the ``inertia_names`` parameters as this fraction of their
+            initial estimates (None: the settings' bounds).
+        alpha: α of every actuator (None: the settings').
+        dither_amplitude_n, dither_frequency_hz: a sine dither per group of ``thruster_groups`` added to u_d in
+            B's null space (:class:`~marine_adaptive_control.core.null_space_dither.DitheredLaw`; amplitude 0: none).
+        thruster_groups: the actuator index groups whose null-space pattern of B carries the dither.
+        inertia_names: the parameters ``inertia_floor`` bounds.
+    """
+
+    inertia_floor: Optional[float]
+    alpha: Optional[float]
+    dither_amplitude_n: Tuple[float, ...]
+    dither_frequency_hz: Tuple[float, ...]
+    thruster_groups: Tuple[Tuple[int, ...], ...] = ()
+    inertia_names: Tuple[str, ...] = ()
+
+    def dither(self):
+        """The :class:`~marine_adaptive_control.core.null_space_dither.SineDither`, or None (no amplitude)."""
+        if not any(self.dither_amplitude_n):
+            return None
+        return SineDither(self.dither_amplitude_n, self.dither_frequency_hz)
+
+    def summary(self) -> dict:
+        """Its values for a run's summary (α, dither, inertia floor)."""
+        return {"inertia_floor": self.inertia_floor, "alpha": self.alpha,
+                "dither_amplitude_n": self.dither_amplitude_n, "dither_frequency_hz": self.dither_frequency_hz}
+
+
 @dataclass(frozen=True)
 class Vehicle:
     """One registered vehicle.
@@ -91,6 +144,12 @@ class Vehicle:
         real_sensor_estimator: how its estimator with real sensors differs from the shared real-sensor preset
             (:class:`~marine_adaptive_control.core.estimator_config.EstimatorOverrides`; default none;
             :func:`~marine_adaptive_control.runs.assembly.estimator_config`).
+        real_sensor_adaptation: what its adaptive law changes with real sensors besides the estimator
+            (:class:`RealSensorAdaptation`), or None: nothing.
+        pid_baseline: the per-axis PID baseline its examples are compared with (:class:`PIDBaseline`; the
+            ``thrusters_and_pose`` summary), or None.
+        targets: the figures of merit its examples are judged against, by sensor kind (``ideal``; ``real``: any
+            other profile), figure → bound (the ``thrusters_and_pose`` summary); empty: none.
     """
 
     data: VehicleData
@@ -103,6 +162,9 @@ class Vehicle:
     limits_from_datasheet: bool = False
     datasheet_estimates: Optional[Mapping[str, float]] = None
     real_sensor_estimator: EstimatorOverrides = NO_OVERRIDES
+    real_sensor_adaptation: Optional[RealSensorAdaptation] = None
+    pid_baseline: Optional[PIDBaseline] = None
+    targets: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
 
     def __post_init__(self):
         if len(self.default_setpoint) != self.data.n or self.embedding.n != self.data.n:
@@ -116,6 +178,11 @@ class Vehicle:
         names = set(self.data.parameter_names + self.data.time_constant_names)
         if self.datasheet_estimates is not None and set(self.datasheet_estimates) != names:
             raise ValueError(f"{self.data.name}: datasheet_estimates need exactly the names {sorted(names)}")
+        pid = self.pid_baseline
+        if pid is not None and (set(pid.gains) != set(PID_GAIN_NAMES) or len(pid.inertia_names) != self.data.n
+                                or any(len(v) != self.data.n for v in pid.gains.values())):
+            raise ValueError(f"{self.data.name}: pid_baseline needs {PID_GAIN_NAMES} and inertia_names, "
+                             f"{self.data.n} values each")
 
     @property
     def name(self) -> str:

@@ -1,33 +1,33 @@
-"""Campaigns of the 6-DOF ``bluerov2_heavy`` example: definition, run draws and one run's table row.
+"""Campaigns through the single-run path: an example whose registry entry's ``campaign`` is ``single_run``
+(6 DOF, eight thrusters: ``bluerov2_heavy``), its definition, run draws and one run's table row.
 
-The batch core (:mod:`..core.batch`) steps scalar vehicles only, so a BlueROV2 campaign runs each run of a
-batch through the example's **single-run path** (:func:`..runs.bluerov2_example.run`: the von Benzon plant, the
-position-mode :class:`~..core.controller.SampledController`, :func:`~..core.runner.simulate`) inside the
-Dask task, one after another: correct by construction (``reproduce --from-campaign DIR --run K`` runs the
-same function on the same settings), but each run costs what a run alone costs (docs/notes/bluerov2-heavy.md,
-"Campaigns": the measured throughput).
+The batch core (:mod:`..core.batch`) steps scalar vehicles only, so such a campaign runs each run of a batch
+through the single-run path (:mod:`..runs.assembly`: the vehicle's plant, the
+:class:`~..core.controller.SampledController`, :func:`~..core.runner.simulate`) inside the Dask task, one after
+another: correct by construction (``reproduce --from-campaign DIR --run K`` runs the same function on the same
+settings, :func:`rerun`), but each run costs what a run alone costs (docs/notes/bluerov2-heavy.md, "Campaigns":
+the measured throughput). Its rows carry the ``thrusters_and_pose`` figures of merit
+(:func:`..runs.analysis.summarize_pose_log`), the summary kind of the examples that take this path.
 
-What the ranges mean for this vehicle (:func:`make_definition`):
+What the ranges mean (:func:`make_definition`):
 
-* true value of each of the 20 θ parameters (m1…m6, dl1…dl6, dq1…dq6, w_minus_b, bg_w) and of each of the
-  eight thruster time constants ``T_thruster1…8`` = the example's value ([vB22] Table A1 and T = 0.05 s of
-  PX4-17032, or the config's ``true_values``) × a log-uniform factor of ``--true-range``, each drawn on
-  its own (eight thrusters, eight lags). ``T=LO:HI`` (or ``T=LOs:HIs`` in seconds) sets all eight lags at
-  once. A zero true value (dl2, dl4, dl6 of [vB22]) stays 0.
-* initial estimates: by default (``--initial-range datasheet``) the config's ``initial_estimates`` — the
-  Wu 2018 BlueROV2 values, what ``reproduce --example bluerov2_heavy`` starts from — whatever the drawn
-  plant; or, given factors ``LO:HI``, the true value × a log-uniform factor (as the scalar examples).
+* true value of each parameter and of each actuator time constant = the settings' value × a log-uniform factor of
+  ``--true-range``, each drawn on its own (eight thrusters, eight lags). ``T=LO:HI`` (or ``T=LOs:HIs`` in seconds)
+  sets every time constant at once. A zero true value (dl2, dl4, dl6 of [vB22]) stays 0.
+* initial estimates: by default (``--initial-range datasheet``) the settings' ``initial_estimates`` — for the
+  BlueROV2 the Wu 2018 datasheet values, what ``reproduce --example bluerov2_heavy`` starts from — whatever the
+  drawn plant; or, given factors ``LO:HI``, the true value × a log-uniform factor (as the scalar examples).
 
-Per-run columns (:func:`run_one`) are the scalar campaign's (:mod:`.campaign_report`) with these
-meanings, plus the 6-DOF figures of merit of :func:`..runs.bluerov2_example.summarize_log`:
+Per-run columns (:func:`run_one`) are the scalar campaign's (:mod:`.campaign_report`) with these meanings, plus
+the figures of merit of :func:`..runs.analysis.summarize_pose_log`:
 
 * ``settled_X``: every estimate whose true value is non-zero stays within X % of it from then on (a
   relative tolerance of a zero true value is empty, so dl2, dl4, dl6 are not judged; their ``final.`` is);
 * ``rms_tracking_error``: the RMS over the second half of the true position error ‖p − p_d‖ [m]
   (= ``position_rms_m``), ``rms_tracking_error_measured`` the same of the controller's η̃ (equal: ideal
   sensors);
-* ``thrusters_settled_5``: every thruster T̂ within 5 % from then on (the BlueROV2 targets' "every T̂ within 5 % from
-  120 s on"); ``position_rms_m``, ``attitude_rms_deg``, ``position_max_m``, ``attitude_max_deg`` (second
+* ``thrusters_settled_5``: every actuator T̂ within 5 % from then on (the BlueROV2 target's "every T̂ within 5 %
+  from 120 s on"); ``position_rms_m``, ``attitude_rms_deg``, ``position_max_m``, ``attitude_max_deg`` (second
   half), ``max_thrust_N``.
 """
 
@@ -35,23 +35,21 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from marine_vehicle_data import bluerov2_heavy as data
-
 from ..core.errors import CoreError
 from ..core.runner import rms, simulate
-from ..runs import bluerov2_example as ex
-from ..runs.overrides import apply_sets
+from ..runs.analysis import pose_errors, pose_targets, summarize_pose_log
+from ..runs.assembly import make_controller, make_plant, make_schedule
+from ..runs.example_registry import EXAMPLES
 from ..runs.sensor_runs import BOUND_AFTER_S, _StepRecorder, longest_stay
-from ..runs.settings import SettingsError, read_parameter_file, to_mapping
-from .campaign_draws import SEED_MAX, STREAMS, draw_run, parse_ranges, read_definition, settings_hash
+from ..runs.settings import SettingsError, from_mapping, to_mapping
+from ..runs.vehicle_settings import resolve
+from .campaign_draws import SEED_MAX, STREAMS, draw_run, parse_ranges, settings_hash
 
-EXAMPLE = ex.EXAMPLE
 #: ``--initial-range`` value (the default for this example): start every run from the config's
 #: ``initial_estimates`` (the Wu 2018 datasheet values) instead of truth × a factor.
 DATASHEET = "datasheet"
@@ -66,74 +64,64 @@ EXTRA_COLUMNS = ("thrusters_settled_5", "position_rms_m", "attitude_rms_deg", "p
 THRUSTER_WITHIN_FROM_S = (60.0, 120.0, 300.0)
 
 
-def parameter_names() -> list:
-    return list(data.DATA.parameter_names) + list(data.DATA.time_constant_names)
+def parameter_names(vehicle) -> list:
+    """The parameters and then the time constants of ``vehicle`` (a resolved settings' :class:`~..vehicles.Vehicle`)."""
+    return list(vehicle.parameter_names) + list(vehicle.time_constant_names)
 
 
-def load_base(path, sets=(), duration_s=None):
-    """The example's settings from ``path`` with ``--set DOTTED=VALUE`` items and ``--duration`` applied."""
-    doc = read_parameter_file(path)
-    apply_sets(doc, sets)
-    if duration_s is not None:
-        doc["duration_s"] = duration_s
-    try:
-        return ex.from_mapping(doc)
-    except SettingsError as exc:
-        raise SettingsError(f"{path}: {exc}") from None
-
-
-def _expand_lags(items):
-    """``T=LO:HI`` → one ``T_thrusterK=LO:HI`` item per thruster; other items unchanged."""
+def _expand_lags(items, lags):
+    """``T=LO:HI`` → one ``NAME=LO:HI`` item per time constant of ``lags``; other items unchanged."""
     items = [items] if isinstance(items, str) else list(items or [])
     out = []
     for item in items:
         key, sep, rest = item.partition("=")
         if sep and key == ALL_LAGS:
-            out.extend(f"{k}={rest}" for k in data.DATA.time_constant_names)
+            out.extend(f"{k}={rest}" for k in lags)
         else:
             out.append(item)
     return out
 
 
-def make_definition(base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
-    """The campaign's definition (JSON-ready; the keys of :func:`.campaign_space.make_definition`).
+def make_definition(example, base, *, runs, true_range, initial_range, seed, sensors="ideal", stream="evaluation"):
+    """The campaign's definition (JSON-ready; the keys of :func:`.campaign_space.make_definition`) of ``example``
+    with the base settings ``base``.
 
     ``initial_range`` None or ``[DATASHEET]``: every run starts from ``base.initial_estimates`` (stored as
     ``initial_values``; ``initial_range`` is then the string ``DATASHEET``). Raises :class:`SettingsError`
     for bad input, including initial estimates the ranges allow outside the projection box.
     """
-    if sensors != "ideal":
-        raise SettingsError(f"--sensors {sensors}: the {EXAMPLE} campaign runs ideal sensors only (its typical "
-                            "profile is not part of the campaign yet)")
+    allowed = EXAMPLES[example].campaign_sensors
+    if sensors not in allowed:
+        raise SettingsError(f"--sensors {sensors}: the {example} campaign runs {' or '.join(allowed)} sensors only "
+                            "(its other profiles are not part of the campaign yet)")
     if not isinstance(runs, int) or runs < 1:
         raise SettingsError(f"--runs: need a positive integer, got {runs!r}")
     if not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
         raise SettingsError(f"--seed: need an integer in [0, {SEED_MAX}], got {seed!r}")
-    names = parameter_names()
-    defaults = {n: float(base.true_values[n]) for n in names}
-    lags = {n: defaults[n] for n in data.DATA.time_constant_names}
-    tr = parse_ranges(_expand_lags(true_range), names, "--true-range", seconds=lags)
+    r = resolve(base)
+    lag_names = r.vehicle.time_constant_names
+    names = parameter_names(r.vehicle)
+    defaults = {n: float(r.true_values[n]) for n in names}
+    lags = {n: defaults[n] for n in lag_names}
+    tr = parse_ranges(_expand_lags(true_range, lag_names), names, "--true-range", seconds=lags)
     step = 1.0 / (base.sample_rate_hz * base.substeps)      # the plant's RK4 step [s]
-    for n in data.DATA.time_constant_names:   # a lag shorter than the RK4 step makes the plant's integration blow up
+    for n in lag_names:     # a lag shorter than the RK4 step makes the plant's integration blow up
         if defaults[n] * tr[n][0] < step:
             raise SettingsError(f"--true-range {n}: true time constants down to {defaults[n] * tr[n][0]:g} s, "
                                 f"shorter than the plant's RK4 step {step:g} s (raise --set substeps=…)")
     datasheet = initial_range is None or list(initial_range) in ([DATASHEET], DATASHEET)
-    a = base.adaptation
-    lower = list(ex._per(a.theta_min, "parameter", "adaptation.theta_min")) + list(
-        ex._per(a.T_min, "actuator", "adaptation.T_min"))
-    upper = list(ex._per(a.theta_max, "parameter", "adaptation.theta_max")) + list(
-        ex._per(a.T_max, "actuator", "adaptation.T_max"))
-    definition = {"example": EXAMPLE, "base_settings": to_mapping(base), "runs": runs, "seed": seed,
+    lower = list(r.per["adaptation.theta_min"]) + list(r.per["adaptation.T_min"])
+    upper = list(r.per["adaptation.theta_max"]) + list(r.per["adaptation.T_max"])
+    definition = {"example": example, "base_settings": to_mapping(base), "runs": runs, "seed": seed,
                   "sensors": sensors, "parameters": names, "base_values": defaults, "true_range": tr}
     if datasheet:
-        init = {n: float(base.initial_estimates[n]) for n in names}
+        init = {n: float(r.initial_estimates[n]) for n in names}
         bad = [n for j, n in enumerate(names) if not lower[j] <= init[n] <= upper[j]]
         if bad:
             raise SettingsError(f"initial_estimates.{bad[0]} = {init[bad[0]]:g} lies outside the projection box")
         definition.update(initial_range=DATASHEET, initial_values=init)
     else:
-        ir = parse_ranges(_expand_lags(initial_range), names, "--initial-range")
+        ir = parse_ranges(_expand_lags(initial_range, lag_names), names, "--initial-range")
         for j, n in enumerate(names):    # every start the ranges allow must lie in the projection box
             lo, hi = sorted((defaults[n] * tr[n][0] * ir[n][0], defaults[n] * tr[n][1] * ir[n][1]))
             if lo < lower[j] or hi > upper[j]:
@@ -150,28 +138,29 @@ def make_definition(base, *, runs, true_range, initial_range, seed, sensors="ide
 
 
 def run_settings(definition, k):
-    """The :class:`~..runs.bluerov2_example.ExampleSettings` of run ``k``: the base settings with its draws."""
-    truth, init, _seed = draw_run(definition, k)
+    """The :class:`~..runs.settings.RunSettings` of run ``k``: the base settings with its draws."""
+    truth, init, seed = draw_run(definition, k)
     doc = json.loads(json.dumps(definition["base_settings"]))
-    doc["true_values"], doc["initial_estimates"] = truth, init
-    return ex.from_mapping(doc)
+    doc["true_values"], doc["initial_estimates"], doc["seed"] = truth, init, seed
+    return from_mapping(doc)
 
 
 def run_one(s) -> dict:
-    """Run ``s`` through the example's single-run path; its row values (module docstring), plus ``log``."""
-    plant = ex.make_plant(s)
-    x0 = plant.initial_state(eta0=s.initial_pose)
-    ctrl = ex.make_controller(s)
+    """Run ``s`` through the single-run path; its row values (module docstring), plus ``log``."""
+    r = resolve(s)
+    plant = make_plant(r)
+    x0 = plant.initial_state(eta0=s.initial_pose) if s.initial_pose else None
+    ctrl = make_controller(r)
     recorder = _StepRecorder(ctrl)           # records θ̂, T̂ before each step and the saturation flags
     try:
-        log = simulate(plant, ctrl, ex.make_schedule(s), s.duration_s, x0=x0)
+        log = simulate(plant, ctrl, make_schedule(r), s.duration_s, x0=x0)
         failed = False
     except (CoreError, ArithmeticError, ValueError):
         if not recorder.estimates:           # refused before the loop: bad settings
             raise
         log, failed = None, True             # the law refused mid-run (non-finite): unstable
-    names = parameter_names()
-    truth = np.array([s.true_values[n] for n in names])
+    names = parameter_names(r.vehicle)
+    truth = np.array([r.true_values[n] for n in names])
     h = s.sample_time
     steps = round(s.duration_s / h)
     est = np.array(recorder.estimates).reshape(-1, len(names))
@@ -188,7 +177,7 @@ def run_one(s) -> dict:
         return nan if (not stable or last == steps) else (last + 1) * h
 
     judged = truth != 0.0                                    # a zero true value has no relative tolerance
-    lags = np.arange(len(names)) >= len(data.DATA.parameter_names)
+    lags = np.arange(len(names)) >= len(r.vehicle.parameter_names)
     row["settled"] = [settled(judged, tol) for tol in TOLERANCES]
     row["thrusters_settled_5"] = settled(lags, 0.05)
     b = ctrl.bounds
@@ -197,7 +186,7 @@ def run_one(s) -> dict:
     row["bound_time_s"] = int(on_bound.sum()) * h
     row["bound_longest_s"] = longest_stay(on_bound) * h
     if stable:
-        summary = ex.summarize_log(s, log)
+        summary = summarize_pose_log(r, log)
         t = np.asarray(log["t"])
         half = t >= 0.5 * t[-1]
         measured = np.linalg.norm(np.asarray(log["eta_tilde"])[half, :3], axis=1)
@@ -248,8 +237,10 @@ def _columns(definition, runs, rows) -> dict:
     return cols
 
 
-def summarize_extra(table: dict, duration_s: float) -> dict:
-    """``campaign.json``'s ``bluerov2`` section: thruster T̂ convergence and the tracking figures."""
+def summarize_extra(table: dict, duration_s: float, targets: dict) -> dict:
+    """``campaign.json``'s section of a ``thrusters_and_pose`` campaign (key ``bluerov2``): thruster T̂ convergence
+    and the tracking figures, against ``targets`` (the vehicle's ideal-sensor targets, :func:`campaign_targets`).
+    """
     st = np.array([np.inf if x is None else x for x in table["thrusters_settled_5"]], float)
 
     def stats(col, scale=1.0):
@@ -270,10 +261,15 @@ def summarize_extra(table: dict, duration_s: float) -> dict:
         "position_rms_m": stats("position_rms_m"), "attitude_rms_deg": stats("attitude_rms_deg"),
         "position_max_m": stats("position_max_m"), "attitude_max_deg": stats("attitude_max_deg"),
         "max_thrust_N": stats("max_thrust_N"),
-        "fraction_tracking_targets_met": float(np.mean((pos <= ex.TARGETS["position_rms_m"])
-                                                       & (att <= ex.TARGETS["attitude_rms_deg"]))),
-        "targets": ex.TARGETS,
+        "fraction_tracking_targets_met": float(np.mean((pos <= targets["position_rms_m"])
+                                                       & (att <= targets["attitude_rms_deg"]))),
+        "targets": targets,
     }
+
+
+def campaign_targets(definition) -> dict:
+    """The targets a campaign's runs are judged against: its vehicle's, for its sensor profile."""
+    return pose_targets(resolve(run_settings(definition, 0)).vehicle, definition.get("sensors", "ideal"))
 
 
 def _time(x):
@@ -293,9 +289,9 @@ def plot_run(s, log, out_dir) -> dict:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    t, pos, att = ex.errors(log)
+    t, pos, att = pose_errors(log)
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    for i, k in enumerate(data.DATA.time_constant_names):
+    for i, k in enumerate(resolve(s).vehicle.time_constant_names):
         axes[0].plot(t, np.asarray(log["T_hat"])[:, i] / s.true_values[k], label=f"{k}̂ / {k}")
     axes[0].axhspan(0.95, 1.05, color="g", alpha=0.12, label="±5 %")
     axes[0].set(ylabel="T̂ / T", ylim=(0.0, 2.5))
@@ -313,43 +309,21 @@ def plot_run(s, log, out_dir) -> dict:
     return {"campaign_run": str(path)}
 
 
-def reproduce_from_campaign(args, parser) -> int:
-    """``reproduce --from-campaign DIR --run K`` of a ``bluerov2_heavy`` campaign: run K alone, through the same
-    single-run path as the campaign; writes ``<out>/bluerov2_heavy/summary.json`` with ``campaign_row`` (the
-    row ``runs.parquet`` holds for run K) and the example's figures of merit, and ``campaign_run.png``.
+def rerun(definition, k, out_dir: Path, plots: bool) -> dict:
+    """Run ``k`` of a campaign alone, through the same single-run path as the campaign; its summary, with
+    ``campaign_row`` (the row ``runs.parquet`` holds for run K) and, when stable, the figures of merit and
+    (``plots``) ``campaign_run.png`` in ``out_dir``. Raises what the run raises (bad settings, a refused law).
     """
-    try:
-        definition = read_definition(args.from_campaign)
-        if args.sensors not in (None, definition.get("sensors", "ideal")):
-            raise SettingsError(f"--from-campaign: this campaign ran with --sensors {definition['sensors']}; "
-                                f"drop --sensors {args.sensors}")
-        s = run_settings(definition, args.run)
-    except SettingsError as exc:
-        parser.error(str(exc))
-    out_dir = Path(args.out) / EXAMPLE
-    out_dir.mkdir(parents=True, exist_ok=True)
-    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
-    say(f"[reproduce] {EXAMPLE}: run {args.run} of the campaign in {args.from_campaign} alone ({s.duration_s:g} s "
-        f"at {s.sample_rate_hz:g} Hz)")
+    s = run_settings(definition, k)
     t0 = time.perf_counter()
-    try:
-        values = run_one(s)
-    except (SettingsError, CoreError, ValueError, ArithmeticError) as exc:
-        print(f"reproduce: error: {exc}", file=sys.stderr)
-        return 2
-    row = row_of(definition, args.run, values)
-    summary = {"example": EXAMPLE, "from_campaign": str(args.from_campaign), "run": args.run,
+    values = run_one(s)
+    row = row_of(definition, k, values)
+    r = resolve(s)
+    summary = {"example": definition["example"], "from_campaign": None, "run": k,
                "campaign_row": row, "wall_time_s": time.perf_counter() - t0,
-               "true_values": dict(s.true_values), "initial_estimates": dict(s.initial_estimates)}
+               "true_values": dict(r.true_values), "initial_estimates": dict(r.initial_estimates)}
     if values["stable"]:
-        summary["adaptive"] = ex.summarize_log(s, values["log"])
-        if not args.no_plots:
+        summary["adaptive"] = summarize_pose_log(r, values["log"])
+        if plots:
             summary["figures"] = plot_run(s, values["log"], out_dir)
-    out = out_dir / "summary.json"
-    out.write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    when = row["thrusters_settled_5"]
-    say(f"[reproduce] {'stable' if row['stable'] else 'UNSTABLE'}; every thruster T̂ within 5 % from "
-        f"{'never' if when is None else f'{when:g} s'}; 2nd-half RMS position "
-        + ("n/a" if row["position_rms_m"] is None else f"{100 * row['position_rms_m']:.2f} cm"))
-    print(out)
-    return 0
+    return summary
