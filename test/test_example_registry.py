@@ -42,7 +42,6 @@ PENDING = {
     "marine_adaptive_control/core/batch_estimation.py": "the batch observers' regressor by vehicle key",
     "marine_sim/models/batch_plants.py": "the batch plant's damping term by vehicle key",
     "marine_sim/sensors.py": "the typical sensor profile of each vehicle, a dict by vehicle key",
-    "marine_adaptive_control/campaigns/shipping_checks.py": "tune's shipping checks: plants and starts by example name",
 }
 
 

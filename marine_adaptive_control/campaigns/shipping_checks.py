@@ -34,6 +34,7 @@ from marine_sim.sensors import TYPICAL
 from ..core.runner import simulate
 from ..runs.analysis import summarize, summarize_log
 from ..runs.assembly import make_controller, make_plant, make_schedule, run, settings_estimator
+from ..runs.example_registry import get as get_example
 from ..runs.settings import config_dir, from_mapping, load_yaml, to_mapping
 from ..vehicles import make_vehicle
 
@@ -43,28 +44,21 @@ PAPER_2PCT_BY_S = 50.0
 FINAL_WITHIN = 0.01
 DECAY = 0.05
 EARLY_S = 30.0
-#: Halved plant (``reproduce --true ... --initial ... --duration 80``).
-HALVED = {
-    "rov_speed": ({"m": 2.0, "d0": 0.5, "T": 0.5}, {"m": 1.0, "d0": 0.25, "T": 0.2}),
-    "ship_heading": ({"m": 2.0, "d": 0.5, "T": 0.5}, {"m": 1.0, "d": 0.25, "T": 0.2}),
-}
+#: Halved plant (``reproduce --true ... --initial ... --duration 80``; the plant and start: the example's registry
+#: entry, ``shipping_plants.halved``).
 HALVED_DURATION_S = 80.0
 HALVED_2PCT_BEFORE_S = 50.0
 HALVED_MAX_RMS = 0.01
-#: Typical sensors on another plant and start: (true, initial, max deviation, the noisy quantity).
-TYPICAL_CASES = {
-    "ship_heading": ({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.05, "eta"),
-    "rov_speed": ({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v"),
-}
+#: Typical sensors on another plant and start (true, initial, max deviation, the noisy quantity: the example's
+#: registry entry, ``shipping_plants.typical``).
 TYPICAL_SEED = 1
 TYPICAL_DURATION_S = 400.0
 TYPICAL_FROM_S = 200.0
 TYPICAL_MEAN_WITHIN = 0.01
 TYPICAL_RMS_SIGMAS = 1.5
 
-#: Far start above the truth: the initial estimates per example, the 2 % settling bound [s], and the
-#: (rate-saturation test, sampled-loop margin kept) variants that must all meet it.
-FAR_STARTS = {"ship_heading": {"m": 10.0, "d": 3.0, "T": 3.0}}
+#: Far start above the truth (the initial estimates: the example's registry entry, ``shipping_plants.far_start``),
+#: the 2 % settling bound [s], and the (rate-saturation test, sampled-loop margin kept) variants that must all meet it.
 FAR_START_2PCT_BY_S = 50.0
 FAR_START_VARIANTS = (("observed", False), ("predicted", False), ("predicted", True))
 
@@ -106,7 +100,7 @@ def paper_example(settings):
 
 
 def halved_plant(settings, example):
-    true, init = HALVED[example]
+    true, init = get_example(example).shipping_plants.halved
     s = settings.replace(duration_s=HALVED_DURATION_S, true_values={**settings.true_values, **true},
                          initial_estimates={**settings.initial_estimates, **init})
     summary, _, _ = summarize(s)
@@ -121,7 +115,7 @@ def halved_plant(settings, example):
 
 
 def typical_other_plant(settings, example, estimator=None):
-    true, init, max_dev, noise_q = TYPICAL_CASES[example]
+    true, init, max_dev, noise_q = get_example(example).shipping_plants.typical
     s = settings.replace(duration_s=TYPICAL_DURATION_S, seed=TYPICAL_SEED,
                          true_values={**settings.true_values, **true},
                          initial_estimates={**settings.initial_estimates, **init})
@@ -150,9 +144,10 @@ def typical_other_plant(settings, example, estimator=None):
 
 
 def far_start(settings, example):
-    if example not in FAR_STARTS:
+    far = get_example(example).shipping_plants.far_start
+    if far is None:
         return []
-    s = settings.replace(initial_estimates={**settings.initial_estimates, **FAR_STARTS[example]})
+    s = settings.replace(initial_estimates={**settings.initial_estimates, **far})
     fails = []
     for test, margin in FAR_START_VARIANTS:
         base = settings_estimator(s)

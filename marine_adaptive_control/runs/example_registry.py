@@ -42,6 +42,24 @@ CAMPAIGN_PATHS = ("batch", "single_run")
 SUMMARY_KINDS = ("estimates", "thrusters_and_pose")
 
 
+@dataclass(frozen=True)
+class ShippingPlants:
+    """The plants and starts ``tune``'s shipping checks run an example's gain sets on
+    (:mod:`..campaigns.shipping_checks`; each mirrors a test of the shipped gains, which keeps its own copy of the
+    numbers).
+
+    Attributes:
+        halved: (true values, initial estimates) of the halved plant (``reproduce --true ... --initial ...``).
+        typical: (true values, initial estimates, largest relative deviation, the noisy quantity ``eta`` or ``v``)
+            of the run with ``typical`` sensors on another plant and start.
+        far_start: the initial estimates above the truth of the far-start check, or None: no such case.
+    """
+
+    halved: Tuple[Mapping[str, float], Mapping[str, float]]
+    typical: Tuple[Mapping[str, float], Mapping[str, float], float, str]
+    far_start: Optional[Mapping[str, float]] = None
+
+
 class UnknownExampleError(ValueError):
     """An example name that is not registered; the message lists the registered names."""
 
@@ -70,6 +88,8 @@ class Example:
         offline_only_keys: keys of its parameter file that only the offline run reads; the ROS nodes do
             not take them.
         main_job: one of the main job's default examples (``run_examples`` without ``--examples``).
+        shipping_plants: the plants and starts of ``tune``'s shipping checks (:class:`ShippingPlants`; the
+            examples ``tune`` tunes), or None.
     """
 
     name: str
@@ -87,6 +107,7 @@ class Example:
     pose_setpoints: bool = False
     offline_only_keys: Tuple[str, ...] = ()
     main_job: bool = False
+    shipping_plants: Optional[ShippingPlants] = None
 
     def __post_init__(self):
         problems = []
@@ -117,9 +138,16 @@ class Example:
 #: The registered examples, by name, in the order help texts list them.
 EXAMPLES: Mapping[str, Example] = {e.name: e for e in (
     Example("rov_speed", "Example 1: ROV surge speed, Theorem 1", vehicle="rov_surge",
-            config="rov_speed.yaml", mode="velocity", namespace="/rov", campaign="batch", main_job=True),
+            config="rov_speed.yaml", mode="velocity", namespace="/rov", campaign="batch", main_job=True,
+            shipping_plants=ShippingPlants(
+                halved=({"m": 2.0, "d0": 0.5, "T": 0.5}, {"m": 1.0, "d0": 0.25, "T": 0.2}),
+                typical=({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v"))),
     Example("ship_heading", "Example 2: Nomoto ship heading autopilot, Theorem 2", vehicle="nomoto_ship",
-            config="ship_heading.yaml", mode="position", namespace="/ship", campaign="batch", main_job=True),
+            config="ship_heading.yaml", mode="position", namespace="/ship", campaign="batch", main_job=True,
+            shipping_plants=ShippingPlants(
+                halved=({"m": 2.0, "d": 0.5, "T": 0.5}, {"m": 1.0, "d": 0.25, "T": 0.2}),
+                typical=({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.05, "eta"),
+                far_start={"m": 10.0, "d": 3.0, "T": 3.0})),
     Example("vessel_velocity", "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)", vehicle="vessel_3dof",
             config="vessel_velocity.yaml", mode="velocity", namespace="/vessel"),
     Example("vessel_position", "3-DOF vessel, 4 thrusters, position mode (Theorem 2)", vehicle="vessel_3dof",
