@@ -33,10 +33,6 @@ pytestmark = pytest.mark.offline
 REPO = Path(__file__).resolve().parent.parent
 #: The package sources scanned for name branches.
 SOURCE_ROOTS = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")
-#: The BlueROV2's own modules (its settings type, campaign and report), which may name it.
-BLUEROV2_OWN_MODULES = ("marine_adaptive_control/runs/bluerov2_example.py",
-                        "marine_adaptive_control/campaigns/bluerov2_campaign.py",
-                        "marine_adaptive_control/logs/bluerov2_report.py")
 #: Files outside the registry that still branch on a vehicle's or example's name, and why they are not
 #: data yet. The scan fails on a hit in any other file, and on a file listed here that no longer has one
 #: (then take it off the list).
@@ -46,7 +42,6 @@ PENDING = {
     "marine_adaptive_control/core/batch_estimation.py": "the batch observers' regressor by vehicle key",
     "marine_sim/models/batch_plants.py": "the batch plant's damping term by vehicle key",
     "marine_sim/sensors.py": "the typical sensor profile of each vehicle, a dict by vehicle key",
-    "marine_adaptive_control/campaigns/shipping_checks.py": "tune's shipping checks: plants and starts by example name",
 }
 
 
@@ -64,7 +59,7 @@ NAMES = frozenset(reg.EXAMPLES) | VEHICLE_NAMES
 
 
 def _allowed(rel: str) -> bool:
-    if rel == "marine_adaptive_control/runs/example_registry.py" or rel in BLUEROV2_OWN_MODULES:
+    if rel == "marine_adaptive_control/runs/example_registry.py":
         return True
     parent, stem = rel.rsplit("/", 1)[0], Path(rel).stem
     return stem in VEHICLE_NAMES and parent in ("marine_adaptive_control/vehicles", "marine_sim/models",
@@ -174,8 +169,8 @@ def test_each_entry_agrees_with_its_parameter_file_and_vehicle(name):
 def test_campaigns_accept_the_entrys_sensor_profiles_only(name):
     from types import SimpleNamespace
 
+    from marine_adaptive_control.campaigns.campaign_cluster import resolve
     from marine_adaptive_control.campaigns.campaign_space import make_definition
-    from marine_adaptive_control.cli.campaign import resolve
     from marine_adaptive_control.runs.settings import SettingsError
 
     e = reg.get(name)
@@ -207,6 +202,7 @@ def test_entries_are_frozen_and_checked():
 def test_commands_offer_what_they_offered_before_the_registry():
     """The choices and defaults of reproduce, campaign, tune and run_examples, read from the registry."""
     from marine_adaptive_control.cli import campaign, reproduce, run_examples, tune
+    from marine_adaptive_control.ros import main_job
 
     def action(parser, dest):
         return next(a for a in parser._actions if a.dest == dest)
@@ -219,7 +215,7 @@ def test_commands_offer_what_they_offered_before_the_registry():
         "rov_speed": "/rov", "ship_heading": "/ship", "vessel_velocity": "/vessel", "vessel_position": "/vessel",
         "bluerov2_heavy": "/bluerov2"}
     assert {n: e.ros_duration_s for n, e in reg.EXAMPLES.items() if e.ros_duration_s} == {"bluerov2_heavy": 150.0}
-    assert run_examples.example_config("bluerov2_heavy").relative_to(reg.get("rov_speed").config_path().parent) \
+    assert main_job.example_config("bluerov2_heavy").relative_to(reg.get("rov_speed").config_path().parent) \
         == Path("offline/bluerov2_heavy.yaml")
     parsers = {"reproduce": None, "campaign": campaign.build_parser(), "tune": tune.build_parser()}
     assert tuple(action(parsers["campaign"], "example").choices) == reg.campaign_examples()

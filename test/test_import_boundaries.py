@@ -7,10 +7,12 @@
   ROS message / interface package (the ROS-facing parameter module ``ros_params`` too);
 * ``marine_adaptive_control.logs.mcap_io`` imports no rclpy;
 * the layers — numerical core → vehicles and plants → runs → campaigns and tuning → logs → ROS → CLI —
-  each import only from the layers to their left (:data:`LAYERS`; the few wrong dependencies still to fix
-  are listed in :data:`KNOWN_UPWARD`), so a library module never imports ``cli``;
+  each import only from the layers to their left (:data:`LAYERS`), so a library module never imports ``cli``;
 * there is no import cycle between the modules of the three packages;
-* imports inside a function are for optional dependencies only (:data:`OPTIONAL`).
+* imports inside a function are for optional dependencies only (:data:`OPTIONAL`);
+* a ``cli`` module holds its command line only: no class, and no function but ``build_parser``, ``main`` and
+  private helpers (``_name``) of at most :data:`CLI_HELPER_MAX_LINES` lines that turn options into the library's
+  arguments or output (the library code a command runs is in the layers to the left).
 
 Imports are read with :mod:`ast` (``import x``, ``from x import y``, relative imports resolved), so an
 import inside a function cannot slip through.
@@ -47,26 +49,18 @@ LAYERS = {
                  "marine_adaptive_control.vehicles.frames"),
     "runs": tuple(f"marine_adaptive_control.{m}" for m in (
         "runs", "package_data", "example_registry", "settings", "overrides", "vehicle_settings", "assembly", "analysis",
-        "batch_runs", "sensor_runs", "sensor_streams", "examples", "bluerov2_example", "plotting",
+        "batch_runs", "sensor_runs", "sensor_streams", "examples", "plotting", "run_budget",
         "live_gains")),
     "campaigns": tuple(f"marine_adaptive_control.{m}" for m in (
-        "campaigns", "campaign_draws", "campaign_space", "campaign_report", "bluerov2_campaign",
+        "campaigns", "campaign_draws", "campaign_space", "campaign_report", "campaign_store", "campaign_cluster",
+        "single_run_campaign", "tuning",
         "shipping_checks")),
     "logs": tuple(f"marine_adaptive_control.{m}" for m in (
-        "logs", "mcap_io", "offline_log", "log_report", "bluerov2_report", "estimates_store")),
-    "ros": tuple(f"marine_adaptive_control.{m}" for m in ("ros", "nodes", "ros_bridge", "ros_params")),
+        "logs", "mcap_io", "offline_log", "log_report", "log_identification", "message_layouts", "estimates_store")),
+    "ros": tuple(f"marine_adaptive_control.{m}" for m in ("ros", "nodes", "ros_bridge", "ros_params", "main_job")),
     "cli": ("marine_adaptive_control.cli",),
 }
 ORDER = list(LAYERS)
-#: Imports against the layer order, each a wrong dependency with its fix:
-KNOWN_UPWARD = {
-    # the BlueROV2 example's own ``reproduce`` (an argparse-level function) writes pid_run.mcap; it goes
-    # with the BlueROV2's second stack (one run path for every vehicle).
-    ("marine_adaptive_control.runs.bluerov2_example", "marine_adaptive_control.logs.offline_log"),
-    # the log reports decode odometry with the nodes' message layouts: the layouts (topic tables, field
-    # order, duck-typed decoders) belong in the logs layer, the message construction in ros_bridge.
-    ("marine_adaptive_control.logs.log_report", "marine_adaptive_control.ros.ros_bridge"),
-}
 #: Optional dependencies, the only imports allowed inside a function: plots, the campaign cluster and its
 #: Parquet files, the gain search, ROS (in the modules that must import without it: the ROS bridge, which
 #: the log tools use offline, and replay's report-only mode), the ament index (absent in a plain pip
@@ -209,14 +203,8 @@ def test_every_module_has_a_layer():
 def test_layers_import_only_to_their_left():
     bad = [f"{mod} ({layer_of(mod)}) imports {dep} ({layer_of(dep)})"
            for mod, deps in package_graph().items() for dep in sorted(deps)
-           if ORDER.index(layer_of(dep)) > ORDER.index(layer_of(mod)) and (mod, dep) not in KNOWN_UPWARD]
+           if ORDER.index(layer_of(dep)) > ORDER.index(layer_of(mod))]
     assert bad == []
-
-
-def test_known_wrong_dependencies_still_exist():
-    """An entry of KNOWN_UPWARD that was fixed is removed from the list."""
-    graph = package_graph()
-    assert [pair for pair in sorted(KNOWN_UPWARD) if pair[1] not in graph.get(pair[0], ())] == []
 
 
 def test_no_library_module_imports_cli():
@@ -301,3 +289,39 @@ def test_offline_run_needs_no_ros():
             "assert len(log) == 51\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
+
+
+#: Longest private helper a ``cli`` module may define (argument checks and conversions, a line of output).
+CLI_HELPER_MAX_LINES = 25
+
+
+def cli_definitions(path: Path):
+    """(kind, name, lines) of every class and function defined at the top of ``path`` that a ``cli`` module may
+    not hold: a class; a function other than ``build_parser`` and ``main``, unless private and short.
+    """
+    for node in ast.parse(path.read_text(encoding="utf-8"), str(path)).body:
+        lines = getattr(node, "end_lineno", 0) - getattr(node, "lineno", 0) + 1
+        if isinstance(node, ast.ClassDef):
+            yield "class", node.name, lines
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.name not in ("build_parser", "main"):
+            if not node.name.startswith("_") or lines > CLI_HELPER_MAX_LINES:
+                yield "function", node.name, lines
+
+
+def test_cli_modules_hold_argparse_and_main_only():
+    bad = [f"{path.relative_to(ROOT)}: {kind} {name} ({lines} lines)"
+           for path in sources("marine_adaptive_control/cli") for kind, name, lines in cli_definitions(path)]
+    assert bad == [], "library code belongs in the layers to the left of cli"
+
+
+@pytest.mark.parametrize("source, expected", [
+    ("def main():\n    pass\ndef build_parser():\n    pass\n", []),
+    ("def _check(args):\n    pass\n", []),
+    ("def estimate(args):\n    pass\n", [("function", "estimate", 2)]),
+    ("def _long():\n" + "    x = 1\n" * 30, [("function", "_long", 31)]),
+    ("class Process:\n    pass\n", [("class", "Process", 2)]),
+])
+def test_the_cli_rule_sees_classes_public_and_long_functions(tmp_path, source, expected):
+    f = tmp_path / "probe.py"
+    f.write_text(source)
+    assert list(cli_definitions(f)) == expected

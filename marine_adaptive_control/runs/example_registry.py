@@ -34,9 +34,30 @@ CAMPAIGN_PATHS = ("batch", "single_run")
 #:   negligible-actuator baseline; figures of the states, the estimates and the baseline
 #:   (:func:`.analysis.summarize`, over ROS :func:`..logs.log_report.write_report`);
 #: * ``thrusters_and_pose``: every thruster's T̂ against its T over time and the position and attitude
-#:   errors of the second half, against the example's targets; figures of T̂ / T and of the errors
-#:   (:mod:`.bluerov2_example`, over ROS :func:`..logs.bluerov2_report.write_report`).
+#:   errors of the second half, against the vehicle's targets, beside the known-parameter law and the vehicle's
+#:   PID baseline; figures of T̂ / T and of the errors (:func:`.analysis.summarize_thrusters_and_pose`, over ROS
+#:   :func:`..logs.log_report.write_pose_report`).
+#:
+#: :data:`.analysis.SUMMARIES` maps each kind to its summary function.
 SUMMARY_KINDS = ("estimates", "thrusters_and_pose")
+
+
+@dataclass(frozen=True)
+class ShippingPlants:
+    """The plants and starts ``tune``'s shipping checks run an example's gain sets on
+    (:mod:`..campaigns.shipping_checks`; each mirrors a test of the shipped gains, which keeps its own copy of the
+    numbers).
+
+    Attributes:
+        halved: (true values, initial estimates) of the halved plant (``reproduce --true ... --initial ...``).
+        typical: (true values, initial estimates, largest relative deviation, the noisy quantity ``eta`` or ``v``)
+            of the run with ``typical`` sensors on another plant and start.
+        far_start: the initial estimates above the truth of the far-start check, or None: no such case.
+    """
+
+    halved: Tuple[Mapping[str, float], Mapping[str, float]]
+    typical: Tuple[Mapping[str, float], Mapping[str, float], float, str]
+    far_start: Optional[Mapping[str, float]] = None
 
 
 class UnknownExampleError(ValueError):
@@ -64,11 +85,11 @@ class Example:
         summary: what its summary reports and plots, one of :data:`SUMMARY_KINDS`.
         pose_setpoints: its reference publisher sends each set-point as one pose (``reference/pose``,
             every DOF) rather than the scalar ``reference/speed`` / ``reference/heading`` topics.
-        own_settings: it runs on its own settings type and run functions (:mod:`.bluerov2_example`,
-            :mod:`..campaigns.bluerov2_campaign`) rather than :class:`~.settings.RunSettings` and :mod:`.assembly`.
         offline_only_keys: keys of its parameter file that only the offline run reads; the ROS nodes do
             not take them.
         main_job: one of the main job's default examples (``run_examples`` without ``--examples``).
+        shipping_plants: the plants and starts of ``tune``'s shipping checks (:class:`ShippingPlants`; the
+            examples ``tune`` tunes), or None.
     """
 
     name: str
@@ -84,9 +105,9 @@ class Example:
     campaign_sensors: Tuple[str, ...] = SENSOR_PROFILES
     summary: str = "estimates"
     pose_setpoints: bool = False
-    own_settings: bool = False
     offline_only_keys: Tuple[str, ...] = ()
     main_job: bool = False
+    shipping_plants: Optional[ShippingPlants] = None
 
     def __post_init__(self):
         problems = []
@@ -117,9 +138,16 @@ class Example:
 #: The registered examples, by name, in the order help texts list them.
 EXAMPLES: Mapping[str, Example] = {e.name: e for e in (
     Example("rov_speed", "Example 1: ROV surge speed, Theorem 1", vehicle="rov_surge",
-            config="rov_speed.yaml", mode="velocity", namespace="/rov", campaign="batch", main_job=True),
+            config="rov_speed.yaml", mode="velocity", namespace="/rov", campaign="batch", main_job=True,
+            shipping_plants=ShippingPlants(
+                halved=({"m": 2.0, "d0": 0.5, "T": 0.5}, {"m": 1.0, "d0": 0.25, "T": 0.2}),
+                typical=({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v"))),
     Example("ship_heading", "Example 2: Nomoto ship heading autopilot, Theorem 2", vehicle="nomoto_ship",
-            config="ship_heading.yaml", mode="position", namespace="/ship", campaign="batch", main_job=True),
+            config="ship_heading.yaml", mode="position", namespace="/ship", campaign="batch", main_job=True,
+            shipping_plants=ShippingPlants(
+                halved=({"m": 2.0, "d": 0.5, "T": 0.5}, {"m": 1.0, "d": 0.25, "T": 0.2}),
+                typical=({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.05, "eta"),
+                far_start={"m": 10.0, "d": 3.0, "T": 3.0})),
     Example("vessel_velocity", "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)", vehicle="vessel_3dof",
             config="vessel_velocity.yaml", mode="velocity", namespace="/vessel"),
     Example("vessel_position", "3-DOF vessel, 4 thrusters, position mode (Theorem 2)", vehicle="vessel_3dof",
@@ -129,7 +157,7 @@ EXAMPLES: Mapping[str, Example] = {e.name: e for e in (
     Example("bluerov2_heavy", "BlueROV2 Heavy, 6 DOF, 8 thrusters, position mode (Theorem 2)",
             vehicle="bluerov2_heavy", config="offline/bluerov2_heavy.yaml", mode="position", namespace="/bluerov2",
             ros_duration_s=150.0, ros_sensors=("ideal",), campaign="single_run", campaign_sensors=("ideal",),
-            summary="thrusters_and_pose", pose_setpoints=True, own_settings=True,
+            summary="thrusters_and_pose", pose_setpoints=True,
             offline_only_keys=("initial_pose", "pid"), main_job=True),
 )}
 
