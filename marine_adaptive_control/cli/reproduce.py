@@ -148,7 +148,7 @@ def main(argv=None):
         resolve(settings)   # starts: one line, exit 2
     except SettingsError as exc:
         print(f"reproduce: error: {exc}", file=sys.stderr)
-        return 2
+        raise SystemExit(2) from None
     args.example = settings.example if args.from_campaign is not None else args.example
     if args.from_campaign is not None:              # the campaign's own sensor profile
         profile = read_definition(args.from_campaign).get("sensors", "ideal")

@@ -29,6 +29,7 @@ A description (units: the vessel's own, angles in rad)::
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +42,7 @@ from marine_sim.sensors import PROFILE_NAMES, QUANTITIES, Channel, SensorError, 
 
 from ..core.commissioning import COMMAND_FRACTION, CommissioningError, Design, Rough, RoughModel, derive
 from ..vehicles import get as get_vehicle
+from .example_registry import EXAMPLES
 from .settings import RunSettings, SettingsError, from_mapping
 from .vehicle_settings import resolve, truth_problems
 
@@ -67,12 +69,10 @@ class Kind:
     units: str
 
 
-#: The vehicle kinds commissioning covers (scalar kinds with their existing regressors).
-KINDS = MappingProxyType({
-    "nomoto_ship": Kind("position", "ship_heading", "m", "d", "linear", True, ("step",),
-                        "rudder angle [rad], heading [rad]"),
-    "rov_surge": Kind("velocity", "rov_speed", "m", "d0", "quadratic", False, (), "thrust [N], speed [m/s]"),
-})
+#: The vehicle kinds commissioning covers, by vehicle key: the registry's examples that declare how
+#: (:attr:`.example_registry.Example.commissioning`; scalar kinds with their existing regressors).
+KINDS = MappingProxyType({e.vehicle: Kind(e.mode, e.name, **dataclasses.asdict(e.commissioning))
+                          for e in EXAMPLES.values() if e.commissioning is not None})
 
 TOP_KEYS = ("name", "vehicle", "parameters", "actuator", "sensors", "sample_rate_hz", "setpoints", "bandwidth",
             "nominal_speed", "duration_s")

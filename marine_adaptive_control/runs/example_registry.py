@@ -60,6 +60,22 @@ class ShippingPlants:
     far_start: Optional[Mapping[str, float]] = None
 
 
+@dataclass(frozen=True)
+class CommissioningKind:
+    """How ``commission`` designs a controller for a vehicle of this example's kind (:mod:`.commissioning`):
+    the inertia and damping parameter names, the damping's form (``linear`` or ``quadratic`` in the velocity),
+    whether the set-point is an angle, the set-point keys a description needs, and the units of the command and
+    the set-point (for the written file's comments).
+    """
+
+    inertia: str
+    damping: str
+    damping_form: str
+    angular: bool
+    setpoint_keys: Tuple[str, ...]
+    units: str
+
+
 class UnknownExampleError(ValueError):
     """An example name that is not registered; the message lists the registered names."""
 
@@ -90,6 +106,8 @@ class Example:
         main_job: one of the main job's default examples (``run_examples`` without ``--examples``).
         shipping_plants: the plants and starts of ``tune``'s shipping checks (:class:`ShippingPlants`; the
             examples ``tune`` tunes), or None.
+        commissioning: how ``commission`` designs a controller for a vehicle of its kind
+            (:class:`CommissioningKind`), or None: the kind is not commissioned (one example per kind).
     """
 
     name: str
@@ -108,6 +126,7 @@ class Example:
     offline_only_keys: Tuple[str, ...] = ()
     main_job: bool = False
     shipping_plants: Optional[ShippingPlants] = None
+    commissioning: Optional[CommissioningKind] = None
 
     def __post_init__(self):
         problems = []
@@ -141,13 +160,15 @@ EXAMPLES: Mapping[str, Example] = {e.name: e for e in (
             config="rov_speed.yaml", mode="velocity", namespace="/rov", campaign="batch", main_job=True,
             shipping_plants=ShippingPlants(
                 halved=({"m": 2.0, "d0": 0.5, "T": 0.5}, {"m": 1.0, "d0": 0.25, "T": 0.2}),
-                typical=({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v"))),
+                typical=({"m": 3.0, "d0": 1.5, "T": 1.5}, {"m": 6.0, "d0": 0.6, "T": 0.6}, 0.05, "v")),
+            commissioning=CommissioningKind("m", "d0", "quadratic", False, (), "thrust [N], speed [m/s]")),
     Example("ship_heading", "Example 2: Nomoto ship heading autopilot, Theorem 2", vehicle="nomoto_ship",
             config="ship_heading.yaml", mode="position", namespace="/ship", campaign="batch", main_job=True,
             shipping_plants=ShippingPlants(
                 halved=({"m": 2.0, "d": 0.5, "T": 0.5}, {"m": 1.0, "d": 0.25, "T": 0.2}),
                 typical=({"m": 3.0, "d": 1.5, "T": 2.0}, {"m": 10.0, "d": 3.0, "T": 3.0}, 0.05, "eta"),
-                far_start={"m": 10.0, "d": 3.0, "T": 3.0})),
+                far_start={"m": 10.0, "d": 3.0, "T": 3.0}),
+            commissioning=CommissioningKind("m", "d", "linear", True, ("step",), "rudder angle [rad], heading [rad]")),
     Example("vessel_velocity", "3-DOF vessel, 4 thrusters, velocity mode (Theorem 1)", vehicle="vessel_3dof",
             config="vessel_velocity.yaml", mode="velocity", namespace="/vessel"),
     Example("vessel_position", "3-DOF vessel, 4 thrusters, position mode (Theorem 2)", vehicle="vessel_3dof",
