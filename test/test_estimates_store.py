@@ -66,10 +66,23 @@ def test_learning_state_round_trip_and_a_file_without_it(tmp_path):
 
 
 @pytest.mark.parametrize("learning, match", [
-    ('{"adaptation_time_s": -1}', "adaptation_time_s must be finite and >= 0"),
+    ('{"adaptation_time_s": -1}', "adaptation_time_s must be finite, >= 0 and <= 3.156e[+]08 s"),
     ('{"adaptation_time_s": NaN}', "adaptation_time_s must be finite"),
+    ('{"adaptation_time_s": Infinity}', "adaptation_time_s must be finite"),
+    ('{"adaptation_time_s": 1e300}', "adaptation_time_s must be finite, >= 0 and <= 3.156e[+]08 s [(]ten years[)], "
+                                     "got 1e[+]300"),
+    ('{"adaptation_time_s": "5"}', "adaptation_time_s must hold numbers, got '5'"),
+    ('{"adaptation_time_s": true}', "adaptation_time_s must hold numbers, got True"),
+    ('{"adaptation_time_s": [5]}', "adaptation_time_s must hold numbers"),
     ('{"log_T_variance": [0.0]}', "log_T_variance must be finite and > 0"),
-    ('{"log_T_variance": "x"}', "ValueError"),
+    ('{"log_T_variance": [-1e-3]}', "log_T_variance must be finite and > 0"),
+    ('{"log_T_variance": [NaN]}', "log_T_variance must be finite and > 0"),
+    ('{"log_T_variance": "123"}', "log_T_variance must be a non-empty list, got '123'"),
+    ('{"log_T_variance": 1e-3}', "log_T_variance must be a non-empty list"),
+    ('{"log_T_variance": []}', "log_T_variance must be a non-empty list"),
+    ('{"log_T_variance": {"a": 1}}', "log_T_variance must be a non-empty list"),
+    ('{"log_T_variance": [[1e-3]]}', "log_T_variance must hold numbers"),
+    ('{"log_T_variance": ["1e-3"]}', "log_T_variance must hold numbers"),
     ("[1]", "learning: expected an object"),
 ])
 def test_a_bad_learning_state_is_refused_with_the_reason(tmp_path, learning, match):
@@ -97,6 +110,96 @@ def _in_thread(fn, timeout_s=5.0):
     t.start()
     t.join(timeout_s)
     return not t.is_alive(), out.get("exc")
+
+
+def test_the_longest_adaptation_time_and_a_tiny_variance_pass_the_reader(tmp_path):
+    """The reader's bounds are physical, not the controller's: ten years of adapting and a variance of 1e-300 are
+    read (the controller refuses the variance against its identifier, see the test below)."""
+    from marine_adaptive_control.core.controller import MAX_ADAPTATION_TIME_S
+
+    path = tmp_path / "est.json"
+    store.save(str(path), "nomoto_ship", ["m", "d", "T"], [4.0, 1.0, 1.0], 7,
+               learning={"adaptation_time_s": MAX_ADAPTATION_TIME_S, "log_T_variance": [1e-300]})
+    assert store.load_learning(str(path), "nomoto_ship") == {"adaptation_time_s": MAX_ADAPTATION_TIME_S,
+                                                             "log_T_variance": [1e-300]}
+    assert MAX_ADAPTATION_TIME_S == pytest.approx(10 * 365.25 * 86400)
+
+
+def _ship_controller(sensors="typical"):
+    from marine_adaptive_control.runs import assembly
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
+
+    s = load_yaml(config_dir() / "ship_heading.yaml")
+    return assembly.make_controller(s, config=assembly.estimator_config(s.vehicle, s.mode, sensors))
+
+
+@pytest.mark.parametrize("learning, match", [
+    ({"adaptation_time_s": 1e300, "log_T_variance": [1e-300]}, "adaptation_time_s must be finite, ≥ 0 and ≤"),
+    ({"adaptation_time_s": 100.0, "log_T_variance": [1e-300]}, "at least what 100 s of adapting can reach"),
+    ({"adaptation_time_s": float("nan")}, "adaptation_time_s must be finite"),
+    ({"adaptation_time_s": float("inf")}, "adaptation_time_s must be finite"),
+    ({"adaptation_time_s": -1.0}, "adaptation_time_s must be finite, ≥ 0"),
+    ({"adaptation_time_s": True}, "adaptation_time_s: expected numbers"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": [2.0]}, "at most the identifier's prior 1"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": [float("inf")]}, "finite values > 0"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": [-1e-3]}, "finite values > 0"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": [1e-3, 1e-3]}, "a list of 1 values"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": 1e-3}, "a list of 1 values"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": "x"}, "a list of 1 values"),
+    ({"adaptation_time_s": 10.0, "log_T_variance": ["1e-3"]}, "expected numbers"),
+])
+def test_the_controller_refuses_a_learning_state_it_could_not_have_reached_and_changes_nothing(learning, match):
+    """restore_learning: t_a within [0, ten years]; P one per actuator, at most the identifier's prior and at least
+    the floor t_a of adapting allows. A refused state leaves t_a and the identifier's start as they were (before,
+    t_a was applied even when the variance was then refused)."""
+    from marine_adaptive_control.core.errors import GainError
+
+    c = _ship_controller()
+    assert c.time_constant_identifier is not None
+    with pytest.raises(GainError, match=match):
+        c.restore_learning(learning)
+    assert c.adaptation_time == 0.0 and c._identifier_variance is None
+
+
+def test_a_learning_state_a_real_run_reached_is_accepted_and_its_floor_is_far_below_it():
+    """A 300 s typical ship run's own state is restored; the floor its t_a allows lies orders of magnitude below
+    the variance it reached, and a variance at the floor passes while one just below it is refused."""
+    from marine_adaptive_control.core.errors import GainError
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
+
+    s = load_yaml(config_dir() / "ship_heading.yaml").replace(duration_s=300.0)
+    seen = []
+    examples.run(s, sensors="typical", controller_hook=seen.append)
+    saved = seen[0].learning_state()
+    c = _ship_controller()
+    c.restore_learning(saved)
+    assert c.adaptation_time == saved["adaptation_time_s"] and list(c._identifier_variance) == saved["log_T_variance"]
+    t = saved["adaptation_time_s"]
+    floor = float(c.time_constant_identifier.variance_floor(t / c.h + 2.0, c.limits.upper - c.limits.lower)[0])
+    assert 0.0 < floor < 1e-3 * saved["log_T_variance"][0], (floor, saved)
+    _ship_controller().restore_learning({"adaptation_time_s": t, "log_T_variance": [floor]})
+    with pytest.raises(GainError, match="at least what"):
+        _ship_controller().restore_learning({"adaptation_time_s": t, "log_T_variance": [floor * 0.999]})
+    # without an identifier (ideal sensors) the variance is not used: only its shape and sign are checked
+    _ship_controller("ideal").restore_learning({"adaptation_time_s": t, "log_T_variance": [1e-300]})
+
+
+def test_the_variance_floor_follows_the_information_bound():
+    """variance_floor: 1/P ≤ 1/P_max + (2Δu)²/R · λ(1 − λᵏ)/(1 − λ) (λ = 1: k (2Δu)²/R); no floor for an unbounded
+    actuator."""
+    import math
+
+    from marine_adaptive_control.core.actuator_identifier import ActuatorIdentifier
+
+    R, du = 1e-4, 2.0
+    forget = ActuatorIdentifier(R, forgetting=0.99, prior_variance=0.5)
+    for k in (0, 1, 10, 1e6):
+        expected = 1.0 / (2.0 + (2 * du) ** 2 / R * 0.99 * (1 - 0.99 ** k) / 0.01)
+        assert forget.variance_floor(k, [du]) == pytest.approx([expected], rel=1e-12)
+    keep = ActuatorIdentifier(R, forgetting=1.0, prior_variance=0.5)
+    assert keep.variance_floor(1e3, [du]) == pytest.approx([1.0 / (2.0 + 1e3 * (2 * du) ** 2 / R)], rel=1e-12)
+    assert list(keep.variance_floor(1e3, [math.inf])) == [0.0]
 
 
 def test_a_fifo_is_refused_at_once_not_waited_on(tmp_path):
@@ -216,3 +319,37 @@ def test_controller_reads_its_state_file_once_and_starts_without_a_fifo(tmp_path
         if "node" in made:
             made["node"].destroy_node()
             rclpy.shutdown(context=made["ctx"])
+
+
+def test_the_controller_node_ignores_an_out_of_range_learning_state_with_the_reason(tmp_path, capfd):
+    """In-process controller (ship, typical sensors: an actuator identifier) resuming from a file with t_a 1e300 and
+    P 1e-300: the estimates are used, the learning state is refused with the reason in one warning."""
+    rclpy = pytest.importorskip("rclpy")
+    from ros_processes import new_domain_id
+
+    from marine_adaptive_control.ros.nodes.controller import ControllerNode
+    from marine_adaptive_control.runs.settings import config_dir
+
+    cases = [({"adaptation_time_s": 1e300, "log_T_variance": [1e-300]}, "adaptation_time_s must be finite, >= 0"),
+             ({"adaptation_time_s": 100.0, "log_T_variance": [1e-300]}, "at least what 100 s of adapting can reach")]
+    for learning, reason in cases:
+        path = tmp_path / "est.json"
+        path.write_text(json.dumps({"vehicle": "nomoto_ship", "estimates": {"m": 3.0, "d": 1.5, "T": 2.0}, "steps": 7,
+                                    "learning": learning}))
+        ctx = rclpy.context.Context()
+        rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "ship_heading.yaml"), "-p",
+                         f"state_file:={path}", "-p", "resume:=true", "-p", "sensors:=typical"], context=ctx,
+                   domain_id=new_domain_id())
+        try:
+            node = ControllerNode(context=ctx)
+            try:
+                assert list(node.ctrl.theta_hat) + list(node.ctrl.T_hat) == [3.0, 1.5, 2.0]
+                assert node.ctrl.time_constant_identifier is not None
+                assert node.ctrl.adaptation_time == 0.0 and node.ctrl._identifier_variance is None
+            finally:
+                node.destroy_node()
+        finally:
+            rclpy.shutdown(context=ctx)
+        err = capfd.readouterr().err
+        lines = [x for x in err.splitlines() if "resume: ignoring the learning state" in x]
+        assert len(lines) == 1 and reason in lines[0], err[-2000:]

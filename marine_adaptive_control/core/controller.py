@@ -52,6 +52,16 @@ from .protection import (
 from .reference import ReferenceModel
 
 RATE_SATURATION_FRACTION = 0.9   #: |Δu| ≥ this × ṙ_max h counts as moving at the rate limit
+#: Largest adaptation time t_a a resumed controller accepts [s]: ten years of adapting, more than a vehicle's
+#: service life (t_a grows only while the excitation gate lets adaptation through, and is kept across resumes).
+MAX_ADAPTATION_TIME_S = 10 * 365.25 * 86400.0
+
+
+def _number(x, name) -> float:
+    """``x`` as a float if it is a number (not a bool, a string or a container); GainError else."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        raise GainError(f"{name}: expected numbers, got {repr(x)[:80]}")
+    return float(x)
 
 
 class SampledController:
@@ -170,18 +180,40 @@ class SampledController:
         return out
 
     def restore_learning(self, learning: dict) -> None:
-        """Resume from :meth:`learning_state` (before the first step): t_a, and P for the identifier's start
-        (capped at its prior). Raises :class:`~.errors.GainError` for a wrong size or a value out of range.
+        """Resume from :meth:`learning_state` (before the first step): t_a, and P for the identifier's start.
+
+        Every value is checked before any is applied (a refused state changes nothing), against what this
+        controller could have reached: t_a in [0, :data:`MAX_ADAPTATION_TIME_S`]; P one value per actuator, at
+        most the identifier's prior (P never grows past it) and at least the smallest variance the identifier
+        reaches in t_a of adapting (:meth:`~.actuator_identifier.ActuatorIdentifier.variance_floor`; the
+        identifier learns only in the samples that count towards t_a). Raises :class:`~.errors.GainError` with
+        the reason.
         """
+        t = self.adaptation_time
         if "adaptation_time_s" in learning:
-            t = float(learning["adaptation_time_s"])
-            if not (np.isfinite(t) and t >= 0.0):
-                raise GainError(f"adaptation_time_s must be finite and ≥ 0, got {t!r}")
-            self.adaptation_time = t
+            t = _number(learning["adaptation_time_s"], "adaptation_time_s")
+            if not (np.isfinite(t) and 0.0 <= t <= MAX_ADAPTATION_TIME_S):
+                raise GainError(f"adaptation_time_s must be finite, ≥ 0 and ≤ {MAX_ADAPTATION_TIME_S:.4g} s "
+                                f"(ten years), got {t!r}")
+        P = None
         if "log_T_variance" in learning:
-            P = np.asarray(learning["log_T_variance"], float)
-            if P.shape != (self.law.vehicle.p,) or not np.all(np.isfinite(P) & (P > 0.0)):
-                raise GainError(f"log_T_variance must be {self.law.vehicle.p} finite values > 0, got {P.tolist()}")
+            p = self.law.vehicle.p
+            raw = learning["log_T_variance"]
+            if not isinstance(raw, (list, tuple, np.ndarray)) or len(raw) != p:
+                raise GainError(f"log_T_variance must be a list of {p} values (one per actuator), got "
+                                f"{repr(raw)[:80]}")
+            P = np.array([_number(x, "log_T_variance") for x in raw], float)
+            if not np.all(np.isfinite(P) & (P > 0.0)):
+                raise GainError(f"log_T_variance must be {p} finite values > 0, got {P.tolist()}")
+            ident = self.time_constant_identifier
+            if ident is not None:
+                lo = ident.variance_floor(t / self.h + 2.0, self.limits.upper - self.limits.lower)
+                if np.any(P > ident.prior_variance) or np.any(P < lo):
+                    raise GainError(f"log_T_variance {P.tolist()} out of range: at most the identifier's prior "
+                                    f"{ident.prior_variance:g}, at least what {t:.4g} s of adapting can reach "
+                                    f"({', '.join(f'{x:.3g}' for x in lo)})")
+        self.adaptation_time = t
+        if P is not None:
             self._identifier_variance = P
 
     def _theta_bounds(self):

@@ -11,8 +11,9 @@ confidence instead of re-learning from the prior (``SampledController.learning_s
   sees the old or the new file, never half of one); on any error the temporary file is removed, so a
   failed save leaves nothing behind;
 * :func:`read` reads the file once and returns both: the values in the order asked for, checked (vehicle,
-  every name, finite), and the learning state, checked (finite, t_a ≥ 0, variances > 0), or {} when the file
-  has none (a file written before it existed) — with the reason when a bad one was set aside;
+  every name, finite), and the learning state, checked (numbers in their physical ranges: 0 ≤ t_a ≤ ten years,
+  variances finite and > 0; the controller checks the rest against its identifier), or {} when the file has
+  none (a file written before it existed) — with the reason when a bad one was set aside;
   :func:`load` and :func:`load_learning` return one of them each;
 * every read looks at the path first and refuses, with the reason and without opening it for long, what a
   state file cannot be: anything but a regular file (a FIFO would block the reader for good) and a file
@@ -30,6 +31,8 @@ import stat
 import tempfile
 from dataclasses import dataclass
 from typing import Dict, List, Optional, Sequence
+
+from ..core.controller import MAX_ADAPTATION_TIME_S
 
 #: Largest state file read [bytes]. A saved file holds one number per estimate and variance: the ROV's is
 #: about 100 bytes, the BlueROV2's (28 estimates, 8 variances) about 1.5 kB.
@@ -171,8 +174,8 @@ def load_learning(path: str, vehicle: str) -> dict:
 
     Raises:
         FileNotFoundError: no file yet.
-        StoreError: as :func:`load`, or a learning value of the wrong type, not finite, a negative adaptation time
-            or a variance ≤ 0.
+        StoreError: as :func:`load`, or a learning value of the wrong type, not finite, an adaptation time < 0 or
+            beyond ten years, or a variance ≤ 0.
     """
     return _learning_of(_read_object(path, vehicle))
 
@@ -187,18 +190,36 @@ def _learning_of(data: dict) -> dict:
         raise StoreError(f"learning: {type(exc).__name__}: {exc}") from None
 
 
+def _number(x, name) -> float:
+    """A JSON number as a float (true/false, strings, lists and objects are refused: ``float("5")`` or
+    ``float(True)`` would pass them).
+    """
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise StoreError(f"learning: {name} must hold numbers, got {repr(x)[:80]}")
+    return float(x)
+
+
 def _checked_learning(raw) -> dict:
+    """The learning object's values within their physical ranges: t_a a number in [0,
+    :data:`~..core.controller.MAX_ADAPTATION_TIME_S`], the variances a list of numbers, each finite and > 0 (the
+    controller's :meth:`~..core.controller.SampledController.restore_learning` checks them against its own
+    identifier: their count, its prior and the floor t_a allows).
+    """
     if not isinstance(raw, dict):
         raise StoreError(f"learning: expected an object, got {type(raw).__name__}")
     out = {}
     if "adaptation_time_s" in raw:
-        t = float(raw["adaptation_time_s"])
-        if not (math.isfinite(t) and t >= 0.0):
-            raise StoreError(f"learning: adaptation_time_s must be finite and >= 0, got {t!r}")
+        t = _number(raw["adaptation_time_s"], "adaptation_time_s")
+        if not (math.isfinite(t) and 0.0 <= t <= MAX_ADAPTATION_TIME_S):
+            raise StoreError(f"learning: adaptation_time_s must be finite, >= 0 and <= {MAX_ADAPTATION_TIME_S:.4g} s "
+                             f"(ten years), got {t!r}")
         out["adaptation_time_s"] = t
     if "log_T_variance" in raw:
-        P = [float(x) for x in raw["log_T_variance"]]
+        listed = raw["log_T_variance"]
+        if not isinstance(listed, list) or not listed:
+            raise StoreError(f"learning: log_T_variance must be a non-empty list, got {repr(listed)[:80]}")
+        P = [_number(x, "log_T_variance") for x in listed]
         if not all(math.isfinite(x) and x > 0.0 for x in P):
-            raise StoreError(f"learning: log_T_variance must be finite and > 0, got {P!r}")
+            raise StoreError(f"learning: log_T_variance must be finite and > 0, got {repr(P)[:80]}")
         out["log_T_variance"] = P
     return out
