@@ -114,7 +114,8 @@ def _in_thread(fn, timeout_s=5.0):
 
 def test_the_longest_adaptation_time_and_a_tiny_variance_pass_the_reader(tmp_path):
     """The reader's bounds are physical, not the controller's: ten years of adapting and a variance of 1e-300 are
-    read (the controller refuses the variance against its identifier, see the test below)."""
+    read (the controller refuses the variance against its identifier, see the test below).
+    """
     from marine_adaptive_control.core.controller import MAX_ADAPTATION_TIME_S
 
     path = tmp_path / "est.json"
@@ -151,7 +152,8 @@ def _ship_controller(sensors="typical"):
 def test_the_controller_refuses_a_learning_state_it_could_not_have_reached_and_changes_nothing(learning, match):
     """restore_learning: t_a within [0, ten years]; P one per actuator, at most the identifier's prior and at least
     the floor t_a of adapting allows. A refused state leaves t_a and the identifier's start as they were (before,
-    t_a was applied even when the variance was then refused)."""
+    t_a was applied even when the variance was then refused).
+    """
     from marine_adaptive_control.core.errors import GainError
 
     c = _ship_controller()
@@ -163,7 +165,8 @@ def test_the_controller_refuses_a_learning_state_it_could_not_have_reached_and_c
 
 def test_a_learning_state_a_real_run_reached_is_accepted_and_its_floor_is_far_below_it():
     """A 300 s typical ship run's own state is restored; the floor its t_a allows lies orders of magnitude below
-    the variance it reached, and a variance at the floor passes while one just below it is refused."""
+    the variance it reached, and a variance at the floor passes while one just below it is refused.
+    """
     from marine_adaptive_control.core.errors import GainError
     from marine_adaptive_control.runs import examples
     from marine_adaptive_control.runs.settings import config_dir, load_yaml
@@ -187,7 +190,8 @@ def test_a_learning_state_a_real_run_reached_is_accepted_and_its_floor_is_far_be
 
 def test_the_variance_floor_follows_the_information_bound():
     """variance_floor: 1/P ≤ 1/P_max + (2Δu)²/R · λ(1 − λᵏ)/(1 − λ) (λ = 1: k (2Δu)²/R); no floor for an unbounded
-    actuator."""
+    actuator.
+    """
     import math
 
     from marine_adaptive_control.core.actuator_identifier import ActuatorIdentifier
@@ -323,7 +327,8 @@ def test_controller_reads_its_state_file_once_and_starts_without_a_fifo(tmp_path
 
 def test_the_controller_node_ignores_an_out_of_range_learning_state_with_the_reason(tmp_path, capfd):
     """In-process controller (ship, typical sensors: an actuator identifier) resuming from a file with t_a 1e300 and
-    P 1e-300: the estimates are used, the learning state is refused with the reason in one warning."""
+    P 1e-300: the estimates are used, the learning state is refused with the reason in one warning.
+    """
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
 
