@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import math
+import os
 import sys
 import time
 
@@ -106,6 +108,74 @@ def fix_use_sim_time(node) -> None:
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(on_set)
+
+
+#: ``scheduling_priority``'s choices: ``default`` leaves the process as it was started; ``elevated`` lowers the
+#: nice value of every thread of the node's process to ``scheduling_nice`` (docs/guides/running-over-ros.md,
+#: "Scheduling priority").
+SCHEDULING_PRIORITIES = ("default", "elevated")
+#: ``scheduling_nice``'s default and range: -10 weighs a thread ≈ 9.3 times a nice-0 one in the kernel's fair
+#: scheduler; -20 is the strongest a nice value can be.
+ELEVATED_NICE, STRONGEST_NICE = -10, -20
+
+
+def _thread_ids():
+    """The ids of every thread of this process (Linux: /proc/self/task), else [0] (the calling thread)."""
+    try:
+        return sorted(int(t) for t in os.listdir("/proc/self/task"))
+    except OSError:
+        return [0]
+
+
+def set_process_nice(nice: int) -> dict:
+    """Give every thread of this process the nice value ``nice``; threads started later inherit it from their
+    creator. On Linux a nice value belongs to a thread, not to the process, so the threads rclpy and the DDS
+    middleware have already started (its receive and event threads) are set one by one.
+
+    Returns ``{"threads": count set, "previous": the calling thread's nice value before}``. Raises
+    :class:`PermissionError` when the system refuses (lowering a nice value needs CAP_SYS_NICE, or an
+    RLIMIT_NICE that allows it); the threads already set are then put back, so a refusal changes nothing.
+    """
+    done = []
+    previous = os.getpriority(os.PRIO_PROCESS, 0)
+    try:
+        for tid in _thread_ids():
+            try:
+                before = os.getpriority(os.PRIO_PROCESS, tid)
+                os.setpriority(os.PRIO_PROCESS, tid, int(nice))
+            except ProcessLookupError:      # the thread ended in between
+                continue
+            done.append((tid, before))
+    except OSError as exc:
+        for tid, before in done:
+            try:
+                os.setpriority(os.PRIO_PROCESS, tid, before)
+            except OSError:
+                pass
+        if exc.errno in (errno.EPERM, errno.EACCES):
+            raise PermissionError(exc.errno, exc.strerror) from None
+        raise
+    return {"threads": len(done), "previous": previous}
+
+
+def apply_scheduling_priority(node, priority: str, nice: int) -> bool:
+    """The ``scheduling_priority`` / ``scheduling_nice`` parameters at start: ``elevated`` sets the process's
+    threads to ``nice`` (:func:`set_process_nice`) and says what it got in one line; a refusal is one warning and
+    the node runs on at the priority it was started with. Returns True when elevated.
+    """
+    if priority != "elevated":
+        return False
+    log = node.get_logger()
+    try:
+        got = set_process_nice(nice)
+    except OSError as exc:
+        log.warning(f"scheduling_priority elevated: the system refused nice {nice} ({exc.strerror or exc}; it "
+                    "needs CAP_SYS_NICE, e.g. root, or an RLIMIT_NICE that allows it); running at the priority the "
+                    f"process was started with (nice {os.getpriority(os.PRIO_PROCESS, 0)})")
+        return False
+    log.info(f"scheduling_priority elevated: nice {os.getpriority(os.PRIO_PROCESS, 0)} (was {got['previous']}) on "
+             f"{got['threads']} thread(s)")
+    return True
 
 
 #: how long a take_message error waits for a signal's context shutdown to finish before it counts as real [s]

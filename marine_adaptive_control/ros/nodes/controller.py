@@ -205,6 +205,7 @@ from ._common import (
     REFERENCE_SUB_QOS_VOLATILE,
     STREAM_QOS,
     RejectCounter,
+    apply_scheduling_priority,
     fix_use_sim_time,
     run_node,
 )
@@ -290,6 +291,15 @@ class ControllerNode(Node):
         self.gz_joint_names = declare_extra(
             self, "gz_joint_names", [""], "gz_thruster_commands: the thruster joint names in actuator order; "
             "[''] (default): the actuator names")
+        self.scheduling_priority = declare_extra(
+            self, "scheduling_priority", "default", "default: run at the priority the process was started with; "
+            "elevated: lower the nice value of every thread of the process to scheduling_nice at start (needs "
+            "CAP_SYS_NICE, e.g. root; refused: one warning and the node runs on at default priority; "
+            "docs/guides/running-over-ros.md, Scheduling priority)", choices=("default", "elevated"))
+        self.scheduling_nice = int(declare_extra(
+            self, "scheduling_nice", -10, "scheduling_priority elevated: the nice value asked for (-20 the "
+            "strongest; -10 weighs a thread about 9 times a nice-0 process)", "", -20, -1))
+        apply_scheduling_priority(self, self.scheduling_priority, self.scheduling_nice)
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")

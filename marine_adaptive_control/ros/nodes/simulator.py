@@ -102,7 +102,15 @@ from ...vehicles import VehicleFrames, make_vehicle
 from ...vehicles import get as get_vehicle
 from .. import ros_bridge as bridge
 from ..ros_params import SettingsParameters, declare_extra
-from ._common import LOCKSTEP_QOS, LOCKSTEP_SETTLE_S, STREAM_QOS, RejectCounter, fix_use_sim_time, run_node
+from ._common import (
+    LOCKSTEP_QOS,
+    LOCKSTEP_SETTLE_S,
+    STREAM_QOS,
+    RejectCounter,
+    apply_scheduling_priority,
+    fix_use_sim_time,
+    run_node,
+)
 
 #: Longest interval integrated in one tick [s]; longer gaps (a stopped process, a paused /clock) are cut.
 MAX_STEP_S = 0.5
@@ -145,6 +153,15 @@ class SimulatorNode(Node):
             self, "sensors", "ideal", "sensor profile (docs/guides/sensors.md): ideal publishes the exact state on "
             "odom, accel and joint_states at every tick; typical / harsh publish each sensor at its own rate with its "
             "noise and bias (odom pose / twist, imu or accel, joint_states)", choices=PROFILE_NAMES)
+        self.scheduling_priority = declare_extra(
+            self, "scheduling_priority", "default", "default: run at the priority the process was started with; "
+            "elevated: lower the nice value of every thread of the process to scheduling_nice at start (needs "
+            "CAP_SYS_NICE, e.g. root; refused: one warning and the node runs on at default priority; "
+            "docs/guides/running-over-ros.md, Scheduling priority)", choices=("default", "elevated"))
+        self.scheduling_nice = int(declare_extra(
+            self, "scheduling_nice", -10, "scheduling_priority elevated: the nice value asked for (-20 the "
+            "strongest; -10 weighs a thread about 9 times a nice-0 process)", "", -20, -1))
+        apply_scheduling_priority(self, self.scheduling_priority, self.scheduling_nice)
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
