@@ -1,5 +1,5 @@
-"""The nodes' ``scheduling_priority``: elevated lowers the nice value of every thread of the process, a refusal is
-one warning and changes nothing. Real system calls: each case runs in a forked child (so this process keeps its
+"""The nodes' ``scheduling_priority``: elevated puts every thread of the process under SCHED_RR, a refusal is one
+warning and changes nothing. Real system calls: each case runs in a forked child (so this process keeps its
 priority), and the refusal is a real one (the child drops root first); a machine that does not permit the elevation
 skips the elevation case and says so.
 """
@@ -40,8 +40,9 @@ def _in_child(fn):
     return b"".join(chunks).decode()
 
 
-def _nice_of_every_thread():
-    return sorted({os.getpriority(os.PRIO_PROCESS, t) for t in _common._thread_ids()})
+def _policy_of_every_thread():
+    """Distinct (policy, real-time priority) of this process's threads."""
+    return sorted({(os.sched_getscheduler(t), os.sched_getparam(t).sched_priority) for t in _common._thread_ids()})
 
 
 def _with_a_thread(fn):
@@ -59,17 +60,20 @@ def _with_a_thread(fn):
 def test_elevated_sets_every_thread_of_the_process():
     def elevate():
         def go():
-            before = _nice_of_every_thread()
-            got = _common.set_process_nice(-5)
-            return f"{before} {got['threads']} {_nice_of_every_thread()}"
+            before = _policy_of_every_thread()
+            got = _common.set_process_round_robin(7)
+            later = threading.Thread(target=lambda: None)     # a thread started afterwards inherits it
+            later.start()
+            later.join()
+            return repr((before, got, _policy_of_every_thread()))
         return _with_a_thread(go)
 
     out = _in_child(elevate)
     if out.startswith("raised PermissionError"):
-        pytest.skip(f"this machine does not permit lowering a nice value ({out}); the refusal is tested below")
-    before, threads, after = out.split(" ", 2)[0], int(out.split(" ")[1]), out.split(" ", 2)[2]
-    assert threads >= 2 and after == "[-5]", out
-    assert before != after
+        pytest.skip(f"this machine does not permit SCHED_RR ({out}); the refusal is tested below")
+    before, got, after = eval(out)   # noqa: S307 - our own repr
+    assert before == [(os.SCHED_OTHER, 0)] and got["previous"] == "SCHED_OTHER"
+    assert got["threads"] >= 2 and after == [(os.SCHED_RR, 7)], out
 
 
 class _Logger:
@@ -97,30 +101,34 @@ class _Node:
 def test_a_refused_elevation_is_one_warning_and_changes_nothing():
     def refused():
         os.setgid(NOBODY)
-        os.setuid(NOBODY)     # no CAP_SYS_NICE any more; RLIMIT_NICE 0 lets nobody lower a nice value
-        before = _nice_of_every_thread()
+        os.setuid(NOBODY)     # no CAP_SYS_NICE any more; RLIMIT_RTPRIO 0 lets nobody use a real-time policy
+        before = _policy_of_every_thread()
         node = _Node()
-        elevated = _with_a_thread(lambda: _common.apply_scheduling_priority(node, "elevated", -5))
-        return repr((elevated, before, _nice_of_every_thread(), node.logger.lines))
+        elevated = _with_a_thread(lambda: _common.apply_scheduling_priority(node, "elevated", 7))
+        return repr((elevated, before, _policy_of_every_thread(), node.logger.lines))
 
+    import resource
+
+    if resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= 7:
+        pytest.skip("RLIMIT_RTPRIO here lets any user run SCHED_RR at 7: no refusal to make")
     elevated, before, after, lines = eval(_in_child(refused))   # noqa: S307 - our own repr
-    assert elevated is False and before == after
+    assert elevated is False and before == after == [(os.SCHED_OTHER, 0)]
     assert len(lines) == 1 and lines[0][0] == "warning", lines
-    assert "refused nice -5" in lines[0][1] and "CAP_SYS_NICE" in lines[0][1]
-    assert "running at the priority the process was started with" in lines[0][1]
+    assert "refused SCHED_RR priority 7" in lines[0][1] and "CAP_SYS_NICE" in lines[0][1]
+    assert "running at the priority the process was started with (SCHED_OTHER, nice" in lines[0][1]
 
 
 def test_default_changes_nothing_and_says_nothing():
     node = _Node()
-    before = _nice_of_every_thread()
-    assert _common.apply_scheduling_priority(node, "default", -5) is False
-    assert node.logger.lines == [] and _nice_of_every_thread() == before
+    before = _policy_of_every_thread()
+    assert _common.apply_scheduling_priority(node, "default", 7) is False
+    assert node.logger.lines == [] and _policy_of_every_thread() == before
 
 
 def test_the_controller_node_elevates_itself_and_says_so(capfd):
     """In-process controller with ``scheduling_priority:=elevated``: every thread of the process (rclpy's and the
-    middleware's, started before the parameter is read) at ``scheduling_nice``, and one info line. This process's
-    threads are put back afterwards.
+    middleware's, started before the parameter is read) under SCHED_RR at ``scheduling_rt_priority``, and one info
+    line. This process's threads are put back afterwards.
     """
     rclpy = pytest.importorskip("rclpy")
     from ros_processes import new_domain_id
@@ -128,33 +136,29 @@ def test_the_controller_node_elevates_itself_and_says_so(capfd):
     from marine_adaptive_control.ros.nodes.controller import ControllerNode
     from marine_adaptive_control.runs.settings import config_dir
 
-    before = {t: os.getpriority(os.PRIO_PROCESS, t) for t in _common._thread_ids()}
+    main_before = (os.sched_getscheduler(0), os.sched_getparam(0))
+    before = {t: (os.sched_getscheduler(t), os.sched_getparam(t)) for t in _common._thread_ids()}
     ctx = rclpy.context.Context()
     rclpy.init(args=["--ros-args", "--params-file", str(config_dir() / "rov_speed.yaml"), "-p",
-                     "scheduling_priority:=elevated", "-p", "scheduling_nice:=-3"], context=ctx,
+                     "scheduling_priority:=elevated", "-p", "scheduling_rt_priority:=3"], context=ctx,
                domain_id=new_domain_id())
     try:
         node = ControllerNode(context=ctx)
         try:
-            after = _nice_of_every_thread()
+            after = _policy_of_every_thread()
         finally:
             node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
-        for t, nice in before.items():
+        for t in _common._thread_ids():   # threads started meanwhile inherited the elevated policy
             try:
-                os.setpriority(os.PRIO_PROCESS, t, nice)
+                os.sched_setscheduler(t, *before.get(t, main_before))
             except OSError:
                 pass
-        for t in _common._thread_ids():   # threads started meanwhile inherited the elevated value
-            if t not in before:
-                try:
-                    os.setpriority(os.PRIO_PROCESS, t, before[os.getpid()])
-                except OSError:
-                    pass
     err = capfd.readouterr().err
-    if "refused nice -3" in err:
-        pytest.skip("this machine does not permit lowering a nice value: the node said so and ran on")
-    assert after == [-3], after
+    assert _policy_of_every_thread() == [(os.SCHED_OTHER, 0)]
+    if "refused SCHED_RR priority 3" in err:
+        pytest.skip("this machine does not permit SCHED_RR: the node said so and ran on")
+    assert after == [(os.SCHED_RR, 3)], after
     lines = [x for x in err.splitlines() if "scheduling_priority elevated" in x]
-    assert len(lines) == 1 and f"nice -3 (was {before[os.getpid()]})" in lines[0], err[-2000:]
+    assert len(lines) == 1 and "SCHED_RR priority 3 (was SCHED_OTHER)" in lines[0], err[-2000:]

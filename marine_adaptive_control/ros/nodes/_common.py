@@ -110,13 +110,13 @@ def fix_use_sim_time(node) -> None:
     node.add_on_set_parameters_callback(on_set)
 
 
-#: ``scheduling_priority``'s choices: ``default`` leaves the process as it was started; ``elevated`` lowers the
-#: nice value of every thread of the node's process to ``scheduling_nice`` (docs/guides/running-over-ros.md,
-#: "Scheduling priority").
+#: ``scheduling_priority``'s choices: ``default`` leaves the process as it was started; ``elevated`` puts every
+#: thread of the node's process under the real-time round-robin policy at ``scheduling_rt_priority``
+#: (docs/guides/running-over-ros.md, "Scheduling priority").
 SCHEDULING_PRIORITIES = ("default", "elevated")
-#: ``scheduling_nice``'s default and range: -10 weighs a thread ≈ 9.3 times a nice-0 one in the kernel's fair
-#: scheduler; -20 is the strongest a nice value can be.
-ELEVATED_NICE, STRONGEST_NICE = -10, -20
+#: ``scheduling_rt_priority``'s default and range: low real-time priorities, below the kernel's own threaded
+#: interrupt handlers (50), so a node never delays the interrupts its own messages arrive by.
+ELEVATED_RT_PRIORITY, MAX_RT_PRIORITY = 10, 49
 
 
 def _thread_ids():
@@ -127,29 +127,34 @@ def _thread_ids():
         return [0]
 
 
-def set_process_nice(nice: int) -> dict:
-    """Give every thread of this process the nice value ``nice``; threads started later inherit it from their
-    creator. On Linux a nice value belongs to a thread, not to the process, so the threads rclpy and the DDS
-    middleware have already started (its receive and event threads) are set one by one.
+def _policy_name(policy: int) -> str:
+    names = {os.SCHED_OTHER: "SCHED_OTHER", os.SCHED_RR: "SCHED_RR", os.SCHED_FIFO: "SCHED_FIFO"}
+    return names.get(policy, f"policy {policy}")
 
-    Returns ``{"threads": count set, "previous": the calling thread's nice value before}``. Raises
-    :class:`PermissionError` when the system refuses (lowering a nice value needs CAP_SYS_NICE, or an
-    RLIMIT_NICE that allows it); the threads already set are then put back, so a refusal changes nothing.
+
+def set_process_round_robin(priority: int) -> dict:
+    """Put every thread of this process under ``SCHED_RR`` at ``priority``; threads started later inherit it
+    from their creator. On Linux a scheduling policy belongs to a thread, not to the process, so the threads
+    rclpy and the DDS middleware have already started (its receive and event threads) are set one by one.
+
+    Returns ``{"threads": count set, "previous": the calling thread's policy before (a name)}``. Raises
+    :class:`PermissionError` when the system refuses (a real-time policy needs CAP_SYS_NICE, or an RLIMIT_RTPRIO
+    that allows the priority); the threads already set are then put back, so a refusal changes nothing.
     """
     done = []
-    previous = os.getpriority(os.PRIO_PROCESS, 0)
+    previous = _policy_name(os.sched_getscheduler(0))
     try:
         for tid in _thread_ids():
             try:
-                before = os.getpriority(os.PRIO_PROCESS, tid)
-                os.setpriority(os.PRIO_PROCESS, tid, int(nice))
+                before = (os.sched_getscheduler(tid), os.sched_getparam(tid))
+                os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(int(priority)))
             except ProcessLookupError:      # the thread ended in between
                 continue
             done.append((tid, before))
     except OSError as exc:
-        for tid, before in done:
+        for tid, (policy, param) in done:
             try:
-                os.setpriority(os.PRIO_PROCESS, tid, before)
+                os.sched_setscheduler(tid, policy, param)
             except OSError:
                 pass
         if exc.errno in (errno.EPERM, errno.EACCES):
@@ -158,23 +163,25 @@ def set_process_nice(nice: int) -> dict:
     return {"threads": len(done), "previous": previous}
 
 
-def apply_scheduling_priority(node, priority: str, nice: int) -> bool:
-    """The ``scheduling_priority`` / ``scheduling_nice`` parameters at start: ``elevated`` sets the process's
-    threads to ``nice`` (:func:`set_process_nice`) and says what it got in one line; a refusal is one warning and
-    the node runs on at the priority it was started with. Returns True when elevated.
+def apply_scheduling_priority(node, priority: str, rt_priority: int) -> bool:
+    """The ``scheduling_priority`` / ``scheduling_rt_priority`` parameters at start: ``elevated`` puts the
+    process's threads under ``SCHED_RR`` at ``rt_priority`` (:func:`set_process_round_robin`) and says what it got
+    in one line; a refusal is one warning and the node runs on at the priority it was started with. Returns True
+    when elevated.
     """
     if priority != "elevated":
         return False
     log = node.get_logger()
     try:
-        got = set_process_nice(nice)
+        got = set_process_round_robin(rt_priority)
     except OSError as exc:
-        log.warning(f"scheduling_priority elevated: the system refused nice {nice} ({exc.strerror or exc}; it "
-                    "needs CAP_SYS_NICE, e.g. root, or an RLIMIT_NICE that allows it); running at the priority the "
-                    f"process was started with (nice {os.getpriority(os.PRIO_PROCESS, 0)})")
+        log.warning(f"scheduling_priority elevated: the system refused SCHED_RR priority {rt_priority} "
+                    f"({exc.strerror or exc}; it needs CAP_SYS_NICE, e.g. root, or an RLIMIT_RTPRIO of at least "
+                    f"{rt_priority}); running at the priority the process was started with "
+                    f"({_policy_name(os.sched_getscheduler(0))}, nice {os.getpriority(os.PRIO_PROCESS, 0)})")
         return False
-    log.info(f"scheduling_priority elevated: nice {os.getpriority(os.PRIO_PROCESS, 0)} (was {got['previous']}) on "
-             f"{got['threads']} thread(s)")
+    log.info(f"scheduling_priority elevated: {_policy_name(os.sched_getscheduler(0))} priority "
+             f"{os.sched_getparam(0).sched_priority} (was {got['previous']}) on {got['threads']} thread(s)")
     return True
 
 

@@ -293,13 +293,14 @@ class ControllerNode(Node):
             "[''] (default): the actuator names")
         self.scheduling_priority = declare_extra(
             self, "scheduling_priority", "default", "default: run at the priority the process was started with; "
-            "elevated: lower the nice value of every thread of the process to scheduling_nice at start (needs "
-            "CAP_SYS_NICE, e.g. root; refused: one warning and the node runs on at default priority; "
-            "docs/guides/running-over-ros.md, Scheduling priority)", choices=("default", "elevated"))
-        self.scheduling_nice = int(declare_extra(
-            self, "scheduling_nice", -10, "scheduling_priority elevated: the nice value asked for (-20 the "
-            "strongest; -10 weighs a thread about 9 times a nice-0 process)", "", -20, -1))
-        apply_scheduling_priority(self, self.scheduling_priority, self.scheduling_nice)
+            "elevated: put every thread of the process under the real-time round-robin policy (SCHED_RR) at "
+            "scheduling_rt_priority at start (needs CAP_SYS_NICE, e.g. root; refused: one warning and the node "
+            "runs on at default priority; docs/guides/running-over-ros.md, Scheduling priority)",
+            choices=("default", "elevated"))
+        self.scheduling_rt_priority = int(declare_extra(
+            self, "scheduling_rt_priority", 10, "scheduling_priority elevated: the SCHED_RR priority (1-49: below "
+            "the kernel's threaded interrupt handlers at 50)", "", 1, 49))
+        apply_scheduling_priority(self, self.scheduling_priority, self.scheduling_rt_priority)
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
