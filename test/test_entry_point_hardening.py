@@ -439,6 +439,62 @@ def test_tune_refuses_a_study_beyond_the_budget_before_it_starts(tmp_path, monke
     assert not (tmp_path / "t").exists()
 
 
+def _tune_with_checks(capsys, tmp_path, monkeypatch, *extra):
+    """Tune with the shipping checks (all, the default); a study that passes its budget stops at the cluster."""
+    from marine_adaptive_control.cli import tune
+
+    def no_cluster(*a):
+        raise tune.CampaignError("reached the cluster")
+
+    monkeypatch.setattr(tune, "connect", no_cluster)
+    return _main_code(tune.main, ["--example", "rov_speed", "--duration", "5", "--runs", "1", "--workers", "1",
+                                  "--out", str(tmp_path / "t"), "--quiet", *extra], capsys)
+
+
+def test_tune_counts_the_shipping_checks_in_its_budget(tmp_path, monkeypatch, capsys):
+    """1000 trials of one 5 s run: the campaigns alone take seconds, but every trial first runs the shipping checks
+    (the paper example and the halved plant, each with the baseline, and 400 s with typical sensors: about 10 s of
+    CPU per trial), hours in all: refused with the estimate, which names the checks. Without the checks the same
+    study fits; --force starts it anyway (here it stops at the cluster).
+    """
+    code, err = _tune_with_checks(capsys, tmp_path, monkeypatch, "--trials", "1000")
+    assert code == 2
+    line = _one_line_error(err, "tune")
+    assert "would take longer than 1 h" in line and "5,000 shipping-check runs" in line and "--force" in line
+    assert "reached the cluster" not in err
+    assert not (tmp_path / "t").exists()
+
+    code, err = _tune_with_checks(capsys, tmp_path, monkeypatch, "--trials", "1000", "--no-shipping-checks")
+    assert code == 2 and _one_line_error(err, "tune") == "tune: error: reached the cluster"
+
+    code, err = _tune_with_checks(capsys, tmp_path, monkeypatch, "--trials", "1000", "--force")
+    assert code == 2 and _one_line_error(err, "tune") == "tune: error: reached the cluster"
+
+
+def test_the_shipping_checks_estimate_follows_their_runs(tmp_path):
+    """The checks' runs per trial (check_runs) and their cost: the ship has the far start too (3 variants)."""
+    from marine_adaptive_control.campaigns.shipping_checks import check_runs
+    from marine_adaptive_control.cli import tune
+    from marine_adaptive_control.runs.settings import config_dir, load_yaml
+
+    ship = load_yaml(config_dir() / "ship_heading.yaml")
+    assert check_runs(ship, "ship_heading") == [("paper_example", 2, ship.duration_s, "ideal"),
+                                                ("halved_plant", 2, 80.0, "ideal"),
+                                                ("typical_other_plant", 1, 400.0, "typical"),
+                                                ("far_start", 3, ship.duration_s, "ideal")]
+    rov = load_yaml(config_dir() / "rov_speed.yaml")
+    assert [r[0] for r in check_runs(rov, "rov_speed")] == ["paper_example", "halved_plant", "typical_other_plant"]
+    args = tune.build_parser().parse_args(["--example", "rov_speed", "--out", str(tmp_path)])
+    est = tune.checks_estimate(args, config_dir() / "rov_speed.yaml")
+    samples = 2 * (int(rov.duration_s * rov.sample_rate_hz) + 1) + 2 * 801
+    assert est["runs"] == 5
+    cost = samples * tune.CHECK_SAMPLE_S["ideal"] + 4001 * tune.CHECK_SAMPLE_S["typical"]
+    assert est["time_s"] == pytest.approx(cost)
+    assert est["memory_bytes"] > tune.BASE_MEMORY_BYTES
+    args = tune.build_parser().parse_args(["--example", "rov_speed", "--out", str(tmp_path), "--no-shipping-checks"])
+    assert tune.checks_estimate(args, config_dir() / "rov_speed.yaml")["time_s"] == 0.0
+
+
 def test_tune_force_is_an_option():
     from marine_adaptive_control.cli import tune
 

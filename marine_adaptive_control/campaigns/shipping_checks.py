@@ -166,6 +166,25 @@ def far_start(settings, example):
     return fails
 
 
+def check_runs(settings, example, names=CHECKS):
+    """The single runs the checks ``names`` make for the example's config ``settings``, before they run:
+    [(check, runs, duration [s], sensor profile)] (for ``tune``'s budget). As the checks above: the paper
+    example and the halved plant each run the adaptive law and the baseline (:func:`~..runs.analysis.summarize`),
+    the real-sensor check one run, the far start one run per variant (the ship only).
+    """
+    out = []
+    for name in names:
+        if name == "paper_example":
+            out.append((name, 2, settings.duration_s, "ideal"))
+        elif name == "halved_plant":
+            out.append((name, 2, HALVED_DURATION_S, "ideal"))
+        elif name == "typical_other_plant":
+            out.append((name, 1, TYPICAL_DURATION_S, "typical"))
+        elif name == "far_start" and example in FAR_STARTS:
+            out.append((name, len(FAR_START_VARIANTS), settings.duration_s, "ideal"))
+    return out
+
+
 def run_checks(example, gains=None, config=None, names=CHECKS, estimator=None):
     """{check: [failure messages]} of the checks ``names`` (default all :data:`CHECKS`) for ``gains`` on the
     example's config (default ``config/<example>.yaml``); every list empty = shippable. ``estimator``: the

@@ -57,11 +57,14 @@ import yaml
 from .. import __version__
 from ..campaigns.campaign_draws import parse_range
 from ..campaigns.campaign_space import SENSOR_PROFILES, run_settings
-from ..campaigns.shipping_checks import CHECKS, run_checks
+from ..campaigns.shipping_checks import CHECKS, check_runs, run_checks
+from ..core.runner import log_shapes
 from ..runs.example_registry import DEFAULT_EXAMPLE, campaign_examples
 from ..runs.live_gains import controller_gains, violations
 from ..runs.settings import SettingsError, load_yaml, to_mapping
+from ..vehicles import make_vehicle
 from .campaign import (
+    BASE_MEMORY_BYTES,
     CONNECT_TIMEOUT_S,
     NO_WORKER_TIMEOUT_S,
     CampaignError,
@@ -93,6 +96,13 @@ COMBINE = ("worst", "sum")
 #: 2 % from 100 s on), and the shipping-check name of that criterion in the study record.
 IDEAL_SLOW_FRACTION = 0.01
 IDEAL_CHECK = "ideal_within_by"
+#: CPU seconds per sample of a shipping check's single run (the single-run path, set-up and summary included),
+#: without and with a sensor profile: measured 0.2 and 1.0 ms (rov_speed and ship_heading, at load 10 on 2
+#: cores); twice that leaves room for load.
+CHECK_SAMPLE_S = {"ideal": 4e-4, "typical": 2e-3}
+#: Copies of a check run's log held at once (the adaptive and the baseline log of a summary, and the summary's
+#: arrays), as ``reproduce``'s estimate counts them.
+CHECK_LOG_COPIES = 4.0
 
 
 def build_parser():
@@ -159,8 +169,9 @@ def build_parser():
                         f"for this long (default {NO_WORKER_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: CPUs)")
     p.add_argument("--force", action="store_true",
-                   help="start even when the study's estimate (--trials x the campaigns of every profile: time on "
-                        "the local workers, memory, disk) exceeds the machine or an hour of wall time")
+                   help="start even when the study's estimate (--trials x the campaigns of every profile and the "
+                        "shipping checks: time on the local workers, memory, disk) exceeds the machine or an hour of "
+                        "wall time")
     p.add_argument("--quiet", action="store_true", help="print only the path of the tuned config")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
@@ -208,11 +219,30 @@ def resolve_profiles(args):
     return definitions, base, cfg_path
 
 
-def study_estimate(args, definitions, base) -> dict:
+def checks_estimate(args, cfg_path) -> dict:
+    """The shipping checks' cost per trial, before the study starts: CPU time [s] (the checks of a trial run
+    as one task on one worker, before its campaigns) and the memory of their largest run [bytes], from the runs
+    :func:`~..campaigns.shipping_checks.check_runs` lists and :data:`CHECK_SAMPLE_S`; nothing with
+    ``--no-shipping-checks``.
+    """
+    if args.no_shipping_checks:
+        return {"runs": 0, "time_s": 0.0, "memory_bytes": 0}
+    s = load_yaml(cfg_path)
+    veh = make_vehicle(s.vehicle)
+    row_bytes = 8 * sum(int(np.prod(shape)) for shape in log_shapes(veh.n, veh.p, veh.regressor.q).values())
+    runs = check_runs(s, args.example, args.shipping_checks)
+    samples = [(n, int(round(duration * s.sample_rate_hz)) + 1, sensors) for _, n, duration, sensors in runs]
+    return {"runs": sum(n for n, _, _ in samples),
+            "time_s": sum(n * k * CHECK_SAMPLE_S[sensors] for n, k, sensors in samples),
+            "memory_bytes": int(BASE_MEMORY_BYTES + max((k for _, k, _ in samples), default=0) * row_bytes
+                                * CHECK_LOG_COPIES)}
+
+
+def study_estimate(args, definitions, base, cfg_path=None) -> dict:
     """The study's cost before it starts, as :func:`.campaign.estimate` gives it for one campaign: ``--trials``
-    times the campaigns of every profile (each split into one batch per worker, as :func:`evaluate` does);
-    memory: the largest batch per worker, and the client's merged columns of one trial. The shipping checks
-    (a few single runs per trial) are not counted.
+    times the campaigns of every profile (each split into one batch per worker, as :func:`evaluate` does) and
+    the shipping checks of every trial (:func:`checks_estimate`: one worker, while the others wait); memory:
+    the largest batch or check run per worker, and the client's merged columns of one trial.
     """
     workers = 1 if args.scheduler else (args.workers or os.cpu_count() or 1)
     ests = []
@@ -221,10 +251,14 @@ def study_estimate(args, definitions, base) -> dict:
         a.batch_size = math.ceil(d["runs"] / workers)
         ests.append(estimate(a, d, base))
     runs = sum(e["runs"] for e in ests)
-    return dict(ests[0], runs=args.trials * runs, time_s=args.trials * sum(e["time_s"] for e in ests),
-                memory_per_worker_bytes=max(e["memory_per_worker_bytes"] for e in ests),
+    checks = checks_estimate(args, cfg_path) if cfg_path is not None else {"runs": 0, "time_s": 0.0, "memory_bytes": 0}
+    return dict(ests[0], runs=args.trials * runs,
+                time_s=args.trials * (sum(e["time_s"] for e in ests) + checks["time_s"]),
+                memory_per_worker_bytes=max([e["memory_per_worker_bytes"] for e in ests] + [checks["memory_bytes"]]),
                 client_memory_bytes=sum(e["client_memory_bytes"] for e in ests),
-                disk_bytes=sum(e["disk_bytes"] for e in ests))
+                disk_bytes=sum(e["disk_bytes"] for e in ests),
+                check_runs=args.trials * checks["runs"], check_time_s=args.trials * checks["time_s"],
+                check_memory_bytes=checks["memory_bytes"])
 
 
 def search_space(base, gain_range):
@@ -445,12 +479,15 @@ def main(argv=None):
         definitions, base, cfg_path = resolve_profiles(args)
         space = search_space(base, args.gain_range)
         runs = sum(r for _, r, _, _ in profiles)
-        problem = budget_problem(args, study_estimate(args, definitions, base),
-                                 what=f"the study ({args.trials:,} trials x {runs:,} runs)")
+        est = study_estimate(args, definitions, base, cfg_path)
+        problem = budget_problem(args, est, what=(
+            f"the study ({args.trials:,} trials x {runs:,} runs, and {est['check_runs']:,} shipping-check runs: "
+            f"about {est['check_time_s'] / 3600:.1f} h of them, {est['check_memory_bytes'] / 2**20:.0f} MiB each)"))
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
     if problem and not args.force:
-        print(f"tune: error: {problem}. Lower --trials, --runs or --duration, or use --force to start anyway",
+        print(f"tune: error: {problem}. Lower --trials, --runs or --duration (or run fewer --shipping-checks), or use "
+              "--force to start anyway",
               file=sys.stderr)
         return 2
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
