@@ -63,3 +63,29 @@ def test_cited_docs_and_section_titles_exist():
                 if not any(h.startswith(title) for h in heads):
                     missing.append(f'{rel}: {m.group(1)} has no section "{title}"')
     assert not missing, "\n".join(missing)
+
+
+def test_cited_test_files_exist():
+    """Every ``test/test_*.py`` the README and the user docs cite (the README's guarantees table links its proof)
+    names a test file that exists.
+    """
+    cite = re.compile(r"\btest/(test_\w+\.py)")
+    missing = []
+    for p in _files(("README.md", "docs/README.md", "docs/guides", "docs/theory")):
+        for m in cite.finditer(p.read_text(encoding="utf-8")):
+            if not (ROOT / "test" / m.group(1)).is_file():
+                missing.append(f"{p.relative_to(ROOT).as_posix()}: test/{m.group(1)} does not exist")
+    assert not missing, "\n".join(sorted(set(missing)))
+
+
+def test_the_readme_guarantees_table_covers_every_entry_point_with_its_proof():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    section = text.split("## Guarantees on bad input", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| `") or line.startswith("| nodes")]
+    entry = {line.split("|")[1].strip().strip("`"): line for line in rows}
+    assert set(entry) == {"reproduce", "campaign", "tune", "identify", "recover", "replay", "nodes"}, sorted(entry)
+    for name, line in entry.items():
+        proofs = re.findall(r"\]\(test/(test_\w+\.py)\)", line.split("|")[3])
+        assert proofs, f"{name}: no test file linked"
+        assert all((ROOT / "test" / f).is_file() for f in proofs), (name, proofs)
+    assert len(section.strip().splitlines()) <= 15 and len(text.splitlines()) <= 200
