@@ -145,8 +145,9 @@ def build_parser():
                         f"for this long (default {NO_WORKER_TIMEOUT_S:g} s)")
     p.add_argument("--workers", type=int, default=None, help="local cluster worker processes (default: CPUs)")
     p.add_argument("--force", action="store_true",
-                   help="start even when the study's estimate (--trials x the campaigns of every profile: time on "
-                        "the local workers, memory, disk) exceeds the machine or an hour of wall time")
+                   help="start even when the study's estimate (--trials x the campaigns of every profile and the "
+                        "shipping checks: time on the local workers, memory, disk) exceeds the machine or an hour of "
+                        "wall time")
     p.add_argument("--quiet", action="store_true", help="print only the path of the tuned config")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
@@ -170,13 +171,15 @@ def main(argv=None):
         definitions, base, cfg_path = resolve_profiles(args)
         space = search_space(base, args.gain_range)
         runs = sum(r for _, r, _, _ in profiles)
-        problem = budget_problem(args, study_estimate(args, definitions, base),
-                                 what=f"the study ({args.trials:,} trials x {runs:,} runs)")
+        est = study_estimate(args, definitions, base, cfg_path)
+        problem = budget_problem(args, est, what=(
+            f"the study ({args.trials:,} trials x {runs:,} runs, and {est['check_runs']:,} shipping-check runs: "
+            f"about {est['check_time_s'] / 3600:.1f} h of them, {est['check_memory_bytes'] / 2**20:.0f} MiB each)"))
     except (SettingsError, ValueError) as exc:
         parser.error(str(exc))
     if problem and not args.force:
-        print(f"tune: error: {problem}. Lower --trials, --runs or --duration, or use --force to start anyway",
-              file=sys.stderr)
+        print(f"tune: error: {problem}. Lower --trials, --runs or --duration (or run fewer --shipping-checks), or use "
+              "--force to start anyway", file=sys.stderr)
         return 2
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
     out = Path(args.out)

@@ -233,6 +233,7 @@ from ._common import (
     REFERENCE_SUB_QOS_VOLATILE,
     STREAM_QOS,
     RejectCounter,
+    apply_scheduling_priority,
     fix_use_sim_time,
     run_node,
 )
@@ -336,6 +337,16 @@ class ControllerNode(Node):
         self.gz_joint_names = declare_extra(
             self, "gz_joint_names", [""], "gz_thruster_commands: the thruster joint names in actuator order; "
             "[''] (default): the actuator names")
+        self.scheduling_priority = declare_extra(
+            self, "scheduling_priority", "default", "default: run at the priority the process was started with; "
+            "elevated: put every thread of the process under the real-time round-robin policy (SCHED_RR) at "
+            "scheduling_rt_priority at start (needs CAP_SYS_NICE, e.g. root; refused: one warning and the node "
+            "runs on at default priority; docs/guides/running-over-ros.md, Scheduling priority)",
+            choices=("default", "elevated"))
+        self.scheduling_rt_priority = int(declare_extra(
+            self, "scheduling_rt_priority", 10, "scheduling_priority elevated: the SCHED_RR priority (1-49: below "
+            "the kernel's threaded interrupt handlers at 50)", "", 1, 49))
+        apply_scheduling_priority(self, self.scheduling_priority, self.scheduling_rt_priority)
         unknown = self.params.unknown_overrides()
         if unknown:
             self.get_logger().warning(f"parameters given but not used by this node: {', '.join(unknown)}")
