@@ -260,7 +260,8 @@ def summarize_thrusters_and_pose(settings, progress=None, sensors="ideal") -> tu
                                                "completed")},
                "pid_gains": dict(r.pid_gains), "ratio_pid_over_adaptive": ratio_pid,
                "targets": targets, "targets_met": met,
-               "real_sensor_adaptation": None if real is None else _real_sensor_summary(r, real)}
+               "real_sensor_adaptation": None if real is None else _real_sensor_summary(r, real),
+               "learning": learning_summary(r, log)}    # the adaptive run's (docs/guides/learning-status.md)
     return summary, log, known_log, pid_log
 
 
