@@ -340,6 +340,7 @@ class RealSensorPreset:
     identifier_forgetting: float
     identifier_prior_variance: float
     identifier_max_step: float
+    gain_decay_vehicle_time_s: Mapping | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "common", _frozen_mapping(self.common, "preset.common"))
@@ -356,6 +357,13 @@ class RealSensorPreset:
         _finite(self.heading_bias_walk, "preset.heading_bias_walk", low=0.0)
         _finite(self.heading_bias_prior_factor, "preset.heading_bias_prior_factor", low=0.0, strict=True)
         ActuatorIdentifier(1.0, self.identifier_forgetting, self.identifier_prior_variance, self.identifier_max_step)
+        if self.gain_decay_vehicle_time_s is not None:
+            times = MappingProxyType({m: _finite(t, f"preset.gain_decay_vehicle_time_s[{m!r}]", low=0.0, strict=True)
+                                      for m, t in dict(self.gain_decay_vehicle_time_s).items()})
+            if set(times) != set(modes):
+                raise GainError(f"preset.gain_decay_vehicle_time_s needs the modes {sorted(modes)}, "
+                                f"got {sorted(times)}")
+            object.__setattr__(self, "gain_decay_vehicle_time_s", times)
         for mode in modes:                        # every mode's settings make a valid configuration
             self.for_mode(PAPER, mode)
 
@@ -364,6 +372,22 @@ class RealSensorPreset:
         if mode not in self.by_mode:
             raise GainError(f"mode must be one of {tuple(self.by_mode)}, got {mode!r}")
         return replace(base, **self.common, **self.by_mode[mode])
+
+    def gain_decay_for_vehicle(self, config: EstimatorConfig, mode: str, vehicle_time_s: float) -> EstimatorConfig:
+        """``config`` with its gain decay on the time axis of a vehicle whose own time constant is
+        ``vehicle_time_s`` [s] (τ_v = m/d, linearised at the nominal speed; 0: the decay as chosen, in seconds).
+
+        The decay's t₀ and τ were chosen on the shipped example of ``mode``, whose τ_v is
+        ``gain_decay_vehicle_time_s[mode]``; a vehicle k times slower converges k times later, so t₀ and τ are
+        stretched by max(1, τ_v / τ_v,example) (:meth:`~.protection.GainDecay.scaled`; never shortened: a decay
+        later than needed costs variance, one too early freezes the estimates where the transient left them,
+        docs/notes/bias-on-slow-vessels.md, "Mechanism").
+        """
+        _finite(vehicle_time_s, "vehicle_time_s", low=0.0)
+        if vehicle_time_s == 0.0 or config.gain_decay is None or self.gain_decay_vehicle_time_s is None:
+            return config
+        factor = max(1.0, vehicle_time_s / self.gain_decay_vehicle_time_s[mode])
+        return config if factor == 1.0 else replace(config, gain_decay=config.gain_decay.scaled(factor))
 
     def rate_observer_gain(self, profile: str) -> float:
         g = self.rate_observer_gain_by_profile
@@ -404,7 +428,10 @@ class RealSensorPreset:
 #:   :data:`GRADIENT_T_DECAY`) once T̂ comes from the actuator identifier, which no longer waits on the decay: on the
 #:   tuning seeds 0 / 1 / 2 t₀ = 30 s shortens the ship's ``typical`` median 2 % settling 83.4 / 83.0 / 80.4 →
 #:   70.3 / 77.9 / 75.6 s with the same fractions and no run on a bound (campaign-targets.md, "T̂ from the actuator
-#:   channel");
+#:   channel"). Those seconds are the shipped examples' (τ_v = m/d: the paper ship's 4 s; the paper ROV's m/(2d₀v̄)
+#:   = 2.2 s at its mean set-point v̄ = 0.9 m/s): a run given its vehicle's own τ_v (``adaptation.vehicle_time_s``)
+#:   stretches them by τ_v/τ_v,example when that is > 1 (:meth:`RealSensorPreset.gain_decay_for_vehicle`; on a
+#:   27 s ship the 30 s decay froze m̂ 25 % off, docs/notes/bias-on-slow-vessels.md);
 #: * the rate observer's L (position mode) by sensor profile: the model's rate corrected toward the gyro, which
 #:   keeps its noise off a fast rudder's rate limit (estimates-under-noise.md, "Fast rudders behind a 5 deg/s rate
 #:   limit": 0.1 / 0.2 / 0.3 / 0.5 / 0.7). A noisier gyro wants a lower gain (a Kalman gain falls with the
@@ -428,7 +455,8 @@ REAL_SENSORS = RealSensorPreset(
              "position": {"filter_T_s": 3.0, "filter_theta_s": 1.5, "gain_decay": GainDecay(30.0, 15.0, 0.05)}},
     rate_observer_gain_by_profile={"typical": 0.5, "harsh": 0.3}, default_profile="typical",
     position_observer_gain=0.3, heading_bias_walk=9.5e-6, heading_bias_prior_factor=4.0,
-    identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05)
+    identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05,
+    gain_decay_vehicle_time_s={"velocity": 2.2, "position": 4.0})
 
 #: The position mode's decay of T̂ by the gradient law (22)/(36) with the saturation error model, before the
 #: actuator identifier (campaign-targets.md, "Fast rudders" to "A second held-out stream"): for re-running that law

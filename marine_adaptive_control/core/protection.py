@@ -247,6 +247,15 @@ class GainDecay:
         return np.maximum(self.floor, 1.0 / (1.0 + np.maximum(0.0, np.asarray(t_adapt, float) - self.delay_s)
                                              / self.time_s))
 
+    def scaled(self, factor: float) -> "GainDecay":
+        """The same decay on a time axis stretched by ``factor`` > 0: t₀ and τ × factor, the floor unchanged (a
+        vehicle whose own time scale is ``factor`` times that of the one the decay was chosen on converges that
+        much later; docs/notes/bias-on-slow-vessels.md, "Mechanism").
+        """
+        if not (np.isfinite(factor) and factor > 0.0):
+            raise GainError(f"GainDecay time factor must be finite and > 0, got {factor!r}")
+        return GainDecay(self.delay_s * factor, self.time_s * factor, self.floor)
+
     def inverse_rate(self, t_adapt):
         """d(1/γ)/dt_a: 1/τ while γ falls (t₀ < t_a and γ > γ_min), else 0 (the extra term of V̇)."""
         t = np.asarray(t_adapt, float)

@@ -96,7 +96,7 @@ SETTINGS_FIELDS = {"freeze_on_saturation": "adaptation.freeze_on_saturation", "d
 
 def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator_sigma: float = 0.0, *,
                      base: EstimatorConfig = PAPER, adaptive: bool = True,
-                     preset: RealSensorPreset = REAL_SENSORS) -> EstimatorConfig:
+                     preset: RealSensorPreset = REAL_SENSORS, vehicle_time_s: float = 0.0) -> EstimatorConfig:
     """The estimator of a run with a non-ideal sensor profile (``typical``, ``harsh``, or a custom suite's name) on
     the registered ``vehicle`` in law ``mode``: the real-sensor ``preset``
     (:data:`..core.estimator_config.REAL_SENSORS`,
@@ -110,6 +110,8 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
     adapts on the errors less the part the actuator limits made (the saturation error model). Position mode: the
     position observer, its angular components (if any) the Kalman filter of (η, b) whose noise figures are the
     vehicle's ``typical`` profile's (:func:`heading_bias_config`), and the rate observer, its gain by profile.
+    ``vehicle_time_s`` > 0 (the vehicle's own τ_v, ``adaptation.vehicle_time_s``): the gain decay on that vehicle's
+    time axis (:meth:`~..core.estimator_config.RealSensorPreset.gain_decay_for_vehicle`).
     """
     veh = get_vehicle(vehicle)
     overrides = veh.real_sensor_estimator
@@ -124,7 +126,8 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
             changes["position_observer"] = PositionObserverConfig(
                 preset.position_observer_gain, heading=heading_bias_config(vehicle, preset) if angular else None)
         changes["rate_observer_gain"] = preset.rate_observer_gain(profile)
-    return overrides.apply(replace(config, **changes), base, adaptive)
+    config = overrides.apply(replace(config, **changes), base, adaptive)
+    return preset.gain_decay_for_vehicle(config, mode, vehicle_time_s)
 
 
 def run_estimator(settings, profile=None, law_name=None, real_sensors=False) -> EstimatorConfig:
@@ -138,7 +141,7 @@ def run_estimator(settings, profile=None, law_name=None, real_sensors=False) -> 
     if profile in (None, "ideal") and not real_sensors:
         return base
     return estimator_config(s.vehicle, s.mode, profile, s.adaptation.actuator_feedback_sigma, base=base,
-                            adaptive=(law_name or s.law) != "known")
+                            adaptive=(law_name or s.law) != "known", vehicle_time_s=s.adaptation.vehicle_time_s)
 
 
 def overridden_settings(base: EstimatorConfig, config: EstimatorConfig, profile: str) -> list:

@@ -107,6 +107,10 @@ class AdaptationSettings:
                                         "typical/harsh sensors (one-DOF vehicles; 0: the sensor profile's; "
                                         "docs/notes/campaign-targets.md, 'T̂ from the actuator channel')",
                                         "actuator units", 0.0, 1e6)
+    vehicle_time_s: float = _f(0.0, "the vehicle's own time constant τ_v (m/d, linearised at the nominal speed): "
+                               "with typical/harsh sensors the decreasing adaptation gain's delay and time are "
+                               "stretched by τ_v over the shipped example's when longer (0: as shipped; "
+                               "docs/notes/bias-on-slow-vessels.md)", "s", 0.0, 1e6)
 
 
 @dataclass(frozen=True)
