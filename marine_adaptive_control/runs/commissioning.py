@@ -308,7 +308,8 @@ def commission(desc: VehicleDescription) -> Commissioned:
         "adaptation": {"theta_min": [_r(x) for x in design.theta_min], "theta_max": [_r(x) for x in design.theta_max],
                        "T_min": [_r(design.T_min)], "T_max": [_r(design.T_max)], "freeze_on_saturation": True,
                        "excitation_threshold": design.excitation_threshold,
-                       "actuator_feedback_sigma": desc.actuator_sigma()},
+                       "actuator_feedback_sigma": desc.actuator_sigma(),
+                       "vehicle_time_s": _r(design.tau_v)},
         "reference": {"omega": _r(design.omega_ref), "zeta": 1.0, "rate_limit": [_r(design.rate_limit)],
                       "lower": [_r(lower)], "upper": [_r(upper)], "schedule_times": list(design.schedule_times),
                       "schedule_values": [_r(v) for v in design.schedule_values],
@@ -401,6 +402,8 @@ def params_text(c: Commissioned) -> str:
         f"(gate open {100 * d.excitation_duty:.0f} % of the program)",
         f"      actuator_feedback_sigma: {f(s.adaptation.actuator_feedback_sigma)}  # the described actuator "
         "feedback σ",
+        f"      vehicle_time_s: {f(s.adaptation.vehicle_time_s)}  # τ_v = m/d of the rough model: the real-sensor "
+        "gain decay's clock (docs/notes/bias-on-slow-vessels.md)",
         "    reference:",
         f"      omega: {f(s.reference.omega)}",
         "      zeta: 1.0",
