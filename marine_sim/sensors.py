@@ -44,6 +44,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .faults import NO_FAULTS, FaultError, FaultSchedule
+
 QUANTITIES = ("eta", "v", "v_dot", "u")
 #: Quantities a suite may measure in part: the components no channel measures read as NaN, which the
 #: controller fills with its own estimate (an accelerometer gives the linear half of a 6-DOF v̇ only).
@@ -152,9 +154,12 @@ class SensorSuite:
             arrived in (t − average_s, t] (at least the newest one), as a controller at rate 1/h that
             uses every sample of a faster sensor does with average_s = h (σ/√N for N samples; mean age
             reported by :meth:`ages`). 0: the newest sample only.
+        faults: a :class:`marine_sim.faults.FaultSchedule` (None: none); its ``sensor_dropout`` events name a
+            channel key or a quantity (all its channels). A sample whose instant falls in a dropout is lost: a
+            reader keeps seeing the newest sample before it (its age grows) until samples arrive again.
     """
 
-    def __init__(self, channels, seed: int = 0, name: str = "custom", average_s: float = 0.0):
+    def __init__(self, channels, seed: int = 0, name: str = "custom", average_s: float = 0.0, faults=None):
         self.channels = {}                     # key (the quantity, or "eta[0,1]" for a part) → Channel
         self.parts = {}                        # quantity measured in parts → its channel keys
         for ch in channels:
@@ -175,6 +180,18 @@ class SensorSuite:
         # then one of its own per part
         self._index = {key: QUANTITIES.index(ch.quantity) if ch.components is None else
                        len(QUANTITIES) + j for j, (key, ch) in enumerate(self.channels.items())}
+        self.faults = NO_FAULTS if faults is None else faults
+        if not isinstance(self.faults, FaultSchedule):
+            raise SensorError(f"faults: expected a FaultSchedule, got {faults!r}")
+        try:
+            self.faults.check_sensors(self.channels, {k: ch.quantity for k, ch in self.channels.items()})
+        except FaultError as exc:
+            raise SensorError(str(exc)) from None
+        self._dropouts = {k: d for k, ch in self.channels.items() if (d := self.faults.dropouts(k, ch.quantity))}
+        for k in self._dropouts:
+            if self.channels[k].rate_hz is None:
+                raise SensorError(f"sensor_dropout: {k!r} is sampled on read (ideal); a dropout needs a sensor "
+                                  "with a rate (a typical or harsh profile)")
         self.reset()
 
     def reset(self):
@@ -258,7 +275,10 @@ class SensorSuite:
         """
         hi = ch.index_at(t)
         lo = ch.index_at(t - self.average_s) + 1 if self.average_s > 0 and t - self.average_s >= ch.delay_s else hi
-        return range(min(lo, hi), hi + 1)
+        lost = self._dropouts.get(ch.key)
+        if lost is None:
+            return range(min(lo, hi), hi + 1)
+        return _surviving(ch, min(lo, hi), hi, lost)
 
     def ages(self, t: float) -> dict:
         """Quantity → age [s] at time t of the sample a reader sees (t − its sampling instant; 0 when
@@ -333,6 +353,23 @@ class SensorSuite:
         return y
 
 
+def _surviving(ch, lo, hi, lost) -> list:
+    """The indices in [lo, hi] of samples not lost in a dropout ``lost`` ((start, end) intervals), at least the
+    newest surviving one at or before hi (sample 0 when every earlier one is lost: a reader sees sample 0 before
+    any has arrived).
+    """
+    def is_lost(i):
+        s = ch.instant(i)
+        return any(a - _EPS <= s < b - _EPS for a, b in lost)
+
+    while hi > 0 and is_lost(hi):
+        start = min(a for a, b in lost if a - _EPS <= ch.instant(hi) < b - _EPS)
+        hi = min(hi - 1, math.ceil((start - _EPS) * ch.rate_hz) - 1)   # the newest sample before that dropout
+    hi = max(hi, 0)
+    window = [i for i in range(min(lo, hi), hi + 1) if not is_lost(i)]
+    return window or [hi]
+
+
 # -- profiles -----------------------------------------------------------------------------------
 #: Profile data per vehicle: quantity → (rate_hz, σ, bias, source), or a list of (components, rate_hz, σ, bias,
 #: source) for a quantity measured in parts (6 DOF). ``typical`` figures are sourced
@@ -390,6 +427,6 @@ def profile_channels(vehicle: str, name: str) -> list:
     return [c.scaled(HARSH_FACTOR) for c in chans] if name == "harsh" else chans
 
 
-def make_suite(vehicle: str, name: str = "ideal", seed: int = 0) -> SensorSuite:
-    """A :class:`SensorSuite` for a named profile."""
-    return SensorSuite(profile_channels(vehicle, name), seed=seed, name=name)
+def make_suite(vehicle: str, name: str = "ideal", seed: int = 0, faults=None) -> SensorSuite:
+    """A :class:`SensorSuite` for a named profile (``faults``: its dropouts, :class:`SensorSuite`)."""
+    return SensorSuite(profile_channels(vehicle, name), seed=seed, name=name, faults=faults)

@@ -559,8 +559,11 @@ def simulate_batch(plant, controller: BatchController, schedule, duration: float
         raise ValueError("give either sensors or noise, not both")
     ahead = read_horizon(sensors, h) if sensors is not None else 0
     u_c = None
+    set_time = getattr(plant, "set_time", None)               # scheduled faults, as the single-run loop
     with np.errstate(all="ignore"):
         for k in range(steps + 1):
+            if set_time is not None:
+                set_time(k * h)
             eta, v, v_dot, u = plant.measure()                  # the true state
             eta_m, v_m, v_dot_m, u_m = eta, v, v_dot, u
             if sensors is not None:

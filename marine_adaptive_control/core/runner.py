@@ -90,6 +90,9 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         progress: optional callable ``(fraction_done)`` called about 20 times.
         diverge_at: stop early (the log ends there) when |state| exceeds this: the loop went unstable.
         disturbance: optional t → τ_ext (n,), held over each sample (``plant.set_disturbance``).
+
+    A plant with ``set_time(t)`` (its scheduled faults, ``marine_sim.faults``) is told each sample's time t
+    before it is measured and propagated over the hold interval from t.
     """
     h = controller.h
     steps = int(round(duration / h))
@@ -104,8 +107,11 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
     ahead = read_horizon(sensors, h) if sensors is not None else 0
     u_c_prev = None
     every = max(1, steps // 20)
+    set_time = getattr(plant, "set_time", None)
     for k in range(steps + 1):
         t = k * h
+        if set_time is not None:
+            set_time(t)
         eta, v, v_dot, u = plant.measure(x)
         if sensors is not None:
             if k == 0:

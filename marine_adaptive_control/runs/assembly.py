@@ -29,6 +29,7 @@ from ..core.protection import ActuatorLimits
 from ..core.reference import ReferenceModel, SetpointSchedule
 from ..core.runner import simulate
 from ..vehicles import get as get_vehicle
+from .settings import SettingsError
 from .vehicle_settings import VehicleSettings, resolve
 
 
@@ -51,7 +52,9 @@ def make_plant(settings, values=None):
     """The simulated vehicle with its true parameters (or ``values``) and physical actuator limits."""
     r = resolve(settings)
     values = dict(r.true_values) if values is None else values
-    return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits)
+    faults = r.settings.faults.events
+    kw = {"faults": faults} if faults else {}          # a plant with scheduled faults (marine_sim.faults)
+    return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits, **kw)
 
 
 def make_controller(settings, law_name=None, config: EstimatorConfig | None = None, sensors=None) -> SampledController:
@@ -209,7 +212,7 @@ def make_sensors(settings, profile: str):
     if profile in (None, "ideal"):
         return None
     s = resolve(settings).settings
-    return make_suite(s.vehicle, profile, seed=s.seed)
+    return make_suite(s.vehicle, profile, seed=s.seed, faults=s.faults.events)
 
 
 def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,
@@ -235,6 +238,9 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
     plant = make_plant(r)
     schedule = make_schedule(r) if schedule is None else schedule
     suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
+    if suite is None and s.faults.events.of_kind("sensor_dropout"):
+        raise SettingsError("faults.schedule: a sensor_dropout needs a sensor profile with sampled sensors "
+                            "(typical or harsh); the ideal profile measures continuously")
     if suite is not None:
         if hasattr(suite, "reset"):
             suite.reset()

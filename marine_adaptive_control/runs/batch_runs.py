@@ -141,7 +141,8 @@ def build_batch(settings_list, law_name=None, sensors=None, estimator=None):
     (lag,) = veh.time_constant_names
     plant = BatchScalarPlant(s0.vehicle, [t[mass] for t in truths], [t[damping] for t in truths],
                              [t[lag] for t in truths], len(settings_list), substeps=s0.substeps,
-                             u_min=lim("lower", -np.inf), u_max=lim("upper", np.inf), rate_max=lim("rate", np.inf))
+                             u_min=lim("lower", -np.inf), u_max=lim("upper", np.inf), rate_max=lim("rate", np.inf),
+                             faults=s0.faults.events)
     controller = BatchController.from_controllers(ctrls, theta0=np.array(theta0), T0=np.array(T0))
     truth = np.array([[t[k] for k in names] for t in truths])
     suites = None

@@ -23,6 +23,8 @@ from pathlib import Path
 
 import yaml
 
+from marine_sim.faults import SPEC_SYNTAX, FaultError, FaultSchedule, parse_schedule
+
 from ..vehicles import NAMES as VEHICLES
 from ..vehicles import get as get_vehicle
 from .package_data import data_dir
@@ -119,6 +121,27 @@ class NoiseSettings:
     u: float = _f(0.0, "actuator state measurement noise σ", "", 0.0, 1e3)
 
 
+def split_fault_specs(text: str) -> list:
+    """The spec strings of a ``faults.schedule`` text (``;``-separated; blanks ignored)."""
+    return [x.strip() for x in text.split(";") if x.strip()]
+
+
+@dataclass(frozen=True)
+class FaultSettings:
+    """Faults scheduled on the simulated vehicle and its sensors (``marine_sim.faults``, docs/guides/faults.md).
+
+    One text, so that it is one ROS string parameter: spec strings separated by ``;``, each validated when the
+    settings are made (:func:`marine_sim.faults.parse_fault`).
+    """
+
+    schedule: str = _f("", f"faults, ';'-separated, each {SPEC_SYNTAX} (empty: none)", "")
+
+    @property
+    def events(self) -> FaultSchedule:
+        """The typed schedule (:class:`marine_sim.faults.FaultSchedule`)."""
+        return parse_schedule(split_fault_specs(self.schedule))
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """Everything that defines one run of an example."""
@@ -141,9 +164,14 @@ class RunSettings:
     limits: LimitSettings = field(default_factory=LimitSettings)
     adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
     noise: NoiseSettings = field(default_factory=NoiseSettings)
+    faults: FaultSettings = field(default_factory=FaultSettings)
 
     def __post_init__(self):
         _check_fields(self, "")
+        try:
+            self.faults.events
+        except FaultError as exc:
+            raise SettingsError(f"faults.schedule: {exc}") from None
         veh = get_vehicle(self.vehicle)
         names = set(veh.parameter_names) | set(veh.time_constant_names)
         for key in ("true_values", "initial_estimates"):
@@ -293,10 +321,16 @@ def _build(cls, data, prefix):
 
 
 def to_mapping(settings) -> dict:
-    """The nested mapping of a settings object (inverse of :func:`from_mapping`)."""
+    """The nested mapping of a settings object (inverse of :func:`from_mapping`).
+
+    A ``faults`` group with no fault is left out, so that the mapping (and the campaign hashes made from it,
+    ``campaigns/campaign_draws.py``) of a fault-free run is what it was before faults could be scheduled.
+    """
     out = {}
     for f in dataclasses.fields(settings):
         val = getattr(settings, f.name)
+        if isinstance(val, FaultSettings) and val == FaultSettings():
+            continue
         if dataclasses.is_dataclass(val):
             out[f.name] = to_mapping(val)
         elif isinstance(val, tuple):

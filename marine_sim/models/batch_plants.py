@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..faults import NO_FAULTS, FaultSchedule
+
 #: The clip ufunc: min(max(x, lo), hi) elementwise in one call (np.clip wraps it in Python code).
 _clip = np._core.umath.clip
 
@@ -47,10 +49,13 @@ class BatchScalarPlant:
         n_runs: N.
         substeps: RK4 steps per hold interval (as the single-run plant).
         u_min, u_max, rate_max: actuator magnitude and rate limits, scalar or (N,) (±inf for none).
+        faults: a :class:`marine_sim.faults.FaultSchedule` shared by every run (None: none), applied at
+            :meth:`set_time` as ``ScalarPlant`` applies it: m × factor, d × factor, T × factor, the force
+            eff·u of a thrust loss and a constant force F (v̇ gains F/m), with the same operations.
     """
 
     def __init__(self, kind, m, d, T, n_runs, substeps=DEFAULT_SUBSTEPS, u_min=-np.inf, u_max=np.inf,
-                 rate_max=np.inf):
+                 rate_max=np.inf, faults=None):
         if kind not in KINDS:
             raise ValueError(f"batch plant kind must be one of {KINDS}, got {kind!r}")
         self.kind = kind
@@ -74,6 +79,35 @@ class BatchScalarPlant:
         self.eta = np.zeros(N)
         self.v = np.zeros(N)
         self.u = np.zeros(N)
+        self.faults = NO_FAULTS if faults is None else faults
+        if not isinstance(self.faults, FaultSchedule):
+            raise ValueError(f"faults: expected a FaultSchedule, got {faults!r}")
+        self.faults.check_plant(1, 1)
+        self._nominal = (self.m, self.d, self.T, self._m_inv, self._T_inv)
+        self._eff = None              # thrust effectiveness (a float) while a thrust loss is active
+        self._force = None            # a fault's constant force (a float) while active
+        self._tau = None              # its acceleration F/m (N,)
+        self._active = ()
+
+    def set_time(self, t):
+        """Apply the faults active at time t (:meth:`marine_sim.faults.FaultSchedule.plant_at`), as
+        ``ScalarPlant.set_time`` does; nothing changes without faults or when the active set is unchanged.
+        """
+        if not self.faults:
+            return
+        active = self.faults.active_at(t)
+        if active == self._active:
+            return
+        self._active = active
+        f = self.faults.plant_at(t, 1, 1)
+        m0, d0, T0, m_inv0, T_inv0 = self._nominal
+        self.m = m0 * f.mass
+        self._m_inv = 1.0 / self.m                                # ScalarPlant: 1.0 / (m₀ · factor)
+        self.d = d0 * f.damping
+        self.T, self._T_inv = (T0, T_inv0) if f.lag[0] == 1.0 else (T0 * f.lag[0], 1.0 / (T0 * f.lag[0]))
+        self._eff = None if f.effectiveness[0] == 1.0 else float(f.effectiveness[0])
+        self._force = float(f.force[0]) if f.force[0] else None
+        self._tau = None if self._force is None else self._force * self._m_inv
 
     # -- model ----------------------------------------------------------------------------------
     def _damping(self, v):
@@ -84,7 +118,10 @@ class BatchScalarPlant:
 
     def measure(self):
         """(η, v, v̇, u), each (N,): the measurements the controller needs (v̇ = M⁻¹(u − D(v)v), (1))."""
-        v_dot = self._m_inv * (self.u - self._damping(self.v))
+        thrust = self.u if self._eff is None else self.u * self._eff
+        if self._force is not None:
+            thrust = thrust + self._force
+        v_dot = self._m_inv * (thrust - self._damping(self.v))
         return self.eta.copy(), self.v.copy(), v_dot, self.u.copy()
 
     def _accel(self, v, u):
@@ -120,6 +157,8 @@ class BatchScalarPlant:
         c2, c6 = 0.5 * dt, dt / 6.0
         rov = self.kind == "rov_surge"
         d, m_inv, T_inv, lo, hi = self.d, self._m_inv, self._T_inv, self._neg_rate, self.rate_max
+        eff, tau = self._eff, self._tau                           # faults (None: none active)
+        thrust = np.empty(N)
         mul, add, sub, absolute, copyto = np.multiply, np.add, np.subtract, np.abs, np.copyto
         for _ in range(self.substeps):
             for S, K, c, Ynext in ((X, K1, c2, Y), (Y, K2, c2, Y), (Y, K3, dt, Y), (Y, K4, None, None)):
@@ -132,8 +171,14 @@ class BatchScalarPlant:
                     mul(tmp, v, out=tmp)
                 else:                                             # (u − d v)/m   (44)
                     mul(d, v, out=tmp)
-                sub(u, tmp, out=tmp)
+                if eff is None:
+                    sub(u, tmp, out=tmp)
+                else:                                             # a thrust loss: (eff·u − D(v)v)/m
+                    mul(u, eff, out=thrust)
+                    sub(thrust, tmp, out=tmp)
                 mul(tmp, m_inv, out=K[1])
+                if tau is not None:                               # a constant force: + F/m
+                    add(K[1], tau, out=K[1])
                 sub(uc, u, out=tmp)                               # u̇ = (u_c − u)/T   (3)
                 if limited:                                       # ... rate-limited: min(max(·, −r), r)
                     mul(tmp, T_inv, out=tmp)

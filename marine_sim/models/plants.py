@@ -22,6 +22,7 @@ from marine_vehicle_data import rov_6dof as rov_6dof_data
 from marine_vehicle_data import rov_surge as rov_surge_data
 from marine_vehicle_data import vessel_3dof as vessel_3dof_data
 
+from ..faults import NO_FAULTS, FaultError, FaultSchedule
 from .kinematics import EulerJ, IdentityJ, PlanarJ, skew
 from .thrust import thrust_matrix
 
@@ -91,9 +92,15 @@ class VehiclePlant:
         limits: optional actuator limits, any object with arrays ``lower``, ``upper`` and ``rate`` (p,)
             (±inf for none): the actuator clips its command to [lower, upper] and moves no faster than
             ``rate`` (a rate-limited servo): u̇ = clip((clip(u_c) − u)/T, −rate, rate).
+        faults: a :class:`marine_sim.faults.FaultSchedule` (None: none): the deviation of the true model at
+            time t (:meth:`set_time`), applied from the first hold interval at or after each fault's start.
     """
 
-    def __init__(self, M, B, T, kinematics, true_parameters, substeps=DEFAULT_SUBSTEPS, limits=None):
+    #: Whether the plant models a mass or damping step (the one-DOF plants; a multi-DOF plant's C(v) is written
+    #: from its nominal masses).
+    parameter_faults = False
+
+    def __init__(self, M, B, T, kinematics, true_parameters, substeps=DEFAULT_SUBSTEPS, limits=None, faults=None):
         self.n = kinematics.n
         self.M = _inertia(M, self.n)
         self.B = _matrix(B, (self.n, np.shape(B)[1]), "B")
@@ -109,6 +116,41 @@ class VehiclePlant:
         self.state_size = 2 * self.n + self.p
         self.tau_ext = np.zeros(self.n)
         self.set_limits(limits)
+        self.faults = NO_FAULTS if faults is None else faults
+        if not isinstance(self.faults, FaultSchedule):
+            raise PlantParameterError(f"faults: expected a FaultSchedule, got {faults!r}")
+        try:
+            self.faults.check_plant(self.n, self.p, self.parameter_faults)
+        except FaultError as exc:
+            raise PlantParameterError(str(exc)) from None
+        self._nominal = (self.M, self._M_inv, self.B, self.T, self._T_inv)
+        self._B_eff = self.B                  # B with each actuator's thrust effectiveness (a thrust loss)
+        self._tau = self.tau_ext              # τ_ext plus a fault's constant force
+        self._fault_force = None
+        self._active = ()
+
+    def set_time(self, t):
+        """Apply the faults active at time t (:meth:`marine_sim.faults.FaultSchedule.plant_at`), held over the
+        hold interval that starts at t; nothing changes without faults or when the active set is unchanged.
+        """
+        if not self.faults:
+            return
+        active = self.faults.active_at(t)
+        if active == self._active:
+            return
+        self._active = active
+        self._apply_faults(self.faults.plant_at(t, self.n, self.p))
+
+    def _apply_faults(self, f):
+        """Install the deviation ``f`` (:class:`marine_sim.faults.PlantFaults`) over the nominal model."""
+        M0, M_inv0, B0, T0, T_inv0 = self._nominal
+        self.M, self._M_inv = (M0, M_inv0) if f.mass == 1.0 else (M0 * f.mass, np.linalg.inv(M0 * f.mass))
+        eff = np.array(f.effectiveness)
+        self._B_eff = B0 if np.all(eff == 1.0) else B0 * eff
+        lag = np.array(f.lag)
+        self.T, self._T_inv = (T0, T_inv0) if np.all(lag == 1.0) else (T0 * lag, 1.0 / (T0 * lag))
+        self._fault_force = np.array(f.force) if any(f.force) else None
+        self._tau = self.tau_ext if self._fault_force is None else self.tau_ext + self._fault_force
 
     def set_disturbance(self, tau):
         """External generalised force τ_ext (n,) (current, wind, waves) added to (1) until changed.
@@ -117,6 +159,8 @@ class VehiclePlant:
         the controller is not told of it.
         """
         self.tau_ext = _vector(tau, self.n, "disturbance")
+        force = getattr(self, "_fault_force", None)
+        self._tau = self.tau_ext if force is None else self.tau_ext + force
 
     def set_limits(self, limits):
         """Install actuator limits (None, or all ±inf: an ideal first-order lag (3))."""
@@ -148,8 +192,10 @@ class VehiclePlant:
         return x[:n], x[n:2 * n], x[2 * n:]
 
     def acceleration(self, eta, v, u):
-        """v̇ = M⁻¹ (B u + τ_ext − C(v)v − D(v)v − g(η))  (1), τ_ext the disturbance (zero by default)."""
-        return self._M_inv @ (self.B @ u + self.tau_ext - self.forces(eta, v))
+        """v̇ = M⁻¹ (B u + τ_ext − C(v)v − D(v)v − g(η))  (1), τ_ext the disturbance (zero by default); with
+        faults, M, B (thrust effectiveness) and τ_ext (a constant force) of the time (:meth:`set_time`).
+        """
+        return self._M_inv @ (self._B_eff @ u + self._tau - self.forces(eta, v))
 
     def derivatives(self, x, u_c):
         """ẋ for the held command u_c: (2), (1), (3)."""
@@ -178,8 +224,40 @@ class VehiclePlant:
 class ScalarPlant(VehiclePlant):
     """A 1-DOF, 1-actuator plant integrated on Python floats (the same RK4, ~30x less overhead).
 
-    Subclasses define :meth:`accel_scalar` (v̇ from η, v, u as floats).
+    Subclasses define :meth:`accel_scalar` (v̇ from η, v, u as floats) and :meth:`_set_damping`.
+    With faults, the actuator's force is its effectiveness × u, the inertia m × factor and the damping
+    × factor (:meth:`_apply_faults`); ``marine_sim.models.batch_plants.BatchScalarPlant`` applies the same
+    deviation with the same operations.
     """
+
+    parameter_faults = True
+
+    def _init_scalar(self, m, damping):
+        """The nominal m and damping coefficient (floats) the faults scale."""
+        self._m0, self._d0 = float(m), float(damping)
+        self._m_inv = 1.0 / self._m0
+        self._eff = 1.0
+
+    def _set_damping(self, d):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def _apply_faults(self, f):
+        """:meth:`VehiclePlant._apply_faults`, and the float copies the RK4 on floats reads: 1/(m·factor), the
+        damping × factor and the effectiveness.
+        """
+        super()._apply_faults(f)
+        self._m_inv = 1.0 / (self._m0 * f.mass)
+        self._M_inv = np.array([[self._m_inv]])
+        self._set_damping(self._d0 * f.damping)
+        self._eff = float(f.effectiveness[0])
+
+    @property
+    def current_parameters(self) -> dict:
+        """The true parameters of the plant now (the nominal ones scaled by the faults active)."""
+        out = dict(self.true_parameters)
+        (m_name, d_name, t_name) = out
+        out.update({m_name: 1.0 / self._m_inv, d_name: self._current_damping(), t_name: float(self.T[0])})
+        return out
 
     def accel_scalar(self, eta, v, u):  # pragma: no cover - interface
         raise NotImplementedError
@@ -189,8 +267,13 @@ class ScalarPlant(VehiclePlant):
         e, v, u = float(x[0]), float(x[1]), float(x[2])
         uc = float(np.asarray(u_c).reshape(-1)[0])
         ti = float(self._T_inv[0])
-        tau = float(self.tau_ext[0]) * float(self._M_inv[0, 0])
+        tau = float(self._tau[0]) * float(self._M_inv[0, 0])
         acc = self.accel_scalar
+        if self._eff != 1.0:                                     # a thrust loss: the force is eff·u
+            base, eff = acc, self._eff
+
+            def acc(e_, v_, u_):
+                return base(e_, v_, u_ * eff)
         if self.limits is None:
             def act(u_):
                 return (uc - u_) * ti                            # (3)
@@ -223,7 +306,13 @@ class RovSurgePlant(ScalarPlant):
     def __init__(self, m=DEFAULTS["m"], d0=DEFAULTS["d0"], T=DEFAULTS["T"], **kw):  # kw: substeps, limits
         super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d0": d0, "T": T}, **kw)
         self.d0 = float(d0)
-        self._m_inv = 1.0 / float(m)
+        self._init_scalar(m, d0)
+
+    def _set_damping(self, d):
+        self.d0 = d
+
+    def _current_damping(self):
+        return self.d0
 
     def forces(self, eta, v):
         return self.d0 * np.abs(v) * v                  # D(v)v = d₀|v|v
@@ -243,7 +332,13 @@ class NomotoShipPlant(ScalarPlant):
     def __init__(self, m=DEFAULTS["m"], d=DEFAULTS["d"], T=DEFAULTS["T"], **kw):
         super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d": d, "T": T}, **kw)
         self.d = float(d)
-        self._m_inv = 1.0 / float(m)
+        self._init_scalar(m, d)
+
+    def _set_damping(self, d):
+        self.d = d
+
+    def _current_damping(self):
+        return self.d
 
     def forces(self, eta, v):
         return self.d * v                               # D v = d r
@@ -258,7 +353,7 @@ VESSEL_3DOF_DEFAULTS = dict(vessel_3dof_data.DATA.true_values)
 
 def _split_params(params, defaults, vehicle):
     """(plant keyword arguments, full parameter map) from a constructor's ``**params``."""
-    kw = {k: params.pop(k) for k in ("substeps", "limits") if k in params}
+    kw = {k: params.pop(k) for k in ("substeps", "limits", "faults") if k in params}
     unknown = set(params) - set(defaults)
     if unknown:
         raise ValueError(f"unknown {vehicle} parameters {sorted(unknown)}")
