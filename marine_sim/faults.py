@@ -199,7 +199,8 @@ class FaultSchedule:
 
     def check_plant(self, n: int, p: int, parameter_faults: bool = True) -> None:
         """Refuse an actuator or DOF index the plant (n DOF, p actuators) does not have, and a mass or damping
-        step on a plant that does not model one (``parameter_faults`` False)."""
+        step on a plant that does not model one (``parameter_faults`` False).
+        """
         for e in self.events:
             if e.kind in PARAMETER_KINDS and not parameter_faults:
                 raise FaultError(f"{e.kind}: modelled for the one-DOF plants only (this plant has {n} DOF)")
@@ -210,7 +211,8 @@ class FaultSchedule:
 
     def check_sensors(self, keys, quantities) -> None:
         """Refuse a dropout of a sensor the suite does not have (``keys``: its channel keys; ``quantities``:
-        the channel key → quantity map)."""
+        the channel key → quantity map).
+        """
         for e in self.of_kind("sensor_dropout"):
             if e.target not in keys and e.target not in set(quantities.values()):
                 raise FaultError(f"sensor_dropout: no sensor {e.target!r}; the suite has {sorted(keys)}")

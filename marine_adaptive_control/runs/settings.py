@@ -169,7 +169,7 @@ class RunSettings:
     def __post_init__(self):
         _check_fields(self, "")
         try:
-            self.faults.events
+            parse_schedule(split_fault_specs(self.faults.schedule))
         except FaultError as exc:
             raise SettingsError(f"faults.schedule: {exc}") from None
         veh = get_vehicle(self.vehicle)
