@@ -298,9 +298,10 @@ def parse_fault(spec: str) -> FaultEvent:
         except ValueError:
             raise FaultError(f"fault {spec!r}: {tkey}={values[tkey]!r} is not an index") from None
     mkey = MAGNITUDE_KEY[kind]
+    start, duration = num("t"), num("duration") if "duration" in values else None
+    magnitude = num(mkey) if mkey and mkey in values else None
     try:
-        return FaultEvent(kind, num("t"), num("duration") if "duration" in values else None, target,
-                          num(mkey) if mkey and mkey in values else None)
+        return FaultEvent(kind, start, duration, target, magnitude)
     except FaultError as exc:
         raise FaultError(f"fault {spec!r}: {exc}") from None
 

@@ -57,7 +57,7 @@ from ..campaigns.campaign_report import SETTLED, plot, summarize
 from ..campaigns.campaign_space import SENSOR_PROFILES, make_definition, run_settings
 from ..runs.batch_runs import check_batchable, run_batch
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
-from ..runs.overrides import apply_sets
+from ..runs.overrides import FAULT_HELP, apply_faults, apply_sets, fault_spec
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
 from .reproduce import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 
@@ -184,6 +184,8 @@ def build_parser():
                         "instant, which costs several times the ideal profile per run")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
+    p.add_argument("--fault", action="append", type=fault_spec, metavar="SPEC",
+                   help=FAULT_HELP + "; the same schedule in every run")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
                                                           "of a local one")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",
@@ -211,6 +213,8 @@ def resolve(args, stream="evaluation"):
         raise SettingsError(f"--duration: need a positive number of seconds, got {args.duration:g}")
     path = Path(args.config) if args.config else EXAMPLES[args.example].config_path()
     if EXAMPLES[args.example].own_settings:
+        if getattr(args, "fault", None):
+            raise SettingsError(f"--fault: {args.example} runs with its own settings, which schedule no faults yet")
         base = load_base(path, args.set, args.duration)
         definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
                                      initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
@@ -218,6 +222,7 @@ def resolve(args, stream="evaluation"):
         return definition, base, path
     data = to_mapping(load_yaml(path))
     apply_sets(data, args.set)
+    apply_faults(data, getattr(args, "fault", None))
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:

@@ -27,7 +27,7 @@ from ..runs.assembly import run, true_values
 from ..runs.bluerov2_example import reproduce as reproduce_own
 from ..runs.bluerov2_example import run as run_6dof
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
-from ..runs.overrides import apply_sets, parse_pairs
+from ..runs.overrides import FAULT_HELP, apply_faults, apply_sets, fault_spec, parse_pairs
 from ..runs.plotting import PlotsUnavailable, plot_baseline, plot_estimates, plot_states, require_matplotlib
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
 from ..vehicles import make_vehicle
@@ -42,6 +42,7 @@ def build_settings(args):
     data["true_values"].update(parse_pairs(args.true, "--true"))
     data["initial_estimates"].update(parse_pairs(args.initial, "--initial"))
     apply_sets(data, args.set)
+    apply_faults(data, args.fault)
     for attr, key in (("duration", "duration_s"), ("seed", "seed"), ("rate", "sample_rate_hz")):
         if getattr(args, attr) is not None:
             data[key] = getattr(args, attr)
@@ -237,6 +238,7 @@ def build_parser():
                         help="initial estimates, e.g. --initial m=1 d0=0.25 T=0.2")
     parser.add_argument("--set", nargs="*", metavar="DOTTED=VALUE",
                         help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
+    parser.add_argument("--fault", action="append", type=fault_spec, metavar="SPEC", help=FAULT_HELP)
     parser.add_argument("--duration", type=float, help="run length [s]")
     parser.add_argument("--seed", type=int, help="random seed (measurement noise)")
     parser.add_argument("--rate", type=float, help="controller rate [Hz] (default 10)")
@@ -265,7 +267,8 @@ def main(argv=None):
         parser.error("--from-campaign DIR and --run K go together")
     if args.from_campaign is not None:
         given = [f for f, v in (("--config", args.config), ("--true", args.true), ("--initial", args.initial),
-                                ("--set", args.set), ("--duration", args.duration), ("--seed", args.seed),
+                                ("--set", args.set), ("--fault", args.fault), ("--duration", args.duration),
+                                ("--seed", args.seed),
                                 ("--rate", args.rate), ("--no-hold-compensation", args.no_hold_compensation)) if v]
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")
@@ -278,6 +281,8 @@ def main(argv=None):
         if isinstance(name, str) and name in EXAMPLES and EXAMPLES[name].own_settings:
             return reproduce_from_campaign(args, parser)
     if EXAMPLES[args.example].own_settings and args.from_campaign is None:   # its own settings type and run
+        if args.fault:
+            parser.error(f"--fault: {args.example} runs with its own settings, which schedule no faults yet")
         return reproduce_own(args, parser, budget=lambda s, sensors, out_dir, say: budget_gate(
             s.duration_s * s.sample_rate_hz + 1,
             lambda: estimate_bluerov2(s, not args.no_plots, sensors, args.seed or 0), out_dir, args.force, say))

@@ -7,9 +7,37 @@ naming the flag.
 
 from __future__ import annotations
 
+import argparse
+
 import yaml
 
-from .settings import SettingsError
+from marine_sim.faults import SPEC_SYNTAX, FaultError, parse_fault
+
+from .settings import SettingsError, split_fault_specs
+
+#: The help text of a ``--fault`` option (``reproduce``, ``campaign``).
+FAULT_HELP = (f"schedule a fault on the simulated vehicle or its sensors (repeatable): {SPEC_SYNTAX}; added to the "
+              "settings' faults.schedule (docs/guides/faults.md)")
+
+
+def fault_spec(text: str) -> str:
+    """An argparse ``type`` for ``--fault``: the spec parsed once (a bad one exits 2 naming what is wrong) and
+    returned in its normal form (:meth:`marine_sim.faults.FaultEvent.spec`).
+    """
+    try:
+        return parse_fault(text).spec()
+    except FaultError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def apply_faults(mapping, specs) -> None:
+    """Add the ``--fault`` specs to ``mapping["faults"]["schedule"]`` (after the file's own faults)."""
+    if not specs:
+        return
+    group = mapping.setdefault("faults", {})
+    if not isinstance(group, dict):
+        raise SettingsError("faults: expected a group of settings (faults.schedule)")
+    group["schedule"] = "; ".join(split_fault_specs(str(group.get("schedule", ""))) + list(specs))
 
 
 def parse_pairs(items, flag):
