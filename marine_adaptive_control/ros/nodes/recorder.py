@@ -81,6 +81,7 @@ DEFAULT_TOPICS = {
     "wrench": "geometry_msgs/msg/WrenchStamped",
     "imu": "sensor_msgs/msg/Imu",
     "ground_truth": "nav_msgs/msg/Odometry",
+    "fault_events": "diagnostic_msgs/msg/DiagnosticArray",     # the simulator's scheduled faults (when each began)
 }
 CLOCK_TOPIC = ("/clock", "rosgraph_msgs/msg/Clock")
 #: Name of the run-description metadata record.

@@ -63,6 +63,14 @@ same settings give the same result every run. If no answer comes within :data:`L
 is published again with the same stamp (the controller answers each stamp once, so a resend can never shift
 the sequence).
 
+Faults (``faults.schedule``, the run settings' spec strings, docs/guides/faults.md): the plant and the sensor
+suite apply them as the offline runner does (:mod:`marine_sim.faults`: from the first sample at or after each
+start, in lockstep bit for bit the offline run), and each onset and end is published once on ``fault_events``
+(diagnostic_msgs/DiagnosticArray, stamped with the simulated instant the plant changed): one status named
+``simulator: fault``, level WARN at an onset and OK at an end, message ``began: SPEC`` / ``ended: SPEC`` and the
+values ``phase`` (onset / end), ``spec``, ``kind``, ``scheduled_s`` (the schedule's time) and ``applied_s`` (the
+simulated time it took effect). The topic exists only when a fault is scheduled; the recorder records it.
+
 Parameters: every RunSettings field (see :mod:`marine_adaptive_control.ros.ros_params`; ``true_values.*``
 and ``noise.*`` can be changed while running; ``noise.*`` applies to ``sensors: ideal`` only), plus
 ``publish_rate_hz``, ``frame_id``, ``child_frame_id``, ``lockstep``, ``lockstep_wait_subscribers`` and
@@ -81,6 +89,7 @@ import math
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.clock import Clock as RclpyClock
@@ -176,6 +185,11 @@ class SimulatorNode(Node):
                           if self.suite is not None else None)
         self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
         self.sub_cmd = self.create_subscription(Float64MultiArray, "u_c", self._on_command, STREAM_QOS)
+        self.fault_marks = s.faults.events.onsets()    # (time, spec) of each onset and end, in time order
+        self._next_fault_mark = 0
+        self._sim_t = 0.0                              # wall-clock mode, ideal sensors: the time integrated
+        self.pub_faults = (self.create_publisher(DiagnosticArray, "fault_events", LOCKSTEP_QOS)
+                           if self.fault_marks else None)
         if self.lockstep:
             self.pub_clock = self.create_publisher(Clock, "/clock", qos)
             self.h_ns = int(round(1e9 / s.sample_rate_hz))
@@ -216,6 +230,28 @@ class SimulatorNode(Node):
         self.plant = examples.make_plant(settings)   # same state layout: x carries over
         self.get_logger().info(f"applied {', '.join(names)}: true values now {examples.true_values(settings)}")
 
+    # -- faults ---------------------------------------------------------------------------------
+    def _apply_faults(self, t, stamp=None):
+        """The faults at simulated time t [s] on the plant (``set_time``, the hold interval from t), and each
+        onset or end reached so far published once on ``fault_events`` (stamped ``stamp``, default t).
+        """
+        if not self.fault_marks:
+            return
+        self.plant.set_time(t)
+        marks = self.fault_marks
+        while self._next_fault_mark < len(marks) and marks[self._next_fault_mark][0] <= t + 1e-9:
+            when, text = marks[self._next_fault_mark]
+            self._next_fault_mark += 1
+            end = text.startswith("end ")
+            spec = text[4:] if end else text
+            status = ("simulator: fault", spec.partition(":")[0], 0 if end else 1,
+                      ("ended: " if end else "began: ") + spec,
+                      {"phase": "end" if end else "onset", "spec": spec, "kind": spec.partition(":")[0],
+                       "scheduled_s": f"{when:g}", "applied_s": f"{t:.6f}"})
+            self.pub_faults.publish(bridge.diagnostic_array(
+                stamp if stamp is not None else Time(nanoseconds=int(round(t * NS_PER_S))).to_msg(), [status]))
+            self.get_logger().warning(f"fault {status[3]} at t = {t:g} s")
+
     # -- command --------------------------------------------------------------------------------
     def _on_command(self, msg: Float64MultiArray):
         u_c, reason, detail = bridge.command_from_message(msg, self.vehicle.actuator_names)
@@ -236,7 +272,9 @@ class SimulatorNode(Node):
         if self._frozen or dt <= 0.0:
             return
         self.plant.substeps = max(1, int(math.ceil(dt / self.max_rk4_step - 1e-9)))
+        self._apply_faults(self._sim_t)
         x = self.plant.propagate(self.x, self.u_c, dt)
+        self._sim_t += dt
         if not np.all(np.isfinite(x)):
             self._frozen = True
             self.get_logger().error("the plant state became non-finite; integration stopped (restart the node)")
@@ -286,6 +324,7 @@ class SimulatorNode(Node):
 
     def _lockstep_publish(self):
         stamp = Time(nanoseconds=self.k * self.h_ns).to_msg()
+        self._apply_faults(self.k * self.params.settings.sample_time, stamp)   # as the offline loop, before t_k's state
         if self.suite is not None:   # the samples of (t_k−1, t_k] (taken while integrating), then /clock = t_k
             if self.k == 0:
                 self._sample_until(-1.0, 0.0, [0.0])
@@ -475,6 +514,7 @@ class SimulatorNode(Node):
         h = self.params.settings.sample_time
         self.plant.substeps = max(1, int(math.ceil(dt / self.max_rk4_step - 1e-9)))
         reads = [self._sensor_t + h * (j + 1) for j in range(int(math.ceil(dt / h)))] + [t1]
+        self._apply_faults(self._sensor_t)
         x = self._sample_until(self._sensor_t, t1, reads)
         self._sensor_t = t1
         if not np.all(np.isfinite(x)):
