@@ -44,6 +44,7 @@ def test_published_types_are_the_package_topics():
         "nav_msgs/msg/Odometry", "geometry_msgs/msg/AccelStamped", "sensor_msgs/msg/JointState",
         "sensor_msgs/msg/Imu", "std_msgs/msg/Float64MultiArray", "std_msgs/msg/Float64", "rosgraph_msgs/msg/Clock",
         "geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/TwistStamped", "geometry_msgs/msg/WrenchStamped",
+        "diagnostic_msgs/msg/DiagnosticArray",
     }
 
 

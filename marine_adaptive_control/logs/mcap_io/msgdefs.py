@@ -43,6 +43,7 @@ PUBLISHED_TYPES: Tuple[str, ...] = (
     "std_msgs/msg/Float64MultiArray",
     "std_msgs/msg/Float64",
     "rosgraph_msgs/msg/Clock",
+    "diagnostic_msgs/msg/DiagnosticArray",
 )
 
 #: Field types that are not messages (rosidl primitive types).
