@@ -257,6 +257,23 @@ class FaultSchedule:
 
 NO_FAULTS = FaultSchedule()
 
+#: Diagnostic levels of a fault mark (diagnostic_msgs/DiagnosticStatus: OK 0, WARN 1).
+ONSET_LEVEL, END_LEVEL = 1, 0
+
+
+def mark_status(mark, applied_s: float) -> tuple:
+    """The ``fault_events`` status of one onset or end (a :meth:`FaultSchedule.onsets` item) that took effect
+    at simulated time ``applied_s``: ``(name, hardware_id, level, message, values)``, the format the simulator
+    node publishes and the offline log writes (docs/guides/faults.md).
+    """
+    when, text = mark
+    end = text.startswith("end ")
+    spec = text[4:] if end else text
+    kind = spec.partition(":")[0]
+    return ("simulator: fault", kind, END_LEVEL if end else ONSET_LEVEL, ("ended: " if end else "began: ") + spec,
+            {"phase": "end" if end else "onset", "spec": spec, "kind": kind, "scheduled_s": f"{when:g}",
+             "applied_s": f"{applied_s:.6f}"})
+
 
 def parse_fault(spec: str) -> FaultEvent:
     """One :class:`FaultEvent` from a spec string ``KIND:t=START[,duration=D][,KEY=VALUE...]`` (:data:`SPEC_SYNTAX`)."""

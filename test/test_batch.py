@@ -207,3 +207,20 @@ def test_bad_batches_are_refused():
         build_batch([rov.replace(initial_estimates={"m": 1000.0})])
     with pytest.raises(SettingsError, match="same vehicle"):       # noise is shared by a batch's runs
         build_batch([rov, rov.replace(noise=rov.noise.__class__(v=0.01))])
+
+
+#: A schedule with every plant fault the one-DOF plants model, each acting within 40 s.
+EVERY_PLANT_FAULT = ("mass_step:t=10,factor=1.3; damping_step:t=15,duration=10,factor=0.7; "
+                     "lag_step:t=20,factor=3; thrust_loss:t=25,duration=5,loss=0.5; force_step:t=30,force=0.2")
+
+
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+def test_every_run_of_a_faulted_batch_equals_the_run_alone(example):
+    """Faults (marine_sim.faults) are applied by the batch plant as by the single-run plant: the same bits, and
+    they act (the estimates differ from the fault-free batch's)."""
+    from marine_adaptive_control.runs.settings import FaultSettings
+    settings = [s.replace(faults=FaultSettings(EVERY_PLANT_FAULT)) for s in random_runs(example, 3, 40.0, seed=11)]
+    res = run_batch(settings)
+    assert_equal_runs(settings, res)
+    clean = run_batch([s.replace(faults=FaultSettings()) for s in settings])
+    assert np.all(np.abs(res["final"] - clean["final"]).max(axis=1) > 1e-3)

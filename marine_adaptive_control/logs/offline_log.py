@@ -12,6 +12,9 @@ topic (under the namespace)  type                               content
 ``accel``                    ``geometry_msgs/msg/AccelStamped`` body acceleration v̇ (FLU)
 ``joint_states``             ``sensor_msgs/msg/JointState``     actuator state u (position, by name)
 ``u_c``                      ``std_msgs/msg/Float64MultiArray`` command held from that stamp on
+``fault_events``             ``diagnostic_msgs/msg/             each scheduled fault's onset and end, at
+                             DiagnosticArray``                  the sample it took effect (``faults``;
+                                                                the simulator node's format)
 ===========================  =================================  =======================================
 
 every message stamped with the sample time t_k (a simulated clock from 0, as the nodes' lockstep
@@ -32,11 +35,15 @@ from pathlib import Path
 
 import numpy as np
 
+from marine_sim.faults import mark_status
+
 from ..vehicles import VehicleFrames
 from ..vehicles.frames import yaw_to_quaternion
 from .mcap_io import Ros2McapWriter, schema_text
 
 RUN_METADATA_NAME = "marine_adaptive_control.run"
+#: The type of the ``fault_events`` topic (as the simulator node's).
+FAULT_EVENTS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 _A = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])   # NED ↔ ENU
 _F = np.diag([1.0, -1.0, -1.0])                                         # FRD ↔ FLU
 
@@ -139,8 +146,12 @@ def _xyz(values):
 
 
 def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", metadata=None,
-                  overwrite=False) -> Path:
+                  overwrite=False, faults=None) -> Path:
     """Write ``log`` (fields ``t, eta, v, v_dot, u, u_c``) of vehicle ``vehicle`` as an MCAP file; its path.
+
+    ``faults``: the run's :class:`marine_sim.faults.FaultSchedule` (None or empty: none), recorded as the
+    ``fault_events`` topic (each onset and end at the first sample at or after it, when the plant applied it,
+    :func:`marine_sim.faults.mark_status`) and as the metadata's ``faults`` (the spec strings).
 
     Messages are serialised from the package's ``msg_defs`` schemas (``mcap_ros2``), so no ROS 2
     installation is needed; ``ros2 bag`` and the nodes' ``rclpy`` read them like the recorder's.
@@ -172,7 +183,25 @@ def write_run_log(path, log, *, vehicle, actuator_names, namespace="/bluerov2", 
             }
             for name, msg in msgs.items():
                 w.write(f"{ns}/{name}", enc[topics[name]](msg), ns_time, ns_time)
+        marks = faults.onsets() if faults else []
+        if marks:
+            fault_topic = f"{ns}/fault_events"
+            w.add_channel(fault_topic, FAULT_EVENTS_TYPE, qos)
+            encode = _encoders([FAULT_EVENTS_TYPE])[FAULT_EVENTS_TYPE]
+            t_log = np.asarray(log["t"], float)
+            for mark in marks:
+                k = int(np.searchsorted(t_log, mark[0] - 1e-9))
+                if k >= t_log.size:
+                    continue                      # after the run's end
+                ns_time = int(round(float(t_log[k]) * 1e9))
+                name, hw, level, message, values = mark_status(mark, float(t_log[k]))
+                msg = {"header": {"stamp": _stamp(ns_time), "frame_id": ""},
+                       "status": [{"level": level, "name": name, "message": message, "hardware_id": hw,
+                                   "values": [{"key": k_, "value": v_} for k_, v_ in values.items()]}]}
+                w.write(fault_topic, encode(msg), ns_time, ns_time)
         meta = {"vehicle": vehicle, "namespace": ns or "/", "lockstep": "true", "use_sim_time": "true"}
+        if faults:
+            meta["faults"] = json.dumps(list(faults.specs))
         meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (metadata or {}).items()})
         w.add_metadata(RUN_METADATA_NAME, meta)
     return path

@@ -101,6 +101,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import Float64MultiArray
 
+from marine_sim.faults import mark_status
 from marine_sim.sensors import PROFILE_NAMES
 
 from ...core.runner import read_horizon, take_samples
@@ -240,14 +241,8 @@ class SimulatorNode(Node):
         self.plant.set_time(t)
         marks = self.fault_marks
         while self._next_fault_mark < len(marks) and marks[self._next_fault_mark][0] <= t + 1e-9:
-            when, text = marks[self._next_fault_mark]
+            status = mark_status(marks[self._next_fault_mark], t)
             self._next_fault_mark += 1
-            end = text.startswith("end ")
-            spec = text[4:] if end else text
-            status = ("simulator: fault", spec.partition(":")[0], 0 if end else 1,
-                      ("ended: " if end else "began: ") + spec,
-                      {"phase": "end" if end else "onset", "spec": spec, "kind": spec.partition(":")[0],
-                       "scheduled_s": f"{when:g}", "applied_s": f"{t:.6f}"})
             self.pub_faults.publish(bridge.diagnostic_array(
                 stamp if stamp is not None else Time(nanoseconds=int(round(t * NS_PER_S))).to_msg(), [status]))
             self.get_logger().warning(f"fault {status[3]} at t = {t:g} s")
