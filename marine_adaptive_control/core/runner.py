@@ -186,6 +186,24 @@ def settling_time(t, estimate, true_value, tol: float):
     return float(t[0]) if idx.size == 0 else float(t[idx[-1] + 1])
 
 
+def relearning_time(t, estimates, truth_after, t_fault: float, tol: float):
+    """How long after a parameter step at ``t_fault`` every estimate is back within ``tol`` of the new truth for
+    good: the earliest Δ ≥ 0 after which |estimate_j − truth_j| ≤ tol·|truth_j| for every j at every sample from
+    t_fault + Δ on; None if never (by the end of the log).
+
+    ``estimates`` (N, k), ``truth_after`` (k,) the true values after the step (each ≠ 0).
+    """
+    t = np.asarray(t, float)
+    est = np.asarray(estimates, float).reshape(t.size, -1)
+    truth = np.asarray(truth_after, float)
+    after = t >= t_fault - 1e-9
+    bad = (np.abs(est - truth) > tol * np.abs(truth)).any(axis=1) & after
+    if not after.any() or bad[-1]:
+        return None
+    idx = np.flatnonzero(bad)
+    return 0.0 if idx.size == 0 else float(t[idx[-1] + 1] - t_fault)
+
+
 def rms(x) -> float:
     x = np.asarray(x, float)
     return math.sqrt(float(np.mean(x * x))) if x.size else float("nan")
