@@ -217,7 +217,8 @@ EVERY_PLANT_FAULT = ("mass_step:t=10,factor=1.3; damping_step:t=15,duration=10,f
 @pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
 def test_every_run_of_a_faulted_batch_equals_the_run_alone(example):
     """Faults (marine_sim.faults) are applied by the batch plant as by the single-run plant: the same bits, and
-    they act (the estimates differ from the fault-free batch's)."""
+    they act (the estimates differ from the fault-free batch's).
+    """
     from marine_adaptive_control.runs.settings import FaultSettings
     settings = [s.replace(faults=FaultSettings(EVERY_PLANT_FAULT)) for s in random_runs(example, 3, 40.0, seed=11)]
     res = run_batch(settings)

@@ -150,7 +150,8 @@ def test_decaying_gain_in_a_sensor_batch_equals_the_run_alone(example, seed):
 @pytest.mark.parametrize("example,profile,seed", [("rov_speed", "typical", 5), ("ship_heading", "harsh", 6)])
 def test_a_faulted_sensor_batch_equals_the_run_alone(example, profile, seed):
     """Plant faults and a sensor dropout (marine_sim.faults) in a sensor batch: the same bits as each run alone,
-    and they act."""
+    and they act.
+    """
     from marine_adaptive_control.runs.settings import FaultSettings
     spec = "mass_step:t=5,factor=0.7; thrust_loss:t=8,loss=0.5; sensor_dropout:t=10,duration=4,sensor=v"
     settings = [s.replace(faults=FaultSettings(spec)) for s in random_runs(example, 3, 20.0, seed=seed)]

@@ -19,7 +19,7 @@ from marine_adaptive_control.runs.settings import (
     load_yaml,
     to_mapping,
 )
-from marine_sim.faults import FaultError, FaultEvent, FaultSchedule, parse_fault, parse_schedule
+from marine_sim.faults import FaultError, FaultEvent, parse_fault, parse_schedule
 from marine_sim.models.plants import PlantParameterError, RovSurgePlant, Vessel3DOFPlant
 from marine_sim.sensors import SensorError, make_suite
 
@@ -57,7 +57,8 @@ def test_bad_specs_are_refused_naming_the_problem(spec, words):
 
 def test_schedule_combines_active_faults():
     sch = parse_schedule(["mass_step:t=10,factor=2", "mass_step:t=20,duration=5,factor=1.5",
-                          "thrust_loss:t=0,loss=0.5", "force_step:t=5,force=3", "sensor_dropout:t=1,duration=2,sensor=v"])
+                          "thrust_loss:t=0,loss=0.5", "force_step:t=5,force=3",
+                          "sensor_dropout:t=1,duration=2,sensor=v"])
     f = sch.plant_at(22.0, 1, 1)
     assert (f.mass, f.effectiveness, f.force) == (3.0, (0.5,), (3.0,))
     assert sch.plant_at(25.0, 1, 1).mass == 2.0                    # the second step has ended
@@ -180,7 +181,8 @@ def relearn(example, spec, profile="ideal", tol=0.05, duration=300.0):
 @pytest.mark.parametrize("spec", STEPS)
 def test_estimates_relearn_a_parameter_step_within_the_target(example, spec):
     """Ideal sensors (the paper's law, constant gains): converged before the step, back within 5 % of the new
-    truth within 60 s of it (measured 6.5-20.1 s, docs/notes/faults.md)."""
+    truth within 60 s of it (measured 6.5-20.1 s, docs/notes/faults.md).
+    """
     t, before = relearn(example, spec)
     assert before < 0.05
     assert t is not None and t <= RELEARN_TARGET_S, t
