@@ -179,6 +179,10 @@ class BatchController:
         self.time_constant_identifier = None if c.identifier is None else c.identifier.identifier(h)
         self.identifier_state = None
         self._excited = np.ones(N, bool)                          # the last sample's gate (SampledController.excited)
+        self.change_detector = c.change_detector if c.gain_decay is not None else None   # as SampledController
+        self._change_means = None if self.change_detector is None else \
+            self.change_detector.start(self.theta_hat.shape)
+        self.changes_detected = np.zeros(N, dtype=np.int64)
 
     @classmethod
     def from_controllers(cls, controllers, theta0=None, T0=None):
@@ -487,9 +491,24 @@ class BatchController:
         if identify:                                 # one hold interval on under the command sent, as SampledController
             nxt = ident.predict(ident_state, u_c, self.T_hat, self.limits.rate, self.h)
             self.identifier_state = nxt if self.identifier_state is None else nxt.where(ok, self.identifier_state)
+        fired = None
+        if self.change_detector is not None and self.adaptive:      # as SampledController (.change_detector)
+            means, fired = self.change_detector.step(self._change_means, self.theta_hat, theta_next, self.h,
+                                                     self.adaptation_gain,
+                                                     self.adaptation_time > self.gain_decay.delay_s)
+            fired = fired & ok
+            self._change_means = tuple(np.where(ok[:, None], m, m0) for m, m0 in zip(means, self._change_means))
         self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)
         self.T_hat = np.where(ok, T_next, self.T_hat)
         self.adaptation_time = self.adaptation_time + np.where(gate, 0.0, self.h)   # as SampledController
+        if fired is not None and fired.any():                        # as SampledController._restart_learning
+            self.adaptation_time = np.where(fired, 0.0, self.adaptation_time)
+            self._change_means = tuple(np.where(fired[:, None], 0.0, m) for m in self._change_means)
+            self.changes_detected = self.changes_detected + fired
+            if self.identifier_state is not None:
+                st = self.identifier_state
+                self.identifier_state = replace(st, P=np.where(fired, self.time_constant_identifier.prior_variance,
+                                                               st.P))
         self._excited = ~gate
         self.reference.advance(setpoint)
         return u_c, error, eta_t

@@ -145,6 +145,12 @@ class SampledController:
         self.identifier_state = None     # the actuator identifier's state, None until the first sample
         self._identifier_restart = False
         self._identifier_variance = None   # P restored by restore_learning, used when the identifier starts
+        # the change detector (.change_detector): acts on the gain decay's t_a, so only with one
+        self._change_detector = c.change_detector if c.gain_decay is not None else None
+        self._change_means = None if self._change_detector is None else \
+            self._change_detector.start(self.theta_hat.shape)
+        self.change_detected = False       # the last sample restarted the gain decay
+        self.changes_detected = 0
 
     @property
     def config(self) -> EstimatorConfig:
@@ -183,6 +189,17 @@ class SampledController:
             if P.shape != (self.law.vehicle.p,) or not np.all(np.isfinite(P) & (P > 0.0)):
                 raise GainError(f"log_T_variance must be {self.law.vehicle.p} finite values > 0, got {P.tolist()}")
             self._identifier_variance = P
+
+    def _restart_learning(self):
+        """The vehicle changed (.change_detector): Γ(t), α(t) of (21)/(35), (22)/(36) whole again (t_a = 0 of the gain
+        decay), the actuator identifier's variance of ln T̂ at its prior, the detector's means at 0.
+        """
+        self.adaptation_time = 0.0
+        self._change_means = self._change_detector.start(self.theta_hat.shape)
+        self.changes_detected += 1
+        if self.identifier_state is not None:
+            prior = np.full_like(self.identifier_state.P, self.time_constant_identifier.prior_variance)
+            self.identifier_state = replace(self.identifier_state, P=prior)
 
     def _theta_bounds(self):
         """The θ̂ box for :meth:`~.laws.CascadedLaw.evaluate` (``projected_feedforward`` on and a finite
@@ -356,9 +373,18 @@ class SampledController:
         self._u_prev = u
         if self.actuator_observer is not None:
             self.actuator_observer.predict(out.u_c, self.T_hat, self.h)
+        fired = False
+        if self._change_detector is not None and law.adaptive:
+            # the estimates pushed as after a change of the vehicle (.change_detector)
+            self._change_means, fired = self._change_detector.step(
+                self._change_means, self.theta_hat, theta_next, self.h, law.adaptation_gain,
+                self.adaptation_time > self.gain_decay.delay_s)
         self.theta_hat, self.T_hat = theta_next, T_next
         if self.excited:
             self.adaptation_time += self.h        # t_a of the gain decay: time the gate let adaptation through
+        self.change_detected = bool(fired)
+        if fired:
+            self._restart_learning()
         self.reference.advance(setpoint)
         return out
 

@@ -22,6 +22,7 @@ from typing import Mapping
 import numpy as np
 
 from .actuator_identifier import ActuatorIdentifier
+from .change_detector import ChangeDetector
 from .errors import GainError
 from .estimation import ProductFilter, RateBiasModel
 from .protection import TIME_CONSTANT_LOOP_MARGIN, GainDecay
@@ -200,6 +201,9 @@ class EstimatorConfig:
         rate_observer_gain: L of the rate observer that replaces the measured v (None: off).
         sample_instant_feedback: T̂'s update on the raw feedback samples at their instants
             (:class:`SampleInstantFeedbackConfig`; None: off; needs the run's sensor suite).
+        change_detector: restarts the gain decay (and the identifier's variance) when the estimates are pushed as
+            after a change of the vehicle (:class:`~.change_detector.ChangeDetector`; None: off; acts only with
+            ``gain_decay``).
     """
 
     adaptation_regressor: str = "measured"
@@ -223,6 +227,7 @@ class EstimatorConfig:
     position_observer: PositionObserverConfig | None = None
     rate_observer_gain: float | None = None
     sample_instant_feedback: SampleInstantFeedbackConfig | None = None
+    change_detector: ChangeDetector | None = None
 
     def __post_init__(self):
         _choice(self.adaptation_regressor, ADAPTATION_REGRESSORS, "adaptation_regressor")
@@ -247,7 +252,8 @@ class EstimatorConfig:
                 number(name, low=0.0, strict=True, high=1.0)
         for name, cls in (("gain_decay", GainDecay), ("identifier", IdentifierConfig),
                           ("position_observer", PositionObserverConfig),
-                          ("sample_instant_feedback", SampleInstantFeedbackConfig)):
+                          ("sample_instant_feedback", SampleInstantFeedbackConfig),
+                          ("change_detector", ChangeDetector)):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), cls):
                 raise GainError(f"{name} must be a {cls.__name__} or None, got {getattr(self, name)!r}")
         if self.identifier is not None and self.saturation_error_model:
@@ -317,6 +323,11 @@ NO_OVERRIDES = EstimatorOverrides()
 
 
 # -- the real-sensor preset --------------------------------------------------------------------------------
+
+#: The real-sensor preset's change detector (:class:`~.change_detector.ChangeDetector`; why these values: the preset's
+#: notes below).
+CHANGE_DETECTOR = ChangeDetector(short_s=10.0, long_s=100.0, threshold=0.015, ratio=3.0)
+
 
 @dataclass(frozen=True)
 class RealSensorPreset:
@@ -414,6 +425,11 @@ class RealSensorPreset:
 #:   (the steady bias loop's τ ≈ 30 s at 10 Hz) and its prior σ 4× the gyro's bias (the first convergence), the
 #:   fix's and the gyro's σ from the vehicle's ``typical`` sensor profile (``harsh`` scales every σ alike;
 #:   estimates-under-noise.md, "The ship's true heading error");
+#: * the change detector (:data:`CHANGE_DETECTOR`) that restarts the gain decay when the estimates are pushed as
+#:   after a change of the vehicle: a 10 s mean of the relative drive above 0.015 /s and 3× its 100 s mean. Chosen on
+#:   the examples' runs of docs/notes/faults.md, "The change detector": silent over 600 s fault-free ``typical`` and
+#:   ``harsh`` runs of both (0.01 /s fired once in each ``harsh`` run), and after a mass step ×1.3 / ×0.7 at
+#:   150 s the ROV's ``typical`` estimates are back within 10 % in 19.9 / 19.6 s instead of 113.5 / 153.5 s;
 #: * the actuator identifier of a one-DOF vehicle whose profile measures the actuator with noise: λ (memory
 #:   h/(1 − λ) = 100 s at 10 Hz), the prior variance of ln T (1: a factor e; the campaigns' starts are 0.25–4× the
 #:   truth), the largest step of ln T̂; chosen on the tuning seeds 0 / 1 / 2 (campaign-targets.md, "T̂ from the
@@ -423,7 +439,7 @@ class RealSensorPreset:
 REAL_SENSORS = RealSensorPreset(
     common={"adaptation_regressor": "desired", "freeze_on_saturation": False, "freeze_T_on_saturation": False,
             "theta_filter_cap": 0.5, "time_constant_rate_power": 0.5, "time_constant_filter_cap": 0.25,
-            "time_constant_feedback": "raw", "actuator_observer_gain": 0.3},
+            "time_constant_feedback": "raw", "actuator_observer_gain": 0.3, "change_detector": CHANGE_DETECTOR},
     by_mode={"velocity": {"filter_T_s": 1.5, "filter_theta_s": 0.5, "gain_decay": GainDecay(40.0, 15.0, 0.05)},
              "position": {"filter_T_s": 3.0, "filter_theta_s": 1.5, "gain_decay": GainDecay(30.0, 15.0, 0.05)}},
     rate_observer_gain_by_profile={"typical": 0.5, "harsh": 0.3}, default_profile="typical",
