@@ -159,3 +159,31 @@ def test_a_faulted_sensor_batch_equals_the_run_alone(example, profile, seed):
     assert_runs_equal(settings, profile, res)
     clean = run_batch([s.replace(faults=FaultSettings()) for s in settings], sensors=profile)
     assert np.all(np.abs(res["final"] - clean["final"]).max(axis=1) > 1e-4)
+
+
+@pytest.mark.parametrize("example,seed", [("rov_speed", 5), ("ship_heading", 6)])
+def test_the_change_detector_in_a_sensor_batch_equals_the_run_alone(example, seed):
+    """The change detector (core/change_detector.py) made to fire within 20 s (a fast gain decay, short means) on a
+    mass step: equal run by run, detections included, and it fires.
+    """
+    from marine_adaptive_control.core.batch import simulate_batch
+    from marine_adaptive_control.core.change_detector import ChangeDetector
+    from marine_adaptive_control.core.protection import GainDecay
+    from marine_adaptive_control.runs.assembly import run
+    from marine_adaptive_control.runs.batch_runs import build_batch
+    from marine_adaptive_control.runs.settings import FaultSettings
+
+    def detecting(c):
+        return replace(c, gain_decay=GainDecay(2.0, 3.0, 0.3), change_detector=ChangeDetector(1.0, 5.0, 0.01, 2.0))
+    step = FaultSettings("mass_step:t=12,factor=0.6")
+    settings = [s.replace(faults=step) for s in random_runs(example, 3, 20.0, seed)]
+    assert_runs_equal(settings, "typical", run_batch(settings, sensors="typical", estimator=detecting), detecting)
+    plant, ctrl, schedule, truth, suites = build_batch(settings, sensors="typical", estimator=detecting)
+    simulate_batch(plant, ctrl, schedule, 20.0, truth, sensors=suites)
+    alone = []
+    for s in settings:
+        got = []
+        run(s, sensors="typical", estimator=detecting, controller_hook=got.append)
+        alone.append(got[0].changes_detected)
+    assert ctrl.changes_detected.tolist() == alone
+    assert min(alone) > 0

@@ -193,3 +193,51 @@ def test_relearning_time_measures_from_the_step():
     est = np.where(t < 6.0, 1.0, 2.0)[:, None]
     assert relearning_time(t, est, [2.0], 4.0, 0.05) == 2.0
     assert relearning_time(t, est, [1.0], 4.0, 0.05) is None
+
+
+# -- the change detector ---------------------------------------------------------------------------------
+
+def test_the_paper_law_has_no_detector_and_the_real_sensor_preset_has_one():
+    from marine_adaptive_control.core.estimator_config import CHANGE_DETECTOR, PAPER
+    from marine_adaptive_control.runs.assembly import estimator_config
+    assert PAPER.change_detector is None
+    for vehicle, mode in (("rov_surge", "velocity"), ("nomoto_ship", "position")):
+        assert estimator_config(vehicle, mode, "typical").change_detector == CHANGE_DETECTOR
+
+
+def detections(example, profile, duration, spec=""):
+    got = []
+    log = run(settings(example, duration, spec), sensors=profile, controller_hook=got.append)
+    return got[0].changes_detected, log
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("example", ["rov_speed", "ship_heading"])
+@pytest.mark.parametrize("profile", ["typical", "harsh"])
+def test_the_detector_is_silent_over_fault_free_runs(example, profile):
+    """Over the shipped examples' fault-free runs under every real profile, 600 s (4× the shipped duration), the
+    detector never fires: their results are those without it.
+    """
+    fired, log = detections(example, profile, 600.0)
+    assert fired == 0
+    assert np.all(np.isfinite(log["theta_hat"]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec,without", [("mass_step:t=150,factor=1.3", 113.5), ("mass_step:t=150,factor=0.7", 153.5)])
+def test_typical_sensors_relearn_a_mass_step_with_the_detector(spec, without):
+    """The ROV under ``typical`` sensors: with the gain decay alone a mass step is re-learned (every estimate within
+    10 %) in 113.5 / 153.5 s; with the detector, which fires once, within the 60 s target (measured 19.9 / 19.6 s,
+    docs/notes/faults.md).
+    """
+    from dataclasses import replace
+    t, _ = relearn("rov_speed", spec, "typical", 0.10)
+    assert t is not None and t <= RELEARN_TARGET_S, t
+    s = settings("rov_speed", 300.0, spec)
+    log = run(s, sensors="typical", estimator=lambda c: replace(c, change_detector=None))
+    f = s.faults.events.plant_at(150.0, 1, 1)
+    m, d, T = true_values(s).values()
+    slow = relearning_time(log["t"], np.column_stack([log["theta_hat"], log["T_hat"]]), [m * f.mass, d, T],
+                           150.0, 0.10)
+    assert slow is None or slow > RELEARN_TARGET_S
+    assert detections("rov_speed", "typical", 300.0, spec)[0] == 1
