@@ -492,10 +492,10 @@ class BatchController:
             nxt = ident.predict(ident_state, u_c, self.T_hat, self.limits.rate, self.h)
             self.identifier_state = nxt if self.identifier_state is None else nxt.where(ok, self.identifier_state)
         fired = None
-        if self.change_detector is not None and self.adaptive:      # as SampledController (.change_detector)
+        if self.change_detector is not None and self.adaptive and self.actuator_model:   # as SampledController
             means, fired = self.change_detector.step(self._change_means, self.theta_hat, theta_next, self.h,
                                                      self.adaptation_gain,
-                                                     self.adaptation_time > self.gain_decay.delay_s)
+                                                     self.change_detector.armed(self.adaptation_gain))
             fired = fired & ok
             self._change_means = tuple(np.where(ok[:, None], m, m0) for m, m0 in zip(means, self._change_means))
         self.theta_hat = np.where(ok[:, None], theta_next, self.theta_hat)

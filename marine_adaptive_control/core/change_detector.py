@@ -15,10 +15,10 @@ and ``long_s``, separate the two: the detector fires when, for some component,
     |δ̄_short| > ``threshold``   and   |δ̄_short| > ``ratio`` · |δ̄_long|,
 
 i.e. the estimate is being pushed persistently (over ``short_s``) and more than it was over the longer past —
-which a first convergence, whose drive decays, does not do. It is armed only while the gain decays (t_a > t₀ of
-the decay): before that the gain is still whole. When it fires, the estimator restarts the decay (t_a = 0: γ = 1
-in (21)/(35), (22)/(36)), the actuator identifier's variance of ln T̂ returns to its prior, and both means start
-again at 0.
+which a first convergence, whose drive decays, does not do. It is armed only once the gain has decayed to
+``arm_gain`` (before that the gain is still nearly whole, and a first convergence may still be under way). When
+it fires, the estimator restarts the decay (t_a = 0: γ = 1 in (21)/(35), (22)/(36)), the actuator identifier's
+variance of ln T̂ returns to its prior, and both means start again at 0.
 
 Numpy only; the same function serves the single-run controller and the batch core (elementwise, so each run of a
 batch computes its own numbers as it does alone).
@@ -38,16 +38,26 @@ DRIVE_SCALE_FLOOR = 1e-6
 
 @dataclass(frozen=True)
 class ChangeDetector:
-    """The detector's settings (module doc): the two means' time constants [s], the drive threshold [1/s] and the
-    ratio of the short mean to the long one.
+    """The detector's settings (module doc): the two means' time constants [s], the drive threshold [1/s], the
+    ratio of the short mean to the long one, and the gain γ below which it is armed (1: as soon as γ decays).
     """
+
+    def armed(self, gain) -> np.ndarray:
+        """Whether the detector is armed at the sample's gain γ (a float, or (N,)): γ < 1 and γ ≤ ``arm_gain``."""
+        gain = np.asarray(gain, float)
+        return (gain < 1.0) & (gain <= self.arm_gain)
 
     short_s: float
     long_s: float
     threshold: float
     ratio: float
+    arm_gain: float = 1.0
 
     def __post_init__(self):
+        if isinstance(self.arm_gain, bool) or not isinstance(self.arm_gain, (int, float)) \
+                or not 0.0 < self.arm_gain <= 1.0:
+            raise GainError(f"change_detector.arm_gain must be in (0, 1], got {self.arm_gain!r}")
+        object.__setattr__(self, "arm_gain", float(self.arm_gain))
         for name in ("short_s", "long_s", "threshold", "ratio"):
             x = getattr(self, name)
             if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x) or x <= 0:

@@ -374,11 +374,12 @@ class SampledController:
         if self.actuator_observer is not None:
             self.actuator_observer.predict(out.u_c, self.T_hat, self.h)
         fired = False
-        if self._change_detector is not None and law.adaptive:
-            # the estimates pushed as after a change of the vehicle (.change_detector)
+        if self._change_detector is not None and law.adaptive and law.actuator_model:
+            # the estimates pushed as after a change of the vehicle (.change_detector); not for the law that
+            # neglects the actuator (Remarks 2-3), whose estimates are pushed for good by what it neglects
             self._change_means, fired = self._change_detector.step(
                 self._change_means, self.theta_hat, theta_next, self.h, law.adaptation_gain,
-                self.adaptation_time > self.gain_decay.delay_s)
+                bool(self._change_detector.armed(law.adaptation_gain)))
         self.theta_hat, self.T_hat = theta_next, T_next
         if self.excited:
             self.adaptation_time += self.h        # t_a of the gain decay: time the gate let adaptation through

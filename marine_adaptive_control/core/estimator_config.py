@@ -326,7 +326,7 @@ NO_OVERRIDES = EstimatorOverrides()
 
 #: The real-sensor preset's change detector (:class:`~.change_detector.ChangeDetector`; why these values: the preset's
 #: notes below).
-CHANGE_DETECTOR = ChangeDetector(short_s=10.0, long_s=100.0, threshold=0.015, ratio=3.0)
+CHANGE_DETECTOR = ChangeDetector(short_s=10.0, long_s=100.0, threshold=0.015, ratio=3.0, arm_gain=0.2)
 
 
 @dataclass(frozen=True)
@@ -338,7 +338,7 @@ class RealSensorPreset:
     observer's gain by sensor profile (``default_profile``'s for a profile not listed); the position observer's
     gain of the components without a bias state; the heading observer's bias random walk [rad/s/√s] and its prior σ
     as a multiple of the profile's gyro bias; the actuator identifier's forgetting factor, prior variance of ln T
-    and largest step of ln T̂ per sample.
+    and largest step of ln T̂ per sample; the change detector of a one-DOF vehicle (None: none).
     """
 
     common: Mapping
@@ -351,8 +351,11 @@ class RealSensorPreset:
     identifier_forgetting: float
     identifier_prior_variance: float
     identifier_max_step: float
+    change_detector: ChangeDetector | None = None
 
     def __post_init__(self):
+        if self.change_detector is not None and not isinstance(self.change_detector, ChangeDetector):
+            raise GainError(f"preset.change_detector must be a ChangeDetector or None, got {self.change_detector!r}")
         object.__setattr__(self, "common", _frozen_mapping(self.common, "preset.common"))
         modes = {m: _frozen_mapping(v, f"preset.by_mode[{m!r}]") for m, v in dict(self.by_mode).items()}
         if set(modes) != {"velocity", "position"}:
@@ -425,8 +428,9 @@ class RealSensorPreset:
 #:   (the steady bias loop's τ ≈ 30 s at 10 Hz) and its prior σ 4× the gyro's bias (the first convergence), the
 #:   fix's and the gyro's σ from the vehicle's ``typical`` sensor profile (``harsh`` scales every σ alike;
 #:   estimates-under-noise.md, "The ship's true heading error");
-#: * the change detector (:data:`CHANGE_DETECTOR`) that restarts the gain decay when the estimates are pushed as
-#:   after a change of the vehicle: a 10 s mean of the relative drive above 0.015 /s and 3× its 100 s mean. Chosen on
+#: * the change detector (:data:`CHANGE_DETECTOR`, one-DOF vehicles, the full adaptive law) that restarts the gain
+#:   decay when the estimates are pushed as after a change of the vehicle: a 10 s mean of the relative drive above
+#:   0.015 /s and 3× its 100 s mean, armed once γ ≤ 0.2 (t_a ≥ t₀ + 4τ: far starts have converged). Chosen on
 #:   the examples' runs of docs/notes/faults.md, "The change detector": silent over 600 s fault-free ``typical`` and
 #:   ``harsh`` runs of both (0.01 /s fired once in each ``harsh`` run), and after a mass step ×1.3 / ×0.7 at
 #:   150 s the ROV's ``typical`` estimates are back within 10 % in 19.9 / 19.6 s instead of 113.5 / 153.5 s;
@@ -439,12 +443,13 @@ class RealSensorPreset:
 REAL_SENSORS = RealSensorPreset(
     common={"adaptation_regressor": "desired", "freeze_on_saturation": False, "freeze_T_on_saturation": False,
             "theta_filter_cap": 0.5, "time_constant_rate_power": 0.5, "time_constant_filter_cap": 0.25,
-            "time_constant_feedback": "raw", "actuator_observer_gain": 0.3, "change_detector": CHANGE_DETECTOR},
+            "time_constant_feedback": "raw", "actuator_observer_gain": 0.3},
     by_mode={"velocity": {"filter_T_s": 1.5, "filter_theta_s": 0.5, "gain_decay": GainDecay(40.0, 15.0, 0.05)},
              "position": {"filter_T_s": 3.0, "filter_theta_s": 1.5, "gain_decay": GainDecay(30.0, 15.0, 0.05)}},
     rate_observer_gain_by_profile={"typical": 0.5, "harsh": 0.3}, default_profile="typical",
     position_observer_gain=0.3, heading_bias_walk=9.5e-6, heading_bias_prior_factor=4.0,
-    identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05)
+    identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05,
+    change_detector=CHANGE_DETECTOR)
 
 #: The position mode's decay of T̂ by the gradient law (22)/(36) with the saturation error model, before the
 #: actuator identifier (campaign-targets.md, "Fast rudders" to "A second held-out stream"): for re-running that law

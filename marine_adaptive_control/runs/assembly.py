@@ -120,7 +120,7 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
     changes = {}
     if veh.data.n == 1 and veh.data.p == 1:
         ident = identifier_config(vehicle, profile, actuator_sigma, preset)
-        changes.update(identifier=ident, saturation_error_model=ident is None)
+        changes.update(identifier=ident, saturation_error_model=ident is None, change_detector=preset.change_detector)
     if mode == "position":
         if "position_observer" not in overrides.always:   # (its figures are the vehicle's profile's)
             angular = bool(np.any(veh.spec().kinematics.angular))   # a heading to filter with a gyro bias
