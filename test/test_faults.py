@@ -241,3 +241,21 @@ def test_typical_sensors_relearn_a_mass_step_with_the_detector(spec, without):
                            150.0, 0.10)
     assert slow is None or slow > RELEARN_TARGET_S
     assert detections("rov_speed", "typical", 300.0, spec)[0] == 1
+
+
+def test_detector_settings_are_validated_and_it_arms_only_on_a_decayed_gain():
+    from marine_adaptive_control.core.change_detector import ChangeDetector
+    from marine_adaptive_control.core.errors import GainError
+    with pytest.raises(GainError, match="long_s"):
+        ChangeDetector(10.0, 5.0, 0.01, 3.0)
+    with pytest.raises(GainError, match="arm_gain"):
+        ChangeDetector(10.0, 100.0, 0.01, 3.0, arm_gain=0.0)
+    det = ChangeDetector(1.0, 10.0, 0.01, 3.0, arm_gain=0.2)
+    assert det.armed(np.array([1.0, 0.5, 0.2])).tolist() == [False, False, True]
+    means = det.start((2,))
+    theta = np.array([4.0, 1.0])
+    for _ in range(20):                      # a persistent push: 0.5 % of the first estimate per sample at γ = 0.2
+        means, fired = det.step(means, theta, theta * np.array([1.005, 1.0]), 0.1, 0.2, det.armed(0.2))
+    assert fired
+    means, fired = det.step(det.start((2,)), theta, theta * np.array([1.005, 1.0]), 0.1, 0.5, det.armed(0.5))
+    assert not fired                          # not armed
