@@ -361,7 +361,7 @@ def test_launch_file_uses_installed_entry_points(path):
         assert (REPO_ROOT / "launch" / inc).is_file(), inc
 
 
-def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml", expected=None):
+def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml", expected=None, extra=()):
     """One simulated-time run; returns the estimate stream as a list of (stamp_ns, values).
 
     ``expected``: the number of estimates the run publishes; the probe spins until it has taken them
@@ -369,7 +369,7 @@ def run_lockstep(processes, launcher, probe, tag, config="rov_speed.yaml", expec
     still be taking estimates from its queue (under load, 47 of 1501 were still queued 0.3 s later).
     """
     command, config_dir = launcher
-    base = ["--ros-args", "--params-file", str(config_dir / config), "-p", "lockstep:=true"]
+    base = ["--ros-args", "--params-file", str(config_dir / config), "-p", "lockstep:=true", *extra]
     got = []
     deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     sub = probe.node.create_subscription(
@@ -421,6 +421,36 @@ def test_lockstep_simulated_time_is_deterministic_and_matches_offline(processes,
     speedup = float(out.split("wall time (")[1].split("x real time")[0])
     print(f"lockstep: {settings.duration_s:g} s simulated, {speedup:.1f}x real time inside the loop, "
           f"{wall:.1f} s wall from start to finish")
+
+
+def test_lockstep_with_a_scheduled_fault_matches_offline_and_publishes_its_onset(processes, launcher, probe):
+    """A fault on faults.schedule: the lockstep run is the offline run with that fault, bit for bit, and the
+    simulator publishes the onset and end on fault_events, stamped with the simulated instant they took effect.
+    """
+    import numpy as np
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from marine_adaptive_control.runs import examples
+    from marine_adaptive_control.runs.settings import FaultSettings, load_yaml
+
+    spec = "thrust_loss:t=20.05,duration=30,loss=0.5"
+    events = []
+    sub = probe.node.create_subscription(
+        DiagnosticArray, "fault_events",
+        lambda m: events.append((m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec, m.status[0].message)),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    settings = load_yaml(REPO_ROOT / "config" / "rov_speed.yaml").replace(faults=FaultSettings(spec))
+    steps = int(round(settings.duration_s / settings.sample_time))
+    got, _ = run_lockstep(processes, launcher, probe, "fault", expected=steps + 1,
+                          extra=("-p", f"faults.schedule:={spec}"))
+    probe.node.destroy_subscription(sub)
+    log = examples.run(settings)
+    offline = np.concatenate([log["theta_hat"], log["T_hat"]], axis=1)
+    assert np.array_equal(np.array([v for _, v in got]), offline)
+    assert not np.array_equal(offline, np.concatenate(
+        [examples.run(settings.replace(faults=FaultSettings()))[k] for k in ("theta_hat", "T_hat")], axis=1))
+    assert events == [(20_100_000_000, "began: thrust_loss:t=20.05,duration=30,loss=0.5,actuator=0"),
+                      (50_100_000_000, "ended: thrust_loss:t=20.05,duration=30,loss=0.5,actuator=0")]
 
 
 @pytest.mark.parametrize("exe, override, reason", [
