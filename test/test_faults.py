@@ -164,9 +164,9 @@ RELEARN_TARGET_S = 60.0
 STEPS = ("mass_step:t=150,factor=1.3", "mass_step:t=150,factor=0.7", "damping_step:t=150,factor=1.3")
 
 
-def relearn(example, spec, profile="ideal", tol=0.05, duration=300.0):
+def relearn(example, spec, profile="ideal", tol=0.05, duration=300.0, estimator=None):
     s = settings(example, duration, spec)
-    log = run(s, sensors=profile)
+    log = run(s, sensors=profile, estimator=estimator)
     tv = true_values(s)
     f = s.faults.events.plant_at(150.0, 1, 1)
     m, d, T = tv.values()
@@ -197,17 +197,32 @@ def test_relearning_time_measures_from_the_step():
 
 # -- the change detector ---------------------------------------------------------------------------------
 
-def test_the_paper_law_has_no_detector_and_the_real_sensor_preset_has_one():
-    from marine_adaptive_control.core.estimator_config import CHANGE_DETECTOR, PAPER
+def test_the_detector_is_off_unless_asked_for():
+    """Off in the paper's law and (until it is silent over the wide harsh campaigns, docs/notes/faults.md) in the
+    real-sensor preset; a preset that names one gives it to the one-DOF vehicles only.
+    """
+    from dataclasses import replace
+
+    from marine_adaptive_control.core.estimator_config import CHANGE_DETECTOR, PAPER, REAL_SENSORS
     from marine_adaptive_control.runs.assembly import estimator_config
     assert PAPER.change_detector is None
+    with_detector = replace(REAL_SENSORS, change_detector=CHANGE_DETECTOR)
     for vehicle, mode in (("rov_surge", "velocity"), ("nomoto_ship", "position")):
-        assert estimator_config(vehicle, mode, "typical").change_detector == CHANGE_DETECTOR
+        assert estimator_config(vehicle, mode, "typical").change_detector is None
+        assert estimator_config(vehicle, mode, "typical", preset=with_detector).change_detector == CHANGE_DETECTOR
+    assert estimator_config("bluerov2_heavy", "position", "typical", preset=with_detector).change_detector is None
+
+
+def with_detector(config):
+    from dataclasses import replace
+
+    from marine_adaptive_control.core.estimator_config import CHANGE_DETECTOR
+    return replace(config, change_detector=CHANGE_DETECTOR)
 
 
 def detections(example, profile, duration, spec=""):
     got = []
-    log = run(settings(example, duration, spec), sensors=profile, controller_hook=got.append)
+    log = run(settings(example, duration, spec), sensors=profile, controller_hook=got.append, estimator=with_detector)
     return got[0].changes_detected, log
 
 
@@ -216,7 +231,7 @@ def detections(example, profile, duration, spec=""):
 @pytest.mark.parametrize("profile", ["typical", "harsh"])
 def test_the_detector_is_silent_over_fault_free_runs(example, profile):
     """Over the shipped examples' fault-free runs under every real profile, 600 s (4× the shipped duration), the
-    detector never fires: their results are those without it.
+    detector (switched on) never fires: their results are those without it.
     """
     fired, log = detections(example, profile, 600.0)
     assert fired == 0
@@ -230,11 +245,10 @@ def test_typical_sensors_relearn_a_mass_step_with_the_detector(spec, without):
     10 %) in 113.5 / 153.5 s; with the detector, which fires once, within the 60 s target (measured 19.9 / 19.6 s,
     docs/notes/faults.md).
     """
-    from dataclasses import replace
-    t, _ = relearn("rov_speed", spec, "typical", 0.10)
+    t, _ = relearn("rov_speed", spec, "typical", 0.10, estimator=with_detector)
     assert t is not None and t <= RELEARN_TARGET_S, t
     s = settings("rov_speed", 300.0, spec)
-    log = run(s, sensors="typical", estimator=lambda c: replace(c, change_detector=None))
+    log = run(s, sensors="typical")                                # the shipped preset: no detector
     f = s.faults.events.plant_at(150.0, 1, 1)
     m, d, T = true_values(s).values()
     slow = relearning_time(log["t"], np.column_stack([log["theta_hat"], log["T_hat"]]), [m * f.mass, d, T],

@@ -428,9 +428,12 @@ class RealSensorPreset:
 #:   (the steady bias loop's τ ≈ 30 s at 10 Hz) and its prior σ 4× the gyro's bias (the first convergence), the
 #:   fix's and the gyro's σ from the vehicle's ``typical`` sensor profile (``harsh`` scales every σ alike;
 #:   estimates-under-noise.md, "The ship's true heading error");
-#: * the change detector (:data:`CHANGE_DETECTOR`, one-DOF vehicles, the full adaptive law) that restarts the gain
-#:   decay when the estimates are pushed as after a change of the vehicle: a 10 s mean of the relative drive above
-#:   0.015 /s and 3× its 100 s mean, armed once γ ≤ 0.2 (t_a ≥ t₀ + 4τ: far starts have converged). Chosen on
+#: * no change detector yet (``change_detector=None``): :data:`CHANGE_DETECTOR` (one-DOF vehicles, the full adaptive
+#:   law) restarts the gain decay when the estimates are pushed as after a change of the vehicle, but over the wide
+#:   seed-7 ``harsh`` campaigns it fires in fault-free far-start runs (ROV 10 % from 300 s 1.0 → 0.915, ship 0.975
+#:   → 0.755; docs/notes/faults.md, "The change detector"), so it is opt-in (``replace(config,
+#:   change_detector=CHANGE_DETECTOR)``) until it is silent there. Its values: a 10 s mean of the relative drive
+#:   above 0.015 /s and 3× its 100 s mean, armed once γ ≤ 0.2 (t_a ≥ t₀ + 4τ). Chosen on
 #:   the examples' runs of docs/notes/faults.md, "The change detector": silent over 600 s fault-free ``typical`` and
 #:   ``harsh`` runs of both (0.01 /s fired once in each ``harsh`` run), and after a mass step ×1.3 / ×0.7 at
 #:   150 s the ROV's ``typical`` estimates are back within 10 % in 19.9 / 19.6 s instead of 113.5 / 153.5 s;
@@ -449,7 +452,7 @@ REAL_SENSORS = RealSensorPreset(
     rate_observer_gain_by_profile={"typical": 0.5, "harsh": 0.3}, default_profile="typical",
     position_observer_gain=0.3, heading_bias_walk=9.5e-6, heading_bias_prior_factor=4.0,
     identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05,
-    change_detector=CHANGE_DETECTOR)
+    change_detector=None)
 
 #: The position mode's decay of T̂ by the gradient law (22)/(36) with the saturation error model, before the
 #: actuator identifier (campaign-targets.md, "Fast rudders" to "A second held-out stream"): for re-running that law
