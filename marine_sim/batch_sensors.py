@@ -13,7 +13,8 @@ are the scalar vehicles' (k = 1 component each), held as (N,) arrays.
   leaves every value unchanged, so no draws are made for it;
 * which samples a read at t sees, the instants the plant must be sampled at and the samples' ages are
   the template's own methods (:meth:`~.sensors.SensorSuite.needed_instants`, ``_window``,
-  :meth:`~.sensors.SensorSuite.ages`): they depend on the channels and t only, not on the runs;
+  :meth:`~.sensors.SensorSuite.ages`): they depend on the channels and t only, not on the runs (so do the
+  template's sensor dropouts, ``marine_sim.faults``: every run of a batch loses the same samples);
 * the mean over a window of w samples is ``numpy.mean`` over the (N, w) rows, which sums each row as the
   suite's ``numpy.mean`` over the (w, 1) stack sums its column (checked for w = 2…20 in
   ``test/test_batch_sensors.py``).
