@@ -34,7 +34,7 @@ import numpy as np
 from .. import __version__
 from ..runs.batch_runs import check_batchable, run_batch
 from ..runs.example_registry import EXAMPLES
-from ..runs.overrides import apply_sets
+from ..runs.overrides import apply_faults, apply_sets
 from ..runs.run_budget import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
 from .campaign_draws import settings_hash
@@ -146,6 +146,7 @@ def resolve(args, stream="evaluation"):
     path = Path(args.config) if args.config else EXAMPLES[args.example].config_path()
     data = to_mapping(load_yaml(path))
     apply_sets(data, args.set)
+    apply_faults(data, getattr(args, "fault", None))
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:

@@ -47,6 +47,7 @@ from ..campaigns.campaign_space import SENSOR_PROFILES
 from ..campaigns.campaign_store import MANIFEST, CampaignError, collect, open_campaign, write_json
 from ..campaigns.single_run_campaign import campaign_targets, summarize_extra
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
+from ..runs.overrides import FAULT_HELP, fault_spec
 from ..runs.settings import SettingsError
 
 
@@ -87,6 +88,8 @@ def build_parser():
                         "instant, which costs several times the ideal profile per run")
     p.add_argument("--set", nargs="+", default=[], metavar="DOTTED=VALUE",
                    help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
+    p.add_argument("--fault", action="append", type=fault_spec, metavar="SPEC",
+                   help=FAULT_HELP + "; the same schedule in every run")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask cluster (tcp://HOST:8786) instead "
                                                           "of a local one")
     p.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT_S, metavar="SECONDS",

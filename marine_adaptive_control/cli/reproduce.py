@@ -22,7 +22,7 @@ from ..logs.offline_log import write_pid_log
 from ..runs.analysis import SUMMARIES
 from ..runs.assembly import true_values
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, NAMES, SENSOR_PROFILES
-from ..runs.overrides import apply_sets, parse_pairs
+from ..runs.overrides import FAULT_HELP, apply_faults, apply_sets, fault_spec, parse_pairs
 from ..runs.plotting import (
     PlotsUnavailable,
     plot_baseline,
@@ -46,6 +46,7 @@ def _settings_from_args(args):
     data["true_values"].update(parse_pairs(args.true, "--true"))
     data["initial_estimates"].update(parse_pairs(args.initial, "--initial"))
     apply_sets(data, args.set)
+    apply_faults(data, args.fault)
     for attr, key in (("duration", "duration_s"), ("seed", "seed"), ("rate", "sample_rate_hz")):
         if getattr(args, attr) is not None:
             data[key] = getattr(args, attr)
@@ -107,6 +108,7 @@ def build_parser():
                         help="initial estimates, e.g. --initial m=1 d0=0.25 T=0.2")
     parser.add_argument("--set", nargs="*", metavar="DOTTED=VALUE",
                         help="any other setting, e.g. --set gains.k_u=[4.0] reference.omega=2")
+    parser.add_argument("--fault", action="append", type=fault_spec, metavar="SPEC", help=FAULT_HELP)
     parser.add_argument("--duration", type=float, help="run length [s]")
     parser.add_argument("--seed", type=int, help="random seed (measurement noise)")
     parser.add_argument("--rate", type=float, help="controller rate [Hz] (default 10)")
@@ -135,7 +137,8 @@ def main(argv=None):
         parser.error("--from-campaign DIR and --run K go together")
     if args.from_campaign is not None:
         given = [f for f, v in (("--config", args.config), ("--true", args.true), ("--initial", args.initial),
-                                ("--set", args.set), ("--duration", args.duration), ("--seed", args.seed),
+                                ("--set", args.set), ("--fault", args.fault), ("--duration", args.duration),
+                                ("--seed", args.seed),
                                 ("--rate", args.rate), ("--no-hold-compensation", args.no_hold_compensation)) if v]
         if given:
             parser.error(f"--from-campaign uses the run's own settings; drop {', '.join(given)}")

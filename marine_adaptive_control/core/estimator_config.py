@@ -22,6 +22,7 @@ from typing import Mapping
 import numpy as np
 
 from .actuator_identifier import ActuatorIdentifier
+from .change_detector import ChangeDetector
 from .errors import GainError
 from .estimation import ProductFilter, RateBiasModel
 from .protection import TIME_CONSTANT_LOOP_MARGIN, GainDecay
@@ -200,6 +201,9 @@ class EstimatorConfig:
         rate_observer_gain: L of the rate observer that replaces the measured v (None: off).
         sample_instant_feedback: T̂'s update on the raw feedback samples at their instants
             (:class:`SampleInstantFeedbackConfig`; None: off; needs the run's sensor suite).
+        change_detector: restarts the gain decay (and the identifier's variance) when the estimates are pushed as
+            after a change of the vehicle (:class:`~.change_detector.ChangeDetector`; None: off; acts only with
+            ``gain_decay``).
     """
 
     adaptation_regressor: str = "measured"
@@ -223,6 +227,7 @@ class EstimatorConfig:
     position_observer: PositionObserverConfig | None = None
     rate_observer_gain: float | None = None
     sample_instant_feedback: SampleInstantFeedbackConfig | None = None
+    change_detector: ChangeDetector | None = None
 
     def __post_init__(self):
         _choice(self.adaptation_regressor, ADAPTATION_REGRESSORS, "adaptation_regressor")
@@ -247,7 +252,8 @@ class EstimatorConfig:
                 number(name, low=0.0, strict=True, high=1.0)
         for name, cls in (("gain_decay", GainDecay), ("identifier", IdentifierConfig),
                           ("position_observer", PositionObserverConfig),
-                          ("sample_instant_feedback", SampleInstantFeedbackConfig)):
+                          ("sample_instant_feedback", SampleInstantFeedbackConfig),
+                          ("change_detector", ChangeDetector)):
             if getattr(self, name) is not None and not isinstance(getattr(self, name), cls):
                 raise GainError(f"{name} must be a {cls.__name__} or None, got {getattr(self, name)!r}")
         if self.identifier is not None and self.saturation_error_model:
@@ -318,6 +324,11 @@ NO_OVERRIDES = EstimatorOverrides()
 
 # -- the real-sensor preset --------------------------------------------------------------------------------
 
+#: The real-sensor preset's change detector (:class:`~.change_detector.ChangeDetector`; why these values: the preset's
+#: notes below).
+CHANGE_DETECTOR = ChangeDetector(short_s=10.0, long_s=100.0, threshold=0.015, ratio=3.0, arm_gain=0.2)
+
+
 @dataclass(frozen=True)
 class RealSensorPreset:
     """The real-sensor preset's data; ``assembly.estimator_config`` makes a vehicle's configuration from it (the
@@ -327,7 +338,7 @@ class RealSensorPreset:
     observer's gain by sensor profile (``default_profile``'s for a profile not listed); the position observer's
     gain of the components without a bias state; the heading observer's bias random walk [rad/s/√s] and its prior σ
     as a multiple of the profile's gyro bias; the actuator identifier's forgetting factor, prior variance of ln T
-    and largest step of ln T̂ per sample.
+    and largest step of ln T̂ per sample; the change detector of a one-DOF vehicle (None: none).
     """
 
     common: Mapping
@@ -341,8 +352,11 @@ class RealSensorPreset:
     identifier_prior_variance: float
     identifier_max_step: float
     gain_decay_vehicle_time_s: Mapping | None = None
+    change_detector: ChangeDetector | None = None
 
     def __post_init__(self):
+        if self.change_detector is not None and not isinstance(self.change_detector, ChangeDetector):
+            raise GainError(f"preset.change_detector must be a ChangeDetector or None, got {self.change_detector!r}")
         object.__setattr__(self, "common", _frozen_mapping(self.common, "preset.common"))
         modes = {m: _frozen_mapping(v, f"preset.by_mode[{m!r}]") for m, v in dict(self.by_mode).items()}
         if set(modes) != {"velocity", "position"}:
@@ -441,6 +455,15 @@ class RealSensorPreset:
 #:   (the steady bias loop's τ ≈ 30 s at 10 Hz) and its prior σ 4× the gyro's bias (the first convergence), the
 #:   fix's and the gyro's σ from the vehicle's ``typical`` sensor profile (``harsh`` scales every σ alike;
 #:   estimates-under-noise.md, "The ship's true heading error");
+#: * no change detector yet (``change_detector=None``): :data:`CHANGE_DETECTOR` (one-DOF vehicles, the full adaptive
+#:   law) restarts the gain decay when the estimates are pushed as after a change of the vehicle, but over the wide
+#:   seed-7 ``harsh`` campaigns it fires in fault-free far-start runs (ROV 10 % from 300 s 1.0 → 0.915, ship 0.975
+#:   → 0.755; docs/notes/faults.md, "The change detector"), so it is opt-in (``replace(config,
+#:   change_detector=CHANGE_DETECTOR)``) until it is silent there. Its values: a 10 s mean of the relative drive
+#:   above 0.015 /s and 3× its 100 s mean, armed once γ ≤ 0.2 (t_a ≥ t₀ + 4τ). Chosen on
+#:   the examples' runs of docs/notes/faults.md, "The change detector": silent over 600 s fault-free ``typical`` and
+#:   ``harsh`` runs of both (0.01 /s fired once in each ``harsh`` run), and after a mass step ×1.3 / ×0.7 at
+#:   150 s the ROV's ``typical`` estimates are back within 10 % in 19.9 / 19.6 s instead of 113.5 / 153.5 s;
 #: * the actuator identifier of a one-DOF vehicle whose profile measures the actuator with noise: λ (memory
 #:   h/(1 − λ) = 100 s at 10 Hz), the prior variance of ln T (1: a factor e; the campaigns' starts are 0.25–4× the
 #:   truth), the largest step of ln T̂; chosen on the tuning seeds 0 / 1 / 2 (campaign-targets.md, "T̂ from the
@@ -456,7 +479,8 @@ REAL_SENSORS = RealSensorPreset(
     rate_observer_gain_by_profile={"typical": 0.5, "harsh": 0.3}, default_profile="typical",
     position_observer_gain=0.3, heading_bias_walk=9.5e-6, heading_bias_prior_factor=4.0,
     identifier_forgetting=0.999, identifier_prior_variance=1.0, identifier_max_step=0.05,
-    gain_decay_vehicle_time_s={"velocity": 2.2, "position": 4.0})
+    gain_decay_vehicle_time_s={"velocity": 2.2, "position": 4.0},
+    change_detector=None)
 
 #: The position mode's decay of T̂ by the gradient law (22)/(36) with the saturation error model, before the
 #: actuator identifier (campaign-targets.md, "Fast rudders" to "A second held-out stream"): for re-running that law

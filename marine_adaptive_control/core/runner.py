@@ -93,6 +93,9 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
         disturbance: optional t → τ_ext (n,), held over each sample (``plant.set_disturbance``).
         moving_level: the reference's excitation level above which the log's ``reference_moving`` is 1
             (:mod:`.learning_status`; the log's ``learning`` holds each step's status codes (θ̂, T̂)).
+
+    A plant with ``set_time(t)`` (its scheduled faults, ``marine_sim.faults``) is told each sample's time t
+    before it is measured and propagated over the hold interval from t.
     """
     h = controller.h
     steps = int(round(duration / h))
@@ -107,8 +110,11 @@ def simulate(plant, controller: SampledController, schedule, duration: float, x0
     ahead = read_horizon(sensors, h) if sensors is not None else 0
     u_c_prev = None
     every = max(1, steps // 20)
+    set_time = getattr(plant, "set_time", None)
     for k in range(steps + 1):
         t = k * h
+        if set_time is not None:
+            set_time(t)
         eta, v, v_dot, u = plant.measure(x)
         if sensors is not None:
             if k == 0:
@@ -192,6 +198,24 @@ def settling_time(t, estimate, true_value, tol: float):
         return None
     idx = np.flatnonzero(bad)
     return float(t[0]) if idx.size == 0 else float(t[idx[-1] + 1])
+
+
+def relearning_time(t, estimates, truth_after, t_fault: float, tol: float):
+    """How long after a parameter step at ``t_fault`` every estimate is back within ``tol`` of the new truth for
+    good: the earliest Δ ≥ 0 after which |estimate_j − truth_j| ≤ tol·|truth_j| for every j at every sample from
+    t_fault + Δ on; None if never (by the end of the log).
+
+    ``estimates`` (N, k), ``truth_after`` (k,) the true values after the step (each ≠ 0).
+    """
+    t = np.asarray(t, float)
+    est = np.asarray(estimates, float).reshape(t.size, -1)
+    truth = np.asarray(truth_after, float)
+    after = t >= t_fault - 1e-9
+    bad = (np.abs(est - truth) > tol * np.abs(truth)).any(axis=1) & after
+    if not after.any() or bad[-1]:
+        return None
+    idx = np.flatnonzero(bad)
+    return 0.0 if idx.size == 0 else float(t[idx[-1] + 1] - t_fault)
 
 
 def rms(x) -> float:

@@ -54,7 +54,9 @@ def make_plant(settings, values=None):
     """The simulated vehicle with its true parameters (or ``values``) and physical actuator limits."""
     r = resolve(settings)
     values = dict(r.true_values) if values is None else values
-    return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits)
+    faults = r.settings.faults.events
+    kw = {"faults": faults} if faults else {}          # a plant with scheduled faults (marine_sim.faults)
+    return r.vehicle.plant(values, substeps=r.settings.substeps, limits=r.limits, **kw)
 
 
 def make_controller(settings, law_name=None, config: EstimatorConfig | None = None, sensors=None,
@@ -180,7 +182,7 @@ def estimator_config(vehicle: str, mode: str, profile: str = "typical", actuator
     changes = {}
     if veh.data.n == 1 and veh.data.p == 1:
         ident = identifier_config(vehicle, profile, actuator_sigma, preset)
-        changes.update(identifier=ident, saturation_error_model=ident is None)
+        changes.update(identifier=ident, saturation_error_model=ident is None, change_detector=preset.change_detector)
     if mode == "position":
         if "position_observer" not in overrides.always:   # (its figures are the vehicle's profile's)
             angular = bool(np.any(veh.spec().kinematics.angular))   # a heading to filter with a gyro bias
@@ -273,7 +275,7 @@ def make_sensors(settings, profile: str):
     if profile in (None, "ideal"):
         return None
     s = resolve(settings).settings
-    return make_suite(s.vehicle, profile, seed=s.seed)
+    return make_suite(s.vehicle, profile, seed=s.seed, faults=s.faults.events)
 
 
 def run(settings, law_name=None, progress=None, sensors=None, controller_hook=None, schedule=None,
@@ -306,6 +308,9 @@ def run(settings, law_name=None, progress=None, sensors=None, controller_hook=No
     x0 = plant.initial_state(eta0=s.initial_pose) if s.initial_pose else None
     schedule = make_schedule(r) if schedule is None else schedule
     suite = make_sensors(r, sensors) if sensors is None or isinstance(sensors, str) else sensors
+    if suite is None and s.faults.events.of_kind("sensor_dropout"):
+        raise SettingsError("faults.schedule: a sensor_dropout needs a sensor profile with sampled sensors "
+                            "(typical or harsh); the ideal profile measures continuously")
     if suite is not None:
         if hasattr(suite, "reset"):
             suite.reset()

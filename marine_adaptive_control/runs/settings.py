@@ -23,6 +23,8 @@ from pathlib import Path
 
 import yaml
 
+from marine_sim.faults import SPEC_SYNTAX, FaultError, FaultSchedule, parse_schedule
+
 from ..vehicles import NAMES as VEHICLES
 from ..vehicles import get as get_vehicle
 from .package_data import data_dir
@@ -144,6 +146,27 @@ class PIDSettings:
                       lo_open=True)
 
 
+def split_fault_specs(text: str) -> list:
+    """The spec strings of a ``faults.schedule`` text (``;``-separated; blanks ignored)."""
+    return [x.strip() for x in text.split(";") if x.strip()]
+
+
+@dataclass(frozen=True)
+class FaultSettings:
+    """Faults scheduled on the simulated vehicle and its sensors (``marine_sim.faults``, docs/guides/faults.md).
+
+    One text, so that it is one ROS string parameter: spec strings separated by ``;``, each validated when the
+    settings are made (:func:`marine_sim.faults.parse_fault`).
+    """
+
+    schedule: str = _f("", f"faults, ';'-separated, each {SPEC_SYNTAX} (empty: none)", "")
+
+    @property
+    def events(self) -> FaultSchedule:
+        """The typed schedule (:class:`marine_sim.faults.FaultSchedule`)."""
+        return parse_schedule(split_fault_specs(self.schedule))
+
+
 @dataclass(frozen=True)
 class RunSettings:
     """Everything that defines one run of an example."""
@@ -169,9 +192,14 @@ class RunSettings:
     adaptation: AdaptationSettings = field(default_factory=AdaptationSettings)
     noise: NoiseSettings = field(default_factory=NoiseSettings)
     pid: PIDSettings = field(default_factory=PIDSettings)
+    faults: FaultSettings = field(default_factory=FaultSettings)
 
     def __post_init__(self):
         _check_fields(self, "")
+        try:
+            parse_schedule(split_fault_specs(self.faults.schedule))
+        except FaultError as exc:
+            raise SettingsError(f"faults.schedule: {exc}") from None
         veh = get_vehicle(self.vehicle)
         names = set(veh.parameter_names) | set(veh.time_constant_names)
         for key in ("true_values", "initial_estimates"):
@@ -338,12 +366,14 @@ def unset(f, val) -> bool:
 
 def to_mapping(settings) -> dict:
     """The nested mapping of a settings object (inverse of :func:`from_mapping`); unset optional settings
-    (:func:`unset`: the ones only some vehicles take) are left out.
+    (:func:`unset`: the ones only some vehicles take) are left out, and so is a ``faults`` group with no fault, so
+    that the mapping (and the campaign hashes made from it, ``campaigns/campaign_draws.py``) of a fault-free run
+    is what it was before faults could be scheduled.
     """
     out = {}
     for f in dataclasses.fields(settings):
         val = getattr(settings, f.name)
-        if unset(f, val):
+        if unset(f, val) or (isinstance(val, FaultSettings) and val == FaultSettings()):
             continue
         if dataclasses.is_dataclass(val):
             out[f.name] = to_mapping(val)
