@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..runs.assembly import make_plant
 from ..runs.batch_runs import check_batchable, run_batch
 from ..runs.example_registry import EXAMPLES
 from ..runs.overrides import apply_faults, apply_sets
@@ -153,6 +154,11 @@ def resolve(args, stream="evaluation"):
         raise SettingsError(f"{path}: holds example {base.example!r}, not {args.example!r}")
     if EXAMPLES[args.example].campaign == "batch":
         check_batchable(base)
+    if base.faults.events:     # a fault the vehicle's plant does not model: refused before any batch runs
+        try:
+            make_plant(base)
+        except ValueError as exc:
+            raise SettingsError(f"--fault: {exc}") from None
     definition = make_definition(args.example, base, runs=args.runs, true_range=args.true_range,
                                  initial_range=args.initial_range, seed=args.seed, sensors=args.sensors,
                                  stream=stream)
