@@ -26,6 +26,7 @@ from ros_processes import new_domain_id
 from marine_adaptive_control.runs.settings import RunSettings, SettingsError, from_mapping
 from marine_adaptive_control.runs.vehicle_settings import BROADCAST, default_settings, names_for, resolve
 from marine_adaptive_control.vehicles import (
+    FORM_KEYS,
     NAMES,
     REGISTRY,
     DefaultLimits,
@@ -80,7 +81,9 @@ def run(cmd, timeout=RUN_TIMEOUT_S, **kw):
 
 def test_settings_offer_exactly_the_registered_vehicles():
     field = next(f for f in RunSettings.__dataclass_fields__.values() if f.name == "vehicle")
-    assert tuple(field.metadata["choices"]) == NAMES == tuple(sorted(REGISTRY))
+    # the registered vehicles, then the scalar kinds' other damping forms (vehicles/damping_forms.py)
+    assert tuple(field.metadata["choices"]) == NAMES + FORM_KEYS and NAMES == tuple(sorted(REGISTRY))
+    assert all(key.split(":")[0] in ("rov_surge", "nomoto_ship") for key in FORM_KEYS)
     with pytest.raises(SettingsError, match="vehicle: 'rov_6dof' is not one of"):
         from_mapping({"vehicle": "rov_6dof"})
     with pytest.raises(UnknownVehicleError, match="choose one of"):

@@ -50,31 +50,104 @@ class Regressor:
         return M
 
 
-class RovSurgeRegressor(Regressor):
-    """Example 1, (40): m v̇ + d₀|v|v = u, θ = (m, d₀); Φ(a, b, v) = [a, |v| b]."""
+#: Damping forms of the scalar kinds: D(v)v = d₁ v (``linear``), d₀|v|v (``quadratic``) or both
+#: (``linear_quadratic``), the forms marine models use for a hull's surge or yaw damping.
+DAMPING_FORMS = ("linear", "quadratic", "linear_quadratic")
+
+
+class RegressorFormError(ValueError):
+    """A damping form that is not one of :data:`DAMPING_FORMS`, or a bias flag that is not a bool."""
+
+
+class ScalarDampingRegressor(Regressor):
+    """A 1-DOF kind m v̇ + D(v)v + b = u with a chosen damping form and an optional constant bias b.
+
+    The bias is the constant part of g(η) in (7)/(30), on the left like g: m v̇ + d₁ v + d₀|v|v + b = u, so a
+    steady current or trim force F on the vehicle is b = −F. θ is (m, d₁, d₀, b) with the terms the form
+    leaves out dropped, in that order; Φ(a, b, v) = [a, b, |v| b, 1] likewise. ``linear_name`` is the linear
+    coefficient's name (the Nomoto kind keeps its ``d``).
+    """
 
     n = 1
-    names = ("m", "d0")
+    linear_name = "d1"
+    default_damping = "quadratic"
+
+    def __init__(self, damping=None, bias=False):
+        damping = self.default_damping if damping is None else damping
+        if damping not in DAMPING_FORMS:
+            raise RegressorFormError(f"damping must be one of {list(DAMPING_FORMS)}, got {damping!r}")
+        if not isinstance(bias, bool):
+            raise RegressorFormError(f"bias must be true or false, got {bias!r}")
+        self.damping, self.bias = damping, bias
+        self.linear = damping in ("linear", "linear_quadratic")
+        self.quadratic = damping in ("quadratic", "linear_quadratic")
+        self.names = (("m",) + ((self.linear_name,) if self.linear else ()) + (("d0",) if self.quadratic else ())
+                      + (("b",) if bias else ()))
+
+    @property
+    def default_form(self) -> bool:
+        """True for the kind's paper form (no bias, the default damping)."""
+        return self.damping == self.default_damping and not self.bias
 
     def phi(self, a, b, v, eta):
-        return np.array([[a[0], abs(v[0]) * b[0]]])
+        row = [a[0]]
+        if self.linear:
+            row.append(b[0])                       # d₁ v  (linear damping)
+        if self.quadratic:
+            row.append(abs(v[0]) * b[0])           # d₀|v|v  (quadratic damping)
+        if self.bias:
+            row.append(1.0)                        # b  (constant part of g(η))
+        return np.array([row])
 
     def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
-        # d/dt |v| b = sign(v) v̇ b + |v| ḃ
-        return np.array([[a_dot[0], np.sign(v[0]) * v_dot[0] * b[0] + abs(v[0]) * b_dot[0]]])
+        row = [a_dot[0]]
+        if self.linear:
+            row.append(b_dot[0])
+        if self.quadratic:
+            row.append(np.sign(v[0]) * v_dot[0] * b[0] + abs(v[0]) * b_dot[0])   # d/dt |v| b = sign(v) v̇ b + |v| ḃ
+        if self.bias:
+            row.append(0.0)
+        return np.array([row])
 
 
-class NomotoRegressor(Regressor):
-    """Example 2, (44): m η̈ + d η̇ = u with η = ψ, v = r; θ = (m, d); Φ(a, b) = [a, b]."""
+class RovSurgeRegressor(ScalarDampingRegressor):
+    """Example 1, (40): m v̇ + d₀|v|v = u, θ = (m, d₀); Φ(a, b, v) = [a, |v| b] (the default form).
 
-    n = 1
-    names = ("m", "d")
+    Other forms (:class:`ScalarDampingRegressor`): ``linear`` θ = (m, d1), ``linear_quadratic`` θ = (m, d1, d0),
+    each with an optional bias b.
+    """
 
     def phi(self, a, b, v, eta):
-        return np.array([[a[0], b[0]]])
+        if self.default_form:
+            return np.array([[a[0], abs(v[0]) * b[0]]])
+        return super().phi(a, b, v, eta)
 
     def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
-        return np.array([[a_dot[0], b_dot[0]]])
+        if self.default_form:
+            # d/dt |v| b = sign(v) v̇ b + |v| ḃ
+            return np.array([[a_dot[0], np.sign(v[0]) * v_dot[0] * b[0] + abs(v[0]) * b_dot[0]]])
+        return super().phi_dot(a, b, v, eta, a_dot, b_dot, v_dot, eta_dot)
+
+
+class NomotoRegressor(ScalarDampingRegressor):
+    """Example 2, (44): m η̈ + d η̇ = u with η = ψ, v = r; θ = (m, d); Φ(a, b) = [a, b] (the default form).
+
+    Other forms (:class:`ScalarDampingRegressor`): ``linear_quadratic`` θ = (m, d, d0) adds quadratic yaw
+    damping d₀|r|r, ``quadratic`` θ = (m, d0); a bias b is a constant rudder offset or current moment.
+    """
+
+    linear_name = "d"
+    default_damping = "linear"
+
+    def phi(self, a, b, v, eta):
+        if self.default_form:
+            return np.array([[a[0], b[0]]])
+        return super().phi(a, b, v, eta)
+
+    def phi_dot(self, a, b, v, eta, a_dot, b_dot, v_dot, eta_dot):
+        if self.default_form:
+            return np.array([[a_dot[0], b_dot[0]]])
+        return super().phi_dot(a, b, v, eta, a_dot, b_dot, v_dot, eta_dot)
 
 
 class Vessel3DOFRegressor(Regressor):

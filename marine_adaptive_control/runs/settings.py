@@ -23,7 +23,7 @@ from pathlib import Path
 
 import yaml
 
-from ..vehicles import NAMES as VEHICLES
+from ..vehicles import KEYS as VEHICLES
 from ..vehicles import get as get_vehicle
 from .package_data import data_dir
 
@@ -124,7 +124,9 @@ class RunSettings:
     """Everything that defines one run of an example."""
 
     example: str = _f("rov_speed", "example name", "")
-    vehicle: str = _f("rov_surge", f"vehicle: one of {sorted(VEHICLES)}", "", choices=tuple(sorted(VEHICLES)))
+    vehicle: str = _f("rov_surge", "vehicle: a registered key, or a scalar kind's damping form "
+                      "(<kind>:<linear|quadratic|linear_quadratic>[+bias], docs/guides/your-own-vehicle.md, "
+                      '"Damping form and bias")', "", choices=VEHICLES)
     mode: str = _f("velocity", "velocity (Theorem 1) or position (Theorem 2) control", "", choices=MODES)
     law: str = _f("theorem", "theorem (adaptive, with actuator), known (Lemma 1 / known θ, T) or "
                   "negligible_actuator (Remarks 2-3)", "", choices=LAWS)

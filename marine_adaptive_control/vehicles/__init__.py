@@ -26,8 +26,9 @@ from typing import Mapping
 
 import numpy as np
 
+from ..core.regressors import DAMPING_FORMS
 from ..core.vehicles import VehicleSpec
-from . import bluerov2_heavy, nomoto_ship, rov_surge, vessel_3dof
+from . import bluerov2_heavy, damping_forms, nomoto_ship, rov_surge, vessel_3dof
 from .frames import (
     PLANAR_OF_6,
     PlanarState,
@@ -43,8 +44,8 @@ from .frames import (
 )
 from .vehicle import DefaultLimits, Vehicle
 
-__all__ = ["NAMES", "REGISTRY", "DefaultLimits", "UnknownVehicleError", "Vehicle", "VehicleFrames", "get",
-           "make_vehicle"]
+__all__ = ["FORMS", "FORM_KEYS", "KEYS", "NAMES", "REGISTRY", "DefaultLimits", "UnknownVehicleError", "Vehicle",
+           "VehicleFrames", "get", "make_vehicle"]
 
 
 class UnknownVehicleError(ValueError):
@@ -59,8 +60,18 @@ REGISTRY: Mapping[str, Vehicle] = {
     bluerov2_heavy.VEHICLE.name: bluerov2_heavy.VEHICLE,
 }
 
-#: Registered vehicle keys, sorted (the ``vehicle`` setting's choices).
+#: Registered vehicle keys, sorted.
 NAMES = tuple(sorted(REGISTRY))
+
+#: The scalar kinds' other damping forms (:mod:`.damping_forms`), by key (``rov_surge:linear+bias``, ...).
+FORMS: Mapping[str, Vehicle] = {
+    damping_forms.form_key(kind, damping, bias): damping_forms.formed(REGISTRY[kind], damping, bias)
+    for kind in ("rov_surge", "nomoto_ship") for damping in DAMPING_FORMS for bias in (False, True)
+    if damping_forms.form_key(kind, damping, bias) != kind}
+
+#: Their keys, sorted; with :data:`NAMES` the ``vehicle`` setting's choices (:data:`KEYS`).
+FORM_KEYS = tuple(sorted(FORMS))
+KEYS = NAMES + FORM_KEYS
 
 
 def get(name: str) -> Vehicle:
@@ -72,7 +83,11 @@ def get(name: str) -> Vehicle:
     try:
         return REGISTRY[name]
     except (KeyError, TypeError):
-        raise UnknownVehicleError(f"unknown vehicle {name!r}; choose one of {list(NAMES)}") from None
+        pass
+    if name in FORMS:
+        return FORMS[name]
+    raise UnknownVehicleError(f"unknown vehicle {name!r}; choose one of {list(NAMES)}, or a damping form of a "
+                              f"scalar kind: {list(FORM_KEYS)}") from None
 
 
 def make_vehicle(name: str) -> VehicleSpec:

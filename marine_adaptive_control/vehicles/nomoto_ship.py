@@ -25,6 +25,9 @@ def spec() -> VehicleSpec:
 
 def plant(values, **kw):
     """The lagged plant (44)–(45); ``kw``: ``substeps``, ``limits``."""
+    if "d0" in values or "b" in values or "d" not in values:   # a damping form's terms (.damping_forms)
+        return NomotoShipPlant(values["m"], values.get("d", 0.0), values["T"], d0=values.get("d0", 0.0),
+                               b=values.get("b", 0.0), **kw)
     return NomotoShipPlant(values["m"], values["d"], values["T"], **kw)
 
 

@@ -24,7 +24,12 @@ def spec() -> VehicleSpec:
 
 
 def plant(values, **kw):
-    """The lagged plant (40)–(41); ``kw``: ``substeps``, ``limits``."""
+    """The lagged plant (40)–(41), with the linear damping ``d1`` and bias ``b`` of a damping form if ``values`` has
+    them (:mod:`.damping_forms`); ``kw``: ``substeps``, ``limits``.
+    """
+    if "d1" in values or "b" in values or "d0" not in values:
+        return RovSurgePlant(values["m"], values.get("d0", 0.0), values["T"], d1=values.get("d1", 0.0),
+                             b=values.get("b", 0.0), **kw)
     return RovSurgePlant(values["m"], values["d0"], values["T"], **kw)
 
 

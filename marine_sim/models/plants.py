@@ -215,41 +215,67 @@ class ScalarPlant(VehiclePlant):
         return np.array([e, v, u])
 
 
+def _damping_terms(extra, names):
+    """The optional damping/bias terms a scalar plant was given beyond its paper form (name → float, nonzero)."""
+    return {k: float(extra[k]) for k in names if float(extra.get(k, 0.0)) != 0.0}
+
+
 class RovSurgePlant(ScalarPlant):
-    """Example 1, (40)–(41): m v̇ + d₀|v|v = u, T u̇ + u = u_c; η = x (surge position)."""
+    """Example 1, (40)–(41): m v̇ + d₀|v|v = u, T u̇ + u = u_c; η = x (surge position).
+
+    Optionally (keywords) linear damping ``d1`` and a constant bias ``b``: m v̇ + d₁ v + d₀|v|v + b = u (the
+    regressor forms of ``marine_adaptive_control.core.regressors.ScalarDampingRegressor``).
+    """
 
     DEFAULTS = rov_surge_data.DATA.true_values
 
-    def __init__(self, m=DEFAULTS["m"], d0=DEFAULTS["d0"], T=DEFAULTS["T"], **kw):  # kw: substeps, limits
-        super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d0": d0, "T": T}, **kw)
+    def __init__(self, m=DEFAULTS["m"], d0=DEFAULTS["d0"], T=DEFAULTS["T"], d1=0.0, b=0.0, **kw):  # kw: substeps
+        extra = _damping_terms({"d1": d1, "b": b}, ("d1", "b"))
+        super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d0": d0, "T": T, **extra}, **kw)
         self.d0 = float(d0)
+        self.d1, self.b = float(d1), float(b)
         self._m_inv = 1.0 / float(m)
+        if extra:
+            self.accel_scalar = self._accel_extra
 
     def forces(self, eta, v):
-        return self.d0 * np.abs(v) * v                  # D(v)v = d₀|v|v
+        f = self.d0 * np.abs(v) * v                     # D(v)v = d₀|v|v
+        return f + self.d1 * v + self.b if self.d1 or self.b else f   # + d₁ v + b
 
     def accel_scalar(self, eta, v, u):
         return (u - self.d0 * abs(v) * v) * self._m_inv  # (40)
+
+    def _accel_extra(self, eta, v, u):
+        return (u - self.d1 * v - self.d0 * abs(v) * v - self.b) * self._m_inv
 
 
 class NomotoShipPlant(ScalarPlant):
     """Example 2, (44)–(45): m ψ̈ + d ψ̇ = δ, T δ̇ + δ = δ_c; η = ψ, v = r.
 
-    From Nomoto's model (42)–(43) with m = T₁/K and d = 1/K.
+    From Nomoto's model (42)–(43) with m = T₁/K and d = 1/K. Optionally (keywords) quadratic yaw damping ``d0``
+    and a constant rudder offset / current moment ``b``: m ṙ + d r + d₀|r|r + b = δ.
     """
 
     DEFAULTS = nomoto_ship_data.DATA.true_values
 
-    def __init__(self, m=DEFAULTS["m"], d=DEFAULTS["d"], T=DEFAULTS["T"], **kw):
-        super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d": d, "T": T}, **kw)
+    def __init__(self, m=DEFAULTS["m"], d=DEFAULTS["d"], T=DEFAULTS["T"], d0=0.0, b=0.0, **kw):
+        extra = _damping_terms({"d0": d0, "b": b}, ("d0", "b"))
+        super().__init__([[m]], [[1.0]], [T], IdentityJ(1), {"m": m, "d": d, "T": T, **extra}, **kw)
         self.d = float(d)
+        self.d0, self.b = float(d0), float(b)
         self._m_inv = 1.0 / float(m)
+        if extra:
+            self.accel_scalar = self._accel_extra
 
     def forces(self, eta, v):
-        return self.d * v                               # D v = d r
+        f = self.d * v                                  # D v = d r
+        return f + self.d0 * np.abs(v) * v + self.b if self.d0 or self.b else f   # + d₀|r|r + b
 
     def accel_scalar(self, eta, v, u):
         return (u - self.d * v) * self._m_inv           # (44)
+
+    def _accel_extra(self, eta, v, u):
+        return (u - self.d * v - self.d0 * abs(v) * v - self.b) * self._m_inv
 
 
 #: Default true parameters of the 3-DOF vessel (see :mod:`marine_vehicle_data.vessel_3dof`).
