@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from ..core.learning_status import LearningMonitorConfig, summarize_series
+from ..core.model_fit import ModelFitConfig, fit_series
 from ..core.reference import SetpointSchedule
 from ..core.runner import rms, settling_time, simulate
 from ..vehicles import get
@@ -55,7 +56,28 @@ def summarize_log(settings: RunSettings, log) -> dict:
         "max_abs_u": float(np.max(np.abs(log["u"]))),
         "max_abs_u_c": float(np.max(np.abs(log["u_c"]))),
         "learning": learning_summary(settings, log),
+        "model_fit": model_fit_summary(r, log),
     }
+
+
+def model_fit_window(duration_s: float, sample_time: float) -> float:
+    """The model-fit window of a run: a quarter of it, between 10 samples and 60 s (:mod:`..core.model_fit`)."""
+    return max(10.0 * sample_time, min(ModelFitConfig.window_s, duration_s / 4.0))
+
+
+def model_fit_summary(resolved, log):
+    """How much of the actuator force the vehicle's kind leaves unexplained: :func:`~..core.model_fit.fit_series`
+    of the log's (η, v, v̇, u) and θ̂, or None for a log without them.
+    """
+    try:
+        fields = [log[k] for k in ("t", "eta", "v", "v_dot", "u", "theta_hat")]
+    except KeyError:
+        return None
+    if not len(fields[0]):
+        return None
+    spec = resolved.vehicle.spec()
+    config = ModelFitConfig(window_s=model_fit_window(resolved.settings.duration_s, resolved.sample_time))
+    return fit_series(spec.regressor, spec.B, *fields[:5], theta_hat=fields[5], config=config)
 
 
 def learning_summary(settings: RunSettings, log):
