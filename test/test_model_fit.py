@@ -118,3 +118,17 @@ def test_monitor_over_one_window_is_the_series_fit_and_at_rest_is_not_excited():
     assert rest.summary()["status"] == NOT_EXCITED
     with pytest.raises(ValueError):
         ModelFitConfig(threshold=1.5)
+
+
+def test_diagnostics_warn_when_the_vehicle_does_not_fit_and_a_missing_accel_uses_the_difference_of_v():
+    from marine_adaptive_control.core.model_fit import diagnostics
+    from marine_adaptive_control.core.supervisor import LEVEL_OK, LEVEL_WARN
+    t, eta, v, v_dot, u = _open_loop(RovSurgePlant(4.0, 0.0, 1.0, d1=2.0))
+    for reg, level in ((RovSurgeRegressor(), LEVEL_WARN), (RovSurgeRegressor("linear"), LEVEL_OK)):
+        mon = ModelFitMonitor(reg, np.eye(1), 0.1)
+        for k in range(len(t)):
+            mon.update(eta[k], v[k], None, u[k], [4.0, 2.0])      # no acceleration sample
+        (what, lev, message, values), = diagnostics(mon)
+        assert what == "model fit" and lev == level, message
+        assert values["samples"] == str(len(t) - 1)
+    assert float(values["best residual"]) < 0.02                   # the difference of v, not the model's v̇

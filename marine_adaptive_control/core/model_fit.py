@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .supervisor import LEVEL_OK, LEVEL_WARN
+
 #: Status words of :func:`fit_status`.
 FITS, DOES_NOT_FIT, NOT_EXCITED = "fits", "does not fit its kind", "not excited"
 
@@ -170,18 +172,32 @@ class ModelFitMonitor:
 
     def __init__(self, regressor, B, h: float, config: ModelFitConfig = ModelFitConfig()):
         self.regressor, self.B, self.config = regressor, np.asarray(B, float), config
+        self.h = float(h)
         self._rows = deque(maxlen=max(2, int(round(config.window_s / h))))
+        self._prev = None
         self.samples = 0
 
     def update(self, eta, v, v_dot, u, theta_hat) -> None:
-        """One tick's facts (read-only); a tick without v̇ (None) or with a non-finite value is skipped."""
-        if v_dot is None:
-            return
-        P, tau = rows(self.regressor, self.B, [eta], [v], [v_dot], [u])
+        """One tick's facts (read-only). Without a measured v̇ (None: the controller then uses its own model's,
+        which would fit by construction) v̇ is the difference of v over the last tick, paired with the two ticks'
+        mean η, v and u; a non-finite tick is skipped (and restarts the difference).
+        """
+        eta, v, u = (np.asarray(a, float).reshape(-1) for a in (eta, v, u))
         th = np.asarray(theta_hat, float)
+        if v_dot is not None and not np.all(np.isfinite(np.asarray(v_dot, float))):
+            v_dot = None                                  # NaN: no acceleration sensor (marine_sim.sensors)
+        if v_dot is None:
+            prev, self._prev = self._prev, (eta, v, u)
+            if prev is None:
+                return
+            v_dot = (v - prev[1]) / self.h
+            eta, v, u = (0.5 * (a + b) for a, b in zip(prev, (eta, v, u)))
+        P, tau = rows(self.regressor, self.B, [eta], [v], [v_dot], [u])
         if np.all(np.isfinite(P)) and np.all(np.isfinite(tau)) and np.all(np.isfinite(th)):
             self._rows.append((P, tau, th))
             self.samples += 1
+        else:
+            self._prev = None
 
     def summary(self) -> dict:
         """``status``, ``best_residual``, ``residual_estimate``, ``best_theta`` over the window held, ``samples``."""
@@ -209,3 +225,24 @@ def summary_line(fit: dict) -> str:
     tail = "" if est is None else f", θ̂ leaves {100 * est:.1f} %"
     return (f"model fit: {fit['status']} (the kind's best θ leaves {100 * fit['best_residual']:.1f} % of the "
             f"actuator force unexplained, threshold {100 * fit['threshold']:.0f} %{tail})")
+
+
+def diagnostics(monitor: ModelFitMonitor) -> list:
+    """One ``/diagnostics`` status, (what, level, message, {key: value}) as
+    :meth:`~.supervisor.Supervisor.diagnostics` gives them: ``model fit``, WARN while the window's best residual
+    is above the threshold (the vehicle does not fit its kind), else OK.
+    """
+    f = monitor.summary()
+    level = LEVEL_WARN if f["status"] == DOES_NOT_FIT else LEVEL_OK
+    if f["best_residual"] is None:
+        message = "no exciting samples in the window yet" if f["samples"] else "no control step yet"
+    else:
+        message = summary_line(f).removeprefix("model fit: ")
+    best = f["best_theta"] or {}
+    values = {"status": f["status"],
+              "best residual": "" if f["best_residual"] is None else f"{f['best_residual']:.4f}",
+              "residual of the estimates": "" if f["residual_estimate"] is None else f"{f['residual_estimate']:.4f}",
+              "threshold": f"{f['threshold']:g}", "window [s]": f"{monitor.config.window_s:g}",
+              "samples": str(f["samples"]),
+              **{f"best {name}": f"{x:.6g}" for name, x in best.items()}}
+    return [("model fit", level, message, values)]

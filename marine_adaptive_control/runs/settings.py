@@ -125,8 +125,8 @@ class RunSettings:
 
     example: str = _f("rov_speed", "example name", "")
     vehicle: str = _f("rov_surge", "vehicle: a registered key, or a scalar kind's damping form "
-                      "(<kind>:<linear|quadratic|linear_quadratic>[+bias], docs/guides/your-own-vehicle.md, "
-                      '"Damping form and bias")', "", choices=VEHICLES)
+                      "<kind>:<linear|quadratic|linear_quadratic>[+bias] (see the guide Your own vehicle)", "",
+                      choices=VEHICLES)
     mode: str = _f("velocity", "velocity (Theorem 1) or position (Theorem 2) control", "", choices=MODES)
     law: str = _f("theorem", "theorem (adaptive, with actuator), known (Lemma 1 / known θ, T) or "
                   "negligible_actuator (Remarks 2-3)", "", choices=LAWS)

@@ -145,7 +145,7 @@ contested``), logs why once, and says so on ``/diagnostics``; once one source re
 the command returns at the actuator rate limit, as after a stale spell. ``multiple_publishers: warn``
 is the permissive opt-in: the same reports, but the law goes on with whatever passes the frame-id and
 stamp checks (then a source indistinguishable from the configured one steers the loop).
-``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries four statuses,
+``/diagnostics`` (diagnostic_msgs/DiagnosticArray, 1 Hz) carries five statuses,
 ``<node>: measurement sources`` (publisher counts and nodes, rejections), ``<node>: control loop``
 (fresh / hold / stale, measurement ages, steps; with real sensors also the decreasing adaptation gain γ
 and the time spent adapting it falls with, docs/notes/campaign-targets.md, "The estimator's variance"),
@@ -155,6 +155,11 @@ and ``<node>: learning θ̂`` / ``<node>: learning T̂``: whether each estimate 
 motion passed with learning blocked — by saturation, the rate limit, the excitation gate, a bound or stale
 input — in 90 % of it; docs/guides/learning-status.md). A tick on which the law is not stepped (hold, stale,
 contested, a refused sample) counts as ``stale_input``.
+``<node>: model fit``: whether the vehicle fits its kind (:mod:`~marine_adaptive_control.core.model_fit`: over
+the last 60 s of stepped ticks, the share of the actuator force B u the kind's best θ leaves unexplained, and
+that of θ̂; WARN above 10 %: the vehicle does not fit its regressor — choose another damping form or bias,
+docs/guides/your-own-vehicle.md, "Damping form and bias"). Without an acceleration sample v̇ is the difference
+of v over one tick.
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -211,7 +216,7 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from marine_sim.sensors import PROFILE_NAMES
 
-from ...core import learning_status
+from ...core import learning_status, model_fit
 from ...core import supervisor as sv
 from ...core.errors import GainError, SingularityError
 from ...core.estimation import align_to_now
@@ -395,6 +400,9 @@ class ControllerNode(Node):
         self.steps = 0
         #: whether each estimate group learns (core/learning_status.py): fed every tick, on /diagnostics
         self.learning = learning_status.LearningMonitor(learning_status.LearningMonitorConfig(self.ctrl.h))
+        #: whether the vehicle fits its kind (core/model_fit.py): fed every stepped tick, on /diagnostics
+        self.model_fit = model_fit.ModelFitMonitor(self.ctrl.law.vehicle.regressor, self.ctrl.law.vehicle.B,
+                                                   self.ctrl.h)
 
         meas_qos = LOCKSTEP_QOS if self.lockstep else MEASUREMENT_SUB_QOS
         # two-argument callbacks: rclpy then hands over the message info (its publication sequence number)
@@ -773,6 +781,7 @@ class ControllerNode(Node):
             statuses[1][3]["T identifier sigma(ln T)"] = ", ".join(f"{np.sqrt(P):.4f}"
                                                                    for P in self.ctrl.identifier_state.P)
         statuses += learning_status.diagnostics(self.learning)   # one status per estimate group
+        statuses += model_fit.diagnostics(self.model_fit)         # whether the vehicle fits its kind
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
             (f"{name}: {what}", name, level, message, values) for what, level, message, values in statuses]))
 
@@ -1078,6 +1087,7 @@ class ControllerNode(Node):
             return
         self.steps += 1
         learning = self._learning_tick((theta_hat, T_hat))
+        self.model_fit.update(eta, v, v_dot, u, theta_hat)     # read-only: the facts this step used
         self._publish_command(self.supervisor.shape(out.u_c), stamp)
         self.pub_est.publish(bridge.named_values_message(stamp, self.estimate_names,
                                                          np.concatenate((theta_hat, T_hat))))
