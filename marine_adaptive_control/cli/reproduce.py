@@ -21,7 +21,7 @@ from .. import __version__
 from ..campaigns.bluerov2_campaign import reproduce_from_campaign
 from ..campaigns.campaign_draws import read_definition
 from ..campaigns.campaign_space import run_settings
-from ..core import learning_status
+from ..core import learning_status, model_fit
 from ..core.runner import log_shapes
 from ..runs.analysis import summarize
 from ..runs.assembly import run, true_values
@@ -360,6 +360,8 @@ def main(argv=None):
         f"{'stable' if b['stable'] else 'UNSTABLE'} with {b['rms_tracking_error']:.3g}")
     if summary.get("learning"):   # docs/guides/learning-status.md
         say(f"[reproduce] learning: {learning_status.summary_line(summary['learning'])}")
+    if summary.get("model_fit"):   # docs/guides/your-own-vehicle.md, "Damping form and bias"
+        say(f"[reproduce] {model_fit.summary_line(summary['model_fit'])}")
     print(path)
     return 0
 

@@ -42,8 +42,8 @@ class ModelFitConfig:
         min_force: windows whose RMS force ‖τ‖/√N is below this are not judged (the vehicle at rest),
             in the actuator's units.
         min_share: a parameter is excited in a window when its term, at the whole run's θ*, carries at least
-            this share of the window's ‖τ‖; a window's θ* is fitted on its excited parameters only, and the
-            swing of a parameter runs over the windows that excite it.
+            this share of the window's ‖τ‖; a window's θ* is fitted on its excited parameters only (the
+            others held at the run's θ*), and the swing of a parameter runs over the windows that excite it.
     """
 
     window_s: float = 60.0
@@ -144,7 +144,9 @@ def fit_series(regressor, B, t, eta, v, v_dot, u, theta_hat=None, config: ModelF
         excited = np.linalg.norm(P, axis=0) * np.abs(theta) >= config.min_share * np.linalg.norm(y)
         th_w = np.full(len(names), np.nan)
         if np.any(excited):
-            th_w[excited], best_w, _ = best_fit(P[:, excited], y)
+            fixed = P[:, ~excited] @ theta[~excited]          # the unexcited terms at the run's θ*
+            th_w[excited], _, _ = best_fit(P[:, excited], y - fixed)
+            best_w = residual(P, y, np.where(excited, th_w, theta))
         else:
             best_w = 1.0
         bests.append(best_w)

@@ -244,9 +244,10 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         o, a, j = newest(odom, stamp), newest(accel, stamp), newest(joints, stamp)
         if o is None or j is None:
             continue
+        had_accel = a is not None   # else v̇ is a placeholder (the model fit then differentiates v)
         a = a if a is not None else (0.0, 0.0, 0.0)
         eta, v, v_dot = frames.from_ros(o[0], o[1], a)
-        rows.append((log_ns, stamp, eta, v, v_dot, np.array(j, float), u_c, est))
+        rows.append((log_ns, stamp, eta, v, v_dot, np.array(j, float), u_c, est, had_accel))
     if len(rows) < 2:
         raise LogReportError(f"{path}: fewer than 2 control samples with measurements "
                              f"({'; '.join(notes) or 'nothing recorded'})")
@@ -263,6 +264,7 @@ def load_log(path, settings: Optional[RunSettings] = None, namespace: Optional[s
         "v_dot": np.array([r[4] for r in rows]), "u": np.array([r[5] for r in rows]),
         "u_c": np.array([r[6] if r[6] is not None else np.full(veh.p, np.nan) for r in rows], float),
         "theta_hat": np.array([r[7][:q] for r in rows]), "T_hat": np.array([r[7][q:] for r in rows]),
+        "v_dot_recorded": np.array([r[8] for r in rows]),   # per sample (runs/analysis.py, model_fit_summary)
     }
     data = LogData(arrays, settings, meta, report, notes, messages_undecodable=bad)
     if states and all(int(st) in states for st in stamps):

@@ -67,7 +67,9 @@ def model_fit_window(duration_s: float, sample_time: float) -> float:
 
 def model_fit_summary(resolved, log):
     """How much of the actuator force the vehicle's kind leaves unexplained: :func:`~..core.model_fit.fit_series`
-    of the log's (η, v, v̇, u) and θ̂, or None for a log without them.
+    of the log's (η, v, v̇, u) and θ̂, or None for a log without them. A recorded log whose ``v_dot_recorded`` is
+    not true at every sample (no accel sample there: its v̇ is a placeholder) has v̇ from the central difference
+    of v.
     """
     try:
         fields = [log[k] for k in ("t", "eta", "v", "v_dot", "u", "theta_hat")]
@@ -75,6 +77,12 @@ def model_fit_summary(resolved, log):
         return None
     if not len(fields[0]):
         return None
+    try:
+        recorded = bool(np.all(log["v_dot_recorded"]))   # a recorded log short of accel samples: v̇ from v
+    except KeyError:
+        recorded = True
+    if not recorded and len(fields[0]) > 1:
+        fields[3] = np.gradient(np.asarray(fields[2], float), np.asarray(fields[0], float), axis=0)
     spec = resolved.vehicle.spec()
     config = ModelFitConfig(window_s=model_fit_window(resolved.settings.duration_s, resolved.sample_time))
     return fit_series(spec.regressor, spec.B, *fields[:5], theta_hat=fields[5], config=config)
