@@ -99,3 +99,12 @@ def test_batch_core_refuses_a_form_it_does_not_implement():
     ctrl = make_controller(resolve(default_settings("rov_surge:linear")))
     with pytest.raises(ValueError, match="batch core implements"):
         BatchController.from_controllers([ctrl, ctrl])
+
+
+def test_campaign_refuses_a_damping_form_with_the_reason(capsys, tmp_path):
+    from marine_adaptive_control.cli import campaign
+    with pytest.raises(SystemExit) as exc:
+        campaign.main(["--example", "rov_speed", "--runs", "2", "--duration", "5", "--set", "vehicle=rov_surge:linear",
+                       "--out", str(tmp_path / "c")])
+    assert exc.value.code == 2
+    assert "the batch core implements the paper's damping forms only" in capsys.readouterr().err

@@ -55,7 +55,7 @@ from ..campaigns.campaign_draws import (
 )
 from ..campaigns.campaign_report import SETTLED, plot, summarize
 from ..campaigns.campaign_space import SENSOR_PROFILES, make_definition, run_settings
-from ..runs.batch_runs import check_batchable, run_batch
+from ..runs.batch_runs import check_batchable, check_batchable_vehicle, run_batch
 from ..runs.example_registry import DEFAULT_EXAMPLE, EXAMPLES, campaign_examples
 from ..runs.overrides import apply_sets
 from ..runs.settings import SettingsError, from_mapping, load_yaml, to_mapping
@@ -218,6 +218,7 @@ def resolve(args, stream="evaluation"):
         return definition, base, path
     data = to_mapping(load_yaml(path))
     apply_sets(data, args.set)
+    check_batchable_vehicle(data.get("vehicle"))   # before the settings: a damping form's names differ
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:

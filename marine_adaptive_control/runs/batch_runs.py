@@ -26,8 +26,17 @@ from .settings import SettingsError
 
 def check_batchable(settings) -> None:
     """Raise :class:`~.settings.SettingsError` if the batch core cannot run these settings."""
-    if settings.vehicle not in BATCH_VEHICLES:
-        raise SettingsError(f"vehicle {settings.vehicle!r}: the batch core runs {list(BATCH_VEHICLES)} only")
+    check_batchable_vehicle(settings.vehicle)
+
+
+def check_batchable_vehicle(vehicle) -> None:
+    """Raise :class:`~.settings.SettingsError` unless the batch core implements ``vehicle`` (its regressor)."""
+    if vehicle in BATCH_VEHICLES:
+        return
+    if isinstance(vehicle, str) and vehicle.split(":")[0] in BATCH_VEHICLES:
+        raise SettingsError(f"vehicle {vehicle!r}: the batch core implements the paper's damping forms only "
+                            f"({list(BATCH_VEHICLES)}); run this form with reproduce or the nodes")
+    raise SettingsError(f"vehicle {vehicle!r}: the batch core runs {list(BATCH_VEHICLES)} only")
 
 
 #: Settling tolerances of a batch: the single-run summary's 5 / 2 / 1 %, then 10 %.
