@@ -1,6 +1,7 @@
 """The controller node says whether it is learning (in-process: its callbacks and ticks, no DDS): one /diagnostics
 status per estimate group, the status codes in controller_state, a single log warning when learning has been
-blocked for 30 s of reference motion, and ticks on which the law is not stepped counted as stale input.
+blocked for 30 s of reference motion, and ticks on which the law is not stepped counted as stale input; and
+whether the vehicle fits its kind (the model-fit status).
 """
 
 import time
@@ -124,3 +125,30 @@ def test_learning_is_ok_when_adapting_and_held_ticks_are_stale_input(make_node):
     f = node.learning.group("theta")
     assert f["status"] == "stale_input" and f["fractions"]["stale_input"] == pytest.approx(1 / node.learning.samples)
     assert not [t for kind, t in log.lines if kind == "warning" and t.startswith("learning ")]
+
+
+def test_model_fit_warns_on_diagnostics_when_the_vehicle_does_not_fit_its_kind(make_node):
+    # lockstep, the rov_surge (quadratic) kind fed the states of a linear-damping hull, 4 v̇ + 2 v = u, with its
+    # acceleration and thrust: the kind's best θ leaves 20 % of u unexplained
+    import math
+    node, states, diags, log = make_node("-p", "lockstep:=true", "-p", "setpoint_source:=schedule")
+    h = node.ctrl.h
+    for k in range(1, 701):
+        t = k * h
+        v, v_dot = 0.55 + 0.45 * math.sin(0.5 * t), 0.225 * math.cos(0.5 * t)
+        o, a, j = Odometry(), AccelStamped(), JointState(name=["propeller"], position=[4.0 * v_dot + 2.0 * v])
+        o.header.frame_id, o.child_frame_id = "odom", "base_link"
+        o.pose.pose.orientation.w = 1.0
+        o.twist.twist.linear.x, a.accel.linear.x = v, v_dot
+        a.header.frame_id = j.header.frame_id = "base_link"
+        for m in (o, a, j):
+            m.header.stamp = bridge.stamp_msg(int(round(t * 1e9)))
+        node._on_odom(o, None)
+        node._on_accel(a, None)
+        node._on_joints(j, None)
+    assert node.steps == 700
+    node._publish_diagnostics()
+    st = _status(diags, "model fit")
+    values = {kv.key: kv.value for kv in st.values}
+    assert st.level == b"\x01" and st.message.startswith("does not fit its kind"), st.message
+    assert 0.15 < float(values["best residual"]) < 0.25 and values["status"] == "does not fit its kind"
