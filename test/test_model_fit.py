@@ -26,7 +26,7 @@ from marine_adaptive_control.runs.assembly import make_controller, make_schedule
 from marine_adaptive_control.runs.commissioning import commission, load_description
 from marine_adaptive_control.runs.settings import from_mapping, load_yaml, to_mapping
 from marine_adaptive_control.runs.vehicle_settings import resolve
-from marine_sim.models import RovSurgePlant
+from marine_sim.models import NomotoShipPlant, RovSurgePlant
 
 pytestmark = pytest.mark.offline
 
@@ -132,3 +132,34 @@ def test_diagnostics_warn_when_the_vehicle_does_not_fit_and_a_missing_accel_uses
         assert what == "model fit" and lev == level, message
         assert values["samples"] == str(len(t) - 1)
     assert float(values["best residual"]) < 0.02                   # the difference of v, not the model's v̇
+
+
+def _ship_run(vehicle, gamma_b=1.0):
+    """The shipped ship_heading settings with ``vehicle``'s regressor on a Nomoto ship with a constant rudder
+    offset b = 0.1 (m ṙ + d r + b = δ), from half the truth; a bias form gets b̂(0) = 0, box ±1, Γ_b = ``gamma_b``.
+    """
+    m = to_mapping(load_yaml(REPO / "config" / "ship_heading.yaml"))
+    bias = vehicle.endswith("+bias")
+    m["vehicle"] = vehicle
+    m["true_values"] = {"m": 4.0, "d": 1.0, "T": 1.0, **({"b": 0.1} if bias else {})}
+    m["initial_estimates"] = {"m": 2.0, "d": 0.5, "T": 0.5, **({"b": 0.0} if bias else {})}
+    if bias:
+        m["adaptation"] = dict(m["adaptation"], theta_min=list(m["adaptation"]["theta_min"]) + [-1.0],
+                               theta_max=list(m["adaptation"]["theta_max"]) + [1.0])
+        m["gains"] = dict(m["gains"], gamma=list(m["gains"]["gamma"]) + [gamma_b])
+    r = resolve(from_mapping(m))
+    log = simulate(NomotoShipPlant(4.0, 1.0, 1.0, b=0.1, limits=r.limits), make_controller(r), make_schedule(r),
+                   r.settings.duration_s)
+    return r, log
+
+
+def test_a_rudder_offset_does_not_fit_the_plain_nomoto_kind_and_the_bias_form_learns_it():
+    r, log = _ship_run("nomoto_ship")
+    fit = model_fit_summary(r, log)
+    assert fit["status"] == DOES_NOT_FIT and fit["best_residual"] > 0.5       # measured 0.88
+    assert abs(log["theta_hat"][-1, 0] - 4.0) > 1.0                          # m̂ driven off (measured 10.8)
+    r, log = _ship_run("nomoto_ship:linear+bias")
+    fit = model_fit_summary(r, log)
+    assert fit["status"] == FITS and fit["best_residual"] < 1e-9
+    final = dict(zip(("m", "d", "b"), log["theta_hat"][-1])) | {"T": log["T_hat"][-1, 0]}
+    assert final == pytest.approx({"m": 4.0, "d": 1.0, "b": 0.1, "T": 1.0}, rel=0.05)   # measured within 0.1 %
