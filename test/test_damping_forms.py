@@ -108,3 +108,12 @@ def test_campaign_refuses_a_damping_form_with_the_reason(capsys, tmp_path):
                        "--out", str(tmp_path / "c")])
     assert exc.value.code == 2
     assert "the batch core implements the paper's damping forms only" in capsys.readouterr().err
+
+
+def test_true_value_ranges_follow_the_form():
+    from marine_adaptive_control.runs.vehicle_settings import truth_ranges
+    both = truth_ranges(vehicles.get("rov_surge:linear_quadratic+bias"))
+    assert both["d1"].contains(0.0) and both["d0"].contains(0.0) and both["b"].contains(-5.0)
+    assert not both["m"].contains(0.0)
+    only = truth_ranges(vehicles.get("rov_surge:linear"))
+    assert not only["d1"].contains(0.0) and only["d1"].contains(77.6)

@@ -62,6 +62,8 @@ def formed(base: Vehicle, damping: str, bias: bool) -> Vehicle:
         return vals[0] if len(vals) == 1 else vals[j]
 
     def term(name, field):
+        if damping == "linear_quadratic" and field == "theta_min" and name in ("d", "d1", "d0"):
+            return 0.0     # either damping term may vanish when both are modelled (true values ≥ 0)
         if name in old:
             return per(getattr(lim, field), old.index(name))
         return TERM_DEFAULTS[name][{"theta_min": 1, "theta_max": 2}[field]]
