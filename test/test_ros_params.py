@@ -152,3 +152,12 @@ def test_length_rules_name_the_vehicles_actuators_and_a_change_is_checked_withou
     assert node.set_parameters([Parameter("gains.k_u", value=[4.0, 4.0, 5.0, 5.0])])[0].successful
     assert sp.resolved is not before and sp.resolved.per["gains.k_u"] == (4.0, 4.0, 5.0, 5.0)
     assert sp.settings.gains.k_u == (4.0, 4.0, 5.0, 5.0)
+
+
+def test_a_damping_form_declares_its_own_parameter_names(make_node):
+    node = make_node("-p", "vehicle:=rov_surge:linear+bias", "-p", "true_values.d1:=77.6", "-p", "true_values.b:=-20.0")
+    sp = SettingsParameters(node, check=examples.make_controller)
+    assert sp.settings.vehicle == "rov_surge:linear+bias"
+    assert examples.true_values(sp.settings) == {"m": 4.0, "d1": 77.6, "b": -20.0, "T": 1.0}
+    assert node.has_parameter("initial_estimates.b") and not node.has_parameter("true_values.d0")
+    assert sp.resolved.vehicle.spec().regressor.names == ("m", "d1", "b")
