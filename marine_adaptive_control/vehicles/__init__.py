@@ -65,9 +65,9 @@ NAMES = tuple(sorted(REGISTRY))
 
 #: The scalar kinds' other damping forms (:mod:`.damping_forms`), by key (``rov_surge:linear+bias``, ...).
 FORMS: Mapping[str, Vehicle] = {
-    damping_forms.form_key(kind, damping, bias): damping_forms.formed(REGISTRY[kind], damping, bias)
-    for kind in ("rov_surge", "nomoto_ship") for damping in DAMPING_FORMS for bias in (False, True)
-    if damping_forms.form_key(kind, damping, bias) != kind}
+    damping_forms.form_key(veh, damping, bias): damping_forms.formed(veh, damping, bias)
+    for veh in REGISTRY.values() if damping_forms.has_forms(veh) for damping in DAMPING_FORMS for bias in (False, True)
+    if damping_forms.form_key(veh, damping, bias) != veh.name}
 
 #: Their keys, sorted; with :data:`NAMES` the ``vehicle`` setting's choices (:data:`KEYS`).
 FORM_KEYS = tuple(sorted(FORMS))

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..core.regressors import DAMPING_FORMS, NomotoRegressor, RovSurgeRegressor
+from ..core.regressors import ScalarDampingRegressor
 from .vehicle import Vehicle
 
 #: Default true value and projection box of each term a form adds (normalised units, like the examples').
@@ -21,37 +21,30 @@ TERM_DEFAULTS = {"d1": (1.0, 0.01, 100.0), "d": (1.0, 0.01, 100.0), "d0": (1.0, 
                  "b": (0.0, -100.0, 100.0)}
 
 
-def form_key(kind: str, damping: str, bias: bool) -> str:
+def has_forms(vehicle: Vehicle) -> bool:
+    """True for a kind whose regressor takes a damping form (a :class:`ScalarDampingRegressor`)."""
+    return isinstance(vehicle.spec().regressor, ScalarDampingRegressor)
+
+
+def form_key(vehicle: Vehicle, damping: str, bias: bool) -> str:
     """The registry key of a kind's damping form (the plain key for its own form)."""
-    reg = _regressor_class(kind)(damping, bias)
-    return kind if reg.default_form else f"{kind}:{damping}{'+bias' if bias else ''}"
+    reg = _regressor_class(vehicle)(damping, bias)
+    return vehicle.name if reg.default_form else f"{vehicle.name}:{damping}{'+bias' if bias else ''}"
 
 
-def parse_key(key: str):
-    """(kind, damping, bias) of a form key; (key, None, False) for a plain key."""
-    if ":" not in key:
-        return key, None, False
-    kind, form = key.split(":", 1)
-    damping, _, rest = form.partition("+")
-    if rest not in ("", "bias") or damping not in DAMPING_FORMS:
-        raise ValueError(f"{key!r}: a damping form key is <kind>:<{'|'.join(DAMPING_FORMS)}>[+bias]")
-    return kind, damping, rest == "bias"
-
-
-def _regressor_class(kind):
-    try:
-        return {"rov_surge": RovSurgeRegressor, "nomoto_ship": NomotoRegressor}[kind]
-    except KeyError:
-        raise ValueError(f"damping forms exist for rov_surge and nomoto_ship, not {kind!r}") from None
+def _regressor_class(vehicle):
+    if not has_forms(vehicle):
+        raise ValueError(f"{vehicle.name}: its regressor takes no damping form")
+    return type(vehicle.spec().regressor)
 
 
 def formed(base: Vehicle, damping: str, bias: bool) -> Vehicle:
     """``base`` (a scalar kind's registry entry) with the regressor form (damping, bias): parameter names, default
     true values and projection box follow the form; the plant is the kind's with the form's terms.
     """
-    cls = _regressor_class(base.name)
+    cls = _regressor_class(base)
     reg = cls(damping, bias)
-    key = form_key(base.name, damping, bias)
+    key = form_key(base, damping, bias)
     if key == base.name:
         return base
     names = reg.names
