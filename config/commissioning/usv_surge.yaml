@@ -1,7 +1,8 @@
 # A small USV's surge (Otter class, Fossen's PythonVehicleSimulator vehicles/otter.py: 55 kg + 25 kg payload with
 # added mass, 85.5 kg in surge; propeller time constant 0.1 s; thrust −133 … 239 N). Its real damping is linear
 # (77.6 N s/m), which the rov_surge kind (quadratic d₀|v|v) cannot fit: here d₀ = 77.6 N s²/m² matches the drag
-# at 1 m/s (the linear-damping case is not covered yet). The rate limit is assumed (full range in 0.5 s).
+# at 1 m/s (commissioning takes the plain kinds; the rov_surge:linear damping form fits this hull, see
+# docs/notes/damping-forms.md). The rate limit is assumed (full range in 0.5 s).
 name: usv_surge
 vehicle: rov_surge
 parameters:
