@@ -81,13 +81,10 @@ class ScalarDampingRegressor(Regressor):
         self.damping, self.bias = damping, bias
         self.linear = damping in ("linear", "linear_quadratic")
         self.quadratic = damping in ("quadratic", "linear_quadratic")
+        #: True for the kind's paper form (no bias, the default damping)
+        self.default_form = damping == self.default_damping and not bias
         self.names = (("m",) + ((self.linear_name,) if self.linear else ()) + (("d0",) if self.quadratic else ())
                       + (("b",) if bias else ()))
-
-    @property
-    def default_form(self) -> bool:
-        """True for the kind's paper form (no bias, the default damping)."""
-        return self.damping == self.default_damping and not self.bias
 
     def phi(self, a, b, v, eta):
         row = [a[0]]
