@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import __version__
 from ..runs.assembly import make_plant
-from ..runs.batch_runs import check_batchable, run_batch
+from ..runs.batch_runs import check_batchable, check_batchable_vehicle, run_batch
 from ..runs.example_registry import EXAMPLES
 from ..runs.overrides import apply_faults, apply_sets
 from ..runs.run_budget import BASE_MEMORY_BYTES, MAX_UNATTENDED_S, MEMORY_SHARE, available_memory
@@ -148,6 +148,8 @@ def resolve(args, stream="evaluation"):
     data = to_mapping(load_yaml(path))
     apply_sets(data, args.set)
     apply_faults(data, getattr(args, "fault", None))
+    if EXAMPLES[args.example].campaign == "batch":
+        check_batchable_vehicle(data.get("vehicle"))   # before the settings: a damping form's names differ
     data["duration_s"] = args.duration
     base = from_mapping(data)
     if base.example != args.example:

@@ -25,7 +25,7 @@ import yaml
 
 from marine_sim.faults import SPEC_SYNTAX, FaultError, FaultSchedule, parse_schedule
 
-from ..vehicles import NAMES as VEHICLES
+from ..vehicles import KEYS as VEHICLES
 from ..vehicles import get as get_vehicle
 from .package_data import data_dir
 
@@ -172,7 +172,9 @@ class RunSettings:
     """Everything that defines one run of an example."""
 
     example: str = _f("rov_speed", "example name", "")
-    vehicle: str = _f("rov_surge", f"vehicle: one of {sorted(VEHICLES)}", "", choices=tuple(sorted(VEHICLES)))
+    vehicle: str = _f("rov_surge", "vehicle: a registered key, or a scalar kind's damping form "
+                      "<kind>:<linear|quadratic|linear_quadratic>[+bias] (see the guide Your own vehicle)", "",
+                      choices=VEHICLES)
     mode: str = _f("velocity", "velocity (Theorem 1) or position (Theorem 2) control", "", choices=MODES)
     law: str = _f("theorem", "theorem (adaptive, with actuator), known (Lemma 1 / known θ, T) or "
                   "negligible_actuator (Remarks 2-3)", "", choices=LAWS)
