@@ -187,7 +187,7 @@ def drift_run(settings: RunSettings, *, protected: bool = True, duration_s: floa
         s = s.replace(limits=type(s.limits)(), adaptation=type(s.adaptation)())
     n = get(s.vehicle).n
     if setpoint is None:
-        setpoint = np.array(s.reference.schedule_values, float).reshape(-1, n).max(axis=0) * 0.75
+        setpoint = np.asarray(resolve(s).schedule_values).max(axis=0) * 0.75
     if disturbance_amplitude is None:   # a tenth of the force that holds the set-point, roughly
         disturbance_amplitude = 0.1 * float(np.max(np.abs(make_controller(s).law.vehicle.B).sum(axis=1)))
     amp = float(disturbance_amplitude)

@@ -264,7 +264,7 @@ def heading_bias_config(vehicle: str, preset: RealSensorPreset = REAL_SENSORS) -
 def make_schedule(settings) -> SetpointSchedule:
     """The offline set-point schedule (also what ``reference_publisher`` publishes)."""
     r = resolve(settings)
-    return SetpointSchedule(r.schedule_times, r.schedule_values, r.settings.reference.repeat_period or None)
+    return SetpointSchedule(r.schedule_times, r.schedule_values, r.repeat_period)
 
 
 def make_sensors(settings, profile: str):

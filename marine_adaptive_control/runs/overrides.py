@@ -65,10 +65,27 @@ def set_dotted(mapping, dotted, raw):
     node[keys[-1]] = yaml.safe_load(raw)
 
 
+#: The set-point source's settings: a program replaces the schedule, a schedule replaces the program.
+SCHEDULE_KEYS = ("schedule_times", "schedule_values", "repeat_period")
+
+
 def apply_sets(mapping, items):
-    """Apply ``--set DOTTED=VALUE`` items to ``mapping`` in place (:func:`set_dotted`), in order."""
+    """Apply ``--set DOTTED=VALUE`` items to ``mapping`` in place (:func:`set_dotted`), in order.
+
+    ``--set reference.program=...`` replaces the mapping's set-point schedule (its ``reference.schedule_times``,
+    ``schedule_values`` and ``repeat_period`` are dropped), and a ``--set`` of one of those drops the mapping's
+    program: the command line chooses the set-point source, the file need not be edited.
+    """
     for item in items or []:
         key, sep, val = item.partition("=")
         if not sep or not key.strip():
             raise SettingsError(f"--set: expected dotted.name=value, got {item!r}")
-        set_dotted(mapping, key.strip(), val)
+        key = key.strip()
+        ref = mapping.get("reference")
+        if isinstance(ref, dict):
+            if key == "reference.program":
+                for k in SCHEDULE_KEYS:
+                    ref.pop(k, None)
+            elif key in tuple(f"reference.{k}" for k in SCHEDULE_KEYS):
+                ref.pop("program", None)
+        set_dotted(mapping, key, val)

@@ -25,6 +25,8 @@ import yaml
 
 from marine_sim.faults import SPEC_SYNTAX, FaultError, FaultSchedule, parse_schedule
 
+from ..core.excitation import SYNTAX as EXCITATION_SYNTAX
+from ..core.excitation import ExcitationError, parse_program
 from ..vehicles import KEYS as VEHICLES
 from ..vehicles import get as get_vehicle
 from .package_data import data_dir
@@ -69,6 +71,14 @@ class ReferenceSettings:
     schedule_times: tuple = _l([0.0], "set-point switch times of the offline schedule", "s", 0.0, None)
     schedule_values: tuple = _l([1.0], "set-points, one per switch time and DOF (row-major)", "")
     repeat_period: float = _f(0.0, "period after which the schedule repeats (0: no repeat)", "s", 0.0, None)
+    program: str = _f("", f"excitation program replacing schedule_times/values/repeat_period: {EXCITATION_SYNTAX} "
+                      "(empty: the schedule; see the guide Your own vehicle, 'Excitation programs')", "",
+                      omit_empty=True)
+
+    @property
+    def excitation(self):
+        """The typed program (:mod:`..core.excitation`), or None when the schedule is given instead."""
+        return parse_program(self.program)
 
 
 @dataclass(frozen=True)
@@ -222,7 +232,15 @@ class RunSettings:
         if self.initial_pose and len(self.initial_pose) != n:
             raise SettingsError(f"initial_pose: expected {n} values (one per {', '.join(veh.dof_names)}), "
                                 f"got {len(self.initial_pose)}")
-        if len(ref.schedule_values) != n * len(ref.schedule_times):
+        try:
+            program = parse_program(ref.program)
+        except ExcitationError as exc:
+            raise SettingsError(f"reference.program: {exc}") from None
+        if program is not None:
+            if len(ref.schedule_times) > 1 or ref.repeat_period:
+                raise SettingsError("reference.program replaces reference.schedule_times/schedule_values/"
+                                    "repeat_period: give the program or a schedule, not both")
+        elif len(ref.schedule_values) != n * len(ref.schedule_times):
             raise SettingsError(f"reference.schedule_values: need {n} value(s) per switch time "
                                 f"({n * len(ref.schedule_times)} in all), got {len(ref.schedule_values)}")
 
@@ -368,14 +386,15 @@ def unset(f, val) -> bool:
 
 def to_mapping(settings) -> dict:
     """The nested mapping of a settings object (inverse of :func:`from_mapping`); unset optional settings
-    (:func:`unset`: the ones only some vehicles take) are left out, and so is a ``faults`` group with no fault, so
-    that the mapping (and the campaign hashes made from it, ``campaigns/campaign_draws.py``) of a fault-free run
-    is what it was before faults could be scheduled.
+    (:func:`unset`: the ones only some vehicles take) are left out, and so is a ``faults`` group with no fault and
+    an empty ``reference.program``, so that the mapping (and the campaign hashes made from it,
+    ``campaigns/campaign_draws.py``) of a fault-free run on a schedule is what it was before faults and programs.
     """
     out = {}
     for f in dataclasses.fields(settings):
         val = getattr(settings, f.name)
-        if unset(f, val) or (isinstance(val, FaultSettings) and val == FaultSettings()):
+        if (unset(f, val) or (isinstance(val, FaultSettings) and val == FaultSettings())
+                or (f.metadata.get("omit_empty") and val == "")):
             continue
         if dataclasses.is_dataclass(val):
             out[f.name] = to_mapping(val)

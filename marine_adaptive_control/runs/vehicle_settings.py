@@ -24,6 +24,7 @@ from typing import Mapping, Optional, Tuple
 
 import numpy as np
 
+from ..core.excitation import ExcitationError, compile_program, parse_program
 from ..core.laws import Gains
 from ..core.protection import ActuatorLimits, ParameterBounds
 from ..vehicles import Vehicle, get
@@ -159,10 +160,12 @@ class VehicleSettings:
         gains: the core's validated gains (K (n, n), K_u (p, p), Γ (q, q), α (p,), λ).
         limits: the actuator limits (p,) of the simulator and the controller.
         bounds: the projection box of θ̂ (q,) and T̂ (p,).
-        schedule_times: set-point switch times [s] (N,).
+        schedule_times: set-point switch times [s] (N,): the settings' schedule, or the ones their
+            ``reference.program`` compiles to (:mod:`..core.excitation`).
         schedule_values: set-points (N, n), read-only.
         pid_gains: the PID baseline's gains, ``k_p`` ``k_v`` ``k_i`` ``i_max`` → one value per DOF (the settings'
             ``pid.*``, else the vehicle's :attr:`~..vehicles.Vehicle.pid_baseline`); None: the vehicle has none.
+        repeat_period: the schedule's repeat period [s]; None: it does not repeat.
     """
 
     settings: RunSettings
@@ -177,6 +180,7 @@ class VehicleSettings:
     schedule_times: np.ndarray
     schedule_values: np.ndarray
     pid_gains: Optional[Mapping[str, Tuple[float, ...]]] = None
+    repeat_period: Optional[float] = None
 
     @property
     def name(self) -> str:
@@ -242,15 +246,25 @@ def resolve(settings) -> VehicleSettings:
                             f"{outside}")
     if any(lo > hi for lo, hi in zip(per["reference.lower"], per["reference.upper"])):
         raise SettingsError("reference: every lower clamp must be ≤ its upper clamp")
-    times = np.array(r.schedule_times, float)
-    if len(r.schedule_values) != n * len(times):
-        raise SettingsError(f"reference.schedule_values: need {n} value(s) per switch time "
-                            f"({n * len(times)} in all), got {len(r.schedule_values)}")
-    if np.any(np.diff(times) <= 0):
-        raise SettingsError("reference.schedule_times: must be strictly increasing")
-    if r.repeat_period and r.repeat_period <= times[-1]:
-        raise SettingsError("reference.repeat_period: must exceed the last switch time (or be 0: no repeat)")
-    values = np.array(r.schedule_values, float).reshape(len(times), n)
+    try:
+        program = parse_program(r.program)
+        compiled = (None if program is None else
+                    compile_program(program, veh.dof_names, per["reference.lower"], per["reference.upper"]))
+    except ExcitationError as exc:
+        raise SettingsError(f"reference.program: {exc}") from None
+    if compiled is not None:
+        times, values, repeat = compiled.as_arrays()
+    else:
+        times = np.array(r.schedule_times, float)
+        if len(r.schedule_values) != n * len(times):
+            raise SettingsError(f"reference.schedule_values: need {n} value(s) per switch time "
+                                f"({n * len(times)} in all), got {len(r.schedule_values)}")
+        if np.any(np.diff(times) <= 0):
+            raise SettingsError("reference.schedule_times: must be strictly increasing")
+        if r.repeat_period and r.repeat_period <= times[-1]:
+            raise SettingsError("reference.repeat_period: must exceed the last switch time (or be 0: no repeat)")
+        values = np.array(r.schedule_values, float).reshape(len(times), n)
+        repeat = r.repeat_period or None
     pid = None
     given = {k: getattr(settings.pid, k) for k in PID_GAIN_NAMES if getattr(settings.pid, k)}
     if veh.pid_baseline is not None:
@@ -261,7 +275,8 @@ def resolve(settings) -> VehicleSettings:
     return VehicleSettings(settings=settings, vehicle=veh, sample_time=settings.sample_time,
                            true_values=MappingProxyType(truth), initial_estimates=MappingProxyType(init),
                            per=MappingProxyType(per), gains=gains, limits=limits, bounds=bounds,
-                           schedule_times=_frozen(times), schedule_values=_frozen(values), pid_gains=pid)
+                           schedule_times=_frozen(times), schedule_values=_frozen(values), pid_gains=pid,
+                           repeat_period=repeat)
 
 
 def default_settings(vehicle: str) -> RunSettings:
