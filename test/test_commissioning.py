@@ -271,9 +271,10 @@ def test_the_reference_never_needs_more_than_the_stated_fraction_of_the_rudder()
     s, h = c.settings, c.settings.sample_time
     ref = ReferenceModel(1, s.reference.omega, 1.0, s.reference.rate_limit, s.reference.lower, s.reference.upper, h,
                          angular=[True], x0=[0.0])
-    sched = SetpointSchedule(s.reference.schedule_times, s.reference.schedule_values, s.reference.repeat_period)
+    r = resolve(s)      # the file's reference.program, compiled to its schedule
+    sched = SetpointSchedule(r.schedule_times, r.schedule_values, r.repeat_period)
     traj = []
-    for k in range(int(round(s.reference.repeat_period / h))):
+    for k in range(int(round(r.repeat_period / h))):
         traj.append([float(a[0]) for a in ref.outputs()])
         ref.advance(sched(k * h))
     _, xd, xdd, xddd = np.array(traj).T

@@ -41,6 +41,7 @@ import yaml
 from marine_sim.sensors import PROFILE_NAMES, QUANTITIES, Channel, SensorError, SensorSuite, profile_channels
 
 from ..core.commissioning import COMMAND_FRACTION, CommissioningError, Design, Rough, RoughModel, derive
+from ..core.excitation import format_number
 from ..vehicles import get as get_vehicle
 from .example_registry import EXAMPLES
 from .settings import RunSettings, SettingsError, from_mapping
@@ -311,9 +312,7 @@ def commission(desc: VehicleDescription) -> Commissioned:
                        "actuator_feedback_sigma": desc.actuator_sigma(),
                        "vehicle_time_s": _r(design.tau_v)},
         "reference": {"omega": _r(design.omega_ref), "zeta": 1.0, "rate_limit": [_r(design.rate_limit)],
-                      "lower": [_r(lower)], "upper": [_r(upper)], "schedule_times": list(design.schedule_times),
-                      "schedule_values": [_r(v) for v in design.schedule_values],
-                      "repeat_period": design.repeat_period},
+                      "lower": [_r(lower)], "upper": [_r(upper)], "program": program_text(design)},
     }
     problems = truth_problems(veh, rough)     # the nodes validate true_values (the rough model here) by this
     if problems:
@@ -325,6 +324,19 @@ def commission(desc: VehicleDescription) -> Commissioned:
     except SettingsError as exc:   # a rule produced a value the settings refuse: say which
         raise CommissioningError(f"the derived settings are refused: {exc}") from None
     return Commissioned(desc, design, settings)
+
+
+def program_text(design) -> str:
+    """The excitation program of ``design`` as ``reference.program`` (:mod:`..core.excitation`): its levels (the
+    heading steps +A, 0, −A, 0 of a ship, the speed steps of a speed kind), each held for the designed segment,
+    repeating; it compiles to the design's switch times, set-points (rounded as the file writes them) and period.
+    """
+    dwells = {b - a for a, b in zip(design.schedule_times, design.schedule_times[1:] + (design.repeat_period,))}
+    if len(dwells) != 1 or design.schedule_times[0] != 0.0:
+        raise CommissioningError(f"the designed program is not equally spaced steps from t = 0: "
+                                 f"{design.schedule_times}, period {design.repeat_period:g}")
+    levels = "/".join(format_number(_r(v)) for v in design.schedule_values)
+    return f"steps:levels={levels},dwell={format_number(dwells.pop())},repeat=true"
 
 
 def _r(x: float) -> float:
@@ -411,10 +423,10 @@ def params_text(c: Commissioned) -> str:
         f"      lower: {p(s.reference.lower)}",
         f"      upper: {p(s.reference.upper)}" + ("" if k.angular else
                                                  "   # the top speed the thrust holds for the worst damping"),
-        "      # excitation program: " + ("heading steps +A, 0, −A, 0" if k.mode == "position" else "speed steps"),
-        f"      schedule_times: {p(s.reference.schedule_times)}",
-        f"      schedule_values: {p(s.reference.schedule_values)}",
-        f"      repeat_period: {f(s.reference.repeat_period)}",
+        "      # excitation program: " + ("heading steps +A, 0, −A, 0" if k.mode == "position" else "speed steps")
+        + f", each held {d.repeat_period / len(d.schedule_times):g} s, repeating (the guide Your own vehicle, "
+        "'Excitation programs')",
+        f'      program: "{s.reference.program}"',
     ]
     return "\n".join(lines) + "\n"
 
