@@ -6,7 +6,10 @@ set-point on the topic the controller listens to for that DOF (``reference/speed
 ``reference/heading`` for heading, ``reference/yaw_rate`` for yaw rate; see the controller's docs), in
 the topic's ROS convention (heading as a REP-103 ENU yaw, yaw rate about FLU z; the conversions are
 :data:`~marine_adaptive_control.ros.ros_bridge.SETPOINT_TOPICS`). Schedule values are in
-the core's convention (NED heading ψ, FRD yaw rate r), as in the config files.
+the core's convention (NED heading ψ, FRD yaw rate r), as in the config files. With ``reference.program`` set
+(an excitation program: heading steps, zigzag, speed steps, a sequence per DOF; :mod:`...core.excitation`) the
+schedule is the one the program compiles to, the same the offline runner and the controller's
+``setpoint_source: schedule`` follow.
 
 With ``vector_setpoints: true`` it publishes the whole set-point instead, as the controller's
 ``reference/pose`` (position mode: a PoseStamped in ``frame_id``, ENU, z = 0, a pure-yaw
