@@ -80,12 +80,11 @@ def get(name: str) -> Vehicle:
     Raises:
         UnknownVehicleError: the key is not registered.
     """
-    try:
-        return REGISTRY[name]
-    except (KeyError, TypeError):
-        pass
-    if name in FORMS:
-        return FORMS[name]
+    if isinstance(name, str):
+        if name in REGISTRY:
+            return REGISTRY[name]
+        if name in FORMS:
+            return FORMS[name]
     raise UnknownVehicleError(f"unknown vehicle {name!r}; choose one of {list(NAMES)}, or a damping form of a "
                               f"scalar kind: {list(FORM_KEYS)}") from None
 
