@@ -34,7 +34,8 @@ its own estimate, ``marine_adaptive_control.core.estimation.fill_unmeasured``; d
 Profiles (:data:`PROFILES`, sources in docs/guides/sensors.md): per vehicle ``ideal`` (the paper: every
 quantity, every controller sample, no noise), ``typical`` and ``harsh`` (3× the typical σ and bias).
 
-Numpy only; nothing of ``marine_adaptive_control`` is imported.
+Numpy and the vehicles' data (:mod:`marine_vehicle_data`) only; nothing of ``marine_adaptive_control`` is
+imported.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from marine_vehicle_data import ALL as VEHICLE_DATA
 
 from .faults import NO_FAULTS, FaultError, FaultSchedule
 
@@ -371,38 +374,11 @@ def _surviving(ch, lo, hi, lost) -> list:
 
 
 # -- profiles -----------------------------------------------------------------------------------
-#: Profile data per vehicle: quantity → (rate_hz, σ, bias, source), or a list of (components, rate_hz, σ, bias,
-#: source) for a quantity measured in parts (6 DOF). ``typical`` figures are sourced
-#: in docs/guides/sensors.md; ``harsh`` is ``typical`` with σ and bias × HARSH_FACTOR; ``ideal`` is the paper.
-TYPICAL = {
-    "rov_surge": {
-        "eta": (8.0, 0.0, 0.0, "DVL-integrated position at 8 Hz; not used by the velocity-mode law"),
-        "v": (8.0, 0.01, 0.0, "DVL surge velocity: single-ping noise 0.5-1 cm/s at 5-8 Hz"),
-        "v_dot": (100.0, 0.05, 0.0, "MEMS IMU linear acceleration: noise 0.02-0.05 m/s^2 at 100 Hz"),
-        "u": (20.0, 0.02, 0.0, "thruster RPM feedback: ~1 % of range at 10-50 Hz"),
-    },
-    "nomoto_ship": {
-        "eta": (10.0, 0.005, 0.0, "gyrocompass / GNSS compass heading: 0.1-1 deg at 1-10 Hz"),
-        "v": (50.0, 0.002, 0.0005, "MEMS IMU yaw rate: 0.001-0.005 rad/s per sample, bias 0.0005 rad/s"),
-        "u": (20.0, 0.002, 0.0, "rudder angle feedback: ~1 % of range at 10-50 Hz"),
-    },
-    # 6 DOF: η, v and v̇ measured in parts (Channel.components) by the sensors a BlueROV2 Heavy carries;
-    # entries (components, rate_hz, σ, bias, source). v̇: the linear half only, from the accelerometer
-    # (nothing measures angular acceleration; the controller estimates that half, docs/guides/sensors.md).
-    "bluerov2_heavy": {
-        "eta": [((0, 1), 1.0, 0.2, 0.0, "USBL position fix (x, y): 0.1-1 m noise at 0.5-2 Hz"),
-                ((2,), 20.0, 0.01, 0.0, "pressure depth sensor (z): about 1 cm noise at 10-50 Hz"),
-                ((3, 4, 5), 10.0, (0.0017, 0.0017, 0.0087), 0.0, "AHRS attitude (roll, pitch, heading): "
-                 "0.1-1 deg noise at 1-10 Hz (0.1 deg roll/pitch, 0.5 deg heading)")],
-        "v": [((0, 1, 2), 5.0, 0.01, 0.0, "DVL body velocity (u, v, w): 0.5-1 cm/s single-ping noise at 5-8 Hz"),
-              ((3, 4, 5), 100.0, 0.002, 0.0005,
-               "MEMS IMU angular rate (p, q, r): 0.001-0.005 rad/s per sample at 100 Hz, bias 0.0005 rad/s")],
-        "v_dot": [((0, 1, 2), 100.0, 0.05, 0.0, "MEMS IMU linear acceleration (u̇, v̇, ẇ): 0.02-0.05 m/s^2 at "
-                   "50-200 Hz, the specific force with gravity (AHRS attitude) and ω × v (gyro, DVL) removed")],
-        "u": (20.0, 0.9, 0.0, "thruster feedback (ESC RPM telemetry as thrust): ~1 % of the T200's 90 N range "
-              "at 10-50 Hz (the stock Basic ESC has none)"),
-    },
-}
+#: Profile data per vehicle, read from each vehicle's own data (``marine_vehicle_data.<vehicle>``, its
+#: ``DATA.typical_sensors``): quantity → (rate_hz, σ, bias, source), or a list of (components, rate_hz, σ, bias,
+#: source) for a quantity measured in parts (6 DOF). ``typical`` figures are sourced in docs/guides/sensors.md;
+#: ``harsh`` is ``typical`` with σ and bias × HARSH_FACTOR; ``ideal`` is the paper.
+TYPICAL = {name: data.typical_sensors for name, data in VEHICLE_DATA.items() if data.typical_sensors is not None}
 HARSH_FACTOR = 3.0
 PROFILE_NAMES = ("ideal", "typical", "harsh")
 

@@ -110,6 +110,24 @@ WU2018_ESTIMATES = dict(
            112.8 - 114.8, 0.02 * 112.8),
     **{k: 0.1 for k in TIME_CONSTANTS})
 
+#: Typical sensors of this vehicle (the ``typical`` profile of :mod:`marine_sim.sensors`; sources in
+#: docs/guides/sensors.md): η, v and v̇ measured in parts (``Channel.components``) by the sensors a BlueROV2 Heavy
+#: carries; entries (components, rate_hz, σ, bias, source). v̇: the linear half only, from the accelerometer
+#: (nothing measures angular acceleration; the controller estimates that half, docs/guides/sensors.md).
+TYPICAL_SENSORS = {
+    "eta": [((0, 1), 1.0, 0.2, 0.0, "USBL position fix (x, y): 0.1-1 m noise at 0.5-2 Hz"),
+            ((2,), 20.0, 0.01, 0.0, "pressure depth sensor (z): about 1 cm noise at 10-50 Hz"),
+            ((3, 4, 5), 10.0, (0.0017, 0.0017, 0.0087), 0.0, "AHRS attitude (roll, pitch, heading): "
+             "0.1-1 deg noise at 1-10 Hz (0.1 deg roll/pitch, 0.5 deg heading)")],
+    "v": [((0, 1, 2), 5.0, 0.01, 0.0, "DVL body velocity (u, v, w): 0.5-1 cm/s single-ping noise at 5-8 Hz"),
+          ((3, 4, 5), 100.0, 0.002, 0.0005,
+           "MEMS IMU angular rate (p, q, r): 0.001-0.005 rad/s per sample at 100 Hz, bias 0.0005 rad/s")],
+    "v_dot": [((0, 1, 2), 100.0, 0.05, 0.0, "MEMS IMU linear acceleration (u̇, v̇, ẇ): 0.02-0.05 m/s^2 at "
+               "50-200 Hz, the specific force with gravity (AHRS attitude) and ω × v (gyro, DVL) removed")],
+    "u": (20.0, 0.9, 0.0, "thruster feedback (ESC RPM telemetry as thrust): ~1 % of the T200's 90 N range "
+          "at 10-50 Hz (the stock Basic ESC has none)"),
+}
+
 DATA = VehicleData(
     name="bluerov2_heavy",
     dof_names=("surge", "sway", "heave", "roll", "pitch", "yaw"),
@@ -118,4 +136,5 @@ DATA = VehicleData(
     time_constant_names=TIME_CONSTANTS,
     true_values=dict(TRUE_THETA, **{k: TIME_CONSTANT_S for k in TIME_CONSTANTS}),
     thrusters=THRUSTERS,
+    typical_sensors=TYPICAL_SENSORS,
 )

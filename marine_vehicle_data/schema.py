@@ -39,6 +39,11 @@ class VehicleData:
             the paper's normalised units), read-only.
         thrusters: the thruster layout when the input matrix follows from geometry (None when B is
             given by the model, as for the 1-DOF examples where B = 1).
+        typical_sensors: the vehicle's ``typical`` sensor profile (:data:`marine_sim.sensors.TYPICAL`, sources in
+            docs/guides/sensors.md), read-only: measured quantity (``eta``, ``v``, ``v_dot``, ``u``) → (rate_hz,
+            σ, bias, source), or a list of (components, rate_hz, σ, bias, source) for a quantity measured in
+            parts; a quantity left out is not measured. None: the vehicle has no typical profile (``ideal``
+            only).
     """
 
     name: str
@@ -48,9 +53,12 @@ class VehicleData:
     time_constant_names: Tuple[str, ...]
     true_values: Mapping[str, float]
     thrusters: Optional[Tuple[Thruster, ...]] = None
+    typical_sensors: Optional[Mapping[str, object]] = None
 
     def __post_init__(self):
         object.__setattr__(self, "true_values", MappingProxyType(dict(self.true_values)))
+        if self.typical_sensors is not None:
+            object.__setattr__(self, "typical_sensors", MappingProxyType(dict(self.typical_sensors)))
         names = self.parameter_names + self.time_constant_names
         if set(names) != set(self.true_values) or len(set(names)) != len(names):
             raise ValueError(f"{self.name}: true_values must name each parameter and time constant once")

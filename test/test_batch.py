@@ -20,6 +20,7 @@ from marine_adaptive_control.runs.batch_runs import build_batch, run_batch
 from marine_adaptive_control.runs.examples import make_plant, run, summarize_log, true_values
 from marine_adaptive_control.runs.sensor_runs import longest_stay
 from marine_adaptive_control.runs.settings import SettingsError, config_dir, load_yaml
+from marine_adaptive_control.vehicles import make_vehicle
 from marine_sim.models.batch_plants import BatchScalarPlant
 
 pytestmark = pytest.mark.offline
@@ -182,7 +183,8 @@ def test_batch_plant_is_the_scalar_plant():
             N = 6
             m, d, T = rng.uniform(1, 8, N), rng.uniform(0.5, 2, N), rng.uniform(0.1, 3, N)
             lim = s.limits
-            bp = BatchScalarPlant(kind, m, d, T, N, u_min=lim.u_min[0], u_max=lim.u_max[0], rate_max=lim.rate_max[0])
+            bp = BatchScalarPlant(make_vehicle(kind).regressor.batch_damping, m, d, T, N, u_min=lim.u_min[0],
+                                  u_max=lim.u_max[0], rate_max=lim.rate_max[0])
             x0 = rng.normal(size=(N, 3)) * [1.0, 1.0, 3.0]
             bp.eta, bp.v, bp.u = x0[:, 0].copy(), x0[:, 1].copy(), x0[:, 2].copy()
             u_c = rng.normal(size=N) * 12.0          # beyond the ±10 limits for some runs

@@ -23,8 +23,8 @@ from pathlib import Path
 import pytest
 
 import marine_vehicle_data
-from marine_adaptive_control.core.batch import BATCH_VEHICLES
 from marine_adaptive_control.runs import example_registry as reg
+from marine_adaptive_control.runs.batch_runs import BATCH_VEHICLES
 from marine_adaptive_control.runs.settings import read_parameter_file
 from marine_adaptive_control.vehicles import REGISTRY, VehicleFrames
 
@@ -33,18 +33,6 @@ pytestmark = pytest.mark.offline
 REPO = Path(__file__).resolve().parent.parent
 #: The package sources scanned for name branches.
 SOURCE_ROOTS = ("marine_adaptive_control", "marine_sim", "marine_vehicle_data")
-#: Files outside the registry that still branch on a vehicle's or example's name, and why they are not
-#: data yet. The scan fails on a hit in any other file, and on a file listed here that no longer has one
-#: (then take it off the list).
-PENDING = {
-    "marine_adaptive_control/core/batch.py": "the batch core's scalar regressor and its vehicles (BATCH_VEHICLES) "
-                                             "by vehicle key",
-    "marine_adaptive_control/core/batch_estimation.py": "the batch observers' regressor by vehicle key",
-    "marine_sim/models/batch_plants.py": "the batch plant's damping term by vehicle key",
-    "marine_sim/sensors.py": "the typical sensor profile of each vehicle, a dict by vehicle key",
-}
-
-
 def _vehicle_names():
     names = set(REGISTRY)
     for mod in pkgutil.iter_modules(marine_vehicle_data.__path__):
@@ -109,18 +97,11 @@ def _sources():
 
 
 def test_no_code_branches_on_an_example_or_vehicle_name():
-    hits = {}
-    for rel, text in _sources():
-        if not _allowed(rel):
-            found = name_branches(text, rel)
-            if found:
-                hits[rel] = found
-    new = [h for rel, found in hits.items() if rel not in PENDING for h in found]
-    assert not new, ("code outside the example registry and the vehicles' own modules decides by a name; make "
-                     "it data on the registry entry (example_registry.Example) or on the vehicle "
-                     "(vehicles.Vehicle, its parameter_names ...):\n" + "\n".join(new))
-    fixed = sorted(set(PENDING) - set(hits))
-    assert not fixed, f"no name branch left in {fixed}: take them off PENDING"
+    hits = [h for rel, text in _sources() if not _allowed(rel) for h in name_branches(text, rel)]
+    assert not hits, ("code outside the example registry and the vehicles' own modules decides by a name; make "
+                      "it data on the registry entry (example_registry.Example) or on the vehicle "
+                      "(vehicles.Vehicle, its parameter_names, its regressor's batch_damping, its data's "
+                      "typical_sensors ...):\n" + "\n".join(hits))
 
 
 @pytest.mark.parametrize("source, expected", [

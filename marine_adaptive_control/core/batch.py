@@ -43,8 +43,15 @@ from .protection import (
 from .reference import ReferenceModel
 from .runner import read_horizon
 
-#: Scalar vehicles the batch core implements, with their regressor (40) / (44).
-BATCH_VEHICLES = ("rov_surge", "nomoto_ship")
+#: The scalar damping laws the batch core implements (a regressor's ``batch_damping``, :mod:`.regressors`):
+#: ``quadratic`` d₀|v|v with Φ = [a, |v| b] (40), ``linear`` d v with Φ = [a, b] (44).
+BATCH_DAMPING = ("quadratic", "linear")
+
+
+def _refuse_damping(damping, what):
+    if damping not in BATCH_DAMPING:
+        raise ValueError(f"the batch core implements the scalar paper damping laws ({', '.join(BATCH_DAMPING)}), "
+                         f"not {what}")
 
 
 def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_prev, lead=None,
@@ -60,9 +67,11 @@ def batch_held_command(u, u_d_dot, u_tilde, coupling, T_hat, h, k_u, u_d_dot_pre
                         lead=lead, correction=correction)
 
 
-def _regressor(kind, a, b, v, a_dot, b_dot, v_dot):
-    """(Φ, Φ̇), each (N, 2), of (40) Φ = [a, |v| b] or (44) Φ = [a, b] (see :mod:`.regressors`)."""
-    if kind == "rov_surge":
+def _regressor(damping, a, b, v, a_dot, b_dot, v_dot):
+    """(Φ, Φ̇), each (N, 2), of (40) Φ = [a, |v| b] (``damping`` ``"quadratic"``) or (44) Φ = [a, b]
+    (``"linear"``) (see :mod:`.regressors`).
+    """
+    if damping == "quadratic":
         av = np.abs(v)
         Phi = np.stack((a, av * b), axis=-1)
         Phi_dot = np.stack((a_dot, np.sign(v) * v_dot * b + av * b_dot), axis=-1)  # d/dt |v| b
@@ -101,6 +110,8 @@ def _column(x, N):
 class BatchController:
     """N sampled adaptive controllers of one scalar vehicle kind (see the module docstring).
 
+    ``damping`` is the kind's damping law, one of :data:`BATCH_DAMPING` (its regressor's ``batch_damping``).
+
     Build it with :meth:`from_controllers` from N single-run :class:`~.controller.SampledController`
     objects, which validates each run's settings exactly as the single-run path does.
 
@@ -110,15 +121,14 @@ class BatchController:
     is kept, and the caller ends those runs.
     """
 
-    def __init__(self, kind, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
+    def __init__(self, damping, mode, *, adaptive, actuator_model, hold_time, reference: ReferenceModel,
                  k, k_u, gamma, alpha, lam, theta0, T0, limits: ActuatorLimits, theta_bounds, T_bounds,
                  freeze_on_saturation, dead_zone, excitation_threshold, angular, config: EstimatorConfig = PAPER,
                  adaptation_time=0.0, saturation_error=(0.0, 0.0)):
-        if kind not in BATCH_VEHICLES:
-            raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
+        _refuse_damping(damping, repr(damping))
         if mode not in ("velocity", "position"):
             raise ValueError(f"mode must be velocity or position, got {mode!r}")
-        self.kind, self.mode = kind, mode
+        self.damping, self.mode = damping, mode
         self.adaptive, self.actuator_model = bool(adaptive), bool(actuator_model)
         self.hold_time = hold_time
         self.reference = reference
@@ -198,8 +208,8 @@ class BatchController:
         c0 = ctrls[0]
         law0 = c0.law
         kind = law0.vehicle.name
-        if kind not in BATCH_VEHICLES:
-            raise ValueError(f"the batch core implements {BATCH_VEHICLES}, not {kind!r}")
+        damping = law0.vehicle.regressor.batch_damping
+        _refuse_damping(damping, f"vehicle {kind!r} (its regressor's batch_damping is {damping!r})")
         key = (kind, law0.mode, law0.adaptive, law0.actuator_model, law0.hold_correction, law0.h, c0.h)
         for c in ctrls:
             if not isinstance(c, SampledController):
@@ -227,7 +237,7 @@ class BatchController:
                                    [r.upper[0] for r in refs], c0.h, angular=[bool(r.angular[0]) for r in refs])
         limits = ActuatorLimits(col(lambda c: c.limits.lower[0]), col(lambda c: c.limits.upper[0]),
                                 col(lambda c: c.limits.rate[0]))
-        batch = cls(kind, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
+        batch = cls(damping, law0.mode, adaptive=law0.adaptive, actuator_model=law0.actuator_model,
                    hold_time=law0.h if law0.hold_correction else None,
                    reference=reference, k=col(lambda c: c.law.gains.K[0, 0]), k_u=col(lambda c: c.law.gains.K_u[0, 0]),
                    gamma=np.array([np.diag(c.law.gains.Gamma) for c in ctrls]),
@@ -253,7 +263,7 @@ class BatchController:
             v_d, v_d_dot, v_d_ddot = ref[0], ref[1], ref[2]
             v_t = v - v_d                                            # ṽ = v − v_d
             v_t_dot = v_dot - v_d_dot
-            Phi, Phi_dot = _regressor(self.kind, v_d_dot, v_d, v, v_d_ddot, v_d_dot, v_dot)   # Φ(v̇_d, v_d, v)  (7)
+            Phi, Phi_dot = _regressor(self.damping, v_d_dot, v_d, v, v_d_ddot, v_d_dot, v_dot)   # Φ(v̇_d, v_d, v)  (7)
             theta_dot = self.neg_gamma * (Phi * v_t[:, None]) if self.adaptive else self._zeros2   # (21)
             if self.adaptation_gain is not None and self.adaptive:
                 theta_dot = self.adaptation_gain[:, None] * theta_dot   # Γ(t) = γΓ (21), as laws.CascadedLaw
@@ -273,7 +283,7 @@ class BatchController:
         s = eta_dot - eta_r_dot                                      # s = η̇ − η̇_r  (28)–(29)
         s_dot = eta_ddot - eta_r_ddot
         # v_r = J⁻¹η̇_r (31), v̇_r (32) and v̈_r with J = I
-        Phi, Phi_dot = _regressor(self.kind, eta_r_ddot, eta_r_dot, v, eta_r_dddot, eta_r_ddot, v_dot)  # (30)
+        Phi, Phi_dot = _regressor(self.damping, eta_r_ddot, eta_r_dot, v, eta_r_dddot, eta_r_ddot, v_dot)  # (30)
         theta_dot = self.neg_gamma * (Phi * s[:, None]) if self.adaptive else self._zeros2   # (35)
         if self.adaptation_gain is not None and self.adaptive:
             theta_dot = self.adaptation_gain[:, None] * theta_dot   # Γ(t) = γΓ (35), as laws.CascadedLaw
@@ -297,16 +307,16 @@ class BatchController:
         miss = (a1 - a0) - (h * ad0 + (0.5 * h) * step0)
         miss_rate = step1 - step0
         z = self._zeros
-        G_miss = np.vecdot(_regressor(self.kind, a0, z, v, miss, z, z)[1], self.theta_hat)
-        G_rate = np.vecdot(_regressor(self.kind, a0, z, v, miss_rate, z, z)[1], self.theta_hat)
+        G_miss = np.vecdot(_regressor(self.damping, a0, z, v, miss, z, z)[1], self.theta_hat)
+        G_rate = np.vecdot(_regressor(self.damping, a0, z, v, miss_rate, z, z)[1], self.theta_hat)
         return G_miss - lead * G_rate
 
     def _inertia(self, v):
         """M̂ (N,) = Φ(1, 0, v)θ̂ − Φ(0, 0, v)θ̂ per run: :meth:`.regressors.Regressor.inertia` for one DOF."""
         z, one = self._zeros, np.ones_like(v)
         th = self.theta_hat
-        base = np.vecdot(_regressor(self.kind, z, z, v, z, z, z)[0], th)
-        return np.vecdot(_regressor(self.kind, one, z, v, z, z, z)[0], th) - base
+        base = np.vecdot(_regressor(self.damping, z, z, v, z, z, z)[0], th)
+        return np.vecdot(_regressor(self.damping, one, z, v, z, z, z)[0], th) - base
 
     def _mean_acceleration_correction(self, eta, v, v_dot, ref, u_d_dot, lead):
         """:meth:`.laws.CascadedLaw.mean_acceleration_correction` for every run (B = B⁺ = 1)."""
@@ -349,7 +359,7 @@ class BatchController:
             eta_d, v_d, v_d_dot = self._zeros, ref[0], ref[1]
         else:                                                        # J = I, J̇ = 0
             eta_d, v_d, v_d_dot = ref[0], ref[1], ref[2]
-        phi_d = best.regressor(self.kind, v_d_dot, v_d, v_d)        # Φ_d = Φ(v̇_d, v_d, v_d, η_d)
+        phi_d = best.regressor(self.damping, v_d_dot, v_d, v_d)        # Φ_d = Φ(v̇_d, v_d, v_d, η_d)
         f = self.adaptation_filter
         theta_dot = self.neg_gamma * (f("phi", phi_d) * f("e", error)[:, None])   # −Γ Φ_dᵀ e  (21)/(35)
         if self.adaptation_gain is not None:
@@ -374,7 +384,7 @@ class BatchController:
 
     def model_acceleration(self, eta, v, u):
         """v̇̂ (N,) from the current θ̂ without an acceleration sensor (:func:`.batch_estimation.model_acceleration`)."""
-        return best.model_acceleration(self.kind, self.theta_hat, v, u)
+        return best.model_acceleration(self.damping, self.theta_hat, v, u)
 
     # -- one sample (controller.SampledController.step) -----------------------------------------
     def step(self, eta, v, v_dot, u, setpoint):
@@ -401,7 +411,7 @@ class BatchController:
             eta = self.position_observer.update(eta, v, self.h)
             v = self.position_observer.rate(v)       # v − b̂ (with its bias state)
         if self.rate_observer is not None:           # the model's rate, corrected (.estimation.RateObserver)
-            v = self.rate_observer.update(self.kind, v, self.theta_hat, u, self.h)
+            v = self.rate_observer.update(self.damping, v, self.theta_hat, u, self.h)
         if v_dot is None:                            # no acceleration sensor: the model-based estimate
             v_dot = self.model_acceleration(eta, v, u)
         accel_ok = np.isfinite(v_dot)                # the single run raises NonFiniteError otherwise

@@ -19,14 +19,16 @@ from .estimation import _within_hold, arc_mean_factor, implicit_factor, rate_ste
 from .kinematics import wrap_angle
 
 
-def regressor(kind, a, b, v):
-    """Φ(a, b, v) (N, 2) of (40) [a, |v| b] or (44) [a, b] (:mod:`.regressors`)."""
-    if kind == "rov_surge":
+def regressor(damping, a, b, v):
+    """Φ(a, b, v) (N, 2) of (40) [a, |v| b] (``damping`` ``"quadratic"``) or (44) [a, b] (``"linear"``)
+    (:mod:`.regressors`, ``Regressor.batch_damping``).
+    """
+    if damping == "quadratic":
         return np.stack((a, np.abs(v) * b), axis=-1)
     return np.stack((a, b), axis=-1)
 
 
-def model_acceleration(kind, theta_hat, v, u):
+def model_acceleration(damping, theta_hat, v, u):
     """v̇̂ = M̂⁻¹(B u − Ĉv − D̂v) (N,): :meth:`.estimation.ModelAcceleration.estimate` for N scalar runs.
 
     M̂ = Φ(1, 0, v)θ̂ − Φ(0, 0, v)θ̂ and Ĉv + D̂v = Φ(0, v, v)θ̂ through the same BLAS dots (``np.vecdot``, see
@@ -34,9 +36,9 @@ def model_acceleration(kind, theta_hat, v, u):
     (M̂ = 0) is returned as it is; the caller marks the run failed (the single run raises there).
     """
     zero, one = np.zeros_like(v), np.ones_like(v)
-    base = np.vecdot(regressor(kind, zero, zero, v), theta_hat)
-    M = np.vecdot(regressor(kind, one, zero, v), theta_hat) - base
-    rhs = u - np.vecdot(regressor(kind, zero, v, v), theta_hat)      # B u with B = 1
+    base = np.vecdot(regressor(damping, zero, zero, v), theta_hat)
+    M = np.vecdot(regressor(damping, one, zero, v), theta_hat) - base
+    rhs = u - np.vecdot(regressor(damping, zero, v, v), theta_hat)      # B u with B = 1
     return rhs / M
 
 
@@ -68,15 +70,15 @@ class RateObserver:
         self.v_hat = None
         self._u_prev = None
 
-    def update(self, kind, v, theta_hat, u, h):
+    def update(self, damping, v, theta_hat, u, h):
         """v̂_k = v̂⁻_k + L (v_k − v̂⁻_k), v̂⁻_k = v̂_{k−1} + h â(θ̂, v̂_{k−1}, (u_{k−1} + u_k)/2)."""
         if self.v_hat is None:
             self.v_hat = v.copy()
         else:
             u_mid = 0.5 * (self._u_prev + u)
-            a = model_acceleration(kind, theta_hat, self.v_hat, u_mid)   # linearly implicit, as the single run
-            a = a / implicit_factor(a, model_acceleration(kind, theta_hat, self.v_hat + rate_step(self.v_hat), u_mid),
-                                    self.v_hat, h)
+            a = model_acceleration(damping, theta_hat, self.v_hat, u_mid)   # linearly implicit, as the single run
+            a = a / implicit_factor(a, model_acceleration(damping, theta_hat, self.v_hat + rate_step(self.v_hat),
+                                                          u_mid), self.v_hat, h)
             pred = self.v_hat + h * a
             self.v_hat = pred + self.gain * (v - pred)
         self._u_prev = u.copy()
@@ -147,12 +149,12 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None, windows=None
     """:func:`.estimation.align_to_now` for N runs: held or delayed samples predicted to now by their ages,
     averaged windows (``windows``) along the actuator's arc and the model.
 
-    ``controller`` is the :class:`.batch.BatchController` (its θ̂, T̂ and kind); shapes (N,).
+    ``controller`` is the :class:`.batch.BatchController` (its θ̂, T̂ and damping law); shapes (N,).
     """
     tau_v, tau_eta, tau_u = (float(ages.get(k, 0.0)) for k in ("v", "eta", "u"))
     h = controller.h
     if tau_v > 0.0:
-        a = v_dot if v_dot is not None else model_acceleration(controller.kind, controller.theta_hat, v, u)
+        a = v_dot if v_dot is not None else model_acceleration(controller.damping, controller.theta_hat, v, u)
         v = v + tau_v * a                                            # (1)
     if tau_eta > 0.0:
         eta = eta + tau_eta * v                                      # (2) with J = I
@@ -164,7 +166,7 @@ def align_to_now(controller, eta, v, v_dot, u, ages, u_c_prev=None, windows=None
     win_a = _within_hold(windows, "v_dot", h)
     if u_c_prev is not None and win_a is not None and v_dot is not None:
         u_a = u_c_prev + arc_mean_factor(win_a, controller.T_hat) * (u - u_c_prev)
-        a_now = model_acceleration(controller.kind, controller.theta_hat, v, u)
-        a_then = model_acceleration(controller.kind, controller.theta_hat, v - float(np.mean(win_a)) * v_dot, u_a)
+        a_now = model_acceleration(controller.damping, controller.theta_hat, v, u)
+        a_then = model_acceleration(controller.damping, controller.theta_hat, v - float(np.mean(win_a)) * v_dot, u_a)
         v_dot = v_dot + (a_now - a_then)                             # (1) over the window's age
     return eta, v, v_dot, u

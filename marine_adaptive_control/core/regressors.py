@@ -19,6 +19,9 @@ class Regressor:
 
     n: int
     names: tuple
+    #: The scalar damping law the batch core (:mod:`.batch`) implements for this regressor: ``"quadratic"``
+    #: (d₀|v|v, (40)) or ``"linear"`` (d v, (44)); None where the batch core does not run it.
+    batch_damping = None
 
     @property
     def q(self) -> int:
@@ -83,6 +86,8 @@ class ScalarDampingRegressor(Regressor):
         self.quadratic = damping in ("quadratic", "linear_quadratic")
         #: True for the kind's paper form (no bias, the default damping)
         self.default_form = damping == self.default_damping and not bias
+        #: the batch core runs the paper form only (Φ = [a, |v| b] or [a, b], θ of two entries)
+        self.batch_damping = damping if self.default_form else None
         self.names = (("m",) + ((self.linear_name,) if self.linear else ()) + (("d0",) if self.quadratic else ())
                       + (("b",) if bias else ()))
 

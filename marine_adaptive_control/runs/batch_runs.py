@@ -16,12 +16,16 @@ import numpy as np
 from marine_sim.batch_sensors import BatchSensorSuite
 from marine_sim.models.batch_plants import BatchScalarPlant
 
-from ..core.batch import BATCH_VEHICLES, BatchController, simulate_batch
+from ..core.batch import BATCH_DAMPING, BatchController, simulate_batch
 from ..core.errors import GainError
-from ..vehicles import make_vehicle
+from ..vehicles import REGISTRY, make_vehicle
 from .analysis import TOLERANCES
 from .assembly import make_controller, make_plant, make_schedule, make_sensors, resolve, run
 from .settings import SettingsError
+
+#: The registered vehicles the batch core runs: those whose regressor's ``batch_damping`` is one of the scalar
+#: damping laws it implements (:data:`~..core.batch.BATCH_DAMPING`), in registry order.
+BATCH_VEHICLES = tuple(name for name, veh in REGISTRY.items() if veh.spec().regressor.batch_damping in BATCH_DAMPING)
 
 
 def check_batchable(settings) -> None:
@@ -148,7 +152,7 @@ def build_batch(settings_list, law_name=None, sensors=None, estimator=None):
 
     mass, damping = veh.parameter_names          # a scalar vehicle's θ = (m, d): the names are its own
     (lag,) = veh.time_constant_names
-    plant = BatchScalarPlant(s0.vehicle, [t[mass] for t in truths], [t[damping] for t in truths],
+    plant = BatchScalarPlant(veh.regressor.batch_damping, [t[mass] for t in truths], [t[damping] for t in truths],
                              [t[lag] for t in truths], len(settings_list), substeps=s0.substeps,
                              u_min=lim("lower", -np.inf), u_max=lim("upper", np.inf), rate_max=lim("rate", np.inf),
                              faults=s0.faults.events)

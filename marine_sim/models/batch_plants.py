@@ -26,8 +26,8 @@ from ..faults import NO_FAULTS, FaultSchedule
 #: The clip ufunc: min(max(x, lo), hi) elementwise in one call (np.clip wraps it in Python code).
 _clip = np._core.umath.clip
 
-#: Damping laws of the scalar vehicles: ``rov_surge`` d₀|v|v (40), ``nomoto_ship`` d v (44).
-KINDS = ("rov_surge", "nomoto_ship")
+#: Damping laws of the scalar plants: ``quadratic`` d₀|v|v (40), ``linear`` d v (44).
+DAMPING_LAWS = ("quadratic", "linear")
 DEFAULT_SUBSTEPS = 20
 
 
@@ -44,7 +44,8 @@ class BatchScalarPlant:
     """N scalar vehicles (40)–(41) or (44)–(45), stepped together.
 
     Args:
-        kind: ``"rov_surge"`` or ``"nomoto_ship"``.
+        damping: the damping law, ``"quadratic"`` d₀|v|v (40) or ``"linear"`` d v (44) (the builder passes the
+            vehicle regressor's ``batch_damping``).
         m, d, T: inertia, damping (d₀ or d) and actuator time constant, each scalar or (N,).
         n_runs: N.
         substeps: RK4 steps per hold interval (as the single-run plant).
@@ -54,11 +55,11 @@ class BatchScalarPlant:
             eff·u of a thrust loss and a constant force F (v̇ gains F/m), with the same operations.
     """
 
-    def __init__(self, kind, m, d, T, n_runs, substeps=DEFAULT_SUBSTEPS, u_min=-np.inf, u_max=np.inf,
+    def __init__(self, damping, m, d, T, n_runs, substeps=DEFAULT_SUBSTEPS, u_min=-np.inf, u_max=np.inf,
                  rate_max=np.inf, faults=None):
-        if kind not in KINDS:
-            raise ValueError(f"batch plant kind must be one of {KINDS}, got {kind!r}")
-        self.kind = kind
+        if damping not in DAMPING_LAWS:
+            raise ValueError(f"batch plant damping law must be one of {DAMPING_LAWS}, got {damping!r}")
+        self.damping_law = damping
         self.N = N = int(n_runs)
         if N < 1:
             raise ValueError("a batch needs at least one run")
@@ -112,7 +113,7 @@ class BatchScalarPlant:
     # -- model ----------------------------------------------------------------------------------
     def _damping(self, v):
         """D(v)v: d₀|v|v (40) or d v (44), as the single-run plant's ``forces`` computes it."""
-        if self.kind == "rov_surge":
+        if self.damping_law == "quadratic":
             return self.d * np.abs(v) * v
         return self.d * v
 
@@ -155,7 +156,7 @@ class BatchScalarPlant:
         tmp = np.empty(N)
         dt = h / self.substeps
         c2, c6 = 0.5 * dt, dt / 6.0
-        rov = self.kind == "rov_surge"
+        quadratic = self.damping_law == "quadratic"
         d, m_inv, T_inv, lo, hi = self.d, self._m_inv, self._T_inv, self._neg_rate, self.rate_max
         eff, tau = self._eff, self._tau                           # faults (None: none active)
         thrust = np.empty(N)
@@ -165,7 +166,7 @@ class BatchScalarPlant:
                 # K ← ẋ at S = [η; v; u]: (2), (40)/(44), (3)
                 v, u = S[1], S[2]
                 copyto(K[0], v)                                   # η̇ = v   (2)
-                if rov:                                           # (u − d₀|v|v)/m   (40)
+                if quadratic:                                     # (u − d₀|v|v)/m   (40)
                     absolute(v, out=tmp)
                     mul(d, tmp, out=tmp)
                     mul(tmp, v, out=tmp)
