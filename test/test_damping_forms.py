@@ -117,3 +117,16 @@ def test_true_value_ranges_follow_the_form():
     assert not both["m"].contains(0.0)
     only = truth_ranges(vehicles.get("rov_surge:linear"))
     assert not only["d1"].contains(0.0) and only["d1"].contains(77.6)
+
+
+def test_the_batch_core_reads_the_damping_law_from_the_regressor():
+    """The batch core and its plant take the law from the regressor's data, not from the vehicle's key."""
+    from marine_adaptive_control.core.batch import BATCH_DAMPING
+    from marine_adaptive_control.runs.batch_runs import BATCH_VEHICLES
+    assert RovSurgeRegressor().batch_damping == "quadratic" and NomotoRegressor().batch_damping == "linear"
+    assert RovSurgeRegressor("linear").batch_damping is None          # a form the batch core does not run
+    assert NomotoRegressor(bias=True).batch_damping is None
+    assert set(BATCH_DAMPING) == {"quadratic", "linear"}
+    assert BATCH_VEHICLES == ("rov_surge", "nomoto_ship")                # in registry order, as before
+    assert set(BATCH_VEHICLES) == {k for k in vehicles.KEYS if vehicles.make_vehicle(k).regressor.batch_damping}
+    assert vehicles.make_vehicle("vessel_3dof").regressor.batch_damping is None

@@ -325,3 +325,16 @@ def test_stream_window_ages_equal_the_suite_window_ages(vehicle):
             got = windows.window_ages(q, k * 100_000_000, t)
             assert np.array_equal(got, want), (q, k, got, want)
             assert np.mean(want) == pytest.approx(suite.ages(t)[q], abs=1e-15)
+
+
+def test_typical_profiles_are_the_vehicles_own_data():
+    """Each vehicle's typical figures sit in its data module; the profile table is built from them."""
+    import marine_vehicle_data
+    from marine_vehicle_data import nomoto_ship
+    assert TYPICAL == {k: d.typical_sensors for k, d in marine_vehicle_data.ALL.items() if d.typical_sensors}
+    assert set(TYPICAL) == {"rov_surge", "nomoto_ship", "bluerov2_heavy"}
+    assert dict(TYPICAL["nomoto_ship"]) == nomoto_ship.TYPICAL_SENSORS
+    assert marine_vehicle_data.ALL["vessel_3dof"].typical_sensors is None
+    with pytest.raises(SensorError, match=r"no 'typical' sensor profile for vehicle 'vessel_3dof'; profiles exist "
+                                          r"for \['bluerov2_heavy', 'nomoto_ship', 'rov_surge'\]"):
+        make_suite("vessel_3dof", "typical")
