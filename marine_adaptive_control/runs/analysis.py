@@ -21,6 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..core import actuator_health
 from ..core.learning_status import LearningMonitorConfig, summarize_series
 from ..core.model_fit import ModelFitConfig, fit_series
 from ..core.reference import SetpointSchedule
@@ -68,7 +69,84 @@ def summarize_log(settings: RunSettings, log) -> dict:
         "max_abs_u_c": float(np.max(np.abs(log["u_c"]))),
         "learning": learning_summary(settings, log),
         "model_fit": model_fit_summary(r, log),
+        "actuator_health": actuator_health_summary(r, log),
     }
+
+
+def health_config(resolved) -> actuator_health.ActuatorHealthConfig:
+    """The actuator health monitor's configuration of a run: the plant's time constants (before any fault) are
+    the commissioned ones.
+    """
+    v = resolved.vehicle
+    return actuator_health.ActuatorHealthConfig(resolved.sample_time,
+                                                tuple(resolved.true_values[k] for k in v.time_constant_names))
+
+
+def health_monitor(resolved, ctrl=None) -> actuator_health.ActuatorHealthMonitor:
+    """A health monitor for a run's vehicle (the rate limits of ``ctrl`` when given)."""
+    spec = resolved.vehicle.spec()
+    rate = None if ctrl is None else ctrl.limits.rate
+    return actuator_health.ActuatorHealthMonitor(health_config(resolved), spec.regressor, spec.B, rate=rate)
+
+
+def fault_onsets(settings, names) -> list:
+    """``(t, actuator name, kind)`` of each scheduled actuator fault (``lag_step``, ``thrust_loss``)."""
+    return [(e.start_s, names[e.target], e.kind) for e in settings.faults.events
+            if e.kind in ("lag_step", "thrust_loss") and e.target < len(names)]
+
+
+def actuator_health_summary(resolved, log):
+    """The actuator health monitor run over the log (:mod:`..core.actuator_health`), with the detection time of
+    each scheduled actuator fault and the false alarms before the first; None for a log without (u_c, u, η, v).
+
+    The log holds the plant's true η, v and u (not the measurements), and no σ of ln T̂: offline, the monitor's
+    channels see the vehicle without sensor noise (the on-line monitor of the controller node, and
+    ``health_run``, see the measurements).
+    """
+    try:
+        fields = [np.asarray(log[k], float) for k in ("u_c", "u", "eta", "v", "theta_hat", "T_hat")]
+    except KeyError:
+        return None
+    names = list(resolved.vehicle.actuator_names)
+    mon = health_monitor(resolved)
+    for row in zip(*fields):
+        mon.update(*row)
+    out = mon.summary(names)
+    onsets = fault_onsets(resolved.settings, names)
+    out["detections"] = actuator_health.detection_times(out, onsets)
+    out["false_alarms"] = actuator_health.false_alarms(out, onsets)
+    out["signals"] = "logged plant state (no sensor noise)"
+    return out
+
+
+def health_run(settings, sensors=None) -> tuple:
+    """One run with the actuator health monitor fed on line, each step, what the controller read (the measured
+    u, η, v), the command it sent, θ̂, T̂ and the identifier's variance of ln T̂. Returns (the monitor's summary
+    with ``detections`` and ``false_alarms``, the log).
+    """
+    r = resolve(settings)
+    names = list(r.vehicle.actuator_names)
+    box = {}
+
+    def hook(ctrl):
+        mon = box["monitor"] = health_monitor(r, ctrl)
+        step = ctrl.step
+
+        def observed(eta, v, v_dot, u, sp):
+            theta, T = ctrl.theta_hat.copy(), ctrl.T_hat.copy()
+            out = step(eta, v, v_dot, u, sp)
+            P = None if ctrl.identifier_state is None else ctrl.identifier_state.P
+            mon.update(out.u_c, u, eta, v, theta, T, P)
+            return out
+        ctrl.step = observed
+
+    log = run(settings, sensors=sensors, controller_hook=hook)
+    out = box["monitor"].summary(names)
+    onsets = fault_onsets(r.settings, names)
+    out["detections"] = actuator_health.detection_times(out, onsets)
+    out["false_alarms"] = actuator_health.false_alarms(out, onsets)
+    out["signals"] = f"measured ({sensors or 'ideal'} sensors)"
+    return out, log
 
 
 def model_fit_window(duration_s: float, sample_time: float) -> float:
