@@ -160,6 +160,12 @@ the last 60 s of stepped ticks, the share of the actuator force B u the kind's b
 that of θ̂; WARN above 10 %: the vehicle does not fit its regressor — choose another damping form or bias,
 docs/guides/your-own-vehicle.md, "Damping form and bias"). Without an acceleration sample v̇ is the difference
 of v over one tick.
+``<node>: actuator <name>``, one per actuator: its health (:mod:`~marine_adaptive_control.core.actuator_health`):
+OK, WARN (degraded: it follows its command slower than T̂, or T̂ is at least twice the settings' time constant
+with a small σ) or ERROR (failed: its state does not follow its command, or the vehicle feels no force from it;
+latched until the node restarts), with T̂, σ(ln T̂), the one-step residual, the following gain, the thrust
+effectiveness and the time in the status; one log line when a status changes (docs/guides/faults.md, "Actuator
+health").
 
 Set-point source (``setpoint_source``): ``topics`` (the default, above) or ``schedule``: the offline
 schedule of the settings (``reference.schedule_*``), evaluated at the controller's own time k h.
@@ -216,15 +222,17 @@ from std_msgs.msg import Float64, Float64MultiArray
 
 from marine_sim.sensors import PROFILE_NAMES
 
-from ...core import learning_status, model_fit
+from ...core import actuator_health, learning_status, model_fit
 from ...core import supervisor as sv
 from ...core.errors import GainError, SingularityError
 from ...core.estimation import align_to_now
 from ...core.setpoints import HeldSetpoint
 from ...logs import estimates_store
 from ...runs import assembly, examples, live_gains
+from ...runs.analysis import health_monitor
 from ...runs.sensor_streams import SampleWindows, expected_stamp_ns, sample_stamp_ns
 from ...runs.settings import SettingsError
+from ...runs.vehicle_settings import resolve
 from ...vehicles import VehicleFrames
 from ...vehicles import get as get_vehicle
 from .. import ros_bridge as bridge
@@ -414,6 +422,9 @@ class ControllerNode(Node):
         #: whether the vehicle fits its kind (core/model_fit.py): fed every stepped tick, on /diagnostics
         self.model_fit = model_fit.ModelFitMonitor(self.ctrl.law.vehicle.regressor, self.ctrl.law.vehicle.B,
                                                    self.ctrl.h)
+        #: each actuator's health (core/actuator_health.py): fed every stepped tick, on /diagnostics; the settings'
+        #: time constants are the commissioned ones
+        self.actuator_health = health_monitor(resolve(s), self.ctrl)
 
         meas_qos = LOCKSTEP_QOS if self.lockstep else MEASUREMENT_SUB_QOS
         # two-argument callbacks: rclpy then hands over the message info (its publication sequence number)
@@ -793,6 +804,7 @@ class ControllerNode(Node):
                                                                    for P in self.ctrl.identifier_state.P)
         statuses += learning_status.diagnostics(self.learning)   # one status per estimate group
         statuses += model_fit.diagnostics(self.model_fit)         # whether the vehicle fits its kind
+        statuses += actuator_health.diagnostics(self.actuator_health, self.vehicle.actuator_names)   # per actuator
         self.pub_diag.publish(bridge.diagnostic_array(self.get_clock().now().to_msg(), [
             (f"{name}: {what}", name, level, message, values) for what, level, message, values in statuses]))
 
@@ -1099,6 +1111,11 @@ class ControllerNode(Node):
         self.steps += 1
         learning = self._learning_tick((theta_hat, T_hat))
         self.model_fit.update(eta, v, v_dot, u, theta_hat)     # read-only: the facts this step used
+        ident = self.ctrl.identifier_state
+        for j, status in self.actuator_health.update(out.u_c, u, eta, v, theta_hat, T_hat,
+                                                     None if ident is None else ident.P):
+            self.get_logger().warning(f"actuator {self.vehicle.actuator_names[j]}: {status}: "
+                                      f"{self.actuator_health.reason(j) or 'recovered'}")
         self._publish_command(self.supervisor.shape(out.u_c), stamp)
         self.pub_est.publish(bridge.named_values_message(stamp, self.estimate_names,
                                                          np.concatenate((theta_hat, T_hat))))
