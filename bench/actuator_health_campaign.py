@@ -44,13 +44,13 @@ def main():
                 print(ex, spec, seed, s["detections"], "false", s["false_alarms"], flush=True)
     if not a.faults_only:
         runs = int(round(a.hours * 3600.0 / a.duration / len(examples)))
-        for ex in examples:
-            for seed in range(100, 100 + runs):
+        for seed in range(100, 100 + runs):      # the examples interleaved: a cut-short campaign covers both
+            for ex in examples:
                 s, _ = health_run(settings(ex, seed, a.duration), sensors="typical")
-                out["fault_free"].append({"example": ex, "seed": seed, "false_alarms": s["false_alarms"],
-                                          "changes": s["changes"]})
-                if s["false_alarms"]:
-                    print("FALSE ALARM", ex, seed, s["changes"], flush=True)
+                row = {"example": ex, "seed": seed, "duration_s": a.duration, "false_alarms": s["false_alarms"],
+                       "changes": s["changes"], "wall_s": time.time() - t0}
+                out["fault_free"].append(row)
+                print(json.dumps(row), flush=True)
         out["fault_free_hours"] = len(out["fault_free"]) * a.duration / 3600.0
         out["fault_free_alarms"] = sum(r["false_alarms"] for r in out["fault_free"])
     out["wall_s"] = time.time() - t0
