@@ -29,6 +29,7 @@ def main():
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--examples", default="rov_speed,ship_heading")
     ap.add_argument("--faults-only", action="store_true")
+    ap.add_argument("--first-seed", type=int, default=100)
     ap.add_argument("--no-faults", action="store_true", help="only the fault-free runs")
     ap.add_argument("--out", default="/tmp/actuator-health.json")
     a = ap.parse_args()
@@ -44,7 +45,7 @@ def main():
                 print(ex, spec, seed, s["detections"], "false", s["false_alarms"], flush=True)
     if not a.faults_only:
         runs = int(round(a.hours * 3600.0 / a.duration / len(examples)))
-        for seed in range(100, 100 + runs):      # the examples interleaved: a cut-short campaign covers both
+        for seed in range(a.first_seed, a.first_seed + runs):   # the examples interleaved (a cut-short run: both)
             for ex in examples:
                 s, _ = health_run(settings(ex, seed, a.duration), sensors="typical")
                 row = {"example": ex, "seed": seed, "duration_s": a.duration, "false_alarms": s["false_alarms"],

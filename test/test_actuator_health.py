@@ -148,3 +148,13 @@ def test_fault_free_typical_run_raises_nothing():
     data["duration_s"] = 300.0
     summary, _ = health_run(from_mapping(data), sensors="typical")
     assert summary["changes"] == [] and summary["false_alarms"] == 0
+
+
+def test_an_over_actuated_vehicle_judges_no_force_per_actuator():
+    mon = ah.ActuatorHealthMonitor(ah.ActuatorHealthConfig(H, (T, T), settle_s=0.0), _Scalar(), [[1.0, 1.0]])
+    assert not mon.force_attributable
+    for k in range(200):
+        u = np.array([np.sin(0.3 * k), np.cos(0.2 * k)])
+        mon.update(u, u, [0.0], [0.0], [2.0, 1.0], [T, T])   # the vehicle never moves: no force felt at all
+    assert [mon.actuator(j)["status"] for j in range(2)] == ["ok", "ok"]
+    assert ah.ActuatorHealthMonitor(ah.ActuatorHealthConfig(H, (T,)), _Scalar(), [[1.0]]).force_attributable

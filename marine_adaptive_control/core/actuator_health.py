@@ -18,7 +18,8 @@ Each is measured as a **following gain** over a sliding window, a least-squares 
   slower than T̂: g_u ≈ 1/3 until T̂ follows; a dead one: g_u ≈ 0;
 * force channel, all actuators at once: f_k = Φ(v̇_k, v_k, v_k, η_k) θ̂ regressed on B diag(u_k) (v̇ the
   central difference of the measured v, so the sample is judged one control step late); g_f (p,) is each
-  actuator's effectiveness. Healthy: ≈ 1 once θ̂ has converged; a failed thruster: ≈ 0.
+  actuator's effectiveness. Healthy: ≈ 1 once θ̂ has converged; a failed thruster: ≈ 0. Judged only on a
+  vehicle with no more actuators than DOF (see :attr:`ActuatorHealthMonitor.force_attributable`).
 
 A gain is *judged* only on a window whose standard error is at most ``max_standard_error`` (the window excites
 the channel: at rest, or with the actuator still, nothing is judged and the status holds). The actuator's
@@ -180,6 +181,10 @@ class ActuatorHealthMonitor:
         if len(config.T_nominal) != p:
             raise ValueError(f"T_nominal has {len(config.T_nominal)} values, the vehicle {p} actuators")
         self.p = p
+        #: the force channel judges an actuator only when there are no more actuators than DOF: on an
+        #: over-actuated vehicle the allocation keeps u in the range of Bᵀ and the lost force of one thruster was
+        #: measured to be attributed to another (docs/notes/actuator-health.md, "Measured")
+        self.force_attributable = p <= self.B.shape[0]
         self.rate = None if rate is None else np.broadcast_to(np.asarray(rate, float), (p,)).copy()
         c, w = config, config.samples(config.window_s)
         self._du = deque(maxlen=w)          # (Δu (p,), δ (p,)) of the actuator channel
@@ -274,7 +279,7 @@ class ActuatorHealthMonitor:
             cond["u_failed"].judge(bool(self.gain_u[j] < c.failed_gain) if judged_u else None)
             settled = t >= c.settle_s
             cond["u_slow"].judge(bool(self.gain_u[j] < c.degraded_gain) if judged_u and settled else None)
-            judged_f = settled and bool(self.se_f[j] <= c.max_standard_error)
+            judged_f = settled and self.force_attributable and bool(self.se_f[j] <= c.max_standard_error)
             cond["force_failed"].judge(bool(self.gain_f[j] < c.failed_gain) if judged_f else None)
             sure = np.isnan(self.log_sigma[j]) or bool(self.log_sigma[j] <= c.max_log_sigma)
             cond["T_high"].judge(bool(T[j] >= c.degraded_factor * c.T_nominal[j] and sure) if settled else None)
