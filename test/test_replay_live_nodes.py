@@ -86,3 +86,50 @@ def test_replay_refuses_commands_into_a_live_simulator_and_plays_them_when_told(
         assert got["/rov/u_c"] == pytest.approx([0.6, 0.4, 0.2, 0.0, -0.2])
     finally:
         rclpy.shutdown(context=ctx)
+
+
+def test_a_live_node_discovered_only_after_the_first_look_is_still_refused(tmp_path):
+    """Under load, discovery of a live simulator took longer than replay's first look at the graph (a fresh-clone
+    run replayed recorded commands into it). Here the simulator starts only after that look: every message is
+    still checked against the graph before it is published, so no recorded command reaches it.
+    """
+    path = tmp_path / "run.mcap"
+    _log(path)
+    domain = new_domain_id()
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONUNBUFFERED="1")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain, args=[])
+    got = {"/rov/u_c": [], "/rov/reference/speed": []}
+    try:
+        proc = subprocess.Popen(installed_or_module("replay", "marine_adaptive_control.ros.nodes.replay")
+                                + [str(path), "--wait-for-subscribers", "1", "--wait-timeout", "60",
+                                   "--ack-timeout", "2"], env=env, stderr=subprocess.PIPE, text=True)
+        err_lines = []
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:       # until its first look is over
+            line = proc.stderr.readline()
+            err_lines.append(line)
+            if "looking for live controllers" in line or not line:
+                break
+        time.sleep(replay.GRAPH_SETTLE_S + 0.5)
+        live = rclpy.create_node("simulator", namespace="/rov", context=ctx)
+        live.create_subscription(Float64MultiArray, "u_c", lambda m: got["/rov/u_c"].append(m.data[0]), 10)
+        live.create_subscription(Float64, "reference/speed", lambda m: got["/rov/reference/speed"].append(m.data),
+                                 10)
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(live)
+        deadline = time.monotonic() + 90
+        while proc.poll() is None and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        _, rest = proc.communicate(timeout=30)
+        for _ in range(10):
+            executor.spin_once(timeout_sec=0.03)
+        err = "".join(err_lines) + rest
+        assert proc.returncode == 0 and "Traceback" not in err, err[-2000:]
+        assert "found during the replay" in err and "(/rov/simulator)" in err, err[-2000:]
+        assert got["/rov/u_c"] == [], err[-2000:]
+        assert len(got["/rov/reference/speed"]) == 5, err[-2000:]
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -70,8 +70,9 @@ CLOCK_TOPIC = "/clock"
 GUARDED_TOPIC_NAMES = ("u_c", "odom", "accel", "imu", "joint_states", "cmd_thrust", "clock")
 #: The package's nodes that act on those topics (their ``NODE_NAME``): a controller and a simulator.
 LIVE_NODE_NAMES = ("controller", "simulator")
-#: Longest look at the graph for live nodes before the first message [s] (discovery of a running graph).
-GRAPH_SETTLE_S = 1.0
+#: Longest look at the graph for live nodes before the first message [s] (discovery of a running graph). A live
+#: node discovered only later is still caught: :class:`LiveNodeGuard` looks again before every guarded message.
+GRAPH_SETTLE_S = 2.0
 
 
 def _say(text):
@@ -146,6 +147,51 @@ def _find_live_nodes(node, stop) -> list:
         if found or stop.is_set() or time.monotonic() >= deadline:
             return found
         time.sleep(0.05)
+
+
+class LiveNodeGuard:
+    """Looks at the graph again before each message of a command or state topic is published (unless
+    ``--into-live-nodes``): under load, discovery of a live controller or simulator can take longer than the
+    first look (:data:`GRAPH_SETTLE_S`; a fresh-clone test run saw the simulator only once it had subscribed).
+
+    A message is published only when every subscriber matched to its topic belongs to a known node that is not a
+    live controller or simulator of this package: a subscriber whose node is not known yet (its name not yet
+    discovered) is waited for up to :data:`GRAPH_SETTLE_S`, and refused if it stays unknown. From the first
+    refusal, every guarded topic is refused for the rest of the replay, and that is said once.
+    """
+
+    def __init__(self, node, pubs, enabled: bool, stop=None):
+        self.node, self.pubs, self.stop = node, pubs, stop
+        self.topics = {t for t in pubs if guarded(t)} if enabled else set()
+        self.refused = set()
+
+    def _subscribers(self, topic):
+        """(names of the nodes subscribed to ``topic``, whether all its matched subscribers are known)."""
+        infos = self.node.get_subscriptions_info_by_topic(topic)
+        named = [(i.node_name, i.node_namespace) for i in infos if not i.node_name.startswith("_NODE_NAME_UNKNOWN")]
+        return named, len(named) == len(infos) and len(infos) >= self.pubs[topic].get_subscription_count()
+
+    def blocks(self, topic) -> bool:
+        """Whether a message on ``topic`` must not be published (a live node of this package runs)."""
+        if topic not in self.topics:
+            return False
+        if topic in self.refused:
+            return True
+        deadline = time.monotonic() + GRAPH_SETTLE_S
+        while True:
+            named, known = self._subscribers(topic)
+            live = live_nodes(self.node.get_node_names_and_namespaces()) or live_nodes(named)
+            if live or known or time.monotonic() >= deadline or (self.stop is not None and self.stop.is_set()):
+                break
+            time.sleep(0.02)
+        if not live and known:
+            return False
+        why = (f"live nodes of this package run on the graph ({', '.join(live)}), found during the replay" if live
+               else f"{topic} has subscribers whose nodes are still unknown after {GRAPH_SETTLE_S:g} s")
+        _say(f"refused {', '.join(sorted(self.topics - self.refused))}: {why}; recorded commands or states would "
+             "drive them (--into-live-nodes replays them anyway)")
+        self.refused |= self.topics
+        return True
 
 
 def _message_class(type_name):
@@ -244,8 +290,9 @@ def play(args) -> int:
             stop.wait(args.delay)
         published = 0
         refused: dict = {}
+        guard = LiveNodeGuard(node, pubs, enabled=not args.into_live_nodes, stop=stop)
         while not stop.is_set():
-            published += _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused)
+            published += _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused, guard)
             if not args.loop:
                 break
         for p in pubs.values():
@@ -262,7 +309,7 @@ def play(args) -> int:
     return code
 
 
-def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused) -> int:
+def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused, guard=None) -> int:
     """Publish ``messages`` once at their recorded timing; the number published.
 
     A message the middleware refuses is skipped and counted in ``refused`` (topic -> [count, first
@@ -295,6 +342,8 @@ def _play_once(messages, pubs, clock_pub, start_ns, args, stop, refused) -> int:
             time.sleep(max(0.0, min(wake - now, 0.05)))
         if stop.is_set():
             break
+        if guard is not None and guard.blocks(topic):
+            continue
         try:
             pubs[topic].publish(data)
         except Exception as exc:  # noqa: BLE001 - rclpy's RCLError: bytes the middleware will not send
